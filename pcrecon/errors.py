@@ -1,0 +1,68 @@
+"""Exception hierarchy.
+
+Every error pcrecon raises on purpose derives from :class:`PcreconError`; the
+specific ones also derive from the matching built-in so that callers who catch
+``ValueError`` or ``FileNotFoundError`` keep working.  Messages say what was
+expected, what came, and how to fix it; the CLI prints them as one line and
+exits with code 2.
+"""
+
+from __future__ import annotations
+
+
+class PcreconError(Exception):
+    """Base class of every error raised by pcrecon on purpose."""
+
+
+class InputFileNotFound(PcreconError, FileNotFoundError):
+    """An input path does not exist or is not a regular file."""
+
+
+class UnsupportedFormat(PcreconError, ValueError):
+    """The file extension / format is not one pcrecon reads or writes."""
+
+
+class CorruptFile(PcreconError, ValueError):
+    """The file exists but cannot be decoded (truncated, garbage, wrong header)."""
+
+
+class InvalidPointCloud(PcreconError, ValueError):
+    """Point data that no stage can use: empty, wrong shape, NaN/inf coordinates."""
+
+
+class InvalidParameter(PcreconError, ValueError):
+    """A parameter value outside its valid range."""
+
+
+class MissingDependency(PcreconError, ImportError):
+    """An optional heavy library is not installed."""
+
+
+class ReconstructionError(PcreconError, RuntimeError):
+    """The input cannot be modelled by the requested method (e.g. not Manhattan)."""
+
+
+class IfcError(PcreconError, ValueError):
+    """An IFC file cannot be read or does not contain what was asked for."""
+
+
+def require(module: str, extra: str = "") -> object:
+    """Import an optional heavy dependency or raise :class:`MissingDependency`.
+
+    Parameters
+    ----------
+    module : str
+        Dotted module name, e.g. ``"open3d"``.
+    extra : str
+        The pip requirement that provides it, shown in the message.
+    """
+    import importlib
+
+    try:
+        return importlib.import_module(module)
+    except ImportError as exc:  # pragma: no cover - exercised only without the dep
+        pkg = extra or module.split(".")[0]
+        raise MissingDependency(
+            f"pcrecon needs the optional package '{pkg}' for this step but it is not "
+            f"installed ({exc}); install it with: pip install '{pkg}'"
+        ) from exc

@@ -1,0 +1,183 @@
+"""Result dataclasses shared by the reconstruction stages and the exporters.
+
+Exporters (``pcrecon.export``) read these objects only; they never recompute
+geometry.  All coordinates are float64 metres in the *local* frame of the input
+:class:`~pcrecon.cloud.PointCloud` (global = local + ``offset``), i.e. in the
+scan's own orientation (the pose rotation has already been undone).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Literal
+
+import numpy as np
+
+OpeningKind = Literal["door", "window"]
+
+
+@dataclass(frozen=True, eq=False)
+class Cuboid:
+    """An axis-aligned box in the pose-normalised frame.
+
+    Parameters
+    ----------
+    lo, hi : (3,) float64, metres
+        Minimum and maximum corners in the pose-normalised frame.
+    """
+
+    lo: np.ndarray
+    hi: np.ndarray
+
+    @property
+    def size(self) -> np.ndarray:
+        return np.asarray(self.hi) - np.asarray(self.lo)
+
+    @property
+    def volume(self) -> float:
+        return float(np.prod(self.size))
+
+
+@dataclass(frozen=True, eq=False)
+class Mesh:
+    """A closed triangle mesh.
+
+    Parameters
+    ----------
+    vertices : (v, 3) float64, metres
+    faces : (f, 3) int64, counter-clockwise seen from outside
+    """
+
+    vertices: np.ndarray
+    faces: np.ndarray
+
+    @property
+    def volume(self) -> float:
+        v = np.asarray(self.vertices)[np.asarray(self.faces)]
+        return float(np.einsum("ij,ij->i", v[:, 0], np.cross(v[:, 1], v[:, 2])).sum() / 6.0)
+
+
+@dataclass(frozen=True, eq=False)
+class WallFace:
+    """One vertical planar face of the interior solid (the room side of a wall).
+
+    Parameters
+    ----------
+    id : int
+        Stable index, ordered deterministically.
+    corners : (4, 3) float64, metres
+        Rectangle corners, counter-clockwise seen from inside the room, starting at
+        the bottom-left: bottom-left, bottom-right, top-right, top-left.
+    normal : (3,) float64
+        Unit normal pointing *into* the room (horizontal).
+    """
+
+    id: int
+    corners: np.ndarray
+    normal: np.ndarray
+
+    @property
+    def width(self) -> float:
+        c = np.asarray(self.corners)
+        return float(np.linalg.norm(c[1] - c[0]))
+
+    @property
+    def height(self) -> float:
+        c = np.asarray(self.corners)
+        return float(np.linalg.norm(c[3] - c[0]))
+
+
+@dataclass(frozen=True, eq=False)
+class Opening:
+    """A door or window found in a wall face.
+
+    Parameters
+    ----------
+    kind : {"door", "window"}
+    wall_id : int
+        :attr:`WallFace.id` of the wall it pierces.
+    corners : (4, 3) float64, metres
+        Rectangle on the wall face plane, same ordering as :class:`WallFace`.
+    """
+
+    kind: OpeningKind
+    wall_id: int
+    corners: np.ndarray
+
+    @property
+    def width(self) -> float:
+        c = np.asarray(self.corners)
+        return float(np.linalg.norm(c[1] - c[0]))
+
+    @property
+    def height(self) -> float:
+        c = np.asarray(self.corners)
+        return float(np.linalg.norm(c[3] - c[0]))
+
+    @property
+    def sill(self) -> float:
+        """Height of the bottom edge above the floor of its wall (set by the stage)."""
+        return float(np.asarray(self.corners)[:, 2].min())
+
+
+@dataclass(frozen=True, eq=False)
+class Level:
+    """A horizontal surface of the interior: floor or ceiling at one elevation.
+
+    Parameters
+    ----------
+    kind : {"floor", "ceiling"}
+    elevation : float, metres (local z)
+    polygons : tuple of (k, 3) float64 arrays
+        Outline(s) of the surface at that elevation, counter-clockwise from above.
+    """
+
+    kind: Literal["floor", "ceiling"]
+    elevation: float
+    polygons: tuple
+
+
+@dataclass(frozen=True, eq=False)
+class BuildingModel:
+    """Everything the Manhattan reconstruction found, ready for the exporters.
+
+    Parameters
+    ----------
+    solid : Mesh
+        The interior solid (local frame, scan orientation).
+    cuboids : tuple of Cuboid
+        Primitives in the pose-normalised frame (before rotation back).
+    rotation : float, radians
+        Angle about Z that took the scan into the pose-normalised frame.
+    pivot : (3,) float64
+        Point the rotation was about (local frame).
+    corners : (c, 3) float64
+        Corner vertices of the interior solid (where >= 3 faces meet).
+    wall_faces, openings, levels : tuples of the dataclasses above
+    wireframe : (e, 2, 3) float64
+        Boundary edges of the solid and of the openings.
+    wireframe_kinds : (e,) str
+        "room", "door" or "window" per wireframe edge.
+    offset : (3,) float64
+        Global offset of the local frame (copied from the input cloud).
+    crs : str or None
+    parameters : dict
+        Every parameter used (automatic ones with their chosen values).
+    stats : dict
+        Timings per stage (seconds) and point counts.
+    """
+
+    solid: Mesh
+    cuboids: tuple
+    rotation: float
+    pivot: np.ndarray
+    corners: np.ndarray
+    wall_faces: tuple
+    openings: tuple
+    levels: tuple
+    wireframe: np.ndarray
+    wireframe_kinds: np.ndarray
+    offset: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    crs: str | None = None
+    parameters: dict = field(default_factory=dict)
+    stats: dict = field(default_factory=dict)
