@@ -1,0 +1,95 @@
+"""``pcrecon-ifc``: the command-line face of pcrecon.
+
+Thin by design: each subcommand module (``pcrecon/cli/<name>.py``) defines
+``add_arguments(parser)`` and ``run(args) -> int``; it parses, calls a library
+workflow, writes, and returns an exit code.  Modules are imported only when their
+subcommand runs, so ``pcrecon-ifc --help`` stays fast.
+
+Exit codes: 0 success, 2 bad input / cannot model (one line on stderr, no
+traceback), 1 unexpected internal error, 130 interrupted.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+from typing import Sequence
+
+from pcrecon import __version__
+from pcrecon.errors import PcreconError
+
+#: subcommand -> (module, one-line help). Order is the order shown in --help.
+COMMANDS: dict[str, tuple[str, str]] = {
+    "info": ("pcrecon.cli.info", "print what a point-cloud file holds"),
+    "build": ("pcrecon.cli.build", "reconstruct a Manhattan interior: OBJ, DXF, IFC, report"),
+    "sample-ifc": ("pcrecon.cli.sample_ifc", "sample an IFC design into an as-designed cloud"),
+    "deviation": ("pcrecon.cli.deviation", "as-built vs as-designed deviations of steel members"),
+    "edges": ("pcrecon.cli.edges", "line frame of a scan as 3D CAD lines"),
+    "facades": ("pcrecon.cli.facades", "facade planes and cylinders per building footprint"),
+    "scaffold": ("pcrecon.cli.scaffold", "scaffolding tubes and toeboards"),
+}
+
+PROG = "pcrecon-ifc"
+
+
+def _load(name: str):
+    module, _ = COMMANDS[name]
+    try:
+        return importlib.import_module(module)
+    except ModuleNotFoundError as exc:
+        if exc.name == module:
+            return None
+        raise
+
+
+def build_parser(command: str | None = None) -> argparse.ArgumentParser:
+    """Parser with every subcommand; only ``command``'s arguments are loaded in full."""
+    parser = argparse.ArgumentParser(
+        prog=PROG, description="pcrecon: laser scans to BIM (IFC, DXF, OBJ, deviation reports)."
+    )
+    parser.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    for name, (_, helptext) in COMMANDS.items():
+        p = sub.add_parser(name, help=helptext, description=helptext)
+        if name == command:
+            mod = _load(name)
+            if mod is not None:
+                mod.add_arguments(p)
+    return parser
+
+
+def error(message: str) -> int:
+    """Print one line on stderr in the CLI's style and return exit code 2."""
+    print(f"{PROG}: error: {message}", file=sys.stderr)
+    return 2
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point; tests call it in-process with an argv list."""
+    argv = list(sys.argv[1:] if argv is None else argv)
+    command = next((a for a in argv if not a.startswith("-")), None)
+    if command not in COMMANDS:
+        command = None
+    parser = build_parser(command)
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as exc:  # argparse already printed usage / help
+        return int(exc.code or 0)
+    if args.command is None:
+        parser.print_help()
+        return 2
+    mod = _load(args.command)
+    if mod is None:
+        return error(f"'{args.command}' is not available in this version of pcrecon")
+    try:
+        return int(mod.run(args) or 0)
+    except PcreconError as exc:
+        return error(str(exc))
+    except KeyboardInterrupt:
+        print(f"{PROG}: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

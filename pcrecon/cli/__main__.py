@@ -1,0 +1,5 @@
+import sys
+
+from pcrecon.cli import main
+
+sys.exit(main())
