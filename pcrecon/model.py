@@ -165,6 +165,8 @@ class BuildingModel:
         Every parameter used (automatic ones with their chosen values).
     stats : dict
         Timings per stage (seconds) and point counts.
+    projections : tuple of Projection
+        The XY/YZ/XZ images and traced boundaries (pose-normalised frame), for plan.png.
     """
 
     solid: Mesh
@@ -181,3 +183,31 @@ class BuildingModel:
     crs: str | None = None
     parameters: dict = field(default_factory=dict)
     stats: dict = field(default_factory=dict)
+    projections: tuple = ()
+
+
+@dataclass(frozen=True, eq=False)
+class Projection:
+    """One coordinate-plane projection of the pose-normalised cloud, for plan.png.
+
+    Parameters
+    ----------
+    plane : {"XY", "YZ", "XZ"}
+    image : (h, w) bool
+        Occupancy image; row 0 is the *lowest* second coordinate.
+    origin : (2,) float64, metres
+        Plane coordinates of the lower-left corner of pixel (0, 0).
+    grid : float, metres
+        Pixel size.
+    boundary : (k, 2) float64
+        Traced outer boundary (plane coordinates, metres).
+    polygon : (m, 2) float64
+        Final Manhattan polygon (corners from line intersections).
+    """
+
+    plane: str
+    image: np.ndarray
+    origin: np.ndarray
+    grid: float
+    boundary: np.ndarray
+    polygon: np.ndarray
