@@ -1,0 +1,138 @@
+"""Point-cloud readers and writers for real scanner formats.
+
+``read(path)`` picks the reader from the extension:
+
+=================  =====================================================
+LAS 1.2-1.4, LAZ   laspy + lazrs; integer coordinates kept exact via the header offset
+E57                pye57; every scan in the file, each with its pose applied
+PLY                ascii and binary (little/big endian), any vertex properties
+PCD                ascii, binary and binary_compressed (LZF), any fields
+XYZ/TXT/PTS/CSV    delimiter and header detected; PTS count line skipped
+=================  =====================================================
+
+``write(path, cloud)`` writes LAS/LAZ (extra attributes as extra bytes) and PLY.
+Every failure is a :class:`~pcrecon.errors.PcreconError` naming the file.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+from typing import Iterator
+
+from pcrecon.cloud import PointCloud
+from pcrecon.errors import CorruptFile, InputFileNotFound, InvalidPointCloud, UnsupportedFormat
+
+READ_FORMATS = {
+    ".las": "las", ".laz": "las", ".e57": "e57", ".ply": "ply", ".pcd": "pcd",
+    ".xyz": "text", ".txt": "text", ".pts": "text", ".csv": "text", ".asc": "text",
+}
+WRITE_FORMATS = {".las": "las", ".laz": "las", ".ply": "ply"}
+
+
+def check_input(path: str | os.PathLike) -> Path:
+    """Return ``path`` as a Path after checking it is an existing, non-empty file."""
+    p = Path(path)
+    if not p.exists():
+        raise InputFileNotFound(f"{p}: no such file")
+    if not p.is_file():
+        raise InputFileNotFound(f"{p}: is not a regular file")
+    if p.stat().st_size == 0:
+        raise CorruptFile(f"{p}: file is empty (0 bytes)")
+    return p
+
+
+def _kind(path: Path, table: dict, verb: str) -> str:
+    ext = path.suffix.lower()
+    if ext not in table:
+        known = ", ".join(sorted(table))
+        raise UnsupportedFormat(
+            f"{path}: cannot {verb} '{ext or '(no extension)'}' files; supported: {known}"
+        )
+    return table[ext]
+
+
+def read(path: str | os.PathLike, *, allow_empty: bool = False) -> PointCloud:
+    """Read a point cloud file.
+
+    Parameters
+    ----------
+    path : str or PathLike
+        File to read; the format is chosen from the extension.
+    allow_empty : bool
+        Accept a file with zero points (otherwise :class:`InvalidPointCloud`).
+
+    Returns
+    -------
+    PointCloud
+        Local float64 coordinates with the file's offset; attributes present in the
+        file ("intensity", "rgb", "classification", ... and any extra fields).
+    """
+    p = Path(path)
+    kind = _kind(p, READ_FORMATS, "read")
+    p = check_input(p)
+    if kind == "las":
+        from pcrecon.io import las as mod
+    elif kind == "e57":
+        from pcrecon.io import e57 as mod
+    elif kind == "ply":
+        from pcrecon.io import ply as mod
+    elif kind == "pcd":
+        from pcrecon.io import pcd as mod
+    else:
+        from pcrecon.io import text as mod
+    cloud = mod.read(p)
+    if len(cloud) == 0 and not allow_empty:
+        raise InvalidPointCloud(f"{p}: the file holds no points")
+    return cloud
+
+
+def write(path: str | os.PathLike, cloud: PointCloud, **options) -> Path:
+    """Write ``cloud`` atomically as LAS/LAZ or PLY (chosen from the extension).
+
+    Returns the path written.  Options are passed to the format's writer
+    (e.g. ``scale`` for LAS, ``binary`` for PLY).
+    """
+    p = Path(path)
+    kind = _kind(p, WRITE_FORMATS, "write")
+    if kind == "las":
+        from pcrecon.io import las as mod
+    else:
+        from pcrecon.io import ply as mod
+    mod.write(p, cloud, **options)
+    return p
+
+
+def iter_chunks(path: str | os.PathLike, chunk_size: int = 2_000_000) -> Iterator[PointCloud]:
+    """Iterate over a file in chunks of at most ``chunk_size`` points.
+
+    LAS/LAZ are streamed (memory bounded by the chunk); other formats are read
+    whole and then split, since their libraries offer no streaming.
+    """
+    p = Path(path)
+    kind = _kind(p, READ_FORMATS, "read")
+    p = check_input(p)
+    if kind == "las":
+        from pcrecon.io import las
+
+        yield from las.iter_chunks(p, chunk_size)
+        return
+    cloud = read(p)
+    for start in range(0, len(cloud), chunk_size):
+        yield cloud.subset(slice(start, start + chunk_size))
+
+
+def info(path: str | os.PathLike) -> dict:
+    """Header-level facts without keeping the points: count, bounds, attributes, offset, CRS.
+
+    Spacing needs the points, so :func:`pcrecon.cli.info` computes it from a read.
+    """
+    cloud = read(path)
+    return {
+        "path": str(path),
+        "points": len(cloud),
+        "bounds_local": cloud.bounds().tolist(),
+        "offset": cloud.offset.tolist(),
+        "attributes": sorted(cloud.attributes),
+        "crs": cloud.crs,
+    }

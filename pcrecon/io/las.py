@@ -1,0 +1,210 @@
+"""LAS 1.2-1.4 / LAZ via laspy (+ lazrs for LAZ).
+
+Local coordinates are ``X * scale`` and the cloud offset is the header offset, so
+``global = X * scale + offset`` exactly as the file stores it and writing the cloud
+back with the same offset and scale reproduces the integers bit for bit.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Iterator
+
+import numpy as np
+
+from pcrecon.cloud import PointCloud
+from pcrecon.errors import CorruptFile, InvalidPointCloud
+from pcrecon.export.atomic import atomic_path
+
+_STANDARD = {"X", "Y", "Z", "x", "y", "z", "intensity", "red", "green", "blue", "classification"}
+
+
+def _crs(header) -> str | None:
+    try:
+        crs = header.parse_crs()
+    except Exception:  # laspy raises various errors on odd VLRs; CRS is optional
+        return None
+    if crs is None:
+        return None
+    try:
+        epsg = crs.to_epsg()
+        return f"EPSG:{epsg}" if epsg else crs.to_wkt()
+    except Exception:
+        return str(crs)
+
+
+def local_frame(header) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(scale, offset, integer shift) of the local frame for a LAS header.
+
+    Many georeferenced files have a zero header offset and UTM-sized integers.  We
+    then shift the integers by a whole number of metres (an integer multiple of the
+    scale) so local coordinates are small, while ``global = (X - shift) * scale +
+    offset`` still reproduces the file exactly and integer arithmetic stays exact.
+    """
+    scale = np.asarray(header.scales, dtype=np.float64)
+    offset = np.asarray(header.offsets, dtype=np.float64).copy()
+    shift = np.zeros(3, dtype=np.int64)
+    mins = np.asarray(header.mins, dtype=np.float64)
+    for i in range(3):
+        rel = mins[i] - offset[i]
+        if abs(rel) > 1e4 and np.isfinite(rel):
+            per_metre = max(1, int(round(1.0 / scale[i]))) if scale[i] <= 1 else 1
+            metres = np.floor(rel)
+            shift[i] = int(metres) * per_metre if abs(per_metre * scale[i] - 1.0) < 1e-12 else int(np.floor(rel / scale[i]))
+            offset[i] = offset[i] + shift[i] * scale[i]
+    return scale, offset, shift
+
+
+def _to_cloud(points, header, path: Path, crs: str | None) -> PointCloud:
+    scale, offset, shift = local_frame(header)
+    xyz = np.empty((len(points), 3), dtype=np.float64)
+    xyz[:, 0] = (np.asarray(points.X, dtype=np.int64) - shift[0]) * scale[0]
+    xyz[:, 1] = (np.asarray(points.Y, dtype=np.int64) - shift[1]) * scale[1]
+    xyz[:, 2] = (np.asarray(points.Z, dtype=np.int64) - shift[2]) * scale[2]
+    names = set(points.point_format.dimension_names)
+    attrs: dict[str, np.ndarray] = {}
+    if "intensity" in names:
+        inten = np.asarray(points.intensity)
+        if inten.any():
+            attrs["intensity"] = inten.astype(np.float32)
+    if {"red", "green", "blue"} <= names:
+        rgb = np.stack([np.asarray(points.red), np.asarray(points.green), np.asarray(points.blue)], 1)
+        if rgb.any():
+            # LAS stores 16-bit colour, but many writers put 8-bit values in it.
+            full = 65535.0 if rgb.max() > 255 else 255.0
+            attrs["rgb"] = (rgb / full).astype(np.float32)
+    if "classification" in names:
+        cls = np.asarray(points.classification)
+        if cls.any():
+            attrs["classification"] = cls.astype(np.uint8)
+    for name in points.point_format.extra_dimension_names:
+        attrs[name] = np.asarray(points[name])
+    _merge_vectors(attrs)
+    return PointCloud(xyz, offset, attrs, crs, str(path))
+
+
+def _merge_vectors(attrs: dict) -> None:
+    # Extra bytes are scalar per dimension; we write (n, 3) attributes as name_0..2.
+    for base in sorted({k[:-2] for k in attrs if k.endswith(("_0", "_1", "_2"))}):
+        parts = [f"{base}_{i}" for i in range(3)]
+        if all(p in attrs for p in parts):
+            attrs[base] = np.stack([attrs.pop(p) for p in parts], axis=1)
+
+
+def read(path: Path) -> PointCloud:
+    """Read a whole LAS/LAZ file."""
+    import laspy
+
+    try:
+        with laspy.open(str(path)) as reader:
+            header = reader.header
+            expected = header.point_count
+            points = reader.read_points(expected) if expected else None
+            crs = _crs(header)
+    except Exception as exc:
+        raise CorruptFile(f"{path}: not a readable LAS/LAZ file ({_why(exc)})") from exc
+    if points is None:
+        return PointCloud(np.zeros((0, 3)), np.asarray(header.offsets), {}, crs, str(path))
+    if len(points) != expected:
+        raise CorruptFile(
+            f"{path}: truncated: the header announces {expected} points but only "
+            f"{len(points)} could be read"
+        )
+    return _to_cloud(points, header, path, crs)
+
+
+def iter_chunks(path: Path, chunk_size: int) -> Iterator[PointCloud]:
+    """Stream a LAS/LAZ file chunk by chunk (memory bounded by ``chunk_size``)."""
+    import laspy
+
+    try:
+        reader = laspy.open(str(path))
+    except Exception as exc:
+        raise CorruptFile(f"{path}: not a readable LAS/LAZ file ({_why(exc)})") from exc
+    with reader:
+        header = reader.header
+        crs = _crs(header)
+        seen = 0
+        try:
+            for points in reader.chunk_iterator(chunk_size):
+                seen += len(points)
+                yield _to_cloud(points, header, path, crs)
+        except CorruptFile:
+            raise
+        except Exception as exc:
+            raise CorruptFile(f"{path}: failed after {seen} points ({_why(exc)})") from exc
+        if seen != header.point_count:
+            raise CorruptFile(
+                f"{path}: truncated: the header announces {header.point_count} points but "
+                f"only {seen} could be read"
+            )
+
+
+def _why(exc: Exception) -> str:
+    msg = str(exc).strip().splitlines()
+    return msg[0] if msg else type(exc).__name__
+
+
+def write(path: Path, cloud: PointCloud, scale: float = 0.0001, point_format: int | None = None,
+          version: str = "1.4") -> None:
+    """Write LAS/LAZ (LAZ when the suffix is .laz), atomically.
+
+    Parameters
+    ----------
+    scale : float, metres
+        Coordinate resolution (0.1 mm default).  When the cloud came from a LAS file
+        its offset is kept, so unchanged points reproduce their integers.
+    point_format : int or None
+        LAS point format; default 7 when RGB is present, else 6 (LAS 1.4).
+    """
+    import laspy
+
+    attrs = dict(cloud.attributes)
+    has_rgb = "rgb" in attrs
+    fmt = point_format if point_format is not None else (7 if has_rgb else 6)
+    header = laspy.LasHeader(point_format=fmt, version=version)
+    header.offsets = cloud.offset
+    header.scales = np.array([scale] * 3)
+    extra = []
+    for name, value in sorted(attrs.items()):
+        if name in ("intensity", "rgb", "classification"):
+            continue
+        value = np.asarray(value)
+        if value.dtype == bool:
+            value = value.astype(np.uint8)
+        if value.ndim == 1:
+            extra.append((name, value))
+        elif value.ndim == 2 and value.shape[1] <= 3:
+            extra.extend((f"{name}_{i}", value[:, i]) for i in range(value.shape[1]))
+        else:
+            raise InvalidPointCloud(f"{path}: attribute '{name}' of shape {value.shape} cannot be stored in LAS")
+    for name, value in extra:
+        dtype = value.dtype if value.dtype.kind in "iuf" else np.dtype(np.float64)
+        header.add_extra_dim(laspy.ExtraBytesParams(name=name[:32], type=dtype))
+    las = laspy.LasData(header)
+    ints = np.round(cloud.xyz / scale)
+    if np.abs(ints).max(initial=0) >= 2**31:
+        raise InvalidPointCloud(
+            f"{path}: coordinates too far from the offset for LAS integers at scale {scale}; "
+            "use a coarser scale or rebase the cloud"
+        )
+    ints = ints.astype(np.int32)
+    las.X, las.Y, las.Z = ints[:, 0], ints[:, 1], ints[:, 2]
+    if "intensity" in attrs:
+        las.intensity = np.clip(np.asarray(attrs["intensity"]), 0, 65535).astype(np.uint16)
+    if has_rgb:
+        rgb = np.clip(np.asarray(attrs["rgb"], dtype=np.float64) * 65535.0 + 0.5, 0, 65535).astype(np.uint16)
+        las.red, las.green, las.blue = rgb[:, 0], rgb[:, 1], rgb[:, 2]
+    if "classification" in attrs:
+        las.classification = np.asarray(attrs["classification"]).astype(np.uint8)
+    for name, value in extra:
+        las[name[:32]] = value
+    if cloud.crs and cloud.crs.upper().startswith("EPSG:"):
+        try:
+            import pyproj  # noqa: F401  # laspy needs pyproj to encode a CRS
+
+            header.add_crs(pyproj.CRS.from_user_input(cloud.crs))
+        except Exception:
+            pass  # CRS is metadata; the coordinates are still right without it
+    with atomic_path(path) as tmp:
+        las.write(str(tmp))

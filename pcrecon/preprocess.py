@@ -1,0 +1,147 @@
+"""Preprocessing shared by the methods: spacing estimate, outlier removal,
+voxel down-sampling, pass-through crops.  All take (n, 3) float64 arrays in
+metres and return arrays or boolean masks, so they compose with
+:meth:`PointCloud.subset`.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from pcrecon.errors import InvalidParameter, InvalidPointCloud
+
+
+def _check(xyz: np.ndarray, what: str = "points") -> np.ndarray:
+    xyz = np.asarray(xyz, dtype=np.float64)
+    if xyz.ndim != 2 or xyz.shape[1] != 3:
+        raise InvalidPointCloud(f"expected {what} of shape (n, 3), got {xyz.shape}")
+    return xyz
+
+
+def estimate_spacing(xyz: np.ndarray, k: int = 1, sample: int = 20000, seed: int = 0) -> float:
+    """Median distance to the k-th nearest neighbour, metres.
+
+    Parameters
+    ----------
+    xyz : (n, 3) float64, metres
+    k : int
+        Which neighbour (1 = nearest).
+    sample : int
+        Number of query points drawn (seeded) to keep it fast on large clouds;
+        the tree is built on all points so the estimate is unbiased.
+    """
+    from scipy.spatial import cKDTree
+
+    xyz = _check(xyz)
+    if len(xyz) <= k:
+        raise InvalidPointCloud(f"need more than {k} points to estimate spacing, got {len(xyz)}")
+    rng = np.random.default_rng(seed)
+    q = xyz if len(xyz) <= sample else xyz[rng.choice(len(xyz), sample, replace=False)]
+    tree = cKDTree(xyz)
+    # Scans often hold exact duplicates (e.g. merged passes): skip zero distances
+    # so the k-th *distinct* neighbour is measured.
+    extra = 8
+    d, _ = tree.query(q, k=min(len(xyz), k + 1 + extra), workers=-1)
+    d = np.where(d > 1e-9, d, np.inf)
+    d.sort(axis=1)
+    d = d[:, k - 1]
+    d = d[np.isfinite(d)]
+    if d.size == 0:
+        return 0.0
+    return float(np.median(d))
+
+
+def statistical_outlier_mask(xyz: np.ndarray, k: int = 16, std_ratio: float = 2.0) -> np.ndarray:
+    """Keep-mask of the statistical outlier filter (PCL's StatisticalOutlierRemoval).
+
+    A point is an outlier when its mean distance to its ``k`` neighbours exceeds
+    ``mean + std_ratio * std`` of that statistic over the cloud.
+
+    Returns
+    -------
+    (n,) bool
+        True for points to keep.
+    """
+    from scipy.spatial import cKDTree
+
+    xyz = _check(xyz)
+    if k < 1 or std_ratio <= 0:
+        raise InvalidParameter(f"statistical outlier removal needs k >= 1 and std_ratio > 0, got k={k}, std_ratio={std_ratio}")
+    if len(xyz) <= k:
+        return np.ones(len(xyz), dtype=bool)
+    d, _ = cKDTree(xyz).query(xyz, k=k + 1, workers=-1)
+    mean = d[:, 1:].mean(axis=1)
+    return mean <= mean.mean() + std_ratio * mean.std()
+
+
+def voxel_keys(xyz: np.ndarray, size: float, origin: np.ndarray | None = None) -> np.ndarray:
+    """Integer voxel coordinates ``floor((xyz - origin) / size)``, (n, 3) int64."""
+    if not size > 0:
+        raise InvalidParameter(f"voxel size must be > 0 metres, got {size}")
+    o = np.zeros(3) if origin is None else np.asarray(origin, dtype=np.float64)
+    return np.floor((_check(xyz) - o) / size).astype(np.int64)
+
+
+def _group(keys: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    # Sorted unique keys: deterministic voxel order.  Rows are packed into one
+    # int64 when they fit (21 bits per axis), which makes np.unique ~10x faster.
+    k = keys - keys.min(axis=0)
+    if k.size and k.max() < (1 << 21):
+        packed = (k[:, 0] << 42) | (k[:, 1] << 21) | k[:, 2]
+        _, first, inverse = np.unique(packed, return_index=True, return_inverse=True)
+    else:
+        _, first, inverse = np.unique(keys, axis=0, return_index=True, return_inverse=True)
+    return first, inverse.reshape(-1)
+
+
+def voxel_downsample(xyz: np.ndarray, size: float) -> tuple[np.ndarray, np.ndarray]:
+    """Centroid of the points of each occupied voxel.
+
+    Returns
+    -------
+    centroids : (m, 3) float64
+        One point per voxel, ordered by voxel key (deterministic).
+    inverse : (n,) int64
+        Voxel index of every input point.
+    """
+    xyz = _check(xyz)
+    if len(xyz) == 0:
+        return np.zeros((0, 3)), np.zeros(0, dtype=np.int64)
+    _, inverse = _group(voxel_keys(xyz, size))
+    m = int(inverse.max()) + 1
+    counts = np.bincount(inverse, minlength=m).astype(np.float64)
+    cent = np.stack([np.bincount(inverse, weights=xyz[:, i], minlength=m) for i in range(3)], 1)
+    return cent / counts[:, None], inverse.astype(np.int64)
+
+
+def crop_box_mask(xyz: np.ndarray, lo, hi) -> np.ndarray:
+    """Pass-through filter: points with ``lo <= p <= hi`` on every axis, (n,) bool.
+
+    ``lo``/``hi`` may contain ``-inf``/``inf`` (or None) to leave an axis open.
+    """
+    xyz = _check(xyz)
+    lo = np.array([-np.inf if v is None else v for v in np.broadcast_to(np.asarray(lo, dtype=object), (3,))], dtype=np.float64)
+    hi = np.array([np.inf if v is None else v for v in np.broadcast_to(np.asarray(hi, dtype=object), (3,))], dtype=np.float64)
+    if (lo > hi).any():
+        raise InvalidParameter(f"crop box has lo > hi: lo={lo.tolist()}, hi={hi.tolist()}")
+    return ((xyz >= lo) & (xyz <= hi)).all(axis=1)
+
+
+def crop_polygon_mask(xyz: np.ndarray, polygon_xy: np.ndarray, z_range: tuple | None = None) -> np.ndarray:
+    """Points whose XY lies inside a polygon (even-odd rule), optionally within a z range.
+
+    Parameters
+    ----------
+    polygon_xy : (k, 2) float64, metres
+        Vertices in order (closing vertex optional).
+    """
+    from matplotlib.path import Path as MplPath
+
+    xyz = _check(xyz)
+    poly = np.asarray(polygon_xy, dtype=np.float64)
+    if poly.ndim != 2 or poly.shape[1] != 2 or len(poly) < 3:
+        raise InvalidParameter(f"crop polygon must be (k >= 3, 2) xy vertices, got shape {poly.shape}")
+    mask = MplPath(poly).contains_points(xyz[:, :2])
+    if z_range is not None:
+        mask &= (xyz[:, 2] >= z_range[0]) & (xyz[:, 2] <= z_range[1])
+    return mask

@@ -1,0 +1,136 @@
+"""Voxel "virtual points" (seed 001, section 2.2.1, eq. 1).
+
+A virtual point is the voxel-centre representative ``round(X / s) * s`` of all
+original points falling in that voxel; it keeps the indices of those originals
+so later stages can go back to full precision where it matters.
+
+:func:`virtual_points_from_file` builds them chunk by chunk straight from a
+LAS/LAZ file, so a 50 M point scan never sits in memory as a whole: only the
+chunk, the per-point voxel index (int32/int64) and the unique voxels.
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+
+import numpy as np
+
+from pcrecon.errors import InvalidParameter, InvalidPointCloud
+
+
+@dataclass(frozen=True, eq=False)
+class VirtualPoints:
+    """Voxel representatives and the index map back to the original points.
+
+    Parameters
+    ----------
+    centres : (m, 3) float64, metres
+        ``round(X / size) * size`` per occupied voxel, ordered by voxel key.
+    inverse : (n,) int64
+        For each original point, the index of its virtual point.
+    counts : (m,) int64
+        Number of original points per virtual point.
+    size : float, metres
+    offset : (3,) float64
+        Offset of the local frame of the originals (centres are local).
+    """
+
+    centres: np.ndarray
+    inverse: np.ndarray
+    counts: np.ndarray
+    size: float
+    offset: np.ndarray
+
+    def __len__(self) -> int:
+        return len(self.centres)
+
+    def members(self, i: int) -> np.ndarray:
+        """Indices of the original points represented by virtual point ``i``."""
+        return np.flatnonzero(self.inverse == i)
+
+    def members_of(self, selected: np.ndarray) -> np.ndarray:
+        """Indices of the original points of a set of virtual points (mask or indices)."""
+        sel = np.zeros(len(self.centres), dtype=bool)
+        sel[np.asarray(selected)] = True
+        return np.flatnonzero(sel[self.inverse])
+
+
+def _check_size(size: float) -> float:
+    if not (size > 0 and np.isfinite(size)):
+        raise InvalidParameter(f"virtual point size must be a positive number of metres, got {size}")
+    return float(size)
+
+
+def virtual_points(xyz: np.ndarray, size: float, offset: np.ndarray | None = None) -> VirtualPoints:
+    """Virtual points of an in-memory cloud.
+
+    Parameters
+    ----------
+    xyz : (n, 3) float64, metres (local)
+    size : float, metres
+        Voxel size ``s``.
+    """
+    size = _check_size(size)
+    xyz = np.asarray(xyz, dtype=np.float64)
+    if xyz.ndim != 2 or xyz.shape[1] != 3:
+        raise InvalidPointCloud(f"expected points of shape (n, 3), got {xyz.shape}")
+    keys = np.round(xyz / size).astype(np.int64)
+    try:
+        packed, inverse, counts = np.unique(_pack(keys), return_inverse=True, return_counts=True)
+        uniq = _unpack(packed)
+    except InvalidParameter:  # huge extent: fall back to the slower row-wise unique
+        uniq, inverse, counts = np.unique(keys, axis=0, return_inverse=True, return_counts=True)
+    return VirtualPoints(uniq * size, inverse.reshape(-1).astype(np.int64), counts.astype(np.int64),
+                         size, np.zeros(3) if offset is None else np.asarray(offset, dtype=np.float64))
+
+
+def _pack(keys: np.ndarray) -> np.ndarray:
+    # 21 bits per axis -> one int64 key: np.unique on 1-D is far faster than on rows.
+    k = keys + (1 << 20)
+    if (k < 0).any() or (k >= (1 << 21)).any():
+        raise InvalidParameter("cloud spans more than 2^21 voxels along an axis; use a larger voxel size")
+    return (k[:, 0] << 42) | (k[:, 1] << 21) | k[:, 2]
+
+
+def _unpack(packed: np.ndarray) -> np.ndarray:
+    mask = (1 << 21) - 1
+    return np.stack([(packed >> 42) & mask, (packed >> 21) & mask, packed & mask], 1) - (1 << 20)
+
+
+def virtual_points_from_file(path: str | os.PathLike, size: float, chunk_size: int = 2_000_000,
+                             progress=None) -> VirtualPoints:
+    """Virtual points of a file, read in chunks (LAS/LAZ streamed).
+
+    Peak memory is about the per-point index (8 bytes/point) plus one chunk plus the
+    unique voxels, i.e. well under the 24 bytes/point of the raw xyz.
+    """
+    from pcrecon import io
+    from pcrecon.progress import report
+
+    size = _check_size(size)
+    uniq = np.zeros(0, dtype=np.int64)
+    chunk_keys: list[np.ndarray] = []
+    offset = None
+    total = None
+    n = 0
+    for cloud in io.iter_chunks(path, chunk_size):
+        if offset is None:
+            offset = cloud.offset
+        packed = _pack(np.round(cloud.xyz / size).astype(np.int64))
+        chunk_keys.append(packed)
+        uniq = np.union1d(uniq, np.unique(packed))
+        n += len(cloud)
+        report(progress, f"virtual points: {n:,} points read", 0.0)
+    if offset is None:
+        raise InvalidPointCloud(f"{path}: the file holds no points")
+    inverse = np.empty(n, dtype=np.int64)
+    counts = np.zeros(len(uniq), dtype=np.int64)
+    start = 0
+    for packed in chunk_keys:
+        idx = np.searchsorted(uniq, packed)
+        inverse[start:start + len(packed)] = idx
+        counts += np.bincount(idx, minlength=len(uniq))
+        start += len(packed)
+    del chunk_keys
+    return VirtualPoints(_unpack(uniq) * size, inverse, counts, size, offset)
