@@ -24,7 +24,6 @@ from __future__ import annotations
 
 import csv
 import json
-import math
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Iterable, Sequence
@@ -362,4 +361,4 @@ def polygon_area(xy: np.ndarray) -> float:
 
 
 __all__ = ["Footprint", "FootprintSet", "read_footprints", "make_footprints", "repair_polygon",
-           "write_geojson", "polygon_area", "MIN_AREA", "math"]
+           "write_geojson", "polygon_area", "MIN_AREA"]

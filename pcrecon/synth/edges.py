@@ -1,0 +1,311 @@
+"""Ground-truth scenes for the line-frame (edges) method, seed 000.
+
+Scenes are unions of solid axis-aligned boxes (slabs, wall pieces around the
+openings, door leaves, beams, pillars) around an empty room; they are scanned by
+a terrestrial-laser-scanner model (a regular azimuth/elevation grid of rays from
+one or more stations, nearest-hit raycasting, range noise, a few outliers).
+Because every solid is a box, the true edges are exact: the creases of the
+union's boundary found on the rectilinear grid of all box coordinates
+(:func:`box_union_edges`).  An edge counts as ground truth when the scan saw it
+(:func:`observed_edges`): only what a scan contains can be asked of a method.
+
+The cases mirror the paper's (Table 1): (A) a room wall with one open and one
+closed door, (B) a wall with three windows of different sizes and a beam, (C) a
+wall with two doors and a pillar between them, plus a full room with openings
+on three walls, a beam and a free-standing pillar.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from pcrecon.cloud import PointCloud
+from pcrecon.errors import InvalidParameter
+
+#: wall and slab thickness of every scene, metres
+THICKNESS = 0.2
+
+
+@dataclass(frozen=True, eq=False)
+class BoxScene:
+    """A room made of solid boxes, with its scanner stations.
+
+    Parameters
+    ----------
+    name : str
+    boxes : (b, 2, 3) float64, metres
+        ``boxes[i] = [lo, hi]`` of each solid box.
+    scanners : (s, 3) float64, metres
+        Scanner stations (all inside the empty room).
+    room : (2, 3) float64, metres
+        Interior of the room ``[lo, hi]``.
+    """
+
+    name: str
+    boxes: np.ndarray
+    scanners: np.ndarray
+    room: np.ndarray
+
+
+def _room_shell(size, openings=()):
+    """Boxes of floor, ceiling and four walls of a room ``[0, L] x [0, W] x [0, H]``.
+
+    ``openings`` is a list of ``(wall, u0, u1, z0, z1)`` cut through a wall, where
+    wall is one of ``"y0", "y1", "x0", "x1"`` and ``u`` runs along the wall (x for
+    the y walls, y for the x walls).
+    """
+    L, W, H = size
+    t = THICKNESS
+    boxes = [
+        [[-t, -t, -t], [L + t, W + t, 0.0]],  # floor slab
+        [[-t, -t, H], [L + t, W + t, H + t]],  # ceiling slab
+    ]
+    walls = {
+        "y0": ("x", (0.0, L), (-t, 0.0)),
+        "y1": ("x", (0.0, L), (W, W + t)),
+        "x0": ("y", (-t, W + t), (-t, 0.0)),
+        "x1": ("y", (-t, W + t), (L, L + t)),
+    }
+    for name, (axis, (a0, a1), (n0, n1)) in walls.items():
+        cuts = sorted((o[1], o[2], o[3], o[4]) for o in openings if o[0] == name)
+        # split the wall into vertical strips at every opening's sides, then each
+        # strip into the pieces below and above the openings that cross it
+        us = sorted({a0, a1, *[c[0] for c in cuts], *[c[1] for c in cuts]})
+        for u0, u1 in zip(us[:-1], us[1:]):
+            mid = 0.5 * (u0 + u1)
+            zs = [0.0]
+            for c in cuts:
+                if c[0] < mid < c[1]:
+                    zs += [c[2], c[3]]
+            zs.append(H)
+            for z0, z1 in zip(zs[0::2], zs[1::2]):
+                if z1 - z0 <= 1e-9:
+                    continue
+                if axis == "x":
+                    boxes.append([[u0, n0, z0], [u1, n1, z1]])
+                else:
+                    boxes.append([[n0, u0, z0], [n1, u1, z1]])
+    return boxes
+
+
+def case_a() -> BoxScene:
+    """(A) room wall with one open door and one closed door (leaf recessed 12 cm)."""
+    L, W, H = 5.0, 4.0, 2.7
+    boxes = _room_shell((L, W, H), [("y1", 1.0, 1.9, 0.0, 2.1), ("y1", 3.2, 4.1, 0.0, 2.1)])
+    boxes.append([[3.2, W + 0.12, 0.0], [4.1, W + 0.16, 2.1]])  # closed door leaf
+    scanners = [[1.6, 1.5, 1.5], [3.5, 1.1, 1.6]]
+    return BoxScene("A", np.array(boxes, float), np.array(scanners, float),
+                    np.array([[0, 0, 0], [L, W, H]], float))
+
+
+def case_b() -> BoxScene:
+    """(B) wall with three windows of different sizes and a beam across the room."""
+    L, W, H = 6.0, 4.5, 3.0
+    boxes = _room_shell((L, W, H), [("y1", 0.6, 1.4, 0.9, 2.1), ("y1", 2.2, 3.8, 1.0, 2.3),
+                                    ("y1", 4.5, 5.3, 1.3, 1.9)])
+    boxes.append([[0.0, W - 1.6, H - 0.45], [L, W - 1.3, H]])  # beam under the ceiling
+    scanners = [[1.8, 1.4, 1.5], [4.3, 1.2, 1.5]]
+    return BoxScene("B", np.array(boxes, float), np.array(scanners, float),
+                    np.array([[0, 0, 0], [L, W, H]], float))
+
+
+def case_c() -> BoxScene:
+    """(C) wall with an open and a closed door and a pillar between them."""
+    L, W, H = 5.5, 4.0, 2.7
+    boxes = _room_shell((L, W, H), [("y1", 0.8, 1.7, 0.0, 2.1), ("y1", 3.8, 4.7, 0.0, 2.1)])
+    boxes.append([[3.8, W + 0.12, 0.0], [4.7, W + 0.16, 2.1]])  # closed door leaf
+    boxes.append([[2.5, W - 0.4, 0.0], [3.0, W, H]])  # pillar against the wall
+    scanners = [[1.5, 1.4, 1.5], [4.0, 1.2, 1.5]]
+    return BoxScene("C", np.array(boxes, float), np.array(scanners, float),
+                    np.array([[0, 0, 0], [L, W, H]], float))
+
+
+def full_room() -> BoxScene:
+    """A full room: closed door, open door and window on three walls, beam, free pillar."""
+    L, W, H = 6.0, 5.0, 2.8
+    boxes = _room_shell((L, W, H), [("y0", 1.0, 1.9, 0.0, 2.1), ("y1", 3.6, 4.5, 0.0, 2.1),
+                                    ("x1", 1.5, 3.0, 0.9, 2.0)])
+    boxes.append([[1.0, -0.16, 0.0], [1.9, -0.12, 2.1]])  # closed door leaf
+    boxes.append([[2.8, 0.0, H - 0.4], [3.1, W, H]])  # beam along y
+    boxes.append([[1.6, 3.2, 0.0], [2.0, 3.6, H]])  # free-standing pillar
+    scanners = [[4.2, 1.6, 1.5], [1.5, 1.3, 1.6], [4.0, 3.7, 1.5]]
+    return BoxScene("room", np.array(boxes, float), np.array(scanners, float),
+                    np.array([[0, 0, 0], [L, W, H]], float))
+
+
+CASES = {"A": case_a, "B": case_b, "C": case_c, "room": full_room}
+
+
+# --------------------------------------------------------------------- scanning
+def _ray_boxes(origin: np.ndarray, dirs: np.ndarray, boxes: np.ndarray) -> np.ndarray:
+    """Distance along each unit ray to the nearest box entry (inf when none), (r,)."""
+    with np.errstate(divide="ignore", invalid="ignore"):
+        inv = 1.0 / np.where(np.abs(dirs) < 1e-12, 1e-12, dirs)
+    best = np.full(len(dirs), np.inf)
+    for lo, hi in boxes:
+        t0 = (lo - origin) * inv
+        t1 = (hi - origin) * inv
+        tn = np.minimum(t0, t1).max(axis=1)
+        tf = np.maximum(t0, t1).min(axis=1)
+        hit = (tn <= tf) & (tn > 1e-6)
+        best = np.where(hit & (tn < best), tn, best)
+    return best
+
+
+def scan(
+    scene: BoxScene,
+    n_points: int = 200_000,
+    *,
+    range_noise: float = 0.002,
+    outlier_fraction: float = 0.001,
+    elevation: tuple[float, float] = (-65.0, 89.0),
+    seed: int = 0,
+) -> PointCloud:
+    """Terrestrial-laser-scan the scene from each of its stations.
+
+    Parameters
+    ----------
+    scene : BoxScene
+    n_points : int
+        Approximate number of returned points over all stations.
+    range_noise : float, metres
+        Standard deviation of the Gaussian range error.
+    outlier_fraction : float
+        Fraction of extra points scattered uniformly in the room (for SOR to remove).
+    elevation : (float, float), degrees
+        Vertical field of view of the scanner.
+    seed : int
+
+    Returns
+    -------
+    PointCloud
+        With attribute ``scan_index`` (int32, station of each point).
+    """
+    if n_points < 1000:
+        raise InvalidParameter(f"n_points must be at least 1000, got {n_points}")
+    rng = np.random.default_rng(seed)
+    n_st = len(scene.scanners)
+    per = n_points / n_st
+    el0, el1 = np.radians(elevation)
+    # a regular angular grid, as a TLS does; the step gives about `per` rays
+    step = np.sqrt(2 * np.pi * (el1 - el0) / per)
+    pts, idx = [], []
+    for s, origin in enumerate(scene.scanners):
+        az = np.arange(0.0, 2 * np.pi, step) + rng.uniform(0, step)
+        el = np.arange(el0, el1, step)
+        A, E = np.meshgrid(az, el, indexing="ij")
+        A, E = A.ravel(), E.ravel()
+        d = np.stack([np.cos(E) * np.cos(A), np.cos(E) * np.sin(A), np.sin(E)], axis=1)
+        t = _ray_boxes(origin, d, scene.boxes)
+        ok = np.isfinite(t)
+        r = t[ok] + rng.normal(0.0, range_noise, ok.sum())
+        pts.append(origin + d[ok] * r[:, None])
+        idx.append(np.full(ok.sum(), s, np.int32))
+    xyz = np.concatenate(pts)
+    sidx = np.concatenate(idx)
+    n_out = int(round(outlier_fraction * len(xyz)))
+    if n_out:
+        lo, hi = scene.room
+        xyz = np.concatenate([xyz, rng.uniform(lo, hi, (n_out, 3))])
+        sidx = np.concatenate([sidx, rng.integers(0, n_st, n_out).astype(np.int32)])
+    return PointCloud(xyz, attributes={"scan_index": sidx}, source=f"synth:edges:{scene.name}")
+
+
+# ----------------------------------------------------------------- ground truth
+def box_union_edges(boxes: np.ndarray) -> np.ndarray:
+    """Crease edges of the boundary of a union of axis-aligned boxes.
+
+    On the rectilinear grid of all box coordinates, a grid edge is a crease when
+    the four cells around it are not a flat configuration (1 or 3 solid, or 2
+    diagonal); consecutive crease grid edges along a line are merged.
+
+    Parameters
+    ----------
+    boxes : (b, 2, 3) float64, metres
+
+    Returns
+    -------
+    (m, 2, 3) float64
+        Segment endpoints, metres, in a stable order.
+    """
+    boxes = np.asarray(boxes, float)
+    g = [np.unique(boxes[:, :, a]) for a in range(3)]
+    solid = np.zeros([len(c) - 1 for c in g], bool)
+    for lo, hi in boxes:
+        i0 = [int(np.searchsorted(g[a], lo[a])) for a in range(3)]
+        i1 = [int(np.searchsorted(g[a], hi[a])) for a in range(3)]
+        solid[i0[0]:i1[0], i0[1]:i1[1], i0[2]:i1[2]] = True
+    pad = np.pad(solid, 1)  # cell (i, j, k) is pad[i+1, j+1, k+1]
+    out = []
+    for a in range(3):
+        b, c = [x for x in range(3) if x != a]
+        # move axis a first: p[i, j, k] with i along a, j along b, k along c
+        p = np.moveaxis(pad, (a, b, c), (0, 1, 2))[1:-1]
+        # grid line (j, k) of axes b, c sits between cells j-1, j and k-1, k (padded j, j+1)
+        c00, c10 = p[:, :-1, :-1], p[:, 1:, :-1]
+        c01, c11 = p[:, :-1, 1:], p[:, 1:, 1:]
+        cnt = c00.astype(int) + c10 + c01 + c11
+        diag = (cnt == 2) & (c00 == c11)
+        crease = (cnt == 1) | (cnt == 3) | diag
+        n_i, n_j, n_k = crease.shape
+        for j in range(n_j):
+            for k in range(n_k):
+                col = crease[:, j, k]
+                if not col.any():
+                    continue
+                d = np.diff(np.concatenate([[0], col.astype(int), [0]]))
+                for s, e in zip(np.flatnonzero(d == 1), np.flatnonzero(d == -1)):
+                    p0 = np.zeros(3)
+                    p1 = np.zeros(3)
+                    p0[a], p1[a] = g[a][s], g[a][e]
+                    p0[b] = p1[b] = g[b][j]
+                    p0[c] = p1[c] = g[c][k]
+                    out.append([p0, p1])
+    return np.array(out, float).reshape(-1, 2, 3)
+
+
+def observed_edges(
+    edges: np.ndarray,
+    xyz: np.ndarray,
+    *,
+    radius: float = 0.04,
+    step: float = 0.02,
+    min_fraction: float = 0.5,
+    min_length: float = 0.3,
+) -> np.ndarray:
+    """Edges the scan saw: at least ``min_fraction`` of their length has a point within ``radius``.
+
+    Parameters
+    ----------
+    edges : (m, 2, 3) float64, metres
+    xyz : (n, 3) float64, metres
+    radius, step : float, metres
+    min_fraction : float
+    min_length : float, metres
+        Shorter edges are not evaluated (a wall's thickness, a leaf's recess).
+
+    Returns
+    -------
+    (k, 2, 3) float64
+    """
+    from scipy.spatial import cKDTree
+
+    tree = cKDTree(xyz)
+    keep = []
+    for e in edges:
+        length = float(np.linalg.norm(e[1] - e[0]))
+        if length < min_length:
+            keep.append(False)
+            continue
+        m = max(2, int(np.ceil(length / step)) + 1)
+        s = e[0] + np.linspace(0, 1, m)[:, None] * (e[1] - e[0])
+        d, _ = tree.query(s, k=1, distance_upper_bound=radius)
+        keep.append(bool(np.mean(np.isfinite(d)) >= min_fraction))
+    return edges[np.asarray(keep, bool)] if len(edges) else edges
+
+
+def ground_truth(scene: BoxScene, cloud: PointCloud, min_length: float = 0.3) -> np.ndarray:
+    """Observed true edges of ``scene`` in ``cloud``, (k, 2, 3) float64 metres."""
+    return observed_edges(box_union_edges(scene.boxes), np.asarray(cloud.xyz), min_length=min_length)

@@ -1,0 +1,265 @@
+"""Triangle scenes for the scan simulator.
+
+A :class:`Scene` is a tuple of named, classified triangle meshes
+(:class:`SceneObject`) in a small *scene frame* (metres, Z up), the scanner
+stations in that frame, and a rigid transform (rotation about Z, then a
+translation, possibly UTM-scale) that places the scene in the world.  Ray casting
+always happens in the small scene frame (Open3D works in float32); the scanner
+moves the points to the world in float64 afterwards, so millimetres survive any
+translation.
+
+Anyone can build a scene from their own meshes (steel members, scaffold tubes,
+façades) with :func:`scene_from_meshes` or by constructing :class:`SceneObject`
+directly, and scan it with :func:`pcrecon.synth.scanner.simulate`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Iterable, Sequence
+
+import numpy as np
+
+from pcrecon.errors import InvalidParameter
+
+#: object kinds used by the Manhattan scenes (any other string is allowed too).
+OBJECT_KINDS = {
+    "wall": "room side of a wall (vertical interior face of the shell)",
+    "floor": "floor of the interior (upward horizontal interior face)",
+    "ceiling": "ceiling of the interior (downward horizontal interior face)",
+    "reveal": "jambs, sill and lintel inside an opening cut through a wall",
+    "facade": "outside faces of the shell (outer wall faces, roof, slab underside)",
+    "door_leaf": "a closed door leaf sitting in its opening",
+    "clutter": "furniture: desks, cabinets, partitions",
+    "ground": "terrain outside the building",
+    "exterior": "other buildings and trees outside",
+}
+
+
+@dataclass(frozen=True, eq=False)
+class SceneObject:
+    """One named triangle mesh of a scene.
+
+    Parameters
+    ----------
+    name : str
+        Unique, human readable (``"clutter:desk:0"``, ``"door_leaf:1"``, ``"IfcWall:2O2Fr$t4X7Z..."``).
+    kind : str
+        Class of the object (see :data:`OBJECT_KINDS`; free text allowed).
+    vertices : (v, 3) float64, metres, scene frame
+    triangles : (t, 3) int64
+    rgb : (3,) float, in [0, 1]
+        Colour returned for points on this object.
+    reflectance : float in (0, 1]
+        Scales the simulated intensity.
+    """
+
+    name: str
+    kind: str
+    vertices: np.ndarray
+    triangles: np.ndarray
+    rgb: tuple = (0.7, 0.7, 0.7)
+    reflectance: float = 0.6
+
+    def __post_init__(self) -> None:
+        v = np.asarray(self.vertices, dtype=np.float64).reshape(-1, 3)
+        t = np.asarray(self.triangles, dtype=np.int64).reshape(-1, 3)
+        if len(t) and (t.min() < 0 or t.max() >= len(v)):
+            raise InvalidParameter(
+                f"scene object {self.name!r}: triangle indices must be in [0, {len(v)}), "
+                f"got [{t.min()}, {t.max()}]"
+            )
+        object.__setattr__(self, "vertices", v)
+        object.__setattr__(self, "triangles", t)
+        object.__setattr__(self, "rgb", tuple(float(c) for c in self.rgb))
+
+
+@dataclass(frozen=True, eq=False)
+class Scene:
+    """Objects, stations and placement of a scene.
+
+    Parameters
+    ----------
+    objects : tuple of SceneObject
+        Object ``i`` is reported as ``object_id == i`` on the scanned points.
+    stations : (k, 3) float64, metres, scene frame
+        Default scanner positions (optical centre).
+    rotation : float, radians
+        Rotation about Z (about the scene-frame origin) from scene frame to world.
+    translation : (3,) float64, metres
+        World position of the scene-frame origin: ``world = Rz(rotation) @ p + translation``.
+    name : str
+    spec : object or None
+        The Manhattan specification the scene was built from
+        (:class:`pcrecon.synth.scenes.ManhattanSpec`), used for the ground truth.
+    default_step_deg : float
+        Angular step of the default scan (degrees), chosen so a default scan has
+        roughly 0.3-1.5 M points.
+    """
+
+    objects: tuple
+    stations: np.ndarray
+    rotation: float = 0.0
+    translation: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    name: str = "scene"
+    spec: object = None
+    default_step_deg: float = 0.3
+
+    def __post_init__(self) -> None:
+        st = np.asarray(self.stations, dtype=np.float64).reshape(-1, 3)
+        tr = np.asarray(self.translation, dtype=np.float64).reshape(3)
+        object.__setattr__(self, "stations", st)
+        object.__setattr__(self, "translation", tr)
+        object.__setattr__(self, "objects", tuple(self.objects))
+        names = [o.name for o in self.objects]
+        if len(set(names)) != len(names):
+            dup = sorted({n for n in names if names.count(n) > 1})
+            raise InvalidParameter(f"scene object names must be unique, duplicated: {dup[:5]}")
+
+    # ---------------------------------------------------------------- frames
+    @property
+    def offset(self) -> np.ndarray:
+        """Offset of the local frame of the scanned cloud (whole metres, or zeros).
+
+        When the translation is UTM-scale (any component above 10 km) the
+        cloud is stored relative to ``floor(translation)``, like
+        :meth:`pcrecon.cloud.PointCloud.from_global`, so that local coordinates stay small.
+        """
+        if np.abs(self.translation).max() > 1e4:
+            return np.floor(self.translation)
+        return np.zeros(3)
+
+    def to_local(self, p: np.ndarray) -> np.ndarray:
+        """Scene-frame points (..., 3) to the local frame of the scanned cloud (float64)."""
+        p = np.asarray(p, dtype=np.float64)
+        c, s = np.cos(self.rotation), np.sin(self.rotation)
+        x = c * p[..., 0] - s * p[..., 1]
+        y = s * p[..., 0] + c * p[..., 1]
+        shift = self.translation - self.offset  # exact: offset is whole metres
+        return np.stack([x + shift[0], y + shift[1], p[..., 2] + shift[2]], axis=-1)
+
+    def to_scene(self, q: np.ndarray) -> np.ndarray:
+        """Inverse of :meth:`to_local`."""
+        q = np.asarray(q, dtype=np.float64)
+        shift = self.translation - self.offset
+        x, y, z = q[..., 0] - shift[0], q[..., 1] - shift[1], q[..., 2] - shift[2]
+        c, s = np.cos(self.rotation), np.sin(self.rotation)
+        return np.stack([c * x + s * y, -s * x + c * y, z], axis=-1)
+
+    def kinds(self) -> np.ndarray:
+        """Kind of each object, (len(objects),) str; index it with a cloud's ``object_id``."""
+        return np.array([o.kind for o in self.objects], dtype=object)
+
+    def object_table(self) -> list[dict]:
+        """``[{"id", "name", "kind"}, ...]`` in object-id order."""
+        return [{"id": i, "name": o.name, "kind": o.kind} for i, o in enumerate(self.objects)]
+
+    def with_stations(self, stations: np.ndarray) -> "Scene":
+        """Same scene, other default stations (scene frame)."""
+        return Scene(self.objects, stations, self.rotation, self.translation, self.name,
+                     self.spec, self.default_step_deg)
+
+    def placed(self, rotation: float, translation: Sequence[float]) -> "Scene":
+        """Same scene placed with another rotation (radians) and translation."""
+        return Scene(self.objects, self.stations, float(rotation), np.asarray(translation, float),
+                     self.name, self.spec, self.default_step_deg)
+
+
+# ------------------------------------------------------------------ meshes
+def box_mesh(lo: Sequence[float], hi: Sequence[float]) -> tuple[np.ndarray, np.ndarray]:
+    """Closed axis-aligned box, outward-facing triangles.
+
+    Returns
+    -------
+    vertices : (8, 3) float64
+    triangles : (12, 3) int64
+    """
+    lo = np.asarray(lo, float)
+    hi = np.asarray(hi, float)
+    v = np.array([[hi[0] if i & 1 else lo[0], hi[1] if i & 2 else lo[1], hi[2] if i & 4 else lo[2]]
+                  for i in range(8)])
+    t = np.array([
+        [0, 2, 1], [1, 2, 3],  # -z
+        [4, 5, 6], [5, 7, 6],  # +z
+        [0, 1, 4], [1, 5, 4],  # -y
+        [2, 6, 3], [3, 6, 7],  # +y
+        [0, 4, 2], [2, 4, 6],  # -x
+        [1, 3, 5], [3, 7, 5],  # +x
+    ], dtype=np.int64)
+    return v, t
+
+
+def cylinder_mesh(center_bottom: Sequence[float], radius: float, height: float,
+                  segments: int = 24) -> tuple[np.ndarray, np.ndarray]:
+    """Closed vertical cylinder (prism with ``segments`` sides)."""
+    cx, cy, cz = (float(c) for c in center_bottom)
+    a = np.linspace(0.0, 2 * np.pi, segments, endpoint=False)
+    ring = np.stack([cx + radius * np.cos(a), cy + radius * np.sin(a)], axis=1)
+    bottom = np.column_stack([ring, np.full(segments, cz)])
+    top = np.column_stack([ring, np.full(segments, cz + height)])
+    v = np.vstack([bottom, top, [[cx, cy, cz]], [[cx, cy, cz + height]]])
+    tris = []
+    cb, ct = 2 * segments, 2 * segments + 1
+    for i in range(segments):
+        j = (i + 1) % segments
+        tris += [[i, j, segments + j], [i, segments + j, segments + i],
+                 [cb, j, i], [ct, segments + i, segments + j]]
+    return v, np.asarray(tris, dtype=np.int64)
+
+
+def quad_mesh(corners: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Planar quadrilateral from 4 corners (in order), two triangles."""
+    return np.asarray(corners, float).reshape(4, 3), np.array([[0, 1, 2], [0, 2, 3]], np.int64)
+
+
+def merge_meshes(parts: Iterable[tuple[np.ndarray, np.ndarray]]) -> tuple[np.ndarray, np.ndarray]:
+    """Concatenate several (vertices, triangles) meshes into one."""
+    vs, ts, n = [], [], 0
+    for v, t in parts:
+        vs.append(np.asarray(v, float))
+        ts.append(np.asarray(t, np.int64) + n)
+        n += len(v)
+    if not vs:
+        return np.zeros((0, 3)), np.zeros((0, 3), np.int64)
+    return np.vstack(vs), np.vstack(ts)
+
+
+def manifold_boxes(boxes: Iterable[tuple[Sequence[float], Sequence[float]]]):
+    """Union of axis-aligned boxes as a :class:`manifold3d.Manifold`."""
+    import manifold3d as m3d
+
+    parts = []
+    for lo, hi in boxes:
+        lo = np.asarray(lo, float)
+        size = np.asarray(hi, float) - lo
+        if np.any(size <= 0):
+            raise InvalidParameter(f"box must have lo < hi on every axis, got lo={lo}, hi={lo + size}")
+        parts.append(m3d.Manifold.cube(size.tolist()).translate(lo.tolist()))
+    if not parts:
+        return m3d.Manifold()
+    return m3d.Manifold.batch_boolean(parts, m3d.OpType.Add)
+
+
+def manifold_to_mesh(solid) -> tuple[np.ndarray, np.ndarray]:
+    """Triangles of a manifold3d solid, (v, 3) float64 and (t, 3) int64."""
+    mesh = solid.to_mesh64()
+    v = np.asarray(mesh.vert_properties, dtype=np.float64)[:, :3]
+    t = np.asarray(mesh.tri_verts, dtype=np.int64).reshape(-1, 3)
+    return v, t
+
+
+def scene_from_meshes(meshes: Sequence[tuple], stations: np.ndarray, *, rotation: float = 0.0,
+                      translation: Sequence[float] = (0.0, 0.0, 0.0), name: str = "scene",
+                      default_step_deg: float = 0.3) -> Scene:
+    """Build a :class:`Scene` from ``(name, kind, vertices, triangles[, rgb[, reflectance]])`` tuples.
+
+    Parameters
+    ----------
+    meshes : sequence of tuples
+        Each ``(name, kind, vertices (v,3), triangles (t,3))`` with optional rgb and reflectance.
+    stations : (k, 3) float64, scene frame
+    rotation, translation : placement in the world (see :class:`Scene`).
+    """
+    objs = [SceneObject(*m) for m in meshes]
+    return Scene(tuple(objs), stations, rotation, np.asarray(translation, float), name,
+                 None, default_step_deg)
