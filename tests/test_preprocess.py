@@ -1,0 +1,55 @@
+"""Spacing, outlier removal, voxel down-sampling and crops on exact inputs."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from pcrecon import preprocess as pp
+from pcrecon.errors import InvalidParameter
+
+
+def grid(step=0.01, n=60):
+    u, v = np.meshgrid(np.arange(n) * step, np.arange(n) * step)
+    return np.c_[u.ravel(), v.ravel(), np.zeros(u.size)]
+
+
+def test_spacing_of_a_regular_grid_is_its_step():
+    assert pp.estimate_spacing(grid(0.01)) == pytest.approx(0.01, rel=1e-9)
+
+
+def test_spacing_ignores_exact_duplicates():
+    g = grid(0.02)
+    assert pp.estimate_spacing(np.r_[g, g]) == pytest.approx(0.02, rel=1e-9)
+
+
+def test_outlier_filter_removes_isolated_points_and_keeps_the_surface(rng):
+    g = grid(0.01)
+    far = rng.uniform(5, 6, (20, 3))
+    keep = pp.statistical_outlier_mask(np.r_[g, far], k=8, std_ratio=2.0)
+    assert keep[: len(g)].mean() > 0.99
+    assert not keep[len(g):].any()
+
+
+def test_voxel_downsample_gives_centroids_per_voxel():
+    pts = np.array([[0.01, 0.01, 0.01], [0.03, 0.03, 0.03], [0.11, 0.0, 0.0]])
+    cent, inv = pp.voxel_downsample(pts, 0.1)
+    np.testing.assert_allclose(cent, [[0.02, 0.02, 0.02], [0.11, 0.0, 0.0]])
+    np.testing.assert_array_equal(inv, [0, 0, 1])
+
+
+def test_voxel_size_must_be_positive():
+    with pytest.raises(InvalidParameter, match="voxel size"):
+        pp.voxel_downsample(grid(), 0.0)
+
+
+def test_box_crop_with_open_sides():
+    pts = np.array([[0, 0, 0], [1, 1, 1], [2, 2, 5.0]])
+    np.testing.assert_array_equal(pp.crop_box_mask(pts, [0.5, 0.5, None], [None, None, 2]), [False, True, False])
+
+
+def test_polygon_crop_keeps_points_inside_an_l_shape():
+    L = np.array([[0, 0], [2, 0], [2, 1], [1, 1], [1, 2], [0, 2]], float)
+    pts = np.array([[0.5, 0.5, 0], [1.5, 0.5, 0], [1.5, 1.5, 0], [0.5, 1.5, 3]], float)
+    np.testing.assert_array_equal(pp.crop_polygon_mask(pts, L), [True, True, False, True])
+    np.testing.assert_array_equal(pp.crop_polygon_mask(pts, L, z_range=(-1, 1)), [True, True, False, False])

@@ -1,0 +1,31 @@
+"""Virtual points (seed 001 eq. 1) in memory and streamed from files."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from pcrecon import io
+from pcrecon.cloud import PointCloud
+from pcrecon.voxel import virtual_points, virtual_points_from_file
+
+
+def test_virtual_point_is_the_rounded_voxel_centre_and_keeps_its_members():
+    pts = np.array([[0.04, 0.0, 0.0], [0.06, 0.0, 0.0], [0.14, 0.0, 0.0], [-0.04, 0.0, 0.0]])
+    vp = virtual_points(pts, 0.1)
+    np.testing.assert_allclose(vp.centres, [[0.0, 0, 0], [0.1, 0, 0]])
+    np.testing.assert_array_equal(vp.counts, [2, 2])
+    np.testing.assert_array_equal(vp.members(0), [0, 3])
+    np.testing.assert_array_equal(vp.members_of([1]), [1, 2])
+
+
+def test_streamed_virtual_points_equal_the_in_memory_ones(tmp_path, rng):
+    xyz = rng.uniform(-3, 3, (20000, 3)).round(4)
+    cloud = PointCloud.from_global(xyz + [512000.0, 5400000.0, 30.0])
+    path = io.write(tmp_path / "c.laz", cloud)
+    back = io.read(path)
+    mem = virtual_points(back.xyz, 0.25)
+    streamed = virtual_points_from_file(path, 0.25, chunk_size=3000)
+    np.testing.assert_allclose(streamed.centres, mem.centres)
+    np.testing.assert_array_equal(streamed.inverse, mem.inverse)
+    np.testing.assert_array_equal(streamed.counts, mem.counts)
+    np.testing.assert_allclose(streamed.offset, back.offset)
