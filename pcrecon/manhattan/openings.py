@@ -1,0 +1,561 @@
+"""Wall openings (doors and windows) from wall points (seed 001, section 2.4.2).
+
+The method of the paper, per vertical face of the interior solid:
+
+1. wall points = points in a buffer zone around the face (paper: 20 cm);
+2. project them to the wall's 2D frame (s along the wall, t up) on a grid
+   (paper: 2-2.5 cm) and build the *inverse* binary image (empty pixel = 1)
+   inside the wall outline;
+3. connected components of the empty pixels (OpenCV), small ones dropped;
+4. rectangularity test on the row and column histograms of each component
+   (enough rows/columns must exceed half of the histogram peak);
+5. the four sides refined, corners from their intersections, back to 3D;
+6. only openings inside the wall outline are kept (this drops the duplicates
+   that protruding frames create on neighbouring faces).
+
+What a product needs beyond the paper, and how it is done here:
+
+* **Automatic parameters.**  The wall surface offset and its noise are measured
+  per wall (robust mode + MAD of the point-to-face distances), the surface
+  tolerance follows from the noise, the grid from the point spacing on the
+  wall (it must exceed the largest gap between neighbouring points, or a
+  solid wall looks porous).  Every value used is returned.
+* **Asymmetric buffer.**  In front of the face (room side) the buffer is the
+  paper's 20 cm: clutter standing against the wall (radiators, shelves) then
+  counts as "wall" instead of leaving a hole-shaped shadow.  Behind the face
+  it is only a few cm (``closed_leaf_depth``): a closed door leaf sits within a
+  few cm of the wall plane and fills its doorway (closed doors are wall), while
+  what the scanner sees *through* an opening (the next room, the outdoors, the
+  far part of the reveals) does not fill it.
+* **Holes versus occlusion shadows.**  Clutter (a cabinet, a partition) in front
+  of a wall leaves an empty, often rectangular region on the wall image that
+  reaches the floor like a door.  A real opening is pierced: the scanner sees
+  *through* it, so there are points behind the wall surface inside its
+  footprint (the reveals of the thick wall, the floor and walls of the next
+  room, the outdoors).  Behind an occlusion shadow the wall is solid and
+  nothing is measured beyond it.  A candidate is kept only if enough of its
+  footprint (dilated by two pixels, so reveals that project onto its border
+  count) holds points between ``surface_tol`` and ``behind_depth`` behind the
+  wall surface.
+* **Precise sides.**  The pixel outline is only a starting value: each side is
+  re-estimated from the ORIGINAL wall-surface points bordering it (per bin
+  along the side, the last point before the hole; median over bins; corrected
+  for the expected gap of a point sample of the measured density), so corners
+  reach about 1 cm instead of a pixel.  Manhattan openings in vertical walls
+  have two vertical and two horizontal sides, so the "Hough" line fit of the
+  paper reduces to one offset per side.
+* **Coplanar faces.**  The reconstruction may split one wall plane into several
+  face rectangles (ceiling steps); they are processed as one image whose
+  outline is the union of the rectangles, so a door across a split is found
+  once.
+
+Doors reach the floor (the nearest floor :class:`~pcrecon.model.Level` or the
+bottom of the face), windows do not.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from pcrecon.errors import InvalidParameter, InvalidPointCloud
+from pcrecon.model import Level, Opening, WallFace
+
+#: Default parameters.  ``None`` means "chosen automatically from the data".
+DEFAULTS: dict = {
+    "buffer": 0.20,  # m, wall band in front of the face (room side), paper: 20 cm
+    "closed_leaf_depth": 0.08,  # m, wall band behind the face: closed leaves, frames
+    "grid": None,  # m, wall image pixel; auto: from point spacing (paper 2-2.5 cm)
+    "surface_tol": None,  # m, |distance| to the wall surface of "surface" points; auto: 4 sigma
+    "min_width": 0.25,  # m, smallest opening side kept
+    "min_height": 0.25,
+    "min_door_width": 0.5,  # m
+    "min_door_height": 1.5,  # m, a hole reaching the floor lower than this is not a door
+    "door_floor_tol": None,  # m, bottom within this of a floor = door; auto: max(6 cm, 3 grid)
+    "rectangularity": 0.75,  # fraction of rows and of columns above half the histogram peak
+    "min_fill": 0.70,  # component area / bounding-box area
+    "behind_depth": 1.5,  # m, how far behind the wall "seen-through" points are looked for
+    "min_behind_support": 0.15,  # fraction of the perimeter pixels holding seen-through points
+    "max_points_per_wall": 4_000_000,  # memory guard only
+}
+
+
+@dataclass(frozen=True)
+class Candidate:
+    """One empty region of a wall image and why it was kept or rejected (for reports)."""
+
+    wall_id: int
+    s: tuple  # (s0, s1) metres along the wall
+    t: tuple  # (t0, t1) metres above the face origin
+    kind: str | None
+    accepted: bool
+    reason: str
+    behind_support: float
+
+
+@dataclass(frozen=True)
+class OpeningResult:
+    """Openings plus what was used to find them.
+
+    Attributes
+    ----------
+    openings : tuple of Opening
+    parameters : dict
+        The parameters used (automatic ones with their chosen values; per-wall
+        values as ``{wall_id: value}``).
+    candidates : tuple of Candidate
+        Every examined empty region with its verdict.
+    """
+
+    openings: tuple
+    parameters: dict = field(default_factory=dict)
+    candidates: tuple = ()
+
+
+def detect_openings(
+    points: np.ndarray,
+    wall_faces: tuple,
+    levels: tuple = (),
+    params: dict | None = None,
+) -> tuple:
+    """Find doors and windows in the wall faces of an interior solid.
+
+    Parameters
+    ----------
+    points : (n, 3) float64, metres
+        The scan (original points, or at least all points near the walls and
+        the points seen through the openings), in the same frame as the faces.
+    wall_faces : tuple of WallFace
+        Vertical faces of the interior solid, normals into the room.
+    levels : tuple of Level, optional
+        Floors are used to decide what "reaches the floor" means.
+    params : dict, optional
+        Overrides of :data:`DEFAULTS`.
+
+    Returns
+    -------
+    tuple of Opening
+        Sorted by wall id, then by position along the wall.
+    """
+    return detect_openings_detailed(points, wall_faces, levels, params).openings
+
+
+def detect_openings_detailed(
+    points: np.ndarray,
+    wall_faces: tuple,
+    levels: tuple = (),
+    params: dict | None = None,
+) -> OpeningResult:
+    """As :func:`detect_openings`, also returning parameters and candidates."""
+    p = _check_params(params)
+    pts = np.asarray(points, dtype=np.float64)
+    if pts.ndim != 2 or pts.shape[1] != 3:
+        raise InvalidPointCloud(f"detect_openings expects points of shape (n, 3), got {pts.shape}")
+    if not np.isfinite(pts).all():
+        raise InvalidPointCloud("detect_openings got NaN/inf coordinates; drop them before calling")
+    faces = tuple(wall_faces)
+    for f in faces:
+        if not isinstance(f, WallFace):
+            raise InvalidParameter(f"wall_faces must hold WallFace objects, got {type(f).__name__}")
+    floors = sorted(float(lv.elevation) for lv in levels if isinstance(lv, Level) and lv.kind == "floor")
+
+    used: dict = {k: v for k, v in p.items() if k not in ("grid", "surface_tol", "door_floor_tol")}
+    used.update({"grid": {}, "surface_tol": {}, "surface_offset": {}, "noise_sigma": {}, "door_floor_tol": {}})
+    openings: list = []
+    supports: list = []
+    cands: list = []
+    if len(pts) == 0 or not faces:
+        return OpeningResult((), used, ())
+
+    for group in _coplanar_groups(faces):
+        found, cs, info = _detect_in_group(pts, [faces[i] for i in group], floors, p)
+        for k, v in info.items():
+            used[k].update(v)
+        for op, sup in found:
+            openings.append(op)
+            supports.append(sup)
+        cands.extend(cs)
+
+    # Duplicates across groups (protruding frames, faces meeting at a reveal):
+    # keep the better-supported one of two openings with nearly the same corners.
+    order = np.argsort(-np.asarray(supports, dtype=float), kind="stable")
+    kept: list = []
+    for i in order:
+        ci = np.asarray(openings[i].corners).mean(axis=0)
+        dup = False
+        for j in kept:
+            cj = np.asarray(openings[j].corners).mean(axis=0)
+            if np.linalg.norm(ci - cj) < 0.15 and abs(openings[i].width - openings[j].width) < 0.15:
+                dup = True
+                break
+        if not dup:
+            kept.append(i)
+    result = [openings[i] for i in kept]
+    result.sort(key=lambda o: (o.wall_id, _along(o)))
+    cands.sort(key=lambda c: (c.wall_id, c.s[0], c.t[0]))
+    return OpeningResult(tuple(result), used, tuple(cands))
+
+
+# --------------------------------------------------------------------------- helpers
+
+
+def _check_params(params: dict | None) -> dict:
+    p = dict(DEFAULTS)
+    if params:
+        unknown = set(params) - set(DEFAULTS)
+        if unknown:
+            raise InvalidParameter(
+                f"unknown opening parameter(s) {sorted(unknown)}; expected some of {sorted(DEFAULTS)}"
+            )
+        p.update({k: v for k, v in params.items()})
+    for k in ("buffer", "closed_leaf_depth", "behind_depth", "min_width", "min_height"):
+        if not (isinstance(p[k], (int, float)) and p[k] > 0):
+            raise InvalidParameter(f"opening parameter {k!r} must be a positive number of metres, got {p[k]!r}")
+    for k in ("grid", "surface_tol", "door_floor_tol"):
+        if p[k] is not None and not (isinstance(p[k], (int, float)) and p[k] > 0):
+            raise InvalidParameter(f"opening parameter {k!r} must be positive (metres) or None for auto, got {p[k]!r}")
+    if p["grid"] is not None and not (0.002 <= p["grid"] <= 0.5):
+        raise InvalidParameter(f"opening grid must be between 0.002 and 0.5 m, got {p['grid']}")
+    for k in ("rectangularity", "min_fill", "min_behind_support"):
+        if not (0 <= p[k] <= 1):
+            raise InvalidParameter(f"opening parameter {k!r} must be in [0, 1], got {p[k]!r}")
+    return p
+
+
+def _along(o: Opening) -> float:
+    c = np.asarray(o.corners)
+    return float(c[0, 0] * 1e3 + c[0, 1])
+
+
+def _face_frame(face: WallFace) -> tuple:
+    """Unit vectors (u along the wall, v up, n into the room) and the origin corner."""
+    c = np.asarray(face.corners, dtype=np.float64)
+    n = np.asarray(face.normal, dtype=np.float64).copy()
+    n[2] = 0.0
+    n /= np.linalg.norm(n)
+    v = np.array([0.0, 0.0, 1.0])
+    u = c[1] - c[0]
+    u = u - n * (u @ n)
+    u[2] = 0.0
+    if np.linalg.norm(u) < 1e-9:
+        u = np.cross(v, n)
+    u /= np.linalg.norm(u)
+    return u, v, n, c[0]
+
+
+def _coplanar_groups(faces: tuple) -> list:
+    """Indices of faces grouped by plane (same normal, same offset within 3 cm)."""
+    groups: list = []
+    keys: list = []
+    for i, f in enumerate(faces):
+        u, v, n, o = _face_frame(f)
+        off = float(o @ n)
+        for g, (gn, goff) in zip(groups, keys):
+            if gn @ n > 0.9999 and abs(goff - off) < 0.03:
+                g.append(i)
+                break
+        else:
+            groups.append([i])
+            keys.append((n, off))
+    return groups
+
+
+def _robust_surface(d: np.ndarray, buffer: float) -> tuple:
+    """Offset of the wall surface from the face and its noise sigma (robust)."""
+    dd = d[np.abs(d) < buffer]
+    if len(dd) < 20:
+        return 0.0, 0.003
+    bins = np.arange(-buffer, buffer + 0.005, 0.005)
+    h, e = np.histogram(dd, bins=bins)
+    # smooth a little so that one noisy bin does not win
+    hs = np.convolve(h, [1, 2, 1], mode="same")
+    peak = 0.5 * (e[np.argmax(hs)] + e[np.argmax(hs) + 1])
+    near = dd[np.abs(dd - peak) < 0.015]
+    if len(near) < 10:
+        return float(peak), 0.003
+    d0 = float(np.median(near))
+    near = dd[np.abs(dd - d0) < 0.02]
+    sigma = float(1.4826 * np.median(np.abs(near - np.median(near))))
+    return float(np.median(near)), max(sigma, 1e-4)
+
+
+def _auto_grid(s: np.ndarray, t: np.ndarray, seed: int = 0) -> float:
+    """Wall image pixel from the point spacing on the wall.
+
+    The pixel must exceed the gaps between neighbouring points in the sparse
+    parts of the wall (else a solid wall is porous), so it is twice the 90th
+    percentile of the nearest-neighbour distance, within 1.5 .. 5 cm
+    (paper: 2 - 2.5 cm).
+    """
+    from scipy.spatial import cKDTree
+
+    st = np.column_stack([s, t])
+    if len(st) < 50:
+        return 0.025
+    rng = np.random.default_rng(seed)
+    q = st if len(st) <= 20000 else st[rng.choice(len(st), 20000, replace=False)]
+    dist, _ = cKDTree(st).query(q, k=2)
+    p90 = float(np.percentile(dist[:, 1], 90))
+    return float(np.clip(2.0 * p90, 0.015, 0.05))
+
+
+def _detect_in_group(pts: np.ndarray, faces: list, floors: list, p: dict) -> tuple:
+    import cv2
+
+    u, v, n, o = _face_frame(faces[0])
+    # rectangles of the faces in the group's (s, t) frame
+    rects = []
+    for f in faces:
+        c = np.asarray(f.corners, dtype=np.float64) - o
+        s_ = c @ u
+        t_ = c @ v
+        rects.append((float(s_.min()), float(s_.max()), float(t_.min()), float(t_.max()), f.id))
+    smin = min(r[0] for r in rects)
+    smax = max(r[1] for r in rects)
+    tmin = min(r[2] for r in rects)
+    tmax = max(r[3] for r in rects)
+
+    buffer = float(p["buffer"])
+    back = float(p["closed_leaf_depth"])
+    depth = float(p["behind_depth"])
+    margin = 0.05
+    # the room-side half space in front of / behind the plane, cut to the group's extent
+    rel = pts - o
+    d = rel @ n
+    pre = (d > -depth - 0.1) & (d < buffer + 0.1)
+    s = rel[pre] @ u
+    t = rel[pre] @ v
+    d = d[pre]
+    inside_st = (s > smin - margin) & (s < smax + margin) & (t > tmin - margin) & (t < tmax + margin)
+    s, t, d = s[inside_st], t[inside_st], d[inside_st]
+    ids = [r[4] for r in rects]
+    info = {"grid": {}, "surface_tol": {}, "surface_offset": {}, "noise_sigma": {}, "door_floor_tol": {}}
+    if len(s) < 100:
+        return [], [], info
+
+    d0, sigma = _robust_surface(d, buffer)
+    tol = float(p["surface_tol"]) if p["surface_tol"] is not None else float(np.clip(4.0 * sigma, 0.01, 0.04))
+    dr = d - d0  # distance to the measured wall surface (+ = into the room)
+    band = (dr > -back) & (dr < buffer)
+    surf = np.abs(dr) <= tol
+    if p["grid"] is not None:
+        g = float(p["grid"])
+    else:
+        g = _auto_grid(s[surf], t[surf])
+    door_tol = float(p["door_floor_tol"]) if p["door_floor_tol"] is not None else max(0.06, 3.0 * g)
+    for i in ids:
+        info["grid"][i] = g
+        info["surface_tol"][i] = tol
+        info["surface_offset"][i] = d0
+        info["noise_sigma"][i] = sigma
+        info["door_floor_tol"][i] = door_tol
+
+    W = int(np.ceil((smax - smin) / g)) + 1
+    H = int(np.ceil((tmax - tmin) / g)) + 1
+    if W * H > 50_000_000:
+        raise InvalidParameter(f"opening grid {g} m gives a {W}x{H} wall image; use a larger grid")
+
+    def pix(ss, tt):
+        c = np.floor((ss - smin) / g).astype(np.int64)
+        r = np.floor((tt - tmin) / g).astype(np.int64)
+        return r, c
+
+    # outline mask: union of the face rectangles (pixel centres inside)
+    cc = smin + (np.arange(W) + 0.5) * g
+    rr = tmin + (np.arange(H) + 0.5) * g
+    inside = np.zeros((H, W), dtype=bool)
+    for (s0, s1, t0, t1, _) in rects:
+        inside[np.ix_((rr > t0) & (rr < t1), (cc > s0) & (cc < s1))] = True
+
+    occ = np.zeros((H, W), dtype=np.uint8)
+    r, c = pix(s[band], t[band])
+    ok = (r >= 0) & (r < H) & (c >= 0) & (c < W)
+    occ[r[ok], c[ok]] = 1
+    # closing fills gaps of one pixel between points but keeps holes' straight sides
+    occ = cv2.morphologyEx(occ, cv2.MORPH_CLOSE, np.ones((3, 3), np.uint8))
+    inv = (inside & (occ == 0)).astype(np.uint8)
+
+    # seen-through points: behind the wall surface, in front of behind_depth
+    behind = (dr < -max(tol, 0.01) * 1.5) & (dr > -depth)
+    br, bc = pix(s[behind], t[behind])
+    okb = (br >= 0) & (br < H) & (bc >= 0) & (bc < W)
+    behind_img = np.zeros((H, W), dtype=bool)
+    behind_img[br[okb], bc[okb]] = True
+
+    # outside pixels that are allowed to touch an opening: below the outline (doors)
+    col_has = inside.any(axis=0)
+    col_bottom = np.where(col_has, inside.argmax(axis=0), H)
+    rows = np.arange(H)[:, None]
+    forbidden = (~inside) & (rows >= col_bottom[None, :])
+    # pixels outside the image count as forbidden on the sides/top, allowed below
+    pad_forbidden = np.pad(forbidden, 1, constant_values=True)
+    pad_forbidden[0, :] = False  # below the image
+
+    nlab, lab, stats, _ = cv2.connectedComponentsWithStats(inv, connectivity=4)
+    min_w = float(p["min_width"])
+    min_h = float(p["min_height"])
+    min_px = (min_w * min_h) / (g * g) * 0.5
+    found: list = []
+    cands: list = []
+    kernel = np.ones((3, 3), np.uint8)
+    for k in range(1, nlab):
+        x0, y0, w, h, area = (int(v_) for v_ in stats[k])
+        if area < min_px or w * g < 0.6 * min_w or h * g < 0.6 * min_h:
+            continue  # small: noise, gaps, pictures' shadows (not reported)
+        s_c = (smin + x0 * g, smin + (x0 + w) * g)
+        t_c = (tmin + y0 * g, tmin + (y0 + h) * g)
+        wall_id = _owner(rects, 0.5 * sum(s_c), 0.5 * sum(t_c))
+
+        def reject(reason, sup=0.0, kind=None):
+            cands.append(Candidate(wall_id, s_c, t_c, kind, False, reason, float(sup)))
+
+        sub = (lab[y0 : y0 + h, x0 : x0 + w] == k)
+        # inside the wall outline: the component may not touch outside pixels (but below)
+        ys, xs = slice(y0, y0 + h + 2), slice(x0, x0 + w + 2)
+        subp = np.pad(sub, 1).astype(np.uint8)
+        dil = cv2.dilate(subp, kernel).astype(bool)
+        if (dil & pad_forbidden[ys, xs]).any():
+            reject("touches the wall outline (not enclosed by this wall)")
+            continue
+        # rectangularity (paper Fig. 11): rows and columns above half the peak
+        rowh = sub.sum(axis=1)
+        colh = sub.sum(axis=0)
+        frac_r = float(np.mean(rowh > 0.5 * rowh.max()))
+        frac_c = float(np.mean(colh > 0.5 * colh.max()))
+        fill = area / float(w * h)
+        if min(frac_r, frac_c) < p["rectangularity"] or fill < p["min_fill"]:
+            reject(f"not rectangular (rows {frac_r:.2f}, columns {frac_c:.2f}, fill {fill:.2f})")
+            continue
+        # core rectangle: columns, then rows within them, above half the peak
+        cols = np.flatnonzero(colh > 0.5 * colh.max())
+        ca, cb = int(cols.min()), int(cols.max()) + 1
+        rowh2 = sub[:, ca:cb].sum(axis=1)
+        rws = np.flatnonzero(rowh2 > 0.5 * (cb - ca))
+        if len(rws) == 0:
+            reject("empty core rectangle")
+            continue
+        ra, rb = int(rws.min()), int(rws.max()) + 1
+        X0, X1, Y0, Y1 = x0 + ca, x0 + cb, y0 + ra, y0 + rb
+        # seen-through support in the footprint dilated by two pixels
+        fy0, fy1 = max(Y0 - 2, 0), min(Y1 + 2, H)
+        fx0, fx1 = max(X0 - 2, 0), min(X1 + 2, W)
+        foot = behind_img[fy0:fy1, fx0:fx1]
+        perim = 2.0 * ((X1 - X0) + (Y1 - Y0))
+        support = float(foot.sum()) / perim
+        s0c, s1c = smin + X0 * g, smin + X1 * g
+        t0c, t1c = tmin + Y0 * g, tmin + Y1 * g
+        # refine the sides on the original surface points
+        S = s[surf]
+        T = t[surf]
+        s0 = _refine_side(S, T, s0c, t0c, t1c, g, side=-1)
+        s1 = _refine_side(S, T, s1c, t0c, t1c, g, side=+1)
+        t1 = _refine_side(T, S, t1c, s0, s1, g, side=+1)
+        floor_t = _floor_below(floors, o[2], t0c, rects, 0.5 * (s0 + s1), door_tol)
+        if floor_t is not None:
+            kind = "door"
+            t0 = floor_t
+        else:
+            kind = "window"
+            t0 = _refine_side(T, S, t0c, s0, s1, g, side=-1)
+        width, height = s1 - s0, t1 - t0
+        if support < p["min_behind_support"]:
+            reject(f"occlusion shadow: nothing seen through it (support {support:.3f})", support, kind)
+            continue
+        if kind == "door" and (width < p["min_door_width"] or height < p["min_door_height"]):
+            reject(f"reaches the floor but {width:.2f} x {height:.2f} m is no door", support, kind)
+            continue
+        if width < min_w or height < min_h:
+            reject(f"too small ({width:.2f} x {height:.2f} m)", support, kind)
+            continue
+        wall_id = _owner(rects, 0.5 * (s0 + s1), 0.5 * (t0 + t1))
+        st = np.array([[s0, t0], [s1, t0], [s1, t1], [s0, t1]])
+        corners = o[None, :] + st[:, :1] * u[None, :] + st[:, 1:] * v[None, :]
+        found.append((Opening(kind=kind, wall_id=wall_id, corners=corners), support))
+        cands.append(Candidate(wall_id, (s0, s1), (t0, t1), kind, True, "opening", support))
+    return found, cands, info
+
+
+def _owner(rects: list, sc: float, tc: float) -> int:
+    """Id of the face rectangle containing (sc, tc), else the nearest one."""
+    best, bd = rects[0][4], np.inf
+    for (s0, s1, t0, t1, fid) in rects:
+        ds = max(s0 - sc, 0.0, sc - s1)
+        dt = max(t0 - tc, 0.0, tc - t1)
+        dist = np.hypot(ds, dt)
+        if dist < bd:
+            best, bd = fid, dist
+    return int(best)
+
+
+def _floor_below(floors: list, z_origin: float, t0c: float, rects: list, sc: float, tol: float):
+    """Wall-frame height of the floor the hole reaches, or None (a window).
+
+    Candidate floors: the floor levels, and the bottom of the face rectangle
+    under the hole (the interior solid's floor there).
+    """
+    cands = [fl - z_origin for fl in floors]
+    for (s0, s1, t0, t1, _) in rects:
+        if s0 - 1e-6 <= sc <= s1 + 1e-6:
+            cands.append(t0)
+    best = None
+    for ft in cands:
+        if ft - tol <= t0c <= ft + tol and (best is None or abs(t0c - ft) < abs(t0c - best)):
+            best = ft
+    return best
+
+
+def _refine_side(a: np.ndarray, b: np.ndarray, a_c: float, b0: float, b1: float, g: float, side: int) -> float:
+    """Refine one side of a hole from the wall-surface points bordering it.
+
+    Parameters
+    ----------
+    a, b : (m,) float64
+        Point coordinates across the side (a) and along it (b).
+    a_c : float
+        Coarse position of the side (pixel edge).
+    b0, b1 : float
+        Extent of the side along b.
+    side : -1 or +1
+        -1: the wall lies at smaller a (the hole's low side, e.g. the left
+        jamb), +1: the wall lies at larger a.
+
+    Returns
+    -------
+    float
+        Side position: per bin along b the last surface point before the hole,
+        median over bins, plus the median gap expected for the measured
+        density.  The coarse value when too few points border the side.
+    """
+    h = max(2.0 * g, 0.03)
+    lo, hi = b0 + 2.0 * g, b1 - 2.0 * g
+    if hi - lo < h:
+        lo, hi = b0 + 0.25 * (b1 - b0), b1 - 0.25 * (b1 - b0)
+    if side < 0:
+        sel = (a > a_c - 4 * g) & (a < a_c + 2 * g) & (b > lo) & (b < hi)
+    else:
+        sel = (a > a_c - 2 * g) & (a < a_c + 4 * g) & (b > lo) & (b < hi)
+    if sel.sum() < 10:
+        return float(a_c)
+    aa, bb = a[sel], b[sel]
+    nb = max(int((hi - lo) / h), 1)
+    k = np.clip(((bb - lo) / (hi - lo) * nb).astype(np.int64), 0, nb - 1)
+    key = -aa if side < 0 else aa  # smallest key = point closest to the hole
+    order = np.lexsort((key, k))
+    ks = k[order]
+    first = np.r_[True, ks[1:] != ks[:-1]]
+    edge_pts = aa[order][first]
+    counts = np.bincount(ks, minlength=nb)[ks[first]]
+    good = counts >= 2
+    if good.sum() < 3:
+        return float(a_c)
+    edge = float(np.median(edge_pts[good]))
+    # density of surface points on the wall side of the side, per unit area
+    if side < 0:
+        ws = (aa > edge - 3 * g) & (aa < edge - 0.5 * g)
+    else:
+        ws = (aa < edge + 3 * g) & (aa > edge + 0.5 * g)
+    rho = ws.sum() / (2.5 * g * (hi - lo))
+    gap = np.log(2.0) / (rho * (hi - lo) / nb) if rho > 0 else 0.0
+    gap = min(gap, g)
+    return float(edge + gap if side < 0 else edge - gap)
