@@ -109,28 +109,72 @@ def virtual_points_from_file(path: str | os.PathLike, size: float, chunk_size: i
     from pcrecon.progress import report
 
     size = _check_size(size)
-    uniq = np.zeros(0, dtype=np.int64)
     chunk_keys: list[np.ndarray] = []
+    chunk_uniq: list[np.ndarray] = []
     offset = None
-    total = None
     n = 0
-    for cloud in io.iter_chunks(path, chunk_size):
+    for offset_i, xyz in _xyz_chunks(path, chunk_size):
         if offset is None:
-            offset = cloud.offset
-        packed = _pack(np.round(cloud.xyz / size).astype(np.int64))
-        chunk_keys.append(packed)
-        uniq = np.union1d(uniq, np.unique(packed))
-        n += len(cloud)
+            offset = offset_i
+        packed = _pack(np.round(xyz / size).astype(np.int64))
+        del xyz
+        # Keep per chunk its unique keys and the small inverse into them: mapping
+        # the few uniques into the global table later is much cheaper than a
+        # searchsorted of every point (random access over millions of voxels).
+        u, inv = np.unique(packed, return_inverse=True)
+        chunk_keys.append((u, inv.astype(np.int32 if len(u) < 2**31 else np.int64)))
+        chunk_uniq.append(u)
+        n += len(packed)
         report(progress, f"virtual points: {n:,} points read", 0.0)
     if offset is None:
         raise InvalidPointCloud(f"{path}: the file holds no points")
+    uniq = np.unique(np.concatenate(chunk_uniq))
+    del chunk_uniq
     inverse = np.empty(n, dtype=np.int64)
     counts = np.zeros(len(uniq), dtype=np.int64)
     start = 0
-    for packed in chunk_keys:
-        idx = np.searchsorted(uniq, packed)
-        inverse[start:start + len(packed)] = idx
-        counts += np.bincount(idx, minlength=len(uniq))
-        start += len(packed)
-    del chunk_keys
+    while chunk_keys:
+        u, inv = chunk_keys.pop(0)  # free each chunk's keys as soon as it is mapped
+        where = np.searchsorted(uniq, u)
+        inverse[start:start + len(inv)] = where[inv]
+        counts[where] += np.bincount(inv, minlength=len(u))
+        start += len(inv)
     return VirtualPoints(_unpack(uniq) * size, inverse, counts, size, offset)
+
+
+def _xyz_chunks(path, chunk_size):
+    """(offset, local xyz) per chunk; LAS/LAZ read X/Y/Z only, skipping attributes."""
+    from pathlib import Path
+
+    from pcrecon import io
+
+    p = Path(path)
+    if p.suffix.lower() not in (".las", ".laz"):
+        for cloud in io.iter_chunks(p, chunk_size):
+            yield cloud.offset, cloud.xyz
+        return
+    import laspy
+
+    from pcrecon.errors import CorruptFile
+    from pcrecon.io.las import local_frame
+
+    io.check_input(p)
+    try:
+        reader = laspy.open(str(p))
+    except Exception as exc:
+        raise CorruptFile(f"{p}: not a readable LAS/LAZ file ({exc})") from exc
+    with reader:
+        scale, offset, shift = local_frame(reader.header)
+        seen = 0
+        try:
+            for pts in reader.chunk_iterator(chunk_size):
+                xyz = np.empty((len(pts), 3))
+                for i, dim in enumerate(("X", "Y", "Z")):
+                    xyz[:, i] = (np.asarray(pts[dim], dtype=np.int64) - shift[i]) * scale[i]
+                seen += len(pts)
+                yield offset, xyz
+        except Exception as exc:
+            raise CorruptFile(f"{p}: failed after {seen} points ({exc})") from exc
+        if seen != reader.header.point_count:
+            raise CorruptFile(f"{p}: truncated: the header announces {reader.header.point_count} "
+                              f"points but only {seen} could be read")

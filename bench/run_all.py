@@ -1,0 +1,54 @@
+"""Run every benchmark in bench/ and assemble BENCHMARKS.md from bench/results/*.md.
+
+Run:  make bench        (or .venv/bin/python bench/run_all.py [--only io,build] [--assemble-only])
+Each bench_<name>.py writes bench/results/<name>.md with the command that reproduces it.
+"""
+
+from __future__ import annotations
+
+import argparse
+import platform
+import subprocess
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+ORDER = ["io", "build", "deviation", "edges", "facades", "scaffold"]
+
+
+def assemble() -> None:
+    res = ROOT / "bench" / "results"
+    parts = sorted(res.glob("*.md"), key=lambda p: (ORDER.index(p.stem) if p.stem in ORDER else 99, p.stem))
+    cpu = "unknown"
+    try:
+        cpu = next(l.split(":", 1)[1].strip() for l in open("/proc/cpuinfo") if l.startswith("model name"))
+    except (OSError, StopIteration):
+        pass
+    head = [
+        "# Benchmarks", "",
+        "Measured on the project's reference machine: 2 cores, 24 GiB "
+        f"({cpu}; Python {platform.python_version()}). Each section names the command that reproduces it;",
+        "`make bench` reruns them all. Figures are wall-clock seconds and peak resident memory of a fresh process.", "",
+    ]
+    body = [p.read_text().strip() + "\n" for p in parts]
+    (ROOT / "BENCHMARKS.md").write_text("\n".join(head) + "\n" + "\n".join(body))
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--only", default="")
+    ap.add_argument("--assemble-only", action="store_true")
+    args = ap.parse_args()
+    if not args.assemble_only:
+        only = [s for s in args.only.split(",") if s]
+        for script in sorted((ROOT / "bench").glob("bench_*.py")):
+            name = script.stem[len("bench_"):]
+            if only and name not in only:
+                continue
+            print(f"== {script.name}", flush=True)
+            subprocess.run([sys.executable, str(script)], cwd=ROOT, check=True)
+    assemble()
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,336 @@
+"""Straight line segments from clustered edge points.
+
+The paper stops at a point line frame; users need vector lines.  Each DBSCAN
+cluster (a door frame, a room corner, a beam) holds several edges, so segments
+are found by a direction-guided sequential RANSAC: every hypothesis is a seed
+point with its local edge direction (principal axis of its neighbouring edge
+points, snapped to a dominant direction of the scan when it is Manhattan);
+the best-supported line is refined by least squares, split at gaps along its
+length, and its points are removed before the next one.  Collinear pieces
+(also across clusters) are merged at the end.
+
+Everything inside one RANSAC round is vectorized over (hypotheses x points).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from pcrecon.errors import InvalidParameter
+
+
+@dataclass(frozen=True, eq=False)
+class Segment:
+    """One straight 3D edge segment.
+
+    Attributes
+    ----------
+    p0, p1 : (3,) float64, metres
+        Endpoints.
+    n_points : int
+        Supporting edge points.
+    residual : float, metres
+        RMS distance of the supporting points to the line.
+    cluster : int
+        DBSCAN cluster it came from (the largest one when merged).
+    kind : str
+        ``"vertical"``, ``"horizontal"`` or ``"oblique"`` (the DXF layer).
+    snapped : bool
+        Whether the direction was snapped to a dominant direction.
+    """
+
+    p0: np.ndarray
+    p1: np.ndarray
+    n_points: int
+    residual: float
+    cluster: int
+    kind: str
+    snapped: bool
+
+    @property
+    def length(self) -> float:
+        return float(np.linalg.norm(np.asarray(self.p1) - np.asarray(self.p0)))
+
+    @property
+    def direction(self) -> np.ndarray:
+        d = np.asarray(self.p1) - np.asarray(self.p0)
+        return d / max(np.linalg.norm(d), 1e-12)
+
+    def as_dict(self) -> dict:
+        return {
+            "p0": [float(v) for v in self.p0],
+            "p1": [float(v) for v in self.p1],
+            "length": self.length,
+            "n_points": int(self.n_points),
+            "residual": float(self.residual),
+            "cluster": int(self.cluster),
+            "kind": self.kind,
+            "snapped": bool(self.snapped),
+        }
+
+
+def _kind(d: np.ndarray, up: np.ndarray) -> str:
+    c = abs(float(np.dot(d, up)))
+    if c > np.cos(np.radians(10)):
+        return "vertical"
+    if c < np.sin(np.radians(10)):
+        return "horizontal"
+    return "oblique"
+
+
+def dominant_directions(
+    normals: np.ndarray, planarity: np.ndarray, min_planarity: float = 0.5, min_share: float = 0.6
+) -> np.ndarray | None:
+    """Manhattan frame of a scan from the normals of its planar points.
+
+    The vertical is taken as z (terrestrial scans are levelled); the two
+    horizontal axes come from the circular mean of four times the azimuth of the
+    wall normals.  Returns None when fewer than ``min_share`` of the planar
+    normals lie within 10 degrees of the frame (not a Manhattan scan).
+
+    Returns
+    -------
+    (3, 3) float64 or None
+        Rows are unit axes (x', y', z).
+    """
+    pl = planarity > min_planarity
+    n = normals[pl]
+    if len(n) < 50:
+        return None
+    walls = n[np.abs(n[:, 2]) < 0.2]
+    if len(walls) < 20:
+        return None
+    az = np.arctan2(walls[:, 1], walls[:, 0])
+    theta = np.angle(np.exp(4j * az).mean()) / 4.0
+    axes = np.array([[np.cos(theta), np.sin(theta), 0.0], [-np.sin(theta), np.cos(theta), 0.0],
+                     [0.0, 0.0, 1.0]])
+    share = (np.abs(n @ axes.T).max(axis=1) > np.cos(np.radians(10))).mean()
+    return axes if share >= min_share else None
+
+
+def local_directions(xyz: np.ndarray, k: int = 12) -> tuple[np.ndarray, np.ndarray]:
+    """Principal direction and linearity of each edge point among its k nearest edge points.
+
+    Returns
+    -------
+    dirs : (n, 3) float64 unit vectors
+    linearity : (n,) float64 in [0, 1]
+    """
+    from scipy.spatial import cKDTree
+
+    n = len(xyz)
+    k = int(min(k, n))
+    if k < 3:
+        return np.tile([1.0, 0.0, 0.0], (n, 1)), np.zeros(n)
+    _, idx = cKDTree(xyz).query(xyz, k=k, workers=-1)
+    nb = xyz[idx]
+    d = nb - nb.mean(axis=1, keepdims=True)
+    w, v = np.linalg.eigh(np.einsum("nki,nkj->nij", d, d) / k)
+    lin = (w[:, 2] - w[:, 1]) / np.maximum(w[:, 2], 1e-18)
+    return v[:, :, 2], lin
+
+
+def _snap(d: np.ndarray, axes: np.ndarray | None, max_angle: float) -> tuple[np.ndarray, bool]:
+    if axes is None:
+        return d, False
+    c = axes @ d
+    i = int(np.argmax(np.abs(c)))
+    if abs(c[i]) >= np.cos(max_angle):
+        return axes[i] * np.sign(c[i]), True
+    return d, False
+
+
+def _fit(points: np.ndarray, axes, max_angle) -> tuple[np.ndarray, np.ndarray, bool]:
+    c = points.mean(axis=0)
+    d = points - c
+    w, v = np.linalg.eigh(d.T @ d)
+    direction, snapped = _snap(v[:, 2], axes, max_angle)
+    return c, direction, snapped
+
+
+def fit_segments(
+    xyz: np.ndarray,
+    labels: np.ndarray,
+    *,
+    axes: np.ndarray | None = None,
+    tol: float = 0.04,
+    min_points: int = 8,
+    min_length: float = 0.3,
+    max_gap: float = 0.12,
+    snap_angle: float = np.radians(8.0),
+    hypotheses: int = 96,
+    k_dir: int = 12,
+    seed: int = 0,
+) -> list[Segment]:
+    """Robust line segments of every cluster.
+
+    Parameters
+    ----------
+    xyz : (n, 3) float64, metres
+        Clustered edge points.
+    labels : (n,) int
+        Cluster of each point, -1 for noise (ignored).
+    axes : (3, 3) float64 or None
+        Dominant directions to snap to (:func:`dominant_directions`).
+    tol : float, metres
+        Inlier distance to a line (about the half width of an edge band).
+    min_points : int
+        Minimum support of a segment.
+    min_length : float, metres
+        Shorter segments are dropped.
+    max_gap : float, metres
+        A line's inliers are split where consecutive ones are farther apart.
+    snap_angle : float, radians
+        Directions within this angle of a dominant direction are snapped to it.
+    hypotheses : int
+        RANSAC hypotheses per round.
+    k_dir : int
+        Neighbours for the local edge direction.
+    seed : int
+
+    Returns
+    -------
+    list of Segment
+    """
+    if not tol > 0 or not min_length >= 0 or not max_gap > 0:
+        raise InvalidParameter(
+            f"tol, max_gap must be > 0 and min_length >= 0 metres, got {tol}, {max_gap}, {min_length}"
+        )
+    xyz = np.asarray(xyz, float)
+    labels = np.asarray(labels)
+    rng = np.random.default_rng(seed)
+    up = axes[2] if axes is not None else np.array([0.0, 0.0, 1.0])
+    out: list[Segment] = []
+    cos_compat = np.cos(np.radians(30.0))
+    for lab in np.unique(labels[labels >= 0]):
+        P = xyz[labels == lab]
+        if len(P) < min_points:
+            continue
+        D, lin = local_directions(P, k_dir)
+        # snap the seed directions too: hypotheses then agree exactly with the frame
+        if axes is not None:
+            c = np.abs(D @ axes.T)
+            best = c.argmax(axis=1)
+            ok = c.max(axis=1) >= np.cos(snap_angle * 2)
+            D = np.where(ok[:, None], axes[best], D)
+        alive = np.ones(len(P), bool)
+        for _ in range(200):  # rounds; a cluster rarely holds more than ~20 edges
+            idx = np.flatnonzero(alive)
+            if len(idx) < min_points:
+                break
+            Q, DQ = P[idx], D[idx]
+            w = lin[idx] + 1e-3
+            h = min(hypotheses, len(idx))
+            seeds = rng.choice(len(idx), h, replace=False, p=w / w.sum())
+            S, SD = Q[seeds], DQ[seeds]
+            rel = Q[None, :, :] - S[:, None, :]  # (h, m, 3)
+            t = np.einsum("hmi,hi->hm", rel, SD)
+            dist2 = np.einsum("hmi,hmi->hm", rel, rel) - t * t
+            compat = np.abs(DQ @ SD.T).T >= cos_compat  # (h, m)
+            inl = (dist2 < tol * tol) & compat
+            score = inl.sum(axis=1)
+            b = int(np.argmax(score))
+            if score[b] < min_points:
+                break
+            sel = inl[b]
+            # least-squares refinement, twice (inliers change with the line)
+            for _ in range(2):
+                c0, d0, snapped = _fit(Q[sel], axes, snap_angle)
+                r = Q - c0
+                tt = r @ d0
+                dd = np.linalg.norm(r - tt[:, None] * d0, axis=1)
+                new = (dd < tol) & (np.abs(DQ @ d0) >= cos_compat)
+                if new.sum() < min_points:
+                    break
+                sel = new
+            c0, d0, snapped = _fit(Q[sel], axes, snap_angle)
+            r = Q - c0
+            tt = r @ d0
+            dd = np.linalg.norm(r - tt[:, None] * d0, axis=1)
+            sel = (dd < tol) & (np.abs(DQ @ d0) >= cos_compat)
+            if sel.sum() < min_points:
+                alive[idx[seeds[b]]] = False
+                continue
+            ts = tt[sel]
+            order = np.argsort(ts)
+            ts_sorted = ts[order]
+            cuts = np.flatnonzero(np.diff(ts_sorted) > max_gap)
+            starts = np.concatenate([[0], cuts + 1])
+            ends = np.concatenate([cuts + 1, [len(ts_sorted)]])
+            sel_idx = np.flatnonzero(sel)[order]
+            for s0, e0 in zip(starts, ends):
+                piece = sel_idx[s0:e0]
+                if len(piece) < min_points:
+                    continue
+                a, bnd = ts_sorted[s0], ts_sorted[e0 - 1]
+                if bnd - a < min_length:
+                    continue
+                pc, pd, psnap = _fit(Q[piece], axes, snap_angle)
+                # keep the piece's own centre but span its extent on the refined line
+                tp = (Q[piece] - pc) @ pd
+                res = np.sqrt(np.mean(np.sum((Q[piece] - pc - tp[:, None] * pd) ** 2, axis=1)))
+                p0, p1 = pc + tp.min() * pd, pc + tp.max() * pd
+                out.append(Segment(p0, p1, len(piece), float(res), int(lab), _kind(pd, up), psnap))
+            # remove the line's points, and any point lying on it within its extent
+            lo, hi = ts.min() - tol, ts.max() + tol
+            on = (dd < tol) & (tt >= lo) & (tt <= hi)
+            alive[idx[on | sel]] = False
+    return out
+
+
+def merge_collinear(
+    segments: list[Segment],
+    *,
+    tol: float = 0.04,
+    max_gap: float = 0.15,
+    max_angle: float = np.radians(5.0),
+    up: np.ndarray | None = None,
+) -> list[Segment]:
+    """Merge segments that lie on one line and overlap or nearly touch.
+
+    Two segments merge when their directions differ by less than ``max_angle``,
+    each one's endpoints lie within ``tol`` of the other's line, and the gap
+    between them along the line is below ``max_gap``.  The merged segment spans
+    both, on the support-weighted mean line.
+    """
+    up = np.array([0.0, 0.0, 1.0]) if up is None else up
+    segs = list(segments)
+    changed = True
+    while changed:
+        changed = False
+        segs.sort(key=lambda s: -s.n_points)
+        for i in range(len(segs)):
+            a = segs[i]
+            da = a.direction
+            for j in range(i + 1, len(segs)):
+                b = segs[j]
+                db = b.direction
+                if abs(float(np.dot(da, db))) < np.cos(max_angle):
+                    continue
+                ends = np.array([b.p0, b.p1])
+                r = ends - a.p0
+                perp = np.linalg.norm(r - np.outer(r @ da, da), axis=1)
+                if perp.max() > tol:
+                    continue
+                ta = np.sort([0.0, float((a.p1 - a.p0) @ da)])
+                tb = np.sort(r @ da)
+                gap = max(tb[0] - ta[1], ta[0] - tb[1])
+                if gap > max_gap:
+                    continue
+                wa, wb = a.n_points, b.n_points
+                # the heavier segment's direction; its line shifted by the weighted offset
+                off = (wb * (ends.mean(axis=0) - a.p0 - ((ends.mean(axis=0) - a.p0) @ da) * da)) / (wa + wb)
+                lo, hi = min(ta[0], tb[0]), max(ta[1], tb[1])
+                base = a.p0 + off
+                res = float(np.sqrt((wa * a.residual**2 + wb * b.residual**2) / (wa + wb)))
+                segs[i] = Segment(base + lo * da, base + hi * da, wa + wb, res, a.cluster,
+                                  _kind(da, up), a.snapped)
+                del segs[j]
+                changed = True
+                break
+            if changed:
+                break
+    segs.sort(key=lambda s: (s.kind, tuple(np.round(s.p0, 4)), tuple(np.round(s.p1, 4))))
+    return segs

@@ -1,0 +1,338 @@
+"""Boundary line modelling on one coordinate plane (seed 001, section 2.3.1).
+
+Binary image -> outer boundary (OpenCV ``findContours``) -> Douglas-Peucker
+corner candidates -> consecutive segment groups merged while they turn by
+<= 45 degrees -> one Manhattan line per group in Hessian form
+``u cos(theta) + v sin(theta) = rho`` with theta in {0, pi/2}: rho from a Hough
+accumulator of the group's boundary pixels, then refined by least squares on
+the group's ORIGINAL points (the pixels only locate the line to a grid cell; the
+original points with 2-3 mm noise locate it to a millimetre) -> corners from
+intersections of adjacent lines.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from pcrecon.errors import ReconstructionError
+
+
+@dataclass(frozen=True)
+class Line:
+    """A Manhattan boundary line of a plane polygon.
+
+    Parameters
+    ----------
+    vertical : bool
+        True for ``u = rho`` (theta = 0), False for ``v = rho`` (theta = pi/2).
+    rho : float, metres
+    start, end : float
+        Extent along the line (the other coordinate), in boundary order.
+    support : int
+        Number of original points used in the least-squares refinement.
+    """
+
+    vertical: bool
+    rho: float
+    start: float
+    end: float
+    support: int
+
+    @property
+    def theta(self) -> float:
+        return 0.0 if self.vertical else np.pi / 2
+
+
+def trace_boundary(image: np.ndarray, origin: np.ndarray, grid: float) -> np.ndarray:
+    """Outer boundary of the largest region, in plane coordinates.
+
+    Parameters
+    ----------
+    image : (h, w) bool, row 0 = lowest second coordinate
+    origin : (2,) float64
+    grid : float
+
+    Returns
+    -------
+    (k, 2) float64
+        Boundary pixel centres, counter-clockwise (plane coordinates, metres).
+    """
+    import cv2
+
+    contours, _ = cv2.findContours(image.astype(np.uint8), cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
+    if not contours:
+        raise ReconstructionError("no boundary found in the projected image")
+    c = max(contours, key=cv2.contourArea)[:, 0, :].astype(np.float64)  # (col, row)
+    pts = origin + (c + 0.5) * grid
+    # Counter-clockwise in plane coordinates (rows grow with v, so OpenCV's
+    # orientation is already mathematical, but make it explicit).
+    if _signed_area(pts) < 0:
+        pts = pts[::-1]
+    return pts
+
+
+def _signed_area(p: np.ndarray) -> float:
+    x, y = p[:, 0], p[:, 1]
+    return 0.5 * float(np.dot(x, np.roll(y, -1)) - np.dot(np.roll(x, -1), y))
+
+
+def douglas_peucker(points: np.ndarray, eps: float) -> np.ndarray:
+    """Douglas-Peucker vertices of a closed polyline.
+
+    Parameters
+    ----------
+    points : (k, 2) float64
+    eps : float, metres
+
+    Returns
+    -------
+    (m,) int64
+        Sorted indices into ``points`` of the kept vertices.
+    """
+    k = len(points)
+    if k < 4:
+        return np.arange(k)
+    # Split the closed curve at the point nearest the lower-left and the point
+    # farthest from it; both are kept.
+    i0 = int(np.argmin(points[:, 0] + points[:, 1]))
+    i1 = int(np.argmax(np.linalg.norm(points - points[i0], axis=1)))
+    keep = np.zeros(k, dtype=bool)
+    keep[[i0, i1]] = True
+    order = np.r_[np.arange(i0, k), np.arange(0, i0)]  # start at i0
+    pos1 = int(np.flatnonzero(order == i1)[0])
+    seq = points[order]
+    stack = [(0, pos1), (pos1, k)]  # (a, b): chord seq[a] -> seq[b % k]
+    kept_pos = {0, pos1}
+    while stack:
+        a, b = stack.pop()
+        if b - a < 2:
+            continue
+        p, q = seq[a], seq[b % k]
+        mid = seq[a + 1:b]
+        d = q - p
+        nrm = np.hypot(d[0], d[1])
+        if nrm < 1e-12:
+            dist = np.linalg.norm(mid - p, axis=1)
+        else:
+            dist = np.abs(d[0] * (mid[:, 1] - p[1]) - d[1] * (mid[:, 0] - p[0])) / nrm
+        j = int(np.argmax(dist))
+        if dist[j] > eps:
+            m = a + 1 + j
+            kept_pos.add(m)
+            stack.append((a, m))
+            stack.append((m, b))
+    idx = order[sorted(kept_pos)]
+    return np.sort(idx)
+
+
+def segment_groups(points: np.ndarray, vertices: np.ndarray, max_turn: float = np.pi / 4) -> list[np.ndarray]:
+    """Group consecutive Douglas-Peucker segments that turn by <= ``max_turn``.
+
+    Parameters
+    ----------
+    points : (k, 2) float64, closed boundary
+    vertices : (m,) int64, sorted vertex indices
+
+    Returns
+    -------
+    list of (j,) int64 arrays
+        Boundary point indices of each group, in boundary order (cyclic).
+    """
+    k = len(points)
+    m = len(vertices)
+    if m < 3:
+        raise ReconstructionError("the traced boundary has fewer than 3 corners")
+    nxt = np.roll(vertices, -1)
+    d = points[nxt] - points[vertices]
+    ang = np.arctan2(d[:, 1], d[:, 0])
+    turn = np.abs((np.roll(ang, -1) - ang + np.pi) % (2 * np.pi) - np.pi)  # turn at end of seg i
+    # Segment i starts a new group if the turn from segment i-1 exceeds max_turn.
+    starts = np.flatnonzero(np.roll(turn, 1) > max_turn)
+    if len(starts) < 3:
+        raise ReconstructionError("the traced boundary does not turn like a polygon "
+                                  "(fewer than 3 distinct directions): not a Manhattan outline")
+    groups = []
+    for g, s in enumerate(starts):
+        e = starts[(g + 1) % len(starts)]
+        a = vertices[s]
+        b = vertices[e]
+        if b > a:
+            idx = np.arange(a, b + 1)
+        else:
+            idx = np.r_[np.arange(a, k), np.arange(0, b + 1)]
+        groups.append(idx)
+    return groups
+
+
+def _robust_level(values: np.ndarray, guess: float, band: float, sigma: float) -> tuple[float, int]:
+    # Mode-seeking mean: histogram peak within the band, then the mean of the
+    # points within +-2.5 sigma of it, iterated (clutter and the other walls'
+    # points near a corner fall outside the window and do not bias the line).
+    v = values[np.abs(values - guess) < band]
+    if v.size < 3:
+        return guess, int(v.size)
+    b = max(sigma, 1e-3)
+    nb = max(3, int(np.ceil(2 * band / b)))
+    h, edges = np.histogram(v, bins=nb, range=(guess - band, guess + band))
+    hs = np.convolve(h, [1, 2, 3, 2, 1], mode="same")
+    c = 0.5 * (edges[:-1] + edges[1:])[int(np.argmax(hs))]
+    win = 2.5 * sigma
+    for _ in range(3):
+        s = v[np.abs(v - c) < win]
+        if s.size < 3:
+            break
+        c = float(np.mean(s))
+    return float(c), int(np.sum(np.abs(v - c) < win))
+
+
+def fit_lines(boundary: np.ndarray, groups: list[np.ndarray], points2d: np.ndarray, grid: float,
+              sigma: float, band: float | None = None) -> list[Line]:
+    """One Manhattan line per group: Hough in Hessian form, then least squares.
+
+    Parameters
+    ----------
+    boundary : (k, 2) float64, traced boundary (plane coordinates)
+    groups : list of index arrays from :func:`segment_groups`
+    points2d : (n, 2) float64
+        ORIGINAL points projected to the plane (used for the refinement).
+    grid : float, metres
+    sigma : float, metres (noise)
+    band : float, optional
+        Half-width of the search band around the Hough line (default
+        ``2 grid + 4 sigma``).
+
+    Returns
+    -------
+    list of Line, in boundary order.
+    """
+    if band is None:
+        band = 2 * grid + 4 * sigma
+    # Sort once along each axis so each band query is a slice, not a full scan.
+    order_u = np.argsort(points2d[:, 0], kind="stable")
+    order_v = np.argsort(points2d[:, 1], kind="stable")
+    su = points2d[order_u]
+    sv = points2d[order_v]
+    lines = []
+    for idx in groups:
+        p = boundary[idx]
+        chord = p[-1] - p[0]
+        vertical = abs(chord[1]) > abs(chord[0])
+        ax = 0 if vertical else 1  # coordinate that is constant on the line (rho)
+        # Hough accumulator in Hessian form restricted to the Manhattan angle of
+        # this group: rho = u cos(theta) + v sin(theta), one bin per grid cell.
+        rho_px = p[:, ax]
+        lo = rho_px.min() - grid
+        nb = int(np.ceil((rho_px.max() - lo) / grid)) + 2
+        acc = np.bincount(np.floor((rho_px - lo) / grid).astype(np.int64), minlength=nb)
+        rho0 = lo + (int(np.argmax(acc)) + 0.5) * grid
+        a0, a1 = p[0, 1 - ax], p[-1, 1 - ax]
+        s_lo, s_hi = min(a0, a1), max(a0, a1)
+        # Stay clear of the neighbouring walls at both ends.
+        margin = min(max(2 * band, 3 * grid), 0.25 * (s_hi - s_lo))
+        srt = su if ax == 0 else sv
+        col = srt[:, ax]
+        i0, i1 = np.searchsorted(col, [rho0 - band, rho0 + band])
+        cand = srt[i0:i1]
+        cand = cand[(cand[:, 1 - ax] > s_lo + margin) & (cand[:, 1 - ax] < s_hi - margin)]
+        rho, support = _robust_level(cand[:, ax], rho0, band, sigma)
+        lines.append(Line(bool(vertical), rho, float(a0), float(a1), support))
+    return lines
+
+
+def merge_collinear(lines: list[Line], tol: float) -> list[Line]:
+    """Merge neighbouring lines of equal orientation; insert steps where needed.
+
+    Two consecutive lines of the same orientation either are the same line
+    (|rho difference| <= tol: merged, weighted by support) or form a step whose
+    riser was lost (a perpendicular connector is inserted at the junction).
+    """
+    out = list(lines)
+    changed = True
+    while changed and len(out) >= 2:
+        changed = False
+        n = len(out)
+        for i in range(n):
+            a, b = out[i], out[(i + 1) % n]
+            if a.vertical != b.vertical:
+                continue
+            if abs(a.rho - b.rho) <= tol:
+                w = max(a.support, 1) + max(b.support, 1)
+                rho = (a.rho * max(a.support, 1) + b.rho * max(b.support, 1)) / w
+                merged = Line(a.vertical, rho, a.start, b.end, a.support + b.support)
+                if (i + 1) % n == 0:
+                    out = [merged] + out[1:i]
+                else:
+                    out = out[:i] + [merged] + out[i + 2:]
+            else:
+                junction = 0.5 * (a.end + b.start)
+                conn = Line(not a.vertical, junction, a.rho, b.rho, 0)
+                out = out[:i + 1] + [conn] + out[i + 1:]
+            changed = True
+            break
+    if len(out) < 4 or len(out) % 2:
+        raise ReconstructionError(f"the boundary gave {len(out)} Manhattan lines; a closed "
+                                  "Manhattan outline needs an even number >= 4")
+    return out
+
+
+def corners(lines: list[Line]) -> np.ndarray:
+    """Polygon vertices from the intersections of adjacent lines.
+
+    Returns
+    -------
+    (m, 2) float64, counter-clockwise.
+    """
+    pts = []
+    n = len(lines)
+    for i in range(n):
+        a, b = lines[i], lines[(i + 1) % n]
+        if a.vertical:
+            pts.append((a.rho, b.rho))
+        else:
+            pts.append((b.rho, a.rho))
+    poly = np.array(pts, dtype=np.float64)
+    if _signed_area(poly) < 0:
+        poly = poly[::-1]
+    return poly
+
+
+def clean_polygon(poly: np.ndarray, tol: float = 1e-9) -> np.ndarray:
+    """Drop repeated and collinear vertices of a rectilinear polygon."""
+    p = np.asarray(poly, dtype=np.float64)
+    changed = True
+    while changed and len(p) >= 3:
+        changed = False
+        n = len(p)
+        keep = np.ones(n, dtype=bool)
+        for i in range(n):
+            a, b, c = p[i - 1], p[i], p[(i + 1) % n]
+            if np.all(np.abs(a - b) <= tol):
+                keep[i] = False
+                changed = True
+                break
+            cross = (b[0] - a[0]) * (c[1] - b[1]) - (b[1] - a[1]) * (c[0] - b[0])
+            if abs(cross) <= tol * max(1.0, np.abs(p).max()):
+                keep[i] = False
+                changed = True
+                break
+        p = p[keep]
+    return p
+
+
+def model_boundary(image: np.ndarray, origin: np.ndarray, grid: float, points2d: np.ndarray,
+                   dp_threshold: float, sigma: float, merge_tol: float) -> tuple[np.ndarray, list[Line]]:
+    """The whole chain for one plane: trace, segment, group, fit, merge.
+
+    Returns
+    -------
+    boundary : (k, 2) float64, traced boundary
+    lines : list of Line (alternating orientation, counter-clockwise)
+    """
+    boundary = trace_boundary(image, origin, grid)
+    verts = douglas_peucker(boundary, dp_threshold)
+    groups = segment_groups(boundary, verts)
+    lines = fit_lines(boundary, groups, points2d, grid, sigma)
+    lines = merge_collinear(lines, merge_tol)
+    return boundary, lines

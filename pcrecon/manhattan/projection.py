@@ -1,0 +1,254 @@
+"""Projections of the pose-normalised cloud and the robust room extent.
+
+Two jobs (seed 001, sections 2.2.2 and 2.3.1):
+
+* :func:`dominant_planes` / :func:`robust_extent` find the axis-aligned planes
+  that carry many points over a large area (walls, floor, ceiling) from density
+  histograms of the coordinates.  The room's extent is spanned by the outermost
+  of those planes, so that points seen through open doors and windows (metres
+  outside the room, sparse and spread over depth) and isolated outliers never
+  enlarge it: the paper's plain AABB needed the outdoor points removed by hand.
+* :func:`project` bins the points of one coordinate plane into a count image
+  and :func:`occupancy` turns it into the binary image whose outer boundary is
+  traced (a density threshold relative to the typical pixel count drops faint
+  wisps of mixed pixels and exterior points; the largest 8-connected region is
+  kept and its holes are filled, because only the outer boundary matters).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from pcrecon.errors import ReconstructionError
+
+#: plane name -> (first axis, second axis, missing axis)
+PLANES = {"XY": (0, 1, 2), "YZ": (1, 2, 0), "XZ": (0, 2, 1)}
+
+
+@dataclass(frozen=True)
+class Plane:
+    """An axis-aligned dominant plane ``coord[axis] = position``.
+
+    Parameters
+    ----------
+    axis : int (0, 1, 2)
+    position : float, metres (pose frame)
+    count : int
+        Points within the peak (about +-2 noise sigma).
+    coverage : float, square metres
+        Area of the plane covered by those points (10 cm cells).
+    """
+
+    axis: int
+    position: float
+    count: int
+    coverage: float
+
+
+def _peaks(h: np.ndarray, min_sep: int) -> np.ndarray:
+    # Local maxima of a 1-D histogram, at least min_sep bins apart (greedy by height).
+    if len(h) < 3:
+        return np.zeros(0, dtype=np.int64)
+    left = np.r_[-np.inf, h[:-1]]
+    right = np.r_[h[1:], -np.inf]
+    cand = np.flatnonzero((h >= left) & (h > right) & (h > 0))
+    cand = cand[np.argsort(-h[cand], kind="stable")]
+    taken = np.zeros(len(h), dtype=bool)
+    keep = []
+    for c in cand:
+        if taken[max(0, c - min_sep): c + min_sep + 1].any():
+            continue
+        keep.append(c)
+        taken[c] = True
+    return np.array(sorted(keep), dtype=np.int64)
+
+
+def dominant_planes(xyz: np.ndarray, axis: int, bin_size: float, *, min_coverage: float = 0.5,
+                    contrast: float = 4.0, max_candidates: int = 60,
+                    cell: float = 0.1) -> list[Plane]:
+    """Axis-aligned planes with many points over a large area.
+
+    A plane perpendicular to ``axis`` puts all its points into one or two bins
+    of the coordinate histogram; points spread in depth (clutter, exterior
+    scenes, outliers) do not.  A peak counts when its mass exceeds ``contrast``
+    times the local background and its points cover at least ``min_coverage``
+    square metres of the plane.
+
+    Parameters
+    ----------
+    xyz : (n, 3) float64, pose frame
+    axis : int
+    bin_size : float, metres
+        Histogram bin (about 2 noise sigma, at least 5 mm).
+    min_coverage : float, square metres
+    contrast : float
+    max_candidates : int
+        Strongest peaks examined (coverage is computed for these only).
+    cell : float, metres
+        Cell size of the coverage grid.
+
+    Returns
+    -------
+    list of Plane, sorted by position.
+    """
+    v = xyz[:, axis]
+    lo, hi = np.percentile(v, [0.01, 99.99])
+    lo -= 5 * bin_size
+    hi += 5 * bin_size
+    nb = int(np.ceil((hi - lo) / bin_size)) + 1
+    if nb > 2_000_000:
+        raise ReconstructionError(f"the cloud spans {hi - lo:.0f} m along axis {axis}; "
+                                  "is it in metres? (pcrecon expects metres)")
+    idx = np.floor((v - lo) / bin_size).astype(np.int64)
+    ok = (idx >= 0) & (idx < nb)
+    h = np.bincount(idx[ok], minlength=nb).astype(np.float64)
+    # Mass within +-1 bin: a plane with noise ~ bin/2 lands in 2-3 bins.
+    mass = np.convolve(h, np.ones(3), mode="same")
+    sep = max(2, int(round(0.05 / bin_size)))
+    peaks = _peaks(mass, sep)
+    if len(peaks) == 0:
+        return []
+    # Local background: median mass in a +-0.5 m window around the peak, off-peak.
+    w = max(10, int(round(0.5 / bin_size)))
+    order = np.argsort(-mass[peaks], kind="stable")[:max_candidates]
+    out = []
+    others = [a for a in range(3) if a != axis]
+    for p in peaks[order]:
+        a, b = max(0, p - w), min(nb, p + w + 1)
+        win = np.r_[mass[a:max(a, p - 3)], mass[min(b, p + 4):b]]
+        bg = float(np.median(win)) if win.size else 0.0
+        if mass[p] < contrast * max(bg, 1.0):
+            continue
+        pos_lo = lo + (p - 1) * bin_size
+        pos_hi = lo + (p + 2) * bin_size
+        sel = (v >= pos_lo) & (v < pos_hi)
+        q = xyz[sel][:, others]
+        if len(q) < 10:
+            continue
+        cells = np.unique(np.floor(q / cell).astype(np.int64), axis=0)
+        cov = len(cells) * cell * cell
+        if cov < min_coverage:
+            continue
+        pos = float(np.mean(v[sel]))
+        out.append(Plane(axis, pos, int(sel.sum()), cov))
+    out.sort(key=lambda pl: pl.position)
+    return out
+
+
+def robust_extent(xyz: np.ndarray, bin_size: float, *, min_coverage: float = 0.5,
+                  rel_coverage: float = 0.1) -> tuple[np.ndarray, np.ndarray, dict]:
+    """Room extent spanned by the outermost dominant planes of each axis.
+
+    Parameters
+    ----------
+    xyz : (n, 3) float64, pose frame
+    bin_size : float, metres
+    min_coverage : float, square metres
+        Smallest plane area that can bound the room.
+    rel_coverage : float
+        A bounding plane must also cover this fraction of the largest plane of
+        its axis group (walls for x/y, floor/ceiling for z), so a patch of an
+        exterior facade seen through a window cannot bound the room.
+
+    Returns
+    -------
+    lo, hi : (3,) float64
+    planes : dict axis -> list of Plane (all dominant planes found)
+
+    Raises
+    ------
+    ReconstructionError
+        If an axis has fewer than two dominant planes (no closed room).
+    """
+    lo = np.zeros(3)
+    hi = np.zeros(3)
+    planes: dict = {}
+    names = "xyz"
+    wall_max = 0.0
+    found = {}
+    for axis in range(3):
+        found[axis] = dominant_planes(xyz, axis, bin_size, min_coverage=min_coverage)
+    for axis in (0, 1):
+        if found[axis]:
+            wall_max = max(wall_max, max(p.coverage for p in found[axis]))
+    for axis in range(3):
+        ref = wall_max if axis < 2 else max((p.coverage for p in found[2]), default=0.0)
+        good = [p for p in found[axis] if p.coverage >= rel_coverage * ref]
+        planes[axis] = found[axis]
+        if len(good) < 2:
+            what = "walls" if axis < 2 else "a floor and a ceiling"
+            raise ReconstructionError(
+                f"found {len(good)} dominant plane(s) perpendicular to {names[axis]} in the "
+                f"pose-normalised scan, but a Manhattan room needs at least two ({what}); "
+                "the input does not look like a closed Manhattan interior (single wall, "
+                "too few points, or not axis-parallel surfaces)")
+        lo[axis] = good[0].position
+        hi[axis] = good[-1].position
+    return lo, hi, planes
+
+
+def project(xyz: np.ndarray, plane: str, grid: float, lo: np.ndarray, hi: np.ndarray,
+            pad: int = 3) -> tuple[np.ndarray, np.ndarray]:
+    """Count image of the points projected onto a coordinate plane.
+
+    Parameters
+    ----------
+    xyz : (n, 3) float64, pose frame
+    plane : {"XY", "YZ", "XZ"}
+    grid : float, metres (pixel size)
+    lo, hi : (3,) float64
+        Region to image (points outside are ignored).
+    pad : int
+        Empty pixels around the region, so the boundary never touches the edge.
+
+    Returns
+    -------
+    counts : (h, w) int32
+        Row ``r`` covers second coordinate ``origin[1] + r * grid`` (row 0 lowest).
+    origin : (2,) float64
+        Plane coordinates of the lower-left corner of pixel (0, 0).
+    """
+    a, b, _ = PLANES[plane]
+    origin = np.array([lo[a], lo[b]]) - pad * grid
+    w = int(np.ceil((hi[a] - lo[a]) / grid)) + 2 * pad + 1
+    h = int(np.ceil((hi[b] - lo[b]) / grid)) + 2 * pad + 1
+    if w * h > 60_000_000:
+        raise ReconstructionError(f"the {plane} image would have {w}x{h} pixels at grid {grid} m; "
+                                  "use a larger grid (e.g. --grid-{plane.lower()} 0.05)")
+    i = np.floor((xyz[:, a] - origin[0]) / grid).astype(np.int64)
+    j = np.floor((xyz[:, b] - origin[1]) / grid).astype(np.int64)
+    ok = (i >= 0) & (i < w) & (j >= 0) & (j < h)
+    counts = np.bincount(j[ok] * w + i[ok], minlength=w * h).reshape(h, w).astype(np.int32)
+    return counts, origin
+
+
+def occupancy(counts: np.ndarray, density_frac: float = 0.05, min_count: int = 1) -> np.ndarray:
+    """Binary image of the room's silhouette from a count image.
+
+    Pixels with at least ``max(min_count, density_frac * median occupied count)``
+    points are occupied; a 3x3 closing bridges single-pixel gaps; the largest
+    8-connected region is kept and its holes are filled.
+
+    Returns
+    -------
+    (h, w) bool
+    """
+    import cv2
+
+    occ = counts[counts > 0]
+    if occ.size == 0:
+        raise ReconstructionError("no points fall into the room's extent")
+    t = max(int(min_count), int(np.floor(density_frac * np.median(occ))))
+    img = (counts >= max(t, 1)).astype(np.uint8)
+    img = cv2.morphologyEx(img, cv2.MORPH_CLOSE, np.ones((3, 3), np.uint8))
+    n, lab, stats, _ = cv2.connectedComponentsWithStats(img, connectivity=8)
+    if n <= 1:
+        raise ReconstructionError("the projected image is empty after the density threshold")
+    big = 1 + int(np.argmax(stats[1:, cv2.CC_STAT_AREA]))
+    img = (lab == big).astype(np.uint8)
+    contours, _ = cv2.findContours(img, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
+    filled = np.zeros_like(img)
+    cv2.drawContours(filled, contours, -1, 1, thickness=cv2.FILLED)
+    return filled.astype(bool)

@@ -1,0 +1,20 @@
+"""Scaffolding tubes and toeboards from a scan of a scaffolded facade (seed 002).
+
+Stages, in the order :func:`pcrecon.scaffold.pipeline.detect_scaffold` runs them:
+
+``filter``      statistical outlier filter, 4 cm voxel grid, ground counting image
+                with 3x3 local maxima selecting the main building body
+``planes``      vertical-constrained RANSAC planes grouped by parallelism and
+                distance into building surface / inner row / outer row
+``features``    FPFH (Open3D) and multi-scale covariance + facade-context features
+``classify``    random forest (scatter / plane / toeboard / tube) stored as a
+                compact array forest under ``pcrecon/scaffold/data``
+``tubes``       direction-aware region growing, robust line + cylinder fit
+                (noise-compensated radius with a 4 cm prior), collinear merge
+                under scaffold constraints (standards vertical, ledgers horizontal)
+``toeboards``   thin cuboids via alpha shape + rotating calipers
+``evaluate``    seed 002's counts and quality classes against ground truth
+``export``      scaffold.json / .ifc / .obj / .png
+"""
+
+from __future__ import annotations

@@ -1,0 +1,116 @@
+"""Pre-processing and selection of the main building body (seed 002 §2.2, §2.3.1)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from pcrecon.errors import InvalidParameter, InvalidPointCloud
+
+
+@dataclass(frozen=True, eq=False)
+class Voxelised:
+    """Filtered and voxelised cloud.
+
+    Parameters
+    ----------
+    keep : (n,) bool
+        Points that survived the statistical outlier filter.
+    centres : (m, 3) float64, metres
+        Centroid of the kept points of each occupied voxel.
+    inverse : (n,) int64
+        Voxel index of every input point, -1 for filtered points.
+    counts : (m,) int64
+        Kept points per voxel.
+    size : float
+        Voxel edge, metres.
+    """
+
+    keep: np.ndarray
+    centres: np.ndarray
+    inverse: np.ndarray
+    counts: np.ndarray
+    size: float
+
+
+def voxelise(xyz: np.ndarray, size: float = 0.04, k: int = 16, std_ratio: float = 2.0) -> Voxelised:
+    """Statistical outlier filter then a voxel grid of edge ``size`` (seed 002: 4 cm)."""
+    from pcrecon.preprocess import statistical_outlier_mask, voxel_downsample
+
+    xyz = np.asarray(xyz, dtype=np.float64)
+    if xyz.ndim != 2 or xyz.shape[1] != 3 or len(xyz) < 100:
+        raise InvalidPointCloud(
+            f"scaffold detection needs an (n, 3) cloud of at least 100 points, got shape {xyz.shape}"
+        )
+    if not 0.005 <= size <= 0.5:
+        raise InvalidParameter(f"voxel size must be in [0.005, 0.5] m, got {size}")
+    keep = statistical_outlier_mask(xyz, k=k, std_ratio=std_ratio)
+    cent, inv = voxel_downsample(xyz[keep], size)
+    inverse = np.full(len(xyz), -1, np.int64)
+    inverse[keep] = inv
+    counts = np.bincount(inv, minlength=len(cent)).astype(np.int64)
+    return Voxelised(keep, cent, inverse, counts, float(size))
+
+
+@dataclass(frozen=True, eq=False)
+class CountingImage:
+    """Ground-projected counting image (seed 002 eq. 1-2).
+
+    ``image`` (h, w) int64 voxel counts per pixel, ``local_max`` its 3x3 maximum,
+    ``origin`` (2,) xy of pixel (0, 0)'s corner, ``pixel`` edge in metres,
+    ``selected`` (h, w) bool main-body pixels.
+    """
+
+    image: np.ndarray
+    local_max: np.ndarray
+    origin: np.ndarray
+    pixel: float
+    selected: np.ndarray
+
+
+def counting_image(centres: np.ndarray, pixel: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Count voxel centres per ground pixel; returns (image, origin (2,), pixel index (m, 2))."""
+    origin = centres[:, :2].min(axis=0)
+    ij = np.floor((centres[:, :2] - origin) / pixel).astype(np.int64)
+    shape = ij.max(axis=0) + 1  # eq. 1: ceil(l / P_size)
+    img = np.zeros(shape, np.int64)
+    np.add.at(img, (ij[:, 0], ij[:, 1]), 1)
+    return img, origin, ij
+
+
+def select_main_body(
+    vox: Voxelised,
+    pixel: float = 0.15,
+    min_height: float = 1.2,
+    min_component: float = 0.15,
+) -> tuple[np.ndarray, CountingImage]:
+    """Select the voxels of the building body and the scaffold next to it.
+
+    A pixel of about three tube diameters (seed 002) holds the column of voxels
+    above it.  A pixel is kept when the 3x3 local maximum of the counts (eq. 2)
+    reaches the count of a column ``min_height`` tall, i.e. it is on or next to a
+    tall structure (wall, standard, row of ledgers); low clutter and bare ground
+    fall below.  Of the kept pixels only connected groups with at least
+    ``min_component`` of the largest group's pixels stay (the main body).
+
+    Returns
+    -------
+    mask : (m,) bool over ``vox.centres``
+    image : CountingImage
+    """
+    from scipy import ndimage
+
+    img, origin, ij = counting_image(vox.centres, pixel)
+    local = ndimage.maximum_filter(img, size=3, mode="constant")
+    thr = max(3.0, min_height / vox.size)
+    sel = local >= thr
+    lab, nlab = ndimage.label(sel, structure=np.ones((3, 3)))
+    if nlab == 0:
+        mask = np.zeros(len(vox.centres), bool)
+        return mask, CountingImage(img, local, origin, pixel, sel)
+    sizes = np.bincount(lab.ravel())[1:]
+    good = np.flatnonzero(sizes >= min_component * sizes.max()) + 1
+    sel = np.isin(lab, good)
+    mask = sel[ij[:, 0], ij[:, 1]]
+    return mask, CountingImage(img, local, origin, pixel, sel)

@@ -1,0 +1,361 @@
+"""As-built simulator for steel structures (scan-vs-BIM ground truth).
+
+Takes a design (:class:`pcrecon.deviation.sample_ifc.Design`, from an IFC file or
+from :func:`steel_frame`), perturbs chosen members by known amounts (rigid moves
+of 10-50 mm with small rotations, or bends with a known sag), leaves a fraction
+of the members unbuilt, samples the built surfaces area-uniformly, keeps only the
+points a scanner station can see (Open3D ray casting against the as-built
+meshes, so members occlude each other), adds range noise along the ray, a ground
+patch and a few outliers, and finally places the whole scan with an arbitrary
+rigid transform (any yaw, a few degrees of tilt, tens of metres of translation).
+
+Ground truth: the 4x4 design->scan transform and per member its status,
+centroid displacement (design frame), rotation and sag.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from pcrecon.errors import InvalidParameter
+
+
+@dataclass(frozen=True)
+class MemberTruth:
+    """What was done to one design element.
+
+    Attributes
+    ----------
+    index : int, element index in the design
+    status : "nominal" | "moved" | "bent" | "unbuilt"
+    translation : (3,) float64, metres: displacement of the member's centroid (design frame)
+    rotation : (3, 3) float64: rotation applied about the centroid
+    sag : float, metres: mid-span bending deflection (bent members)
+    max_displacement : float, metres: largest displacement of any point of the member
+    """
+
+    index: int
+    status: str
+    translation: np.ndarray
+    rotation: np.ndarray
+    sag: float
+    max_displacement: float
+
+
+@dataclass(frozen=True, eq=False)
+class SteelScan:
+    """A simulated as-built scan with its ground truth.
+
+    Attributes
+    ----------
+    xyz : (n, 3) float64, scan frame (global coordinates)
+    element : (n,) int32, element of each point, -1 for ground/outliers
+    design_xyz : (n, 3) float64, the same points (noise included) in the design frame
+    transform : (4, 4) design -> scan
+    members : tuple of MemberTruth, one per design element
+    stations : (k, 3) design-frame scanner positions
+    noise : float, range noise sigma, metres
+    """
+
+    xyz: np.ndarray
+    element: np.ndarray
+    design_xyz: np.ndarray
+    transform: np.ndarray
+    members: tuple
+    stations: np.ndarray
+    noise: float
+    meta: dict = field(default_factory=dict)
+
+    def scan_to_design(self) -> np.ndarray:
+        """(4, 4) the transform registration must recover."""
+        return np.linalg.inv(self.transform)
+
+    def cloud(self):
+        from pcrecon.cloud import PointCloud
+
+        return PointCloud.from_global(self.xyz, source="synthetic steel scan")
+
+
+def rotation_matrix(axis: np.ndarray, angle: float) -> np.ndarray:
+    """Rodrigues rotation, (3, 3)."""
+    axis = np.asarray(axis, float)
+    axis = axis / np.linalg.norm(axis)
+    K = np.array([[0, -axis[2], axis[1]], [axis[2], 0, -axis[0]], [-axis[1], axis[0], 0]])
+    return np.eye(3) + np.sin(angle) * K + (1 - np.cos(angle)) * K @ K
+
+
+def random_pose(rng: np.random.Generator, max_tilt_deg: float = 5.0,
+                offset_range: tuple[float, float] = (50.0, 100.0)) -> np.ndarray:
+    """Any yaw, tilt up to ``max_tilt_deg`` about a random horizontal axis, offset of given length."""
+    yaw = rng.uniform(-np.pi, np.pi)
+    tilt = np.deg2rad(rng.uniform(0, max_tilt_deg))
+    a = rng.uniform(0, 2 * np.pi)
+    R = rotation_matrix([np.cos(a), np.sin(a), 0.0], tilt) @ rotation_matrix([0, 0, 1.0], yaw)
+    d = rng.normal(size=3)
+    d /= np.linalg.norm(d)
+    T = np.eye(4)
+    T[:3, :3] = R
+    T[:3, 3] = d * rng.uniform(*offset_range)
+    return T
+
+
+def _principal_axis(v: np.ndarray) -> np.ndarray:
+    c = v - v.mean(axis=0)
+    w, vec = np.linalg.eigh(c.T @ c)
+    return vec[:, -1]
+
+
+def _area_sample(tri: np.ndarray, n: int, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+    cr = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+    a = 0.5 * np.linalg.norm(cr, axis=1)
+    ok = a > 0
+    tri, cr, a = tri[ok], cr[ok], a[ok]
+    k = rng.choice(len(tri), size=n, p=a / a.sum())
+    r1, r2 = rng.random(n), rng.random(n)
+    s = np.sqrt(r1)
+    p = (1 - s)[:, None] * tri[k, 0] + (s * (1 - r2))[:, None] * tri[k, 1] + (s * r2)[:, None] * tri[k, 2]
+    nrm = cr[k] / np.linalg.norm(cr[k], axis=1)[:, None]
+    return p, nrm
+
+
+def simulate_steel_scan(design, *, seed: int = 0, density: float = 2500.0, noise: float = 0.002,
+                        n_moved: int = 5, n_bent: int = 2, unbuilt_fraction: float = 0.3,
+                        move_range: tuple[float, float] = (0.015, 0.05),
+                        sag_range: tuple[float, float] = (0.02, 0.05),
+                        max_rot_deg: float = 0.1, stations: np.ndarray | None = None,
+                        ground: bool = True, outliers: float = 0.002,
+                        transform: np.ndarray | None = None, max_tilt_deg: float = 5.0,
+                        offset_range: tuple[float, float] = (50.0, 100.0),
+                        moved: dict | None = None) -> SteelScan:
+    """Simulate an as-built scan of ``design``.
+
+    Parameters
+    ----------
+    design : Design (pcrecon.deviation.sample_ifc)
+    seed : RNG seed (everything is deterministic given it)
+    density : sampled points per square metre of built surface, before visibility
+    noise : range noise sigma in metres (along the scanner ray)
+    n_moved, n_bent : how many members to move rigidly / to bend
+    unbuilt_fraction : fraction of the members left out (not built or not scanned)
+    move_range : norm range of the rigid translations, metres
+    sag_range : mid-span deflection range of bent members, metres
+    max_rot_deg : largest rotation of a moved member about its centroid, degrees
+    stations : (k, 3) design-frame scanner positions; default 4 around the structure
+    ground : add a ground patch under the structure (clutter the extraction removes)
+    outliers : fraction of uniformly scattered outliers
+    transform : (4, 4) design->scan; default a :func:`random_pose`
+    moved : optional explicit ``{element index: (translation (3,), rotation (3,3))}``
+    """
+    import open3d as o3d
+
+    rng = np.random.default_rng(seed)
+    els = design.elements
+    m = len(els)
+    if m < 3:
+        raise InvalidParameter(f"the design needs at least 3 elements to simulate a scan, got {m}")
+    lo, hi = design.bounds()
+    centre = (lo + hi) / 2
+    size = hi - lo
+    order = rng.permutation(m)
+    n_unbuilt = int(round(unbuilt_fraction * m))
+    unbuilt = set(order[:n_unbuilt].tolist())
+    rest = [int(i) for i in order[n_unbuilt:]]
+    if moved is None:
+        moved_idx = rest[:n_moved]
+        bent_idx = rest[n_moved:n_moved + n_bent]
+    else:
+        moved_idx = [i for i in moved]
+        unbuilt -= set(moved_idx)
+        rest = [i for i in range(m) if i not in unbuilt and i not in moved_idx]
+        bent_idx = rest[:n_bent]
+    truths = []
+    perturbed_tris = {}
+    bend = {}
+    for i, el in enumerate(els):
+        c = el.centroid()
+        R, t, sag, st = np.eye(3), np.zeros(3), 0.0, "nominal"
+        if i in unbuilt:
+            st = "unbuilt"
+        elif i in moved_idx:
+            st = "moved"
+            if moved is not None:
+                t, R = np.asarray(moved[i][0], float), np.asarray(moved[i][1], float)
+            else:
+                d = rng.normal(size=3)
+                t = d / np.linalg.norm(d) * rng.uniform(*move_range)
+                R = rotation_matrix(rng.normal(size=3), np.deg2rad(rng.uniform(0, max_rot_deg)))
+        elif i in bent_idx:
+            st = "bent"
+            sag = float(rng.uniform(*sag_range))
+            ax = _principal_axis(el.vertices)
+            # deflect perpendicular to the axis: down for beams, sideways for columns
+            perp = np.array([0, 0, -1.0]) if abs(ax[2]) < 0.7 else np.cross(ax, [1.0, 0, 0])
+            perp -= perp.dot(ax) * ax
+            perp /= np.linalg.norm(perp)
+            s = (el.vertices - c) @ ax
+            bend[i] = (c, ax, s.min(), s.max(), perp, sag)
+        v = (el.vertices - c) @ R.T + c + t
+        perturbed_tris[i] = v[el.faces]
+        maxd = float(np.linalg.norm(v - el.vertices, axis=1).max()) if st == "moved" else sag
+        truths.append(MemberTruth(i, st, t, R, sag, maxd))
+
+    if stations is None:
+        r = 0.5 * np.linalg.norm(size[:2]) + 4.0
+        ang = rng.uniform(0, 2 * np.pi) + np.arange(4) * np.pi / 2 + rng.uniform(-0.3, 0.3, 4)
+        stations = np.stack([centre[0] + r * np.cos(ang), centre[1] + r * np.sin(ang),
+                             np.full(4, lo[2] + 1.6)], axis=1)
+    stations = np.asarray(stations, float).reshape(-1, 3)
+
+    # ray casting scene: built, non-bent members in their as-built pose (a bent member's
+    # mesh is not bent, so it is left out of the occluders; its own points get a facing test)
+    scene = o3d.t.geometry.RaycastingScene()
+    built = [i for i in range(m) if i not in unbuilt]
+    occ = [i for i in built if i not in bend]
+    if occ:
+        tri = np.concatenate([perturbed_tris[i] for i in occ]) - centre
+        V = tri.reshape(-1, 3).astype(np.float32)
+        F = np.arange(len(V), dtype=np.uint32).reshape(-1, 3)
+        scene.add_triangles(o3d.core.Tensor(V), o3d.core.Tensor(F))
+
+    pts, nrm, lab = [], [], []
+    for i in built:
+        el = els[i]
+        tri = el.triangles()
+        area = 0.5 * np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1).sum()
+        n = max(int(rng.poisson(area * density)), 1)
+        p, nn = _area_sample(tri, n, rng)
+        tr = truths[i]
+        c = el.centroid()
+        if tr.status == "moved":
+            p = (p - c) @ tr.rotation.T + c + tr.translation
+            nn = nn @ tr.rotation.T
+        elif tr.status == "bent":
+            c0, ax, s0, s1, perp, sag = bend[i]
+            u = np.clip(((p - c0) @ ax - s0) / max(s1 - s0, 1e-9), 0, 1)
+            p = p + (4 * sag * u * (1 - u))[:, None] * perp
+        pts.append(p)
+        nrm.append(nn)
+        lab.append(np.full(len(p), i, np.int32))
+    P = np.concatenate(pts)
+    N = np.concatenate(nrm)
+    L = np.concatenate(lab)
+    # each point is scanned from the first station (random order per point) that sees it
+    seen = np.zeros(len(P), bool)
+    origin = np.zeros((len(P), 3))
+    st_order = np.argsort(rng.random((len(P), len(stations))), axis=1)
+    for k in range(len(stations)):
+        todo = np.flatnonzero(~seen)
+        if not len(todo):
+            break
+        S = stations[st_order[todo, k]]
+        d = P[todo] - S
+        dist = np.linalg.norm(d, axis=1)
+        dirs = d / dist[:, None]
+        facing = np.einsum("ij,ij->i", N[todo], -dirs) > 0.05
+        rays = np.concatenate([S - centre, dirs], axis=1).astype(np.float32)
+        hit = scene.cast_rays(o3d.core.Tensor(rays))["t_hit"].numpy().astype(np.float64) if occ else \
+            np.full(len(todo), np.inf)
+        vis = facing & (hit >= dist - 0.003)
+        seen[todo[vis]] = True
+        origin[todo[vis]] = S[vis]
+    P, L, origin = P[seen], L[seen], origin[seen]
+    d = P - origin
+    d /= np.linalg.norm(d, axis=1)[:, None]
+    P = P + rng.normal(0, noise, len(P))[:, None] * d
+    extra, extra_lab = [], []
+    if ground:
+        # ground patch under the structure, sparser than the steel (a cropped site)
+        ng = int(0.15 * len(P))
+        g = np.stack([rng.uniform(lo[0] - 2, hi[0] + 2, ng), rng.uniform(lo[1] - 2, hi[1] + 2, ng),
+                      np.full(ng, lo[2] - 0.05) + rng.normal(0, noise, ng)], axis=1)
+        extra.append(g)
+        extra_lab.append(np.full(ng, -1, np.int32))
+    if outliers > 0:
+        no = int(outliers * len(P))
+        extra.append(rng.uniform(lo - 1, hi + 1, (no, 3)))
+        extra_lab.append(np.full(no, -1, np.int32))
+    if extra:
+        P = np.concatenate([P] + extra)
+        L = np.concatenate([L] + extra_lab)
+    perm = rng.permutation(len(P))
+    P, L = P[perm], L[perm]
+    T = random_pose(rng, max_tilt_deg, offset_range) if transform is None else np.asarray(transform, float)
+    xyz = P @ T[:3, :3].T + T[:3, 3]
+    return SteelScan(xyz, L, P, T, tuple(truths), stations, noise,
+                     {"seed": seed, "density": density, "n_unbuilt": n_unbuilt})
+
+
+# ----------------------------------------------------------- generated frames
+def _i_section(p0: np.ndarray, p1: np.ndarray, h: float, b: float, tw: float, tf: float,
+               up: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Closed I-section prism from p0 to p1 (three boxes: two flanges and a web)."""
+    ax = (p1 - p0) / np.linalg.norm(p1 - p0)
+    up = up - up.dot(ax) * ax
+    up /= np.linalg.norm(up)
+    side = np.cross(ax, up)
+    Lm = np.linalg.norm(p1 - p0)
+    parts = [((-b / 2, h / 2 - tf), (b / 2, h / 2)), ((-b / 2, -h / 2), (b / 2, -h / 2 + tf)),
+             ((-tw / 2, -h / 2 + tf), (tw / 2, h / 2 - tf))]
+    V, F = [], []
+    for (s0, u0), (s1, u1) in parts:
+        corners = []
+        for a in (0.0, Lm):
+            for s, u in ((s0, u0), (s1, u0), (s1, u1), (s0, u1)):
+                corners.append(p0 + a * ax + s * side + u * up)
+        base = len(V) * 8
+        V.extend([np.array(corners)])
+        f = np.array([[0, 2, 1], [0, 3, 2], [4, 5, 6], [4, 6, 7], [0, 1, 5], [0, 5, 4],
+                      [1, 2, 6], [1, 6, 5], [2, 3, 7], [2, 7, 6], [3, 0, 4], [3, 4, 7]])
+        F.append(f + base)
+    V = np.concatenate(V)
+    F = np.concatenate(F)
+    # orient outward: flip faces whose normal points to the box centre
+    T = V[F]
+    n = np.cross(T[:, 1] - T[:, 0], T[:, 2] - T[:, 0])
+    box = np.repeat(np.arange(3), 12)
+    cen = np.stack([V[b * 8:(b + 1) * 8].mean(axis=0) for b in range(3)])[box]
+    flip = np.einsum("ij,ij->i", n, T.mean(axis=1) - cen) < 0
+    F[flip] = F[flip][:, ::-1]
+    return V, F
+
+
+def steel_frame(bays_x=(6.0, 4.5, 7.0), bays_y=(5.0, 6.5), storeys=(4.0, 3.5), seed: int = 0):
+    """A generated, deliberately asymmetric steel frame as a Design (I-sections).
+
+    Columns HEB-like (0.3 x 0.3 m), beams IPE-like (0.4 x 0.18 m) in both directions
+    on every level, one diagonal brace per outer bay of the first storey on two sides.
+    """
+    from pcrecon.deviation.sample_ifc import Design, DesignElement
+
+    xs = np.concatenate([[0], np.cumsum(bays_x)])
+    ys = np.concatenate([[0], np.cumsum(bays_y)])
+    zs = np.concatenate([[0], np.cumsum(storeys)])
+    els = []
+
+    def add(cls, name, p0, p1, sec, up):
+        V, F = _i_section(np.asarray(p0, float), np.asarray(p1, float), *sec, np.asarray(up, float))
+        guid = f"synth{len(els):04d}".ljust(22, "_")
+        els.append(DesignElement(guid, cls, name, V, F))
+
+    col = (0.30, 0.30, 0.011, 0.019)
+    beam = (0.40, 0.18, 0.0086, 0.0135)
+    brace = (0.20, 0.10, 0.0056, 0.0085)
+    for x in xs:
+        for y in ys:
+            add("IfcColumn", f"C {x:.1f},{y:.1f}", (x, y, zs[0]), (x, y, zs[-1]), col, (1, 0, 0))
+    for z in zs[1:]:
+        zc = z - beam[0] / 2
+        for y in ys:
+            for x0, x1 in zip(xs[:-1], xs[1:]):
+                add("IfcBeam", f"B x {x0:.1f}-{x1:.1f} y{y:.1f} z{z:.1f}", (x0 + 0.15, y, zc),
+                    (x1 - 0.15, y, zc), beam, (0, 0, 1))
+        for x in xs:
+            for y0, y1 in zip(ys[:-1], ys[1:]):
+                add("IfcBeam", f"B y {y0:.1f}-{y1:.1f} x{x:.1f} z{z:.1f}", (x, y0 + 0.15, zc),
+                    (x, y1 - 0.15, zc), beam, (0, 0, 1))
+    # braces on the y=0 side (first bay) and on the x=max side (last bay): breaks symmetry
+    add("IfcMember", "brace south", (xs[0] + 0.2, ys[0], 0.3), (xs[1] - 0.2, ys[0], zs[1] - 0.5), brace, (0, 1, 0))
+    add("IfcMember", "brace east", (xs[-1], ys[-1] - 0.2, 0.3), (xs[-1], ys[-2] + 0.2, zs[1] - 0.5), brace, (1, 0, 0))
+    return Design(tuple(els), "synthetic", f"steel_frame(seed={seed})")
