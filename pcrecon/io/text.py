@@ -35,8 +35,11 @@ def read(path: Path) -> PointCloud:
         head = fh.read(65536)
     if b"\x00" in head:
         raise CorruptFile(f"{path}: looks binary, not an ASCII point file")
-    text = path.read_text(encoding="latin-1")
-    lines = text.splitlines()
+    import itertools
+
+    # Only the head is needed to detect delimiter and header; the body goes to loadtxt.
+    with open(path, encoding="latin-1") as fh:
+        lines = [ln.rstrip("\r\n") for ln in itertools.islice(fh, 1000)]
     delim = _detect(lines[:200])
     names: list[str] | None = None
     start = 0
@@ -57,12 +60,16 @@ def read(path: Path) -> PointCloud:
                 continue
             break
         break
-    body = [ln for ln in lines[start:] if ln.strip() and not ln.lstrip().startswith("#")]
-    if not body:
+    if not any(ln.strip() for ln in lines[start:]):
         return PointCloud(np.zeros((0, 3)), source=str(path))
+    body = None
     try:
-        table = np.loadtxt(body, delimiter=delim, dtype=np.float64, ndmin=2)
+        # np.loadtxt straight from the file is ~2x faster than from a list of lines
+        table = np.loadtxt(path, delimiter=delim, dtype=np.float64, ndmin=2, skiprows=start,
+                           comments=("#", "//"), encoding="latin-1")
     except ValueError as exc:
+        body = [ln for ln in path.read_text(encoding="latin-1").splitlines()[start:]
+                if ln.strip() and not ln.lstrip().startswith("#")]
         bad = next((i for i, ln in enumerate(body) if not all(_NUM.match(t.strip()) for t in _split(ln, delim) if t.strip())), None)
         where = f" (line '{body[bad][:60]}')" if bad is not None else ""
         raise CorruptFile(f"{path}: not a table of numbers{where}; expected x y z [intensity] [r g b] per line") from exc
