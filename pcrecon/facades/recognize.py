@@ -1,0 +1,365 @@
+"""Facade recognition in one RoI chunk: segments -> Hough primitives -> facade test -> labels.
+
+One chunk is processed independently of every other (that is what makes the Dask run
+identical to the serial one): it is translated to a local origin, normals are
+estimated, region growing gives smooth segments, each segment goes through the plane
+Hough transform and, when the plane does not explain it, the vertical-cylinder Hough
+transform; a segment that neither explains is split by extracting the best primitive
+and re-fitting the rest.  Coplanar (co-cylindrical) neighbouring primitives are merged,
+then grown over the unsegmented points near their surface (edges, where normals blur).
+
+Facade test (paper): a plane is a facade when its inclination ``phi`` (folded to
+[0, pi/2]) is within ``vertical_eps`` of pi/2; a cylinder when its axis is within
+``vertical_eps`` of z.  The paper lists chimneys, tree trunks and car sides as its false
+positives and suggests "geometric filters based on expected facade dimensions"; they are
+here: minimum height and width, cylinder radius range, and -- when footprints are
+known -- a maximum distance to a footprint outline.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, field
+
+import numpy as np
+
+from pcrecon.errors import InvalidParameter
+from pcrecon.facades.hough import CylinderFit, PlaneFit, hough_cylinder, hough_plane
+from pcrecon.facades.segment import estimate_normals, grow_regions
+
+PLANE, CYLINDER = 1, 2
+TYPE_NAMES = {0: "none", PLANE: "plane", CYLINDER: "cylinder"}
+
+
+@dataclass(frozen=True)
+class FacadeParams:
+    """Parameters of the per-chunk recognition (metres and radians).
+
+    ``tol`` is the inlier distance of the primitives; ``None`` means
+    ``max(0.05, 2.5 * spacing-derived noise)`` estimated per chunk.
+    """
+
+    k_normals: int = 16
+    k_grow: int = 12
+    angle: float = float(np.radians(12.0))
+    max_curvature: float = 0.06
+    tol: float | None = 0.08
+    max_link: float = 1.5
+    min_points: int = 30
+    vertical_eps: float = float(np.pi / 36)
+    min_height: float = 2.5
+    min_width: float = 1.5
+    min_radius: float = 1.5
+    max_radius: float = 60.0
+    max_footprint_distance: float | None = 4.0
+    absorb: bool = True
+    seed: int = 0
+
+    def validate(self) -> None:
+        if self.tol is not None and self.tol <= 0:
+            raise InvalidParameter(f"facade tolerance must be > 0 m, got {self.tol}")
+        if not 0 < self.vertical_eps < np.pi / 4:
+            raise InvalidParameter(f"vertical_eps must be in (0, pi/4) radians, got {self.vertical_eps}")
+        if self.min_points < 3:
+            raise InvalidParameter(f"min_points must be >= 3, got {self.min_points}")
+        if self.k_normals < 3 or self.k_grow < 2:
+            raise InvalidParameter("k_normals must be >= 3 and k_grow >= 2")
+        if self.min_radius <= 0 or self.max_radius <= self.min_radius:
+            raise InvalidParameter(
+                f"need 0 < min_radius < max_radius, got {self.min_radius}, {self.max_radius}")
+
+
+@dataclass(frozen=True)
+class Primitive:
+    """A fitted primitive of one chunk, in the chunk's local frame (``origin`` subtracted).
+
+    ``params`` holds, for planes, ``theta, phi, rho, normal``; for cylinders ``r1, r2,
+    radius, centre, axis, arc``.  ``reason`` says why a non-facade primitive was rejected.
+    """
+
+    id: int
+    kind: str
+    params: dict
+    is_facade: bool
+    n_points: int
+    rms: float
+    zmin: float
+    zmax: float
+    width: float
+    reason: str = ""
+
+    def to_dict(self) -> dict:
+        d = asdict(self)
+        d["params"] = {k: (np.asarray(v).tolist() if isinstance(v, np.ndarray) else v)
+                       for k, v in self.params.items()}
+        return d
+
+
+@dataclass(frozen=True)
+class ChunkResult:
+    """Per-point labels and primitives of one chunk.
+
+    Attributes
+    ----------
+    roi : int
+    index : (m,) int64 -- rows of the full cloud this chunk holds
+    origin : (3,) float64 -- the chunk's local origin (cloud-local metres)
+    facade : (m,) bool
+    primitive : (m,) int32 -- primitive id within the chunk, -1 none
+    ptype : (m,) uint8 -- 0 none, 1 plane, 2 cylinder
+    primitives : tuple of Primitive
+    """
+
+    roi: int
+    index: np.ndarray
+    origin: np.ndarray
+    facade: np.ndarray
+    primitive: np.ndarray
+    ptype: np.ndarray
+    primitives: tuple = field(default_factory=tuple)
+
+
+def _plane_params(f: PlaneFit) -> dict:
+    return {"theta": f.theta, "phi": f.phi, "rho": f.rho, "normal": f.normal.copy(),
+            "inclination": f.inclination}
+
+
+def _cyl_params(f: CylinderFit) -> dict:
+    return {"r1": f.r1, "r2": f.r2, "radius": f.radius, "centre": f.centre.copy(),
+            "axis": f.axis.copy(), "arc": f.arc, "tilt": f.tilt}
+
+
+def _fit(P, N, idx, tol, prm: FacadeParams, seed):
+    """Best primitive for the points ``idx``: (kind, fit, inlier mask over idx)."""
+    fp = hough_plane(P[idx], N[idx], tol=tol, seed=seed)
+    frac_p = fp.inliers.mean()
+    best = ("plane", fp, fp.inliers, frac_p)
+    if frac_p < 0.92 and len(idx) >= max(2 * prm.min_points, 40):
+        try:
+            fc = hough_cylinder(P[idx], N[idx], tol=tol, seed=seed)
+        except (InvalidParameter, np.linalg.LinAlgError):
+            fc = None
+        if fc is not None and prm.min_radius <= fc.radius <= prm.max_radius \
+                and fc.arc >= np.radians(20) and abs(fc.r1 - fc.r2) <= 0.1 * fc.radius:
+            frac_c = fc.inliers.mean()
+            if frac_c > frac_p + 0.05:
+                best = ("cylinder", fc, fc.inliers, frac_c)
+    return best
+
+
+def _surface_distance(kind: str, fit, P: np.ndarray) -> np.ndarray:
+    return np.abs(fit.distance(P))
+
+
+def _extent(kind: str, fit, Q: np.ndarray) -> tuple[float, float, float]:
+    """(zmin, zmax, horizontal width) of points Q (chunk frame) on the primitive."""
+    zmin, zmax = float(Q[:, 2].min()), float(Q[:, 2].max())
+    if kind == "plane":
+        n = fit.normal
+        h = np.cross(n, [0, 0, 1.0])
+        if np.linalg.norm(h) < 1e-6:  # horizontal plane: its largest horizontal extent
+            w = float(np.ptp(Q[:, :2], axis=0).max())
+        else:
+            h /= np.linalg.norm(h)
+            u = Q @ h
+            w = float(u.max() - u.min())
+    else:
+        w = float(fit.arc * fit.radius)
+    return zmin, zmax, w
+
+
+def recognize_chunk(xyz: np.ndarray, roi: int = 0, index: np.ndarray | None = None,
+                    footprints: list | None = None, params: FacadeParams | None = None,
+                    origin: np.ndarray | None = None) -> ChunkResult:
+    """Recognize facades in one chunk.
+
+    Parameters
+    ----------
+    xyz : (m, 3) float64, metres (cloud-local frame)
+    roi : int
+        RoI id, carried to the result.
+    index : (m,) int64, optional
+        Rows of the full cloud (default ``arange(m)``).
+    footprints : list of shapely.Polygon, optional
+        Footprints of the RoI in the same frame as ``xyz``; enable the proximity filter.
+    params : FacadeParams
+    origin : (3,) float64, optional
+        Local origin; default the floor of the chunk's minimum corner.
+    """
+    prm = params or FacadeParams()
+    prm.validate()
+    xyz = np.asarray(xyz, dtype=np.float64)
+    m = len(xyz)
+    index = np.arange(m) if index is None else np.asarray(index, np.int64)
+    origin = np.floor(xyz.min(axis=0)) if (origin is None and m) else (
+        np.zeros(3) if origin is None else np.asarray(origin, float))
+    facade = np.zeros(m, bool)
+    prim = np.full(m, -1, np.int32)
+    ptype = np.zeros(m, np.uint8)
+    if m < max(prm.min_points, prm.k_normals):
+        return ChunkResult(roi, index, origin, facade, prim, ptype, ())
+    from scipy.spatial import cKDTree
+
+    P = xyz - origin  # the paper: each chunk is translated to the origin
+    tree = cKDTree(P)
+    nrm = estimate_normals(P, k=prm.k_normals, tree=tree)
+    N = nrm.normals
+    tol = prm.tol if prm.tol is not None else max(0.05, 3 * np.sqrt(np.median(nrm.curvature)) *
+                                                  nrm.spacing * 4)
+    seg = grow_regions(P, N, nrm.curvature, k=prm.k_grow, angle=prm.angle,
+                       max_curvature=prm.max_curvature, dist=max(tol, 2 * nrm.spacing * 0.5),
+                       max_link=prm.max_link, min_points=prm.min_points, tree=tree)
+    order = np.argsort(seg, kind="stable")
+    starts = np.searchsorted(seg[order], np.arange(seg.max() + 2)) if seg.max() >= 0 else [0]
+    queue = [order[starts[s]:starts[s + 1]] for s in range(int(seg.max()) + 1)]
+    fits = []  # (kind, fit, member indices)
+    qi = 0
+    while qi < len(queue):
+        idx = queue[qi]
+        qi += 1
+        if len(idx) < prm.min_points:
+            continue
+        kind, fit, inl, frac = _fit(P, N, idx, tol, prm, prm.seed + qi)
+        members = idx[inl]
+        if len(members) >= prm.min_points:
+            fits.append((kind, fit, members))
+        rest = idx[~inl]
+        if len(rest) >= prm.min_points and len(queue) < 4 * (int(seg.max()) + 1) + 64 \
+                and len(members) >= prm.min_points:
+            queue.append(rest)
+    fits = _merge(fits, P, tol, prm)
+    # Assign points: each point to the primitive it was fitted in.
+    for pid, (kind, fit, members) in enumerate(fits):
+        prim[members] = pid
+    if prm.absorb and fits:
+        _absorb(fits, P, prim, tree, tol, prm)
+    primitives = []
+    for pid, (kind, fit, _) in enumerate(fits):
+        members = np.flatnonzero(prim == pid)
+        if len(members) == 0:
+            primitives.append(Primitive(pid, kind, _plane_params(fit) if kind == "plane" else
+                                        _cyl_params(fit), False, 0, 0.0, 0.0, 0.0, 0.0, "empty"))
+            continue
+        Q = P[members]
+        zmin, zmax, width = _extent(kind, fit, Q)
+        d = fit.distance(Q)
+        rms = float(np.sqrt(np.mean(d**2)))
+        reason = ""
+        if kind == "plane":
+            if fit.inclination <= np.pi / 2 - prm.vertical_eps:
+                reason = f"not vertical (phi {np.degrees(fit.inclination):.1f} deg)"
+        else:
+            if fit.tilt >= prm.vertical_eps:
+                reason = f"axis tilted {np.degrees(fit.tilt):.1f} deg"
+        if not reason and zmax - zmin < prm.min_height:
+            reason = f"height {zmax - zmin:.2f} m < {prm.min_height} m"
+        if not reason and width < prm.min_width:
+            reason = f"width {width:.2f} m < {prm.min_width} m"
+        if not reason and footprints and prm.max_footprint_distance is not None:
+            dist = _footprint_distance(Q[:, :2] + origin[:2], footprints)
+            if dist > prm.max_footprint_distance:
+                reason = f"{dist:.1f} m from the nearest footprint outline"
+        params = _plane_params(fit) if kind == "plane" else _cyl_params(fit)
+        is_f = reason == ""
+        primitives.append(Primitive(pid, kind, params, is_f, len(members), rms, zmin, zmax,
+                                    width, reason))
+        if is_f:
+            facade[members] = True
+        ptype[members] = PLANE if kind == "plane" else CYLINDER
+    return ChunkResult(roi, index, origin, facade, prim, ptype, tuple(primitives))
+
+
+def _footprint_distance(xy: np.ndarray, footprints: list) -> float:
+    """Median distance (m) of points to the nearest footprint outline."""
+    import shapely
+
+    sample = xy[:: max(1, len(xy) // 200)]
+    pts = shapely.points(sample)
+    best = np.full(len(sample), np.inf)
+    for fp in footprints:
+        best = np.minimum(best, shapely.distance(pts, fp.exterior))
+    return float(np.median(best))
+
+
+def _merge(fits, P, tol, prm):
+    """Union coplanar / co-cylindrical primitives whose points are close to each other."""
+    if len(fits) < 2:
+        return fits
+    from scipy.spatial import cKDTree
+
+    n = len(fits)
+    parent = list(range(n))
+
+    def find(a):
+        while parent[a] != a:
+            parent[a] = parent[parent[a]]
+            a = parent[a]
+        return a
+
+    boxes = [(P[m].min(axis=0), P[m].max(axis=0)) for _, _, m in fits]
+    trees = {}
+    for a in range(n):
+        ka, fa, ma = fits[a]
+        for b in range(a + 1, n):
+            kb, fb, mb = fits[b]
+            if ka != kb:
+                continue
+            gap = np.maximum(0, np.maximum(boxes[a][0] - boxes[b][1], boxes[b][0] - boxes[a][1]))
+            if np.linalg.norm(gap) > 3.0:
+                continue
+            if ka == "plane":
+                if abs(fa.normal @ fb.normal) < np.cos(np.radians(3)):
+                    continue
+                # each primitive's points close to the other's plane
+                if np.median(np.abs(fb.distance(P[ma]))) > tol or \
+                        np.median(np.abs(fa.distance(P[mb]))) > tol:
+                    continue
+            else:
+                if abs(fa.radius - fb.radius) > 3 * tol or \
+                        np.linalg.norm((fa.centre - fb.centre)[:2]) > 3 * tol:
+                    continue
+            # close in space: nearest points within 3 m
+            if b not in trees:
+                trees[b] = cKDTree(P[mb])
+            dd, _ = trees[b].query(P[ma][:: max(1, len(ma) // 500)], k=1)
+            if dd.min() <= 3.0:
+                parent[find(b)] = find(a)
+    groups = {}
+    for i in range(n):
+        groups.setdefault(find(i), []).append(i)
+    out = []
+    for root in sorted(groups):
+        mem = groups[root]
+        if len(mem) == 1:
+            out.append(fits[mem[0]])
+            continue
+        members = np.sort(np.concatenate([fits[i][2] for i in mem]))
+        kind = fits[root][0]
+        # Refit the merged set (a larger support gives a better primitive).
+        if kind == "plane":
+            fit = hough_plane(P[members], None, tol=tol, seed=prm.seed)
+            if fit.inliers.mean() < 0.8:
+                out.extend(fits[i] for i in mem)
+                continue
+        else:
+            fit = fits[max(mem, key=lambda i: len(fits[i][2]))][1]
+        out.append((kind, fit, members))
+    return out
+
+
+def _absorb(fits, P, prim, tree, tol, prm):
+    """Grow primitives over unassigned points within ``tol`` of their surface and near them."""
+    for pid, (kind, fit, members) in enumerate(fits):
+        lo = P[members].min(axis=0) - prm.max_link
+        hi = P[members].max(axis=0) + prm.max_link
+        cand = np.flatnonzero((prim < 0) & np.all((P >= lo) & (P <= hi), axis=1))
+        if len(cand) == 0:
+            continue
+        d = _surface_distance(kind, fit, P[cand])
+        cand = cand[d <= tol]
+        if len(cand) == 0:
+            continue
+        from scipy.spatial import cKDTree
+
+        dd, _ = cKDTree(P[members]).query(P[cand], k=1, distance_upper_bound=prm.max_link)
+        cand = cand[np.isfinite(dd)]
+        prim[cand] = pid
