@@ -69,13 +69,24 @@ class CountingImage:
     selected: np.ndarray
 
 
-def counting_image(centres: np.ndarray, pixel: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Count voxel centres per ground pixel; returns (image, origin (2,), pixel index (m, 2))."""
+def counting_image(centres: np.ndarray, pixel: float, layer: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Count occupied voxel layers per ground pixel.
+
+    Seed 002 counts the points falling into each pixel.  We count the distinct
+    occupied layers of height ``layer`` above the pixel instead: a wall or a
+    standard fills every layer of its height, while a low box face or a patch of
+    ground, however densely sampled, fills only a few, so the count measures the
+    height of the structure and the threshold below does not depend on density.
+
+    Returns (image (h, w) int64, origin (2,), pixel index (m, 2) of every centre).
+    """
     origin = centres[:, :2].min(axis=0)
     ij = np.floor((centres[:, :2] - origin) / pixel).astype(np.int64)
     shape = ij.max(axis=0) + 1  # eq. 1: ceil(l / P_size)
-    img = np.zeros(shape, np.int64)
-    np.add.at(img, (ij[:, 0], ij[:, 1]), 1)
+    k = np.floor((centres[:, 2] - centres[:, 2].min()) / layer).astype(np.int64)
+    key = (ij[:, 0] * shape[1] + ij[:, 1]) * (k.max() + 1) + k
+    cell = np.unique(key) // (k.max() + 1)
+    img = np.bincount(cell, minlength=shape[0] * shape[1]).reshape(shape).astype(np.int64)
     return img, origin, ij
 
 
@@ -89,7 +100,7 @@ def select_main_body(
 
     A pixel of about three tube diameters (seed 002) holds the column of voxels
     above it.  A pixel is kept when the 3x3 local maximum of the counts (eq. 2)
-    reaches the count of a column ``min_height`` tall, i.e. it is on or next to a
+    reaches the count of a column ``min_height`` tall (see :func:`counting_image`), i.e. it is on or next to a
     tall structure (wall, standard, row of ledgers); low clutter and bare ground
     fall below.  Of the kept pixels only connected groups with at least
     ``min_component`` of the largest group's pixels stay (the main body).
@@ -101,7 +112,7 @@ def select_main_body(
     """
     from scipy import ndimage
 
-    img, origin, ij = counting_image(vox.centres, pixel)
+    img, origin, ij = counting_image(vox.centres, pixel, vox.size)
     local = ndimage.maximum_filter(img, size=3, mode="constant")
     thr = max(3.0, min_height / vox.size)
     sel = local >= thr
