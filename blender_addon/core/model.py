@@ -1,0 +1,77 @@
+"""BuildingModel -> plain mesh descriptions (no bpy), for the ``tool`` layer to create.
+
+Each item is a :class:`MeshSpec`: a name, vertices, faces (polygons as index lists)
+and/or edges, and the collection role.  Coordinates stay in the scan's local frame,
+the same frame the imported scan uses, so results line up with it.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+
+@dataclass(frozen=True, eq=False)
+class MeshSpec:
+    """A mesh to create.
+
+    Parameters
+    ----------
+    name : str
+    role : str
+        "interior", "wall", "floor", "ceiling", "door", "window", "wireframe".
+    vertices : (v, 3) float64, metres
+    faces : list of index lists
+    edges : list of (i, j)
+    props : dict
+        Custom properties set on the object (e.g. width, height, GlobalId).
+    """
+
+    name: str
+    role: str
+    vertices: np.ndarray
+    faces: list = field(default_factory=list)
+    edges: list = field(default_factory=list)
+    props: dict = field(default_factory=dict)
+
+
+_BOX_FACES = [[0, 3, 2, 1], [4, 5, 6, 7], [0, 1, 5, 4], [1, 2, 6, 5], [2, 3, 7, 6], [3, 0, 4, 7]]
+
+
+def slab(quad: np.ndarray, direction: np.ndarray, depth: float) -> np.ndarray:
+    """8 vertices of the prism swept from a planar quad along ``direction * depth``."""
+    quad = np.asarray(quad, dtype=np.float64)
+    return np.r_[quad, quad + np.asarray(direction, dtype=np.float64) * depth]
+
+
+def meshes_from_model(model, wall_thickness: float = 0.2) -> list[MeshSpec]:
+    """Everything the panel shows for a reconstruction, in a stable order."""
+    out = [MeshSpec("pcrecon Interior", "interior", np.asarray(model.solid.vertices, dtype=np.float64),
+                    [list(map(int, f)) for f in np.asarray(model.solid.faces)],
+                    props={"volume_m3": float(model.solid.volume)})]
+    for wf in model.wall_faces:
+        n = np.asarray(wf.normal, dtype=np.float64)
+        v = slab(wf.corners, -n, wall_thickness)  # walls grow outwards, the room keeps its size
+        out.append(MeshSpec(f"Wall {wf.id:02d}", "wall", v, _BOX_FACES,
+                            props={"width_m": wf.width, "height_m": wf.height, "thickness_m": wall_thickness}))
+    for i, lv in enumerate(sorted(model.levels, key=lambda l: (l.kind, l.elevation))):
+        for j, poly in enumerate(lv.polygons):
+            poly = np.asarray(poly, dtype=np.float64)
+            name = f"{lv.kind.capitalize()} {lv.elevation:+.2f} m" + (f" .{j}" if j else "")
+            out.append(MeshSpec(name, lv.kind, poly, [list(range(len(poly)))], props={"elevation_m": float(lv.elevation)}))
+    walls = {wf.id: wf for wf in model.wall_faces}
+    counters = {"door": 0, "window": 0}
+    for op in model.openings:
+        counters[op.kind] += 1
+        wf = walls.get(op.wall_id)
+        n = np.asarray(wf.normal if wf is not None else [0, 0, 0], dtype=np.float64)
+        v = slab(op.corners, -n, wall_thickness)
+        out.append(MeshSpec(f"{op.kind.capitalize()} {counters[op.kind]:02d}", op.kind, v, _BOX_FACES,
+                            props={"width_m": op.width, "height_m": op.height, "wall": int(op.wall_id)}))
+    wire = np.asarray(model.wireframe, dtype=np.float64).reshape(-1, 2, 3)
+    if len(wire):
+        verts = wire.reshape(-1, 3)
+        out.append(MeshSpec("pcrecon Wireframe", "wireframe", verts, [],
+                            [(2 * i, 2 * i + 1) for i in range(len(wire))]))
+    return out

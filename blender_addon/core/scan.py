@@ -1,0 +1,97 @@
+"""Preparing a scan for display: decimation to a point budget, colours, offsets."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True, eq=False)
+class ScanDisplay:
+    """What the viewport shows of a scan; the full cloud stays on disk.
+
+    Parameters
+    ----------
+    path : str
+        The scan file (re-read in full for processing).
+    n_total : int
+        Points in the file.
+    xyz : (m, 3) float32, metres
+        Display points in the scene frame (near the origin).
+    colors : (m, 4) float32 in [0, 1]
+        RGBA per display point.
+    scene_offset : (3,) float64
+        Global coordinate of the scene origin: ``global = scene + scene_offset``.
+    color_source : str
+        "rgb", "intensity" or "height".
+    """
+
+    path: str
+    n_total: int
+    xyz: np.ndarray
+    colors: np.ndarray
+    scene_offset: np.ndarray
+    color_source: str
+
+
+def decimate(n: int, budget: int, seed: int = 0) -> np.ndarray:
+    """Indices of at most ``budget`` of ``n`` points, uniformly at random, sorted.
+
+    Seeded so the same scan always shows the same subset.
+    """
+    if budget <= 0 or n <= budget:
+        return np.arange(n)
+    rng = np.random.default_rng(seed)
+    return np.sort(rng.choice(n, size=budget, replace=False))
+
+
+def _normalise(v: np.ndarray) -> np.ndarray:
+    lo, hi = np.percentile(v, [1, 99]) if v.size else (0.0, 1.0)
+    if hi <= lo:
+        hi = lo + 1.0
+    return np.clip((v - lo) / (hi - lo), 0.0, 1.0)
+
+
+def colours(cloud, idx: np.ndarray, prefer: str = "auto") -> tuple[np.ndarray, str]:
+    """RGBA colours for the display points: RGB if present, else intensity, else height."""
+    attrs = cloud.attributes
+    if prefer in ("auto", "rgb") and "rgb" in attrs:
+        rgb = np.asarray(attrs["rgb"], dtype=np.float32)[idx]
+        src = "rgb"
+    elif prefer in ("auto", "intensity", "rgb") and "intensity" in attrs:
+        g = _normalise(np.asarray(attrs["intensity"], dtype=np.float64)[idx]).astype(np.float32)
+        rgb = np.repeat(g[:, None], 3, axis=1)
+        src = "intensity"
+    else:
+        h = _normalise(cloud.xyz[idx, 2]).astype(np.float32)
+        rgb = np.c_[h, 0.5 + 0.0 * h, 1.0 - h].astype(np.float32)
+        src = "height"
+    return np.c_[rgb, np.ones(len(rgb), np.float32)], src
+
+
+def prepare_scan(path: str, budget: int = 2_000_000, color: str = "auto", seed: int = 0) -> ScanDisplay:
+    """Read a scan and choose what to display.
+
+    The scene frame is the cloud's local frame (pcrecon already stores small local
+    coordinates plus a global offset), so georeferenced scans sit near the origin
+    and the offset is remembered on the object.
+    """
+    from pcrecon import io
+
+    cloud = io.read(path)
+    idx = decimate(len(cloud), budget, seed)
+    rgba, src = colours(cloud, idx, color)
+    return ScanDisplay(str(path), len(cloud), cloud.xyz[idx].astype(np.float32), rgba,
+                       np.asarray(cloud.offset, dtype=np.float64), src)
+
+
+def diverging(values: np.ndarray, limit: float) -> np.ndarray:
+    """Blue (negative) - white (0) - red (positive) RGBA for signed deviations, clipped at ``limit``."""
+    t = np.clip(np.asarray(values, dtype=np.float64) / max(limit, 1e-12), -1.0, 1.0)
+    r = np.where(t > 0, 1.0, 1.0 + t)
+    b = np.where(t < 0, 1.0, 1.0 - t)
+    g = 1.0 - np.abs(t)
+    out = np.c_[r, g, b, np.ones_like(t)].astype(np.float32)
+    out[~np.isfinite(values)] = (0.5, 0.5, 0.5, 1.0)
+    return out

@@ -1,0 +1,215 @@
+"""Operators: translate UI events into pcrecon calls; report errors, never raise.
+
+Long jobs (build, deviation) run as modal operators: the workflow runs in a worker
+thread (core.jobs.Job), a timer polls its progress into wm.progress_* and the
+status line, Esc cancels, and results are applied on the main thread.  In
+background mode there is no event loop (timers never fire), so ``invoke`` falls
+through to ``execute``, which does the whole job synchronously.
+"""
+
+from __future__ import annotations
+
+import os
+
+import bpy
+from bpy.props import EnumProperty, IntProperty, StringProperty
+from bpy_extras.io_utils import ExportHelper, ImportHelper
+
+from .core import jobs
+from .core import model as core_model
+from .core import scan as core_scan
+
+#: results of the last jobs, per scene name (Python objects cannot live in bpy props)
+RESULTS: dict[str, dict] = {}
+
+
+def _settings(context):
+    return context.scene.pcrecon
+
+
+def _store(context, key, value) -> None:
+    RESULTS.setdefault(context.scene.name, {})[key] = value
+
+
+def last(context, key):
+    return RESULTS.get(context.scene.name, {}).get(key)
+
+
+class PCRECON_OT_import_scan(bpy.types.Operator, ImportHelper):
+    """Import a laser scan as a point object (decimated for display; the full scan stays on disk)"""
+
+    bl_idname = "pcrecon.import_scan"
+    bl_label = "Import Scan"
+    bl_options = {"REGISTER", "UNDO"}
+    filter_glob: StringProperty(default="*.las;*.laz;*.e57;*.ply;*.pcd;*.xyz;*.txt;*.pts;*.csv", options={"HIDDEN"})
+
+    def execute(self, context):
+        from .tool import scene
+
+        s = _settings(context)
+        try:
+            disp = core_scan.prepare_scan(self.filepath, s.display_budget, s.color_source)
+        except Exception as exc:  # any failure becomes a report, never a traceback
+            self.report({"ERROR"}, jobs.error_message(exc))
+            return {"CANCELLED"}
+        coll = scene.collection()
+        name = os.path.splitext(os.path.basename(self.filepath))[0]
+        obj = scene.point_object(name, disp.xyz, disp.colors, coll)
+        scene.remember_offset(obj, disp.scene_offset)
+        obj["pcrecon_scan_path"] = os.path.abspath(self.filepath)
+        obj["pcrecon_points_total"] = disp.n_total
+        obj["pcrecon_color_source"] = disp.color_source
+        s.scan_path = os.path.abspath(self.filepath)
+        s.scan_object = obj.name
+        s.status = f"{disp.n_total:,} points ({len(disp.xyz):,} shown)"
+        self.report({"INFO"}, f"Imported {name}: {s.status}")
+        return {"FINISHED"}
+
+
+class _ModalJob:
+    """Mixin: run ``self.make_job(context)`` modally with progress, or synchronously headless."""
+
+    _job = None
+    _timer = None
+
+    def execute(self, context):
+        try:
+            job = self.make_job(context)
+            result = job.run()
+        except Exception as exc:
+            self.report({"ERROR"}, jobs.error_message(exc))
+            _settings(context).status = "failed"
+            return {"CANCELLED"}
+        return self._finish(context, result)
+
+    def invoke(self, context, event):
+        if bpy.app.background or context.window is None:
+            return self.execute(context)
+        try:
+            self._job = self.make_job(context).start()
+        except Exception as exc:
+            self.report({"ERROR"}, jobs.error_message(exc))
+            return {"CANCELLED"}
+        wm = context.window_manager
+        wm.progress_begin(0, 100)
+        self._timer = wm.event_timer_add(0.25, window=context.window)
+        wm.modal_handler_add(self)
+        return {"RUNNING_MODAL"}
+
+    def modal(self, context, event):
+        job = self._job
+        if event.type == "ESC":
+            job.cancel()
+        if event.type != "TIMER":
+            return {"PASS_THROUGH"}
+        wm = context.window_manager
+        wm.progress_update(int(job.fraction * 100))
+        status = f"pcrecon: {job.stage} ({job.fraction * 100:.0f} %) - Esc to cancel"
+        _settings(context).status = status
+        if context.workspace is not None:
+            context.workspace.status_text_set(status)
+        if not job.done:
+            return {"RUNNING_MODAL"}
+        wm.event_timer_remove(self._timer)
+        wm.progress_end()
+        if context.workspace is not None:
+            context.workspace.status_text_set(None)
+        if job.error is not None:
+            self.report({"ERROR"}, jobs.error_message(job.error))
+            _settings(context).status = "failed"
+            return {"CANCELLED"}
+        if job.cancelled:
+            self.report({"WARNING"}, "cancelled")
+            _settings(context).status = "cancelled"
+            return {"CANCELLED"}
+        return self._finish(context, job.result)
+
+
+class PCRECON_OT_build_model(_ModalJob, bpy.types.Operator):
+    """Reconstruct the interior (walls, floors, ceilings, doors, windows) from the scan"""
+
+    bl_idname = "pcrecon.build_model"
+    bl_label = "Build Model"
+
+    def make_job(self, context):
+        from pcrecon.errors import InputFileNotFound
+        from pcrecon.workflows.build import build
+
+        s = _settings(context)
+        if not s.scan_path:
+            raise InputFileNotFound("no scan: import a scan first (pcrecon > Import Scan)")
+        params = {}
+        if s.grid_size > 0:
+            params["grid"] = s.grid_size
+        if not s.detect_openings:
+            params["openings"] = False
+        outdir = bpy.path.abspath(s.output_dir) if s.output_dir else None
+        return jobs.Job(build, s.scan_path, outdir=outdir, params=params, wall_thickness=s.wall_thickness)
+
+    def _finish(self, context, model):
+        from .tool import scene
+
+        s = _settings(context)
+        _store(context, "model", model)
+        coll = scene.collection("pcrecon model", scene.collection())
+        scene.clear_collection(coll)
+        specs = core_model.meshes_from_model(model, s.wall_thickness)
+        for spec in specs:
+            scene.mesh_object(spec, coll)
+        kinds = [o.kind for o in model.openings]
+        s.status = (f"{len(model.wall_faces)} walls, {kinds.count('door')} doors, "
+                    f"{kinds.count('window')} windows")
+        self.report({"INFO"}, f"Built model: {s.status}")
+        return {"FINISHED"}
+
+
+class PCRECON_OT_export(bpy.types.Operator, ExportHelper):
+    """Export the last built model (same writers as the command line)"""
+
+    bl_idname = "pcrecon.export"
+    bl_label = "Export"
+    format: EnumProperty(items=[("IFC", "IFC", ""), ("DXF", "DXF", ""), ("OBJ", "OBJ", "")], default="IFC")
+    filename_ext = ".ifc"
+    filter_glob: StringProperty(default="*.ifc;*.dxf;*.obj", options={"HIDDEN"})
+
+    def invoke(self, context, event):
+        self.filename_ext = "." + self.format.lower()
+        return ExportHelper.invoke(self, context, event)
+
+    def execute(self, context):
+        model = last(context, "model")
+        if model is None:
+            self.report({"ERROR"}, "no model yet: run Build Model first")
+            return {"CANCELLED"}
+        path = bpy.path.ensure_ext(self.filepath, "." + self.format.lower())
+        try:
+            if self.format == "IFC":
+                from pcrecon.export.ifc import write_ifc
+
+                write_ifc(path, model, wall_thickness=_settings(context).wall_thickness)
+            elif self.format == "DXF":
+                from pcrecon.export.dxf import write_dxf
+
+                write_dxf(path, model)
+            else:
+                from pcrecon.export.obj import write_obj
+
+                write_obj(path, model)
+        except Exception as exc:
+            self.report({"ERROR"}, jobs.error_message(exc))
+            return {"CANCELLED"}
+        self.report({"INFO"}, f"Wrote {path}")
+        return {"FINISHED"}
+
+
+classes = [PCRECON_OT_import_scan, PCRECON_OT_build_model, PCRECON_OT_export]
+
+
+def register() -> None:
+    for cls in classes:
+        bpy.utils.register_class(cls)
+
+
+def unregister() -> None:
+    for cls in reversed(classes):
+        bpy.utils.unregister_class(cls)

@@ -1,0 +1,49 @@
+"""Scene properties shown in the panel."""
+
+from __future__ import annotations
+
+import bpy
+from bpy.props import BoolProperty, CollectionProperty, EnumProperty, FloatProperty, IntProperty, StringProperty
+
+
+class PCRECON_PG_member(bpy.types.PropertyGroup):
+    global_id: StringProperty(name="GlobalId")
+    ifc_class: StringProperty(name="Class")
+    displacement: FloatProperty(name="Displacement", unit="LENGTH")
+    object_name: StringProperty(name="Object")
+
+
+class PCRECON_PG_settings(bpy.types.PropertyGroup):
+    scan_path: StringProperty(name="Scan", subtype="FILE_PATH")
+    scan_object: StringProperty(name="Scan object")
+    display_budget: IntProperty(name="Display points", default=2_000_000, min=1000,
+                                description="Points shown in the viewport; the full scan is processed from disk")
+    color_source: EnumProperty(name="Colour", items=[("auto", "Auto", "RGB, else intensity, else height"),
+                                                      ("rgb", "RGB", ""), ("intensity", "Intensity", ""),
+                                                      ("height", "Height", "")], default="auto")
+    grid_size: FloatProperty(name="Grid size", default=0.0, min=0.0, unit="LENGTH",
+                             description="Projection grid size; 0 = automatic from the measured spacing")
+    wall_thickness: FloatProperty(name="Wall thickness", default=0.2, min=0.01, unit="LENGTH")
+    detect_openings: BoolProperty(name="Detect openings", default=True)
+    output_dir: StringProperty(name="Output folder", subtype="DIR_PATH",
+                               description="Where build writes its files; empty = next to the scan")
+    design_path: StringProperty(name="Design IFC", subtype="FILE_PATH")
+    tolerance: FloatProperty(name="Tolerance", default=0.01, min=0.0, unit="LENGTH")
+    status: StringProperty(name="Status", default="")
+    members: CollectionProperty(type=PCRECON_PG_member)
+    member_index: IntProperty(default=0)
+
+
+classes = (PCRECON_PG_member, PCRECON_PG_settings)
+
+
+def register() -> None:
+    for cls in classes:
+        bpy.utils.register_class(cls)
+    bpy.types.Scene.pcrecon = bpy.props.PointerProperty(type=PCRECON_PG_settings)
+
+
+def unregister() -> None:
+    del bpy.types.Scene.pcrecon
+    for cls in reversed(classes):
+        bpy.utils.unregister_class(cls)

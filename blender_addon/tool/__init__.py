@@ -1,0 +1,1 @@
+"""The only layer that creates Blender data (like Bonsai's ``tool``)."""

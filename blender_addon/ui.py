@@ -1,0 +1,62 @@
+"""The sidebar panel: 3D View > N > pcrecon."""
+
+from __future__ import annotations
+
+import bpy
+
+
+class PCRECON_UL_members(bpy.types.UIList):
+    def draw_item(self, context, layout, data, item, icon, active_data, active_propname, index):
+        row = layout.row(align=True)
+        row.label(text=item.ifc_class)
+        row.label(text=item.global_id)
+        row.label(text=f"{item.displacement * 1000:.0f} mm")
+
+
+class PCRECON_PT_panel(bpy.types.Panel):
+    bl_label = "pcrecon Scan-to-BIM"
+    bl_idname = "PCRECON_PT_panel"
+    bl_space_type = "VIEW_3D"
+    bl_region_type = "UI"
+    bl_category = "pcrecon"
+
+    def draw(self, context):
+        s = context.scene.pcrecon
+        col = self.layout.column()
+        box = col.box()
+        box.label(text="Scan", icon="POINTCLOUD_DATA")
+        box.prop(s, "display_budget")
+        box.prop(s, "color_source")
+        box.operator("pcrecon.import_scan", icon="IMPORT")
+        if s.scan_path:
+            box.label(text=bpy.path.basename(s.scan_path))
+        box = col.box()
+        box.label(text="Build model", icon="MOD_BUILD")
+        box.prop(s, "grid_size")
+        box.prop(s, "wall_thickness")
+        box.prop(s, "detect_openings")
+        box.prop(s, "output_dir")
+        box.operator("pcrecon.build_model", icon="PLAY")
+        row = box.row(align=True)
+        for fmt in ("IFC", "DXF", "OBJ"):
+            row.operator("pcrecon.export", text=fmt).format = fmt
+        for draw in EXTRA_SECTIONS:
+            draw(col.box(), context)
+        if s.status:
+            col.label(text=s.status, icon="INFO")
+
+
+#: other modules append draw functions for their sections (deviation, edges, ...)
+EXTRA_SECTIONS: list = []
+
+classes = [PCRECON_UL_members, PCRECON_PT_panel]
+
+
+def register() -> None:
+    for cls in classes:
+        bpy.utils.register_class(cls)
+
+
+def unregister() -> None:
+    for cls in reversed(classes):
+        bpy.utils.unregister_class(cls)
