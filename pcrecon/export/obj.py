@@ -1,0 +1,72 @@
+"""Wavefront OBJ of the interior solid and its openings.
+
+Coordinates are written in the *local* frame of the scan (``model.offset`` is
+not added).  OBJ viewers (MeshLab, Blender, CloudCompare) load vertices as
+float32, which keeps only about 7 significant digits: at UTM scale (5 000 000 m)
+that is half a metre.  Local coordinates keep millimetres; the offset that
+turns them into global coordinates (``global = local + offset``) and the CRS
+are written in the header comments and in ``report.json``.  The DXF wireframe,
+read by CAD software in double precision, is written in global coordinates.
+
+Objects (``o`` and ``g`` with the same name):
+
+* ``interior``: the closed interior solid, triangles counter-clockwise seen from
+  outside (exactly :attr:`BuildingModel.solid`);
+* ``door_<i>_wall_<w>`` / ``window_<i>_wall_<w>``: each opening as one quad on
+  its wall face, ``i`` its index in :attr:`BuildingModel.openings`.
+"""
+
+from __future__ import annotations
+
+import os
+
+import numpy as np
+
+from pcrecon.export.atomic import atomic_path
+from pcrecon.model import BuildingModel
+
+#: metres, written with 6 decimals: micrometres, exact for any room-size local frame.
+_FMT = "v {:.6f} {:.6f} {:.6f}\n"
+
+
+def opening_name(index: int, opening) -> str:
+    """Name of an opening's object in the OBJ (and elsewhere): ``door_0_wall_3``."""
+    return f"{opening.kind}_{index}_wall_{opening.wall_id}"
+
+
+def write_obj(path: str | os.PathLike, model: BuildingModel) -> None:
+    """Write the interior solid and the openings as named OBJ objects.
+
+    Parameters
+    ----------
+    path : path-like
+        Output ``.obj`` file (written atomically).
+    model : BuildingModel
+        Read only; vertices in the local frame are written unchanged.
+    """
+    v = np.asarray(model.solid.vertices, dtype=np.float64).reshape(-1, 3)
+    f = np.asarray(model.solid.faces, dtype=np.int64).reshape(-1, 3)
+    off = np.asarray(model.offset, dtype=np.float64).reshape(3)
+    lines = [
+        "# pcrecon interior model (Wavefront OBJ)\n",
+        "# units: metres; coordinates in the scan's LOCAL frame\n",
+        f"# offset {off[0]:.6f} {off[1]:.6f} {off[2]:.6f}  (global = local + offset)\n",
+        f"# crs {model.crs or 'none'}\n",
+        f"# openings {len(model.openings)}\n",
+        "o interior\n",
+        "g interior\n",
+    ]
+    lines += [_FMT.format(*p) for p in v]
+    lines += [f"f {a + 1} {b + 1} {c + 1}\n" for a, b, c in f]
+    base = len(v)
+    for i, op in enumerate(model.openings):
+        name = opening_name(i, op)
+        c = np.asarray(op.corners, dtype=np.float64).reshape(4, 3)
+        lines += [f"o {name}\n", f"g {name}\n"]
+        lines += [_FMT.format(*p) for p in c]
+        # corners are counter-clockwise seen from inside the room: the quad faces the room
+        lines.append(f"f {base + 1} {base + 2} {base + 3} {base + 4}\n")
+        base += 4
+    with atomic_path(path) as tmp:
+        with open(tmp, "w", encoding="ascii", newline="\n") as fh:
+            fh.writelines(lines)

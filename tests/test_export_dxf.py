@@ -1,0 +1,164 @@
+"""Tests of pcrecon.export.dxf: R2010, metres, one layer per class, lines equal the wireframe."""
+
+import shutil
+import subprocess
+
+import numpy as np
+import pytest
+
+from pcrecon.export.dxf import write_dxf
+
+
+def _box_model(offset=(500000.0, 5400000.0, 120.0), with_openings=True, rotation=0.3):
+    """A 5 x 4 x 3 m room (pose frame [0,5]x[0,4]x[0,3]) with a door and a window, by hand."""
+    import trimesh
+
+    from pcrecon.model import BuildingModel, Cuboid, Level, Mesh, Opening, Projection, WallFace
+
+    pivot = np.array([2.0, -1.0, 0.0])
+    c, s = np.cos(rotation), np.sin(rotation)
+    R = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+    def local(p):  # pose-normalised -> local, inverse of R @ (p - pivot)
+        return np.asarray(p, float) @ R + pivot
+
+    box = trimesh.creation.box(bounds=[[0, 0, 0], [5, 4, 3]])
+    solid = Mesh(local(box.vertices), np.asarray(box.faces, dtype=np.int64))
+    corners = local([[x, y, z] for x in (0, 5) for y in (0, 4) for z in (0, 3)])
+    # walls: south (y=0, normal +y, runs along -x), east, north, west
+    walls = []
+    for wid, (p0, p1, n) in enumerate([((5, 0), (0, 0), (0, 1, 0)), ((5, 4), (5, 0), (-1, 0, 0)),
+                                        ((0, 4), (5, 4), (0, -1, 0)), ((0, 0), (0, 4), (1, 0, 0))]):
+        q = [[*p0, 0], [*p1, 0], [*p1, 3], [*p0, 3]]
+        walls.append(WallFace(wid, local(q), np.asarray(n, float) @ R))
+    openings = []
+    if with_openings:
+        door = [[3.9, 0, 0], [3.0, 0, 0], [3.0, 0, 2.1], [3.9, 0, 2.1]]
+        win = [[5, 1.0, 0.9], [5, 2.5, 0.9], [5, 2.5, 2.1], [5, 1.0, 2.1]]
+        openings = [Opening("door", 0, local(door)), Opening("window", 1, local(win))]
+    edges = []
+    for a in range(8):
+        for b in range(a + 1, 8):
+            pa, pb = corners[a], corners[b]
+            qa, qb = (pa - pivot) @ R.T, (pb - pivot) @ R.T
+            if np.sum(np.abs(qa - qb) > 1e-9) == 1:
+                edges.append((pa, pb))
+    kinds = ["room"] * len(edges)
+    for op in openings:
+        cc = np.asarray(op.corners)
+        for k in range(4):
+            edges.append((cc[k], cc[(k + 1) % 4]))
+            kinds.append(op.kind)
+    img = np.zeros((40, 50), bool)
+    img[2:38, 2:48] = True
+    projs = (
+        Projection("XY", img, np.array([-0.25, -0.2]), 0.11, np.array([[0, 0], [5, 0], [5, 4], [0, 4.0]]),
+                   np.array([[0, 0], [5, 0], [5, 4], [0, 4.0]])),
+        Projection("XZ", img[:30], np.array([-0.25, -0.2]), 0.11, np.array([[0, 0], [5, 0], [5, 3], [0, 3.0]]),
+                   np.array([[0, 0], [5, 0], [5, 3], [0, 3.0]])),
+        Projection("YZ", img[:30, :40], np.array([-0.2, -0.2]), 0.11, np.array([[0, 0], [4, 0], [4, 3], [0, 3.0]]),
+                   np.array([[0, 0], [4, 0], [4, 3], [0, 3.0]])),
+    )
+    return BuildingModel(
+        solid=solid,
+        cuboids=(Cuboid(np.zeros(3), np.array([5.0, 4.0, 3.0])),),
+        rotation=rotation,
+        pivot=pivot,
+        corners=corners,
+        wall_faces=tuple(walls),
+        openings=tuple(openings),
+        levels=(Level("floor", 0.0, (local([[0, 0, 0], [5, 0, 0], [5, 4, 0], [0, 4, 0]]),)),
+                Level("ceiling", 3.0, (local([[0, 0, 3], [5, 0, 3], [5, 4, 3], [0, 4, 3]]),))),
+        wireframe=np.array(edges, dtype=float),
+        wireframe_kinds=np.array(kinds),
+        offset=np.asarray(offset, float),
+        crs="EPSG:25832",
+        parameters={"grid_xy": 0.02, "wall_buffer": 0.2, "openings": {"grid": {0: 0.0225}}},
+        stats={"timing": {"pose": 0.0123456789, "csg": 0.5}, "points": {"input": 1234567, "virtual": 4567}},
+        projections=projs,
+    )
+
+
+def _expected(model):
+    """(layer, start, end) of every wireframe edge in global coordinates."""
+    layer = {"room": "ROOM_EDGES", "door": "DOORS", "window": "WINDOWS"}
+    wf = np.asarray(model.wireframe) + model.offset
+    return [(layer[k], a, b) for (a, b), k in zip(wf, model.wireframe_kinds)]
+
+
+def test_dxf_is_r2010_in_metres_and_passes_the_ezdxf_audit(tmp_path):
+    import ezdxf
+
+    out = tmp_path / "wireframe.dxf"
+    write_dxf(out, _box_model())
+    doc = ezdxf.readfile(out)
+    assert doc.dxfversion == "AC1024"  # R2010
+    assert doc.header["$INSUNITS"] == 6
+    auditor = doc.audit()
+    assert not auditor.has_errors, [str(e) for e in auditor.errors]
+    assert {"ROOM_EDGES", "DOORS", "WINDOWS"} <= {layer.dxf.name for layer in doc.layers}
+
+
+def test_lines_read_back_equal_the_wireframe_in_global_coordinates(tmp_path):
+    import ezdxf
+
+    model = _box_model(offset=(500000.0, 5400000.0, 120.0))
+    out = tmp_path / "wireframe.dxf"
+    write_dxf(out, model)
+    lines = [e for e in ezdxf.readfile(out).modelspace() if e.dxftype() == "LINE"]
+    exp = _expected(model)
+    assert len(lines) == len(exp) == 12 + 4 + 4
+    for e, (layer, a, b) in zip(lines, exp):
+        assert e.dxf.layer == layer
+        np.testing.assert_allclose(np.array(e.dxf.start), a, atol=1e-7, rtol=0)
+        np.testing.assert_allclose(np.array(e.dxf.end), b, atol=1e-7, rtol=0)
+    per_layer = {k: sum(1 for e in lines if e.dxf.layer == k) for k in ("ROOM_EDGES", "DOORS", "WINDOWS")}
+    assert per_layer == {"ROOM_EDGES": 12, "DOORS": 4, "WINDOWS": 4}
+
+
+@pytest.mark.skipif(shutil.which("ogr2ogr") is None, reason="GDAL (Debian package gdal-bin) not installed")
+def test_gdal_reads_every_line_with_its_layer_and_coordinates(tmp_path):
+    model = _box_model(offset=(500000.0, 5400000.0, 120.0))
+    out = tmp_path / "wireframe.dxf"
+    write_dxf(out, model)
+    csv = tmp_path / "lines.csv"
+    subprocess.run(["ogr2ogr", "-f", "CSV", str(csv), str(out), "-lco", "GEOMETRY=AS_WKT"],
+                   check=True, capture_output=True)
+    import csv as csvmod
+
+    rows = list(csvmod.DictReader(open(csv, encoding="utf-8")))
+    assert len(rows) == 20
+    got = []
+    for r in rows:
+        wkt = r["WKT"]
+        assert wkt.startswith("LINESTRING Z")
+        xyz = np.array([[float(t) for t in p.split()] for p in wkt[wkt.index("(") + 1 : -1].split(",")])
+        got.append((r["Layer"], xyz))
+    for (layer, xyz), (elayer, a, b) in zip(got, _expected(model)):
+        assert layer == elayer
+        np.testing.assert_allclose(xyz, [a, b], atol=1e-6, rtol=0)
+    info = subprocess.run(["ogrinfo", "-ro", "-so", "-al", str(out)], check=True, capture_output=True, text=True)
+    assert "Feature Count: 20" in info.stdout
+
+
+def test_empty_wireframe_still_gives_a_valid_dxf(tmp_path):
+    import ezdxf
+    from dataclasses import replace
+
+    model = replace(_box_model(), wireframe=np.zeros((0, 2, 3)), wireframe_kinds=np.array([], dtype=str))
+    out = tmp_path / "w.dxf"
+    write_dxf(out, model)
+    doc = ezdxf.readfile(out)
+    assert not doc.audit().has_errors
+    assert len(list(doc.modelspace())) == 0
+
+
+def test_mismatched_kinds_raise_and_write_nothing(tmp_path):
+    from dataclasses import replace
+
+    from pcrecon.errors import InvalidParameter
+
+    model = replace(_box_model(), wireframe_kinds=np.array(["room"]))
+    with pytest.raises(InvalidParameter):
+        write_dxf(tmp_path / "w.dxf", model)
+    assert list(tmp_path.iterdir()) == []
