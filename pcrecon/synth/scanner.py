@@ -183,8 +183,8 @@ def _mixed_pixels(r: np.ndarray, jump: float, prob: float, rng: np.random.Genera
     ]
     for a, b, ia, ib in pairs:
         ok = np.isfinite(a) & np.isfinite(b)
-        d = np.where(ok, np.abs(a - b), 0.0)
-        edge = ok & (d > np.maximum(jump, 0.02 * np.minimum(a, b)))
+        aa, bb = np.where(ok, a, 0.0), np.where(ok, b, 0.0)
+        edge = ok & (np.abs(aa - bb) > np.maximum(jump, 0.02 * np.minimum(aa, bb)))
         edge &= rng.random(edge.shape) < prob
         a_far = a > b
         far_idx.append(np.where(a_far, ia, ib)[edge])

@@ -1,0 +1,176 @@
+"""Synthetic terrestrial laser scans with exact ground truth.
+
+Quick start
+-----------
+>>> from pcrecon import synth
+>>> scene = synth.office(seed=0)                     # or l_hallway, stairway, georef_room
+>>> cloud, gt = synth.scan(scene, seed=0, step_deg=1.0)   # coarse: fast, for tests
+>>> synth.write_scan("office.laz", cloud, gt)        # office.laz + office.gt.json
+
+Scenes (``pcrecon.synth.scenes``)
+---------------------------------
+Manhattan interiors: unions of axis-aligned boxes in a *room frame*, walls of
+real thickness (20 cm; slabs 25 cm) made by CSG (manifold3d), door and window
+openings cut through the walls, closed doors (a leaf recessed 3 cm behind the
+wall face: ground truth says wall), clutter standing on the floor (desks,
+cabinets 2 cm off a wall, partitions; never touching the ceiling), and a world
+outside (ground 12 cm below the floor, buildings 6-30 m away, trees) seen
+through the openings.  The room frame is rotated about Z and translated.
+
+* ``office(seed=0)``: two ceiling heights (2.7 / 3.2 m), step in plan, 2 open doors,
+  3 windows, 1 closed door, 2 stations, rotated 23.7 deg, at (1250.37, -842.61, 3.2).
+* ``l_hallway(seed=0)``: L-shape (12 m + 8 m arms), 6 open doors, 1 closed door,
+  1 window, 4 stations.
+* ``stairway(seed=0, n_steps=12)``: lower landing, 12 risers of 17.5 cm, upper landing,
+  flat ceiling, 2 doors + 1 window, 2 stations.
+* ``georef_room(seed=0)``: 5 x 4 x 2.8 m room at (512345.25, 5403210.75, 40.0).
+* ``manhattan_scene(boxes, openings, clutter, stations, *, wall_thickness, rotation,
+  translation, seed, ...)``: your own; openings from ``door(axis, coord, u0, width,
+  height, floor, closed)`` and ``window(axis, coord, u0, width, sill, height, floor)``
+  (``axis`` 0: wall plane x = coord, 1: y = coord, in the room frame).
+Every factory takes ``rotation=`` (radians), ``translation=``, ``clutter=``, ``exterior=``.
+
+Scanner (``pcrecon.synth.scanner``; generic, for any triangle scene)
+--------------------------------------------------------------------
+``simulate(scene, stations=None, settings=ScannerSettings(), seed=0, step_deg=None)``
+casts one ray per azimuth/elevation cell (elevation -60..+90 deg) from each station
+with Open3D's RaycastingScene; range noise ``sigma = noise_a + noise_b * range``
+(2 mm + 0.1 mm/m), mixed pixels at depth jumps (points between foreground and
+background along the ray, ``outlier == 1``), optional spurious returns
+(``outlier == 2``), max range 80 m, intensity from incidence angle x reflectance,
+RGB per object.  Returned attributes: ``intensity`` float32, ``rgb`` (n, 3)
+float32, ``scan_index`` int32 (station), ``object_id`` int32 (index into
+``scene.objects``; ``scene.kinds()[object_id]`` or ``gt.object_kinds()[...]``
+gives "wall", "floor", "ceiling", "reveal", "facade", "door_leaf", "clutter",
+"ground", "exterior"), ``outlier`` uint8, ``range`` float32.
+Build a scene from your own meshes with
+``scene_from_meshes([(name, kind, vertices, triangles[, rgb[, reflectance]]), ...],
+stations, rotation=, translation=)`` (or :class:`SceneObject` / :class:`Scene`).
+Points come back in the scene's *local frame*: ``scene.to_local(p_room)``;
+``cloud.offset == scene.offset`` (``floor(translation)`` when UTM-scale, else 0),
+so millimetres survive georeferenced placements.
+
+Ground truth (``pcrecon.synth.groundtruth``)
+--------------------------------------------
+``ground_truth(scene) -> GroundTruth`` (frozen), in the local frame of the cloud:
+``corners`` (c, 3) true 3D corners of the interior polyhedron; ``edges`` (e, 2, 3)
+wireframe; ``wall_faces`` (``pcrecon.model.WallFace``: rectangles, inward normal,
+split along vertical lines); ``openings`` / ``closed_doors`` (``pcrecon.model.Opening``:
+kind, wall_id, 4 corners on the room-side wall plane, BL/BR/TR/TL seen from
+inside); ``opening_info`` (name, width, height, sill above its floor, ...);
+``levels`` (``pcrecon.model.Level``: floor/ceiling elevations + polygons);
+``rotation``, ``translation``, ``offset``, ``interior_volume``, ``stations``,
+``objects`` (id, name, kind table), ``scan`` (settings).  Helpers:
+``to_room / to_local / inside(xyz)``, ``match_corners(found, tol)`` (recall,
+precision, rmse), ``nearest_corner_distances``, ``match_openings(found, tol)``,
+``surface_points(spacing)`` (for completeness/correctness), ``to_json(path)`` /
+``GroundTruth.from_json(text_or_path)`` (versioned JSON).
+
+Scan + write
+------------
+``scan(scene, stations=None, settings=None, seed=0, step_deg=None) -> (PointCloud, GroundTruth)``;
+``write_scan(path, cloud, gt)`` writes LAS/LAZ/PLY via ``pcrecon.io.write`` and
+``<stem>.gt.json`` beside it; ``read_scan(path) -> (PointCloud, GroundTruth)``.
+
+IFC (``pcrecon.synth.ifcscan``)
+-------------------------------
+``scan_ifc(ifc_path, stations=None, step_deg=0.5, seed=0) -> (PointCloud, IfcScanInfo)``
+tessellates an IFC model in world coordinates (ifcopenshell.geom) and scans it;
+``object_id`` indexes ``info.elements`` (GlobalId, IFC class, name).
+
+Samples: ``python -m pcrecon.synth.samples samples`` (see samples/README.md).
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+from pcrecon.synth.groundtruth import GroundTruth, ground_truth
+from pcrecon.synth.scanner import CLEAN, MIXED_PIXEL, SPURIOUS, ScannerSettings, simulate
+from pcrecon.synth.scene import Scene, SceneObject, scene_from_meshes
+from pcrecon.synth.scenes import (
+    SCENES,
+    ClutterSpec,
+    ManhattanSpec,
+    OpeningSpec,
+    door,
+    georef_room,
+    l_hallway,
+    manhattan_scene,
+    office,
+    stairway,
+    window,
+)
+
+__all__ = [
+    "CLEAN", "MIXED_PIXEL", "SPURIOUS", "SCENES", "ClutterSpec", "GroundTruth", "ManhattanSpec",
+    "OpeningSpec", "Scene", "SceneObject", "ScannerSettings", "door", "georef_room", "ground_truth",
+    "gt_path", "l_hallway", "manhattan_scene", "office", "read_scan", "scan", "scan_ifc",
+    "scene_from_meshes", "simulate", "stairway", "window", "write_scan",
+]
+
+
+def scan(scene: Scene, stations=None, settings: ScannerSettings | None = None, seed: int = 0,
+         step_deg: float | None = None, progress=None, **kwargs):
+    """Scan a Manhattan scene; returns ``(PointCloud, GroundTruth)`` in the same local frame.
+
+    Parameters
+    ----------
+    scene : Scene
+        From a factory or :func:`manhattan_scene`.
+    stations : (k, 3) float64, room frame, optional
+        Default ``scene.stations``.
+    settings : ScannerSettings, optional
+    seed : int
+        Same seed, same points.
+    step_deg : float, optional
+        Angular step in degrees (default ``scene.default_step_deg``: 0.3-1.5 M points;
+        1.0-2.0 for fast tests).
+    kwargs
+        Passed to :func:`simulate` (e.g. ``with_normals=True``).
+    """
+    from dataclasses import replace
+
+    settings = settings or ScannerSettings()
+    if step_deg is not None:
+        settings = replace(settings, step_deg=step_deg)
+    if settings.step_deg is None:
+        settings = replace(settings, step_deg=scene.default_step_deg)
+    cloud = simulate(scene, stations, settings, seed, progress, **kwargs)
+    record = dict(settings.to_dict(), seed=int(seed), points=len(cloud))
+    gt = ground_truth(scene if stations is None else scene.with_stations(stations), record)
+    return cloud, gt
+
+
+def gt_path(path: str | os.PathLike) -> Path:
+    """``scan.laz`` -> ``scan.gt.json``."""
+    p = Path(path)
+    return p.with_name(p.stem + ".gt.json")
+
+
+def write_scan(path: str | os.PathLike, cloud, gt: GroundTruth | None = None, **options) -> Path:
+    """Write the cloud (LAS/LAZ/PLY by extension, atomically) and ``<stem>.gt.json``.
+
+    ``options`` go to :func:`pcrecon.io.write` (e.g. ``scale``).  Returns the cloud path.
+    """
+    from pcrecon import io
+
+    io.write(path, cloud, **options)
+    if gt is not None:
+        gt.to_json(gt_path(path))
+    return Path(path)
+
+
+def read_scan(path: str | os.PathLike):
+    """Read a scan written by :func:`write_scan`: ``(PointCloud, GroundTruth)``."""
+    from pcrecon import io
+
+    return io.read(path), GroundTruth.from_json(gt_path(path))
+
+
+def scan_ifc(*args, **kwargs):
+    """Scan an IFC model; see :func:`pcrecon.synth.ifcscan.scan_ifc`."""
+    from pcrecon.synth.ifcscan import scan_ifc as _scan_ifc
+
+    return _scan_ifc(*args, **kwargs)

@@ -1,0 +1,347 @@
+"""Tests of the synthetic scan generator against its own exact ground truth."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from pcrecon import synth
+from pcrecon.synth.scanner import ScannerSettings
+
+STEP = 1.0  # degrees: coarse and fast; the geometry checks do not need density
+
+
+@pytest.fixture(scope="module")
+def office_scan():
+    return synth.scan(synth.office(seed=0), seed=0, step_deg=STEP)
+
+
+@pytest.fixture(scope="module")
+def hallway_scan():
+    return synth.scan(synth.l_hallway(seed=0), seed=0, step_deg=STEP)
+
+
+def _kinds(cloud, gt):
+    return gt.object_kinds()[cloud.attributes["object_id"]]
+
+
+def _clean(cloud):
+    return cloud.attributes["outlier"] == synth.CLEAN
+
+
+# ------------------------------------------------------------------ determinism
+def test_same_seed_gives_the_same_points_and_another_seed_does_not():
+    a, _ = synth.scan(synth.georef_room(seed=3), seed=5, step_deg=2.0)
+    b, _ = synth.scan(synth.georef_room(seed=3), seed=5, step_deg=2.0)
+    c, _ = synth.scan(synth.georef_room(seed=3), seed=6, step_deg=2.0)
+    assert len(a) == len(b)
+    np.testing.assert_array_equal(a.xyz, b.xyz)
+    np.testing.assert_array_equal(a.attributes["object_id"], b.attributes["object_id"])
+    assert len(a) != len(c) or not np.array_equal(a.xyz, c.xyz)
+
+
+def test_scene_seed_changes_clutter_and_exterior_but_not_the_room():
+    s0, s1 = synth.office(seed=0), synth.office(seed=1)
+    g0, g1 = synth.ground_truth(s0), synth.ground_truth(s1)
+    np.testing.assert_array_equal(g0.corners, g1.corners)
+    c0 = [o.vertices.sum() for o in s0.objects if o.kind in ("clutter", "exterior")]
+    c1 = [o.vertices.sum() for o in s1.objects if o.kind in ("clutter", "exterior")]
+    assert c0 != c1
+
+
+# ------------------------------------------------------------------ ground truth
+def test_corner_counts_and_volumes_match_the_box_definitions():
+    office = synth.ground_truth(synth.office())
+    assert len(office.corners) == 14  # 6 floor corners (step in plan) + 4 + 4 ceiling corners
+    assert office.interior_volume == pytest.approx(4.2 * 5.0 * 2.7 + 3.3 * 5.6 * 3.2)
+    hall = synth.ground_truth(synth.l_hallway())
+    assert len(hall.corners) == 12
+    stair = synth.ground_truth(synth.stairway(n_steps=12))
+    # side profile: 1 + 2 per riser + 1 + 2 ceiling corners, on both side walls
+    assert len(stair.corners) == 2 * (1 + 2 * 12 + 1 + 2)
+    floors = [lv for lv in stair.levels if lv.kind == "floor"]
+    assert len(floors) == 13
+    np.testing.assert_allclose(np.diff([lv.elevation for lv in floors]), 0.175, atol=1e-9)
+
+
+def test_corners_have_no_collinear_or_coplanar_duplicates():
+    gt = synth.ground_truth(synth.stairway())
+    p = gt.to_room(gt.corners)
+    # every corner must be where at least three boundary edges meet with 3 distinct directions
+    e = gt.to_room(gt.edges)
+    for c in p:
+        touching = e[(np.linalg.norm(e[:, 0] - c, axis=1) < 1e-6) | (np.linalg.norm(e[:, 1] - c, axis=1) < 1e-6)]
+        dirs = {int(np.argmax(np.abs(s[1] - s[0]))) for s in touching}
+        assert dirs == {0, 1, 2}
+
+
+def test_ground_truth_corners_lie_on_the_scanned_surfaces(office_scan):
+    cloud, gt = office_scan
+    from scipy.spatial import cKDTree
+
+    surf = np.isin(_kinds(cloud, gt), ["wall", "floor", "ceiling"]) & _clean(cloud)
+    d, _ = cKDTree(cloud.xyz[surf]).query(gt.corners)
+    # clutter may hide a floor corner; every other corner has wall/floor/ceiling points within 10 cm
+    assert (d < 0.10).mean() >= 0.85, d
+    # and each corner lies exactly on the interior mesh (distance 0 up to float32 ray casting)
+    import open3d as o3d
+
+    scene = synth.office(seed=0)
+    rc = o3d.t.geometry.RaycastingScene()
+    for o in scene.objects:
+        if o.kind in ("wall", "floor", "ceiling"):
+            rc.add_triangles(o.vertices.astype(np.float32), o.triangles.astype(np.uint32))
+    dist = rc.compute_distance(o3d.core.Tensor(gt.to_room(gt.corners).astype(np.float32))).numpy()
+    assert dist.max() < 1e-5
+
+
+def test_scanned_wall_points_lie_on_the_ground_truth_wall_faces(office_scan):
+    cloud, gt = office_scan
+    wall = (_kinds(cloud, gt) == "wall") & _clean(cloud)
+    p = cloud.xyz[wall]
+    best = np.full(len(p), np.inf)
+    for f in gt.wall_faces:
+        c = np.asarray(f.corners)
+        n = np.asarray(f.normal)
+        u = (c[1] - c[0]) / np.linalg.norm(c[1] - c[0])
+        pu = (p - c[0]) @ u
+        inside = (pu > -0.01) & (pu < f.width + 0.01) & (p[:, 2] > c[:, 2].min() - 0.01) & (p[:, 2] < c[:, 2].max() + 0.01)
+        best = np.where(inside, np.minimum(best, np.abs((p - c[0]) @ n)), best)
+    assert np.median(best) < 0.003
+    assert np.quantile(best, 0.99) < 0.012
+
+
+def test_wall_faces_and_openings_are_ordered_as_seen_from_inside():
+    gt = synth.ground_truth(synth.office())
+    for f in gt.wall_faces + gt.openings:
+        c = np.asarray(f.corners)
+        n = np.asarray(gt.wall_faces[f.wall_id].normal if hasattr(f, "wall_id") else f.normal)
+        # bottom edge to the right seen from inside: (c1 - c0) x (c3 - c0) points into the room
+        assert np.dot(np.cross(c[1] - c[0], c[3] - c[0]), n) > 0
+        assert abs(c[0, 2] - c[1, 2]) < 1e-9 and abs(c[2, 2] - c[3, 2]) < 1e-9
+    for o in gt.openings:
+        w = gt.wall_faces[o.wall_id]
+        assert abs(np.dot(np.asarray(o.corners)[0] - np.asarray(w.corners)[0], w.normal)) < 1e-9
+
+
+def test_office_has_doors_reaching_the_floor_windows_with_sills_and_one_closed_door():
+    gt = synth.ground_truth(synth.office())
+    kinds = [o.kind for o in gt.openings]
+    assert kinds.count("door") >= 1 and kinds.count("window") >= 2 and len(gt.openings) >= 3
+    assert len(gt.closed_doors) == 1
+    for info in gt.opening_info:
+        if info["kind"] == "door":
+            assert info["sill"] == pytest.approx(0.0, abs=1e-9)
+        else:
+            assert info["sill"] >= 0.5
+    assert len(synth.ground_truth(synth.l_hallway()).openings) >= 6
+
+
+def _in_opening(p, o, gt, inset, depth):
+    c = np.asarray(o.corners)
+    n = np.asarray(gt.wall_faces[o.wall_id].normal)
+    u = (c[1] - c[0]) / np.linalg.norm(c[1] - c[0])
+    pu = (p - c[0]) @ u
+    pn = (p - c[0]) @ n  # > 0: room side
+    w = np.linalg.norm(c[1] - c[0])
+    z0, z1 = c[:, 2].min(), c[:, 2].max()
+    return (pu > inset) & (pu < w - inset) & (p[:, 2] > z0 + inset) & (p[:, 2] < z1 - inset) & \
+        (pn > -depth) & (pn < depth)
+
+
+def test_opening_rectangles_have_no_wall_points_and_are_framed_by_wall(hallway_scan):
+    cloud, gt = hallway_scan
+    k = _kinds(cloud, gt)
+    p = cloud.xyz[_clean(cloud)]
+    k = k[_clean(cloud)]
+    wall = p[k == "wall"]
+    for o in gt.openings:
+        assert not _in_opening(wall, o, gt, inset=0.02, depth=0.1).any()
+        # a band 15 cm around the opening on the wall plane does have wall points
+        ring = _in_opening(wall, o, gt, inset=-0.15, depth=0.02) & ~_in_opening(wall, o, gt, inset=0.0, depth=0.1)
+        assert ring.sum() > 10
+    leaf = p[k == "door_leaf"]
+    for o in gt.closed_doors:
+        # the leaf fills the opening 3 cm behind the wall face: "wall" in the ground truth
+        sel = _in_opening(leaf, o, gt, inset=0.05, depth=0.2)
+        assert sel.sum() > 50
+        n = np.asarray(gt.wall_faces[o.wall_id].normal)
+        behind = (leaf[sel] - np.asarray(o.corners)[0]) @ n
+        assert np.median(behind) == pytest.approx(-0.03, abs=0.004)
+
+
+def test_points_seen_through_openings_lie_far_outside_the_room(office_scan):
+    cloud, gt = office_scan
+    k = _kinds(cloud, gt)
+    outside = ~gt.inside(cloud.xyz, eps=0.5)
+    assert outside.sum() > 500
+    assert set(np.unique(k[outside])) <= {"exterior", "ground", "facade", "reveal", "door_leaf", "clutter", "wall",
+                                          "floor", "ceiling"}
+    ext = np.isin(k, ["exterior", "ground"]) & _clean(cloud)
+    assert ext.sum() > 500 and not gt.inside(cloud.xyz[ext], eps=0.1).any()
+    # some of them are metres away (other buildings, trees, ground)
+    d = np.linalg.norm(gt.to_room(cloud.xyz[ext])[:, :2] - gt.boxes_room[:, :, :2].mean(axis=(0, 1)), axis=1)
+    assert (d > 10).sum() > 50
+
+
+def test_clutter_stands_on_the_floor_and_occludes_walls():
+    scene = synth.office(seed=0)
+    spec = scene.spec
+    assert len(spec.clutter) >= 4
+    for c in spec.clutter:
+        b = np.asarray(c.boxes)
+        assert b[:, 0, 2].min() == pytest.approx(0.0)
+        assert b[:, 1, 2].max() < 2.7 - 0.3
+    with_c, gt = synth.scan(scene, seed=0, step_deg=STEP)
+    without, _ = synth.scan(synth.office(seed=0, clutter=False), seed=0, step_deg=STEP)
+    nw = lambda cl: int((_kinds(cl, gt) == "wall").sum()) if cl is with_c else int(
+        (synth.office(seed=0, clutter=False).kinds()[cl.attributes["object_id"]] == "wall").sum())
+    assert nw(with_c) < 0.97 * nw(without)
+
+
+# ------------------------------------------------------------------ scanner
+def test_range_noise_matches_the_parameter():
+    a, b = 0.003, 0.0005
+    scene = synth.manhattan_scene([((0, 0, 0), (16.0, 6.0, 3.0))], stations=[[2.0, 3.0, 1.5]], exterior=False)
+    st = ScannerSettings(step_deg=0.7, noise_a=a, noise_b=b, mixed_pixel_prob=0.0)
+    cloud, gt = synth.scan(scene, settings=st, seed=1)
+    p = gt.to_room(cloud.xyz)
+    s = np.array([2.0, 3.0, 1.5])
+    # points on the far end wall x = 16 and the near one x = 0: ranges 2-15 m
+    sel = (np.abs(p[:, 0] - 16.0) < 0.05) | (np.abs(p[:, 0]) < 0.05)
+    sel &= (p[:, 1] > 0.2) & (p[:, 1] < 5.8) & (p[:, 2] > 0.2) & (p[:, 2] < 2.8)
+    q = p[sel]
+    plane = np.where(q[:, 0] > 8, 16.0, 0.0)
+    v = q - s
+    r_meas = np.linalg.norm(v, axis=1)
+    d = v / r_meas[:, None]
+    r_true = (plane - s[0]) / d[:, 0]
+    err = r_meas - r_true
+    sigma = a + b * r_true
+    assert len(err) > 2000
+    z = err / sigma
+    assert abs(z.mean()) < 0.1
+    assert z.std() == pytest.approx(1.0, abs=0.06)
+    far = r_true > 12
+    assert err[far].std() == pytest.approx(a + b * r_true[far].mean(), rel=0.1)
+
+
+def test_mixed_pixels_are_a_small_fraction_between_foreground_and_background(office_scan):
+    cloud, gt = office_scan
+    mixed = cloud.attributes["outlier"] == synth.MIXED_PIXEL
+    assert 0 < mixed.mean() < 0.04
+    # the mixed points float in free space between surfaces, away from every surface
+    import open3d as o3d
+
+    rc = o3d.t.geometry.RaycastingScene()
+    for o in synth.office(seed=0).objects:
+        rc.add_triangles(o.vertices.astype(np.float32), o.triangles.astype(np.uint32))
+    dist = lambda q: rc.compute_distance(o3d.core.Tensor(gt.to_room(q).astype(np.float32))).numpy()
+    assert np.median(dist(cloud.xyz[mixed])) > 0.05
+    assert np.median(dist(cloud.xyz[~mixed])) < 0.003
+    clean_finer, _ = synth.scan(synth.office(seed=0), seed=0, step_deg=0.5)
+    assert (clean_finer.attributes["outlier"] == synth.MIXED_PIXEL).mean() < mixed.mean()
+
+
+def test_intensity_falls_with_incidence_angle(office_scan):
+    cloud, gt = office_scan
+    sel = (_kinds(cloud, gt) == "ceiling") & _clean(cloud)
+    p = gt.to_room(cloud.xyz[sel])
+    st = gt.to_room(gt.stations)[cloud.attributes["scan_index"][sel]]
+    v = p - st
+    cosi = np.abs(v[:, 2]) / np.linalg.norm(v, axis=1)
+    inten = cloud.attributes["intensity"][sel]
+    assert np.median(inten[cosi > 0.9]) > 1.5 * np.median(inten[cosi < 0.4])
+    rgb = cloud.attributes["rgb"]
+    assert rgb.shape == (len(cloud), 3) and rgb.min() >= 0 and rgb.max() <= 1
+
+
+def test_default_scans_have_between_a_third_and_one_and_a_half_million_points():
+    # scanned at a coarse step and scaled by the ray density, (coarse / default)^2
+    for f in (synth.office, synth.l_hallway, synth.stairway, synth.georef_room):
+        scene = f()
+        coarse = 1.5
+        cloud, _ = synth.scan(scene, seed=0, step_deg=coarse)
+        est = len(cloud) * (coarse / scene.default_step_deg) ** 2
+        assert 0.3e6 <= est <= 1.5e6, (scene.name, est)
+
+
+def test_scan_of_any_triangle_scene_reports_object_ids():
+    from pcrecon.synth.scene import box_mesh
+
+    v, t = box_mesh([-5, -5, -1], [5, 5, 3])
+    v2, t2 = box_mesh([1, -0.5, -1], [2, 0.5, 1])
+    scene = synth.scene_from_meshes([("room", "wall", v, t[:, ::-1]), ("pillar", "clutter", v2, t2)],
+                                    stations=[[0, 0, 0.5]], rotation=0.3, translation=(10, 20, 0))
+    cloud = synth.simulate(scene, step_deg=2.0, seed=0)
+    ids = cloud.attributes["object_id"]
+    assert set(np.unique(ids)) == {0, 1}
+    # the pillar shadows part of the room
+    p = scene.to_scene(cloud.xyz[ids == 1])
+    assert (p[:, 0] > 0.99).all() and (p[:, 0] < 2.01).all()
+
+
+def test_bad_scanner_settings_are_refused():
+    from pcrecon.errors import InvalidParameter
+
+    with pytest.raises(InvalidParameter):
+        synth.scan(synth.georef_room(), step_deg=0.0)
+    with pytest.raises(InvalidParameter):
+        synth.scan(synth.georef_room(), settings=ScannerSettings(noise_a=-1))
+    with pytest.raises(InvalidParameter):
+        synth.manhattan_scene([((0, 0, 0), (3, 3, 3))], [synth.door(0, 1.5, 0.5)])  # not on a wall
+    with pytest.raises(InvalidParameter):
+        synth.manhattan_scene([((0, 0, 0), (3, 3, 3))], stations=[[5, 5, 1]])
+
+
+# ------------------------------------------------------------------ files, georeference
+def test_georeferenced_scan_keeps_millimetres_through_a_laz_file(tmp_path):
+    scene = synth.georef_room(seed=0)
+    cloud, gt = synth.scan(scene, seed=0, step_deg=1.5)
+    assert np.all(cloud.offset == [512345.0, 5403210.0, 40.0])
+    assert np.abs(cloud.xyz).max() < 200  # local coordinates stay small
+    # the room-frame origin lands exactly on the requested translation
+    np.testing.assert_allclose(gt.to_local(np.zeros(3)) + gt.offset, [512345.25, 5403210.75, 40.0], atol=1e-9)
+    path = synth.write_scan(tmp_path / "georef.laz", cloud, gt, scale=0.001)
+    back, gt2 = synth.read_scan(path)
+    assert len(back) == len(cloud)
+    err = np.abs(back.global_xyz() - cloud.global_xyz()).max()
+    assert err <= 0.0005 + 1e-9
+    # global wall points sit on the global ground-truth wall planes within the noise
+    wall = (_kinds(back, gt2) == "wall") & (back.attributes["outlier"] == 0)
+    gp = back.global_xyz()[wall]
+    d = np.min([np.abs((gp - (np.asarray(f.corners)[0] + gt2.offset)) @ np.asarray(f.normal)) for f in gt2.wall_faces],
+               axis=0)
+    assert np.median(d) < 0.003
+    np.testing.assert_array_equal(gt2.corners, gt.corners)
+
+
+def test_ground_truth_json_round_trips_and_rejects_other_files(tmp_path):
+    from pcrecon.errors import CorruptFile
+    from pcrecon.synth.groundtruth import GroundTruth
+
+    gt = synth.ground_truth(synth.stairway())
+    back = GroundTruth.from_json(gt.to_json())
+    np.testing.assert_array_equal(back.corners, gt.corners)
+    assert [o.kind for o in back.openings] == [o.kind for o in gt.openings]
+    assert back.levels[3].elevation == gt.levels[3].elevation
+    assert back.interior_volume == gt.interior_volume
+    (tmp_path / "x.json").write_text('{"format": "something else"}')
+    with pytest.raises(CorruptFile):
+        GroundTruth.from_json(tmp_path / "x.json")
+    (tmp_path / "y.json").write_text("not json")
+    with pytest.raises(CorruptFile):
+        GroundTruth.from_json(tmp_path / "y.json")
+
+
+def test_match_helpers_score_perfect_and_perturbed_answers():
+    gt = synth.ground_truth(synth.office())
+    m = gt.match_corners(gt.corners)
+    assert m["recall"] == 1 and m["precision"] == 1 and m["rmse"] == 0
+    rng = np.random.default_rng(0)
+    noisy = gt.corners + rng.normal(0, 0.01, gt.corners.shape)
+    m = gt.match_corners(np.vstack([noisy, [[1e3, 1e3, 1e3]]]))
+    assert m["recall"] == 1 and m["precision"] < 1 and 0.005 < m["rmse"] < 0.03
+    o = gt.match_openings(gt.openings)
+    assert o["recall"] == 1 and o["precision"] == 1
+    assert gt.match_openings(gt.openings[1:])["recall"] < 1
