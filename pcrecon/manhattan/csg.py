@@ -34,12 +34,51 @@ def union(cuboids: list[Cuboid]):
     return m3d.Manifold.batch_boolean(parts, m3d.OpType.Add)
 
 
-def interior_solid(per_plane: dict) -> Mesh:
+def plane_solid(polygon: np.ndarray, plane: str, lo: float, hi: float):
+    """The union of a plane's cuboids, built as one prism.
+
+    manifold3d treats exactly touching operands of a union as disjoint
+    (symbolic perturbation), so the union of a polygon's rectangle partition
+    would keep the shared faces as internal double walls.  Extruding the
+    polygon itself gives the same point set as the union of its rectangles
+    extruded with the same extent, without internal faces.
+
+    Parameters
+    ----------
+    polygon : (m, 2) float64, plane coordinates, counter-clockwise
+    plane : {"XY", "YZ", "XZ"}
+    lo, hi : float, extent along the missing axis
+    """
+    import manifold3d as m3d
+
+    from pcrecon.manhattan.projection import PLANES
+
+    a, b, c = PLANES[plane]
+    cs = m3d.CrossSection([np.asarray(polygon, dtype=np.float64)], m3d.FillRule.Positive)
+    prism = m3d.Manifold.extrude(cs, float(hi - lo))
+    # Extrusion frame (u, v, w) -> pose frame: coordinate a = u, b = v, c = w + lo,
+    # with the sign of w flipped when (a, b, c) is an odd permutation, so the
+    # matrix is a proper rotation and the mesh keeps its outward orientation.
+    perm_sign = np.linalg.det(np.eye(3)[[a, b, c]])
+    m = np.zeros((3, 4))
+    m[a, 0] = 1.0
+    m[b, 1] = 1.0
+    m[c, 2] = perm_sign
+    m[c, 3] = lo if perm_sign > 0 else hi
+    return prism.transform(m)
+
+
+def interior_solid(per_plane: dict, polygons: dict | None = None, extents: dict | None = None) -> Mesh:
     """Intersection of the per-plane unions.
 
     Parameters
     ----------
     per_plane : dict plane -> list of Cuboid
+        The cuboids of each plane (used when ``polygons`` is not given).
+    polygons : dict plane -> (m, 2) polygon, optional
+    extents : dict plane -> (lo, hi), optional
+        With ``polygons``: each plane's union is built as one prism
+        (:func:`plane_solid`), identical in shape to the union of its cuboids.
 
     Returns
     -------
@@ -48,7 +87,10 @@ def interior_solid(per_plane: dict) -> Mesh:
     """
     import manifold3d as m3d
 
-    solids = [union(per_plane[p]) for p in sorted(per_plane)]
+    if polygons is not None:
+        solids = [plane_solid(polygons[p], p, *extents[p]) for p in sorted(polygons)]
+    else:
+        solids = [union(per_plane[p]) for p in sorted(per_plane)]
     result = m3d.Manifold.batch_boolean(solids, m3d.OpType.Intersect) if len(solids) > 1 else solids[0]
     mesh = result.to_mesh()
     v = np.asarray(mesh.vert_properties, dtype=np.float64)[:, :3]

@@ -225,3 +225,49 @@ def refine_angle(xy: np.ndarray, lines_x: list, lines_y: list, band: float,
     # A positive tilt means the wall is rotated clockwise relative to its axis
     # by that much, so adding it to the rotation re-aligns it.
     return float(np.sum(tilts[ok] * w[ok]) / np.sum(w[ok])), int(ok.sum())
+
+
+def sharpness_angle(xy: np.ndarray, bin_size: float = 0.02, coarse_step: float = np.deg2rad(1.0),
+                    fine_step: float = np.deg2rad(0.05)) -> float:
+    """Rotation that makes the x and y coordinate histograms sharpest.
+
+    Walls perpendicular to an axis pile their points into a few bins of that
+    axis' histogram when the rotation is right; the sum of squared bin counts
+    is then largest.  Points seen through openings (metres outside, spread in
+    depth) barely change this score, whereas they can tilt the convex hull
+    that the minimum-area rectangle is computed from, so this serves as the
+    robust starting angle.
+
+    Parameters
+    ----------
+    xy : (n, 2) float64
+        Plan coordinates (a sample of the points).
+    bin_size : float, metres
+    coarse_step, fine_step : float, radians
+
+    Returns
+    -------
+    float, radians in (-pi/4, pi/4]
+    """
+    xy = np.asarray(xy, dtype=np.float64)
+    xy = xy - np.median(xy, axis=0)
+    # Far points hardly carry wall evidence but widen the histograms: clip to
+    # the central 98 % in radius.
+    r = np.hypot(xy[:, 0], xy[:, 1])
+    xy = xy[r <= np.percentile(r, 98)]
+
+    def score(a: float) -> float:
+        c, s = np.cos(a), np.sin(a)
+        tot = 0.0
+        for coord in (c * xy[:, 0] - s * xy[:, 1], s * xy[:, 0] + c * xy[:, 1]):
+            k = np.floor((coord - coord.min()) / bin_size).astype(np.int64)
+            h = np.bincount(k).astype(np.float64)
+            tot += float(np.dot(h, h))
+        return tot
+
+    grid = np.arange(-np.pi / 4 + coarse_step, np.pi / 4 + 1e-12, coarse_step)
+    sc = np.array([score(a) for a in grid])
+    a0 = float(grid[int(np.argmax(sc))])
+    fine = np.arange(a0 - coarse_step, a0 + coarse_step + 1e-12, fine_step)
+    sf = np.array([score(a) for a in fine])
+    return float(fold_angle(fine[int(np.argmax(sf))]))

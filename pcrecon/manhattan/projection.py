@@ -65,6 +65,27 @@ def _peaks(h: np.ndarray, min_sep: int) -> np.ndarray:
     return np.array(sorted(keep), dtype=np.int64)
 
 
+def patch_area(uv: np.ndarray, cell: float) -> float:
+    """Area (m^2) of the 2D patches a point set covers on a plane.
+
+    Only cells with at least 6 of 8 occupied neighbours count: the slab of a
+    histogram peak also cuts the floor, the ceiling and every other surface
+    crossing it along a *line* of cells, which must not look like a wall.
+    """
+    import cv2
+
+    c = np.floor(uv / cell).astype(np.int64)
+    c -= c.min(axis=0) - 1
+    shape = tuple(int(v) + 2 for v in c.max(axis=0))
+    if shape[0] * shape[1] > 50_000_000:
+        return 0.0
+    img = np.zeros(shape, dtype=np.uint8)
+    img[c[:, 0], c[:, 1]] = 1
+    nb = cv2.filter2D(img.astype(np.float32), -1, np.ones((3, 3), np.float32),
+                      borderType=cv2.BORDER_CONSTANT) - img
+    return float(np.count_nonzero((img > 0) & (nb >= 6))) * cell * cell
+
+
 def dominant_planes(xyz: np.ndarray, axis: int, bin_size: float, *, min_coverage: float = 0.5,
                     contrast: float = 4.0, max_candidates: int = 60,
                     cell: float = 0.1) -> list[Plane]:
@@ -121,71 +142,139 @@ def dominant_planes(xyz: np.ndarray, axis: int, bin_size: float, *, min_coverage
         bg = float(np.median(win)) if win.size else 0.0
         if mass[p] < contrast * max(bg, 1.0):
             continue
-        pos_lo = lo + (p - 1) * bin_size
-        pos_hi = lo + (p + 2) * bin_size
-        sel = (v >= pos_lo) & (v < pos_hi)
-        q = xyz[sel][:, others]
-        if len(q) < 10:
+        sel = np.flatnonzero((idx >= p - 1) & (idx <= p + 1))
+        if len(sel) < 10:
             continue
-        cells = np.unique(np.floor(q / cell).astype(np.int64), axis=0)
-        cov = len(cells) * cell * cell
+        cov = patch_area(xyz[sel][:, others], cell)
         if cov < min_coverage:
             continue
-        pos = float(np.mean(v[sel]))
-        out.append(Plane(axis, pos, int(sel.sum()), cov))
+        out.append(Plane(axis, float(np.mean(v[sel])), int(len(sel)), cov))
     out.sort(key=lambda pl: pl.position)
     return out
 
 
+def _footprint(xy: np.ndarray, cell: float) -> tuple[np.ndarray, np.ndarray]:
+    # Bounding box of the largest connected region of occupied plan cells.
+    import cv2
+
+    o = xy.min(axis=0) - 2 * cell
+    c = np.floor((xy - o) / cell).astype(np.int64)
+    shape = tuple(int(v) + 3 for v in c.max(axis=0))
+    img = np.zeros(shape, dtype=np.uint8)
+    img[c[:, 0], c[:, 1]] = 1
+    img = cv2.morphologyEx(img, cv2.MORPH_CLOSE, np.ones((5, 5), np.uint8))
+    n, lab, st, _ = cv2.connectedComponentsWithStats(img, connectivity=8)
+    if n <= 1:
+        return xy.min(axis=0), xy.max(axis=0)
+    big = 1 + int(np.argmax(st[1:, cv2.CC_STAT_AREA]))
+    ii, jj = np.nonzero(lab == big)
+    lo = o + np.array([ii.min(), jj.min()]) * cell
+    hi = o + np.array([ii.max() + 1, jj.max() + 1]) * cell
+    return lo, hi
+
+
 def robust_extent(xyz: np.ndarray, bin_size: float, *, min_coverage: float = 0.5,
-                  rel_coverage: float = 0.1) -> tuple[np.ndarray, np.ndarray, dict]:
-    """Room extent spanned by the outermost dominant planes of each axis.
+                  rel_coverage: float = 0.1, cell: float = 0.1,
+                  ceiling_range: float = 1.0) -> tuple[np.ndarray, np.ndarray, dict]:
+    """Room extent in the pose frame, robust to points seen through openings.
+
+    1. Horizontal dominant planes; the *ceiling planes* are the significant ones
+       within ``ceiling_range`` of the highest.  Outdoors there is no ceiling,
+       so the largest connected region of the ceiling points' plan footprint
+       is the room (the ground and the facades seen through windows, and the
+       next room's wedge seen through a door, are not part of it).
+    2. Walls: for each side of the footprint, the dominant vertical plane
+       nearest to the footprint's edge (the ceiling reaches the walls).
+    3. Floor: the lowest significant horizontal plane among the points inside
+       the walls (the ground outside, below the floor, is excluded by then).
 
     Parameters
     ----------
     xyz : (n, 3) float64, pose frame
     bin_size : float, metres
     min_coverage : float, square metres
-        Smallest plane area that can bound the room.
+        Smallest 2D-patch area of a plane that can bound the room.
     rel_coverage : float
         A bounding plane must also cover this fraction of the largest plane of
-        its axis group (walls for x/y, floor/ceiling for z), so a patch of an
-        exterior facade seen through a window cannot bound the room.
+        its kind (walls for x/y, floor/ceiling for z).
+    cell : float, metres
+        Cell of the coverage and footprint grids.
+    ceiling_range : float, metres
+        Ceilings lower than the highest one by more than this are not used for
+        the footprint (they still bound cuboids later).
 
     Returns
     -------
     lo, hi : (3,) float64
-    planes : dict axis -> list of Plane (all dominant planes found)
+    planes : dict axis -> list of Plane (dominant planes of the final pass)
 
     Raises
     ------
     ReconstructionError
-        If an axis has fewer than two dominant planes (no closed room).
+        If no closed room is found (fewer than two walls per axis, no floor
+        and ceiling).
     """
+    names = "xyz"
+
+    def fail(axis: int, k: int):
+        what = "walls" if axis < 2 else "a floor and a ceiling"
+        raise ReconstructionError(
+            f"found {k} dominant plane(s) perpendicular to {names[axis]} in the "
+            f"pose-normalised scan, but a Manhattan room needs at least two ({what}); "
+            "the input does not look like a closed Manhattan interior (single wall, "
+            "too few points, or surfaces that are not axis-parallel)")
+
+    def significant(pl: list) -> list:
+        if not pl:
+            return []
+        ref = max(p.coverage for p in pl)
+        return [p for p in pl if p.coverage >= rel_coverage * ref]
+
+    zpl = significant(dominant_planes(xyz, 2, bin_size, min_coverage=min_coverage, cell=cell))
+    if len(zpl) < 2:
+        fail(2, len(zpl))
+    top = zpl[-1].position
+    band = max(2 * bin_size, 0.01)
+    on = np.zeros(len(xyz), dtype=bool)
+    for pl in zpl:
+        if pl.position >= top - ceiling_range:
+            on |= np.abs(xyz[:, 2] - pl.position) < band
+    flo, fhi = _footprint(xyz[on, :2], cell)
+
     lo = np.zeros(3)
     hi = np.zeros(3)
     planes: dict = {}
-    names = "xyz"
-    wall_max = 0.0
-    found = {}
-    for axis in range(3):
-        found[axis] = dominant_planes(xyz, axis, bin_size, min_coverage=min_coverage)
+    # Walls: points below the ceiling, within the footprint (+ a margin that
+    # keeps the walls themselves).
+    reach = 0.5
+    zl = zpl[0].position
+    sub = xyz[(xyz[:, 2] > zl - 0.05) & (xyz[:, 2] < top + 0.05)
+              & np.all(xyz[:, :2] > flo - reach, axis=1) & np.all(xyz[:, :2] < fhi + reach, axis=1)]
+    walls = {}
     for axis in (0, 1):
-        if found[axis]:
-            wall_max = max(wall_max, max(p.coverage for p in found[axis]))
-    for axis in range(3):
-        ref = wall_max if axis < 2 else max((p.coverage for p in found[2]), default=0.0)
-        good = [p for p in found[axis] if p.coverage >= rel_coverage * ref]
-        planes[axis] = found[axis]
+        walls[axis] = dominant_planes(sub, axis, bin_size, min_coverage=min_coverage, cell=cell)
+    ref = max([p.coverage for a in (0, 1) for p in walls[a]], default=0.0)
+    for axis in (0, 1):
+        good = [p for p in walls[axis] if p.coverage >= rel_coverage * ref]
+        planes[axis] = walls[axis]
         if len(good) < 2:
-            what = "walls" if axis < 2 else "a floor and a ceiling"
-            raise ReconstructionError(
-                f"found {len(good)} dominant plane(s) perpendicular to {names[axis]} in the "
-                f"pose-normalised scan, but a Manhattan room needs at least two ({what}); "
-                "the input does not look like a closed Manhattan interior (single wall, "
-                "too few points, or not axis-parallel surfaces)")
-        lo[axis] = good[0].position
-        hi[axis] = good[-1].position
+            fail(axis, len(good))
+        pos = np.array([p.position for p in good])
+        # The ceiling footprint ends at the wall surface (+- a cell); take the
+        # plane nearest to each edge, else the edge itself.
+        for target, out, side in ((flo[axis], lo, -1), (fhi[axis], hi, +1)):
+            d = np.abs(pos - target)
+            near = d <= reach
+            out[axis] = float(pos[near][np.argmin(d[near])]) if near.any() else float(target)
+        if hi[axis] - lo[axis] < 0.5:
+            fail(axis, 1)
+    inside = xyz[np.all(xyz[:, :2] > lo[:2] - band, axis=1) & np.all(xyz[:, :2] < hi[:2] + band, axis=1)]
+    zin = significant(dominant_planes(inside, 2, bin_size, min_coverage=min_coverage, cell=cell))
+    if len(zin) < 2:
+        fail(2, len(zin))
+    planes[2] = zin
+    lo[2] = zin[0].position
+    hi[2] = zin[-1].position
     return lo, hi, planes
 
 
@@ -228,7 +317,8 @@ def occupancy(counts: np.ndarray, density_frac: float = 0.05, min_count: int = 1
     """Binary image of the room's silhouette from a count image.
 
     Pixels with at least ``max(min_count, density_frac * median occupied count)``
-    points are occupied; a 3x3 closing bridges single-pixel gaps; the largest
+    points are occupied; a 3x3 closing bridges single-pixel gaps, a 3x3 opening
+    removes isolated pixels; the largest
     8-connected region is kept and its holes are filled.
 
     Returns
@@ -242,7 +332,12 @@ def occupancy(counts: np.ndarray, density_frac: float = 0.05, min_count: int = 1
         raise ReconstructionError("no points fall into the room's extent")
     t = max(int(min_count), int(np.floor(density_frac * np.median(occ))))
     img = (counts >= max(t, 1)).astype(np.uint8)
-    img = cv2.morphologyEx(img, cv2.MORPH_CLOSE, np.ones((3, 3), np.uint8))
+    k3 = np.ones((3, 3), np.uint8)
+    # Closing bridges single-pixel gaps of sparse surfaces; opening then drops
+    # isolated pixels and one-pixel wisps (mixed pixels, stray outliers) that
+    # would otherwise grow spurious bumps on the traced boundary.
+    img = cv2.morphologyEx(img, cv2.MORPH_CLOSE, k3)
+    img = cv2.morphologyEx(img, cv2.MORPH_OPEN, k3)
     n, lab, stats, _ = cv2.connectedComponentsWithStats(img, connectivity=8)
     if n <= 1:
         raise ReconstructionError("the projected image is empty after the density threshold")

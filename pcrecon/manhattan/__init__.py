@@ -1,0 +1,31 @@
+"""Manhattan interior reconstruction from multi-dimensional primitives (seed 001).
+
+Stages, in the order :func:`reconstruct` runs them:
+
+``params``      automatic parameters from measured spacing and noise
+``pose``        rotation about Z (histogram start, exact minimum-area rectangle,
+                refinement on the original wall points)
+``projection``  robust room extent (dominant planes, ceiling footprint) and
+                per-plane count / binary images
+``boundary``    boundary tracing, Douglas-Peucker, group merging, Manhattan
+                lines (Hough in Hessian form + least squares on original points)
+``primitives``  rectangles along vertical lines, cuboids by extrusion
+``csg``         manifold3d union per plane and intersection of the three
+``wireframe``   feature edges, corners, wall faces, levels of the solid
+``openings``    doors and windows in the wall faces
+
+Heavy libraries (cv2, manifold3d, shapely, scipy) are imported inside the
+functions that use them.
+"""
+
+from __future__ import annotations
+
+
+def reconstruct(cloud, params=None, progress=None):
+    """See :func:`pcrecon.manhattan.reconstruct.reconstruct`."""
+    from pcrecon.manhattan.reconstruct import reconstruct as _reconstruct
+
+    return _reconstruct(cloud, params=params, progress=progress)
+
+
+__all__ = ["reconstruct"]

@@ -1,0 +1,350 @@
+"""The Manhattan interior reconstruction, stage by stage (seed 001).
+
+:func:`reconstruct` takes a :class:`~pcrecon.cloud.PointCloud` and returns a
+:class:`~pcrecon.model.BuildingModel`; it never writes files.
+
+Stages (timings recorded in ``model.stats["time"]``):
+
+1. measure spacing and noise on a seeded sample; resolve the parameters;
+2. virtual points (10 cm) -> exact minimum-area rectangle of their plan hull
+   -> coarse angle; robust extent from dominant planes; crop; again on the
+   room only; refinement of the angle on the original wall points;
+3. per plane XY, YZ, XZ: count image, occupancy, boundary, Manhattan lines
+   (refined on the original points);
+4. line positions of the three planes are snapped together per axis (one wall
+   seen in two projections is one plane), polygons -> rectangles -> cuboids;
+5. CSG (manifold3d) -> interior solid; wireframe, corners, wall faces, levels;
+6. openings (``pcrecon.manhattan.openings.detect_openings``) on the wall faces;
+7. everything rotated back into the scan's local frame.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from pcrecon.errors import InvalidPointCloud, ReconstructionError
+from pcrecon.model import BuildingModel, Level, Mesh, Opening, Projection, WallFace
+from pcrecon.progress import report
+
+from pcrecon.manhattan import boundary as bnd
+from pcrecon.manhattan import params as prm
+from pcrecon.manhattan.csg import interior_solid
+from pcrecon.manhattan.pose import (fold_angle, from_pose, min_area_rectangle, refine_angle, rotation_matrix,
+                                    sharpness_angle, to_pose)
+from pcrecon.manhattan.primitives import extrude, polygon_to_rectangles
+from pcrecon.manhattan.projection import PLANES, occupancy, project, robust_extent
+from pcrecon.manhattan.wireframe import feature_edges, levels as solid_levels, solid_corners, wall_faces
+
+#: smallest input the method can model
+MIN_POINTS = 1000
+#: sample sizes of the measurements
+_SAMPLE_MEASURE = 200_000
+_SAMPLE_EXTENT = 300_000
+
+
+def _virtual_points(xyz: np.ndarray, size: float):
+    try:
+        from pcrecon.voxel import virtual_points
+    except ImportError:  # pragma: no cover - the shared module is part of the package
+        keys = np.round(xyz / size)
+        uniq = np.unique(keys, axis=0)
+        return uniq * size
+    return virtual_points(xyz, size).centres
+
+
+def _measure(xyz: np.ndarray, seed: int) -> tuple[float, float]:
+    from pcrecon.preprocess import estimate_spacing
+
+    n = len(xyz)
+    rng = np.random.default_rng(seed)
+    if n > _SAMPLE_MEASURE:
+        sub = xyz[np.sort(rng.choice(n, _SAMPLE_MEASURE, replace=False))]
+    else:
+        sub = xyz
+    s = estimate_spacing(sub, seed=seed)
+    # Spacing on a surface scales with 1/sqrt(density): correct for the sampling.
+    s *= np.sqrt(len(sub) / n)
+    noise = prm.estimate_noise(sub, seed=seed)
+    return float(s), float(noise)
+
+
+def _sample(xyz: np.ndarray, m: int, seed: int) -> np.ndarray:
+    if len(xyz) <= m:
+        return xyz
+    rng = np.random.default_rng(seed)
+    return xyz[np.sort(rng.choice(len(xyz), m, replace=False))]
+
+
+def _snap(values: list[tuple[float, int]], tol: float) -> tuple[np.ndarray, np.ndarray]:
+    # Cluster line positions of one axis (from two projections) and return the
+    # sorted raw values and their cluster representatives (support-weighted).
+    if not values:
+        return np.zeros(0), np.zeros(0)
+    v = np.array([a for a, _ in values], dtype=np.float64)
+    w = np.array([max(b, 1) for _, b in values], dtype=np.float64)
+    order = np.argsort(v, kind="stable")
+    v, w = v[order], w[order]
+    cluster = np.r_[0, np.cumsum(np.diff(v) > tol)]
+    rep = np.zeros(cluster[-1] + 1)
+    for c in range(len(rep)):
+        m = cluster == c
+        rep[c] = np.sum(v[m] * w[m]) / np.sum(w[m])
+    return v, rep[cluster]
+
+
+def _snap_value(x: float, raw: np.ndarray, rep: np.ndarray) -> float:
+    i = int(np.argmin(np.abs(raw - x)))
+    return float(rep[i])
+
+
+def reconstruct(cloud, params: dict | None = None, progress=None) -> BuildingModel:
+    """Reconstruct the Manhattan interior of one building component.
+
+    Parameters
+    ----------
+    cloud : PointCloud or (n, 3) float64 array (local metres)
+    params : dict, optional
+        Overrides of :data:`pcrecon.manhattan.params.DEFAULTS` (``None`` = automatic).
+    progress : callable(stage, fraction), optional
+
+    Returns
+    -------
+    BuildingModel
+        In the cloud's local frame; ``cuboids`` and ``projections`` in the
+        pose-normalised frame (``p_pose = R(rotation) (p - pivot)``).
+
+    Raises
+    ------
+    ReconstructionError
+        The input cannot be modelled (too few points, no closed Manhattan room).
+    InvalidParameter
+        A parameter override is invalid.
+    """
+    from pcrecon.cloud import PointCloud
+
+    t0 = time.perf_counter()
+    times: dict = {}
+    if isinstance(cloud, PointCloud):
+        xyz, offset, crs = cloud.xyz, np.asarray(cloud.offset, dtype=np.float64), cloud.crs
+    else:
+        xyz, offset, crs = np.asarray(cloud, dtype=np.float64), np.zeros(3), None
+    if xyz.ndim != 2 or xyz.shape[1] != 3:
+        raise InvalidPointCloud(f"expected points of shape (n, 3), got {xyz.shape}")
+    if len(xyz) < MIN_POINTS:
+        raise ReconstructionError(f"the scan has {len(xyz)} points; the Manhattan reconstruction "
+                                  f"needs at least {MIN_POINTS} (a room scan has 1e5-1e7)")
+    if not np.isfinite(xyz).all():
+        keep = np.isfinite(xyz).all(axis=1)
+        xyz = xyz[keep]
+    overrides = prm.validate(params)
+    seed = int(overrides.get("seed", 0))
+
+    # 1. measurements and parameters -------------------------------------------
+    report(progress, "measuring spacing and noise", 0.02)
+    spacing, noise = _measure(xyz, seed)
+    p = prm.resolve(overrides, spacing, noise)
+    sigma = max(p["noise"], 5e-4)
+    times["measure"] = time.perf_counter() - t0
+
+    # 2. pose normalisation and extent ------------------------------------------
+    t = time.perf_counter()
+    report(progress, "pose normalisation", 0.1)
+    vp = _virtual_points(xyz, p["pose_voxel"])
+    # Robust start: histogram sharpness (exterior points seen through openings
+    # can tilt the hull of the whole scan).  Then the exact minimum-area
+    # rectangle of the virtual points inside the room's robust extent.
+    # (Original points: the virtual points sit on a lattice aligned with the
+    # input axes, which would make angle 0 look sharpest.)
+    angle0 = sharpness_angle(_sample(xyz[:, :2], 60_000, seed), bin_size=max(p["pose_voxel"] / 5, 0.01))
+    pivot = np.array([float(np.median(vp[:, 0])), float(np.median(vp[:, 1])), 0.0])
+    margin = max(4 * sigma, 2 * max(p["grid_xy"], p["grid_yz"], p["grid_xz"]), 0.02)
+
+    def extent_of(angle: float):
+        P = to_pose(_sample(xyz, _SAMPLE_EXTENT, seed), angle, pivot)
+        return robust_extent(P, p["plane_bin"], min_coverage=p["min_wall_area"],
+                             rel_coverage=p["rel_wall_area"])
+
+    lo, hi, planes = extent_of(angle0)
+    V = to_pose(vp, angle0, pivot)
+    inroom = np.all((V >= lo - 0.3) & (V <= hi + 0.3), axis=1)
+    angle_hull = angle0
+    if inroom.sum() >= 10:
+        rect = min_area_rectangle(np.unique(vp[inroom, :2], axis=0))
+        # The minimum-area rectangle of a Manhattan room is aligned with its
+        # walls except for unusual plans (e.g. a staircase-shaped footprint):
+        # trust it only close to the histogram angle.
+        if abs(fold_angle(rect.angle - angle0)) < np.deg2rad(2.0):
+            angle_hull = rect.angle
+    angle = angle_hull
+    lo, hi, planes = extent_of(angle)
+    refine_info = []
+    if p["refine_pose"]:
+        S = _sample(xyz, _SAMPLE_EXTENT, seed + 1)
+        for band in (0.05, max(3 * sigma, 0.01)):
+            P = to_pose(S, angle, pivot)
+            inside = np.all((P >= lo - margin) & (P <= hi + margin), axis=1)
+            d, used = refine_angle(P[inside, :2], [pl.position for pl in planes[0]],
+                                   [pl.position for pl in planes[1]], band)
+            refine_info.append((float(np.rad2deg(d)), used))
+            angle += d
+            lo, hi, planes = extent_of(angle)
+    times["pose"] = time.perf_counter() - t
+
+    # 3. per-plane boundary lines -----------------------------------------------
+    t = time.perf_counter()
+    P = to_pose(xyz, angle, pivot)
+    inside = np.all((P >= lo - margin) & (P <= hi + margin), axis=1)
+    Q = P[inside]
+    if len(Q) < MIN_POINTS:
+        raise ReconstructionError(f"only {len(Q)} points lie inside the room's extent; "
+                                  "nothing to reconstruct")
+    plane_lines = {}
+    plane_data = {}
+    for k, name in enumerate(("XY", "YZ", "XZ")):
+        report(progress, f"boundary lines {name}", 0.2 + 0.1 * k)
+        a, b, _ = PLANES[name]
+        g = p[f"grid_{name.lower()}"]
+        counts, origin = project(Q, name, g, lo - margin, hi + margin)
+        img = occupancy(counts, p["density_frac"])
+        pts2 = Q[:, [a, b]]
+        try:
+            boundary, lines = bnd.model_boundary(img, origin, g, pts2, p[f"dp_{name.lower()}"],
+                                                 sigma, p["snap"])
+        except ReconstructionError as exc:
+            raise ReconstructionError(f"{name} plane: {exc}") from None
+        plane_lines[name] = lines
+        plane_data[name] = (img, origin, g, boundary)
+    times["boundary"] = time.perf_counter() - t
+
+    # 4. snap line positions across planes; rectangles; cuboids ------------------
+    t = time.perf_counter()
+    per_axis: dict = {0: [], 1: [], 2: []}
+    for name, lines in plane_lines.items():
+        a, b, _ = PLANES[name]
+        for ln in lines:
+            per_axis[a if ln.vertical else b].append((ln.rho, ln.support))
+    snapped = {ax: _snap(vals, p["snap"]) for ax, vals in per_axis.items()}
+    per_plane = {}
+    polygons = {}
+    ext_lo = lo - 1.0
+    ext_hi = hi + 1.0
+    for name, lines in plane_lines.items():
+        a, b, c = PLANES[name]
+        fixed = []
+        for ln in lines:
+            ax = a if ln.vertical else b
+            raw, rep = snapped[ax]
+            fixed.append(bnd.Line(ln.vertical, _snap_value(ln.rho, raw, rep), ln.start, ln.end, ln.support))
+        poly = bnd.clean_polygon(bnd.corners(fixed))
+        if len(poly) < 4:
+            raise ReconstructionError(f"{name} plane: the boundary collapsed to {len(poly)} corners")
+        polygons[name] = poly
+        rects = polygon_to_rectangles(poly)
+        per_plane[name] = extrude(rects, name, ext_lo[c], ext_hi[c])
+    cuboids = tuple(cb for name in ("XY", "YZ", "XZ") for cb in per_plane[name])
+    times["primitives"] = time.perf_counter() - t
+
+    # 5. CSG, wireframe, faces --------------------------------------------------
+    t = time.perf_counter()
+    report(progress, "CSG and wireframe", 0.55)
+    extents = {name: (ext_lo[PLANES[name][2]], ext_hi[PLANES[name][2]]) for name in polygons}
+    solid = interior_solid(per_plane, polygons, extents)
+    if solid.volume <= 0:
+        raise ReconstructionError("the reconstructed interior has no volume")
+    edges = feature_edges(solid)
+    corners = solid_corners(solid)
+    faces = wall_faces(solid)
+    lvls = solid_levels(solid)
+    if len(faces) < 4:
+        raise ReconstructionError(f"the interior solid has {len(faces)} wall faces; a room needs >= 4")
+    times["wireframe"] = time.perf_counter() - t
+
+    # Sanity: a Manhattan interior puts most points on the model's planes.
+    S = _sample(Q, 200_000, seed + 2)
+    tol = max(4 * sigma, 0.02)
+    on = np.zeros(len(S), dtype=bool)
+    for ax in range(3):
+        vals = np.unique(snapped[ax][1])
+        if vals.size:
+            j = np.clip(np.searchsorted(vals, S[:, ax]), 1, max(len(vals) - 1, 1))
+            d = np.minimum(np.abs(S[:, ax] - vals[j - 1]), np.abs(S[:, ax] - vals[np.minimum(j, len(vals) - 1)]))
+            on |= d < tol
+    on_frac = float(on.mean())
+    if on_frac < 0.25:
+        raise ReconstructionError(f"only {on_frac:.0%} of the points lie on the axis-parallel planes of "
+                                  "the model: the scan does not look like a Manhattan interior")
+
+    # 6. openings -----------------------------------------------------------------
+    t = time.perf_counter()
+    notes = []
+    openings_pose: tuple = ()
+    if p["openings"]:
+        report(progress, "openings", 0.65)
+        try:
+            from pcrecon.manhattan.openings import detect_openings
+        except ImportError as exc:
+            notes.append(f"openings skipped: pcrecon.manhattan.openings is not available ({exc})")
+        else:
+            # Openings are told apart from occlusion shadows by what is seen
+            # through them, so points up to ~1.5 m behind the walls are passed too.
+            buf = p["wall_buffer"] + 1.6 + margin
+            near = np.all((P >= lo - buf) & (P <= hi + buf), axis=1)
+            oparams = {"buffer": p["wall_buffer"]}
+            if p["opening_grid"] is not None:
+                oparams["grid"] = p["opening_grid"]
+            openings_pose = tuple(detect_openings(P[near], tuple(faces), tuple(lvls), oparams))
+    times["openings"] = time.perf_counter() - t
+
+    # 7. back to the scan's local frame -----------------------------------------
+    back = lambda a: from_pose(a, angle, pivot)  # noqa: E731
+    Rz = rotation_matrix(angle)
+    faces_local = tuple(WallFace(f.id, back(f.corners), np.asarray(f.normal) @ Rz) for f in faces)
+    openings_local = tuple(Opening(o.kind, o.wall_id, back(o.corners)) for o in openings_pose)
+    lvls_local = tuple(Level(lv.kind, lv.elevation, tuple(back(pg) for pg in lv.polygons)) for lv in lvls)
+    wf = [edges]
+    kinds = ["room"] * len(edges)
+    for o in openings_pose:
+        c = np.asarray(o.corners)
+        wf.append(np.stack([c, np.roll(c, -1, axis=0)], axis=1))
+        kinds += [o.kind] * 4
+    wire = np.concatenate(wf) if len(wf) > 1 else edges
+    projections = tuple(
+        Projection(name, plane_data[name][0], plane_data[name][1], plane_data[name][2],
+                   plane_data[name][3], polygons[name])
+        for name in ("XY", "YZ", "XZ"))
+    dims = hi - lo
+    stats = {
+        "points": int(len(xyz)),
+        "points_in_extent": int(len(Q)),
+        "virtual_points": int(len(vp)),
+        "rotation_deg": float(np.rad2deg(angle)),
+        "rotation_histogram_deg": float(np.rad2deg(angle0)),
+        "rotation_hull_deg": float(np.rad2deg(angle_hull)),
+        "rotation_refinement": refine_info,
+        "pivot": pivot.tolist(),
+        "extent_pose": {"lo": lo.tolist(), "hi": hi.tolist(), "size": dims.tolist()},
+        "dominant_planes": {"xyz"[ax]: [round(pl.position, 4) for pl in planes[ax]] for ax in range(3)},
+        "points_on_model_planes": on_frac,
+        "volume_m3": float(solid.volume),
+        "notes": notes,
+        "time": {**times, "total": time.perf_counter() - t0},
+    }
+    return BuildingModel(
+        solid=Mesh(back(solid.vertices), np.asarray(solid.faces)),
+        cuboids=cuboids,
+        rotation=float(angle),
+        pivot=pivot,
+        corners=back(corners) if len(corners) else np.zeros((0, 3)),
+        wall_faces=faces_local,
+        openings=openings_local,
+        levels=lvls_local,
+        wireframe=back(wire) if len(wire) else np.zeros((0, 2, 3)),
+        wireframe_kinds=np.array(kinds, dtype=object).astype(str),
+        offset=offset,
+        crs=crs,
+        parameters=p,
+        stats=stats,
+        projections=projections,
+    )
