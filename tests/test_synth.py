@@ -345,3 +345,47 @@ def test_match_helpers_score_perfect_and_perturbed_answers():
     o = gt.match_openings(gt.openings)
     assert o["recall"] == 1 and o["precision"] == 1
     assert gt.match_openings(gt.openings[1:])["recall"] < 1
+
+
+# ------------------------------------------------------------------ IFC
+def test_ifc_scan_hits_walls_slabs_doors_and_windows_of_the_fzk_house(shared_data):
+    ifc = shared_data / "ifc" / "AC20-FZK-Haus.ifc"
+    cloud, info = synth.scan_ifc(ifc, step_deg=2.0, seed=0)
+    assert len(info.stations) >= 5  # one per IfcSpace big enough to stand in
+    cls = info.classes()[cloud.attributes["object_id"]]
+    counts = {c: int((cls == c).sum()) for c in np.unique(cls)}
+    for expected in ("IfcWallStandardCase", "IfcSlab", "IfcWindow", "IfcDoor"):
+        assert counts.get(expected, 0) > 100, counts
+    assert all(len(g) == 22 for g in info.guids())
+    # every clean point lies on the element it is labelled with (IFC world coordinates)
+    from pcrecon.synth.ifcscan import tessellate_ifc
+    import open3d as o3d
+
+    tess = tessellate_ifc(ifc)
+    rng = np.random.default_rng(0)
+    clean = np.flatnonzero(cloud.attributes["outlier"] == 0)
+    pick = rng.choice(clean, 3000, replace=False)
+    ids = cloud.attributes["object_id"][pick]
+    g = cloud.global_xyz()[pick]
+    d = np.empty(len(pick))
+    for e in np.unique(ids):
+        v, t = tess.meshes[e]
+        rc = o3d.t.geometry.RaycastingScene()
+        rc.add_triangles(v.astype(np.float32), t.astype(np.uint32))
+        m = ids == e
+        d[m] = rc.compute_distance(o3d.core.Tensor(g[m].astype(np.float32))).numpy()
+    assert np.quantile(d, 0.99) < 0.012  # 2 mm noise, float32 ray casting
+    lo = np.vstack([v for v, _ in tess.meshes]).min(axis=0)
+    hi = np.vstack([v for v, _ in tess.meshes]).max(axis=0)
+    assert (cloud.global_xyz()[clean] > lo - 0.05).all() and (cloud.global_xyz()[clean] < hi + 0.05).all()
+
+
+def test_ifc_scan_of_a_missing_file_is_a_clear_error(tmp_path):
+    from pcrecon.errors import PcreconError
+
+    with pytest.raises(PcreconError, match="not found"):
+        synth.scan_ifc(tmp_path / "nope.ifc")
+    bad = tmp_path / "bad.ifc"
+    bad.write_text("ISO-10303-21;\ngarbage\n")
+    with pytest.raises(PcreconError):
+        synth.scan_ifc(bad)
