@@ -225,16 +225,19 @@ def fit_segments(
             h = min(hypotheses, len(idx))
             seeds = rng.choice(len(idx), h, replace=False, p=w / w.sum())
             S, SD = Q[seeds], DQ[seeds]
-            rel = Q[None, :, :] - S[:, None, :]  # (h, m, 3)
-            t = np.einsum("hmi,hi->hm", rel, SD)
-            dist2 = np.einsum("hmi,hmi->hm", rel, rel) - t * t
-            compat = np.abs(DQ @ SD.T).T >= cos_compat  # (h, m)
-            inl = (dist2 < tol * tol) & compat
-            score = inl.sum(axis=1)
+            # squared distance of every point to every hypothesis line, (m, h),
+            # from dot products only (no (h, m, 3) temporary)
+            q2 = np.einsum("mi,mi->m", Q, Q)[:, None]
+            s2 = np.einsum("hi,hi->h", S, S)[None, :]
+            qs = Q @ S.T
+            t = Q @ SD.T - np.einsum("hi,hi->h", S, SD)[None, :]
+            dist2 = q2 - 2.0 * qs + s2 - t * t
+            inl = (dist2 < tol * tol) & (np.abs(DQ @ SD.T) >= cos_compat)
+            score = inl.sum(axis=0)
             b = int(np.argmax(score))
             if score[b] < min_points:
                 break
-            sel = inl[b]
+            sel = inl[:, b]
             # least-squares refinement, twice (inliers change with the line)
             for _ in range(2):
                 c0, d0, snapped = _fit(Q[sel], axes, snap_angle)
@@ -334,3 +337,107 @@ def merge_collinear(
                 break
     segs.sort(key=lambda s: (s.kind, tuple(np.round(s.p0, 4)), tuple(np.round(s.p1, 4))))
     return segs
+
+
+def snap_to_planes(
+    segments: list[Segment],
+    pts: np.ndarray,
+    normals: np.ndarray,
+    planar: np.ndarray,
+    axes: np.ndarray,
+    voxel: float,
+    *,
+    radius: float = 4.0,
+    min_support: int = 6,
+    max_shift: float = 2.5,
+) -> list[Segment]:
+    """Move axis-parallel segments onto the planes that meet there.
+
+    Edge points form a band a few voxels wide around an edge and its centre is
+    biased towards the better-sampled face.  The faces themselves are exact: for
+    a segment along frame axis ``a``, the planar points near it whose normal is
+    along ``b`` give the edge's ``b`` coordinate (their median), and likewise for
+    ``c``.  When only one face was scanned (a boundary), the other coordinate is
+    where that face's points end.
+
+    Parameters
+    ----------
+    segments : list of Segment
+    pts : (n, 3) float64, metres
+    normals : (n, 3) float64
+    planar : (n,) bool
+        Points that may support a plane (not edge candidates).
+    axes : (3, 3) float64
+        Manhattan frame (rows).
+    voxel : float, metres
+    radius : float, voxels
+        Points within this distance of the segment's line are used.
+    min_support : int
+        Points a face needs to count.
+    max_shift : float, voxels
+        A coordinate moves at most this far (beyond, the face is another one).
+
+    Returns
+    -------
+    list of Segment
+    """
+    from scipy.spatial import cKDTree
+
+    if not segments:
+        return segments
+    loc = pts @ axes.T  # coordinates in the frame
+    nloc = np.abs(normals @ axes.T)
+    tree = cKDTree(loc)
+    R = radius * voxel
+    out = []
+    for s in segments:
+        d = s.direction @ axes.T
+        a = int(np.argmax(np.abs(d)))
+        if not s.snapped or abs(d[a]) < 0.999:
+            out.append(s)
+            continue
+        b, c = [i for i in range(3) if i != a]
+        p0, p1 = s.p0 @ axes.T, s.p1 @ axes.T
+        lo, hi = sorted((p0[a], p1[a]))
+        if hi - lo <= 2 * R:
+            out.append(s)
+            continue
+        mid = 0.5 * (p0 + p1)
+        half = 0.5 * (hi - lo)
+        # candidates in a box around the segment, then the cylinder without its ends
+        near = tree.query_ball_point(mid, np.sqrt(half**2 + 2 * R * R))
+        near = np.asarray(near, np.int64)
+        q = loc[near]
+        inside = (q[:, a] > lo + R) & (q[:, a] < hi - R)
+        db, dc = q[:, b] - mid[b], q[:, c] - mid[c]
+        inside &= db * db + dc * dc < R * R
+        near, q, db, dc = near[inside], q[inside], db[inside], dc[inside]
+        flat = planar[near]
+        new = mid.copy()
+        moved = False
+        for u, v, du, dv in ((b, c, db, dc), (c, b, dc, db)):
+            # planar points of the face whose normal is along u fix coordinate u
+            face = (nloc[near, u] > 0.9) & flat
+            if face.sum() < min_support:
+                continue
+            cu = float(np.median(q[face, u]))
+            if abs(cu - mid[u]) > max_shift * voxel:
+                continue
+            new[u] = cu
+            moved = True
+            # the other face exists? (normal along v) else the edge is where this one
+            # ends: the last points on the plane, edge points included
+            other = (nloc[near, v] > 0.9) & flat
+            if other.sum() < min_support:
+                on = np.abs(q[:, u] - cu) < voxel
+                side = np.median(dv[face])
+                ext = float(np.max(q[on, v])) if side < 0 else float(np.min(q[on, v]))
+                if abs(ext - mid[v]) <= max_shift * voxel:
+                    new[v] = ext
+        if not moved:
+            out.append(s)
+            continue
+        shift = (new - mid) @ axes
+        out.append(Segment(s.p0 + shift, s.p1 + shift, s.n_points, s.residual, s.cluster,
+                           s.kind, s.snapped))
+    return out

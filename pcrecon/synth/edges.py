@@ -6,8 +6,9 @@ a terrestrial-laser-scanner model (a regular azimuth/elevation grid of rays from
 one or more stations, nearest-hit raycasting, range noise, a few outliers).
 Because every solid is a box, the true edges are exact: the creases of the
 union's boundary found on the rectilinear grid of all box coordinates
-(:func:`box_union_edges`).  An edge counts as ground truth when the scan saw it
-(:func:`observed_edges`): only what a scan contains can be asked of a method.
+(:func:`box_union_edges`).  An edge counts as ground truth when a station can
+see it (:func:`visible_edges`): only what a scan can contain can be asked of a
+method.
 
 The cases mirror the paper's (Table 1): (A) a room wall with one open and one
 closed door, (B) a wall with three windows of different sizes and a beam, (C) a
@@ -41,12 +42,15 @@ class BoxScene:
         Scanner stations (all inside the empty room).
     room : (2, 3) float64, metres
         Interior of the room ``[lo, hi]``.
+    crop : (2, 3) float64 or None, metres
+        Region the case keeps (the paper's cases are crops of a floor scan).
     """
 
     name: str
     boxes: np.ndarray
     scanners: np.ndarray
     room: np.ndarray
+    crop: np.ndarray | None = None
 
 
 def _room_shell(size, openings=()):
@@ -97,7 +101,8 @@ def case_a() -> BoxScene:
     boxes.append([[3.2, W + 0.12, 0.0], [4.1, W + 0.16, 2.1]])  # closed door leaf
     scanners = [[1.6, 1.5, 1.5], [3.5, 1.1, 1.6]]
     return BoxScene("A", np.array(boxes, float), np.array(scanners, float),
-                    np.array([[0, 0, 0], [L, W, H]], float))
+                    np.array([[0, 0, 0], [L, W, H]], float),
+                    np.array([[-0.3, W - 1.2, -0.3], [L + 0.3, W + 0.3, H + 0.3]]))
 
 
 def case_b() -> BoxScene:
@@ -108,7 +113,8 @@ def case_b() -> BoxScene:
     boxes.append([[0.0, W - 1.6, H - 0.45], [L, W - 1.3, H]])  # beam under the ceiling
     scanners = [[1.8, 1.4, 1.5], [4.3, 1.2, 1.5]]
     return BoxScene("B", np.array(boxes, float), np.array(scanners, float),
-                    np.array([[0, 0, 0], [L, W, H]], float))
+                    np.array([[0, 0, 0], [L, W, H]], float),
+                    np.array([[-0.3, W - 2.0, -0.3], [L + 0.3, W + 0.3, H + 0.3]]))
 
 
 def case_c() -> BoxScene:
@@ -119,7 +125,8 @@ def case_c() -> BoxScene:
     boxes.append([[2.5, W - 0.4, 0.0], [3.0, W, H]])  # pillar against the wall
     scanners = [[1.5, 1.4, 1.5], [4.0, 1.2, 1.5]]
     return BoxScene("C", np.array(boxes, float), np.array(scanners, float),
-                    np.array([[0, 0, 0], [L, W, H]], float))
+                    np.array([[0, 0, 0], [L, W, H]], float),
+                    np.array([[-0.3, W - 1.2, -0.3], [L + 0.3, W + 0.3, H + 0.3]]))
 
 
 def full_room() -> BoxScene:
@@ -174,6 +181,10 @@ def scan(
         Standard deviation of the Gaussian range error.
     outlier_fraction : float
         Fraction of extra points scattered uniformly in the room (for SOR to remove).
+        When the scene has a ``crop`` box only returns inside it are kept, as the
+        paper's cases are crops of a floor scan: the angular step is chosen so
+        that about ``n_points`` land in the box (a dense scan, cropped), and only
+        rays towards the box are cast.
     elevation : (float, float), degrees
         Vertical field of view of the scanner.
     seed : int
@@ -189,25 +200,54 @@ def scan(
     n_st = len(scene.scanners)
     per = n_points / n_st
     el0, el1 = np.radians(elevation)
-    # a regular angular grid, as a TLS does; the step gives about `per` rays
-    step = np.sqrt(2 * np.pi * (el1 - el0) / per)
-    pts, idx = [], []
-    for s, origin in enumerate(scene.scanners):
-        az = np.arange(0.0, 2 * np.pi, step) + rng.uniform(0, step)
-        el = np.arange(el0, el1, step)
+    box = None if scene.crop is None else np.asarray(scene.crop, float)
+
+    def grid(origin, step, sector):
+        a0, a1, e0, e1 = sector
+        az = np.arange(a0, a1, step) + rng.uniform(0, step)
+        el = np.arange(e0, e1, step) + rng.uniform(0, step)
         A, E = np.meshgrid(az, el, indexing="ij")
         A, E = A.ravel(), E.ravel()
-        d = np.stack([np.cos(E) * np.cos(A), np.cos(E) * np.sin(A), np.sin(E)], axis=1)
+        return np.stack([np.cos(E) * np.cos(A), np.cos(E) * np.sin(A), np.sin(E)], axis=1)
+
+    def cast(origin, d):
         t = _ray_boxes(origin, d, scene.boxes)
         ok = np.isfinite(t)
-        r = t[ok] + rng.normal(0.0, range_noise, ok.sum())
-        pts.append(origin + d[ok] * r[:, None])
-        idx.append(np.full(ok.sum(), s, np.int32))
+        p = origin + d[ok] * t[ok][:, None]
+        if box is not None:
+            inside = np.all((p >= box[0] - 1e-9) & (p <= box[1] + 1e-9), axis=1)
+            return d[ok][inside], t[ok][inside]
+        return d[ok], t[ok]
+
+    pts, idx = [], []
+    for s, origin in enumerate(scene.scanners):
+        sector = (0.0, 2 * np.pi, el0, el1)
+        if box is not None:
+            # angular sector subtended by the crop box (box corners seen from the station)
+            cs = np.array([[box[i][0], box[j][1], box[k][2]] for i in (0, 1) for j in (0, 1)
+                           for k in (0, 1)]) - origin
+            az = np.arctan2(cs[:, 1], cs[:, 0])
+            ref = np.angle(np.exp(1j * az).mean())
+            da = np.angle(np.exp(1j * (az - ref)))
+            # the azimuth extremes of a box seen from outside are at its corners; the
+            # elevation extremes may lie inside its faces, so keep the full elevation
+            sector = (ref + da.min(), ref + da.max(), el0, el1)
+        area = (sector[1] - sector[0]) * (sector[3] - sector[2])
+        # a coarse pass measures which share of the rays return inside the box
+        coarse = np.sqrt(area / 20000.0)
+        share = max(len(cast(origin, grid(origin, coarse, sector))[1]) / max(
+            len(grid(origin, coarse, sector)), 1), 1e-3)
+        step = np.sqrt(area * share / per)
+        d, t = cast(origin, grid(origin, step, sector))
+        r = t + rng.normal(0.0, range_noise, len(t))
+        pts.append(origin + d * r[:, None])
+        idx.append(np.full(len(t), s, np.int32))
     xyz = np.concatenate(pts)
     sidx = np.concatenate(idx)
     n_out = int(round(outlier_fraction * len(xyz)))
     if n_out:
-        lo, hi = scene.room
+        lo, hi = scene.room if box is None else (np.maximum(scene.room[0], box[0]),
+                                                 np.minimum(scene.room[1], box[1]))
         xyz = np.concatenate([xyz, rng.uniform(lo, hi, (n_out, 3))])
         sidx = np.concatenate([sidx, rng.integers(0, n_st, n_out).astype(np.int32)])
     return PointCloud(xyz, attributes={"scan_index": sidx}, source=f"synth:edges:{scene.name}")
@@ -266,46 +306,72 @@ def box_union_edges(boxes: np.ndarray) -> np.ndarray:
     return np.array(out, float).reshape(-1, 2, 3)
 
 
-def observed_edges(
+def clip_axis_segments(edges: np.ndarray, box: np.ndarray) -> np.ndarray:
+    """Clip axis-parallel segments (m, 2, 3) to a box (2, 3); drop those outside."""
+    out = []
+    for e in np.asarray(edges, float):
+        lo, hi = np.minimum(e[0], e[1]), np.maximum(e[0], e[1])
+        a, b = np.maximum(lo, box[0]), np.minimum(hi, box[1])
+        if np.all(a <= b + 1e-12):
+            out.append([a, b])
+    return np.array(out, float).reshape(-1, 2, 3)
+
+
+def visible_edges(
+    scene: BoxScene,
     edges: np.ndarray,
-    xyz: np.ndarray,
     *,
-    radius: float = 0.04,
     step: float = 0.02,
     min_fraction: float = 0.5,
     min_length: float = 0.3,
+    elevation: tuple[float, float] = (-65.0, 89.0),
 ) -> np.ndarray:
-    """Edges the scan saw: at least ``min_fraction`` of their length has a point within ``radius``.
+    """Edges in line of sight of a station over at least ``min_fraction`` of their length.
+
+    A sample of an edge is visible when the ray from some station to it (aimed
+    1 mm short, towards the station) meets no box first and lies inside the
+    station's vertical field of view.  Exact, from the scene geometry: what a
+    scan can show, independent of any detector.
 
     Parameters
     ----------
+    scene : BoxScene
     edges : (m, 2, 3) float64, metres
-    xyz : (n, 3) float64, metres
-    radius, step : float, metres
+    step : float, metres
     min_fraction : float
     min_length : float, metres
         Shorter edges are not evaluated (a wall's thickness, a leaf's recess).
+    elevation : (float, float), degrees
 
     Returns
     -------
     (k, 2, 3) float64
     """
-    from scipy.spatial import cKDTree
-
-    tree = cKDTree(xyz)
     keep = []
-    for e in edges:
+    el0, el1 = np.radians(elevation)
+    for e in np.asarray(edges, float):
         length = float(np.linalg.norm(e[1] - e[0]))
         if length < min_length:
             keep.append(False)
             continue
-        m = max(2, int(np.ceil(length / step)) + 1)
-        s = e[0] + np.linspace(0, 1, m)[:, None] * (e[1] - e[0])
-        d, _ = tree.query(s, k=1, distance_upper_bound=radius)
-        keep.append(bool(np.mean(np.isfinite(d)) >= min_fraction))
+        m = max(2, int(np.ceil(length / step)))
+        s = e[0] + ((np.arange(m) + 0.5) / m)[:, None] * (e[1] - e[0])
+        vis = np.zeros(m, bool)
+        for o in scene.scanners:
+            rel = s - o
+            r = np.linalg.norm(rel, axis=1)
+            d = rel / r[:, None]
+            el = np.arcsin(d[:, 2])
+            t = _ray_boxes(o, d, scene.boxes)
+            vis |= (t >= r - 1e-3) & (el >= el0) & (el <= el1)
+        keep.append(bool(vis.mean() >= min_fraction))
     return edges[np.asarray(keep, bool)] if len(edges) else edges
 
 
-def ground_truth(scene: BoxScene, cloud: PointCloud, min_length: float = 0.3) -> np.ndarray:
-    """Observed true edges of ``scene`` in ``cloud``, (k, 2, 3) float64 metres."""
-    return observed_edges(box_union_edges(scene.boxes), np.asarray(cloud.xyz), min_length=min_length)
+def ground_truth(scene: BoxScene, min_length: float = 0.3) -> np.ndarray:
+    """True edges of ``scene`` a scan can show: creases of the boxes, clipped to the
+    crop, in line of sight of a station over half their length, (k, 2, 3) metres."""
+    edges = box_union_edges(scene.boxes)
+    if scene.crop is not None:
+        edges = clip_axis_segments(edges, np.asarray(scene.crop, float))
+    return visible_edges(scene, edges, min_length=min_length)

@@ -1,0 +1,236 @@
+"""The whole line-frame method on arrays: SOR, voxels, PCA, candidates, DBSCAN, alpha, lines."""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from pcrecon.edges.boundary import boundary_points, range_image
+from pcrecon.edges.candidates import edge_candidates
+from pcrecon.edges.cluster import dbscan
+from pcrecon.edges.features import Features, pca_features
+from pcrecon.edges.lines import (Segment, dominant_directions, fit_segments, merge_collinear,
+                                 snap_to_planes)
+from pcrecon.edges.preprocess import estimate_spacing, outlier_mask, voxel_downsample
+from pcrecon.edges.refine import refine_clusters
+from pcrecon.errors import InvalidParameter, InvalidPointCloud
+from pcrecon.progress import Progress, report
+
+
+@dataclass(frozen=True)
+class EdgeParams:
+    """Parameters of the line-frame method (metres, counts).
+
+    ``voxel=None`` picks 3 cm (the paper's best) or twice the measured spacing
+    when the scan is sparser; ``eps=None`` is twice the voxel (the paper's 5-6 cm
+    at 3 cm); ``tol=None`` is 1.4 voxels.
+    """
+
+    voxel: float | None = None
+    sor_k: int = 16
+    sor_std: float = 2.0
+    k: int = 10
+    mode: str = "adaptive"
+    z: float = 6.0
+    eps: float | None = None
+    min_samples: int = 4
+    alpha: float = 0.08
+    refine: str = "fast"
+    tol: float | None = None
+    min_length: float = 0.3
+    min_points: int = 8
+    max_gap: float | None = None
+    snap: bool = True
+    snap_angle_deg: float = 8.0
+    boundaries: str = "auto"
+    seed: int = 0
+
+    def check(self) -> None:
+        for name in ("sor_k", "k", "min_samples", "min_points"):
+            if int(getattr(self, name)) < 1:
+                raise InvalidParameter(f"{name} must be a positive integer, got {getattr(self, name)}")
+        for name in ("voxel", "eps", "tol", "max_gap"):
+            v = getattr(self, name)
+            if v is not None and not (np.isfinite(v) and v > 0):
+                raise InvalidParameter(f"{name} must be > 0 metres (or left automatic), got {v}")
+        if self.boundaries not in ("auto", "on", "off"):
+            raise InvalidParameter(
+                f"boundaries must be 'auto', 'on' or 'off', got {self.boundaries!r}"
+            )
+        if not (self.alpha > 0 and self.min_length >= 0 and self.sor_std > 0):
+            raise InvalidParameter(
+                f"alpha and sor_std must be > 0 and min_length >= 0, got {self.alpha}, "
+                f"{self.sor_std}, {self.min_length}"
+            )
+
+
+@dataclass(frozen=True, eq=False)
+class EdgeResult:
+    """Everything the method produced.
+
+    Attributes
+    ----------
+    segments : list of Segment
+    points : (m, 3) float64
+        Voxel-down-sampled points (metres, local frame of the input).
+    features : Features
+        Eigen-features of ``points``.
+    candidate : (m,) bool
+        Edge candidates (creases or boundaries).
+    boundary : (m,) bool
+        Boundary points among the candidates (a surface ends in free space).
+    labels : (m,) int64
+        Cluster after refinement, -1 for none (also -1 for non-candidates).
+    axes : (3, 3) float64 or None
+        Dominant directions used for snapping.
+    voxel, eps, tol : float
+        The values used, metres.
+    timings : dict of str to float
+        Seconds per stage.
+    n_input, n_kept : int
+        Points in and after outlier removal.
+    """
+
+    segments: list
+    points: np.ndarray
+    features: Features
+    candidate: np.ndarray
+    boundary: np.ndarray
+    labels: np.ndarray
+    axes: np.ndarray | None
+    voxel: float
+    eps: float
+    tol: float
+    timings: dict = field(default_factory=dict)
+    n_input: int = 0
+    n_kept: int = 0
+
+    def segment_array(self) -> np.ndarray:
+        """(s, 2, 3) float64 endpoints."""
+        return np.array([[s.p0, s.p1] for s in self.segments], float).reshape(-1, 2, 3)
+
+
+def extract_edges(xyz: np.ndarray, params: EdgeParams = EdgeParams(), *,
+                  stations: np.ndarray | None = None, scan_index: np.ndarray | None = None,
+                  crop: np.ndarray | None = None, progress: Progress | None = None) -> EdgeResult:
+    """Line frame of a point cloud.
+
+    Parameters
+    ----------
+    xyz : (n, 3) float64, metres
+    params : EdgeParams
+    stations : (s, 3) float64 or None, metres
+        Scanner positions; they let boundary detection reject occlusion shadows
+        and sparse sampling.  ``params.boundaries="auto"`` detects boundaries
+        only when they are given.
+    scan_index : (n,) int or None
+        Station of each point (index into ``stations``); without it every
+        station's range image is built from all points.
+    crop : (2, 3) float64 or None, metres
+        Box ``[lo, hi]``: only points inside are used, and the box faces are not
+        boundary edges (the cut of a crop is not an edge of the building).
+    progress : callable(stage, fraction) or None
+
+    Returns
+    -------
+    EdgeResult
+    """
+    params.check()
+    xyz = np.asarray(xyz, float)
+    if xyz.ndim != 2 or xyz.shape[1] != 3 or len(xyz) < 50:
+        raise InvalidPointCloud(
+            f"the edges method needs an (n, 3) cloud of at least 50 points, got shape {xyz.shape}"
+        )
+    if not np.isfinite(xyz).all():
+        raise InvalidPointCloud("the cloud has NaN or infinite coordinates; remove them first")
+    tm: dict[str, float] = {}
+    t0 = time.perf_counter()
+    report(progress, "outlier removal", 0.0)
+    if stations is not None:
+        stations = np.asarray(stations, float).reshape(-1, 3)
+        if not np.isfinite(stations).all():
+            raise InvalidParameter("scanner stations must be finite (x, y, z) metres")
+    if scan_index is not None:
+        scan_index = np.asarray(scan_index).reshape(-1)
+        if len(scan_index) != len(xyz):
+            raise InvalidParameter(
+                f"scan_index has {len(scan_index)} values for {len(xyz)} points"
+            )
+    inside = np.ones(len(xyz), bool)
+    if crop is not None:
+        crop = np.asarray(crop, float).reshape(2, 3)
+        if not (np.isfinite(crop).all() and (crop[1] > crop[0]).all()):
+            raise InvalidParameter(f"crop must be [lo, hi] with lo < hi, got {crop.tolist()}")
+        inside = np.all((xyz >= crop[0]) & (xyz <= crop[1]), axis=1)
+        if inside.sum() < 50:
+            raise InvalidPointCloud(
+                f"only {int(inside.sum())} points lie inside the crop box {crop.tolist()}"
+            )
+    keep = np.zeros(len(xyz), bool)
+    keep[inside] = outlier_mask(xyz[inside], k=params.sor_k, std_ratio=params.sor_std)
+    x = xyz[keep]
+    voxel = params.voxel
+    if voxel is None:
+        voxel = max(0.03, 2.0 * estimate_spacing(x, seed=params.seed))
+    report(progress, "voxel down-sampling", 0.1)
+    pts, _ = voxel_downsample(x, voxel)
+    if len(pts) <= params.k:
+        raise InvalidPointCloud(
+            f"only {len(pts)} voxels of {voxel:.3f} m remain, fewer than k={params.k}; "
+            "use a smaller --voxel"
+        )
+    tm["preprocess"] = time.perf_counter() - t0
+    t = time.perf_counter()
+    report(progress, "PCA features", 0.2)
+    feats = pca_features(pts, params.k)
+    cand = edge_candidates(feats, params.mode, params.z)
+    axes = dominant_directions(feats.normals, feats.planarity) if params.snap else None
+    tm["features"] = time.perf_counter() - t
+    t = time.perf_counter()
+    bmask = np.zeros(len(pts), bool)
+    use_b = params.boundaries == "on" or (params.boundaries == "auto" and stations is not None)
+    if use_b:
+        report(progress, "boundaries", 0.35)
+        images = None
+        if stations is not None and len(stations):
+            images = []
+            for i, o in enumerate(stations):
+                own = x if scan_index is None else x[scan_index[keep] == i]
+                if len(own) >= 10:
+                    images.append(range_image(own, o))
+        bmask, _ = boundary_points(pts, feats.normals, feats.directions, voxel, axes=axes,
+                                   images=images, planar=~cand.mask, crop=crop)
+    edge_mask = cand.mask | bmask
+    tm["boundaries"] = time.perf_counter() - t
+    t = time.perf_counter()
+    report(progress, "DBSCAN", 0.45)
+    eps = params.eps or 2.0 * voxel
+    cidx = np.flatnonzero(edge_mask)
+    lab_c = dbscan(pts[cidx], eps, params.min_samples)
+    tm["cluster"] = time.perf_counter() - t
+    t = time.perf_counter()
+    report(progress, "alpha-shape refinement", 0.6)
+    lab_c = refine_clusters(pts[cidx], lab_c, params.alpha, params.refine, params.min_samples)
+    labels = np.full(len(pts), -1, np.int64)
+    labels[cidx] = lab_c
+    tm["refine"] = time.perf_counter() - t
+    t = time.perf_counter()
+    report(progress, "line fitting", 0.7)
+    tol = params.tol or 1.4 * voxel
+    max_gap = params.max_gap or 8.0 * voxel
+    ok = lab_c >= 0
+    segs = fit_segments(pts[cidx][ok], lab_c[ok], axes=axes, tol=tol, min_points=params.min_points,
+                        min_length=params.min_length, max_gap=max_gap,
+                        snap_angle=np.radians(params.snap_angle_deg), seed=params.seed)
+    if axes is not None:
+        segs = snap_to_planes(segs, pts, feats.normals, ~edge_mask, axes, voxel)
+    segs = merge_collinear(segs, tol=tol, max_gap=max_gap,
+                           up=axes[2] if axes is not None else None)
+    segs = [s for s in segs if s.length >= params.min_length]
+    tm["lines"] = time.perf_counter() - t
+    tm["total"] = time.perf_counter() - t0
+    report(progress, "done", 1.0)
+    return EdgeResult(segs, pts, feats, edge_mask, bmask, labels, axes, float(voxel), float(eps),
+                      float(tol), tm, len(xyz), int(keep.sum()))
