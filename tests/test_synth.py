@@ -389,3 +389,34 @@ def test_ifc_scan_of_a_missing_file_is_a_clear_error(tmp_path):
     bad.write_text("ISO-10303-21;\ngarbage\n")
     with pytest.raises(PcreconError):
         synth.scan_ifc(bad)
+
+
+# ------------------------------------------------------------------ options
+def test_rooms_behind_the_hallway_doors_are_seen_through_them_but_stay_outside():
+    scene = synth.l_hallway(seed=0, rooms_behind=True)
+    assert len(scene.spec.neighbours) >= 4
+    cloud, gt = synth.scan(scene, seed=0, step_deg=STEP)
+    k = _kinds(cloud, gt)
+    nb = (k == "neighbour") & _clean(cloud)
+    assert nb.sum() > 2000
+    assert not gt.inside(cloud.xyz[nb], eps=0.15).any()
+    # the neighbours' far walls are metres beyond the hallway walls
+    assert (~gt.inside(cloud.xyz[nb], eps=2.5)).sum() > 200
+    # their shells never block a door: no neighbour point on the door rectangles
+    for o in gt.openings:
+        assert not _in_opening(cloud.xyz[nb], o, gt, inset=0.02, depth=0.05).any()
+    # ground truth of the hallway itself is unchanged
+    np.testing.assert_array_equal(gt.corners, synth.ground_truth(synth.l_hallway(seed=0)).corners)
+
+
+def test_registration_error_moves_later_stations_only():
+    scene = synth.office(seed=0)
+    base = ScannerSettings(step_deg=2.0)
+    a, _ = synth.scan(scene, settings=base, seed=0)
+    from dataclasses import replace
+
+    b, _ = synth.scan(scene, settings=replace(base, registration_sigma=0.003, registration_angle_sigma=1e-4), seed=0)
+    s = a.attributes["scan_index"]
+    np.testing.assert_array_equal(a.xyz[s == 0], b.xyz[s == 0])
+    shift = np.linalg.norm(a.xyz[s == 1] - b.xyz[s == 1], axis=1)
+    assert 0.0005 < np.median(shift) < 0.02

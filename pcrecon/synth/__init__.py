@@ -19,15 +19,17 @@ through the openings.  The room frame is rotated about Z and translated.
 
 * ``office(seed=0)``: two ceiling heights (2.7 / 3.2 m), step in plan, 2 open doors,
   3 windows, 1 closed door, 2 stations, rotated 23.7 deg, at (1250.37, -842.61, 3.2).
-* ``l_hallway(seed=0)``: L-shape (12 m + 8 m arms), 6 open doors, 1 closed door,
-  1 window, 4 stations.
+* ``l_hallway(seed=0, rooms_behind=False)``: L-shape (12 m + 8 m arms), 6 open doors,
+  1 closed door, 1 window, 4 stations; ``rooms_behind=True`` adds offices (kind
+  "neighbour") behind the doors, seen through them 0.2-4 m beyond the walls.
 * ``stairway(seed=0, n_steps=12)``: lower landing, 12 risers of 17.5 cm, upper landing,
   flat ceiling, 2 doors + 1 window, 2 stations.
 * ``georef_room(seed=0)``: 5 x 4 x 2.8 m room at (512345.25, 5403210.75, 40.0).
 * ``manhattan_scene(boxes, openings, clutter, stations, *, wall_thickness, rotation,
   translation, seed, ...)``: your own; openings from ``door(axis, coord, u0, width,
   height, floor, closed)`` and ``window(axis, coord, u0, width, sill, height, floor)``
-  (``axis`` 0: wall plane x = coord, 1: y = coord, in the room frame).
+  (``axis`` 0: wall plane x = coord, 1: y = coord, in the room frame);
+  ``neighbours=[(lo, hi), ...]`` adjacent rooms (``rooms_behind_doors`` makes them).
 Every factory takes ``rotation=`` (radians), ``translation=``, ``clutter=``, ``exterior=``.
 
 Scanner (``pcrecon.synth.scanner``; generic, for any triangle scene)
@@ -38,11 +40,12 @@ with Open3D's RaycastingScene; range noise ``sigma = noise_a + noise_b * range``
 (2 mm + 0.1 mm/m), mixed pixels at depth jumps (points between foreground and
 background along the ray, ``outlier == 1``), optional spurious returns
 (``outlier == 2``), max range 80 m, intensity from incidence angle x reflectance,
-RGB per object.  Returned attributes: ``intensity`` float32, ``rgb`` (n, 3)
+RGB per object, optional registration error of stations 2.. (``registration_sigma``,
+``registration_angle_sigma``).  Returned attributes: ``intensity`` float32, ``rgb`` (n, 3)
 float32, ``scan_index`` int32 (station), ``object_id`` int32 (index into
 ``scene.objects``; ``scene.kinds()[object_id]`` or ``gt.object_kinds()[...]``
 gives "wall", "floor", "ceiling", "reveal", "facade", "door_leaf", "clutter",
-"ground", "exterior"), ``outlier`` uint8, ``range`` float32.
+"ground", "exterior", "neighbour"), ``outlier`` uint8, ``range`` float32.
 Build a scene from your own meshes with
 ``scene_from_meshes([(name, kind, vertices, triangles[, rgb[, reflectance]]), ...],
 stations, rotation=, translation=)`` (or :class:`SceneObject` / :class:`Scene`).

@@ -58,6 +58,12 @@ class ScannerSettings:
         Relative noise of the intensity.
     rgb_noise : float
         Standard deviation of the colour noise (colour units in [0, 1]).
+    registration_sigma : float, metres
+        Registration error of multi-station scans: every station after the first is
+        shifted by a Gaussian translation with this standard deviation per axis ...
+    registration_angle_sigma : float, radians
+        ... and turned about the vertical through the station by a Gaussian angle
+        (a levelled scanner has no tilt error to speak of).  Both 0 by default.
     """
 
     step_deg: float | None = None
@@ -72,6 +78,8 @@ class ScannerSettings:
     spurious_fraction: float = 0.0
     intensity_noise: float = 0.03
     rgb_noise: float = 0.015
+    registration_sigma: float = 0.0
+    registration_angle_sigma: float = 0.0
 
     def validate(self) -> None:
         if self.step_deg is not None and not (0.005 <= self.step_deg <= 10):
@@ -85,6 +93,8 @@ class ScannerSettings:
             raise InvalidParameter(f"need 0 <= min_range < max_range, got {self.min_range}, {self.max_range}")
         if self.noise_a < 0 or self.noise_b < 0:
             raise InvalidParameter(f"noise_a and noise_b must be >= 0, got {self.noise_a}, {self.noise_b}")
+        if self.registration_sigma < 0 or self.registration_angle_sigma < 0:
+            raise InvalidParameter("registration_sigma and registration_angle_sigma must be >= 0")
         for name in ("mixed_pixel_prob", "spurious_fraction"):
             v = getattr(self, name)
             if not 0 <= v <= 1:
@@ -268,6 +278,14 @@ def simulate(scene: Scene, stations: np.ndarray | None = None, settings: Scanner
         meas = meas + rng.standard_normal(len(idx)) * sigma
         dd = d[idx]
         p = origin + dd * meas[:, None]
+        if k > 0 and (settings.registration_sigma > 0 or settings.registration_angle_sigma > 0):
+            # drawn from a separate stream so that switching it on leaves the noise unchanged
+            rr = np.random.default_rng([seed, 99, k])
+            ang = rr.normal(0.0, settings.registration_angle_sigma)
+            dt = rr.normal(0.0, settings.registration_sigma, 3)
+            c, s_ = np.cos(ang), np.sin(ang)
+            q = p - origin
+            p = origin + dt + np.column_stack([c * q[:, 0] - s_ * q[:, 1], s_ * q[:, 0] + c * q[:, 1], q[:, 2]])
         o = obj[idx]
         n = nrm[idx].astype(np.float64)
         cosi = np.abs(np.einsum("ij,ij->i", n, dd))

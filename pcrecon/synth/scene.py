@@ -33,6 +33,7 @@ OBJECT_KINDS = {
     "clutter": "furniture: desks, cabinets, partitions",
     "ground": "terrain outside the building",
     "exterior": "other buildings and trees outside",
+    "neighbour": "shell of an adjacent room seen through a door (not part of the interior)",
 }
 
 

@@ -134,6 +134,9 @@ class ManhattanSpec:
         Including closed doors (``closed=True``).
     clutter : tuple of ClutterSpec
     wall_thickness, slab_thickness : float, metres
+    neighbours : tuple of ((3,), (3,))
+        Interiors of adjacent rooms (not part of the interior), seen through the
+        openings; each must touch the outer face of the shell, never overlap it.
     """
 
     boxes: tuple
@@ -141,6 +144,7 @@ class ManhattanSpec:
     clutter: tuple = ()
     wall_thickness: float = 0.2
     slab_thickness: float = 0.25
+    neighbours: tuple = ()
 
     def __post_init__(self) -> None:
         bx = tuple((tuple(float(c) for c in lo), tuple(float(c) for c in hi)) for lo, hi in self.boxes)
@@ -150,6 +154,17 @@ class ManhattanSpec:
             if not all(a < b for a, b in zip(lo, hi)):
                 raise InvalidParameter(f"interior box must have lo < hi on every axis, got {lo}, {hi}")
         object.__setattr__(self, "boxes", bx)
+        nb = tuple((tuple(float(c) for c in lo), tuple(float(c) for c in hi)) for lo, hi in self.neighbours)
+        grow = np.array([self.wall_thickness, self.wall_thickness, self.slab_thickness])
+        for lo, hi in nb:
+            for blo, bhi in bx:
+                if np.all(np.asarray(lo) < np.asarray(bhi) + grow - 1e-9) and \
+                        np.all(np.asarray(hi) > np.asarray(blo) - grow + 1e-9):
+                    raise InvalidParameter(
+                        f"neighbour room {lo}..{hi} overlaps the shell around interior box {blo}..{bhi}; "
+                        "it must start at the outer face of the wall (wall thickness away from the interior)"
+                    )
+        object.__setattr__(self, "neighbours", nb)
         object.__setattr__(self, "openings", tuple(self.openings))
         object.__setattr__(self, "clutter", tuple(self.clutter))
 
@@ -264,6 +279,27 @@ def _shell_objects(spec: ManhattanSpec) -> list[SceneObject]:
     return objs
 
 
+NEIGHBOUR_RGB = (0.80, 0.78, 0.70)
+
+
+def _neighbour_objects(spec: ManhattanSpec) -> list[SceneObject]:
+    """Shells of the adjacent rooms, without the parts inside the main shell (so doors lead in)."""
+    if not spec.neighbours:
+        return []
+    t, s = spec.wall_thickness, spec.slab_thickness
+    grow = np.array([t, t, s])
+    main = manifold_boxes([(lo - grow, hi + grow) for lo, hi in spec.box_array()])
+    objs = []
+    for i, (lo, hi) in enumerate(np.asarray(spec.neighbours, dtype=np.float64)):
+        # the cavity reaches 1 mm into the main shell: a face exactly coplanar with the
+        # shell's outer face would survive the CSG as a zero-thickness sheet across the door
+        eps = np.array([0.001, 0.001, 0.0])
+        shell = manifold_boxes([(lo - grow, hi + grow)]) - manifold_boxes([(lo - eps, hi + eps)]) - main
+        v, tri = manifold_to_mesh(shell)
+        objs.append(SceneObject(f"neighbour:{i}", "neighbour", v, tri, NEIGHBOUR_RGB, 0.6))
+    return objs
+
+
 def _leaf_objects(spec: ManhattanSpec) -> list[SceneObject]:
     objs = []
     for i, o in enumerate(spec.openings):
@@ -295,6 +331,8 @@ def exterior_world(spec: ManhattanSpec, rng: np.random.Generator, *, n_buildings
     trees 4-20 m outside the building's footprint, never overlapping it.
     """
     bx = spec.box_array()
+    if spec.neighbours:
+        bx = np.concatenate([bx, np.asarray(spec.neighbours, dtype=np.float64)])
     t = spec.wall_thickness
     lo = bx[:, 0].min(axis=0) - t
     hi = bx[:, 1].max(axis=0) + t
@@ -348,7 +386,8 @@ def exterior_world(spec: ManhattanSpec, rng: np.random.Generator, *, n_buildings
 
 def manhattan_scene(boxes: Sequence, openings: Sequence[OpeningSpec] = (), clutter: Sequence[ClutterSpec] = (),
                     stations: np.ndarray | None = None, *, wall_thickness: float = 0.2,
-                    slab_thickness: float = 0.25, exterior: bool = True, rotation: float = 0.0,
+                    slab_thickness: float = 0.25, exterior: bool = True, neighbours: Sequence = (),
+                    rotation: float = 0.0,
                     translation: Sequence[float] = (0.0, 0.0, 0.0), seed: int = 0, name: str = "manhattan",
                     default_step_deg: float = 0.3) -> Scene:
     """Build a scene from interior boxes, openings and clutter (room frame).
@@ -366,6 +405,9 @@ def manhattan_scene(boxes: Sequence, openings: Sequence[OpeningSpec] = (), clutt
     wall_thickness, slab_thickness : float, metres
     exterior : bool
         Add the world outside (ground, buildings, trees), random by ``seed``.
+    neighbours : sequence of (lo (3,), hi (3,))
+        Adjacent rooms (kind "neighbour"): their interiors start at the outer face of
+        the shell, so a door into one shows its floor, walls and ceiling 0.2-4 m away.
     rotation : float, radians
         Rotation about Z of the room frame into the world.
     translation : (3,) float64, metres
@@ -380,7 +422,8 @@ def manhattan_scene(boxes: Sequence, openings: Sequence[OpeningSpec] = (), clutt
         With ``spec`` set, so :func:`pcrecon.synth.groundtruth.ground_truth` can derive
         the exact ground truth.
     """
-    spec = ManhattanSpec(tuple(boxes), tuple(openings), tuple(clutter), wall_thickness, slab_thickness)
+    spec = ManhattanSpec(tuple(boxes), tuple(openings), tuple(clutter), wall_thickness, slab_thickness,
+                         tuple(neighbours))
     for o in spec.openings:
         spec.inward_sign(o)  # raises for an opening that is not on a wall
     if stations is None:
@@ -392,7 +435,7 @@ def manhattan_scene(boxes: Sequence, openings: Sequence[OpeningSpec] = (), clutt
     bad = ~spec.inside(stations, eps=-0.05)
     if bad.any():
         raise InvalidParameter(f"scanner stations must be inside the interior, these are not: {stations[bad].tolist()}")
-    objs = _shell_objects(spec) + _leaf_objects(spec) + _clutter_objects(spec)
+    objs = _shell_objects(spec) + _leaf_objects(spec) + _clutter_objects(spec) + _neighbour_objects(spec)
     if exterior:
         objs += exterior_world(spec, np.random.default_rng([seed, 7]))
     return Scene(tuple(objs), stations, float(rotation), np.asarray(translation, float), name, spec,
@@ -527,6 +570,35 @@ def random_clutter(boxes, openings, stations, rng: np.random.Generator, *, desks
     return tuple(pl.out)
 
 
+def rooms_behind_doors(boxes, openings, *, depth: float = 3.5, width: float = 3.2, height: float = 2.7,
+                       wall_thickness: float = 0.2, slab_thickness: float = 0.25) -> tuple:
+    """Neighbour-room boxes behind every open door (skipping those that would collide).
+
+    Each room is ``width`` wide (centred on its door), ``depth`` deep, ``height`` high,
+    on the door's floor, starting at the outer face of the wall.
+    """
+    spec = ManhattanSpec(tuple(boxes), tuple(openings), (), wall_thickness, slab_thickness)
+    grow = np.array([wall_thickness, wall_thickness, slab_thickness])
+    taken = [(np.asarray(lo) - grow, np.asarray(hi) + grow) for lo, hi in spec.boxes]
+    out = []
+    for o in spec.openings:
+        if o.kind != "door" or o.closed:
+            continue
+        sign = spec.inward_sign(o)
+        lo, hi = np.zeros(3), np.zeros(3)
+        a, u = o.axis, 1 - o.axis
+        ends = sorted([o.coord - sign * wall_thickness, o.coord - sign * (wall_thickness + depth)])
+        lo[a], hi[a] = ends
+        mid = 0.5 * (o.u0 + o.u1)
+        lo[u], hi[u] = mid - width / 2, mid + width / 2
+        lo[2], hi[2] = o.z0, o.z0 + height
+        if any(np.all(lo < th - 1e-9) and np.all(hi > tl + 1e-9) for tl, th in taken):
+            continue
+        taken.append((lo - grow, hi + grow))
+        out.append((tuple(lo), tuple(hi)))
+    return tuple(out)
+
+
 # ------------------------------------------------------------------ factories
 def office(seed: int = 0, *, rotation: float | None = None, translation: Sequence[float] | None = None,
            clutter: bool = True, exterior: bool = True) -> Scene:
@@ -555,10 +627,13 @@ def office(seed: int = 0, *, rotation: float | None = None, translation: Sequenc
 
 
 def l_hallway(seed: int = 0, *, rotation: float | None = None, translation: Sequence[float] | None = None,
-              clutter: bool = True, exterior: bool = True) -> Scene:
+              clutter: bool = True, exterior: bool = True, rooms_behind: bool = False) -> Scene:
     """An L-shaped hallway (12 m + 8 m arms, 2 m wide, 2.7 m high).
 
     Six open doors, one closed door, one window at the end of the long arm. Four stations.
+    ``rooms_behind=True`` puts an office (3.2 x 3.5 m, kind "neighbour") behind every open
+    door where it fits, as in a real office building: the scan then sees floors and walls
+    0.2-4 m beyond the hallway's walls.
     """
     boxes = [((0.0, 0.0, 0.0), (12.0, 2.0, 2.7)), ((10.0, 2.0, 0.0), (12.0, 10.0, 2.7))]
     openings = [
@@ -574,8 +649,10 @@ def l_hallway(seed: int = 0, *, rotation: float | None = None, translation: Sequ
     stations = np.array([[2.5, 1.0, 1.5], [7.0, 1.0, 1.5], [11.0, 1.2, 1.5], [11.0, 7.5, 1.5]])
     rng = np.random.default_rng([seed, 2])
     cl = random_clutter(boxes, openings, stations, rng, desks=0, cabinets=3, partitions=0) if clutter else ()
+    nb = rooms_behind_doors(boxes, openings) if rooms_behind else ()
     return manhattan_scene(
-        boxes, openings, cl, stations, rotation=np.radians(-37.2) if rotation is None else rotation,
+        boxes, openings, cl, stations, neighbours=nb,
+        rotation=np.radians(-37.2) if rotation is None else rotation,
         translation=(-310.55, 2204.18, -1.75) if translation is None else translation,
         seed=seed, name="hallway", exterior=exterior, default_step_deg=0.4,
     )
