@@ -129,3 +129,183 @@ def training_data(scenes, feature_set: str, params: ScaffoldParams | None = None
                 Xs.append(X[sel])
                 ys.append(y[sel])
     return np.vstack(Xs), np.concatenate(ys)
+
+
+@dataclass(frozen=True, eq=False)
+class ScaffoldResult:
+    """Everything :func:`detect_scaffold` found.
+
+    Parameters
+    ----------
+    tubes, toeboards : tuples of :class:`~pcrecon.scaffold.tubes.Tube` /
+        :class:`~pcrecon.scaffold.toeboards.Toeboard` (cloud's local frame).
+    facades : tuple of :class:`~pcrecon.scaffold.planes.Facade`
+    labels : (n,) uint8
+        Per input point class code (:data:`CODE_NAMES`).
+    seed_class : (n,) int8
+        Random-forest class of the point's voxel (0 scatter, 1 plane, 2 toeboard,
+        3 tube), -1 when filtered out or outside every facade.
+    element : (n,) int32
+        Index of the tube (or ``len(tubes) +`` index of the toeboard) a point lies
+        on, -1 for none.
+    noise : float
+        Noise standard deviation estimated on the building surface, metres.
+    """
+
+    tubes: tuple
+    toeboards: tuple
+    facades: tuple
+    labels: np.ndarray
+    seed_class: np.ndarray
+    element: np.ndarray
+    noise: float
+    offset: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    crs: str | None = None
+    stats: dict = field(default_factory=dict)
+
+    @property
+    def scaffold_mask(self) -> np.ndarray:
+        """(n,) bool: points of the scaffold (removed from ``building_only``)."""
+        return np.isin(self.labels, SCAFFOLD_CODES)
+
+
+def _noise_model(usz_raw: np.ndarray, plane_mask: np.ndarray):
+    """Local noise std from building-surface points (robust spread across the wall).
+
+    Returns (callable usz -> sigma, global sigma).
+    """
+    from scipy.spatial import cKDTree
+
+    wall = usz_raw[plane_mask & (np.abs(usz_raw[:, 1]) < 0.1)]
+    if len(wall) < 50:
+        return (lambda p: 0.015), 0.015
+    s = wall[:, 1]
+    glob = float(1.4826 * np.median(np.abs(s - np.median(s))))
+    tree = cKDTree(wall[:, [0, 2]])
+    k = min(300, len(wall))
+
+    def sigma(p):
+        _, ii = tree.query(np.asarray(p)[[0, 2]], k=k)
+        v = s[ii]
+        # the wall is planar only locally: centre on the local median
+        return float(np.clip(1.4826 * np.median(np.abs(v - np.median(v))), 0.002, 0.05))
+
+    return sigma, glob
+
+
+def detect_scaffold(cloud, params: ScaffoldParams | None = None, model=None,
+                    progress: Progress | None = None) -> ScaffoldResult:
+    """Detect and reconstruct the scaffold in front of the facades of ``cloud``.
+
+    Parameters
+    ----------
+    cloud : PointCloud
+    params : ScaffoldParams
+    model : Forest or None
+        Classifier (default: the shipped model).
+    progress : callback (stage, fraction)
+    """
+    import time
+
+    from pcrecon.scaffold import classify
+    from pcrecon.scaffold.features import point_features
+    from pcrecon.scaffold.toeboards import reconstruct_toeboards
+    from pcrecon.scaffold.tubes import reconstruct_tubes
+
+    params = (params or ScaffoldParams()).check()
+    forest = model if model is not None else classify.load()
+    timings = {}
+    t = time.perf_counter()
+    xyz = cloud.xyz
+    prep = prepare(xyz, params, progress)
+    timings["prepare_s"] = time.perf_counter() - t
+    vox = prep.vox
+    n = len(xyz)
+    vcls = np.full(len(vox.centres), -1, np.int8)
+    vfac = np.full(len(vox.centres), -1, np.int32)
+    t = time.perf_counter()
+    for k, (f, idx, usz) in enumerate(zip(prep.facades, prep.members, prep.usz)):
+        report(progress, f"classifying facade {k + 1}/{len(prep.facades)}", 0.3 + 0.3 * k / len(prep.facades))
+        if len(idx) < 50:
+            continue
+        X = point_features(vox.centres[idx], usz, f, params.voxel, forest.feature_set)
+        vcls[idx] = forest.predict(X)
+        vfac[idx] = k
+    timings["classify_s"] = time.perf_counter() - t
+    ok = vox.inverse >= 0
+    seed_class = np.full(n, -1, np.int8)
+    seed_class[ok] = vcls[vox.inverse[ok]]
+    pfac = np.full(n, -1, np.int32)
+    pfac[ok] = vfac[vox.inverse[ok]]
+
+    labels = np.full(n, CODE_UNASSIGNED, np.uint8)
+    element = np.full(n, -1, np.int32)
+    tubes, boards = [], []
+    sigmas = []
+    t = time.perf_counter()
+    for k, f in enumerate(prep.facades):
+        report(progress, f"reconstructing facade {k + 1}/{len(prep.facades)}", 0.6 + 0.3 * k / len(prep.facades))
+        pi = np.flatnonzero(pfac == k)
+        if len(pi) == 0:
+            continue
+        usz = f.local(xyz[pi])
+        sc = seed_class[pi]
+        sigma, glob = _noise_model(usz, sc == 1)
+        sigmas.append(glob)
+        vi = prep.members[k]
+        vq = prep.usz[k]
+        vc = vcls[vi]
+        ft = reconstruct_tubes(vq[vc == 3], usz[sc == 3], sigma, f, params.voxel,
+                               params.radius_prior, params.radius_prior_sd, params.seed)
+        std = np.array([f.local(np.vstack([tb.start]))[0, :2] for tb in ft if tb.role == "standard"]
+                       ).reshape(-1, 2)
+        fb = reconstruct_toeboards(vq[vc == 2], usz[sc == 2], sigma, f, std, params.voxel,
+                                   params.toeboard_thickness, planes=usz[sc == 1])
+        # per-point labels from the class and the facade geometry
+        lab = np.full(len(pi), CODE_UNASSIGNED, np.uint8)
+        s, z = usz[:, 1], usz[:, 2]
+        scaffold_zone = s > 0.2
+        lab[(sc == 1) & ~scaffold_zone] = CODE_BUILDING
+        lab[(sc == 1) & scaffold_zone] = CODE_PLANK
+        lab[(sc == 1) & (z < f.z_range[0] + 0.15) & scaffold_zone] = CODE_GROUND
+        lab[(sc == 0) & scaffold_zone] = CODE_SCAFFOLD_OTHER
+        lab[sc == 2] = CODE_TOEBOARD
+        lab[sc == 3] = CODE_TUBE
+        el = np.full(len(pi), -1, np.int32)
+        # points explained by a reconstructed element take its class
+        base_t, base_b = len(tubes), len(boards)
+        for j, tb in enumerate(ft):
+            a, b = f.local(np.vstack([tb.start, tb.end]))
+            d = b - a
+            L = np.linalg.norm(d)
+            d /= L
+            r = usz - a
+            tt = r @ d
+            dist = np.linalg.norm(r - np.outer(tt, d), axis=1)
+            m = (tt > -0.02) & (tt < L + 0.02) & (dist < tb.radius + 2.5 * glob) & (sc != 2)
+            lab[m] = CODE_TUBE
+            el[m] = base_t + j
+        tubes.extend(ft)
+        for j, bd in enumerate(fb):
+            c = f.local(bd.centre[None])[0]
+            R = np.column_stack([f.u, f.normal, [0, 0, 1.0]])
+            ax = bd.axes @ R  # world -> facade directions
+            rel = (usz - c) @ ax.T
+            half = bd.size / 2 + np.array([0.02, 2 * glob, 2.5 * glob])
+            m = np.all(np.abs(rel) < half, axis=1) & (sc != 3)
+            lab[m] = CODE_TOEBOARD
+            el[m] = -2 - (base_b + j)  # resolved after all tubes are known
+        boards.extend(fb)
+        labels[pi] = lab
+        element[pi] = el
+    nt = len(tubes)
+    b = element <= -2
+    element[b] = nt + (-2 - element[b])
+    timings["reconstruct_s"] = time.perf_counter() - t
+    report(progress, "done", 1.0)
+    stats = dict(points=n, voxels=len(vox.centres), main_body_voxels=int(prep.main_body.sum()),
+                 facades=len(prep.facades), tubes=len(tubes), toeboards=len(boards),
+                 feature_set=forest.feature_set, **{k: round(v, 3) for k, v in timings.items()})
+    return ScaffoldResult(tuple(tubes), tuple(boards), prep.facades, labels, seed_class, element,
+                          float(np.median(sigmas)) if sigmas else 0.0, np.asarray(cloud.offset),
+                          cloud.crs, stats)

@@ -1,0 +1,210 @@
+"""Toeboards as thin cuboids: alpha shape + rotating calipers (seed 002 §2.5)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True, eq=False)
+class Toeboard:
+    """A reconstructed toeboard.
+
+    ``centre`` (3,) metres (cloud's local frame); ``axes`` (3, 3) rows: length,
+    height, thickness unit directions; ``size`` (3,) metres along them;
+    ``n_points`` supporting raw points.
+    """
+
+    centre: np.ndarray
+    axes: np.ndarray
+    size: np.ndarray
+    n_points: int
+
+    def corners(self) -> np.ndarray:
+        """(8, 3) box corners."""
+        s = np.array([[i, j, k] for i in (-0.5, 0.5) for j in (-0.5, 0.5) for k in (-0.5, 0.5)])
+        return self.centre + (s * self.size) @ self.axes
+
+
+def alpha_shape_points(xy: np.ndarray, alpha: float) -> np.ndarray:
+    """Indices of the points on triangles of circumradius < ``alpha`` (the alpha
+    shape's support: isolated stray points drop out)."""
+    from scipy.spatial import Delaunay, QhullError
+
+    if len(xy) < 4:
+        return np.arange(len(xy))
+    try:
+        tri = Delaunay(xy)
+    except QhullError:
+        return np.arange(len(xy))
+    a, b, c = (xy[tri.simplices[:, i]] for i in range(3))
+    la, lb, lc = (np.linalg.norm(b - c, axis=1), np.linalg.norm(c - a, axis=1),
+                  np.linalg.norm(a - b, axis=1))
+    area = 0.5 * np.abs((b[:, 0] - a[:, 0]) * (c[:, 1] - a[:, 1]) - (b[:, 1] - a[:, 1]) * (c[:, 0] - a[:, 0]))
+    R = la * lb * lc / np.maximum(4 * area, 1e-12)
+    keep = tri.simplices[R < alpha]
+    return np.unique(keep)
+
+
+def min_area_rectangle(xy: np.ndarray) -> tuple[float, np.ndarray, np.ndarray]:
+    """Rotating calipers over the convex hull: the minimum-area enclosing rectangle.
+
+    Returns (angle of its first side, radians; lo (2,), hi (2,) extents in the
+    rotated frame).
+    """
+    from scipy.spatial import ConvexHull, QhullError
+
+    try:
+        hull = xy[ConvexHull(xy).vertices]
+    except QhullError:
+        hull = xy
+    e = np.roll(hull, -1, axis=0) - hull
+    ang = np.unique(np.mod(np.arctan2(e[:, 1], e[:, 0]), np.pi / 2))
+    best = None
+    for a in ang:  # one side of the optimal rectangle is collinear with a hull edge
+        R = np.array([[np.cos(a), np.sin(a)], [-np.sin(a), np.cos(a)]])
+        r = hull @ R.T
+        lo, hi = r.min(axis=0), r.max(axis=0)
+        area = np.prod(hi - lo)
+        if best is None or area < best[0]:
+            best = (area, a, lo, hi)
+    return best[1], best[2], best[3]
+
+
+def _edges(t: np.ndarray, sigma: float) -> tuple[float, float]:
+    """End points of a uniformly covered interval seen with Gaussian noise: the true
+    end lies where a fraction sigma / (L sqrt(2 pi)) of the points is beyond it."""
+    lo, hi = np.quantile(t, [0.0, 1.0])
+    for _ in range(3):
+        q = min(0.2, sigma / (max(hi - lo, 1e-3) * np.sqrt(2 * np.pi)))
+        lo, hi = np.quantile(t, [q, 1 - q])
+    return float(lo), float(hi)
+
+
+def fit_board(raw: np.ndarray, sigma: float, thickness: float, alpha: float = 0.1,
+              deck: np.ndarray | None = None):
+    """One toeboard from its raw points (k, 3) in facade coordinates.
+
+    The board plane is vertical (fitted to the points' horizontal positions);
+    points are projected onto it, the alpha shape drops strays, rotating calipers
+    give the rectangle's orientation (snapped to a horizontal long side within
+    10 degrees), and the sides are placed by the noise-aware quantiles of
+    :func:`_edges`.  The thickness is the prior; the visible face is the outer one,
+    so the centre lies half a thickness behind it.  ``deck`` (k, 3) are plane-class
+    points around the board: the plank top beside it, when found, is the board's
+    lower edge.  Returns (centre, axes, size) in facade coordinates or None.
+    """
+    if len(raw) < 12:
+        return None
+    xy = raw[:, :2]
+    c = xy.mean(axis=0)
+    _, _, vt = np.linalg.svd(xy - c, full_matrices=False)
+    along = vt[0] if vt[0][0] >= 0 else -vt[0]
+    normal = np.array([-along[1], along[0]])
+    if normal[1] < 0:
+        normal = -normal
+    # keep the points of the board's plane only (plank tops and ledgers next to it go)
+    off = (xy - c) @ normal
+    for _ in range(2):
+        face = np.median(off)
+        near = np.abs(off - face) < 2.5 * sigma + thickness / 2
+        if near.sum() < 12:
+            return None
+        c2 = xy[near].mean(axis=0)
+        _, _, vt = np.linalg.svd(xy[near] - c2, full_matrices=False)
+        along = vt[0] if vt[0][0] >= 0 else -vt[0]
+        normal = np.array([-along[1], along[0]])
+        if normal[1] < 0:
+            normal = -normal
+        off = (xy - c) @ normal
+    raw, xy = raw[near], xy[near]
+    a = (xy - c) @ along
+    z = raw[:, 2]
+    pts2 = np.column_stack([a, z])
+    keep = alpha_shape_points(pts2, alpha)
+    if len(keep) < 8:
+        return None
+    ang, _, _ = min_area_rectangle(pts2[keep])
+    # orient the rectangle's long side; snap it to horizontal (scaffold constraint)
+    R = np.array([[np.cos(ang), np.sin(ang)], [-np.sin(ang), np.cos(ang)]])
+    r = pts2[keep] @ R.T
+    if np.ptp(r[:, 1]) > np.ptp(r[:, 0]):
+        ang += np.pi / 2
+    ang = (ang + np.pi / 2) % np.pi - np.pi / 2
+    if abs(ang) < np.radians(10):
+        ang = 0.0
+    d_len = np.array([np.cos(ang), np.sin(ang)])
+    d_hgt = np.array([-np.sin(ang), np.cos(ang)])
+    P = pts2[keep]
+    l0, l1 = _edges(P @ d_len, sigma)
+    h0, h1 = _edges(P @ d_hgt, sigma)
+    if deck is not None and ang == 0.0:
+        # a toeboard stands on the deck: the plank top next to it fixes its lower edge
+        # (the plank's edge face is coplanar with the board and blurs the quantile)
+        seg = deck[(np.abs((deck[:, :2] - c) @ along - (l0 + l1) / 2) < (l1 - l0) / 2)
+                   & (np.abs((deck[:, :2] - c) @ normal) < 0.6)
+                   & (np.abs(deck[:, 2] - h0) < 0.08)]
+        if len(seg) >= 20:
+            h0 = float(np.median(seg[:, 2]))
+    mid2 = d_len * (l0 + l1) / 2 + d_hgt * (h0 + h1) / 2
+    face = float(np.median((xy[keep] - c) @ normal))
+    cen_xy = c + along * mid2[0] + normal * (face - thickness / 2)
+    centre = np.array([cen_xy[0], cen_xy[1], mid2[1]])
+    L3 = np.array([along[0] * d_len[0], along[1] * d_len[0], d_len[1]])
+    H3 = np.array([along[0] * d_hgt[0], along[1] * d_hgt[0], d_hgt[1]])
+    T3 = np.array([normal[0], normal[1], 0.0])
+    return centre, np.vstack([L3, H3, T3]), np.array([l1 - l0, h1 - h0, thickness]), len(keep)
+
+
+def reconstruct_toeboards(q: np.ndarray, raw: np.ndarray, raw_sigma, facade, standards: np.ndarray,
+                          voxel: float, thickness: float = 0.03, min_length: float = 0.3,
+                          planes: np.ndarray | None = None) -> list[Toeboard]:
+    """Toeboards from toeboard-class voxel centres ``q`` and raw points ``raw`` (facade
+    coordinates).  Connected groups are cut at the standards ``standards`` ((k, 2) u, s
+    of vertical tubes), since a board spans one bay.  ``planes`` are the plane-class
+    raw points (decks) used by :func:`fit_board`."""
+    from scipy.spatial import cKDTree
+
+    from pcrecon.scaffold.tubes import _components
+
+    if len(q) < 6 or len(raw) < 12:
+        return []
+    # grown 5x further along the facade than across it: occlusion gaps within a bay
+    # do not split a board
+    pairs = cKDTree(q / np.array([5.0, 1, 1])).query_pairs(2.0 * voxel, output_type="ndarray")
+    lab = _components(len(q), pairs)
+    rtree = cKDTree(raw)
+    ptree = cKDTree(planes) if planes is not None and len(planes) else None
+    out = []
+    for L in np.unique(lab):
+        m = q[lab == L]
+        if len(m) < 6:
+            continue
+        s_med = float(np.median(m[:, 1]))
+        cuts = sorted(float(u) for u, s in standards if abs(s - s_med) < 0.2)
+        bounds = [-np.inf, *cuts, np.inf]
+        for lo, hi in zip(bounds[:-1], bounds[1:]):
+            piece = m[(m[:, 0] > lo) & (m[:, 0] < hi)]
+            if len(piece) < 6 or np.ptp(piece[:, 0]) < min_length - 2 * voxel:
+                continue
+            # raw points of this piece: near its voxels and inside the bay
+            near = rtree.query_ball_point(piece, 1.5 * voxel)
+            ii = np.unique(np.concatenate([np.asarray(x, int) for x in near]))
+            pts = raw[ii]
+            pts = pts[(pts[:, 0] > lo) & (pts[:, 0] < hi)]
+            mid = piece.mean(axis=0)
+            deck = None
+            if ptree is not None:
+                ii = ptree.query_ball_point(mid, 0.5 * np.ptp(piece[:, 0]) + 0.6)
+                deck = planes[np.asarray(ii, int)] if len(ii) else None
+            fit = fit_board(pts, float(raw_sigma(mid)), thickness, deck=deck)
+            if fit is None:
+                continue
+            centre, axes, size, n = fit
+            if size[0] < min_length:
+                continue
+            wc = facade.world(centre[None])[0]
+            R = np.column_stack([facade.u, facade.normal, [0, 0, 1.0]])  # facade -> world
+            out.append(Toeboard(wc, axes @ R.T, size, n))
+    return out
