@@ -344,7 +344,8 @@ def hough_cylinder(xyz: np.ndarray, normals: np.ndarray, tol: float = 0.05,
         if not np.isfinite(r0) or r0 <= 1e-6:
             raise InvalidParameter("cylinder points collapse onto the axis: not a cylinder")
         lo, hi = r0 * (1 - rel_window), r0 * (1 + rel_window)
-        nb = max(8, int(np.ceil((hi - lo) / rb)))
+        # Bounded accumulator: a near-planar segment gives a huge r0 (then bins widen).
+        nb = int(min(400, max(8, np.ceil((hi - lo) / rb))))
         r1s = lo + (np.arange(nb) + 0.5) * (hi - lo) / nb
         x, y = q[:, 0][:, None], q[:, 1][:, None]
         with np.errstate(divide="ignore", invalid="ignore"):

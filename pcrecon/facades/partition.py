@@ -17,8 +17,7 @@ Pipeline (paper Figure 2):
    (``scipy.sparse.csgraph.connected_components``).  Each maximal region holds the
    sub-triangles around the vertices of one footprint group: a Voronoi-like cell of
    the group (the dual graph approximates the medial axis).  Cells of vertices on the
-   domain border are merged into the neighbouring building cell they share the
-   longest border with;
+   domain border are split: each of their sub-triangles joins the nearest footprint group;
 6. RoI polygon = union of its sub-triangles and its footprints.
 
 Points are assigned with a vectorized Franklin crossing-number point-in-polygon test
@@ -41,8 +40,9 @@ class Regions:
 
     Attributes
     ----------
-    polygons : tuple of shapely.Polygon
-        One RoI each (XY metres, same frame as the footprints given), may have holes.
+    polygons : tuple of shapely.Polygon or MultiPolygon
+        One RoI each (XY metres, same frame as the footprints given), may have holes;
+        a RoI can be in several parts where the dual graph cuts a narrow passage.
     buildings : tuple of tuple of int
         Footprint indices (``Footprint.index``) inside each RoI.
     domain : shapely.Polygon
@@ -260,9 +260,15 @@ def compute_regions(footprints: FootprintSet | None, domain=None, xy: np.ndarray
     comp_owner = np.full(ncomp, -1, np.int64)
     ov = owner[corner_v]
     np.maximum.at(comp_owner, comp, ov)
-    # Merge border cells into the building cell they share the longest dual edge with.
-    comp_owner = _merge_border_cells(comp, comp_owner, has_dual, S, m)
     sub_region_group = comp_owner[comp]
+    # Cells of domain-border vertices: each of their sub-triangles goes to the nearest
+    # footprint group (what the Voronoi cell of the groups would do there).
+    border = np.flatnonzero(sub_region_group < 0)
+    if len(border):
+        tree = shapely.STRtree(groups)
+        cen = shapely.points(S[border].mean(axis=1))
+        qi, gi = tree.query_nearest(cen, all_matches=False)
+        sub_region_group[border[qi]] = gi
 
     polys, blds = [], []
     region_of_group = {}
@@ -272,8 +278,9 @@ def compute_regions(footprints: FootprintSet | None, domain=None, xy: np.ndarray
         parts = [p for p in parts if p.area > 1e-12]
         u = shapely.union_all(parts + [groups[gi]]) if parts else groups[gi]
         u = u.buffer(0)
-        if u.geom_type == "MultiPolygon":  # slivers from rounding: keep the main part
-            u = max(u.geoms, key=lambda q: q.area)
+        if u.geom_type == "MultiPolygon":  # drop rounding slivers, keep real parts
+            parts = [q for q in u.geoms if q.area > 1e-6]
+            u = parts[0] if len(parts) == 1 else shapely.MultiPolygon(parts)
         region_of_group[gi] = len(polys)
         polys.append(u)
         blds.append(tuple(sorted(members[gi])))
@@ -290,40 +297,6 @@ def _lookup(uniq: np.ndarray, q: np.ndarray) -> np.ndarray:
     idx = np.clip(idx, 0, len(u) - 1)
     hit = u[idx] == v
     return np.where(hit, idx, -1)
-
-
-def _merge_border_cells(comp, comp_owner, has_dual, S, m):
-    """Give each domain-border cell (owner -1) the owner of its best neighbour cell."""
-    from collections import defaultdict
-
-    # Blocked adjacencies = dual edges: sub (t,k,0) | sub (t,k+1,1), length |C - M_k|.
-    t = np.repeat(np.arange(m), 3)
-    k = np.tile(np.arange(3), m)
-    hd = has_dual.reshape(-1)
-    s0 = 6 * t + 2 * k
-    s1 = 6 * t + 2 * ((k + 1) % 3) + 1
-    length = np.linalg.norm(S[s0, 0] - S[s0, 2], axis=1)
-    a, b, w = comp[s0[hd]], comp[s1[hd]], length[hd]
-    owner = comp_owner.copy()
-    for _ in range(64):  # propagate through chains of border cells
-        todo = np.flatnonzero(owner < 0)
-        if len(todo) == 0:
-            break
-        score = defaultdict(float)
-        for x, y, ww in zip(np.concatenate([a, b]).tolist(), np.concatenate([b, a]).tolist(),
-                            np.concatenate([w, w]).tolist()):
-            if owner[x] < 0 and owner[y] >= 0:
-                score[(x, int(owner[y]))] += ww
-        if not score:
-            break
-        best = {}
-        for (x, g), s in sorted(score.items()):
-            if x not in best or s > best[x][1]:
-                best[x] = (g, s)
-        for x, (g, _) in best.items():
-            owner[x] = g
-    owner[owner < 0] = 0
-    return owner
 
 
 # --------------------------------------------------------------------------- point in polygon

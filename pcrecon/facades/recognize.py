@@ -52,6 +52,8 @@ class FacadeParams:
     max_radius: float = 60.0
     max_footprint_distance: float | None = 4.0
     absorb: bool = True
+    vertical_pass: bool = True
+    relief_depth: float | None = 1.2
     seed: int = 0
 
     def validate(self) -> None:
@@ -136,7 +138,7 @@ def _fit(P, N, idx, tol, prm: FacadeParams, seed):
     if frac_p < 0.92 and len(idx) >= max(2 * prm.min_points, 40):
         try:
             fc = hough_cylinder(P[idx], N[idx], tol=tol, seed=seed)
-        except (InvalidParameter, np.linalg.LinAlgError):
+        except (InvalidParameter, np.linalg.LinAlgError, ValueError):
             fc = None
         if fc is not None and prm.min_radius <= fc.radius <= prm.max_radius \
                 and fc.arc >= np.radians(20) and abs(fc.r1 - fc.r2) <= 0.1 * fc.radius:
@@ -226,6 +228,8 @@ def recognize_chunk(xyz: np.ndarray, roi: int = 0, index: np.ndarray | None = No
         if len(rest) >= prm.min_points and len(queue) < 4 * (int(seg.max()) + 1) + 64 \
                 and len(members) >= prm.min_points:
             queue.append(rest)
+    if prm.vertical_pass:
+        fits.extend(_vertical_pass(P, N, fits, tree, tol, prm))
     fits = _merge(fits, P, tol, prm)
     # Assign points: each point to the primitive it was fitted in.
     for pid, (kind, fit, members) in enumerate(fits):
@@ -259,13 +263,59 @@ def recognize_chunk(xyz: np.ndarray, roi: int = 0, index: np.ndarray | None = No
             if dist > prm.max_footprint_distance:
                 reason = f"{dist:.1f} m from the nearest footprint outline"
         params = _plane_params(fit) if kind == "plane" else _cyl_params(fit)
-        is_f = reason == ""
-        primitives.append(Primitive(pid, kind, params, is_f, len(members), rms, zmin, zmax,
-                                    width, reason))
-        if is_f:
+        primitives.append(Primitive(pid, kind, params, reason == "", len(members), rms, zmin,
+                                    zmax, width, reason))
+    if prm.relief_depth:
+        primitives = _relief_filter(primitives, fits, P, prim, tol, prm)
+    for p in primitives:
+        members = prim == p.id
+        if p.is_facade:
             facade[members] = True
-        ptype[members] = PLANE if kind == "plane" else CYLINDER
+        ptype[members] = PLANE if p.kind == "plane" else CYLINDER
     return ChunkResult(roi, index, origin, facade, prim, ptype, tuple(primitives))
+
+
+def _relief_filter(primitives, fits, P, prim, tol, prm):
+    """Reject planes that are reliefs of a larger parallel facade plane.
+
+    The paper's facade is the structural wall plane: windows, doors and shop fronts set
+    back (or forward) from it are not.  A vertical facade plane parallel (within 5 deg) to
+    a facade plane with more points, offset from it by more than ``tol`` and less than
+    ``relief_depth``, and overlapping it along the wall, is such a relief.
+    """
+    from dataclasses import replace
+
+    cand = [p for p in primitives if p.is_facade and p.kind == "plane"]
+    cand.sort(key=lambda p: -p.n_points)
+    reject = {}
+    span = {}
+    for p in cand:
+        n = np.asarray(p.params["normal"])
+        h = np.cross(n, [0, 0, 1.0])
+        h /= max(np.linalg.norm(h), 1e-12)
+        u = P[prim == p.id] @ h
+        span[p.id] = (h, u.min(), u.max())
+    for i, big in enumerate(cand):
+        if big.id in reject:
+            continue
+        nb = np.asarray(big.params["normal"])
+        for small in cand[i + 1:]:
+            if small.id in reject:
+                continue
+            ns = np.asarray(small.params["normal"])
+            if abs(nb @ ns) < np.cos(np.radians(5)):
+                continue
+            q = P[prim == small.id]
+            off = float(np.median(q @ nb) - big.params["rho"])
+            if not tol < abs(off) < prm.relief_depth:
+                continue
+            h, lo, hi = span[big.id]
+            u = q @ h
+            if u.max() < lo - 0.5 or u.min() > hi + 0.5:
+                continue
+            reject[small.id] = f"relief {off:+.2f} m off facade plane {big.id} (window, door, recess)"
+    return [replace(p, is_facade=False, reason=reject[p.id]) if p.id in reject else p
+            for p in primitives]
 
 
 def _footprint_distance(xy: np.ndarray, footprints: list) -> float:
@@ -343,6 +393,47 @@ def _merge(fits, P, tol, prm):
         else:
             fit = fits[max(mem, key=lambda i: len(fits[i][2]))][1]
         out.append((kind, fit, members))
+    return out
+
+
+def _vertical_pass(P, N, fits, tree, tol, prm):
+    """Planes among the points region growing left out whose normals are near horizontal.
+
+    Sparse walls (airborne scans hit them at grazing angles) have too few points for
+    smooth region growing: their normals are noisy and their curvature high.  Here the
+    left-over points with near-horizontal normals are clustered by proximity alone and
+    planes are extracted from each cluster by repeated Hough transforms (best plane, then
+    the best of the rest), so they still reach the facade test.
+    """
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    used = np.zeros(len(P), bool)
+    for _, _, m in fits:
+        used[m] = True
+    cand = np.flatnonzero(~used & (np.abs(N[:, 2]) < np.sin(np.radians(30))))
+    if len(cand) < prm.min_points:
+        return []
+    from scipy.spatial import cKDTree
+
+    sub = cKDTree(P[cand])
+    pairs = sub.query_pairs(prm.max_link, output_type="ndarray")
+    g = coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(len(cand),) * 2)
+    ncomp, lab = connected_components(g, directed=False)
+    out = []
+    sizes = np.bincount(lab, minlength=ncomp)
+    for c in np.argsort(-sizes, kind="stable"):
+        if sizes[c] < prm.min_points:
+            break
+        idx = cand[lab == c]
+        for k in range(6):
+            if len(idx) < prm.min_points:
+                break
+            f = hough_plane(P[idx], N[idx], tol=tol, seed=prm.seed + k)
+            if f.inliers.sum() < prm.min_points:
+                break
+            out.append(("plane", f, idx[f.inliers]))
+            idx = idx[~f.inliers]
     return out
 
 

@@ -1,0 +1,105 @@
+"""Run the independent RoI chunks serially or on a Dask cluster.
+
+Every chunk is processed by the pure function
+:func:`pcrecon.facades.recognize.recognize_chunk` from its own points (seeded, no
+shared state), so any executor gives bit-identical results; results are returned in
+RoI order whatever order the workers finish in.
+
+Executors
+---------
+``"serial"``   in this process, one chunk after the other;
+``"local"``    a ``dask.distributed.LocalCluster`` started for the job (``workers``
+               processes, one thread each; ``processes=False`` uses threads);
+``scheduler``  the address of a running Dask scheduler (``tcp://host:8786``): the same
+               tasks run on that distributed cluster.
+"""
+
+from __future__ import annotations
+
+from typing import Sequence
+
+from pcrecon.errors import InvalidParameter, PcreconError
+from pcrecon.progress import Progress, report
+
+
+class ClusterError(PcreconError, RuntimeError):
+    """The Dask cluster cannot be reached or a task failed on it."""
+
+
+def run_chunks(tasks: Sequence[tuple], executor: str = "local", scheduler: str | None = None,
+               workers: int = 2, processes: bool = True, progress: Progress | None = None,
+               stage: str = "recognizing facades", span: tuple[float, float] = (0.0, 1.0)) -> list:
+    """Run ``recognize_chunk(*task)`` for every task; results in task order.
+
+    Parameters
+    ----------
+    tasks : sequence of argument tuples for :func:`recognize_chunk`
+    executor : ``"serial"`` or ``"local"`` (ignored when ``scheduler`` is given)
+    scheduler : str, optional
+        Address of an existing Dask scheduler.
+    workers : int
+        Workers of the local cluster.
+    processes : bool
+        Local cluster of processes (True) or threads (False, quicker to start).
+    """
+    from pcrecon.facades.recognize import recognize_chunk
+
+    lo, hi = span
+    n = len(tasks)
+    if n == 0:
+        return []
+    if scheduler is None and executor == "serial":
+        out = []
+        for i, t in enumerate(tasks):
+            report(progress, f"{stage} (chunk {i + 1}/{n})", lo + (hi - lo) * i / n)
+            out.append(recognize_chunk(*t))
+        return out
+    if scheduler is None and executor != "local":
+        raise InvalidParameter(f"executor must be 'serial' or 'local', got {executor!r}")
+    if workers < 1:
+        raise InvalidParameter(f"workers must be >= 1, got {workers}")
+    import dask
+    from dask.distributed import Client, LocalCluster, as_completed
+
+    cluster = None
+    try:
+        with dask.config.set({"distributed.worker.daemon": False,
+                              "distributed.admin.tick.limit": "30s",
+                              "distributed.logging.distributed": "error"}):
+            if scheduler is not None:
+                try:
+                    client = Client(scheduler, timeout="20s")
+                except (OSError, TimeoutError) as exc:
+                    raise ClusterError(
+                        f"cannot reach the Dask scheduler at {scheduler} ({exc}); start one with "
+                        "'dask scheduler' and workers with 'dask worker ADDRESS', or omit "
+                        "--scheduler to use a local cluster") from exc
+            else:
+                cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=processes,
+                                       dashboard_address=None, silence_logs=50)
+                client = Client(cluster)
+            try:
+                # Biggest chunks first: better load balance; results re-ordered below.
+                order = sorted(range(n), key=lambda i: -len(tasks[i][0]))
+                futs = {}
+                for i in order:
+                    f = client.submit(recognize_chunk, *tasks[i], pure=False, key=f"facade-chunk-{i}")
+                    futs[f] = i
+                out = [None] * n
+                done = 0
+                for f in as_completed(list(futs)):
+                    i = futs[f]
+                    try:
+                        out[i] = f.result()
+                    except PcreconError:
+                        raise
+                    except Exception as exc:  # a worker died, pickling failed, ...
+                        raise ClusterError(f"chunk {i} failed on the Dask cluster: {exc}") from exc
+                    done += 1
+                    report(progress, f"{stage} ({done}/{n} chunks)", lo + (hi - lo) * done / n)
+                return out
+            finally:
+                client.close()
+    finally:
+        if cluster is not None:
+            cluster.close()
