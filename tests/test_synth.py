@@ -420,3 +420,23 @@ def test_registration_error_moves_later_stations_only():
     np.testing.assert_array_equal(a.xyz[s == 0], b.xyz[s == 0])
     shift = np.linalg.norm(a.xyz[s == 1] - b.xyz[s == 1], axis=1)
     assert 0.0005 < np.median(shift) < 0.02
+
+
+@pytest.mark.parametrize("seed", [0, 5, 9])
+def test_random_rooms_have_consistent_ground_truth_and_clear_openings(seed):
+    scene = synth.random_room(seed)
+    assert scene.name == f"random{seed}"
+    cloud, gt = synth.scan(scene, seed=seed, step_deg=1.5)
+    assert len(gt.openings) >= 3 and len(gt.closed_doors) == 1
+    assert len(gt.corners) >= 8
+    box_volume = np.prod(gt.boxes_room[:, 1] - gt.boxes_room[:, 0], axis=1).sum()
+    assert gt.interior_volume == pytest.approx(box_volume)  # the boxes never overlap
+    k = _kinds(cloud, gt)
+    wall = cloud.xyz[(k == "wall") & _clean(cloud)]
+    for o in gt.openings:
+        assert not _in_opening(wall, o, gt, inset=0.02, depth=0.1).any()
+    # every true corner is on the interior boundary: in the closed union, in no box's interior
+    assert gt.inside(gt.corners, eps=1e-6).all()
+    assert not gt.inside(gt.corners, eps=-1e-6).any()
+    m = gt.match_corners(gt.corners + 1e-4)
+    assert m["recall"] == 1.0

@@ -25,6 +25,8 @@ through the openings.  The room frame is rotated about Z and translated.
 * ``stairway(seed=0, n_steps=12)``: lower landing, 12 risers of 17.5 cm, upper landing,
   flat ceiling, 2 doors + 1 window, 2 stations.
 * ``georef_room(seed=0)``: 5 x 4 x 2.8 m room at (512345.25, 5403210.75, 40.0).
+* ``random_room(seed)``: random union of 1-3 boxes (own ceiling heights), 3-6 openings +
+  1 closed door, clutter, random rotation/translation; for property tests.
 * ``manhattan_scene(boxes, openings, clutter, stations, *, wall_thickness, rotation,
   translation, seed, ...)``: your own; openings from ``door(axis, coord, u0, width,
   height, floor, closed)`` and ``window(axis, coord, u0, width, sill, height, floor)``
@@ -102,6 +104,8 @@ from pcrecon.synth.scenes import (
     l_hallway,
     manhattan_scene,
     office,
+    random_room,
+    rooms_behind_doors,
     stairway,
     window,
 )
@@ -109,7 +113,7 @@ from pcrecon.synth.scenes import (
 __all__ = [
     "CLEAN", "MIXED_PIXEL", "SPURIOUS", "SCENES", "ClutterSpec", "GroundTruth", "ManhattanSpec",
     "OpeningSpec", "Scene", "SceneObject", "ScannerSettings", "door", "georef_room", "ground_truth",
-    "gt_path", "l_hallway", "manhattan_scene", "office", "read_scan", "scan", "scan_ifc",
+    "gt_path", "l_hallway", "manhattan_scene", "office", "random_room", "read_scan", "rooms_behind_doors", "scan", "scan_ifc",
     "scene_from_meshes", "simulate", "stairway", "window", "write_scan",
 ]
 

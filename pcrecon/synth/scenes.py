@@ -714,4 +714,103 @@ def georef_room(seed: int = 0, *, rotation: float | None = None, translation: Se
     )
 
 
+def _snap(x: float, q: float = 0.05) -> float:
+    return float(np.round(x / q) * q)
+
+
+def random_room(seed: int = 0, *, n_boxes: int | None = None, n_openings: int | None = None,
+                closed_doors: int = 1, clutter: bool = True, exterior: bool = True,
+                rotation: float | None = None, translation: Sequence[float] | None = None) -> Scene:
+    """A random Manhattan interior, for property tests of the reconstruction.
+
+    One base box (3.5-8 x 3-6 m, 2.5-3.2 m high) and ``n_boxes - 1`` boxes (default
+    1-2) attached to its sides, each with its own ceiling height; all floors at 0;
+    coordinates on a 5 cm grid.  ``n_openings`` (default 3-6) doors and windows on
+    walls wide enough for them (>= 30 cm from the wall's ends and from each other),
+    plus ``closed_doors`` closed doors.  One station per box; random rotation and a
+    translation of a few km unless given.  Deterministic by ``seed``.
+    """
+    from pcrecon.synth.groundtruth import _Grid, _rectangles
+
+    rng = np.random.default_rng([seed, 5])
+    n_boxes = int(rng.integers(1, 4)) if n_boxes is None else int(n_boxes)
+    if n_boxes < 1:
+        raise InvalidParameter(f"n_boxes must be >= 1, got {n_boxes}")
+    w, d = _snap(rng.uniform(3.5, 8.0)), _snap(rng.uniform(3.0, 6.0))
+    boxes = [((0.0, 0.0, 0.0), (w, d, _snap(rng.uniform(2.5, 3.2))))]
+    for _ in range(200):
+        if len(boxes) >= n_boxes:
+            break
+        lo, hi = (np.asarray(b) for b in boxes[int(rng.integers(len(boxes)))])
+        ax = int(rng.integers(2))
+        u = 1 - ax
+        side = int(rng.integers(2))
+        size_u = _snap(rng.uniform(1.8, max(1.9, hi[u] - lo[u] + 1.5)))
+        depth = _snap(rng.uniform(1.8, 4.0))
+        u0 = _snap(rng.uniform(lo[u] - size_u + 1.0, hi[u] - 1.0))
+        nlo, nhi = np.zeros(3), np.zeros(3)
+        nlo[u], nhi[u] = u0, u0 + size_u
+        if side == 0:
+            nlo[ax], nhi[ax] = lo[ax] - depth, lo[ax]
+        else:
+            nlo[ax], nhi[ax] = hi[ax], hi[ax] + depth
+        nhi[2] = _snap(rng.uniform(2.4, 3.5))
+        # no overlap with the other boxes (touching is fine)
+        if any(np.all(nlo[:2] < np.asarray(b[1])[:2] - 1e-9) and np.all(nhi[:2] > np.asarray(b[0])[:2] + 1e-9)
+               for b in boxes):
+            continue
+        boxes.append((tuple(nlo), tuple(nhi)))
+    bx = np.asarray(boxes, dtype=np.float64)
+    spec0 = ManhattanSpec(tuple(boxes))
+    g = _Grid(bx)
+    walls = []  # (axis, coord, u0, u1, top) of wall rectangles standing on the floor
+    for a in (0, 1):
+        for i, _sign, mask in g.faces(a):
+            for j0, j1, k0, k1 in _rectangles(mask):
+                if k0 == 0 and g.c[1 - a][j1] - g.c[1 - a][j0] >= 1.6:
+                    walls.append((a, float(g.c[a][i]), float(g.c[1 - a][j0]), float(g.c[1 - a][j1]),
+                                  float(g.c[2][k1])))
+    n_open = int(rng.integers(3, 7)) if n_openings is None else int(n_openings)
+    used: dict[int, list] = {}
+    openings = []
+    want = ["door"] * max(1, n_open // 3) + ["window"] * (n_open - max(1, n_open // 3)) + ["closed"] * closed_doors
+    for kind in want:
+        for _ in range(100):
+            wi = int(rng.integers(len(walls)))
+            a, coord, u0, u1, top = walls[wi]
+            width = _snap(rng.uniform(0.8, 1.0)) if kind != "window" else _snap(rng.uniform(0.8, 1.8))
+            lo_u, hi_u = u0 + 0.3, u1 - 0.3 - width
+            if hi_u < lo_u:
+                continue
+            start = _snap(rng.uniform(lo_u, hi_u))
+            if start < lo_u - 1e-9 or start > hi_u + 1e-9:
+                continue
+            if any(start < b + 0.3 and start + width > a_ - 0.3 for a_, b in used.get(wi, [])):
+                continue
+            if kind == "window":
+                sill = _snap(rng.uniform(0.8, 1.0))
+                height = _snap(min(top - sill - 0.25, rng.uniform(1.0, 1.5)))
+                if height < 0.6:
+                    continue
+                op = window(a, coord, start, width, sill, height, name=f"window {len(openings)}")
+            else:
+                height = _snap(min(top - 0.3, rng.uniform(2.0, 2.1)))
+                op = door(a, coord, start, width, height, closed=kind == "closed",
+                          name=f"{'closed door' if kind == 'closed' else 'door'} {len(openings)}")
+            spec0.inward_sign(op)
+            used.setdefault(wi, []).append((start, start + width))
+            openings.append(op)
+            break
+    stations = np.array([[0.5 * (b[0][0] + b[1][0]), 0.5 * (b[0][1] + b[1][1]), 1.5] for b in boxes])
+    cl = random_clutter(boxes, openings, stations, np.random.default_rng([seed, 6]), desks=2, cabinets=2,
+                        partitions=1) if clutter else ()
+    if rotation is None:
+        rotation = float(rng.uniform(0, 2 * np.pi))
+    if translation is None:
+        translation = (_snap(rng.uniform(-3000, 3000), 0.01), _snap(rng.uniform(-3000, 3000), 0.01),
+                       _snap(rng.uniform(-5, 50), 0.01))
+    return manhattan_scene(boxes, openings, cl, stations, rotation=rotation, translation=translation,
+                           seed=seed, name=f"random{seed}", exterior=exterior, default_step_deg=0.3)
+
+
 SCENES = {"office": office, "hallway": l_hallway, "stairway": stairway, "georef": georef_room}
