@@ -440,3 +440,14 @@ def test_random_rooms_have_consistent_ground_truth_and_clear_openings(seed):
     assert not gt.inside(gt.corners, eps=-1e-6).any()
     m = gt.match_corners(gt.corners + 1e-4)
     assert m["recall"] == 1.0
+
+
+def test_surface_points_cover_the_interior_boundary_evenly():
+    from pcrecon.synth.scene import manifold_boxes
+
+    gt = synth.ground_truth(synth.office())
+    s = 0.05
+    pts = gt.surface_points(spacing=s)
+    assert gt.inside(pts, eps=1e-6).all() and not gt.inside(pts, eps=-1e-6).any()
+    area = manifold_boxes([(lo, hi) for lo, hi in gt.boxes_room]).surface_area()
+    assert len(pts) * s * s == pytest.approx(area, rel=0.03)
