@@ -451,3 +451,13 @@ def test_surface_points_cover_the_interior_boundary_evenly():
     assert gt.inside(pts, eps=1e-6).all() and not gt.inside(pts, eps=-1e-6).any()
     area = manifold_boxes([(lo, hi) for lo, hi in gt.boxes_room]).surface_area()
     assert len(pts) * s * s == pytest.approx(area, rel=0.03)
+
+
+def test_ifc_model_without_spaces_is_scanned_from_around_it_with_a_ground(shared_data):
+    cloud, info = synth.scan_ifc(shared_data / "ifc" / "IFC-staal.ifc", step_deg=1.5, ground=True)
+    assert len(info.stations) == 4
+    cls = info.classes()[cloud.attributes["object_id"]]
+    assert info.elements[-1]["ifc_class"] == "ground"
+    assert (cls == "IfcBeam").sum() > 50 and (cls == "IfcColumn").sum() > 20
+    g = cloud.xyz[(cls == "ground") & _clean(cloud)]
+    assert np.quantile(np.abs(g[:, 2] - np.median(g[:, 2])), 0.99) < 0.02  # flat, mm noise

@@ -10,7 +10,8 @@ plus the cloud offset (whole metres, non-zero only for map-scale coordinates).
 
 Per point, ``object_id`` indexes :attr:`IfcScanInfo.elements` (GlobalId, IFC
 class, name).  Without stations, one station stands 1.5 m above the floor of
-every ``IfcSpace`` (at the centre of its bounding box) that is not inside an element.
+every ``IfcSpace`` (at the centre of its bounding box); a model without spaces
+(a steel structure, say) is scanned from four stations around it.
 """
 
 from __future__ import annotations
@@ -158,8 +159,11 @@ def _rgb(cls: str) -> tuple:
 
 
 def ifc_scene(path: str | os.PathLike, stations: np.ndarray | None = None,
-              classes: Sequence[str] | None = None, station_height: float = 1.5):
+              classes: Sequence[str] | None = None, station_height: float = 1.5, ground: bool = False):
     """Scene of an IFC model: one object per element, kind = IFC class.
+
+    ``ground=True`` appends a 200 m ground plane (kind "ground") 2 cm below the model's
+    lowest point, as the last object.
 
     Returns ``(scene, tessellation)``; the scene frame is the IFC world frame shifted by
     ``scene.translation`` (the whole-metre centre of the model), ``stations`` are world
@@ -172,15 +176,45 @@ def ifc_scene(path: str | os.PathLike, stations: np.ndarray | None = None,
     centre = np.floor(0.5 * (allv.min(axis=0) + allv.max(axis=0)))
     objs = [SceneObject(f"{c}:{g}", c, v - centre, t, _rgb(c), 0.6)
             for g, c, (v, t) in zip(tess.guids, tess.classes, tess.meshes)]
-    if stations is None:
+    if ground:
+        from pcrecon.synth.scene import quad_mesh
+
+        z = allv[:, 2].min() - 0.02 - centre[2]
+        e = 100.0
+        v, t = quad_mesh(np.array([[-e, -e, z], [e, -e, z], [e, e, z], [-e, e, z]]))
+        objs.append(SceneObject("ground", "ground", v, t, _rgb("IfcSite"), 0.35))
+    if isinstance(stations, str):
+        if stations == "spaces":
+            stations = default_ifc_stations(tess, station_height)
+            if len(stations) == 0:
+                raise InvalidParameter(f"{path}: the model has no IfcSpace to stand in; use stations='around' "
+                                       "or pass stations=[[x, y, z], ...]")
+        elif stations == "around":
+            stations = stations_around(allv, station_height)
+        else:
+            raise InvalidParameter(f"stations must be 'spaces', 'around' or an (k, 3) array, got {stations!r}")
+    elif stations is None:
         stations = default_ifc_stations(tess, station_height)
         if len(stations) == 0:
-            raise InvalidParameter(
-                f"{path}: the model has no IfcSpace to place default stations in; pass stations=[[x, y, z], ...]"
-            )
+            stations = stations_around(allv, station_height)
     stations = np.asarray(stations, dtype=np.float64).reshape(-1, 3)
+    if len(stations) == 0 or not np.isfinite(stations).all():
+        raise InvalidParameter(f"{path}: need at least one finite scanner station, got {stations.tolist()}")
     scene = Scene(tuple(objs), stations - centre, 0.0, centre, Path(path).stem, None, 0.5)
     return scene, tess
+
+
+def stations_around(vertices: np.ndarray, height: float = 1.5) -> np.ndarray:
+    """Four stations outside the model's bounding box (one facing each side), ``height`` above its bottom.
+
+    They stand ``max(5 m, 30 % of the plan diagonal)`` away from the box: a survey of
+    the outside of a building or of a steel structure.
+    """
+    lo, hi = vertices.min(axis=0), vertices.max(axis=0)
+    c = 0.5 * (lo + hi)
+    gap = max(5.0, 0.3 * float(np.linalg.norm(hi[:2] - lo[:2])))
+    z = lo[2] + height
+    return np.array([[lo[0] - gap, c[1], z], [hi[0] + gap, c[1], z], [c[0], lo[1] - gap, z], [c[0], hi[1] + gap, z]])
 
 
 def default_ifc_stations(tess: _Tessellation, height: float = 1.5) -> np.ndarray:
@@ -198,20 +232,25 @@ def default_ifc_stations(tess: _Tessellation, height: float = 1.5) -> np.ndarray
 
 
 def scan_ifc(ifc_path: str | os.PathLike, stations: np.ndarray | None = None, *, step_deg: float = 0.5,
-             settings=None, seed: int = 0, classes: Sequence[str] | None = None,
+             settings=None, seed: int = 0, classes: Sequence[str] | None = None, ground: bool = False,
              progress=None) -> tuple[PointCloud, IfcScanInfo]:
     """Simulate a terrestrial scan of an IFC model.
 
     Parameters
     ----------
     ifc_path : path of an IFC file (read in place, never modified)
-    stations : (k, 3) float64, metres, IFC world coordinates, optional
-        Default: one per IfcSpace (1.5 m above its floor, centre of its bounding box).
+    stations : (k, 3) float64 (metres, IFC world coordinates), "spaces", "around" or None
+        "spaces": one per IfcSpace (1.5 m above its floor, centre of its bounding box);
+        "around": four outside the model (:func:`stations_around`); None: "spaces" when the
+        model has spaces, else "around".
     step_deg : float, degrees
         Angular step (ignored when ``settings.step_deg`` is set).
     settings : pcrecon.synth.ScannerSettings, optional
     seed : int
     classes : IFC class names to scan (subclasses included); default every physical element.
+    ground : bool
+        Add a ground plane under the model; its points get the last element index, whose
+        table entry has ``ifc_class == "ground"`` and an empty GlobalId.
 
     Returns
     -------
@@ -225,11 +264,13 @@ def scan_ifc(ifc_path: str | os.PathLike, stations: np.ndarray | None = None, *,
     settings = settings or ScannerSettings()
     if settings.step_deg is None:
         settings = replace(settings, step_deg=step_deg)
-    scene, tess = ifc_scene(ifc_path, stations, classes)
+    scene, tess = ifc_scene(ifc_path, stations, classes, ground=ground)
     cloud = simulate(scene, settings=settings, seed=seed, progress=progress)
     cloud = PointCloud(cloud.xyz, cloud.offset, cloud.attributes, source=f"synth:ifc:{Path(ifc_path).name}")
     elements = tuple({"index": i, "guid": g, "ifc_class": c, "name": n}
                      for i, (g, c, n) in enumerate(zip(tess.guids, tess.classes, tess.names)))
+    if ground:
+        elements += ({"index": len(elements), "guid": "", "ifc_class": "ground", "name": "synthetic ground"},)
     info = IfcScanInfo(elements, scene.to_local(scene.stations), scene.offset, str(ifc_path), tess.schema,
                        dict(settings.to_dict(), seed=int(seed), points=len(cloud)))
     return cloud, info
