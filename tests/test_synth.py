@@ -461,3 +461,19 @@ def test_ifc_model_without_spaces_is_scanned_from_around_it_with_a_ground(shared
     assert (cls == "IfcBeam").sum() > 50 and (cls == "IfcColumn").sum() > 20
     g = cloud.xyz[(cls == "ground") & _clean(cloud)]
     assert np.quantile(np.abs(g[:, 2] - np.median(g[:, 2])), 0.99) < 0.02  # flat, mm noise
+
+
+def test_opening_matching_ignores_corner_order_and_flags_wrong_kinds():
+    from pcrecon.model import Opening
+
+    gt = synth.ground_truth(synth.office())
+    shuffled = [Opening(o.kind, o.wall_id, np.asarray(o.corners)[[2, 3, 0, 1]] + 0.01) for o in gt.openings]
+    m = gt.match_openings(shuffled, tol=0.05)
+    assert m["recall"] == 1 and m["precision"] == 1
+    assert m["max_corner_error"] == pytest.approx(0.01 * np.sqrt(3))
+    wrong = [Opening("door" if o.kind == "window" else "window", o.wall_id, o.corners) for o in gt.openings]
+    m = gt.match_openings(wrong)
+    assert m["recall"] == 0 and m["kind_errors"] == len(gt.openings)
+    # a closed door reported as an opening is a false positive
+    m = gt.match_openings(list(gt.openings) + list(gt.closed_doors))
+    assert m["recall"] == 1 and m["precision"] < 1

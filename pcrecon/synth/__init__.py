@@ -67,7 +67,9 @@ inside); ``opening_info`` (name, width, height, sill above its floor, ...);
 ``rotation``, ``translation``, ``offset``, ``interior_volume``, ``stations``,
 ``objects`` (id, name, kind table), ``scan`` (settings).  Helpers:
 ``to_room / to_local / inside(xyz)``, ``match_corners(found, tol)`` (recall,
-precision, rmse), ``nearest_corner_distances``, ``match_openings(found, tol)``,
+precision, rmse), ``nearest_corner_distances``, ``match_openings(found, tol)``
+(order-free corner distance, kind errors, closed doors reported as openings count
+as false positives),
 ``surface_points(spacing)`` (for completeness/correctness), ``to_json(path)`` /
 ``GroundTruth.from_json(text_or_path)`` (versioned JSON).
 
@@ -79,9 +81,12 @@ Scan + write
 
 IFC (``pcrecon.synth.ifcscan``)
 -------------------------------
-``scan_ifc(ifc_path, stations=None, step_deg=0.5, seed=0) -> (PointCloud, IfcScanInfo)``
-tessellates an IFC model in world coordinates (ifcopenshell.geom) and scans it;
-``object_id`` indexes ``info.elements`` (GlobalId, IFC class, name).
+``scan_ifc(ifc_path, stations=None, step_deg=0.5, seed=0, classes=None, ground=False)
+-> (PointCloud, IfcScanInfo)`` tessellates an IFC model in world coordinates
+(ifcopenshell.geom, ``use-world-coords``; cached per process) and scans it;
+``object_id`` indexes ``info.elements`` (GlobalId, IFC class, name), ``info.classes()``.
+Stations: an (k, 3) array in IFC world coordinates, ``"spaces"`` (one per IfcSpace,
+1.5 m above its floor), ``"around"`` (four outside), or None (spaces, else around).
 
 Samples: ``python -m pcrecon.synth.samples samples`` (see samples/README.md).
 """

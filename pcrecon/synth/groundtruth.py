@@ -296,34 +296,44 @@ class GroundTruth:
     def match_openings(self, found, tol: float = 0.10) -> dict:
         """Match found openings (objects with ``kind`` and ``corners`` (4, 3)) to the true ones.
 
-        A found opening matches a true one of the same kind when the mean distance of
-        their corresponding corners is within ``tol``.  Returns ``precision``, ``recall``,
-        ``pairs`` [(true index, found index, max corner distance)], ``kind_errors``.
+        The distance between two openings is the larger of the two directed Hausdorff
+        distances between their corner sets (so corner order does not matter).  True
+        openings are matched greedily, closest pairs first, within ``tol``; a matched pair
+        of different kinds counts as a ``kind_error`` and not as a match.
+
+        Returns
+        -------
+        dict
+            ``recall``, ``precision`` (of same-kind matches), ``pairs`` [(true index, found
+            index, corner distance)], ``kind_errors``, ``max_corner_error`` over the pairs.
         """
         true = list(self.openings)
-        used, pairs, kind_err = set(), [], 0
+        found = list(found)
+        cand = []
         for ti, t in enumerate(true):
-            tc = np.asarray(t.corners)
-            best, bj = np.inf, None
+            tc = np.asarray(t.corners, float)
             for fj, f in enumerate(found):
-                if fj in used:
-                    continue
-                fc = np.asarray(f.corners)
-                d = np.linalg.norm(fc - tc, axis=1)
-                if d.mean() < best:
-                    best, bj = d.mean(), fj
-            if bj is not None and best <= tol:
-                used.add(bj)
-                f = found[bj]
-                if f.kind != t.kind:
-                    kind_err += 1
-                else:
-                    pairs.append((ti, bj, float(np.linalg.norm(np.asarray(f.corners) - tc, axis=1).max())))
+                fc = np.asarray(f.corners, float).reshape(-1, 3)
+                d = np.linalg.norm(tc[:, None, :] - fc[None, :, :], axis=2)
+                h = max(d.min(axis=1).max(), d.min(axis=0).max())
+                if h <= tol:
+                    cand.append((h, ti, fj))
+        used_t, used_f, pairs, kind_err = set(), set(), [], 0
+        for h, ti, fj in sorted(cand):
+            if ti in used_t or fj in used_f:
+                continue
+            used_t.add(ti)
+            used_f.add(fj)
+            if found[fj].kind != true[ti].kind:
+                kind_err += 1
+            else:
+                pairs.append((ti, fj, float(h)))
         return {
             "recall": len(pairs) / len(true) if true else 1.0,
-            "precision": len(pairs) / len(found) if len(found) else (1.0 if not true else 0.0),
+            "precision": len(pairs) / len(found) if found else (1.0 if not true else 0.0),
             "pairs": pairs,
             "kind_errors": kind_err,
+            "max_corner_error": max((p[2] for p in pairs), default=float("nan")),
         }
 
     def surface_points(self, spacing: float = 0.05) -> np.ndarray:
