@@ -1,0 +1,779 @@
+"""IFC export of a reconstructed interior: walls, slabs, spaces, doors and windows.
+
+:func:`write_ifc` turns a :class:`~pcrecon.model.BuildingModel` into an IFC4 (default)
+or IFC2X3 file with ``ifcopenshell.api``.  The geometry is the model's: the interior
+solid becomes the IfcSpace body, every floor-to-ceiling wall face gets an IfcWall of
+``wall_thickness`` standing *outside* it (the room keeps its scanned size), each
+opening becomes an IfcOpeningElement that voids its wall and is filled by an IfcDoor
+or IfcWindow.  The only decisions the exporter takes itself (wall thickness, corner
+joins, which faces are steps of a stair) are made in :mod:`pcrecon.export.ifc_layout`.
+
+Conventions (checked against Bonsai's ``project0-openings.ifc`` and ArchiCAD's
+``AC20-FZK-Haus.ifc``):
+
+* IfcProject > IfcSite > IfcBuilding > IfcBuildingStorey (IfcRelAggregates); walls,
+  slabs, coverings, stairs, doors and windows contained in their storey; the IfcSpace
+  aggregated under the storey; opening placements relative to their wall, door and
+  window placements relative to their opening; IfcRelConnectsPathElements ATEND /
+  ATSTART between joined walls; IfcMaterialLayerSetUsage AXIS2 POSITIVE offset 0 (the
+  wall axis is the room face, the layer grows away from the room).
+* Geometry stays near the origin: coordinates are the model's local metres; the global
+  offset (and the CRS) go into IfcMapConversion (IFC4) or ePSet_MapConversion /
+  ePSet_ProjectedCRS on the IfcProject (IFC2X3, the convention ifcopenshell and Bonsai
+  read).  A model whose local coordinates are themselves far from the origin (> 1 km)
+  is shifted by a whole number of metres, and the shift goes into the map conversion.
+* Deterministic: GlobalIds are uuid5 of a digest of the input and the export options
+  plus the entity's rank, the time stamp is a parameter (default ``SOURCE_DATE_EPOCH``
+  or 2000-01-01), so the same input gives the same bytes.
+"""
+
+from __future__ import annotations
+
+import datetime as _dt
+import hashlib
+import os
+import uuid
+from pathlib import Path
+
+import numpy as np
+
+from pcrecon.errors import IfcError, InvalidParameter
+from pcrecon.export.atomic import atomic_path
+from pcrecon.export.ifc_layout import Layout, WallPlan, level_area, plan_layout, polygon_area
+
+SCHEMAS = ("IFC4", "IFC2X3")
+_NAMESPACE = uuid.UUID("6f1c7f4e-2b55-5d0c-9a57-70637265636f")  # fixed: pcrecon's GUID namespace
+_DEFAULT_EPOCH = 946684800  # 2000-01-01T00:00:00Z
+_FAR = 1000.0  # metres: local coordinates beyond this are shifted towards the origin
+
+
+def write_ifc(
+    path,
+    model,
+    schema: str = "IFC4",
+    wall_thickness: float = 0.2,
+    *,
+    author: str = "pcrecon",
+    organization: str = "pcrecon",
+    project_name: str = "pcrecon as-built survey",
+    site_name: str = "Site",
+    building_name: str = "Building",
+    space_name: str = "Room",
+    slab_thickness: float = 0.2,
+    ceiling_thickness: float = 0.05,
+    opening_margin: float = 0.05,
+    timestamp=None,
+    max_riser: float = 0.25,
+    tread_max_area: float = 1.5,
+    storey_min_height: float = 2.2,
+) -> Path:
+    """Write ``model`` as an IFC file, atomically.
+
+    Parameters
+    ----------
+    path : str or PathLike
+        Output ``.ifc`` file (replaced only once the new one is complete).
+    model : BuildingModel
+        The reconstruction (local metres, ``model.offset`` the global offset).
+    schema : {"IFC4", "IFC2X3"}
+        IFC2X3 writes IfcWallStandardCase, an owner history on every object,
+        ``BaseQuantities`` and ePSet_MapConversion for older tools.
+    wall_thickness : float, metres
+        Thickness of every wall, placed outside its interior face.
+    author, organization : str
+        Written to the header and to the owner history.
+    slab_thickness, ceiling_thickness : float, metres
+        Floor slabs below each floor level, ceiling coverings above each ceiling level.
+    opening_margin : float, metres
+        How far each opening element reaches beyond both wall faces (and beyond the
+        wall's outline where the opening touches it), so that it cuts cleanly.
+    timestamp : datetime, float (epoch seconds) or None
+        Creation time written to the header and owner history.  None: the
+        ``SOURCE_DATE_EPOCH`` environment variable, else 2000-01-01T00:00:00Z, so
+        that the same input always gives the same file.
+    max_riser, tread_max_area, storey_min_height
+        See :func:`pcrecon.export.ifc_layout.plan_layout`.
+
+    Returns
+    -------
+    Path
+        ``path``.
+
+    Raises
+    ------
+    InvalidParameter
+        Unknown schema or a thickness out of range.
+    IfcError
+        The model cannot be exported (degenerate faces, an opening on a missing wall
+        or outside its wall).
+    """
+    path = Path(path)
+    if path.suffix.lower() != ".ifc":
+        raise InvalidParameter(f"IFC output must end in .ifc, got '{path.name}'; e.g. model.ifc")
+    f = build_ifc(
+        model, schema=schema, wall_thickness=wall_thickness, author=author, organization=organization,
+        project_name=project_name, site_name=site_name, building_name=building_name, space_name=space_name,
+        slab_thickness=slab_thickness, ceiling_thickness=ceiling_thickness, opening_margin=opening_margin,
+        timestamp=timestamp, max_riser=max_riser, tread_max_area=tread_max_area,
+        storey_min_height=storey_min_height, file_name=path.name,
+    )
+    with atomic_path(path) as tmp:
+        f.write(str(tmp))
+    return path
+
+
+def model_digest(model, extra: str = "") -> str:
+    """SHA-256 hex digest of everything in ``model`` the IFC depends on (plus ``extra``)."""
+    h = hashlib.sha256()
+
+    def arr(a):
+        a = np.ascontiguousarray(np.asarray(a, dtype=np.float64))
+        h.update(str(a.shape).encode())
+        h.update(a.tobytes())
+
+    arr(model.solid.vertices)
+    h.update(np.ascontiguousarray(np.asarray(model.solid.faces, dtype=np.int64)).tobytes())
+    for w in model.wall_faces:
+        h.update(f"w{w.id}".encode())
+        arr(w.corners)
+        arr(w.normal)
+    for o in model.openings:
+        h.update(f"o{o.kind}{o.wall_id}".encode())
+        arr(o.corners)
+    for lv in model.levels:
+        h.update(f"l{lv.kind}{float(lv.elevation)!r}".encode())
+        for p in lv.polygons:
+            arr(p)
+    arr(model.offset)
+    h.update(str(model.crs).encode())
+    h.update(extra.encode())
+    return h.hexdigest()
+
+
+def _timestamp(value) -> int:
+    if value is None:
+        env = os.environ.get("SOURCE_DATE_EPOCH")
+        return int(env) if env and env.strip().isdigit() else _DEFAULT_EPOCH
+    if isinstance(value, _dt.datetime):
+        if value.tzinfo is None:
+            value = value.replace(tzinfo=_dt.timezone.utc)
+        return int(value.timestamp())
+    try:
+        return int(float(value))
+    except (TypeError, ValueError):
+        raise InvalidParameter(f"timestamp must be a datetime or epoch seconds, got {value!r}") from None
+
+
+def _crs_fields(crs) -> tuple[str, str | None]:
+    """IfcProjectedCRS Name/Description from the cloud's CRS string (EPSG code or WKT)."""
+    if crs is None:
+        return "unknown", "the scan carried no coordinate reference system; offsets are the scan's own"
+    s = str(crs).strip()
+    if len(s) <= 64 and "[" not in s:
+        return s, None
+    # WKT: the first quoted string is the CRS name; keep the whole WKT as description
+    name = s.split('"')[1] if s.count('"') >= 2 else s[:64]
+    return name[:255], s
+
+
+class _Writer:
+    """Builds one IFC file; methods are the steps, state is the file and its contexts."""
+
+    def __init__(self, model, layout: Layout, schema: str, opts: dict):
+        import ifcopenshell
+        import ifcopenshell.api
+        import ifcopenshell.api.aggregate
+        import ifcopenshell.api.context
+        import ifcopenshell.api.feature
+        import ifcopenshell.api.geometry
+        import ifcopenshell.api.georeference
+        import ifcopenshell.api.material
+        import ifcopenshell.api.owner
+        import ifcopenshell.api.pset
+        import ifcopenshell.api.root
+        import ifcopenshell.api.spatial
+        import ifcopenshell.api.type
+        import ifcopenshell.api.unit
+
+        self.api = ifcopenshell.api
+        self.model = model
+        self.layout = layout
+        self.schema = schema
+        self.o = opts
+        self.f = ifcopenshell.file(schema=schema)
+        self.v2x3 = schema == "IFC2X3"
+        self._dirs: dict = {}
+        # geometry near the origin: shift far-away local coordinates by whole metres
+        pts = [np.asarray(model.solid.vertices, float).reshape(-1, 3)]
+        pts += [np.asarray(w.corners, float) for w in model.wall_faces]
+        allp = np.concatenate(pts) if pts else np.zeros((1, 3))
+        allp = allp if len(allp) else np.zeros((1, 3))
+        centre = 0.5 * (allp.min(0) + allp.max(0))
+        self.shift = np.where(np.abs(allp).max(0) > _FAR, np.round(centre), 0.0)
+
+    # ---- small geometry helpers ---------------------------------------------------------
+    @staticmethod
+    def _c(v) -> tuple:
+        return tuple(float(round(float(x), 9)) + 0.0 for x in v)
+
+    def pt(self, v):
+        return self.f.createIfcCartesianPoint(self._c(v))
+
+    def dir(self, v):
+        key = self._c(v)
+        if key not in self._dirs:
+            self._dirs[key] = self.f.createIfcDirection(key)
+        return self._dirs[key]
+
+    def axis3(self, loc=(0.0, 0.0, 0.0), z=(0.0, 0.0, 1.0), x=(1.0, 0.0, 0.0)):
+        return self.f.createIfcAxis2Placement3D(self.pt(loc), self.dir(z), self.dir(x))
+
+    def place(self, product, rel_to, loc=(0.0, 0.0, 0.0), z=(0.0, 0.0, 1.0), x=(1.0, 0.0, 0.0)):
+        pl = self.f.createIfcLocalPlacement(rel_to, self.axis3(loc, z, x))
+        product.ObjectPlacement = pl
+        return pl
+
+    def polyline(self, pts2d):
+        pts = [self.f.createIfcCartesianPoint(self._c(p)) for p in pts2d]
+        return self.f.createIfcPolyline(pts + [pts[0]])
+
+    def profile(self, outer, holes=()):
+        if holes:
+            return self.f.createIfcArbitraryProfileDefWithVoids(
+                "AREA", None, self.polyline(outer), [self.polyline(h) for h in holes])
+        return self.f.createIfcArbitraryClosedProfileDef("AREA", None, self.polyline(outer))
+
+    def rect(self, x0, y0, w, h):
+        pos = self.f.createIfcAxis2Placement2D(self.f.createIfcCartesianPoint(self._c((x0 + w / 2, y0 + h / 2))),
+                                               None)
+        return self.f.createIfcRectangleProfileDef("AREA", None, pos, float(w), float(h))
+
+    def extrude(self, profile, depth, position=None, direction=(0.0, 0.0, 1.0)):
+        return self.f.createIfcExtrudedAreaSolid(profile, position or self.axis3(), self.dir(direction),
+                                                 float(depth))
+
+    def shape(self, reps):
+        return self.f.createIfcProductDefinitionShape(None, None, reps)
+
+    def body(self, items, kind="SweptSolid"):
+        return self.f.createIfcShapeRepresentation(self.body_ctx, "Body", kind, list(items))
+
+    def qto(self, product, name4, props):
+        name = "BaseQuantities" if self.v2x3 else name4
+        q = self.api.pset.add_qto(self.f, product=product, name=name)
+        self.api.pset.edit_qto(self.f, qto=q, properties={k: float(v) for k, v in props.items()})
+        if self.v2x3:
+            q.MethodOfMeasurement = "BaseQuantities"
+        return q
+
+    def pset(self, product, name, props):
+        p = self.api.pset.add_pset(self.f, product=product, name=name)
+        self.api.pset.edit_pset(self.f, pset=p, properties=props)
+        return p
+
+    def entity(self, ifc_class, name=None, predefined=None):
+        e = self.api.root.create_entity(self.f, ifc_class=ifc_class, name=name)
+        if predefined is not None and hasattr(e, "PredefinedType"):
+            e.PredefinedType = predefined
+        return e
+
+    # ---- steps ------------------------------------------------------------------------------
+    def header_and_owner(self):
+        import ifcopenshell
+
+        import pcrecon
+
+        o, f = self.o, self.f
+        stamp = _dt.datetime.fromtimestamp(o["epoch"], tz=_dt.timezone.utc).strftime("%Y-%m-%dT%H:%M:%S")
+        view = "CoordinationView_V2.0" if self.v2x3 else "DesignTransferView"
+        f.header.file_description.description = (f"ViewDefinition [{view}]",)
+        f.header.file_name.name = o["file_name"]
+        f.header.file_name.time_stamp = stamp
+        f.header.file_name.author = (o["author"],)
+        f.header.file_name.organization = (o["organization"],)
+        f.header.file_name.preprocessor_version = f"IfcOpenShell {ifcopenshell.version}"
+        f.header.file_name.originating_system = f"pcrecon {pcrecon.__version__}"
+        f.header.file_name.authorization = o["author"]
+        api = self.api
+        person = api.owner.add_person(f, identification=o["author"], family_name=o["author"], given_name=None)
+        org = api.owner.add_organisation(f, identification=o["organization"], name=o["organization"])
+        user = api.owner.add_person_and_organisation(f, person=person, organisation=org)
+        dev = api.owner.add_organisation(f, identification="pcrecon", name="pcrecon")
+        app = api.owner.add_application(f, application_developer=dev, version=pcrecon.__version__,
+                                        application_full_name="pcrecon Scan-to-BIM", application_identifier="pcrecon")
+        self.history = f.create_entity(
+            "IfcOwnerHistory", OwningUser=user, OwningApplication=app, State="READWRITE",
+            ChangeAction="NOCHANGE", LastModifiedDate=o["epoch"], LastModifyingUser=user,
+            LastModifyingApplication=app, CreationDate=o["epoch"])
+
+    def project(self):
+        api, f = self.api, self.f
+        self.proj = api.root.create_entity(f, ifc_class="IfcProject", name=self.o["project_name"])
+        self.proj.LongName = "As-built model reconstructed from a laser scan"
+        self.proj.Phase = "as-built"
+        units = [api.unit.add_si_unit(f, unit_type=u) for u in ("LENGTHUNIT", "AREAUNIT", "VOLUMEUNIT",
+                                                                 "PLANEANGLEUNIT")]
+        api.unit.assign_unit(f, units=units)
+        self.length_unit = units[0]
+        model_ctx = api.context.add_context(f, context_type="Model")
+        self.body_ctx = api.context.add_context(f, context_type="Model", context_identifier="Body",
+                                                target_view="MODEL_VIEW", parent=model_ctx)
+        self.axis_ctx = api.context.add_context(f, context_type="Model", context_identifier="Axis",
+                                                target_view="GRAPH_VIEW", parent=model_ctx)
+        self.model_ctx = model_ctx
+
+    def spatial(self):
+        api, f, m = self.api, self.f, self.model
+        off = np.asarray(m.offset, float) + self.shift
+        self.site = api.root.create_entity(f, ifc_class="IfcSite", name=self.o["site_name"])
+        self.site.RefElevation = float(off[2])
+        self.building = api.root.create_entity(f, ifc_class="IfcBuilding", name=self.o["building_name"])
+        self.building.ElevationOfRefHeight = float(off[2])
+        api.aggregate.assign_object(f, products=[self.site], relating_object=self.proj)
+        api.aggregate.assign_object(f, products=[self.building], relating_object=self.site)
+        self.place(self.site, None)
+        self.place(self.building, self.site.ObjectPlacement)
+        self.storeys = []
+        for s in self.layout.storeys:
+            st = api.root.create_entity(f, ifc_class="IfcBuildingStorey", name=s.name)
+            z = s.elevation - self.shift[2]
+            st.Elevation = float(round(z, 9))
+            if not self.v2x3:
+                st.LongName = f"floor at {z:+.3f} m"
+            api.aggregate.assign_object(f, products=[st], relating_object=self.building)
+            self.place(st, self.building.ObjectPlacement, (0.0, 0.0, z))
+            self.storeys.append(st)
+
+    def georeference(self):
+        m = self.model
+        off = np.asarray(m.offset, float) + self.shift
+        if not np.any(off != 0) and m.crs is None:
+            return
+        api, f = self.api, self.f
+        name, desc = _crs_fields(m.crs)
+        if self.v2x3:
+            api.georeference.add_georeferencing(f, name=name)
+            crs = {"Name": name}
+            if desc:
+                crs["Description"] = desc
+            api.georeference.edit_georeferencing(f, projected_crs=crs)
+            conv = {"Eastings": f.createIfcLengthMeasure(float(off[0])),
+                    "Northings": f.createIfcLengthMeasure(float(off[1])),
+                    "OrthogonalHeight": f.createIfcLengthMeasure(float(off[2])),
+                    "XAxisAbscissa": f.createIfcReal(1.0), "XAxisOrdinate": f.createIfcReal(0.0),
+                    "Scale": f.createIfcReal(1.0)}
+            import ifcopenshell.util.element as iue
+
+            pset = f.by_id(iue.get_pset(self.proj, "ePSet_MapConversion")["id"])
+            api.pset.edit_pset(f, pset=pset, properties=conv)
+            return
+        api.georeference.add_georeferencing(f, ifc_class="IfcMapConversion", name=name)
+        api.georeference.edit_georeferencing(
+            f, projected_crs={"Name": name, "Description": desc, "MapUnit": self.length_unit},
+            coordinate_operation={"Eastings": float(off[0]), "Northings": float(off[1]),
+                                  "OrthogonalHeight": float(off[2]), "XAxisAbscissa": 1.0,
+                                  "XAxisOrdinate": 0.0, "Scale": 1.0})
+
+    def local(self, p) -> np.ndarray:
+        return np.asarray(p, float) - self.shift
+
+    def storey_rel(self, p, k) -> np.ndarray:
+        """Local-frame point(s) -> coordinates relative to storey k's placement."""
+        return self.local(p) - np.array([0.0, 0.0, self.layout.storeys[k].elevation - self.shift[2]])
+
+    def space(self):
+        api, f, m = self.api, self.f, self.model
+        verts = np.asarray(m.solid.vertices, float)
+        faces = np.asarray(m.solid.faces, np.int64)
+        sp = api.root.create_entity(f, ifc_class="IfcSpace", name=self.o["space_name"])
+        sp.LongName = "Scanned interior"
+        if self.v2x3:
+            sp.InteriorOrExteriorSpace = "INTERNAL"
+        else:
+            sp.PredefinedType = "INTERNAL"
+        sp.CompositionType = "ELEMENT"
+        api.aggregate.assign_object(f, products=[sp], relating_object=self.storeys[0])
+        self.place(sp, self.storeys[0].ObjectPlacement)
+        self.space_entity = sp
+        if len(verts) and len(faces):
+            rel = self.storey_rel(verts, 0)
+            rep = api.geometry.add_mesh_representation(
+                f, context=self.body_ctx, vertices=[[self._c(v) for v in rel]],
+                faces=[[[int(i) for i in tri] for tri in faces]])
+            sp.Representation = self.shape([rep])
+        floor_area = sum(level_area(lv) for lv in m.levels if lv.kind == "floor")
+        height = float(np.ptp(verts[:, 2])) if len(verts) else 0.0
+        vol = float(m.solid.volume) if len(faces) else 0.0
+        self.qto(sp, "Qto_SpaceBaseQuantities", {"Height": height, "NetFloorArea": floor_area,
+                                                  "GrossFloorArea": floor_area, "NetVolume": vol,
+                                                  "GrossVolume": vol})
+        self.pset(sp, "Pset_SpaceCommon", {"Reference": "scanned", "IsExternal": False})
+
+    def walls(self):
+        api, f, t = self.api, self.f, None
+        cls = "IfcWallStandardCase" if self.v2x3 else "IfcWall"
+        th = self.layout.walls[0].thickness if self.layout.walls else 0.0
+        wtype = api.root.create_entity(f, ifc_class="IfcWallType", name=f"As-built wall {th * 1000:.0f} mm")
+        wtype.PredefinedType = "STANDARD" if self.v2x3 else "SOLIDWALL"
+        mat = api.material.add_material(f, name="As-built (material not surveyed)",
+                                        category=None if self.v2x3 else "unknown")
+        lset = api.material.add_material_set(f, name=wtype.Name, set_type="IfcMaterialLayerSet")
+        layer = api.material.add_layer(f, layer_set=lset, material=mat, name="Core")
+        api.material.edit_layer(f, layer=layer, attributes={"LayerThickness": float(th)})
+        api.material.assign_material(f, products=[wtype], type="IfcMaterialLayerSet", material=lset)
+        self.wall_entities: dict[int, object] = {}
+        self.wall_plans: dict[int, WallPlan] = {}
+        by_storey: dict[int, list] = {}
+        for wp in self.layout.walls:
+            k = self.layout.storey_of(wp.origin[2])
+            w = api.root.create_entity(f, ifc_class=cls, name=f"Wall {wp.face_id}")
+            w.Description = f"behind interior face {wp.face_id}"
+            by_storey.setdefault(k, []).append(w)
+            self.wall_entities[wp.face_id] = w
+            self.wall_plans[wp.face_id] = wp
+        for k, ws in sorted(by_storey.items()):
+            api.spatial.assign_container(f, products=ws, relating_structure=self.storeys[k])
+        if self.wall_entities:
+            ws = list(self.wall_entities.values())
+            api.type.assign_type(f, related_objects=ws, relating_type=wtype)
+            api.material.assign_material(f, products=ws, type="IfcMaterialLayerSetUsage", material=lset)
+        for wp in self.layout.walls:
+            w = self.wall_entities[wp.face_id]
+            k = self.layout.storey_of(wp.origin[2])
+            self.place(w, self.storeys[k].ObjectPlacement, self.storey_rel(wp.origin, k), (0.0, 0.0, 1.0),
+                       wp.xdir)
+            axis = api.geometry.add_axis_representation(f, context=self.axis_ctx,
+                                                        axis=[(0.0, 0.0), (float(wp.length), 0.0)])
+            body = api.geometry.add_wall_representation(f, context=self.body_ctx, length=float(wp.length),
+                                                        height=float(wp.height), thickness=float(wp.thickness))
+            w.Representation = self.shape([axis, body])
+            ops = [o for o in self.model.openings if o.wall_id == wp.face_id]
+            side = sum(o.width * o.height for o in ops)
+            foot = sum(o.width * wp.thickness for o in ops if o.sill - wp.origin[2] <= 1e-3)
+            L, H, T = wp.length, wp.height, wp.thickness
+            self.qto(w, "Qto_WallBaseQuantities", {
+                "Length": L, "Width": T, "Height": H, "GrossFootprintArea": L * T, "NetFootprintArea": L * T - foot,
+                "GrossSideArea": L * H, "NetSideArea": L * H - side, "GrossVolume": L * H * T,
+                "NetVolume": (L * H - side) * T})
+            props = {"Reference": wtype.Name, "IsExternal": False, "ExtendToStructure": False}
+            if not self.v2x3:
+                props["Status"] = "EXISTING"
+            self.pset(w, "Pset_WallCommon", props)
+        for j in self.layout.joins:
+            a, b = self.wall_entities[j.end_face], self.wall_entities[j.start_face]
+            f.create_entity("IfcRelConnectsPathElements", GlobalId=self._tmp_guid(), OwnerHistory=self.history,
+                            Description=f"{j.kind} corner", RelatingElement=a, RelatedElement=b,
+                            RelatingPriorities=[], RelatedPriorities=[], RelatingConnectionType="ATEND",
+                            RelatedConnectionType="ATSTART")
+
+    @staticmethod
+    def _tmp_guid():
+        import ifcopenshell.guid
+
+        return ifcopenshell.guid.new()  # replaced by the deterministic pass
+
+    def openings(self):
+        api, f, m = self.api, self.f, self.model
+        margin = float(self.o["opening_margin"])
+        types = {}
+        for kind in ("door", "window"):
+            if not any(o.kind == kind for o in m.openings):
+                continue
+            if self.v2x3:
+                cls = "IfcDoorStyle" if kind == "door" else "IfcWindowStyle"
+                ty = api.root.create_entity(f, ifc_class=cls, name=f"As-built {kind}")
+                ty.OperationType = "NOTDEFINED"
+                ty.ConstructionType = "NOTDEFINED"
+                ty.ParameterTakesPrecedence = False
+                ty.Sizeable = False
+            else:
+                cls = "IfcDoorType" if kind == "door" else "IfcWindowType"
+                ty = api.root.create_entity(f, ifc_class=cls, name=f"As-built {kind}")
+                ty.PredefinedType = kind.upper()
+                if kind == "door":
+                    ty.OperationType = "NOTDEFINED"
+                else:
+                    ty.PartitioningType = "NOTDEFINED"
+            types[kind] = (ty, [])
+        counters = {"door": 0, "window": 0}
+        for o in m.openings:
+            if o.kind not in ("door", "window"):
+                raise IfcError(f"opening kind must be 'door' or 'window', got {o.kind!r}")
+            wp = self.wall_plans.get(o.wall_id)
+            if wp is None:
+                raise IfcError(
+                    f"{o.kind} on wall face {o.wall_id}, but no wall was exported for that face (it is missing "
+                    "from model.wall_faces or is a step/soffit face); the reconstruction result is inconsistent")
+            wall = self.wall_entities[o.wall_id]
+            uvw = wp.to_wall(np.asarray(o.corners, float))
+            u0, u1 = float(uvw[:, 0].min()), float(uvw[:, 0].max())
+            z0, z1 = float(uvw[:, 2].min()), float(uvw[:, 2].max())
+            if np.abs(uvw[:, 1]).max() > 0.01 or u0 < -0.01 or u1 > wp.length + 0.01 or z0 < -0.01 \
+                    or z1 > wp.height + 0.01 or u1 - u0 < 1e-3 or z1 - z0 < 1e-3:
+                raise IfcError(
+                    f"{o.kind} on wall face {o.wall_id} is not a rectangle inside that face (wall frame "
+                    f"u {u0:.3f}..{u1:.3f} of {wp.length:.3f} m, z {z0:.3f}..{z1:.3f} of {wp.height:.3f} m, "
+                    f"off-plane {np.abs(uvw[:, 1]).max():.3f} m)")
+            w, h, t = u1 - u0, z1 - z0, wp.thickness
+            counters[o.kind] += 1
+            n = counters[o.kind]
+            label = f"{o.kind.capitalize()} {n}"
+            op = api.root.create_entity(f, ifc_class="IfcOpeningElement", name=f"Opening for {label}")
+            if not self.v2x3:
+                op.PredefinedType = "OPENING"
+            else:
+                op.ObjectType = "Opening"
+            api.feature.add_feature(f, feature=op, element=wall)
+            self.place(op, wall.ObjectPlacement, (u0, 0.0, z0))
+            # the void: deeper than the wall on both sides, and past the wall's outline where the
+            # opening touches it, so that no face of the cut is coplanar with a face of the wall
+            e0 = margin if u0 <= 1e-3 else 0.0
+            e1 = margin if u1 >= wp.length - 1e-3 else 0.0
+            eb = margin if z0 <= 1e-3 else 0.0
+            et = margin if z1 >= wp.height - 1e-3 else 0.0
+            prof = self.rect(-e0, -eb, w + e0 + e1, h + eb + et)
+            # extrusion frame: X along the wall, extrusion along -Y (towards the room), profile Y up
+            pos = self.axis3((0.0, t + margin, 0.0), (0.0, -1.0, 0.0), (1.0, 0.0, 0.0))
+            op.Representation = self.shape([self.body([self.extrude(prof, t + 2 * margin, pos)])])
+            if not self.v2x3:
+                self.qto(op, "Qto_OpeningElementBaseQuantities", {"Width": w, "Height": h, "Depth": t,
+                                                                  "Area": w * h, "Volume": w * h * t})
+            cls = "IfcDoor" if o.kind == "door" else "IfcWindow"
+            el = api.root.create_entity(f, ifc_class=cls, name=label)
+            el.OverallWidth = float(w)
+            el.OverallHeight = float(h)
+            if not self.v2x3:
+                el.PredefinedType = o.kind.upper()
+                if o.kind == "door":
+                    el.OperationType = "NOTDEFINED"
+                else:
+                    el.PartitioningType = "NOTDEFINED"
+            el.Description = f"in wall face {o.wall_id}"
+            api.feature.add_filling(f, opening=op, element=el)
+            k = self.layout.storey_of(wp.origin[2])
+            api.spatial.assign_container(f, products=[el], relating_structure=self.storeys[k])
+            self.place(el, op.ObjectPlacement)
+            # a leaf (door) or glazing (window) panel in the middle of the wall's depth
+            d = min(0.05 if o.kind == "door" else 0.03, 0.5 * t)
+            panel = self.extrude(self.rect(0.0, 0.5 * (t - d), w, d), h)
+            el.Representation = self.shape([self.body([panel])])
+            qname = "Qto_DoorBaseQuantities" if o.kind == "door" else "Qto_WindowBaseQuantities"
+            self.qto(el, qname, {"Width": w, "Height": h, "Area": w * h})
+            props = {"Reference": types[o.kind][0].Name, "IsExternal": False}
+            if not self.v2x3:
+                props["Status"] = "EXISTING"
+            self.pset(el, "Pset_DoorCommon" if o.kind == "door" else "Pset_WindowCommon", props)
+            types[o.kind][1].append(el)
+        for kind, (ty, els) in sorted(types.items()):
+            if els:
+                api.type.assign_type(f, related_objects=els, relating_type=ty)
+
+    def _level_items(self, level, bottom, top, k):
+        """Extrusions of a level's polygons from ``bottom`` to ``top`` (storey k coordinates)."""
+        outers, holes = [], []
+        for p in level.polygons:
+            p = np.asarray(p, float)
+            if len(p) < 3:
+                continue
+            (outers if polygon_area(p) > 0 else holes).append(p)
+        z0 = bottom - self.layout.storeys[k].elevation
+        items = []
+        for p in outers:
+            inner = [h[::-1] for h in holes if _inside(np.asarray(h)[0, :2], p[:, :2])]
+            xy = self.local(p)[:, :2]
+            hxy = [self.local(h)[:, :2] for h in inner]
+            items.append(self.extrude(self.profile(xy, hxy), top - bottom, self.axis3((0.0, 0.0, z0))))
+        return items
+
+    def slabs_and_stairs(self):
+        api, f, m, lay = self.api, self.f, self.model, self.layout
+        stairs = []
+        for s in range(lay.n_stairs):
+            fl = [fp for fp in lay.flights if fp.stair == s]
+            k = lay.storey_of(min(fp.base for fp in fl))
+            st = api.root.create_entity(f, ifc_class="IfcStair", name=f"Stair {s + 1}")
+            if self.v2x3:
+                st.ShapeType = "NOTDEFINED"
+            else:
+                st.PredefinedType = "NOTDEFINED"
+            api.spatial.assign_container(f, products=[st], relating_structure=self.storeys[k])
+            self.place(st, self.storeys[k].ObjectPlacement)
+            stairs.append((st, k))
+        parts: dict[int, list] = {s: [] for s in range(lay.n_stairs)}
+        flights = []
+        for n, fp in enumerate(lay.flights):
+            st, k = stairs[fp.stair]
+            fe = api.root.create_entity(f, ifc_class="IfcStairFlight", name=f"Flight {n + 1}")
+            if self.v2x3:
+                fe.NumberOfRiser = int(fp.risers)
+            else:
+                fe.NumberOfRisers = int(fp.risers)
+                fe.PredefinedType = "STRAIGHT"
+            fe.NumberOfTreads = len(fp.treads)
+            fe.RiserHeight = float(fp.riser_height)
+            parts[fp.stair].append(fe)
+            flights.append((fe, fp, k))
+        slab_items: dict[int, list] = {}
+        by_storey: dict[int, list] = {}
+        for sp in lay.slabs:
+            lv = m.levels[sp.level_index]
+            if sp.role == "tread":
+                fe, fp, k = flights[sp.flight]
+                slab_items.setdefault(sp.flight, []).extend(self._level_items(lv, sp.bottom, sp.top, k))
+                continue
+            k = stairs[sp.stair][1] if sp.role == "landing" else lay.storey_of(sp.top)
+            name = "Landing" if sp.role == "landing" else "Floor"
+            sl = api.root.create_entity(f, ifc_class="IfcSlab", name=f"{name} {sp.top - self.shift[2]:+.3f}")
+            sl.PredefinedType = "LANDING" if sp.role == "landing" else "FLOOR"
+            if sp.role == "landing":
+                parts[sp.stair].append(sl)
+            else:
+                by_storey.setdefault(k, []).append(sl)
+            self.place(sl, self.storeys[k].ObjectPlacement)
+            items = self._level_items(lv, sp.bottom, sp.top, k)
+            if items:
+                sl.Representation = self.shape([self.body(items)])
+            area = abs(level_area(lv))
+            perim = sum(float(np.linalg.norm(np.diff(np.vstack([p, p[:1]])[:, :2], axis=0), axis=1).sum())
+                        for p in lv.polygons)
+            th = sp.top - sp.bottom
+            self.qto(sl, "Qto_SlabBaseQuantities", {"Width": th, "Depth": th, "Perimeter": perim, "GrossArea": area,
+                                                     "NetArea": area, "GrossVolume": area * th,
+                                                     "NetVolume": area * th})
+            props = {"Reference": "as-built floor", "IsExternal": False}
+            if not self.v2x3:
+                props["Status"] = "EXISTING"
+            self.pset(sl, "Pset_SlabCommon", props)
+        for n, (fe, fp, k) in enumerate(flights):
+            items = slab_items.get(n, [])
+            self.place(fe, stairs[fp.stair][0].ObjectPlacement)
+            if items:
+                fe.Representation = self.shape([self.body(items)])
+        for s, (st, k) in enumerate(stairs):
+            api.aggregate.assign_object(f, products=parts[s], relating_object=st)
+        for k, els in sorted(by_storey.items()):
+            api.spatial.assign_container(f, products=els, relating_structure=self.storeys[k])
+
+    def coverings(self):
+        api, f, m, lay = self.api, self.f, self.model, self.layout
+        cov = []
+        for cp in lay.coverings:
+            lv = m.levels[cp.level_index]
+            k = lay.storey_of(cp.bottom)
+            c = api.root.create_entity(f, ifc_class="IfcCovering", name=f"Ceiling {cp.bottom - self.shift[2]:+.3f}")
+            c.PredefinedType = "CEILING"
+            api.spatial.assign_container(f, products=[c], relating_structure=self.storeys[k])
+            self.place(c, self.storeys[k].ObjectPlacement)
+            items = self._level_items(lv, cp.bottom, cp.top, k)
+            if items:
+                c.Representation = self.shape([self.body(items)])
+            area = abs(level_area(lv))
+            self.qto(c, "Qto_CoveringBaseQuantities", {"Width": cp.top - cp.bottom, "GrossArea": area,
+                                                        "NetArea": area})
+            cov.append(c)
+        if cov:
+            attr = "RelatedSpace" if self.v2x3 else "RelatingSpace"
+            f.create_entity("IfcRelCoversSpaces", GlobalId=self._tmp_guid(), OwnerHistory=self.history,
+                            RelatedCoverings=cov, **{attr: self.space_entity})
+
+    def finish(self, digest: str):
+        """One shared owner history, deterministic GlobalIds (uuid5 of digest + rank)."""
+        import ifcopenshell.guid
+
+        f = self.f
+        roots = sorted(f.by_type("IfcRoot"), key=lambda e: e.id())
+        for e in roots:
+            e.OwnerHistory = self.history
+        for h in sorted(f.by_type("IfcOwnerHistory"), key=lambda e: e.id()):
+            if h != self.history and not f.get_total_inverses(h):
+                f.remove(h)
+        for rank, e in enumerate(roots):
+            e.GlobalId = ifcopenshell.guid.compress(uuid.uuid5(_NAMESPACE, f"{digest}:{rank}").hex)
+        # ifcopenshell.api fills SET attributes (related elements, units) from Python sets whose
+        # order depends on the process; a SET has no order in IFC, so write it sorted by id
+        import ifcopenshell.ifcopenshell_wrapper as wrapper
+
+        schema = wrapper.schema_by_name(f.schema)
+        set_attrs: dict[str, list[str]] = {}
+        for e in f:
+            cls = e.is_a()
+            if cls not in set_attrs:
+                decl = schema.declaration_by_name(cls)
+                set_attrs[cls] = [a.name() for a in decl.all_attributes()
+                                  if (agg := a.type_of_attribute().as_aggregation_type()) is not None
+                                  and agg.type_of_aggregation_string() == "set"]
+            for name in set_attrs[cls]:
+                value = getattr(e, name)
+                if isinstance(value, tuple) and len(value) > 1 and all(hasattr(v, "id") for v in value):
+                    setattr(e, name, sorted(value, key=lambda v: v.id()))
+
+
+def _inside(q, poly) -> bool:
+    """Even-odd point-in-polygon test in XY."""
+    x, y = float(q[0]), float(q[1])
+    p = np.asarray(poly, float)
+    inside = False
+    for (x1, y1), (x2, y2) in zip(p, np.roll(p, -1, axis=0)):
+        if (y1 > y) != (y2 > y) and x < x1 + (y - y1) * (x2 - x1) / (y2 - y1):
+            inside = not inside
+    return inside
+
+
+def build_ifc(
+    model,
+    schema: str = "IFC4",
+    wall_thickness: float = 0.2,
+    *,
+    author: str = "pcrecon",
+    organization: str = "pcrecon",
+    project_name: str = "pcrecon as-built survey",
+    site_name: str = "Site",
+    building_name: str = "Building",
+    space_name: str = "Room",
+    slab_thickness: float = 0.2,
+    ceiling_thickness: float = 0.05,
+    opening_margin: float = 0.05,
+    timestamp=None,
+    max_riser: float = 0.25,
+    tread_max_area: float = 1.5,
+    storey_min_height: float = 2.2,
+    file_name: str = "model.ifc",
+):
+    """Build the IFC of ``model`` in memory; same parameters as :func:`write_ifc`.
+
+    Returns
+    -------
+    ifcopenshell.file
+    """
+    from pcrecon.errors import require
+
+    require("ifcopenshell")
+    schema = str(schema).upper()
+    if schema not in SCHEMAS:
+        raise InvalidParameter(f"schema must be one of {', '.join(SCHEMAS)}, got {schema!r}")
+    if not (np.isfinite(opening_margin) and 0.0 < opening_margin <= 1.0):
+        raise InvalidParameter(f"opening_margin must be in (0, 1] metres, got {opening_margin!r}")
+    offset = np.asarray(model.offset, float).reshape(-1)
+    if offset.shape != (3,) or not np.all(np.isfinite(offset)):
+        raise IfcError(f"model.offset must be 3 finite numbers, got {model.offset!r}")
+    layout = plan_layout(model, wall_thickness=wall_thickness, slab_thickness=slab_thickness,
+                         ceiling_thickness=ceiling_thickness, max_riser=max_riser, tread_max_area=tread_max_area,
+                         storey_min_height=storey_min_height)
+    opts = dict(author=str(author), organization=str(organization), project_name=str(project_name),
+                site_name=str(site_name), building_name=str(building_name), space_name=str(space_name),
+                opening_margin=float(opening_margin), epoch=_timestamp(timestamp), file_name=str(file_name))
+    extra = repr((schema, float(wall_thickness), float(slab_thickness), float(ceiling_thickness),
+                  float(opening_margin), float(max_riser), float(tread_max_area), float(storey_min_height),
+                  sorted(opts.items())))
+    w = _Writer(model, layout, schema, opts)
+    w.header_and_owner()
+    w.project()
+    w.spatial()
+    w.georeference()
+    w.space()
+    w.walls()
+    w.openings()
+    w.slabs_and_stairs()
+    w.coverings()
+    w.finish(model_digest(model, extra))
+    return w.f

@@ -1,0 +1,452 @@
+"""Building-element layout for the IFC exporter: which face is a wall, how walls join.
+
+This module is pure numpy and holds every decision the IFC writer takes about
+*where* elements go, so that it can be tested without ifcopenshell.  It reads a
+:class:`~pcrecon.model.BuildingModel` and never changes its geometry: the interior
+faces stay exactly where the reconstruction put them.  What it adds is the
+exporter's own job:
+
+* walls of a given thickness placed *outside* each interior wall face (the room
+  keeps its scanned size);
+* corner joins: where two walls meet at a convex corner of the room one of them is
+  extended by the thickness, at a concave (re-entrant) corner one of them is
+  shortened by it, so that the wall bodies neither leave a gap nor overlap.  The
+  choice is consistent: the wall that *ends* at the corner (walking the faces
+  counter-clockwise as seen from inside) takes the adjustment, unless its height is
+  not covered by its partners, in which case the partner that starts there does;
+* vertical faces that are not walls: a face from a floor level up to a higher floor
+  level is a *step* (riser or slab edge) and belongs to the slab or stair flight of
+  the upper level; a face from a ceiling level up to a higher ceiling level is a
+  *soffit* and belongs to the lower ceiling's covering (a bulkhead);
+* floor levels linked by risers no higher than ``max_riser`` with small treads form
+  stair flights; levels between two flights are landings;
+* storeys: a floor level at least ``storey_min_height`` above the current storey
+  starts a new storey.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from pcrecon.errors import IfcError, InvalidParameter
+
+_UP = np.array([0.0, 0.0, 1.0])
+
+
+@dataclass(frozen=True, eq=False)
+class WallPlan:
+    """One IfcWall: a box behind a wall face.
+
+    Parameters
+    ----------
+    face_id : int
+        :attr:`WallFace.id` it stands behind.
+    origin : (3,) float64, metres
+        Local-frame point of the wall's placement: on the room face, at the bottom,
+        at the start of the (possibly extended) wall.
+    xdir, ydir : (3,) float64
+        Unit axes: along the wall (left to right seen from the room) and into the
+        wall (away from the room).  z is up.
+    length, height, thickness : float, metres
+        Box size along xdir (including the corner adjustments), up, and along ydir.
+    start_adjust, end_adjust : float, metres
+        How far the wall reaches beyond the face at its start and end (+thickness:
+        extended at a convex corner, -thickness: shortened at a concave one, 0).
+    face_length : float, metres
+        Length of the interior face itself.
+    """
+
+    face_id: int
+    origin: np.ndarray
+    xdir: np.ndarray
+    ydir: np.ndarray
+    length: float
+    height: float
+    thickness: float
+    start_adjust: float
+    end_adjust: float
+    face_length: float
+
+    @property
+    def gross_volume(self) -> float:
+        return self.length * self.height * self.thickness
+
+    def to_wall(self, points: np.ndarray) -> np.ndarray:
+        """Local-frame points (n, 3) -> wall coordinates (u along, v into, w up)."""
+        d = np.asarray(points, float) - self.origin
+        return np.stack([d @ self.xdir, d @ self.ydir, d[..., 2]], axis=-1)
+
+
+@dataclass(frozen=True, eq=False)
+class Join:
+    """Two walls meeting at a corner: ``end_face`` ends where ``start_face`` starts."""
+
+    end_face: int
+    start_face: int
+    kind: str  # "convex" or "concave" (as seen from the room)
+    adjusted: str  # "end", "start" or "none": which wall took the thickness
+
+
+@dataclass(frozen=True, eq=False)
+class SlabPlan:
+    """A floor level as a block: polygon(s) extruded from ``bottom`` to ``top``.
+
+    role is "floor", "landing" or "tread"; flight is the flight index for treads.
+    """
+
+    level_index: int
+    bottom: float
+    top: float
+    role: str
+    flight: int = -1
+    stair: int = -1
+
+
+@dataclass(frozen=True, eq=False)
+class CoveringPlan:
+    """A ceiling level as a covering block from ``bottom`` (the scanned ceiling) up."""
+
+    level_index: int
+    bottom: float
+    top: float
+
+
+@dataclass(frozen=True, eq=False)
+class FlightPlan:
+    treads: tuple  # level indices, ascending
+    stair: int
+    risers: int
+    riser_height: float
+    base: float  # elevation the flight starts from
+
+
+@dataclass(frozen=True, eq=False)
+class StoreyPlan:
+    name: str
+    elevation: float
+
+
+@dataclass(frozen=True, eq=False)
+class Layout:
+    walls: tuple
+    joins: tuple
+    steps: tuple  # face ids represented by a slab/flight edge
+    soffits: tuple  # face ids represented by a ceiling covering
+    slabs: tuple
+    coverings: tuple
+    flights: tuple
+    n_stairs: int
+    storeys: tuple
+
+    def storey_of(self, z: float, tol: float = 1e-3) -> int:
+        """Index of the storey an element starting at height ``z`` belongs to."""
+        idx = 0
+        for i, s in enumerate(self.storeys):
+            if z >= s.elevation - tol:
+                idx = i
+        return idx
+
+
+def polygon_area(poly: np.ndarray) -> float:
+    """Signed area (m^2) of a polygon's XY projection, > 0 counter-clockwise."""
+    p = np.asarray(poly, float)[:, :2]
+    x, y = p[:, 0], p[:, 1]
+    return float(0.5 * (np.dot(x, np.roll(y, -1)) - np.dot(y, np.roll(x, -1))))
+
+
+def level_area(level) -> float:
+    """Net area of a level: outer polygons minus clockwise (hole) polygons."""
+    return float(sum(polygon_area(p) for p in level.polygons))
+
+
+def _on_boundary(points_xy: np.ndarray, poly: np.ndarray, tol: float) -> bool:
+    """True when every point lies on the boundary of the polygon (XY) within tol."""
+    p = np.asarray(poly, float)[:, :2]
+    a, b = p, np.roll(p, -1, axis=0)
+    ab = b - a
+    ll = np.maximum((ab * ab).sum(1), 1e-18)
+    for q in np.atleast_2d(points_xy):
+        t = np.clip(((q - a) * ab).sum(1) / ll, 0.0, 1.0)
+        d = np.linalg.norm(a + t[:, None] * ab - q, axis=1)
+        if d.min() > tol:
+            return False
+    return True
+
+
+def _face_frame(face, tol: float):
+    """Normalised wall face: (c0, xdir, ydir, length, zb, zt) with ydir away from the room."""
+    c = np.asarray(face.corners, float)
+    n = np.asarray(face.normal, float)
+    if c.shape != (4, 3) or not np.all(np.isfinite(c)) or n.shape != (3,) or not np.all(np.isfinite(n)):
+        raise IfcError(
+            f"wall face {face.id}: expected corners (4, 3) and normal (3,) of finite numbers, got "
+            f"{c.shape} and {n.shape}; the reconstruction result is corrupt"
+        )
+    n = n.copy()
+    n[2] = 0.0
+    if np.linalg.norm(n) < 0.5:
+        raise IfcError(f"wall face {face.id}: normal {face.normal} is not horizontal; only vertical faces are walls")
+    n /= np.linalg.norm(n)
+    zb, zt = float(c[:, 2].min()), float(c[:, 2].max())
+    # the bottom edge: the two corners nearest zb
+    bottom = c[np.argsort(c[:, 2], kind="stable")[:2]]
+    xdir = np.cross(_UP, n)  # left-to-right seen from the room
+    u = (bottom - bottom[0]) @ xdir
+    start = bottom[int(np.argmin(u))].copy()
+    length = float(np.ptp(u))
+    if length <= tol or zt - zb <= tol:
+        raise IfcError(
+            f"wall face {face.id}: degenerate rectangle ({length:.4f} x {zt - zb:.4f} m); "
+            "faces must be at least 1 mm in each direction"
+        )
+    start[2] = zb
+    return start, xdir, -n, length, zb, zt
+
+
+def _covers(interval, others, tol) -> bool:
+    """True when the union of ``others`` (list of (lo, hi)) covers ``interval``."""
+    lo, hi = interval
+    reach = lo
+    for a, b in sorted(others):
+        if a > reach + tol:
+            break
+        reach = max(reach, b)
+    return reach >= hi - tol
+
+
+def plan_layout(
+    model,
+    wall_thickness: float = 0.2,
+    slab_thickness: float = 0.2,
+    ceiling_thickness: float = 0.05,
+    max_riser: float = 0.25,
+    tread_max_area: float = 1.5,
+    storey_min_height: float = 2.2,
+    tol: float = 1e-3,
+    join_tol: float = 0.01,
+) -> Layout:
+    """Decide walls, joins, slabs, flights, coverings and storeys for ``model``.
+
+    Parameters
+    ----------
+    model : BuildingModel
+    wall_thickness, slab_thickness, ceiling_thickness : float, metres
+        Thickness of walls (outside each face), floor slabs (below each floor
+        level) and ceiling coverings (above each ceiling level).
+    max_riser : float, metres
+        Highest step between floor levels that still counts as a stair riser.
+    tread_max_area : float, m^2
+        Largest floor level that can be a stair tread (landings/floors are larger).
+    storey_min_height : float, metres
+        A floor this much above the current storey's elevation starts a new storey.
+    tol : float, metres
+        Tolerance for "this edge is at that level".
+    join_tol : float, metres
+        Largest plan distance between two wall face ends that still meet at a corner.
+
+    Returns
+    -------
+    Layout
+    """
+    for name, v in (("wall_thickness", wall_thickness), ("slab_thickness", slab_thickness),
+                    ("ceiling_thickness", ceiling_thickness)):
+        if not (np.isfinite(v) and 0.0 < v <= 5.0):
+            raise InvalidParameter(f"{name} must be a thickness in metres in (0, 5], got {v!r}")
+    t = float(wall_thickness)
+    levels = tuple(model.levels)
+    floors = [i for i, lv in enumerate(levels) if lv.kind == "floor"]
+    ceilings = [i for i, lv in enumerate(levels) if lv.kind == "ceiling"]
+    f_el = np.array([levels[i].elevation for i in floors], float)
+    c_el = np.array([levels[i].elevation for i in ceilings], float)
+
+    def at(z, els):
+        return bool(els.size) and bool(np.any(np.abs(els - z) <= tol))
+
+    def levels_with_edge(idx_list, z, edge_xy):
+        hit = [i for i in idx_list if abs(levels[i].elevation - z) <= tol
+               and any(_on_boundary(edge_xy, p, max(join_tol, tol)) for p in levels[i].polygons)]
+        if not hit:  # the polygons may be coarse; fall back to the elevation alone
+            hit = [i for i in idx_list if abs(levels[i].elevation - z) <= tol]
+        return hit
+
+    frames = {}
+    steps, soffits, wall_ids = [], [], []
+    step_bottom: dict[int, float] = {}  # floor level -> lowest bottom asked by its step faces
+    riser_edges: list[tuple[int, int, float]] = []  # (lower level, upper level, rise)
+    soffit_top: dict[int, float] = {}
+    consumed_ceilings: set[int] = set()
+    seen_ids = set()
+    for face in model.wall_faces:
+        if face.id in seen_ids:
+            raise IfcError(f"wall face id {face.id} appears twice; ids must be unique")
+        seen_ids.add(face.id)
+        fr = _face_frame(face, tol)
+        start, xdir, ydir, length, zb, zt = fr
+        frames[face.id] = fr
+        edge_xy = np.array([start[:2] + xdir[:2] * length * s for s in (0.25, 0.5, 0.75)])
+        top_floor = at(zt, f_el) and not at(zt, c_el)
+        if top_floor and (at(zb, f_el) or at(zb, c_el)):
+            steps.append(face.id)
+            uppers = levels_with_edge(floors, zt, edge_xy)
+            if at(zb, f_el):
+                lowers = levels_with_edge(floors, zb, edge_xy)
+                bottom = zb - slab_thickness
+                for lo in lowers:
+                    for up in uppers:
+                        riser_edges.append((lo, up, zt - zb))
+            else:  # slab edge above a ceiling: the slab reaches down to that ceiling
+                bottom = zb
+                consumed_ceilings.update(levels_with_edge(ceilings, zb, edge_xy))
+            for up in uppers:
+                step_bottom[up] = min(step_bottom.get(up, np.inf), bottom)
+        elif at(zb, c_el) and at(zt, c_el) and not at(zb, f_el):
+            soffits.append(face.id)
+            for lo in levels_with_edge(ceilings, zb, edge_xy):
+                soffit_top[lo] = max(soffit_top.get(lo, -np.inf), zt + ceiling_thickness)
+        else:
+            wall_ids.append(face.id)
+
+    # ---- corner joins between walls -------------------------------------------------
+    adjust = {i: [0.0, 0.0] for i in wall_ids}  # [start, end]
+    joins = []
+    ends: dict[int, list[int]] = {i: [] for i in wall_ids}  # wall -> walls starting where it ends
+    for i in wall_ids:
+        si, xi, yi, li, zbi, zti = frames[i]
+        end_i = si[:2] + xi[:2] * li
+        for j in wall_ids:
+            if j == i:
+                continue
+            sj, xj, yj, lj, zbj, ztj = frames[j]
+            if np.linalg.norm(end_i - sj[:2]) > join_tol:
+                continue
+            if abs(float(xi @ xj)) > 0.1:  # coplanar continuation or opposite: no corner
+                continue
+            if min(zti, ztj) - max(zbi, zbj) <= tol:
+                continue
+            ends[i].append(j)
+    starts: dict[int, list[int]] = {j: [i for i in wall_ids if j in ends[i]] for j in wall_ids}
+    done_start: set[int] = set()
+    for i in wall_ids:
+        partners = ends[i]
+        if not partners:
+            continue
+        si, xi, yi, li, zbi, zti = frames[i]
+        # convex when the partner runs into the room side of wall i (against ydir)
+        kind = "convex" if float(frames[partners[0]][1] @ yi) < 0 else "concave"
+        sign = 1.0 if kind == "convex" else -1.0
+        if _covers((zbi, zti), [(frames[j][4], frames[j][5]) for j in partners], tol):
+            adjust[i][1] = sign * t
+            for j in partners:
+                joins.append(Join(i, j, kind, "end"))
+                done_start.add(j)
+            continue
+        for j in partners:
+            if j in done_start:
+                continue
+            _, _, _, _, zbj, ztj = frames[j]
+            if _covers((zbj, ztj), [(frames[k][4], frames[k][5]) for k in starts[j]], tol):
+                adjust[j][0] = sign * t
+                done_start.add(j)
+                for k in starts[j]:
+                    joins.append(Join(k, j, kind, "start"))
+            else:
+                joins.append(Join(i, j, kind, "none"))
+    walls = []
+    for i in wall_ids:
+        start, xdir, ydir, length, zb, zt = frames[i]
+        a0, a1 = adjust[i]
+        total = length + a0 + a1
+        if total <= tol:
+            raise IfcError(f"wall face {i}: shorter ({length:.3f} m) than the corner joins need; use a thinner wall")
+        walls.append(WallPlan(i, start - xdir * a0, xdir, ydir, float(total), float(zt - zb), t, a0, a1, length))
+
+    # ---- stairs: treads linked by risers -------------------------------------------
+    areas = {i: abs(level_area(levels[i])) for i in floors}
+    below: dict[int, list[tuple[int, float]]] = {i: [] for i in floors}
+    above: dict[int, list[tuple[int, float]]] = {i: [] for i in floors}
+    for lo, up, rise in sorted(set(riser_edges)):
+        below[up].append((lo, rise))
+        above[lo].append((up, rise))
+    tread = {i for i in floors if areas[i] <= tread_max_area and below[i]
+             and all(r <= max_riser + tol for _, r in below[i] + above[i])}
+    # connected components of treads (through riser edges between treads)
+    flights_idx: list[list[int]] = []
+    seen: set[int] = set()
+    for i in sorted(tread, key=lambda k: (levels[k].elevation, k)):
+        if i in seen:
+            continue
+        comp, stack = [], [i]
+        seen.add(i)
+        while stack:
+            k = stack.pop()
+            comp.append(k)
+            for m, _ in below[k] + above[k]:
+                if m in tread and m not in seen:
+                    seen.add(m)
+                    stack.append(m)
+        if len(comp) >= 2:
+            flights_idx.append(sorted(comp, key=lambda k: (levels[k].elevation, k)))
+    in_flight = {k: n for n, fl in enumerate(flights_idx) for k in fl}
+    # landings: non-tread levels with a flight below and a flight above
+    landing = set()
+    for i in floors:
+        if i in in_flight:
+            continue
+        fb = {in_flight[m] for m, _ in below[i] if m in in_flight}
+        fa = {in_flight[m] for m, _ in above[i] if m in in_flight}
+        if fb and fa:
+            landing.add(i)
+    # stairs: connected flights + landings
+    parent = list(range(len(flights_idx)))
+
+    def find(a):
+        while parent[a] != a:
+            parent[a] = parent[parent[a]]
+            a = parent[a]
+        return a
+
+    for i in landing:
+        fl = sorted({in_flight[m] for m, _ in below[i] + above[i] if m in in_flight})
+        for a in fl[1:]:
+            parent[find(a)] = find(fl[0])
+    roots = sorted({find(a) for a in range(len(flights_idx))})
+    stair_of_flight = {a: roots.index(find(a)) for a in range(len(flights_idx))}
+    flights = []
+    for n, fl in enumerate(flights_idx):
+        rises = [r for k in fl for _, r in below[k]] + [r for k in fl for m, r in above[k] if m not in in_flight]
+        base_levels = [m for k in fl for m, _ in below[k] if m not in in_flight]
+        base = min((levels[m].elevation for m in base_levels), default=levels[fl[0]].elevation - rises[0])
+        flights.append(FlightPlan(tuple(fl), stair_of_flight[n], len(rises), float(np.mean(rises)), float(base)))
+
+    slabs = []
+    for i in sorted(floors, key=lambda k: (levels[k].elevation, k)):
+        e = float(levels[i].elevation)
+        bottom = float(min(e - slab_thickness, step_bottom.get(i, np.inf)))
+        if i in in_flight:
+            slabs.append(SlabPlan(i, bottom, e, "tread", in_flight[i], stair_of_flight[in_flight[i]]))
+        elif i in landing:
+            st = stair_of_flight[next(in_flight[m] for m, _ in below[i] + above[i] if m in in_flight)]
+            slabs.append(SlabPlan(i, bottom, e, "landing", -1, st))
+        else:
+            slabs.append(SlabPlan(i, bottom, e, "floor"))
+    coverings = []
+    for i in sorted(ceilings, key=lambda k: (levels[k].elevation, k)):
+        if i in consumed_ceilings:
+            continue
+        e = float(levels[i].elevation)
+        coverings.append(CoveringPlan(i, e, float(max(e + ceiling_thickness, soffit_top.get(i, -np.inf)))))
+
+    # ---- storeys ----------------------------------------------------------------------
+    base_els = sorted(s.top for s in slabs if s.role == "floor") or sorted(s.top for s in slabs)
+    if not base_els:
+        zs = np.asarray(model.solid.vertices, float)[:, 2] if len(model.solid.vertices) else np.zeros(1)
+        base_els = [float(zs.min())]
+    storey_els = [base_els[0]]
+    for e in base_els[1:]:
+        if e >= storey_els[-1] + storey_min_height - tol:
+            storey_els.append(e)
+    storeys = tuple(StoreyPlan(f"Level {k}", float(e)) for k, e in enumerate(storey_els))
+    return Layout(tuple(walls), tuple(joins), tuple(steps), tuple(soffits), tuple(slabs), tuple(coverings),
+                  tuple(flights), len(roots), storeys)
