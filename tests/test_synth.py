@@ -477,3 +477,24 @@ def test_opening_matching_ignores_corner_order_and_flags_wrong_kinds():
     # a closed door reported as an opening is a false positive
     m = gt.match_openings(list(gt.openings) + list(gt.closed_doors))
     assert m["recall"] == 1 and m["precision"] < 1
+
+
+def test_multi_station_e57_with_poses_reads_back_to_the_same_global_points(tmp_path):
+    from pcrecon import io
+
+    cloud, gt = synth.scan(synth.georef_room(seed=0).with_stations([[1.5, 1.5, 1.5], [3.5, 2.5, 1.4]]),
+                           seed=0, step_deg=2.0)
+    path = synth.write_scan(tmp_path / "room.e57", cloud, gt)
+    back = io.read(path)
+    assert len(back) == len(cloud)
+    np.testing.assert_array_equal(back.attributes["scan_index"], cloud.attributes["scan_index"])
+    err = np.abs(back.global_xyz() - cloud.global_xyz()).max()
+    assert err < 1e-5  # float64 in the file; UTM-scale poses keep hundredths of a millimetre
+    import pye57
+
+    e = pye57.E57(str(path))
+    assert e.scan_count == 2
+    raw = e.read_scan_raw(0)
+    # the stored points are in the scanner's frame: centred on the station
+    assert np.abs(raw["cartesianX"]).max() < 150
+    assert np.abs(np.asarray(e.get_header(1).translation) - (gt.stations[1] + gt.offset)).max() < 1e-9

@@ -76,8 +76,8 @@ as false positives),
 Scan + write
 ------------
 ``scan(scene, stations=None, settings=None, seed=0, step_deg=None) -> (PointCloud, GroundTruth)``;
-``write_scan(path, cloud, gt)`` writes LAS/LAZ/PLY via ``pcrecon.io.write`` and
-``<stem>.gt.json`` beside it; ``read_scan(path) -> (PointCloud, GroundTruth)``.
+``write_scan(path, cloud, gt)`` writes LAS/LAZ/PLY via ``pcrecon.io.write`` (or E57:
+one scan per station in its own scanner frame with its pose) and ``<stem>.gt.json`` beside it; ``read_scan(path) -> (PointCloud, GroundTruth)``.
 
 IFC (``pcrecon.synth.ifcscan``)
 -------------------------------
@@ -96,6 +96,7 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
+from pcrecon.errors import InvalidParameter
 from pcrecon.synth.groundtruth import GroundTruth, ground_truth
 from pcrecon.synth.scanner import CLEAN, MIXED_PIXEL, SPURIOUS, ScannerSettings, simulate
 from pcrecon.synth.scene import Scene, SceneObject, scene_from_meshes
@@ -162,13 +163,22 @@ def gt_path(path: str | os.PathLike) -> Path:
 
 
 def write_scan(path: str | os.PathLike, cloud, gt: GroundTruth | None = None, **options) -> Path:
-    """Write the cloud (LAS/LAZ/PLY by extension, atomically) and ``<stem>.gt.json``.
+    """Write the cloud (LAS/LAZ/PLY/E57 by extension, atomically) and ``<stem>.gt.json``.
 
-    ``options`` go to :func:`pcrecon.io.write` (e.g. ``scale``).  Returns the cloud path.
+    ``options`` go to :func:`pcrecon.io.write` (e.g. ``scale``), or for ``.e57`` to
+    :func:`pcrecon.synth.scanner.write_e57` (one scan per station in its own frame, with its
+    pose).  Returns the cloud path.
     """
     from pcrecon import io
 
-    io.write(path, cloud, **options)
+    if Path(path).suffix.lower() == ".e57":
+        if gt is None:
+            raise InvalidParameter("writing E57 needs the ground truth (its stations give the scan poses)")
+        from pcrecon.synth.scanner import write_e57
+
+        write_e57(path, cloud, gt.stations, **options)
+    else:
+        io.write(path, cloud, **options)
     if gt is not None:
         gt.to_json(gt_path(path))
     return Path(path)

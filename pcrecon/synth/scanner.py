@@ -317,3 +317,54 @@ def simulate(scene: Scene, stations: np.ndarray | None = None, settings: Scanner
         attrs["normals"] = np.stack([c * nn[:, 0] - s * nn[:, 1], s * nn[:, 0] + c * nn[:, 1], nn[:, 2]],
                                     axis=1).astype(np.float32)
     return PointCloud(scene.to_local(cat["p"]), scene.offset, attrs, source=f"synth:{scene.name}")
+
+
+def write_e57(path, cloud: PointCloud, stations: np.ndarray, *, seed: int = 0) -> None:
+    """Write a multi-station scan as an E57 file, one scan per station, each with its pose.
+
+    Every station's points are stored in that scanner's own frame (origin at the optical
+    centre, a random heading about Z, as a real scanner delivers them) and the pose
+    (rotation quaternion + translation, global coordinates) maps them back, so a reader
+    that applies the poses recovers ``cloud.global_xyz()``.
+
+    Parameters
+    ----------
+    path : str or PathLike, ``.e57``
+    cloud : PointCloud
+        With ``scan_index``; ``intensity`` and ``rgb`` are written when present.
+    stations : (k, 3) float64, metres
+        Station positions in the cloud's local frame (``GroundTruth.stations``).
+    seed : int
+        Seeds the headings.
+    """
+    import pye57
+
+    from pcrecon.export.atomic import atomic_path
+
+    stations = np.asarray(stations, dtype=np.float64).reshape(-1, 3)
+    if "scan_index" not in cloud.attributes:
+        raise InvalidParameter("write_e57 needs the 'scan_index' attribute to split the cloud into scans")
+    sidx = np.asarray(cloud.attributes["scan_index"])
+    if len(sidx) and sidx.max() >= len(stations):
+        raise InvalidParameter(f"cloud has scan_index up to {sidx.max()} but only {len(stations)} stations were given")
+    with atomic_path(path) as tmp:
+        e57 = pye57.E57(str(tmp), mode="w")
+        try:
+            for k, st in enumerate(stations):
+                sel = sidx == k
+                heading = np.random.default_rng([seed, 77, k]).uniform(-np.pi, np.pi)
+                c, s = np.cos(heading), np.sin(heading)
+                q = cloud.xyz[sel] - st
+                # scanner frame = local frame turned by -heading about the station
+                xs, ys = c * q[:, 0] + s * q[:, 1], -s * q[:, 0] + c * q[:, 1]
+                # cartesian only: pye57's writer cannot store spherical-only scans
+                data = {"cartesianX": xs, "cartesianY": ys, "cartesianZ": q[:, 2].copy()}
+                if "intensity" in cloud.attributes:
+                    data["intensity"] = np.asarray(cloud.attributes["intensity"], np.float32)[sel]
+                if "rgb" in cloud.attributes:
+                    rgb = np.clip(np.round(np.asarray(cloud.attributes["rgb"])[sel] * 255), 0, 255).astype(np.uint8)
+                    data["colorRed"], data["colorGreen"], data["colorBlue"] = rgb[:, 0], rgb[:, 1], rgb[:, 2]
+                quat = np.array([np.cos(heading / 2), 0.0, 0.0, np.sin(heading / 2)])
+                e57.write_scan_raw(data, name=f"station {k}", rotation=quat, translation=st + cloud.offset)
+        finally:
+            e57.close()
