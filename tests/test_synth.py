@@ -498,3 +498,19 @@ def test_multi_station_e57_with_poses_reads_back_to_the_same_global_points(tmp_p
     # the stored points are in the scanner's frame: centred on the station
     assert np.abs(raw["cartesianX"]).max() < 150
     assert np.abs(np.asarray(e.get_header(1).translation) - (gt.stations[1] + gt.offset)).max() < 1e-9
+
+
+def test_frames_sit_inside_the_openings_behind_the_wall_face():
+    cloud, gt = synth.scan(synth.office(seed=0, frames=True), seed=0, step_deg=STEP)
+    k = _kinds(cloud, gt)
+    fr = cloud.xyz[(k == "frame") & _clean(cloud)]
+    assert len(fr) > 200
+    for o in gt.openings:
+        n = np.asarray(gt.wall_faces[o.wall_id].normal)
+        sel = _in_opening(fr, o, gt, inset=-0.001, depth=0.2)
+        if sel.sum() < 10:
+            continue
+        behind = -((fr[sel] - np.asarray(o.corners)[0]) @ n)
+        assert behind.min() > 0.05 and behind.max() < 0.13
+    # the ground truth does not change with frames
+    np.testing.assert_array_equal(gt.corners, synth.ground_truth(synth.office(seed=0)).corners)

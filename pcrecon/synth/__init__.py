@@ -32,7 +32,9 @@ through the openings.  The room frame is rotated about Z and translated.
   height, floor, closed)`` and ``window(axis, coord, u0, width, sill, height, floor)``
   (``axis`` 0: wall plane x = coord, 1: y = coord, in the room frame);
   ``neighbours=[(lo, hi), ...]`` adjacent rooms (``rooms_behind_doors`` makes them).
-Every factory takes ``rotation=`` (radians), ``translation=``, ``clutter=``, ``exterior=``.
+Every factory takes ``rotation=`` (radians), ``translation=``, ``clutter=``, ``exterior=``;
+office / l_hallway / georef_room / manhattan_scene also ``frames=True`` (door and window
+frames, kind "frame", 6-12 cm behind the wall face; the ground-truth opening stays the hole).
 
 Scanner (``pcrecon.synth.scanner``; generic, for any triangle scene)
 --------------------------------------------------------------------
@@ -47,7 +49,7 @@ RGB per object, optional registration error of stations 2.. (``registration_sigm
 float32, ``scan_index`` int32 (station), ``object_id`` int32 (index into
 ``scene.objects``; ``scene.kinds()[object_id]`` or ``gt.object_kinds()[...]``
 gives "wall", "floor", "ceiling", "reveal", "facade", "door_leaf", "clutter",
-"ground", "exterior", "neighbour"), ``outlier`` uint8, ``range`` float32.
+"ground", "exterior", "neighbour", "frame"), ``outlier`` uint8, ``range`` float32.
 Build a scene from your own meshes with
 ``scene_from_meshes([(name, kind, vertices, triangles[, rgb[, reflectance]]), ...],
 stations, rotation=, translation=)`` (or :class:`SceneObject` / :class:`Scene`).

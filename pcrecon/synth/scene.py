@@ -30,6 +30,7 @@ OBJECT_KINDS = {
     "reveal": "jambs, sill and lintel inside an opening cut through a wall",
     "facade": "outside faces of the shell (outer wall faces, roof, slab underside)",
     "door_leaf": "a closed door leaf sitting in its opening",
+    "frame": "door or window frame inside an open opening (optional)",
     "clutter": "furniture: desks, cabinets, partitions",
     "ground": "terrain outside the building",
     "exterior": "other buildings and trees outside",

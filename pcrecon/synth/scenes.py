@@ -312,6 +312,39 @@ def _leaf_objects(spec: ManhattanSpec) -> list[SceneObject]:
     return objs
 
 
+FRAME_RGB = (0.95, 0.95, 0.95)
+FRAME_RECESS, FRAME_DEPTH, FRAME_WIDTH = 0.06, 0.06, 0.05
+
+
+def _frame_objects(spec: ManhattanSpec) -> list[SceneObject]:
+    """Frames inside the open openings: 5 cm profiles, 6 cm behind the room-side wall face.
+
+    Doors get two jambs and a head, windows also a sill profile.  The ground truth
+    opening stays the structural hole cut through the wall.
+    """
+    objs = []
+    fw = FRAME_WIDTH
+    for i, o in enumerate(spec.openings):
+        if o.closed:
+            continue
+        sign = spec.inward_sign(o)
+        a, u = o.axis, 1 - o.axis
+        ends = sorted([o.coord - sign * FRAME_RECESS, o.coord - sign * (FRAME_RECESS + FRAME_DEPTH)])
+        parts = [(o.u0, o.u0 + fw, o.z0, o.z1), (o.u1 - fw, o.u1, o.z0, o.z1), (o.u0 + fw, o.u1 - fw, o.z1 - fw, o.z1)]
+        if o.kind == "window":
+            parts.append((o.u0 + fw, o.u1 - fw, o.z0, o.z0 + fw))
+        meshes = []
+        for u0, u1, z0, z1 in parts:
+            lo, hi = np.zeros(3), np.zeros(3)
+            lo[a], hi[a] = ends
+            lo[u], hi[u] = u0, u1
+            lo[2], hi[2] = z0, z1
+            meshes.append(box_mesh(lo, hi))
+        v, t = merge_meshes(meshes)
+        objs.append(SceneObject(f"frame:{i}", "frame", v, t, FRAME_RGB, 0.8))
+    return objs
+
+
 def _clutter_objects(spec: ManhattanSpec) -> list[SceneObject]:
     objs = []
     counts: dict[str, int] = {}
@@ -387,7 +420,7 @@ def exterior_world(spec: ManhattanSpec, rng: np.random.Generator, *, n_buildings
 def manhattan_scene(boxes: Sequence, openings: Sequence[OpeningSpec] = (), clutter: Sequence[ClutterSpec] = (),
                     stations: np.ndarray | None = None, *, wall_thickness: float = 0.2,
                     slab_thickness: float = 0.25, exterior: bool = True, neighbours: Sequence = (),
-                    rotation: float = 0.0,
+                    frames: bool = False, rotation: float = 0.0,
                     translation: Sequence[float] = (0.0, 0.0, 0.0), seed: int = 0, name: str = "manhattan",
                     default_step_deg: float = 0.3) -> Scene:
     """Build a scene from interior boxes, openings and clutter (room frame).
@@ -408,6 +441,9 @@ def manhattan_scene(boxes: Sequence, openings: Sequence[OpeningSpec] = (), clutt
     neighbours : sequence of (lo (3,), hi (3,))
         Adjacent rooms (kind "neighbour"): their interiors start at the outer face of
         the shell, so a door into one shows its floor, walls and ceiling 0.2-4 m away.
+    frames : bool
+        Put door and window frames (kind "frame", 5 cm profiles) in the open openings,
+        6-12 cm behind the room-side wall face; the ground truth opening stays the hole.
     rotation : float, radians
         Rotation about Z of the room frame into the world.
     translation : (3,) float64, metres
@@ -436,6 +472,8 @@ def manhattan_scene(boxes: Sequence, openings: Sequence[OpeningSpec] = (), clutt
     if bad.any():
         raise InvalidParameter(f"scanner stations must be inside the interior, these are not: {stations[bad].tolist()}")
     objs = _shell_objects(spec) + _leaf_objects(spec) + _clutter_objects(spec) + _neighbour_objects(spec)
+    if frames:
+        objs += _frame_objects(spec)
     if exterior:
         objs += exterior_world(spec, np.random.default_rng([seed, 7]))
     return Scene(tuple(objs), stations, float(rotation), np.asarray(translation, float), name, spec,
@@ -601,7 +639,7 @@ def rooms_behind_doors(boxes, openings, *, depth: float = 3.5, width: float = 3.
 
 # ------------------------------------------------------------------ factories
 def office(seed: int = 0, *, rotation: float | None = None, translation: Sequence[float] | None = None,
-           clutter: bool = True, exterior: bool = True) -> Scene:
+           clutter: bool = True, exterior: bool = True, frames: bool = False) -> Scene:
     """An office with two ceiling heights (2.7 m and 3.2 m) and a step in plan.
 
     Openings: two open doors, three windows (sills 0.8-1.0 m) and one closed door.
@@ -620,14 +658,14 @@ def office(seed: int = 0, *, rotation: float | None = None, translation: Sequenc
     rng = np.random.default_rng([seed, 1])
     cl = random_clutter(boxes, openings, stations, rng, desks=3, cabinets=2, partitions=1) if clutter else ()
     return manhattan_scene(
-        boxes, openings, cl, stations, rotation=np.radians(23.7) if rotation is None else rotation,
+        boxes, openings, cl, stations, frames=frames, rotation=np.radians(23.7) if rotation is None else rotation,
         translation=(1250.37, -842.61, 3.2) if translation is None else translation,
         seed=seed, name="office", exterior=exterior, default_step_deg=0.3,
     )
 
 
 def l_hallway(seed: int = 0, *, rotation: float | None = None, translation: Sequence[float] | None = None,
-              clutter: bool = True, exterior: bool = True, rooms_behind: bool = False) -> Scene:
+              clutter: bool = True, exterior: bool = True, rooms_behind: bool = False, frames: bool = False) -> Scene:
     """An L-shaped hallway (12 m + 8 m arms, 2 m wide, 2.7 m high).
 
     Six open doors, one closed door, one window at the end of the long arm. Four stations.
@@ -651,7 +689,7 @@ def l_hallway(seed: int = 0, *, rotation: float | None = None, translation: Sequ
     cl = random_clutter(boxes, openings, stations, rng, desks=0, cabinets=3, partitions=0) if clutter else ()
     nb = rooms_behind_doors(boxes, openings) if rooms_behind else ()
     return manhattan_scene(
-        boxes, openings, cl, stations, neighbours=nb,
+        boxes, openings, cl, stations, frames=frames, neighbours=nb,
         rotation=np.radians(-37.2) if rotation is None else rotation,
         translation=(-310.55, 2204.18, -1.75) if translation is None else translation,
         seed=seed, name="hallway", exterior=exterior, default_step_deg=0.4,
@@ -693,7 +731,7 @@ def stairway(seed: int = 0, *, rotation: float | None = None, translation: Seque
 
 
 def georef_room(seed: int = 0, *, rotation: float | None = None, translation: Sequence[float] | None = None,
-                clutter: bool = True, exterior: bool = True) -> Scene:
+                clutter: bool = True, exterior: bool = True, frames: bool = False) -> Scene:
     """A simple 5 x 4 x 2.8 m room placed at UTM-scale coordinates (512345.25, 5403210.75, 40.0).
 
     One door, two windows, one station; the scanned cloud carries the offset.
@@ -708,7 +746,7 @@ def georef_room(seed: int = 0, *, rotation: float | None = None, translation: Se
     rng = np.random.default_rng([seed, 4])
     cl = random_clutter(boxes, openings, stations, rng, desks=2, cabinets=1, partitions=0) if clutter else ()
     return manhattan_scene(
-        boxes, openings, cl, stations, rotation=np.radians(12.5) if rotation is None else rotation,
+        boxes, openings, cl, stations, frames=frames, rotation=np.radians(12.5) if rotation is None else rotation,
         translation=(512345.25, 5403210.75, 40.0) if translation is None else translation,
         seed=seed, name="georef", exterior=exterior, default_step_deg=0.25,
     )
