@@ -7,6 +7,14 @@ Quick start
 >>> cloud, gt = synth.scan(scene, seed=0, step_deg=1.0)   # coarse: fast, for tests
 >>> synth.write_scan("office.laz", cloud, gt)        # office.laz + office.gt.json
 
+Frames
+------
+*room frame* (scene frame): where scenes are defined, axis-aligned, small numbers;
+stations are given here.  *local frame*: the frame of the returned PointCloud and of
+the ground truth, ``local = Rz(rotation) @ room + translation - offset``.  *global*:
+``local + offset``; ``offset`` is ``floor(translation)`` for UTM-scale placements, else 0.
+``scene.to_local / to_scene`` and ``gt.to_local / to_room`` convert (float64, exact).
+
 Scenes (``pcrecon.synth.scenes``)
 ---------------------------------
 Manhattan interiors: unions of axis-aligned boxes in a *room frame*, walls of
@@ -77,9 +85,12 @@ as false positives),
 
 Scan + write
 ------------
-``scan(scene, stations=None, settings=None, seed=0, step_deg=None) -> (PointCloud, GroundTruth)``;
-``write_scan(path, cloud, gt)`` writes LAS/LAZ/PLY via ``pcrecon.io.write`` (or E57:
-one scan per station in its own scanner frame with its pose) and ``<stem>.gt.json`` beside it; ``read_scan(path) -> (PointCloud, GroundTruth)``.
+``scan(scene, stations=None, settings=None, seed=0, step_deg=None, with_normals=False)
+-> (PointCloud, GroundTruth)`` (stations in the room frame; default ``scene.stations``;
+default step ``scene.default_step_deg`` gives 0.85-1.35 M points, 1-2 deg is right for
+tests).  ``write_scan(path, cloud, gt)`` writes LAS/LAZ/PLY via ``pcrecon.io.write`` (or
+E57: one scan per station in its own scanner frame with its pose) and
+``<stem>.gt.json`` beside it; ``read_scan(path) -> (PointCloud, GroundTruth)``.
 
 IFC (``pcrecon.synth.ifcscan``)
 -------------------------------

@@ -241,6 +241,8 @@ def simulate(scene: Scene, stations: np.ndarray | None = None, settings: Scanner
     if settings.step_deg is None:
         settings = replace(settings, step_deg=scene.default_step_deg)
     settings.validate()
+    if not isinstance(seed, (int, np.integer)) or seed < 0:
+        raise InvalidParameter(f"seed must be a non-negative integer, got {seed!r}")
     stations = scene.stations if stations is None else np.asarray(stations, float).reshape(-1, 3)
     if len(stations) == 0:
         raise InvalidParameter(f"scene {scene.name!r}: no scanner stations given")
