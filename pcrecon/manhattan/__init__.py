@@ -1,6 +1,8 @@
 """Manhattan interior reconstruction from multi-dimensional primitives (seed 001).
 
-Stages, in the order :func:`reconstruct` runs them:
+Entry point: ``from pcrecon.manhattan.reconstruct import reconstruct``.
+
+Stages, in the order it runs them:
 
 ``params``      automatic parameters from measured spacing and noise
 ``pose``        rotation about Z (histogram start, exact minimum-area rectangle,
@@ -18,14 +20,3 @@ Heavy libraries (cv2, manifold3d, shapely, scipy) are imported inside the
 functions that use them.
 """
 
-from __future__ import annotations
-
-
-def reconstruct(cloud, params=None, progress=None):
-    """See :func:`pcrecon.manhattan.reconstruct.reconstruct`."""
-    from pcrecon.manhattan.reconstruct import reconstruct as _reconstruct
-
-    return _reconstruct(cloud, params=params, progress=progress)
-
-
-__all__ = ["reconstruct"]

@@ -32,6 +32,14 @@ class Line:
         Extent along the line (the other coordinate), in boundary order.
     support : int
         Number of original points used in the least-squares refinement.
+    span : (float, float)
+        Smallest and largest along-line coordinate of the group's boundary
+        points (a one-pixel spur traced out and back reaches farther than its
+        end points).
+    diagonal : bool
+        A group that is not Manhattan (occluded corner traced as a slope); it
+        carries its end points ``p0``, ``p1`` and is resolved by
+        :func:`resolve_diagonals`.
     """
 
     vertical: bool
@@ -39,6 +47,10 @@ class Line:
     start: float
     end: float
     support: int
+    diagonal: bool = False
+    p0: tuple = ()
+    p1: tuple = ()
+    span: tuple = ()
 
     @property
     def theta(self) -> float:
@@ -127,13 +139,28 @@ def douglas_peucker(points: np.ndarray, eps: float) -> np.ndarray:
     return np.sort(idx)
 
 
-def segment_groups(points: np.ndarray, vertices: np.ndarray, max_turn: float = np.pi / 4) -> list[np.ndarray]:
+def _tilt(d: np.ndarray) -> np.ndarray:
+    # Angle between a direction and the nearest axis, radians in [0, pi/4].
+    a = np.abs(np.arctan2(d[..., 1], d[..., 0])) % (np.pi / 2)
+    return np.minimum(a, np.pi / 2 - a)
+
+
+def segment_groups(points: np.ndarray, vertices: np.ndarray, max_turn: float = np.pi / 4,
+                   long_diagonal: float | None = None,
+                   diagonal_tilt: float = np.deg2rad(20.0)) -> list[np.ndarray]:
     """Group consecutive Douglas-Peucker segments that turn by <= ``max_turn``.
 
     Parameters
     ----------
     points : (k, 2) float64, closed boundary
     vertices : (m,) int64, sorted vertex indices
+    max_turn : float, radians (paper: 45 degrees)
+    long_diagonal : float, metres, optional
+        Segments longer than this and tilted by more than ``diagonal_tilt`` from
+        both axes are kept as their own group instead of being merged into an
+        axis-parallel neighbour.  Such slopes are corners that the scanner
+        could not see (the riser behind a stair nosing), not noise; merging them
+        would erase the step.
 
     Returns
     -------
@@ -149,7 +176,11 @@ def segment_groups(points: np.ndarray, vertices: np.ndarray, max_turn: float = n
     ang = np.arctan2(d[:, 1], d[:, 0])
     turn = np.abs((np.roll(ang, -1) - ang + np.pi) % (2 * np.pi) - np.pi)  # turn at end of seg i
     # Segment i starts a new group if the turn from segment i-1 exceeds max_turn.
-    starts = np.flatnonzero(np.roll(turn, 1) > max_turn)
+    new = np.roll(turn, 1) > max_turn
+    if long_diagonal is not None:
+        diag = (_tilt(d) > diagonal_tilt) & (np.hypot(d[:, 0], d[:, 1]) > long_diagonal)
+        new |= diag != np.roll(diag, 1)
+    starts = np.flatnonzero(new)
     if len(starts) < 3:
         raise ReconstructionError("the traced boundary does not turn like a polygon "
                                   "(fewer than 3 distinct directions): not a Manhattan outline")
@@ -170,9 +201,12 @@ def _robust_level(values: np.ndarray, guess: float, band: float, sigma: float) -
     # Mode-seeking mean: histogram peak within the band, then the mean of the
     # points within +-2.5 sigma of it, iterated (clutter and the other walls'
     # points near a corner fall outside the window and do not bias the line).
+    # Returns (guess, 0) when there is no surface: the points in the band are
+    # spread evenly (e.g. an occluded stair riser seen in YZ, where only the
+    # side walls project), and a "mode" would be a random value.
     v = values[np.abs(values - guess) < band]
-    if v.size < 3:
-        return guess, int(v.size)
+    if v.size < 10:
+        return guess, 0
     b = max(sigma, 1e-3)
     nb = max(3, int(np.ceil(2 * band / b)))
     h, edges = np.histogram(v, bins=nb, range=(guess - band, guess + band))
@@ -184,11 +218,16 @@ def _robust_level(values: np.ndarray, guess: float, band: float, sigma: float) -
         if s.size < 3:
             break
         c = float(np.mean(s))
-    return float(c), int(np.sum(np.abs(v - c) < win))
+    support = int(np.sum(np.abs(v - c) < win))
+    uniform = v.size * min(1.0, 2 * win / (2 * band))
+    if support < 3.0 * uniform or support < 10:
+        return guess, 0
+    return float(c), support
 
 
 def fit_lines(boundary: np.ndarray, groups: list[np.ndarray], points2d: np.ndarray, grid: float,
-              sigma: float, band: float | None = None) -> list[Line]:
+              sigma: float, band: float | None = None,
+              diagonal_tilt: float | None = np.deg2rad(20.0)) -> list[Line]:
     """One Manhattan line per group: Hough in Hessian form, then least squares.
 
     Parameters
@@ -202,6 +241,9 @@ def fit_lines(boundary: np.ndarray, groups: list[np.ndarray], points2d: np.ndarr
     band : float, optional
         Half-width of the search band around the Hough line (default
         ``2 grid + 4 sigma``).
+    diagonal_tilt : float, radians, optional
+        Groups whose chord is tilted more than this from both axes become
+        diagonal placeholders (see :func:`resolve_diagonals`).
 
     Returns
     -------
@@ -219,6 +261,10 @@ def fit_lines(boundary: np.ndarray, groups: list[np.ndarray], points2d: np.ndarr
         p = boundary[idx]
         chord = p[-1] - p[0]
         vertical = abs(chord[1]) > abs(chord[0])
+        if diagonal_tilt is not None and _tilt(chord) > diagonal_tilt:
+            lines.append(Line(bool(vertical), float("nan"), 0.0, 0.0, 0, True,
+                              tuple(map(float, p[0])), tuple(map(float, p[-1]))))
+            continue
         ax = 0 if vertical else 1  # coordinate that is constant on the line (rho)
         # Hough accumulator in Hessian form restricted to the Manhattan angle of
         # this group: rho = u cos(theta) + v sin(theta), one bin per grid cell.
@@ -237,8 +283,136 @@ def fit_lines(boundary: np.ndarray, groups: list[np.ndarray], points2d: np.ndarr
         cand = srt[i0:i1]
         cand = cand[(cand[:, 1 - ax] > s_lo + margin) & (cand[:, 1 - ax] < s_hi - margin)]
         rho, support = _robust_level(cand[:, ax], rho0, band, sigma)
-        lines.append(Line(bool(vertical), rho, float(a0), float(a1), support))
+        span = (float(p[:, 1 - ax].min()), float(p[:, 1 - ax].max()))
+        lines.append(Line(bool(vertical), rho, float(a0), float(a1), support, span=span))
     return lines
+
+
+def _toward(ln: Line, start_side: bool) -> float:
+    # The span end nearest to the line's start (start_side) or farthest from it.
+    if not ln.span:
+        return ln.start if start_side else ln.end
+    lo, hi = ln.span
+    near_lo = abs(lo - ln.start) <= abs(hi - ln.start)
+    return (lo if near_lo else hi) if start_side else (hi if near_lo else lo)
+
+
+def resolve_diagonals(lines: list[Line], points2d: np.ndarray | None = None, sigma: float = 0.002,
+                      band: float = 0.05, tol: float = 0.02) -> list[Line]:
+    """Replace diagonal placeholders by Manhattan geometry.
+
+    * A slope between two collinear lines (|rho difference| <= ``tol``) is a
+      spur or noise: dropped, the two lines merged.
+    * A slope between two parallel lines becomes the perpendicular step.
+      Occlusion only removes points, so the true outline contains the traced
+      one: of the candidate positions (the first line's farthest reach, the
+      second line's nearest, the slope's end points) the step goes where the
+      polygon is largest (the riser in front of a stair nosing, not behind
+      it).  It is refined on the original points when a surface is there.
+    * A slope between perpendicular lines is a cut corner: dropped (the
+      lines' intersection restores it).
+    """
+    out = list(lines)
+    changed = True
+    while changed:
+        changed = False
+        n = len(out)
+        for i in range(n):
+            d = out[i]
+            if not d.diagonal:
+                continue
+            ia, ib = (i - 1) % n, (i + 1) % n
+            a, b = out[ia], out[ib]
+            if a.diagonal or b.diagonal or a.vertical != b.vertical:
+                out = out[:i] + out[i + 1:]
+                changed = True
+                break
+            if abs(a.rho - b.rho) <= tol:
+                w1, w2 = max(a.support, 1), max(b.support, 1)
+                spans = [x for x in (a.span, b.span) if x]
+                span = (min(x[0] for x in spans), max(x[1] for x in spans)) if spans else ()
+                merged = Line(a.vertical, (a.rho * w1 + b.rho * w2) / (w1 + w2), a.start, b.end,
+                              a.support + b.support, span=span)
+                keep = [j for j in range(n) if j not in (ia, i, ib)]
+                # Put the merged line where a was, keeping cyclic order.
+                res = []
+                for j in range(n):
+                    if j == ia:
+                        res.append(merged)
+                    elif j in keep:
+                        res.append(out[j])
+                out = res
+                changed = True
+                break
+            ax = 1 if a.vertical else 0  # the step is perpendicular to a and b
+            cands = [_toward(a, False), _toward(b, True), float(d.p0[ax]), float(d.p1[ax])]
+            best = None
+            for rho in cands:
+                step = Line(not a.vertical, float(rho), a.rho, b.rho, 0)
+                cand = out[:i] + [step] + out[i + 1:]
+                if any(c.diagonal for c in cand):
+                    area = -abs(rho - d.p1[ax])  # unresolved neighbours: nearest the slope's end
+                else:
+                    area = abs(_signed_area(np.array(_raw_corners(cand))))
+                if best is None or area > best[0] + 1e-12:
+                    best = (area, step)
+            step = best[1]
+            if points2d is not None:
+                v = points2d[:, ax]
+                lo_, hi_ = sorted((a.rho, b.rho))
+                m_ = min(band, 0.25 * (hi_ - lo_))
+                sel = (np.abs(v - step.rho) < band) & (points2d[:, 1 - ax] > lo_ + m_) & \
+                      (points2d[:, 1 - ax] < hi_ - m_)
+                if sel.sum() >= 30:
+                    rho, sup = _robust_level(v[sel], step.rho, band, sigma)
+                    if sup >= 30:
+                        step = Line(step.vertical, rho, step.start, step.end, sup)
+            out = out[:i] + [step] + out[i + 1:]
+            changed = True
+            break
+    return out
+
+
+def _raw_corners(lines: list[Line]) -> list:
+    pts = []
+    n = len(lines)
+    for i in range(n):
+        a, b = lines[i], lines[(i + 1) % n]
+        if a.vertical == b.vertical:
+            continue
+        pts.append((a.rho, b.rho) if a.vertical else (b.rho, a.rho))
+    return pts
+
+
+def remove_excursions(lines: list[Line], depth: float, tol: float) -> list[Line]:
+    """Remove bumps and notches shallower than ``depth``.
+
+    An excursion is three lines (perpendicular, parallel, perpendicular) that
+    leave a line and come back to the same line (the lines before and after
+    are collinear within ``tol``) less than ``depth`` away: a data hole under a
+    scanner, a light fitting, a skirting board.  Features smaller than the
+    smallest structural element are not modelled (paper: grid and threshold
+    below the smallest element).
+    """
+    out = list(lines)
+    changed = True
+    while changed and len(out) > 4:
+        changed = False
+        n = len(out)
+        for i in range(n):
+            a, b = out[(i - 2) % n], out[i]
+            c = out[(i + 2) % n]
+            if b.diagonal or a.diagonal or c.diagonal:
+                continue
+            if a.vertical != b.vertical or c.vertical != b.vertical:
+                continue
+            if abs(a.rho - c.rho) > tol or abs(b.rho - a.rho) >= depth:
+                continue
+            drop = {(i - 1) % n, i, (i + 1) % n}
+            out = [ln for j, ln in enumerate(out) if j not in drop]
+            changed = True
+            break
+    return out
 
 
 def merge_collinear(lines: list[Line], tol: float) -> list[Line]:
@@ -322,7 +496,8 @@ def clean_polygon(poly: np.ndarray, tol: float = 1e-9) -> np.ndarray:
 
 
 def model_boundary(image: np.ndarray, origin: np.ndarray, grid: float, points2d: np.ndarray,
-                   dp_threshold: float, sigma: float, merge_tol: float) -> tuple[np.ndarray, list[Line]]:
+                   dp_threshold: float, sigma: float, merge_tol: float,
+                   min_depth: float | None = None) -> tuple[np.ndarray, list[Line]]:
     """The whole chain for one plane: trace, segment, group, fit, merge.
 
     Returns
@@ -332,7 +507,13 @@ def model_boundary(image: np.ndarray, origin: np.ndarray, grid: float, points2d:
     """
     boundary = trace_boundary(image, origin, grid)
     verts = douglas_peucker(boundary, dp_threshold)
-    groups = segment_groups(boundary, verts)
-    lines = fit_lines(boundary, groups, points2d, grid, sigma)
+    groups = segment_groups(boundary, verts, long_diagonal=1.5 * dp_threshold)
+    # The true surface lies within about a Douglas-Peucker threshold of the
+    # traced outline (occlusion can pull the outline in by that much).
+    band = max(2 * grid + 4 * sigma, 2 * dp_threshold)
+    lines = fit_lines(boundary, groups, points2d, grid, sigma, band=band)
+    lines = resolve_diagonals(lines, points2d, sigma, band=band, tol=merge_tol)
     lines = merge_collinear(lines, merge_tol)
+    if min_depth is not None:
+        lines = merge_collinear(remove_excursions(lines, min_depth, merge_tol), merge_tol)
     return boundary, lines

@@ -32,6 +32,8 @@ DEFAULTS: dict = {
     "dp_xy": (None, "Douglas-Peucker threshold on XY, m (auto: between grid and min_element)"),
     "dp_yz": (None, "Douglas-Peucker threshold on YZ, m (auto)"),
     "dp_xz": (None, "Douglas-Peucker threshold on XZ, m (auto)"),
+    "plan_band": (0.35, "ceiling-level band (below the lowest ceiling) that masks the XY outline, m"),
+    "plan_close": (0.5, "closing of the ceiling-level XY image (bridges sparse wall tops), m"),
     "merge_angle": (45.0, "merge consecutive segment groups turning by <= this, degrees"),
     "density_frac": (0.05, "pixel occupied if count >= this fraction of the median count"),
     "plane_bin": (None, "bin of the plane-density histograms, m (auto: 2 noise, >= 5 mm)"),

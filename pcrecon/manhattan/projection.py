@@ -175,7 +175,8 @@ def _footprint(xy: np.ndarray, cell: float) -> tuple[np.ndarray, np.ndarray]:
 
 def robust_extent(xyz: np.ndarray, bin_size: float, *, min_coverage: float = 0.5,
                   rel_coverage: float = 0.1, cell: float = 0.1,
-                  ceiling_range: float = 1.0) -> tuple[np.ndarray, np.ndarray, dict]:
+                  ceiling_range: float = 1.0,
+                  min_floor_area: float = 0.15) -> tuple[np.ndarray, np.ndarray, dict]:
     """Room extent in the pose frame, robust to points seen through openings.
 
     1. Horizontal dominant planes; the *ceiling planes* are the significant ones
@@ -199,6 +200,8 @@ def robust_extent(xyz: np.ndarray, bin_size: float, *, min_coverage: float = 0.5
         its kind (walls for x/y, floor/ceiling for z).
     cell : float, metres
         Cell of the coverage and footprint grids.
+    min_floor_area : float, square metres
+        Smallest 2D-patch area of the lowest floor / highest ceiling plane.
     ceiling_range : float, metres
         Ceilings lower than the highest one by more than this are not used for
         the footprint (they still bound cuboids later).
@@ -206,7 +209,8 @@ def robust_extent(xyz: np.ndarray, bin_size: float, *, min_coverage: float = 0.5
     Returns
     -------
     lo, hi : (3,) float64
-    planes : dict axis -> list of Plane (dominant planes of the final pass)
+    planes : dict axis -> list of Plane (dominant planes of the final pass),
+        and "ceilings" -> list of float (elevations of the ceiling planes)
 
     Raises
     ------
@@ -236,9 +240,9 @@ def robust_extent(xyz: np.ndarray, bin_size: float, *, min_coverage: float = 0.5
     top = zpl[-1].position
     band = max(2 * bin_size, 0.01)
     on = np.zeros(len(xyz), dtype=bool)
-    for pl in zpl:
-        if pl.position >= top - ceiling_range:
-            on |= np.abs(xyz[:, 2] - pl.position) < band
+    ceilings = [pl.position for pl in zpl if pl.position >= top - ceiling_range]
+    for c in ceilings:
+        on |= np.abs(xyz[:, 2] - c) < band
     flo, fhi = _footprint(xyz[on, :2], cell)
 
     lo = np.zeros(3)
@@ -269,10 +273,14 @@ def robust_extent(xyz: np.ndarray, bin_size: float, *, min_coverage: float = 0.5
         if hi[axis] - lo[axis] < 0.5:
             fail(axis, 1)
     inside = xyz[np.all(xyz[:, :2] > lo[:2] - band, axis=1) & np.all(xyz[:, :2] < hi[:2] + band, axis=1)]
-    zin = significant(dominant_planes(inside, 2, bin_size, min_coverage=min_coverage, cell=cell))
+    # Floors of a stairway are narrow treads and landings: no relative test
+    # against the ceiling here, an absolute area only (the ground outside is
+    # already excluded by the walls).
+    zin = dominant_planes(inside, 2, bin_size, min_coverage=min_floor_area, cell=cell)
     if len(zin) < 2:
         fail(2, len(zin))
     planes[2] = zin
+    planes["ceilings"] = ceilings
     lo[2] = zin[0].position
     hi[2] = zin[-1].position
     return lo, hi, planes
@@ -317,8 +325,8 @@ def occupancy(counts: np.ndarray, density_frac: float = 0.05, min_count: int = 1
     """Binary image of the room's silhouette from a count image.
 
     Pixels with at least ``max(min_count, density_frac * median occupied count)``
-    points are occupied; a 3x3 closing bridges single-pixel gaps, a 3x3 opening
-    removes isolated pixels; the largest
+    points are occupied; a 3x3 closing bridges single-pixel gaps, then isolated
+    pixels and spurs are removed; the largest
     8-connected region is kept and its holes are filled.
 
     Returns
@@ -333,11 +341,15 @@ def occupancy(counts: np.ndarray, density_frac: float = 0.05, min_count: int = 1
     t = max(int(min_count), int(np.floor(density_frac * np.median(occ))))
     img = (counts >= max(t, 1)).astype(np.uint8)
     k3 = np.ones((3, 3), np.uint8)
-    # Closing bridges single-pixel gaps of sparse surfaces; opening then drops
-    # isolated pixels and one-pixel wisps (mixed pixels, stray outliers) that
-    # would otherwise grow spurious bumps on the traced boundary.
+    # The closing bridges single-pixel gaps (scan lines of a far surface seen
+    # edge-on land in every other pixel row); then isolated pixels and spurs
+    # (at most one occupied neighbour: mixed pixels, stray outliers) are
+    # removed.  A morphological opening would instead cut the one-pixel-thin
+    # ceiling line of a sparse projection.
     img = cv2.morphologyEx(img, cv2.MORPH_CLOSE, k3)
-    img = cv2.morphologyEx(img, cv2.MORPH_OPEN, k3)
+    for _ in range(2):
+        nb = cv2.filter2D(img, -1, k3, borderType=cv2.BORDER_CONSTANT) - img
+        img = (img.astype(bool) & (nb >= 2)).astype(np.uint8)
     n, lab, stats, _ = cv2.connectedComponentsWithStats(img, connectivity=8)
     if n <= 1:
         raise ReconstructionError("the projected image is empty after the density threshold")
@@ -347,3 +359,42 @@ def occupancy(counts: np.ndarray, density_frac: float = 0.05, min_count: int = 1
     filled = np.zeros_like(img)
     cv2.drawContours(filled, contours, -1, 1, thickness=cv2.FILLED)
     return filled.astype(bool)
+
+
+def plan_occupancy(counts: np.ndarray, counts_high: np.ndarray, density_frac: float = 0.05,
+                   close_px: int = 9) -> tuple[np.ndarray, bool]:
+    """XY silhouette without the notches of open doors.
+
+    Below the door tops the reveals of open doors (and what is seen through
+    them) stick out of the room's outline; near the ceiling the walls are
+    continuous (door headers).  The ceiling-level image ``counts_high`` is
+    cleaned (largest region, which drops the next room's ceiling seen through
+    a door, a wall thickness away), closed with a ``close_px`` square (sparse
+    wall tops at grazing incidence leave gaps; a square closing keeps
+    rectilinear outlines exact apart from notches narrower than the kernel),
+    hole-filled, and then used to mask the all-points silhouette.
+
+    Returns
+    -------
+    image : (h, w) bool
+    used_high : bool
+        False if the ceiling-level image was too sparse to use (plain silhouette).
+    """
+    import cv2
+
+    full = occupancy(counts, density_frac)
+    if counts_high.sum() == 0:
+        return full, False
+    try:
+        high = occupancy(counts_high, density_frac)
+    except ReconstructionError:
+        return full, False
+    k = max(3, int(close_px) | 1)
+    high = cv2.morphologyEx(high.astype(np.uint8), cv2.MORPH_CLOSE, np.ones((k, k), np.uint8))
+    contours, _ = cv2.findContours(high, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
+    filled = np.zeros_like(high)
+    cv2.drawContours(filled, contours, -1, 1, thickness=cv2.FILLED)
+    if filled.sum() < 0.5 * full.sum():
+        return full, False
+    both = (full & filled.astype(bool)).astype(np.int32)
+    return occupancy(both, 0.0), True

@@ -34,7 +34,7 @@ from pcrecon.manhattan.csg import interior_solid
 from pcrecon.manhattan.pose import (fold_angle, from_pose, min_area_rectangle, refine_angle, rotation_matrix,
                                     sharpness_angle, to_pose)
 from pcrecon.manhattan.primitives import extrude, polygon_to_rectangles
-from pcrecon.manhattan.projection import PLANES, occupancy, project, robust_extent
+from pcrecon.manhattan.projection import PLANES, occupancy, plan_occupancy, project, robust_extent
 from pcrecon.manhattan.wireframe import feature_edges, levels as solid_levels, solid_corners, wall_faces
 
 #: smallest input the method can model
@@ -201,17 +201,27 @@ def reconstruct(cloud, params: dict | None = None, progress=None) -> BuildingMod
         raise ReconstructionError(f"only {len(Q)} points lie inside the room's extent; "
                                   "nothing to reconstruct")
     plane_lines = {}
+    notes_xy: list = []
     plane_data = {}
     for k, name in enumerate(("XY", "YZ", "XZ")):
         report(progress, f"boundary lines {name}", 0.2 + 0.1 * k)
         a, b, _ = PLANES[name]
         g = p[f"grid_{name.lower()}"]
         counts, origin = project(Q, name, g, lo - margin, hi + margin)
-        img = occupancy(counts, p["density_frac"])
+        if name == "XY" and planes.get("ceilings"):
+            # Plan outline masked by the ceiling-level image: open doors'
+            # reveals do not notch it (see projection.plan_occupancy).
+            high = Q[:, 2] > min(planes["ceilings"]) - p["plan_band"]
+            counts_high, _ = project(Q[high], name, g, lo - margin, hi + margin)
+            img, used_high = plan_occupancy(counts, counts_high, p["density_frac"],
+                                            int(round(p["plan_close"] / g)))
+            notes_xy = [] if used_high else ["XY outline: ceiling-level image too sparse, plain silhouette used"]
+        else:
+            img = occupancy(counts, p["density_frac"])
         pts2 = Q[:, [a, b]]
         try:
             boundary, lines = bnd.model_boundary(img, origin, g, pts2, p[f"dp_{name.lower()}"],
-                                                 sigma, p["snap"])
+                                                 sigma, p["snap"], min_depth=p["min_element"] * 0.99)
         except ReconstructionError as exc:
             raise ReconstructionError(f"{name} plane: {exc}") from None
         plane_lines[name] = lines
@@ -278,7 +288,7 @@ def reconstruct(cloud, params: dict | None = None, progress=None) -> BuildingMod
 
     # 6. openings -----------------------------------------------------------------
     t = time.perf_counter()
-    notes = []
+    notes = list(notes_xy)
     openings_pose: tuple = ()
     if p["openings"]:
         report(progress, "openings", 0.65)
