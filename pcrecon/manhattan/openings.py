@@ -75,6 +75,7 @@ DEFAULTS: dict = {
     "door_floor_tol": None,  # m, bottom within this of a floor = door; auto: max(6 cm, 3 grid)
     "rectangularity": 0.75,  # fraction of rows and of columns above half the histogram peak
     "min_fill": 0.70,  # component area / bounding-box area
+    "max_wall_thickness": 0.6,  # m, reveals (jambs, sills, lintels) are looked for this deep
     "behind_depth": 1.5,  # m, how far behind the wall "seen-through" points are looked for
     "min_behind_support": 0.15,  # fraction of the perimeter pixels holding seen-through points
     "max_points_per_wall": 4_000_000,  # memory guard only
@@ -168,8 +169,20 @@ def detect_openings_detailed(
     if len(pts) == 0 or not faces:
         return OpeningResult((), used, ())
 
+    # points sorted by x once, so each wall takes its neighbourhood by bisection
+    order = np.argsort(pts[:, 0], kind="stable")
+    xs_sorted = pts[order, 0]
+    reach = float(p["behind_depth"]) + float(p["buffer"]) + 0.2
     for group in _coplanar_groups(faces):
-        found, cs, info = _detect_in_group(pts, [faces[i] for i in group], floors, p)
+        gf = [faces[i] for i in group]
+        cor = np.concatenate([np.asarray(f.corners, dtype=np.float64) for f in gf])
+        lo = cor.min(axis=0) - reach
+        hi = cor.max(axis=0) + reach
+        a, b = np.searchsorted(xs_sorted, [lo[0], hi[0]])
+        sel = order[a:b]
+        q = pts[sel]
+        q = q[(q[:, 1] >= lo[1]) & (q[:, 1] <= hi[1]) & (q[:, 2] >= lo[2]) & (q[:, 2] <= hi[2])]
+        found, cs, info = _detect_in_group(q, gf, floors, p)
         for k, v in info.items():
             used[k].update(v)
         for op, sup in found:
@@ -203,7 +216,7 @@ def detect_openings_detailed(
 def _check_params(params: dict | None) -> dict:
     p = dict(DEFAULTS)
     if params:
-        unknown = set(params) - set(DEFAULTS)
+        unknown = set(params) - set(DEFAULTS) - {"_how"}
         if unknown:
             raise InvalidParameter(
                 f"unknown opening parameter(s) {sorted(unknown)}; expected some of {sorted(DEFAULTS)}"
@@ -294,6 +307,24 @@ def _auto_grid(s: np.ndarray, t: np.ndarray, seed: int = 0) -> float:
     if len(st) < 50:
         return 0.025
     rng = np.random.default_rng(seed)
+    if len(st) > 60000:
+        # nearest neighbours within random 0.5 m windows: the same statistics as
+        # over the whole wall at a fraction of the cost of one big tree
+        cell = np.floor(st / 0.5).astype(np.int64)
+        key = cell[:, 0] * 1_000_003 + cell[:, 1]
+        uniq, inv, cnt = np.unique(key, return_inverse=True, return_counts=True)
+        pick = rng.permutation(np.flatnonzero(cnt >= 20))[:60]
+        by_cell = np.argsort(inv, kind="stable")
+        start = np.r_[0, np.cumsum(cnt)]
+        d_all = []
+        for k in pick:
+            w = st[by_cell[start[k] : start[k + 1]]]
+            dist, _ = cKDTree(w).query(w, k=2)
+            d_all.append(dist[:, 1])
+        if not d_all:
+            return 0.025
+        p90 = float(np.percentile(np.concatenate(d_all), 90))
+        return float(np.clip(2.0 * p90, 0.015, 0.05))
     q = st if len(st) <= 20000 else st[rng.choice(len(st), 20000, replace=False)]
     dist, _ = cKDTree(st).query(q, k=2)
     p90 = float(np.percentile(dist[:, 1], 90))
@@ -380,8 +411,12 @@ def _detect_in_group(pts: np.ndarray, faces: list, floors: list, p: dict) -> tup
     behind = (dr < -max(tol, 0.01) * 1.5) & (dr > -depth)
     br, bc = pix(s[behind], t[behind])
     okb = (br >= 0) & (br < H) & (bc >= 0) & (bc < W)
-    behind_img = np.zeros((H, W), dtype=bool)
-    behind_img[br[okb], bc[okb]] = True
+    br, bc, bd = br[okb], bc[okb], dr[behind][okb]
+    thick = float(p["max_wall_thickness"])
+    # reveal candidates: the jambs, sill and lintel of a hole cut through a thick wall
+    # are planes across the wall; their points fix a side exactly, whatever the density
+    reveal = (dr < -tol) & (dr > -float(p["max_wall_thickness"]))
+    how = p.get("_how", "auto")
 
     # outside pixels that are allowed to touch an opening: below the outline (doors)
     col_has = inside.any(axis=0)
@@ -389,8 +424,12 @@ def _detect_in_group(pts: np.ndarray, faces: list, floors: list, p: dict) -> tup
     rows = np.arange(H)[:, None]
     forbidden = (~inside) & (rows >= col_bottom[None, :])
     # pixels outside the image count as forbidden on the sides/top, allowed below
-    pad_forbidden = np.pad(forbidden, 1, constant_values=True)
-    pad_forbidden[0, :] = False  # below the image
+    # a hole must keep a margin from the side and top outline: a component that
+    # reaches it continues beyond the face (a gap of the model, a reflex corner
+    # whose perpendicular wall closes the image), so it is not this wall's opening
+    mrg = max(3, int(np.ceil(0.06 / g)))
+    pad_forbidden = np.pad(forbidden, mrg, constant_values=True)
+    pad_forbidden[:mrg, :] = False  # below the image
 
     nlab, lab, stats, _ = cv2.connectedComponentsWithStats(inv, connectivity=4)
     min_w = float(p["min_width"])
@@ -398,7 +437,7 @@ def _detect_in_group(pts: np.ndarray, faces: list, floors: list, p: dict) -> tup
     min_px = (min_w * min_h) / (g * g) * 0.5
     found: list = []
     cands: list = []
-    kernel = np.ones((3, 3), np.uint8)
+    kernel = np.ones((2 * mrg + 1, 2 * mrg + 1), np.uint8)
     for k in range(1, nlab):
         x0, y0, w, h, area = (int(v_) for v_ in stats[k])
         if area < min_px or w * g < 0.6 * min_w or h * g < 0.6 * min_h:
@@ -412,8 +451,8 @@ def _detect_in_group(pts: np.ndarray, faces: list, floors: list, p: dict) -> tup
 
         sub = (lab[y0 : y0 + h, x0 : x0 + w] == k)
         # inside the wall outline: the component may not touch outside pixels (but below)
-        ys, xs = slice(y0, y0 + h + 2), slice(x0, x0 + w + 2)
-        subp = np.pad(sub, 1).astype(np.uint8)
+        ys, xs = slice(y0, y0 + h + 2 * mrg), slice(x0, x0 + w + 2 * mrg)
+        subp = np.pad(sub, mrg).astype(np.uint8)
         dil = cv2.dilate(subp, kernel).astype(bool)
         if (dil & pad_forbidden[ys, xs]).any():
             reject("touches the wall outline (not enclosed by this wall)")
@@ -440,24 +479,22 @@ def _detect_in_group(pts: np.ndarray, faces: list, floors: list, p: dict) -> tup
         # seen-through support in the footprint dilated by two pixels
         fy0, fy1 = max(Y0 - 2, 0), min(Y1 + 2, H)
         fx0, fx1 = max(X0 - 2, 0), min(X1 + 2, W)
-        foot = behind_img[fy0:fy1, fx0:fx1]
-        perim = 2.0 * ((X1 - X0) + (Y1 - Y0))
-        support = float(foot.sum()) / perim
+        support = _support(br, bc, bd, fy0, fy1, fx0, fx1, (X0, X1, Y0, Y1), thick, X1 - X0, Y1 - Y0)
         s0c, s1c = smin + X0 * g, smin + X1 * g
         t0c, t1c = tmin + Y0 * g, tmin + Y1 * g
         # refine the sides on the original surface points
-        S = s[surf]
-        T = t[surf]
-        s0 = _refine_side(S, T, s0c, t0c, t1c, g, side=-1)
-        s1 = _refine_side(S, T, s1c, t0c, t1c, g, side=+1)
-        t1 = _refine_side(T, S, t1c, s0, s1, g, side=+1)
+        S, T = s[surf], t[surf]
+        RS, RT = s[reveal], t[reveal]
+        s0 = _side(S, T, RS, RT, s0c, t0c, t1c, g, sigma, -1, how, columns=True)
+        s1 = _side(S, T, RS, RT, s1c, t0c, t1c, g, sigma, +1, how, columns=True)
+        t1 = _side(T, S, RT, RS, t1c, s0, s1, g, sigma, +1, how)
         floor_t = _floor_below(floors, o[2], t0c, rects, 0.5 * (s0 + s1), door_tol)
         if floor_t is not None:
             kind = "door"
             t0 = floor_t
         else:
             kind = "window"
-            t0 = _refine_side(T, S, t0c, s0, s1, g, side=-1)
+            t0 = _side(T, S, RT, RS, t0c, s0, s1, g, sigma, -1, how)
         width, height = s1 - s0, t1 - t0
         if support < p["min_behind_support"]:
             reject(f"occlusion shadow: nothing seen through it (support {support:.3f})", support, kind)
@@ -474,6 +511,60 @@ def _detect_in_group(pts: np.ndarray, faces: list, floors: list, p: dict) -> tup
         found.append((Opening(kind=kind, wall_id=wall_id, corners=corners), support))
         cands.append(Candidate(wall_id, (s0, s1), (t0, t1), kind, True, "opening", support))
     return found, cands, info
+
+
+def _support(br, bc, bd, fy0, fy1, fx0, fx1, core, thick, w, h) -> float:
+    """Seen-through support of a candidate: pixels of its footprint holding points behind the wall.
+
+    Counted in the footprint dilated by two pixels (reveals project onto the
+    border), per perimeter pixel.  A surface parallel to the wall at most
+    ``thick`` behind it that covers the footprint's interior is the wall's own
+    back face (seen from outside through another opening): behind an occlusion
+    shadow the wall is solid, so those points are no evidence and are dropped.
+    """
+    m = (br >= fy0) & (br < fy1) & (bc >= fx0) & (bc < fx1)
+    r, c, d = br[m], bc[m], bd[m]
+    X0, X1, Y0, Y1 = core
+    inner = (r >= Y0 + 2) & (r < Y1 - 2) & (c >= X0 + 2) & (c < X1 - 2)
+    di = d[inner & (d > -thick)]
+    if len(di) >= 30:
+        hst, e = np.histogram(di, bins=np.arange(-thick, 0.0 + 0.01, 0.01))
+        k = int(np.argmax(np.convolve(hst, [1, 1, 1], mode="same")))
+        zc = 0.5 * (e[k] + e[k + 1])
+        slab = inner & (np.abs(d - zc) < 0.025)
+        # Inside a real hole nothing lies within the wall's thickness away from
+        # its border (jambs, sill and lintel project onto the border, excluded
+        # from "inner"); if most inner points sit on one surface parallel to the
+        # wall within that depth, it is the wall's own back face.
+        if slab.sum() >= 30 and slab.sum() >= 0.5 * len(di):
+            keep = np.abs(d - zc) >= 0.025
+            r, c = r[keep], c[keep]
+    npx = len(np.unique(r.astype(np.int64) * 100003 + c))
+    return npx / (2.0 * (w + h))
+
+
+def _parallel_layers(d: np.ndarray, s: np.ndarray, t: np.ndarray, depth: float, tol: float) -> list:
+    """Depths (relative to the wall surface) of planes parallel to the wall behind it.
+
+    ``d, s, t`` are the depths and wall coordinates of points behind the solid
+    part of the wall.  A layer is a 1 cm depth bin of at least 30 points that
+    spread over at least 30 cm both along the wall and vertically: a surface
+    parallel to the wall.  Reveals (jambs: one s; sills, lintels, floors
+    beyond: one t) do not spread in both directions.
+    """
+    if len(d) < 30:
+        return []
+    edges = np.arange(-depth, -tol + 0.01, 0.01)
+    if len(edges) < 3:
+        return []
+    k = np.digitize(d, edges) - 1
+    out = []
+    for b in np.flatnonzero(np.bincount(k[(k >= 0) & (k < len(edges) - 1)], minlength=len(edges) - 1) >= 30):
+        m = k == b
+        ss, tt = s[m], t[m]
+        if np.subtract(*np.percentile(ss, [95, 5])) >= 0.3 and np.subtract(*np.percentile(tt, [95, 5])) >= 0.3:
+            out.append(0.5 * (edges[b] + edges[b + 1]))
+    return out
 
 
 def _owner(rects: list, sc: float, tc: float) -> int:
@@ -505,7 +596,49 @@ def _floor_below(floors: list, z_origin: float, t0c: float, rects: list, sc: flo
     return best
 
 
-def _refine_side(a: np.ndarray, b: np.ndarray, a_c: float, b0: float, b1: float, g: float, side: int) -> float:
+def _side(a, b, ra, rb, a_c, b0, b1, g, sigma, side, how="auto", columns=False):
+    """Side position from the reveal plane when it was seen, else from the wall-surface edge."""
+    if how in ("auto", "reveal"):
+        r = _reveal_side(ra, rb, a_c, b0, b1, g, sigma)
+        if r is not None:
+            return r
+    # vertical sides (a = position along the wall) are crossed by the scan columns
+    return _refine_side(a, b, a_c, b0, b1, g, side, columns=columns, noise=sigma)
+
+
+def _reveal_side(a: np.ndarray, b: np.ndarray, a_c: float, b0: float, b1: float, g: float, sigma: float):
+    """Position of a reveal plane (jamb, sill, lintel) near a coarse side, or None.
+
+    The reveal is a plane across the wall at the side's position, so its points
+    (behind the wall surface) share one coordinate ``a`` up to the noise.  The
+    mode of ``a`` near the coarse side, refined by the median of the points
+    around it, is returned if enough points (at least 12, spread over at
+    least a third of the side's length) support it.
+    """
+    lo, hi = b0 + 2.0 * g, b1 - 2.0 * g
+    if hi <= lo:
+        return None
+    sel = (a > a_c - 3 * g) & (a < a_c + 3 * g) & (b > lo) & (b < hi)
+    if sel.sum() < 12:
+        return None
+    aa, bb = a[sel], b[sel]
+    w = max(3.0 * sigma, 0.004)
+    edges = np.arange(a_c - 3 * g, a_c + 3 * g + w, w)
+    h, e = np.histogram(aa, bins=edges)
+    k = int(np.argmax(np.convolve(h, [1, 1, 1], mode="same")))
+    peak = 0.5 * (e[k] + e[k + 1])
+    near = np.abs(aa - peak) < 1.5 * w
+    if near.sum() < 12:
+        return None
+    m = float(np.median(aa[near]))
+    near = np.abs(aa - m) < 1.5 * w
+    if near.sum() < 12 or np.ptp(bb[near]) < (hi - lo) / 3.0:
+        return None
+    return float(np.median(aa[near]))
+
+
+def _refine_side(a: np.ndarray, b: np.ndarray, a_c: float, b0: float, b1: float, g: float, side: int,
+                 columns: bool = False, noise: float = 0.002) -> float:
     """Refine one side of a hole from the wall-surface points bordering it.
 
     Parameters
@@ -557,5 +690,34 @@ def _refine_side(a: np.ndarray, b: np.ndarray, a_c: float, b0: float, b1: float,
         ws = (aa < edge + 3 * g) & (aa > edge + 0.5 * g)
     rho = ws.sum() / (2.5 * g * (hi - lo))
     gap = np.log(2.0) / (rho * (hi - lo) / nb) if rho > 0 else 0.0
+    if columns:
+        # A terrestrial scanner samples a vertical wall in vertical columns (one
+        # per azimuth), so the last point before a jamb is the last column, and
+        # the edge lies uniformly within one column spacing beyond it: add half
+        # the local column spacing (the Poisson gap above underestimates it).
+        side_pts = np.sort(aa[ws | ((aa <= edge) if side < 0 else (aa >= edge))])
+        if side > 0:
+            side_pts = -side_pts[::-1]
+        col = _column_spacing(side_pts, edge if side < 0 else -edge, noise)
+        if col is not None:
+            gap = 0.5 * col
     gap = min(gap, g)
     return float(edge + gap if side < 0 else edge - gap)
+
+
+def _column_spacing(x: np.ndarray, edge: float, noise: float):
+    """Median spacing of the last scan columns before ``edge`` (x increasing towards it), or None."""
+    x = x[(x <= edge + 1e-9) & (x > edge - 0.2)]
+    if len(x) < 6:
+        return None
+    thr = max(2.5 * noise, 0.0015)
+    br = np.flatnonzero(np.diff(x) > thr)
+    starts = np.r_[0, br + 1]
+    ends = np.r_[br + 1, len(x)]
+    centres = np.array([x[a:b].mean() for a, b in zip(starts, ends)])
+    sizes = ends - starts
+    centres = centres[sizes >= 2]
+    if len(centres) < 3:
+        return None
+    d = np.diff(centres[-6:])
+    return float(np.median(d))
