@@ -46,6 +46,13 @@ class RangeImage:
     step: float
     keys: np.ndarray
     rmin: np.ndarray
+    el_range: tuple = (-np.pi / 2, np.pi / 2)
+
+    def in_view(self, xyz: np.ndarray) -> np.ndarray:
+        """Whether directions to ``xyz`` lie inside the elevations the station scanned."""
+        rel = xyz - self.origin
+        el = np.arcsin(np.clip(rel[:, 2] / np.maximum(np.linalg.norm(rel, axis=1), 1e-12), -1, 1))
+        return (el >= self.el_range[0] + self.step) & (el <= self.el_range[1] - self.step)
 
     def _key(self, xyz: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         rel = xyz - self.origin
@@ -65,21 +72,23 @@ class RangeImage:
 
 
 def angular_step(xyz: np.ndarray, origin: np.ndarray, sample: int = 20000, seed: int = 0) -> float:
-    """Median angular spacing of a station's points, radians."""
+    """Median angular spacing of a station's points, radians.
+
+    Measured in (azimuth, elevation) itself, not on the sphere: a scanner steps
+    its azimuth by a constant angle, so that is the spacing of the range image's
+    columns at every elevation.
+    """
     from scipy.spatial import cKDTree
 
     rel = xyz - origin
     r = np.linalg.norm(rel, axis=1)
     el = np.arcsin(np.clip(rel[:, 2] / np.maximum(r, 1e-12), -1, 1))
     az = np.arctan2(rel[:, 1], rel[:, 0])
-    # unit-sphere chord coordinates: locally isotropic, no wrap-around at +-pi
-    u = rel / np.maximum(r, 1e-12)[:, None]
+    ae = np.stack([az, el], axis=1)
     rng = np.random.default_rng(seed)
-    sel = np.arange(len(u)) if len(u) <= sample else rng.choice(len(u), sample, replace=False)
-    d, _ = cKDTree(u).query(u[sel], k=2, workers=-1)
-    del el, az
-    step = float(np.median(d[:, 1]))
-    return max(step, 1e-5)
+    sel = np.arange(len(ae)) if len(ae) <= sample else rng.choice(len(ae), sample, replace=False)
+    d, _ = cKDTree(ae).query(ae[sel], k=2, workers=-1)
+    return max(float(np.median(d[:, 1])), 1e-5)
 
 
 def range_image(xyz: np.ndarray, origin: np.ndarray, step: float | None = None) -> RangeImage:
@@ -92,7 +101,11 @@ def range_image(xyz: np.ndarray, origin: np.ndarray, step: float | None = None) 
     order = np.lexsort((r, k))
     k, r = k[order], r[order]
     first = np.concatenate([[True], k[1:] != k[:-1]]) if len(k) else np.zeros(0, bool)
-    return RangeImage(origin, float(step), k[first], r[first])
+    rel = xyz - origin
+    el = np.arcsin(np.clip(rel[:, 2] / np.maximum(np.linalg.norm(rel, axis=1), 1e-12), -1, 1))
+    # the field of view actually scanned (the tripod hole below, the data's top)
+    el_range = (float(np.percentile(el, 0.05)), float(np.percentile(el, 99.95))) if len(el) else (0, 0)
+    return RangeImage(origin, float(step), k[first], r[first], el_range)
 
 
 def tangent_probes(normals: np.ndarray, axes: np.ndarray | None,
@@ -146,7 +159,7 @@ def boundary_points(
     delta, radius : float, voxels
         Probe step and the emptiness radius around the probe.
     margin : float or None, metres
-        Range tolerance of the occlusion test (default ``3 * voxel + 0.02``).
+        Range tolerance of the occlusion test (default ``1.5 * voxel + 0.01``).
     crop : (2, 3) float64 or None, metres
         Axis-aligned box the scan was cropped to.
     crop_margin : float, voxels
@@ -169,7 +182,7 @@ def boundary_points(
         lo, hi = np.asarray(crop, float)
         w = crop_margin * voxel
         cand &= ~((np.abs(pts - lo) < w) | (np.abs(hi - pts) < w)).any(axis=1)
-    margin = 3.0 * voxel + 0.02 if margin is None else margin
+    margin = 1.5 * voxel + 0.01 if margin is None else margin
     mask = np.zeros(n, bool)
     outward = np.zeros((n, 3))
     idx = np.flatnonzero(cand)
@@ -188,7 +201,7 @@ def boundary_points(
                     occluded = rmin < rq - margin
                     # a return at q's own range (within a voxel and the bin's extent)
                     present = np.abs(rmin - rq) <= voxel + 1.5 * img.step * rq
-                    real |= ~occluded & ~present
+                    real |= ~occluded & ~present & img.in_view(qs)
                 ok = np.zeros(len(idx), bool)
                 ok[sub[real]] = True
                 empty = ok

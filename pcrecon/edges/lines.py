@@ -441,3 +441,82 @@ def snap_to_planes(
         out.append(Segment(s.p0 + shift, s.p1 + shift, s.n_points, s.residual, s.cluster,
                            s.kind, s.snapped))
     return out
+
+
+def validate_segments(
+    segments: list[Segment],
+    pts: np.ndarray,
+    normals: np.ndarray,
+    planar: np.ndarray,
+    voxel: float,
+    *,
+    radius: float = 4.0,
+    min_support: int = 12,
+    two_sided: float = 0.3,
+    second_face: float = 0.12,
+) -> list[Segment]:
+    """Drop segments that lie inside one flat surface.
+
+    A real edge is either a crease (faces of two orientations meet there) or a
+    boundary (one face ends there, so its points lie on one side only).  Lines of
+    spurious edge points inside a flat surface (mixed pixels along grazing scan
+    lines, noise) have one face orientation on *both* sides.
+
+    Parameters
+    ----------
+    segments : list of Segment
+    pts, normals : (n, 3) float64
+    planar : (n,) bool
+        Points that may support a face (not edge candidates).
+    voxel : float, metres
+    radius : float, voxels
+        Cylinder radius around the segment.
+    min_support : int
+        Fewer planar points than this: no evidence, the segment is kept.
+    two_sided : float
+        The smaller side must hold at least this share for "flat".
+    second_face : float
+        Share of normals more than 30 degrees off the main one that makes a crease.
+
+    Returns
+    -------
+    list of Segment
+    """
+    from scipy.spatial import cKDTree
+
+    if not segments:
+        return segments
+    tree = cKDTree(pts)
+    R = radius * voxel
+    cos30 = np.cos(np.radians(30.0))
+    out = []
+    for s in segments:
+        d = s.direction
+        L = s.length
+        mid = 0.5 * (s.p0 + s.p1)
+        near = np.asarray(tree.query_ball_point(mid, np.sqrt((L / 2) ** 2 + R * R)), np.int64)
+        rel = pts[near] - mid
+        t = rel @ d
+        perp = rel - np.outer(t, d)
+        inside = (np.abs(t) < L / 2 - R) & (np.einsum("ij,ij->i", perp, perp) < R * R)
+        inside &= planar[near]
+        if inside.sum() < min_support:
+            out.append(s)
+            continue
+        n = normals[near[inside]]
+        w, v = np.linalg.eigh(n.T @ n)
+        n1 = v[:, 2]
+        off = np.abs(n @ n1) < cos30
+        if off.mean() >= second_face:
+            out.append(s)  # two face orientations: a crease
+            continue
+        side = np.cross(n1, d)
+        nrm = np.linalg.norm(side)
+        if nrm < 1e-6:  # the line runs along the normal: not an edge of this face
+            continue
+        u = perp[inside] @ (side / nrm)
+        left, right = (u < -0.5 * voxel).sum(), (u > 0.5 * voxel).sum()
+        if min(left, right) >= two_sided * (left + right):
+            continue  # one flat face on both sides: not an edge
+        out.append(s)
+    return out

@@ -12,7 +12,7 @@ from pcrecon.edges.candidates import edge_candidates
 from pcrecon.edges.cluster import dbscan
 from pcrecon.edges.features import Features, pca_features
 from pcrecon.edges.lines import (Segment, dominant_directions, fit_segments, merge_collinear,
-                                 snap_to_planes)
+                                 snap_to_planes, validate_segments)
 from pcrecon.edges.preprocess import estimate_spacing, outlier_mask, voxel_downsample
 from pcrecon.edges.refine import refine_clusters
 from pcrecon.errors import InvalidParameter, InvalidPointCloud
@@ -25,7 +25,7 @@ class EdgeParams:
 
     ``voxel=None`` picks 3 cm (the paper's best) or twice the measured spacing
     when the scan is sparser; ``eps=None`` is twice the voxel (the paper's 5-6 cm
-    at 3 cm); ``tol=None`` is 1.4 voxels.
+    at 3 cm); ``tol=None`` is one voxel.
     """
 
     voxel: float | None = None
@@ -196,8 +196,9 @@ def extract_edges(xyz: np.ndarray, params: EdgeParams = EdgeParams(), *,
         images = None
         if stations is not None and len(stations):
             images = []
+            # every return is evidence of a surface, outliers included: use the raw points
             for i, o in enumerate(stations):
-                own = x if scan_index is None else x[scan_index[keep] == i]
+                own = xyz if scan_index is None else xyz[scan_index == i]
                 if len(own) >= 10:
                     images.append(range_image(own, o))
         bmask, _ = boundary_points(pts, feats.normals, feats.directions, voxel, axes=axes,
@@ -218,12 +219,13 @@ def extract_edges(xyz: np.ndarray, params: EdgeParams = EdgeParams(), *,
     tm["refine"] = time.perf_counter() - t
     t = time.perf_counter()
     report(progress, "line fitting", 0.7)
-    tol = params.tol or 1.4 * voxel
+    tol = params.tol or 1.0 * voxel
     max_gap = params.max_gap or 8.0 * voxel
     ok = lab_c >= 0
     segs = fit_segments(pts[cidx][ok], lab_c[ok], axes=axes, tol=tol, min_points=params.min_points,
                         min_length=params.min_length, max_gap=max_gap,
                         snap_angle=np.radians(params.snap_angle_deg), seed=params.seed)
+    segs = validate_segments(segs, pts, feats.normals, ~edge_mask, voxel)
     if axes is not None:
         segs = snap_to_planes(segs, pts, feats.normals, ~edge_mask, axes, voxel)
     segs = merge_collinear(segs, tol=tol, max_gap=max_gap,

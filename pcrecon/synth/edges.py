@@ -167,10 +167,16 @@ def scan(
     *,
     range_noise: float = 0.002,
     outlier_fraction: float = 0.001,
-    elevation: tuple[float, float] = (-65.0, 89.0),
+    elevation: tuple[float, float] = (-60.0, 89.9),
+    backend: str = "auto",
     seed: int = 0,
 ) -> PointCloud:
     """Terrestrial-laser-scan the scene from each of its stations.
+
+    ``backend="tls"`` uses the project's scanner simulator
+    (:func:`pcrecon.synth.scanner.simulate`: Open3D raycasting, range noise
+    growing with range, mixed pixels at depth jumps); ``"numpy"`` a built-in
+    box raycaster with Gaussian range noise; ``"auto"`` the first available.
 
     Parameters
     ----------
@@ -196,6 +202,16 @@ def scan(
     """
     if n_points < 1000:
         raise InvalidParameter(f"n_points must be at least 1000, got {n_points}")
+    if backend not in ("auto", "tls", "numpy"):
+        raise InvalidParameter(f"backend must be 'auto', 'tls' or 'numpy', got {backend!r}")
+    if backend in ("auto", "tls"):
+        try:
+            from pcrecon.synth import scanner as _scanner  # noqa: F401
+        except ImportError:
+            if backend == "tls":
+                raise
+        else:
+            return _scan_tls(scene, n_points, elevation, outlier_fraction, seed)
     rng = np.random.default_rng(seed)
     n_st = len(scene.scanners)
     per = n_points / n_st
@@ -253,22 +269,74 @@ def scan(
     return PointCloud(xyz, attributes={"scan_index": sidx}, source=f"synth:edges:{scene.name}")
 
 
+def box_meshes(scene: BoxScene) -> list[tuple]:
+    """The scene's boxes as ``(name, kind, vertices, triangles)`` meshes (12 triangles each)."""
+    corners = np.array([[i, j, k] for i in (0, 1) for j in (0, 1) for k in (0, 1)], float)
+    tris = np.array([[0, 1, 3], [0, 3, 2], [4, 6, 7], [4, 7, 5], [0, 4, 5], [0, 5, 1],
+                     [2, 3, 7], [2, 7, 6], [0, 2, 6], [0, 6, 4], [1, 5, 7], [1, 7, 3]])
+    out = []
+    for i, (lo, hi) in enumerate(scene.boxes):
+        v = lo + corners * (hi - lo)
+        out.append((f"box{i}", "wall", v, tris))
+    return out
+
+
+def _scan_tls(scene: BoxScene, n_points: int, elevation, outlier_fraction: float,
+              seed: int) -> PointCloud:
+    from pcrecon.synth.scanner import ScannerSettings, simulate
+    from pcrecon.synth.scene import scene_from_meshes
+
+    sc = scene_from_meshes(box_meshes(scene), scene.scanners, name=f"edges-{scene.name}")
+    settings = ScannerSettings(elevation_min_deg=float(elevation[0]),
+                               elevation_max_deg=float(elevation[1]))
+    box = None if scene.crop is None else np.asarray(scene.crop, float)
+
+    def run(step):
+        c = simulate(sc, settings=settings, seed=seed, step_deg=step)
+        if box is not None:
+            c = c.subset(np.all((c.xyz >= box[0]) & (c.xyz <= box[1]), axis=1))
+        return c
+
+    # the number of returns scales with 1 / step^2: measure it at a coarse step
+    coarse = 1.0
+    n1 = max(len(run(coarse)), 1)
+    cloud = run(coarse * np.sqrt(n1 / n_points))
+    rng = np.random.default_rng(seed + 1)
+    n_out = int(round(outlier_fraction * len(cloud)))
+    if n_out == 0:
+        return PointCloud(cloud.xyz, attributes={"scan_index": cloud.attributes["scan_index"]},
+                          source=f"synth:edges:{scene.name}")
+    lo, hi = scene.room if box is None else (np.maximum(scene.room[0], box[0]),
+                                             np.minimum(scene.room[1], box[1]))
+    xyz = np.concatenate([cloud.xyz, rng.uniform(lo, hi, (n_out, 3))])
+    sidx = np.concatenate([cloud.attributes["scan_index"],
+                           rng.integers(0, len(scene.scanners), n_out).astype(np.int32)])
+    return PointCloud(xyz, attributes={"scan_index": sidx}, source=f"synth:edges:{scene.name}")
+
+
 # ----------------------------------------------------------------- ground truth
-def box_union_edges(boxes: np.ndarray) -> np.ndarray:
+def box_union_edges(boxes: np.ndarray, return_faces: bool = False):
     """Crease edges of the boundary of a union of axis-aligned boxes.
 
     On the rectilinear grid of all box coordinates, a grid edge is a crease when
     the four cells around it are not a flat configuration (1 or 3 solid, or 2
-    diagonal); consecutive crease grid edges along a line are merged.
+    diagonal); consecutive crease grid edges along a line with the same
+    configuration are merged.
 
     Parameters
     ----------
     boxes : (b, 2, 3) float64, metres
+    return_faces : bool
+        Also return the faces that meet at each edge.
 
     Returns
     -------
-    (m, 2, 3) float64
+    edges : (m, 2, 3) float64
         Segment endpoints, metres, in a stable order.
+    faces : list of (f, 2, 3) float64, only with ``return_faces``
+        Per edge, each boundary face touching it as ``[normal, side]``: the
+        outward unit normal (into empty space) and the unit direction from the
+        edge into the face.
     """
     boxes = np.asarray(boxes, float)
     g = [np.unique(boxes[:, :, a]) for a in range(3)]
@@ -278,100 +346,143 @@ def box_union_edges(boxes: np.ndarray) -> np.ndarray:
         i1 = [int(np.searchsorted(g[a], hi[a])) for a in range(3)]
         solid[i0[0]:i1[0], i0[1]:i1[1], i0[2]:i1[2]] = True
     pad = np.pad(solid, 1)  # cell (i, j, k) is pad[i+1, j+1, k+1]
-    out = []
+    eye = np.eye(3)
+    out, faces = [], []
     for a in range(3):
         b, c = [x for x in range(3) if x != a]
         # move axis a first: p[i, j, k] with i along a, j along b, k along c
         p = np.moveaxis(pad, (a, b, c), (0, 1, 2))[1:-1]
-        # grid line (j, k) of axes b, c sits between cells j-1, j and k-1, k (padded j, j+1)
+        # grid line (j, k) of axes b, c sits between cells j-1, j and k-1, k (padded j, j+1);
+        # cNM: cell on the -/+ side of b (N) and of c (M)
         c00, c10 = p[:, :-1, :-1], p[:, 1:, :-1]
         c01, c11 = p[:, :-1, 1:], p[:, 1:, 1:]
         cnt = c00.astype(int) + c10 + c01 + c11
         diag = (cnt == 2) & (c00 == c11)
         crease = (cnt == 1) | (cnt == 3) | diag
+        code = c00 + 2 * c10.astype(int) + 4 * c01 + 8 * c11
         n_i, n_j, n_k = crease.shape
         for j in range(n_j):
             for k in range(n_k):
                 col = crease[:, j, k]
                 if not col.any():
                     continue
-                d = np.diff(np.concatenate([[0], col.astype(int), [0]]))
-                for s, e in zip(np.flatnonzero(d == 1), np.flatnonzero(d == -1)):
+                cc = np.where(col, code[:, j, k], -1)
+                change = np.flatnonzero(np.diff(np.concatenate([[-1], cc, [-1]])) != 0)
+                for s, e in zip(change[:-1], change[1:]):
+                    if cc[s] < 0:
+                        continue
                     p0 = np.zeros(3)
                     p1 = np.zeros(3)
                     p0[a], p1[a] = g[a][s], g[a][e]
                     p0[b] = p1[b] = g[b][j]
                     p0[c] = p1[c] = g[c][k]
                     out.append([p0, p1])
-    return np.array(out, float).reshape(-1, 2, 3)
+                    m = int(cc[s])
+                    s00, s10, s01, s11 = bool(m & 1), bool(m & 2), bool(m & 4), bool(m & 8)
+                    f = []
+                    # (first, second, normal axis, side direction) of each cell pair sharing a face
+                    for x0, x1, ax, side in ((s00, s10, b, -eye[c]), (s01, s11, b, eye[c]),
+                                             (s00, s01, c, -eye[b]), (s10, s11, c, eye[b])):
+                        if x0 != x1:
+                            f.append([eye[ax] if x0 else -eye[ax], side])
+                    faces.append(np.array(f, float).reshape(-1, 2, 3))
+    edges = np.array(out, float).reshape(-1, 2, 3)
+    return (edges, faces) if return_faces else edges
 
 
 def clip_axis_segments(edges: np.ndarray, box: np.ndarray) -> np.ndarray:
-    """Clip axis-parallel segments (m, 2, 3) to a box (2, 3); drop those outside."""
+    """Clip axis-parallel segments (m, 2, 3) to a box (2, 3); NaN rows for those outside."""
     out = []
     for e in np.asarray(edges, float):
         lo, hi = np.minimum(e[0], e[1]), np.maximum(e[0], e[1])
         a, b = np.maximum(lo, box[0]), np.minimum(hi, box[1])
-        if np.all(a <= b + 1e-12):
-            out.append([a, b])
+        out.append([a, b] if np.all(a <= b + 1e-12) else np.full((2, 3), np.nan))
     return np.array(out, float).reshape(-1, 2, 3)
 
 
 def visible_edges(
     scene: BoxScene,
     edges: np.ndarray,
+    faces: list,
     *,
     step: float = 0.02,
-    min_fraction: float = 0.5,
     min_length: float = 0.3,
-    elevation: tuple[float, float] = (-65.0, 89.0),
+    max_incidence_deg: float = 75.0,
+    bridge: float = 0.1,
+    elevation: tuple[float, float] = (-60.0, 89.9),
 ) -> np.ndarray:
-    """Edges in line of sight of a station over at least ``min_fraction`` of their length.
+    """The parts of edges a station sees well.
 
-    A sample of an edge is visible when the ray from some station to it (aimed
-    1 mm short, towards the station) meets no box first and lies inside the
-    station's vertical field of view.  Exact, from the scene geometry: what a
-    scan can show, independent of any detector.
+    A sample of an edge is seen when, from some station inside its vertical
+    field of view, one of the faces meeting there is in line of sight right next
+    to the edge (the ray to a point 1 cm into the face meets no box first) at an
+    incidence angle of at most ``max_incidence_deg`` (beyond, scan lines are too
+    far apart along the face to place the edge within centimetres).  Exact,
+    from the scene geometry: what a scan can show, independent of any detector.
 
     Parameters
     ----------
     scene : BoxScene
     edges : (m, 2, 3) float64, metres
+    faces : list of (f, 2, 3) float64
+        From :func:`box_union_edges` (``return_faces=True``).
     step : float, metres
-    min_fraction : float
     min_length : float, metres
-        Shorter edges are not evaluated (a wall's thickness, a leaf's recess).
+        Shorter visible parts are not evaluated (a wall's thickness, a leaf's recess).
+    max_incidence_deg : float, degrees
+    bridge : float, metres
+        Unseen gaps shorter than this do not split a visible part.
     elevation : (float, float), degrees
 
     Returns
     -------
     (k, 2, 3) float64
+        Each edge's maximal seen parts.
     """
-    keep = []
+    out = []
     el0, el1 = np.radians(elevation)
-    for e in np.asarray(edges, float):
+    cos_inc = np.cos(np.radians(max_incidence_deg))
+    for e, fc in zip(np.asarray(edges, float), faces):
         length = float(np.linalg.norm(e[1] - e[0]))
-        if length < min_length:
-            keep.append(False)
+        if not np.isfinite(length) or length < min_length:
             continue
         m = max(2, int(np.ceil(length / step)))
         s = e[0] + ((np.arange(m) + 0.5) / m)[:, None] * (e[1] - e[0])
         vis = np.zeros(m, bool)
         for o in scene.scanners:
-            rel = s - o
-            r = np.linalg.norm(rel, axis=1)
-            d = rel / r[:, None]
-            el = np.arcsin(d[:, 2])
-            t = _ray_boxes(o, d, scene.boxes)
-            vis |= (t >= r - 1e-3) & (el >= el0) & (el <= el1)
-        keep.append(bool(vis.mean() >= min_fraction))
-    return edges[np.asarray(keep, bool)] if len(edges) else edges
+            for normal, side in fc:
+                f = s + 0.01 * side + 0.001 * normal
+                rel = f - o
+                r = np.linalg.norm(rel, axis=1)
+                d = rel / r[:, None]
+                ok = (-d @ normal >= cos_inc) & (np.arcsin(d[:, 2]) >= el0)
+                ok &= np.arcsin(d[:, 2]) <= el1
+                if not ok.any():
+                    continue
+                t = _ray_boxes(o, d[ok], scene.boxes)
+                v = np.zeros(m, bool)
+                v[ok] = t >= r[ok] - 1e-4
+                vis |= v
+        # visible runs, bridging gaps shorter than `bridge` (sampling flicker)
+        gap = int(round(bridge / (length / m)))
+        v = vis.copy()
+        idx = np.flatnonzero(vis)
+        if len(idx):
+            for i0, i1 in zip(idx[:-1], idx[1:]):
+                if 1 < i1 - i0 <= gap + 1:
+                    v[i0:i1] = True
+        d = np.diff(np.concatenate([[0], v.astype(int), [0]]))
+        for r0, r1 in zip(np.flatnonzero(d == 1), np.flatnonzero(d == -1)):
+            a0, a1 = r0 / m, r1 / m
+            if (a1 - a0) * length >= min_length:
+                out.append([e[0] + a0 * (e[1] - e[0]), e[0] + a1 * (e[1] - e[0])])
+    return np.array(out, float).reshape(-1, 2, 3)
 
 
 def ground_truth(scene: BoxScene, min_length: float = 0.3) -> np.ndarray:
     """True edges of ``scene`` a scan can show: creases of the boxes, clipped to the
-    crop, in line of sight of a station over half their length, (k, 2, 3) metres."""
-    edges = box_union_edges(scene.boxes)
+    crop, cut to the parts a station sees well, (k, 2, 3) metres."""
+    edges, faces = box_union_edges(scene.boxes, return_faces=True)
     if scene.crop is not None:
         edges = clip_axis_segments(edges, np.asarray(scene.crop, float))
-    return visible_edges(scene, edges, min_length=min_length)
+    return visible_edges(scene, edges, faces, min_length=min_length)
