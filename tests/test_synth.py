@@ -514,3 +514,24 @@ def test_frames_sit_inside_the_openings_behind_the_wall_face():
         assert behind.min() > 0.05 and behind.max() < 0.13
     # the ground truth does not change with frames
     np.testing.assert_array_equal(gt.corners, synth.ground_truth(synth.office(seed=0)).corners)
+
+
+def test_visibility_flags_corners_hidden_behind_a_cabinet():
+    cab = synth.ClutterSpec("cabinet", (((0.02, 0.02, 0.0), (0.8, 0.6, 2.0)),))
+    scene = synth.manhattan_scene([((0, 0, 0), (5.0, 4.0, 2.8))], [synth.window(1, 4.0, 2.0, 1.0)], [cab],
+                                  stations=[[3.0, 2.5, 1.5]], exterior=False)
+    gt = synth.ground_truth(scene)
+    room = gt.to_room(gt.corners)
+    hidden = np.all(np.abs(room - [0.0, 0.0, 0.0]) < 1e-9, axis=1)
+    assert hidden.sum() == 1
+    assert not gt.corner_visible[hidden].any() and gt.corner_visible[~hidden].all()
+    assert gt.opening_info[0]["visible_fraction"] == 1.0
+    assert (gt.wall_visible < 1).sum() == 2  # the two walls behind the cabinet
+    back = synth.GroundTruth.from_json(gt.to_json())
+    np.testing.assert_array_equal(back.corner_visible, gt.corner_visible)
+
+
+def test_random_rooms_keep_every_opening_in_sight():
+    for seed in range(4):
+        gt = synth.ground_truth(synth.random_room(seed))
+        assert all(i["visible_fraction"] > 0.95 for i in gt.opening_info)

@@ -209,6 +209,12 @@ class GroundTruth:
         ``{"id", "name", "kind"}`` per scene object (index with the cloud's ``object_id``).
     scan : dict
         Scanner settings and seed used.
+    corner_visible : (c,) bool or None
+        Whether some station sees the corner (line of sight within the scanner's
+        elevation range and max range); clutter can hide a floor corner.
+    wall_visible : (f,) float or None
+        Fraction of each wall face rectangle (10 cm grid) seen by some station.
+        ``opening_info[i]["visible_fraction"]`` is the same for each opening.
     """
 
     scene: str
@@ -227,6 +233,8 @@ class GroundTruth:
     stations: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
     objects: tuple = ()
     scan: dict = field(default_factory=dict)
+    corner_visible: np.ndarray | None = None
+    wall_visible: np.ndarray | None = None
 
     # ---------------------------------------------------------- frames
     def to_room(self, xyz: np.ndarray) -> np.ndarray:
@@ -392,6 +400,8 @@ class GroundTruth:
             "stations": _l(self.stations),
             "objects": list(self.objects),
             "scan": dict(self.scan),
+            "corner_visible": None if self.corner_visible is None else [bool(b) for b in self.corner_visible],
+            "wall_visible": None if self.wall_visible is None else _l(self.wall_visible),
         }
 
     def to_json(self, path: str | os.PathLike | None = None) -> str:
@@ -433,6 +443,8 @@ class GroundTruth:
                 stations=a(d["stations"], float).reshape(-1, 3),
                 objects=tuple(d.get("objects", ())),
                 scan=dict(d.get("scan", {})),
+                corner_visible=None if d.get("corner_visible") is None else a(d["corner_visible"], bool),
+                wall_visible=None if d.get("wall_visible") is None else a(d["wall_visible"], float),
             )
         except (KeyError, TypeError, ValueError) as exc:
             raise CorruptFile(f"{source}: malformed ground truth ({exc})") from None
@@ -468,7 +480,48 @@ def _room_to_local(p: np.ndarray, rotation: float, shift: np.ndarray) -> np.ndar
 
 
 # ------------------------------------------------------------------ builder
-def ground_truth(scene, scan: dict | None = None) -> GroundTruth:
+def visible_from_stations(scene, targets: np.ndarray, elevation_min_deg: float = -60.0,
+                          max_range: float = 80.0, toward: float = 0.005) -> np.ndarray:
+    """Whether scene-frame points (m, 3) are in line of sight of at least one station.
+
+    Each target is moved ``toward`` metres toward the station (so a point on a surface
+    does not hide itself); it is visible when nothing is hit before it, it lies within
+    ``max_range`` and above the scanner's lowest elevation.
+    """
+    from pcrecon.synth.scanner import _cast, _raycasting_scene
+
+    targets = np.asarray(targets, float).reshape(-1, 3)
+    seen = np.zeros(len(targets), dtype=bool)
+    if not len(targets):
+        return seen
+    rc, lut = _raycasting_scene(scene)
+    for st in scene.stations:
+        v = targets - st
+        dist = np.linalg.norm(v, axis=1)
+        d = v / np.maximum(dist, 1e-12)[:, None]
+        q_dist = dist - toward
+        ok = (q_dist > 0) & (dist <= max_range) & (np.arcsin(np.clip(d[:, 2], -1, 1)) >= np.radians(elevation_min_deg))
+        idx = np.flatnonzero(ok & ~seen)
+        if not len(idx):
+            continue
+        t, _obj, _n = _cast(rc, lut, st, d[idx])
+        seen[idx[t >= q_dist[idx] - 1e-3]] = True
+    return seen
+
+
+def _rect_grid(corners: np.ndarray, step: float = 0.1) -> np.ndarray:
+    """Cell centres of a ``step`` grid on a rectangle given by BL, BR, TR, TL corners."""
+    c = np.asarray(corners, float)
+    u, w = c[1] - c[0], c[3] - c[0]
+    nu = max(int(np.ceil(np.linalg.norm(u) / step)), 1)
+    nw = max(int(np.ceil(np.linalg.norm(w) / step)), 1)
+    a = (np.arange(nu) + 0.5) / nu
+    b = (np.arange(nw) + 0.5) / nw
+    A, B = np.meshgrid(a, b, indexing="ij")
+    return c[0] + A.reshape(-1, 1) * u + B.reshape(-1, 1) * w
+
+
+def ground_truth(scene, scan: dict | None = None, visibility: bool = True) -> GroundTruth:
     """Exact ground truth of a Manhattan scene (one built by :func:`pcrecon.synth.scenes.manhattan_scene`).
 
     Parameters
@@ -476,7 +529,11 @@ def ground_truth(scene, scan: dict | None = None) -> GroundTruth:
     scene : pcrecon.synth.scene.Scene
         Must carry its ``spec``.
     scan : dict, optional
-        Scanner settings to record.
+        Scanner settings to record (their elevation range and max range also bound
+        the visibility computation).
+    visibility : bool
+        Compute which corners, and which fraction of each wall face and opening, the
+        stations can see (a few ray casts).
     """
     spec = scene.spec
     if spec is None:
@@ -564,9 +621,28 @@ def ground_truth(scene, scan: dict | None = None) -> GroundTruth:
         levels.append(Level(kind, float(z + (scene.translation - scene.offset)[2]), tuple(rings)))
     levels.sort(key=lambda lv: (lv.elevation, lv.kind))
 
+    corners_room = g.corners()
+    corner_vis = wall_vis = None
+    if visibility:
+        sc = scan or {}
+        kw = {"elevation_min_deg": float(sc.get("elevation_min_deg", -60.0)),
+              "max_range": float(sc.get("max_range", 80.0))}
+        corner_vis = visible_from_stations(scene, corners_room, **kw)
+        rects = [np.asarray(scene.to_scene(f.corners)) for f in wall_faces] + \
+                [np.asarray(scene.to_scene(o.corners)) for o in openings + closed]
+        grids = [_rect_grid(r) for r in rects]
+        seen = visible_from_stations(scene, np.vstack(grids), **kw) if grids else np.zeros(0, bool)
+        fractions, k = [], 0
+        for gpts in grids:
+            fractions.append(float(seen[k:k + len(gpts)].mean()))
+            k += len(gpts)
+        wall_vis = np.asarray(fractions[:len(wall_faces)])
+        for i, fr in enumerate(fractions[len(wall_faces):]):
+            info[i]["visible_fraction"] = fr
+
     return GroundTruth(
         scene=scene.name,
-        corners=scene.to_local(g.corners()),
+        corners=scene.to_local(corners_room),
         edges=scene.to_local(g.edges()),
         wall_faces=tuple(wall_faces),
         openings=tuple(openings),
@@ -581,6 +657,8 @@ def ground_truth(scene, scan: dict | None = None) -> GroundTruth:
         stations=scene.to_local(scene.stations),
         objects=tuple(scene.object_table()),
         scan=dict(scan or {}),
+        corner_visible=corner_vis,
+        wall_visible=wall_vis,
     )
 
 

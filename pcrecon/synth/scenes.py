@@ -484,10 +484,21 @@ def manhattan_scene(boxes: Sequence, openings: Sequence[OpeningSpec] = (), clutt
 class _Placer:
     """Random, non-overlapping furniture placement on the floor of the interior."""
 
-    def __init__(self, spec_boxes, openings, stations, rng):
+    def __init__(self, spec_boxes, openings, stations, rng, keep_views: bool = False):
         self.tmp = ManhattanSpec(spec_boxes, openings)
         self.rng = rng
         self.taken: list[tuple[np.ndarray, np.ndarray]] = []
+        if keep_views:
+            # squares along every station-to-opening sight line that stays inside the room
+            for o in openings:
+                c = _opening_centre(o)
+                c[o.axis] += self.tmp.inward_sign(o) * 0.05
+                for st in np.asarray(stations, float).reshape(-1, 3):
+                    f = np.linspace(0.0, 1.0, max(int(np.linalg.norm(c[:2] - st[:2]) / 0.25), 2))
+                    line = st[None, :2] + f[:, None] * (c[:2] - st[:2])[None, :]
+                    pts = np.column_stack([line, np.full(len(line), st[2])])
+                    if self.tmp.inside(pts).all():
+                        self.taken += [(q - 0.45, q + 0.45) for q in line]
         for o in openings:  # keep the space in front of every opening free
             s = self.tmp.inward_sign(o)
             lo, hi = _opening_box(o, s, 0.0, 1.2)
@@ -593,12 +604,14 @@ class _Placer:
 
 
 def random_clutter(boxes, openings, stations, rng: np.random.Generator, *, desks: int = 3,
-                   cabinets: int = 2, partitions: int = 1) -> tuple:
+                   cabinets: int = 2, partitions: int = 1, keep_views: bool = False) -> tuple:
     """Furniture placed at random on the floor, clear of the openings and the stations.
 
-    Returns a tuple of :class:`ClutterSpec` (fewer than asked when the room is full).
+    ``keep_views=True`` also keeps clear the straight sight lines (0.9 m wide) from every
+    station to every opening it faces inside the room.  Returns a tuple of
+    :class:`ClutterSpec` (fewer than asked when the room is full).
     """
-    pl = _Placer(tuple(boxes), tuple(openings), stations, rng)
+    pl = _Placer(tuple(boxes), tuple(openings), stations, rng, keep_views)
     for _ in range(cabinets):
         pl.cabinet()
     for _ in range(desks):
@@ -765,7 +778,8 @@ def random_room(seed: int = 0, *, n_boxes: int | None = None, n_openings: int | 
     1-2) attached to its sides, each with its own ceiling height; all floors at 0;
     coordinates on a 5 cm grid.  ``n_openings`` (default 3-6) doors and windows on
     walls wide enough for them (>= 30 cm from the wall's ends and from each other),
-    plus ``closed_doors`` closed doors.  One station per box; random rotation and a
+    plus ``closed_doors`` closed doors.  One station per box; clutter keeps the sight
+    lines from the stations to the openings clear; random rotation and a
     translation of a few km unless given.  Deterministic by ``seed``.
     """
     from pcrecon.synth.groundtruth import _Grid, _rectangles
@@ -841,7 +855,7 @@ def random_room(seed: int = 0, *, n_boxes: int | None = None, n_openings: int | 
             break
     stations = np.array([[0.5 * (b[0][0] + b[1][0]), 0.5 * (b[0][1] + b[1][1]), 1.5] for b in boxes])
     cl = random_clutter(boxes, openings, stations, np.random.default_rng([seed, 6]), desks=2, cabinets=2,
-                        partitions=1) if clutter else ()
+                        partitions=1, keep_views=True) if clutter else ()
     if rotation is None:
         rotation = float(rng.uniform(0, 2 * np.pi))
     if translation is None:
