@@ -75,7 +75,9 @@ kind, wall_id, 4 corners on the room-side wall plane, BL/BR/TR/TL seen from
 inside); ``opening_info`` (name, width, height, sill above its floor, ...);
 ``levels`` (``pcrecon.model.Level``: floor/ceiling elevations + polygons);
 ``rotation``, ``translation``, ``offset``, ``interior_volume``, ``stations``,
-``objects`` (id, name, kind table), ``scan`` (settings).  Helpers:
+``objects`` (id, name, kind table), ``scan`` (settings), ``corner_visible`` (c,) bool
+and ``wall_visible`` (f,) fractions + ``opening_info[i]["visible_fraction"]`` (line of
+sight from the stations; clutter may hide a corner).  Helpers:
 ``to_room / to_local / inside(xyz)``, ``match_corners(found, tol)`` (recall,
 precision, rmse), ``nearest_corner_distances``, ``match_openings(found, tol)``
 (order-free corner distance, kind errors, closed doors reported as openings count
