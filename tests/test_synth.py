@@ -535,3 +535,16 @@ def test_random_rooms_keep_every_opening_in_sight():
     for seed in range(4):
         gt = synth.ground_truth(synth.random_room(seed))
         assert all(i["visible_fraction"] > 0.95 for i in gt.opening_info)
+
+
+def test_spurious_returns_come_before_the_surface_along_the_ray():
+    scene = synth.georef_room(seed=0)
+    cloud, gt = synth.scan(scene, settings=ScannerSettings(step_deg=1.5, spurious_fraction=0.01), seed=0)
+    sp = cloud.attributes["outlier"] == synth.SPURIOUS
+    assert 0.006 < sp.mean() < 0.014
+    st = gt.stations[cloud.attributes["scan_index"][sp]]
+    r = np.linalg.norm(cloud.xyz[sp] - st, axis=1)
+    assert r.min() >= 0.4 - 0.05
+    np.testing.assert_allclose(r, cloud.attributes["range"][sp], atol=1e-4)
+    # between the scanner and the surface it hit: inside the room unless seen through a window
+    assert gt.inside(cloud.xyz[sp], eps=0.01).mean() > 0.9

@@ -274,7 +274,7 @@ def simulate(scene: Scene, stations: np.ndarray | None = None, settings: Scanner
         outlier = outlier[idx]
         if settings.spurious_fraction > 0:
             sp = rng.random(len(idx)) < settings.spurious_fraction
-            meas[sp] = rng.uniform(settings.min_range, 1.0, sp.sum()) * meas[sp]
+            meas[sp] = rng.uniform(settings.min_range, np.maximum(meas[sp], settings.min_range))
             outlier[sp] = SPURIOUS
         sigma = settings.noise_a + settings.noise_b * meas
         meas = meas + rng.standard_normal(len(idx)) * sigma
