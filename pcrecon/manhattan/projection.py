@@ -71,7 +71,14 @@ def patch_area(uv: np.ndarray, cell: float) -> float:
     Only cells with at least 6 of 8 occupied neighbours count: the slab of a
     histogram peak also cuts the floor, the ceiling and every other surface
     crossing it along a *line* of cells, which must not look like a wall.
+    Evaluated at ``cell`` and ``3 cell`` (the larger of the two areas): a
+    rotating multi-beam scanner samples a wall in rings 10-30 cm apart, which
+    leave every other fine cell empty.
     """
+    return max(_patch_area(uv, cell), _patch_area(uv, 3 * cell))
+
+
+def _patch_area(uv: np.ndarray, cell: float) -> float:
     import cv2
 
     c = np.floor(uv / cell).astype(np.int64)
@@ -234,8 +241,12 @@ def robust_extent(xyz: np.ndarray, bin_size: float, *, min_coverage: float = 0.5
         ref = max(p.coverage for p in pl)
         return [p for p in pl if p.coverage >= rel_coverage * ref]
 
-    zpl = significant(dominant_planes(xyz, 2, bin_size, min_coverage=min_coverage, cell=cell))
-    if len(zpl) < 2:
+    # Only the ceiling(s) are needed from this pass; floors are decided below.
+    # No test relative to the largest plane here: the ground outside, seen
+    # through windows, can be far larger than the room's ceiling.  Exterior
+    # horizontal planes lie below the room (ground) and rarely above it.
+    zpl = dominant_planes(xyz, 2, bin_size, min_coverage=min_coverage, cell=cell)
+    if len(zpl) < 1:
         fail(2, len(zpl))
     top = zpl[-1].position
     band = max(2 * bin_size, 0.01)
@@ -258,20 +269,28 @@ def robust_extent(xyz: np.ndarray, bin_size: float, *, min_coverage: float = 0.5
     for axis in (0, 1):
         walls[axis] = dominant_planes(sub, axis, bin_size, min_coverage=min_coverage, cell=cell)
     ref = max([p.coverage for a in (0, 1) for p in walls[a]], default=0.0)
+    good = {axis: [p for p in walls[axis] if p.coverage >= rel_coverage * ref] for axis in (0, 1)}
+    n_walls = len(good[0]) + len(good[1])
+    if n_walls < 2 or max(len(good[0]), len(good[1])) < 2:
+        # A corridor whose ends were not scanned still has two parallel walls.
+        fail(0 if len(good[0]) < len(good[1]) else 1, max(len(good[0]), len(good[1])))
+    open_sides = []
     for axis in (0, 1):
-        good = [p for p in walls[axis] if p.coverage >= rel_coverage * ref]
         planes[axis] = walls[axis]
-        if len(good) < 2:
-            fail(axis, len(good))
-        pos = np.array([p.position for p in good])
+        pos = np.array([p.position for p in good[axis]])
         # The ceiling footprint ends at the wall surface (+- a cell); take the
-        # plane nearest to each edge, else the edge itself.
-        for target, out, side in ((flo[axis], lo, -1), (fhi[axis], hi, +1)):
-            d = np.abs(pos - target)
+        # plane nearest to each edge, else the edge itself (an open end).
+        for target, out, side in ((flo[axis], lo, "min"), (fhi[axis], hi, "max")):
+            d = np.abs(pos - target) if pos.size else np.zeros(0)
             near = d <= reach
-            out[axis] = float(pos[near][np.argmin(d[near])]) if near.any() else float(target)
+            if near.any():
+                out[axis] = float(pos[near][np.argmin(d[near])])
+            else:
+                out[axis] = float(target)
+                open_sides.append(f"{names[axis]}{side}")
         if hi[axis] - lo[axis] < 0.5:
             fail(axis, 1)
+    planes["open_sides"] = open_sides
     inside = xyz[np.all(xyz[:, :2] > lo[:2] - band, axis=1) & np.all(xyz[:, :2] < hi[:2] + band, axis=1)]
     # Floors of a stairway are narrow treads and landings: no relative test
     # against the ceiling here, an absolute area only (the ground outside is

@@ -3,7 +3,7 @@
 :func:`reconstruct` takes a :class:`~pcrecon.cloud.PointCloud` and returns a
 :class:`~pcrecon.model.BuildingModel`; it never writes files.
 
-Stages (timings recorded in ``model.stats["time"]``):
+Stages (timings in seconds recorded in ``model.stats["timing"]``):
 
 1. measure spacing and noise on a seeded sample; resolve the parameters;
 2. virtual points (10 cm) -> exact minimum-area rectangle of their plan hull
@@ -155,9 +155,14 @@ def reconstruct(cloud, params: dict | None = None, progress=None) -> BuildingMod
     # Robust start: histogram sharpness (exterior points seen through openings
     # can tilt the hull of the whole scan).  Then the exact minimum-area
     # rectangle of the virtual points inside the room's robust extent.
-    # (Original points: the virtual points sit on a lattice aligned with the
-    # input axes, which would make angle 0 look sharpest.)
-    angle0 = sharpness_angle(_sample(xyz[:, :2], 60_000, seed), bin_size=max(p["pose_voxel"] / 5, 0.01))
+    # On 5 cm voxel centroids: they even out the density (the dense floor
+    # rings right around a scanner would otherwise dominate the score).  Not
+    # on the virtual points themselves: those sit on a lattice aligned with
+    # the input axes, which would make angle 0 look sharpest.
+    from pcrecon.preprocess import voxel_downsample
+
+    cen, _ = voxel_downsample(_sample(xyz, 2_000_000, seed), 0.05)
+    angle0 = sharpness_angle(_sample(cen[:, :2], 80_000, seed), bin_size=0.02)
     pivot = np.array([float(np.median(vp[:, 0])), float(np.median(vp[:, 1])), 0.0])
     margin = max(4 * sigma, 2 * max(p["grid_xy"], p["grid_yz"], p["grid_xz"]), 0.02)
 
@@ -289,6 +294,9 @@ def reconstruct(cloud, params: dict | None = None, progress=None) -> BuildingMod
     # 6. openings -----------------------------------------------------------------
     t = time.perf_counter()
     notes = list(notes_xy)
+    if planes.get("open_sides"):
+        notes.append("no wall found at " + ", ".join(planes["open_sides"]) + " (pose frame): the room is "
+                     "bounded there by the extent of the ceiling points (an open or unscanned end)")
     openings_pose: tuple = ()
     if p["openings"]:
         report(progress, "openings", 0.65)
@@ -326,9 +334,7 @@ def reconstruct(cloud, params: dict | None = None, progress=None) -> BuildingMod
         for name in ("XY", "YZ", "XZ"))
     dims = hi - lo
     stats = {
-        "points": int(len(xyz)),
-        "points_in_extent": int(len(Q)),
-        "virtual_points": int(len(vp)),
+        "points": {"input": int(len(xyz)), "in_extent": int(len(Q)), "virtual": int(len(vp))},
         "rotation_deg": float(np.rad2deg(angle)),
         "rotation_histogram_deg": float(np.rad2deg(angle0)),
         "rotation_hull_deg": float(np.rad2deg(angle_hull)),
@@ -339,7 +345,7 @@ def reconstruct(cloud, params: dict | None = None, progress=None) -> BuildingMod
         "points_on_model_planes": on_frac,
         "volume_m3": float(solid.volume),
         "notes": notes,
-        "time": {**times, "total": time.perf_counter() - t0},
+        "timing": {**times, "total": time.perf_counter() - t0},
     }
     return BuildingModel(
         solid=Mesh(back(solid.vertices), np.asarray(solid.faces)),

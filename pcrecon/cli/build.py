@@ -1,0 +1,68 @@
+"""``pcrecon-ifc build SCAN``: Manhattan interior -> OBJ, DXF, report, plan, IFC."""
+
+from __future__ import annotations
+
+import argparse
+
+#: CLI flag -> reconstruction parameter (float-valued)
+_FLOAT_FLAGS = {
+    "grid_xy": "XY image pixel, m", "grid_yz": "YZ image pixel, m", "grid_xz": "XZ image pixel, m",
+    "dp_xy": "Douglas-Peucker threshold on XY, m", "dp_yz": "Douglas-Peucker threshold on YZ, m",
+    "dp_xz": "Douglas-Peucker threshold on XZ, m", "pose_voxel": "virtual point size for the pose, m",
+    "min_element": "smallest structural element to model, m", "merge_angle": "segment merge angle, degrees",
+    "density_frac": "pixel occupancy threshold (fraction of the median count)",
+    "plane_bin": "plane histogram bin, m", "min_wall_area": "smallest bounding plane area, m^2",
+    "rel_wall_area": "bounding plane area relative to the largest", "snap": "line snapping tolerance, m",
+    "plan_band": "ceiling-level band for the XY outline, m", "plan_close": "closing of the ceiling-level image, m",
+    "wall_buffer": "buffer around wall faces for openings, m", "opening_grid": "wall image pixel for openings, m",
+    "noise": "range noise sigma, m (default: measured)", "spacing": "point spacing, m (default: measured)",
+}
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("scan", metavar="SCAN", help="point cloud (LAS/LAZ/E57/PLY/PCD/XYZ/TXT/PTS/CSV)")
+    parser.add_argument("-o", "--outdir", help="output directory (default: <scan stem>_bim next to the scan)")
+    parser.add_argument("--schema", choices=["IFC4", "IFC2X3"], default="IFC4", help="IFC schema (default IFC4)")
+    parser.add_argument("--wall-thickness", type=float, default=0.2, help="IFC wall thickness, m (default 0.2)")
+    parser.add_argument("--no-ifc", action="store_true", help="do not write model.ifc")
+    parser.add_argument("--no-openings", action="store_true", help="do not detect doors and windows")
+    parser.add_argument("--no-refine-pose", action="store_true", help="keep the hull angle (no wall refinement)")
+    parser.add_argument("--seed", type=int, default=None, help="seed of the sampled measurements (default 0)")
+    g = parser.add_argument_group("reconstruction parameters (default: automatic from spacing and noise)")
+    for name, helptext in _FLOAT_FLAGS.items():
+        g.add_argument("--" + name.replace("_", "-"), dest=name, type=float, default=None, metavar="X",
+                       help=helptext)
+    parser.add_argument("--quiet", action="store_true", help="no progress bar, only the final lines")
+
+
+def params_from_args(args: argparse.Namespace) -> dict:
+    """Reconstruction parameters set on the command line (others stay automatic)."""
+    p = {k: getattr(args, k) for k in _FLOAT_FLAGS if getattr(args, k, None) is not None}
+    if args.no_openings:
+        p["openings"] = False
+    if args.no_refine_pose:
+        p["refine_pose"] = False
+    if args.seed is not None:
+        p["seed"] = args.seed
+    return p
+
+
+def run(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from pcrecon.progress import CliProgress
+    from pcrecon.workflows.build import build, default_outdir
+
+    outdir = Path(args.outdir) if args.outdir else default_outdir(args.scan)
+    with CliProgress("build", disable=True if args.quiet else None) as bar:
+        model = build(args.scan, outdir, params=params_from_args(args), progress=bar,
+                      ifc=not args.no_ifc, schema=args.schema, wall_thickness=args.wall_thickness)
+    st = model.stats
+    size = st["extent_pose"]["size"]
+    kinds = [o.kind for o in model.openings]
+    print(f"room {size[0]:.2f} x {size[1]:.2f} x {size[2]:.2f} m, rotation {st['rotation_deg']:.3f} deg, "
+          f"{len(model.corners)} corners, {len(model.wall_faces)} wall faces, "
+          f"{kinds.count('door')} doors, {kinds.count('window')} windows "
+          f"({st['points']['input']:,} points, {st['timing']['end_to_end']:.1f} s)")
+    print(f"outputs in {outdir.resolve()}: {', '.join(st['outputs'])}")
+    return 0

@@ -1,0 +1,142 @@
+"""``build``: scan -> Manhattan interior model -> OBJ, DXF, report, plan, IFC.
+
+:func:`build` reads the scan (:func:`pcrecon.io.read`) unless given a cloud,
+runs :func:`pcrecon.manhattan.reconstruct.reconstruct` and writes every output
+into one directory atomically (:func:`pcrecon.export.atomic.atomic_dir`): either
+all outputs appear, or none (a failed run never leaves a half-written OUTDIR).
+An exporter that is not installed in this version is skipped with a note in
+``report.json`` (``extra.skipped``).
+"""
+
+from __future__ import annotations
+
+import importlib
+import os
+import time
+from pathlib import Path
+
+from pcrecon.errors import InvalidParameter
+from pcrecon.model import BuildingModel
+from pcrecon.progress import Progress, report
+
+#: output file -> (module, function)
+OUTPUTS = {
+    "model.obj": ("pcrecon.export.obj", "write_obj"),
+    "wireframe.dxf": ("pcrecon.export.dxf", "write_dxf"),
+    "plan.png": ("pcrecon.export.plan", "write_plan"),
+    "model.ifc": ("pcrecon.export.ifc", "write_ifc"),
+}
+
+
+def default_outdir(path: str | os.PathLike) -> Path:
+    """``/data/room.laz`` -> ``/data/room_bim``."""
+    p = Path(path)
+    return p.with_name(p.stem + "_bim")
+
+
+def _exporter(module: str, func: str):
+    try:
+        mod = importlib.import_module(module)
+    except ModuleNotFoundError as exc:
+        if exc.name == module:
+            return None
+        raise
+    return getattr(mod, func, None)
+
+
+def build(path_or_cloud, outdir: str | os.PathLike | None = None, params: dict | None = None,
+          progress: Progress | None = None, ifc: bool = True, schema: str = "IFC4",
+          wall_thickness: float = 0.2, write: bool = True) -> BuildingModel:
+    """Reconstruct a Manhattan interior and write its outputs.
+
+    Parameters
+    ----------
+    path_or_cloud : str, PathLike or PointCloud
+        A scan file (any format :func:`pcrecon.io.read` knows) or a cloud.
+    outdir : str or PathLike, optional
+        Output directory; default ``<scan stem>_bim/`` next to the scan.  Required
+        when a cloud is given and ``write`` is true.
+    params : dict, optional
+        Reconstruction parameters (see :data:`pcrecon.manhattan.params.DEFAULTS`).
+    progress : callable(stage, fraction), optional
+    ifc : bool
+        Also write ``model.ifc``.
+    schema : {"IFC4", "IFC2X3"}
+    wall_thickness : float, metres
+        Wall thickness of the IFC walls (placed outside the interior faces).
+    write : bool
+        False: reconstruct only (no files).
+
+    Returns
+    -------
+    BuildingModel
+        ``model.stats["outputs"]`` lists the files written, ``model.stats["timing"]``
+        includes ``read`` and ``write``.
+    """
+    from pcrecon.cloud import PointCloud
+    from pcrecon.manhattan.reconstruct import reconstruct
+
+    if schema not in ("IFC4", "IFC2X3"):
+        raise InvalidParameter(f"schema must be IFC4 or IFC2X3, got '{schema}'")
+    if not (0 < float(wall_thickness) <= 2.0):
+        raise InvalidParameter(f"wall thickness must be in (0, 2] metres, got {wall_thickness}")
+    t0 = time.perf_counter()
+    source = None
+    if isinstance(path_or_cloud, PointCloud):
+        cloud = path_or_cloud
+        source = cloud.source
+    else:
+        from pcrecon import io
+
+        report(progress, "reading scan", 0.0)
+        source = str(path_or_cloud)
+        cloud = io.read(path_or_cloud)
+    t_read = time.perf_counter() - t0
+    if write and outdir is None:
+        if source is None:
+            raise InvalidParameter("build() of an in-memory cloud needs outdir= (or write=False)")
+        outdir = default_outdir(source)
+
+    def sub(stage: str, frac: float) -> None:
+        report(progress, stage, 0.05 + 0.75 * frac)
+
+    model = reconstruct(cloud, params=params, progress=sub)
+    model.stats["timing"]["read"] = t_read
+    if not write:
+        return model
+
+    t1 = time.perf_counter()
+    outdir = Path(outdir)
+    skipped: list = []
+    written: list = []
+    with atomic_dir(outdir) as tmp:
+        for k, (name, (module, func)) in enumerate(OUTPUTS.items()):
+            if name == "model.ifc" and not ifc:
+                continue
+            report(progress, f"writing {name}", 0.8 + 0.04 * k)
+            fn = _exporter(module, func)
+            if fn is None:
+                skipped.append(f"{name}: {module}.{func} is not available in this version")
+                continue
+            if name == "model.ifc":
+                fn(tmp / name, model, schema=schema, wall_thickness=wall_thickness)
+            else:
+                fn(tmp / name, model)
+            written.append(name)
+        model.stats["timing"]["write"] = time.perf_counter() - t1
+        model.stats["timing"]["end_to_end"] = time.perf_counter() - t0
+        model.stats["outputs"] = written + ["report.json"]
+        extra = {"input": source, "outdir": str(outdir.resolve()), "outputs": model.stats["outputs"],
+                 "skipped": skipped, "ifc": {"schema": schema, "wall_thickness": wall_thickness} if ifc else None}
+        fn = _exporter("pcrecon.export.report", "write_report")
+        if fn is None:
+            import json
+
+            (tmp / "report.json").write_text(json.dumps({"skipped": skipped}, indent=1))
+        else:
+            fn(tmp / "report.json", model, extra=extra)
+    report(progress, "done", 1.0)
+    return model
+
+
+from pcrecon.export.atomic import atomic_dir  # noqa: E402  (light module, kept at the end for clarity)
