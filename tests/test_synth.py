@@ -548,3 +548,27 @@ def test_spurious_returns_come_before_the_surface_along_the_ray():
     np.testing.assert_allclose(r, cloud.attributes["range"][sp], atol=1e-4)
     # between the scanner and the surface it hit: inside the room unless seen through a window
     assert gt.inside(cloud.xyz[sp], eps=0.01).mean() > 0.9
+
+
+def test_window_glass_returns_a_few_pulses_and_lets_most_through():
+    cloud, gt = synth.scan(synth.office(seed=0, glass=True), seed=0, step_deg=STEP)
+    k = _kinds(cloud, gt)
+    glass = cloud.xyz[(k == "glass") & _clean(cloud)]
+    windows = [o for o in gt.openings if o.kind == "window"]
+    on_pane = np.zeros(len(glass), bool)
+    for o in windows:
+        sel = _in_opening(glass, o, gt, inset=-0.001, depth=0.2)
+        n = np.asarray(gt.wall_faces[o.wall_id].normal)
+        behind = -((glass[sel] - np.asarray(o.corners)[0]) @ n)
+        np.testing.assert_allclose(behind, 0.09, atol=0.015)
+        on_pane |= sel
+    assert on_pane.all() and len(glass) > 50
+    # beyond the panes the scan still sees the world outside: transmittance 0.92
+    plain, _ = synth.scan(synth.office(seed=0), seed=0, step_deg=STEP)
+    n_out = lambda cl: int(np.isin(synth.office(seed=0).kinds()[cl.attributes["object_id"]], ["exterior", "ground"]).sum())
+    n_glass_out = int(np.isin(k, ["exterior", "ground"]).sum())
+    assert 0.75 * n_out(plain) < n_glass_out < n_out(plain)
+    from pcrecon.errors import InvalidParameter
+
+    with pytest.raises(InvalidParameter):
+        synth.SceneObject("x", "glass", np.zeros((3, 3)), [[0, 1, 2]], transmittance=1.0)

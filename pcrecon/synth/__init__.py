@@ -42,7 +42,9 @@ through the openings.  The room frame is rotated about Z and translated.
   ``neighbours=[(lo, hi), ...]`` adjacent rooms (``rooms_behind_doors`` makes them).
 Every factory takes ``rotation=`` (radians), ``translation=``, ``clutter=``, ``exterior=``;
 office / l_hallway / georef_room / manhattan_scene also ``frames=True`` (door and window
-frames, kind "frame", 6-12 cm behind the wall face; the ground-truth opening stays the hole).
+frames, kind "frame", 6-12 cm behind the wall face; the ground-truth opening stays the hole)
+and ``glass=True`` (window panes, kind "glass", 9 cm behind the wall face, transmittance
+0.92: a few pulses return from the pane, most go through).
 
 Scanner (``pcrecon.synth.scanner``; generic, for any triangle scene)
 --------------------------------------------------------------------
@@ -52,12 +54,13 @@ with Open3D's RaycastingScene; range noise ``sigma = noise_a + noise_b * range``
 (2 mm + 0.1 mm/m), mixed pixels at depth jumps (points between foreground and
 background along the ray, ``outlier == 1``), optional spurious returns
 (``outlier == 2``), max range 80 m, intensity from incidence angle x reflectance,
-RGB per object, optional registration error of stations 2.. (``registration_sigma``,
+RGB per object, transparent objects (``SceneObject.transmittance``: a pulse passes
+with that probability and goes on to the next surface), optional registration error of stations 2.. (``registration_sigma``,
 ``registration_angle_sigma``).  Returned attributes: ``intensity`` float32, ``rgb`` (n, 3)
 float32, ``scan_index`` int32 (station), ``object_id`` int32 (index into
 ``scene.objects``; ``scene.kinds()[object_id]`` or ``gt.object_kinds()[...]``
 gives "wall", "floor", "ceiling", "reveal", "facade", "door_leaf", "clutter",
-"ground", "exterior", "neighbour", "frame"), ``outlier`` uint8, ``range`` float32.
+"ground", "exterior", "neighbour", "frame", "glass"), ``outlier`` uint8, ``range`` float32.
 Build a scene from your own meshes with
 ``scene_from_meshes([(name, kind, vertices, triangles[, rgb[, reflectance]]), ...],
 stations, rotation=, translation=)`` (or :class:`SceneObject` / :class:`Scene`).

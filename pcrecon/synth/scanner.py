@@ -156,9 +156,13 @@ def _raycasting_scene(scene: Scene):
 
 
 def _cast(rc, lut, origin: np.ndarray, dirs: np.ndarray, chunk: int = 1_000_000):
-    """Cast rays (m, 3) from one origin; returns t (m,) float64 (inf = miss), obj (m,), normal (m, 3)."""
+    """Cast rays (m, 3) from one origin (3,) or per-ray origins (m, 3).
+
+    Returns t (m,) float64 (inf = miss), obj (m,) int32 (-1 = miss), normal (m, 3) float32.
+    """
     import open3d as o3d
 
+    origin = np.asarray(origin, dtype=np.float64)
     m = len(dirs)
     t = np.empty(m)
     obj = np.empty(m, dtype=np.int32)
@@ -166,7 +170,7 @@ def _cast(rc, lut, origin: np.ndarray, dirs: np.ndarray, chunk: int = 1_000_000)
     for s in range(0, m, chunk):
         d = dirs[s:s + chunk]
         rays = np.empty((len(d), 6), dtype=np.float32)
-        rays[:, :3] = origin
+        rays[:, :3] = origin if origin.ndim == 1 else origin[s:s + chunk]
         rays[:, 3:] = d
         ans = rc.cast_rays(o3d.core.Tensor(rays))
         tt = ans["t_hit"].numpy().astype(np.float64)
@@ -250,6 +254,7 @@ def simulate(scene: Scene, stations: np.ndarray | None = None, settings: Scanner
     rc, lut = _raycasting_scene(scene)
     rgb_lut = np.array([o.rgb for o in scene.objects] + [(0, 0, 0)], dtype=np.float64)
     refl_lut = np.array([o.reflectance for o in scene.objects] + [0.0], dtype=np.float64)
+    trans_lut = np.array([o.transmittance for o in scene.objects] + [0.0], dtype=np.float64)
 
     out = {k: [] for k in ("p", "intensity", "rgb", "scan", "obj", "outlier", "range", "normal")}
     for k, origin in enumerate(stations):
@@ -259,6 +264,21 @@ def simulate(scene: Scene, stations: np.ndarray | None = None, settings: Scanner
         shape = dirs.shape[:2]
         d = dirs.reshape(-1, 3)
         t, obj, nrm = _cast(rc, lut, origin, d)
+        if trans_lut.max() > 0:
+            # transparent objects (glass): a pulse passes with probability = transmittance
+            fresh = np.arange(len(t))  # rays whose current hit has not been tried yet
+            for _ in range(4):
+                tr = trans_lut[obj[fresh]]
+                cand = np.isfinite(t[fresh]) & (tr > 0)
+                passing = fresh[cand][rng.random(int(cand.sum())) < tr[cand]]
+                if not len(passing):
+                    break
+                fresh = passing
+                t0 = t[passing] + 1e-4
+                t2, o2, n2 = _cast(rc, lut, origin + d[passing] * t0[:, None], d[passing])
+                t[passing] = t0 + t2
+                obj[passing] = o2
+                nrm[passing] = n2
         t[(t < settings.min_range) | (t > settings.max_range) | (obj < 0)] = np.inf
         r_img = t.reshape(shape)
         outlier = np.zeros(t.size, dtype=np.uint8)

@@ -31,6 +31,7 @@ OBJECT_KINDS = {
     "facade": "outside faces of the shell (outer wall faces, roof, slab underside)",
     "door_leaf": "a closed door leaf sitting in its opening",
     "frame": "door or window frame inside an open opening (optional)",
+    "glass": "window pane (optional; most pulses pass through it)",
     "clutter": "furniture: desks, cabinets, partitions",
     "ground": "terrain outside the building",
     "exterior": "other buildings and trees outside",
@@ -54,6 +55,8 @@ class SceneObject:
         Colour returned for points on this object.
     reflectance : float in (0, 1]
         Scales the simulated intensity.
+    transmittance : float in [0, 1)
+        Probability that a pulse passes through (glass); 0 for opaque objects.
     """
 
     name: str
@@ -62,6 +65,7 @@ class SceneObject:
     triangles: np.ndarray
     rgb: tuple = (0.7, 0.7, 0.7)
     reflectance: float = 0.6
+    transmittance: float = 0.0
 
     def __post_init__(self) -> None:
         v = np.asarray(self.vertices, dtype=np.float64).reshape(-1, 3)
@@ -74,6 +78,8 @@ class SceneObject:
         object.__setattr__(self, "vertices", v)
         object.__setattr__(self, "triangles", t)
         object.__setattr__(self, "rgb", tuple(float(c) for c in self.rgb))
+        if not 0.0 <= float(self.transmittance) < 1.0:
+            raise InvalidParameter(f"scene object {self.name!r}: transmittance must be in [0, 1), got {self.transmittance}")
 
 
 @dataclass(frozen=True, eq=False)

@@ -345,6 +345,27 @@ def _frame_objects(spec: ManhattanSpec) -> list[SceneObject]:
     return objs
 
 
+GLASS_RECESS, GLASS_TRANSMITTANCE = 0.09, 0.92
+
+
+def _glass_objects(spec: ManhattanSpec, transmittance: float = GLASS_TRANSMITTANCE) -> list[SceneObject]:
+    """A pane in every open window, 9 cm behind the room-side wall face; most pulses pass."""
+    objs = []
+    for i, o in enumerate(spec.openings):
+        if o.kind != "window":
+            continue
+        sign = spec.inward_sign(o)
+        a, u = o.axis, 1 - o.axis
+        corners = []
+        for uu, zz in ((o.u0, o.z0), (o.u1, o.z0), (o.u1, o.z1), (o.u0, o.z1)):
+            p = np.zeros(3)
+            p[a], p[u], p[2] = o.coord - sign * GLASS_RECESS, uu, zz
+            corners.append(p)
+        v, t = quad_mesh(np.array(corners))
+        objs.append(SceneObject(f"glass:{i}", "glass", v, t, (0.75, 0.85, 0.9), 0.15, transmittance))
+    return objs
+
+
 def _clutter_objects(spec: ManhattanSpec) -> list[SceneObject]:
     objs = []
     counts: dict[str, int] = {}
@@ -420,7 +441,7 @@ def exterior_world(spec: ManhattanSpec, rng: np.random.Generator, *, n_buildings
 def manhattan_scene(boxes: Sequence, openings: Sequence[OpeningSpec] = (), clutter: Sequence[ClutterSpec] = (),
                     stations: np.ndarray | None = None, *, wall_thickness: float = 0.2,
                     slab_thickness: float = 0.25, exterior: bool = True, neighbours: Sequence = (),
-                    frames: bool = False, rotation: float = 0.0,
+                    frames: bool = False, glass: bool = False, rotation: float = 0.0,
                     translation: Sequence[float] = (0.0, 0.0, 0.0), seed: int = 0, name: str = "manhattan",
                     default_step_deg: float = 0.3) -> Scene:
     """Build a scene from interior boxes, openings and clutter (room frame).
@@ -444,6 +465,9 @@ def manhattan_scene(boxes: Sequence, openings: Sequence[OpeningSpec] = (), clutt
     frames : bool
         Put door and window frames (kind "frame", 5 cm profiles) in the open openings,
         6-12 cm behind the room-side wall face; the ground truth opening stays the hole.
+    glass : bool
+        Put a pane (kind "glass", transmittance 0.92) in every window, 9 cm behind the
+        wall face: a few pulses return from it, most go through, as with real glass.
     rotation : float, radians
         Rotation about Z of the room frame into the world.
     translation : (3,) float64, metres
@@ -474,6 +498,8 @@ def manhattan_scene(boxes: Sequence, openings: Sequence[OpeningSpec] = (), clutt
     objs = _shell_objects(spec) + _leaf_objects(spec) + _clutter_objects(spec) + _neighbour_objects(spec)
     if frames:
         objs += _frame_objects(spec)
+    if glass:
+        objs += _glass_objects(spec)
     if exterior:
         objs += exterior_world(spec, np.random.default_rng([seed, 7]))
     return Scene(tuple(objs), stations, float(rotation), np.asarray(translation, float), name, spec,
@@ -652,7 +678,7 @@ def rooms_behind_doors(boxes, openings, *, depth: float = 3.5, width: float = 3.
 
 # ------------------------------------------------------------------ factories
 def office(seed: int = 0, *, rotation: float | None = None, translation: Sequence[float] | None = None,
-           clutter: bool = True, exterior: bool = True, frames: bool = False) -> Scene:
+           clutter: bool = True, exterior: bool = True, frames: bool = False, glass: bool = False) -> Scene:
     """An office with two ceiling heights (2.7 m and 3.2 m) and a step in plan.
 
     Openings: two open doors, three windows (sills 0.8-1.0 m) and one closed door.
@@ -671,14 +697,14 @@ def office(seed: int = 0, *, rotation: float | None = None, translation: Sequenc
     rng = np.random.default_rng([seed, 1])
     cl = random_clutter(boxes, openings, stations, rng, desks=3, cabinets=2, partitions=1) if clutter else ()
     return manhattan_scene(
-        boxes, openings, cl, stations, frames=frames, rotation=np.radians(23.7) if rotation is None else rotation,
+        boxes, openings, cl, stations, frames=frames, glass=glass, rotation=np.radians(23.7) if rotation is None else rotation,
         translation=(1250.37, -842.61, 3.2) if translation is None else translation,
         seed=seed, name="office", exterior=exterior, default_step_deg=0.3,
     )
 
 
 def l_hallway(seed: int = 0, *, rotation: float | None = None, translation: Sequence[float] | None = None,
-              clutter: bool = True, exterior: bool = True, rooms_behind: bool = False, frames: bool = False) -> Scene:
+              clutter: bool = True, exterior: bool = True, rooms_behind: bool = False, frames: bool = False, glass: bool = False) -> Scene:
     """An L-shaped hallway (12 m + 8 m arms, 2 m wide, 2.7 m high).
 
     Six open doors, one closed door, one window at the end of the long arm. Four stations.
@@ -702,7 +728,7 @@ def l_hallway(seed: int = 0, *, rotation: float | None = None, translation: Sequ
     cl = random_clutter(boxes, openings, stations, rng, desks=0, cabinets=3, partitions=0) if clutter else ()
     nb = rooms_behind_doors(boxes, openings) if rooms_behind else ()
     return manhattan_scene(
-        boxes, openings, cl, stations, frames=frames, neighbours=nb,
+        boxes, openings, cl, stations, frames=frames, glass=glass, neighbours=nb,
         rotation=np.radians(-37.2) if rotation is None else rotation,
         translation=(-310.55, 2204.18, -1.75) if translation is None else translation,
         seed=seed, name="hallway", exterior=exterior, default_step_deg=0.4,
@@ -744,7 +770,7 @@ def stairway(seed: int = 0, *, rotation: float | None = None, translation: Seque
 
 
 def georef_room(seed: int = 0, *, rotation: float | None = None, translation: Sequence[float] | None = None,
-                clutter: bool = True, exterior: bool = True, frames: bool = False) -> Scene:
+                clutter: bool = True, exterior: bool = True, frames: bool = False, glass: bool = False) -> Scene:
     """A simple 5 x 4 x 2.8 m room placed at UTM-scale coordinates (512345.25, 5403210.75, 40.0).
 
     One door, two windows, one station; the scanned cloud carries the offset.
@@ -759,7 +785,7 @@ def georef_room(seed: int = 0, *, rotation: float | None = None, translation: Se
     rng = np.random.default_rng([seed, 4])
     cl = random_clutter(boxes, openings, stations, rng, desks=2, cabinets=1, partitions=0) if clutter else ()
     return manhattan_scene(
-        boxes, openings, cl, stations, frames=frames, rotation=np.radians(12.5) if rotation is None else rotation,
+        boxes, openings, cl, stations, frames=frames, glass=glass, rotation=np.radians(12.5) if rotation is None else rotation,
         translation=(512345.25, 5403210.75, 40.0) if translation is None else translation,
         seed=seed, name="georef", exterior=exterior, default_step_deg=0.25,
     )
