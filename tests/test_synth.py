@@ -572,3 +572,35 @@ def test_window_glass_returns_a_few_pulses_and_lets_most_through():
 
     with pytest.raises(InvalidParameter):
         synth.SceneObject("x", "glass", np.zeros((3, 3)), [[0, 1, 2]], transmittance=1.0)
+
+
+# ------------------------------------------------------------------ samples
+def test_bundled_samples_exist_and_are_what_the_generator_makes(tmp_path):
+    from pathlib import Path
+
+    from pcrecon.synth import samples
+
+    root = Path(__file__).resolve().parents[1] / "samples"
+    for name in samples.SAMPLES:
+        cloud, gt = synth.read_scan(root / f"{name}.laz")
+        assert len(cloud) == gt.scan["points"]
+        assert {"intensity", "rgb", "scan_index", "object_id", "outlier"} <= set(cloud.attributes)
+    total = sum(p.stat().st_size for p in root.iterdir() if p.is_file())
+    assert total < 8e6
+    # regenerating the smallest one reproduces the committed points exactly
+    fresh = samples.make_sample("georef", tmp_path)
+    a, ga = synth.read_scan(fresh)
+    b, gb = synth.read_scan(root / "georef.laz")
+    np.testing.assert_array_equal(a.global_xyz(), b.global_xyz())
+    assert ga.to_dict() == gb.to_dict()
+
+
+def test_samples_command_writes_one_custom_scan(tmp_path, capsys):
+    from pcrecon.synth import samples
+
+    assert samples.main(["--scan", "random", "--seed", "2", "--step", "2.0", "-o", str(tmp_path / "r.laz")]) == 0
+    cloud, gt = synth.read_scan(tmp_path / "r.laz")
+    assert gt.scene == "random2" and len(cloud) == gt.scan["points"]
+    assert samples.main(["--scan", "nowhere", "-o", str(tmp_path / "x.laz")]) == 2
+    assert "unknown scene" in capsys.readouterr().err
+    assert not (tmp_path / "x.laz").exists()
