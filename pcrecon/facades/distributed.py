@@ -67,6 +67,7 @@ def run_chunks(tasks: Sequence[tuple], executor: str = "local", scheduler: str |
                               "distributed.admin.tick.limit": "30s",
                               "distributed.logging.distributed": "error"}):
             if scheduler is not None:
+                _probe(scheduler)
                 try:
                     client = Client(scheduler, timeout="20s")
                 except (OSError, TimeoutError) as exc:
@@ -75,8 +76,15 @@ def run_chunks(tasks: Sequence[tuple], executor: str = "local", scheduler: str |
                         "'dask scheduler' and workers with 'dask worker ADDRESS', or omit "
                         "--scheduler to use a local cluster") from exc
             else:
-                cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=processes,
-                                       dashboard_address=None, silence_logs=50)
+                try:
+                    cluster = LocalCluster(n_workers=workers, threads_per_worker=1,
+                                           processes=processes, dashboard_address=":0",
+                                           silence_logs=50)
+                except Exception as exc:  # workers that cannot start (spawn guard, limits)
+                    raise ClusterError(
+                        f"cannot start a local Dask cluster of {workers} "
+                        f"{'processes' if processes else 'threads'} ({exc}); use --threads, "
+                        "--serial, or --scheduler ADDRESS") from exc
                 client = Client(cluster)
             try:
                 # Biggest chunks first: better load balance; results re-ordered below.
@@ -103,3 +111,25 @@ def run_chunks(tasks: Sequence[tuple], executor: str = "local", scheduler: str |
     finally:
         if cluster is not None:
             cluster.close()
+
+
+def _probe(address: str, timeout: float = 5.0) -> None:
+    """Fail fast (one TCP connect) when nothing listens at a tcp:// scheduler address."""
+    import socket
+    from urllib.parse import urlsplit
+
+    u = urlsplit(address if "://" in address else f"tcp://{address}")
+    if u.scheme not in ("tcp", "tls") or not u.hostname:
+        raise InvalidParameter(
+            f"scheduler address must look like tcp://host:8786, got {address!r}")
+    try:
+        port = u.port or 8786
+    except ValueError as exc:
+        raise InvalidParameter(f"scheduler address {address!r} has a bad port") from exc
+    try:
+        socket.create_connection((u.hostname, port), timeout=timeout).close()
+    except OSError as exc:
+        raise ClusterError(
+            f"no Dask scheduler answers at {address} ({exc.strerror or exc}); start one with "
+            "'dask scheduler' and workers with 'dask worker ADDRESS', or omit --scheduler "
+            "to use a local cluster") from exc

@@ -139,8 +139,8 @@ def _tangent_basis(n0: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 def hough_plane(xyz: np.ndarray, normals: np.ndarray | None = None, tol: float = 0.05,
                 angle_bin: float = np.radians(4.0), rho_bin: float = 0.2,
-                window: float = np.radians(6.0), fine_step: float = np.radians(0.5),
-                max_points: int = 3000, seed: int = 0) -> PlaneFit:
+                window: float = np.radians(4.0), fine_step: float = np.radians(0.5),
+                max_points: int = 2500, seed: int = 0) -> PlaneFit:
     """Hough transform for the dominant plane of a point set.
 
     Parameters

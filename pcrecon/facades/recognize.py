@@ -140,6 +140,15 @@ def _fit(P, N, idx, tol, prm: FacadeParams, seed):
             fc = hough_cylinder(P[idx], N[idx], tol=tol, seed=seed)
         except (InvalidParameter, np.linalg.LinAlgError, ValueError):
             fc = None
+        if fc is not None and prm.vertical_eps <= fc.tilt < 3 * prm.vertical_eps:
+            # Nearly vertical: the paper's model is the vertical cylinder; keep it when it
+            # explains the points about as well (sparse normals tilt the free axis).
+            try:
+                fz = hough_cylinder(P[idx], N[idx], tol=tol, axis=np.array([0, 0, 1.0]), seed=seed)
+                if fz.inliers.mean() >= fc.inliers.mean() - 0.05:
+                    fc = fz
+            except (InvalidParameter, np.linalg.LinAlgError, ValueError):
+                pass
         if fc is not None and prm.min_radius <= fc.radius <= prm.max_radius \
                 and fc.arc >= np.radians(20) and abs(fc.r1 - fc.r2) <= 0.1 * fc.radius:
             frac_c = fc.inliers.mean()
@@ -203,13 +212,15 @@ def recognize_chunk(xyz: np.ndarray, roi: int = 0, index: np.ndarray | None = No
 
     P = xyz - origin  # the paper: each chunk is translated to the origin
     tree = cKDTree(P)
-    nrm = estimate_normals(P, k=prm.k_normals, tree=tree)
+    nb = tree.query(P, k=min(max(prm.k_normals, prm.k_grow), m))  # one query for both stages
+    nrm = estimate_normals(P, k=prm.k_normals, neighbors=nb)
     N = nrm.normals
     tol = prm.tol if prm.tol is not None else max(0.05, 3 * np.sqrt(np.median(nrm.curvature)) *
                                                   nrm.spacing * 4)
     seg = grow_regions(P, N, nrm.curvature, k=prm.k_grow, angle=prm.angle,
                        max_curvature=prm.max_curvature, dist=max(tol, 2 * nrm.spacing * 0.5),
-                       max_link=prm.max_link, min_points=prm.min_points, tree=tree)
+                       max_link=prm.max_link, min_points=prm.min_points, neighbors=nb)
+    del nb
     order = np.argsort(seg, kind="stable")
     starts = np.searchsorted(seg[order], np.arange(seg.max() + 2)) if seg.max() >= 0 else [0]
     queue = [order[starts[s]:starts[s + 1]] for s in range(int(seg.max()) + 1)]
@@ -230,7 +241,8 @@ def recognize_chunk(xyz: np.ndarray, roi: int = 0, index: np.ndarray | None = No
             queue.append(rest)
     if prm.vertical_pass:
         fits.extend(_vertical_pass(P, N, fits, tree, tol, prm))
-    fits = _merge(fits, P, tol, prm)
+    fits = _merge(fits, P, N, tol, prm)
+    fits = _merge_into_cylinders(fits, P, N, tol, prm)
     # Assign points: each point to the primitive it was fitted in.
     for pid, (kind, fit, members) in enumerate(fits):
         prim[members] = pid
@@ -330,7 +342,7 @@ def _footprint_distance(xy: np.ndarray, footprints: list) -> float:
     return float(np.median(best))
 
 
-def _merge(fits, P, tol, prm):
+def _merge(fits, P, N, tol, prm):
     """Union coplanar / co-cylindrical primitives whose points are close to each other."""
     if len(fits) < 2:
         return fits
@@ -364,8 +376,9 @@ def _merge(fits, P, tol, prm):
                         np.median(np.abs(fa.distance(P[mb]))) > tol:
                     continue
             else:
-                if abs(fa.radius - fb.radius) > 3 * tol or \
-                        np.linalg.norm((fa.centre - fb.centre)[:2]) > 3 * tol:
+                lim = max(3 * tol, 0.05 * max(fa.radius, fb.radius))
+                if abs(fa.radius - fb.radius) > lim or \
+                        np.linalg.norm((fa.centre - fb.centre)[:2]) > lim:
                     continue
             # close in space: nearest points within 3 m
             if b not in trees:
@@ -386,7 +399,7 @@ def _merge(fits, P, tol, prm):
         kind = fits[root][0]
         # Refit the merged set (a larger support gives a better primitive).
         if kind == "plane":
-            fit = hough_plane(P[members], None, tol=tol, seed=prm.seed)
+            fit = hough_plane(P[members], N[members], tol=tol, seed=prm.seed)
             if fit.inliers.mean() < 0.8:
                 out.extend(fits[i] for i in mem)
                 continue
@@ -416,9 +429,12 @@ def _vertical_pass(P, N, fits, tree, tol, prm):
         return []
     from scipy.spatial import cKDTree
 
-    sub = cKDTree(P[cand])
-    pairs = sub.query_pairs(prm.max_link, output_type="ndarray")
-    g = coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(len(cand),) * 2)
+    # Proximity graph: k nearest neighbours within max_link (bounded work on dense data).
+    kk = min(9, len(cand))
+    dd, jj = cKDTree(P[cand]).query(P[cand], k=kk, distance_upper_bound=prm.max_link)
+    ii = np.repeat(np.arange(len(cand)), kk)
+    ok = np.isfinite(dd.ravel())
+    g = coo_matrix((np.ones(int(ok.sum())), (ii[ok], jj.ravel()[ok])), shape=(len(cand),) * 2)
     ncomp, lab = connected_components(g, directed=False)
     out = []
     sizes = np.bincount(lab, minlength=ncomp)
@@ -435,6 +451,90 @@ def _vertical_pass(P, N, fits, tree, tol, prm):
             out.append(("plane", f, idx[f.inliers]))
             idx = idx[~f.inliers]
     return out
+
+
+def _is_vertical(kind, fit, eps):
+    if kind == "plane":
+        return fit.inclination > np.pi / 2 - eps
+    return fit.tilt < eps
+
+
+def _merge_into_cylinders(fits, P, N, tol, prm):
+    """Replace chains of vertical facets by one vertical cylinder when it explains them.
+
+    A sparsely sampled curved wall (airborne) grows into narrow segments that each look
+    planar; neighbouring vertical facets whose normals turn by 1-40 degrees are grouped
+    and the vertical-cylinder Hough transform is run on the group.  The group becomes a
+    cylinder when >= 90 % of its points are inliers and the radius is in range; else the
+    worst-fitting member is dropped and the rest tried again.
+    """
+    from scipy.spatial import cKDTree
+
+    vert = [i for i, (k, f, m) in enumerate(fits) if _is_vertical(k, f, prm.vertical_eps)]
+    if len(vert) < 2:
+        return fits
+    trees = {i: cKDTree(P[fits[i][2]]) for i in vert}
+    hdir = {}
+    for i in vert:
+        k, f, m = fits[i]
+        if k == "plane":
+            n = f.normal[:2] / max(np.linalg.norm(f.normal[:2]), 1e-12)
+        else:
+            n = None
+        hdir[i] = n
+    parent = {i: i for i in vert}
+
+    def find(a):
+        while parent[a] != a:
+            a = parent[a]
+        return a
+
+    for x in range(len(vert)):
+        for y in range(x + 1, len(vert)):
+            a, b = vert[x], vert[y]
+            if hdir[a] is not None and hdir[b] is not None:
+                ang = np.degrees(np.arccos(np.clip(abs(hdir[a] @ hdir[b]), 0, 1)))
+                if not 1.0 <= ang <= 40.0:
+                    continue
+            ma = fits[a][2]
+            d, _ = trees[b].query(P[ma[:: max(1, len(ma) // 300)]], k=1)
+            if d.min() <= prm.max_link:
+                parent[find(b)] = find(a)
+    groups = {}
+    for i in vert:
+        groups.setdefault(find(i), []).append(i)
+    replaced, new = set(), []
+    zaxis = np.array([0, 0, 1.0])
+    for root in sorted(groups):
+        mem = sorted(groups[root])
+        while len(mem) >= 2:
+            idx = np.concatenate([fits[i][2] for i in mem])
+            try:
+                c = hough_cylinder(P[idx], N[idx], tol=tol, axis=zaxis, seed=prm.seed)
+            except (InvalidParameter, np.linalg.LinAlgError, ValueError):
+                break
+            ok_r = prm.min_radius <= c.radius <= prm.max_radius and abs(c.r1 - c.r2) <= 0.1 * c.radius
+            if ok_r and c.inliers.mean() >= 0.9:
+                replaced.update(mem)
+                new.append(("cylinder", c, np.sort(idx[c.inliers])))
+                break
+            # drop the member worst explained by the cylinder and retry
+            frac = [np.abs(c.distance(P[fits[i][2]])).__le__(tol).mean() for i in mem]
+            mem.pop(int(np.argmin(frac)))
+    if not new:
+        return fits
+    # Facets left out of a group but lying on a new cylinder join it.
+    for i in vert:
+        if i in replaced:
+            continue
+        m = fits[i][2]
+        for j, (k, c, cm) in enumerate(new):
+            if np.mean(np.abs(c.distance(P[m])) <= 1.5 * tol) >= 0.85 and \
+                    cKDTree(P[cm]).query(P[m[:: max(1, len(m) // 100)]], k=1)[0].min() <= prm.max_link:
+                new[j] = (k, c, np.union1d(cm, m))
+                replaced.add(i)
+                break
+    return [f for i, f in enumerate(fits) if i not in replaced] + new
 
 
 def _absorb(fits, P, prim, tree, tol, prm):

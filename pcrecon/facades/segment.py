@@ -37,7 +37,7 @@ class Normals:
     spacing: float
 
 
-def estimate_normals(xyz: np.ndarray, k: int = 16, tree=None) -> Normals:
+def estimate_normals(xyz: np.ndarray, k: int = 16, tree=None, neighbors=None) -> Normals:
     """PCA normals over the k nearest neighbours.
 
     Parameters
@@ -45,6 +45,8 @@ def estimate_normals(xyz: np.ndarray, k: int = 16, tree=None) -> Normals:
     xyz : (n, 3) float64 metres
     k : int
         Neighbourhood size (including the point itself).
+    neighbors : (dist, idx) of a k-nearest-neighbour query with at least k columns, optional
+        Reused instead of querying again.
     """
     from scipy.spatial import cKDTree
 
@@ -55,8 +57,11 @@ def estimate_normals(xyz: np.ndarray, k: int = 16, tree=None) -> Normals:
     if n < 3:
         return Normals(np.tile([0, 0, 1.0], (n, 1)), np.ones(n), 0.0)
     k = min(k, n)
-    tree = tree or cKDTree(xyz)
-    dist, idx = tree.query(xyz, k=k)
+    if neighbors is not None and neighbors[1].shape[1] >= k:
+        dist, idx = neighbors[0][:, :k], neighbors[1][:, :k]
+    else:
+        tree = tree or cKDTree(xyz)
+        dist, idx = tree.query(xyz, k=k)
     spacing = float(np.median(dist[:, 1])) if k > 1 else 0.0
     normals = np.empty((n, 3))
     curv = np.empty(n)
@@ -76,7 +81,7 @@ def estimate_normals(xyz: np.ndarray, k: int = 16, tree=None) -> Normals:
 def grow_regions(xyz: np.ndarray, normals: np.ndarray, curvature: np.ndarray, k: int = 12,
                  angle: float = np.radians(12.0), max_curvature: float = 0.05,
                  dist: float = 0.05, max_link: float = 1.0, min_points: int = 30,
-                 tree=None) -> np.ndarray:
+                 tree=None, neighbors=None) -> np.ndarray:
     """Smooth region growing.
 
     Parameters
@@ -95,6 +100,8 @@ def grow_regions(xyz: np.ndarray, normals: np.ndarray, curvature: np.ndarray, k:
         Neighbours farther than this (m) are not linked (gaps split regions).
     min_points : int
         Smaller components are discarded (label -1).
+    neighbors : (dist, idx), optional
+        A k-nearest-neighbour query to reuse (at least ``k`` columns).
 
     Returns
     -------
@@ -111,8 +118,11 @@ def grow_regions(xyz: np.ndarray, normals: np.ndarray, curvature: np.ndarray, k:
     if n < 2:
         return labels
     k = min(k, n)
-    tree = tree or cKDTree(xyz)
-    d, idx = tree.query(xyz, k=k)
+    if neighbors is not None and neighbors[1].shape[1] >= k:
+        d, idx = neighbors[0][:, :k], neighbors[1][:, :k]
+    else:
+        tree = tree or cKDTree(xyz)
+        d, idx = tree.query(xyz, k=k)
     flat = curvature <= max_curvature
     i = np.repeat(np.arange(n), k - 1)
     j = idx[:, 1:].ravel()
