@@ -11,11 +11,11 @@ Two look-alikes are rejected with the scanner stations when they are known:
 * occlusion shadows (a pillar's shadow on the floor, the ceiling behind a beam):
   ``q`` is hidden from every station by a nearer surface, so its emptiness says
   nothing;
-* sparse sampling far from the stations: the station's ray through ``q`` did
-  return a point at ``q``'s range, so the surface is there.
+* sparse sampling far from the stations or at grazing incidence: the
+  emptiness radius grows with the raw spacing the best station gives at ``q``.
 
-Both tests read a spherical range image per station (minimum range per
-angular bin, bins of 1.5 times the station's measured angular step).  When the
+Both read a spherical range image per station (minimum range per angular bin,
+bins of 1.5 times the station's measured angular step).  When the
 scan was cropped, points on the crop box are never boundary points: a crop is
 not an edge.
 """
@@ -132,16 +132,25 @@ def boundary_points(
     directions: np.ndarray,
     voxel: float,
     *,
+    raw: np.ndarray | None = None,
     axes: np.ndarray | None = None,
     images: list[RangeImage] | None = None,
     planar: np.ndarray | None = None,
-    delta: float = 2.0,
-    radius: float = 1.0,
     margin: float | None = None,
     crop: np.ndarray | None = None,
     crop_margin: float = 1.5,
+    max_radius: float = 2.5,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Boundary points of the scanned surfaces.
+
+    For every point and each of its four tangent probe directions ``u``: the
+    emptiness radius ``r`` is the voxel, or 1.2 times the raw point spacing a
+    station that sees the probe is expected to give there (range x angular step
+    / cos incidence) when that is larger; the probe ``q = p + (r + voxel) u``
+    is empty when no raw point lies within ``r`` of it.  With range images, a
+    probe that no station sees (occluded or outside the field of view) says
+    nothing, and probes where even the best station samples coarser than
+    ``max_radius`` voxels are skipped.
 
     Parameters
     ----------
@@ -150,20 +159,21 @@ def boundary_points(
     normals, directions : (n, 3) float64
         PCA normal and principal direction of each point.
     voxel : float, metres
+    raw : (m, 3) float64 or None, metres
+        The points before down-sampling (default ``pts``).
     axes : (3, 3) float64 or None
-        Manhattan frame (probe directions, and the bounding box of the scan).
+        Manhattan frame (probe directions).
     images : list of RangeImage or None
-        One per station; None skips the occlusion and sparse-sampling tests.
+        One per station; None skips the visibility tests.
     planar : (n,) bool or None
         Points allowed to be boundary points (e.g. not crease candidates).
-    delta, radius : float, voxels
-        Probe step and the emptiness radius around the probe.
     margin : float or None, metres
         Range tolerance of the occlusion test (default ``1.5 * voxel + 0.01``).
     crop : (2, 3) float64 or None, metres
         Axis-aligned box the scan was cropped to.
     crop_margin : float, voxels
         Points this close to a face of ``crop`` are not boundary points.
+    max_radius : float, voxels
 
     Returns
     -------
@@ -174,7 +184,8 @@ def boundary_points(
     from scipy.spatial import cKDTree
 
     n = len(pts)
-    tree = cKDTree(pts)
+    raw = pts if raw is None else np.asarray(raw, float)
+    tree = cKDTree(raw)
     tang = tangent_probes(normals, axes, directions)
     cand = np.ones(n, bool) if planar is None else np.asarray(planar, bool).copy()
     if crop is not None:
@@ -186,25 +197,28 @@ def boundary_points(
     mask = np.zeros(n, bool)
     outward = np.zeros((n, 3))
     idx = np.flatnonzero(cand)
+    P, N = pts[idx], normals[idx]
     for sign in (1.0, -1.0):
         for j in range(2):
             u = sign * tang[idx, j]
-            q = pts[idx] + delta * voxel * u
-            d, _ = tree.query(q, k=1, distance_upper_bound=radius * voxel, workers=-1)
-            empty = ~np.isfinite(d)
+            q0 = P + 2.0 * voxel * u
+            r_e = np.full(len(idx), voxel)
+            ok = np.ones(len(idx), bool)
             if images:
-                sub = np.flatnonzero(empty)
-                qs = q[sub]
-                real = np.zeros(len(sub), bool)
+                best = np.full(len(idx), np.inf)
                 for img in images:
-                    rmin, rq = img.lookup(qs)
-                    occluded = rmin < rq - margin
-                    # a return at q's own range (within a voxel and the bin's extent)
-                    present = np.abs(rmin - rq) <= voxel + 1.5 * img.step * rq
-                    real |= ~occluded & ~present & img.in_view(qs)
-                ok = np.zeros(len(idx), bool)
-                ok[sub[real]] = True
-                empty = ok
+                    rmin, rq = img.lookup(q0)
+                    seen = img.in_view(q0) & ~(rmin < rq - margin)
+                    dirs = (q0 - img.origin) / np.maximum(rq, 1e-12)[:, None]
+                    cos = np.maximum(np.abs(np.einsum("ij,ij->i", dirs, N)), 0.26)
+                    spacing = rq * (img.step / 1.5) / cos
+                    best = np.where(seen, np.minimum(best, spacing), best)
+                r_e = np.maximum(voxel, 1.2 * best)
+                ok = np.isfinite(best) & (r_e <= max_radius * voxel)
+            r_e = np.where(ok, r_e, voxel)
+            q = P + (r_e + voxel)[:, None] * u
+            d, _ = tree.query(q, k=1, distance_upper_bound=float(r_e.max()) + 1e-9, workers=-1)
+            empty = ok & (d > r_e)
             hit = idx[empty]
             mask[hit] = True
             outward[hit] += u[empty]

@@ -520,3 +520,43 @@ def validate_segments(
             continue  # one flat face on both sides: not an edge
         out.append(s)
     return out
+
+
+def extend_segments(segments: list[Segment], edge_pts: np.ndarray, tol: float,
+                    max_gap: float) -> list[Segment]:
+    """Grow each segment's ends over the edge points that continue it.
+
+    RANSAC counts only points whose local direction agrees with the line, so
+    segments stop short of corners, where directions mix.  Here every edge point
+    within ``tol`` of the (final) line counts, and an end moves outwards while
+    the next point is closer than ``max_gap``.  Segments never shrink.
+    """
+    from scipy.spatial import cKDTree
+
+    if not segments or len(edge_pts) == 0:
+        return segments
+    tree = cKDTree(edge_pts)
+    out = []
+    for s in segments:
+        d = s.direction
+        L = s.length
+        mid = 0.5 * (s.p0 + s.p1)
+        near = np.asarray(tree.query_ball_point(mid, L / 2 + 0.5), np.int64)
+        rel = edge_pts[near] - mid
+        t = rel @ d
+        dist = np.linalg.norm(rel - np.outer(t, d), axis=1)
+        t = np.sort(t[dist < tol])
+        lo, hi = -L / 2, L / 2
+        up = t[t > hi]
+        for v in up:
+            if v - hi > max_gap:
+                break
+            hi = v
+        down = t[t < lo][::-1]
+        for v in down:
+            if lo - v > max_gap:
+                break
+            lo = v
+        out.append(Segment(mid + lo * d, mid + hi * d, s.n_points, s.residual, s.cluster,
+                           s.kind, s.snapped))
+    return out

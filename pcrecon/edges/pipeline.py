@@ -12,7 +12,7 @@ from pcrecon.edges.candidates import edge_candidates
 from pcrecon.edges.cluster import dbscan
 from pcrecon.edges.features import Features, pca_features
 from pcrecon.edges.lines import (Segment, dominant_directions, fit_segments, merge_collinear,
-                                 snap_to_planes, validate_segments)
+                                 extend_segments, snap_to_planes, validate_segments)
 from pcrecon.edges.preprocess import estimate_spacing, outlier_mask, voxel_downsample
 from pcrecon.edges.refine import refine_clusters
 from pcrecon.errors import InvalidParameter, InvalidPointCloud
@@ -201,7 +201,7 @@ def extract_edges(xyz: np.ndarray, params: EdgeParams = EdgeParams(), *,
                 own = xyz if scan_index is None else xyz[scan_index == i]
                 if len(own) >= 10:
                     images.append(range_image(own, o))
-        bmask, _ = boundary_points(pts, feats.normals, feats.directions, voxel, axes=axes,
+        bmask, _ = boundary_points(pts, feats.normals, feats.directions, voxel, raw=x, axes=axes,
                                    images=images, planar=~cand.mask, crop=crop)
     edge_mask = cand.mask | bmask
     tm["boundaries"] = time.perf_counter() - t
@@ -228,7 +228,8 @@ def extract_edges(xyz: np.ndarray, params: EdgeParams = EdgeParams(), *,
     segs = validate_segments(segs, pts, feats.normals, ~edge_mask, voxel)
     if axes is not None:
         segs = snap_to_planes(segs, pts, feats.normals, ~edge_mask, axes, voxel)
-    segs = merge_collinear(segs, tol=tol, max_gap=max_gap,
+    segs = extend_segments(segs, pts[edge_mask], tol, 2.0 * voxel)
+    segs = merge_collinear(segs, tol=1.5 * tol, max_gap=max_gap,
                            up=axes[2] if axes is not None else None)
     segs = [s for s in segs if s.length >= params.min_length]
     tm["lines"] = time.perf_counter() - t

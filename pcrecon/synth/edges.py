@@ -337,6 +337,8 @@ def box_union_edges(boxes: np.ndarray, return_faces: bool = False):
         Per edge, each boundary face touching it as ``[normal, side]``: the
         outward unit normal (into empty space) and the unit direction from the
         edge into the face.
+    concave : (m,) bool, only with ``return_faces``
+        True for concave (re-entrant) edges: three of the four cells are solid.
     """
     boxes = np.asarray(boxes, float)
     g = [np.unique(boxes[:, :, a]) for a in range(3)]
@@ -347,7 +349,7 @@ def box_union_edges(boxes: np.ndarray, return_faces: bool = False):
         solid[i0[0]:i1[0], i0[1]:i1[1], i0[2]:i1[2]] = True
     pad = np.pad(solid, 1)  # cell (i, j, k) is pad[i+1, j+1, k+1]
     eye = np.eye(3)
-    out, faces = [], []
+    out, faces, concave = [], [], []
     for a in range(3):
         b, c = [x for x in range(3) if x != a]
         # move axis a first: p[i, j, k] with i along a, j along b, k along c
@@ -386,8 +388,9 @@ def box_union_edges(boxes: np.ndarray, return_faces: bool = False):
                         if x0 != x1:
                             f.append([eye[ax] if x0 else -eye[ax], side])
                     faces.append(np.array(f, float).reshape(-1, 2, 3))
+                    concave.append(s00 + s10 + s01 + s11 == 3)
     edges = np.array(out, float).reshape(-1, 2, 3)
-    return (edges, faces) if return_faces else edges
+    return (edges, faces, np.array(concave, bool)) if return_faces else edges
 
 
 def clip_axis_segments(edges: np.ndarray, box: np.ndarray) -> np.ndarray:
@@ -404,6 +407,7 @@ def visible_edges(
     scene: BoxScene,
     edges: np.ndarray,
     faces: list,
+    concave: np.ndarray | None = None,
     *,
     step: float = 0.02,
     min_length: float = 0.3,
@@ -413,11 +417,14 @@ def visible_edges(
 ) -> np.ndarray:
     """The parts of edges a station sees well.
 
-    A sample of an edge is seen when, from some station inside its vertical
-    field of view, one of the faces meeting there is in line of sight right next
-    to the edge (the ray to a point 1 cm into the face meets no box first) at an
-    incidence angle of at most ``max_incidence_deg`` (beyond, scan lines are too
-    far apart along the face to place the edge within centimetres).  Exact,
+    A face is seen at a sample of an edge when, from some station inside its
+    vertical field of view, it is in line of sight right next to the edge (the
+    ray to a point 1 cm into the face meets no box first) at an incidence angle
+    of at most ``max_incidence_deg`` (beyond, scan lines are too far apart along
+    the face to place the edge within centimetres).  A convex edge is seen
+    where one of its faces is (the face ends in free space there); a concave
+    edge needs both faces (one face alone ends in its shadow, which looks the
+    same as any occlusion).  Exact,
     from the scene geometry: what a scan can show, independent of any detector.
 
     Parameters
@@ -426,6 +433,8 @@ def visible_edges(
     edges : (m, 2, 3) float64, metres
     faces : list of (f, 2, 3) float64
         From :func:`box_union_edges` (``return_faces=True``).
+    concave : (m,) bool or None
+        Concave edges (all faces needed), from the same call.
     step : float, metres
     min_length : float, metres
         Shorter visible parts are not evaluated (a wall's thickness, a leaf's recess).
@@ -442,16 +451,16 @@ def visible_edges(
     out = []
     el0, el1 = np.radians(elevation)
     cos_inc = np.cos(np.radians(max_incidence_deg))
-    for e, fc in zip(np.asarray(edges, float), faces):
+    for ei, (e, fc) in enumerate(zip(np.asarray(edges, float), faces)):
         length = float(np.linalg.norm(e[1] - e[0]))
         if not np.isfinite(length) or length < min_length:
             continue
         m = max(2, int(np.ceil(length / step)))
         s = e[0] + ((np.arange(m) + 0.5) / m)[:, None] * (e[1] - e[0])
-        vis = np.zeros(m, bool)
-        for o in scene.scanners:
-            for normal, side in fc:
-                f = s + 0.01 * side + 0.001 * normal
+        seen = np.zeros((len(fc), m), bool)
+        for fi, (normal, side) in enumerate(fc):
+            f = s + 0.01 * side + 0.001 * normal
+            for o in scene.scanners:
                 rel = f - o
                 r = np.linalg.norm(rel, axis=1)
                 d = rel / r[:, None]
@@ -462,7 +471,9 @@ def visible_edges(
                 t = _ray_boxes(o, d[ok], scene.boxes)
                 v = np.zeros(m, bool)
                 v[ok] = t >= r[ok] - 1e-4
-                vis |= v
+                seen[fi] |= v
+        is_concave = concave is not None and bool(concave[ei])
+        vis = seen.all(axis=0) if is_concave else seen.any(axis=0)
         # visible runs, bridging gaps shorter than `bridge` (sampling flicker)
         gap = int(round(bridge / (length / m)))
         v = vis.copy()
@@ -482,7 +493,7 @@ def visible_edges(
 def ground_truth(scene: BoxScene, min_length: float = 0.3) -> np.ndarray:
     """True edges of ``scene`` a scan can show: creases of the boxes, clipped to the
     crop, cut to the parts a station sees well, (k, 2, 3) metres."""
-    edges, faces = box_union_edges(scene.boxes, return_faces=True)
+    edges, faces, concave = box_union_edges(scene.boxes, return_faces=True)
     if scene.crop is not None:
         edges = clip_axis_segments(edges, np.asarray(scene.crop, float))
-    return visible_edges(scene, edges, faces, min_length=min_length)
+    return visible_edges(scene, edges, faces, concave, min_length=min_length)
