@@ -81,7 +81,6 @@ class _Grid:
             b, d = [x for x in range(3) if x != a]
             # grid edge along axis a from vertex index i to i+1, at vertex indices (j, k) on b, d:
             # its four cells are o[i+1 (cell), j:j+2, k:k+2] in padded indexing
-            sl = [slice(None)] * 3
             quads = []
             for db in (0, 1):
                 for dd in (0, 1):
@@ -94,7 +93,6 @@ class _Grid:
             inv_b = np.all(q[..., 0, :] == q[..., 1, :], axis=-1)
             inv_d = np.all(q[..., :, 0] == q[..., :, 1], axis=-1)
             is_edge = ~(inv_b | inv_d)
-            del sl
             for j in range(n[b]):
                 for k in range(n[d]):
                     col = is_edge[:, j, k]

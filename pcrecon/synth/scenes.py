@@ -23,7 +23,7 @@ rotate the room frame about Z by an arbitrary angle and translate it far away.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Sequence
 
 import numpy as np
