@@ -262,7 +262,9 @@ def robust_extent(xyz: np.ndarray, bin_size: float, *, min_coverage: float = 0.5
     # Walls: points below the ceiling, within the footprint (+ a margin that
     # keeps the walls themselves).
     reach = 0.5
-    zl = zpl[0].position
+    # Below the ceiling: down to the lowest plane, or to the bottom of the
+    # data when only the ceiling was found at this stage.
+    zl = zpl[0].position if len(zpl) > 1 else float(np.percentile(xyz[:, 2], 0.5))
     sub = xyz[(xyz[:, 2] > zl - 0.05) & (xyz[:, 2] < top + 0.05)
               & np.all(xyz[:, :2] > flo - reach, axis=1) & np.all(xyz[:, :2] < fhi + reach, axis=1)]
     walls = {}
@@ -340,13 +342,20 @@ def project(xyz: np.ndarray, plane: str, grid: float, lo: np.ndarray, hi: np.nda
     return counts, origin
 
 
-def occupancy(counts: np.ndarray, density_frac: float = 0.05, min_count: int = 1) -> np.ndarray:
+def occupancy(counts: np.ndarray, density_frac: float = 0.05, min_count: int = 1,
+              close_max: int = 1, min_fill: float = 0.75) -> np.ndarray:
     """Binary image of the room's silhouette from a count image.
 
     Pixels with at least ``max(min_count, density_frac * median occupied count)``
     points are occupied; a 3x3 closing bridges single-pixel gaps, then isolated
     pixels and spurs are removed; the largest
     8-connected region is kept and its holes are filled.
+
+    Sparse projections (a rotating multi-beam scanner leaves rings 10-30 cm
+    apart) are closed with growing square kernels, up to ``close_max`` pixels,
+    until at least ``min_fill`` of the silhouette is occupied.  A square
+    closing keeps axis-parallel outlines exact; it only fills notches narrower
+    than the kernel (pass about the smallest structural element).
 
     Returns
     -------
@@ -369,19 +378,26 @@ def occupancy(counts: np.ndarray, density_frac: float = 0.05, min_count: int = 1
     for _ in range(2):
         nb = cv2.filter2D(img, -1, k3, borderType=cv2.BORDER_CONSTANT) - img
         img = (img.astype(bool) & (nb >= 2)).astype(np.uint8)
-    n, lab, stats, _ = cv2.connectedComponentsWithStats(img, connectivity=8)
-    if n <= 1:
-        raise ReconstructionError("the projected image is empty after the density threshold")
-    big = 1 + int(np.argmax(stats[1:, cv2.CC_STAT_AREA]))
-    img = (lab == big).astype(np.uint8)
-    contours, _ = cv2.findContours(img, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
-    filled = np.zeros_like(img)
-    cv2.drawContours(filled, contours, -1, 1, thickness=cv2.FILLED)
-    return filled.astype(bool)
+    base = img
+    k = 1
+    while True:
+        cur = base if k == 1 else cv2.morphologyEx(base, cv2.MORPH_CLOSE, np.ones((k, k), np.uint8))
+        n, lab, stats, _ = cv2.connectedComponentsWithStats(cur, connectivity=8)
+        if n <= 1:
+            raise ReconstructionError("the projected image is empty after the density threshold")
+        big = 1 + int(np.argmax(stats[1:, cv2.CC_STAT_AREA]))
+        part = (lab == big).astype(np.uint8)
+        contours, _ = cv2.findContours(part, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
+        filled = np.zeros_like(part)
+        cv2.drawContours(filled, contours, -1, 1, thickness=cv2.FILLED)
+        fill = part.sum() / max(filled.sum(), 1)
+        if fill >= min_fill or k >= close_max:
+            return filled.astype(bool)
+        k = min(close_max, 2 * k + 1)
 
 
 def plan_occupancy(counts: np.ndarray, counts_high: np.ndarray, density_frac: float = 0.05,
-                   close_px: int = 9) -> tuple[np.ndarray, bool]:
+                   close_px: int = 9, close_max: int = 1) -> tuple[np.ndarray, bool]:
     """XY silhouette without the notches of open doors.
 
     Below the door tops the reveals of open doors (and what is seen through
@@ -401,11 +417,11 @@ def plan_occupancy(counts: np.ndarray, counts_high: np.ndarray, density_frac: fl
     """
     import cv2
 
-    full = occupancy(counts, density_frac)
+    full = occupancy(counts, density_frac, close_max=close_max)
     if counts_high.sum() == 0:
         return full, False
     try:
-        high = occupancy(counts_high, density_frac)
+        high = occupancy(counts_high, density_frac, close_max=close_max)
     except ReconstructionError:
         return full, False
     k = max(3, int(close_px) | 1)

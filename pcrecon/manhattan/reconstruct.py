@@ -213,16 +213,17 @@ def reconstruct(cloud, params: dict | None = None, progress=None) -> BuildingMod
         a, b, _ = PLANES[name]
         g = p[f"grid_{name.lower()}"]
         counts, origin = project(Q, name, g, lo - margin, hi + margin)
+        close_max = max(1, int(p["min_element"] / g) | 1)
         if name == "XY" and planes.get("ceilings"):
             # Plan outline masked by the ceiling-level image: open doors'
             # reveals do not notch it (see projection.plan_occupancy).
             high = Q[:, 2] > min(planes["ceilings"]) - p["plan_band"]
             counts_high, _ = project(Q[high], name, g, lo - margin, hi + margin)
             img, used_high = plan_occupancy(counts, counts_high, p["density_frac"],
-                                            int(round(p["plan_close"] / g)))
+                                            int(round(p["plan_close"] / g)), close_max=close_max)
             notes_xy = [] if used_high else ["XY outline: ceiling-level image too sparse, plain silhouette used"]
         else:
-            img = occupancy(counts, p["density_frac"])
+            img = occupancy(counts, p["density_frac"], close_max=close_max)
         pts2 = Q[:, [a, b]]
         try:
             boundary, lines = bnd.model_boundary(img, origin, g, pts2, p[f"dp_{name.lower()}"],

@@ -1,0 +1,113 @@
+"""Quality measures of a reconstruction (used by the tests and the benchmark).
+
+* :func:`surface_scores`: ISPRS indoor-benchmark style completeness and
+  correctness of the model's surface against a reference surface sample, at a
+  distance tolerance (5 cm).
+* :func:`wall_support`: how well the model's wall faces sit on the scan's wall
+  points (median point-to-face distance of the points near each face), the
+  check for real scans without ground truth.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from pcrecon.model import BuildingModel, Mesh
+
+
+def sample_mesh(mesh: Mesh, spacing: float = 0.02, seed: int = 0) -> np.ndarray:
+    """Points on a triangle mesh, about one per ``spacing**2`` of area.
+
+    Returns
+    -------
+    (m, 3) float64
+    """
+    v = np.asarray(mesh.vertices, dtype=np.float64)
+    f = np.asarray(mesh.faces, dtype=np.int64)
+    tri = v[f]
+    area = 0.5 * np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1)
+    n = max(1, int(np.ceil(area.sum() / spacing ** 2)))
+    rng = np.random.default_rng(seed)
+    t = rng.choice(len(f), n, p=area / area.sum())
+    r1 = np.sqrt(rng.random(n))
+    r2 = rng.random(n)
+    return (tri[t, 0] * (1 - r1)[:, None] + tri[t, 1] * (r1 * (1 - r2))[:, None]
+            + tri[t, 2] * (r1 * r2)[:, None])
+
+
+def surface_scores(mesh: Mesh, reference: np.ndarray, tol: float = 0.05, spacing: float = 0.02,
+                   seed: int = 0) -> dict:
+    """Completeness and correctness of a model surface.
+
+    Parameters
+    ----------
+    mesh : Mesh
+        Reconstructed solid (same frame as ``reference``).
+    reference : (r, 3) float64
+        Dense sample of the true surface (e.g. ``GroundTruth.surface_points(0.02)``).
+    tol : float, metres
+    spacing : float, metres
+        Sampling of the model surface.
+
+    Returns
+    -------
+    dict
+        ``completeness``: fraction of reference samples within ``tol`` of the
+        model sample; ``correctness``: fraction of model samples within ``tol``
+        of the reference; ``f1``.
+    """
+    from scipy.spatial import cKDTree
+
+    ref = np.asarray(reference, dtype=np.float64)
+    mod = sample_mesh(mesh, spacing, seed)
+    comp = float((cKDTree(mod).query(ref, workers=-1)[0] <= tol).mean())
+    corr = float((cKDTree(ref).query(mod, workers=-1)[0] <= tol).mean())
+    f1 = 2 * comp * corr / (comp + corr) if comp + corr > 0 else 0.0
+    return {"completeness": comp, "correctness": corr, "f1": f1, "tol": tol}
+
+
+def wall_support(model: BuildingModel, xyz: np.ndarray, reach: float = 0.10, min_area: float = 0.5) -> dict:
+    """Distances of the scan's points near each wall face to that face.
+
+    For each wall face of at least ``min_area`` square metres, the points within
+    ``reach`` of its plane whose projection falls inside its rectangle (shrunk
+    by ``reach`` so the neighbouring walls' points stay out) are its wall
+    points.  A face on a real wall has many of them, most within the noise.
+
+    Parameters
+    ----------
+    model : BuildingModel
+    xyz : (n, 3) float64, local frame of the model
+
+    Returns
+    -------
+    dict
+        ``median`` (metres, over the wall points of all faces), ``points``,
+        ``faces`` (list of per-face dicts: id, area, points, median).
+    """
+    xyz = np.asarray(xyz, dtype=np.float64)
+    allds = []
+    per = []
+    for f in model.wall_faces:
+        c = np.asarray(f.corners, dtype=np.float64)
+        n = np.asarray(f.normal, dtype=np.float64)
+        u = c[1] - c[0]
+        w = np.linalg.norm(u)
+        h = c[3, 2] - c[0, 2]
+        if w * h < min_area:
+            continue
+        u /= w
+        rel = xyz - c[0]
+        d = rel @ n
+        s = rel @ u
+        t = rel[:, 2]
+        m = (np.abs(d) < reach) & (s > reach) & (s < w - reach) & (t > reach) & (t < h - reach)
+        if not m.any():
+            per.append({"id": f.id, "area": float(w * h), "points": 0, "median": None})
+            continue
+        ad = np.abs(d[m])
+        allds.append(ad)
+        per.append({"id": f.id, "area": float(w * h), "points": int(m.sum()), "median": float(np.median(ad))})
+    ds = np.concatenate(allds) if allds else np.zeros(0)
+    return {"median": float(np.median(ds)) if ds.size else float("inf"), "points": int(ds.size),
+            "faces": per}
