@@ -1,0 +1,122 @@
+"""Writers of the edges workflow: DXF lines, segments JSON, edge-point PLY, PNG overview.
+
+They read a :class:`pcrecon.edges.pipeline.EdgeResult` and write one format
+each; coordinates are written *global* (local + offset).  Every write is atomic.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+
+import numpy as np
+
+from pcrecon.export.atomic import atomic_path
+
+#: DXF layer of each segment kind, and its ACI colour
+LAYERS = {"vertical": ("EDGES_VERTICAL", 1), "horizontal": ("EDGES_HORIZONTAL", 5),
+          "oblique": ("EDGES_OBLIQUE", 3)}
+
+
+def write_dxf(path: str | os.PathLike, segments: list, offset: np.ndarray) -> Path:
+    """3D LINE entities, one layer per segment kind (vertical / horizontal / oblique)."""
+    import ezdxf
+
+    doc = ezdxf.new("R2010", setup=False)
+    doc.units = 6  # metres
+    for name, color in LAYERS.values():
+        doc.layers.add(name, color=color)
+    msp = doc.modelspace()
+    off = np.asarray(offset, float)
+    for s in segments:
+        layer = LAYERS.get(s.kind, LAYERS["oblique"])[0]
+        a = tuple(float(v) for v in np.asarray(s.p0) + off)
+        b = tuple(float(v) for v in np.asarray(s.p1) + off)
+        msp.add_line(a, b, dxfattribs={"layer": layer})
+    with atomic_path(path) as tmp:
+        doc.saveas(tmp)
+    return Path(path)
+
+
+def segments_payload(result, offset: np.ndarray, source: str | None, params: dict) -> dict:
+    """The JSON document of ``segments.json`` (global coordinates, metres)."""
+    off = np.asarray(offset, float)
+    segs = []
+    for i, s in enumerate(result.segments):
+        d = s.as_dict()
+        d["p0"] = [float(v) for v in np.asarray(s.p0) + off]
+        d["p1"] = [float(v) for v in np.asarray(s.p1) + off]
+        segs.append({"id": i, **d})
+    return {
+        "format": "pcrecon-edges",
+        "version": 1,
+        "source": source,
+        "units": "m",
+        "offset": [float(v) for v in off],
+        "n_input_points": int(result.n_input),
+        "n_after_outlier_removal": int(result.n_kept),
+        "n_voxels": int(len(result.points)),
+        "n_edge_points": int(result.candidate.sum()),
+        "n_boundary_points": int(result.boundary.sum()),
+        "n_clusters": int(result.labels.max() + 1) if len(result.labels) else 0,
+        "voxel": result.voxel,
+        "eps": result.eps,
+        "tol": result.tol,
+        "dominant_directions": None if result.axes is None else np.asarray(result.axes).tolist(),
+        "params": params,
+        "timings_s": {k: round(float(v), 4) for k, v in result.timings.items()},
+        "segments": segs,
+    }
+
+
+def write_segments_json(path: str | os.PathLike, payload: dict) -> Path:
+    with atomic_path(path) as tmp:
+        tmp.write_text(json.dumps(payload, indent=1))
+    return Path(path)
+
+
+def write_edge_points(path: str | os.PathLike, result, offset: np.ndarray, crs=None) -> Path:
+    """Edge candidates (creases and boundaries) with their features and cluster, as PLY/LAS."""
+    from pcrecon.cloud import PointCloud
+    from pcrecon.io import write
+
+    m = result.candidate
+    attrs = {k: v[m] for k, v in result.features.as_attributes().items()}
+    attrs["boundary_point"] = result.boundary[m].astype(np.uint8)
+    attrs["cluster"] = result.labels[m].astype(np.int32)
+    cloud = PointCloud(result.points[m], offset=np.asarray(offset, float), attributes=attrs, crs=crs)
+    write(path, cloud)
+    return Path(path)
+
+
+def write_png(path: str | os.PathLike, result, *, max_points: int = 60000, seed: int = 0) -> Path:
+    """Plan and elevation views: the projected cloud (grey) with the segments over it."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    axes = np.eye(3) if result.axes is None else np.asarray(result.axes)
+    pts = result.points @ axes.T
+    rng = np.random.default_rng(seed)
+    if len(pts) > max_points:
+        pts = pts[rng.choice(len(pts), max_points, replace=False)]
+    fig, (a1, a2) = plt.subplots(1, 2, figsize=(14, 6.5))
+    colors = {"vertical": "tab:red", "horizontal": "tab:blue", "oblique": "tab:green"}
+    for ax, (i, j), title in ((a1, (0, 1), "plan (frame x', y')"),
+                              (a2, (0, 2), "elevation (frame x', z)")):
+        ax.scatter(pts[:, i], pts[:, j], s=0.2, c="0.7", linewidths=0, rasterized=True)
+        for s in result.segments:
+            p = np.array([s.p0, s.p1]) @ axes.T
+            ax.plot(p[:, i], p[:, j], "-", lw=1.4, color=colors.get(s.kind, "k"))
+        ax.set_aspect("equal")
+        ax.set_title(title)
+        ax.set_xlabel("m")
+    fig.suptitle(f"{len(result.segments)} edge segments (red vertical, blue horizontal, "
+                 f"green oblique)")
+    fig.tight_layout()
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=110)
+    plt.close(fig)
+    return Path(path)

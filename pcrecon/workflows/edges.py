@@ -1,0 +1,107 @@
+"""Line-frame workflow (seed 000): scan file -> 3D edge segments as DXF/JSON/PLY/PNG.
+
+:func:`run_edges` reads the scan, optionally crops it, runs
+:func:`pcrecon.edges.pipeline.extract_edges` and writes every output into one
+directory atomically (all files appear together or none).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from pcrecon.edges.pipeline import EdgeParams, EdgeResult, extract_edges
+from pcrecon.errors import InvalidParameter
+from pcrecon.progress import Progress, report
+
+OUTPUTS = ("edges.dxf", "edge_points.ply", "segments.json", "edges.png")
+
+
+@dataclass(frozen=True, eq=False)
+class EdgesRun:
+    """Result of :func:`run_edges`: the method's result and the files written."""
+
+    result: EdgeResult
+    offset: np.ndarray
+    files: tuple
+
+
+def run_edges(
+    scan: str | os.PathLike,
+    outdir: str | os.PathLike,
+    params: EdgeParams = EdgeParams(),
+    *,
+    stations: np.ndarray | None = None,
+    crop: np.ndarray | None = None,
+    png: bool = True,
+    progress: Progress | None = None,
+) -> EdgesRun:
+    """Line frame of a scan file, written to ``outdir``.
+
+    Parameters
+    ----------
+    scan : path
+        Any format :func:`pcrecon.io.read` reads.
+    outdir : path
+        Receives ``edges.dxf``, ``edge_points.ply``, ``segments.json`` and ``edges.png``.
+    params : EdgeParams
+    stations : (s, 3) float64 or None, metres, *global* coordinates
+        Scanner positions (``scan_index`` of the file, when present, says which
+        station saw each point).
+    crop : (2, 3) float64 or None, metres, *global* coordinates
+        Box to keep; its faces are not reported as edges.
+    png : bool
+        Also render ``edges.png``.
+    progress : callable(stage, fraction) or None
+    """
+    from pcrecon.export.atomic import atomic_dir
+    from pcrecon.export.edges import (segments_payload, write_dxf, write_edge_points, write_png,
+                                      write_segments_json)
+    from pcrecon.io import read
+
+    report(progress, "reading", 0.0)
+    cloud = read(scan)
+    off = np.asarray(cloud.offset, float)
+    local_stations = None
+    if stations is not None:
+        st = np.asarray(stations, float).reshape(-1, 3)
+        if not np.isfinite(st).all():
+            raise InvalidParameter("scanner positions must be finite x, y, z metres")
+        local_stations = st - off
+    local_crop = None
+    if crop is not None:
+        c = np.asarray(crop, float).reshape(2, 3)
+        local_crop = c - off
+    sidx = cloud.attributes.get("scan_index") if local_stations is not None else None
+    if sidx is not None and (np.asarray(sidx).min() < 0 or np.asarray(sidx).max() >= len(local_stations)):
+        raise InvalidParameter(
+            f"the file's scan_index runs {int(np.min(sidx))}..{int(np.max(sidx))} but "
+            f"{len(local_stations)} scanner position(s) were given; give one per scan"
+        )
+
+    def sub(stage: str, f: float) -> None:
+        report(progress, stage, 0.05 + 0.85 * f)
+
+    result = extract_edges(np.asarray(cloud.xyz), params, stations=local_stations,
+                           scan_index=sidx, crop=local_crop, progress=sub)
+    report(progress, "writing", 0.9)
+    outdir = Path(outdir)
+    pdict = {k: v for k, v in dataclasses.asdict(params).items()}
+    payload = segments_payload(result, off, cloud.source, pdict)
+    if local_stations is not None:
+        payload["stations"] = (local_stations + off).tolist()
+    if local_crop is not None:
+        payload["crop"] = (local_crop + off).tolist()
+    with atomic_dir(outdir) as tmp:
+        write_dxf(tmp / "edges.dxf", result.segments, off)
+        write_edge_points(tmp / "edge_points.ply", result, off, cloud.crs)
+        write_segments_json(tmp / "segments.json", payload)
+        if png:
+            write_png(tmp / "edges.png", result)
+    files = tuple(str(outdir / n) for n in OUTPUTS if png or n != "edges.png")
+    report(progress, "done", 1.0)
+    return EdgesRun(result, off, files)
