@@ -31,7 +31,7 @@ through the openings.  The room frame is rotated about Z and translated.
   1 closed door, 1 window, 4 stations; ``rooms_behind=True`` adds offices (kind
   "neighbour") behind the doors, seen through them 0.2-4 m beyond the walls.
 * ``stairway(seed=0, n_steps=12)``: lower landing, 12 risers of 17.5 cm, upper landing,
-  flat ceiling, 2 doors + 1 window, 2 stations.
+  flat ceiling, 2 doors + 1 window, 3 stations (landings + half-way up).
 * ``georef_room(seed=0)``: 5 x 4 x 2.8 m room at (512345.25, 5403210.75, 40.0).
 * ``random_room(seed)``: random union of 1-3 boxes (own ceiling heights), 3-6 openings +
   1 closed door, clutter, random rotation/translation; for property tests.

@@ -26,7 +26,7 @@ import numpy as np
 SAMPLES = {
     "office": ("office", 0.6, 0),
     "hallway": ("hallway", 0.75, 0),
-    "stairway": ("stairway", 0.6, 0),
+    "stairway": ("stairway", 0.7, 0),
     "georef": ("georef", 0.5, 0),
 }
 

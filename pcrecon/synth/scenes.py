@@ -741,7 +741,7 @@ def stairway(seed: int = 0, *, rotation: float | None = None, translation: Seque
 
     The interior is the union of one box per tread, each from its tread up to a flat
     ceiling 2.7 m above the upper landing.  Doors on both landings, a window above
-    the upper landing.  Two stations (one per landing).
+    the upper landing.  Three stations: one per landing, one half-way up the flight.
     """
     if n_steps < 2:
         raise InvalidParameter(f"a stairway needs at least 2 steps, got {n_steps}")
@@ -759,13 +759,17 @@ def stairway(seed: int = 0, *, rotation: float | None = None, translation: Seque
         door(1, width, x1 + 0.5, 0.9, 2.1, floor=top, name="door upper landing"),
         window(1, 0.0, x1 + 0.4, 1.1, 1.0, 1.2, floor=top, name="window upper landing"),
     ]
-    stations = np.array([[0.8, 0.8, 1.5], [x1 + 1.0, 0.8, top + 1.5]])
+    # lower landing, half-way up the flight (on a tread: the risers near the top hide
+    # their bottom corners from both landings), upper landing
+    mid = n_steps // 2
+    stations = np.array([[0.8, 0.8, 1.5], [x0 + (mid - 0.5) * tread, 0.8, mid * rise + 1.5],
+                         [x1 + 1.0, 0.8, top + 1.5]])
     rng = np.random.default_rng([seed, 3])
     del clutter, rng  # no room for furniture on a stair; the steps occlude enough
     return manhattan_scene(
         boxes, openings, (), stations, rotation=np.radians(61.3) if rotation is None else rotation,
         translation=(88.8, 45.6, 12.0) if translation is None else translation,
-        seed=seed, name="stairway", exterior=exterior, default_step_deg=0.3,
+        seed=seed, name="stairway", exterior=exterior, default_step_deg=0.35,
     )
 
 
