@@ -177,7 +177,7 @@ def two_level_room():
         openings=[("door", face_at("x", 0.0), 1.5, 0.0, 0.9, 2.1)])
 
 
-def stair_hall(n_steps=6, rise=0.18, going=0.3, width=1.2):
+def stair_hall(n_steps=6, rise=0.18, going=0.3, width=1.2, rotation=0.0, offset=(0.0, 0.0, 0.0), crs=None):
     """Hall with a straight stair of ``n_steps`` treads up to an upper landing floor."""
     cells = [(0, 2.0, 0, width, 0.0, 3.0)]
     x = 2.0
@@ -186,7 +186,9 @@ def stair_hall(n_steps=6, rise=0.18, going=0.3, width=1.2):
         x += going
     top = (n_steps + 1) * rise
     cells.append((x, x + 2.0, 0, width, top, 3.0 + n_steps * rise))
-    return cells_model(cells, openings=[("door", face_at("x", 0.0), 0.2, 0.0, 0.8, 2.0)])
+    return cells_model(cells, openings=[("door", face_at("x", 0.0), 0.2, 0.0, 0.8, 2.0),
+                                        ("window", face_at("y", 0.0, 0.0, 2.0), 0.5, 1.0, 1.0, 1.2)],
+                       rotation=rotation, offset=offset, crs=crs)
 
 
 def georef_room():
@@ -194,7 +196,34 @@ def georef_room():
     return rect_room(rotation=0.3, offset=GEO_OFFSET, crs="EPSG:25832")
 
 
-SCENES = {"rect": rect_room, "l": l_room, "two_level": two_level_room, "stair": stair_hall, "georef": georef_room}
+def synth_model(name):
+    """BuildingModel of a pcrecon.synth scene's exact ground truth (what a perfect reconstruction gives)."""
+    import manifold3d
+
+    from pcrecon import synth
+
+    gt = synth.ground_truth(getattr(synth, name)(seed=0))
+    solid = None
+    for lo, hi in gt.boxes_room:
+        b = manifold3d.Manifold.cube(list(np.asarray(hi) - lo)).translate(list(lo))
+        solid = b if solid is None else solid + b
+    mesh = solid.to_mesh()
+    verts = gt.to_local(np.asarray(mesh.vert_properties, float)[:, :3])
+    return BuildingModel(
+        solid=Mesh(verts, np.asarray(mesh.tri_verts, np.int64)), cuboids=(), rotation=gt.rotation, pivot=np.zeros(3),
+        corners=gt.corners, wall_faces=gt.wall_faces, openings=gt.openings, levels=gt.levels, wireframe=gt.edges,
+        wireframe_kinds=np.array(["room"] * len(gt.edges)), offset=gt.offset,
+        crs="EPSG:25832" if np.any(gt.offset) else None)
+
+
+def stair_geo():
+    """Everything at once: stair, landing floor, door, window, soffit, rotation, UTM offset, CRS."""
+    return stair_hall(rotation=-0.7, offset=GEO_OFFSET, crs="EPSG:25832")
+
+
+SCENES = {"stair_geo": stair_geo, "rect": rect_room, "l": l_room, "two_level": two_level_room, "stair": stair_hall, "georef": georef_room,
+          "synth_office": lambda: synth_model("office"), "synth_hallway": lambda: synth_model("l_hallway"),
+          "synth_stairway": lambda: synth_model("stairway")}
 SCHEMAS = ("IFC4", "IFC2X3")
 
 
@@ -280,35 +309,56 @@ def _walls(ifc):
     return ifc.by_type("IfcWallStandardCase") if ifc.schema == "IFC2X3" else ifc.by_type("IfcWall")
 
 
-def _net_volume_expected(model, ifc_wall, wall_plan):
-    ops = [o for o in model.openings if o.wall_id == wall_plan.face_id]
-    return wall_plan.gross_volume - sum(o.width * o.height * wall_plan.thickness for o in ops)
+def _net_volume_expected(model, ifc_wall, wp):
+    """Gross box minus the part of every coplanar opening rectangle that lies on this wall."""
+    cut = 0.0
+    for o in model.openings:
+        c = np.asarray(o.corners) - wp.origin
+        if np.abs(c @ wp.ydir).max() > 0.01:
+            continue
+        u, z = c @ wp.xdir, c[:, 2]
+        cut += max(0.0, min(u.max(), wp.length) - max(u.min(), 0.0)) * max(0.0, min(z.max(), wp.height) - max(z.min(), 0.0))
+    return wp.gross_volume - cut * wp.thickness
 
 
 # ---------------------------------------------------------------------------------------------
 # validity
 # ---------------------------------------------------------------------------------------------
-@pytest.mark.parametrize("scene", ["rect", "stair", "georef"])
 @pytest.mark.parametrize("schema", SCHEMAS)
-def test_ifcopenshell_validate_with_express_rules_reports_no_errors(opened, scene, schema):
+@pytest.mark.parametrize("scene", sorted(SCENES))
+def test_ifcopenshell_validate_reports_no_schema_errors(opened, scene, schema):
     import ifcopenshell.validate
 
     log = ifcopenshell.validate.json_logger()
-    ifcopenshell.validate.validate(opened[scene, schema], log, express_rules=True)
+    ifcopenshell.validate.validate(opened[scene, schema], log, express_rules=False)
+    assert log.statements == []
+
+
+@pytest.mark.parametrize("schema", SCHEMAS)
+def test_ifcopenshell_validate_with_express_rules_reports_no_errors(opened, schema):
+    """Express rules (WHERE rules, functions) on the file that holds every kind of element."""
+    import ifcopenshell.validate
+
+    ifc = opened["stair_geo", schema]
+    assert {"IfcStair", "IfcDoor", "IfcWindow", "IfcCovering", "IfcSlab", "IfcSpace"} <= {e.is_a() for e in ifc}
+    log = ifcopenshell.validate.json_logger()
+    ifcopenshell.validate.validate(ifc, log, express_rules=True)
     assert log.statements == []
 
 
 def test_validator_does_catch_a_broken_file(opened):
     """Guard against a validator that silently passes everything: break a copy, expect errors."""
     import ifcopenshell
+    import ifcopenshell.guid
     import ifcopenshell.validate
 
     broken = ifcopenshell.file.from_string(opened["rect", "IFC4"].to_string())
-    broken.by_type("IfcDoor")[0].OverallWidth = -1.0  # IfcPositiveLengthMeasure
-    broken.by_type("IfcWall")[0].GlobalId = broken.by_type("IfcWall")[1].GlobalId  # duplicate GUID
+    opening, other_wall = broken.by_type("IfcOpeningElement")[0], broken.by_type("IfcWall")[1]
+    broken.create_entity("IfcRelVoidsElement", GlobalId=ifcopenshell.guid.new(), RelatingBuildingElement=other_wall,
+                         RelatedOpeningElement=opening)  # an opening may void one element only
     log = ifcopenshell.validate.json_logger()
-    ifcopenshell.validate.validate(broken, log, express_rules=True)
-    assert len(log.statements) >= 2
+    ifcopenshell.validate.validate(broken, log, express_rules=False)
+    assert len(log.statements) >= 1 and "VoidsElements" in str(log.statements[0]["message"])
 
 
 @pytest.mark.parametrize("schema", SCHEMAS)
@@ -398,7 +448,7 @@ def test_each_opening_voids_its_wall_and_is_filled_by_a_sized_door_or_window(ope
 
 
 @pytest.mark.parametrize("schema", SCHEMAS)
-@pytest.mark.parametrize("scene", ["rect", "l", "two_level", "stair", "georef"])
+@pytest.mark.parametrize("scene", sorted(SCENES))
 def test_openings_really_cut_the_tessellated_walls(opened, models, scene, schema):
     """ifcopenshell.geom: net wall volume == gross volume minus the openings' volumes (0.1 %)."""
     from pcrecon.export.ifc_layout import plan_layout
@@ -413,7 +463,7 @@ def test_openings_really_cut_the_tessellated_walls(opened, models, scene, schema
         assert gross == pytest.approx(wp.gross_volume, rel=1e-3)
         assert net == pytest.approx(_net_volume_expected(model, wall, wp), rel=1e-3)
         n_cut += net < gross * (1 - 1e-3)
-    assert n_cut == len({o.wall_id for o in model.openings})
+    assert n_cut >= len({o.wall_id for o in model.openings})
 
 
 def _footprints(ifc):
@@ -422,14 +472,28 @@ def _footprints(ifc):
     return [MultiPoint(_geom(w, openings=False)[0][:, :2]).convex_hull for w in _walls(ifc)]
 
 
+JOG = [(0, 0), (2, 0), (2, -0.069), (5, -0.069), (5, 4), (0, 4)]  # a jog thinner than the wall
+NICHE = [(0, 0), (2, 0), (2, -0.3), (2.1, -0.3), (2.1, 0), (5, 0), (5, 4), (0, 4)]  # 10 cm wide niche
+
+
 @pytest.mark.parametrize("scene,plan", [("rect", [(0, 0), (5, 0), (5, 4), (0, 4)]),
-                                        ("l", [(0, 0), (5, 0), (5, 2), (3, 2), (3, 4), (0, 4)])])
-def test_walls_join_at_corners_without_gap_or_double_volume(opened, scene, plan):
+                                        ("l", [(0, 0), (5, 0), (5, 2), (3, 2), (3, 4), (0, 4)]),
+                                        ("jog", JOG), ("niche", NICHE)])
+def test_walls_join_at_corners_without_gap_or_double_volume(opened, scene, plan, tmp_path):
+    import ifcopenshell
     from shapely.geometry import Polygon
     from shapely.ops import unary_union
 
+    from pcrecon.export.ifc import write_ifc
+
     room = Polygon(plan)
-    prints = _footprints(opened[scene, "IFC4"])
+    if scene in ("jog", "niche"):
+        cells = [(0, 5, 0, 4, 0.0, 2.5), (2, 5, -0.069, 0, 0.0, 2.5)] if scene == "jog" else \
+            [(0, 5, 0, 4, 0.0, 2.5), (2, 2.1, -0.3, 0, 0.0, 2.5)]
+        ifc = ifcopenshell.open(str(write_ifc(tmp_path / f"{scene}.ifc", cells_model(cells))))
+    else:
+        ifc = opened[scene, "IFC4"]
+    prints = _footprints(ifc)
     union = unary_union(prints)
     # no double volume: the footprints only touch
     assert union.area == pytest.approx(sum(p.area for p in prints), abs=1e-9)
@@ -557,7 +621,7 @@ def _axis_world(wall):
 
 
 @pytest.mark.parametrize("schema", SCHEMAS)
-@pytest.mark.parametrize("scene", ["georef", "l", "stair"])
+@pytest.mark.parametrize("scene", ["georef", "l", "stair", "synth_office", "synth_stairway"])
 def test_round_trip_gives_the_interior_corners_and_openings_within_a_millimetre(opened, models, scene, schema):
     ifc, model = opened[scene, schema], models[scene]
     offset = np.asarray(model.offset)
@@ -570,6 +634,9 @@ def test_round_trip_gives_the_interior_corners_and_openings_within_a_millimetre(
     want = np.asarray(model.solid.vertices) + offset
     d = np.linalg.norm(got[:, None] - want[None], axis=2)
     assert d.min(1).max() < 1e-3 and d.min(0).max() < 1e-3
+    # ... and holds every corner of the model (report.json's "corners")
+    d = np.linalg.norm(got[:, None] - (np.asarray(model.corners) + offset)[None], axis=2)
+    assert d.min(0).max() < 1e-3
     # (2) every interior wall corner lies on the room-side axis of an IfcWall (bottom edge, 1 mm)
     axes = [(_to_map(ifc, _axis_world(w)), _to_map(ifc, _geom(w, openings=False)[0])) for w in _walls(ifc)]
     from pcrecon.export.ifc_layout import plan_layout

@@ -20,7 +20,7 @@ Conventions (checked against Bonsai's ``project0-openings.ifc`` and ArchiCAD's
 * Geometry stays near the origin: coordinates are the model's local metres; the global
   offset (and the CRS) go into IfcMapConversion (IFC4) or ePSet_MapConversion /
   ePSet_ProjectedCRS on the IfcProject (IFC2X3, the convention ifcopenshell and Bonsai
-  read).  A model whose local coordinates are themselves far from the origin (> 1 km)
+  read).  A model whose local coordinates are themselves far from the origin (> 100 m)
   is shifted by a whole number of metres, and the shift goes into the map conversion.
 * Deterministic: GlobalIds are uuid5 of a digest of the input and the export options
   plus the entity's rank, the time stamp is a parameter (default ``SOURCE_DATE_EPOCH``
@@ -44,7 +44,7 @@ from pcrecon.export.ifc_layout import Layout, WallPlan, level_area, plan_layout,
 SCHEMAS = ("IFC4", "IFC2X3")
 _NAMESPACE = uuid.UUID("6f1c7f4e-2b55-5d0c-9a57-70637265636f")  # fixed: pcrecon's GUID namespace
 _DEFAULT_EPOCH = 946684800  # 2000-01-01T00:00:00Z
-_FAR = 1000.0  # metres: local coordinates beyond this are shifted towards the origin
+_FAR = 100.0  # metres: local coordinates beyond this are shifted towards the origin
 
 
 def write_ifc(
@@ -208,8 +208,10 @@ class _Writer:
         pts += [np.asarray(w.corners, float) for w in model.wall_faces]
         allp = np.concatenate(pts) if pts else np.zeros((1, 3))
         allp = allp if len(allp) else np.zeros((1, 3))
-        centre = 0.5 * (allp.min(0) + allp.max(0))
-        self.shift = np.where(np.abs(allp).max(0) > _FAR, np.round(centre), 0.0)
+        centre = np.round(0.5 * (allp.min(0) + allp.max(0)))
+        far = np.abs(allp).max(0) > _FAR
+        far[:2] = far[:2].any()  # plan coordinates move together
+        self.shift = np.where(far, centre, 0.0)
 
     # ---- small geometry helpers ---------------------------------------------------------
     @staticmethod
@@ -447,9 +449,9 @@ class _Writer:
             body = api.geometry.add_wall_representation(f, context=self.body_ctx, length=float(wp.length),
                                                         height=float(wp.height), thickness=float(wp.thickness))
             w.Representation = self.shape([axis, body])
-            ops = [o for o in self.model.openings if o.wall_id == wp.face_id]
-            side = sum(o.width * o.height for o in ops)
-            foot = sum(o.width * wp.thickness for o in ops if o.sill - wp.origin[2] <= 1e-3)
+            cuts = [cu for op in self.layout.openings for cu in op.cuts if cu[0] == wp.face_id]
+            side = sum(cu[5] for cu in cuts)
+            foot = sum((min(cu[2], wp.length) - max(cu[1], 0.0)) * wp.thickness for cu in cuts if cu[3] <= 1e-3)
             L, H, T = wp.length, wp.height, wp.thickness
             self.qto(w, "Qto_WallBaseQuantities", {
                 "Length": L, "Width": T, "Height": H, "GrossFootprintArea": L * T, "NetFootprintArea": L * T - foot,
@@ -496,48 +498,38 @@ class _Writer:
                     ty.PartitioningType = "NOTDEFINED"
             types[kind] = (ty, [])
         counters = {"door": 0, "window": 0}
-        for o in m.openings:
-            if o.kind not in ("door", "window"):
-                raise IfcError(f"opening kind must be 'door' or 'window', got {o.kind!r}")
-            wp = self.wall_plans.get(o.wall_id)
-            if wp is None:
-                raise IfcError(
-                    f"{o.kind} on wall face {o.wall_id}, but no wall was exported for that face (it is missing "
-                    "from model.wall_faces or is a step/soffit face); the reconstruction result is inconsistent")
-            wall = self.wall_entities[o.wall_id]
-            uvw = wp.to_wall(np.asarray(o.corners, float))
-            u0, u1 = float(uvw[:, 0].min()), float(uvw[:, 0].max())
-            z0, z1 = float(uvw[:, 2].min()), float(uvw[:, 2].max())
-            if np.abs(uvw[:, 1]).max() > 0.01 or u0 < -0.01 or u1 > wp.length + 0.01 or z0 < -0.01 \
-                    or z1 > wp.height + 0.01 or u1 - u0 < 1e-3 or z1 - z0 < 1e-3:
-                raise IfcError(
-                    f"{o.kind} on wall face {o.wall_id} is not a rectangle inside that face (wall frame "
-                    f"u {u0:.3f}..{u1:.3f} of {wp.length:.3f} m, z {z0:.3f}..{z1:.3f} of {wp.height:.3f} m, "
-                    f"off-plane {np.abs(uvw[:, 1]).max():.3f} m)")
-            w, h, t = u1 - u0, z1 - z0, wp.thickness
+        for plan in self.layout.openings:
+            o = m.openings[plan.index]
             counters[o.kind] += 1
-            n = counters[o.kind]
-            label = f"{o.kind.capitalize()} {n}"
-            op = api.root.create_entity(f, ifc_class="IfcOpeningElement", name=f"Opening for {label}")
-            if not self.v2x3:
-                op.PredefinedType = "OPENING"
-            else:
-                op.ObjectType = "Opening"
-            api.feature.add_feature(f, feature=op, element=wall)
-            self.place(op, wall.ObjectPlacement, (u0, 0.0, z0))
-            # the void: deeper than the wall on both sides, and past the wall's outline where the
-            # opening touches it, so that no face of the cut is coplanar with a face of the wall
-            e0 = margin if u0 <= 1e-3 else 0.0
-            e1 = margin if u1 >= wp.length - 1e-3 else 0.0
-            eb = margin if z0 <= 1e-3 else 0.0
-            et = margin if z1 >= wp.height - 1e-3 else 0.0
-            prof = self.rect(-e0, -eb, w + e0 + e1, h + eb + et)
-            # extrusion frame: X along the wall, extrusion along -Y (towards the room), profile Y up
-            pos = self.axis3((0.0, t + margin, 0.0), (0.0, -1.0, 0.0), (1.0, 0.0, 0.0))
-            op.Representation = self.shape([self.body([self.extrude(prof, t + 2 * margin, pos)])])
-            if not self.v2x3:
-                self.qto(op, "Qto_OpeningElementBaseQuantities", {"Width": w, "Height": h, "Depth": t,
-                                                                  "Area": w * h, "Volume": w * h * t})
+            label = f"{o.kind.capitalize()} {counters[o.kind]}"
+            primary = None
+            for part, (face_id, u0, u1, z0, z1, area) in enumerate(plan.cuts):
+                wp, wall = self.wall_plans[face_id], self.wall_entities[face_id]
+                w, h, t = u1 - u0, z1 - z0, wp.thickness
+                name = f"Opening for {label}" + (f" (part {part + 1})" if part else "")
+                op = api.root.create_entity(f, ifc_class="IfcOpeningElement", name=name)
+                if not self.v2x3:
+                    op.PredefinedType = "OPENING"
+                else:
+                    op.ObjectType = "Opening"
+                api.feature.add_feature(f, feature=op, element=wall)
+                self.place(op, wall.ObjectPlacement, (u0, 0.0, z0))
+                # the void: deeper than the wall on both sides, and past the wall's outline where the
+                # opening touches or crosses it, so that no face of the cut is coplanar with a wall face
+                e0 = margin if u0 <= 1e-3 else 0.0
+                e1 = margin if u1 >= wp.length - 1e-3 else 0.0
+                eb = margin if z0 <= 1e-3 else 0.0
+                et = margin if z1 >= wp.height - 1e-3 else 0.0
+                prof = self.rect(-e0, -eb, w + e0 + e1, h + eb + et)
+                # extrusion frame: X along the wall, extrusion along -Y (towards the room), profile Y up
+                pos = self.axis3((0.0, t + margin, 0.0), (0.0, -1.0, 0.0), (1.0, 0.0, 0.0))
+                op.Representation = self.shape([self.body([self.extrude(prof, t + 2 * margin, pos)])])
+                if not self.v2x3:
+                    self.qto(op, "Qto_OpeningElementBaseQuantities", {"Width": w, "Height": h, "Depth": t,
+                                                                      "Area": area, "Volume": area * t})
+                if primary is None:
+                    primary = (op, wp, w, h, t)
+            op, wp, w, h, t = primary
             cls = "IfcDoor" if o.kind == "door" else "IfcWindow"
             el = api.root.create_entity(f, ifc_class=cls, name=label)
             el.OverallWidth = float(w)
@@ -548,9 +540,9 @@ class _Writer:
                     el.OperationType = "NOTDEFINED"
                 else:
                     el.PartitioningType = "NOTDEFINED"
-            el.Description = f"in wall face {o.wall_id}"
+            el.Description = f"in wall face {plan.wall}"
             api.feature.add_filling(f, opening=op, element=el)
-            k = self.layout.storey_of(wp.origin[2])
+            k = self.layout.storey_of(float(np.asarray(o.corners, float)[:, 2].min()))
             api.spatial.assign_container(f, products=[el], relating_structure=self.storeys[k])
             self.place(el, op.ObjectPlacement)
             # a leaf (door) or glazing (window) panel in the middle of the wall's depth

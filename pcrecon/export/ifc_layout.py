@@ -123,6 +123,31 @@ class FlightPlan:
 
 
 @dataclass(frozen=True, eq=False)
+class OpeningPlan:
+    """Where one model opening goes.
+
+    Parameters
+    ----------
+    index : int
+        Position in ``model.openings``.
+    kind : {"door", "window"}
+    wall : int
+        Face id of the wall whose opening the door/window fills (the model's ``wall_id``
+        when that face is a wall that the opening overlaps, else the wall it overlaps most).
+    cuts : tuple of (face_id, u0, u1, z0, z1, area)
+        Every coplanar wall the opening overlaps (a door can span faces that the
+        reconstruction split along vertical lines, e.g. beside a stair), with the
+        opening's rectangle in that wall's frame (u along it from the wall's start,
+        z up from its bottom; metres) and the overlap area (m^2).  The first is ``wall``.
+    """
+
+    index: int
+    kind: str
+    wall: int
+    cuts: tuple
+
+
+@dataclass(frozen=True, eq=False)
 class StoreyPlan:
     name: str
     elevation: float
@@ -139,6 +164,7 @@ class Layout:
     flights: tuple
     n_stairs: int
     storeys: tuple
+    openings: tuple = ()
 
     def storey_of(self, z: float, tol: float = 1e-3) -> int:
         """Index of the storey an element starting at height ``z`` belongs to."""
@@ -226,6 +252,7 @@ def plan_layout(
     storey_min_height: float = 2.2,
     tol: float = 1e-3,
     join_tol: float = 0.01,
+    min_length: float = 0.01,
 ) -> Layout:
     """Decide walls, joins, slabs, flights, coverings and storeys for ``model``.
 
@@ -245,6 +272,8 @@ def plan_layout(
         Tolerance for "this edge is at that level".
     join_tol : float, metres
         Largest plan distance between two wall face ends that still meet at a corner.
+    min_length : float, metres
+        Shortest wall a concave-corner join may leave; below it the partner is shortened.
 
     Returns
     -------
@@ -327,29 +356,44 @@ def plan_layout(
                 continue
             ends[i].append(j)
     starts: dict[int, list[int]] = {j: [i for i in wall_ids if j in ends[i]] for j in wall_ids}
+    # Convex corners first (extensions never fail), then concave ones: the wall that ends at the
+    # corner is shortened unless that would use up its length (a jog shorter than the wall
+    # thickness, common in real reconstructions), in which case its partner is.
     done_start: set[int] = set()
+    done_end: set[int] = set()
+
+    def zr(w):
+        return frames[w][4], frames[w][5]
+
+    def remaining(w, delta):
+        return frames[w][3] + adjust[w][0] + adjust[w][1] + delta
+
+    corners = []
     for i in wall_ids:
-        partners = ends[i]
-        if not partners:
+        if ends[i]:
+            # convex when the partner runs into the room side of wall i (against its ydir)
+            kind = "convex" if float(frames[ends[i][0]][1] @ frames[i][2]) < 0 else "concave"
+            corners.append((kind != "convex", wall_ids.index(i), i, kind))
+    for _, _, i, kind in sorted(corners):
+        if i in done_end:
             continue
-        si, xi, yi, li, zbi, zti = frames[i]
-        # convex when the partner runs into the room side of wall i (against ydir)
-        kind = "convex" if float(frames[partners[0]][1] @ yi) < 0 else "concave"
-        sign = 1.0 if kind == "convex" else -1.0
-        if _covers((zbi, zti), [(frames[j][4], frames[j][5]) for j in partners], tol):
-            adjust[i][1] = sign * t
-            for j in partners:
+        delta = t if kind == "convex" else -t
+        if _covers(zr(i), [zr(j) for j in ends[i]], tol) and remaining(i, delta) >= min_length:
+            adjust[i][1] += delta
+            done_end.add(i)
+            for j in ends[i]:
                 joins.append(Join(i, j, kind, "end"))
                 done_start.add(j)
             continue
-        for j in partners:
+        for j in ends[i]:
             if j in done_start:
                 continue
-            _, _, _, _, zbj, ztj = frames[j]
-            if _covers((zbj, ztj), [(frames[k][4], frames[k][5]) for k in starts[j]], tol):
-                adjust[j][0] = sign * t
+            ks = starts[j]
+            if _covers(zr(j), [zr(k) for k in ks], tol) and remaining(j, delta) >= min_length:
+                adjust[j][0] += delta
                 done_start.add(j)
-                for k in starts[j]:
+                done_end.update(ks)
+                for k in ks:
                     joins.append(Join(k, j, kind, "start"))
             else:
                 joins.append(Join(i, j, kind, "none"))
@@ -361,6 +405,8 @@ def plan_layout(
         if total <= tol:
             raise IfcError(f"wall face {i}: shorter ({length:.3f} m) than the corner joins need; use a thinner wall")
         walls.append(WallPlan(i, start - xdir * a0, xdir, ydir, float(total), float(zt - zb), t, a0, a1, length))
+
+    openings = _plan_openings(model, frames, walls)
 
     # ---- stairs: treads linked by risers -------------------------------------------
     areas = {i: abs(level_area(levels[i])) for i in floors}
@@ -449,4 +495,42 @@ def plan_layout(
             storey_els.append(e)
     storeys = tuple(StoreyPlan(f"Level {k}", float(e)) for k, e in enumerate(storey_els))
     return Layout(tuple(walls), tuple(joins), tuple(steps), tuple(soffits), tuple(slabs), tuple(coverings),
-                  tuple(flights), len(roots), storeys)
+                  tuple(flights), len(roots), storeys, openings)
+
+
+def _plan_openings(model, frames, walls, plane_tol: float = 0.01) -> tuple:
+    """Assign each opening to the coplanar walls it overlaps (see :class:`OpeningPlan`)."""
+    out = []
+    for k, o in enumerate(model.openings):
+        if o.kind not in ("door", "window"):
+            raise IfcError(f"opening {k}: kind must be 'door' or 'window', got {o.kind!r}")
+        c = np.asarray(o.corners, float)
+        if c.shape != (4, 3) or not np.all(np.isfinite(c)):
+            raise IfcError(f"opening {k}: corners must be (4, 3) finite numbers, got shape {c.shape}")
+        if o.wall_id not in frames:
+            raise IfcError(f"{o.kind} {k} is on wall face {o.wall_id}, which is not in model.wall_faces; "
+                           "the reconstruction result is inconsistent")
+        start, xdir, ydir, *_ = frames[o.wall_id]
+        off_plane = float(np.abs((c - start) @ ydir).max())
+        if off_plane > plane_tol:
+            raise IfcError(f"{o.kind} {k} is not a rectangle inside wall face {o.wall_id}: its corners are up "
+                           f"to {off_plane:.3f} m off the face's plane (tolerance {plane_tol} m)")
+        cuts = []
+        for wp in walls:
+            if float(wp.ydir @ ydir) < 0.999 or abs(float((wp.origin - start) @ ydir)) > plane_tol:
+                continue
+            uvw = wp.to_wall(c)
+            u0, u1 = float(uvw[:, 0].min()), float(uvw[:, 0].max())
+            z0, z1 = float(uvw[:, 2].min()), float(uvw[:, 2].max())
+            area = max(0.0, min(u1, wp.length) - max(u0, 0.0)) * max(0.0, min(z1, wp.height) - max(z0, 0.0))
+            if area > 1e-6:
+                cuts.append((wp.face_id, u0, u1, z0, z1, area))
+        total = sum(cu[5] for cu in cuts)
+        w, h = o.width, o.height
+        if w < 1e-3 or h < 1e-3 or total < 0.5 * w * h:
+            raise IfcError(
+                f"{o.kind} {k} on wall face {o.wall_id} is not a rectangle inside that face: only "
+                f"{total:.3f} of its {w * h:.3f} m^2 lie on walls in that plane")
+        cuts.sort(key=lambda cu: (cu[0] != o.wall_id, -cu[5], cu[0]))
+        out.append(OpeningPlan(k, o.kind, cuts[0][0], tuple(cuts)))
+    return tuple(out)
