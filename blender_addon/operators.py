@@ -140,7 +140,7 @@ class PCRECON_OT_build_model(_ModalJob, bpy.types.Operator):
             raise InputFileNotFound("no scan: import a scan first (pcrecon > Import Scan)")
         params = {}
         if s.grid_size > 0:
-            params["grid"] = s.grid_size
+            params.update(grid_xy=s.grid_size, grid_yz=s.grid_size, grid_xz=s.grid_size)
         if not s.detect_openings:
             params["openings"] = False
         outdir = bpy.path.abspath(s.output_dir) if s.output_dir else None
