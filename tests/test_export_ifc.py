@@ -474,11 +474,12 @@ def _footprints(ifc):
 
 JOG = [(0, 0), (2, 0), (2, -0.069), (5, -0.069), (5, 4), (0, 4)]  # a jog thinner than the wall
 NICHE = [(0, 0), (2, 0), (2, -0.3), (2.1, -0.3), (2.1, 0), (5, 0), (5, 4), (0, 4)]  # 10 cm wide niche
+COLUMN = [[(0, 0), (5, 0), (5, 4), (0, 4)], [(2, 1.5), (2, 2.1), (2.6, 2.1), (2.6, 1.5)]]  # a 0.6 m column
 
 
 @pytest.mark.parametrize("scene,plan", [("rect", [(0, 0), (5, 0), (5, 4), (0, 4)]),
                                         ("l", [(0, 0), (5, 0), (5, 2), (3, 2), (3, 4), (0, 4)]),
-                                        ("jog", JOG), ("niche", NICHE)])
+                                        ("jog", JOG), ("niche", NICHE), ("column", COLUMN)])
 def test_walls_join_at_corners_without_gap_or_double_volume(opened, scene, plan, tmp_path):
     import ifcopenshell
     from shapely.geometry import Polygon
@@ -486,10 +487,12 @@ def test_walls_join_at_corners_without_gap_or_double_volume(opened, scene, plan,
 
     from pcrecon.export.ifc import write_ifc
 
-    room = Polygon(plan)
-    if scene in ("jog", "niche"):
-        cells = [(0, 5, 0, 4, 0.0, 2.5), (2, 5, -0.069, 0, 0.0, 2.5)] if scene == "jog" else \
-            [(0, 5, 0, 4, 0.0, 2.5), (2, 2.1, -0.3, 0, 0.0, 2.5)]
+    room = Polygon(plan[0], plan[1:]) if scene == "column" else Polygon(plan)
+    if scene in ("jog", "niche", "column"):
+        cells = {"jog": [(0, 5, 0, 4, 0.0, 2.5), (2, 5, -0.069, 0, 0.0, 2.5)],
+                 "niche": [(0, 5, 0, 4, 0.0, 2.5), (2, 2.1, -0.3, 0, 0.0, 2.5)],
+                 "column": [(0, 2, 0, 4, 0.0, 2.5), (2.6, 5, 0, 4, 0.0, 2.5), (2, 2.6, 0, 1.5, 0.0, 2.5),
+                            (2, 2.6, 2.1, 4, 0.0, 2.5)]}[scene]
         ifc = ifcopenshell.open(str(write_ifc(tmp_path / f"{scene}.ifc", cells_model(cells))))
     else:
         ifc = opened[scene, "IFC4"]
@@ -814,3 +817,71 @@ def test_bad_parameters_and_inconsistent_models_raise_clear_errors_and_leave_no_
         write_ifc(good, outside)
     assert good.read_bytes() == before
     assert sorted(p.name for p in tmp_path.iterdir()) == ["model.ifc"]
+
+
+# ---------------------------------------------------------------------------------------------
+# the real thing: scan -> pcrecon-ifc build -> model.ifc vs report.json
+# ---------------------------------------------------------------------------------------------
+@pytest.mark.parametrize("scene", ["georef_room", "stairway"])
+def test_build_of_a_synthetic_scan_writes_an_ifc_that_round_trips_report_json(scene, tmp_path):
+    import ifcopenshell
+    from ifctester import ids
+
+    from pcrecon import synth
+    from pcrecon.workflows.build import build
+
+    cloud, _ = synth.scan(getattr(synth, scene)(seed=0), seed=0, step_deg=1.0)
+    model = build(cloud, outdir=tmp_path / "out")
+    ifc = ifcopenshell.open(str(tmp_path / "out" / "model.ifc"))
+    report = json.loads((tmp_path / "out" / "report.json").read_text())
+    offset = np.asarray(report["frame"]["offset"], float)
+    assert np.allclose(offset, model.offset)
+    spec = ids.open(str(IDS_PATH))
+    spec.validate(ifc, should_filter_version=True)
+    assert [s.name for s in spec.specifications if s.status is False] == []
+    # corners of report.json are vertices of the IfcSpace body, after IfcMapConversion
+    v, _ = _geom(ifc.by_type("IfcSpace")[0])
+    got = _to_map(ifc, v)
+    corners = np.asarray(report["corners"], float) + offset
+    d = np.linalg.norm(got[:, None] - corners[None], axis=2)
+    assert len(corners) >= 8 and d.min(0).max() < 1e-3
+    # every opening of report.json has its door/window there
+    els = ifc.by_type("IfcDoor") + ifc.by_type("IfcWindow")
+    assert len(els) == len(report["openings"]) >= 1
+    for o in report["openings"]:
+        want = np.asarray(o["corners"], float) + offset
+        errs = []
+        for el in els:
+            if el.is_a()[3:].lower() != o["kind"]:
+                continue
+            m = _matrix(el)
+            x, z, org = m[:3, 0], m[:3, 2], m[:3, 3]
+            local = np.array([org, org + x * el.OverallWidth, org + x * el.OverallWidth + z * el.OverallHeight,
+                              org + z * el.OverallHeight])
+            errs.append(float(np.linalg.norm(_to_map(ifc, local) - want, axis=1).max()))
+        assert min(errs) < 1e-3
+    # and the walls are really cut where the openings are
+    from pcrecon.export.ifc_layout import plan_layout
+
+    plans = {f"Wall {w.face_id}": w for w in plan_layout(model).walls}
+    for wall in _walls(ifc):
+        assert _volume(*_geom(wall)) == pytest.approx(_net_volume_expected(model, wall, plans[wall.Name]), rel=1e-3)
+
+
+def test_a_floor_with_a_hole_becomes_a_slab_with_a_void(tmp_path):
+    """Level polygons: counter-clockwise outlines, clockwise holes (a column through the room)."""
+    from dataclasses import replace
+
+    import ifcopenshell
+
+    from pcrecon.export.ifc import write_ifc
+
+    m = cells_model([(0, 2, 0, 4, 0.0, 2.5), (2.6, 5, 0, 4, 0.0, 2.5), (2, 2.6, 0, 1.5, 0.0, 2.5),
+                     (2, 2.6, 2.1, 4, 0.0, 2.5)])
+    outer = np.array([[0, 0, 0], [5, 0, 0], [5, 4, 0], [0, 4, 0]], float)
+    hole = np.array([[2, 1.5, 0], [2, 2.1, 0], [2.6, 2.1, 0], [2.6, 1.5, 0]], float)  # clockwise
+    levels = tuple(replace(lv, polygons=(outer, hole)) if lv.kind == "floor" else lv for lv in m.levels)
+    ifc = ifcopenshell.open(str(write_ifc(tmp_path / "column.ifc", replace(m, levels=levels))))
+    (slab,) = ifc.by_type("IfcSlab")
+    assert _volume(*_geom(slab)) == pytest.approx((20.0 - 0.36) * 0.2, rel=1e-9)
+    assert ifc.by_type("IfcArbitraryProfileDefWithVoids")
