@@ -68,6 +68,23 @@ def plane_solid(polygon: np.ndarray, plane: str, lo: float, hi: float):
     return prism.transform(m)
 
 
+def _snap_vertices(v: np.ndarray, values: dict, tol: float = 1e-6) -> np.ndarray:
+    # manifold3d's cross sections round coordinates to ~1e-8 m; put every
+    # vertex coordinate back onto the exact line position it came from.
+    v = v.copy()
+    for ax, vals in values.items():
+        vals = np.unique(np.asarray(vals, dtype=np.float64))
+        if vals.size == 0:
+            continue
+        j = np.clip(np.searchsorted(vals, v[:, ax]), 1, max(len(vals) - 1, 1))
+        lo = vals[j - 1]
+        hi = vals[np.minimum(j, len(vals) - 1)]
+        near = np.where(np.abs(v[:, ax] - lo) <= np.abs(v[:, ax] - hi), lo, hi)
+        ok = np.abs(v[:, ax] - near) <= tol
+        v[ok, ax] = near[ok]
+    return v
+
+
 def interior_solid(per_plane: dict, polygons: dict | None = None, extents: dict | None = None) -> Mesh:
     """Intersection of the per-plane unions.
 
@@ -95,6 +112,12 @@ def interior_solid(per_plane: dict, polygons: dict | None = None, extents: dict 
     mesh = result.to_mesh()
     v = np.asarray(mesh.vert_properties, dtype=np.float64)[:, :3]
     f = np.asarray(mesh.tri_verts, dtype=np.int64)
+    values: dict = {0: [], 1: [], 2: []}
+    for cubs in per_plane.values():
+        for cb in cubs:
+            for ax in range(3):
+                values[ax] += [float(cb.lo[ax]), float(cb.hi[ax])]
+    v = _snap_vertices(v, values)
     if len(f) == 0:
         raise ReconstructionError("the three projections have no interior in common "
                                   "(the plane solids do not intersect)")

@@ -198,6 +198,13 @@ def refine_angle(xy: np.ndarray, lines_x: list, lines_y: list, band: float,
             lo, hi = np.percentile(along, [1, 99])
             if hi - lo < 0.5:
                 continue
+            # Stay clear of the corners: the perpendicular walls' points near
+            # them fall into the band too and would bias the direction.
+            keep = (along > lo + 2 * band) & (along < hi - 2 * band)
+            if keep.sum() < 50:
+                continue
+            p = p[keep]
+            lo, hi = lo + 2 * band, hi - 2 * band
             q = p - p.mean(0)
             # Principal direction of the band points = the wall's direction.
             cov = q.T @ q / len(q)

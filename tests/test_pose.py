@@ -1,0 +1,95 @@
+"""Pose normalisation: exact minimum-area rectangle, angle folding, refinement."""
+
+import numpy as np
+import pytest
+
+from pcrecon.errors import ReconstructionError
+from pcrecon.manhattan.pose import (convex_hull, fold_angle, from_pose, min_area_rectangle, refine_angle,
+                                    sharpness_angle, to_pose)
+
+
+def _rect_points(w, h, angle, centre=(3.0, -2.0), n=400, seed=0):
+    rng = np.random.default_rng(seed)
+    p = rng.random((n, 2)) * [w, h] - [w / 2, h / 2]
+    c, s = np.cos(angle), np.sin(angle)
+    return p @ np.array([[c, s], [-s, c]]) + centre
+
+
+def test_convex_hull_matches_scipy_on_random_points():
+    from scipy.spatial import ConvexHull
+
+    p = np.random.default_rng(1).normal(size=(500, 2))
+    h = convex_hull(p)
+    ref = p[ConvexHull(p).vertices]
+    assert len(h) == len(ref)
+    assert {tuple(np.round(x, 12)) for x in h} == {tuple(np.round(x, 12)) for x in ref}
+
+
+@pytest.mark.parametrize("deg", [0.0, 7.3, 23.7, 44.0, -31.0, 61.3])
+def test_min_area_rectangle_recovers_the_rotation_of_a_rotated_rectangle(deg):
+    a = np.deg2rad(deg)
+    corners = _rect_points(6.0, 4.0, a, n=0)
+    # the four corners plus interior points: the hull is the rectangle itself
+    c, s = np.cos(a), np.sin(a)
+    box = np.array([[-3, -2], [3, -2], [3, 2], [-3, 2]]) @ np.array([[c, s], [-s, c]]) + [3.0, -2.0]
+    pts = np.vstack([box, _rect_points(6.0, 4.0, a)]) if len(corners) == 0 else box
+    r = min_area_rectangle(pts)
+    # the rotation that aligns the scan is -deg, folded into (-45, 45]
+    assert r.angle == pytest.approx(fold_angle(-a), abs=1e-9)
+    assert r.area == pytest.approx(24.0, rel=1e-9)
+    assert sorted(r.size) == pytest.approx([4.0, 6.0], rel=1e-9)
+    assert r.centre == pytest.approx([3.0, -2.0], abs=1e-9)
+
+
+def test_manhattan_ambiguity_is_resolved_to_the_smallest_absolute_angle():
+    for deg in (10.0, 80.0, 100.0, -80.0, 190.0):
+        assert abs(np.rad2deg(fold_angle(np.deg2rad(deg)))) == pytest.approx(10.0)
+    assert np.rad2deg(fold_angle(np.deg2rad(45.0))) == pytest.approx(45.0)
+    assert np.rad2deg(fold_angle(np.deg2rad(-45.0))) == pytest.approx(45.0)
+
+
+def test_to_pose_and_from_pose_are_inverse():
+    p = np.random.default_rng(2).normal(size=(50, 3)) * 10
+    piv = np.array([1.0, 2.0, 0.0])
+    assert from_pose(to_pose(p, 0.7, piv), 0.7, piv) == pytest.approx(p)
+
+
+def test_collinear_plan_points_are_rejected_with_a_reconstruction_error():
+    with pytest.raises(ReconstructionError):
+        min_area_rectangle(np.c_[np.arange(10.0), np.zeros(10)])
+
+
+def test_refine_angle_recovers_a_small_residual_tilt_from_wall_points():
+    rng = np.random.default_rng(3)
+    walls = []
+    for x in (0.0, 6.0):
+        y = rng.random(3000) * 4
+        walls.append(np.c_[x + rng.normal(0, 0.003, 3000), y])
+    for y in (0.0, 4.0):
+        x = rng.random(4000) * 6
+        walls.append(np.c_[x, y + rng.normal(0, 0.003, 4000)])
+    xy = np.vstack(walls)
+    tilt = np.deg2rad(0.3)
+    c, s = np.cos(tilt), np.sin(tilt)
+    xy_t = xy @ np.array([[c, s], [-s, c]])  # rotated by +0.3 deg
+    d, used = refine_angle(xy_t, [0.0, 6.0], [0.0, 4.0], band=0.05)
+    assert used == 4
+    assert d == pytest.approx(-tilt, abs=np.deg2rad(0.01))
+
+
+def test_sharpness_angle_ignores_points_seen_far_outside_the_room():
+    rng = np.random.default_rng(4)
+    room = []
+    for x in (0.0, 5.0):
+        room.append(np.c_[np.full(2000, x), rng.random(2000) * 4])
+    for y in (0.0, 4.0):
+        room.append(np.c_[rng.random(2500) * 5, np.full(2500, y)])
+    room = np.vstack(room) + rng.normal(0, 0.003, (9000, 2))
+    # a cone of exterior points through a window, 2-20 m away, in another direction
+    r = 2 + rng.random(3000) * 18
+    t = np.deg2rad(20) + rng.random(3000) * 0.3
+    ext = np.c_[5 + r * np.cos(t), 2 + r * np.sin(t)]
+    a = np.deg2rad(17.0)
+    c, s = np.cos(a), np.sin(a)
+    pts = np.vstack([room, ext]) @ np.array([[c, s], [-s, c]])
+    assert sharpness_angle(pts) == pytest.approx(-a, abs=np.deg2rad(0.1))

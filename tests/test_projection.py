@@ -1,0 +1,97 @@
+"""Dominant planes, robust extent, occupancy images."""
+
+import numpy as np
+import pytest
+
+from pcrecon.errors import ReconstructionError
+from pcrecon.manhattan.projection import (dominant_planes, occupancy, patch_area, plan_occupancy, project,
+                                          robust_extent)
+
+
+def _box_surface(lo, hi, n, rng, noise=0.002):
+    """Points on the six faces of a box (area-weighted)."""
+    lo, hi = np.asarray(lo, float), np.asarray(hi, float)
+    size = hi - lo
+    areas = np.array([size[1] * size[2]] * 2 + [size[0] * size[2]] * 2 + [size[0] * size[1]] * 2)
+    k = rng.multinomial(n, areas / areas.sum())
+    out = []
+    for face, m in enumerate(k):
+        ax, side = divmod(face, 2)
+        p = lo + rng.random((m, 3)) * size
+        p[:, ax] = (hi if side else lo)[ax] + rng.normal(0, noise, m)
+        out.append(p)
+    return np.vstack(out)
+
+
+def test_dominant_planes_finds_the_walls_of_a_box_at_millimetre_precision():
+    rng = np.random.default_rng(0)
+    p = _box_surface([0, 0, 0], [5, 4, 2.7], 200_000, rng)
+    for ax, (a, b) in enumerate([(0, 5), (0, 4), (0, 2.7)]):
+        pl = dominant_planes(p, ax, 0.005)
+        pos = sorted(x.position for x in pl if x.coverage > 5)
+        assert pos == pytest.approx([a, b], abs=0.002)
+
+
+def test_patch_area_counts_a_wall_but_not_a_floor_crossing_line():
+    rng = np.random.default_rng(1)
+    wall = rng.random((20000, 2)) * [4, 2.5]
+    line = np.c_[rng.random(5000) * 4, rng.normal(0, 0.002, 5000)]
+    assert patch_area(wall, 0.1) == pytest.approx(10.0, rel=0.2)
+    assert patch_area(line, 0.1) < 0.1
+
+
+def test_robust_extent_is_not_enlarged_by_exterior_points_seen_through_a_window():
+    rng = np.random.default_rng(2)
+    room = _box_surface([0, 0, 0], [6, 4, 2.7], 250_000, rng)
+    # ground 12 cm below the floor and a facade 10 m away, seen through a window in x = 6
+    ground = np.c_[6 + rng.random(30000) * 12, 1 + rng.random(30000) * 3, np.full(30000, -0.12)]
+    facade = np.c_[np.full(20000, 16.0), rng.random(20000) * 8 - 2, rng.random(20000) * 6]
+    outliers = rng.random((3000, 3)) * [30, 20, 8] - [10, 8, 2]
+    p = np.vstack([room, ground, facade, outliers])
+    lo, hi, planes = robust_extent(p, 0.005)
+    assert lo == pytest.approx([0, 0, 0], abs=0.003)
+    assert hi == pytest.approx([6, 4, 2.7], abs=0.003)
+
+
+def test_robust_extent_refuses_a_single_wall():
+    rng = np.random.default_rng(3)
+    wall = np.c_[rng.random(50000) * 5, rng.normal(0, 0.002, 50000), rng.random(50000) * 2.7]
+    with pytest.raises(ReconstructionError, match="Manhattan"):
+        robust_extent(wall, 0.005)
+
+
+def test_robust_extent_refuses_points_without_planes():
+    p = np.random.default_rng(4).random((50000, 3)) * 5
+    with pytest.raises(ReconstructionError):
+        robust_extent(p, 0.005)
+
+
+def test_occupancy_drops_isolated_outlier_pixels_and_fills_holes():
+    counts = np.zeros((60, 80), np.int32)
+    counts[10:50, 10:70] = 5
+    counts[25:30, 30:35] = 0  # occlusion hole inside
+    counts[55, 75] = 3  # stray outlier outside, isolated
+    counts[5, 40] = 2  # one outlier pixel next to the boundary (2 px away)
+    img = occupancy(counts)
+    assert img[25:30, 30:35].all()
+    assert not img[55, 75] and not img[5, 40]
+    assert img.sum() == 40 * 60
+
+
+def test_project_puts_row_zero_at_the_lowest_second_coordinate():
+    p = np.array([[0.05, 0.05, 0.0], [0.95, 0.45, 0.0]])
+    counts, origin = project(p, "XY", 0.1, np.zeros(3), np.array([1.0, 0.5, 0.0]), pad=0)
+    assert counts[0, 0] == 1 and counts[4, 9] == 1
+
+
+def test_plan_occupancy_removes_the_reveal_notch_of_an_open_door():
+    # all points: room 40x60 px plus a door reveal sticking out 4 px below the door tops
+    full = np.zeros((60, 90), np.int32)
+    full[10:50, 10:70] = 5
+    full[20:30, 70:74] = 5  # reveal + what is seen through the door
+    high = np.zeros_like(full)
+    high[10:50, 10:70] = 2  # ceiling-level points: the room only (door header is continuous)
+    img, used = plan_occupancy(full, high)
+    assert used
+    assert not img[20:30, 70:74].any()
+    assert img[10:50, 10:70].all()
