@@ -1,0 +1,95 @@
+"""``pcrecon-ifc build``: outputs, options, errors (in-process through the dispatcher)."""
+
+import json
+
+import numpy as np
+import pytest
+
+from pcrecon import synth
+from pcrecon.cli import main
+
+
+@pytest.fixture(scope="module")
+def scan_path(tmp_path_factory):
+    d = tmp_path_factory.mktemp("scan")
+    cloud, gt = synth.scan(synth.georef_room(seed=0), seed=0, step_deg=1.0)
+    path = d / "room.laz"
+    synth.write_scan(path, cloud, gt)
+    return path, gt
+
+
+def test_build_writes_every_output_into_the_default_outdir(scan_path, capsys):
+    path, gt = scan_path
+    rc = main(["build", str(path), "--quiet"])
+    assert rc == 0
+    out = path.with_name("room_bim")
+    for name in ("model.obj", "wireframe.dxf", "report.json", "plan.png", "model.ifc"):
+        assert (out / name).stat().st_size > 0, name
+    printed = capsys.readouterr().out
+    assert str(out.resolve()) in printed and "8 corners" in printed
+    rep = json.loads((out / "report.json").read_text())
+    assert rep["extra"]["skipped"] == []
+    corners = np.asarray(rep["corners"])
+    assert gt.match_corners(corners)["recall"] == 1.0
+    assert rep["parameters"]["grid_xy"] > 0 and rep["parameters"]["wall_buffer"] == 0.2
+    assert rep["counts"]["doors"] + rep["counts"]["windows"] == len(gt.openings)
+    # the model is in the scan's own coordinates: global = local + offset
+    assert np.allclose(rep["frame"]["offset"], gt.offset)
+
+
+def test_options_are_applied_and_recorded(scan_path, tmp_path):
+    path, gt = scan_path
+    out = tmp_path / "o"
+    rc = main(["build", str(path), "-o", str(out), "--grid-xy", "0.03", "--dp-xz", "0.05", "--no-openings",
+               "--no-ifc", "--quiet"])
+    assert rc == 0
+    rep = json.loads((out / "report.json").read_text())
+    assert rep["parameters"]["grid_xy"] == 0.03 and rep["parameters"]["dp_xz"] == 0.05
+    assert rep["parameters"]["openings"] is False and rep["counts"]["doors"] == 0
+    assert not (out / "model.ifc").exists()
+
+
+def test_ifc2x3_schema_is_passed_to_the_ifc_writer(scan_path, tmp_path):
+    path, _ = scan_path
+    out = tmp_path / "x3"
+    assert main(["build", str(path), "-o", str(out), "--schema", "IFC2X3", "--wall-thickness", "0.3",
+                 "--no-openings", "--quiet"]) == 0
+    head = (out / "model.ifc").read_text()[:2000]
+    assert "IFC2X3" in head
+
+
+def test_input_that_cannot_be_modelled_exits_2_without_traceback_or_outdir(tmp_path, capsys):
+    from pcrecon import io
+    from pcrecon.cloud import PointCloud
+
+    p = tmp_path / "tiny.ply"
+    io.write(p, PointCloud(np.random.default_rng(0).random((100, 3))))
+    out = tmp_path / "tiny_out"
+    rc = main(["build", str(p), "-o", str(out)])
+    err = capsys.readouterr().err
+    assert rc == 2
+    assert err.startswith("pcrecon-ifc: error:") and "Traceback" not in err
+    assert len(err.strip().splitlines()) == 1
+    assert not out.exists()
+    assert [x.name for x in tmp_path.iterdir()] == ["tiny.ply"]  # no temporary leftovers
+
+
+def test_missing_file_and_bad_option_values_exit_2(tmp_path, capsys):
+    assert main(["build", str(tmp_path / "nope.laz")]) == 2
+    assert main(["build", str(tmp_path / "nope.laz"), "--grid-xy", "abc"]) == 2
+    capsys.readouterr()
+
+
+def test_a_failed_run_leaves_an_existing_good_outdir_untouched(scan_path, tmp_path):
+    from pcrecon import io
+    from pcrecon.cloud import PointCloud
+
+    path, _ = scan_path
+    out = tmp_path / "keep"
+    assert main(["build", str(path), "-o", str(out), "--no-ifc", "--no-openings", "--quiet"]) == 0
+    before = (out / "report.json").read_bytes()
+    bad = tmp_path / "wall.ply"
+    rng = np.random.default_rng(1)
+    io.write(bad, PointCloud(np.c_[rng.random(20000) * 5, rng.normal(0, 0.002, 20000), rng.random(20000) * 3]))
+    assert main(["build", str(bad), "-o", str(out), "--quiet"]) == 2
+    assert (out / "report.json").read_bytes() == before
