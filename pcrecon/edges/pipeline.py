@@ -222,8 +222,10 @@ def extract_edges(xyz: np.ndarray, params: EdgeParams = EdgeParams(), *,
     tol = params.tol or 1.0 * voxel
     max_gap = params.max_gap or 8.0 * voxel
     ok = lab_c >= 0
+    # pieces may be shorter than min_length here: extension and merging lengthen them,
+    # and the final filter applies min_length
     segs = fit_segments(pts[cidx][ok], lab_c[ok], axes=axes, tol=tol, min_points=params.min_points,
-                        min_length=params.min_length, max_gap=max_gap,
+                        min_length=0.6 * params.min_length, max_gap=max_gap,
                         snap_angle=np.radians(params.snap_angle_deg), seed=params.seed)
     segs = validate_segments(segs, pts, feats.normals, ~edge_mask, voxel)
     if axes is not None:

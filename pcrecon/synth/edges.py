@@ -423,8 +423,8 @@ def visible_edges(
     of at most ``max_incidence_deg`` (beyond, scan lines are too far apart along
     the face to place the edge within centimetres).  A convex edge is seen
     where one of its faces is (the face ends in free space there); a concave
-    edge needs both faces (one face alone ends in its shadow, which looks the
-    same as any occlusion).  Exact,
+    edge needs one face seen and the other at least in sight below 85 degrees
+    (one face alone ends in the other's shadow, which looks like any occlusion).  Exact,
     from the scene geometry: what a scan can show, independent of any detector.
 
     Parameters
@@ -451,29 +451,36 @@ def visible_edges(
     out = []
     el0, el1 = np.radians(elevation)
     cos_inc = np.cos(np.radians(max_incidence_deg))
+    cos_glimpse = np.cos(np.radians(85.0))
     for ei, (e, fc) in enumerate(zip(np.asarray(edges, float), faces)):
         length = float(np.linalg.norm(e[1] - e[0]))
         if not np.isfinite(length) or length < min_length:
             continue
         m = max(2, int(np.ceil(length / step)))
         s = e[0] + ((np.arange(m) + 0.5) / m)[:, None] * (e[1] - e[0])
-        seen = np.zeros((len(fc), m), bool)
+        seen = np.zeros((len(fc), m), bool)  # in sight at most max_incidence_deg
+        glimpsed = np.zeros((len(fc), m), bool)  # in sight at any incidence below 85 deg
         for fi, (normal, side) in enumerate(fc):
             f = s + 0.01 * side + 0.001 * normal
             for o in scene.scanners:
                 rel = f - o
                 r = np.linalg.norm(rel, axis=1)
                 d = rel / r[:, None]
-                ok = (-d @ normal >= cos_inc) & (np.arcsin(d[:, 2]) >= el0)
+                cos = -d @ normal
+                ok = (cos >= cos_glimpse) & (np.arcsin(d[:, 2]) >= el0)
                 ok &= np.arcsin(d[:, 2]) <= el1
                 if not ok.any():
                     continue
                 t = _ray_boxes(o, d[ok], scene.boxes)
                 v = np.zeros(m, bool)
                 v[ok] = t >= r[ok] - 1e-4
-                seen[fi] |= v
+                glimpsed[fi] |= v
+                seen[fi] |= v & (cos >= cos_inc)
         is_concave = concave is not None and bool(concave[ei])
-        vis = seen.all(axis=0) if is_concave else seen.any(axis=0)
+        if is_concave:
+            vis = seen.any(axis=0) & glimpsed.all(axis=0)
+        else:
+            vis = seen.any(axis=0)
         # visible runs, bridging gaps shorter than `bridge` (sampling flicker)
         gap = int(round(bridge / (length / m)))
         v = vis.copy()
