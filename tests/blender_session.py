@@ -62,9 +62,20 @@ try:
         import mathutils
 
         centre = sum((interior.matrix_world @ mathutils.Vector(c) for c in interior.bound_box), mathutils.Vector()) / 8
-        cam.location = centre + mathutils.Vector((0, 0, 25))
-        cam.rotation_euler = (0, 0, 0)
+        # oblique view from above with ceilings hidden, so walls and openings show
+        for o in coll.objects:
+            if o.get("pcrecon_role") in ("ceiling", "interior"):
+                o.hide_render = True
+            if o.get("pcrecon_role") in ("door", "window"):
+                o.color = (0.1, 0.8, 0.3, 1) if o["pcrecon_role"] == "door" else (0.8, 0.2, 0.8, 1)
+        cam.location = centre + mathutils.Vector((9, -9, 11))
+        track = cam.constraints.new("TRACK_TO")
+        empty = bpy.data.objects.new("pcrecon target", None)
+        sc.collection.objects.link(empty)
+        empty.location = centre
+        track.target = empty
         sc.render.engine = "BLENDER_WORKBENCH"
+        sc.display.shading.color_type = "OBJECT"
         sc.render.resolution_x, sc.render.resolution_y = 640, 480
         sc.render.filepath = outdir + "/render.png"
         bpy.ops.render.render(write_still=True)

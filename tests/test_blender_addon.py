@@ -157,5 +157,16 @@ def test_operator_errors_are_reported_not_raised(session):
     assert "Traceback" not in session["errors"]["missing_scan"]
 
 
+def test_a_render_of_the_result_is_kept_for_people_to_look_at(session):
+    import shutil
+
+    assert "render_error" not in session, session.get("render_error")
+    png = Path(session["render"])
+    assert png.stat().st_size > 10_000
+    art = ROOT / "build" / "test-artifacts"
+    art.mkdir(parents=True, exist_ok=True)
+    shutil.copy(png, art / "blender_build_office.png")
+
+
 def test_the_addon_disables_cleanly(session):
     assert session["disabled_clean"] and session["ops_gone"]

@@ -66,7 +66,8 @@ def meshes_from_model(model, wall_thickness: float = 0.2) -> list[MeshSpec]:
         counters[op.kind] += 1
         wf = walls.get(op.wall_id)
         n = np.asarray(wf.normal if wf is not None else [0, 0, 0], dtype=np.float64)
-        v = slab(op.corners, -n, wall_thickness)
+        # 1 cm proud of both wall faces, so the opening shows through the solid display wall
+        v = slab(np.asarray(op.corners, dtype=np.float64) + 0.01 * n, -n, wall_thickness + 0.02)
         out.append(MeshSpec(f"{op.kind.capitalize()} {counters[op.kind]:02d}", op.kind, v, _BOX_FACES,
                             props={"width_m": op.width, "height_m": op.height, "wall": int(op.wall_id)}))
     wire = np.asarray(model.wireframe, dtype=np.float64).reshape(-1, 2, 3)
