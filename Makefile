@@ -8,17 +8,24 @@ SYSSTAMP := $(VENV)/.sysdeps
 SAMPLE ?= samples/office.laz
 DEMO_OUT ?= build/demo
 
-.PHONY: demo test env sysdeps samples bench clean
+.PHONY: demo test env sysdeps samples bench blender-addon clean
 
 env: $(STAMP)
 
-# Open3D needs libusb-1.0 at import time; install it when missing (root, or sudo).
+# System packages: libusb-1.0-0 (Open3D needs it at import time), gdal-bin (ogrinfo, the
+# independent DXF reader in the tests), nodejs + npm (web-ifc, the independent IFC reader).
+# Installed with apt-get only when missing (as root, else with sudo).
 $(SYSSTAMP):
 	@mkdir -p $(VENV)
-	@if ! ldconfig -p 2>/dev/null | grep -q 'libusb-1.0.so.0'; then \
-	  echo "installing system packages (libusb-1.0-0) ..."; \
+	@missing=""; \
+	ldconfig -p 2>/dev/null | grep -q 'libusb-1.0.so.0' || missing="$$missing libusb-1.0-0"; \
+	command -v ogrinfo >/dev/null 2>&1 || missing="$$missing gdal-bin"; \
+	command -v node >/dev/null 2>&1 || missing="$$missing nodejs"; \
+	command -v npm >/dev/null 2>&1 || missing="$$missing npm"; \
+	if [ -n "$$missing" ]; then \
+	  echo "installing system packages:$$missing"; \
 	  SUDO=$$( [ "$$(id -u)" = 0 ] || echo sudo ); \
-	  $$SUDO apt-get update -qq && DEBIAN_FRONTEND=noninteractive $$SUDO apt-get install -y -qq libusb-1.0-0 >/dev/null; \
+	  $$SUDO apt-get update -qq && DEBIAN_FRONTEND=noninteractive $$SUDO apt-get install -y -qq $$missing >/dev/null; \
 	fi
 	@touch $@
 
@@ -43,6 +50,10 @@ samples: $(STAMP)
 
 bench: $(STAMP)
 	$(BIN)/python bench/run_all.py
+
+# One installable Blender extension zip per platform (wheels bundled, numpy excluded), in dist/
+blender-addon: $(STAMP)
+	$(BIN)/python blender_addon/build_extension.py --platform linux-x64 --platform windows-x64 --platform macos-arm64
 
 clean:
 	rm -rf build .pytest_cache
