@@ -885,3 +885,23 @@ def test_a_floor_with_a_hole_becomes_a_slab_with_a_void(tmp_path):
     (slab,) = ifc.by_type("IfcSlab")
     assert _volume(*_geom(slab)) == pytest.approx((20.0 - 0.36) * 0.2, rel=1e-9)
     assert ifc.by_type("IfcArbitraryProfileDefWithVoids")
+
+
+def test_a_floor_a_storey_height_up_starts_a_new_storey_holding_its_slab_and_walls(tmp_path):
+    import ifcopenshell
+
+    from pcrecon.export.ifc import write_ifc
+
+    m = stair_hall(n_steps=16)  # 17 risers of 0.18 m: the top floor is 3.06 m up
+    ifc = ifcopenshell.open(str(write_ifc(tmp_path / "two_storeys.ifc", m)))
+    storeys = sorted(ifc.by_type("IfcBuildingStorey"), key=lambda s: s.Elevation)
+    assert [s.Elevation for s in storeys] == pytest.approx([0.0, 3.06])
+    assert [s.Name for s in storeys] == ["Level 0", "Level 1"]
+    upper = {e.Name for r in storeys[1].ContainsElements for e in r.RelatedElements}
+    lower = {e.Name for r in storeys[0].ContainsElements for e in r.RelatedElements}
+    assert "Floor +3.060" in upper and "Floor +0.000" in lower and "Stair 1" in lower
+    assert any(n.startswith("Wall") for n in upper) and any(n.startswith("Wall") for n in lower)
+    # elements of the upper storey are placed relative to it, and still land where the model has them
+    slab = next(e for r in storeys[1].ContainsElements for e in r.RelatedElements if e.Name == "Floor +3.060")
+    assert slab.ObjectPlacement.PlacementRelTo == storeys[1].ObjectPlacement
+    assert _geom(slab)[0][:, 2].max() == pytest.approx(3.06)

@@ -412,8 +412,12 @@ class _Writer:
         self.pset(sp, "Pset_SpaceCommon", {"Reference": "scanned", "IsExternal": False})
 
     def walls(self):
-        api, f, t = self.api, self.f, None
+        api, f = self.api, self.f
         cls = "IfcWallStandardCase" if self.v2x3 else "IfcWall"
+        self.wall_entities: dict[int, object] = {}
+        self.wall_plans: dict[int, WallPlan] = {}
+        if not self.layout.walls:
+            return
         th = self.layout.walls[0].thickness if self.layout.walls else 0.0
         wtype = api.root.create_entity(f, ifc_class="IfcWallType", name=f"As-built wall {th * 1000:.0f} mm")
         wtype.PredefinedType = "STANDARD" if self.v2x3 else "SOLIDWALL"
@@ -423,8 +427,6 @@ class _Writer:
         layer = api.material.add_layer(f, layer_set=lset, material=mat, name="Core")
         api.material.edit_layer(f, layer=layer, attributes={"LayerThickness": float(th)})
         api.material.assign_material(f, products=[wtype], type="IfcMaterialLayerSet", material=lset)
-        self.wall_entities: dict[int, object] = {}
-        self.wall_plans: dict[int, WallPlan] = {}
         by_storey: dict[int, list] = {}
         for wp in self.layout.walls:
             k = self.layout.storey_of(wp.origin[2])
@@ -457,7 +459,8 @@ class _Writer:
                 "Length": L, "Width": T, "Height": H, "GrossFootprintArea": L * T, "NetFootprintArea": L * T - foot,
                 "GrossSideArea": L * H, "NetSideArea": L * H - side, "GrossVolume": L * H * T,
                 "NetVolume": (L * H - side) * T})
-            props = {"Reference": wtype.Name, "IsExternal": False, "ExtendToStructure": False}
+            # IsExternal, LoadBearing, ExtendToStructure: a scan from inside cannot tell, so not stated
+            props = {"Reference": wtype.Name}
             if not self.v2x3:
                 props["Status"] = "EXISTING"
             self.pset(w, "Pset_WallCommon", props)
@@ -551,7 +554,7 @@ class _Writer:
             el.Representation = self.shape([self.body([panel])])
             qname = "Qto_DoorBaseQuantities" if o.kind == "door" else "Qto_WindowBaseQuantities"
             self.qto(el, qname, {"Width": w, "Height": h, "Area": w * h})
-            props = {"Reference": types[o.kind][0].Name, "IsExternal": False}
+            props = {"Reference": types[o.kind][0].Name}
             if not self.v2x3:
                 props["Status"] = "EXISTING"
             self.pset(el, "Pset_DoorCommon" if o.kind == "door" else "Pset_WindowCommon", props)
@@ -632,7 +635,7 @@ class _Writer:
             self.qto(sl, "Qto_SlabBaseQuantities", {"Width": th, "Depth": th, "Perimeter": perim, "GrossArea": area,
                                                      "NetArea": area, "GrossVolume": area * th,
                                                      "NetVolume": area * th})
-            props = {"Reference": "as-built floor", "IsExternal": False}
+            props = {"Reference": "as-built floor"}
             if not self.v2x3:
                 props["Status"] = "EXISTING"
             self.pset(sl, "Pset_SlabCommon", props)
