@@ -170,3 +170,15 @@ def test_cli_bad_input_exits_2_with_one_line(tmp_path, capsys, shared_data):
     assert main(["facades", laz, "--tolerance", "-1", "-o", str(tmp_path / "o")]) == 2
     assert main(["facades", laz, "--scheduler", "tcp://127.0.0.1:9", "-o", str(tmp_path / "o")]) == 2
     assert not (tmp_path / "o").exists()  # nothing half-written
+
+
+def test_scheduler_address_runs_the_same_job_on_that_cluster(airborne, block):
+    from dask.distributed import LocalCluster
+
+    cloud, serial = airborne
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=False,
+                      dashboard_address=":0") as cluster:
+        res = recognize_facades(cloud, block.footprints, scheduler=cluster.scheduler_address)
+    assert res.executor == "scheduler"
+    assert np.array_equal(res.facade, serial.facade)
+    assert np.array_equal(res.primitive, serial.primitive)

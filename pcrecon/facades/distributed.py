@@ -91,7 +91,10 @@ def run_chunks(tasks: Sequence[tuple], executor: str = "local", scheduler: str |
                 order = sorted(range(n), key=lambda i: -len(tasks[i][0]))
                 futs = {}
                 for i in order:
-                    f = client.submit(recognize_chunk, *tasks[i], pure=False, key=f"facade-chunk-{i}")
+                    # Points travel to the workers once, as scattered data, not inside the graph.
+                    xyz_f, idx_f = client.scatter([tasks[i][0], tasks[i][2]], direct=scheduler is None)
+                    args = (xyz_f, tasks[i][1], idx_f) + tuple(tasks[i][3:])
+                    f = client.submit(recognize_chunk, *args, pure=False, key=f"facade-chunk-{i}")
                     futs[f] = i
                 out = [None] * n
                 done = 0
@@ -119,7 +122,9 @@ def _probe(address: str, timeout: float = 5.0) -> None:
     from urllib.parse import urlsplit
 
     u = urlsplit(address if "://" in address else f"tcp://{address}")
-    if u.scheme not in ("tcp", "tls") or not u.hostname:
+    if u.scheme not in ("tcp", "tls"):
+        return  # inproc://, ucx://, ws://: left to distributed itself
+    if not u.hostname:
         raise InvalidParameter(
             f"scheduler address must look like tcp://host:8786, got {address!r}")
     try:

@@ -249,8 +249,10 @@ def recognize_chunk(xyz: np.ndarray, roi: int = 0, index: np.ndarray | None = No
     if prm.absorb and fits:
         _absorb(fits, P, prim, tree, tol, prm)
     primitives = []
+    order = np.argsort(prim, kind="stable")
+    bounds = np.searchsorted(prim[order], np.arange(len(fits) + 1))
     for pid, (kind, fit, _) in enumerate(fits):
-        members = np.flatnonzero(prim == pid)
+        members = order[bounds[pid]:bounds[pid + 1]]
         if len(members) == 0:
             primitives.append(Primitive(pid, kind, _plane_params(fit) if kind == "plane" else
                                         _cyl_params(fit), False, 0, 0.0, 0.0, 0.0, 0.0, "empty"))
@@ -538,19 +540,30 @@ def _merge_into_cylinders(fits, P, N, tol, prm):
 
 
 def _absorb(fits, P, prim, tree, tol, prm):
-    """Grow primitives over unassigned points within ``tol`` of their surface and near them."""
-    for pid, (kind, fit, members) in enumerate(fits):
-        lo = P[members].min(axis=0) - prm.max_link
-        hi = P[members].max(axis=0) + prm.max_link
-        cand = np.flatnonzero((prim < 0) & np.all((P >= lo) & (P <= hi), axis=1))
-        if len(cand) == 0:
-            continue
-        d = _surface_distance(kind, fit, P[cand])
-        cand = cand[d <= tol]
-        if len(cand) == 0:
-            continue
-        from scipy.spatial import cKDTree
+    """Grow vertical primitives over unassigned points within ``tol`` of their surface.
 
-        dd, _ = cKDTree(P[members]).query(P[cand], k=1, distance_upper_bound=prm.max_link)
-        cand = cand[np.isfinite(dd)]
-        prim[cand] = pid
+    Edge points (wall/ground, wall/roof junctions) have blurred normals and high
+    curvature, so region growing leaves them out; a point joins a vertical primitive
+    when it lies on its surface and within ``max_link`` of its points.  Only vertical
+    primitives can become facades, so only they grow (keeps the cost low).
+    """
+    from scipy.spatial import cKDTree
+
+    for pid, (kind, fit, members) in enumerate(fits):
+        if not _is_vertical(kind, fit, prm.vertical_eps):
+            continue
+        free = np.flatnonzero(prim < 0)
+        if len(free) == 0:
+            return
+        Q = P[members]
+        lo = Q.min(axis=0) - prm.max_link
+        hi = Q.max(axis=0) + prm.max_link
+        Pf = P[free]
+        cand = free[np.all((Pf >= lo) & (Pf <= hi), axis=1)]
+        if len(cand) == 0:
+            continue
+        cand = cand[_surface_distance(kind, fit, P[cand]) <= tol]
+        if len(cand) == 0:
+            continue
+        dd, _ = cKDTree(Q).query(P[cand], k=1, distance_upper_bound=prm.max_link)
+        prim[cand[np.isfinite(dd)]] = pid
