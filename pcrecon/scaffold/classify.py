@@ -8,6 +8,7 @@ few MB), loadable without pickle and independent of the scikit-learn version.
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -75,6 +76,7 @@ class Forest:
                     right=self.right, value=self.value, roots=self.roots,
                     feature_set=np.array(self.feature_set), n_features=np.array(self.n_features),
                     meta=np.array(repr(sorted(self.meta.items()))))
+            os.chmod(tmp, 0o644)  # package data: readable by everyone (mkstemp makes 0600)
         return path
 
 

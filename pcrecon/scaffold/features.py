@@ -16,7 +16,7 @@ from pcrecon.errors import require
 
 #: feature sets the classifier can use, by name
 FEATURE_SETS = ("fpfh", "geom", "fpfh+geom")
-DEFAULT_SET = "fpfh+geom"
+DEFAULT_SET = "geom"
 SCALES = (10, 20, 40)
 
 

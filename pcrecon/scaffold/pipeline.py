@@ -267,7 +267,7 @@ def detect_scaffold(cloud, params: ScaffoldParams | None = None, model=None,
         scaffold_zone = s > 0.2
         lab[(sc == 1) & ~scaffold_zone] = CODE_BUILDING
         lab[(sc == 1) & scaffold_zone] = CODE_PLANK
-        lab[(sc == 1) & (z < f.z_range[0] + 0.15) & scaffold_zone] = CODE_GROUND
+        lab[(sc == 1) & (z < f.z_range[0] + 0.15)] = CODE_GROUND
         lab[(sc == 0) & scaffold_zone] = CODE_SCAFFOLD_OTHER
         lab[sc == 2] = CODE_TOEBOARD
         lab[sc == 3] = CODE_TUBE

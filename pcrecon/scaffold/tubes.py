@@ -185,6 +185,97 @@ def fit_segment(kind: str, p: np.ndarray, voxel: float, rng: np.random.Generator
     return _Seg(kind, c - (c @ d) * d, d, float(t.min()), float(t.max()), int(inl.sum()))
 
 
+def oblique_lines(p: np.ndarray, voxel: float, rng: np.random.Generator, standards=(), min_points: int = 10,
+                  min_length: float = 0.5, max_gap: float = 0.8, iterations: int = 300) -> list[_Seg]:
+    """Sequential RANSAC lines through the tube points no canonical tube explains
+    (braces).  A line is kept for its longest run of inliers without gaps above
+    ``max_gap``; lines almost in a row plane are put exactly into it."""
+    out: list[_Seg] = []
+    rem = np.arange(len(p))
+    misses = 0
+    thr = 1.2 * voxel
+    while len(rem) >= min_points and misses < 3 and len(out) < 200:
+        P = p[rem]
+        i = rng.integers(0, len(P), iterations)
+        j = rng.integers(0, len(P), iterations)
+        d = P[j] - P[i]
+        L = np.linalg.norm(d, axis=1)
+        ok = (L > 0.3) & (L < 2.5)
+        if not ok.any():
+            break
+        d = d[ok] / L[ok, None]
+        o = P[i[ok]]
+        best, best_n = None, 0
+        for k in range(len(d)):
+            r = P - o[k]
+            dist = np.linalg.norm(r - np.outer(r @ d[k], d[k]), axis=1)
+            n = int((dist < thr).sum())
+            if n > best_n:
+                best, best_n = k, n
+        if best is None or best_n < min_points:
+            break
+        r = P - o[best]
+        inl = np.linalg.norm(r - np.outer(r @ d[best], d[best]), axis=1) < thr
+        c = P[inl].mean(axis=0)
+        _, _, vt = np.linalg.svd(P[inl] - c, full_matrices=False)
+        dd = vt[0]
+        if abs(dd[1]) < np.sin(np.radians(12)):  # braces lie in a row plane
+            dd = np.array([dd[0], 0.0, dd[2]]) / np.hypot(dd[0], dd[2])
+        if dd[2] < 0:
+            dd = -dd
+        r = P - c
+        t = r @ dd
+        inl = np.linalg.norm(r - np.outer(t, dd), axis=1) < thr
+        ti = np.sort(t[inl])
+        # longest run without a gap
+        cut = np.flatnonzero(np.diff(ti) > max_gap)
+        starts = np.concatenate([[0], cut + 1])
+        ends = np.concatenate([cut, [len(ti) - 1]])
+        k = int(np.argmax(ti[ends] - ti[starts]))
+        t0, t1 = ti[starts[k]], ti[ends[k]]
+        run = inl & (t >= t0) & (t <= t1)
+        canonical = any(abs(dd @ ax) > np.cos(np.radians(10)) for ax in AXES.values())
+        pieces = []
+        if run.sum() >= min_points and t1 - t0 >= min_length and not canonical:
+            # a brace spans one bay: cut the run where it crosses a standard of its row
+            # (braces of neighbouring bays are often nearly collinear) and refit each piece
+            Q = P[run]
+            cuts = sorted(u for u, sv in standards if abs(sv - float(np.median(Q[:, 1]))) < 0.2)
+            bounds = [-np.inf, *cuts, np.inf]
+            for lo, hi in zip(bounds[:-1], bounds[1:]):
+                part = Q[(Q[:, 0] > lo) & (Q[:, 0] < hi)]
+                if len(part) < min_points:
+                    continue
+                cc = part.mean(axis=0)
+                _, _, vt = np.linalg.svd(part - cc, full_matrices=False)
+                d2 = vt[0]
+                if abs(d2[1]) < np.sin(np.radians(12)):
+                    d2 = np.array([d2[0], 0.0, d2[2]]) / np.hypot(d2[0], d2[2])
+                if d2[2] < 0:
+                    d2 = -d2
+                if any(abs(d2 @ ax) > np.cos(np.radians(10)) for ax in AXES.values()):
+                    continue
+                foot = cc - (cc @ d2) * d2
+                tt = part @ d2
+                if np.ptp(tt) >= min_length:
+                    pieces.append(_Seg("o", foot, d2, float(tt.min()), float(tt.max()), len(part)))
+        if pieces:
+            out.extend(pieces)
+            rem = rem[~run]
+            misses = 0
+        else:
+            rem = rem[~run] if run.any() else rem
+            misses += 1
+    return out
+
+
+def _point_line(x: np.ndarray, s: _Seg) -> float:
+    """Distance of point x from segment s (clamped to its extent)."""
+    r = x - s.p
+    t = np.clip(r @ s.d, s.t0, s.t1)
+    return float(np.linalg.norm(r - t * s.d))
+
+
 def _axis_dist(a: _Seg, b: _Seg) -> float:
     """Largest distance of b's end points from a's axis line."""
     out = 0.0
@@ -197,7 +288,7 @@ def _axis_dist(a: _Seg, b: _Seg) -> float:
 def merge(segs: list[_Seg], tol: float = 0.06, gaps: dict | None = None) -> list[_Seg]:
     """Merge collinear fragments: same class, axes within ``tol``, gap along the
     axis below the class's limit (standards bridge long occlusions)."""
-    gaps = gaps or {"z": 1.5, "u": 0.8, "s": 0.4, "o": 0.5}
+    gaps = gaps or {"z": 1.5, "u": 0.8, "s": 0.4, "o": 1.0}
     segs = list(segs)
     changed = True
     while changed:
@@ -258,13 +349,69 @@ def apply_constraints(segs: list[_Seg], rows: tuple, min_length: float = 0.25) -
                 if abs(t1 - r) < 0.2:
                     t1 = r
             out.append(_Seg("s", s.p, s.d, t0, t1, s.n))
+        elif s.kind == "o":
+            # a brace spans one bay: split where it crosses a standard of its row
+            ts = []
+            for t in std:
+                if abs(t.p[1] - (s.p[1] + s.d[1] * (s.t0 + s.t1) / 2)) < 0.2 and abs(s.d[0]) > 1e-6:
+                    tc = (t.p[0] - s.p[0]) / s.d[0]
+                    if s.t0 + 0.3 < tc < s.t1 - 0.3:
+                        ts.append(float(tc))
+            bounds = [s.t0, *sorted(ts), s.t1]
+            for a, b in zip(bounds[:-1], bounds[1:]):
+                out.append(_Seg("o", s.p, s.d, a, b, s.n))
         else:
             out.append(s)
+    # braces run from node to node: snap each end to the nearest standard/ledger
+    # crossing of its row that lies on the brace's line
+    ledg = [s for s in segs if s.kind == "u"]
+    nodes = np.array([(t.p[0], l.p[1], l.p[2]) for t in std for l in ledg
+                      if abs(t.p[1] - l.p[1]) < 0.15 and l.t0 - 0.3 < t.p[0] < l.t1 + 0.3
+                      and t.t0 - 0.2 < l.p[2] < t.t1 + 0.2]).reshape(-1, 3)
+    for k, s in enumerate(out):
+        if s.kind != "o" or not len(nodes):
+            continue
+        near = np.abs(nodes[:, 1] - (s.p[1] + s.d[1] * (s.t0 + s.t1) / 2)) < 0.2
+        if not near.any():
+            continue
+        nd = nodes[near][:, [0, 2]]
+        p2, d2 = s.p[[0, 2]], s.d[[0, 2]] / np.linalg.norm(s.d[[0, 2]])
+        t = (nd - p2) @ d2
+        perp = np.linalg.norm(nd - p2 - np.outer(t, d2), axis=1)
+        scale = np.linalg.norm(s.d[[0, 2]])  # in-plane length per unit t
+        t = t / scale
+        ends = []
+        for te in (s.t0, s.t1):
+            cand = np.flatnonzero((perp < 0.15) & (np.abs(t - te) < 0.8))
+            ends.append(float(t[cand[np.argmin(np.abs(t[cand] - te))]]) if len(cand) else te)
+        if ends[1] - ends[0] > 0.3:
+            out[k] = _Seg("o", s.p, s.d, ends[0], ends[1], s.n)
     return [s for s in out if s.t1 - s.t0 >= min_length]
 
 
-def cross_section(xy: np.ndarray, sigma: float, view: np.ndarray | None):
-    """Centre (2,) and radius of a tube cross-section seen from one side.
+@dataclass
+class _Section:
+    """Cross-section statistics of one tube (see :func:`cross_section`)."""
+
+    m: np.ndarray  # (2,) robust centre of the points
+    lat: np.ndarray  # (2,) lateral unit vector
+    view: np.ndarray  # (2,) towards the cameras
+    xc: float  # lateral centre
+    yf: float  # front-surface depth
+    r: float  # data radius
+    se: float  # its standard error
+    n: int
+    sigma: float  # noise std used
+
+    def centre(self, radius: float) -> np.ndarray:
+        """Axis position for a given radius: one radius behind the front surface."""
+        if not self.view.any():  # symmetric coverage: the centre does not depend on r
+            return self.m
+        return self.m + self.xc * self.lat + (self.yf - 0.95 * radius) * self.view
+
+
+def cross_section(xy: np.ndarray, sigma: float, view: np.ndarray | None) -> _Section | None:
+    """Statistics of a tube cross-section seen from one side.
 
     Photogrammetric (and most laser) scans see a tube from the cameras' side
     only, and with noise of half the radius a circle fit to the visible arc is
@@ -276,17 +423,29 @@ def cross_section(xy: np.ndarray, sigma: float, view: np.ndarray | None):
     grazing surfaces get fewer points).  Along the view, the centre lies one
     radius behind the front surface (median depth of the central points).
 
-    ``view`` (2,) points from the tube towards the cameras; None estimates it as
-    the thin axis of the scatter, the front being its dense side.
+    ``view`` (2,) points from the tube towards the cameras; None (or a short
+    vector: the tube points at the cameras) assumes symmetric coverage.
     """
+    if len(xy) < 8:
+        return None
     m = np.median(xy, axis=0)
     q = xy - m
     if view is None or np.linalg.norm(view) < 0.3:
-        w, v = np.linalg.eigh(q.T @ q / len(q))
-        view = v[:, 0]
-        y = q @ view
-        if np.mean((y - y.mean()) ** 3) > 0:  # long tail = sparse back side
-            view = -view
+        # no camera side known (a tube pointing at the cameras, seen from above and
+        # below): treat the coverage as symmetric, centre = trimmed mean, and
+        # r^2 = mean |p - c|^2 - 2 sigma^2 whatever the angular coverage
+        c = np.zeros(2)
+        keep = np.ones(len(q), bool)
+        for _ in range(4):
+            c = q[keep].mean(axis=0)
+            rr = np.linalg.norm(q - c, axis=1)
+            r = float(np.sqrt(max(np.mean(rr[keep] ** 2) - 2 * sigma ** 2, 1e-6)))
+            keep = rr < r + 2.5 * sigma
+            if keep.sum() < 6:
+                return None
+        n = int(keep.sum())
+        se = float(np.hypot(np.sqrt(1.0 / n) * (r + sigma), 2 * sigma ** 2 * 0.15 / max(r, 0.25 * sigma)))
+        return _Section(m + c, np.array([1.0, 0]), np.zeros(2), 0.0, 0.0, r, se, n, sigma)
     view = np.asarray(view, float) / np.linalg.norm(view)
     lat = np.array([-view[1], view[0]])
     x, y = q @ lat, q @ view
@@ -298,49 +457,127 @@ def cross_section(xy: np.ndarray, sigma: float, view: np.ndarray | None):
         r = float(np.sqrt(max(2 * (np.mean((x[keep] - xc) ** 2) - sigma ** 2), 1e-6)))
         keep = np.abs(x - xc) < r + 2.5 * sigma
         if keep.sum() < 6:
-            break
+            return None
     cen = keep & (np.abs(x - xc) < 0.5 * r)
     yf = float(np.median(y[cen])) if cen.sum() >= 5 else float(np.median(y))
-    return m + xc * lat + (yf - 0.95 * r) * view, r, int(keep.sum())
+    n = int(keep.sum())
+    # sampling error plus the effect of a 15 % uncertain local noise level
+    # (r^2 = 2 var - 2 sigma^2 makes r sensitive to sigma when sigma ~ r)
+    se = float(np.hypot(np.sqrt(2.0 / n) * (r + sigma), 2 * sigma ** 2 * 0.15 / max(r, 0.25 * sigma)))
+    return _Section(m, lat, view, xc, yf, r, se, n, sigma)
 
 
-def fit_cylinder(pts: np.ndarray, seg: _Seg, sigma: float, r0: float, r0_sd: float,
-                 reach: float = 0.08, view3: np.ndarray = np.array([0, 1.0, 0])):
-    """Refine axis position and radius from raw points around a segment's axis.
+def _a_inv(rbar: float) -> float:
+    """Inverse of A(k) = I1(k) / I0(k) (Best and Fisher's approximation)."""
+    rbar = min(max(rbar, 1e-6), 0.98)
+    if rbar < 0.53:
+        return 2 * rbar + rbar ** 3 + 5 * rbar ** 5 / 6
+    if rbar < 0.85:
+        return -0.4 + 1.39 * rbar + 0.43 / (1 - rbar)
+    return 1 / (rbar ** 3 - 4 * rbar ** 2 + 3 * rbar)
 
-    The direction stays fixed (scaffold constraint); the cross-section is
-    estimated by :func:`cross_section` and the radius combined with the prior
-    ``r0 +- r0_sd`` weighted by the estimate's standard error.  Returns (axis
-    point, t0, t1, radius, n, rms) or None when too few points support it.
+
+def em_centre(xy: np.ndarray, sigma: float, radius: float, view: np.ndarray, start: np.ndarray,
+              grid: int = 48, iterations: int = 40, floor: float = 0.1) -> np.ndarray:
+    """Maximum-likelihood centre of a circle of known ``radius`` seen from one side.
+
+    Generative model: a point is the circle point at angle psi plus Gaussian noise
+    of std ``sigma``; psi follows a von Mises density (mean direction and
+    concentration free, the coverage of the visible side) mixed with a uniform
+    ``floor``; points of other members are a uniform outlier class.  EM on a grid
+    of angles: the centre's M-step is a weighted mean, the von Mises parameters
+    come from the resultant of the responsibilities.  Unlike a geometric circle
+    fit, which pulls the centre about a centimetre towards the visible side
+    when the noise is half the radius, the bias left is a few millimetres.
     """
+    g = np.linspace(-np.pi, np.pi, grid, endpoint=False)
+    U = np.column_stack([np.cos(g), np.sin(g)])
+    mu, kappa = float(np.arctan2(view[1], view[0])), 1.0
+    c = np.asarray(start, float).copy()
+    # outlier density: uniform over the 16 cm square the points were taken from
+    log_out = np.log(0.05) - np.log(0.16 ** 2)
+    for _ in range(iterations):
+        w = np.exp(kappa * (np.cos(g - mu) - 1))
+        w = (1 - floor) * w / w.sum() + floor / grid
+        d2 = ((xy[:, None, :] - c - radius * U[None]) ** 2).sum(-1)
+        lg = np.log(w)[None] - d2 / (2 * sigma ** 2) - np.log(2 * np.pi * sigma ** 2)
+        top = lg.max(axis=1, keepdims=True)
+        lin = np.log(np.exp(lg - top).sum(axis=1)) + top[:, 0]
+        p_in = 1 / (1 + np.exp(np.clip(log_out - lin, -50, 50)))
+        resp = np.exp(lg - top)
+        resp /= resp.sum(axis=1, keepdims=True)
+        resp *= p_in[:, None]
+        tot = p_in.sum()
+        if tot < 3:
+            break
+        c_new = (p_in[:, None] * xy - radius * (resp @ U)).sum(axis=0) / tot
+        h = resp.sum(axis=0) / tot
+        C, S = float(h @ np.cos(g)), float(h @ np.sin(g))
+        mu, kappa = float(np.arctan2(S, C)), _a_inv(float(np.hypot(C, S)))
+        if np.linalg.norm(c_new - c) < 1e-5:
+            c = c_new
+            break
+        c = c_new
+    return c
+
+
+def _frame(d: np.ndarray):
+    e1 = np.cross(d, [0, 0, 1.0]) if abs(d[2]) < 0.9 else np.cross(d, [1.0, 0, 0])
+    e1 /= np.linalg.norm(e1)
+    return e1, np.cross(d, e1)
+
+
+def section_of(pts: np.ndarray, seg: _Seg, sigma: float, reach: float = 0.08,
+               view3: np.ndarray = np.array([0, 1.0, 0])):
+    """Cross-section statistics of the raw points around a segment (facade frame,
+    cameras in front of the facade, +s).  Returns (_Section, t values) or None."""
     d = seg.d
     r = pts - seg.p
     t = r @ d
     sel = (t > seg.t0 - 0.1) & (t < seg.t1 + 0.1)
     radial = r[sel] - np.outer(t[sel], d)
-    dist = np.linalg.norm(radial, axis=1)
-    sel_idx = np.flatnonzero(sel)[dist < reach]
-    if len(sel_idx) < 8:
+    ok = np.linalg.norm(radial, axis=1) < reach
+    if ok.sum() < 8:
         return None
-    e1 = np.cross(d, [0, 0, 1.0]) if abs(d[2]) < 0.9 else np.cross(d, [1.0, 0, 0])
-    e1 /= np.linalg.norm(e1)
-    e2 = np.cross(d, e1)
-    q = r[sel_idx]
+    e1, e2 = _frame(d)
+    q = radial[ok]
     xy = np.column_stack([q @ e1, q @ e2])
     v3 = view3 - (view3 @ d) * d
-    c, r_data, n = cross_section(xy, sigma, np.array([v3 @ e1, v3 @ e2]))
-    if np.hypot(*c) > 0.06:  # the raw points disagree with the voxel axis: keep the latter
-        c = c * 0.06 / np.hypot(*c)
-    se = np.sqrt(2.0 / max(n, 1)) * (r_data + sigma) + 0.002
-    wd, wp = 1 / se ** 2, 1 / r0_sd ** 2
-    rad = float((wd * r_data + wp * r0) / (wd + wp))
-    rho = np.linalg.norm(xy - c, axis=1)
-    inl = rho < rad + 3 * sigma
-    rms = float(np.sqrt(np.mean((rho[inl] - rad) ** 2))) if inl.any() else float("nan")
-    p = seg.p + c[0] * e1 + c[1] * e2
-    tt = q[inl] @ d
-    t0, t1 = np.quantile(tt, [0.005, 0.995]) if inl.sum() > 10 else (seg.t0, seg.t1)
-    return p - (p @ d) * d, float(t0), float(t1), rad, int(inl.sum()), rms
+    sec = cross_section(xy, sigma, np.array([v3 @ e1, v3 @ e2]))
+    if sec is None:
+        return None
+    return sec, t[sel][ok], xy
+
+
+def shared_radius(sections: list, r0: float, r0_sd: float) -> tuple[float, float]:
+    """Scaffold-wide tube radius and the spread of true radii around it.
+
+    Scaffold tubes come in one or two standard sizes (EN 39: 48.3 mm), so the
+    tubes of one scaffold inform each other: an empirical-Bayes estimate of the
+    common radius (robust weighted median of the per-tube estimates, itself
+    shrunk towards the prior ``r0 +- r0_sd``) and of the between-tube spread
+    ``tau`` (method of moments).  Each tube's radius is then its own estimate
+    shrunk towards the common one (:func:`posterior_radius`); a tube of a
+    different size with good support keeps its own value.
+    """
+    if not sections:
+        return r0, r0_sd
+    r = np.array([s.r for s in sections])
+    se = np.array([s.se for s in sections])
+    w = 1 / se ** 2
+    o = np.argsort(r)
+    cw = np.cumsum(w[o])
+    R = float(r[o][np.searchsorted(cw, cw[-1] / 2)])
+    mad = 1.4826 * np.median(np.abs(r - R))
+    tau2 = max(mad ** 2 - np.median(se ** 2), (0.05 * R) ** 2)
+    se_R = 1.2533 * np.sqrt(1.0 / w.sum() + tau2 / len(r))
+    R = float((R / se_R ** 2 + r0 / r0_sd ** 2) / (1 / se_R ** 2 + 1 / r0_sd ** 2))
+    return R, float(np.sqrt(tau2))
+
+
+def posterior_radius(sec, R: float, tau: float) -> float:
+    wd, wp = 1 / sec.se ** 2, 1 / tau ** 2
+    return float((wd * sec.r + wp * R) / (wd + wp))
 
 
 def _nearest_axis(raw: np.ndarray, segs: list, reach: float = 0.1) -> np.ndarray:
@@ -373,32 +610,65 @@ def reconstruct_tubes(
     ``raw`` (n, 3), both in facade coordinates; ``raw_sigma(usz) -> float`` gives the
     local noise std.  Returns tubes in the cloud's local frame."""
     rng = np.random.default_rng(seed)
-    segs = []
+    segs, small = [], []
     for kind, idx in segment(q, voxel):
+        if kind == "o":
+            continue  # oblique tubes come from the residual RANSAC below
         s = fit_segment(kind, q[idx], voxel, rng)
         if s is not None:
-            segs.append(s)
+            # short canonical groups are often pieces of a brace whose local direction
+            # happened to look canonical: they wait until the braces are known
+            (segs if len(idx) >= 10 else small).append(s)
     segs = merge(segs)
+    if len(q):
+        resid = q[_nearest_axis(q, segs, reach=2.0 * voxel) < 0]
+        std = [(float(t.p[0]), float(t.p[1])) for t in segs if t.kind == "z"]
+        braces = oblique_lines(resid, voxel, rng, std)
+        segs = merge(segs + braces)
+        for s in small:
+            a, b = s.ends()
+            if not any(_point_line(a, o) < 2 * voxel and _point_line(b, o) < 2 * voxel
+                       for o in braces):
+                segs.append(s)
+        segs = merge(segs)
     rows = tuple(v for v in (facade.inner, facade.outer) if v is not None)
     segs = apply_constraints(segs, rows)
-    out = []
     owner = _nearest_axis(raw, segs)
+    fits = []
     for k, s in enumerate(segs):
-        a, b = s.ends()
-        mid = (a + b) / 2
         # each raw point serves only the tube whose axis is nearest (crossing
         # members at nodes would widen the cross-section)
-        pts = raw[owner == k]
-        sig = float(raw_sigma(mid))
-        fit = fit_cylinder(pts, s, sig, r0, r0_sd) if len(pts) else None
-        if fit is None:
-            continue
-        p, t0, t1, rad, n, rms = fit
+        a, b = s.ends()
+        got = section_of(raw[owner == k], s, float(raw_sigma((a + b) / 2)))
+        if got is not None:
+            fits.append((s, *got))
+    R, tau = shared_radius([f[1] for f in fits], r0, r0_sd)
+    out = []
+    for s, sec, t, xy in fits:
+        rad = posterior_radius(sec, R, tau)
+        c = sec.centre(rad)
+        if sec.view.any():
+            c = em_centre(xy, sec.sigma, rad, sec.view, c)
+        if np.hypot(*c) > 0.06:  # the raw points disagree with the voxel axis: keep the latter
+            c = c * 0.06 / np.hypot(*c)
+        e1, e2 = _frame(s.d)
+        p = s.p + c[0] * e1 + c[1] * e2
+        p = p - (p @ s.d) * s.d
+        if s.kind == "s":
+            # transoms sit on the node line of the standards they join: take the
+            # standard's u (better supported than the transom's few points)
+            us = [f[0].p[0] for f in fits if f[0].kind == "z" and abs(f[0].p[0] - p[0]) < 0.12]
+            if us:
+                p[0] = min(us, key=lambda u: abs(u - p[0]))
+        rho = np.linalg.norm(xy - c, axis=1)
+        inl = rho < rad + 3 * sec.sigma
+        rms = float(np.sqrt(np.mean((rho[inl] - rad) ** 2))) if inl.any() else float("nan")
+        t0, t1 = np.quantile(t[inl], [0.005, 0.995]) if inl.sum() > 10 else (s.t0, s.t1)
         if s.kind in ("u", "s"):  # keep the constraint-snapped ends of ledgers/transoms
             t0, t1 = s.t0, s.t1
         elif s.kind == "z":
             t0, t1 = min(t0, s.t0), max(t1, s.t1)
         start, end = p + t0 * s.d, p + t1 * s.d
         w = facade.world(np.vstack([start, end]))
-        out.append(Tube(w[0], w[1], rad, ROLES[s.kind], n, rms))
+        out.append(Tube(w[0], w[1], rad, ROLES[s.kind], int(inl.sum()), rms))
     return out

@@ -379,9 +379,11 @@ def make_scaffold_scene(
     p, n, part, elem, rgb = S.arrays()
 
     # ---- photogrammetric acquisition: view-dependent thinning, density field, holes
-    view = np.array([0.0, 1.0, 0.35])
-    view /= np.linalg.norm(view)
-    facing = np.clip(n @ view, 0, 1)
+    # two groups of cameras in front of the facade: on the ground looking slightly up
+    # and on a crane looking down; a surface is seen as well as its best view allows
+    views = np.array([[0.0, 1.0, -0.25], [0.0, 1.0, 0.8]])
+    views /= np.linalg.norm(views, axis=1, keepdims=True)
+    facing = np.clip((n @ views.T).max(axis=1), 0, 1)
     keep_p = 0.12 + 0.88 * np.sqrt(facing)
     dens = _smooth_field(rng)
     keep_p *= 0.3 + 0.7 * dens(p[:, 0], p[:, 2])
