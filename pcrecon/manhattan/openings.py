@@ -30,13 +30,18 @@ What a product needs beyond the paper, and how it is done here:
 * **Holes versus occlusion shadows.**  Clutter (a cabinet, a partition) in front
   of a wall leaves an empty, often rectangular region on the wall image that
   reaches the floor like a door.  A real opening is pierced: the scanner sees
-  *through* it, so there are points behind the wall surface inside its
-  footprint (the reveals of the thick wall, the floor and walls of the next
-  room, the outdoors).  Behind an occlusion shadow the wall is solid and
-  nothing is measured beyond it.  A candidate is kept only if enough of its
-  footprint (dilated by two pixels, so reveals that project onto its border
-  count) holds points between ``surface_tol`` and ``behind_depth`` behind the
-  wall surface.
+  *into* the wall there.  Right behind the wall surface (between
+  ``surface_tol`` and ``reveal_depth``, a few cm, less than any wall is
+  thick) a solid wall has no surface a scanner could measure; a hole has its
+  reveals (jambs, sill, lintel: planes across the wall at its border, seen
+  from any station inside the room, at least one of them) and frames.  A
+  candidate is kept only if enough of its footprint (dilated by two pixels,
+  so reveals that project onto its border count) holds such points.  Deeper
+  points are no evidence: what is seen through an opening (the next room, the
+  outdoors) projects orthogonally onto the wall far from the hole it was seen
+  through (behind a cabinet's shadow, say); and a surface parallel to the wall
+  inside its thickness that covers the footprint is the wall's own back face
+  (seen from outside through another opening), so it is dropped too.
 * **Precise sides.**  The pixel outline is only a starting value: each side is
   re-estimated from the ORIGINAL wall-surface points bordering it (per bin
   along the side, the last point before the hole; median over bins; corrected
@@ -65,7 +70,7 @@ from pcrecon.model import Level, Opening, WallFace
 #: Default parameters.  ``None`` means "chosen automatically from the data".
 DEFAULTS: dict = {
     "buffer": 0.20,  # m, wall band in front of the face (room side), paper: 20 cm
-    "closed_leaf_depth": 0.08,  # m, wall band behind the face: closed leaves, frames
+    "closed_leaf_depth": 0.05,  # m, wall band behind the face: a closed leaf (recessed a few cm)
     "grid": None,  # m, wall image pixel; auto: from point spacing (paper 2-2.5 cm)
     "surface_tol": None,  # m, |distance| to the wall surface of "surface" points; auto: 4 sigma
     "min_width": 0.25,  # m, smallest opening side kept
@@ -76,8 +81,8 @@ DEFAULTS: dict = {
     "rectangularity": 0.75,  # fraction of rows and of columns above half the histogram peak
     "min_fill": 0.70,  # component area / bounding-box area
     "max_wall_thickness": 0.6,  # m, reveals (jambs, sills, lintels) are looked for this deep
-    "behind_depth": 1.5,  # m, how far behind the wall "seen-through" points are looked for
-    "min_behind_support": 0.15,  # fraction of the perimeter pixels holding seen-through points
+    "reveal_depth": 0.08,  # m, seen-into-the-wall evidence is looked for this far behind the surface
+    "min_behind_support": 0.2,  # per perimeter pixel: pixels holding points seen inside the wall
     "max_points_per_wall": 4_000_000,  # memory guard only
 }
 
@@ -107,11 +112,15 @@ class OpeningResult:
         values as ``{wall_id: value}``).
     candidates : tuple of Candidate
         Every examined empty region with its verdict.
+    supports : tuple of float
+        Seen-into-the-wall support of each opening (pixels with reveal points
+        per perimeter pixel; ``min_behind_support`` is the threshold).
     """
 
     openings: tuple
     parameters: dict = field(default_factory=dict)
     candidates: tuple = ()
+    supports: tuple = ()
 
 
 def detect_openings(
@@ -172,7 +181,7 @@ def detect_openings_detailed(
     # points sorted by x once, so each wall takes its neighbourhood by bisection
     order = np.argsort(pts[:, 0], kind="stable")
     xs_sorted = pts[order, 0]
-    reach = float(p["behind_depth"]) + float(p["buffer"]) + 0.2
+    reach = float(p["max_wall_thickness"]) + float(p["buffer"]) + 0.2
     for group in _coplanar_groups(faces):
         gf = [faces[i] for i in group]
         cor = np.concatenate([np.asarray(f.corners, dtype=np.float64) for f in gf])
@@ -204,10 +213,11 @@ def detect_openings_detailed(
                 break
         if not dup:
             kept.append(i)
-    result = [openings[i] for i in kept]
-    result.sort(key=lambda o: (o.wall_id, _along(o)))
+    kept.sort(key=lambda i: (openings[i].wall_id, _along(openings[i])))
     cands.sort(key=lambda c: (c.wall_id, c.s[0], c.t[0]))
-    return OpeningResult(tuple(result), used, tuple(cands))
+    return OpeningResult(
+        tuple(openings[i] for i in kept), used, tuple(cands), tuple(float(supports[i]) for i in kept)
+    )
 
 
 # --------------------------------------------------------------------------- helpers
@@ -222,7 +232,7 @@ def _check_params(params: dict | None) -> dict:
                 f"unknown opening parameter(s) {sorted(unknown)}; expected some of {sorted(DEFAULTS)}"
             )
         p.update({k: v for k, v in params.items()})
-    for k in ("buffer", "closed_leaf_depth", "behind_depth", "min_width", "min_height"):
+    for k in ("buffer", "closed_leaf_depth", "reveal_depth", "max_wall_thickness", "min_width", "min_height"):
         if not (isinstance(p[k], (int, float)) and p[k] > 0):
             raise InvalidParameter(f"opening parameter {k!r} must be a positive number of metres, got {p[k]!r}")
     for k in ("grid", "surface_tol", "door_floor_tol"):
@@ -349,7 +359,7 @@ def _detect_in_group(pts: np.ndarray, faces: list, floors: list, p: dict) -> tup
 
     buffer = float(p["buffer"])
     back = float(p["closed_leaf_depth"])
-    depth = float(p["behind_depth"])
+    depth = float(p["max_wall_thickness"])
     margin = 0.05
     # the room-side half space in front of / behind the plane, cut to the group's extent
     rel = pts - o
@@ -407,8 +417,8 @@ def _detect_in_group(pts: np.ndarray, faces: list, floors: list, p: dict) -> tup
     occ = cv2.morphologyEx(occ, cv2.MORPH_CLOSE, np.ones((3, 3), np.uint8))
     inv = (inside & (occ == 0)).astype(np.uint8)
 
-    # seen-through points: behind the wall surface, in front of behind_depth
-    behind = (dr < -max(tol, 0.01) * 1.5) & (dr > -depth)
+    # seen-into-the-wall points: just behind the wall surface
+    behind = (dr < -max(tol, 0.01) * 1.5) & (dr > -float(p["reveal_depth"]))
     br, bc = pix(s[behind], t[behind])
     okb = (br >= 0) & (br < H) & (bc >= 0) & (bc < W)
     br, bc, bd = br[okb], bc[okb], dr[behind][okb]
@@ -484,17 +494,17 @@ def _detect_in_group(pts: np.ndarray, faces: list, floors: list, p: dict) -> tup
         t0c, t1c = tmin + Y0 * g, tmin + Y1 * g
         # refine the sides on the original surface points
         S, T = s[surf], t[surf]
-        RS, RT = s[reveal], t[reveal]
-        s0 = _side(S, T, RS, RT, s0c, t0c, t1c, g, sigma, -1, how, columns=True)
-        s1 = _side(S, T, RS, RT, s1c, t0c, t1c, g, sigma, +1, how, columns=True)
-        t1 = _side(T, S, RT, RS, t1c, s0, s1, g, sigma, +1, how)
+        RS, RT, RD = s[reveal], t[reveal], -dr[reveal]
+        s0 = _side(S, T, RS, RT, s0c, t0c, t1c, g, sigma, -1, how, columns=True, rd=RD)
+        s1 = _side(S, T, RS, RT, s1c, t0c, t1c, g, sigma, +1, how, columns=True, rd=RD)
+        t1 = _side(T, S, RT, RS, t1c, s0, s1, g, sigma, +1, how, rd=RD)
         floor_t = _floor_below(floors, o[2], t0c, rects, 0.5 * (s0 + s1), door_tol)
         if floor_t is not None:
             kind = "door"
             t0 = floor_t
         else:
             kind = "window"
-            t0 = _side(T, S, RT, RS, t0c, s0, s1, g, sigma, -1, how)
+            t0 = _side(T, S, RT, RS, t0c, s0, s1, g, sigma, -1, how, rd=RD)
         width, height = s1 - s0, t1 - t0
         if support < p["min_behind_support"]:
             reject(f"occlusion shadow: nothing seen through it (support {support:.3f})", support, kind)
@@ -596,45 +606,73 @@ def _floor_below(floors: list, z_origin: float, t0c: float, rects: list, sc: flo
     return best
 
 
-def _side(a, b, ra, rb, a_c, b0, b1, g, sigma, side, how="auto", columns=False):
-    """Side position from the reveal plane when it was seen, else from the wall-surface edge."""
-    if how in ("auto", "reveal"):
-        r = _reveal_side(ra, rb, a_c, b0, b1, g, sigma)
-        if r is not None:
-            return r
+def _side(a, b, ra, rb, a_c, b0, b1, g, sigma, side, how="auto", columns=False, rd=None):
+    """Position of one side of a hole.
+
+    Two estimates: the edge of the wall surface (:func:`_refine_side`; good to
+    about half a point spacing) and the planes across the wall seen near it
+    (:func:`_reveal_side`; exact to the noise when the reveal was seen).  A
+    reveal plane that agrees with the surface edge wins; a plane well inside
+    the hole is a frame set into it, so then the surface edge is kept.  With no
+    usable surface edge the outermost plane is taken.
+    """
     # vertical sides (a = position along the wall) are crossed by the scan columns
-    return _refine_side(a, b, a_c, b0, b1, g, side, columns=columns, noise=sigma)
+    e_s, reliable, gap = _refine_side(a, b, a_c, b0, b1, g, side, columns=columns, noise=sigma)
+    if how == "surface":
+        return e_s
+    planes = _reveal_side(ra, rb, a_c, b0, b1, g, sigma, side, rd)
+    if not planes:
+        return e_s
+    if not reliable:
+        return min(planes) if side < 0 else max(planes)
+    # the last surface point touches a seen jamb: the wall ends on that plane
+    raw = e_s - gap if side < 0 else e_s + gap
+    touching = [q for q in planes if abs(q - raw) <= max(0.012, 4.0 * sigma)]
+    if touching:
+        return min(touching, key=lambda q: abs(q - raw))
+    tol = float(np.clip(1.5 * gap, 0.02, 0.04))
+    best = min(planes, key=lambda q: abs(q - e_s))
+    return best if abs(best - e_s) <= tol else e_s
 
 
-def _reveal_side(a: np.ndarray, b: np.ndarray, a_c: float, b0: float, b1: float, g: float, sigma: float):
-    """Position of a reveal plane (jamb, sill, lintel) near a coarse side, or None.
+def _reveal_side(a: np.ndarray, b: np.ndarray, a_c: float, b0: float, b1: float, g: float, sigma: float,
+                 side: int = -1, depth: np.ndarray | None = None):
+    """Positions of the reveal planes (jamb, sill, lintel, frame) near a coarse side (sorted list).
 
     The reveal is a plane across the wall at the side's position, so its points
-    (behind the wall surface) share one coordinate ``a`` up to the noise.  The
-    mode of ``a`` near the coarse side, refined by the median of the points
-    around it, is returned if enough points (at least 12, spread over at
-    least a third of the side's length) support it.
+    (behind the wall surface) share one coordinate ``a`` up to the noise.
+    Every mode of ``a`` near the coarse side holding at least 12 points spread
+    over at least a third of the side's length and over at least 2.5 cm of
+    depth (``depth``: distance behind the wall surface) is a plane across the
+    wall (a face parallel to the wall, like a frame's front, is not).  A door
+    or window frame set into the hole gives a second plane further in.
     """
     lo, hi = b0 + 2.0 * g, b1 - 2.0 * g
     if hi <= lo:
-        return None
+        return []
     sel = (a > a_c - 3 * g) & (a < a_c + 3 * g) & (b > lo) & (b < hi)
     if sel.sum() < 12:
-        return None
+        return []
     aa, bb = a[sel], b[sel]
+    dd = depth[sel] if depth is not None else None
     w = max(3.0 * sigma, 0.004)
     edges = np.arange(a_c - 3 * g, a_c + 3 * g + w, w)
     h, e = np.histogram(aa, bins=edges)
-    k = int(np.argmax(np.convolve(h, [1, 1, 1], mode="same")))
-    peak = 0.5 * (e[k] + e[k + 1])
-    near = np.abs(aa - peak) < 1.5 * w
-    if near.sum() < 12:
-        return None
-    m = float(np.median(aa[near]))
-    near = np.abs(aa - m) < 1.5 * w
-    if near.sum() < 12 or np.ptp(bb[near]) < (hi - lo) / 3.0:
-        return None
-    return float(np.median(aa[near]))
+    hs = np.convolve(h, [1, 1, 1], mode="same")
+    # local maxima of the histogram (a jamb is one bin or two wide; a frame's
+    # front face next to it is a broad plateau that must not hide it)
+    hp = np.r_[0, h, 0]
+    peaks = [k for k in range(len(h)) if hs[k] >= 12 and h[k] > 0 and h[k] >= hp[k] and h[k] >= hp[k + 2]]
+    planes = []
+    for k in peaks:
+        m = float(np.median(aa[np.abs(aa - 0.5 * (e[k] + e[k + 1])) < 1.5 * w]))
+        near = np.abs(aa - m) < 1.5 * w
+        across = dd is None or np.subtract(*np.percentile(dd[near], [95, 5])) >= 0.025
+        if near.sum() >= 12 and np.ptp(bb[near]) >= (hi - lo) / 3.0 and across:
+            m = float(np.median(aa[near]))
+            if all(abs(m - q) > 2 * w for q in planes):
+                planes.append(m)
+    return sorted(planes)
 
 
 def _refine_side(a: np.ndarray, b: np.ndarray, a_c: float, b0: float, b1: float, g: float, side: int,
@@ -655,10 +693,14 @@ def _refine_side(a: np.ndarray, b: np.ndarray, a_c: float, b0: float, b1: float,
 
     Returns
     -------
-    float
-        Side position: per bin along b the last surface point before the hole,
-        median over bins, plus the median gap expected for the measured
-        density.  The coarse value when too few points border the side.
+    position : float
+        Per bin along b the last surface point before the hole, median over
+        bins, plus the gap expected for the measured sampling (half the scan
+        column spacing, or the median gap of a Poisson sample).
+    reliable : bool
+        False (and the coarse value returned) when too few points border the side.
+    gap : float
+        The gap that was added, metres.
     """
     h = max(2.0 * g, 0.03)
     lo, hi = b0 + 2.0 * g, b1 - 2.0 * g
@@ -669,7 +711,7 @@ def _refine_side(a: np.ndarray, b: np.ndarray, a_c: float, b0: float, b1: float,
     else:
         sel = (a > a_c - 2 * g) & (a < a_c + 4 * g) & (b > lo) & (b < hi)
     if sel.sum() < 10:
-        return float(a_c)
+        return float(a_c), False, g
     aa, bb = a[sel], b[sel]
     nb = max(int((hi - lo) / h), 1)
     k = np.clip(((bb - lo) / (hi - lo) * nb).astype(np.int64), 0, nb - 1)
@@ -681,7 +723,7 @@ def _refine_side(a: np.ndarray, b: np.ndarray, a_c: float, b0: float, b1: float,
     counts = np.bincount(ks, minlength=nb)[ks[first]]
     good = counts >= 2
     if good.sum() < 3:
-        return float(a_c)
+        return float(a_c), False, g
     edge = float(np.median(edge_pts[good]))
     # density of surface points on the wall side of the side, per unit area
     if side < 0:
@@ -702,7 +744,7 @@ def _refine_side(a: np.ndarray, b: np.ndarray, a_c: float, b0: float, b1: float,
         if col is not None:
             gap = 0.5 * col
     gap = min(gap, g)
-    return float(edge + gap if side < 0 else edge - gap)
+    return float(edge + gap if side < 0 else edge - gap), True, float(gap)
 
 
 def _column_spacing(x: np.ndarray, edge: float, noise: float):
