@@ -198,11 +198,14 @@ def georef_room():
 
 def synth_model(name):
     """BuildingModel of a pcrecon.synth scene's exact ground truth (what a perfect reconstruction gives)."""
-    import manifold3d
-
     from pcrecon import synth
 
-    gt = synth.ground_truth(getattr(synth, name)(seed=0))
+    return synth_model_of(synth.ground_truth(getattr(synth, name)(seed=0)))
+
+
+def synth_model_of(gt):
+    import manifold3d
+
     solid = None
     for lo, hi in gt.boxes_room:
         b = manifold3d.Manifold.cube(list(np.asarray(hi) - lo)).translate(list(lo))
@@ -905,3 +908,42 @@ def test_a_floor_a_storey_height_up_starts_a_new_storey_holding_its_slab_and_wal
     slab = next(e for r in storeys[1].ContainsElements for e in r.RelatedElements if e.Name == "Floor +3.060")
     assert slab.ObjectPlacement.PlacementRelTo == storeys[1].ObjectPlacement
     assert _geom(slab)[0][:, 2].max() == pytest.approx(3.06)
+
+
+def _aabb_overlap(a, b):
+    lo, hi = np.maximum(a[0], b[0]), np.minimum(a[1], b[1])
+    return float(np.prod(np.clip(hi - lo, 0.0, None)))
+
+
+@pytest.mark.parametrize("seed", range(12))
+def test_random_rooms_walls_neither_overlap_nor_leave_corner_gaps_nor_enter_the_room(seed):
+    """pcrecon.synth.random_room (1-3 boxes, own ceiling heights, rotated): exact ground-truth faces."""
+    from pcrecon import synth
+    from pcrecon.export.ifc_layout import plan_layout
+
+    scene = synth.random_room(seed)
+    gt = synth.ground_truth(scene)
+    walls = plan_layout(synth_model_of(gt)).walls
+    unit = np.array([[i, j, k] for i in (0, 1) for j in (0, 1) for k in (0, 1)], float)
+    boxes = []  # wall boxes in the room frame, where they are axis-aligned
+    for w in walls:
+        pts = w.origin + unit[:, :1] * w.length * w.xdir + unit[:, 1:2] * w.thickness * w.ydir + unit[:, 2:] * [0, 0, w.height]
+        r = gt.to_room(pts)
+        boxes.append((r.min(0), r.max(0)))
+    overlap = sum(_aabb_overlap(boxes[i], boxes[j]) for i in range(len(boxes)) for j in range(i))
+    assert overlap < 1e-9
+    intrusion = sum(_aabb_overlap(b, (np.asarray(lo), np.asarray(hi))) for b in boxes for lo, hi in gt.boxes_room)
+    assert intrusion < 1e-9
+    # corner probes: half a thickness behind each face end and half a thickness beyond it, at mid-height;
+    # where that point is outside the room, a wall must hold it (convex corner: the extension)
+    probes = 0
+    for w in walls:
+        face0 = w.origin + w.xdir * w.start_adjust
+        for p in (face0 - w.xdir * 0.1, face0 + w.xdir * (w.face_length + 0.1)):
+            q = p + w.ydir * 0.1 + [0, 0, 0.5 * w.height]
+            if gt.inside(q[None])[0]:
+                continue
+            probes += 1
+            rq = gt.to_room(q[None])[0]
+            assert any(np.all(rq >= lo - 1e-9) and np.all(rq <= hi + 1e-9) for lo, hi in boxes), (seed, w.face_id)
+    assert probes >= 4
