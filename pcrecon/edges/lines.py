@@ -431,7 +431,14 @@ def snap_to_planes(
             if other.sum() < min_support:
                 on = np.abs(q[:, u] - cu) < voxel
                 side = np.median(dv[face])
-                ext = float(np.max(q[on, v])) if side < 0 else float(np.min(q[on, v]))
+                vv = np.sort(q[on, v])
+                # the face really ends between its last scan row and the next one
+                # (which missed it): half a row spacing beyond the last point
+                gaps = np.diff(vv)
+                gaps = gaps[gaps > 0.3 * voxel]
+                half = 0.5 * float(np.median(gaps)) if len(gaps) else 0.0
+                half = min(half, voxel)
+                ext = float(vv[-1]) + half if side < 0 else float(vv[0]) - half
                 if abs(ext - mid[v]) <= max_shift * voxel:
                     new[v] = ext
         if not moved:

@@ -55,6 +55,15 @@ class EdgeParams:
             v = getattr(self, name)
             if v is not None and not (np.isfinite(v) and v > 0):
                 raise InvalidParameter(f"{name} must be > 0 metres (or left automatic), got {v}")
+        from pcrecon.edges.candidates import MODES
+        from pcrecon.edges.refine import METHODS
+
+        if self.mode not in MODES:
+            raise InvalidParameter(f"mode must be one of {MODES}, got {self.mode!r}")
+        if self.refine not in METHODS:
+            raise InvalidParameter(f"refine must be one of {METHODS}, got {self.refine!r}")
+        if not (np.isfinite(self.z) and self.z > 0):
+            raise InvalidParameter(f"z (robust deviations) must be > 0, got {self.z}")
         if self.boundaries not in ("auto", "on", "off"):
             raise InvalidParameter(
                 f"boundaries must be 'auto', 'on' or 'off', got {self.boundaries!r}"
@@ -227,11 +236,17 @@ def extract_edges(xyz: np.ndarray, params: EdgeParams = EdgeParams(), *,
     segs = fit_segments(pts[cidx][ok], lab_c[ok], axes=axes, tol=tol, min_points=params.min_points,
                         min_length=0.6 * params.min_length, max_gap=max_gap,
                         snap_angle=np.radians(params.snap_angle_deg), seed=params.seed)
-    segs = validate_segments(segs, pts, feats.normals, ~edge_mask, voxel)
+    up = axes[2] if axes is not None else None
+    segs = merge_collinear(segs, tol=1.5 * tol, max_gap=1.5 * max_gap, up=up)
+    # boundary points lie on their plane (their normals are good); crease points do not
+    flat = ~cand.mask
+    segs = validate_segments(segs, pts, feats.normals, flat, voxel)
     if axes is not None:
-        segs = snap_to_planes(segs, pts, feats.normals, ~edge_mask, axes, voxel)
+        segs = snap_to_planes(segs, pts, feats.normals, flat, axes, voxel)
     segs = extend_segments(segs, pts[edge_mask], tol, 2.0 * voxel)
-    segs = merge_collinear(segs, tol=1.5 * tol, max_gap=max_gap,
+    # collinear pieces bridge gaps of up to 1.5 max_gap (thin candidate bands break up;
+    # openings and pillars are wider than that)
+    segs = merge_collinear(segs, tol=1.5 * tol, max_gap=1.5 * max_gap,
                            up=axes[2] if axes is not None else None)
     segs = [s for s in segs if s.length >= params.min_length]
     tm["lines"] = time.perf_counter() - t

@@ -412,6 +412,8 @@ def visible_edges(
     step: float = 0.02,
     min_length: float = 0.3,
     max_incidence_deg: float = 75.0,
+    steps: np.ndarray | None = None,
+    max_spacing: float = 0.06,
     bridge: float = 0.1,
     elevation: tuple[float, float] = (-60.0, 89.9),
 ) -> np.ndarray:
@@ -439,6 +441,11 @@ def visible_edges(
     min_length : float, metres
         Shorter visible parts are not evaluated (a wall's thickness, a leaf's recess).
     max_incidence_deg : float, degrees
+    steps : (s,) float64 or None, radians
+        Angular step of each station; with it a face is seen well only where
+        its scan lines are at most ``max_spacing`` apart (range x step / cos
+        incidence): an edge cannot be placed closer than the samples around it.
+    max_spacing : float, metres
     bridge : float, metres
         Unseen gaps shorter than this do not split a visible part.
     elevation : (float, float), degrees
@@ -462,7 +469,7 @@ def visible_edges(
         glimpsed = np.zeros((len(fc), m), bool)  # in sight at any incidence below 85 deg
         for fi, (normal, side) in enumerate(fc):
             f = s + 0.01 * side + 0.001 * normal
-            for o in scene.scanners:
+            for oi, o in enumerate(scene.scanners):
                 rel = f - o
                 r = np.linalg.norm(rel, axis=1)
                 d = rel / r[:, None]
@@ -475,7 +482,11 @@ def visible_edges(
                 v = np.zeros(m, bool)
                 v[ok] = t >= r[ok] - 1e-4
                 glimpsed[fi] |= v
-                seen[fi] |= v & (cos >= cos_inc)
+                good = cos >= cos_inc
+                if steps is not None:
+                    # scan lines on the face no farther apart than max_spacing
+                    good &= r * steps[oi] / np.maximum(cos, 1e-6) <= max_spacing
+                seen[fi] |= v & good
         is_concave = concave is not None and bool(concave[ei])
         if is_concave:
             vis = seen.any(axis=0) & glimpsed.all(axis=0)
@@ -497,10 +508,43 @@ def visible_edges(
     return np.array(out, float).reshape(-1, 2, 3)
 
 
-def ground_truth(scene: BoxScene, min_length: float = 0.3) -> np.ndarray:
-    """True edges of ``scene`` a scan can show: creases of the boxes, clipped to the
-    crop, cut to the parts a station sees well, (k, 2, 3) metres."""
+def ground_truth(scene: BoxScene, cloud: PointCloud | None = None, min_length: float = 0.3,
+                 max_spacing: float = 0.06) -> np.ndarray:
+    """True edges of ``scene`` a scan can show, (k, 2, 3) metres.
+
+    Creases of the boxes, clipped to the crop, cut to the parts a station sees
+    well (:func:`visible_edges`); with ``cloud`` (a scan of the scene with
+    ``scan_index``), also where the scan lines are dense enough on the faces.
+    """
     edges, faces, concave = box_union_edges(scene.boxes, return_faces=True)
     if scene.crop is not None:
         edges = clip_axis_segments(edges, np.asarray(scene.crop, float))
-    return visible_edges(scene, edges, faces, concave, min_length=min_length)
+    steps = None
+    if cloud is not None:
+        steps = scan_steps(scene, cloud)
+    return visible_edges(scene, edges, faces, concave, min_length=min_length, steps=steps,
+                         max_spacing=max_spacing)
+
+
+def scan_steps(scene: BoxScene, cloud: PointCloud, sample: int = 20000, seed: int = 0) -> np.ndarray:
+    """Angular step of each station's scan (radians): the median spacing of its
+    points in (azimuth, elevation), measured from the cloud and its ``scan_index``."""
+    from scipy.spatial import cKDTree
+
+    sidx = cloud.attributes.get("scan_index")
+    if sidx is None:
+        raise InvalidParameter("the cloud has no scan_index attribute; cannot tell the stations apart")
+    rng = np.random.default_rng(seed)
+    xyz = np.asarray(cloud.xyz)
+    out = []
+    for i, o in enumerate(scene.scanners):
+        rel = xyz[np.asarray(sidx) == i] - o
+        if len(rel) < 10:
+            out.append(np.inf)
+            continue
+        r = np.linalg.norm(rel, axis=1)
+        ae = np.column_stack([np.arctan2(rel[:, 1], rel[:, 0]), np.arcsin(rel[:, 2] / r)])
+        sel = np.arange(len(ae)) if len(ae) <= sample else rng.choice(len(ae), sample, replace=False)
+        d, _ = cKDTree(ae).query(ae[sel], k=2)
+        out.append(float(np.median(d[:, 1])))
+    return np.array(out)
