@@ -259,3 +259,87 @@ def test_no_points_gives_no_openings_and_bad_points_raise():
         detect_openings(np.zeros((5, 3)), (f,), (), {"grid": -1})
     with pytest.raises(InvalidParameter):
         detect_openings(np.zeros((5, 3)), (f,), (), {"no_such_parameter": 1})
+
+
+# --------------------------------------------------------------------------- synth scenes
+# Ground-truth wall faces from pcrecon.synth, so these measure the opening stage alone
+# (independent of the reconstruction core).  Default scan density of each scene.
+
+
+def _synth_case(name, seed=0, step_deg=None, **kw):
+    synth = pytest.importorskip("pcrecon.synth")
+    scene = synth.SCENES[name](seed=seed, **kw)
+    cloud, gt = synth.scan(scene, seed=seed, step_deg=step_deg)
+    res = detect_openings_detailed(cloud.xyz, gt.wall_faces, gt.levels)
+    return cloud, gt, res
+
+
+def _corner_errors(gt, res, pairs):
+    return np.concatenate(
+        [np.linalg.norm(np.asarray(res.openings[fj].corners) - np.asarray(gt.openings[ti].corners), axis=1)
+         for ti, fj, _ in pairs]
+    )
+
+
+@pytest.fixture(scope="module")
+def synth_office():
+    return _synth_case("office", seed=0)
+
+
+@pytest.fixture(scope="module")
+def synth_hallway():
+    return _synth_case("hallway", seed=1)
+
+
+def test_synth_office_openings_have_precision_and_recall_one_with_the_right_kind(synth_office):
+    _, gt, res = synth_office
+    m = gt.match_openings(res.openings, tol=0.10)
+    assert len(gt.openings) >= 3
+    assert m["recall"] == 1.0 and m["precision"] == 1.0 and m["kind_errors"] == 0, m
+
+
+def test_synth_office_opening_corners_are_within_two_centimetres(synth_office):
+    _, gt, res = synth_office
+    err = _corner_errors(gt, res, gt.match_openings(res.openings)["pairs"])
+    assert err.max() < 0.02, err
+    assert np.sqrt(np.mean(err**2)) < 0.01
+
+
+def test_synth_office_closed_door_and_clutter_shadows_are_not_openings(synth_office):
+    _, gt, res = synth_office
+    assert len(gt.closed_doors) == 1
+    closed = np.asarray(gt.closed_doors[0].corners)
+    for o in res.openings:
+        assert np.linalg.norm(np.asarray(o.corners) - closed, axis=1).mean() > 0.3
+    # the clutter leaves empty regions that were examined and rejected as shadows
+    assert any("occlusion shadow" in c.reason for c in res.candidates)
+
+
+def test_synth_hallway_doors_are_all_found_within_two_centimetres(synth_hallway):
+    _, gt, res = synth_hallway
+    m = gt.match_openings(res.openings, tol=0.10)
+    assert sum(o.kind == "door" for o in gt.openings) >= 5
+    assert m["recall"] == 1.0 and m["precision"] == 1.0 and m["kind_errors"] == 0, m
+    err = _corner_errors(gt, res, m["pairs"])
+    assert err.max() < 0.02, err
+
+
+def test_synth_hallway_with_frames_and_rooms_behind_the_doors():
+    """Frames set into the holes and offices seen through the doors: still the structural holes."""
+    _, gt, res = _synth_case("hallway", seed=0, frames=True, rooms_behind=True)
+    m = gt.match_openings(res.openings, tol=0.10)
+    assert m["recall"] == 1.0 and m["precision"] == 1.0 and m["kind_errors"] == 0, m
+    err = _corner_errors(gt, res, m["pairs"])
+    assert err.max() < 0.02, err
+
+
+def test_synth_stairway_door_on_the_upper_landing_is_a_door():
+    _, gt, res = _synth_case("stairway", seed=0, step_deg=0.4)
+    m = gt.match_openings(res.openings, tol=0.10)
+    assert m["recall"] == 1.0 and m["precision"] == 1.0 and m["kind_errors"] == 0, m
+    doors = sorted((o for o in res.openings if o.kind == "door"), key=lambda o: o.sill)
+    assert len(doors) == 2
+    ground = min(lv.elevation for lv in gt.levels if lv.kind == "floor")
+    # the upper door stands on the upper landing, 12 risers of 17.5 cm above the ground floor
+    assert doors[0].sill - ground == pytest.approx(0.0, abs=1e-6)
+    assert doors[1].sill - ground == pytest.approx(12 * 0.175, abs=0.005)
