@@ -507,29 +507,76 @@ def member_translations_icp(q: np.ndarray, el: np.ndarray, tree, normals: np.nda
     return t, cnt
 
 
-def _members_that_fit(T, scan, tree, normals, element, threshold, floor: float = 0.004) -> np.ndarray:
-    """Mask of scan points whose member (nearest design element) sits where the design says.
+def _member_consensus(T, scan, tree, normals, element, threshold,
+                      scales=(0.02, 0.01, 0.005, 0.003), inlier: float = 0.004):
+    """Rigid correction agreed by the members, and the mask of the points of agreeing members.
 
     Each member gets a translation-only ICP onto its own design surfaces
-    (:func:`member_translations_icp`); a member whose translation exceeds
-    ``max(floor, 2 x median over members)`` is probably moved or bent and its points
-    are left out of the next ICP round, as are points beyond ``threshold``.
+    (:func:`member_translations_icp`), i.e. where the current registration leaves it.
+    Most members are built where the design says, so a small rigid correction
+    ``t_e = omega x c_e + tau`` (``c_e``: member centroid) explains their translations;
+    it is fitted by iteratively re-weighted least squares with a Tukey weight per
+    member and a shrinking scale (graduated non-convexity), each member counting
+    once however many points it has and only in the directions its surfaces
+    constrain.  Moved or bent members get zero weight: one heavy moved beam cannot
+    outvote many light correct ones, which plain ICP lets it do.
+
+    Returns
+    -------
+    dT : (4, 4) correction to apply on the left of ``T``
+    keep : (n,) bool, points of inlier members within ``threshold`` of the design
     """
     q = apply(T, scan)
     d, i = tree.query(q, distance_upper_bound=threshold)
     ok = np.isfinite(d)
     keep = ok.copy()
-    if ok.sum() < 10:
-        return keep
+    if ok.sum() < 30:
+        return np.eye(4), keep
     n_el = int(element.max()) + 1
+    qo = q[ok]
     el = element[i[ok]]
-    t, cnt = member_translations_icp(q[ok], el, tree, normals, n_el, design_element=element)
-    mag = np.linalg.norm(t, axis=1)
+    t, cnt = member_translations_icp(qo, el, tree, normals, n_el, design_element=element)
+    # per-member direction weights: mean n n^T of the member's points
+    nn = normals[i[ok]]
+    A = np.zeros((n_el, 3, 3))
+    for a in range(3):
+        for b in range(a, 3):
+            A[:, a, b] = A[:, b, a] = np.bincount(el, nn[:, a] * nn[:, b], n_el)
     has = cnt >= 10
-    lim = max(floor, 2 * float(np.median(mag[has]))) if has.any() else floor
-    bad = mag > lim
-    keep[np.flatnonzero(ok)[bad[el]]] = False
-    return keep
+    A[has] /= cnt[has, None, None]
+    cen = np.stack([np.bincount(el, qo[:, a], n_el) for a in range(3)], axis=1) / np.maximum(cnt, 1)[:, None]
+    ids = np.flatnonzero(has)
+    if len(ids) < 4:
+        return np.eye(4), keep
+    c, Ae, te = cen[ids], A[ids], t[ids]
+    M = np.zeros((len(ids), 3, 6))
+    M[:, 0, 1], M[:, 0, 2] = c[:, 2], -c[:, 1]
+    M[:, 1, 0], M[:, 1, 2] = -c[:, 2], c[:, 0]
+    M[:, 2, 0], M[:, 2, 1] = c[:, 1], -c[:, 0]
+    M[:, :, 3:] = np.eye(3)
+    x = np.zeros(6)
+    lmax = np.maximum(np.linalg.eigvalsh(Ae)[:, -1], 1e-12)
+    for sc in scales:
+        for _ in range(10):
+            r = te - np.einsum("kij,j->ki", M, x)
+            dist = np.sqrt(np.maximum(np.einsum("ki,kij,kj->k", r, Ae, r), 0) / lmax)
+            w = np.where(dist < sc, (1 - (dist / sc) ** 2) ** 2, 0.0)
+            if w.sum() < 3:
+                break
+            MA = np.einsum("kji,kjl->kil", M, Ae)
+            H = np.einsum("k,kij,kjl->il", w, MA, M)
+            g = np.einsum("k,kij,kj->i", w, MA, te)
+            x_new = np.linalg.solve(H + 1e-9 * np.trace(H) * np.eye(6), g)
+            if np.abs(x_new - x).max() < 1e-7:
+                x = x_new
+                break
+            x = x_new
+    r = te - np.einsum("kij,j->ki", M, x)
+    dist = np.sqrt(np.maximum(np.einsum("ki,kij,kj->k", r, Ae, r), 0) / lmax)
+    good = np.zeros(n_el, bool)
+    good[ids[dist < inlier]] = True
+    keep[np.flatnonzero(ok)[~good[el]]] = False
+    return _se3(x[:3], x[3:]), keep
 
 
 # ---------------------------------------------------------------- workflow
@@ -552,7 +599,8 @@ def register(scan: np.ndarray, design: np.ndarray, design_normals: np.ndarray, *
     design_normals : (m, 3) outward normals of ``design``
     design_element : (m,) element index of every design point; when given the fine stage
         is repeated ``trim_rounds`` times without the members that deviate from the design
-        (moved or bent members would otherwise pull the whole scan by millimetres)
+        (moved or bent members would otherwise pull the whole scan by millimetres;
+        see :func:`_member_consensus`)
     coarse : ``"fpfh"`` (FPFH+RANSAC), ``"4pcs"`` (4PCS+LCP) or ``"auto"`` (FPFH first,
         4PCS when its LCP fitness is low), or ``"none"`` with ``initial``
     fine : ``"icp"`` (point-to-plane), ``"gicp"``, ``"ndt"`` (coarse-to-fine 3D-NDT) or ``"ndt+icp"``
@@ -640,9 +688,10 @@ def register(scan: np.ndarray, design: np.ndarray, design_normals: np.ndarray, *
     if design_element is not None and trim_rounds > 0:
         Ef = np.asarray(design_element)[Df_idx]
         for _ in range(trim_rounds):
-            keep = _members_that_fit(Tf, Sf, tree_f, Nf, Ef, 2 * threshold)
-            if keep.sum() < 0.3 * len(Sf):
+            dT, keep = _member_consensus(Tf, Sf, tree_f, Nf, Ef, 2 * threshold)
+            if keep.sum() < 0.2 * len(Sf):
                 break
+            Tf = dT @ Tf
             Tf = fine_icp(Sf[keep], Df, Nf, Tf, distances=(0.03, 0.015, 0.01), method="icp" if fine != "gicp" else "gicp",
                           iterations=30)
         stages.append({"name": "member_trim", "time": 0.0, "fitness": float(keep.mean()), "rms": 0.0})

@@ -90,6 +90,8 @@ class DesignSample:
     element : (n,) int32 index into ``guids`` / ``classes`` / ``names``
     guids, classes, names : tuple of str, one per element
     spacing : float, metres
+    face : (n,) int64 planar-face id, unique over the whole design: the triangles of one
+        element with the same normal and plane offset (1 mm, 0.5 degree) share an id
     """
 
     xyz: np.ndarray
@@ -99,6 +101,7 @@ class DesignSample:
     classes: tuple[str, ...]
     names: tuple[str, ...]
     spacing: float
+    face: np.ndarray | None = None
 
     def __len__(self) -> int:
         return len(self.xyz)
@@ -291,12 +294,16 @@ def sample_design(design: Design, spacing: float = 0.02) -> DesignSample:
     DesignSample
         Points in the IFC world frame with element index and outward normals.
     """
-    xs, ns, els = [], [], []
+    xs, ns, els, fs = [], [], [], []
+    nface = 0
     for i, el in enumerate(design.elements):
-        p, nrm, _ = sample_triangles(el.triangles(), spacing)
+        p, nrm, ti = sample_triangles(el.triangles(), spacing)
+        fid, nf = planar_faces(el.triangles())
         xs.append(p)
         ns.append(nrm)
         els.append(np.full(len(p), i, dtype=np.int32))
+        fs.append(fid[ti] + nface)
+        nface += nf
     return DesignSample(
         np.concatenate(xs),
         np.concatenate(ns).astype(np.float32),
@@ -305,4 +312,24 @@ def sample_design(design: Design, spacing: float = 0.02) -> DesignSample:
         tuple(e.ifc_class for e in design.elements),
         tuple(e.name for e in design.elements),
         float(spacing),
+        np.concatenate(fs).astype(np.int64),
     )
+
+
+def planar_faces(tri: np.ndarray) -> tuple[np.ndarray, int]:
+    """Group triangles into planar faces (same normal within ~0.5 degree, plane offset within 1 mm).
+
+    Returns
+    -------
+    face : (m,) int64 face id per triangle (degenerate triangles get their own ids)
+    n_faces : int
+    """
+    cr = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+    nn = np.linalg.norm(cr, axis=1)
+    n = cr / np.maximum(nn, 1e-300)[:, None]
+    off = np.einsum("ij,ij->i", n, tri[:, 0])
+    key = np.concatenate([np.round(n / 0.01), np.round(off / 0.001)[:, None]], axis=1).astype(np.int64)
+    key[nn <= 1e-12] = -np.arange(1, (nn <= 1e-12).sum() + 1)[:, None]
+    _, face = np.unique(key, axis=0, return_inverse=True)
+    face = face.reshape(-1)
+    return face.astype(np.int64), int(face.max()) + 1 if len(face) else 0

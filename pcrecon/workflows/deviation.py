@@ -11,6 +11,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Sequence
 
+import numpy as np
+
 from pcrecon.errors import InvalidParameter
 from pcrecon.export.atomic import atomic_path
 from pcrecon.progress import Progress, report
@@ -59,3 +61,143 @@ def sample_ifc(design: str | os.PathLike, output: str | os.PathLike, spacing: fl
     write_cloud(output, s.to_cloud())
     report(progress, "done", 1.0)
     return SampleIfcResult(str(output), str(tpath), len(s), len(s.guids))
+
+
+# --------------------------------------------------------------------------- deviation
+@dataclass(frozen=True, eq=False)
+class DeviationResult:
+    """Everything the deviation job computed (arrays in the design frame, metres).
+
+    Attributes
+    ----------
+    registration : pcrecon.deviation.registration.Registration (scan -> design)
+    design : Design; sample : DesignSample
+    xyz : (n, 3) extracted scan points in the design frame
+    element : (n,) element index per point (-1: none within reach)
+    distance, lod : (n,) M3C2 signed distance and level of detection (NaN if undefined)
+    members : list of MemberDeviation
+    tolerance : metres
+    timings : dict stage -> seconds
+    n_scan : number of scan points read (after the optional crop)
+    """
+
+    registration: object
+    design: object
+    sample: object
+    xyz: np.ndarray
+    element: np.ndarray
+    distance: np.ndarray
+    lod: np.ndarray
+    members: list
+    tolerance: float
+    timings: dict
+    n_scan: int
+
+
+def _without_contacts(s):
+    """DesignSample without the points that lie on (within one spacing of) another element."""
+    from dataclasses import replace
+
+    from scipy.spatial import cKDTree
+
+    tree = cKDTree(s.xyz)
+    d, i = tree.query(s.xyz, k=8, distance_upper_bound=s.spacing * 0.75)
+    other = np.isfinite(d) & (s.element[np.minimum(i, len(s.xyz) - 1)] != s.element[:, None])
+    keep = ~other.any(axis=1)
+    return replace(s, xyz=s.xyz[keep], normals=s.normals[keep], element=s.element[keep],
+                   face=None if s.face is None else s.face[keep])
+
+
+def analyse(design, scan, *, tolerance: float = 0.01, classes=None, spacing: float = 0.02,
+            crop=None, coarse: str = "auto", fine: str = "icp", extract_cell: float = 0.2,
+            cyl_radius: float = 0.03, max_distance: float = 0.1, max_points: int = 1_500_000,
+            seed: int = 0, progress: Progress | None = None) -> DeviationResult:
+    """Run prepare -> register -> extract -> M3C2 -> per-member analysis.
+
+    Parameters
+    ----------
+    design : path of an IFC file, or a :class:`~pcrecon.deviation.sample_ifc.Design`
+    scan : path of a scan, a :class:`~pcrecon.cloud.PointCloud` or an (n, 3) array (global coords)
+    tolerance : metres, the member status threshold
+    crop : optional (xmin, ymin, zmin, xmax, ymax, zmax) pass-through box in scan coordinates
+    coarse, fine : registration methods (see :func:`pcrecon.deviation.registration.register`)
+    extract_cell : leaf size of the design-occupancy extraction, metres
+    cyl_radius, max_distance : M3C2 cylinder radius and half-length, metres
+    max_points : the analysis voxel-thins larger scans to about this many points
+    """
+    import time
+
+    from scipy.spatial import cKDTree
+
+    from pcrecon.cloud import PointCloud
+    from pcrecon.deviation import extract, m3c2, members as mem, registration as reg
+    from pcrecon.deviation._io import read_cloud
+    from pcrecon.deviation.sample_ifc import Design, load_design, sample_design
+    from pcrecon.errors import InvalidPointCloud, ReconstructionError
+
+    if not (0 < tolerance < 1):
+        raise InvalidParameter(f"--tolerance must be between 0 and 1 m, got {tolerance}")
+    timings = {}
+    t = time.perf_counter()
+    report(progress, "reading design", 0.0)
+    d = design if isinstance(design, Design) else load_design(design, classes)
+    s = sample_design(d, spacing)
+    timings["design"] = time.perf_counter() - t
+    t = time.perf_counter()
+    report(progress, "reading scan", 0.1)
+    if isinstance(scan, PointCloud):
+        xyz = scan.global_xyz()
+    elif isinstance(scan, np.ndarray):
+        xyz = np.asarray(scan, dtype=np.float64)
+    else:
+        xyz = read_cloud(scan).global_xyz()
+    if crop is not None:
+        lo, hi = np.asarray(crop[:3], float), np.asarray(crop[3:], float)
+        xyz = xyz[np.all((xyz >= lo) & (xyz <= hi), axis=1)]
+    if len(xyz) < 100:
+        raise InvalidPointCloud(f"the scan has {len(xyz)} points (after cropping); need at least 100")
+    n_scan = len(xyz)
+    if len(xyz) > max_points:
+        from pcrecon.preprocess import voxel_downsample
+
+        vs = 0.004
+        while True:
+            cen, _ = voxel_downsample(xyz - xyz.min(axis=0), vs)
+            if len(cen) <= max_points:
+                break
+            vs *= 1.5
+        xyz = cen + xyz.min(axis=0)
+    timings["read"] = time.perf_counter() - t
+    report(progress, "registering", 0.2)
+    r = reg.register(xyz, s.xyz, s.normals, coarse=coarse, fine=fine, seed=seed, design_element=s.element)
+    timings["registration"] = r.time
+    t = time.perf_counter()
+    report(progress, "extracting", 0.6)
+    q = reg.apply(r.transform, xyz)
+    keep = extract.occupied_mask(q, s.xyz, extract_cell, dilate=1)
+    q = q[keep]
+    if len(q) < 100:
+        raise ReconstructionError("after registration fewer than 100 scan points lie on the design; "
+                                  "the scan does not show this structure")
+    # faces where two members touch (a beam end against a column) cannot be scanned and
+    # would steal the other member's points: drop design samples lying on another member
+    s = _without_contacts(s)
+    tree = cKDTree(s.xyz)
+    dd, ii = tree.query(q, distance_upper_bound=max_distance)
+    near = np.isfinite(dd)
+    q, ii = q[near], ii[near]
+    el = s.element[ii].astype(np.int64)
+    timings["extract"] = time.perf_counter() - t
+    t = time.perf_counter()
+    report(progress, "M3C2", 0.7)
+    nrm = s.normals[ii].astype(np.float64)
+    fc = s.face[ii]
+    res = m3c2.m3c2(s.xyz, q, q, cyl_radius=cyl_radius, max_distance=max_distance, normals=nrm,
+                    labels1=s.face, labels2=fc, core_labels=fc, registration_error=r.rms)
+    timings["m3c2"] = time.perf_counter() - t
+    t = time.perf_counter()
+    report(progress, "members", 0.85)
+    members = mem.member_deviations(q, el, res.distance, s, d, tolerance=tolerance, seed=seed)
+    timings["members"] = time.perf_counter() - t
+    report(progress, "done", 1.0)
+    return DeviationResult(r, d, s, q, el, res.distance, res.lod, members, tolerance, timings, n_scan)

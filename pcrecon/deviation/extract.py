@@ -1,0 +1,48 @@
+"""Target extraction (seed 003, section 2.3): keep scan points in cells the design occupies.
+
+The paper builds an octree on both registered clouds and keeps the scan points
+whose leaf cell also holds design points (0.2 m leaves for a 25 m skylight).
+A uniform voxel hash at the leaf size gives the same cells; we also accept the
+26 neighbours of an occupied cell (``dilate=1``) so that members displaced by
+up to a cell are not cut away before their deviation is measured.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from pcrecon.errors import InvalidParameter
+
+
+def _keys(xyz: np.ndarray, cell: float, origin: np.ndarray) -> np.ndarray:
+    k = np.floor((xyz - origin) / cell).astype(np.int64)
+    # 21 bits per axis: 2 million cells per axis (20 km at 1 cm) is plenty
+    k = np.clip(k + (1 << 20), 0, (1 << 21) - 1)
+    return (k[:, 0] << 42) | (k[:, 1] << 21) | k[:, 2]
+
+
+def occupied_mask(scan: np.ndarray, design: np.ndarray, cell: float = 0.2, dilate: int = 1) -> np.ndarray:
+    """Boolean mask of the scan points that fall in (or next to) a cell holding design points.
+
+    Parameters
+    ----------
+    scan : (n, 3) scan points in the design frame, metres
+    design : (m, 3) as-designed points, metres
+    cell : leaf size, metres (the paper used 0.2 m and 3.0 m)
+    dilate : also accept cells up to this many cells away from an occupied one
+    """
+    if cell <= 0:
+        raise InvalidParameter(f"extraction cell size must be > 0 m, got {cell}")
+    origin = np.floor(design.min(axis=0) / cell) * cell - 4 * cell
+    occ = np.unique(_keys(design, cell, origin))
+    if dilate > 0:
+        r = np.arange(-dilate, dilate + 1)
+        off = np.stack(np.meshgrid(r, r, r, indexing="ij"), axis=-1).reshape(-1, 3)
+        kd = np.floor((design - origin) / cell).astype(np.int64)
+        kd = np.unique(kd, axis=0)
+        allk = (kd[:, None, :] + off[None]).reshape(-1, 3) + (1 << 20)
+        allk = np.clip(allk, 0, (1 << 21) - 1)
+        occ = np.unique((allk[:, 0] << 42) | (allk[:, 1] << 21) | allk[:, 2])
+    ks = _keys(scan, cell, origin)
+    pos = np.clip(np.searchsorted(occ, ks), 0, len(occ) - 1)
+    return occ[pos] == ks

@@ -1,0 +1,255 @@
+"""Per-member answers: which member, how far, which way.
+
+Seed 003 stops at a coloured cloud; site QA needs per-member numbers.  For every
+design element we collect the scan points assigned to it (nearest design
+surface within ``max_dist``), its coverage (share of its design samples with a
+scan point nearby), the statistics of the M3C2 distances of those points, and a
+rigid fit of the points onto the member's own design surfaces (point-to-plane
+Gauss-Newton, 6 degrees of freedom about the member centroid, Tukey weights,
+shrinking correspondence distances).  The fit is reported in the design frame
+as the displacement of the member's centroid and a rotation vector; directions
+that the visible surfaces do not constrain (a prismatic beam seen without its
+ends cannot show an axial shift) are damped towards zero and reported as weak.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+STATUS_OK = "within tolerance"
+STATUS_OUT = "out of tolerance"
+STATUS_MISSING = "not scanned"
+
+
+@dataclass(frozen=True)
+class MemberFit:
+    """Rigid as-built pose of one member relative to its design.
+
+    Attributes
+    ----------
+    displacement : (3,) metres, design-frame displacement of the centroid (as-built - design)
+    rotation : (3,) radians, rotation vector of the as-built pose about the centroid
+    max_displacement : metres, largest displacement of any design vertex of the member
+    rms : metres, point-to-plane RMS of the fitted points
+    n_used : points in the final fit
+    weak : (3,) unit vector of the least constrained translation direction, or zeros
+    """
+
+    displacement: np.ndarray
+    rotation: np.ndarray
+    max_displacement: float
+    rms: float
+    n_used: int
+    weak: np.ndarray
+
+
+@dataclass(frozen=True)
+class MemberDeviation:
+    """Everything reported for one design element (distances in metres)."""
+
+    index: int
+    guid: str
+    ifc_class: str
+    name: str
+    n_points: int
+    coverage: float
+    mean: float
+    std: float
+    p95: float
+    max: float
+    displacement: np.ndarray
+    rotation: np.ndarray
+    max_displacement: float
+    fit_rms: float
+    weak: np.ndarray
+    status: str
+
+    def as_dict(self) -> dict:
+        f = lambda x: None if not np.isfinite(x) else round(float(x), 6)  # noqa: E731
+        return {
+            "index": self.index, "guid": self.guid, "ifc_class": self.ifc_class, "name": self.name,
+            "n_points": self.n_points, "coverage": round(self.coverage, 4),
+            "mean": f(self.mean), "std": f(self.std), "p95_abs": f(self.p95), "max_abs": f(self.max),
+            "dx": f(self.displacement[0]), "dy": f(self.displacement[1]), "dz": f(self.displacement[2]),
+            "displacement": f(np.linalg.norm(self.displacement)),
+            "rx_deg": f(np.degrees(self.rotation[0])), "ry_deg": f(np.degrees(self.rotation[1])),
+            "rz_deg": f(np.degrees(self.rotation[2])),
+            "max_displacement": f(self.max_displacement), "fit_rms": f(self.fit_rms),
+            "weak_direction": [round(float(v), 4) for v in self.weak],
+            "status": self.status,
+        }
+
+
+def _rotvec(R: np.ndarray) -> np.ndarray:
+    from scipy.spatial.transform import Rotation
+
+    return Rotation.from_matrix(R).as_rotvec()
+
+
+def _small_rot(w: np.ndarray) -> np.ndarray:
+    from scipy.spatial.transform import Rotation
+
+    return Rotation.from_rotvec(w).as_matrix()
+
+
+def assign(scan: np.ndarray, design_tree, design_element: np.ndarray, max_dist: float = 0.08) -> np.ndarray:
+    """Element index of each scan point (nearest design sample within ``max_dist``), -1 otherwise."""
+    d, i = design_tree.query(scan, distance_upper_bound=max_dist)
+    ok = np.isfinite(d)
+    el = np.full(len(scan), -1, np.int64)
+    el[ok] = design_element[i[ok]]
+    return el
+
+
+def _robust_cost(y: np.ndarray, tree, design_pts, design_nrm, gate: float = 0.03, c: float = 0.005) -> float:
+    d, i = tree.query(y, distance_upper_bound=gate)
+    ok = np.isfinite(d)
+    r = np.full(len(y), c)
+    r[ok] = np.minimum(np.abs(np.einsum("ij,ij->i", y[ok] - design_pts[i[ok]], design_nrm[i[ok]])), c)
+    return float(np.sum(r * r))
+
+
+def _initial_translation(x, centroid, tree, design_pts, design_nrm, reach: float = 0.05,
+                         step: float = 0.005, sample: int = 400) -> np.ndarray:
+    """Start of the member fit: coordinate search of the translation along the member's normal axes.
+
+    A member moved by more than half a plate thickness puts scan points of one
+    face of a flange closer to the flange's other face, where plain ICP gets stuck
+    (the two faces are parallel and ~10 mm apart).  The robust point-to-plane cost
+    of the true offset is much lower, so a 1D search along each principal normal
+    direction (two sweeps) finds the right basin before the 6-DOF fit.
+    """
+    rng = np.random.default_rng(0)
+    xs = x if len(x) <= sample else x[rng.choice(len(x), sample, replace=False)]
+    w, V = np.linalg.eigh(design_nrm.T @ design_nrm)
+    # only directions the visible faces constrain (not along a beam without its ends)
+    axes = [V[:, a] for a in range(3) if w[a] >= 0.05 * w[-1]]
+    offs = np.arange(-reach, reach + 1e-9, step)
+    t = np.zeros(3)
+    for _ in range(2):
+        for ax in axes:
+            cand = [t + o * ax for o in offs]
+            costs = np.array([_robust_cost(xs + ct + centroid, tree, design_pts, design_nrm) for ct in cand])
+            # near-ties (a single visible face of a plate matches either of its two design
+            # faces) go to the smallest offset: only a clearly better cost moves the start
+            ok = np.flatnonzero(costs <= 1.1 * costs.min())
+            t = cand[ok[np.argmin(np.abs(offs[ok]))]]
+    return t
+
+
+def fit_member(points: np.ndarray, design_pts: np.ndarray, design_nrm: np.ndarray,
+               vertices: np.ndarray, centroid: np.ndarray,
+               distances=(0.08, 0.05, 0.03, 0.02, 0.012), iterations: int = 10,
+               ridge: float = 1e-3) -> MemberFit:
+    """Rigid point-to-plane fit of a member's scan points onto its design surfaces.
+
+    Parameters
+    ----------
+    points : (n, 3) scan points of the member, design frame
+    design_pts, design_nrm : (m, 3) the member's design samples and outward normals
+    vertices : (v, 3) the member's design mesh vertices (for the largest displacement)
+    centroid : (3,) the member's design centroid (rotation centre)
+    """
+    from scipy.spatial import cKDTree
+
+    tree = cKDTree(design_pts)
+    x = points - centroid
+    R = np.eye(3)
+    t = _initial_translation(x, centroid, tree, design_pts, design_nrm)
+    used, rms, Htt = 0, float("nan"), np.zeros((3, 3))
+    for dmax in distances:
+        for _ in range(iterations):
+            y = x @ R.T + t
+            d, i = tree.query(y + centroid, distance_upper_bound=dmax)
+            ok = np.isfinite(d)
+            if ok.sum() < 6:
+                break
+            yo, nn = y[ok], design_nrm[i[ok]]
+            r = np.einsum("ij,ij->i", design_pts[i[ok]] - centroid - yo, nn)
+            c = dmax / 2  # Tukey biweight
+            w = np.where(np.abs(r) < c, (1 - (r / c) ** 2) ** 2, 0.0)
+            J = np.concatenate([np.cross(yo, nn), nn], axis=1)
+            H = (J * w[:, None]).T @ J
+            g = (J * w[:, None]).T @ r
+            lam = ridge * max(np.linalg.eigvalsh(H)[-1], 1e-12)
+            delta = np.linalg.solve(H + lam * np.eye(6), g)
+            dR = _small_rot(delta[:3])
+            R, t = dR @ R, dR @ t + delta[3:]
+            used, rms, Htt = int((w > 0).sum()), float(np.sqrt(np.sum(w * r * r) / max(w.sum(), 1e-12))), H[3:, 3:]
+            if np.abs(delta).max() < 1e-6:
+                break
+    # the fit maps scan -> design: y = R x + t.  As-built pose of the design member:
+    # p_built = R^T (p_design - c - t) + c
+    Rb = R.T
+    disp = -Rb @ t
+    vb = (vertices - centroid - t) @ Rb + centroid
+    maxd = float(np.linalg.norm(vb - vertices, axis=1).max()) if len(vertices) else float(np.linalg.norm(disp))
+    ev, evec = np.linalg.eigh(Htt) if np.any(Htt) else (np.zeros(3), np.eye(3))
+    weak = evec[:, 0] if ev[-1] > 0 and ev[0] < 0.05 * ev[-1] else np.zeros(3)
+    if np.any(weak):
+        # a shift along a direction the visible faces barely constrain is not measured:
+        # report zero there (and the direction), rather than noise
+        corr = -(disp @ weak) * weak
+        disp = disp + corr
+        vb = vb + corr
+        maxd = float(np.linalg.norm(vb - vertices, axis=1).max()) if len(vertices) else float(np.linalg.norm(disp))
+    return MemberFit(disp, _rotvec(Rb), maxd, rms, used, weak)
+
+
+def member_deviations(scan: np.ndarray, element: np.ndarray, distance: np.ndarray, sample, design,
+                      tolerance: float = 0.01, min_points: int = 30, min_coverage: float = 0.3,
+                      coverage_radius: float = 0.05, max_fit_points: int = 4000,
+                      seed: int = 0) -> list[MemberDeviation]:
+    """Statistics, rigid fit and status of every design element.
+
+    Parameters
+    ----------
+    scan : (n, 3) extracted scan points, design frame
+    element : (n,) element of each point (-1 = none), see :func:`assign`
+    distance : (n,) signed M3C2 distance of each point (NaN where undefined), metres
+    sample : DesignSample; design : Design (for the mesh vertices and centroids)
+    tolerance : metres; a member is out of tolerance when the 95th percentile of its |M3C2|
+        distances exceeds it, or when its fitted displacement of any vertex exceeds it and
+        that percentile exceeds half of it
+    """
+    from scipy.spatial import cKDTree
+
+    rng = np.random.default_rng(seed)
+    out = []
+    order = np.argsort(element, kind="stable")
+    el_sorted = element[order]
+    starts = np.searchsorted(el_sorted, np.arange(len(design.elements) + 1))
+    s_order = np.argsort(sample.element, kind="stable")
+    s_starts = np.searchsorted(sample.element[s_order], np.arange(len(design.elements) + 1))
+    for e, el in enumerate(design.elements):
+        idx = order[starts[e]:starts[e + 1]]
+        sidx = s_order[s_starts[e]:s_starts[e + 1]]
+        n = len(idx)
+        nan3 = np.full(3, np.nan)
+        if n:
+            covered = np.isfinite(cKDTree(scan[idx]).query(sample.xyz[sidx], distance_upper_bound=coverage_radius)[0])
+            coverage = float(covered.mean()) if len(sidx) else 0.0
+        else:
+            coverage = 0.0
+        d = distance[idx]
+        d = d[np.isfinite(d)]
+        stats = (float(d.mean()), float(d.std()), float(np.percentile(np.abs(d), 95)), float(np.abs(d).max())) \
+            if len(d) else (np.nan,) * 4
+        if n < min_points or coverage < min_coverage:
+            out.append(MemberDeviation(e, el.guid, el.ifc_class, el.name, n, coverage, *stats, nan3, nan3,
+                                       np.nan, np.nan, np.zeros(3), STATUS_MISSING))
+            continue
+        pick = idx if n <= max_fit_points else rng.choice(idx, max_fit_points, replace=False)
+        fit = fit_member(scan[pick], sample.xyz[sidx], sample.normals[sidx].astype(np.float64),
+                         el.vertices, el.centroid())
+        # out of tolerance: the M3C2 distances say so (bent members), or the rigid fit moves a
+        # vertex beyond the tolerance and the distances confirm at least half of it (a fit
+        # on a few dozen points can tilt by noise alone)
+        p95 = stats[2] if np.isfinite(stats[2]) else 0.0
+        bad = p95 > tolerance or (fit.max_displacement > tolerance and p95 > tolerance / 2)
+        out.append(MemberDeviation(e, el.guid, el.ifc_class, el.name, n, coverage, *stats, fit.displacement,
+                                   fit.rotation, fit.max_displacement, fit.rms, fit.weak,
+                                   STATUS_OUT if bad else STATUS_OK))
+    return out
