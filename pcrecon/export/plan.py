@@ -153,9 +153,12 @@ def _summary(model: BuildingModel) -> str:
         f"doors       {kinds.count('door')}",
         f"windows     {kinds.count('window')}",
     ]
+    bottoms = {f.id: float(np.asarray(f.corners)[:, 2].min()) for f in model.wall_faces}
     for n, op in enumerate(model.openings):
+        # sill above the bottom of its wall face (the floor there), as in report.json
+        sill = op.sill - bottoms.get(op.wall_id, 0.0)
         lines.append(f"  {op.kind[0].upper()}{n} wall {op.wall_id}: {op.width:.3f} x {op.height:.3f} m"
-                     + (f", sill {op.sill:.3f}" if op.kind == "window" else ""))
+                     + (f", sill {sill:.3f}" if op.kind == "window" else ""))
         if n >= 14:
             lines.append(f"  ... {len(model.openings) - n - 1} more")
             break
