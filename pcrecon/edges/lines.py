@@ -464,10 +464,11 @@ def validate_segments(
 ) -> list[Segment]:
     """Drop segments that lie inside one flat surface.
 
-    A real edge is either a crease (faces of two orientations meet there) or a
-    boundary (one face ends there, so its points lie on one side only).  Lines of
-    spurious edge points inside a flat surface (mixed pixels along grazing scan
-    lines, noise) have one face orientation on *both* sides.
+    A real edge is either a crease (faces of two orientations meet there), a
+    step (parallel faces at different depths, e.g. a wall and a recessed door
+    leaf) or a boundary (one face ends there, so its points lie on one side
+    only).  Lines of spurious edge points inside a flat surface (mixed pixels
+    along grazing scan lines, noise) have one and the same plane on *both* sides.
 
     Parameters
     ----------
@@ -522,9 +523,13 @@ def validate_segments(
         if nrm < 1e-6:  # the line runs along the normal: not an edge of this face
             continue
         u = perp[inside] @ (side / nrm)
-        left, right = (u < -0.5 * voxel).sum(), (u > 0.5 * voxel).sum()
+        lm, rm = u < -0.5 * voxel, u > 0.5 * voxel
+        left, right = int(lm.sum()), int(rm.sum())
         if min(left, right) >= two_sided * (left + right):
-            continue  # one flat face on both sides: not an edge
+            # both sides face the same way: flat only if they are one plane, not a step
+            h = perp[inside] @ n1
+            if abs(float(np.median(h[lm]) - np.median(h[rm]))) <= 1.5 * voxel:
+                continue  # one flat face on both sides: not an edge
         out.append(s)
     return out
 
