@@ -22,6 +22,7 @@ import numpy as np
 import pytest
 
 from pcrecon.errors import IfcError, InvalidParameter
+from pcrecon.export.ifc_layout import polygon_area
 from pcrecon.model import BuildingModel, Level, Mesh, Opening, WallFace
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -947,3 +948,62 @@ def test_random_rooms_walls_neither_overlap_nor_leave_corner_gaps_nor_enter_the_
             rq = gt.to_room(q[None])[0]
             assert any(np.all(rq >= lo - 1e-9) and np.all(rq <= hi + 1e-9) for lo, hi in boxes), (seed, w.face_id)
     assert probes >= 4
+
+
+def _inside_mesh(points, verts, faces):
+    """Ray-parity point-in-closed-mesh test (one skew ray per point)."""
+    d = np.array([0.5773, 0.5774, 0.5775])
+    d /= np.linalg.norm(d)
+    t = np.asarray(verts, float)[np.asarray(faces)]
+    v0, e1, e2 = t[:, 0], t[:, 1] - t[:, 0], t[:, 2] - t[:, 0]
+    out = []
+    for p in np.atleast_2d(points):
+        h = np.cross(d, e2)
+        a = np.einsum("ij,ij->i", e1, h)
+        ok = np.abs(a) > 1e-12
+        f = np.where(ok, 1.0 / np.where(ok, a, 1.0), 0.0)
+        s = p - v0
+        u = f * np.einsum("ij,ij->i", s, h)
+        q = np.cross(s, e1)
+        v = f * (q @ d)
+        dist = f * np.einsum("ij,ij->i", e2, q)
+        hit = ok & (u >= 0) & (v >= 0) & (u + v <= 1) & (dist > 0)
+        out.append(bool(hit.sum() % 2))
+    return np.array(out)
+
+
+@pytest.mark.parametrize("scene", ["rect", "l", "two_level", "stair_geo", "synth_office", "synth_stairway"])
+def test_space_boundaries_tile_the_interior_surface_with_normals_pointing_out(opened, models, scene):
+    import ifcopenshell.util.placement as up
+
+    for schema in SCHEMAS:
+        ifc, model = opened[scene, schema], models[scene]
+        (space,) = ifc.by_type("IfcSpace")
+        rels = ifc.by_type("IfcRelSpaceBoundary")
+        assert all(r.RelatingSpace == space and r.PhysicalOrVirtualBoundary == "PHYSICAL" for r in rels)
+        related = [r.RelatedBuildingElement for r in rels]
+        assert all(related.count(w) == 1 for w in _walls(ifc))
+        assert all(related.count(e) >= 1 for e in ifc.by_type("IfcDoor") + ifc.by_type("IfcWindow"))
+        assert {e.is_a() for e in related} <= {"IfcWall", "IfcWallStandardCase", "IfcDoor", "IfcWindow", "IfcSlab",
+                                              "IfcStairFlight", "IfcCovering"}
+        m_space = _matrix(space)
+        total = 0.0
+        for r in rels:
+            surf = r.ConnectionGeometry.SurfaceOnRelatingElement
+            m = m_space @ np.asarray(up.get_axis2placement(surf.BasisSurface.Position), float)
+            outer = np.array([p.Coordinates for p in surf.OuterBoundary.Points][:-1], float)
+            area = abs(polygon_area(np.c_[outer, np.zeros(len(outer))]))
+            if r.Description != "opening":
+                area -= sum(abs(polygon_area(np.c_[np.array([p.Coordinates for p in h.Points][:-1]), np.zeros(4)]))
+                            for h in surf.InnerBoundaries)
+            total += area
+            c = (m @ np.r_[outer.mean(0), 0.0, 1.0])[:3]
+            n = m[:3, 2]
+            # back to the model's local frame through the map conversion (geometry may be shifted)
+            probe = _to_map(ifc, np.array([c - 0.005 * n, c + 0.005 * n])) - np.asarray(model.offset)
+            inside = _inside_mesh(probe, model.solid.vertices, model.solid.faces)
+            assert inside.tolist() == [True, False], (scene, schema, r.Description, r.RelatedBuildingElement.Name)
+        # together they are the whole interior surface, openings included
+        t = np.asarray(model.solid.vertices)[np.asarray(model.solid.faces)]
+        surface = 0.5 * np.linalg.norm(np.cross(t[:, 1] - t[:, 0], t[:, 2] - t[:, 0]), axis=1).sum()
+        assert total == pytest.approx(surface, rel=1e-6)

@@ -203,6 +203,8 @@ class _Writer:
         self.f = ifcopenshell.file(schema=schema)
         self.v2x3 = schema == "IFC2X3"
         self._dirs: dict = {}
+        self.level_entity: dict = {}  # level index -> slab, flight or covering holding it
+        self.fillers: dict = {}  # opening index -> IfcDoor / IfcWindow
         # geometry near the origin: shift far-away local coordinates by whole metres
         pts = [np.asarray(model.solid.vertices, float).reshape(-1, 3)]
         pts += [np.asarray(w.corners, float) for w in model.wall_faces]
@@ -545,6 +547,7 @@ class _Writer:
                     el.PartitioningType = "NOTDEFINED"
             el.Description = f"in wall face {plan.wall}"
             api.feature.add_filling(f, opening=op, element=el)
+            self.fillers[plan.index] = el
             k = self.layout.storey_of(float(np.asarray(o.corners, float)[:, 2].min()))
             api.spatial.assign_container(f, products=[el], relating_structure=self.storeys[k])
             self.place(el, op.ObjectPlacement)
@@ -615,11 +618,13 @@ class _Writer:
             if sp.role == "tread":
                 fe, fp, k = flights[sp.flight]
                 slab_items.setdefault(sp.flight, []).extend(self._level_items(lv, sp.bottom, sp.top, k))
+                self.level_entity[sp.level_index] = fe
                 continue
             k = stairs[sp.stair][1] if sp.role == "landing" else lay.storey_of(sp.top)
             name = "Landing" if sp.role == "landing" else "Floor"
             sl = api.root.create_entity(f, ifc_class="IfcSlab", name=f"{name} {sp.top - self.shift[2]:+.3f}")
             sl.PredefinedType = "LANDING" if sp.role == "landing" else "FLOOR"
+            self.level_entity[sp.level_index] = sl
             if sp.role == "landing":
                 parts[sp.stair].append(sl)
             else:
@@ -657,6 +662,7 @@ class _Writer:
             k = lay.storey_of(cp.bottom)
             c = api.root.create_entity(f, ifc_class="IfcCovering", name=f"Ceiling {cp.bottom - self.shift[2]:+.3f}")
             c.PredefinedType = "CEILING"
+            self.level_entity[cp.level_index] = c
             api.spatial.assign_container(f, products=[c], relating_structure=self.storeys[k])
             self.place(c, self.storeys[k].ObjectPlacement)
             items = self._level_items(lv, cp.bottom, cp.top, k)
@@ -670,6 +676,76 @@ class _Writer:
             attr = "RelatedSpace" if self.v2x3 else "RelatingSpace"
             f.create_entity("IfcRelCoversSpaces", GlobalId=self._tmp_guid(), OwnerHistory=self.history,
                             RelatedCoverings=cov, **{attr: self.space_entity})
+
+    def space_boundaries(self):
+        """First-level space boundaries (IfcRelSpaceBoundary, PHYSICAL): every face of the interior
+        solid related to the element behind it, openings as inner boundaries filled by their door or
+        window.  Surfaces are IfcCurveBoundedPlane in the space's coordinates, normals pointing away
+        from the space."""
+        from pcrecon.export.ifc_layout import _face_frame
+
+        f, m, lay = self.f, self.model, self.layout
+        sp = self.space_entity
+        step_level, soffit_level, ceiling_slab = lay.step_level or {}, lay.soffit_level or {}, lay.ceiling_slab or {}
+
+        def boundary(element, origin, z, x, outer, inners=(), what=""):
+            plane = f.createIfcPlane(self.axis3(origin, z, x))
+            surf = f.createIfcCurveBoundedPlane(plane, self.polyline(outer), [self.polyline(h) for h in inners])
+            f.create_entity("IfcRelSpaceBoundary", GlobalId=self._tmp_guid(), OwnerHistory=self.history,
+                            Name="1stLevel", Description=what, RelatingSpace=sp, RelatedBuildingElement=element,
+                            ConnectionGeometry=f.createIfcConnectionSurfaceGeometry(surf, None),
+                            PhysicalOrVirtualBoundary="PHYSICAL", InternalOrExternalBoundary="NOTDEFINED")
+
+        for face in m.wall_faces:
+            start, xdir, ydir, length, zb, zt = _face_frame(face, 1e-3)
+            if face.id in self.wall_entities:
+                element, what = self.wall_entities[face.id], "wall face"
+            elif face.id in step_level:
+                element, what = self.level_entity.get(step_level[face.id]), "step face"
+            else:
+                element, what = self.level_entity.get(soffit_level.get(face.id)), "soffit face"
+            if element is None:
+                continue
+            h = zt - zb
+            # plane frame: z = ydir (away from the room), x = xdir, so local y points down
+            holes, fills = [], []
+            a0 = self.wall_plans[face.id].start_adjust if face.id in self.wall_plans else 0.0
+            for plan in lay.openings:
+                for cut in plan.cuts:
+                    if cut[0] != face.id:
+                        continue
+                    u0, u1 = max(cut[1] - a0, 0.0), min(cut[2] - a0, length)
+                    v0, v1 = max(cut[3], 0.0), min(cut[4], h)
+                    if u1 - u0 > 1e-6 and v1 - v0 > 1e-6:
+                        rect = [(u0, -v0), (u0, -v1), (u1, -v1), (u1, -v0)]
+                        holes.append(rect)
+                        fills.append((self.fillers.get(plan.index), rect[::-1]))
+            origin = self.storey_rel(start, 0)
+            boundary(element, origin, ydir, xdir, [(0.0, 0.0), (length, 0.0), (length, -h), (0.0, -h)], holes,
+                     what)
+            for filler, rect in fills:
+                if filler is not None:
+                    boundary(filler, origin, ydir, xdir, rect, (), "opening")
+        for idx, lv in enumerate(m.levels):
+            element = self.level_entity.get(idx)
+            if element is None and lv.kind == "ceiling":
+                element = self.level_entity.get(ceiling_slab.get(idx))
+            if element is None:
+                continue
+            down = lv.kind == "floor"
+            origin = self.storey_rel(np.array([self.shift[0], self.shift[1], lv.elevation]), 0)
+            outers, holes = [], []
+            for p in lv.polygons:
+                p = np.asarray(p, float)
+                if len(p) >= 3:
+                    (outers if polygon_area(p) > 0 else holes).append(p)
+            for p in outers:
+                inner = [hh for hh in holes if _inside(np.asarray(hh)[0, :2], p[:, :2])]
+                # floor: plane normal down, local y = -Y; ceiling: normal up, local y = +Y
+                sign = -1.0 if down else 1.0
+                to2 = lambda q: [(float(a), sign * float(b)) for a, b in self.local(q)[:, :2]]
+                boundary(element, origin, (0.0, 0.0, -1.0 if down else 1.0), (1.0, 0.0, 0.0), to2(p),
+                         [to2(hh) for hh in inner], "floor" if down else "ceiling")
 
     def finish(self, digest: str):
         """One shared owner history, deterministic GlobalIds (uuid5 of digest + rank)."""
@@ -770,5 +846,6 @@ def build_ifc(
     w.openings()
     w.slabs_and_stairs()
     w.coverings()
+    w.space_boundaries()
     w.finish(model_digest(model, extra))
     return w.f

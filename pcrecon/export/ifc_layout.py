@@ -165,6 +165,9 @@ class Layout:
     n_stairs: int
     storeys: tuple
     openings: tuple = ()
+    step_level: dict = None  # step face id -> floor level whose slab/flight holds it
+    soffit_level: dict = None  # soffit face id -> ceiling level whose covering holds it
+    ceiling_slab: dict = None  # ceiling level without covering -> floor level whose slab is its underside
 
     def storey_of(self, z: float, tol: float = 1e-3) -> int:
         """Index of the storey an element starting at height ``z`` belongs to."""
@@ -306,6 +309,9 @@ def plan_layout(
     riser_edges: list[tuple[int, int, float]] = []  # (lower level, upper level, rise)
     soffit_top: dict[int, float] = {}
     consumed_ceilings: set[int] = set()
+    step_level: dict[int, int] = {}
+    soffit_level: dict[int, int] = {}
+    ceiling_slab: dict[int, int] = {}
     seen_ids = set()
     for face in model.wall_faces:
         if face.id in seen_ids:
@@ -327,12 +333,20 @@ def plan_layout(
                         riser_edges.append((lo, up, zt - zb))
             else:  # slab edge above a ceiling: the slab reaches down to that ceiling
                 bottom = zb
-                consumed_ceilings.update(levels_with_edge(ceilings, zb, edge_xy))
+                for c in levels_with_edge(ceilings, zb, edge_xy):
+                    consumed_ceilings.add(c)
+                    if uppers:
+                        ceiling_slab.setdefault(c, uppers[0])
+            if uppers:
+                step_level[face.id] = uppers[0]
             for up in uppers:
                 step_bottom[up] = min(step_bottom.get(up, np.inf), bottom)
         elif at(zb, c_el) and at(zt, c_el) and not at(zb, f_el):
             soffits.append(face.id)
-            for lo in levels_with_edge(ceilings, zb, edge_xy):
+            lows = levels_with_edge(ceilings, zb, edge_xy)
+            if lows:
+                soffit_level[face.id] = lows[0]
+            for lo in lows:
                 soffit_top[lo] = max(soffit_top.get(lo, -np.inf), zt + ceiling_thickness)
         else:
             wall_ids.append(face.id)
@@ -495,7 +509,7 @@ def plan_layout(
             storey_els.append(e)
     storeys = tuple(StoreyPlan(f"Level {k}", float(e)) for k, e in enumerate(storey_els))
     return Layout(tuple(walls), tuple(joins), tuple(steps), tuple(soffits), tuple(slabs), tuple(coverings),
-                  tuple(flights), len(roots), storeys, openings)
+                  tuple(flights), len(roots), storeys, openings, step_level, soffit_level, ceiling_slab)
 
 
 def _plan_openings(model, frames, walls, plane_tol: float = 0.01) -> tuple:
