@@ -819,6 +819,18 @@ def test_bad_parameters_and_inconsistent_models_raise_clear_errors_and_leave_no_
                                                         np.asarray(models["rect"].openings[1].corners) + [0, 0, 5.0]),))
     with pytest.raises(IfcError, match="not a rectangle inside"):
         write_ifc(good, outside)
+    face = models["rect"].wall_faces[0]
+    nan_face = WallFace(face.id, np.where(np.eye(4, 3, dtype=bool), np.nan, face.corners), face.normal)
+    with pytest.raises(IfcError, match="finite"):
+        write_ifc(good, replace(models["rect"], wall_faces=(nan_face,) + models["rect"].wall_faces[1:]))
+    flat = WallFace(face.id, face.corners, np.array([0.0, 0.0, 1.0]))
+    with pytest.raises(IfcError, match="not horizontal"):
+        write_ifc(good, replace(models["rect"], wall_faces=(flat,) + models["rect"].wall_faces[1:]))
+    twice = models["rect"].wall_faces + (models["rect"].wall_faces[0],)
+    with pytest.raises(IfcError, match="twice"):
+        write_ifc(good, replace(models["rect"], wall_faces=twice))
+    with pytest.raises(IfcError, match="offset"):
+        write_ifc(good, replace(models["rect"], offset=np.array([np.nan, 0.0, 0.0])))
     assert good.read_bytes() == before
     assert sorted(p.name for p in tmp_path.iterdir()) == ["model.ifc"]
 

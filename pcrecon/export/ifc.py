@@ -7,6 +7,9 @@ solid becomes the IfcSpace body, every floor-to-ceiling wall face gets an IfcWal
 opening becomes an IfcOpeningElement that voids its wall and is filled by an IfcDoor
 or IfcWindow.  The only decisions the exporter takes itself (wall thickness, corner
 joins, which faces are steps of a stair) are made in :mod:`pcrecon.export.ifc_layout`.
+The IfcSpace is bounded by first-level IfcRelSpaceBoundary surfaces: every face of the
+interior solid, related to the wall, slab, stair flight or covering behind it, with the
+openings as inner boundaries filled by their door or window.
 
 Conventions (checked against Bonsai's ``project0-openings.ifc`` and ArchiCAD's
 ``AC20-FZK-Haus.ifc``):
