@@ -539,31 +539,57 @@ def _merge_into_cylinders(fits, P, N, tol, prm):
     return [f for i, f in enumerate(fits) if i not in replaced] + new
 
 
-def _absorb(fits, P, prim, tree, tol, prm):
-    """Grow vertical primitives over unassigned points within ``tol`` of their surface.
+def _absorb(fits, P, prim, tree, tol, prm, rounds: int = 3, k: int = 8):
+    """Grow primitives over unassigned points that lie on their surface.
 
     Edge points (wall/ground, wall/roof junctions) have blurred normals and high
-    curvature, so region growing leaves them out; a point joins a vertical primitive
-    when it lies on its surface and within ``max_link`` of its points.  Only vertical
-    primitives can become facades, so only they grow (keeps the cost low).
+    curvature, so region growing leaves them out.  Each unassigned point looks at its
+    ``k`` nearest assigned neighbours (within ``max_link``), nearest first, and joins the
+    first neighbour's primitive whose surface it lies on (within ``tol``).  A few rounds
+    let the growth propagate along an edge.
     """
     from scipy.spatial import cKDTree
 
-    for pid, (kind, fit, members) in enumerate(fits):
+    for _ in range(rounds):
+        free = np.flatnonzero(prim < 0)
+        done = np.flatnonzero(prim >= 0)
+        if len(free) == 0 or len(done) == 0:
+            return
+        kk = min(k, len(done))
+        dd, jj = cKDTree(P[done]).query(P[free], k=kk, distance_upper_bound=prm.max_link)
+        dd, jj = dd.reshape(len(free), kk), jj.reshape(len(free), kk)
+        new = np.full(len(free), -1, np.int64)
+        for c in range(kk):
+            open_ = np.flatnonzero((new < 0) & np.isfinite(dd[:, c]))
+            if len(open_) == 0:
+                break
+            cand = prim[done[jj[open_, c]]]
+            for pid in np.unique(cand):
+                kind, fit, _ = fits[pid]
+                sel = open_[cand == pid]
+                sel = sel[_surface_distance(kind, fit, P[free[sel]]) <= tol]
+                new[sel] = pid
+        hit = new >= 0
+        if not hit.any():
+            break
+        prim[free[hit]] = new[hit]
+    # Then vertical primitives reach out to points within max_link of any of their points
+    # (sparse walls: the nearest assigned neighbours are often ground or roof points).
+    for pid, (kind, fit, _) in enumerate(fits):
         if not _is_vertical(kind, fit, prm.vertical_eps):
             continue
         free = np.flatnonzero(prim < 0)
+        members = np.flatnonzero(prim == pid)
         if len(free) == 0:
             return
+        if len(members) == 0:
+            continue
         Q = P[members]
-        lo = Q.min(axis=0) - prm.max_link
-        hi = Q.max(axis=0) + prm.max_link
+        lo, hi = Q.min(axis=0) - prm.max_link, Q.max(axis=0) + prm.max_link
         Pf = P[free]
         cand = free[np.all((Pf >= lo) & (Pf <= hi), axis=1)]
+        cand = cand[_surface_distance(kind, fit, P[cand]) <= tol] if len(cand) else cand
         if len(cand) == 0:
             continue
-        cand = cand[_surface_distance(kind, fit, P[cand]) <= tol]
-        if len(cand) == 0:
-            continue
-        dd, _ = cKDTree(Q).query(P[cand], k=1, distance_upper_bound=prm.max_link)
-        prim[cand[np.isfinite(dd)]] = pid
+        d1, _ = cKDTree(Q).query(P[cand], k=1, distance_upper_bound=prm.max_link)
+        prim[cand[np.isfinite(d1)]] = pid

@@ -264,7 +264,7 @@ def _lod1(xyz, roi, regions, fs, facades, surfaces, fpoints) -> list[Lod1Solid]:
             return []
         allp = np.vstack([fpoints[f.id][:, :2] for f in facades])
         hull = MultiPoint(allp[:: max(1, len(allp) // 5000)]).convex_hull
-        if hull.geom_type != "Polygon" or hull.area < 4.0:
+        if hull.geom_type != "Polygon" or _short_side(hull) < 3.0:
             return []  # a single facade seen from the street has no footprint
         polys, names = [hull], ["building"]
     gz, tz = {}, {}
@@ -291,6 +291,13 @@ def _lod1(xyz, roi, regions, fs, facades, surfaces, fpoints) -> list[Lod1Solid]:
         elif fz:
             tz[bi] = float(max(fz))
     return lod1_solids(polys, names, surfaces, fpoints, gz, tz)
+
+
+def _short_side(poly) -> float:
+    """Shorter side (m) of the minimum rotated rectangle of a polygon."""
+    r = np.asarray(poly.minimum_rotated_rectangle.exterior.coords)
+    e = np.linalg.norm(np.diff(r[:3], axis=0), axis=1)
+    return float(e.min())
 
 
 def _near(poly, pts, d: float = 3.0) -> bool:
