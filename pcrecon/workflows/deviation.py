@@ -201,3 +201,18 @@ def analyse(design, scan, *, tolerance: float = 0.01, classes=None, spacing: flo
     timings["members"] = time.perf_counter() - t
     report(progress, "done", 1.0)
     return DeviationResult(r, d, s, q, el, res.distance, res.lod, members, tolerance, timings, n_scan)
+
+
+def deviation(design: str | os.PathLike, scan, outdir: str | os.PathLike, *, tolerance: float = 0.01,
+              classes=None, progress: Progress | None = None, **kwargs):
+    """:func:`analyse` then write every output into ``outdir`` (atomically).
+
+    Returns
+    -------
+    (DeviationResult, dict of written files)
+    """
+    from pcrecon.deviation.report import write_all
+
+    res = analyse(design, scan, tolerance=tolerance, classes=classes, progress=progress, **kwargs)
+    files = write_all(res, outdir, design_path=str(design) if not hasattr(design, "elements") else None)
+    return res, files
