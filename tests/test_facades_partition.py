@@ -142,3 +142,11 @@ def test_shapefile_without_pyshp_says_what_to_install(tmp_path):
     (tmp_path / "a.shp").write_bytes(b"\x00" * 100)
     with pytest.raises(MissingDependency, match="pyshp"):
         read_footprints(tmp_path / "a.shp")
+
+
+def test_an_area_boundary_leaves_outside_points_unassigned():
+    fs = make_footprints([box(0, 0, 10, 10), box(20, 0, 30, 10)])
+    R = compute_regions(fs, domain=box(-5, -5, 35, 15))
+    roi = assign_points(np.array([[5.0, 5], [25, 5], [50, 50], [-10, 0]]), R)
+    assert roi[0] >= 0 and roi[1] >= 0 and roi[0] != roi[1]
+    assert roi[2] == -1 and roi[3] == -1

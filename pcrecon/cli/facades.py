@@ -14,6 +14,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--boundary", metavar="FILE", help="area boundary polygon (same formats)")
     p.add_argument("-o", "--output", metavar="OUTDIR", default="facades_out",
                    help="output directory (default: %(default)s)")
+    p.add_argument("--crs", metavar="CRS",
+                   help="coordinate reference system of cloud and footprints when the cloud file "
+                        "does not say (e.g. EPSG:28992 for AHN/BAG); written to the outputs")
     p.add_argument("--scheduler", metavar="ADDRESS",
                    help="Dask scheduler address (tcp://host:8786): run the chunks on that cluster")
     p.add_argument("--workers", type=int, default=2, help="local Dask workers (default: %(default)s)")
@@ -59,7 +62,8 @@ def run(args: argparse.Namespace) -> int:
         res = run_facades(args.cloud, args.output, args.footprints, args.boundary, prm,
                           executor="serial" if args.serial else "local", scheduler=args.scheduler,
                           workers=args.workers, processes=not args.threads,
-                          resample=args.resample, resample_step=args.resample_step, progress=bar)
+                          resample=args.resample, resample_step=args.resample_step,
+                          crs=args.crs, progress=bar)
     n = len(res.cloud)
     print(f"{n:,} points, {len(res.regions)} regions of influence, {len(res.facades)} facades "
           f"({sum(f.kind == 'cylinder' for f in res.facades)} cylindrical), "

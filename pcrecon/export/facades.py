@@ -145,9 +145,11 @@ def write_cityjson(path: Path, res) -> None:
            "transform": {"scale": [0.001, 0.001, 0.001], "translate": np.asarray(base).tolist()},
            "metadata": {"title": "pcrecon facades LOD1"},
            "CityObjects": objs, "vertices": verts}
-    crs = res.cloud.crs or ""
-    if "28992" in crs:
-        doc["metadata"]["referenceSystem"] = "https://www.opengis.net/def/crs/EPSG/0/28992"
+    import re
+
+    m = re.search(r"EPSG[\"',:\s]*(\d{4,5})", res.cloud.crs or "")
+    if m:
+        doc["metadata"]["referenceSystem"] = f"https://www.opengis.net/def/crs/EPSG/0/{m.group(1)}"
     with atomic_path(path) as tmp:
         Path(tmp).write_text(json.dumps(doc), encoding="utf-8")
 

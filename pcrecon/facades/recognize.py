@@ -34,15 +34,32 @@ TYPE_NAMES = {0: "none", PLANE: "plane", CYLINDER: "cylinder"}
 class FacadeParams:
     """Parameters of the per-chunk recognition (metres and radians).
 
-    ``tol`` is the inlier distance of the primitives; ``None`` means
-    ``max(0.05, 2.5 * spacing-derived noise)`` estimated per chunk.
+    Attributes
+    ----------
+    k_normals, k_grow : neighbours for PCA normals and for region growing
+    angle : max normal deviation between growing neighbours (rad)
+    max_curvature : surface variation above which points neither seed nor join
+    tol : inlier distance of the primitives (m); set it to ~3x the range noise
+    max_link : neighbours farther than this (m) are never linked
+    min_points : smallest primitive (points)
+    vertical_eps : facade test tolerance (rad), pi/36 as in the paper
+    min_height, min_width : facade size filters (m): car sides, garden walls, balcony
+        parapets and chimneys are lower / narrower
+    min_radius, max_radius : cylinder radii accepted as curved facades (m); trunks are thinner
+    max_footprint_distance : facades farther than this (m) from a footprint outline are
+        rejected (None: no check); footprints may be displaced by about 1 m
+    absorb : grow primitives over unsegmented edge points on their surface
+    vertical_pass : extract planes from left-over points with horizontal normals (sparse walls)
+    relief_depth : planes parallel to a larger facade and offset by tol..relief_depth (m)
+        are reliefs (windows, doors, shop fronts), not facades; None disables
+    seed : seeds the Hough subsampling
     """
 
     k_normals: int = 16
     k_grow: int = 12
     angle: float = float(np.radians(12.0))
     max_curvature: float = 0.06
-    tol: float | None = 0.08
+    tol: float = 0.08
     max_link: float = 1.5
     min_points: int = 30
     vertical_eps: float = float(np.pi / 36)
@@ -57,7 +74,7 @@ class FacadeParams:
     seed: int = 0
 
     def validate(self) -> None:
-        if self.tol is not None and self.tol <= 0:
+        if not self.tol > 0:
             raise InvalidParameter(f"facade tolerance must be > 0 m, got {self.tol}")
         if not 0 < self.vertical_eps < np.pi / 4:
             raise InvalidParameter(f"vertical_eps must be in (0, pi/4) radians, got {self.vertical_eps}")
@@ -215,10 +232,9 @@ def recognize_chunk(xyz: np.ndarray, roi: int = 0, index: np.ndarray | None = No
     nb = tree.query(P, k=min(max(prm.k_normals, prm.k_grow), m))  # one query for both stages
     nrm = estimate_normals(P, k=prm.k_normals, neighbors=nb)
     N = nrm.normals
-    tol = prm.tol if prm.tol is not None else max(0.05, 3 * np.sqrt(np.median(nrm.curvature)) *
-                                                  nrm.spacing * 4)
+    tol = float(prm.tol)
     seg = grow_regions(P, N, nrm.curvature, k=prm.k_grow, angle=prm.angle,
-                       max_curvature=prm.max_curvature, dist=max(tol, 2 * nrm.spacing * 0.5),
+                       max_curvature=prm.max_curvature, dist=max(tol, nrm.spacing),
                        max_link=prm.max_link, min_points=prm.min_points, neighbors=nb)
     del nb
     order = np.argsort(seg, kind="stable")

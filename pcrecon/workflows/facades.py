@@ -311,8 +311,10 @@ def run_facades(cloud_path: str | Path, outdir: str | Path, footprints_path: str
                 boundary_path: str | Path | None = None, params: FacadeParams | None = None,
                 executor: str = "local", scheduler: str | None = None, workers: int = 2,
                 processes: bool = True, resample: str = "auto", resample_step: float = 0.25,
-                progress: Progress | None = None) -> FacadeResult:
+                crs: str | None = None, progress: Progress | None = None) -> FacadeResult:
     """Read a cloud (and footprints), recognize facades, write every output into ``outdir``.
+
+    ``crs`` (e.g. ``"EPSG:28992"``) labels the outputs when the cloud file has none.
 
     Outputs: ``labelled.laz``, ``facades.json``, ``lod1.city.json``, ``lod1.obj``,
     ``rois.png`` and, when resampling, ``facades_resampled.laz``.
@@ -329,6 +331,8 @@ def run_facades(cloud_path: str | Path, outdir: str | Path, footprints_path: str
         b = read_footprints(boundary_path, min_area=1.0)
         boundary = max(b.polygons(), key=lambda p: p.area)
     cloud = io.read(cloud_path)
+    if crs:
+        cloud = PointCloud(cloud.xyz, cloud.offset, cloud.attributes, crs, cloud.source)
     res = recognize_facades(cloud, fs, boundary, params, executor, scheduler, workers, processes,
                             resample, resample_step, progress=progress)
     report(progress, "writing", 0.96)
