@@ -304,41 +304,25 @@ def _robust_surface(d: np.ndarray, buffer: float) -> tuple:
 
 
 def _auto_grid(s: np.ndarray, t: np.ndarray, seed: int = 0) -> float:
-    """Wall image pixel from the point spacing on the wall.
+    """Wall image pixel from the point density on the wall.
 
     The pixel must exceed the gaps between neighbouring points in the sparse
-    parts of the wall (else a solid wall is porous), so it is twice the 90th
-    percentile of the nearest-neighbour distance, within 1.5 .. 5 cm
-    (paper: 2 - 2.5 cm).
+    parts of the wall (else a solid wall is porous).  The density is counted
+    on 10 cm cells (one pass, no sorting); the sparse parts are the 25th
+    percentile of the occupied cells (partly covered cells at holes and shadows
+    read as sparse, so not lower), whose spacing is ``1 / sqrt(density)``.
+    The pixel is twice that, within 1.5 .. 5 cm (paper: 2 - 2.5 cm).
     """
-    from scipy.spatial import cKDTree
-
-    st = np.column_stack([s, t])
-    if len(st) < 50:
+    if len(s) < 50:
         return 0.025
-    rng = np.random.default_rng(seed)
-    if len(st) > 60000:
-        # nearest neighbours within random 0.5 m windows: the same statistics as
-        # over the whole wall at a fraction of the cost of one big tree
-        cell = np.floor(st / 0.5).astype(np.int64)
-        key = cell[:, 0] * 1_000_003 + cell[:, 1]
-        uniq, inv, cnt = np.unique(key, return_inverse=True, return_counts=True)
-        pick = rng.permutation(np.flatnonzero(cnt >= 20))[:60]
-        by_cell = np.argsort(inv, kind="stable")
-        start = np.r_[0, np.cumsum(cnt)]
-        d_all = []
-        for k in pick:
-            w = st[by_cell[start[k] : start[k + 1]]]
-            dist, _ = cKDTree(w).query(w, k=2)
-            d_all.append(dist[:, 1])
-        if not d_all:
-            return 0.025
-        p90 = float(np.percentile(np.concatenate(d_all), 90))
-        return float(np.clip(2.0 * p90, 0.015, 0.05))
-    q = st if len(st) <= 20000 else st[rng.choice(len(st), 20000, replace=False)]
-    dist, _ = cKDTree(st).query(q, k=2)
-    p90 = float(np.percentile(dist[:, 1], 90))
-    return float(np.clip(2.0 * p90, 0.015, 0.05))
+    c = 0.10
+    i = np.floor((s - s.min()) / c).astype(np.int64)
+    j = np.floor((t - t.min()) / c).astype(np.int64)
+    counts = np.bincount(i * (int(j.max()) + 1) + j)
+    counts = counts[counts > 0]
+    rho = float(np.percentile(counts, 25)) / (c * c)
+    spacing = 1.0 / np.sqrt(max(rho, 1.0))
+    return float(np.clip(2.0 * spacing, 0.015, 0.05))
 
 
 def _detect_in_group(pts: np.ndarray, faces: list, floors: list, p: dict) -> tuple:
