@@ -259,6 +259,8 @@ def test_no_points_gives_no_openings_and_bad_points_raise():
         detect_openings(np.zeros((5, 3)), (f,), (), {"grid": -1})
     with pytest.raises(InvalidParameter):
         detect_openings(np.zeros((5, 3)), (f,), (), {"no_such_parameter": 1})
+    with pytest.raises(InvalidParameter):
+        detect_openings(np.zeros((5, 3)), (f,), (), {"sides": "hough"})
 
 
 # --------------------------------------------------------------------------- synth scenes

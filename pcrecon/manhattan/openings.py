@@ -43,12 +43,18 @@ What a product needs beyond the paper, and how it is done here:
   inside its thickness that covers the footprint is the wall's own back face
   (seen from outside through another opening), so it is dropped too.
 * **Precise sides.**  The pixel outline is only a starting value: each side is
-  re-estimated from the ORIGINAL wall-surface points bordering it (per bin
-  along the side, the last point before the hole; median over bins; corrected
-  for the expected gap of a point sample of the measured density), so corners
-  reach about 1 cm instead of a pixel.  Manhattan openings in vertical walls
-  have two vertical and two horizontal sides, so the "Hough" line fit of the
-  paper reduces to one offset per side.
+  re-estimated on the ORIGINAL points.  Two estimates: (a) the edge of the
+  wall surface (per bin along the side, the last surface point before the
+  hole; median over bins; plus half the scan-column spacing, since a
+  terrestrial scanner samples a vertical wall in vertical columns), good to
+  half a point spacing; (b) the reveal planes across the wall next to it
+  (jamb, sill, lintel; the mode of the points behind the surface that spread
+  over the side's length and over depth), exact to the noise where the scan
+  saw them.  A plane that touches or agrees with the surface edge wins; a
+  plane well inside the hole is a frame set into it and is ignored.  Corners
+  come out within a few millimetres at usual densities (the paper: about 3 cm).
+  Manhattan openings in vertical walls have two vertical and two horizontal
+  sides, so the "Hough" line fit of the paper reduces to one offset per side.
 * **Coplanar faces.**  The reconstruction may split one wall plane into several
   face rectangles (ceiling steps); they are processed as one image whose
   outline is the union of the rectangles, so a door across a split is found
@@ -83,7 +89,7 @@ DEFAULTS: dict = {
     "max_wall_thickness": 0.6,  # m, reveals (jambs, sills, lintels) are looked for this deep
     "reveal_depth": 0.08,  # m, seen-into-the-wall evidence is looked for this far behind the surface
     "min_behind_support": 0.2,  # per perimeter pixel: pixels holding points seen inside the wall
-    "max_points_per_wall": 4_000_000,  # memory guard only
+    "sides": "auto",  # "auto": reveal planes and wall-surface edge; "surface": the edge only
 }
 
 
@@ -226,7 +232,7 @@ def detect_openings_detailed(
 def _check_params(params: dict | None) -> dict:
     p = dict(DEFAULTS)
     if params:
-        unknown = set(params) - set(DEFAULTS) - {"_how"}
+        unknown = set(params) - set(DEFAULTS)
         if unknown:
             raise InvalidParameter(
                 f"unknown opening parameter(s) {sorted(unknown)}; expected some of {sorted(DEFAULTS)}"
@@ -240,6 +246,8 @@ def _check_params(params: dict | None) -> dict:
             raise InvalidParameter(f"opening parameter {k!r} must be positive (metres) or None for auto, got {p[k]!r}")
     if p["grid"] is not None and not (0.002 <= p["grid"] <= 0.5):
         raise InvalidParameter(f"opening grid must be between 0.002 and 0.5 m, got {p['grid']}")
+    if p["sides"] not in ("auto", "surface"):
+        raise InvalidParameter(f"opening parameter 'sides' must be 'auto' or 'surface', got {p['sides']!r}")
     for k in ("rectangularity", "min_fill", "min_behind_support"):
         if not (0 <= p[k] <= 1):
             raise InvalidParameter(f"opening parameter {k!r} must be in [0, 1], got {p[k]!r}")
@@ -410,7 +418,7 @@ def _detect_in_group(pts: np.ndarray, faces: list, floors: list, p: dict) -> tup
     # reveal candidates: the jambs, sill and lintel of a hole cut through a thick wall
     # are planes across the wall; their points fix a side exactly, whatever the density
     reveal = (dr < -tol) & (dr > -float(p["max_wall_thickness"]))
-    how = p.get("_how", "auto")
+    how = p["sides"]
 
     # outside pixels that are allowed to touch an opening: below the outline (doors)
     col_has = inside.any(axis=0)
@@ -535,30 +543,6 @@ def _support(br, bc, bd, fy0, fy1, fx0, fx1, core, thick, w, h) -> float:
             r, c = r[keep], c[keep]
     npx = len(np.unique(r.astype(np.int64) * 100003 + c))
     return npx / (2.0 * (w + h))
-
-
-def _parallel_layers(d: np.ndarray, s: np.ndarray, t: np.ndarray, depth: float, tol: float) -> list:
-    """Depths (relative to the wall surface) of planes parallel to the wall behind it.
-
-    ``d, s, t`` are the depths and wall coordinates of points behind the solid
-    part of the wall.  A layer is a 1 cm depth bin of at least 30 points that
-    spread over at least 30 cm both along the wall and vertically: a surface
-    parallel to the wall.  Reveals (jambs: one s; sills, lintels, floors
-    beyond: one t) do not spread in both directions.
-    """
-    if len(d) < 30:
-        return []
-    edges = np.arange(-depth, -tol + 0.01, 0.01)
-    if len(edges) < 3:
-        return []
-    k = np.digitize(d, edges) - 1
-    out = []
-    for b in np.flatnonzero(np.bincount(k[(k >= 0) & (k < len(edges) - 1)], minlength=len(edges) - 1) >= 30):
-        m = k == b
-        ss, tt = s[m], t[m]
-        if np.subtract(*np.percentile(ss, [95, 5])) >= 0.3 and np.subtract(*np.percentile(tt, [95, 5])) >= 0.3:
-            out.append(0.5 * (edges[b] + edges[b + 1]))
-    return out
 
 
 def _owner(rects: list, sc: float, tc: float) -> int:
