@@ -237,7 +237,7 @@ def extract_edges(xyz: np.ndarray, params: EdgeParams = EdgeParams(), *,
                         min_length=0.6 * params.min_length, max_gap=max_gap,
                         snap_angle=np.radians(params.snap_angle_deg), seed=params.seed)
     up = axes[2] if axes is not None else None
-    segs = merge_collinear(segs, tol=1.5 * tol, max_gap=1.5 * max_gap, up=up)
+    segs = merge_collinear(segs, tol=1.5 * tol, max_gap=max_gap, up=up)
     # boundary points lie on their plane (their normals are good); crease points do not
     flat = ~cand.mask
     segs = validate_segments(segs, pts, feats.normals, flat, voxel)
@@ -246,7 +246,7 @@ def extract_edges(xyz: np.ndarray, params: EdgeParams = EdgeParams(), *,
     segs = extend_segments(segs, pts[edge_mask], tol, 2.0 * voxel)
     # collinear pieces bridge gaps of up to 1.5 max_gap (thin candidate bands break up;
     # openings and pillars are wider than that)
-    segs = merge_collinear(segs, tol=1.5 * tol, max_gap=1.5 * max_gap,
+    segs = merge_collinear(segs, tol=1.5 * tol, max_gap=max_gap,
                            up=axes[2] if axes is not None else None)
     segs = [s for s in segs if s.length >= params.min_length]
     tm["lines"] = time.perf_counter() - t
