@@ -131,7 +131,10 @@ def build_ifc(result, name: str = "Scaffold"):
 
     f = ifcopenshell.file(schema="IFC4")
     project = ifcopenshell.api.run("root.create_entity", f, ifc_class="IfcProject", name="pcrecon scaffold")
-    ifcopenshell.api.run("unit.assign_unit", f)
+    # metres (the API's default would be millimetres)
+    units = [ifcopenshell.api.run("unit.add_si_unit", f, unit_type=u)
+             for u in ("LENGTHUNIT", "AREAUNIT", "VOLUMEUNIT", "PLANEANGLEUNIT")]
+    ifcopenshell.api.run("unit.assign_unit", f, units=units)
     model = ifcopenshell.api.run("context.add_context", f, context_type="Model")
     body = ifcopenshell.api.run("context.add_context", f, context_type="Model", context_identifier="Body",
                                 target_view="MODEL_VIEW", parent=model)

@@ -95,6 +95,7 @@ def select_main_body(
     pixel: float = 0.15,
     min_height: float = 1.2,
     min_component: float = 0.15,
+    reach: float = 2.0,
 ) -> tuple[np.ndarray, CountingImage]:
     """Select the voxels of the building body and the scaffold next to it.
 
@@ -102,8 +103,9 @@ def select_main_body(
     above it.  A pixel is kept when the 3x3 local maximum of the counts (eq. 2)
     reaches the count of a column ``min_height`` tall (see :func:`counting_image`), i.e. it is on or next to a
     tall structure (wall, standard, row of ledgers); low clutter and bare ground
-    fall below.  Of the kept pixels only connected groups with at least
-    ``min_component`` of the largest group's pixels stay (the main body).
+    fall below.  Of the kept pixels, connected groups with at least
+    ``min_component`` of the largest group's pixels stay (the main body), and so
+    do smaller groups within ``reach`` metres of them (the scaffold in front).
 
     Returns
     -------
@@ -121,7 +123,11 @@ def select_main_body(
         mask = np.zeros(len(vox.centres), bool)
         return mask, CountingImage(img, local, origin, pixel, sel)
     sizes = np.bincount(lab.ravel())[1:]
-    good = np.flatnonzero(sizes >= min_component * sizes.max()) + 1
-    sel = np.isin(lab, good)
+    big = np.flatnonzero(sizes >= min_component * sizes.max()) + 1
+    # small groups (a standard of a low scaffold: its ledgers are too few layers to
+    # connect it) belong to the main body when they stand within reach of a big group
+    dist = ndimage.distance_transform_edt(~np.isin(lab, big)) * pixel
+    near = np.unique(lab[(lab > 0) & (dist <= reach)])
+    sel = np.isin(lab, np.union1d(big, near))
     mask = sel[ij[:, 0], ij[:, 1]]
     return mask, CountingImage(img, local, origin, pixel, sel)

@@ -142,10 +142,11 @@ def group_facades(
     """Group parallel planes by distance into building surface, inner and outer row.
 
     Planes are grouped by the direction of their normals and then by their
-    offsets: a group spans at most ``outer_range[1]`` metres.  Of the two extreme
-    planes of a group, the one with more inliers (the continuous wall, not a
-    sparse row of tubes) is the building surface; the rows are the heaviest planes
-    at distances within ``inner_range`` and ``outer_range`` on the other side.
+    offsets: a group spans at most ``outer_range[1]`` metres.  The heaviest plane
+    left (the continuous wall, not a sparse row of tubes) is the building surface;
+    its outside is the side holding more points 0.25-1.9 m away (a scan sees only
+    window recesses behind a wall); the rows are the heaviest planes at distances
+    within ``inner_range`` and ``outer_range`` on that side.
     A group without any row still becomes a facade (plain wall, no scaffold).
     """
     xyz = np.asarray(xyz, float)
@@ -171,18 +172,19 @@ def group_facades(
         off0 = float(xyz[planes[k].inliers, :2].mean(axis=0) @ ref[:2])
         members = [(j, off - off0, sgn) for j, off, sgn in members
                    if abs(off - off0) <= outer_range[1]]
-        # plane k (the heaviest left) is the building surface; the rows lie on the side
-        # holding more plane weight at row distances
-        weight = {1.0: 0, -1.0: 0}
-        for j, off, _ in members:
-            if inner_range[0] <= abs(off) < outer_range[1]:
-                weight[1.0 if off > 0 else -1.0] += len(planes[j].inliers)
-        side = 1.0 if weight[1.0] >= weight[-1.0] else -1.0
-        wall = (k, 0.0, 1.0)
+        # plane k (the heaviest left) is the building surface.  Its outside is the side
+        # holding more of the scan between 0.25 and 1.9 m from it (scaffold, ground in
+        # front); behind a wall a scan only sees window recesses, closer than that
+        kp = xyz[planes[k].inliers]
+        ku = kp[:, :2] @ np.array([-ref[1], ref[0]])
+        near = xyz[:, :2] @ np.array([-ref[1], ref[0]])
+        near = (near > ku.min()) & (near < ku.max())
+        sd = xyz[near, :2] @ ref[:2] - off0
+        side = 1.0 if ((sd > 0.25) & (sd < outer_range[1])).sum() >= \
+            ((sd < -0.25) & (sd > -outer_range[1])).sum() else -1.0
         w_off = off0 * side
         members = [(j, off0 + off, sgn) for j, off, sgn in members]
         normal = side * ref  # outward: from the wall towards the rows
-        w_off = wall[1] * side
         rows = {"inner": None, "outer": None}
         weights = {"inner": 0, "outer": 0}
         group = []
@@ -200,7 +202,6 @@ def group_facades(
         used.add(k)
         n3 = normal
         u = np.array([-n3[1], n3[0], 0.0])
-        wall_pts = xyz[planes[wall[0]].inliers]
         grp_pts = xyz[np.concatenate([planes[j].inliers for j in group])]
         origin = np.array([*(n3[:2] * (w_off)), grp_pts[:, 2].min()])
         # origin on the wall plane at the u of the first point
@@ -215,5 +216,4 @@ def group_facades(
             u_range=np.array([np.percentile(uu, 0.5), np.percentile(uu, 99.5)]) - origin @ u,
             z_range=np.array([z.min(), z.max()]),
         ))
-        del wall_pts
     return facades
