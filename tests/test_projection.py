@@ -91,7 +91,8 @@ def test_plan_occupancy_removes_the_reveal_notch_of_an_open_door():
     full[20:30, 70:74] = 5  # reveal + what is seen through the door
     high = np.zeros_like(full)
     high[10:50, 10:70] = 2  # ceiling-level points: the room only (door header is continuous)
-    img, used = plan_occupancy(full, high)
+    high[20:30, 75:80] = 1  # the next room's ceiling seen through the door, a wall thickness away
+    img, used = plan_occupancy(full, high, coarse=2)
     assert used
     assert not img[20:30, 70:74].any()
     assert img[10:50, 10:70].all()

@@ -13,9 +13,10 @@ _FLOAT_FLAGS = {
     "density_frac": "pixel occupancy threshold (fraction of the median count)",
     "plane_bin": "plane histogram bin, m", "min_wall_area": "smallest bounding plane area, m^2",
     "rel_wall_area": "bounding plane area relative to the largest", "snap": "line snapping tolerance, m",
-    "plan_band": "ceiling-level band for the XY outline, m", "plan_close": "closing of the ceiling-level image, m",
+    "plan_band": "ceiling-level band for the XY outline, m", "plan_cell": "pixel of the ceiling-level XY mask, m",
     "wall_buffer": "buffer around wall faces for openings, m", "opening_grid": "wall image pixel for openings, m",
     "noise": "range noise sigma, m (default: measured)", "spacing": "point spacing, m (default: measured)",
+    "spacing_far": "spacing of the sparse parts of the scan, m (default: measured)",
 }
 
 

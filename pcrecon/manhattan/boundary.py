@@ -251,11 +251,6 @@ def fit_lines(boundary: np.ndarray, groups: list[np.ndarray], points2d: np.ndarr
     """
     if band is None:
         band = 2 * grid + 4 * sigma
-    # Sort once along each axis so each band query is a slice, not a full scan.
-    order_u = np.argsort(points2d[:, 0], kind="stable")
-    order_v = np.argsort(points2d[:, 1], kind="stable")
-    su = points2d[order_u]
-    sv = points2d[order_v]
     lines = []
     for idx in groups:
         p = boundary[idx]
@@ -277,10 +272,8 @@ def fit_lines(boundary: np.ndarray, groups: list[np.ndarray], points2d: np.ndarr
         s_lo, s_hi = min(a0, a1), max(a0, a1)
         # Stay clear of the neighbouring walls at both ends.
         margin = min(max(2 * band, 3 * grid), 0.25 * (s_hi - s_lo))
-        srt = su if ax == 0 else sv
-        col = srt[:, ax]
-        i0, i1 = np.searchsorted(col, [rho0 - band, rho0 + band])
-        cand = srt[i0:i1]
+        col = points2d[:, ax]
+        cand = points2d[(col > rho0 - band) & (col < rho0 + band)]
         cand = cand[(cand[:, 1 - ax] > s_lo + margin) & (cand[:, 1 - ax] < s_hi - margin)]
         rho, support = _robust_level(cand[:, ax], rho0, band, sigma)
         span = (float(p[:, 1 - ax].min()), float(p[:, 1 - ax].max()))

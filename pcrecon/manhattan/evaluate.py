@@ -66,13 +66,16 @@ def surface_scores(mesh: Mesh, reference: np.ndarray, tol: float = 0.05, spacing
     return {"completeness": comp, "correctness": corr, "f1": f1, "tol": tol}
 
 
-def wall_support(model: BuildingModel, xyz: np.ndarray, reach: float = 0.10, min_area: float = 0.5) -> dict:
+def wall_support(model: BuildingModel, xyz: np.ndarray, reach: float = 0.05, min_area: float = 0.5) -> dict:
     """Distances of the scan's points near each wall face to that face.
 
     For each wall face of at least ``min_area`` square metres, the points within
     ``reach`` of its plane whose projection falls inside its rectangle (shrunk
     by ``reach`` so the neighbouring walls' points stay out) are its wall
-    points.  A face on a real wall has many of them, most within the noise.
+    points.  A face on a real wall has many of them, most within the noise;
+    a face in empty space collects only scattered points, whose median
+    distance tends to ``reach / 2``.  The default 5 cm keeps shelves and
+    curtains standing 10 cm in front of a wall out of its wall points.
 
     Parameters
     ----------

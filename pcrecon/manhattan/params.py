@@ -6,6 +6,7 @@ parameter defaults to ``None`` = automatic, derived from two measured
 quantities of the scan:
 
 * ``spacing``: median nearest-neighbour distance (:func:`pcrecon.preprocess.estimate_spacing`),
+  and ``spacing_far``, its 90th percentile (the far, sparse parts of the scan),
 * ``noise``: median residual of local planes (square root of the smallest
   eigenvalue of the covariance of each sampled point's neighbourhood),
 
@@ -33,7 +34,7 @@ DEFAULTS: dict = {
     "dp_yz": (None, "Douglas-Peucker threshold on YZ, m (auto)"),
     "dp_xz": (None, "Douglas-Peucker threshold on XZ, m (auto)"),
     "plan_band": (0.35, "ceiling-level band (below the lowest ceiling) that masks the XY outline, m"),
-    "plan_close": (0.5, "closing of the ceiling-level XY image (bridges sparse wall tops), m"),
+    "plan_cell": (0.10, "pixel of the ceiling-level XY mask, m (below the wall thickness)"),
     "merge_angle": (45.0, "merge consecutive segment groups turning by <= this, degrees"),
     "density_frac": (0.05, "pixel occupied if count >= this fraction of the median count"),
     "plane_bin": (None, "bin of the plane-density histograms, m (auto: 2 noise, >= 5 mm)"),
@@ -45,7 +46,8 @@ DEFAULTS: dict = {
     "openings": (True, "detect doors and windows"),
     "refine_pose": (True, "refine the rotation on the original wall points"),
     "noise": (None, "range noise sigma, m (auto: measured)"),
-    "spacing": (None, "point spacing, m (auto: measured)"),
+    "spacing": (None, "point spacing (median nearest-neighbour distance), m (auto: measured)"),
+    "spacing_far": (None, "spacing of the sparse parts (90th percentile), m (auto: measured)"),
     "seed": (0, "seed of the sampling used for the measurements"),
 }
 
@@ -85,37 +87,57 @@ def validate(params: dict | None) -> dict:
     return out
 
 
-def estimate_noise(xyz: np.ndarray, k: int = 16, sample: int = 3000, seed: int = 0) -> float:
-    """Median local-plane residual (metres) of a sample of points.
+def local_stats(xyz: np.ndarray, k: int = 16, sample: int = 3000, seed: int = 0) -> tuple[float, float]:
+    """Noise and sparse-region spacing of a sample of points.
 
-    The square root of the smallest covariance eigenvalue of each point's ``k``
-    neighbours; the median over the sample is dominated by the planar walls,
-    floor and ceiling, and so measures the range noise there.
+    Returns
+    -------
+    noise : float, metres
+        Median local-plane residual: the square root of the smallest covariance
+        eigenvalue of each sampled point's ``k`` neighbours; the median over the
+        sample is dominated by the planar walls, floor and ceiling, and so
+        measures the range noise there.
+    spacing_p90 : float, metres
+        90th percentile of the nearest-neighbour distance: the spacing of the
+        sparse far parts of a terrestrial scan (the median describes the dense
+        parts near the stations only).
     """
     from scipy.spatial import cKDTree
 
     xyz = np.asarray(xyz, dtype=np.float64)
     if len(xyz) <= k:
-        return 0.0
+        return 0.0, 0.0
     rng = np.random.default_rng(seed)
     q = xyz if len(xyz) <= sample else xyz[rng.choice(len(xyz), sample, replace=False)]
     tree = cKDTree(xyz)
-    _, idx = tree.query(q, k=k)
+    dist, idx = tree.query(q, k=k)
+    nn = dist[:, 1]
+    nn = nn[nn > 0]
     nb = xyz[idx]
     nb = nb - nb.mean(axis=1, keepdims=True)
     cov = np.einsum("nki,nkj->nij", nb, nb) / k
     ev = np.linalg.eigvalsh(cov)[:, 0]
     # k neighbours underestimate the variance by (k-3)/k (3 fitted parameters).
-    return float(np.sqrt(max(np.median(ev), 0.0) * k / max(k - 3, 1)))
+    noise = float(np.sqrt(max(np.median(ev), 0.0) * k / max(k - 3, 1)))
+    return noise, float(np.percentile(nn, 90)) if nn.size else 0.0
 
 
-def resolve(overrides: dict, spacing: float, noise: float) -> dict:
+def estimate_noise(xyz: np.ndarray, k: int = 16, sample: int = 3000, seed: int = 0) -> float:
+    """Median local-plane residual (metres) of a sample of points (see :func:`local_stats`)."""
+    return local_stats(xyz, k, sample, seed)[0]
+
+
+def resolve(overrides: dict, spacing: float, noise: float, spacing_far: float | None = None) -> dict:
     """Full parameter set: overrides where given, automatic values elsewhere.
 
     Parameters
     ----------
     overrides : dict (from :func:`validate`)
     spacing, noise : float, metres (measured)
+    spacing_far : float, metres, optional
+        Spacing in the sparse parts of the scan (90th percentile of the
+        nearest-neighbour distance); the image grids follow it, so the far end
+        of a hallway still gives a closed silhouette.  Default: ``spacing``.
 
     Returns
     -------
@@ -130,7 +152,10 @@ def resolve(overrides: dict, spacing: float, noise: float) -> dict:
     # A grid cell must hold a few points of a surface seen edge-on or face-on
     # (>= 2 spacings) and be wider than the noise band (3 sigma); it must stay
     # below a third of the smallest element so its outline survives.
-    auto_grid = float(np.clip(max(2.0 * s, 3.0 * sigma, 0.01), 0.005, me / 3.0))
+    far = float(p["spacing_far"] if p.get("spacing_far") is not None else
+                (spacing_far if spacing_far is not None else s))
+    p["spacing_far"] = far
+    auto_grid = float(np.clip(max(2.0 * s, 1.5 * far, 3.0 * sigma, 0.01), 0.005, me / 3.0))
     for pl in ("xy", "yz", "xz"):
         g = p[f"grid_{pl}"]
         if g is None:

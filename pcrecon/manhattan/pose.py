@@ -235,7 +235,7 @@ def refine_angle(xy: np.ndarray, lines_x: list, lines_y: list, band: float,
 
 
 def sharpness_angle(xy: np.ndarray, bin_size: float = 0.02, coarse_step: float = np.deg2rad(1.0),
-                    fine_step: float = np.deg2rad(0.05)) -> float:
+                    fine_step: float = np.deg2rad(0.1)) -> float:
     """Rotation that makes the x and y coordinate histograms sharpest.
 
     Walls perpendicular to an axis pile their points into a few bins of that

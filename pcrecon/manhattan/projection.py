@@ -343,7 +343,7 @@ def project(xyz: np.ndarray, plane: str, grid: float, lo: np.ndarray, hi: np.nda
 
 
 def occupancy(counts: np.ndarray, density_frac: float = 0.05, min_count: int = 1,
-              close_max: int = 1, min_fill: float = 0.75) -> np.ndarray:
+              close_max: int = 1, min_fill: float = 0.75, close: bool = True) -> np.ndarray:
     """Binary image of the room's silhouette from a count image.
 
     Pixels with at least ``max(min_count, density_frac * median occupied count)``
@@ -374,7 +374,8 @@ def occupancy(counts: np.ndarray, density_frac: float = 0.05, min_count: int = 1
     # (at most one occupied neighbour: mixed pixels, stray outliers) are
     # removed.  A morphological opening would instead cut the one-pixel-thin
     # ceiling line of a sparse projection.
-    img = cv2.morphologyEx(img, cv2.MORPH_CLOSE, k3)
+    if close:
+        img = cv2.morphologyEx(img, cv2.MORPH_CLOSE, k3)
     for _ in range(2):
         nb = cv2.filter2D(img, -1, k3, borderType=cv2.BORDER_CONSTANT) - img
         img = (img.astype(bool) & (nb >= 2)).astype(np.uint8)
@@ -397,17 +398,19 @@ def occupancy(counts: np.ndarray, density_frac: float = 0.05, min_count: int = 1
 
 
 def plan_occupancy(counts: np.ndarray, counts_high: np.ndarray, density_frac: float = 0.05,
-                   close_px: int = 9, close_max: int = 1) -> tuple[np.ndarray, bool]:
+                   coarse: int = 2, close_max: int = 1) -> tuple[np.ndarray, bool]:
     """XY silhouette without the notches of open doors.
 
     Below the door tops the reveals of open doors (and what is seen through
     them) stick out of the room's outline; near the ceiling the walls are
     continuous (door headers).  The ceiling-level image ``counts_high`` is
-    cleaned (largest region, which drops the next room's ceiling seen through
-    a door, a wall thickness away), closed with a ``close_px`` square (sparse
-    wall tops at grazing incidence leave gaps; a square closing keeps
-    rectilinear outlines exact apart from notches narrower than the kernel),
-    hole-filled, and then used to mask the all-points silhouette.
+    binned ``coarse`` x ``coarse`` (so the sparse wall tops of far walls seen
+    at grazing incidence still close the outline), thresholded without any
+    closing (it would bridge the wall thickness to the next room's ceiling
+    seen through a door), reduced to its largest region,
+    hole-filled, and then used to mask the all-points silhouette.  What is
+    left of a reveal (less than one coarse pixel) is shallower than the
+    smallest element and is removed with the other small excursions.
 
     Returns
     -------
@@ -415,21 +418,21 @@ def plan_occupancy(counts: np.ndarray, counts_high: np.ndarray, density_frac: fl
     used_high : bool
         False if the ceiling-level image was too sparse to use (plain silhouette).
     """
-    import cv2
-
     full = occupancy(counts, density_frac, close_max=close_max)
     if counts_high.sum() == 0:
         return full, False
+    h, w = counts_high.shape
+    k = max(1, int(coarse))
+    H, W = -(-h // k), -(-w // k)
+    padded = np.zeros((H * k, W * k), dtype=np.int64)
+    padded[:h, :w] = counts_high
+    binned = padded.reshape(H, k, W, k).sum(axis=(1, 3))
     try:
-        high = occupancy(counts_high, density_frac, close_max=close_max)
+        high = occupancy(binned, density_frac, close=False)
     except ReconstructionError:
         return full, False
-    k = max(3, int(close_px) | 1)
-    high = cv2.morphologyEx(high.astype(np.uint8), cv2.MORPH_CLOSE, np.ones((k, k), np.uint8))
-    contours, _ = cv2.findContours(high, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
-    filled = np.zeros_like(high)
-    cv2.drawContours(filled, contours, -1, 1, thickness=cv2.FILLED)
-    if filled.sum() < 0.5 * full.sum():
+    mask = np.repeat(np.repeat(high, k, axis=0), k, axis=1)[:h, :w]
+    if mask.sum() < 0.5 * full.sum():
         return full, False
-    both = (full & filled.astype(bool)).astype(np.int32)
+    both = (full & mask).astype(np.int32)
     return occupancy(both, 0.0), True

@@ -40,8 +40,9 @@ from pcrecon.manhattan.wireframe import feature_edges, levels as solid_levels, s
 #: smallest input the method can model
 MIN_POINTS = 1000
 #: sample sizes of the measurements
-_SAMPLE_MEASURE = 200_000
-_SAMPLE_EXTENT = 300_000
+_SAMPLE_MEASURE = 120_000
+_SAMPLE_EXTENT = 250_000
+_SAMPLE_LINES = 800_000
 
 
 def _virtual_points(xyz: np.ndarray, size: float):
@@ -54,27 +55,33 @@ def _virtual_points(xyz: np.ndarray, size: float):
     return virtual_points(xyz, size).centres
 
 
-def _measure(xyz: np.ndarray, seed: int) -> tuple[float, float]:
+def _measure(xyz: np.ndarray, seed: int) -> tuple[float, float, float]:
     from pcrecon.preprocess import estimate_spacing
 
     n = len(xyz)
-    rng = np.random.default_rng(seed)
-    if n > _SAMPLE_MEASURE:
-        sub = xyz[np.sort(rng.choice(n, _SAMPLE_MEASURE, replace=False))]
-    else:
-        sub = xyz
+    sub = _sample(xyz, _SAMPLE_MEASURE, seed)
     s = estimate_spacing(sub, seed=seed)
     # Spacing on a surface scales with 1/sqrt(density): correct for the sampling.
-    s *= np.sqrt(len(sub) / n)
-    noise = prm.estimate_noise(sub, seed=seed)
-    return float(s), float(noise)
+    corr = np.sqrt(len(sub) / n)
+    noise, far = prm.local_stats(sub, seed=seed)
+    return float(s * corr), float(noise), float(far * corr)
+
+
+_UNIFORM: dict = {}
 
 
 def _sample(xyz: np.ndarray, m: int, seed: int) -> np.ndarray:
-    if len(xyz) <= m:
+    # Seeded Bernoulli sample of about m points, in input order (O(n), unlike
+    # a permutation).  One uniform draw per (length, seed) is reused, so the
+    # samples of one run are nested and cost one random vector.
+    n = len(xyz)
+    if n <= m:
         return xyz
-    rng = np.random.default_rng(seed)
-    return xyz[np.sort(rng.choice(len(xyz), m, replace=False))]
+    key = (n, seed)
+    if key not in _UNIFORM:
+        _UNIFORM.clear()
+        _UNIFORM[key] = np.random.default_rng(seed).random(n).astype(np.float32)
+    return xyz[_UNIFORM[key] < m / n]
 
 
 def _snap(values: list[tuple[float, int]], tol: float) -> tuple[np.ndarray, np.ndarray]:
@@ -143,15 +150,16 @@ def reconstruct(cloud, params: dict | None = None, progress=None) -> BuildingMod
 
     # 1. measurements and parameters -------------------------------------------
     report(progress, "measuring spacing and noise", 0.02)
-    spacing, noise = _measure(xyz, seed)
-    p = prm.resolve(overrides, spacing, noise)
+    spacing, noise, spacing_far = _measure(xyz, seed)
+    p = prm.resolve(overrides, spacing, noise, spacing_far)
     sigma = max(p["noise"], 5e-4)
     times["measure"] = time.perf_counter() - t0
 
     # 2. pose normalisation and extent ------------------------------------------
     t = time.perf_counter()
     report(progress, "pose normalisation", 0.1)
-    vp = _virtual_points(xyz, p["pose_voxel"])
+    # (A seeded sample of at most 2 M points: the 10 cm voxels stay occupied.)
+    vp = _virtual_points(_sample(xyz, 2_000_000, seed), p["pose_voxel"])
     # Robust start: histogram sharpness (exterior points seen through openings
     # can tilt the hull of the whole scan).  Then the exact minimum-area
     # rectangle of the virtual points inside the room's robust extent.
@@ -161,7 +169,7 @@ def reconstruct(cloud, params: dict | None = None, progress=None) -> BuildingMod
     # the input axes, which would make angle 0 look sharpest.
     from pcrecon.preprocess import voxel_downsample
 
-    cen, _ = voxel_downsample(_sample(xyz, 2_000_000, seed), 0.05)
+    cen, _ = voxel_downsample(_sample(xyz, 400_000, seed), 0.05)
     angle0 = sharpness_angle(_sample(cen[:, :2], 80_000, seed), bin_size=0.02)
     pivot = np.array([float(np.median(vp[:, 0])), float(np.median(vp[:, 1])), 0.0])
     margin = max(4 * sigma, 2 * max(p["grid_xy"], p["grid_yz"], p["grid_xz"]), 0.02)
@@ -186,7 +194,9 @@ def reconstruct(cloud, params: dict | None = None, progress=None) -> BuildingMod
     lo, hi, planes = extent_of(angle)
     refine_info = []
     if p["refine_pose"]:
-        S = _sample(xyz, _SAMPLE_EXTENT, seed + 1)
+        S = _sample(xyz, _SAMPLE_EXTENT, seed)
+        # The wall positions move by millimetres only between the two passes
+        # (the residual angle is < 0.5 degree), well inside the bands.
         for band in (0.05, max(3 * sigma, 0.01)):
             P = to_pose(S, angle, pivot)
             inside = np.all((P >= lo - margin) & (P <= hi + margin), axis=1)
@@ -194,7 +204,7 @@ def reconstruct(cloud, params: dict | None = None, progress=None) -> BuildingMod
                                    [pl.position for pl in planes[1]], band)
             refine_info.append((float(np.rad2deg(d)), used))
             angle += d
-            lo, hi, planes = extent_of(angle)
+        lo, hi, planes = extent_of(angle)
     times["pose"] = time.perf_counter() - t
 
     # 3. per-plane boundary lines -----------------------------------------------
@@ -220,11 +230,13 @@ def reconstruct(cloud, params: dict | None = None, progress=None) -> BuildingMod
             high = Q[:, 2] > min(planes["ceilings"]) - p["plan_band"]
             counts_high, _ = project(Q[high], name, g, lo - margin, hi + margin)
             img, used_high = plan_occupancy(counts, counts_high, p["density_frac"],
-                                            int(round(p["plan_close"] / g)), close_max=close_max)
+                                            max(1, int(round(p["plan_cell"] / g))), close_max=close_max)
             notes_xy = [] if used_high else ["XY outline: ceiling-level image too sparse, plain silhouette used"]
         else:
             img = occupancy(counts, p["density_frac"], close_max=close_max)
-        pts2 = Q[:, [a, b]]
+        # Millimetre line positions need thousands of points per line, not all
+        # of them: a seeded sample bounds the cost on 10 M point scans.
+        pts2 = _sample(Q, _SAMPLE_LINES, seed + 3)[:, [a, b]]
         try:
             boundary, lines = bnd.model_boundary(img, origin, g, pts2, p[f"dp_{name.lower()}"],
                                                  sigma, p["snap"], min_depth=p["min_element"] * 0.99)
@@ -232,6 +244,17 @@ def reconstruct(cloud, params: dict | None = None, progress=None) -> BuildingMod
             raise ReconstructionError(f"{name} plane: {exc}") from None
         plane_lines[name] = lines
         plane_data[name] = (img, origin, g, boundary)
+        if name == "XY":
+            # The plan outline (masked at ceiling level) bounds the room in x
+            # and y at least as tightly as the extent; on open sides (no wall
+            # found) it is tighter, and the side projections must not collect
+            # what lies beyond it.
+            poly = bnd.corners(lines)
+            new_lo = np.maximum(lo[:2], poly.min(axis=0))
+            new_hi = np.minimum(hi[:2], poly.max(axis=0))
+            if (new_hi - new_lo > 0.5).all() and (np.abs(new_lo - lo[:2]) + np.abs(new_hi - hi[:2]) > 1e-9).any():
+                lo[:2], hi[:2] = new_lo, new_hi
+                Q = Q[np.all((Q[:, :2] >= lo[:2] - margin) & (Q[:, :2] <= hi[:2] + margin), axis=1)]
     times["boundary"] = time.perf_counter() - t
 
     # 4. snap line positions across planes; rectangles; cuboids ------------------

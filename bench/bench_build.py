@@ -1,0 +1,119 @@
+"""End-to-end speed of ``pcrecon-ifc build`` vs the paper's Table 5 (seed 001).
+
+For each generated scene (default scanner step, LAZ written by pcrecon.synth), one
+``pcrecon-ifc build`` process is timed from start to exit: reading the LAZ,
+reconstruction, openings, and writing model.obj, wireframe.dxf, report.json,
+plan.png and model.ifc.  Peak memory is the child's maximum resident set size.
+Accuracy against the exact ground truth is reported alongside.
+
+Run:  .venv/bin/python bench/bench_build.py [--scenes office,l_hallway,stairway,georef_room] [--step DEG]
+Writes bench/results/build.md and prints the same table.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+PAPER = {  # Table 5: points, total seconds (i9-12900F, 16 cores, MATLAB + Python)
+    "office": (3_567_835, 3.554),
+    "l_hallway": (13_052_382, 19.985),
+    "stairway": (3_835_159, 3.732),
+}
+
+
+def run_scene(name: str, step: float | None, workdir: Path) -> dict:
+    from pcrecon import synth
+    from pcrecon.manhattan.evaluate import surface_scores
+
+    scene = getattr(synth, name)(seed=0)
+    cloud, gt = synth.scan(scene, seed=0, step_deg=step)
+    scan = workdir / f"{name}.laz"
+    synth.write_scan(scan, cloud, gt)
+    out = workdir / f"{name}_bim"
+    child = ("import resource, sys\nfrom pcrecon.cli import main\nrc = main(sys.argv[1:])\n"
+             "print('MAXRSS', resource.getrusage(resource.RUSAGE_SELF).ru_maxrss, file=sys.stderr)\n"
+             "sys.exit(rc)\n")
+    cmd = [sys.executable, "-c", child, "build", str(scan), "-o", str(out), "--quiet"]
+    t0 = time.perf_counter()
+    proc = subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT)
+    wall = time.perf_counter() - t0
+    if proc.returncode != 0:
+        raise RuntimeError(f"{name}: build failed: {proc.stderr.strip()}")
+    peak_kib = float(next(l.split()[1] for l in proc.stderr.splitlines() if l.startswith("MAXRSS")))
+    rep = json.loads((out / "report.json").read_text())
+    corners = np.asarray(rep["corners"], dtype=float).reshape(-1, 3)
+    m = gt.match_corners(corners)
+    # surfaces and openings: the report carries the solid as counts only, so the
+    # model is rebuilt in-process (same input, same parameters: same result)
+    from pcrecon.manhattan.reconstruct import reconstruct
+
+    model = reconstruct(cloud)
+    s = surface_scores(model.solid, gt.surface_points(0.02), tol=0.05)
+    ops = gt.match_openings(list(model.openings), tol=0.10)
+    return {
+        "scene": name, "points": len(cloud), "wall_s": wall, "s_per_mpts": wall / (len(cloud) / 1e6),
+        "peak_mib": peak_kib / 1024,
+        "timing": rep.get("timing_s", {}), "corners_true": len(gt.corners), "corners_found": len(corners),
+        "recall": m["recall"], "precision": m["precision"], "rmse_cm": 100 * m["rmse"],
+        "completeness": s["completeness"], "correctness": s["correctness"],
+        "open_p": ops["precision"], "open_r": ops["recall"],
+        "rotation_err_deg": float(abs(((rep["rotation"]["degrees"] + np.rad2deg(gt.rotation)) + 45) % 90 - 45)),
+    }
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--scenes", default="office,l_hallway,stairway,georef_room")
+    ap.add_argument("--step", type=float, default=None, help="scanner step, degrees (default: scene default)")
+    args = ap.parse_args()
+    rows = []
+    with tempfile.TemporaryDirectory() as d:
+        for name in args.scenes.split(","):
+            print(f"... {name}", file=sys.stderr)
+            rows.append(run_scene(name, args.step, Path(d)))
+    lines = [
+        "## build: Manhattan interior reconstruction end to end (seed 001)", "",
+        f"Command: `.venv/bin/python bench/bench_build.py --scenes {args.scenes}"
+        + (f" --step {args.step}" if args.step else "") + "`", "",
+        "One `pcrecon-ifc build scan.laz` process per scene (pcrecon.synth scans at the scene's default "
+        "step: 2-3 mm noise, clutter, mixed pixels, exterior seen through openings, rotation, offset); wall "
+        "time from process start to exit including reading the LAZ and writing OBJ, DXF, report, plan.png "
+        "and IFC; peak RSS of the process.  Accuracy against the generator's exact ground truth, default "
+        "parameters.", "",
+        "| scene | points | wall s | s / M points | peak MiB | read s | reconstruct s | openings s | write s "
+        "| corners found/true | corner RMSE cm | completeness | correctness | openings P/R | rotation err deg |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for r in rows:
+        t = r["timing"]
+        rec = t.get("total", float("nan")) - t.get("openings", 0.0)
+        lines.append(
+            f"| {r['scene']} | {r['points']:,} | {r['wall_s']:.2f} | {r['s_per_mpts']:.2f} | {r['peak_mib']:.0f} "
+            f"| {t.get('read', float('nan')):.2f} | {rec:.2f} | {t.get('openings', float('nan')):.2f} "
+            f"| {t.get('write', float('nan')):.2f} | {r['corners_found']}/{r['corners_true']} | {r['rmse_cm']:.3f} "
+            f"| {r['completeness']:.4f} | {r['correctness']:.4f} | {r['open_p']:.2f}/{r['open_r']:.2f} "
+            f"| {r['rotation_err_deg']:.4f} |")
+    lines += ["", "Paper (Table 5, i9-12900F 16 cores, MATLAB + Python; outdoor points removed by hand; "
+              "corner RMSE vs total station 3.0-3.4 cm):", "",
+              "| site | points | total s | s / M points |", "|---|---|---|---|"]
+    for k, (n, t) in PAPER.items():
+        lines.append(f"| {k} | {n:,} | {t:.2f} | {t / (n / 1e6):.2f} |")
+    lines += ["", "Goal: <= 0.3 s per million points on this 2-core machine.", ""]
+    text = "\n".join(lines)
+    print(text)
+    res = ROOT / "bench" / "results"
+    res.mkdir(parents=True, exist_ok=True)
+    (res / "build.md").write_text(text + "\n")
+
+
+if __name__ == "__main__":
+    main()
