@@ -225,7 +225,8 @@ def stair_geo():
     return stair_hall(rotation=-0.7, offset=GEO_OFFSET, crs="EPSG:25832")
 
 
-SCENES = {"stair_geo": stair_geo, "rect": rect_room, "l": l_room, "two_level": two_level_room, "stair": stair_hall, "georef": georef_room,
+SCENES = {"stair_geo": stair_geo, "rect": rect_room, "l": l_room, "two_level": two_level_room, "stair": stair_hall,
+          "georef": georef_room,
           "synth_office": lambda: synth_model("office"), "synth_hallway": lambda: synth_model("l_hallway"),
           "synth_stairway": lambda: synth_model("stairway")}
 SCHEMAS = ("IFC4", "IFC2X3")
@@ -321,7 +322,8 @@ def _net_volume_expected(model, ifc_wall, wp):
         if np.abs(c @ wp.ydir).max() > 0.01:
             continue
         u, z = c @ wp.xdir, c[:, 2]
-        cut += max(0.0, min(u.max(), wp.length) - max(u.min(), 0.0)) * max(0.0, min(z.max(), wp.height) - max(z.min(), 0.0))
+        du = max(0.0, min(u.max(), wp.length) - max(u.min(), 0.0))
+        cut += du * max(0.0, min(z.max(), wp.height) - max(z.min(), 0.0))
     return wp.gross_volume - cut * wp.thickness
 
 
@@ -410,7 +412,8 @@ def test_header_units_contexts_and_spatial_tree_are_filled(opened, files, schema
     site = project.IsDecomposedBy[0].RelatedObjects[0]
     building = site.IsDecomposedBy[0].RelatedObjects[0]
     storeys = building.IsDecomposedBy[0].RelatedObjects
-    assert site.is_a("IfcSite") and building.is_a("IfcBuilding") and [s.is_a() for s in storeys] == ["IfcBuildingStorey"]
+    assert site.is_a("IfcSite") and building.is_a("IfcBuilding")
+    assert [s.is_a() for s in storeys] == ["IfcBuildingStorey"]
     assert storeys[0].Elevation == 0.0 and storeys[0].Name == "Level 0"
     histories = ifc.by_type("IfcOwnerHistory")
     assert len(histories) == 1
@@ -578,7 +581,8 @@ def test_wall_type_layers_psets_and_quantities_match_the_geometry(opened, models
         assert ue.get_type(w) == wtype
         usage = ue.get_material(w)
         assert usage.is_a("IfcMaterialLayerSetUsage")
-        assert (usage.LayerSetDirection, usage.DirectionSense, usage.OffsetFromReferenceLine) == ("AXIS2", "POSITIVE", 0.0)
+        assert usage.LayerSetDirection == "AXIS2" and usage.DirectionSense == "POSITIVE"
+        assert usage.OffsetFromReferenceLine == 0.0
         assert usage.ForLayerSet.MaterialLayers[0].LayerThickness == pytest.approx(0.2)
         q = ue.get_pset(w, qname)
         assert q["Width"] == pytest.approx(0.2)
@@ -587,7 +591,7 @@ def test_wall_type_layers_psets_and_quantities_match_the_geometry(opened, models
         assert ue.get_pset(w, "Pset_WallCommon")["Reference"] == wtype.Name
         reps = {r.RepresentationIdentifier: r.RepresentationType for r in w.Representation.Representations}
         assert reps == {"Axis": "Curve2D", "Body": "SweptSolid"}
-    # walls of the 5 x 4 room: two extended by the thickness at both... one end each (convex corners)
+    # walls of the 5 x 4 room: each extended by the thickness at one end (four convex corners)
     lengths = sorted(round(ue.get_pset(w, qname)["Length"], 6) for w in _walls(ifc))
     assert lengths == [4.2, 4.2, 5.2, 5.2]
     assert len(ifc.by_type("IfcRelConnectsPathElements")) == 4
@@ -940,7 +944,8 @@ def test_random_rooms_walls_neither_overlap_nor_leave_corner_gaps_nor_enter_the_
     unit = np.array([[i, j, k] for i in (0, 1) for j in (0, 1) for k in (0, 1)], float)
     boxes = []  # wall boxes in the room frame, where they are axis-aligned
     for w in walls:
-        pts = w.origin + unit[:, :1] * w.length * w.xdir + unit[:, 1:2] * w.thickness * w.ydir + unit[:, 2:] * [0, 0, w.height]
+        pts = (w.origin + unit[:, :1] * w.length * w.xdir + unit[:, 1:2] * w.thickness * w.ydir
+               + unit[:, 2:] * [0, 0, w.height])
         r = gt.to_room(pts)
         boxes.append((r.min(0), r.max(0)))
     overlap = sum(_aabb_overlap(boxes[i], boxes[j]) for i in range(len(boxes)) for j in range(i))

@@ -209,9 +209,9 @@ class _Writer:
         self.level_entity: dict = {}  # level index -> slab, flight or covering holding it
         self.fillers: dict = {}  # opening index -> IfcDoor / IfcWindow
         # geometry near the origin: shift far-away local coordinates by whole metres
-        pts = [np.asarray(model.solid.vertices, float).reshape(-1, 3)]
+        pts = [np.asarray(model.solid.vertices, float).reshape(-1, 3), np.zeros((0, 3))]
         pts += [np.asarray(w.corners, float) for w in model.wall_faces]
-        allp = np.concatenate(pts) if pts else np.zeros((1, 3))
+        allp = np.concatenate(pts)
         allp = allp if len(allp) else np.zeros((1, 3))
         centre = np.round(0.5 * (allp.min(0) + allp.max(0)))
         far = np.abs(allp).max(0) > _FAR
@@ -277,12 +277,6 @@ class _Writer:
         p = self.api.pset.add_pset(self.f, product=product, name=name)
         self.api.pset.edit_pset(self.f, pset=p, properties=props)
         return p
-
-    def entity(self, ifc_class, name=None, predefined=None):
-        e = self.api.root.create_entity(self.f, ifc_class=ifc_class, name=name)
-        if predefined is not None and hasattr(e, "PredefinedType"):
-            e.PredefinedType = predefined
-        return e
 
     # ---- steps ------------------------------------------------------------------------------
     def header_and_owner(self):
