@@ -354,22 +354,24 @@ def plan_layout(
     # ---- corner joins between walls -------------------------------------------------
     adjust = {i: [0.0, 0.0] for i in wall_ids}  # [start, end]
     joins = []
-    ends: dict[int, list[int]] = {i: [] for i in wall_ids}  # wall -> walls starting where it ends
+    # wall -> walls starting where it ends (perpendicular, overlapping in height); all pairs at once
+    ends: dict[int, list[int]] = {i: [] for i in wall_ids}
+    if wall_ids:
+        S = np.array([frames[i][0][:2] for i in wall_ids])
+        X = np.array([frames[i][1] for i in wall_ids])
+        E = S + X[:, :2] * np.array([frames[i][3] for i in wall_ids])[:, None]
+        ZB = np.array([frames[i][4] for i in wall_ids])
+        ZT = np.array([frames[i][5] for i in wall_ids])
+        near = np.linalg.norm(E[:, None, :] - S[None, :, :], axis=2) <= join_tol
+        perpendicular = np.abs(X @ X.T) <= 0.1  # not a coplanar continuation nor opposite
+        overlap = np.minimum(ZT[:, None], ZT[None, :]) - np.maximum(ZB[:, None], ZB[None, :]) > tol
+        np.fill_diagonal(near, False)
+        for a, b in zip(*np.nonzero(near & perpendicular & overlap)):
+            ends[wall_ids[a]].append(wall_ids[b])
+    starts: dict[int, list[int]] = {j: [] for j in wall_ids}
     for i in wall_ids:
-        si, xi, yi, li, zbi, zti = frames[i]
-        end_i = si[:2] + xi[:2] * li
-        for j in wall_ids:
-            if j == i:
-                continue
-            sj, xj, yj, lj, zbj, ztj = frames[j]
-            if np.linalg.norm(end_i - sj[:2]) > join_tol:
-                continue
-            if abs(float(xi @ xj)) > 0.1:  # coplanar continuation or opposite: no corner
-                continue
-            if min(zti, ztj) - max(zbi, zbj) <= tol:
-                continue
-            ends[i].append(j)
-    starts: dict[int, list[int]] = {j: [i for i in wall_ids if j in ends[i]] for j in wall_ids}
+        for j in ends[i]:
+            starts[j].append(i)
     # Convex corners first (extensions never fail), then concave ones: the wall that ends at the
     # corner is shortened unless that would use up its length (a jog shorter than the wall
     # thickness, common in real reconstructions), in which case its partner is.
