@@ -566,6 +566,9 @@ def test_space_carries_the_interior_solid_and_its_quantities(opened, models):
         assert q["NetVolume"] == pytest.approx(model.solid.volume)
     q = ue.get_pset(opened["l", "IFC4"].by_type("IfcSpace")[0], "Qto_SpaceBaseQuantities")
     assert q["NetFloorArea"] == pytest.approx(16.0) and q["Height"] == pytest.approx(2.6)
+    assert q["GrossCeilingArea"] == pytest.approx(16.0)
+    assert q["GrossWallArea"] == pytest.approx(18.0 * 2.6)  # perimeter of the L times the height
+    assert q["NetWallArea"] == pytest.approx(18.0 * 2.6 - 0.9 * 2.0 - 1.0 * 1.0)
     q2 = ue.get_pset(opened["l", "IFC2X3"].by_type("IfcSpace")[0], "BaseQuantities")
     assert q2["NetFloorArea"] == pytest.approx(16.0)
 

@@ -405,8 +405,13 @@ class _Writer:
         floor_area = sum(level_area(lv) for lv in m.levels if lv.kind == "floor")
         height = float(np.ptp(verts[:, 2])) if len(verts) else 0.0
         vol = float(m.solid.volume) if len(faces) else 0.0
+        wall_area = sum(w.width * w.height for w in m.wall_faces)
+        open_area = sum(o.width * o.height for o in m.openings)
+        ceiling_area = sum(level_area(lv) for lv in m.levels if lv.kind == "ceiling")
         self.qto(sp, "Qto_SpaceBaseQuantities", {"Height": height, "NetFloorArea": floor_area,
-                                                  "GrossFloorArea": floor_area, "NetVolume": vol,
+                                                  "GrossFloorArea": floor_area, "GrossWallArea": wall_area,
+                                                  "NetWallArea": wall_area - open_area,
+                                                  "GrossCeilingArea": ceiling_area, "NetVolume": vol,
                                                   "GrossVolume": vol})
         self.pset(sp, "Pset_SpaceCommon", {"Reference": "scanned", "IsExternal": False})
 
@@ -634,7 +639,7 @@ class _Writer:
             perim = sum(float(np.linalg.norm(np.diff(np.vstack([p, p[:1]])[:, :2], axis=0), axis=1).sum())
                         for p in lv.polygons)
             th = sp.top - sp.bottom
-            self.qto(sl, "Qto_SlabBaseQuantities", {"Width": th, "Depth": th, "Perimeter": perim, "GrossArea": area,
+            self.qto(sl, "Qto_SlabBaseQuantities", {"Width": th, "Perimeter": perim, "GrossArea": area,
                                                      "NetArea": area, "GrossVolume": area * th,
                                                      "NetVolume": area * th})
             props = {"Reference": "as-built floor"}
