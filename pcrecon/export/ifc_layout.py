@@ -21,7 +21,10 @@ exporter's own job:
 * floor levels linked by risers no higher than ``max_riser`` with small treads form
   stair flights; levels between two flights are landings;
 * storeys: a floor level at least ``storey_min_height`` above the current storey
-  starts a new storey.
+  starts a new storey;
+* openings: each goes to every coplanar wall it overlaps (faces split along vertical
+  lines, e.g. beside a stair, can share one door), and is filled in the wall of its own
+  ``wall_id``.
 """
 
 from __future__ import annotations
