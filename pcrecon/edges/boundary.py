@@ -138,6 +138,7 @@ def boundary_points(
     planar: np.ndarray | None = None,
     margin: float | None = None,
     crop: np.ndarray | None = None,
+    crop_axes: np.ndarray | None = None,
     crop_margin: float = 1.5,
     max_radius: float = 2.5,
 ) -> tuple[np.ndarray, np.ndarray]:
@@ -170,7 +171,9 @@ def boundary_points(
     margin : float or None, metres
         Range tolerance of the occlusion test (default ``1.5 * voxel + 0.01``).
     crop : (2, 3) float64 or None, metres
-        Axis-aligned box the scan was cropped to.
+        Box the scan was cropped to, axis-aligned in the frame ``crop_axes``.
+    crop_axes : (3, 3) float64 or None
+        Rows: axes of the crop's frame (default the identity).
     crop_margin : float, voxels
         Points this close to a face of ``crop`` are not boundary points.
     max_radius : float, voxels
@@ -192,7 +195,8 @@ def boundary_points(
         # a crop is no edge: drop points near the crop box faces
         lo, hi = np.asarray(crop, float)
         w = crop_margin * voxel
-        cand &= ~((np.abs(pts - lo) < w) | (np.abs(hi - pts) < w)).any(axis=1)
+        cl = pts if crop_axes is None else pts @ np.asarray(crop_axes, float).T
+        cand &= ~((np.abs(cl - lo) < w) | (np.abs(hi - cl) < w)).any(axis=1)
     margin = 1.5 * voxel + 0.01 if margin is None else margin
     mask = np.zeros(n, bool)
     outward = np.zeros((n, 3))

@@ -123,7 +123,8 @@ class EdgeResult:
 
 def extract_edges(xyz: np.ndarray, params: EdgeParams = EdgeParams(), *,
                   stations: np.ndarray | None = None, scan_index: np.ndarray | None = None,
-                  crop: np.ndarray | None = None, progress: Progress | None = None) -> EdgeResult:
+                  crop: np.ndarray | None = None, crop_axes: np.ndarray | None = None,
+                  progress: Progress | None = None) -> EdgeResult:
     """Line frame of a point cloud.
 
     Parameters
@@ -140,6 +141,9 @@ def extract_edges(xyz: np.ndarray, params: EdgeParams = EdgeParams(), *,
     crop : (2, 3) float64 or None, metres
         Box ``[lo, hi]``: only points inside are used, and the box faces are not
         boundary edges (the cut of a crop is not an edge of the building).
+    crop_axes : (3, 3) float64 or None
+        Rows: the axes of the frame ``crop`` is given in (``xyz @ crop_axes.T``);
+        default the cloud's own axes.
     progress : callable(stage, fraction) or None
 
     Returns
@@ -172,7 +176,12 @@ def extract_edges(xyz: np.ndarray, params: EdgeParams = EdgeParams(), *,
         crop = np.asarray(crop, float).reshape(2, 3)
         if not (np.isfinite(crop).all() and (crop[1] > crop[0]).all()):
             raise InvalidParameter(f"crop must be [lo, hi] with lo < hi, got {crop.tolist()}")
-        inside = np.all((xyz >= crop[0]) & (xyz <= crop[1]), axis=1)
+        if crop_axes is not None:
+            crop_axes = np.asarray(crop_axes, float).reshape(3, 3)
+            if not np.allclose(crop_axes @ crop_axes.T, np.eye(3), atol=1e-6):
+                raise InvalidParameter("crop_axes must be an orthonormal 3 x 3 matrix (rows = axes)")
+        cl = xyz if crop_axes is None else xyz @ crop_axes.T
+        inside = np.all((cl >= crop[0]) & (cl <= crop[1]), axis=1)
         if inside.sum() < 50:
             raise InvalidPointCloud(
                 f"only {int(inside.sum())} points lie inside the crop box {crop.tolist()}"
@@ -211,7 +220,8 @@ def extract_edges(xyz: np.ndarray, params: EdgeParams = EdgeParams(), *,
                 if len(own) >= 10:
                     images.append(range_image(own, o))
         bmask, _ = boundary_points(pts, feats.normals, feats.directions, voxel, raw=x, axes=axes,
-                                   images=images, planar=~cand.mask, crop=crop)
+                                   images=images, planar=~cand.mask, crop=crop,
+                                   crop_axes=crop_axes)
     edge_mask = cand.mask | bmask
     tm["boundaries"] = time.perf_counter() - t
     t = time.perf_counter()
