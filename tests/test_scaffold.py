@@ -181,7 +181,7 @@ def test_scaffold_elements_are_reconstructed_as_in_the_goal(scene, result):
     # seed 002 reached 63 % / 57 % (tubes) and 87 % / 40 % (toeboards)
     assert et.reconstructed_rate >= 0.95
     assert eb.reconstructed_rate >= 0.95
-    assert et.well_rate >= 0.72
+    assert et.well_rate >= 0.85
     assert eb.well_rate >= 0.85
     assert et.precision >= 0.9 and eb.precision >= 0.9
 

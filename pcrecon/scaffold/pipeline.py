@@ -256,7 +256,8 @@ def detect_scaffold(cloud, params: ScaffoldParams | None = None, model=None,
         vq = prep.usz[k]
         vc = vcls[vi]
         ft = reconstruct_tubes(vq[vc == 3], usz[sc == 3], sigma, f, params.voxel,
-                               params.radius_prior, params.radius_prior_sd, params.seed)
+                               params.radius_prior, params.radius_prior_sd, params.seed,
+                               planes=usz[sc == 1])
         std = np.array([f.local(np.vstack([tb.start]))[0, :2] for tb in ft if tb.role == "standard"]
                        ).reshape(-1, 2)
         fb = reconstruct_toeboards(vq[vc == 2], usz[sc == 2], sigma, f, std, params.voxel,

@@ -478,7 +478,8 @@ def _a_inv(rbar: float) -> float:
 
 
 def em_centre(xy: np.ndarray, sigma: float, radius: float, view: np.ndarray, start: np.ndarray,
-              grid: int = 48, iterations: int = 40, floor: float = 0.1) -> np.ndarray:
+              grid: int = 48, iterations: int = 40, floor: float = 0.1,
+              deck: tuple | None = None) -> np.ndarray:
     """Maximum-likelihood centre of a circle of known ``radius`` seen from one side.
 
     Generative model: a point is the circle point at angle psi plus Gaussian noise
@@ -489,6 +490,11 @@ def em_centre(xy: np.ndarray, sigma: float, radius: float, view: np.ndarray, sta
     come from the resultant of the responsibilities.  Unlike a geometric circle
     fit, which pulls the centre about a centimetre towards the visible side
     when the noise is half the radius, the bias left is a few millimetres.
+
+    ``deck`` = (up (2,), top): the tube carries a deck whose upper surface is at
+    ``up . p = top``.  Points of the deck's edge, just above the tube and within
+    its voxels, are then a class of their own: uniform between the tube's top
+    and the deck top (blurred by the noise), with a weight EM estimates.
     """
     g = np.linspace(-np.pi, np.pi, grid, endpoint=False)
     U = np.column_stack([np.cos(g), np.sin(g)])
@@ -496,6 +502,7 @@ def em_centre(xy: np.ndarray, sigma: float, radius: float, view: np.ndarray, sta
     c = np.asarray(start, float).copy()
     # outlier density: uniform over the 16 cm square the points were taken from
     log_out = np.log(0.05) - np.log(0.16 ** 2)
+    pi_deck = 0.2
     for _ in range(iterations):
         w = np.exp(kappa * (np.cos(g - mu) - 1))
         w = (1 - floor) * w / w.sum() + floor / grid
@@ -503,13 +510,26 @@ def em_centre(xy: np.ndarray, sigma: float, radius: float, view: np.ndarray, sta
         lg = np.log(w)[None] - d2 / (2 * sigma ** 2) - np.log(2 * np.pi * sigma ** 2)
         top = lg.max(axis=1, keepdims=True)
         lin = np.log(np.exp(lg - top).sum(axis=1)) + top[:, 0]
-        p_in = 1 / (1 + np.exp(np.clip(log_out - lin, -50, 50)))
+        others = np.full(len(xy), log_out)
+        if deck is not None:
+            up, top = np.asarray(deck[0], float), float(deck[1])
+            lo = float(c @ up) + radius
+            h = max(top - lo, 2 * sigma)
+            zz = xy @ up
+            from scipy.special import ndtr
+
+            band = np.log(np.clip(ndtr((top - zz) / sigma) - ndtr((lo - zz) / sigma), 1e-300, None))
+            band += np.log(max(pi_deck, 1e-6)) - np.log(h * 2 * radius)
+            others = np.logaddexp(others, band)
+        p_in = 1 / (1 + np.exp(np.clip(others - lin, -50, 50)))
         resp = np.exp(lg - top)
         resp /= resp.sum(axis=1, keepdims=True)
         resp *= p_in[:, None]
         tot = p_in.sum()
         if tot < 3:
             break
+        if deck is not None:
+            pi_deck = float(np.clip(1 - tot / len(xy), 0.01, 0.6))
         c_new = (p_in[:, None] * xy - radius * (resp @ U)).sum(axis=0) / tot
         h = resp.sum(axis=0) / tot
         C, S = float(h @ np.cos(g)), float(h @ np.sin(g))
@@ -596,6 +616,52 @@ def _nearest_axis(raw: np.ndarray, segs: list, reach: float = 0.1) -> np.ndarray
     return owner
 
 
+def _two_section_axis(seg: _Seg, sec, xy: np.ndarray, t: np.ndarray, radius: float, p: np.ndarray):
+    """Axis (point, direction) through the cross-section centres of the two halves of
+    an oblique tube, kept in its row plane when nearly in it; None if a half is thin."""
+    e1, e2 = _frame(seg.d)
+    mid = 0.5 * (seg.t0 + seg.t1)
+    pts = []
+    for half in (t < mid, t >= mid):
+        if half.sum() < 30:
+            return None
+        h = cross_section(xy[half], sec.sigma, sec.view)
+        if h is None:
+            return None
+        c = em_centre(xy[half], sec.sigma, radius, sec.view, h.centre(radius))
+        if np.hypot(*c) > 0.06:
+            return None
+        pts.append(seg.p + c[0] * e1 + c[1] * e2 + float(np.mean(t[half])) * seg.d)
+    d = pts[1] - pts[0]
+    if abs(d[1]) < np.sin(np.radians(5)) * np.linalg.norm(d):
+        d[1] = 0.0
+    d /= np.linalg.norm(d)
+    if d @ seg.d < np.cos(np.radians(5)):  # a large turn means the halves are unreliable
+        return None
+    return 0.5 * (pts[0] + pts[1]), d
+
+
+def _deck_above(seg: _Seg, planes: np.ndarray | None, c2: np.ndarray, radius: float):
+    """(up, top) in the cross-section frame of a horizontal tube when a deck rests on
+    it: a horizontal plane-class surface within 12 cm above the tube top, over the
+    tube (scaffold decks lie on ledgers and transoms).  None otherwise."""
+    if planes is None or len(planes) < 20:
+        return None
+    e1, e2 = _frame(seg.d)
+    axis = seg.p + c2[0] * e1 + c2[1] * e2
+    r = planes - axis
+    t = r @ seg.d
+    radial = r - np.outer(t, seg.d)
+    across = radial - np.outer(radial[:, 2], [0, 0, 1.0])
+    m = ((t > seg.t0) & (t < seg.t1) & (np.linalg.norm(across, axis=1) < 0.15)
+         & (radial[:, 2] > radius) & (radial[:, 2] < radius + 0.12))
+    if m.sum() < max(20, 15 * (seg.t1 - seg.t0)):
+        return None
+    top = float(np.median(radial[m, 2]))
+    up2 = np.array([e1[2], e2[2]])
+    return up2, top + float(c2 @ up2)
+
+
 def reconstruct_tubes(
     q: np.ndarray,
     raw: np.ndarray,
@@ -605,10 +671,12 @@ def reconstruct_tubes(
     r0: float = 0.04,
     r0_sd: float = 0.015,
     seed: int = 0,
+    planes: np.ndarray | None = None,
 ) -> list[Tube]:
     """Tubes from the tube-class voxel centres ``q`` (k, 3) and raw tube-class points
     ``raw`` (n, 3), both in facade coordinates; ``raw_sigma(usz) -> float`` gives the
-    local noise std.  Returns tubes in the cloud's local frame."""
+    local noise std; ``planes`` (m, 3) plane-class raw points locate the decks that
+    horizontal tubes carry.  Returns tubes in the cloud's local frame."""
     rng = np.random.default_rng(seed)
     segs, small = [], []
     for kind, idx in segment(q, voxel):
@@ -648,7 +716,8 @@ def reconstruct_tubes(
         rad = posterior_radius(sec, R, tau)
         c = sec.centre(rad)
         if sec.view.any():
-            c = em_centre(xy, sec.sigma, rad, sec.view, c)
+            deck = _deck_above(s, planes, c, rad) if s.kind in ("u", "s") else None
+            c = em_centre(xy, sec.sigma, rad, sec.view, c, deck=deck)
         if np.hypot(*c) > 0.06:  # the raw points disagree with the voxel axis: keep the latter
             c = c * 0.06 / np.hypot(*c)
         e1, e2 = _frame(s.d)
@@ -664,11 +733,19 @@ def reconstruct_tubes(
         inl = rho < rad + 3 * sec.sigma
         rms = float(np.sqrt(np.mean((rho[inl] - rad) ** 2))) if inl.any() else float("nan")
         t0, t1 = np.quantile(t[inl], [0.005, 0.995]) if inl.sum() > 10 else (s.t0, s.t1)
-        if s.kind in ("u", "s"):  # keep the constraint-snapped ends of ledgers/transoms
+        if s.kind in ("u", "s", "o"):  # keep the constraint-snapped ends
             t0, t1 = s.t0, s.t1
         elif s.kind == "z":
             t0, t1 = min(t0, s.t0), max(t1, s.t1)
         start, end = p + t0 * s.d, p + t1 * s.d
+        if s.kind == "o":
+            # an oblique tube's direction came from voxel centres: refine it from the
+            # cross-sections of its two halves
+            axis = _two_section_axis(s, sec, xy, t, rad, p)
+            if axis is not None:
+                a0, dn = axis
+                start = a0 + ((start - a0) @ dn) * dn
+                end = a0 + ((end - a0) @ dn) * dn
         w = facade.world(np.vstack([start, end]))
         out.append(Tube(w[0], w[1], rad, ROLES[s.kind], int(inl.sum()), rms))
     return out
