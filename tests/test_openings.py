@@ -345,3 +345,23 @@ def test_synth_stairway_door_on_the_upper_landing_is_a_door():
     # the upper door stands on the upper landing, 12 risers of 17.5 cm above the ground floor
     assert doors[0].sill - ground == pytest.approx(0.0, abs=1e-6)
     assert doors[1].sill - ground == pytest.approx(12 * 0.175, abs=0.005)
+
+
+def test_end_to_end_build_of_the_synth_office_finds_every_opening(tmp_path):
+    """Through the whole reconstruction (pcrecon.workflows.build), not ground-truth faces."""
+    synth = pytest.importorskip("pcrecon.synth")
+    build = pytest.importorskip("pcrecon.workflows.build").build
+    cloud, gt = synth.scan(synth.office(seed=0), seed=0, step_deg=0.35)
+    model = build(cloud, outdir=tmp_path / "office_bim", ifc=False)
+    m = gt.match_openings(model.openings, tol=0.10)
+    assert m["recall"] == 1.0 and m["precision"] == 1.0 and m["kind_errors"] == 0, m
+    err = np.concatenate([np.linalg.norm(np.asarray(model.openings[fj].corners) - np.asarray(gt.openings[ti].corners),
+                                         axis=1) for ti, fj, _ in m["pairs"]])
+    assert err.max() < 0.02, err
+    # every output of the exporters is there, and the report lists the openings
+    import json
+
+    out = tmp_path / "office_bim"
+    assert {"model.obj", "wireframe.dxf", "plan.png", "report.json"} <= {p.name for p in out.iterdir()}
+    rep = json.loads((out / "report.json").read_text())
+    assert [o["kind"] for o in rep["openings"]] == [o.kind for o in model.openings]

@@ -184,19 +184,17 @@ def detect_openings_detailed(
     if len(pts) == 0 or not faces:
         return OpeningResult((), used, ())
 
-    # points sorted by x once, so each wall takes its neighbourhood by bisection
-    order = np.argsort(pts[:, 0], kind="stable")
-    xs_sorted = pts[order, 0]
+    # each wall takes the points of its neighbourhood box (tight in the
+    # pose-normalised frame, where walls are axis-parallel)
+    X, Y, Z = pts[:, 0], pts[:, 1], pts[:, 2]
     reach = float(p["max_wall_thickness"]) + float(p["buffer"]) + 0.2
     for group in _coplanar_groups(faces):
         gf = [faces[i] for i in group]
         cor = np.concatenate([np.asarray(f.corners, dtype=np.float64) for f in gf])
         lo = cor.min(axis=0) - reach
         hi = cor.max(axis=0) + reach
-        a, b = np.searchsorted(xs_sorted, [lo[0], hi[0]])
-        sel = order[a:b]
-        q = pts[sel]
-        q = q[(q[:, 1] >= lo[1]) & (q[:, 1] <= hi[1]) & (q[:, 2] >= lo[2]) & (q[:, 2] <= hi[2])]
+        box = (X >= lo[0]) & (X <= hi[0]) & (Y >= lo[1]) & (Y <= hi[1]) & (Z >= lo[2]) & (Z <= hi[2])
+        q = pts[box]
         found, cs, info = _detect_in_group(q, gf, floors, p)
         for k, v in info.items():
             used[k].update(v)
