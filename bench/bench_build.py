@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import subprocess
 import sys
 import tempfile
@@ -40,7 +41,8 @@ def run_scene(name: str, step: float | None, workdir: Path) -> dict:
     synth.write_scan(scan, cloud, gt)
     out = workdir / f"{name}_bim"
     child = ("import resource, sys\nfrom pcrecon.cli import main\nrc = main(sys.argv[1:])\n"
-             "print('MAXRSS', resource.getrusage(resource.RUSAGE_SELF).ru_maxrss, file=sys.stderr)\n"
+             "ru = resource.getrusage(resource.RUSAGE_SELF)\n"
+             "print('MAXRSS', ru.ru_maxrss, ru.ru_utime + ru.ru_stime, file=sys.stderr)\n"
              "sys.exit(rc)\n")
     cmd = [sys.executable, "-c", child, "build", str(scan), "-o", str(out), "--quiet"]
     t0 = time.perf_counter()
@@ -48,7 +50,9 @@ def run_scene(name: str, step: float | None, workdir: Path) -> dict:
     wall = time.perf_counter() - t0
     if proc.returncode != 0:
         raise RuntimeError(f"{name}: build failed: {proc.stderr.strip()}")
-    peak_kib = float(next(l.split()[1] for l in proc.stderr.splitlines() if l.startswith("MAXRSS")))
+    rss_line = next(l.split() for l in proc.stderr.splitlines() if l.startswith("MAXRSS"))
+    peak_kib, cpu = float(rss_line[1]), float(rss_line[2])
+    load = os.getloadavg()[0]
     rep = json.loads((out / "report.json").read_text())
     corners = np.asarray(rep["corners"], dtype=float).reshape(-1, 3)
     m = gt.match_corners(corners)
@@ -61,6 +65,7 @@ def run_scene(name: str, step: float | None, workdir: Path) -> dict:
     ops = gt.match_openings(list(model.openings), tol=0.10)
     return {
         "scene": name, "points": len(cloud), "wall_s": wall, "s_per_mpts": wall / (len(cloud) / 1e6),
+        "cpu_s": cpu, "cpu_per_mpts": cpu / (len(cloud) / 1e6), "load": load,
         "peak_mib": peak_kib / 1024,
         "timing": rep.get("timing_s", {}), "corners_true": len(gt.corners), "corners_found": len(corners),
         "recall": m["recall"], "precision": m["precision"], "rmse_cm": 100 * m["rmse"],
@@ -87,17 +92,20 @@ def main() -> None:
         "One `pcrecon-ifc build scan.laz` process per scene (pcrecon.synth scans at the scene's default "
         "step: 2-3 mm noise, clutter, mixed pixels, exterior seen through openings, rotation, offset); wall "
         "time from process start to exit including reading the LAZ and writing OBJ, DXF, report, plan.png "
-        "and IFC; peak RSS of the process.  Accuracy against the generator's exact ground truth, default "
+        "and IFC; CPU = user + system time of that process (less sensitive to the other jobs on the shared "
+        "machine; `load` is the 1-minute load average when it ended); peak RSS of the process.  Accuracy against the generator's exact ground truth, default "
         "parameters.", "",
-        "| scene | points | wall s | s / M points | peak MiB | read s | reconstruct s | openings s | write s "
+        "| scene | points | wall s | s / M points | CPU s | CPU s / M points | load | peak MiB | read s "
+        "| reconstruct s | openings s | write s "
         "| corners found/true | corner RMSE cm | completeness | correctness | openings P/R | rotation err deg |",
-        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
         t = r["timing"]
         rec = t.get("total", float("nan")) - t.get("openings", 0.0)
         lines.append(
-            f"| {r['scene']} | {r['points']:,} | {r['wall_s']:.2f} | {r['s_per_mpts']:.2f} | {r['peak_mib']:.0f} "
+            f"| {r['scene']} | {r['points']:,} | {r['wall_s']:.2f} | {r['s_per_mpts']:.2f} | {r['cpu_s']:.2f} "
+            f"| {r['cpu_per_mpts']:.2f} | {r['load']:.1f} | {r['peak_mib']:.0f} "
             f"| {t.get('read', float('nan')):.2f} | {rec:.2f} | {t.get('openings', float('nan')):.2f} "
             f"| {t.get('write', float('nan')):.2f} | {r['corners_found']}/{r['corners_true']} | {r['rmse_cm']:.3f} "
             f"| {r['completeness']:.4f} | {r['correctness']:.4f} | {r['open_p']:.2f}/{r['open_r']:.2f} "

@@ -84,6 +84,16 @@ def _sample(xyz: np.ndarray, m: int, seed: int) -> np.ndarray:
     return xyz[_UNIFORM[key] < m / n]
 
 
+def _in_box(P: np.ndarray, lo: np.ndarray, hi: np.ndarray, axes=(0, 1, 2)) -> np.ndarray:
+    # Column-wise box test: avoids the (n, 3) temporaries of np.all(P >= lo ...).
+    m = np.ones(len(P), dtype=bool)
+    for ax in axes:
+        c = P[:, ax]
+        m &= c >= lo[ax]
+        m &= c <= hi[ax]
+    return m
+
+
 def _snap(values: list[tuple[float, int]], tol: float) -> tuple[np.ndarray, np.ndarray]:
     # Cluster line positions of one axis (from two projections) and return the
     # sorted raw values and their cluster representatives (support-weighted).
@@ -174,14 +184,16 @@ def reconstruct(cloud, params: dict | None = None, progress=None) -> BuildingMod
     pivot = np.array([float(np.median(vp[:, 0])), float(np.median(vp[:, 1])), 0.0])
     margin = max(4 * sigma, 2 * max(p["grid_xy"], p["grid_yz"], p["grid_xz"]), 0.02)
 
+    S = _sample(xyz, _SAMPLE_EXTENT, seed)
+
     def extent_of(angle: float):
-        P = to_pose(_sample(xyz, _SAMPLE_EXTENT, seed), angle, pivot)
+        P = to_pose(S, angle, pivot)
         return robust_extent(P, p["plane_bin"], min_coverage=p["min_wall_area"],
                              rel_coverage=p["rel_wall_area"])
 
     lo, hi, planes = extent_of(angle0)
     V = to_pose(vp, angle0, pivot)
-    inroom = np.all((V >= lo - 0.3) & (V <= hi + 0.3), axis=1)
+    inroom = _in_box(V, lo - 0.3, hi + 0.3)
     angle_hull = angle0
     if inroom.sum() >= 10:
         rect = min_area_rectangle(np.unique(vp[inroom, :2], axis=0))
@@ -194,12 +206,11 @@ def reconstruct(cloud, params: dict | None = None, progress=None) -> BuildingMod
     lo, hi, planes = extent_of(angle)
     refine_info = []
     if p["refine_pose"]:
-        S = _sample(xyz, _SAMPLE_EXTENT, seed)
         # The wall positions move by millimetres only between the two passes
         # (the residual angle is < 0.5 degree), well inside the bands.
         for band in (0.05, max(3 * sigma, 0.01)):
             P = to_pose(S, angle, pivot)
-            inside = np.all((P >= lo - margin) & (P <= hi + margin), axis=1)
+            inside = _in_box(P, lo - margin, hi + margin)
             d, used = refine_angle(P[inside, :2], [pl.position for pl in planes[0]],
                                    [pl.position for pl in planes[1]], band)
             refine_info.append((float(np.rad2deg(d)), used))
@@ -210,7 +221,7 @@ def reconstruct(cloud, params: dict | None = None, progress=None) -> BuildingMod
     # 3. per-plane boundary lines -----------------------------------------------
     t = time.perf_counter()
     P = to_pose(xyz, angle, pivot)
-    inside = np.all((P >= lo - margin) & (P <= hi + margin), axis=1)
+    inside = _in_box(P, lo - margin, hi + margin)
     Q = P[inside]
     if len(Q) < MIN_POINTS:
         raise ReconstructionError(f"only {len(Q)} points lie inside the room's extent; "
@@ -254,7 +265,7 @@ def reconstruct(cloud, params: dict | None = None, progress=None) -> BuildingMod
             new_hi = np.minimum(hi[:2], poly.max(axis=0))
             if (new_hi - new_lo > 0.5).all() and (np.abs(new_lo - lo[:2]) + np.abs(new_hi - hi[:2]) > 1e-9).any():
                 lo[:2], hi[:2] = new_lo, new_hi
-                Q = Q[np.all((Q[:, :2] >= lo[:2] - margin) & (Q[:, :2] <= hi[:2] + margin), axis=1)]
+                Q = Q[_in_box(Q, lo - margin, hi + margin, axes=(0, 1))]
     times["boundary"] = time.perf_counter() - t
 
     # 4. snap line positions across planes; rectangles; cuboids ------------------
@@ -332,7 +343,7 @@ def reconstruct(cloud, params: dict | None = None, progress=None) -> BuildingMod
             # Openings are told apart from occlusion shadows by what is seen
             # through them, so points up to ~1.5 m behind the walls are passed too.
             buf = p["wall_buffer"] + 1.6 + margin
-            near = np.all((P >= lo - buf) & (P <= hi + buf), axis=1)
+            near = _in_box(P, lo - buf, hi + buf)
             oparams = {"buffer": p["wall_buffer"]}
             if p["opening_grid"] is not None:
                 oparams["grid"] = p["opening_grid"]
