@@ -1027,3 +1027,29 @@ def test_space_boundaries_tile_the_interior_surface_with_normals_pointing_out(op
         t = np.asarray(model.solid.vertices)[np.asarray(model.solid.faces)]
         surface = 0.5 * np.linalg.norm(np.cross(t[:, 1] - t[:, 0], t[:, 2] - t[:, 0]), axis=1).sum()
         assert total == pytest.approx(surface, rel=1e-6)
+
+
+def test_cli_build_writes_an_ifc2x3_with_the_requested_wall_thickness(tmp_path):
+    import ifcopenshell
+    import ifcopenshell.util.element as ue
+
+    from pcrecon import synth
+    from pcrecon.cli import main
+
+    cloud, gt = synth.scan(synth.georef_room(seed=0), seed=0, step_deg=1.5)
+    scan = tmp_path / "room.laz"
+    synth.write_scan(scan, cloud, gt)
+    out = tmp_path / "bim"
+    assert main(["build", str(scan), "-o", str(out), "--schema", "IFC2X3", "--wall-thickness", "0.3", "--quiet"]) == 0
+    ifc = ifcopenshell.open(str(out / "model.ifc"))
+    assert ifc.schema == "IFC2X3"
+    walls = ifc.by_type("IfcWallStandardCase")
+    assert len(walls) == 4
+    assert {round(ue.get_pset(w, "BaseQuantities")["Width"], 9) for w in walls} == {0.3}
+    # georeferenced end to end: the space lands on the true room corners (UTM), within the
+    # reconstruction's accuracy
+    v, _ = _geom(ifc.by_type("IfcSpace")[0])
+    got = _to_map(ifc, v)
+    true = np.asarray(gt.corners) + np.asarray(gt.offset)
+    assert np.abs(got).max() > 5e6
+    assert np.linalg.norm(true[:, None] - got[None], axis=2).min(1).max() < 0.05
