@@ -739,7 +739,6 @@ def test_same_model_gives_a_byte_identical_file_in_another_process(files, tmp_pa
             "from pcrecon.export.ifc import write_ifc; "
             "write_ifc(sys.argv[1], georef_room(), author='Test Surveyor', organization='pcrecon tests')")
     env = dict(os.environ, PYTHONHASHSEED="4242")
-    env.pop("SOURCE_DATE_EPOCH", None)
     subprocess.run([sys.executable, "-c", code, str(out.with_name("georef_IFC4.ifc")), str(ROOT / "tests")],
                    check=True, env=env, cwd=str(ROOT), timeout=120)
     assert out.with_name("georef_IFC4.ifc").read_bytes() == files["georef", "IFC4"].read_bytes()
@@ -747,10 +746,12 @@ def test_same_model_gives_a_byte_identical_file_in_another_process(files, tmp_pa
     assert len(set(guids)) == len(guids) and all(len(g) == 22 for g in guids)
 
 
-def test_different_models_and_timestamps_give_different_guids_and_headers(models, tmp_path):
+def test_different_models_and_timestamps_give_different_guids_and_headers(models, tmp_path, monkeypatch):
     import ifcopenshell
 
     from pcrecon.export.ifc import write_ifc
+
+    monkeypatch.delenv("SOURCE_DATE_EPOCH", raising=False)
 
     a = ifcopenshell.open(str(write_ifc(tmp_path / "a.ifc", models["rect"])))
     b = ifcopenshell.open(str(write_ifc(tmp_path / "b.ifc", models["l"])))
@@ -760,6 +761,9 @@ def test_different_models_and_timestamps_give_different_guids_and_headers(models
     assert a.header.file_name.time_stamp == "2000-01-01T00:00:00"
     assert c.header.file_name.time_stamp == "2026-01-01T00:00:00"
     assert c.by_type("IfcOwnerHistory")[0].CreationDate == 1767225600
+    monkeypatch.setenv("SOURCE_DATE_EPOCH", "1700000000")  # the reproducible-builds convention
+    d = ifcopenshell.open(str(write_ifc(tmp_path / "d.ifc", models["rect"])))
+    assert d.header.file_name.time_stamp == "2023-11-14T22:13:20"
 
 
 # ---------------------------------------------------------------------------------------------
