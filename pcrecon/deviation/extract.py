@@ -46,3 +46,36 @@ def occupied_mask(scan: np.ndarray, design: np.ndarray, cell: float = 0.2, dilat
     ks = _keys(scan, cell, origin)
     pos = np.clip(np.searchsorted(occ, ks), 0, len(occ) - 1)
     return occ[pos] == ks
+
+
+def nearest_surface(tree, normals: np.ndarray, q: np.ndarray, max_dist: float, k: int = 8,
+                    element: np.ndarray | None = None, want: np.ndarray | None = None):
+    """Design sample on the surface nearest to each point, by point-to-plane distance.
+
+    The nearest design *sample* can lie on the far face of a thin plate (an 8 mm
+    flat bar sampled every 2 cm): among the ``k`` nearest samples within
+    ``max_dist`` we take the one whose tangent plane passes closest to the point.
+
+    Parameters
+    ----------
+    tree : cKDTree of the design samples; normals : (m, 3) their normals
+    q : (n, 3) points; max_dist : metres
+    element, want : optional (m,) element of each sample and (n,) wanted element per point
+
+    Returns
+    -------
+    idx : (n,) int64 sample index (len(samples) where none is within reach)
+    dist : (n,) float64 point-to-plane distance (inf where none)
+    """
+    m = len(normals)
+    d, i = tree.query(q, k=k, distance_upper_bound=max_dist)
+    ok = np.isfinite(d)
+    ic = np.minimum(i, m - 1)
+    if element is not None and want is not None:
+        ok &= element[ic] == want[:, None]
+    pl = np.abs(np.einsum("nkj,nkj->nk", q[:, None, :] - tree.data[ic], normals[ic]))
+    pl = np.where(ok, pl, np.inf)
+    j = np.argmin(pl, axis=1)
+    best = pl[np.arange(len(q)), j]
+    idx = np.where(np.isfinite(best), ic[np.arange(len(q)), j], m)
+    return idx, best

@@ -18,6 +18,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from pcrecon.deviation.extract import nearest_surface
+
 STATUS_OK = "within tolerance"
 STATUS_OUT = "out of tolerance"
 STATUS_MISSING = "not scanned"
@@ -94,6 +96,10 @@ def _small_rot(w: np.ndarray) -> np.ndarray:
     return Rotation.from_rotvec(w).as_matrix()
 
 
+def _extent(v: np.ndarray) -> float:
+    return float(np.linalg.norm(v.max(axis=0) - v.min(axis=0)))
+
+
 def assign(scan: np.ndarray, design_tree, design_element: np.ndarray, max_dist: float = 0.08) -> np.ndarray:
     """Element index of each scan point (nearest design sample within ``max_dist``), -1 otherwise."""
     d, i = design_tree.query(scan, distance_upper_bound=max_dist)
@@ -103,23 +109,31 @@ def assign(scan: np.ndarray, design_tree, design_element: np.ndarray, max_dist: 
     return el
 
 
-def _robust_cost(y: np.ndarray, tree, design_pts, design_nrm, gate: float = 0.03, c: float = 0.005) -> float:
+def _robust_cost(y: np.ndarray, tree, design_pts, design_nrm, gate: float = 0.03, c: float = 0.005,
+                 view: np.ndarray | None = None) -> float:
     d, i = tree.query(y, distance_upper_bound=gate)
     ok = np.isfinite(d)
+    if view is not None:
+        # a scanner sees a face from the side its outward normal points to: matches onto faces
+        # turned away from the directions the neighbouring members are seen from count as misses
+        ok[ok] &= design_nrm[i[ok]] @ view > -0.3
     r = np.full(len(y), c)
     r[ok] = np.minimum(np.abs(np.einsum("ij,ij->i", y[ok] - design_pts[i[ok]], design_nrm[i[ok]])), c)
     return float(np.sum(r * r))
 
 
 def _initial_translation(x, centroid, tree, design_pts, design_nrm, reach: float = 0.05,
-                         step: float = 0.005, sample: int = 400) -> np.ndarray:
+                         step: float = 0.005, sample: int = 400, view: np.ndarray | None = None) -> np.ndarray:
     """Start of the member fit: coordinate search of the translation along the member's normal axes.
 
     A member moved by more than half a plate thickness puts scan points of one
     face of a flange closer to the flange's other face, where plain ICP gets stuck
     (the two faces are parallel and ~10 mm apart).  The robust point-to-plane cost
     of the true offset is much lower, so a 1D search along each principal normal
-    direction (two sweeps) finds the right basin before the 6-DOF fit.
+    direction (two sweeps) finds the right basin before the 6-DOF fit.  When a plate
+    shows one face only the two basins fit equally well; ``view`` (the mean outward
+    normal of the faces seen on the neighbouring members, i.e. roughly where the
+    scanners stood) then tells which design face the points can be on.
     """
     rng = np.random.default_rng(0)
     xs = x if len(x) <= sample else x[rng.choice(len(x), sample, replace=False)]
@@ -131,7 +145,8 @@ def _initial_translation(x, centroid, tree, design_pts, design_nrm, reach: float
     for _ in range(2):
         for ax in axes:
             cand = [t + o * ax for o in offs]
-            costs = np.array([_robust_cost(xs + ct + centroid, tree, design_pts, design_nrm) for ct in cand])
+            costs = np.array([_robust_cost(xs + ct + centroid, tree, design_pts, design_nrm, view=view)
+                              for ct in cand])
             # near-ties (a single visible face of a plate matches either of its two design
             # faces) go to the smallest offset: only a clearly better cost moves the start
             ok = np.flatnonzero(costs <= 1.1 * costs.min())
@@ -142,7 +157,7 @@ def _initial_translation(x, centroid, tree, design_pts, design_nrm, reach: float
 def fit_member(points: np.ndarray, design_pts: np.ndarray, design_nrm: np.ndarray,
                vertices: np.ndarray, centroid: np.ndarray,
                distances=(0.08, 0.05, 0.03, 0.02, 0.012), iterations: int = 10,
-               ridge: float = 1e-3) -> MemberFit:
+               ridge: float = 1e-3, view: np.ndarray | None = None) -> MemberFit:
     """Rigid point-to-plane fit of a member's scan points onto its design surfaces.
 
     Parameters
@@ -151,19 +166,20 @@ def fit_member(points: np.ndarray, design_pts: np.ndarray, design_nrm: np.ndarra
     design_pts, design_nrm : (m, 3) the member's design samples and outward normals
     vertices : (v, 3) the member's design mesh vertices (for the largest displacement)
     centroid : (3,) the member's design centroid (rotation centre)
+    view : optional (3,) unit vector, the mean outward normal of the faces seen nearby
     """
     from scipy.spatial import cKDTree
 
     tree = cKDTree(design_pts)
     x = points - centroid
     R = np.eye(3)
-    t = _initial_translation(x, centroid, tree, design_pts, design_nrm)
+    t = _initial_translation(x, centroid, tree, design_pts, design_nrm, view=view)
     used, rms, Htt = 0, float("nan"), np.zeros((3, 3))
     for dmax in distances:
         for _ in range(iterations):
             y = x @ R.T + t
-            d, i = tree.query(y + centroid, distance_upper_bound=dmax)
-            ok = np.isfinite(d)
+            i, dpl = nearest_surface(tree, design_nrm, y + centroid, dmax, k=6)
+            ok = np.isfinite(dpl)
             if ok.sum() < 6:
                 break
             yo, nn = y[ok], design_nrm[i[ok]]
@@ -198,11 +214,33 @@ def fit_member(points: np.ndarray, design_pts: np.ndarray, design_nrm: np.ndarra
     return MemberFit(disp, _rotvec(Rb), maxd, rms, used, weak)
 
 
+def _groups(labels: np.ndarray, n: int) -> list[np.ndarray]:
+    order = np.argsort(labels, kind="stable")
+    starts = np.searchsorted(labels[order], np.arange(n + 1))
+    return [order[starts[e]:starts[e + 1]] for e in range(n)]
+
+
+def _scan_to_design(fit: MemberFit, centroid: np.ndarray):
+    """(R, t) of the fitted member: design-frame point of a scan point q is R (q - c) + c + t."""
+    from scipy.spatial.transform import Rotation
+
+    Rb = Rotation.from_rotvec(fit.rotation).as_matrix()
+    R = Rb.T
+    return R, -R @ fit.displacement
+
+
 def member_deviations(scan: np.ndarray, element: np.ndarray, distance: np.ndarray, sample, design,
                       tolerance: float = 0.01, min_points: int = 30, min_coverage: float = 0.3,
                       coverage_radius: float = 0.05, max_fit_points: int = 4000,
-                      seed: int = 0) -> list[MemberDeviation]:
+                      view_radius: float = 2.0, seed: int = 0,
+                      surface_index: np.ndarray | None = None, reach: float = 0.1):
     """Statistics, rigid fit and status of every design element.
+
+    Two passes: every member is fitted to the points nearest to its design
+    surfaces; then each point is given to the member whose *fitted* surface it lies
+    closest to (a beam moved by 40 mm otherwise lends its points to the design
+    surfaces of a neighbouring flat bar, which would look bent), and the
+    statistics and statuses are taken on that final assignment.
 
     Parameters
     ----------
@@ -210,29 +248,87 @@ def member_deviations(scan: np.ndarray, element: np.ndarray, distance: np.ndarra
     element : (n,) element of each point (-1 = none), see :func:`assign`
     distance : (n,) signed M3C2 distance of each point (NaN where undefined), metres
     sample : DesignSample; design : Design (for the mesh vertices and centroids)
+    surface_index : (n,) optional design sample each point lies on (see
+        :func:`pcrecon.deviation.extract.nearest_surface`)
     tolerance : metres; a member is out of tolerance when the 95th percentile of its |M3C2|
         distances exceeds it, or when its fitted displacement of any vertex exceeds it and
         that percentile exceeds half of it
+
+    Returns
+    -------
+    members : list of MemberDeviation (one per design element, in design order)
+    element : (n,) the final element of each point (-1 = none)
     """
     from scipy.spatial import cKDTree
 
     rng = np.random.default_rng(seed)
+    n_el = len(design.elements)
+    if surface_index is None:
+        _, surface_index = cKDTree(sample.xyz).query(scan)
+    pn = sample.normals[np.minimum(surface_index, len(sample.xyz) - 1)].astype(np.float64)
+    ptree = cKDTree(scan)
+    sgroups = _groups(sample.element, n_el)
+    snrm = sample.normals.astype(np.float64)
+    trees = {}
+
+    def tree_of(e):
+        if e not in trees:
+            trees[e] = cKDTree(sample.xyz[sgroups[e]])
+        return trees[e]
+
+    def fit_of(e, idx):
+        el = design.elements[e]
+        sidx = sgroups[e]
+        pick = idx if len(idx) <= max_fit_points else rng.choice(idx, max_fit_points, replace=False)
+        near = np.asarray(ptree.query_ball_point(el.centroid(), view_radius + 0.5 * _extent(el.vertices)))
+        near = near[element[near] != e] if len(near) else near
+        view = None
+        if len(near) >= 50:
+            v = pn[near].mean(axis=0)
+            view = v / np.linalg.norm(v) if np.linalg.norm(v) > 0.2 else None
+        return fit_member(scan[pick], sample.xyz[sidx], snrm[sidx], el.vertices, el.centroid(), view=view)
+
+    # pass 1: fit on the nearest-design assignment
+    fits = {}
+    for e, idx in enumerate(_groups(np.where(element < 0, n_el, element), n_el + 1)[:n_el]):
+        if len(idx) >= min_points and len(sgroups[e]):
+            fits[e] = fit_of(e, idx)
+    # reassignment to the closest fitted member surface
+    stree = cKDTree(sample.xyz)
+    _, ki = stree.query(scan, k=8, distance_upper_bound=reach)
+    cand = np.where(ki < len(sample.xyz), sample.element[np.minimum(ki, len(sample.xyz) - 1)], -1)
+    cand = np.concatenate([element[:, None], cand], axis=1)
+    dist = np.full(cand.shape, np.inf)
+    for e in np.unique(cand[cand >= 0]):
+        rows, cols = np.nonzero(cand == e)
+        first = np.unique(rows, return_index=True)[1]
+        rows, cols = rows[first], cols[first]
+        q = scan[rows]
+        c = design.elements[e].centroid()
+        if e in fits:
+            R, t = _scan_to_design(fits[e], c)
+            q = (q - c) @ R.T + c + t
+        sidx = sgroups[e]
+        if not len(sidx):
+            continue
+        _, dpl = nearest_surface(tree_of(e), snrm[sidx], q, 0.03, k=6)
+        dist[rows, cols] = dpl
+    best = np.argmin(dist, axis=1)
+    has = np.isfinite(dist[np.arange(len(scan)), best])
+    element = np.where(has, cand[np.arange(len(scan)), best], element).astype(np.int64)
+
+    # pass 2: statistics and status on the final assignment
     out = []
-    order = np.argsort(element, kind="stable")
-    el_sorted = element[order]
-    starts = np.searchsorted(el_sorted, np.arange(len(design.elements) + 1))
-    s_order = np.argsort(sample.element, kind="stable")
-    s_starts = np.searchsorted(sample.element[s_order], np.arange(len(design.elements) + 1))
+    groups = _groups(np.where(element < 0, n_el, element), n_el + 1)[:n_el]
+    nan3 = np.full(3, np.nan)
     for e, el in enumerate(design.elements):
-        idx = order[starts[e]:starts[e + 1]]
-        sidx = s_order[s_starts[e]:s_starts[e + 1]]
+        idx = groups[e]
+        sidx = sgroups[e]
         n = len(idx)
-        nan3 = np.full(3, np.nan)
-        if n:
+        coverage = 0.0
+        if n and len(sidx):
             covered = np.isfinite(cKDTree(scan[idx]).query(sample.xyz[sidx], distance_upper_bound=coverage_radius)[0])
-            coverage = float(covered.mean()) if len(sidx) else 0.0
-        else:
-            coverage = 0.0
+            coverage = float(covered.mean())
         d = distance[idx]
         d = d[np.isfinite(d)]
         stats = (float(d.mean()), float(d.std()), float(np.percentile(np.abs(d), 95)), float(np.abs(d).max())) \
@@ -241,9 +337,7 @@ def member_deviations(scan: np.ndarray, element: np.ndarray, distance: np.ndarra
             out.append(MemberDeviation(e, el.guid, el.ifc_class, el.name, n, coverage, *stats, nan3, nan3,
                                        np.nan, np.nan, np.zeros(3), STATUS_MISSING))
             continue
-        pick = idx if n <= max_fit_points else rng.choice(idx, max_fit_points, replace=False)
-        fit = fit_member(scan[pick], sample.xyz[sidx], sample.normals[sidx].astype(np.float64),
-                         el.vertices, el.centroid())
+        fit = fits.get(e) or fit_of(e, idx)
         # out of tolerance: the M3C2 distances say so (bent members), or the rigid fit moves a
         # vertex beyond the tolerance and the distances confirm at least half of it (a fit
         # on a few dozen points can tilt by noise alone)
@@ -252,4 +346,4 @@ def member_deviations(scan: np.ndarray, element: np.ndarray, distance: np.ndarra
         out.append(MemberDeviation(e, el.guid, el.ifc_class, el.name, n, coverage, *stats, fit.displacement,
                                    fit.rotation, fit.max_displacement, fit.rms, fit.weak,
                                    STATUS_OUT if bad else STATUS_OK))
-    return out
+    return out, element

@@ -183,8 +183,8 @@ def analyse(design, scan, *, tolerance: float = 0.01, classes=None, spacing: flo
     # would steal the other member's points: drop design samples lying on another member
     s = _without_contacts(s)
     tree = cKDTree(s.xyz)
-    dd, ii = tree.query(q, distance_upper_bound=max_distance)
-    near = np.isfinite(dd)
+    ii, _ = extract.nearest_surface(tree, s.normals.astype(np.float64), q, max_distance)
+    near = ii < len(s.xyz)
     q, ii = q[near], ii[near]
     el = s.element[ii].astype(np.int64)
     timings["extract"] = time.perf_counter() - t
@@ -197,7 +197,8 @@ def analyse(design, scan, *, tolerance: float = 0.01, classes=None, spacing: flo
     timings["m3c2"] = time.perf_counter() - t
     t = time.perf_counter()
     report(progress, "members", 0.85)
-    members = mem.member_deviations(q, el, res.distance, s, d, tolerance=tolerance, seed=seed)
+    members, el = mem.member_deviations(q, el, res.distance, s, d, tolerance=tolerance, seed=seed,
+                                    surface_index=ii)
     timings["members"] = time.perf_counter() - t
     report(progress, "done", 1.0)
     return DeviationResult(r, d, s, q, el, res.distance, res.lod, members, tolerance, timings, n_scan)
