@@ -202,7 +202,87 @@ class PCRECON_OT_export(bpy.types.Operator, ExportHelper):
         return {"FINISHED"}
 
 
-classes = [PCRECON_OT_import_scan, PCRECON_OT_build_model, PCRECON_OT_export]
+class PCRECON_OT_deviation(_ModalJob, bpy.types.Operator):
+    """Register the scan to the design IFC and colour it by signed deviation per member"""
+
+    bl_idname = "pcrecon.deviation"
+    bl_label = "Compute Deviations"
+
+    def make_job(self, context):
+        from pcrecon.errors import InputFileNotFound
+
+        s = _settings(context)
+        if not s.design_path:
+            raise InputFileNotFound("no design: choose a design IFC first")
+        if not s.scan_path:
+            raise InputFileNotFound("no scan: import a scan first (pcrecon > Import Scan)")
+        try:
+            from pcrecon.workflows.deviation import deviation
+        except ImportError as exc:  # e.g. Blender 5.1+ (Python 3.13): no Open3D wheels
+            from pcrecon.errors import MissingDependency
+
+            raise MissingDependency(f"deviation needs Open3D, which is not available here ({exc})") from exc
+        design = bpy.path.abspath(s.design_path)
+        base = bpy.path.abspath(s.output_dir) if s.output_dir else os.path.dirname(s.scan_path)
+        outdir = os.path.join(base, os.path.splitext(os.path.basename(s.scan_path))[0] + "_deviation")
+        return jobs.Job(deviation, design, s.scan_path, outdir, tolerance=s.tolerance)
+
+    def _finish(self, context, result):
+        from .core import deviation as core_dev
+        from .tool import scene
+
+        res, files = result
+        s = _settings(context)
+        _store(context, "deviation", res)
+        coll = scene.collection("pcrecon deviation", scene.collection())
+        scene.clear_collection(coll)
+        offset = core_dev.display_offset(res.design)
+        for spec in core_dev.design_meshes(res.design, offset):
+            obj = scene.mesh_object(spec, coll)
+            obj.display_type = "WIRE"
+        xyz, rgba, limit = core_dev.deviation_points(res, offset, s.display_budget)
+        pts = scene.point_object("Deviation", xyz, rgba, coll)
+        scene.remember_offset(pts, offset)
+        pts["pcrecon_limit_m"] = limit
+        s.members.clear()
+        for m in core_dev.out_of_tolerance(res):
+            item = s.members.add()
+            item.global_id, item.ifc_class = m.guid, m.ifc_class
+            item.displacement = float(max(m.max_displacement, 0.0)) if m.max_displacement == m.max_displacement else 0.0
+            item.object_name = core_dev.member_object_name(m)
+        s.legend = f"blue -{limit * 1000:.0f} mm, white 0, red +{limit * 1000:.0f} mm"
+        s.status = (f"registration {res.registration.method}, rms {res.registration.rms * 1000:.1f} mm; "
+                    f"{len(s.members)} of {len(res.members)} members out of tolerance")
+        self.report({"INFO"}, s.status)
+        return {"FINISHED"}
+
+
+class PCRECON_OT_select_member(bpy.types.Operator):
+    """Select and frame a design member from the deviation list"""
+
+    bl_idname = "pcrecon.select_member"
+    bl_label = "Select Member"
+    index: IntProperty(default=-1)
+
+    def execute(self, context):
+        from .tool import scene
+
+        s = _settings(context)
+        i = self.index if self.index >= 0 else s.member_index
+        if not (0 <= i < len(s.members)):
+            self.report({"ERROR"}, "no member at that position of the list")
+            return {"CANCELLED"}
+        obj = bpy.data.objects.get(s.members[i].object_name)
+        if obj is None:
+            self.report({"ERROR"}, f"object of member {s.members[i].global_id} is gone")
+            return {"CANCELLED"}
+        s.member_index = i
+        scene.select_and_frame(obj)
+        return {"FINISHED"}
+
+
+classes = [PCRECON_OT_import_scan, PCRECON_OT_build_model, PCRECON_OT_export, PCRECON_OT_deviation,
+           PCRECON_OT_select_member]
 
 
 def register() -> None:

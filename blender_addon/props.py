@@ -6,6 +6,17 @@ import bpy
 from bpy.props import BoolProperty, CollectionProperty, EnumProperty, FloatProperty, IntProperty, StringProperty
 
 
+def _select_member(settings, context) -> None:
+    # clicking a row of the list selects and frames that member
+    from .tool import scene
+
+    i = settings.member_index
+    if 0 <= i < len(settings.members):
+        obj = bpy.data.objects.get(settings.members[i].object_name)
+        if obj is not None:
+            scene.select_and_frame(obj)
+
+
 class PCRECON_PG_member(bpy.types.PropertyGroup):
     global_id: StringProperty(name="GlobalId")
     ifc_class: StringProperty(name="Class")
@@ -30,8 +41,9 @@ class PCRECON_PG_settings(bpy.types.PropertyGroup):
     design_path: StringProperty(name="Design IFC", subtype="FILE_PATH")
     tolerance: FloatProperty(name="Tolerance", default=0.01, min=0.0, unit="LENGTH")
     status: StringProperty(name="Status", default="")
+    legend: StringProperty(name="Legend", default="")
     members: CollectionProperty(type=PCRECON_PG_member)
-    member_index: IntProperty(default=0)
+    member_index: IntProperty(default=0, update=_select_member)
 
 
 classes = (PCRECON_PG_member, PCRECON_PG_settings)

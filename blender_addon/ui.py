@@ -40,6 +40,16 @@ class PCRECON_PT_panel(bpy.types.Panel):
         row = box.row(align=True)
         for fmt in ("IFC", "DXF", "OBJ"):
             row.operator("pcrecon.export", text=fmt).format = fmt
+        box = col.box()
+        box.label(text="Deviation (as-built vs design)", icon="DRIVER_DISTANCE")
+        box.prop(s, "design_path")
+        box.prop(s, "tolerance")
+        box.operator("pcrecon.deviation", icon="PLAY")
+        if s.legend:
+            box.label(text=s.legend, icon="COLOR")
+        if len(s.members):
+            box.label(text="Members out of tolerance (click to select):")
+            box.template_list("PCRECON_UL_members", "", s, "members", s, "member_index", rows=5)
         for draw in EXTRA_SECTIONS:
             draw(col.box(), context)
         if s.status:

@@ -10,7 +10,7 @@ import traceback
 
 import bpy
 
-zip_path, scan, outdir, result_path = sys.argv[-4:]
+zip_path, scan, outdir, result_path, design, steel_scan = sys.argv[-6:]
 res: dict = {"errors": {}}
 
 
@@ -47,10 +47,31 @@ try:
     res["status"] = s.status
     for fmt in ("IFC", "DXF", "OBJ"):
         res.setdefault("export", {})[fmt] = sorted(bpy.ops.pcrecon.export(filepath=f"{outdir}/panel.{fmt.lower()}", format=fmt))
+    # deviation: design IFC + as-built scan
+    s.display_budget = 200_000
+    bpy.ops.pcrecon.import_scan(filepath=steel_scan)
+    s.design_path = design
+    s.tolerance = 0.01
+    res["deviation"] = sorted(bpy.ops.pcrecon.deviation())
+    dcoll = bpy.data.collections["pcrecon deviation"]
+    res["deviation_objects"] = sorted(o.name for o in dcoll.objects)
+    dev = bpy.data.objects["Deviation"]
+    res["deviation_points"] = len(dev.data.vertices)
+    res["members"] = [(m.global_id, m.ifc_class, m.displacement, m.object_name) for m in s.members]
+    res["legend"] = s.legend
+    res["deviation_status"] = s.status
+    if len(s.members):
+        s.member_index = min(1, len(s.members) - 1)  # a click in the list
+        res["selected_after_click"] = bpy.context.view_layer.objects.active.name
+        res["select_op"] = sorted(bpy.ops.pcrecon.select_member(index=0))
+        res["selected_after_op"] = bpy.context.view_layer.objects.active.name
+    s.scan_path = scan
     # error paths: reported, not raised as Python exceptions
     res["errors"]["missing_scan"] = op_error(bpy.ops.pcrecon.import_scan, filepath=outdir + "/nope.laz")
     s.scan_path = outdir + "/nope.laz"
     res["errors"]["build_missing"] = op_error(bpy.ops.pcrecon.build_model)
+    s.design_path = outdir + "/nodesign.ifc"
+    res["errors"]["deviation_missing"] = op_error(bpy.ops.pcrecon.deviation)
     # a render a person can look at (Workbench, no GPU needed in background mode)
     try:
         sc = bpy.context.scene

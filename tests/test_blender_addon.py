@@ -93,13 +93,32 @@ def addon_zip(tmp_path_factory):
     return Path(r.stdout.strip().splitlines()[-1])
 
 
+STAAL = ROOT.parent / "shared" / "data" / "ifc" / "IFC-staal.ifc"
+
+
 @pytest.fixture(scope="module")
-def session(addon_zip, tmp_path_factory):
+def steel_scan(tmp_path_factory):
+    """A simulated as-built scan of the real IFC-staal design (moved/bent/unbuilt members)."""
+    from pcrecon import io
+    from pcrecon.deviation.sample_ifc import load_design
+    from pcrecon.synth.steel import simulate_steel_scan
+
+    if not STAAL.exists():
+        pytest.skip(f"{STAAL} not present")
+    sim = simulate_steel_scan(load_design(str(STAAL)), seed=1, density=400)
+    path = tmp_path_factory.mktemp("steel") / "staal_scan.laz"
+    io.write(path, sim.cloud())
+    return path
+
+
+@pytest.fixture(scope="module")
+def session(addon_zip, steel_scan, tmp_path_factory):
     work = tmp_path_factory.mktemp("blender")
     result = work / "result.json"
     env = dict(os.environ, BLENDER_USER_RESOURCES=str(work / "user"))
     r = subprocess.run([sys.executable, str(ROOT / "tests" / "blender_session.py"), str(addon_zip),
-                        str(ROOT / "samples" / "office.laz"), str(work / "out"), str(result)],
+                        str(ROOT / "samples" / "office.laz"), str(work / "out"), str(result), str(STAAL),
+                        str(steel_scan)],
                        capture_output=True, text=True, timeout=900, env=env, cwd=str(work))
     assert result.exists(), (r.stdout[-2000:], r.stderr[-2000:])
     res = json.loads(result.read_text())
@@ -151,10 +170,34 @@ def test_panel_exports_ifc_dxf_and_obj_with_the_cli_writers(session):
     assert (out / "panel.obj").stat().st_size > 0
 
 
+def test_deviation_colours_the_scan_and_lists_members_out_of_tolerance(session):
+    import ifcopenshell
+
+    assert session["deviation"] == ["FINISHED"], session["deviation_status"]
+    design = ifcopenshell.open(str(STAAL))
+    # one object per design member (beams and columns of IFC-staal) plus the coloured points
+    n_members = len(design.by_type("IfcBeam")) + len(design.by_type("IfcColumn"))
+    names = session["deviation_objects"]
+    assert "Deviation" in names and len([n for n in names if n.startswith(("IfcBeam", "IfcColumn"))]) >= n_members
+    assert session["deviation_points"] > 1000
+    members = session["members"]
+    # the simulator moved 5 members by 15-50 mm and bent 2: they must be listed
+    assert 5 <= len(members) <= 20
+    assert all(m[2] >= 0.0 and m[3] in names for m in members)
+    assert "blue" in session["legend"] and "red" in session["legend"]
+
+
+def test_clicking_a_member_selects_and_frames_its_object(session):
+    members = session["members"]
+    assert session["selected_after_click"] == members[min(1, len(members) - 1)][3]
+    assert session["select_op"] == ["FINISHED"] and session["selected_after_op"] == members[0][3]
+
+
 def test_operator_errors_are_reported_not_raised(session):
     assert "nope.laz" in session["errors"]["missing_scan"]
     assert "nope.laz" in session["errors"]["build_missing"]
     assert "Traceback" not in session["errors"]["missing_scan"]
+    assert "nodesign.ifc" in session["errors"]["deviation_missing"]
 
 
 def test_a_render_of_the_result_is_kept_for_people_to_look_at(session):
