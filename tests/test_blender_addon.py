@@ -213,3 +213,16 @@ def test_a_render_of_the_result_is_kept_for_people_to_look_at(session):
 
 def test_the_addon_disables_cleanly(session):
     assert session["disabled_clean"] and session["ops_gone"]
+
+
+def test_build_workflow_runs_without_open3d_as_in_blender_5_1(tmp_path):
+    # Blender 5.1+ embeds Python 3.13, for which Open3D has no wheels: build must not need it.
+    code = ("import sys; sys.modules['open3d'] = None\n"
+            "from pcrecon.workflows.build import build\n"
+            f"m = build({str(ROOT / 'samples' / 'office.laz')!r}, outdir={str(tmp_path / 'out')!r})\n"
+            "print(len(m.wall_faces), len(m.openings))")
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=600)
+    assert r.returncode == 0, r.stderr[-2000:]
+    walls, openings = map(int, r.stdout.split())
+    assert walls >= 4 and openings >= 3
+    assert (tmp_path / "out" / "model.ifc").exists()
