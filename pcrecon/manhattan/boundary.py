@@ -291,7 +291,7 @@ def _toward(ln: Line, start_side: bool) -> float:
 
 
 def resolve_diagonals(lines: list[Line], points2d: np.ndarray | None = None, sigma: float = 0.002,
-                      band: float = 0.05, tol: float = 0.02) -> list[Line]:
+                      band: float = 0.05, tol: float = 0.02, min_support: int = 30) -> list[Line]:
     """Replace diagonal placeholders by Manhattan geometry.
 
     * A slope between two collinear lines (|rho difference| <= ``tol``) is a
@@ -302,6 +302,8 @@ def resolve_diagonals(lines: list[Line], points2d: np.ndarray | None = None, sig
       second line's nearest, the slope's end points) the step goes where the
       polygon is largest (the riser in front of a stair nosing, not behind
       it).  It is refined on the original points when a surface is there.
+      This needs both lines to be supported by a surface (``min_support``
+      points); otherwise the step goes through the middle of the slope.
     * A slope between perpendicular lines is a cut corner: dropped (the
       lines' intersection restores it).
     """
@@ -339,6 +341,11 @@ def resolve_diagonals(lines: list[Line], points2d: np.ndarray | None = None, sig
                 break
             ax = 1 if a.vertical else 0  # the step is perpendicular to a and b
             cands = [_toward(a, False), _toward(b, True), float(d.p0[ax]), float(d.p1[ax])]
+            if min(a.support, b.support) < min_support:
+                # Neighbours without a surface of their own (a sparse scan's
+                # ragged outline, not an occluded riser between two treads):
+                # no reason to expand; the step goes through the slope's middle.
+                cands = [0.5 * (float(d.p0[ax]) + float(d.p1[ax]))]
             best = None
             for rho in cands:
                 step = Line(not a.vertical, float(rho), a.rho, b.rho, 0)
