@@ -48,12 +48,14 @@ def synth_case(name: str, n: int, seed: int = 0):
 
 
 def timed(xyz, params, repeats=3, **kw):
-    times, res = [], None
+    """Result, median wall seconds, median CPU seconds (all threads of this process)."""
+    times, cpus, res = [], [], None
     for _ in range(repeats):
-        t = time.perf_counter()
+        t, c = time.perf_counter(), time.process_time()
         res = extract_edges(xyz, params, **kw)
         times.append(time.perf_counter() - t)
-    return res, float(np.median(times)), times
+        cpus.append(time.process_time() - c)
+    return res, float(np.median(times)), float(np.median(cpus))
 
 
 def facade_openings(path: Path, tol: float = 0.05) -> tuple[int, int, int, float]:
@@ -102,40 +104,44 @@ def main() -> int:
     args = ap.parse_args()
     reps = 1 if args.quick else 3
     rows = []
+    load = os.getloadavg()[0]
     lines = ["# Line frames from edges (seed 000)", "",
-             f"Machine: {os.cpu_count()} cores (shared); times are the median of {reps} run(s) of the "
-             "whole method (outlier removal to vector lines, no file I/O).", ""]
-    lines += ["| case | points | time (s) | paper (s) | time / paper | P | R | F1 | paper F1 | GT edges | segments |",
-              "|---|---|---|---|---|---|---|---|---|---|---|"]
+             f"Machine: {os.cpu_count()} cores shared with other jobs (load average {load:.1f} at the "
+             f"start); times are the median of {reps} run(s) of the whole method (outlier removal "
+             "to vector lines, no file I/O).  'wall' is elapsed time under that load, 'CPU' the "
+             "processor time this process used (all its threads): on an otherwise idle machine "
+             "the elapsed time is at most the CPU time.", ""]
+    lines += ["| case | points | wall (s) | CPU (s) | paper (s) | CPU / paper | P | R | F1 | paper F1 | GT edges | segments |",
+              "|---|---|---|---|---|---|---|---|---|---|---|---|"]
     base_rows = []
     for name in ("A", "B", "C", "room"):
         n = PAPER[name][0] if name in PAPER else 400_000
         sc, cloud, gt = synth_case(name, n)
         kw = dict(stations=sc.scanners, scan_index=cloud.attributes["scan_index"], crop=sc.crop)
-        res, t, _ = timed(np.asarray(cloud.xyz), EdgeParams(), reps, **kw)
+        res, t, cpu = timed(np.asarray(cloud.xyz), EdgeParams(), reps, **kw)
         s = segment_scores(res.segment_array(), gt)
         if name in PAPER:
             pt, pf = PAPER[name][1], PAPER[name][4]
             rows.append((name, len(cloud), t, pt, s))
-            lines.append(f"| {name} | {len(cloud):,} | {t:.2f} | {pt:.0f} | {100 * t / pt:.2f} % | "
+            lines.append(f"| {name} | {len(cloud):,} | {t:.2f} | {cpu:.2f} | {pt:.0f} | {100 * cpu / pt:.2f} % | "
                          f"{s.precision:.3f} | {s.recall:.3f} | {s.f1:.3f} | {pf:.3f} | {len(gt)} | "
                          f"{len(res.segments)} |")
         else:
-            lines.append(f"| full room | {len(cloud):,} | {t:.2f} | - | - | {s.precision:.3f} | "
+            lines.append(f"| full room | {len(cloud):,} | {t:.2f} | {cpu:.2f} | - | - | {s.precision:.3f} | "
                          f"{s.recall:.3f} | {s.f1:.3f} | - | {len(gt)} | {len(res.segments)} |")
         stages = ", ".join(f"{k} {v:.2f}" for k, v in res.timings.items() if k != "total")
-        lines.append(f"|  | stages (s): {stages} | | | | | | | | | |")
+        lines.append(f"|  | stages (wall s): {stages} | | | | | | | | | | |")
         if not args.quick and name in PAPER:
             paper = EdgeParams(mode="mean", boundaries="off", refine="alpha")
-            pres, ptime, _ = timed(np.asarray(cloud.xyz), paper, 1, crop=sc.crop)
+            pres, ptime, pcpu = timed(np.asarray(cloud.xyz), paper, 1, crop=sc.crop)
             ps = segment_scores(pres.segment_array(), gt)
-            base_rows.append(f"| {name} | {ptime:.2f} | {ps.precision:.3f} | {ps.recall:.3f} | "
+            base_rows.append(f"| {name} | {ptime:.2f} | {pcpu:.2f} | {ps.precision:.3f} | {ps.recall:.3f} | "
                              f"{ps.f1:.3f} | {len(pres.segments)} |")
         print(lines[-2], flush=True)
     if base_rows:
         lines += ["", "The paper's recipe on the same scans (mean curvature/anisotropy thresholds, "
                   "creases only, Open3D alpha shapes, then the same line fitting):", "",
-                  "| case | time (s) | P | R | F1 | segments |", "|---|---|---|---|---|---|"] + base_rows
+                  "| case | wall (s) | CPU (s) | P | R | F1 | segments |", "|---|---|---|---|---|---|---|"] + base_rows
     # real data
     real = []
     for rel in ("scans/room_scan1.pcd", "scans/room_scan2.pcd", "scans/scan000_m_zup.xyz",
@@ -146,18 +152,18 @@ def main() -> int:
         from pcrecon.io import read
 
         c = read(p)
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         try:
             r = extract_edges(np.asarray(c.xyz), EdgeParams())
-            dt = time.perf_counter() - t0
-            real.append(f"| {rel} | {len(c):,} | {r.voxel:.3f} | {dt:.2f} | {len(r.segments)} | "
+            dt, dc = time.perf_counter() - t0, time.process_time() - c0
+            real.append(f"| {rel} | {len(c):,} | {r.voxel:.3f} | {dt:.2f} | {dc:.2f} | {len(r.segments)} | "
                         f"{int(r.candidate.sum()):,} |")
         except Exception as exc:  # report, do not hide
-            real.append(f"| {rel} | {len(c):,} | - | - | error: {exc} | - |")
+            real.append(f"| {rel} | {len(c):,} | - | - | - | error: {exc} | - |")
     if real:
         lines += ["", "Real scans (no ground truth; creases only, no stations known):", "",
-                  "| file | points | voxel (m) | time (s) | segments | edge points |",
-                  "|---|---|---|---|---|---|"] + real
+                  "| file | points | voxel (m) | wall (s) | CPU (s) | segments | edge points |",
+                  "|---|---|---|---|---|---|---|"] + real
     fac = []
     for name in ("building_1_facade_1_labelled.ply", "building_2_facade_1_labelled.ply"):
         p = SHARED / "facades" / name

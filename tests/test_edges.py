@@ -182,3 +182,17 @@ def test_edges_command_fails_cleanly_on_bad_input(small_scan, tmp_path, capsys):
     err = capsys.readouterr().err
     assert err.count("pcrecon-ifc: error:") == 5
     assert not (tmp_path / "o").exists()
+
+
+@pytest.mark.parametrize("method", ["fast", "alpha"])
+def test_alpha_refinement_keeps_an_edge_band_and_drops_stray_points(method):
+    from pcrecon.edges.refine import refine_clusters
+
+    rng = np.random.default_rng(2)
+    band = np.column_stack([rng.uniform(0, 1, 300), rng.uniform(0, 0.04, 300), rng.uniform(0, 0.04, 300)])
+    stray = np.array([[0.5, 0.6, 0.5], [2.0, 2.0, 2.0]])
+    xyz = np.concatenate([band, stray])
+    labels = np.zeros(len(xyz), np.int64)
+    out = refine_clusters(xyz, labels, alpha=0.08, method=method)
+    assert (out[-2:] == -1).all()
+    assert (out[:300] == 0).mean() > 0.6  # the band survives (alpha: its hull points)

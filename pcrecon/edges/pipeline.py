@@ -13,7 +13,7 @@ from pcrecon.edges.cluster import dbscan
 from pcrecon.edges.features import Features, pca_features
 from pcrecon.edges.lines import (Segment, dominant_directions, fit_segments, merge_collinear,
                                  extend_segments, snap_to_planes, validate_segments)
-from pcrecon.edges.preprocess import estimate_spacing, outlier_mask, voxel_downsample
+from pcrecon.edges.preprocess import outliers_and_spacing, voxel_downsample
 from pcrecon.edges.refine import refine_clusters
 from pcrecon.errors import InvalidParameter, InvalidPointCloud
 from pcrecon.progress import Progress, report
@@ -187,11 +187,12 @@ def extract_edges(xyz: np.ndarray, params: EdgeParams = EdgeParams(), *,
                 f"only {int(inside.sum())} points lie inside the crop box {crop.tolist()}"
             )
     keep = np.zeros(len(xyz), bool)
-    keep[inside] = outlier_mask(xyz[inside], k=params.sor_k, std_ratio=params.sor_std)
+    keep[inside], spacing = outliers_and_spacing(xyz[inside], k=params.sor_k,
+                                                 std_ratio=params.sor_std)
     x = xyz[keep]
     voxel = params.voxel
     if voxel is None:
-        voxel = max(0.03, 2.0 * estimate_spacing(x, seed=params.seed))
+        voxel = max(0.03, 2.0 * spacing) if np.isfinite(spacing) else 0.03
     report(progress, "voxel down-sampling", 0.1)
     pts, _ = voxel_downsample(x, voxel)
     if len(pts) <= params.k:

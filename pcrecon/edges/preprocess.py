@@ -2,7 +2,9 @@
 
 Uses the shared :mod:`pcrecon.preprocess` when it is available and falls back to
 equivalent local implementations otherwise (same definitions: SOR on the mean
-distance to k neighbours, voxel centroids).
+distance to k neighbours, voxel centroids).  :func:`outliers_and_spacing` does
+the SOR and measures the point spacing from the same neighbour query (the
+single most expensive step of the method, done once).
 """
 
 from __future__ import annotations
@@ -63,3 +65,30 @@ def estimate_spacing(xyz: np.ndarray, sample: int = 20000, seed: int = 0) -> flo
     sel = xyz if len(xyz) <= sample else xyz[rng.choice(len(xyz), sample, replace=False)]
     d, _ = cKDTree(xyz).query(sel, k=2, workers=-1)
     return float(np.median(d[:, 1]))
+
+
+def outliers_and_spacing(xyz: np.ndarray, k: int = 16, std_ratio: float = 2.0
+                         ) -> tuple[np.ndarray, float]:
+    """Statistical outlier removal and the median nearest-neighbour distance, one kd-tree query.
+
+    Same filter as :func:`pcrecon.preprocess.statistical_outlier_mask`: a point
+    is an outlier when its mean distance to its ``k`` neighbours exceeds
+    ``mean + std_ratio * std`` of that statistic.
+
+    Returns
+    -------
+    keep : (n,) bool
+    spacing : float, metres
+        Median distance to the nearest neighbour (of the kept points' neighbours).
+    """
+    from scipy.spatial import cKDTree
+
+    if k < 1 or not std_ratio > 0:
+        raise InvalidParameter(f"outlier removal needs k >= 1 and std_ratio > 0, got {k}, {std_ratio}")
+    n = len(xyz)
+    if n <= k + 1:
+        return np.ones(n, bool), float("nan")
+    d, _ = cKDTree(xyz).query(xyz, k=k + 1, workers=-1)
+    m = d[:, 1:].mean(axis=1)
+    keep = m <= m.mean() + std_ratio * m.std()
+    return keep, float(np.median(d[keep, 1]))

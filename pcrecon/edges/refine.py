@@ -64,6 +64,8 @@ def refine_clusters(
     else:
         import open3d as o3d
 
+        # degenerate clusters (collinear edge points) make Open3D warn per cluster
+        o3d.utility.set_verbosity_level(o3d.utility.VerbosityLevel.Error)
         for lab in np.unique(labels[labels >= 0]):
             idx = np.flatnonzero(labels == lab)
             if len(idx) < 4:
@@ -89,7 +91,7 @@ def refine_clusters(
             used = np.unique(tri)
             verts = np.asarray(mesh.vertices)[used]
             dd, jj = cKDTree(xyz[idx]).query(verts)
-            keep[idx[jj[dd < 1e-9]]] = True
+            keep[idx[jj[dd < 1e-6]]] = True  # Open3D recomputes coordinates in float: ~1e-8
     labels[~keep] = -1
     ids, counts = np.unique(labels[labels >= 0], return_counts=True)
     small = ids[counts < min_points]
