@@ -1057,3 +1057,34 @@ def test_cli_build_writes_an_ifc2x3_with_the_requested_wall_thickness(tmp_path):
     true = np.asarray(gt.corners) + np.asarray(gt.offset)
     assert np.abs(got).max() > 5e6
     assert np.linalg.norm(true[:, None] - got[None], axis=2).min(1).max() < 0.05
+
+
+def test_a_thin_partition_gets_two_half_walls_that_neither_overlap_nor_enter_the_room(tmp_path):
+    import ifcopenshell
+    import ifcopenshell.util.element as ue
+
+    from pcrecon.export.ifc import write_ifc
+    from pcrecon.export.ifc_layout import plan_layout
+
+    # U-shaped room around a 10 cm partition (x 2.0..2.1, y 2..4)
+    cells = [(0, 5, 0, 2, 0.0, 2.5), (0, 2, 2, 4, 0.0, 2.5), (2.1, 5, 2, 4, 0.0, 2.5)]
+    model = cells_model(cells)
+    walls = plan_layout(model).walls
+    unit = np.array([[i, j, k] for i in (0, 1) for j in (0, 1) for k in (0, 1)], float)
+    boxes = []
+    for w in walls:
+        pts = (w.origin + unit[:, :1] * w.length * w.xdir + unit[:, 1:2] * w.thickness * w.ydir
+               + unit[:, 2:] * [0, 0, w.height])
+        boxes.append((pts.min(0), pts.max(0)))
+    assert sum(_aabb_overlap(boxes[i], boxes[j]) for i in range(len(boxes)) for j in range(i)) < 1e-9
+    rooms = [(np.array([c[0], c[2], c[4]], float), np.array([c[1], c[3], c[5]], float)) for c in cells]
+    assert sum(_aabb_overlap(b, r) for b in boxes for r in rooms) < 1e-9
+    # the partition is filled exactly by the two half walls and the wall behind its end face
+    partition = (np.array([2.0, 2.0, 0.0]), np.array([2.1, 4.0, 2.5]))
+    assert sum(_aabb_overlap(b, partition) for b in boxes) == pytest.approx(0.1 * 2.0 * 2.5)
+    ifc = ifcopenshell.open(str(write_ifc(tmp_path / "partition.ifc", model)))
+    assert sorted(t.Name for t in ifc.by_type("IfcWallType")) == ["As-built wall 200 mm", "As-built wall 50 mm"]
+    thin = [w for w in ifc.by_type("IfcWall") if ue.get_type(w).Name == "As-built wall 50 mm"]
+    assert len(thin) == 2
+    assert all(ue.get_material(w).ForLayerSet.MaterialLayers[0].LayerThickness == pytest.approx(0.05) for w in thin)
+    assert all(_volume(*_geom(w)) == pytest.approx(ue.get_pset(w, "Qto_WallBaseQuantities")["NetVolume"]) for w in thin)

@@ -422,27 +422,33 @@ class _Writer:
         self.wall_plans: dict[int, WallPlan] = {}
         if not self.layout.walls:
             return
-        th = self.layout.walls[0].thickness if self.layout.walls else 0.0
-        wtype = api.root.create_entity(f, ifc_class="IfcWallType", name=f"As-built wall {th * 1000:.0f} mm")
-        wtype.PredefinedType = "STANDARD" if self.v2x3 else "SOLIDWALL"
         mat = api.material.add_material(f, name="As-built (material not surveyed)",
                                         category=None if self.v2x3 else "unknown")
-        lset = api.material.add_material_set(f, name=wtype.Name, set_type="IfcMaterialLayerSet")
-        layer = api.material.add_layer(f, layer_set=lset, material=mat, name="Core")
-        api.material.edit_layer(f, layer=layer, attributes={"LayerThickness": float(th)})
-        api.material.assign_material(f, products=[wtype], type="IfcMaterialLayerSet", material=lset)
+        # one wall type (with its one-layer set) per thickness: the default one, and thinner
+        # ones where a partition or column between two parts of the room is thinner
+        types: dict[float, tuple] = {}
+        for th in sorted({round(wp.thickness, 6) for wp in self.layout.walls}, reverse=True):
+            wtype = api.root.create_entity(f, ifc_class="IfcWallType", name=f"As-built wall {th * 1000:.0f} mm")
+            wtype.PredefinedType = "STANDARD" if self.v2x3 else "SOLIDWALL"
+            lset = api.material.add_material_set(f, name=wtype.Name, set_type="IfcMaterialLayerSet")
+            layer = api.material.add_layer(f, layer_set=lset, material=mat, name="Core")
+            api.material.edit_layer(f, layer=layer, attributes={"LayerThickness": float(th)})
+            api.material.assign_material(f, products=[wtype], type="IfcMaterialLayerSet", material=lset)
+            types[th] = (wtype, lset)
         by_storey: dict[int, list] = {}
+        by_type: dict[float, list] = {}
         for wp in self.layout.walls:
             k = self.layout.storey_of(wp.origin[2])
             w = api.root.create_entity(f, ifc_class=cls, name=f"Wall {wp.face_id}")
             w.Description = f"behind interior face {wp.face_id}"
             by_storey.setdefault(k, []).append(w)
+            by_type.setdefault(round(wp.thickness, 6), []).append(w)
             self.wall_entities[wp.face_id] = w
             self.wall_plans[wp.face_id] = wp
         for k, ws in sorted(by_storey.items()):
             api.spatial.assign_container(f, products=ws, relating_structure=self.storeys[k])
-        if self.wall_entities:
-            ws = list(self.wall_entities.values())
+        for th, ws in sorted(by_type.items(), reverse=True):
+            wtype, lset = types[th]
             api.type.assign_type(f, related_objects=ws, relating_type=wtype)
             api.material.assign_material(f, products=ws, type="IfcMaterialLayerSetUsage", material=lset)
         for wp in self.layout.walls:
@@ -464,7 +470,7 @@ class _Writer:
                 "GrossSideArea": L * H, "NetSideArea": L * H - side, "GrossVolume": L * H * T,
                 "NetVolume": (L * H - side) * T})
             # IsExternal, LoadBearing, ExtendToStructure: a scan from inside cannot tell, so not stated
-            props = {"Reference": wtype.Name}
+            props = {"Reference": types[round(wp.thickness, 6)][0].Name}
             if not self.v2x3:
                 props["Status"] = "EXISTING"
             self.pset(w, "Pset_WallCommon", props)
@@ -700,8 +706,11 @@ class _Writer:
 
         for face in m.wall_faces:
             start, xdir, ydir, length, zb, zt = _face_frame(face, 1e-3)
+            contained_in = lay.contained_in or {}
             if face.id in self.wall_entities:
                 element, what = self.wall_entities[face.id], "wall face"
+            elif face.id in contained_in:  # a sliver of wall inside its neighbour's body
+                element, what = self.wall_entities.get(contained_in[face.id]), "wall face"
             elif face.id in step_level:
                 element, what = self.level_entity.get(step_level[face.id]), "step face"
             else:

@@ -7,7 +7,8 @@ faces stay exactly where the reconstruction put them.  What it adds is the
 exporter's own job:
 
 * walls of a given thickness placed *outside* each interior wall face (the room
-  keeps its scanned size);
+  keeps its scanned size); where two faces of the room face each other closer than twice
+  that thickness (a thin partition, a column), each wall takes half of the gap;
 * corner joins: where two walls meet at a convex corner of the room one of them is
   extended by the thickness, at a concave (re-entrant) corner one of them is
   shortened by it, so that the wall bodies neither leave a gap nor overlap.  The
@@ -171,6 +172,7 @@ class Layout:
     step_level: dict = None  # step face id -> floor level whose slab/flight holds it
     soffit_level: dict = None  # soffit face id -> ceiling level whose covering holds it
     ceiling_slab: dict = None  # ceiling level without covering -> floor level whose slab is its underside
+    contained_in: dict = None  # wall face whose box lies inside another wall's -> that wall's face id
 
     def storey_of(self, z: float, tol: float = 1e-3) -> int:
         """Index of the storey an element starting at height ``z`` belongs to."""
@@ -354,6 +356,24 @@ def plan_layout(
         else:
             wall_ids.append(face.id)
 
+    # ---- thickness: thin partitions and columns between two parts of the room -----------
+    # Two wall faces facing each other closer than twice the thickness enclose a thin solid
+    # element; each wall takes half of the gap so that neither enters the room on the other side.
+    thick = {i: t for i in wall_ids}
+    for i in wall_ids:
+        si, xi, yi, li, zbi, zti = frames[i]
+        for j in wall_ids:
+            sj, xj, yj, lj, zbj, ztj = frames[j]
+            if j == i or float(yi @ yj) > -0.999:
+                continue
+            d = float((sj - si) @ yi)
+            if not (tol < d < 2.0 * t - tol):
+                continue
+            uj = sorted((float((sj - si) @ xi), float((sj + xj * lj - si) @ xi)))
+            if min(li, uj[1]) - max(0.0, uj[0]) <= tol or min(zti, ztj) - max(zbi, zbj) <= tol:
+                continue
+            thick[i] = min(thick[i], 0.5 * d)
+
     # ---- corner joins between walls -------------------------------------------------
     adjust = {i: [0.0, 0.0] for i in wall_ids}  # [start, end]
     joins = []
@@ -393,10 +413,15 @@ def plan_layout(
             # convex when the partner runs into the room side of wall i (against its ydir)
             kind = "convex" if float(frames[ends[i][0]][1] @ frames[i][2]) < 0 else "concave"
             corners.append((kind != "convex", wall_ids.index(i), i, kind))
+    def step(partners, kind):
+        # the corner square is as deep as the partners' walls are thick
+        th = [thick[p] for p in partners]
+        return max(th) if kind == "convex" else -min(th)
+
     for _, _, i, kind in sorted(corners):
         if i in done_end:
             continue
-        delta = t if kind == "convex" else -t
+        delta = step(ends[i], kind)
         if _covers(zr(i), [zr(j) for j in ends[i]], tol) and remaining(i, delta) >= min_length:
             adjust[i][1] += delta
             done_end.add(i)
@@ -408,8 +433,9 @@ def plan_layout(
             if j in done_start:
                 continue
             ks = starts[j]
-            if _covers(zr(j), [zr(k) for k in ks], tol) and remaining(j, delta) >= min_length:
-                adjust[j][0] += delta
+            delta_j = step(ks, kind)
+            if _covers(zr(j), [zr(k) for k in ks], tol) and remaining(j, delta_j) >= min_length:
+                adjust[j][0] += delta_j
                 done_start.add(j)
                 done_end.update(ks)
                 for k in ks:
@@ -423,7 +449,11 @@ def plan_layout(
         total = length + a0 + a1
         if total <= tol:
             raise IfcError(f"wall face {i}: shorter ({length:.3f} m) than the corner joins need; use a thinner wall")
-        walls.append(WallPlan(i, start - xdir * a0, xdir, ydir, float(total), float(zt - zb), t, a0, a1, length))
+        walls.append(WallPlan(i, start - xdir * a0, xdir, ydir, float(total), float(zt - zb), thick[i], a0, a1,
+                              length))
+    walls, contained_in = _drop_contained(walls, tol)
+    if contained_in:
+        joins = [j for j in joins if j.end_face not in contained_in and j.start_face not in contained_in]
 
     openings = _plan_openings(model, frames, walls)
 
@@ -514,7 +544,35 @@ def plan_layout(
             storey_els.append(e)
     storeys = tuple(StoreyPlan(f"Level {k}", float(e)) for k, e in enumerate(storey_els))
     return Layout(tuple(walls), tuple(joins), tuple(steps), tuple(soffits), tuple(slabs), tuple(coverings),
-                  tuple(flights), len(roots), storeys, openings, step_level, soffit_level, ceiling_slab)
+                  tuple(flights), len(roots), storeys, openings, step_level, soffit_level, ceiling_slab,
+                  contained_in)
+
+
+def _drop_contained(walls: list, tol: float) -> tuple[list, dict]:
+    """Drop walls whose box lies inside another wall's box.
+
+    This happens at a concave corner next to a wall face shorter than the wall thickness (a
+    reconstruction artefact): the short wall cannot be shortened, but the partner's body
+    already holds all of it, so leaving it out removes the double volume and changes nothing
+    else.  Returns the kept walls and {dropped face id: face id of the wall that holds it}.
+    """
+    unit = np.array([[i, j, k] for i in (0, 1) for j in (0, 1) for k in (0, 1)], float)
+    kept = list(walls)
+    contained_in: dict[int, int] = {}
+    for a in sorted(walls, key=lambda w: (w.gross_volume, w.face_id)):
+        pts = (a.origin + unit[:, :1] * a.length * a.xdir + unit[:, 1:2] * a.thickness * a.ydir
+               + unit[:, 2:] * [0.0, 0.0, a.height])
+        for b in kept:
+            if b is a:
+                continue
+            q = b.to_wall(pts)
+            inside = ((q[:, 0] >= -tol) & (q[:, 0] <= b.length + tol) & (q[:, 1] >= -tol)
+                      & (q[:, 1] <= b.thickness + tol) & (q[:, 2] >= -tol) & (q[:, 2] <= b.height + tol))
+            if inside.all():
+                kept.remove(a)
+                contained_in[a.face_id] = b.face_id
+                break
+    return kept, contained_in
 
 
 def _plan_openings(model, frames, walls, plane_tol: float = 0.01) -> tuple:
