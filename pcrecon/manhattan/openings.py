@@ -62,6 +62,16 @@ What a product needs beyond the paper, and how it is done here:
 
 Doors reach the floor (the nearest floor :class:`~pcrecon.model.Level` or the
 bottom of the face), windows do not.
+
+Limits: an opening must keep a few centimetres (``max(3 px, 6 cm)``) from the
+side and top outline of its wall (one that reaches it continues beyond the
+face, or sits in a reflex corner whose perpendicular wall closes the image), so
+a door jammed into a corner or a window up to the ceiling is not reported.
+Sides are located to about half the point spacing where no reveal was seen;
+at very coarse scans (spacing of several cm on the walls) corner errors grow
+accordingly, and the seen-into-the-wall support of small openings may drop
+under ``min_behind_support``.  Windows subdivided by mullions, glass that
+returns points, and curtains are not handled (the paper's limits too).
 """
 
 from __future__ import annotations
@@ -88,7 +98,7 @@ DEFAULTS: dict = {
     "min_fill": 0.70,  # component area / bounding-box area
     "max_wall_thickness": 0.6,  # m, reveals (jambs, sills, lintels) are looked for this deep
     "reveal_depth": 0.08,  # m, seen-into-the-wall evidence is looked for this far behind the surface
-    "min_behind_support": 0.2,  # per perimeter pixel: pixels holding points seen inside the wall
+    "min_behind_support": 0.2,  # fraction of the perimeter with points seen inside the wall (reveals)
     "sides": "auto",  # "auto": reveal planes and wall-surface edge; "surface": the edge only
 }
 
@@ -119,8 +129,9 @@ class OpeningResult:
     candidates : tuple of Candidate
         Every examined empty region with its verdict.
     supports : tuple of float
-        Seen-into-the-wall support of each opening (pixels with reveal points
-        per perimeter pixel; ``min_behind_support`` is the threshold).
+        Seen-into-the-wall support of each opening: the fraction of its
+        perimeter where points just behind the wall surface (reveals) were
+        measured; ``min_behind_support`` is the threshold.
     """
 
     openings: tuple
@@ -309,25 +320,31 @@ def _robust_surface(d: np.ndarray, buffer: float) -> tuple:
     return float(np.median(near)), max(sigma, 1e-4)
 
 
-def _auto_grid(s: np.ndarray, t: np.ndarray, seed: int = 0) -> float:
-    """Wall image pixel from the point density on the wall.
+def _wall_spacing(s: np.ndarray, t: np.ndarray) -> float:
+    """Point spacing in the sparse parts of a wall, metres.
 
-    The pixel must exceed the gaps between neighbouring points in the sparse
-    parts of the wall (else a solid wall is porous).  The density is counted
-    on 10 cm cells (one pass, no sorting); the sparse parts are the 25th
-    percentile of the occupied cells (partly covered cells at holes and shadows
-    read as sparse, so not lower), whose spacing is ``1 / sqrt(density)``.
-    The pixel is twice that, within 1.5 .. 5 cm (paper: 2 - 2.5 cm).
+    The density is counted on 10 cm cells (one pass, no sorting); the sparse
+    parts are the 25th percentile of the occupied cells (partly covered cells
+    at holes and shadows read as sparse, so not lower), whose spacing is
+    ``1 / sqrt(density)``.
     """
     if len(s) < 50:
-        return 0.025
+        return 0.0125
     c = 0.10
     i = np.floor((s - s.min()) / c).astype(np.int64)
     j = np.floor((t - t.min()) / c).astype(np.int64)
     counts = np.bincount(i * (int(j.max()) + 1) + j)
     counts = counts[counts > 0]
     rho = float(np.percentile(counts, 25)) / (c * c)
-    spacing = 1.0 / np.sqrt(max(rho, 1.0))
+    return float(1.0 / np.sqrt(max(rho, 1.0)))
+
+
+def _auto_grid(spacing: float) -> float:
+    """Wall image pixel: twice the sparse point spacing, within 1.5 .. 5 cm (paper: 2 - 2.5 cm).
+
+    The pixel must exceed the gaps between neighbouring points in the sparse
+    parts of the wall, or a solid wall looks porous.
+    """
     return float(np.clip(2.0 * spacing, 0.015, 0.05))
 
 
@@ -370,10 +387,14 @@ def _detect_in_group(pts: np.ndarray, faces: list, floors: list, p: dict) -> tup
     dr = d - d0  # distance to the measured wall surface (+ = into the room)
     band = (dr > -back) & (dr < buffer)
     surf = np.abs(dr) <= tol
+    spacing = _wall_spacing(s[surf], t[surf])
     if p["grid"] is not None:
         g = float(p["grid"])
     else:
-        g = _auto_grid(s[surf], t[surf])
+        g = _auto_grid(spacing)
+    # perimeter segments for the seen-into-the-wall support: long enough to hold
+    # a point of a reveal at the measured spacing
+    seg_px = max(3, int(np.ceil(max(0.10, 2.5 * spacing) / g)))
     door_tol = float(p["door_floor_tol"]) if p["door_floor_tol"] is not None else max(0.06, 3.0 * g)
     for i in ids:
         info["grid"][i] = g
@@ -479,7 +500,7 @@ def _detect_in_group(pts: np.ndarray, faces: list, floors: list, p: dict) -> tup
         # seen-through support in the footprint dilated by two pixels
         fy0, fy1 = max(Y0 - 2, 0), min(Y1 + 2, H)
         fx0, fx1 = max(X0 - 2, 0), min(X1 + 2, W)
-        support = _support(br, bc, bd, fy0, fy1, fx0, fx1, (X0, X1, Y0, Y1), thick, X1 - X0, Y1 - Y0)
+        support = _support(br, bc, bd, fy0, fy1, fx0, fx1, (X0, X1, Y0, Y1), thick, seg_px)
         s0c, s1c = smin + X0 * g, smin + X1 * g
         t0c, t1c = tmin + Y0 * g, tmin + Y1 * g
         # refine the sides on the original surface points
@@ -513,14 +534,17 @@ def _detect_in_group(pts: np.ndarray, faces: list, floors: list, p: dict) -> tup
     return found, cands, info
 
 
-def _support(br, bc, bd, fy0, fy1, fx0, fx1, core, thick, w, h) -> float:
-    """Seen-through support of a candidate: pixels of its footprint holding points behind the wall.
+def _support(br, bc, bd, fy0, fy1, fx0, fx1, core, thick, seg_px) -> float:
+    """Seen-into-the-wall support of a candidate: fraction of its perimeter with reveal points.
 
-    Counted in the footprint dilated by two pixels (reveals project onto the
-    border), per perimeter pixel.  A surface parallel to the wall at most
-    ``thick`` behind it that covers the footprint's interior is the wall's own
-    back face (seen from outside through another opening): behind an occlusion
-    shadow the wall is solid, so those points are no evidence and are dropped.
+    The perimeter of the core rectangle is cut into segments of ``seg_px``
+    pixels (long enough to hold a point at the wall's spacing, so the measure
+    does not depend on the density); a segment is supported when a point
+    just behind the wall surface projects within two pixels of it (reveals
+    project onto the border).  A surface parallel to the wall inside the
+    footprint that holds most of the footprint's inner points is the wall's
+    own back face (a thin wall seen from outside through another opening):
+    behind an occlusion shadow the wall is solid, so those points are dropped.
     """
     m = (br >= fy0) & (br < fy1) & (bc >= fx0) & (bc < fx1)
     r, c, d = br[m], bc[m], bd[m]
@@ -532,15 +556,23 @@ def _support(br, bc, bd, fy0, fy1, fx0, fx1, core, thick, w, h) -> float:
         k = int(np.argmax(np.convolve(hst, [1, 1, 1], mode="same")))
         zc = 0.5 * (e[k] + e[k + 1])
         slab = inner & (np.abs(d - zc) < 0.025)
-        # Inside a real hole nothing lies within the wall's thickness away from
-        # its border (jambs, sill and lintel project onto the border, excluded
-        # from "inner"); if most inner points sit on one surface parallel to the
-        # wall within that depth, it is the wall's own back face.
         if slab.sum() >= 30 and slab.sum() >= 0.5 * len(di):
             keep = np.abs(d - zc) >= 0.025
-            r, c = r[keep], c[keep]
-    npx = len(np.unique(r.astype(np.int64) * 100003 + c))
-    return npx / (2.0 * (w + h))
+            r, c, inner = r[keep], c[keep], inner[keep]
+    r, c = r[~inner], c[~inner]
+    W, H = X1 - X0, Y1 - Y0
+    nw, nh = max(1, int(round(W / seg_px))), max(1, int(round(H / seg_px)))
+    total = 2 * nw + 2 * nh
+    if len(r) == 0:
+        return 0.0
+    # nearest side of each border point, and its segment along that side
+    dist = np.stack([np.abs(c - X0), np.abs(c - (X1 - 1)), np.abs(r - Y0), np.abs(r - (Y1 - 1))], axis=1)
+    side = np.argmin(dist, axis=1)
+    along_r = np.clip((r - Y0) * nh // max(H, 1), 0, nh - 1)
+    along_c = np.clip((c - X0) * nw // max(W, 1), 0, nw - 1)
+    seg = np.where(side == 0, along_r, np.where(side == 1, nh + along_r,
+                   np.where(side == 2, 2 * nh + along_c, 2 * nh + nw + along_c)))
+    return len(np.unique(seg)) / float(total)
 
 
 def _owner(rects: list, sc: float, tc: float) -> int:
