@@ -155,13 +155,16 @@ def test_model_without_openings_has_only_the_interior(tmp_path):
 def test_a_failed_write_leaves_the_previous_file_and_no_temporaries(tmp_path):
     from dataclasses import replace
 
+    from pcrecon.errors import InvalidParameter
     from pcrecon.model import Mesh
 
     out = tmp_path / "model.obj"
     write_obj(out, _box_model())
     before = out.read_bytes()
     bad = replace(_box_model(), solid=Mesh(np.zeros((3, 3)), np.array([["a", "b", "c"]])))
-    with pytest.raises(ValueError):
+    with pytest.raises(InvalidParameter):
         write_obj(out, bad)
+    with pytest.raises(InvalidParameter):
+        write_obj(out, replace(_box_model(), solid=Mesh(np.zeros((3, 3)), np.array([[0, 1, 7]]))))
     assert out.read_bytes() == before
     assert sorted(p.name for p in tmp_path.iterdir()) == ["model.obj"]

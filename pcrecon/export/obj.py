@@ -22,6 +22,7 @@ import os
 
 import numpy as np
 
+from pcrecon.errors import InvalidParameter
 from pcrecon.export.atomic import atomic_path
 from pcrecon.model import BuildingModel
 
@@ -44,8 +45,19 @@ def write_obj(path: str | os.PathLike, model: BuildingModel) -> None:
     model : BuildingModel
         Read only; vertices in the local frame are written unchanged.
     """
-    v = np.asarray(model.solid.vertices, dtype=np.float64).reshape(-1, 3)
-    f = np.asarray(model.solid.faces, dtype=np.int64).reshape(-1, 3)
+    try:
+        v = np.asarray(model.solid.vertices, dtype=np.float64).reshape(-1, 3)
+        f = np.asarray(model.solid.faces, dtype=np.int64).reshape(-1, 3)
+    except (TypeError, ValueError) as exc:
+        raise InvalidParameter(
+            f"model.solid must hold (v, 3) float vertices and (f, 3) integer faces; got {exc}"
+        ) from exc
+    if not np.isfinite(v).all():
+        raise InvalidParameter("model.solid has NaN/inf vertices; cannot write an OBJ")
+    if len(f) and (f.min() < 0 or f.max() >= len(v)):
+        raise InvalidParameter(
+            f"model.solid faces index vertices 0..{len(v) - 1} but range over {f.min()}..{f.max()}"
+        )
     off = np.asarray(model.offset, dtype=np.float64).reshape(3)
     lines = [
         "# pcrecon interior model (Wavefront OBJ)\n",
