@@ -497,7 +497,8 @@ def clean_polygon(poly: np.ndarray, tol: float = 1e-9) -> np.ndarray:
 
 def model_boundary(image: np.ndarray, origin: np.ndarray, grid: float, points2d: np.ndarray,
                    dp_threshold: float, sigma: float, merge_tol: float,
-                   min_depth: float | None = None) -> tuple[np.ndarray, list[Line]]:
+                   min_depth: float | None = None,
+                   max_turn: float = np.pi / 4) -> tuple[np.ndarray, list[Line]]:
     """The whole chain for one plane: trace, segment, group, fit, merge.
 
     Returns
@@ -507,7 +508,7 @@ def model_boundary(image: np.ndarray, origin: np.ndarray, grid: float, points2d:
     """
     boundary = trace_boundary(image, origin, grid)
     verts = douglas_peucker(boundary, dp_threshold)
-    groups = segment_groups(boundary, verts, long_diagonal=1.5 * dp_threshold)
+    groups = segment_groups(boundary, verts, max_turn=max_turn, long_diagonal=1.5 * dp_threshold)
     # The true surface lies within about a Douglas-Peucker threshold of the
     # traced outline (occlusion can pull the outline in by that much).
     band = max(2 * grid + 4 * sigma, 2 * dp_threshold)

@@ -41,7 +41,7 @@ from pcrecon.manhattan.wireframe import feature_edges, levels as solid_levels, s
 MIN_POINTS = 1000
 #: sample sizes of the measurements
 _SAMPLE_MEASURE = 120_000
-_SAMPLE_EXTENT = 250_000
+_SAMPLE_EXTENT = 150_000
 _SAMPLE_LINES = 800_000
 
 
@@ -180,7 +180,7 @@ def reconstruct(cloud, params: dict | None = None, progress=None) -> BuildingMod
     from pcrecon.preprocess import voxel_downsample
 
     cen, _ = voxel_downsample(_sample(xyz, 400_000, seed), 0.05)
-    angle0 = sharpness_angle(_sample(cen[:, :2], 80_000, seed), bin_size=0.02)
+    angle0 = sharpness_angle(_sample(cen[:, :2], 40_000, seed), bin_size=0.02)
     pivot = np.array([float(np.median(vp[:, 0])), float(np.median(vp[:, 1])), 0.0])
     margin = max(4 * sigma, 2 * max(p["grid_xy"], p["grid_yz"], p["grid_xz"]), 0.02)
 
@@ -250,7 +250,8 @@ def reconstruct(cloud, params: dict | None = None, progress=None) -> BuildingMod
         pts2 = _sample(Q, _SAMPLE_LINES, seed + 3)[:, [a, b]]
         try:
             boundary, lines = bnd.model_boundary(img, origin, g, pts2, p[f"dp_{name.lower()}"],
-                                                 sigma, p["snap"], min_depth=p["min_element"] * 0.99)
+                                                 sigma, p["snap"], min_depth=p["min_element"] * 0.99,
+                                                 max_turn=np.deg2rad(p["merge_angle"]))
         except ReconstructionError as exc:
             raise ReconstructionError(f"{name} plane: {exc}") from None
         plane_lines[name] = lines
