@@ -197,7 +197,7 @@ def detect_openings_detailed(
 
     # each wall takes the points of its neighbourhood box (tight in the
     # pose-normalised frame, where walls are axis-parallel)
-    X, Y, Z = pts[:, 0], pts[:, 1], pts[:, 2]
+    X, Y, Z = (np.ascontiguousarray(pts[:, k]) for k in range(3))  # contiguous: 2-3x faster masks
     reach = float(p["max_wall_thickness"]) + float(p["buffer"]) + 0.2
     for group in _coplanar_groups(faces):
         gf = [faces[i] for i in group]
