@@ -1088,3 +1088,27 @@ def test_a_thin_partition_gets_two_half_walls_that_neither_overlap_nor_enter_the
     assert len(thin) == 2
     assert all(ue.get_material(w).ForLayerSet.MaterialLayers[0].LayerThickness == pytest.approx(0.05) for w in thin)
     assert all(_volume(*_geom(w)) == pytest.approx(ue.get_pset(w, "Qto_WallBaseQuantities")["NetVolume"]) for w in thin)
+
+
+def test_a_real_room_scan_exports_a_valid_ifc_with_real_cuts(shared_data, tmp_path):
+    """PCL's room scan: a messy reconstruction (many levels, short faces) still gives a clean IFC."""
+    import ifcopenshell
+    import ifcopenshell.validate
+    from ifctester import ids
+
+    from pcrecon.export.ifc import write_ifc
+    from pcrecon.export.ifc_layout import plan_layout
+    from pcrecon.workflows.build import build
+
+    model = build(str(shared_data / "scans" / "room_scan1.pcd"), write=False)
+    ifc = ifcopenshell.open(str(write_ifc(tmp_path / "room.ifc", model)))
+    log = ifcopenshell.validate.json_logger()
+    ifcopenshell.validate.validate(ifc, log, express_rules=False)
+    assert log.statements == []
+    spec = ids.open(str(IDS_PATH))
+    spec.validate(ifc, should_filter_version=True)
+    assert [s.name for s in spec.specifications if s.status is False] == []
+    plans = {f"Wall {w.face_id}": w for w in plan_layout(model).walls}
+    assert len(plans) >= 4
+    for wall in _walls(ifc):
+        assert _volume(*_geom(wall)) == pytest.approx(_net_volume_expected(model, wall, plans[wall.Name]), rel=1e-3)
