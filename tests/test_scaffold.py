@@ -223,3 +223,13 @@ def test_no_facade_in_the_scan_is_a_reconstruction_error():
         detect_scaffold(flat)
     with pytest.raises(InvalidPointCloud):
         detect_scaffold(PointCloud(np.zeros((10, 3))))
+
+
+def test_a_facade_without_scaffold_yields_almost_no_tubes_and_keeps_the_wall(scene):
+    from pcrecon.scaffold.pipeline import detect_scaffold
+
+    part = scene.cloud.attributes["gt_part"]
+    bare = scene.cloud.subset(np.isin(part, [PART_ID["wall"], PART_ID["window"], PART_ID["ground"]]))
+    res = detect_scaffold(bare)
+    assert len(res.tubes) <= 2 and len(res.toeboards) == 0
+    assert res.scaffold_mask.mean() < 0.01

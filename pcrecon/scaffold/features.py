@@ -41,19 +41,23 @@ def fpfh(xyz: np.ndarray, voxel: float, viewpoint: np.ndarray | None = None) -> 
     return np.asarray(f.data).T.astype(np.float32)
 
 
-def covariance(xyz: np.ndarray, u: np.ndarray, scales=SCALES) -> np.ndarray:
+def covariance(xyz: np.ndarray, u: np.ndarray, scales=SCALES, support: np.ndarray | None = None) -> np.ndarray:
     """Multi-scale eigen features, (m, 8 * len(scales)) float32.
 
     Per scale k (nearest neighbours): linearity, planarity, sphericity, the
     square roots of the largest and middle eigenvalues (metres: a tube is thin,
     a toeboard 15 cm high, a plank wide), |z| of the principal direction, |z| of
-    the normal, |u| of the principal direction (along the facade).
+    the normal, |u| of the principal direction (along the facade).  Neighbours
+    come from ``support`` (default: the points themselves), so that points at the
+    edge of a facade's zone see their whole surroundings.
     """
     from scipy.spatial import cKDTree
 
     xyz = np.asarray(xyz, float)
-    kmax = min(max(scales), len(xyz))
-    _, idx = cKDTree(xyz).query(xyz, k=kmax, workers=-1)
+    src = xyz if support is None else np.asarray(support, float)
+    kmax = min(max(scales), len(src))
+    _, idx = cKDTree(src).query(xyz, k=kmax, workers=-1)
+    xyz = src
     out = []
     for k in scales:
         k = min(k, kmax)
@@ -81,8 +85,12 @@ def context(usz: np.ndarray, inner: float | None, outer: float | None, z_base: f
 
 
 def point_features(xyz: np.ndarray, usz: np.ndarray, facade, voxel: float,
-                   which: str = DEFAULT_SET) -> np.ndarray:
-    """Feature matrix of the named set (:data:`FEATURE_SETS`) for the points of a facade."""
+                   which: str = DEFAULT_SET, support: np.ndarray | None = None) -> np.ndarray:
+    """Feature matrix of the named set (:data:`FEATURE_SETS`) for the points of a facade.
+
+    ``support`` (k, 3): the points the neighbourhoods are taken from (the facade's
+    zone with a margin, a superset of ``xyz``); default ``xyz``.
+    """
     from pcrecon.errors import InvalidParameter
 
     if which not in FEATURE_SETS:
@@ -90,8 +98,14 @@ def point_features(xyz: np.ndarray, usz: np.ndarray, facade, voxel: float,
     parts = []
     if "fpfh" in which:
         view = facade.world(np.array([[np.mean(facade.u_range), 30.0, np.mean(facade.z_range)]]))[0]
-        parts.append(fpfh(xyz, voxel, view))
+        if support is None:
+            parts.append(fpfh(xyz, voxel, view))
+        else:
+            from scipy.spatial import cKDTree
+
+            full = fpfh(support, voxel, view)
+            parts.append(full[cKDTree(support).query(xyz)[1]])
     if "geom" in which:
-        parts.append(covariance(xyz, facade.u))
+        parts.append(covariance(xyz, facade.u, support=support))
         parts.append(context(usz, facade.inner, facade.outer, facade.z_range[0]))
     return np.hstack(parts)

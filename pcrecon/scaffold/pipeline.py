@@ -56,6 +56,7 @@ class Prepared:
     facades: tuple
     members: tuple  # per facade: indices into vox.centres
     usz: tuple  # per facade: (k, 3) facade coordinates of those voxels
+    support: tuple  # per facade: indices of the voxels neighbourhoods come from
     main_body: np.ndarray
     image: object
 
@@ -82,7 +83,7 @@ def prepare(xyz: np.ndarray, params: ScaffoldParams, progress: Progress | None =
     if not facades:
         raise ReconstructionError("no vertical building surface of at least 1.5 x 1.5 m found")
     taken = np.zeros(len(vox.centres), bool)
-    members, uszs = [], []
+    members, uszs, support = [], [], []
     for f in facades:
         usz = f.local(vox.centres)
         m = f.zone(usz) & ~taken
@@ -90,7 +91,14 @@ def prepare(xyz: np.ndarray, params: ScaffoldParams, progress: Progress | None =
         idx = np.flatnonzero(m)
         members.append(idx)
         uszs.append(usz[idx])
-    return Prepared(vox, tuple(facades), tuple(members), tuple(uszs), body, image)
+        # neighbourhoods reach 0.6 m past the zone: no artificial edge at its border
+        support.append(np.flatnonzero(f.zone(usz, margin=0.95) | m))
+    return Prepared(vox, tuple(facades), tuple(members), tuple(uszs), tuple(support), body, image)
+
+
+def has_scaffold(facade) -> bool:
+    """A facade carries a scaffold when the plane grouping found a row in front of it."""
+    return facade.inner is not None or facade.outer is not None
 
 
 def voxel_labels(vox, point_labels: np.ndarray, n_classes: int = 4) -> np.ndarray:
@@ -117,10 +125,11 @@ def training_data(scenes, feature_set: str, params: ScaffoldParams | None = None
     for scene in scenes:
         prep = prepare(scene.cloud.xyz, params)
         lab = voxel_labels(prep.vox, scene.cloud.attributes["gt_class"])
-        for f, idx, usz in zip(prep.facades, prep.members, prep.usz):
-            if len(idx) < 50:
+        for f, idx, usz, sup in zip(prep.facades, prep.members, prep.usz, prep.support):
+            if len(idx) < 50 or not has_scaffold(f):
                 continue
-            X = point_features(prep.vox.centres[idx], usz, f, params.voxel, feature_set)
+            X = point_features(prep.vox.centres[idx], usz, f, params.voxel, feature_set,
+                               support=prep.vox.centres[sup])
             y = lab[idx]
             for c in range(4):
                 sel = np.flatnonzero(y == c)
@@ -224,11 +233,12 @@ def detect_scaffold(cloud, params: ScaffoldParams | None = None, model=None,
     vcls = np.full(len(vox.centres), -1, np.int8)
     vfac = np.full(len(vox.centres), -1, np.int32)
     t = time.perf_counter()
-    for k, (f, idx, usz) in enumerate(zip(prep.facades, prep.members, prep.usz)):
+    for k, (f, idx, usz, sup) in enumerate(zip(prep.facades, prep.members, prep.usz, prep.support)):
         report(progress, f"classifying facade {k + 1}/{len(prep.facades)}", 0.3 + 0.3 * k / len(prep.facades))
-        if len(idx) < 50:
-            continue
-        X = point_features(vox.centres[idx], usz, f, params.voxel, forest.feature_set)
+        if len(idx) < 50 or not has_scaffold(f):
+            continue  # no scaffold row in front of this wall: nothing to classify
+        X = point_features(vox.centres[idx], usz, f, params.voxel, forest.feature_set,
+                           support=vox.centres[sup])
         vcls[idx] = forest.predict(X)
         vfac[idx] = k
     timings["classify_s"] = time.perf_counter() - t
