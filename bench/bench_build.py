@@ -6,7 +6,8 @@ reconstruction, openings, and writing model.obj, wireframe.dxf, report.json,
 plan.png and model.ifc.  Peak memory is the child's maximum resident set size.
 Accuracy against the exact ground truth is reported alongside.
 
-Run:  .venv/bin/python bench/bench_build.py [--scenes office,l_hallway,stairway,georef_room] [--step DEG]
+Run:  .venv/bin/python bench/bench_build.py [--scenes office,l_hallway,stairway,georef_room,office:0.15]
+      [--step DEG]          (scene:step scans that scene at that angular step, e.g. 3-5 M points)
 Writes bench/results/build.md and prints the same table.
 """
 
@@ -35,6 +36,9 @@ def run_scene(name: str, step: float | None, workdir: Path) -> dict:
     from pcrecon import synth
     from pcrecon.manhattan.evaluate import surface_scores
 
+    if ":" in name:  # "office:0.15" = scene at a given scanner step
+        name, st = name.split(":")
+        step = float(st)
     scene = getattr(synth, name)(seed=0)
     cloud, gt = synth.scan(scene, seed=0, step_deg=step)
     scan = workdir / f"{name}.laz"
@@ -64,7 +68,7 @@ def run_scene(name: str, step: float | None, workdir: Path) -> dict:
     s = surface_scores(model.solid, gt.surface_points(0.02), tol=0.05)
     ops = gt.match_openings(list(model.openings), tol=0.10)
     return {
-        "scene": name, "points": len(cloud), "wall_s": wall, "s_per_mpts": wall / (len(cloud) / 1e6),
+        "scene": name if step is None else f"{name} (step {step} deg)", "points": len(cloud), "wall_s": wall, "s_per_mpts": wall / (len(cloud) / 1e6),
         "cpu_s": cpu, "cpu_per_mpts": cpu / (len(cloud) / 1e6), "load": load,
         "peak_mib": peak_kib / 1024,
         "timing": rep.get("timing_s", {}), "corners_true": len(gt.corners), "corners_found": len(corners),
@@ -77,7 +81,7 @@ def run_scene(name: str, step: float | None, workdir: Path) -> dict:
 
 def main() -> None:
     ap = argparse.ArgumentParser()
-    ap.add_argument("--scenes", default="office,l_hallway,stairway,georef_room")
+    ap.add_argument("--scenes", default="office,l_hallway,stairway,georef_room,office:0.15")
     ap.add_argument("--step", type=float, default=None, help="scanner step, degrees (default: scene default)")
     args = ap.parse_args()
     rows = []

@@ -93,3 +93,29 @@ def test_a_failed_run_leaves_an_existing_good_outdir_untouched(scan_path, tmp_pa
     io.write(bad, PointCloud(np.c_[rng.random(20000) * 5, rng.normal(0, 0.002, 20000), rng.random(20000) * 3]))
     assert main(["build", str(bad), "-o", str(out), "--quiet"]) == 2
     assert (out / "report.json").read_bytes() == before
+
+
+def test_workflow_reports_progress_and_notes_a_missing_exporter(scan_path, tmp_path, monkeypatch):
+    from pcrecon.workflows import build as wb
+
+    path, gt = scan_path
+    monkeypatch.setitem(wb.OUTPUTS, "extra.xyz", ("pcrecon.export.not_written_yet", "write_xyz"))
+    seen = []
+    model = wb.build(path, tmp_path / "p", params={"openings": False}, ifc=False,
+                     progress=lambda stage, f: seen.append((stage, f)))
+    fr = [f for _, f in seen]
+    assert fr == sorted(fr) and fr[0] == 0.0 and fr[-1] == 1.0
+    rep = json.loads((tmp_path / "p" / "report.json").read_text())
+    assert any("extra.xyz" in s for s in rep["extra"]["skipped"])
+    assert "extra.xyz" not in model.stats["outputs"]
+    assert gt.match_corners(model.corners)["recall"] == 1.0
+
+
+def test_build_of_an_in_memory_cloud_without_outdir_only_reconstructs(scan_path):
+    from pcrecon import io
+    from pcrecon.workflows.build import build
+
+    path, gt = scan_path
+    model = build(io.read(path), write=False)
+    assert gt.match_corners(model.corners)["precision"] == 1.0
+    assert "outputs" not in model.stats
