@@ -202,7 +202,7 @@ def _select_base(P: np.ndarray, rng, diam: float, delta: float, tries: int = 200
 def coarse_4pcs(scan: np.ndarray, design: np.ndarray, *, delta: float, n_bases: int = 40,
                 sample: int = 400, seed: int = 0, time_limit: float = 30.0,
                 max_tilt_deg: float | None = None, target_fitness: float = 0.95,
-                max_design: int = 1500) -> tuple[np.ndarray, float]:
+                max_design: int = 1500, max_pairs: int = 30000) -> tuple[np.ndarray, float]:
     """4-point congruent sets with LCP scoring (seed 003, 2.2 a-d).
 
     Parameters
@@ -242,14 +242,21 @@ def coarse_4pcs(scan: np.ndarray, design: np.ndarray, *, delta: float, n_bases: 
     def pairs(d):
         a, b = np.searchsorted(plen, [d - eps, d + eps])
         i, j = iu[a:b], ju[a:b]
+        if len(i) > max_pairs:  # bound the cost of one base; other bases cover the rest
+            k = rng.choice(len(i), max_pairs, replace=False)
+            i, j = i[k], j[k]
         return np.concatenate([i, j]), np.concatenate([j, i])  # both directions
 
+    tried = 0
     since = 0  # bases since the last improvement: the LCP saturates once the right pose is found
     for _ in range(n_bases):
         if time.perf_counter() - t0 > time_limit or best_f >= target_fitness:
             break
         if best_f >= 0.5 and since >= 8:
             break
+        if best_f < 0.25 and tried >= 10:  # nothing of the scan fits anywhere: give up early
+            break
+        tried += 1
         since += 1
         base = _select_base(scan, rng, diam, delta)
         if base is None:
@@ -657,7 +664,7 @@ def register(scan: np.ndarray, design: np.ndarray, design_normals: np.ndarray, *
                 fk, rk = evaluate(Tk, Sc, tree_c, 1.5 * cv)
                 if fk > f1:
                     f1, T1, r1 = fk, Tk, rk
-                if f1 >= 0.85:
+                if f1 >= 0.85 or (k >= 3 and f1 < 0.3):
                     break
             stages.append({"name": "fpfh_ransac", "time": time.perf_counter() - t, "fitness": f1, "rms": r1})
             Tc, method, fbest = T1, "fpfh", f1
@@ -668,6 +675,11 @@ def register(scan: np.ndarray, design: np.ndarray, design_normals: np.ndarray, *
             stages.append({"name": "4pcs_lcp", "time": time.perf_counter() - t, "fitness": f2, "rms": r2})
             if Tc is None or f2 > fbest:
                 Tc, method, fbest = T2, "4pcs", f2
+    if coarse != "none" and fbest < 0.5 * min_fitness:
+        raise ReconstructionError(
+            f"the scan does not overlap the design: the best coarse alignment brings only "
+            f"{100 * fbest:.0f} % of the scan within {1.5 * cv * 1000:.0f} mm of the design; check that "
+            "the scan shows this structure, or crop the scan to it (--crop)")
     # fine
     t = time.perf_counter()
     Sf = _voxel_down(S, fine_voxel)
