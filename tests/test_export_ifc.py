@@ -452,6 +452,18 @@ def test_each_opening_voids_its_wall_and_is_filled_by_a_sized_door_or_window(ope
         y = (v - m[:3, 3]) @ m[:3, 1]
         assert y.min() < -0.01 and y.max() > 0.2 + 0.01
     assert sorted(round(d.OverallWidth, 6) for d in ifc.by_type("IfcWindow")) == [1.2, 1.5]
+    # each filling sits inside its opening, through the wall's depth: lining (5 cm) + leaf / pane
+    for el in ifc.by_type("IfcDoor") + ifc.by_type("IfcWindow"):
+        v, f = _geom(el)
+        local = (np.linalg.inv(_matrix(el)) @ np.c_[v, np.ones(len(v))].T).T[:, :3]
+        w, h, fr = el.OverallWidth, el.OverallHeight, 0.05
+        assert local.min(0) == pytest.approx([0, 0, 0], abs=1e-9)
+        assert local.max(0) == pytest.approx([w, 0.2, h], abs=1e-9)
+        if el.is_a("IfcDoor"):
+            want = (2 * fr * h + (w - 2 * fr) * fr) * 0.2 + (w - 2 * fr) * (h - fr) * 0.04
+        else:
+            want = (w * h - (w - 2 * fr) * (h - 2 * fr)) * 0.2 + (w - 2 * fr) * (h - 2 * fr) * 0.02
+        assert _volume(v, f) == pytest.approx(want, rel=1e-9)
 
 
 @pytest.mark.parametrize("schema", SCHEMAS)

@@ -559,10 +559,7 @@ class _Writer:
             k = self.layout.storey_of(float(np.asarray(o.corners, float)[:, 2].min()))
             api.spatial.assign_container(f, products=[el], relating_structure=self.storeys[k])
             self.place(el, op.ObjectPlacement)
-            # a leaf (door) or glazing (window) panel in the middle of the wall's depth
-            d = min(0.05 if o.kind == "door" else 0.03, 0.5 * t)
-            panel = self.extrude(self.rect(0.0, 0.5 * (t - d), w, d), h)
-            el.Representation = self.shape([self.body([panel])])
+            el.Representation = self.shape([self.body(self._filling_items(o.kind, w, h, t))])
             qname = "Qto_DoorBaseQuantities" if o.kind == "door" else "Qto_WindowBaseQuantities"
             self.qto(el, qname, {"Width": w, "Height": h, "Area": w * h})
             props = {"Reference": types[o.kind][0].Name}
@@ -573,6 +570,25 @@ class _Writer:
         for kind, (ty, els) in sorted(types.items()):
             if els:
                 api.type.assign_type(f, related_objects=els, relating_type=ty)
+
+    def _filling_items(self, kind, w, h, t):
+        """Door / window body in its own frame (origin bottom-left on the room face, x along the
+        wall, y into it, z up): a lining through the wall's depth and a leaf / pane in its middle.
+        The scan gives the opening, not the joinery, so these are plain nominal shapes."""
+        fr = min(0.05, w / 4.0, h / 4.0)
+        # profiles drawn in the wall plane (x along, y up), extruded from the far face back to the room
+        through = self.axis3((0.0, t, 0.0), (0.0, -1.0, 0.0), (1.0, 0.0, 0.0))
+        if kind == "door":  # U-shaped lining: jambs and head, open at the floor
+            lining = self.profile([(0.0, 0.0), (fr, 0.0), (fr, h - fr), (w - fr, h - fr), (w - fr, 0.0), (w, 0.0),
+                                   (w, h), (0.0, h)])
+            leaf, x0, z0, z1 = min(0.04, 0.5 * t), fr, 0.0, h - fr
+        else:  # ring lining around the pane
+            lining = self.profile([(0.0, 0.0), (w, 0.0), (w, h), (0.0, h)],
+                                  [[(fr, fr), (fr, h - fr), (w - fr, h - fr), (w - fr, fr)]])
+            leaf, x0, z0, z1 = min(0.02, 0.5 * t), fr, fr, h - fr
+        panel = self.extrude(self.rect(x0, 0.5 * (t - leaf), w - 2 * x0, leaf), z1 - z0,
+                             self.axis3((0.0, 0.0, z0)))
+        return [self.extrude(lining, t, through), panel]
 
     def _level_items(self, level, bottom, top, k):
         """Extrusions of a level's polygons from ``bottom`` to ``top`` (storey k coordinates)."""
