@@ -341,9 +341,9 @@ def apply_constraints(segs: list[_Seg], rows: tuple, min_length: float = 0.25) -
                 out.append(_Seg("u", s.p, s.d, a, b, s.n))
         elif s.kind == "s":
             t0, t1 = s.t0, s.t1
+            if len(rows) == 2 and rows[0] - 0.2 < t0 and t1 < rows[1] + 0.2:
+                t0, t1 = rows  # a transom joins the inner and the outer row
             for r in rows:
-                if r is None:
-                    continue
                 if abs(t0 - r) < 0.2:
                     t0 = r
                 if abs(t1 - r) < 0.2:
@@ -381,8 +381,11 @@ def apply_constraints(segs: list[_Seg], rows: tuple, min_length: float = 0.25) -
         scale = np.linalg.norm(s.d[[0, 2]])  # in-plane length per unit t
         t = t / scale
         ends = []
-        for te in (s.t0, s.t1):
-            cand = np.flatnonzero((perp < 0.15) & (np.abs(t - te) < 0.8))
+        # each end goes to the nearest node on the line: within 0.3 m inwards, or up to
+        # a bay outwards (a brace hidden in part still ends at a node)
+        for te, sgn in ((s.t0, -1.0), (s.t1, 1.0)):
+            ahead = sgn * (t - te)
+            cand = np.flatnonzero((perp < 0.15) & (ahead > -0.3) & (ahead < 1.6))
             ends.append(float(t[cand[np.argmin(np.abs(t[cand] - te))]]) if len(cand) else te)
         if ends[1] - ends[0] > 0.3:
             out[k] = _Seg("o", s.p, s.d, ends[0], ends[1], s.n)
