@@ -28,6 +28,8 @@ CASES = [
     ("hallway", {"frames": True, "rooms_behind": True}, None),
     ("office", {}, 0.6),
     ("hallway", {}, 0.6),
+    ("office", {}, 1.0),
+    ("hallway", {}, 1.0),
 ]
 
 
