@@ -97,6 +97,11 @@ def test_dxf_is_r2010_in_metres_and_passes_the_ezdxf_audit(tmp_path):
     auditor = doc.audit()
     assert not auditor.has_errors, [str(e) for e in auditor.errors]
     assert {"ROOM_EDGES", "DOORS", "WINDOWS"} <= {layer.dxf.name for layer in doc.layers}
+    # the command-line auditor says the same
+    import sys
+
+    cli = subprocess.run([sys.executable, "-m", "ezdxf", "audit", str(out)], capture_output=True, text=True)
+    assert "No errors found" in cli.stdout + cli.stderr, cli.stdout + cli.stderr
 
 
 def test_lines_read_back_equal_the_wireframe_in_global_coordinates(tmp_path):
