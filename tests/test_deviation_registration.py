@@ -1,0 +1,66 @@
+"""Registration stages against known poses (simulated scans of the real IFC-staal design)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from pcrecon.deviation import registration as reg
+from pcrecon.synth.steel import random_pose, simulate_steel_scan
+
+
+@pytest.fixture(scope="module")
+def case(shared_data):
+    from pcrecon.deviation.sample_ifc import load_design, sample_design
+
+    d = load_design(shared_data / "ifc" / "IFC-staal.ifc")
+    s = sample_design(d, 0.02)
+    sim = simulate_steel_scan(d, seed=11, density=250)
+    # centred copies, as register() works internally
+    cs, cd = sim.xyz.mean(axis=0), s.xyz.mean(axis=0)
+    Tin, Tout = np.eye(4), np.eye(4)
+    Tin[:3, 3], Tout[:3, 3] = -cs, cd
+    Tg = np.linalg.inv(Tout) @ sim.scan_to_design() @ np.linalg.inv(Tin)
+    return {"S": sim.xyz - cs, "D": s.xyz - cd, "N": s.normals.astype(float), "Tg": Tg, "sim": sim,
+            "good": sim.element >= 0, "element": s.element}
+
+
+def _err(case, T):
+    p = case["S"][case["good"]]
+    return float(np.sqrt(np.mean(np.sum((reg.apply(T, p) - reg.apply(case["Tg"], p)) ** 2, axis=1))))
+
+
+def test_kabsch_recovers_a_random_pose_exactly(rng):
+    T = random_pose(rng)
+    a = rng.normal(size=(50, 3))
+    assert np.allclose(reg.kabsch(a, reg.apply(T, a)), T, atol=1e-9)
+
+
+def test_4pcs_with_lcp_finds_the_pose_without_an_initial_guess(case):
+    cv = 0.3
+    Sc, Dc = reg._voxel_down(case["S"], cv), reg._voxel_down(case["D"], cv)
+    Sc = Sc[~reg.dominant_plane_mask(Sc, cv)]  # the simulated site's ground
+    T, f = reg.coarse_4pcs(Sc, Dc, delta=cv, seed=0)
+    # the paper's coarse stage: 0.261 m and 0.068 m; we ask for better than 0.3 m
+    assert _err(case, T) < 0.3 and f > 0.8
+
+
+def test_ndt_coarse_to_fine_converges_from_a_decimetre_offset(case):
+    T0 = reg._se3(np.radians([0.5, -0.3, 1.0]), np.array([0.15, -0.1, 0.08])) @ case["Tg"]
+    S = reg._voxel_down(case["S"], 0.1)
+    T = reg.fine_ndt(S, reg._voxel_down(case["D"], 0.03), T0, cell_sizes=(1.0, 0.5, 0.25))
+    assert _err(case, T0) > 0.15 and _err(case, T) < 0.01
+
+
+def test_point_to_plane_icp_with_member_consensus_reaches_sub_millimetre(case):
+    T0 = reg._se3(np.radians([0.3, 0.2, -0.5]), np.array([0.05, 0.04, -0.03])) @ case["Tg"]
+    r = reg.register(case["S"], case["D"], case["N"], coarse="none", initial=T0,
+                     design_element=case["element"])
+    assert _err(case, r.transform) < 0.001 and r.fitness > 0.5
+
+
+def test_unknown_methods_are_rejected(case):
+    from pcrecon.errors import InvalidParameter
+
+    with pytest.raises(InvalidParameter):
+        reg.register(case["S"][:500], case["D"][:500], case["N"][:500], coarse="magic")
