@@ -270,7 +270,10 @@ def robust_extent(xyz: np.ndarray, bin_size: float, *, min_coverage: float = 0.5
     # Below the ceiling: down to the lowest plane, or to the bottom of the
     # data when only the ceiling was found at this stage.
     zl = zpl[0].position if len(zpl) > 1 else float(np.percentile(xyz[:, 2], 0.5))
-    sub = xyz[(xyz[:, 2] > zl - 0.05) & (xyz[:, 2] < top + 0.05)
+    # (If the highest plane is the floor, i.e. no ceiling was scanned, the
+    # walls rise above it: keep their points so the error names the ceiling.)
+    zt = top if top > zl + 0.5 else float(np.percentile(xyz[:, 2], 99.5))
+    sub = xyz[(xyz[:, 2] > zl - 0.05) & (xyz[:, 2] < zt + 0.05)
               & np.all(xyz[:, :2] > flo - reach, axis=1) & np.all(xyz[:, :2] < fhi + reach, axis=1)]
     walls = {}
     for axis in (0, 1):
