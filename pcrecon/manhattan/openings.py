@@ -113,7 +113,7 @@ class Candidate:
     kind: str | None
     accepted: bool
     reason: str
-    behind_support: float
+    support: float  # fraction of the perimeter with reveal points (see min_behind_support)
 
 
 @dataclass(frozen=True)
