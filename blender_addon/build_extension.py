@@ -26,11 +26,12 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 ADDON = ROOT / "blender_addon"
 EXCLUDE = {"numpy", "open3d", "bpy", "pytest"}
-PLATFORMS = {  # Blender platform -> pip platform tags
-    "linux-x64": ["manylinux_2_28_x86_64", "manylinux2014_x86_64", "manylinux_2_17_x86_64", "linux_x86_64"],
+PLATFORMS = {  # Blender platform -> pip platform tags it accepts (Blender 4.2+ needs glibc >= 2.28)
+    "linux-x64": ["manylinux2014_x86_64"] + [f"manylinux_2_{m}_x86_64" for m in range(17, 36)] + ["linux_x86_64"],
     "windows-x64": ["win_amd64"],
-    "macos-arm64": ["macosx_11_0_arm64", "macosx_12_0_arm64", "macosx_13_0_arm64", "macosx_14_0_arm64"],
-    "macos-x64": ["macosx_10_9_x86_64", "macosx_10_15_x86_64", "macosx_11_0_x86_64"],
+    "macos-arm64": [f"macosx_{v}_0_arm64" for v in range(11, 16)],
+    "macos-x64": ["macosx_10_9_x86_64", "macosx_10_13_x86_64", "macosx_10_15_x86_64"]
+                 + [f"macosx_{v}_0_x86_64" for v in range(11, 16)],
 }
 
 
