@@ -68,7 +68,13 @@ def write_plan(path: str | os.PathLike, model: BuildingModel, *, dpi: int = 110)
     kinds = np.asarray(model.wireframe_kinds).reshape(-1)
     openings = [(op, to_pose(np.asarray(op.corners), model.rotation, model.pivot)) for op in model.openings]
 
-    fig, axs = plt.subplots(2, 2, figsize=(14, 10))
+    # panel sizes follow the room's extent (pose frame), so a long hallway or a
+    # narrow stairwell still fills the page; bounded so that no panel vanishes
+    size = _pose_size(model, wf)
+    wx, wy, wz = (max(float(v), 0.5) for v in size)
+    widths = [max(wx, wy), max(wx, 0.6 * max(wx, wy))]
+    heights = [max(wy, wz), max(wz, 0.6 * max(wy, wz))]
+    fig, axs = plt.subplots(2, 2, figsize=(14, 10), gridspec_kw={"width_ratios": widths, "height_ratios": heights})
     panels = [("XY", axs[0, 0]), ("XZ", axs[0, 1]), ("YZ", axs[1, 0])]
     for plane, ax in panels:
         i, j = _AXES[plane]
@@ -137,6 +143,13 @@ def write_plan(path: str | os.PathLike, model: BuildingModel, *, dpi: int = 110)
     with atomic_path(path) as tmp:
         fig.savefig(tmp, dpi=dpi, format="png")
     plt.close(fig)
+
+
+def _pose_size(model: BuildingModel, wf: np.ndarray) -> np.ndarray:
+    """Extent (x, y, z) of the model in the pose frame, from the solid (else the wireframe)."""
+    v = np.asarray(model.solid.vertices, dtype=np.float64).reshape(-1, 3)
+    pts = to_pose(v, model.rotation, model.pivot) if len(v) else wf.reshape(-1, 3)
+    return np.ptp(pts, axis=0) if len(pts) else np.ones(3)
 
 
 def _summary(model: BuildingModel) -> str:
