@@ -5,16 +5,23 @@
 
 Stages (timings in seconds recorded in ``model.stats["timing"]``):
 
-1. measure spacing and noise on a seeded sample; resolve the parameters;
-2. virtual points (10 cm) -> exact minimum-area rectangle of their plan hull
-   -> coarse angle; robust extent from dominant planes; crop; again on the
-   room only; refinement of the angle on the original wall points;
-3. per plane XY, YZ, XZ: count image, occupancy, boundary, Manhattan lines
-   (refined on the original points);
+1. measure spacing (median and 90th percentile) and noise on a seeded sample;
+   resolve the parameters (:mod:`pcrecon.manhattan.params`);
+2. pose: a robust starting angle from the sharpness of the x/y histograms of
+   5 cm voxel centroids (points seen through openings can tilt the hull of
+   the whole scan); the robust extent (ceiling footprint, dominant wall
+   planes, floor inside the walls); the exact minimum-area rectangle
+   (rotating calipers) of the 10 cm virtual points inside that extent; two
+   refinements of the angle on the original points of the dominant walls;
+3. per plane XY, YZ, XZ: count image, occupancy (XY masked at ceiling level
+   so open doors' reveals do not notch it), boundary, Douglas-Peucker, group
+   merging, Manhattan lines refined on the original points, occluded corners
+   and shallow excursions resolved;
 4. line positions of the three planes are snapped together per axis (one wall
    seen in two projections is one plane), polygons -> rectangles -> cuboids;
 5. CSG (manifold3d) -> interior solid; wireframe, corners, wall faces, levels;
-6. openings (``pcrecon.manhattan.openings.detect_openings``) on the wall faces;
+6. openings (``pcrecon.manhattan.openings.detect_openings``) on the wall faces,
+   in the pose-normalised frame;
 7. everything rotated back into the scan's local frame.
 """
 
