@@ -143,3 +143,14 @@ def test_real_scans_give_walls_that_lie_on_dense_wall_points(name):
     assert ws["median"] < 0.02
     size = np.asarray(model.stats["extent_pose"]["size"])
     assert (size > 1.0).all() and (size < 15.0).all()  # a room, not the world outside
+
+
+@pytest.mark.parametrize("deg", [44.9, -170.0])
+def test_any_rotation_and_offset_gives_the_same_corners_and_a_folded_angle(deg):
+    scene = synth.office(seed=0, rotation=np.deg2rad(deg), translation=(3.3, -2.1, 0.5))
+    cloud, gt = synth.scan(scene, seed=1, step_deg=1.0)
+    model = reconstruct(cloud)
+    r = gt.match_corners(model.corners)
+    assert r["recall"] == 1.0 and r["precision"] == 1.0 and r["rmse"] <= 0.01
+    assert -45.0 < model.stats["rotation_deg"] <= 45.0
+    assert abs(fold_angle(model.rotation + np.deg2rad(deg))) < np.deg2rad(0.05)

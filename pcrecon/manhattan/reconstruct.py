@@ -222,6 +222,9 @@ def reconstruct(cloud, params: dict | None = None, progress=None) -> BuildingMod
                                    [pl.position for pl in planes[1]], band)
             refine_info.append((float(np.rad2deg(d)), used))
             angle += d
+        # Keep the reported rotation in (-45, 45] degrees (Manhattan ambiguity
+        # resolved to the smallest |angle|) even when a refinement crossed 45.
+        angle = float(fold_angle(angle))
         lo, hi, planes = extent_of(angle)
     times["pose"] = time.perf_counter() - t
 
