@@ -76,7 +76,9 @@ def angular_step(xyz: np.ndarray, origin: np.ndarray, sample: int = 20000, seed:
 
     Measured in (azimuth, elevation) itself, not on the sphere: a scanner steps
     its azimuth by a constant angle, so that is the spacing of the range image's
-    columns at every elevation.
+    columns at every elevation.  For speed it is measured inside a few
+    contiguous azimuth sectors holding ``sample`` points together (all points of
+    a sector are kept, so the local density and the spacing are exact).
     """
     from scipy.spatial import cKDTree
 
@@ -84,10 +86,17 @@ def angular_step(xyz: np.ndarray, origin: np.ndarray, sample: int = 20000, seed:
     r = np.linalg.norm(rel, axis=1)
     el = np.arcsin(np.clip(rel[:, 2] / np.maximum(r, 1e-12), -1, 1))
     az = np.arctan2(rel[:, 1], rel[:, 0])
-    ae = np.stack([az, el], axis=1)
-    rng = np.random.default_rng(seed)
-    sel = np.arange(len(ae)) if len(ae) <= sample else rng.choice(len(ae), sample, replace=False)
-    d, _ = cKDTree(ae).query(ae[sel], k=2, workers=-1)
+    n = len(az)
+    if n > sample:
+        order = np.argsort(az, kind="stable")
+        rng = np.random.default_rng(seed)
+        chunk = sample // 4
+        starts = rng.integers(0, n - chunk, 4)
+        sel = np.unique(np.concatenate([order[s0:s0 + chunk] for s0 in starts]))
+    else:
+        sel = np.arange(n)
+    ae = np.stack([az[sel], el[sel]], axis=1)
+    d, _ = cKDTree(ae).query(ae, k=2)
     return max(float(np.median(d[:, 1])), 1e-5)
 
 
@@ -98,14 +107,16 @@ def range_image(xyz: np.ndarray, origin: np.ndarray, step: float | None = None) 
         step = 1.5 * angular_step(xyz, origin)
     img = RangeImage(origin, float(step), np.zeros(0, np.int64), np.zeros(0))
     k, r = img._key(xyz)
-    order = np.lexsort((r, k))
+    order = np.argsort(k, kind="stable")
     k, r = k[order], r[order]
     first = np.concatenate([[True], k[1:] != k[:-1]]) if len(k) else np.zeros(0, bool)
+    starts = np.flatnonzero(first)
+    rmin = np.minimum.reduceat(r, starts) if len(k) else np.zeros(0)
     rel = xyz - origin
     el = np.arcsin(np.clip(rel[:, 2] / np.maximum(np.linalg.norm(rel, axis=1), 1e-12), -1, 1))
     # the field of view actually scanned (the tripod hole below, the data's top)
     el_range = (float(np.percentile(el, 0.05)), float(np.percentile(el, 99.95))) if len(el) else (0, 0)
-    return RangeImage(origin, float(step), k[first], r[first], el_range)
+    return RangeImage(origin, float(step), k[first], rmin, el_range)
 
 
 def tangent_probes(normals: np.ndarray, axes: np.ndarray | None,
@@ -133,6 +144,7 @@ def boundary_points(
     voxel: float,
     *,
     raw: np.ndarray | None = None,
+    raw_tree=None,
     axes: np.ndarray | None = None,
     images: list[RangeImage] | None = None,
     planar: np.ndarray | None = None,
@@ -162,6 +174,8 @@ def boundary_points(
     voxel : float, metres
     raw : (m, 3) float64 or None, metres
         The points before down-sampling (default ``pts``).
+    raw_tree : scipy.spatial.cKDTree or None
+        A kd-tree of ``raw`` already built (saves building it again).
     axes : (3, 3) float64 or None
         Manhattan frame (probe directions).
     images : list of RangeImage or None
@@ -188,7 +202,7 @@ def boundary_points(
 
     n = len(pts)
     raw = pts if raw is None else np.asarray(raw, float)
-    tree = cKDTree(raw)
+    tree = raw_tree if raw_tree is not None else cKDTree(raw)
     tang = tangent_probes(normals, axes, directions)
     cand = np.ones(n, bool) if planar is None else np.asarray(planar, bool).copy()
     if crop is not None:

@@ -160,7 +160,7 @@ def fit_segments(
     min_length: float = 0.3,
     max_gap: float = 0.12,
     snap_angle: float = np.radians(8.0),
-    hypotheses: int = 96,
+    hypotheses: int = 48,
     k_dir: int = 12,
     seed: int = 0,
 ) -> list[Segment]:
@@ -295,23 +295,30 @@ def merge_collinear(
 
     Two segments merge when their directions differ by less than ``max_angle``,
     each one's endpoints lie within ``tol`` of the other's line, and the gap
-    between them along the line is below ``max_gap``.  The merged segment spans
-    both, on the support-weighted mean line.
+    between them along the line is below ``max_gap``.  The merged segment keeps
+    the heavier one's direction, on the support-weighted mean line, spanning both.
+    Passes repeat until nothing merges.
     """
     up = np.array([0.0, 0.0, 1.0]) if up is None else up
-    segs = list(segments)
+    segs = sorted(segments, key=lambda s: -s.n_points)
+    cos_max = np.cos(max_angle)
     changed = True
-    while changed:
+    while changed and len(segs) > 1:
         changed = False
-        segs.sort(key=lambda s: -s.n_points)
+        P0 = np.array([s.p0 for s in segs])
+        P1 = np.array([s.p1 for s in segs])
+        D = P1 - P0
+        D /= np.maximum(np.linalg.norm(D, axis=1), 1e-12)[:, None]
+        alive = np.ones(len(segs), bool)
         for i in range(len(segs)):
-            a = segs[i]
-            da = a.direction
-            for j in range(i + 1, len(segs)):
-                b = segs[j]
-                db = b.direction
-                if abs(float(np.dot(da, db))) < np.cos(max_angle):
-                    continue
+            if not alive[i]:
+                continue
+            # candidates: parallel, alive, later (lighter) segments
+            js = np.flatnonzero(alive & (np.abs(D @ D[i]) >= cos_max))
+            js = js[js > i]
+            for j in js:
+                a, b = segs[i], segs[j]
+                da = D[i]
                 ends = np.array([b.p0, b.p1])
                 r = ends - a.p0
                 perp = np.linalg.norm(r - np.outer(r @ da, da), axis=1)
@@ -319,22 +326,19 @@ def merge_collinear(
                     continue
                 ta = np.sort([0.0, float((a.p1 - a.p0) @ da)])
                 tb = np.sort(r @ da)
-                gap = max(tb[0] - ta[1], ta[0] - tb[1])
-                if gap > max_gap:
+                if max(tb[0] - ta[1], ta[0] - tb[1]) > max_gap:
                     continue
                 wa, wb = a.n_points, b.n_points
-                # the heavier segment's direction; its line shifted by the weighted offset
-                off = (wb * (ends.mean(axis=0) - a.p0 - ((ends.mean(axis=0) - a.p0) @ da) * da)) / (wa + wb)
+                m = ends.mean(axis=0) - a.p0
+                off = wb * (m - (m @ da) * da) / (wa + wb)
                 lo, hi = min(ta[0], tb[0]), max(ta[1], tb[1])
                 base = a.p0 + off
                 res = float(np.sqrt((wa * a.residual**2 + wb * b.residual**2) / (wa + wb)))
                 segs[i] = Segment(base + lo * da, base + hi * da, wa + wb, res, a.cluster,
                                   _kind(da, up), a.snapped)
-                del segs[j]
+                alive[j] = False
                 changed = True
-                break
-            if changed:
-                break
+        segs = [s for s, ok in zip(segs, alive) if ok]
     segs.sort(key=lambda s: (s.kind, tuple(np.round(s.p0, 4)), tuple(np.round(s.p1, 4))))
     return segs
 
@@ -525,7 +529,7 @@ def validate_segments(
         u = perp[inside] @ (side / nrm)
         lm, rm = u < -0.5 * voxel, u > 0.5 * voxel
         left, right = int(lm.sum()), int(rm.sum())
-        if min(left, right) >= two_sided * (left + right):
+        if left and right and min(left, right) >= two_sided * (left + right):
             # both sides face the same way: flat only if they are one plane, not a step
             h = perp[inside] @ n1
             if abs(float(np.median(h[lm]) - np.median(h[rm]))) <= 1.5 * voxel:

@@ -97,7 +97,8 @@ class EdgeResult:
     voxel, eps, tol : float
         The values used, metres.
     timings : dict of str to float
-        Seconds per stage.
+        Elapsed seconds per stage (and ``total``); ``cpu_<stage>`` the processor
+        seconds of this process (all threads).
     n_input, n_kept : int
         Points in and after outlier removal.
     """
@@ -159,7 +160,7 @@ def extract_edges(xyz: np.ndarray, params: EdgeParams = EdgeParams(), *,
     if not np.isfinite(xyz).all():
         raise InvalidPointCloud("the cloud has NaN or infinite coordinates; remove them first")
     tm: dict[str, float] = {}
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     report(progress, "outlier removal", 0.0)
     if stations is not None:
         stations = np.asarray(stations, float).reshape(-1, 3)
@@ -187,8 +188,9 @@ def extract_edges(xyz: np.ndarray, params: EdgeParams = EdgeParams(), *,
                 f"only {int(inside.sum())} points lie inside the crop box {crop.tolist()}"
             )
     keep = np.zeros(len(xyz), bool)
-    keep[inside], spacing = outliers_and_spacing(xyz[inside], k=params.sor_k,
-                                                 std_ratio=params.sor_std)
+    keep[inside], spacing, raw_tree = outliers_and_spacing(xyz[inside], k=params.sor_k,
+                                                           std_ratio=params.sor_std,
+                                                           return_tree=True)
     x = xyz[keep]
     voxel = params.voxel
     if voxel is None:
@@ -201,13 +203,15 @@ def extract_edges(xyz: np.ndarray, params: EdgeParams = EdgeParams(), *,
             "use a smaller --voxel"
         )
     tm["preprocess"] = time.perf_counter() - t0
-    t = time.perf_counter()
+    tm["cpu_preprocess"] = time.process_time() - c0
+    t, c = time.perf_counter(), time.process_time()
     report(progress, "PCA features", 0.2)
     feats = pca_features(pts, params.k)
     cand = edge_candidates(feats, params.mode, params.z)
     axes = dominant_directions(feats.normals, feats.planarity) if params.snap else None
     tm["features"] = time.perf_counter() - t
-    t = time.perf_counter()
+    tm["cpu_features"] = time.process_time() - c
+    t, c = time.perf_counter(), time.process_time()
     bmask = np.zeros(len(pts), bool)
     use_b = params.boundaries == "on" or (params.boundaries == "auto" and stations is not None)
     if use_b:
@@ -220,24 +224,28 @@ def extract_edges(xyz: np.ndarray, params: EdgeParams = EdgeParams(), *,
                 own = xyz if scan_index is None else xyz[scan_index == i]
                 if len(own) >= 10:
                     images.append(range_image(own, o))
-        bmask, _ = boundary_points(pts, feats.normals, feats.directions, voxel, raw=x, axes=axes,
+        bmask, _ = boundary_points(pts, feats.normals, feats.directions, voxel, raw=x,
+                                   raw_tree=raw_tree, axes=axes,
                                    images=images, planar=~cand.mask, crop=crop,
                                    crop_axes=crop_axes)
     edge_mask = cand.mask | bmask
     tm["boundaries"] = time.perf_counter() - t
-    t = time.perf_counter()
+    tm["cpu_boundaries"] = time.process_time() - c
+    t, c = time.perf_counter(), time.process_time()
     report(progress, "DBSCAN", 0.45)
     eps = params.eps or 2.0 * voxel
     cidx = np.flatnonzero(edge_mask)
     lab_c = dbscan(pts[cidx], eps, params.min_samples)
     tm["cluster"] = time.perf_counter() - t
-    t = time.perf_counter()
+    tm["cpu_cluster"] = time.process_time() - c
+    t, c = time.perf_counter(), time.process_time()
     report(progress, "alpha-shape refinement", 0.6)
     lab_c = refine_clusters(pts[cidx], lab_c, params.alpha, params.refine, params.min_samples)
     labels = np.full(len(pts), -1, np.int64)
     labels[cidx] = lab_c
     tm["refine"] = time.perf_counter() - t
-    t = time.perf_counter()
+    tm["cpu_refine"] = time.process_time() - c
+    t, c = time.perf_counter(), time.process_time()
     report(progress, "line fitting", 0.7)
     tol = params.tol or 1.0 * voxel
     max_gap = params.max_gap or 8.0 * voxel
@@ -261,7 +269,9 @@ def extract_edges(xyz: np.ndarray, params: EdgeParams = EdgeParams(), *,
                            up=axes[2] if axes is not None else None)
     segs = [s for s in segs if s.length >= params.min_length]
     tm["lines"] = time.perf_counter() - t
+    tm["cpu_lines"] = time.process_time() - c
     tm["total"] = time.perf_counter() - t0
+    tm["cpu_total"] = time.process_time() - c0
     report(progress, "done", 1.0)
     return EdgeResult(segs, pts, feats, edge_mask, bmask, labels, axes, float(voxel), float(eps),
                       float(tol), tm, len(xyz), int(keep.sum()))
