@@ -49,7 +49,7 @@ MIN_POINTS = 1000
 #: sample sizes of the measurements
 _SAMPLE_MEASURE = 120_000
 _SAMPLE_EXTENT = 150_000
-_SAMPLE_LINES = 800_000
+_SAMPLE_LINES = 400_000
 
 
 def _virtual_points(xyz: np.ndarray, size: float):
@@ -175,8 +175,8 @@ def reconstruct(cloud, params: dict | None = None, progress=None) -> BuildingMod
     # 2. pose normalisation and extent ------------------------------------------
     t = time.perf_counter()
     report(progress, "pose normalisation", 0.1)
-    # (A seeded sample of at most 2 M points: the 10 cm voxels stay occupied.)
-    vp = _virtual_points(_sample(xyz, 2_000_000, seed), p["pose_voxel"])
+    # (A seeded sample of at most 1 M points: the 10 cm voxels stay occupied.)
+    vp = _virtual_points(_sample(xyz, 1_000_000, seed), p["pose_voxel"])
     # Robust start: histogram sharpness (exterior points seen through openings
     # can tilt the hull of the whole scan).  Then the exact minimum-area
     # rectangle of the virtual points inside the room's robust extent.
