@@ -19,7 +19,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("-o", "--output", metavar="OUTDIR", default=None,
                    help="output directory (default: scaffold_out); with train: the model file "
                         "(default: the shipped model inside the package)")
-    p.add_argument("--voxel", type=float, default=0.04, help="voxel size in metres (default: %(default)s)")
+    p.add_argument("--voxel", type=float, default=0.04,
+                   help="voxel size in metres; the shipped classifier was trained at the default "
+                        "(default: %(default)s)")
     p.add_argument("--radius-prior", type=float, default=0.04,
                    help="tube radius prior in metres (default: %(default)s)")
     p.add_argument("--toeboard-thickness", type=float, default=0.03,

@@ -9,9 +9,12 @@ Stages, in the order :func:`pcrecon.scaffold.pipeline.detect_scaffold` runs them
 ``features``    FPFH (Open3D) and multi-scale covariance + facade-context features
 ``classify``    random forest (scatter / plane / toeboard / tube) stored as a
                 compact array forest under ``pcrecon/scaffold/data``
-``tubes``       direction-aware region growing, robust line + cylinder fit
-                (noise-compensated radius with a 4 cm prior), collinear merge
-                under scaffold constraints (standards vertical, ledgers horizontal)
+``tubes``       direction-aware region growing (standards, ledgers, transoms) and
+                residual RANSAC lines (braces); collinear merge under scaffold
+                constraints (standards vertical, ledgers horizontal and split at
+                standards, transoms between the rows, braces node to node);
+                cylinders: noise-compensated silhouette radius pooled over the
+                scaffold (4 cm prior), visibility-aware EM for the axis position
 ``toeboards``   thin cuboids via alpha shape + rotating calipers
 ``evaluate``    seed 002's counts and quality classes against ground truth
 ``export``      scaffold.json / .ifc / .obj / .png

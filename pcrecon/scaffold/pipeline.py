@@ -25,7 +25,9 @@ class ScaffoldParams:
     voxel : voxel edge (seed 002: 4 cm); pixel : counting-image pixel (about three
     tube diameters); min_height : structure height selected as main body;
     plane_threshold : RANSAC inlier distance; radius_prior : tube radius prior
-    (seed 002: 4 cm) and radius_prior_sd its spread; toeboard_thickness : fixed
+    (seed 002: 4 cm) and radius_prior_sd its spread, the prior of the radius
+    shared by the scaffold's tubes (:func:`~pcrecon.scaffold.tubes.shared_radius`,
+    data-dominated when a scaffold has more than a few tubes); toeboard_thickness : fixed
     toeboard thickness (a 3 cm board cannot be measured under 1-2 cm noise);
     seed : RANSAC seed.
     """
