@@ -129,8 +129,9 @@ def main() -> int:
         else:
             lines.append(f"| full room | {len(cloud):,} | {t:.2f} | {cpu:.2f} | - | - | {s.precision:.3f} | "
                          f"{s.recall:.3f} | {s.f1:.3f} | - | {len(gt)} | {len(res.segments)} |")
-        stages = ", ".join(f"{k} {v:.2f}" for k, v in res.timings.items() if k != "total")
-        lines.append(f"|  | stages (wall s): {stages} | | | | | | | | | | |")
+        stages = ", ".join(f"{k} {v:.2f}/{res.timings.get('cpu_' + k, float('nan')):.2f}"
+                           for k, v in res.timings.items() if k != "total" and not k.startswith("cpu"))
+        lines.append(f"|  | stages (wall/CPU s): {stages} | | | | | | | | | | |")
         if not args.quick and name in PAPER:
             paper = EdgeParams(mode="mean", boundaries="off", refine="alpha")
             pres, ptime, pcpu = timed(np.asarray(cloud.xyz), paper, 1, crop=sc.crop)

@@ -155,7 +155,15 @@ def test_edges_command_writes_dxf_json_ply_png_with_the_same_segments(small_scan
     assert len(segs) >= 10
     lines = list(ezdxf.readfile(out / "edges.dxf").modelspace().query("LINE"))
     assert len(lines) == len(segs)
-    assert {ln.dxf.layer for ln in lines} <= {"EDGES_VERTICAL", "EDGES_HORIZONTAL", "EDGES_OBLIQUE"}
+    layers = {ln.dxf.layer for ln in lines}
+    assert layers <= {f"EDGES_{t}_{k}" for t in ("CREASE", "BOUNDARY")
+                      for k in ("VERTICAL", "HORIZONTAL", "OBLIQUE")}
+    assert "EDGES_CREASE_VERTICAL" in layers and "EDGES_BOUNDARY_HORIZONTAL" in layers
+    # the layer agrees with the JSON record of the same line
+    by_end = {tuple(np.round(s["p0"], 6)): s for s in segs}
+    for ln in lines:
+        rec = by_end[tuple(np.round(ln.dxf.start, 6))]
+        assert ln.dxf.layer == f"EDGES_{rec['edge_type'].upper()}_{rec['kind'].upper()}"
     p0 = np.array([lines[0].dxf.start, lines[0].dxf.end])
     assert any(np.allclose(p0, [s["p0"], s["p1"]], atol=1e-6) for s in segs)
     pts = read(out / "edge_points.ply")

@@ -39,6 +39,9 @@ class Segment:
         ``"vertical"``, ``"horizontal"`` or ``"oblique"`` (the DXF layer).
     snapped : bool
         Whether the direction was snapped to a dominant direction.
+    edge_type : str
+        ``"crease"`` (two scanned faces meet) or ``"boundary"`` (a face ends in free
+        space), by the majority of its supporting points.
     """
 
     p0: np.ndarray
@@ -48,6 +51,7 @@ class Segment:
     cluster: int
     kind: str
     snapped: bool
+    edge_type: str = "crease"
 
     @property
     def length(self) -> float:
@@ -67,6 +71,7 @@ class Segment:
             "residual": float(self.residual),
             "cluster": int(self.cluster),
             "kind": self.kind,
+            "edge_type": self.edge_type,
             "snapped": bool(self.snapped),
         }
 
@@ -162,6 +167,7 @@ def fit_segments(
     snap_angle: float = np.radians(8.0),
     hypotheses: int = 48,
     k_dir: int = 12,
+    boundary: np.ndarray | None = None,
     seed: int = 0,
 ) -> list[Segment]:
     """Robust line segments of every cluster.
@@ -188,6 +194,8 @@ def fit_segments(
         RANSAC hypotheses per round.
     k_dir : int
         Neighbours for the local edge direction.
+    boundary : (n,) bool or None
+        Boundary points (the rest are creases); sets each segment's ``edge_type``.
     seed : int
 
     Returns
@@ -204,8 +212,10 @@ def fit_segments(
     up = axes[2] if axes is not None else np.array([0.0, 0.0, 1.0])
     out: list[Segment] = []
     cos_compat = np.cos(np.radians(30.0))
+    is_bnd = np.zeros(len(xyz), bool) if boundary is None else np.asarray(boundary, bool)
     for lab in np.unique(labels[labels >= 0]):
         P = xyz[labels == lab]
+        BP = is_bnd[labels == lab]
         if len(P) < min_points:
             continue
         D, lin = local_directions(P, k_dir)
@@ -275,7 +285,8 @@ def fit_segments(
                 tp = (Q[piece] - pc) @ pd
                 res = np.sqrt(np.mean(np.sum((Q[piece] - pc - tp[:, None] * pd) ** 2, axis=1)))
                 p0, p1 = pc + tp.min() * pd, pc + tp.max() * pd
-                out.append(Segment(p0, p1, len(piece), float(res), int(lab), _kind(pd, up), psnap))
+                et = "boundary" if BP[idx[piece]].mean() > 0.5 else "crease"
+                out.append(Segment(p0, p1, len(piece), float(res), int(lab), _kind(pd, up), psnap, et))
             # remove the line's points, and any point lying on it within its extent
             lo, hi = ts.min() - tol, ts.max() + tol
             on = (dd < tol) & (tt >= lo) & (tt <= hi)
@@ -335,7 +346,7 @@ def merge_collinear(
                 base = a.p0 + off
                 res = float(np.sqrt((wa * a.residual**2 + wb * b.residual**2) / (wa + wb)))
                 segs[i] = Segment(base + lo * da, base + hi * da, wa + wb, res, a.cluster,
-                                  _kind(da, up), a.snapped)
+                                  _kind(da, up), a.snapped, a.edge_type)
                 alive[j] = False
                 changed = True
         segs = [s for s, ok in zip(segs, alive) if ok]
@@ -450,7 +461,7 @@ def snap_to_planes(
             continue
         shift = (new - mid) @ axes
         out.append(Segment(s.p0 + shift, s.p1 + shift, s.n_points, s.residual, s.cluster,
-                           s.kind, s.snapped))
+                           s.kind, s.snapped, s.edge_type))
     return out
 
 
@@ -574,5 +585,5 @@ def extend_segments(segments: list[Segment], edge_pts: np.ndarray, tol: float,
                 break
             lo = v
         out.append(Segment(mid + lo * d, mid + hi * d, s.n_points, s.residual, s.cluster,
-                           s.kind, s.snapped))
+                           s.kind, s.snapped, s.edge_type))
     return out

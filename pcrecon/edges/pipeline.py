@@ -254,7 +254,8 @@ def extract_edges(xyz: np.ndarray, params: EdgeParams = EdgeParams(), *,
     # and the final filter applies min_length
     segs = fit_segments(pts[cidx][ok], lab_c[ok], axes=axes, tol=tol, min_points=params.min_points,
                         min_length=0.6 * params.min_length, max_gap=max_gap,
-                        snap_angle=np.radians(params.snap_angle_deg), seed=params.seed)
+                        snap_angle=np.radians(params.snap_angle_deg),
+                        boundary=bmask[cidx][ok], seed=params.seed)
     up = axes[2] if axes is not None else None
     segs = merge_collinear(segs, tol=1.5 * tol, max_gap=max_gap, up=up)
     # boundary points lie on their plane (their normals are good); crease points do not

@@ -14,23 +14,32 @@ import numpy as np
 
 from pcrecon.export.atomic import atomic_path
 
-#: DXF layer of each segment kind, and its ACI colour
-LAYERS = {"vertical": ("EDGES_VERTICAL", 1), "horizontal": ("EDGES_HORIZONTAL", 5),
-          "oblique": ("EDGES_OBLIQUE", 3)}
+#: ACI colour of each direction kind
+COLORS = {"vertical": 1, "horizontal": 5, "oblique": 3}
+EDGE_TYPES = ("crease", "boundary")
+
+
+def layer_name(edge_type: str, kind: str) -> str:
+    """DXF layer of a segment: ``EDGES_<CREASE|BOUNDARY>_<VERTICAL|HORIZONTAL|OBLIQUE>``."""
+    return f"EDGES_{edge_type.upper()}_{kind.upper()}"
 
 
 def write_dxf(path: str | os.PathLike, segments: list, offset: np.ndarray) -> Path:
-    """3D LINE entities, one layer per segment kind (vertical / horizontal / oblique)."""
+    """3D LINE entities, one layer per kind of edge (crease / boundary x vertical /
+    horizontal / oblique); boundary layers are drawn dashed."""
     import ezdxf
 
-    doc = ezdxf.new("R2010", setup=False)
+    doc = ezdxf.new("R2010", setup=True)
     doc.units = 6  # metres
-    for name, color in LAYERS.values():
-        doc.layers.add(name, color=color)
+    for et in EDGE_TYPES:
+        for kind, color in COLORS.items():
+            attrs = {"linetype": "DASHED"} if et == "boundary" else {}
+            doc.layers.add(layer_name(et, kind), color=color, **attrs)
     msp = doc.modelspace()
     off = np.asarray(offset, float)
     for s in segments:
-        layer = LAYERS.get(s.kind, LAYERS["oblique"])[0]
+        kind = s.kind if s.kind in COLORS else "oblique"
+        layer = layer_name(s.edge_type if s.edge_type in EDGE_TYPES else "crease", kind)
         a = tuple(float(v) for v in np.asarray(s.p0) + off)
         b = tuple(float(v) for v in np.asarray(s.p1) + off)
         msp.add_line(a, b, dxfattribs={"layer": layer})
