@@ -11,9 +11,10 @@ Normals come from the caller (the design's exact normals, as seed 003 suggests
 for BIM) or from a PCA of cloud 1 within ``normal_radius`` of the core point,
 oriented towards ``orientation`` (+Z by default), like py4dgeo.
 
-Neighbourhoods are found with sparse KD-tree queries per chunk of core points
-(a stack of small spheres covering the cylinder) and aggregated with
-``bincount``, so there is no Python loop over core points.
+Neighbourhoods are found with bounded k-NN KD-tree queries per chunk of core
+points (a stack of small spheres covering the cylinder, exact: full rows are
+re-queried with a larger k) and aggregated with ``bincount``, so there is no
+Python loop over core points.
 
 Steel members are thin plates: a cylinder through a flange catches both of its
 faces, and one through a flange's outer face also reaches the web behind it.
@@ -60,9 +61,53 @@ class M3C2Result:
             return np.abs(self.distance) > self.lod
 
 
-def _pairs(tree_core, tree_pts, radius: float):
-    m = tree_core.sparse_distance_matrix(tree_pts, radius, output_type="ndarray")
-    return m["i"].astype(np.int64), m["j"].astype(np.int64)
+def _pairs(tree_pts, centres: np.ndarray, radius: float, k: int = 24):
+    """All (centre, point) pairs closer than ``radius``: exact, via k-NN queries.
+
+    A k-nearest query with a distance bound runs in C on all cores (``workers=-1``)
+    and returns dense arrays; rows whose k-th neighbour is still inside the
+    sphere are queried again with a larger k, so no neighbour is ever dropped.
+    """
+    rows = np.arange(len(centres))
+    out_c, out_p = [], []
+    while len(rows):
+        kk = min(k, tree_pts.n)
+        d, i = tree_pts.query(centres[rows], k=kk, distance_upper_bound=radius, workers=-1)
+        d, i = d.reshape(len(rows), kk), i.reshape(len(rows), kk)
+        full = np.isfinite(d[:, -1]) if kk < tree_pts.n else np.zeros(len(rows), bool)
+        done = ~full
+        r, c = np.nonzero(np.isfinite(d[done]))
+        out_c.append(rows[done][r])
+        out_p.append(i[done][r, c])
+        rows = rows[full]
+        k *= 4
+    return np.concatenate(out_c).astype(np.int64), np.concatenate(out_p).astype(np.int64)
+
+
+def _occupancy(cloud: np.ndarray, rho: float):
+    """Function telling, for centres (k, 3), whether a sphere of radius ``rho`` there may hold points."""
+    cell = float(rho)
+    origin = cloud.min(axis=0) - 2 * cell
+    k = np.floor((cloud - origin) / cell).astype(np.int64)
+    k = np.unique(k, axis=0)
+    r = np.arange(-1, 2)
+    off = np.stack(np.meshgrid(r, r, r, indexing="ij"), axis=-1).reshape(-1, 3)
+    kk = (k[:, None, :] + off[None]).reshape(-1, 3)
+    dims = kk.max(axis=0) + 2
+
+    def pack(a):
+        return (a[:, 0] * dims[1] + a[:, 1]) * dims[2] + a[:, 2]
+
+    keys = np.unique(pack(kk))
+
+    def occupied(centres: np.ndarray) -> np.ndarray:
+        q = np.floor((centres - origin) / cell).astype(np.int64)
+        inside = np.all((q >= 0) & (q < dims), axis=1)
+        pk = pack(np.clip(q, 0, dims - 1))
+        pos = np.clip(np.searchsorted(keys, pk), 0, len(keys) - 1)
+        return inside & (keys[pos] == pk)
+
+    return occupied
 
 
 def estimate_normals(cloud: np.ndarray, core: np.ndarray, radius: float,
@@ -79,7 +124,7 @@ def estimate_normals(cloud: np.ndarray, core: np.ndarray, radius: float,
     out = np.full((len(core), 3), np.nan)
     for s in range(0, len(core), chunk):
         c = core[s:s + chunk]
-        ci, pj = _pairs(cKDTree(c), tp, radius)
+        ci, pj = _pairs(tp, c, radius)
         k = len(c)
         n = np.bincount(ci, minlength=k).astype(np.float64)
         P = cloud[pj]
@@ -138,7 +183,7 @@ def m3c2(cloud1: np.ndarray, cloud2: np.ndarray, core: np.ndarray, *, cyl_radius
     # sphere j catches the points whose axial coordinate falls in its slab, so each point is
     # counted once, and a long thin cylinder costs about what its own volume holds instead of
     # a sphere of radius max_distance around every core point.
-    step = float(cyl_radius)
+    step = 2.0 * float(cyl_radius)
     nslab = int(np.ceil(max_distance / step - 0.5))
     rho = float(np.hypot(cyl_radius, step / 2)) * (1 + 1e-9)
     res = {}
@@ -146,6 +191,9 @@ def m3c2(cloud1: np.ndarray, cloud2: np.ndarray, core: np.ndarray, *, cyl_radius
     for cloud, pn, lab in ((cloud1, normals1, labels1), (cloud2, normals2, labels2)):
         cloud = np.asarray(cloud, dtype=np.float64)
         tp = cKDTree(cloud)
+        # most spheres of a stack lie in empty space (only those near the surface hold points):
+        # a dilated voxel occupancy of the cloud tells which ones are worth a KD-tree query
+        occupied = _occupancy(cloud, rho)
         n = np.zeros(k, np.int64)
         s1 = np.zeros(k)
         s2 = np.zeros(k)
@@ -153,7 +201,12 @@ def m3c2(cloud1: np.ndarray, cloud2: np.ndarray, core: np.ndarray, *, cyl_radius
             c, N = core[s:s + chunk], normals[s:s + chunk]
             kk = len(c)
             for j in range(-nslab, nslab + 1):
-                ci, pj = _pairs(cKDTree(c + (j * step) * N), tp, rho)
+                centres = c + (j * step) * N
+                live = np.flatnonzero(occupied(centres))
+                if not len(live):
+                    continue
+                ci, pj = _pairs(tp, centres[live], rho)
+                ci = live[ci]
                 if not len(ci):
                     continue
                 d = cloud[pj] - c[ci]
