@@ -143,7 +143,9 @@ def bench_m3c2(py4dgeo_python, n_core=200000):
             script = os.path.join(tmp, "p4.py")
             Path(script).write_text(PY4DGEO)
             out = os.path.join(tmp, "out.npy")
-            p = subprocess.run([py4dgeo_python, script, *paths, str(r), str(h), out], capture_output=True, text=True)
+            # cwd=tmp: py4dgeo writes a py4dgeo.log into its working directory
+            p = subprocess.run([py4dgeo_python, script, *paths, str(r), str(h), out], capture_output=True,
+                               text=True, cwd=tmp)
             if p.returncode == 0:
                 ref = np.load(out)
                 res["py4dgeo_s"] = float(p.stdout.strip().splitlines()[-1])
