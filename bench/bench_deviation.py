@@ -117,15 +117,20 @@ print(dt)
 '''
 
 
-def bench_m3c2(py4dgeo_python, n_core=200000):
+def bench_m3c2(py4dgeo_python, n_core=200000, scan_points_as_core=False):
     """Our M3C2 and py4dgeo on the same clouds, core points, normals and parameters."""
     d = load_design(IFC / "IFC-staal.ifc")
     s = sample_design(d, 0.02)
     sim = simulate_steel_scan(d, seed=3, density=2500, transform=np.eye(4))
     c1, c2 = s.xyz, sim.design_xyz[sim.element >= 0]
     rng = np.random.default_rng(0)
-    core = c2[rng.choice(len(c2), min(n_core, len(c2)), replace=False)]
+    # core points on a regular grid (centres of the 1 cm cells the scan occupies, seed 001 eq. 1);
+    # core points that are also points of a cloud hit py4dgeo's slab boundaries (see report)
     from scipy.spatial import cKDTree
+
+    # (shifted by 1.23 mm so that no core point coincides with a design sample: see the report)
+    grid = c2 if scan_points_as_core else np.unique(np.round(c2 / 0.01), axis=0) * 0.01 + 0.00123
+    core = grid[rng.choice(len(grid), min(n_core, len(grid)), replace=False)]
 
     _, i = cKDTree(c1).query(core)
     nrm = s.normals[i].astype(np.float64)
@@ -242,6 +247,7 @@ def main(argv=None):
         lines.append(f"| {r['seed']} | {r['moved_le_2mm']}/{r['moved']} | {r['moved_err_med'] * 1000:.2f} | "
                      f"{r['nominal_le_2mm']}/{r['nominal']} | {r['nominal_err_med'] * 1000:.2f} | {r['wrong_flags']} | {r['time']:.0f} |")
     m = bench_m3c2(py4)
+    m_same = bench_m3c2(py4, n_core=50000, scan_points_as_core=True)
     lines += ["", "### M3C2: ours vs py4dgeo 1.2 (same clouds, core points, normals, r = 0.03 m, h = 0.1 m)", "",
               f"- clouds: design {m['n1']} points, scan {m['n2']} points, {m['n_core']} core points",
               f"- ours (numpy/scipy, vectorised): {m['ours_s']:.1f} s"]
@@ -250,6 +256,15 @@ def main(argv=None):
                   f"- distances within 1 mm: {m['within_1mm'] * 100:.2f} % of core points (max |diff| "
                   f"{m['max_abs_diff_m'] * 1000:.3g} mm); same defined/undefined: {m['defined_same'] * 100:.2f} %; "
                   f"LoD within 0.1 mm: {m['lod_within_0.1mm'] * 100:.2f} %"]
+        if "within_1mm" in m_same:
+            lines += [f"- with 50 000 core points taken from the scan itself: {m_same['within_1mm'] * 100:.1f} % within "
+                      f"1 mm (ours {m_same['ours_s']:.1f} s, py4dgeo {m_same['py4dgeo_s']:.1f} s). A point at axial "
+                      "distance exactly 0 from the core point (the core point itself, or design samples in "
+                      "the core's plane when the core grid and the design grid coincide) lies on a slab "
+                      "boundary of py4dgeo's segmented cylinder (even number of slabs, strict inequalities: "
+                      "py4dgeo/fallback.py) and is dropped by py4dgeo; ours keeps it and equals a brute-force "
+                      "cylinder count (tests/test_deviation_m3c2.py). With core points off both clouds the "
+                      "two agree to the last digit (above)."]
     else:
         lines.append(f"- py4dgeo not run: {m.get('py4dgeo_error', 'interpreter not found at ' + py4)}")
     text = "\n".join(lines) + "\n"
@@ -258,7 +273,8 @@ def main(argv=None):
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(text)
     (ROOT / "bench" / "results" / "deviation.json").write_text(json.dumps(
-        {"registration": reg_rows, "example": ex, "members": mem, "m3c2": m}, indent=1, default=str))
+        {"registration": reg_rows, "example": ex, "members": mem, "m3c2": m, "m3c2_scan_core": m_same},
+        indent=1, default=str))
 
 
 if __name__ == "__main__":
