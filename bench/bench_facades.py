@@ -108,17 +108,38 @@ def scale(points: float):
     runs = {}
     for name, kw in (("serial", {"executor": "serial"}),
                      ("Dask local cluster, 2 worker processes", {"executor": "local", "workers": 2,
-                                                                 "processes": True})):
+                                                                 "processes": True}),
+                     ("Dask local cluster, 2 worker threads", {"executor": "local", "workers": 2,
+                                                               "processes": False})):
         load = _load()
         t = time.perf_counter()
         res = recognize_facades(cloud, block.footprints, resample="none", **kw)
         dt = time.perf_counter() - t
         runs[name] = (res, dt, load, _load())
         print(f"  scale: {name}: {dt:.1f} s", flush=True)
-    (r0, t0, *_), (r1, t1, *_) = runs.values()
-    same = (np.array_equal(r0.facade, r1.facade) and np.array_equal(r0.primitive, r1.primitive)
-            and repr([f.params for f in r0.facades]) == repr([f.params for f in r1.facades]))
+    r0 = next(iter(runs.values()))[0]
+    same = all(np.array_equal(r0.facade, r.facade) and np.array_equal(r0.primitive, r.primitive)
+               and repr([f.params for f in r0.facades]) == repr([f.params for f in r.facades])
+               for r, *_ in runs.values())
     return len(cloud), len(r0.regions), runs, same
+
+
+def _scale_lines(points: float) -> list[str]:
+    print("scale ...", flush=True)
+    n, nroi, runs, same = scale(points)
+    lines = [f"### Scale: {n:,}-point generated street scan, {nroi} RoIs", "",
+             f"Command: `.venv/bin/python bench/bench_facades.py --scale-only"
+             f"{'' if points == 10e6 else f' --points {points:g}'}`.", "",
+             "| executor | time (s) | points / s | speed-up | load avg before / after |",
+             "|---|---|---|---|---|"]
+    t0 = next(iter(runs.values()))[1]
+    for name, (res, dt, l0, l1) in runs.items():
+        lines.append(f"| {name} | {dt:.1f} | {n / dt:,.0f} | {t0 / dt:.2f} x | {l0:.1f} / {l1:.1f} |")
+    lines += ["", f"Results identical to the serial run: **{'yes' if same else 'NO'}** "
+              "(per-point labels, primitive ids and every fitted parameter, all executors). The machine "
+              "has 2 cores shared with other jobs (the load averages above are far above 2), so these "
+              "speed-ups say little about an idle machine or a real cluster.", ""]
+    return lines
 
 
 def main() -> None:
@@ -126,7 +147,17 @@ def main() -> None:
     ap.add_argument("--points", type=float, default=10e6, help="size of the scaling scene")
     ap.add_argument("--quick", action="store_true", help="one seed, coarser street scans")
     ap.add_argument("--skip-scale", action="store_true")
+    ap.add_argument("--scale-only", action="store_true",
+                    help="rerun only the scale section and replace it in bench/results/facades.md")
     args = ap.parse_args()
+    out = ROOT / "bench" / "results" / "facades.md"
+    if args.scale_only:
+        old = out.read_text() if out.exists() else ""
+        head = old.split("### Scale:")[0].rstrip() + "\n\n" if old else ""
+        text = head + "\n".join(_scale_lines(args.points)) + "\n"
+        print(text)
+        out.write_text(text)
+        return
 
     lines = ["## Facade recognition (seed 004)", "",
              f"Command: `.venv/bin/python bench/bench_facades.py{' --quick' if args.quick else ''}"
@@ -163,24 +194,13 @@ def main() -> None:
     lines += ["", f"AHN: {bprec:.1%} of the facade points are ASPRS class 6 (building); {nroi} RoIs from "
               "the BAG footprints near the tile. The AHN tile has no facade label: the wall proxy is class-6 "
               "points within 1.5 m of a BAG outline inside a vertical stack (points 0.5 m above and below "
-              "within 0.5 m), which also keeps some roof-edge points under parapets, so its precision is a "
-              "lower bound. NUIST: the recognizer's facade is the structural wall plane; windows, doors and "
+              "within 0.5 m); it keeps some roof-edge points under parapets and misses the top and bottom "
+              "half metre of walls, so both figures against it are pessimistic. NUIST: the recognizer's facade is the structural wall plane; windows, doors and "
               "shop fronts recessed from it are rejected as reliefs (the paper's definition).", ""]
     if not args.skip_scale:
-        print("scale ...", flush=True)
-        n, nroi, runs, same = scale(args.points)
-        lines += [f"### Scale: {n:,}-point generated street scan, {nroi} RoIs", "",
-                  "| executor | time (s) | points / s | speed-up | load avg before / after |",
-                  "|---|---|---|---|---|"]
-        t0 = next(iter(runs.values()))[1]
-        for name, (res, dt, l0, l1) in runs.items():
-            lines.append(f"| {name} | {dt:.1f} | {n / dt:,.0f} | {t0 / dt:.2f} x | {l0:.1f} / {l1:.1f} |")
-        lines += ["", f"Results identical to the serial run: **{'yes' if same else 'NO'}** "
-                  "(per-point labels, primitive ids and every fitted parameter). The machine has 2 cores "
-                  "shared with other jobs (load averages above), which caps the speed-up.", ""]
+        lines += _scale_lines(args.points)
     text = "\n".join(lines) + "\n"
     print(text)
-    out = ROOT / "bench" / "results" / "facades.md"
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(text)
 
