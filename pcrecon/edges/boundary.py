@@ -218,26 +218,33 @@ def boundary_points(
     P, N = pts[idx], normals[idx]
     for sign in (1.0, -1.0):
         for j in range(2):
-            u = sign * tang[idx, j]
-            q0 = P + 2.0 * voxel * u
-            r_e = np.full(len(idx), voxel)
-            ok = np.ones(len(idx), bool)
+            u_all = sign * tang[idx, j]
+            q0 = P + 2.0 * voxel * u_all
+            # exact pre-filter: a raw point within one voxel of q0 is within r_e of the
+            # final probe for any r_e >= voxel, so only the rest need the full test
+            d0, _ = tree.query(q0, k=1, distance_upper_bound=voxel, workers=-1)
+            sub = np.flatnonzero(~np.isfinite(d0))
+            if len(sub) == 0:
+                continue
+            u, q0, Ns = u_all[sub], q0[sub], N[sub]
+            r_e = np.full(len(sub), voxel)
+            ok = np.ones(len(sub), bool)
             if images:
-                best = np.full(len(idx), np.inf)
+                best = np.full(len(sub), np.inf)
                 for img in images:
                     rmin, rq = img.lookup(q0)
                     seen = img.in_view(q0) & ~(rmin < rq - margin)
                     dirs = (q0 - img.origin) / np.maximum(rq, 1e-12)[:, None]
-                    cos = np.maximum(np.abs(np.einsum("ij,ij->i", dirs, N)), 0.26)
+                    cos = np.maximum(np.abs(np.einsum("ij,ij->i", dirs, Ns)), 0.26)
                     spacing = rq * (img.step / 1.5) / cos
                     best = np.where(seen, np.minimum(best, spacing), best)
                 r_e = np.maximum(voxel, 1.2 * best)
                 ok = np.isfinite(best) & (r_e <= max_radius * voxel)
             r_e = np.where(ok, r_e, voxel)
-            q = P + (r_e + voxel)[:, None] * u
+            q = P[sub] + (r_e + voxel)[:, None] * u
             d, _ = tree.query(q, k=1, distance_upper_bound=float(r_e.max()) + 1e-9, workers=-1)
             empty = ok & (d > r_e)
-            hit = idx[empty]
+            hit = idx[sub[empty]]
             mask[hit] = True
             outward[hit] += u[empty]
     nrm = np.linalg.norm(outward, axis=1)
