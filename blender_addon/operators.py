@@ -281,7 +281,103 @@ class PCRECON_OT_select_member(bpy.types.Operator):
         return {"FINISHED"}
 
 
-classes = [PCRECON_OT_import_scan, PCRECON_OT_build_model, PCRECON_OT_export, PCRECON_OT_deviation,
+def _tool_outdir(s, suffix: str) -> str:
+    base = bpy.path.abspath(s.output_dir) if s.output_dir else os.path.dirname(s.scan_path)
+    return os.path.join(base, os.path.splitext(os.path.basename(s.scan_path))[0] + suffix)
+
+
+def _need_scan(s):
+    from pcrecon.errors import InputFileNotFound
+
+    if not s.scan_path:
+        raise InputFileNotFound("no scan: import a scan first (pcrecon > Import Scan)")
+
+
+class _ToolJob(_ModalJob):
+    """Shared finish of the edges / facades / scaffold tools: meshes into a collection."""
+
+    collection_name = ""
+
+    def _show(self, context, specs, summary: str):
+        from .tool import scene
+
+        coll = scene.collection(self.collection_name, scene.collection())
+        scene.clear_collection(coll)
+        for spec in specs:
+            scene.mesh_object(spec, coll)
+        _settings(context).status = summary
+        self.report({"INFO"}, summary)
+        return {"FINISHED"}
+
+
+class PCRECON_OT_edges(_ToolJob, bpy.types.Operator):
+    """Line frame of the scan as 3D edges (also written as edges.dxf)"""
+
+    bl_idname = "pcrecon.edges"
+    bl_label = "Extract Edges"
+    collection_name = "pcrecon edges"
+
+    def make_job(self, context):
+        from pcrecon.workflows.edges import run_edges
+
+        s = _settings(context)
+        _need_scan(s)
+        return jobs.Job(run_edges, s.scan_path, _tool_outdir(s, "_edges"))
+
+    def _finish(self, context, run):
+        from .core import tools
+
+        _store(context, "edges", run)
+        return self._show(context, tools.edge_specs(run), f"{len(run.result.segments)} edge segments")
+
+
+class PCRECON_OT_scaffold(_ToolJob, bpy.types.Operator):
+    """Detect scaffolding tubes and toeboards (also writes the scan without scaffold)"""
+
+    bl_idname = "pcrecon.scaffold"
+    bl_label = "Detect Scaffold"
+    collection_name = "pcrecon scaffold"
+
+    def make_job(self, context):
+        from pcrecon.workflows.scaffold import run_scaffold
+
+        s = _settings(context)
+        _need_scan(s)
+        return jobs.Job(run_scaffold, s.scan_path, _tool_outdir(s, "_scaffold"))
+
+    def _finish(self, context, summary):
+        from .core import tools
+
+        _store(context, "scaffold", summary)
+        return self._show(context, tools.scaffold_specs(summary["result"]),
+                          f"{summary['tubes']} tubes, {summary['toeboards']} toeboards")
+
+
+class PCRECON_OT_facades(_ToolJob, bpy.types.Operator):
+    """Recognize facade planes and cylinders (optionally per building footprint)"""
+
+    bl_idname = "pcrecon.facades"
+    bl_label = "Recognize Facades"
+    collection_name = "pcrecon facades"
+
+    def make_job(self, context):
+        from pcrecon.workflows.facades import run_facades
+
+        s = _settings(context)
+        _need_scan(s)
+        fp = bpy.path.abspath(s.footprints_path) if s.footprints_path else None
+        # threads, not processes: a Blender session must not fork worker interpreters
+        return jobs.Job(run_facades, s.scan_path, _tool_outdir(s, "_facades"), footprints_path=fp,
+                        executor="serial")
+
+    def _finish(self, context, result):
+        from .core import tools
+
+        _store(context, "facades", result)
+        return self._show(context, tools.facade_specs(result), f"{len(result.facades)} facades")
+
+
+classes = [PCRECON_OT_edges, PCRECON_OT_scaffold, PCRECON_OT_facades, PCRECON_OT_import_scan, PCRECON_OT_build_model, PCRECON_OT_export, PCRECON_OT_deviation,
            PCRECON_OT_select_member]
 
 

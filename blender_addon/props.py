@@ -39,6 +39,8 @@ class PCRECON_PG_settings(bpy.types.PropertyGroup):
     output_dir: StringProperty(name="Output folder", subtype="DIR_PATH",
                                description="Where build writes its files; empty = next to the scan")
     design_path: StringProperty(name="Design IFC", subtype="FILE_PATH")
+    footprints_path: StringProperty(name="Footprints", subtype="FILE_PATH",
+                                    description="Building footprints (GeoJSON, shapefile, CSV); optional")
     tolerance: FloatProperty(name="Tolerance", default=0.01, min=0.0, unit="LENGTH")
     status: StringProperty(name="Status", default="")
     legend: StringProperty(name="Legend", default="")

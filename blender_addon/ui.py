@@ -50,6 +50,12 @@ class PCRECON_PT_panel(bpy.types.Panel):
         if len(s.members):
             box.label(text="Members out of tolerance (click to select):")
             box.template_list("PCRECON_UL_members", "", s, "members", s, "member_index", rows=5)
+        box = col.box()
+        box.label(text="More tools", icon="TOOL_SETTINGS")
+        box.operator("pcrecon.edges", icon="MESH_DATA")
+        box.operator("pcrecon.scaffold", icon="MOD_LATTICE")
+        box.prop(s, "footprints_path")
+        box.operator("pcrecon.facades", icon="HOME")
         for draw in EXTRA_SECTIONS:
             draw(col.box(), context)
         if s.status:

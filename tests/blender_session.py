@@ -10,7 +10,7 @@ import traceback
 
 import bpy
 
-zip_path, scan, outdir, result_path, design, steel_scan = sys.argv[-6:]
+zip_path, scan, outdir, result_path, design, steel_scan, edges_scan, scaffold_scan, facade_scan = sys.argv[-9:]
 res: dict = {"errors": {}}
 
 
@@ -65,6 +65,18 @@ try:
         res["selected_after_click"] = bpy.context.view_layer.objects.active.name
         res["select_op"] = sorted(bpy.ops.pcrecon.select_member(index=0))
         res["selected_after_op"] = bpy.context.view_layer.objects.active.name
+    # the other tools, each on a scan of its kind
+    tools = {}
+    for op, path, coll_name in ((bpy.ops.pcrecon.edges, edges_scan, "pcrecon edges"),
+                                (bpy.ops.pcrecon.scaffold, scaffold_scan, "pcrecon scaffold"),
+                                (bpy.ops.pcrecon.facades, facade_scan, "pcrecon facades")):
+        bpy.ops.pcrecon.import_scan(filepath=path)
+        r = sorted(op())
+        coll_t = bpy.data.collections[coll_name]
+        tools[coll_name] = {"op": r, "status": s.status,
+                            "objects": sorted((o.name, o.get("pcrecon_role", ""), len(o.data.vertices),
+                                               len(o.data.edges), len(o.data.polygons)) for o in coll_t.objects)}
+    res["tools"] = tools
     s.scan_path = scan
     # error paths: reported, not raised as Python exceptions
     res["errors"]["missing_scan"] = op_error(bpy.ops.pcrecon.import_scan, filepath=outdir + "/nope.laz")

@@ -112,13 +112,28 @@ def steel_scan(tmp_path_factory):
 
 
 @pytest.fixture(scope="module")
-def session(addon_zip, steel_scan, tmp_path_factory):
+def tool_scans(tmp_path_factory, shared_data):
+    """Small scans for the edges, scaffold and facade tools (generated; one real facade)."""
+    from pcrecon import io
+    from pcrecon.synth.edges import case_a, scan
+    from pcrecon.synth.scaffold import make_scaffold_scene
+
+    d = tmp_path_factory.mktemp("tools")
+    edges = io.write(d / "edges_case_a.laz", scan(case_a(), 50_000, seed=1))
+    scene = make_scaffold_scene(1002, bays=2, lifts=1, density=1200.0)
+    scaffold = io.write(d / "scaffold.laz", scene.cloud)
+    facade = shared_data / "facades" / "building_1_facade_1_labelled.ply"
+    return edges, scaffold, facade, scene
+
+
+@pytest.fixture(scope="module")
+def session(addon_zip, steel_scan, tool_scans, tmp_path_factory):
     work = tmp_path_factory.mktemp("blender")
     result = work / "result.json"
     env = dict(os.environ, BLENDER_USER_RESOURCES=str(work / "user"))
     r = subprocess.run([sys.executable, str(ROOT / "tests" / "blender_session.py"), str(addon_zip),
                         str(ROOT / "samples" / "office.laz"), str(work / "out"), str(result), str(STAAL),
-                        str(steel_scan)],
+                        str(steel_scan), *map(str, tool_scans[:3])],
                        capture_output=True, text=True, timeout=900, env=env, cwd=str(work))
     assert result.exists(), (r.stdout[-2000:], r.stderr[-2000:])
     res = json.loads(result.read_text())
@@ -191,6 +206,32 @@ def test_clicking_a_member_selects_and_frames_its_object(session):
     members = session["members"]
     assert session["selected_after_click"] == members[min(1, len(members) - 1)][3]
     assert session["select_op"] == ["FINISHED"] and session["selected_after_op"] == members[0][3]
+
+
+def test_edges_tool_shows_the_line_frame_as_edge_meshes(session):
+    t = session["tools"]["pcrecon edges"]
+    assert t["op"] == ["FINISHED"]
+    n_edges = sum(o[3] for o in t["objects"])
+    assert n_edges >= 10 and all(o[1] == "edges" and o[4] == 0 for o in t["objects"])
+    assert f"{n_edges} edge segments" == t["status"]
+
+
+def test_scaffold_tool_shows_one_object_per_tube_and_toeboard(session, tool_scans):
+    t = session["tools"]["pcrecon scaffold"]
+    assert t["op"] == ["FINISHED"]
+    roles = [o[1] for o in t["objects"]]
+    # exactly what the CLI writer wrote for the same run (accuracy is tests/test_scaffold*.py's job)
+    written = json.loads((session["work"] / "out" / "scaffold_scaffold" / "scaffold.json").read_text())
+    assert roles.count("tube") == len(written["tubes"]) and roles.count("toeboard") == len(written["toeboards"])
+    assert roles.count("tube") >= 0.9 * len(tool_scans[3].tubes)
+    assert all(o[2] == 16 and o[4] == 10 for o in t["objects"] if o[1] == "tube")  # 8-sided closed prisms
+
+
+def test_facades_tool_shows_facade_border_polygons(session):
+    t = session["tools"]["pcrecon facades"]
+    assert t["op"] == ["FINISHED"]
+    facades = [o for o in t["objects"] if o[1] == "facade"]
+    assert len(facades) >= 1 and all(o[4] == 1 and o[2] >= 3 for o in facades)
 
 
 def test_operator_errors_are_reported_not_raised(session):
