@@ -41,7 +41,8 @@ def fpfh(xyz: np.ndarray, voxel: float, viewpoint: np.ndarray | None = None) -> 
     return np.asarray(f.data).T.astype(np.float32)
 
 
-def covariance(xyz: np.ndarray, u: np.ndarray, scales=SCALES, support: np.ndarray | None = None) -> np.ndarray:
+def covariance(xyz: np.ndarray, u: np.ndarray, scales=SCALES, support: np.ndarray | None = None,
+               chunk: int = 20000) -> np.ndarray:
     """Multi-scale eigen features, (m, 8 * len(scales)) float32.
 
     Per scale k (nearest neighbours): linearity, planarity, sphericity, the
@@ -58,19 +59,23 @@ def covariance(xyz: np.ndarray, u: np.ndarray, scales=SCALES, support: np.ndarra
     kmax = min(max(scales), len(src))
     _, idx = cKDTree(src).query(xyz, k=kmax, workers=-1)
     xyz = src
-    out = []
-    for k in scales:
-        k = min(k, kmax)
-        nb = xyz[idx[:, :k]]
-        c = nb - nb.mean(axis=1, keepdims=True)
-        cov = np.einsum("mki,mkj->mij", c, c) / k
-        w, v = np.linalg.eigh(cov)  # ascending
-        w = np.clip(w, 1e-12, None)
-        l1, l2, l3 = w[:, 2], w[:, 1], w[:, 0]
-        e1, e3 = v[:, :, 2], v[:, :, 0]
-        out += [(l1 - l2) / l1, (l2 - l3) / l1, l3 / l1, np.sqrt(l1), np.sqrt(l2),
-                np.abs(e1[:, 2]), np.abs(e3[:, 2]), np.abs(e1 @ u)]
-    return np.column_stack(out).astype(np.float32)
+    out = np.empty((len(idx), 8 * len(scales)), np.float32)
+    for lo in range(0, len(idx), chunk):  # bounded memory on big facades
+        rows = idx[lo:lo + chunk]
+        cols = []
+        for k in scales:
+            k = min(k, kmax)
+            nb = xyz[rows[:, :k]]
+            c = nb - nb.mean(axis=1, keepdims=True)
+            cov = np.einsum("mki,mkj->mij", c, c) / k
+            w, v = np.linalg.eigh(cov)  # ascending
+            w = np.clip(w, 1e-12, None)
+            l1, l2, l3 = w[:, 2], w[:, 1], w[:, 0]
+            e1, e3 = v[:, :, 2], v[:, :, 0]
+            cols += [(l1 - l2) / l1, (l2 - l3) / l1, l3 / l1, np.sqrt(l1), np.sqrt(l2),
+                     np.abs(e1[:, 2]), np.abs(e3[:, 2]), np.abs(e1 @ u)]
+        out[lo:lo + len(rows)] = np.column_stack(cols)
+    return out
 
 
 def context(usz: np.ndarray, inner: float | None, outer: float | None, z_base: float) -> np.ndarray:
