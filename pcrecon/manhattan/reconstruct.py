@@ -213,15 +213,23 @@ def reconstruct(cloud, params: dict | None = None, progress=None) -> BuildingMod
     lo, hi, planes = extent_of(angle)
     refine_info = []
     if p["refine_pose"]:
-        # The wall positions move by millimetres only between the two passes
-        # (the residual angle is < 0.5 degree), well inside the bands.
-        for band in (0.05, max(3 * sigma, 0.01)):
+        # The hull of 10 cm virtual points is good to about half a degree; a
+        # wide band first, then a tight one, until the correction vanishes.
+        # After a large correction the walls have moved (up to L * d about
+        # the pivot): their positions are re-measured before going on.
+        tight = max(3 * sigma, 0.01)
+        for it in range(6):
+            band = 0.05 if it < 2 else tight
             P = to_pose(S, angle, pivot)
             inside = _in_box(P, lo - margin, hi + margin)
             d, used = refine_angle(P[inside, :2], [pl.position for pl in planes[0]],
                                    [pl.position for pl in planes[1]], band)
             refine_info.append((float(np.rad2deg(d)), used))
             angle += d
+            if abs(d) > np.deg2rad(0.05):
+                lo, hi, planes = extent_of(angle)
+            elif band == tight and abs(d) < np.deg2rad(0.002):
+                break
         # Keep the reported rotation in (-45, 45] degrees (Manhattan ambiguity
         # resolved to the smallest |angle|) even when a refinement crossed 45.
         angle = float(fold_angle(angle))
