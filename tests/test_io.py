@@ -276,3 +276,13 @@ def test_writing_leaves_no_temporary_file_when_it_fails(tmp_path):
     with pytest.raises(InvalidPointCloud):
         io.write(tmp_path / "x.las", bad)
     assert list(tmp_path.iterdir()) == []
+
+
+def test_las_keeps_its_crs_through_a_round_trip_and_info_prints_it(tmp_path, capsys, rng):
+    from pcrecon.cli import main
+
+    cloud = PointCloud.from_global(rng.uniform(0, 5, (200, 3)) + [119000.0, 485000.0, 0.0], crs="EPSG:28992")
+    path = io.write(tmp_path / "rd.laz", cloud)
+    assert io.read(path).crs == "EPSG:28992"
+    assert main(["info", str(path)]) == 0
+    assert "EPSG:28992" in capsys.readouterr().out
