@@ -204,3 +204,19 @@ def test_alpha_refinement_keeps_an_edge_band_and_drops_stray_points(method):
     out = refine_clusters(xyz, labels, alpha=0.08, method=method)
     assert (out[-2:] == -1).all()
     assert (out[:300] == 0).mean() > 0.6  # the band survives (alpha: its hull points)
+
+
+def test_a_floor_with_walls_in_every_direction_is_not_manhattan():
+    rng = np.random.default_rng(5)
+    floor = np.tile([0.0, 0.0, 1.0], (2000, 1))
+    az = rng.uniform(0, 2 * np.pi, 600)
+    walls = np.column_stack([np.cos(az), np.sin(az), np.zeros_like(az)])
+    assert dominant_directions(np.concatenate([floor, walls]), np.ones(2600)) is None
+
+
+def test_e57_scan_poses_give_the_scanner_positions(shared_data):
+    from pcrecon.workflows.edges import e57_stations
+
+    st = e57_stations(shared_data / "scans" / "pumpAVisualReferenceImage.e57")
+    assert st is not None and st.shape == (1, 3) and np.isfinite(st).all()
+    assert e57_stations(shared_data / "scans" / "room_scan1.pcd") is None

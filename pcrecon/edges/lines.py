@@ -93,7 +93,8 @@ def dominant_directions(
     The vertical is taken as z (terrestrial scans are levelled); the two
     horizontal axes come from the circular mean of four times the azimuth of the
     wall normals.  Returns None when fewer than ``min_share`` of the planar
-    normals lie within 10 degrees of the frame (not a Manhattan scan).
+    normals, or of the wall normals alone, lie within 10 degrees of the frame
+    (not a Manhattan scan).
 
     Returns
     -------
@@ -111,8 +112,11 @@ def dominant_directions(
     theta = np.angle(np.exp(4j * az).mean()) / 4.0
     axes = np.array([[np.cos(theta), np.sin(theta), 0.0], [-np.sin(theta), np.cos(theta), 0.0],
                      [0.0, 0.0, 1.0]])
-    share = (np.abs(n @ axes.T).max(axis=1) > np.cos(np.radians(10))).mean()
-    return axes if share >= min_share else None
+    close = np.cos(np.radians(10))
+    share = (np.abs(n @ axes.T).max(axis=1) > close).mean()
+    # the floor alone must not make a scan Manhattan: the walls must agree too
+    wall_share = (np.abs(walls @ axes[:2].T).max(axis=1) > close).mean()
+    return axes if share >= min_share and wall_share >= min_share else None
 
 
 def local_directions(xyz: np.ndarray, k: int = 12) -> tuple[np.ndarray, np.ndarray]:

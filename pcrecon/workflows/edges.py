@@ -21,6 +21,29 @@ from pcrecon.progress import Progress, report
 OUTPUTS = ("edges.dxf", "edge_points.ply", "segments.json", "edges.png")
 
 
+def e57_stations(path: str | os.PathLike) -> np.ndarray | None:
+    """Scanner positions of an E57 file: the translation of each scan's pose.
+
+    Returns (s, 3) global metres in the order of the file's scans (which is the
+    ``scan_index`` :func:`pcrecon.io.read` gives), or None when the file has no
+    poses (or pye57 cannot read them).
+    """
+    try:
+        import pye57
+
+        e57 = pye57.E57(str(path))
+        out = []
+        for i in range(e57.scan_count):
+            h = e57.get_header(i)
+            t = np.asarray(h.translation, float).reshape(-1)
+            if t.shape != (3,) or not np.isfinite(t).all():
+                return None
+            out.append(t)
+        return np.array(out) if out else None
+    except Exception:  # no poses: boundaries fall back to creases only
+        return None
+
+
 @dataclass(frozen=True, eq=False)
 class EdgesRun:
     """Result of :func:`run_edges`: the method's result and the files written."""
@@ -51,7 +74,8 @@ def run_edges(
     params : EdgeParams
     stations : (s, 3) float64 or None, metres, *global* coordinates
         Scanner positions (``scan_index`` of the file, when present, says which
-        station saw each point).
+        station saw each point).  For E57 files without it, the scans' pose
+        translations are used.
     crop : (2, 3) float64 or None, metres, *global* coordinates
         Box to keep; its faces are not reported as edges.
     png : bool
@@ -66,6 +90,8 @@ def run_edges(
     report(progress, "reading", 0.0)
     cloud = read(scan)
     off = np.asarray(cloud.offset, float)
+    if stations is None and Path(scan).suffix.lower() == ".e57":
+        stations = e57_stations(scan)
     local_stations = None
     if stations is not None:
         st = np.asarray(stations, float).reshape(-1, 3)
