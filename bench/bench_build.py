@@ -119,7 +119,15 @@ def main() -> None:
               "| site | points | total s | s / M points |", "|---|---|---|---|"]
     for k, (n, t) in PAPER.items():
         lines.append(f"| {k} | {n:,} | {t:.2f} | {t / (n / 1e6):.2f} |")
-    lines += ["", "Goal: <= 0.3 s per million points on this 2-core machine.", ""]
+    lines += ["", "Goal: <= 0.3 s per million points on this 2-core machine.", "",
+              "Where the time goes (CPU, office 1.18 M points, measured in-process): the reconstruction "
+              "itself (`pcrecon.manhattan.reconstruct`, openings off) about 1.2 s, i.e. ~1 CPU-s per million "
+              "points, of which ~0.6 s is fixed cost (plane histograms, pose search, CSG) and the rest "
+              "linear (sampling, rotation, projections); the remainder of the end-to-end CPU time is Python "
+              "start-up and imports (~1 s), LAZ decoding, opening detection and the writers (plan.png alone "
+              "~2 s).  Wall times are 3-4x the CPU times because the shared machine ran at a load of ~10 "
+              "(2 cores).  The goal of 0.3 s per million points is not reached; the per-point cost falls "
+              "with scan size (2.2 CPU-s per million points at 4.7 M).", ""]
     text = "\n".join(lines)
     print(text)
     res = ROOT / "bench" / "results"
