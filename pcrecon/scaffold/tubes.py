@@ -691,6 +691,10 @@ def reconstruct_tubes(
             # happened to look canonical: they wait until the braces are known
             (segs if len(idx) >= 10 else small).append(s)
     segs = merge(segs)
+    # short canonical pieces are tentative too: a brace crossing a node region often
+    # leaves one; they must not hide brace points from the residual search
+    small += [t for t in segs if t.t1 - t.t0 < 0.6]
+    segs = [t for t in segs if t.t1 - t.t0 >= 0.6]
     if len(q):
         resid = q[_nearest_axis(q, segs, reach=2.0 * voxel) < 0]
         std = [(float(t.p[0]), float(t.p[1])) for t in segs if t.kind == "z"]
@@ -698,8 +702,8 @@ def reconstruct_tubes(
         segs = merge(segs + braces)
         for s in small:
             a, b = s.ends()
-            if not any(_point_line(a, o) < 2 * voxel and _point_line(b, o) < 2 * voxel
-                       for o in braces):
+            # a short piece crossed by a brace at its middle is part of that brace
+            if not any(_point_line((a + b) / 2, o) < 2 * voxel for o in braces):
                 segs.append(s)
         segs = merge(segs)
     rows = tuple(v for v in (facade.inner, facade.outer) if v is not None)
