@@ -310,8 +310,18 @@ def reconstruct(cloud, params: dict | None = None, progress=None) -> BuildingMod
         if len(poly) < 4:
             raise ReconstructionError(f"{name} plane: the boundary collapsed to {len(poly)} corners")
         polygons[name] = poly
-        rects = polygon_to_rectangles(poly)
-        per_plane[name] = extrude(rects, name, ext_lo[c], ext_hi[c])
+        per_plane[name] = polygon_to_rectangles(poly)
+    # Cuboids by extrusion with the room's extent along the missing axis (the
+    # extent of the snapped line positions of the other two planes).  The CSG
+    # uses the same rectangles extruded 1 m beyond it, so that no face of one
+    # plane's solid is coplanar with the extent of another's by accident.
+    model_lo = np.array([snapped[ax][1].min() if snapped[ax][1].size else lo[ax] for ax in range(3)])
+    model_hi = np.array([snapped[ax][1].max() if snapped[ax][1].size else hi[ax] for ax in range(3)])
+    csg_cubs = {}
+    for name, rects in list(per_plane.items()):
+        c = PLANES[name][2]
+        csg_cubs[name] = extrude(rects, name, ext_lo[c], ext_hi[c])
+        per_plane[name] = extrude(rects, name, model_lo[c], model_hi[c])
     cuboids = tuple(cb for name in ("XY", "YZ", "XZ") for cb in per_plane[name])
     times["primitives"] = time.perf_counter() - t
 
@@ -319,7 +329,7 @@ def reconstruct(cloud, params: dict | None = None, progress=None) -> BuildingMod
     t = time.perf_counter()
     report(progress, "CSG and wireframe", 0.55)
     extents = {name: (ext_lo[PLANES[name][2]], ext_hi[PLANES[name][2]]) for name in polygons}
-    solid = interior_solid(per_plane, polygons, extents)
+    solid = interior_solid(csg_cubs, polygons, extents)
     if solid.volume <= 0:
         raise ReconstructionError("the reconstructed interior has no volume")
     edges = feature_edges(solid)
@@ -394,7 +404,8 @@ def reconstruct(cloud, params: dict | None = None, progress=None) -> BuildingMod
         "rotation_hull_deg": float(np.rad2deg(angle_hull)),
         "rotation_refinement": refine_info,
         "pivot": pivot.tolist(),
-        "extent_pose": {"lo": lo.tolist(), "hi": hi.tolist(), "size": dims.tolist()},
+        "extent_pose": {"lo": model_lo.tolist(), "hi": model_hi.tolist(), "size": (model_hi - model_lo).tolist()},
+        "extent_planes": {"lo": lo.tolist(), "hi": hi.tolist(), "size": dims.tolist()},
         "dominant_planes": {"xyz"[ax]: [round(pl.position, 4) for pl in planes[ax]] for ax in range(3)},
         "points_on_model_planes": on_frac,
         "volume_m3": float(solid.volume),
