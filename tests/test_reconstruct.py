@@ -154,3 +154,29 @@ def test_any_rotation_and_offset_gives_the_same_corners_and_a_folded_angle(deg):
     assert r["recall"] == 1.0 and r["precision"] == 1.0 and r["rmse"] <= 0.01
     assert -45.0 < model.stats["rotation_deg"] <= 45.0
     assert abs(fold_angle(model.rotation + np.deg2rad(deg))) < np.deg2rad(0.05)
+
+
+def test_cuboids_are_extruded_with_the_room_extent_and_intersect_to_the_solid():
+    from pcrecon.manhattan.csg import cell_solid
+    from pcrecon.manhattan.pose import to_pose
+
+    cloud, gt, model = _run("office")
+    v = to_pose(model.solid.vertices, model.rotation, model.pivot)
+    lo = np.min([c.lo for c in model.cuboids], axis=0)
+    hi = np.max([c.hi for c in model.cuboids], axis=0)
+    assert lo == pytest.approx(v.min(axis=0), abs=1e-9) and hi == pytest.approx(v.max(axis=0), abs=1e-9)
+    from pcrecon.manhattan.primitives import polygon_to_rectangles
+
+    per, k = {}, 0
+    for pr in model.projections:  # cuboids are stored plane by plane, in the projections' order
+        n = len(polygon_to_rectangles(pr.polygon))
+        per[pr.plane] = list(model.cuboids[k:k + n])
+        k += n
+    assert k == len(model.cuboids)
+    for c in per["XY"]:
+        assert c.lo[2] == pytest.approx(lo[2]) and c.hi[2] == pytest.approx(hi[2])
+    xs, ys, zs = (np.unique(np.r_[[c.lo[a] for c in model.cuboids], [c.hi[a] for c in model.cuboids]])
+                  for a in range(3))
+    cells = cell_solid(xs, ys, zs, per)
+    vol = sum((xs[i + 1] - xs[i]) * (ys[j + 1] - ys[j]) * (zs[k + 1] - zs[k]) for i, j, k in np.argwhere(cells))
+    assert vol == pytest.approx(model.solid.volume, rel=1e-6)
