@@ -233,3 +233,16 @@ def test_a_facade_without_scaffold_yields_almost_no_tubes_and_keeps_the_wall(sce
     res = detect_scaffold(bare)
     assert len(res.tubes) <= 2 and len(res.toeboards) == 0
     assert res.scaffold_mask.mean() < 0.01
+
+
+def test_a_real_street_facade_without_scaffold_loses_no_points(shared_data):
+    """NUIST real facade scan (wall, windows, doors): window frames and sills in
+    front of the wall must not pass for a scaffold row."""
+    from pcrecon import io
+    from pcrecon.scaffold.pipeline import detect_scaffold
+
+    cloud = io.read(shared_data / "facades" / "building_1_facade_1_labelled.ply")
+    res = detect_scaffold(cloud)
+    assert res.facades and all(f.inner is None and f.outer is None for f in res.facades)
+    assert len(res.tubes) == 0 and len(res.toeboards) == 0
+    assert not res.scaffold_mask.any()

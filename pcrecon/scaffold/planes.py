@@ -132,6 +132,35 @@ def vertical_planes(
     return planes
 
 
+def standards_in(pts: np.ndarray, cell: float = 0.1, min_height: float = 1.5,
+                 min_cover: float = 0.6) -> int:
+    """Number of standard-like vertical lines among the points of a row plane.
+
+    A scaffold row is held by standards: narrow vertical columns covering most of
+    the row's height.  Window frames, sills and balconies in front of a wall make
+    planes too, but no column of theirs spans the whole height.  Columns are
+    ``cell`` wide along the plane; a column counts when its occupied ``cell``-high
+    cells cover ``min_cover`` of the plane's height (at least ``min_height``).
+    """
+    if len(pts) < 20:
+        return 0
+    xy = pts[:, :2] - pts[:, :2].mean(axis=0)
+    _, _, vt = np.linalg.svd(xy, full_matrices=False)
+    u = xy @ vt[0]
+    z = pts[:, 2]
+    z0, z1 = np.quantile(z, [0.01, 0.99])
+    if z1 - z0 < min_height:
+        return 0
+    iu = np.floor((u - u.min()) / cell).astype(np.int64)
+    iz = np.floor((np.clip(z, z0, z1) - z0) / cell).astype(np.int64)
+    nz = int(iz.max()) + 1
+    occ = np.zeros((int(iu.max()) + 1, nz), bool)
+    occ[iu, iz] = True
+    good = occ.mean(axis=1) >= min_cover
+    # a standard may straddle two columns: count runs of good columns
+    return int(np.sum(good & ~np.concatenate([[False], good[:-1]])))
+
+
 def group_facades(
     xyz: np.ndarray,
     planes: list[VerticalPlane],
@@ -146,7 +175,8 @@ def group_facades(
     left (the continuous wall, not a sparse row of tubes) is the building surface;
     its outside is the side holding more points 0.25-1.9 m away (a scan sees only
     window recesses behind a wall); the rows are the heaviest planes at distances
-    within ``inner_range`` and ``outer_range`` on that side.
+    within ``inner_range`` and ``outer_range`` on that side that hold at least two
+    standards (:func:`standards_in`).
     A group without any row still becomes a facade (plain wall, no scaffold).
     """
     xyz = np.asarray(xyz, float)
@@ -196,7 +226,7 @@ def group_facades(
             for name, rng_ in (("inner", inner_range), ("outer", outer_range)):
                 if rng_[0] <= dist < rng_[1]:
                     group.append(j)
-                    if len(planes[j].inliers) > weights[name]:
+                    if len(planes[j].inliers) > weights[name] and standards_in(xyz[planes[j].inliers]) >= 2:
                         rows[name], weights[name] = dist, len(planes[j].inliers)
         used.update(group)
         used.add(k)

@@ -506,7 +506,16 @@ def em_centre(xy: np.ndarray, sigma: float, radius: float, view: np.ndarray, sta
     # outlier density: uniform over the 16 cm square the points were taken from
     log_out = np.log(0.05) - np.log(0.16 ** 2)
     pi_deck = 0.2
+    with np.errstate(all="ignore"):  # degenerate sections are caught below
+        return _em_loop(xy, sigma, radius, c, g, U, mu, kappa, log_out, pi_deck, floor,
+                        grid, iterations, deck)
+
+
+def _em_loop(xy, sigma, radius, c, g, U, mu, kappa, log_out, pi_deck, floor, grid, iterations, deck):
+    start = c.copy()
     for _ in range(iterations):
+        if not np.isfinite(kappa) or not np.isfinite(mu):
+            break
         w = np.exp(kappa * (np.cos(g - mu) - 1))
         w = (1 - floor) * w / w.sum() + floor / grid
         d2 = ((xy[:, None, :] - c - radius * U[None]) ** 2).sum(-1)
@@ -515,13 +524,13 @@ def em_centre(xy: np.ndarray, sigma: float, radius: float, view: np.ndarray, sta
         lin = np.log(np.exp(lg - top).sum(axis=1)) + top[:, 0]
         others = np.full(len(xy), log_out)
         if deck is not None:
-            up, top = np.asarray(deck[0], float), float(deck[1])
+            up, deck_top = np.asarray(deck[0], float), float(deck[1])
             lo = float(c @ up) + radius
-            h = max(top - lo, 2 * sigma)
+            h = max(deck_top - lo, 2 * sigma)
             zz = xy @ up
             from scipy.special import ndtr
 
-            band = np.log(np.clip(ndtr((top - zz) / sigma) - ndtr((lo - zz) / sigma), 1e-300, None))
+            band = np.log(np.clip(ndtr((deck_top - zz) / sigma) - ndtr((lo - zz) / sigma), 1e-300, None))
             band += np.log(max(pi_deck, 1e-6)) - np.log(h * 2 * radius)
             others = np.logaddexp(others, band)
         p_in = 1 / (1 + np.exp(np.clip(others - lin, -50, 50)))
@@ -534,6 +543,8 @@ def em_centre(xy: np.ndarray, sigma: float, radius: float, view: np.ndarray, sta
         if deck is not None:
             pi_deck = float(np.clip(1 - tot / len(xy), 0.01, 0.6))
         c_new = (p_in[:, None] * xy - radius * (resp @ U)).sum(axis=0) / tot
+        if not np.all(np.isfinite(c_new)):  # degenerate section: keep the last centre
+            break
         h = resp.sum(axis=0) / tot
         C, S = float(h @ np.cos(g)), float(h @ np.sin(g))
         mu, kappa = float(np.arctan2(S, C)), _a_inv(float(np.hypot(C, S)))
@@ -541,7 +552,7 @@ def em_centre(xy: np.ndarray, sigma: float, radius: float, view: np.ndarray, sta
             c = c_new
             break
         c = c_new
-    return c
+    return c if np.all(np.isfinite(c)) else start
 
 
 def _frame(d: np.ndarray):
