@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 
 from pcrecon.errors import ReconstructionError
-from pcrecon.manhattan.projection import (dominant_planes, occupancy, patch_area, plan_occupancy, project,
-                                          robust_extent)
+from pcrecon.manhattan.projection import (column_fill, dominant_planes, occupancy, patch_area, plan_occupancy,
+                                          project, robust_extent)
 
 
 def _box_surface(lo, hi, n, rng, noise=0.002):
@@ -96,3 +96,13 @@ def test_plan_occupancy_removes_the_reveal_notch_of_an_open_door():
     assert used
     assert not img[20:30, 70:74].any()
     assert img[10:50, 10:70].all()
+
+
+def test_column_fill_closes_sparse_side_views_but_keeps_a_stepped_profile():
+    img = np.zeros((10, 6), bool)
+    img[0, :] = True  # floor row
+    img[[9, 9, 9], [0, 1, 2]] = True  # high ceiling on the left
+    img[6, 3:] = True  # lower ceiling on the right
+    img[4, 1] = True  # a stray wall point in between
+    out = column_fill(img)
+    assert out[:, :3].all() and out[:7, 3:].all() and not out[7:, 3:].any()

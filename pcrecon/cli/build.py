@@ -28,6 +28,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--no-ifc", action="store_true", help="do not write model.ifc")
     parser.add_argument("--no-openings", action="store_true", help="do not detect doors and windows")
     parser.add_argument("--no-refine-pose", action="store_true", help="keep the hull angle (no wall refinement)")
+    parser.add_argument("--no-fill-columns", action="store_true",
+                        help="side views: do not fill columns floor to ceiling (rooms with overhangs)")
     parser.add_argument("--seed", type=int, default=None, help="seed of the sampled measurements (default 0)")
     g = parser.add_argument_group("reconstruction parameters (default: automatic from spacing and noise)")
     for name, helptext in _FLOAT_FLAGS.items():
@@ -43,6 +45,8 @@ def params_from_args(args: argparse.Namespace) -> dict:
         p["openings"] = False
     if args.no_refine_pose:
         p["refine_pose"] = False
+    if args.no_fill_columns:
+        p["fill_columns"] = False
     if args.seed is not None:
         p["seed"] = args.seed
     return p

@@ -44,6 +44,7 @@ DEFAULTS: dict = {
     "wall_buffer": (0.20, "buffer around wall faces for opening detection, m (paper: 20 cm)"),
     "opening_grid": (None, "wall image pixel for opening detection, m (auto in the openings stage, paper: 2-2.5 cm)"),
     "openings": (True, "detect doors and windows"),
+    "fill_columns": (True, "side views: fill each column floor to ceiling (no overhangs)"),
     "refine_pose": (True, "refine the rotation on the original wall points"),
     "noise": (None, "range noise sigma, m (auto: measured)"),
     "spacing": (None, "point spacing (median nearest-neighbour distance), m (auto: measured)"),
@@ -67,7 +68,7 @@ def validate(params: dict | None) -> dict:
             raise InvalidParameter(f"unknown reconstruction parameter '{k}'; known: {', '.join(sorted(DEFAULTS))}")
         if val is None:
             continue
-        if k in ("openings", "refine_pose"):
+        if k in ("openings", "refine_pose", "fill_columns"):
             out[k] = bool(val)
             continue
         if k == "seed":

@@ -350,13 +350,31 @@ def project(xyz: np.ndarray, plane: str, grid: float, lo: np.ndarray, hi: np.nda
     return counts, origin
 
 
+def column_fill(img: np.ndarray) -> np.ndarray:
+    """Fill every column between its lowest and highest occupied pixel.
+
+    In a side projection (YZ, XZ) of a room without overhangs, the interior of
+    each column is one interval, floor to ceiling: what is empty inside it is
+    missing data (a far wall sampled sparsely, the side wall in front of an
+    occluded stair riser), not space outside the room.
+    """
+    occ = img.astype(bool)
+    has = occ.any(axis=0)
+    rows = np.arange(occ.shape[0])[:, None]
+    first = np.where(has, occ.argmax(axis=0), occ.shape[0])
+    last = np.where(has, occ.shape[0] - 1 - occ[::-1].argmax(axis=0), -1)
+    return (rows >= first[None, :]) & (rows <= last[None, :])
+
+
 def occupancy(counts: np.ndarray, density_frac: float = 0.05, min_count: int = 1,
-              close_max: int = 1, min_fill: float = 0.75, close: bool = True) -> np.ndarray:
+              close_max: int = 1, min_fill: float = 0.75, close: bool = True,
+              fill_columns: bool = False) -> np.ndarray:
     """Binary image of the room's silhouette from a count image.
 
     Pixels with at least ``max(min_count, density_frac * median occupied count)``
     points are occupied; a 3x3 closing bridges single-pixel gaps, then isolated
-    pixels and spurs are removed; the largest
+    pixels and spurs are removed (``fill_columns``: then each column is filled
+    between its lowest and highest pixel, see :func:`column_fill`); the largest
     8-connected region is kept and its holes are filled.
 
     Sparse projections (a rotating multi-beam scanner leaves rings 10-30 cm
@@ -387,6 +405,8 @@ def occupancy(counts: np.ndarray, density_frac: float = 0.05, min_count: int = 1
     for _ in range(2):
         nb = cv2.filter2D(img, -1, k3, borderType=cv2.BORDER_CONSTANT) - img
         img = (img.astype(bool) & (nb >= 2)).astype(np.uint8)
+    if fill_columns:
+        img = column_fill(img).astype(np.uint8)
     base = img
     k = 1
     while True:

@@ -262,7 +262,10 @@ def reconstruct(cloud, params: dict | None = None, progress=None) -> BuildingMod
                                             max(1, int(round(p["plan_cell"] / g))), close_max=close_max)
             notes_xy = [] if used_high else ["XY outline: ceiling-level image too sparse, plain silhouette used"]
         else:
-            img = occupancy(counts, p["density_frac"], close_max=close_max)
+            # Side views: rows are z, so each column is one floor-to-ceiling
+            # interval of a room without overhangs.
+            img = occupancy(counts, p["density_frac"], close_max=close_max,
+                            fill_columns=bool(p["fill_columns"]))
         # Millimetre line positions need thousands of points per line, not all
         # of them: a seeded sample bounds the cost on 10 M point scans.
         pts2 = _sample(Q, _SAMPLE_LINES, seed + 3)[:, [a, b]]
