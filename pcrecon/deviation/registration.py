@@ -134,22 +134,48 @@ def evaluate(T: np.ndarray, scan: np.ndarray, tree, threshold: float,
 
 
 def dominant_plane_mask(xyz: np.ndarray, threshold: float, min_share: float = 0.25,
-                        seed: int = 0) -> np.ndarray:
-    """Boolean mask of the points on the largest plane when it holds >= ``min_share`` of them.
+                        min_fill: float = 0.3, seed: int = 0) -> np.ndarray:
+    return _dominant_plane(xyz, threshold, min_share, min_fill, seed)[0]
+
+
+def _dominant_plane(xyz: np.ndarray, threshold: float, min_share: float = 0.25,
+                    min_fill: float = 0.3, seed: int = 0) -> tuple[np.ndarray, float]:
+    """Boolean mask of the points of the largest *filled* plane when it holds >= ``min_share`` of them.
 
     Used on the scan's coarse voxels: a site scan is dominated by the ground (or a
     floor slab) that the steel design does not contain, which would swamp the
-    bases of 4PCS and the FPFH matches.  Returns all-False when no plane dominates.
+    bases of 4PCS and the FPFH matches.  A plane counts only when its points fill
+    at least ``min_fill`` of their convex hull (cells of ``threshold``): the
+    ground does, a storey of beams at one height does not.  Returns all-False
+    when no plane qualifies.
     """
     import open3d as o3d
 
+    none = np.zeros(len(xyz), bool)
     o3d.utility.random.seed(int(seed))
     if len(xyz) < 50:
-        return np.zeros(len(xyz), bool)
-    _, idx = _o3d_cloud(xyz).segment_plane(threshold, 3, 2000)
+        return none, 0.0
+    model, idx = _o3d_cloud(xyz).segment_plane(threshold, 3, 2000)
     mask = np.zeros(len(xyz), bool)
     mask[np.asarray(idx, dtype=np.int64)] = True
-    return mask if mask.mean() >= min_share else np.zeros(len(xyz), bool)
+    if mask.mean() < min_share:
+        return none, 0.0
+    n = np.asarray(model[:3], dtype=np.float64)
+    n /= np.linalg.norm(n)
+    u = np.cross(n, [1.0, 0, 0] if abs(n[0]) < 0.9 else [0, 1.0, 0])
+    u /= np.linalg.norm(u)
+    v = np.cross(n, u)
+    from scipy.spatial import ConvexHull
+
+    p = xyz[mask]
+    uv = np.stack([p @ u, p @ v], axis=1)
+    cells = len(np.unique(np.floor(uv / threshold).astype(np.int64), axis=0))
+    try:
+        hull = ConvexHull(uv).volume  # area in 2D
+    except Exception:  # noqa: BLE001 - degenerate (collinear) inliers: not a filled plane
+        return none, 0.0
+    fill = min(1.0, cells * threshold ** 2 / max(hull, 1e-12))
+    return (mask, fill) if fill >= min_fill else (none, fill)
 
 
 # ------------------------------------------------------------------- 4PCS
@@ -639,9 +665,9 @@ def register(scan: np.ndarray, design: np.ndarray, design_normals: np.ndarray, *
     Sc, Dc = _voxel_down(S, cv), _voxel_down(D, cv)
     # ground / slab of the site that the design lacks: left out of the coarse stage only
     # (the fine stage's shrinking correspondence distances ignore it anyway)
-    ground = dominant_plane_mask(Sc, cv, seed=seed)
-    dshare = dominant_plane_mask(Dc, cv, min_share=0.0, seed=seed).mean()
-    if ground.any() and dshare < 0.6 * ground.mean():
+    ground, gfill = _dominant_plane(Sc, cv, seed=seed)
+    # ... unless the design has as filled a plane (a slab it will be matched against)
+    if ground.any() and _dominant_plane(Dc, cv, min_share=0.1, min_fill=0.0, seed=seed)[1] < 0.8 * gfill:
         Sc = Sc[~ground]
         stages.append({"name": "ground_removed", "time": 0.0, "fitness": float(ground.mean()), "rms": 0.0})
     tree_c = cKDTree(Dc)
