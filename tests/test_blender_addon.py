@@ -82,6 +82,11 @@ def test_model_meshes_have_walls_outside_the_room_and_one_object_per_opening():
         np.testing.assert_allclose(d, -0.2, atol=1e-9)
 
 
+def test_a_missing_open3d_is_explained_not_dumped():
+    msg = core_jobs.error_message(ModuleNotFoundError("No module named 'open3d'"))
+    assert "needs Open3D" in msg and "Blender 4.2-5.0" in msg
+
+
 # ------------------------------------------------------------ in Blender
 @pytest.fixture(scope="module")
 def addon_zip(tmp_path_factory):

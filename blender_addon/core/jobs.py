@@ -80,4 +80,9 @@ def error_message(exc: BaseException) -> str:
 
     if isinstance(exc, PcreconError):
         return str(exc)
+    if isinstance(exc, ImportError) and "open3d" in str(exc).lower():
+        import sys
+
+        return (f"this tool needs Open3D, which has no wheels for Blender's Python "
+                f"{sys.version_info.major}.{sys.version_info.minor}; use Blender 4.2-5.0 (Python 3.11) for it")
     return f"{type(exc).__name__}: {exc}"
