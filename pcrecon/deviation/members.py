@@ -251,8 +251,9 @@ def member_deviations(scan: np.ndarray, element: np.ndarray, distance: np.ndarra
     surface_index : (n,) optional design sample each point lies on (see
         :func:`pcrecon.deviation.extract.nearest_surface`)
     tolerance : metres; a member is out of tolerance when the 95th percentile of its |M3C2|
-        distances exceeds it, or when its fitted displacement of any vertex exceeds it and
-        that percentile exceeds half of it
+        distances exceeds it, when its fitted centroid displacement does, or when the fitted
+        displacement of a vertex does and either that percentile exceeds half of it or at
+        least 200 points carry the fit
 
     Returns
     -------
@@ -265,7 +266,9 @@ def member_deviations(scan: np.ndarray, element: np.ndarray, distance: np.ndarra
     n_el = len(design.elements)
     if surface_index is None:
         _, surface_index = cKDTree(sample.xyz).query(scan)
-    pn = sample.normals[np.minimum(surface_index, len(sample.xyz) - 1)].astype(np.float64)
+    si = np.minimum(surface_index, len(sample.xyz) - 1)
+    pn = sample.normals[si].astype(np.float64)
+    m3c2_element = sample.element[si]
     ptree = cKDTree(scan)
     sgroups = _groups(sample.element, n_el)
     snrm = sample.normals.astype(np.float64)
@@ -329,7 +332,9 @@ def member_deviations(scan: np.ndarray, element: np.ndarray, distance: np.ndarra
         if n and len(sidx):
             covered = np.isfinite(cKDTree(scan[idx]).query(sample.xyz[sidx], distance_upper_bound=coverage_radius)[0])
             coverage = float(covered.mean())
-        d = distance[idx]
+        # M3C2 distances were measured against the face of the nearest design surface; a point
+        # that now belongs to another member carries a distance to a face not its own
+        d = distance[idx][m3c2_element[idx] == e]
         d = d[np.isfinite(d)]
         stats = (float(d.mean()), float(d.std()), float(np.percentile(np.abs(d), 95)), float(np.abs(d).max())) \
             if len(d) else (np.nan,) * 4
@@ -338,11 +343,13 @@ def member_deviations(scan: np.ndarray, element: np.ndarray, distance: np.ndarra
                                        np.nan, np.nan, np.zeros(3), STATUS_MISSING))
             continue
         fit = fits.get(e) or fit_of(e, idx)
-        # out of tolerance: the M3C2 distances say so (bent members), or the rigid fit moves a
-        # vertex beyond the tolerance and the distances confirm at least half of it (a fit
-        # on a few dozen points can tilt by noise alone)
+        # out of tolerance: the M3C2 distances say so (bent members, moves across the faces),
+        # or the fitted centroid moved beyond the tolerance (also a shift within the plane of
+        # a flat bar, which M3C2 cannot see), or a vertex did and either the distances confirm
+        # half of it or enough points carry the fit (a fit on a few dozen points tilts by noise)
         p95 = stats[2] if np.isfinite(stats[2]) else 0.0
-        bad = p95 > tolerance or (fit.max_displacement > tolerance and p95 > tolerance / 2)
+        bad = (p95 > tolerance or float(np.linalg.norm(fit.displacement)) > tolerance
+               or (fit.max_displacement > tolerance and (p95 > tolerance / 2 or fit.n_used >= 200)))
         out.append(MemberDeviation(e, el.guid, el.ifc_class, el.name, n, coverage, *stats, fit.displacement,
                                    fit.rotation, fit.max_displacement, fit.rms, fit.weak,
                                    STATUS_OUT if bad else STATUS_OK))
