@@ -87,3 +87,16 @@ def test_missing_file_and_a_scan_without_facade_exit_with_code_2(tmp_path, capsy
     err = capsys.readouterr().err
     assert err.count("pcrecon-ifc: error:") == 3
     assert not (tmp_path / "o").exists()
+
+
+def test_train_command_writes_a_model_the_scaffold_command_can_use(tmp_path, run):
+    from pcrecon.scaffold import classify
+
+    _, scan, _, _ = run
+    model = tmp_path / "m.npz"
+    assert main(["scaffold", "train", "-o", str(model), "--scenes", "1", "--trees", "2"]) == 0
+    f = classify.load(model)
+    assert len(f.roots) == 2 and f.feature_set == "geom"
+    assert main(["scaffold", str(scan), "-o", str(tmp_path / "o"), "--model", str(model), "--no-png"]) == 0
+    assert (tmp_path / "o" / "scaffold.json").exists() and not (tmp_path / "o" / "scaffold.png").exists()
+    assert main(["scaffold", "train", "--scenes", "0"]) == 2

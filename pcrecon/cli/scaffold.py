@@ -32,6 +32,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="train: feature set (default: the best measured, see BENCHMARKS.md)")
     p.add_argument("--trees", type=int, default=40, help="train: number of trees (default: %(default)s)")
     p.add_argument("--seed", type=int, default=0, help="train: random seed (default: %(default)s)")
+    p.add_argument("--scenes", type=int, default=None,
+                   help="train: use only the first N training scenes (default: all; the shipped "
+                        "model uses all)")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -41,11 +44,16 @@ def run(args: argparse.Namespace) -> int:
     if args.scan == "train":
         from pcrecon.workflows.scaffold import train
 
+        from pcrecon.workflows.scaffold import TRAINING_SCENES
+
         if args.trees < 1:
             raise InvalidParameter(f"--trees must be >= 1, got {args.trees}")
+        n = len(TRAINING_SCENES) if args.scenes is None else args.scenes
+        if not 1 <= n <= len(TRAINING_SCENES):
+            raise InvalidParameter(f"--scenes must be in 1..{len(TRAINING_SCENES)}, got {n}")
         with CliProgress("scaffold train") as bar:
-            path, forest = train(args.output, args.features, n_trees=args.trees, seed=args.seed,
-                                 progress=bar)
+            path, forest = train(args.output, args.features, TRAINING_SCENES[:n], n_trees=args.trees,
+                                 seed=args.seed, progress=bar)
         print(f"model: {path} ({len(forest.roots)} trees, {len(forest.feature)} nodes, "
               f"features '{forest.feature_set}')")
         return 0
