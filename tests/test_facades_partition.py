@@ -133,15 +133,29 @@ def test_bad_footprint_files_raise_pcrecon_errors(tmp_path):
         read_footprints(tmp_path / "empty.csv")
 
 
-def test_shapefile_without_pyshp_says_what_to_install(tmp_path):
-    try:
-        import shapefile  # noqa: F401
-        pytest.skip("pyshp is installed")
-    except ImportError:
-        pass
+def test_shapefile_without_pyshp_says_what_to_install(tmp_path, monkeypatch):
+    import sys
+
+    monkeypatch.setitem(sys.modules, "shapefile", None)  # as if pyshp were not installed
     (tmp_path / "a.shp").write_bytes(b"\x00" * 100)
     with pytest.raises(MissingDependency, match="pyshp"):
         read_footprints(tmp_path / "a.shp")
+
+
+def test_shapefile_footprints_are_read_with_their_holes(tmp_path):
+    import shapefile
+
+    path = tmp_path / "bag.shp"
+    with shapefile.Writer(str(path), shapeType=shapefile.POLYGON) as w:
+        w.field("name", "C")
+        # outer ring clockwise, hole counter-clockwise (shapefile convention)
+        w.poly([[[0, 0], [0, 10], [10, 10], [10, 0], [0, 0]], [[3, 3], [6, 3], [6, 6], [3, 6], [3, 3]]])
+        w.record("a")
+        w.poly([[[20, 0], [20, 8], [28, 8], [28, 0], [20, 0]]])
+        w.record("b")
+    fs = read_footprints(path)
+    areas = sorted(round(g.area, 6) for g in fs.polygons())
+    assert areas == [64.0, 91.0]
 
 
 def test_an_area_boundary_leaves_outside_points_unassigned():
