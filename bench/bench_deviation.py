@@ -214,8 +214,8 @@ def main(argv=None):
              "5 members moved 15-50 mm (rotations up to 0.1 deg), 2 bent (sag 20-50 mm), 2 mm range noise, "
              "ray-cast occlusion from 4 stations, a ground patch and outliers, then a random rigid pose "
              "(any yaw, tilt up to 5 deg, 50-100 m offset). Error = RMS over the true scan points of "
-             "|T_est p - T_true p|. Machine: 2 shared cores (load average about 10 while measuring), so "
-             "times are pessimistic.", ""]
+             "|T_est p - T_true p|. Machine: 2 cores shared with other jobs "
+             "(load average 2-10), so times vary by a factor of about 3.", ""]
     reg_rows = bench_registration("IFC-staal.ifc", seeds, 800)
     def col(k, i):
         return np.array([r[k][i] for r in reg_rows])
