@@ -179,12 +179,15 @@ def m3c2(cloud1: np.ndarray, cloud2: np.ndarray, core: np.ndarray, *, cyl_radius
     normals = np.asarray(normals, dtype=np.float64)
     normals = normals / np.linalg.norm(normals, axis=1, keepdims=True)
     k = len(core)
-    # The cylinder is covered by a stack of small spheres along the axis (step = radius):
+    # The cylinder is covered by a stack of small spheres along the axis:
     # sphere j catches the points whose axial coordinate falls in its slab, so each point is
     # counted once, and a long thin cylinder costs about what its own volume holds instead of
     # a sphere of radius max_distance around every core point.
-    step = 2.0 * float(cyl_radius)
-    nslab = int(np.ceil(max_distance / step - 0.5))
+    # an odd number of slabs, each at most 3 radii thick, tiling [-max_distance, max_distance]
+    n_odd = int(np.ceil(2 * max_distance / (3 * cyl_radius)))
+    n_odd += 1 - n_odd % 2
+    step = 2 * float(max_distance) / n_odd
+    nslab = n_odd // 2
     rho = float(np.hypot(cyl_radius, step / 2)) * (1 + 1e-9)
     res = {}
     use_labels = core_labels is not None
