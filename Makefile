@@ -51,9 +51,11 @@ samples: $(STAMP)
 bench: $(STAMP)
 	$(BIN)/python bench/run_all.py
 
-# One installable Blender extension zip per platform (wheels bundled, numpy excluded), in dist/
+# One installable Blender extension zip per platform and Python (wheels bundled, numpy and Open3D
+# excluded), in dist/: Python 3.11 for Blender 4.2-5.0, Python 3.13 for Blender 5.1+
 blender-addon: $(STAMP)
-	$(BIN)/python blender_addon/build_extension.py --platform linux-x64 --platform windows-x64 --platform macos-arm64
+	$(BIN)/python blender_addon/build_extension.py --python 3.11 --platform linux-x64 --platform windows-x64 --platform macos-arm64
+	$(BIN)/python blender_addon/build_extension.py --python 3.13 --platform linux-x64 --platform windows-x64 --platform macos-arm64
 
 clean:
 	rm -rf build .pytest_cache
