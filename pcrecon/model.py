@@ -57,8 +57,24 @@ class Mesh:
         return float(np.einsum("ij,ij->i", v[:, 0], np.cross(v[:, 1], v[:, 2])).sum() / 6.0)
 
 
+class _Rectangle:
+    """Width (bottom edge) and height (left edge) of ``corners`` ordered bl, br, tr, tl."""
+
+    corners: np.ndarray
+
+    @property
+    def width(self) -> float:
+        c = np.asarray(self.corners)
+        return float(np.linalg.norm(c[1] - c[0]))
+
+    @property
+    def height(self) -> float:
+        c = np.asarray(self.corners)
+        return float(np.linalg.norm(c[3] - c[0]))
+
+
 @dataclass(frozen=True, eq=False)
-class WallFace:
+class WallFace(_Rectangle):
     """One vertical planar face of the interior solid (the room side of a wall).
 
     Parameters
@@ -76,19 +92,10 @@ class WallFace:
     corners: np.ndarray
     normal: np.ndarray
 
-    @property
-    def width(self) -> float:
-        c = np.asarray(self.corners)
-        return float(np.linalg.norm(c[1] - c[0]))
-
-    @property
-    def height(self) -> float:
-        c = np.asarray(self.corners)
-        return float(np.linalg.norm(c[3] - c[0]))
 
 
 @dataclass(frozen=True, eq=False)
-class Opening:
+class Opening(_Rectangle):
     """A door or window found in a wall face.
 
     Parameters
@@ -104,19 +111,10 @@ class Opening:
     wall_id: int
     corners: np.ndarray
 
-    @property
-    def width(self) -> float:
-        c = np.asarray(self.corners)
-        return float(np.linalg.norm(c[1] - c[0]))
-
-    @property
-    def height(self) -> float:
-        c = np.asarray(self.corners)
-        return float(np.linalg.norm(c[3] - c[0]))
 
     @property
     def sill(self) -> float:
-        """Height of the bottom edge above the floor of its wall (set by the stage)."""
+        """z of the bottom edge, metres, local frame (subtract the wall's floor for the sill height)."""
         return float(np.asarray(self.corners)[:, 2].min())
 
 
