@@ -66,7 +66,7 @@ def read(path: Path) -> PointCloud:
     try:
         # np.loadtxt straight from the file is ~2x faster than from a list of lines
         table = np.loadtxt(path, delimiter=delim, dtype=np.float64, ndmin=2, skiprows=start,
-                           comments=("#", "//"), encoding="latin-1")
+                           comments="#", encoding="latin-1")  # one-char comments: numpy's fast path
     except ValueError as exc:
         body = [ln for ln in path.read_text(encoding="latin-1").splitlines()[start:]
                 if ln.strip() and not ln.lstrip().startswith("#")]
