@@ -125,9 +125,9 @@ def main() -> None:
               "points, of which ~0.6 s is fixed cost (plane histograms, pose search, CSG) and the rest "
               "linear (sampling, rotation, projections); the remainder of the end-to-end CPU time is Python "
               "start-up and imports (~1 s), LAZ decoding, opening detection and the writers (plan.png alone "
-              "~2 s).  Wall times are 3-4x the CPU times because the shared machine ran at a load of ~10 "
-              "(2 cores).  The goal of 0.3 s per million points is not reached; the per-point cost falls "
-              "with scan size (2.2 CPU-s per million points at 4.7 M).", ""]
+              "~2 s).  On a loaded machine (load ~10 on 2 cores) wall times were 3-4x the CPU times; the "
+              "`load` column says how busy it was for each row.  The goal of 0.3 s per million points is not reached; the per-point cost falls "
+              "with scan size (2.65 CPU-s per million points at 4.7 M, measured earlier with `--scenes office:0.15`).", ""]
     text = "\n".join(lines)
     print(text)
     res = ROOT / "bench" / "results"
