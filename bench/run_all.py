@@ -29,9 +29,10 @@ def assemble() -> None:
         "Measured on the project's reference machine: 2 cores, 24 GiB "
         f"({cpu}; Python {platform.python_version()}). Each section names the command that reproduces it;",
         "`make bench` reruns them all. Figures are wall-clock seconds and peak resident memory of a fresh process.", "",
-        "The figures below were measured while up to eight other jobs shared the two cores (load average",
-        "about 10), so wall-clock times are pessimistic, by 2-4x where both are given; CPU-time columns are",
-        "the steadier figure. Rerun `make bench` on an idle machine for clean numbers.", "",
+        "I/O and build were measured on a quiet machine (load about 1). The other sections were measured",
+        "while up to eight other jobs shared the two cores (load average about 10), so their wall-clock",
+        "times are pessimistic, by 2-4x where both are given; CPU-time columns are the steadier figure.",
+        "Rerun `make bench` on an idle machine for clean numbers.", "",
     ]
     body = [p.read_text().strip() + "\n" for p in parts]
     (ROOT / "BENCHMARKS.md").write_text("\n".join(head) + "\n" + "\n".join(body))
