@@ -16,26 +16,37 @@ from pcrecon.model import Cuboid
 from pcrecon.manhattan.projection import PLANES
 
 
-def polygon_to_rectangles(poly: np.ndarray) -> list[tuple[float, float, float, float]]:
+def polygon_to_rectangles(poly, eps: float = 1e-12,
+                          decimals: int | None = None) -> list[tuple[float, float, float, float]]:
     """Split a rectilinear polygon into rectangles along its vertical lines.
 
     Parameters
     ----------
-    poly : (m, 2) float64
-        Vertices (either orientation), edges axis-parallel.
+    poly : (m, 2) float64, or list of (m_i, 2) rings
+        Vertices (either orientation), edges axis-parallel.  Several rings (an
+        outline and its holes) are combined by the even-odd rule.
+    eps : float, metres
+        An edge is horizontal when its ends differ by at most this in v; thinner
+        rectangles are dropped.
+    decimals : int, optional
+        Round the cutting u coordinates to this many decimals (merges cuts that
+        differ only by float noise).
 
     Returns
     -------
     list of (u0, u1, v0, v1)
         Rectangles ``[u0, u1] x [v0, v1]`` that tile the polygon, ordered by u then v.
     """
-    p = np.asarray(poly, dtype=np.float64)
-    q = np.roll(p, -1, axis=0)
-    horiz = np.abs(p[:, 1] - q[:, 1]) <= 1e-12  # edges v = const
+    # a list of rings may be ragged, so look at its first element, not at the whole
+    many = isinstance(poly, (list, tuple)) and len(poly) > 0 and np.ndim(poly[0]) == 2
+    rings = [np.asarray(r, dtype=np.float64) for r in poly] if many else [np.asarray(poly, dtype=np.float64)]
+    p = np.concatenate(rings)
+    q = np.concatenate([np.roll(r, -1, axis=0) for r in rings])
+    horiz = np.abs(p[:, 1] - q[:, 1]) <= eps  # edges v = const
     hu0 = np.minimum(p[horiz, 0], q[horiz, 0])
     hu1 = np.maximum(p[horiz, 0], q[horiz, 0])
     hv = p[horiz, 1]
-    xs = np.unique(p[:, 0])
+    xs = np.unique(p[:, 0] if decimals is None else np.round(p[:, 0], decimals))
     slabs = []
     for u0, u1 in zip(xs[:-1], xs[1:]):
         mid = 0.5 * (u0 + u1)
@@ -45,16 +56,12 @@ def polygon_to_rectangles(poly: np.ndarray) -> list[tuple[float, float, float, f
         slabs.append([float(u0), float(u1), iv])
     merged: list = []
     for s in slabs:
-        if merged and merged[-1][2] == s[2] and merged[-1][1] == s[0]:
+        # consecutive slabs share their cut (both ends come from xs): merge equal intervals
+        if merged and merged[-1][2] == s[2]:
             merged[-1][1] = s[1]
         else:
             merged.append(s)
-    rects = []
-    for u0, u1, iv in merged:
-        for v0, v1 in iv:
-            if v1 > v0 and u1 > u0:
-                rects.append((u0, u1, v0, v1))
-    return rects
+    return [(u0, u1, v0, v1) for u0, u1, iv in merged for v0, v1 in iv if v1 - v0 > eps and u1 - u0 > eps]
 
 
 def extrude(rects: list, plane: str, lo: float, hi: float) -> list[Cuboid]:

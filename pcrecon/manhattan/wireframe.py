@@ -192,27 +192,7 @@ def _rings(poly) -> list[np.ndarray]:
 
 def _rectangles_of(poly) -> list:
     # Rectangles of a rectilinear shapely polygon (holes included) along vertical lines.
-    rings = _rings(poly)
-    pts = np.concatenate(rings)
-    q = np.concatenate([np.roll(r, -1, axis=0) for r in rings])
-    horiz = np.abs(pts[:, 1] - q[:, 1]) <= 1e-9
-    hu0 = np.minimum(pts[horiz, 0], q[horiz, 0])
-    hu1 = np.maximum(pts[horiz, 0], q[horiz, 0])
-    hv = pts[horiz, 1]
-    xs = np.unique(np.round(pts[:, 0], _ROUND))
-    slabs = []
-    for u0, u1 in zip(xs[:-1], xs[1:]):
-        mid = 0.5 * (u0 + u1)
-        cross = np.sort(hv[(hu0 < mid) & (hu1 > mid)])
-        iv = tuple((float(cross[i]), float(cross[i + 1])) for i in range(0, len(cross) - 1, 2))
-        slabs.append([float(u0), float(u1), iv])
-    merged: list = []
-    for s in slabs:
-        if merged and merged[-1][2] == s[2] and abs(merged[-1][1] - s[0]) < 1e-9:
-            merged[-1][1] = s[1]
-        else:
-            merged.append(s)
-    return [(u0, u1, v0, v1) for u0, u1, iv in merged for v0, v1 in iv if v1 - v0 > 1e-9 and u1 - u0 > 1e-9]
+    return polygon_to_rectangles(_rings(poly), eps=1e-9, decimals=_ROUND)
 
 
 def wall_faces(mesh: Mesh, min_size: float = 1e-6) -> list[WallFace]:
