@@ -50,26 +50,7 @@ _DEFAULT_EPOCH = 946684800  # 2000-01-01T00:00:00Z
 _FAR = 100.0  # metres: local coordinates beyond this are shifted towards the origin
 
 
-def write_ifc(
-    path,
-    model,
-    schema: str = "IFC4",
-    wall_thickness: float = 0.2,
-    *,
-    author: str = "pcrecon",
-    organization: str = "pcrecon",
-    project_name: str = "pcrecon as-built survey",
-    site_name: str = "Site",
-    building_name: str = "Building",
-    space_name: str = "Room",
-    slab_thickness: float = 0.2,
-    ceiling_thickness: float = 0.05,
-    opening_margin: float = 0.05,
-    timestamp=None,
-    max_riser: float = 0.25,
-    tread_max_area: float = 1.5,
-    storey_min_height: float = 2.2,
-) -> Path:
+def write_ifc(path, model, schema: str = "IFC4", wall_thickness: float = 0.2, **options) -> Path:
     """Write ``model`` as an IFC file, atomically.
 
     Parameters
@@ -96,6 +77,11 @@ def write_ifc(
         that the same input always gives the same file.
     max_riser, tread_max_area, storey_min_height
         See :func:`pcrecon.export.ifc_layout.plan_layout`.
+    **options
+        The keyword parameters of :func:`build_ifc` (author, organization,
+        project_name, site_name, building_name, space_name, slab_thickness,
+        ceiling_thickness, opening_margin, timestamp, max_riser, tread_max_area,
+        storey_min_height), described above.
 
     Returns
     -------
@@ -113,13 +99,7 @@ def write_ifc(
     path = Path(path)
     if path.suffix.lower() != ".ifc":
         raise InvalidParameter(f"IFC output must end in .ifc, got '{path.name}'; e.g. model.ifc")
-    f = build_ifc(
-        model, schema=schema, wall_thickness=wall_thickness, author=author, organization=organization,
-        project_name=project_name, site_name=site_name, building_name=building_name, space_name=space_name,
-        slab_thickness=slab_thickness, ceiling_thickness=ceiling_thickness, opening_margin=opening_margin,
-        timestamp=timestamp, max_riser=max_riser, tread_max_area=tread_max_area,
-        storey_min_height=storey_min_height, file_name=path.name,
-    )
+    f = build_ifc(model, schema=schema, wall_thickness=wall_thickness, file_name=path.name, **options)
     with atomic_path(path) as tmp:
         f.write(str(tmp))
     return path

@@ -121,18 +121,3 @@ def iter_chunks(path: str | os.PathLike, chunk_size: int = 2_000_000) -> Iterato
     for start in range(0, len(cloud), chunk_size):
         yield cloud.subset(slice(start, start + chunk_size))
 
-
-def info(path: str | os.PathLike) -> dict:
-    """Header-level facts without keeping the points: count, bounds, attributes, offset, CRS.
-
-    Spacing needs the points, so :func:`pcrecon.cli.info` computes it from a read.
-    """
-    cloud = read(path)
-    return {
-        "path": str(path),
-        "points": len(cloud),
-        "bounds_local": cloud.bounds().tolist(),
-        "offset": cloud.offset.tolist(),
-        "attributes": sorted(cloud.attributes),
-        "crs": cloud.crs,
-    }
