@@ -149,32 +149,10 @@ def _xyz_chunks(path, chunk_size):
     from pcrecon import io
 
     p = Path(path)
-    if p.suffix.lower() not in (".las", ".laz"):
-        for cloud in io.iter_chunks(p, chunk_size):
-            yield cloud.offset, cloud.xyz
+    if p.suffix.lower() in (".las", ".laz"):
+        from pcrecon.io.las import iter_xyz
+
+        yield from iter_xyz(io.check_input(p), chunk_size)
         return
-    import laspy
-
-    from pcrecon.errors import CorruptFile
-    from pcrecon.io.las import local_frame
-
-    io.check_input(p)
-    try:
-        reader = laspy.open(str(p))
-    except Exception as exc:
-        raise CorruptFile(f"{p}: not a readable LAS/LAZ file ({exc})") from exc
-    with reader:
-        scale, offset, shift = local_frame(reader.header)
-        seen = 0
-        try:
-            for pts in reader.chunk_iterator(chunk_size):
-                xyz = np.empty((len(pts), 3))
-                for i, dim in enumerate(("X", "Y", "Z")):
-                    xyz[:, i] = (np.asarray(pts[dim], dtype=np.int64) - shift[i]) * scale[i]
-                seen += len(pts)
-                yield offset, xyz
-        except Exception as exc:
-            raise CorruptFile(f"{p}: failed after {seen} points ({exc})") from exc
-        if seen != reader.header.point_count:
-            raise CorruptFile(f"{p}: truncated: the header announces {reader.header.point_count} "
-                              f"points but only {seen} could be read")
+    for cloud in io.iter_chunks(p, chunk_size):
+        yield cloud.offset, cloud.xyz

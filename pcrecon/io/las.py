@@ -113,8 +113,8 @@ def read(path: Path) -> PointCloud:
     return _to_cloud(points, header, path, crs)
 
 
-def iter_chunks(path: Path, chunk_size: int) -> Iterator[PointCloud]:
-    """Stream a LAS/LAZ file chunk by chunk (memory bounded by ``chunk_size``)."""
+def _records(path: Path, chunk_size: int):
+    """(header, point records) chunk by chunk, with the truncation checks."""
     import laspy
 
     try:
@@ -123,14 +123,11 @@ def iter_chunks(path: Path, chunk_size: int) -> Iterator[PointCloud]:
         raise CorruptFile(f"{path}: not a readable LAS/LAZ file ({_why(exc)})") from exc
     with reader:
         header = reader.header
-        crs = _crs(header)
         seen = 0
         try:
             for points in reader.chunk_iterator(chunk_size):
                 seen += len(points)
-                yield _to_cloud(points, header, path, crs)
-        except CorruptFile:
-            raise
+                yield header, points
         except Exception as exc:
             raise CorruptFile(f"{path}: failed after {seen} points ({_why(exc)})") from exc
         if seen != header.point_count:
@@ -138,6 +135,25 @@ def iter_chunks(path: Path, chunk_size: int) -> Iterator[PointCloud]:
                 f"{path}: truncated: the header announces {header.point_count} points but "
                 f"only {seen} could be read"
             )
+
+
+def iter_chunks(path: Path, chunk_size: int) -> Iterator[PointCloud]:
+    """Stream a LAS/LAZ file chunk by chunk (memory bounded by ``chunk_size``)."""
+    crs: list = []
+    for header, points in _records(path, chunk_size):
+        if not crs:
+            crs.append(_crs(header))
+        yield _to_cloud(points, header, path, crs[0])
+
+
+def iter_xyz(path: Path, chunk_size: int) -> Iterator[tuple[np.ndarray, np.ndarray]]:
+    """(offset, local xyz) chunk by chunk, X/Y/Z only: the cheap path for virtual points."""
+    for header, points in _records(path, chunk_size):
+        scale, offset, shift = local_frame(header)
+        xyz = np.empty((len(points), 3))
+        for i, dim in enumerate(("X", "Y", "Z")):
+            xyz[:, i] = (np.asarray(points[dim], dtype=np.int64) - shift[i]) * scale[i]
+        yield offset, xyz
 
 
 def _why(exc: Exception) -> str:
