@@ -1,4 +1,4 @@
-"""M3C2 point-cloud distances (Lague, Brodu & Leroux 2013), vectorised, our own code.
+"""M3C2 point-cloud distances (Lague, Brodu & Leroux 2013), our own code.
 
 For every core point i with unit normal N_i, the points of each cloud inside the
 cylinder of radius ``cyl_radius`` (the paper's d/2) and half-length
@@ -11,10 +11,13 @@ Normals come from the caller (the design's exact normals, as seed 003 suggests
 for BIM) or from a PCA of cloud 1 within ``normal_radius`` of the core point,
 oriented towards ``orientation`` (+Z by default), like py4dgeo.
 
-Neighbourhoods are found with bounded k-NN KD-tree queries per chunk of core
-points (a stack of small spheres covering the cylinder, exact: full rows are
-re-queried with a larger k) and aggregated with ``bincount``, so there is no
-Python loop over core points.
+Neighbourhoods are found by a compiled loop over core points (numba, parallel over
+the cores, compiled on first use and cached on disk): each cloud is sorted once into
+vertical columns of a 2-D grid about ``cyl_radius`` wide and by z inside a column, so a
+cylinder reads, per column its bounding box crosses, one contiguous run of points
+between two heights, and tests each of them exactly (``|d|^2 - (d.N)^2 <= r^2`` and
+``|d.N| <= max_distance``, both closed, d = point - core point). Counts equal a
+brute-force loop over all points; memory is O(n + k), whatever ``chunk``.
 
 Steel members are thin plates: a cylinder through a flange catches both of its
 faces, and one through a flange's outer face also reaches the web behind it.
@@ -26,6 +29,7 @@ point's own face, so that a flange's top face is compared with itself only.
 
 from __future__ import annotations
 
+import threading
 from dataclasses import dataclass
 
 import numpy as np
@@ -84,30 +88,152 @@ def _pairs(tree_pts, centres: np.ndarray, radius: float, k: int = 24):
     return np.concatenate(out_c).astype(np.int64), np.concatenate(out_p).astype(np.int64)
 
 
-def _occupancy(cloud: np.ndarray, rho: float):
-    """Function telling, for centres (k, 3), whether a sphere of radius ``rho`` there may hold points."""
-    cell = float(rho)
-    origin = cloud.min(axis=0) - 2 * cell
-    k = np.floor((cloud - origin) / cell).astype(np.int64)
-    k = np.unique(k, axis=0)
-    r = np.arange(-1, 2)
-    off = np.stack(np.meshgrid(r, r, r, indexing="ij"), axis=-1).reshape(-1, 3)
-    kk = (k[:, None, :] + off[None]).reshape(-1, 3)
-    dims = kk.max(axis=0) + 2
+def _column_grid(cloud: np.ndarray, cell: float):
+    """Points sorted into vertical columns of a 2-D grid, and by z inside each column.
 
-    def pack(a):
-        return (a[:, 0] * dims[1] + a[:, 1]) * dims[2] + a[:, 2]
+    Returns ``(order, start, origin, cell, ny)``: ``cloud[order]`` is the sorted cloud, the
+    points of column ``ix * ny + iy`` are rows ``start[col]:start[col + 1]`` of it, with
+    increasing z, so the points of one column between two heights are one contiguous run
+    (found by bisection). The cell is enlarged when a fine grid over a wide cloud would need
+    more than about 4 columns per point (memory stays O(n)); it changes the speed, never the result.
+    """
+    lo = cloud[:, :2].min(axis=0)
+    span = cloud[:, :2].max(axis=0) - lo
+    cell = float(cell)
+    while np.prod(np.floor(span / cell) + 1) > max(4 * len(cloud), 1 << 16):
+        cell *= 2
+    nx, ny = (np.floor(span / cell) + 1).astype(np.int64)
+    ij = np.floor((cloud[:, :2] - lo) / cell).astype(np.int64)
+    # floor() of a coordinate at the far edge can round to the count itself
+    ij = np.minimum(ij, [nx - 1, ny - 1])
+    col = ij[:, 0] * ny + ij[:, 1]
+    order = np.lexsort((cloud[:, 2], col))
+    start = np.searchsorted(col[order], np.arange(nx * ny + 1)).astype(np.int64)
+    return order, start, lo, cell, int(ny)
 
-    keys = np.unique(pack(kk))
 
-    def occupied(centres: np.ndarray) -> np.ndarray:
-        q = np.floor((centres - origin) / cell).astype(np.int64)
-        inside = np.all((q >= 0) & (q < dims), axis=1)
-        pk = pack(np.clip(q, 0, dims - 1))
-        pos = np.clip(np.searchsorted(keys, pk), 0, len(keys) - 1)
-        return inside & (keys[pos] == pk)
+_KERNEL = None
+# numba's fallback 'workqueue' threading layer (no OpenMP/TBB) aborts the process when two
+# Python threads enter a parallel kernel at once: calls are serialised (each uses all cores)
+_KERNEL_LOCK = threading.Lock()
 
-    return occupied
+
+def _kernel():
+    """The compiled cylinder loop (numba, compiled on first use and cached on disk).
+
+    numba is imported here, not at module level, so that ``import pcrecon`` stays light.
+    """
+    global _KERNEL
+    if _KERNEL is not None:
+        return _KERNEL
+    import numba
+
+    @numba.njit(parallel=True, cache=True, nogil=True)
+    def cylinders(P, start, x0, y0, cell, ny, core, nrm, r, h, margin,
+                  pn, use_pn, cos_min, lab, clab, use_lab, n_out, mean_out, m2_out):
+        nx = (len(start) - 1) // ny
+        r2 = r * r
+        for i in numba.prange(core.shape[0]):
+            cx, cy, cz = core[i, 0], core[i, 1], core[i, 2]
+            ux, uy, uz = nrm[i, 0], nrm[i, 1], nrm[i, 2]
+            n_out[i] = 0
+            mean_out[i] = 0.0
+            m2_out[i] = 0.0
+            # a NaN normal (estimated from too few points) or core point has an empty cylinder;
+            # it must not reach the float -> int conversions below (undefined for NaN)
+            if not (np.isfinite(cx + cy + cz) and np.isfinite(ux + uy + uz)):
+                continue
+            # exact axis-aligned box of the cylinder (plus a sub-micrometre margin against
+            # rounding); every point of the cylinder is inside it, the exact test below decides
+            ex = h * abs(ux) + r * np.sqrt(max(0.0, 1.0 - ux * ux)) + margin
+            ey = h * abs(uy) + r * np.sqrt(max(0.0, 1.0 - uy * uy)) + margin
+            ez = h * abs(uz) + r * np.sqrt(max(0.0, 1.0 - uz * uz)) + margin
+            ix0 = max(int(np.floor((cx - ex - x0) / cell)), 0)
+            ix1 = min(int(np.floor((cx + ex - x0) / cell)), nx - 1)
+            iy0 = max(int(np.floor((cy - ey - y0) / cell)), 0)
+            iy1 = min(int(np.floor((cy + ey - y0) / cell)), ny - 1)
+            zlo, zhi = cz - ez, cz + ez
+            cnt = 0
+            mean = 0.0
+            m2 = 0.0
+            for ix in range(ix0, ix1 + 1):
+                for iy in range(iy0, iy1 + 1):
+                    col = ix * ny + iy
+                    a0, b0 = start[col], start[col + 1]
+                    # first point of the column at or above zlo (bisection)
+                    lo, hi = a0, b0
+                    while lo < hi:
+                        mid = (lo + hi) // 2
+                        if P[mid, 2] < zlo:
+                            lo = mid + 1
+                        else:
+                            hi = mid
+                    for j in range(lo, b0):
+                        if P[j, 2] > zhi:
+                            break
+                        dx = P[j, 0] - cx
+                        dy = P[j, 1] - cy
+                        dz = P[j, 2] - cz
+                        # same arithmetic as the brute-force cylinder (tests): d.N, |d|^2 - (d.N)^2
+                        a = dx * ux + dy * uy + dz * uz
+                        rad2 = dx * dx + dy * dy + dz * dz - a * a
+                        if rad2 > r2 or abs(a) > h:
+                            continue
+                        if use_pn and pn[j, 0] * ux + pn[j, 1] * uy + pn[j, 2] * uz < cos_min:
+                            continue
+                        if use_lab and lab[j] != clab[i]:
+                            continue
+                        # Welford: mean and sum of squared deviations in one stable pass
+                        cnt += 1
+                        delta = a - mean
+                        mean += delta / cnt
+                        m2 += delta * (a - mean)
+            n_out[i] = cnt
+            mean_out[i] = mean
+            m2_out[i] = m2
+
+    _KERNEL = cylinders
+    return cylinders
+
+
+def _as_int_labels(*arrays):
+    """The label arrays as int64, mapped through their common set of values when not integers."""
+    arrays = [np.asarray(a) for a in arrays]
+    if all(np.issubdtype(a.dtype, np.integer) for a in arrays):
+        return [np.ascontiguousarray(a, dtype=np.int64) for a in arrays]
+    _, inv = np.unique(np.concatenate([a.ravel() for a in arrays]), return_inverse=True)
+    return np.split(inv.astype(np.int64), np.cumsum([a.size for a in arrays])[:-1])
+
+
+def _cylinder_stats(cloud, core, normals, r, h, pn, cos_min, lab, clab, chunk):
+    """(n, mean, m2) of the axial coordinates of the points of ``cloud`` in every cylinder."""
+    cloud = np.asarray(cloud, dtype=np.float64)
+    k = len(core)
+    n = np.zeros(k, np.int64)
+    mean = np.zeros(k)
+    m2 = np.zeros(k)
+    if len(cloud) == 0 or k == 0:
+        return n, mean, m2
+    # columns about as wide as the cylinder: a cylinder crosses few of them, and few points
+    # outside it are read
+    order, start, lo, cell, ny = _column_grid(cloud, max(r, 1e-3))
+    P = np.ascontiguousarray(cloud[order])
+    use_pn = pn is not None
+    pn = np.ascontiguousarray(np.asarray(pn, dtype=np.float64)[order]) if use_pn else np.zeros((1, 3))
+    use_lab = lab is not None and clab is not None
+    lab = np.ascontiguousarray(lab[order]) if use_lab else np.zeros(1, np.int64)
+    clab = clab if use_lab else np.zeros(1, np.int64)
+    # coordinates are metres of local frames (|x| < 1e5): 1e-7 m is far above their rounding
+    scale = float(np.abs(cloud).max()) + float(np.abs(core).max()) + r + h
+    margin = 1e-7 + 4 * np.finfo(np.float64).eps * scale
+    run = _kernel()
+    for s in range(0, k, chunk):
+        e = min(s + chunk, k)
+        with _KERNEL_LOCK:
+            run(P, start, float(lo[0]), float(lo[1]), float(cell), ny, core[s:e], normals[s:e], float(r), float(h),
+                margin, pn, use_pn, float(cos_min), lab, clab[s:e] if use_lab else clab, use_lab,
+                n[s:e], mean[s:e], m2[s:e])
+    return n, mean, m2
 
 
 def estimate_normals(cloud: np.ndarray, core: np.ndarray, radius: float,
@@ -166,75 +292,47 @@ def m3c2(cloud1: np.ndarray, cloud2: np.ndarray, core: np.ndarray, *, cyl_radius
         whose normal has a dot product >= ``normal_cos`` with the core normal are used
     labels1, labels2, core_labels : optional integer labels (e.g. the design's planar-face id
         of each point); when given, only points with the core point's label are used
-    """
-    from scipy.spatial import cKDTree
+    chunk : core points per call of the compiled loop (and per normal-estimation batch);
+        it bounds the normal estimation's memory and never changes a result
 
+    Returns
+    -------
+    M3C2Result
+        per core point; a core point or normal with a NaN gets empty cylinders (NaN distance).
+
+    Notes
+    -----
+    The first call in a fresh environment compiles the loop (about 2-3 s, numba); later
+    processes load it from numba's on-disk cache (about 0.5 s including ``import numba``).
+    """
     if cyl_radius <= 0 or max_distance <= 0:
         raise InvalidParameter(f"cyl_radius and max_distance must be > 0 m, got {cyl_radius}, {max_distance}")
-    core = np.asarray(core, dtype=np.float64)
+    core = np.ascontiguousarray(core, dtype=np.float64).reshape(-1, 3)
     if normals is None:
         if normal_radius is None:
             raise InvalidParameter("give either core normals or a normal_radius to estimate them")
         normals = estimate_normals(cloud1, core, normal_radius, orientation, chunk)
     normals = np.asarray(normals, dtype=np.float64)
-    normals = normals / np.linalg.norm(normals, axis=1, keepdims=True)
-    k = len(core)
-    # The cylinder is covered by a stack of small spheres along the axis:
-    # sphere j catches the points whose axial coordinate falls in its slab, so each point is
-    # counted once, and a long thin cylinder costs about what its own volume holds instead of
-    # a sphere of radius max_distance around every core point.
-    # an odd number of slabs, each at most 3 radii thick, tiling [-max_distance, max_distance]
-    n_odd = int(np.ceil(2 * max_distance / (3 * cyl_radius)))
-    n_odd += 1 - n_odd % 2
-    step = 2 * float(max_distance) / n_odd
-    nslab = n_odd // 2
-    rho = float(np.hypot(cyl_radius, step / 2)) * (1 + 1e-9)
-    res = {}
-    use_labels = core_labels is not None
-    for cloud, pn, lab in ((cloud1, normals1, labels1), (cloud2, normals2, labels2)):
-        cloud = np.asarray(cloud, dtype=np.float64)
-        tp = cKDTree(cloud)
-        # most spheres of a stack lie in empty space (only those near the surface hold points):
-        # a dilated voxel occupancy of the cloud tells which ones are worth a KD-tree query
-        occupied = _occupancy(cloud, rho)
-        n = np.zeros(k, np.int64)
-        s1 = np.zeros(k)
-        s2 = np.zeros(k)
-        for s in range(0, k, chunk):
-            c, N = core[s:s + chunk], normals[s:s + chunk]
-            kk = len(c)
-            for j in range(-nslab, nslab + 1):
-                centres = c + (j * step) * N
-                live = np.flatnonzero(occupied(centres))
-                if not len(live):
-                    continue
-                ci, pj = _pairs(tp, centres[live], rho)
-                ci = live[ci]
-                if not len(ci):
-                    continue
-                d = cloud[pj] - c[ci]
-                a = np.einsum("ij,ij->i", d, N[ci])
-                rad2 = np.einsum("ij,ij->i", d, d) - a * a
-                inside = (rad2 <= cyl_radius ** 2) & (np.abs(a) <= max_distance)
-                inside &= np.abs(a - j * step) <= step / 2
-                if j > -nslab:  # half-open slabs: a point on a slab boundary belongs to one slab only
-                    inside &= a - j * step > -step / 2
-                if pn is not None:
-                    inside &= np.einsum("ij,ij->i", np.asarray(pn)[pj], N[ci]) >= normal_cos
-                if use_labels and lab is not None:
-                    inside &= np.asarray(lab)[pj] == np.asarray(core_labels)[s:s + kk][ci]
-                ci, a = ci[inside], a[inside]
-                n[s:s + kk] += np.bincount(ci, minlength=kk)
-                s1[s:s + kk] += np.bincount(ci, a, kk)
-                s2[s:s + kk] += np.bincount(ci, a * a, kk)
+    normals = np.ascontiguousarray(normals / np.linalg.norm(normals, axis=1, keepdims=True))
+    chunk = max(int(chunk), 1)
+    lab1 = lab2 = clab = None
+    if core_labels is not None:
+        given = [a for a in (labels1, labels2) if a is not None]
+        mapped = _as_int_labels(core_labels, *given)
+        clab = mapped.pop(0)
+        lab1 = mapped.pop(0) if labels1 is not None else None
+        lab2 = mapped.pop(0) if labels2 is not None else None
+    res = []
+    for cloud, pn, lab in ((cloud1, normals1, lab1), (cloud2, normals2, lab2)):
+        n, mean, m2 = _cylinder_stats(cloud, core, normals, float(cyl_radius), float(max_distance),
+                                      pn, normal_cos, lab, clab, chunk)
         with np.errstate(invalid="ignore", divide="ignore"):
-            mean = s1 / n
-            var = np.maximum(s2 - n * mean ** 2, 0) / (n - 1)
+            var = m2 / (n - 1)
         mean[n == 0] = np.nan
         var[n < 2] = np.nan
-        res[len(res)] = (n, mean, var)
-    (n1, m1, v1), (n2, m2, v2) = res[0], res[1]
-    dist = m2 - m1
+        res.append((n, mean, var))
+    (n1, m1, v1), (n2, m2_, v2) = res
+    dist = m2_ - m1
     with np.errstate(invalid="ignore", divide="ignore"):
         lod = 1.96 * (np.sqrt(v1 / n1 + v2 / n2) + registration_error)
     return M3C2Result(dist, lod, n1, n2, np.sqrt(v1), np.sqrt(v2), normals)
