@@ -103,6 +103,25 @@ def test_las_round_trip_keeps_utm_coordinates_to_a_tenth_of_a_millimetre(tmp_pat
     assert np.abs(back.attributes["rgb"] - utm_cloud.attributes["rgb"]).max() < 1e-4
 
 
+@pytest.mark.parametrize("suffix", [".las", ".laz"])
+@pytest.mark.parametrize("point_format", [2, 3, 7])
+def test_xyz_only_read_gives_the_same_coordinates_as_the_full_read(tmp_path, utm_cloud, suffix, point_format):
+    path = io.write(tmp_path / f"c{suffix}", utm_cloud, point_format=point_format,
+                    version="1.2" if point_format < 6 else "1.4")
+    full, fast = io.read(path), io.read(path, xyz_only=True)
+    np.testing.assert_array_equal(fast.xyz, full.xyz)
+    np.testing.assert_array_equal(fast.offset, full.offset)
+    assert fast.attributes == {} and fast.crs == full.crs
+    assert np.abs(fast.global_xyz() - utm_cloud.global_xyz()).max() < 1e-6
+
+
+def test_xyz_only_read_of_the_ahn_tile_is_exact(shared_data):
+    path = shared_data / "facades" / "ahn_2386_9702.laz"
+    ref = laspy.read(str(path))
+    cloud = io.read(path, xyz_only=True)
+    assert np.abs(cloud.global_xyz() - np.c_[ref.x, ref.y, ref.z]).max() < 1e-9
+
+
 def test_las_rewrite_reproduces_the_stored_integers(tmp_path, shared_data):
     src = shared_data / "facades" / "ahn_2386_9702.laz"
     cloud = io.read(src)
@@ -226,6 +245,8 @@ def test_truncated_las_and_laz_are_reported(tmp_path, rng, suffix):
     path = _truncated_las(tmp_path, suffix, rng)
     with pytest.raises(CorruptFile, match=path.name):
         io.read(path)
+    with pytest.raises(CorruptFile, match=path.name):
+        io.read(path, xyz_only=True)
 
 
 def test_unknown_extension_lists_the_supported_ones(tmp_path):

@@ -52,7 +52,7 @@ def _kind(path: Path, table: dict, verb: str) -> str:
     return table[ext]
 
 
-def read(path: str | os.PathLike, *, allow_empty: bool = False) -> PointCloud:
+def read(path: str | os.PathLike, *, allow_empty: bool = False, xyz_only: bool = False) -> PointCloud:
     """Read a point cloud file.
 
     Parameters
@@ -61,6 +61,9 @@ def read(path: str | os.PathLike, *, allow_empty: bool = False) -> PointCloud:
         File to read; the format is chosen from the extension.
     allow_empty : bool
         Accept a file with zero points (otherwise :class:`InvalidPointCloud`).
+    xyz_only : bool
+        Coordinates only, no attributes.  For LAS/LAZ this is the fast path
+        (memory-mapped LAS; LAZ decodes only the X, Y, Z layers on all cores).
 
     Returns
     -------
@@ -81,7 +84,12 @@ def read(path: str | os.PathLike, *, allow_empty: bool = False) -> PointCloud:
         from pcrecon.io import pcd as mod
     else:
         from pcrecon.io import text as mod
-    cloud = mod.read(p)
+    if xyz_only and hasattr(mod, "read_xyz"):
+        cloud = mod.read_xyz(p)
+    else:
+        cloud = mod.read(p)
+        if xyz_only and cloud.attributes:
+            cloud = PointCloud(cloud.xyz, cloud.offset, {}, cloud.crs, cloud.source)
     if len(cloud) == 0 and not allow_empty:
         raise InvalidPointCloud(f"{p}: the file holds no points")
     return cloud

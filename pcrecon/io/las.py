@@ -113,6 +113,70 @@ def read(path: Path) -> PointCloud:
     return _to_cloud(points, header, path, crs)
 
 
+def _xyz_local(ints: np.ndarray, header) -> tuple[np.ndarray, np.ndarray]:
+    # (X - shift) * scale in float64 on the whole (n, 3) block: the integers and
+    # the shift are exact in float64 (< 2**53), so the single rounding of the
+    # product is the same as in _to_cloud, without int64 temporaries.
+    scale, offset, shift = local_frame(header)
+    xyz = ints.astype(np.float64)
+    if shift.any():
+        xyz -= shift.astype(np.float64)
+    xyz *= scale
+    return xyz, offset
+
+
+def read_xyz(path: Path) -> PointCloud:
+    """Read the coordinates of a LAS/LAZ file only (no attributes): the fast path.
+
+    Uncompressed LAS is memory-mapped (the 12 bytes of X, Y, Z at the start of
+    every record are read in place, nothing else is decoded).  LAZ is decoded
+    with lazrs on all cores and, for LAS 1.4 point formats 6-10 (layered
+    chunks), only the X, Y and Z layers are decompressed.
+    """
+    import laspy
+
+    try:
+        with laspy.open(str(path)) as reader:
+            header = reader.header
+            crs = _crs(header)
+            compressed = header.are_points_compressed
+    except Exception as exc:
+        raise CorruptFile(f"{path}: not a readable LAS/LAZ file ({_why(exc)})") from exc
+    n = int(header.point_count)
+    if not n:
+        return PointCloud(np.zeros((0, 3)), np.asarray(header.offsets), {}, crs, str(path))
+    if not compressed:
+        size = header.point_format.size
+        start = int(header.offset_to_point_data)
+        available = max(0, (Path(path).stat().st_size - start) // size)
+        if available < n:
+            raise CorruptFile(f"{path}: truncated: the header announces {n} points but only "
+                              f"{available} could be read")
+        # X, Y, Z are the first 12 bytes of every point format: a strided
+        # (n, 3) int32 view of the mapped records, converted in one pass.
+        mm = np.memmap(path, dtype=np.uint8, mode="r")
+        try:
+            ints = np.ndarray((n, 3), dtype="<i4", buffer=mm, offset=start, strides=(size, 4))
+            xyz, offset = _xyz_local(ints, header)
+        finally:
+            del mm
+        return PointCloud(xyz, offset, {}, crs, str(path))
+    selection = laspy.DecompressionSelection.XY_RETURNS_CHANNEL | laspy.DecompressionSelection.Z
+    backend = laspy.LazBackend.LazrsParallel
+    if backend not in laspy.LazBackend.detect_available():  # pragma: no cover - lazrs is a dependency
+        backend = None
+    try:
+        with laspy.open(str(path), laz_backend=backend, decompression_selection=selection) as reader:
+            points = reader.read_points(n)
+    except Exception as exc:
+        raise CorruptFile(f"{path}: not a readable LAS/LAZ file ({_why(exc)})") from exc
+    if len(points) != n:
+        raise CorruptFile(f"{path}: truncated: the header announces {n} points but only "
+                          f"{len(points)} could be read")
+    xyz, offset = _xyz_local(np.stack([points.X, points.Y, points.Z], axis=1), header)
+    return PointCloud(xyz, offset, {}, crs, str(path))
+
+
 def _records(path: Path, chunk_size: int):
     """(header, point records) chunk by chunk, with the truncation checks."""
     import laspy

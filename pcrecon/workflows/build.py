@@ -90,7 +90,8 @@ def build(path_or_cloud, outdir: str | os.PathLike | None = None, params: dict |
 
         report(progress, "reading scan", 0.0)
         source = str(path_or_cloud)
-        cloud = io.read(path_or_cloud)
+        # the reconstruction uses coordinates only: skip decoding attributes
+        cloud = io.read(path_or_cloud, xyz_only=True)
     t_read = time.perf_counter() - t0
     if write and outdir is None:
         if source is None:
