@@ -313,7 +313,8 @@ def m3c2(cloud1: np.ndarray, cloud2: np.ndarray, core: np.ndarray, *, cyl_radius
             raise InvalidParameter("give either core normals or a normal_radius to estimate them")
         normals = estimate_normals(cloud1, core, normal_radius, orientation, chunk)
     normals = np.asarray(normals, dtype=np.float64)
-    normals = np.ascontiguousarray(normals / np.linalg.norm(normals, axis=1, keepdims=True))
+    with np.errstate(invalid="ignore", divide="ignore"):  # a zero normal becomes NaN: empty cylinder
+        normals = np.ascontiguousarray(normals / np.linalg.norm(normals, axis=1, keepdims=True))
     chunk = max(int(chunk), 1)
     lab1 = lab2 = clab = None
     if core_labels is not None:
