@@ -133,3 +133,73 @@ def write_cloud(path: str | os.PathLike, cloud: PointCloud) -> Path:
     with atomic_path(p) as tmp:
         (_write_ply if ext == ".ply" else _write_las)(tmp, cloud)
     return p
+
+
+def e57_stations(path: str | os.PathLike) -> np.ndarray | None:
+    """(k, 3) scanner positions of an E57 file (each scan pose's translation), global metres.
+
+    The scan poses are part of the file: scan ``i``'s points carry ``scan_index == i`` in
+    :func:`pcrecon.io.read`, so station ``i`` is where they were seen from.  Returns None
+    for a file that is not E57 or whose scans have no pose (a cloud without stations).
+    """
+    p = Path(path)
+    if p.suffix.lower() != ".e57":
+        return None
+    import pye57
+
+    from pcrecon.errors import CorruptFile
+
+    try:
+        e57 = pye57.E57(str(p))
+        out = []
+        for i in range(e57.scan_count):
+            t = e57.get_header(i).translation
+            out.append(np.asarray(t, dtype=np.float64).reshape(3))
+    except Exception as exc:
+        raise CorruptFile(f"{p}: cannot read the E57 scan poses ({str(exc).strip() or type(exc).__name__})") from exc
+    st = np.asarray(out, dtype=np.float64).reshape(-1, 3)
+    if not len(st) or not np.isfinite(st).all():
+        return None
+    return st
+
+
+def read_stations(path: str | os.PathLike) -> np.ndarray:
+    """Scanner positions from a text file: one station per line, ``x y z`` (or ``x,y,z``), metres.
+
+    Coordinates are in the scan's frame (the same global coordinates as the scan file);
+    ``#`` starts a comment.  A JSON file holding ``[[x, y, z], ...]`` (or
+    ``{"stations": [...]}``) is read too.  Line ``i`` is station ``i`` of a scan whose
+    points carry a ``scan_index`` attribute.
+
+    Returns
+    -------
+    (k, 3) float64
+    """
+    import json
+
+    from pcrecon.errors import InvalidParameter
+
+    p = Path(path)
+    if not p.is_file():
+        raise InputFileNotFound(f"{p}: stations file not found")
+    text = p.read_text(errors="replace")
+    rows = None
+    if text.lstrip().startswith(("[", "{")):
+        try:
+            obj = json.loads(text)
+            rows = obj["stations"] if isinstance(obj, dict) else obj
+        except (ValueError, KeyError, TypeError):
+            rows = None
+    else:
+        rows = []
+        for line in text.splitlines():
+            line = line.split("#", 1)[0].replace(",", " ").split()
+            if line:
+                rows.append(line)
+    try:
+        st = np.asarray(rows, dtype=np.float64)
+    except (ValueError, TypeError):
+        st = np.zeros((0, 0))
+    if st.ndim != 2 or st.shape[1] != 3 or not len(st) or not np.isfinite(st).all():
+        raise InvalidParameter(f"{p}: expected one scanner station per line as 'x y z' (finite metres)")
+    return st

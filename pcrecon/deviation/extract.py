@@ -48,19 +48,67 @@ def occupied_mask(scan: np.ndarray, design: np.ndarray, cell: float = 0.2, dilat
     return occ[pos] == ks
 
 
+def front_facing(normals: np.ndarray, points: np.ndarray, origin: np.ndarray | None = None,
+                 stations: np.ndarray | None = None, min_cos: float = 0.0) -> np.ndarray:
+    """Whether a design surface can have produced each scan point: its outward normal faces the scanner.
+
+    A scanner only records surfaces turned towards it (``n . (station - p) > 0``).  The
+    two faces of a plate are parallel and a plate thickness apart, so a point of the
+    visible face of a plate moved by more than half its thickness lies nearer the
+    *other* face; that face looks away from the station and is ruled out here.  So is
+    the back of a member for clutter standing behind it.
+
+    Parameters
+    ----------
+    normals : (n, 3) or (n, K, 3) outward unit normals of candidate surfaces per point
+    points : (n, 3) scan points, same frame as the stations, metres
+    origin : optional (n, 3) the station each point was scanned from; rows of NaN = unknown
+    stations : optional (k, 3) every station; a point without an origin may have come from
+        any of them (the test is then "faces at least one station", weaker but still useful:
+        with every station near the ground the top face of a high flange faces none)
+    min_cos : the cosine between normal and the direction to the station must exceed this
+
+    Returns
+    -------
+    ok : (n,) or (n, K) bool; all True where nothing is known about the station
+    """
+    nrm = normals[:, None, :] if normals.ndim == 2 else normals
+    ok = np.ones(nrm.shape[:2], bool)
+    known = np.zeros(len(points), bool)
+    if origin is not None:
+        known = np.isfinite(origin).all(axis=1)
+        if known.any():
+            v = origin[known] - points[known]
+            v /= np.maximum(np.linalg.norm(v, axis=1, keepdims=True), 1e-12)
+            ok[known] = np.einsum("nkj,nj->nk", nrm[known], v) > min_cos
+    if stations is not None and len(stations) and not known.all():
+        rest = np.flatnonzero(~known)
+        anyf = np.zeros((len(rest), nrm.shape[1]), bool)
+        for s in np.asarray(stations, float).reshape(-1, 3):
+            v = s - points[rest]
+            v /= np.maximum(np.linalg.norm(v, axis=1, keepdims=True), 1e-12)
+            anyf |= np.einsum("nkj,nj->nk", nrm[rest], v) > min_cos
+        ok[rest] = anyf
+    return ok[:, 0] if normals.ndim == 2 else ok
+
+
 def nearest_surface(tree, normals: np.ndarray, q: np.ndarray, max_dist: float, k: int = 8,
-                    element: np.ndarray | None = None, want: np.ndarray | None = None):
+                    element: np.ndarray | None = None, want: np.ndarray | None = None,
+                    origin: np.ndarray | None = None, stations: np.ndarray | None = None):
     """Design sample on the surface nearest to each point, by point-to-plane distance.
 
     The nearest design *sample* can lie on the far face of a thin plate (an 8 mm
     flat bar sampled every 2 cm): among the ``k`` nearest samples within
-    ``max_dist`` we take the one whose tangent plane passes closest to the point.
+    ``max_dist`` we take the one whose tangent plane passes closest to the point,
+    and, when the scanner positions are known, only among the surfaces facing the
+    scanner (:func:`front_facing`).
 
     Parameters
     ----------
     tree : cKDTree of the design samples; normals : (m, 3) their normals
     q : (n, 3) points; max_dist : metres
     element, want : optional (m,) element of each sample and (n,) wanted element per point
+    origin, stations : optional scanner positions, see :func:`front_facing` (same frame as ``q``)
 
     Returns
     -------
@@ -69,10 +117,14 @@ def nearest_surface(tree, normals: np.ndarray, q: np.ndarray, max_dist: float, k
     """
     m = len(normals)
     d, i = tree.query(q, k=k, distance_upper_bound=max_dist)
+    if k == 1:
+        d, i = d[:, None], i[:, None]
     ok = np.isfinite(d)
     ic = np.minimum(i, m - 1)
     if element is not None and want is not None:
         ok &= element[ic] == want[:, None]
+    if origin is not None or stations is not None:
+        ok &= front_facing(normals[ic], q, origin, stations)
     pl = np.abs(np.einsum("nkj,nkj->nk", q[:, None, :] - tree.data[ic], normals[ic]))
     pl = np.where(ok, pl, np.inf)
     j = np.argmin(pl, axis=1)

@@ -110,7 +110,13 @@ def assign(scan: np.ndarray, design_tree, design_element: np.ndarray, max_dist: 
 
 
 def _robust_cost(y: np.ndarray, tree, design_pts, design_nrm, gate: float = 0.03, c: float = 0.005,
-                 view: np.ndarray | None = None) -> float:
+                 view: np.ndarray | None = None, origin: np.ndarray | None = None,
+                 stations: np.ndarray | None = None) -> float:
+    if origin is not None or stations is not None:
+        # scanner positions known: each point only matches surfaces that face its station
+        _, dpl = nearest_surface(tree, design_nrm, y, gate, k=8, origin=origin, stations=stations)
+        r = np.minimum(dpl, c)
+        return float(np.sum(r * r))
     d, i = tree.query(y, distance_upper_bound=gate)
     ok = np.isfinite(d)
     if view is not None:
@@ -123,7 +129,8 @@ def _robust_cost(y: np.ndarray, tree, design_pts, design_nrm, gate: float = 0.03
 
 
 def _initial_translation(x, centroid, tree, design_pts, design_nrm, reach: float = 0.05,
-                         step: float = 0.005, sample: int = 400, view: np.ndarray | None = None) -> np.ndarray:
+                         step: float = 0.005, sample: int = 400, view: np.ndarray | None = None,
+                         origin: np.ndarray | None = None, stations: np.ndarray | None = None) -> np.ndarray:
     """Start of the member fit: coordinate search of the translation along the member's normal axes.
 
     A member moved by more than half a plate thickness puts scan points of one
@@ -133,10 +140,14 @@ def _initial_translation(x, centroid, tree, design_pts, design_nrm, reach: float
     direction (two sweeps) finds the right basin before the 6-DOF fit.  When a plate
     shows one face only the two basins fit equally well; ``view`` (the mean outward
     normal of the faces seen on the neighbouring members, i.e. roughly where the
-    scanners stood) then tells which design face the points can be on.
+    scanners stood) then tells which design face the points can be on; the scanner
+    positions themselves (``origin`` per point, or ``stations``), when known, say it
+    point by point and replace that guess.
     """
     rng = np.random.default_rng(0)
-    xs = x if len(x) <= sample else x[rng.choice(len(x), sample, replace=False)]
+    pick = np.arange(len(x)) if len(x) <= sample else rng.choice(len(x), sample, replace=False)
+    xs = x[pick]
+    og = None if origin is None else origin[pick]
     w, V = np.linalg.eigh(design_nrm.T @ design_nrm)
     # only directions the visible faces constrain (not along a beam without its ends)
     axes = [V[:, a] for a in range(3) if w[a] >= 0.05 * w[-1]]
@@ -145,8 +156,8 @@ def _initial_translation(x, centroid, tree, design_pts, design_nrm, reach: float
     for _ in range(2):
         for ax in axes:
             cand = [t + o * ax for o in offs]
-            costs = np.array([_robust_cost(xs + ct + centroid, tree, design_pts, design_nrm, view=view)
-                              for ct in cand])
+            costs = np.array([_robust_cost(xs + ct + centroid, tree, design_pts, design_nrm, view=view,
+                                           origin=og, stations=stations) for ct in cand])
             # near-ties (a single visible face of a plate matches either of its two design
             # faces) go to the smallest offset: only a clearly better cost moves the start
             ok = np.flatnonzero(costs <= 1.1 * costs.min())
@@ -157,7 +168,8 @@ def _initial_translation(x, centroid, tree, design_pts, design_nrm, reach: float
 def fit_member(points: np.ndarray, design_pts: np.ndarray, design_nrm: np.ndarray,
                vertices: np.ndarray, centroid: np.ndarray,
                distances=(0.08, 0.05, 0.03, 0.02, 0.012), iterations: int = 10,
-               ridge: float = 1e-3, view: np.ndarray | None = None) -> MemberFit:
+               ridge: float = 1e-3, view: np.ndarray | None = None, origin: np.ndarray | None = None,
+               stations: np.ndarray | None = None) -> MemberFit:
     """Rigid point-to-plane fit of a member's scan points onto its design surfaces.
 
     Parameters
@@ -166,19 +178,28 @@ def fit_member(points: np.ndarray, design_pts: np.ndarray, design_nrm: np.ndarra
     design_pts, design_nrm : (m, 3) the member's design samples and outward normals
     vertices : (v, 3) the member's design mesh vertices (for the largest displacement)
     centroid : (3,) the member's design centroid (rotation centre)
-    view : optional (3,) unit vector, the mean outward normal of the faces seen nearby
+    view : optional (3,) unit vector, the mean outward normal of the faces seen nearby (a guess
+        of where the scanners stood, used only without ``origin``/``stations``)
+    origin : optional (n, 3) design-frame station each point was scanned from (NaN rows: unknown)
+    stations : optional (k, 3) design-frame stations (for points whose own station is unknown)
     """
     from scipy.spatial import cKDTree
 
     tree = cKDTree(design_pts)
     x = points - centroid
     R = np.eye(3)
-    t = _initial_translation(x, centroid, tree, design_pts, design_nrm, view=view)
+    if origin is not None or stations is not None:
+        view = None
+    t = _initial_translation(x, centroid, tree, design_pts, design_nrm, view=view, origin=origin,
+                             stations=stations)
     used, rms, Htt = 0, float("nan"), np.zeros((3, 3))
+    # the facing test removes candidates (the far face of a plate): look at a few more
+    k_near = 8 if origin is not None or stations is not None else 6
     for dmax in distances:
         for _ in range(iterations):
             y = x @ R.T + t
-            i, dpl = nearest_surface(tree, design_nrm, y + centroid, dmax, k=6)
+            i, dpl = nearest_surface(tree, design_nrm, y + centroid, dmax, k=k_near, origin=origin,
+                                     stations=stations)
             ok = np.isfinite(dpl)
             if ok.sum() < 6:
                 break
@@ -233,7 +254,8 @@ def member_deviations(scan: np.ndarray, element: np.ndarray, distance: np.ndarra
                       tolerance: float = 0.01, min_points: int = 30, min_coverage: float = 0.3,
                       coverage_radius: float = 0.05, max_fit_points: int = 4000,
                       view_radius: float = 2.0, seed: int = 0,
-                      surface_index: np.ndarray | None = None, reach: float = 0.1):
+                      surface_index: np.ndarray | None = None, reach: float = 0.1,
+                      origin: np.ndarray | None = None, stations: np.ndarray | None = None):
     """Statistics, rigid fit and status of every design element.
 
     Two passes: every member is fitted to the points nearest to its design
@@ -250,6 +272,10 @@ def member_deviations(scan: np.ndarray, element: np.ndarray, distance: np.ndarra
     sample : DesignSample; design : Design (for the mesh vertices and centroids)
     surface_index : (n,) optional design sample each point lies on (see
         :func:`pcrecon.deviation.extract.nearest_surface`)
+    origin : optional (n, 3) design-frame scanner position each point was seen from (NaN rows:
+        unknown); stations : optional (k, 3) design-frame scanner positions.  With either, a
+        point is only matched to design surfaces facing its scanner
+        (:func:`pcrecon.deviation.extract.front_facing`)
     tolerance : metres; a member is out of tolerance when the 95th percentile of its |M3C2|
         distances exceeds it, when its fitted centroid displacement does, or when the fitted
         displacement of a vertex does and either that percentile exceeds half of it or at
@@ -283,9 +309,12 @@ def member_deviations(scan: np.ndarray, element: np.ndarray, distance: np.ndarra
         el = design.elements[e]
         sidx = sgroups[e]
         pick = idx if len(idx) <= max_fit_points else rng.choice(idx, max_fit_points, replace=False)
+        view = None
+        if origin is not None or stations is not None:
+            return fit_member(scan[pick], sample.xyz[sidx], snrm[sidx], el.vertices, el.centroid(),
+                              origin=None if origin is None else origin[pick], stations=stations)
         near = np.asarray(ptree.query_ball_point(el.centroid(), view_radius + 0.5 * _extent(el.vertices)))
         near = near[element[near] != e] if len(near) else near
-        view = None
         if len(near) >= 50:
             v = pn[near].mean(axis=0)
             view = v / np.linalg.norm(v) if np.linalg.norm(v) > 0.2 else None
@@ -314,7 +343,8 @@ def member_deviations(scan: np.ndarray, element: np.ndarray, distance: np.ndarra
         sidx = sgroups[e]
         if not len(sidx):
             continue
-        _, dpl = nearest_surface(tree_of(e), snrm[sidx], q, 0.03, k=6)
+        _, dpl = nearest_surface(tree_of(e), snrm[sidx], q, 0.03, k=6,
+                                 origin=None if origin is None else origin[rows], stations=stations)
         dist[rows, cols] = dpl
     best = np.argmin(dist, axis=1)
     has = np.isfinite(dist[np.arange(len(scan)), best])

@@ -57,6 +57,8 @@ class SteelScan:
     members : tuple of MemberTruth, one per design element
     stations : (k, 3) design-frame scanner positions
     noise : float, range noise sigma, metres
+    station_index : (n,) int32, the station each point was scanned from (ground and outliers
+        get a random station: in a real scan every point has one), or None
     """
 
     xyz: np.ndarray
@@ -67,6 +69,17 @@ class SteelScan:
     stations: np.ndarray
     noise: float
     meta: dict = field(default_factory=dict)
+    station_index: np.ndarray | None = None
+
+    @property
+    def scan_stations(self) -> np.ndarray:
+        """(k, 3) scanner positions in the scan frame (moved with the scan's random pose), metres.
+
+        What a registered scan file carries (an E57 scan pose's translation), as opposed to
+        :attr:`stations`, which are in the design frame.
+        """
+        T = self.transform
+        return self.stations @ T[:3, :3].T + T[:3, 3]
 
     def scan_to_design(self) -> np.ndarray:
         """(4, 4) the transform registration must recover."""
@@ -244,6 +257,7 @@ def simulate_steel_scan(design, *, seed: int = 0, density: float = 2500.0, noise
     # each point is scanned from the first station (random order per point) that sees it
     seen = np.zeros(len(P), bool)
     origin = np.zeros((len(P), 3))
+    sidx = np.full(len(P), -1, np.int32)
     st_order = np.argsort(rng.random((len(P), len(stations))), axis=1)
     for k in range(len(stations)):
         todo = np.flatnonzero(~seen)
@@ -260,7 +274,8 @@ def simulate_steel_scan(design, *, seed: int = 0, density: float = 2500.0, noise
         vis = facing & (hit >= dist - 0.003)
         seen[todo[vis]] = True
         origin[todo[vis]] = S[vis]
-    P, L, origin = P[seen], L[seen], origin[seen]
+        sidx[todo[vis]] = st_order[todo, k][vis]
+    P, L, origin, sidx = P[seen], L[seen], origin[seen], sidx[seen]
     d = P - origin
     d /= np.linalg.norm(d, axis=1)[:, None]
     P = P + rng.normal(0, noise, len(P))[:, None] * d
@@ -279,12 +294,17 @@ def simulate_steel_scan(design, *, seed: int = 0, density: float = 2500.0, noise
     if extra:
         P = np.concatenate([P] + extra)
         L = np.concatenate([L] + extra_lab)
+        # a separate stream, so that adding station indices left every other draw (and so
+        # every seeded scan) as it was
+        n_extra = sum(len(e) for e in extra)
+        sidx = np.concatenate([sidx, np.random.default_rng([seed, 1]).integers(0, len(stations), n_extra)
+                               .astype(np.int32)])
     perm = rng.permutation(len(P))
-    P, L = P[perm], L[perm]
+    P, L, sidx = P[perm], L[perm], sidx[perm]
     T = random_pose(rng, max_tilt_deg, offset_range) if transform is None else np.asarray(transform, float)
     xyz = P @ T[:3, :3].T + T[:3, 3]
     return SteelScan(xyz, L, P, T, tuple(truths), stations, noise,
-                     {"seed": seed, "density": density, "n_unbuilt": n_unbuilt})
+                     {"seed": seed, "density": density, "n_unbuilt": n_unbuilt}, sidx)
 
 
 # ----------------------------------------------------------- generated frames

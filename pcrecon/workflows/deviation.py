@@ -79,6 +79,8 @@ class DeviationResult:
     tolerance : metres
     timings : dict stage -> seconds
     n_scan : number of scan points read (after the optional crop)
+    stations : (k, 3) scanner positions in the design frame, or None when not known
+    station_index : (n,) station each extracted point was seen from (-1: unknown), or None
     """
 
     registration: object
@@ -92,6 +94,8 @@ class DeviationResult:
     tolerance: float
     timings: dict
     n_scan: int
+    stations: np.ndarray | None = None
+    station_index: np.ndarray | None = None
 
 
 def _without_contacts(s):
@@ -108,10 +112,45 @@ def _without_contacts(s):
                    face=None if s.face is None else s.face[keep])
 
 
+def _stations_of(scan, cloud, n: int, stations, station_index):
+    """Scanner positions (global scan frame) and the per-point station index of a scan.
+
+    Returns ``(stations (k, 3) or None, index (n,) int64 with -1 = unknown)``.
+    """
+    from pcrecon.deviation._io import e57_stations, read_stations
+
+    unknown = np.full(n, -1, np.int64)
+    if stations is False:
+        return None, unknown
+    if stations is None:
+        st = e57_stations(scan) if isinstance(scan, (str, os.PathLike)) else None
+    elif isinstance(stations, (str, os.PathLike)):
+        st = read_stations(stations)
+    else:
+        st = np.asarray(stations, dtype=np.float64)
+        if st.ndim != 2 or st.shape[1] != 3 or not len(st) or not np.isfinite(st).all():
+            raise InvalidParameter(f"stations must be a (k, 3) array of finite scanner positions, got shape {st.shape}")
+    if st is None:
+        if station_index is not None:
+            raise InvalidParameter("station_index was given without the stations it indexes")
+        return None, unknown
+    if station_index is None and cloud is not None and cloud.has("scan_index"):
+        station_index = cloud.attributes["scan_index"]
+    if station_index is None:
+        return st, unknown
+    idx = np.asarray(station_index).astype(np.int64).reshape(-1)
+    if len(idx) != n:
+        raise InvalidParameter(f"station_index has {len(idx)} entries for a scan of {n} points")
+    if idx.max(initial=-1) >= len(st):
+        raise InvalidParameter(f"station_index refers to station {idx.max()} but only {len(st)} stations are known")
+    return st, np.where(idx >= 0, idx, -1)
+
+
 def analyse(design, scan, *, tolerance: float = 0.01, classes=None, spacing: float = 0.02,
             crop=None, coarse: str = "auto", fine: str = "icp", extract_cell: float = 0.2,
             cyl_radius: float = 0.03, max_distance: float = 0.1, max_points: int = 1_500_000,
-            seed: int = 0, progress: Progress | None = None) -> DeviationResult:
+            seed: int = 0, progress: Progress | None = None, stations=None,
+            station_index: np.ndarray | None = None) -> DeviationResult:
     """Run prepare -> register -> extract -> M3C2 -> per-member analysis.
 
     Parameters
@@ -124,6 +163,14 @@ def analyse(design, scan, *, tolerance: float = 0.01, classes=None, spacing: flo
     extract_cell : leaf size of the design-occupancy extraction, metres
     cyl_radius, max_distance : M3C2 cylinder radius and half-length, metres
     max_points : the analysis voxel-thins larger scans to about this many points
+    stations : optional (k, 3) scanner positions in the scan's (global) frame, or the path of a
+        stations file (:func:`pcrecon.deviation._io.read_stations`); default: the scan poses of
+        an E57 scan, else none; ``False`` ignores them.  A scan point lies on a design surface
+        facing the station it was seen from, which tells the two faces of a plate apart and
+        rejects clutter behind a member
+    station_index : optional (n,) station of each scan point (index into ``stations``, -1 =
+        unknown); default the cloud's ``scan_index`` attribute (one per E57 scan) when there
+        is one.  Without it a point may come from any station (a weaker test)
     """
     import time
 
@@ -145,15 +192,18 @@ def analyse(design, scan, *, tolerance: float = 0.01, classes=None, spacing: flo
     timings["design"] = time.perf_counter() - t
     t = time.perf_counter()
     report(progress, "reading scan", 0.1)
+    cloud = None
     if isinstance(scan, PointCloud):
-        xyz = scan.global_xyz()
-    elif isinstance(scan, np.ndarray):
-        xyz = np.asarray(scan, dtype=np.float64)
-    else:
-        xyz = read_cloud(scan).global_xyz()
+        cloud = scan
+    elif not isinstance(scan, np.ndarray):
+        cloud = read_cloud(scan)
+    xyz = cloud.global_xyz() if cloud is not None else np.asarray(scan, dtype=np.float64)
+    st, sidx = _stations_of(scan, cloud, len(xyz), stations, station_index)
     if crop is not None:
         lo, hi = np.asarray(crop[:3], float), np.asarray(crop[3:], float)
-        xyz = xyz[np.all((xyz >= lo) & (xyz <= hi), axis=1)]
+        inside = np.all((xyz >= lo) & (xyz <= hi), axis=1)
+        xyz = xyz[inside]
+        sidx = sidx[inside]
     if len(xyz) < 100:
         raise InvalidPointCloud(f"the scan has {len(xyz)} points (after cropping); need at least 100")
     n_scan = len(xyz)
@@ -162,11 +212,13 @@ def analyse(design, scan, *, tolerance: float = 0.01, classes=None, spacing: flo
 
         vs = 0.004
         while True:
-            cen, _ = voxel_downsample(xyz - xyz.min(axis=0), vs)
+            cen, inv = voxel_downsample(xyz - xyz.min(axis=0), vs)
             if len(cen) <= max_points:
                 break
             vs *= 1.5
-        xyz = cen + xyz.min(axis=0)
+        # a voxel of a few mm rarely mixes stations: keep the station of its first point
+        first = np.unique(inv, return_index=True)[1]
+        xyz, sidx = cen + xyz.min(axis=0), sidx[first]
     timings["read"] = time.perf_counter() - t
     report(progress, "registering", 0.2)
     r = reg.register(xyz, s.xyz, s.normals, coarse=coarse, fine=fine, seed=seed, design_element=s.element)
@@ -175,7 +227,12 @@ def analyse(design, scan, *, tolerance: float = 0.01, classes=None, spacing: flo
     report(progress, "extracting", 0.6)
     q = reg.apply(r.transform, xyz)
     keep = extract.occupied_mask(q, s.xyz, extract_cell, dilate=1)
-    q = q[keep]
+    q, sidx = q[keep], sidx[keep]
+    st_d = None if st is None else reg.apply(r.transform, st)
+    origin = None
+    if st_d is not None and (sidx >= 0).any():
+        origin = np.full((len(q), 3), np.nan)
+        origin[sidx >= 0] = st_d[sidx[sidx >= 0]]
     if len(q) < 100:
         raise ReconstructionError("after registration fewer than 100 scan points lie on the design; "
                                   "the scan does not show this structure")
@@ -183,9 +240,11 @@ def analyse(design, scan, *, tolerance: float = 0.01, classes=None, spacing: flo
     # would steal the other member's points: drop design samples lying on another member
     s = _without_contacts(s)
     tree = cKDTree(s.xyz)
-    ii, _ = extract.nearest_surface(tree, s.normals.astype(np.float64), q, max_distance)
+    ii, _ = extract.nearest_surface(tree, s.normals.astype(np.float64), q, max_distance, origin=origin,
+                                    stations=st_d)
     near = ii < len(s.xyz)
-    q, ii = q[near], ii[near]
+    q, ii, sidx = q[near], ii[near], sidx[near]
+    origin = None if origin is None else origin[near]
     el = s.element[ii].astype(np.int64)
     timings["extract"] = time.perf_counter() - t
     t = time.perf_counter()
@@ -198,10 +257,11 @@ def analyse(design, scan, *, tolerance: float = 0.01, classes=None, spacing: flo
     t = time.perf_counter()
     report(progress, "members", 0.85)
     members, el = mem.member_deviations(q, el, res.distance, s, d, tolerance=tolerance, seed=seed,
-                                    surface_index=ii)
+                                        surface_index=ii, origin=origin, stations=st_d)
     timings["members"] = time.perf_counter() - t
     report(progress, "done", 1.0)
-    return DeviationResult(r, d, s, q, el, res.distance, res.lod, members, tolerance, timings, n_scan)
+    return DeviationResult(r, d, s, q, el, res.distance, res.lod, members, tolerance, timings, n_scan,
+                           st_d, sidx if st_d is not None else None)
 
 
 def deviation(design: str | os.PathLike, scan, outdir: str | os.PathLike, *, tolerance: float = 0.01,
