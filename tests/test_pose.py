@@ -93,3 +93,14 @@ def test_sharpness_angle_ignores_points_seen_far_outside_the_room():
     c, s = np.cos(a), np.sin(a)
     pts = np.vstack([room, ext]) @ np.array([[c, s], [-s, c]])
     assert sharpness_angle(pts) == pytest.approx(-a, abs=np.deg2rad(0.1))
+
+
+def test_to_pose_equals_the_matrix_form_and_from_pose_inverts_it():
+    from pcrecon.manhattan.pose import from_pose, rotation_matrix, to_pose
+
+    rng = np.random.default_rng(3)
+    p = rng.uniform(-30, 30, (400_001, 3))  # more than one chunk, odd length
+    pivot = np.array([3.5, -2.0, 0.25])
+    got = to_pose(p, 0.61, pivot)
+    np.testing.assert_allclose(got, (p - pivot) @ rotation_matrix(0.61).T, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(from_pose(got, 0.61, pivot), p, rtol=0, atol=1e-12)

@@ -106,3 +106,24 @@ def test_column_fill_closes_sparse_side_views_but_keeps_a_stepped_profile():
     img[4, 1] = True  # a stray wall point in between
     out = column_fill(img)
     assert out[:, :3].all() and out[:7, 3:].all() and not out[7:, 3:].any()
+
+
+@pytest.mark.parametrize("plane", ["XY", "YZ", "XZ"])
+def test_project_many_counts_what_project_counts_on_the_filtered_points(plane):
+    from pcrecon.manhattan.projection import project_many
+
+    rng = np.random.default_rng(7)
+    P = rng.uniform(-1, 6, (300_000, 3))
+    P[:50] = np.round(P[:50], 2)  # points on pixel edges and on the box faces
+    lo, hi = np.zeros(3), np.array([5.0, 4.0, 3.0])
+    box_lo, box_hi = np.array([0.5, 0.0, 0.2]), np.array([4.0, 3.5, 3.0])
+    got = project_many(P, [dict(plane=plane, grid=0.01, lo=lo, hi=hi),
+                           dict(plane=plane, grid=0.037, lo=lo, hi=hi, box_lo=box_lo, box_hi=box_hi, zmin=1.0)])
+    inside = np.all((P >= lo) & (P <= hi), axis=1)
+    want = project(P[inside], plane, 0.01, lo, hi)
+    sub = np.all((P >= box_lo) & (P <= box_hi), axis=1) & inside & (P[:, 2] > 1.0)
+    want2 = project(P[sub], plane, 0.037, lo, hi)
+    for (c, o), (wc, wo) in zip(got, (want, want2)):
+        np.testing.assert_array_equal(c, wc)
+        np.testing.assert_array_equal(o, wo)
+    assert got[0][0].sum() == inside.sum() and got[1][0].sum() == sub.sum() > 0

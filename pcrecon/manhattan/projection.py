@@ -350,6 +350,87 @@ def project(xyz: np.ndarray, plane: str, grid: float, lo: np.ndarray, hi: np.nda
     return counts, origin
 
 
+def project_many(P: np.ndarray, requests: list[dict]) -> list[tuple[np.ndarray, np.ndarray]]:
+    """Several :func:`project` count images in one chunked, threaded pass over ``P``.
+
+    Parameters
+    ----------
+    P : (n, 3) float64, pose frame
+    requests : list of dict
+        Each with ``plane``, ``grid``, ``lo``, ``hi`` (the imaged region, as for
+        :func:`project`), optional ``pad`` (3), ``box_lo`` / ``box_hi`` (points
+        outside this 3D box are ignored; default ``lo`` / ``hi``) and ``zmin``
+        (only points with z > zmin).
+
+    Returns
+    -------
+    list of (counts, origin)
+        Exactly what :func:`project` returns for ``P`` filtered by each box, but
+        without the (n, 3) copies of the filtered points: on a 10 M point scan
+        the copies and masks of separate calls cost more than the counting.
+    """
+    from pcrecon.parallel import map_chunks
+
+    specs = []
+    for rq in requests:
+        a, b, _ = PLANES[rq["plane"]]
+        g = float(rq["grid"])
+        lo, hi = np.asarray(rq["lo"], dtype=np.float64), np.asarray(rq["hi"], dtype=np.float64)
+        pad = int(rq.get("pad", 3))
+        origin = np.array([lo[a], lo[b]]) - pad * g
+        w = int(np.ceil((hi[a] - lo[a]) / g)) + 2 * pad + 1
+        h = int(np.ceil((hi[b] - lo[b]) / g)) + 2 * pad + 1
+        if w * h > 60_000_000:
+            raise ReconstructionError(f"the {rq['plane']} image would have {w}x{h} pixels at grid {g} m; "
+                                      f"use a larger grid (e.g. --grid-{rq['plane'].lower()} 0.05)")
+        blo = np.asarray(rq.get("box_lo", lo), dtype=np.float64)
+        bhi = np.asarray(rq.get("box_hi", hi), dtype=np.float64)
+        # the image keeps what lies in both the box and the imaged region
+        blo = blo.copy()
+        bhi = bhi.copy()
+        for ax, o, m in ((a, origin[0], w), (b, origin[1], h)):
+            blo[ax] = max(blo[ax], o)
+            bhi[ax] = min(bhi[ax], o + m * g)
+        specs.append((a, b, g, origin, w, h, blo, bhi, rq.get("zmin")))
+
+    n = len(P)
+    # pixel index of every point (or the overflow bin w*h), chunk by chunk on
+    # all threads, then one bincount per image: per-chunk bincounts would add
+    # up a whole image per chunk.
+    lins = [np.empty(n, dtype=np.intp) for _ in specs]
+
+    def part(i: int, j: int) -> None:
+        C = P[i:j]
+        cols = [np.ascontiguousarray(C[:, k]) for k in range(3)]
+        for (a, b, g, origin, w, h, blo, bhi, zmin), lin in zip(specs, lins):
+            ok = np.ones(j - i, dtype=bool)
+            for ax in range(3):
+                ok &= cols[ax] >= blo[ax]
+                ok &= cols[ax] <= bhi[ax]
+            if zmin is not None:
+                ok &= cols[2] > zmin
+            # floor((v - o) / g) of the kept points, as project() computes it;
+            # the box keeps v >= o, where truncation is the floor
+            ia = ((cols[a] - origin[0]) / g).astype(np.intp)
+            ib = ((cols[b] - origin[1]) / g).astype(np.intp)
+            ok &= (ia < w) & (ib < h)
+            out = lin[i:j]
+            np.multiply(ib, w, out=out)
+            out += ia
+            out[~ok] = w * h  # one overflow bin instead of a masked copy
+
+    map_chunks(part, n)
+
+    def count(k: int) -> np.ndarray:
+        w, h = specs[k][4], specs[k][5]
+        return np.bincount(lins[k], minlength=w * h + 1)[:-1].reshape(h, w).astype(np.int32)
+
+    from pcrecon.parallel import map_items
+
+    counts = map_items(count, range(len(specs)))
+    return [(c, sp[3]) for c, sp in zip(counts, specs)]
+
+
 def column_fill(img: np.ndarray) -> np.ndarray:
     """Fill every column between its lowest and highest occupied pixel.
 

@@ -41,7 +41,7 @@ from pcrecon.manhattan.csg import interior_solid
 from pcrecon.manhattan.pose import (fold_angle, from_pose, min_area_rectangle, refine_angle, rotation_matrix,
                                     sharpness_angle, to_pose)
 from pcrecon.manhattan.primitives import extrude, polygon_to_rectangles
-from pcrecon.manhattan.projection import PLANES, occupancy, plan_occupancy, project, robust_extent
+from pcrecon.manhattan.projection import PLANES, occupancy, plan_occupancy, project_many, robust_extent
 from pcrecon.manhattan.wireframe import feature_edges, levels as solid_levels, solid_corners, wall_faces
 
 #: smallest input the method can model
@@ -75,20 +75,29 @@ def _measure(xyz: np.ndarray, seed: int) -> tuple[float, float, float]:
 
 
 _UNIFORM: dict = {}
+#: largest sample drawn through the cached index (bigger ones compare all n draws)
+_SAMPLE_CAP = 1_000_000
 
 
 def _sample(xyz: np.ndarray, m: int, seed: int) -> np.ndarray:
     # Seeded Bernoulli sample of about m points, in input order (O(n), unlike
     # a permutation).  One uniform draw per (length, seed) is reused, so the
-    # samples of one run are nested and cost one random vector.
+    # samples of one run are nested, and samples of the scan and of its
+    # rotated copy (same length) are the same points.  The indices and draws
+    # below the largest rate are kept: later samples cost O(m), not O(n).
     n = len(xyz)
     if n <= m:
         return xyz
     key = (n, seed)
     if key not in _UNIFORM:
         _UNIFORM.clear()
-        _UNIFORM[key] = np.random.default_rng(seed).random(n).astype(np.float32)
-    return xyz[_UNIFORM[key] < m / n]
+        u = np.random.default_rng(seed).random(n, dtype=np.float32)
+        idx = np.flatnonzero(u < min(1.0, _SAMPLE_CAP / n))
+        _UNIFORM[key] = (u, idx, u[idx])
+    u, idx, u_sub = _UNIFORM[key]
+    if m <= _SAMPLE_CAP:
+        return xyz[idx[u_sub < m / n]]
+    return xyz[u < m / n]
 
 
 def _in_box(P: np.ndarray, lo: np.ndarray, hi: np.ndarray, axes=(0, 1, 2)) -> np.ndarray:
@@ -99,6 +108,12 @@ def _in_box(P: np.ndarray, lo: np.ndarray, hi: np.ndarray, axes=(0, 1, 2)) -> np
         m &= c >= lo[ax]
         m &= c <= hi[ax]
     return m
+
+
+def _count_in_box(P: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> int:
+    from pcrecon.parallel import map_chunks
+
+    return int(sum(map_chunks(lambda i, j: int(np.count_nonzero(_in_box(P[i:j], lo, hi))), len(P))))
 
 
 def _snap(values: list[tuple[float, int]], tol: float) -> tuple[np.ndarray, np.ndarray]:
@@ -238,26 +253,50 @@ def reconstruct(cloud, params: dict | None = None, progress=None) -> BuildingMod
 
     # 3. per-plane boundary lines -----------------------------------------------
     t = time.perf_counter()
+    # The whole scan is rotated once; the images are counted from it in place
+    # (project_many) and the line fits use seeded samples of it: no (n, 3)
+    # copy of the in-extent points is made (on 10 M points the copies and
+    # masks of separate passes cost more than the counting).
     P = to_pose(xyz, angle, pivot)
-    inside = _in_box(P, lo - margin, hi + margin)
-    Q = P[inside]
-    if len(Q) < MIN_POINTS:
-        raise ReconstructionError(f"only {len(Q)} points lie inside the room's extent; "
-                                  "nothing to reconstruct")
+    box_lo, box_hi = lo - margin, hi + margin
+    n_in = int(np.count_nonzero(_in_box(_sample(P, _SAMPLE_EXTENT, seed), box_lo, box_hi)))
+    if n_in * len(P) < MIN_POINTS * min(len(P), _SAMPLE_EXTENT):
+        raise ReconstructionError(f"only about {n_in * len(P) // min(len(P), _SAMPLE_EXTENT)} points lie "
+                                  "inside the room's extent; nothing to reconstruct")
+    # Millimetre line positions need thousands of points per line, not all
+    # of them: a seeded sample bounds the cost on 10 M point scans.
+    L = _sample(P, _SAMPLE_LINES, seed)
+    L = L[_in_box(L, box_lo, box_hi)]
     plane_lines = {}
     notes_xy: list = []
     plane_data = {}
+    images: dict = {}
+
+    def request_images(names, lo_, hi_):
+        rq, keys = [], []
+        for name in names:
+            g = p[f"grid_{name.lower()}"]
+            rq.append(dict(plane=name, grid=g, lo=lo_ - margin, hi=hi_ + margin))
+            keys.append(name)
+            if name == "XY" and planes.get("ceilings"):
+                rq.append(dict(plane=name, grid=g, lo=lo_ - margin, hi=hi_ + margin,
+                               zmin=min(planes["ceilings"]) - p["plan_band"]))
+                keys.append("XY_high")
+        images.update(zip(keys, project_many(P, rq)))
+
+    request_images(["XY"], lo, hi)
     for k, name in enumerate(("XY", "YZ", "XZ")):
         report(progress, f"boundary lines {name}", 0.2 + 0.1 * k)
         a, b, _ = PLANES[name]
         g = p[f"grid_{name.lower()}"]
-        counts, origin = project(Q, name, g, lo - margin, hi + margin)
+        if name == "YZ":
+            request_images(["YZ", "XZ"], lo, hi)
+        counts, origin = images[name]
         close_max = max(1, int(p["min_element"] / g) | 1)
         if name == "XY" and planes.get("ceilings"):
             # Plan outline masked by the ceiling-level image: open doors'
             # reveals do not notch it (see projection.plan_occupancy).
-            high = Q[:, 2] > min(planes["ceilings"]) - p["plan_band"]
-            counts_high, _ = project(Q[high], name, g, lo - margin, hi + margin)
+            counts_high, _ = images["XY_high"]
             img, used_high = plan_occupancy(counts, counts_high, p["density_frac"],
                                             max(1, int(round(p["plan_cell"] / g))), close_max=close_max)
             notes_xy = [] if used_high else ["XY outline: ceiling-level image too sparse, plain silhouette used"]
@@ -266,9 +305,7 @@ def reconstruct(cloud, params: dict | None = None, progress=None) -> BuildingMod
             # interval of a room without overhangs.
             img = occupancy(counts, p["density_frac"], close_max=close_max,
                             fill_columns=bool(p["fill_columns"]))
-        # Millimetre line positions need thousands of points per line, not all
-        # of them: a seeded sample bounds the cost on 10 M point scans.
-        pts2 = _sample(Q, _SAMPLE_LINES, seed + 3)[:, [a, b]]
+        pts2 = L[:, [a, b]]
         try:
             boundary, lines = bnd.model_boundary(img, origin, g, pts2, p[f"dp_{name.lower()}"],
                                                  sigma, p["snap"], min_depth=p["min_element"] * 0.99,
@@ -287,7 +324,7 @@ def reconstruct(cloud, params: dict | None = None, progress=None) -> BuildingMod
             new_hi = np.minimum(hi[:2], poly.max(axis=0))
             if (new_hi - new_lo > 0.5).all() and (np.abs(new_lo - lo[:2]) + np.abs(new_hi - hi[:2]) > 1e-9).any():
                 lo[:2], hi[:2] = new_lo, new_hi
-                Q = Q[_in_box(Q, lo - margin, hi + margin, axes=(0, 1))]
+                L = L[_in_box(L, lo - margin, hi + margin, axes=(0, 1))]
     times["boundary"] = time.perf_counter() - t
 
     # 4. snap line positions across planes; rectangles; cuboids ------------------
@@ -344,7 +381,8 @@ def reconstruct(cloud, params: dict | None = None, progress=None) -> BuildingMod
     times["wireframe"] = time.perf_counter() - t
 
     # Sanity: a Manhattan interior puts most points on the model's planes.
-    S = _sample(Q, 200_000, seed + 2)
+    S = _sample(P, 200_000, seed)
+    S = S[_in_box(S, lo - margin, hi + margin)]
     tol = max(4 * sigma, 0.02)
     on = np.zeros(len(S), dtype=bool)
     for ax in range(3):
@@ -374,12 +412,12 @@ def reconstruct(cloud, params: dict | None = None, progress=None) -> BuildingMod
         else:
             # Openings are told apart from occlusion shadows by what is seen
             # through them, so points up to ~1.5 m behind the walls are passed too.
-            buf = p["wall_buffer"] + 1.6 + margin
-            near = _in_box(P, lo - buf, hi + buf)
+            # (detect_openings selects the points near each wall itself, so
+            # the whole pose-frame scan is passed, not a copy of its near part)
             oparams = {"buffer": p["wall_buffer"]}
             if p["opening_grid"] is not None:
                 oparams["grid"] = p["opening_grid"]
-            openings_pose = tuple(detect_openings(P[near], tuple(faces), tuple(lvls), oparams))
+            openings_pose = tuple(detect_openings(P, tuple(faces), tuple(lvls), oparams))
     times["openings"] = time.perf_counter() - t
 
     # 7. back to the scan's local frame -----------------------------------------
@@ -401,7 +439,8 @@ def reconstruct(cloud, params: dict | None = None, progress=None) -> BuildingMod
         for name in ("XY", "YZ", "XZ"))
     dims = hi - lo
     stats = {
-        "points": {"input": int(len(xyz)), "in_extent": int(len(Q)), "virtual": int(len(vp))},
+        "points": {"input": int(len(xyz)), "in_extent": _count_in_box(P, lo - margin, hi + margin),
+                   "virtual": int(len(vp))},
         "rotation_deg": float(np.rad2deg(angle)),
         "rotation_histogram_deg": float(np.rad2deg(angle0)),
         "rotation_hull_deg": float(np.rad2deg(angle_hull)),
