@@ -119,3 +119,34 @@ def test_build_of_an_in_memory_cloud_without_outdir_only_reconstructs(scan_path)
     model = build(io.read(path), write=False)
     assert gt.match_corners(model.corners)["precision"] == 1.0
     assert "outputs" not in model.stats
+
+
+def test_writer_processes_write_the_same_files_as_in_process_writing(scan_path, tmp_path):
+    from pcrecon.workflows.build import build
+
+    path, _ = scan_path
+    build(path, tmp_path / "a", processes=False)
+    build(path, tmp_path / "b", processes=True)
+    for name in ("model.ifc", "model.obj", "plan.png"):
+        assert (tmp_path / "a" / name).read_bytes() == (tmp_path / "b" / name).read_bytes(), name
+    import ezdxf  # DXF headers carry creation times and document GUIDs: compare the entities
+
+    lines = [sorted((e.dxf.layer, tuple(e.dxf.start), tuple(e.dxf.end))
+                    for e in ezdxf.readfile(tmp_path / d / "wireframe.dxf").modelspace().query("LINE"))
+             for d in ("a", "b")]
+    assert lines[0] == lines[1] and len(lines[0]) > 12
+
+
+def test_a_writer_failing_in_its_process_exits_2_and_leaves_no_outdir(scan_path, tmp_path, monkeypatch, capsys):
+    import pcrecon.export.ifc as ifc
+    from pcrecon.errors import IfcError
+
+    def broken(*args, **kwargs):
+        raise IfcError("simulated writer failure")
+
+    monkeypatch.setattr(ifc, "write_ifc", broken)  # inherited by the forked writer
+    path, _ = scan_path
+    out = tmp_path / "never"
+    assert main(["build", str(path), "-o", str(out), "--quiet"]) == 2
+    assert "simulated writer failure" in capsys.readouterr().err
+    assert not out.exists() and not list(tmp_path.iterdir())

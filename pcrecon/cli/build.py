@@ -61,7 +61,8 @@ def run(args: argparse.Namespace) -> int:
     outdir = Path(args.outdir) if args.outdir else default_outdir(args.scan)
     with CliProgress("build", disable=True if args.quiet else None) as bar:
         model = build(args.scan, outdir, params=params_from_args(args), progress=bar,
-                      ifc=not args.no_ifc, schema=args.schema, wall_thickness=args.wall_thickness)
+                      ifc=not args.no_ifc, schema=args.schema, wall_thickness=args.wall_thickness,
+                      processes=True)
     st = model.stats
     size = st["extent_pose"]["size"]
     kinds = [o.kind for o in model.openings]

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import importlib
 import os
+import sys
 import time
 from pathlib import Path
 
@@ -34,6 +35,70 @@ def default_outdir(path: str | os.PathLike) -> Path:
     return p.with_name(p.stem + "_bim")
 
 
+#: writer processes: outputs each one writes, and the libraries it imports while
+#: the main process reconstructs (IFC alone is the longest writer)
+_WRITER_GROUPS = (
+    (("model.ifc",), ("ifcopenshell", "ifcopenshell.api", "pcrecon.export.ifc")),
+    (("model.obj", "wireframe.dxf", "plan.png"),
+     ("ezdxf", "trimesh", "cv2", "pcrecon.export.obj", "pcrecon.export.dxf", "pcrecon.export.plan")),
+)
+
+
+def _preload(modules) -> None:
+    for name in modules:
+        try:
+            importlib.import_module(name)
+        except ImportError:
+            pass  # the writer reports what is missing when it runs
+
+
+def _ready() -> bool:
+    return True
+
+
+class _Writers:
+    """Writer processes forked before the scan is read (Linux only).
+
+    Each imports its libraries (ifcopenshell, ezdxf, trimesh, OpenCV: about
+    0.5 s) while the main process reads and reconstructs, then writes its
+    outputs from the pickled :class:`BuildingModel` while the others write
+    theirs: on two cores the writers cost about the longest one, not their sum.
+    Forked early, the children share none of the scan's memory.
+    """
+
+    def __init__(self) -> None:
+        import multiprocessing
+        from concurrent.futures import ProcessPoolExecutor
+
+        ctx = multiprocessing.get_context("fork")
+        self.pools = []
+        for outputs, modules in _WRITER_GROUPS:
+            pool = ProcessPoolExecutor(1, mp_context=ctx, initializer=_preload, initargs=(modules,))
+            pool.submit(_ready)  # start the process (and its imports) now
+            self.pools.append((outputs, pool))
+
+    def close(self) -> None:
+        for _, pool in self.pools:
+            pool.shutdown(wait=True, cancel_futures=True)
+
+
+def _write_outputs(names, tmp: Path, model: BuildingModel, options: dict) -> tuple[list, list]:
+    """Write the named outputs into ``tmp``; returns (written, skipped)."""
+    written, skipped = [], []
+    for name in names:
+        module, func = OUTPUTS[name]
+        fn = _exporter(module, func)
+        if fn is None:
+            skipped.append(f"{name}: {module}.{func} is not available in this version")
+            continue
+        if name == "model.ifc":
+            fn(tmp / name, model, **options)
+        else:
+            fn(tmp / name, model)
+        written.append(name)
+    return written, skipped
+
+
 def _exporter(module: str, func: str):
     try:
         mod = importlib.import_module(module)
@@ -46,7 +111,7 @@ def _exporter(module: str, func: str):
 
 def build(path_or_cloud, outdir: str | os.PathLike | None = None, params: dict | None = None,
           progress: Progress | None = None, ifc: bool = True, schema: str = "IFC4",
-          wall_thickness: float = 0.2, write: bool = True) -> BuildingModel:
+          wall_thickness: float = 0.2, write: bool = True, processes: bool = False) -> BuildingModel:
     """Reconstruct a Manhattan interior and write its outputs.
 
     Parameters
@@ -66,6 +131,10 @@ def build(path_or_cloud, outdir: str | os.PathLike | None = None, params: dict |
         Wall thickness of the IFC walls (placed outside the interior faces).
     write : bool
         False: reconstruct only (no files).
+    processes : bool
+        Write the outputs in forked writer processes started before reading
+        (Linux; what the CLI does).  Not for embedding applications such as
+        Blender, where forking the host process is unsafe: they write in-process.
 
     Returns
     -------
@@ -81,6 +150,18 @@ def build(path_or_cloud, outdir: str | os.PathLike | None = None, params: dict |
     if not (0 < float(wall_thickness) <= 2.0):
         raise InvalidParameter(f"wall thickness must be in (0, 2] metres, got {wall_thickness}")
     t0 = time.perf_counter()
+    writers = _Writers() if (processes and write and sys.platform.startswith("linux")) else None
+    try:
+        return _build(path_or_cloud, outdir, params, progress, ifc, schema, wall_thickness, write, writers, t0)
+    finally:
+        if writers is not None:
+            writers.close()
+
+
+def _build(path_or_cloud, outdir, params, progress, ifc, schema, wall_thickness, write, writers, t0):
+    from pcrecon.cloud import PointCloud
+    from pcrecon.manhattan.reconstruct import reconstruct
+
     source = None
     if isinstance(path_or_cloud, PointCloud):
         cloud = path_or_cloud
@@ -110,20 +191,28 @@ def build(path_or_cloud, outdir: str | os.PathLike | None = None, params: dict |
     outdir = Path(outdir)
     skipped: list = []
     written: list = []
+    names = [n for n in OUTPUTS if ifc or n != "model.ifc"]
+    options = {"schema": schema, "wall_thickness": wall_thickness}
     with atomic_dir(outdir) as tmp:
-        for k, (name, (module, func)) in enumerate(OUTPUTS.items()):
-            if name == "model.ifc" and not ifc:
-                continue
-            report(progress, f"writing {name}", 0.8 + 0.04 * k)
-            fn = _exporter(module, func)
-            if fn is None:
-                skipped.append(f"{name}: {module}.{func} is not available in this version")
-                continue
-            if name == "model.ifc":
-                fn(tmp / name, model, schema=schema, wall_thickness=wall_thickness)
-            else:
-                fn(tmp / name, model)
-            written.append(name)
+        if writers is None:
+            for k, name in enumerate(names):
+                report(progress, f"writing {name}", 0.8 + 0.04 * k)
+                w, sk = _write_outputs([name], tmp, model, options)
+                written += w
+                skipped += sk
+        else:
+            report(progress, "writing " + ", ".join(names), 0.8)
+            futures = [pool.submit(_write_outputs, [n for n in outs if n in names], tmp, model, options)
+                       for outs, pool in writers.pools]
+            grouped = {n for outs, _ in writers.pools for n in outs}
+            w, sk = _write_outputs([n for n in names if n not in grouped], tmp, model, options)
+            written += w
+            skipped += sk
+            for fut in futures:
+                w, sk = fut.result()  # a writer's exception is raised here: atomic_dir discards tmp
+                written += w
+                skipped += sk
+            written.sort(key=names.index)
         model.stats["timing"]["write"] = time.perf_counter() - t1
         model.stats["timing"]["end_to_end"] = time.perf_counter() - t0
         model.stats["outputs"] = written + ["report.json"]
