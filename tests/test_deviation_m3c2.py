@@ -224,3 +224,38 @@ def test_estimated_normals_are_oriented_up(rng):
     a = _plane(rng, 5000, 0.0)
     n = estimate_normals(a, a[:100], 0.2)
     assert (n[:, 2] > 0.99).all()
+
+
+def test_estimated_normals_equal_a_brute_force_pca_of_the_open_ball(rng):
+    # a noisy tilted plane plus sparse outliers: every core point's normal is the smallest
+    # eigenvector of the covariance of the points at distance < radius, oriented to +Z
+    p = _plane(rng, 4000, 0.0, 0.01, 1.0)
+    p[:, 2] += 0.3 * p[:, 0]
+    p = np.r_[p, rng.uniform(-1, 2, (300, 3))]
+    core = np.r_[p[rng.choice(len(p), 200)], rng.uniform(-1, 2, (50, 3))]
+    rad = 0.08
+    got = estimate_normals(p, core, rad)
+    n_ok = 0
+    for c, g in zip(core, got):
+        nb = p[((p - c) ** 2).sum(1) < rad * rad]
+        if len(nb) < 3:
+            assert np.isnan(g).all()
+            continue
+        w, V = np.linalg.eigh(np.cov(nb.T))
+        if w[1] - w[0] < 1e-3 * w[2]:  # ill-conditioned: the normal is not defined
+            continue
+        v = V[:, 0] * (1 if V[2, 0] >= 0 else -1)
+        assert np.allclose(g, v, atol=1e-8)
+        n_ok += 1
+    assert n_ok > 150 and np.isnan(got[:, 0]).sum() > 5
+    assert np.array_equal(estimate_normals(p, core, rad, chunk=7), got, equal_nan=True)
+    assert np.isnan(estimate_normals(p, [[np.nan, 0, 0]], rad)).all()
+
+
+def test_normal_neighbourhood_is_open_like_the_kd_tree_bound_it_replaced():
+    # three points at exactly the radius (dyadic, no rounding) and two inside: 2 < 3 neighbours
+    on = np.array([[0.5, 0, 0], [0, 0.5, 0], [-0.5, 0, 0]])
+    inside = np.array([[0.25, 0, 0], [0, 0.25, 0]])
+    assert np.isnan(estimate_normals(np.r_[on, inside], [[0.0, 0, 0]], 0.5)).all()
+    n = estimate_normals(np.r_[on, inside], [[0.0, 0, 0]], 0.5 + 1e-9)
+    assert np.allclose(n, [[0, 0, 1.0]])

@@ -65,29 +65,6 @@ class M3C2Result:
             return np.abs(self.distance) > self.lod
 
 
-def _pairs(tree_pts, centres: np.ndarray, radius: float, k: int = 24):
-    """All (centre, point) pairs closer than ``radius``: exact, via k-NN queries.
-
-    A k-nearest query with a distance bound runs in C on all cores (``workers=-1``)
-    and returns dense arrays; rows whose k-th neighbour is still inside the
-    sphere are queried again with a larger k, so no neighbour is ever dropped.
-    """
-    rows = np.arange(len(centres))
-    out_c, out_p = [], []
-    while len(rows):
-        kk = min(k, tree_pts.n)
-        d, i = tree_pts.query(centres[rows], k=kk, distance_upper_bound=radius, workers=-1)
-        d, i = d.reshape(len(rows), kk), i.reshape(len(rows), kk)
-        full = np.isfinite(d[:, -1]) if kk < tree_pts.n else np.zeros(len(rows), bool)
-        done = ~full
-        r, c = np.nonzero(np.isfinite(d[done]))
-        out_c.append(rows[done][r])
-        out_p.append(i[done][r, c])
-        rows = rows[full]
-        k *= 4
-    return np.concatenate(out_c).astype(np.int64), np.concatenate(out_p).astype(np.int64)
-
-
 def _column_grid(cloud: np.ndarray, cell: float):
     """Points sorted into vertical columns of a 2-D grid, and by z inside each column.
 
@@ -112,20 +89,19 @@ def _column_grid(cloud: np.ndarray, cell: float):
     return order, start, lo, cell, int(ny)
 
 
-_KERNEL = None
+_KERNELS: dict = {}
 # numba's fallback 'workqueue' threading layer (no OpenMP/TBB) aborts the process when two
 # Python threads enter a parallel kernel at once: calls are serialised (each uses all cores)
 _KERNEL_LOCK = threading.Lock()
 
 
-def _kernel():
-    """The compiled cylinder loop (numba, compiled on first use and cached on disk).
+def _kernel(name: str):
+    """The compiled loop ``"cylinders"`` or ``"spheres"`` (numba, compiled on first use, cached on disk).
 
     numba is imported here, not at module level, so that ``import pcrecon`` stays light.
     """
-    global _KERNEL
-    if _KERNEL is not None:
-        return _KERNEL
+    if name in _KERNELS:
+        return _KERNELS[name]
     import numba
 
     @numba.njit(parallel=True, cache=True, nogil=True)
@@ -192,8 +168,70 @@ def _kernel():
             mean_out[i] = mean
             m2_out[i] = m2
 
-    _KERNEL = cylinders
-    return cylinders
+    @numba.njit(parallel=True, cache=True, nogil=True)
+    def spheres(P, start, x0, y0, cell, ny, core, rad, margin, n_out, mean_out, cov_out):
+        # points at distance < rad (strict, like the KD-tree bound this replaced): count, mean,
+        # and co-moment matrix sum (p - mean)(p - mean)^T, updated online (Welford)
+        nx = (len(start) - 1) // ny
+        r2 = rad * rad
+        for i in numba.prange(core.shape[0]):
+            cx, cy, cz = core[i, 0], core[i, 1], core[i, 2]
+            n_out[i] = 0
+            for a in range(3):
+                mean_out[i, a] = 0.0
+                for b in range(3):
+                    cov_out[i, a, b] = 0.0
+            if not np.isfinite(cx + cy + cz):
+                continue
+            e = rad + margin
+            ix0 = max(int(np.floor((cx - e - x0) / cell)), 0)
+            ix1 = min(int(np.floor((cx + e - x0) / cell)), nx - 1)
+            iy0 = max(int(np.floor((cy - e - y0) / cell)), 0)
+            iy1 = min(int(np.floor((cy + e - y0) / cell)), ny - 1)
+            zlo, zhi = cz - e, cz + e
+            cnt = 0
+            mx = my = mz = 0.0
+            cxx = cxy = cxz = cyy = cyz = czz = 0.0
+            for ix in range(ix0, ix1 + 1):
+                for iy in range(iy0, iy1 + 1):
+                    col = ix * ny + iy
+                    lo, hi = start[col], start[col + 1]
+                    b0 = hi
+                    while lo < hi:
+                        mid = (lo + hi) // 2
+                        if P[mid, 2] < zlo:
+                            lo = mid + 1
+                        else:
+                            hi = mid
+                    for j in range(lo, b0):
+                        pz = P[j, 2]
+                        if pz > zhi:
+                            break
+                        px, py = P[j, 0], P[j, 1]
+                        dx, dy, dz = px - cx, py - cy, pz - cz
+                        if dx * dx + dy * dy + dz * dz >= r2:
+                            continue
+                        cnt += 1
+                        ex, ey, ez = px - mx, py - my, pz - mz
+                        mx += ex / cnt
+                        my += ey / cnt
+                        mz += ez / cnt
+                        fx, fy, fz = px - mx, py - my, pz - mz
+                        cxx += ex * fx
+                        cxy += ex * fy
+                        cxz += ex * fz
+                        cyy += ey * fy
+                        cyz += ey * fz
+                        czz += ez * fz
+            n_out[i] = cnt
+            mean_out[i, 0], mean_out[i, 1], mean_out[i, 2] = mx, my, mz
+            cov_out[i, 0, 0], cov_out[i, 1, 1], cov_out[i, 2, 2] = cxx, cyy, czz
+            cov_out[i, 0, 1] = cov_out[i, 1, 0] = cxy
+            cov_out[i, 0, 2] = cov_out[i, 2, 0] = cxz
+            cov_out[i, 1, 2] = cov_out[i, 2, 1] = cyz
+
+    _KERNELS.update(cylinders=cylinders, spheres=spheres)
+    return _KERNELS[name]
 
 
 def _as_int_labels(*arrays):
@@ -203,6 +241,16 @@ def _as_int_labels(*arrays):
         return [np.ascontiguousarray(a, dtype=np.int64) for a in arrays]
     _, inv = np.unique(np.concatenate([a.ravel() for a in arrays]), return_inverse=True)
     return np.split(inv.astype(np.int64), np.cumsum([a.size for a in arrays])[:-1])
+
+
+def _margin(cloud, core, reach):
+    """Widening of a search box that covers the rounding of box bounds and cell indices, metres.
+
+    Coordinates are metres of local frames (|x| < 1e5): 1e-7 m is far above their rounding;
+    the box only selects candidates, the exact test decides.
+    """
+    scale = float(np.abs(cloud).max()) + float(np.abs(core).max()) + reach
+    return 1e-7 + 4 * np.finfo(np.float64).eps * scale
 
 
 def _cylinder_stats(cloud, core, normals, r, h, pn, cos_min, lab, clab, chunk):
@@ -223,10 +271,8 @@ def _cylinder_stats(cloud, core, normals, r, h, pn, cos_min, lab, clab, chunk):
     use_lab = lab is not None and clab is not None
     lab = np.ascontiguousarray(lab[order]) if use_lab else np.zeros(1, np.int64)
     clab = clab if use_lab else np.zeros(1, np.int64)
-    # coordinates are metres of local frames (|x| < 1e5): 1e-7 m is far above their rounding
-    scale = float(np.abs(cloud).max()) + float(np.abs(core).max()) + r + h
-    margin = 1e-7 + 4 * np.finfo(np.float64).eps * scale
-    run = _kernel()
+    margin = _margin(cloud, core, r + h)
+    run = _kernel("cylinders")
     for s in range(0, k, chunk):
         e = min(s + chunk, k)
         with _KERNEL_LOCK:
@@ -240,35 +286,46 @@ def estimate_normals(cloud: np.ndarray, core: np.ndarray, radius: float,
                      orientation=(0.0, 0.0, 1.0), chunk: int = 20000) -> np.ndarray:
     """PCA normals of ``cloud`` within ``radius`` of every core point, oriented to ``orientation``.
 
-    Returns (k, 3) float64; rows with fewer than 3 neighbours are NaN.
-    """
-    from scipy.spatial import cKDTree
+    Parameters
+    ----------
+    cloud : (n, 3) float64 metres
+    core : (k, 3) float64 metres
+    radius : neighbourhood radius, metres; points at distance < radius (strict) are used
+    orientation : (3,) the normals point to its side (dot product >= 0)
+    chunk : core points per call of the compiled loop; never changes a result
 
-    cloud = np.asarray(cloud, dtype=np.float64)
-    core = np.asarray(core, dtype=np.float64)
-    tp = cKDTree(cloud)
-    out = np.full((len(core), 3), np.nan)
-    for s in range(0, len(core), chunk):
-        c = core[s:s + chunk]
-        ci, pj = _pairs(tp, c, radius)
-        k = len(c)
-        n = np.bincount(ci, minlength=k).astype(np.float64)
-        P = cloud[pj]
-        mu = np.stack([np.bincount(ci, P[:, a], k) for a in range(3)], axis=1) / np.maximum(n, 1)[:, None]
-        d = P - mu[ci]
-        C = np.empty((k, 3, 3))
-        for a in range(3):
-            for b in range(a, 3):
-                C[:, a, b] = C[:, b, a] = np.bincount(ci, d[:, a] * d[:, b], k)
-        ok = n >= 3
-        C[~ok] = np.eye(3)
-        _, V = np.linalg.eigh(C)
-        nrm = V[:, :, 0]
-        o = np.asarray(orientation, dtype=np.float64)
-        nrm[nrm @ o < 0] *= -1
-        nrm[~ok] = np.nan
-        out[s:s + chunk] = nrm
-    return out
+    Returns
+    -------
+    (k, 3) float64 unit normals (eigenvector of the smallest eigenvalue of the neighbourhood's
+    covariance); rows with fewer than 3 neighbours, or a NaN core point, are NaN.
+    """
+    cloud = np.ascontiguousarray(cloud, dtype=np.float64).reshape(-1, 3)
+    core = np.ascontiguousarray(core, dtype=np.float64).reshape(-1, 3)
+    if not radius > 0:
+        raise InvalidParameter(f"normal radius must be > 0 m, got {radius}")
+    k = len(core)
+    n = np.zeros(k, np.int64)
+    C = np.zeros((k, 3, 3))
+    if len(cloud) and k:
+        order, start, lo, cell, ny = _column_grid(cloud, radius)
+        P = np.ascontiguousarray(cloud[order])
+        mu = np.zeros((k, 3))
+        margin = _margin(cloud, core, radius)
+        run = _kernel("spheres")
+        chunk = max(int(chunk), 1)
+        for s in range(0, k, chunk):
+            e = min(s + chunk, k)
+            with _KERNEL_LOCK:
+                run(P, start, float(lo[0]), float(lo[1]), float(cell), ny, core[s:e], float(radius), margin,
+                    n[s:e], mu[s:e], C[s:e])
+    ok = n >= 3
+    C[~ok] = np.eye(3)
+    _, V = np.linalg.eigh(C)
+    nrm = V[:, :, 0]
+    o = np.asarray(orientation, dtype=np.float64)
+    nrm[nrm @ o < 0] *= -1
+    nrm[~ok] = np.nan
+    return nrm
 
 
 def m3c2(cloud1: np.ndarray, cloud2: np.ndarray, core: np.ndarray, *, cyl_radius: float,
