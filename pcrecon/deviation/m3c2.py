@@ -17,7 +17,8 @@ vertical columns of a 2-D grid about ``cyl_radius`` wide and by z inside a colum
 cylinder reads, per column its bounding box crosses, one contiguous run of points
 between two heights, and tests each of them exactly (``|d|^2 - (d.N)^2 <= r^2`` and
 ``|d.N| <= max_distance``, both closed, d = point - core point). Counts equal a
-brute-force loop over all points; memory is O(n + k), whatever ``chunk``.
+brute-force loop over all points; memory is O(n + k), whatever ``chunk``. The
+normal estimation walks the same grid with a ball (distance < ``normal_radius``).
 
 Steel members are thin plates: a cylinder through a flange catches both of its
 faces, and one through a flange's outer face also reaches the web behind it.
