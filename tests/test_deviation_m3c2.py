@@ -2,6 +2,10 @@
 
 from __future__ import annotations
 
+import subprocess
+import sys
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -259,3 +263,16 @@ def test_normal_neighbourhood_is_open_like_the_kd_tree_bound_it_replaced():
     assert np.isnan(estimate_normals(np.r_[on, inside], [[0.0, 0, 0]], 0.5)).all()
     n = estimate_normals(np.r_[on, inside], [[0.0, 0, 0]], 0.5 + 1e-9)
     assert np.allclose(n, [[0, 0, 1.0]])
+
+
+def test_no_numba_warning_reaches_the_user_after_open3d_is_loaded():
+    # Open3D bundles a libtbb older than numba accepts; numba warns at its first parallel call
+    # (and falls back to OpenMP), which the deviation command would print on stderr
+    code = ("import open3d, numpy as np\n"
+            "from pcrecon.deviation.m3c2 import m3c2, estimate_normals\n"
+            "a = np.random.default_rng(0).normal(size=(200, 3))\n"
+            "estimate_normals(a, a[:5], 0.5)\n"
+            "m3c2(a, a, a[:5], cyl_radius=0.5, max_distance=0.5, normals=np.tile([0, 0, 1.0], (5, 1)))\n")
+    p = subprocess.run([sys.executable, "-W", "error", "-c", code], capture_output=True, text=True,
+                       cwd=Path(__file__).resolve().parents[1])
+    assert p.returncode == 0 and "Warning" not in p.stderr, p.stderr[-2000:]

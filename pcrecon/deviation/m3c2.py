@@ -31,6 +31,7 @@ point's own face, so that a flange's top face is compared with itself only.
 from __future__ import annotations
 
 import threading
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
@@ -94,6 +95,18 @@ _KERNELS: dict = {}
 # numba's fallback 'workqueue' threading layer (no OpenMP/TBB) aborts the process when two
 # Python threads enter a parallel kernel at once: calls are serialised (each uses all cores)
 _KERNEL_LOCK = threading.Lock()
+
+
+def _launch(run, *args) -> None:
+    """Call a compiled loop: one at a time, and without numba's TBB warning.
+
+    numba picks its threading layer at the first parallel call; when an older libtbb is
+    loaded (Open3D bundles one, and the deviation workflow imports Open3D) it warns that
+    TBB is too old and uses OpenMP instead: nothing for our users to act on.
+    """
+    with _KERNEL_LOCK, warnings.catch_warnings():
+        warnings.filterwarnings("ignore", message="The TBB threading layer requires")
+        run(*args)
 
 
 def _kernel(name: str):
@@ -276,9 +289,8 @@ def _cylinder_stats(cloud, core, normals, r, h, pn, cos_min, lab, clab, chunk):
     run = _kernel("cylinders")
     for s in range(0, k, chunk):
         e = min(s + chunk, k)
-        with _KERNEL_LOCK:
-            run(P, start, float(lo[0]), float(lo[1]), float(cell), ny, core[s:e], normals[s:e], float(r), float(h),
-                margin, pn, use_pn, float(cos_min), lab, clab[s:e] if use_lab else clab, use_lab,
+        _launch(run, P, start, float(lo[0]), float(lo[1]), float(cell), ny, core[s:e], normals[s:e], float(r),
+                float(h), margin, pn, use_pn, float(cos_min), lab, clab[s:e] if use_lab else clab, use_lab,
                 n[s:e], mean[s:e], m2[s:e])
     return n, mean, m2
 
@@ -316,8 +328,7 @@ def estimate_normals(cloud: np.ndarray, core: np.ndarray, radius: float,
         chunk = max(int(chunk), 1)
         for s in range(0, k, chunk):
             e = min(s + chunk, k)
-            with _KERNEL_LOCK:
-                run(P, start, float(lo[0]), float(lo[1]), float(cell), ny, core[s:e], float(radius), margin,
+            _launch(run, P, start, float(lo[0]), float(lo[1]), float(cell), ny, core[s:e], float(radius), margin,
                     n[s:e], mu[s:e], C[s:e])
     ok = n >= 3
     C[~ok] = np.eye(3)
