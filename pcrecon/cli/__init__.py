@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import os
 import sys
 from typing import Sequence
 
@@ -65,9 +66,28 @@ def error(message: str) -> int:
     return 2
 
 
+def _process_settings() -> None:
+    # numpy asks the kernel for transparent huge pages on every large array
+    # (madvise).  Where THP defragmentation runs on such faults ("madvise",
+    # the usual default), each fresh 100 MB array of a scan stalls in the
+    # kernel's page compaction: measured here on a 6 M point build, 1.3 s of
+    # system time with it vs 0.4 s without.  The CLI is a short-lived process
+    # that allocates big arrays once, so it turns that off, unless the user
+    # chose with numpy's own NUMPY_MADVISE_HUGEPAGE variable.
+    if "NUMPY_MADVISE_HUGEPAGE" in os.environ:
+        return
+    import numpy as np
+
+    core = getattr(np, "_core", None) or getattr(np, "core", None)
+    setter = getattr(getattr(core, "multiarray", None), "_set_madvise_hugepage", None)
+    if setter is not None:
+        setter(False)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point; tests call it in-process with an argv list."""
     argv = list(sys.argv[1:] if argv is None else argv)
+    _process_settings()
     command = next((a for a in argv if not a.startswith("-")), None)
     if command not in COMMANDS:
         command = None
