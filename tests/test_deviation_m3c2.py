@@ -187,6 +187,14 @@ def test_empty_cylinders_nan_normals_and_empty_clouds_give_nan_not_garbage(rng):
     assert empty.n2[0] == 0 and np.isnan(empty.distance[0]) and empty.n1[0] == r.n1[0]
     none = m3c2(c1, c1, np.empty((0, 3)), cyl_radius=0.05, max_distance=0.1, normals=np.empty((0, 3)))
     assert none.distance.shape == (0,) and none.n1.shape == (0,)
+    # a NaN core point has empty cylinders and NaN points are in none, without disturbing the others
+    dirty = np.r_[c1, [[np.nan, 0.5, 0.0], [0.5, 0.5, np.inf]]]
+    lab = np.zeros(len(dirty), int)
+    r2 = m3c2(dirty, dirty + [0, 0, 0.01], np.r_[core[:1], [[np.nan, 0, 0]]], cyl_radius=0.05, max_distance=0.1,
+              normals=nrm[:2], normals1=np.tile([0, 0, 1.0], (len(dirty), 1)), labels1=lab, core_labels=[0, 0])
+    assert r2.n1[0] == r.n1[0] and r2.distance[0] == r.distance[0] and r2.n1[1] == 0 and np.isnan(r2.distance[1])
+    nn = estimate_normals(dirty, np.r_[core[:1], [[np.nan, 0, 0]]], 0.1)
+    assert np.allclose(nn[0], [0, 0, 1], atol=0.05) and np.isnan(nn[1]).all()
 
 
 def test_chunk_size_never_changes_a_result(rng):

@@ -263,13 +263,19 @@ def _margin(cloud, core, reach):
     Coordinates are metres of local frames (|x| < 1e5): 1e-7 m is far above their rounding;
     the box only selects candidates, the exact test decides.
     """
-    scale = float(np.abs(cloud).max()) + float(np.abs(core).max()) + reach
+    scale = sum(float(np.max(np.abs(a), initial=0.0, where=np.isfinite(a))) for a in (cloud, core)) + reach
     return 1e-7 + 4 * np.finfo(np.float64).eps * scale
 
 
 def _cylinder_stats(cloud, core, normals, r, h, pn, cos_min, lab, clab, chunk):
     """(n, mean, m2) of the axial coordinates of the points of ``cloud`` in every cylinder."""
-    cloud = np.asarray(cloud, dtype=np.float64)
+    cloud = np.asarray(cloud, dtype=np.float64).reshape(-1, 3)
+    # a point with a NaN coordinate is in no cylinder (every comparison with it is false)
+    finite = np.isfinite(cloud).all(axis=1)
+    if not finite.all():
+        cloud = cloud[finite]
+        pn = None if pn is None else np.asarray(pn)[finite]
+        lab = None if lab is None else lab[finite]
     k = len(core)
     n = np.zeros(k, np.int64)
     mean = np.zeros(k)
@@ -313,6 +319,7 @@ def estimate_normals(cloud: np.ndarray, core: np.ndarray, radius: float,
     covariance); rows with fewer than 3 neighbours, or a NaN core point, are NaN.
     """
     cloud = np.ascontiguousarray(cloud, dtype=np.float64).reshape(-1, 3)
+    cloud = cloud[np.isfinite(cloud).all(axis=1)]  # a NaN point is in no neighbourhood
     core = np.ascontiguousarray(core, dtype=np.float64).reshape(-1, 3)
     if not radius > 0:
         raise InvalidParameter(f"normal radius must be > 0 m, got {radius}")
