@@ -1,7 +1,9 @@
 """IFC export of a reconstructed interior: walls, slabs, spaces, doors and windows.
 
 :func:`write_ifc` turns a :class:`~pcrecon.model.BuildingModel` into an IFC4 (default)
-or IFC2X3 file with ``ifcopenshell.api``.  The geometry is the model's: the interior
+or IFC2X3 file with ifcopenshell (entities created directly: the same relationships, types,
+materials, property sets and quantities ``ifcopenshell.api`` would create, without importing
+it, which alone costs more than writing the file).  The geometry is the model's: the interior
 solid becomes the IfcSpace body, every floor-to-ceiling wall face gets an IfcWall of
 ``wall_thickness`` standing *outside* it (the room keeps its scanned size), each
 opening becomes an IfcOpeningElement that voids its wall and is filled by an IfcDoor
@@ -48,6 +50,10 @@ SCHEMAS = ("IFC4", "IFC2X3")
 _NAMESPACE = uuid.UUID("6f1c7f4e-2b55-5d0c-9a57-70637265636f")  # fixed: pcrecon's GUID namespace
 _DEFAULT_EPOCH = 946684800  # 2000-01-01T00:00:00Z
 _FAR = 100.0  # metres: local coordinates beyond this are shifted towards the origin
+_GUID_PLACEHOLDER = "0" * 22  # every GlobalId is replaced by the deterministic pass (_Writer.finish)
+#: value type of each property pcrecon writes (the Pset templates' types)
+_PROPERTY_TYPES = {"Reference": "IfcIdentifier", "Status": "IfcLabel", "IsExternal": "IfcBoolean",
+                   "Name": "IfcLabel", "Description": "IfcLabel"}
 
 
 def write_ifc(path, model, schema: str = "IFC4", wall_thickness: float = 0.2, **options) -> Path:
@@ -164,21 +170,7 @@ class _Writer:
 
     def __init__(self, model, layout: Layout, schema: str, opts: dict):
         import ifcopenshell
-        import ifcopenshell.api
-        import ifcopenshell.api.aggregate
-        import ifcopenshell.api.context
-        import ifcopenshell.api.feature
-        import ifcopenshell.api.geometry
-        import ifcopenshell.api.georeference
-        import ifcopenshell.api.material
-        import ifcopenshell.api.owner
-        import ifcopenshell.api.pset
-        import ifcopenshell.api.root
-        import ifcopenshell.api.spatial
-        import ifcopenshell.api.type
-        import ifcopenshell.api.unit
 
-        self.api = ifcopenshell.api
         self.model = model
         self.layout = layout
         self.schema = schema
@@ -188,6 +180,8 @@ class _Writer:
         self._dirs: dict = {}
         self.level_entity: dict = {}  # level index -> slab, flight or covering holding it
         self.fillers: dict = {}  # opening index -> IfcDoor / IfcWindow
+        self._aggregates: dict = {}  # relating object id -> IfcRelAggregates
+        self._containers: dict = {}  # spatial structure id -> IfcRelContainedInSpatialStructure
         # geometry near the origin: shift far-away local coordinates by whole metres
         pts = [np.asarray(model.solid.vertices, float).reshape(-1, 3), np.zeros((0, 3))]
         pts += [np.asarray(w.corners, float) for w in model.wall_faces]
@@ -245,17 +239,124 @@ class _Writer:
     def body(self, items, kind="SweptSolid"):
         return self.f.createIfcShapeRepresentation(self.body_ctx, "Body", kind, list(items))
 
-    def qto(self, product, name4, props):
-        name = "BaseQuantities" if self.v2x3 else name4
-        q = self.api.pset.add_qto(self.f, product=product, name=name)
-        self.api.pset.edit_qto(self.f, qto=q, properties={k: float(v) for k, v in props.items()})
+    def curve2d(self, pts2d):
+        """An open 2D curve through ``pts2d``: IfcIndexedPolyCurve (IFC4) or IfcPolyline (IFC2X3)."""
+        f = self.f
+        pts = [tuple(float(c) for c in p) for p in pts2d]
         if self.v2x3:
-            q.MethodOfMeasurement = "BaseQuantities"
+            return f.createIfcPolyline([f.createIfcCartesianPoint(p) for p in pts])
+        return f.createIfcIndexedPolyCurve(f.createIfcCartesianPointList2D(pts), None, False)
+
+    def mesh(self, verts, faces):
+        """Triangle mesh body: IfcPolygonalFaceSet (IFC4) or IfcFacetedBrep (IFC2X3)."""
+        f = self.f
+        if self.v2x3:
+            pts = [f.createIfcCartesianPoint(v) for v in verts]
+            shell = []
+            for tri in faces:
+                loop = f.createIfcPolyLoop([pts[int(i)] for i in tri])
+                shell.append(f.createIfcFace([f.createIfcFaceOuterBound(loop, True)]))
+            item = f.createIfcFacetedBrep(f.createIfcClosedShell(shell))
+            return self.body([item], "Brep")
+        coords = f.createIfcCartesianPointList3D([tuple(v) for v in verts])
+        polys = [f.createIfcIndexedPolygonalFace([int(i) + 1 for i in tri]) for tri in faces]
+        return self.body([f.createIfcPolygonalFaceSet(coords, None, polys, None)], "Tessellation")
+
+    def wall_axis(self, length):
+        return self.f.createIfcShapeRepresentation(self.axis_ctx, "Axis", "Curve2D",
+                                                   [self.curve2d([(0.0, 0.0), (length, 0.0)])])
+
+    def wall_body(self, length, height, thickness):
+        """The wall's box: its plan rectangle (x along the wall, y away from the room) extruded up."""
+        f = self.f
+        curve = self.curve2d([(0.0, 0.0), (0.0, thickness), (length, thickness), (length, 0.0), (0.0, 0.0)])
+        up = f.createIfcDirection((0.0, 0.0, 1.0))
+        prof = f.createIfcArbitraryClosedProfileDef("AREA", None, curve)
+        pos = f.createIfcAxis2Placement3D(f.createIfcCartesianPoint((0.0, 0.0, 0.0)), f.createIfcDirection((0.0, 0.0, 1.0)),
+                                          f.createIfcDirection((1.0, 0.0, 0.0)))
+        return self.body([f.createIfcExtrudedAreaSolid(prof, pos, up, float(height))])
+
+    # ---- IFC relationships, written directly (what ifcopenshell.api would create, without its
+    # per-call bookkeeping and its import cost; the deterministic pass in finish() sets GlobalIds) ----
+    def root(self, ifc_class, name=None, **attrs):
+        """A new IfcRoot entity with the shared owner history (the defaults of ``api.root.create_entity``)."""
+        e = self.f.create_entity(ifc_class, GlobalId=_GUID_PLACEHOLDER, OwnerHistory=self.history, **attrs)
+        if name:
+            e.Name = name
+        if e.is_a("IfcElementType") and hasattr(e, "PredefinedType") and not e.PredefinedType:
+            e.PredefinedType = "NOTDEFINED"
+        if self.v2x3:
+            if e.is_a("IfcSpatialStructureElement"):
+                e.CompositionType = "ELEMENT"
+            elif e.is_a("IfcDoorStyle") or e.is_a("IfcWindowStyle"):
+                e.OperationType = "NOTDEFINED"
+                e.ConstructionType = "NOTDEFINED"
+                e.ParameterTakesPrecedence = False
+                e.Sizeable = False
+        elif e.is_a("IfcDoorType"):
+            e.OperationType = "NOTDEFINED"
+        elif e.is_a("IfcWindowType"):
+            e.PartitioningType = "NOTDEFINED"
+        return e
+
+    def aggregate(self, products, relating):
+        """Aggregate ``products`` under ``relating`` (one IfcRelAggregates per relating object)."""
+        rel = self._aggregates.get(relating.id())
+        if rel is None:
+            self._aggregates[relating.id()] = self.root("IfcRelAggregates", RelatingObject=relating,
+                                                        RelatedObjects=list(products))
+        else:
+            rel.RelatedObjects = list(rel.RelatedObjects) + list(products)
+
+    def contain(self, products, structure):
+        """Contain ``products`` in a spatial structure (one relationship per structure)."""
+        rel = self._containers.get(structure.id())
+        if rel is None:
+            self._containers[structure.id()] = self.root(
+                "IfcRelContainedInSpatialStructure", RelatedElements=list(products), RelatingStructure=structure)
+        else:
+            rel.RelatedElements = list(rel.RelatedElements) + list(products)
+
+    def assign_type(self, objects, relating_type):
+        """IfcRelDefinesByType; a type with a predefined type other than NOTDEFINED defines the
+        occurrences' type, whose own PredefinedType / ObjectType are then left unset."""
+        self.root("IfcRelDefinesByType", RelatedObjects=list(objects), RelatingType=relating_type)
+        predefined = getattr(relating_type, "PredefinedType", None)
+        if predefined is not None and predefined != "NOTDEFINED":
+            for o in objects:
+                o.ObjectType = None
+                if hasattr(o, "PredefinedType"):
+                    o.PredefinedType = None
+
+    def associate_material(self, products, material):
+        return self.root("IfcRelAssociatesMaterial", RelatedObjects=list(products), RelatingMaterial=material)
+
+    def _define(self, product, definition):
+        self.root("IfcRelDefinesByProperties", RelatedObjects=[product], RelatingPropertyDefinition=definition)
+
+    def qto(self, product, name4, props):
+        f = self.f
+        q = self.root("IfcElementQuantity", name="BaseQuantities" if self.v2x3 else name4,
+                      MethodOfMeasurement="BaseQuantities")
+        self._define(product, q)
+        quantities = []
+        for k, v in props.items():
+            kind = "Area" if k.endswith("Area") else "Volume" if k.endswith("Volume") else "Length"
+            args = [k, None, None, float(v)] + ([] if self.v2x3 else [None])
+            quantities.append(f.create_entity(f"IfcQuantity{kind}", *args))
+        q.Quantities = quantities
         return q
 
     def pset(self, product, name, props):
-        p = self.api.pset.add_pset(self.f, product=product, name=name)
-        self.api.pset.edit_pset(self.f, pset=p, properties=props)
+        f = self.f
+        p = self.root("IfcPropertySet", name=name)
+        self._define(product, p)
+        values = []
+        for k, v in props.items():
+            if not hasattr(v, "is_a"):
+                v = f.create_entity(_PROPERTY_TYPES[k], v)
+            values.append(f.create_entity("IfcPropertySingleValue", k, None, v, None))
+        p.HasProperties = values
         return p
 
     # ---- steps ------------------------------------------------------------------------------
@@ -275,53 +376,60 @@ class _Writer:
         f.header.file_name.preprocessor_version = f"IfcOpenShell {ifcopenshell.version}"
         f.header.file_name.originating_system = f"pcrecon {pcrecon.__version__}"
         f.header.file_name.authorization = o["author"]
-        api = self.api
-        person = api.owner.add_person(f, identification=o["author"], family_name=o["author"], given_name=None)
-        org = api.owner.add_organisation(f, identification=o["organization"], name=o["organization"])
-        user = api.owner.add_person_and_organisation(f, person=person, organisation=org)
-        dev = api.owner.add_organisation(f, identification="pcrecon", name="pcrecon")
-        app = api.owner.add_application(f, application_developer=dev, version=pcrecon.__version__,
-                                        application_full_name="pcrecon Scan-to-BIM", application_identifier="pcrecon")
+        ident = "Id" if self.v2x3 else "Identification"
+        person = f.create_entity("IfcPerson", FamilyName=o["author"], GivenName=None, **{ident: o["author"]})
+        org = f.create_entity("IfcOrganization", Name=o["organization"], **{ident: o["organization"]})
+        user = f.create_entity("IfcPersonAndOrganization", person, org)
+        dev = f.create_entity("IfcOrganization", Name="pcrecon", **{ident: "pcrecon"})
+        app = f.create_entity("IfcApplication", ApplicationDeveloper=dev, Version=pcrecon.__version__,
+                              ApplicationFullName="pcrecon Scan-to-BIM", ApplicationIdentifier="pcrecon")
         self.history = f.create_entity(
             "IfcOwnerHistory", OwningUser=user, OwningApplication=app, State="READWRITE",
             ChangeAction="NOCHANGE", LastModifiedDate=o["epoch"], LastModifyingUser=user,
             LastModifyingApplication=app, CreationDate=o["epoch"])
 
     def project(self):
-        api, f = self.api, self.f
-        self.proj = api.root.create_entity(f, ifc_class="IfcProject", name=self.o["project_name"])
+        f = self.f
+        self.proj = self.root("IfcProject", name=self.o["project_name"])
         self.proj.LongName = "As-built model reconstructed from a laser scan"
         self.proj.Phase = "as-built"
-        units = [api.unit.add_si_unit(f, unit_type=u) for u in ("LENGTHUNIT", "AREAUNIT", "VOLUMEUNIT",
-                                                                 "PLANEANGLEUNIT")]
-        api.unit.assign_unit(f, units=units)
+        units = [f.create_entity("IfcSIUnit", UnitType=u, Name=n) for u, n in (
+            ("LENGTHUNIT", "METRE"), ("AREAUNIT", "SQUARE_METRE"), ("VOLUMEUNIT", "CUBIC_METRE"),
+            ("PLANEANGLEUNIT", "RADIAN"))]
+        self.proj.UnitsInContext = f.create_entity("IfcUnitAssignment", Units=units)
         self.length_unit = units[0]
-        model_ctx = api.context.add_context(f, context_type="Model")
-        self.body_ctx = api.context.add_context(f, context_type="Model", context_identifier="Body",
-                                                target_view="MODEL_VIEW", parent=model_ctx)
-        self.axis_ctx = api.context.add_context(f, context_type="Model", context_identifier="Axis",
-                                                target_view="GRAPH_VIEW", parent=model_ctx)
+        origin = f.createIfcAxis2Placement3D(f.createIfcCartesianPoint((0.0, 0.0, 0.0)),
+                                             f.createIfcDirection((0.0, 0.0, 1.0)), f.createIfcDirection((1.0, 0.0, 0.0)))
+        model_ctx = f.createIfcGeometricRepresentationContext(None, "Model", 3, 1e-05, origin)
+        self.proj.RepresentationContexts = [model_ctx]
+
+        def sub(identifier, view):
+            return f.create_entity("IfcGeometricRepresentationSubContext", ContextIdentifier=identifier,
+                                   ContextType="Model", ParentContext=model_ctx, TargetView=view)
+
+        self.body_ctx = sub("Body", "MODEL_VIEW")
+        self.axis_ctx = sub("Axis", "GRAPH_VIEW")
         self.model_ctx = model_ctx
 
     def spatial(self):
-        api, f, m = self.api, self.f, self.model
+        m = self.model
         off = np.asarray(m.offset, float) + self.shift
-        self.site = api.root.create_entity(f, ifc_class="IfcSite", name=self.o["site_name"])
+        self.site = self.root("IfcSite", name=self.o["site_name"])
         self.site.RefElevation = float(off[2])
-        self.building = api.root.create_entity(f, ifc_class="IfcBuilding", name=self.o["building_name"])
+        self.building = self.root("IfcBuilding", name=self.o["building_name"])
         self.building.ElevationOfRefHeight = float(off[2])
-        api.aggregate.assign_object(f, products=[self.site], relating_object=self.proj)
-        api.aggregate.assign_object(f, products=[self.building], relating_object=self.site)
+        self.aggregate([self.site], self.proj)
+        self.aggregate([self.building], self.site)
         self.place(self.site, None)
         self.place(self.building, self.site.ObjectPlacement)
         self.storeys = []
         for s in self.layout.storeys:
-            st = api.root.create_entity(f, ifc_class="IfcBuildingStorey", name=s.name)
+            st = self.root("IfcBuildingStorey", name=s.name)
             z = s.elevation - self.shift[2]
             st.Elevation = float(round(z, 9))
             if not self.v2x3:
                 st.LongName = f"floor at {z:+.3f} m"
-            api.aggregate.assign_object(f, products=[st], relating_object=self.building)
+            self.aggregate([st], self.building)
             self.place(st, self.building.ObjectPlacement, (0.0, 0.0, z))
             self.storeys.append(st)
 
@@ -330,30 +438,31 @@ class _Writer:
         off = np.asarray(m.offset, float) + self.shift
         if not np.any(off != 0) and m.crs is None:
             return
-        api, f = self.api, self.f
+        f = self.f
         name, desc = _crs_fields(m.crs)
         if self.v2x3:
-            api.georeference.add_georeferencing(f, name=name)
+            # the property sets ifcopenshell and Bonsai read for IFC2X3 georeferencing
+            conv_pset = self.root("IfcPropertySet", name="ePSet_MapConversion")
+            self._define(self.proj, conv_pset)
+            crs_pset = self.root("IfcPropertySet", name="ePSet_ProjectedCRS")
+            self._define(self.proj, crs_pset)
             crs = {"Name": name}
             if desc:
                 crs["Description"] = desc
-            api.georeference.edit_georeferencing(f, projected_crs=crs)
+            crs_pset.HasProperties = [f.create_entity("IfcPropertySingleValue", k, None, f.createIfcLabel(v), None)
+                                      for k, v in crs.items()]
             conv = {"Eastings": f.createIfcLengthMeasure(float(off[0])),
                     "Northings": f.createIfcLengthMeasure(float(off[1])),
                     "OrthogonalHeight": f.createIfcLengthMeasure(float(off[2])),
                     "XAxisAbscissa": f.createIfcReal(1.0), "XAxisOrdinate": f.createIfcReal(0.0),
                     "Scale": f.createIfcReal(1.0)}
-            import ifcopenshell.util.element as iue
-
-            pset = f.by_id(iue.get_pset(self.proj, "ePSet_MapConversion")["id"])
-            api.pset.edit_pset(f, pset=pset, properties=conv)
+            conv_pset.HasProperties = [f.create_entity("IfcPropertySingleValue", k, None, v, None)
+                                       for k, v in conv.items()]
             return
-        api.georeference.add_georeferencing(f, ifc_class="IfcMapConversion", name=name)
-        api.georeference.edit_georeferencing(
-            f, projected_crs={"Name": name, "Description": desc, "MapUnit": self.length_unit},
-            coordinate_operation={"Eastings": float(off[0]), "Northings": float(off[1]),
-                                  "OrthogonalHeight": float(off[2]), "XAxisAbscissa": 1.0,
-                                  "XAxisOrdinate": 0.0, "Scale": 1.0})
+        crs = f.create_entity("IfcProjectedCRS", Name=name, Description=desc, MapUnit=self.length_unit)
+        f.create_entity("IfcMapConversion", SourceCRS=self.model_ctx, TargetCRS=crs, Eastings=float(off[0]),
+                        Northings=float(off[1]), OrthogonalHeight=float(off[2]), XAxisAbscissa=1.0,
+                        XAxisOrdinate=0.0, Scale=1.0)
 
     def local(self, p) -> np.ndarray:
         return np.asarray(p, float) - self.shift
@@ -363,25 +472,22 @@ class _Writer:
         return self.local(p) - np.array([0.0, 0.0, self.layout.storeys[k].elevation - self.shift[2]])
 
     def space(self):
-        api, f, m = self.api, self.f, self.model
+        f, m = self.f, self.model
         verts = np.asarray(m.solid.vertices, float)
         faces = np.asarray(m.solid.faces, np.int64)
-        sp = api.root.create_entity(f, ifc_class="IfcSpace", name=self.o["space_name"])
+        sp = self.root("IfcSpace", name=self.o["space_name"])
         sp.LongName = "Scanned interior"
         if self.v2x3:
             sp.InteriorOrExteriorSpace = "INTERNAL"
         else:
             sp.PredefinedType = "INTERNAL"
         sp.CompositionType = "ELEMENT"
-        api.aggregate.assign_object(f, products=[sp], relating_object=self.storeys[0])
+        self.aggregate([sp], self.storeys[0])
         self.place(sp, self.storeys[0].ObjectPlacement)
         self.space_entity = sp
         if len(verts) and len(faces):
             rel = self.storey_rel(verts, 0)
-            rep = api.geometry.add_mesh_representation(
-                f, context=self.body_ctx, vertices=[[self._c(v) for v in rel]],
-                faces=[[[int(i) for i in tri] for tri in faces]])
-            sp.Representation = self.shape([rep])
+            sp.Representation = self.shape([self.mesh([self._c(v) for v in rel], faces)])
         floor_area = sum(level_area(lv) for lv in m.levels if lv.kind == "floor")
         height = float(np.ptp(verts[:, 2])) if len(verts) else 0.0
         vol = float(m.solid.volume) if len(faces) else 0.0
@@ -396,50 +502,54 @@ class _Writer:
         self.pset(sp, "Pset_SpaceCommon", {"Reference": "scanned", "IsExternal": False})
 
     def walls(self):
-        api, f = self.api, self.f
+        f = self.f
         cls = "IfcWallStandardCase" if self.v2x3 else "IfcWall"
         self.wall_entities: dict[int, object] = {}
         self.wall_plans: dict[int, WallPlan] = {}
         if not self.layout.walls:
             return
-        mat = api.material.add_material(f, name="As-built (material not surveyed)",
-                                        category=None if self.v2x3 else "unknown")
+        mat = f.create_entity("IfcMaterial", Name="As-built (material not surveyed)")
+        if not self.v2x3:
+            mat.Category = "unknown"
         # one wall type (with its one-layer set) per thickness: the default one, and thinner
         # ones where a partition or column between two parts of the room is thinner
         types: dict[float, tuple] = {}
         for th in sorted({round(wp.thickness, 6) for wp in self.layout.walls}, reverse=True):
-            wtype = api.root.create_entity(f, ifc_class="IfcWallType", name=f"As-built wall {th * 1000:.0f} mm")
+            wtype = self.root("IfcWallType", name=f"As-built wall {th * 1000:.0f} mm")
             wtype.PredefinedType = "STANDARD" if self.v2x3 else "SOLIDWALL"
-            lset = api.material.add_material_set(f, name=wtype.Name, set_type="IfcMaterialLayerSet")
-            layer = api.material.add_layer(f, layer_set=lset, material=mat, name="Core")
-            api.material.edit_layer(f, layer=layer, attributes={"LayerThickness": float(th)})
-            api.material.assign_material(f, products=[wtype], type="IfcMaterialLayerSet", material=lset)
+            lset = f.create_entity("IfcMaterialLayerSet", LayerSetName=wtype.Name)
+            layer = f.create_entity("IfcMaterialLayer", Material=mat, LayerThickness=float(th))
+            if not self.v2x3:
+                layer.Name = "Core"
+            lset.MaterialLayers = [layer]
+            self.associate_material([wtype], lset)
             types[th] = (wtype, lset)
         by_storey: dict[int, list] = {}
         by_type: dict[float, list] = {}
         for wp in self.layout.walls:
             k = self.layout.storey_of(wp.origin[2])
-            w = api.root.create_entity(f, ifc_class=cls, name=f"Wall {wp.face_id}")
+            w = self.root(cls, name=f"Wall {wp.face_id}")
             w.Description = f"behind interior face {wp.face_id}"
             by_storey.setdefault(k, []).append(w)
             by_type.setdefault(round(wp.thickness, 6), []).append(w)
             self.wall_entities[wp.face_id] = w
             self.wall_plans[wp.face_id] = wp
         for k, ws in sorted(by_storey.items()):
-            api.spatial.assign_container(f, products=ws, relating_structure=self.storeys[k])
+            self.contain(ws, self.storeys[k])
         for th, ws in sorted(by_type.items(), reverse=True):
             wtype, lset = types[th]
-            api.type.assign_type(f, related_objects=ws, relating_type=wtype)
-            api.material.assign_material(f, products=ws, type="IfcMaterialLayerSetUsage", material=lset)
+            self.assign_type(ws, wtype)
+            # the layer grows away from the room: axis on the room face, positive direction
+            usage = f.create_entity("IfcMaterialLayerSetUsage", ForLayerSet=lset, LayerSetDirection="AXIS2",
+                                    DirectionSense="POSITIVE", OffsetFromReferenceLine=0.0)
+            self.associate_material(ws, usage)
         for wp in self.layout.walls:
             w = self.wall_entities[wp.face_id]
             k = self.layout.storey_of(wp.origin[2])
             self.place(w, self.storeys[k].ObjectPlacement, self.storey_rel(wp.origin, k), (0.0, 0.0, 1.0),
                        wp.xdir)
-            axis = api.geometry.add_axis_representation(f, context=self.axis_ctx,
-                                                        axis=[(0.0, 0.0), (float(wp.length), 0.0)])
-            body = api.geometry.add_wall_representation(f, context=self.body_ctx, length=float(wp.length),
-                                                        height=float(wp.height), thickness=float(wp.thickness))
+            axis = self.wall_axis(float(wp.length))
+            body = self.wall_body(float(wp.length), float(wp.height), float(wp.thickness))
             w.Representation = self.shape([axis, body])
             cuts = [cu for op in self.layout.openings for cu in op.cuts if cu[0] == wp.face_id]
             side = sum(cu[5] for cu in cuts)
@@ -463,12 +573,10 @@ class _Writer:
 
     @staticmethod
     def _tmp_guid():
-        import ifcopenshell.guid
-
-        return ifcopenshell.guid.new()  # replaced by the deterministic pass
+        return _GUID_PLACEHOLDER  # replaced by the deterministic pass
 
     def openings(self):
-        api, f, m = self.api, self.f, self.model
+        f, m = self.f, self.model
         margin = float(self.o["opening_margin"])
         types = {}
         for kind in ("door", "window"):
@@ -476,14 +584,14 @@ class _Writer:
                 continue
             if self.v2x3:
                 cls = "IfcDoorStyle" if kind == "door" else "IfcWindowStyle"
-                ty = api.root.create_entity(f, ifc_class=cls, name=f"As-built {kind}")
+                ty = self.root(cls, name=f"As-built {kind}")
                 ty.OperationType = "NOTDEFINED"
                 ty.ConstructionType = "NOTDEFINED"
                 ty.ParameterTakesPrecedence = False
                 ty.Sizeable = False
             else:
                 cls = "IfcDoorType" if kind == "door" else "IfcWindowType"
-                ty = api.root.create_entity(f, ifc_class=cls, name=f"As-built {kind}")
+                ty = self.root(cls, name=f"As-built {kind}")
                 ty.PredefinedType = kind.upper()
                 if kind == "door":
                     ty.OperationType = "NOTDEFINED"
@@ -500,12 +608,12 @@ class _Writer:
                 wp, wall = self.wall_plans[face_id], self.wall_entities[face_id]
                 w, h, t = u1 - u0, z1 - z0, wp.thickness
                 name = f"Opening for {label}" + (f" (part {part + 1})" if part else "")
-                op = api.root.create_entity(f, ifc_class="IfcOpeningElement", name=name)
+                op = self.root("IfcOpeningElement", name=name)
                 if not self.v2x3:
                     op.PredefinedType = "OPENING"
                 else:
                     op.ObjectType = "Opening"
-                api.feature.add_feature(f, feature=op, element=wall)
+                self.root("IfcRelVoidsElement", RelatingBuildingElement=wall, RelatedOpeningElement=op)
                 self.place(op, wall.ObjectPlacement, (u0, 0.0, z0))
                 # the void: deeper than the wall on both sides, and past the wall's outline where the
                 # opening touches or crosses it, so that no face of the cut is coplanar with a wall face
@@ -524,7 +632,7 @@ class _Writer:
                     primary = (op, wp, w, h, t)
             op, wp, w, h, t = primary
             cls = "IfcDoor" if o.kind == "door" else "IfcWindow"
-            el = api.root.create_entity(f, ifc_class=cls, name=label)
+            el = self.root(cls, name=label)
             el.OverallWidth = float(w)
             el.OverallHeight = float(h)
             if not self.v2x3:
@@ -534,10 +642,10 @@ class _Writer:
                 else:
                     el.PartitioningType = "NOTDEFINED"
             el.Description = f"in wall face {plan.wall}"
-            api.feature.add_filling(f, opening=op, element=el)
+            self.root("IfcRelFillsElement", RelatingOpeningElement=op, RelatedBuildingElement=el)
             self.fillers[plan.index] = el
             k = self.layout.storey_of(float(np.asarray(o.corners, float)[:, 2].min()))
-            api.spatial.assign_container(f, products=[el], relating_structure=self.storeys[k])
+            self.contain([el], self.storeys[k])
             self.place(el, op.ObjectPlacement)
             el.Representation = self.shape([self.body(self._filling_items(o.kind, w, h, t))])
             qname = "Qto_DoorBaseQuantities" if o.kind == "door" else "Qto_WindowBaseQuantities"
@@ -549,7 +657,7 @@ class _Writer:
             types[o.kind][1].append(el)
         for kind, (ty, els) in sorted(types.items()):
             if els:
-                api.type.assign_type(f, related_objects=els, relating_type=ty)
+                self.assign_type(els, ty)
 
     def _filling_items(self, kind, w, h, t):
         """Door / window body in its own frame (origin bottom-left on the room face, x along the
@@ -588,24 +696,24 @@ class _Writer:
         return items
 
     def slabs_and_stairs(self):
-        api, f, m, lay = self.api, self.f, self.model, self.layout
+        m, lay = self.model, self.layout
         stairs = []
         for s in range(lay.n_stairs):
             fl = [fp for fp in lay.flights if fp.stair == s]
             k = lay.storey_of(min(fp.base for fp in fl))
-            st = api.root.create_entity(f, ifc_class="IfcStair", name=f"Stair {s + 1}")
+            st = self.root("IfcStair", name=f"Stair {s + 1}")
             if self.v2x3:
                 st.ShapeType = "NOTDEFINED"
             else:
                 st.PredefinedType = "NOTDEFINED"
-            api.spatial.assign_container(f, products=[st], relating_structure=self.storeys[k])
+            self.contain([st], self.storeys[k])
             self.place(st, self.storeys[k].ObjectPlacement)
             stairs.append((st, k))
         parts: dict[int, list] = {s: [] for s in range(lay.n_stairs)}
         flights = []
         for n, fp in enumerate(lay.flights):
             st, k = stairs[fp.stair]
-            fe = api.root.create_entity(f, ifc_class="IfcStairFlight", name=f"Flight {n + 1}")
+            fe = self.root("IfcStairFlight", name=f"Flight {n + 1}")
             if self.v2x3:
                 fe.NumberOfRiser = int(fp.risers)
             else:
@@ -626,14 +734,15 @@ class _Writer:
                 continue
             k = stairs[sp.stair][1] if sp.role == "landing" else lay.storey_of(sp.top)
             name = "Landing" if sp.role == "landing" else "Floor"
-            sl = api.root.create_entity(f, ifc_class="IfcSlab", name=f"{name} {sp.top - self.shift[2]:+.3f}")
+            sl = self.root("IfcSlab", name=f"{name} {sp.top - self.shift[2]:+.3f}")
             sl.PredefinedType = "LANDING" if sp.role == "landing" else "FLOOR"
             self.level_entity[sp.level_index] = sl
             if sp.role == "landing":
                 parts[sp.stair].append(sl)
             else:
                 by_storey.setdefault(k, []).append(sl)
-            self.place(sl, self.storeys[k].ObjectPlacement)
+            # a landing is part of its stair and placed relative to it; a floor relative to its storey
+            self.place(sl, stairs[sp.stair][0].ObjectPlacement if sp.role == "landing" else self.storeys[k].ObjectPlacement)
             items = self._level_items(lv, sp.bottom, sp.top, k)
             if items:
                 sl.Representation = self.shape([self.body(items)])
@@ -654,20 +763,21 @@ class _Writer:
             if items:
                 fe.Representation = self.shape([self.body(items)])
         for s, (st, k) in enumerate(stairs):
-            api.aggregate.assign_object(f, products=parts[s], relating_object=st)
+            if parts[s]:
+                self.aggregate(parts[s], st)
         for k, els in sorted(by_storey.items()):
-            api.spatial.assign_container(f, products=els, relating_structure=self.storeys[k])
+            self.contain(els, self.storeys[k])
 
     def coverings(self):
-        api, f, m, lay = self.api, self.f, self.model, self.layout
+        f, m, lay = self.f, self.model, self.layout
         cov = []
         for cp in lay.coverings:
             lv = m.levels[cp.level_index]
             k = lay.storey_of(cp.bottom)
-            c = api.root.create_entity(f, ifc_class="IfcCovering", name=f"Ceiling {cp.bottom - self.shift[2]:+.3f}")
+            c = self.root("IfcCovering", name=f"Ceiling {cp.bottom - self.shift[2]:+.3f}")
             c.PredefinedType = "CEILING"
             self.level_entity[cp.level_index] = c
-            api.spatial.assign_container(f, products=[c], relating_structure=self.storeys[k])
+            self.contain([c], self.storeys[k])
             self.place(c, self.storeys[k].ObjectPlacement)
             items = self._level_items(lv, cp.bottom, cp.top, k)
             if items:
@@ -755,35 +865,15 @@ class _Writer:
                          [to2(hh) for hh in inner], "floor" if down else "ceiling")
 
     def finish(self, digest: str):
-        """One shared owner history, deterministic GlobalIds (uuid5 of digest + rank)."""
+        """Deterministic GlobalIds: uuid5 of the digest and the entity's rank among the IfcRoot
+        entities in creation order.  Every root already carries the one shared owner history, and
+        every SET attribute was filled from a list in creation order, so the bytes depend only on
+        the model and the options."""
         import ifcopenshell.guid
 
-        f = self.f
-        roots = sorted(f.by_type("IfcRoot"), key=lambda e: e.id())
-        for e in roots:
-            e.OwnerHistory = self.history
-        for h in sorted(f.by_type("IfcOwnerHistory"), key=lambda e: e.id()):
-            if h != self.history and not f.get_total_inverses(h):
-                f.remove(h)
+        roots = sorted(self.f.by_type("IfcRoot"), key=lambda e: e.id())
         for rank, e in enumerate(roots):
             e.GlobalId = ifcopenshell.guid.compress(uuid.uuid5(_NAMESPACE, f"{digest}:{rank}").hex)
-        # ifcopenshell.api fills SET attributes (related elements, units) from Python sets whose
-        # order depends on the process; a SET has no order in IFC, so write it sorted by id
-        import ifcopenshell.ifcopenshell_wrapper as wrapper
-
-        schema = wrapper.schema_by_name(f.schema)
-        set_attrs: dict[str, list[str]] = {}
-        for e in f:
-            cls = e.is_a()
-            if cls not in set_attrs:
-                decl = schema.declaration_by_name(cls)
-                set_attrs[cls] = [a.name() for a in decl.all_attributes()
-                                  if (agg := a.type_of_attribute().as_aggregation_type()) is not None
-                                  and agg.type_of_aggregation_string() == "set"]
-            for name in set_attrs[cls]:
-                value = getattr(e, name)
-                if isinstance(value, tuple) and len(value) > 1 and all(hasattr(v, "id") for v in value):
-                    setattr(e, name, sorted(value, key=lambda v: v.id()))
 
 
 def _inside(q, poly) -> bool:
