@@ -76,6 +76,8 @@ returns points, and curtains are not handled (the paper's limits too).
 
 from __future__ import annotations
 
+import os
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -141,46 +143,52 @@ class OpeningResult:
 
 
 def detect_openings(
-    points: np.ndarray,
+    points: np.ndarray | None,
     wall_faces: tuple,
     levels: tuple = (),
     params: dict | None = None,
+    *,
+    columns: tuple | None = None,
 ) -> tuple:
     """Find doors and windows in the wall faces of an interior solid.
 
     Parameters
     ----------
-    points : (n, 3) float64, metres
+    points : (n, 3) float64 or float32, metres, or None
         The scan (original points, or at least all points near the walls and
         the points seen through the openings), in the same frame as the faces.
+        The whole scan can be passed: the points near each wall are selected
+        here, in one chunked pass (no copy of the cloud is made).
     wall_faces : tuple of WallFace
         Vertical faces of the interior solid, normals into the room.
     levels : tuple of Level, optional
         Floors are used to decide what "reaches the floor" means.
     params : dict, optional
         Overrides of :data:`DEFAULTS`.
+    columns : (x, y, z) tuple of 1-D arrays, optional (keyword only)
+        The scan as three coordinate columns of equal length (float64 or
+        float32; contiguous ones are read without any copy) instead of
+        ``points``; pass ``points=None`` then.
 
     Returns
     -------
     tuple of Opening
         Sorted by wall id, then by position along the wall.
     """
-    return detect_openings_detailed(points, wall_faces, levels, params).openings
+    return detect_openings_detailed(points, wall_faces, levels, params, columns=columns).openings
 
 
 def detect_openings_detailed(
-    points: np.ndarray,
+    points: np.ndarray | None,
     wall_faces: tuple,
     levels: tuple = (),
     params: dict | None = None,
+    *,
+    columns: tuple | None = None,
 ) -> OpeningResult:
     """As :func:`detect_openings`, also returning parameters and candidates."""
     p = _check_params(params)
-    pts = np.asarray(points, dtype=np.float64)
-    if pts.ndim != 2 or pts.shape[1] != 3:
-        raise InvalidPointCloud(f"detect_openings expects points of shape (n, 3), got {pts.shape}")
-    if not np.isfinite(pts).all():
-        raise InvalidPointCloud("detect_openings got NaN/inf coordinates; drop them before calling")
+    cloud = _Cloud(points, columns)
     faces = tuple(wall_faces)
     for f in faces:
         if not isinstance(f, WallFace):
@@ -189,24 +197,15 @@ def detect_openings_detailed(
 
     used: dict = {k: v for k, v in p.items() if k not in ("grid", "surface_tol", "door_floor_tol")}
     used.update({"grid": {}, "surface_tol": {}, "surface_offset": {}, "noise_sigma": {}, "door_floor_tol": {}})
+    groups = [[faces[i] for i in g] for g in _coplanar_groups(faces)] if cloud.n else []
+    results = _run(cloud, groups, floors, p)  # also rejects NaN/inf coordinates
+    if cloud.n == 0 or not faces:
+        return OpeningResult((), used, ())
+
     openings: list = []
     supports: list = []
     cands: list = []
-    if len(pts) == 0 or not faces:
-        return OpeningResult((), used, ())
-
-    # each wall takes the points of its neighbourhood box (tight in the
-    # pose-normalised frame, where walls are axis-parallel)
-    X, Y, Z = (np.ascontiguousarray(pts[:, k]) for k in range(3))  # contiguous: 2-3x faster masks
-    reach = float(p["max_wall_thickness"]) + float(p["buffer"]) + 0.2
-    for group in _coplanar_groups(faces):
-        gf = [faces[i] for i in group]
-        cor = np.concatenate([np.asarray(f.corners, dtype=np.float64) for f in gf])
-        lo = cor.min(axis=0) - reach
-        hi = cor.max(axis=0) + reach
-        box = (X >= lo[0]) & (X <= hi[0]) & (Y >= lo[1]) & (Y <= hi[1]) & (Z >= lo[2]) & (Z <= hi[2])
-        q = pts[box]
-        found, cs, info = _detect_in_group(q, gf, floors, p)
+    for found, cs, info in results:
         for k, v in info.items():
             used[k].update(v)
         for op, sup in found:
@@ -348,50 +347,516 @@ def _auto_grid(spacing: float) -> float:
     return float(np.clip(2.0 * spacing, 0.015, 0.05))
 
 
-def _detect_in_group(pts: np.ndarray, faces: list, floors: list, p: dict) -> tuple:
-    import cv2
 
-    u, v, n, o = _face_frame(faces[0])
-    # rectangles of the faces in the group's (s, t) frame
-    rects = []
-    for f in faces:
-        c = np.asarray(f.corners, dtype=np.float64) - o
-        s_ = c @ u
-        t_ = c @ v
-        rects.append((float(s_.min()), float(s_.max()), float(t_.min()), float(t_.max()), f.id))
-    smin = min(r[0] for r in rects)
-    smax = max(r[1] for r in rects)
-    tmin = min(r[2] for r in rects)
-    tmax = max(r[3] for r in rects)
+
+# --------------------------------------------------------------------------- point passes
+#
+# Speed (the stage sees whole scans: millions of points).  The cloud is read
+# once, in chunks of _CHUNK points on a few threads (numpy's kernels release
+# the GIL), so the temporaries stay in cache and no copy of the cloud is made.
+# A chunk point is assigned to the wall groups whose neighbourhood it may fall
+# in by one look-up in a small 2D table on the walls' common frame (a rotation
+# about z that makes them axis-parallel), and only those candidates get the
+# exact tests of the method.  A group keeps its points' wall coordinates
+# (s, t, d) and a fine histogram of d; the later passes over its points (in the
+# same chunks, threaded) split them into wall surface / band / behind-the-wall
+# points, count the wall-spacing cells and count points per pixel for the wall
+# image.  The sides of a candidate are refined on the original surface points
+# within a few pixels of it, found through bounding boxes of blocks of points
+# (scans are stored in scan order, so blocks are compact on the wall).
+
+_CHUNK = 1 << 18  # cloud points per chunk
+_BLOCK = 512  # surface points per bounding box of the local queries
+_HBIN = 1e-4  # m, bin of the distance histogram (surface offset and noise)
+
+
+def _workers() -> int:
+    """Threads to use: the CPUs this process may run on (at most 8)."""
+    try:
+        n = len(os.sched_getaffinity(0))
+    except AttributeError:  # pragma: no cover - not Linux
+        n = os.cpu_count() or 1
+    return max(1, min(8, n))
+
+
+class _Runner:
+    """``map`` on a few threads (in order); serial for one worker or one item."""
+
+    def __init__(self, nw: int):
+        self._ex = ThreadPoolExecutor(max_workers=nw) if nw > 1 else None
+
+    def map(self, fn, items) -> list:
+        items = list(items)
+        if self._ex is None or len(items) < 2:
+            return [fn(it) for it in items]
+        return list(self._ex.map(fn, items))
+
+    def close(self) -> None:
+        if self._ex is not None:
+            self._ex.shutdown()
+
+
+class _Cloud:
+    """The scan as three coordinate columns, read chunk by chunk as contiguous float64."""
+
+    def __init__(self, points, columns):
+        if columns is not None:
+            if points is not None:
+                raise InvalidParameter("detect_openings: pass points or columns=(x, y, z), not both")
+            cols = [np.asarray(c) for c in columns]
+            if len(cols) != 3 or any(c.ndim != 1 for c in cols) or len({len(c) for c in cols}) != 1:
+                raise InvalidPointCloud("detect_openings expects columns=(x, y, z): three 1-D arrays of one length")
+            self.cols = [c if c.dtype in (np.float64, np.float32) else np.asarray(c, dtype=np.float64) for c in cols]
+            self.pts = None
+            self.n = len(cols[0])
+            return
+        pts = np.asarray(points)
+        if pts.dtype not in (np.float64, np.float32):
+            pts = np.asarray(points, dtype=np.float64)
+        if pts.ndim != 2 or pts.shape[1] != 3:
+            raise InvalidPointCloud(f"detect_openings expects points of shape (n, 3), got {pts.shape}")
+        self.pts = pts
+        self.n = len(pts)
+
+    def chunk(self, a: int, b: int) -> tuple:
+        if self.pts is not None:
+            out = np.empty((3, b - a))
+            np.copyto(out, self.pts[a:b].T)  # de-interleave (and widen float32)
+            return out[0], out[1], out[2]
+        return tuple(c[a:b] if (c.dtype == np.float64 and c.strides[0] == 8)
+                     else np.ascontiguousarray(c[a:b], dtype=np.float64) for c in self.cols)
+
+
+def _exact_axis(w: np.ndarray):
+    """k when ``w`` is exactly +-e_k (k = 0, 1): then a dot product with it is one difference."""
+    for k in (0, 1):
+        if abs(w[k]) == 1.0 and w[1 - k] == 0.0 and w[2] == 0.0:
+            return k
+    return None
+
+
+class _Group:
+    """One wall plane (its coplanar faces): frame, outline and the tests of its neighbourhood."""
+
+    def __init__(self, faces: list, p: dict):
+        self.faces = faces
+        u, v, n, o = _face_frame(faces[0])
+        self.u, self.v, self.n, self.o = u, v, n, o
+        rects = []
+        for f in faces:
+            c = np.asarray(f.corners, dtype=np.float64) - o
+            s_ = c @ u
+            t_ = c @ v
+            rects.append((float(s_.min()), float(s_.max()), float(t_.min()), float(t_.max()), f.id))
+        self.rects = rects
+        self.smin = min(r[0] for r in rects)
+        self.smax = max(r[1] for r in rects)
+        self.tmin = min(r[2] for r in rects)
+        self.tmax = max(r[3] for r in rects)
+        buffer = float(p["buffer"])
+        depth = float(p["max_wall_thickness"])
+        margin = 0.05
+        # the room-side half space in front of / behind the plane, cut to the group's extent
+        self.dlo, self.dhi = -depth - 0.1, buffer + 0.1
+        self.slo, self.shi = self.smin - margin, self.smax + margin
+        self.tlo, self.thi = self.tmin - margin, self.tmax + margin
+        self.nax = _exact_axis(n)
+        self.uax = _exact_axis(u)
+
+    def select(self, X, Y, Z, idx) -> tuple:
+        """(s, t, d) of the chunk points ``idx`` inside the neighbourhood: d = (p - o).n, ..."""
+        o, n, u = self.o, self.n, self.u
+        t = Z[idx]
+        t -= o[2]  # v = +z
+        if self.nax is not None and self.uax is not None:
+            C = (X, Y)
+            d = C[self.nax][idx]
+            d -= o[self.nax]
+            if n[self.nax] < 0:
+                np.negative(d, out=d)
+            s = C[self.uax][idx]
+            s -= o[self.uax]
+            if u[self.uax] < 0:
+                np.negative(s, out=s)
+        else:
+            dx = X[idx] - o[0]
+            dy = Y[idx] - o[1]
+            d = dx * n[0] + dy * n[1]
+            s = dx * u[0]
+            dy *= u[1]
+            s += dy
+        keep = (d > self.dlo) & (d < self.dhi) & (s > self.slo) & (s < self.shi) & (t > self.tlo) & (t < self.thi)
+        if not keep.all():
+            k = np.flatnonzero(keep)
+            s, t, d = s[k], t[k], d[k]
+        return s, t, d
+
+    def region_xy(self) -> np.ndarray:
+        """The four xy corners of the selected neighbourhood (a rectangle in plan)."""
+        o, n, u = self.o[:2], self.n[:2], self.u[:2]
+        return np.array([o + s * u + d * n for s in (self.slo, self.shi) for d in (self.dlo, self.dhi)])
+
+
+class _Table:
+    """Which groups a point may belong to: one look-up on its cell of the walls' common frame.
+
+    The frame is z-rotated so that the walls are axis-parallel; each group's
+    neighbourhood is then a rectangle (or, for a wall off the frame, its
+    bounding rectangle), and a cell holds the *combination* of groups whose
+    rectangles it touches.  Conservative: every point of a neighbourhood gets
+    its group; the exact tests come after.
+    """
+
+    def __init__(self, groups: list):
+        n0 = groups[0].n
+        ang = float(np.arctan2(n0[1], n0[0]))
+        ang = (ang + np.pi / 4) % (np.pi / 2) - np.pi / 4
+        self.rot = abs(ang) > 1e-12
+        self.c, self.s = (float(np.cos(ang)), float(np.sin(ang))) if self.rot else (1.0, 0.0)
+        boxes = []
+        for G in groups:
+            xy = G.region_xy()
+            a = self.c * xy[:, 0] + self.s * xy[:, 1]
+            b = self.c * xy[:, 1] - self.s * xy[:, 0]
+            eps = 1e-6 + 1e-9 * float(np.abs(xy).max())
+            boxes.append((a.min() - eps, a.max() + eps, b.min() - eps, b.max() + eps))
+        boxes = np.asarray(boxes)
+        alo, ahi = boxes[:, 0].min(), boxes[:, 1].max()
+        blo, bhi = boxes[:, 2].min(), boxes[:, 3].max()
+        h = max(0.01, np.sqrt((ahi - alo) * (bhi - blo) / float(1 << 20)), (ahi - alo) / 30000.0,
+                (bhi - blo) / 30000.0)
+        self.inv = 1.0 / h
+        # one empty cell below and above the range (clipped points land there)
+        self.a0, self.b0 = alo - h, blo - h
+        self.na = int(np.floor((ahi - self.a0) * self.inv)) + 2
+        self.nb = int(np.floor((bhi - self.b0) * self.inv)) + 2
+
+        def classes(lo, hi, x0, nc):
+            m = np.zeros((nc, len(groups)), dtype=bool)
+            for gi in range(len(groups)):
+                i0 = max(int(np.floor((lo[gi] - x0) * self.inv)), 0)
+                i1 = min(int(np.floor((hi[gi] - x0) * self.inv)), nc - 1)
+                m[i0 : i1 + 1, gi] = True
+            return np.unique(m, axis=0, return_inverse=True)
+
+        ua, ca = classes(boxes[:, 0], boxes[:, 1], self.a0, self.na)
+        ub, cb = classes(boxes[:, 2], boxes[:, 3], self.b0, self.nb)
+        pairs = (ua[:, None, :] & ub[None, :, :]).reshape(-1, len(groups))
+        combos, pc = np.unique(pairs, axis=0, return_inverse=True)
+        empty = np.flatnonzero(~combos.any(axis=1))
+        # combo 0 = no group (sorted first when present; the padding cells make it present)
+        assert len(empty) == 1 and empty[0] == 0
+        self.ncombo = len(combos)
+        dt = np.uint8 if self.ncombo <= 256 else np.int32
+        pc = pc.reshape(len(ua), len(ub)).astype(dt)
+        self.table = pc[ca.reshape(-1)[:, None], cb.reshape(-1)[None, :]].reshape(-1)
+        self.combos_of = [np.flatnonzero(combos[:, gi]).tolist() for gi in range(len(groups))]
+
+    def _cells(self, A, x0, nc):
+        q = A - x0
+        q *= self.inv
+        if q.min() < 0:
+            np.maximum(q, 0, out=q)
+        if q.max() > nc - 1:
+            np.minimum(q, nc - 1, out=q)
+        return q.astype(np.intp)
+
+    def codes(self, X, Y):
+        if self.rot:
+            A = X * self.c
+            A += Y * self.s
+            B = Y * self.c
+            B -= X * self.s
+        else:
+            A, B = X, Y
+        ia = self._cells(A, self.a0, self.na)
+        ia *= self.nb
+        ia += self._cells(B, self.b0, self.nb)
+        return self.table[ia]
+
+
+class _HistSpec:
+    """Fine histogram of the distances d to the face over (-buffer - 5 cm, buffer + 5 cm)."""
+
+    def __init__(self, buffer: float):
+        self.buffer = buffer
+        self.w = _HBIN
+        self.e0 = -buffer - 0.05
+        self.nh = int(round((2 * buffer + 0.1) / self.w))
+
+    def counts(self, d):
+        q = d - (self.e0 - self.w)  # bin k + 1, so that truncation is floor
+        q *= 1.0 / self.w
+        np.maximum(q, 0, out=q)
+        np.minimum(q, self.nh + 1, out=q)
+        return np.bincount(q.astype(np.intp), minlength=self.nh + 2)
+
+    def surface(self, h) -> tuple:
+        """:func:`_robust_surface` from the histogram (medians to a fraction of a bin)."""
+        buffer, w = self.buffer, self.w
+        k0 = int(round((-buffer - self.e0) / w))
+        k1 = k0 + int(round(2 * buffer / w))
+        hin = h[1 + k0 : 1 + k1].astype(np.float64)
+        if hin.sum() < 20:
+            return 0.0, 0.003
+        bins = np.arange(-buffer, buffer + 0.005, 0.005)
+        nbc = len(bins) - 1
+        f = int(round(0.005 / w))
+        m = min(nbc, len(hin) // f)
+        hc = np.zeros(nbc)
+        hc[:m] = hin[: m * f].reshape(m, f).sum(axis=1)
+        if m < nbc:
+            hc[m] = hin[m * f :].sum()
+        hs = np.convolve(hc, [1, 2, 1], mode="same")
+        peak = 0.5 * (bins[np.argmax(hs)] + bins[np.argmax(hs) + 1])
+        edges = -buffer + np.arange(len(hin) + 1) * w
+        cum = np.concatenate([[0.0], np.cumsum(hin)])
+
+        def median(lo, hi):
+            clo, chi = np.interp([lo, hi], edges, cum)
+            return float(np.interp(0.5 * (clo + chi), cum, edges)), chi - clo
+
+        d0, nn = median(max(peak - 0.015, -buffer), min(peak + 0.015, buffer))
+        if nn < 10:
+            return float(peak), 0.003
+        lo2, hi2 = max(d0 - 0.02, -buffer), min(d0 + 0.02, buffer)
+        med, n2 = median(lo2, hi2)
+        r = np.arange(0.0, 0.04 + w, 0.25 * w)
+        G = np.interp(np.minimum(med + r, hi2), edges, cum) - np.interp(np.maximum(med - r, lo2), edges, cum)
+        sigma = 1.4826 * float(np.interp(0.5 * n2, G, r))
+        return med, max(sigma, 1e-4)
+
+
+class _Parts:
+    """A group's points after the split at the measured surface, chunk by chunk."""
+
+    def __init__(self, pieces: list):
+        self.S = [q[0] for q in pieces]  # surface points (s, t)
+        self.T = [q[1] for q in pieces]
+        self.SB = [q[2] for q in pieces]  # which surface points are in the band (None: all)
+        self.BS = [q[3] for q in pieces]  # band points off the surface
+        self.BT = [q[4] for q in pieces]
+        cat = lambda k: np.concatenate([q[k] for q in pieces]) if pieces else np.zeros(0)  # noqa: E731
+        self.DS, self.DT, self.DR = cat(5), cat(6), cat(7)  # behind the surface (reveals, ...)
+        self.nS = sum(len(x) for x in self.S)
+        ne = [len(x) > 0 for x in self.S]
+        self.smin = min((x.min() for x, e in zip(self.S, ne) if e), default=0.0)
+        self.smax = max((x.max() for x, e in zip(self.S, ne) if e), default=0.0)
+        self.tmin = min((x.min() for x, e in zip(self.T, ne) if e), default=0.0)
+        self.tmax = max((x.max() for x, e in zip(self.T, ne) if e), default=0.0)
+        # bounding boxes of blocks of surface points, for the local queries
+        bb = [q[8] for q in pieces]
+        self.bbox = np.concatenate([b[0] for b in bb], axis=1) if bb else np.zeros((4, 0))
+        self.bref = np.concatenate([np.stack([np.full(len(b[1]), ci), b[1]]) for ci, b in enumerate(bb)], axis=1) \
+            if bb else np.zeros((2, 0), dtype=np.int64)
+
+    def local_surface(self, s0, s1, t0, t1) -> tuple:
+        """The surface points with s0 <= s <= s1 and t0 <= t <= t1."""
+        b = self.bbox
+        hit = np.flatnonzero((b[1] >= s0) & (b[0] <= s1) & (b[3] >= t0) & (b[2] <= t1))
+        if len(hit) == 0:
+            return np.zeros(0), np.zeros(0)
+        ss, tt = [], []
+        for ci, a in self.bref[:, hit].T:
+            ss.append(self.S[ci][a : a + _BLOCK])
+            tt.append(self.T[ci][a : a + _BLOCK])
+        S, T = np.concatenate(ss), np.concatenate(tt)
+        m = (S >= s0) & (S <= s1) & (T >= t0) & (T <= t1)
+        return S[m], T[m]
+
+
+def _split(s, t, d, d0, tol, back, buffer, deep):
+    """Surface / band / behind-the-surface points of one chunk of a group."""
+    dr = d - d0
+    surf = np.abs(dr) <= tol
+    k = np.flatnonzero(surf)
+    S, T = s[k], t[k]
+    band = (dr > -back) & (dr < buffer)
+    sb = None if (tol < back and tol < buffer) else band[k]
+    band &= ~surf
+    k = np.flatnonzero(band)
+    BS, BT = s[k], t[k]
+    k = np.flatnonzero((dr < -tol) & (dr > -deep))
+    DS, DT, DR = s[k], t[k], dr[k]
+    if len(S):
+        st = np.arange(0, len(S), _BLOCK)
+        bbox = np.stack([np.minimum.reduceat(S, st), np.maximum.reduceat(S, st),
+                         np.minimum.reduceat(T, st), np.maximum.reduceat(T, st)])
+    else:
+        st, bbox = np.zeros(0, dtype=np.int64), np.zeros((4, 0))
+    return S, T, sb, BS, BT, DS, DT, DR, (bbox, st)
+
+
+def _run(cloud: _Cloud, group_faces: list, floors: list, p: dict) -> list:
+    """``[(found, candidates, info)]`` per group; rejects NaN/inf coordinates."""
+    groups = [_Group(gf, p) for gf in group_faces]
+    runner = _Runner(_workers())
+    try:
+        return _run_groups(cloud, groups, floors, p, runner)
+    finally:
+        runner.close()
+
+
+def _run_groups(cloud, groups, floors, p, runner) -> list:
+    table = _Table(groups) if groups else None
+    spec = _HistSpec(float(p["buffer"]))
+
+    def gather(span):
+        X, Y, Z = cloud.chunk(*span)
+        for c in (X, Y, Z):
+            if not (np.isfinite(c.min()) and np.isfinite(c.max())):
+                return None
+        if table is None:
+            return ()
+        code = table.codes(X, Y)
+        order = np.argsort(code, kind="stable")
+        cnt = np.bincount(code, minlength=table.ncombo)
+        start = np.cumsum(cnt) - cnt
+        out = []
+        for gi, G in enumerate(groups):
+            pieces = [order[start[k] : start[k] + cnt[k]] for k in table.combos_of[gi] if cnt[k]]
+            if not pieces:
+                out.append(None)
+                continue
+            s, t, d = G.select(X, Y, Z, pieces[0] if len(pieces) == 1 else np.concatenate(pieces))
+            out.append((s, t, d, spec.counts(d)) if len(s) else None)
+        return out
+
+    spans = [(a, min(cloud.n, a + _CHUNK)) for a in range(0, cloud.n, _CHUNK)]
+    res = runner.map(gather, spans)
+    if any(r is None for r in res):
+        raise InvalidPointCloud("detect_openings got NaN/inf coordinates; drop them before calling")
+    if not groups:
+        return []
 
     buffer = float(p["buffer"])
     back = float(p["closed_leaf_depth"])
-    depth = float(p["max_wall_thickness"])
-    margin = 0.05
-    # the room-side half space in front of / behind the plane, cut to the group's extent
-    rel = pts - o
-    d = rel @ n
-    pre = (d > -depth - 0.1) & (d < buffer + 0.1)
-    s = rel[pre] @ u
-    t = rel[pre] @ v
-    d = d[pre]
-    inside_st = (s > smin - margin) & (s < smax + margin) & (t > tmin - margin) & (t < tmax + margin)
-    s, t, d = s[inside_st], t[inside_st], d[inside_st]
-    ids = [r[4] for r in rects]
-    info = {"grid": {}, "surface_tol": {}, "surface_offset": {}, "noise_sigma": {}, "door_floor_tol": {}}
-    if len(s) < 100:
-        return [], [], info
+    thick = float(p["max_wall_thickness"])
+    rdepth = float(p["reveal_depth"])
+    empty_info = lambda: {"grid": {}, "surface_tol": {}, "surface_offset": {}, "noise_sigma": {},  # noqa: E731
+                          "door_floor_tol": {}}
+    out: list = [None] * len(groups)
+    state: dict = {}
+    for gi, G in enumerate(groups):
+        chunks = [r[gi] for r in res if r[gi] is not None]
+        if sum(len(c[0]) for c in chunks) < 100:
+            out[gi] = ([], [], empty_info())
+            continue
+        h = np.sum([c[3] for c in chunks], axis=0)
+        d0, sigma = spec.surface(h)
+        tol = float(p["surface_tol"]) if p["surface_tol"] is not None else float(np.clip(4.0 * sigma, 0.01, 0.04))
+        state[gi] = {"chunks": chunks, "d0": d0, "sigma": sigma, "tol": tol}
+    del res
 
-    d0, sigma = _robust_surface(d, buffer)
-    tol = float(p["surface_tol"]) if p["surface_tol"] is not None else float(np.clip(4.0 * sigma, 0.01, 0.04))
-    dr = d - d0  # distance to the measured wall surface (+ = into the room)
-    band = (dr > -back) & (dr < buffer)
-    surf = np.abs(dr) <= tol
-    spacing = _wall_spacing(s[surf], t[surf])
-    if p["grid"] is not None:
-        g = float(p["grid"])
-    else:
-        g = _auto_grid(spacing)
+    # split at the measured surface
+    jobs = [(gi, c) for gi in state for c in state[gi]["chunks"]]
+    split = runner.map(lambda j: _split(*j[1][:3], state[j[0]]["d0"], state[j[0]]["tol"], back, buffer,
+                                        max(thick, rdepth)), jobs)
+    for gi in state:
+        state[gi]["parts"] = _Parts([q for (g_, _), q in zip(jobs, split) if g_ == gi])
+        del state[gi]["chunks"]
+    del jobs, split
+
+    # wall spacing (sparse parts, 10 cm cells) -> grid
+    c10 = 0.10
+    cjobs = []
+    for gi, st in state.items():
+        P = st["parts"]
+        if P.nS >= 50:
+            st["cells"] = (int(np.floor((P.smax - P.smin) / c10)) + 1, int(np.floor((P.tmax - P.tmin) / c10)) + 1)
+            cjobs += [(gi, ci) for ci in range(len(P.S)) if len(P.S[ci])]
+
+    def cells(j):
+        P = state[j[0]]["parts"]
+        ni, nj = state[j[0]]["cells"]
+        q = P.S[j[1]] - P.smin
+        q /= c10
+        i = q.astype(np.intp)
+        q = P.T[j[1]] - P.tmin
+        q /= c10
+        i *= nj
+        i += q.astype(np.intp)
+        return np.bincount(i, minlength=ni * nj)
+
+    ccounts = runner.map(cells, cjobs)
+    for gi, st in state.items():
+        if "cells" in st:
+            counts = np.sum([c for (g_, _), c in zip(cjobs, ccounts) if g_ == gi], axis=0)
+            counts = counts[counts > 0]
+            rho = float(np.percentile(counts, 25)) / (c10 * c10)
+            st["spacing"] = float(1.0 / np.sqrt(max(rho, 1.0)))
+        else:
+            st["spacing"] = 0.0125
+        G = groups[gi]
+        g = float(p["grid"]) if p["grid"] is not None else _auto_grid(st["spacing"])
+        W = int(np.ceil((G.smax - G.smin) / g)) + 1
+        H = int(np.ceil((G.tmax - G.tmin) / g)) + 1
+        if W * H > 50_000_000:
+            raise InvalidParameter(f"opening grid {g} m gives a {W}x{H} wall image; use a larger grid")
+        pad = int(np.ceil(0.05 / g)) + 2
+        st.update(g=g, W=W, H=H, pad=pad)
+    del cjobs, ccounts
+
+    # the wall image: points per pixel of the band
+    pjobs = [(gi, ci) for gi in state for ci in range(len(state[gi]["parts"].S))]
+
+    def pixels(j):
+        st = state[j[0]]
+        G, P, g, pad = groups[j[0]], st["parts"], st["g"], st["pad"]
+        wp, hp = st["W"] + 2 * pad, st["H"] + 2 * pad
+
+        def flat(ss, tt):
+            qs = ss - G.smin
+            qs /= g
+            np.floor(qs, out=qs)
+            qt = tt - G.tmin
+            qt /= g
+            np.floor(qt, out=qt)
+            qt *= wp
+            qt += qs
+            qt += pad * wp + pad
+            return qt.astype(np.intp)
+
+        S, T, sb = P.S[j[1]], P.T[j[1]], P.SB[j[1]]
+        if sb is not None:
+            S, T = S[sb], T[sb]
+        c = np.bincount(flat(S, T), minlength=wp * hp)
+        if len(P.BS[j[1]]):
+            c += np.bincount(flat(P.BS[j[1]], P.BT[j[1]]), minlength=wp * hp)
+        return c
+
+    pcounts = runner.map(pixels, pjobs)
+    for gi, st in state.items():
+        pad, W, H = st["pad"], st["W"], st["H"]
+        cs = [c for (g_, _), c in zip(pjobs, pcounts) if g_ == gi]
+        c = np.sum(cs, axis=0) if cs else np.zeros((H + 2 * pad) * (W + 2 * pad), dtype=np.int64)
+        st["occ"] = (c.reshape(H + 2 * pad, W + 2 * pad)[pad : pad + H, pad : pad + W] > 0).astype(np.uint8)
+    del pjobs, pcounts
+
+    done = runner.map(lambda gi: _finish_group(groups[gi], state[gi], floors, p), list(state))
+    for gi, r in zip(state, done):
+        out[gi] = r
+    return out
+
+
+def _detect_in_group(pts: np.ndarray, faces: list, floors: list, p: dict) -> tuple:
+    """Openings of one group of coplanar faces from an (n, 3) cloud: ``(found, candidates, info)``."""
+    return _run(_Cloud(pts, None), [list(faces)], floors, p)[0]
+
+
+def _finish_group(G: _Group, st: dict, floors: list, p: dict) -> tuple:
+    """Wall image -> components -> tests -> refined sides, for one group."""
+    import cv2
+
+    u, v, o = G.u, G.v, G.o
+    rects = G.rects
+    smin, tmin = G.smin, G.tmin
+    ids = [r[4] for r in rects]
+    P = st["parts"]
+    d0, sigma, tol, g, W, H = st["d0"], st["sigma"], st["tol"], st["g"], st["W"], st["H"]
+    spacing = st["spacing"]
+    buffer = float(p["buffer"])  # noqa: F841
+    info = {"grid": {}, "surface_tol": {}, "surface_offset": {}, "noise_sigma": {}, "door_floor_tol": {}}
     # perimeter segments for the seen-into-the-wall support: long enough to hold
     # a point of a reveal at the measured spacing
     seg_px = max(3, int(np.ceil(max(0.10, 2.5 * spacing) / g)))
@@ -402,11 +867,6 @@ def _detect_in_group(pts: np.ndarray, faces: list, floors: list, p: dict) -> tup
         info["surface_offset"][i] = d0
         info["noise_sigma"][i] = sigma
         info["door_floor_tol"][i] = door_tol
-
-    W = int(np.ceil((smax - smin) / g)) + 1
-    H = int(np.ceil((tmax - tmin) / g)) + 1
-    if W * H > 50_000_000:
-        raise InvalidParameter(f"opening grid {g} m gives a {W}x{H} wall image; use a larger grid")
 
     def pix(ss, tt):
         c = np.floor((ss - smin) / g).astype(np.int64)
@@ -420,23 +880,21 @@ def _detect_in_group(pts: np.ndarray, faces: list, floors: list, p: dict) -> tup
     for (s0, s1, t0, t1, _) in rects:
         inside[np.ix_((rr > t0) & (rr < t1), (cc > s0) & (cc < s1))] = True
 
-    occ = np.zeros((H, W), dtype=np.uint8)
-    r, c = pix(s[band], t[band])
-    ok = (r >= 0) & (r < H) & (c >= 0) & (c < W)
-    occ[r[ok], c[ok]] = 1
     # closing fills gaps of one pixel between points but keeps holes' straight sides
-    occ = cv2.morphologyEx(occ, cv2.MORPH_CLOSE, np.ones((3, 3), np.uint8))
+    occ = cv2.morphologyEx(st["occ"], cv2.MORPH_CLOSE, np.ones((3, 3), np.uint8))
     inv = (inside & (occ == 0)).astype(np.uint8)
 
     # seen-into-the-wall points: just behind the wall surface
-    behind = (dr < -max(tol, 0.01) * 1.5) & (dr > -float(p["reveal_depth"]))
-    br, bc = pix(s[behind], t[behind])
+    DS, DT, DR = P.DS, P.DT, P.DR
+    behind = (DR < -max(tol, 0.01) * 1.5) & (DR > -float(p["reveal_depth"]))
+    br, bc = pix(DS[behind], DT[behind])
     okb = (br >= 0) & (br < H) & (bc >= 0) & (bc < W)
-    br, bc, bd = br[okb], bc[okb], dr[behind][okb]
+    br, bc, bd = br[okb], bc[okb], DR[behind][okb]
     thick = float(p["max_wall_thickness"])
     # reveal candidates: the jambs, sill and lintel of a hole cut through a thick wall
     # are planes across the wall; their points fix a side exactly, whatever the density
-    reveal = (dr < -tol) & (dr > -float(p["max_wall_thickness"]))
+    reveal = (DR < -tol) & (DR > -float(p["max_wall_thickness"]))
+    RSa, RTa, RDa = DS[reveal], DT[reveal], -DR[reveal]
     how = p["sides"]
 
     # outside pixels that are allowed to touch an opening: below the outline (doors)
@@ -504,8 +962,12 @@ def _detect_in_group(pts: np.ndarray, faces: list, floors: list, p: dict) -> tup
         s0c, s1c = smin + X0 * g, smin + X1 * g
         t0c, t1c = tmin + Y0 * g, tmin + Y1 * g
         # refine the sides on the original surface points
-        S, T = s[surf], t[surf]
-        RS, RT, RD = s[reveal], t[reveal], -dr[reveal]
+        # the original points within a few pixels of the candidate (every selection
+        # of the side refinement lies within 4 pixels of the coarse rectangle)
+        bs0, bs1, bt0, bt1 = s0c - 5 * g, s1c + 5 * g, t0c - 5 * g, t1c + 5 * g
+        S, T = P.local_surface(bs0, bs1, bt0, bt1)
+        rl = (RSa >= bs0) & (RSa <= bs1) & (RTa >= bt0) & (RTa <= bt1)
+        RS, RT, RD = RSa[rl], RTa[rl], RDa[rl]
         s0 = _side(S, T, RS, RT, s0c, t0c, t1c, g, sigma, -1, how, columns=True, rd=RD)
         s1 = _side(S, T, RS, RT, s1c, t0c, t1c, g, sigma, +1, how, columns=True, rd=RD)
         t1 = _side(T, S, RT, RS, t1c, s0, s1, g, sigma, +1, how, rd=RD)
