@@ -6,8 +6,10 @@ reconstruction, openings, and writing model.obj, wireframe.dxf, report.json,
 plan.png and model.ifc.  Peak memory is the child's maximum resident set size.
 Accuracy against the exact ground truth is reported alongside.
 
-Run:  .venv/bin/python bench/bench_build.py [--scenes office,l_hallway,stairway,georef_room,office:0.15]
-      [--step DEG]          (scene:step scans that scene at that angular step, e.g. 3-5 M points)
+Run:  .venv/bin/python bench/bench_build.py [--scenes office=3.57,l_hallway=13.05,stairway=3.84,office,...]
+      [--format las|laz] [--repeat 3]
+      (scene:STEP scans the scene at that angular step in degrees; scene=M at the step that gives
+      about M million points, e.g. the paper's sizes; a bare name uses the scene's default step)
 Writes bench/results/build.md and prints the same table.
 """
 
@@ -32,31 +34,55 @@ PAPER = {  # Table 5: points, total seconds (i9-12900F, 16 cores, MATLAB + Pytho
 }
 
 
-def run_scene(name: str, step: float | None, workdir: Path) -> dict:
+def _step_for(scene, million: float) -> float:
+    # points scale with 1 / step^2 on the azimuth/elevation grid: probe coarsely
+    from pcrecon import synth
+
+    probe = 0.6
+    cloud, _ = synth.scan(scene, seed=0, step_deg=probe)
+    return round(probe * float(np.sqrt(len(cloud) / (million * 1e6))), 4)
+
+
+def run_scene(name: str, step: float | None, workdir: Path, fmt: str = "las", repeat: int = 3) -> dict:
     from pcrecon import synth
     from pcrecon.manhattan.evaluate import surface_scores
 
+    label = name
     if ":" in name:  # "office:0.15" = scene at a given scanner step
         name, st = name.split(":")
         step = float(st)
+    million = None
+    if "=" in name:  # "office=3.57" = scene at about 3.57 M points
+        name, mp = name.split("=")
+        million = float(mp)
     scene = getattr(synth, name)(seed=0)
+    if million is not None:
+        step = _step_for(scene, million)
     cloud, gt = synth.scan(scene, seed=0, step_deg=step)
-    scan = workdir / f"{name}.laz"
+    scan = workdir / f"{name}.{fmt}"
     synth.write_scan(scan, cloud, gt)
     out = workdir / f"{name}_bim"
+    # CPU = this process and its writer processes (joined before exit)
     child = ("import resource, sys\nfrom pcrecon.cli import main\nrc = main(sys.argv[1:])\n"
              "ru = resource.getrusage(resource.RUSAGE_SELF)\n"
-             "print('MAXRSS', ru.ru_maxrss, ru.ru_utime + ru.ru_stime, file=sys.stderr)\n"
+             "rc_ = resource.getrusage(resource.RUSAGE_CHILDREN)\n"
+             "print('MAXRSS', ru.ru_maxrss, ru.ru_utime + ru.ru_stime + rc_.ru_utime + rc_.ru_stime, "
+             "file=sys.stderr)\n"
              "sys.exit(rc)\n")
     cmd = [sys.executable, "-c", child, "build", str(scan), "-o", str(out), "--quiet"]
-    t0 = time.perf_counter()
-    proc = subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT)
-    wall = time.perf_counter() - t0
-    if proc.returncode != 0:
-        raise RuntimeError(f"{name}: build failed: {proc.stderr.strip()}")
-    rss_line = next(l.split() for l in proc.stderr.splitlines() if l.startswith("MAXRSS"))
-    peak_kib, cpu = float(rss_line[1]), float(rss_line[2])
-    load = os.getloadavg()[0]
+    runs = []
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        proc = subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT)
+        wall = time.perf_counter() - t0
+        if proc.returncode != 0:
+            raise RuntimeError(f"{name}: build failed: {proc.stderr.strip()}")
+        rss_line = next(l.split() for l in proc.stderr.splitlines() if l.startswith("MAXRSS"))
+        runs.append((wall, float(rss_line[1]), float(rss_line[2]), os.getloadavg()[0]))
+    # the median run by wall time (the machine is shared: the other runs say how much it varies)
+    runs.sort()
+    wall, peak_kib, cpu, load = runs[len(runs) // 2]
+    walls = [r[0] for r in runs]
     rep = json.loads((out / "report.json").read_text())
     corners = np.asarray(rep["corners"], dtype=float).reshape(-1, 3)
     m = gt.match_corners(corners)
@@ -68,7 +94,8 @@ def run_scene(name: str, step: float | None, workdir: Path) -> dict:
     s = surface_scores(model.solid, gt.surface_points(0.02), tol=0.05)
     ops = gt.match_openings(list(model.openings), tol=0.10)
     return {
-        "scene": name if step is None else f"{name} (step {step} deg)", "points": len(cloud), "wall_s": wall, "s_per_mpts": wall / (len(cloud) / 1e6),
+        "scene": label if step is None else f"{name} (step {step} deg)", "points": len(cloud), "wall_s": wall,
+        "wall_min": min(walls), "wall_max": max(walls), "s_per_mpts": wall / (len(cloud) / 1e6),
         "cpu_s": cpu, "cpu_per_mpts": cpu / (len(cloud) / 1e6), "load": load,
         "peak_mib": peak_kib / 1024,
         "timing": rep.get("timing_s", {}), "corners_true": len(gt.corners), "corners_found": len(corners),
@@ -81,14 +108,18 @@ def run_scene(name: str, step: float | None, workdir: Path) -> dict:
 
 def main() -> None:
     ap = argparse.ArgumentParser()
-    ap.add_argument("--scenes", default="office,l_hallway,stairway,georef_room,office:0.15")
+    ap.add_argument("--scenes", default="office=3.57,l_hallway=13.05,stairway=3.84,office,l_hallway,stairway,"
+                                        "georef_room")
     ap.add_argument("--step", type=float, default=None, help="scanner step, degrees (default: scene default)")
+    ap.add_argument("--format", choices=["las", "laz"], default="las", help="scan file format (default las)")
+    ap.add_argument("--repeat", type=int, default=3, help="runs per scene; the median is reported")
     args = ap.parse_args()
     rows = []
     with tempfile.TemporaryDirectory() as d:
         for name in args.scenes.split(","):
             print(f"... {name}", file=sys.stderr)
-            rows.append(run_scene(name, args.step, Path(d)))
+            rows.append(run_scene(name, args.step, Path(d), args.format, args.repeat))
+            print(json.dumps({k: v for k, v in rows[-1].items() if k != "timing"}), file=sys.stderr)
     lines = [
         "## build: Manhattan interior reconstruction end to end (seed 001)", "",
         f"Command: `.venv/bin/python bench/bench_build.py --scenes {args.scenes}"

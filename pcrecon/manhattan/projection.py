@@ -188,7 +188,8 @@ def _footprint(xy: np.ndarray, cell: float) -> tuple[np.ndarray, np.ndarray]:
 def robust_extent(xyz: np.ndarray, bin_size: float, *, min_coverage: float = 0.5,
                   rel_coverage: float = 0.1, cell: float = 0.1,
                   ceiling_range: float = 1.0,
-                  min_floor_area: float = 0.15) -> tuple[np.ndarray, np.ndarray, dict]:
+                  min_floor_area: float = 0.15,
+                  horizontal: list | None = None) -> tuple[np.ndarray, np.ndarray, dict]:
     """Room extent in the pose frame, robust to points seen through openings.
 
     1. Horizontal dominant planes; the *ceiling planes* are the significant ones
@@ -217,6 +218,10 @@ def robust_extent(xyz: np.ndarray, bin_size: float, *, min_coverage: float = 0.5
     ceiling_range : float, metres
         Ceilings lower than the highest one by more than this are not used for
         the footprint (they still bound cuboids later).
+    horizontal : list of Plane, optional
+        The horizontal dominant planes of the same points (``planes["horizontal"]``
+        of an earlier call): a rotation about Z leaves their heights unchanged,
+        so the pose search computes them once.
 
     Returns
     -------
@@ -250,7 +255,8 @@ def robust_extent(xyz: np.ndarray, bin_size: float, *, min_coverage: float = 0.5
     # No test relative to the largest plane here: the ground outside, seen
     # through windows, can be far larger than the room's ceiling.  Exterior
     # horizontal planes lie below the room (ground) and rarely above it.
-    zpl = dominant_planes(xyz, 2, bin_size, min_coverage=min_coverage, cell=cell)
+    zpl = (dominant_planes(xyz, 2, bin_size, min_coverage=min_coverage, cell=cell)
+           if horizontal is None else list(horizontal))
     if len(zpl) < 1:
         fail(2, len(zpl))
     top = zpl[-1].position
@@ -310,6 +316,7 @@ def robust_extent(xyz: np.ndarray, bin_size: float, *, min_coverage: float = 0.5
         fail(2, len(zin))
     planes[2] = zin
     planes["ceilings"] = ceilings
+    planes["horizontal"] = zpl
     lo[2] = zin[0].position
     hi[2] = zin[-1].position
     return lo, hi, planes

@@ -208,10 +208,18 @@ def reconstruct(cloud, params: dict | None = None, progress=None) -> BuildingMod
 
     S = _sample(xyz, _SAMPLE_EXTENT, seed)
 
+    horizontal: list = []
+    last_angle: list = []
+
     def extent_of(angle: float):
+        # Horizontal planes do not move under a rotation about Z: found once.
         P = to_pose(S, angle, pivot)
-        return robust_extent(P, p["plane_bin"], min_coverage=p["min_wall_area"],
-                             rel_coverage=p["rel_wall_area"])
+        out = robust_extent(P, p["plane_bin"], min_coverage=p["min_wall_area"],
+                            rel_coverage=p["rel_wall_area"], horizontal=horizontal[0] if horizontal else None)
+        if not horizontal:
+            horizontal.append(out[2]["horizontal"])
+        last_angle[:] = [angle]
+        return out
 
     lo, hi, planes = extent_of(angle0)
     V = to_pose(vp, angle0, pivot)
@@ -248,7 +256,10 @@ def reconstruct(cloud, params: dict | None = None, progress=None) -> BuildingMod
         # Keep the reported rotation in (-45, 45] degrees (Manhattan ambiguity
         # resolved to the smallest |angle|) even when a refinement crossed 45.
         angle = float(fold_angle(angle))
-        lo, hi, planes = extent_of(angle)
+        # Re-measured unless the angle is within the loop's 0.002 degree stop
+        # criterion of the last extent's (walls move < 0.4 mm over 10 m).
+        if abs(angle - last_angle[0]) > np.deg2rad(0.002):
+            lo, hi, planes = extent_of(angle)
     times["pose"] = time.perf_counter() - t
 
     # 3. per-plane boundary lines -----------------------------------------------

@@ -205,7 +205,14 @@ def _build(path_or_cloud, outdir, params, progress, ifc, schema, wall_thickness,
             futures = [pool.submit(_write_outputs, [n for n in outs if n in names], tmp, model, options)
                        for outs, pool in writers.pools]
             grouped = {n for outs, _ in writers.pools for n in outs}
-            w, sk = _write_outputs([n for n in names if n not in grouped], tmp, model, options)
+            from concurrent.futures import wait
+
+            try:
+                w, sk = _write_outputs([n for n in names if n not in grouped], tmp, model, options)
+            finally:
+                # every writer finishes before a failure is raised: atomic_dir then
+                # removes a temporary directory nobody writes into any more
+                wait(futures)
             written += w
             skipped += sk
             for fut in futures:
