@@ -174,7 +174,7 @@ def reconstruct(cloud, params: dict | None = None, progress=None) -> BuildingMod
     if len(xyz) < MIN_POINTS:
         raise ReconstructionError(f"the scan has {len(xyz)} points; the Manhattan reconstruction "
                                   f"needs at least {MIN_POINTS} (a room scan has 1e5-1e7)")
-    if not np.isfinite(xyz).all():
+    if not isinstance(cloud, PointCloud) and not np.isfinite(xyz).all():  # a PointCloud is finite
         keep = np.isfinite(xyz).all(axis=1)
         xyz = xyz[keep]
     overrides = prm.validate(params)

@@ -38,7 +38,7 @@ def default_outdir(path: str | os.PathLike) -> Path:
 #: writer processes: outputs each one writes, and the libraries it imports while
 #: the main process reconstructs (IFC alone is the longest writer)
 _WRITER_GROUPS = (
-    (("model.ifc",), ("ifcopenshell", "ifcopenshell.api", "pcrecon.export.ifc")),
+    (("model.ifc",), ("ifcopenshell", "pcrecon.export.ifc")),
     (("model.obj", "wireframe.dxf", "plan.png"),
      ("ezdxf", "trimesh", "cv2", "pcrecon.export.obj", "pcrecon.export.dxf", "pcrecon.export.plan")),
 )
@@ -158,9 +158,20 @@ def build(path_or_cloud, outdir: str | os.PathLike | None = None, params: dict |
             writers.close()
 
 
+#: libraries the reconstruction needs, imported on a thread while the scan is read
+_RECONSTRUCTION_IMPORTS = ("scipy.spatial", "cv2", "manifold3d", "pcrecon.manhattan.reconstruct",
+                           "pcrecon.manhattan.openings")
+
+
 def _build(path_or_cloud, outdir, params, progress, ifc, schema, wall_thickness, write, writers, t0):
+    import threading
+
     from pcrecon.cloud import PointCloud
-    from pcrecon.manhattan.reconstruct import reconstruct
+
+    # Reading is mostly numpy work that releases the GIL: the imports of the
+    # next stages (~0.2 s) overlap with it instead of following it.
+    prefetch = threading.Thread(target=_preload, args=(_RECONSTRUCTION_IMPORTS,), daemon=True)
+    prefetch.start()
 
     source = None
     if isinstance(path_or_cloud, PointCloud):
@@ -181,6 +192,9 @@ def _build(path_or_cloud, outdir, params, progress, ifc, schema, wall_thickness,
 
     def sub(stage: str, frac: float) -> None:
         report(progress, stage, 0.05 + 0.75 * frac)
+
+    prefetch.join()
+    from pcrecon.manhattan.reconstruct import reconstruct
 
     model = reconstruct(cloud, params=params, progress=sub)
     model.stats["timing"]["read"] = t_read
