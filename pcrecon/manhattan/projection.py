@@ -409,22 +409,34 @@ def project_many(P: np.ndarray, requests: list[dict]) -> list[tuple[np.ndarray, 
     def part(i: int, j: int) -> None:
         C = P[i:j]
         cols = [np.ascontiguousarray(C[:, k]) for k in range(3)]
+        # requests of one pass share boxes and pixel axes (XY and its ceiling
+        # band; YZ and XZ share z): each mask and index is computed once
+        boxes: dict = {}
+        axes: dict = {}
         for (a, b, g, origin, w, h, blo, bhi, zmin), lin in zip(specs, lins):
-            ok = np.ones(j - i, dtype=bool)
-            for ax in range(3):
-                ok &= cols[ax] >= blo[ax]
-                ok &= cols[ax] <= bhi[ax]
+            key = (tuple(blo), tuple(bhi))
+            if key not in boxes:
+                ok = np.ones(j - i, dtype=bool)
+                for ax in range(3):
+                    ok &= cols[ax] >= blo[ax]
+                    ok &= cols[ax] <= bhi[ax]
+                boxes[key] = ok
+            ok = boxes[key]
             if zmin is not None:
-                ok &= cols[2] > zmin
-            # floor((v - o) / g) of the kept points, as project() computes it;
-            # the box keeps v >= o, where truncation is the floor
-            ia = ((cols[a] - origin[0]) / g).astype(np.intp)
-            ib = ((cols[b] - origin[1]) / g).astype(np.intp)
-            ok &= (ia < w) & (ib < h)
+                ok = ok & (cols[2] > zmin)
+            idx = []
+            for ax, o, m in ((a, origin[0], w), (b, origin[1], h)):
+                if (ax, o, g, m) not in axes:
+                    # floor((v - o) / g) of the kept points, as project() computes
+                    # it; the box keeps v >= o, where truncation is the floor
+                    v = ((cols[ax] - o) / g).astype(np.intp)
+                    axes[(ax, o, g, m)] = (v, v < m)
+                idx.append(axes[(ax, o, g, m)])
+            (ia, oka), (ib, okb) = idx
             out = lin[i:j]
             np.multiply(ib, w, out=out)
             out += ia
-            out[~ok] = w * h  # one overflow bin instead of a masked copy
+            out[~(ok & oka & okb)] = w * h  # one overflow bin instead of a masked copy
 
     map_chunks(part, n)
 
