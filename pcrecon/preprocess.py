@@ -18,7 +18,7 @@ def _check(xyz: np.ndarray, what: str = "points") -> np.ndarray:
     return xyz
 
 
-def estimate_spacing(xyz: np.ndarray, k: int = 1, sample: int = 20000, seed: int = 0) -> float:
+def estimate_spacing(xyz: np.ndarray, k: int = 1, sample: int = 20000, seed: int = 0, tree=None) -> float:
     """Median distance to the k-th nearest neighbour, metres.
 
     Parameters
@@ -29,6 +29,8 @@ def estimate_spacing(xyz: np.ndarray, k: int = 1, sample: int = 20000, seed: int
     sample : int
         Number of query points drawn (seeded) to keep it fast on large clouds;
         the tree is built on all points so the estimate is unbiased.
+    tree : scipy.spatial.cKDTree, optional
+        A tree of ``xyz`` already built (it is the costly part).
     """
     from scipy.spatial import cKDTree
 
@@ -37,7 +39,7 @@ def estimate_spacing(xyz: np.ndarray, k: int = 1, sample: int = 20000, seed: int
         raise InvalidPointCloud(f"need more than {k} points to estimate spacing, got {len(xyz)}")
     rng = np.random.default_rng(seed)
     q = xyz if len(xyz) <= sample else xyz[rng.choice(len(xyz), sample, replace=False)]
-    tree = cKDTree(xyz)
+    tree = cKDTree(xyz) if tree is None else tree
     # Scans often hold exact duplicates (e.g. merged passes): skip zero distances
     # so the k-th *distinct* neighbour is measured.
     extra = 8

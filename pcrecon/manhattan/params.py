@@ -88,7 +88,8 @@ def validate(params: dict | None) -> dict:
     return out
 
 
-def local_stats(xyz: np.ndarray, k: int = 16, sample: int = 3000, seed: int = 0) -> tuple[float, float]:
+def local_stats(xyz: np.ndarray, k: int = 16, sample: int = 3000, seed: int = 0,
+                tree=None) -> tuple[float, float]:
     """Noise and sparse-region spacing of a sample of points.
 
     Returns
@@ -110,7 +111,7 @@ def local_stats(xyz: np.ndarray, k: int = 16, sample: int = 3000, seed: int = 0)
         return 0.0, 0.0
     rng = np.random.default_rng(seed)
     q = xyz if len(xyz) <= sample else xyz[rng.choice(len(xyz), sample, replace=False)]
-    tree = cKDTree(xyz)
+    tree = cKDTree(xyz) if tree is None else tree  # (a tree of xyz may be passed in)
     dist, idx = tree.query(q, k=k)
     nn = dist[:, 1]
     nn = nn[nn > 0]

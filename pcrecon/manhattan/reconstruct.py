@@ -66,11 +66,16 @@ def _measure(xyz: np.ndarray, seed: int) -> tuple[float, float, float]:
     from pcrecon.preprocess import estimate_spacing
 
     n = len(xyz)
+    from scipy.spatial import cKDTree
+
     sub = _sample(xyz, _SAMPLE_MEASURE, seed)
-    s = estimate_spacing(sub, seed=seed)
+    # one tree for both measurements; sliding-midpoint splits build ~2x faster
+    # than median splits and the neighbours found are the same (exact k-NN)
+    tree = cKDTree(sub, balanced_tree=False, compact_nodes=False)
+    s = estimate_spacing(sub, seed=seed, tree=tree)
     # Spacing on a surface scales with 1/sqrt(density): correct for the sampling.
     corr = np.sqrt(len(sub) / n)
-    noise, far = prm.local_stats(sub, seed=seed)
+    noise, far = prm.local_stats(sub, seed=seed, tree=tree)
     return float(s * corr), float(noise), float(far * corr)
 
 
