@@ -272,8 +272,8 @@ class _Writer:
         curve = self.curve2d([(0.0, 0.0), (0.0, thickness), (length, thickness), (length, 0.0), (0.0, 0.0)])
         up = f.createIfcDirection((0.0, 0.0, 1.0))
         prof = f.createIfcArbitraryClosedProfileDef("AREA", None, curve)
-        pos = f.createIfcAxis2Placement3D(f.createIfcCartesianPoint((0.0, 0.0, 0.0)), f.createIfcDirection((0.0, 0.0, 1.0)),
-                                          f.createIfcDirection((1.0, 0.0, 0.0)))
+        pos = f.createIfcAxis2Placement3D(f.createIfcCartesianPoint((0.0, 0.0, 0.0)),
+                                          f.createIfcDirection((0.0, 0.0, 1.0)), f.createIfcDirection((1.0, 0.0, 0.0)))
         return self.body([f.createIfcExtrudedAreaSolid(prof, pos, up, float(height))])
 
     # ---- IFC relationships, written directly (what ifcopenshell.api would create, without its
@@ -398,8 +398,8 @@ class _Writer:
             ("PLANEANGLEUNIT", "RADIAN"))]
         self.proj.UnitsInContext = f.create_entity("IfcUnitAssignment", Units=units)
         self.length_unit = units[0]
-        origin = f.createIfcAxis2Placement3D(f.createIfcCartesianPoint((0.0, 0.0, 0.0)),
-                                             f.createIfcDirection((0.0, 0.0, 1.0)), f.createIfcDirection((1.0, 0.0, 0.0)))
+        origin = f.createIfcAxis2Placement3D(f.createIfcCartesianPoint((0.0, 0.0, 0.0)), f.createIfcDirection(
+            (0.0, 0.0, 1.0)), f.createIfcDirection((1.0, 0.0, 0.0)))
         model_ctx = f.createIfcGeometricRepresentationContext(None, "Model", 3, 1e-05, origin)
         self.proj.RepresentationContexts = [model_ctx]
 
@@ -742,7 +742,8 @@ class _Writer:
             else:
                 by_storey.setdefault(k, []).append(sl)
             # a landing is part of its stair and placed relative to it; a floor relative to its storey
-            self.place(sl, stairs[sp.stair][0].ObjectPlacement if sp.role == "landing" else self.storeys[k].ObjectPlacement)
+            parent = stairs[sp.stair][0] if sp.role == "landing" else self.storeys[k]
+            self.place(sl, parent.ObjectPlacement)
             items = self._level_items(lv, sp.bottom, sp.top, k)
             if items:
                 sl.Representation = self.shape([self.body(items)])
