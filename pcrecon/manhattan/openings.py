@@ -77,6 +77,7 @@ returns points, and curtains are not handled (the paper's limits too).
 from __future__ import annotations
 
 import os
+import threading
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 
@@ -365,7 +366,8 @@ def _auto_grid(spacing: float) -> float:
 # within a few pixels of it, found through bounding boxes of blocks of points
 # (scans are stored in scan order, so blocks are compact on the wall).
 
-_CHUNK = 1 << 18  # cloud points per chunk
+_CHUNK = 1 << 18  # cloud points per task (the later passes work on a group's part of a task)
+_SUB = 1 << 16  # cloud points per sub-chunk (its temporaries stay in L2)
 _BLOCK = 512  # surface points per bounding box of the local queries
 _HBIN = 1e-4  # m, bin of the distance histogram (surface offset and noise)
 
@@ -463,8 +465,13 @@ class _Group:
         self.nax = _exact_axis(n)
         self.uax = _exact_axis(u)
 
-    def select(self, X, Y, Z, idx) -> tuple:
-        """(s, t, d) of the chunk points ``idx`` inside the neighbourhood: d = (p - o).n, ..."""
+    def select(self, X, Y, Z, idx, n_inside: int, zlo: float, zhi: float) -> tuple:
+        """(s, t, d) of the chunk points ``idx`` in the neighbourhood: d = (p - o).n, ...
+
+        The first ``n_inside`` points are known to pass the tests on d and s;
+        ``zlo``, ``zhi``: the chunk's height range (the t test is skipped when
+        it lies inside).
+        """
         o, n, u = self.o, self.n, self.u
         t = Z[idx]
         t -= o[2]  # v = +z
@@ -485,8 +492,18 @@ class _Group:
             s = dx * u[0]
             dy *= u[1]
             s += dy
-        keep = (d > self.dlo) & (d < self.dhi) & (s > self.slo) & (s < self.shi) & (t > self.tlo) & (t < self.thi)
-        if not keep.all():
+        keep = None
+        if not (zlo - o[2] > self.tlo and zhi - o[2] < self.thi):
+            keep = (t > self.tlo) & (t < self.thi)
+        if n_inside < len(idx):
+            db, sb = d[n_inside:], s[n_inside:]
+            kb = (db > self.dlo) & (db < self.dhi) & (sb > self.slo) & (sb < self.shi)
+            if keep is None:
+                keep = np.ones(len(idx), dtype=bool)
+                keep[n_inside:] = kb
+            else:
+                keep[n_inside:] &= kb
+        if keep is not None and not keep.all():
             k = np.flatnonzero(keep)
             s, t, d = s[k], t[k], d[k]
         return s, t, d
@@ -501,10 +518,11 @@ class _Table:
     """Which groups a point may belong to: one look-up on its cell of the walls' common frame.
 
     The frame is z-rotated so that the walls are axis-parallel; each group's
-    neighbourhood is then a rectangle (or, for a wall off the frame, its
-    bounding rectangle), and a cell holds the *combination* of groups whose
-    rectangles it touches.  Conservative: every point of a neighbourhood gets
-    its group; the exact tests come after.
+    neighbourhood is then a rectangle (for a wall off the frame: its bounding
+    rectangle), and a cell holds the *combination* of groups whose rectangles
+    it touches, and for each whether the cell lies inside the rectangle (its
+    points need only the height test) or on its border (all exact tests).
+    Conservative: every point of a neighbourhood gets its group.
     """
 
     def __init__(self, groups: list):
@@ -513,13 +531,18 @@ class _Table:
         ang = (ang + np.pi / 4) % (np.pi / 2) - np.pi / 4
         self.rot = abs(ang) > 1e-12
         self.c, self.s = (float(np.cos(ang)), float(np.sin(ang))) if self.rot else (1.0, 0.0)
-        boxes = []
+        boxes, inner = [], []
         for G in groups:
             xy = G.region_xy()
             a = self.c * xy[:, 0] + self.s * xy[:, 1]
             b = self.c * xy[:, 1] - self.s * xy[:, 0]
             eps = 1e-6 + 1e-9 * float(np.abs(xy).max())
             boxes.append((a.min() - eps, a.max() + eps, b.min() - eps, b.max() + eps))
+            # a wall on the frame: its rectangle is exact, cells well inside need no test
+            na_ = self.c * G.n[0] + self.s * G.n[1]
+            nb_ = self.c * G.n[1] - self.s * G.n[0]
+            on = min(abs(na_), abs(nb_)) <= 1e-12
+            inner.append((a.min() + eps, a.max() - eps, b.min() + eps, b.max() - eps) if on else None)
         boxes = np.asarray(boxes)
         alo, ahi = boxes[:, 0].min(), boxes[:, 1].max()
         blo, bhi = boxes[:, 2].min(), boxes[:, 3].max()
@@ -531,48 +554,81 @@ class _Table:
         self.na = int(np.floor((ahi - self.a0) * self.inv)) + 2
         self.nb = int(np.floor((bhi - self.b0) * self.inv)) + 2
 
-        def classes(lo, hi, x0, nc):
-            m = np.zeros((nc, len(groups)), dtype=bool)
+        def classes(ax, x0, nc):
+            # per cell and group: 0 outside, 1 border, 2 inside
+            m = np.zeros((nc, len(groups)), dtype=np.int8)
             for gi in range(len(groups)):
-                i0 = max(int(np.floor((lo[gi] - x0) * self.inv)), 0)
-                i1 = min(int(np.floor((hi[gi] - x0) * self.inv)), nc - 1)
-                m[i0 : i1 + 1, gi] = True
+                lo, hi = boxes[gi, 2 * ax], boxes[gi, 2 * ax + 1]
+                i0 = max(int(np.floor((lo - x0) * self.inv)), 0)
+                i1 = min(int(np.floor((hi - x0) * self.inv)), nc - 1)
+                m[i0 : i1 + 1, gi] = 1
+                if inner[gi] is not None:
+                    j0 = max(int(np.ceil((inner[gi][2 * ax] - x0) * self.inv)), 0)
+                    j1 = min(int(np.floor((inner[gi][2 * ax + 1] - x0) * self.inv)) - 1, nc - 1)
+                    if j1 >= j0:
+                        m[j0 : j1 + 1, gi] = 2
             return np.unique(m, axis=0, return_inverse=True)
 
-        ua, ca = classes(boxes[:, 0], boxes[:, 1], self.a0, self.na)
-        ub, cb = classes(boxes[:, 2], boxes[:, 3], self.b0, self.nb)
-        pairs = (ua[:, None, :] & ub[None, :, :]).reshape(-1, len(groups))
+        ua, ca = classes(0, self.a0, self.na)
+        ub, cb = classes(1, self.b0, self.nb)
+        pairs = np.minimum(ua[:, None, :], ub[None, :, :]).reshape(-1, len(groups))
         combos, pc = np.unique(pairs, axis=0, return_inverse=True)
-        empty = np.flatnonzero(~combos.any(axis=1))
-        # combo 0 = no group (sorted first when present; the padding cells make it present)
-        assert len(empty) == 1 and empty[0] == 0
+        # combo 0 = no group (sorted first; the padding cells make it present)
+        assert not combos[0].any() and combos[1:].any(axis=1).all()
         self.ncombo = len(combos)
         dt = np.uint8 if self.ncombo <= 256 else np.int32
         pc = pc.reshape(len(ua), len(ub)).astype(dt)
         self.table = pc[ca.reshape(-1)[:, None], cb.reshape(-1)[None, :]].reshape(-1)
-        self.combos_of = [np.flatnonzero(combos[:, gi]).tolist() for gi in range(len(groups))]
+        self.status = np.ascontiguousarray(combos.astype(np.int8))  # (combo, group) -> 0 / 1 / 2
+        # per group: combos where its cells are inside, combos where they are on the border
+        self.combos_of = [(np.flatnonzero(combos[:, gi] == 2).tolist(), np.flatnonzero(combos[:, gi] == 1).tolist())
+                          for gi in range(len(groups))]
 
-    def _cells(self, A, x0, nc):
-        q = A - x0
+    def _cells(self, A, x0, nc, q, out):
+        """Cell index along one axis into ``out`` (scratch ``q``); None for NaN/inf."""
+        np.subtract(A, x0, out=q)
         q *= self.inv
-        if q.min() < 0:
+        lo, hi = q.min(), q.max()
+        if not (np.isfinite(lo) and np.isfinite(hi)) and not np.isfinite(A).all():
+            return None
+        if lo < 0:
             np.maximum(q, 0, out=q)
-        if q.max() > nc - 1:
+        if hi > nc - 1:
             np.minimum(q, nc - 1, out=q)
-        return q.astype(np.intp)
+        np.copyto(out, q, casting="unsafe")  # truncation: floor of non-negative values
+        return out
 
     def codes(self, X, Y):
+        """Combination code of every point, or None when a coordinate is NaN/inf."""
+        m = len(X)
+        sc = _scratch(m)
         if self.rot:
-            A = X * self.c
-            A += Y * self.s
-            B = Y * self.c
-            B -= X * self.s
+            A = np.multiply(X, self.c, out=sc["a"][:m])
+            A += np.multiply(Y, self.s, out=sc["q"][:m])
+            B = np.multiply(Y, self.c, out=sc["b"][:m])
+            B -= np.multiply(X, self.s, out=sc["q"][:m])
         else:
             A, B = X, Y
-        ia = self._cells(A, self.a0, self.na)
+        ia = self._cells(A, self.a0, self.na, sc["q"][:m], sc["ia"][:m])
+        ib = self._cells(B, self.b0, self.nb, sc["q"][:m], sc["ib"][:m]) if ia is not None else None
+        if ib is None:
+            return None
         ia *= self.nb
-        ia += self._cells(B, self.b0, self.nb)
+        ia += ib
         return self.table[ia]
+
+
+_SCRATCH = threading.local()
+
+
+def _scratch(m: int) -> dict:
+    """Per-thread work arrays of at least m elements (reused: no page faults per chunk)."""
+    sc = getattr(_SCRATCH, "arrays", None)
+    if sc is None or len(sc["q"]) < m:
+        sc = {"q": np.empty(m), "a": np.empty(m), "b": np.empty(m),
+              "ia": np.empty(m, dtype=np.intp), "ib": np.empty(m, dtype=np.intp)}
+        _SCRATCH.arrays = sc
+    return sc
 
 
 class _HistSpec:
@@ -687,6 +743,24 @@ def _split(s, t, d, d0, tol, back, buffer, deep):
     return S, T, sb, BS, BT, DS, DT, DR, (bbox, st)
 
 
+def _ranges(starts: np.ndarray, ends: np.ndarray) -> np.ndarray:
+    """Concatenation of ``arange(a, b)`` for the ranges (a, b), in order."""
+    ln = ends - starts
+    total = int(ln.sum())
+    if len(ln) == 1:
+        return np.arange(starts[0], ends[0])
+    off = np.cumsum(ln) - ln  # first output position of each range
+    out = np.ones(total, dtype=np.intp)
+    nz = ln > 0
+    st, of = starts[nz], off[nz]
+    if len(st) == 0:
+        return out[:0]
+    out[0] = st[0]
+    # at the first position of range k: jump from the end of range k-1 to its start
+    out[of[1:]] = st[1:] - (st[:-1] + ln[nz][:-1] - 1)
+    return np.cumsum(out, out=out)
+
+
 def _run(cloud: _Cloud, group_faces: list, floors: list, p: dict) -> list:
     """``[(found, candidates, info)]`` per group; rejects NaN/inf coordinates."""
     groups = [_Group(gf, p) for gf in group_faces]
@@ -702,24 +776,49 @@ def _run_groups(cloud, groups, floors, p, runner) -> list:
     spec = _HistSpec(float(p["buffer"]))
 
     def gather(span):
-        X, Y, Z = cloud.chunk(*span)
-        for c in (X, Y, Z):
-            if not (np.isfinite(c.min()) and np.isfinite(c.max())):
+        # one task: _CHUNK points in sub-chunks of _SUB (their temporaries stay in L2);
+        # per group, the selected points of the task are kept as one part
+        acc: list = [[] for _ in groups]
+        for a in range(span[0], span[1], _SUB):
+            X, Y, Z = cloud.chunk(a, min(a + _SUB, span[1]))
+            zlo, zhi = Z.min(), Z.max()
+            if not (np.isfinite(zlo) and np.isfinite(zhi)):
                 return None
-        if table is None:
-            return ()
-        code = table.codes(X, Y)
-        order = np.argsort(code, kind="stable")
-        cnt = np.bincount(code, minlength=table.ncombo)
-        start = np.cumsum(cnt) - cnt
+            if table is None:
+                if not (np.isfinite(X).all() and np.isfinite(Y).all()):
+                    return None
+                continue
+            code = table.codes(X, Y)
+            if code is None:
+                return None
+            # runs of equal code (scans are stored in scan order: long runs), and
+            # per group the runs whose cells are inside / on the border of its rectangle
+            chg = np.flatnonzero(code[1:] != code[:-1])
+            rs = np.empty(len(chg) + 1, dtype=np.intp)
+            rs[0] = 0
+            np.add(chg, 1, out=rs[1:])
+            re_ = np.empty_like(rs)
+            re_[:-1] = rs[1:]
+            re_[-1] = len(code)
+            status = table.status[code[rs]]  # (runs, groups): 0 outside, 1 border, 2 inside
+            for gi, G in enumerate(groups):
+                col = status[:, gi]
+                if not col.any():
+                    continue
+                ri = np.flatnonzero(col == 2)
+                rb = np.flatnonzero(col == 1)
+                idx = _ranges(np.concatenate([rs[ri], rs[rb]]), np.concatenate([re_[ri], re_[rb]]))
+                n_in = int((re_[ri] - rs[ri]).sum())
+                std = G.select(X, Y, Z, idx, n_in, zlo, zhi)
+                if len(std[0]):
+                    acc[gi].append(std)
         out = []
-        for gi, G in enumerate(groups):
-            pieces = [order[start[k] : start[k] + cnt[k]] for k in table.combos_of[gi] if cnt[k]]
-            if not pieces:
+        for parts in acc:
+            if not parts:
                 out.append(None)
                 continue
-            s, t, d = G.select(X, Y, Z, pieces[0] if len(pieces) == 1 else np.concatenate(pieces))
-            out.append((s, t, d, spec.counts(d)) if len(s) else None)
+            s, t, d = (parts[0][k] if len(parts) == 1 else np.concatenate([q[k] for q in parts]) for k in range(3))
+            out.append((s, t, d, spec.counts(d)))
         return out
 
     spans = [(a, min(cloud.n, a + _CHUNK)) for a in range(0, cloud.n, _CHUNK)]
@@ -742,7 +841,9 @@ def _run_groups(cloud, groups, floors, p, runner) -> list:
         if sum(len(c[0]) for c in chunks) < 100:
             out[gi] = ([], [], empty_info())
             continue
-        h = np.sum([c[3] for c in chunks], axis=0)
+        h = chunks[0][3].copy()
+        for c in chunks[1:]:
+            h += c[3]
         d0, sigma = spec.surface(h)
         tol = float(p["surface_tol"]) if p["surface_tol"] is not None else float(np.clip(4.0 * sigma, 0.01, 0.04))
         state[gi] = {"chunks": chunks, "d0": d0, "sigma": sigma, "tol": tol}
@@ -781,7 +882,13 @@ def _run_groups(cloud, groups, floors, p, runner) -> list:
     ccounts = runner.map(cells, cjobs)
     for gi, st in state.items():
         if "cells" in st:
-            counts = np.sum([c for (g_, _), c in zip(cjobs, ccounts) if g_ == gi], axis=0)
+            counts = None
+            for (g_, _), c in zip(cjobs, ccounts):
+                if g_ == gi:
+                    if counts is None:
+                        counts = c
+                    else:
+                        counts += c
             counts = counts[counts > 0]
             rho = float(np.percentile(counts, 25)) / (c10 * c10)
             st["spacing"] = float(1.0 / np.sqrt(max(rho, 1.0)))
@@ -828,8 +935,10 @@ def _run_groups(cloud, groups, floors, p, runner) -> list:
     pcounts = runner.map(pixels, pjobs)
     for gi, st in state.items():
         pad, W, H = st["pad"], st["W"], st["H"]
-        cs = [c for (g_, _), c in zip(pjobs, pcounts) if g_ == gi]
-        c = np.sum(cs, axis=0) if cs else np.zeros((H + 2 * pad) * (W + 2 * pad), dtype=np.int64)
+        c = np.zeros((H + 2 * pad) * (W + 2 * pad), dtype=np.int64)
+        for (g_, _), cj in zip(pjobs, pcounts):
+            if g_ == gi:
+                c += cj
         st["occ"] = (c.reshape(H + 2 * pad, W + 2 * pad)[pad : pad + H, pad : pad + W] > 0).astype(np.uint8)
     del pjobs, pcounts
 
