@@ -368,7 +368,7 @@ def _auto_grid(spacing: float) -> float:
 
 _CHUNK = 1 << 18  # cloud points per task (the later passes work on a group's part of a task)
 _SUB = 1 << 16  # cloud points per sub-chunk (its temporaries stay in L2)
-_BLOCK = 512  # surface points per bounding box of the local queries
+_BLOCK = 64  # points per bounding box of the local queries
 _HBIN = 1e-4  # m, bin of the distance histogram (surface offset and noise)
 
 
@@ -683,8 +683,52 @@ class _HistSpec:
         return med, max(sigma, 1e-4)
 
 
+class _Blocks:
+    """Points kept in parts (columns s, t, ...), found by box queries.
+
+    Bounding boxes of runs of _BLOCK consecutive points: a scan is stored in
+    scan order, so a block is a short piece of a scan line, compact on the wall.
+    """
+
+    def __init__(self, parts: list):
+        self.parts = [q for q in parts if len(q[0])]
+        self.ncol = len(parts[0]) if parts else 2
+        boxes, refs, starts, ends = [], [], [], []
+        for ci, q in enumerate(self.parts):
+            s, t = q[0], q[1]
+            st = np.arange(0, len(s), _BLOCK)
+            boxes.append(np.stack([np.minimum.reduceat(s, st), np.maximum.reduceat(s, st),
+                                   np.minimum.reduceat(t, st), np.maximum.reduceat(t, st)]))
+            refs.append(np.full(len(st), ci))
+            starts.append(st)
+            ends.append(np.minimum(st + _BLOCK, len(s)))
+        cat = lambda x, shape: np.concatenate(x, axis=-1) if x else np.zeros(shape)  # noqa: E731
+        self.box = cat(boxes, (4, 0))
+        self.ref = cat(refs, (0,)).astype(np.intp)
+        self.start = cat(starts, (0,)).astype(np.intp)
+        self.end = cat(ends, (0,)).astype(np.intp)
+
+    def query(self, s0: float, s1: float, t0: float, t1: float) -> tuple:
+        """The columns of the points with s0 <= s <= s1 and t0 <= t <= t1."""
+        b = self.box
+        hit = np.flatnonzero((b[1] >= s0) & (b[0] <= s1) & (b[3] >= t0) & (b[2] <= t1))
+        if len(hit) == 0:
+            return tuple(np.zeros(0) for _ in range(self.ncol))
+        ref = self.ref[hit]
+        cut = np.flatnonzero(np.diff(ref)) + 1
+        cols: list = [[] for _ in range(self.ncol)]
+        for hs in np.split(hit, cut):
+            q = self.parts[self.ref[hs[0]]]
+            idx = _ranges(self.start[hs], self.end[hs])
+            for k in range(self.ncol):
+                cols[k].append(q[k][idx])
+        out = [np.concatenate(c) if len(c) > 1 else c[0] for c in cols]
+        m = (out[0] >= s0) & (out[0] <= s1) & (out[1] >= t0) & (out[1] <= t1)
+        return tuple(c[m] for c in out)
+
+
 class _Parts:
-    """A group's points after the split at the measured surface, chunk by chunk."""
+    """A group's points after the split at the measured surface, part by part."""
 
     def __init__(self, pieces: list):
         self.S = [q[0] for q in pieces]  # surface points (s, t)
@@ -692,37 +736,27 @@ class _Parts:
         self.SB = [q[2] for q in pieces]  # which surface points are in the band (None: all)
         self.BS = [q[3] for q in pieces]  # band points off the surface
         self.BT = [q[4] for q in pieces]
-        cat = lambda k: np.concatenate([q[k] for q in pieces]) if pieces else np.zeros(0)  # noqa: E731
-        self.DS, self.DT, self.DR = cat(5), cat(6), cat(7)  # behind the surface (reveals, ...)
+        self.deep = _Blocks([q[5] for q in pieces])  # behind the surface: (s, t, dr)
+        cat = lambda k: np.concatenate([q[6][k] for q in pieces]) if pieces else np.zeros(0)  # noqa: E731
+        self.HS, self.HT, self.HR = cat(0), cat(1), cat(2)  # just behind it (seen-into-the-wall)
+        self.surf = _Blocks([(q[0], q[1]) for q in pieces])
         self.nS = sum(len(x) for x in self.S)
         ne = [len(x) > 0 for x in self.S]
         self.smin = min((x.min() for x, e in zip(self.S, ne) if e), default=0.0)
         self.smax = max((x.max() for x, e in zip(self.S, ne) if e), default=0.0)
         self.tmin = min((x.min() for x, e in zip(self.T, ne) if e), default=0.0)
         self.tmax = max((x.max() for x, e in zip(self.T, ne) if e), default=0.0)
-        # bounding boxes of blocks of surface points, for the local queries
-        bb = [q[8] for q in pieces]
-        self.bbox = np.concatenate([b[0] for b in bb], axis=1) if bb else np.zeros((4, 0))
-        self.bref = np.concatenate([np.stack([np.full(len(b[1]), ci), b[1]]) for ci, b in enumerate(bb)], axis=1) \
-            if bb else np.zeros((2, 0), dtype=np.int64)
 
-    def local_surface(self, s0, s1, t0, t1) -> tuple:
-        """The surface points with s0 <= s <= s1 and t0 <= t <= t1."""
-        b = self.bbox
-        hit = np.flatnonzero((b[1] >= s0) & (b[0] <= s1) & (b[3] >= t0) & (b[2] <= t1))
-        if len(hit) == 0:
-            return np.zeros(0), np.zeros(0)
-        ss, tt = [], []
-        for ci, a in self.bref[:, hit].T:
-            ss.append(self.S[ci][a : a + _BLOCK])
-            tt.append(self.T[ci][a : a + _BLOCK])
-        S, T = np.concatenate(ss), np.concatenate(tt)
-        m = (S >= s0) & (S <= s1) & (T >= t0) & (T <= t1)
-        return S[m], T[m]
+    def strip(self, s0: float, s1: float, t0: float, t1: float, tol: float, thick: float) -> tuple:
+        """Surface points (s, t) and reveal points (s, t, depth) of a box."""
+        S, T = self.surf.query(s0, s1, t0, t1)
+        RS, RT, DR = self.deep.query(s0, s1, t0, t1)
+        r = (DR < -tol) & (DR > -thick)
+        return S, T, RS[r], RT[r], -DR[r]
 
 
-def _split(s, t, d, d0, tol, back, buffer, deep):
-    """Surface / band / behind-the-surface points of one chunk of a group."""
+def _split(s, t, d, d0, tol, back, buffer, deep, hlo, hhi):
+    """Surface / band / behind-the-surface points of one part of a group."""
     dr = d - d0
     surf = np.abs(dr) <= tol
     k = np.flatnonzero(surf)
@@ -734,13 +768,9 @@ def _split(s, t, d, d0, tol, back, buffer, deep):
     BS, BT = s[k], t[k]
     k = np.flatnonzero((dr < -tol) & (dr > -deep))
     DS, DT, DR = s[k], t[k], dr[k]
-    if len(S):
-        st = np.arange(0, len(S), _BLOCK)
-        bbox = np.stack([np.minimum.reduceat(S, st), np.maximum.reduceat(S, st),
-                         np.minimum.reduceat(T, st), np.maximum.reduceat(T, st)])
-    else:
-        st, bbox = np.zeros(0, dtype=np.int64), np.zeros((4, 0))
-    return S, T, sb, BS, BT, DS, DT, DR, (bbox, st)
+    # seen-into-the-wall points (hlo < dr < hhi), a subset of the deep ones
+    k = np.flatnonzero((DR < hhi) & (DR > hlo))
+    return S, T, sb, BS, BT, (DS, DT, DR), (DS[k], DT[k], DR[k])
 
 
 def _ranges(starts: np.ndarray, ends: np.ndarray) -> np.ndarray:
@@ -852,7 +882,7 @@ def _run_groups(cloud, groups, floors, p, runner) -> list:
     # split at the measured surface
     jobs = [(gi, c) for gi in state for c in state[gi]["chunks"]]
     split = runner.map(lambda j: _split(*j[1][:3], state[j[0]]["d0"], state[j[0]]["tol"], back, buffer,
-                                        max(thick, rdepth)), jobs)
+                                        max(thick, rdepth), -rdepth, -max(state[j[0]]["tol"], 0.01) * 1.5), jobs)
     for gi in state:
         state[gi]["parts"] = _Parts([q for (g_, _), q in zip(jobs, split) if g_ == gi])
         del state[gi]["chunks"]
@@ -994,16 +1024,13 @@ def _finish_group(G: _Group, st: dict, floors: list, p: dict) -> tuple:
     inv = (inside & (occ == 0)).astype(np.uint8)
 
     # seen-into-the-wall points: just behind the wall surface
-    DS, DT, DR = P.DS, P.DT, P.DR
-    behind = (DR < -max(tol, 0.01) * 1.5) & (DR > -float(p["reveal_depth"]))
-    br, bc = pix(DS[behind], DT[behind])
+    br, bc = pix(P.HS, P.HT)
     okb = (br >= 0) & (br < H) & (bc >= 0) & (bc < W)
-    br, bc, bd = br[okb], bc[okb], DR[behind][okb]
+    br, bc, bd = br[okb], bc[okb], P.HR[okb]
     thick = float(p["max_wall_thickness"])
     # reveal candidates: the jambs, sill and lintel of a hole cut through a thick wall
-    # are planes across the wall; their points fix a side exactly, whatever the density
-    reveal = (DR < -tol) & (DR > -float(p["max_wall_thickness"]))
-    RSa, RTa, RDa = DS[reveal], DT[reveal], -DR[reveal]
+    # are planes across the wall (behind the surface, -thick < dr < -tol); their points
+    # fix a side exactly, whatever the density
     how = p["sides"]
 
     # outside pixels that are allowed to touch an opening: below the outline (doors)
@@ -1071,22 +1098,30 @@ def _finish_group(G: _Group, st: dict, floors: list, p: dict) -> tuple:
         s0c, s1c = smin + X0 * g, smin + X1 * g
         t0c, t1c = tmin + Y0 * g, tmin + Y1 * g
         # refine the sides on the original surface points
-        # the original points within a few pixels of the candidate (every selection
-        # of the side refinement lies within 4 pixels of the coarse rectangle)
-        bs0, bs1, bt0, bt1 = s0c - 5 * g, s1c + 5 * g, t0c - 5 * g, t1c + 5 * g
-        S, T = P.local_surface(bs0, bs1, bt0, bt1)
-        rl = (RSa >= bs0) & (RSa <= bs1) & (RTa >= bt0) & (RTa <= bt1)
-        RS, RT, RD = RSa[rl], RTa[rl], RDa[rl]
-        s0 = _side(S, T, RS, RT, s0c, t0c, t1c, g, sigma, -1, how, columns=True, rd=RD)
-        s1 = _side(S, T, RS, RT, s1c, t0c, t1c, g, sigma, +1, how, columns=True, rd=RD)
-        t1 = _side(T, S, RT, RS, t1c, s0, s1, g, sigma, +1, how, rd=RD)
+        # each side is refined on the original points of a strip around it (every
+        # selection of the refinement lies within 4 pixels across and inside the side's
+        # extent along it)
+        def across_s(a_c):
+            return P.strip(a_c - 4.5 * g, a_c + 4.5 * g, t0c - g, t1c + g, tol, thick)
+
+        def across_t(a_c, b0, b1):
+            S_, T_, RS_, RT_, RD_ = P.strip(b0 - g, b1 + g, a_c - 4.5 * g, a_c + 4.5 * g, tol, thick)
+            return T_, S_, RT_, RS_, RD_
+
+        a_, b_, ra, rb, rd = across_s(s0c)
+        s0 = _side(a_, b_, ra, rb, s0c, t0c, t1c, g, sigma, -1, how, columns=True, rd=rd)
+        a_, b_, ra, rb, rd = across_s(s1c)
+        s1 = _side(a_, b_, ra, rb, s1c, t0c, t1c, g, sigma, +1, how, columns=True, rd=rd)
+        a_, b_, ra, rb, rd = across_t(t1c, s0, s1)
+        t1 = _side(a_, b_, ra, rb, t1c, s0, s1, g, sigma, +1, how, rd=rd)
         floor_t = _floor_below(floors, o[2], t0c, rects, 0.5 * (s0 + s1), door_tol)
         if floor_t is not None:
             kind = "door"
             t0 = floor_t
         else:
             kind = "window"
-            t0 = _side(T, S, RT, RS, t0c, s0, s1, g, sigma, -1, how, rd=RD)
+            a_, b_, ra, rb, rd = across_t(t0c, s0, s1)
+            t0 = _side(a_, b_, ra, rb, t0c, s0, s1, g, sigma, -1, how, rd=rd)
         width, height = s1 - s0, t1 - t0
         if support < p["min_behind_support"]:
             reject(f"occlusion shadow: nothing seen through it (support {support:.3f})", support, kind)
