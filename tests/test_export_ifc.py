@@ -758,6 +758,24 @@ def test_same_model_gives_a_byte_identical_file_in_another_process(files, tmp_pa
     assert len(set(guids)) == len(guids) and all(len(g) == 22 for g in guids)
 
 
+def test_the_writer_needs_neither_ifcopenshell_api_nor_a_second_owner_history(files, tmp_path):
+    """ifcopenshell.api costs more to import than writing the file; the writer creates the
+    entities itself, with the one shared owner history and no gaps in the entity ids."""
+    import ifcopenshell
+
+    code = ("import sys; sys.path.insert(0, sys.argv[2]); from test_export_ifc import stair_geo; "
+            "from pcrecon.export.ifc import write_ifc; write_ifc(sys.argv[1], stair_geo()); "
+            "print(sorted(m for m in sys.modules if m.startswith('ifcopenshell.api')))")
+    out = subprocess.run([sys.executable, "-c", code, str(tmp_path / "s.ifc"), str(ROOT / "tests")], check=True,
+                         cwd=str(ROOT), timeout=120, capture_output=True, text=True).stdout
+    assert out.strip().splitlines()[-1] == "[]"
+    for (scene, schema), path in files.items():
+        ifc = ifcopenshell.open(str(path))
+        assert len(ifc.by_type("IfcOwnerHistory")) == 1, (scene, schema)
+        ids = sorted(e.id() for e in ifc)
+        assert ids == list(range(1, len(ids) + 1)), (scene, schema)
+
+
 def test_different_models_and_timestamps_give_different_guids_and_headers(models, tmp_path, monkeypatch):
     import ifcopenshell
 

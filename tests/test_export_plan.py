@@ -160,3 +160,19 @@ def test_a_big_projection_is_downsampled_and_fast(tmp_path):
     assert img.shape == (1100, 1540, 3)
     _, panels, _ = layout(model)
     assert _mask_of(img, COLOURS["occupied"], tol=0.02)[tuple(np.rint(panels["XY"].px([1.0, 1.0])[::-1]).astype(int))]
+
+
+def test_the_plan_needs_no_matplotlib(tmp_path):
+    """matplotlib costs seconds per plan (import and rendering); OpenCV draws it in milliseconds."""
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    tests = Path(__file__).resolve().parent
+    code = ("import sys; sys.path.insert(0, sys.argv[2]); from models import box_model; "
+            "from pcrecon.export.plan import write_plan; write_plan(sys.argv[1], box_model()); "
+            "print('matplotlib' in sys.modules)")
+    out = subprocess.run([sys.executable, "-c", code, str(tmp_path / "p.png"), str(tests)], check=True,
+                         timeout=120, capture_output=True, text=True).stdout
+    assert out.strip().splitlines()[-1] == "False"
+    assert (tmp_path / "p.png").stat().st_size > 10_000
