@@ -8,7 +8,7 @@ SYSSTAMP := $(VENV)/.sysdeps
 SAMPLE ?= samples/office.laz
 DEMO_OUT ?= build/demo
 
-.PHONY: demo test env sysdeps samples bench blender-addon clean
+.PHONY: demo test env sysdeps samples bench blender-addon clean compile
 
 env: $(STAMP)
 
@@ -37,7 +37,12 @@ $(STAMP): pyproject.toml $(wildcard tests/webifc/package.json) $(SYSSTAMP)
 	@$(BIN)/python -m pip check | grep -v 'bpy 5.0.1 is not supported on this platform' | grep -v '^No broken' && exit 1 || true
 	@touch $@
 
-demo: $(STAMP)
+# Byte-compile pcrecon (an editable install is not compiled by pip, and some environments set
+# PYTHONDONTWRITEBYTECODE, which would recompile every module on every run: ~0.1 s per command).
+compile: $(STAMP)
+	@$(BIN)/python -m compileall -q pcrecon
+
+demo: compile
 	$(BIN)/pcrecon-ifc info $(SAMPLE)
 	$(BIN)/pcrecon-ifc build $(SAMPLE) -o $(DEMO_OUT)
 	@echo "demo outputs are in $(abspath $(DEMO_OUT))"
@@ -48,7 +53,7 @@ test: $(STAMP)
 samples: $(STAMP)
 	$(BIN)/python -m pcrecon.synth.samples samples
 
-bench: $(STAMP)
+bench: compile
 	$(BIN)/python bench/run_all.py
 
 # One installable Blender extension zip per platform and Python (wheels bundled, numpy and Open3D

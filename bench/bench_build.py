@@ -114,6 +114,10 @@ def main() -> None:
     ap.add_argument("--format", choices=["las", "laz"], default="las", help="scan file format (default las)")
     ap.add_argument("--repeat", type=int, default=3, help="runs per scene; the median is reported")
     args = ap.parse_args()
+    import compileall
+
+    # byte-compiled modules, as `make demo` leaves them (an editable install is not compiled)
+    compileall.compile_dir(str(ROOT / "pcrecon"), quiet=1)
     rows = []
     with tempfile.TemporaryDirectory() as d:
         for name in args.scenes.split(","):
