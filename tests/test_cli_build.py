@@ -127,14 +127,8 @@ def test_writer_processes_write_the_same_files_as_in_process_writing(scan_path, 
     path, _ = scan_path
     build(path, tmp_path / "a", processes=False)
     build(path, tmp_path / "b", processes=True)
-    for name in ("model.ifc", "model.obj", "plan.png"):
+    for name in ("model.ifc", "wireframe.dxf", "model.obj", "plan.png"):
         assert (tmp_path / "a" / name).read_bytes() == (tmp_path / "b" / name).read_bytes(), name
-    import ezdxf  # DXF headers carry creation times and document GUIDs: compare the entities
-
-    lines = [sorted((e.dxf.layer, tuple(e.dxf.start), tuple(e.dxf.end))
-                    for e in ezdxf.readfile(tmp_path / d / "wireframe.dxf").modelspace().query("LINE"))
-             for d in ("a", "b")]
-    assert lines[0] == lines[1] and len(lines[0]) > 12
 
 
 def test_a_writer_failing_in_its_process_exits_2_and_leaves_no_outdir(scan_path, tmp_path, monkeypatch, capsys):

@@ -98,3 +98,14 @@ def test_mismatched_kinds_raise_and_write_nothing(tmp_path):
     with pytest.raises(InvalidParameter):
         write_dxf(tmp_path / "w.dxf", model)
     assert list(tmp_path.iterdir()) == []
+
+
+def test_the_same_model_gives_the_same_dxf_bytes(tmp_path):
+    import ezdxf
+
+    model = _box_model()
+    before = ezdxf.options.write_fixed_meta_data_for_testing
+    write_dxf(tmp_path / "a.dxf", model)
+    write_dxf(tmp_path / "b.dxf", model)
+    assert (tmp_path / "a.dxf").read_bytes() == (tmp_path / "b.dxf").read_bytes()
+    assert ezdxf.options.write_fixed_meta_data_for_testing == before

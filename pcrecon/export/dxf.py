@@ -59,6 +59,18 @@ def write_dxf(path: str | os.PathLike, model: BuildingModel) -> None:
     off = np.asarray(model.offset, dtype=np.float64).reshape(3)
     g = wf + off  # global coordinates
 
+    # Same model, same bytes: ezdxf's fixed metadata (creation/update dates and
+    # document GUIDs) instead of the clock and random GUIDs; the option is
+    # global in ezdxf, so it is restored for the caller's own documents.
+    fixed = ezdxf.options.write_fixed_meta_data_for_testing
+    ezdxf.options.write_fixed_meta_data_for_testing = True
+    try:
+        _write(ezdxf, units, path, g, kinds)
+    finally:
+        ezdxf.options.write_fixed_meta_data_for_testing = fixed
+
+
+def _write(ezdxf, units, path, g: np.ndarray, kinds: np.ndarray) -> None:
     doc = ezdxf.new("R2010", setup=False)
     doc.units = units.M
     doc.header["$INSUNITS"] = 6
