@@ -632,27 +632,31 @@ def _scratch(m: int) -> dict:
 
 
 class _HistSpec:
-    """Fine histogram of the distances d to the face over (-buffer - 5 cm, buffer + 5 cm)."""
+    """Fine histogram of the distances d to the face over the whole selected range.
 
-    def __init__(self, buffer: float):
+    The selected points have -max_wall_thickness - 0.1 < d < buffer + 0.1, so with
+    two spare bins at each end no point falls outside (no clipping); a bin edge
+    lies exactly at -buffer.
+    """
+
+    def __init__(self, buffer: float, depth: float):
         self.buffer = buffer
         self.w = _HBIN
-        self.e0 = -buffer - 0.05
-        self.nh = int(round((2 * buffer + 0.1) / self.w))
+        self.k_lo = int(np.ceil((depth + 0.1 - buffer) / self.w)) + 2  # bins below -buffer
+        self.e0 = -buffer - self.k_lo * self.w
+        self.nh = self.k_lo + int(np.ceil((2 * buffer + 0.1) / self.w)) + 2
 
     def counts(self, d):
-        q = d - (self.e0 - self.w)  # bin k + 1, so that truncation is floor
+        q = d - self.e0
         q *= 1.0 / self.w
-        np.maximum(q, 0, out=q)
-        np.minimum(q, self.nh + 1, out=q)
-        return np.bincount(q.astype(np.intp), minlength=self.nh + 2)
+        return np.bincount(q.astype(np.intp), minlength=self.nh)
 
     def surface(self, h) -> tuple:
         """:func:`_robust_surface` from the histogram (medians to a fraction of a bin)."""
         buffer, w = self.buffer, self.w
-        k0 = int(round((-buffer - self.e0) / w))
+        k0 = self.k_lo
         k1 = k0 + int(round(2 * buffer / w))
-        hin = h[1 + k0 : 1 + k1].astype(np.float64)
+        hin = h[k0:k1].astype(np.float64)
         if hin.sum() < 20:
             return 0.0, 0.003
         bins = np.arange(-buffer, buffer + 0.005, 0.005)
@@ -791,6 +795,14 @@ def _ranges(starts: np.ndarray, ends: np.ndarray) -> np.ndarray:
     return np.cumsum(out, out=out)
 
 
+def _halves(gi: int, items: list) -> list:
+    """Jobs ``(gi, items)`` for two threads: the items in two halves (one job when few)."""
+    if len(items) < 4:
+        return [(gi, items)] if items else []
+    h = len(items) // 2
+    return [(gi, items[:h]), (gi, items[h:])]
+
+
 def _run(cloud: _Cloud, group_faces: list, floors: list, p: dict) -> list:
     """``[(found, candidates, info)]`` per group; rejects NaN/inf coordinates."""
     groups = [_Group(gf, p) for gf in group_faces]
@@ -803,7 +815,7 @@ def _run(cloud: _Cloud, group_faces: list, floors: list, p: dict) -> list:
 
 def _run_groups(cloud, groups, floors, p, runner) -> list:
     table = _Table(groups) if groups else None
-    spec = _HistSpec(float(p["buffer"]))
+    spec = _HistSpec(float(p["buffer"]), float(p["max_wall_thickness"]))
 
     def gather(span):
         # one task: _CHUNK points in sub-chunks of _SUB (their temporaries stay in L2);
@@ -895,30 +907,27 @@ def _run_groups(cloud, groups, floors, p, runner) -> list:
         P = st["parts"]
         if P.nS >= 50:
             st["cells"] = (int(np.floor((P.smax - P.smin) / c10)) + 1, int(np.floor((P.tmax - P.tmin) / c10)) + 1)
-            cjobs += [(gi, ci) for ci in range(len(P.S)) if len(P.S[ci])]
+            cjobs += _halves(gi, [ci for ci in range(len(P.S)) if len(P.S[ci])])
 
     def cells(j):
         P = state[j[0]]["parts"]
         ni, nj = state[j[0]]["cells"]
-        q = P.S[j[1]] - P.smin
-        q /= c10
-        i = q.astype(np.intp)
-        q = P.T[j[1]] - P.tmin
-        q /= c10
-        i *= nj
-        i += q.astype(np.intp)
-        return np.bincount(i, minlength=ni * nj)
+        c = np.zeros(ni * nj, dtype=np.int64)
+        for ci in j[1]:
+            q = P.S[ci] - P.smin
+            q /= c10
+            i = q.astype(np.intp)
+            q = P.T[ci] - P.tmin
+            q /= c10
+            i *= nj
+            i += q.astype(np.intp)
+            c += np.bincount(i, minlength=ni * nj)
+        return c
 
     ccounts = runner.map(cells, cjobs)
     for gi, st in state.items():
         if "cells" in st:
-            counts = None
-            for (g_, _), c in zip(cjobs, ccounts):
-                if g_ == gi:
-                    if counts is None:
-                        counts = c
-                    else:
-                        counts += c
+            counts = sum(c for (g_, _), c in zip(cjobs, ccounts) if g_ == gi)
             counts = counts[counts > 0]
             rho = float(np.percentile(counts, 25)) / (c10 * c10)
             st["spacing"] = float(1.0 / np.sqrt(max(rho, 1.0)))
@@ -934,8 +943,8 @@ def _run_groups(cloud, groups, floors, p, runner) -> list:
         st.update(g=g, W=W, H=H, pad=pad)
     del cjobs, ccounts
 
-    # the wall image: points per pixel of the band
-    pjobs = [(gi, ci) for gi in state for ci in range(len(state[gi]["parts"].S))]
+    # the wall image: pixels holding a point of the band
+    pjobs = [j for gi in state for j in _halves(gi, list(range(len(state[gi]["parts"].S))))]
 
     def pixels(j):
         st = state[j[0]]
@@ -954,23 +963,25 @@ def _run_groups(cloud, groups, floors, p, runner) -> list:
             qt += pad * wp + pad
             return qt.astype(np.intp)
 
-        S, T, sb = P.S[j[1]], P.T[j[1]], P.SB[j[1]]
-        if sb is not None:
-            S, T = S[sb], T[sb]
-        c = np.bincount(flat(S, T), minlength=wp * hp)
-        if len(P.BS[j[1]]):
-            c += np.bincount(flat(P.BS[j[1]], P.BT[j[1]]), minlength=wp * hp)
-        return c
+        occ = np.zeros(wp * hp, dtype=np.uint8)
+        for ci in j[1]:
+            S, T, sb = P.S[ci], P.T[ci], P.SB[ci]
+            if sb is not None:
+                S, T = S[sb], T[sb]
+            occ[flat(S, T)] = 1
+            if len(P.BS[ci]):
+                occ[flat(P.BS[ci], P.BT[ci])] = 1
+        return occ
 
-    pcounts = runner.map(pixels, pjobs)
+    pocc = runner.map(pixels, pjobs)
     for gi, st in state.items():
         pad, W, H = st["pad"], st["W"], st["H"]
-        c = np.zeros((H + 2 * pad) * (W + 2 * pad), dtype=np.int64)
-        for (g_, _), cj in zip(pjobs, pcounts):
+        occ = None
+        for (g_, _), oj in zip(pjobs, pocc):
             if g_ == gi:
-                c += cj
-        st["occ"] = (c.reshape(H + 2 * pad, W + 2 * pad)[pad : pad + H, pad : pad + W] > 0).astype(np.uint8)
-    del pjobs, pcounts
+                occ = oj if occ is None else np.maximum(occ, oj, out=occ)
+        st["occ"] = np.ascontiguousarray(occ.reshape(H + 2 * pad, W + 2 * pad)[pad : pad + H, pad : pad + W])
+    del pjobs, pocc
 
     done = runner.map(lambda gi: _finish_group(groups[gi], state[gi], floors, p), list(state))
     for gi, r in zip(state, done):
