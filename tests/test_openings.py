@@ -263,6 +263,59 @@ def test_no_points_gives_no_openings_and_bad_points_raise():
         detect_openings(np.zeros((5, 3)), (f,), (), {"sides": "hough"})
 
 
+def _same(a, b, tol=1e-9):
+    assert len(a.openings) == len(b.openings)
+    for x, y in zip(a.openings, b.openings):
+        assert x.kind == y.kind and x.wall_id == y.wall_id
+        assert np.abs(np.asarray(x.corners) - np.asarray(y.corners)).max() <= tol
+    assert [(c.wall_id, c.accepted, c.reason) for c in a.candidates] == \
+        [(c.wall_id, c.accepted, c.reason) for c in b.candidates]
+
+
+def test_columns_give_the_same_openings_as_the_point_array(office):
+    pts, faces, levels, _, res = office
+    cols = tuple(np.ascontiguousarray(pts[:, k]) for k in range(3))
+    _same(res, detect_openings_detailed(None, faces, levels, columns=cols))
+    # strided views and float32 columns are read too (float32: rounded coordinates)
+    _same(res, detect_openings_detailed(None, faces, levels, columns=(pts[:, 0], pts[:, 1], pts[:, 2])))
+    r32 = detect_openings_detailed(pts.astype(np.float32), faces, levels)
+    _same(res, r32, tol=1e-3)
+
+
+def test_result_does_not_depend_on_chunks_threads_or_far_points(office, monkeypatch):
+    from pcrecon.manhattan import openings as mod
+
+    pts, faces, levels, _, res = office
+    # far points (another building, an outlier cloud) are never selected
+    rng = np.random.default_rng(5)
+    far = rng.uniform(-50, 50, (50_000, 3)) + [200.0, 0.0, 0.0]
+    mixed = np.concatenate([far[:20_000], pts, far[20_000:]])
+    monkeypatch.setattr(mod, "_CHUNK", 1 << 13)
+    monkeypatch.setattr(mod, "_SUB", 1 << 11)
+    _same(res, detect_openings_detailed(mixed, faces, levels))
+    monkeypatch.setattr(mod, "_workers", lambda: 1)
+    _same(res, detect_openings_detailed(pts[::-1].copy(), faces, levels))
+
+
+def test_bad_columns_raise(office):
+    pts, faces, levels, _, _ = office
+    x, y, z = (np.ascontiguousarray(pts[:100, k]) for k in range(3))
+    with pytest.raises(InvalidPointCloud):
+        detect_openings(None, faces, levels, columns=(x, y, z[:-1]))
+    with pytest.raises(InvalidPointCloud):
+        detect_openings(None, faces, levels, columns=(x, y))
+    with pytest.raises(InvalidParameter):
+        detect_openings(pts, faces, levels, columns=(x, y, z))
+    bad = y.copy()
+    bad[57] = np.inf
+    with pytest.raises(InvalidPointCloud):
+        detect_openings(None, faces, levels, columns=(x, bad, z))
+    big = pts.copy()
+    big[len(big) // 2, 2] = np.nan  # in the middle of a chunk
+    with pytest.raises(InvalidPointCloud):
+        detect_openings(big, faces, levels)
+
+
 # --------------------------------------------------------------------------- synth scenes
 # Ground-truth wall faces from pcrecon.synth, so these measure the opening stage alone
 # (independent of the reconstruction core).  Default scan density of each scene.
