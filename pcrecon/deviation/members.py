@@ -14,7 +14,7 @@ ends cannot show an axial shift) are damped towards zero and reported as weak.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -37,6 +37,15 @@ class MemberFit:
     rms : metres, point-to-plane RMS of the fitted points
     n_used : points in the final fit
     weak : (3,) unit vector of the least constrained translation direction, or zeros
+    weak_directions : (w, 3) every translation direction the fit cannot measure to ``max_se``
+        (w = 0..3); the displacement is reported as zero along them
+    covariance : (3, 3) m^2, covariance of the displacement in the measured directions
+        (point-to-plane residual RMS squared times the inverse normal matrix, weak directions
+        projected out)
+    weak_shift : (w,) metres, the fitted (unreported) displacement along each weak direction
+    covariance6 : (6, 6) covariance of the fit's (rotation vector, translation), scan -> design
+    weak_se : (w,) metres, standard error of the displacement along each weak direction (inf:
+        too few points to say anything)
     """
 
     displacement: np.ndarray
@@ -45,6 +54,11 @@ class MemberFit:
     rms: float
     n_used: int
     weak: np.ndarray
+    weak_directions: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
+    covariance: np.ndarray = field(default_factory=lambda: np.full((3, 3), np.nan))
+    weak_shift: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    covariance6: np.ndarray = field(default_factory=lambda: np.full((6, 6), np.nan))
+    weak_se: np.ndarray = field(default_factory=lambda: np.zeros(0))
 
 
 @dataclass(frozen=True)
@@ -67,6 +81,8 @@ class MemberDeviation:
     fit_rms: float
     weak: np.ndarray
     status: str
+    weak_directions: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
+    displacement_se: np.ndarray = field(default_factory=lambda: np.full(3, np.nan))
 
     def as_dict(self) -> dict:
         f = lambda x: None if not np.isfinite(x) else round(float(x), 6)  # noqa: E731
@@ -80,6 +96,10 @@ class MemberDeviation:
             "rz_deg": f(np.degrees(self.rotation[2])),
             "max_displacement": f(self.max_displacement), "fit_rms": f(self.fit_rms),
             "weak_direction": [round(float(v), 4) for v in self.weak],
+            "weak_directions": [[round(float(v), 4) for v in w] for w in self.weak_directions],
+            # standard error of the fitted displacement per axis (None: not measurable, > 1 m)
+            "displacement_se": [None if not np.isfinite(v) or v > 1 else round(float(v), 6)
+                                for v in self.displacement_se],
             "status": self.status,
         }
 
@@ -168,7 +188,8 @@ def _initial_translation(x, centroid, tree, design_pts, design_nrm, reach: float
 def fit_member(points: np.ndarray, design_pts: np.ndarray, design_nrm: np.ndarray,
                vertices: np.ndarray, centroid: np.ndarray,
                distances=(0.08, 0.05, 0.03, 0.02, 0.012), iterations: int = 10,
-               ridge: float = 1e-3, view: np.ndarray | None = None, origin: np.ndarray | None = None,
+               ridge: float = 1e-3, max_se: float = 0.0006,
+               min_support: float = 20.0, min_flag_support: float = 8.0, view: np.ndarray | None = None, origin: np.ndarray | None = None,
                stations: np.ndarray | None = None) -> MemberFit:
     """Rigid point-to-plane fit of a member's scan points onto its design surfaces.
 
@@ -178,6 +199,14 @@ def fit_member(points: np.ndarray, design_pts: np.ndarray, design_nrm: np.ndarra
     design_pts, design_nrm : (m, 3) the member's design samples and outward normals
     vertices : (v, 3) the member's design mesh vertices (for the largest displacement)
     centroid : (3,) the member's design centroid (rotation centre)
+    ridge : Levenberg damping relative to the largest eigenvalue of the normal matrix in the
+        wide-gate stages (keeps the early steps short); the last stage is undamped
+    max_se : metres; a translation direction whose standard error exceeds this is weak
+    min_support : the fit never steps along a parameter direction (rotations scaled by the
+        member's half-size) that less than this many points constrain; a translation direction
+        carried by less information (residual variance over its variance) is weak too
+    min_flag_support : a weak direction with less than this cannot flag the member either
+        (its ``weak_se`` is infinite)
     view : optional (3,) unit vector, the mean outward normal of the faces seen nearby (a guess
         of where the scanners stood, used only without ``origin``/``stations``)
     origin : optional (n, 3) design-frame station each point was scanned from (NaN rows: unknown)
@@ -192,7 +221,8 @@ def fit_member(points: np.ndarray, design_pts: np.ndarray, design_nrm: np.ndarra
         view = None
     t = _initial_translation(x, centroid, tree, design_pts, design_nrm, view=view, origin=origin,
                              stations=stations)
-    used, rms, Htt = 0, float("nan"), np.zeros((3, 3))
+    used, rms, Hf = 0, float("nan"), np.zeros((6, 6))
+    scale = max(0.5 * _extent(vertices), 0.05) if len(vertices) else max(0.5 * _extent(points), 0.05)
     # the facing test removes candidates (the far face of a plate): look at a few more
     k_near = 8 if origin is not None or stations is not None else 6
     for dmax in distances:
@@ -207,14 +237,24 @@ def fit_member(points: np.ndarray, design_pts: np.ndarray, design_nrm: np.ndarra
             r = np.einsum("ij,ij->i", design_pts[i[ok]] - centroid - yo, nn)
             c = dmax / 2  # Tukey biweight
             w = np.where(np.abs(r) < c, (1 - (r / c) ** 2) ** 2, 0.0)
-            J = np.concatenate([np.cross(yo, nn), nn], axis=1)
+            # rotations scaled by the member's half-size: every parameter is then a length at the
+            # member's extremities, and an eigenvalue of H counts (Tukey-weighted) points
+            J = np.concatenate([np.cross(yo, nn) / scale, nn], axis=1)
             H = (J * w[:, None]).T @ J
             g = (J * w[:, None]).T @ r
-            lam = ridge * max(np.linalg.eigvalsh(H)[-1], 1e-12)
-            delta = np.linalg.solve(H + lam * np.eye(6), g)
+            # no step at all in the directions fewer than min_support points constrain (a prism's
+            # axial shift without its ends, the spin of a flat bar seen from one side, a few stray
+            # points at a member's end): they would drift on noise.  The wide-gate stages are
+            # damped (short steps); the last one is plain Gauss-Newton, so that a direction few
+            # but enough points fix (the end face of a beam) is measured, not pulled towards zero
+            ew, EV = np.linalg.eigh(H)
+            keep = ew >= min_support
+            lam = 0.0 if dmax == distances[-1] else ridge * max(ew[-1], 1e-12)
+            delta = EV[:, keep] @ ((EV[:, keep].T @ g) / (ew[keep] + lam))
+            delta[:3] /= scale
             dR = _small_rot(delta[:3])
             R, t = dR @ R, dR @ t + delta[3:]
-            used, rms, Htt = int((w > 0).sum()), float(np.sqrt(np.sum(w * r * r) / max(w.sum(), 1e-12))), H[3:, 3:]
+            used, rms, Hf = int((w > 0).sum()), float(np.sqrt(np.sum(w * r * r) / max(w.sum(), 1e-12))), H
             if np.abs(delta).max() < 1e-6:
                 break
     # the fit maps scan -> design: y = R x + t.  As-built pose of the design member:
@@ -223,16 +263,83 @@ def fit_member(points: np.ndarray, design_pts: np.ndarray, design_nrm: np.ndarra
     disp = -Rb @ t
     vb = (vertices - centroid - t) @ Rb + centroid
     maxd = float(np.linalg.norm(vb - vertices, axis=1).max()) if len(vertices) else float(np.linalg.norm(disp))
-    ev, evec = np.linalg.eigh(Htt) if np.any(Htt) else (np.zeros(3), np.eye(3))
-    weak = evec[:, 0] if ev[-1] > 0 and ev[0] < 0.05 * ev[-1] else np.zeros(3)
-    if np.any(weak):
-        # a shift along a direction the visible faces barely constrain is not measured:
-        # report zero there (and the direction), rather than noise
-        corr = -(disp @ weak) * weak
-        disp = disp + corr
-        vb = vb + corr
-        maxd = float(np.linalg.norm(vb - vertices, axis=1).max()) if len(vertices) else float(np.linalg.norm(disp))
-    return MemberFit(disp, _rotvec(Rb), maxd, rms, used, weak)
+    # covariance of the translation (marginal over the rotation: a beam's axial shift and its
+    # tilt share the end-face points).  The residual RMS is floored at 1 mm: a fit on a handful
+    # of points can come out with a tiny RMS by chance
+    sigma = max(rms, 0.001) if np.isfinite(rms) else 1.0
+    cov6, frozen = _covariance(Hf, sigma, min_support)
+    S = np.diag([1 / scale] * 3 + [1.0] * 3)
+    cov6 = S @ cov6 @ S
+    # translation directions that lie (mostly) in the frozen parameter subspace: never fitted
+    mw, mv = np.linalg.eigh(frozen[3:] @ frozen[3:].T)
+    frozen_t = (Rb @ mv[:, mw > 0.5]).T
+    P = np.eye(3) - frozen_t.T @ frozen_t
+    cov = P @ (Rb @ cov6[3:, 3:] @ Rb.T) @ P
+    ev, evec = np.linalg.eigh(cov)
+    # in the fitted part, weak: standard error above max_se, or fewer than min_support points'
+    # worth of information (sigma^2 / variance): a handful of stray points at a beam's end
+    # (another member's, in contact) would otherwise "measure" a 15 mm axial shift
+    free = np.abs(evec.T @ P @ evec).diagonal() > 0.5
+    is_weak = free & (ev > min(max_se ** 2, sigma ** 2 / min_support))
+    weak_dirs = np.concatenate([frozen_t, evec[:, is_weak].T])
+    # a weak direction known from fewer than min_flag_support points cannot flag the member
+    weak_se = np.concatenate([np.full(len(frozen_t), np.inf),
+                              np.where(ev[is_weak] > sigma ** 2 / min_flag_support, np.inf, np.sqrt(ev[is_weak]))])
+    # a shift along a direction the visible faces do not constrain is not measured: report zero
+    # there (and the direction), rather than noise; the fitted value is kept apart
+    weak_shift = weak_dirs @ disp
+    corr = -weak_dirs.T @ weak_shift
+    disp = disp + corr
+    vb = vb + corr
+    maxd = float(np.linalg.norm(vb - vertices, axis=1).max()) if len(vertices) else float(np.linalg.norm(disp))
+    weak = weak_dirs[0] if len(weak_dirs) else np.zeros(3)
+    # the standard errors reported are those of the measured part
+    P = np.eye(3) - weak_dirs.T @ weak_dirs
+    return MemberFit(disp, _rotvec(Rb), maxd, rms, used, weak, weak_dirs, P @ cov @ P, weak_shift, cov6,
+                     weak_se)
+
+
+def _covariance(H: np.ndarray, sigma: float, min_info: float) -> tuple[np.ndarray, np.ndarray]:
+    """Covariance of the parameters of a Gauss-Newton fit with normal matrix ``H`` (6, 6).
+
+    ``sigma^2 H^+`` over the eigen-directions with at least ``min_info``; the others are
+    frozen (the fit never steps along them: their value is not estimated, so it carries no
+    variance here) and returned as the columns of the second array, (6, f).
+    """
+    if not np.any(H):
+        return np.zeros((6, 6)), np.eye(6)
+    w, V = np.linalg.eigh(H)
+    keep = w >= min_info
+    Vk = V[:, keep]
+    return sigma ** 2 * (Vk / w[keep]) @ Vk.T, V[:, ~keep]
+
+
+def vertex_significance(fit: MemberFit, vertices: np.ndarray, centroid: np.ndarray) -> float:
+    """Largest vertex displacement minus three of its standard errors, metres.
+
+    A member whose fit tilts it by noise (few points, or a rotation its visible faces barely
+    constrain) moves its far vertices by a lot but with an uncertainty as large; this lower
+    bound is what the data shows for sure.  Displacement along weak directions is not counted.
+    """
+    from scipy.spatial.transform import Rotation
+
+    if not len(vertices) or not np.all(np.isfinite(fit.covariance6)):
+        return float("nan")
+    Rb = Rotation.from_rotvec(fit.rotation).as_matrix()
+    vb = (vertices - centroid) @ Rb.T + centroid + fit.displacement
+    dv = vb - vertices
+    a = vertices - centroid
+    # d(vertex) = dw x a + dt: Jacobian [-[a]x, I] per vertex, variance along the displacement
+    J = np.zeros((len(a), 3, 6))
+    J[:, 0, 1], J[:, 0, 2] = a[:, 2], -a[:, 1]
+    J[:, 1, 0], J[:, 1, 2] = -a[:, 2], a[:, 0]
+    J[:, 2, 0], J[:, 2, 1] = a[:, 1], -a[:, 0]
+    J[:, :, 3:] = np.eye(3)
+    n = np.linalg.norm(dv, axis=1)
+    u = dv / np.maximum(n, 1e-12)[:, None]
+    Ju = np.einsum("vi,vij->vj", u, J)
+    var = np.einsum("vj,jk,vk->v", Ju, fit.covariance6, Ju)
+    return float(np.max(n - 3 * np.sqrt(np.maximum(var, 0))))
 
 
 def _groups(labels: np.ndarray, n: int) -> list[np.ndarray]:
@@ -268,7 +375,10 @@ def member_deviations(scan: np.ndarray, element: np.ndarray, distance: np.ndarra
     ----------
     scan : (n, 3) extracted scan points, design frame
     element : (n,) element of each point (-1 = none), see :func:`assign`
-    distance : (n,) signed M3C2 distance of each point (NaN where undefined), metres
+    distance : (n,) signed M3C2 distance of each point (NaN where undefined), metres, measured
+        against the design surface ``surface_index``; or a callable ``f(surface_index) ->
+        distance`` that measures them on the final assignment (``surface_index`` (n,) then names
+        a face of each point's final member, ``len(sample.xyz)`` where it has none)
     sample : DesignSample; design : Design (for the mesh vertices and centroids)
     surface_index : (n,) optional design sample each point lies on (see
         :func:`pcrecon.deviation.extract.nearest_surface`)
@@ -321,15 +431,26 @@ def member_deviations(scan: np.ndarray, element: np.ndarray, distance: np.ndarra
         return fit_member(scan[pick], sample.xyz[sidx], snrm[sidx], el.vertices, el.centroid(), view=view)
 
     # pass 1: fit on the nearest-design assignment
-    fits = {}
+    fits, first_idx = {}, {}
     for e, idx in enumerate(_groups(np.where(element < 0, n_el, element), n_el + 1)[:n_el]):
         if len(idx) >= min_points and len(sgroups[e]):
             fits[e] = fit_of(e, idx)
+            first_idx[e] = idx
     # reassignment to the closest fitted member surface
-    stree = cKDTree(sample.xyz)
-    _, ki = stree.query(scan, k=8, distance_upper_bound=reach)
-    cand = np.where(ki < len(sample.xyz), sample.element[np.minimum(ki, len(sample.xyz) - 1)], -1)
-    cand = np.concatenate([element[:, None], cand], axis=1)
+    # Candidates come from the design *and* from the as-built (fitted) surfaces: a beam moved by
+    # 30 mm onto a flat bar has its points next to the bar's design faces, and its own design
+    # samples may not be among their nearest; its fitted faces are
+    built = sample.xyz.copy()
+    for e, f in fits.items():
+        c = design.elements[e].centroid()
+        R, t = _scan_to_design(f, c)
+        built[sgroups[e]] = (sample.xyz[sgroups[e]] - c - t) @ R + c
+    m = len(sample.xyz)
+    cands = [element[:, None]]
+    for xyz in (sample.xyz, built):
+        _, ki = cKDTree(xyz).query(scan, k=8, distance_upper_bound=reach)
+        cands.append(np.where(ki < m, sample.element[np.minimum(ki, m - 1)], -1))
+    cand = np.concatenate(cands, axis=1)
     dist = np.full(cand.shape, np.inf)
     for e in np.unique(cand[cand >= 0]):
         rows, cols = np.nonzero(cand == e)
@@ -349,10 +470,25 @@ def member_deviations(scan: np.ndarray, element: np.ndarray, distance: np.ndarra
     best = np.argmin(dist, axis=1)
     has = np.isfinite(dist[np.arange(len(scan)), best])
     element = np.where(has, cand[np.arange(len(scan)), best], element).astype(np.int64)
+    groups = _groups(np.where(element < 0, n_el, element), n_el + 1)[:n_el]
+    if callable(distance):
+        # M3C2 on the final assignment: each point is compared with the design face of the member
+        # it now belongs to.  Measured on the nearest-design labels instead, the points of a beam
+        # moved onto a flat bar count as the bar's (they are nearer its design face) and make
+        # the bar look 20 mm out
+        si = si.copy()
+        for e in range(n_el):
+            idx, sidx = groups[e], sgroups[e]
+            if not len(idx) or not len(sidx):
+                continue
+            j, _ = nearest_surface(tree_of(e), snrm[sidx], scan[idx], reach, k=8,
+                                   origin=None if origin is None else origin[idx], stations=stations)
+            si[idx] = np.where(j < len(sidx), sidx[np.minimum(j, len(sidx) - 1)], len(sample.xyz))
+        distance = np.asarray(distance(si), dtype=np.float64)
+        m3c2_element = np.where(si < len(sample.xyz), sample.element[np.minimum(si, len(sample.xyz) - 1)], -1)
 
     # pass 2: statistics and status on the final assignment
     out = []
-    groups = _groups(np.where(element < 0, n_el, element), n_el + 1)[:n_el]
     nan3 = np.full(3, np.nan)
     for e, el in enumerate(design.elements):
         idx = groups[e]
@@ -372,15 +508,27 @@ def member_deviations(scan: np.ndarray, element: np.ndarray, distance: np.ndarra
             out.append(MemberDeviation(e, el.guid, el.ifc_class, el.name, n, coverage, *stats, nan3, nan3,
                                        np.nan, np.nan, np.zeros(3), STATUS_MISSING))
             continue
-        fit = fits.get(e) or fit_of(e, idx)
+        fit = fits.get(e)
+        if fit is None or len(np.setxor1d(first_idx[e], idx)) > max(3, 0.01 * n):
+            # the reassignment changed this member's points: the first fit saw points of another
+            # member (and tilted to take them in); refit on its own
+            fit = fit_of(e, idx)
         # out of tolerance: the M3C2 distances say so (bent members, moves across the faces),
         # or the fitted centroid moved beyond the tolerance (also a shift within the plane of
-        # a flat bar, which M3C2 cannot see), or a vertex did and either the distances confirm
-        # half of it or enough points carry the fit (a fit on a few dozen points tilts by noise)
+        # a flat bar, which M3C2 cannot see), or a vertex did by more than its uncertainty
         p95 = stats[2] if np.isfinite(stats[2]) else 0.0
-        bad = (p95 > tolerance or float(np.linalg.norm(fit.displacement)) > tolerance
-               or (fit.max_displacement > tolerance and (p95 > tolerance / 2 or fit.n_used >= 200)))
+        # A shift along a weak direction is not reported (not measured to the 2 mm the
+        # report promises) but is still evidence: flagged when it exceeds the tolerance by three
+        # of its standard errors (an edge face of a flat bar seen by a dozen points)
+        weak_out = bool(np.any(np.abs(fit.weak_shift) > tolerance + 3 * fit.weak_se))
+        # a vertex moved beyond the tolerance counts when it does so by more than three standard
+        # errors (a fit on a few dozen points, or about an axis the faces barely fix, tilts by noise)
+        vert_out = vertex_significance(fit, el.vertices, el.centroid()) > tolerance
+        bad = (p95 > tolerance or float(np.linalg.norm(fit.displacement)) > tolerance or weak_out or vert_out
+)
         out.append(MemberDeviation(e, el.guid, el.ifc_class, el.name, n, coverage, *stats, fit.displacement,
                                    fit.rotation, fit.max_displacement, fit.rms, fit.weak,
-                                   STATUS_OUT if bad else STATUS_OK))
+                                   STATUS_OUT if bad else STATUS_OK, fit.weak_directions,
+                                   np.sqrt(np.maximum(np.diag(fit.covariance), 0))))
     return out, element
+

@@ -248,19 +248,30 @@ def analyse(design, scan, *, tolerance: float = 0.01, classes=None, spacing: flo
     el = s.element[ii].astype(np.int64)
     timings["extract"] = time.perf_counter() - t
     t = time.perf_counter()
-    report(progress, "M3C2", 0.7)
-    nrm = s.normals[ii].astype(np.float64)
-    fc = s.face[ii]
-    res = m3c2.m3c2(s.xyz, q, q, cyl_radius=cyl_radius, max_distance=max_distance, normals=nrm,
-                    labels1=s.face, labels2=fc, core_labels=fc, registration_error=r.rms)
-    timings["m3c2"] = time.perf_counter() - t
-    t = time.perf_counter()
-    report(progress, "members", 0.85)
-    members, el = mem.member_deviations(q, el, res.distance, s, d, tolerance=tolerance, seed=seed,
+    report(progress, "members", 0.7)
+    m3c2_out = {}
+
+    def measure(surface):
+        # M3C2 against the design face of each point's final member (the member stage first
+        # settles which member a point belongs to), per planar face of the design
+        t0 = time.perf_counter()
+        on = surface < len(s.xyz)
+        si = np.minimum(surface, len(s.xyz) - 1)
+        nrm = s.normals[si].astype(np.float64)
+        fc = np.where(on, s.face[si], -1)
+        res = m3c2.m3c2(s.xyz, q, q, cyl_radius=cyl_radius, max_distance=max_distance, normals=nrm,
+                        labels1=s.face, labels2=fc, core_labels=fc, registration_error=r.rms)
+        dist, lod = res.distance.copy(), res.lod.copy()
+        dist[~on], lod[~on] = np.nan, np.nan
+        m3c2_out.update(distance=dist, lod=lod, time=time.perf_counter() - t0)
+        return dist
+
+    members, el = mem.member_deviations(q, el, measure, s, d, tolerance=tolerance, seed=seed,
                                         surface_index=ii, origin=origin, stations=st_d)
-    timings["members"] = time.perf_counter() - t
+    timings["m3c2"] = m3c2_out["time"]
+    timings["members"] = time.perf_counter() - t - m3c2_out["time"]
     report(progress, "done", 1.0)
-    return DeviationResult(r, d, s, q, el, res.distance, res.lod, members, tolerance, timings, n_scan,
+    return DeviationResult(r, d, s, q, el, m3c2_out["distance"], m3c2_out["lod"], members, tolerance, timings, n_scan,
                            st_d, sidx if st_d is not None else None)
 
 
