@@ -579,7 +579,7 @@ class _Table:
         dt = np.uint8 if self.ncombo <= 256 else np.int32
         pc = pc.reshape(len(ua), len(ub)).astype(dt)
         self.table = pc[ca.reshape(-1)[:, None], cb.reshape(-1)[None, :]].reshape(-1)
-        self.status = np.ascontiguousarray(combos.astype(np.int8))  # (combo, group) -> 0 / 1 / 2
+        self.status = np.ascontiguousarray(combos.T.astype(np.int8))  # (group, combo) -> 0 / 1 / 2
         # per group: combos where its cells are inside, combos where they are on the border
         self.combos_of = [(np.flatnonzero(combos[:, gi] == 2).tolist(), np.flatnonzero(combos[:, gi] == 1).tolist())
                           for gi in range(len(groups))]
@@ -842,9 +842,9 @@ def _run_groups(cloud, groups, floors, p, runner) -> list:
             re_ = np.empty_like(rs)
             re_[:-1] = rs[1:]
             re_[-1] = len(code)
-            status = table.status[code[rs]]  # (runs, groups): 0 outside, 1 border, 2 inside
+            status = table.status[:, code[rs]]  # (groups, runs): 0 outside, 1 border, 2 inside
             for gi, G in enumerate(groups):
-                col = status[:, gi]
+                col = status[gi]
                 if not col.any():
                     continue
                 ri = np.flatnonzero(col == 2)
