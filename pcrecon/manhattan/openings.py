@@ -576,7 +576,7 @@ class _Table:
         # combo 0 = no group (sorted first; the padding cells make it present)
         assert not combos[0].any() and combos[1:].any(axis=1).all()
         self.ncombo = len(combos)
-        dt = np.uint8 if self.ncombo <= 256 else np.int32
+        dt = np.uint8 if self.ncombo <= 256 else (np.uint16 if self.ncombo <= 65536 else np.int32)
         pc = pc.reshape(len(ua), len(ub)).astype(dt)
         self.table = pc[ca.reshape(-1)[:, None], cb.reshape(-1)[None, :]].reshape(-1)
         self.status = np.ascontiguousarray(combos.T.astype(np.int8))  # (group, combo) -> 0 / 1 / 2
