@@ -143,18 +143,16 @@ def dominant_planes(xyz: np.ndarray, axis: int, bin_size: float, *, min_coverage
     order = np.argsort(-mass[peaks], kind="stable")[:max_candidates]
     out = []
     others = [a for a in range(3) if a != axis]
-    # Points sorted by bin once: each candidate's points are then one slice.
     vi = np.where(ok, idx, -1)
-    srt = np.argsort(vi, kind="stable")
-    bins_sorted = vi[srt]
     for p in peaks[order]:
         a, b = max(0, p - w), min(nb, p + w + 1)
         win = np.r_[mass[a:max(a, p - 3)], mass[min(b, p + 4):b]]
         bg = float(np.median(win)) if win.size else 0.0
         if mass[p] < contrast * max(bg, 1.0):
             continue
-        i0, i1 = np.searchsorted(bins_sorted, [p - 1, p + 2])
-        sel = srt[i0:i1]
+        # only the few peaks that pass the contrast test need their points
+        # (cheaper than sorting all points by bin)
+        sel = np.flatnonzero((vi >= p - 1) & (vi < p + 2))
         if len(sel) < 10:
             continue
         cov = patch_area(xyz[sel][:, others], cell)

@@ -95,7 +95,8 @@ def _sample(xyz: np.ndarray, m: int, seed: int) -> np.ndarray:
         return xyz
     key = (n, seed)
     if key not in _UNIFORM:
-        _UNIFORM.clear()
+        if len(_UNIFORM) >= 4:  # a few lengths per run (scan, voxel centroids, ...)
+            _UNIFORM.pop(next(iter(_UNIFORM)))
         u = np.random.default_rng(seed).random(n, dtype=np.float32)
         idx = np.flatnonzero(u < min(1.0, _SAMPLE_CAP / n))
         _UNIFORM[key] = (u, idx, u[idx])

@@ -40,7 +40,7 @@ def default_outdir(path: str | os.PathLike) -> Path:
 _WRITER_GROUPS = (
     (("model.ifc",), ("ifcopenshell", "pcrecon.export.ifc")),
     (("model.obj", "wireframe.dxf", "plan.png"),
-     ("ezdxf", "trimesh", "cv2", "pcrecon.export.obj", "pcrecon.export.dxf", "pcrecon.export.plan")),
+     ("ezdxf", "cv2", "pcrecon.export.obj", "pcrecon.export.dxf", "pcrecon.export.plan")),
 )
 
 
@@ -59,8 +59,8 @@ def _ready() -> bool:
 class _Writers:
     """Writer processes forked before the scan is read (Linux only).
 
-    Each imports its libraries (ifcopenshell, ezdxf, trimesh, OpenCV: about
-    0.5 s) while the main process reads and reconstructs, then writes its
+    Each imports its libraries (ifcopenshell; ezdxf and OpenCV: about 0.3 s
+    together) while the main process reads and reconstructs, then writes its
     outputs from the pickled :class:`BuildingModel` while the others write
     theirs: on two cores the writers cost about the longest one, not their sum.
     Forked early, the children share none of the scan's memory.
