@@ -104,3 +104,13 @@ def test_to_pose_equals_the_matrix_form_and_from_pose_inverts_it():
     got = to_pose(p, 0.61, pivot)
     np.testing.assert_allclose(got, (p - pivot) @ rotation_matrix(0.61).T, rtol=0, atol=1e-12)
     np.testing.assert_allclose(from_pose(got, 0.61, pivot), p, rtol=0, atol=1e-12)
+
+
+def test_pose_columns_are_the_columns_of_to_pose():
+    from pcrecon.manhattan.pose import to_pose, to_pose_columns
+
+    p = np.random.default_rng(4).uniform(-10, 10, (300_007, 3))
+    full = to_pose(p, -0.3, np.array([1.0, 2.0, 0.5]))
+    for k, col in enumerate(to_pose_columns(p, -0.3, np.array([1.0, 2.0, 0.5]))):
+        assert col.flags.c_contiguous
+        np.testing.assert_array_equal(col, full[:, k])

@@ -127,3 +127,15 @@ def test_project_many_counts_what_project_counts_on_the_filtered_points(plane):
         np.testing.assert_array_equal(c, wc)
         np.testing.assert_array_equal(o, wo)
     assert got[0][0].sum() == inside.sum() and got[1][0].sum() == sub.sum() > 0
+
+
+def test_project_many_reads_coordinate_columns_like_the_point_array():
+    from pcrecon.manhattan.projection import project_many
+
+    rng = np.random.default_rng(8)
+    P = rng.uniform(-1, 6, (200_000, 3))
+    rq = [dict(plane="YZ", grid=0.02, lo=np.zeros(3), hi=np.array([5.0, 4.0, 3.0]))]
+    (a, oa), = project_many(P, rq)
+    (b, ob), = project_many(tuple(np.ascontiguousarray(P[:, k]) for k in range(3)), rq)
+    np.testing.assert_array_equal(a, b)
+    np.testing.assert_array_equal(oa, ob)

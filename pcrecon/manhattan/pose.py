@@ -178,6 +178,32 @@ def to_pose(xyz: np.ndarray, angle: float, pivot: np.ndarray) -> np.ndarray:
     return out
 
 
+def to_pose_columns(xyz: np.ndarray, angle: float, pivot: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """As :func:`to_pose`, as three contiguous (n,) float64 columns x, y, z.
+
+    The whole-scan passes (projections, openings) read one coordinate at a
+    time: contiguous columns spare them a strided copy per chunk.
+    """
+    from pcrecon.parallel import map_chunks
+
+    a = np.asarray(xyz, dtype=np.float64)
+    if a.ndim != 2 or a.shape[1] != 3:
+        raise ValueError(f"expected points of shape (n, 3), got {a.shape}")
+    c, s = float(np.cos(angle)), float(np.sin(angle))
+    px, py, pz = (float(v) for v in np.asarray(pivot, dtype=np.float64).reshape(3))
+    x, y, z = (np.empty(len(a), dtype=np.float64) for _ in range(3))
+
+    def part(i: int, j: int) -> None:
+        dx = a[i:j, 0] - px
+        dy = a[i:j, 1] - py
+        np.subtract(c * dx, s * dy, out=x[i:j])
+        np.add(s * dx, c * dy, out=y[i:j])
+        np.subtract(a[i:j, 2], pz, out=z[i:j])
+
+    map_chunks(part, len(a))
+    return x, y, z
+
+
 def from_pose(xyz: np.ndarray, angle: float, pivot: np.ndarray) -> np.ndarray:
     """Pose-normalised -> local frame (inverse of :func:`to_pose`); any (..., 3) shape."""
     a = np.asarray(xyz, dtype=np.float64)

@@ -360,7 +360,7 @@ def project_many(P: np.ndarray, requests: list[dict]) -> list[tuple[np.ndarray, 
 
     Parameters
     ----------
-    P : (n, 3) float64, pose frame
+    P : (n, 3) float64, pose frame, or a tuple of three (n,) columns x, y, z
     requests : list of dict
         Each with ``plane``, ``grid``, ``lo``, ``hi`` (the imaged region, as for
         :func:`project`), optional ``pad`` (3), ``box_lo`` / ``box_hi`` (points
@@ -398,15 +398,19 @@ def project_many(P: np.ndarray, requests: list[dict]) -> list[tuple[np.ndarray, 
             bhi[ax] = min(bhi[ax], o + m * g)
         specs.append((a, b, g, origin, w, h, blo, bhi, rq.get("zmin")))
 
-    n = len(P)
+    columns = tuple(P) if isinstance(P, (tuple, list)) else None
+    n = len(columns[0]) if columns is not None else len(P)
     # pixel index of every point (or the overflow bin w*h), chunk by chunk on
     # all threads, then one bincount per image: per-chunk bincounts would add
     # up a whole image per chunk.
     lins = [np.empty(n, dtype=np.intp) for _ in specs]
 
     def part(i: int, j: int) -> None:
-        C = P[i:j]
-        cols = [np.ascontiguousarray(C[:, k]) for k in range(3)]
+        if columns is not None:
+            cols = [c[i:j] for c in columns]
+        else:
+            C = P[i:j]
+            cols = [np.ascontiguousarray(C[:, k]) for k in range(3)]
         # requests of one pass share boxes and pixel axes (XY and its ceiling
         # band; YZ and XZ share z): each mask and index is computed once
         boxes: dict = {}

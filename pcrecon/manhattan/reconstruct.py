@@ -39,7 +39,7 @@ from pcrecon.manhattan import boundary as bnd
 from pcrecon.manhattan import params as prm
 from pcrecon.manhattan.csg import interior_solid
 from pcrecon.manhattan.pose import (fold_angle, from_pose, min_area_rectangle, refine_angle, rotation_matrix,
-                                    sharpness_angle, to_pose)
+                                    sharpness_angle, to_pose, to_pose_columns)
 from pcrecon.manhattan.primitives import extrude, polygon_to_rectangles
 from pcrecon.manhattan.projection import PLANES, occupancy, plan_occupancy, project_many, robust_extent
 from pcrecon.manhattan.wireframe import feature_edges, levels as solid_levels, solid_corners, wall_faces
@@ -116,10 +116,18 @@ def _in_box(P: np.ndarray, lo: np.ndarray, hi: np.ndarray, axes=(0, 1, 2)) -> np
     return m
 
 
-def _count_in_box(P: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> int:
+def _count_in_box(cols: tuple, lo: np.ndarray, hi: np.ndarray) -> int:
+    # points of the (x, y, z) columns inside the box, chunk by chunk
     from pcrecon.parallel import map_chunks
 
-    return int(sum(map_chunks(lambda i, j: int(np.count_nonzero(_in_box(P[i:j], lo, hi))), len(P))))
+    def part(i: int, j: int) -> int:
+        m = np.ones(j - i, dtype=bool)
+        for ax, c in enumerate(cols):
+            m &= c[i:j] >= lo[ax]
+            m &= c[i:j] <= hi[ax]
+        return int(np.count_nonzero(m))
+
+    return int(sum(map_chunks(part, len(cols[0]))))
 
 
 def _snap(values: list[tuple[float, int]], tol: float) -> tuple[np.ndarray, np.ndarray]:
@@ -274,15 +282,19 @@ def reconstruct(cloud, params: dict | None = None, progress=None) -> BuildingMod
     # (project_many) and the line fits use seeded samples of it: no (n, 3)
     # copy of the in-extent points is made (on 10 M points the copies and
     # masks of separate passes cost more than the counting).
-    P = to_pose(xyz, angle, pivot)
+    # The scan in the pose frame as contiguous x, y, z columns (what the
+    # whole-scan passes read); samples of it are the rotated samples of xyz.
+    cols = to_pose_columns(xyz, angle, pivot)
+    n_all = len(xyz)
     box_lo, box_hi = lo - margin, hi + margin
-    n_in = int(np.count_nonzero(_in_box(_sample(P, _SAMPLE_EXTENT, seed), box_lo, box_hi)))
-    if n_in * len(P) < MIN_POINTS * min(len(P), _SAMPLE_EXTENT):
-        raise ReconstructionError(f"only about {n_in * len(P) // min(len(P), _SAMPLE_EXTENT)} points lie "
+    n_in = int(np.count_nonzero(_in_box(to_pose(_sample(xyz, _SAMPLE_EXTENT, seed), angle, pivot),
+                                        box_lo, box_hi)))
+    if n_in * n_all < MIN_POINTS * min(n_all, _SAMPLE_EXTENT):
+        raise ReconstructionError(f"only about {n_in * n_all // min(n_all, _SAMPLE_EXTENT)} points lie "
                                   "inside the room's extent; nothing to reconstruct")
     # Millimetre line positions need thousands of points per line, not all
     # of them: a seeded sample bounds the cost on 10 M point scans.
-    L = _sample(P, _SAMPLE_LINES, seed)
+    L = to_pose(_sample(xyz, _SAMPLE_LINES, seed), angle, pivot)
     L = L[_in_box(L, box_lo, box_hi)]
     plane_lines = {}
     notes_xy: list = []
@@ -299,7 +311,7 @@ def reconstruct(cloud, params: dict | None = None, progress=None) -> BuildingMod
                 rq.append(dict(plane=name, grid=g, lo=lo_ - margin, hi=hi_ + margin,
                                zmin=min(planes["ceilings"]) - p["plan_band"]))
                 keys.append("XY_high")
-        images.update(zip(keys, project_many(P, rq)))
+        images.update(zip(keys, project_many(cols, rq)))
 
     request_images(["XY"], lo, hi)
     for k, name in enumerate(("XY", "YZ", "XZ")):
@@ -398,7 +410,7 @@ def reconstruct(cloud, params: dict | None = None, progress=None) -> BuildingMod
     times["wireframe"] = time.perf_counter() - t
 
     # Sanity: a Manhattan interior puts most points on the model's planes.
-    S = _sample(P, 200_000, seed)
+    S = to_pose(_sample(xyz, 200_000, seed), angle, pivot)
     S = S[_in_box(S, lo - margin, hi + margin)]
     tol = max(4 * sigma, 0.02)
     on = np.zeros(len(S), dtype=bool)
@@ -434,7 +446,7 @@ def reconstruct(cloud, params: dict | None = None, progress=None) -> BuildingMod
             oparams = {"buffer": p["wall_buffer"]}
             if p["opening_grid"] is not None:
                 oparams["grid"] = p["opening_grid"]
-            openings_pose = tuple(detect_openings(P, tuple(faces), tuple(lvls), oparams))
+            openings_pose = tuple(detect_openings(None, tuple(faces), tuple(lvls), oparams, columns=cols))
     times["openings"] = time.perf_counter() - t
 
     # 7. back to the scan's local frame -----------------------------------------
@@ -456,7 +468,7 @@ def reconstruct(cloud, params: dict | None = None, progress=None) -> BuildingMod
         for name in ("XY", "YZ", "XZ"))
     dims = hi - lo
     stats = {
-        "points": {"input": int(len(xyz)), "in_extent": _count_in_box(P, lo - margin, hi + margin),
+        "points": {"input": int(len(xyz)), "in_extent": _count_in_box(cols, lo - margin, hi + margin),
                    "virtual": int(len(vp))},
         "rotation_deg": float(np.rad2deg(angle)),
         "rotation_histogram_deg": float(np.rad2deg(angle0)),
