@@ -374,8 +374,6 @@ def project_many(P: np.ndarray, requests: list[dict]) -> list[tuple[np.ndarray, 
         without the (n, 3) copies of the filtered points: on a 10 M point scan
         the copies and masks of separate calls cost more than the counting.
     """
-    from pcrecon.parallel import map_chunks
-
     specs = []
     for rq in requests:
         a, b, _ = PLANES[rq["plane"]]
@@ -400,12 +398,20 @@ def project_many(P: np.ndarray, requests: list[dict]) -> list[tuple[np.ndarray, 
 
     columns = tuple(P) if isinstance(P, (tuple, list)) else None
     n = len(columns[0]) if columns is not None else len(P)
-    # pixel index of every point (or the overflow bin w*h), chunk by chunk on
-    # all threads, then one bincount per image: per-chunk bincounts would add
-    # up a whole image per chunk.
-    lins = [np.empty(n, dtype=np.intp) for _ in specs]
+    # Ranges of ~1 M points on all threads; within a range, cache-sized
+    # chunks write the pixel index of every point (or the overflow bin w*h)
+    # into a per-thread buffer, then one bincount per image and range.  The
+    # buffers are reused, so a 10 M point scan costs no 100 MB temporaries
+    # (fresh memory is page-faulted in, which is slow on some kernels), and a
+    # range is long enough that adding its counts to the image is cheap.
+    import threading
 
-    def part(i: int, j: int) -> None:
+    from pcrecon.parallel import CHUNK, chunks, map_chunks
+
+    local = threading.local()
+    span = 16 * CHUNK
+
+    def chunk_index(i: int, j: int, lins: list) -> None:
         if columns is not None:
             cols = [c[i:j] for c in columns]
         else:
@@ -435,20 +441,25 @@ def project_many(P: np.ndarray, requests: list[dict]) -> list[tuple[np.ndarray, 
                     axes[(ax, o, g, m)] = (v, v < m)
                 idx.append(axes[(ax, o, g, m)])
             (ia, oka), (ib, okb) = idx
-            out = lin[i:j]
-            np.multiply(ib, w, out=out)
-            out += ia
-            out[~(ok & oka & okb)] = w * h  # one overflow bin instead of a masked copy
+            np.multiply(ib, w, out=lin)
+            lin += ia
+            lin[~(ok & oka & okb)] = w * h  # one overflow bin instead of a masked copy
 
-    map_chunks(part, n)
+    def part(i: int, j: int) -> list:
+        bufs = getattr(local, "bufs", None)
+        if bufs is None or len(bufs) != len(specs):
+            bufs = local.bufs = [np.empty(span, dtype=np.intp) for _ in specs]
+        for s0, s1 in chunks(j - i):
+            chunk_index(i + s0, i + s1, [b[s0:s1] for b in bufs])
+        return [np.bincount(b[:j - i], minlength=sp[4] * sp[5] + 1) for b, sp in zip(bufs, specs)]
 
-    def count(k: int) -> np.ndarray:
-        w, h = specs[k][4], specs[k][5]
-        return np.bincount(lins[k], minlength=w * h + 1)[:-1].reshape(h, w).astype(np.int32)
-
-    from pcrecon.parallel import map_items
-
-    counts = map_items(count, range(len(specs)))
+    parts = map_chunks(part, n, chunk=span)
+    counts = []
+    for k, sp in enumerate(specs):
+        tot = parts[0][k]
+        for pr in parts[1:]:
+            tot += pr[k]
+        counts.append(tot[:-1].reshape(sp[5], sp[4]).astype(np.int32))
     return [(c, sp[3]) for c, sp in zip(counts, specs)]
 
 
