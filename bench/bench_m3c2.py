@@ -158,8 +158,9 @@ def compare(ours, ref, zeros=None):
     """Agreement of our (distance, lod, n1, n2) rows with py4dgeo's.
 
     ``zeros``: (z1, z2) counts of points at axial distance exactly 0 (by our arithmetic), to test
-    that py4dgeo's missing points are among these (it drops those its own arithmetic puts on
-    a slab boundary, which is not always all of them).
+    that these are the whole difference between the two counts: such a point lies on the
+    boundary between two of py4dgeo's slabs, each of which excludes it or not depending on
+    how its own arithmetic rounds, so py4dgeo counts it 0, 1 or 2 times (ours: once).
     """
     fo, fr = np.isfinite(ours[:, 0]), np.isfinite(ref[:, 0])
     both = fo & fr
@@ -174,9 +175,8 @@ def compare(ours, ref, zeros=None):
     if zeros is not None:
         ok = np.ones(len(ours), bool)
         for col, z in ((2, zeros[0]), (3, zeros[1])):
-            miss = ours[:, col] - ref[:, col]
-            ok &= (miss >= 0) & (miss <= z)
-        out["missing_only_axial_zero"] = float(np.mean(ok))
+            ok &= np.abs(ours[:, col] - ref[:, col]) <= z
+        out["diff_only_axial_zero"] = float(np.mean(ok))
     return out
 
 
@@ -228,17 +228,18 @@ def report(setups, compile_s, cmd):
                       f"{a['defined_same'] * 100:.2f} %; same point counts n1 and n2: {a['counts_same'] * 100:.2f} %; "
                       f"LoD within 0.1 mm: {a['lod_within_0.1mm'] * 100:.2f} % (of the others, "
                       f"{a['lod_mismatch_single_point'] * 100:.0f} % have a cylinder with a single point)"]
-            if "missing_only_axial_zero" in a:
-                lines.append(f"- py4dgeo's cylinders hold ours minus some of the points at axial distance exactly 0 "
-                             f"(and no other difference in the counts) at {a['missing_only_axial_zero'] * 100:.2f} % "
-                             "of core points")
+            if "diff_only_axial_zero" in a:
+                lines.append(f"- the point counts differ by at most the number of points at axial distance exactly 0 "
+                             f"(and in nothing else) at {a['diff_only_axial_zero'] * 100:.2f} % of core points")
             lines.append("")
     lines += ["Notes:", "",
               "- Core points taken from the scan: a point at axial distance exactly 0 from the core point "
-              "(the core point itself, or design samples in the core's plane) lies on a slab boundary of "
-              "py4dgeo's segmented cylinder (even number of slabs, strict inequalities: py4dgeo/fallback.py) "
-              "and is dropped by py4dgeo; ours keeps it (closed cylinder, equal to a brute-force count over "
-              "all points, tests/test_deviation_m3c2.py), hence the lower agreement in that setup only.",
+              "(the core point itself, or design samples in the core's plane) lies on the boundary between "
+              "two slabs of py4dgeo's segmented cylinder (an even number of slabs, each with a strict "
+              "inequality computed from its own midpoint: py4dgeo/fallback.py), so py4dgeo counts it 0, 1 "
+              "or 2 times depending on rounding; ours counts it once (closed cylinder, equal to a "
+              "brute-force count over all points, tests/test_deviation_m3c2.py). That is the whole "
+              "difference (line above), hence the lower agreement in that setup only.",
               "- LoD where a cylinder holds a single point of a cloud: ours gives none (NaN, no spread "
               "from one point), py4dgeo a number; such rows count as LoD disagreements above.",
               "- Peak RSS of ours includes numba/llvmlite (loaded at the first call); 'before' is the "
