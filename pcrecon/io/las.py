@@ -114,14 +114,23 @@ def read(path: Path) -> PointCloud:
 
 
 def _xyz_local(ints: np.ndarray, header) -> tuple[np.ndarray, np.ndarray]:
-    # (X - shift) * scale in float64 on the whole (n, 3) block: the integers and
-    # the shift are exact in float64 (< 2**53), so the single rounding of the
-    # product is the same as in _to_cloud, without int64 temporaries.
+    # (X - shift) * scale in float64, chunk by chunk on all cores: the integers
+    # and the shift are exact in float64 (< 2**53), so the single rounding of
+    # the product is the same as in _to_cloud, without int64 temporaries.
+    from pcrecon.parallel import map_chunks
+
     scale, offset, shift = local_frame(header)
-    xyz = ints.astype(np.float64)
-    if shift.any():
-        xyz -= shift.astype(np.float64)
-    xyz *= scale
+    xyz = np.empty(ints.shape, dtype=np.float64)
+    sh = shift.astype(np.float64)
+
+    def part(i: int, j: int) -> None:
+        out = xyz[i:j]
+        out[...] = ints[i:j]
+        if shift.any():
+            out -= sh
+        out *= scale
+
+    map_chunks(part, len(ints))
     return xyz, offset
 
 
@@ -138,13 +147,24 @@ def read_xyz(path: Path) -> PointCloud:
     try:
         with laspy.open(str(path)) as reader:
             header = reader.header
-            crs = _crs(header)
             compressed = header.are_points_compressed
     except Exception as exc:
         raise CorruptFile(f"{path}: not a readable LAS/LAZ file ({_why(exc)})") from exc
     n = int(header.point_count)
     if not n:
-        return PointCloud(np.zeros((0, 3)), np.asarray(header.offsets), {}, crs, str(path))
+        return PointCloud(np.zeros((0, 3)), np.asarray(header.offsets), {}, _crs(header), str(path))
+    # The CRS is parsed (pyproj import, ~0.15 s) on a thread while the points
+    # are converted (numpy releases the GIL there).
+    from concurrent.futures import ThreadPoolExecutor
+
+    with ThreadPoolExecutor(1) as pool:
+        crs_job = pool.submit(_crs, header)
+        xyz, offset = _read_points(path, header, n, compressed, laspy)
+    crs = crs_job.result()
+    return PointCloud(xyz, offset, {}, crs, str(path))
+
+
+def _read_points(path: Path, header, n: int, compressed: bool, laspy) -> tuple[np.ndarray, np.ndarray]:
     if not compressed:
         size = header.point_format.size
         start = int(header.offset_to_point_data)
@@ -160,7 +180,7 @@ def read_xyz(path: Path) -> PointCloud:
             xyz, offset = _xyz_local(ints, header)
         finally:
             del mm
-        return PointCloud(xyz, offset, {}, crs, str(path))
+        return xyz, offset
     selection = laspy.DecompressionSelection.XY_RETURNS_CHANNEL | laspy.DecompressionSelection.Z
     backend = laspy.LazBackend.LazrsParallel
     if backend not in laspy.LazBackend.detect_available():  # pragma: no cover - lazrs is a dependency
@@ -173,8 +193,7 @@ def read_xyz(path: Path) -> PointCloud:
     if len(points) != n:
         raise CorruptFile(f"{path}: truncated: the header announces {n} points but only "
                           f"{len(points)} could be read")
-    xyz, offset = _xyz_local(np.stack([points.X, points.Y, points.Z], axis=1), header)
-    return PointCloud(xyz, offset, {}, crs, str(path))
+    return _xyz_local(np.stack([points.X, points.Y, points.Z], axis=1), header)
 
 
 def _records(path: Path, chunk_size: int):
