@@ -213,8 +213,10 @@ def report(setups, compile_s, cmd):
              f"Machine: {os.cpu_count()} cores. Times in seconds, each implementation in its own fresh process, "
              "3 calls in a row: cold = first call, median of the 3. CPU = user + system time of all threads. "
              "Load = 1-minute load average before / after the process (other jobs share the machine).", "",
-             f"Ours, one-off work of a fresh process before any call (warm-up process: import, numba cache "
-             f"load or, on a fresh installation, compilation): {compile_s:.2f} s.", ""]
+             f"Ours, first call of a fresh process on tiny inputs (import of the module and of numba, loading the "
+             f"compiled loop from numba's disk cache): {compile_s:.2f} s; this overhead is part of 'cold' below. "
+             "Without a cache (first run of a fresh installation) the loop is compiled instead: about 2 s once "
+             "(1.4 s more for the normal estimation's loop when it is first used).", ""]
     for title, m in setups:
         lines += [f"## {title}", "",
                   f"design {m['n1']} points, scan {m['n2']} points, {m['n_core']} core points", "",

@@ -230,6 +230,13 @@ def test_bad_parameters_are_refused(rng):
         m3c2(c, c, c[:3], cyl_radius=0, max_distance=0.1, normals=np.tile([0, 0, 1.0], (3, 1)))
     with pytest.raises(InvalidParameter):
         m3c2(c, c, c[:3], cyl_radius=0.1, max_distance=0.1)
+    # the compiled loop has no bounds checks: mis-sized arrays are refused before it
+    up = np.tile([0, 0, 1.0], (3, 1))
+    for bad in (dict(normals=up[:2]), dict(normals=up, normals1=up), dict(normals=up, normals2=up[:, :2]),
+                dict(normals=up, labels1=np.zeros(99, int), core_labels=np.zeros(3, int)),
+                dict(normals=up, labels2=np.zeros(100, int), core_labels=np.zeros(2, int))):
+        with pytest.raises(InvalidParameter):
+            m3c2(c, c, c[:3], cyl_radius=0.1, max_distance=0.1, **bad)
 
 
 def test_estimated_normals_are_oriented_up(rng):

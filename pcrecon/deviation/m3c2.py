@@ -392,6 +392,19 @@ def m3c2(cloud1: np.ndarray, cloud2: np.ndarray, core: np.ndarray, *, cyl_radius
     with np.errstate(invalid="ignore", divide="ignore"):  # a zero normal becomes NaN: empty cylinder
         normals = np.ascontiguousarray(normals / np.linalg.norm(normals, axis=1, keepdims=True))
     chunk = max(int(chunk), 1)
+    cloud1 = np.asarray(cloud1, dtype=np.float64).reshape(-1, 3)
+    cloud2 = np.asarray(cloud2, dtype=np.float64).reshape(-1, 3)
+    # the compiled loop does no bounds checks: a mis-sized array must be refused here
+    k = len(core)
+    for name, a, rows in (("normals", normals, k), ("normals1", normals1, len(cloud1)),
+                          ("normals2", normals2, len(cloud2)), ("labels1", labels1, len(cloud1)),
+                          ("labels2", labels2, len(cloud2)), ("core_labels", core_labels, k)):
+        if a is None:
+            continue
+        shape = np.shape(a)
+        want = (rows, 3) if name.startswith("normals") else (rows,)
+        if shape != want:
+            raise InvalidParameter(f"{name} must have shape {want}, got {shape}")
     lab1 = lab2 = clab = None
     if core_labels is not None:
         given = [a for a in (labels1, labels2) if a is not None]
