@@ -116,6 +116,32 @@ def _in_box(P: np.ndarray, lo: np.ndarray, hi: np.ndarray, axes=(0, 1, 2)) -> np
     return m
 
 
+def _retrack(P: np.ndarray, planes: dict, lo: np.ndarray, hi: np.ndarray, band: float,
+             margin: float) -> tuple[np.ndarray, np.ndarray, dict]:
+    """Wall planes re-measured after a small rotation: the median coordinate of
+    the points within ``band`` of each old position (inside the room's box in
+    the other horizontal axis); the extent follows the walls that bound it."""
+    from dataclasses import replace
+
+    out = dict(planes)
+    lo, hi = lo.copy(), hi.copy()
+    for ax in (0, 1):
+        other = 1 - ax
+        c = P[:, ax]
+        near_box = (P[:, other] >= lo[other] - margin) & (P[:, other] <= hi[other] + margin)
+        moved = []
+        for pl in planes[ax]:
+            sel = near_box & (np.abs(c - pl.position) < band)
+            pos = float(np.median(c[sel])) if np.count_nonzero(sel) >= 10 else pl.position
+            moved.append(replace(pl, position=pos))
+            if lo[ax] == pl.position:
+                lo[ax] = pos
+            if hi[ax] == pl.position:
+                hi[ax] = pos
+        out[ax] = moved
+    return lo, hi, out
+
+
 def _count_in_box(cols: tuple, lo: np.ndarray, hi: np.ndarray) -> int:
     # points of the (x, y, z) columns inside the box, chunk by chunk
     from pcrecon.parallel import map_chunks
@@ -204,8 +230,9 @@ def reconstruct(cloud, params: dict | None = None, progress=None) -> BuildingMod
     # 2. pose normalisation and extent ------------------------------------------
     t = time.perf_counter()
     report(progress, "pose normalisation", 0.1)
-    # (A seeded sample of at most 1 M points: the 10 cm voxels stay occupied.)
-    vp = _virtual_points(_sample(xyz, 1_000_000, seed), p["pose_voxel"])
+    # (A seeded sample of at most 400 k points: the 10 cm voxels of the room's
+    # surfaces stay occupied.)
+    vp = _virtual_points(_sample(xyz, 400_000, seed), p["pose_voxel"])
     # Robust start: histogram sharpness (exterior points seen through openings
     # can tilt the hull of the whole scan).  Then the exact minimum-area
     # rectangle of the virtual points inside the room's robust extent.
@@ -263,8 +290,12 @@ def reconstruct(cloud, params: dict | None = None, progress=None) -> BuildingMod
                                    [pl.position for pl in planes[1]], band)
             refine_info.append((float(np.rad2deg(d)), used))
             angle += d
-            if abs(d) > np.deg2rad(0.05):
+            if abs(d) > np.deg2rad(0.5):
                 lo, hi, planes = extent_of(angle)
+            elif abs(d) > np.deg2rad(0.05):
+                # a small turn moves a wall by less than the band: re-measuring
+                # the known walls where they now are is enough (and ~20x cheaper)
+                lo, hi, planes = _retrack(to_pose(S, angle, pivot), planes, lo, hi, 0.05, margin)
             elif band == tight and abs(d) < np.deg2rad(0.002):
                 break
         # Keep the reported rotation in (-45, 45] degrees (Manhattan ambiguity
