@@ -94,7 +94,8 @@ def front_facing(normals: np.ndarray, points: np.ndarray, origin: np.ndarray | N
 
 def nearest_surface(tree, normals: np.ndarray, q: np.ndarray, max_dist: float, k: int = 8,
                     element: np.ndarray | None = None, want: np.ndarray | None = None,
-                    origin: np.ndarray | None = None, stations: np.ndarray | None = None):
+                    origin: np.ndarray | None = None, stations: np.ndarray | None = None,
+                    max_offset: float | None = None):
     """Design sample on the surface nearest to each point, by point-to-plane distance.
 
     The nearest design *sample* can lie on the far face of a thin plate (an 8 mm
@@ -109,6 +110,9 @@ def nearest_surface(tree, normals: np.ndarray, q: np.ndarray, max_dist: float, k
     q : (n, 3) points; max_dist : metres
     element, want : optional (m,) element of each sample and (n,) wanted element per point
     origin, stations : optional scanner positions, see :func:`front_facing` (same frame as ``q``)
+    max_offset : optional metres; a sample counts only when the point lies within this distance
+        of it *along* its tangent plane.  The plane of a face extends past the face: without this
+        a sheet standing 15 mm behind a beam is "5 cm under the beam's bottom face"
 
     Returns
     -------
@@ -125,7 +129,10 @@ def nearest_surface(tree, normals: np.ndarray, q: np.ndarray, max_dist: float, k
         ok &= element[ic] == want[:, None]
     if origin is not None or stations is not None:
         ok &= front_facing(normals[ic], q, origin, stations)
-    pl = np.abs(np.einsum("nkj,nkj->nk", q[:, None, :] - tree.data[ic], normals[ic]))
+    dv = q[:, None, :] - tree.data[ic]
+    pl = np.abs(np.einsum("nkj,nkj->nk", dv, normals[ic]))
+    if max_offset is not None:
+        ok &= np.einsum("nkj,nkj->nk", dv, dv) - pl * pl <= max_offset * max_offset
     pl = np.where(ok, pl, np.inf)
     j = np.argmin(pl, axis=1)
     best = pl[np.arange(len(q)), j]

@@ -342,6 +342,17 @@ def vertex_significance(fit: MemberFit, vertices: np.ndarray, centroid: np.ndarr
     return float(np.max(n - 3 * np.sqrt(np.maximum(var, 0))))
 
 
+def _pca_normals(points: np.ndarray, tree, idx: np.ndarray, k: int = 12) -> np.ndarray:
+    """(len(idx), 3) unit normals of the scan surface at ``points[idx]`` (PCA of k neighbours)."""
+    if not len(idx):
+        return np.zeros((0, 3))
+    _, nb = tree.query(points[idx], k=min(k, len(points)))
+    nb = np.atleast_2d(nb)
+    q = points[nb] - points[nb].mean(axis=1, keepdims=True)
+    _, vec = np.linalg.eigh(np.einsum("nki,nkj->nij", q, q))
+    return vec[:, :, 0]
+
+
 def _groups(labels: np.ndarray, n: int) -> list[np.ndarray]:
     order = np.argsort(labels, kind="stable")
     starts = np.searchsorted(labels[order], np.arange(n + 1))
@@ -362,7 +373,8 @@ def member_deviations(scan: np.ndarray, element: np.ndarray, distance: np.ndarra
                       coverage_radius: float = 0.05, max_fit_points: int = 4000,
                       view_radius: float = 2.0, seed: int = 0,
                       surface_index: np.ndarray | None = None, reach: float = 0.1,
-                      origin: np.ndarray | None = None, stations: np.ndarray | None = None):
+                      origin: np.ndarray | None = None, stations: np.ndarray | None = None,
+                      offset: float | None = None, near_gate: float = 0.006, outline=None):
     """Statistics, rigid fit and status of every design element.
 
     Two passes: every member is fitted to the points nearest to its design
@@ -386,6 +398,13 @@ def member_deviations(scan: np.ndarray, element: np.ndarray, distance: np.ndarra
         unknown); stations : optional (k, 3) design-frame scanner positions.  With either, a
         point is only matched to design surfaces facing its scanner
         (:func:`pcrecon.deviation.extract.front_facing`)
+    offset : metres, how far along a face from its nearest design sample a point may lie and still
+        be on it (default 1.2 sample spacings: samples are about a spacing apart, plus in-plane
+        noise); see ``max_offset`` of :func:`pcrecon.deviation.extract.nearest_surface`
+    outline : optional DesignSample with every design sample (``sample`` may leave out the faces
+        in contact with another member); the outline tests use it
+    near_gate : metres; a point farther than this from its member's fitted surface must also lie
+        well within the member's outline on a surface parallel to the face (else it is clutter)
     tolerance : metres; a member is out of tolerance when the 95th percentile of its |M3C2|
         distances exceeds it, when its fitted centroid displacement does, or when the fitted
         displacement of a vertex does and either that percentile exceeds half of it or at
@@ -400,6 +419,7 @@ def member_deviations(scan: np.ndarray, element: np.ndarray, distance: np.ndarra
 
     rng = np.random.default_rng(seed)
     n_el = len(design.elements)
+    offset = 1.2 * sample.spacing if offset is None else offset
     if surface_index is None:
         _, surface_index = cKDTree(sample.xyz).query(scan)
     si = np.minimum(surface_index, len(sample.xyz) - 1)
@@ -414,6 +434,25 @@ def member_deviations(scan: np.ndarray, element: np.ndarray, distance: np.ndarra
         if e not in trees:
             trees[e] = cKDTree(sample.xyz[sgroups[e]])
         return trees[e]
+
+    # the outline test uses every design sample of the member, also those on faces in contact
+    # with another member (left out of ``sample``): where a flat bar touches a flange, the
+    # flange's own points near that edge are otherwise "beyond its outline"
+    outline = sample if outline is None else outline
+    ogroups = _groups(outline.element, n_el)
+    onrm = outline.normals.astype(np.float64)
+    otrees = {}
+
+    def within_outline(e, q, rows, limit):
+        """(len(q),) whether points ``q`` (frame of member ``e``'s design) lie on a face of ``e``."""
+        if not len(ogroups[e]):
+            return np.zeros(len(q), bool)
+        if e not in otrees:
+            otrees[e] = cKDTree(outline.xyz[ogroups[e]])
+        j, _ = nearest_surface(otrees[e], onrm[ogroups[e]], q, reach, k=8,
+                               origin=None if origin is None else origin[rows], stations=stations,
+                               max_offset=limit)
+        return j < len(ogroups[e])
 
     def fit_of(e, idx):
         el = design.elements[e]
@@ -464,19 +503,51 @@ def member_deviations(scan: np.ndarray, element: np.ndarray, distance: np.ndarra
         sidx = sgroups[e]
         if not len(sidx):
             continue
-        _, dpl = nearest_surface(tree_of(e), snrm[sidx], q, 0.03, k=6,
+        _, dpl = nearest_surface(tree_of(e), snrm[sidx], q, 0.03, k=8,
                                  origin=None if origin is None else origin[rows], stations=stations)
+        dpl[np.isfinite(dpl)] = np.where(within_outline(e, q[np.isfinite(dpl)], rows[np.isfinite(dpl)], offset),
+                                         dpl[np.isfinite(dpl)], np.inf)
         dist[rows, cols] = dpl
     best = np.argmin(dist, axis=1)
-    has = np.isfinite(dist[np.arange(len(scan)), best])
+    dbest = dist[np.arange(len(scan)), best]
+    has = np.isfinite(dbest)
     element = np.where(has, cand[np.arange(len(scan)), best], element).astype(np.int64)
+    # A point on its member's fitted surface (within three noise sigmas) is that member's.  One
+    # farther off (up to the 3 cm gate), or that no fitted surface explains (it keeps its first
+    # member), is either the member bending away from its rigid fit or clutter beside it (a sheet
+    # 15 mm behind a beam, seen past the beam's edges, is "2 cm under the beam's bottom face").
+    # It stays only if it lies well within the member's outline (half the offset allowed above:
+    # on a face a point is within a spacing of a sample, so about half of a bent member's far
+    # points stay) and the scanned surface there is parallel to the face (a bent flange is, to a
+    # few degrees; the sheet is not)
+    check = np.flatnonzero((element >= 0) & ~(dbest <= near_gate))
+    ok_all = np.zeros(len(check), bool)
+    for e in np.unique(element[check]):
+        sel = element[check] == e
+        r = check[sel]
+        if not len(sgroups[e]):
+            continue
+        q = scan[r]
+        if e in fits:
+            c = design.elements[e].centroid()
+            R, t = _scan_to_design(fits[e], c)
+            q = (q - c) @ R.T + c + t
+        j, _ = nearest_surface(tree_of(e), snrm[sgroups[e]], q, reach, k=8,
+                               origin=None if origin is None else origin[r], stations=stations)
+        ok = j < len(sgroups[e])
+        ok[ok] &= within_outline(e, q[ok], r[ok], 0.5 * offset)
+        ok[ok] &= np.abs(np.einsum("ij,ij->i", _pca_normals(scan, ptree, r[ok]),
+                                   snrm[sgroups[e][j[ok]]])) >= 0.8
+        ok_all[sel] = ok
+    element[check[~ok_all]] = -1
     groups = _groups(np.where(element < 0, n_el, element), n_el + 1)[:n_el]
     if callable(distance):
         # M3C2 on the final assignment: each point is compared with the design face of the member
         # it now belongs to.  Measured on the nearest-design labels instead, the points of a beam
         # moved onto a flat bar count as the bar's (they are nearer its design face) and make
         # the bar look 20 mm out
-        si = si.copy()
+        # points of no member (clutter) are compared with nothing and sit in no member's cylinders
+        si = np.where(element >= 0, si, len(sample.xyz))
         for e in range(n_el):
             idx, sidx = groups[e], sgroups[e]
             if not len(idx) or not len(sidx):

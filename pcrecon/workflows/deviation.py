@@ -174,13 +174,11 @@ def analyse(design, scan, *, tolerance: float = 0.01, classes=None, spacing: flo
     """
     import time
 
-    from scipy.spatial import cKDTree
-
     from pcrecon.cloud import PointCloud
-    from pcrecon.deviation import extract, m3c2, members as mem, registration as reg
+    from pcrecon.deviation import registration as reg
     from pcrecon.deviation._io import read_cloud
     from pcrecon.deviation.sample_ifc import Design, load_design, sample_design
-    from pcrecon.errors import InvalidPointCloud, ReconstructionError
+    from pcrecon.errors import InvalidPointCloud
 
     if not (0 < tolerance < 1):
         raise InvalidParameter(f"--tolerance must be between 0 and 1 m, got {tolerance}")
@@ -223,16 +221,83 @@ def analyse(design, scan, *, tolerance: float = 0.01, classes=None, spacing: flo
     report(progress, "registering", 0.2)
     r = reg.register(xyz, s.xyz, s.normals, coarse=coarse, fine=fine, seed=seed, design_element=s.element)
     timings["registration"] = r.time
-    t = time.perf_counter()
     report(progress, "extracting", 0.6)
     q = reg.apply(r.transform, xyz)
+    st_d = None if st is None else reg.apply(r.transform, st)
+    mm = measure_members(d, s, q, tolerance=tolerance, stations=st_d,
+                         station_index=sidx if st_d is not None else None, extract_cell=extract_cell, cyl_radius=cyl_radius, max_distance=max_distance,
+                         registration_error=r.rms, seed=seed, progress=progress)
+    timings.update(mm.timings)
+    report(progress, "done", 1.0)
+    return DeviationResult(r, d, mm.sample, mm.xyz, mm.element, mm.distance, mm.lod, mm.members,
+                           tolerance, timings, n_scan, st_d, mm.station_index)
+
+
+@dataclass(frozen=True, eq=False)
+class MemberMeasurement:
+    """What :func:`measure_members` found (design frame, metres).
+
+    Attributes
+    ----------
+    sample : DesignSample the points were compared with (contact faces removed)
+    xyz : (n, 3) the scan points kept (on or near the design)
+    element : (n,) final element of each point (-1: none)
+    distance, lod : (n,) M3C2 distance to the point's member and its level of detection (NaN: none)
+    members : list of MemberDeviation, one per design element
+    station_index : (n,) station of each kept point (-1: unknown), or None without stations
+    timings : dict stage -> seconds
+    """
+
+    sample: object
+    xyz: np.ndarray
+    element: np.ndarray
+    distance: np.ndarray
+    lod: np.ndarray
+    members: list
+    station_index: np.ndarray | None
+    timings: dict
+
+
+def measure_members(design, sample, xyz: np.ndarray, *, tolerance: float = 0.01,
+                    stations: np.ndarray | None = None, station_index: np.ndarray | None = None,
+                    extract_cell: float = 0.2, cyl_radius: float = 0.03, max_distance: float = 0.1,
+                    registration_error: float = 0.0, seed: int = 0,
+                    progress: Progress | None = None) -> MemberMeasurement:
+    """Extract -> M3C2 -> per-member analysis of a scan already in the design frame.
+
+    The part of :func:`analyse` after registration (tests feed it simulated points whose pose
+    is known).
+
+    Parameters
+    ----------
+    design : Design; sample : its DesignSample
+    xyz : (n, 3) scan points in the design frame, metres
+    stations : optional (k, 3) scanner positions in the design frame
+    station_index : optional (n,) station of each point (-1 = unknown; see :func:`analyse`)
+    registration_error : metres, added to the M3C2 level of detection
+    """
+    import time
+
+    from scipy.spatial import cKDTree
+
+    from pcrecon.deviation import extract, m3c2, members as mem
+    from pcrecon.errors import ReconstructionError
+
+    timings = {}
+    t = time.perf_counter()
+    s = sample
+    q = np.asarray(xyz, dtype=np.float64)
+    sidx = np.full(len(q), -1, np.int64) if station_index is None else np.asarray(station_index, np.int64)
+    if stations is not None:
+        stations = np.asarray(stations, dtype=np.float64).reshape(-1, 3)
+        if sidx.max(initial=-1) >= len(stations):
+            raise InvalidParameter(f"station_index refers to station {sidx.max()} but only {len(stations)} are known")
     keep = extract.occupied_mask(q, s.xyz, extract_cell, dilate=1)
     q, sidx = q[keep], sidx[keep]
-    st_d = None if st is None else reg.apply(r.transform, st)
     origin = None
-    if st_d is not None and (sidx >= 0).any():
+    if stations is not None and (sidx >= 0).any():
         origin = np.full((len(q), 3), np.nan)
-        origin[sidx >= 0] = st_d[sidx[sidx >= 0]]
+        origin[sidx >= 0] = stations[sidx[sidx >= 0]]
     if len(q) < 100:
         raise ReconstructionError("after registration fewer than 100 scan points lie on the design; "
                                   "the scan does not show this structure")
@@ -241,7 +306,7 @@ def analyse(design, scan, *, tolerance: float = 0.01, classes=None, spacing: flo
     s = _without_contacts(s)
     tree = cKDTree(s.xyz)
     ii, _ = extract.nearest_surface(tree, s.normals.astype(np.float64), q, max_distance, origin=origin,
-                                    stations=st_d)
+                                    stations=stations)
     near = ii < len(s.xyz)
     q, ii, sidx = q[near], ii[near], sidx[near]
     origin = None if origin is None else origin[near]
@@ -260,19 +325,18 @@ def analyse(design, scan, *, tolerance: float = 0.01, classes=None, spacing: flo
         nrm = s.normals[si].astype(np.float64)
         fc = np.where(on, s.face[si], -1)
         res = m3c2.m3c2(s.xyz, q, q, cyl_radius=cyl_radius, max_distance=max_distance, normals=nrm,
-                        labels1=s.face, labels2=fc, core_labels=fc, registration_error=r.rms)
+                        labels1=s.face, labels2=fc, core_labels=fc, registration_error=registration_error)
         dist, lod = res.distance.copy(), res.lod.copy()
         dist[~on], lod[~on] = np.nan, np.nan
         m3c2_out.update(distance=dist, lod=lod, time=time.perf_counter() - t0)
         return dist
 
-    members, el = mem.member_deviations(q, el, measure, s, d, tolerance=tolerance, seed=seed,
-                                        surface_index=ii, origin=origin, stations=st_d)
+    members, el = mem.member_deviations(q, el, measure, s, design, tolerance=tolerance, seed=seed,
+                                        surface_index=ii, origin=origin, stations=stations, outline=sample)
     timings["m3c2"] = m3c2_out["time"]
     timings["members"] = time.perf_counter() - t - m3c2_out["time"]
-    report(progress, "done", 1.0)
-    return DeviationResult(r, d, s, q, el, m3c2_out["distance"], m3c2_out["lod"], members, tolerance, timings, n_scan,
-                           st_d, sidx if st_d is not None else None)
+    return MemberMeasurement(s, q, el, m3c2_out["distance"], m3c2_out["lod"], members,
+                             sidx if stations is not None else None, timings)
 
 
 def deviation(design: str | os.PathLike, scan, outdir: str | os.PathLike, *, tolerance: float = 0.01,

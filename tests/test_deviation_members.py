@@ -1,0 +1,147 @@
+"""Per-member deviations on small synthetic structures with known moves (ground truth).
+
+Each case is ray-cast from known stations (:func:`pcrecon.synth.steel.simulate_steel_scan`,
+identity pose) and analysed in the design frame by
+:func:`pcrecon.workflows.deviation.measure_members`, so the numbers test the member stage
+alone, not the registration.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from pcrecon.deviation.extract import front_facing
+from pcrecon.deviation.sample_ifc import Design, DesignElement, sample_design
+from pcrecon.errors import InputFileNotFound, InvalidParameter
+from pcrecon.synth.steel import simulate_steel_scan
+from pcrecon.workflows.deviation import measure_members
+
+TOL = 0.01
+
+
+def _box(name, lo, hi, cls="IfcBeam") -> DesignElement:
+    lo, hi = np.asarray(lo, float), np.asarray(hi, float)
+    v = np.array([[x, y, z] for z in (lo[2], hi[2]) for y in (lo[1], hi[1]) for x in (lo[0], hi[0])])
+    f = np.array([[0, 2, 1], [1, 2, 3], [4, 5, 6], [5, 7, 6], [0, 1, 4], [1, 5, 4],
+                  [2, 6, 3], [3, 6, 7], [0, 4, 2], [2, 4, 6], [1, 3, 5], [3, 7, 5]])
+    # outward orientation: flip the triangles whose normal points to the box centre
+    t = v[f]
+    n = np.cross(t[:, 1] - t[:, 0], t[:, 2] - t[:, 0])
+    flip = np.einsum("ij,ij->i", n, t.mean(axis=1) - v.mean(axis=0)) < 0
+    f[flip] = f[flip][:, ::-1]
+    return DesignElement(name.ljust(22, "_"), cls, name, v, f)
+
+
+def _run(elements, moved, stations, analysed=None, per_point=True, density=4000.0, seed=0):
+    """Simulate ``elements`` (moves: {index: translation}) and analyse the first ``analysed``."""
+    d = Design(tuple(elements), "synthetic", "test")
+    sim = simulate_steel_scan(d, seed=seed, density=density, noise=0.002, n_bent=0, unbuilt_fraction=0.0,
+                              moved={i: (np.asarray(t, float), np.eye(3)) for i, t in moved.items()},
+                              stations=np.asarray(stations, float), ground=False, outliers=0.0,
+                              transform=np.eye(4))
+    da = Design(tuple(elements[:analysed]), "synthetic", "test") if analysed else d
+    # the points of elements past ``analysed`` (clutter) stay in the scan
+    mm = measure_members(da, sample_design(da, 0.02), sim.design_xyz, tolerance=TOL, stations=sim.stations,
+                         station_index=sim.station_index if per_point else None)
+    return sim, mm
+
+
+def _err(member, truth):
+    """Displacement error in the directions the fit measured (weak ones are reported as 0)."""
+    w = member.weak_directions
+    t = np.asarray(truth, float)
+    return float(np.linalg.norm(member.displacement - (t - w.T @ (w @ t))))
+
+
+def _frame():
+    """A plate seen from below, a beam and a column (the simulator wants 3 members or more)."""
+    return [_box("plate", (0, 0, 3.0), (1.2, 0.6, 3.02), "IfcPlate"),
+            _box("beam", (0, 1.5, 2.8), (1.2, 1.6, 3.0)),
+            _box("column", (2.0, 0.0, 0.0), (2.2, 0.2, 3.0), "IfcColumn")]
+
+
+@pytest.mark.parametrize("per_point", [True, False], ids=["station per point", "stations only"])
+def test_plate_moved_by_more_than_half_its_thickness_with_one_face_visible(per_point):
+    # 13 mm up: the bottom-face points lie 7 mm under the design's *top* face and 13 mm over
+    # its bottom face; only the bottom face faces the stations below
+    t = (0.0, 0.0, 0.013)
+    sim, mm = _run(_frame(), {0: t}, [[0.6, 0.3, 0.5], [0.3, 0.9, 0.8]], per_point=per_point)
+    plate = mm.members[0]
+    assert plate.status == "out of tolerance"
+    assert not any(abs(w[2]) > 0.5 for w in plate.weak_directions)  # the move across the plate is measured
+    assert _err(plate, t) <= 0.002, (plate.displacement, plate.weak_directions)
+    for m in mm.members[1:]:
+        if m.status != "not scanned":
+            assert m.status == "within tolerance" and _err(m, np.zeros(3)) <= 0.002, m
+
+
+def test_clutter_behind_a_member_is_not_taken_for_it():
+    # a sheet 15 mm behind the beam's back face, taller and longer than the beam, is not in the
+    # design: its points next to the beam's outline are within reach of the beam's back face
+    els = [_box("beam", (0, 0.0, 2.0), (2.0, 0.1, 2.2)),
+           _box("column", (3.0, 0.0, 0.0), (3.2, 0.2, 3.0), "IfcColumn"),
+           _box("beam 2", (3.3, 0.0, 2.0), (5.0, 0.1, 2.2)),
+           _box("sheet", (-0.3, 0.115, 1.7), (2.3, 0.125, 2.5), "IfcPlate")]
+    sim, mm = _run(els, {}, [[1.0, -4.0, 1.6], [4.0, -4.0, 1.6]], analysed=3)
+    assert (sim.element == 3).sum() > 500  # the clutter is in the scan
+    beam = mm.members[0]
+    assert beam.status == "within tolerance", beam.as_dict()
+    assert _err(beam, np.zeros(3)) <= 0.002
+    assert beam.p95 <= 0.005, beam.p95
+
+
+def test_axial_move_is_measured_when_the_end_is_visible_and_weak_when_not():
+    # cantilever: its free end (x = 2.0) faces a station; the other beam's ends are against columns
+    els = [_box("cantilever", (0.2, 0.0, 2.0), (2.0, 0.1, 2.2)),
+           _box("column a", (0.0, 0.0, 0.0), (0.2, 0.2, 3.0), "IfcColumn"),
+           _box("column b", (0.0, 2.0, 0.0), (0.2, 2.2, 3.0), "IfcColumn"),
+           _box("between", (0.05, 0.2, 2.0), (0.15, 2.0, 2.2))]
+    t1, t2 = (0.015, 0.0, 0.0), (0.0, 0.012, 0.0)
+    _, mm = _run(els, {0: t1, 3: t2}, [[4.0, -3.0, 1.6], [4.0, 3.0, 1.6], [-3.0, 1.0, 1.6]])
+    cant, between = mm.members[0], mm.members[3]
+    assert not any(abs(w[0]) > 0.5 for w in cant.weak_directions), cant.weak_directions
+    assert abs(cant.displacement[0] - 0.015) <= 0.002 and _err(cant, t1) <= 0.002
+    assert cant.status == "out of tolerance"
+    # the other beam's ends touch the columns: its axial shift is not observable, reported as a
+    # weak direction and as zero, not as noise
+    assert any(abs(w[1]) > 0.9 for w in between.weak_directions), between.weak_directions
+    assert abs(between.displacement[1]) < 1e-9 and _err(between, t2) <= 0.002
+
+
+def test_front_facing_uses_the_point_station_or_any_station():
+    n = np.array([[0, 0, 1.0], [0, 0, -1.0]])
+    p = np.zeros((2, 3))
+    up, down = np.array([0, 0, 5.0]), np.array([0, 0, -5.0])
+    assert front_facing(n, p, origin=np.array([up, up])).tolist() == [True, False]
+    assert front_facing(n, p, origin=np.array([down, [np.nan] * 3]), stations=np.array([up])).tolist() == [False, False]
+    assert front_facing(n, p, stations=np.array([up, down])).tolist() == [True, True]
+    # (n, K, 3) candidates per point
+    assert front_facing(np.stack([n, n]), p, origin=np.array([up, down])).tolist() == [[True, False], [False, True]]
+    assert front_facing(n, p).all()  # nothing known: every face may have produced the point
+
+
+def test_stations_file_and_bad_station_input(tmp_path):
+    from pcrecon.deviation._io import read_stations
+    from pcrecon.workflows.deviation import _stations_of
+
+    f = tmp_path / "st.txt"
+    f.write_text("# x y z\n1 2 3\n4,5,6  # second\n")
+    assert read_stations(f).tolist() == [[1, 2, 3], [4, 5, 6]]
+    j = tmp_path / "st.json"
+    j.write_text('{"stations": [[1, 2, 3]]}')
+    assert read_stations(j).shape == (1, 3)
+    bad = tmp_path / "bad.txt"
+    bad.write_text("1 2\n")
+    with pytest.raises(InvalidParameter):
+        read_stations(bad)
+    with pytest.raises(InputFileNotFound):
+        read_stations(tmp_path / "missing.txt")
+    with pytest.raises(InvalidParameter):
+        _stations_of(np.zeros((3, 3)), None, 3, None, np.zeros(3))  # an index without stations
+    with pytest.raises(InvalidParameter):
+        _stations_of(np.zeros((3, 3)), None, 3, np.zeros((2, 3)), np.array([0, 1, 2]))  # index past the stations
+    with pytest.raises(InvalidParameter):
+        _stations_of(np.zeros((3, 3)), None, 3, np.zeros((2, 3)), np.array([0, 1]))  # wrong length
+    st, idx = _stations_of(np.zeros((3, 3)), None, 3, np.ones((2, 3)), None)
+    assert st.shape == (2, 3) and (idx == -1).all()
