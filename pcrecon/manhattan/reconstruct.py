@@ -27,6 +27,7 @@ Stages (timings in seconds recorded in ``model.stats["timing"]``):
 
 from __future__ import annotations
 
+import threading
 import time
 
 import numpy as np
@@ -80,6 +81,7 @@ def _measure(xyz: np.ndarray, seed: int) -> tuple[float, float, float]:
 
 
 _UNIFORM: dict = {}
+_UNIFORM_LOCK = threading.Lock()
 #: largest sample drawn through the cached index (bigger ones compare all n draws)
 _SAMPLE_CAP = 1_000_000
 
@@ -94,13 +96,14 @@ def _sample(xyz: np.ndarray, m: int, seed: int) -> np.ndarray:
     if n <= m:
         return xyz
     key = (n, seed)
-    if key not in _UNIFORM:
-        if len(_UNIFORM) >= 4:  # a few lengths per run (scan, voxel centroids, ...)
-            _UNIFORM.pop(next(iter(_UNIFORM)))
-        u = np.random.default_rng(seed).random(n, dtype=np.float32)
-        idx = np.flatnonzero(u < min(1.0, _SAMPLE_CAP / n))
-        _UNIFORM[key] = (u, idx, u[idx])
-    u, idx, u_sub = _UNIFORM[key]
+    with _UNIFORM_LOCK:  # (the pose search starts on a second thread)
+        if key not in _UNIFORM:
+            if len(_UNIFORM) >= 4:  # a few lengths per run (scan, voxel centroids, ...)
+                _UNIFORM.pop(next(iter(_UNIFORM)))
+            u = np.random.default_rng(seed).random(n, dtype=np.float32)
+            idx = np.flatnonzero(u < min(1.0, _SAMPLE_CAP / n))
+            _UNIFORM[key] = (u, idx, u[idx])
+        u, idx, u_sub = _UNIFORM[key]
     if m <= _SAMPLE_CAP:
         return xyz[idx[u_sub < m / n]]
     return xyz[u < m / n]
@@ -114,6 +117,25 @@ def _in_box(P: np.ndarray, lo: np.ndarray, hi: np.ndarray, axes=(0, 1, 2)) -> np
         m &= c >= lo[ax]
         m &= c <= hi[ax]
     return m
+
+
+def _pose_start(xyz: np.ndarray, pose_voxel: float, seed: int):
+    """Virtual points, 5 cm voxel centroids and the histogram-sharpness angle."""
+    from pcrecon.preprocess import voxel_downsample
+
+    # A seeded sample of at most 400 k points: the 10 cm voxels of the room's
+    # surfaces stay occupied.
+    vp = _virtual_points(_sample(xyz, 400_000, seed), pose_voxel)
+    # Robust start: histogram sharpness (exterior points seen through openings
+    # can tilt the hull of the whole scan).  Then (in reconstruct) the exact
+    # minimum-area rectangle of the virtual points inside the room's robust
+    # extent.  On 5 cm voxel centroids: they even out the density (the dense
+    # floor rings right around a scanner would otherwise dominate the score).
+    # Not on the virtual points themselves: those sit on a lattice aligned
+    # with the input axes, which would make angle 0 look sharpest.
+    cen, _ = voxel_downsample(_sample(xyz, 400_000, seed), 0.05)
+    angle0 = sharpness_angle(_sample(cen[:, :2], 40_000, seed), bin_size=0.02)
+    return vp, cen, angle0
 
 
 def _retrack(P: np.ndarray, planes: dict, lo: np.ndarray, hi: np.ndarray, band: float,
@@ -222,7 +244,17 @@ def reconstruct(cloud, params: dict | None = None, progress=None) -> BuildingMod
 
     # 1. measurements and parameters -------------------------------------------
     report(progress, "measuring spacing and noise", 0.02)
-    spacing, noise, spacing_far = _measure(xyz, seed)
+    # The start of the pose search needs no measured parameter: it runs on a
+    # second thread while spacing and noise are measured (both are mostly
+    # numpy/scipy work that releases the GIL).
+    from concurrent.futures import ThreadPoolExecutor
+
+    _sample(xyz, _SAMPLE_MEASURE, seed)  # the scan's draw, made once before the threads share it
+    pose_voxel = float(overrides.get("pose_voxel", prm.DEFAULTS["pose_voxel"][0]))
+    with ThreadPoolExecutor(1) as pool:
+        start = pool.submit(_pose_start, xyz, pose_voxel, seed)
+        spacing, noise, spacing_far = _measure(xyz, seed)
+        vp, cen, angle0 = start.result()
     p = prm.resolve(overrides, spacing, noise, spacing_far)
     sigma = max(p["noise"], 5e-4)
     times["measure"] = time.perf_counter() - t0
@@ -230,20 +262,7 @@ def reconstruct(cloud, params: dict | None = None, progress=None) -> BuildingMod
     # 2. pose normalisation and extent ------------------------------------------
     t = time.perf_counter()
     report(progress, "pose normalisation", 0.1)
-    # (A seeded sample of at most 400 k points: the 10 cm voxels of the room's
-    # surfaces stay occupied.)
-    vp = _virtual_points(_sample(xyz, 400_000, seed), p["pose_voxel"])
-    # Robust start: histogram sharpness (exterior points seen through openings
-    # can tilt the hull of the whole scan).  Then the exact minimum-area
-    # rectangle of the virtual points inside the room's robust extent.
-    # On 5 cm voxel centroids: they even out the density (the dense floor
-    # rings right around a scanner would otherwise dominate the score).  Not
-    # on the virtual points themselves: those sit on a lattice aligned with
-    # the input axes, which would make angle 0 look sharpest.
-    from pcrecon.preprocess import voxel_downsample
-
-    cen, _ = voxel_downsample(_sample(xyz, 400_000, seed), 0.05)
-    angle0 = sharpness_angle(_sample(cen[:, :2], 40_000, seed), bin_size=0.02)
+    # (vp, cen and angle0 come from _pose_start, run during the measurements.)
     pivot = np.array([float(np.median(vp[:, 0])), float(np.median(vp[:, 1])), 0.0])
     margin = max(4 * sigma, 2 * max(p["grid_xy"], p["grid_yz"], p["grid_xz"]), 0.02)
 
