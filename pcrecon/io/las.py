@@ -153,15 +153,8 @@ def read_xyz(path: Path) -> PointCloud:
     n = int(header.point_count)
     if not n:
         return PointCloud(np.zeros((0, 3)), np.asarray(header.offsets), {}, _crs(header), str(path))
-    # The CRS is parsed (pyproj import, ~0.15 s) on a thread while the points
-    # are converted (numpy releases the GIL there).
-    from concurrent.futures import ThreadPoolExecutor
-
-    with ThreadPoolExecutor(1) as pool:
-        crs_job = pool.submit(_crs, header)
-        xyz, offset = _read_points(path, header, n, compressed, laspy)
-    crs = crs_job.result()
-    return PointCloud(xyz, offset, {}, crs, str(path))
+    xyz, offset = _read_points(path, header, n, compressed, laspy)
+    return PointCloud(xyz, offset, {}, _crs(header), str(path))
 
 
 def _read_points(path: Path, header, n: int, compressed: bool, laspy) -> tuple[np.ndarray, np.ndarray]:
