@@ -1,21 +1,15 @@
-"""Benchmark of the steel deviation job (seed 003): registration, M3C2, per-member answers.
+"""Benchmark of the steel deviation job (seed 003): registration and per-member answers.
 
 Run:  .venv/bin/python bench/bench_deviation.py [--seeds 10] [--quick]
-Writes bench/results/deviation.md and prints the same markdown.
-
-py4dgeo (the M3C2 reference) is not a dependency of pcrecon: install it in a
-separate venv (python3 -m venv /tmp/py4dgeo-venv && /tmp/py4dgeo-venv/bin/pip
-install py4dgeo==1.2.*) and point PY4DGEO_PYTHON at its interpreter.
+Writes bench/results/deviation.md (+ .json) and prints the same markdown.
+The M3C2 comparison with py4dgeo is bench/bench_m3c2.py.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
-import os
-import subprocess
 import sys
-import tempfile
 import time
 from pathlib import Path
 
@@ -26,7 +20,6 @@ sys.path.insert(0, str(ROOT))
 IFC = ROOT.parent / "shared" / "data" / "ifc"
 
 from pcrecon.deviation import registration as reg  # noqa: E402
-from pcrecon.deviation.m3c2 import m3c2  # noqa: E402
 from pcrecon.deviation.sample_ifc import load_design, sample_design  # noqa: E402
 from pcrecon.synth.steel import simulate_steel_scan  # noqa: E402
 
@@ -103,103 +96,94 @@ def bench_registration(name, seeds, density, methods=True):
     return rows
 
 
-PY4DGEO = r'''
-import sys, time, numpy as np, py4dgeo
-c1, c2, core, nrm = (np.load(sys.argv[i]) for i in range(1, 5))
-r, h = float(sys.argv[5]), float(sys.argv[6])
-t = time.perf_counter()
-e1, e2 = py4dgeo.Epoch(c1), py4dgeo.Epoch(c2)
-m = py4dgeo.M3C2(epochs=(e1, e2), corepoints=core, cyl_radius=r, max_distance=h, corepoint_normals=nrm)
-d, u = m.run()
-dt = time.perf_counter() - t
-np.save(sys.argv[7], np.c_[d, u["lodetection"]])
-print(dt)
-'''
+def bench_members(name, seeds, density, stations=True, design=None):
+    """Per-member answers against the simulated truth.
 
-
-def bench_m3c2(py4dgeo_python, n_core=200000, scan_points_as_core=False):
-    """Our M3C2 and py4dgeo on the same clouds, core points, normals and parameters."""
-    d = load_design(IFC / "IFC-staal.ifc")
-    s = sample_design(d, 0.02)
-    sim = simulate_steel_scan(d, seed=3, density=2500, transform=np.eye(4))
-    c1, c2 = s.xyz, sim.design_xyz[sim.element >= 0]
-    rng = np.random.default_rng(0)
-    # core points on a regular grid (centres of the 1 cm cells the scan occupies, seed 001 eq. 1);
-    # core points that are also points of a cloud hit py4dgeo's slab boundaries (see report)
-    from scipy.spatial import cKDTree
-
-    # (shifted by 1.23 mm so that no core point coincides with a design sample: see the report)
-    grid = c2 if scan_points_as_core else np.unique(np.round(c2 / 0.01), axis=0) * 0.01 + 0.00123
-    core = grid[rng.choice(len(grid), min(n_core, len(grid)), replace=False)]
-
-    _, i = cKDTree(c1).query(core)
-    nrm = s.normals[i].astype(np.float64)
-    r, h = 0.03, 0.1
-    t = time.perf_counter()
-    ours = m3c2(c1, c2, core, cyl_radius=r, max_distance=h, normals=nrm)
-    t_ours = time.perf_counter() - t
-    res = {"n1": len(c1), "n2": len(c2), "n_core": len(core), "ours_s": t_ours}
-    if py4dgeo_python and Path(py4dgeo_python).exists():
-        with tempfile.TemporaryDirectory() as tmp:
-            paths = []
-            for k, a in enumerate((c1, c2, core, nrm)):
-                paths.append(os.path.join(tmp, f"{k}.npy"))
-                np.save(paths[-1], a)
-            script = os.path.join(tmp, "p4.py")
-            Path(script).write_text(PY4DGEO)
-            out = os.path.join(tmp, "out.npy")
-            # cwd=tmp: py4dgeo writes a py4dgeo.log into its working directory
-            p = subprocess.run([py4dgeo_python, script, *paths, str(r), str(h), out], capture_output=True,
-                               text=True, cwd=tmp)
-            if p.returncode == 0:
-                ref = np.load(out)
-                res["py4dgeo_s"] = float(p.stdout.strip().splitlines()[-1])
-                both = np.isfinite(ref[:, 0]) & np.isfinite(ours.distance)
-                res["defined_same"] = float(np.mean(np.isfinite(ref[:, 0]) == np.isfinite(ours.distance)))
-                diff = np.abs(ref[both, 0] - ours.distance[both])
-                res["within_1mm"] = float(np.mean(diff < 0.001))
-                res["max_abs_diff_m"] = float(diff.max())
-                res["lod_within_0.1mm"] = float(np.mean(np.abs(ref[both, 1] - ours.lod[both]) < 1e-4))
-            else:
-                res["py4dgeo_error"] = p.stderr[-500:]
-    return res
-
-
-def bench_members(name, seeds, density):
+    ``stations``: give the analysis the scanner positions and the station of every point (what
+    an E57 file carries), or nothing (a bare LAS/PLY cloud).  A flag is wrong when the status
+    disagrees with "the member moved (or bent) by more than the tolerance"; a missed flag whose
+    move, minus its part along the directions the analysis reports as weak (not constrained by
+    any visible face), stays within the tolerance is counted apart as "unobservable".
+    """
     from pcrecon.workflows.deviation import analyse
 
-    d = load_design(IFC / name)
+    d = design if design is not None else load_design(IFC / name)
     out = []
     for seed in seeds:
         sim = simulate_steel_scan(d, seed=seed, density=density)
+        kw = {"stations": sim.scan_stations, "station_index": sim.station_index} if stations else {}
         t = time.perf_counter()
-        res = analyse(d, sim.xyz, tolerance=0.01, seed=seed)
+        res = analyse(d, sim.xyz, tolerance=0.01, seed=seed, **kw)
         dt = time.perf_counter() - t
-        em, en, wrong_flag, n_moved, n_nom = [], [], 0, 0, 0
+        em, en, false_alarm, missed, unobservable, n_moved, n_nom = [], [], 0, 0, 0, 0, 0
         for m in res.members:
             tr = sim.members[m.index]
+            truth = tr.max_displacement > 0.01
             if m.status == "not scanned":
-                if tr.status in ("moved", "bent"):
-                    wrong_flag += 1
+                if truth:
+                    missed += 1
                 continue
-            obs = tr.translation - (tr.translation @ m.weak) * m.weak
+            W = m.weak_directions
+            obs = tr.translation - W.T @ (W @ tr.translation)
             e = float(np.linalg.norm(m.displacement - obs))
             flagged = m.status == "out of tolerance"
-            truth = tr.max_displacement > 0.01
-            wrong_flag += flagged != truth
+            if flagged and not truth:
+                false_alarm += 1
+            elif truth and not flagged:
+                if tr.status == "moved" and np.linalg.norm(obs) <= 0.01 and len(W):
+                    unobservable += 1
+                else:
+                    missed += 1
             if tr.status == "moved":
                 em.append(e)
                 n_moved += 1
             elif tr.status == "nominal":
                 en.append(e)
                 n_nom += 1
-        row = {"seed": seed, "time": dt, "timings": res.timings, "moved": n_moved, "nominal": n_nom,
-               "moved_err_med": float(np.median(em)) if em else None, "moved_le_2mm": int(np.sum(np.array(em) <= 0.002)),
-               "nominal_err_med": float(np.median(en)), "nominal_le_2mm": int(np.sum(np.array(en) <= 0.002)),
-               "wrong_flags": wrong_flag}
+        p = sim.xyz[sim.element >= 0]
+        T, Tg = res.registration.transform, sim.scan_to_design()
+        reg_err = float(np.sqrt(np.mean(np.sum((reg.apply(T, p) - reg.apply(Tg, p)) ** 2, axis=1))))
+        row = {"seed": seed, "stations": stations, "time": dt, "timings": res.timings, "moved": n_moved,
+               "nominal": n_nom, "registration_mm": reg_err * 1000,
+               "moved_err_med": float(np.median(em)) if em else None, "moved_err_max": float(np.max(em)) if em else None,
+               "moved_le_2mm": int(np.sum(np.array(em) <= 0.002)),
+               "nominal_err_med": float(np.median(en)), "nominal_err_max": float(np.max(en)),
+               "nominal_le_2mm": int(np.sum(np.array(en) <= 0.002)),
+               "false_alarms": false_alarm, "missed": missed, "unobservable": unobservable,
+               "wrong_flags": false_alarm + missed + unobservable}
         out.append(row)
         print(json.dumps(row), flush=True)
     return out
+
+
+def member_table(rows):
+    lines = ["| seed | registration err (mm) | moved <= 2 mm | max err moved (mm) | nominal <= 2 mm | max err nominal (mm) "
+             "| wrong flags | of which: false alarms / missed / missed, move along weak directions only | time s |",
+             "|---|---|---|---|---|---|---|---|---|"]
+    for r in rows:
+        lines.append(f"| {r['seed']} | {r['registration_mm']:.2f} | {r['moved_le_2mm']}/{r['moved']} | "
+                     f"{r['moved_err_max'] * 1000:.2f} | {r['nominal_le_2mm']}/{r['nominal']} | "
+                     f"{r['nominal_err_max'] * 1000:.2f} | {r['wrong_flags']} | {r['false_alarms']} / {r['missed']} / "
+                     f"{r['unobservable']} | {r['time']:.0f} |")
+    return lines
+
+
+def bench_frame_registration(seeds, density):
+    """Default pipeline on the generated steel frame (pcrecon.synth.steel.steel_frame)."""
+    from pcrecon.synth.steel import steel_frame
+
+    d = steel_frame()
+    s = sample_design(d, 0.02)
+    rows = []
+    for seed in seeds:
+        sim = simulate_steel_scan(d, seed=seed, density=density)
+        t = time.perf_counter()
+        r = reg.register(sim.xyz, s.xyz, s.normals, seed=seed, design_element=s.element)
+        good = sim.element >= 0
+        rows.append({"seed": seed, "err": rms_err(sim.xyz, good, r.transform, sim.scan_to_design()),
+                     "time": time.perf_counter() - t, "method": r.method})
+        print(json.dumps(rows[-1]), flush=True)
+    return rows
 
 
 def main(argv=None):
@@ -208,7 +192,6 @@ def main(argv=None):
     ap.add_argument("--quick", action="store_true", help="3 seeds, no method comparison on example.ifc")
     a = ap.parse_args(argv)
     seeds = list(range(3 if a.quick else a.seeds))
-    py4 = os.environ.get("PY4DGEO_PYTHON", "/tmp/py4dgeo-venv/bin/python")
     lines = ["## Steel deviation (seed 003)", "",
              "Simulated as-built scans of real IFC designs (`../shared/data/ifc`): 30 % of the members unbuilt, "
              "5 members moved 15-50 mm (rotations up to 0.1 deg), 2 bent (sag 20-50 mm), 2 mm range noise, "
@@ -237,43 +220,35 @@ def main(argv=None):
     lines += [f"example.ifc (85 elements incl. slabs/walls excluded by class: 43 beams, 42 columns), default pipeline: "
               f"{int(np.sum(e < 0.003))}/{len(e)} within 3 mm, median {np.median(e) * 1000:.2f} mm, "
               f"median time {np.median([r['pipeline'][1] for r in ex]):.1f} s.", ""]
-    mem = bench_members("IFC-staal.ifc", seeds[:5], 800)
+    fr = bench_frame_registration(seeds[:5], 800)
+    e = np.array([r["err"] for r in fr])
+    from pcrecon.synth.steel import steel_frame
+
+    lines += [f"Generated steel frame (`pcrecon.synth.steel.steel_frame`, {len(steel_frame().elements)} I-section "
+              "members, same simulation), default pipeline: "
+              f"{int(np.sum(e < 0.003))}/{len(e)} within 3 mm, median {np.median(e) * 1000:.2f} mm, "
+              f"max {np.max(e) * 1000:.2f} mm, median time {np.median([r['time'] for r in fr]):.1f} s.", ""]
+    mem = bench_members("IFC-staal.ifc", seeds[:5], 800, stations=True)
+    mem_bare = bench_members("IFC-staal.ifc", seeds[:5], 800, stations=False)
     lines += ["### Per-member answers, IFC-staal.ifc (tolerance 10 mm)", "",
-              "Displacement errors are measured in the directions the visible faces constrain (a beam whose "
-              "ends are hidden cannot show an axial shift; it is reported as zero there, and as a weak direction).", "",
-              "| seed | moved members <= 2 mm | median err moved (mm) | nominal <= 2 mm | median err nominal (mm) | wrong flags | time s |",
-              "|---|---|---|---|---|---|---|"]
-    for r in mem:
-        lines.append(f"| {r['seed']} | {r['moved_le_2mm']}/{r['moved']} | {r['moved_err_med'] * 1000:.2f} | "
-                     f"{r['nominal_le_2mm']}/{r['nominal']} | {r['nominal_err_med'] * 1000:.2f} | {r['wrong_flags']} | {r['time']:.0f} |")
-    m = bench_m3c2(py4)
-    m_same = bench_m3c2(py4, n_core=50000, scan_points_as_core=True)
-    lines += ["", "### M3C2: ours vs py4dgeo 1.2 (same clouds, core points, normals, r = 0.03 m, h = 0.1 m)", "",
-              f"- clouds: design {m['n1']} points, scan {m['n2']} points, {m['n_core']} core points",
-              f"- ours (numpy/scipy, vectorised): {m['ours_s']:.1f} s"]
-    if "py4dgeo_s" in m:
-        lines += [f"- py4dgeo 1.2: {m['py4dgeo_s']:.1f} s",
-                  f"- distances within 1 mm: {m['within_1mm'] * 100:.2f} % of core points (max |diff| "
-                  f"{m['max_abs_diff_m'] * 1000:.3g} mm); same defined/undefined: {m['defined_same'] * 100:.2f} %; "
-                  f"LoD within 0.1 mm: {m['lod_within_0.1mm'] * 100:.2f} %"]
-        if "within_1mm" in m_same:
-            lines += [f"- with 50 000 core points taken from the scan itself: {m_same['within_1mm'] * 100:.1f} % within "
-                      f"1 mm (ours {m_same['ours_s']:.1f} s, py4dgeo {m_same['py4dgeo_s']:.1f} s). A point at axial "
-                      "distance exactly 0 from the core point (the core point itself, or design samples in "
-                      "the core's plane when the core grid and the design grid coincide) lies on a slab "
-                      "boundary of py4dgeo's segmented cylinder (even number of slabs, strict inequalities: "
-                      "py4dgeo/fallback.py) and is dropped by py4dgeo; ours keeps it and equals a brute-force "
-                      "cylinder count (tests/test_deviation_m3c2.py). With core points off both clouds the "
-                      "two agree to the last digit (above)."]
-    else:
-        lines.append(f"- py4dgeo not run: {m.get('py4dgeo_error', 'interpreter not found at ' + py4)}")
+              "Displacement errors are measured in the directions the visible faces constrain: a direction "
+              "carried by fewer than 20 points' worth of information, or with a standard error above 0.6 mm "
+              "(a beam whose ends are hidden cannot show an axial shift, a flat bar seen from below cannot "
+              "show a sideways one), is reported as zero and listed as a weak direction.  Registration error "
+              "as above (whole pipeline, scan -> design).", "",
+              "With the scanner stations and the station of every point (as an E57 scan carries them: each "
+              "point only matches design faces turned towards its scanner):", ""]
+    lines += member_table(mem)
+    lines += ["", "Without stations (a bare point cloud: the side a face is seen from is guessed from the "
+              "neighbouring members):", ""]
+    lines += member_table(mem_bare)
     text = "\n".join(lines) + "\n"
     print(text)
     out = ROOT / "bench" / "results" / "deviation.md"
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(text)
     (ROOT / "bench" / "results" / "deviation.json").write_text(json.dumps(
-        {"registration": reg_rows, "example": ex, "members": mem, "m3c2": m, "m3c2_scan_core": m_same},
+        {"registration": reg_rows, "example": ex, "frame": fr, "members": mem, "members_without_stations": mem_bare},
         indent=1, default=str))
 
 

@@ -41,14 +41,19 @@ def run(shared_data, tmp_path_factory):
     from pcrecon.cloud import PointCloud
     from pcrecon.deviation.sample_ifc import load_design
     from pcrecon.io import write
+    from pcrecon.synth.scanner import write_e57
     from pcrecon.synth.steel import simulate_steel_scan
 
     ifc = shared_data / "ifc" / "IFC-staal.ifc"
     d = load_design(ifc)
     sim = simulate_steel_scan(d, seed=7, density=350, n_bent=1, moved=_moves(d))
     tmp = tmp_path_factory.mktemp("dev")
-    scan = tmp / "scan.laz"
-    write(scan, PointCloud.from_global(sim.xyz))
+    # an E57 file, one scan per station with its pose, as a terrestrial scanner delivers it:
+    # the command takes the stations from the poses
+    cloud = PointCloud.from_global(sim.xyz, {"scan_index": sim.station_index})
+    scan = tmp / "scan.e57"
+    write_e57(scan, cloud, sim.scan_stations - cloud.offset)
+    write(tmp / "scan.laz", PointCloud.from_global(sim.xyz))  # for the bad-input tests
     out = tmp / "out"
     code = main(["deviation", str(ifc), str(scan), "-o", str(out), "--tolerance", str(TOL)])
     return {"code": code, "out": out, "sim": sim, "design": d, "ifc": ifc, "tmp": tmp}
@@ -63,6 +68,10 @@ def test_deviation_command_succeeds_and_writes_every_output(run):
 
 def test_registration_recovers_the_pose_within_3_mm(run):
     reg = json.loads((run["out"] / "registration.json").read_text())
+    # the E57 poses gave the stations, and every point its station
+    assert reg["stations"]["n"] == len(run["sim"].stations) and reg["stations"]["per_point"]
+    est = np.array(reg["stations"]["design_frame"])
+    assert np.abs(est - run["sim"].stations).max() < 0.01
     T = np.array(reg["transform"])
     sim = run["sim"]
     p = sim.xyz[sim.element >= 0]
@@ -86,8 +95,8 @@ def test_moved_members_are_recovered_within_2_mm_and_flagged(run):
         r = rows[m.index]
         assert r["status"] == "out of tolerance", (m.index, r)
         est = np.array([r["dx"], r["dy"], r["dz"]])
-        w = np.array(r["weak_direction"])
-        truth = m.translation - (m.translation @ w) * w  # an unconstrained direction is reported as 0
+        w = np.array(r["weak_directions"]).reshape(-1, 3)
+        truth = m.translation - w.T @ (w @ m.translation)  # an unconstrained direction is reported as 0
         assert np.linalg.norm(est - truth) <= 0.002, (m.index, est, truth)
 
 
@@ -179,4 +188,15 @@ def test_bad_design_fails_cleanly(run, shared_data, capsys, case):
     code = main(["deviation", str(ifc), str(run["tmp"] / "scan.laz"), "-o", str(out)] + extra)
     err = capsys.readouterr().err.strip().splitlines()
     assert code == 2 and len(err) == 1 and err[0].startswith("pcrecon-ifc: error:")
+    assert not out.exists()
+
+
+def test_stations_options_exclude_each_other(run, capsys):
+    out = run["tmp"] / "bad_stations"
+    st = run["tmp"] / "stations.txt"
+    st.write_text("0 0 0\n")
+    code = main(["deviation", str(run["ifc"]), str(run["tmp"] / "scan.laz"), "-o", str(out),
+                 "--stations", str(st), "--no-stations"])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2 and len(err) == 1 and "--no-stations" in err[0]
     assert not out.exists()

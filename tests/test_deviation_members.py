@@ -145,3 +145,6 @@ def test_stations_file_and_bad_station_input(tmp_path):
         _stations_of(np.zeros((3, 3)), None, 3, np.zeros((2, 3)), np.array([0, 1]))  # wrong length
     st, idx = _stations_of(np.zeros((3, 3)), None, 3, np.ones((2, 3)), None)
     assert st.shape == (2, 3) and (idx == -1).all()
+    st, idx = _stations_of(str(tmp_path / "scan.laz"), None, 2, str(f), np.array([1, -1]))  # a stations file
+    assert st.tolist() == [[1, 2, 3], [4, 5, 6]] and idx.tolist() == [1, -1]
+    assert _stations_of(np.zeros((3, 3)), None, 3, False, None)[0] is None  # --no-stations

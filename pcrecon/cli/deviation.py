@@ -30,6 +30,13 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="coarse registration (default auto: FPFH+RANSAC, 4PCS when its LCP is low)")
     p.add_argument("--fine", default="icp", choices=("icp", "gicp", "ndt", "ndt+icp"),
                    help="fine registration (default icp: point-to-plane)")
+    p.add_argument("--stations", default=None,
+                   help="scanner positions, one 'x y z' per line in the scan's coordinates (line i = the "
+                        "points with scan_index i, when the scan has that attribute); default: the scan "
+                        "poses of an E57 scan. A point lies on a design face turned towards its scanner, "
+                        "which tells the two faces of a plate apart and rejects clutter behind members")
+    p.add_argument("--no-stations", action="store_true",
+                   help="ignore scanner positions, also those of an E57 file")
     p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
 
 
@@ -38,15 +45,23 @@ def run(args: argparse.Namespace) -> int:
     from pcrecon.progress import CliProgress
     from pcrecon.workflows.deviation import deviation
 
+    from pcrecon.errors import InvalidParameter
+
     crop = _box(args.crop) if args.crop else None
+    if args.stations and args.no_stations:
+        raise InvalidParameter("--stations and --no-stations exclude each other")
+    stations = False if args.no_stations else args.stations
     with CliProgress("deviation") as bar:
         res, files = deviation(args.design, args.scan, args.output, tolerance=args.tolerance,
                                classes=args.classes, spacing=args.spacing, crop=crop, coarse=args.coarse,
-                               fine=args.fine, seed=args.seed, progress=bar)
+                               fine=args.fine, seed=args.seed, stations=stations, progress=bar)
     out = sum(m.status == STATUS_OUT for m in res.members)
     miss = sum(m.status == STATUS_MISSING for m in res.members)
     r = res.registration
     print(f"registration {r.method}: fitness {r.fitness:.3f}, RMS {r.rms * 1000:.1f} mm, {r.time:.1f} s")
+    if res.stations is not None:
+        known = res.station_index is not None and bool((res.station_index >= 0).any())
+        print(f"{len(res.stations)} scanner stations" + (" (station of every point known)" if known else ""))
     print(f"{len(res.members)} members: {out} out of tolerance ({args.tolerance * 1000:.0f} mm), "
           f"{miss} not scanned -> {args.output}")
     return 0

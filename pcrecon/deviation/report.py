@@ -93,7 +93,7 @@ def histogram_png(d: np.ndarray, tolerance: float) -> bytes:
 
 MEMBER_FIELDS = ["index", "guid", "ifc_class", "name", "status", "n_points", "coverage", "mean", "std",
                  "p95_abs", "max_abs", "dx", "dy", "dz", "displacement", "rx_deg", "ry_deg", "rz_deg",
-                 "max_displacement", "fit_rms", "weak_direction"]
+                 "max_displacement", "fit_rms", "weak_direction", "weak_directions"]
 
 
 def write_members_csv(path: Path, rows: list[dict]) -> None:
@@ -103,6 +103,7 @@ def write_members_csv(path: Path, rows: list[dict]) -> None:
         for r in rows:
             rr = dict(r)
             rr["weak_direction"] = " ".join(str(v) for v in r["weak_direction"])
+            rr["weak_directions"] = "; ".join(" ".join(str(v) for v in w) for w in r["weak_directions"])
             w.writerow({k: ("" if rr[k] is None else rr[k]) for k in MEMBER_FIELDS})
 
 
@@ -216,6 +217,12 @@ def write_all(result, outdir: str | os.PathLike, design_path: str | None = None)
         reg = result.registration.as_dict()
         reg["n_scan_points"] = result.n_scan
         reg["n_points_analysed"] = int(len(result.xyz))
+        st = getattr(result, "stations", None)
+        sidx = getattr(result, "station_index", None)
+        reg["stations"] = None if st is None else {
+            "n": int(len(st)), "design_frame": np.round(st, 6).tolist(),
+            # whether each point's own station was known (E57 scans, scan_index), or only the set
+            "per_point": bool(sidx is not None and (sidx >= 0).any())}
         reg["timings"] = result.timings
         (tmp / "registration.json").write_text(json.dumps(reg, indent=1))
         (tmp / "members.json").write_text(json.dumps({"tolerance": result.tolerance, "members": rows}, indent=1))
