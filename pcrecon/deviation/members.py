@@ -9,7 +9,16 @@ Gauss-Newton, 6 degrees of freedom about the member centroid, Tukey weights,
 shrinking correspondence distances).  The fit is reported in the design frame
 as the displacement of the member's centroid and a rotation vector; directions
 that the visible surfaces do not constrain (a prismatic beam seen without its
-ends cannot show an axial shift) are damped towards zero and reported as weak.
+ends cannot show an axial shift) are not fitted, reported as zero and listed as
+weak, with the standard error of the rest.
+
+When the scanner positions are known (E57 scan poses, a stations file, the
+simulator), each point only matches design faces turned towards the station it
+was seen from: that tells the two faces of a plate apart (a plate moved by more
+than half its thickness otherwise locks onto its other face) and keeps clutter
+behind a member off it.  Points are then reassigned to the member whose *fitted*
+surface explains them, and a point far from every fitted surface stays only if
+it lies within the member's outline on a scanned surface parallel to the face.
 """
 
 from __future__ import annotations
@@ -36,7 +45,7 @@ class MemberFit:
     max_displacement : metres, largest displacement of any design vertex of the member
     rms : metres, point-to-plane RMS of the fitted points
     n_used : points in the final fit
-    weak : (3,) unit vector of the least constrained translation direction, or zeros
+    weak : (3,) the first of ``weak_directions`` (an unconstrained one when there is one), or zeros
     weak_directions : (w, 3) every translation direction the fit cannot measure to ``max_se``
         (w = 0..3); the displacement is reported as zero along them
     covariance : (3, 3) m^2, covariance of the displacement in the measured directions
@@ -63,7 +72,13 @@ class MemberFit:
 
 @dataclass(frozen=True)
 class MemberDeviation:
-    """Everything reported for one design element (distances in metres)."""
+    """Everything reported for one design element (distances in metres).
+
+    ``displacement`` (3,) and ``rotation`` (3,) are the rigid fit (see :class:`MemberFit`);
+    ``weak_directions`` (w, 3) the translation directions the scan does not constrain (the
+    displacement is zero along them); ``displacement_se`` (3,) the standard error of the
+    displacement per design axis, metres; ``mean``/``std``/``p95``/``max`` the M3C2 statistics.
+    """
 
     index: int
     guid: str
@@ -188,9 +203,9 @@ def _initial_translation(x, centroid, tree, design_pts, design_nrm, reach: float
 def fit_member(points: np.ndarray, design_pts: np.ndarray, design_nrm: np.ndarray,
                vertices: np.ndarray, centroid: np.ndarray,
                distances=(0.08, 0.05, 0.03, 0.02, 0.012), iterations: int = 10,
-               ridge: float = 1e-3, max_se: float = 0.0006,
-               min_support: float = 20.0, min_flag_support: float = 8.0, view: np.ndarray | None = None, origin: np.ndarray | None = None,
-               stations: np.ndarray | None = None) -> MemberFit:
+               ridge: float = 1e-3, max_se: float = 0.0006, min_support: float = 20.0,
+               min_flag_support: float = 8.0, view: np.ndarray | None = None,
+               origin: np.ndarray | None = None, stations: np.ndarray | None = None) -> MemberFit:
     """Rigid point-to-plane fit of a member's scan points onto its design surfaces.
 
     Parameters
@@ -263,9 +278,9 @@ def fit_member(points: np.ndarray, design_pts: np.ndarray, design_nrm: np.ndarra
     disp = -Rb @ t
     vb = (vertices - centroid - t) @ Rb + centroid
     maxd = float(np.linalg.norm(vb - vertices, axis=1).max()) if len(vertices) else float(np.linalg.norm(disp))
-    # covariance of the translation (marginal over the rotation: a beam's axial shift and its
-    # tilt share the end-face points).  The residual RMS is floored at 1 mm: a fit on a handful
-    # of points can come out with a tiny RMS by chance
+    # covariance of the fitted parameters (the translation's is marginal over the rotation: a
+    # beam's axial shift and its tilt share the end-face points).  The residual RMS is floored at
+    # 1 mm: a fit on a handful of points can come out with a tiny RMS by chance
     sigma = max(rms, 0.001) if np.isfinite(rms) else 1.0
     cov6, frozen = _covariance(Hf, sigma, min_support)
     S = np.diag([1 / scale] * 3 + [1.0] * 3)

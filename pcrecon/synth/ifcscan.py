@@ -71,6 +71,15 @@ class IfcScanInfo:
         """(n_elements,) GlobalId per element."""
         return np.array([e["guid"] for e in self.elements], dtype=object)
 
+    def global_stations(self) -> np.ndarray:
+        """(k, 3) station positions in global coordinates (the frame of ``cloud.global_xyz()``).
+
+        Row ``i`` is where the points with ``scan_index == i`` were scanned from: what
+        :func:`pcrecon.workflows.deviation.analyse` takes as ``stations`` (the per-point index is
+        the cloud's ``scan_index`` attribute).
+        """
+        return np.asarray(self.stations, dtype=np.float64) + np.asarray(self.offset, dtype=np.float64)
+
 
 @dataclass(frozen=True, eq=False)
 class _Tessellation:
