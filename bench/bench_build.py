@@ -94,7 +94,9 @@ def run_scene(name: str, step: float | None, workdir: Path, fmt: str = "las", re
     s = surface_scores(model.solid, gt.surface_points(0.02), tol=0.05)
     ops = gt.match_openings(list(model.openings), tol=0.10)
     return {
-        "scene": label if step is None else f"{name} (step {step} deg)", "points": len(cloud), "wall_s": wall,
+        "scene": (f"{name} (paper's size, step {step} deg)" if million is not None
+                  else label if step is None else f"{name} (step {step} deg)"),
+        "points": len(cloud), "wall_s": wall,
         "wall_min": min(walls), "wall_max": max(walls), "s_per_mpts": wall / (len(cloud) / 1e6),
         "cpu_s": cpu, "cpu_per_mpts": cpu / (len(cloud) / 1e6), "load": load,
         "peak_mib": peak_kib / 1024,
@@ -126,24 +128,29 @@ def main() -> None:
             print(json.dumps({k: v for k, v in rows[-1].items() if k != "timing"}), file=sys.stderr)
     lines = [
         "## build: Manhattan interior reconstruction end to end (seed 001)", "",
-        f"Command: `.venv/bin/python bench/bench_build.py --scenes {args.scenes}"
-        + (f" --step {args.step}" if args.step else "") + "`", "",
-        "One `pcrecon-ifc build scan.laz` process per scene (pcrecon.synth scans at the scene's default "
-        "step: 2-3 mm noise, clutter, mixed pixels, exterior seen through openings, rotation, offset); wall "
-        "time from process start to exit including reading the LAZ and writing OBJ, DXF, report, plan.png "
-        "and IFC; CPU = user + system time of that process (less sensitive to the other jobs on the shared "
-        "machine; `load` is the 1-minute load average when it ended); peak RSS of the process.  Accuracy against the generator's exact ground truth, default "
-        "parameters.", "",
-        "| scene | points | wall s | s / M points | CPU s | CPU s / M points | load | peak MiB | read s "
+        f"Command: `.venv/bin/python bench/bench_build.py --scenes {args.scenes} --format {args.format} "
+        f"--repeat {args.repeat}`", "",
+        f"One `pcrecon-ifc build scan.{args.format}` process per run, {args.repeat} runs per scene, the median "
+        "run reported (`wall min-max` shows the spread).  Scans by pcrecon.synth (2-3 mm noise, clutter, mixed "
+        "pixels, exterior seen through openings, rotation, offset); `scene=M` rows are scanned at the angular "
+        "step that gives the paper's point count for that site (Table 5), the others at the scene's default "
+        "step.  Wall time from process start to exit, including reading the scan and writing OBJ, DXF, "
+        "report, plan.png and IFC; CPU = user + system time of the process and its writer processes; peak "
+        "RSS of the main process; `load` is the 1-minute load average after the run (the machine has 2 "
+        "cores).  Stage columns come from report.json (`read` counts from the start of `build()`, so it "
+        "includes starting the writer processes).  Accuracy against the generator's exact ground truth, "
+        "default parameters.", "",
+        "| scene | points | wall s | wall min-max | s / M points | CPU s | CPU s / M points | load | peak MiB | read s "
         "| reconstruct s | openings s | write s "
         "| corners found/true | corner RMSE cm | completeness | correctness | openings P/R | rotation err deg |",
-        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
         t = r["timing"]
         rec = t.get("total", float("nan")) - t.get("openings", 0.0)
         lines.append(
-            f"| {r['scene']} | {r['points']:,} | {r['wall_s']:.2f} | {r['s_per_mpts']:.2f} | {r['cpu_s']:.2f} "
+            f"| {r['scene']} | {r['points']:,} | {r['wall_s']:.2f} | {r['wall_min']:.2f}-{r['wall_max']:.2f} "
+            f"| {r['s_per_mpts']:.2f} | {r['cpu_s']:.2f} "
             f"| {r['cpu_per_mpts']:.2f} | {r['load']:.1f} | {r['peak_mib']:.0f} "
             f"| {t.get('read', float('nan')):.2f} | {rec:.2f} | {t.get('openings', float('nan')):.2f} "
             f"| {t.get('write', float('nan')):.2f} | {r['corners_found']}/{r['corners_true']} | {r['rmse_cm']:.3f} "
@@ -154,15 +161,10 @@ def main() -> None:
               "| site | points | total s | s / M points |", "|---|---|---|---|"]
     for k, (n, t) in PAPER.items():
         lines.append(f"| {k} | {n:,} | {t:.2f} | {t / (n / 1e6):.2f} |")
-    lines += ["", "Goal: <= 0.3 s per million points on this 2-core machine.", "",
-              "Where the time goes (CPU, office 1.18 M points, measured in-process): the reconstruction "
-              "itself (`pcrecon.manhattan.reconstruct`, openings off) about 1.2 s, i.e. ~1 CPU-s per million "
-              "points, of which ~0.6 s is fixed cost (plane histograms, pose search, CSG) and the rest "
-              "linear (sampling, rotation, projections); the remainder of the end-to-end CPU time is Python "
-              "start-up and imports (~1 s), LAZ decoding, opening detection and the writers (plan.png alone "
-              "~2 s).  On a loaded machine (load ~10 on 2 cores) wall times were 3-4x the CPU times; the "
-              "`load` column says how busy it was for each row.  The goal of 0.3 s per million points is not reached; the per-point cost falls "
-              "with scan size (2.65 CPU-s per million points at 4.7 M, measured earlier with `--scenes office:0.15`).", ""]
+    lines += ["", "Goal: <= 0.3 s per million points on this 2-core machine.", ""]
+    notes = ROOT / "bench" / "build_notes.md"  # the analysis, written by hand next to the numbers
+    if notes.exists():
+        lines += [notes.read_text().strip(), ""]
     text = "\n".join(lines)
     print(text)
     res = ROOT / "bench" / "results"
