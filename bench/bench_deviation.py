@@ -116,6 +116,7 @@ def bench_members(name, seeds, density, stations=True, design=None):
         res = analyse(d, sim.xyz, tolerance=0.01, seed=seed, **kw)
         dt = time.perf_counter() - t
         em, en, false_alarm, missed, unobservable, n_moved, n_nom = [], [], 0, 0, 0, 0, 0
+        weak_only = []
         for m in res.members:
             tr = sim.members[m.index]
             truth = tr.max_displacement > 0.01
@@ -132,6 +133,9 @@ def bench_members(name, seeds, density, stations=True, design=None):
             elif truth and not flagged:
                 if tr.status == "moved" and np.linalg.norm(obs) <= 0.01 and len(W):
                     unobservable += 1
+                    weak_only.append(f"{d.elements[m.index].name} moved "
+                                     f"({', '.join(f'{v * 1000:.1f}' for v in tr.translation)}) mm, "
+                                     f"{len(W)} weak direction(s), {np.linalg.norm(obs) * 1000:.1f} mm observable")
                 else:
                     missed += 1
             if tr.status == "moved":
@@ -150,7 +154,7 @@ def bench_members(name, seeds, density, stations=True, design=None):
                "nominal_err_med": float(np.median(en)), "nominal_err_max": float(np.max(en)),
                "nominal_le_2mm": int(np.sum(np.array(en) <= 0.002)),
                "false_alarms": false_alarm, "missed": missed, "unobservable": unobservable,
-               "wrong_flags": false_alarm + missed + unobservable}
+               "wrong_flags": false_alarm + missed + unobservable, "weak_only": weak_only}
         out.append(row)
         print(json.dumps(row), flush=True)
     return out
@@ -239,6 +243,12 @@ def main(argv=None):
               "With the scanner stations and the station of every point (as an E57 scan carries them: each "
               "point only matches design faces turned towards its scanner):", ""]
     lines += member_table(mem)
+    lines += ["", "Misses whose move lies (beyond the tolerance) only along weak directions: "
+              + "; ".join(f"seed {r['seed']}: " + ", ".join(r["weak_only"]) for r in mem if r["weak_only"])
+              + ".  Those moves are not observable from these stations: a flat bar seen from below "
+              "only has its 8 mm edges to show a sideways move (a handful of points, fewer than the 20 a "
+              "direction needs), a member whose ends are hidden cannot show an axial one.  The report "
+              "lists the weak directions of every member so that an inspector knows what was not measured."]
     lines += ["", "Without stations (a bare point cloud: the side a face is seen from is guessed from the "
               "neighbouring members):", ""]
     lines += member_table(mem_bare)
