@@ -13,7 +13,7 @@ import sys
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-ORDER = ["io", "synth", "build", "ifc", "deviation", "edges", "facades", "scaffold"]
+ORDER = ["io", "synth", "build", "openings", "writers", "ifc", "deviation", "m3c2", "edges", "facades", "scaffold"]
 
 
 def assemble() -> None:

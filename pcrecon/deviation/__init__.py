@@ -5,7 +5,7 @@ Stages, in the order the workflow runs them:
 - :mod:`~pcrecon.deviation.sample_ifc`   IFC -> per-element triangle meshes -> as-designed cloud
 - :mod:`~pcrecon.deviation.registration` coarse (4PCS+LCP, FPFH+RANSAC) and fine (3D-NDT, ICP)
 - :mod:`~pcrecon.deviation.extract`      keep scan points in cells occupied by the design
-- :mod:`~pcrecon.deviation.m3c2`         vectorised M3C2 (Lague et al. 2013)
+- :mod:`~pcrecon.deviation.m3c2`         M3C2 (Lague et al. 2013), compiled grid walk (numba)
 - :mod:`~pcrecon.deviation.members`      per-member statistics and rigid per-member fits
 - :mod:`~pcrecon.deviation.report`       heat map, histogram, HTML, CSV/JSON, coloured clouds, IFC, BCF
 """
