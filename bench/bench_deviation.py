@@ -85,12 +85,15 @@ def bench_registration(name, seeds, density, methods=True):
             row["gicp"] = (rms_err(S, good, Tgi, Tg), time.perf_counter() - t)
             del t1
         t = time.perf_counter()
-        try:
-            r = reg.register(sim.xyz, s.xyz, s.normals, seed=seed, design_element=s.element)
-            row["pipeline"] = (rms_err(sim.xyz, good, r.transform, sim.scan_to_design()), time.perf_counter() - t,
-                               r.method)
-        except Exception as exc:  # noqa: BLE001 - a failure is a result here
-            row["pipeline"] = (float("inf"), time.perf_counter() - t, f"failed: {exc}")
+        for key, kw in (("pipeline", {}),
+                        ("pipeline_stations", {"stations": sim.scan_stations, "station_index": sim.station_index})):
+            t = time.perf_counter()
+            try:
+                r = reg.register(sim.xyz, s.xyz, s.normals, seed=seed, design_element=s.element, **kw)
+                row[key] = (rms_err(sim.xyz, good, r.transform, sim.scan_to_design()), time.perf_counter() - t,
+                            r.method)
+            except Exception as exc:  # noqa: BLE001 - a failure is a result here
+                row[key] = (float("inf"), time.perf_counter() - t, f"failed: {exc}")
         rows.append(row)
         print(json.dumps(row), flush=True)
     return rows
@@ -181,11 +184,15 @@ def bench_frame_registration(seeds, density):
     rows = []
     for seed in seeds:
         sim = simulate_steel_scan(d, seed=seed, density=density)
-        t = time.perf_counter()
-        r = reg.register(sim.xyz, s.xyz, s.normals, seed=seed, design_element=s.element)
         good = sim.element >= 0
-        rows.append({"seed": seed, "err": rms_err(sim.xyz, good, r.transform, sim.scan_to_design()),
-                     "time": time.perf_counter() - t, "method": r.method})
+        row = {"seed": seed}
+        for key, kw in (("bare", {}),
+                        ("stations", {"stations": sim.scan_stations, "station_index": sim.station_index})):
+            t = time.perf_counter()
+            r = reg.register(sim.xyz, s.xyz, s.normals, seed=seed, design_element=s.element, **kw)
+            row[key] = {"err": rms_err(sim.xyz, good, r.transform, sim.scan_to_design()),
+                        "time": time.perf_counter() - t, "method": r.method}
+        rows.append(row)
         print(json.dumps(rows[-1]), flush=True)
     return rows
 
@@ -211,11 +218,13 @@ def main(argv=None):
               "|---|---|---|---|---|---|"]
     for k, stage, lim, unit in (("4pcs", "coarse", 0.5, "m"), ("fpfh", "coarse", 0.5, "m"),
                                 ("ndt", "fine (from FPFH)", 0.003, "mm"), ("icp", "fine (from FPFH)", 0.003, "mm"),
-                                ("gicp", "fine (from FPFH)", 0.003, "mm"), ("pipeline", "default: auto+icp+member consensus", 0.003, "mm")):
+                                ("gicp", "fine (from FPFH)", 0.003, "mm"), ("pipeline", "default: auto+icp+member consensus", 0.003, "mm"),
+                                ("pipeline_stations", "default, with the scanner stations", 0.003, "mm")):
         e, t = col(k, 0), col(k, 1)
         sc = 1000 if unit == "mm" else 1
         name = {"4pcs": "4PCS + LCP (ours)", "fpfh": "FPFH + RANSAC (Open3D, 12 restarts)", "ndt": "3D-NDT coarse-to-fine (ours)",
-                "icp": "point-to-plane ICP (Open3D)", "gicp": "GICP (Open3D)", "pipeline": "register()"}[k]
+                "icp": "point-to-plane ICP (Open3D)", "gicp": "GICP (Open3D)", "pipeline": "register()",
+                "pipeline_stations": "register(stations=..., station_index=...)"}[k]
         lines.append(f"| {stage} | {name} | {int(np.sum(e < lim))}/{len(e)} | {np.median(e) * sc:.3g} {unit} | "
                      f"{np.max(e) * sc:.3g} {unit} | {np.median(t):.1f} |")
     lines += ["", "Paper (seed 003): coarse 0.261 m (skylight) and 0.068 m (station roof), fine 3D-NDT 7.2 mm.", ""]
@@ -224,14 +233,22 @@ def main(argv=None):
     lines += [f"example.ifc (85 elements incl. slabs/walls excluded by class: 43 beams, 42 columns), default pipeline: "
               f"{int(np.sum(e < 0.003))}/{len(e)} within 3 mm, median {np.median(e) * 1000:.2f} mm, "
               f"median time {np.median([r['pipeline'][1] for r in ex]):.1f} s.", ""]
-    fr = bench_frame_registration(seeds[:5], 800)
-    e = np.array([r["err"] for r in fr])
+    fr = bench_frame_registration(seeds[:5], 250)
     from pcrecon.synth.steel import steel_frame
 
-    lines += [f"Generated steel frame (`pcrecon.synth.steel.steel_frame`, {len(steel_frame().elements)} I-section "
-              "members, same simulation), default pipeline: "
-              f"{int(np.sum(e < 0.003))}/{len(e)} within 3 mm, median {np.median(e) * 1000:.2f} mm, "
-              f"max {np.max(e) * 1000:.2f} mm, median time {np.median([r['time'] for r in fr]):.1f} s.", ""]
+    for key, what in (("bare", "default pipeline"), ("stations", "with the scanner stations")):
+        e = np.array([r[key]["err"] for r in fr])
+        lines += [f"Generated steel frame (`pcrecon.synth.steel.steel_frame`, {len(steel_frame().elements)} I-section "
+                  f"members, same simulation at 250 points/m^2), {what}: {int(np.sum(e < 0.003))}/{len(e)} within 3 mm, "
+                  f"median {np.median(e) * 1000:.2f} mm, max {np.max(e) * 1000:.2f} mm "
+                  f"({', '.join(f'{v * 1000:.2f}' for v in e)}), median time "
+                  f"{np.median([r[key]['time'] for r in fr]):.1f} s.", ""]
+    off = [f"seed {r['seed']}: {r['bare']['err'] * 1000:.1f} mm" for r in fr if r["bare"]["err"] >= 0.003]
+    if off:
+        lines += [f"Without stations ({'; '.join(off)}) the scan settles about one flange thickness off (the "
+                  "frame's beam flanges are 13.5 mm plates; with a sparse scan point-to-plane ICP is as happy on "
+                  "their far faces).  With the stations the fine stage ends with a point-to-plane ICP in which a "
+                  "point only matches design faces turned towards its scanner (`registration.facing_icp`).", ""]
     mem = bench_members("IFC-staal.ifc", seeds[:5], 800, stations=True)
     mem_bare = bench_members("IFC-staal.ifc", seeds[:5], 800, stations=False)
     lines += ["### Per-member answers, IFC-staal.ifc (tolerance 10 mm)", "",

@@ -64,3 +64,22 @@ def test_unknown_methods_are_rejected(case):
 
     with pytest.raises(InvalidParameter):
         reg.register(case["S"][:500], case["D"][:500], case["N"][:500], coarse="magic")
+
+
+def test_scanner_stations_keep_the_fine_stage_off_the_other_flange_faces():
+    """Generated frame, sparse scan: plain ICP settles one flange thickness (13.5 mm) off.
+
+    With the stations (and the station of every point) each point only matches design faces
+    turned towards its scanner, and the flange's far face is out of reach.
+    """
+    from pcrecon.deviation.sample_ifc import sample_design
+    from pcrecon.synth.steel import steel_frame
+
+    d = steel_frame()
+    s = sample_design(d, 0.02)
+    sim = simulate_steel_scan(d, seed=4, density=250)
+    r = reg.register(sim.xyz, s.xyz, s.normals, seed=4, design_element=s.element,
+                     stations=sim.scan_stations, station_index=sim.station_index)
+    p = sim.xyz[sim.element >= 0]
+    err = np.sqrt(np.mean(np.sum((reg.apply(r.transform, p) - reg.apply(sim.scan_to_design(), p)) ** 2, axis=1)))
+    assert err <= 0.001, err

@@ -479,6 +479,52 @@ def fine_icp(scan: np.ndarray, design: np.ndarray, design_normals: np.ndarray, T
     return T
 
 
+def facing_icp(T: np.ndarray, scan: np.ndarray, tree, normals: np.ndarray, origin: np.ndarray | None,
+               stations: np.ndarray | None, distances=(0.04, 0.02, 0.01), iterations: int = 10) -> np.ndarray:
+    """Point-to-plane ICP in which each point only matches design faces facing its scanner.
+
+    Parameters
+    ----------
+    T : (4, 4) scan -> design start
+    scan : (n, 3) scan points; tree : cKDTree of the design points; normals : (m, 3) their normals
+    origin : optional (n, 3) station of each point, scan frame (NaN rows: unknown)
+    stations : optional (k, 3) every station, scan frame (for points of unknown station)
+    distances : shrinking correspondence distances, metres
+
+    Returns
+    -------
+    (4, 4) scan -> design
+    """
+    from pcrecon.deviation.extract import nearest_surface
+
+    T = np.asarray(T, dtype=np.float64).copy()
+    for dmax in distances:
+        for _ in range(iterations):
+            q = apply(T, scan)
+            o = None if origin is None else apply(T, origin)
+            st = None if stations is None else apply(T, stations)
+            i, dpl = nearest_surface(tree, normals, q, dmax, k=8, origin=o, stations=st)
+            ok = np.isfinite(dpl)
+            if ok.sum() < 30:
+                return T
+            qo, nn = q[ok], normals[i[ok]]
+            r = np.einsum("ij,ij->i", tree.data[i[ok]] - qo, nn)
+            c = dmax / 2
+            w = np.where(np.abs(r) < c, (1 - (r / c) ** 2) ** 2, 0.0)
+            cen = qo.mean(axis=0)
+            J = np.concatenate([np.cross(qo - cen, nn), nn], axis=1)
+            H = (J * w[:, None]).T @ J
+            g = (J * w[:, None]).T @ r
+            delta = np.linalg.solve(H + 1e-9 * np.trace(H) * np.eye(6), g)
+            # the rotation is about the points' centroid: conjugate it back to the origin
+            C, Ci = np.eye(4), np.eye(4)
+            C[:3, 3], Ci[:3, 3] = cen, -cen
+            T = C @ _se3(delta[:3], delta[3:]) @ Ci @ T
+            if np.abs(delta).max() < 1e-7:
+                break
+    return T
+
+
 def member_translations(q: np.ndarray, dq: np.ndarray, nq: np.ndarray, el: np.ndarray,
                         n_elements: int, ridge: float = 1e-3) -> tuple[np.ndarray, np.ndarray]:
     """Per-member least-squares translation (point-to-plane) of scan points onto the design.
@@ -622,7 +668,8 @@ def register(scan: np.ndarray, design: np.ndarray, design_normals: np.ndarray, *
              fine_voxel: float = 0.05, threshold: float = 0.02, seed: int = 0,
              min_fitness: float = 0.3, max_tilt_deg: float | None = None,
              initial: np.ndarray | None = None, fpfh_restarts: int = 12,
-             design_element: np.ndarray | None = None, trim_rounds: int = 3) -> Registration:
+             design_element: np.ndarray | None = None, trim_rounds: int = 3,
+             stations: np.ndarray | None = None, station_index: np.ndarray | None = None) -> Registration:
     """Register a scan to the as-designed cloud.
 
     Parameters
@@ -641,6 +688,11 @@ def register(scan: np.ndarray, design: np.ndarray, design_normals: np.ndarray, *
     fine_voxel : voxel of the scan in the fine stage, metres
     threshold : inlier distance for the reported fitness and RMS, metres
     min_fitness : below this the scan is declared not to overlap the design
+    stations : optional (k, 3) scanner positions in the scan frame; station_index : optional (n,)
+        station of each scan point (-1 = unknown).  With them the fine stage ends with a
+        point-to-plane ICP in which a point only matches design faces turned towards its
+        scanner (:func:`facing_icp`): repetitive flanges a plate thickness apart otherwise let
+        the whole scan settle one flange thickness off (13.5 mm on the generated frame)
 
     Raises
     ------
@@ -723,6 +775,15 @@ def register(scan: np.ndarray, design: np.ndarray, design_normals: np.ndarray, *
                       distances=(3 * cv, cv, 0.3 * cv), method=fine, iterations=30)
         Tf = fine_icp(Sf, Df, Nf, Tf, distances=(0.05, 0.02, 0.012), method=fine, iterations=30)
     tree_f = cKDTree(Df)
+    origin_f, st_c = None, None
+    if stations is not None:
+        st_c = np.asarray(stations, dtype=np.float64).reshape(-1, 3) - cs_
+        if station_index is not None:
+            # the station of each fine-stage voxel point: that of its nearest scan point
+            si = np.asarray(station_index, dtype=np.int64)
+            _, nn = cKDTree(S).query(Sf)
+            origin_f = np.where((si[nn] >= 0)[:, None], st_c[np.maximum(si[nn], 0)], np.nan)
+        Tf = facing_icp(Tf, Sf, tree_f, Nf, origin_f, st_c)
     if design_element is not None and trim_rounds > 0:
         Ef = np.asarray(design_element)[Df_idx]
         for _ in range(trim_rounds):
@@ -730,8 +791,11 @@ def register(scan: np.ndarray, design: np.ndarray, design_normals: np.ndarray, *
             if keep.sum() < 0.2 * len(Sf):
                 break
             Tf = dT @ Tf
-            Tf = fine_icp(Sf[keep], Df, Nf, Tf, distances=(0.03, 0.015, 0.01), method="icp" if fine != "gicp" else "gicp",
-                          iterations=30)
+            if st_c is not None:
+                Tf = facing_icp(Tf, Sf[keep], tree_f, Nf, None if origin_f is None else origin_f[keep], st_c)
+            else:
+                Tf = fine_icp(Sf[keep], Df, Nf, Tf, distances=(0.03, 0.015, 0.01),
+                              method="icp" if fine != "gicp" else "gicp", iterations=30)
         stages.append({"name": "member_trim", "time": 0.0, "fitness": float(keep.mean()), "rms": 0.0})
     ff, rf = evaluate(Tf, Sf, tree_f, threshold, Nf)
     stages.append({"name": fine, "time": time.perf_counter() - t, "fitness": ff, "rms": rf})

@@ -219,7 +219,8 @@ def analyse(design, scan, *, tolerance: float = 0.01, classes=None, spacing: flo
         xyz, sidx = cen + xyz.min(axis=0), sidx[first]
     timings["read"] = time.perf_counter() - t
     report(progress, "registering", 0.2)
-    r = reg.register(xyz, s.xyz, s.normals, coarse=coarse, fine=fine, seed=seed, design_element=s.element)
+    r = reg.register(xyz, s.xyz, s.normals, coarse=coarse, fine=fine, seed=seed, design_element=s.element,
+                     stations=st, station_index=sidx if st is not None else None)
     timings["registration"] = r.time
     report(progress, "extracting", 0.6)
     q = reg.apply(r.transform, xyz)
