@@ -123,9 +123,9 @@ def _pose_start(xyz: np.ndarray, pose_voxel: float, seed: int):
     """Virtual points, 5 cm voxel centroids and the histogram-sharpness angle."""
     from pcrecon.preprocess import voxel_downsample
 
-    # A seeded sample of at most 400 k points: the 10 cm voxels of the room's
-    # surfaces stay occupied.
-    vp = _virtual_points(_sample(xyz, 400_000, seed), pose_voxel)
+    # A seeded sample of at most 1 M points: the 10 cm voxels stay occupied
+    # (with 400 k, the hull of a 13 M point hallway scan turned 1.5 degrees).
+    vp = _virtual_points(_sample(xyz, 1_000_000, seed), pose_voxel)
     # Robust start: histogram sharpness (exterior points seen through openings
     # can tilt the hull of the whole scan).  Then (in reconstruct) the exact
     # minimum-area rectangle of the virtual points inside the room's robust
@@ -297,12 +297,16 @@ def reconstruct(cloud, params: dict | None = None, progress=None) -> BuildingMod
     refine_info = []
     if p["refine_pose"]:
         # The hull of 10 cm virtual points is good to about half a degree; a
-        # wide band first, then a tight one, until the correction vanishes.
+        # wide band first, until the correction is small, then a tight one,
+        # until it vanishes.  A wide band sees only the middle of a long wall
+        # that is still turned, so each step undershoots: starting 1.5 degrees
+        # off (a poor hull), it takes several wide steps, not a fixed two.
         # After a large correction the walls have moved (up to L * d about
         # the pivot): their positions are re-measured before going on.
         tight = max(3 * sigma, 0.01)
-        for it in range(6):
-            band = 0.05 if it < 2 else tight
+        wide = True
+        for it in range(12):
+            band = 0.05 if wide else tight
             P = to_pose(S, angle, pivot)
             inside = _in_box(P, lo - margin, hi + margin)
             d, used = refine_angle(P[inside, :2], [pl.position for pl in planes[0]],
@@ -315,7 +319,9 @@ def reconstruct(cloud, params: dict | None = None, progress=None) -> BuildingMod
                 # a small turn moves a wall by less than the band: re-measuring
                 # the known walls where they now are is enough (and ~20x cheaper)
                 lo, hi, planes = _retrack(to_pose(S, angle, pivot), planes, lo, hi, 0.05, margin)
-            elif band == tight and abs(d) < np.deg2rad(0.002):
+            if wide:
+                wide = it < 1 or abs(d) >= np.deg2rad(0.05)
+            elif abs(d) < np.deg2rad(0.002):
                 break
         # Keep the reported rotation in (-45, 45] degrees (Manhattan ambiguity
         # resolved to the smallest |angle|) even when a refinement crossed 45.
