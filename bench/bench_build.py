@@ -62,11 +62,14 @@ def run_scene(name: str, step: float | None, workdir: Path, fmt: str = "las", re
     scan = workdir / f"{name}.{fmt}"
     synth.write_scan(scan, cloud, gt)
     out = workdir / f"{name}_bim"
-    # CPU = this process and its writer processes (joined before exit)
+    # CPU = this process and its writer processes (joined before exit).  Peak memory is
+    # VmHWM of the process: ru_maxrss survives execve on Linux, so it would report this
+    # benchmark's own peak (the scan generator) instead of the child's.
     child = ("import resource, sys\nfrom pcrecon.cli import main\nrc = main(sys.argv[1:])\n"
              "ru = resource.getrusage(resource.RUSAGE_SELF)\n"
              "rc_ = resource.getrusage(resource.RUSAGE_CHILDREN)\n"
-             "print('MAXRSS', ru.ru_maxrss, ru.ru_utime + ru.ru_stime + rc_.ru_utime + rc_.ru_stime, "
+             "hwm = next(int(l.split()[1]) for l in open('/proc/self/status') if l.startswith('VmHWM'))\n"
+             "print('MAXRSS', hwm, ru.ru_utime + ru.ru_stime + rc_.ru_utime + rc_.ru_stime, "
              "file=sys.stderr)\n"
              "sys.exit(rc)\n")
     cmd = [sys.executable, "-c", child, "build", str(scan), "-o", str(out), "--quiet"]
