@@ -307,3 +307,36 @@ def test_las_keeps_its_crs_through_a_round_trip_and_info_prints_it(tmp_path, cap
     assert io.read(path).crs == "EPSG:28992"
     assert main(["info", str(path)]) == 0
     assert "EPSG:28992" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize("version,point_format", [("1.2", 1), ("1.2", 3), ("1.3", 3), ("1.4", 6), ("1.4", 7)])
+@pytest.mark.parametrize("crs", [None, "EPSG:25832", "EPSG:4326"])
+def test_plain_las_header_reader_agrees_with_laspy(tmp_path, rng, version, point_format, crs):
+    from pcrecon.io import las
+
+    n = 3000
+    xyz = np.c_[512345.25 + rng.uniform(0, 30, n), 5403210.75 + rng.uniform(0, 20, n), 40 + rng.uniform(0, 3, n)]
+    if crs == "EPSG:4326":
+        xyz = np.c_[7.5 + rng.uniform(0, 1e-3, n), 47.5 + rng.uniform(0, 1e-3, n), rng.uniform(0, 3, n)]
+    cloud = PointCloud.from_global(np.round(xyz, 4), {"intensity": rng.uniform(0, 100, n).astype(np.float32)},
+                                   crs=crs)
+    path = io.write(tmp_path / "c.las", cloud, point_format=point_format, version=version,
+                    scale=1e-7 if crs == "EPSG:4326" else 1e-4)
+    plain = las._plain_header(path)
+    assert plain is not None  # the fast path is taken for these files
+    via_laspy = io.read(path)
+    fast = io.read(path, xyz_only=True)
+    np.testing.assert_array_equal(fast.xyz, via_laspy.xyz)
+    np.testing.assert_array_equal(fast.offset, via_laspy.offset)
+    assert fast.crs == via_laspy.crs == crs
+
+
+def test_plain_las_header_reader_leaves_laz_and_odd_files_to_laspy(tmp_path, rng):
+    from pcrecon.io import las
+
+    cloud = PointCloud(rng.uniform(0, 10, (500, 3)))
+    assert las._plain_header(io.write(tmp_path / "c.laz", cloud)) is None
+    (tmp_path / "junk.las").write_bytes(b"LASF" + b"\0" * 100)
+    assert las._plain_header(tmp_path / "junk.las") is None
+    with pytest.raises(CorruptFile, match="junk.las"):
+        io.read(tmp_path / "junk.las", xyz_only=True)

@@ -134,14 +134,118 @@ def _xyz_local(ints: np.ndarray, header) -> tuple[np.ndarray, np.ndarray]:
     return xyz, offset
 
 
+class _Header:
+    """The few public-header fields the coordinate fast path needs (uncompressed LAS)."""
+
+    def __init__(self, version, point_format, record_length, offset_to_points, point_count,
+                 scales, offsets, mins, crs):
+        self.version = version
+        self.point_format_id = point_format
+        self.record_length = record_length
+        self.offset_to_point_data = offset_to_points
+        self.point_count = point_count
+        self.scales = scales
+        self.offsets = offsets
+        self.mins = mins
+        self.crs = crs
+
+
+def _plain_header(path: Path) -> _Header | None:
+    """Public header and CRS of an uncompressed LAS file without laspy, or None.
+
+    Why by hand: ``import laspy`` imports pyproj, requests and urllib3 (for COPC
+    over HTTP and CRS parsing), 0.3-0.5 s of a build's start-up, none of which a
+    local file's coordinates need.  Only the fixed LAS 1.0-1.4 header layout and
+    the GeoTIFF key directory are read here; anything else (LAZ, extended VLRs,
+    a compound or user-defined CRS, odd sizes) returns None and laspy reads the
+    file as before.
+    """
+    import struct
+
+    try:
+        with open(path, "rb") as fh:
+            head = fh.read(375)
+            if len(head) < 227 or head[:4] != b"LASF":
+                return None
+            major, minor = head[24], head[25]
+            header_size, offset_to_points, n_vlrs = struct.unpack_from("<HII", head, 94)
+            fmt, rec_len, legacy_count = struct.unpack_from("<BHI", head, 104)
+            scales = np.array(struct.unpack_from("<3d", head, 131))
+            offsets = np.array(struct.unpack_from("<3d", head, 155))
+            mx = struct.unpack_from("<6d", head, 179)
+            if major != 1 or minor > 4 or fmt & 0xC0 or fmt > 10 or header_size < 227:
+                return None  # compressed (bit 7/6 set) or unknown
+            count = legacy_count
+            if minor >= 4:
+                if len(head) < 255 or header_size < 375:
+                    return None
+                n_evlrs, count64 = struct.unpack_from("<IQ", head, 243)
+                if n_evlrs:
+                    return None  # a CRS may live in an extended VLR: laspy knows
+                count = count64 or legacy_count
+            fh.seek(header_size)
+            vlrs = fh.read(max(0, offset_to_points - header_size))
+    except OSError:
+        return None
+    keys, wkt, pos = None, None, 0
+    for _ in range(n_vlrs):
+        if pos + 54 > len(vlrs):
+            return None
+        user = vlrs[pos + 2:pos + 18].split(b"\0", 1)[0]
+        rid, length = struct.unpack_from("<HH", vlrs, pos + 18)
+        data = vlrs[pos + 54:pos + 54 + length]
+        pos += 54 + length
+        if user == b"laszip encoded":
+            return None
+        if user == b"LASF_Projection" and rid == 34735:
+            keys = np.frombuffer(data[: len(data) // 2 * 2], dtype="<u2")
+        elif user == b"LASF_Projection" and rid == 2112:
+            wkt = data.split(b"\0", 1)[0].decode("latin-1")
+    crs = None
+    if wkt:
+        crs = _crs_of_wkt(wkt)
+    elif keys is not None and len(keys) >= 4:
+        table = {int(k): (int(loc), int(val)) for k, loc, _, val in keys[4:4 + 4 * int(keys[3])].reshape(-1, 4)}
+        if 4096 in table:
+            return None  # vertical CRS too: let laspy/pyproj build the compound CRS
+        for key in (3072, 2048):  # ProjectedCSTypeGeoKey, GeographicTypeGeoKey
+            loc, val = table.get(key, (1, 0))
+            if loc == 0 and 0 < val < 32767:
+                crs = f"EPSG:{val}"
+                break
+        else:
+            return None  # user-defined: laspy/pyproj
+    mins = np.array([mx[1], mx[3], mx[5]])
+    return _Header((major, minor), fmt, rec_len, offset_to_points, int(count), scales, offsets, mins, crs)
+
+
+def _crs_of_wkt(wkt: str) -> str:
+    try:
+        import pyproj
+
+        crs = pyproj.CRS.from_wkt(wkt)
+        epsg = crs.to_epsg()
+        return f"EPSG:{epsg}" if epsg else crs.to_wkt()
+    except Exception:  # CRS is metadata; keep what the file says
+        return wkt
+
+
 def read_xyz(path: Path) -> PointCloud:
     """Read the coordinates of a LAS/LAZ file only (no attributes): the fast path.
 
     Uncompressed LAS is memory-mapped (the 12 bytes of X, Y, Z at the start of
-    every record are read in place, nothing else is decoded).  LAZ is decoded
-    with lazrs on all cores and, for LAS 1.4 point formats 6-10 (layered
-    chunks), only the X, Y and Z layers are decompressed.
+    every record are read in place, nothing else is decoded) after reading its
+    header directly (:func:`_plain_header`).  LAZ is decoded with lazrs on all
+    cores and, for LAS 1.4 point formats 6-10 (layered chunks), only the X, Y
+    and Z layers are decompressed.
     """
+    plain = _plain_header(path)
+    if plain is not None:
+        n = plain.point_count
+        if not n:
+            return PointCloud(np.zeros((0, 3)), plain.offsets, {}, plain.crs, str(path))
+        xyz, offset = _mapped_xyz(path, plain, n, plain.record_length, plain.offset_to_point_data)
+        return PointCloud(xyz, offset, {}, plain.crs, str(path))
     import laspy
 
     try:
@@ -157,23 +261,24 @@ def read_xyz(path: Path) -> PointCloud:
     return PointCloud(xyz, offset, {}, _crs(header), str(path))
 
 
+def _mapped_xyz(path: Path, header, n: int, size: int, start: int) -> tuple[np.ndarray, np.ndarray]:
+    available = max(0, (Path(path).stat().st_size - start) // size)
+    if available < n:
+        raise CorruptFile(f"{path}: truncated: the header announces {n} points but only "
+                          f"{available} could be read")
+    # X, Y, Z are the first 12 bytes of every point format: a strided
+    # (n, 3) int32 view of the mapped records, converted in one pass.
+    mm = np.memmap(path, dtype=np.uint8, mode="r")
+    try:
+        ints = np.ndarray((n, 3), dtype="<i4", buffer=mm, offset=start, strides=(size, 4))
+        return _xyz_local(ints, header)
+    finally:
+        del mm
+
+
 def _read_points(path: Path, header, n: int, compressed: bool, laspy) -> tuple[np.ndarray, np.ndarray]:
     if not compressed:
-        size = header.point_format.size
-        start = int(header.offset_to_point_data)
-        available = max(0, (Path(path).stat().st_size - start) // size)
-        if available < n:
-            raise CorruptFile(f"{path}: truncated: the header announces {n} points but only "
-                              f"{available} could be read")
-        # X, Y, Z are the first 12 bytes of every point format: a strided
-        # (n, 3) int32 view of the mapped records, converted in one pass.
-        mm = np.memmap(path, dtype=np.uint8, mode="r")
-        try:
-            ints = np.ndarray((n, 3), dtype="<i4", buffer=mm, offset=start, strides=(size, 4))
-            xyz, offset = _xyz_local(ints, header)
-        finally:
-            del mm
-        return xyz, offset
+        return _mapped_xyz(path, header, n, header.point_format.size, int(header.offset_to_point_data))
     selection = laspy.DecompressionSelection.XY_RETURNS_CHANNEL | laspy.DecompressionSelection.Z
     backend = laspy.LazBackend.LazrsParallel
     if backend not in laspy.LazBackend.detect_available():  # pragma: no cover - lazrs is a dependency
