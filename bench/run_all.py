@@ -29,10 +29,11 @@ def assemble() -> None:
         "Measured on the project's reference machine: 2 cores, 24 GiB "
         f"({cpu}; Python {platform.python_version()}). Each section names the command that reproduces it;",
         "`make bench` reruns them all. Figures are wall-clock seconds and peak resident memory of a fresh process.", "",
-        "I/O and build were measured on a quiet machine (load about 1). The other sections were measured",
-        "while up to eight other jobs shared the two cores (load average about 10), so their wall-clock",
-        "times are pessimistic, by 2-4x where both are given; CPU-time columns are the steadier figure.",
-        "Rerun `make bench` on an idle machine for clean numbers.", "",
+        "Each section gives the load average it was measured at (the machine has 2 cores and was often",
+        "shared with other jobs). The build section (session 2) was measured at load 1.0-1.5; I/O at",
+        "about 1; openings, writers, M3C2 and deviation (session 2) at load 1-5; IFC, edges, facades,",
+        "scaffold and synth are session 1 figures taken at load up to 10, pessimistic by 2-4x in wall",
+        "time where CPU time is also given. Rerun `make bench` on an idle machine for clean numbers.", "",
     ]
     body = [p.read_text().strip() + "\n" for p in parts]
     (ROOT / "BENCHMARKS.md").write_text("\n".join(head) + "\n" + "\n".join(body))
