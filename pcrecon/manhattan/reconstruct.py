@@ -293,7 +293,8 @@ def reconstruct(cloud, params: dict | None = None, progress=None) -> BuildingMod
         if abs(fold_angle(rect.angle - angle0)) < np.deg2rad(2.0):
             angle_hull = rect.angle
     angle = angle_hull
-    lo, hi, planes = extent_of(angle)
+    if angle_hull != angle0:  # (else the extent above is the extent at this angle)
+        lo, hi, planes = extent_of(angle)
     refine_info = []
     if p["refine_pose"]:
         # The hull of 10 cm virtual points is good to about half a degree; a
