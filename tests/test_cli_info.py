@@ -82,3 +82,18 @@ def test_import_pcrecon_stays_light():
     code = "import sys, pcrecon, pcrecon.cli; bad = [m for m in ('open3d','ifcopenshell','cv2','bpy','manifold3d','scipy','laspy') if m in sys.modules]; print(bad)"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
     assert out.strip() == "[]"
+
+
+def test_a_closed_stdout_pipe_gives_no_traceback(tmp_path):
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    sample = Path(__file__).resolve().parents[1] / "samples" / "office.laz"
+    proc = subprocess.Popen([sys.executable, "-m", "pcrecon.cli", "info", str(sample)],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    proc.stdout.close()  # the reader goes away at once, as `| head -0` would
+    err = proc.stderr.read().decode()
+    proc.wait(timeout=120)
+    assert "Traceback" not in err and "BrokenPipeError" not in err
+    assert proc.returncode == 1

@@ -103,12 +103,21 @@ def main(argv: Sequence[str] | None = None) -> int:
     if mod is None:
         return error(f"'{args.command}' is not available in this version of pcrecon")
     try:
-        return int(mod.run(args) or 0)
+        rc = int(mod.run(args) or 0)
+        sys.stdout.flush()  # inside the try: a closed pipe is reported here, not at exit
+        return rc
     except PcreconError as exc:
         return error(str(exc))
     except KeyboardInterrupt:
         print(f"{PROG}: interrupted", file=sys.stderr)
         return 130
+    except BrokenPipeError:
+        # the reader of our stdout went away (``pcrecon-ifc build ... | head -1``):
+        # no traceback; stdout goes to devnull so the exit flush cannot fail again
+        # (the recipe of the Python docs, "Note on SIGPIPE")
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        return 1
 
 
 if __name__ == "__main__":  # pragma: no cover
