@@ -13,7 +13,8 @@ DEMO_OUT ?= build/demo
 env: $(STAMP)
 
 # System packages: libusb-1.0-0 (Open3D needs it at import time), gdal-bin (ogrinfo, the
-# independent DXF reader in the tests), nodejs + npm (web-ifc, the independent IFC reader).
+# independent DXF reader in the tests), nodejs + npm (web-ifc, the independent IFC reader),
+# chromium (headless, renders the deviation report.html in its test).
 # Installed with apt-get only when missing (as root, else with sudo).
 $(SYSSTAMP):
 	@mkdir -p $(VENV)
@@ -22,6 +23,7 @@ $(SYSSTAMP):
 	command -v ogrinfo >/dev/null 2>&1 || missing="$$missing gdal-bin"; \
 	command -v node >/dev/null 2>&1 || missing="$$missing nodejs"; \
 	command -v npm >/dev/null 2>&1 || missing="$$missing npm"; \
+	command -v chromium >/dev/null 2>&1 || missing="$$missing chromium"; \
 	if [ -n "$$missing" ]; then \
 	  echo "installing system packages:$$missing"; \
 	  SUDO=$$( [ "$$(id -u)" = 0 ] || echo sudo ); \
