@@ -64,11 +64,11 @@ def _virtual_points(xyz: np.ndarray, size: float):
 
 
 def _measure(xyz: np.ndarray, seed: int) -> tuple[float, float, float]:
+    from scipy.spatial import cKDTree
+
     from pcrecon.preprocess import estimate_spacing
 
     n = len(xyz)
-    from scipy.spatial import cKDTree
-
     sub = _sample(xyz, _SAMPLE_MEASURE, seed)
     # one tree for both measurements; sliding-midpoint splits build ~2x faster
     # than median splits and the neighbours found are the same (exact k-NN)
