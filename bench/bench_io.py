@@ -28,6 +28,9 @@ t = time.perf_counter()
 if kind == "pcrecon":
     from pcrecon import io
     n = len(io.read(path))
+elif kind == "pcrecon-xyz":
+    from pcrecon import io
+    n = len(io.read(path, xyz_only=True))
 elif kind == "laspy":
     import laspy
     las = laspy.read(path); xyz = np.c_[las.x, las.y, las.z]; n = len(xyz)
@@ -40,7 +43,9 @@ elif kind == "virtual":
     from pcrecon.voxel import virtual_points_from_file
     vp = virtual_points_from_file(path, float(sys.argv[3])); n = len(vp.inverse)
 dt = time.perf_counter() - t
-print(json.dumps({"n": n, "s": dt, "rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024}))
+# VmHWM: ru_maxrss survives execve, so it would report the parent's peak
+hwm = next(int(l.split()[1]) for l in open("/proc/self/status") if l.startswith("VmHWM"))
+print(json.dumps({"n": n, "s": dt, "rss_mb": hwm / 1024}))
 """
 
 
@@ -117,6 +122,11 @@ def main() -> None:
             p = child(peer_kind, path)
             rows.append((label, r["n"], r["n"] / r["s"], p["n"] / p["s"], peer_kind, r["rss_mb"]))
             print(rows[-1], flush=True)
+            if label in (".las", ".laz"):  # what `build` reads: coordinates only
+                r = child("pcrecon-xyz", path)
+                rows.append((f"{label} (xyz only, as build reads it)", r["n"], r["n"] / r["s"], p["n"] / p["s"],
+                             peer_kind, r["rss_mb"]))
+                print(rows[-1], flush=True)
         for ext in (".las", ".laz"):
             path = make_big(tmp, args.points, ext)
             r = child("virtual", path, str(args.voxel))
@@ -127,7 +137,9 @@ def main() -> None:
     lines = [
         "## I/O", "",
         f"Command: `.venv/bin/python bench/bench_io.py --points {args.points} --read-points {args.read_points}`", "",
-        f"Whole-file reads of {args.read_points:,} points (xyz + intensity), points per second, vs the peer library:", "",
+        f"Whole-file reads of {args.read_points:,} points (xyz + intensity), points per second, vs the peer library "
+        "(laspy: `laspy.read` + x, y, z); the `xyz only` rows are `io.read(path, xyz_only=True)`, what `build` "
+        "reads; peak RSS is VmHWM of the reading process:", "",
         "| format | points | pcrecon pts/s | peer pts/s | peer | pcrecon peak RSS MB |", "|---|---|---|---|---|---|",
     ]
     lines += [f"| {a} | {b:,} | {c:,.0f} | {d:,.0f} | {e} | {f:,.0f} |" for a, b, c, d, e, f in rows]
