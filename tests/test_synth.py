@@ -587,11 +587,17 @@ def test_bundled_samples_exist_and_are_what_the_generator_makes(tmp_path):
         assert {"intensity", "rgb", "scan_index", "object_id", "outlier"} <= set(cloud.attributes)
     total = sum(p.stat().st_size for p in root.iterdir() if p.is_file())
     assert total < 8e6
-    # regenerating the smallest one reproduces the committed points exactly
+    # regenerating the smallest one reproduces the committed points: exactly, up to a few
+    # coordinates one LAS step (1 mm) apart -- numpy's float64 sin/cos differ in the last
+    # ulp between CPUs (AVX-512 SVML kernels vs libm), which flips the rounding of values
+    # that fall on a half millimetre.  A stale sample differs in most points.
     fresh = samples.make_sample("georef", tmp_path)
     a, ga = synth.read_scan(fresh)
     b, gb = synth.read_scan(root / "georef.laz")
-    np.testing.assert_array_equal(a.global_xyz(), b.global_xyz())
+    assert a.global_xyz().shape == b.global_xyz().shape
+    diff = np.abs(a.global_xyz() - b.global_xyz())
+    assert diff.max() <= 0.001 + 1e-9
+    assert np.count_nonzero(diff) <= 1e-4 * diff.size
     assert ga.to_dict() == gb.to_dict()
 
 
