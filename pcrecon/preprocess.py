@@ -84,16 +84,17 @@ def voxel_keys(xyz: np.ndarray, size: float, origin: np.ndarray | None = None) -
     return np.floor((_check(xyz) - o) / size).astype(np.int64)
 
 
-def _group(keys: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    # Sorted unique keys: deterministic voxel order.  Rows are packed into one
-    # int64 when they fit (21 bits per axis), which makes np.unique ~10x faster.
+def _group(keys: np.ndarray) -> np.ndarray:
+    # Voxel index of every row, voxels in sorted key order (deterministic).
+    # Rows are packed into one int64 when they fit (21 bits per axis), which
+    # makes np.unique ~10x faster; no return_index (a stable argsort) is asked.
     k = keys - keys.min(axis=0)
     if k.size and k.max() < (1 << 21):
         packed = (k[:, 0] << 42) | (k[:, 1] << 21) | k[:, 2]
-        _, first, inverse = np.unique(packed, return_index=True, return_inverse=True)
+        _, inverse = np.unique(packed, return_inverse=True)
     else:
-        _, first, inverse = np.unique(keys, axis=0, return_index=True, return_inverse=True)
-    return first, inverse.reshape(-1)
+        _, inverse = np.unique(keys, axis=0, return_inverse=True)
+    return inverse.reshape(-1)
 
 
 def voxel_downsample(xyz: np.ndarray, size: float) -> tuple[np.ndarray, np.ndarray]:
@@ -109,7 +110,7 @@ def voxel_downsample(xyz: np.ndarray, size: float) -> tuple[np.ndarray, np.ndarr
     xyz = _check(xyz)
     if len(xyz) == 0:
         return np.zeros((0, 3)), np.zeros(0, dtype=np.int64)
-    _, inverse = _group(voxel_keys(xyz, size))
+    inverse = _group(voxel_keys(xyz, size))
     m = int(inverse.max()) + 1
     counts = np.bincount(inverse, minlength=m).astype(np.float64)
     cent = np.stack([np.bincount(inverse, weights=xyz[:, i], minlength=m) for i in range(3)], 1)

@@ -29,3 +29,12 @@ def test_streamed_virtual_points_equal_the_in_memory_ones(tmp_path, rng):
     np.testing.assert_array_equal(streamed.inverse, mem.inverse)
     np.testing.assert_array_equal(streamed.counts, mem.counts)
     np.testing.assert_allclose(streamed.offset, back.offset)
+
+
+def test_voxel_centres_equal_the_virtual_point_centres_also_for_a_huge_extent(rng):
+    from pcrecon.voxel import voxel_centres
+
+    xyz = rng.uniform(-3, 3, (20000, 3))
+    np.testing.assert_array_equal(voxel_centres(xyz, 0.25), virtual_points(xyz, 0.25).centres)
+    far = np.vstack([xyz, [[3e6, 0.0, 0.0]]])  # beyond 2^21 voxels: the row-wise fallback
+    np.testing.assert_array_equal(voxel_centres(far, 0.25), virtual_points(far, 0.25).centres)

@@ -66,6 +66,29 @@ def error(message: str) -> int:
     return 2
 
 
+def _malloc_settings() -> None:
+    # glibc serves every allocation above 128 kB-32 MB (its adaptive mmap
+    # threshold) with a fresh mmap and unmaps it on free, so each of the
+    # short-lived 1-30 MB arrays of a build (samples, masks, coordinate
+    # columns) is page-faulted in again, 4 kB at a time.  Serving them from the
+    # heap and keeping freed memory there reuses the pages: on a 3.6 M point
+    # build about 0.1 s less system time.  Arrays above 32 MB (glibc's
+    # ceiling for the threshold on 64-bit) are still mapped.  Left alone when
+    # the user set glibc's own MALLOC_* variables or on other C libraries.
+    if any(k.startswith("MALLOC_") for k in os.environ) or not sys.platform.startswith("linux"):
+        return
+    try:
+        import ctypes
+
+        libc = ctypes.CDLL("libc.so.6")
+        M_TRIM_THRESHOLD, M_TOP_PAD, M_MMAP_THRESHOLD = -1, -2, -3
+        libc.mallopt(M_MMAP_THRESHOLD, 32 << 20)
+        libc.mallopt(M_TRIM_THRESHOLD, 1 << 30)
+        libc.mallopt(M_TOP_PAD, 256 << 20)
+    except (OSError, AttributeError):  # not glibc
+        pass
+
+
 def _process_settings() -> None:
     # numpy asks the kernel for transparent huge pages on every large array
     # (madvise).  Where THP defragmentation runs on such faults ("madvise",
@@ -74,6 +97,7 @@ def _process_settings() -> None:
     # system time with it vs 0.4 s without.  The CLI is a short-lived process
     # that allocates big arrays once, so it turns that off, unless the user
     # chose with numpy's own NUMPY_MADVISE_HUGEPAGE variable.
+    _malloc_settings()
     if "NUMPY_MADVISE_HUGEPAGE" in os.environ:
         return
     import numpy as np

@@ -178,11 +178,14 @@ def to_pose(xyz: np.ndarray, angle: float, pivot: np.ndarray) -> np.ndarray:
     return out
 
 
-def to_pose_columns(xyz: np.ndarray, angle: float, pivot: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """As :func:`to_pose`, as three contiguous (n,) float64 columns x, y, z.
+def to_pose_columns(xyz: np.ndarray, angle: float, pivot: np.ndarray,
+                    dtype=np.float64) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """As :func:`to_pose`, as three contiguous (n,) columns x, y, z of ``dtype``.
 
     The whole-scan passes (projections, openings) read one coordinate at a
-    time: contiguous columns spare them a strided copy per chunk.
+    time: contiguous columns spare them a strided copy per chunk.  Computed in
+    float64 and stored as ``dtype`` (float32 halves the memory those passes
+    read: 4 um resolution at 50 m from the pivot, far below any grid).
     """
     from pcrecon.parallel import map_chunks
 
@@ -191,7 +194,7 @@ def to_pose_columns(xyz: np.ndarray, angle: float, pivot: np.ndarray) -> tuple[n
         raise ValueError(f"expected points of shape (n, 3), got {a.shape}")
     c, s = float(np.cos(angle)), float(np.sin(angle))
     px, py, pz = (float(v) for v in np.asarray(pivot, dtype=np.float64).reshape(3))
-    x, y, z = (np.empty(len(a), dtype=np.float64) for _ in range(3))
+    x, y, z = (np.empty(len(a), dtype=dtype) for _ in range(3))
 
     def part(i: int, j: int) -> None:
         dx = a[i:j, 0] - px

@@ -53,14 +53,11 @@ _SAMPLE_EXTENT = 150_000
 _SAMPLE_LINES = 400_000
 
 
-def _virtual_points(xyz: np.ndarray, size: float):
-    try:
-        from pcrecon.voxel import virtual_points
-    except ImportError:  # pragma: no cover - the shared module is part of the package
-        keys = np.round(xyz / size)
-        uniq = np.unique(keys, axis=0)
-        return uniq * size
-    return virtual_points(xyz, size).centres
+def _virtual_points(xyz: np.ndarray, size: float) -> np.ndarray:
+    # only the centres are used here: no index maps
+    from pcrecon.voxel import voxel_centres
+
+    return voxel_centres(xyz, size)
 
 
 def _measure(xyz: np.ndarray, seed: int) -> tuple[float, float, float]:
@@ -341,7 +338,7 @@ def reconstruct(cloud, params: dict | None = None, progress=None) -> BuildingMod
     # masks of separate passes cost more than the counting).
     # The scan in the pose frame as contiguous x, y, z columns (what the
     # whole-scan passes read); samples of it are the rotated samples of xyz.
-    cols = to_pose_columns(xyz, angle, pivot)
+    cols = to_pose_columns(xyz, angle, pivot, dtype=np.float32)
     n_all = len(xyz)
     box_lo, box_hi = lo - margin, hi + margin
     n_in = int(np.count_nonzero(_in_box(to_pose(_sample(xyz, _SAMPLE_EXTENT, seed), angle, pivot),
