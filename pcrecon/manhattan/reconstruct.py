@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import threading
 import time
+import weakref
 
 import numpy as np
 
@@ -99,10 +100,22 @@ def _sample(xyz: np.ndarray, m: int, seed: int) -> np.ndarray:
                 _UNIFORM.pop(next(iter(_UNIFORM)))
             u = np.random.default_rng(seed).random(n, dtype=np.float32)
             idx = np.flatnonzero(u < min(1.0, _SAMPLE_CAP / n))
-            _UNIFORM[key] = (u, idx, u[idx])
-        u, idx, u_sub = _UNIFORM[key]
+            _UNIFORM[key] = (u, idx, u[idx], [None, None])
+        u, idx, u_sub, rows = _UNIFORM[key]
+        if m <= _SAMPLE_CAP and (rows[0] is None or rows[0]() is not xyz):
+            # The rows of the largest sample, gathered once per array: the
+            # smaller samples of the same array are then sequential selections
+            # from it, not random gathers over the whole scan (on a 3.6 M point
+            # scan the gathers cost ~0.1 s).  Rows of other arrays of the same
+            # length (the scan rotated) are gathered directly.  (A weak
+            # reference: the cache must not keep a scan alive.)
+            if rows[0] is None or rows[0]() is None:
+                rows[:] = [weakref.ref(xyz), xyz[idx]]
+            else:
+                return xyz[idx[u_sub < m / n]]
+        sub = rows[1]
     if m <= _SAMPLE_CAP:
-        return xyz[idx[u_sub < m / n]]
+        return sub[u_sub < m / n]
     return xyz[u < m / n]
 
 
@@ -266,7 +279,7 @@ def reconstruct(cloud, params: dict | None = None, progress=None) -> BuildingMod
     S = _sample(xyz, _SAMPLE_EXTENT, seed)
 
     horizontal: list = []
-    last_angle: list = []
+    last_angle: list = []  # the angle at which the walls were last measured
 
     def extent_of(angle: float):
         # Horizontal planes do not move under a rotation about Z: found once.
@@ -290,8 +303,13 @@ def reconstruct(cloud, params: dict | None = None, progress=None) -> BuildingMod
         if abs(fold_angle(rect.angle - angle0)) < np.deg2rad(2.0):
             angle_hull = rect.angle
     angle = angle_hull
-    if angle_hull != angle0:  # (else the extent above is the extent at this angle)
+    if abs(angle_hull - angle0) > np.deg2rad(0.5):
         lo, hi, planes = extent_of(angle)
+    elif angle_hull != angle0:
+        # a small turn moves a wall by less than the band: the known walls are
+        # re-measured where they now are (as in the refinement below)
+        lo, hi, planes = _retrack(to_pose(S, angle, pivot), planes, lo, hi, 0.05, margin)
+        last_angle[:] = [angle]
     refine_info = []
     if p["refine_pose"]:
         # The hull of 10 cm virtual points is good to about half a degree; a
@@ -317,6 +335,7 @@ def reconstruct(cloud, params: dict | None = None, progress=None) -> BuildingMod
                 # a small turn moves a wall by less than the band: re-measuring
                 # the known walls where they now are is enough (and ~20x cheaper)
                 lo, hi, planes = _retrack(to_pose(S, angle, pivot), planes, lo, hi, 0.05, margin)
+                last_angle[:] = [angle]
             if wide:
                 wide = it < 1 or abs(d) >= np.deg2rad(0.05)
             elif abs(d) < np.deg2rad(0.002):
@@ -325,9 +344,15 @@ def reconstruct(cloud, params: dict | None = None, progress=None) -> BuildingMod
         # resolved to the smallest |angle|) even when a refinement crossed 45.
         angle = float(fold_angle(angle))
         # Re-measured unless the angle is within the loop's 0.002 degree stop
-        # criterion of the last extent's (walls move < 0.4 mm over 10 m).
-        if abs(angle - last_angle[0]) > np.deg2rad(0.002):
+        # criterion of the last measurement (walls move < 0.4 mm over 10 m); after
+        # a turn of less than 0.05 degrees (< 9 mm over 10 m) the known walls
+        # are re-measured in place rather than searched for again.
+        turned = abs(angle - last_angle[0])
+        if turned > np.deg2rad(0.05):
             lo, hi, planes = extent_of(angle)
+        elif turned > np.deg2rad(0.002):
+            lo, hi, planes = _retrack(to_pose(S, angle, pivot), planes, lo, hi, 0.05, margin)
+            last_angle[:] = [angle]
     times["pose"] = time.perf_counter() - t
 
     # 3. per-plane boundary lines -----------------------------------------------
