@@ -27,15 +27,21 @@ class CliProgress:
     """A tqdm bar on stderr (disabled when stderr is not a terminal unless forced)."""
 
     def __init__(self, desc: str = "pcrecon", disable: bool | None = None) -> None:
-        from tqdm import tqdm
-
         if disable is None:
             disable = not sys.stderr.isatty()
+        self._last = 0
+        self._bar = None
+        if disable:  # (no bar: tqdm is not even imported, ~20 ms of a short run)
+            return
+        from tqdm import tqdm
+
         self._bar = tqdm(total=1000, desc=desc, disable=disable, leave=False,
                          bar_format="{desc}: {percentage:3.0f}%|{bar}| {postfix}")
         self._last = 0
 
     def __call__(self, stage: str, fraction: float) -> None:
+        if self._bar is None:
+            return
         n = int(fraction * 1000)
         self._bar.set_postfix_str(stage, refresh=False)
         if n > self._last:
@@ -45,7 +51,8 @@ class CliProgress:
             self._bar.refresh()
 
     def close(self) -> None:
-        self._bar.close()
+        if self._bar is not None:
+            self._bar.close()
 
     def __enter__(self) -> "CliProgress":
         return self

@@ -193,10 +193,14 @@ def _build(path_or_cloud, outdir, params, progress, ifc, schema, wall_thickness,
     def sub(stage: str, frac: float) -> None:
         report(progress, stage, 0.05 + 0.75 * frac)
 
-    prefetch.join()
+    # Not joined first: the reconstruction starts on numpy-only work (samples,
+    # the pose search's start) while the prefetch thread finishes; a module it
+    # needs that is still being imported there is waited for by the import
+    # system's per-module lock.
     from pcrecon.manhattan.reconstruct import reconstruct
 
     model = reconstruct(cloud, params=params, progress=sub)
+    prefetch.join()
     model.stats["timing"]["read"] = t_read
     if not write:
         return model
