@@ -109,8 +109,31 @@ def _process_settings() -> None:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point; tests call it in-process with an argv list."""
-    argv = list(sys.argv[1:] if argv is None else argv)
+    """Entry point; tests call it in-process with an argv list.
+
+    Called without ``argv`` (the ``pcrecon-ifc`` script, ``python -m
+    pcrecon.cli``) the process ends right after the command (see
+    :func:`_exit_now`); with ``argv`` it returns the exit code.
+    """
+    if argv is None:
+        _exit_now(_main(sys.argv[1:]))
+    return _main(list(argv))
+
+
+def _exit_now(rc: int) -> None:
+    # Everything is written and renamed, and every thread and writer process
+    # joined, when a command returns: what is left of a normal interpreter exit
+    # is tearing down the modules and the heap of a multi-GB scan, ~40 ms of a
+    # one-second build.  Only the standard streams still hold data.
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (OSError, ValueError):  # a closed pipe or stream: nothing more to say
+            pass
+    os._exit(rc)
+
+
+def _main(argv: list) -> int:
     _process_settings()
     command = next((a for a in argv if not a.startswith("-")), None)
     if command not in COMMANDS:
