@@ -148,3 +148,57 @@ def test_stations_file_and_bad_station_input(tmp_path):
     st, idx = _stations_of(str(tmp_path / "scan.laz"), None, 2, str(f), np.array([1, -1]))  # a stations file
     assert st.tolist() == [[1, 2, 3], [4, 5, 6]] and idx.tolist() == [1, -1]
     assert _stations_of(np.zeros((3, 3)), None, 3, False, None)[0] is None  # --no-stations
+
+
+def _bar_frame(*extra):
+    """A 3 m flat bar 80 x 8 mm (its width along y) at 3 m, and a beam and a column away from it."""
+    return [_box("flat bar", (0.0, 0.0, 3.0), (3.0, 0.08, 3.008)), *extra,
+            _box("beam", (0.0, 1.5, 2.8), (3.0, 1.6, 3.0)),
+            _box("column", (4.0, 0.0, 0.0), (4.2, 0.2, 3.0), "IfcColumn")]
+
+
+# stations under the bar, between the planes of its 8 mm sides: only its underside is seen
+_UNDER_BAR = [[0.8, 0.04, 1.0], [2.2, 0.04, 1.0]]
+
+
+@pytest.mark.parametrize("shift", [0.02, -0.02], ids=["towards +y", "towards -y"])
+def test_flat_bar_moved_across_its_width_seen_face_on_is_measured(shift):
+    # the underside is parallel to the move: point-to-plane sees nothing, but the scanned
+    # underside overhangs the design edge by the shift and stops short of the other edge by as
+    # much; the ends are not seen (a face-on view from between them), so the axial shift is weak
+    t = (0.0, shift, 0.0)
+    sim, mm = _run(_bar_frame(), {0: t}, _UNDER_BAR)
+    bar = mm.members[0]
+    assert (sim.element == 0).sum() > 500
+    assert not any(abs(w[1]) > 0.5 for w in bar.weak_directions), bar.weak_directions
+    assert any(abs(w[0]) > 0.9 for w in bar.weak_directions), bar.weak_directions
+    assert _err(bar, t) <= 0.002 and abs(bar.displacement[1] - shift) <= 0.002, bar.displacement
+    assert bar.status == "out of tolerance"
+    for m in mm.members[1:]:
+        assert m.status == "within tolerance" and _err(m, np.zeros(3)) <= 0.002, m
+
+
+def test_flat_bar_beside_a_flange_is_not_moved_by_the_flange_or_by_what_the_flange_hides():
+    # a flange 4 mm under the bar's underside level runs along the bar's -y edge (the stripstaal
+    # next to an HEA180 in IFC-staal).  Its points just past the bar's edge are the flange's,
+    # not an overhang of the bar; a bar moved into the flange's footprint hides its overhang
+    # there (only the empty strip along the other edge shows it, and a strip without points is
+    # no evidence: it may be occluded), so that move is weak, not measured as zero or as noise;
+    # moved away from the flange, its overhang is in the open and is measured
+    flange = _box("flange", (0.0, -0.18, 2.996), (3.0, 0.0, 3.006), "IfcPlate")
+    for shift in (0.0, -0.02, 0.02):
+        t = (0.0, shift, 0.0)
+        _, mm = _run(_bar_frame(flange), {0: t} if shift else {}, _UNDER_BAR)
+        bar = mm.members[0]
+        across_weak = any(abs(w[1]) > 0.5 for w in bar.weak_directions)
+        if shift > 0:
+            assert not across_weak and bar.status == "out of tolerance", bar.as_dict()
+            assert _err(bar, t) <= 0.002, bar.displacement
+        elif shift < 0:
+            assert across_weak and abs(bar.displacement[1]) < 1e-9, bar.as_dict()
+            assert _err(bar, t) <= 0.002, bar.displacement
+        else:
+            # the flange's points would pull the bar by a millimetre towards the flange
+            assert bar.status == "within tolerance" and _err(bar, t) <= 0.0005, bar.displacement
+        for m in mm.members[1:]:
+            assert m.status == "within tolerance" and _err(m, np.zeros(3)) <= 0.002, (m.name, m.displacement)

@@ -4,13 +4,17 @@ Seed 003 stops at a coloured cloud; site QA needs per-member numbers.  For every
 design element we collect the scan points assigned to it (nearest design
 surface within ``max_dist``), its coverage (share of its design samples with a
 scan point nearby), the statistics of the M3C2 distances of those points, and a
-rigid fit of the points onto the member's own design surfaces (point-to-plane
-Gauss-Newton, 6 degrees of freedom about the member centroid, Tukey weights,
-shrinking correspondence distances).  The fit is reported in the design frame
-as the displacement of the member's centroid and a rotation vector; directions
-that the visible surfaces do not constrain (a prismatic beam seen without its
-ends cannot show an axial shift) are not fitted, reported as zero and listed as
-weak, with the standard error of the rest.
+rigid fit of the points onto the member's own design surfaces (Gauss-Newton, 6
+degrees of freedom about the member centroid, Tukey weights, shrinking
+correspondence distances).  The fit is point-to-plane inside a design face and
+point-to-surface beyond its outline: the underside of a flat bar moved across its
+width overhangs its design edge, and that overhang (not another member's face in
+line with it) measures the move, once the scan holds the face from both sides.
+The fit is reported in the design frame as the displacement of the member's
+centroid and a rotation vector; directions that the visible surfaces do not
+constrain (a prismatic beam seen without its ends cannot show an axial shift)
+are not fitted, reported as zero and listed as weak, with the standard error of
+the rest.
 
 When the scanner positions are known (E57 scan poses, a stations file, the
 simulator), each point only matches design faces turned towards the station it
@@ -27,7 +31,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from pcrecon.deviation.extract import nearest_surface
+from pcrecon.deviation.extract import front_facing, nearest_surface
 
 STATUS_OK = "within tolerance"
 STATUS_OUT = "out of tolerance"
@@ -200,13 +204,234 @@ def _initial_translation(x, centroid, tree, design_pts, design_nrm, reach: float
     return t
 
 
+def _closest_on_triangles(p: np.ndarray, tri: np.ndarray) -> np.ndarray:
+    """Closest point of each point on each triangle (Ericson, Real-Time Collision Detection 5.1.5).
+
+    Parameters
+    ----------
+    p : (n, 3) points, metres
+    tri : (t, 3, 3) triangle corners, metres, or (n, t, 3, 3): triangles of each point
+
+    Returns
+    -------
+    (n, t, 3) closest points, metres
+    """
+    tri = tri[None] if tri.ndim == 3 else tri
+    a, b, c = tri[:, :, 0], tri[:, :, 1], tri[:, :, 2]
+    P = p[:, None, :]
+    ab, ac = b - a, c - a
+    dot = lambda u, v: np.einsum("...j,...j->...", u, v)  # noqa: E731
+    ap, bp, cp = P - a, P - b, P - c
+    d1, d2, d3, d4, d5, d6 = dot(ab, ap), dot(ac, ap), dot(ab, bp), dot(ac, bp), dot(ab, cp), dot(ac, cp)
+    va, vb, vc = d3 * d6 - d5 * d4, d5 * d2 - d1 * d6, d1 * d4 - d3 * d2
+    den = va + vb + vc
+    den = np.where(np.abs(den) < 1e-300, 1e-300, den)
+    out = a + (vb / den)[..., None] * ab + (vc / den)[..., None] * ac  # inside the triangle
+    # the Voronoi regions of the edges and corners (disjoint: the order does not matter)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        wbc = (d4 - d3) / ((d4 - d3) + (d5 - d6))
+        for m, q in (((va <= 0) & (d4 >= d3) & (d5 >= d6), b + wbc[..., None] * (c - b)),
+                     ((vb <= 0) & (d2 >= 0) & (d6 <= 0), a + (d2 / (d2 - d6))[..., None] * ac),
+                     ((vc <= 0) & (d1 >= 0) & (d3 <= 0), a + (d1 / (d1 - d3))[..., None] * ab),
+                     ((d6 >= 0) & (d5 <= d6), np.broadcast_to(c, out.shape)),
+                     ((d3 >= 0) & (d4 <= d3), np.broadcast_to(b, out.shape)),
+                     ((d1 <= 0) & (d2 <= 0), np.broadcast_to(a, out.shape))):
+            out = np.where(m[..., None], q, out)
+    return out
+
+
+def _closest_on_mesh(p: np.ndarray, tri: np.ndarray, chunk: int = 20000) -> tuple[np.ndarray, np.ndarray]:
+    """(n, 3) closest point of each point on the triangles ``tri`` (t, 3, 3) and (n,) the triangle."""
+    out, which = np.zeros((len(p), 3)), np.zeros(len(p), np.int64)
+    step = max(1, chunk // max(len(tri), 1))
+    for s in range(0, len(p), step):
+        c = _closest_on_triangles(p[s:s + step], tri)
+        j = np.argmin(np.einsum("ntj,ntj->nt", c - p[s:s + step, None], c - p[s:s + step, None]), axis=1)
+        out[s:s + step], which[s:s + step] = c[np.arange(len(j)), j], j
+    return out, which
+
+
+@dataclass(frozen=True, eq=False)
+class MemberOutline:
+    """The planar faces of one member's design mesh and their boundary edges.
+
+    What the point-to-surface terms of :func:`fit_member` need: the face of each design sample,
+    the triangles of each face and the segments of the face's outline, each with the outward
+    unit normal in the face's plane, grouped by that direction into "sides" (the two long
+    edges of a flat bar's underside are two sides, opposite to each other).
+
+    Attributes
+    ----------
+    tri : (t, 3, 3) triangle corners, metres; tri_face : (t,) planar face of each triangle
+    sample_face : (m,) planar face of each design sample (the ``design_pts`` of the fit)
+    seg : (s, 2, 3) outline segments, metres; seg_face : (s,) their face; seg_out : (s, 3) outward
+        in-plane unit normal; seg_side : (s,) side of each segment
+    side_opp : (k,) the side opposite to each side (outward normals antiparallel), -1: none
+    face_tri : (f, T, 3, 3) the triangles of each face, padded with repeats of its first one
+    face_seg : (f, S) the outline segments of each face, padded with repeats (-1: none at all)
+    """
+
+    tri: np.ndarray
+    tri_face: np.ndarray
+    sample_face: np.ndarray
+    seg: np.ndarray
+    seg_face: np.ndarray
+    seg_out: np.ndarray
+    seg_side: np.ndarray
+    side_opp: np.ndarray
+    face_tri: np.ndarray = field(default_factory=lambda: np.zeros((0, 1, 3, 3)))
+    face_seg: np.ndarray = field(default_factory=lambda: np.zeros((0, 1), np.int64))
+
+
+def member_outline(triangles: np.ndarray, design_pts: np.ndarray,
+                   design_nrm: np.ndarray | None = None) -> MemberOutline:
+    """Planar faces, outlines and sides of a member's mesh (see :class:`MemberOutline`).
+
+    Parameters
+    ----------
+    triangles : (t, 3, 3) the member's design triangles, metres (outward by the right-hand rule)
+    design_pts : (m, 3) the member's design samples, metres (each lies on a triangle)
+    design_nrm : optional (m, 3) their unit normals (those of their triangles)
+    """
+    from pcrecon.deviation.sample_ifc import planar_faces
+
+    tri = np.asarray(triangles, np.float64)
+    cr = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+    good = np.linalg.norm(cr, axis=1) > 1e-12
+    tri, cr = tri[good], cr[good]
+    fn = cr / np.linalg.norm(cr, axis=1, keepdims=True)
+    face, n_f = planar_faces(tri)
+    # the face of each sample: the one whose plane it lies in with the same normal (a planar face
+    # is all the triangles of one plane and normal); a sample on none (the 1 mm rounding of the
+    # face grouping) takes the face of its closest triangle
+    pts = np.asarray(design_pts, np.float64)
+    first = np.array([np.flatnonzero(face == f)[0] for f in range(n_f)], np.int64)
+    nf, of = fn[first], np.einsum("ij,ij->i", fn[first], tri[first, 0])
+    off = np.abs(pts @ nf.T - of)
+    on = off < 1e-3
+    if design_nrm is not None:
+        on &= np.asarray(design_nrm, np.float64) @ nf.T > 0.999
+    sample_face = np.argmin(np.where(on, off, np.inf), axis=1)
+    lost = ~on.any(axis=1)
+    if lost.any():
+        _, k = _closest_on_mesh(pts[lost], tri)
+        sample_face[lost] = face[k]
+    # outline: the triangle edges of a face that no other triangle of the face shares (vertices
+    # matched to 0.1 mm), and only where the face does not go on past the edge (a T-junction
+    # of the tessellation would otherwise be an outline in the middle of a face)
+    _, vid = np.unique(np.round(tri.reshape(-1, 3) / 1e-4).astype(np.int64), axis=0, return_inverse=True)
+    vid = vid.reshape(-1, 3)
+    e0, e1 = vid, np.roll(vid, -1, axis=1)  # edge k: corner k -> corner k + 1
+    ek = np.stack([np.repeat(face, 3), np.minimum(e0, e1).ravel(), np.maximum(e0, e1).ravel()], axis=1)
+    _, inv, cnt = np.unique(ek, axis=0, return_inverse=True, return_counts=True)
+    once = cnt[inv.reshape(-1)] == 1
+    te = np.repeat(np.arange(len(tri)), 3)[once]
+    kk = np.tile(np.arange(3), len(tri))[once]
+    p0, p1 = tri[te, kk], tri[te, (kk + 1) % 3]
+    third = tri[te, (kk + 2) % 3]
+    d = p1 - p0
+    out = np.cross(d, fn[te])
+    out /= np.maximum(np.linalg.norm(out, axis=1, keepdims=True), 1e-300)
+    out *= np.where(np.einsum("ij,ij->i", out, third - p0) > 0, -1.0, 1.0)[:, None]
+    # just outside the midpoint of a true outline edge there is no triangle of the same face
+    probe = 0.5 * (p0 + p1) + 1e-3 * out
+    keep = np.ones(len(te), bool)
+    for f in np.unique(face[te]):
+        sel = np.flatnonzero(face[te] == f)
+        c, _ = _closest_on_mesh(probe[sel], tri[face == f])
+        keep[sel] = np.linalg.norm(c - probe[sel], axis=1) > 5e-4
+    te, p0, p1, out = te[keep], p0[keep], p1[keep], out[keep]
+    # sides: outward directions within ~18 degrees of each other
+    side = np.full(len(out), -1, np.int64)
+    dirs = []
+    for s in range(len(out)):
+        for k, v in enumerate(dirs):
+            if out[s] @ v > 0.95:
+                side[s] = k
+                break
+        else:
+            side[s] = len(dirs)
+            dirs.append(out[s])
+    dirs = np.array(dirs).reshape(-1, 3)
+    cos = dirs @ dirs.T
+    opp = np.where((cos < -0.95).any(axis=1), np.argmin(cos, axis=1), -1) if len(dirs) else np.zeros(0, np.int64)
+    # per face, padded with repeats (a repeated triangle or segment does not change a minimum):
+    # the per-point work is then one vectorised pass whatever the number of faces
+    n_f = int(face.max()) + 1 if len(face) else 0
+    tris = [np.flatnonzero(face == f) for f in range(n_f)]
+    segs = [np.flatnonzero(face[te] == f) for f in range(n_f)]
+    T = max((len(v) for v in tris), default=1)
+    S = max((len(v) for v in segs), default=1) or 1
+    face_tri = np.stack([tri[np.resize(v, T)] for v in tris]) if n_f else np.zeros((0, 1, 3, 3))
+    face_seg = np.stack([np.resize(v, S) if len(v) else np.full(S, -1) for v in segs]) if n_f \
+        else np.zeros((0, 1), np.int64)
+    return MemberOutline(tri, face, sample_face, np.stack([p0, p1], axis=1), face[te], out, side, opp,
+                         face_tri, face_seg.astype(np.int64))
+
+
+def _edge_terms(yc: np.ndarray, j: np.ndarray, nrm: np.ndarray, design_pts: np.ndarray,
+                outline: MemberOutline):
+    """Where each point lies relative to the outline of the design face it matched.
+
+    Parameters
+    ----------
+    yc : (k, 3) points, design frame, metres; j : (k,) the design sample each one matched
+    nrm : (k, 3) that sample's unit normal; design_pts : (m, 3) the member's design samples
+
+    Returns
+    -------
+    u : (k, 3) in-plane unit vector: towards the face for a point beyond its outline, else the
+        inward normal of the nearest outline segment
+    beyond : (k,) metres, how far beyond the outline the point's projection on the face's plane
+        lies (0 inside)
+    inside : (k,) metres, how far inside the outline it lies (0 beyond, inf: the face has no outline)
+    side : (k,) the side (:class:`MemberOutline`) of the nearest outline segment, -1: none
+    """
+    proj = yc - np.einsum("ij,ij->i", yc - design_pts[j], nrm)[:, None] * nrm
+    f = outline.sample_face[j]
+    # closest point of the projection on the face: itself inside, a point of the outline beyond
+    cand = _closest_on_triangles(proj, outline.face_tri[f])
+    dd = np.einsum("ntj,ntj->nt", cand - proj[:, None], cand - proj[:, None])
+    o = cand[np.arange(len(proj)), np.argmin(dd, axis=1)] - proj
+    d = np.linalg.norm(o, axis=1)
+    out = d > 1e-6
+    # the nearest outline segment (its side and inward normal)
+    sg = outline.face_seg[f]
+    has = sg[:, 0] >= 0
+    sgc = np.maximum(sg, 0)
+    a, b = outline.seg[sgc, 0], outline.seg[sgc, 1]
+    ab = b - a
+    tt = np.clip(np.einsum("nsj,nsj->ns", proj[:, None] - a, ab) / np.maximum(np.einsum("nsj,nsj->ns", ab, ab), 1e-300),
+                 0, 1)
+    dq = np.linalg.norm(proj[:, None] - (a + tt[..., None] * ab), axis=2)
+    near = sgc[np.arange(len(proj)), np.argmin(dq, axis=1)]
+    side = np.where(has, outline.seg_side[near], -1)
+    inside = np.where(out, 0.0, np.where(has, dq.min(axis=1), np.inf))
+    u = np.where(out[:, None], o / np.maximum(d, 1e-300)[:, None], -outline.seg_out[near])
+    beyond = np.where(out, d, 0.0)
+    return u, beyond, inside, side
+
+
 def fit_member(points: np.ndarray, design_pts: np.ndarray, design_nrm: np.ndarray,
                vertices: np.ndarray, centroid: np.ndarray,
                distances=(0.08, 0.05, 0.03, 0.02, 0.012), iterations: int = 10,
                ridge: float = 1e-3, max_se: float = 0.0006, min_support: float = 20.0,
                min_flag_support: float = 8.0, view: np.ndarray | None = None,
-               origin: np.ndarray | None = None, stations: np.ndarray | None = None) -> MemberFit:
-    """Rigid point-to-plane fit of a member's scan points onto its design surfaces.
+               origin: np.ndarray | None = None, stations: np.ndarray | None = None,
+               outline: MemberOutline | None = None, foreign: np.ndarray | None = None,
+               min_side: float = 3.0) -> MemberFit:
+    """Rigid fit of a member's scan points onto its design surfaces.
+
+    Point-to-plane inside the design faces; with ``outline``, point-to-surface: a point whose
+    projection on the face it matched lies beyond that face's outline (the underside of a flat
+    bar moved across its width overhangs its design edge) is also pulled back in the face's plane
+    by that distance.  A point inside a face is no evidence about the face's edges (the rest of
+    the face may be hidden), so the pull is one-sided; once the fit has brought the scanned
+    face's edges onto the design outline, the points just inside an outline edge (within two
+    noise sigmas) carry the information about that edge in the normal matrix.  An edge counts
+    only when the scan is held from the opposite side too (an outline edge with the opposite
+    outward normal also has points at it): a face seen up to one edge only, its other end hidden
+    behind another member, does not fix the shift along it, which stays a weak direction.
 
     Parameters
     ----------
@@ -226,52 +451,139 @@ def fit_member(points: np.ndarray, design_pts: np.ndarray, design_nrm: np.ndarra
         of where the scanners stood, used only without ``origin``/``stations``)
     origin : optional (n, 3) design-frame station each point was scanned from (NaN rows: unknown)
     stations : optional (k, 3) design-frame stations (for points whose own station is unknown)
+    outline : optional :func:`member_outline` of the member (from its design triangles and
+        ``design_pts``): enables the point-to-surface terms
+    foreign : optional (n,) bool, points that another member's design surface explains as well
+        (the flange of a beam in line with a flat bar's underside, next to its edge): they get
+        no term for lying beyond the outline
+    min_side : (Tukey-weighted) points an outline side needs at it, and its opposite side too,
+        before either counts
     """
     from scipy.spatial import cKDTree
 
     tree = cKDTree(design_pts)
     x = points - centroid
-    R = np.eye(3)
     if origin is not None or stations is not None:
         view = None
-    t = _initial_translation(x, centroid, tree, design_pts, design_nrm, view=view, origin=origin,
-                             stations=stations)
-    used, rms, Hf = 0, float("nan"), np.zeros((6, 6))
+    t0 = _initial_translation(x, centroid, tree, design_pts, design_nrm, view=view, origin=origin,
+                              stations=stations)
     scale = max(0.5 * _extent(vertices), 0.05) if len(vertices) else max(0.5 * _extent(points), 0.05)
     # the facing test removes candidates (the far face of a plate): look at a few more
     k_near = 8 if origin is not None or stations is not None else 6
-    for dmax in distances:
-        for _ in range(iterations):
-            y = x @ R.T + t
-            i, dpl = nearest_surface(tree, design_nrm, y + centroid, dmax, k=k_near, origin=origin,
-                                     stations=stations)
-            ok = np.isfinite(dpl)
-            if ok.sum() < 6:
-                break
-            yo, nn = y[ok], design_nrm[i[ok]]
-            r = np.einsum("ij,ij->i", design_pts[i[ok]] - centroid - yo, nn)
-            c = dmax / 2  # Tukey biweight
-            w = np.where(np.abs(r) < c, (1 - (r / c) ** 2) ** 2, 0.0)
-            # rotations scaled by the member's half-size: every parameter is then a length at the
-            # member's extremities, and an eigenvalue of H counts (Tukey-weighted) points
-            J = np.concatenate([np.cross(yo, nn) / scale, nn], axis=1)
-            H = (J * w[:, None]).T @ J
-            g = (J * w[:, None]).T @ r
-            # no step at all in the directions fewer than min_support points constrain (a prism's
-            # axial shift without its ends, the spin of a flat bar seen from one side, a few stray
-            # points at a member's end): they would drift on noise.  The wide-gate stages are
-            # damped (short steps); the last one is plain Gauss-Newton, so that a direction few
-            # but enough points fix (the end face of a beam) is measured, not pulled towards zero
-            ew, EV = np.linalg.eigh(H)
-            keep = ew >= min_support
-            lam = 0.0 if dmax == distances[-1] else ridge * max(ew[-1], 1e-12)
-            delta = EV[:, keep] @ ((EV[:, keep].T @ g) / (ew[keep] + lam))
-            delta[:3] /= scale
-            dR = _small_rot(delta[:3])
-            R, t = dR @ R, dR @ t + delta[3:]
-            used, rms, Hf = int((w > 0).sum()), float(np.sqrt(np.sum(w * r * r) / max(w.sum(), 1e-12))), H
-            if np.abs(delta).max() < 1e-6:
-                break
+    own = np.ones(len(points), bool) if foreign is None else ~np.asarray(foreign, bool)
+    n_sides = len(outline.side_opp) if outline is not None else 0
+    search = 0.04
+
+    def terms(R, t, dmax, allowed, factor, band):
+        """Residuals and normal equations at the pose (R, t); None with fewer than 6 matches."""
+        y = x @ R.T + t
+        # with the outline the weight goes by the distance to the surface, not to the nearest
+        # sample: look a bit farther for samples (the strip of a face next to another member has
+        # none within a few centimetres, its contact samples are left out)
+        i, dpl = nearest_surface(tree, design_nrm, y + centroid, dmax if outline is None else max(dmax, search),
+                                 k=k_near, origin=origin, stations=stations)
+        ok = np.isfinite(dpl)
+        if ok.sum() < 6:
+            return None
+        yo, nn = y[ok], design_nrm[i[ok]]
+        r = np.einsum("ij,ij->i", design_pts[i[ok]] - centroid - yo, nn)
+        c = dmax / 2  # Tukey biweight
+        if outline is not None:
+            u, beyond, inside, side = _edge_terms(yo + centroid, i[ok], nn, design_pts, outline)
+            beyond = np.where(own[ok], beyond, 0.0)
+        else:
+            beyond = np.zeros(len(r))
+        # the point's distance to the surface (to the plane inside a face) decides its weight
+        dist = np.hypot(r, beyond)
+        w = np.where(dist < c, (1 - (dist / c) ** 2) ** 2, 0.0)
+        # rotations scaled by the member's half-size: every parameter is then a length at the
+        # member's extremities, and an eigenvalue of H counts (Tukey-weighted) points
+        J = np.concatenate([np.cross(yo, nn) / scale, nn], axis=1)
+        H = (J * w[:, None]).T @ J
+        g = (J * w[:, None]).T @ r
+        support = np.zeros(n_sides)
+        Hs = H.copy()
+        if outline is not None:
+            e = ((beyond > 0) | (inside < band)) & own[ok] & (side >= 0) & (w > 0)
+            e[e] &= allowed[side[e]]
+            we = w[e] * factor[side[e]]
+            Je = np.concatenate([np.cross(yo[e], u[e]) / scale, u[e]], axis=1)
+            H += (Je * we[:, None]).T @ Je
+            g += (Je * we[:, None]).T @ beyond[e]
+            support = np.bincount(side[e], w[e], minlength=n_sides)
+            # the step itself is Gauss-Newton on the residuals there are: the points just inside
+            # an edge hold it (they count for the information, H) but pull nothing
+            o = e & (beyond > 0)
+            Jo = np.concatenate([np.cross(yo[o], u[o]) / scale, u[o]], axis=1)
+            Hs += (Jo * (w[o] * factor[side[o]])[:, None]).T @ Jo
+        used = int((w > 0).sum())
+        rms = float(np.sqrt(np.sum(w * r * r) / max(w.sum(), 1e-12)))
+        return H, g, used, rms, support, Hs
+
+    def solve(allowed):
+        R, t = np.eye(3), t0.copy()
+        ones = np.ones(n_sides)
+        used, rms, Hf, support = 0, float("nan"), np.zeros((6, 6)), np.zeros(n_sides)
+        for dmax in distances:
+            for _ in range(iterations):
+                band = 2 * max(rms if np.isfinite(rms) else 0.002, 0.001)
+                out = terms(R, t, dmax, allowed, ones, band)
+                if out is None:
+                    break
+                H, g, used_i, rms_i, support_i, Hs = out
+                # no step at all in the directions fewer than min_support points constrain (a
+                # prism's axial shift without its ends, the spin of a flat bar seen from one side,
+                # a few stray points at a member's end): they would drift on noise.  The wide-gate
+                # stages are damped (short steps); the last one is plain Gauss-Newton, so that a
+                # direction few but enough points fix (the end face of a beam) is measured, not
+                # pulled towards zero
+                ew, EV = np.linalg.eigh(H)
+                keep = ew >= min_support
+                lam = 0.0 if dmax == distances[-1] else ridge * max(ew[-1], 1e-12)
+                Vk = EV[:, keep]
+                if outline is None:
+                    delta = Vk @ ((Vk.T @ g) / (ew[keep] + lam))
+                else:
+                    # (within the directions H keeps; none along which not even one point pulls)
+                    aw, AV = np.linalg.eigh(Vk.T @ Hs @ Vk)
+                    ak = aw >= 1.0
+                    delta = Vk @ (AV[:, ak] @ ((AV[:, ak].T @ (Vk.T @ g)) / (aw[ak] + lam)))
+                delta[:3] /= scale
+                dR = _small_rot(delta[:3])
+                R, t = dR @ R, dR @ t + delta[3:]
+                used, rms, Hf, support = used_i, rms_i, H, support_i
+                if np.abs(delta).max() < 1e-6:
+                    break
+        return R, t, used, rms, Hf, support
+
+    if outline is None:
+        R, t, used, rms, Hf, _ = solve(np.zeros(0, bool))
+    else:
+        allowed = np.ones(n_sides, bool)
+        R, t, used, rms, Hf, support = solve(allowed)
+
+        def paired(sup):
+            opp = outline.side_opp
+            so = np.where(opp >= 0, sup[np.maximum(opp, 0)], 0.0)
+            return (opp >= 0) & (np.minimum(sup, so) >= min_side), so
+
+        ok_side, _ = paired(support)
+        if np.any(~ok_side & (support >= min_side)):
+            # an outline side held from one side only (by a few points' worth or more) moved the
+            # fit along it: fit again without the terms of such sides (their shift is not
+            # measured, and must not tilt the rest)
+            allowed = ok_side
+            R, t, used, rms, Hf, support = solve(allowed)
+            ok_side, _ = paired(support)
+            allowed &= ok_side
+        # the normal matrix of the result: each side's terms weigh at most as much as its
+        # opposite side's (the information of a shift along them is that of the weaker side)
+        band = 2 * max(rms if np.isfinite(rms) else 0.002, 0.001)
+        _, so = paired(support)
+        factor = np.where(allowed, np.minimum(1.0, so / np.maximum(support, 1e-12)), 0.0)
+        out = terms(R, t, distances[-1], allowed, factor, band)
+        if out is not None:
+            Hf, _, used, rms, _, _ = out
     # the fit maps scan -> design: y = R x + t.  As-built pose of the design member:
     # p_built = R^T (p_design - c - t) + c
     Rb = R.T
@@ -469,20 +781,50 @@ def member_deviations(scan: np.ndarray, element: np.ndarray, distance: np.ndarra
                                max_offset=limit)
         return j < len(ogroups[e])
 
+    outlines = {}
+    all_tree = []
+
+    def foreign_of(e, rows):
+        """(len(rows),) whether another member's design face explains ``scan[rows]`` too.
+
+        Within ``near_gate`` of the face's plane, within a sample spacing of one of its samples
+        and (stations known) facing the point's scanner: the flange of a beam in line with a
+        flat bar's underside, next to the bar's edge, lies "beyond the bar's outline" but is no
+        evidence that the bar moved.
+        """
+        if not all_tree:
+            all_tree.append(cKDTree(outline.xyz))
+        q = scan[rows]
+        d, i = all_tree[0].query(q, k=8, distance_upper_bound=max(reach, 2 * outline.spacing))
+        ok = np.isfinite(d)
+        ic = np.minimum(i, len(outline.xyz) - 1)
+        ok &= outline.element[ic] != e
+        if origin is not None or stations is not None:
+            ok &= front_facing(onrm[ic], q, None if origin is None else origin[rows], stations)
+        dv = q[:, None, :] - outline.xyz[ic]
+        pl = np.abs(np.einsum("nkj,nkj->nk", dv, onrm[ic]))
+        ok &= (pl <= near_gate) & (np.einsum("nkj,nkj->nk", dv, dv) - pl * pl <= outline.spacing ** 2)
+        return ok.any(axis=1)
+
     def fit_of(e, idx):
         el = design.elements[e]
         sidx = sgroups[e]
         pick = idx if len(idx) <= max_fit_points else rng.choice(idx, max_fit_points, replace=False)
+        if e not in outlines:
+            outlines[e] = member_outline(el.triangles(), sample.xyz[sidx], snrm[sidx])
+        # point-to-surface terms: a point beyond the outline of its design face pulls in the
+        # face's plane (see fit_member), unless another member's face explains it
+        kw = {"outline": outlines[e], "foreign": foreign_of(e, pick)}
         view = None
         if origin is not None or stations is not None:
             return fit_member(scan[pick], sample.xyz[sidx], snrm[sidx], el.vertices, el.centroid(),
-                              origin=None if origin is None else origin[pick], stations=stations)
+                              origin=None if origin is None else origin[pick], stations=stations, **kw)
         near = np.asarray(ptree.query_ball_point(el.centroid(), view_radius + 0.5 * _extent(el.vertices)))
         near = near[element[near] != e] if len(near) else near
         if len(near) >= 50:
             v = pn[near].mean(axis=0)
             view = v / np.linalg.norm(v) if np.linalg.norm(v) > 0.2 else None
-        return fit_member(scan[pick], sample.xyz[sidx], snrm[sidx], el.vertices, el.centroid(), view=view)
+        return fit_member(scan[pick], sample.xyz[sidx], snrm[sidx], el.vertices, el.centroid(), view=view, **kw)
 
     # pass 1: fit on the nearest-design assignment
     fits, first_idx = {}, {}
