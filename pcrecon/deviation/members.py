@@ -370,13 +370,17 @@ def member_outline(triangles: np.ndarray, design_pts: np.ndarray,
 
 
 def _edge_terms(yc: np.ndarray, j: np.ndarray, nrm: np.ndarray, design_pts: np.ndarray,
-                outline: MemberOutline):
+                outline: MemberOutline, ray: np.ndarray | None = None):
     """Where each point lies relative to the outline of the design face it matched.
 
     Parameters
     ----------
     yc : (k, 3) points, design frame, metres; j : (k,) the design sample each one matched
     nrm : (k, 3) that sample's unit normal; design_pts : (m, 3) the member's design samples
+    ray : optional (k, 3) unit direction of the scanner ray of each point (NaN: unknown).  A
+        scanner's noise is along its ray: the ray's intersection with the face's plane is where
+        on the face the point was measured, without the in-plane part of the range noise (which
+        at an oblique view blurs an edge by millimetres); orthogonal projection without it
 
     Returns
     -------
@@ -387,7 +391,14 @@ def _edge_terms(yc: np.ndarray, j: np.ndarray, nrm: np.ndarray, design_pts: np.n
     inside : (k,) metres, how far inside the outline it lies (0 beyond, inf: the face has no outline)
     side : (k,) the side (:class:`MemberOutline`) of the nearest outline segment, -1: none
     """
-    proj = yc - np.einsum("ij,ij->i", yc - design_pts[j], nrm)[:, None] * nrm
+    h = np.einsum("ij,ij->i", design_pts[j] - yc, nrm)  # height under the plane along the normal
+    proj = yc + h[:, None] * nrm
+    if ray is not None:
+        dn = np.einsum("ij,ij->i", ray, nrm)
+        # along the ray where it meets the plane at 30 degrees or more (a grazing ray's
+        # intersection would move by the plane's misfit over its slope)
+        along = np.isfinite(dn) & (np.abs(dn) >= 0.5)
+        proj[along] = yc[along] + (h[along] / dn[along])[:, None] * ray[along]
     f = outline.sample_face[j]
     # closest point of the projection on the face: itself inside, a point of the outline beyond
     cand = _closest_on_triangles(proj, outline.face_tri[f])
@@ -489,7 +500,39 @@ def fit_member(points: np.ndarray, design_pts: np.ndarray, design_nrm: np.ndarra
         r = np.einsum("ij,ij->i", design_pts[i[ok]] - centroid - yo, nn)
         c = dmax / 2  # Tukey biweight
         if outline is not None:
-            u, beyond, inside, side = _edge_terms(yo + centroid, i[ok], nn, design_pts, outline)
+            ray = None
+            if origin is not None:
+                # the rays, turned with the points into the fitted frame
+                ray = (points[ok] - origin[ok]) @ R.T
+                ray /= np.linalg.norm(ray, axis=1, keepdims=True)
+            u, beyond, inside, side = _edge_terms(yo + centroid, i[ok], nn, design_pts, outline, ray)
+            # the face was chosen by its plane; a point beyond that face's outline may lie on
+            # another face (a point of a bar's 8 mm side, by noise a few millimetres out, is
+            # nearer the underside's plane than its own): take the face nearest as a surface.
+            # A point inside its face is already there (no other face's surface is nearer
+            # than its plane)
+            b = np.flatnonzero(beyond > 0)
+            if len(b):
+                ib = np.flatnonzero(ok)[b]
+                q = y[ib] + centroid
+                _, kc = tree.query(q, k=k_near, distance_upper_bound=max(dmax, search))
+                kc = np.atleast_2d(kc)
+                cok = kc < len(design_pts)
+                kc = np.minimum(kc, len(design_pts) - 1)
+                if origin is not None or stations is not None:
+                    cok &= front_facing(design_nrm[kc], q, None if origin is None else origin[ib], stations)
+                nb, kk = kc.shape
+                rep = lambda a: np.repeat(a, kk, axis=0)  # noqa: E731
+                cn = design_nrm[kc.ravel()]
+                cu, cb, ci, cs = _edge_terms(rep(q), kc.ravel(), cn, design_pts, outline,
+                                             None if ray is None else rep(ray[b]))
+                cr = np.einsum("ij,ij->i", design_pts[kc.ravel()] - rep(q), cn)
+                cd = np.where(cok.ravel(), np.hypot(cr, cb), np.inf).reshape(nb, kk)
+                best = np.argmin(cd, axis=1)
+                take = np.isfinite(cd[np.arange(nb), best])
+                sel = np.arange(nb) * kk + best
+                b, sel = b[take], sel[take]
+                nn[b], r[b], u[b], beyond[b], inside[b], side[b] = cn[sel], cr[sel], cu[sel], cb[sel], ci[sel], cs[sel]
             beyond = np.where(own[ok], beyond, 0.0)
         else:
             beyond = np.zeros(len(r))
