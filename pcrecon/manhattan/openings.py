@@ -806,11 +806,17 @@ def _halves(gi: int, items: list) -> list:
 def _run(cloud: _Cloud, group_faces: list, floors: list, p: dict) -> list:
     """``[(found, candidates, info)]`` per group; rejects NaN/inf coordinates."""
     groups = [_Group(gf, p) for gf in group_faces]
+    # A wall plane lower or narrower than the smallest opening (a stair riser,
+    # a short return) cannot hold one inside its outline: its points are not
+    # even selected (on a stairway scan most wall planes are risers).
+    fits = [G.smax - G.smin >= p["min_width"] and G.tmax - G.tmin >= p["min_height"] for G in groups]
     runner = _Runner(_workers())
     try:
-        return _run_groups(cloud, groups, floors, p, runner)
+        found = iter(_run_groups(cloud, [G for G, ok in zip(groups, fits) if ok], floors, p, runner))
     finally:
         runner.close()
+    info = ("grid", "surface_tol", "surface_offset", "noise_sigma", "door_floor_tol")
+    return [next(found) if ok else ([], [], {k: {} for k in info}) for ok in fits]
 
 
 def _run_groups(cloud, groups, floors, p, runner) -> list:
