@@ -1,7 +1,8 @@
 """Benchmark of the steel deviation job (seed 003): registration and per-member answers.
 
-Run:  .venv/bin/python bench/bench_deviation.py [--seeds 10] [--quick]
-Writes bench/results/deviation.md (+ .json) and prints the same markdown.
+Run:  .venv/bin/python bench/bench_deviation.py [--seeds 10] [--quick] [--members-only]
+Writes bench/results/deviation.md (+ .json) and prints the same markdown; --members-only reruns
+the per-member section alone (about 4 minutes) and replaces it in both files.
 The M3C2 comparison with py4dgeo is bench/bench_m3c2.py.
 """
 
@@ -197,12 +198,48 @@ def bench_frame_registration(seeds, density):
     return rows
 
 
+def member_section(mem, mem_bare):
+    """Markdown lines of the per-member section (rows of :func:`bench_members`)."""
+    lines = ["### Per-member answers, IFC-staal.ifc (tolerance 10 mm)", "",
+             "Displacement errors are measured in the directions the visible faces constrain: a direction "
+             "carried by fewer than 20 points' worth of information, or with a standard error above 0.6 mm "
+             "(a beam whose ends are hidden cannot show an axial shift), is reported as zero and listed as a "
+             "weak direction.  The member fit is point-to-plane inside a design face and point-to-surface "
+             "beyond its outline: the underside of a flat bar moved across its width overhangs its design "
+             "edge, which measures the move once the scan reaches the face's opposite edge too (an edge held "
+             "from one side only, or points that another member's face in line explains, count for "
+             "nothing).  Registration error as above (whole pipeline, scan -> design).", "",
+             "With the scanner stations and the station of every point (as an E57 scan carries them: each "
+             "point only matches design faces turned towards its scanner):", ""]
+    lines += member_table(mem)
+    weak = [f"seed {r['seed']}: " + ", ".join(r["weak_only"]) for r in mem if r["weak_only"]]
+    if weak:
+        lines += ["", "Misses whose move lies (beyond the tolerance) only along weak directions: " + "; ".join(weak)
+                  + ".  In these seeds the scans do not show those moves.  The two flat bars lie level with "
+                  "the bottom flange of an HEA180, one long edge on the flange's edge, and moved towards it: "
+                  "the part of the underside that overhangs the design edge is inside the flange (hidden), "
+                  "and what is left is a strip along the free edge without points, which is no evidence (it "
+                  "may be occluded); and the scan reaches one of their ends at most (an axial shift needs "
+                  "both).  The hoeklijn moved along its axis; its two ends show a handful of points each (6 "
+                  "past the design end), fewer than the 20 a direction needs, or the 8 a weak direction needs "
+                  "to flag the member.  The report lists the weak directions of every member so that an "
+                  "inspector knows what was not measured."]
+    lines += ["", "Without stations (a bare point cloud: the side a face is seen from is guessed from the "
+              "neighbouring members):", ""]
+    lines += member_table(mem_bare)
+    return lines
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser()
     ap.add_argument("--seeds", type=int, default=10)
     ap.add_argument("--quick", action="store_true", help="3 seeds, no method comparison on example.ifc")
+    ap.add_argument("--members-only", action="store_true",
+                    help="rerun only the per-member section (seeds 0-4) and replace it in the results")
     a = ap.parse_args(argv)
     seeds = list(range(3 if a.quick else a.seeds))
+    if a.members_only:
+        return members_only()
     lines = ["## Steel deviation (seed 003)", "",
              "Simulated as-built scans of real IFC designs (`../shared/data/ifc`): 30 % of the members unbuilt, "
              "5 members moved 15-50 mm (rotations up to 0.1 deg), 2 bent (sag 20-50 mm), 2 mm range noise, "
@@ -251,24 +288,7 @@ def main(argv=None):
                   "point only matches design faces turned towards its scanner (`registration.facing_icp`).", ""]
     mem = bench_members("IFC-staal.ifc", seeds[:5], 800, stations=True)
     mem_bare = bench_members("IFC-staal.ifc", seeds[:5], 800, stations=False)
-    lines += ["### Per-member answers, IFC-staal.ifc (tolerance 10 mm)", "",
-              "Displacement errors are measured in the directions the visible faces constrain: a direction "
-              "carried by fewer than 20 points' worth of information, or with a standard error above 0.6 mm "
-              "(a beam whose ends are hidden cannot show an axial shift, a flat bar seen from below cannot "
-              "show a sideways one), is reported as zero and listed as a weak direction.  Registration error "
-              "as above (whole pipeline, scan -> design).", "",
-              "With the scanner stations and the station of every point (as an E57 scan carries them: each "
-              "point only matches design faces turned towards its scanner):", ""]
-    lines += member_table(mem)
-    lines += ["", "Misses whose move lies (beyond the tolerance) only along weak directions: "
-              + "; ".join(f"seed {r['seed']}: " + ", ".join(r["weak_only"]) for r in mem if r["weak_only"])
-              + ".  Those moves are not observable from these stations: a flat bar seen from below "
-              "only has its 8 mm edges to show a sideways move (a handful of points, fewer than the 20 a "
-              "direction needs), a member whose ends are hidden cannot show an axial one.  The report "
-              "lists the weak directions of every member so that an inspector knows what was not measured."]
-    lines += ["", "Without stations (a bare point cloud: the side a face is seen from is guessed from the "
-              "neighbouring members):", ""]
-    lines += member_table(mem_bare)
+    lines += member_section(mem, mem_bare)
     text = "\n".join(lines) + "\n"
     print(text)
     out = ROOT / "bench" / "results" / "deviation.md"
@@ -277,6 +297,21 @@ def main(argv=None):
     (ROOT / "bench" / "results" / "deviation.json").write_text(json.dumps(
         {"registration": reg_rows, "example": ex, "frame": fr, "members": mem, "members_without_stations": mem_bare},
         indent=1, default=str))
+
+
+def members_only():
+    """Rerun the per-member section and put it in place of the one in bench/results/deviation.md (+ .json)."""
+    out = ROOT / "bench" / "results" / "deviation.md"
+    js = ROOT / "bench" / "results" / "deviation.json"
+    head = out.read_text().split("### Per-member answers")[0]
+    mem = bench_members("IFC-staal.ifc", list(range(5)), 800, stations=True)
+    mem_bare = bench_members("IFC-staal.ifc", list(range(5)), 800, stations=False)
+    text = head + "\n".join(member_section(mem, mem_bare)) + "\n"
+    print(text)
+    out.write_text(text)
+    data = json.loads(js.read_text())
+    data["members"], data["members_without_stations"] = mem, mem_bare
+    js.write_text(json.dumps(data, indent=1, default=str))
 
 
 if __name__ == "__main__":
