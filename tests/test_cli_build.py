@@ -1,6 +1,7 @@
 """``pcrecon-ifc build``: outputs, options, errors (in-process through the dispatcher)."""
 
 import json
+import sys
 
 import numpy as np
 import pytest
@@ -144,3 +145,33 @@ def test_a_writer_failing_in_its_process_exits_2_and_leaves_no_outdir(scan_path,
     assert main(["build", str(path), "-o", str(out), "--quiet"]) == 2
     assert "simulated writer failure" in capsys.readouterr().err
     assert not out.exists() and not list(tmp_path.iterdir())
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="writer processes are Linux only")
+def test_writer_processes_end_when_the_build_process_is_killed():
+    import os
+    import signal
+    import subprocess
+    import time
+
+    # a build process with its writer processes started, killed as the OOM killer would
+    code = ("import sys, time\nfrom pcrecon.workflows.build import _Writers\nw = _Writers()\n"
+            "print(' '.join(str(p) for _, pool in w.pools for p in pool._processes), flush=True)\n"
+            "time.sleep(60)\n")
+    proc = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, text=True)
+    kids = [int(p) for p in proc.stdout.readline().split()]
+    assert len(kids) == 2
+    os.kill(proc.pid, signal.SIGKILL)
+    proc.wait()
+
+    def alive(pid):
+        try:
+            with open(f"/proc/{pid}/stat") as fh:
+                return fh.read().split(")")[-1].split()[0] != "Z"
+        except FileNotFoundError:
+            return False
+
+    deadline = time.monotonic() + 10
+    while any(alive(k) for k in kids) and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert not any(alive(k) for k in kids)

@@ -44,6 +44,27 @@ _WRITER_GROUPS = (
 )
 
 
+def _die_with_parent() -> None:
+    # A writer waits on its task queue, whose other end it holds itself: if
+    # the build process is killed (SIGKILL, the OOM killer) the queue never
+    # closes and the writer would wait forever.  Linux ends it with its parent.
+    try:
+        import ctypes
+        import signal
+
+        PR_SET_PDEATHSIG = 1
+        ctypes.CDLL("libc.so.6", use_errno=True).prctl(PR_SET_PDEATHSIG, int(signal.SIGKILL))
+    except (OSError, AttributeError):  # pragma: no cover - not glibc
+        pass
+
+
+def _writer_init(modules) -> None:
+    _die_with_parent()
+    if os.getppid() == 1:  # (the parent died before the line above)
+        os._exit(1)
+    _preload(modules)
+
+
 def _preload(modules) -> None:
     for name in modules:
         try:
@@ -73,7 +94,7 @@ class _Writers:
         ctx = multiprocessing.get_context("fork")
         self.pools = []
         for outputs, modules in _WRITER_GROUPS:
-            pool = ProcessPoolExecutor(1, mp_context=ctx, initializer=_preload, initargs=(modules,))
+            pool = ProcessPoolExecutor(1, mp_context=ctx, initializer=_writer_init, initargs=(modules,))
             pool.submit(_ready)  # start the process (and its imports) now
             self.pools.append((outputs, pool))
 
