@@ -134,8 +134,16 @@ def _exit_now(rc: int) -> None:
 
 
 def _main(argv: list) -> int:
-    _process_settings()
     command = next((a for a in argv if not a.startswith("-")), None)
+    if command == "build" and "numpy" not in sys.modules:
+        # The build's threads are its own (chunked numpy passes, writer
+        # processes); BLAS is only used on tiny matrices.  OpenBLAS (numpy's
+        # and scipy's copy) otherwise starts a thread per core on loading whose
+        # start-up spin costs ~0.2 s of CPU, taken from the scan's first passes
+        # on a two-core machine.  Must be set before numpy loads; a user's own
+        # setting wins.
+        os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+    _process_settings()
     if command not in COMMANDS:
         command = None
     parser = build_parser(command)
