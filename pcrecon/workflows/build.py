@@ -36,11 +36,12 @@ def default_outdir(path: str | os.PathLike) -> Path:
 
 
 #: writer processes: outputs each one writes, and the libraries it imports while
-#: the main process reconstructs (IFC alone is the longest writer)
+#: the main process reconstructs.  plan.png (the slowest output, ~50 ms of PNG
+#: encoding) is not among them: the main process has OpenCV loaded already and
+#: draws it while the writers write theirs.
 _WRITER_GROUPS = (
     (("model.ifc",), ("ifcopenshell", "pcrecon.export.ifc")),
-    (("model.obj", "wireframe.dxf", "plan.png"),
-     ("ezdxf", "cv2", "pcrecon.export.obj", "pcrecon.export.dxf", "pcrecon.export.plan")),
+    (("model.obj", "wireframe.dxf"), ("ezdxf", "pcrecon.export.obj", "pcrecon.export.dxf")),
 )
 
 
@@ -80,10 +81,11 @@ def _ready() -> bool:
 class _Writers:
     """Writer processes forked before the scan is read (Linux only).
 
-    Each imports its libraries (ifcopenshell; ezdxf and OpenCV: about 0.3 s
-    together) while the main process reads and reconstructs, then writes its
-    outputs from the pickled :class:`BuildingModel` while the others write
-    theirs: on two cores the writers cost about the longest one, not their sum.
+    Each imports its libraries (ifcopenshell; ezdxf: about 0.2 s of CPU each)
+    while the main process reads and reconstructs, then writes its outputs from
+    the pickled :class:`BuildingModel` while the main process draws plan.png
+    and the report: on two cores the writers cost about the longest one, not
+    their sum.
     Forked early, the children share none of the scan's memory.
     """
 
