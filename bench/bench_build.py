@@ -43,6 +43,22 @@ def _step_for(scene, million: float) -> float:
     return round(probe * float(np.sqrt(len(cloud) / (million * 1e6))), 4)
 
 
+_CAL = np.random.default_rng(0).random(5_000_000)
+
+
+def calibrate() -> float:
+    """Seconds for a fixed single-thread numpy workload (three sorts of 5 M doubles).
+
+    The machine is a VM whose speed changes with its host's load by up to 1.6x over minutes,
+    which neither the load average nor the CPU time shows; timed just before each run, this
+    says how fast the machine was at that moment (runs are comparable at equal values).
+    """
+    t = time.perf_counter()
+    for _ in range(3):
+        np.sort(_CAL)
+    return time.perf_counter() - t
+
+
 def run_scene(name: str, step: float | None, workdir: Path, fmt: str = "las", repeat: int = 3) -> dict:
     from pcrecon import synth
     from pcrecon.manhattan.evaluate import surface_scores
@@ -75,16 +91,17 @@ def run_scene(name: str, step: float | None, workdir: Path, fmt: str = "las", re
     cmd = [sys.executable, "-c", child, "build", str(scan), "-o", str(out), "--quiet"]
     runs = []
     for _ in range(repeat):
+        cal = calibrate()
         t0 = time.perf_counter()
         proc = subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT)
         wall = time.perf_counter() - t0
         if proc.returncode != 0:
             raise RuntimeError(f"{name}: build failed: {proc.stderr.strip()}")
         rss_line = next(l.split() for l in proc.stderr.splitlines() if l.startswith("MAXRSS"))
-        runs.append((wall, float(rss_line[1]), float(rss_line[2]), os.getloadavg()[0]))
+        runs.append((wall, float(rss_line[1]), float(rss_line[2]), os.getloadavg()[0], cal))
     # the median run by wall time (the machine is shared: the other runs say how much it varies)
     runs.sort()
-    wall, peak_kib, cpu, load = runs[len(runs) // 2]
+    wall, peak_kib, cpu, load, cal = runs[len(runs) // 2]
     walls = [r[0] for r in runs]
     rep = json.loads((out / "report.json").read_text())
     corners = np.asarray(rep["corners"], dtype=float).reshape(-1, 3)
@@ -102,6 +119,7 @@ def run_scene(name: str, step: float | None, workdir: Path, fmt: str = "las", re
         "points": len(cloud), "wall_s": wall,
         "wall_min": min(walls), "wall_max": max(walls), "s_per_mpts": wall / (len(cloud) / 1e6),
         "cpu_s": cpu, "cpu_per_mpts": cpu / (len(cloud) / 1e6), "load": load,
+        "calib_s": cal,
         "peak_mib": peak_kib / 1024,
         "timing": rep.get("timing_s", {}), "corners_true": len(gt.corners), "corners_found": len(corners),
         "recall": m["recall"], "precision": m["precision"], "rmse_cm": 100 * m["rmse"],
@@ -140,13 +158,15 @@ def main() -> None:
         "step.  Wall time from process start to exit, including reading the scan and writing OBJ, DXF, "
         "report, plan.png and IFC; CPU = user + system time of the process and its writer processes; peak "
         "RSS of the main process; `load` is the 1-minute load average after the run (the machine has 2 "
-        "cores).  Stage columns come from report.json (`read` counts from the start of `build()`, so it "
+        "cores); `calib s` is a fixed single-thread numpy workload timed just before the run (three sorts "
+        "of 5 M doubles: about 0.15 s when the VM's host is quiet, up to 0.25 s when it is busy; the build's "
+        "times move with it).  Stage columns come from report.json (`read` counts from the start of `build()`, so it "
         "includes starting the writer processes).  Accuracy against the generator's exact ground truth, "
         "default parameters.", "",
-        "| scene | points | wall s | wall min-max | s / M points | CPU s | CPU s / M points | load | peak MiB | read s "
+        "| scene | points | wall s | wall min-max | s / M points | CPU s | CPU s / M points | load | calib s | peak MiB | read s "
         "| reconstruct s | openings s | write s "
         "| corners found/true | corner RMSE cm | completeness | correctness | openings P/R | rotation err deg |",
-        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
         t = r["timing"]
@@ -154,7 +174,7 @@ def main() -> None:
         lines.append(
             f"| {r['scene']} | {r['points']:,} | {r['wall_s']:.2f} | {r['wall_min']:.2f}-{r['wall_max']:.2f} "
             f"| {r['s_per_mpts']:.2f} | {r['cpu_s']:.2f} "
-            f"| {r['cpu_per_mpts']:.2f} | {r['load']:.1f} | {r['peak_mib']:.0f} "
+            f"| {r['cpu_per_mpts']:.2f} | {r['load']:.1f} | {r['calib_s']:.3f} | {r['peak_mib']:.0f} "
             f"| {t.get('read', float('nan')):.2f} | {rec:.2f} | {t.get('openings', float('nan')):.2f} "
             f"| {t.get('write', float('nan')):.2f} | {r['corners_found']}/{r['corners_true']} | {r['rmse_cm']:.3f} "
             f"| {r['completeness']:.4f} | {r['correctness']:.4f} | {r['open_p']:.2f}/{r['open_r']:.2f} "
