@@ -303,10 +303,12 @@ def reconstruct(cloud, params: dict | None = None, progress=None) -> BuildingMod
         if abs(fold_angle(rect.angle - angle0)) < np.deg2rad(2.0):
             angle_hull = rect.angle
     angle = angle_hull
-    if abs(angle_hull - angle0) > np.deg2rad(0.5):
+    # how far the turn to the hull's angle moves the room's farthest wall point
+    reach = float(np.max(np.abs(np.stack([lo[:2], hi[:2]])))) * abs(angle_hull - angle0)
+    if reach > 0.025:
         lo, hi, planes = extent_of(angle)
     elif angle_hull != angle0:
-        # a small turn moves a wall by less than the band: the known walls are
+        # the walls moved by less than half the 5 cm band: the known walls are
         # re-measured where they now are (as in the refinement below)
         lo, hi, planes = _retrack(to_pose(S, angle, pivot), planes, lo, hi, 0.05, margin)
         last_angle[:] = [angle]
