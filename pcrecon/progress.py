@@ -37,7 +37,6 @@ class CliProgress:
 
         self._bar = tqdm(total=1000, desc=desc, disable=disable, leave=False,
                          bar_format="{desc}: {percentage:3.0f}%|{bar}| {postfix}")
-        self._last = 0
 
     def __call__(self, stage: str, fraction: float) -> None:
         if self._bar is None:

@@ -62,6 +62,14 @@ def _check_size(size: float) -> float:
     return float(size)
 
 
+def _voxel_keys(xyz: np.ndarray, size: float) -> np.ndarray:
+    # (n, 3) int64 voxel indices round(X / s) of an (n, 3) cloud
+    xyz = np.asarray(xyz, dtype=np.float64)
+    if xyz.ndim != 2 or xyz.shape[1] != 3:
+        raise InvalidPointCloud(f"expected points of shape (n, 3), got {xyz.shape}")
+    return np.round(xyz / size).astype(np.int64)
+
+
 def virtual_points(xyz: np.ndarray, size: float, offset: np.ndarray | None = None) -> VirtualPoints:
     """Virtual points of an in-memory cloud.
 
@@ -72,10 +80,7 @@ def virtual_points(xyz: np.ndarray, size: float, offset: np.ndarray | None = Non
         Voxel size ``s``.
     """
     size = _check_size(size)
-    xyz = np.asarray(xyz, dtype=np.float64)
-    if xyz.ndim != 2 or xyz.shape[1] != 3:
-        raise InvalidPointCloud(f"expected points of shape (n, 3), got {xyz.shape}")
-    keys = np.round(xyz / size).astype(np.int64)
+    keys = _voxel_keys(xyz, size)
     try:
         packed, inverse, counts = np.unique(_pack(keys), return_inverse=True, return_counts=True)
         uniq = _unpack(packed)
@@ -101,10 +106,7 @@ def voxel_centres(xyz: np.ndarray, size: float) -> np.ndarray:
         plain sort of the packed keys instead of an argsort for the inverse).
     """
     size = _check_size(size)
-    xyz = np.asarray(xyz, dtype=np.float64)
-    if xyz.ndim != 2 or xyz.shape[1] != 3:
-        raise InvalidPointCloud(f"expected points of shape (n, 3), got {xyz.shape}")
-    keys = np.round(xyz / size).astype(np.int64)
+    keys = _voxel_keys(xyz, size)
     try:
         uniq = _unpack(np.unique(_pack(keys)))
     except InvalidParameter:  # huge extent: the slower row-wise unique

@@ -197,7 +197,7 @@ def detect_openings_detailed(
     floors = sorted(float(lv.elevation) for lv in levels if isinstance(lv, Level) and lv.kind == "floor")
 
     used: dict = {k: v for k, v in p.items() if k not in ("grid", "surface_tol", "door_floor_tol")}
-    used.update({"grid": {}, "surface_tol": {}, "surface_offset": {}, "noise_sigma": {}, "door_floor_tol": {}})
+    used.update(_empty_info())
     groups = [[faces[i] for i in g] for g in _coplanar_groups(faces)] if cloud.n else []
     results = _run(cloud, groups, floors, p)  # also rejects NaN/inf coordinates
     if cloud.n == 0 or not faces:
@@ -236,6 +236,11 @@ def detect_openings_detailed(
 
 
 # --------------------------------------------------------------------------- helpers
+
+
+def _empty_info() -> dict:
+    """The per-wall parameter tables of a result, empty (``{name: {wall_id: value}}``)."""
+    return {"grid": {}, "surface_tol": {}, "surface_offset": {}, "noise_sigma": {}, "door_floor_tol": {}}
 
 
 def _check_params(params: dict | None) -> dict:
@@ -815,8 +820,7 @@ def _run(cloud: _Cloud, group_faces: list, floors: list, p: dict) -> list:
         found = iter(_run_groups(cloud, [G for G, ok in zip(groups, fits) if ok], floors, p, runner))
     finally:
         runner.close()
-    info = ("grid", "surface_tol", "surface_offset", "noise_sigma", "door_floor_tol")
-    return [next(found) if ok else ([], [], {k: {} for k in info}) for ok in fits]
+    return [next(found) if ok else ([], [], _empty_info()) for ok in fits]
 
 
 def _run_groups(cloud, groups, floors, p, runner) -> list:
@@ -880,14 +884,12 @@ def _run_groups(cloud, groups, floors, p, runner) -> list:
     back = float(p["closed_leaf_depth"])
     thick = float(p["max_wall_thickness"])
     rdepth = float(p["reveal_depth"])
-    empty_info = lambda: {"grid": {}, "surface_tol": {}, "surface_offset": {}, "noise_sigma": {},  # noqa: E731
-                          "door_floor_tol": {}}
     out: list = [None] * len(groups)
     state: dict = {}
     for gi, G in enumerate(groups):
         chunks = [r[gi] for r in res if r[gi] is not None]
         if sum(len(c[0]) for c in chunks) < 100:
-            out[gi] = ([], [], empty_info())
+            out[gi] = ([], [], _empty_info())
             continue
         h = chunks[0][3].copy()
         for c in chunks[1:]:
@@ -1012,7 +1014,7 @@ def _finish_group(G: _Group, st: dict, floors: list, p: dict) -> tuple:
     d0, sigma, tol, g, W, H = st["d0"], st["sigma"], st["tol"], st["g"], st["W"], st["H"]
     spacing = st["spacing"]
     buffer = float(p["buffer"])  # noqa: F841
-    info = {"grid": {}, "surface_tol": {}, "surface_offset": {}, "noise_sigma": {}, "door_floor_tol": {}}
+    info = _empty_info()
     # perimeter segments for the seen-into-the-wall support: long enough to hold
     # a point of a reveal at the measured spacing
     seg_px = max(3, int(np.ceil(max(0.10, 2.5 * spacing) / g)))

@@ -291,6 +291,12 @@ def reconstruct(cloud, params: dict | None = None, progress=None) -> BuildingMod
         last_angle[:] = [angle]
         return out
 
+    def retrack_at(angle: float, planes_: dict, lo_: np.ndarray, hi_: np.ndarray):
+        # the known walls re-measured after a small turn (see _retrack)
+        out = _retrack(to_pose(S, angle, pivot), planes_, lo_, hi_, 0.05, margin)
+        last_angle[:] = [angle]
+        return out
+
     lo, hi, planes = extent_of(angle0)
     V = to_pose(vp, angle0, pivot)
     inroom = _in_box(V, lo - 0.3, hi + 0.3)
@@ -310,8 +316,7 @@ def reconstruct(cloud, params: dict | None = None, progress=None) -> BuildingMod
     elif angle_hull != angle0:
         # the walls moved by less than half the 5 cm band: the known walls are
         # re-measured where they now are (as in the refinement below)
-        lo, hi, planes = _retrack(to_pose(S, angle, pivot), planes, lo, hi, 0.05, margin)
-        last_angle[:] = [angle]
+        lo, hi, planes = retrack_at(angle, planes, lo, hi)
     refine_info = []
     if p["refine_pose"]:
         # The hull of 10 cm virtual points is good to about half a degree; a
@@ -336,8 +341,7 @@ def reconstruct(cloud, params: dict | None = None, progress=None) -> BuildingMod
             elif abs(d) > np.deg2rad(0.05):
                 # a small turn moves a wall by less than the band: re-measuring
                 # the known walls where they now are is enough (and ~20x cheaper)
-                lo, hi, planes = _retrack(to_pose(S, angle, pivot), planes, lo, hi, 0.05, margin)
-                last_angle[:] = [angle]
+                lo, hi, planes = retrack_at(angle, planes, lo, hi)
             if wide:
                 wide = it < 1 or abs(d) >= np.deg2rad(0.05)
             elif abs(d) < np.deg2rad(0.002):
@@ -353,8 +357,7 @@ def reconstruct(cloud, params: dict | None = None, progress=None) -> BuildingMod
         if turned > np.deg2rad(0.05):
             lo, hi, planes = extent_of(angle)
         elif turned > np.deg2rad(0.002):
-            lo, hi, planes = _retrack(to_pose(S, angle, pivot), planes, lo, hi, 0.05, margin)
-            last_angle[:] = [angle]
+            lo, hi, planes = retrack_at(angle, planes, lo, hi)
     times["pose"] = time.perf_counter() - t
 
     # 3. per-plane boundary lines -----------------------------------------------
