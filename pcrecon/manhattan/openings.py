@@ -78,7 +78,6 @@ from __future__ import annotations
 
 import os
 import threading
-from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -387,10 +386,16 @@ def _workers() -> int:
 
 
 class _Runner:
-    """``map`` on a few threads (in order); serial for one worker or one item."""
+    """``map`` on a few threads (in order); serial for one worker or one item.
+
+    The threads are the process's shared pool (:func:`pcrecon.parallel.executor`):
+    no threads are started and joined per call.
+    """
 
     def __init__(self, nw: int):
-        self._ex = ThreadPoolExecutor(max_workers=nw) if nw > 1 else None
+        from pcrecon.parallel import executor
+
+        self._ex = executor(nw) if nw > 1 else None
 
     def map(self, fn, items) -> list:
         items = list(items)
@@ -399,8 +404,7 @@ class _Runner:
         return list(self._ex.map(fn, items))
 
     def close(self) -> None:
-        if self._ex is not None:
-            self._ex.shutdown()
+        pass  # (the shared pool stays for the next pass)
 
 
 class _Cloud:

@@ -257,13 +257,21 @@ def reconstruct(cloud, params: dict | None = None, progress=None) -> BuildingMod
     # The start of the pose search needs no measured parameter: it runs on a
     # second thread while spacing and noise are measured (both are mostly
     # numpy/scipy work that releases the GIL).
-    from concurrent.futures import ThreadPoolExecutor
+    from pcrecon.parallel import executor, workers
 
     _sample(xyz, _SAMPLE_MEASURE, seed)  # the scan's draw, made once before the threads share it
     pose_voxel = float(overrides.get("pose_voxel", prm.DEFAULTS["pose_voxel"][0]))
-    with ThreadPoolExecutor(1) as pool:
-        start = pool.submit(_pose_start, xyz, pose_voxel, seed)
+    pool = executor(workers()) if workers() > 1 else None
+    if pool is None:  # one CPU (or called from a task of the pool itself)
         spacing, noise, spacing_far = _measure(xyz, seed)
+        vp, cen, angle0 = _pose_start(xyz, pose_voxel, seed)
+    else:
+        start = pool.submit(_pose_start, xyz, pose_voxel, seed)
+        try:
+            spacing, noise, spacing_far = _measure(xyz, seed)
+        except BaseException:
+            start.exception()  # (the pose start ends before the error is raised)
+            raise
         vp, cen, angle0 = start.result()
     p = prm.resolve(overrides, spacing, noise, spacing_far)
     sigma = max(p["noise"], 5e-4)
