@@ -120,7 +120,7 @@ def bench_members(name, seeds, density, stations=True, design=None):
         res = analyse(d, sim.xyz, tolerance=0.01, seed=seed, **kw)
         dt = time.perf_counter() - t
         em, en, false_alarm, missed, unobservable, n_moved, n_nom = [], [], 0, 0, 0, 0, 0
-        weak_only = []
+        weak_only, seen_through = [], []
         for m in res.members:
             tr = sim.members[m.index]
             truth = tr.max_displacement > 0.01
@@ -132,6 +132,11 @@ def bench_members(name, seeds, density, stations=True, design=None):
             obs = tr.translation - W.T @ (W @ tr.translation)
             e = float(np.linalg.norm(m.displacement - obs))
             flagged = m.status == "out of tolerance"
+            if flagged and truth and tr.status == "moved" and np.linalg.norm(obs) <= 0.01 and len(W):
+                # a move the fit cannot see, flagged by the rays seen through the member
+                seen_through.append(f"{d.elements[m.index].name} moved "
+                                    f"({', '.join(f'{v * 1000:.1f}' for v in tr.translation)}) mm: "
+                                    f"{m.see_through} rays, >= {m.vacated * 1000:.0f} mm vacated")
             if flagged and not truth:
                 false_alarm += 1
             elif truth and not flagged:
@@ -158,7 +163,8 @@ def bench_members(name, seeds, density, stations=True, design=None):
                "nominal_err_med": float(np.median(en)), "nominal_err_max": float(np.max(en)),
                "nominal_le_2mm": int(np.sum(np.array(en) <= 0.002)),
                "false_alarms": false_alarm, "missed": missed, "unobservable": unobservable,
-               "wrong_flags": false_alarm + missed + unobservable, "weak_only": weak_only}
+               "wrong_flags": false_alarm + missed + unobservable, "weak_only": weak_only,
+               "seen_through": seen_through}
         out.append(row)
         print(json.dumps(row), flush=True)
     return out

@@ -11,48 +11,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from steel_models import TOL, UNDER_BAR as _UNDER_BAR, bar_frame as _bar_frame, box as _box, err as _err, run as _run
+
 from pcrecon.deviation.extract import front_facing
-from pcrecon.deviation.sample_ifc import Design, DesignElement, sample_design
 from pcrecon.errors import InputFileNotFound, InvalidParameter
-from pcrecon.synth.steel import simulate_steel_scan
-from pcrecon.workflows.deviation import measure_members
-
-TOL = 0.01
-
-
-def _box(name, lo, hi, cls="IfcBeam") -> DesignElement:
-    lo, hi = np.asarray(lo, float), np.asarray(hi, float)
-    v = np.array([[x, y, z] for z in (lo[2], hi[2]) for y in (lo[1], hi[1]) for x in (lo[0], hi[0])])
-    f = np.array([[0, 2, 1], [1, 2, 3], [4, 5, 6], [5, 7, 6], [0, 1, 4], [1, 5, 4],
-                  [2, 6, 3], [3, 6, 7], [0, 4, 2], [2, 4, 6], [1, 3, 5], [3, 7, 5]])
-    # outward orientation: flip the triangles whose normal points to the box centre
-    t = v[f]
-    n = np.cross(t[:, 1] - t[:, 0], t[:, 2] - t[:, 0])
-    flip = np.einsum("ij,ij->i", n, t.mean(axis=1) - v.mean(axis=0)) < 0
-    f[flip] = f[flip][:, ::-1]
-    return DesignElement(name.ljust(22, "_"), cls, name, v, f)
-
-
-def _run(elements, moved, stations, analysed=None, per_point=True, density=4000.0, seed=0):
-    """Simulate ``elements`` (moves: {index: translation}) and analyse the first ``analysed``."""
-    d = Design(tuple(elements), "synthetic", "test")
-    sim = simulate_steel_scan(d, seed=seed, density=density, noise=0.002, n_bent=0, unbuilt_fraction=0.0,
-                              moved={i: (np.asarray(t, float), np.eye(3)) for i, t in moved.items()},
-                              stations=np.asarray(stations, float), ground=False, outliers=0.0,
-                              transform=np.eye(4))
-    da = Design(tuple(elements[:analysed]), "synthetic", "test") if analysed else d
-    # the points of elements past ``analysed`` (clutter) stay in the scan
-    mm = measure_members(da, sample_design(da, 0.02), sim.design_xyz, tolerance=TOL, stations=sim.stations,
-                         station_index=sim.station_index if per_point else None)
-    return sim, mm
-
-
-def _err(member, truth):
-    """Displacement error in the directions the fit measured (weak ones are reported as 0)."""
-    w = member.weak_directions
-    t = np.asarray(truth, float)
-    return float(np.linalg.norm(member.displacement - (t - w.T @ (w @ t))))
-
 
 def _frame():
     """A plate seen from below, a beam and a column (the simulator wants 3 members or more)."""
@@ -148,17 +110,6 @@ def test_stations_file_and_bad_station_input(tmp_path):
     st, idx = _stations_of(str(tmp_path / "scan.laz"), None, 2, str(f), np.array([1, -1]))  # a stations file
     assert st.tolist() == [[1, 2, 3], [4, 5, 6]] and idx.tolist() == [1, -1]
     assert _stations_of(np.zeros((3, 3)), None, 3, False, None)[0] is None  # --no-stations
-
-
-def _bar_frame(*extra):
-    """A 3 m flat bar 80 x 8 mm (its width along y) at 3 m, and a beam and a column away from it."""
-    return [_box("flat bar", (0.0, 0.0, 3.0), (3.0, 0.08, 3.008)), *extra,
-            _box("beam", (0.0, 1.5, 2.8), (3.0, 1.6, 3.0)),
-            _box("column", (4.0, 0.0, 0.0), (4.2, 0.2, 3.0), "IfcColumn")]
-
-
-# stations under the bar, between the planes of its 8 mm sides: only its underside is seen
-_UNDER_BAR = [[0.8, 0.04, 1.0], [2.2, 0.04, 1.0]]
 
 
 @pytest.mark.parametrize("shift", [0.02, -0.02], ids=["towards +y", "towards -y"])

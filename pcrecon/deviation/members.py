@@ -23,6 +23,10 @@ than half its thickness otherwise locks onto its other face) and keeps clutter
 behind a member off it.  Points are then reassigned to the member whose *fitted*
 surface explains them, and a point far from every fitted surface stays only if
 it lies within the member's outline on a scanned surface parallel to the face.
+With the scanner of every point known, a move the fit cannot see (within the plane
+of the visible faces, its evidence hidden) is still flagged when scanner rays pass
+through the design faces where a member within tolerance would have stopped them
+(:mod:`pcrecon.deviation.visibility`).
 """
 
 from __future__ import annotations
@@ -102,6 +106,8 @@ class MemberDeviation:
     status: str
     weak_directions: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
     displacement_se: np.ndarray = field(default_factory=lambda: np.full(3, np.nan))
+    see_through: int = 0
+    vacated: float = 0.0
 
     def as_dict(self) -> dict:
         f = lambda x: None if not np.isfinite(x) else round(float(x), 6)  # noqa: E731
@@ -119,6 +125,8 @@ class MemberDeviation:
             # standard error of the fitted displacement per axis (None: not measurable, > 1 m)
             "displacement_se": [None if not np.isfinite(v) or v > 1 else round(float(v), 6)
                                 for v in self.displacement_se],
+            "see_through_rays": int(self.see_through),
+            "vacated": round(float(self.vacated), 6),
             "status": self.status,
         }
 
@@ -744,7 +752,8 @@ def member_deviations(scan: np.ndarray, element: np.ndarray, distance: np.ndarra
                       view_radius: float = 2.0, seed: int = 0,
                       surface_index: np.ndarray | None = None, reach: float = 0.1,
                       origin: np.ndarray | None = None, stations: np.ndarray | None = None,
-                      offset: float | None = None, near_gate: float = 0.006, outline=None):
+                      offset: float | None = None, near_gate: float = 0.006, outline=None,
+                      min_see_through: int = 3):
     """Statistics, rigid fit and status of every design element.
 
     Two passes: every member is fitted to the points nearest to its design
@@ -778,7 +787,9 @@ def member_deviations(scan: np.ndarray, element: np.ndarray, distance: np.ndarra
     tolerance : metres; a member is out of tolerance when the 95th percentile of its |M3C2|
         distances exceeds it, when its fitted centroid displacement does, or when the fitted
         displacement of a vertex does and either that percentile exceeds half of it or at
-        least 200 points carry the fit
+        least 200 points carry the fit; or (scanner of each point known, ``origin``) when
+        ``min_see_through`` scanner rays or more pass through its design faces where a member
+        within tolerance would stop them (:mod:`pcrecon.deviation.visibility`; 0: not used)
 
     Returns
     -------
@@ -1001,5 +1012,41 @@ def member_deviations(scan: np.ndarray, element: np.ndarray, distance: np.ndarra
                                    fit.rotation, fit.max_displacement, fit.rms, fit.weak,
                                    STATUS_OUT if bad else STATUS_OK, fit.weak_directions,
                                    np.sqrt(np.maximum(np.diag(fit.covariance), 0))))
+    if origin is not None and min_see_through > 0:
+        out = _with_see_through(out, scan, origin, element, design, sample, snrm, sgroups, outlines,
+                                tolerance, near_gate, min_see_through)
     return out, element
+
+
+def _with_see_through(out: list, scan, origin, element, design, sample, snrm, sgroups, outlines: dict,
+                      tolerance: float, gate: float, min_rays: int) -> list:
+    """The statuses with the free-space evidence of :mod:`pcrecon.deviation.visibility`.
+
+    Rays stop at the design faces of the members found in the scan (an unbuilt member stops
+    nothing); a member with ``min_rays`` or more rays through it that no member within
+    tolerance could let pass is out of tolerance, whatever its fit says (a move within the
+    plane of its visible faces, which no scan point on those faces shows).
+    """
+    from dataclasses import replace
+
+    from pcrecon.deviation.visibility import see_through
+
+    present = {}
+    for m in out:
+        if m.status == STATUS_MISSING:
+            continue
+        e = m.index
+        if e not in outlines:
+            sidx = sgroups[e]
+            outlines[e] = member_outline(design.elements[e].triangles(), sample.xyz[sidx], snrm[sidx])
+        present[e] = outlines[e]
+    st = see_through(scan, origin, element, present, tolerance, gate)
+    res = []
+    for m in out:
+        v = st.get(m.index)
+        if v is not None and v.n_rays:
+            status = STATUS_OUT if v.n_rays >= min_rays else m.status
+            m = replace(m, status=status, see_through=v.n_rays, vacated=v.depth)
+        res.append(m)
+    return res
 

@@ -93,7 +93,8 @@ def histogram_png(d: np.ndarray, tolerance: float) -> bytes:
 
 MEMBER_FIELDS = ["index", "guid", "ifc_class", "name", "status", "n_points", "coverage", "mean", "std",
                  "p95_abs", "max_abs", "dx", "dy", "dz", "displacement", "rx_deg", "ry_deg", "rz_deg",
-                 "max_displacement", "fit_rms", "weak_direction", "weak_directions"]
+                 "max_displacement", "fit_rms", "weak_direction", "weak_directions", "see_through_rays",
+                 "vacated"]
 
 
 def write_members_csv(path: Path, rows: list[dict]) -> None:
@@ -125,6 +126,10 @@ def write_deviation_ifc(design_path: str, path: Path, members) -> None:
                         ("max_displacement", "MaxDisplacement")):
             if d[k] is not None:
                 props[name] = float(d[k])
+        if m.see_through:
+            # scanner rays seen through the member's design faces (visibility.py)
+            props["SeeThroughRays"] = int(m.see_through)
+            props["VacatedDepth"] = float(round(m.vacated, 6))
         pset = ifcopenshell.api.run("pset.add_pset", f, product=el, name="Pset_PcreconDeviation")
         ifcopenshell.api.run("pset.edit_pset", f, pset=pset, properties=props)
     f.write(str(path))
@@ -146,6 +151,10 @@ def write_bcf(path: Path, members, tolerance: float, project: str) -> int:
                 f"{(d['p95_abs'] or 0) * 1000:.1f} mm, fitted displacement dx/dy/dz = "
                 f"{(d['dx'] or 0) * 1000:.1f}/{(d['dy'] or 0) * 1000:.1f}/{(d['dz'] or 0) * 1000:.1f} mm "
                 f"(tolerance {tolerance * 1000:.0f} mm).")
+        if m.see_through:
+            desc += (f" The scanner saw through {m.see_through} points of its design faces, up to "
+                     f"{m.vacated * 1000:.0f} mm inside their outline: it left at least that much of "
+                     "its design position.")
         topic = bcf.add_topic(f"Out of tolerance: {m.ifc_class} {m.name or m.guid}", desc, "pcrecon",
                               topic_type="Issue", topic_status="Open")
         try:
@@ -169,11 +178,12 @@ def html_report(result, heat: bytes, hist: bytes, rows: list[dict]) -> str:
         cls = {"out of tolerance": "out", "not scanned": "miss"}.get(r["status"], "ok")
         cells = [r["index"], html.escape(r["guid"]), html.escape(r["ifc_class"]), html.escape(r["name"]),
                  r["status"], r["n_points"], f"{r['coverage'] * 100:.0f}", mm(r["mean"]), mm(r["p95_abs"]),
-                 mm(r["max_abs"]), mm(r["dx"]), mm(r["dy"]), mm(r["dz"]), mm(r["max_displacement"])]
+                 mm(r["max_abs"]), mm(r["dx"]), mm(r["dy"]), mm(r["dz"]), mm(r["max_displacement"]),
+                 f'{r["see_through_rays"]} ({mm(r["vacated"])})' if r["see_through_rays"] else ""]
         return f'<tr class="{cls}">' + "".join(f"<td>{c}</td>" for c in cells) + "</tr>"
 
     head = ["#", "GlobalId", "class", "name", "status", "points", "coverage %", "mean mm", "p95 |d| mm",
-            "max |d| mm", "dx mm", "dy mm", "dz mm", "max disp. mm"]
+            "max |d| mm", "dx mm", "dy mm", "dz mm", "max disp. mm", "seen through: rays (mm)"]
     d = result.distance[np.isfinite(result.distance)]
     return f"""<!DOCTYPE html>
 <html lang="en"><head><meta charset="utf-8"><title>pcrecon deviation report</title>
@@ -195,7 +205,10 @@ tr.out td{{background:#fbe3e3}} tr.miss td{{color:#888}} img{{max-width:100%}}
 <h2>Histogram</h2><img alt="deviation histogram" src="data:image/png;base64,{b64(hist)}">
 <h2>Members</h2>
 <p>Displacements are those of the member centroid in the design frame (as-built minus design);
-a direction the visible faces do not constrain (along a beam whose ends are hidden) is reported as zero.</p>
+a direction the visible faces do not constrain (along a beam whose ends are hidden) is reported as zero.
+"Seen through" counts the scanner rays that passed through a member's design faces where a member
+within tolerance would have stopped them (scanner positions known), with the deepest crossing inside
+the face: the member left at least that much of its design position.</p>
 <table><thead><tr>{''.join(f'<th>{h}</th>' for h in head)}</tr></thead><tbody>
 {''.join(row(r) for r in rows)}
 </tbody></table>

@@ -1,0 +1,72 @@
+"""Free-space evidence (scanner rays seen through a member's design faces), against known moves."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from steel_models import TOL, UNDER_BAR, bar_frame, box, run
+
+from pcrecon.deviation.members import member_outline
+from pcrecon.deviation.visibility import see_through
+
+
+def _flange_and_deck():
+    # the IFC-staal case: a flange along the bar's -y edge hides the bar's overhang when it
+    # moves that way; a deck above shows through the strip the bar left along its +y edge
+    return (box("flange", (0.0, -0.18, 2.996), (3.0, 0.0, 3.006), "IfcPlate"),
+            box("deck", (0.0, -0.4, 3.3), (3.0, 0.5, 3.32), "IfcPlate"))
+
+
+def test_a_bar_moved_under_a_flange_is_seen_through_and_flagged():
+    shift = -0.03
+    sim, mm = run(bar_frame(*_flange_and_deck()), {0: (0.0, shift, 0.0)}, UNDER_BAR)
+    bar = mm.members[0]
+    # the fit cannot see the move (the overhang is inside the flange) ...
+    assert any(abs(w[1]) > 0.5 for w in bar.weak_directions), bar.as_dict()
+    # ... the rays through the strip it left can: they reach the deck 0.3 m behind
+    assert bar.see_through >= 20 and bar.status == "out of tolerance", bar.as_dict()
+    # the deepest crossing is a lower bound of the move, and close to it
+    assert TOL < bar.vacated <= abs(shift) + 1e-4 and bar.vacated >= abs(shift) - 0.004, bar.vacated
+    for m in mm.members[1:]:
+        assert m.see_through == 0 and m.status == "within tolerance", m.as_dict()
+
+
+@pytest.mark.parametrize("move", [(0.0, 0.0, 0.0), (0.0, -0.008, 0.0), (0.0, 0.007, 0.007)],
+                         ids=["nominal", "8 mm under the flange", "7 mm away and up"])
+def test_a_member_within_tolerance_lets_no_ray_through(move):
+    _, mm = run(bar_frame(*_flange_and_deck()), {0: move} if any(move) else {}, UNDER_BAR)
+    for m in mm.members:
+        assert m.see_through == 0 and m.status == "within tolerance", m.as_dict()
+
+
+def test_without_the_station_of_each_point_there_is_no_ray_to_follow():
+    _, mm = run(bar_frame(*_flange_and_deck()), {0: (0.0, -0.03, 0.0)}, UNDER_BAR, per_point=False)
+    assert all(m.see_through == 0 for m in mm.members)
+
+
+def _plate_outline():
+    el = box("plate", (0.0, 0.0, 1.0), (1.0, 1.0, 1.01), "IfcPlate")
+    tri = el.vertices[el.faces]
+    g = np.stack(np.meshgrid(np.linspace(0.01, 0.99, 50), np.linspace(0.01, 0.99, 50)), -1).reshape(-1, 2)
+    pts = np.c_[g, np.ones(len(g))]
+    return member_outline(tri, pts, np.tile([0, 0, -1.0], (len(pts), 1)))
+
+
+def test_only_rays_ending_on_a_member_deep_inside_the_face_and_far_behind_it_count():
+    ol = _plate_outline()
+    station = np.array([0.5, 0.5, 0.0])
+    # points 0.5 m above the plate, seen through it at (x, y) on its underside
+    xy = np.array([[0.5, 0.5], [0.3, 0.6], [0.005, 0.5], [0.5, 0.012], [0.7, 0.2]])
+    hit = np.c_[xy, np.ones(len(xy))]
+    pts = station + (hit - station) * 1.5
+    origin = np.tile(station, (len(pts), 1))
+    el = np.array([1, 1, 1, 1, -1])  # the last ends on nothing known (an outlier, the ground)
+    st = see_through(pts, origin, el, {0: ol}, TOL, 0.006)
+    # the two crossings near the edges (5 and 12 mm inside) could be a member moved by less
+    # than the tolerance; the last ray's end is not a confirmed surface
+    assert st[0].n_rays == 2 and st[0].depth == pytest.approx(0.5, abs=1e-6)
+    # a point just behind the face (a member moved 8 mm away from the scanner) is no evidence
+    near = station + (hit[:1] - station) * 1.008
+    assert see_through(near, origin[:1], el[:1], {0: ol}, TOL, 0.006)[0].n_rays == 0
+    # unknown stations: nothing to follow
+    assert see_through(pts, np.full_like(pts, np.nan), el, {0: ol}, TOL, 0.006)[0].n_rays == 0
