@@ -180,3 +180,27 @@ def test_cuboids_are_extruded_with_the_room_extent_and_intersect_to_the_solid():
     cells = cell_solid(xs, ys, zs, per)
     vol = sum((xs[i + 1] - xs[i]) * (ys[j + 1] - ys[j]) * (zs[k + 1] - zs[k]) for i, j, k in np.argwhere(cells))
     assert vol == pytest.approx(model.solid.volume, rel=1e-6)
+
+
+def test_samples_are_seeded_nested_read_only_and_follow_the_scan():
+    import gc
+
+    from pcrecon.manhattan import reconstruct as rec
+
+    xyz = np.random.default_rng(5).random((2_500_000, 3))
+    u = np.random.default_rng(3).random(len(xyz), dtype=np.float32)
+    for m in (120_000, 400_000, 1_000_000, 120_000, 1_500_000):
+        s = rec._sample(xyz, m, 3)
+        # exactly the points whose seeded draw is below the rate, in input order
+        np.testing.assert_array_equal(s, xyz[u < m / len(xyz)])
+        if m <= rec._SAMPLE_CAP:
+            assert not s.flags.writeable  # shared between callers
+    assert rec._sample(xyz, 120_000, 3) is rec._sample(xyz, 120_000, 3)
+    # another array of the same length (the scan rotated): the same points of it
+    other = xyz[:, ::-1].copy()
+    np.testing.assert_array_equal(rec._sample(other, 150_000, 3), other[u < 150_000 / len(xyz)])
+    # the rows cached for a scan go with the scan
+    rows = rec._UNIFORM[(len(xyz), 3)][3]
+    del xyz, s
+    gc.collect()
+    assert rows[1] is None and not rows[2]

@@ -90,6 +90,7 @@ def _sample(xyz: np.ndarray, m: int, seed: int) -> np.ndarray:
     # samples of one run are nested, and samples of the scan and of its
     # rotated copy (same length) are the same points.  The indices and draws
     # below the largest rate are kept: later samples cost O(m), not O(n).
+    # Samples of the cached array are read-only and shared between callers.
     n = len(xyz)
     if n <= m:
         return xyz
@@ -100,23 +101,36 @@ def _sample(xyz: np.ndarray, m: int, seed: int) -> np.ndarray:
                 _UNIFORM.pop(next(iter(_UNIFORM)))
             u = np.random.default_rng(seed).random(n, dtype=np.float32)
             idx = np.flatnonzero(u < min(1.0, _SAMPLE_CAP / n))
-            _UNIFORM[key] = (u, idx, u[idx], [None, None])
+            _UNIFORM[key] = (u, idx, u[idx], [None, None, {}])
         u, idx, u_sub, rows = _UNIFORM[key]
-        if m <= _SAMPLE_CAP and (rows[0] is None or rows[0]() is not xyz):
+        if m > _SAMPLE_CAP:
+            return xyz[u < m / n]
+        if rows[0] is None or rows[0]() is not xyz:
             # The rows of the largest sample, gathered once per array: the
             # smaller samples of the same array are then sequential selections
             # from it, not random gathers over the whole scan (on a 3.6 M point
             # scan the gathers cost ~0.1 s).  Rows of other arrays of the same
             # length (the scan rotated) are gathered directly.  (A weak
-            # reference: the cache must not keep a scan alive.)
-            if rows[0] is None or rows[0]() is None:
-                rows[:] = [weakref.ref(xyz), xyz[idx]]
-            else:
-                return xyz[idx[u_sub < m / n]]
-        sub = rows[1]
-    if m <= _SAMPLE_CAP:
-        return sub[u_sub < m / n]
-    return xyz[u < m / n]
+            # reference: the cache must not keep a scan alive, and its rows
+            # go when the scan goes.)
+            if rows[0] is not None and rows[0]() is not None:
+                return xyz.take(idx[u_sub < m / n], axis=0)
+            sub = _frozen(xyz.take(idx, axis=0))  # (take: a row gather ~2x faster than xyz[idx])
+            rows[:] = [weakref.ref(xyz, lambda _, rows=rows: rows.__setitem__(slice(None), [None, None, {}])),
+                       sub, {}]
+        sub, done = rows[1], rows[2]
+        if m in done:  # the same sample again (a run asks for each size two or three times)
+            return done[m]
+    keep = u_sub < m / n
+    # all rows of the largest sample: the rows themselves, not a copy of them
+    out = sub if keep.all() else _frozen(np.compress(keep, sub, axis=0))
+    with _UNIFORM_LOCK:
+        return done.setdefault(m, out)
+
+
+def _frozen(a: np.ndarray) -> np.ndarray:
+    a.flags.writeable = False
+    return a
 
 
 def _in_box(P: np.ndarray, lo: np.ndarray, hi: np.ndarray, axes=(0, 1, 2)) -> np.ndarray:
