@@ -61,13 +61,33 @@ class PointCloud:
     source: str | None = None
 
     def __post_init__(self) -> None:
+        self._validate(check_finite=True)
+
+    @classmethod
+    def _of_finite(cls, xyz: np.ndarray, offset: np.ndarray, attributes: Mapping[str, np.ndarray] | None = None,
+                   crs: str | None = None, source: str | None = None) -> "PointCloud":
+        """A cloud of coordinates that are finite by construction (readers only).
+
+        For a reader's integers times a finite scale: the shape, offset and
+        attribute checks stay, only the pass over all (n, 3) coordinates that
+        looks for NaN and infinities is skipped (on a 3.6 M point scan ~10 ms
+        and a 10 MB temporary, right after reading).
+        """
+        obj = object.__new__(cls)
+        for name, value in (("xyz", xyz), ("offset", offset), ("attributes", attributes or {}),
+                            ("crs", crs), ("source", source)):
+            object.__setattr__(obj, name, value)
+        obj._validate(check_finite=False)
+        return obj
+
+    def _validate(self, check_finite: bool) -> None:
         where = f" in {self.source}" if self.source else ""
         xyz = np.asarray(self.xyz, dtype=np.float64)
         if xyz.ndim != 2 or xyz.shape[1] != 3:
             raise InvalidPointCloud(
                 f"expected point coordinates of shape (n, 3){where}, got shape {xyz.shape}"
             )
-        if not np.isfinite(xyz).all():
+        if check_finite and not np.isfinite(xyz).all():
             bad = int((~np.isfinite(xyz).all(axis=1)).sum())
             raise InvalidPointCloud(
                 f"{bad} of {len(xyz)} points have NaN or infinite coordinates{where}; "

@@ -340,3 +340,26 @@ def test_plain_las_header_reader_leaves_laz_and_odd_files_to_laspy(tmp_path, rng
     assert las._plain_header(tmp_path / "junk.las") is None
     with pytest.raises(CorruptFile, match="junk.las"):
         io.read(tmp_path / "junk.las", xyz_only=True)
+
+
+@pytest.mark.parametrize("scale", [float("nan"), 1e305])
+def test_las_with_a_scale_that_makes_coordinates_nan_or_infinite_is_refused(tmp_path, rng, scale):
+    # the coordinate fast path trusts integers times a finite scale; a corrupt
+    # header's scale goes through the full check of the cloud
+    cloud = PointCloud(np.round(rng.uniform(0, 30, (200, 3)), 4))
+    path = io.write(tmp_path / "c.las", cloud, version="1.2", point_format=1)
+    raw = bytearray(path.read_bytes())
+    struct.pack_into("<d", raw, 131, scale)  # x scale factor of the public header
+    path.write_bytes(bytes(raw))
+    with pytest.raises(InvalidPointCloud, match="NaN or infinite"):
+        io.read(path, xyz_only=True)
+
+
+def test_las_fast_path_cloud_is_read_only_and_checked_like_any_other(tmp_path, rng):
+    cloud = PointCloud(np.round(rng.uniform(-5, 30, (300, 3)), 4), np.array([1000.0, 2000.0, 0.0]))
+    path = io.write(tmp_path / "c.las", cloud, version="1.4", point_format=6)
+    fast = io.read(path, xyz_only=True)
+    assert not fast.xyz.flags.writeable and not fast.offset.flags.writeable
+    np.testing.assert_allclose(fast.xyz, cloud.xyz, atol=1e-9)
+    np.testing.assert_array_equal(fast.offset, cloud.offset)
+    assert fast.source == str(path) and fast.attributes == {}

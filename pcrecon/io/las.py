@@ -245,7 +245,7 @@ def read_xyz(path: Path) -> PointCloud:
         if not n:
             return PointCloud(np.zeros((0, 3)), plain.offsets, {}, plain.crs, str(path))
         xyz, offset = _mapped_xyz(path, plain, n, plain.record_length, plain.offset_to_point_data)
-        return PointCloud(xyz, offset, {}, plain.crs, str(path))
+        return _coordinate_cloud(xyz, offset, plain, plain.crs, path)
     import laspy
 
     try:
@@ -258,7 +258,19 @@ def read_xyz(path: Path) -> PointCloud:
     if not n:
         return PointCloud(np.zeros((0, 3)), np.asarray(header.offsets), {}, _crs(header), str(path))
     xyz, offset = _read_points(path, header, n, compressed, laspy)
-    return PointCloud(xyz, offset, {}, _crs(header), str(path))
+    return _coordinate_cloud(xyz, offset, header, _crs(header), path)
+
+
+def _coordinate_cloud(xyz: np.ndarray, offset: np.ndarray, header, crs: str | None, path: Path) -> PointCloud:
+    # Coordinates made by _xyz_local from 32-bit integers: |X - shift| * scale
+    # is at most (2**31 + |shift|) * |scale|, so they are all finite when that
+    # bound is, and the cloud need not scan them for NaN (a corrupt header's
+    # scale of NaN or 1e300 still goes through the full check and its error).
+    scale, _, shift = local_frame(header)
+    bound = (2.0**31 + np.abs(shift.astype(np.float64))) * np.abs(scale)
+    if np.isfinite(bound).all():
+        return PointCloud._of_finite(xyz, offset, {}, crs, str(path))
+    return PointCloud(xyz, offset, {}, crs, str(path))
 
 
 def _mapped_xyz(path: Path, header, n: int, size: int, start: int) -> tuple[np.ndarray, np.ndarray]:
