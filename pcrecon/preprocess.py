@@ -41,13 +41,25 @@ def estimate_spacing(xyz: np.ndarray, k: int = 1, sample: int = 20000, seed: int
     q = xyz if len(xyz) <= sample else xyz[rng.choice(len(xyz), sample, replace=False)]
     tree = cKDTree(xyz) if tree is None else tree
     # Scans often hold exact duplicates (e.g. merged passes): skip zero distances
-    # so the k-th *distinct* neighbour is measured.
+    # so the k-th *distinct* neighbour is measured, among the k + 1 + extra nearest.
     extra = 8
-    d, _ = tree.query(q, k=min(len(xyz), k + 1 + extra), workers=-1)
-    d = np.where(d > 1e-9, d, np.inf)
-    d.sort(axis=1)
-    d = d[:, k - 1]
-    d = d[np.isfinite(d)]
+    kk = min(len(xyz), k + 1 + extra)
+
+    def kth_distinct(d: np.ndarray) -> np.ndarray:
+        d = np.where(d > 1e-9, d, np.inf)
+        d.sort(axis=1)
+        return d[:, k - 1]
+
+    # Most query points have one zero distance (themselves): for those the
+    # k + 1 nearest already hold the answer, and only the points with more
+    # zeros are asked for all kk neighbours (the same values; a k + 1 query is
+    # half the cost of a k + 9 one).
+    d, _ = tree.query(q, k=k + 1, workers=-1)
+    dups = np.flatnonzero(np.count_nonzero(d <= 1e-9, axis=1) >= 2) if kk > k + 1 else np.zeros(0, int)
+    out = kth_distinct(d)
+    if dups.size:
+        out[dups] = kth_distinct(tree.query(q[dups], k=kk, workers=-1)[0])
+    d = out[np.isfinite(out)]
     if d.size == 0:
         return 0.0
     return float(np.median(d))

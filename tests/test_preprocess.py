@@ -23,6 +23,23 @@ def test_spacing_ignores_exact_duplicates():
     assert pp.estimate_spacing(np.r_[g, g]) == pytest.approx(0.02, rel=1e-9)
 
 
+@pytest.mark.parametrize("k", [1, 2, 3])
+def test_spacing_is_the_median_kth_distinct_neighbour_among_the_nearest_ten(rng, k):
+    # brute force: the k-th distance above 1e-9 among the k + 9 nearest, for
+    # points with no, one and up to eleven exact copies (some with no distinct
+    # neighbour left among the nearest: dropped)
+    a = rng.random((300, 3))
+    xyz = np.r_[a, a[:150], a[:40].repeat(11, axis=0), a[:5].repeat(3, axis=0)]
+    d = np.linalg.norm(xyz[:, None] - xyz[None], axis=2)
+    d.sort(axis=1)
+    d = d[:, : k + 9]
+    d = np.where(d > 1e-9, d, np.inf)
+    d.sort(axis=1)
+    kth = d[:, k - 1]
+    expected = float(np.median(kth[np.isfinite(kth)]))
+    assert pp.estimate_spacing(xyz, k=k, sample=len(xyz)) == pytest.approx(expected, rel=1e-12)
+
+
 def test_outlier_filter_removes_isolated_points_and_keeps_the_surface(rng):
     g = grid(0.01)
     far = rng.uniform(5, 6, (20, 3))
