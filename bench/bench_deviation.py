@@ -86,7 +86,8 @@ def bench_registration(name, seeds, density, methods=True):
             row["gicp"] = (rms_err(S, good, Tgi, Tg), time.perf_counter() - t)
             del t1
         t = time.perf_counter()
-        for key, kw in (("pipeline", {}),
+        # a scan without stations gets them estimated (what analyse() does)
+        for key, kw in (("pipeline", {"design_triangles": [e.triangles() for e in d.elements]}),
                         ("pipeline_stations", {"stations": sim.scan_stations, "station_index": sim.station_index})):
             t = time.perf_counter()
             try:
@@ -193,7 +194,7 @@ def bench_frame_registration(seeds, density):
         sim = simulate_steel_scan(d, seed=seed, density=density)
         good = sim.element >= 0
         row = {"seed": seed}
-        for key, kw in (("bare", {}),
+        for key, kw in (("bare", {"design_triangles": [e.triangles() for e in d.elements]}),
                         ("stations", {"stations": sim.scan_stations, "station_index": sim.station_index})):
             t = time.perf_counter()
             r = reg.register(sim.xyz, s.xyz, s.normals, seed=seed, design_element=s.element, **kw)
@@ -216,22 +217,32 @@ def member_section(mem, mem_bare):
              "from one side only, or points that another member's face in line explains, count for "
              "nothing).  Registration error as above (whole pipeline, scan -> design).", "",
              "With the scanner stations and the station of every point (as an E57 scan carries them: each "
-             "point only matches design faces turned towards its scanner):", ""]
+             "point only matches design faces turned towards its scanner; and a member is also flagged when "
+             "3 or more scanner rays pass through its design faces more than the tolerance + 6 mm inside "
+             "their outline and end on a member surface farther behind than a member within tolerance could "
+             "be, `pcrecon.deviation.visibility`):", ""]
     lines += member_table(mem)
+    caught = [f"seed {r['seed']}: " + ", ".join(r["seen_through"]) for r in mem if r.get("seen_through")]
+    if caught:
+        lines += ["", "Moves the fit cannot see (beyond the tolerance only along weak directions), flagged by the "
+                  "rays seen through the member: " + "; ".join(caught) + ".  The vacated depth is the deepest "
+                  "crossing inside the face, a lower bound of the move in the face's plane.  Without the "
+                  "station of each point these members are not flagged (see the table below)."]
     weak = [f"seed {r['seed']}: " + ", ".join(r["weak_only"]) for r in mem if r["weak_only"]]
     if weak:
         lines += ["", "Misses whose move lies (beyond the tolerance) only along weak directions: " + "; ".join(weak)
-                  + ".  In these seeds the scans do not show those moves.  The two flat bars lie level with "
-                  "the bottom flange of an HEA180, one long edge on the flange's edge, and moved towards it: "
-                  "the part of the underside that overhangs the design edge is inside the flange (hidden), "
-                  "and what is left is a strip along the free edge without points, which is no evidence (it "
-                  "may be occluded); and the scan reaches one of their ends at most (an axial shift needs "
-                  "both).  The hoeklijn moved along its axis; its two ends show a handful of points each (6 "
-                  "past the design end), fewer than the 20 a direction needs, or the 8 a weak direction needs "
-                  "to flag the member.  The report lists the weak directions of every member so that an "
-                  "inspector knows what was not measured."]
-    lines += ["", "Without stations (a bare point cloud: the side a face is seen from is guessed from the "
-              "neighbouring members):", ""]
+                  + ".  The scan does not show these moves: such a flat bar lies level with the bottom flange "
+                  "of an HEA180, one long edge on the flange's edge, and moved towards it, so the part of its "
+                  "underside that overhangs the design edge is inside the flange (hidden); the strip it left "
+                  "along its free edge is crossed by too few rays that reach a surface behind it (an empty "
+                  "strip without such rays is no evidence: it may be occluded), and the scan reaches one of "
+                  "its ends at most (an axial shift needs both).  The report lists the weak directions of every "
+                  "member so that an inspector knows what was not measured."]
+    lines += ["", "Without stations (a bare point cloud; the default then estimates them: candidate positions "
+              "1.5 m above the structure's lowest point, on a grid around it, chosen greedily by how many scan "
+              "points each sees with no design face in front of them, `visibility.estimate_stations`; the "
+              "member stage then uses them as a set, without the station of each point, so there are no "
+              "see-through rays):", ""]
     lines += member_table(mem_bare)
     return lines
 
@@ -261,7 +272,7 @@ def main(argv=None):
               "|---|---|---|---|---|---|"]
     for k, stage, lim, unit in (("4pcs", "coarse", 0.5, "m"), ("fpfh", "coarse", 0.5, "m"),
                                 ("ndt", "fine (from FPFH)", 0.003, "mm"), ("icp", "fine (from FPFH)", 0.003, "mm"),
-                                ("gicp", "fine (from FPFH)", 0.003, "mm"), ("pipeline", "default: auto+icp+member consensus", 0.003, "mm"),
+                                ("gicp", "fine (from FPFH)", 0.003, "mm"), ("pipeline", "default: auto+icp+member consensus, stations estimated", 0.003, "mm"),
                                 ("pipeline_stations", "default, with the scanner stations", 0.003, "mm")):
         e, t = col(k, 0), col(k, 1)
         sc = 1000 if unit == "mm" else 1
@@ -279,7 +290,8 @@ def main(argv=None):
     fr = bench_frame_registration(seeds[:5], 250)
     from pcrecon.synth.steel import steel_frame
 
-    for key, what in (("bare", "default pipeline"), ("stations", "with the scanner stations")):
+    for key, what in (("bare", "default pipeline (stations estimated from the scan)"),
+                      ("stations", "with the scanner stations")):
         e = np.array([r[key]["err"] for r in fr])
         lines += [f"Generated steel frame (`pcrecon.synth.steel.steel_frame`, {len(steel_frame().elements)} I-section "
                   f"members, same simulation at 250 points/m^2), {what}: {int(np.sum(e < 0.003))}/{len(e)} within 3 mm, "
@@ -292,6 +304,11 @@ def main(argv=None):
                   "frame's beam flanges are 13.5 mm plates; with a sparse scan point-to-plane ICP is as happy on "
                   "their far faces).  With the stations the fine stage ends with a point-to-plane ICP in which a "
                   "point only matches design faces turned towards its scanner (`registration.facing_icp`).", ""]
+    else:
+        lines += ["Repetitive flanges a plate thickness apart let plain point-to-plane ICP settle the whole scan "
+                  "one flange thickness off (13.5 mm on seed 4 of the frame, before the stations were estimated): "
+                  "the fine stage ends with a point-to-plane ICP in which a point only matches design faces "
+                  "turned towards a scanner (`registration.facing_icp`), given or estimated.", ""]
     mem = bench_members("IFC-staal.ifc", seeds[:5], 800, stations=True)
     mem_bare = bench_members("IFC-staal.ifc", seeds[:5], 800, stations=False)
     lines += member_section(mem, mem_bare)

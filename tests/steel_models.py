@@ -30,7 +30,11 @@ def box(name, lo, hi, cls="IfcBeam") -> DesignElement:
 
 
 def run(elements, moved, stations, analysed=None, per_point=True, density=4000.0, seed=0):
-    """Simulate ``elements`` (moves: {index: translation}) and analyse the first ``analysed``."""
+    """Simulate ``elements`` (moves: {index: translation}) and analyse the first ``analysed``.
+
+    ``per_point``: the analysis gets the stations and the station of every point (True), the
+    stations only (False), or nothing, so that it estimates them (None).
+    """
     d = Design(tuple(elements), "synthetic", "test")
     sim = simulate_steel_scan(d, seed=seed, density=density, noise=0.002, n_bent=0, unbuilt_fraction=0.0,
                               moved={i: (np.asarray(t, float), np.eye(3)) for i, t in moved.items()},
@@ -38,7 +42,8 @@ def run(elements, moved, stations, analysed=None, per_point=True, density=4000.0
                               transform=np.eye(4))
     da = Design(tuple(elements[:analysed]), "synthetic", "test") if analysed else d
     # the points of elements past ``analysed`` (clutter) stay in the scan
-    mm = measure_members(da, sample_design(da, 0.02), sim.design_xyz, tolerance=TOL, stations=sim.stations,
+    mm = measure_members(da, sample_design(da, 0.02), sim.design_xyz, tolerance=TOL,
+                         stations=None if per_point is None else sim.stations,
                          station_index=sim.station_index if per_point else None)
     return sim, mm
 

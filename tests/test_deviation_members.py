@@ -23,7 +23,8 @@ def _frame():
             _box("column", (2.0, 0.0, 0.0), (2.2, 0.2, 3.0), "IfcColumn")]
 
 
-@pytest.mark.parametrize("per_point", [True, False], ids=["station per point", "stations only"])
+@pytest.mark.parametrize("per_point", [True, False, None],
+                         ids=["station per point", "stations only", "stations estimated"])
 def test_plate_moved_by_more_than_half_its_thickness_with_one_face_visible(per_point):
     # 13 mm up: the bottom-face points lie 7 mm under the design's *top* face and 13 mm over
     # its bottom face; only the bottom face faces the stations below

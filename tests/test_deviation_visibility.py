@@ -70,3 +70,27 @@ def test_only_rays_ending_on_a_member_deep_inside_the_face_and_far_behind_it_cou
     assert see_through(near, origin[:1], el[:1], {0: ol}, TOL, 0.006)[0].n_rays == 0
     # unknown stations: nothing to follow
     assert see_through(pts, np.full_like(pts, np.nan), el, {0: ol}, TOL, 0.006)[0].n_rays == 0
+
+
+def test_stations_are_estimated_on_the_side_the_scan_was_seen_from():
+    # a bare cloud of a plate seen from below (and of a column and a beam): the estimated
+    # stations see the plate's underside, so they stand below it
+    from pcrecon.deviation.visibility import estimate_stations
+
+    els = [box("plate", (0, 0, 3.0), (1.2, 0.6, 3.02), "IfcPlate"),
+           box("beam", (0, 1.5, 2.8), (1.2, 1.6, 3.0)),
+           box("column", (2.0, 0.0, 0.0), (2.2, 0.2, 3.0), "IfcColumn")]
+    sim, mm = run(els, {}, [[0.6, 0.3, 0.5], [0.3, 0.9, 0.8]], per_point=None)
+    assert mm.stations_estimated and len(mm.stations) >= 1
+    assert np.all(mm.stations[:, 2] < 3.0), mm.stations
+    for m in mm.members:
+        assert m.status in ("within tolerance", "not scanned"), m.as_dict()
+    # the same points moved onto the plate's top face can only have been seen from above
+    plate = sim.design_xyz[sim.element == 0]
+    tri = np.concatenate([e.vertices[e.faces] for e in els])
+    assert len(plate) > 500
+    below = estimate_stations(plate, tri)
+    above = estimate_stations(plate + [0.0, 0.0, 0.02], tri, heights=(1.5, 4.5))
+    assert len(below) and np.all(below[:, 2] < 3.0), below
+    assert len(above) and np.all(above[:, 2] > 3.02), above
+    assert len(estimate_stations(np.zeros((0, 3)), tri)) == 0

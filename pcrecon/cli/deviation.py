@@ -36,7 +36,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                         "poses of an E57 scan. A point lies on a design face turned towards its scanner, "
                         "which tells the two faces of a plate apart and rejects clutter behind members")
     p.add_argument("--no-stations", action="store_true",
-                   help="ignore scanner positions, also those of an E57 file")
+                   help="ignore scanner positions, also those of an E57 file, and do not estimate them "
+                        "(by default a scan without them gets stations estimated from where a scanner "
+                        "could have seen its points)")
     p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
 
 
@@ -61,7 +63,8 @@ def run(args: argparse.Namespace) -> int:
     print(f"registration {r.method}: fitness {r.fitness:.3f}, RMS {r.rms * 1000:.1f} mm, {r.time:.1f} s")
     if res.stations is not None:
         known = res.station_index is not None and bool((res.station_index >= 0).any())
-        print(f"{len(res.stations)} scanner stations" + (" (station of every point known)" if known else ""))
+        print(f"{len(res.stations)} scanner stations" + (" (station of every point known)" if known else "")
+              + (" (estimated from the scan)" if res.stations_estimated else ""))
     print(f"{len(res.members)} members: {out} out of tolerance ({args.tolerance * 1000:.0f} mm), "
           f"{miss} not scanned -> {args.output}")
     return 0

@@ -663,13 +663,31 @@ COARSE_METHODS = ("fpfh", "4pcs", "auto")
 FINE_METHODS = ("icp", "gicp", "ndt", "ndt+icp")
 
 
+def _estimated_stations(T: np.ndarray, S: np.ndarray, tree, element: np.ndarray, triangles: list,
+                        centre: np.ndarray, seed: int) -> np.ndarray:
+    """Scanner stations estimated from the registered scan (centred scan frame, (k, 3))."""
+    from pcrecon.deviation.visibility import estimate_stations
+
+    q = apply(T, S)
+    d, i = tree.query(q, distance_upper_bound=0.05)
+    ok = np.isfinite(d)
+    # members the (voxel-thinned) scan shows: a few points per member are enough
+    cnt = np.bincount(element[i[ok]], minlength=len(triangles))
+    built = [e for e in np.flatnonzero(cnt >= 10) if len(triangles[e])]
+    if not built:
+        return np.zeros((0, 3))
+    st = estimate_stations(q[ok], np.concatenate([triangles[e] for e in built]) - centre, seed=seed)
+    return apply(np.linalg.inv(T), st) if len(st) else st
+
+
 def register(scan: np.ndarray, design: np.ndarray, design_normals: np.ndarray, *,
              coarse: str = "auto", fine: str = "icp", coarse_voxel: float | None = None,
              fine_voxel: float = 0.05, threshold: float = 0.02, seed: int = 0,
              min_fitness: float = 0.3, max_tilt_deg: float | None = None,
              initial: np.ndarray | None = None, fpfh_restarts: int = 12,
              design_element: np.ndarray | None = None, trim_rounds: int = 3,
-             stations: np.ndarray | None = None, station_index: np.ndarray | None = None) -> Registration:
+             stations: np.ndarray | None = None, station_index: np.ndarray | None = None,
+             design_triangles: list | None = None) -> Registration:
     """Register a scan to the as-designed cloud.
 
     Parameters
@@ -693,6 +711,10 @@ def register(scan: np.ndarray, design: np.ndarray, design_normals: np.ndarray, *
         point-to-plane ICP in which a point only matches design faces turned towards its
         scanner (:func:`facing_icp`): repetitive flanges a plate thickness apart otherwise let
         the whole scan settle one flange thickness off (13.5 mm on the generated frame)
+    design_triangles : optional list of (t_e, 3, 3) design triangles of every element (the
+        elements of ``design_element``), design frame.  Without ``stations`` they are used to
+        estimate the stations from the scan after the fine stage
+        (:func:`pcrecon.deviation.visibility.estimate_stations`), which then end it as above
 
     Raises
     ------
@@ -784,6 +806,13 @@ def register(scan: np.ndarray, design: np.ndarray, design_normals: np.ndarray, *
             _, nn = cKDTree(S).query(Sf)
             origin_f = np.where((si[nn] >= 0)[:, None], st_c[np.maximum(si[nn], 0)], np.nan)
         Tf = facing_icp(Tf, Sf, tree_f, Nf, origin_f, st_c)
+    elif design_triangles is not None and design_element is not None:
+        st_c = _estimated_stations(Tf, Sf, tree_f, np.asarray(design_element)[Df_idx], design_triangles, cd_, seed)
+        stages.append({"name": "stations_estimated", "time": 0.0, "fitness": float(len(st_c)), "rms": 0.0})
+        if len(st_c):
+            Tf = facing_icp(Tf, Sf, tree_f, Nf, None, st_c)
+        else:
+            st_c = None
     if design_element is not None and trim_rounds > 0:
         Ef = np.asarray(design_element)[Df_idx]
         for _ in range(trim_rounds):

@@ -235,7 +235,9 @@ def write_all(result, outdir: str | os.PathLike, design_path: str | None = None)
         reg["stations"] = None if st is None else {
             "n": int(len(st)), "design_frame": np.round(st, 6).tolist(),
             # whether each point's own station was known (E57 scans, scan_index), or only the set
-            "per_point": bool(sidx is not None and (sidx >= 0).any())}
+            "per_point": bool(sidx is not None and (sidx >= 0).any()),
+            # none given: estimated from the scan (where a scanner could have seen its points)
+            "estimated": bool(getattr(result, "stations_estimated", False))}
         reg["timings"] = result.timings
         (tmp / "registration.json").write_text(json.dumps(reg, indent=1))
         (tmp / "members.json").write_text(json.dumps({"tolerance": result.tolerance, "members": rows}, indent=1))

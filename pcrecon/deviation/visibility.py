@@ -126,3 +126,70 @@ def see_through(points: np.ndarray, origin: np.ndarray, element: np.ndarray, out
         m = deep & (e_hit == e)
         out[int(e)] = SeeThrough(int(np.count_nonzero(m)), float(depth[m].max()))
     return out
+
+
+def estimate_stations(points: np.ndarray, triangles: np.ndarray, *, n_max: int = 8, spacing: float = 1.5,
+                      heights=(1.5,), reach: float = 6.0, gate: float = 0.004, min_gain: float = 0.03,
+                      sample: int = 20000, seed: int = 0) -> np.ndarray:
+    """Scanner positions that explain a scan without them (a bare LAS/PLY cloud), design frame.
+
+    A point on a plate's face can only have been seen from the side of that face: the ray from
+    a scanner on the other side meets the plate's opposite face first.  Candidate positions on a
+    grid around the structure (at ``heights`` above its lowest point) are scored by how many
+    scan points they see with nothing of the design in front of them (ray cast against the
+    built members' design triangles), and chosen greedily: each new station must explain at
+    least ``min_gain`` of the points that the chosen ones do not.
+
+    Parameters
+    ----------
+    points : (n, 3) scan points on the design (extracted), design frame, metres
+    triangles : (t, 3, 3) design triangles of the members found in the scan, metres
+    n_max : most stations returned
+    spacing : metres between candidate positions; heights : metres above the design's lowest
+        point; reach : metres around the design's footprint
+    gate : metres; a ray whose first design hit lies more than this before its point is blocked
+    min_gain : fraction of the sampled points a new station must explain
+    sample : points used (seeded sample)
+
+    Returns
+    -------
+    (k, 3) float64 station positions (k = 0 when nothing explains the points)
+    """
+    o3d = require("open3d")
+    pts = np.asarray(points, np.float64)
+    tri = np.asarray(triangles, np.float64)
+    if not len(pts) or not len(tri):
+        return np.zeros((0, 3))
+    rng = np.random.default_rng(seed)
+    if len(pts) > sample:
+        pts = pts[np.sort(rng.choice(len(pts), sample, replace=False))]
+    V = tri.reshape(-1, 3)
+    lo, hi = V.min(axis=0), V.max(axis=0)
+    c0 = 0.5 * (lo + hi)
+    scene = o3d.t.geometry.RaycastingScene()
+    scene.add_triangles(o3d.core.Tensor((V - c0).astype(np.float32)),
+                        o3d.core.Tensor(np.arange(len(V), dtype=np.uint32).reshape(-1, 3)))
+    # at most ~600 positions per height (a large site gets a coarser grid: the side of a
+    # plate is what matters, not the metre)
+    spacing = max(spacing, float(np.sqrt((hi[0] - lo[0] + 2 * reach) * (hi[1] - lo[1] + 2 * reach) / 600)))
+    gx = np.arange(lo[0] - reach, hi[0] + reach + 1e-9, spacing)
+    gy = np.arange(lo[1] - reach, hi[1] + reach + 1e-9, spacing)
+    cand = np.array([[x, y, lo[2] + h] for h in heights for y in gy for x in gx])
+    seen = np.zeros((len(cand), len(pts)), bool)
+    P = (pts - c0).astype(np.float32)
+    for k, s in enumerate(cand - c0):
+        d = P - s.astype(np.float32)
+        dist = np.linalg.norm(d, axis=1)
+        rays = np.concatenate([np.broadcast_to(s.astype(np.float32), d.shape), d / dist[:, None]], axis=1)
+        th = scene.cast_rays(o3d.core.Tensor(rays.astype(np.float32)))["t_hit"].numpy()
+        seen[k] = th >= dist - gate
+    chosen = []
+    left = np.ones(len(pts), bool)
+    while len(chosen) < n_max:
+        gain = (seen & left).sum(axis=1)
+        k = int(np.argmax(gain))
+        if gain[k] < min_gain * len(pts):
+            break
+        chosen.append(k)
+        left &= ~seen[k]
+    return cand[chosen]

@@ -81,6 +81,7 @@ class DeviationResult:
     n_scan : number of scan points read (after the optional crop)
     stations : (k, 3) scanner positions in the design frame, or None when not known
     station_index : (n,) station each extracted point was seen from (-1: unknown), or None
+    stations_estimated : whether ``stations`` were estimated from the scan (none were given)
     """
 
     registration: object
@@ -96,6 +97,7 @@ class DeviationResult:
     n_scan: int
     stations: np.ndarray | None = None
     station_index: np.ndarray | None = None
+    stations_estimated: bool = False
 
 
 def _without_contacts(s):
@@ -220,18 +222,20 @@ def analyse(design, scan, *, tolerance: float = 0.01, classes=None, spacing: flo
     timings["read"] = time.perf_counter() - t
     report(progress, "registering", 0.2)
     r = reg.register(xyz, s.xyz, s.normals, coarse=coarse, fine=fine, seed=seed, design_element=s.element,
-                     stations=st, station_index=sidx if st is not None else None)
+                     stations=st, station_index=sidx if st is not None else None,
+                     design_triangles=None if stations is False else [e.triangles() for e in d.elements])
     timings["registration"] = r.time
     report(progress, "extracting", 0.6)
     q = reg.apply(r.transform, xyz)
     st_d = None if st is None else reg.apply(r.transform, st)
     mm = measure_members(d, s, q, tolerance=tolerance, stations=st_d,
                          station_index=sidx if st_d is not None else None, extract_cell=extract_cell, cyl_radius=cyl_radius, max_distance=max_distance,
-                         registration_error=r.rms, seed=seed, progress=progress)
+                         registration_error=r.rms, seed=seed, progress=progress,
+                         estimate_stations=stations is not False)
     timings.update(mm.timings)
     report(progress, "done", 1.0)
     return DeviationResult(r, d, mm.sample, mm.xyz, mm.element, mm.distance, mm.lod, mm.members,
-                           tolerance, timings, n_scan, st_d, mm.station_index)
+                           tolerance, timings, n_scan, mm.stations, mm.station_index, mm.stations_estimated)
 
 
 @dataclass(frozen=True, eq=False)
@@ -247,6 +251,8 @@ class MemberMeasurement:
     members : list of MemberDeviation, one per design element
     station_index : (n,) station of each kept point (-1: unknown), or None without stations
     timings : dict stage -> seconds
+    stations : (k, 3) the scanner positions used (design frame), or None
+    stations_estimated : whether they were estimated from the scan
     """
 
     sample: object
@@ -257,13 +263,15 @@ class MemberMeasurement:
     members: list
     station_index: np.ndarray | None
     timings: dict
+    stations: np.ndarray | None = None
+    stations_estimated: bool = False
 
 
 def measure_members(design, sample, xyz: np.ndarray, *, tolerance: float = 0.01,
                     stations: np.ndarray | None = None, station_index: np.ndarray | None = None,
                     extract_cell: float = 0.2, cyl_radius: float = 0.03, max_distance: float = 0.1,
                     registration_error: float = 0.0, seed: int = 0,
-                    progress: Progress | None = None) -> MemberMeasurement:
+                    progress: Progress | None = None, estimate_stations: bool = True) -> MemberMeasurement:
     """Extract -> M3C2 -> per-member analysis of a scan already in the design frame.
 
     The part of :func:`analyse` after registration (tests feed it simulated points whose pose
@@ -276,6 +284,9 @@ def measure_members(design, sample, xyz: np.ndarray, *, tolerance: float = 0.01,
     stations : optional (k, 3) scanner positions in the design frame
     station_index : optional (n,) station of each point (-1 = unknown; see :func:`analyse`)
     registration_error : metres, added to the M3C2 level of detection
+    estimate_stations : without ``stations``, estimate them from the scan
+        (:func:`pcrecon.deviation.visibility.estimate_stations`): which side of a plate a point
+        was seen from then follows from where a scanner could have stood
     """
     import time
 
@@ -308,11 +319,28 @@ def measure_members(design, sample, xyz: np.ndarray, *, tolerance: float = 0.01,
     tree = cKDTree(s.xyz)
     ii, _ = extract.nearest_surface(tree, s.normals.astype(np.float64), q, max_distance, origin=origin,
                                     stations=stations)
+    estimated = False
+    if stations is None and estimate_stations:
+        # a bare cloud: where scanners could have stood tells which face of a plate its points
+        # are on (guessed from the neighbouring members otherwise, which can pick the far face
+        # of a flat bar seen from below); estimated on the members the scan shows
+        from pcrecon.deviation.visibility import estimate_stations as _estimate
+
+        on = ii < len(s.xyz)
+        cnt = np.bincount(s.element[ii[on]], minlength=len(design.elements))
+        built = [e for e in np.flatnonzero(cnt >= 30) if len(design.elements[e].faces)]
+        if built:
+            st = _estimate(q[on], np.concatenate([design.elements[e].triangles() for e in built]), seed=seed)
+            if len(st):
+                stations, estimated = st, True
+                ii, _ = extract.nearest_surface(tree, s.normals.astype(np.float64), q, max_distance,
+                                                stations=stations)
+        timings["stations"] = time.perf_counter() - t
     near = ii < len(s.xyz)
     q, ii, sidx = q[near], ii[near], sidx[near]
     origin = None if origin is None else origin[near]
     el = s.element[ii].astype(np.int64)
-    timings["extract"] = time.perf_counter() - t
+    timings["extract"] = time.perf_counter() - t - timings.get("stations", 0.0)
     t = time.perf_counter()
     report(progress, "members", 0.7)
     m3c2_out = {}
@@ -337,7 +365,8 @@ def measure_members(design, sample, xyz: np.ndarray, *, tolerance: float = 0.01,
     timings["m3c2"] = m3c2_out["time"]
     timings["members"] = time.perf_counter() - t - m3c2_out["time"]
     return MemberMeasurement(s, q, el, m3c2_out["distance"], m3c2_out["lod"], members,
-                             sidx if stations is not None else None, timings)
+                             sidx if stations is not None and not estimated else None, timings,
+                             stations, estimated)
 
 
 def deviation(design: str | os.PathLike, scan, outdir: str | os.PathLike, *, tolerance: float = 0.01,
