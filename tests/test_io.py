@@ -363,3 +363,26 @@ def test_las_fast_path_cloud_is_read_only_and_checked_like_any_other(tmp_path, r
     np.testing.assert_allclose(fast.xyz, cloud.xyz, atol=1e-9)
     np.testing.assert_array_equal(fast.offset, cloud.offset)
     assert fast.source == str(path) and fast.attributes == {}
+
+
+@pytest.mark.parametrize("suffix", [".las", ".laz"])
+def test_las_with_zero_offset_and_utm_integers_reads_small_local_coordinates_exactly(tmp_path, rng, suffix):
+    # a zero header offset and UTM-sized integers: the reader shifts the
+    # integers by whole metres (local frame); the coordinate fast path must give
+    # the same local coordinates and offset as the full reader, and the file's
+    # global coordinates
+    header = laspy.LasHeader(point_format=1, version="1.2")
+    header.offsets = np.zeros(3)
+    header.scales = np.array([0.01, 0.01, 0.01])
+    las = laspy.LasData(header)
+    g = np.c_[512345.25 + rng.uniform(0, 30, 500), 5403210.75 + rng.uniform(0, 20, 500), rng.uniform(0, 3, 500)]
+    las.x, las.y, las.z = g[:, 0], g[:, 1], g[:, 2]
+    path = tmp_path / f"utm0{suffix}"
+    las.write(str(path))
+    ref = laspy.read(str(path))
+    full = io.read(path)
+    fast = io.read(path, xyz_only=True)
+    assert np.abs(fast.offset).max() > 1e5 and np.abs(fast.xyz).max() < 1e3
+    np.testing.assert_array_equal(fast.xyz, full.xyz)
+    np.testing.assert_array_equal(fast.offset, full.offset)
+    np.testing.assert_allclose(fast.global_xyz(), np.c_[ref.x, ref.y, ref.z], rtol=0, atol=1e-6)

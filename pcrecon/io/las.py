@@ -114,23 +114,31 @@ def read(path: Path) -> PointCloud:
 
 
 def _xyz_local(ints: np.ndarray, header) -> tuple[np.ndarray, np.ndarray]:
-    # (X - shift) * scale in float64, chunk by chunk on all cores: the integers
-    # and the shift are exact in float64 (< 2**53), so the single rounding of
-    # the product is the same as in _to_cloud, without int64 temporaries.
-    from pcrecon.parallel import map_chunks
+    # (X - shift) * scale in float64 on all cores: the integers and the shift
+    # are exact in float64 (< 2**53), so the single rounding of the product is
+    # the same as in _to_cloud, without int64 temporaries.
+    from pcrecon.parallel import CHUNK, map_chunks, workers
 
     scale, offset, shift = local_frame(header)
     xyz = np.empty(ints.shape, dtype=np.float64)
     sh = shift.astype(np.float64)
+    n = len(ints)
+    # One slice per thread and one ufunc call per slice (numpy casts and
+    # multiplies in its own small buffers), not cache-sized chunks of three
+    # calls each: the build imports its libraries on another thread while
+    # reading, and each return of a numpy call to Python waits for that
+    # thread to hand over the GIL (up to 5 ms): with ~100 calls the read of
+    # 3.6 M points took 2-3x as long as alone.
+    span = max(CHUNK, -(-n // workers()))
 
     def part(i: int, j: int) -> None:
-        out = xyz[i:j]
-        out[...] = ints[i:j]
         if shift.any():
-            out -= sh
-        out *= scale
+            np.subtract(ints[i:j], sh, out=xyz[i:j])
+            np.multiply(xyz[i:j], scale, out=xyz[i:j])
+        else:
+            np.multiply(ints[i:j], scale, out=xyz[i:j])
 
-    map_chunks(part, len(ints))
+    map_chunks(part, n, chunk=span)
     return xyz, offset
 
 
