@@ -747,7 +747,7 @@ def _scan_to_design(fit: MemberFit, centroid: np.ndarray):
 
 
 def member_deviations(scan: np.ndarray, element: np.ndarray, distance: np.ndarray, sample, design,
-                      tolerance: float = 0.01, min_points: int = 30, min_coverage: float = 0.3,
+                      tolerance: float = 0.01, min_points: int = 15, min_coverage: float = 0.3,
                       coverage_radius: float = 0.05, max_fit_points: int = 4000,
                       view_radius: float = 2.0, seed: int = 0,
                       surface_index: np.ndarray | None = None, reach: float = 0.1,
@@ -784,6 +784,9 @@ def member_deviations(scan: np.ndarray, element: np.ndarray, distance: np.ndarra
         in contact with another member); the outline tests use it
     near_gate : metres; a point farther than this from its member's fitted surface must also lie
         well within the member's outline on a surface parallel to the face (else it is clutter)
+    min_points, min_coverage : a member with fewer points, or with a smaller share of its design
+        samples within ``coverage_radius`` of a point, is "not scanned" (15 points: a short flat
+        bar seen by 27 points over 96 % of its surface is measured, not dismissed)
     tolerance : metres; a member is out of tolerance when the 95th percentile of its |M3C2|
         distances exceeds it, when its fitted centroid displacement does, or when the fitted
         displacement of a vertex does and either that percentile exceeds half of it or at
