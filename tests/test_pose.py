@@ -114,3 +114,28 @@ def test_pose_columns_are_the_columns_of_to_pose():
     for k, col in enumerate(to_pose_columns(p, -0.3, np.array([1.0, 2.0, 0.5]))):
         assert col.flags.c_contiguous
         np.testing.assert_array_equal(col, full[:, k])
+
+
+def test_sharpness_angle_is_the_argmax_of_the_summed_squared_histograms(rng):
+    # reference: the score written out with floor() (the function bins by truncation
+    # of the shifted, non-negative coordinates, which must be the same)
+    def reference(xy, bin_size=0.02, coarse=np.deg2rad(1.0), fine_step=np.deg2rad(0.1)):
+        xy = xy - np.median(xy, axis=0)
+        r = np.hypot(xy[:, 0], xy[:, 1])
+        xy = xy[r <= np.percentile(r, 98)]
+
+        def score(a):
+            tot = 0.0
+            for v in (np.cos(a) * xy[:, 0] - np.sin(a) * xy[:, 1], np.sin(a) * xy[:, 0] + np.cos(a) * xy[:, 1]):
+                h = np.bincount(np.floor((v - v.min()) / bin_size).astype(np.int64)).astype(np.float64)
+                tot += float(np.dot(h, h))
+            return tot
+
+        grid = np.arange(-np.pi / 4 + coarse, np.pi / 4 + 1e-12, coarse)
+        a0 = grid[int(np.argmax([score(a) for a in grid]))]
+        fine = np.arange(a0 - coarse, a0 + coarse + 1e-12, fine_step)
+        return float(fold_angle(fine[int(np.argmax([score(a) for a in fine]))]))
+
+    for _ in range(5):
+        xy = rng.normal(size=(int(rng.integers(200, 3000)), 2)) * rng.uniform(0.5, 20) + rng.uniform(-50, 50, 2)
+        assert sharpness_angle(xy) == reference(xy)

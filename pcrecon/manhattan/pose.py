@@ -315,11 +315,23 @@ def sharpness_angle(xy: np.ndarray, bin_size: float = 0.02, coarse_step: float =
     r = np.hypot(xy[:, 0], xy[:, 1])
     xy = xy[r <= np.percentile(r, 98)]
 
+    # ~110 angles are scored: the passes write into preallocated columns
+    # (no temporaries), and the bin index of the shifted, non-negative
+    # coordinate is its truncation (= its floor) in the integer cast.
+    x, y = np.ascontiguousarray(xy[:, 0]), np.ascontiguousarray(xy[:, 1])
+    u, w = np.empty(len(x)), np.empty(len(x))
+    k = np.empty(len(x), dtype=np.int64)
+
     def score(a: float) -> float:
         c, s = np.cos(a), np.sin(a)
         tot = 0.0
-        for coord in (c * xy[:, 0] - s * xy[:, 1], s * xy[:, 0] + c * xy[:, 1]):
-            k = np.floor((coord - coord.min()) / bin_size).astype(np.int64)
+        for axis in (0, 1):
+            if axis == 0:  # c x - s y
+                np.subtract(np.multiply(c, x, out=u), np.multiply(s, y, out=w), out=u)
+            else:  # s x + c y
+                np.add(np.multiply(s, x, out=u), np.multiply(c, y, out=w), out=u)
+            np.divide(np.subtract(u, u.min(), out=u), bin_size, out=u)
+            k[...] = u
             h = np.bincount(k).astype(np.float64)
             tot += float(np.dot(h, h))
         return tot
