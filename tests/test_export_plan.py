@@ -58,6 +58,23 @@ def test_the_png_holds_exactly_the_rendered_image_and_is_deterministic(plans, tm
     assert (tmp_path / "again.png").read_bytes() == (d / "plan.png").read_bytes()
 
 
+def test_the_png_encoder_is_lossless_for_any_image_and_readers(rng):
+    # (plan.py writes its PNG itself; OpenCV and Pillow must read back the exact pixels)
+    import io
+
+    from PIL import Image
+
+    from pcrecon.export.plan import _png
+
+    for h, w in ((1, 1), (7, 13), (300, 201)):
+        bgr = rng.integers(0, 256, (h, w, 3), dtype=np.uint8)
+        data = _png(bgr)
+        np.testing.assert_array_equal(cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_UNCHANGED), bgr)
+        with Image.open(io.BytesIO(data)) as im:
+            assert im.mode == "RGB" and im.size == (w, h)
+            np.testing.assert_array_equal(np.asarray(im), bgr[..., ::-1])
+
+
 def test_dpi_scales_the_image(tmp_path):
     write_plan(tmp_path / "p.png", _box_model(), dpi=55)
     assert _read(tmp_path / "p.png").shape == (550, 770, 3)

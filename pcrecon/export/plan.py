@@ -134,14 +134,33 @@ def write_plan(path: str | os.PathLike, model: BuildingModel, *, dpi: int = 110)
     dpi : int
         Resolution of the image (14 x 10 inches: 1540 x 1100 pixels at 110).
     """
-    import cv2
-
-    png = render_plan(model, dpi=dpi)
-    ok, buf = cv2.imencode(".png", png, [cv2.IMWRITE_PNG_COMPRESSION, 3])
-    if not ok:  # pragma: no cover - OpenCV always encodes a uint8 BGR image
-        raise RuntimeError("OpenCV could not encode plan.png")
+    png = _png(render_plan(model, dpi=dpi))
     with atomic_path(path) as tmp:
-        tmp.write_bytes(buf.tobytes())
+        tmp.write_bytes(png)
+
+
+def _png(bgr: np.ndarray) -> bytes:
+    """PNG of an (h, w, 3) uint8 BGR image: 8-bit RGB, rows unfiltered, deflate level 3, no metadata.
+
+    Not ``cv2.imencode``: libpng tries five row filters on every row, which on
+    a 1540 x 1100 plot costs as much again as the deflate itself (30 ms vs
+    16 ms here, for a file 4 % smaller), and plan.png is the last output the
+    build waits for.  Flat colours and thin lines compress about as well
+    unfiltered.
+    """
+    import struct
+    import zlib
+
+    h, w, _ = bgr.shape
+    raw = np.zeros((h, 1 + 3 * w), np.uint8)  # each row: filter type 0 (none), then R G B ...
+    for j in range(3):
+        raw[:, 1 + j::3] = bgr[:, :, 2 - j]
+
+    def chunk(tag: bytes, data: bytes) -> bytes:
+        return struct.pack(">I", len(data)) + tag + data + struct.pack(">I", zlib.crc32(tag + data))
+
+    return (b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", struct.pack(">IIBBBBB", w, h, 8, 2, 0, 0, 0))
+            + chunk(b"IDAT", zlib.compress(raw, 3)) + chunk(b"IEND", b""))
 
 
 def render_plan(model: BuildingModel, *, dpi: int = 110) -> np.ndarray:
