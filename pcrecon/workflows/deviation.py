@@ -326,6 +326,7 @@ def measure_members(design, sample, xyz: np.ndarray, *, tolerance: float = 0.01,
         # of a flat bar seen from below); estimated on the members the scan shows
         from pcrecon.deviation.visibility import estimate_stations as _estimate
 
+        t_st = time.perf_counter()
         on = ii < len(s.xyz)
         cnt = np.bincount(s.element[ii[on]], minlength=len(design.elements))
         built = [e for e in np.flatnonzero(cnt >= 30) if len(design.elements[e].faces)]
@@ -335,7 +336,7 @@ def measure_members(design, sample, xyz: np.ndarray, *, tolerance: float = 0.01,
                 stations, estimated = st, True
                 ii, _ = extract.nearest_surface(tree, s.normals.astype(np.float64), q, max_distance,
                                                 stations=stations)
-        timings["stations"] = time.perf_counter() - t
+        timings["stations"] = time.perf_counter() - t_st
     near = ii < len(s.xyz)
     q, ii, sidx = q[near], ii[near], sidx[near]
     origin = None if origin is None else origin[near]
