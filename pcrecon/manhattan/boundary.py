@@ -252,6 +252,10 @@ def fit_lines(boundary: np.ndarray, groups: list[np.ndarray], points2d: np.ndarr
     if band is None:
         band = 2 * grid + 4 * sigma
     lines = []
+    # Contiguous coordinate columns, read once per group each: the band
+    # selections below are then two 1-D passes and gathers, not strided
+    # passes and boolean row selections of the (n, 2) array (the same points).
+    cols = [np.ascontiguousarray(points2d[:, j]) for j in range(2)] if groups else []
     for idx in groups:
         p = boundary[idx]
         chord = p[-1] - p[0]
@@ -272,10 +276,11 @@ def fit_lines(boundary: np.ndarray, groups: list[np.ndarray], points2d: np.ndarr
         s_lo, s_hi = min(a0, a1), max(a0, a1)
         # Stay clear of the neighbouring walls at both ends.
         margin = min(max(2 * band, 3 * grid), 0.25 * (s_hi - s_lo))
-        col = points2d[:, ax]
-        cand = points2d[(col > rho0 - band) & (col < rho0 + band)]
-        cand = cand[(cand[:, 1 - ax] > s_lo + margin) & (cand[:, 1 - ax] < s_hi - margin)]
-        rho, support = _robust_level(cand[:, ax], rho0, band, sigma)
+        col, other = cols[ax], cols[1 - ax]
+        near = np.flatnonzero((col > rho0 - band) & (col < rho0 + band))
+        along = other[near]
+        rho, support = _robust_level(col[near[(along > s_lo + margin) & (along < s_hi - margin)]],
+                                     rho0, band, sigma)
         span = (float(p[:, 1 - ax].min()), float(p[:, 1 - ax].max()))
         lines.append(Line(bool(vertical), rho, float(a0), float(a1), support, span=span))
     return lines
