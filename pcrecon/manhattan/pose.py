@@ -239,13 +239,16 @@ def refine_angle(xy: np.ndarray, lines_x: list, lines_y: list, band: float,
     """
     if len(xy) > max_points:
         xy = xy[:: int(np.ceil(len(xy) / max_points))]
+    # contiguous columns: each wall's band is a 1-D pass and a gather of its
+    # rows, not a strided pass and a boolean row selection (the same rows)
+    cols = [np.ascontiguousarray(xy[:, j]) for j in range(2)]
     tilts, weights = [], []
     for axis, lines in ((0, lines_x), (1, lines_y)):
         for c in lines:
-            m = np.abs(xy[:, axis] - c) < band
-            if m.sum() < 50:
+            sel = np.flatnonzero(np.abs(cols[axis] - c) < band)
+            if len(sel) < 50:
                 continue
-            p = xy[m]
+            p = np.stack([cols[0][sel], cols[1][sel]], axis=1)
             along = p[:, 1 - axis]
             lo, hi = np.percentile(along, [1, 99])
             if hi - lo < 0.5:
