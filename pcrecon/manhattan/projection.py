@@ -263,7 +263,8 @@ def robust_extent(xyz: np.ndarray, bin_size: float, *, min_coverage: float = 0.5
     ceilings = [pl.position for pl in zpl if pl.position >= top - ceiling_range]
     for c in ceilings:
         on |= np.abs(xyz[:, 2] - c) < band
-    flo, fhi = _footprint(xyz[on, :2], cell)
+    # (np.compress: row selections ~2x faster than boolean indexing of (n, 3) rows)
+    flo, fhi = _footprint(np.compress(on, xyz[:, :2], axis=0), cell)
 
     lo = np.zeros(3)
     hi = np.zeros(3)
@@ -277,8 +278,9 @@ def robust_extent(xyz: np.ndarray, bin_size: float, *, min_coverage: float = 0.5
     # (If the highest plane is the floor, i.e. no ceiling was scanned, the
     # walls rise above it: keep their points so the error names the ceiling.)
     zt = top if top > zl + 0.5 else float(np.percentile(xyz[:, 2], 99.5))
-    sub = xyz[(xyz[:, 2] > zl - 0.05) & (xyz[:, 2] < zt + 0.05)
-              & np.all(xyz[:, :2] > flo - reach, axis=1) & np.all(xyz[:, :2] < fhi + reach, axis=1)]
+    sub = np.compress((xyz[:, 2] > zl - 0.05) & (xyz[:, 2] < zt + 0.05)
+                      & np.all(xyz[:, :2] > flo - reach, axis=1) & np.all(xyz[:, :2] < fhi + reach, axis=1),
+                      xyz, axis=0)
     walls = {}
     for axis in (0, 1):
         walls[axis] = dominant_planes(sub, axis, bin_size, min_coverage=min_coverage, cell=cell)
@@ -305,7 +307,8 @@ def robust_extent(xyz: np.ndarray, bin_size: float, *, min_coverage: float = 0.5
         if hi[axis] - lo[axis] < 0.5:
             fail(axis, 1)
     planes["open_sides"] = open_sides
-    inside = xyz[np.all(xyz[:, :2] > lo[:2] - band, axis=1) & np.all(xyz[:, :2] < hi[:2] + band, axis=1)]
+    inside = np.compress(np.all(xyz[:, :2] > lo[:2] - band, axis=1) & np.all(xyz[:, :2] < hi[:2] + band, axis=1),
+                         xyz, axis=0)
     # Floors of a stairway are narrow treads and landings: no relative test
     # against the ceiling here, an absolute area only (the ground outside is
     # already excluded by the walls).

@@ -354,7 +354,7 @@ def reconstruct(cloud, params: dict | None = None, progress=None) -> BuildingMod
             band = 0.05 if wide else tight
             P = to_pose(S, angle, pivot)
             inside = _in_box(P, lo - margin, hi + margin)
-            d, used = refine_angle(P[inside, :2], [pl.position for pl in planes[0]],
+            d, used = refine_angle(np.compress(inside, P[:, :2], axis=0), [pl.position for pl in planes[0]],
                                    [pl.position for pl in planes[1]], band)
             refine_info.append((float(np.rad2deg(d)), used))
             angle += d
@@ -401,7 +401,8 @@ def reconstruct(cloud, params: dict | None = None, progress=None) -> BuildingMod
     # Millimetre line positions need thousands of points per line, not all
     # of them: a seeded sample bounds the cost on 10 M point scans.
     L = to_pose(_sample(xyz, _SAMPLE_LINES, seed), angle, pivot)
-    L = L[_in_box(L, box_lo, box_hi)]
+    # (np.compress: a row selection ~2x faster than boolean indexing of (n, 3) rows)
+    L = np.compress(_in_box(L, box_lo, box_hi), L, axis=0)
     plane_lines = {}
     notes_xy: list = []
     plane_data = {}
@@ -459,7 +460,7 @@ def reconstruct(cloud, params: dict | None = None, progress=None) -> BuildingMod
             new_hi = np.minimum(hi[:2], poly.max(axis=0))
             if (new_hi - new_lo > 0.5).all() and (np.abs(new_lo - lo[:2]) + np.abs(new_hi - hi[:2]) > 1e-9).any():
                 lo[:2], hi[:2] = new_lo, new_hi
-                L = L[_in_box(L, lo - margin, hi + margin, axes=(0, 1))]
+                L = np.compress(_in_box(L, lo - margin, hi + margin, axes=(0, 1)), L, axis=0)
     times["boundary"] = time.perf_counter() - t
 
     # 4. snap line positions across planes; rectangles; cuboids ------------------
@@ -517,7 +518,7 @@ def reconstruct(cloud, params: dict | None = None, progress=None) -> BuildingMod
 
     # Sanity: a Manhattan interior puts most points on the model's planes.
     S = to_pose(_sample(xyz, 200_000, seed), angle, pivot)
-    S = S[_in_box(S, lo - margin, hi + margin)]
+    S = np.compress(_in_box(S, lo - margin, hi + margin), S, axis=0)
     tol = max(4 * sigma, 0.02)
     on = np.zeros(len(S), dtype=bool)
     for ax in range(3):
