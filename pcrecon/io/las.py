@@ -275,7 +275,8 @@ def _coordinate_cloud(xyz: np.ndarray, offset: np.ndarray, header, crs: str | No
     # bound is, and the cloud need not scan them for NaN (a corrupt header's
     # scale of NaN or 1e300 still goes through the full check and its error).
     scale, _, shift = local_frame(header)
-    bound = (2.0**31 + np.abs(shift.astype(np.float64))) * np.abs(scale)
+    with np.errstate(over="ignore", invalid="ignore"):  # (an infinite bound is the answer, not an error)
+        bound = (2.0**31 + np.abs(shift.astype(np.float64))) * np.abs(scale)
     if np.isfinite(bound).all():
         return PointCloud._of_finite(xyz, offset, {}, crs, str(path))
     return PointCloud(xyz, offset, {}, crs, str(path))
