@@ -132,11 +132,14 @@ def _xyz_local(ints: np.ndarray, header) -> tuple[np.ndarray, np.ndarray]:
     span = max(CHUNK, -(-n // workers()))
 
     def part(i: int, j: int) -> None:
-        if shift.any():
-            np.subtract(ints[i:j], sh, out=xyz[i:j])
-            np.multiply(xyz[i:j], scale, out=xyz[i:j])
-        else:
-            np.multiply(ints[i:j], scale, out=xyz[i:j])
+        # (a corrupt header's huge scale overflows to inf: the cloud's check
+        # reports that, numpy need not warn about it too)
+        with np.errstate(over="ignore", invalid="ignore"):
+            if shift.any():
+                np.subtract(ints[i:j], sh, out=xyz[i:j])
+                np.multiply(xyz[i:j], scale, out=xyz[i:j])
+            else:
+                np.multiply(ints[i:j], scale, out=xyz[i:j])
 
     map_chunks(part, n, chunk=span)
     return xyz, offset
