@@ -109,3 +109,22 @@ def test_the_same_model_gives_the_same_dxf_bytes(tmp_path):
     write_dxf(tmp_path / "b.dxf", model)
     assert (tmp_path / "a.dxf").read_bytes() == (tmp_path / "b.dxf").read_bytes()
     assert ezdxf.options.write_fixed_meta_data_for_testing == before
+
+
+def test_the_dxf_bytes_do_not_depend_on_the_interpreters_hash_seed(tmp_path):
+    # ezdxf collects its CLASS entries in a set: without a fixed order, two runs of the same
+    # build could write different files (hash seeds 0 and 4 did)
+    import os
+    import subprocess
+    import sys
+
+    code = ("import sys; sys.path.insert(0, sys.argv[2]); from models import box_model; "
+            "from pcrecon.export.dxf import write_dxf; write_dxf(sys.argv[1], box_model())")
+    here = os.path.dirname(os.path.abspath(__file__))
+    out = []
+    for seed in ("0", "4", "7"):
+        f = tmp_path / f"h{seed}.dxf"
+        subprocess.run([sys.executable, "-c", code, str(f), here], check=True,
+                       env={**os.environ, "PYTHONHASHSEED": seed})
+        out.append(f.read_bytes())
+    assert out[0] == out[1] == out[2]

@@ -87,5 +87,11 @@ def _write(ezdxf, units, path, g: np.ndarray, kinds: np.ndarray) -> None:
         flat = g.reshape(-1, 3)
         doc.header["$EXTMIN"] = tuple(map(float, flat.min(axis=0)))
         doc.header["$EXTMAX"] = tuple(map(float, flat.max(axis=0)))
+    # ezdxf adds the required CLASS entries from a set, so their order (and the file's bytes)
+    # would follow the interpreter's hash seed: add them now, in a fixed order
+    from collections import OrderedDict
+
+    doc.classes.add_required_classes(doc.dxfversion)
+    doc.classes.classes = OrderedDict(sorted(doc.classes.classes.items()))
     with atomic_path(path) as tmp:
         doc.saveas(tmp)
