@@ -160,19 +160,17 @@ def test_a_model_without_projections_still_gets_a_plan(tmp_path):
     assert (tmp_path / "p.png").stat().st_size > 10_000
 
 
-def test_a_big_projection_is_downsampled_and_fast(tmp_path):
-    """A 4000 x 5000 occupancy image (2 mm grid) is area-averaged to the panel, in well under a second."""
-    import time
+def test_a_big_projection_is_downsampled_to_the_panel(tmp_path):
+    """A 2000 x 2500 occupancy image (2.2 mm grid) is area-averaged to the panel's size.
 
+    (How fast is measured by bench/bench_writers.py, not here.)
+    """
     model = _box_model()
     big = np.zeros((2000, 2500), bool)
     big[100:1900, 100:2400] = True
     projs = tuple(replace(p, image=big, grid=0.0022) if p.plane == "XY" else p for p in model.projections)
     model = replace(model, projections=projs)
-    write_plan(tmp_path / "warm.png", model)
-    t = time.perf_counter()
     write_plan(tmp_path / "p.png", model)
-    assert time.perf_counter() - t < 0.5
     img = _read(tmp_path / "p.png")
     assert img.shape == (1100, 1540, 3)
     _, panels, _ = layout(model)
