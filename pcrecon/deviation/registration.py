@@ -666,17 +666,13 @@ FINE_METHODS = ("icp", "gicp", "ndt", "ndt+icp")
 def _estimated_stations(T: np.ndarray, S: np.ndarray, tree, element: np.ndarray, triangles: list,
                         centre: np.ndarray, seed: int) -> np.ndarray:
     """Scanner stations estimated from the registered scan (centred scan frame, (k, 3))."""
-    from pcrecon.deviation.visibility import estimate_stations
+    from pcrecon.deviation.visibility import member_stations
 
     q = apply(T, S)
     d, i = tree.query(q, distance_upper_bound=0.05)
-    ok = np.isfinite(d)
+    el = np.where(np.isfinite(d), element[np.minimum(i, len(element) - 1)], -1)
     # members the (voxel-thinned) scan shows: a few points per member are enough
-    cnt = np.bincount(element[i[ok]], minlength=len(triangles))
-    built = [e for e in np.flatnonzero(cnt >= 10) if len(triangles[e])]
-    if not built:
-        return np.zeros((0, 3))
-    st = estimate_stations(q[ok], np.concatenate([triangles[e] for e in built]) - centre, seed=seed)
+    st = member_stations(q, el, [t - centre if len(t) else t for t in triangles], 10, seed=seed)
     return apply(np.linalg.inv(T), st) if len(st) else st
 
 

@@ -48,6 +48,18 @@ class SeeThrough:
     depth: float
 
 
+def _scene(vertices: np.ndarray, centre: np.ndarray):
+    """Open3D ray-casting scene of triangle corners ``vertices`` ((3t, 3), metres), about ``centre``.
+
+    Float32 inside Open3D: about a local centre it is sub-micrometre at tens of metres.
+    """
+    o3d = require("open3d")
+    scene = o3d.t.geometry.RaycastingScene()
+    scene.add_triangles(o3d.core.Tensor((vertices - centre).astype(np.float32)),
+                        o3d.core.Tensor(np.arange(len(vertices), dtype=np.uint32).reshape(-1, 3)))
+    return scene
+
+
 def see_through(points: np.ndarray, origin: np.ndarray, element: np.ndarray, outlines: dict,
                 tolerance: float, gate: float, min_depth: float | None = None) -> dict:
     """Count, per member, the scanner rays that pass through its design faces.
@@ -79,11 +91,8 @@ def see_through(points: np.ndarray, origin: np.ndarray, element: np.ndarray, out
     owner = np.concatenate([np.full(len(t), e, np.int64) for e, t in zip(keys, tri)])
     local = np.concatenate([np.arange(len(t)) for t in tri])
     tri = np.concatenate(tri)
-    # float32 ray casting about a local centre (sub-micrometre at tens of metres)
     c0 = tri.reshape(-1, 3).mean(axis=0)
-    V = (tri.reshape(-1, 3) - c0).astype(np.float32)
-    scene = o3d.t.geometry.RaycastingScene()
-    scene.add_triangles(o3d.core.Tensor(V), o3d.core.Tensor(np.arange(len(V), dtype=np.uint32).reshape(-1, 3)))
+    scene = _scene(tri.reshape(-1, 3), c0)
     S, P = origin[use], points[use]
     d = P - S
     dist = np.linalg.norm(d, axis=1)
@@ -166,9 +175,7 @@ def estimate_stations(points: np.ndarray, triangles: np.ndarray, *, n_max: int =
     V = tri.reshape(-1, 3)
     lo, hi = V.min(axis=0), V.max(axis=0)
     c0 = 0.5 * (lo + hi)
-    scene = o3d.t.geometry.RaycastingScene()
-    scene.add_triangles(o3d.core.Tensor((V - c0).astype(np.float32)),
-                        o3d.core.Tensor(np.arange(len(V), dtype=np.uint32).reshape(-1, 3)))
+    scene = _scene(V, c0)
     # at most ~600 positions per height (a large site gets a coarser grid: the side of a
     # plate is what matters, not the metre)
     spacing = max(spacing, float(np.sqrt((hi[0] - lo[0] + 2 * reach) * (hi[1] - lo[1] + 2 * reach) / 600)))
@@ -193,3 +200,26 @@ def estimate_stations(points: np.ndarray, triangles: np.ndarray, *, n_max: int =
         chosen.append(k)
         left &= ~seen[k]
     return cand[chosen]
+
+
+def member_stations(points: np.ndarray, point_element: np.ndarray, triangles: list, min_points: int,
+                    seed: int = 0) -> np.ndarray:
+    """:func:`estimate_stations` on the members a scan shows.
+
+    Parameters
+    ----------
+    points : (n, 3) scan points, design frame, metres
+    point_element : (n,) the design element nearest to each point (-1: none; those are left out)
+    triangles : list of (t_e, 3, 3) design triangles of every element, design frame, metres
+    min_points : points an element needs to count as built (an unbuilt one stops no ray)
+
+    Returns
+    -------
+    (k, 3) station positions, design frame (k = 0: none)
+    """
+    on = point_element >= 0
+    cnt = np.bincount(point_element[on], minlength=len(triangles))
+    built = [e for e in np.flatnonzero(cnt >= min_points) if len(triangles[e])]
+    if not built:
+        return np.zeros((0, 3))
+    return estimate_stations(points[on], np.concatenate([triangles[e] for e in built]), seed=seed)

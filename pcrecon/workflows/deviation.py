@@ -324,18 +324,15 @@ def measure_members(design, sample, xyz: np.ndarray, *, tolerance: float = 0.01,
         # a bare cloud: where scanners could have stood tells which face of a plate its points
         # are on (guessed from the neighbouring members otherwise, which can pick the far face
         # of a flat bar seen from below); estimated on the members the scan shows
-        from pcrecon.deviation.visibility import estimate_stations as _estimate
+        from pcrecon.deviation.visibility import member_stations
 
         t_st = time.perf_counter()
-        on = ii < len(s.xyz)
-        cnt = np.bincount(s.element[ii[on]], minlength=len(design.elements))
-        built = [e for e in np.flatnonzero(cnt >= 30) if len(design.elements[e].faces)]
-        if built:
-            st = _estimate(q[on], np.concatenate([design.elements[e].triangles() for e in built]), seed=seed)
-            if len(st):
-                stations, estimated = st, True
-                ii, _ = extract.nearest_surface(tree, s.normals.astype(np.float64), q, max_distance,
-                                                stations=stations)
+        el0 = np.where(ii < len(s.xyz), s.element[np.minimum(ii, len(s.xyz) - 1)], -1)
+        st = member_stations(q, el0, [e.triangles() for e in design.elements], 30, seed=seed)
+        if len(st):
+            stations, estimated = st, True
+            ii, _ = extract.nearest_surface(tree, s.normals.astype(np.float64), q, max_distance,
+                                            stations=stations)
         timings["stations"] = time.perf_counter() - t_st
     near = ii < len(s.xyz)
     q, ii, sidx = q[near], ii[near], sidx[near]
