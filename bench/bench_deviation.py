@@ -101,11 +101,12 @@ def bench_registration(name, seeds, density, methods=True):
     return rows
 
 
-def bench_members(name, seeds, density, stations=True, design=None):
+def bench_members(name, seeds, density, stations=True, design=None, per_point=True):
     """Per-member answers against the simulated truth.
 
-    ``stations``: give the analysis the scanner positions and the station of every point (what
-    an E57 file carries), or nothing (a bare LAS/PLY cloud).  A flag is wrong when the status
+    ``stations``: give the analysis the scanner positions and (``per_point``) the station of
+    every point (what an E57 file carries; without ``per_point``: a stations file), or nothing
+    (a bare LAS/PLY cloud).  A flag is wrong when the status
     disagrees with "the member moved (or bent) by more than the tolerance"; a missed flag whose
     move, minus its part along the directions the analysis reports as weak (not constrained by
     any visible face), stays within the tolerance is counted apart as "unobservable".
@@ -116,15 +117,20 @@ def bench_members(name, seeds, density, stations=True, design=None):
     out = []
     for seed in seeds:
         sim = simulate_steel_scan(d, seed=seed, density=density)
-        kw = {"stations": sim.scan_stations, "station_index": sim.station_index} if stations else {}
+        kw = {"stations": sim.scan_stations} if stations else {}
+        if stations and per_point:
+            kw["station_index"] = sim.station_index
         t = time.perf_counter()
         res = analyse(d, sim.xyz, tolerance=0.01, seed=seed, **kw)
         dt = time.perf_counter() - t
         em, en, false_alarm, missed, unobservable, n_moved, n_nom = [], [], 0, 0, 0, 0, 0
         weak_only, seen_through = [], []
+        unbuilt_reported = 0
         for m in res.members:
             tr = sim.members[m.index]
             truth = tr.max_displacement > 0.01
+            # a member not built is "not scanned"; "within tolerance" would say it is there
+            unbuilt_reported += tr.status == "unbuilt" and m.status != "not scanned"
             if m.status == "not scanned":
                 if truth:
                     missed += 1
@@ -157,7 +163,8 @@ def bench_members(name, seeds, density, stations=True, design=None):
         p = sim.xyz[sim.element >= 0]
         T, Tg = res.registration.transform, sim.scan_to_design()
         reg_err = float(np.sqrt(np.mean(np.sum((reg.apply(T, p) - reg.apply(Tg, p)) ** 2, axis=1))))
-        row = {"seed": seed, "stations": stations, "time": dt, "timings": res.timings, "moved": n_moved,
+        row = {"seed": seed, "stations": stations, "per_point": bool(stations and per_point), "density": density,
+               "time": dt, "timings": res.timings, "moved": n_moved,
                "nominal": n_nom, "registration_mm": reg_err * 1000,
                "moved_err_med": float(np.median(em)) if em else None, "moved_err_max": float(np.max(em)) if em else None,
                "moved_le_2mm": int(np.sum(np.array(em) <= 0.002)),
@@ -165,6 +172,7 @@ def bench_members(name, seeds, density, stations=True, design=None):
                "nominal_le_2mm": int(np.sum(np.array(en) <= 0.002)),
                "false_alarms": false_alarm, "missed": missed, "unobservable": unobservable,
                "wrong_flags": false_alarm + missed + unobservable, "weak_only": weak_only,
+               "unbuilt": sum(t.status == "unbuilt" for t in sim.members), "unbuilt_reported": int(unbuilt_reported),
                "seen_through": seen_through}
         out.append(row)
         print(json.dumps(row), flush=True)
@@ -173,13 +181,14 @@ def bench_members(name, seeds, density, stations=True, design=None):
 
 def member_table(rows):
     lines = ["| seed | registration err (mm) | moved <= 2 mm | max err moved (mm) | nominal <= 2 mm | max err nominal (mm) "
-             "| wrong flags | of which: false alarms / missed / missed, move along weak directions only | time s |",
-             "|---|---|---|---|---|---|---|---|---|"]
+             "| wrong flags | of which: false alarms / missed / missed, move along weak directions only "
+             "| unbuilt members not reported \"not scanned\" | time s |",
+             "|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         lines.append(f"| {r['seed']} | {r['registration_mm']:.2f} | {r['moved_le_2mm']}/{r['moved']} | "
                      f"{r['moved_err_max'] * 1000:.2f} | {r['nominal_le_2mm']}/{r['nominal']} | "
                      f"{r['nominal_err_max'] * 1000:.2f} | {r['wrong_flags']} | {r['false_alarms']} / {r['missed']} / "
-                     f"{r['unobservable']} | {r['time']:.0f} |")
+                     f"{r['unobservable']} | {r['unbuilt_reported']} of {r['unbuilt']} | {r['time']:.0f} |")
     return lines
 
 
@@ -205,8 +214,26 @@ def bench_frame_registration(seeds, density):
     return rows
 
 
-def member_section(mem, mem_bare):
-    """Markdown lines of the per-member section (rows of :func:`bench_members`)."""
+#: the per-member runs: (key in deviation.json, density points/m^2, stations given, station of every point)
+MEMBER_RUNS = (("members", 800, True, True), ("members_without_stations", 800, False, False),
+               ("members_2500", 2500, True, True), ("members_2500_stations_only", 2500, True, False),
+               ("members_2500_without_stations", 2500, False, False))
+
+
+def member_runs(seeds):
+    """Every run of :data:`MEMBER_RUNS` on IFC-staal.ifc: dict key -> rows of :func:`bench_members`."""
+    return {key: bench_members("IFC-staal.ifc", seeds, dens, stations=st, per_point=pp)
+            for key, dens, st, pp in MEMBER_RUNS}
+
+
+def _what(r):
+    if r["per_point"]:
+        return "with the stations and the station of every point"
+    return "with the stations only (a stations file)" if r["stations"] else "without stations (estimated)"
+
+
+def member_section(runs):
+    """Markdown lines of the per-member section (``runs``: :func:`member_runs`)."""
     lines = ["### Per-member answers, IFC-staal.ifc (tolerance 10 mm)", "",
              "Displacement errors are measured in the directions the visible faces constrain: a direction "
              "carried by fewer than 20 points' worth of information, or with a standard error above 0.6 mm "
@@ -215,35 +242,44 @@ def member_section(mem, mem_bare):
              "beyond its outline: the underside of a flat bar moved across its width overhangs its design "
              "edge, which measures the move once the scan reaches the face's opposite edge too (an edge held "
              "from one side only, or points that another member's face in line explains, count for "
-             "nothing).  Registration error as above (whole pipeline, scan -> design).", "",
-             "With the scanner stations and the station of every point (as an E57 scan carries them: each "
-             "point only matches design faces turned towards its scanner; and a member is also flagged when "
-             "3 or more scanner rays pass through its design faces more than the tolerance + 6 mm inside "
-             "their outline and end on a member surface farther behind than a member within tolerance could "
-             "be, `pcrecon.deviation.visibility`):", ""]
-    lines += member_table(mem)
-    caught = [f"seed {r['seed']}: " + ", ".join(r["seen_through"]) for r in mem if r.get("seen_through")]
-    if caught:
-        lines += ["", "Moves the fit cannot see (beyond the tolerance only along weak directions), flagged by the "
-                  "rays seen through the member: " + "; ".join(caught) + ".  The vacated depth is the deepest "
-                  "crossing inside the face, a lower bound of the move in the face's plane.  Without the "
-                  "station of each point these members are not flagged (see the table below)."]
-    weak = [f"seed {r['seed']}: " + ", ".join(r["weak_only"]) for r in mem if r["weak_only"]]
-    if weak:
-        lines += ["", "Misses whose move lies (beyond the tolerance) only along weak directions: " + "; ".join(weak)
-                  + ".  The scan does not show these moves: such a flat bar lies level with the bottom flange "
-                  "of an HEA180, one long edge on the flange's edge, and moved towards it, so the part of its "
-                  "underside that overhangs the design edge is inside the flange (hidden); the strip it left "
-                  "along its free edge is crossed by too few rays that reach a surface behind it (an empty "
-                  "strip without such rays is no evidence: it may be occluded), and the scan reaches one of "
-                  "its ends at most (an axial shift needs both).  The report lists the weak directions of every "
-                  "member so that an inspector knows what was not measured."]
-    lines += ["", "Without stations (a bare point cloud; the default then estimates them: candidate positions "
-              "1.5 m above the structure's lowest point, on a grid around it, chosen greedily by how many scan "
-              "points each sees with no design face in front of them, `visibility.estimate_stations`; the "
-              "member stage then uses them as a set, without the station of each point, so there are no "
-              "see-through rays):", ""]
-    lines += member_table(mem_bare)
+             "nothing).  A weak direction that 8 to 20 points constrain (the 8 mm side of a flat bar seen "
+             "by a dozen points) is still measured for the flag: beyond the tolerance by three standard "
+             "errors, it flags the member, without entering the reported displacement.  A member whose "
+             "points other members' design faces explain as well (a flat bar not built, its underside in "
+             "line with the flange beside it) is \"not scanned\".  Registration error as above (whole "
+             "pipeline, scan -> design).", "",
+             "Scanner rays (`pcrecon.deviation.visibility`): with the station of every point (as an E57 scan "
+             "carries them), a member is also flagged when 3 or more rays pass through its design faces "
+             "more than the tolerance + 6 mm inside their outline and end on a member surface farther behind "
+             "than a member within tolerance could be.  With the stations only, a point's rays are followed "
+             "only when no station sees it, and it counts when every station in front of it crosses the same "
+             "member.  Stations estimated from a bare scan are used to match points to the faces turned "
+             "towards a scanner, never for rays (they stand near the true ones, not at them: followed, "
+             "their rays gave 16-22 false flags per scan).  A false alarm is a member flagged that did not "
+             "move (an unbuilt member included); the simulated density is before occlusion: 800 points/m^2 "
+             "is a 35 mm spacing, 2500 (the simulator's default) 20 mm; a terrestrial scanner at 20 m gives "
+             "a few millimetres.", ""]
+    for key, dens, st, pp in MEMBER_RUNS:
+        rows = runs[key]
+        lines += [f"{dens} points/m^2, {_what(rows[0])}:", ""]
+        lines += member_table(rows)
+        caught = [f"seed {r['seed']}: " + ", ".join(r["seen_through"]) for r in rows if r.get("seen_through")]
+        if caught:
+            lines += ["", "Moves the fit cannot see (beyond the tolerance only along weak directions), flagged by "
+                      "the rays seen through the member: " + "; ".join(caught) + ".  The vacated depth is the "
+                      "deepest crossing inside the face, a lower bound of the move in the face's plane."]
+        weak = [f"seed {r['seed']}: " + ", ".join(r["weak_only"]) for r in rows if r["weak_only"]]
+        if weak:
+            lines += ["", "Misses whose move lies (beyond the tolerance) only along weak directions: "
+                      + "; ".join(weak) + "."]
+        lines.append("")
+    lines += ["The seed-0 stripstaal at 800 points/m^2 lies level with the bottom flange of an HEA180, one long "
+              "edge on the flange's edge, and moved towards it (-18.7 mm) and along its axis (26.4 mm): the part "
+              "of its underside that would overhang the design edge is inside the flange (hidden), its free 8 mm "
+              "side holds one point at this density (a dozen at 2500, which flag it), the strip it left along "
+              "its free edge is crossed by too few rays that reach a surface behind it (an empty strip without "
+              "such rays is no evidence: it may be occluded), and the scan reaches one of its ends.  The report "
+              "lists the weak directions of every member so that an inspector knows what was not measured."]
     return lines
 
 
@@ -309,16 +345,15 @@ def main(argv=None):
                   "one flange thickness off (13.5 mm on seed 4 of the frame, before the stations were estimated): "
                   "the fine stage ends with a point-to-plane ICP in which a point only matches design faces "
                   "turned towards a scanner (`registration.facing_icp`), given or estimated.", ""]
-    mem = bench_members("IFC-staal.ifc", seeds[:5], 800, stations=True)
-    mem_bare = bench_members("IFC-staal.ifc", seeds[:5], 800, stations=False)
-    lines += member_section(mem, mem_bare)
+    runs = member_runs(seeds[:5])
+    lines += member_section(runs)
     text = "\n".join(lines) + "\n"
     print(text)
     out = ROOT / "bench" / "results" / "deviation.md"
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(text)
     (ROOT / "bench" / "results" / "deviation.json").write_text(json.dumps(
-        {"registration": reg_rows, "example": ex, "frame": fr, "members": mem, "members_without_stations": mem_bare},
+        {"registration": reg_rows, "example": ex, "frame": fr, **runs},
         indent=1, default=str))
 
 
@@ -327,13 +362,12 @@ def members_only():
     out = ROOT / "bench" / "results" / "deviation.md"
     js = ROOT / "bench" / "results" / "deviation.json"
     head = out.read_text().split("### Per-member answers")[0]
-    mem = bench_members("IFC-staal.ifc", list(range(5)), 800, stations=True)
-    mem_bare = bench_members("IFC-staal.ifc", list(range(5)), 800, stations=False)
-    text = head + "\n".join(member_section(mem, mem_bare)) + "\n"
+    runs = member_runs(list(range(5)))
+    text = head + "\n".join(member_section(runs)) + "\n"
     print(text)
     out.write_text(text)
     data = json.loads(js.read_text())
-    data["members"], data["members_without_stations"] = mem, mem_bare
+    data.update(runs)
     js.write_text(json.dumps(data, indent=1, default=str))
 
 

@@ -154,3 +154,53 @@ def test_flat_bar_beside_a_flange_is_not_moved_by_the_flange_or_by_what_the_flan
             assert bar.status == "within tolerance" and _err(bar, t) <= 0.0005, bar.displacement
         for m in mm.members[1:]:
             assert m.status == "within tolerance" and _err(m, np.zeros(3)) <= 0.002, (m.name, m.displacement)
+
+
+@pytest.mark.parametrize("shift", [0.0, -0.02], ids=["in place", "moved 20 mm across its width"])
+def test_flat_bar_side_seen_by_a_few_points_flags_a_move_it_does_not_measure(shift):
+    # Stations below and beside the bar see its underside and its 8 mm +y side, the side by
+    # only 8 points: too few for the fit to step across the width (that direction stays weak and
+    # is reported as 0), but enough to flag a side found 20 mm inside its design position
+    stations = [[0.8, 2.0, 1.0], [2.2, 2.0, 1.0]]
+    t = (0.0, shift, 0.0)
+    sim, mm = _run(_bar_frame(), {0: t} if shift else {}, stations, density=500.0)
+    bar = mm.members[0]
+    p = sim.design_xyz[sim.element == 0]
+    on_side = (p[:, 2] > 3.002) & (p[:, 2] < 3.0075) & (np.abs(p[:, 1] - (0.08 + shift)) < 0.004)
+    assert 6 <= on_side.sum() <= 15, on_side.sum()
+    assert any(abs(w[1]) > 0.9 for w in bar.weak_directions), bar.weak_directions
+    assert abs(bar.displacement[1]) < 1e-9 and _err(bar, t) <= 0.002, bar.displacement
+    assert bar.status == ("out of tolerance" if shift else "within tolerance"), bar.as_dict()
+    for m in mm.members[1:]:
+        assert m.status == "within tolerance" and _err(m, np.zeros(3)) <= 0.002, (m.name, m.displacement)
+
+
+@pytest.mark.parametrize("per_point", [True, False], ids=["station per point", "stations only"])
+def test_a_flat_bar_not_built_beside_a_flange_is_not_scanned(shared_data, per_point):
+    # IFC-staal: stripstaal 37 runs along the bottom flange of an HEA180, its underside in line
+    # with the flange's.  Not built, the flange's points next to its edge lie on its design
+    # underside (100 of them, over a third of its face): they are the flange's, and show
+    # nothing of the bar, which is "not scanned", not "within tolerance"
+    from pcrecon.deviation.sample_ifc import Design, load_design, sample_design
+    from pcrecon.synth.steel import simulate_steel_scan
+    from pcrecon.workflows.deviation import measure_members
+
+    full = load_design(shared_data / "ifc" / "IFC-staal.ifc")
+    bar = full.elements[37]
+    lo, hi = bar.vertices.min(axis=0) - 0.5, bar.vertices.max(axis=0) + 0.5
+    near = [e for e in full.elements if np.all(e.vertices.min(axis=0) <= hi) and np.all(e.vertices.max(axis=0) >= lo)]
+    assert bar in near and len(near) >= 6
+    c = 0.5 * (lo + hi)
+    stations = [[c[0] + 6 * np.cos(a), c[1] + 6 * np.sin(a), full.bounds()[0][2] + 1.6] for a in (0.3, 1.9, 3.5, 5.1)]
+    built = Design(tuple(e for e in near if e is not bar), "built", "test")
+    sim = simulate_steel_scan(built, seed=0, density=2500.0, n_moved=0, n_bent=0, unbuilt_fraction=0.0,
+                              stations=np.array(stations), ground=False, outliers=0.0, transform=np.eye(4))
+    d = Design(tuple(near), "design", "test")
+    mm = measure_members(d, sample_design(d, 0.02), sim.design_xyz, tolerance=TOL, stations=sim.stations,
+                         station_index=sim.station_index if per_point else None)
+    i = near.index(bar)
+    assert mm.members[i].n_points >= 50 and mm.members[i].coverage >= 0.3, mm.members[i].as_dict()
+    assert mm.members[i].status == "not scanned", mm.members[i].as_dict()
+    for k, m in enumerate(mm.members):
+        if k != i:
+            assert m.status == "within tolerance" and _err(m, np.zeros(3)) <= 0.002, (m.name, m.as_dict())

@@ -17,13 +17,19 @@ def _flange_and_deck():
             box("deck", (0.0, -0.4, 3.3), (3.0, 0.5, 3.32), "IfcPlate"))
 
 
-def test_a_bar_moved_under_a_flange_is_seen_through_and_flagged():
+_KNOWN = pytest.mark.parametrize("per_point", [True, False], ids=["station per point", "stations only"])
+
+
+@_KNOWN
+def test_a_bar_moved_under_a_flange_is_seen_through_and_flagged(per_point):
     shift = -0.03
-    sim, mm = run(bar_frame(*_flange_and_deck()), {0: (0.0, shift, 0.0)}, UNDER_BAR)
+    sim, mm = run(bar_frame(*_flange_and_deck()), {0: (0.0, shift, 0.0)}, UNDER_BAR, per_point=per_point)
     bar = mm.members[0]
     # the fit cannot see the move (the overhang is inside the flange) ...
     assert any(abs(w[1]) > 0.5 for w in bar.weak_directions), bar.as_dict()
-    # ... the rays through the strip it left can: they reach the deck 0.3 m behind
+    # ... the rays through the strip it left can: they reach the deck 0.3 m behind (with the
+    # stations but not the station of each point: no station sees those deck points past the
+    # bar's design, and every one that could have crosses the bar)
     assert bar.see_through >= 20 and bar.status == "out of tolerance", bar.as_dict()
     # the deepest crossing is a lower bound of the move, and close to it
     assert TOL < bar.vacated <= abs(shift) + 1e-4 and bar.vacated >= abs(shift) - 0.004, bar.vacated
@@ -31,16 +37,20 @@ def test_a_bar_moved_under_a_flange_is_seen_through_and_flagged():
         assert m.see_through == 0 and m.status == "within tolerance", m.as_dict()
 
 
+@_KNOWN
 @pytest.mark.parametrize("move", [(0.0, 0.0, 0.0), (0.0, -0.008, 0.0), (0.0, 0.007, 0.007)],
                          ids=["nominal", "8 mm under the flange", "7 mm away and up"])
-def test_a_member_within_tolerance_lets_no_ray_through(move):
-    _, mm = run(bar_frame(*_flange_and_deck()), {0: move} if any(move) else {}, UNDER_BAR)
+def test_a_member_within_tolerance_lets_no_ray_through(move, per_point):
+    _, mm = run(bar_frame(*_flange_and_deck()), {0: move} if any(move) else {}, UNDER_BAR, per_point=per_point)
     for m in mm.members:
         assert m.see_through == 0 and m.status == "within tolerance", m.as_dict()
 
 
-def test_without_the_station_of_each_point_there_is_no_ray_to_follow():
-    _, mm = run(bar_frame(*_flange_and_deck()), {0: (0.0, -0.03, 0.0)}, UNDER_BAR, per_point=False)
+def test_estimated_stations_are_not_used_to_follow_rays():
+    # a bare cloud: the stations estimated stand near the true ones, not at them, and the rays
+    # they imply cross members that the true rays pass beside; no ray counts, for or against
+    _, mm = run(bar_frame(*_flange_and_deck()), {0: (0.0, -0.03, 0.0)}, UNDER_BAR, per_point=None)
+    assert mm.stations_estimated
     assert all(m.see_through == 0 for m in mm.members)
 
 

@@ -571,11 +571,11 @@ def fit_member(points: np.ndarray, design_pts: np.ndarray, design_nrm: np.ndarra
         rms = float(np.sqrt(np.sum(w * r * r) / max(w.sum(), 1e-12)))
         return H, g, used, rms, support, Hs
 
-    def solve(allowed):
-        R, t = np.eye(3), t0.copy()
+    def solve(allowed, min_sup=min_support, start=None, stages=distances):
+        R, t = (np.eye(3), t0.copy()) if start is None else start
         ones = np.ones(n_sides)
         used, rms, Hf, support = 0, float("nan"), np.zeros((6, 6)), np.zeros(n_sides)
-        for dmax in distances:
+        for dmax in stages:
             for _ in range(iterations):
                 band = 2 * max(rms if np.isfinite(rms) else 0.002, 0.001)
                 out = terms(R, t, dmax, allowed, ones, band)
@@ -589,7 +589,7 @@ def fit_member(points: np.ndarray, design_pts: np.ndarray, design_nrm: np.ndarra
                 # direction few but enough points fix (the end face of a beam) is measured, not
                 # pulled towards zero
                 ew, EV = np.linalg.eigh(H)
-                keep = ew >= min_support
+                keep = ew >= min_sup
                 lam = 0.0 if dmax == distances[-1] else ridge * max(ew[-1], 1e-12)
                 Vk = EV[:, keep]
                 if outline is None:
@@ -608,7 +608,8 @@ def fit_member(points: np.ndarray, design_pts: np.ndarray, design_nrm: np.ndarra
         return R, t, used, rms, Hf, support
 
     if outline is None:
-        R, t, used, rms, Hf, _ = solve(np.zeros(0, bool))
+        allowed = np.zeros(0, bool)
+        R, t, used, rms, Hf, _ = solve(allowed)
     else:
         allowed = np.ones(n_sides, bool)
         R, t, used, rms, Hf, support = solve(allowed)
@@ -651,6 +652,25 @@ def fit_member(points: np.ndarray, design_pts: np.ndarray, design_nrm: np.ndarra
     # translation directions that lie (mostly) in the frozen parameter subspace: never fitted
     mw, mv = np.linalg.eigh(frozen[3:] @ frozen[3:].T)
     frozen_t = (Rb @ mv[:, mw > 0.5]).T
+    # A frozen direction that min_flag_support points or more constrain (the 8 mm side of a
+    # flat bar seen by a dozen points) is measured for the flag only: the last stage again from
+    # the result, stepping wherever that many points pull; its shift and standard error there
+    # can flag the member, never enter the reported displacement
+    frozen_shift = frozen_t @ disp
+    frozen_se = np.full(len(frozen_t), np.inf)
+    if len(frozen_t) and min_flag_support < min_support:
+        R2, t2, _, rms2, H2, _ = solve(allowed, min_flag_support, (R, t), distances[-1:])
+        if np.any(H2):
+            c2, fr2 = _covariance(H2, max(rms2, 0.001) if np.isfinite(rms2) else 1.0, min_flag_support)
+            Rb2 = R2.T
+            S2 = np.diag([1 / scale] * 3 + [1.0] * 3)
+            ct = Rb2 @ (S2 @ c2 @ S2)[3:, 3:] @ Rb2.T
+            # still frozen at the lower threshold: nothing measured
+            still = np.linalg.norm(fr2[3:].T @ (Rb2.T @ frozen_t.T), axis=0) > 0.5 if fr2.size else \
+                np.zeros(len(frozen_t), bool)
+            frozen_shift = frozen_t @ (-Rb2 @ t2)
+            frozen_se = np.where(still, np.inf, np.sqrt(np.maximum(np.einsum("fi,ij,fj->f", frozen_t, ct, frozen_t),
+                                                                    1e-12)))
     P = np.eye(3) - frozen_t.T @ frozen_t
     cov = P @ (Rb @ cov6[3:, 3:] @ Rb.T) @ P
     ev, evec = np.linalg.eigh(cov)
@@ -661,12 +681,12 @@ def fit_member(points: np.ndarray, design_pts: np.ndarray, design_nrm: np.ndarra
     is_weak = free & (ev > min(max_se ** 2, sigma ** 2 / min_support))
     weak_dirs = np.concatenate([frozen_t, evec[:, is_weak].T])
     # a weak direction known from fewer than min_flag_support points cannot flag the member
-    weak_se = np.concatenate([np.full(len(frozen_t), np.inf),
+    weak_se = np.concatenate([frozen_se,
                               np.where(ev[is_weak] > sigma ** 2 / min_flag_support, np.inf, np.sqrt(ev[is_weak]))])
     # a shift along a direction the visible faces do not constrain is not measured: report zero
     # there (and the direction), rather than noise; the fitted value is kept apart
-    weak_shift = weak_dirs @ disp
-    corr = -weak_dirs.T @ weak_shift
+    weak_shift = np.concatenate([frozen_shift, evec[:, is_weak].T @ disp])
+    corr = -weak_dirs.T @ (weak_dirs @ disp)
     disp = disp + corr
     vb = vb + corr
     maxd = float(np.linalg.norm(vb - vertices, axis=1).max()) if len(vertices) else float(np.linalg.norm(disp))
@@ -753,7 +773,7 @@ def member_deviations(scan: np.ndarray, element: np.ndarray, distance: np.ndarra
                       surface_index: np.ndarray | None = None, reach: float = 0.1,
                       origin: np.ndarray | None = None, stations: np.ndarray | None = None,
                       offset: float | None = None, near_gate: float = 0.006, outline=None,
-                      min_see_through: int = 3):
+                      min_see_through: int = 3, stations_complete: bool = True):
     """Statistics, rigid fit and status of every design element.
 
     Two passes: every member is fitted to the points nearest to its design
@@ -786,13 +806,21 @@ def member_deviations(scan: np.ndarray, element: np.ndarray, distance: np.ndarra
         well within the member's outline on a surface parallel to the face (else it is clutter)
     min_points, min_coverage : a member with fewer points, or with a smaller share of its design
         samples within ``coverage_radius`` of a point, is "not scanned" (15 points: a short flat
-        bar seen by 27 points over 96 % of its surface is measured, not dismissed)
+        bar seen by 27 points over 96 % of its surface is measured, not dismissed); so is one with
+        fewer than ``min_points`` that another member's design face does not explain as well (a
+        flat bar not built, its underside in line with the flange beside it, gets the flange's
+        points)
     tolerance : metres; a member is out of tolerance when the 95th percentile of its |M3C2|
         distances exceeds it, when its fitted centroid displacement does, or when the fitted
         displacement of a vertex does and either that percentile exceeds half of it or at
-        least 200 points carry the fit; or (scanner of each point known, ``origin``) when
+        least 200 points carry the fit; or (scanner of each point known, ``origin``, or all the
+        stations, see ``stations_complete``) when
         ``min_see_through`` scanner rays or more pass through its design faces where a member
         within tolerance would stop them (:mod:`pcrecon.deviation.visibility`; 0: not used)
+    stations_complete : ``stations`` are every station of the scan (given, not estimated): without
+        ``origin`` the rays are then followed from all of them
+        (:func:`pcrecon.deviation.visibility.see_through_stations`); estimated stations stand
+        near the true ones, not at them, and are not used for it
 
     Returns
     -------
@@ -989,7 +1017,11 @@ def member_deviations(scan: np.ndarray, element: np.ndarray, distance: np.ndarra
         d = d[np.isfinite(d)]
         stats = (float(d.mean()), float(d.std()), float(np.percentile(np.abs(d), 95)), float(np.abs(d).max())) \
             if len(d) else (np.nan,) * 4
-        if n < min_points or coverage < min_coverage:
+        # the points of a member not built can still lie on its design faces where those are
+        # in line with a neighbour's (a flat bar's underside with the flange beside it): the
+        # points another member's design face explains as well show nothing of this one
+        shown = n - int(np.count_nonzero(foreign_of(e, idx))) if n >= min_points else n
+        if n < min_points or coverage < min_coverage or shown < min_points:
             out.append(MemberDeviation(e, el.guid, el.ifc_class, el.name, n, coverage, *stats, nan3, nan3,
                                        np.nan, np.nan, np.zeros(3), STATUS_MISSING))
             continue
@@ -1015,14 +1047,14 @@ def member_deviations(scan: np.ndarray, element: np.ndarray, distance: np.ndarra
                                    fit.rotation, fit.max_displacement, fit.rms, fit.weak,
                                    STATUS_OUT if bad else STATUS_OK, fit.weak_directions,
                                    np.sqrt(np.maximum(np.diag(fit.covariance), 0))))
-    if origin is not None and min_see_through > 0:
+    if (origin is not None or (stations is not None and stations_complete)) and min_see_through > 0:
         out = _with_see_through(out, scan, origin, element, design, sample, snrm, sgroups, outlines,
-                                tolerance, near_gate, min_see_through)
+                                tolerance, near_gate, min_see_through, stations, pn)
     return out, element
 
 
 def _with_see_through(out: list, scan, origin, element, design, sample, snrm, sgroups, outlines: dict,
-                      tolerance: float, gate: float, min_rays: int) -> list:
+                      tolerance: float, gate: float, min_rays: int, stations=None, normals=None) -> list:
     """The statuses with the free-space evidence of :mod:`pcrecon.deviation.visibility`.
 
     Rays stop at the design faces of the members found in the scan (an unbuilt member stops
@@ -1032,7 +1064,7 @@ def _with_see_through(out: list, scan, origin, element, design, sample, snrm, sg
     """
     from dataclasses import replace
 
-    from pcrecon.deviation.visibility import see_through
+    from pcrecon.deviation.visibility import see_through, see_through_stations
 
     present = {}
     for m in out:
@@ -1043,7 +1075,12 @@ def _with_see_through(out: list, scan, origin, element, design, sample, snrm, sg
             sidx = sgroups[e]
             outlines[e] = member_outline(design.elements[e].triangles(), sample.xyz[sidx], snrm[sidx])
         present[e] = outlines[e]
-    st = see_through(scan, origin, element, present, tolerance, gate)
+    if origin is not None:
+        st = see_through(scan, origin, element, present, tolerance, gate)
+    else:
+        # stations without the station of each point (a stations file, or estimated from a bare
+        # scan): a point counts when no station sees it and all that could cross one member
+        st = see_through_stations(scan, stations, element, present, tolerance, gate, normals=normals)
     res = []
     for m in out:
         v = st.get(m.index)

@@ -19,7 +19,10 @@ member (a confirmed surface return on the design) are used, and a member needs `
 of them.
 
 Seed 003 and the per-member fit use scan points only where they are; the paper has no such
-test.  Needs the scanner position of every point (E57 scan poses or a station index).
+test.  Needs the scanner position of every point (E57 scan poses or a station index), or all
+the stations (a stations file without the index: :func:`see_through_stations` then follows a
+point's rays only when no station sees it); not stations estimated from a bare scan, which
+stand near the true ones, not at them (on IFC-staal their rays gave 16-22 false flags a scan).
 """
 
 from __future__ import annotations
@@ -82,59 +85,157 @@ def see_through(points: np.ndarray, origin: np.ndarray, element: np.ndarray, out
     """
     out = {e: SeeThrough(0, 0.0) for e in outlines}
     use = np.flatnonzero((element >= 0) & np.isfinite(origin).all(axis=1))
-    keys = sorted(outlines)
-    if not len(use) or not keys:
+    if not len(use) or not outlines:
         return out
-    o3d = require("open3d")
-    min_depth = tolerance + gate if min_depth is None else min_depth
-    tri = [outlines[e].tri for e in keys]
-    owner = np.concatenate([np.full(len(t), e, np.int64) for e, t in zip(keys, tri)])
-    local = np.concatenate([np.arange(len(t)) for t in tri])
-    tri = np.concatenate(tri)
-    c0 = tri.reshape(-1, 3).mean(axis=0)
-    scene = _scene(tri.reshape(-1, 3), c0)
-    S, P = origin[use], points[use]
-    d = P - S
-    dist = np.linalg.norm(d, axis=1)
-    ok = dist > 0
-    use, S, d, dist = use[ok], S[ok], d[ok], dist[ok]
-    dirs = d / dist[:, None]
-    hit = scene.cast_rays(o3d.core.Tensor(np.concatenate([S - c0, dirs], axis=1).astype(np.float32)))
-    th = hit["t_hit"].numpy().astype(np.float64)
-    pid = hit["primitive_ids"].numpy().astype(np.int64)
-    cand = np.flatnonzero(np.isfinite(th) & (th < dist - gate))
-    if not len(cand):
+    rays = _Rays(outlines, tolerance, gate, min_depth)
+    _, e_hit, deep, depth = rays.cast(points[use], origin[use])
+    return _counted(out, e_hit[deep], depth[deep])
+
+
+def see_through_stations(points: np.ndarray, stations: np.ndarray, element: np.ndarray, outlines: dict,
+                         tolerance: float, gate: float, min_depth: float | None = None,
+                         normals: np.ndarray | None = None) -> dict:
+    """:func:`see_through` when the stations are known but not which point each one saw.
+
+    A point that some station sees with nothing of the design in front is explained.  Of the
+    others, only the stations in front of the point's surface can have seen it; the point
+    counts against a member when every one of them has its ray cross that same member's design
+    face the way :func:`see_through` counts (deep inside the outline, ending far behind it).
+    A ray stopped by the point's own member (range noise along a grazing ray) or by another
+    member, or rays that meet different members, are no evidence.  The
+    stations must be all the scan's stations: a point seen from one not among them could be
+    counted.  Stations estimated from a bare scan are not: they stand near, not at, the true
+    ones, and a few of the rays they imply cross members that the true rays pass beside.
+
+    Parameters
+    ----------
+    stations : (k, 3) scanner positions, design frame, metres
+    normals : optional (n, 3) outward normal of the design face each point lies on (NaN or
+        None: every station is in front)
+    points, element, outlines, tolerance, gate, min_depth : as :func:`see_through`
+
+    Returns
+    -------
+    dict member index -> SeeThrough (members in ``outlines`` only)
+    """
+    out = {e: SeeThrough(0, 0.0) for e in outlines}
+    stations = np.asarray(stations, np.float64).reshape(-1, 3)
+    use = np.flatnonzero(element >= 0)
+    if not len(use) or not outlines or not len(stations):
         return out
-    t_idx = pid[cand]
-    e_hit, k_hit = owner[t_idx], local[t_idx]
-    T = tri[t_idx]
-    nrm = np.cross(T[:, 1] - T[:, 0], T[:, 2] - T[:, 0])
-    nrm /= np.linalg.norm(nrm, axis=1, keepdims=True)
-    cos = np.abs(np.einsum("ij,ij->i", nrm, dirs[cand]))
-    # a member within tolerance, moved away from the scanner along the face normal, is met
-    # within tolerance / cos behind its design face
-    behind = dist[cand] - th[cand]
-    cand_ok = behind > tolerance / np.maximum(cos, 0.1) + gate
-    h = S[cand] + th[cand, None] * dirs[cand]
-    depth = np.full(len(cand), -np.inf)
-    for e in np.unique(e_hit[cand_ok]):
-        sel = np.flatnonzero(cand_ok & (e_hit == e))
-        ol = outlines[e]
-        face = ol.tri_face[k_hit[sel]]
-        segs = ol.face_seg[face]  # (m, S) outline segments of each hit's face (-1: none)
-        valid = segs >= 0
-        a = ol.seg[np.maximum(segs, 0), 0]
-        b = ol.seg[np.maximum(segs, 0), 1]
-        ab = b - a
-        q = h[sel, None, :] - a
-        u = np.clip(np.einsum("mkj,mkj->mk", q, ab) / np.maximum(np.einsum("mkj,mkj->mk", ab, ab), 1e-300), 0, 1)
-        dd = np.linalg.norm(q - u[..., None] * ab, axis=2)
-        depth[sel] = np.where(valid, dd, np.inf).min(axis=1)
-    deep = cand_ok & (depth > min_depth) & np.isfinite(depth)
-    for e in np.unique(e_hit[deep]):
-        m = deep & (e_hit == e)
+    rays = _Rays(outlines, tolerance, gate, min_depth)
+    own = element[use]
+    member = np.full(len(use), -2, np.int64)  # -2: no informative station yet, -1: no evidence
+    depth = np.zeros(len(use))
+    P = points[use]
+    nrm = None if normals is None else np.asarray(normals, np.float64)[use]
+    for s in stations:
+        front = np.ones(len(use), bool)
+        if nrm is not None:
+            f = np.einsum("ij,ij->i", nrm, s - P)
+            front = ~(f <= 0)  # (NaN normal: in front)
+        hit, e_hit, deep, d = rays.cast(P, np.broadcast_to(s, (len(use), 3)))
+        # an open ray explains the point whatever the facing (a point on a corner lies on two
+        # faces, its nearest design normal is one of them)
+        seen = ~hit | (front & (e_hit == own))
+        member[seen] = -1
+        counts = front & deep & ~seen
+        other = front & hit & ~seen & ~counts  # stopped by another member, or not deep
+        member[other] = -1
+        agree = counts & ((member == -2) | (member == e_hit))
+        member[counts & ~agree] = -1
+        member[agree] = e_hit[agree]
+        depth[agree] = np.maximum(depth[agree], d[agree])
+    ok = member >= 0
+    return _counted(out, member[ok], depth[ok])
+
+
+def _counted(out: dict, e_hit: np.ndarray, depth: np.ndarray) -> dict:
+    for e in np.unique(e_hit):
+        m = e_hit == e
         out[int(e)] = SeeThrough(int(np.count_nonzero(m)), float(depth[m].max()))
     return out
+
+
+class _Rays:
+    """The design faces of the present members as a ray-casting scene, and the crossing test."""
+
+    def __init__(self, outlines: dict, tolerance: float, gate: float, min_depth: float | None):
+        self.o3d = require("open3d")
+        self.outlines = outlines
+        self.tolerance, self.gate = tolerance, gate
+        self.min_depth = tolerance + gate if min_depth is None else min_depth
+        keys = sorted(outlines)
+        tri = [outlines[e].tri for e in keys]
+        self.owner = np.concatenate([np.full(len(t), e, np.int64) for e, t in zip(keys, tri)])
+        self.local = np.concatenate([np.arange(len(t)) for t in tri])
+        self.tri = np.concatenate(tri)
+        self.c0 = self.tri.reshape(-1, 3).mean(axis=0)
+        self.scene = _scene(self.tri.reshape(-1, 3), self.c0)
+
+    def cast(self, P: np.ndarray, S: np.ndarray):
+        """Rays from ``S`` to ``P`` ((n, 3) each).
+
+        Returns
+        -------
+        hit : (n,) bool, a design face lies on the ray more than ``gate`` before its point
+        e_hit : (n,) int64, the member of the first such face (-1: none)
+        deep : (n,) bool, that crossing is deeper than ``min_depth`` inside its face's outline
+            and the point lies farther behind than a member within tolerance could be
+        depth : (n,) metres, the crossing's depth inside the outline (0 where not ``deep``)
+        """
+        n = len(P)
+        hit = np.zeros(n, bool)
+        e_out = np.full(n, -1, np.int64)
+        deep_out = np.zeros(n, bool)
+        depth_out = np.zeros(n)
+        d = P - S
+        dist = np.linalg.norm(d, axis=1)
+        ok = np.flatnonzero(dist > 0)
+        if not len(ok):
+            return hit, e_out, deep_out, depth_out
+        dirs = d[ok] / dist[ok, None]
+        gate, tol = self.gate, self.tolerance
+        res = self.scene.cast_rays(self.o3d.core.Tensor(
+            np.concatenate([S[ok] - self.c0, dirs], axis=1).astype(np.float32)))
+        th = res["t_hit"].numpy().astype(np.float64)
+        pid = res["primitive_ids"].numpy().astype(np.int64)
+        sel = np.flatnonzero(np.isfinite(th) & (th < dist[ok] - gate))
+        if not len(sel):
+            return hit, e_out, deep_out, depth_out
+        rows = ok[sel]
+        hit[rows] = True
+        t_idx = pid[sel]
+        e_hit, k_hit = self.owner[t_idx], self.local[t_idx]
+        e_out[rows] = e_hit
+        T = self.tri[t_idx]
+        nrm = np.cross(T[:, 1] - T[:, 0], T[:, 2] - T[:, 0])
+        nrm /= np.linalg.norm(nrm, axis=1, keepdims=True)
+        dv = dirs[sel]
+        cos = np.abs(np.einsum("ij,ij->i", nrm, dv))
+        # a member within tolerance, moved away from the scanner along the face normal, is met
+        # within tolerance / cos behind its design face
+        behind = dist[rows] - th[sel]
+        far = behind > tol / np.maximum(cos, 0.1) + gate
+        h = S[rows] + th[sel, None] * dv
+        depth = np.full(len(sel), -np.inf)
+        for e in np.unique(e_hit[far]):
+            m = np.flatnonzero(far & (e_hit == e))
+            ol = self.outlines[e]
+            face = ol.tri_face[k_hit[m]]
+            segs = ol.face_seg[face]  # (m, S) outline segments of each hit's face (-1: none)
+            valid = segs >= 0
+            a = ol.seg[np.maximum(segs, 0), 0]
+            b = ol.seg[np.maximum(segs, 0), 1]
+            ab = b - a
+            q = h[m, None, :] - a
+            u = np.clip(np.einsum("mkj,mkj->mk", q, ab) / np.maximum(np.einsum("mkj,mkj->mk", ab, ab), 1e-300), 0, 1)
+            dd = np.linalg.norm(q - u[..., None] * ab, axis=2)
+            depth[m] = np.where(valid, dd, np.inf).min(axis=1)
+        deep = far & (depth > self.min_depth) & np.isfinite(depth)
+        deep_out[rows] = deep
+        depth_out[rows[deep]] = depth[deep]
+        return hit, e_out, deep_out, depth_out
 
 
 def estimate_stations(points: np.ndarray, triangles: np.ndarray, *, n_max: int = 8, spacing: float = 1.5,

@@ -359,7 +359,8 @@ def measure_members(design, sample, xyz: np.ndarray, *, tolerance: float = 0.01,
         return dist
 
     members, el = mem.member_deviations(q, el, measure, s, design, tolerance=tolerance, seed=seed,
-                                        surface_index=ii, origin=origin, stations=stations, outline=sample)
+                                        surface_index=ii, origin=origin, stations=stations, outline=sample,
+                                        stations_complete=not estimated)
     timings["m3c2"] = m3c2_out["time"]
     timings["members"] = time.perf_counter() - t - m3c2_out["time"]
     return MemberMeasurement(s, q, el, m3c2_out["distance"], m3c2_out["lod"], members,
