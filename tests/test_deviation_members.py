@@ -204,3 +204,40 @@ def test_a_flat_bar_not_built_beside_a_flange_is_not_scanned(shared_data, per_po
     for k, m in enumerate(mm.members):
         if k != i:
             assert m.status == "within tolerance" and _err(m, np.zeros(3)) <= 0.002, (m.name, m.as_dict())
+
+
+@pytest.mark.parametrize("per_point", [True, False], ids=["station per point", "stations only"])
+def test_a_stub_not_built_is_not_scanned_when_its_neighbour_moved_into_it(shared_data, per_point):
+    # IFC-staal: HEB220 44 is a short stub at the top of HEB220 76.  Not built, with 76 moved
+    # 30 mm towards it along 76's axis (a direction 76's fit reports as weak: its far end is not
+    # seen), the end of 76 lies inside the stub's design; those points are 76's (its fit's
+    # unreported shift along that direction explains them), so the stub is "not scanned", and
+    # 76 is out of tolerance
+    from steel_models import box
+
+    from pcrecon.deviation.sample_ifc import Design, load_design, sample_design
+    from pcrecon.synth.steel import simulate_steel_scan
+    from pcrecon.workflows.deviation import measure_members
+
+    full = load_design(shared_data / "ifc" / "IFC-staal.ifc")
+    stub, beam = full.elements[44], full.elements[76]
+    lo, hi = stub.vertices.min(axis=0) - 1.0, stub.vertices.max(axis=0) + 1.0
+    near = [e for e in full.elements if np.all(e.vertices.min(axis=0) <= hi) and np.all(e.vertices.max(axis=0) >= lo)]
+    c0 = stub.vertices.min(axis=0) + [3.0, 0.0, -3.0]
+    near.append(box("column", c0, c0 + [0.2, 0.2, 2.5], "IfcColumn"))  # (the simulator wants 3 built members)
+    built = [e for e in near if e is not stub]
+    c = 0.5 * (lo + hi)
+    stations = [[c[0] + 6 * np.cos(a), c[1] + 6 * np.sin(a), full.bounds()[0][2] + 1.6] for a in (0.3, 1.9, 3.5, 5.1)]
+    move = np.array([-0.0302, -0.0123, -0.0066])
+    sim = simulate_steel_scan(Design(tuple(built), "built", "test"), seed=3, density=2500.0, n_bent=0,
+                              unbuilt_fraction=0.0, stations=np.array(stations), ground=False, outliers=0.0,
+                              transform=np.eye(4), moved={built.index(beam): (move, np.eye(3))})
+    d = Design(tuple(near), "design", "test")
+    mm = measure_members(d, sample_design(d, 0.02), sim.design_xyz, tolerance=TOL, stations=sim.stations,
+                         station_index=sim.station_index if per_point else None)
+    s, b = mm.members[near.index(stub)], mm.members[near.index(beam)]
+    assert s.n_points >= 15 and s.status == "not scanned", s.as_dict()
+    assert b.status == "out of tolerance" and _err(b, move) <= 0.002, b.as_dict()
+    for k, m in enumerate(mm.members):
+        if near[k] is not stub and near[k] is not beam:
+            assert m.status == "within tolerance" and _err(m, np.zeros(3)) <= 0.002, (m.name, m.as_dict())

@@ -891,6 +891,40 @@ def member_deviations(scan: np.ndarray, element: np.ndarray, distance: np.ndarra
         ok &= (pl <= near_gate) & (np.einsum("nkj,nkj->nk", dv, dv) - pl * pl <= outline.spacing ** 2)
         return ok.any(axis=1)
 
+    def overhang_of(e, rows):
+        """(len(rows),) whether another member's fit, with its unreported shift along its weak directions, explains ``scan[rows]``.
+
+        A member moved along a direction its fit reports as weak (a beam's axis, its far end
+        hidden) still carries the shift the fit found there: its points beyond its design end,
+        inside the design of the member it should meet, are its own.  Within ``near_gate`` of a
+        face of member k so placed and within ``offset`` of one of its samples along it.
+        """
+        q0 = scan[rows]
+        res = np.zeros(len(rows), bool)
+        lo, hi = q0.min(axis=0) - reach, q0.max(axis=0) + reach
+        from scipy.spatial.transform import Rotation
+
+        for k in sorted(fits):
+            f = fits[k]
+            W = f.weak_directions
+            if k == e or not len(W) or not len(sgroups[k]) or not np.all(np.isfinite(f.weak_shift)):
+                continue
+            V = design.elements[k].vertices
+            if np.any(V.min(axis=0) > hi) or np.any(V.max(axis=0) < lo):
+                continue
+            c = design.elements[k].centroid()
+            R = Rotation.from_rotvec(f.rotation).as_matrix().T
+            q = (q0 - c) @ R.T + c - R @ (f.displacement + W.T @ f.weak_shift)
+            dd, j = tree_of(k).query(q, k=8, distance_upper_bound=max(reach, 2 * offset))
+            ok = np.isfinite(dd)
+            if not ok.any():
+                continue
+            sid = sgroups[k][np.minimum(j, len(sgroups[k]) - 1)]
+            dv = q[:, None, :] - sample.xyz[sid]
+            h = np.einsum("nkj,nkj->nk", dv, snrm[sid])
+            res |= (ok & (np.abs(h) <= near_gate) & (np.einsum("nkj,nkj->nk", dv, dv) - h * h <= offset ** 2)).any(axis=1)
+        return res
+
     def fit_of(e, idx):
         el = design.elements[e]
         sidx = sgroups[e]
@@ -1018,9 +1052,11 @@ def member_deviations(scan: np.ndarray, element: np.ndarray, distance: np.ndarra
         stats = (float(d.mean()), float(d.std()), float(np.percentile(np.abs(d), 95)), float(np.abs(d).max())) \
             if len(d) else (np.nan,) * 4
         # the points of a member not built can still lie on its design faces where those are
-        # in line with a neighbour's (a flat bar's underside with the flange beside it): the
-        # points another member's design face explains as well show nothing of this one
-        shown = n - int(np.count_nonzero(foreign_of(e, idx))) if n >= min_points else n
+        # in line with a neighbour's (a flat bar's underside with the flange beside it), or be a
+        # neighbour's that overhangs into its design by a shift the neighbour's fit could not
+        # measure (a beam moved 30 mm along its axis into the stub it should meet): points
+        # another member explains as well show nothing of this one
+        shown = n - int(np.count_nonzero(foreign_of(e, idx) | overhang_of(e, idx))) if n >= min_points else n
         if n < min_points or coverage < min_coverage or shown < min_points:
             out.append(MemberDeviation(e, el.guid, el.ifc_class, el.name, n, coverage, *stats, nan3, nan3,
                                        np.nan, np.nan, np.zeros(3), STATUS_MISSING))
