@@ -141,9 +141,10 @@ def bench_members(name, seeds, density, stations=True, design=None, per_point=Tr
             flagged = m.status == "out of tolerance"
             if flagged and truth and tr.status == "moved" and np.linalg.norm(obs) <= 0.01 and len(W):
                 # a move the fit cannot see, flagged by the rays seen through the member
+                how = (f"{m.see_through} rays, >= {m.vacated * 1000:.0f} mm vacated" if m.see_through >= 3 else
+                       "by the shift measured along a weak direction")
                 seen_through.append(f"{d.elements[m.index].name} moved "
-                                    f"({', '.join(f'{v * 1000:.1f}' for v in tr.translation)}) mm: "
-                                    f"{m.see_through} rays, >= {m.vacated * 1000:.0f} mm vacated")
+                                    f"({', '.join(f'{v * 1000:.1f}' for v in tr.translation)}) mm: {how}")
             if flagged and not truth:
                 false_alarm += 1
             elif truth and not flagged:
@@ -265,9 +266,9 @@ def member_section(runs):
         lines += member_table(rows)
         caught = [f"seed {r['seed']}: " + ", ".join(r["seen_through"]) for r in rows if r.get("seen_through")]
         if caught:
-            lines += ["", "Moves the fit cannot see (beyond the tolerance only along weak directions), flagged by "
-                      "the rays seen through the member: " + "; ".join(caught) + ".  The vacated depth is the "
-                      "deepest crossing inside the face, a lower bound of the move in the face's plane."]
+            lines += ["", "Moves the fit does not report (beyond the tolerance only along weak directions), "
+                      "flagged all the same: " + "; ".join(caught) + ".  The vacated depth is the deepest "
+                      "crossing inside the face, a lower bound of the move in the face's plane."]
         weak = [f"seed {r['seed']}: " + ", ".join(r["weak_only"]) for r in rows if r["weak_only"]]
         if weak:
             lines += ["", "Misses whose move lies (beyond the tolerance) only along weak directions: "

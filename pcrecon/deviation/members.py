@@ -1085,12 +1085,12 @@ def member_deviations(scan: np.ndarray, element: np.ndarray, distance: np.ndarra
                                    np.sqrt(np.maximum(np.diag(fit.covariance), 0))))
     if (origin is not None or (stations is not None and stations_complete)) and min_see_through > 0:
         out = _with_see_through(out, scan, origin, element, design, sample, snrm, sgroups, outlines,
-                                tolerance, near_gate, min_see_through, stations, pn)
+                                tolerance, near_gate, min_see_through, stations)
     return out, element
 
 
 def _with_see_through(out: list, scan, origin, element, design, sample, snrm, sgroups, outlines: dict,
-                      tolerance: float, gate: float, min_rays: int, stations=None, normals=None) -> list:
+                      tolerance: float, gate: float, min_rays: int, stations=None) -> list:
     """The statuses with the free-space evidence of :mod:`pcrecon.deviation.visibility`.
 
     Rays stop at the design faces of the members found in the scan (an unbuilt member stops
@@ -1114,9 +1114,10 @@ def _with_see_through(out: list, scan, origin, element, design, sample, snrm, sg
     if origin is not None:
         st = see_through(scan, origin, element, present, tolerance, gate)
     else:
-        # stations without the station of each point (a stations file, or estimated from a bare
-        # scan): a point counts when no station sees it and all that could cross one member
-        st = see_through_stations(scan, stations, element, present, tolerance, gate, normals=normals)
+        # all the stations but not the station of each point (a stations file without the
+        # index): a point counts when no station sees it and every one crosses the same member
+        # (estimated stations are not used: see member_deviations)
+        st = see_through_stations(scan, stations, element, present, tolerance, gate)
     res = []
     for m in out:
         v = st.get(m.index)

@@ -93,16 +93,14 @@ def see_through(points: np.ndarray, origin: np.ndarray, element: np.ndarray, out
 
 
 def see_through_stations(points: np.ndarray, stations: np.ndarray, element: np.ndarray, outlines: dict,
-                         tolerance: float, gate: float, min_depth: float | None = None,
-                         normals: np.ndarray | None = None) -> dict:
+                         tolerance: float, gate: float, min_depth: float | None = None) -> dict:
     """:func:`see_through` when the stations are known but not which point each one saw.
 
-    A point that some station sees with nothing of the design in front is explained.  Of the
-    others, only the stations in front of the point's surface can have seen it; the point
-    counts against a member when every one of them has its ray cross that same member's design
-    face the way :func:`see_through` counts (deep inside the outline, ending far behind it).
-    A ray stopped by the point's own member (range noise along a grazing ray) or by another
-    member, or rays that meet different members, are no evidence.  The
+    A point that some station sees with nothing of the design in front of it but its own
+    member is explained.  Otherwise it counts against a member when every station's ray
+    crosses that same member's design face the way :func:`see_through` counts (deep inside the
+    outline, ending far behind it); a ray stopped by another member, or not deep, is no
+    evidence.  The
     stations must be all the scan's stations: a point seen from one not among them could be
     counted.  Stations estimated from a bare scan are not: they stand near, not at, the true
     ones, and a few of the rays they imply cross members that the true rays pass beside.
@@ -110,8 +108,6 @@ def see_through_stations(points: np.ndarray, stations: np.ndarray, element: np.n
     Parameters
     ----------
     stations : (k, 3) scanner positions, design frame, metres
-    normals : optional (n, 3) outward normal of the design face each point lies on (NaN or
-        None: every station is in front)
     points, element, outlines, tolerance, gate, min_depth : as :func:`see_through`
 
     Returns
@@ -128,19 +124,16 @@ def see_through_stations(points: np.ndarray, stations: np.ndarray, element: np.n
     member = np.full(len(use), -2, np.int64)  # -2: no informative station yet, -1: no evidence
     depth = np.zeros(len(use))
     P = points[use]
-    nrm = None if normals is None else np.asarray(normals, np.float64)[use]
     for s in stations:
-        front = np.ones(len(use), bool)
-        if nrm is not None:
-            f = np.einsum("ij,ij->i", nrm, s - P)
-            front = ~(f <= 0)  # (NaN normal: in front)
         hit, e_hit, deep, d = rays.cast(P, np.broadcast_to(s, (len(use), 3)))
-        # an open ray explains the point whatever the facing (a point on a corner lies on two
-        # faces, its nearest design normal is one of them)
-        seen = ~hit | (front & (e_hit == own))
+        # A ray stopped by the point's own member explains it too: range noise along a grazing
+        # ray, or the far side of a plate.  Telling the two apart by the face's normal fails at
+        # edges and corners (a point there lies on two faces), and a station taken for one on
+        # the far side while it saw the point turns the others' crossings into false evidence
+        seen = ~hit | (e_hit == own)
         member[seen] = -1
-        counts = front & deep & ~seen
-        other = front & hit & ~seen & ~counts  # stopped by another member, or not deep
+        counts = deep & ~seen
+        other = hit & ~seen & ~counts  # stopped by another member, or not deep
         member[other] = -1
         agree = counts & ((member == -2) | (member == e_hit))
         member[counts & ~agree] = -1
