@@ -253,8 +253,8 @@ def member_section(runs):
              "carries them), a member is also flagged when 3 or more rays pass through its design faces "
              "more than the tolerance + 6 mm inside their outline and end on a member surface farther behind "
              "than a member within tolerance could be.  With the stations only, a point's rays are followed "
-             "only when no station sees it, and it counts when every station in front of it crosses the same "
-             "member.  Stations estimated from a bare scan are used to match points to the faces turned "
+             "only when no station sees it (nothing of the design in front but its own member), and it counts "
+             "when every station's ray crosses the same member.  Stations estimated from a bare scan are used to match points to the faces turned "
              "towards a scanner, never for rays (they stand near the true ones, not at them: followed, "
              "their rays gave 16-22 false flags per scan).  A false alarm is a member flagged that did not "
              "move (an unbuilt member included); the simulated density is before occlusion: 800 points/m^2 "
@@ -277,8 +277,8 @@ def member_section(runs):
     lines += ["The seed-0 stripstaal at 800 points/m^2 lies level with the bottom flange of an HEA180, one long "
               "edge on the flange's edge, and moved towards it (-18.7 mm) and along its axis (26.4 mm): the part "
               "of its underside that would overhang the design edge is inside the flange (hidden), its free 8 mm "
-              "side holds one point at this density (a dozen at 2500, which flag it), the strip it left along "
-              "its free edge is crossed by too few rays that reach a surface behind it (an empty strip without "
+              "side holds one point at this density (a dozen at 2500, which flag it with the station of every "
+              "point; with the stations only, or none, the move stays weak), the strip it left along its free edge is crossed by too few rays that reach a surface behind it (an empty strip without "
               "such rays is no evidence: it may be occluded), and the scan reaches one of its ends.  The report "
               "lists the weak directions of every member so that an inspector knows what was not measured."]
     return lines
