@@ -142,6 +142,9 @@ def test_csv_laz_ifc_and_bcf_carry_the_member_results(run):
     out = [r for r in rows if r["status"] == "out of tolerance"]
     ps = ue.get_psets(f.by_guid(out[0]["guid"]))["Pset_PcreconDeviation"]
     assert ps["Status"] == "out of tolerance"
+    # every flag says what raised it, in the JSON, the CSV and the pset alike
+    assert all(r["flagged_by"] for r in out) and not any(r["flagged_by"] for r in rows if r["status"] != "out of tolerance")
+    assert ps["FlaggedBy"] == " ".join(out[0]["flagged_by"]) == csv_rows[out[0]["index"]]["flagged_by"]
     bcf = BcfXml.load(run["out"] / "deviation.bcf")
     assert len(bcf.topics) == len(out)
 

@@ -171,6 +171,9 @@ def test_flat_bar_side_seen_by_a_few_points_flags_a_move_it_does_not_measure(shi
     assert any(abs(w[1]) > 0.9 for w in bar.weak_directions), bar.weak_directions
     assert abs(bar.displacement[1]) < 1e-9 and _err(bar, t) <= 0.002, bar.displacement
     assert bar.status == ("out of tolerance" if shift else "within tolerance"), bar.as_dict()
+    # what flagged it, and by how much, is reported apart from the displacement
+    assert bar.flagged_by == (("weak_shift",) if shift else ()), bar.flagged_by
+    assert abs(bar.weak_shift - abs(shift)) <= 0.004, bar.weak_shift
     for m in mm.members[1:]:
         assert m.status == "within tolerance" and _err(m, np.zeros(3)) <= 0.002, (m.name, m.displacement)
 

@@ -31,6 +31,7 @@ def test_a_bar_moved_under_a_flange_is_seen_through_and_flagged(per_point):
     # stations but not the station of each point: no station sees those deck points past the
     # bar's design, and every one that could have crosses the bar)
     assert bar.see_through >= 20 and bar.status == "out of tolerance", bar.as_dict()
+    assert "see_through" in bar.flagged_by, bar.flagged_by
     # the deepest crossing is a lower bound of the move, and close to it
     assert TOL < bar.vacated <= abs(shift) + 1e-4 and bar.vacated >= abs(shift) - 0.004, bar.vacated
     for m in mm.members[1:]:

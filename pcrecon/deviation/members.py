@@ -40,6 +40,10 @@ from pcrecon.deviation.extract import front_facing, nearest_surface
 STATUS_OK = "within tolerance"
 STATUS_OUT = "out of tolerance"
 STATUS_MISSING = "not scanned"
+#: what can put a member out of tolerance: its M3C2 p95 |d|, its fitted displacement, the fitted
+#: displacement of a vertex (beyond three standard errors), its shift along a weak direction
+#: (beyond three standard errors; not reported in dx/dy/dz), scanner rays through its design faces
+FLAGS = ("m3c2", "displacement", "vertex", "weak_shift", "see_through")
 
 
 @dataclass(frozen=True)
@@ -85,7 +89,9 @@ class MemberDeviation:
     ``displacement`` (3,) and ``rotation`` (3,) are the rigid fit (see :class:`MemberFit`);
     ``weak_directions`` (w, 3) the translation directions the scan does not constrain (the
     displacement is zero along them); ``displacement_se`` (3,) the standard error of the
-    displacement per design axis, metres; ``mean``/``std``/``p95``/``max`` the M3C2 statistics.
+    displacement per design axis, metres; ``mean``/``std``/``p95``/``max`` the M3C2 statistics;
+    ``flagged_by`` what put it out of tolerance (any of ``FLAGS``); ``weak_shift`` metres, the
+    largest shift along a weak direction that flagged it (not in ``displacement``), else 0.
     """
 
     index: int
@@ -108,6 +114,8 @@ class MemberDeviation:
     displacement_se: np.ndarray = field(default_factory=lambda: np.full(3, np.nan))
     see_through: int = 0
     vacated: float = 0.0
+    flagged_by: tuple = ()
+    weak_shift: float = 0.0
 
     def as_dict(self) -> dict:
         f = lambda x: None if not np.isfinite(x) else round(float(x), 6)  # noqa: E731
@@ -127,6 +135,8 @@ class MemberDeviation:
                                 for v in self.displacement_se],
             "see_through_rays": int(self.see_through),
             "vacated": round(float(self.vacated), 6),
+            "flagged_by": list(self.flagged_by),
+            "weak_shift": round(float(self.weak_shift), 6),
             "status": self.status,
         }
 
@@ -1073,16 +1083,17 @@ def member_deviations(scan: np.ndarray, element: np.ndarray, distance: np.ndarra
         # A shift along a weak direction is not reported (not measured to the 2 mm the
         # report promises) but is still evidence: flagged when it exceeds the tolerance by three
         # of its standard errors (an edge face of a flat bar seen by a dozen points)
-        weak_out = bool(np.any(np.abs(fit.weak_shift) > tolerance + 3 * fit.weak_se))
+        weak_flag = np.abs(fit.weak_shift) > tolerance + 3 * fit.weak_se
         # a vertex moved beyond the tolerance counts when it does so by more than three standard
         # errors (a fit on a few dozen points, or about an axis the faces barely fix, tilts by noise)
         vert_out = vertex_significance(fit, el.vertices, el.centroid()) > tolerance
-        bad = (p95 > tolerance or float(np.linalg.norm(fit.displacement)) > tolerance or weak_out or vert_out
-)
+        flags = tuple(f for f, on in zip(FLAGS, (p95 > tolerance, float(np.linalg.norm(fit.displacement)) > tolerance,
+                                                 vert_out, bool(np.any(weak_flag)), False)) if on)
         out.append(MemberDeviation(e, el.guid, el.ifc_class, el.name, n, coverage, *stats, fit.displacement,
                                    fit.rotation, fit.max_displacement, fit.rms, fit.weak,
-                                   STATUS_OUT if bad else STATUS_OK, fit.weak_directions,
-                                   np.sqrt(np.maximum(np.diag(fit.covariance), 0))))
+                                   STATUS_OUT if flags else STATUS_OK, fit.weak_directions,
+                                   np.sqrt(np.maximum(np.diag(fit.covariance), 0)), flagged_by=flags,
+                                   weak_shift=float(np.abs(fit.weak_shift[weak_flag]).max()) if weak_flag.any() else 0.0))
     if (origin is not None or (stations is not None and stations_complete)) and min_see_through > 0:
         out = _with_see_through(out, scan, origin, element, design, sample, snrm, sgroups, outlines,
                                 tolerance, near_gate, min_see_through, stations)
@@ -1122,8 +1133,9 @@ def _with_see_through(out: list, scan, origin, element, design, sample, snrm, sg
     for m in out:
         v = st.get(m.index)
         if v is not None and v.n_rays:
-            status = STATUS_OUT if v.n_rays >= min_rays else m.status
-            m = replace(m, status=status, see_through=v.n_rays, vacated=v.depth)
+            flags = m.flagged_by + ("see_through",) if v.n_rays >= min_rays else m.flagged_by
+            m = replace(m, status=STATUS_OUT if flags else m.status, see_through=v.n_rays, vacated=v.depth,
+                        flagged_by=flags)
         res.append(m)
     return res
 

@@ -94,7 +94,7 @@ def histogram_png(d: np.ndarray, tolerance: float) -> bytes:
 MEMBER_FIELDS = ["index", "guid", "ifc_class", "name", "status", "n_points", "coverage", "mean", "std",
                  "p95_abs", "max_abs", "dx", "dy", "dz", "displacement", "rx_deg", "ry_deg", "rz_deg",
                  "max_displacement", "fit_rms", "weak_direction", "weak_directions", "see_through_rays",
-                 "vacated"]
+                 "vacated", "weak_shift", "flagged_by"]
 
 
 def write_members_csv(path: Path, rows: list[dict]) -> None:
@@ -105,6 +105,7 @@ def write_members_csv(path: Path, rows: list[dict]) -> None:
             rr = dict(r)
             rr["weak_direction"] = " ".join(str(v) for v in r["weak_direction"])
             rr["weak_directions"] = "; ".join(" ".join(str(v) for v in w) for w in r["weak_directions"])
+            rr["flagged_by"] = " ".join(r["flagged_by"])
             w.writerow({k: ("" if rr[k] is None else rr[k]) for k in MEMBER_FIELDS})
 
 
@@ -130,6 +131,10 @@ def write_deviation_ifc(design_path: str, path: Path, members) -> None:
             # scanner rays seen through the member's design faces (visibility.py)
             props["SeeThroughRays"] = int(m.see_through)
             props["VacatedDepth"] = float(round(m.vacated, 6))
+        if m.flagged_by:
+            props["FlaggedBy"] = " ".join(m.flagged_by)
+        if m.weak_shift:
+            props["WeakDirectionShift"] = float(round(m.weak_shift, 6))
         pset = ifcopenshell.api.run("pset.add_pset", f, product=el, name="Pset_PcreconDeviation")
         ifcopenshell.api.run("pset.edit_pset", f, pset=pset, properties=props)
     f.write(str(path))
@@ -151,6 +156,9 @@ def write_bcf(path: Path, members, tolerance: float, project: str) -> int:
                 f"{(d['p95_abs'] or 0) * 1000:.1f} mm, fitted displacement dx/dy/dz = "
                 f"{(d['dx'] or 0) * 1000:.1f}/{(d['dy'] or 0) * 1000:.1f}/{(d['dz'] or 0) * 1000:.1f} mm "
                 f"(tolerance {tolerance * 1000:.0f} mm).")
+        if m.weak_shift:
+            desc += (f" It shifted {m.weak_shift * 1000:.0f} mm along a direction the scan constrains too weakly "
+                     "to measure to 2 mm (not in dx/dy/dz), beyond the tolerance by more than three standard errors.")
         if m.see_through:
             desc += (f" The scanner saw through {m.see_through} points of its design faces, up to "
                      f"{m.vacated * 1000:.0f} mm inside their outline: it left at least that much of "
@@ -179,11 +187,13 @@ def html_report(result, heat: bytes, hist: bytes, rows: list[dict]) -> str:
         cells = [r["index"], html.escape(r["guid"]), html.escape(r["ifc_class"]), html.escape(r["name"]),
                  r["status"], r["n_points"], f"{r['coverage'] * 100:.0f}", mm(r["mean"]), mm(r["p95_abs"]),
                  mm(r["max_abs"]), mm(r["dx"]), mm(r["dy"]), mm(r["dz"]), mm(r["max_displacement"]),
-                 f'{r["see_through_rays"]} ({mm(r["vacated"])})' if r["see_through_rays"] else ""]
+                 f'{r["see_through_rays"]} ({mm(r["vacated"])})' if r["see_through_rays"] else "",
+                 html.escape(", ".join(r["flagged_by"]).replace("_", " ")) +
+                 (f' ({mm(r["weak_shift"])} mm)' if r["weak_shift"] else "")]
         return f'<tr class="{cls}">' + "".join(f"<td>{c}</td>" for c in cells) + "</tr>"
 
     head = ["#", "GlobalId", "class", "name", "status", "points", "coverage %", "mean mm", "p95 |d| mm",
-            "max |d| mm", "dx mm", "dy mm", "dz mm", "max disp. mm", "seen through: rays (mm)"]
+            "max |d| mm", "dx mm", "dy mm", "dz mm", "max disp. mm", "seen through: rays (mm)", "flagged by"]
     d = result.distance[np.isfinite(result.distance)]
     return f"""<!DOCTYPE html>
 <html lang="en"><head><meta charset="utf-8"><title>pcrecon deviation report</title>
