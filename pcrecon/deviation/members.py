@@ -817,9 +817,10 @@ def member_deviations(scan: np.ndarray, element: np.ndarray, distance: np.ndarra
     min_points, min_coverage : a member with fewer points, or with a smaller share of its design
         samples within ``coverage_radius`` of a point, is "not scanned" (15 points: a short flat
         bar seen by 27 points over 96 % of its surface is measured, not dismissed); so is one with
-        fewer than ``min_points`` that another member's design face does not explain as well (a
+        fewer than ``min_points`` that no other member explains as well, by its design face (a
         flat bar not built, its underside in line with the flange beside it, gets the flange's
-        points)
+        points) or by its fit with the shift found along its weak directions (a beam moved along
+        its axis into the unbuilt stub it should meet)
     tolerance : metres; a member is out of tolerance when the 95th percentile of its |M3C2|
         distances exceeds it, when its fitted centroid displacement does, or when the fitted
         displacement of a vertex does and either that percentile exceeds half of it or at
@@ -909,11 +910,11 @@ def member_deviations(scan: np.ndarray, element: np.ndarray, distance: np.ndarra
         inside the design of the member it should meet, are its own.  Within ``near_gate`` of a
         face of member k so placed and within ``offset`` of one of its samples along it.
         """
+        from scipy.spatial.transform import Rotation
+
         q0 = scan[rows]
         res = np.zeros(len(rows), bool)
         lo, hi = q0.min(axis=0) - reach, q0.max(axis=0) + reach
-        from scipy.spatial.transform import Rotation
-
         for k in sorted(fits):
             f = fits[k]
             W = f.weak_directions
@@ -1104,7 +1105,9 @@ def _with_see_through(out: list, scan, origin, element, design, sample, snrm, sg
                       tolerance: float, gate: float, min_rays: int, stations=None) -> list:
     """The statuses with the free-space evidence of :mod:`pcrecon.deviation.visibility`.
 
-    Rays stop at the design faces of the members found in the scan (an unbuilt member stops
+    Rays (from each point's station, ``origin``; else from all the ``stations``, see
+    :func:`pcrecon.deviation.visibility.see_through_stations`) stop at the design faces of the
+    members found in the scan (an unbuilt member stops
     nothing); a member with ``min_rays`` or more rays through it that no member within
     tolerance could let pass is out of tolerance, whatever its fit says (a move within the
     plane of its visible faces, which no scan point on those faces shows).

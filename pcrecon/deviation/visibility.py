@@ -100,9 +100,8 @@ def see_through_stations(points: np.ndarray, stations: np.ndarray, element: np.n
     member is explained.  Otherwise it counts against a member when every station's ray
     crosses that same member's design face the way :func:`see_through` counts (deep inside the
     outline, ending far behind it); a ray stopped by another member, or not deep, is no
-    evidence.  The
-    stations must be all the scan's stations: a point seen from one not among them could be
-    counted.  Stations estimated from a bare scan are not: they stand near, not at, the true
+    evidence.  The stations must be all the scan's stations: a point seen from one not among
+    them could be counted.  Stations estimated from a bare scan are not: they stand near, not at, the true
     ones, and a few of the rays they imply cross members that the true rays pass beside.
 
     Parameters
