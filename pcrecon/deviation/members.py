@@ -673,8 +673,7 @@ def fit_member(points: np.ndarray, design_pts: np.ndarray, design_nrm: np.ndarra
         if np.any(H2):
             c2, fr2 = _covariance(H2, max(rms2, 0.001) if np.isfinite(rms2) else 1.0, min_flag_support)
             Rb2 = R2.T
-            S2 = np.diag([1 / scale] * 3 + [1.0] * 3)
-            ct = Rb2 @ (S2 @ c2 @ S2)[3:, 3:] @ Rb2.T
+            ct = Rb2 @ (S @ c2 @ S)[3:, 3:] @ Rb2.T
             # still frozen at the lower threshold: nothing measured
             still = np.linalg.norm(fr2[3:].T @ (Rb2.T @ frozen_t.T), axis=0) > 0.5 if fr2.size else \
                 np.zeros(len(frozen_t), bool)
@@ -767,13 +766,27 @@ def _groups(labels: np.ndarray, n: int) -> list[np.ndarray]:
     return [order[starts[e]:starts[e + 1]] for e in range(n)]
 
 
-def _scan_to_design(fit: MemberFit, centroid: np.ndarray):
-    """(R, t) of the fitted member: design-frame point of a scan point q is R (q - c) + c + t."""
+def _scan_to_design(fit: MemberFit, centroid: np.ndarray, weak: bool = False):
+    """(R, t) of the fitted member: design-frame point of a scan point q is R (q - c) + c + t.
+
+    ``weak``: with the fit's unreported shift along its weak directions too.
+    """
     from scipy.spatial.transform import Rotation
 
     Rb = Rotation.from_rotvec(fit.rotation).as_matrix()
     R = Rb.T
-    return R, -R @ fit.displacement
+    disp = fit.displacement + fit.weak_directions.T @ fit.weak_shift if weak else fit.displacement
+    return R, -R @ disp
+
+
+def _on_faces(q: np.ndarray, xyz: np.ndarray, nrm: np.ndarray, gate: float, offset: float) -> np.ndarray:
+    """(n, k) whether points ``q`` (n, 3) lie on the faces of their candidate samples ``xyz``/``nrm`` (n, k, 3).
+
+    Within ``gate`` of the sample's plane and within ``offset`` of it along the plane.
+    """
+    dv = q[:, None, :] - xyz
+    h = np.einsum("nkj,nkj->nk", dv, nrm)
+    return (np.abs(h) <= gate) & (np.einsum("nkj,nkj->nk", dv, dv) - h * h <= offset ** 2)
 
 
 def member_deviations(scan: np.ndarray, element: np.ndarray, distance: np.ndarray, sample, design,
@@ -897,9 +910,7 @@ def member_deviations(scan: np.ndarray, element: np.ndarray, distance: np.ndarra
         ok &= outline.element[ic] != e
         if origin is not None or stations is not None:
             ok &= front_facing(onrm[ic], q, None if origin is None else origin[rows], stations)
-        dv = q[:, None, :] - outline.xyz[ic]
-        pl = np.abs(np.einsum("nkj,nkj->nk", dv, onrm[ic]))
-        ok &= (pl <= near_gate) & (np.einsum("nkj,nkj->nk", dv, dv) - pl * pl <= outline.spacing ** 2)
+        ok &= _on_faces(q, outline.xyz[ic], onrm[ic], near_gate, outline.spacing)
         return ok.any(axis=1)
 
     def overhang_of(e, rows):
@@ -910,8 +921,6 @@ def member_deviations(scan: np.ndarray, element: np.ndarray, distance: np.ndarra
         inside the design of the member it should meet, are its own.  Within ``near_gate`` of a
         face of member k so placed and within ``offset`` of one of its samples along it.
         """
-        from scipy.spatial.transform import Rotation
-
         q0 = scan[rows]
         res = np.zeros(len(rows), bool)
         lo, hi = q0.min(axis=0) - reach, q0.max(axis=0) + reach
@@ -924,16 +933,14 @@ def member_deviations(scan: np.ndarray, element: np.ndarray, distance: np.ndarra
             if np.any(V.min(axis=0) > hi) or np.any(V.max(axis=0) < lo):
                 continue
             c = design.elements[k].centroid()
-            R = Rotation.from_rotvec(f.rotation).as_matrix().T
-            q = (q0 - c) @ R.T + c - R @ (f.displacement + W.T @ f.weak_shift)
+            R, t = _scan_to_design(f, c, weak=True)
+            q = (q0 - c) @ R.T + c + t
             dd, j = tree_of(k).query(q, k=8, distance_upper_bound=max(reach, 2 * offset))
             ok = np.isfinite(dd)
             if not ok.any():
                 continue
             sid = sgroups[k][np.minimum(j, len(sgroups[k]) - 1)]
-            dv = q[:, None, :] - sample.xyz[sid]
-            h = np.einsum("nkj,nkj->nk", dv, snrm[sid])
-            res |= (ok & (np.abs(h) <= near_gate) & (np.einsum("nkj,nkj->nk", dv, dv) - h * h <= offset ** 2)).any(axis=1)
+            res |= (ok & _on_faces(q, sample.xyz[sid], snrm[sid], near_gate, offset)).any(axis=1)
         return res
 
     def fit_of(e, idx):
@@ -1067,8 +1074,10 @@ def member_deviations(scan: np.ndarray, element: np.ndarray, distance: np.ndarra
         # neighbour's that overhangs into its design by a shift the neighbour's fit could not
         # measure (a beam moved 30 mm along its axis into the stub it should meet): points
         # another member explains as well show nothing of this one
-        shown = n - int(np.count_nonzero(foreign_of(e, idx) | overhang_of(e, idx))) if n >= min_points else n
-        if n < min_points or coverage < min_coverage or shown < min_points:
+        missing = n < min_points or coverage < min_coverage
+        if not missing:
+            missing = n - int(np.count_nonzero(foreign_of(e, idx) | overhang_of(e, idx))) < min_points
+        if missing:
             out.append(MemberDeviation(e, el.guid, el.ifc_class, el.name, n, coverage, *stats, nan3, nan3,
                                        np.nan, np.nan, np.zeros(3), STATUS_MISSING))
             continue
