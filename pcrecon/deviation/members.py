@@ -661,7 +661,7 @@ def fit_member(points: np.ndarray, design_pts: np.ndarray, design_nrm: np.ndarra
     cov6 = S @ cov6 @ S
     # translation directions that lie (mostly) in the frozen parameter subspace: never fitted
     mw, mv = np.linalg.eigh(frozen[3:] @ frozen[3:].T)
-    frozen_t = (Rb @ mv[:, mw > 0.5]).T
+    frozen_t = _signed((Rb @ mv[:, mw > 0.5]).T)
     # A frozen direction that min_flag_support points or more constrain (the 8 mm side of a
     # flat bar seen by a dozen points) is measured for the flag only: the last stage again from
     # the result, stepping wherever that many points pull; its shift and standard error there
@@ -683,6 +683,7 @@ def fit_member(points: np.ndarray, design_pts: np.ndarray, design_nrm: np.ndarra
     P = np.eye(3) - frozen_t.T @ frozen_t
     cov = P @ (Rb @ cov6[3:, 3:] @ Rb.T) @ P
     ev, evec = np.linalg.eigh(cov)
+    evec = _signed(evec.T).T
     # in the fitted part, weak: standard error above max_se, or fewer than min_support points'
     # worth of information (sigma^2 / variance): a handful of stray points at a beam's end
     # (another member's, in contact) would otherwise "measure" a 15 mm axial shift
@@ -695,6 +696,10 @@ def fit_member(points: np.ndarray, design_pts: np.ndarray, design_nrm: np.ndarra
     # a shift along a direction the visible faces do not constrain is not measured: report zero
     # there (and the direction), rather than noise; the fitted value is kept apart
     weak_shift = np.concatenate([frozen_shift, evec[:, is_weak].T @ disp])
+    # in a fixed order (by their main axis): whether a direction came out frozen or weakly
+    # fitted, which decides where it was listed, can follow the last bits of the fit
+    order = np.argsort(np.argmax(np.abs(weak_dirs), axis=1), kind="stable") if len(weak_dirs) else np.zeros(0, int)
+    weak_dirs, weak_se, weak_shift = weak_dirs[order], weak_se[order], weak_shift[order]
     corr = -weak_dirs.T @ (weak_dirs @ disp)
     disp = disp + corr
     vb = vb + corr
@@ -704,6 +709,18 @@ def fit_member(points: np.ndarray, design_pts: np.ndarray, design_nrm: np.ndarra
     P = np.eye(3) - weak_dirs.T @ weak_dirs
     return MemberFit(disp, _rotvec(Rb), maxd, rms, used, weak, weak_dirs, P @ cov @ P, weak_shift, cov6,
                      weak_se)
+
+
+def _signed(rows: np.ndarray) -> np.ndarray:
+    """Unit vectors (rows) with their largest component positive.
+
+    An eigenvector's sign is arbitrary: the last bits of a covariance, which follow the order
+    of threaded sums, flip it from run to run, and the weak directions reported would with it.
+    """
+    if not len(rows):
+        return rows
+    big = rows[np.arange(len(rows)), np.argmax(np.abs(rows), axis=1)]
+    return rows * np.where(big < 0, -1.0, 1.0)[:, None]
 
 
 def _covariance(H: np.ndarray, sigma: float, min_info: float) -> tuple[np.ndarray, np.ndarray]:
