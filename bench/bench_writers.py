@@ -8,8 +8,9 @@ reconstructs each scan once (``build(..., write=False)``), pickles the model, an
 every writer, starts a fresh interpreter (numpy and pcrecon.model loaded, as in a build) that
 measures
 
-* ``import``: importing the writer's library (ezdxf, ifcopenshell, OpenCV; OBJ and report
-  need none).  In a build OpenCV is already loaded by the reconstruction, so plan.png pays
+* ``import``: importing the writer's library (ifcopenshell, OpenCV; OBJ, DXF and report
+  need none; the DXF row "via ezdxf" is the same file written with ezdxf's document
+  model).  In a build OpenCV is already loaded by the reconstruction, so plan.png pays
   nothing there;
 * ``first write``: the first call, including any lazy imports and first-call set-up;
 * ``warm write``: the best of five further calls;
@@ -38,11 +39,15 @@ ROOT = Path(__file__).resolve().parents[1]
 
 WRITERS = {  # name: (module, function, file, third-party library it imports)
     "model.obj": ("pcrecon.export.obj", "write_obj", "model.obj", None),
-    "wireframe.dxf": ("pcrecon.export.dxf", "write_dxf", "wireframe.dxf", "ezdxf"),
+    "wireframe.dxf": ("pcrecon.export.dxf", "write_dxf", "wireframe.dxf", None),
     "plan.png": ("pcrecon.export.plan", "write_plan", "plan.png", "cv2"),
     "model.ifc": ("pcrecon.export.ifc", "write_ifc", "model.ifc", "ifcopenshell"),
     "report.json": ("pcrecon.export.report", "write_report", "report.json", None),
+    # the peer: the same DXF bytes through ezdxf's document model (build does not use it)
+    "wireframe.dxf via ezdxf": ("pcrecon.export.dxf", "write_dxf_ezdxf", "wireframe_ezdxf.dxf", "ezdxf"),
 }
+#: what build writes (the last row of each model)
+BUILD_WRITERS = ("model.obj", "wireframe.dxf", "plan.png", "model.ifc", "report.json")
 
 
 def _child(writer: str, model_pkl: str, outdir: str) -> None:
@@ -84,7 +89,8 @@ def _child_all(model_pkl: str, outdir: str) -> None:
     with open(model_pkl, "rb") as fh:
         model = pickle.load(fh)
     t, c = time.perf_counter(), time.process_time()
-    for writer, (module, func, name, _) in WRITERS.items():
+    for writer in BUILD_WRITERS:
+        module, func, name, _ = WRITERS[writer]
         fn = getattr(importlib.import_module(module), func)
         fn(Path(outdir) / name, model)
     print(json.dumps({"all": time.perf_counter() - t, "all_cpu": time.process_time() - c}))

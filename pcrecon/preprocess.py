@@ -9,6 +9,7 @@ from __future__ import annotations
 import numpy as np
 
 from pcrecon.errors import InvalidParameter, InvalidPointCloud
+from pcrecon.voxel import unique_keys
 
 
 def _check(xyz: np.ndarray, what: str = "points") -> np.ndarray:
@@ -103,7 +104,7 @@ def _group(keys: np.ndarray) -> np.ndarray:
     k = keys - keys.min(axis=0)
     if k.size and k.max() < (1 << 21):
         packed = (k[:, 0] << 42) | (k[:, 1] << 21) | k[:, 2]
-        _, inverse = np.unique(packed, return_inverse=True)
+        _, inverse = unique_keys(packed, return_inverse=True)
     else:
         _, inverse = np.unique(keys, axis=0, return_inverse=True)
     return inverse.reshape(-1)

@@ -160,7 +160,7 @@ def test_writer_processes_end_when_the_build_process_is_killed():
             "time.sleep(60)\n")
     proc = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, text=True)
     kids = [int(p) for p in proc.stdout.readline().split()]
-    assert len(kids) == 2
+    assert len(kids) == 1  # the IFC writer (the other outputs are written by the build process)
     os.kill(proc.pid, signal.SIGKILL)
     proc.wait()
 

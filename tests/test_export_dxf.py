@@ -1,4 +1,5 @@
-"""Tests of pcrecon.export.dxf: R2010, metres, one layer per class, lines equal the wireframe."""
+"""Tests of pcrecon.export.dxf: R2010, metres, one layer per class, lines equal the wireframe;
+the template writer gives the bytes of the ezdxf reference writer."""
 
 import shutil
 import subprocess
@@ -6,7 +7,7 @@ import subprocess
 import numpy as np
 import pytest
 
-from pcrecon.export.dxf import write_dxf
+from pcrecon.export.dxf import write_dxf, write_dxf_ezdxf
 from models import box_model as _box_model
 
 
@@ -105,10 +106,102 @@ def test_the_same_model_gives_the_same_dxf_bytes(tmp_path):
 
     model = _box_model()
     before = ezdxf.options.write_fixed_meta_data_for_testing
-    write_dxf(tmp_path / "a.dxf", model)
-    write_dxf(tmp_path / "b.dxf", model)
-    assert (tmp_path / "a.dxf").read_bytes() == (tmp_path / "b.dxf").read_bytes()
+    for writer in (write_dxf, write_dxf_ezdxf):
+        writer(tmp_path / "a.dxf", model)
+        writer(tmp_path / "b.dxf", model)
+        assert (tmp_path / "a.dxf").read_bytes() == (tmp_path / "b.dxf").read_bytes()
+    # the reference writer fixes ezdxf's metadata for its own document only
     assert ezdxf.options.write_fixed_meta_data_for_testing == before
+
+
+def _wireframes():
+    """Models whose DXF the two writers must agree on."""
+    from dataclasses import replace
+
+    rng = np.random.default_rng(3)
+    box = _box_model()
+    many = rng.normal(size=(300, 2, 3)) * 50.0
+    return {
+        "box": box,
+        "georeferenced box": _box_model(offset=(500000.0, 5400000.0, 120.0)),
+        "empty": replace(box, wireframe=np.zeros((0, 2, 3)), wireframe_kinds=np.array([], dtype=str)),
+        # kinds beyond room/door/window get layers of their own, handles beyond two hex digits
+        "other kinds, 300 lines": replace(box, wireframe=many, offset=np.zeros(3),
+                                          wireframe_kinds=rng.choice(["room", "door", "window", "stair",
+                                                                      "Beam"], len(many))),
+    }
+
+
+def _content(path):
+    """What a CAD reader sees: header units and extents, layers, lines; and the audit."""
+    import ezdxf
+
+    doc = ezdxf.readfile(path)
+    msp = doc.modelspace()
+    lines = [(e.dxf.layer, tuple(e.dxf.start), tuple(e.dxf.end), e.dxf.handle) for e in msp]
+    return {"version": doc.dxfversion, "units": doc.header["$INSUNITS"],
+            "extents": (tuple(doc.header["$EXTMIN"]), tuple(doc.header["$EXTMAX"]),
+                        tuple(msp.dxf.extmin), tuple(msp.dxf.extmax)),
+            "layers": sorted((la.dxf.name, la.dxf.color) for la in doc.layers),
+            "lines": lines, "errors": [str(e) for e in doc.audit().errors]}
+
+
+@pytest.mark.parametrize("name", list(_wireframes()))
+def test_the_template_writer_writes_what_ezdxf_writes(tmp_path, name):
+    import ezdxf
+
+    from pcrecon.export import _dxf_r2010
+
+    model = _wireframes()[name]
+    write_dxf(tmp_path / "fast.dxf", model)
+    write_dxf_ezdxf(tmp_path / "ezdxf.dxf", model)
+    fast, ref = _content(tmp_path / "fast.dxf"), _content(tmp_path / "ezdxf.dxf")
+    assert fast == ref
+    assert fast["errors"] == []
+    assert len({h for *_, h in fast["lines"]}) == len(fast["lines"])
+    if ezdxf.__version__ == _dxf_r2010.EZDXF_VERSION:
+        # byte for byte with the ezdxf the template was made with (another version may
+        # order or add header variables differently; what a reader sees is compared above)
+        assert (tmp_path / "fast.dxf").read_bytes() == (tmp_path / "ezdxf.dxf").read_bytes()
+
+
+def test_the_template_is_what_the_installed_ezdxf_makes():
+    import ezdxf
+
+    from pcrecon.export import _dxf_r2010
+    from pcrecon.export.dxf import make_template
+
+    if ezdxf.__version__ != _dxf_r2010.EZDXF_VERSION:
+        pytest.skip(f"template made with ezdxf {_dxf_r2010.EZDXF_VERSION}, ezdxf {ezdxf.__version__} installed: "
+                    "regenerate with python -m pcrecon.export.dxf")
+    from pathlib import Path
+
+    assert make_template() == Path(_dxf_r2010.__file__).read_text(encoding="utf-8")
+
+
+def test_the_extents_are_the_wireframes_bounding_box_in_global_coordinates(tmp_path):
+    model = _box_model(offset=(500000.0, 5400000.0, 120.0))
+    write_dxf(tmp_path / "w.dxf", model)
+    ext = _content(tmp_path / "w.dxf")["extents"]
+    g = (np.asarray(model.wireframe) + model.offset).reshape(-1, 3)
+    for lo, hi in (ext[:2], ext[2:]):  # header, then the model space layout
+        np.testing.assert_allclose(lo, g.min(axis=0), atol=1e-9, rtol=0)
+        np.testing.assert_allclose(hi, g.max(axis=0), atol=1e-9, rtol=0)
+
+
+def test_writing_the_dxf_does_not_load_ezdxf(tmp_path):
+    # what the template writer is for: ezdxf's import is ~0.3 s of CPU in every build
+    import os
+    import sys
+
+    code = ("import sys; sys.path.insert(0, sys.argv[2]); from models import box_model; "
+            "from pcrecon.export.dxf import write_dxf; write_dxf(sys.argv[1], box_model()); "
+            "print(sorted(m for m in sys.modules if m.split('.')[0] in ('ezdxf', 'fontTools', 'pyparsing')))")
+    here = os.path.dirname(os.path.abspath(__file__))
+    out = subprocess.run([sys.executable, "-c", code, str(tmp_path / "w.dxf"), here], check=True,
+                         capture_output=True, text=True).stdout
+    assert out.strip() == "[]"
+    assert (tmp_path / "w.dxf").stat().st_size > 10_000
 
 
 def test_the_dxf_bytes_do_not_depend_on_the_interpreters_hash_seed(tmp_path):

@@ -38,3 +38,18 @@ def test_voxel_centres_equal_the_virtual_point_centres_also_for_a_huge_extent(rn
     np.testing.assert_array_equal(voxel_centres(xyz, 0.25), virtual_points(xyz, 0.25).centres)
     far = np.vstack([xyz, [[3e6, 0.0, 0.0]]])  # beyond 2^21 voxels: the row-wise fallback
     np.testing.assert_array_equal(voxel_centres(far, 0.25), virtual_points(far, 0.25).centres)
+
+
+def test_unique_keys_equal_numpys_unique_for_keys_in_any_order(rng):
+    from pcrecon.voxel import unique_keys
+
+    runs = np.repeat(rng.integers(0, 50, 400), rng.integers(1, 30, 400))  # scan order: runs of a voxel
+    cases = [runs, rng.permutation(runs), np.sort(runs), np.full(7, 3), np.array([5]), np.array([], dtype=np.int64),
+             rng.integers(-(1 << 40), 1 << 40, 1000)]
+    for keys in cases:
+        u, inv = np.unique(keys, return_inverse=True)
+        got_u, got_inv = unique_keys(keys, return_inverse=True)
+        np.testing.assert_array_equal(got_u, u)
+        np.testing.assert_array_equal(got_inv, inv)
+        assert got_inv.dtype == inv.dtype and got_inv.shape == keys.shape
+        np.testing.assert_array_equal(unique_keys(keys), u)

@@ -36,12 +36,13 @@ def default_outdir(path: str | os.PathLike) -> Path:
 
 
 #: writer processes: outputs each one writes, and the libraries it imports while
-#: the main process reconstructs.  plan.png (the slowest output, ~50 ms of PNG
-#: encoding) is not among them: the main process has OpenCV loaded already and
-#: draws it while the writers write theirs.
+#: the main process reconstructs.  Only the IFC writer has one: ifcopenshell
+#: takes ~0.2 s of CPU to import, its writing ~40 ms.  The main process writes
+#: the rest while the IFC writer writes: plan.png (~20-40 ms; OpenCV is loaded
+#: there already), model.obj and wireframe.dxf (~2 ms each, no library to load:
+#: see :mod:`pcrecon.export.dxf`).
 _WRITER_GROUPS = (
     (("model.ifc",), ("ifcopenshell", "pcrecon.export.ifc")),
-    (("model.obj", "wireframe.dxf"), ("ezdxf", "pcrecon.export.obj", "pcrecon.export.dxf")),
 )
 
 
@@ -81,11 +82,10 @@ def _ready() -> bool:
 class _Writers:
     """Writer processes forked before the scan is read (Linux only).
 
-    Each imports its libraries (ifcopenshell; ezdxf: about 0.2 s of CPU each)
-    while the main process reads and reconstructs, then writes its outputs from
-    the pickled :class:`BuildingModel` while the main process draws plan.png
-    and the report: on two cores the writers cost about the longest one, not
-    their sum.
+    Each imports its libraries (ifcopenshell: about 0.2 s of CPU) while the
+    main process reads and reconstructs, then writes its outputs from the
+    pickled :class:`BuildingModel` while the main process writes the others
+    and the report.
     Forked early, the children share none of the scan's memory.
     """
 
