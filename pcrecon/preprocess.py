@@ -19,6 +19,49 @@ def _check(xyz: np.ndarray, what: str = "points") -> np.ndarray:
     return xyz
 
 
+def knn_tree(xyz: np.ndarray):
+    """A k-d tree of points for exact k-nearest-neighbour queries (:func:`knn`).
+
+    Parameters
+    ----------
+    xyz : (n, 3) float64, metres
+
+    Returns
+    -------
+    pykdtree.kdtree.KDTree
+
+    Notes
+    -----
+    pykdtree, not ``scipy.spatial.cKDTree``: the same exact neighbours at the
+    same distances, built and queried 1.5-2.5x faster, and it imports in 2 ms
+    where ``scipy.spatial`` takes 0.1-0.14 s of CPU (it loads scipy.sparse and
+    scipy.linalg).  ``build`` needs nothing else from scipy.
+    """
+    from pykdtree.kdtree import KDTree
+
+    return KDTree(np.ascontiguousarray(xyz, dtype=np.float64))
+
+
+def knn(tree, q: np.ndarray, k: int) -> tuple[np.ndarray, np.ndarray]:
+    """The ``k`` nearest neighbours of query points, nearest first.
+
+    Parameters
+    ----------
+    tree : a :func:`knn_tree` or a ``scipy.spatial.cKDTree``
+    q : (m, 3) float64, metres
+    k : int
+
+    Returns
+    -------
+    dist : (m, k) float64, metres ((m,) for k = 1)
+    idx : (m, k) intp ((m,) for k = 1)
+    """
+    if hasattr(tree, "query_ball_point"):  # scipy
+        return tree.query(q, k=k, workers=-1)
+    d, i = tree.query(np.ascontiguousarray(q, dtype=np.float64), k=k)
+    return d, i.astype(np.intp)
+
+
 def estimate_spacing(xyz: np.ndarray, k: int = 1, sample: int = 20000, seed: int = 0, tree=None) -> float:
     """Median distance to the k-th nearest neighbour, metres.
 
@@ -30,17 +73,15 @@ def estimate_spacing(xyz: np.ndarray, k: int = 1, sample: int = 20000, seed: int
     sample : int
         Number of query points drawn (seeded) to keep it fast on large clouds;
         the tree is built on all points so the estimate is unbiased.
-    tree : scipy.spatial.cKDTree, optional
-        A tree of ``xyz`` already built (it is the costly part).
+    tree : optional
+        A tree of ``xyz`` already built (:func:`knn_tree` or a scipy cKDTree).
     """
-    from scipy.spatial import cKDTree
-
     xyz = _check(xyz)
     if len(xyz) <= k:
         raise InvalidPointCloud(f"need more than {k} points to estimate spacing, got {len(xyz)}")
     rng = np.random.default_rng(seed)
     q = xyz if len(xyz) <= sample else xyz[rng.choice(len(xyz), sample, replace=False)]
-    tree = cKDTree(xyz) if tree is None else tree
+    tree = knn_tree(xyz) if tree is None else tree
     # Scans often hold exact duplicates (e.g. merged passes): skip zero distances
     # so the k-th *distinct* neighbour is measured, among the k + 1 + extra nearest.
     extra = 8
@@ -55,11 +96,11 @@ def estimate_spacing(xyz: np.ndarray, k: int = 1, sample: int = 20000, seed: int
     # k + 1 nearest already hold the answer, and only the points with more
     # zeros are asked for all kk neighbours (the same values; a k + 1 query is
     # half the cost of a k + 9 one).
-    d, _ = tree.query(q, k=k + 1, workers=-1)
+    d, _ = knn(tree, q, k + 1)
     dups = np.flatnonzero(np.count_nonzero(d <= 1e-9, axis=1) >= 2) if kk > k + 1 else np.zeros(0, int)
     out = kth_distinct(d)
     if dups.size:
-        out[dups] = kth_distinct(tree.query(q[dups], k=kk, workers=-1)[0])
+        out[dups] = kth_distinct(knn(tree, q[dups], kk)[0])
     d = out[np.isfinite(out)]
     if d.size == 0:
         return 0.0

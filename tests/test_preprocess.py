@@ -40,6 +40,25 @@ def test_spacing_is_the_median_kth_distinct_neighbour_among_the_nearest_ten(rng,
     assert pp.estimate_spacing(xyz, k=k, sample=len(xyz)) == pytest.approx(expected, rel=1e-12)
 
 
+def test_knn_finds_the_exact_neighbours_at_the_distances_scipy_finds(rng):
+    from scipy.spatial import cKDTree
+
+    # a scan-like set: a plane with noise, exact duplicates and a far cluster
+    xyz = np.c_[rng.uniform(0, 4, (5000, 2)), rng.normal(0, 0.002, 5000)]
+    xyz = np.r_[xyz, xyz[:300], rng.normal(30, 0.5, (200, 3))]
+    q = xyz[rng.choice(len(xyz), 800, replace=False)]
+    for k in (1, 2, 16):
+        d, i = pp.knn(pp.knn_tree(xyz), q, k)
+        d_ref, i_ref = cKDTree(xyz).query(q, k=k)
+        np.testing.assert_array_equal(d, d_ref)
+        assert i.dtype == np.intp and i.shape == i_ref.shape
+        # where distances tie (duplicates) the two may name different points: the distance
+        # of the point named must be the distance reported
+        got = np.linalg.norm(xyz[i.reshape(len(q), -1)] - q[:, None, :], axis=2)
+        np.testing.assert_allclose(got, d.reshape(len(q), -1), rtol=0, atol=1e-12)
+        assert pp.knn(cKDTree(xyz), q, k)[0].shape == d.shape  # a scipy tree is accepted as well
+
+
 def test_outlier_filter_removes_isolated_points_and_keeps_the_surface(rng):
     g = grid(0.01)
     far = rng.uniform(5, 6, (20, 3))

@@ -104,15 +104,15 @@ def local_stats(xyz: np.ndarray, k: int = 16, sample: int = 3000, seed: int = 0,
         sparse far parts of a terrestrial scan (the median describes the dense
         parts near the stations only).
     """
-    from scipy.spatial import cKDTree
+    from pcrecon.preprocess import knn, knn_tree
 
     xyz = np.asarray(xyz, dtype=np.float64)
     if len(xyz) <= k:
         return 0.0, 0.0
     rng = np.random.default_rng(seed)
     q = xyz if len(xyz) <= sample else xyz[rng.choice(len(xyz), sample, replace=False)]
-    tree = cKDTree(xyz) if tree is None else tree  # (a tree of xyz may be passed in)
-    dist, idx = tree.query(q, k=k)
+    tree = knn_tree(xyz) if tree is None else tree  # (a tree of xyz may be passed in)
+    dist, idx = knn(tree, q, k)
     nn = dist[:, 1]
     nn = nn[nn > 0]
     nb = xyz[idx]

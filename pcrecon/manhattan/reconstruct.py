@@ -62,15 +62,11 @@ def _virtual_points(xyz: np.ndarray, size: float) -> np.ndarray:
 
 
 def _measure(xyz: np.ndarray, seed: int) -> tuple[float, float, float]:
-    from scipy.spatial import cKDTree
-
-    from pcrecon.preprocess import estimate_spacing
+    from pcrecon.preprocess import estimate_spacing, knn_tree
 
     n = len(xyz)
     sub = _sample(xyz, _SAMPLE_MEASURE, seed)
-    # one tree for both measurements; sliding-midpoint splits build ~2x faster
-    # than median splits and the neighbours found are the same (exact k-NN)
-    tree = cKDTree(sub, balanced_tree=False, compact_nodes=False)
+    tree = knn_tree(sub)  # one tree for both measurements
     s = estimate_spacing(sub, seed=seed, tree=tree)
     # Spacing on a surface scales with 1/sqrt(density): correct for the sampling.
     corr = np.sqrt(len(sub) / n)

@@ -182,7 +182,7 @@ def build(path_or_cloud, outdir: str | os.PathLike | None = None, params: dict |
 
 
 #: libraries the reconstruction needs, imported on a thread while the scan is read
-_RECONSTRUCTION_IMPORTS = ("scipy.spatial", "cv2", "manifold3d", "pcrecon.manhattan.reconstruct",
+_RECONSTRUCTION_IMPORTS = ("pykdtree.kdtree", "cv2", "manifold3d", "pcrecon.manhattan.reconstruct",
                            "pcrecon.manhattan.openings")
 
 
