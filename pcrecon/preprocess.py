@@ -151,6 +151,30 @@ def _group(keys: np.ndarray) -> np.ndarray:
     return inverse.reshape(-1)
 
 
+def _group_points(xyz: np.ndarray, size: float) -> np.ndarray:
+    # _group(voxel_keys(xyz, size)) column by column, without the (n, 3)
+    # float and integer temporaries: floor() gives integers, exact in float64,
+    # so subtracting the minimum there equals subtracting it after the cast
+    if not size > 0:
+        raise InvalidParameter(f"voxel size must be > 0 metres, got {size}")
+    cols = []
+    for ax in range(3):
+        k = np.divide(xyz[:, ax], size)
+        np.floor(k, out=k)
+        k -= k.min()
+        if k.max() >= (1 << 21):
+            return _group(voxel_keys(xyz, size))
+        cols.append(k)
+    packed = cols[0].astype(np.int64)
+    packed <<= 42
+    for k, shift in ((cols[1], 21), (cols[2], 0)):
+        ki = k.astype(np.int64)
+        if shift:
+            ki <<= shift
+        packed |= ki
+    return unique_keys(packed, return_inverse=True)[1]
+
+
 def voxel_downsample(xyz: np.ndarray, size: float) -> tuple[np.ndarray, np.ndarray]:
     """Centroid of the points of each occupied voxel.
 
@@ -164,7 +188,7 @@ def voxel_downsample(xyz: np.ndarray, size: float) -> tuple[np.ndarray, np.ndarr
     xyz = _check(xyz)
     if len(xyz) == 0:
         return np.zeros((0, 3)), np.zeros(0, dtype=np.int64)
-    inverse = _group(voxel_keys(xyz, size))
+    inverse = _group_points(xyz, size)
     m = int(inverse.max()) + 1
     counts = np.bincount(inverse, minlength=m).astype(np.float64)
     cent = np.stack([np.bincount(inverse, weights=xyz[:, i], minlength=m) for i in range(3)], 1)

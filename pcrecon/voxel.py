@@ -107,11 +107,10 @@ def voxel_centres(xyz: np.ndarray, size: float) -> np.ndarray:
         plain sort of the packed keys instead of an argsort for the inverse).
     """
     size = _check_size(size)
-    keys = _voxel_keys(xyz, size)
     try:
-        uniq = _unpack(unique_keys(_pack(keys)))
+        uniq = _unpack(unique_keys(_packed_keys(xyz, size)))
     except InvalidParameter:  # huge extent: the slower row-wise unique
-        uniq = np.unique(keys, axis=0)
+        uniq = np.unique(_voxel_keys(xyz, size), axis=0)
     return uniq * size
 
 
@@ -148,12 +147,79 @@ def unique_keys(packed: np.ndarray, return_inverse: bool = False):
     change[0] = True
     np.not_equal(packed[1:], packed[:-1], out=change[1:])
     heads = np.flatnonzero(change)
+    keys = packed[heads]
     if not return_inverse:
-        return np.unique(packed[heads])
-    uniq, inv_heads = np.unique(packed[heads], return_inverse=True)
+        return np.unique(_distinct_candidates(keys)[0])
+    cand, table = _distinct_candidates(keys, slots=True)
+    if table is None:
+        uniq, inv_heads = np.unique(keys, return_inverse=True)
+        inv_heads = inv_heads.reshape(-1)
+    else:
+        # each key's index in the sorted uniques through its hash slot (a
+        # gather, not a binary search per key: ~3x cheaper); the keys that
+        # lost their slot come last in ``cand``, in the order of ``keys``
+        uniq, inv_cand = np.unique(cand, return_inverse=True)
+        inv_cand = inv_cand.reshape(-1)
+        h, used, lost = table
+        slot_index = np.zeros(len(used), dtype=np.intp)
+        n_used = int(np.count_nonzero(used))
+        slot_index[used] = inv_cand[:n_used]
+        inv_heads = slot_index[h]
+        inv_heads[lost] = inv_cand[n_used:]
     # every point takes its run's index: run lengths from the head positions
     lengths = np.diff(heads, append=n)
-    return uniq, np.repeat(inv_heads.reshape(-1), lengths)
+    return uniq, np.repeat(inv_heads, lengths)
+
+
+#: Fibonacci hashing multiplier (2^64 / golden ratio)
+_MUL = np.uint64(0x9E3779B97F4A7C15)
+
+
+def _distinct_candidates(keys: np.ndarray, slots: bool = False) -> tuple:
+    # A subset of ``keys`` holding each distinct value at least once, for a
+    # sort to finish: one pass through a hash table of about len(keys) slots
+    # (the last key written to a slot stays; keys that lost their slot are
+    # kept as well).  Room scans have 5-25 keys per distinct value here, so the
+    # sort that follows gets a fraction of them: ~2x faster than sorting all.
+    # Returns (subset, table): the subset is the keys kept in the slots (in
+    # slot order) followed by the keys that lost theirs; table = (slot of each
+    # key, slots used, positions of the keys that lost theirs), or None when
+    # the keys were too few to hash.
+    if len(keys) <= 4096 or keys.dtype != np.int64:
+        return keys, None
+    bits = int(len(keys) - 1).bit_length()
+    h = keys.view(np.uint64) * _MUL  # (wraps: multiplication modulo 2^64)
+    h >>= np.uint64(64 - bits)
+    h = h.astype(np.intp)
+    table = np.empty(1 << bits, dtype=np.int64)
+    table[h] = keys
+    lost = np.flatnonzero(table[h] != keys)
+    used = np.zeros(1 << bits, dtype=bool)
+    used[h] = True
+    return np.concatenate([table[used], keys[lost]]), ((h, used, lost) if slots else None)
+
+
+def _packed_keys(xyz: np.ndarray, size: float) -> np.ndarray:
+    # _pack(_voxel_keys(xyz, size)) column by column: the same keys without
+    # the (n, 3) float and integer temporaries
+    xyz = np.asarray(xyz, dtype=np.float64)
+    if xyz.ndim != 2 or xyz.shape[1] != 3:
+        raise InvalidPointCloud(f"expected points of shape (n, 3), got {xyz.shape}")
+    out = None
+    for ax, shift in ((0, 42), (1, 21), (2, 0)):
+        k = np.divide(xyz[:, ax], size)
+        np.rint(k, out=k)  # (what np.round does for 0 decimals)
+        if len(k) and (k.min() < -(1 << 20) or k.max() >= (1 << 20)):
+            raise InvalidParameter("cloud spans more than 2^21 voxels along an axis; use a larger voxel size")
+        ki = k.astype(np.int64)
+        ki += 1 << 20
+        if shift:
+            ki <<= shift
+        if out is None:
+            out = ki
+        else:
+            out |= ki
+    return out if out is not None else np.zeros(0, dtype=np.int64)
 
 
 def _pack(keys: np.ndarray) -> np.ndarray:

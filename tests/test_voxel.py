@@ -45,7 +45,9 @@ def test_unique_keys_equal_numpys_unique_for_keys_in_any_order(rng):
 
     runs = np.repeat(rng.integers(0, 50, 400), rng.integers(1, 30, 400))  # scan order: runs of a voxel
     cases = [runs, rng.permutation(runs), np.sort(runs), np.full(7, 3), np.array([5]), np.array([], dtype=np.int64),
-             rng.integers(-(1 << 40), 1 << 40, 1000)]
+             rng.integers(-(1 << 40), 1 << 40, 1000),
+             # beyond the size where a hash table thins the keys out before the sort
+             rng.integers(0, 3000, 20_000), rng.integers(-(1 << 62), 1 << 62, 9000), np.repeat(runs, 3)]
     for keys in cases:
         u, inv = np.unique(keys, return_inverse=True)
         got_u, got_inv = unique_keys(keys, return_inverse=True)
