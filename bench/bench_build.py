@@ -59,7 +59,8 @@ def calibrate() -> float:
     return time.perf_counter() - t
 
 
-def run_scene(name: str, step: float | None, workdir: Path, fmt: str = "las", repeat: int = 3) -> dict:
+def run_scene(name: str, step: float | None, workdir: Path, fmt: str = "las", repeat: int = 3,
+              baseline: Path | None = None) -> dict:
     from pcrecon import synth
     from pcrecon.manhattan.evaluate import surface_scores
 
@@ -89,20 +90,33 @@ def run_scene(name: str, step: float | None, workdir: Path, fmt: str = "las", re
              "file=sys.stderr)\n"
              "sys.exit(rc)\n")
     cmd = [sys.executable, "-c", child, "build", str(scan), "-o", str(out), "--quiet"]
-    runs = []
-    for _ in range(repeat):
+    runs, base_runs = [], []
+
+    def one(root: Path, outdir: Path) -> tuple:
+        # (``python -c`` imports pcrecon from its working directory first: ROOT, or the baseline's checkout)
         cal = calibrate()
+        c = [*cmd[:-2], str(outdir), "--quiet"]
         t0 = time.perf_counter()
-        proc = subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT)
+        proc = subprocess.run(c, capture_output=True, text=True, cwd=root)
         wall = time.perf_counter() - t0
         if proc.returncode != 0:
-            raise RuntimeError(f"{name}: build failed: {proc.stderr.strip()}")
+            raise RuntimeError(f"{name}: build failed ({root}): {proc.stderr.strip()}")
         rss_line = next(l.split() for l in proc.stderr.splitlines() if l.startswith("MAXRSS"))
-        runs.append((wall, float(rss_line[1]), float(rss_line[2]), os.getloadavg()[0], cal))
+        return wall, float(rss_line[1]), float(rss_line[2]), os.getloadavg()[0], cal
+
+    for k in range(repeat):
+        # with a baseline, the two versions alternate (which goes first, too): the VM's speed
+        # drifts over minutes, and paired runs see the same drift
+        if baseline is not None and k % 2 == 1:
+            base_runs.append(one(baseline, workdir / f"{name}_baseline_bim"))
+        runs.append(one(ROOT, out))
+        if baseline is not None and k % 2 == 0:
+            base_runs.append(one(baseline, workdir / f"{name}_baseline_bim"))
+    paired = [r[0] - b[0] for r, b in zip(runs, base_runs)]
     # the median run by wall time (the machine is shared: the other runs say how much it varies)
+    walls = [r[0] for r in runs]
     runs.sort()
     wall, peak_kib, cpu, load, cal = runs[len(runs) // 2]
-    walls = [r[0] for r in runs]
     rep = json.loads((out / "report.json").read_text())
     corners = np.asarray(rep["corners"], dtype=float).reshape(-1, 3)
     m = gt.match_corners(corners)
@@ -126,6 +140,9 @@ def run_scene(name: str, step: float | None, workdir: Path, fmt: str = "las", re
         "completeness": s["completeness"], "correctness": s["correctness"],
         "open_p": ops["precision"], "open_r": ops["recall"],
         "rotation_err_deg": float(abs(((rep["rotation"]["degrees"] + np.rad2deg(gt.rotation)) + 45) % 90 - 45)),
+        "baseline_wall_s": float(np.median([b[0] for b in base_runs])) if base_runs else None,
+        "paired_diff_s": float(np.median(paired)) if paired else None,
+        "paired_faster": int(sum(d < 0 for d in paired)), "paired_n": len(paired),
     }
 
 
@@ -136,6 +153,8 @@ def main() -> None:
     ap.add_argument("--step", type=float, default=None, help="scanner step, degrees (default: scene default)")
     ap.add_argument("--format", choices=["las", "laz"], default="las", help="scan file format (default las)")
     ap.add_argument("--repeat", type=int, default=3, help="runs per scene; the median is reported")
+    ap.add_argument("--baseline", help="a git revision whose build runs alternate with this one's on the same "
+                                       "scans (paired: the VM's speed drifts)")
     args = ap.parse_args()
     import compileall
 
@@ -143,14 +162,25 @@ def main() -> None:
     compileall.compile_dir(str(ROOT / "pcrecon"), quiet=1)
     rows = []
     with tempfile.TemporaryDirectory() as d:
-        for name in args.scenes.split(","):
-            print(f"... {name}", file=sys.stderr)
-            rows.append(run_scene(name, args.step, Path(d), args.format, args.repeat))
-            print(json.dumps({k: v for k, v in rows[-1].items() if k != "timing"}), file=sys.stderr)
+        baseline = None
+        if args.baseline:
+            baseline = Path(d) / "baseline"
+            subprocess.run(["git", "-C", str(ROOT), "worktree", "add", "--detach", "-q", str(baseline),
+                            args.baseline], check=True)
+            compileall.compile_dir(str(baseline / "pcrecon"), quiet=1)
+        try:
+            for name in args.scenes.split(","):
+                print(f"... {name}", file=sys.stderr)
+                rows.append(run_scene(name, args.step, Path(d), args.format, args.repeat, baseline))
+                print(json.dumps({k: v for k, v in rows[-1].items() if k != "timing"}), file=sys.stderr)
+        finally:
+            if baseline is not None:
+                subprocess.run(["git", "-C", str(ROOT), "worktree", "remove", "--force", str(baseline)], check=False)
+    base_arg = f" --baseline {args.baseline}" if args.baseline else ""
     lines = [
         "## build: Manhattan interior reconstruction end to end (seed 001)", "",
         f"Command: `.venv/bin/python bench/bench_build.py --scenes {args.scenes} --format {args.format} "
-        f"--repeat {args.repeat}`", "",
+        f"--repeat {args.repeat}{base_arg}`", "",
         f"One `pcrecon-ifc build scan.{args.format}` process per run, {args.repeat} runs per scene, the median "
         "run reported (`wall min-max` shows the spread).  Scans by pcrecon.synth (2-3 mm noise, clutter, mixed "
         "pixels, exterior seen through openings, rotation, offset); `scene=M` rows are scanned at the angular "
@@ -159,14 +189,20 @@ def main() -> None:
         "report, plan.png and IFC; CPU = user + system time of the process and its writer processes; peak "
         "RSS of the main process; `load` is the 1-minute load average after the run (the machine has 2 "
         "cores); `calib s` is a fixed single-thread numpy workload timed just before the run (three sorts "
-        "of 5 M doubles: about 0.15 s when the VM's host is quiet, up to 0.25 s when it is busy; the build's "
-        "times move with it).  Stage columns come from report.json (`read` counts from the start of `build()`, so it "
+        "of 5 M doubles: 0.13-0.25 s in sessions 3-5; on some days the VM runs numpy's sort ~10x slower "
+        "while the build is only ~1.5x slower, and then it says little).  With `--baseline`, every run of "
+        "this version is paired with a run of the baseline revision on the same scan, alternating which "
+        "goes first: `baseline wall s` is the baseline's median and `paired diff s` the median of the "
+        "paired differences (this minus baseline; how many of the pairs this version was faster), which "
+        "holds whatever the VM's speed.  Stage columns come from report.json (`read` counts from the start of `build()`, so it "
         "includes starting the writer processes).  Accuracy against the generator's exact ground truth, "
         "default parameters.", "",
         "| scene | points | wall s | wall min-max | s / M points | CPU s | CPU s / M points | load | calib s | peak MiB | read s "
         "| reconstruct s | openings s | write s "
-        "| corners found/true | corner RMSE cm | completeness | correctness | openings P/R | rotation err deg |",
-        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
+        "| corners found/true | corner RMSE cm | completeness | correctness | openings P/R | rotation err deg |"
+        + (" baseline wall s | paired diff s |" if args.baseline else ""),
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"
+        + ("---|---|" if args.baseline else ""),
     ]
     for r in rows:
         t = r["timing"]
@@ -178,7 +214,9 @@ def main() -> None:
             f"| {t.get('read', float('nan')):.2f} | {rec:.2f} | {t.get('openings', float('nan')):.2f} "
             f"| {t.get('write', float('nan')):.2f} | {r['corners_found']}/{r['corners_true']} | {r['rmse_cm']:.3f} "
             f"| {r['completeness']:.4f} | {r['correctness']:.4f} | {r['open_p']:.2f}/{r['open_r']:.2f} "
-            f"| {r['rotation_err_deg']:.4f} |")
+            f"| {r['rotation_err_deg']:.4f} |"
+            + (f" {r['baseline_wall_s']:.2f} | {r['paired_diff_s']:+.2f} ({r['paired_faster']}/{r['paired_n']} "
+               "faster) |" if r.get("baseline_wall_s") is not None else ""))
     lines += ["", "Paper (Table 5, i9-12900F 16 cores, MATLAB + Python; outdoor points removed by hand; "
               "corner RMSE vs total station 3.0-3.4 cm):", "",
               "| site | points | total s | s / M points |", "|---|---|---|---|"]
