@@ -155,7 +155,7 @@ def main() -> None:
 
     load = os.getloadavg()[0]
     lines = [
-        "# Writers of `pcrecon-ifc build`: import and write cost",
+        "## Writers of `pcrecon-ifc build`: import and write cost",
         "",
         "```sh",
         cmd,
@@ -179,8 +179,8 @@ def main() -> None:
     lines += ["", "Models: " + "; ".join(sorted({f"{r[0]}: `{r[1]}`" for r in rows})), ""]
     if args.before:
         old = Path(args.before).read_text().splitlines()
-        lines += ["## Before (the same bench on the earlier writers)", ""]
-        lines += [ln for ln in old[1:] if not ln.startswith("## Before")]
+        lines += ["### Before (the same bench on the earlier writers)", ""]
+        lines += [ln for ln in old[1:] if not ln.startswith(("## Before", "### Before"))]
     Path(args.out).parent.mkdir(parents=True, exist_ok=True)
     Path(args.out).write_text("\n".join(lines) + "\n")
     print("wrote", args.out)
