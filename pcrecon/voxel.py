@@ -132,12 +132,15 @@ def unique_keys(packed: np.ndarray, return_inverse: bool = False):
 
     Notes
     -----
-    A scanner writes its points in sweep order, so neighbouring points mostly
-    share a voxel: runs of equal keys are collapsed first (one O(n)
-    comparison) and only the run heads are sorted.  On the samples of a room
-    scan that sorts 25-60 % of the keys; the sort is what costs (numpy's sort
-    of 1 M int64 takes 8-75 ms, by CPU).  Input in no particular order costs
-    the comparison only.
+    The sort is what costs (numpy's sort of 1 M int64 takes 8-75 ms, by CPU),
+    so it gets as few keys as possible.  A scanner writes its points in sweep
+    order, so neighbouring points mostly share a voxel: runs of equal keys are
+    collapsed first (one O(n) comparison; on the samples of a room scan
+    25-60 % of the keys are run heads), then a hash table of about as many
+    slots as run heads keeps one key per slot and the sort gets those and the
+    few that lost their slot; the inverse comes through the slots.  Input in
+    no particular order costs the comparison only.  1 M keys of a scan: 65 ms
+    (np.unique) -> 11 ms; with the inverse, 400 k keys: 63 -> 33 ms.
     """
     packed = np.asarray(packed)
     n = len(packed)

@@ -221,3 +221,16 @@ def test_the_dxf_bytes_do_not_depend_on_the_interpreters_hash_seed(tmp_path):
                        env={**os.environ, "PYTHONHASHSEED": seed})
         out.append(f.read_bytes())
     assert out[0] == out[1] == out[2]
+
+
+@pytest.mark.parametrize("kind", ["a<b", "two\nlines", "pipe|name", ""])
+def test_a_kind_that_is_no_valid_layer_name_raises_and_writes_nothing(tmp_path, kind):
+    from dataclasses import replace
+
+    from pcrecon.errors import InvalidParameter
+
+    box = _box_model()
+    kinds = np.array(list(box.wireframe_kinds[:-1]) + [kind], dtype=object)
+    with pytest.raises(InvalidParameter, match="DXF does not allow"):
+        write_dxf(tmp_path / "w.dxf", replace(box, wireframe_kinds=kinds))
+    assert list(tmp_path.iterdir()) == []

@@ -44,6 +44,8 @@ LAYERS: dict = {
 }
 #: ACI colour of a layer for any other kind (red)
 OTHER_COLOUR = 1
+#: characters a DXF layer name must not contain (ezdxf's set, and '|', which AutoCAD keeps for xrefs)
+_BAD_NAME = frozenset('<>/\\":;?*|=`')
 
 
 def layer_of(kind: str) -> str:
@@ -68,6 +70,11 @@ def _edges(model: BuildingModel) -> tuple[np.ndarray, list, list]:
     extra = []
     for k in sorted(set(kinds) - set(LAYERS)):
         name = layer_of(k)
+        if not name or _BAD_NAME.intersection(name) or any(ord(ch) < 32 for ch in name):
+            raise InvalidParameter(
+                f"wireframe kind {k!r} would be the DXF layer {name!r}, which DXF does not allow (a layer "
+                "name is not empty and has no control characters and none of < > / \\ \" : ; ? * | = `); "
+                "use kinds such as 'room', 'door', 'window' or plain words")
         if name not in standard and name not in (n for n, _ in extra):
             extra.append((name, OTHER_COLOUR))
     return wf + off, [layer_of(k) for k in kinds], extra
