@@ -88,9 +88,11 @@ def _patch_area(uv: np.ndarray, cell: float) -> float:
         return 0.0
     img = np.zeros(shape, dtype=np.uint8)
     img[c[:, 0], c[:, 1]] = 1
-    nb = cv2.filter2D(img.astype(np.float32), -1, np.ones((3, 3), np.float32),
-                      borderType=cv2.BORDER_CONSTANT) - img
-    return float(np.count_nonzero((img > 0) & (nb >= 6))) * cell * cell
+    # occupied cells with >= 6 of 8 occupied neighbours: the 3 x 3 sum of an
+    # occupied cell counts itself too (integer box sums, ~2x faster than a
+    # float filter2D of the same image)
+    sums = cv2.boxFilter(img, cv2.CV_16U, (3, 3), normalize=False, borderType=cv2.BORDER_CONSTANT)
+    return float(np.count_nonzero((img > 0) & (sums >= 7))) * cell * cell
 
 
 def dominant_planes(xyz: np.ndarray, axis: int, bin_size: float, *, min_coverage: float = 0.5,
