@@ -51,15 +51,32 @@ def _norm(name: str) -> str:
     return re.sub(r"[-_.]+", "-", name).lower()
 
 
-def closure() -> list[tuple[str, str]]:
-    """(name, installed version) of pcrecon's runtime dependency closure, minus EXCLUDE."""
+#: environment markers of each Blender platform (the dependencies' markers are evaluated for
+#: the platform the extension is built for, not for the machine that builds it)
+MARKERS = {
+    "linux-x64": {"sys_platform": "linux", "platform_system": "Linux", "os_name": "posix",
+                  "platform_machine": "x86_64"},
+    "windows-x64": {"sys_platform": "win32", "platform_system": "Windows", "os_name": "nt",
+                    "platform_machine": "AMD64"},
+    "macos-arm64": {"sys_platform": "darwin", "platform_system": "Darwin", "os_name": "posix",
+                    "platform_machine": "arm64"},
+    "macos-x64": {"sys_platform": "darwin", "platform_system": "Darwin", "os_name": "posix",
+                  "platform_machine": "x86_64"},
+}
+
+
+def closure(platform: str = "linux-x64", python: str = "3.11") -> list[tuple[str, str]]:
+    """(name, installed version) of pcrecon's runtime dependency closure for a Blender platform
+    and Python, minus EXCLUDE."""
     from packaging.requirements import Requirement
 
+    env = {"extra": "", **MARKERS[platform], "python_version": python,
+           "python_full_version": f"{python}.0"}
     seen: dict[str, str] = {}
     todo = [r for r in (metadata.requires("pcrecon") or [])]
     while todo:
         req = Requirement(todo.pop())
-        if req.marker is not None and not req.marker.evaluate({"extra": ""}):
+        if req.marker is not None and not req.marker.evaluate(env):
             continue
         name = _norm(req.name)
         if name in seen or name in EXCLUDE:
@@ -81,7 +98,7 @@ def build(platform: str, python: str, lite: bool, out: Path) -> Path:
     wheels.mkdir()
     subprocess.run([sys.executable, "-m", "pip", "wheel", "--no-deps", "-q", "-w", str(wheels), str(ROOT)], check=True)
     if not lite:
-        pins = [f"{n}=={v}" for n, v in closure()]
+        pins = [f"{n}=={v}" for n, v in closure(platform, python)]
         plat = sum((["--platform", t] for t in PLATFORMS[platform]), [])
         subprocess.run([sys.executable, "-m", "pip", "download", "-q", "--no-deps", "--only-binary=:all:",
                         "--python-version", python, "--implementation", "cp", *plat, "-d", str(wheels), *pins],

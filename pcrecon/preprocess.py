@@ -28,17 +28,24 @@ def knn_tree(xyz: np.ndarray):
 
     Returns
     -------
-    pykdtree.kdtree.KDTree
+    pykdtree.kdtree.KDTree, or scipy.spatial.cKDTree where pykdtree is not installed
 
     Notes
     -----
     pykdtree, not ``scipy.spatial.cKDTree``: the same exact neighbours at the
     same distances, built and queried 1.5-2.5x faster, and it imports in 2 ms
     where ``scipy.spatial`` takes 0.1-0.14 s of CPU (it loads scipy.sparse and
-    scipy.linalg).  ``build`` needs nothing else from scipy.
+    scipy.linalg).  ``build`` needs nothing else from scipy.  pykdtree has no
+    macOS wheels (it is not installed there): scipy's tree gives the same
+    distances (a point among several at exactly the same distance may differ).
     """
-    from pykdtree.kdtree import KDTree
+    try:
+        from pykdtree.kdtree import KDTree
+    except ImportError:
+        from scipy.spatial import cKDTree
 
+        # sliding-midpoint splits build ~2x faster than median splits; the neighbours are the same
+        return cKDTree(np.asarray(xyz, dtype=np.float64), balanced_tree=False, compact_nodes=False)
     return KDTree(np.ascontiguousarray(xyz, dtype=np.float64))
 
 

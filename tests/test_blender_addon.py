@@ -82,6 +82,16 @@ def test_model_meshes_have_walls_outside_the_room_and_one_object_per_opening():
         np.testing.assert_allclose(d, -0.2, atol=1e-9)
 
 
+def test_the_bundled_wheels_follow_the_target_platforms_markers():
+    # pykdtree has no macOS wheels: the extension for macOS must not ask for one (build on Linux)
+    import build_extension
+
+    names = {plat: {n for n, _ in build_extension.closure(plat, "3.13")} for plat in build_extension.PLATFORMS}
+    assert "pykdtree" in names["linux-x64"] and "pykdtree" in names["windows-x64"]
+    assert "pykdtree" not in names["macos-arm64"] and "pykdtree" not in names["macos-x64"]
+    assert names["macos-arm64"] == names["linux-x64"] - {"pykdtree"}
+
+
 def test_a_missing_open3d_is_explained_not_dumped():
     msg = core_jobs.error_message(ModuleNotFoundError("No module named 'open3d'"))
     assert "needs Open3D" in msg and "Blender 4.2-5.0" in msg

@@ -59,6 +59,20 @@ def test_knn_finds_the_exact_neighbours_at_the_distances_scipy_finds(rng):
         assert pp.knn(cKDTree(xyz), q, k)[0].shape == d.shape  # a scipy tree is accepted as well
 
 
+def test_without_pykdtree_the_measurements_use_scipys_tree_with_the_same_results(rng, monkeypatch):
+    import sys
+
+    from pcrecon.manhattan.params import local_stats
+
+    xyz = np.c_[rng.uniform(0, 4, (20000, 2)), rng.normal(0, 0.002, 20000)]
+    with_pykdtree = (pp.estimate_spacing(xyz), local_stats(xyz))
+    monkeypatch.setitem(sys.modules, "pykdtree", None)  # as on macOS, where it is not installed
+    monkeypatch.setitem(sys.modules, "pykdtree.kdtree", None)
+    tree = pp.knn_tree(xyz)
+    assert type(tree).__module__.startswith("scipy")
+    assert (pp.estimate_spacing(xyz), local_stats(xyz)) == with_pykdtree
+
+
 def test_outlier_filter_removes_isolated_points_and_keeps_the_surface(rng):
     g = grid(0.01)
     far = rng.uniform(5, 6, (20, 3))
