@@ -89,15 +89,14 @@ def run_scene(name: str, step: float | None, workdir: Path, fmt: str = "las", re
              "print('MAXRSS', hwm, ru.ru_utime + ru.ru_stime + rc_.ru_utime + rc_.ru_stime, "
              "file=sys.stderr)\n"
              "sys.exit(rc)\n")
-    cmd = [sys.executable, "-c", child, "build", str(scan), "-o", str(out), "--quiet"]
     runs, base_runs = [], []
 
     def one(root: Path, outdir: Path) -> tuple:
         # (``python -c`` imports pcrecon from its working directory first: ROOT, or the baseline's checkout)
         cal = calibrate()
-        c = [*cmd[:-2], str(outdir), "--quiet"]
+        cmd = [sys.executable, "-c", child, "build", str(scan), "-o", str(outdir), "--quiet"]
         t0 = time.perf_counter()
-        proc = subprocess.run(c, capture_output=True, text=True, cwd=root)
+        proc = subprocess.run(cmd, capture_output=True, text=True, cwd=root)
         wall = time.perf_counter() - t0
         if proc.returncode != 0:
             raise RuntimeError(f"{name}: build failed ({root}): {proc.stderr.strip()}")

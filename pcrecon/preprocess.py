@@ -9,7 +9,7 @@ from __future__ import annotations
 import numpy as np
 
 from pcrecon.errors import InvalidParameter, InvalidPointCloud
-from pcrecon.voxel import unique_keys
+from pcrecon.voxel import packed_keys, unique_keys
 
 
 def _check(xyz: np.ndarray, what: str = "points") -> np.ndarray:
@@ -145,41 +145,15 @@ def voxel_keys(xyz: np.ndarray, size: float, origin: np.ndarray | None = None) -
     return np.floor((_check(xyz) - o) / size).astype(np.int64)
 
 
-def _group(keys: np.ndarray) -> np.ndarray:
-    # Voxel index of every row, voxels in sorted key order (deterministic).
-    # Rows are packed into one int64 when they fit (21 bits per axis), which
-    # makes np.unique ~10x faster; no return_index (a stable argsort) is asked.
-    k = keys - keys.min(axis=0)
-    if k.size and k.max() < (1 << 21):
-        packed = (k[:, 0] << 42) | (k[:, 1] << 21) | k[:, 2]
-        _, inverse = unique_keys(packed, return_inverse=True)
-    else:
-        _, inverse = np.unique(keys, axis=0, return_inverse=True)
-    return inverse.reshape(-1)
-
-
 def _group_points(xyz: np.ndarray, size: float) -> np.ndarray:
-    # _group(voxel_keys(xyz, size)) column by column, without the (n, 3)
-    # float and integer temporaries: floor() gives integers, exact in float64,
-    # so subtracting the minimum there equals subtracting it after the cast
+    # Voxel index (floor(xyz / size)) of every point, voxels in sorted key
+    # order (deterministic): the keys packed into one int64 when they fit.
     if not size > 0:
         raise InvalidParameter(f"voxel size must be > 0 metres, got {size}")
-    cols = []
-    for ax in range(3):
-        k = np.divide(xyz[:, ax], size)
-        np.floor(k, out=k)
-        k -= k.min()
-        if k.max() >= (1 << 21):
-            return _group(voxel_keys(xyz, size))
-        cols.append(k)
-    packed = cols[0].astype(np.int64)
-    packed <<= 42
-    for k, shift in ((cols[1], 21), (cols[2], 0)):
-        ki = k.astype(np.int64)
-        if shift:
-            ki <<= shift
-        packed |= ki
-    return unique_keys(packed, return_inverse=True)[1]
+    try:
+        return unique_keys(packed_keys(xyz, size, floor=True), return_inverse=True)[1]
+    except InvalidParameter:  # a huge extent: the slower row-wise unique
+        return np.unique(voxel_keys(xyz, size), axis=0, return_inverse=True)[1].reshape(-1)
 
 
 def voxel_downsample(xyz: np.ndarray, size: float) -> tuple[np.ndarray, np.ndarray]:

@@ -80,13 +80,12 @@ def virtual_points(xyz: np.ndarray, size: float, offset: np.ndarray | None = Non
         Voxel size ``s``.
     """
     size = _check_size(size)
-    keys = _voxel_keys(xyz, size)
     try:
-        packed, inverse = unique_keys(_pack(keys), return_inverse=True)
+        packed, inverse = unique_keys(packed_keys(xyz, size), return_inverse=True)
         counts = np.bincount(inverse, minlength=len(packed))
         uniq = _unpack(packed)
     except InvalidParameter:  # huge extent: fall back to the slower row-wise unique
-        uniq, inverse, counts = np.unique(keys, axis=0, return_inverse=True, return_counts=True)
+        uniq, inverse, counts = np.unique(_voxel_keys(xyz, size), axis=0, return_inverse=True, return_counts=True)
     return VirtualPoints(uniq * size, inverse.reshape(-1).astype(np.int64), counts.astype(np.int64),
                          size, np.zeros(3) if offset is None else np.asarray(offset, dtype=np.float64))
 
@@ -108,7 +107,7 @@ def voxel_centres(xyz: np.ndarray, size: float) -> np.ndarray:
     """
     size = _check_size(size)
     try:
-        uniq = _unpack(unique_keys(_packed_keys(xyz, size)))
+        uniq = _unpack(unique_keys(packed_keys(xyz, size)))
     except InvalidParameter:  # huge extent: the slower row-wise unique
         uniq = np.unique(_voxel_keys(xyz, size), axis=0)
     return uniq * size
@@ -202,35 +201,58 @@ def _distinct_candidates(keys: np.ndarray, slots: bool = False) -> tuple:
     return np.concatenate([table[used], keys[lost]]), ((h, used, lost) if slots else None)
 
 
-def _packed_keys(xyz: np.ndarray, size: float) -> np.ndarray:
-    # _pack(_voxel_keys(xyz, size)) column by column: the same keys without
-    # the (n, 3) float and integer temporaries
+def packed_keys(xyz: np.ndarray, size: float, floor: bool = False) -> np.ndarray:
+    """Voxel keys of points packed into one int64 each (21 bits per axis).
+
+    Parameters
+    ----------
+    xyz : (n, 3) float64, metres
+    size : float, metres
+    floor : bool
+        False: the virtual-point key ``round(X / size)`` (eq. 1), centred in its
+        21 bits; True: ``floor(X / size)`` minus its minimum over the points.
+
+    Returns
+    -------
+    (n,) int64
+        Ordered like the (x, y, z) rows of the keys: np.unique on these 1-D
+        keys is far faster than on rows.
+
+    Raises
+    ------
+    InvalidParameter
+        The keys span 2^21 voxels or more along an axis.
+
+    Notes
+    -----
+    Column by column: no (n, 3) float and integer temporaries.  Rounded keys
+    are integers, exact in float64, so range checks and the subtraction of the
+    minimum are exact before the cast.
+    """
     xyz = np.asarray(xyz, dtype=np.float64)
     if xyz.ndim != 2 or xyz.shape[1] != 3:
         raise InvalidPointCloud(f"expected points of shape (n, 3), got {xyz.shape}")
-    out = None
+    out = np.zeros(len(xyz), dtype=np.int64)
+    if not len(xyz):
+        return out
     for ax, shift in ((0, 42), (1, 21), (2, 0)):
         k = np.divide(xyz[:, ax], size)
-        np.rint(k, out=k)  # (what np.round does for 0 decimals)
-        if len(k) and (k.min() < -(1 << 20) or k.max() >= (1 << 20)):
+        if floor:
+            np.floor(k, out=k)
+            k -= k.min()
+            lo, hi = 0.0, float(1 << 21)
+        else:
+            np.rint(k, out=k)  # (what np.round does for 0 decimals)
+            lo, hi = -float(1 << 20), float(1 << 20)
+        if k.min() < lo or k.max() >= hi:
             raise InvalidParameter("cloud spans more than 2^21 voxels along an axis; use a larger voxel size")
         ki = k.astype(np.int64)
-        ki += 1 << 20
+        if not floor:
+            ki += 1 << 20
         if shift:
             ki <<= shift
-        if out is None:
-            out = ki
-        else:
-            out |= ki
-    return out if out is not None else np.zeros(0, dtype=np.int64)
-
-
-def _pack(keys: np.ndarray) -> np.ndarray:
-    # 21 bits per axis -> one int64 key: np.unique on 1-D is far faster than on rows.
-    k = keys + (1 << 20)
-    if (k < 0).any() or (k >= (1 << 21)).any():
-        raise InvalidParameter("cloud spans more than 2^21 voxels along an axis; use a larger voxel size")
-    return (k[:, 0] << 42) | (k[:, 1] << 21) | k[:, 2]
+        out |= ki
+    return out
 
 
 def _unpack(packed: np.ndarray) -> np.ndarray:
@@ -256,7 +278,7 @@ def virtual_points_from_file(path: str | os.PathLike, size: float, chunk_size: i
     for offset_i, xyz in _xyz_chunks(path, chunk_size):
         if offset is None:
             offset = offset_i
-        packed = _pack(np.round(xyz / size).astype(np.int64))
+        packed = packed_keys(xyz, size)
         del xyz
         # Keep per chunk its unique keys and the small inverse into them: mapping
         # the few uniques into the global table later is much cheaper than a

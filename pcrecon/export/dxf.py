@@ -158,27 +158,20 @@ def render(g: np.ndarray, layers: list, extra: list) -> str:
     g = np.asarray(g, dtype=np.float64).reshape(-1, 2, 3)
     base = int(t.BASE_HANDLE, 16)
     shift = len(extra) + len(g)
-    pairs = _template()
     out: list = []
     section = table = None
-    layer_record: list = []
-    in_layer_record = False
+    layer_record: list = []  # the last LAYER record read: the model of the extra ones
+    in_layer_record = count_pending = layout_model = False
     extents = None
     if len(g):
         flat = g.reshape(-1, 3)
         extents = (flat.min(axis=0), flat.max(axis=0))
     pending_ext = None  # header variable whose 10/20/30 follow
-    layout_model = False
-    i = 0
-    while i < len(pairs):
-        code, value = pairs[i]
-        if code in _HANDLE_CODES:
-            h = int(value, 16)
-            if h >= base:
-                value = format(h + shift, "X")
+    prev = None
+    for code, value in _template():
+        if code in _HANDLE_CODES and int(value, 16) >= base:
+            value = format(int(value, 16) + shift, "X")
         if code == 0:
-            if in_layer_record:
-                in_layer_record = False
             if value == "ENDSEC":
                 if section == "ENTITIES":
                     out.append(_lines(g, layers, base + len(extra), t.MODEL_SPACE))
@@ -187,49 +180,31 @@ def render(g: np.ndarray, layers: list, extra: list) -> str:
                 if table == "LAYER":
                     out.append(_layers(layer_record, extra, base))
                 table = None
-            elif value == "LAYER" and table == "LAYER":
-                layer_record = [(code, value)]
-                in_layer_record = True
-                out.append(_tag(code, value))
-                i += 1
-                continue
+            in_layer_record = table == "LAYER" and value == "LAYER"
+            if in_layer_record:
+                layer_record = []
             layout_model = False
-        elif code == 2 and i and pairs[i - 1] == (0, "SECTION"):
+        elif code == 2 and prev == (0, "SECTION"):
             section = value
-        elif code == 2 and i and pairs[i - 1] == (0, "TABLE"):
+        elif code == 2 and prev == (0, "TABLE"):
             table = value
-            # the table head's count of records (70) follows its handle and subclass
-            j = i + 1
-            while pairs[j][0] != 70:
-                j += 1
-            if value == "LAYER":
-                out.append(_tag(code, value))
-                for k in range(i + 1, j):
-                    c, v = pairs[k]
-                    if c in _HANDLE_CODES and int(v, 16) >= base:
-                        v = format(int(v, 16) + shift, "X")
-                    out.append(_tag(c, v))
-                out.append(_tag(70, int(pairs[j][1]) + len(extra)))
-                i = j + 1
-                continue
+            count_pending = value == "LAYER"  # the table head's record count (70) follows
+        elif code == 70 and count_pending:
+            value = int(value) + len(extra)
+            count_pending = False
         elif section == "HEADER" and code == 9:
             pending_ext = value if value in ("$EXTMIN", "$EXTMAX") else None
         elif section == "HEADER" and pending_ext and extents is not None and code in (10, 20, 30):
             value = repr(float(extents[pending_ext == "$EXTMAX"][code // 10 - 1]))
-        elif section == "OBJECTS" and code == 1 and value == "Model" and _is_layout(pairs, i):
-            layout_model = True
+        elif section == "OBJECTS" and code == 1 and value == "Model" and prev == (100, "AcDbLayout"):
+            layout_model = True  # the model space's LAYOUT object
         elif layout_model and extents is not None and code in (14, 24, 34, 15, 25, 35):
             value = repr(float(extents[code % 10 == 5][code // 10 - 1]))
         if in_layer_record:
             layer_record.append((code, value))
         out.append(_tag(code, value))
-        i += 1
+        prev = (code, value)
     return "".join(out)
-
-
-def _is_layout(pairs: list, i: int) -> bool:
-    # the (1, "Model") name tag of a LAYOUT object (its subclass AcDbLayout just before)
-    return pairs[i - 1] == (100, "AcDbLayout")
 
 
 def _layers(record: list, extra: list, base: int) -> str:
