@@ -43,24 +43,43 @@ def _step_for(scene, million: float) -> float:
     return round(probe * float(np.sqrt(len(cloud) / (million * 1e6))), 4)
 
 
-_CAL = np.random.default_rng(0).random(5_000_000)
+_PROBE = np.ones(2_000_000)
 
 
 def calibrate() -> float:
-    """Seconds for a fixed single-thread numpy workload (three sorts of 5 M doubles).
+    """Seconds for a fixed single-thread workload: 1 M iterations of a Python loop and 20
+    in-place passes over 2 M doubles (~0.1-0.2 s).
 
-    The machine is a VM whose speed changes with its host's load by up to 1.6x over minutes,
+    The machine is a VM whose speed changes with its host's load by up to 2.5x over minutes,
     which neither the load average nor the CPU time shows; timed just before each run, this
-    says how fast the machine was at that moment (runs are comparable at equal values).
+    says how fast the machine was at that moment.  (Until session 6 this was three numpy
+    sorts of 5 M doubles: 0.13-0.25 s in sessions 3-5, 1.2-2.4 s on the AMD family 25 model 17
+    host of sessions 6-7 whether it was busy or quiet, while the build ran at most 2.5x slower:
+    the sort said more about the host's CPU than about its load.)
     """
     t = time.perf_counter()
-    for _ in range(3):
-        np.sort(_CAL)
+    s = 0
+    for i in range(1_000_000):
+        s += i
+    for _ in range(20):
+        np.multiply(_PROBE, 1.0, out=_PROBE)
     return time.perf_counter() - t
 
 
+def _cpu_model() -> str:
+    # "AMD EPYC" alone does not say which generation the VM landed on (it varies by session)
+    info = {}
+    try:
+        for line in open("/proc/cpuinfo"):
+            k, _, v = line.partition(":")
+            info.setdefault(k.strip(), v.strip())
+    except OSError:
+        return "unknown CPU"
+    return f"{info.get('model name', '?')}, family {info.get('cpu family', '?')} model {info.get('model', '?')}"
+
+
 def run_scene(name: str, step: float | None, workdir: Path, fmt: str = "las", repeat: int = 3,
-              baseline: Path | None = None) -> dict:
+              baseline: Path | None = None, scan_dir: Path | None = None) -> dict:
     from pcrecon import synth
     from pcrecon.manhattan.evaluate import surface_scores
 
@@ -74,10 +93,20 @@ def run_scene(name: str, step: float | None, workdir: Path, fmt: str = "las", re
         million = float(mp)
     scene = getattr(synth, name)(seed=0)
     if million is not None:
-        step = _step_for(scene, million)
-    cloud, gt = synth.scan(scene, seed=0, step_deg=step)
-    scan = workdir / f"{name}.{fmt}"
-    synth.write_scan(scan, cloud, gt)
+        steps = (scan_dir / "steps.json") if scan_dir is not None else None
+        known = json.loads(steps.read_text()) if steps is not None and steps.exists() else {}
+        step = known.get(label) or _step_for(scene, million)
+        if steps is not None:
+            steps.write_text(json.dumps(dict(known, **{label: step})))
+    # The scans are deterministic (seed 0): with --scan-dir they are generated once and read
+    # back, so a measurement takes a minute, not the ten it takes to generate them (the VM's
+    # quiet spells can be that short).
+    scan = (scan_dir or workdir) / f"{name}_{'default' if step is None else step}.{fmt}"
+    if scan_dir is not None and scan.exists() and synth.gt_path(scan).exists():
+        cloud, gt = synth.read_scan(scan)
+    else:
+        cloud, gt = synth.scan(scene, seed=0, step_deg=step)
+        synth.write_scan(scan, cloud, gt)
     out = workdir / f"{name}_bim"
     # CPU = this process and its writer processes (joined before exit).  Peak memory is
     # VmHWM of the process: ru_maxrss survives execve on Linux, so it would report this
@@ -152,9 +181,13 @@ def main() -> None:
     ap.add_argument("--step", type=float, default=None, help="scanner step, degrees (default: scene default)")
     ap.add_argument("--format", choices=["las", "laz"], default="las", help="scan file format (default las)")
     ap.add_argument("--repeat", type=int, default=3, help="runs per scene; the median is reported")
+    ap.add_argument("--scan-dir", type=Path, help="keep the generated scans here and reuse them (default: "
+                                                  "generated in a temporary directory each run)")
     ap.add_argument("--baseline", help="a git revision whose build runs alternate with this one's on the same "
                                        "scans (paired: the VM's speed drifts)")
     args = ap.parse_args()
+    if args.scan_dir is not None:
+        args.scan_dir.mkdir(parents=True, exist_ok=True)
     import compileall
 
     # byte-compiled modules, as `make demo` leaves them (an editable install is not compiled)
@@ -170,7 +203,7 @@ def main() -> None:
         try:
             for name in args.scenes.split(","):
                 print(f"... {name}", file=sys.stderr)
-                rows.append(run_scene(name, args.step, Path(d), args.format, args.repeat, baseline))
+                rows.append(run_scene(name, args.step, Path(d), args.format, args.repeat, baseline, args.scan_dir))
                 print(json.dumps({k: v for k, v in rows[-1].items() if k != "timing"}), file=sys.stderr)
         finally:
             if baseline is not None:
@@ -187,15 +220,15 @@ def main() -> None:
         "step.  Wall time from process start to exit, including reading the scan and writing OBJ, DXF, "
         "report, plan.png and IFC; CPU = user + system time of the process and its writer processes; peak "
         "RSS of the main process; `load` is the 1-minute load average after the run (the machine has 2 "
-        "cores); `calib s` is a fixed single-thread numpy workload timed just before the run (three sorts "
-        "of 5 M doubles: 0.13-0.25 s in sessions 3-5; on some days the VM runs numpy's sort ~10x slower "
-        "while the build is only ~1.5x slower, and then it says little).  With `--baseline`, every run of "
+        "cores); `calib s` is a fixed single-thread workload timed just before the run (a 1 M iteration "
+        "Python loop and 20 passes over 2 M doubles; the VM's speed drifts with its host's load, which "
+        "neither the load average nor the CPU time shows).  With `--baseline`, every run of "
         "this version is paired with a run of the baseline revision on the same scan, alternating which "
         "goes first: `baseline wall s` is the baseline's median and `paired diff s` the median of the "
         "paired differences (this minus baseline; how many of the pairs this version was faster), which "
         "holds whatever the VM's speed.  Stage columns come from report.json (`read` counts from the start of `build()`, so it "
         "includes starting the writer processes).  Accuracy against the generator's exact ground truth, "
-        "default parameters.", "",
+        f"default parameters.  CPU: {_cpu_model()}.", "",
         "| scene | points | wall s | wall min-max | s / M points | CPU s | CPU s / M points | load | calib s | peak MiB | read s "
         "| reconstruct s | openings s | write s "
         "| corners found/true | corner RMSE cm | completeness | correctness | openings P/R | rotation err deg |"

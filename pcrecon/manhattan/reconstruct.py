@@ -320,7 +320,10 @@ def reconstruct(cloud, params: dict | None = None, progress=None) -> BuildingMod
     inroom = _in_box(V, lo - 0.3, hi + 0.3)
     angle_hull = angle0
     if inroom.sum() >= 10:
-        rect = min_area_rectangle(np.unique(vp[inroom, :2], axis=0))
+        # (no np.unique of the plan points first: the hull does not change, and
+        # min_area_rectangle keeps only each x column's extremes before its own
+        # unique; the row-wise unique of ~40 k points cost ~50 ms)
+        rect = min_area_rectangle(np.compress(inroom, vp[:, :2], axis=0))
         # The minimum-area rectangle of a Manhattan room is aligned with its
         # walls except for unusual plans (e.g. a staircase-shaped footprint):
         # trust it only close to the histogram angle.
