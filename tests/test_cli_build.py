@@ -148,6 +148,23 @@ def test_a_writer_failing_in_its_process_exits_2_and_leaves_no_outdir(scan_path,
 
 
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="writer processes are Linux only")
+def test_no_writer_process_is_started_when_no_ifc_is_asked_for():
+    from pcrecon.workflows.build import _Writers
+
+    # (a process importing ifcopenshell, ~0.3 s of CPU, would compete with the build for nothing)
+    w = _Writers(["model.obj", "wireframe.dxf", "plan.png"])
+    try:
+        assert w.pools == []
+    finally:
+        w.close()
+    w = _Writers(["model.obj", "model.ifc"])
+    try:
+        assert [outs for outs, _ in w.pools] == [("model.ifc",)]
+    finally:
+        w.close()
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="writer processes are Linux only")
 def test_writer_processes_end_when_the_build_process_is_killed():
     import os
     import signal
@@ -155,7 +172,7 @@ def test_writer_processes_end_when_the_build_process_is_killed():
     import time
 
     # a build process with its writer processes started, killed as the OOM killer would
-    code = ("import sys, time\nfrom pcrecon.workflows.build import _Writers\nw = _Writers()\n"
+    code = ("import sys, time\nfrom pcrecon.workflows.build import _Writers\nw = _Writers(['model.ifc'])\n"
             "print(' '.join(str(p) for _, pool in w.pools for p in pool._processes), flush=True)\n"
             "time.sleep(60)\n")
     proc = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, text=True)

@@ -89,13 +89,15 @@ class _Writers:
     Forked early, the children share none of the scan's memory.
     """
 
-    def __init__(self) -> None:
+    def __init__(self, names) -> None:
         import multiprocessing
         from concurrent.futures import ProcessPoolExecutor
 
         ctx = multiprocessing.get_context("fork")
         self.pools = []
         for outputs, modules in _WRITER_GROUPS:
+            if not set(outputs) & set(names):
+                continue  # (e.g. --no-ifc: no process importing ifcopenshell beside the build)
             pool = ProcessPoolExecutor(1, mp_context=ctx, initializer=_writer_init, initargs=(modules,))
             pool.submit(_ready)  # start the process (and its imports) now
             self.pools.append((outputs, pool))
@@ -173,7 +175,8 @@ def build(path_or_cloud, outdir: str | os.PathLike | None = None, params: dict |
     if not (0 < float(wall_thickness) <= 2.0):
         raise InvalidParameter(f"wall thickness must be in (0, 2] metres, got {wall_thickness}")
     t0 = time.perf_counter()
-    writers = _Writers() if (processes and write and sys.platform.startswith("linux")) else None
+    names = [n for n in OUTPUTS if ifc or n != "model.ifc"]
+    writers = _Writers(names) if (processes and write and sys.platform.startswith("linux")) else None
     try:
         return _build(path_or_cloud, outdir, params, progress, ifc, schema, wall_thickness, write, writers, t0)
     finally:
