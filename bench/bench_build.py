@@ -209,6 +209,8 @@ def main() -> None:
             if baseline is not None:
                 subprocess.run(["git", "-C", str(ROOT), "worktree", "remove", "--force", str(baseline)], check=False)
     base_arg = f" --baseline {args.baseline}" if args.baseline else ""
+    if args.scan_dir is not None:
+        base_arg += f" --scan-dir {args.scan_dir}"
     lines = [
         "## build: Manhattan interior reconstruction end to end (seed 001)", "",
         f"Command: `.venv/bin/python bench/bench_build.py --scenes {args.scenes} --format {args.format} "

@@ -35,7 +35,7 @@ def assemble() -> None:
         f"({cpu}; Python {platform.python_version()}). Each section names the command that reproduces it;",
         "`make bench` reruns them all. Figures are wall-clock seconds and peak resident memory of a fresh process.", "",
         "Each section gives the load average it was measured at (the machine has 2 cores and was often",
-        "shared with other jobs). The build section (session 6) was measured on a VM 1.6-1.9x slower than in session 4's quiet spell, each run paired with one of the previous version (see its notes); the writers section is a session 6 run (load 1.3); the deviation section's registration tables are a session 4 run taken beside another job (load 2-3), its per-member tables a session 5 run (load 1-2); I/O (session 2) at load 0.5-1.5; openings and M3C2 (session 2) at load 1-5; IFC, edges, facades,",
+        "shared with other jobs). The build section (session 7) was measured in a quiet spell of the host (each run paired with one of the session-5 version, which ran as fast as in session 4's quiet spell; see its notes); the writers section is a session 6 run (load 1.3); the deviation section's registration tables are a session 4 run taken beside another job (load 2-3), its per-member tables a session 5 run (load 1-2); I/O (session 2) at load 0.5-1.5; openings and M3C2 (session 2) at load 1-5; IFC, edges, facades,",
         "scaffold and synth are session 1 figures taken at load up to 10, pessimistic by 2-4x in wall",
         "time where CPU time is also given. Rerun `make bench` on an idle machine for clean numbers.", "",
     ]
