@@ -48,13 +48,13 @@ _PROBE = np.ones(2_000_000)
 
 def calibrate() -> float:
     """Seconds for a fixed single-thread workload: 1 M iterations of a Python loop and 20
-    in-place passes over 2 M doubles (~0.1-0.2 s).
+    in-place passes over 2 M doubles (0.035 s on a quiet host, up to 0.25 s on a busy one).
 
-    The machine is a VM whose speed changes with its host's load by up to 2.5x over minutes,
+    The machine is a VM whose speed changes with its host's load by up to 3x over minutes,
     which neither the load average nor the CPU time shows; timed just before each run, this
     says how fast the machine was at that moment.  (Until session 6 this was three numpy
-    sorts of 5 M doubles: 0.13-0.25 s in sessions 3-5, 1.2-2.4 s on the AMD family 25 model 17
-    host of sessions 6-7 whether it was busy or quiet, while the build ran at most 2.5x slower:
+    sorts of 5 M doubles: 0.13-0.25 s in sessions 3-5, 1.1-2.4 s on the AMD family 25 model 17
+    host of sessions 6-7 whether it was busy or quiet, while the build ran at most ~3x slower:
     the sort said more about the host's CPU than about its load.)
     """
     t = time.perf_counter()
