@@ -25,6 +25,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+from run_all import cpu_model  # (bench/ is the script's directory, first on sys.path)
 
 ROOT = Path(__file__).resolve().parents[1]
 PAPER = {  # Table 5: points, total seconds (i9-12900F, 16 cores, MATLAB + Python)
@@ -64,18 +65,6 @@ def calibrate() -> float:
     for _ in range(20):
         np.multiply(_PROBE, 1.0, out=_PROBE)
     return time.perf_counter() - t
-
-
-def _cpu_model() -> str:
-    # "AMD EPYC" alone does not say which generation the VM landed on (it varies by session)
-    info = {}
-    try:
-        for line in open("/proc/cpuinfo"):
-            k, _, v = line.partition(":")
-            info.setdefault(k.strip(), v.strip())
-    except OSError:
-        return "unknown CPU"
-    return f"{info.get('model name', '?')}, family {info.get('cpu family', '?')} model {info.get('model', '?')}"
 
 
 def run_scene(name: str, step: float | None, workdir: Path, fmt: str = "las", repeat: int = 3,
@@ -230,7 +219,7 @@ def main() -> None:
         "paired differences (this minus baseline; how many of the pairs this version was faster), which "
         "holds whatever the VM's speed.  Stage columns come from report.json (`read` counts from the start of `build()`, so it "
         "includes starting the writer processes).  Accuracy against the generator's exact ground truth, "
-        f"default parameters.  CPU: {_cpu_model()}.", "",
+        f"default parameters.  CPU: {cpu_model()}.", "",
         "| scene | points | wall s | wall min-max | s / M points | CPU s | CPU s / M points | load | calib s | peak MiB | read s "
         "| reconstruct s | openings s | write s "
         "| corners found/true | corner RMSE cm | completeness | correctness | openings P/R | rotation err deg |"

@@ -16,19 +16,23 @@ ROOT = Path(__file__).resolve().parents[1]
 ORDER = ["io", "synth", "build", "openings", "writers", "ifc", "deviation", "m3c2", "edges", "facades", "scaffold"]
 
 
-def assemble() -> None:
-    res = ROOT / "bench" / "results"
-    parts = sorted(res.glob("*.md"), key=lambda p: (ORDER.index(p.stem) if p.stem in ORDER else 99, p.stem))
-    cpu = "unknown"
+def cpu_model() -> str:
+    """``model name, family F model M`` of /proc/cpuinfo ("AMD EPYC" alone does not say which
+    generation the VM landed on: it varies by session)."""
+    info: dict = {}
     try:
-        info: dict = {}
         for line in open("/proc/cpuinfo"):
             k, _, v = line.partition(":")
             info.setdefault(k.strip(), v.strip())
-        # ("AMD EPYC" alone does not say which generation the VM landed on: it varies by session)
-        cpu = f"{info.get('model name', '?')}, family {info.get('cpu family', '?')} model {info.get('model', '?')}"
     except OSError:
-        pass
+        return "unknown CPU"
+    return f"{info.get('model name', '?')}, family {info.get('cpu family', '?')} model {info.get('model', '?')}"
+
+
+def assemble() -> None:
+    res = ROOT / "bench" / "results"
+    parts = sorted(res.glob("*.md"), key=lambda p: (ORDER.index(p.stem) if p.stem in ORDER else 99, p.stem))
+    cpu = cpu_model()
     head = [
         "# Benchmarks", "",
         "Measured on the project's reference machine: 2 cores, 24 GiB "

@@ -178,7 +178,7 @@ def build(path_or_cloud, outdir: str | os.PathLike | None = None, params: dict |
     names = [n for n in OUTPUTS if ifc or n != "model.ifc"]
     writers = _Writers(names) if (processes and write and sys.platform.startswith("linux")) else None
     try:
-        return _build(path_or_cloud, outdir, params, progress, ifc, schema, wall_thickness, write, writers, t0)
+        return _build(path_or_cloud, outdir, params, progress, ifc, names, schema, wall_thickness, write, writers, t0)
     finally:
         if writers is not None:
             writers.close()
@@ -189,7 +189,7 @@ _RECONSTRUCTION_IMPORTS = ("pykdtree.kdtree", "cv2", "manifold3d", "pcrecon.manh
                            "pcrecon.manhattan.openings")
 
 
-def _build(path_or_cloud, outdir, params, progress, ifc, schema, wall_thickness, write, writers, t0):
+def _build(path_or_cloud, outdir, params, progress, ifc, names, schema, wall_thickness, write, writers, t0):
     import threading
 
     from pcrecon.cloud import PointCloud
@@ -235,7 +235,6 @@ def _build(path_or_cloud, outdir, params, progress, ifc, schema, wall_thickness,
     outdir = Path(outdir)
     skipped: list = []
     written: list = []
-    names = [n for n in OUTPUTS if ifc or n != "model.ifc"]
     options = {"schema": schema, "wall_thickness": wall_thickness}
     with atomic_dir(outdir) as tmp:
         if writers is None:
