@@ -48,17 +48,15 @@ def _fig_png(fig) -> bytes:
 
 def heatmap_png(xyz: np.ndarray, d: np.ndarray, limit: float, max_points: int = 200000) -> bytes:
     """Plan and elevation views of the points coloured by deviation (PNG bytes)."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from matplotlib.figure import Figure  # no pyplot: the caller's backend is left alone
 
     rng = np.random.default_rng(0)
     idx = np.arange(len(xyz)) if len(xyz) <= max_points else rng.choice(len(xyz), max_points, replace=False)
     p, v = xyz[idx], d[idx]
     order = np.argsort(np.abs(np.nan_to_num(v)))  # big deviations drawn last, on top
     p, v = p[order], v[order]
-    fig, ax = plt.subplots(1, 2, figsize=(13, 5.5), gridspec_kw={"width_ratios": [1, 1]})
+    fig = Figure(figsize=(13, 5.5))
+    ax = fig.subplots(1, 2, gridspec_kw={"width_ratios": [1, 1]})
     for a, (i, j, name) in zip(ax, ((0, 1, "plan (x, y)"), (0, 2, "elevation (x, z)"))):
         sc = a.scatter(p[:, i], p[:, j], c=np.clip(v * 1000, -limit * 1000, limit * 1000), s=0.6,
                        cmap="coolwarm", vmin=-limit * 1000, vmax=limit * 1000, linewidths=0)
@@ -66,19 +64,15 @@ def heatmap_png(xyz: np.ndarray, d: np.ndarray, limit: float, max_points: int = 
         a.set_title(name)
         a.set_xlabel("m")
     fig.colorbar(sc, ax=ax, label="M3C2 deviation (mm), + = outside the design surface", shrink=0.8)
-    png = _fig_png(fig)
-    plt.close(fig)
-    return png
+    return _fig_png(fig)
 
 
 def histogram_png(d: np.ndarray, tolerance: float) -> bytes:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from matplotlib.figure import Figure
 
     v = d[np.isfinite(d)] * 1000
-    fig, ax = plt.subplots(figsize=(7, 3.6))
+    fig = Figure(figsize=(7, 3.6))
+    ax = fig.subplots()
     lim = max(RAMP * tolerance * 1000, float(np.percentile(np.abs(v), 99.5)) if len(v) else 1.0)
     ax.hist(np.clip(v, -lim, lim), bins=120, color="#4472c4")
     for s in (-1, 1):
@@ -86,9 +80,7 @@ def histogram_png(d: np.ndarray, tolerance: float) -> bytes:
     ax.set_xlabel("M3C2 deviation (mm)")
     ax.set_ylabel("points")
     ax.set_title(f"{len(v)} points, mean {v.mean():.1f} mm, std {v.std():.1f} mm" if len(v) else "no points")
-    png = _fig_png(fig)
-    plt.close(fig)
-    return png
+    return _fig_png(fig)
 
 
 MEMBER_FIELDS = ["index", "guid", "ifc_class", "name", "status", "n_points", "coverage", "mean", "std",

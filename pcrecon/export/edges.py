@@ -101,17 +101,15 @@ def write_edge_points(path: str | os.PathLike, result, offset: np.ndarray, crs=N
 
 def write_png(path: str | os.PathLike, result, *, max_points: int = 60000, seed: int = 0) -> Path:
     """Plan and elevation views: the projected cloud (grey) with the segments over it."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from matplotlib.figure import Figure  # no pyplot: the caller's backend (Blender, Jupyter) is left alone
 
     axes = np.eye(3) if result.axes is None else np.asarray(result.axes)
     pts = result.points @ axes.T
     rng = np.random.default_rng(seed)
     if len(pts) > max_points:
         pts = pts[rng.choice(len(pts), max_points, replace=False)]
-    fig, (a1, a2) = plt.subplots(1, 2, figsize=(14, 6.5))
+    fig = Figure(figsize=(14, 6.5))
+    a1, a2 = fig.subplots(1, 2)
     colors = {"vertical": "tab:red", "horizontal": "tab:blue", "oblique": "tab:green"}
     for ax, (i, j), title in ((a1, (0, 1), "plan (frame x', y')"),
                               (a2, (0, 2), "elevation (frame x', z)")):
@@ -126,6 +124,5 @@ def write_png(path: str | os.PathLike, result, *, max_points: int = 60000, seed:
                  f"green oblique)")
     fig.tight_layout()
     with atomic_path(path) as tmp:
-        fig.savefig(tmp, dpi=110)
-    plt.close(fig)
+        fig.savefig(tmp, dpi=110, format="png")
     return Path(path)

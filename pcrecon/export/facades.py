@@ -191,12 +191,11 @@ def write_lod1_obj(path: Path, res) -> None:
 
 def write_rois_png(path: Path, res, max_points: int = 60000) -> None:
     import matplotlib
+    from matplotlib.figure import Figure  # no pyplot: the caller's backend is left alone
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, ax = plt.subplots(figsize=(8, 8), dpi=110)
-    cmap = plt.get_cmap("tab20")
+    fig = Figure(figsize=(8, 8), dpi=110)
+    ax = fig.subplots()
+    cmap = matplotlib.colormaps["tab20"]
     for i, poly in enumerate(res.regions.polygons):
         for g in getattr(poly, "geoms", [poly]):
             x, y = g.exterior.xy
@@ -226,4 +225,3 @@ def write_rois_png(path: Path, res, max_points: int = 60000) -> None:
     fig.tight_layout()
     with atomic_path(path) as tmp:
         fig.savefig(tmp, format="png")
-    plt.close(fig)

@@ -260,17 +260,16 @@ def write_ifc(path, result, validate: bool = True) -> Path:
 
 def write_png(path, result, xyz: np.ndarray, max_points: int = 60000, seed: int = 0) -> Path:
     """Elevation and plan of the first facade: labelled points and the reconstruction."""
-    import matplotlib
-
-    matplotlib.use("Agg", force=False)
-    import matplotlib.pyplot as plt
+    from matplotlib.figure import Figure  # no pyplot: the caller's backend is left alone
+    from matplotlib.patches import Rectangle
 
     from pcrecon.scaffold.pipeline import CODE_NAMES
 
     path = Path(path)
     colours = {1: "#bbbbbb", 2: "#8c6d46", 6: "#e0c9a6", 64: "#1f77b4", 65: "#ff7f0e",
                66: "#2ca02c", 67: "#9467bd"}
-    fig, axes = plt.subplots(2, 1, figsize=(12, 9), gridspec_kw=dict(height_ratios=[2.2, 1]))
+    fig = Figure(figsize=(12, 9))
+    axes = fig.subplots(2, 1, gridspec_kw=dict(height_ratios=[2.2, 1]))
     if result.facades:
         fac = result.facades[0]
         usz = fac.local(xyz)
@@ -294,7 +293,7 @@ def write_png(path, result, xyz: np.ndarray, max_points: int = 60000, seed: int 
             c = fac.local(bd.corners())
             for ax, j in ((axes[0], 2), (axes[1], 1)):
                 lo, hi = c.min(axis=0), c.max(axis=0)
-                ax.add_patch(plt.Rectangle((lo[0], lo[j]), hi[0] - lo[0], hi[j] - lo[j], fill=False,
+                ax.add_patch(Rectangle((lo[0], lo[j]), hi[0] - lo[0], hi[j] - lo[j], fill=False,
                                            ec="black", lw=1.0))
         axes[0].legend(markerscale=15, loc="upper right", fontsize=8)
     axes[0].set_title(f"scaffold: {len(result.tubes)} tubes (red), {len(result.toeboards)} toeboards (boxes)")
@@ -306,6 +305,5 @@ def write_png(path, result, xyz: np.ndarray, max_points: int = 60000, seed: int 
         ax.set_aspect("equal")
     fig.tight_layout()
     with atomic_path(path) as tmp:
-        fig.savefig(tmp, dpi=110)
-    plt.close(fig)
+        fig.savefig(tmp, dpi=110, format="png")
     return path
