@@ -138,8 +138,8 @@ def unique_keys(packed: np.ndarray, return_inverse: bool = False):
     25-60 % of the keys are run heads), then a hash table of about as many
     slots as run heads keeps one key per slot and the sort gets those and the
     few that lost their slot; the inverse comes through the slots.  Input in
-    no particular order costs the comparison only.  1 M keys of a scan: 65 ms
-    (np.unique) -> 11 ms; with the inverse, 400 k keys: 63 -> 33 ms.
+    no particular order costs the comparison only (the gain over ``np.unique`` is
+    measured in ``bench/bench_build.py``).
     """
     packed = np.asarray(packed)
     n = len(packed)

@@ -150,7 +150,7 @@ def _content(path):
 def test_the_template_writer_writes_what_ezdxf_writes(tmp_path, name):
     import ezdxf
 
-    from pcrecon.export import _dxf_r2010
+    from pcrecon.export.dxf import template_meta
 
     model = _wireframes()[name]
     write_dxf(tmp_path / "fast.dxf", model)
@@ -159,7 +159,7 @@ def test_the_template_writer_writes_what_ezdxf_writes(tmp_path, name):
     assert fast == ref
     assert fast["errors"] == []
     assert len({h for *_, h in fast["lines"]}) == len(fast["lines"])
-    if ezdxf.__version__ == _dxf_r2010.EZDXF_VERSION:
+    if ezdxf.__version__ == template_meta()["ezdxf_version"]:
         # byte for byte with the ezdxf the template was made with (another version may
         # order or add header variables differently; what a reader sees is compared above)
         assert (tmp_path / "fast.dxf").read_bytes() == (tmp_path / "ezdxf.dxf").read_bytes()
@@ -168,15 +168,17 @@ def test_the_template_writer_writes_what_ezdxf_writes(tmp_path, name):
 def test_the_template_is_what_the_installed_ezdxf_makes():
     import ezdxf
 
-    from pcrecon.export import _dxf_r2010
-    from pcrecon.export.dxf import make_template
+    from pcrecon.export.dxf import TEMPLATE_NAME, make_template, template_meta
 
-    if ezdxf.__version__ != _dxf_r2010.EZDXF_VERSION:
-        pytest.skip(f"template made with ezdxf {_dxf_r2010.EZDXF_VERSION}, ezdxf {ezdxf.__version__} installed: "
+    stored = template_meta()
+    if ezdxf.__version__ != stored["ezdxf_version"]:
+        pytest.skip(f"template made with ezdxf {stored['ezdxf_version']}, ezdxf {ezdxf.__version__} installed: "
                     "regenerate with python -m pcrecon.export.dxf")
-    from pathlib import Path
+    from importlib.resources import files
 
-    assert make_template() == Path(_dxf_r2010.__file__).read_text(encoding="utf-8")
+    text, meta = make_template()
+    assert meta == stored
+    assert text == files("pcrecon.export").joinpath("data", TEMPLATE_NAME + ".dxf").read_text(encoding="utf-8")
 
 
 def test_the_extents_are_the_wireframes_bounding_box_in_global_coordinates(tmp_path):
