@@ -138,8 +138,7 @@ def unique_keys(packed: np.ndarray, return_inverse: bool = False):
     25-60 % of the keys are run heads), then a hash table of about as many
     slots as run heads keeps one key per slot and the sort gets those and the
     few that lost their slot; the inverse comes through the slots.  Input in
-    no particular order costs the comparison only (the gain over ``np.unique`` is
-    measured in ``bench/bench_build.py``).
+    no particular order costs the comparison only.
     """
     packed = np.asarray(packed)
     n = len(packed)
