@@ -185,11 +185,28 @@ def _footprint(xy: np.ndarray, cell: float) -> tuple[np.ndarray, np.ndarray]:
     return lo, hi
 
 
+#: a wall plane must pass this far from every station (a scanner head is never
+#: closer than this to a wall it bounds: the tripod's legs)
+STATION_CLEARANCE = 0.2
+
+
+def _level_bounds(levels) -> tuple[float | None, float | None]:
+    # lowest station floor and highest station ceiling (None where undecided)
+    if levels is None:
+        return None, None
+    floors, ceilings = (np.asarray(a, dtype=np.float64) for a in levels)
+    f = floors[np.isfinite(floors)]
+    c = ceilings[np.isfinite(ceilings)]
+    return (float(f.min()) if f.size else None), (float(c.max()) if c.size else None)
+
+
 def robust_extent(xyz: np.ndarray, bin_size: float, *, min_coverage: float = 0.5,
                   rel_coverage: float = 0.1, cell: float = 0.1,
                   ceiling_range: float = 1.0,
                   min_floor_area: float = 0.15,
-                  horizontal: list | None = None) -> tuple[np.ndarray, np.ndarray, dict]:
+                  horizontal: list | None = None,
+                  stations: np.ndarray | None = None,
+                  levels: tuple | None = None) -> tuple[np.ndarray, np.ndarray, dict]:
     """Room extent in the pose frame, robust to points seen through openings.
 
     1. Horizontal dominant planes; the *ceiling planes* are the significant ones
@@ -222,6 +239,14 @@ def robust_extent(xyz: np.ndarray, bin_size: float, *, min_coverage: float = 0.5
         The horizontal dominant planes of the same points (``planes["horizontal"]``
         of an earlier call): a rotation about Z leaves their heights unchanged,
         so the pose search computes them once.
+    stations : (k, 3) float64, optional, pose frame
+        Scanner positions: a wall must have every station on its inner side.
+    levels : (floors, ceilings), optional
+        Elevations of the planes the stations stand on and under
+        (:func:`pcrecon.manhattan.stations.station_levels`): the ceilings are then
+        the planes within ``ceiling_range`` below the highest station ceiling (not
+        the highest plane of the scan, which may be an outside world's), and the
+        floor the lowest station floor (not the ground seen through a door).
 
     Returns
     -------
@@ -259,10 +284,11 @@ def robust_extent(xyz: np.ndarray, bin_size: float, *, min_coverage: float = 0.5
            if horizontal is None else list(horizontal))
     if len(zpl) < 1:
         fail(2, len(zpl))
-    top = zpl[-1].position
     band = max(2 * bin_size, 0.01)
+    st_floor, st_ceiling = _level_bounds(levels)
+    top = zpl[-1].position if st_ceiling is None else st_ceiling
     on = np.zeros(len(xyz), dtype=bool)
-    ceilings = [pl.position for pl in zpl if pl.position >= top - ceiling_range]
+    ceilings = [pl.position for pl in zpl if top - ceiling_range <= pl.position <= top + band]
     for c in ceilings:
         on |= np.abs(xyz[:, 2] - c) < band
     # (np.compress: row selections ~2x faster than boolean indexing of (n, 3) rows)
@@ -277,6 +303,8 @@ def robust_extent(xyz: np.ndarray, bin_size: float, *, min_coverage: float = 0.5
     # Below the ceiling: down to the lowest plane, or to the bottom of the
     # data when only the ceiling was found at this stage.
     zl = zpl[0].position if len(zpl) > 1 else float(np.percentile(xyz[:, 2], 0.5))
+    if st_floor is not None:
+        zl = st_floor
     # (If the highest plane is the floor, i.e. no ceiling was scanned, the
     # walls rise above it: keep their points so the error names the ceiling.)
     zt = top if top > zl + 0.5 else float(np.percentile(xyz[:, 2], 99.5))
@@ -293,14 +321,19 @@ def robust_extent(xyz: np.ndarray, bin_size: float, *, min_coverage: float = 0.5
         # A corridor whose ends were not scanned still has two parallel walls.
         fail(0 if len(good[0]) < len(good[1]) else 1, max(len(good[0]), len(good[1])))
     open_sides = []
+    st = None if stations is None or not len(stations) else np.asarray(stations, dtype=np.float64)
     for axis in (0, 1):
         planes[axis] = walls[axis]
         pos = np.array([p.position for p in good[axis]])
         # The ceiling footprint ends at the wall surface (+- a cell); take the
-        # plane nearest to each edge, else the edge itself (an open end).
+        # plane nearest to each edge, else the edge itself (an open end).  A
+        # plane bounds the room only with every station on its inner side.
         for target, out, side in ((flo[axis], lo, "min"), (fhi[axis], hi, "max")):
             d = np.abs(pos - target) if pos.size else np.zeros(0)
             near = d <= reach
+            if st is not None and pos.size:
+                near &= (pos < st[:, axis].min() - STATION_CLEARANCE) if side == "min" else \
+                    (pos > st[:, axis].max() + STATION_CLEARANCE)
             if near.any():
                 out[axis] = float(pos[near][np.argmin(d[near])])
             else:
@@ -315,6 +348,10 @@ def robust_extent(xyz: np.ndarray, bin_size: float, *, min_coverage: float = 0.5
     # against the ceiling here, an absolute area only (the ground outside is
     # already excluded by the walls).
     zin = dominant_planes(inside, 2, bin_size, min_coverage=min_floor_area, cell=cell)
+    if st_floor is not None:
+        # below the lowest station floor / above the highest station ceiling
+        # is what the scanner saw outside (the ground through a door)
+        zin = [pl for pl in zin if st_floor - band <= pl.position <= top + band]
     if len(zin) < 2:
         fail(2, len(zin))
     planes[2] = zin

@@ -33,7 +33,7 @@ import weakref
 
 import numpy as np
 
-from pcrecon.errors import InvalidPointCloud, ReconstructionError
+from pcrecon.errors import InvalidParameter, InvalidPointCloud, ReconstructionError
 from pcrecon.model import BuildingModel, Level, Mesh, Opening, Projection, WallFace
 from pcrecon.progress import report
 
@@ -220,7 +220,31 @@ def _snap_value(x: float, raw: np.ndarray, rep: np.ndarray) -> float:
     return float(rep[i])
 
 
-def reconstruct(cloud, params: dict | None = None, progress=None) -> BuildingModel:
+def _levels_of(S: np.ndarray, p: dict, stations) -> tuple[list, object]:
+    """Horizontal dominant planes of the sample and the levels of the stations.
+
+    Returns ``(horizontal planes, StationLevels or None)``; None when the stations'
+    floor and ceiling cannot be decided (the extent then follows the scan's
+    planes alone, and the model's notes say so).
+    """
+    from pcrecon.manhattan.projection import dominant_planes
+    from pcrecon.manhattan.stations import station_levels
+
+    horizontal = dominant_planes(S, 2, p["plane_bin"], min_coverage=p["min_wall_area"], cell=0.1)
+    band = max(2 * p["plane_bin"], 0.01)
+    lv = station_levels(S, horizontal, band, stations)
+    if not lv.estimated:
+        bad = np.flatnonzero(~np.isfinite(lv.ceilings))
+        if bad.size == len(lv.ceilings):
+            raise ReconstructionError("no ceiling plane above the scanner station(s) "
+                                      f"{np.round(lv.stations[bad], 2).tolist()}: a scan without a ceiling "
+                                      "cannot be modelled as a closed room")
+    if not np.isfinite(lv.floors).any() or not np.isfinite(lv.ceilings).any():
+        return horizontal, None
+    return horizontal, lv
+
+
+def reconstruct(cloud, params: dict | None = None, progress=None, stations=None) -> BuildingModel:
     """Reconstruct the Manhattan interior of one building component.
 
     Parameters
@@ -229,6 +253,12 @@ def reconstruct(cloud, params: dict | None = None, progress=None) -> BuildingMod
     params : dict, optional
         Overrides of :data:`pcrecon.manhattan.params.DEFAULTS` (``None`` = automatic).
     progress : callable(stage, fraction), optional
+    stations : (k, 3) float64, optional
+        Scanner positions in the cloud's local frame (E57 poses, PCD VIEWPOINT, a
+        stations file); default: estimated from the scan
+        (:func:`pcrecon.manhattan.stations.estimate_stations`).  The floor and
+        ceiling are the planes the stations stand between, and a wall has every
+        station on its inner side.
 
     Returns
     -------
@@ -296,16 +326,24 @@ def reconstruct(cloud, params: dict | None = None, progress=None) -> BuildingMod
 
     S = _sample(xyz, _SAMPLE_EXTENT, seed)
 
-    horizontal: list = []
+    # Horizontal planes do not move under a rotation about Z (nor, with the
+    # pivot at z = 0, in z): found once, with the floor and ceiling of the
+    # stations (known or estimated).
+    if stations is not None:
+        stations = np.asarray(stations, dtype=np.float64).reshape(-1, 3)
+        if not len(stations) or not np.isfinite(stations).all():
+            raise InvalidParameter(f"stations must be a (k, 3) array of finite positions, got {stations.tolist()}")
+    horizontal, st_levels = _levels_of(S, p, stations)
     last_angle: list = []  # the angle at which the walls were last measured
 
     def extent_of(angle: float):
-        # Horizontal planes do not move under a rotation about Z: found once.
         P = to_pose(S, angle, pivot)
+        kw = {}
+        if st_levels is not None:
+            kw = dict(stations=to_pose(st_levels.stations, angle, pivot),
+                      levels=(st_levels.floors, st_levels.ceilings))
         out = robust_extent(P, p["plane_bin"], min_coverage=p["min_wall_area"],
-                            rel_coverage=p["rel_wall_area"], horizontal=horizontal[0] if horizontal else None)
-        if not horizontal:
-            horizontal.append(out[2]["horizontal"])
+                            rel_coverage=p["rel_wall_area"], horizontal=horizontal, **kw)
         last_angle[:] = [angle]
         return out
 
@@ -534,6 +572,9 @@ def reconstruct(cloud, params: dict | None = None, progress=None) -> BuildingMod
     # 6. openings -----------------------------------------------------------------
     t = time.perf_counter()
     notes = list(notes_xy)
+    if st_levels is None:
+        notes.append("the scanner stations' floor and ceiling could not be decided: the room's levels "
+                     "follow the scan's lowest and highest planes (check for ground or roofs seen outside)")
     if planes.get("open_sides"):
         notes.append("no wall found at " + ", ".join(planes["open_sides"]) + " (pose frame): the room is "
                      "bounded there by the extent of the ceiling points (an open or unscanned end)")
@@ -585,6 +626,11 @@ def reconstruct(cloud, params: dict | None = None, progress=None) -> BuildingMod
         "extent_planes": {"lo": lo.tolist(), "hi": hi.tolist(), "size": dims.tolist()},
         "dominant_planes": {"xyz"[ax]: [round(pl.position, 4) for pl in planes[ax]] for ax in range(3)},
         "points_on_model_planes": on_frac,
+        "stations": None if st_levels is None else {
+            "estimated": bool(st_levels.estimated),
+            "positions": np.round(st_levels.stations, 3).tolist(),
+            "floors": [None if not np.isfinite(v) else round(float(v), 4) for v in st_levels.floors],
+            "ceilings": [None if not np.isfinite(v) else round(float(v), 4) for v in st_levels.ceilings]},
         "volume_m3": float(solid.volume),
         "notes": notes,
         "timing": {**times, "total": time.perf_counter() - t0},
