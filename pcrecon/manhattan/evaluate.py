@@ -114,3 +114,42 @@ def wall_support(model: BuildingModel, xyz: np.ndarray, reach: float = 0.05, min
     ds = np.concatenate(allds) if allds else np.zeros(0)
     return {"median": float(np.median(ds)) if ds.size else float("inf"), "points": int(ds.size),
             "faces": per}
+
+
+def face_support(model: BuildingModel, xyz: np.ndarray, reach: float = 0.05, cell: float = 0.1,
+                 min_cover: float = 0.15) -> dict:
+    """Which wall faces the scan's wall points support.
+
+    A face is supported when the points within ``reach`` of its plane (and inside its
+    rectangle, ``reach`` off its edges) occupy at least ``min_cover`` of its ``cell`` x
+    ``cell`` cells: a wall, even half hidden, covers an area; a face spanning an occlusion
+    shadow or a gap of the silhouette covers nothing, and the surfaces crossing it (floor,
+    perpendicular walls) only a row of cells.
+
+    Returns
+    -------
+    dict
+        ``faces`` (number of wall faces), ``supported``, ``unsupported`` (lists of face ids),
+        ``cover`` {id: share of cells occupied}.
+    """
+    xyz = np.asarray(xyz, dtype=np.float64)
+    cover, sup, uns = {}, [], []
+    for f in model.wall_faces:
+        c = np.asarray(f.corners, dtype=np.float64)
+        n = np.asarray(f.normal, dtype=np.float64)
+        u = c[1] - c[0]
+        w = float(np.linalg.norm(u))
+        h = float(c[:, 2].max() - c[:, 2].min())
+        u /= max(w, 1e-12)
+        z0 = float(c[:, 2].min())
+        rel = xyz - c[0]
+        s = rel @ u
+        t = xyz[:, 2] - z0
+        m = (np.abs(rel @ n) < reach) & (s > reach) & (s < w - reach) & (t > reach) & (t < h - reach)
+        ns, nt = max(1, int((w - 2 * reach) / cell)), max(1, int((h - 2 * reach) / cell))
+        i = np.clip(((s[m] - reach) / cell).astype(np.int64), 0, ns - 1)
+        j = np.clip(((t[m] - reach) / cell).astype(np.int64), 0, nt - 1)
+        cv = len(np.unique(i * nt + j)) / (ns * nt) if m.any() else 0.0
+        cover[f.id] = float(cv)
+        (sup if cv >= min_cover else uns).append(f.id)
+    return {"faces": len(model.wall_faces), "supported": sup, "unsupported": uns, "cover": cover}

@@ -188,6 +188,14 @@ def _footprint(xy: np.ndarray, cell: float) -> tuple[np.ndarray, np.ndarray]:
 #: a wall plane must pass this far from every station (a scanner head is never
 #: closer than this to a wall it bounds: the tripod's legs)
 STATION_CLEARANCE = 0.2
+#: half-height of the band of ceiling points whose plan footprint is the room: a
+#: real scanner is levelled to a fraction of a degree (0.5-1 degree seen on real
+#: scans: 5-9 cm over 5 m), a band of the histogram's width would keep only the
+#: ceiling around the station
+CEILING_FOOTPRINT_BAND = 0.10
+#: histogram bin of the second wall search when the first (at the noise's bin)
+#: finds fewer than two walls on an axis
+WALL_COARSE_BIN = 0.02
 
 
 def _level_bounds(levels) -> tuple[float | None, float | None]:
@@ -290,7 +298,7 @@ def robust_extent(xyz: np.ndarray, bin_size: float, *, min_coverage: float = 0.5
     on = np.zeros(len(xyz), dtype=bool)
     ceilings = [pl.position for pl in zpl if top - ceiling_range <= pl.position <= top + band]
     for c in ceilings:
-        on |= np.abs(xyz[:, 2] - c) < band
+        on |= np.abs(xyz[:, 2] - c) < max(band, CEILING_FOOTPRINT_BAND)
     # (np.compress: row selections ~2x faster than boolean indexing of (n, 3) rows)
     flo, fhi = _footprint(np.compress(on, xyz[:, :2], axis=0), cell)
 
@@ -314,6 +322,15 @@ def robust_extent(xyz: np.ndarray, bin_size: float, *, min_coverage: float = 0.5
     walls = {}
     for axis in (0, 1):
         walls[axis] = dominant_planes(sub, axis, bin_size, min_coverage=min_coverage, cell=cell)
+        if len(walls[axis]) < 2 and bin_size < WALL_COARSE_BIN:
+            # a real wall is flat to the scanner's calibration, not to its range
+            # noise (a few centimetres over a 5 m wall): at the noise's bin its
+            # points spread over several bins and fail the contrast test
+            coarse = dominant_planes(sub, axis, WALL_COARSE_BIN, min_coverage=min_coverage, cell=cell)
+            known = [pl.position for pl in walls[axis]]
+            walls[axis] = sorted(walls[axis] + [pl for pl in coarse
+                                                if all(abs(pl.position - k) > 2 * WALL_COARSE_BIN for k in known)],
+                                 key=lambda pl: pl.position)
     ref = max([p.coverage for a in (0, 1) for p in walls[a]], default=0.0)
     good = {axis: [p for p in walls[axis] if p.coverage >= rel_coverage * ref] for axis in (0, 1)}
     n_walls = len(good[0]) + len(good[1])

@@ -220,6 +220,25 @@ def _snap_value(x: float, raw: np.ndarray, rep: np.ndarray) -> float:
     return float(rep[i])
 
 
+def _support_pass(name, img, origin, g, boundary, lines, L, lo, hi, sigma, p, pts2):
+    """Drop the boundary lines no face evidence supports and rebuild the outline
+    (:mod:`pcrecon.manhattan.support`).  Returns (image, boundary, lines, number dropped)."""
+    from pcrecon.manhattan.support import SUPPORT_MIN_COVER, line_support, regularised_image
+
+    band = max(3 * sigma, 0.02)
+    cover = line_support(L, PLANES[name], lines, lo, hi, band)
+    keep = cover >= SUPPORT_MIN_COVER  # (NaN: undecided, not kept)
+    if (keep | np.isnan(cover)).all():
+        return img, boundary, lines, 0  # every decidable line is a face: the outline stays
+    new = regularised_image(img, origin, g, lines, keep)
+    if new is None:
+        return img, boundary, lines, 0
+    boundary2, lines2 = bnd.model_boundary(new, origin, g, pts2, p[f"dp_{name.lower()}"], sigma, p["snap"],
+                                           min_depth=p["min_element"] * 0.99,
+                                           max_turn=np.deg2rad(p["merge_angle"]))
+    return new, boundary2, lines2, max(0, len(lines) - len(lines2))
+
+
 def _levels_of(S: np.ndarray, p: dict, stations) -> tuple[list, object]:
     """Horizontal dominant planes of the sample and the levels of the stations.
 
@@ -442,6 +461,7 @@ def reconstruct(cloud, params: dict | None = None, progress=None, stations=None)
     L = np.compress(_in_box(L, box_lo, box_hi), L, axis=0)
     plane_lines = {}
     notes_xy: list = []
+    support_notes: list = []
     plane_data = {}
     images: dict = {}
 
@@ -483,8 +503,13 @@ def reconstruct(cloud, params: dict | None = None, progress=None, stations=None)
             boundary, lines = bnd.model_boundary(img, origin, g, pts2, p[f"dp_{name.lower()}"],
                                                  sigma, p["snap"], min_depth=p["min_element"] * 0.99,
                                                  max_turn=np.deg2rad(p["merge_angle"]))
+            img, boundary, lines, n_dropped = _support_pass(name, img, origin, g, boundary, lines, L, lo, hi,
+                                                            sigma, p, pts2)
         except ReconstructionError as exc:
             raise ReconstructionError(f"{name} plane: {exc}") from None
+        if n_dropped:
+            support_notes.append(f"{name} outline: {n_dropped} boundary line(s) without wall points dropped "
+                                 "(occlusion shadows or gaps of the projection, not faces)")
         plane_lines[name] = lines
         plane_data[name] = (img, origin, g, boundary)
         if name == "XY":
@@ -571,7 +596,7 @@ def reconstruct(cloud, params: dict | None = None, progress=None, stations=None)
 
     # 6. openings -----------------------------------------------------------------
     t = time.perf_counter()
-    notes = list(notes_xy)
+    notes = list(notes_xy) + support_notes
     if st_levels is None:
         notes.append("the scanner stations' floor and ceiling could not be decided: the room's levels "
                      "follow the scan's lowest and highest planes (check for ground or roofs seen outside)")

@@ -124,6 +124,9 @@ def tessellate_ifc(path: str | os.PathLike, classes: Sequence[str] | None = None
                 raise IfcError(f"{p}: '{c}' is not an entity of schema {f.schema}") from None
     else:
         wanted = list(f.by_type("IfcProduct"))
+    # (a class and its subclass both asked for, e.g. IfcWall and IfcWallStandardCase,
+    # list an element twice: each element is scanned once)
+    wanted = list({e.id(): e for e in wanted}.values())
     products = [e for e in wanted if getattr(e, "Representation", None) is not None
                 and not any(e.is_a(s) for s in SKIP_CLASSES)]
     spaces = [e for e in f.by_type("IfcSpace") if e.Representation is not None]
