@@ -128,15 +128,11 @@ def test_a_sphere_is_not_manhattan():
 
 
 @pytest.mark.parametrize("name", ["room_scan1.pcd", "room_scan2.pcd", "scan000_m_zup.xyz"])
-def test_real_scans_give_walls_that_lie_on_dense_wall_points(name):
-    from pathlib import Path
-
+def test_real_scans_give_walls_that_lie_on_dense_wall_points(shared_data, name):
     from pcrecon import io
 
-    path = Path("/work/shared/data/scans") / name
-    if not path.exists():
-        pytest.skip("real scans not available")
-    cloud = io.read(path)
+    # (shared_data: a skip outside CI, an error in CI, where the data must be present)
+    cloud = io.read(shared_data / "scans" / name)
     model = reconstruct(cloud)
     ws = wall_support(model, cloud.xyz)
     assert ws["points"] > 1000

@@ -48,6 +48,11 @@ from pcrecon.manhattan.wireframe import feature_edges, levels as solid_levels, s
 
 #: smallest input the method can model
 MIN_POINTS = 1000
+#: largest median point spacing, as a share of min_element: the projection grid
+#: must stay below a third of the smallest element and hold >= 2 spacings
+#: (params.resolve), so a sparser scan cannot resolve it (a storey thinned to
+#: 10 cm spacing is refused with this reason, not with a missing wall)
+SPARSE_LIMIT = 1.0 / 3.0
 #: sample sizes of the measurements
 _SAMPLE_MEASURE = 120_000
 _SAMPLE_EXTENT = 150_000
@@ -334,6 +339,12 @@ def reconstruct(cloud, params: dict | None = None, progress=None, stations=None)
         vp, cen, angle0 = start.result()
     p = prm.resolve(overrides, spacing, noise, spacing_far)
     sigma = max(p["noise"], 5e-4)
+    if p["spacing"] > SPARSE_LIMIT * p["min_element"]:
+        raise ReconstructionError(
+            f"the scan's points are {100 * p['spacing']:.1f} cm apart (median nearest-neighbour distance); "
+            f"the Manhattan reconstruction needs at most {100 * SPARSE_LIMIT * p['min_element']:.0f} cm to "
+            f"resolve elements of {100 * p['min_element']:.0f} cm (min_element): the scan is too sparse "
+            "(thinned?); use the original scan")
     times["measure"] = time.perf_counter() - t0
 
     # 2. pose normalisation and extent ------------------------------------------

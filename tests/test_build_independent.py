@@ -1,0 +1,102 @@
+"""`build` on scans whose geometry the method's authors did not design (issue 17).
+
+* the real PCL room scans (no ground truth: the wall faces must be supported by
+  wall points, and lie on them);
+* scans simulated in an outside world at other heights (ground 0.5-2 m below the
+  floor, a closed world whose top lies metres above the ceiling): the floor and
+  ceiling are the planes the scanner stations stand between;
+* thinned scans and scans without a ceiling are refused with a clear message.
+"""
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from pcrecon import synth
+from pcrecon.errors import ReconstructionError
+from pcrecon.manhattan.evaluate import face_support, surface_scores, wall_support
+from pcrecon.manhattan.reconstruct import reconstruct
+
+_REAL: dict = {}
+
+
+def _real(shared_data, name):
+    from pcrecon import io
+
+    if name not in _REAL:
+        cloud = io.read(shared_data / "scans" / name)
+        _REAL[name] = (cloud, reconstruct(cloud))
+    return _REAL[name]
+
+
+@pytest.mark.parametrize("name,before", [("room_scan1.pcd", 17), ("room_scan2.pcd", 40)])
+def test_real_room_scans_get_few_wall_faces_on_dense_wall_points(shared_data, name, before):
+    # before the support regularisation: 17 and 40 faces following occlusion shadows;
+    # the room (one rectangle with an open end in each scan) has at most 7 faces
+    cloud, model = _real(shared_data, name)
+    fs = face_support(model, cloud.xyz)
+    assert fs["faces"] <= 7 < before
+    assert wall_support(model, cloud.xyz)["median"] < 0.02
+    # most of the faces (and all of the large ones the walls give) are supported
+    assert len(fs["supported"]) >= 3
+
+
+@pytest.mark.xfail(strict=True, reason="issue 17 open: the far end walls of the real PCL scans (5-6 m "
+                   "away, tilted ~1 degree against the ceiling) are not found; those sides are reported "
+                   "as open and bounded by the ceiling footprint, whose faces no wall point supports")
+@pytest.mark.parametrize("name", ["room_scan1.pcd", "room_scan2.pcd"])
+def test_real_room_scans_have_no_unsupported_wall_face(shared_data, name):
+    cloud, model = _real(shared_data, name)
+    assert face_support(model, cloud.xyz)["unsupported"] == []
+
+
+def test_the_stations_of_a_real_scan_are_found_where_its_viewpoint_is(shared_data):
+    # the PCL scans are in the scanner's frame (VIEWPOINT 0 0 0): the station is the origin
+    cloud, model = _real(shared_data, "room_scan2.pcd")
+    st = model.stats["stations"]
+    assert st["estimated"] and len(st["positions"]) == 1
+    assert np.hypot(*st["positions"][0][:2]) < 0.3
+    assert st["floors"][0] < 0 < st["ceilings"][0]
+
+
+def _in_outside_world(scene, seed):
+    from pcrecon.synth.wild import _outside_objects
+
+    settings: dict = {}
+    extra = _outside_objects(scene.spec, np.random.default_rng([seed, 3]), settings)
+    return replace(scene, objects=scene.objects + tuple(extra)), settings
+
+
+@pytest.mark.parametrize("factory,step", [("l_hallway", 1.0), ("office", 1.0)])
+def test_ground_below_and_a_world_above_the_room_are_not_its_floor_and_ceiling(factory, step):
+    scene, settings = _in_outside_world(getattr(synth, factory)(seed=0), seed=4)
+    assert settings["ground_drop"] > 0.5 and settings["world_top"] > 2.0
+    cloud, gt = synth.scan(scene, seed=0, step_deg=step)
+    model = reconstruct(cloud)
+    r = gt.match_corners(model.corners, tol=0.10)
+    assert r["recall"] == 1.0 and r["precision"] == 1.0 and r["rmse"] <= 0.01
+    s = surface_scores(model.solid, gt.surface_points(0.02), tol=0.05)
+    assert s["completeness"] >= 0.98 and s["correctness"] >= 0.98
+    # the estimated stations stand where the scanner stood
+    st = np.asarray(model.stats["stations"]["positions"])
+    true = np.asarray(gt.stations)
+    d = np.linalg.norm(st[:, None, :2] - true[None, :, :2], axis=2)
+    assert len(st) == len(true) and d.min(axis=1).max() < 0.5
+
+
+def test_known_stations_without_a_ceiling_above_them_are_refused():
+    cloud, gt = synth.scan(synth.georef_room(seed=0), seed=0, step_deg=1.0)
+    kinds = gt.object_kinds()[np.asarray(cloud.attributes["object_id"])]
+    open_top = cloud.xyz[kinds != "ceiling"]
+    with pytest.raises(ReconstructionError, match="no ceiling"):
+        reconstruct(open_top, stations=gt.stations)
+
+
+def test_a_scan_thinned_to_10_cm_is_refused_as_too_sparse(shared_data):
+    from pcrecon import io
+    from pcrecon.voxel import voxel_centres
+
+    cloud = io.read(shared_data / "scans" / "room_scan1.pcd")
+    with pytest.raises(ReconstructionError, match="too sparse"):
+        reconstruct(voxel_centres(cloud.xyz, 0.10))
