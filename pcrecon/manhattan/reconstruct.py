@@ -57,6 +57,7 @@ SPARSE_LIMIT = 1.0 / 3.0
 _SAMPLE_MEASURE = 120_000
 _SAMPLE_EXTENT = 150_000
 _SAMPLE_LINES = 400_000
+_SAMPLE_SUPPORT = 100_000
 
 
 def _virtual_points(xyz: np.ndarray, size: float) -> np.ndarray:
@@ -231,7 +232,8 @@ def _support_pass(name, img, origin, g, boundary, lines, L, lo, hi, sigma, p, pt
     from pcrecon.manhattan.support import SUPPORT_MIN_COVER, line_support, regularised_image
 
     band = max(3 * sigma, 0.02)
-    cover = line_support(L, PLANES[name], lines, lo, hi, band)
+    # 10 cm cells need no 400 k points: every k-th of the line sample (~100 k)
+    cover = line_support(L[::max(1, len(L) // _SAMPLE_SUPPORT)], PLANES[name], lines, lo, hi, band)
     keep = cover >= SUPPORT_MIN_COVER  # (NaN: undecided, not kept)
     if (keep | np.isnan(cover)).all():
         return img, boundary, lines, 0  # every decidable line is a face: the outline stays
