@@ -100,3 +100,20 @@ def test_a_scan_thinned_to_10_cm_is_refused_as_too_sparse(shared_data):
     cloud = io.read(shared_data / "scans" / "room_scan1.pcd")
     with pytest.raises(ReconstructionError, match="too sparse"):
         reconstruct(voxel_centres(cloud.xyz, 0.10))
+
+
+def test_a_room_in_a_world_whose_top_is_above_its_ceiling_is_not_refused():
+    # synth.wild seed 100: an L-shaped two-height room, 20 cm reveals, the outside ground
+    # 1.55 m below the floor and the outside world's top 4.45 m above the ceiling, a
+    # bookcase, a thin panel, open door leaves, 0.1 % mixed pixels.  Before the station
+    # levels it was refused: "found 1 dominant plane(s) perpendicular to x" (the world's
+    # top was taken for the ceiling).
+    from pcrecon.synth.wild import scan_wild
+
+    cloud, gt, settings = scan_wild(100)
+    assert settings["ground_drop"] > 1.0 and settings["world_top"] > 4.0
+    model = reconstruct(cloud)
+    r = gt.match_corners(model.corners, tol=0.10)
+    assert r["recall"] == 1.0 and r["precision"] == 1.0 and r["rmse"] <= 0.01
+    s = surface_scores(model.solid, gt.surface_points(0.02), tol=0.05)
+    assert s["completeness"] >= 0.98 and s["correctness"] >= 0.98
