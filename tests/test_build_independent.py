@@ -42,9 +42,10 @@ def test_real_room_scans_get_few_wall_faces_on_dense_wall_points(shared_data, na
     assert len(fs["supported"]) >= 3
 
 
-@pytest.mark.xfail(strict=True, reason="issue 17 open: the far end walls of the real PCL scans (5-6 m "
-                   "away, tilted ~1 degree against the ceiling) are not found; those sides are reported "
-                   "as open and bounded by the ceiling footprint, whose faces no wall point supports")
+@pytest.mark.xfail(strict=True, reason="issue 17 open: one far end wall of each real PCL scan (6 m away, "
+                   "sparse, the scan tilted ~1 degree) is found but covers only 4-10 % of its 10 cm cells "
+                   "within 5 cm (room_scan1: that side is open, bounded by the ceiling footprint); "
+                   "needs levelling of the scan")
 @pytest.mark.parametrize("name", ["room_scan1.pcd", "room_scan2.pcd"])
 def test_real_room_scans_have_no_unsupported_wall_face(shared_data, name):
     cloud, model = _real(shared_data, name)

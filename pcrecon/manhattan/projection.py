@@ -192,7 +192,7 @@ STATION_CLEARANCE = 0.2
 #: real scanner is levelled to a fraction of a degree (0.5-1 degree seen on real
 #: scans: 5-9 cm over 5 m), a band of the histogram's width would keep only the
 #: ceiling around the station
-CEILING_FOOTPRINT_BAND = 0.10
+CEILING_FOOTPRINT_BAND = 0.2
 #: histogram bin of the second wall search when the first (at the noise's bin)
 #: finds fewer than two walls on an axis
 WALL_COARSE_BIN = 0.02

@@ -226,10 +226,35 @@ def _snap_value(x: float, raw: np.ndarray, rep: np.ndarray) -> float:
     return float(rep[i])
 
 
-def _support_pass(name, img, origin, g, boundary, lines, L, lo, hi, sigma, p, pts2):
+#: cell of the "anything seen" plan image that decides which cells of the
+#: supported-wall arrangement are inside: coarse enough that the sparse floor
+#: and ceiling at a far end, seen at grazing incidence, fill it
+_SEEN_CELL = 0.3
+
+
+def _seen(counts: np.ndarray, g: float) -> np.ndarray:
+    # plan pixels whose coarse cell holds any point (full resolution, bool)
+    k = max(1, int(round(_SEEN_CELL / g)))
+    h, w = counts.shape
+    H, W = -(-h // k), -(-w // k)
+    padded = np.zeros((H * k, W * k), dtype=np.int64)
+    padded[:h, :w] = counts
+    any_ = padded.reshape(H, k, W, k).sum(axis=(1, 3)) > 0
+    return np.repeat(np.repeat(any_, k, axis=0), k, axis=1)[:h, :w]
+
+
+def _support_pass(name, img, origin, g, boundary, lines, L, lo, hi, sigma, p, pts2, open_sides=(),
+                  inside_img=None):
     """Drop the boundary lines no face evidence supports and rebuild the outline
-    (:mod:`pcrecon.manhattan.support`).  Returns (image, boundary, lines, number dropped)."""
+    (:mod:`pcrecon.manhattan.support`) on the supported lines and the extent's
+    bounding planes (walls not on an open side, the stations' floor and ceiling);
+    ``inside_img`` decides which cells are inside (default ``img``).
+    Returns (image, boundary, lines, number dropped)."""
     from pcrecon.manhattan.support import SUPPORT_MIN_COVER, line_support, regularised_image
+
+    a, b, _ = PLANES[name]
+    walls = tuple(tuple(v for v, side in ((lo[ax], "min"), (hi[ax], "max")) if f"{'xyz'[ax]}{side}" not in open_sides)
+                  for ax in (a, b))
 
     band = max(3 * sigma, 0.02)
     # 10 cm cells need no 400 k points: every k-th of the line sample (~100 k)
@@ -237,7 +262,7 @@ def _support_pass(name, img, origin, g, boundary, lines, L, lo, hi, sigma, p, pt
     keep = cover >= SUPPORT_MIN_COVER  # (NaN: undecided, not kept)
     if (keep | np.isnan(cover)).all():
         return img, boundary, lines, 0  # every decidable line is a face: the outline stays
-    new = regularised_image(img, origin, g, lines, keep)
+    new = regularised_image(img, origin, g, lines, keep, walls, inside_img)
     if new is None:
         return img, boundary, lines, 0
     boundary2, lines2 = bnd.model_boundary(new, origin, g, pts2, p[f"dp_{name.lower()}"], sigma, p["snap"],
@@ -516,8 +541,13 @@ def reconstruct(cloud, params: dict | None = None, progress=None, stations=None)
             boundary, lines = bnd.model_boundary(img, origin, g, pts2, p[f"dp_{name.lower()}"],
                                                  sigma, p["snap"], min_depth=p["min_element"] * 0.99,
                                                  max_turn=np.deg2rad(p["merge_angle"]))
+            # (the plan's cells are judged on the plain silhouette: the ceiling-level
+            # mask that keeps open doors' reveals out of the outline also cuts the
+            # room's far ends where the ceiling is sparse, and the reveals lie beyond
+            # the outermost supported wall anyway)
+            full = _seen(counts, g) if name == "XY" and planes.get("ceilings") else None
             img, boundary, lines, n_dropped = _support_pass(name, img, origin, g, boundary, lines, L, lo, hi,
-                                                            sigma, p, pts2)
+                                                            sigma, p, pts2, planes.get("open_sides", ()), full)
         except ReconstructionError as exc:
             raise ReconstructionError(f"{name} plane: {exc}") from None
         if n_dropped:

@@ -88,12 +88,16 @@ def line_support(P: np.ndarray, plane: tuple, lines: list, lo: np.ndarray, hi: n
 
 
 def regularised_image(img: np.ndarray, origin: np.ndarray, grid: float, lines: list,
-                      keep: np.ndarray) -> np.ndarray | None:
+                      keep: np.ndarray, walls: tuple = ((), ()), inside_img: np.ndarray | None = None
+                      ) -> np.ndarray | None:
     """Silhouette rebuilt on the arrangement of the kept lines, or None if nothing changes.
 
     The outermost line of each orientation is always kept (it bounds the extent
-    even where a side is open).  Each cell of the grid of kept positions is
-    inside when the silhouette ``img`` fills at least ``CELL_INSIDE`` of it.
+    even where a side is open).  ``walls`` adds positions (first-axis values,
+    second-axis values) of planes known to bound the room (the extent's walls,
+    floor and ceiling).  Each cell of the grid of kept positions is inside when
+    ``inside_img`` (default the silhouette ``img``) fills at least
+    ``CELL_INSIDE`` of it.
     """
     keep = np.asarray(keep, dtype=bool).copy()
     if keep.all():
@@ -109,14 +113,16 @@ def regularised_image(img: np.ndarray, origin: np.ndarray, grid: float, lines: l
     if keep.all():
         return None
     # pixel edges of the kept positions (columns for vertical lines, rows for horizontal)
-    cols = sorted({int(round((ln.rho - origin[0]) / grid)) for ln, k in zip(lines, keep) if k and ln.vertical})
-    rows = sorted({int(round((ln.rho - origin[1]) / grid)) for ln, k in zip(lines, keep) if k and not ln.vertical})
+    cols = {int(round((ln.rho - origin[0]) / grid)) for ln, k in zip(lines, keep) if k and ln.vertical}
+    rows = {int(round((ln.rho - origin[1]) / grid)) for ln, k in zip(lines, keep) if k and not ln.vertical}
+    cols = sorted(cols | {int(round((v - origin[0]) / grid)) for v in walls[0]})
+    rows = sorted(rows | {int(round((v - origin[1]) / grid)) for v in walls[1]})
     if len(cols) < 2 or len(rows) < 2:
         return None
     cols = [min(max(c, 0), w) for c in cols]
     rows = [min(max(r, 0), h) for r in rows]
     out = np.zeros_like(img, dtype=bool)
-    occ = img.astype(bool)
+    occ = (img if inside_img is None else inside_img).astype(bool)
     for i0, i1 in zip(cols[:-1], cols[1:]):
         for j0, j1 in zip(rows[:-1], rows[1:]):
             if i1 <= i0 or j1 <= j0:
