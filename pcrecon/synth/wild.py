@@ -8,7 +8,8 @@
   world (an inverted box) whose top lies 2-6 m above the highest ceiling, and 2-4
   large blocks 1.5-8 m outside the facades, seen through the openings;
 * clutter: desks, cabinets, thin free-standing panels (2 x 1.5 m, 3 cm), a bookcase
-  covering about half of one wall, open door leaves turned 70-110 degrees into the room;
+  covering about half of one wall, open door leaves turned 70-110 degrees into the room
+  (hinged on the jamb away from the nearest station, which then sees the doorway);
 * scanner: angular step 0.25-1.1 degrees (spacing up to ~10 cm on the far walls), a
   density factor per object (0.35-1, as dark or glossy surfaces return fewer pulses)
   and 0.1 % mixed pixels spread uniformly through the room's volume.
@@ -148,7 +149,14 @@ def _extra_clutter(spec, stations, rng: np.random.Generator, settings: dict) -> 
             continue
         sign = spec.inward_sign(o)
         ang = np.radians(rng.uniform(70, 110))
-        hinge_u = o.u0 if rng.random() < 0.5 else o.u1
+        # hinged on the jamb away from the nearest station: a leaf swung toward the
+        # station would hide the whole doorway from it (nothing to detect)
+        st = np.asarray(stations, float)
+        c = np.zeros(3)
+        c[o.axis], c[1 - o.axis] = o.coord, 0.5 * (o.u0 + o.u1)
+        su = st[int(np.argmin(np.linalg.norm(st[:, :2] - c[:2], axis=1))), 1 - o.axis]
+        hinge_u = o.u0 if su > 0.5 * (o.u0 + o.u1) else o.u1
+        rng.random()  # (the draw of the former random side: the seeds' other draws stay)
         dirn = 1.0 if hinge_u == o.u0 else -1.0
         w = o.u1 - o.u0
         # leaf rectangle from the hinge: along the wall by w cos(ang), into the room by w sin(ang)
