@@ -118,3 +118,20 @@ def test_a_room_in_a_world_whose_top_is_above_its_ceiling_is_not_refused():
     assert r["recall"] == 1.0 and r["precision"] == 1.0 and r["rmse"] <= 0.01
     s = surface_scores(model.solid, gt.surface_points(0.02), tol=0.05)
     assert s["completeness"] >= 0.98 and s["correctness"] >= 0.98
+
+
+def test_openings_in_deep_reveals_and_with_open_leaves_are_found_and_their_reveal_measured():
+    # synth.wild seed 101: walls 0.36 m thick (every opening in a 36 cm reveal), open door
+    # leaves, a bookcase over half a wall, a thin panel, 0.1 % mixed pixels
+    from pcrecon.synth.wild import scan_wild
+
+    cloud, gt, settings = scan_wild(101)
+    model = reconstruct(cloud)
+    m = gt.match_openings(model.openings, tol=0.10)
+    assert m["recall"] == 1.0 and m["precision"] == 1.0 and m["kind_errors"] == 0
+    for ti, fj, _ in m["pairs"]:
+        tc = np.asarray(gt.openings[ti].corners)
+        st = model.stats["openings"][fj]
+        assert abs(st["width"] - np.linalg.norm(tc[1] - tc[0])) < 0.02
+        assert abs(st["height"] - np.ptp(tc[:, 2])) < 0.02
+        assert abs(st["reveal_depth"] - settings["wall_thickness"]) < 0.02

@@ -271,6 +271,22 @@ def _support_pass(name, img, origin, g, boundary, lines, L, lo, hi, sigma, p, pt
     return new, boundary2, lines2, max(0, len(lines) - len(lines2))
 
 
+def _opening_stats(openings, faces, cols, p) -> list:
+    """Per opening: kind, wall, width and height (m) and reveal depth (m, None if unseen)."""
+    from pcrecon.manhattan.reveals import reveal_depth
+
+    normal = {f.id: np.asarray(f.normal, dtype=np.float64) for f in faces}
+    gap = max(0.03, 2 * p["spacing_far"])
+    out = []
+    for o in openings:
+        c = np.asarray(o.corners, dtype=np.float64)
+        depth = reveal_depth(cols, c, normal[o.wall_id], gap) if o.wall_id in normal else None
+        out.append({"kind": o.kind, "wall_id": int(o.wall_id), "width": round(float(np.linalg.norm(c[1] - c[0])), 4),
+                    "height": round(float(c[:, 2].max() - c[:, 2].min()), 4),
+                    "reveal_depth": None if depth is None else round(depth, 3)})
+    return out
+
+
 def _levels_of(S: np.ndarray, p: dict, stations) -> tuple[list, object]:
     """Horizontal dominant planes of the sample and the levels of the stations.
 
@@ -662,6 +678,7 @@ def reconstruct(cloud, params: dict | None = None, progress=None, stations=None)
             if p["opening_grid"] is not None:
                 oparams["grid"] = p["opening_grid"]
             openings_pose = tuple(detect_openings(None, tuple(faces), tuple(lvls), oparams, columns=cols))
+    opening_stats = _opening_stats(openings_pose, faces, cols, p)
     times["openings"] = time.perf_counter() - t
 
     # 7. back to the scan's local frame -----------------------------------------
@@ -694,6 +711,7 @@ def reconstruct(cloud, params: dict | None = None, progress=None, stations=None)
         "extent_planes": {"lo": lo.tolist(), "hi": hi.tolist(), "size": dims.tolist()},
         "dominant_planes": {"xyz"[ax]: [round(pl.position, 4) for pl in planes[ax]] for ax in range(3)},
         "points_on_model_planes": on_frac,
+        "openings": opening_stats,
         "stations": None if st_levels is None else {
             "estimated": bool(st_levels.estimated),
             "positions": np.round(st_levels.stations, 3).tolist(),

@@ -1,0 +1,89 @@
+"""Reveal depth of the openings: how deep the jambs, sill and lintel reach (issue 17).
+
+An opening cut through a wall of thickness T has reveals: planes across the
+wall along its sides, from the room-side surface to T behind it.  Their points
+lie on the side lines of the opening (in the wall's 2D frame) at depths 0..T
+behind the face; what is seen *through* the opening lies metres deeper and
+spreads over the whole hole.  So the reveal depth is the end of the run of
+depth bins, starting at the face, that the points on the side lines fill
+without a gap.  The depth of a window's reveal is also evidence of the wall's
+thickness seen from inside only.
+
+Thresholds (name: value, reason):
+
+``SIDE_BAND`` 0.03 m
+    half-width of the strip around a side line that holds its reveal points
+    (range noise plus the side's location error, a few mm each).
+``DEPTH_BIN`` 0.01 m
+    depth resolution (the 2 cm target of the issue, halved).
+``MAX_DEPTH`` 0.8 m
+    deepest reveal looked for (thicker than any wall a room scan shows).
+``max_gap`` 0.03 m (argument; the build passes max(3 cm, 2 spacings of the
+    sparse parts))
+    empty depth that ends the run (a far jamb is sampled every few mm in depth
+    at usual densities; more than two spacings of nothing is the end of the
+    reveal, or a frame's shadow).
+``MIN_POINTS`` 20
+    fewer reveal points: the depth is not reported (None).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+SIDE_BAND = 0.03
+DEPTH_BIN = 0.01
+MAX_DEPTH = 0.8
+MIN_POINTS = 20
+
+
+def reveal_depth(columns: tuple, corners: np.ndarray, normal: np.ndarray,
+                 max_gap: float = 0.03) -> float | None:
+    """Depth (metres) of an opening's reveals behind its wall face, or None if unseen.
+
+    Parameters
+    ----------
+    columns : (x, y, z) 1-D arrays, the scan in the frame of ``corners``
+    corners : (4, 3) float64, the opening's rectangle on the face (the order of
+        :class:`pcrecon.model.Opening`: bottom edge first)
+    normal : (3,) unit normal of the face, into the room
+    """
+    c = np.asarray(corners, dtype=np.float64)
+    n = np.asarray(normal, dtype=np.float64)
+    u = c[1] - c[0]
+    w = float(np.linalg.norm(u))
+    if w <= 0:
+        return None
+    u /= w
+    t0, t1 = float(c[:, 2].min()), float(c[:, 2].max())
+    x, y, z = columns
+    # a cheap box first: the opening's plan footprint to MAX_DEPTH behind the face
+    lo = np.minimum(c[0, :2], c[1, :2]) - MAX_DEPTH - SIDE_BAND
+    hi = np.maximum(c[0, :2], c[1, :2]) + MAX_DEPTH + SIDE_BAND
+    box = (x > lo[0]) & (x < hi[0]) & (y > lo[1]) & (y < hi[1]) & (z > t0 - SIDE_BAND) & (z < t1 + SIDE_BAND)
+    idx = np.flatnonzero(box)
+    if not len(idx):
+        return None
+    P = np.stack([x[idx], y[idx], z[idx]], axis=1).astype(np.float64) - c[0]
+    d = -(P @ n)  # > 0 behind the face
+    s = P @ u
+    t = P[:, 2] + c[0, 2]
+    deep = (d > 0) & (d < MAX_DEPTH)
+    inner_s = (s > SIDE_BAND) & (s < w - SIDE_BAND)
+    inner_t = (t > t0 + SIDE_BAND) & (t < t1 - SIDE_BAND)
+    on_side = ((np.abs(s) < SIDE_BAND) | (np.abs(s - w) < SIDE_BAND)) & inner_t
+    on_side |= ((np.abs(t - t0) < SIDE_BAND) | (np.abs(t - t1) < SIDE_BAND)) & inner_s
+    dd = d[deep & on_side]
+    if len(dd) < MIN_POINTS:
+        return None
+    h = np.bincount((dd / DEPTH_BIN).astype(np.int64), minlength=int(MAX_DEPTH / DEPTH_BIN) + 1)
+    end, gap = 0, 0
+    gap_bins = max(1, int(round(max_gap / DEPTH_BIN)))
+    for k, v in enumerate(h):
+        if v > 0:
+            end, gap = k + 1, 0
+        else:
+            gap += 1
+            if gap >= gap_bins and end > 0:
+                break
+    return float(end * DEPTH_BIN) if end else None
