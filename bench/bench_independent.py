@@ -34,9 +34,20 @@ def wild(seed: int) -> dict:
     r = gt.match_corners(m.corners, tol=0.10)
     s = surface_scores(m.solid, gt.surface_points(0.02), tol=0.05)
     o = gt.match_openings(m.openings, tol=0.10)
+    errs = []
+    for ti, fj, _ in o["pairs"]:
+        tc = np.asarray(gt.openings[ti].corners)
+        so = m.stats.get("openings", [{}] * len(m.openings))[fj]
+        rd = so.get("reveal_depth")
+        errs.append((abs(so.get("width", np.nan) - np.linalg.norm(tc[1] - tc[0])),
+                     abs(so.get("height", np.nan) - np.ptp(tc[:, 2])),
+                     abs(rd - st["wall_thickness"]) if rd is not None else np.inf))
+    e = np.array(errs).reshape(-1, 3)
     out.update(corners=len(m.corners), c_rec=round(r["recall"], 3), c_prec=round(r["precision"], 3),
                rmse=round(r["rmse"], 4), comp=round(s["completeness"], 3), corr=round(s["correctness"], 3),
-               o_rec=round(o["recall"], 2), o_prec=round(o["precision"], 2), faces=len(m.wall_faces))
+               o_rec=round(o["recall"], 2), o_prec=round(o["precision"], 2), o_kind_err=o["kind_errors"],
+               o_wh_max=round(float(e[:, :2].max()), 3) if len(e) else None,
+               o_reveal_max=round(float(e[:, 2].max()), 3) if len(e) else None, faces=len(m.wall_faces))
     return out
 
 
