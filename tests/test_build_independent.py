@@ -135,3 +135,19 @@ def test_openings_in_deep_reveals_and_with_open_leaves_are_found_and_their_revea
         assert abs(st["width"] - np.linalg.norm(tc[1] - tc[0])) < 0.02
         assert abs(st["height"] - np.ptp(tc[:, 2])) < 0.02
         assert abs(st["reveal_depth"] - settings["wall_thickness"]) < 0.02
+
+
+def test_build_takes_the_stations_in_the_scan_frame_and_reports_them(tmp_path):
+    from pcrecon.workflows.build import build
+
+    scene = synth.georef_room(seed=0)
+    cloud, gt = synth.scan(scene, seed=0, step_deg=1.0)
+    glob = np.asarray(gt.stations) + cloud.offset  # stations are given in the global frame
+    model = build(cloud, write=False, stations=glob)
+    st = model.stats["stations"]
+    assert not st["estimated"]
+    assert np.allclose(st["positions"], gt.stations, atol=1e-3)
+    assert gt.match_corners(model.corners)["recall"] == 1.0
+    f = tmp_path / "stations.txt"
+    f.write_text("\n".join(" ".join(f"{v:.4f}" for v in row) for row in glob))
+    assert not build(cloud, write=False, stations=str(f)).stats["stations"]["estimated"]

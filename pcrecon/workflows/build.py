@@ -136,7 +136,8 @@ def _exporter(module: str, func: str):
 
 def build(path_or_cloud, outdir: str | os.PathLike | None = None, params: dict | None = None,
           progress: Progress | None = None, ifc: bool = True, schema: str = "IFC4",
-          wall_thickness: float = 0.2, write: bool = True, processes: bool = False) -> BuildingModel:
+          wall_thickness: float = 0.2, write: bool = True, processes: bool = False,
+          stations=None) -> BuildingModel:
     """Reconstruct a Manhattan interior and write its outputs.
 
     Parameters
@@ -160,6 +161,12 @@ def build(path_or_cloud, outdir: str | os.PathLike | None = None, params: dict |
         Write the outputs in forked writer processes started before reading
         (Linux; what the CLI does).  Not for embedding applications such as
         Blender, where forking the host process is unsafe: they write in-process.
+    stations : (k, 3) array, path of a stations file, False or None
+        Scanner positions in the scan's global frame (a file as
+        :func:`pcrecon.deviation._io.read_stations` reads it); None: the scan
+        poses of an E57 file, else estimated from the scan; False: always
+        estimated.  The room's floor and ceiling are the planes the stations
+        stand between (see :mod:`pcrecon.manhattan.stations`).
 
     Returns
     -------
@@ -178,7 +185,8 @@ def build(path_or_cloud, outdir: str | os.PathLike | None = None, params: dict |
     names = [n for n in OUTPUTS if ifc or n != "model.ifc"]
     writers = _Writers(names) if (processes and write and sys.platform.startswith("linux")) else None
     try:
-        return _build(path_or_cloud, outdir, params, progress, ifc, names, schema, wall_thickness, write, writers, t0)
+        return _build(path_or_cloud, outdir, params, progress, ifc, names, schema, wall_thickness, write, writers, t0,
+                      stations)
     finally:
         if writers is not None:
             writers.close()
@@ -189,7 +197,32 @@ _RECONSTRUCTION_IMPORTS = ("pykdtree.kdtree", "cv2", "manifold3d", "pcrecon.manh
                            "pcrecon.manhattan.openings")
 
 
-def _build(path_or_cloud, outdir, params, progress, ifc, names, schema, wall_thickness, write, writers, t0):
+def _stations_local(path_or_cloud, cloud, stations):
+    """Stations in the cloud's local frame, or None (estimated by the reconstruction)."""
+    import numpy as np
+
+    if stations is False:
+        return None
+    if stations is None:
+        if isinstance(path_or_cloud, (str, os.PathLike)):
+            from pcrecon.deviation._io import e57_stations
+
+            st = e57_stations(path_or_cloud)  # None unless an E57 file with scan poses
+        else:
+            st = None
+    elif isinstance(stations, (str, os.PathLike)):
+        from pcrecon.deviation._io import read_stations
+
+        st = read_stations(stations)
+    else:
+        st = np.asarray(stations, dtype=np.float64)
+        if st.ndim != 2 or st.shape[1] != 3 or not len(st) or not np.isfinite(st).all():
+            raise InvalidParameter(f"stations must be a (k, 3) array of finite scanner positions, got shape {st.shape}")
+    return None if st is None else st - np.asarray(cloud.offset, dtype=np.float64)
+
+
+def _build(path_or_cloud, outdir, params, progress, ifc, names, schema, wall_thickness, write, writers, t0,
+           stations=None):
     import threading
 
     from pcrecon.cloud import PointCloud
@@ -225,7 +258,7 @@ def _build(path_or_cloud, outdir, params, progress, ifc, names, schema, wall_thi
     # system's per-module lock.
     from pcrecon.manhattan.reconstruct import reconstruct
 
-    model = reconstruct(cloud, params=params, progress=sub)
+    model = reconstruct(cloud, params=params, progress=sub, stations=_stations_local(path_or_cloud, cloud, stations))
     prefetch.join()
     model.stats["timing"]["read"] = t_read
     if not write:
