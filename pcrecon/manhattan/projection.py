@@ -296,9 +296,12 @@ def robust_extent(xyz: np.ndarray, bin_size: float, *, min_coverage: float = 0.5
     st_floor, st_ceiling = _level_bounds(levels)
     top = zpl[-1].position if st_ceiling is None else st_ceiling
     on = np.zeros(len(xyz), dtype=bool)
+    # (the wide band only where the stations decided the ceiling: without them
+    # the highest plane may be anything, and a band of 20 cm under it anything too)
+    fp_band = max(band, CEILING_FOOTPRINT_BAND) if st_ceiling is not None else band
     ceilings = [pl.position for pl in zpl if top - ceiling_range <= pl.position <= top + band]
     for c in ceilings:
-        on |= np.abs(xyz[:, 2] - c) < max(band, CEILING_FOOTPRINT_BAND)
+        on |= np.abs(xyz[:, 2] - c) < fp_band
     # (np.compress: row selections ~2x faster than boolean indexing of (n, 3) rows)
     flo, fhi = _footprint(np.compress(on, xyz[:, :2], axis=0), cell)
 
