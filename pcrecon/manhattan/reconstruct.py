@@ -244,7 +244,7 @@ def _seen(counts: np.ndarray, g: float) -> np.ndarray:
 
 
 def _support_pass(name, img, origin, g, boundary, lines, L, lo, hi, sigma, p, pts2, open_sides=(),
-                  inside_img=None):
+                  inside_img=None, stations=None):
     """Drop the boundary lines no face evidence supports and rebuild the outline
     (:mod:`pcrecon.manhattan.support`) on the supported lines and the extent's
     bounding planes (walls not on an open side, the stations' floor and ceiling);
@@ -258,8 +258,17 @@ def _support_pass(name, img, origin, g, boundary, lines, L, lo, hi, sigma, p, pt
 
     band = max(3 * sigma, 0.02)
     # 10 cm cells need no 400 k points: every k-th of the line sample (~100 k)
-    cover = line_support(L[::max(1, len(L) // _SAMPLE_SUPPORT)], PLANES[name], lines, lo, hi, band)
+    Ls = L[::max(1, len(L) // _SAMPLE_SUPPORT)]
+    cover = line_support(Ls, PLANES[name], lines, lo, hi, band)
     keep = cover >= SUPPORT_MIN_COVER  # (NaN: undecided, not kept)
+    if stations is not None:
+        # a face no station could see (something stands in front of it) is not
+        # refuted by its lack of points
+        from pcrecon.manhattan.support import face_centres, hidden
+
+        ctr = face_centres(PLANES[name], lines, lo, hi)
+        for k in np.flatnonzero((cover < SUPPORT_MIN_COVER) & ~np.isnan(cover)):
+            keep[k] = hidden(Ls, stations, ctr[k])
     if (keep | np.isnan(cover)).all():
         return img, boundary, lines, 0  # every decidable line is a face: the outline stays
     new = regularised_image(img, origin, g, lines, keep, walls, inside_img)
@@ -563,7 +572,9 @@ def reconstruct(cloud, params: dict | None = None, progress=None, stations=None)
             # the outermost supported wall anyway)
             full = _seen(counts, g) if name == "XY" and planes.get("ceilings") else None
             img, boundary, lines, n_dropped = _support_pass(name, img, origin, g, boundary, lines, L, lo, hi,
-                                                            sigma, p, pts2, planes.get("open_sides", ()), full)
+                                                            sigma, p, pts2, planes.get("open_sides", ()), full,
+                                                            None if st_levels is None else
+                                                            to_pose(st_levels.stations, angle, pivot))
         except ReconstructionError as exc:
             raise ReconstructionError(f"{name} plane: {exc}") from None
         if n_dropped:

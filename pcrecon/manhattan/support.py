@@ -21,6 +21,8 @@ Thresholds (name: value, reason):
     surface covers one row of cells (under 10 % of a face 1 m or more across).
 ``SUPPORT_BAND`` max(3 sigma, 2 cm)
     half-width of the band around the plane (noise, and the wall's waviness).
+``SUPPORT_WINDOW`` 0.10 m
+    the face's plane is the densest slab of points within this of the line.
 ``CELL_INSIDE`` 0.5
     an arrangement cell is inside when the silhouette fills this share of it.
 """
@@ -30,6 +32,9 @@ from __future__ import annotations
 import numpy as np
 
 SUPPORT_CELL = 0.10
+#: the face's plane is looked for this far from its traced line (the Douglas-
+#: Peucker threshold's order: a short face's line may sit that far off)
+SUPPORT_WINDOW = 0.10
 SUPPORT_MIN_COVER = 0.15
 CELL_INSIDE = 0.5
 
@@ -47,8 +52,16 @@ def face_cover(P: np.ndarray, axis: int, rho: float, span: tuple, other: tuple, 
     o0, o1 = sorted(other)
     if s1 - s0 < SUPPORT_CELL or o1 - o0 < SUPPORT_CELL:
         return float("nan")  # a sliver: too small to decide on
-    m = np.abs(P[:, axis] - rho) < band
+    m = np.abs(P[:, axis] - rho) < SUPPORT_WINDOW
     m &= (P[:, span_axis] > s0) & (P[:, span_axis] < s1) & (P[:, other_axis] > o0) & (P[:, other_axis] < o1)
+    if m.any():
+        # the face's plane is the densest slab near the line (the traced line of a
+        # short face can sit centimetres off its plane)
+        v = P[m, axis]
+        h = np.bincount(((v - rho + SUPPORT_WINDOW) / band).astype(np.int64))
+        k = int(np.argmax(np.convolve(h, [1, 1], mode="full")[: len(h) + 1]))
+        centre = rho - SUPPORT_WINDOW + k * band
+        m[np.flatnonzero(m)] = np.abs(v - centre) < band
     n_s = max(1, int((s1 - s0) / SUPPORT_CELL))
     n_o = max(1, int((o1 - o0) / SUPPORT_CELL))
     if not m.any():
@@ -87,6 +100,49 @@ def line_support(P: np.ndarray, plane: tuple, lines: list, lo: np.ndarray, hi: n
     return out
 
 
+#: a face without points is still a face when something stands between it and
+#: every station: this many points within ``SIGHT_RADIUS`` of the sight line
+SIGHT_POINTS = 5
+SIGHT_RADIUS = 0.05
+
+
+def face_centres(plane: tuple, lines: list, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    """(len(lines), 3) centre of each line's face (pose frame)."""
+    a, b, c = plane
+    out = np.zeros((len(lines), 3))
+    for k, ln in enumerate(lines):
+        ax, sax = (a, b) if ln.vertical else (b, a)
+        out[k, ax] = ln.rho
+        out[k, sax] = 0.5 * (ln.start + ln.end)
+        out[k, c] = 0.5 * (lo[c] + hi[c])
+    return out
+
+
+def hidden(P: np.ndarray, stations: np.ndarray, centre: np.ndarray) -> bool:
+    """Whether points block the sight line from every station to ``centre`` (pose frame).
+
+    The last 10 cm before the face and the first 30 cm from the scanner are not
+    looked at (the face's own neighbours, the tripod).
+    """
+    if stations is None or not len(stations):
+        return False
+    for s in np.asarray(stations, dtype=np.float64):
+        d = centre - s
+        L = float(np.linalg.norm(d))
+        if L < 0.5:
+            return False
+        d /= L
+        q = P - s
+        along = q @ d
+        m = (along > 0.3) & (along < L - 0.1)
+        if not m.any():
+            return False
+        perp = np.linalg.norm(q[m] - along[m, None] * d[None, :], axis=1)
+        if np.count_nonzero(perp < SIGHT_RADIUS) < SIGHT_POINTS:
+            return False  # this station sees the face: no points there means no face
+    return True
+
+
 def regularised_image(img: np.ndarray, origin: np.ndarray, grid: float, lines: list,
                       keep: np.ndarray, walls: tuple = ((), ()), inside_img: np.ndarray | None = None
                       ) -> np.ndarray | None:
@@ -95,13 +151,16 @@ def regularised_image(img: np.ndarray, origin: np.ndarray, grid: float, lines: l
     The outermost line of each orientation is always kept (it bounds the extent
     even where a side is open).  ``walls`` adds positions (first-axis values,
     second-axis values) of planes known to bound the room (the extent's walls,
-    floor and ceiling).  Each cell of the grid of kept positions is inside when
-    ``inside_img`` (default the silhouette ``img``) fills at least
-    ``CELL_INSIDE`` of it.
+    floor and ceiling).  A cell of the grid of kept positions is inside when the
+    silhouette ``img`` fills at least ``CELL_INSIDE`` of it; then, where
+    ``inside_img`` (what the scan saw at all) is given, a cell it fills joins an
+    inside neighbour across an edge that no supported line holds: a supported
+    wall bounds the room, an unsupported gap of the silhouette does not.
     """
     keep = np.asarray(keep, dtype=bool).copy()
     if keep.all():
         return None
+    supported = keep.copy()  # (before the outermost lines are forced in)
     h, w = img.shape
     for vert in (True, False):
         idx = [k for k, ln in enumerate(lines) if ln.vertical == vert]
@@ -112,23 +171,53 @@ def regularised_image(img: np.ndarray, origin: np.ndarray, grid: float, lines: l
         keep[idx[int(np.argmax(rhos))]] = True
     if keep.all():
         return None
+    px = [lambda v: int(round((v - origin[0]) / grid)), lambda v: int(round((v - origin[1]) / grid))]
     # pixel edges of the kept positions (columns for vertical lines, rows for horizontal)
-    cols = {int(round((ln.rho - origin[0]) / grid)) for ln, k in zip(lines, keep) if k and ln.vertical}
-    rows = {int(round((ln.rho - origin[1]) / grid)) for ln, k in zip(lines, keep) if k and not ln.vertical}
-    cols = sorted(cols | {int(round((v - origin[0]) / grid)) for v in walls[0]})
-    rows = sorted(rows | {int(round((v - origin[1]) / grid)) for v in walls[1]})
+    cols = {px[0](ln.rho) for ln, k in zip(lines, keep) if k and ln.vertical}
+    rows = {px[1](ln.rho) for ln, k in zip(lines, keep) if k and not ln.vertical}
+    cols = sorted(min(max(c, 0), w) for c in cols | {px[0](v) for v in walls[0]})
+    rows = sorted(min(max(r, 0), h) for r in rows | {px[1](v) for v in walls[1]})
     if len(cols) < 2 or len(rows) < 2:
         return None
-    cols = [min(max(c, 0), w) for c in cols]
-    rows = [min(max(r, 0), h) for r in rows]
-    out = np.zeros_like(img, dtype=bool)
-    occ = (img if inside_img is None else inside_img).astype(bool)
-    for i0, i1 in zip(cols[:-1], cols[1:]):
-        for j0, j1 in zip(rows[:-1], rows[1:]):
+    # supported segments: (vertical, pixel position, pixel span) of the supported lines
+    segs = [(ln.vertical, px[0 if ln.vertical else 1](ln.rho),
+             sorted(px[1 if ln.vertical else 0](v) for v in (ln.start, ln.end)))
+            for ln, k in zip(lines, supported) if k]
+
+    def held(vertical: bool, pos: int, a: int, b: int) -> bool:
+        mid = 0.5 * (a + b)
+        return any(v == vertical and abs(q - pos) <= 1 and sp[0] <= mid <= sp[1] for v, q, sp in segs)
+
+    nI, nJ = len(cols) - 1, len(rows) - 1
+    inside = np.zeros((nI, nJ), dtype=bool)
+    seen = np.zeros((nI, nJ), dtype=bool)
+    occ = img.astype(bool)
+    for i in range(nI):
+        for j in range(nJ):
+            i0, i1, j0, j1 = cols[i], cols[i + 1], rows[j], rows[j + 1]
             if i1 <= i0 or j1 <= j0:
                 continue
-            if occ[j0:j1, i0:i1].mean() >= CELL_INSIDE:
-                out[j0:j1, i0:i1] = True
+            inside[i, j] = occ[j0:j1, i0:i1].mean() >= CELL_INSIDE
+            if inside_img is not None:
+                seen[i, j] = inside_img[j0:j1, i0:i1].mean() >= CELL_INSIDE
+    grow = True
+    while grow and inside_img is not None:
+        grow = False
+        for i, j in zip(*np.nonzero(seen & ~inside)):
+            for di, dj in ((-1, 0), (1, 0), (0, -1), (0, 1)):
+                a, b = i + di, j + dj
+                if not (0 <= a < nI and 0 <= b < nJ and inside[a, b]):
+                    continue
+                if di:  # across the column edge between i and a
+                    edge = held(True, cols[max(i, a)], rows[j], rows[j + 1])
+                else:
+                    edge = held(False, rows[max(j, b)], cols[i], cols[i + 1])
+                if not edge:
+                    inside[i, j] = grow = True
+                    break
+    out = np.zeros_like(img, dtype=bool)
+    for i, j in zip(*np.nonzero(inside)):
+        out[rows[j]:rows[j + 1], cols[i]:cols[i + 1]] = True
     if not out.any():
         return None
     return out
