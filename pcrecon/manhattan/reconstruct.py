@@ -7,7 +7,12 @@ Stages (timings in seconds recorded in ``model.stats["timing"]``):
 
 1. measure spacing (median and 90th percentile) and noise on a seeded sample;
    resolve the parameters (:mod:`pcrecon.manhattan.params`);
-2. pose: a robust starting angle from the sharpness of the x/y histograms of
+2. levels from the scanner stations (known, or estimated from the density of
+   floor and ceiling points, :mod:`pcrecon.manhattan.stations`): the floor and
+   ceiling are the planes the stations stand between, a wall bounds the room
+   only with every station on its inner side (an outside world above the
+   ceiling or ground below the floor, seen through openings, decides nothing);
+   pose: a robust starting angle from the sharpness of the x/y histograms of
    5 cm voxel centroids (points seen through openings can tilt the hull of
    the whole scan); the robust extent (ceiling footprint, dominant wall
    planes, floor inside the walls); the exact minimum-area rectangle
@@ -16,12 +21,15 @@ Stages (timings in seconds recorded in ``model.stats["timing"]``):
 3. per plane XY, YZ, XZ: count image, occupancy (XY masked at ceiling level
    so open doors' reveals do not notch it), boundary, Douglas-Peucker, group
    merging, Manhattan lines refined on the original points, occluded corners
-   and shallow excursions resolved;
+   and shallow excursions resolved; lines whose face no point supports (and
+   no occluder hides) dropped and the outline rebuilt from the arrangement of
+   the supported lines (:mod:`pcrecon.manhattan.support`);
 4. line positions of the three planes are snapped together per axis (one wall
    seen in two projections is one plane), polygons -> rectangles -> cuboids;
 5. CSG (manifold3d) -> interior solid; wireframe, corners, wall faces, levels;
 6. openings (``pcrecon.manhattan.openings.detect_openings``) on the wall faces,
-   in the pose-normalised frame;
+   in the pose-normalised frame, and their reveal depths
+   (:mod:`pcrecon.manhattan.reveals`, in ``stats["openings"]``);
 7. everything rotated back into the scan's local frame.
 """
 
