@@ -47,6 +47,7 @@ from pcrecon.progress import report
 
 from pcrecon.manhattan import boundary as bnd
 from pcrecon.manhattan import params as prm
+from pcrecon.manhattan import stages
 from pcrecon.manhattan.csg import interior_solid
 from pcrecon.manhattan.pose import (fold_angle, from_pose, min_area_rectangle, refine_angle, rotation_matrix,
                                     sharpness_angle, to_pose, to_pose_columns)
@@ -65,7 +66,6 @@ SPARSE_LIMIT = 1.0 / 3.0
 _SAMPLE_MEASURE = 120_000
 _SAMPLE_EXTENT = 150_000
 _SAMPLE_LINES = 400_000
-_SAMPLE_SUPPORT = 100_000
 
 
 def _virtual_points(xyz: np.ndarray, size: float) -> np.ndarray:
@@ -234,100 +234,6 @@ def _snap_value(x: float, raw: np.ndarray, rep: np.ndarray) -> float:
     return float(rep[i])
 
 
-#: cell of the "anything seen" plan image that decides which cells of the
-#: supported-wall arrangement are inside: coarse enough that the sparse floor
-#: and ceiling at a far end, seen at grazing incidence, fill it
-_SEEN_CELL = 0.3
-
-
-def _seen(counts: np.ndarray, g: float) -> np.ndarray:
-    # plan pixels whose coarse cell holds any point (full resolution, bool)
-    k = max(1, int(round(_SEEN_CELL / g)))
-    h, w = counts.shape
-    H, W = -(-h // k), -(-w // k)
-    padded = np.zeros((H * k, W * k), dtype=np.int64)
-    padded[:h, :w] = counts
-    any_ = padded.reshape(H, k, W, k).sum(axis=(1, 3)) > 0
-    return np.repeat(np.repeat(any_, k, axis=0), k, axis=1)[:h, :w]
-
-
-def _support_pass(name, img, origin, g, boundary, lines, L, lo, hi, sigma, p, pts2, open_sides=(),
-                  inside_img=None, stations=None):
-    """Drop the boundary lines no face evidence supports and rebuild the outline
-    (:mod:`pcrecon.manhattan.support`) on the supported lines and the extent's
-    bounding planes (walls not on an open side, the stations' floor and ceiling);
-    ``inside_img`` decides which cells are inside (default ``img``).
-    Returns (image, boundary, lines, number dropped)."""
-    from pcrecon.manhattan.support import SUPPORT_MIN_COVER, line_support, regularised_image
-
-    a, b, _ = PLANES[name]
-    walls = tuple(tuple(v for v, side in ((lo[ax], "min"), (hi[ax], "max")) if f"{'xyz'[ax]}{side}" not in open_sides)
-                  for ax in (a, b))
-
-    band = max(3 * sigma, 0.02)
-    # 10 cm cells need no 400 k points: every k-th of the line sample (~100 k)
-    Ls = L[::max(1, len(L) // _SAMPLE_SUPPORT)]
-    cover = line_support(Ls, PLANES[name], lines, lo, hi, band)
-    keep = cover >= SUPPORT_MIN_COVER  # (NaN: undecided, not kept)
-    if stations is not None:
-        # a face no station could see (something stands in front of it) is not
-        # refuted by its lack of points
-        from pcrecon.manhattan.support import face_centres, hidden
-
-        ctr = face_centres(PLANES[name], lines, lo, hi)
-        for k in np.flatnonzero((cover < SUPPORT_MIN_COVER) & ~np.isnan(cover)):
-            keep[k] = hidden(Ls, stations, ctr[k])
-    if (keep | np.isnan(cover)).all():
-        return img, boundary, lines, 0  # every decidable line is a face: the outline stays
-    new = regularised_image(img, origin, g, lines, keep, walls, inside_img)
-    if new is None:
-        return img, boundary, lines, 0
-    boundary2, lines2 = bnd.model_boundary(new, origin, g, pts2, p[f"dp_{name.lower()}"], sigma, p["snap"],
-                                           min_depth=p["min_element"] * 0.99,
-                                           max_turn=np.deg2rad(p["merge_angle"]))
-    return new, boundary2, lines2, max(0, len(lines) - len(lines2))
-
-
-def _opening_stats(openings, faces, cols, p) -> list:
-    """Per opening: kind, wall, width and height (m) and reveal depth (m, None if unseen)."""
-    from pcrecon.manhattan.reveals import reveal_depth
-
-    normal = {f.id: np.asarray(f.normal, dtype=np.float64) for f in faces}
-    gap = max(0.03, 2 * p["spacing_far"])
-    out = []
-    for o in openings:
-        c = np.asarray(o.corners, dtype=np.float64)
-        depth = reveal_depth(cols, c, normal[o.wall_id], gap) if o.wall_id in normal else None
-        out.append({"kind": o.kind, "wall_id": int(o.wall_id), "width": round(float(np.linalg.norm(c[1] - c[0])), 4),
-                    "height": round(float(c[:, 2].max() - c[:, 2].min()), 4),
-                    "reveal_depth": None if depth is None else round(depth, 3)})
-    return out
-
-
-def _levels_of(S: np.ndarray, p: dict, stations) -> tuple[list, object]:
-    """Horizontal dominant planes of the sample and the levels of the stations.
-
-    Returns ``(horizontal planes, StationLevels or None)``; None when the stations'
-    floor and ceiling cannot be decided (the extent then follows the scan's
-    planes alone, and the model's notes say so).
-    """
-    from pcrecon.manhattan.projection import dominant_planes
-    from pcrecon.manhattan.stations import station_levels
-
-    horizontal = dominant_planes(S, 2, p["plane_bin"], min_coverage=p["min_wall_area"], cell=0.1)
-    band = max(2 * p["plane_bin"], 0.01)
-    lv = station_levels(S, horizontal, band, stations)
-    if not lv.estimated:
-        bad = np.flatnonzero(~np.isfinite(lv.ceilings))
-        if bad.size == len(lv.ceilings):
-            raise ReconstructionError("no ceiling plane above the scanner station(s) "
-                                      f"{np.round(lv.stations[bad], 2).tolist()}: a scan without a ceiling "
-                                      "cannot be modelled as a closed room")
-    if not np.isfinite(lv.floors).any() or not np.isfinite(lv.ceilings).any():
-        return horizontal, None
-    return horizontal, lv
-
-
 def reconstruct(cloud, params: dict | None = None, progress=None, stations=None) -> BuildingModel:
     """Reconstruct the Manhattan interior of one building component.
 
@@ -423,7 +329,7 @@ def reconstruct(cloud, params: dict | None = None, progress=None, stations=None)
         stations = np.asarray(stations, dtype=np.float64).reshape(-1, 3)
         if not len(stations) or not np.isfinite(stations).all():
             raise InvalidParameter(f"stations must be a (k, 3) array of finite positions, got {stations.tolist()}")
-    horizontal, st_levels = _levels_of(S, p, stations)
+    horizontal, st_levels = stages.levels_of(S, p, stations)
     last_angle: list = []  # the angle at which the walls were last measured
 
     def extent_of(angle: float):
@@ -578,8 +484,8 @@ def reconstruct(cloud, params: dict | None = None, progress=None, stations=None)
             # mask that keeps open doors' reveals out of the outline also cuts the
             # room's far ends where the ceiling is sparse, and the reveals lie beyond
             # the outermost supported wall anyway)
-            full = _seen(counts, g) if name == "XY" and planes.get("ceilings") else None
-            img, boundary, lines, n_dropped = _support_pass(name, img, origin, g, boundary, lines, L, lo, hi,
+            full = stages.seen(counts, g) if name == "XY" and planes.get("ceilings") else None
+            img, boundary, lines, n_dropped = stages.support_pass(name, img, origin, g, boundary, lines, L, lo, hi,
                                                             sigma, p, pts2, planes.get("open_sides", ()), full,
                                                             None if st_levels is None else
                                                             to_pose(st_levels.stations, angle, pivot))
@@ -697,7 +603,7 @@ def reconstruct(cloud, params: dict | None = None, progress=None, stations=None)
             if p["opening_grid"] is not None:
                 oparams["grid"] = p["opening_grid"]
             openings_pose = tuple(detect_openings(None, tuple(faces), tuple(lvls), oparams, columns=cols))
-    opening_stats = _opening_stats(openings_pose, faces, cols, p)
+    opening_stats = stages.opening_stats(openings_pose, faces, cols, p)
     times["openings"] = time.perf_counter() - t
 
     # 7. back to the scan's local frame -----------------------------------------

@@ -1,0 +1,111 @@
+"""Stages of :func:`pcrecon.manhattan.reconstruct.reconstruct` added for scans made by others (issue 17).
+
+* :func:`levels_of`: horizontal planes and the floor / ceiling of the scanner stations;
+* :func:`support_pass`: an outline's boundary lines checked against the points of their
+  faces, the unsupported ones dropped (:mod:`pcrecon.manhattan.support`);
+* :func:`opening_stats`: kind, size and reveal depth of every opening.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from pcrecon.errors import ReconstructionError
+from pcrecon.manhattan import boundary as bnd
+from pcrecon.manhattan.projection import PLANES
+
+#: largest sample the support of the faces is measured on (10 cm cells need no more)
+SAMPLE_SUPPORT = 100_000
+
+#: cell of the "anything seen" plan image that decides which cells of the
+#: supported-wall arrangement are inside: coarse enough that the sparse floor
+#: and ceiling at a far end, seen at grazing incidence, fill it
+SEEN_CELL = 0.3
+
+
+def seen(counts: np.ndarray, g: float) -> np.ndarray:
+    # plan pixels whose coarse cell holds any point (full resolution, bool)
+    k = max(1, int(round(SEEN_CELL / g)))
+    h, w = counts.shape
+    H, W = -(-h // k), -(-w // k)
+    padded = np.zeros((H * k, W * k), dtype=np.int64)
+    padded[:h, :w] = counts
+    any_ = padded.reshape(H, k, W, k).sum(axis=(1, 3)) > 0
+    return np.repeat(np.repeat(any_, k, axis=0), k, axis=1)[:h, :w]
+
+
+def support_pass(name, img, origin, g, boundary, lines, L, lo, hi, sigma, p, pts2, open_sides=(),
+                 inside_img=None, stations=None):
+    """Drop the boundary lines no face evidence supports and rebuild the outline
+    (:mod:`pcrecon.manhattan.support`) on the supported lines and the extent's
+    bounding planes (walls not on an open side, the stations' floor and ceiling);
+    ``inside_img`` decides which cells are inside (default ``img``).
+    Returns (image, boundary, lines, number dropped)."""
+    from pcrecon.manhattan.support import SUPPORT_MIN_COVER, line_support, regularised_image
+
+    a, b, _ = PLANES[name]
+    walls = tuple(tuple(v for v, side in ((lo[ax], "min"), (hi[ax], "max")) if f"{'xyz'[ax]}{side}" not in open_sides)
+                  for ax in (a, b))
+
+    band = max(3 * sigma, 0.02)
+    # 10 cm cells need no 400 k points: every k-th of the line sample (~100 k)
+    Ls = L[::max(1, len(L) // SAMPLE_SUPPORT)]
+    cover = line_support(Ls, PLANES[name], lines, lo, hi, band)
+    keep = cover >= SUPPORT_MIN_COVER  # (NaN: undecided, not kept)
+    if stations is not None:
+        # a face no station could see (something stands in front of it) is not
+        # refuted by its lack of points
+        from pcrecon.manhattan.support import face_centres, hidden
+
+        ctr = face_centres(PLANES[name], lines, lo, hi)
+        for k in np.flatnonzero((cover < SUPPORT_MIN_COVER) & ~np.isnan(cover)):
+            keep[k] = hidden(Ls, stations, ctr[k])
+    if (keep | np.isnan(cover)).all():
+        return img, boundary, lines, 0  # every decidable line is a face: the outline stays
+    new = regularised_image(img, origin, g, lines, keep, walls, inside_img)
+    if new is None:
+        return img, boundary, lines, 0
+    boundary2, lines2 = bnd.model_boundary(new, origin, g, pts2, p[f"dp_{name.lower()}"], sigma, p["snap"],
+                                           min_depth=p["min_element"] * 0.99,
+                                           max_turn=np.deg2rad(p["merge_angle"]))
+    return new, boundary2, lines2, max(0, len(lines) - len(lines2))
+
+
+def opening_stats(openings, faces, cols, p) -> list:
+    """Per opening: kind, wall, width and height (m) and reveal depth (m, None if unseen)."""
+    from pcrecon.manhattan.reveals import reveal_depth
+
+    normal = {f.id: np.asarray(f.normal, dtype=np.float64) for f in faces}
+    gap = max(0.03, 2 * p["spacing_far"])
+    out = []
+    for o in openings:
+        c = np.asarray(o.corners, dtype=np.float64)
+        depth = reveal_depth(cols, c, normal[o.wall_id], gap) if o.wall_id in normal else None
+        out.append({"kind": o.kind, "wall_id": int(o.wall_id), "width": round(float(np.linalg.norm(c[1] - c[0])), 4),
+                    "height": round(float(c[:, 2].max() - c[:, 2].min()), 4),
+                    "reveal_depth": None if depth is None else round(depth, 3)})
+    return out
+
+
+def levels_of(S: np.ndarray, p: dict, stations) -> tuple[list, object]:
+    """Horizontal dominant planes of the sample and the levels of the stations.
+
+    Returns ``(horizontal planes, StationLevels or None)``; None when the stations'
+    floor and ceiling cannot be decided (the extent then follows the scan's
+    planes alone, and the model's notes say so).
+    """
+    from pcrecon.manhattan.projection import dominant_planes
+    from pcrecon.manhattan.stations import station_levels
+
+    horizontal = dominant_planes(S, 2, p["plane_bin"], min_coverage=p["min_wall_area"], cell=0.1)
+    band = max(2 * p["plane_bin"], 0.01)
+    lv = station_levels(S, horizontal, band, stations)
+    if not lv.estimated:
+        bad = np.flatnonzero(~np.isfinite(lv.ceilings))
+        if bad.size == len(lv.ceilings):
+            raise ReconstructionError("no ceiling plane above the scanner station(s) "
+                                      f"{np.round(lv.stations[bad], 2).tolist()}: a scan without a ceiling "
+                                      "cannot be modelled as a closed room")
+    if not np.isfinite(lv.floors).any() or not np.isfinite(lv.ceilings).any():
+        return horizontal, None
+    return horizontal, lv
