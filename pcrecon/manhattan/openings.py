@@ -1102,18 +1102,26 @@ def _finish_group(G: _Group, st: dict, floors: list, p: dict) -> tuple:
         frac_c = float(np.mean(colh > 0.5 * colh.max()))
         fill = area / float(w * h)
         if min(frac_r, frac_c) < p["rectangularity"] or fill < p["min_fill"]:
-            reject(f"not rectangular (rows {frac_r:.2f}, columns {frac_c:.2f}, fill {fill:.2f})")
-            continue
-        # core rectangle: columns, then rows within them, above half the peak
-        cols = np.flatnonzero(colh > 0.5 * colh.max())
-        ca, cb = int(cols.min()), int(cols.max()) + 1
-        rowh2 = sub[:, ca:cb].sum(axis=1)
-        rws = np.flatnonzero(rowh2 > 0.5 * (cb - ca))
-        if len(rws) == 0:
-            reject("empty core rectangle")
-            continue
-        ra, rb = int(rws.min()), int(rws.max()) + 1
-        X0, X1, Y0, Y1 = x0 + ca, x0 + cb, y0 + ra, y0 + rb
+            # An occlusion shadow (an open door leaf, furniture) merged with a hole
+            # makes the region irregular; the hole is where its reveals are: the
+            # box of the points just behind the surface, if that box is empty.
+            core = _reveal_core(br, bc, bd, (x0, x0 + w, y0, y0 + h), float(p["reveal_depth"]),
+                                0.6 * min_w / g, 0.6 * min_h / g)
+            if core is None or inv[core[2]:core[3], core[0]:core[1]].mean() < MERGED_HOLE_EMPTY:
+                reject(f"not rectangular (rows {frac_r:.2f}, columns {frac_c:.2f}, fill {fill:.2f})")
+                continue
+            X0, X1, Y0, Y1 = core
+        else:
+            # core rectangle: columns, then rows within them, above half the peak
+            cols = np.flatnonzero(colh > 0.5 * colh.max())
+            ca, cb = int(cols.min()), int(cols.max()) + 1
+            rowh2 = sub[:, ca:cb].sum(axis=1)
+            rws = np.flatnonzero(rowh2 > 0.5 * (cb - ca))
+            if len(rws) == 0:
+                reject("empty core rectangle")
+                continue
+            ra, rb = int(rws.min()), int(rws.max()) + 1
+            X0, X1, Y0, Y1 = x0 + ca, x0 + cb, y0 + ra, y0 + rb
         # seen-through support in the footprint dilated by two pixels
         fy0, fy1 = max(Y0 - 2, 0), min(Y1 + 2, H)
         fx0, fx1 = max(X0 - 2, 0), min(X1 + 2, W)
@@ -1202,6 +1210,35 @@ def _support(br, bc, bd, fy0, fy1, fx0, fx1, core, thick, seg_px) -> float:
     seg = np.where(side == 0, along_r, np.where(side == 1, nh + along_r,
                    np.where(side == 2, 2 * nh + along_c, 2 * nh + nw + along_c)))
     return len(np.unique(seg)) / float(total)
+
+
+#: the box of a merged region's reveal points is a hole when this share of it is
+#: empty (its border pixels hold the reveals' first points, a pixel or two wide)
+MERGED_HOLE_EMPTY = 0.8
+
+
+def _reveal_core(br, bc, bd, box, depth: float, min_w_px: float, min_h_px: float):
+    """Pixel box (X0, X1, Y0, Y1) of the reveal points inside ``box``, or None.
+
+    Reveal points lie just behind the wall surface (within ``depth``): the jambs,
+    sill and lintel of a hole inside a larger, irregular empty region.  The box
+    spans their 1st-99th percentiles (a door's reaches the bottom of the region
+    when they come within 3 pixels of it); it must be a proper part of ``box``
+    and at least ``min_w_px`` x ``min_h_px``.
+    """
+    X0, X1, Y0, Y1 = box
+    m = (br >= Y0) & (br < Y1) & (bc >= X0) & (bc < X1) & (bd > -depth)
+    if np.count_nonzero(m) < 20:
+        return None
+    r, c = br[m], bc[m]
+    c0, c1 = (int(v) for v in np.percentile(c, [1, 99]))
+    r0, r1 = (int(v) for v in np.percentile(r, [1, 99]))
+    c1, r1 = c1 + 1, r1 + 1
+    if r0 <= Y0 + 3:
+        r0 = Y0
+    if c1 - c0 < min_w_px or r1 - r0 < min_h_px or (c1 - c0) * (r1 - r0) >= 0.95 * (X1 - X0) * (Y1 - Y0):
+        return None
+    return c0, c1, r0, r1
 
 
 def _owner(rects: list, sc: float, tc: float) -> int:
