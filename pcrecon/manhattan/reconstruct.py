@@ -7,7 +7,12 @@ Stages (timings in seconds recorded in ``model.stats["timing"]``):
 
 1. measure spacing (median and 90th percentile) and noise on a seeded sample;
    resolve the parameters (:mod:`pcrecon.manhattan.params`);
-2. pose: a robust starting angle from the sharpness of the x/y histograms of
+2. levels from the scanner stations (known, or estimated from the density of
+   floor and ceiling points, :mod:`pcrecon.manhattan.stations`): the floor and
+   ceiling are the planes the stations stand between, a wall bounds the room
+   only with every station on its inner side (an outside world above the
+   ceiling or ground below the floor, seen through openings, decides nothing);
+   pose: a robust starting angle from the sharpness of the x/y histograms of
    5 cm voxel centroids (points seen through openings can tilt the hull of
    the whole scan); the robust extent (ceiling footprint, dominant wall
    planes, floor inside the walls); the exact minimum-area rectangle
@@ -16,12 +21,15 @@ Stages (timings in seconds recorded in ``model.stats["timing"]``):
 3. per plane XY, YZ, XZ: count image, occupancy (XY masked at ceiling level
    so open doors' reveals do not notch it), boundary, Douglas-Peucker, group
    merging, Manhattan lines refined on the original points, occluded corners
-   and shallow excursions resolved;
+   and shallow excursions resolved; lines whose face no point supports (and
+   no occluder hides) dropped and the outline rebuilt from the arrangement of
+   the supported lines (:mod:`pcrecon.manhattan.support`);
 4. line positions of the three planes are snapped together per axis (one wall
    seen in two projections is one plane), polygons -> rectangles -> cuboids;
 5. CSG (manifold3d) -> interior solid; wireframe, corners, wall faces, levels;
 6. openings (``pcrecon.manhattan.openings.detect_openings``) on the wall faces,
-   in the pose-normalised frame;
+   in the pose-normalised frame, and their reveal depths
+   (:mod:`pcrecon.manhattan.reveals`, in ``stats["openings"]``);
 7. everything rotated back into the scan's local frame.
 """
 
@@ -33,12 +41,13 @@ import weakref
 
 import numpy as np
 
-from pcrecon.errors import InvalidPointCloud, ReconstructionError
+from pcrecon.errors import InvalidParameter, InvalidPointCloud, ReconstructionError
 from pcrecon.model import BuildingModel, Level, Mesh, Opening, Projection, WallFace
 from pcrecon.progress import report
 
 from pcrecon.manhattan import boundary as bnd
 from pcrecon.manhattan import params as prm
+from pcrecon.manhattan import stages
 from pcrecon.manhattan.csg import interior_solid
 from pcrecon.manhattan.pose import (fold_angle, from_pose, min_area_rectangle, refine_angle, rotation_matrix,
                                     sharpness_angle, to_pose, to_pose_columns)
@@ -48,6 +57,11 @@ from pcrecon.manhattan.wireframe import feature_edges, levels as solid_levels, s
 
 #: smallest input the method can model
 MIN_POINTS = 1000
+#: largest median point spacing, as a share of min_element: the projection grid
+#: must stay below a third of the smallest element and hold >= 2 spacings
+#: (params.resolve), so a sparser scan cannot resolve it (a storey thinned to
+#: 10 cm spacing is refused with this reason, not with a missing wall)
+SPARSE_LIMIT = 1.0 / 3.0
 #: sample sizes of the measurements
 _SAMPLE_MEASURE = 120_000
 _SAMPLE_EXTENT = 150_000
@@ -220,7 +234,7 @@ def _snap_value(x: float, raw: np.ndarray, rep: np.ndarray) -> float:
     return float(rep[i])
 
 
-def reconstruct(cloud, params: dict | None = None, progress=None) -> BuildingModel:
+def reconstruct(cloud, params: dict | None = None, progress=None, stations=None) -> BuildingModel:
     """Reconstruct the Manhattan interior of one building component.
 
     Parameters
@@ -229,6 +243,12 @@ def reconstruct(cloud, params: dict | None = None, progress=None) -> BuildingMod
     params : dict, optional
         Overrides of :data:`pcrecon.manhattan.params.DEFAULTS` (``None`` = automatic).
     progress : callable(stage, fraction), optional
+    stations : (k, 3) float64, optional
+        Scanner positions in the cloud's local frame (E57 poses, PCD VIEWPOINT, a
+        stations file); default: estimated from the scan
+        (:func:`pcrecon.manhattan.stations.estimate_stations`).  The floor and
+        ceiling are the planes the stations stand between, and a wall has every
+        station on its inner side.
 
     Returns
     -------
@@ -285,6 +305,12 @@ def reconstruct(cloud, params: dict | None = None, progress=None) -> BuildingMod
         vp, cen, angle0 = start.result()
     p = prm.resolve(overrides, spacing, noise, spacing_far)
     sigma = max(p["noise"], 5e-4)
+    if p["spacing"] > SPARSE_LIMIT * p["min_element"]:
+        raise ReconstructionError(
+            f"the scan's points are {100 * p['spacing']:.1f} cm apart (median nearest-neighbour distance); "
+            f"the Manhattan reconstruction needs at most {100 * SPARSE_LIMIT * p['min_element']:.0f} cm to "
+            f"resolve elements of {100 * p['min_element']:.0f} cm (min_element): the scan is too sparse "
+            "(thinned?); use the original scan")
     times["measure"] = time.perf_counter() - t0
 
     # 2. pose normalisation and extent ------------------------------------------
@@ -296,16 +322,24 @@ def reconstruct(cloud, params: dict | None = None, progress=None) -> BuildingMod
 
     S = _sample(xyz, _SAMPLE_EXTENT, seed)
 
-    horizontal: list = []
+    # Horizontal planes do not move under a rotation about Z (nor, with the
+    # pivot at z = 0, in z): found once, with the floor and ceiling of the
+    # stations (known or estimated).
+    if stations is not None:
+        stations = np.asarray(stations, dtype=np.float64).reshape(-1, 3)
+        if not len(stations) or not np.isfinite(stations).all():
+            raise InvalidParameter(f"stations must be a (k, 3) array of finite positions, got {stations.tolist()}")
+    horizontal, st_levels = stages.levels_of(S, p, stations)
     last_angle: list = []  # the angle at which the walls were last measured
 
     def extent_of(angle: float):
-        # Horizontal planes do not move under a rotation about Z: found once.
         P = to_pose(S, angle, pivot)
+        kw = {}
+        if st_levels is not None:
+            kw = dict(stations=to_pose(st_levels.stations, angle, pivot),
+                      levels=(st_levels.floors, st_levels.ceilings))
         out = robust_extent(P, p["plane_bin"], min_coverage=p["min_wall_area"],
-                            rel_coverage=p["rel_wall_area"], horizontal=horizontal[0] if horizontal else None)
-        if not horizontal:
-            horizontal.append(out[2]["horizontal"])
+                            rel_coverage=p["rel_wall_area"], horizontal=horizontal, **kw)
         last_angle[:] = [angle]
         return out
 
@@ -404,6 +438,7 @@ def reconstruct(cloud, params: dict | None = None, progress=None) -> BuildingMod
     L = np.compress(_in_box(L, box_lo, box_hi), L, axis=0)
     plane_lines = {}
     notes_xy: list = []
+    support_notes: list = []
     plane_data = {}
     images: dict = {}
 
@@ -445,8 +480,20 @@ def reconstruct(cloud, params: dict | None = None, progress=None) -> BuildingMod
             boundary, lines = bnd.model_boundary(img, origin, g, pts2, p[f"dp_{name.lower()}"],
                                                  sigma, p["snap"], min_depth=p["min_element"] * 0.99,
                                                  max_turn=np.deg2rad(p["merge_angle"]))
+            # (the plan's cells are judged on the plain silhouette: the ceiling-level
+            # mask that keeps open doors' reveals out of the outline also cuts the
+            # room's far ends where the ceiling is sparse, and the reveals lie beyond
+            # the outermost supported wall anyway)
+            full = stages.seen(counts, g) if name == "XY" and planes.get("ceilings") else None
+            img, boundary, lines, n_dropped = stages.support_pass(name, img, origin, g, boundary, lines, L, lo, hi,
+                                                            sigma, p, pts2, planes.get("open_sides", ()), full,
+                                                            None if st_levels is None else
+                                                            to_pose(st_levels.stations, angle, pivot))
         except ReconstructionError as exc:
             raise ReconstructionError(f"{name} plane: {exc}") from None
+        if n_dropped:
+            support_notes.append(f"{name} outline: {n_dropped} boundary line(s) without wall points dropped "
+                                 "(occlusion shadows or gaps of the projection, not faces)")
         plane_lines[name] = lines
         plane_data[name] = (img, origin, g, boundary)
         if name == "XY":
@@ -533,7 +580,10 @@ def reconstruct(cloud, params: dict | None = None, progress=None) -> BuildingMod
 
     # 6. openings -----------------------------------------------------------------
     t = time.perf_counter()
-    notes = list(notes_xy)
+    notes = list(notes_xy) + support_notes
+    if st_levels is None:
+        notes.append("the scanner stations' floor and ceiling could not be decided: the room's levels "
+                     "follow the scan's lowest and highest planes (check for ground or roofs seen outside)")
     if planes.get("open_sides"):
         notes.append("no wall found at " + ", ".join(planes["open_sides"]) + " (pose frame): the room is "
                      "bounded there by the extent of the ceiling points (an open or unscanned end)")
@@ -553,6 +603,7 @@ def reconstruct(cloud, params: dict | None = None, progress=None) -> BuildingMod
             if p["opening_grid"] is not None:
                 oparams["grid"] = p["opening_grid"]
             openings_pose = tuple(detect_openings(None, tuple(faces), tuple(lvls), oparams, columns=cols))
+    opening_stats = stages.opening_stats(openings_pose, faces, cols, p)
     times["openings"] = time.perf_counter() - t
 
     # 7. back to the scan's local frame -----------------------------------------
@@ -585,6 +636,12 @@ def reconstruct(cloud, params: dict | None = None, progress=None) -> BuildingMod
         "extent_planes": {"lo": lo.tolist(), "hi": hi.tolist(), "size": dims.tolist()},
         "dominant_planes": {"xyz"[ax]: [round(pl.position, 4) for pl in planes[ax]] for ax in range(3)},
         "points_on_model_planes": on_frac,
+        "openings": opening_stats,
+        "stations": None if st_levels is None else {
+            "estimated": bool(st_levels.estimated),
+            "positions": np.round(st_levels.stations, 3).tolist(),
+            "floors": [None if not np.isfinite(v) else round(float(v), 4) for v in st_levels.floors],
+            "ceilings": [None if not np.isfinite(v) else round(float(v), 4) for v in st_levels.ceilings]},
         "volume_m3": float(solid.volume),
         "notes": notes,
         "timing": {**times, "total": time.perf_counter() - t0},
