@@ -213,7 +213,7 @@ def build(platform: str, python: str, lite: bool, out: Path) -> Path:
     out.mkdir(parents=True, exist_ok=True)
     zpath = out / zip_name(platform, python, lite)
     subprocess.run([sys.executable, str(ext), "build", "--source-dir", str(stage), "--output-filepath", str(zpath)],
-                   check=True, stdout=subprocess.DEVNULL)
+                   check=True, capture_output=True)
     size = zpath.stat().st_size / 1e6
     if not lite and size > BUDGET_ZIP_MB:
         raise SystemExit(f"{zpath.name}: {size:.0f} MB, over the {BUDGET_ZIP_MB} MB budget (BENCHMARKS.md)")

@@ -12,19 +12,78 @@ from __future__ import annotations
 import os
 
 import bpy
+import numpy as np
 from bpy.props import EnumProperty, IntProperty, StringProperty
 from bpy_extras.io_utils import ExportHelper, ImportHelper
 
-from .core import jobs
+from .core import capabilities, jobs
 from .core import model as core_model
+from .core import model_store
 from .core import scan as core_scan
 
-#: results of the last jobs, per scene name (Python objects cannot live in bpy props)
+#: results of the last jobs, per scene name (Python objects cannot live in bpy props); the
+#: built model itself lives in the .blend (see _finish of build), not here
 RESULTS: dict[str, dict] = {}
+#: the one job running (a second would share the two cores and Blender's data with the first)
+ACTIVE: dict = {"job": None, "label": ""}
+#: name of the Text datablock holding the built model (saved with the .blend)
+MODEL_TEXT = "pcrecon model.json"
+MODEL_COLLECTION = "pcrecon model"
 
 
 def _settings(context):
     return context.scene.pcrecon
+
+
+def prefs(context=None):
+    """The add-on preferences (output folder, display budget); None when not registered as an add-on."""
+    context = context or bpy.context
+    addon = context.preferences.addons.get(__package__)
+    return addon.preferences if addon is not None else None
+
+
+def extension_dir() -> str:
+    return os.path.dirname(os.path.abspath(__file__))
+
+
+def output_base(context, scan_path: str) -> str:
+    """Where a tool writes: the scene's output folder, else the preferences' one, else next to
+    the scan.  Never inside the extension directory (Blender replaces it on update)."""
+    from pcrecon.errors import InvalidParameter
+
+    p = prefs(context)
+    chosen = _settings(context).output_dir or (p.output_dir if p is not None else "")
+    base = os.path.abspath(bpy.path.abspath(chosen)) if chosen else os.path.dirname(os.path.abspath(scan_path))
+    ext = extension_dir()
+    if os.path.commonpath([base, ext]) == ext:
+        raise InvalidParameter(f"output folder {base} is inside the extension directory; choose another "
+                               f"(pcrecon panel > Output folder, or the add-on preferences)")
+    return base
+
+
+def display_budget(context) -> int:
+    p = prefs(context)
+    return _settings(context).display_budget or (p.display_budget if p is not None else 500_000)
+
+
+def busy() -> str | None:
+    job = ACTIVE["job"]
+    if job is None:
+        return None
+    if job.done:
+        ACTIVE["job"] = None
+        return None
+    if job.cancel_requested:
+        return f"the cancelled {ACTIVE['label']} is still stopping (at its next stage); try again in a moment"
+    return f"{ACTIVE['label']} is running (Esc cancels it)"
+
+
+def _poll(cls, context, tool: str, path: str | None = None) -> bool:
+    why = busy() or capabilities.missing(tool, path)
+    if why:
+        cls.poll_message_set(why)
+        return False
+    return True
 
 
 def _store(context, key, value) -> None:
@@ -43,12 +102,20 @@ class PCRECON_OT_import_scan(bpy.types.Operator, ImportHelper):
     bl_options = {"REGISTER", "UNDO"}
     filter_glob: StringProperty(default="*.las;*.laz;*.e57;*.ply;*.pcd;*.xyz;*.txt;*.pts;*.csv", options={"HIDDEN"})
 
+    @classmethod
+    def poll(cls, context):
+        return _poll(cls, context, "import")
+
     def execute(self, context):
         from .tool import scene
 
         s = _settings(context)
+        why = capabilities.missing("import", self.filepath)
+        if why:
+            self.report({"ERROR"}, f"{os.path.basename(self.filepath)}: {why}")
+            return {"CANCELLED"}
         try:
-            disp = core_scan.prepare_scan(self.filepath, s.display_budget, s.color_source)
+            disp = core_scan.prepare_scan(self.filepath, display_budget(context), s.color_source)
         except Exception as exc:  # any failure becomes a report, never a traceback
             self.report({"ERROR"}, jobs.error_message(exc))
             return {"CANCELLED"}
@@ -59,6 +126,7 @@ class PCRECON_OT_import_scan(bpy.types.Operator, ImportHelper):
         obj["pcrecon_scan_path"] = os.path.abspath(self.filepath)
         obj["pcrecon_points_total"] = disp.n_total
         obj["pcrecon_color_source"] = disp.color_source
+        scene.show_attribute_colours(context)
         s.scan_path = os.path.abspath(self.filepath)
         s.scan_object = obj.name
         s.status = f"{disp.n_total:,} points ({len(disp.xyz):,} shown)"
@@ -72,14 +140,23 @@ class _ModalJob:
     _job = None
     _timer = None
 
+    tool = ""
+
+    @classmethod
+    def poll(cls, context):
+        return _poll(cls, context, cls.tool)
+
     def execute(self, context):
         try:
             job = self.make_job(context)
+            ACTIVE.update(job=job, label=self.bl_label)
             result = job.run()
         except Exception as exc:
             self.report({"ERROR"}, jobs.error_message(exc))
             _settings(context).status = "failed"
             return {"CANCELLED"}
+        finally:
+            ACTIVE["job"] = None
         return self._finish(context, result)
 
     def invoke(self, context, event):
@@ -90,6 +167,7 @@ class _ModalJob:
         except Exception as exc:
             self.report({"ERROR"}, jobs.error_message(exc))
             return {"CANCELLED"}
+        ACTIVE.update(job=self._job, label=self.bl_label)
         wm = context.window_manager
         wm.progress_begin(0, 100)
         self._timer = wm.event_timer_add(0.25, window=context.window)
@@ -99,7 +177,13 @@ class _ModalJob:
     def modal(self, context, event):
         job = self._job
         if event.type == "ESC":
+            # answer at once: the worker stops at its next stage boundary and its result is
+            # discarded; a new job can start once it has stopped (busy() says so meanwhile)
             job.cancel()
+            self._end(context)
+            self.report({"WARNING"}, f"{self.bl_label} cancelled")
+            _settings(context).status = "cancelled"
+            return {"CANCELLED"}
         if event.type != "TIMER":
             return {"PASS_THROUGH"}
         wm = context.window_manager
@@ -110,10 +194,7 @@ class _ModalJob:
             context.workspace.status_text_set(status)
         if not job.done:
             return {"RUNNING_MODAL"}
-        wm.event_timer_remove(self._timer)
-        wm.progress_end()
-        if context.workspace is not None:
-            context.workspace.status_text_set(None)
+        self._end(context)
         if job.error is not None:
             self.report({"ERROR"}, jobs.error_message(job.error))
             _settings(context).status = "failed"
@@ -124,12 +205,21 @@ class _ModalJob:
             return {"CANCELLED"}
         return self._finish(context, job.result)
 
+    def _end(self, context):
+        wm = context.window_manager
+        wm.event_timer_remove(self._timer)
+        wm.progress_end()
+        if context.workspace is not None:
+            context.workspace.status_text_set(None)
+
 
 class PCRECON_OT_build_model(_ModalJob, bpy.types.Operator):
     """Reconstruct the interior (walls, floors, ceilings, doors, windows) from the scan"""
 
     bl_idname = "pcrecon.build_model"
     bl_label = "Build Model"
+    bl_options = {"REGISTER", "UNDO"}
+    tool = "build"
 
     def make_job(self, context):
         from pcrecon.errors import InputFileNotFound
@@ -143,19 +233,36 @@ class PCRECON_OT_build_model(_ModalJob, bpy.types.Operator):
             params.update(grid_xy=s.grid_size, grid_yz=s.grid_size, grid_xz=s.grid_size)
         if not s.detect_openings:
             params["openings"] = False
-        outdir = bpy.path.abspath(s.output_dir) if s.output_dir else None
+        outdir = output_base(context, s.scan_path)
+        self._outdir = outdir
         return jobs.Job(build, s.scan_path, outdir=outdir, params=params, wall_thickness=s.wall_thickness)
 
     def _finish(self, context, model):
         from .tool import scene
 
         s = _settings(context)
-        _store(context, "model", model)
-        coll = scene.collection("pcrecon model", scene.collection())
-        scene.clear_collection(coll)
-        specs = core_model.meshes_from_model(model, s.wall_thickness)
-        for spec in specs:
-            scene.mesh_object(spec, coll)
+        text = bpy.data.texts.get(MODEL_TEXT) or bpy.data.texts.new(MODEL_TEXT)
+        text.from_string(model_store.to_json(model))
+        root = scene.collection(MODEL_COLLECTION, scene.collection())
+        scene.clear_collection(root)
+        keys = model_store.keys(model)
+        objs = {}
+        for spec in core_model.meshes_from_model(model, s.wall_thickness):
+            sub = scene.collection(f"pcrecon {scene.CLASS_COLLECTIONS.get(spec.role, spec.role)}", root)
+            obj = scene.mesh_object(spec, sub)
+            obj["pcrecon_key"] = keys.get(spec.name, "")
+            obj["pcrecon_built"] = model_store.mesh_digest(scene.built_vertices(obj))
+            obj["pcrecon_wall_thickness_m"] = float(s.wall_thickness)
+            objs[obj["pcrecon_key"]] = obj
+            if spec.role == "ceiling":  # the room reads from above with its ceiling hidden
+                obj.hide_viewport = obj.hide_render = True
+        for i, op in enumerate(model.openings):  # openings move with their wall
+            child, parent = objs.get(f"opening:{i}"), objs.get(f"wall:{op.wall_id}")
+            if child is not None and parent is not None:
+                child.parent = parent
+        scene.show_attribute_colours(context)
+        RESULTS.setdefault(context.scene.name, {})["report"] = os.path.join(self._outdir, "plan.png") \
+            if hasattr(self, "_outdir") else ""
         kinds = [o.kind for o in model.openings]
         s.status = (f"{len(model.wall_faces)} walls, {kinds.count('door')} doors, "
                     f"{kinds.count('window')} windows")
@@ -163,8 +270,26 @@ class PCRECON_OT_build_model(_ModalJob, bpy.types.Operator):
         return {"FINISHED"}
 
 
+def scene_model(context):
+    """(the model as the ``pcrecon model`` collection shows it, notes on edits not carried),
+    or (None, reason)."""
+    from .tool import scene
+
+    text = bpy.data.texts.get(MODEL_TEXT)
+    root = bpy.data.collections.get(MODEL_COLLECTION)
+    if text is None or root is None:
+        return None, ["no model in this file: run Build Model first"]
+    model = model_store.from_json(text.as_string())
+    objs = [model_store.SceneObject(o.name, str(o.get("pcrecon_key", "")),
+                                    np.array(o.matrix_world, dtype=np.float64),
+                                    o.type == "MESH" and "pcrecon_built" in o
+                                    and model_store.mesh_digest(scene.built_vertices(o)) != o["pcrecon_built"])
+            for o in sorted(root.all_objects, key=lambda o: o.name)]
+    return model_store.model_from_scene(model, objs)
+
+
 class PCRECON_OT_export(bpy.types.Operator, ExportHelper):
-    """Export the last built model (same writers as the command line)"""
+    """Export the model as the scene shows it (objects of the 'pcrecon model' collection; same writers as the CLI)"""
 
     bl_idname = "pcrecon.export"
     bl_label = "Export"
@@ -172,21 +297,32 @@ class PCRECON_OT_export(bpy.types.Operator, ExportHelper):
     filename_ext = ".ifc"
     filter_glob: StringProperty(default="*.ifc;*.dxf;*.obj", options={"HIDDEN"})
 
+    @classmethod
+    def poll(cls, context):
+        if bpy.data.texts.get(MODEL_TEXT) is None:
+            cls.poll_message_set("no model in this file: run Build Model first")
+            return False
+        return _poll(cls, context, "export")
+
     def invoke(self, context, event):
         self.filename_ext = "." + self.format.lower()
         return ExportHelper.invoke(self, context, event)
 
     def execute(self, context):
-        model = last(context, "model")
+        model, notes = scene_model(context)
         if model is None:
-            self.report({"ERROR"}, "no model yet: run Build Model first")
+            self.report({"ERROR"}, notes[0])
             return {"CANCELLED"}
         path = bpy.path.ensure_ext(self.filepath, "." + self.format.lower())
+        if os.path.commonpath([os.path.abspath(path), extension_dir()]) == extension_dir():
+            self.report({"ERROR"}, f"{path}: inside the extension directory; choose another folder")
+            return {"CANCELLED"}
+        thickness = _settings(context).wall_thickness
         try:
             if self.format == "IFC":
                 from pcrecon.export.ifc import write_ifc
 
-                write_ifc(path, model, wall_thickness=_settings(context).wall_thickness)
+                write_ifc(path, model, wall_thickness=thickness)
             elif self.format == "DXF":
                 from pcrecon.export.dxf import write_dxf
 
@@ -198,8 +334,17 @@ class PCRECON_OT_export(bpy.types.Operator, ExportHelper):
         except Exception as exc:
             self.report({"ERROR"}, jobs.error_message(exc))
             return {"CANCELLED"}
+        for note in notes:
+            self.report({"WARNING"}, note)
+        _settings(context).export_notes = "; ".join(notes)
         self.report({"INFO"}, f"Wrote {path}")
         return {"FINISHED"}
+
+
+def _frame(offset) -> np.ndarray:
+    m = np.eye(4)
+    m[:3, 3] = offset
+    return m
 
 
 class PCRECON_OT_deviation(_ModalJob, bpy.types.Operator):
@@ -207,6 +352,8 @@ class PCRECON_OT_deviation(_ModalJob, bpy.types.Operator):
 
     bl_idname = "pcrecon.deviation"
     bl_label = "Compute Deviations"
+    bl_options = {"REGISTER", "UNDO"}
+    tool = "deviation"
 
     def make_job(self, context):
         from pcrecon.errors import InputFileNotFound
@@ -216,15 +363,11 @@ class PCRECON_OT_deviation(_ModalJob, bpy.types.Operator):
             raise InputFileNotFound("no design: choose a design IFC first")
         if not s.scan_path:
             raise InputFileNotFound("no scan: import a scan first (pcrecon > Import Scan)")
-        try:
-            from pcrecon.workflows.deviation import deviation
-        except ImportError as exc:  # e.g. Blender 5.1+ (Python 3.13): no Open3D wheels
-            from pcrecon.errors import MissingDependency
+        from pcrecon.workflows.deviation import deviation
 
-            raise MissingDependency(f"deviation needs Open3D, which is not available here ({exc})") from exc
         design = bpy.path.abspath(s.design_path)
-        base = bpy.path.abspath(s.output_dir) if s.output_dir else os.path.dirname(s.scan_path)
-        outdir = os.path.join(base, os.path.splitext(os.path.basename(s.scan_path))[0] + "_deviation")
+        outdir = os.path.join(output_base(context, s.scan_path),
+                              os.path.splitext(os.path.basename(s.scan_path))[0] + "_deviation")
         return jobs.Job(deviation, design, s.scan_path, outdir, tolerance=s.tolerance)
 
     def _finish(self, context, result):
@@ -234,26 +377,57 @@ class PCRECON_OT_deviation(_ModalJob, bpy.types.Operator):
         res, files = result
         s = _settings(context)
         _store(context, "deviation", res)
+        _store(context, "report", str(files.get("report.html", "")) if isinstance(files, dict) else "")
         coll = scene.collection("pcrecon deviation", scene.collection())
         scene.clear_collection(coll)
         offset = core_dev.display_offset(res.design)
         for spec in core_dev.design_meshes(res.design, offset):
             obj = scene.mesh_object(spec, coll)
             obj.display_type = "WIRE"
-        xyz, rgba, limit = core_dev.deviation_points(res, offset, s.display_budget)
+        xyz, rgba, limit = core_dev.deviation_points(res, offset, display_budget(context))
         pts = scene.point_object("Deviation", xyz, rgba, coll)
         scene.remember_offset(pts, offset)
         pts["pcrecon_limit_m"] = limit
+        # the imported scan follows the registration into the design frame (display offset)
+        scan = bpy.data.objects.get(s.scan_object)
+        if scan is not None and "pcrecon_offset" in scan:
+            m = _frame(-offset) @ np.asarray(res.registration.transform, float) @ _frame(list(scan["pcrecon_offset"]))
+            import mathutils
+
+            scan.matrix_world = mathutils.Matrix(m.tolist())  # rows
+            scan["pcrecon_registered"] = True
         s.members.clear()
-        for m in core_dev.out_of_tolerance(res):
+        for worst, m in core_dev.out_of_tolerance_rows(res):
             item = s.members.add()
             item.global_id, item.ifc_class = m.guid, m.ifc_class
-            item.displacement = float(max(m.max_displacement, 0.0)) if m.max_displacement == m.max_displacement else 0.0
+            item.displacement = float(worst)
             item.object_name = core_dev.member_object_name(m)
         s.legend = f"blue -{limit * 1000:.0f} mm, white 0, red +{limit * 1000:.0f} mm"
         s.status = (f"registration {res.registration.method}, rms {res.registration.rms * 1000:.1f} mm; "
                     f"{len(s.members)} of {len(res.members)} members out of tolerance")
+        scene.show_attribute_colours(context)
         self.report({"INFO"}, s.status)
+        return {"FINISHED"}
+
+
+class PCRECON_OT_open_report(bpy.types.Operator):
+    """Open the last report (deviation: report.html; build: plan.png) in the system's viewer"""
+
+    bl_idname = "pcrecon.open_report"
+    bl_label = "Open Report"
+
+    @classmethod
+    def poll(cls, context):
+        path = last(context, "report")
+        if not path or not os.path.exists(path):
+            cls.poll_message_set("no report yet: run Build Model or Compute Deviations")
+            return False
+        return True
+
+    def execute(self, context):
+        path = last(context, "report")
+        bpy.ops.wm.url_open(url="file://" + os.path.abspath(path))
+        self.report({"INFO"}, f"Opened {path}")
         return {"FINISHED"}
 
 
@@ -281,9 +455,9 @@ class PCRECON_OT_select_member(bpy.types.Operator):
         return {"FINISHED"}
 
 
-def _tool_outdir(s, suffix: str) -> str:
-    base = bpy.path.abspath(s.output_dir) if s.output_dir else os.path.dirname(s.scan_path)
-    return os.path.join(base, os.path.splitext(os.path.basename(s.scan_path))[0] + suffix)
+def _tool_outdir(context, suffix: str) -> str:
+    s = _settings(context)
+    return os.path.join(output_base(context, s.scan_path), os.path.splitext(os.path.basename(s.scan_path))[0] + suffix)
 
 
 def _need_scan(s):
@@ -297,6 +471,7 @@ class _ToolJob(_ModalJob):
     """Shared finish of the edges / facades / scaffold tools: meshes into a collection."""
 
     collection_name = ""
+    bl_options = {"REGISTER", "UNDO"}
 
     def _show(self, context, specs, summary: str):
         from .tool import scene
@@ -316,13 +491,13 @@ class PCRECON_OT_edges(_ToolJob, bpy.types.Operator):
     bl_idname = "pcrecon.edges"
     bl_label = "Extract Edges"
     collection_name = "pcrecon edges"
+    tool = "edges"
 
     def make_job(self, context):
         from pcrecon.workflows.edges import run_edges
 
-        s = _settings(context)
-        _need_scan(s)
-        return jobs.Job(run_edges, s.scan_path, _tool_outdir(s, "_edges"))
+        _need_scan(_settings(context))
+        return jobs.Job(run_edges, _settings(context).scan_path, _tool_outdir(context, "_edges"))
 
     def _finish(self, context, run):
         from .core import tools
@@ -337,13 +512,13 @@ class PCRECON_OT_scaffold(_ToolJob, bpy.types.Operator):
     bl_idname = "pcrecon.scaffold"
     bl_label = "Detect Scaffold"
     collection_name = "pcrecon scaffold"
+    tool = "scaffold"
 
     def make_job(self, context):
         from pcrecon.workflows.scaffold import run_scaffold
 
-        s = _settings(context)
-        _need_scan(s)
-        return jobs.Job(run_scaffold, s.scan_path, _tool_outdir(s, "_scaffold"))
+        _need_scan(_settings(context))
+        return jobs.Job(run_scaffold, _settings(context).scan_path, _tool_outdir(context, "_scaffold"))
 
     def _finish(self, context, summary):
         from .core import tools
@@ -359,6 +534,7 @@ class PCRECON_OT_facades(_ToolJob, bpy.types.Operator):
     bl_idname = "pcrecon.facades"
     bl_label = "Recognize Facades"
     collection_name = "pcrecon facades"
+    tool = "facades"
 
     def make_job(self, context):
         from pcrecon.workflows.facades import run_facades
@@ -367,7 +543,7 @@ class PCRECON_OT_facades(_ToolJob, bpy.types.Operator):
         _need_scan(s)
         fp = bpy.path.abspath(s.footprints_path) if s.footprints_path else None
         # threads, not processes: a Blender session must not fork worker interpreters
-        return jobs.Job(run_facades, s.scan_path, _tool_outdir(s, "_facades"), footprints_path=fp,
+        return jobs.Job(run_facades, s.scan_path, _tool_outdir(context, "_facades"), footprints_path=fp,
                         executor="serial")
 
     def _finish(self, context, result):
@@ -377,15 +553,31 @@ class PCRECON_OT_facades(_ToolJob, bpy.types.Operator):
         return self._show(context, tools.facade_specs(result), f"{len(result.facades)} facades")
 
 
-classes = [PCRECON_OT_edges, PCRECON_OT_scaffold, PCRECON_OT_facades, PCRECON_OT_import_scan, PCRECON_OT_build_model, PCRECON_OT_export, PCRECON_OT_deviation,
-           PCRECON_OT_select_member]
+def _menu_import(self, context):
+    self.layout.operator(PCRECON_OT_import_scan.bl_idname, text="Laser Scan (pcrecon: LAS/LAZ/E57/PLY/PCD)")
+
+
+def _menu_export(self, context):
+    for fmt in ("IFC", "DXF", "OBJ"):
+        self.layout.operator(PCRECON_OT_export.bl_idname, text=f"pcrecon Model ({fmt})").format = fmt
+
+
+classes = [PCRECON_OT_edges, PCRECON_OT_scaffold, PCRECON_OT_facades, PCRECON_OT_import_scan, PCRECON_OT_build_model,
+           PCRECON_OT_export, PCRECON_OT_deviation, PCRECON_OT_select_member, PCRECON_OT_open_report]
 
 
 def register() -> None:
     for cls in classes:
         bpy.utils.register_class(cls)
+    bpy.types.TOPBAR_MT_file_import.append(_menu_import)
+    bpy.types.TOPBAR_MT_file_export.append(_menu_export)
 
 
 def unregister() -> None:
+    bpy.types.TOPBAR_MT_file_export.remove(_menu_export)
+    bpy.types.TOPBAR_MT_file_import.remove(_menu_import)
+    job = ACTIVE["job"]
+    if job is not None:
+        job.cancel()
     for cls in reversed(classes):
         bpy.utils.unregister_class(cls)

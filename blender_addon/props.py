@@ -24,11 +24,26 @@ class PCRECON_PG_member(bpy.types.PropertyGroup):
     object_name: StringProperty(name="Object")
 
 
+class PCRECON_AP_preferences(bpy.types.AddonPreferences):
+    """Edit > Preferences > Add-ons > pcrecon."""
+
+    bl_idname = __package__
+    output_dir: StringProperty(name="Output folder", subtype="DIR_PATH",
+                               description="Where tools write when the scene sets no folder; empty = next to the scan")
+    display_budget: IntProperty(name="Display points", default=500_000, min=1000,
+                                description="Points shown per scan in new scenes (each point is 4 triangles)")
+
+    def draw(self, context):
+        self.layout.prop(self, "output_dir")
+        self.layout.prop(self, "display_budget")
+
+
 class PCRECON_PG_settings(bpy.types.PropertyGroup):
     scan_path: StringProperty(name="Scan", subtype="FILE_PATH")
     scan_object: StringProperty(name="Scan object")
-    display_budget: IntProperty(name="Display points", default=2_000_000, min=1000,
-                                description="Points shown in the viewport; the full scan is processed from disk")
+    display_budget: IntProperty(name="Display points", default=0, min=0,
+                                description="Points shown in the viewport (0: the add-on preferences' value); "
+                                            "the full scan is processed from disk")
     color_source: EnumProperty(name="Colour", items=[("auto", "Auto", "RGB, else intensity, else height"),
                                                       ("rgb", "RGB", ""), ("intensity", "Intensity", ""),
                                                       ("height", "Height", "")], default="auto")
@@ -43,12 +58,14 @@ class PCRECON_PG_settings(bpy.types.PropertyGroup):
                                     description="Building footprints (GeoJSON, shapefile, CSV); optional")
     tolerance: FloatProperty(name="Tolerance", default=0.01, min=0.0, unit="LENGTH")
     status: StringProperty(name="Status", default="")
+    export_notes: StringProperty(name="Not exported", default="",
+                                 description="Edits of the last export that its file does not carry")
     legend: StringProperty(name="Legend", default="")
     members: CollectionProperty(type=PCRECON_PG_member)
     member_index: IntProperty(default=0, update=_select_member)
 
 
-classes = (PCRECON_PG_member, PCRECON_PG_settings)
+classes = (PCRECON_AP_preferences, PCRECON_PG_member, PCRECON_PG_settings)
 
 
 def register() -> None:

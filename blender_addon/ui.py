@@ -21,7 +21,15 @@ class PCRECON_PT_panel(bpy.types.Panel):
     bl_category = "pcrecon"
 
     def draw(self, context):
+        from .core import capabilities
+
         s = context.scene.pcrecon
+
+        def why(layout, tool):  # the reason a tool's button is greyed out, where people look
+            msg = capabilities.missing(tool)
+            if msg:
+                layout.label(text=msg, icon="ERROR")
+
         col = self.layout.column()
         box = col.box()
         box.label(text="Scan", icon="POINTCLOUD_DATA")
@@ -37,14 +45,19 @@ class PCRECON_PT_panel(bpy.types.Panel):
         box.prop(s, "detect_openings")
         box.prop(s, "output_dir")
         box.operator("pcrecon.build_model", icon="PLAY")
+        why(box, "build")
         row = box.row(align=True)
         for fmt in ("IFC", "DXF", "OBJ"):
             row.operator("pcrecon.export", text=fmt).format = fmt
+        if s.export_notes:
+            for note in s.export_notes.split("; "):
+                box.label(text=note, icon="ERROR")
         box = col.box()
         box.label(text="Deviation (as-built vs design)", icon="DRIVER_DISTANCE")
         box.prop(s, "design_path")
         box.prop(s, "tolerance")
         box.operator("pcrecon.deviation", icon="PLAY")
+        why(box, "deviation")
         if s.legend:
             box.label(text=s.legend, icon="COLOR")
         if len(s.members):
@@ -53,9 +66,13 @@ class PCRECON_PT_panel(bpy.types.Panel):
         box = col.box()
         box.label(text="More tools", icon="TOOL_SETTINGS")
         box.operator("pcrecon.edges", icon="MESH_DATA")
+        why(box, "edges")
         box.operator("pcrecon.scaffold", icon="MOD_LATTICE")
+        why(box, "scaffold")
         box.prop(s, "footprints_path")
         box.operator("pcrecon.facades", icon="HOME")
+        why(box, "facades")
+        col.operator("pcrecon.open_report", icon="URL")
         for draw in EXTRA_SECTIONS:
             draw(col.box(), context)
         if s.status:

@@ -1,17 +1,26 @@
-"""Run inside the bpy module (subprocess of tests/test_blender_addon.py).
+"""Run by tests/test_blender_addon.py as ``python -I -S blender_session.py CONFIG.json``.
 
-argv: ZIP SCAN OUTDIR RESULT_JSON.  Installs the extension from the zip, enables it,
-drives every operator headless and writes what it observed as JSON.
+An isolated interpreter: Python's standard library, a folder holding only what Blender ships
+(bpy, numpy, requests, ...) and, once installed, the extension and its bundled wheels; nothing
+of the project or of its venv.  Installs the real zip like a user would, enables it, drives every
+panel tool headless and writes what it observed as JSON (the test process checks it).
 """
 
 import json
 import sys
-import traceback
 
-import bpy
+cfg = json.load(open(sys.argv[-1]))
+sys.path.append(cfg["blender_site"])  # -I -S: no site-packages at all until here
 
-zip_path, scan, outdir, result_path, design, steel_scan, edges_scan, scaffold_scan, facade_scan = sys.argv[-9:]
-res: dict = {"errors": {}}
+import importlib.util  # noqa: E402
+import os  # noqa: E402
+import time  # noqa: E402
+import traceback  # noqa: E402
+
+PROJECT = ("pcrecon", "laspy", "lazrs", "open3d", "scipy", "ifcopenshell", "numba", "cv2")
+res: dict = {"errors": {}, "before": {m: importlib.util.find_spec(m) is not None for m in PROJECT}}
+res["sys_path_before"] = list(sys.path)
+out = cfg["outdir"]
 
 
 def op_error(fn, **kw):
@@ -23,102 +32,240 @@ def op_error(fn, **kw):
     return None
 
 
+def files_under(path):
+    return sorted(os.path.relpath(os.path.join(d, f), path) for d, _, fs in os.walk(path) for f in fs
+                  if "__pycache__" not in d)
+
+
+def du(path):
+    return sum(os.path.getsize(os.path.join(d, f)) for d, _, fs in os.walk(path) for f in fs
+               if not os.path.islink(os.path.join(d, f)))
+
+
+def render(path, objs_hidden=(), size=(480, 360)):
+    """Workbench render (flat light, standard view transform: pixels are the shown colours)."""
+    import bpy
+    import numpy as np
+
+    sc = bpy.context.scene
+    sc.render.engine = "BLENDER_WORKBENCH"
+    sc.display.shading.light = "FLAT"
+    sc.display.shading.color_type = "VERTEX"
+    sc.view_settings.view_transform = "Standard"
+    sc.render.resolution_x, sc.render.resolution_y = size
+    sc.render.filepath = path
+    bpy.ops.render.render(write_still=True)
+    img = bpy.data.images.load(path)
+    px = np.array(img.pixels[:], dtype=np.float32).reshape(-1, 4)[:, :3]
+    bpy.data.images.remove(img)
+    return px
+
+
+def count_near(px, rgb_linear, tol=0.05):
+    import numpy as np
+
+    c = np.asarray(rgb_linear[:3], np.float64)
+    srgb = np.where(c <= 0.0031308, 12.92 * c, 1.055 * np.power(c, 1 / 2.4) - 0.055)
+    return int((np.abs(px - srgb).max(axis=1) < tol).sum())
+
+
+def aim_camera(centre, offset):
+    import bpy
+    import mathutils
+
+    sc = bpy.context.scene
+    cam = bpy.data.objects.get("pcrecon test cam")
+    if cam is None:
+        cam = bpy.data.objects.new("pcrecon test cam", bpy.data.cameras.new("pcrecon test cam"))
+        sc.collection.objects.link(cam)
+    sc.camera = cam
+    cam.location = mathutils.Vector(centre) + mathutils.Vector(offset)
+    cam.rotation_euler = (mathutils.Vector(centre) - cam.location).to_track_quat("-Z", "Y").to_euler()
+    bpy.context.view_layer.update()
+
+
+def bbox_centre(objs):
+    import mathutils
+
+    pts = [o.matrix_world @ mathutils.Vector(c) for o in objs for c in o.bound_box]
+    return sum(pts, mathutils.Vector()) / len(pts)
+
+
 try:
-    r = bpy.ops.extensions.package_install_files(filepath=zip_path, repo="user_default", enable_on_install=True)
+    import bpy
+    import numpy as np
+
+    t = time.perf_counter()
+    r = bpy.ops.extensions.package_install_files(filepath=cfg["zip"], repo="user_default", enable_on_install=True)
+    res["install_and_enable_s"] = time.perf_counter() - t
     res["install"] = sorted(r)
-    res["enabled"] = "bl_ext.user_default.pcrecon" in bpy.context.preferences.addons.keys()
+    mod = "bl_ext.user_default.pcrecon"
+    res["enabled"] = mod in bpy.context.preferences.addons.keys()
+    ext_dir = os.path.dirname(sys.modules[mod].__file__)
+    res["ext_dir"] = ext_dir
+    # enable time on its own (wheels already installed): what every Blender start pays
+    bpy.ops.preferences.addon_disable(module=mod)
+    t = time.perf_counter()
+    bpy.ops.preferences.addon_enable(module=mod)
+    res["enable_s"] = time.perf_counter() - t
+    import lazrs
+    import open3d
     import pcrecon
 
-    res["pcrecon_file"] = pcrecon.__file__
+    res["after"] = {m.__name__: m.__file__ for m in (pcrecon, lazrs, open3d)}
+    local = os.path.join(os.path.dirname(os.path.dirname(ext_dir)), ".local")
+    res["installed_bytes"] = {"extension": du(ext_dir), "wheels": du(local)}
+    ext_files_before = files_under(ext_dir)
+
     s = bpy.context.scene.pcrecon
     s.display_budget = 50_000
-    res["import"] = sorted(bpy.ops.pcrecon.import_scan(filepath=scan))
+    s.output_dir = out
+    res["export_poll_before_build"] = bpy.ops.pcrecon.export.poll()
+    # ---------------------------------------------------------------- LAZ import, build, export
+    res["import"] = sorted(bpy.ops.pcrecon.import_scan(filepath=cfg["office"]))
     obj = bpy.data.objects[s.scan_object]
-    res["scan_object"] = {"name": obj.name, "vertices": len(obj.data.vertices),
-                          "total": int(obj["pcrecon_points_total"]), "offset": list(obj["pcrecon_offset"]),
-                          "color_source": obj["pcrecon_color_source"],
-                          "has_color": "Col" in obj.data.color_attributes,
-                          "modifiers": [m.type for m in obj.modifiers]}
-    s.output_dir = outdir
+    res["scan_object"] = {"name": obj.name, "shown": int(obj["pcrecon_points_shown"]),
+                          "vertices": len(obj.data.vertices), "total": int(obj["pcrecon_points_total"]),
+                          "offset": list(obj["pcrecon_offset"]), "color_source": obj["pcrecon_color_source"],
+                          "has_color": "Col" in obj.data.color_attributes}
     res["build"] = sorted(bpy.ops.pcrecon.build_model())
-    coll = bpy.data.collections["pcrecon model"]
+    root = bpy.data.collections["pcrecon model"]
+    res["model_collections"] = sorted(c.name for c in root.children)
     res["objects"] = sorted((o.name, o.get("pcrecon_role", ""), len(o.data.vertices), len(o.data.edges),
-                             len(o.data.polygons), [round(v, 4) for v in o.dimensions]) for o in coll.objects)
+                             len(o.data.polygons), [round(v, 4) for v in o.dimensions], o.users_collection[0].name,
+                             list(o.color), o.hide_render, o.parent.name if o.parent else "")
+                            for o in root.all_objects)
     res["status"] = s.status
     for fmt in ("IFC", "DXF", "OBJ"):
-        res.setdefault("export", {})[fmt] = sorted(bpy.ops.pcrecon.export(filepath=f"{outdir}/panel.{fmt.lower()}", format=fmt))
-    # deviation: design IFC + as-built scan
-    s.display_budget = 200_000
-    bpy.ops.pcrecon.import_scan(filepath=steel_scan)
-    s.design_path = design
-    s.tolerance = 0.01
+        res.setdefault("export", {})[fmt] = sorted(bpy.ops.pcrecon.export(filepath=f"{out}/panel.{fmt.lower()}",
+                                                                          format=fmt))
+    # a render of the build: element classes in their colours, ceiling hidden
+    from bl_ext.user_default.pcrecon.tool import scene as tscene
+
+    walls = [o for o in root.all_objects if o.get("pcrecon_role") == "wall"]
+    aim_camera(bbox_centre(walls), (6, -7, 9))
+    px = render(f"{out}/render_build.png")
+    res["build_pixels"] = {role: count_near(px, tscene.CLASS_COLOURS[role])
+                           for role in ("wall", "floor", "door", "window", "ceiling")}
+    res["build_pixels"]["total"] = len(px)
+    # ---------------------------------------------------------------- save, reload, move, export
+    blend = f"{out}/office.blend"
+    bpy.ops.wm.save_as_mainfile(filepath=blend)
+    bpy.ops.wm.read_homefile(use_empty=True)  # forget everything held in memory
+    bpy.ops.wm.open_mainfile(filepath=blend)
+    s = bpy.context.scene.pcrecon
+    bpy.context.scene.name = "renamed after reload"
+    res["export_reloaded"] = sorted(bpy.ops.pcrecon.export(filepath=f"{out}/reloaded.ifc", format="IFC"))
+    wall = bpy.data.objects["Wall 00"]
+    n = np.asarray(wall["pcrecon_normal"], float) if "pcrecon_normal" in wall else None
+    move = (-0.3 * n) if n is not None else np.array([0.0, 0.0, 0.0])
+    wall.location = tuple(move)
+    res["moved_wall"] = {"name": wall.name, "move": move.tolist(),
+                         "children": sorted(c.name for c in wall.children)}
+    doors = sorted(o.name for o in bpy.data.collections["pcrecon Doors"].objects) \
+        if "pcrecon Doors" in bpy.data.collections else []
+    free_doors = [d for d in doors if bpy.data.objects[d].parent is None or bpy.data.objects[d].parent != wall]
+    if free_doors:
+        bpy.data.objects.remove(bpy.data.objects[free_doors[0]], do_unlink=True)
+    res["deleted_door"] = free_doors[0] if free_doors else None
+    ceiling = next((o for o in bpy.data.collections["pcrecon model"].all_objects
+                    if o.get("pcrecon_role") == "floor"), None)
+    if ceiling is not None:  # a mesh edit: told, not carried
+        ceiling.data.vertices[0].co.x += 0.5
+    res["export_moved"] = sorted(bpy.ops.pcrecon.export(filepath=f"{out}/moved.ifc", format="IFC"))
+    res["export_notes"] = s.export_notes
+    # ---------------------------------------------------------------- a real scan (PCD)
+    bpy.ops.wm.read_homefile(use_empty=True)
+    s = bpy.context.scene.pcrecon
+    s.display_budget, s.output_dir = 50_000, out + "/real"
+    os.makedirs(out + "/real", exist_ok=True)
+    res["real_import"] = sorted(bpy.ops.pcrecon.import_scan(filepath=cfg["real_scan"]))
+    res["real_build"] = sorted(bpy.ops.pcrecon.build_model())
+    res["real_status"] = s.status
+    res["real_export"] = sorted(bpy.ops.pcrecon.export(filepath=f"{out}/real/panel.ifc", format="IFC"))
+    # ---------------------------------------------------------------- deviation
+    bpy.ops.wm.read_homefile(use_empty=True)
+    s = bpy.context.scene.pcrecon
+    s.display_budget, s.output_dir = 200_000, out
+    bpy.ops.pcrecon.import_scan(filepath=cfg["steel_scan"])
+    s.design_path, s.tolerance = cfg["design"], 0.01
+    t = time.perf_counter()
     res["deviation"] = sorted(bpy.ops.pcrecon.deviation())
+    res["deviation_s"] = time.perf_counter() - t
+    res["deviation_status"] = s.status
     dcoll = bpy.data.collections["pcrecon deviation"]
     res["deviation_objects"] = sorted(o.name for o in dcoll.objects)
     dev = bpy.data.objects["Deviation"]
-    res["deviation_points"] = len(dev.data.vertices)
+    res["deviation_points"] = int(dev["pcrecon_points_shown"])
     res["members"] = [(m.global_id, m.ifc_class, m.displacement, m.object_name) for m in s.members]
     res["legend"] = s.legend
-    res["deviation_status"] = s.status
+    scan = bpy.data.objects[s.scan_object]
+    res["scan_registered"] = bool(scan.get("pcrecon_registered", False))
+    # the registered scan lands on the deviation points (same frame): compare bounding boxes
+    sc_c, dv_c = bbox_centre([scan]), bbox_centre([dev])
+    res["scan_vs_deviation_centre_m"] = (sc_c - dv_c).length
+    res["report_poll"] = bpy.ops.pcrecon.open_report.poll()
     if len(s.members):
         s.member_index = min(1, len(s.members) - 1)  # a click in the list
         res["selected_after_click"] = bpy.context.view_layer.objects.active.name
         res["select_op"] = sorted(bpy.ops.pcrecon.select_member(index=0))
         res["selected_after_op"] = bpy.context.view_layer.objects.active.name
-    # the other tools, each on a scan of its kind
+    scan.hide_render = True
+    aim_camera(bbox_centre([dev]), (25, -30, 25))
+    px = render(f"{out}/render_deviation.png")
+    res["deviation_pixels"] = {"red": int(((px[:, 0] > 0.8) & (px[:, 1] < 0.6) & (px[:, 2] < 0.6)).sum()),
+                               "blue": int(((px[:, 2] > 0.8) & (px[:, 0] < 0.6) & (px[:, 1] < 0.6)).sum()),
+                               "white": int((px.min(axis=1) > 0.93).sum()), "total": len(px)}
+    # ---------------------------------------------------------------- the other tools
     tools = {}
-    for op, path, coll_name in ((bpy.ops.pcrecon.edges, edges_scan, "pcrecon edges"),
-                                (bpy.ops.pcrecon.scaffold, scaffold_scan, "pcrecon scaffold"),
-                                (bpy.ops.pcrecon.facades, facade_scan, "pcrecon facades")):
+    for op, path, coll_name in ((bpy.ops.pcrecon.edges, cfg["edges_scan"], "pcrecon edges"),
+                                (bpy.ops.pcrecon.scaffold, cfg["scaffold_scan"], "pcrecon scaffold"),
+                                (bpy.ops.pcrecon.facades, cfg["facade_scan"], "pcrecon facades")):
         bpy.ops.pcrecon.import_scan(filepath=path)
-        r = sorted(op())
-        coll_t = bpy.data.collections[coll_name]
-        tools[coll_name] = {"op": r, "status": s.status,
-                            "objects": sorted((o.name, o.get("pcrecon_role", ""), len(o.data.vertices),
-                                               len(o.data.edges), len(o.data.polygons)) for o in coll_t.objects)}
+        try:
+            r = sorted(op())
+        except RuntimeError as exc:
+            r = [str(exc)]
+        coll_t = bpy.data.collections.get(coll_name)
+        tools[coll_name] = {"op": r, "status": s.status, "objects": sorted(
+            (o.name, o.get("pcrecon_role", ""), len(o.data.vertices), len(o.data.edges), len(o.data.polygons))
+            for o in (coll_t.objects if coll_t else []))}
     res["tools"] = tools
-    s.scan_path = scan
-    # error paths: reported, not raised as Python exceptions
-    res["errors"]["missing_scan"] = op_error(bpy.ops.pcrecon.import_scan, filepath=outdir + "/nope.laz")
-    s.scan_path = outdir + "/nope.laz"
-    res["errors"]["build_missing"] = op_error(bpy.ops.pcrecon.build_model)
-    s.design_path = outdir + "/nodesign.ifc"
-    res["errors"]["deviation_missing"] = op_error(bpy.ops.pcrecon.deviation)
-    # a render a person can look at (Workbench, no GPU needed in background mode)
-    try:
-        sc = bpy.context.scene
-        cam_data = bpy.data.cameras.new("pcrecon cam")
-        cam = bpy.data.objects.new("pcrecon cam", cam_data)
-        sc.collection.objects.link(cam)
-        sc.camera = cam
-        interior = next(o for o in coll.objects if o.get("pcrecon_role") == "interior")
-        import mathutils
+    # ---------------------------------------------------------------- operators as Blender expects
+    ops = sys.modules[mod + ".operators"]
+    res["undo_flags"] = {c.bl_idname: "UNDO" in c.bl_options for c in ops.classes}
+    res["menus"] = {"import": ops._menu_import in bpy.types.TOPBAR_MT_file_import._dyn_ui_initialize(),
+                    "export": ops._menu_export in bpy.types.TOPBAR_MT_file_export._dyn_ui_initialize()}
+    jobs = sys.modules[mod + ".core.jobs"]
+    import threading
 
-        centre = sum((interior.matrix_world @ mathutils.Vector(c) for c in interior.bound_box), mathutils.Vector()) / 8
-        # oblique view from above with ceilings hidden, so walls and openings show
-        for o in coll.objects:
-            if o.get("pcrecon_role") in ("ceiling", "interior"):
-                o.hide_render = True
-            if o.get("pcrecon_role") in ("door", "window"):
-                o.color = (0.1, 0.8, 0.3, 1) if o["pcrecon_role"] == "door" else (0.8, 0.2, 0.8, 1)
-        cam.location = centre + mathutils.Vector((9, -9, 11))
-        track = cam.constraints.new("TRACK_TO")
-        empty = bpy.data.objects.new("pcrecon target", None)
-        sc.collection.objects.link(empty)
-        empty.location = centre
-        track.target = empty
-        sc.render.engine = "BLENDER_WORKBENCH"
-        sc.display.shading.color_type = "OBJECT"
-        sc.render.resolution_x, sc.render.resolution_y = 640, 480
-        sc.render.filepath = outdir + "/render.png"
-        bpy.ops.render.render(write_still=True)
-        res["render"] = sc.render.filepath
-    except Exception as exc:  # rendering needs a GPU context on some machines
-        res["render_error"] = f"{type(exc).__name__}: {exc}"
-    bpy.ops.preferences.addon_disable(module="bl_ext.user_default.pcrecon")
+    gate = threading.Event()
+    running = jobs.Job(lambda progress=None: gate.wait(30)).start()
+    ops.ACTIVE.update(job=running, label="Build Model")
+    res["poll_while_busy"] = bpy.ops.pcrecon.edges.poll()
+    gate.set()
+    running.wait(10)
+    res["poll_after_busy"] = bpy.ops.pcrecon.edges.poll()
+    s.output_dir = ext_dir  # writes inside the extension directory are refused
+    res["errors"]["output_in_extension"] = op_error(bpy.ops.pcrecon.edges)
+    s.output_dir = out
+    s.scan_path = cfg["office"]
+    # error paths: reported, not raised as Python exceptions
+    res["errors"]["missing_scan"] = op_error(bpy.ops.pcrecon.import_scan, filepath=out + "/nope.laz")
+    s.scan_path = out + "/nope.laz"
+    res["errors"]["build_missing"] = op_error(bpy.ops.pcrecon.build_model)
+    s.design_path = out + "/nodesign.ifc"
+    res["errors"]["deviation_missing"] = op_error(bpy.ops.pcrecon.deviation)
+    res["ext_files_unchanged"] = files_under(ext_dir) == ext_files_before
+    res["ext_files_added"] = sorted(set(files_under(ext_dir)) - set(ext_files_before))[:10]
+    bpy.ops.preferences.addon_disable(module=mod)
     res["disabled_clean"] = not hasattr(bpy.types.Scene, "pcrecon")
     res["ops_gone"] = "PCRECON_OT_import_scan" not in dir(bpy.types)
+    # the 3.13 zip (Blender 5.1+) must not install into this Blender 5.0
+    if cfg.get("zip_py313"):
+        res["py313_install"] = op_error(bpy.ops.extensions.package_install_files, filepath=cfg["zip_py313"],
+                                        repo="user_default", enable_on_install=True) or "installed"
 except Exception:
     res["fatal"] = traceback.format_exc()
-with open(result_path, "w") as fh:
-    json.dump(res, fh, indent=1)
+with open(cfg["result"], "w") as fh:
+    json.dump(res, fh, indent=1, default=str)

@@ -89,12 +89,102 @@ def test_the_bundled_wheels_follow_the_target_platforms_markers():
     names = {plat: {n for n, _ in build_extension.closure(plat, "3.13")} for plat in build_extension.PLATFORMS}
     assert "pykdtree" in names["linux-x64"] and "pykdtree" in names["windows-x64"]
     assert "pykdtree" not in names["macos-arm64"] and "pykdtree" not in names["macos-x64"]
-    assert names["macos-arm64"] == names["linux-x64"] - {"pykdtree"}
+    # Linux gets Open3D's CPU build (105 MB, not the 400 MB CUDA one), others the only one there is
+    assert "open3d-cpu" in names["linux-x64"] and "open3d" in names["windows-x64"] | names["macos-arm64"]
+    assert names["macos-arm64"] - {"open3d"} == names["linux-x64"] - {"pykdtree", "open3d-cpu"}
 
 
-def test_a_missing_open3d_is_explained_not_dumped():
-    msg = core_jobs.error_message(ModuleNotFoundError("No module named 'open3d'"))
-    assert "needs Open3D" in msg and "Blender 4.2-5.0" in msg
+def test_the_zips_bundle_what_the_tools_need_and_nothing_blender_ships_or_no_tool_uses():
+    import build_extension
+
+    for py in ("3.11", "3.13"):
+        names = {n for n, _ in build_extension.closure("linux-x64", py)}
+        assert {"lazrs", "laspy", "open3d-cpu", "numba", "llvmlite", "ifcopenshell", "scipy"} <= names
+        assert not names & {"numpy", "requests", "trimesh", "scikit-learn", "dask", "distributed", "bpy"}
+        # open3d's web-visualizer requirements are not what `import open3d` needs
+        assert not names & {"flask", "nbformat", "ipywidgets", "configargparse"}
+
+
+def test_each_python_gets_its_own_blender_range():
+    import tomllib
+
+    import build_extension
+
+    m311 = tomllib.loads(build_extension.manifest_text("linux-x64", "3.11", ["./a.whl"]))
+    m313 = tomllib.loads(build_extension.manifest_text("linux-x64", "3.13", ["./a.whl"]))
+    assert (m311["blender_version_min"], m311["blender_version_max"]) == ("4.2.0", "5.1.0")
+    assert m313["blender_version_min"] == "5.1.0" and "blender_version_max" not in m313
+    assert m311["platforms"] == ["linux-x64"]
+    assert build_extension.zip_name("linux-x64", "3.11") != build_extension.zip_name("linux-x64", "3.13")
+
+
+def test_an_import_error_names_the_missing_package():
+    msg = core_jobs.error_message(ModuleNotFoundError("No module named 'open3d'", name="open3d"))
+    assert "needs open3d" in msg and "bundle.json" in msg
+
+
+def test_a_tool_whose_module_is_missing_is_disabled_with_the_reason(monkeypatch):
+    from core import capabilities
+
+    monkeypatch.setattr(capabilities, "_importable", lambda m: m != "lazrs")
+    monkeypatch.setattr(capabilities, "_bundle", lambda: {"platform": "linux-x64", "python": "3.13",
+                                                          "missing": {"lazrs": "no wheel of lazrs==0.8.2"}})
+    assert capabilities.missing("build") is None and capabilities.missing("import", "a.las") is None
+    assert "no wheel of lazrs" in capabilities.missing("import", "a.laz")
+    assert "lazrs" in capabilities.missing("scaffold") and "lazrs" in capabilities.missing("facades")
+
+
+def test_the_stored_model_round_trips_and_scene_moves_reach_the_model():
+    from pcrecon.workflows.build import build
+
+    from core import model_store
+
+    model = build(str(ROOT / "samples" / "office.laz"), write=False)
+    back = model_store.from_json(model_store.to_json(model))
+    for a, b in zip(model.wall_faces, back.wall_faces):
+        np.testing.assert_array_equal(a.corners, b.corners)
+    assert [o.kind for o in back.openings] == [o.kind for o in model.openings]
+    keys = model_store.keys(model)
+    specs = core_model.meshes_from_model(model, 0.2)
+    assert set(keys) == {s.name for s in specs}  # every object Build makes has its key
+    m = np.eye(4)
+    m[:3, 3] = [0.3, 0.0, 0.0]
+    objs = [model_store.SceneObject(n, k, m if k == "wall:0" else np.eye(4)) for n, k in keys.items()
+            if k != "opening:0"]
+    moved, notes = model_store.model_from_scene(model, objs)
+    np.testing.assert_allclose(moved.wall_faces[0].corners, np.asarray(model.wall_faces[0].corners) + [0.3, 0, 0])
+    np.testing.assert_array_equal(moved.wall_faces[1].corners, model.wall_faces[1].corners)
+    assert len(moved.openings) == len(model.openings) - 1
+    assert any("wireframe" in n for n in notes)
+
+
+def test_walls_close_their_outer_corners():
+    from pcrecon.workflows.build import build
+
+    model = build(str(ROOT / "samples" / "office.laz"), write=False)
+    walls = [s for s in core_model.meshes_from_model(model, 0.2) if s.role == "wall"]
+    convex = core_model._convex_ends(model.wall_faces)
+    outer = {s.name: s.vertices[4:6] for s in walls}  # outer face, bottom-left and bottom-right
+    met = 0
+    for s, wf in zip(walls, model.wall_faces):
+        for end, is_convex in enumerate(convex[wf.id]):
+            if not is_convex:
+                continue
+            p = outer[s.name][end]
+            others = np.array([v for n, vs in outer.items() if n != s.name for v in vs])
+            # at an outer corner the two slabs' outer faces meet in one edge: no slit
+            assert np.linalg.norm(others - p, axis=1).min() < 1e-6, (s.name, end)
+            met += 1
+    assert met >= 4  # a room has at least four outer corners
+
+
+def test_points_are_drawn_as_coloured_tetrahedra():
+    xyz = np.random.default_rng(0).uniform(0, 1, (100, 3))
+    rgba = np.tile([1, 0, 0, 1], (100, 1))
+    v, f, c, r = core_scan.tetrahedra(xyz, rgba)
+    assert v.shape == (400, 3) and f.shape == (400, 3) and c.shape == (400, 4) and f.max() == 399
+    np.testing.assert_allclose(v.reshape(100, 4, 3).mean(axis=1), xyz, atol=1e-6)
+    assert 0.003 <= r <= 0.05
 
 
 # ------------------------------------------------------------ in Blender

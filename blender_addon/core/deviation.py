@@ -13,21 +13,26 @@ def member_object_name(m) -> str:
     return f"{m.ifc_class} {m.guid}"
 
 
-def out_of_tolerance(result) -> list:
-    """Members whose deviation exceeds the tolerance, largest displacement first.
+def out_of_tolerance_rows(result) -> list[tuple[float, object]]:
+    """(figure, member) of the members the CLI's report marks out of tolerance (``status``),
+    largest first; the figure is the largest of the measures that flagged it (metres): fitted
+    displacement, largest vertex displacement, p95 |M3C2|, weak-direction shift, or the
+    vacated depth of a see-through (unbuilt) member."""
+    from pcrecon.deviation.members import STATUS_OUT
 
-    A member is listed when its fitted displacement or its p95 |M3C2| distance is
-    above the tolerance (members without scan points are not judged).
-    """
-    tol = result.tolerance
-    rows = []
-    for m in result.members:
-        disp = float(np.linalg.norm(m.displacement)) if np.all(np.isfinite(m.displacement)) else np.nan
-        worst = np.nanmax([disp, m.max_displacement, m.p95]) if m.n_points else np.nan
-        if np.isfinite(worst) and worst > tol:
-            rows.append((worst, m))
-    rows.sort(key=lambda r: (-r[0], r[1].guid))
-    return [m for _, m in rows]
+    def fig(m) -> float:
+        vals = [np.linalg.norm(m.displacement), m.max_displacement, m.p95, m.weak_shift, m.vacated]
+        vals = [float(v) for v in vals if np.isfinite(v)]
+        return max(vals) if vals else float("nan")
+
+    rows = [(fig(m), m) for m in result.members if m.status == STATUS_OUT]
+    rows.sort(key=lambda r: (-(r[0] if np.isfinite(r[0]) else np.inf), r[1].guid))
+    return rows
+
+
+def out_of_tolerance(result) -> list:
+    """Members the CLI marks out of tolerance, largest figure first."""
+    return [m for _, m in out_of_tolerance_rows(result)]
 
 
 def display_offset(design) -> np.ndarray:

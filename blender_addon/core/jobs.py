@@ -67,6 +67,10 @@ class Job:
         self._cancel.set()
 
     @property
+    def cancel_requested(self) -> bool:
+        return self._cancel.is_set()
+
+    @property
     def done(self) -> bool:
         return self._done.is_set()
 
@@ -80,9 +84,11 @@ def error_message(exc: BaseException) -> str:
 
     if isinstance(exc, PcreconError):
         return str(exc)
-    if isinstance(exc, ImportError) and "open3d" in str(exc).lower():
+    if isinstance(exc, ImportError):
         import sys
 
-        return (f"this tool needs Open3D, which has no wheels for Blender's Python "
-                f"{sys.version_info.major}.{sys.version_info.minor}; use Blender 4.2-5.0 (Python 3.11) for it")
+        name = getattr(exc, "name", None) or str(exc)
+        return (f"this tool needs {name}, which is not installed in this Blender (Python "
+                f"{sys.version_info.major}.{sys.version_info.minor}); the extension's bundle.json lists what "
+                f"its zip left out")
     return f"{type(exc).__name__}: {exc}"

@@ -45,16 +45,52 @@ def slab(quad: np.ndarray, direction: np.ndarray, depth: float) -> np.ndarray:
     return np.r_[quad, quad + np.asarray(direction, dtype=np.float64) * depth]
 
 
+#: wall ends closer than this are one corner (metres)
+CORNER_TOL = 0.02
+
+
+def _convex_ends(walls) -> dict[int, tuple[bool, bool]]:
+    """Per wall id: (start, end) is an outer corner, where the slab must reach ``thickness``
+    past the room's corner to meet its neighbour's slab (else a slit shows at the corner).
+    At an inner corner the neighbour's slab already covers the end."""
+    out = {}
+    for w in walls:
+        c = np.asarray(w.corners, np.float64)
+        u = c[1] - c[0]
+        u /= max(np.linalg.norm(u), 1e-12)
+        ends = []
+        for p, sign in ((c[0], -1.0), (c[1], 1.0)):
+            convex = False
+            for o in walls:
+                if o is w:
+                    continue
+                oc = np.asarray(o.corners, np.float64)
+                if min(np.linalg.norm(oc[0] - p), np.linalg.norm(oc[1] - p)) < CORNER_TOL:
+                    # the neighbour's room side faces back along this wall: an outer corner
+                    convex = float(np.dot(np.asarray(o.normal, np.float64), sign * u)) < -0.5
+                    break
+            ends.append(convex)
+        out[w.id] = (ends[0], ends[1])
+    return out
+
+
 def meshes_from_model(model, wall_thickness: float = 0.2) -> list[MeshSpec]:
     """Everything the panel shows for a reconstruction, in a stable order."""
     out = [MeshSpec("pcrecon Interior", "interior", np.asarray(model.solid.vertices, dtype=np.float64),
                     [list(map(int, f)) for f in np.asarray(model.solid.faces)],
                     props={"volume_m3": float(model.solid.volume)})]
+    convex = _convex_ends(model.wall_faces)
     for wf in model.wall_faces:
         n = np.asarray(wf.normal, dtype=np.float64)
-        v = slab(wf.corners, -n, wall_thickness)  # walls grow outwards, the room keeps its size
+        c = np.asarray(wf.corners, dtype=np.float64).copy()
+        u = (c[1] - c[0]) / max(np.linalg.norm(c[1] - c[0]), 1e-12)
+        s0, s1 = convex[wf.id]
+        c[[0, 3]] -= u * wall_thickness * s0
+        c[[1, 2]] += u * wall_thickness * s1
+        v = slab(c, -n, wall_thickness)  # walls grow outwards, the room keeps its size
         out.append(MeshSpec(f"Wall {wf.id:02d}", "wall", v, _BOX_FACES,
-                            props={"width_m": wf.width, "height_m": wf.height, "thickness_m": wall_thickness}))
+                            props={"width_m": wf.width, "height_m": wf.height, "thickness_m": wall_thickness,
+                                   "pcrecon_normal": [float(x) for x in n]}))
     for i, lv in enumerate(sorted(model.levels, key=lambda l: (l.kind, l.elevation))):
         for j, poly in enumerate(lv.polygons):
             poly = np.asarray(poly, dtype=np.float64)

@@ -95,3 +95,29 @@ def diverging(values: np.ndarray, limit: float) -> np.ndarray:
     out = np.c_[r, g, b, np.ones_like(t)].astype(np.float32)
     out[~np.isfinite(values)] = (0.5, 0.5, 0.5, 1.0)
     return out
+
+
+#: unit tetrahedron (vertices on a sphere of radius 1) and its 4 outward triangles
+_TETRA = np.array([[1, 1, 1], [1, -1, -1], [-1, 1, -1], [-1, -1, 1]], np.float32) / np.sqrt(3)
+_TETRA_FACES = np.array([[0, 1, 2], [0, 3, 1], [0, 2, 3], [1, 3, 2]], np.int32)
+
+
+def point_radius(xyz: np.ndarray) -> float:
+    """Display size of one point: about half the mean spacing of the shown points on the
+    bounding box's surface (metres), within 3 mm .. 5 cm, so the scan reads as a surface."""
+    if len(xyz) < 2:
+        return 0.01
+    e = np.ptp(np.asarray(xyz, np.float64), axis=0)
+    area = 2 * (e[0] * e[1] + e[1] * e[2] + e[0] * e[2])
+    return float(np.clip(0.5 * np.sqrt(area / len(xyz)), 0.003, 0.05))
+
+
+def tetrahedra(xyz: np.ndarray, rgba: np.ndarray, radius: float | None = None):
+    """A small tetrahedron per point: (vertices (4n, 3) float32, triangles (4n, 3) int32,
+    vertex colours (4n, 4) float32, radius in metres)."""
+    xyz = np.asarray(xyz, np.float32).reshape(-1, 3)
+    r = point_radius(xyz) if radius is None else float(radius)
+    verts = (xyz[:, None, :] + r * _TETRA[None]).reshape(-1, 3)
+    faces = (_TETRA_FACES[None] + 4 * np.arange(len(xyz), dtype=np.int32)[:, None, None]).reshape(-1, 3)
+    cols = np.repeat(np.asarray(rgba, np.float32).reshape(-1, 4), 4, axis=0)
+    return verts, faces, cols, r

@@ -19,58 +19,72 @@ def collection(name: str = COLLECTION, parent=None):
     return coll
 
 
-def _point_material():
-    mat = bpy.data.materials.get("pcrecon points")
+#: RGBA per element class: what Solid mode (object, material or attribute colour) shows
+CLASS_COLOURS = {
+    "wall": (0.82, 0.80, 0.74, 1.0), "floor": (0.55, 0.42, 0.30, 1.0), "ceiling": (0.90, 0.90, 0.95, 1.0),
+    "door": (0.15, 0.65, 0.25, 1.0), "window": (0.20, 0.55, 0.95, 1.0), "interior": (1.0, 0.85, 0.2, 1.0),
+    "wireframe": (0.1, 0.1, 0.1, 1.0), "edges": (0.95, 0.45, 0.05, 1.0), "tube": (0.85, 0.15, 0.15, 1.0),
+    "toeboard": (0.9, 0.6, 0.1, 1.0), "facade": (0.6, 0.3, 0.8, 1.0), "design": (0.6, 0.6, 0.6, 1.0),
+}
+#: collection (under "pcrecon model") of each element class, in panel order
+CLASS_COLLECTIONS = {"wall": "Walls", "door": "Doors", "window": "Windows", "floor": "Floors",
+                     "ceiling": "Ceilings", "interior": "Space", "wireframe": "Wireframe"}
+
+
+def class_material(role: str):
+    """One material per class; its viewport colour is what the default Solid mode shows."""
+    name = f"pcrecon {role}"
+    mat = bpy.data.materials.get(name)
     if mat is None:
-        mat = bpy.data.materials.new("pcrecon points")
-        mat.use_nodes = True
-        nt = mat.node_tree
-        attr = nt.nodes.new("ShaderNodeAttribute")
-        attr.attribute_name = "Col"
-        bsdf = nt.nodes.get("Principled BSDF")
-        if bsdf is not None:
-            nt.links.new(attr.outputs["Color"], bsdf.inputs["Base Color"])
+        mat = bpy.data.materials.new(name)
+        mat.diffuse_color = CLASS_COLOURS.get(role, (0.7, 0.7, 0.7, 1.0))
     return mat
 
 
-def _points_modifier(obj, radius: float) -> None:
-    """Geometry Nodes 'Mesh to Points' so loose vertices render as dots in object mode."""
-    tree = bpy.data.node_groups.get("pcrecon mesh to points")
-    if tree is None:
-        tree = bpy.data.node_groups.new("pcrecon mesh to points", "GeometryNodeTree")
-        tree.interface.new_socket("Geometry", in_out="INPUT", socket_type="NodeSocketGeometry")
-        tree.interface.new_socket("Geometry", in_out="OUTPUT", socket_type="NodeSocketGeometry")
-        gin = tree.nodes.new("NodeGroupInput")
-        gout = tree.nodes.new("NodeGroupOutput")
-        m2p = tree.nodes.new("GeometryNodeMeshToPoints")
-        m2p.inputs["Radius"].default_value = radius
-        setm = tree.nodes.new("GeometryNodeSetMaterial")
-        setm.inputs["Material"].default_value = _point_material()
-        tree.links.new(gin.outputs[0], m2p.inputs["Mesh"])
-        tree.links.new(m2p.outputs["Points"], setm.inputs["Geometry"])
-        tree.links.new(setm.outputs["Geometry"], gout.inputs[0])
-    mod = obj.modifiers.new("pcrecon points", "NODES")
-    mod.node_group = tree
+def point_object(name: str, xyz: np.ndarray, rgba: np.ndarray, coll, radius: float | None = None):
+    """A scan as a mesh of small tetrahedra (one per point) with a point colour attribute 'Col'.
 
+    Tetrahedra, not loose vertices or a geometry-nodes point cloud: Workbench (Solid mode and
+    its renders) shows a mesh's colour attribute, not a point cloud's.
+    """
+    from ..core.scan import tetrahedra
 
-def point_object(name: str, xyz: np.ndarray, rgba: np.ndarray, coll, radius: float = 0.01):
-    """A mesh object of loose vertices with a point-domain colour attribute 'Col'."""
+    verts, faces, cols, r = tetrahedra(xyz, rgba, radius)
     mesh = bpy.data.meshes.new(name)
-    mesh.vertices.add(len(xyz))
-    mesh.vertices.foreach_set("co", np.ascontiguousarray(xyz, dtype=np.float32).ravel())
+    mesh.vertices.add(len(verts))
+    mesh.vertices.foreach_set("co", verts.ravel())
+    mesh.loops.add(faces.size)
+    mesh.loops.foreach_set("vertex_index", faces.ravel())
+    mesh.polygons.add(len(faces))
+    mesh.polygons.foreach_set("loop_start", np.arange(0, faces.size, 3, dtype=np.int32))
     attr = mesh.color_attributes.new("Col", "FLOAT_COLOR", "POINT")
-    attr.data.foreach_set("color", np.ascontiguousarray(rgba, dtype=np.float32).ravel())
+    attr.data.foreach_set("color", cols.ravel())
+    mesh.color_attributes.active_color = attr
     mesh.update()
     obj = bpy.data.objects.new(name, mesh)
+    obj["pcrecon_points_shown"] = len(xyz)
+    obj["pcrecon_point_radius_m"] = float(r)
     coll.objects.link(obj)
-    _points_modifier(obj, radius)
     return obj
 
 
 def set_point_colours(obj, rgba: np.ndarray) -> None:
     attr = obj.data.color_attributes.get("Col")
-    attr.data.foreach_set("color", np.ascontiguousarray(rgba, dtype=np.float32).ravel())
+    attr.data.foreach_set("color", np.repeat(np.ascontiguousarray(rgba, dtype=np.float32), 4, axis=0).ravel())
     obj.data.update()
+
+
+def show_attribute_colours(context=None) -> None:
+    """Solid mode of every 3D view (and Workbench renders) shows colour attributes: scan colours,
+    deviation heat map and the class colours (which the element meshes also carry)."""
+    context = context or bpy.context
+    context.scene.display.shading.color_type = "VERTEX"
+    for screen in (bpy.data.screens if context.window_manager else []):
+        for area in screen.areas:
+            if area.type == "VIEW_3D":
+                for space in area.spaces:
+                    if space.type == "VIEW_3D":
+                        space.shading.color_type = "VERTEX"
 
 
 def mesh_object(spec, coll):
@@ -79,17 +93,35 @@ def mesh_object(spec, coll):
     mesh.from_pydata([tuple(map(float, v)) for v in np.asarray(spec.vertices)], list(spec.edges), list(spec.faces))
     mesh.validate()
     mesh.update()
+    colour = CLASS_COLOURS.get(spec.role, (0.7, 0.7, 0.7, 1.0))
+    if len(mesh.vertices):
+        attr = mesh.color_attributes.new("Col", "FLOAT_COLOR", "POINT")
+        attr.data.foreach_set("color", np.tile(np.asarray(colour, np.float32), len(mesh.vertices)))
+        mesh.color_attributes.active_color = attr
+    if len(mesh.polygons):
+        mesh.materials.append(class_material(spec.role))
     obj = bpy.data.objects.new(spec.name, mesh)
     obj["pcrecon_role"] = spec.role
+    obj.color = colour
     for k, v in spec.props.items():
         obj[k] = v
-    if spec.role in ("interior", "door", "window"):
-        obj.display_type = "WIRE" if spec.role == "interior" else "SOLID"
+    if spec.role == "interior":
+        obj.display_type = "WIRE"
     coll.objects.link(obj)
     return obj
 
 
+def built_vertices(obj) -> np.ndarray:
+    v = np.empty(len(obj.data.vertices) * 3, np.float64)
+    obj.data.vertices.foreach_get("co", v)
+    return v.reshape(-1, 3)
+
+
 def clear_collection(coll) -> None:
+    """Remove a collection's objects, its child collections and their objects."""
+    for child in list(coll.children):
+        clear_collection(child)
+        bpy.data.collections.remove(child)
     for obj in list(coll.objects):
         data = obj.data
         bpy.data.objects.remove(obj, do_unlink=True)
