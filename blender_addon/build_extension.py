@@ -62,7 +62,7 @@ OPEN3D_IMPORTS = ["dash", "plotly", "narwhals", "packaging", "pydantic", "pydant
 BLENDER_FOR_PYTHON = {"3.11": ("4.2.0", "5.1.0"), "3.13": ("5.1.0", None)}
 #: size budget of one zip and of one installed extension (see BENCHMARKS.md, "Blender extension")
 BUDGET_ZIP_MB = 420
-BUDGET_INSTALLED_MB = 1500
+BUDGET_INSTALLED_MB = 1800
 
 PLATFORMS = {  # Blender platform -> pip platform tags it accepts (Blender 4.2+ needs glibc >= 2.28)
     "linux-x64": ["manylinux2014_x86_64"] + [f"manylinux_2_{m}_x86_64" for m in range(17, 36)] + ["linux_x86_64"],

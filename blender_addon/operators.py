@@ -260,13 +260,18 @@ class PCRECON_OT_build_model(_ModalJob, bpy.types.Operator):
             child, parent = objs.get(f"opening:{i}"), objs.get(f"wall:{op.wall_id}")
             if child is not None and parent is not None:
                 child.parent = parent
+        scan = bpy.data.objects.get(s.scan_object)
+        if scan is not None:  # the scan's ceiling points would close the room again
+            scan.hide_render = True
+            if scan.name in context.view_layer.objects:
+                scan.hide_set(True)
         scene.show_attribute_colours(context)
         RESULTS.setdefault(context.scene.name, {})["report"] = os.path.join(self._outdir, "plan.png") \
             if hasattr(self, "_outdir") else ""
         kinds = [o.kind for o in model.openings]
         s.status = (f"{len(model.wall_faces)} walls, {kinds.count('door')} doors, "
                     f"{kinds.count('window')} windows")
-        self.report({"INFO"}, f"Built model: {s.status}")
+        self.report({"INFO"}, f"Built model: {s.status} (scan hidden: the eye in the Outliner shows it)")
         return {"FINISHED"}
 
 

@@ -57,6 +57,7 @@ class PCRECON_PT_panel(bpy.types.Panel):
         box.prop(s, "design_path")
         box.prop(s, "tolerance")
         box.operator("pcrecon.deviation", icon="PLAY")
+        box.label(text="Minutes on large scans; Esc cancels", icon="TIME")
         why(box, "deviation")
         if s.legend:
             box.label(text=s.legend, icon="COLOR")

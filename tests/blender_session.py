@@ -103,11 +103,20 @@ try:
     res["enabled"] = mod in bpy.context.preferences.addons.keys()
     ext_dir = os.path.dirname(sys.modules[mod].__file__)
     res["ext_dir"] = ext_dir
-    # enable time on its own (wheels already installed): what every Blender start pays
-    bpy.ops.preferences.addon_disable(module=mod)
-    t = time.perf_counter()
-    bpy.ops.preferences.addon_enable(module=mod)
-    res["enable_s"] = time.perf_counter() - t
+    # what every Blender start pays: start-up with the extension enabled vs without it (a new
+    # interpreter each; disabling and re-enabling would re-sync all wheels, ~30 s, not a start)
+    bpy.ops.wm.save_userpref()
+    import subprocess
+
+    probe = ("import sys, time; sys.path.append(%r); t = time.perf_counter(); import bpy; "
+             "print(time.perf_counter() - t, %r in bpy.context.preferences.addons.keys())" % (cfg["blender_site"], mod))
+    starts = {}
+    for label, user in (("with", os.environ["BLENDER_USER_RESOURCES"]), ("without", cfg["outdir"] + "/empty_user")):
+        env = dict(os.environ, BLENDER_USER_RESOURCES=user)
+        runs = [subprocess.run([sys.executable, "-I", "-S", "-c", probe], capture_output=True, text=True, env=env)
+                for _ in range(2)]
+        starts[label] = [r.stdout.split()[-2:] if r.returncode == 0 else r.stderr[-300:] for r in runs]
+    res["startup"] = starts
     import lazrs
     import open3d
     import pcrecon
@@ -213,8 +222,8 @@ try:
     scan.hide_render = True
     aim_camera(bbox_centre([dev]), (25, -30, 25))
     px = render(f"{out}/render_deviation.png")
-    res["deviation_pixels"] = {"red": int(((px[:, 0] > 0.8) & (px[:, 1] < 0.6) & (px[:, 2] < 0.6)).sum()),
-                               "blue": int(((px[:, 2] > 0.8) & (px[:, 0] < 0.6) & (px[:, 1] < 0.6)).sum()),
+    res["deviation_pixels"] = {"red": int(((px[:, 0] > 0.8) & (px[:, 0] - px[:, 2] > 0.25)).sum()),
+                               "blue": int(((px[:, 2] > 0.8) & (px[:, 2] - px[:, 0] > 0.25)).sum()),
                                "white": int((px.min(axis=1) > 0.93).sum()), "total": len(px)}
     # ---------------------------------------------------------------- the other tools
     tools = {}
@@ -233,9 +242,9 @@ try:
     res["tools"] = tools
     # ---------------------------------------------------------------- operators as Blender expects
     ops = sys.modules[mod + ".operators"]
-    res["undo_flags"] = {c.bl_idname: "UNDO" in c.bl_options for c in ops.classes}
-    res["menus"] = {"import": ops._menu_import in bpy.types.TOPBAR_MT_file_import._dyn_ui_initialize(),
-                    "export": ops._menu_export in bpy.types.TOPBAR_MT_file_export._dyn_ui_initialize()}
+    res["undo_flags"] = {c.bl_idname: "UNDO" in getattr(c, "bl_options", set()) for c in ops.classes}
+    res["menus"] = {"import": ops._menu_import in bpy.types.TOPBAR_MT_file_import.draw._draw_funcs,
+                    "export": ops._menu_export in bpy.types.TOPBAR_MT_file_export.draw._draw_funcs}
     jobs = sys.modules[mod + ".core.jobs"]
     import threading
 
@@ -264,7 +273,11 @@ try:
     # the 3.13 zip (Blender 5.1+) must not install into this Blender 5.0
     if cfg.get("zip_py313"):
         res["py313_install"] = op_error(bpy.ops.extensions.package_install_files, filepath=cfg["zip_py313"],
-                                        repo="user_default", enable_on_install=True) or "installed"
+                                        repo="user_default", enable_on_install=True) or "no error"
+        import tomllib
+
+        with open(os.path.join(ext_dir, "blender_manifest.toml"), "rb") as fh:
+            res["manifest_after_py313"] = tomllib.load(fh).get("blender_version_min")
 except Exception:
     res["fatal"] = traceback.format_exc()
 with open(cfg["result"], "w") as fh:

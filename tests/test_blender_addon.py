@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -188,17 +189,54 @@ def test_points_are_drawn_as_coloured_tetrahedra():
 
 
 # ------------------------------------------------------------ in Blender
+#: what Blender ships in its own site-packages (the isolated "Blender" gets these and bpy only)
+BLENDER_SITE = ("bpy", "numpy", "numpy.libs", "requests", "certifi", "charset_normalizer", "idna", "urllib3",
+                "zstandard", "cython", "Cython")
+
+
+def _cached_zip(platform: str, python: str, lite: bool) -> Path:
+    """The zip for (platform, python), built once per content (build/blender-zips/<key>/)."""
+    import build_extension
+
+    key = build_extension.source_key(platform, python, lite)
+    out = ROOT / "build" / "blender-zips" / key
+    z = out / build_extension.zip_name(platform, python, lite)
+    if not z.exists():
+        r = subprocess.run([sys.executable, str(ROOT / "blender_addon" / "build_extension.py"), "--platform", platform,
+                            "--python", python, *(["--lite"] if lite else []), "-o", str(out)],
+                           capture_output=True, text=True, timeout=1800)
+        assert r.returncode == 0, r.stderr[-3000:]
+    return z
+
+
 @pytest.fixture(scope="module")
-def addon_zip(tmp_path_factory):
+def addon_zip():
     pytest.importorskip("bpy")  # bpy==5.0.1 is a test dependency: installed by make test
-    out = tmp_path_factory.mktemp("dist")
-    r = subprocess.run([sys.executable, str(ROOT / "blender_addon" / "build_extension.py"), "--lite", "-o", str(out)],
-                       capture_output=True, text=True, timeout=600)
-    assert r.returncode == 0, r.stderr[-2000:]
-    return Path(r.stdout.strip().splitlines()[-1])
+    return _cached_zip("linux-x64", f"{sys.version_info.major}.{sys.version_info.minor}", False)
+
+
+@pytest.fixture(scope="module")
+def blender_site():
+    """A folder with only bpy and the packages Blender ships (symlinks into the venv, made once)."""
+    import importlib.util
+
+    spec = importlib.util.find_spec("bpy")
+    if spec is None:
+        pytest.skip("bpy not installed")
+    sp = Path(spec.origin).parent.parent
+    site = ROOT / "build" / "blender-site" / sp.name
+    site.mkdir(parents=True, exist_ok=True)
+    for entry in sorted(sp.iterdir()):
+        base = re.split(r"-\d", entry.name)[0] if entry.name.endswith(".dist-info") else entry.name.split(".py")[0]
+        if base in BLENDER_SITE or (base == "numpy.libs" and entry.name == "numpy.libs"):
+            link = site / entry.name
+            if not link.is_symlink():
+                link.symlink_to(entry)
+    return site
 
 
 STAAL = ROOT.parent / "shared" / "data" / "ifc" / "IFC-staal.ifc"
+REAL_SCAN = ROOT.parent / "shared" / "data" / "scans" / "room_scan1.pcd"
 
 
 @pytest.fixture(scope="module")
@@ -232,37 +270,63 @@ def tool_scans(tmp_path_factory, shared_data):
 
 
 @pytest.fixture(scope="module")
-def session(addon_zip, steel_scan, tool_scans, tmp_path_factory):
+def session(addon_zip, blender_site, steel_scan, tool_scans, tmp_path_factory):
     work = tmp_path_factory.mktemp("blender")
+    (work / "out").mkdir()
+    cfg = {"blender_site": str(blender_site), "zip": str(addon_zip), "office": str(ROOT / "samples" / "office.laz"),
+           "real_scan": str(REAL_SCAN), "outdir": str(work / "out"), "result": str(work / "result.json"),
+           "design": str(STAAL), "steel_scan": str(steel_scan), "edges_scan": str(tool_scans[0]),
+           "scaffold_scan": str(tool_scans[1]), "facade_scan": str(tool_scans[2]),
+           "zip_py313": str(_cached_zip("linux-x64", "3.13", True))}
+    (work / "config.json").write_text(json.dumps(cfg))
+    # no PYTHON* variables (-I ignores them anyway), user resources in the test folder
+    env = {k: v for k, v in os.environ.items() if not k.startswith("PYTHON")}
+    env.update(BLENDER_USER_RESOURCES=str(work / "user"), HOME=str(work / "home"))
+    base = Path(sys.base_prefix) / "bin" / f"python{sys.version_info.major}.{sys.version_info.minor}"
+    r = subprocess.run([str(base), "-I", "-S", str(ROOT / "tests" / "blender_session.py"), str(work / "config.json")],
+                       capture_output=True, text=True, timeout=1500, env=env, cwd=str(work))
     result = work / "result.json"
-    env = dict(os.environ, BLENDER_USER_RESOURCES=str(work / "user"))
-    r = subprocess.run([sys.executable, str(ROOT / "tests" / "blender_session.py"), str(addon_zip),
-                        str(ROOT / "samples" / "office.laz"), str(work / "out"), str(result), str(STAAL),
-                        str(steel_scan), *map(str, tool_scans[:3])],
-                       capture_output=True, text=True, timeout=900, env=env, cwd=str(work))
-    assert result.exists(), (r.stdout[-2000:], r.stderr[-2000:])
+    assert result.exists(), (r.stdout[-3000:], r.stderr[-3000:])
     res = json.loads(result.read_text())
-    assert "fatal" not in res, res["fatal"]
+    (work / "session.log").write_text(r.stdout + r.stderr)
+    assert "fatal" not in res, (res["fatal"], r.stdout[-3000:])
     res["work"] = work
     return res
 
 
-def test_the_extension_installs_from_the_zip_and_enables(session):
+def test_the_blender_interpreter_has_nothing_of_the_project_until_the_zip_is_installed(session):
+    assert not any(session["before"].values()), session["before"]
+    assert not any(p.startswith(str(ROOT)) and "blender-site" not in p for p in session["sys_path_before"])
+    assert not any("site-packages" in p and "blender-site" not in p for p in session["sys_path_before"])
     assert session["install"] == ["FINISHED"] and session["enabled"]
+    user = str(session["work"] / "user")
+    # pcrecon, lazrs and Open3D now come from the extension's own wheels
+    assert all(f.startswith(user) for f in session["after"].values()), session["after"]
 
 
-def test_imported_scan_is_a_coloured_point_object_within_the_display_budget(session):
+def test_install_size_and_enable_time_are_within_budget(session):
+    import build_extension
+
+    mb = sum(session["installed_bytes"].values()) / 1e6
+    assert mb <= build_extension.BUDGET_INSTALLED_MB, mb
+    st = session["startup"]
+    assert all(r[1] == "True" for r in st["with"]) and all(r[1] == "False" for r in st["without"]), st
+    cost = min(float(r[0]) for r in st["with"]) - min(float(r[0]) for r in st["without"])
+    assert cost < 5.0, st  # what the extension adds to every Blender start
+
+
+def test_imported_laz_scan_is_a_coloured_point_object_within_the_display_budget(session):
     from pcrecon import io
 
     cloud = io.read(ROOT / "samples" / "office.laz")
     o = session["scan_object"]
-    assert o["total"] == len(cloud)
-    assert o["vertices"] == min(50_000, len(cloud))
-    assert o["has_color"] and "NODES" in o["modifiers"]
+    assert session["import"] == ["FINISHED"]
+    assert o["total"] == len(cloud) and o["shown"] == min(50_000, len(cloud))
+    assert o["vertices"] == 4 * o["shown"] and o["has_color"]
     np.testing.assert_allclose(o["offset"], cloud.offset)
 
 
-def test_build_creates_named_objects_matching_the_report(session):
+def test_build_creates_class_collections_and_objects_matching_the_report(session):
     report = json.loads((session["work"] / "out" / "report.json").read_text())
     objs = session["objects"]
     roles = [o[1] for o in objs]
@@ -271,9 +335,24 @@ def test_build_creates_named_objects_matching_the_report(session):
     kinds = [op["kind"] for op in report["openings"]]
     assert roles.count("door") == kinds.count("door") and roles.count("window") == kinds.count("window")
     interior = next(o for o in objs if o[1] == "interior")
-    # the interior object sits exactly where the report's local bounds say (scan frame)
-    b = report["bounds_local"]
+    b = report["bounds_local"]  # the interior sits where the report's local bounds say (scan frame)
     np.testing.assert_allclose(interior[5], np.subtract(b["max"], b["min"]), atol=1e-3)
+    assert {"pcrecon Walls", "pcrecon Floors", "pcrecon Ceilings"} <= set(session["model_collections"])
+    for o in objs:
+        assert o[6] == {"wall": "pcrecon Walls", "door": "pcrecon Doors", "window": "pcrecon Windows",
+                        "floor": "pcrecon Floors", "ceiling": "pcrecon Ceilings", "interior": "pcrecon Space",
+                        "wireframe": "pcrecon Wireframe"}[o[1]]
+        assert o[8] == (o[1] in ("ceiling", "interior"))  # hidden in renders: ceiling, room volume
+        if o[1] in ("door", "window"):
+            assert o[9].startswith("Wall ")  # openings move with their wall
+
+
+def test_a_workbench_render_of_the_build_shows_the_element_colours(session):
+    px = session["build_pixels"]
+    assert px["wall"] > 0.02 * px["total"], px
+    assert px["floor"] > 0.01 * px["total"], px
+    assert px["door"] + px["window"] > 200, px
+    assert px["ceiling"] < 0.01 * px["total"], px  # hidden
 
 
 def test_panel_exports_ifc_dxf_and_obj_with_the_cli_writers(session):
@@ -281,6 +360,7 @@ def test_panel_exports_ifc_dxf_and_obj_with_the_cli_writers(session):
     import ifcopenshell
 
     out = session["work"] / "out"
+    assert session["export_poll_before_build"] is False
     assert session["export"] == {"IFC": ["FINISHED"], "DXF": ["FINISHED"], "OBJ": ["FINISHED"]}
     panel, cli = ifcopenshell.open(str(out / "panel.ifc")), ifcopenshell.open(str(out / "model.ifc"))
     for cls in ("IfcWall", "IfcDoor", "IfcWindow", "IfcSpace", "IfcOpeningElement"):
@@ -290,12 +370,45 @@ def test_panel_exports_ifc_dxf_and_obj_with_the_cli_writers(session):
     assert (out / "panel.obj").stat().st_size > 0
 
 
-def test_deviation_colours_the_scan_and_lists_members_out_of_tolerance(session):
+def _wall_origins(path):
+    import ifcopenshell
+    import ifcopenshell.util.placement as pl
+
+    f = ifcopenshell.open(str(path))
+    return f, np.array(sorted(pl.get_local_placement(w.ObjectPlacement)[:3, 3].round(4).tolist()
+                              for w in f.by_type("IfcWall")))
+
+
+def test_a_reopened_file_exports_what_it_shows_moved_wall_deleted_door_and_the_edit_it_cannot_carry(session):
+    out = session["work"] / "out"
+    assert session["export_reloaded"] == ["FINISHED"] and session["export_moved"] == ["FINISHED"]
+    built, a = _wall_origins(out / "panel.ifc")
+    reloaded, b = _wall_origins(out / "reloaded.ifc")
+    np.testing.assert_allclose(a, b, atol=1e-4)  # save + reload (and a renamed scene) export the same
+    moved, c = _wall_origins(out / "moved.ifc")
+    assert len(c) == len(a)
+    # exactly one wall moved, by the 0.3 m the test moved it outwards
+    d = [np.linalg.norm(c - p, axis=1).min() for p in a]
+    assert sum(x > 1e-3 for x in d) == 1, d
+    assert abs(max(d) - 0.3) < 2e-3, d
+    n_doors = len(built.by_type("IfcDoor"))
+    assert len(moved.by_type("IfcDoor")) == n_doors - (1 if session["deleted_door"] else 0)
+    assert "mesh edits are not exported" in session["export_notes"]
+
+
+def test_a_real_scan_builds_and_exports_in_the_isolated_blender(session):
+    import ifcopenshell
+
+    assert session["real_import"] == ["FINISHED"] and session["real_build"] == ["FINISHED"], session["real_status"]
+    assert session["real_export"] == ["FINISHED"]
+    assert len(ifcopenshell.open(str(session["work"] / "out" / "real" / "panel.ifc")).by_type("IfcWall")) >= 4
+
+
+def test_deviation_colours_the_scan_and_lists_members_as_the_cli_does(session):
     import ifcopenshell
 
     assert session["deviation"] == ["FINISHED"], session["deviation_status"]
     design = ifcopenshell.open(str(STAAL))
-    # one object per design member (beams and columns of IFC-staal) plus the coloured points
     n_members = len(design.by_type("IfcBeam")) + len(design.by_type("IfcColumn"))
     names = session["deviation_objects"]
     assert "Deviation" in names and len([n for n in names if n.startswith(("IfcBeam", "IfcColumn"))]) >= n_members
@@ -303,8 +416,19 @@ def test_deviation_colours_the_scan_and_lists_members_out_of_tolerance(session):
     members = session["members"]
     # the simulator moved 5 members by 15-50 mm and bent 2: they must be listed
     assert 5 <= len(members) <= 20
-    assert all(m[2] >= 0.0 and m[3] in names for m in members)
+    assert all(m[2] > 0.01 and m[3] in names for m in members)  # never "0 mm" for a flagged member
+    # the same members as the CLI's deviation.json says are out of tolerance
+    written = json.loads(next((session["work"] / "out").glob("*_deviation/members.json")).read_text())
+    cli = {m["guid"] for m in written["members"] if m["status"] == "out of tolerance"}
+    assert {m[0] for m in members} == cli
     assert "blue" in session["legend"] and "red" in session["legend"]
+    assert session["scan_registered"] and session["scan_vs_deviation_centre_m"] < 0.5
+    assert session["report_poll"] is True
+
+
+def test_a_workbench_render_of_the_deviation_shows_the_heat_map(session):
+    px = session["deviation_pixels"]
+    assert px["red"] > 50 and px["blue"] > 50, px
 
 
 def test_clicking_a_member_selects_and_frames_its_object(session):
@@ -315,7 +439,7 @@ def test_clicking_a_member_selects_and_frames_its_object(session):
 
 def test_edges_tool_shows_the_line_frame_as_edge_meshes(session):
     t = session["tools"]["pcrecon edges"]
-    assert t["op"] == ["FINISHED"]
+    assert t["op"] == ["FINISHED"], t
     n_edges = sum(o[3] for o in t["objects"])
     assert n_edges >= 10 and all(o[1] == "edges" and o[4] == 0 for o in t["objects"])
     assert f"{n_edges} edge segments" == t["status"]
@@ -323,42 +447,56 @@ def test_edges_tool_shows_the_line_frame_as_edge_meshes(session):
 
 def test_scaffold_tool_shows_one_object_per_tube_and_toeboard(session, tool_scans):
     t = session["tools"]["pcrecon scaffold"]
-    assert t["op"] == ["FINISHED"]
+    assert t["op"] == ["FINISHED"], t
     roles = [o[1] for o in t["objects"]]
-    # exactly what the CLI writer wrote for the same run (accuracy is tests/test_scaffold*.py's job)
     written = json.loads((session["work"] / "out" / "scaffold_scaffold" / "scaffold.json").read_text())
     assert roles.count("tube") == len(written["tubes"]) and roles.count("toeboard") == len(written["toeboards"])
     assert roles.count("tube") >= 0.9 * len(tool_scans[3].tubes)
     assert all(o[2] == 16 and o[4] == 10 for o in t["objects"] if o[1] == "tube")  # 8-sided closed prisms
+    assert (session["work"] / "out" / "scaffold_scaffold" / "building_only.laz").exists()  # lazrs wrote it
 
 
 def test_facades_tool_shows_facade_border_polygons(session):
     t = session["tools"]["pcrecon facades"]
-    assert t["op"] == ["FINISHED"]
+    assert t["op"] == ["FINISHED"], t
     facades = [o for o in t["objects"] if o[1] == "facade"]
     assert len(facades) >= 1 and all(o[4] == 1 and o[2] >= 3 for o in facades)
 
 
-def test_operator_errors_are_reported_not_raised(session):
+def test_operators_undo_poll_one_job_and_menus(session):
+    assert all(session["undo_flags"][k] for k in ("pcrecon.import_scan", "pcrecon.build_model", "pcrecon.deviation",
+                                                   "pcrecon.edges", "pcrecon.scaffold", "pcrecon.facades"))
+    assert session["menus"] == {"import": True, "export": True}
+    assert session["poll_while_busy"] is False and session["poll_after_busy"] is True
+
+
+def test_operator_errors_are_reported_not_raised_and_nothing_is_written_into_the_extension(session):
     assert "nope.laz" in session["errors"]["missing_scan"]
     assert "nope.laz" in session["errors"]["build_missing"]
     assert "Traceback" not in session["errors"]["missing_scan"]
     assert "nodesign.ifc" in session["errors"]["deviation_missing"]
+    assert "inside the extension directory" in session["errors"]["output_in_extension"]
+    assert session["ext_files_unchanged"], session["ext_files_added"]
 
 
-def test_a_render_of_the_result_is_kept_for_people_to_look_at(session):
+def test_renders_are_kept_for_people_to_look_at(session):
     import shutil
 
-    assert "render_error" not in session, session.get("render_error")
-    png = Path(session["render"])
-    assert png.stat().st_size > 10_000
     art = ROOT / "build" / "test-artifacts"
     art.mkdir(parents=True, exist_ok=True)
-    shutil.copy(png, art / "blender_build_office.png")
+    for name in ("render_build.png", "render_deviation.png"):
+        png = session["work"] / "out" / name
+        assert png.stat().st_size > 5_000
+        shutil.copy(png, art / f"blender_{name}")
 
 
 def test_the_addon_disables_cleanly(session):
     assert session["disabled_clean"] and session["ops_gone"]
+
+
+def test_the_python_3_13_zip_does_not_install_into_a_python_3_11_blender(session):
+    # Blender refuses it (blender_version_min 5.1.0): the installed 3.11 extension stays
+    assert session["manifest_after_py313"] == "4.2.0", session["py313_install"]
 
 
 def test_build_workflow_runs_without_open3d_as_in_blender_5_1(tmp_path):
@@ -372,3 +510,39 @@ def test_build_workflow_runs_without_open3d_as_in_blender_5_1(tmp_path):
     walls, openings = map(int, r.stdout.split())
     assert walls >= 4 and openings >= 3
     assert (tmp_path / "out" / "model.ifc").exists()
+
+
+def test_the_panel_ifc_loads_as_bonsai_loads_a_project(session):
+    """Bonsai (the IFC add-on) is not on PyPI ('bonsai' there is an LDAP client), so it cannot be
+    installed here: check what its importer needs of a file, with the ifcopenshell it is built on.
+    One IfcProject with SI length units, a 3D 'Model' context with a 'Body' subcontext, every
+    element in a storey of the Project > Site > Building > Storey tree, unique GlobalIds, and
+    geometry for every wall, door, window and slab from ifcopenshell.geom (Bonsai's loader)."""
+    import ifcopenshell
+    import ifcopenshell.geom
+    import ifcopenshell.util.element as ue
+    import ifcopenshell.util.representation as ur
+    import ifcopenshell.util.unit as uu
+
+    f = ifcopenshell.open(str(session["work"] / "out" / "moved.ifc"))
+    assert len(f.by_type("IfcProject")) == 1
+    assert uu.calculate_unit_scale(f) == 1.0
+    assert ur.get_context(f, "Model", "Body", "MODEL_VIEW") is not None
+    gids = [e.GlobalId for e in f.by_type("IfcRoot")]
+    assert len(gids) == len(set(gids))
+    elements = f.by_type("IfcWall") + f.by_type("IfcDoor") + f.by_type("IfcWindow") + f.by_type("IfcSlab")
+    for e in elements:
+        storey = ue.get_container(e) or ue.get_container(ue.get_aggregate(e) or e)
+        if storey is None and e.is_a("IfcDoor") or e.is_a("IfcWindow"):
+            storey = ue.get_container(e) or storey
+        assert storey is not None and storey.is_a("IfcBuildingStorey"), e
+        assert ue.get_aggregate(ue.get_aggregate(storey)).is_a("IfcSite")
+    settings = ifcopenshell.geom.settings()
+    shaped = set()
+    it = ifcopenshell.geom.iterator(settings, f, 1, include=elements)
+    assert it.initialize()
+    while True:
+        shaped.add(it.get().id)
+        if not it.next():
+            break
+    assert shaped == {e.id() for e in elements}

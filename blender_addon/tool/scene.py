@@ -105,8 +105,9 @@ def mesh_object(spec, coll):
     obj.color = colour
     for k, v in spec.props.items():
         obj[k] = v
-    if spec.role == "interior":
+    if spec.role == "interior":  # the room's volume (IfcSpace): an outline, not a box over the room
         obj.display_type = "WIRE"
+        obj.hide_render = True
     coll.objects.link(obj)
     return obj
 
