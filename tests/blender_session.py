@@ -108,8 +108,11 @@ try:
     bpy.ops.wm.save_userpref()
     import subprocess
 
-    probe = ("import sys, time; sys.path.append(%r); t = time.perf_counter(); import bpy; "
-             "print(time.perf_counter() - t, %r in bpy.context.preferences.addons.keys())" % (cfg["blender_site"], mod))
+    # (bpy as a module starts with factory preferences: read_userpref is the start-up's
+    # preferences load, which enables the saved add-ons)
+    probe = ("import sys, time; sys.path.append(%r); import bpy; t = time.perf_counter(); "
+             "bpy.ops.wm.read_userpref(); print(time.perf_counter() - t, "
+             "%r in bpy.context.preferences.addons.keys())" % (cfg["blender_site"], mod))
     starts = {}
     for label, user in (("with", os.environ["BLENDER_USER_RESOURCES"]), ("without", cfg["outdir"] + "/empty_user")):
         env = dict(os.environ, BLENDER_USER_RESOURCES=user)

@@ -312,7 +312,7 @@ def test_install_size_and_enable_time_are_within_budget(session):
     st = session["startup"]
     assert all(r[1] == "True" for r in st["with"]) and all(r[1] == "False" for r in st["without"]), st
     cost = min(float(r[0]) for r in st["with"]) - min(float(r[0]) for r in st["without"])
-    assert cost < 5.0, st  # what the extension adds to every Blender start
+    assert cost < 2.0, st  # what the extension adds to every Blender start
 
 
 def test_imported_laz_scan_is_a_coloured_point_object_within_the_display_budget(session):
