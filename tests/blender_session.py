@@ -48,6 +48,9 @@ def render(path, objs_hidden=(), size=(480, 360)):
     import numpy as np
 
     sc = bpy.context.scene
+    if sc.world is None:  # an empty file has no world: Workbench would render on white
+        sc.world = bpy.data.worlds.new("pcrecon test world")
+    sc.world.color = (0.05, 0.05, 0.05)
     sc.render.engine = "BLENDER_WORKBENCH"
     sc.display.shading.light = "FLAT"
     sc.display.shading.color_type = "VERTEX"
@@ -223,11 +226,18 @@ try:
         res["select_op"] = sorted(bpy.ops.pcrecon.select_member(index=0))
         res["selected_after_op"] = bpy.context.view_layer.objects.active.name
     scan.hide_render = True
+
+    def heat(px):
+        # the CLI's coolwarm ramp: red end (0.71, 0.02, 0.15), blue end (0.23, 0.30, 0.75)
+        return {"red": int((px[:, 0] - px[:, 2] > 0.2).sum()), "blue": int((px[:, 2] - px[:, 0] > 0.2).sum()),
+                "white": int((px.min(axis=1) > 0.93).sum()), "total": len(px)}
+
     aim_camera(bbox_centre([dev]), (25, -30, 25))
-    px = render(f"{out}/render_deviation.png")
-    res["deviation_pixels"] = {"red": int(((px[:, 0] > 0.8) & (px[:, 0] - px[:, 2] > 0.25)).sum()),
-                               "blue": int(((px[:, 2] > 0.8) & (px[:, 2] - px[:, 0] > 0.25)).sum()),
-                               "white": int((px.min(axis=1) > 0.93).sum()), "total": len(px)}
+    res["deviation_pixels"] = heat(render(f"{out}/render_deviation.png", size=(960, 720)))
+    if len(s.members):  # close-up of the worst member, as a click in the list frames it
+        worst = bpy.data.objects[s.members[0].object_name]
+        aim_camera(bbox_centre([worst]), (2.5, -3.0, 2.5))
+        res["deviation_closeup_pixels"] = heat(render(f"{out}/render_deviation_member.png"))
     # ---------------------------------------------------------------- the other tools
     tools = {}
     for op, path, coll_name in ((bpy.ops.pcrecon.edges, cfg["edges_scan"], "pcrecon edges"),

@@ -34,12 +34,21 @@ def test_display_decimation_respects_the_budget_and_is_deterministic():
     np.testing.assert_array_equal(core_scan.decimate(500, 20_000), np.arange(500))
 
 
-def test_diverging_colours_are_blue_white_red():
-    c = core_scan.diverging(np.array([-1.0, 0.0, 1.0, np.nan]), 0.5)
-    np.testing.assert_allclose(c[0, :3], [0, 0, 1])
-    np.testing.assert_allclose(c[1, :3], [1, 1, 1])
-    np.testing.assert_allclose(c[2, :3], [1, 0, 0])
-    np.testing.assert_allclose(c[3, :3], [0.5, 0.5, 0.5])
+def test_deviation_points_have_the_clis_colours():
+    from types import SimpleNamespace
+
+    from pcrecon.deviation.report import RAMP, deviation_colors
+
+    from core import deviation as core_dev
+
+    d = np.array([-0.05, -0.01, 0.0, 0.01, 0.05, np.nan])
+    res = SimpleNamespace(xyz=np.zeros((6, 3)), distance=d, tolerance=0.01)
+    xyz, rgba, limit = core_dev.deviation_points(res, np.zeros(3))
+    assert limit == RAMP * 0.01
+    # what the viewport shows (linear -> sRGB) is what deviation.ply and heatmap.png show
+    srgb = np.where(rgba[:, :3] <= 0.0031308, 12.92 * rgba[:, :3], 1.055 * rgba[:, :3] ** (1 / 2.4) - 0.055)
+    np.testing.assert_allclose(srgb, deviation_colors(d, limit), atol=1e-4)
+    assert srgb[0, 2] > srgb[0, 0] and srgb[4, 0] > srgb[4, 2]  # blue below, red above
 
 
 def test_job_progress_can_cancel_a_workflow_between_stages():
@@ -428,7 +437,9 @@ def test_deviation_colours_the_scan_and_lists_members_as_the_cli_does(session):
 
 def test_a_workbench_render_of_the_deviation_shows_the_heat_map(session):
     px = session["deviation_pixels"]
-    assert px["red"] > 50 and px["blue"] > 50, px
+    assert px["red"] > 50 and px["blue"] > 50, px  # both signs present in the overview
+    close = session["deviation_closeup_pixels"]  # the worst member, framed: it reads red or blue
+    assert close["red"] + close["blue"] > 0.01 * close["total"], close
 
 
 def test_clicking_a_member_selects_and_frames_its_object(session):
@@ -484,7 +495,7 @@ def test_renders_are_kept_for_people_to_look_at(session):
 
     art = ROOT / "build" / "test-artifacts"
     art.mkdir(parents=True, exist_ok=True)
-    for name in ("render_build.png", "render_deviation.png"):
+    for name in ("render_build.png", "render_deviation.png", "render_deviation_member.png"):
         png = session["work"] / "out" / name
         assert png.stat().st_size > 5_000
         shutil.copy(png, art / f"blender_{name}")

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from .model import MeshSpec
-from .scan import decimate, diverging
+from .scan import decimate, srgb_to_linear
 
 
 def member_object_name(m) -> str:
@@ -48,10 +48,15 @@ def design_meshes(design, offset: np.ndarray) -> list[MeshSpec]:
 
 
 def deviation_points(result, offset: np.ndarray, budget: int = 1_000_000, limit: float | None = None):
-    """Decimated extracted scan points (design frame - offset) and their colours.
+    """Decimated extracted scan points (design frame - offset), their RGBA (linear) and the
+    colour limit, metres.
 
-    ``limit`` (colour saturation) defaults to 3x the tolerance.
+    The colours are the CLI's (deviation.ply, heatmap.png): ``coolwarm`` at +-RAMP x tolerance.
     """
-    limit = 3 * result.tolerance if limit is None else limit
+    from pcrecon.deviation.report import RAMP, deviation_colors
+
+    limit = RAMP * result.tolerance if limit is None else limit
     idx = decimate(len(result.xyz), budget)
-    return (np.asarray(result.xyz)[idx] - offset).astype(np.float32), diverging(np.asarray(result.distance)[idx], limit), limit
+    rgb = srgb_to_linear(deviation_colors(np.asarray(result.distance)[idx], limit))
+    rgba = np.c_[rgb, np.ones(len(rgb), np.float32)]
+    return (np.asarray(result.xyz)[idx] - offset).astype(np.float32), rgba, limit

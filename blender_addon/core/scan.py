@@ -86,15 +86,11 @@ def prepare_scan(path: str, budget: int = 2_000_000, color: str = "auto", seed: 
                        np.asarray(cloud.offset, dtype=np.float64), src)
 
 
-def diverging(values: np.ndarray, limit: float) -> np.ndarray:
-    """Blue (negative) - white (0) - red (positive) RGBA for signed deviations, clipped at ``limit``."""
-    t = np.clip(np.asarray(values, dtype=np.float64) / max(limit, 1e-12), -1.0, 1.0)
-    r = np.where(t > 0, 1.0, 1.0 + t)
-    b = np.where(t < 0, 1.0, 1.0 - t)
-    g = 1.0 - np.abs(t)
-    out = np.c_[r, g, b, np.ones_like(t)].astype(np.float32)
-    out[~np.isfinite(values)] = (0.5, 0.5, 0.5, 1.0)
-    return out
+def srgb_to_linear(rgb: np.ndarray) -> np.ndarray:
+    """sRGB components (as matplotlib and PNGs give them) to the linear values Blender's
+    colour attributes hold, so the viewport shows the same colour."""
+    c = np.asarray(rgb, np.float64)
+    return np.where(c <= 0.04045, c / 12.92, ((c + 0.055) / 1.055) ** 2.4).astype(np.float32)
 
 
 #: unit tetrahedron (vertices on a sphere of radius 1) and its 4 outward triangles
