@@ -17,8 +17,6 @@ from bpy.props import EnumProperty, IntProperty, StringProperty
 from bpy_extras.io_utils import ExportHelper, ImportHelper
 
 from .core import capabilities, jobs
-from .core import model as core_model
-from .core import model_store
 from .core import scan as core_scan
 
 #: results of the last jobs, per scene name (Python objects cannot live in bpy props); the
@@ -241,25 +239,7 @@ class PCRECON_OT_build_model(_ModalJob, bpy.types.Operator):
         from .tool import scene
 
         s = _settings(context)
-        text = bpy.data.texts.get(MODEL_TEXT) or bpy.data.texts.new(MODEL_TEXT)
-        text.from_string(model_store.to_json(model))
-        root = scene.collection(MODEL_COLLECTION, scene.collection())
-        scene.clear_collection(root)
-        keys = model_store.keys(model)
-        objs = {}
-        for spec in core_model.meshes_from_model(model, s.wall_thickness):
-            sub = scene.collection(f"pcrecon {scene.CLASS_COLLECTIONS.get(spec.role, spec.role)}", root)
-            obj = scene.mesh_object(spec, sub)
-            obj["pcrecon_key"] = keys.get(spec.name, "")
-            obj["pcrecon_built"] = model_store.mesh_digest(scene.built_vertices(obj))
-            obj["pcrecon_wall_thickness_m"] = float(s.wall_thickness)
-            objs[obj["pcrecon_key"]] = obj
-            if spec.role == "ceiling":  # the room reads from above with its ceiling hidden
-                obj.hide_viewport = obj.hide_render = True
-        for i, op in enumerate(model.openings):  # openings move with their wall
-            child, parent = objs.get(f"opening:{i}"), objs.get(f"wall:{op.wall_id}")
-            if child is not None and parent is not None:
-                child.parent = parent
+        scene.show_model(model, s.wall_thickness, MODEL_TEXT, MODEL_COLLECTION)
         scan = bpy.data.objects.get(s.scan_object)
         if scan is not None:  # the scan's ceiling points would close the room again
             scan.hide_render = True
@@ -273,24 +253,6 @@ class PCRECON_OT_build_model(_ModalJob, bpy.types.Operator):
                     f"{kinds.count('window')} windows")
         self.report({"INFO"}, f"Built model: {s.status} (scan hidden: the eye in the Outliner shows it)")
         return {"FINISHED"}
-
-
-def scene_model(context):
-    """(the model as the ``pcrecon model`` collection shows it, notes on edits not carried),
-    or (None, reason)."""
-    from .tool import scene
-
-    text = bpy.data.texts.get(MODEL_TEXT)
-    root = bpy.data.collections.get(MODEL_COLLECTION)
-    if text is None or root is None:
-        return None, ["no model in this file: run Build Model first"]
-    model = model_store.from_json(text.as_string())
-    objs = [model_store.SceneObject(o.name, str(o.get("pcrecon_key", "")),
-                                    np.array(o.matrix_world, dtype=np.float64),
-                                    o.type == "MESH" and "pcrecon_built" in o
-                                    and model_store.mesh_digest(scene.built_vertices(o)) != o["pcrecon_built"])
-            for o in sorted(root.all_objects, key=lambda o: o.name)]
-    return model_store.model_from_scene(model, objs)
 
 
 class PCRECON_OT_export(bpy.types.Operator, ExportHelper):
@@ -314,7 +276,9 @@ class PCRECON_OT_export(bpy.types.Operator, ExportHelper):
         return ExportHelper.invoke(self, context, event)
 
     def execute(self, context):
-        model, notes = scene_model(context)
+        from .tool import scene
+
+        model, notes = scene.scene_model(MODEL_TEXT, MODEL_COLLECTION)
         if model is None:
             self.report({"ERROR"}, notes[0])
             return {"CANCELLED"}

@@ -268,6 +268,22 @@ try:
     gate.set()
     running.wait(10)
     res["poll_after_busy"] = bpy.ops.pcrecon.edges.poll()
+    # Esc in the modal loop answers at once, while the worker is still inside a long stage
+    from types import SimpleNamespace
+
+    gate = threading.Event()
+    long_job = jobs.Job(lambda progress=None: gate.wait(30)).start()
+    ops.ACTIVE.update(job=long_job, label="Build Model")
+    reports = []
+    fake = SimpleNamespace(_job=long_job, bl_label="Build Model", _end=lambda ctx: None,
+                           report=lambda kind, msg: reports.append(msg))
+    t = time.perf_counter()
+    answer = ops._ModalJob.modal(fake, bpy.context, SimpleNamespace(type="ESC"))
+    res["esc"] = {"answer": sorted(answer), "seconds": time.perf_counter() - t, "reports": reports,
+                  "worker_still_running": not long_job.done, "busy_message": ops.busy()}
+    gate.set()
+    long_job.wait(10)
+    res["esc"]["busy_after_worker_stopped"] = ops.busy()
     s.output_dir = ext_dir  # writes inside the extension directory are refused
     res["errors"]["output_in_extension"] = op_error(bpy.ops.pcrecon.edges)
     s.output_dir = out

@@ -479,6 +479,9 @@ def test_operators_undo_poll_one_job_and_menus(session):
                                                    "pcrecon.edges", "pcrecon.scaffold", "pcrecon.facades"))
     assert session["menus"] == {"import": True, "export": True}
     assert session["poll_while_busy"] is False and session["poll_after_busy"] is True
+    esc = session["esc"]
+    assert esc["answer"] == ["CANCELLED"] and esc["seconds"] < 1.0 and esc["worker_still_running"], esc
+    assert "still stopping" in esc["busy_message"] and esc["busy_after_worker_stopped"] is None
 
 
 def test_operator_errors_are_reported_not_raised_and_nothing_is_written_into_the_extension(session):

@@ -146,3 +146,48 @@ def select_and_frame(obj) -> None:
                 with bpy.context.temp_override(area=area, region=area.regions[-1]):
                     bpy.ops.view3d.view_selected()
                 break
+
+
+def show_model(model, wall_thickness: float, text_name: str, collection_name: str):
+    """Keep ``model`` in the .blend (Text ``text_name``) and show it in class collections under
+    ``collection_name``: objects keyed for export, openings parented to their wall, ceiling hidden."""
+    from ..core import model as core_model
+    from ..core import model_store
+
+    text = bpy.data.texts.get(text_name) or bpy.data.texts.new(text_name)
+    text.from_string(model_store.to_json(model))
+    root = collection(collection_name, collection())
+    clear_collection(root)
+    keys = model_store.keys(model)
+    objs = {}
+    for spec in core_model.meshes_from_model(model, wall_thickness):
+        obj = mesh_object(spec, collection(f"pcrecon {CLASS_COLLECTIONS.get(spec.role, spec.role)}", root))
+        obj["pcrecon_key"] = keys.get(spec.name, "")
+        obj["pcrecon_built"] = model_store.mesh_digest(built_vertices(obj))
+        obj["pcrecon_wall_thickness_m"] = float(wall_thickness)
+        objs[obj["pcrecon_key"]] = obj
+        if spec.role == "ceiling":  # the room reads from above with its ceiling hidden
+            obj.hide_viewport = obj.hide_render = True
+    for i, op in enumerate(model.openings):  # openings move with their wall
+        child, parent = objs.get(f"opening:{i}"), objs.get(f"wall:{op.wall_id}")
+        if child is not None and parent is not None:
+            child.parent = parent
+    return root
+
+
+def scene_model(text_name: str, collection_name: str):
+    """(the model as the collection shows it now, notes on the edits export does not carry),
+    or (None, [reason])."""
+    from ..core import model_store
+
+    text = bpy.data.texts.get(text_name)
+    root = bpy.data.collections.get(collection_name)
+    if text is None or root is None:
+        return None, ["no model in this file: run Build Model first"]
+    model = model_store.from_json(text.as_string())
+    objs = [model_store.SceneObject(o.name, str(o.get("pcrecon_key", "")),
+                                    np.array(o.matrix_world, dtype=np.float64),
+                                    o.type == "MESH" and "pcrecon_built" in o
+                                    and model_store.mesh_digest(built_vertices(o)) != o["pcrecon_built"])
+            for o in sorted(root.all_objects, key=lambda o: o.name)]
+    return model_store.model_from_scene(model, objs)
