@@ -352,7 +352,8 @@ class PCRECON_OT_deviation(_ModalJob, bpy.types.Operator):
         offset = core_dev.display_offset(res.design)
         for spec in core_dev.design_meshes(res.design, offset):
             obj = scene.mesh_object(spec, coll)
-            obj.display_type = "WIRE"
+            obj.display_type = "WIRE"  # the design as a reference outline over the coloured points
+            obj.hide_render = True  # (Workbench renders ignore WIRE: a solid beam would hide them)
         xyz, rgba, limit = core_dev.deviation_points(res, offset, display_budget(context))
         pts = scene.point_object("Deviation", xyz, rgba, coll)
         scene.remember_offset(pts, offset)
