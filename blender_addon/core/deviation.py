@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from .model import MeshSpec
-from .scan import decimate, diverging
+from .scan import decimate, srgb_to_linear
 
 
 def member_object_name(m) -> str:
@@ -13,21 +13,26 @@ def member_object_name(m) -> str:
     return f"{m.ifc_class} {m.guid}"
 
 
-def out_of_tolerance(result) -> list:
-    """Members whose deviation exceeds the tolerance, largest displacement first.
+def out_of_tolerance_rows(result) -> list[tuple[float, object]]:
+    """(figure, member) of the members the CLI's report marks out of tolerance (``status``),
+    largest first; the figure is the largest of the measures that flagged it (metres): fitted
+    displacement, largest vertex displacement, p95 |M3C2|, weak-direction shift, or the
+    vacated depth of a see-through (unbuilt) member."""
+    from pcrecon.deviation.members import STATUS_OUT
 
-    A member is listed when its fitted displacement or its p95 |M3C2| distance is
-    above the tolerance (members without scan points are not judged).
-    """
-    tol = result.tolerance
-    rows = []
-    for m in result.members:
-        disp = float(np.linalg.norm(m.displacement)) if np.all(np.isfinite(m.displacement)) else np.nan
-        worst = np.nanmax([disp, m.max_displacement, m.p95]) if m.n_points else np.nan
-        if np.isfinite(worst) and worst > tol:
-            rows.append((worst, m))
-    rows.sort(key=lambda r: (-r[0], r[1].guid))
-    return [m for _, m in rows]
+    def fig(m) -> float:
+        vals = [np.linalg.norm(m.displacement), m.max_displacement, m.p95, m.weak_shift, m.vacated]
+        vals = [float(v) for v in vals if np.isfinite(v)]
+        return max(vals) if vals else float("nan")
+
+    rows = [(fig(m), m) for m in result.members if m.status == STATUS_OUT]
+    rows.sort(key=lambda r: (-(r[0] if np.isfinite(r[0]) else np.inf), r[1].guid))
+    return rows
+
+
+def out_of_tolerance(result) -> list:
+    """Members the CLI marks out of tolerance, largest figure first."""
+    return [m for _, m in out_of_tolerance_rows(result)]
 
 
 def display_offset(design) -> np.ndarray:
@@ -43,10 +48,15 @@ def design_meshes(design, offset: np.ndarray) -> list[MeshSpec]:
 
 
 def deviation_points(result, offset: np.ndarray, budget: int = 1_000_000, limit: float | None = None):
-    """Decimated extracted scan points (design frame - offset) and their colours.
+    """Decimated extracted scan points (design frame - offset), their RGBA (linear) and the
+    colour limit, metres.
 
-    ``limit`` (colour saturation) defaults to 3x the tolerance.
+    The colours are the CLI's (deviation.ply, heatmap.png): ``coolwarm`` at +-RAMP x tolerance.
     """
-    limit = 3 * result.tolerance if limit is None else limit
+    from pcrecon.deviation.report import RAMP, deviation_colors
+
+    limit = RAMP * result.tolerance if limit is None else limit
     idx = decimate(len(result.xyz), budget)
-    return (np.asarray(result.xyz)[idx] - offset).astype(np.float32), diverging(np.asarray(result.distance)[idx], limit), limit
+    rgb = srgb_to_linear(deviation_colors(np.asarray(result.distance)[idx], limit))
+    rgba = np.c_[rgb, np.ones(len(rgb), np.float32)]
+    return (np.asarray(result.xyz)[idx] - offset).astype(np.float32), rgba, limit
