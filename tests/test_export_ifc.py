@@ -285,15 +285,25 @@ def _map(ifc):
     if ifc.schema == "IFC2X3":
         p = ue.get_pset(ifc.by_type("IfcProject")[0], "ePSet_MapConversion")
         if not p:
-            return 0.0, 0.0, 0.0, 1.0, 0.0, 1.0
+            return _local_frame(ifc)
         return (p["Eastings"], p["Northings"], p["OrthogonalHeight"], p.get("XAxisAbscissa", 1.0),
                 p.get("XAxisOrdinate", 0.0), p.get("Scale", 1.0))
     mc = ifc.by_type("IfcMapConversion")
     if not mc:
-        return 0.0, 0.0, 0.0, 1.0, 0.0, 1.0
+        return _local_frame(ifc)
     m = mc[0]
     return (m.Eastings, m.Northings, m.OrthogonalHeight, m.XAxisAbscissa if m.XAxisAbscissa is not None else 1.0,
             m.XAxisOrdinate if m.XAxisOrdinate is not None else 0.0, m.Scale if m.Scale is not None else 1.0)
+
+
+def _local_frame(ifc):
+    """The offset of a model without CRS (a local engineering frame): Pcrecon_LocalFrame on the site."""
+    import ifcopenshell.util.element as ue
+
+    p = ue.get_pset(ifc.by_type("IfcSite")[0], "Pcrecon_LocalFrame")
+    if not p:
+        return 0.0, 0.0, 0.0, 1.0, 0.0, 1.0
+    return p["Eastings"], p["Northings"], p["OrthogonalHeight"], 1.0, 0.0, 1.0
 
 
 def _to_map(ifc, p):
@@ -374,7 +384,7 @@ def test_every_file_passes_the_pcrecon_ids(opened, scene, schema):
 
     spec = ids.open(str(IDS_PATH), validate=True)
     spec.validate(opened[scene, schema], should_filter_version=True)
-    failed = {s.name: [str(f.reason) for r in s.requirements for f in r.failures][:3]
+    failed = {s.name: [str(f.get("reason") if isinstance(f, dict) else f.reason) for r in s.requirements for f in r.failures][:3]
               for s in spec.specifications if s.status is False}
     assert failed == {}
     applied = [s.name for s in spec.specifications if s.status is True]
@@ -414,7 +424,7 @@ def test_header_units_contexts_and_spatial_tree_are_filled(opened, files, schema
     storeys = building.IsDecomposedBy[0].RelatedObjects
     assert site.is_a("IfcSite") and building.is_a("IfcBuilding")
     assert [s.is_a() for s in storeys] == ["IfcBuildingStorey"]
-    assert storeys[0].Elevation == 0.0 and storeys[0].Name == "Level 0"
+    assert storeys[0].Elevation == 0.0 and storeys[0].Name == "00 Ground floor"
     histories = ifc.by_type("IfcOwnerHistory")
     assert len(histories) == 1
     assert all(e.OwnerHistory == histories[0] for e in ifc.by_type("IfcRoot"))
@@ -549,9 +559,16 @@ def test_stairway_becomes_a_stair_whose_flight_holds_every_tread(opened, models,
     (flight,) = ifc.by_type("IfcStairFlight")
     assert flight.Decomposes[0].RelatingObject == stair
     assert stair.ContainedInStructure[0].RelatingStructure.is_a("IfcBuildingStorey")
-    risers = flight.NumberOfRiser if schema == "IFC2X3" else flight.NumberOfRisers
-    assert (risers, flight.NumberOfTreads) == (7, 6)
-    assert flight.RiserHeight == pytest.approx(0.18)
+    if schema == "IFC2X3":
+        risers, treads, height = flight.NumberOfRiser, flight.NumberOfTreads, flight.RiserHeight
+    else:  # IFC4 deprecates the attributes (buildingSMART rule IFC102): the common pset has them
+        import ifcopenshell.util.element as ue
+
+        assert (flight.NumberOfRisers, flight.NumberOfTreads, flight.RiserHeight) == (None, None, None)
+        p = ue.get_pset(flight, "Pset_StairFlightCommon")
+        risers, treads, height = p["NumberOfRiser"], p["NumberOfTreads"], p["RiserHeight"]
+    assert (risers, treads) == (7, 6)
+    assert height == pytest.approx(0.18)
     v, f = _geom(flight)
     # six tread blocks, each from 0.2 m below the previous level up to its own level
     assert _volume(v, f) == pytest.approx(sum(0.3 * 1.2 * (0.18 + 0.2) for _ in range(6)), rel=1e-6)
@@ -953,7 +970,7 @@ def test_a_floor_a_storey_height_up_starts_a_new_storey_holding_its_slab_and_wal
     ifc = ifcopenshell.open(str(write_ifc(tmp_path / "two_storeys.ifc", m)))
     storeys = sorted(ifc.by_type("IfcBuildingStorey"), key=lambda s: s.Elevation)
     assert [s.Elevation for s in storeys] == pytest.approx([0.0, 3.06])
-    assert [s.Name for s in storeys] == ["Level 0", "Level 1"]
+    assert [s.Name for s in storeys] == ["00 Ground floor", "01 First floor"]
     upper = {e.Name for r in storeys[1].ContainsElements for e in r.RelatedElements}
     lower = {e.Name for r in storeys[0].ContainsElements for e in r.RelatedElements}
     assert "Floor +3.060" in upper and "Floor +0.000" in lower and "Stair 1" in lower

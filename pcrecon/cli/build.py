@@ -36,6 +36,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         g.add_argument("--" + name.replace("_", "-"), dest=name, type=float, default=None, metavar="X",
                        help=helptext)
     parser.add_argument("--quiet", action="store_true", help="no progress bar, only the final lines")
+    # IFC georeferencing and datum (issue 22)
+    parser.add_argument("--crs", default=None, metavar="EPSG:CODE",
+                        help="CRS of the scan's coordinates, e.g. EPSG:25832 (default: the scan's own; "
+                             "without one the IFC is a local engineering frame)")
+    parser.add_argument("--datum", type=float, default=0.0, metavar="M",
+                        help="IFC elevation of the lowest floor on the project datum, m (default 0.00)")
 
 
 def params_from_args(args: argparse.Namespace) -> dict:
@@ -59,10 +65,11 @@ def run(args: argparse.Namespace) -> int:
     from pcrecon.workflows.build import build, default_outdir
 
     outdir = Path(args.outdir) if args.outdir else default_outdir(args.scan)
+    ifc_options = _ifc_options(args)
     with CliProgress("build", disable=True if args.quiet else None) as bar:
         model = build(args.scan, outdir, params=params_from_args(args), progress=bar,
                       ifc=not args.no_ifc, schema=args.schema, wall_thickness=args.wall_thickness,
-                      processes=True)
+                      processes=True, ifc_options=ifc_options)
     st = model.stats
     size = st["extent_pose"]["size"]
     kinds = [o.kind for o in model.openings]
@@ -72,3 +79,14 @@ def run(args: argparse.Namespace) -> int:
           f"({st['points']['input']:,} points, {st['timing']['end_to_end']:.1f} s)")
     print(f"outputs in {outdir.resolve()}: {', '.join(st['outputs'])}")
     return 0
+
+
+def _ifc_options(args: argparse.Namespace) -> dict:
+    """--crs / --datum, checked before the scan is read (a bad value exits 2 at once)."""
+    from pcrecon.errors import InvalidParameter
+    from pcrecon.export.ifc import check_crs
+
+    datum = getattr(args, "datum", 0.0)
+    if not (abs(datum) < 10000.0):
+        raise InvalidParameter(f"--datum must be an elevation in metres, got {datum}")
+    return {"crs": check_crs(getattr(args, "crs", None)), "datum": datum}

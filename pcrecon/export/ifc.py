@@ -1,11 +1,11 @@
 """IFC export of a reconstructed interior: walls, slabs, spaces, doors and windows.
 
 :func:`write_ifc` turns a :class:`~pcrecon.model.BuildingModel` into an IFC4 (default)
-or IFC2X3 file with ifcopenshell (entities created directly: the same relationships, types,
-materials, property sets and quantities ``ifcopenshell.api`` would create, without importing
-it, which alone costs more than writing the file).  The geometry is the model's: the interior
-solid becomes the IfcSpace body, every floor-to-ceiling wall face gets an IfcWall of
-``wall_thickness`` standing *outside* it (the room keeps its scanned size), each
+or IFC2X3 file with ifcopenshell, through the shared :class:`~pcrecon.export.ifc_kernel.Kernel`
+(header, owner history, GlobalIds, relationships and property sets, as ``ifcopenshell.api`` would
+create them, without importing it, which alone costs more than writing the file).  The geometry
+is the model's: the interior solid becomes the IfcSpace body, every floor-to-ceiling wall face gets
+an IfcWall of ``wall_thickness`` standing *outside* it (the room keeps its scanned size), each
 opening becomes an IfcOpeningElement that voids its wall and is filled by an IfcDoor
 or IfcWindow.  The only decisions the exporter takes itself (wall thickness, corner
 joins, which faces are steps of a stair) are made in :mod:`pcrecon.export.ifc_layout`.
@@ -14,46 +14,62 @@ interior solid, related to the wall, slab, stair flight or covering behind it, w
 openings as inner boundaries filled by their door or window.
 
 Conventions (checked against Bonsai's ``project0-openings.ifc`` and ArchiCAD's
-``AC20-FZK-Haus.ifc``):
+``AC20-FZK-Haus.ifc``, and by buildingSMART's validation rules, see ``ifc/RULES.md``):
 
 * IfcProject > IfcSite > IfcBuilding > IfcBuildingStorey (IfcRelAggregates); walls,
-  slabs, coverings, stairs, doors and windows contained in their storey; the IfcSpace
-  aggregated under the storey; opening placements relative to their wall, door and
-  window placements relative to their opening; IfcRelConnectsPathElements ATEND /
-  ATSTART between joined walls; IfcMaterialLayerSetUsage AXIS2 POSITIVE offset 0 (the
-  wall axis is the room face, the layer grows away from the room).
-* Geometry stays near the origin: coordinates are the model's local metres; the global
-  offset (and the CRS) go into IfcMapConversion (IFC4) or ePSet_MapConversion /
-  ePSet_ProjectedCRS on the IfcProject (IFC2X3, the convention ifcopenshell and Bonsai
-  read).  A model whose local coordinates are themselves far from the origin (> 100 m)
-  is shifted by a whole number of metres, and the shift goes into the map conversion.
-* Deterministic: GlobalIds are uuid5 of a digest of the input and the export options
-  plus the entity's rank, the time stamp is a parameter (default ``SOURCE_DATE_EPOCH``
-  or 2000-01-01), so the same input gives the same bytes.
+  slabs, stairs, doors and windows contained in their storey, ceilings contained in the space
+  (IFC4; IFC2X3: in the storey, with IfcRelCoversSpaces); the IfcSpace aggregated under the
+  storey; opening placements relative to their wall, door and window placements relative to
+  their opening; IfcRelConnectsPathElements ATEND / ATSTART between joined walls;
+  IfcMaterialLayerSetUsage AXIS2 POSITIVE offset 0 (the wall axis is the room face, the layer
+  grows away from the room).  Storeys named like a schedule (``00 Ground floor``), spaces by
+  storey and number (``0.01``); elevations on the project datum (the lowest floor at ``datum``,
+  default 0.00).
+* Geometry stays near the origin.  Georeferencing only when the CRS is known (the scan's own, or
+  ``crs=``): the offset goes into IfcMapConversion to an IfcProjectedCRS named by its EPSG code
+  (IFC4) or ePSet_MapConversion / ePSet_ProjectedCRS on the IfcProject (IFC2X3).  Without a
+  CRS the model is a local engineering frame: the offset is recorded in ``Pcrecon_LocalFrame``
+  on the IfcSite, and no map conversion is written.
+* Deterministic: GlobalIds from what each element is (:func:`_Writer.wall_key` and friends:
+  storey, role, position rounded to ``GUID_TOLERANCE``) and the building's identity, never from
+  run options or creation order; the time stamp from :func:`pcrecon.export.ifc_kernel.epoch`.
 """
 
 from __future__ import annotations
 
-import datetime as _dt
-import hashlib
-import os
-import uuid
+import math
 from pathlib import Path
 
 import numpy as np
 
 from pcrecon.errors import IfcError, InvalidParameter
 from pcrecon.export.atomic import atomic_path
+from pcrecon.export.ifc_kernel import Kernel, epoch, identity, rounded
 from pcrecon.export.ifc_layout import Layout, WallPlan, level_area, plan_layout, polygon_area
 
 SCHEMAS = ("IFC4", "IFC2X3")
-_NAMESPACE = uuid.UUID("6f1c7f4e-2b55-5d0c-9a57-70637265636f")  # fixed: pcrecon's GUID namespace
-_DEFAULT_EPOCH = 946684800  # 2000-01-01T00:00:00Z
 _FAR = 100.0  # metres: local coordinates beyond this are shifted towards the origin
-_GUID_PLACEHOLDER = "0" * 22  # every GlobalId is replaced by the deterministic pass (_Writer.finish)
-#: value type of each property pcrecon writes (the Pset templates' types)
-_PROPERTY_TYPES = {"Reference": "IfcIdentifier", "Status": "IfcLabel", "IsExternal": "IfcBoolean",
-                   "Name": "IfcLabel", "Description": "IfcLabel"}
+#: metres: positions in GlobalId keys are rounded to this, the survey's tolerance (LOD 200 /
+#: USIBD LOA20 is +-15..50 mm): a re-survey moves a wall by millimetres, never by this much
+GUID_TOLERANCE = 0.05
+#: metres / m^2: the building's identity (bounding box, floor area) is rounded this coarsely, so
+#: that a re-survey of the same building has the same identity and a different building not
+IDENTITY_GRID = 1.0
+#: degrees: wall orientation sectors in GlobalId keys
+ANGLE_SECTOR = 10.0
+_STOREY_WORDS = {-2: "Second basement", -1: "Basement", 0: "Ground floor", 1: "First floor",
+                 2: "Second floor", 3: "Third floor"}
+#: surface style (name, RGB, transparency) and presentation layer of each class
+_STYLES = {"wall": ("Wall (as-built)", (0.82, 0.80, 0.76), 0.0, "A-WALL"),
+           "slab": ("Slab (as-built)", (0.62, 0.62, 0.64), 0.0, "A-FLOR"),
+           "covering": ("Ceiling (as-built)", (0.95, 0.95, 0.93), 0.0, "A-CLNG"),
+           "stair": ("Stair (as-built)", (0.55, 0.52, 0.50), 0.0, "A-FLOR-STRS"),
+           "door": ("Door (as-built)", (0.55, 0.38, 0.22), 0.0, "A-DOOR"),
+           "window": ("Window (as-built)", (0.55, 0.75, 0.90), 0.6, "A-GLAZ"),
+           "space": ("Space", (0.40, 0.70, 0.40), 0.8, "A-AREA"),
+           "opening": (None, None, 0.0, "A-OPNG")}
+_NOT_SURVEYED = "As-built (material not surveyed)"
+_EPSG = __import__("re").compile(r"^EPSG:\d{3,6}$")
 
 
 def write_ifc(path, model, schema: str = "IFC4", wall_thickness: float = 0.2, **options) -> Path:
@@ -70,24 +86,8 @@ def write_ifc(path, model, schema: str = "IFC4", wall_thickness: float = 0.2, **
         ``BaseQuantities`` and ePSet_MapConversion for older tools.
     wall_thickness : float, metres
         Thickness of every wall, placed outside its interior face.
-    author, organization : str
-        Written to the header and to the owner history.
-    slab_thickness, ceiling_thickness : float, metres
-        Floor slabs below each floor level, ceiling coverings above each ceiling level.
-    opening_margin : float, metres
-        How far each opening element reaches beyond both wall faces (and beyond the
-        wall's outline where the opening touches it), so that it cuts cleanly.
-    timestamp : datetime, float (epoch seconds) or None
-        Creation time written to the header and owner history.  None: the
-        ``SOURCE_DATE_EPOCH`` environment variable, else 2000-01-01T00:00:00Z, so
-        that the same input always gives the same file.
-    max_riser, tread_max_area, storey_min_height
-        See :func:`pcrecon.export.ifc_layout.plan_layout`.
     **options
-        The keyword parameters of :func:`build_ifc` (author, organization,
-        project_name, site_name, building_name, space_name, slab_thickness,
-        ceiling_thickness, opening_margin, timestamp, max_riser, tread_max_area,
-        storey_min_height), described above.
+        The keyword parameters of :func:`build_ifc`.
 
     Returns
     -------
@@ -97,7 +97,7 @@ def write_ifc(path, model, schema: str = "IFC4", wall_thickness: float = 0.2, **
     Raises
     ------
     InvalidParameter
-        Unknown schema or a thickness out of range.
+        Unknown schema, a thickness out of range, a CRS that is not ``EPSG:<code>``.
     IfcError
         The model cannot be exported (degenerate faces, an opening on a missing wall
         or outside its wall).
@@ -111,78 +111,60 @@ def write_ifc(path, model, schema: str = "IFC4", wall_thickness: float = 0.2, **
     return path
 
 
-def model_digest(model, extra: str = "") -> str:
-    """SHA-256 hex digest of everything in ``model`` the IFC depends on (plus ``extra``)."""
-    h = hashlib.sha256()
-
-    def arr(a):
-        a = np.ascontiguousarray(np.asarray(a, dtype=np.float64))
-        h.update(str(a.shape).encode())
-        h.update(a.tobytes())
-
-    arr(model.solid.vertices)
-    h.update(np.ascontiguousarray(np.asarray(model.solid.faces, dtype=np.int64)).tobytes())
-    for w in model.wall_faces:
-        h.update(f"w{w.id}".encode())
-        arr(w.corners)
-        arr(w.normal)
-    for o in model.openings:
-        h.update(f"o{o.kind}{o.wall_id}".encode())
-        arr(o.corners)
-    for lv in model.levels:
-        h.update(f"l{lv.kind}{float(lv.elevation)!r}".encode())
-        for p in lv.polygons:
-            arr(p)
-    arr(model.offset)
-    h.update(str(model.crs).encode())
-    h.update(extra.encode())
-    return h.hexdigest()
-
-
-def _timestamp(value) -> int:
-    if value is None:
-        env = os.environ.get("SOURCE_DATE_EPOCH")
-        return int(env) if env and env.strip().isdigit() else _DEFAULT_EPOCH
-    if isinstance(value, _dt.datetime):
-        if value.tzinfo is None:
-            value = value.replace(tzinfo=_dt.timezone.utc)
-        return int(value.timestamp())
-    try:
-        return int(float(value))
-    except (TypeError, ValueError):
-        raise InvalidParameter(f"timestamp must be a datetime or epoch seconds, got {value!r}") from None
-
-
-def _crs_fields(crs) -> tuple[str, str | None]:
-    """IfcProjectedCRS Name/Description from the cloud's CRS string (EPSG code or WKT)."""
-    if crs is None:
-        return "unknown", "the scan carried no coordinate reference system; offsets are the scan's own"
+def crs_name(crs) -> tuple[str, str | None]:
+    """(IfcProjectedCRS.Name, Description) of a CRS string: ``EPSG:<code>`` as it is, a WKT by
+    its EPSG code when pyproj can tell it, else by the name in the WKT (the WKT as description)."""
     s = str(crs).strip()
-    if len(s) <= 64 and "[" not in s:
-        return s, None
-    # WKT: the first quoted string is the CRS name; keep the whole WKT as description
+    if _EPSG.match(s.upper()):
+        return s.upper(), None
+    try:
+        import pyproj
+
+        code = pyproj.CRS.from_user_input(s).to_epsg()
+        if code:
+            return f"EPSG:{code}", s if "[" in s else None
+    except Exception:  # noqa: BLE001 - pyproj missing or the string not a CRS: keep its own name
+        pass
     name = s.split('"')[1] if s.count('"') >= 2 else s[:64]
     return name[:255], s
 
 
+def check_crs(crs) -> str | None:
+    """``crs`` normalised (``EPSG:25832``), or an InvalidParameter naming the expected form."""
+    if crs is None:
+        return None
+    s = str(crs).strip().upper()
+    if not _EPSG.match(s):
+        raise InvalidParameter(f"--crs must be an EPSG code such as EPSG:25832, got {crs!r}")
+    return s
+
+
+def _centroid(polys) -> np.ndarray:
+    pts = np.concatenate([np.asarray(p, float).reshape(-1, 3)[:, :3] for p in polys]) if polys else np.zeros((1, 3))
+    return pts.mean(axis=0)
+
+
+def storey_name(n: int) -> str:
+    """``00 Ground floor``, ``01 First floor``, ``-01 Basement``, ``05 Floor 5``."""
+    word = _STOREY_WORDS.get(n, f"Floor {n}" if n > 0 else f"Basement {-n}")
+    return f"{'-' if n < 0 else ''}{abs(n):02d} {word}"
+
+
 class _Writer:
-    """Builds one IFC file; methods are the steps, state is the file and its contexts."""
+    """Builds one IFC file; methods are the steps, state is the kernel and the model's frames."""
 
     def __init__(self, model, layout: Layout, schema: str, opts: dict):
-        import ifcopenshell
-
         self.model = model
         self.layout = layout
         self.schema = schema
         self.o = opts
-        self.f = ifcopenshell.file(schema=schema)
         self.v2x3 = schema == "IFC2X3"
         self._dirs: dict = {}
         self.level_entity: dict = {}  # level index -> slab, flight or covering holding it
         self.fillers: dict = {}  # opening index -> IfcDoor / IfcWindow
-        self._aggregates: dict = {}  # relating object id -> IfcRelAggregates
-        self._containers: dict = {}  # spatial structure id -> IfcRelContainedInSpatialStructure
-        # geometry near the origin: shift far-away local coordinates by whole metres
+        self.offset = np.asarray(model.offset, float)
+        # geometry near the origin: shift far-away local coordinates by whole metres; vertically
+        # the lowest floor sits at the datum
         pts = [np.asarray(model.solid.vertices, float).reshape(-1, 3), np.zeros((0, 3))]
         pts += [np.asarray(w.corners, float) for w in model.wall_faces]
         allp = np.concatenate(pts)
@@ -191,6 +173,55 @@ class _Writer:
         far = np.abs(allp).max(0) > _FAR
         far[:2] = far[:2].any()  # plan coordinates move together
         self.shift = np.where(far, centre, 0.0)
+        floors = [lv.elevation for lv in model.levels if lv.kind == "floor"]
+        base = min(floors) if floors else (layout.storeys[0].elevation if layout.storeys else 0.0)
+        self.shift[2] = float(base) - float(opts["datum"])
+        lo, hi = allp.min(0) + self.offset, allp.max(0) + self.offset
+        area = sum(level_area(lv) for lv in model.levels if lv.kind == "floor")
+        g = IDENTITY_GRID
+        ident = identity("pcrecon building", opts["crs"], opts["project_name"], opts["building_name"],
+                         rounded(lo, g), rounded(hi, g), rounded([area], g))
+        self.k = Kernel(schema, ident, opts["epoch"], file_name=opts["file_name"], author=opts["author"],
+                        organization=opts["organization"])
+        self.f = self.k.f
+        self.history = self.k.history
+        self.root, self.aggregate, self.contain = self.k.root, self.k.aggregate, self.k.contain
+        self.assign_type, self.qto, self.pset = self.k.assign_type, self.k.qto, self.k.pset
+
+    # ---- keys: what an element is, in global coordinates rounded to the survey's tolerance ----
+    def gkey(self, p) -> str:
+        return rounded(np.asarray(p, float).reshape(-1)[:3] + self.offset, GUID_TOLERANCE)
+
+    def wall_key(self, face, k) -> str:
+        c = np.asarray(face.corners, float)
+        n = np.asarray(face.normal, float)
+        sector = int(round(math.degrees(math.atan2(n[1], n[0])) / ANGLE_SECTOR)) % int(360 / ANGLE_SECTOR)
+        mid = 0.5 * (c.min(0) + c.max(0))
+        mid[2] = c[:, 2].min()
+        return self.k.unique(f"wall|s{k}|{self.gkey(mid)}|a{sector}")
+
+    def level_key(self, role, level, z) -> str:
+        c = _centroid(level.polygons)
+        c[2] = z
+        return self.k.unique(f"{role}|{self.gkey(c)}")
+
+    # ---- presentation ---------------------------------------------------------------------
+    def present(self, kind, rep):
+        """Surface style of the class on every item of ``rep``, and its presentation layer."""
+        name, rgb, transparency, layer = _STYLES[kind]
+        if name is not None:
+            self.k.styled(rep.Items, self.k.style(name, rgb, transparency))
+        self.k.layer(layer, rep)
+        return rep
+
+    def material(self, name, category):
+        cache = self.__dict__.setdefault("_materials", {})
+        if name not in cache:
+            m = self.f.create_entity("IfcMaterial", Name=name)
+            if not self.v2x3:
+                m.Category = category
+            cache[name] = m
+        return cache[name]
 
     # ---- small geometry helpers ---------------------------------------------------------
     @staticmethod
@@ -215,6 +246,7 @@ class _Writer:
         return pl
 
     def polyline(self, pts2d):
+        """Closed polyline: the last point is the first one by reference (GEM111)."""
         pts = [self.f.createIfcCartesianPoint(self._c(p)) for p in pts2d]
         return self.f.createIfcPolyline(pts + [pts[0]])
 
@@ -239,12 +271,16 @@ class _Writer:
     def body(self, items, kind="SweptSolid"):
         return self.f.createIfcShapeRepresentation(self.body_ctx, "Body", kind, list(items))
 
-    def curve2d(self, pts2d):
-        """An open 2D curve through ``pts2d``: IfcIndexedPolyCurve (IFC4) or IfcPolyline (IFC2X3)."""
+    def curve2d(self, pts2d, closed=False):
+        """A 2D curve through ``pts2d``: IfcIndexedPolyCurve (IFC4) or IfcPolyline (IFC2X3);
+        ``closed`` returns to the first point (by reference in a polyline, GEM111)."""
         f = self.f
         pts = [tuple(float(c) for c in p) for p in pts2d]
         if self.v2x3:
-            return f.createIfcPolyline([f.createIfcCartesianPoint(p) for p in pts])
+            ents = [f.createIfcCartesianPoint(p) for p in pts]
+            return f.createIfcPolyline(ents + ents[:1] if closed else ents)
+        if closed:
+            pts = pts + pts[:1]
         return f.createIfcIndexedPolyCurve(f.createIfcCartesianPointList2D(pts), None, False)
 
     def mesh(self, verts, faces):
@@ -262,6 +298,12 @@ class _Writer:
         polys = [f.createIfcIndexedPolygonalFace([int(i) + 1 for i in tri]) for tri in faces]
         return self.body([f.createIfcPolygonalFaceSet(coords, None, polys, None)], "Tessellation")
 
+    def footprint(self, outlines):
+        """FootPrint representation: the outlines as a 2D curve set (GEM002 wants one beside a Brep)."""
+        curves = [self.curve2d([tuple(p[:2]) for p in o], closed=True) for o in outlines if len(o) >= 3]
+        item = self.f.createIfcGeometricCurveSet(curves)
+        return self.f.createIfcShapeRepresentation(self.plan_ctx, "FootPrint", "GeometricCurveSet", [item])
+
     def wall_axis(self, length):
         return self.f.createIfcShapeRepresentation(self.axis_ctx, "Axis", "Curve2D",
                                                    [self.curve2d([(0.0, 0.0), (length, 0.0)])])
@@ -269,128 +311,21 @@ class _Writer:
     def wall_body(self, length, height, thickness):
         """The wall's box: its plan rectangle (x along the wall, y away from the room) extruded up."""
         f = self.f
-        curve = self.curve2d([(0.0, 0.0), (0.0, thickness), (length, thickness), (length, 0.0), (0.0, 0.0)])
-        up = f.createIfcDirection((0.0, 0.0, 1.0))
+        curve = self.curve2d([(0.0, 0.0), (0.0, thickness), (length, thickness), (length, 0.0)], closed=True)
         prof = f.createIfcArbitraryClosedProfileDef("AREA", None, curve)
-        pos = f.createIfcAxis2Placement3D(f.createIfcCartesianPoint((0.0, 0.0, 0.0)),
-                                          f.createIfcDirection((0.0, 0.0, 1.0)), f.createIfcDirection((1.0, 0.0, 0.0)))
-        return self.body([f.createIfcExtrudedAreaSolid(prof, pos, up, float(height))])
+        return self.body([f.createIfcExtrudedAreaSolid(prof, self.axis3(), self.dir((0.0, 0.0, 1.0)),
+                                                       float(height))])
 
-    # ---- IFC relationships, written directly (what ifcopenshell.api would create, without its
-    # per-call bookkeeping and its import cost; the deterministic pass in finish() sets GlobalIds) ----
-    def root(self, ifc_class, name=None, **attrs):
-        """A new IfcRoot entity with the shared owner history (the defaults of ``api.root.create_entity``)."""
-        e = self.f.create_entity(ifc_class, GlobalId=_GUID_PLACEHOLDER, OwnerHistory=self.history, **attrs)
-        if name:
-            e.Name = name
-        if e.is_a("IfcElementType") and hasattr(e, "PredefinedType") and not e.PredefinedType:
-            e.PredefinedType = "NOTDEFINED"
-        if self.v2x3:
-            if e.is_a("IfcSpatialStructureElement"):
-                e.CompositionType = "ELEMENT"
-            elif e.is_a("IfcDoorStyle") or e.is_a("IfcWindowStyle"):
-                e.OperationType = "NOTDEFINED"
-                e.ConstructionType = "NOTDEFINED"
-                e.ParameterTakesPrecedence = False
-                e.Sizeable = False
-        elif e.is_a("IfcDoorType"):
-            e.OperationType = "NOTDEFINED"
-        elif e.is_a("IfcWindowType"):
-            e.PartitioningType = "NOTDEFINED"
-        return e
-
-    def aggregate(self, products, relating):
-        """Aggregate ``products`` under ``relating`` (one IfcRelAggregates per relating object)."""
-        rel = self._aggregates.get(relating.id())
-        if rel is None:
-            self._aggregates[relating.id()] = self.root("IfcRelAggregates", RelatingObject=relating,
-                                                        RelatedObjects=list(products))
-        else:
-            rel.RelatedObjects = list(rel.RelatedObjects) + list(products)
-
-    def contain(self, products, structure):
-        """Contain ``products`` in a spatial structure (one relationship per structure)."""
-        rel = self._containers.get(structure.id())
-        if rel is None:
-            self._containers[structure.id()] = self.root(
-                "IfcRelContainedInSpatialStructure", RelatedElements=list(products), RelatingStructure=structure)
-        else:
-            rel.RelatedElements = list(rel.RelatedElements) + list(products)
-
-    def assign_type(self, objects, relating_type):
-        """IfcRelDefinesByType; a type with a predefined type other than NOTDEFINED defines the
-        occurrences' type, whose own PredefinedType / ObjectType are then left unset."""
-        self.root("IfcRelDefinesByType", RelatedObjects=list(objects), RelatingType=relating_type)
-        predefined = getattr(relating_type, "PredefinedType", None)
-        if predefined is not None and predefined != "NOTDEFINED":
-            for o in objects:
-                o.ObjectType = None
-                if hasattr(o, "PredefinedType"):
-                    o.PredefinedType = None
-
-    def associate_material(self, products, material):
-        return self.root("IfcRelAssociatesMaterial", RelatedObjects=list(products), RelatingMaterial=material)
+    def associate_material(self, products, material, key):
+        return self.k.associate_material(products, material, key)
 
     def _define(self, product, definition):
-        self.root("IfcRelDefinesByProperties", RelatedObjects=[product], RelatingPropertyDefinition=definition)
-
-    def qto(self, product, name4, props):
-        f = self.f
-        q = self.root("IfcElementQuantity", name="BaseQuantities" if self.v2x3 else name4,
-                      MethodOfMeasurement="BaseQuantities")
-        self._define(product, q)
-        quantities = []
-        for k, v in props.items():
-            kind = "Area" if k.endswith("Area") else "Volume" if k.endswith("Volume") else "Length"
-            args = [k, None, None, float(v)] + ([] if self.v2x3 else [None])
-            quantities.append(f.create_entity(f"IfcQuantity{kind}", *args))
-        q.Quantities = quantities
-        return q
-
-    def pset(self, product, name, props):
-        f = self.f
-        p = self.root("IfcPropertySet", name=name)
-        self._define(product, p)
-        values = []
-        for k, v in props.items():
-            if not hasattr(v, "is_a"):
-                v = f.create_entity(_PROPERTY_TYPES[k], v)
-            values.append(f.create_entity("IfcPropertySingleValue", k, None, v, None))
-        p.HasProperties = values
-        return p
+        self.k.define([product], definition)
 
     # ---- steps ------------------------------------------------------------------------------
-    def header_and_owner(self):
-        import ifcopenshell
-
-        import pcrecon
-
-        o, f = self.o, self.f
-        stamp = _dt.datetime.fromtimestamp(o["epoch"], tz=_dt.timezone.utc).strftime("%Y-%m-%dT%H:%M:%S")
-        view = "CoordinationView_V2.0" if self.v2x3 else "DesignTransferView"
-        f.header.file_description.description = (f"ViewDefinition [{view}]",)
-        f.header.file_name.name = o["file_name"]
-        f.header.file_name.time_stamp = stamp
-        f.header.file_name.author = (o["author"],)
-        f.header.file_name.organization = (o["organization"],)
-        f.header.file_name.preprocessor_version = f"IfcOpenShell {ifcopenshell.version}"
-        f.header.file_name.originating_system = f"pcrecon {pcrecon.__version__}"
-        f.header.file_name.authorization = o["author"]
-        ident = "Id" if self.v2x3 else "Identification"
-        person = f.create_entity("IfcPerson", FamilyName=o["author"], GivenName=None, **{ident: o["author"]})
-        org = f.create_entity("IfcOrganization", Name=o["organization"], **{ident: o["organization"]})
-        user = f.create_entity("IfcPersonAndOrganization", person, org)
-        dev = f.create_entity("IfcOrganization", Name="pcrecon", **{ident: "pcrecon"})
-        app = f.create_entity("IfcApplication", ApplicationDeveloper=dev, Version=pcrecon.__version__,
-                              ApplicationFullName="pcrecon Scan-to-BIM", ApplicationIdentifier="pcrecon")
-        self.history = f.create_entity(
-            "IfcOwnerHistory", OwningUser=user, OwningApplication=app, State="READWRITE",
-            ChangeAction="NOCHANGE", LastModifiedDate=o["epoch"], LastModifyingUser=user,
-            LastModifyingApplication=app, CreationDate=o["epoch"])
-
     def project(self):
         f = self.f
-        self.proj = self.root("IfcProject", name=self.o["project_name"])
+        self.proj = self.root("IfcProject", "project", name=self.o["project_name"])
         self.proj.LongName = "As-built model reconstructed from a laser scan"
         self.proj.Phase = "as-built"
         units = [f.create_entity("IfcSIUnit", UnitType=u, Name=n) for u, n in (
@@ -398,69 +333,73 @@ class _Writer:
             ("PLANEANGLEUNIT", "RADIAN"))]
         self.proj.UnitsInContext = f.create_entity("IfcUnitAssignment", Units=units)
         self.length_unit = units[0]
-        origin = f.createIfcAxis2Placement3D(f.createIfcCartesianPoint((0.0, 0.0, 0.0)), f.createIfcDirection(
-            (0.0, 0.0, 1.0)), f.createIfcDirection((1.0, 0.0, 0.0)))
-        model_ctx = f.createIfcGeometricRepresentationContext(None, "Model", 3, 1e-05, origin)
-        self.proj.RepresentationContexts = [model_ctx]
+        model_ctx = f.createIfcGeometricRepresentationContext(None, "Model", 3, 1e-05, self.axis3())
+        plan_ctx = f.createIfcGeometricRepresentationContext(None, "Plan", 2, 1e-05, self.axis3())
+        self.proj.RepresentationContexts = [model_ctx, plan_ctx]
 
-        def sub(identifier, view):
+        def sub(identifier, view, parent=model_ctx, kind="Model"):
             return f.create_entity("IfcGeometricRepresentationSubContext", ContextIdentifier=identifier,
-                                   ContextType="Model", ParentContext=model_ctx, TargetView=view)
+                                   ContextType=kind, ParentContext=parent, TargetView=view)
 
         self.body_ctx = sub("Body", "MODEL_VIEW")
         self.axis_ctx = sub("Axis", "GRAPH_VIEW")
+        self.plan_ctx = sub("FootPrint", "PLAN_VIEW", plan_ctx, "Plan")
         self.model_ctx = model_ctx
 
     def spatial(self):
-        m = self.model
-        off = np.asarray(m.offset, float) + self.shift
-        self.site = self.root("IfcSite", name=self.o["site_name"])
+        off = self.offset + self.shift
+        self.site = self.root("IfcSite", "site", name=self.o["site_name"])
         self.site.RefElevation = float(off[2])
-        self.building = self.root("IfcBuilding", name=self.o["building_name"])
+        self.building = self.root("IfcBuilding", "building", name=self.o["building_name"])
         self.building.ElevationOfRefHeight = float(off[2])
         self.aggregate([self.site], self.proj)
         self.aggregate([self.building], self.site)
         self.place(self.site, None)
         self.place(self.building, self.site.ObjectPlacement)
         self.storeys = []
-        for s in self.layout.storeys:
-            st = self.root("IfcBuildingStorey", name=s.name)
-            z = s.elevation - self.shift[2]
+        zs = [s.elevation - self.shift[2] for s in self.layout.storeys]
+        ground = int(np.argmin(np.abs(np.asarray(zs) - 0.0))) if zs else 0
+        self.storey_numbers = [k - ground for k in range(len(zs))]
+        for k, (s, z) in enumerate(zip(self.layout.storeys, zs)):
+            n = self.storey_numbers[k]
+            st = self.root("IfcBuildingStorey", f"storey|{k}", name=storey_name(n))
             st.Elevation = float(round(z, 9))
-            if not self.v2x3:
-                st.LongName = f"floor at {z:+.3f} m"
+            st.LongName = f"floor at {z:+.3f} m"
             self.aggregate([st], self.building)
             self.place(st, self.building.ObjectPlacement, (0.0, 0.0, z))
             self.storeys.append(st)
 
     def georeference(self):
-        m = self.model
-        off = np.asarray(m.offset, float) + self.shift
-        if not np.any(off != 0) and m.crs is None:
-            return
+        """IfcMapConversion (IFC4) / ePSet_MapConversion (IFC2X3) when the CRS is known; else the
+        offset as a local engineering frame, said so in Pcrecon_LocalFrame on the site."""
         f = self.f
-        name, desc = _crs_fields(m.crs)
-        if self.v2x3:
-            # the property sets ifcopenshell and Bonsai read for IFC2X3 georeferencing
-            conv_pset = self.root("IfcPropertySet", name="ePSet_MapConversion")
-            self._define(self.proj, conv_pset)
-            crs_pset = self.root("IfcPropertySet", name="ePSet_ProjectedCRS")
-            self._define(self.proj, crs_pset)
-            crs = {"Name": name}
-            if desc:
-                crs["Description"] = desc
-            crs_pset.HasProperties = [f.create_entity("IfcPropertySingleValue", k, None, f.createIfcLabel(v), None)
-                                      for k, v in crs.items()]
-            conv = {"Eastings": f.createIfcLengthMeasure(float(off[0])),
+        off = np.round(self.offset + self.shift, 6) + 0.0  # micrometres: no float noise in the file
+        crs = self.o["crs"]
+        if crs is None:
+            if np.any(off != 0):
+                self.pset(self.site, "Pcrecon_LocalFrame", {
+                    "Frame": "local engineering frame: no coordinate reference system is known",
+                    "Eastings": f.createIfcLengthMeasure(float(off[0])),
                     "Northings": f.createIfcLengthMeasure(float(off[1])),
                     "OrthogonalHeight": f.createIfcLengthMeasure(float(off[2])),
-                    "XAxisAbscissa": f.createIfcReal(1.0), "XAxisOrdinate": f.createIfcReal(0.0),
-                    "Scale": f.createIfcReal(1.0)}
-            conv_pset.HasProperties = [f.create_entity("IfcPropertySingleValue", k, None, v, None)
-                                       for k, v in conv.items()]
+                    "Note": "scan coordinates = model coordinates + (Eastings, Northings, OrthogonalHeight)"})
             return
-        crs = f.create_entity("IfcProjectedCRS", Name=name, Description=desc, MapUnit=self.length_unit)
-        f.create_entity("IfcMapConversion", SourceCRS=self.model_ctx, TargetCRS=crs, Eastings=float(off[0]),
+        name, desc = crs_name(crs)
+        if self.v2x3:
+            # the property sets ifcopenshell and Bonsai read for IFC2X3 georeferencing
+            props = {"Name": name}
+            if desc:
+                props["Description"] = desc
+            self.pset(self.proj, "ePSet_ProjectedCRS", props)
+            self.pset(self.proj, "ePSet_MapConversion", {
+                "Eastings": f.createIfcLengthMeasure(float(off[0])),
+                "Northings": f.createIfcLengthMeasure(float(off[1])),
+                "OrthogonalHeight": f.createIfcLengthMeasure(float(off[2])),
+                "XAxisAbscissa": f.createIfcReal(1.0), "XAxisOrdinate": f.createIfcReal(0.0),
+                "Scale": f.createIfcReal(1.0)})
+            return
+        target = f.create_entity("IfcProjectedCRS", Name=name, Description=desc, MapUnit=self.length_unit)
+        f.create_entity("IfcMapConversion", SourceCRS=self.model_ctx, TargetCRS=target, Eastings=float(off[0]),
                         Northings=float(off[1]), OrthogonalHeight=float(off[2]), XAxisAbscissa=1.0,
                         XAxisOrdinate=0.0, Scale=1.0)
 
@@ -472,10 +411,11 @@ class _Writer:
         return self.local(p) - np.array([0.0, 0.0, self.layout.storeys[k].elevation - self.shift[2]])
 
     def space(self):
-        f, m = self.f, self.model
+        m = self.model
         verts = np.asarray(m.solid.vertices, float)
         faces = np.asarray(m.solid.faces, np.int64)
-        sp = self.root("IfcSpace", name=self.o["space_name"])
+        n0 = self.storey_numbers[0] if self.storey_numbers else 0
+        sp = self.root("IfcSpace", "space|0", name=self.o["space_name"] or f"{n0}.01")
         sp.LongName = "Scanned interior"
         if self.v2x3:
             sp.InteriorOrExteriorSpace = "INTERNAL"
@@ -487,7 +427,12 @@ class _Writer:
         self.space_entity = sp
         if len(verts) and len(faces):
             rel = self.storey_rel(verts, 0)
-            sp.Representation = self.shape([self.mesh([self._c(v) for v in rel], faces)])
+            reps = [self.present("space", self.mesh([self._c(v) for v in rel], faces))]
+            outlines = [self.storey_rel(np.asarray(p, float), 0) for lv in m.levels if lv.kind == "floor"
+                        for p in lv.polygons if polygon_area(p) > 0]
+            if outlines:
+                reps.append(self.footprint(outlines))
+            sp.Representation = self.shape(reps)
         floor_area = sum(level_area(lv) for lv in m.levels if lv.kind == "floor")
         height = float(np.ptp(verts[:, 2])) if len(verts) else 0.0
         vol = float(m.solid.volume) if len(faces) else 0.0
@@ -499,41 +444,47 @@ class _Writer:
                                                   "NetWallArea": wall_area - open_area,
                                                   "GrossCeilingArea": ceiling_area, "NetVolume": vol,
                                                   "GrossVolume": vol})
-        self.pset(sp, "Pset_SpaceCommon", {"Reference": "scanned", "IsExternal": False})
+        props = {"Reference": "scanned"}
+        if not self.v2x3:  # IFC2X3's Pset_SpaceCommon has no IsExternal
+            props["IsExternal"] = False
+        self.pset(sp, "Pset_SpaceCommon", props)
 
     def walls(self):
         f = self.f
         cls = "IfcWallStandardCase" if self.v2x3 else "IfcWall"
         self.wall_entities: dict[int, object] = {}
         self.wall_plans: dict[int, WallPlan] = {}
+        self.wall_keys: dict[int, str] = {}
         if not self.layout.walls:
             return
-        mat = f.create_entity("IfcMaterial", Name="As-built (material not surveyed)")
-        if not self.v2x3:
-            mat.Category = "unknown"
+        mat = self.material(_NOT_SURVEYED, "unknown")
         # one wall type (with its one-layer set) per thickness: the default one, and thinner
         # ones where a partition or column between two parts of the room is thinner
         types: dict[float, tuple] = {}
         for th in sorted({round(wp.thickness, 6) for wp in self.layout.walls}, reverse=True):
-            wtype = self.root("IfcWallType", name=f"As-built wall {th * 1000:.0f} mm")
+            mm = f"{th * 1000:.0f}"
+            wtype = self.root("IfcWallType", f"walltype|{mm}", name=f"As-built wall {mm} mm")
             wtype.PredefinedType = "STANDARD" if self.v2x3 else "SOLIDWALL"
             lset = f.create_entity("IfcMaterialLayerSet", LayerSetName=wtype.Name)
             layer = f.create_entity("IfcMaterialLayer", Material=mat, LayerThickness=float(th))
             if not self.v2x3:
                 layer.Name = "Core"
             lset.MaterialLayers = [layer]
-            self.associate_material([wtype], lset)
+            self.associate_material([wtype], lset, f"walltype|{mm}")
             types[th] = (wtype, lset)
+        faces = {fc.id: fc for fc in self.model.wall_faces}
         by_storey: dict[int, list] = {}
         by_type: dict[float, list] = {}
         for wp in self.layout.walls:
             k = self.layout.storey_of(wp.origin[2])
-            w = self.root(cls, name=f"Wall {wp.face_id}")
+            key = self.wall_key(faces[wp.face_id], k)
+            w = self.root(cls, key, name=f"Wall {wp.face_id}")
             w.Description = f"behind interior face {wp.face_id}"
             by_storey.setdefault(k, []).append(w)
             by_type.setdefault(round(wp.thickness, 6), []).append(w)
             self.wall_entities[wp.face_id] = w
             self.wall_plans[wp.face_id] = wp
+            self.wall_keys[wp.face_id] = key
         for k, ws in sorted(by_storey.items()):
             self.contain(ws, self.storeys[k])
         for th, ws in sorted(by_type.items(), reverse=True):
@@ -542,14 +493,14 @@ class _Writer:
             # the layer grows away from the room: axis on the room face, positive direction
             usage = f.create_entity("IfcMaterialLayerSetUsage", ForLayerSet=lset, LayerSetDirection="AXIS2",
                                     DirectionSense="POSITIVE", OffsetFromReferenceLine=0.0)
-            self.associate_material(ws, usage)
+            self.associate_material(ws, usage, f"walls|{th * 1000:.0f}")
         for wp in self.layout.walls:
             w = self.wall_entities[wp.face_id]
             k = self.layout.storey_of(wp.origin[2])
             self.place(w, self.storeys[k].ObjectPlacement, self.storey_rel(wp.origin, k), (0.0, 0.0, 1.0),
                        wp.xdir)
             axis = self.wall_axis(float(wp.length))
-            body = self.wall_body(float(wp.length), float(wp.height), float(wp.thickness))
+            body = self.present("wall", self.wall_body(float(wp.length), float(wp.height), float(wp.thickness)))
             w.Representation = self.shape([axis, body])
             cuts = [cu for op in self.layout.openings for cu in op.cuts if cu[0] == wp.face_id]
             side = sum(cu[5] for cu in cuts)
@@ -560,60 +511,70 @@ class _Writer:
                 "GrossSideArea": L * H, "NetSideArea": L * H - side, "GrossVolume": L * H * T,
                 "NetVolume": (L * H - side) * T})
             # IsExternal, LoadBearing, ExtendToStructure: a scan from inside cannot tell, so not stated
-            props = {"Reference": types[round(wp.thickness, 6)][0].Name}
-            if not self.v2x3:
-                props["Status"] = "EXISTING"
-            self.pset(w, "Pset_WallCommon", props)
+            self.pset(w, "Pset_WallCommon", {"Reference": types[round(wp.thickness, 6)][0].Name,
+                                             "Status": "EXISTING"})
         for j in self.layout.joins:
             a, b = self.wall_entities[j.end_face], self.wall_entities[j.start_face]
-            f.create_entity("IfcRelConnectsPathElements", GlobalId=self._tmp_guid(), OwnerHistory=self.history,
-                            Description=f"{j.kind} corner", RelatingElement=a, RelatedElement=b,
-                            RelatingPriorities=[], RelatedPriorities=[], RelatingConnectionType="ATEND",
-                            RelatedConnectionType="ATSTART")
+            self.root("IfcRelConnectsPathElements", f"connects|{self.k.key(a)}|{self.k.key(b)}",
+                      Description=f"{j.kind} corner", RelatingElement=a, RelatedElement=b,
+                      RelatingPriorities=[], RelatedPriorities=[], RelatingConnectionType="ATEND",
+                      RelatedConnectionType="ATSTART")
 
-    @staticmethod
-    def _tmp_guid():
-        return _GUID_PLACEHOLDER  # replaced by the deterministic pass
-
-    def openings(self):
-        f, m = self.f, self.model
-        margin = float(self.o["opening_margin"])
+    def _opening_types(self):
+        """One door / window type per operation the scan tells (today: none, so NOTDEFINED and a
+        type that says the operation was not surveyed); the type dictates it (BLT001, BLT002)."""
         types = {}
-        for kind in ("door", "window"):
-            if not any(o.kind == kind for o in m.openings):
+        for o in self.model.openings:
+            op = getattr(o, "operation", None)  # e.g. SINGLE_SWING_LEFT, when a reconstruction knows
+            key = (o.kind, op or "NOTDEFINED")
+            if key in types:
                 continue
+            what = "operation" if o.kind == "door" else "partitioning"
+            label = f"As-built {o.kind}" + (f" ({op.lower().replace('_', ' ')})" if op else f" ({what} not surveyed)")
             if self.v2x3:
-                cls = "IfcDoorStyle" if kind == "door" else "IfcWindowStyle"
-                ty = self.root(cls, name=f"As-built {kind}")
-                ty.OperationType = "NOTDEFINED"
+                ty = self.root("IfcDoorStyle" if o.kind == "door" else "IfcWindowStyle", f"{o.kind}type|{key[1]}",
+                               name=label)
+                ty.OperationType = key[1] if o.kind == "door" else "NOTDEFINED"
                 ty.ConstructionType = "NOTDEFINED"
                 ty.ParameterTakesPrecedence = False
                 ty.Sizeable = False
             else:
-                cls = "IfcDoorType" if kind == "door" else "IfcWindowType"
-                ty = self.root(cls, name=f"As-built {kind}")
-                ty.PredefinedType = kind.upper()
-                if kind == "door":
-                    ty.OperationType = "NOTDEFINED"
+                ty = self.root("IfcDoorType" if o.kind == "door" else "IfcWindowType", f"{o.kind}type|{key[1]}",
+                               name=label)
+                ty.PredefinedType = o.kind.upper()
+                if o.kind == "door":
+                    ty.OperationType = key[1]
                 else:
                     ty.PartitioningType = "NOTDEFINED"
-            types[kind] = (ty, [])
+            types[key] = (ty, [])
+        return types
+
+    def openings(self):
+        m = self.model
+        margin = float(self.o["opening_margin"])
+        types = self._opening_types()
         counters = {"door": 0, "window": 0}
+        mats = {"door": self.material("Door (material not surveyed)", "wood"),
+                "window": self.material("Window (material not surveyed)", "glass")}
+        by_kind: dict[str, list] = {"door": [], "window": []}
         for plan in self.layout.openings:
             o = m.openings[plan.index]
             counters[o.kind] += 1
             label = f"{o.kind.capitalize()} {counters[o.kind]}"
             primary = None
+            base = np.asarray(o.corners, float)
+            okey = self.k.unique(f"{o.kind}|{self.gkey(base.min(0))}")
             for part, (face_id, u0, u1, z0, z1, area) in enumerate(plan.cuts):
                 wp, wall = self.wall_plans[face_id], self.wall_entities[face_id]
                 w, h, t = u1 - u0, z1 - z0, wp.thickness
                 name = f"Opening for {label}" + (f" (part {part + 1})" if part else "")
-                op = self.root("IfcOpeningElement", name=name)
+                op = self.root("IfcOpeningElement", f"opening|{okey}|{self.wall_keys[face_id]}", name=name)
                 if not self.v2x3:
                     op.PredefinedType = "OPENING"
                 else:
                     op.ObjectType = "Opening"
-                self.root("IfcRelVoidsElement", RelatingBuildingElement=wall, RelatedOpeningElement=op)
+                self.root("IfcRelVoidsElement", f"voids|{self.k.key(op)}", RelatingBuildingElement=wall,
+                          RelatedOpeningElement=op)
                 self.place(op, wall.ObjectPlacement, (u0, 0.0, z0))
                 # the void: deeper than the wall on both sides, and past the wall's outline where the
                 # opening touches or crosses it, so that no face of the cut is coplanar with a wall face
@@ -624,40 +585,40 @@ class _Writer:
                 prof = self.rect(-e0, -eb, w + e0 + e1, h + eb + et)
                 # extrusion frame: X along the wall, extrusion along -Y (towards the room), profile Y up
                 pos = self.axis3((0.0, t + margin, 0.0), (0.0, -1.0, 0.0), (1.0, 0.0, 0.0))
-                op.Representation = self.shape([self.body([self.extrude(prof, t + 2 * margin, pos)])])
+                rep = self.body([self.extrude(prof, t + 2 * margin, pos)])
+                self.k.layer(_STYLES["opening"][3], rep)
+                op.Representation = self.shape([rep])
                 if not self.v2x3:
                     self.qto(op, "Qto_OpeningElementBaseQuantities", {"Width": w, "Height": h, "Depth": t,
                                                                       "Area": area, "Volume": area * t})
                 if primary is None:
                     primary = (op, wp, w, h, t)
             op, wp, w, h, t = primary
-            cls = "IfcDoor" if o.kind == "door" else "IfcWindow"
-            el = self.root(cls, name=label)
+            el = self.root("IfcDoor" if o.kind == "door" else "IfcWindow", okey, name=label)
             el.OverallWidth = float(w)
             el.OverallHeight = float(h)
             if not self.v2x3:
                 el.PredefinedType = o.kind.upper()
-                if o.kind == "door":
-                    el.OperationType = "NOTDEFINED"
-                else:
-                    el.PartitioningType = "NOTDEFINED"
             el.Description = f"in wall face {plan.wall}"
-            self.root("IfcRelFillsElement", RelatingOpeningElement=op, RelatedBuildingElement=el)
+            self.root("IfcRelFillsElement", f"fills|{okey}", RelatingOpeningElement=op, RelatedBuildingElement=el)
             self.fillers[plan.index] = el
-            k = self.layout.storey_of(float(np.asarray(o.corners, float)[:, 2].min()))
+            k = self.layout.storey_of(float(base[:, 2].min()))
             self.contain([el], self.storeys[k])
             self.place(el, op.ObjectPlacement)
-            el.Representation = self.shape([self.body(self._filling_items(o.kind, w, h, t))])
+            el.Representation = self.shape([self.present(o.kind, self.body(self._filling_items(o.kind, w, h, t)))])
             qname = "Qto_DoorBaseQuantities" if o.kind == "door" else "Qto_WindowBaseQuantities"
             self.qto(el, qname, {"Width": w, "Height": h, "Area": w * h})
-            props = {"Reference": types[o.kind][0].Name}
-            if not self.v2x3:
-                props["Status"] = "EXISTING"
-            self.pset(el, "Pset_DoorCommon" if o.kind == "door" else "Pset_WindowCommon", props)
-            types[o.kind][1].append(el)
+            ty, els = types[(o.kind, getattr(o, "operation", None) or "NOTDEFINED")]
+            self.pset(el, "Pset_DoorCommon" if o.kind == "door" else "Pset_WindowCommon",
+                      {"Reference": ty.Name, "Status": "EXISTING"})
+            els.append(el)
+            by_kind[o.kind].append(el)
         for kind, (ty, els) in sorted(types.items()):
             if els:
                 self.assign_type(els, ty)
+        for kind, els in by_kind.items():
+            if els:
+                self.associate_material(els, mats[kind], f"{kind}s")
 
     def _filling_items(self, kind, w, h, t):
         """Door / window body in its own frame (origin bottom-left on the room face, x along the
@@ -698,10 +659,12 @@ class _Writer:
     def slabs_and_stairs(self):
         m, lay = self.model, self.layout
         stairs = []
+        slab_mat = self.material("Slab (material not surveyed)", "concrete")
         for s in range(lay.n_stairs):
             fl = [fp for fp in lay.flights if fp.stair == s]
             k = lay.storey_of(min(fp.base for fp in fl))
-            st = self.root("IfcStair", name=f"Stair {s + 1}")
+            first = m.levels[fl[0].treads[0]]
+            st = self.root("IfcStair", self.level_key("stair", first, fl[0].base), name=f"Stair {s + 1}")
             if self.v2x3:
                 st.ShapeType = "NOTDEFINED"
             else:
@@ -713,18 +676,22 @@ class _Writer:
         flights = []
         for n, fp in enumerate(lay.flights):
             st, k = stairs[fp.stair]
-            fe = self.root("IfcStairFlight", name=f"Flight {n + 1}")
+            fe = self.root("IfcStairFlight", f"flight|{self.k.key(st)}|{n}", name=f"Flight {n + 1}")
             if self.v2x3:
                 fe.NumberOfRiser = int(fp.risers)
-            else:
-                fe.NumberOfRisers = int(fp.risers)
+                fe.NumberOfTreads = len(fp.treads)
+                fe.RiserHeight = float(fp.riser_height)
+            else:  # IFC4 deprecates the attributes (IFC102): Pset_StairFlightCommon carries them
                 fe.PredefinedType = "STRAIGHT"
-            fe.NumberOfTreads = len(fp.treads)
-            fe.RiserHeight = float(fp.riser_height)
+                self.pset(fe, "Pset_StairFlightCommon", {"NumberOfRiser": int(fp.risers),
+                                                         "NumberOfTreads": len(fp.treads),
+                                                         "RiserHeight": float(fp.riser_height),
+                                                         "Status": "EXISTING"})
             parts[fp.stair].append(fe)
             flights.append((fe, fp, k))
         slab_items: dict[int, list] = {}
         by_storey: dict[int, list] = {}
+        slabs = []
         for sp in lay.slabs:
             lv = m.levels[sp.level_index]
             if sp.role == "tread":
@@ -734,9 +701,11 @@ class _Writer:
                 continue
             k = stairs[sp.stair][1] if sp.role == "landing" else lay.storey_of(sp.top)
             name = "Landing" if sp.role == "landing" else "Floor"
-            sl = self.root("IfcSlab", name=f"{name} {sp.top - self.shift[2]:+.3f}")
+            sl = self.root("IfcSlab", self.level_key(sp.role, lv, sp.top),
+                           name=f"{name} {sp.top - self.shift[2]:+.3f}")
             sl.PredefinedType = "LANDING" if sp.role == "landing" else "FLOOR"
             self.level_entity[sp.level_index] = sl
+            slabs.append(sl)
             if sp.role == "landing":
                 parts[sp.stair].append(sl)
             else:
@@ -746,7 +715,7 @@ class _Writer:
             self.place(sl, parent.ObjectPlacement)
             items = self._level_items(lv, sp.bottom, sp.top, k)
             if items:
-                sl.Representation = self.shape([self.body(items)])
+                sl.Representation = self.shape([self.present("slab", self.body(items))])
             area = abs(level_area(lv))
             perim = sum(float(np.linalg.norm(np.diff(np.vstack([p, p[:1]])[:, :2], axis=0), axis=1).sum())
                         for p in lv.polygons)
@@ -754,43 +723,49 @@ class _Writer:
             self.qto(sl, "Qto_SlabBaseQuantities", {"Width": th, "Perimeter": perim, "GrossArea": area,
                                                      "NetArea": area, "GrossVolume": area * th,
                                                      "NetVolume": area * th})
-            props = {"Reference": "as-built floor"}
-            if not self.v2x3:
-                props["Status"] = "EXISTING"
-            self.pset(sl, "Pset_SlabCommon", props)
+            self.pset(sl, "Pset_SlabCommon", {"Reference": "as-built floor", "Status": "EXISTING"})
         for n, (fe, fp, k) in enumerate(flights):
             items = slab_items.get(n, [])
             self.place(fe, stairs[fp.stair][0].ObjectPlacement)
             if items:
-                fe.Representation = self.shape([self.body(items)])
+                fe.Representation = self.shape([self.present("stair", self.body(items))])
         for s, (st, k) in enumerate(stairs):
             if parts[s]:
                 self.aggregate(parts[s], st)
         for k, els in sorted(by_storey.items()):
             self.contain(els, self.storeys[k])
+        if slabs:
+            self.associate_material(slabs, slab_mat, "slabs")
 
     def coverings(self):
-        f, m, lay = self.f, self.model, self.layout
+        m, lay = self.model, self.layout
         cov = []
         for cp in lay.coverings:
             lv = m.levels[cp.level_index]
             k = lay.storey_of(cp.bottom)
-            c = self.root("IfcCovering", name=f"Ceiling {cp.bottom - self.shift[2]:+.3f}")
+            c = self.root("IfcCovering", self.level_key("ceiling", lv, cp.bottom),
+                          name=f"Ceiling {cp.bottom - self.shift[2]:+.3f}")
             c.PredefinedType = "CEILING"
             self.level_entity[cp.level_index] = c
-            self.contain([c], self.storeys[k])
+            if self.v2x3:
+                self.contain([c], self.storeys[k])
             self.place(c, self.storeys[k].ObjectPlacement)
             items = self._level_items(lv, cp.bottom, cp.top, k)
             if items:
-                c.Representation = self.shape([self.body(items)])
+                c.Representation = self.shape([self.present("covering", self.body(items))])
             area = abs(level_area(lv))
             self.qto(c, "Qto_CoveringBaseQuantities", {"Width": cp.top - cp.bottom, "GrossArea": area,
                                                         "NetArea": area})
+            self.pset(c, "Pset_CoveringCommon", {"Reference": "as-built ceiling", "Status": "EXISTING"})
             cov.append(c)
-        if cov:
-            attr = "RelatedSpace" if self.v2x3 else "RelatingSpace"
-            f.create_entity("IfcRelCoversSpaces", GlobalId=self._tmp_guid(), OwnerHistory=self.history,
-                            RelatedCoverings=cov, **{attr: self.space_entity})
+        if not cov:
+            return
+        self.associate_material(cov, self.material("Ceiling (material not surveyed)", "plaster"), "coverings")
+        if self.v2x3:
+            self.root("IfcRelCoversSpaces", f"covers|{self.k.key(self.space_entity)}", RelatedSpace=self.space_entity,
+                      RelatedCoverings=cov)
+        else:  # IfcRelCoversSpaces is deprecated in IFC4 (IFC102): the space contains its ceilings
+            self.contain(cov, self.space_entity)
 
     def space_boundaries(self):
         """First-level space boundaries (IfcRelSpaceBoundary, PHYSICAL): every face of the interior
@@ -803,13 +778,14 @@ class _Writer:
         sp = self.space_entity
         step_level, soffit_level, ceiling_slab = lay.step_level or {}, lay.soffit_level or {}, lay.ceiling_slab or {}
 
-        def boundary(element, origin, z, x, outer, inners=(), what=""):
+        def boundary(element, origin, z, x, outer, inners=(), what="", where=""):
             plane = f.createIfcPlane(self.axis3(origin, z, x))
             surf = f.createIfcCurveBoundedPlane(plane, self.polyline(outer), [self.polyline(h) for h in inners])
-            f.create_entity("IfcRelSpaceBoundary", GlobalId=self._tmp_guid(), OwnerHistory=self.history,
-                            Name="1stLevel", Description=what, RelatingSpace=sp, RelatedBuildingElement=element,
-                            ConnectionGeometry=f.createIfcConnectionSurfaceGeometry(surf, None),
-                            PhysicalOrVirtualBoundary="PHYSICAL", InternalOrExternalBoundary="NOTDEFINED")
+            key = self.k.unique(f"boundary|{self.k.key(element)}|{what}|{where}")
+            self.root("IfcRelSpaceBoundary", key, Name="1stLevel", Description=what, RelatingSpace=sp,
+                      RelatedBuildingElement=element,
+                      ConnectionGeometry=f.createIfcConnectionSurfaceGeometry(surf, None),
+                      PhysicalOrVirtualBoundary="PHYSICAL", InternalOrExternalBoundary="NOTDEFINED")
 
         for face in m.wall_faces:
             start, xdir, ydir, length, zb, zt = _face_frame(face, 1e-3)
@@ -839,11 +815,12 @@ class _Writer:
                         holes.append(rect)
                         fills.append((self.fillers.get(plan.index), rect[::-1]))
             origin = self.storey_rel(start, 0)
+            where = self.gkey(start)
             boundary(element, origin, ydir, xdir, [(0.0, 0.0), (length, 0.0), (length, -h), (0.0, -h)], holes,
-                     what)
+                     what, where)
             for filler, rect in fills:
                 if filler is not None:
-                    boundary(filler, origin, ydir, xdir, rect, (), "opening")
+                    boundary(filler, origin, ydir, xdir, rect, (), "opening", where)
         for idx, lv in enumerate(m.levels):
             element = self.level_entity.get(idx)
             if element is None and lv.kind == "ceiling":
@@ -863,19 +840,8 @@ class _Writer:
                 sign = -1.0 if down else 1.0
                 to2 = lambda q: [(float(a), sign * float(b)) for a, b in self.local(q)[:, :2]]
                 boundary(element, origin, (0.0, 0.0, -1.0 if down else 1.0), (1.0, 0.0, 0.0), to2(p),
-                         [to2(hh) for hh in inner], "floor" if down else "ceiling")
-
-    def finish(self, digest: str):
-        """Deterministic GlobalIds: uuid5 of the digest and the entity's rank among the IfcRoot
-        entities in creation order.  Every root already carries the one shared owner history, and
-        every SET attribute was filled from a list in creation order, so the bytes depend only on
-        the model and the options."""
-        import ifcopenshell.guid
-
-        roots = sorted(self.f.by_type("IfcRoot"), key=lambda e: e.id())
-        for rank, e in enumerate(roots):
-            e.GlobalId = ifcopenshell.guid.compress(uuid.uuid5(_NAMESPACE, f"{digest}:{rank}").hex)
-
+                         [to2(hh) for hh in inner], "floor" if down else "ceiling",
+                         self.gkey(_centroid([p])))
 
 def _inside(q, poly) -> bool:
     """Even-odd point-in-polygon test in XY."""
@@ -894,21 +860,49 @@ def build_ifc(
     wall_thickness: float = 0.2,
     *,
     author: str = "pcrecon",
-    organization: str = "pcrecon",
+    organization: str = "pcrecon contributors",
     project_name: str = "pcrecon as-built survey",
     site_name: str = "Site",
     building_name: str = "Building",
-    space_name: str = "Room",
+    space_name: str | None = None,
     slab_thickness: float = 0.2,
     ceiling_thickness: float = 0.05,
     opening_margin: float = 0.05,
     timestamp=None,
+    source=None,
+    crs=None,
+    datum: float = 0.0,
     max_riser: float = 0.25,
     tread_max_area: float = 1.5,
     storey_min_height: float = 2.2,
     file_name: str = "model.ifc",
 ):
-    """Build the IFC of ``model`` in memory; same parameters as :func:`write_ifc`.
+    """Build the IFC of ``model`` in memory.
+
+    Parameters
+    ----------
+    author, organization : str
+        Written to the header and to the owner history.
+    project_name, site_name, building_name : str
+        Names of the spatial structure; with the CRS and the building's rounded extent they are
+        the building's identity, from which every GlobalId derives.
+    space_name : str or None
+        Name of the IfcSpace; None: its schedule number (``0.01``: storey 0, room 01).
+    slab_thickness, ceiling_thickness : float, metres
+        Floor slabs below each floor level, ceiling coverings above each ceiling level.
+    opening_margin : float, metres
+        How far each opening element reaches beyond both wall faces (and beyond the
+        wall's outline where the opening touches it), so that it cuts cleanly.
+    timestamp, source
+        Creation time: see :func:`pcrecon.export.ifc_kernel.epoch` (``timestamp``, else
+        ``SOURCE_DATE_EPOCH``, else the modification time of the ``source`` scan file).
+    crs : str or None
+        ``EPSG:<code>`` of the model's global coordinates; default the model's own (the scan's).
+        Without one the model stays a local engineering frame (no IfcMapConversion).
+    datum : float, metres
+        Elevation of the lowest floor on the project datum (storey elevations follow).
+    max_riser, tread_max_area, storey_min_height
+        See :func:`pcrecon.export.ifc_layout.plan_layout`.
 
     Returns
     -------
@@ -922,20 +916,20 @@ def build_ifc(
         raise InvalidParameter(f"schema must be one of {', '.join(SCHEMAS)}, got {schema!r}")
     if not (np.isfinite(opening_margin) and 0.0 < opening_margin <= 1.0):
         raise InvalidParameter(f"opening_margin must be in (0, 1] metres, got {opening_margin!r}")
+    if not (np.isfinite(datum) and abs(datum) < 10000.0):
+        raise InvalidParameter(f"datum must be an elevation in metres (|datum| < 10000), got {datum!r}")
     offset = np.asarray(model.offset, float).reshape(-1)
     if offset.shape != (3,) or not np.all(np.isfinite(offset)):
         raise IfcError(f"model.offset must be 3 finite numbers, got {model.offset!r}")
+    crs = check_crs(crs) if crs is not None else (str(model.crs).strip() if model.crs else None)
     layout = plan_layout(model, wall_thickness=wall_thickness, slab_thickness=slab_thickness,
                          ceiling_thickness=ceiling_thickness, max_riser=max_riser, tread_max_area=tread_max_area,
                          storey_min_height=storey_min_height)
     opts = dict(author=str(author), organization=str(organization), project_name=str(project_name),
-                site_name=str(site_name), building_name=str(building_name), space_name=str(space_name),
-                opening_margin=float(opening_margin), epoch=_timestamp(timestamp), file_name=str(file_name))
-    extra = repr((schema, float(wall_thickness), float(slab_thickness), float(ceiling_thickness),
-                  float(opening_margin), float(max_riser), float(tread_max_area), float(storey_min_height),
-                  sorted(opts.items())))
+                site_name=str(site_name), building_name=str(building_name), space_name=space_name,
+                opening_margin=float(opening_margin), epoch=epoch(timestamp, source), file_name=str(file_name),
+                crs=crs, datum=float(datum))
     w = _Writer(model, layout, schema, opts)
-    w.header_and_owner()
     w.project()
     w.spatial()
     w.georeference()
@@ -945,5 +939,4 @@ def build_ifc(
     w.slabs_and_stairs()
     w.coverings()
     w.space_boundaries()
-    w.finish(model_digest(model, extra))
-    return w.f
+    return w.k.finish()

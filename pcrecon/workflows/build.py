@@ -136,7 +136,8 @@ def _exporter(module: str, func: str):
 
 def build(path_or_cloud, outdir: str | os.PathLike | None = None, params: dict | None = None,
           progress: Progress | None = None, ifc: bool = True, schema: str = "IFC4",
-          wall_thickness: float = 0.2, write: bool = True, processes: bool = False) -> BuildingModel:
+          wall_thickness: float = 0.2, write: bool = True, processes: bool = False,
+          ifc_options: dict | None = None) -> BuildingModel:
     """Reconstruct a Manhattan interior and write its outputs.
 
     Parameters
@@ -160,6 +161,8 @@ def build(path_or_cloud, outdir: str | os.PathLike | None = None, params: dict |
         Write the outputs in forked writer processes started before reading
         (Linux; what the CLI does).  Not for embedding applications such as
         Blender, where forking the host process is unsafe: they write in-process.
+    ifc_options : dict, optional
+        More keyword parameters of :func:`pcrecon.export.ifc.write_ifc` (``crs``, ``datum``, ...).
 
     Returns
     -------
@@ -178,7 +181,8 @@ def build(path_or_cloud, outdir: str | os.PathLike | None = None, params: dict |
     names = [n for n in OUTPUTS if ifc or n != "model.ifc"]
     writers = _Writers(names) if (processes and write and sys.platform.startswith("linux")) else None
     try:
-        return _build(path_or_cloud, outdir, params, progress, ifc, names, schema, wall_thickness, write, writers, t0)
+        return _build(path_or_cloud, outdir, params, progress, ifc, names, schema, wall_thickness, write, writers, t0,
+                      ifc_options)
     finally:
         if writers is not None:
             writers.close()
@@ -189,7 +193,8 @@ _RECONSTRUCTION_IMPORTS = ("pykdtree.kdtree", "cv2", "manifold3d", "pcrecon.manh
                            "pcrecon.manhattan.openings")
 
 
-def _build(path_or_cloud, outdir, params, progress, ifc, names, schema, wall_thickness, write, writers, t0):
+def _build(path_or_cloud, outdir, params, progress, ifc, names, schema, wall_thickness, write, writers, t0,
+           ifc_options=None):
     import threading
 
     from pcrecon.cloud import PointCloud
@@ -236,6 +241,8 @@ def _build(path_or_cloud, outdir, params, progress, ifc, names, schema, wall_thi
     skipped: list = []
     written: list = []
     options = {"schema": schema, "wall_thickness": wall_thickness}
+    # the IFC's date is the scan file's (deterministic: the same input gives the same bytes)
+    options.update({"source": source if source and os.path.isfile(source) else None, **(ifc_options or {})})
     with atomic_dir(outdir) as tmp:
         if writers is None:
             for k, name in enumerate(names):
@@ -267,7 +274,7 @@ def _build(path_or_cloud, outdir, params, progress, ifc, names, schema, wall_thi
         model.stats["timing"]["end_to_end"] = time.perf_counter() - t0
         model.stats["outputs"] = written + ["report.json"]
         extra = {"input": source, "outdir": str(outdir.resolve()), "outputs": model.stats["outputs"],
-                 "skipped": skipped, "ifc": {"schema": schema, "wall_thickness": wall_thickness} if ifc else None}
+                 "skipped": skipped, "ifc": _ifc_extra(model, options) if ifc else None}
         fn = _exporter("pcrecon.export.report", "write_report")
         if fn is None:
             import json
@@ -277,6 +284,16 @@ def _build(path_or_cloud, outdir, params, progress, ifc, names, schema, wall_thi
             fn(tmp / "report.json", model, extra=extra)
     report(progress, "done", 1.0)
     return model
+
+
+def _ifc_extra(model, options) -> dict:
+    """report.json's ``ifc``: schema, wall thickness, and how the model is georeferenced."""
+    crs = options.get("crs") or model.crs
+    frame = (f"georeferenced: IfcMapConversion to {crs}" if crs else
+             "local engineering frame: no CRS is known, so no IfcMapConversion; the offset is in "
+             "Pcrecon_LocalFrame on the IfcSite (give --crs EPSG:<code> to georeference)")
+    return {"schema": options["schema"], "wall_thickness": options["wall_thickness"], "crs": crs,
+            "georeferencing": frame, "datum": options.get("datum", 0.0)}
 
 
 from pcrecon.export.atomic import atomic_dir  # noqa: E402  (light module, kept at the end for clarity)
