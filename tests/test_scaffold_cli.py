@@ -54,9 +54,21 @@ def test_ifc_is_a_valid_assembly_of_members_and_plates_matching_the_json(run):
     s = ifcopenshell.geom.create_shape(ifcopenshell.geom.settings(), members[0])
     v = np.array(s.geometry.verts).reshape(-1, 3)
     assert abs(np.ptp(v @ (np.subtract(t0["end"], t0["start"]) / t0["length"])) - t0["length"]) < 0.01
-    # the global offset is kept as a map conversion
-    mc = f.by_type("IfcMapConversion")[0]
-    assert abs(mc.Eastings - doc["offset"][0]) < 1e-6 and doc["offset"][0] > 6e5
+    # the global offset is kept: a map conversion when the CRS is known, else a local frame
+    import ifcopenshell.util.element as ue
+
+    if doc["crs"]:
+        east = f.by_type("IfcMapConversion")[0].Eastings
+    else:
+        assert not f.by_type("IfcMapConversion") and not f.by_type("IfcProjectedCRS")
+        east = ue.get_pset(f.by_type("IfcSite")[0], "Pcrecon_LocalFrame")["Eastings"]
+    assert abs(east - doc["offset"][0]) < 1e-6 and doc["offset"][0] > 6e5
+    # a proper model: storey, hollow standard tubes, every profile placed, properties
+    assert len(f.by_type("IfcBuilding")) == 1 and len(f.by_type("IfcBuildingStorey")) == 1
+    assert all(p.Position is not None for p in f.by_type("IfcProfileDef") if hasattr(p, "Position"))
+    prof = members[0].Representation.Representations[0].Items[0].SweptArea
+    assert prof.is_a("IfcCircleHollowProfileDef") and prof.WallThickness > 0
+    assert ue.get_pset(members[0], "Pset_MemberCommon")["Status"] == ["EXISTING"]  # PEnum_ElementStatus
 
 
 def test_labelled_and_building_only_clouds_split_the_scan(run):

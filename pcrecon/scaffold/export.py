@@ -3,13 +3,13 @@
 They read a :class:`~pcrecon.scaffold.pipeline.ScaffoldResult` and compute no
 geometry beyond turning cylinders and boxes into meshes / IFC solids.  All writes
 are atomic.  Coordinates are the cloud's local metres; the global offset is
-stored alongside (JSON ``offset``, IFC ``IfcMapConversion``).
+stored alongside (JSON ``offset``; IFC ``IfcMapConversion`` when the CRS is known, else
+``Pcrecon_LocalFrame`` on the site).
 """
 
 from __future__ import annotations
 
 import json
-import uuid
 from pathlib import Path
 
 import numpy as np
@@ -17,7 +17,6 @@ import numpy as np
 from pcrecon.errors import IfcError
 from pcrecon.export.atomic import atomic_path
 
-_NAMESPACE = uuid.UUID("1b0b7c52-5d7e-5a57-8a3c-736361666f6c")  # fixed: scaffold GUIDs
 _MEMBER_TYPE = {"standard": "POST", "ledger": "MEMBER", "transom": "STRUT", "brace": "BRACE"}
 
 
@@ -115,101 +114,165 @@ def write_obj(path, result) -> Path:
 # ----------------------------------------------------------------- IFC
 
 
-def build_ifc(result, name: str = "Scaffold"):
-    """An IFC4 file: IfcProject > IfcSite holding one IfcElementAssembly per facade
-    (ObjectType SCAFFOLDING) that aggregates IfcMember tubes (extruded circles) and
-    IfcPlate toeboards (extruded rectangles)."""
-    import ifcopenshell
-    import ifcopenshell.api
-    import ifcopenshell.guid
+#: EN 39 / EN 12811 scaffold tube: 48.3 mm outside diameter, 3.2 mm wall (type 4: 4.0 mm)
+_STANDARD_TUBE = ("EN 39 tube 48.3 x 3.2", 0.02415, 0.0032)
+#: a fitted radius within this fraction of the standard's is that standard tube
+_STANDARD_TOLERANCE = 0.25
+_GRID = 0.05  # metres: positions in GlobalId keys and the content digest are rounded to this
 
-    counter = [0]
 
-    def guid():
-        counter[0] += 1
-        return ifcopenshell.guid.compress(uuid.uuid5(_NAMESPACE, f"{name}/{counter[0]}").hex)
+def _tube_profile(radius: float):
+    """(name, radius, wall thickness) of the standard profile the fitted radius stands for."""
+    name, r, wall = _STANDARD_TUBE
+    if abs(radius - r) <= _STANDARD_TOLERANCE * r:
+        return name, r, wall
+    return f"measured tube D{2000 * radius:.1f}", round(float(radius), 4), min(wall, 0.5 * radius)
 
-    f = ifcopenshell.file(schema="IFC4")
-    project = ifcopenshell.api.run("root.create_entity", f, ifc_class="IfcProject", name="pcrecon scaffold")
-    # metres (the API's default would be millimetres)
-    units = [ifcopenshell.api.run("unit.add_si_unit", f, unit_type=u)
-             for u in ("LENGTHUNIT", "AREAUNIT", "VOLUMEUNIT", "PLANEANGLEUNIT")]
-    ifcopenshell.api.run("unit.assign_unit", f, units=units)
-    model = ifcopenshell.api.run("context.add_context", f, context_type="Model")
-    body = ifcopenshell.api.run("context.add_context", f, context_type="Model", context_identifier="Body",
-                                target_view="MODEL_VIEW", parent=model)
-    site = ifcopenshell.api.run("root.create_entity", f, ifc_class="IfcSite", name="Site")
-    ifcopenshell.api.run("aggregate.assign_object", f, products=[site], relating_object=project)
-    if np.any(np.asarray(result.offset) != 0):
-        crs = f.createIfcProjectedCRS(Name=result.crs or "unknown (local offset only)")
-        f.createIfcMapConversion(SourceCRS=model, TargetCRS=crs, Eastings=float(result.offset[0]),
-                                 Northings=float(result.offset[1]),
-                                 OrthogonalHeight=float(result.offset[2]))
+
+def build_ifc(result, name: str = "Scaffold", timestamp=None, source=None):
+    """An IFC4 model: IfcProject > IfcSite > IfcBuilding > IfcBuildingStorey containing one
+    IfcElementAssembly per facade (ObjectType SCAFFOLDING) that aggregates IfcMember tubes (hollow
+    EN 39 profiles swept along their axes, typed by role) and IfcPlate toeboards (extruded
+    rectangles), with materials, surface styles, layers and properties.  GlobalIds derive from the
+    content (every member's rounded position), so two different scaffolds never share one."""
+    from pcrecon.export.ifc_kernel import Kernel, epoch, identity, rounded
+
+    offset = np.asarray(result.offset, float)
+
+    def gkey(p):
+        return rounded(np.asarray(p, float) + offset, _GRID)
+
+    keys = [f"{t.role}|{gkey(t.start)}|{gkey(t.end)}" for t in result.tubes]
+    keys += [f"toeboard|{gkey(b.centre)}" for b in result.toeboards]
+    k = Kernel("IFC4", identity("pcrecon scaffold", result.crs, sorted(keys)), epoch(timestamp, source),
+               file_name="scaffold.ifc")
+    f = k.f
+    project = k.root("IfcProject", "project", name="pcrecon scaffold survey")
+    units = [f.create_entity("IfcSIUnit", UnitType=u, Name=n) for u, n in (
+        ("LENGTHUNIT", "METRE"), ("AREAUNIT", "SQUARE_METRE"), ("VOLUMEUNIT", "CUBIC_METRE"),
+        ("PLANEANGLEUNIT", "RADIAN"))]
+    project.UnitsInContext = f.create_entity("IfcUnitAssignment", Units=units)
 
     def pt(p):
-        return f.createIfcCartesianPoint([float(x) for x in p])
+        return f.createIfcCartesianPoint([float(x) + 0.0 for x in p])
 
     def dirn(d):
-        return f.createIfcDirection([float(x) for x in d])
+        return f.createIfcDirection([float(x) + 0.0 for x in d])
 
-    def placement3(origin, axis, ref):
+    def placement3(origin=(0.0, 0.0, 0.0), axis=(0.0, 0.0, 1.0), ref=(1.0, 0.0, 0.0)):
         return f.createIfcAxis2Placement3D(pt(origin), dirn(axis), dirn(ref))
 
-    world = f.createIfcLocalPlacement(None, placement3([0, 0, 0], [0, 0, 1], [1, 0, 0]))
+    model = f.createIfcGeometricRepresentationContext(None, "Model", 3, 1e-05, placement3())
+    project.RepresentationContexts = [model]
+    body = f.create_entity("IfcGeometricRepresentationSubContext", ContextIdentifier="Body", ContextType="Model",
+                           ParentContext=model, TargetView="MODEL_VIEW")
+    site = k.root("IfcSite", "site", name="Site")
+    building = k.root("IfcBuilding", "building", name="Scaffolded building")
+    storey = k.root("IfcBuildingStorey", "storey|0", name="00 Scaffold")
+    storey.Elevation = 0.0
+    k.aggregate([site], project)
+    k.aggregate([building], site)
+    k.aggregate([storey], building)
+    world = f.createIfcLocalPlacement(None, placement3())
     site.ObjectPlacement = world
+    building.ObjectPlacement = f.createIfcLocalPlacement(world, placement3())
+    storey.ObjectPlacement = f.createIfcLocalPlacement(building.ObjectPlacement, placement3())
+    _georeference(k, result, project, site, model, units[0])
 
-    def shape(solid):
+    steel = f.create_entity("IfcMaterial", Name="Steel (scaffold tube)", Category="steel")
+    timber = f.create_entity("IfcMaterial", Name="Timber (toeboard)", Category="wood")
+    tube_style = k.style("Scaffold tube", (0.70, 0.72, 0.75))
+    board_style = k.style("Toeboard", (0.80, 0.65, 0.40))
+
+    def shape(solid, style, layer):
         rep = f.createIfcShapeRepresentation(body, "Body", "SweptSolid", [solid])
+        k.styled([solid], style)
+        k.layer(layer, rep)
         return f.createIfcProductDefinitionShape(None, None, [rep])
 
     assemblies = []
     fac_of_tube = _facade_index(result)
-    for k in range(max(1, len(result.facades))):
-        asm = ifcopenshell.api.run("root.create_entity", f, ifc_class="IfcElementAssembly",
-                                   name=f"Scaffold {k + 1}", predefined_type="USERDEFINED")
+    for a in range(max(1, len(result.facades))):
+        asm = k.root("IfcElementAssembly", f"assembly|{a}", name=f"{name} {a + 1}")
+        asm.PredefinedType = "USERDEFINED"
         asm.ObjectType = "SCAFFOLDING"
         asm.AssemblyPlace = "SITE"
-        asm.ObjectPlacement = f.createIfcLocalPlacement(world, placement3([0, 0, 0], [0, 0, 1], [1, 0, 0]))
+        asm.ObjectPlacement = f.createIfcLocalPlacement(storey.ObjectPlacement, placement3())
         assemblies.append(asm)
-    ifcopenshell.api.run("spatial.assign_container", f, products=assemblies, relating_structure=site)
-    parts: dict[int, list] = {k: [] for k in range(len(assemblies))}
+    k.contain(assemblies, storey)
+    parts: dict[int, list] = {a: [] for a in range(len(assemblies))}
+    profiles, types, by_type = {}, {}, {}
+    origin2d = f.createIfcAxis2Placement2D(f.createIfcCartesianPoint((0.0, 0.0)), None)
     for i, t in enumerate(result.tubes):
         a, b = np.asarray(t.start, float), np.asarray(t.end, float)
         d = (b - a) / np.linalg.norm(b - a)
         ref = np.cross(d, [0, 0, 1.0]) if abs(d[2]) < 0.9 else np.cross(d, [1.0, 0, 0])
         ref /= np.linalg.norm(ref)
-        prof = f.createIfcCircleProfileDef("AREA", None, None, float(t.radius))
-        solid = f.createIfcExtrudedAreaSolid(prof, placement3(a, d, ref), dirn([0, 0, 1]), float(t.length))
-        m = ifcopenshell.api.run("root.create_entity", f, ifc_class="IfcMember", name=f"{t.role} {i}",
-                                 predefined_type=_MEMBER_TYPE[t.role])
+        pname, r, wall = _tube_profile(float(t.radius))
+        if pname not in profiles:
+            profiles[pname] = f.createIfcCircleHollowProfileDef("AREA", pname, origin2d, float(r), float(wall))
+        solid = f.createIfcExtrudedAreaSolid(profiles[pname], placement3(a, d, ref), dirn([0, 0, 1]),
+                                             float(t.length))
+        role = _MEMBER_TYPE[t.role]
+        if role not in types:
+            types[role] = k.root("IfcMemberType", f"membertype|{role}", name=f"Scaffold {t.role} ({pname})",
+                                 PredefinedType=role)
+        m = k.root("IfcMember", f"member|{keys[i]}", name=f"{t.role} {i}")
         m.ObjectType = t.role
         asm_k = fac_of_tube[0][i]
-        m.ObjectPlacement = f.createIfcLocalPlacement(assemblies[asm_k].ObjectPlacement,
-                                                      placement3([0, 0, 0], [0, 0, 1], [1, 0, 0]))
-        m.Representation = shape(solid)
+        m.ObjectPlacement = f.createIfcLocalPlacement(assemblies[asm_k].ObjectPlacement, placement3())
+        m.Representation = shape(solid, tube_style, "S-SCAF-TUBE")
+        k.pset(m, "Pset_MemberCommon", {"Reference": pname, "Status": "EXISTING"})
+        k.pset(m, "Pcrecon_ScaffoldMember", {
+            "Role": t.role, "FittedRadius": f.createIfcPositiveLengthMeasure(float(t.radius)),
+            "Length": f.createIfcPositiveLengthMeasure(float(t.length)), "PointCount": int(t.n_points),
+            "FitRMS": f.createIfcLengthMeasure(float(t.rms))})
         parts[asm_k].append(m)
+        by_type.setdefault(role, []).append(m)
     for i, bd in enumerate(result.toeboards):
-        L, H, T = (np.asarray(a, float) for a in bd.axes)
+        L, H, T = (np.asarray(v, float) for v in bd.axes)
         bottom = np.asarray(bd.centre) - H * bd.size[1] / 2
-        prof = f.createIfcRectangleProfileDef("AREA", None, None, float(bd.size[0]), float(bd.size[2]))
+        prof = f.createIfcRectangleProfileDef("AREA", "toeboard", origin2d, float(bd.size[0]), float(bd.size[2]))
         solid = f.createIfcExtrudedAreaSolid(prof, placement3(bottom, H, L), dirn([0, 0, 1]), float(bd.size[1]))
-        p = ifcopenshell.api.run("root.create_entity", f, ifc_class="IfcPlate", name=f"toeboard {len(result.tubes) + i}",
-                                 predefined_type="USERDEFINED")
+        p = k.root("IfcPlate", f"plate|{keys[len(result.tubes) + i]}", name=f"toeboard {len(result.tubes) + i}")
+        p.PredefinedType = "USERDEFINED"
         p.ObjectType = "TOEBOARD"
         asm_k = fac_of_tube[1][i]
-        p.ObjectPlacement = f.createIfcLocalPlacement(assemblies[asm_k].ObjectPlacement,
-                                                      placement3([0, 0, 0], [0, 0, 1], [1, 0, 0]))
-        p.Representation = shape(solid)
+        p.ObjectPlacement = f.createIfcLocalPlacement(assemblies[asm_k].ObjectPlacement, placement3())
+        p.Representation = shape(solid, board_style, "S-SCAF-TOEB")
+        k.pset(p, "Pset_PlateCommon", {"Reference": "toeboard", "Status": "EXISTING"})
+        k.pset(p, "Pcrecon_ScaffoldMember", {"Role": "toeboard", "PointCount": int(bd.n_points)})
         parts[asm_k].append(p)
-    for k, items in parts.items():
+    for a, items in parts.items():
         if items:
-            ifcopenshell.api.run("aggregate.assign_object", f, products=items, relating_object=assemblies[k])
-    # deterministic GlobalIds
-    for e in f.by_type("IfcRoot"):
-        e.GlobalId = guid()
-    for e in f.by_type("IfcOwnerHistory"):
-        e.CreationDate = 946684800
-    return f
+            k.aggregate(items, assemblies[a])
+    for role, ms in sorted(by_type.items()):
+        k.assign_type(ms, types[role])
+    if result.tubes:
+        k.associate_material([e for ms in by_type.values() for e in ms], steel, "tubes")
+    plates = [e for items in parts.values() for e in items if e.is_a("IfcPlate")]
+    if plates:
+        k.associate_material(plates, timber, "toeboards")
+    return k.finish()
+
+
+def _georeference(k, result, project, site, context, length_unit):
+    """IfcMapConversion to the scan's CRS when it has one; else the offset as a local frame."""
+    f = k.f
+    off = np.round(np.asarray(result.offset, float), 6) + 0.0
+    if result.crs:
+        from pcrecon.export.ifc import crs_name
+
+        crs_n, desc = crs_name(result.crs)
+        crs = f.create_entity("IfcProjectedCRS", Name=crs_n, Description=desc, MapUnit=length_unit)
+        f.createIfcMapConversion(SourceCRS=context, TargetCRS=crs, Eastings=float(off[0]), Northings=float(off[1]),
+                                 OrthogonalHeight=float(off[2]), XAxisAbscissa=1.0, XAxisOrdinate=0.0, Scale=1.0)
+    elif np.any(off != 0):
+        k.pset(site, "Pcrecon_LocalFrame", {
+            "Frame": "local engineering frame: no coordinate reference system is known",
+            "Eastings": f.createIfcLengthMeasure(float(off[0])), "Northings": f.createIfcLengthMeasure(float(off[1])),
+            "OrthogonalHeight": f.createIfcLengthMeasure(float(off[2])),
+            "Note": "scan coordinates = model coordinates + (Eastings, Northings, OrthogonalHeight)"})
 
 
 def _facade_index(result):
@@ -241,10 +304,11 @@ def validate_ifc(f) -> list[str]:
     return msgs
 
 
-def write_ifc(path, result, validate: bool = True) -> Path:
-    """Write (and validate) ``scaffold.ifc``; raises IfcError if validation fails."""
+def write_ifc(path, result, validate: bool = True, timestamp=None, source=None) -> Path:
+    """Write (and validate) ``scaffold.ifc``; raises IfcError if validation fails.  The date is
+    ``timestamp``, else SOURCE_DATE_EPOCH, else the ``source`` scan file's modification time."""
     path = Path(path)
-    f = build_ifc(result)
+    f = build_ifc(result, timestamp=timestamp, source=source)
     if validate:
         errors = validate_ifc(f)
         if errors:

@@ -46,7 +46,7 @@ def run_scaffold(scan, outdir, params=None, model_path=None, progress: Progress 
     report(progress, "writing outputs", 0.86)
     with atomic_dir(outdir) as tmp:
         write_json(tmp / "scaffold.json", result, source=str(scan))
-        write_ifc(tmp / "scaffold.ifc", result)
+        write_ifc(tmp / "scaffold.ifc", result, source=str(scan) if Path(str(scan)).is_file() else None)
         write_obj(tmp / "scaffold.obj", result)
         io.write(tmp / "building_only.laz", cloud.subset(~result.scaffold_mask))
         io.write(tmp / "labelled.laz", cloud.with_attributes(
