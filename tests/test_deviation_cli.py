@@ -140,8 +140,16 @@ def test_csv_laz_ifc_and_bcf_carry_the_member_results(run):
     import ifcopenshell.util.element as ue
 
     out = [r for r in rows if r["status"] == "out of tolerance"]
-    ps = ue.get_psets(f.by_guid(out[0]["guid"]))["Pset_PcreconDeviation"]
+    ps = ue.get_psets(f.by_guid(out[0]["guid"]))["Pcrecon_Deviation"]
     assert ps["Status"] == "out of tolerance"
+    # results in the design's length unit (IFC-staal: millimetres), pcrecon the owning application
+    import ifcopenshell.util.unit
+
+    scale = ifcopenshell.util.unit.calculate_unit_scale(f)
+    assert ps["MaxAbsDeviation"] * scale == pytest.approx(out[0]["max_abs"], abs=1e-9)
+    pset = [p for p in f.by_type("IfcPropertySet") if p.Name == "Pcrecon_Deviation"][0]
+    assert pset.OwnerHistory.OwningApplication.ApplicationIdentifier == "pcrecon"
+    assert f.header.file_name.originating_system.startswith("pcrecon project - ")
     # every flag says what raised it, in the JSON, the CSV and the pset alike
     assert all(r["flagged_by"] for r in out) and not any(r["flagged_by"] for r in rows if r["status"] != "out of tolerance")
     assert ps["FlaggedBy"] == " ".join(out[0]["flagged_by"]) == csv_rows[out[0]["index"]]["flagged_by"]

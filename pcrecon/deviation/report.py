@@ -8,7 +8,7 @@ on success):
   dimensions ``deviation``, ``uncertainty`` and ``element``
 - ``deviation.ply``: the same points coloured by a diverging ramp
 - ``members.csv`` and ``members.json``: one row per design element
-- ``deviation.ifc``: the design with ``Pset_PcreconDeviation`` on every member
+- ``deviation.ifc``: the design with ``Pcrecon_Deviation`` on every member (pcrecon its owning application)
 - ``deviation.bcf``: one BCF topic per member out of tolerance
 - ``heatmap.png``, ``histogram.png`` and a self-contained ``report.html``
 """
@@ -109,34 +109,54 @@ def write_members_csv(path: Path, rows: list[dict]) -> None:
             w.writerow({k: ("" if rr[k] is None else rr[k]) for k in MEMBER_FIELDS})
 
 
-def write_deviation_ifc(design_path: str, path: Path, members) -> None:
-    """Copy of the design with ``Pset_PcreconDeviation`` on every analysed member."""
+#: length results of Pcrecon_Deviation: (MemberDeviation.as_dict key, property name)
+_DEVIATION_LENGTHS = (("mean", "MeanDeviation"), ("p95_abs", "P95AbsDeviation"), ("max_abs", "MaxAbsDeviation"),
+                      ("dx", "DisplacementX"), ("dy", "DisplacementY"), ("dz", "DisplacementZ"),
+                      ("max_displacement", "MaxDisplacement"))
+
+
+def write_deviation_ifc(design_path: str, path: Path, members, timestamp=None, source=None) -> None:
+    """Copy of the design with ``Pcrecon_Deviation`` (a vendor-prefixed set: ``Pset_`` is
+    buildingSMART's) on every analysed member.
+
+    The file is pcrecon's: a new header (pcrecon the originating system, dated by ``timestamp``,
+    else SOURCE_DATE_EPOCH, else the ``source`` scan's modification time) and one new
+    IfcOwnerHistory with pcrecon as owning application for every entity added; the design's
+    entities keep their own.  Lengths are IfcLengthMeasure in the design's length unit.  New
+    GlobalIds derive from the design's content digest and the member's GlobalId.
+    """
+    import hashlib
+
     import ifcopenshell
-    import ifcopenshell.api
+    import ifcopenshell.util.unit
+
+    from pcrecon.export.ifc_kernel import Kernel, epoch, identity
 
     f = ifcopenshell.open(design_path)
+    scale = float(ifcopenshell.util.unit.calculate_unit_scale(f)) or 1.0  # metres per project unit
+    digest = hashlib.sha256(Path(design_path).read_bytes()).hexdigest()
+    k = Kernel(f.schema, identity("pcrecon deviation", digest), epoch(timestamp, source),
+               file_name=Path(path).name, f=f)
     for m in members:
         try:
             el = f.by_guid(m.guid)
         except RuntimeError:
             continue
         d = m.as_dict()
-        props = {"Status": m.status, "PointCount": int(m.n_points), "Coverage": float(round(m.coverage, 4))}
-        for k, name in (("mean", "MeanDeviation"), ("p95_abs", "P95AbsDeviation"), ("max_abs", "MaxAbsDeviation"),
-                        ("dx", "DisplacementX"), ("dy", "DisplacementY"), ("dz", "DisplacementZ"),
-                        ("max_displacement", "MaxDisplacement")):
-            if d[k] is not None:
-                props[name] = float(d[k])
+        props = {"Status": f.createIfcLabel(m.status), "PointCount": int(m.n_points),
+                 "Coverage": f.createIfcRatioMeasure(float(round(m.coverage, 4)))}
+        for key, name in _DEVIATION_LENGTHS:
+            if d[key] is not None:
+                props[name] = f.createIfcLengthMeasure(float(d[key]) / scale)
         if m.see_through:
             # scanner rays seen through the member's design faces (visibility.py)
             props["SeeThroughRays"] = int(m.see_through)
-            props["VacatedDepth"] = float(round(m.vacated, 6))
+            props["VacatedDepth"] = f.createIfcLengthMeasure(float(round(m.vacated, 6)) / scale)
         if m.flagged_by:
-            props["FlaggedBy"] = " ".join(m.flagged_by)
+            props["FlaggedBy"] = f.createIfcLabel(" ".join(m.flagged_by))
         if m.weak_shift:
-            props["WeakDirectionShift"] = float(round(m.weak_shift, 6))
-        pset = ifcopenshell.api.run("pset.add_pset", f, product=el, name="Pset_PcreconDeviation")
-        ifcopenshell.api.run("pset.edit_pset", f, pset=pset, properties=props)
+            props["WeakDirectionShift"] = f.createIfcLengthMeasure(float(round(m.weak_shift, 6)) / scale)
+        k.pset(el, "Pcrecon_Deviation", props, key=f"pset|Pcrecon_Deviation|{el.GlobalId}")
     f.write(str(path))
 
 
@@ -226,8 +246,10 @@ the face: the member left at least that much of its design position.</p>
 """
 
 
-def write_all(result, outdir: str | os.PathLike, design_path: str | None = None) -> dict:
-    """Write every output of ``result`` into ``outdir`` atomically; returns {name: path}."""
+def write_all(result, outdir: str | os.PathLike, design_path: str | None = None,
+              scan_path: str | None = None) -> dict:
+    """Write every output of ``result`` into ``outdir`` atomically; returns {name: path}.
+    ``scan_path`` dates deviation.ifc (its modification time; see :func:`write_deviation_ifc`)."""
     from pcrecon.cloud import PointCloud
     from pcrecon.deviation._io import write_cloud
     from pcrecon.export.atomic import atomic_dir
@@ -265,7 +287,8 @@ def write_all(result, outdir: str | os.PathLike, design_path: str | None = None)
         (tmp / "report.html").write_text(html_report(result, heat, hist, rows), encoding="utf-8")
         src = design_path or result.design.source
         if src and Path(src).is_file():
-            write_deviation_ifc(str(src), tmp / "deviation.ifc", result.members)
+            scan = scan_path if scan_path and Path(scan_path).is_file() else None
+            write_deviation_ifc(str(src), tmp / "deviation.ifc", result.members, source=scan)
         write_bcf(tmp / "deviation.bcf", result.members, result.tolerance, Path(str(src)).stem if src else "pcrecon")
         written = {p.name: str(outdir / p.name) for p in tmp.iterdir()}
     return written

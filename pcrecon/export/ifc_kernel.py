@@ -259,7 +259,7 @@ class Kernel:
         self.define([product], p)
         values = []
         for k, v in props.items():
-            if k == "Status":
+            if k == "Status" and name.startswith("Pset_"):
                 if self.v2x3:
                     continue  # IFC2X3's Pset_*Common have no Status
                 values.append(self.status(v))

@@ -379,5 +379,6 @@ def deviation(design: str | os.PathLike, scan, outdir: str | os.PathLike, *, tol
     from pcrecon.deviation.report import write_all
 
     res = analyse(design, scan, tolerance=tolerance, classes=classes, progress=progress, **kwargs)
-    files = write_all(res, outdir, design_path=str(design) if not hasattr(design, "elements") else None)
+    files = write_all(res, outdir, design_path=str(design) if not hasattr(design, "elements") else None,
+                      scan_path=str(scan) if isinstance(scan, (str, os.PathLike)) else None)
     return res, files
