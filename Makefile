@@ -49,7 +49,7 @@ demo: compile
 	$(BIN)/pcrecon-ifc build $(SAMPLE) -o $(DEMO_OUT)
 	@echo "demo outputs are in $(abspath $(DEMO_OUT))"
 
-test: $(STAMP)
+test: $(STAMP) bsi-venv
 	$(BIN)/python -m pytest -q
 
 samples: $(STAMP)
@@ -66,3 +66,16 @@ blender-addon: $(STAMP)
 
 clean:
 	rm -rf build .pytest_cache
+
+# buildingSMART's IFC validation rules (../shared/tools, tests/test_ifc_rules.py) need ifcopenshell
+# 0.8.x, so they get a venv of their own; made once (stamp), quietly, only when the rules are there.
+BSI_VENV := .venv-bsi
+BSI_REQ := ../shared/tools/ifc-gherkin-rules/requirements-pinned.txt
+.PHONY: bsi-venv
+bsi-venv:
+	@if [ -f $(BSI_REQ) ] && [ ! -f $(BSI_VENV)/.installed ]; then \
+	  echo "making $(BSI_VENV) for the buildingSMART rules"; \
+	  (test -x $(BSI_VENV)/bin/python || $(PY) -m venv $(BSI_VENV) || python3 -m venv $(BSI_VENV)) && \
+	  $(BSI_VENV)/bin/python -m pip install -q -r $(BSI_REQ) 2>&1 | grep -v "^WARNING: Location" ; \
+	  $(BSI_VENV)/bin/python -c "import ifcopenshell, behave" && touch $(BSI_VENV)/.installed; \
+	fi
