@@ -44,6 +44,7 @@ import numpy as np
 
 from pcrecon.errors import IfcError, InvalidParameter
 from pcrecon.export.atomic import atomic_path
+from pcrecon.export.ifc_geometry import GeometryMixin
 from pcrecon.export.ifc_kernel import Kernel, epoch, identity, rounded
 from pcrecon.export.ifc_layout import Layout, WallPlan, level_area, plan_layout, polygon_area
 
@@ -150,7 +151,7 @@ def storey_name(n: int) -> str:
     return f"{'-' if n < 0 else ''}{abs(n):02d} {word}"
 
 
-class _Writer:
+class _Writer(GeometryMixin):
     """Builds one IFC file; methods are the steps, state is the kernel and the model's frames."""
 
     def __init__(self, model, layout: Layout, schema: str, opts: dict):
@@ -222,99 +223,6 @@ class _Writer:
                 m.Category = category
             cache[name] = m
         return cache[name]
-
-    # ---- small geometry helpers ---------------------------------------------------------
-    @staticmethod
-    def _c(v) -> tuple:
-        return tuple(float(round(float(x), 9)) + 0.0 for x in v)
-
-    def pt(self, v):
-        return self.f.createIfcCartesianPoint(self._c(v))
-
-    def dir(self, v):
-        key = self._c(v)
-        if key not in self._dirs:
-            self._dirs[key] = self.f.createIfcDirection(key)
-        return self._dirs[key]
-
-    def axis3(self, loc=(0.0, 0.0, 0.0), z=(0.0, 0.0, 1.0), x=(1.0, 0.0, 0.0)):
-        return self.f.createIfcAxis2Placement3D(self.pt(loc), self.dir(z), self.dir(x))
-
-    def place(self, product, rel_to, loc=(0.0, 0.0, 0.0), z=(0.0, 0.0, 1.0), x=(1.0, 0.0, 0.0)):
-        pl = self.f.createIfcLocalPlacement(rel_to, self.axis3(loc, z, x))
-        product.ObjectPlacement = pl
-        return pl
-
-    def polyline(self, pts2d):
-        """Closed polyline: the last point is the first one by reference (GEM111)."""
-        pts = [self.f.createIfcCartesianPoint(self._c(p)) for p in pts2d]
-        return self.f.createIfcPolyline(pts + [pts[0]])
-
-    def profile(self, outer, holes=()):
-        if holes:
-            return self.f.createIfcArbitraryProfileDefWithVoids(
-                "AREA", None, self.polyline(outer), [self.polyline(h) for h in holes])
-        return self.f.createIfcArbitraryClosedProfileDef("AREA", None, self.polyline(outer))
-
-    def rect(self, x0, y0, w, h):
-        pos = self.f.createIfcAxis2Placement2D(self.f.createIfcCartesianPoint(self._c((x0 + w / 2, y0 + h / 2))),
-                                               None)
-        return self.f.createIfcRectangleProfileDef("AREA", None, pos, float(w), float(h))
-
-    def extrude(self, profile, depth, position=None, direction=(0.0, 0.0, 1.0)):
-        return self.f.createIfcExtrudedAreaSolid(profile, position or self.axis3(), self.dir(direction),
-                                                 float(depth))
-
-    def shape(self, reps):
-        return self.f.createIfcProductDefinitionShape(None, None, reps)
-
-    def body(self, items, kind="SweptSolid"):
-        return self.f.createIfcShapeRepresentation(self.body_ctx, "Body", kind, list(items))
-
-    def curve2d(self, pts2d, closed=False):
-        """A 2D curve through ``pts2d``: IfcIndexedPolyCurve (IFC4) or IfcPolyline (IFC2X3);
-        ``closed`` returns to the first point (by reference in a polyline, GEM111)."""
-        f = self.f
-        pts = [tuple(float(c) for c in p) for p in pts2d]
-        if self.v2x3:
-            ents = [f.createIfcCartesianPoint(p) for p in pts]
-            return f.createIfcPolyline(ents + ents[:1] if closed else ents)
-        if closed:
-            pts = pts + pts[:1]
-        return f.createIfcIndexedPolyCurve(f.createIfcCartesianPointList2D(pts), None, False)
-
-    def mesh(self, verts, faces):
-        """Triangle mesh body: IfcPolygonalFaceSet (IFC4) or IfcFacetedBrep (IFC2X3)."""
-        f = self.f
-        if self.v2x3:
-            pts = [f.createIfcCartesianPoint(v) for v in verts]
-            shell = []
-            for tri in faces:
-                loop = f.createIfcPolyLoop([pts[int(i)] for i in tri])
-                shell.append(f.createIfcFace([f.createIfcFaceOuterBound(loop, True)]))
-            item = f.createIfcFacetedBrep(f.createIfcClosedShell(shell))
-            return self.body([item], "Brep")
-        coords = f.createIfcCartesianPointList3D([tuple(v) for v in verts])
-        polys = [f.createIfcIndexedPolygonalFace([int(i) + 1 for i in tri]) for tri in faces]
-        return self.body([f.createIfcPolygonalFaceSet(coords, None, polys, None)], "Tessellation")
-
-    def footprint(self, outlines):
-        """FootPrint representation: the outlines as a 2D curve set (GEM002 wants one beside a Brep)."""
-        curves = [self.curve2d([tuple(p[:2]) for p in o], closed=True) for o in outlines if len(o) >= 3]
-        item = self.f.createIfcGeometricCurveSet(curves)
-        return self.f.createIfcShapeRepresentation(self.plan_ctx, "FootPrint", "GeometricCurveSet", [item])
-
-    def wall_axis(self, length):
-        return self.f.createIfcShapeRepresentation(self.axis_ctx, "Axis", "Curve2D",
-                                                   [self.curve2d([(0.0, 0.0), (length, 0.0)])])
-
-    def wall_body(self, length, height, thickness):
-        """The wall's box: its plan rectangle (x along the wall, y away from the room) extruded up."""
-        f = self.f
-        curve = self.curve2d([(0.0, 0.0), (0.0, thickness), (length, thickness), (length, 0.0)], closed=True)
-        prof = f.createIfcArbitraryClosedProfileDef("AREA", None, curve)
-        return self.body([f.createIfcExtrudedAreaSolid(prof, self.axis3(), self.dir((0.0, 0.0, 1.0)),
-                                                       float(height))])
 
     def associate_material(self, products, material, key):
         return self.k.associate_material(products, material, key)
