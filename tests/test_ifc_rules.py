@@ -53,7 +53,7 @@ def outputs(tmp_path_factory, shared_data):
     for name, scan, extra in (("office_IFC4", SAMPLES / "office.laz", ()),
                               ("office_IFC2X3", SAMPLES / "office.laz", ("--schema", "IFC2X3")),
                               ("stairway_crs_IFC4", SAMPLES / "stairway.laz", ("--crs", "EPSG:25832")),
-                              ("real_room_IFC2X3", shared_data / "scans" / "room_scan1.pcd", ("--schema", "IFC2X3"))):
+                              ("real_room_IFC2X3", shared_data / "scans" / "room_scan2.pcd", ("--schema", "IFC2X3"))):
         _cli("build", scan, "-o", d / name, "--quiet", *extra, cwd=d)
         out[name] = d / name / "model.ifc"
     from pcrecon import io

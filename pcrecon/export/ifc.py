@@ -454,16 +454,33 @@ class _Writer(GeometryMixin):
                     ty.OperationType = key[1]
                 else:
                     ty.PartitioningType = "NOTDEFINED"
+            ty.HasPropertySets = self._joinery_properties(o.kind, f"{o.kind}type|{key[1]}")
             types[key] = (ty, [])
         return types
+
+    def _joinery_properties(self, kind, tkey):
+        """Lining and panel properties of the nominal joinery the bodies draw (:meth:`_filling_items`:
+        a 5 cm lining through the wall's depth (the nominal wall's), a 4 cm door leaf / 2 cm pane);
+        operation and position are not surveyed."""
+        depth = max((wp.thickness for wp in self.layout.walls), default=0.2)
+        if kind == "door":
+            lining = self.root("IfcDoorLiningProperties", f"lining|{tkey}", name="Lining (nominal)",
+                               LiningDepth=float(depth), LiningThickness=0.05)
+            panel = self.root("IfcDoorPanelProperties", f"panel|{tkey}", name="Panel (nominal)", PanelDepth=0.04,
+                              PanelOperation="NOTDEFINED", PanelWidth=1.0, PanelPosition="NOTDEFINED")
+        else:
+            lining = self.root("IfcWindowLiningProperties", f"lining|{tkey}", name="Lining (nominal)",
+                               LiningDepth=float(depth), LiningThickness=0.05)
+            panel = self.root("IfcWindowPanelProperties", f"panel|{tkey}", name="Panel (nominal)",
+                              OperationType="NOTDEFINED", PanelPosition="NOTDEFINED", FrameThickness=0.05)
+        return [lining, panel]
 
     def openings(self):
         m = self.model
         margin = float(self.o["opening_margin"])
         types = self._opening_types()
         counters = {"door": 0, "window": 0}
-        mats = {"door": self.material("Door (material not surveyed)", "wood"),
-                "window": self.material("Window (material not surveyed)", "glass")}
+        mats = {"door": ("Door (material not surveyed)", "wood"), "window": ("Window (material not surveyed)", "glass")}
         by_kind: dict[str, list] = {"door": [], "window": []}
         for plan in self.layout.openings:
             o = m.openings[plan.index]
@@ -525,8 +542,8 @@ class _Writer(GeometryMixin):
             if els:
                 self.assign_type(els, ty)
         for kind, els in by_kind.items():
-            if els:
-                self.associate_material(els, mats[kind], f"{kind}s")
+            if els:  # (a material nothing uses would be an orphan resource, IFC106)
+                self.associate_material(els, self.material(*mats[kind]), f"{kind}s")
 
     def _filling_items(self, kind, w, h, t):
         """Door / window body in its own frame (origin bottom-left on the room face, x along the
@@ -567,7 +584,6 @@ class _Writer(GeometryMixin):
     def slabs_and_stairs(self):
         m, lay = self.model, self.layout
         stairs = []
-        slab_mat = self.material("Slab (material not surveyed)", "concrete")
         for s in range(lay.n_stairs):
             fl = [fp for fp in lay.flights if fp.stair == s]
             k = lay.storey_of(min(fp.base for fp in fl))
@@ -643,7 +659,7 @@ class _Writer(GeometryMixin):
         for k, els in sorted(by_storey.items()):
             self.contain(els, self.storeys[k])
         if slabs:
-            self.associate_material(slabs, slab_mat, "slabs")
+            self.associate_material(slabs, self.material("Slab (material not surveyed)", "concrete"), "slabs")
 
     def coverings(self):
         m, lay = self.model, self.layout

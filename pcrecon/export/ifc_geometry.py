@@ -70,16 +70,19 @@ class GeometryMixin:
         return f.createIfcIndexedPolyCurve(f.createIfcCartesianPointList2D(pts), None, False)
 
     def mesh(self, verts, faces):
-        """Triangle mesh body: IfcPolygonalFaceSet (IFC4) or IfcFacetedBrep (IFC2X3)."""
+        """Triangle mesh body: IfcPolygonalFaceSet (IFC4) or IfcFacetedBrep (IFC2X3, one per
+        connected component: a closed shell must be one component, buildingSMART rule BRP002)."""
         f = self.f
         if self.v2x3:
             pts = [f.createIfcCartesianPoint(v) for v in verts]
-            shell = []
-            for tri in faces:
-                loop = f.createIfcPolyLoop([pts[int(i)] for i in tri])
-                shell.append(f.createIfcFace([f.createIfcFaceOuterBound(loop, True)]))
-            item = f.createIfcFacetedBrep(f.createIfcClosedShell(shell))
-            return self.body([item], "Brep")
+            items = []
+            for comp in _components(faces, len(verts)):
+                shell = []
+                for tri in comp:
+                    loop = f.createIfcPolyLoop([pts[int(i)] for i in tri])
+                    shell.append(f.createIfcFace([f.createIfcFaceOuterBound(loop, True)]))
+                items.append(f.createIfcFacetedBrep(f.createIfcClosedShell(shell)))
+            return self.body(items, "Brep")
         coords = f.createIfcCartesianPointList3D([tuple(v) for v in verts])
         polys = [f.createIfcIndexedPolygonalFace([int(i) + 1 for i in tri]) for tri in faces]
         return self.body([f.createIfcPolygonalFaceSet(coords, None, polys, None)], "Tessellation")
@@ -102,3 +105,19 @@ class GeometryMixin:
         return self.body([f.createIfcExtrudedAreaSolid(prof, self.axis3(), self.dir((0.0, 0.0, 1.0)),
                                                        float(height))])
 
+
+
+def _components(faces, n_verts):
+    """The triangles of each edge-connected component, in order of their first triangle."""
+    import numpy as np
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    faces = np.asarray(faces, np.int64).reshape(-1, 3)
+    if not len(faces):
+        return []
+    rows = np.repeat(np.arange(len(faces)), 3)
+    inc = coo_matrix((np.ones(len(rows)), (rows, faces.ravel())), shape=(len(faces), max(n_verts, 1))).tocsr()
+    _, label = connected_components(inc @ inc.T, directed=False)
+    order = list(dict.fromkeys(label.tolist()))
+    return [faces[label == c] for c in order]
