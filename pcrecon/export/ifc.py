@@ -53,11 +53,13 @@ _FAR = 100.0  # metres: local coordinates beyond this are shifted towards the or
 #: metres: positions in GlobalId keys are rounded to this, the survey's tolerance (LOD 200 /
 #: USIBD LOA20 is +-15..50 mm): a re-survey moves a wall by millimetres, never by this much
 GUID_TOLERANCE = 0.05
-#: metres / m^2: the building's identity (bounding box, floor area) is rounded this coarsely, so
-#: that a re-survey of the same building has the same identity and a different building not
+#: metres: the building's extent in its identity is rounded this coarsely, so that a re-survey
+#: of the same building keeps it and a different building does not
 IDENTITY_GRID = 1.0
 #: degrees: wall orientation sectors in GlobalId keys
 ANGLE_SECTOR = 10.0
+#: m^2: the floor area in the identity is rounded to this (two rooms with one bounding box differ)
+AREA_GRID = 2.0
 _STOREY_WORDS = {-2: "Second basement", -1: "Basement", 0: "Ground floor", 1: "First floor",
                  2: "Second floor", 3: "Third floor"}
 #: surface style (name, RGB, transparency) and presentation layer of each class
@@ -178,10 +180,11 @@ class _Writer(GeometryMixin):
         base = min(floors) if floors else (layout.storeys[0].elevation if layout.storeys else 0.0)
         self.shift[2] = float(base) - float(opts["datum"])
         lo, hi = allp.min(0) + self.offset, allp.max(0) + self.offset
+        # the building's identity: its CRS, names, extent and floor area (coarsely rounded, so
+        # that a re-survey keeps it); every GlobalId is of it and of what the element is
         area = sum(level_area(lv) for lv in model.levels if lv.kind == "floor")
-        g = IDENTITY_GRID
         ident = identity("pcrecon building", opts["crs"], opts["project_name"], opts["building_name"],
-                         rounded(lo, g), rounded(hi, g), rounded([area], g))
+                         rounded(lo, IDENTITY_GRID), rounded(hi, IDENTITY_GRID), rounded([area], AREA_GRID))
         self.k = Kernel(schema, ident, opts["epoch"], file_name=opts["file_name"], author=opts["author"],
                         organization=opts["organization"])
         self.f = self.k.f
@@ -197,9 +200,10 @@ class _Writer(GeometryMixin):
         c = np.asarray(face.corners, float)
         n = np.asarray(face.normal, float)
         sector = int(round(math.degrees(math.atan2(n[1], n[0])) / ANGLE_SECTOR)) % int(360 / ANGLE_SECTOR)
-        mid = 0.5 * (c.min(0) + c.max(0))
-        mid[2] = c[:, 2].min()
-        return self.k.unique(f"wall|s{k}|{self.gkey(mid)}|a{sector}")
+        # the plan mid-point of its room face: its heights follow the floor and ceiling levels,
+        # which a re-survey moves more than the wall (the storey says which level it is on)
+        mid = 0.5 * (c.min(0) + c.max(0)) + self.offset
+        return self.k.unique(f"wall|s{k}|{rounded(mid[:2], GUID_TOLERANCE)}|a{sector}")
 
     def level_key(self, role, level, z) -> str:
         c = _centroid(level.polygons)
