@@ -249,3 +249,21 @@ def test_web_ifc_reads_every_output_without_an_error_line(outputs):
                               cwd=str(ROOT / "tests" / "webifc"))
         lines = (proc.stdout + proc.stderr).splitlines()
         assert proc.returncode == 0 and not [ln for ln in lines if "error" in ln.lower()], (name, lines[-5:])
+
+
+def test_deviation_ifc_is_deterministic_and_pcrecons_own(outputs, shared_data, tmp_path):
+    import ifcopenshell
+
+    design = shared_data / "ifc" / "project0-openings.ifc"
+    again = _deviation_ifc(design, tmp_path)
+    assert again.read_bytes() == outputs["deviation"].read_bytes()
+    f, d = ifcopenshell.open(str(again)), ifcopenshell.open(str(design))
+    ids = [e.GlobalId for e in f.by_type("IfcRoot")]
+    assert len(set(ids)) == len(ids)
+    new = [e for e in f.by_type("IfcRoot") if e.GlobalId not in {x.GlobalId for x in d.by_type("IfcRoot")}]
+    assert new and all(e.OwnerHistory.OwningApplication.ApplicationIdentifier == "pcrecon" for e in new)
+    # the design's own entities keep their owner history (the architect's authoring tool)
+    walls = f.by_type("IfcWall")
+    assert all(w.OwnerHistory is None or w.OwnerHistory.OwningApplication.ApplicationIdentifier != "pcrecon"
+               for w in walls)
+    assert {p.Name for p in f.by_type("IfcPropertySet")} >= {"Pcrecon_Deviation"}
