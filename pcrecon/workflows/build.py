@@ -137,7 +137,7 @@ def _exporter(module: str, func: str):
 def build(path_or_cloud, outdir: str | os.PathLike | None = None, params: dict | None = None,
           progress: Progress | None = None, ifc: bool = True, schema: str = "IFC4",
           wall_thickness: float = 0.2, write: bool = True, processes: bool = False,
-          stations=None) -> BuildingModel:
+          stations=None, ifc_options: dict | None = None) -> BuildingModel:
     """Reconstruct a Manhattan interior and write its outputs.
 
     Parameters
@@ -167,6 +167,8 @@ def build(path_or_cloud, outdir: str | os.PathLike | None = None, params: dict |
         poses of an E57 file, else estimated from the scan; False: always
         estimated.  The room's floor and ceiling are the planes the stations
         stand between (see :mod:`pcrecon.manhattan.stations`).
+    ifc_options : dict, optional
+        More keyword parameters of :func:`pcrecon.export.ifc.write_ifc` (``crs``, ``datum``, ...).
 
     Returns
     -------
@@ -186,7 +188,7 @@ def build(path_or_cloud, outdir: str | os.PathLike | None = None, params: dict |
     writers = _Writers(names) if (processes and write and sys.platform.startswith("linux")) else None
     try:
         return _build(path_or_cloud, outdir, params, progress, ifc, names, schema, wall_thickness, write, writers, t0,
-                      stations)
+                      stations, ifc_options)
     finally:
         if writers is not None:
             writers.close()
@@ -222,7 +224,7 @@ def _stations_local(path_or_cloud, cloud, stations):
 
 
 def _build(path_or_cloud, outdir, params, progress, ifc, names, schema, wall_thickness, write, writers, t0,
-           stations=None):
+           stations=None, ifc_options=None):
     import threading
 
     from pcrecon.cloud import PointCloud
@@ -269,6 +271,8 @@ def _build(path_or_cloud, outdir, params, progress, ifc, names, schema, wall_thi
     skipped: list = []
     written: list = []
     options = {"schema": schema, "wall_thickness": wall_thickness}
+    # the IFC's date is the scan file's (deterministic: the same input gives the same bytes)
+    options.update({"source": source if source and os.path.isfile(source) else None, **(ifc_options or {})})
     with atomic_dir(outdir) as tmp:
         if writers is None:
             for k, name in enumerate(names):
@@ -300,7 +304,7 @@ def _build(path_or_cloud, outdir, params, progress, ifc, names, schema, wall_thi
         model.stats["timing"]["end_to_end"] = time.perf_counter() - t0
         model.stats["outputs"] = written + ["report.json"]
         extra = {"input": source, "outdir": str(outdir.resolve()), "outputs": model.stats["outputs"],
-                 "skipped": skipped, "ifc": {"schema": schema, "wall_thickness": wall_thickness} if ifc else None}
+                 "skipped": skipped, "ifc": _ifc_extra(model, options) if ifc else None}
         fn = _exporter("pcrecon.export.report", "write_report")
         if fn is None:
             import json
@@ -310,6 +314,16 @@ def _build(path_or_cloud, outdir, params, progress, ifc, names, schema, wall_thi
             fn(tmp / "report.json", model, extra=extra)
     report(progress, "done", 1.0)
     return model
+
+
+def _ifc_extra(model, options) -> dict:
+    """report.json's ``ifc``: schema, wall thickness, and how the model is georeferenced."""
+    crs = options.get("crs") or model.crs
+    frame = (f"georeferenced: IfcMapConversion to {crs}" if crs else
+             "local engineering frame: no CRS is known, so no IfcMapConversion; the offset is in "
+             "Pcrecon_LocalFrame on the IfcSite (give --crs EPSG:<code> to georeference)")
+    return {"schema": options["schema"], "wall_thickness": options["wall_thickness"], "crs": crs,
+            "georeferencing": frame, "datum": options.get("datum", 0.0)}
 
 
 from pcrecon.export.atomic import atomic_dir  # noqa: E402  (light module, kept at the end for clarity)
