@@ -52,6 +52,10 @@ class FacadeParams:
     vertical_pass : extract planes from left-over points with horizontal normals (sparse walls)
     relief_depth : planes parallel to a larger facade and offset by tol..relief_depth (m)
         are reliefs (windows, doors, shop fronts), not facades; None disables
+    openings : find the windows and doors of every facade plane
+        (:mod:`pcrecon.facades.openings`) and keep their points out of the facade class;
+        reliefs are then decided by whether they lie in an opening (else they are wall at
+        another depth) instead of by their offset alone
     seed : seeds the Hough subsampling
     """
 
@@ -71,6 +75,7 @@ class FacadeParams:
     absorb: bool = True
     vertical_pass: bool = True
     relief_depth: float | None = 1.2
+    openings: bool = True
     seed: int = 0
 
     def validate(self) -> None:
@@ -126,6 +131,7 @@ class ChunkResult:
     primitive : (m,) int32 -- primitive id within the chunk, -1 none
     ptype : (m,) uint8 -- 0 none, 1 plane, 2 cylinder
     primitives : tuple of Primitive
+    opening : (m,) bool -- points in a window or door of a facade plane
     """
 
     roi: int
@@ -135,6 +141,7 @@ class ChunkResult:
     primitive: np.ndarray
     ptype: np.ndarray
     primitives: tuple = field(default_factory=tuple)
+    opening: np.ndarray | None = None
 
 
 def _plane_params(f: PlaneFit) -> dict:
@@ -224,7 +231,7 @@ def recognize_chunk(xyz: np.ndarray, roi: int = 0, index: np.ndarray | None = No
     prim = np.full(m, -1, np.int32)
     ptype = np.zeros(m, np.uint8)
     if m < max(prm.min_points, prm.k_normals):
-        return ChunkResult(roi, index, origin, facade, prim, ptype, ())
+        return ChunkResult(roi, index, origin, facade, prim, ptype, (), np.zeros(m, bool))
     from scipy.spatial import cKDTree
 
     P = xyz - origin  # the paper: each chunk is translated to the origin
@@ -295,14 +302,22 @@ def recognize_chunk(xyz: np.ndarray, roi: int = 0, index: np.ndarray | None = No
         params = _plane_params(fit) if kind == "plane" else _cyl_params(fit)
         primitives.append(Primitive(pid, kind, params, reason == "", len(members), rms, zmin,
                                     zmax, width, reason))
-    if prm.relief_depth:
+    opening = np.zeros(m, bool)
+    if prm.openings:
+        from pcrecon.facades.openings import OPENING_PARAMS, opening_filter
+
+        op = dict(OPENING_PARAMS, behind=float(prm.relief_depth or OPENING_PARAMS["behind"]))
+        primitives, opening = opening_filter(primitives, fits, P, prim, nrm.spacing, tol,
+                                             prm.vertical_eps, params=op)
+    elif prm.relief_depth:
         primitives = _relief_filter(primitives, fits, P, prim, tol, prm)
     for p in primitives:
         members = prim == p.id
         if p.is_facade:
             facade[members] = True
         ptype[members] = PLANE if p.kind == "plane" else CYLINDER
-    return ChunkResult(roi, index, origin, facade, prim, ptype, tuple(primitives))
+    facade &= ~opening
+    return ChunkResult(roi, index, origin, facade, prim, ptype, tuple(primitives), opening)
 
 
 def _relief_filter(primitives, fits, P, prim, tol, prm):

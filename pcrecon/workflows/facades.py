@@ -55,7 +55,8 @@ class FacadeResult:
 
     Per-point arrays are (n,) over the input cloud: ``roi`` int32 (-1 outside the
     domain), ``facade`` bool, ``primitive`` int32 global primitive id (-1 none),
-    ``ptype`` uint8 (0 none, 1 plane, 2 cylinder), ``facade_id`` int32 (-1 none).
+    ``ptype`` uint8 (0 none, 1 plane, 2 cylinder), ``facade_id`` int32 (-1 none),
+    ``opening`` bool (in a window or door of a facade plane; never facade).
     """
 
     cloud: PointCloud
@@ -75,6 +76,7 @@ class FacadeResult:
     problems: tuple = ()
     timings: dict = field(default_factory=dict)
     executor: str = "serial"
+    opening: np.ndarray | None = None
 
 
 def _local_footprints(fs: FootprintSet, cloud: PointCloud, margin: float) -> FootprintSet:
@@ -173,11 +175,14 @@ def recognize_facades(cloud: PointCloud, footprints: FootprintSet | None = None,
     prim = np.full(n, -1, np.int32)
     ptype = np.zeros(n, np.uint8)
     fid = np.full(n, -1, np.int32)
+    opening = np.zeros(n, bool)
     facades = []
     next_prim = 0
     surfaces, fpoints = {}, {}
     for res in results:
         facade[res.index] = res.facade
+        if res.opening is not None:
+            opening[res.index] = res.opening
         ok = res.primitive >= 0
         prim[res.index[ok]] = res.primitive[ok] + next_prim
         ptype[res.index] = res.ptype
@@ -185,7 +190,10 @@ def recognize_facades(cloud: PointCloud, footprints: FootprintSet | None = None,
             if not p.is_facade:
                 continue
             gp = p.id + next_prim
-            members = res.index[res.primitive == p.id]
+            # a facade's points: its primitive's, less those in its windows and doors
+            members = res.index[(res.primitive == p.id) & res.facade]
+            if len(members) == 0:
+                continue
             o = res.origin
             if p.kind == "plane":
                 nrm = np.asarray(p.params["normal"])
@@ -234,7 +242,7 @@ def recognize_facades(cloud: PointCloud, footprints: FootprintSet | None = None,
     return FacadeResult(cloud, fs, regions, roi, facade, prim, ptype, fid, tuple(facades),
                         next_prim, tuple(lod1), cat(rs_pts, np.float64, (0, 3)),
                         cat(rs_fid, np.int32, 0), cat(rs_syn, np.uint8, 0), tuple(problems),
-                        timings, "scheduler" if scheduler else executor)
+                        timings, "scheduler" if scheduler else executor, opening)
 
 
 def _ground_z(xyz: np.ndarray, in_roi: np.ndarray, pts: np.ndarray) -> float:
