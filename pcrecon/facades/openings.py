@@ -40,6 +40,8 @@ OPENING_PARAMS = {
     # frames protrude a few cm; further points belong to other objects
     "behind": 1.2,
     "front": 0.3,
+    # rooms seen through the glass: points this far behind an opening are in it
+    "see_through": 8.0,
     # a parallel plane this far in front of the wall at most is a wall part (pilaster,
     # cornice, band); balconies and parapets stand farther out
     "front_part": 0.5,
@@ -187,7 +189,8 @@ def find_openings(P: np.ndarray, members: np.ndarray, frame: PlaneFrame, spacing
 
     Returns
     -------
-    mask : (n,) bool, points in an opening
+    mask : (n,) bool, points in an opening (and behind one, seen through it, up to
+        ``see_through`` metres)
     openings : list of Opening
     """
     from scipy import ndimage
@@ -213,9 +216,14 @@ def find_openings(P: np.ndarray, members: np.ndarray, frame: PlaneFrame, spacing
         on |= forced_on[idx]
     if forced_off is not None:
         on &= ~forced_off[idx]
+    # off evidence is what lies behind the plane; what stands in front (frames, sills,
+    # the ground at the wall's foot, passers-by) is neither wall nor opening
+    off = ~on & (d[idx] < -frame.band)
+    if forced_off is not None:
+        off |= forced_off[idx]
     cell = iu * nw + iw
     n_on = np.bincount(cell[on], minlength=nu * nw).reshape(nu, nw)
-    n_off = np.bincount(cell[~on], minlength=nu * nw).reshape(nu, nw)
+    n_off = np.bincount(cell[off], minlength=nu * nw).reshape(nu, nw)
     wall = n_on > n_off
     r = max(1, int(round(params["close_radius"] / g)))
     st = np.ones((2 * r + 1, 2 * r + 1), bool)
@@ -246,12 +254,18 @@ def find_openings(P: np.ndarray, members: np.ndarray, frame: PlaneFrame, spacing
             take |= near
         cells[sl][take & (cells[sl] == 0)] = c
         inside = cells[iu, iw] == c
-        dd = d[idx][inside & ~on]
+        dd = d[idx][inside & off]
         openings.append(Opening(float(u0 + sl[0].start * g), float(u0 + sl[0].stop * g),
                                 float(w0 + sl[1].start * g), float(w0 + sl[1].stop * g),
                                 float(area), float(-np.median(dd)) if len(dd) else 0.0,
                                 int(inside.sum())))
     mask[idx] = cells[iu, iw] > 0
+    # what lies farther behind in an opening's cells was seen through it (an interior)
+    far = np.flatnonzero((u >= u0) & (u <= u1) & (w >= w0) & (w <= w1)
+                         & (d < -params["behind"]) & (d >= -params["see_through"]))
+    fu = np.clip(((u[far] - u0) / g).astype(np.int64), 0, nu - 1)
+    fw = np.clip(((w[far] - w0) / g).astype(np.int64), 0, nw - 1)
+    mask[far] = cells[fu, fw] > 0
     return mask, openings
 
 
@@ -296,7 +310,7 @@ def _related_planes(P, mb, frame, planes, fits, members, done, params):
         if p.id in done or abs(fits[p.id][1].normal @ frame.normal) < cos5:
             continue
         off = float(np.median((P[members[p.id]] - frame.origin) @ frame.normal))
-        if -params["behind"] <= off <= params["front_part"]:
+        if -params["see_through"] <= off <= params["front_part"]:
             cand[p.id] = off
     uw = _uw(P[mb], frame)
     lo, hi = uw.min(axis=0) - 0.5, uw.max(axis=0) + 0.5
@@ -386,9 +400,9 @@ def opening_filter(primitives: list, fits: list, P: np.ndarray, prim: np.ndarray
             frac = m[members[pid]].mean()
             if frac >= 0.5:
                 out[pid] = replace(out[pid], is_facade=False,
-                                   reason=f"in an opening of facade plane {big.id} "
+                                   reason=f"in (or seen through) an opening of facade plane {big.id} "
                                           f"({offs[pid]:+.2f} m off it)")
-            else:
+            elif offs[pid] >= -params["behind"]:
                 # wall at another depth: its points join the facade they are part of
                 prim[members[pid]] = big.id
                 out[pid] = replace(out[pid], is_facade=False, n_points=0,

@@ -330,3 +330,165 @@ def _airborne(scene, spacing: float, noise: float, seed: int) -> PointCloud:
     m = (p[:, 0] >= lo[0]) & (p[:, 0] <= hi[0]) & (p[:, 1] >= lo[1]) & (p[:, 1] <= hi[1])
     return PointCloud(scene.to_local(p[m]), scene.offset, {"object_id": obj[m]},
                       source=f"synth:{scene.name}:airborne")
+
+
+#: Wide ranges the street facades are drawn from (what real street scans show).
+STREET_FACADE_RANGES = {
+    "width": (10.0, 26.0),          # m
+    "storey": (2.9, 3.6),           # m
+    "storeys": (2, 4),
+    "recess": (0.05, 0.30),         # m, glass behind the wall plane
+    "frame_width": (0.04, 0.12),    # m
+    "frame_protrusion": (0.0, 0.05),  # m, frames stand out of the wall plane
+    "transmittance": (0.3, 0.95),   # share of pulses the glass lets through
+    "distance": (6.0, 16.0),        # m, scanner to wall
+    "spacing": (0.012, 0.045),      # m, point spacing on the wall
+    "noise": (0.002, 0.008),        # m, range noise
+    "interior": (1.5, 6.0),         # m, back wall behind the glass
+}
+
+
+@dataclass(frozen=True)
+class StreetFacade:
+    """A generated street facade and how it was drawn.
+
+    ``scene`` objects have kinds ``facade`` (the wall face), ``window`` and ``door``
+    (reveals, frames, mullions, glass), ``interior`` and ``ground``; ``openings`` holds
+    one dict per opening (kind, x0, x1, z0, z1, recess) in the scene frame (wall face at
+    y = 0, the street at y < 0); ``settings`` the values drawn from the ranges.
+    """
+
+    scene: object
+    openings: tuple
+    settings: dict
+
+
+def _face_with_holes(x0, x1, z0, z1, holes):
+    """Quads of the plane y = 0 over [x0, x1] x [z0, z1] minus rectangular holes."""
+    from pcrecon.synth.scene import merge_meshes, quad_mesh
+
+    xs = np.unique(np.concatenate([[x0, x1], [h[0] for h in holes], [h[1] for h in holes]]))
+    zs = np.unique(np.concatenate([[z0, z1], [h[2] for h in holes], [h[3] for h in holes]]))
+    parts = []
+    for a, b in zip(xs[:-1], xs[1:]):
+        for c, d in zip(zs[:-1], zs[1:]):
+            xm, zm = 0.5 * (a + b), 0.5 * (c + d)
+            if any(h[0] < xm < h[1] and h[2] < zm < h[3] for h in holes):
+                continue
+            parts.append(quad_mesh([[a, 0, c], [b, 0, c], [b, 0, d], [a, 0, d]]))
+    return merge_meshes(parts)
+
+
+def _opening_meshes(h, recess, fw, prot, rng):
+    """Reveals, frame, mullion and glass of one opening ``h = (x0, x1, z0, z1)``."""
+    from pcrecon.synth.scene import box_mesh, merge_meshes, quad_mesh
+
+    x0, x1, z0, z1 = h
+    r = recess
+    solid = [
+        quad_mesh([[x0, 0, z0], [x0, r, z0], [x0, r, z1], [x0, 0, z1]]),  # reveals
+        quad_mesh([[x1, 0, z0], [x1, r, z0], [x1, r, z1], [x1, 0, z1]]),
+        quad_mesh([[x0, 0, z1], [x1, 0, z1], [x1, r, z1], [x0, r, z1]]),
+        quad_mesh([[x0, 0, z0], [x1, 0, z0], [x1, r, z0], [x0, r, z0]]),
+        # frame: a ring of bars at the opening's border, standing out of the wall plane
+        box_mesh([x0, -prot, z0], [x0 + fw, r, z1]),
+        box_mesh([x1 - fw, -prot, z0], [x1, r, z1]),
+        box_mesh([x0, -prot, z1 - fw], [x1, r, z1]),
+        box_mesh([x0, -prot, z0], [x1, r, z0 + fw]),
+    ]
+    if x1 - x0 > 1.4:  # a mullion in the glass plane
+        xm = 0.5 * (x0 + x1) + rng.uniform(-0.2, 0.2) * (x1 - x0)
+        solid.append(box_mesh([xm - fw / 2, r - 0.06, z0], [xm + fw / 2, r, z1]))
+    glass = quad_mesh([[x0, r, z0], [x1, r, z0], [x1, r, z1], [x0, r, z1]])
+    return merge_meshes(solid), glass
+
+
+def street_facade(seed: int = 0, ranges: dict | None = None) -> StreetFacade:
+    """A street facade with shop fronts and windows, every setting drawn from ``ranges``.
+
+    Ground floor: doors (shop fronts) from the ground; upper storeys: rows of windows in
+    a regular arrangement.  Openings are recessed behind the wall plane, framed by bars
+    that stand out of it, glazed with glass that returns part of the pulses and shows an
+    interior behind.  Stations stand on the street in front.
+    """
+    from pcrecon.synth.scene import box_mesh, scene_from_meshes
+
+    rg = dict(STREET_FACADE_RANGES, **(ranges or {}))
+    rng = np.random.default_rng(seed)
+    u = lambda k: float(rng.uniform(*rg[k]))  # noqa: E731
+    W = u("width")
+    n_st = int(rng.integers(rg["storeys"][0], rg["storeys"][1] + 1))
+    hs = u("storey")
+    H = n_st * hs + rng.uniform(0.4, 1.2)
+    st = {k: u(k) for k in ("recess", "frame_width", "frame_protrusion", "transmittance",
+                            "distance", "spacing", "noise", "interior")}
+    holes = []
+    for s in range(n_st):
+        k = int(rng.integers(2, 6))
+        bay = W / k
+        ow = rng.uniform(0.35, 0.75) * bay
+        for j in range(k):
+            xc = (j + 0.5) * bay
+            if s == 0:
+                kind, z0, z1 = "door", 0.0, rng.uniform(2.2, min(3.0, hs - 0.3))
+            else:
+                kind = "window"
+                z0 = s * hs + rng.uniform(0.7, 1.0)
+                z1 = min(z0 + rng.uniform(1.0, 1.9), (s + 1) * hs - 0.25)
+            holes.append((kind, xc - ow / 2, xc + ow / 2, z0, z1))
+    meshes = []
+    fv, ft = _face_with_holes(0.0, W, 0.0, H, [h[1:] for h in holes])
+    meshes.append(("wall_face", FACADE_KIND, fv, ft, (0.8, 0.75, 0.7)))
+    ops = []
+    for i, (kind, *h) in enumerate(holes):
+        rec = st["recess"] * rng.uniform(0.7, 1.3)
+        solid, glass = _opening_meshes(h, rec, st["frame_width"], st["frame_protrusion"], rng)
+        meshes.append((f"{kind}_frame:{i}", kind, *solid, (0.3, 0.3, 0.3)))
+        meshes.append((f"{kind}_glass:{i}", kind, *glass, (0.5, 0.6, 0.7), 0.3,
+                       st["transmittance"]))
+        ops.append({"kind": kind, "x0": h[0], "x1": h[1], "z0": h[2], "z1": h[3], "recess": rec})
+    back = st["interior"]
+    meshes.append(("interior", "interior", *box_mesh([0.0, 0.35 + back, 0.0], [W, 0.6 + back, H]),
+                   (0.6, 0.5, 0.4)))
+    meshes.append(("interior_floors", "interior",
+                   *_floors(W, back, n_st, hs), (0.5, 0.5, 0.5)))
+    g = np.array([[-8, -30, 0.0], [W + 8, -30, 0.0], [W + 8, 0.0, 0.0], [-8, 0.0, 0.0]])
+    meshes.append(("ground", "ground", g, np.array([[0, 1, 2], [0, 2, 3]]), (0.3, 0.3, 0.3)))
+    D = st["distance"]
+    n_sta = int(rng.integers(1, 4))
+    stations = np.array([[W * (j + 0.5) / n_sta + rng.uniform(-1, 1), -D, rng.uniform(1.5, 1.9)]
+                         for j in range(n_sta)])
+    scene = scene_from_meshes(meshes, stations, rotation=float(rng.uniform(0, 2 * np.pi)),
+                              name=f"street_facade_{seed}",
+                              # a full-sphere scan finer than 0.15 deg costs minutes
+                              default_step_deg=max(0.15, float(np.degrees(st["spacing"] / D))))
+    return StreetFacade(scene, tuple(ops), st)
+
+
+def _floors(W, back, n_st, hs):
+    """Interior slabs of every storey behind the facade (seen through the glass)."""
+    from pcrecon.synth.scene import box_mesh, merge_meshes
+
+    return merge_meshes([box_mesh([0.0, 0.35, s * hs - 0.2], [W, 0.35 + back, s * hs])
+                         for s in range(1, n_st + 1)])
+
+
+def scan_street_facade(fac: StreetFacade, seed: int = 0) -> PointCloud:
+    """Scan a street facade; attributes ``object_id``, ``gt_facade`` (1 wall face) and
+    ``label`` as the NUIST data has it (0 wall, 1 window, 2 door, 3 anything else)."""
+    from pcrecon.synth.scanner import ScannerSettings, simulate
+
+    s = fac.settings
+    cloud = simulate(fac.scene, settings=ScannerSettings(max_range=40.0, noise_a=s["noise"],
+                                                         noise_b=0.0, mixed_pixel_prob=0.2,
+                                                         elevation_min_deg=-30.0),
+                     seed=seed)
+    # cropped to the facade as a street-facade data set is: the wall, what is seen in
+    # its openings, and the metre of street in front of it
+    q = fac.scene.to_scene(cloud.xyz)
+    W = max(o["x1"] for o in fac.openings) + 0.5
+    cloud = cloud.subset(np.flatnonzero((q[:, 1] > -1.0) & (q[:, 0] > -0.5) & (q[:, 0] < W + 0.5)))
+    kinds = fac.scene.kinds()[np.asarray(cloud.attributes["object_id"])]
+    label = np.select([kinds == FACADE_KIND, kinds == "window", kinds == "door"], [0, 1, 2], 3)
+    return cloud.with_attributes(gt_facade=(label == 0).astype(np.uint8),
+                                 label=label.astype(np.uint8))
