@@ -1,10 +1,14 @@
 """DBSCAN clustering of edge candidates (seed 000, section 4.3).
 
 ``backend="scipy"`` (default) is DBSCAN written on a kd-tree and a sparse
-connected-components pass: the same clusters as scikit-learn's (core points
-with ``min_samples`` neighbours within ``eps``, the point included; clusters are
-the connected components of core points; border points join the cluster of
-their nearest core neighbour) without importing scikit-learn (about 2 s).
+connected-components pass, without importing scikit-learn (about 2 s): core
+points have ``min_samples`` neighbours within ``eps``, the point included;
+clusters are the connected components of core points; a border point (within
+``eps`` of a core point, not core itself) joins the cluster of its *nearest*
+core neighbour.  Core points and noise are exactly scikit-learn's; a border
+point within ``eps`` of two clusters may differ, because scikit-learn gives it
+to whichever cluster its expansion reaches first (it depends on the order of
+the points), where this gives it to the nearer one (independent of order).
 ``backend="sklearn"`` calls :class:`sklearn.cluster.DBSCAN`.
 """
 
