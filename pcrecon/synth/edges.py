@@ -173,10 +173,10 @@ def scan(
 ) -> PointCloud:
     """Terrestrial-laser-scan the scene from each of its stations.
 
-    ``backend="tls"`` uses the project's scanner simulator
+    The scan is the project's scanner simulator
     (:func:`pcrecon.synth.scanner.simulate`: Open3D raycasting, range noise
-    growing with range, mixed pixels at depth jumps); ``"numpy"`` a built-in
-    box raycaster with Gaussian range noise; ``"auto"`` the first available.
+    growing with range, mixed pixels at depth jumps); ``backend`` is kept for
+    callers ("auto" and "tls" mean the same).
 
     Parameters
     ----------
@@ -184,7 +184,7 @@ def scan(
     n_points : int
         Approximate number of returned points over all stations.
     range_noise : float, metres
-        Standard deviation of the Gaussian range error.
+        Unused (the simulator's range noise applies); kept for callers.
     outlier_fraction : float
         Fraction of extra points scattered uniformly in the room (for SOR to remove).
         When the scene has a ``crop`` box only returns inside it are kept, as the
@@ -202,71 +202,9 @@ def scan(
     """
     if n_points < 1000:
         raise InvalidParameter(f"n_points must be at least 1000, got {n_points}")
-    if backend not in ("auto", "tls", "numpy"):
-        raise InvalidParameter(f"backend must be 'auto', 'tls' or 'numpy', got {backend!r}")
-    if backend in ("auto", "tls"):
-        try:
-            from pcrecon.synth import scanner as _scanner  # noqa: F401
-        except ImportError:
-            if backend == "tls":
-                raise
-        else:
-            return _scan_tls(scene, n_points, elevation, outlier_fraction, seed)
-    rng = np.random.default_rng(seed)
-    n_st = len(scene.scanners)
-    per = n_points / n_st
-    el0, el1 = np.radians(elevation)
-    box = None if scene.crop is None else np.asarray(scene.crop, float)
-
-    def grid(origin, step, sector):
-        a0, a1, e0, e1 = sector
-        az = np.arange(a0, a1, step) + rng.uniform(0, step)
-        el = np.arange(e0, e1, step) + rng.uniform(0, step)
-        A, E = np.meshgrid(az, el, indexing="ij")
-        A, E = A.ravel(), E.ravel()
-        return np.stack([np.cos(E) * np.cos(A), np.cos(E) * np.sin(A), np.sin(E)], axis=1)
-
-    def cast(origin, d):
-        t = _ray_boxes(origin, d, scene.boxes)
-        ok = np.isfinite(t)
-        p = origin + d[ok] * t[ok][:, None]
-        if box is not None:
-            inside = np.all((p >= box[0] - 1e-9) & (p <= box[1] + 1e-9), axis=1)
-            return d[ok][inside], t[ok][inside]
-        return d[ok], t[ok]
-
-    pts, idx = [], []
-    for s, origin in enumerate(scene.scanners):
-        sector = (0.0, 2 * np.pi, el0, el1)
-        if box is not None:
-            # angular sector subtended by the crop box (box corners seen from the station)
-            cs = np.array([[box[i][0], box[j][1], box[k][2]] for i in (0, 1) for j in (0, 1)
-                           for k in (0, 1)]) - origin
-            az = np.arctan2(cs[:, 1], cs[:, 0])
-            ref = np.angle(np.exp(1j * az).mean())
-            da = np.angle(np.exp(1j * (az - ref)))
-            # the azimuth extremes of a box seen from outside are at its corners; the
-            # elevation extremes may lie inside its faces, so keep the full elevation
-            sector = (ref + da.min(), ref + da.max(), el0, el1)
-        area = (sector[1] - sector[0]) * (sector[3] - sector[2])
-        # a coarse pass measures which share of the rays return inside the box
-        coarse = np.sqrt(area / 20000.0)
-        share = max(len(cast(origin, grid(origin, coarse, sector))[1]) / max(
-            len(grid(origin, coarse, sector)), 1), 1e-3)
-        step = np.sqrt(area * share / per)
-        d, t = cast(origin, grid(origin, step, sector))
-        r = t + rng.normal(0.0, range_noise, len(t))
-        pts.append(origin + d * r[:, None])
-        idx.append(np.full(len(t), s, np.int32))
-    xyz = np.concatenate(pts)
-    sidx = np.concatenate(idx)
-    n_out = int(round(outlier_fraction * len(xyz)))
-    if n_out:
-        lo, hi = scene.room if box is None else (np.maximum(scene.room[0], box[0]),
-                                                 np.minimum(scene.room[1], box[1]))
-        xyz = np.concatenate([xyz, rng.uniform(lo, hi, (n_out, 3))])
-        sidx = np.concatenate([sidx, rng.integers(0, n_st, n_out).astype(np.int32)])
-    return PointCloud(xyz, attributes={"scan_index": sidx}, source=f"synth:edges:{scene.name}")
+    if backend not in ("auto", "tls"):
+        raise InvalidParameter(f"backend must be 'auto' or 'tls', got {backend!r}")
+    return _scan_tls(scene, n_points, elevation, outlier_fraction, seed)
 
 
 def box_meshes(scene: BoxScene) -> list[tuple]:
