@@ -94,6 +94,42 @@ def real():
     return out, bprec, len(res.regions)
 
 
+def openings(seeds) -> list[str]:
+    """Wall-point scores with and without the openings stage: NUIST facades and generated
+    street facades (settings drawn from pcrecon.synth.facades.STREET_FACADE_RANGES)."""
+    from pcrecon import io
+    from pcrecon.facades.metrics import point_scores
+    from pcrecon.facades.recognize import FacadeParams
+    from pcrecon.synth.facades import scan_street_facade, street_facade
+    from pcrecon.workflows.facades import recognize_facades
+
+    cases = [(f"NUIST building {b}", lambda b=b: io.read(DATA / f"building_{b}_facade_1_labelled.ply"))
+             for b in (1, 2)]
+    cases += [(f"generated street facade, seed {s}", lambda s=s: scan_street_facade(street_facade(s), seed=s))
+              for s in seeds]
+    lines = ["### Windows and doors kept out of the facade class (openings stage)", "",
+             "Wall points (label 0) against everything else; 'plane only' is the recognizer without "
+             "the openings stage (`FacadeParams(openings=False)`). Window / door kept out: share of "
+             "those points not labelled facade.", "",
+             "| data | points | plane only P / R / F1 | openings P / R / F1 | window kept out | "
+             "door kept out | time (s) |", "|---|---|---|---|---|---|---|"]
+    for name, load in cases:
+        c = load()
+        lab = c.attributes["label"]
+        s0 = point_scores(recognize_facades(c, None, executor="serial",
+                                            params=FacadeParams(openings=False)).facade, lab == 0)
+        t = time.perf_counter()
+        res = recognize_facades(c, None, executor="serial")
+        dt = time.perf_counter() - t
+        s = point_scores(res.facade, lab == 0)
+        kept = [1 - res.facade[lab == k].mean() if (lab == k).any() else float("nan") for k in (1, 2)]
+        lines.append(f"| {name} | {len(c):,} | {s0.precision:.3f} / {s0.recall:.3f} / {s0.f1:.3f} | "
+                     f"{s.precision:.3f} / {s.recall:.3f} / **{s.f1:.3f}** | {kept[0]:.3f} | "
+                     f"{kept[1]:.3f} | {dt:.1f} |")
+        print(lines[-1], flush=True)
+    return lines + [""]
+
+
 def scale(points: float):
     from pcrecon.synth.facades import city_block, scan_block
     from pcrecon.workflows.facades import recognize_facades
@@ -149,8 +185,17 @@ def main() -> None:
     ap.add_argument("--skip-scale", action="store_true")
     ap.add_argument("--scale-only", action="store_true",
                     help="rerun only the scale section and replace it in bench/results/facades.md")
+    ap.add_argument("--openings-only", action="store_true",
+                    help="only the openings section (NUIST + generated street facades, seeds 10-15 "
+                         "never used while tuning), written to bench/results/facades_openings.md")
     args = ap.parse_args()
     out = ROOT / "bench" / "results" / "facades.md"
+    if args.openings_only:
+        text = "\n".join(["Command: `.venv/bin/python bench/bench_facades.py --openings-only`", ""]
+                         + openings(range(10, 16))) + "\n"
+        (ROOT / "bench" / "results" / "facades_openings.md").write_text(text)
+        print(text)
+        return
     if args.scale_only:
         old = out.read_text() if out.exists() else ""
         head = old.split("### Scale:")[0].rstrip() + "\n\n" if old else ""
@@ -196,7 +241,8 @@ def main() -> None:
               "points within 1.5 m of a BAG outline inside a vertical stack (points 0.5 m above and below "
               "within 0.5 m); it keeps some roof-edge points under parapets and misses the top and bottom "
               "half metre of walls, so both figures against it are pessimistic. NUIST: the recognizer's facade is the structural wall plane; windows, doors and "
-              "shop fronts recessed from it are rejected as reliefs (the paper's definition).", ""]
+              "shop fronts in it are found as openings (pcrecon.facades.openings) and kept out.", ""]
+    lines += openings(range(10, 12) if args.quick else range(10, 20))
     if not args.skip_scale:
         lines += _scale_lines(args.points)
     text = "\n".join(lines) + "\n"

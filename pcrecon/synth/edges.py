@@ -44,6 +44,9 @@ class BoxScene:
         Interior of the room ``[lo, hi]``.
     crop : (2, 3) float64 or None, metres
         Region the case keeps (the paper's cases are crops of a floor scan).
+    outside : (o, 2, 3) float64 or None, metres
+        Boxes of the world outside (ground, neighbouring buildings) that the scan sees
+        through the openings; scanned, but their edges are not asked of the method.
     """
 
     name: str
@@ -51,9 +54,10 @@ class BoxScene:
     scanners: np.ndarray
     room: np.ndarray
     crop: np.ndarray | None = None
+    outside: np.ndarray | None = None
 
 
-def _room_shell(size, openings=()):
+def _room_shell(size, openings=(), t: float = THICKNESS):
     """Boxes of floor, ceiling and four walls of a room ``[0, L] x [0, W] x [0, H]``.
 
     ``openings`` is a list of ``(wall, u0, u1, z0, z1)`` cut through a wall, where
@@ -61,7 +65,6 @@ def _room_shell(size, openings=()):
     the y walls, y for the x walls).
     """
     L, W, H = size
-    t = THICKNESS
     boxes = [
         [[-t, -t, -t], [L + t, W + t, 0.0]],  # floor slab
         [[-t, -t, H], [L + t, W + t, H + t]],  # ceiling slab
@@ -142,7 +145,39 @@ def full_room() -> BoxScene:
                     np.array([[0, 0, 0], [L, W, H]], float))
 
 
-CASES = {"A": case_a, "B": case_b, "C": case_c, "room": full_room}
+def office(seed: int = 0) -> BoxScene:
+    """An office with deep window reveals and the outside world seen through the windows.
+
+    Walls 0.3-0.45 m thick (the reveals of every opening are that deep), 2-3 windows on
+    one long wall, one on a short wall, an open door, a beam; outside: the ground below
+    the sills and a neighbouring building 4-9 m away, seen through the glassless windows.
+    Sizes drawn from ``seed``.
+    """
+    rng = np.random.default_rng(seed)
+    L, W, H = rng.uniform(6.0, 9.0), rng.uniform(4.5, 6.0), rng.uniform(2.7, 3.2)
+    t = float(rng.uniform(0.3, 0.45))
+    k = int(rng.integers(2, 4))
+    ops = []
+    for j in range(k):
+        c = L * (j + 0.5) / k
+        w = rng.uniform(0.8, min(1.8, L / k - 0.6))
+        ops.append(("y1", c - w / 2, c + w / 2, rng.uniform(0.8, 1.0), rng.uniform(2.0, H - 0.35)))
+    ops.append(("x1", W / 2 - 0.6, W / 2 + 0.6, 0.9, 2.1))
+    ops.append(("y0", 1.0, 1.9, 0.0, 2.1))
+    boxes = _room_shell((L, W, H), ops, t)
+    boxes.append([[L * 0.6, 0.0, H - 0.4], [L * 0.6 + 0.3, W, H]])  # beam across
+    d = rng.uniform(4.0, 9.0)
+    outside = [
+        [[-15.0, -15.0, -0.6], [L + 15.0, W + 25.0, -0.5]],  # ground outside, below the floor
+        [[-5.0, W + d, -0.5], [L + 5.0, W + d + 8.0, 9.0]],  # the building across the street
+        [[L + d, -5.0, -0.5], [L + d + 6.0, W + 5.0, 6.0]],
+    ]
+    scanners = [[L * 0.3, W * 0.4, 1.5], [L * 0.72, W * 0.6, 1.6]]
+    return BoxScene(f"office{seed}", np.array(boxes, float), np.array(scanners, float),
+                    np.array([[0, 0, 0], [L, W, H]], float), None, np.array(outside, float))
+
+
+CASES = {"A": case_a, "B": case_b, "C": case_c, "room": full_room, "office": office}
 
 
 # --------------------------------------------------------------------- scanning
@@ -216,6 +251,8 @@ def box_meshes(scene: BoxScene) -> list[tuple]:
     for i, (lo, hi) in enumerate(scene.boxes):
         v = lo + corners * (hi - lo)
         out.append((f"box{i}", "wall", v, tris))
+    for i, (lo, hi) in enumerate(() if scene.outside is None else scene.outside):
+        out.append((f"outside{i}", "outside", lo + corners * (hi - lo), tris))
     return out
 
 
