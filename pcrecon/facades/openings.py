@@ -12,15 +12,24 @@ to the wall *plane* rather than any single point:
 * frames and mullions are thin (a few centimetres to ~20 cm), flush or protruding;
 * an opening is a rectangular-ish region of the plane bordered by wall on several sides.
 
-So the plane is re-fitted tightly on its inliers, the points near it are binned in a 2D
-grid in the plane (horizontal ``u``, vertical ``w``), cells where off-plane points
-outnumber on-plane ones are opening evidence, a morphological closing joins them across
-frames and mullions, and every connected region that is large enough, compact and
-bordered by wall is an opening; every point whose cell lies in one is labelled opening.
+So the plane is re-fitted tightly on its inliers and oriented to the viewer (the
+stations, else the side with fewer returns near it), the points near it are binned in
+a 2D grid in the plane (horizontal ``u``, vertical ``w``); cells where points *behind*
+the plane (or on a parallel relief plane) outnumber those on it are opening evidence
+(what stands in front -- frames, sills, the ground at the wall's foot -- is neither); a
+morphological closing joins them across frames and mullions, and every connected region
+that is large enough, not mostly wall inside its rectangle and bordered by wall on at
+least two sides is an opening; every point whose cell lies in one is labelled opening,
+and so is what lies farther behind it (a room seen through the glass).
 
 A parallel plane set back or forward (a relief) whose points lie mostly *outside* every
-opening is a wall part at another depth (a set-back storey, a band, a pilaster), not an
-opening: :func:`relief_in_openings` tells the recognizer which reliefs to keep.
+opening is a wall part at another depth (a set-back storey, a band, a pilaster) and is
+merged into the facade; one mostly inside is part of the opening
+(:func:`opening_filter`, the recognizer's stage).
+
+Limits: a set-back wall part bordered by wall on two sides is taken as an opening (NUIST
+building 1 has one, 986 wall points); returns (walls perpendicular to the facade at its
+edges) are not part of this analysis.
 """
 
 from __future__ import annotations
@@ -70,6 +79,8 @@ OPENING_PARAMS = {
     "side_width": 0.3,
     "side_seen": 0.2,
     "side_wall": 0.5,
+    # the grid reaches this far beyond the wall's points (wall strips just outside it
+    # still border the openings)
     "margin": 0.5,
 }
 
