@@ -122,6 +122,23 @@ class EdgeResult:
         return np.array([[s.p0, s.p1] for s in self.segments], float).reshape(-1, 2, 3)
 
 
+def _drop_short_oblique(segs: list, axes: np.ndarray, min_length: float, angle: float) -> list:
+    """Segments off every dominant direction and shorter than ``2 * min_length`` dropped.
+
+    Where three faces meet (a room's corner under the ceiling, a beam's end) the edge
+    points of the creases blur into a blob and line fitting finds short diagonals across
+    it; a real oblique edge of that length (a chamfer, a stair nosing seen end-on) is
+    rarer than these, and a longer oblique edge is kept.
+    """
+    out = []
+    for s in segs:
+        d = (s.p1 - s.p0) / max(s.length, 1e-12)
+        if s.length < 2.0 * min_length and np.abs(axes @ d).max() < np.cos(angle):
+            continue
+        out.append(s)
+    return out
+
+
 def extract_edges(xyz: np.ndarray, params: EdgeParams = EdgeParams(), *,
                   stations: np.ndarray | None = None, scan_index: np.ndarray | None = None,
                   crop: np.ndarray | None = None, crop_axes: np.ndarray | None = None,
@@ -269,6 +286,9 @@ def extract_edges(xyz: np.ndarray, params: EdgeParams = EdgeParams(), *,
     segs = merge_collinear(segs, tol=1.5 * tol, max_gap=max_gap,
                            up=axes[2] if axes is not None else None)
     segs = [s for s in segs if s.length >= params.min_length]
+    if axes is not None:
+        segs = _drop_short_oblique(segs, axes, params.min_length,
+                                   np.radians(params.snap_angle_deg))
     tm["lines"] = time.perf_counter() - t
     tm["cpu_lines"] = time.process_time() - c
     tm["total"] = time.perf_counter() - t0
