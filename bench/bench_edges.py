@@ -98,10 +98,42 @@ def facade_openings(path: Path, tol: float = 0.05) -> tuple[int, int, int, float
     return n_open, n_full, len(res.segments), dt
 
 
+def office_rows(seeds, reps: int = 1) -> list[str]:
+    """Offices with deep reveals and the outside world seen through the windows (issue 21)."""
+    from pcrecon.synth.edges import office
+
+    lines = ["| office seed | points | wall thickness (m) | wall (s) | CPU (s) | P | R | F1 | GT edges | segments |",
+             "|---|---|---|---|---|---|---|---|---|---|"]
+    for seed in seeds:
+        sc = office(seed)
+        cloud = scan(sc, 400_000, seed=seed)
+        gt = ground_truth(sc, cloud)
+        res, t, cpu = timed(np.asarray(cloud.xyz), EdgeParams(), reps, stations=sc.scanners,
+                            scan_index=cloud.attributes["scan_index"])
+        s = segment_scores(res.segment_array(), gt)
+        thick = float(sc.room[0, 2] - sc.boxes[0, 0, 2])
+        lines.append(f"| {seed} | {len(cloud):,} | {thick:.2f} | {t:.2f} | {cpu:.2f} | {s.precision:.3f} | "
+                     f"{s.recall:.3f} | **{s.f1:.3f}** | {len(gt)} | {len(res.segments)} |")
+        print(lines[-1], flush=True)
+    return lines
+
+
 def main() -> int:
     ap = argparse.ArgumentParser()
     ap.add_argument("--quick", action="store_true", help="one run per case, no paper recipe")
+    ap.add_argument("--office-only", action="store_true",
+                    help="only the offices with reveals and the outside world (seeds 0-3), "
+                         "written to bench/results/edges_office.md")
     args = ap.parse_args()
+    if args.office_only:
+        text = "\n".join(["Command: `.venv/bin/python bench/bench_edges.py --office-only`", "",
+                          "Paper (Table 2/3): 139-437 s for 193-297 k points, F1 0.79-0.93.", ""]
+                         + office_rows(range(4))) + "\n"
+        out = ROOT / "bench" / "results" / "edges_office.md"
+        out.parent.mkdir(parents=True, exist_ok=True)
+        out.write_text(text)
+        print(text)
+        return 0
     reps = 1 if args.quick else 3
     rows = []
     load = os.getloadavg()[0]
@@ -139,6 +171,9 @@ def main() -> int:
             base_rows.append(f"| {name} | {ptime:.2f} | {pcpu:.2f} | {ps.precision:.3f} | {ps.recall:.3f} | "
                              f"{ps.f1:.3f} | {len(pres.segments)} |")
         print(lines[-2], flush=True)
+    lines += ["", "Offices with deep reveals (walls 0.3-0.45 m) and the outside world seen through "
+              "the windows (pcrecon.synth.edges.office; the outside is not ground truth):", ""]
+    lines += office_rows(range(2) if args.quick else range(4), reps)
     if base_rows:
         lines += ["", "The paper's recipe on the same scans (mean curvature/anisotropy thresholds, "
                   "creases only, Open3D alpha shapes, then the same line fitting):", "",
