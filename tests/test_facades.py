@@ -134,10 +134,11 @@ def test_cli_writes_every_output(tmp_path, airborne, block):
                "--threads", "--workers", "2"])
     assert rc == 0
     lab = io.read(out / "labelled.laz")
-    for dim in ("facade", "roi_id", "primitive_id", "primitive_type", "facade_id"):
+    for dim in ("facade", "roi_id", "primitive_id", "primitive_type", "facade_id", "opening"):
         assert dim in lab.attributes
     s = point_scores(lab.attributes["facade"], cloud.attributes["gt_facade"])
     assert s.f1 >= 0.90
+    assert not (np.asarray(lab.attributes["opening"], bool) & np.asarray(lab.attributes["facade"], bool)).any()
     doc = json.loads((out / "facades.json").read_text())
     assert doc["n_rois"] == 3 and len(doc["facades"]) >= 5
     f0 = doc["facades"][0]

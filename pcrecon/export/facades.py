@@ -29,6 +29,8 @@ def write_labelled(path: Path, res) -> None:
         facade=res.facade.astype(np.uint8), roi_id=res.roi.astype(np.int32),
         primitive_id=res.primitive.astype(np.int32), primitive_type=res.ptype.astype(np.uint8),
         facade_id=res.facade_id.astype(np.int32))
+    if res.opening is not None:  # in a window or door of a facade plane
+        c = c.with_attributes(opening=res.opening.astype(np.uint8))
     io.write(path, c)
 
 
