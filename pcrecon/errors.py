@@ -34,6 +34,19 @@ class InvalidParameter(PcreconError, ValueError):
     """A parameter value outside its valid range."""
 
 
+class UnreadableInput(PcreconError, PermissionError):
+    """An input file exists but this process may not read it."""
+
+
+class OutputError(PcreconError, OSError):
+    """The output location cannot take the outputs (a file where a folder is asked for,
+    no permission, no space left, another run writing there, an input among the outputs)."""
+
+
+class ResourceLimit(InvalidParameter):
+    """An option would make the run exceed a named limit (points, memory, neighbours)."""
+
+
 class MissingDependency(PcreconError, ImportError):
     """An optional heavy library is not installed."""
 

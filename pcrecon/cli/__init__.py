@@ -6,7 +6,8 @@ workflow, writes, and returns an exit code.  Modules are imported only when thei
 subcommand runs, so ``pcrecon-ifc --help`` stays fast.
 
 Exit codes: 0 success, 2 bad input / cannot model (one line on stderr, no
-traceback), 1 unexpected internal error, 130 interrupted.
+traceback), 1 unexpected internal error, 130 interrupted (SIGINT), 143 terminated
+(SIGTERM); temporary outputs are removed in both cases.
 """
 
 from __future__ import annotations
@@ -134,7 +135,42 @@ def _exit_now(rc: int) -> None:
 
 
 def _main(argv: list) -> int:
-    command = next((a for a in argv if not a.startswith("-")), None)
+    # first: a signal arriving while the libraries load is reported like any other
+    previous = _catch_signals()
+    command = None
+    try:
+        command = next((a for a in argv if not a.startswith("-")), None)
+        return _dispatch(argv, command)
+    except PcreconError as exc:
+        return error(_one_line(str(exc)))
+    except KeyboardInterrupt as exc:
+        # every temporary file and folder was removed by the finally blocks on the way here
+        name = "SIGTERM" if isinstance(exc, Terminated) else "SIGINT"
+        print(f"{PROG}: interrupted ({name}); no partial outputs were left", file=sys.stderr)
+        return 143 if isinstance(exc, Terminated) else 130
+    except MemoryError:
+        return error(f"{command}: ran out of memory; try a smaller input or coarser options")
+    except BrokenPipeError:
+        # the reader of our stdout went away (``pcrecon-ifc build ... | head -1``):
+        # no traceback; stdout goes to devnull so the exit flush cannot fail again
+        # (the recipe of the Python docs, "Note on SIGPIPE")
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        return 1
+    except OSError as exc:
+        # an input or output location problem no check caught earlier (a file that
+        # became unreadable, a disk that filled up): one line, like every refusal
+        from pcrecon.export.atomic import location_error
+
+        err = location_error(exc, exc.filename or command)
+        if err is None:
+            raise
+        return error(_one_line(str(err)))
+    finally:
+        _restore_signals(previous)
+
+
+def _dispatch(argv: list, command: str | None) -> int:
     if command == "build" and "numpy" not in sys.modules:
         # The build's threads are its own (chunked numpy passes, writer
         # processes); BLAS is only used on tiny matrices.  OpenBLAS (numpy's
@@ -157,22 +193,47 @@ def _main(argv: list) -> int:
     mod = _load(args.command)
     if mod is None:
         return error(f"'{args.command}' is not available in this version of pcrecon")
-    try:
-        rc = int(mod.run(args) or 0)
-        sys.stdout.flush()  # inside the try: a closed pipe is reported here, not at exit
-        return rc
-    except PcreconError as exc:
-        return error(str(exc))
-    except KeyboardInterrupt:
-        print(f"{PROG}: interrupted", file=sys.stderr)
-        return 130
-    except BrokenPipeError:
-        # the reader of our stdout went away (``pcrecon-ifc build ... | head -1``):
-        # no traceback; stdout goes to devnull so the exit flush cannot fail again
-        # (the recipe of the Python docs, "Note on SIGPIPE")
-        devnull = os.open(os.devnull, os.O_WRONLY)
-        os.dup2(devnull, sys.stdout.fileno())
-        return 1
+    seed = getattr(args, "seed", None)
+    if seed is not None and not 0 <= seed < 2**32:
+        return error(f"--seed must be an integer in 0..{2**32 - 1}, got {seed}")
+    rc = int(mod.run(args) or 0)
+    sys.stdout.flush()  # inside the try: a closed pipe is reported here, not at exit
+    return rc
+
+
+class Terminated(KeyboardInterrupt):
+    """SIGTERM, raised in the main thread so that ``finally`` blocks clean up as for Ctrl-C."""
+
+
+def _on_signal(signum, frame) -> None:
+    import signal
+
+    # the first signal starts the clean-up; further ones must not interrupt it
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_IGN)
+    raise Terminated() if signum == signal.SIGTERM else KeyboardInterrupt()
+
+
+def _catch_signals() -> dict | None:
+    import signal
+    import threading
+
+    if threading.current_thread() is not threading.main_thread():
+        return None
+    return {s: signal.signal(s, _on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
+
+
+def _restore_signals(previous: dict | None) -> None:
+    import signal
+
+    for s, handler in (previous or {}).items():
+        signal.signal(s, handler)
+
+
+def _one_line(message: str) -> str:
+    # a library's multi-line text (libE57's dumps) must not break the one-line promise
+    lines = [ln.strip() for ln in message.strip().splitlines() if ln.strip()]
+    return lines[0] if lines else message.strip()
 
 
 if __name__ == "__main__":  # pragma: no cover

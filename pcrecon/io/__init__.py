@@ -21,7 +21,7 @@ from pathlib import Path
 from typing import Iterator
 
 from pcrecon.cloud import PointCloud
-from pcrecon.errors import CorruptFile, InputFileNotFound, InvalidPointCloud, UnsupportedFormat
+from pcrecon.errors import CorruptFile, InputFileNotFound, InvalidPointCloud, UnreadableInput, UnsupportedFormat
 
 READ_FORMATS = {
     ".las": "las", ".laz": "las", ".e57": "e57", ".ply": "ply", ".pcd": "pcd",
@@ -39,6 +39,8 @@ def check_input(path: str | os.PathLike) -> Path:
         raise InputFileNotFound(f"{p}: is not a regular file")
     if p.stat().st_size == 0:
         raise CorruptFile(f"{p}: file is empty (0 bytes)")
+    if not os.access(p, os.R_OK):
+        raise UnreadableInput(f"{p}: cannot read the file: permission denied")
     return p
 
 

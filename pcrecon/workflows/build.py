@@ -10,6 +10,7 @@ An exporter that is not installed in this version is skipped with a note in
 
 from __future__ import annotations
 
+import contextlib
 import importlib
 import os
 import sys
@@ -61,7 +62,15 @@ def _die_with_parent() -> None:
 
 
 def _writer_init(modules) -> None:
+    import signal
+
     _die_with_parent()
+    # Ctrl-C reaches the whole process group: the build process reports it (one
+    # line) and shuts its writers down; a writer printing its own KeyboardInterrupt
+    # traceback would only add noise.  SIGTERM ends a writer silently (the CLI's
+    # handler, inherited by the fork, would raise in it).
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
     if os.getppid() == 1:  # (the parent died before the line above)
         os._exit(1)
     _preload(modules)
@@ -176,12 +185,28 @@ def build(path_or_cloud, outdir: str | os.PathLike | None = None, params: dict |
         raise InvalidParameter(f"wall thickness must be in (0, 2] metres, got {wall_thickness}")
     t0 = time.perf_counter()
     names = [n for n in OUTPUTS if ifc or n != "model.ifc"]
-    writers = _Writers(names) if (processes and write and sys.platform.startswith("linux")) else None
-    try:
-        return _build(path_or_cloud, outdir, params, progress, ifc, names, schema, wall_thickness, write, writers, t0)
-    finally:
-        if writers is not None:
-            writers.close()
+    is_path = not isinstance(path_or_cloud, PointCloud)
+    if is_path:
+        from pcrecon import io
+
+        io.check_input(path_or_cloud)
+    claim = contextlib.nullcontext()
+    if write:
+        if outdir is None and is_path:
+            outdir = default_outdir(path_or_cloud)
+        if outdir is not None:
+            # before any work: the folder can be written, no input is among the files
+            # replaced (the whole set, model.ifc too when --no-ifc), no other run there
+            claim = claim_outputs(outdir, inputs=[path_or_cloud] if is_path else [],
+                                  outputs=list(OUTPUTS) + ["report.json"])
+    with claim:
+        writers = _Writers(names) if (processes and write and sys.platform.startswith("linux")) else None
+        try:
+            return _build(path_or_cloud, outdir, params, progress, ifc, names, schema, wall_thickness, write,
+                          writers, t0)
+        finally:
+            if writers is not None:
+                writers.close()
 
 
 #: libraries the reconstruction needs, imported on a thread while the scan is read
@@ -279,4 +304,4 @@ def _build(path_or_cloud, outdir, params, progress, ifc, names, schema, wall_thi
     return model
 
 
-from pcrecon.export.atomic import atomic_dir  # noqa: E402  (light module, kept at the end for clarity)
+from pcrecon.export.atomic import atomic_dir, claim_outputs  # noqa: E402  (light module, kept at the end for clarity)

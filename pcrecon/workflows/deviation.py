@@ -14,7 +14,7 @@ from typing import Sequence
 import numpy as np
 
 from pcrecon.errors import InvalidParameter
-from pcrecon.export.atomic import atomic_path
+from pcrecon.export.atomic import atomic_paths, owns_outputs
 from pcrecon.progress import Progress, report
 
 
@@ -32,6 +32,7 @@ def table_path(output: str | os.PathLike) -> Path:
     return p.with_name(p.name + ".elements.json") if p.suffix == "" else p.with_suffix(".elements.json")
 
 
+@owns_outputs("output", ("design",), lambda a: [a["output"], table_path(a["output"])], kind="file")
 def sample_ifc(design: str | os.PathLike, output: str | os.PathLike, spacing: float = 0.02,
                classes: Sequence[str] | str | None = None,
                progress: Progress | None = None) -> SampleIfcResult:
@@ -56,9 +57,10 @@ def sample_ifc(design: str | os.PathLike, output: str | os.PathLike, spacing: fl
              "ifc_classes": class_names, "elements": s.table()}
     tpath = table_path(output)
     report(progress, "writing", 0.8)
-    with atomic_path(tpath) as tmp:
-        tmp.write_text(json.dumps(table, indent=1))
-    write_cloud(output, s.to_cloud())
+    # the pair is one output: both complete, or neither replaced
+    with atomic_paths([output, tpath]) as (ctmp, ttmp):
+        ttmp.write_text(json.dumps(table, indent=1))
+        write_cloud(ctmp, s.to_cloud())
     report(progress, "done", 1.0)
     return SampleIfcResult(str(output), str(tpath), len(s), len(s.guids))
 
@@ -368,6 +370,12 @@ def measure_members(design, sample, xyz: np.ndarray, *, tolerance: float = 0.01,
                              stations, estimated)
 
 
+#: every file :func:`deviation` may write (a run replaces this set as a whole)
+OUTPUTS = ("registration.json", "members.json", "members.csv", "deviation.laz", "deviation.ply", "heatmap.png",
+           "histogram.png", "report.html", "deviation.ifc", "deviation.bcf")
+
+
+@owns_outputs("outdir", ("design", "scan", "stations"), OUTPUTS)
 def deviation(design: str | os.PathLike, scan, outdir: str | os.PathLike, *, tolerance: float = 0.01,
               classes=None, progress: Progress | None = None, **kwargs):
     """:func:`analyse` then write every output into ``outdir`` (atomically).

@@ -16,6 +16,7 @@ import numpy as np
 
 from pcrecon.edges.pipeline import EdgeParams, EdgeResult, extract_edges
 from pcrecon.errors import InvalidParameter
+from pcrecon.export.atomic import owns_outputs
 from pcrecon.progress import Progress, report
 
 OUTPUTS = ("edges.dxf", "edge_points.ply", "segments.json", "edges.png")
@@ -53,6 +54,7 @@ class EdgesRun:
     files: tuple
 
 
+@owns_outputs("outdir", ("scan",), OUTPUTS)
 def run_edges(
     scan: str | os.PathLike,
     outdir: str | os.PathLike,

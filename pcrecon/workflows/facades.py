@@ -17,6 +17,7 @@ import numpy as np
 
 from pcrecon.cloud import PointCloud
 from pcrecon.errors import InvalidParameter, InvalidPointCloud
+from pcrecon.export.atomic import owns_outputs
 from pcrecon.facades.footprints import FootprintSet, read_footprints
 from pcrecon.facades.parametric import (Lod1Solid, Surface, border_polygon, fill_gaps,
                                         lod1_solids, thin)
@@ -307,6 +308,11 @@ def _near(poly, pts, d: float = 3.0) -> bool:
     return bool(np.median(shapely.distance(shapely.points(s[:, :2]), poly.exterior)) <= d)
 
 
+#: every file :func:`run_facades` may write (a run replaces this set as a whole)
+OUTPUTS = ("labelled.laz", "facades.json", "lod1.city.json", "lod1.obj", "rois.png", "facades_resampled.laz")
+
+
+@owns_outputs("outdir", ("cloud_path", "footprints_path", "boundary_path"), OUTPUTS)
 def run_facades(cloud_path: str | Path, outdir: str | Path, footprints_path: str | Path | None = None,
                 boundary_path: str | Path | None = None, params: FacadeParams | None = None,
                 executor: str = "local", scheduler: str | None = None, workers: int = 2,

@@ -7,6 +7,7 @@ from pathlib import Path
 import numpy as np
 
 from pcrecon.errors import InvalidParameter
+from pcrecon.export.atomic import owns_outputs
 from pcrecon.progress import Progress, report
 
 #: training scenes of the shipped model: (seed, bays, lifts, density); evaluation
@@ -19,6 +20,7 @@ OUTPUTS = ("scaffold.json", "scaffold.ifc", "scaffold.obj", "building_only.laz",
            "scaffold.png")
 
 
+@owns_outputs("outdir", ("scan", "model_path"), OUTPUTS)
 def run_scaffold(scan, outdir, params=None, model_path=None, progress: Progress | None = None,
                  png: bool = True) -> dict:
     """Read ``scan``, detect the scaffold, write every output into ``outdir``.
