@@ -135,34 +135,6 @@ def write_cloud(path: str | os.PathLike, cloud: PointCloud) -> Path:
     return p
 
 
-def e57_stations(path: str | os.PathLike) -> np.ndarray | None:
-    """(k, 3) scanner positions of an E57 file (each scan pose's translation), global metres.
-
-    The scan poses are part of the file: scan ``i``'s points carry ``scan_index == i`` in
-    :func:`pcrecon.io.read`, so station ``i`` is where they were seen from.  Returns None
-    for a file that is not E57 or whose scans have no pose (a cloud without stations).
-    """
-    p = Path(path)
-    if p.suffix.lower() != ".e57":
-        return None
-    import pye57
-
-    from pcrecon.errors import CorruptFile
-
-    try:
-        e57 = pye57.E57(str(p))
-        out = []
-        for i in range(e57.scan_count):
-            t = e57.get_header(i).translation
-            out.append(np.asarray(t, dtype=np.float64).reshape(3))
-    except Exception as exc:
-        raise CorruptFile(f"{p}: cannot read the E57 scan poses ({str(exc).strip() or type(exc).__name__})") from exc
-    st = np.asarray(out, dtype=np.float64).reshape(-1, 3)
-    if not len(st) or not np.isfinite(st).all():
-        return None
-    return st
-
-
 def read_stations(path: str | os.PathLike) -> np.ndarray:
     """Scanner positions from a text file: one station per line, ``x y z`` (or ``x,y,z``), metres.
 

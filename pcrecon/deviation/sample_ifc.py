@@ -147,6 +147,11 @@ def open_ifc(path: str | os.PathLike):
     p = Path(path)
     if not p.is_file():
         raise IfcFileNotFound(f"IFC file not found: {p} (expected an existing .ifc file)")
+    from pcrecon.io import check_input
+    from pcrecon.io.validate import guarded_ifc_open, ifc_file
+
+    ifc_file(check_input(p))  # complete and STEP, before ifcopenshell (it crashes on some damage)
+    guarded_ifc_open(p)
     try:
         return ifcopenshell.open(str(p))
     except Exception as exc:  # SchemaError, parse errors: ifcopenshell raises several types

@@ -97,6 +97,21 @@ def read(path: str | os.PathLike, *, allow_empty: bool = False, xyz_only: bool =
     return cloud
 
 
+def scan_stations(path: str | os.PathLike):
+    """(k, 3) scanner positions stored in a scan file (E57 scan poses), global metres, or None.
+
+    Station ``i`` saw the points with ``scan_index == i``.  None for a format that
+    stores no poses (every format but E57) or an E57 file whose scans have none;
+    :class:`CorruptFile` for an E57 file that cannot be read.
+    """
+    p = Path(path)
+    if p.suffix.lower() != ".e57":
+        return None
+    from pcrecon.io import e57
+
+    return e57.stations(check_input(p))
+
+
 def write(path: str | os.PathLike, cloud: PointCloud, **options) -> Path:
     """Write ``cloud`` atomically as LAS/LAZ or PLY (chosen from the extension).
 

@@ -15,6 +15,7 @@ import numpy as np
 from pcrecon.cloud import PointCloud
 from pcrecon.errors import CorruptFile, InvalidPointCloud
 from pcrecon.export.atomic import atomic_path
+from pcrecon.io.validate import las_header
 
 _STANDARD = {"X", "Y", "Z", "x", "y", "z", "intensity", "red", "green", "blue", "classification"}
 
@@ -94,6 +95,8 @@ def _merge_vectors(attrs: dict) -> None:
 def read(path: Path) -> PointCloud:
     """Read a whole LAS/LAZ file."""
     import laspy
+
+    las_header(path)  # what the header claims, against the file, before laspy allocates
 
     try:
         with laspy.open(str(path)) as reader:
@@ -250,6 +253,7 @@ def read_xyz(path: Path) -> PointCloud:
     cores and, for LAS 1.4 point formats 6-10 (layered chunks), only the X, Y
     and Z layers are decompressed.
     """
+    las_header(path)  # the same checks (and messages) as every other LAS reader
     plain = _plain_header(path)
     if plain is not None:
         n = plain.point_count
@@ -322,6 +326,7 @@ def _records(path: Path, chunk_size: int):
     """(header, point records) chunk by chunk, with the truncation checks."""
     import laspy
 
+    las_header(path)
     try:
         reader = laspy.open(str(path))
     except Exception as exc:

@@ -14,10 +14,8 @@ from pathlib import Path
 import numpy as np
 
 from pcrecon.cloud import PointCloud
-from pcrecon.errors import CorruptFile
-
-_KIND = {("F", 4): "f4", ("F", 8): "f8", ("I", 1): "i1", ("I", 2): "i2", ("I", 4): "i4",
-         ("I", 8): "i8", ("U", 1): "u1", ("U", 2): "u2", ("U", 4): "u4", ("U", 8): "u8"}
+from pcrecon.errors import CorruptFile, InvalidPointCloud
+from pcrecon.io.validate import pcd_compressed_sizes, pcd_layout
 
 
 def lzf_decompress(data: bytes, out_len: int) -> bytes:
@@ -77,64 +75,23 @@ def read(path: Path) -> PointCloud:
             break
         if len(header) > 20:
             raise CorruptFile(f"{path}: not a PCD file (header has no DATA line)")
+    fields, counts, dtypes, npts, kind, record = pcd_layout(path, header, len(raw) - pos)
     try:
-        fields = header["FIELDS"]
-        sizes = [int(s) for s in header["SIZE"]]
-        types = header["TYPE"]
-        counts = [int(c) for c in header.get("COUNT", ["1"] * len(fields))]
-        npts = int(header["POINTS"][0]) if "POINTS" in header else int(header["WIDTH"][0]) * int(header["HEIGHT"][0])
-        kind = header["DATA"][0].lower()
-        dtypes = [_KIND[(t.upper(), s)] for t, s in zip(types, sizes)]
-    except (KeyError, ValueError, IndexError) as exc:
-        raise CorruptFile(f"{path}: malformed PCD header ({exc!r})") from exc
-    if not {"x", "y", "z"} <= set(fields):
-        raise CorruptFile(f"{path}: PCD has no x/y/z fields (found {fields})")
-    cols: dict[str, np.ndarray] = {}
-    try:
-        if kind == "ascii":
-            lines = raw[pos:].decode("latin-1").split("\n")
-            lines = [ln for ln in lines if ln.strip()]
-            if len(lines) < npts:
-                raise CorruptFile(f"{path}: truncated: header announces {npts} points, file has {len(lines)}")
-            table = np.loadtxt(lines[:npts], dtype=np.float64, ndmin=2) if npts else np.zeros((0, sum(counts)))
-            c = 0
-            for f, cnt, dt in zip(fields, counts, dtypes):
-                v = table[:, c:c + cnt]
-                if f == "rgb" or f == "rgba":
-                    v = v.astype(np.float32 if dt == "f4" else np.uint32)
-                cols[f] = v[:, 0] if cnt == 1 else v
-                c += cnt
-        elif kind == "binary":
-            dtype = np.dtype([(f, dt, (cnt,)) if cnt > 1 else (f, dt) for f, cnt, dt in zip(fields, counts, dtypes)])
-            if len(raw) - pos < npts * dtype.itemsize:
-                have = (len(raw) - pos) // dtype.itemsize
-                raise CorruptFile(f"{path}: truncated: header announces {npts} points, file has {have}")
-            arr = np.frombuffer(raw, dtype=dtype, count=npts, offset=pos)
-            cols = {f: np.array(arr[f]) for f in fields}
-        elif kind == "binary_compressed":
-            if len(raw) - pos < 8:
-                raise CorruptFile(f"{path}: truncated compressed PCD (no size words)")
-            csize, usize = struct.unpack("<II", raw[pos:pos + 8])
-            payload = raw[pos + 8:pos + 8 + csize]
-            if len(payload) < csize:
-                raise CorruptFile(f"{path}: truncated: compressed block of {csize} bytes, file has {len(payload)}")
-            data = lzf_decompress(payload, usize)
-            off = 0
-            # binary_compressed stores the data column by column (struct of arrays)
-            for f, cnt, dt in zip(fields, counts, dtypes):
-                nbytes = npts * cnt * np.dtype(dt).itemsize
-                v = np.frombuffer(data, dtype=dt, count=npts * cnt, offset=off)
-                cols[f] = v.reshape(npts, cnt)[:, 0].copy() if cnt == 1 else v.reshape(npts, cnt).copy()
-                off += nbytes
-        else:
-            raise CorruptFile(f"{path}: unknown PCD DATA kind '{kind}'")
+        cols = _columns(path, raw, pos, kind, fields, counts, dtypes, npts, record)
     except CorruptFile:
         raise
     except ValueError as exc:
         raise CorruptFile(f"{path}: cannot decode PCD {kind} data ({exc})") from exc
     xyz = np.stack([cols.pop("x"), cols.pop("y"), cols.pop("z")], 1).astype(np.float64)
-    # PCL marks missing returns of organised clouds with NaN: they are not points.
+    # PCL marks the missing returns of an organised cloud (HEIGHT > 1, one
+    # record per pixel of the scanner's grid) with NaN: they are not points, and
+    # are dropped.  Anywhere else a NaN or infinite row is damage, refused.
     keep = np.isfinite(xyz).all(axis=1)
+    organised = int(header.get("HEIGHT", ["1"])[0]) > 1
+    if not keep.all() and (not organised or np.isinf(xyz).any()):
+        bad = int((~keep).sum())
+        raise InvalidPointCloud(f"{path}: {bad} of {len(xyz)} points have NaN or infinite coordinates "
+                                "(only an organised cloud, HEIGHT > 1, may mark missing returns with NaN)")
     attrs: dict[str, np.ndarray] = {}
     for key in ("rgb", "rgba"):
         if key in cols:
@@ -156,3 +113,41 @@ def read(path: Path) -> PointCloud:
     viewpoint = header.get("VIEWPOINT")
     cloud = PointCloud.from_global(xyz, attrs, None, str(path))
     return cloud
+
+
+def _columns(path: Path, raw: bytes, pos: int, kind: str, fields, counts, dtypes, npts: int,
+             record: int) -> dict:
+    """Field name -> (n,) or (n, count) array of the PCD body (sizes already checked)."""
+    cols: dict[str, np.ndarray] = {}
+    if kind == "ascii":
+        lines = [ln for ln in raw[pos:].decode("latin-1").split("\n") if ln.strip()]
+        if len(lines) != npts:
+            what = "truncated" if len(lines) < npts else "corrupt PCD"
+            raise CorruptFile(f"{path}: {what}: header announces {npts} points, file has {len(lines)}")
+        width = sum(counts)
+        table = np.loadtxt(lines, dtype=np.float64, ndmin=2) if npts else np.zeros((0, width))
+        if table.shape[1] != width:
+            raise CorruptFile(f"{path}: corrupt PCD: the data lines have {table.shape[1]} values, "
+                              f"the header's fields {width}")
+        c = 0
+        for f, cnt, dt in zip(fields, counts, dtypes):
+            v = table[:, c:c + cnt]
+            if f == "rgb" or f == "rgba":
+                v = v.astype(np.float32 if dt == "f4" else np.uint32)
+            cols[f] = v[:, 0] if cnt == 1 else v
+            c += cnt
+    elif kind == "binary":
+        dtype = np.dtype([(f, dt, (cnt,)) if cnt > 1 else (f, dt) for f, cnt, dt in zip(fields, counts, dtypes)])
+        arr = np.frombuffer(raw, dtype=dtype, count=npts, offset=pos)
+        cols = {f: np.array(arr[f]) for f in fields}
+    else:  # binary_compressed
+        csize, usize = pcd_compressed_sizes(path, raw, pos, npts, record)
+        data = lzf_decompress(raw[pos + 8:pos + 8 + csize], usize)
+        off = 0
+        # binary_compressed stores the data column by column (struct of arrays)
+        for f, cnt, dt in zip(fields, counts, dtypes):
+            nbytes = npts * cnt * np.dtype(dt).itemsize
+            v = np.frombuffer(data, dtype=dt, count=npts * cnt, offset=off)
+            cols[f] = v.reshape(npts, cnt)[:, 0].copy() if cnt == 1 else v.reshape(npts, cnt).copy()
+            off += nbytes
+    return cols

@@ -39,7 +39,10 @@ def _parse_header(path: Path, raw: bytes):
         if tok[0] == "format":
             fmt = tok[1]
         elif tok[0] == "element":
-            elements.append([tok[1], int(tok[2]), []])
+            count = int(tok[2])
+            if count < 0:
+                raise CorruptFile(f"{path}: corrupt PLY header: element '{tok[1]}' has a negative count ({count})")
+            elements.append([tok[1], count, []])
         elif tok[0] == "property":
             if not elements:
                 raise CorruptFile(f"{path}: PLY property before any element")
@@ -85,6 +88,9 @@ def read(path: Path) -> PointCloud:
     if any(p[1] == "list" for p in props):
         raise CorruptFile(f"{path}: PLY vertex element with list properties is not supported")
     names = [p[0] for p in props]
+    dup = sorted({n for n in names if names.count(n) > 1})
+    if dup:
+        raise CorruptFile(f"{path}: corrupt PLY header: vertex property {', '.join(dup)} appears twice")
     if not {"x", "y", "z"} <= set(names):
         raise CorruptFile(f"{path}: PLY vertices have no x/y/z properties (found {names})")
     if fmt == "ascii":
@@ -95,7 +101,7 @@ def read(path: Path) -> PointCloud:
             table = np.loadtxt(rows, dtype=np.float64, ndmin=2) if count else np.zeros((0, len(props)))
         except ValueError as exc:
             raise CorruptFile(f"{path}: bad PLY vertex line ({exc})") from exc
-        if table.shape[1] < len(props):
+        if table.shape[1] != len(props):
             raise CorruptFile(f"{path}: PLY vertex lines have {table.shape[1]} values, expected {len(props)}")
         cols = {n: table[:, i].astype(p[1]) for i, (n, p) in enumerate(zip(names, props))}
     else:

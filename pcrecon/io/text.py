@@ -42,6 +42,7 @@ def read(path: Path) -> PointCloud:
         lines = [ln.rstrip("\r\n") for ln in itertools.islice(fh, 1000)]
     delim = _detect(lines[:200])
     names: list[str] | None = None
+    announced = None
     start = 0
     # skip blank/comment lines and at most two header lines (PTS count, column names)
     for _ in range(3):
@@ -51,6 +52,7 @@ def read(path: Path) -> PointCloud:
             break
         tok = [t.strip() for t in _split(lines[start], delim)]
         if len(tok) == 1 and _NUM.match(tok[0]) and path.suffix.lower() == ".pts":
+            announced = float(tok[0])
             start += 1  # PTS: number of points
             continue
         if tok and not all(_NUM.match(t) for t in tok if t):
@@ -73,6 +75,8 @@ def read(path: Path) -> PointCloud:
         bad = next((i for i, ln in enumerate(body) if not all(_NUM.match(t.strip()) for t in _split(ln, delim) if t.strip())), None)
         where = f" (line '{body[bad][:60]}')" if bad is not None else ""
         raise CorruptFile(f"{path}: not a table of numbers{where}; expected x y z [intensity] [r g b] per line") from exc
+    if announced is not None and announced != len(table):
+        raise CorruptFile(f"{path}: the PTS count line announces {announced:g} points, the file has {len(table)}")
     if table.shape[1] < 3:
         raise CorruptFile(f"{path}: expected at least 3 numeric columns (x y z), found {table.shape[1]}")
     if not np.isfinite(table[:, :3]).all():

@@ -121,13 +121,14 @@ def _stations_of(scan, cloud, n: int, stations, station_index):
 
     Returns ``(stations (k, 3) or None, index (n,) int64 with -1 = unknown)``.
     """
-    from pcrecon.deviation._io import e57_stations, read_stations
+    from pcrecon.deviation._io import read_stations
+    from pcrecon.io import scan_stations
 
     unknown = np.full(n, -1, np.int64)
     if stations is False:
         return None, unknown
     if stations is None:
-        st = e57_stations(scan) if isinstance(scan, (str, os.PathLike)) else None
+        st = scan_stations(scan) if isinstance(scan, (str, os.PathLike)) else None
     elif isinstance(stations, (str, os.PathLike)):
         st = read_stations(stations)
     else:

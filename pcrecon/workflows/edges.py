@@ -17,32 +17,10 @@ import numpy as np
 from pcrecon.edges.pipeline import EdgeParams, EdgeResult, extract_edges
 from pcrecon.errors import InvalidParameter
 from pcrecon.export.atomic import owns_outputs
+from pcrecon.io import scan_stations as e57_stations  # (the name this module's callers know)
 from pcrecon.progress import Progress, report
 
 OUTPUTS = ("edges.dxf", "edge_points.ply", "segments.json", "edges.png")
-
-
-def e57_stations(path: str | os.PathLike) -> np.ndarray | None:
-    """Scanner positions of an E57 file: the translation of each scan's pose.
-
-    Returns (s, 3) global metres in the order of the file's scans (which is the
-    ``scan_index`` :func:`pcrecon.io.read` gives), or None when the file has no
-    poses (or pye57 cannot read them).
-    """
-    try:
-        import pye57
-
-        e57 = pye57.E57(str(path))
-        out = []
-        for i in range(e57.scan_count):
-            h = e57.get_header(i)
-            t = np.asarray(h.translation, float).reshape(-1)
-            if t.shape != (3,) or not np.isfinite(t).all():
-                return None
-            out.append(t)
-        return np.array(out) if out else None
-    except Exception:  # no poses: boundaries fall back to creases only
-        return None
 
 
 @dataclass(frozen=True, eq=False)
