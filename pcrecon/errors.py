@@ -9,6 +9,10 @@ exits with code 2.
 
 from __future__ import annotations
 
+import contextlib
+import os
+from typing import Iterator
+
 
 class PcreconError(Exception):
     """Base class of every error raised by pcrecon on purpose."""
@@ -57,6 +61,27 @@ class ReconstructionError(PcreconError, RuntimeError):
 
 class IfcError(PcreconError, ValueError):
     """An IFC file cannot be read or does not contain what was asked for."""
+
+
+@contextlib.contextmanager
+def about(path) -> Iterator[None]:
+    """A :class:`PcreconError` raised inside that does not name ``path`` gets it as a prefix.
+
+    The stages deep inside a run ("found 0 dominant planes ...") do not know which
+    file they work on; the user must still be told which input was refused.
+    """
+    try:
+        yield
+    except PcreconError as exc:
+        text = str(exc)
+        name = str(path) if path is not None else ""
+        if not name or name in text or os.path.basename(name) in text:
+            raise
+        try:
+            new = type(exc)(f"{name}: {text}")
+        except Exception:  # an error class with its own constructor: keep it as it is
+            raise exc from None
+        raise new.with_traceback(exc.__traceback__) from exc
 
 
 def require(module: str, extra: str = "") -> object:

@@ -18,7 +18,7 @@ def describe(cloud) -> dict:
     from pcrecon.preprocess import estimate_spacing
 
     b = cloud.bounds()
-    spacing = estimate_spacing(cloud.xyz) if len(cloud) > 1 else 0.0
+    spacing = _spacing(np.asarray(cloud.xyz))
     size = b[1] - b[0]
     return {
         "file": cloud.source,
@@ -34,6 +34,31 @@ def describe(cloud) -> dict:
         "offset": cloud.offset.tolist(),
         "crs": cloud.crs,
     }
+
+
+def _spacing(xyz) -> float:
+    """Median distance to the nearest distinct point, metres (0 for a single place).
+
+    A k-d tree over many copies of one point cannot split them (300 k identical
+    points took 18-88 s): when a seeded sample shows that most points repeat,
+    the tree is built on the distinct points only (the same answer: duplicates
+    are skipped by the measure anyway).
+    """
+    import numpy as np
+
+    from pcrecon.limits import limit
+    from pcrecon.preprocess import estimate_spacing
+
+    if len(xyz) < 2:
+        return 0.0
+    m = int(limit("max_spacing_queries"))
+    rng = np.random.default_rng(0)
+    sample = xyz if len(xyz) <= m else xyz[rng.choice(len(xyz), m, replace=False)]
+    if len(np.unique(sample, axis=0)) < 0.9 * len(sample):
+        xyz = np.unique(xyz, axis=0)
+        if len(xyz) < 2:
+            return 0.0
+    return estimate_spacing(xyz, sample=m)
 
 
 def run(args: argparse.Namespace) -> int:

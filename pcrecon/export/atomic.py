@@ -32,7 +32,7 @@ import threading
 from pathlib import Path
 from typing import Iterable, Iterator, Sequence
 
-from pcrecon.errors import OutputError
+from pcrecon.errors import OutputError, about
 
 #: errno values that mean "this output location cannot take the outputs" (not a bug)
 _LOCATION_ERRNOS = {errno.ENOSPC: "no space left on the device", errno.EDQUOT: "disk quota exceeded",
@@ -252,11 +252,12 @@ def owns_outputs(outdir: str, inputs: Sequence[str] = (), outputs=(), kind: str 
             for i in ins:
                 check_input(i)
             out = bound.arguments.get(outdir)
-            if out is None:
-                return fn(*args, **kwargs)
-            names = outputs(bound.arguments) if callable(outputs) else outputs
-            with claim_outputs(out, ins, names, kind):
-                return fn(*args, **kwargs)
+            with about(ins[0] if ins else None):
+                if out is None:
+                    return fn(*args, **kwargs)
+                names = outputs(bound.arguments) if callable(outputs) else outputs
+                with claim_outputs(out, ins, names, kind):
+                    return fn(*args, **kwargs)
 
         return wrapper
 

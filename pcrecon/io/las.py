@@ -105,7 +105,7 @@ def read(path: Path) -> PointCloud:
             points = reader.read_points(expected) if expected else None
             crs = _crs(header)
     except Exception as exc:
-        raise CorruptFile(f"{path}: not a readable LAS/LAZ file ({_why(exc)})") from exc
+        raise _unreadable(path, exc) from exc
     if points is None:
         return PointCloud(np.zeros((0, 3)), np.asarray(header.offsets), {}, crs, str(path))
     if len(points) != expected:
@@ -268,7 +268,7 @@ def read_xyz(path: Path) -> PointCloud:
             header = reader.header
             compressed = header.are_points_compressed
     except Exception as exc:
-        raise CorruptFile(f"{path}: not a readable LAS/LAZ file ({_why(exc)})") from exc
+        raise _unreadable(path, exc) from exc
     n = int(header.point_count)
     if not n:
         return PointCloud(np.zeros((0, 3)), np.asarray(header.offsets), {}, _crs(header), str(path))
@@ -315,7 +315,7 @@ def _read_points(path: Path, header, n: int, compressed: bool, laspy) -> tuple[n
         with laspy.open(str(path), laz_backend=backend, decompression_selection=selection) as reader:
             points = reader.read_points(n)
     except Exception as exc:
-        raise CorruptFile(f"{path}: not a readable LAS/LAZ file ({_why(exc)})") from exc
+        raise _unreadable(path, exc) from exc
     if len(points) != n:
         raise CorruptFile(f"{path}: truncated: the header announces {n} points but only "
                           f"{len(points)} could be read")
@@ -330,7 +330,7 @@ def _records(path: Path, chunk_size: int):
     try:
         reader = laspy.open(str(path))
     except Exception as exc:
-        raise CorruptFile(f"{path}: not a readable LAS/LAZ file ({_why(exc)})") from exc
+        raise _unreadable(path, exc) from exc
     with reader:
         header = reader.header
         seen = 0
@@ -364,6 +364,14 @@ def iter_xyz(path: Path, chunk_size: int) -> Iterator[tuple[np.ndarray, np.ndarr
         for i, dim in enumerate(("X", "Y", "Z")):
             xyz[:, i] = (np.asarray(points[dim], dtype=np.int64) - shift[i]) * scale[i]
         yield offset, xyz
+
+
+def _unreadable(path: Path, exc: Exception) -> CorruptFile:
+    why = _why(exc)
+    if "fill whole buffer" in why or "unexpected end" in why.lower() or "eof" in why.lower():
+        return CorruptFile(f"{path}: truncated LAZ: the compressed point data end before the last point "
+                           f"({why})")
+    return CorruptFile(f"{path}: not a readable LAS/LAZ file ({why})")
 
 
 def _why(exc: Exception) -> str:

@@ -17,7 +17,7 @@ import sys
 import time
 from pathlib import Path
 
-from pcrecon.errors import InvalidParameter
+from pcrecon.errors import InvalidParameter, about
 from pcrecon.model import BuildingModel
 from pcrecon.progress import Progress, report
 
@@ -199,7 +199,7 @@ def build(path_or_cloud, outdir: str | os.PathLike | None = None, params: dict |
             # replaced (the whole set, model.ifc too when --no-ifc), no other run there
             claim = claim_outputs(outdir, inputs=[path_or_cloud] if is_path else [],
                                   outputs=list(OUTPUTS) + ["report.json"])
-    with claim:
+    with about(path_or_cloud if is_path else None), claim:
         writers = _Writers(names) if (processes and write and sys.platform.startswith("linux")) else None
         try:
             return _build(path_or_cloud, outdir, params, progress, ifc, names, schema, wall_thickness, write,

@@ -50,6 +50,7 @@ def sample_ifc(design: str | os.PathLike, output: str | os.PathLike, spacing: fl
         raise InvalidParameter(f"output must end in .ply, .las or .laz, got {output}")
     report(progress, "reading IFC", 0.0)
     d = load_design(design, classes)
+    check_design_spacing(d, spacing)
     report(progress, "sampling", 0.5)
     s = sample_design(d, spacing)
     class_names = sorted(set(s.classes))
@@ -63,6 +64,20 @@ def sample_ifc(design: str | os.PathLike, output: str | os.PathLike, spacing: fl
         write_cloud(ctmp, s.to_cloud())
     report(progress, "done", 1.0)
     return SampleIfcResult(str(output), str(tpath), len(s), len(s.guids))
+
+
+def check_design_spacing(design, spacing: float, option: str = "--spacing") -> None:
+    """Refuse a sampling ``spacing`` outside 1 mm..1 m or making more points than the named limit.
+
+    Checked on the design's surface area (its triangles, already in memory) before
+    a single sample is drawn: each square metre gives about ``1 / spacing**2`` points.
+    """
+    from pcrecon.limits import check_generated
+
+    if not (0.001 <= spacing <= 1.0):
+        raise InvalidParameter(f"{option} must be between 0.001 and 1 m, got {spacing}")
+    area = sum(e.area() for e in design.elements)
+    check_generated(area / spacing**2, f"{option} {spacing:g} m", f"on the design's {area:,.0f} m2 of surface")
 
 
 # --------------------------------------------------------------------------- deviation
@@ -189,8 +204,11 @@ def analyse(design, scan, *, tolerance: float = 0.01, classes=None, spacing: flo
         raise InvalidParameter(f"--tolerance must be between 0 and 1 m, got {tolerance}")
     timings = {}
     t = time.perf_counter()
+    if not isinstance(seed, (int, np.integer)) or not 0 <= seed < 2**32:
+        raise InvalidParameter(f"seed must be an integer in 0..{2**32 - 1}, got {seed!r}")
     report(progress, "reading design", 0.0)
     d = design if isinstance(design, Design) else load_design(design, classes)
+    check_design_spacing(d, spacing)
     s = sample_design(d, spacing)
     timings["design"] = time.perf_counter() - t
     t = time.perf_counter()

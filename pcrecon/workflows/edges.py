@@ -67,8 +67,12 @@ def run_edges(
                                       write_segments_json)
     from pcrecon.io import read
 
+    from pcrecon.limits import check_neighbours
+
+    check_neighbours(params.k, None)
     report(progress, "reading", 0.0)
     cloud = read(scan)
+    check_neighbours(params.k, len(cloud))
     off = np.asarray(cloud.offset, float)
     if stations is None and Path(scan).suffix.lower() == ".e57":
         stations = e57_stations(scan)

@@ -133,8 +133,7 @@ def recognize_facades(cloud: PointCloud, footprints: FootprintSet | None = None,
     prm.validate()
     if resample not in ("auto", "fill", "thin", "none"):
         raise InvalidParameter(f"resample must be auto, fill, thin or none, got {resample!r}")
-    if resample_step <= 0:
-        raise InvalidParameter(f"resample step must be > 0 m, got {resample_step}")
+    _check_resample_step(resample_step, cloud, resample)
     n = len(cloud)
     if n < prm.min_points:
         raise InvalidPointCloud(f"the cloud has {n} points; facade recognition needs at least "
@@ -310,6 +309,28 @@ def _near(poly, pts, d: float = 3.0) -> bool:
 
 #: every file :func:`run_facades` may write (a run replaces this set as a whole)
 OUTPUTS = ("labelled.laz", "facades.json", "lod1.city.json", "lod1.obj", "rois.png", "facades_resampled.laz")
+
+
+def _check_resample_step(step: float, cloud, resample: str) -> None:
+    """Refuse a resampling step below the named limit, or one that would make too many points.
+
+    The estimate is the cloud's bounding box sides (perimeter x height) over step**2:
+    a lower bound of the facade area a fill may cover.
+    """
+    from pcrecon.limits import LIMITS, check_generated, limit
+
+    if not (step > 0 and np.isfinite(step)):
+        raise InvalidParameter(f"resample step must be > 0 m, got {step}")
+    if resample == "none":
+        return
+    lo = limit("min_resample_step_m")
+    if step < lo:
+        raise InvalidParameter(f"--resample-step {step:g} m is below the limit of {lo:g} m "
+                               f"({LIMITS['min_resample_step_m'][1]})")
+    xyz = np.asarray(getattr(cloud, "xyz", cloud)) if len(cloud) else np.zeros((1, 3))
+    size = xyz.max(axis=0) - xyz.min(axis=0)
+    area = 2.0 * (size[0] + size[1]) * size[2]
+    check_generated(area / step**2, f"--resample-step {step:g} m", f"on about {area:,.0f} m2 of facades")
 
 
 @owns_outputs("outdir", ("cloud_path", "footprints_path", "boundary_path"), OUTPUTS)
