@@ -233,7 +233,8 @@ def owns_outputs(outdir: str, inputs: Sequence[str] = (), outputs=(), kind: str 
     and the input paths (parameters that hold arrays, clouds or None are skipped);
     ``outputs`` is the command's list of output names, or a function of the bound
     arguments returning it.  Before the body runs: every input exists and can be
-    read (:func:`pcrecon.io.check_input`), then :func:`claim_outputs`.
+    read, with the header checks of its format (:func:`pcrecon.io.check_file`), then
+    :func:`claim_outputs`.
     """
     import functools
     import inspect
@@ -243,14 +244,14 @@ def owns_outputs(outdir: str, inputs: Sequence[str] = (), outputs=(), kind: str 
 
         @functools.wraps(fn)
         def wrapper(*args, **kwargs):
-            from pcrecon.io import check_input
+            from pcrecon.io import check_file
 
             bound = sig.bind(*args, **kwargs)
             bound.apply_defaults()
             given = {**bound.arguments.get("kwargs", {}), **bound.arguments}
             ins = [given[n] for n in inputs if isinstance(given.get(n), (str, os.PathLike))]
             for i in ins:
-                check_input(i)
+                check_file(i)
             out = bound.arguments.get(outdir)
             with about(ins[0] if ins else None):
                 if out is None:

@@ -44,6 +44,23 @@ def check_input(path: str | os.PathLike) -> Path:
     return p
 
 
+def check_file(path: str | os.PathLike) -> Path:
+    """:func:`check_input`, then the header checks of the format (LAS/LAZ, E57, IFC).
+
+    Cheap (a few hundred bytes read): what every command runs on its inputs
+    before it starts any work, so a lying header is refused before a process is
+    forked or a library is loaded.
+    """
+    p = check_input(path)
+    ext = p.suffix.lower()
+    if ext in (".las", ".laz", ".e57", ".ifc"):
+        from pcrecon.io import validate
+
+        {".las": validate.las_header, ".laz": validate.las_header, ".e57": validate.e57_header,
+         ".ifc": validate.ifc_file}[ext](p)
+    return p
+
+
 def _kind(path: Path, table: dict, verb: str) -> str:
     ext = path.suffix.lower()
     if ext not in table:

@@ -110,6 +110,7 @@ def las_header(path: Path) -> LasFacts:
         if count > most:
             raise CorruptFile(f"{path}: truncated or corrupt LAZ: the header announces {count} points in "
                               f"{body} bytes of compressed data (at most {most} possible)")
+        _check_laszip(path, header_size, offset, n_vlrs, rec_len, count, size)
     elif count * rec_len > body:
         raise CorruptFile(f"{path}: truncated: the header announces {count} points but only "
                           f"{body // rec_len} could be read")
@@ -120,6 +121,59 @@ def las_header(path: Path) -> LasFacts:
     if not compressed and count:
         _check_las_sample(path, facts)
     return facts
+
+
+def _check_laszip(path: Path, header_size: int, offset: int, n_vlrs: int, rec_len: int, count: int,
+                  size: int) -> None:
+    # The LAZ decoder (lazrs) trusts its VLR and chunk table: random bytes there made
+    # it ask for 36 GB and abort the process.  Checked: the laszip VLR (items whose
+    # sizes add up to the record length, a chunk size) and the chunk table's place
+    # and chunk count.
+    bad = f"{path}: corrupt LAZ"
+    with open(path, "rb") as fh:
+        fh.seek(header_size)
+        vlrs = fh.read(offset - header_size)
+        fh.seek(offset)
+        start = fh.read(8)
+        laz = None
+        pos = 0
+        for _ in range(n_vlrs):
+            if pos + 54 > len(vlrs):
+                raise CorruptFile(f"{bad}: the VLRs run past the start of the point data")
+            user = vlrs[pos + 2:pos + 18].split(b"\0", 1)[0]
+            rid, length = struct.unpack_from("<HH", vlrs, pos + 18)
+            if user == b"laszip encoded" and rid == 22204:
+                laz = vlrs[pos + 54:pos + 54 + length]
+            pos += 54 + length
+        if laz is None or len(laz) < 34:
+            raise CorruptFile(f"{bad}: compressed points but no valid laszip VLR")
+        compressor, coder = struct.unpack_from("<HH", laz, 0)
+        chunk_size, = struct.unpack_from("<I", laz, 12)
+        n_items, = struct.unpack_from("<H", laz, 32)
+        items = [struct.unpack_from("<HHH", laz, 34 + 6 * i) for i in range(n_items) if 34 + 6 * i + 6 <= len(laz)]
+        if compressor not in (1, 2, 3) or coder != 0 or not 1 <= n_items <= 16 or len(items) != n_items:
+            raise CorruptFile(f"{bad}: laszip VLR with compressor {compressor}, coder {coder}, {n_items} items")
+        if sum(it[1] for it in items) != rec_len:
+            raise CorruptFile(f"{bad}: laszip items of {sum(it[1] for it in items)} bytes for records of {rec_len}")
+        if chunk_size == 0:
+            raise CorruptFile(f"{bad}: laszip chunk size 0")
+        if len(start) < 8:
+            raise CorruptFile(f"{path}: truncated LAZ: no chunk table offset")
+        table, = struct.unpack("<q", start)
+        if table == -1:
+            return  # (written by a streaming writer: the offset is at the end of the file)
+        if not offset + 8 <= table <= size - 8:
+            raise CorruptFile(f"{path}: truncated or corrupt LAZ: the chunk table is announced at byte {table} "
+                              f"of a {size}-byte file")
+        fh.seek(table)
+        version, n_chunks = struct.unpack("<II", fh.read(8))
+        if chunk_size != 0xFFFFFFFF:
+            expected = -(-count // chunk_size)
+            if n_chunks != expected and count:
+                raise CorruptFile(f"{bad}: {n_chunks} chunks in the chunk table, {count} points in chunks of "
+                                  f"{chunk_size} make {expected}")
+        elif n_chunks > max(count, 1) or n_chunks * 1 > size:
+            raise CorruptFile(f"{bad}: {n_chunks} chunks announced for {count} points")
 
 
 def _check_scales(path: Path, scales: np.ndarray, offsets: np.ndarray) -> None:
@@ -340,6 +394,9 @@ def guarded_ifc_open(path: Path, timeout: float = 120.0) -> None:
     if pid == 0:  # pragma: no cover - runs in the child
         code = 3
         try:
+            import faulthandler
+
+            faulthandler.disable()  # (a crash here is the answer, not something to report)
             # (no flushing of Python's streams here: another thread may hold their locks)
             devnull = os.open(os.devnull, os.O_WRONLY)
             os.dup2(devnull, 1)

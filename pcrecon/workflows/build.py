@@ -111,8 +111,16 @@ class _Writers:
             pool.submit(_ready)  # start the process (and its imports) now
             self.pools.append((outputs, pool))
 
-    def close(self) -> None:
+    def close(self, abort: bool = False) -> None:
+        """Join the writers; ``abort`` (the build failed or was interrupted) ends them first.
+
+        A writer may still be importing ifcopenshell (~0.8 s) when a bad input is
+        refused: waiting for it would only delay the refusal.
+        """
         for _, pool in self.pools:
+            if abort:
+                for proc in list(getattr(pool, "_processes", {}).values()):
+                    proc.terminate()
             pool.shutdown(wait=True, cancel_futures=True)
 
 
@@ -189,7 +197,7 @@ def build(path_or_cloud, outdir: str | os.PathLike | None = None, params: dict |
     if is_path:
         from pcrecon import io
 
-        io.check_input(path_or_cloud)
+        io.check_file(path_or_cloud)  # (what a header claims, before a writer process is started)
     claim = contextlib.nullcontext()
     if write:
         if outdir is None and is_path:
@@ -201,12 +209,15 @@ def build(path_or_cloud, outdir: str | os.PathLike | None = None, params: dict |
                                   outputs=list(OUTPUTS) + ["report.json"])
     with about(path_or_cloud if is_path else None), claim:
         writers = _Writers(names) if (processes and write and sys.platform.startswith("linux")) else None
+        ok = False
         try:
-            return _build(path_or_cloud, outdir, params, progress, ifc, names, schema, wall_thickness, write,
-                          writers, t0)
+            model = _build(path_or_cloud, outdir, params, progress, ifc, names, schema, wall_thickness, write,
+                           writers, t0)
+            ok = True
+            return model
         finally:
             if writers is not None:
-                writers.close()
+                writers.close(abort=not ok)
 
 
 #: libraries the reconstruction needs, imported on a thread while the scan is read
