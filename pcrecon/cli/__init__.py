@@ -180,6 +180,12 @@ def _dispatch(argv: list, command: str | None) -> int:
         # setting wins.
         os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
     _process_settings()
+    # numpy's RuntimeWarnings (overflow, invalid value in a cast) on a damaged
+    # input are two lines of source on stderr before our one-line refusal; the
+    # refusal says what is wrong in our words
+    import warnings
+
+    warnings.filterwarnings("ignore", category=RuntimeWarning)
     if command not in COMMANDS:
         command = None
     parser = build_parser(command)
@@ -196,9 +202,23 @@ def _dispatch(argv: list, command: str | None) -> int:
     seed = getattr(args, "seed", None)
     if seed is not None and not 0 <= seed < 2**32:
         return error(f"--seed must be an integer in 0..{2**32 - 1}, got {seed}")
+    if args.command == "deviation":
+        _quiet_open3d()
     rc = int(mod.run(args) or 0)
     sys.stdout.flush()  # inside the try: a closed pipe is reported here, not at exit
     return rc
+
+
+def _quiet_open3d() -> None:
+    # Open3D prints coloured "[Open3D WARNING]" lines on stdout (e.g. normals of a
+    # planar patch); our refusals and results are the only output.  The command
+    # imports Open3D anyway, so importing it here first costs nothing.
+    try:
+        import open3d as o3d
+
+        o3d.utility.set_verbosity_level(o3d.utility.VerbosityLevel.Error)
+    except ImportError:  # pragma: no cover - a dependency of the deviation job
+        pass
 
 
 class Terminated(KeyboardInterrupt):

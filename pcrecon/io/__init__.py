@@ -111,6 +111,11 @@ def read(path: str | os.PathLike, *, allow_empty: bool = False, xyz_only: bool =
             cloud = PointCloud(cloud.xyz, cloud.offset, {}, cloud.crs, cloud.source)
     if len(cloud) == 0 and not allow_empty:
         raise InvalidPointCloud(f"{p}: the file holds no points")
+    if kind != "las" and len(cloud):
+        # (LAS: its integers times the checked scale, sampled by validate.las_header)
+        from pcrecon.io.validate import check_coordinate_range
+
+        check_coordinate_range(p, cloud)
     return cloud
 
 

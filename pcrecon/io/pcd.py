@@ -82,7 +82,8 @@ def read(path: Path) -> PointCloud:
         raise
     except ValueError as exc:
         raise CorruptFile(f"{path}: cannot decode PCD {kind} data ({exc})") from exc
-    xyz = np.stack([cols.pop("x"), cols.pop("y"), cols.pop("z")], 1).astype(np.float64)
+    with np.errstate(invalid="ignore", over="ignore"):  # (signalling NaNs of a damaged body: refused below)
+        xyz = np.stack([cols.pop("x"), cols.pop("y"), cols.pop("z")], 1).astype(np.float64)
     # PCL marks the missing returns of an organised cloud (HEIGHT > 1, one
     # record per pixel of the scanner's grid) with NaN: they are not points, and
     # are dropped.  Anywhere else a NaN or infinite row is damage, refused.

@@ -113,7 +113,8 @@ def read(path: Path) -> PointCloud:
             raise CorruptFile(f"{path}: truncated: header announces {count} vertices, file has {have}")
         arr = np.frombuffer(raw, dtype=dtype, count=count, offset=offset)
         cols = {n: arr[n].astype(arr.dtype[n].newbyteorder("=")) for n in names}
-    xyz_global = np.stack([cols.pop("x"), cols.pop("y"), cols.pop("z")], 1).astype(np.float64)
+    with np.errstate(invalid="ignore", over="ignore"):  # (NaN/inf of a damaged body: refused by the cloud)
+        xyz_global = np.stack([cols.pop("x"), cols.pop("y"), cols.pop("z")], 1).astype(np.float64)
     return PointCloud.from_global(xyz_global, _attributes(cols), None, str(path))
 
 

@@ -215,6 +215,16 @@ def _check_las_sample(path: Path, f: LasFacts) -> None:
                           f"bounds the header gives ({lo.round(3).tolist()} to {hi.round(3).tolist()})")
 
 
+def check_coordinate_range(path: Path, cloud) -> None:
+    """Refuse coordinates beyond the named limit (random bytes read as float64 give 1e300)."""
+    far = limit("max_coordinate_m")
+    xyz = np.asarray(cloud.xyz)
+    worst = float(max(np.abs(xyz.min(axis=0) + cloud.offset).max(), np.abs(xyz.max(axis=0) + cloud.offset).max()))
+    if worst > far:
+        raise CorruptCoordinates(f"{path}: coordinates reach {worst:.3g} m, beyond the {far:g} m any survey "
+                                 "coordinate stays within (damaged values?)")
+
+
 # --------------------------------------------------------------------------- PCD
 _PCD_KIND = {("F", 4): "f4", ("F", 8): "f8", ("I", 1): "i1", ("I", 2): "i2", ("I", 4): "i4",
              ("I", 8): "i8", ("U", 1): "u1", ("U", 2): "u2", ("U", 4): "u4", ("U", 8): "u8"}
