@@ -307,3 +307,32 @@ def test_the_python_api_raises_typed_errors_for_hostile_options_and_outputs(room
         build(tmp_path / "missing.laz", tmp_path / "o")
     assert isinstance(exc.value, FileNotFoundError)
     assert sorted(p.name for p in tmp_path.iterdir()) == ["f"]
+
+
+def test_ctrl_c_during_a_dask_facades_run_prints_one_line_and_no_worker_traceback(medium_room, tmp_path):
+    out = tmp_path / "f"
+    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    p = subprocess.Popen([sys.executable, "-m", "pcrecon.cli", "facades", str(medium_room), "-o", str(out),
+                          "--workers", "2"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env,
+                         start_new_session=True)
+    time.sleep(15.0)  # the local cluster is up (a Ctrl-C while it starts is ignored: pcrecon.signals)
+    os.killpg(p.pid, signal.SIGINT)
+    _, err = p.communicate(timeout=60)
+    if p.returncode == 0:
+        pytest.skip("the run finished before the signal")
+    assert not refusal_problems(p.returncode, err, 0.0, [], 130), err
+    assert not out.exists() and not list(tmp_path.iterdir())
+
+
+def test_a_flat_scan_is_refused_by_deviation_in_our_words(tmp_path, capsys):
+    if not IFC.is_file():
+        pytest.skip("no shared IFC data")
+    from pcrecon import io
+    from pcrecon.cloud import PointCloud
+
+    rng = np.random.default_rng(0)
+    scan = io.write(tmp_path / "plane.laz", PointCloud(np.c_[rng.uniform(0, 10, (20000, 2)), np.zeros(20000)]))
+    p, err = _check(["deviation", IFC, scan, "-o", tmp_path / "d"], capsys, ["plane.laz"])
+    assert not p, p
+    assert "\x1b[" not in err and "cannot be registered" in err
+    assert sorted(x.name for x in tmp_path.iterdir()) == ["plane.laz"]

@@ -186,6 +186,11 @@ def _dispatch(argv: list, command: str | None) -> int:
     import warnings
 
     warnings.filterwarnings("ignore", category=RuntimeWarning)
+    # multiprocessing's resource tracker (a child started with our -W options)
+    # warns of "leaked semaphores" when a run with worker processes is ended by
+    # a signal; it cleans them up itself, the warning is only noise after our line
+    if "ignore:resource_tracker:UserWarning" not in sys.warnoptions:
+        sys.warnoptions.append("ignore:resource_tracker:UserWarning")
     if command not in COMMANDS:
         command = None
     parser = build_parser(command)

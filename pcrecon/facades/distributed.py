@@ -77,9 +77,12 @@ def run_chunks(tasks: Sequence[tuple], executor: str = "local", scheduler: str |
                         "--scheduler to use a local cluster") from exc
             else:
                 try:
-                    cluster = LocalCluster(n_workers=workers, threads_per_worker=1,
-                                           processes=processes, dashboard_address=":0",
-                                           silence_logs=50)
+                    from pcrecon.signals import children_ignore_sigint
+
+                    with children_ignore_sigint():  # (Ctrl-C: this process shuts the workers down)
+                        cluster = LocalCluster(n_workers=workers, threads_per_worker=1,
+                                               processes=processes, dashboard_address=":0",
+                                               silence_logs=50)
                 except Exception as exc:  # workers that cannot start (spawn guard, limits)
                     raise ClusterError(
                         f"cannot start a local Dask cluster of {workers} "

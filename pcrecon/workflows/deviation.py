@@ -13,7 +13,7 @@ from typing import Sequence
 
 import numpy as np
 
-from pcrecon.errors import InvalidParameter
+from pcrecon.errors import InvalidParameter, PcreconError
 from pcrecon.export.atomic import atomic_paths, owns_outputs
 from pcrecon.progress import Progress, report
 
@@ -242,9 +242,22 @@ def analyse(design, scan, *, tolerance: float = 0.01, classes=None, spacing: flo
         xyz, sidx = cen + xyz.min(axis=0), sidx[first]
     timings["read"] = time.perf_counter() - t
     report(progress, "registering", 0.2)
-    r = reg.register(xyz, s.xyz, s.normals, coarse=coarse, fine=fine, seed=seed, design_element=s.element,
-                     stations=st, station_index=sidx if st is not None else None,
-                     design_triangles=None if stations is False else [e.triangles() for e in d.elements])
+    try:
+        r = reg.register(xyz, s.xyz, s.normals, coarse=coarse, fine=fine, seed=seed, design_element=s.element,
+                         stations=st, station_index=sidx if st is not None else None,
+                         design_triangles=None if stations is False else [e.triangles() for e in d.elements])
+    except RuntimeError as exc:
+        if isinstance(exc, PcreconError) or "open3d" not in str(exc).lower():
+            raise
+        # Open3D gives up on a scan without 3D structure (a plane, a line: "no normal")
+        import re
+
+        from pcrecon.errors import ReconstructionError
+
+        text = [ln.strip() for ln in re.sub(r"\x1b\[[0-9;]*m", "", str(exc)).splitlines() if ln.strip()]
+        why = text[-1].rsplit(": ", 1)[-1][-120:] if text else type(exc).__name__
+        raise ReconstructionError(f"the scan cannot be registered to the design (Open3D: {why}); is it a "
+                                  "flat or degenerate scan, or one of something else?") from exc
     timings["registration"] = r.time
     report(progress, "extracting", 0.6)
     q = reg.apply(r.transform, xyz)
@@ -394,7 +407,7 @@ OUTPUTS = ("registration.json", "members.json", "members.csv", "deviation.laz", 
            "histogram.png", "report.html", "deviation.ifc", "deviation.bcf")
 
 
-@owns_outputs("outdir", ("design", "scan", "stations"), OUTPUTS)
+@owns_outputs("outdir", ("scan", "design", "stations"), OUTPUTS)
 def deviation(design: str | os.PathLike, scan, outdir: str | os.PathLike, *, tolerance: float = 0.01,
               classes=None, progress: Progress | None = None, **kwargs):
     """:func:`analyse` then write every output into ``outdir`` (atomically).
