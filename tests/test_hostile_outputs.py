@@ -336,3 +336,15 @@ def test_a_flat_scan_is_refused_by_deviation_in_our_words(tmp_path, capsys):
     assert not p, p
     assert "\x1b[" not in err and "cannot be registered" in err
     assert sorted(x.name for x in tmp_path.iterdir()) == ["plane.laz"]
+
+
+def test_a_refused_run_leaves_no_folder_it_made_on_the_way(tmp_path, capsys):
+    from pcrecon import io
+    from pcrecon.cloud import PointCloud
+
+    small = io.write(tmp_path / "small.ply", PointCloud(np.random.default_rng(0).random((200, 3))))
+    for argv in (["build", small, "-o", tmp_path / "a" / "b" / "out", "--quiet"],
+                 ["edges", small, "-o", tmp_path / "c" / "d" / "out", "--no-png", "-k", "300"]):
+        p, _ = _check(argv, capsys, ["small.ply"])
+        assert not p, p
+    assert sorted(x.name for x in tmp_path.iterdir()) == ["small.ply"]

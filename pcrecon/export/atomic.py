@@ -145,10 +145,14 @@ class _Claim:
         self.lock_path = path.parent / f".{path.name}.pcrecon-lock"
         self.fd: int | None = None
         self.depth = 0
+        self.made: list[Path] = []
 
     def acquire(self) -> None:
         import fcntl
 
+        base = _nearest_existing(self.path.parent)
+        self.made = [q for q in [self.path.parent, *self.path.parent.parents] if q != base and not q.exists()
+                     and base in q.parents]
         self.path.parent.mkdir(parents=True, exist_ok=True)
         while True:  # (a lock file unlinked by the previous owner between open and flock: retry)
             fd = os.open(self.lock_path, os.O_RDWR | os.O_CREAT, 0o666 & ~_umask())
@@ -179,6 +183,9 @@ class _Claim:
             pass
         os.close(self.fd)
         self.fd = None
+        for q in self.made:  # folders made only to hold the lock: a failed run leaves none
+            with contextlib.suppress(OSError):
+                q.rmdir()
 
 
 def _key(path: Path) -> str:
