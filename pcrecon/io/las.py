@@ -15,7 +15,7 @@ import numpy as np
 from pcrecon.cloud import PointCloud
 from pcrecon.errors import CorruptFile, InvalidPointCloud
 from pcrecon.export.atomic import atomic_path
-from pcrecon.io.validate import las_header
+from pcrecon.io.validate import check_las_points, las_header
 
 _STANDARD = {"X", "Y", "Z", "x", "y", "z", "intensity", "red", "green", "blue", "classification"}
 
@@ -96,7 +96,7 @@ def read(path: Path) -> PointCloud:
     """Read a whole LAS/LAZ file."""
     import laspy
 
-    las_header(path)  # what the header claims, against the file, before laspy allocates
+    facts = las_header(path)  # what the header claims, against the file, before laspy allocates
 
     try:
         with laspy.open(str(path)) as reader:
@@ -113,7 +113,13 @@ def read(path: Path) -> PointCloud:
             f"{path}: truncated: the header announces {expected} points but only "
             f"{len(points)} could be read"
         )
+    if facts.compressed:  # (uncompressed: checked in place by las_header)
+        check_las_points(path, facts, _ints(points))
     return _to_cloud(points, header, path, crs)
+
+
+def _ints(points) -> np.ndarray:
+    return np.stack([np.asarray(points.X), np.asarray(points.Y), np.asarray(points.Z)], axis=1)
 
 
 def _xyz_local(ints: np.ndarray, header) -> tuple[np.ndarray, np.ndarray]:
@@ -253,7 +259,7 @@ def read_xyz(path: Path) -> PointCloud:
     cores and, for LAS 1.4 point formats 6-10 (layered chunks), only the X, Y
     and Z layers are decompressed.
     """
-    las_header(path)  # the same checks (and messages) as every other LAS reader
+    facts = las_header(path)  # the same checks (and messages) as every other LAS reader
     plain = _plain_header(path)
     if plain is not None:
         n = plain.point_count
@@ -272,7 +278,7 @@ def read_xyz(path: Path) -> PointCloud:
     n = int(header.point_count)
     if not n:
         return PointCloud(np.zeros((0, 3)), np.asarray(header.offsets), {}, _crs(header), str(path))
-    xyz, offset = _read_points(path, header, n, compressed, laspy)
+    xyz, offset = _read_points(path, header, n, compressed, laspy, facts)
     return _coordinate_cloud(xyz, offset, header, _crs(header), path)
 
 
@@ -304,7 +310,7 @@ def _mapped_xyz(path: Path, header, n: int, size: int, start: int) -> tuple[np.n
         del mm
 
 
-def _read_points(path: Path, header, n: int, compressed: bool, laspy) -> tuple[np.ndarray, np.ndarray]:
+def _read_points(path: Path, header, n: int, compressed: bool, laspy, facts) -> tuple[np.ndarray, np.ndarray]:
     if not compressed:
         return _mapped_xyz(path, header, n, header.point_format.size, int(header.offset_to_point_data))
     selection = laspy.DecompressionSelection.XY_RETURNS_CHANNEL | laspy.DecompressionSelection.Z
@@ -319,14 +325,16 @@ def _read_points(path: Path, header, n: int, compressed: bool, laspy) -> tuple[n
     if len(points) != n:
         raise CorruptFile(f"{path}: truncated: the header announces {n} points but only "
                           f"{len(points)} could be read")
-    return _xyz_local(np.stack([points.X, points.Y, points.Z], axis=1), header)
+    ints = np.stack([points.X, points.Y, points.Z], axis=1)
+    check_las_points(path, facts, ints)  # (damaged chunks decode into garbage, not errors)
+    return _xyz_local(ints, header)
 
 
 def _records(path: Path, chunk_size: int):
     """(header, point records) chunk by chunk, with the truncation checks."""
     import laspy
 
-    las_header(path)
+    facts = las_header(path)
     try:
         reader = laspy.open(str(path))
     except Exception as exc:
@@ -337,9 +345,13 @@ def _records(path: Path, chunk_size: int):
         try:
             for points in reader.chunk_iterator(chunk_size):
                 seen += len(points)
+                if facts.compressed:
+                    check_las_points(path, facts, _ints(points))
                 yield header, points
+        except CorruptFile:
+            raise
         except Exception as exc:
-            raise CorruptFile(f"{path}: failed after {seen} points ({_why(exc)})") from exc
+            raise _unreadable(path, exc) from exc
         if seen != header.point_count:
             raise CorruptFile(
                 f"{path}: truncated: the header announces {header.point_count} points but "
@@ -369,8 +381,8 @@ def iter_xyz(path: Path, chunk_size: int) -> Iterator[tuple[np.ndarray, np.ndarr
 def _unreadable(path: Path, exc: Exception) -> CorruptFile:
     why = _why(exc)
     if "fill whole buffer" in why or "unexpected end" in why.lower() or "eof" in why.lower():
-        return CorruptFile(f"{path}: truncated LAZ: the compressed point data end before the last point "
-                           f"({why})")
+        return CorruptFile(f"{path}: truncated or damaged LAZ: the compressed point data do not decode "
+                           f"into the points the header announces ({why})")
     return CorruptFile(f"{path}: not a readable LAS/LAZ file ({why})")
 
 

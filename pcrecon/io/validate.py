@@ -32,8 +32,9 @@ LIMITS = {
                                     "a larger count is a lying header, not compression"),
     "max_lzf_ratio": (200, "an LZF token of 2-3 bytes expands to at most 264 bytes; a larger announced "
                            "size is a lying header"),
-    "las_bounds_outside_fraction": (0.25, "share of sampled LAS records allowed outside the header's "
-                                          "bounds (stale bounds exist; random bytes put ~all outside)"),
+    "las_bounds_outside_fraction": (0.01, "share of sampled LAS records allowed outside the header's "
+                                          "bounds (rounding; damaged records land outside, valid files "
+                                          "have none)"),
     "las_bounds_sample": (1024, "records sampled, evenly spaced, for the bounds check (a few ms)"),
 }
 
@@ -188,21 +189,34 @@ def _check_scales(path: Path, scales: np.ndarray, offsets: np.ndarray) -> None:
 
 
 def _check_las_sample(path: Path, f: LasFacts) -> None:
-    # Evenly spaced records, X/Y/Z only: corrupt point data (a header followed by
-    # random bytes) put nearly all of them outside the header's bounds and most
-    # beyond any survey's range; a valid file puts (almost) none.
+    # Evenly spaced records, X/Y/Z only, read in place (uncompressed LAS)
     n = f.point_count
-    k = int(min(n, limit("las_bounds_sample")))
-    idx = np.unique(np.linspace(0, n - 1, k).astype(np.int64))
     mm = np.memmap(path, dtype=np.uint8, mode="r")
     try:
         ints = np.ndarray((n, 3), dtype="<i4", buffer=mm, offset=f.offset_to_points, strides=(f.record_length, 4))
-        xyz = ints[idx].astype(np.float64) * f.scales + f.offsets
+        check_las_points(path, f, ints)
     finally:
         del mm
+
+
+def check_las_points(path: Path, f: LasFacts, ints) -> None:
+    """Check a sample of decoded X/Y/Z integers ((n, 3), any array) against the header.
+
+    Corrupt point data (a header followed by random bytes, a damaged LAZ chunk) put
+    a share of the records outside the header's bounds and most of those beyond any
+    survey's range; a valid file puts none.  Evenly spaced records are checked
+    (:data:`LIMITS` ``las_bounds_sample``), so the cost does not grow with the file.
+    """
+    n = len(ints)
+    if not n:
+        return
+    k = int(min(n, limit("las_bounds_sample")))
+    idx = np.unique(np.linspace(0, n - 1, k).astype(np.int64))
+    xyz = np.asarray(ints[idx], dtype=np.float64) * f.scales + f.offsets
+    share = limit("las_bounds_outside_fraction")
     far = limit("max_coordinate_m")
     beyond = int((np.abs(xyz) > far).any(axis=1).sum())
-    if beyond > limit("las_bounds_outside_fraction") * len(xyz):
+    if beyond > share * len(xyz):
         raise CorruptCoordinates(f"{path}: corrupt LAS point data: {beyond} of {len(xyz)} sampled points lie "
                                  f"beyond {far:g} m")
     lo, hi = f.mins, f.maxs
@@ -210,9 +224,10 @@ def _check_las_sample(path: Path, f: LasFacts) -> None:
         return  # bounds not filled in by the writer: nothing to compare with
     tol = np.maximum(np.maximum(0.01 * (hi - lo), 10 * np.abs(f.scales)), 0.01)
     out = int(((xyz < lo - tol) | (xyz > hi + tol)).any(axis=1).sum())
-    if out > limit("las_bounds_outside_fraction") * len(xyz):
+    if out > share * len(xyz):
         raise CorruptFile(f"{path}: corrupt LAS point data: {out} of {len(xyz)} sampled points lie outside the "
-                          f"bounds the header gives ({lo.round(3).tolist()} to {hi.round(3).tolist()})")
+                          f"bounds the header gives ({lo.round(3).tolist()} to {hi.round(3).tolist()}); if only "
+                          "the header is wrong, rewrite the file (e.g. pdal translate) to fix its bounds")
 
 
 def check_coordinate_range(path: Path, cloud) -> None:
