@@ -306,6 +306,10 @@ def test_the_python_api_raises_typed_errors_for_hostile_options_and_outputs(room
     with pytest.raises(PcreconError) as exc:
         build(tmp_path / "missing.laz", tmp_path / "o")
     assert isinstance(exc.value, FileNotFoundError)
+    from pcrecon.errors import InvalidParameter
+
+    with pytest.raises(InvalidParameter, match="seed"):
+        build(room, tmp_path / "o", params={"seed": -1})
     assert sorted(p.name for p in tmp_path.iterdir()) == ["f"]
 
 

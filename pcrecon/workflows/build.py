@@ -184,6 +184,8 @@ def build(path_or_cloud, outdir: str | os.PathLike | None = None, params: dict |
         ``model.stats["outputs"]`` lists the files written, ``model.stats["timing"]``
         includes ``read`` and ``write``.
     """
+    import numpy as np
+
     from pcrecon.cloud import PointCloud
     from pcrecon.manhattan.reconstruct import reconstruct
 
@@ -191,6 +193,9 @@ def build(path_or_cloud, outdir: str | os.PathLike | None = None, params: dict |
         raise InvalidParameter(f"schema must be IFC4 or IFC2X3, got '{schema}'")
     if not (0 < float(wall_thickness) <= 2.0):
         raise InvalidParameter(f"wall thickness must be in (0, 2] metres, got {wall_thickness}")
+    seed = (params or {}).get("seed", 0)
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or not 0 <= seed < 2**32:
+        raise InvalidParameter(f"seed must be an integer in 0..{2**32 - 1}, got {seed!r}")
     t0 = time.perf_counter()
     names = [n for n in OUTPUTS if ifc or n != "model.ifc"]
     is_path = not isinstance(path_or_cloud, PointCloud)
