@@ -33,3 +33,22 @@ def children_ignore_sigint() -> Iterator[None]:
         yield
     finally:
         signal.signal(signal.SIGINT, old)
+
+
+@contextlib.contextmanager
+def signals_deferred() -> Iterator[None]:
+    """SIGINT and SIGTERM wait (blocked) until the block ends, then are handled.
+
+    For steps that must not be cut: the renames of a commit (half of the new outputs
+    beside half of the old), and forks (an exception raised in one of the fork
+    handlers Python runs, e.g. logging's, is ignored: the signal would be lost).
+    A forked child inherits the mask and must unblock the signals itself.
+    """
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    old = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT, signal.SIGTERM})
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, old)

@@ -248,8 +248,10 @@ def test_sigterm_while_writing_removes_the_temporaries_and_exits_143(room, tmp_p
     assert signal.getsignal(signal.SIGTERM) == signal.SIG_DFL  # the CLI restored the handler
 
 
-@pytest.mark.parametrize("sig,delay", [("SIGTERM", 0.3), ("SIGTERM", 1.5), ("SIGINT", 1.0), ("SIGINT", 2.2),
-                                       ("SIGTERM", 2.8)])
+# (the early ones land in the imports and the fork of the writer: a signal raised inside an
+# import or a fork handler must neither be lost nor turn into an ImportError traceback)
+@pytest.mark.parametrize("sig,delay", [("SIGINT", 0.2), ("SIGTERM", 0.3), ("SIGINT", 0.4), ("SIGTERM", 0.5),
+                                       ("SIGINT", 1.0), ("SIGTERM", 1.5), ("SIGINT", 2.2), ("SIGTERM", 2.8)])
 def test_a_signal_at_any_time_ends_the_run_cleanly(medium_room, tmp_path, sig, delay):
     before = digest(medium_room)
     out = tmp_path / "o"

@@ -18,8 +18,17 @@ import os
 import sys
 from typing import Sequence
 
-from pcrecon import __version__
-from pcrecon.errors import PcreconError
+if sys.argv and (sys.argv[0] == "-m" or os.path.basename(sys.argv[0]) == "pcrecon-ifc"):
+    # started as the command (``python -m pcrecon.cli``, ``pcrecon-ifc``), not imported:
+    # until main installs its handlers there is nothing to clean up, so a signal
+    # during start-up ends the process quietly with the usual codes
+    import signal as _signal
+
+    _signal.signal(_signal.SIGINT, lambda *_: os._exit(130))
+    _signal.signal(_signal.SIGTERM, lambda *_: os._exit(143))
+
+from pcrecon import __version__  # noqa: E402
+from pcrecon.errors import PcreconError  # noqa: E402
 
 #: subcommand -> (module, one-line help). Order is the order shown in --help.
 COMMANDS: dict[str, tuple[str, str]] = {
@@ -144,10 +153,7 @@ def _main(argv: list) -> int:
     except PcreconError as exc:
         return error(_one_line(str(exc)))
     except KeyboardInterrupt as exc:
-        # every temporary file and folder was removed by the finally blocks on the way here
-        name = "SIGTERM" if isinstance(exc, Terminated) else "SIGINT"
-        print(f"{PROG}: interrupted ({name}); no partial outputs were left", file=sys.stderr)
-        return 143 if isinstance(exc, Terminated) else 130
+        return _interrupted(exc)
     except MemoryError:
         return error(f"{command}: ran out of memory; try a smaller input or coarser options")
     except BrokenPipeError:
@@ -164,10 +170,36 @@ def _main(argv: list) -> int:
 
         err = location_error(exc, exc.filename or command)
         if err is None:
+            if _interruption(exc) is not None:
+                return _interrupted(_interruption(exc))
             raise
         return error(_one_line(str(err)))
+    except Exception as exc:
+        # a signal that arrived inside a library's import (numpy turns it into an
+        # ImportError) or its callback is still an interruption
+        stop = _interruption(exc)
+        if stop is None:
+            raise
+        return _interrupted(stop)
     finally:
         _restore_signals(previous)
+
+
+def _interruption(exc: BaseException) -> KeyboardInterrupt | None:
+    seen = set()
+    while exc is not None and id(exc) not in seen:
+        if isinstance(exc, KeyboardInterrupt):
+            return exc
+        seen.add(id(exc))
+        exc = exc.__cause__ or exc.__context__
+    return None
+
+
+def _interrupted(exc: KeyboardInterrupt) -> int:
+    # every temporary file and folder was removed by the finally blocks on the way here
+    name = "SIGTERM" if isinstance(exc, Terminated) else "SIGINT"
+    print(f"{PROG}: interrupted ({name}); no partial outputs were left", file=sys.stderr)
+    return 143 if isinstance(exc, Terminated) else 130
 
 
 def _dispatch(argv: list, command: str | None) -> int:
@@ -230,9 +262,27 @@ class Terminated(KeyboardInterrupt):
     """SIGTERM, raised in the main thread so that ``finally`` blocks clean up as for Ctrl-C."""
 
 
+def _importing(frame) -> bool:
+    while frame is not None:
+        if frame.f_code.co_filename.startswith("<frozen importlib"):
+            return True
+        frame = frame.f_back
+    return False
+
+
 def _on_signal(signum, frame) -> None:
     import signal
 
+    if _importing(frame):
+        # raised inside an import, the exception would leave a half-imported module
+        # (numpy then reports "importing numpy from its source directory"): the
+        # signal is sent again shortly, to be raised once the import is done
+        import threading
+
+        t = threading.Timer(0.05, os.kill, (os.getpid(), signum))
+        t.daemon = True
+        t.start()
+        return
     # the first signal starts the clean-up; further ones must not interrupt it
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_IGN)

@@ -26,13 +26,13 @@ import contextlib
 import errno
 import os
 import shutil
-import signal
 import tempfile
 import threading
 from pathlib import Path
 from typing import Iterable, Iterator, Sequence
 
 from pcrecon.errors import OutputError, about
+from pcrecon.signals import signals_deferred
 
 #: errno values that mean "this output location cannot take the outputs" (not a bug)
 _LOCATION_ERRNOS = {errno.ENOSPC: "no space left on the device", errno.EDQUOT: "disk quota exceeded",
@@ -75,22 +75,6 @@ def _location_errors(where: Path) -> Iterator[None]:
         if err is None:
             raise
         raise err from exc
-
-
-@contextlib.contextmanager
-def _signals_deferred() -> Iterator[None]:
-    # The renames of a commit take microseconds; a SIGINT/SIGTERM arriving in
-    # between would leave half of the new outputs beside half of the old.  Blocked
-    # here, the signal is delivered (and handled) right after the commit.
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
-    sigs = {signal.SIGINT, signal.SIGTERM}
-    old = signal.pthread_sigmask(signal.SIG_BLOCK, sigs)
-    try:
-        yield
-    finally:
-        signal.pthread_sigmask(signal.SIG_SETMASK, old)
 
 
 def _nearest_existing(path: Path) -> Path:
@@ -305,7 +289,7 @@ def atomic_paths(paths: Sequence[str | os.PathLike]) -> Iterator[list[Path]]:
                 tmps.append(Path(tmp))
                 _TEMPS.add(os.path.abspath(tmp))
             yield list(tmps)
-            with _signals_deferred():
+            with signals_deferred():
                 for tmp, out in zip(tmps, outs):
                     if tmp.exists():
                         # mkstemp creates 0600; give the output the usual permissions (0666 minus umask)
@@ -357,7 +341,7 @@ def _commit_dir(tmp: Path, path: Path, outputs: Sequence[str], inputs: Sequence)
     names = {str(item.relative_to(tmp)) for item in files}
     stale = [path / n for n in outputs if n not in names and (path / n).is_file()]
     refuse_inputs_among([path / n for n in names] + stale, inputs)
-    with _signals_deferred():
+    with signals_deferred():
         path.mkdir(parents=True, exist_ok=True)
         for item in files:
             dest = path / item.relative_to(tmp)

@@ -415,7 +415,10 @@ def guarded_ifc_open(path: Path, timeout: float = 120.0) -> None:
         return
     import ifcopenshell
 
-    pid = os.fork()
+    from pcrecon.signals import signals_deferred
+
+    with signals_deferred():  # (a signal raised inside a fork handler would be lost)
+        pid = os.fork()
     if pid == 0:  # pragma: no cover - runs in the child
         code = 3
         try:

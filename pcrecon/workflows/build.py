@@ -71,6 +71,7 @@ def _writer_init(modules) -> None:
     # handler, inherited by the fork, would raise in it).
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT, signal.SIGTERM})  # (forked while deferred)
     if os.getppid() == 1:  # (the parent died before the line above)
         os._exit(1)
     _preload(modules)
@@ -102,13 +103,16 @@ class _Writers:
         import multiprocessing
         from concurrent.futures import ProcessPoolExecutor
 
+        from pcrecon.signals import signals_deferred
+
         ctx = multiprocessing.get_context("fork")
         self.pools = []
         for outputs, modules in _WRITER_GROUPS:
             if not set(outputs) & set(names):
                 continue  # (e.g. --no-ifc: no process importing ifcopenshell beside the build)
             pool = ProcessPoolExecutor(1, mp_context=ctx, initializer=_writer_init, initargs=(modules,))
-            pool.submit(_ready)  # start the process (and its imports) now
+            with signals_deferred():  # (a Ctrl-C raised inside a fork handler would be lost)
+                pool.submit(_ready)  # start the process (and its imports) now
             self.pools.append((outputs, pool))
 
     def close(self, abort: bool = False) -> None:
