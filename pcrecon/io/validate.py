@@ -335,7 +335,7 @@ def e57_header(path: Path) -> None:
     if length != size:
         what = "truncated" if length > size else "corrupt"
         raise CorruptFile(f"{path}: {what} E57: the header announces {length} bytes, the file has {size}")
-    if page < 64 or xml_off >= size or xml_len == 0 or xml_off + xml_len > size * 2:
+    if page < 64 or xml_off >= size or xml_len == 0 or xml_off + xml_len > size:
         raise CorruptFile(f"{path}: corrupt E57 header: XML section at {xml_off} (+{xml_len}) "
                           f"in a {size}-byte file, page size {page}")
 
