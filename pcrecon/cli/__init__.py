@@ -6,7 +6,8 @@ workflow, writes, and returns an exit code.  Modules are imported only when thei
 subcommand runs, so ``pcrecon-ifc --help`` stays fast.
 
 Exit codes: 0 success, 2 bad input / cannot model (one line on stderr, no
-traceback), 1 unexpected internal error, 130 interrupted.
+traceback), 1 unexpected internal error, 130 interrupted (SIGINT), 143 terminated
+(SIGTERM); temporary outputs are removed in both cases.
 """
 
 from __future__ import annotations
@@ -17,8 +18,17 @@ import os
 import sys
 from typing import Sequence
 
-from pcrecon import __version__
-from pcrecon.errors import PcreconError
+if sys.argv and (sys.argv[0] == "-m" or os.path.basename(sys.argv[0]) == "pcrecon-ifc"):
+    # started as the command (``python -m pcrecon.cli``, ``pcrecon-ifc``), not imported:
+    # until main installs its handlers there is nothing to clean up, so a signal
+    # during start-up ends the process quietly with the usual codes
+    import signal as _signal
+
+    _signal.signal(_signal.SIGINT, lambda *_: os._exit(130))
+    _signal.signal(_signal.SIGTERM, lambda *_: os._exit(143))
+
+from pcrecon import __version__  # noqa: E402
+from pcrecon.errors import PcreconError  # noqa: E402
 
 #: subcommand -> (module, one-line help). Order is the order shown in --help.
 COMMANDS: dict[str, tuple[str, str]] = {
@@ -134,7 +144,65 @@ def _exit_now(rc: int) -> None:
 
 
 def _main(argv: list) -> int:
-    command = next((a for a in argv if not a.startswith("-")), None)
+    # first: a signal arriving while the libraries load is reported like any other
+    previous = _catch_signals()
+    command = None
+    try:
+        command = next((a for a in argv if not a.startswith("-")), None)
+        return _dispatch(argv, command)
+    except PcreconError as exc:
+        return error(_one_line(str(exc)))
+    except KeyboardInterrupt as exc:
+        return _interrupted(exc)
+    except MemoryError:
+        return error(f"{command}: ran out of memory; try a smaller input or coarser options")
+    except BrokenPipeError:
+        # the reader of our stdout went away (``pcrecon-ifc build ... | head -1``):
+        # no traceback; stdout goes to devnull so the exit flush cannot fail again
+        # (the recipe of the Python docs, "Note on SIGPIPE")
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        return 1
+    except OSError as exc:
+        # an input or output location problem no check caught earlier (a file that
+        # became unreadable, a disk that filled up): one line, like every refusal
+        from pcrecon.export.atomic import location_error
+
+        err = location_error(exc, exc.filename or command)
+        if err is None:
+            if _interruption(exc) is not None:
+                return _interrupted(_interruption(exc))
+            raise
+        return error(_one_line(str(err)))
+    except Exception as exc:
+        # a signal that arrived inside a library's import (numpy turns it into an
+        # ImportError) or its callback is still an interruption
+        stop = _interruption(exc)
+        if stop is None:
+            raise
+        return _interrupted(stop)
+    finally:
+        _restore_signals(previous)
+
+
+def _interruption(exc: BaseException) -> KeyboardInterrupt | None:
+    seen = set()
+    while exc is not None and id(exc) not in seen:
+        if isinstance(exc, KeyboardInterrupt):
+            return exc
+        seen.add(id(exc))
+        exc = exc.__cause__ or exc.__context__
+    return None
+
+
+def _interrupted(exc: KeyboardInterrupt) -> int:
+    # every temporary file and folder was removed by the finally blocks on the way here
+    name = "SIGTERM" if isinstance(exc, Terminated) else "SIGINT"
+    print(f"{PROG}: interrupted ({name}); no partial outputs were left", file=sys.stderr)
+    return 143 if isinstance(exc, Terminated) else 130
+
+
+def _dispatch(argv: list, command: str | None) -> int:
     if command == "build" and "numpy" not in sys.modules:
         # The build's threads are its own (chunked numpy passes, writer
         # processes); BLAS is only used on tiny matrices.  OpenBLAS (numpy's
@@ -144,6 +212,17 @@ def _main(argv: list) -> int:
         # setting wins.
         os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
     _process_settings()
+    # numpy's RuntimeWarnings (overflow, invalid value in a cast) on a damaged
+    # input are two lines of source on stderr before our one-line refusal; the
+    # refusal says what is wrong in our words
+    import warnings
+
+    warnings.filterwarnings("ignore", category=RuntimeWarning)
+    # multiprocessing's resource tracker (a child started with our -W options)
+    # warns of "leaked semaphores" when a run with worker processes is ended by
+    # a signal; it cleans them up itself, the warning is only noise after our line
+    if "ignore:resource_tracker:UserWarning" not in sys.warnoptions:
+        sys.warnoptions.append("ignore:resource_tracker:UserWarning")
     if command not in COMMANDS:
         command = None
     parser = build_parser(command)
@@ -157,22 +236,79 @@ def _main(argv: list) -> int:
     mod = _load(args.command)
     if mod is None:
         return error(f"'{args.command}' is not available in this version of pcrecon")
+    seed = getattr(args, "seed", None)
+    if seed is not None and not 0 <= seed < 2**32:
+        return error(f"--seed must be an integer in 0..{2**32 - 1}, got {seed}")
+    if args.command == "deviation":
+        _quiet_open3d()
+    rc = int(mod.run(args) or 0)
+    sys.stdout.flush()  # inside the try: a closed pipe is reported here, not at exit
+    return rc
+
+
+def _quiet_open3d() -> None:
+    # Open3D prints coloured "[Open3D WARNING]" lines on stdout (e.g. normals of a
+    # planar patch); our refusals and results are the only output.  The command
+    # imports Open3D anyway, so importing it here first costs nothing.
     try:
-        rc = int(mod.run(args) or 0)
-        sys.stdout.flush()  # inside the try: a closed pipe is reported here, not at exit
-        return rc
-    except PcreconError as exc:
-        return error(str(exc))
-    except KeyboardInterrupt:
-        print(f"{PROG}: interrupted", file=sys.stderr)
-        return 130
-    except BrokenPipeError:
-        # the reader of our stdout went away (``pcrecon-ifc build ... | head -1``):
-        # no traceback; stdout goes to devnull so the exit flush cannot fail again
-        # (the recipe of the Python docs, "Note on SIGPIPE")
-        devnull = os.open(os.devnull, os.O_WRONLY)
-        os.dup2(devnull, sys.stdout.fileno())
-        return 1
+        import open3d as o3d
+
+        o3d.utility.set_verbosity_level(o3d.utility.VerbosityLevel.Error)
+    except ImportError:  # pragma: no cover - a dependency of the deviation job
+        pass
+
+
+class Terminated(KeyboardInterrupt):
+    """SIGTERM, raised in the main thread so that ``finally`` blocks clean up as for Ctrl-C."""
+
+
+def _importing(frame) -> bool:
+    while frame is not None:
+        if frame.f_code.co_filename.startswith("<frozen importlib"):
+            return True
+        frame = frame.f_back
+    return False
+
+
+def _on_signal(signum, frame) -> None:
+    import signal
+
+    if _importing(frame):
+        # raised inside an import, the exception would leave a half-imported module
+        # (numpy then reports "importing numpy from its source directory"): the
+        # signal is sent again shortly, to be raised once the import is done
+        import threading
+
+        t = threading.Timer(0.05, os.kill, (os.getpid(), signum))
+        t.daemon = True
+        t.start()
+        return
+    # the first signal starts the clean-up; further ones must not interrupt it
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_IGN)
+    raise Terminated() if signum == signal.SIGTERM else KeyboardInterrupt()
+
+
+def _catch_signals() -> dict | None:
+    import signal
+    import threading
+
+    if threading.current_thread() is not threading.main_thread():
+        return None
+    return {s: signal.signal(s, _on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
+
+
+def _restore_signals(previous: dict | None) -> None:
+    import signal
+
+    for s, handler in (previous or {}).items():
+        signal.signal(s, handler)
+
+
+def _one_line(message: str) -> str:
+    # a library's multi-line text (libE57's dumps) must not break the one-line promise
+    lines = [ln.strip() for ln in message.strip().splitlines() if ln.strip()]
+    return lines[0] if lines else message.strip()
 
 
 if __name__ == "__main__":  # pragma: no cover

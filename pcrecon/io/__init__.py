@@ -21,7 +21,7 @@ from pathlib import Path
 from typing import Iterator
 
 from pcrecon.cloud import PointCloud
-from pcrecon.errors import CorruptFile, InputFileNotFound, InvalidPointCloud, UnsupportedFormat
+from pcrecon.errors import CorruptFile, InputFileNotFound, InvalidPointCloud, UnreadableInput, UnsupportedFormat
 
 READ_FORMATS = {
     ".las": "las", ".laz": "las", ".e57": "e57", ".ply": "ply", ".pcd": "pcd",
@@ -39,6 +39,25 @@ def check_input(path: str | os.PathLike) -> Path:
         raise InputFileNotFound(f"{p}: is not a regular file")
     if p.stat().st_size == 0:
         raise CorruptFile(f"{p}: file is empty (0 bytes)")
+    if not os.access(p, os.R_OK):
+        raise UnreadableInput(f"{p}: cannot read the file: permission denied")
+    return p
+
+
+def check_file(path: str | os.PathLike) -> Path:
+    """:func:`check_input`, then the header checks of the format (LAS/LAZ, E57, IFC).
+
+    Cheap (a few hundred bytes read): what every command runs on its inputs
+    before it starts any work, so a lying header is refused before a process is
+    forked or a library is loaded.
+    """
+    p = check_input(path)
+    ext = p.suffix.lower()
+    if ext in (".las", ".laz", ".e57", ".ifc"):
+        from pcrecon.io import validate
+
+        {".las": validate.las_header, ".laz": validate.las_header, ".e57": validate.e57_header,
+         ".ifc": validate.ifc_file}[ext](p)
     return p
 
 
@@ -92,7 +111,27 @@ def read(path: str | os.PathLike, *, allow_empty: bool = False, xyz_only: bool =
             cloud = PointCloud(cloud.xyz, cloud.offset, {}, cloud.crs, cloud.source)
     if len(cloud) == 0 and not allow_empty:
         raise InvalidPointCloud(f"{p}: the file holds no points")
+    if kind != "las" and len(cloud):
+        # (LAS: its integers times the checked scale, sampled by validate.las_header)
+        from pcrecon.io.validate import check_coordinate_range
+
+        check_coordinate_range(p, cloud)
     return cloud
+
+
+def scan_stations(path: str | os.PathLike):
+    """(k, 3) scanner positions stored in a scan file (E57 scan poses), global metres, or None.
+
+    Station ``i`` saw the points with ``scan_index == i``.  None for a format that
+    stores no poses (every format but E57) or an E57 file whose scans have none;
+    :class:`CorruptFile` for an E57 file that cannot be read.
+    """
+    p = Path(path)
+    if p.suffix.lower() != ".e57":
+        return None
+    from pcrecon.io import e57
+
+    return e57.stations(check_input(p))
 
 
 def write(path: str | os.PathLike, cloud: PointCloud, **options) -> Path:

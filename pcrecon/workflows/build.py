@@ -10,13 +10,14 @@ An exporter that is not installed in this version is skipped with a note in
 
 from __future__ import annotations
 
+import contextlib
 import importlib
 import os
 import sys
 import time
 from pathlib import Path
 
-from pcrecon.errors import InvalidParameter
+from pcrecon.errors import InvalidParameter, about
 from pcrecon.model import BuildingModel
 from pcrecon.progress import Progress, report
 
@@ -61,7 +62,16 @@ def _die_with_parent() -> None:
 
 
 def _writer_init(modules) -> None:
+    import signal
+
     _die_with_parent()
+    # Ctrl-C reaches the whole process group: the build process reports it (one
+    # line) and shuts its writers down; a writer printing its own KeyboardInterrupt
+    # traceback would only add noise.  SIGTERM ends a writer silently (the CLI's
+    # handler, inherited by the fork, would raise in it).
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT, signal.SIGTERM})  # (forked while deferred)
     if os.getppid() == 1:  # (the parent died before the line above)
         os._exit(1)
     _preload(modules)
@@ -93,17 +103,28 @@ class _Writers:
         import multiprocessing
         from concurrent.futures import ProcessPoolExecutor
 
+        from pcrecon.signals import signals_deferred
+
         ctx = multiprocessing.get_context("fork")
         self.pools = []
         for outputs, modules in _WRITER_GROUPS:
             if not set(outputs) & set(names):
                 continue  # (e.g. --no-ifc: no process importing ifcopenshell beside the build)
             pool = ProcessPoolExecutor(1, mp_context=ctx, initializer=_writer_init, initargs=(modules,))
-            pool.submit(_ready)  # start the process (and its imports) now
+            with signals_deferred():  # (a Ctrl-C raised inside a fork handler would be lost)
+                pool.submit(_ready)  # start the process (and its imports) now
             self.pools.append((outputs, pool))
 
-    def close(self) -> None:
+    def close(self, abort: bool = False) -> None:
+        """Join the writers; ``abort`` (the build failed or was interrupted) ends them first.
+
+        A writer may still be importing ifcopenshell (~0.8 s) when a bad input is
+        refused: waiting for it would only delay the refusal.
+        """
         for _, pool in self.pools:
+            if abort:
+                for proc in list(getattr(pool, "_processes", {}).values()):
+                    proc.terminate()
             pool.shutdown(wait=True, cancel_futures=True)
 
 
@@ -176,6 +197,8 @@ def build(path_or_cloud, outdir: str | os.PathLike | None = None, params: dict |
         ``model.stats["outputs"]`` lists the files written, ``model.stats["timing"]``
         includes ``read`` and ``write``.
     """
+    import numpy as np
+
     from pcrecon.cloud import PointCloud
     from pcrecon.manhattan.reconstruct import reconstruct
 
@@ -183,15 +206,36 @@ def build(path_or_cloud, outdir: str | os.PathLike | None = None, params: dict |
         raise InvalidParameter(f"schema must be IFC4 or IFC2X3, got '{schema}'")
     if not (0 < float(wall_thickness) <= 2.0):
         raise InvalidParameter(f"wall thickness must be in (0, 2] metres, got {wall_thickness}")
+    seed = (params or {}).get("seed", 0)
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or not 0 <= seed < 2**32:
+        raise InvalidParameter(f"seed must be an integer in 0..{2**32 - 1}, got {seed!r}")
     t0 = time.perf_counter()
     names = [n for n in OUTPUTS if ifc or n != "model.ifc"]
-    writers = _Writers(names) if (processes and write and sys.platform.startswith("linux")) else None
-    try:
-        return _build(path_or_cloud, outdir, params, progress, ifc, names, schema, wall_thickness, write, writers, t0,
-                      stations, ifc_options)
-    finally:
-        if writers is not None:
-            writers.close()
+    is_path = not isinstance(path_or_cloud, PointCloud)
+    if is_path:
+        from pcrecon import io
+
+        io.check_file(path_or_cloud)  # (what a header claims, before a writer process is started)
+    claim = contextlib.nullcontext()
+    if write:
+        if outdir is None and is_path:
+            outdir = default_outdir(path_or_cloud)
+        if outdir is not None:
+            # before any work: the folder can be written, no input is among the files
+            # replaced (the whole set, model.ifc too when --no-ifc), no other run there
+            claim = claim_outputs(outdir, inputs=[path_or_cloud] if is_path else [],
+                                  outputs=list(OUTPUTS) + ["report.json"])
+    with about(path_or_cloud if is_path else None), claim:
+        writers = _Writers(names) if (processes and write and sys.platform.startswith("linux")) else None
+        ok = False
+        try:
+            model = _build(path_or_cloud, outdir, params, progress, ifc, names, schema, wall_thickness, write,
+                           writers, t0, stations, ifc_options)
+            ok = True
+            return model
+        finally:
+            if writers is not None:
+                writers.close(abort=not ok)
 
 
 #: libraries the reconstruction needs, imported on a thread while the scan is read
@@ -207,9 +251,9 @@ def _stations_local(path_or_cloud, cloud, stations):
         return None
     if stations is None:
         if isinstance(path_or_cloud, (str, os.PathLike)):
-            from pcrecon.deviation._io import e57_stations
+            from pcrecon.io import scan_stations
 
-            st = e57_stations(path_or_cloud)  # None unless an E57 file with scan poses
+            st = scan_stations(path_or_cloud)  # None unless the file records its scanner positions
         else:
             st = None
     elif isinstance(stations, (str, os.PathLike)):
@@ -326,4 +370,4 @@ def _ifc_extra(model, options) -> dict:
             "georeferencing": frame, "datum": options.get("datum", 0.0)}
 
 
-from pcrecon.export.atomic import atomic_dir  # noqa: E402  (light module, kept at the end for clarity)
+from pcrecon.export.atomic import atomic_dir, claim_outputs  # noqa: E402  (light module, kept at the end for clarity)

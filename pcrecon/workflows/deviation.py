@@ -13,8 +13,8 @@ from typing import Sequence
 
 import numpy as np
 
-from pcrecon.errors import InvalidParameter
-from pcrecon.export.atomic import atomic_path
+from pcrecon.errors import InvalidParameter, PcreconError
+from pcrecon.export.atomic import atomic_paths, owns_outputs
 from pcrecon.progress import Progress, report
 
 
@@ -32,6 +32,7 @@ def table_path(output: str | os.PathLike) -> Path:
     return p.with_name(p.name + ".elements.json") if p.suffix == "" else p.with_suffix(".elements.json")
 
 
+@owns_outputs("output", ("design",), lambda a: [a["output"], table_path(a["output"])], kind="file")
 def sample_ifc(design: str | os.PathLike, output: str | os.PathLike, spacing: float = 0.02,
                classes: Sequence[str] | str | None = None,
                progress: Progress | None = None) -> SampleIfcResult:
@@ -49,6 +50,7 @@ def sample_ifc(design: str | os.PathLike, output: str | os.PathLike, spacing: fl
         raise InvalidParameter(f"output must end in .ply, .las or .laz, got {output}")
     report(progress, "reading IFC", 0.0)
     d = load_design(design, classes)
+    check_design_spacing(d, spacing)
     report(progress, "sampling", 0.5)
     s = sample_design(d, spacing)
     class_names = sorted(set(s.classes))
@@ -56,11 +58,26 @@ def sample_ifc(design: str | os.PathLike, output: str | os.PathLike, spacing: fl
              "ifc_classes": class_names, "elements": s.table()}
     tpath = table_path(output)
     report(progress, "writing", 0.8)
-    with atomic_path(tpath) as tmp:
-        tmp.write_text(json.dumps(table, indent=1))
-    write_cloud(output, s.to_cloud())
+    # the pair is one output: both complete, or neither replaced
+    with atomic_paths([output, tpath]) as (ctmp, ttmp):
+        ttmp.write_text(json.dumps(table, indent=1))
+        write_cloud(ctmp, s.to_cloud())
     report(progress, "done", 1.0)
     return SampleIfcResult(str(output), str(tpath), len(s), len(s.guids))
+
+
+def check_design_spacing(design, spacing: float, option: str = "--spacing") -> None:
+    """Refuse a sampling ``spacing`` outside 1 mm..1 m or making more points than the named limit.
+
+    Checked on the design's surface area (its triangles, already in memory) before
+    a single sample is drawn: each square metre gives about ``1 / spacing**2`` points.
+    """
+    from pcrecon.limits import check_generated
+
+    if not (0.001 <= spacing <= 1.0):
+        raise InvalidParameter(f"{option} must be between 0.001 and 1 m, got {spacing}")
+    area = sum(e.area() for e in design.elements)
+    check_generated(area / spacing**2, f"{option} {spacing:g} m", f"on the design's {area:,.0f} m2 of surface")
 
 
 # --------------------------------------------------------------------------- deviation
@@ -119,13 +136,14 @@ def _stations_of(scan, cloud, n: int, stations, station_index):
 
     Returns ``(stations (k, 3) or None, index (n,) int64 with -1 = unknown)``.
     """
-    from pcrecon.deviation._io import e57_stations, read_stations
+    from pcrecon.deviation._io import read_stations
+    from pcrecon.io import scan_stations
 
     unknown = np.full(n, -1, np.int64)
     if stations is False:
         return None, unknown
     if stations is None:
-        st = e57_stations(scan) if isinstance(scan, (str, os.PathLike)) else None
+        st = scan_stations(scan) if isinstance(scan, (str, os.PathLike)) else None
     elif isinstance(stations, (str, os.PathLike)):
         st = read_stations(stations)
     else:
@@ -186,8 +204,11 @@ def analyse(design, scan, *, tolerance: float = 0.01, classes=None, spacing: flo
         raise InvalidParameter(f"--tolerance must be between 0 and 1 m, got {tolerance}")
     timings = {}
     t = time.perf_counter()
+    if not isinstance(seed, (int, np.integer)) or not 0 <= seed < 2**32:
+        raise InvalidParameter(f"seed must be an integer in 0..{2**32 - 1}, got {seed!r}")
     report(progress, "reading design", 0.0)
     d = design if isinstance(design, Design) else load_design(design, classes)
+    check_design_spacing(d, spacing)
     s = sample_design(d, spacing)
     timings["design"] = time.perf_counter() - t
     t = time.perf_counter()
@@ -221,9 +242,22 @@ def analyse(design, scan, *, tolerance: float = 0.01, classes=None, spacing: flo
         xyz, sidx = cen + xyz.min(axis=0), sidx[first]
     timings["read"] = time.perf_counter() - t
     report(progress, "registering", 0.2)
-    r = reg.register(xyz, s.xyz, s.normals, coarse=coarse, fine=fine, seed=seed, design_element=s.element,
-                     stations=st, station_index=sidx if st is not None else None,
-                     design_triangles=None if stations is False else [e.triangles() for e in d.elements])
+    try:
+        r = reg.register(xyz, s.xyz, s.normals, coarse=coarse, fine=fine, seed=seed, design_element=s.element,
+                         stations=st, station_index=sidx if st is not None else None,
+                         design_triangles=None if stations is False else [e.triangles() for e in d.elements])
+    except RuntimeError as exc:
+        if isinstance(exc, PcreconError) or "open3d" not in str(exc).lower():
+            raise
+        # Open3D gives up on a scan without 3D structure (a plane, a line: "no normal")
+        import re
+
+        from pcrecon.errors import ReconstructionError
+
+        text = [ln.strip() for ln in re.sub(r"\x1b\[[0-9;]*m", "", str(exc)).splitlines() if ln.strip()]
+        why = text[-1].rsplit(": ", 1)[-1][-120:] if text else type(exc).__name__
+        raise ReconstructionError(f"the scan cannot be registered to the design (Open3D: {why}); is it a "
+                                  "flat or degenerate scan, or one of something else?") from exc
     timings["registration"] = r.time
     report(progress, "extracting", 0.6)
     q = reg.apply(r.transform, xyz)
@@ -368,6 +402,12 @@ def measure_members(design, sample, xyz: np.ndarray, *, tolerance: float = 0.01,
                              stations, estimated)
 
 
+#: every file :func:`deviation` may write (a run replaces this set as a whole)
+OUTPUTS = ("registration.json", "members.json", "members.csv", "deviation.laz", "deviation.ply", "heatmap.png",
+           "histogram.png", "report.html", "deviation.ifc", "deviation.bcf")
+
+
+@owns_outputs("outdir", ("scan", "design", "stations"), OUTPUTS)
 def deviation(design: str | os.PathLike, scan, outdir: str | os.PathLike, *, tolerance: float = 0.01,
               classes=None, progress: Progress | None = None, **kwargs):
     """:func:`analyse` then write every output into ``outdir`` (atomically).
