@@ -192,3 +192,22 @@ def test_writer_processes_end_when_the_build_process_is_killed():
     while any(alive(k) for k in kids) and time.monotonic() < deadline:
         time.sleep(0.05)
     assert not any(alive(k) for k in kids)
+
+
+def test_a_stations_file_sets_the_scanner_positions_and_a_bad_one_exits_2(scan_path, tmp_path, capsys):
+    path, gt = scan_path
+    st_file = tmp_path / "stations.txt"
+    st_file.write_text("".join(f"{x!r} {y!r} {z!r}\n" for x, y, z in gt.stations + gt.offset))
+    out = tmp_path / "st"
+    assert main(["build", str(path), "-o", str(out), "--stations", str(st_file), "--no-ifc", "--quiet"]) == 0
+    rep = json.loads((out / "report.json").read_text())
+    used = rep["stats"]["stations"] if "stats" in rep else rep["stations"]
+    assert used["estimated"] is False
+    assert np.allclose(np.asarray(used["positions"]), gt.stations, atol=1e-3)
+    assert gt.match_corners(np.asarray(rep["corners"]))["recall"] == 1.0
+    capsys.readouterr()
+    st_file.write_text("1 2\n")
+    assert main(["build", str(path), "-o", str(tmp_path / "bad"), "--stations", str(st_file), "--quiet"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and str(st_file) in err[0]
+    assert not (tmp_path / "bad").exists()

@@ -42,6 +42,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "without one the IFC is a local engineering frame)")
     parser.add_argument("--datum", type=float, default=0.0, metavar="M",
                         help="IFC elevation of the lowest floor on the project datum, m (default 0.00)")
+    # scanner positions decide the room's floor and ceiling (issue 17)
+    parser.add_argument("--stations", default=None, metavar="FILE",
+                        help="scanner positions, one 'x y z' per line in the scan's coordinates "
+                             "(default: the E57 scan poses, else estimated from the scan)")
 
 
 def params_from_args(args: argparse.Namespace) -> dict:
@@ -69,7 +73,7 @@ def run(args: argparse.Namespace) -> int:
     with CliProgress("build", disable=True if args.quiet else None) as bar:
         model = build(args.scan, outdir, params=params_from_args(args), progress=bar,
                       ifc=not args.no_ifc, schema=args.schema, wall_thickness=args.wall_thickness,
-                      processes=True, ifc_options=ifc_options)
+                      processes=True, ifc_options=ifc_options, stations=args.stations)
     st = model.stats
     size = st["extent_pose"]["size"]
     kinds = [o.kind for o in model.openings]
