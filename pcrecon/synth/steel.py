@@ -141,7 +141,8 @@ def simulate_steel_scan(design, *, seed: int = 0, density: float = 2500.0, noise
                         ground: bool = True, outliers: float = 0.002,
                         transform: np.ndarray | None = None, max_tilt_deg: float = 5.0,
                         offset_range: tuple[float, float] = (50.0, 100.0),
-                        moved: dict | None = None) -> SteelScan:
+                        moved: dict | None = None, extra_parts: tuple = (),
+                        region: tuple | None = None) -> SteelScan:
     """Simulate an as-built scan of ``design``.
 
     Parameters
@@ -160,12 +161,17 @@ def simulate_steel_scan(design, *, seed: int = 0, density: float = 2500.0, noise
     outliers : fraction of uniformly scattered outliers
     transform : (4, 4) design->scan; default a :func:`random_pose`
     moved : optional explicit ``{element index: (translation (3,), rotation (3,3))}``
+    extra_parts : DesignElements that are built but not in the design (props, stairs, a
+        neighbour's steel: :func:`extra_parts`); they occlude and are scanned, label -2
+    region : optional ``(lo (3,), hi (3,))`` design-frame box: only the points inside it are
+        kept (a scan that shows part of the structure); ground and outliers are kept inside too
     """
     import open3d as o3d
 
     rng = np.random.default_rng(seed)
-    els = design.elements
-    m = len(els)
+    m = len(design.elements)
+    # extra (undesigned) parts are built like any member, after the design's own ones
+    els = tuple(design.elements) + tuple(extra_parts)
     if m < 3:
         raise InvalidParameter(f"the design needs at least 3 elements to simulate a scan, got {m}")
     lo, hi = design.bounds()
@@ -187,6 +193,9 @@ def simulate_steel_scan(design, *, seed: int = 0, density: float = 2500.0, noise
     perturbed_tris = {}
     bend = {}
     for i, el in enumerate(els):
+        if i >= m:  # an extra part: as it stands
+            perturbed_tris[i] = el.triangles()
+            continue
         c = el.centroid()
         R, t, sag, st = np.eye(3), np.zeros(3), 0.0, "nominal"
         if i in unbuilt:
@@ -224,7 +233,7 @@ def simulate_steel_scan(design, *, seed: int = 0, density: float = 2500.0, noise
     # ray casting scene: built, non-bent members in their as-built pose (a bent member's
     # mesh is not bent, so it is left out of the occluders; its own points get a facing test)
     scene = o3d.t.geometry.RaycastingScene()
-    built = [i for i in range(m) if i not in unbuilt]
+    built = [i for i in range(len(els)) if i not in unbuilt]
     occ = [i for i in built if i not in bend]
     if occ:
         tri = np.concatenate([perturbed_tris[i] for i in occ]) - centre
@@ -239,9 +248,11 @@ def simulate_steel_scan(design, *, seed: int = 0, density: float = 2500.0, noise
         area = 0.5 * np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1).sum()
         n = max(int(rng.poisson(area * density)), 1)
         p, nn = _area_sample(tri, n, rng)
-        tr = truths[i]
+        tr = truths[i] if i < m else None
         c = el.centroid()
-        if tr.status == "moved":
+        if tr is None:
+            pass
+        elif tr.status == "moved":
             p = (p - c) @ tr.rotation.T + c + tr.translation
             nn = nn @ tr.rotation.T
         elif tr.status == "bent":
@@ -250,7 +261,7 @@ def simulate_steel_scan(design, *, seed: int = 0, density: float = 2500.0, noise
             p = p + (4 * sag * u * (1 - u))[:, None] * perp
         pts.append(p)
         nrm.append(nn)
-        lab.append(np.full(len(p), i, np.int32))
+        lab.append(np.full(len(p), i if i < m else -2, np.int32))
     P = np.concatenate(pts)
     N = np.concatenate(nrm)
     L = np.concatenate(lab)
@@ -301,10 +312,14 @@ def simulate_steel_scan(design, *, seed: int = 0, density: float = 2500.0, noise
                                .astype(np.int32)])
     perm = rng.permutation(len(P))
     P, L, sidx = P[perm], L[perm], sidx[perm]
+    if region is not None:
+        inside = np.all((P >= np.asarray(region[0], float)) & (P <= np.asarray(region[1], float)), axis=1)
+        P, L, sidx = P[inside], L[inside], sidx[inside]
     T = random_pose(rng, max_tilt_deg, offset_range) if transform is None else np.asarray(transform, float)
     xyz = P @ T[:3, :3].T + T[:3, 3]
     return SteelScan(xyz, L, P, T, tuple(truths), stations, noise,
-                     {"seed": seed, "density": density, "n_unbuilt": n_unbuilt}, sidx)
+                     {"seed": seed, "density": density, "n_unbuilt": n_unbuilt,
+                      "n_extra": len(extra_parts)}, sidx)
 
 
 # ----------------------------------------------------------- generated frames
@@ -341,11 +356,13 @@ def _i_section(p0: np.ndarray, p1: np.ndarray, h: float, b: float, tw: float, tf
     return V, F
 
 
-def steel_frame(bays_x=(6.0, 4.5, 7.0), bays_y=(5.0, 6.5), storeys=(4.0, 3.5), seed: int = 0):
+def steel_frame(bays_x=(6.0, 4.5, 7.0), bays_y=(5.0, 6.5), storeys=(4.0, 3.5), seed: int = 0,
+                col=(0.30, 0.30, 0.011, 0.019), beam=(0.40, 0.18, 0.0086, 0.0135)):
     """A generated, deliberately asymmetric steel frame as a Design (I-sections).
 
-    Columns HEB-like (0.3 x 0.3 m), beams IPE-like (0.4 x 0.18 m) in both directions
-    on every level, one diagonal brace per outer bay of the first storey on two sides.
+    Columns HEB-like (default 0.3 x 0.3 m), beams IPE-like (default 0.4 x 0.18 m) in both
+    directions on every level, one diagonal brace per outer bay of the first storey on two
+    sides.  ``col`` and ``beam``: (height, width, web, flange) of the sections, metres.
     """
     from pcrecon.deviation.sample_ifc import Design, DesignElement
 
@@ -359,8 +376,6 @@ def steel_frame(bays_x=(6.0, 4.5, 7.0), bays_y=(5.0, 6.5), storeys=(4.0, 3.5), s
         guid = f"synth{len(els):04d}".ljust(22, "_")
         els.append(DesignElement(guid, cls, name, V, F))
 
-    col = (0.30, 0.30, 0.011, 0.019)
-    beam = (0.40, 0.18, 0.0086, 0.0135)
     brace = (0.20, 0.10, 0.0056, 0.0085)
     for x in xs:
         for y in ys:
@@ -369,13 +384,144 @@ def steel_frame(bays_x=(6.0, 4.5, 7.0), bays_y=(5.0, 6.5), storeys=(4.0, 3.5), s
         zc = z - beam[0] / 2
         for y in ys:
             for x0, x1 in zip(xs[:-1], xs[1:]):
-                add("IfcBeam", f"B x {x0:.1f}-{x1:.1f} y{y:.1f} z{z:.1f}", (x0 + 0.15, y, zc),
-                    (x1 - 0.15, y, zc), beam, (0, 0, 1))
+                add("IfcBeam", f"B x {x0:.1f}-{x1:.1f} y{y:.1f} z{z:.1f}", (x0 + col[1] / 2, y, zc),
+                    (x1 - col[1] / 2, y, zc), beam, (0, 0, 1))
         for x in xs:
             for y0, y1 in zip(ys[:-1], ys[1:]):
-                add("IfcBeam", f"B y {y0:.1f}-{y1:.1f} x{x:.1f} z{z:.1f}", (x, y0 + 0.15, zc),
-                    (x, y1 - 0.15, zc), beam, (0, 0, 1))
+                add("IfcBeam", f"B y {y0:.1f}-{y1:.1f} x{x:.1f} z{z:.1f}", (x, y0 + col[0] / 2, zc),
+                    (x, y1 - col[0] / 2, zc), beam, (0, 0, 1))
     # braces on the y=0 side (first bay) and on the x=max side (last bay): breaks symmetry
     add("IfcMember", "brace south", (xs[0] + 0.2, ys[0], 0.3), (xs[1] - 0.2, ys[0], zs[1] - 0.5), brace, (0, 1, 0))
     add("IfcMember", "brace east", (xs[-1], ys[-1] - 0.2, 0.3), (xs[-1], ys[-2] + 0.2, zs[1] - 0.5), brace, (1, 0, 0))
     return Design(tuple(els), "synthetic", f"steel_frame(seed={seed})")
+
+
+# ------------------------------------------------------- test-protocol helpers
+def random_frame(rng: np.random.Generator, min_members: int = 500):
+    """A steel frame with settings drawn from wide ranges, at least ``min_members`` members.
+
+    Bay widths 3-9 m, storey heights 3-5 m, column sections 0.2-0.4 m, beam depths 0.24-0.6 m
+    (widths half the depth), bay and storey counts grown until the frame has ``min_members``.
+    """
+    nx, ny, nz = int(rng.integers(4, 8)), int(rng.integers(3, 6)), int(rng.integers(3, 6))
+
+    def count(nx, ny, nz):
+        return (nx + 1) * (ny + 1) + nz * ((ny + 1) * nx + (nx + 1) * ny) + 2
+
+    while count(nx, ny, nz) < min_members:
+        k = int(rng.integers(3))
+        nx, ny, nz = nx + (k == 0), ny + (k == 1), nz + (k == 2)
+    hc = float(rng.uniform(0.2, 0.4))
+    hb = float(rng.uniform(0.24, 0.6))
+    col = (hc, hc, 0.04 * hc, 0.065 * hc)
+    beam = (hb, hb / 2, 0.025 * hb, 0.035 * hb)
+    return steel_frame(tuple(rng.uniform(3, 9, nx)), tuple(rng.uniform(3, 9, ny)), tuple(rng.uniform(3, 5, nz)),
+                       seed=int(rng.integers(1 << 31)), col=col, beam=beam)
+
+
+def array_design(design, offsets, yaws=None):
+    """Copies of a design's members, copy ``k`` turned by ``yaws[k]`` (radians, about its own
+    centre) and moved by ``offsets[k]`` (metres): a multi-bay, multi-storey structure built from
+    real members.  GlobalIds stay unique (copy number in the last characters)."""
+    from pcrecon.deviation.sample_ifc import Design, DesignElement
+
+    lo, hi = design.bounds()
+    c = (lo + hi) / 2
+    c[2] = lo[2]
+    els = []
+    for k, off in enumerate(np.asarray(offsets, float).reshape(-1, 3)):
+        R = rotation_matrix([0, 0, 1.0], 0.0 if yaws is None else float(yaws[k]))
+        for e in design.elements:
+            v = (e.vertices - c) @ R.T + c + off
+            guid = (e.guid[:18] + f"{k:04d}")[:22]
+            els.append(DesignElement(guid, e.ifc_class, f"{e.name} #{k}", v, e.faces))
+    return Design(tuple(els), design.schema, f"{design.source} x{len(els) // max(len(design.elements), 1)}")
+
+
+def extra_parts(design, n: int, rng: np.random.Generator):
+    """``n`` built parts that are not in the design: props, a stair stringer, a neighbour's
+    column (boxes 0.1-0.4 m across, 1-6 m long, upright or lying), placed at random in and
+    around the design's bounding box (a metre beyond it).  DesignElements with class "extra"."""
+    from pcrecon.deviation.sample_ifc import DesignElement
+
+    lo, hi = design.bounds()
+    out = []
+    f = np.array([[0, 2, 1], [1, 2, 3], [4, 5, 6], [5, 7, 6], [0, 1, 4], [1, 5, 4],
+                  [2, 6, 3], [3, 6, 7], [0, 4, 2], [2, 4, 6], [1, 3, 5], [3, 7, 5]])
+    for k in range(n):
+        w = rng.uniform(0.1, 0.4, 2)
+        length = rng.uniform(1, 6)
+        size = np.array([w[0], w[1], length]) if rng.random() < 0.5 else np.array([length, w[0], w[1]])
+        p = rng.uniform(lo - 1, hi + 1)
+        p[2] = rng.uniform(lo[2], max(lo[2], hi[2] - size[2]))
+        v = np.array([[x, y, z] for z in (0, size[2]) for y in (0, size[1]) for x in (0, size[0])]) - size / 2
+        R = rotation_matrix([0, 0, 1.0], rng.uniform(0, np.pi))
+        v = v @ R.T + p + size / 2 * [0, 0, 1]
+        t = v[f]
+        nrm = np.cross(t[:, 1] - t[:, 0], t[:, 2] - t[:, 0])
+        ff = f.copy()
+        flip = np.einsum("ij,ij->i", nrm, t.mean(axis=1) - v.mean(axis=0)) < 0
+        ff[flip] = ff[flip][:, ::-1]
+        out.append(DesignElement(f"extra{k:04d}".ljust(22, "_"), "extra", f"extra {k}", v, ff))
+    return tuple(out)
+
+
+def site_stations(design, rng: np.random.Generator, n_around: int = 6, n_inside: int = 3,
+                  arc: float = 2 * np.pi) -> np.ndarray:
+    """(k, 3) scanner stations: ``n_around`` on a ring 3-8 m outside the footprint, spread over
+    ``arc`` radians (less than 2 pi: a scan from one side), and ``n_inside`` inside the
+    footprint on random storey levels (1.6 m above a floor height drawn from the design)."""
+    lo, hi = design.bounds()
+    c = (lo + hi) / 2
+    r = 0.5 * np.linalg.norm((hi - lo)[:2]) + rng.uniform(3, 8, n_around)
+    a0 = rng.uniform(0, 2 * np.pi)
+    ang = a0 + np.sort(rng.uniform(0, arc, n_around))
+    around = np.stack([c[0] + r * np.cos(ang), c[1] + r * np.sin(ang), np.full(n_around, lo[2] + 1.6)], axis=1)
+    if n_inside:
+        # inside stations in the part of the footprint the ring faces (all of it for a full ring)
+        u = rng.uniform(0.15, 0.85, (n_inside, 2))
+        xy = lo[:2] + u * (hi - lo)[:2]
+        if arc < 2 * np.pi:
+            mid = a0 + arc / 2
+            xy = c[:2] + 0.5 * (xy - c[:2]) + 0.25 * (hi - lo)[:2] * [np.cos(mid), np.sin(mid)]
+        z = lo[2] + 1.6 + rng.uniform(0, 1, n_inside) * max(hi[2] - lo[2] - 3.0, 0.0)
+        inside = np.concatenate([xy, z[:, None]], axis=1)
+        return np.concatenate([around, inside])
+    return around
+
+
+def simulate_site_scan(design, seed: int, *, density: float = 400.0, noise: float = 0.002,
+                       partial: bool | None = None, n_moved: int = 10, max_tilt_deg: float = 5.0,
+                       offset_range: tuple[float, float] = (0.0, 1000.0)) -> SteelScan:
+    """The deviation test protocol: one site scan of ``design`` with every setting drawn from
+    the seed.
+
+    10-30 % of the members unbuilt, 2-10 built parts not in the design, ``n_moved`` members
+    moved 10-60 mm (rotations up to 0.1 deg), stations around (4-8) and inside (1-3), a pose
+    with any yaw, tilt up to ``max_tilt_deg`` and an offset in ``offset_range`` (metres).
+    ``partial`` (default: every third seed) scans from one side only, keeping the half of the
+    structure that side faces.
+    """
+    rng = np.random.default_rng([seed, 21])
+    partial = bool(seed % 3 == 2) if partial is None else partial
+    lo, hi = design.bounds()
+    arc = np.pi if partial else 2 * np.pi
+    st = site_stations(design, rng, int(rng.integers(4, 9)), int(rng.integers(1, 4)), arc)
+    region = None
+    if partial:
+        # the half of the footprint on the stations' side (the far half is neither scanned nor cut)
+        c = (lo + hi) / 2
+        d = st[:, :2].mean(axis=0) - c[:2]
+        ax = int(np.argmax(np.abs(d) / (hi - lo)[:2]))
+        r_lo, r_hi = lo - 5.0, hi + 5.0
+        if d[ax] > 0:
+            r_lo[ax] = c[ax]
+        else:
+            r_hi[ax] = c[ax]
+        region = (r_lo, r_hi)
+    extras = extra_parts(design, int(rng.integers(2, 11)), rng)
+    T = random_pose(rng, max_tilt_deg, offset_range)
+    return simulate_steel_scan(design, seed=int(rng.integers(1 << 31)), density=density, noise=noise,
+                               n_moved=n_moved, n_bent=0, unbuilt_fraction=float(rng.uniform(0.1, 0.3)),
+                               move_range=(0.01, 0.06), stations=st, transform=T, extra_parts=extras,
+                               region=region)
