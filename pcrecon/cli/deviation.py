@@ -26,9 +26,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="comma-separated IFC classes (default IfcBeam,IfcColumn,IfcMember,IfcPlate)")
     p.add_argument("--spacing", type=float, default=0.02, help="design sampling spacing in metres (default 0.02)")
     p.add_argument("--crop", default=None, help="pass-through box in scan coordinates: xmin,ymin,zmin,xmax,ymax,zmax")
-    p.add_argument("--coarse", default="auto", choices=("auto", "fpfh", "4pcs"),
-                   help="coarse registration (default auto: FPFH+RANSAC, 4PCS when its LCP is low)")
-    p.add_argument("--fine", default="icp", choices=("icp", "gicp", "ndt", "ndt+icp"),
+    p.add_argument("--coarse", default="auto", choices=("auto", "level", "fpfh"),
+                   help="coarse registration (default auto: vertical from the normals + yaw/translation "
+                        "search for frames within 10 deg of level, FPFH+RANSAC when that explains little)")
+    p.add_argument("--fine", default="icp", choices=("icp", "gicp"),
                    help="fine registration (default icp: point-to-plane)")
     p.add_argument("--stations", default=None,
                    help="scanner positions, one 'x y z' per line in the scan's coordinates (line i = the "

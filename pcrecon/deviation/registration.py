@@ -1,25 +1,23 @@
 """Scan -> design registration without an initial guess (seed 003, section 2.2).
 
-Coarse (no initial guess; any yaw, tilt, 100 m offsets, partial overlap):
+Coarse (no initial guess; any yaw, tilt up to 10 degrees, offsets of kilometres, partial
+overlap, unbuilt members):
 
-- :func:`coarse_4pcs`: the paper's 4-point congruent sets (Aiger et al. 2008):
-  coplanar wide bases drawn from the scan, affine-invariant ratios r1, r2,
-  pair distances d1, d2 and the angle between the pairs as constraints, the
-  congruent sets searched in the design, every candidate scored by the largest
-  common point set (LCP).
-- :func:`coarse_fpfh_ransac`: FPFH features + RANSAC (Open3D), then LCP-verified.
+- ``"level"``: the scan's vertical from its normals, then yaw candidates and a translation by
+  correlation of occupancy grids (:mod:`pcrecon.deviation.coarse`), each refined by ICP;
+- :func:`coarse_fpfh_ransac`: FPFH features + RANSAC (Open3D), LCP-verified, for frames of
+  any rotation (the fallback of ``"auto"``).
 
-Fine (from the coarse pose):
+Fine (from the coarse pose): :func:`fine_icp`, point-to-plane ICP against the design's exact
+normals with shrinking correspondence distances and a Tukey kernel (Open3D; ``"gicp"``: its
+generalized ICP), then :func:`facing_icp` (faces turned towards the scanner) and rounds without
+the members that disagree with one rigid pose (:func:`_member_consensus`).
 
-- :func:`fine_ndt`: 3D-NDT (Magnusson) with coarse-to-fine cell sizes, each stage
-  starting from the previous result, as in the paper; our own vectorised code.
-- :func:`fine_icp`: point-to-plane ICP against the design's exact normals, with
-  shrinking correspondence distances and a Tukey kernel (Open3D); ``"gicp"`` uses
-  Open3D's generalized ICP instead.
-
-:func:`register` runs prepare -> coarse -> fine and returns a :class:`Registration`.
-Everything works on centred copies (the clouds may be 100 m or 500 km away from
-the origin) and returns a float64 4x4 scan->design transform.
+:func:`register` runs prepare -> coarse -> fine -> verification and returns a
+:class:`Registration` with its evidence and per-axis uncertainty, or raises when the result is
+not trustworthy.  Everything works on centred copies (the clouds may be 100 m or 500 km away
+from the origin) and returns a float64 4x4 scan->design transform.  The paper's 4PCS and 3D-NDT
+are in :mod:`pcrecon.deviation.baselines` (benchmark only).
 """
 
 from __future__ import annotations
@@ -45,6 +43,13 @@ class Registration:
     time : float, seconds (whole registration)
     threshold : float, metres, inlier distance used for fitness/rms
     stages : tuple of dicts (name, time, fitness, rms) per stage
+    evidence : dict, why the result is trusted: ``inlier_fraction``; ``members``
+        (``members_seen``, ``members_agreeing``, ``disagreeing``: design element indices of the
+        members the rigid pose does not explain, i.e. moved or not as designed); ``coarse``
+        (the vertical found, its tilt, the yaw candidates, the candidates' fitness);
+        ``second_pose`` when a second coarse pose was run through the fine stage
+    sigma : dict, 1-sigma registration uncertainty per axis (:func:`pose_uncertainty`):
+        ``translation_m`` (x, y, z of the design frame), ``rotation_rad`` (about x, y, z)
     """
 
     transform: np.ndarray
@@ -54,11 +59,14 @@ class Registration:
     time: float
     threshold: float
     stages: tuple = field(default_factory=tuple)
+    evidence: dict = field(default_factory=dict)
+    sigma: dict = field(default_factory=dict)
 
     def as_dict(self) -> dict:
         return {"transform": np.asarray(self.transform).tolist(), "fitness": self.fitness,
                 "rms": self.rms, "method": self.method, "time": self.time,
-                "threshold": self.threshold, "stages": list(self.stages)}
+                "threshold": self.threshold, "stages": list(self.stages),
+                "uncertainty": self.sigma, "evidence": self.evidence}
 
 
 # ----------------------------------------------------------------- helpers
@@ -178,164 +186,6 @@ def _dominant_plane(xyz: np.ndarray, threshold: float, min_share: float = 0.25,
     return (mask, fill) if fill >= min_fill else (none, fill)
 
 
-# ------------------------------------------------------------------- 4PCS
-def _select_base(P: np.ndarray, rng, diam: float, delta: float, tries: int = 200):
-    """Four approximately coplanar, widely spread scan points whose diagonals cross."""
-    n = len(P)
-    for _ in range(tries):
-        a = P[rng.integers(n)]
-        d = np.linalg.norm(P - a, axis=1)
-        far = np.flatnonzero((d > 0.35 * diam) & (d < 0.9 * diam))
-        if len(far) < 3:
-            continue
-        b = P[rng.choice(far)]
-        ab = b - a
-        # c: far from the line ab
-        cand = P[rng.choice(n, size=min(n, 400), replace=False)]
-        h = np.linalg.norm(np.cross(cand - a, ab), axis=1) / np.linalg.norm(ab)
-        if h.max() < 0.2 * diam:
-            continue
-        c = cand[np.argmax(h * (rng.random(len(h)) * 0.3 + 0.7))]
-        nrm = np.cross(ab, c - a)
-        nrm /= np.linalg.norm(nrm)
-        # d: near the plane abc, on the other side of line ab... chosen so that ab and cd cross
-        off = np.abs((P - a) @ nrm)
-        near = np.flatnonzero(off < delta)
-        if len(near) < 4:
-            continue
-        Q = P[near]
-        # in-plane 2D coordinates
-        e1 = ab / np.linalg.norm(ab)
-        e2 = np.cross(nrm, e1)
-        A2, B2, C2 = np.zeros(2), np.array([ab @ e1, 0.0]), np.array([(c - a) @ e1, (c - a) @ e2])
-        Q2 = np.stack([(Q - a) @ e1, (Q - a) @ e2], axis=1)
-        # segment ab (x axis from 0 to |ab|) and segment c-q must cross: c and q on opposite
-        # sides of the x axis, and the crossing x inside (0, |ab|) with margins
-        opp = np.sign(Q2[:, 1]) == -np.sign(C2[1])
-        tq = C2[1] / (C2[1] - Q2[:, 1] + 1e-300)
-        xc = C2[0] + tq * (Q2[:, 0] - C2[0])
-        r1 = xc / B2[0]
-        ok = opp & (r1 > 0.15) & (r1 < 0.85) & (tq > 0.15) & (tq < 0.85)
-        if not ok.any():
-            continue
-        score = np.where(ok, np.linalg.norm(Q2 - C2, axis=1), -1)
-        j = int(np.argmax(score))
-        dpt = Q[j]
-        return np.stack([a, b, c, dpt]), float(r1[j]), float(tq[j])
-    return None
-
-
-def coarse_4pcs(scan: np.ndarray, design: np.ndarray, *, delta: float, n_bases: int = 40,
-                sample: int = 400, seed: int = 0, time_limit: float = 30.0,
-                max_tilt_deg: float | None = None, target_fitness: float = 0.95,
-                max_design: int = 1500, max_pairs: int = 30000) -> tuple[np.ndarray, float]:
-    """4-point congruent sets with LCP scoring (seed 003, 2.2 a-d).
-
-    Parameters
-    ----------
-    scan : (n, 3) down-sampled scan points (the bases are drawn from these)
-    design : (m, 3) down-sampled design points (the congruent sets are searched here)
-    delta : float, metres: tolerance of distances and of the LCP test (about the voxel size)
-    n_bases : number of bases tried (the loop also stops at ``time_limit`` or ``target_fitness``)
-    sample : number of scan points used in the LCP score
-    max_tilt_deg : optional prior: reject candidates that tilt the vertical by more than this
-        (terrestrial scanners are levelled); ``None`` = any rotation
-
-    Returns
-    -------
-    T : (4, 4) scan -> design, and its LCP fitness on ``sample`` points
-    """
-    from scipy.spatial import cKDTree
-
-    rng = np.random.default_rng(seed)
-    t0 = time.perf_counter()
-    tree = cKDTree(design)
-    diam = float(np.linalg.norm(scan.max(axis=0) - scan.min(axis=0)))
-    S = scan[rng.choice(len(scan), size=min(sample, len(scan)), replace=False)]
-    S_small = S[:60]
-    if len(design) > max_design:
-        design = design[rng.choice(len(design), max_design, replace=False)]
-    # all design pairs sorted by length: the pairs of a given length d +- eps are then one
-    # contiguous slice (the O(n) pair extraction of Super4PCS, here by a sorted index)
-    iu, ju = np.triu_indices(len(design), 1)
-    plen = np.linalg.norm(design[iu] - design[ju], axis=1)
-    o = np.argsort(plen)
-    iu, ju, plen = iu[o], ju[o], plen[o]
-    eps = delta
-    best_T, best_f = np.eye(4), -1.0
-    cos_tilt = None if max_tilt_deg is None else np.cos(np.deg2rad(max_tilt_deg))
-
-    def pairs(d):
-        a, b = np.searchsorted(plen, [d - eps, d + eps])
-        i, j = iu[a:b], ju[a:b]
-        if len(i) > max_pairs:  # bound the cost of one base; other bases cover the rest
-            k = rng.choice(len(i), max_pairs, replace=False)
-            i, j = i[k], j[k]
-        return np.concatenate([i, j]), np.concatenate([j, i])  # both directions
-
-    tried = 0
-    since = 0  # bases since the last improvement: the LCP saturates once the right pose is found
-    for _ in range(n_bases):
-        if time.perf_counter() - t0 > time_limit or best_f >= target_fitness:
-            break
-        if best_f >= 0.5 and since >= 8:
-            break
-        if best_f < 0.25 and tried >= 10:  # nothing of the scan fits anywhere: give up early
-            break
-        tried += 1
-        since += 1
-        base = _select_base(scan, rng, diam, delta)
-        if base is None:
-            continue
-        B, r1, r2 = base
-        d1 = np.linalg.norm(B[1] - B[0])
-        d2 = np.linalg.norm(B[3] - B[2])
-        u1 = (B[1] - B[0]) / d1
-        u2 = (B[3] - B[2]) / d2
-        cang = float(u1 @ u2)
-        i1, j1 = pairs(d1)
-        i2, j2 = pairs(d2)
-        if not len(i1) or not len(i2):
-            continue
-        e1 = design[i1] + r1 * (design[j1] - design[i1])
-        e2 = design[i2] + r2 * (design[j2] - design[i2])
-        m = cKDTree(e1).sparse_distance_matrix(cKDTree(e2), eps, output_type="ndarray")
-        if not len(m):
-            continue
-        p1, p2 = m["i"].astype(np.int64), m["j"].astype(np.int64)
-        v1 = design[j1[p1]] - design[i1[p1]]
-        v2 = design[j2[p2]] - design[i2[p2]]
-        ca = np.einsum("ij,ij->i", v1, v2) / (np.linalg.norm(v1, axis=1) * np.linalg.norm(v2, axis=1))
-        ok = np.abs(ca - cang) < 0.1
-        p1, p2 = p1[ok], p2[ok]
-        if not len(p1):
-            continue
-        if len(p1) > 20000:
-            keep = rng.choice(len(p1), 20000, replace=False)
-            p1, p2 = p1[keep], p2[keep]
-        quads = np.stack([design[i1[p1]], design[j1[p1]], design[i2[p2]], design[j2[p2]]], axis=1)
-        Ts = kabsch(np.broadcast_to(B, quads.shape), quads)
-        res = np.linalg.norm(np.einsum("kij,mj->kmi", Ts[:, :3, :3], B) + Ts[:, None, :3, 3] - quads, axis=2)
-        good = res.max(axis=1) < 2 * eps
-        if cos_tilt is not None:
-            good &= Ts[:, 2, 2] > cos_tilt
-        Ts = Ts[good]
-        if not len(Ts):
-            continue
-        # staged LCP: a few points for every candidate, all sample points for the best ones
-        q = np.einsum("kij,mj->kmi", Ts[:, :3, :3], S_small) + Ts[:, None, :3, 3]
-        d, _ = tree.query(q.reshape(-1, 3), distance_upper_bound=delta)
-        f_small = np.isfinite(d).reshape(len(Ts), -1).mean(axis=1)
-        top = np.argsort(-f_small)[:10]
-        for k in top:
-            f, _ = evaluate(Ts[k], S, tree, delta)
-            if f > best_f + 1e-9:
-                if f > best_f + 0.01:
-                    since = 0
-                best_f, best_T = f, Ts[k]
-    return best_T, best_f
-
-
 # ------------------------------------------------------------- FPFH+RANSAC
 def _o3d_cloud(xyz: np.ndarray, normals: np.ndarray | None = None):
     import open3d as o3d
@@ -365,88 +215,6 @@ def coarse_fpfh_ransac(scan: np.ndarray, design: np.ndarray, *, voxel: float, se
         [reg.CorrespondenceCheckerBasedOnEdgeLength(0.9), reg.CorrespondenceCheckerBasedOnDistance(1.5 * voxel)],
         reg.RANSACConvergenceCriteria(max_iter, confidence))
     return np.asarray(res.transformation, dtype=np.float64)
-
-
-# -------------------------------------------------------------------- NDT
-def _ndt_cells(tgt: np.ndarray, cs: float, shift: float, min_pts: int, floor_sd: float):
-    k = np.floor((tgt + shift) / cs).astype(np.int64)
-    k -= k.min(axis=0)
-    dims = k.max(axis=0) + 1
-    key = (k[:, 0] * dims[1] + k[:, 1]) * dims[2] + k[:, 2]
-    uk, inv, cnt = np.unique(key, return_inverse=True, return_counts=True)
-    m = len(uk)
-    mu = np.stack([np.bincount(inv, tgt[:, i], m) for i in range(3)], axis=1) / cnt[:, None]
-    dx = tgt - mu[inv]
-    C = np.empty((m, 3, 3))
-    for i in range(3):
-        for j in range(i, 3):
-            C[:, i, j] = C[:, j, i] = np.bincount(inv, dx[:, i] * dx[:, j], m) / cnt
-    w, V = np.linalg.eigh(C)
-    # regularise thin (planar / linear) cells as in Magnusson 2009: no eigenvalue below 1 % of the largest
-    w = np.maximum(w, np.maximum(0.01 * w[:, 2:3], floor_sd ** 2))
-    icov = np.einsum("kij,kj,klj->kil", V, 1.0 / w, V)
-    ok = cnt >= min_pts
-    origin = np.floor((tgt + shift) / cs).astype(np.int64).min(axis=0)
-    return {"keys": uk[ok], "mu": mu[ok], "icov": icov[ok], "dims": dims, "origin": origin, "shift": shift}
-
-
-def _ndt_lookup(cells, p: np.ndarray, cs: float):
-    k = np.floor((p + cells["shift"]) / cs).astype(np.int64) - cells["origin"]
-    dims = cells["dims"]
-    inside = np.all((k >= 0) & (k < dims), axis=1)
-    key = (k[:, 0] * dims[1] + k[:, 1]) * dims[2] + k[:, 2]
-    pos = np.searchsorted(cells["keys"], key)
-    pos = np.minimum(pos, len(cells["keys"]) - 1)
-    hit = inside & (cells["keys"][pos] == key)
-    return np.flatnonzero(hit), pos[hit]
-
-
-def fine_ndt(scan: np.ndarray, design: np.ndarray, T0: np.ndarray, *,
-             cell_sizes=(2.0, 1.0, 0.5, 0.25), iterations: int = 30, floor_sd: float = 0.002) -> np.ndarray:
-    """3D-NDT point-to-distribution registration, coarse-to-fine cell sizes (seed 003, 2.2 e).
-
-    Every stage models the design as Gaussians in two grids of cells (the second
-    shifted by half a cell, as in Biber & Strasser) and maximises the NDT score
-    by Gauss-Newton on the weighted Mahalanobis residuals, weight
-    ``exp(-m^2 / 2)``; the result of one cell size initialises the next.
-
-    Returns
-    -------
-    (4, 4) scan -> design
-    """
-    T = np.asarray(T0, dtype=np.float64).copy()
-    for cs in cell_sizes:
-        grids = [_ndt_cells(design, cs, s, 5, floor_sd) for s in (0.0, cs / 2)]
-        for _ in range(iterations):
-            p = apply(T, scan)
-            H = np.zeros((6, 6))
-            g = np.zeros(6)
-            for cells in grids:
-                ip, ic = _ndt_lookup(cells, p, cs)
-                if not len(ip):
-                    continue
-                q = p[ip]
-                x = q - cells["mu"][ic]
-                Ci = cells["icov"][ic]
-                Cx = np.einsum("kij,kj->ki", Ci, x)
-                m2 = np.einsum("ki,ki->k", x, Cx)
-                w = np.exp(-0.5 * m2)
-                # J = d x / d(omega, t) = [-[q]x, I]
-                J = np.zeros((len(q), 3, 6))
-                J[:, 0, 1], J[:, 0, 2] = q[:, 2], -q[:, 1]
-                J[:, 1, 0], J[:, 1, 2] = -q[:, 2], q[:, 0]
-                J[:, 2, 0], J[:, 2, 1] = q[:, 1], -q[:, 0]
-                J[:, :, 3:] = np.eye(3)
-                CJ = np.einsum("kij,kjl->kil", Ci, J)
-                H += np.einsum("k,kia,kib->ab", w, J, CJ)
-                g += np.einsum("k,kia,ki->a", w, J, Cx)
-            if not np.any(H):
-                break
-            delta = -np.linalg.solve(H + 1e-9 * np.eye(6), g)
-            T = _se3(delta[:3], delta[3:]) @ T
-            if np.linalg.norm(delta[:3]) < 1e-7 and np.linalg.norm(delta[3:]) < 1e-6:
-                break
-    return T
 
 
 # -------------------------------------------------------------------- ICP
@@ -604,13 +372,15 @@ def _member_consensus(T, scan, tree, normals, element, threshold,
     -------
     dT : (4, 4) correction to apply on the left of ``T``
     keep : (n,) bool, points of inlier members within ``threshold`` of the design
+    members : dict ``members_seen`` (with >= 10 points), ``members_agreeing``, ``disagreeing``
+        (element indices)
     """
     q = apply(T, scan)
     d, i = tree.query(q, distance_upper_bound=threshold)
     ok = np.isfinite(d)
     keep = ok.copy()
     if ok.sum() < 30:
-        return np.eye(4), keep
+        return np.eye(4), keep, {}
     n_el = int(element.max()) + 1
     qo = q[ok]
     el = element[i[ok]]
@@ -626,7 +396,8 @@ def _member_consensus(T, scan, tree, normals, element, threshold,
     cen = np.stack([np.bincount(el, qo[:, a], n_el) for a in range(3)], axis=1) / np.maximum(cnt, 1)[:, None]
     ids = np.flatnonzero(has)
     if len(ids) < 4:
-        return np.eye(4), keep
+        return np.eye(4), keep, {"members_seen": int(len(ids)), "members_agreeing": int(len(ids)),
+                                 "disagreeing": []}
     c, Ae, te = cen[ids], A[ids], t[ids]
     M = np.zeros((len(ids), 3, 6))
     M[:, 0, 1], M[:, 0, 2] = c[:, 2], -c[:, 1]
@@ -655,12 +426,22 @@ def _member_consensus(T, scan, tree, normals, element, threshold,
     good = np.zeros(n_el, bool)
     good[ids[dist < inlier]] = True
     keep[np.flatnonzero(ok)[~good[el]]] = False
-    return _se3(x[:3], x[3:]), keep
+    members = {"members_seen": int(len(ids)), "members_agreeing": int(good.sum()),
+               "disagreeing": [int(e) for e in ids[~good[ids]]]}
+    return _se3(x[:3], x[3:]), keep, members
 
 
 # ---------------------------------------------------------------- workflow
-COARSE_METHODS = ("fpfh", "4pcs", "auto")
-FINE_METHODS = ("icp", "gicp", "ndt", "ndt+icp")
+COARSE_METHODS = ("auto", "level", "fpfh")
+FINE_METHODS = ("icp", "gicp")
+#: a coarse candidate this close (relative fitness) to the best, metres away from it, makes the
+#: answer ambiguous unless the fine stage separates them (a scan of one of several equal bays)
+AMBIGUOUS_RATIO = 0.9
+#: the fine fitness a second pose must stay below, relative to the best, to count as distinct
+FINE_AMBIGUOUS_RATIO = 0.95
+#: share of the members the scan shows that must agree with the rigid pose (the rest moved,
+#: or the pose is wrong): below it the registration is not trusted
+MIN_AGREEING = 0.5
 
 
 def _estimated_stations(T: np.ndarray, S: np.ndarray, tree, element: np.ndarray, triangles: list,
@@ -676,31 +457,185 @@ def _estimated_stations(T: np.ndarray, S: np.ndarray, tree, element: np.ndarray,
     return apply(np.linalg.inv(T), st) if len(st) else st
 
 
+def _scan_normals(xyz: np.ndarray, voxel: float) -> np.ndarray:
+    """Unit normals of the scan's ``voxel`` centres (Open3D, 2.5 voxels radius), (n, 3)."""
+    import open3d as o3d
+
+    pc = _o3d_cloud(xyz)
+    pc.estimate_normals(o3d.geometry.KDTreeSearchParamHybrid(radius=2.5 * voxel, max_nn=30))
+    return np.asarray(pc.normals, dtype=np.float64)
+
+
+def _coarse_stage(S, D, N, coarse, cv, seed, fpfh_restarts, stages):
+    """Coarse candidates, best first: a list of ``(T (4, 4), fitness, method)`` (centred frames),
+    and the evidence dict of the search."""
+    from scipy.spatial import cKDTree
+
+    from pcrecon.deviation import coarse as cs
+
+    Sc, Dc = _voxel_down(S, cv), _voxel_down(D, cv)
+    # ground / slab of the site that the design lacks: left out of the coarse stage only
+    # (the fine stage's shrinking correspondence distances ignore it anyway)
+    ground, gfill = _dominant_plane(Sc, cv, seed=seed)
+    # ... unless the design has as filled a plane (a slab it will be matched against)
+    if ground.any() and _dominant_plane(Dc, cv, min_share=0.1, min_fill=0.0, seed=seed)[1] < 0.8 * gfill:
+        Sc = Sc[~ground]
+        stages.append({"name": "ground_removed", "time": 0.0, "fitness": float(ground.mean()), "rms": 0.0})
+    tree_c = cKDTree(Dc)
+    sub = np.random.default_rng(seed + 1).permutation(len(D))[:60000]
+    Ds, Ns = D[sub], N[sub]
+
+    def refine(T):
+        return fine_icp(Sc, Ds, Ns, T, distances=(3 * cv, 1.5 * cv), iterations=20)
+
+    def score(T):
+        return evaluate(T, Sc, tree_c, 1.5 * cv)[0]
+
+    cands, ev = [], {}
+    if coarse in ("level", "auto"):
+        t = time.perf_counter()
+        nv = 0.08  # normals of members a few decimetres wide need voxels of a few centimetres
+        found, ev = cs.level_yaw_search(Sc, _scan_normals(_voxel_down(S, nv), nv), D[sub], Ns, voxel=cv,
+                                        refine=refine, score=score)
+        cands += [(c.transform, c.fitness, "level") for c in found]
+        stages.append({"name": "level_yaw_fft", "time": time.perf_counter() - t,
+                       "fitness": cands[0][1] if cands else 0.0, "rms": 0.0})
+    if coarse == "fpfh" or (coarse == "auto" and (not cands or cands[0][1] < 0.5)):
+        t = time.perf_counter()
+        # RANSAC on repetitive steel often locks onto a wrong bay: restart with other
+        # seeds and keep the best LCP, stopping once most of the scan is explained
+        best = (-1.0, np.eye(4))
+        for k in range(fpfh_restarts):
+            Tk = coarse_fpfh_ransac(Sc, Dc, voxel=cv, seed=seed * 1000 + k)
+            fk = score(Tk)
+            if fk > best[0]:
+                best = (fk, Tk)
+            if best[0] >= 0.85 or (k >= 3 and best[0] < 0.3):
+                break
+        cands.append((best[1], best[0], "fpfh"))
+        stages.append({"name": "fpfh_ransac", "time": time.perf_counter() - t, "fitness": best[0], "rms": 0.0})
+    cands.sort(key=lambda c: -c[1])
+    ev["candidates"] = [{"fitness": float(f), "method": m} for _, f, m in cands[:4]]
+    return cands, ev, Sc
+
+
+def _fine_stage(S, Tc, Df, Nf, Ef, fine, cv, fine_voxel, threshold, trim_rounds, st_c, origin_f,
+                design_triangles, cd_, seed, stages, Sf, tree_f):
+    """Fine registration from the coarse pose ``Tc`` (centred frames).
+
+    Returns ``(T, keep mask of Sf, member evidence dict)``.
+    """
+    Tf = fine_icp(_voxel_down(S, max(cv / 2, 0.1)), Df[:60000], Nf[:60000], Tc,
+                  distances=(3 * cv, cv, 0.3 * cv), method=fine, iterations=30)
+    Tf = fine_icp(Sf, Df, Nf, Tf, distances=(0.05, 0.02, 0.012), method=fine, iterations=30)
+    if st_c is not None:
+        Tf = facing_icp(Tf, Sf, tree_f, Nf, origin_f, st_c)
+    elif design_triangles is not None and Ef is not None:
+        st_c = _estimated_stations(Tf, Sf, tree_f, Ef, design_triangles, cd_, seed)
+        stages.append({"name": "stations_estimated", "time": 0.0, "fitness": float(len(st_c)), "rms": 0.0})
+        if len(st_c):
+            Tf = facing_icp(Tf, Sf, tree_f, Nf, None, st_c)
+        else:
+            st_c = None
+    keep, members = np.ones(len(Sf), bool), {}
+    if Ef is not None and trim_rounds > 0:
+        for _ in range(trim_rounds):
+            dT, keep_k, members = _member_consensus(Tf, Sf, tree_f, Nf, Ef, 2 * threshold)
+            if keep_k.sum() < 0.2 * len(Sf):
+                break
+            keep = keep_k
+            Tf = dT @ Tf
+            if st_c is not None:
+                Tf = facing_icp(Tf, Sf[keep], tree_f, Nf, None if origin_f is None else origin_f[keep], st_c)
+            else:
+                Tf = fine_icp(Sf[keep], Df, Nf, Tf, distances=(0.03, 0.015, 0.01), method=fine, iterations=30)
+        stages.append({"name": "member_trim", "time": 0.0, "fitness": float(keep.mean()), "rms": 0.0})
+    return Tf, keep, members
+
+
+def pose_uncertainty(T: np.ndarray, scan: np.ndarray, tree, normals: np.ndarray, threshold: float) -> dict:
+    """1-sigma uncertainty of a point-to-plane registration per axis (design frame).
+
+    From the Gauss-Newton Hessian ``H = J^T J`` of the point-to-plane residuals ``r`` of the
+    inlier points (``|r| < threshold``), ``Cov = s^2 H^-1`` with ``s^2 = sum r^2 / (n - 6)``;
+    rotations about the inliers' centroid.  The points are taken as independent (they are
+    voxel-thinned), so this is a lower bound when residuals are correlated along a member.
+
+    Returns
+    -------
+    dict: ``translation_m`` (3,) sigma along design x, y, z at the centroid; ``rotation_rad`` (3,)
+    sigma about x, y, z; ``centroid`` (3,) centred design frame; ``n`` inlier points; ``sigma_m``
+    the residual scale
+    """
+    q = apply(T, scan)
+    d, i = tree.query(q, distance_upper_bound=threshold)
+    ok = np.isfinite(d)
+    qo, nn = q[ok], normals[i[ok]]
+    r = np.einsum("ij,ij->i", tree.data[i[ok]] - qo, nn)
+    inl = np.abs(r) < threshold
+    qo, nn, r = qo[inl], nn[inl], r[inl]
+    if len(r) < 10:
+        return {"translation_m": [float("inf")] * 3, "rotation_rad": [float("inf")] * 3, "n": int(len(r))}
+    cen = qo.mean(axis=0)
+    J = np.concatenate([np.cross(qo - cen, nn), nn], axis=1)
+    H = J.T @ J
+    s2 = float(r @ r) / max(len(r) - 6, 1)
+    C = s2 * np.linalg.pinv(H)
+    sd = np.sqrt(np.maximum(np.diag(C), 0))
+    return {"translation_m": sd[3:].tolist(), "rotation_rad": sd[:3].tolist(), "centroid": cen.tolist(),
+            "n": int(len(r)), "sigma_m": float(np.sqrt(s2))}
+
+
+def _design_near(D: np.ndarray, q: np.ndarray, cv: float, seed: int, max_design: int) -> np.ndarray:
+    """Indices of the design points the fine stage uses: those near the coarse-posed scan ``q``
+    (cells of ``2 cv`` and their neighbours: a scan of part of a large design), at most
+    ``max_design`` of them (a random subset beyond that: thinner, so keep the cap generous)."""
+    from pcrecon.deviation.extract import occupied_mask
+
+    idx = np.flatnonzero(occupied_mask(D, q, 2 * cv, dilate=1))
+    if len(idx) < 1000:  # a coarse pose far off: the fine stage then finds nothing and says so
+        idx = np.arange(len(D))
+    if len(idx) > max_design:
+        idx = np.sort(np.random.default_rng(seed).choice(idx, max_design, replace=False))
+    return idx
+
+
+def _untrusted(what: str, evidence: dict) -> ReconstructionError:
+    m = evidence.get("members", {})
+    agree = (f"; {m['members_agreeing']} of the {m['members_seen']} members the scan shows agree with one "
+             f"rigid pose" if m.get("members_seen") else "")
+    return ReconstructionError(
+        f"registration not trustworthy: {what} (inlier fraction {100 * evidence.get('inlier_fraction', 0):.0f} %"
+        f"{agree}); check that the scan shows this structure, or crop the scan to it (--crop)")
+
+
 def register(scan: np.ndarray, design: np.ndarray, design_normals: np.ndarray, *,
              coarse: str = "auto", fine: str = "icp", coarse_voxel: float | None = None,
              fine_voxel: float = 0.05, threshold: float = 0.02, seed: int = 0,
-             min_fitness: float = 0.3, max_tilt_deg: float | None = None,
-             initial: np.ndarray | None = None, fpfh_restarts: int = 12,
+             min_fitness: float = 0.3, initial: np.ndarray | None = None, fpfh_restarts: int = 12,
              design_element: np.ndarray | None = None, trim_rounds: int = 3,
              stations: np.ndarray | None = None, station_index: np.ndarray | None = None,
-             design_triangles: list | None = None) -> Registration:
+             design_triangles: list | None = None, max_design: int = 1_500_000) -> Registration:
     """Register a scan to the as-designed cloud.
 
     Parameters
     ----------
-    scan : (n, 3) float64 scan points (any frame)
-    design : (m, 3) float64 as-designed points, design frame
+    scan : (n, 3) float64 scan points (any frame within 10 degrees of level for ``"level"``)
+    design : (m, 3) float64 as-designed points, design frame (+z up)
     design_normals : (m, 3) outward normals of ``design``
     design_element : (m,) element index of every design point; when given the fine stage
         is repeated ``trim_rounds`` times without the members that deviate from the design
         (moved or bent members would otherwise pull the whole scan by millimetres;
-        see :func:`_member_consensus`)
-    coarse : ``"fpfh"`` (FPFH+RANSAC), ``"4pcs"`` (4PCS+LCP) or ``"auto"`` (FPFH first,
-        4PCS when its LCP fitness is low), or ``"none"`` with ``initial``
-    fine : ``"icp"`` (point-to-plane), ``"gicp"``, ``"ndt"`` (coarse-to-fine 3D-NDT) or ``"ndt+icp"``
-    coarse_voxel : voxel of the coarse stage, metres (default: 1/60 of the design diagonal, >= 0.1)
+        see :func:`_member_consensus`), and which members agree is reported as evidence
+    coarse : ``"level"`` (vertical from the normals, yaw and translation by correlation:
+        :mod:`pcrecon.deviation.coarse`), ``"fpfh"`` (FPFH+RANSAC, any rotation), ``"auto"``
+        (level first, FPFH when it explains less than half of the scan), or ``"none"`` with ``initial``
+    fine : ``"icp"`` (point-to-plane, Tukey kernel) or ``"gicp"``
+    coarse_voxel : voxel of the coarse stage, metres (default: 1/100 of the design diagonal,
+        clipped to 0.1-0.3 m)
     fine_voxel : voxel of the scan in the fine stage, metres
     threshold : inlier distance for the reported fitness and RMS, metres
+    max_design : most design points in the fine stage (those near the coarse-posed scan first)
     min_fitness : below this the scan is declared not to overlap the design
     stations : optional (k, 3) scanner positions in the scan frame; station_index : optional (n,)
         station of each scan point (-1 = unknown).  With them the fine stage ends with a
@@ -715,7 +650,9 @@ def register(scan: np.ndarray, design: np.ndarray, design_normals: np.ndarray, *
     Raises
     ------
     ReconstructionError
-        When no transform brings at least ``min_fitness`` of the scan onto the design.
+        When the result is not trustworthy, with the evidence: fewer than ``min_fitness`` of
+        the scan on the design, fewer than :data:`MIN_AGREEING` of the members the scan shows
+        agreeing with one rigid pose, or a second pose metres away that explains the scan as well.
     """
     from scipy.spatial import cKDTree
 
@@ -729,69 +666,31 @@ def register(scan: np.ndarray, design: np.ndarray, design_normals: np.ndarray, *
     # centre both clouds (float32 inside Open3D, and well-conditioned rotations)
     cs_, cd_ = scan.mean(axis=0), design.mean(axis=0)
     S, D = scan - cs_, design - cd_
+    N = np.asarray(design_normals, dtype=np.float64)
     diag = float(np.linalg.norm(D.max(axis=0) - D.min(axis=0)))
     cv = coarse_voxel or float(np.clip(diag / 100, 0.1, 0.3))
-    stages = []
-    Sc, Dc = _voxel_down(S, cv), _voxel_down(D, cv)
-    # ground / slab of the site that the design lacks: left out of the coarse stage only
-    # (the fine stage's shrinking correspondence distances ignore it anyway)
-    ground, gfill = _dominant_plane(Sc, cv, seed=seed)
-    # ... unless the design has as filled a plane (a slab it will be matched against)
-    if ground.any() and _dominant_plane(Dc, cv, min_share=0.1, min_fill=0.0, seed=seed)[1] < 0.8 * gfill:
-        Sc = Sc[~ground]
-        stages.append({"name": "ground_removed", "time": 0.0, "fitness": float(ground.mean()), "rms": 0.0})
-    tree_c = cKDTree(Dc)
+    stages, evidence = [], {}
+    Tin = np.eye(4); Tin[:3, 3] = -cs_
+    Tout = np.eye(4); Tout[:3, 3] = cd_
     if coarse == "none":
         if initial is None:
             raise InvalidParameter("coarse='none' needs an initial transform")
-        Tin = np.eye(4); Tin[:3, 3] = -cs_
-        Tout = np.eye(4); Tout[:3, 3] = cd_
-        Tc = np.linalg.inv(Tout) @ initial @ np.linalg.inv(Tin)
-        method = "initial"
+        cands, method = [(np.linalg.inv(Tout) @ initial @ np.linalg.inv(Tin), 1.0, "initial")], "initial"
     else:
-        Tc, method = None, None
-        if coarse in ("fpfh", "auto"):
-            t = time.perf_counter()
-            # RANSAC on repetitive steel often locks onto a wrong bay: restart with other
-            # seeds and keep the best LCP, stopping once most of the scan is explained
-            f1, T1, r1 = -1.0, np.eye(4), 0.0
-            for k in range(fpfh_restarts):
-                Tk = coarse_fpfh_ransac(Sc, Dc, voxel=cv, seed=seed * 1000 + k)
-                fk, rk = evaluate(Tk, Sc, tree_c, 1.5 * cv)
-                if fk > f1:
-                    f1, T1, r1 = fk, Tk, rk
-                if f1 >= 0.85 or (k >= 3 and f1 < 0.3):
-                    break
-            stages.append({"name": "fpfh_ransac", "time": time.perf_counter() - t, "fitness": f1, "rms": r1})
-            Tc, method, fbest = T1, "fpfh", f1
-        if coarse == "4pcs" or (coarse == "auto" and fbest < 0.7):
-            t = time.perf_counter()
-            T2, _ = coarse_4pcs(Sc, Dc, delta=cv, seed=seed, max_tilt_deg=max_tilt_deg)
-            f2, r2 = evaluate(T2, Sc, tree_c, 1.5 * cv)
-            stages.append({"name": "4pcs_lcp", "time": time.perf_counter() - t, "fitness": f2, "rms": r2})
-            if Tc is None or f2 > fbest:
-                Tc, method, fbest = T2, "4pcs", f2
-    if coarse != "none" and fbest < 0.5 * min_fitness:
-        raise ReconstructionError(
-            f"the scan does not overlap the design: the best coarse alignment brings only "
-            f"{100 * fbest:.0f} % of the scan within {1.5 * cv * 1000:.0f} mm of the design; check that "
-            "the scan shows this structure, or crop the scan to it (--crop)")
+        cands, evidence["coarse"], Sc = _coarse_stage(S, D, N, coarse, cv, seed, fpfh_restarts, stages)
+        fbest = cands[0][1] if cands else 0.0
+        if fbest < 0.5 * min_fitness:
+            raise ReconstructionError(
+                f"the scan does not overlap the design: the best coarse alignment brings only "
+                f"{100 * fbest:.0f} % of the scan within {1.5 * cv * 1000:.0f} mm of the design; check that "
+                "the scan shows this structure, or crop the scan to it (--crop)")
+        method = cands[0][2]
     # fine
     t = time.perf_counter()
     Sf = _voxel_down(S, fine_voxel)
-    Df_idx = np.random.default_rng(seed).permutation(len(D))[: min(len(D), 400000)]
-    Df, Nf = D[Df_idx], np.asarray(design_normals, dtype=np.float64)[Df_idx]
-    if fine in ("ndt", "ndt+icp"):
-        cells = tuple(c for c in (4 * cv, 2 * cv, cv, 0.5 * cv, 0.25) if c >= 0.2) or (0.25,)
-        Tf = fine_ndt(Sf, _voxel_down(D, 0.02), Tc, cell_sizes=tuple(sorted(set(cells), reverse=True)))
-        if fine == "ndt+icp":
-            Tf = fine_icp(Sf, Df, Nf, Tf, distances=(0.08, 0.03, 0.015))
-    else:
-        # large distances on the coarse voxels (cheap), the last ones on the fine cloud
-        sub = np.random.default_rng(seed + 1).permutation(len(Df))[:60000]
-        Tf = fine_icp(_voxel_down(S, max(cv / 2, 0.1)), Df[sub], Nf[sub], Tc,
-                      distances=(3 * cv, cv, 0.3 * cv), method=fine, iterations=30)
-        Tf = fine_icp(Sf, Df, Nf, Tf, distances=(0.05, 0.02, 0.012), method=fine, iterations=30)
+    Df_idx = _design_near(D, apply(cands[0][0], Sf), cv, seed, max_design)
+    Df, Nf = D[Df_idx], N[Df_idx]
+    Ef = None if design_element is None else np.asarray(design_element)[Df_idx]
     tree_f = cKDTree(Df)
     origin_f, st_c = None, None
     if stations is not None:
@@ -801,37 +700,36 @@ def register(scan: np.ndarray, design: np.ndarray, design_normals: np.ndarray, *
             si = np.asarray(station_index, dtype=np.int64)
             _, nn = cKDTree(S).query(Sf)
             origin_f = np.where((si[nn] >= 0)[:, None], st_c[np.maximum(si[nn], 0)], np.nan)
-        Tf = facing_icp(Tf, Sf, tree_f, Nf, origin_f, st_c)
-    elif design_triangles is not None and design_element is not None:
-        st_c = _estimated_stations(Tf, Sf, tree_f, np.asarray(design_element)[Df_idx], design_triangles, cd_, seed)
-        stages.append({"name": "stations_estimated", "time": 0.0, "fitness": float(len(st_c)), "rms": 0.0})
-        if len(st_c):
-            Tf = facing_icp(Tf, Sf, tree_f, Nf, None, st_c)
-        else:
-            st_c = None
-    if design_element is not None and trim_rounds > 0:
-        Ef = np.asarray(design_element)[Df_idx]
-        for _ in range(trim_rounds):
-            dT, keep = _member_consensus(Tf, Sf, tree_f, Nf, Ef, 2 * threshold)
-            if keep.sum() < 0.2 * len(Sf):
-                break
-            Tf = dT @ Tf
-            if st_c is not None:
-                Tf = facing_icp(Tf, Sf[keep], tree_f, Nf, None if origin_f is None else origin_f[keep], st_c)
-            else:
-                Tf = fine_icp(Sf[keep], Df, Nf, Tf, distances=(0.03, 0.015, 0.01),
-                              method="icp" if fine != "gicp" else "gicp", iterations=30)
-        stages.append({"name": "member_trim", "time": 0.0, "fitness": float(keep.mean()), "rms": 0.0})
+    args = (Df, Nf, Ef, fine, cv, fine_voxel, threshold, trim_rounds, st_c, origin_f, design_triangles, cd_,
+            seed, stages, Sf, tree_f)
+    Tf, keep, members = _fine_stage(S, cands[0][0], *args)
     ff, rf = evaluate(Tf, Sf, tree_f, threshold, Nf)
+    # a second coarse pose metres away that explains the coarse scan almost as well: run it
+    # through the fine stage too; if it also ends as good, the scan cannot tell them apart
+    if len(cands) > 1 and cands[1][1] >= AMBIGUOUS_RATIO * cands[0][1]:
+        T2, _, m2 = _fine_stage(S, cands[1][0], *args[:13], [], Sf, tree_f)
+        f2 = evaluate(T2, Sf, tree_f, threshold, Nf)[0]
+        apart = float(np.sqrt(np.mean(np.sum((apply(Tf, Sf) - apply(T2, Sf)) ** 2, axis=1))))
+        evidence["second_pose"] = {"fitness": f2, "apart_m": apart}
+        if f2 > ff and apart > 2 * threshold:
+            Tf, ff, rf, members = T2, f2, evaluate(T2, Sf, tree_f, threshold, Nf)[1], m2
+        elif f2 >= FINE_AMBIGUOUS_RATIO * ff and apart > 2 * threshold:
+            evidence.update(inlier_fraction=ff, members=members)
+            raise _untrusted(f"two poses {apart:.2f} m apart explain the scan as well (fitness "
+                             f"{100 * ff:.0f} % and {100 * f2:.0f} %): the scan shows too little of what makes "
+                             "the structure unique", evidence)
     stages.append({"name": fine, "time": time.perf_counter() - t, "fitness": ff, "rms": rf})
-    # back to the original frames: x_design = Tf (x_scan - cs) + cd
-    Tin = np.eye(4); Tin[:3, 3] = -cs_
-    Tout = np.eye(4); Tout[:3, 3] = cd_
-    T = Tout @ Tf @ Tin
-    total = time.perf_counter() - t_all
+    evidence.update(inlier_fraction=ff, members=members)
     if ff < min_fitness:
         raise ReconstructionError(
             f"the scan does not overlap the design: after registration only {100 * ff:.0f} % of the scan "
             f"points lie within {threshold * 1000:.0f} mm of the design (need {100 * min_fitness:.0f} %); "
             "check that the scan shows this structure, or crop the scan to it (--crop)")
-    return Registration(T, ff, rf, f"{method}+{fine}", total, threshold, tuple(stages))
+    if members.get("members_seen", 0) >= 4 and \
+            members["members_agreeing"] < MIN_AGREEING * members["members_seen"]:
+        raise _untrusted("most of the members the scan shows disagree with the fitted pose", evidence)
+    sigma = pose_uncertainty(Tf, Sf[keep], tree_f, Nf, threshold)
+    # back to the original frames: x_design = Tf (x_scan - cs) + cd
+    T = Tout @ Tf @ Tin
+    return Registration(T, ff, rf, f"{method}+{fine}", time.perf_counter() - t_all, threshold, tuple(stages),
+                        evidence, sigma)
