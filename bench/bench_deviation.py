@@ -1,8 +1,11 @@
 """Benchmark of the steel deviation job (seed 003): registration and per-member answers.
 
 Run:  .venv/bin/python bench/bench_deviation.py [--seeds 10] [--quick] [--members-only]
+        .venv/bin/python bench/bench_deviation.py --protocol [--designs staal,example,frame] [--seeds 10]
 Writes bench/results/deviation.md (+ .json) and prints the same markdown; --members-only reruns
-the per-member section alone (about 4 minutes) and replaces it in both files.
+the per-member section alone (about 4 minutes) and replaces it in both files.  --protocol runs
+the site-scan protocol of issue 21 (:func:`pcrecon.synth.steel.simulate_site_scan`) on the
+held-out seeds 100-109 and writes bench/results/deviation_protocol.md (+ .json).
 The M3C2 comparison with py4dgeo is bench/bench_m3c2.py.
 """
 
@@ -20,7 +23,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 IFC = ROOT.parent / "shared" / "data" / "ifc"
 
-from pcrecon.deviation import registration as reg  # noqa: E402
+from pcrecon.deviation import baselines, registration as reg  # noqa: E402
 from pcrecon.deviation.sample_ifc import load_design, sample_design  # noqa: E402
 from pcrecon.synth.steel import simulate_steel_scan  # noqa: E402
 
@@ -52,7 +55,7 @@ def bench_registration(name, seeds, density, methods=True):
             Sc, Dc = reg._voxel_down(S, cv), reg._voxel_down(D, cv)
             Sc = Sc[~reg.dominant_plane_mask(Sc, cv)]
             t = time.perf_counter()
-            T4, _ = reg.coarse_4pcs(Sc, Dc, delta=cv, seed=seed)
+            T4, _ = baselines.coarse_4pcs(Sc, Dc, delta=cv, seed=seed)
             row["4pcs"] = (rms_err(S, good, T4, Tg), time.perf_counter() - t)
             t = time.perf_counter()
             from scipy.spatial import cKDTree
@@ -73,7 +76,7 @@ def bench_registration(name, seeds, density, methods=True):
             sub = np.random.default_rng(0).permutation(len(D))[:400000]
             Dn, Nn = D[sub], s.normals[sub].astype(float)
             t = time.perf_counter()
-            Tn = reg.fine_ndt(Sf, reg._voxel_down(D, 0.02), T1, cell_sizes=(1.2, 0.6, 0.3, 0.2))
+            Tn = baselines.fine_ndt(Sf, reg._voxel_down(D, 0.02), T1, cell_sizes=(1.2, 0.6, 0.3, 0.2))
             row["ndt"] = (rms_err(S, good, Tn, Tg), time.perf_counter() - t)
             t = time.perf_counter()
             Ti = reg.fine_icp(reg._voxel_down(S, 0.15), Dn[:60000], Nn[:60000], T1, distances=(0.9, 0.3, 0.09))
@@ -284,13 +287,168 @@ def member_section(runs):
     return lines
 
 
+#: protocol designs: name -> (design spacing m, scan density points/m^2 before occlusion)
+PROTOCOL = {"staal": ("IFC-staal.ifc", 0.02, 400.0), "example": ("example.ifc", 0.02, 400.0),
+            "frame": (None, 0.04, 100.0)}
+#: seeds never looked at while tuning (0-9 were the development set)
+HELD_OUT = tuple(range(100, 110))
+
+
+def previous_register():
+    """``register`` of the commit before the level/yaw coarse stage (the FPFH-first pipeline),
+    loaded from git into a private module, for its time beside the new one's."""
+    import importlib.util
+    import subprocess
+    import tempfile
+
+    src = subprocess.run(["git", "-C", str(ROOT), "show", "c6f8c2a:pcrecon/deviation/registration.py"],
+                         check=True, capture_output=True, text=True).stdout
+    path = Path(tempfile.mkdtemp()) / "registration_prev.py"
+    path.write_text(src)
+    spec = importlib.util.spec_from_file_location("registration_prev", path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod.register
+
+
+def protocol_design(key, seed):
+    """The design of one protocol pose: a real IFC, or for "frame" a generated frame of 500+
+    members whose settings are drawn from the seed."""
+    from pcrecon.synth.steel import random_frame
+
+    name = PROTOCOL[key][0]
+    return load_design(IFC / name) if name else random_frame(np.random.default_rng([seed, 500]))
+
+
+def member_scores(res, sim, tol=0.01):
+    """Per-member answers of an analysis against the simulated truth (see :func:`bench_members`)."""
+    moved_err, moved_flagged, n_moved, false_flags, unbuilt_bad, unobs = [], 0, 0, [], 0, 0
+    for m in res.members:
+        tr = sim.members[m.index]
+        flagged = m.status == "out of tolerance"
+        if tr.status == "unbuilt":
+            unbuilt_bad += m.status != "not scanned"
+            continue
+        if tr.status == "moved":
+            n_moved += 1
+            moved_flagged += flagged
+            if m.status != "not scanned":
+                W = m.weak_directions
+                obs = tr.translation - W.T @ (W @ tr.translation)
+                moved_err.append(float(np.linalg.norm(m.displacement - obs)))
+                unobs += (not flagged) and np.linalg.norm(obs) <= tol and len(W) > 0
+        elif flagged:
+            false_flags.append(m.index)
+    return {"moved": n_moved, "moved_flagged": int(moved_flagged), "moved_unobservable_unflagged": int(unobs),
+            "moved_le_2mm": int(np.sum(np.array(moved_err) <= 0.002)), "moved_measured": len(moved_err),
+            "moved_err_max_mm": float(np.max(moved_err) * 1000) if moved_err else None,
+            "false_flags": len(false_flags), "unbuilt": sum(t.status == "unbuilt" for t in sim.members),
+            "unbuilt_not_reported_missing": int(unbuilt_bad)}
+
+
+def bench_protocol(keys, seeds, members=True, previous=3):
+    """The issue-21 protocol: per pose the registration error, evidence, sigma and (``members``)
+    the per-member answers; the previous version's registration on the first ``previous`` poses."""
+    from pcrecon.errors import PcreconError
+    from pcrecon.synth.steel import simulate_site_scan
+    from pcrecon.workflows.deviation import analyse
+
+    prev = previous_register() if previous else None
+    rows = []
+    for key in keys:
+        _, spacing, density = PROTOCOL[key]
+        for k, seed in enumerate(seeds):
+            d = protocol_design(key, seed)
+            s = sample_design(d, spacing)
+            sim = simulate_site_scan(d, seed, density=density)
+            good = sim.element >= 0
+            row = {"design": key, "seed": seed, "members_in_design": len(d.elements), "scan_points": len(sim.xyz),
+                   "partial": seed % 3 == 2, "tilt_deg": float(np.degrees(np.arccos(sim.transform[2, 2]))),
+                   "offset_m": float(np.linalg.norm(sim.transform[:3, 3]))}
+            t = time.perf_counter()
+            try:
+                if members:
+                    res = analyse(d, sim.xyz, tolerance=0.01, seed=seed, spacing=spacing)
+                    r = res.registration
+                    row.update(member_scores(res, sim))
+                else:
+                    r = reg.register(sim.xyz, s.xyz, s.normals, seed=seed, design_element=s.element,
+                                     design_triangles=[e.triangles() for e in d.elements])
+                row.update(reg_mm=rms_err(sim.xyz, good, r.transform, sim.scan_to_design()) * 1000,
+                           reg_time=r.time, fitness=r.fitness, sigma=r.sigma,
+                           members_seen=r.evidence.get("members", {}).get("members_seen"),
+                           members_agreeing=r.evidence.get("members", {}).get("members_agreeing"), error=None)
+            except PcreconError as exc:
+                row.update(reg_mm=float("inf"), error=str(exc))
+            row["time"] = time.perf_counter() - t
+            if prev is not None and k < previous:
+                t = time.perf_counter()
+                try:
+                    rp = prev(sim.xyz, s.xyz, s.normals, seed=seed, design_element=s.element,
+                              design_triangles=[e.triangles() for e in d.elements])
+                    row["prev_reg_mm"] = rms_err(sim.xyz, good, rp.transform, sim.scan_to_design()) * 1000
+                except PcreconError as exc:
+                    row["prev_reg_mm"], row["prev_error"] = float("inf"), str(exc)
+                row["prev_time"] = time.perf_counter() - t
+            rows.append(row)
+            print(json.dumps(row, default=str), flush=True)
+    return rows
+
+
+def protocol_section(rows):
+    lines = ["## Steel deviation: site-scan protocol (issue 21), held-out seeds 100-109", "",
+             "`pcrecon.synth.steel.simulate_site_scan`: 10-30 % of the members unbuilt, 2-10 built parts not in "
+             "the design, 10 members moved 10-60 mm, 4-8 stations around and 1-3 inside (every third seed: from "
+             "one side, half the structure scanned), 2 mm noise, any yaw, tilt 0-5 deg, offset 0-1000 m.  "
+             "IFC-staal and example.ifc are real designs; \"frame\" is a generated frame of 500+ members whose "
+             "bays, storeys and sections are drawn from wide ranges per seed.  Registration error: RMS over the "
+             "true scan points of |T_est p - T_true p|; sigma: the reported 1-sigma translation (max axis).  "
+             "Moved: flagged / measured within 2 mm of the truth (along the directions the faces constrain).  "
+             "Previous version (commit c6f8c2a, FPFH first) on the first poses of each design, same run.", "",
+             "| design | seed | members | scan pts | partial | tilt deg | offset m | reg err mm | sigma mm | "
+             "members agreeing | moved flagged | moved <= 2 mm | false flags | unbuilt not 'not scanned' | "
+             "time s | previous: err mm / time s |", "|" + "---|" * 16]
+    for r in rows:
+        sig = max(r["sigma"]["translation_m"]) * 1000 if r.get("sigma") else float("nan")
+        prev = (f"{r['prev_reg_mm']:.2f} / {r['prev_time']:.0f}" if "prev_time" in r else "")
+        mv = f"{r.get('moved_flagged', '-')}/{r.get('moved', '-')}"
+        le = f"{r.get('moved_le_2mm', '-')}/{r.get('moved_measured', '-')}"
+        lines.append(f"| {r['design']} | {r['seed']} | {r['members_in_design']} | {r['scan_points']} | "
+                     f"{'yes' if r['partial'] else ''} | {r['tilt_deg']:.1f} | {r['offset_m']:.0f} | "
+                     f"{r['reg_mm']:.2f} | {sig:.3f} | {r.get('members_agreeing')}/{r.get('members_seen')} | {mv} | {le} | "
+                     f"{r.get('false_flags', '-')} | {r.get('unbuilt_not_reported_missing', '-')} | {r['time']:.0f} | {prev} |")
+    for key in sorted({r["design"] for r in rows}):
+        rr = [r for r in rows if r["design"] == key]
+        ok = sum(r["reg_mm"] <= 3 for r in rr)
+        lines += ["", f"{key}: registration <= 3 mm in {ok}/{len(rr)} poses"
+                  + "".join(f"; seed {r['seed']}: {r['error']}" for r in rr if r.get("error"))]
+    return lines
+
+
+def protocol_main(a):
+    keys = [k.strip() for k in a.designs.split(",")]
+    rows = bench_protocol(keys, HELD_OUT[: a.seeds], members=not a.registration_only, previous=a.previous)
+    text = "\n".join(protocol_section(rows)) + "\n"
+    print(text)
+    out = ROOT / "bench" / "results" / "deviation_protocol.md"
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(text)
+    out.with_suffix(".json").write_text(json.dumps(rows, indent=1, default=str))
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser()
+    ap.add_argument("--protocol", action="store_true", help="the issue-21 site-scan protocol (held-out seeds)")
+    ap.add_argument("--designs", default="staal,example,frame")
+    ap.add_argument("--registration-only", action="store_true", help="protocol: no member analysis")
+    ap.add_argument("--previous", type=int, default=3, help="protocol: poses per design also run on the previous version")
     ap.add_argument("--seeds", type=int, default=10)
     ap.add_argument("--quick", action="store_true", help="3 seeds, no method comparison on example.ifc")
     ap.add_argument("--members-only", action="store_true",
                     help="rerun only the per-member section (seeds 0-4) and replace it in the results")
     a = ap.parse_args(argv)
+    if a.protocol:
+        return protocol_main(a)
     seeds = list(range(3 if a.quick else a.seeds))
     if a.members_only:
         return members_only()

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from pcrecon.deviation import registration as reg
+from pcrecon.deviation import baselines, registration as reg
 from pcrecon.synth.steel import random_pose, simulate_steel_scan
 
 
@@ -40,7 +40,7 @@ def test_4pcs_with_lcp_finds_the_pose_without_an_initial_guess(case):
     cv = 0.3
     Sc, Dc = reg._voxel_down(case["S"], cv), reg._voxel_down(case["D"], cv)
     Sc = Sc[~reg.dominant_plane_mask(Sc, cv)]  # the simulated site's ground
-    T, f = reg.coarse_4pcs(Sc, Dc, delta=cv, seed=0)
+    T, f = baselines.coarse_4pcs(Sc, Dc, delta=cv, seed=0)
     # the paper's coarse stage: 0.261 m and 0.068 m; we ask for better than 0.3 m
     assert _err(case, T) < 0.3 and f > 0.8
 
@@ -48,7 +48,7 @@ def test_4pcs_with_lcp_finds_the_pose_without_an_initial_guess(case):
 def test_ndt_coarse_to_fine_converges_from_a_decimetre_offset(case):
     T0 = reg._se3(np.radians([0.5, -0.3, 1.0]), np.array([0.15, -0.1, 0.08])) @ case["Tg"]
     S = reg._voxel_down(case["S"], 0.1)
-    T = reg.fine_ndt(S, reg._voxel_down(case["D"], 0.03), T0, cell_sizes=(1.0, 0.5, 0.25))
+    T = baselines.fine_ndt(S, reg._voxel_down(case["D"], 0.03), T0, cell_sizes=(1.0, 0.5, 0.25))
     assert _err(case, T0) > 0.15 and _err(case, T) < 0.01
 
 
@@ -62,8 +62,9 @@ def test_point_to_plane_icp_with_member_consensus_reaches_sub_millimetre(case):
 def test_unknown_methods_are_rejected(case):
     from pcrecon.errors import InvalidParameter
 
-    with pytest.raises(InvalidParameter):
-        reg.register(case["S"][:500], case["D"][:500], case["N"][:500], coarse="magic")
+    for kw in ({"coarse": "magic"}, {"coarse": "4pcs"}, {"fine": "ndt"}):  # the baselines are off the product path
+        with pytest.raises(InvalidParameter):
+            reg.register(case["S"][:500], case["D"][:500], case["N"][:500], **kw)
 
 
 def test_scanner_stations_keep_the_fine_stage_off_the_other_flange_faces():

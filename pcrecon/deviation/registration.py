@@ -442,6 +442,9 @@ FINE_AMBIGUOUS_RATIO = 0.95
 #: share of the members the scan shows that must agree with the rigid pose (the rest moved,
 #: or the pose is wrong): below it the registration is not trusted
 MIN_AGREEING = 0.5
+#: ``"auto"`` tries FPFH+RANSAC when the level search explains less of the coarse scan than this
+#: (a frame far from level; a partial scan with clutter explains 0.4-0.5 at the right pose)
+FPFH_BELOW = 0.3
 
 
 def _estimated_stations(T: np.ndarray, S: np.ndarray, tree, element: np.ndarray, triangles: list,
@@ -500,7 +503,7 @@ def _coarse_stage(S, D, N, coarse, cv, seed, fpfh_restarts, stages):
         cands += [(c.transform, c.fitness, "level") for c in found]
         stages.append({"name": "level_yaw_fft", "time": time.perf_counter() - t,
                        "fitness": cands[0][1] if cands else 0.0, "rms": 0.0})
-    if coarse == "fpfh" or (coarse == "auto" and (not cands or cands[0][1] < 0.5)):
+    if coarse == "fpfh" or (coarse == "auto" and (not cands or cands[0][1] < FPFH_BELOW)):
         t = time.perf_counter()
         # RANSAC on repetitive steel often locks onto a wrong bay: restart with other
         # seeds and keep the best LCP, stopping once most of the scan is explained
@@ -515,6 +518,11 @@ def _coarse_stage(S, D, N, coarse, cv, seed, fpfh_restarts, stages):
         cands.append((best[1], best[0], "fpfh"))
         stages.append({"name": "fpfh_ransac", "time": time.perf_counter() - t, "fitness": best[0], "rms": 0.0})
     cands.sort(key=lambda c: -c[1])
+    distinct = []  # FPFH may find a pose the level search found too
+    for c in cands:
+        if all(not cs.same_pose(c[0], d[0], Sc, 2 * cv) for d in distinct):
+            distinct.append(c)
+    cands = distinct
     ev["candidates"] = [{"fitness": float(f), "method": m} for _, f, m in cands[:4]]
     return cands, ev, Sc
 
@@ -688,7 +696,10 @@ def register(scan: np.ndarray, design: np.ndarray, design_normals: np.ndarray, *
     # fine
     t = time.perf_counter()
     Sf = _voxel_down(S, fine_voxel)
-    Df_idx = _design_near(D, apply(cands[0][0], Sf), cv, seed, max_design)
+    # a second coarse pose metres away that explains the coarse scan almost as well (up to two
+    # of them: the fine stage may separate one and not the other) goes through the fine stage too
+    rivals = [c for c in cands[1:] if c[1] >= AMBIGUOUS_RATIO * cands[0][1]][:2]
+    Df_idx = _design_near(D, np.concatenate([apply(c[0], Sf) for c in [cands[0]] + rivals]), cv, seed, max_design)
     Df, Nf = D[Df_idx], N[Df_idx]
     Ef = None if design_element is None else np.asarray(design_element)[Df_idx]
     tree_f = cKDTree(Df)
@@ -704,20 +715,19 @@ def register(scan: np.ndarray, design: np.ndarray, design_normals: np.ndarray, *
             seed, stages, Sf, tree_f)
     Tf, keep, members = _fine_stage(S, cands[0][0], *args)
     ff, rf = evaluate(Tf, Sf, tree_f, threshold, Nf)
-    # a second coarse pose metres away that explains the coarse scan almost as well: run it
-    # through the fine stage too; if it also ends as good, the scan cannot tell them apart
-    if len(cands) > 1 and cands[1][1] >= AMBIGUOUS_RATIO * cands[0][1]:
-        T2, _, m2 = _fine_stage(S, cands[1][0], *args[:13], [], Sf, tree_f)
+    # if a rival also ends as good, the scan cannot tell them apart
+    for rival in rivals:
+        T2, keep2, m2 = _fine_stage(S, rival[0], *args[:13], [], Sf, tree_f)
         f2 = evaluate(T2, Sf, tree_f, threshold, Nf)[0]
         apart = float(np.sqrt(np.mean(np.sum((apply(Tf, Sf) - apply(T2, Sf)) ** 2, axis=1))))
         evidence["second_pose"] = {"fitness": f2, "apart_m": apart}
-        if f2 > ff and apart > 2 * threshold:
-            Tf, ff, rf, members = T2, f2, evaluate(T2, Sf, tree_f, threshold, Nf)[1], m2
-        elif f2 >= FINE_AMBIGUOUS_RATIO * ff and apart > 2 * threshold:
-            evidence.update(inlier_fraction=ff, members=members)
+        if apart > 2 * threshold and min(f2, ff) >= FINE_AMBIGUOUS_RATIO * max(f2, ff):
+            evidence.update(inlier_fraction=max(ff, f2), members=members)
             raise _untrusted(f"two poses {apart:.2f} m apart explain the scan as well (fitness "
                              f"{100 * ff:.0f} % and {100 * f2:.0f} %): the scan shows too little of what makes "
                              "the structure unique", evidence)
+        if f2 > ff:
+            Tf, ff, rf, members, keep = T2, f2, evaluate(T2, Sf, tree_f, threshold, Nf)[1], m2, keep2
     stages.append({"name": fine, "time": time.perf_counter() - t, "fitness": ff, "rms": rf})
     evidence.update(inlier_fraction=ff, members=members)
     if ff < min_fitness:
