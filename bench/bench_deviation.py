@@ -5,7 +5,7 @@ Run:  .venv/bin/python bench/bench_deviation.py [--seeds 10] [--quick] [--member
 Writes bench/results/deviation.md (+ .json) and prints the same markdown; --members-only reruns
 the per-member section alone (about 4 minutes) and replaces it in both files.  --protocol runs
 the site-scan protocol of issue 21 (:func:`pcrecon.synth.steel.simulate_site_scan`) on the
-held-out seeds 100-109 and writes bench/results/deviation_protocol.md (+ .json).
+held-out seeds 100-109 and writes bench/results/deviation_protocol_<designs>.md (+ .json).
 The M3C2 comparison with py4dgeo is bench/bench_m3c2.py.
 """
 
@@ -430,7 +430,7 @@ def protocol_main(a):
     rows = bench_protocol(keys, HELD_OUT[: a.seeds], members=not a.registration_only, previous=a.previous)
     text = "\n".join(protocol_section(rows)) + "\n"
     print(text)
-    out = ROOT / "bench" / "results" / "deviation_protocol.md"
+    out = ROOT / "bench" / "results" / f"deviation_protocol_{'_'.join(keys)}.md"
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(text)
     out.with_suffix(".json").write_text(json.dumps(rows, indent=1, default=str))

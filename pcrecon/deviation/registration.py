@@ -533,7 +533,10 @@ def _fine_stage(S, Tc, Df, Nf, Ef, fine, cv, fine_voxel, threshold, trim_rounds,
 
     Returns ``(T, keep mask of Sf, member evidence dict)``.
     """
-    Tf = fine_icp(_voxel_down(S, max(cv / 2, 0.1)), Df[:60000], Nf[:60000], Tc,
+    # large distances on the coarse voxels against a random part of the design (cheap), the
+    # last ones on the fine cloud
+    sub = np.random.default_rng(seed + 1).permutation(len(Df))[:60000]
+    Tf = fine_icp(_voxel_down(S, max(cv / 2, 0.1)), Df[sub], Nf[sub], Tc,
                   distances=(3 * cv, cv, 0.3 * cv), method=fine, iterations=30)
     Tf = fine_icp(Sf, Df, Nf, Tf, distances=(0.05, 0.02, 0.012), method=fine, iterations=30)
     if st_c is not None:
@@ -623,7 +626,8 @@ def register(scan: np.ndarray, design: np.ndarray, design_normals: np.ndarray, *
              min_fitness: float = 0.3, initial: np.ndarray | None = None, fpfh_restarts: int = 12,
              design_element: np.ndarray | None = None, trim_rounds: int = 3,
              stations: np.ndarray | None = None, station_index: np.ndarray | None = None,
-             design_triangles: list | None = None, max_design: int = 1_500_000) -> Registration:
+             design_triangles: list | None = None, max_design: int = 1_500_000,
+             max_fine: int = 80_000) -> Registration:
     """Register a scan to the as-designed cloud.
 
     Parameters
@@ -644,6 +648,7 @@ def register(scan: np.ndarray, design: np.ndarray, design_normals: np.ndarray, *
     fine_voxel : voxel of the scan in the fine stage, metres
     threshold : inlier distance for the reported fitness and RMS, metres
     max_design : most design points in the fine stage (those near the coarse-posed scan first)
+    max_fine : most scan voxels in the fine stage (a random subset beyond that)
     min_fitness : below this the scan is declared not to overlap the design
     stations : optional (k, 3) scanner positions in the scan frame; station_index : optional (n,)
         station of each scan point (-1 = unknown).  With them the fine stage ends with a
@@ -696,6 +701,10 @@ def register(scan: np.ndarray, design: np.ndarray, design_normals: np.ndarray, *
     # fine
     t = time.perf_counter()
     Sf = _voxel_down(S, fine_voxel)
+    if len(Sf) > max_fine:
+        # a building-size scan: a random part of its voxels pins six parameters as well (the
+        # per-axis sigma stays far below a millimetre) at a fraction of the cost
+        Sf = Sf[np.sort(np.random.default_rng(seed + 2).choice(len(Sf), max_fine, replace=False))]
     # a second coarse pose metres away that explains the coarse scan almost as well (up to two
     # of them: the fine stage may separate one and not the other) goes through the fine stage too
     rivals = [c for c in cands[1:] if c[1] >= AMBIGUOUS_RATIO * cands[0][1]][:2]
