@@ -307,6 +307,7 @@ def previous_register():
     path.write_text(src)
     spec = importlib.util.spec_from_file_location("registration_prev", path)
     mod = importlib.util.module_from_spec(spec)
+    sys.modules["registration_prev"] = mod  # dataclasses look their module up
     spec.loader.exec_module(mod)
     return mod.register
 
