@@ -323,7 +323,7 @@ def protocol_design(key, seed):
 
 def member_scores(res, sim, tol=0.01):
     """Per-member answers of an analysis against the simulated truth (see :func:`bench_members`)."""
-    moved_err, moved_flagged, n_moved, false_flags, unbuilt_bad, unobs = [], 0, 0, [], 0, 0
+    moved_err, moved_flagged, n_moved, false_flags, unbuilt_bad, unobs, moved_seen = [], 0, 0, [], 0, 0, 0
     for m in res.members:
         tr = sim.members[m.index]
         flagged = m.status == "out of tolerance"
@@ -334,16 +334,18 @@ def member_scores(res, sim, tol=0.01):
             n_moved += 1
             moved_flagged += flagged
             if m.status != "not scanned":
+                moved_seen += 1
                 W = m.weak_directions
                 obs = tr.translation - W.T @ (W @ tr.translation)
                 moved_err.append(float(np.linalg.norm(m.displacement - obs)))
                 unobs += (not flagged) and np.linalg.norm(obs) <= tol and len(W) > 0
         elif flagged:
-            false_flags.append(m.index)
-    return {"moved": n_moved, "moved_flagged": int(moved_flagged), "moved_unobservable_unflagged": int(unobs),
+            false_flags.append({"index": int(m.index), "name": res.design.elements[m.index].name,
+                                "flagged_by": list(getattr(m, "flagged_by", ()))})
+    return {"moved": n_moved, "moved_scanned": moved_seen, "moved_flagged": int(moved_flagged), "moved_unobservable_unflagged": int(unobs),
             "moved_le_2mm": int(np.sum(np.array(moved_err) <= 0.002)), "moved_measured": len(moved_err),
             "moved_err_max_mm": float(np.max(moved_err) * 1000) if moved_err else None,
-            "false_flags": len(false_flags), "unbuilt": sum(t.status == "unbuilt" for t in sim.members),
+            "false_flags": len(false_flags), "false_flag_members": false_flags, "unbuilt": sum(t.status == "unbuilt" for t in sim.members),
             "unbuilt_not_reported_missing": int(unbuilt_bad)}
 
 
@@ -404,7 +406,8 @@ def protocol_section(rows):
              "IFC-staal and example.ifc are real designs; \"frame\" is a generated frame of 500+ members whose "
              "bays, storeys and sections are drawn from wide ranges per seed.  Registration error: RMS over the "
              "true scan points of |T_est p - T_true p|; sigma: the reported 1-sigma translation (max axis).  "
-             "Moved: flagged / measured within 2 mm of the truth (along the directions the faces constrain).  "
+             "Moved: flagged / scanned (a moved member in the unscanned half of a partial scan is \"not scanned\"), "
+             "within 2 mm of the truth (along the directions the faces constrain) / measured.  "
              "Previous version (commit c6f8c2a, FPFH first) on the first poses of each design, same run.", "",
              "| design | seed | members | scan pts | partial | tilt deg | offset m | reg err mm | sigma mm | "
              "members agreeing | moved flagged | moved <= 2 mm | false flags | unbuilt not 'not scanned' | "
@@ -412,7 +415,7 @@ def protocol_section(rows):
     for r in rows:
         sig = max(r["sigma"]["translation_m"]) * 1000 if r.get("sigma") else float("nan")
         prev = (f"{r['prev_reg_mm']:.2f} / {r['prev_time']:.0f}" if "prev_time" in r else "")
-        mv = f"{r.get('moved_flagged', '-')}/{r.get('moved', '-')}"
+        mv = f"{r.get('moved_flagged', '-')}/{r.get('moved_scanned', '-')}"
         le = f"{r.get('moved_le_2mm', '-')}/{r.get('moved_measured', '-')}"
         lines.append(f"| {r['design']} | {r['seed']} | {r['members_in_design']} | {r['scan_points']} | "
                      f"{'yes' if r['partial'] else ''} | {r['tilt_deg']:.1f} | {r['offset_m']:.0f} | "

@@ -206,7 +206,7 @@ tr.out td{{background:#fbe3e3}} tr.miss td{{color:#888}} img{{max-width:100%}}
 <h1>As-built vs design deviation</h1>
 <table class="kv">
 <tr><td>design</td><td>{html.escape(str(result.design.source))} ({html.escape(result.design.schema)}, {len(result.design.elements)} elements)</td></tr>
-<tr><td>registration</td><td>{html.escape(reg.method)}: fitness {reg.fitness:.3f}, RMS {reg.rms * 1000:.1f} mm, {reg.time:.1f} s</td></tr>
+<tr><td>registration</td><td>{html.escape(reg.method)}: fitness {reg.fitness:.3f}, RMS {reg.rms * 1000:.1f} mm, {reg.time:.1f} s{_reg_evidence(reg)}</td></tr>
 <tr><td>points analysed</td><td>{len(result.xyz)} of {result.n_scan}</td></tr>
 <tr><td>deviation</td><td>mean {d.mean() * 1000 if len(d) else float('nan'):.1f} mm, p95 |d| {np.percentile(np.abs(d), 95) * 1000 if len(d) else float('nan'):.1f} mm</td></tr>
 <tr><td>tolerance</td><td>{result.tolerance * 1000:.0f} mm: {counts['within tolerance']} within, {counts[STATUS_OUT]} out, {counts[STATUS_MISSING]} not scanned</td></tr>
@@ -224,6 +224,20 @@ the face: the member left at least that much of its design position.</p>
 </tbody></table>
 </body></html>
 """
+
+
+def _reg_evidence(reg) -> str:
+    """The registration's per-axis 1-sigma and member agreement, for the HTML summary ("" if unknown)."""
+    out = ""
+    sig = getattr(reg, "sigma", {}) or {}
+    if "translation_m" in sig:
+        t, r = np.asarray(sig["translation_m"]) * 1000, np.degrees(np.asarray(sig["rotation_rad"])) * 3600
+        out += (f"; 1-sigma x/y/z {t[0]:.2f}/{t[1]:.2f}/{t[2]:.2f} mm, rotation {r[0]:.1f}/{r[1]:.1f}/{r[2]:.1f}"
+                " arcsec")
+    m = (getattr(reg, "evidence", {}) or {}).get("members") or {}
+    if m.get("members_seen"):
+        out += f"; {m['members_agreeing']} of {m['members_seen']} scanned members agree with the pose"
+    return html.escape(out)
 
 
 def write_all(result, outdir: str | os.PathLike, design_path: str | None = None) -> dict:
