@@ -123,22 +123,39 @@ def _voxel_down(xyz: np.ndarray, size: float) -> np.ndarray:
 
 
 def evaluate(T: np.ndarray, scan: np.ndarray, tree, threshold: float,
-             normals: np.ndarray | None = None) -> tuple[float, float]:
+             normals: np.ndarray | None = None, reach: float | None = None) -> tuple[float, float]:
     """LCP fitness and inlier RMS of scan points ``scan`` moved by ``T`` against a design KD-tree.
 
     With the design ``normals`` the RMS is point-to-plane (the design is sampled
-    every few cm, so point-to-point distances mostly measure the sampling).
+    every few cm, so point-to-point distances mostly measure the sampling), and with ``reach``
+    (metres, > ``threshold``: the design sampling allowed for) a point is an inlier when its
+    nearest design sample lies within ``reach`` and its point-to-plane distance within
+    ``threshold``: the fitness then does not fall with a coarser design sampling.
     """
     q = apply(T, scan)
-    d, i = tree.query(q, distance_upper_bound=threshold)
+    d, i = tree.query(q, distance_upper_bound=threshold if reach is None or normals is None else reach)
     ok = np.isfinite(d)
     if not ok.any():
         return 0.0, float("inf")
     if normals is not None:
         d = np.abs(np.einsum("ij,ij->i", q[ok] - tree.data[i[ok]], normals[i[ok]]))
+        if reach is not None:
+            inl = d < threshold
+            ok[np.flatnonzero(ok)[~inl]] = False
+            d = d[inl]
+            if not len(d):
+                return 0.0, float("inf")
     else:
         d = d[ok]
     return float(ok.mean()), float(np.sqrt(np.mean(d ** 2)))
+
+
+def _design_spacing(tree, seed: int) -> float:
+    """Median distance between neighbouring design samples (of the cloud in ``tree``), metres."""
+    data = tree.data
+    pick = np.random.default_rng(seed).choice(len(data), min(len(data), 2000), replace=False)
+    d, _ = tree.query(data[pick], k=2)
+    return float(np.median(d[:, 1]))
 
 
 def dominant_plane_mask(xyz: np.ndarray, threshold: float, min_share: float = 0.25,
@@ -723,11 +740,13 @@ def register(scan: np.ndarray, design: np.ndarray, design_normals: np.ndarray, *
     args = (Df, Nf, Ef, fine, cv, fine_voxel, threshold, trim_rounds, st_c, origin_f, design_triangles, cd_,
             seed, stages, Sf, tree_f)
     Tf, keep, members = _fine_stage(S, cands[0][0], *args)
-    ff, rf = evaluate(Tf, Sf, tree_f, threshold, Nf)
+    # inliers: on a design face within ``threshold``, the design samples' spacing allowed for
+    reach = float(np.hypot(threshold, _design_spacing(tree_f, seed)))
+    ff, rf = evaluate(Tf, Sf, tree_f, threshold, Nf, reach)
     # if a rival also ends as good, the scan cannot tell them apart
     for rival in rivals:
         T2, keep2, m2 = _fine_stage(S, rival[0], *args[:13], [], Sf, tree_f)
-        f2 = evaluate(T2, Sf, tree_f, threshold, Nf)[0]
+        f2 = evaluate(T2, Sf, tree_f, threshold, Nf, reach)[0]
         apart = float(np.sqrt(np.mean(np.sum((apply(Tf, Sf) - apply(T2, Sf)) ** 2, axis=1))))
         evidence["second_pose"] = {"fitness": f2, "apart_m": apart}
         if apart > 2 * threshold and min(f2, ff) >= FINE_AMBIGUOUS_RATIO * max(f2, ff):
@@ -736,7 +755,7 @@ def register(scan: np.ndarray, design: np.ndarray, design_normals: np.ndarray, *
                              f"{100 * ff:.0f} % and {100 * f2:.0f} %): the scan shows too little of what makes "
                              "the structure unique", evidence)
         if f2 > ff:
-            Tf, ff, rf, members, keep = T2, f2, evaluate(T2, Sf, tree_f, threshold, Nf)[1], m2, keep2
+            Tf, ff, rf, members, keep = T2, f2, evaluate(T2, Sf, tree_f, threshold, Nf, reach)[1], m2, keep2
     stages.append({"name": fine, "time": time.perf_counter() - t, "fitness": ff, "rms": rf})
     evidence.update(inlier_fraction=ff, members=members)
     if ff < min_fitness:
