@@ -372,7 +372,7 @@ def member_translations_icp(q: np.ndarray, el: np.ndarray, tree, normals: np.nda
 
 
 def _member_consensus(T, scan, tree, normals, element, threshold,
-                      scales=(0.02, 0.01, 0.005, 0.003), inlier: float = 0.004):
+                      scales=(0.02, 0.01, 0.005, 0.003), inlier: float = 0.004, agree_tol: float = 0.01):
     """Rigid correction agreed by the members, and the mask of the points of agreeing members.
 
     Each member gets a translation-only ICP onto its own design surfaces
@@ -389,8 +389,9 @@ def _member_consensus(T, scan, tree, normals, element, threshold,
     -------
     dT : (4, 4) correction to apply on the left of ``T``
     keep : (n,) bool, points of inlier members within ``threshold`` of the design
-    members : dict ``members_seen`` (with >= 10 points), ``members_agreeing``, ``disagreeing``
-        (element indices)
+    members : dict ``members_seen`` (with >= 10 points), ``members_agreeing`` (left within
+        ``agree_tol`` by the corrected pose), ``members_within_trim`` (within ``inlier``),
+        ``disagreeing`` (element indices beyond ``agree_tol``)
     """
     q = apply(T, scan)
     d, i = tree.query(q, distance_upper_bound=threshold)
@@ -443,8 +444,11 @@ def _member_consensus(T, scan, tree, normals, element, threshold,
     good = np.zeros(n_el, bool)
     good[ids[dist < inlier]] = True
     keep[np.flatnonzero(ok)[~good[el]]] = False
-    members = {"members_seen": int(len(ids)), "members_agreeing": int(good.sum()),
-               "disagreeing": [int(e) for e in ids[~good[ids]]]}
+    # evidence: a member agrees when the pose leaves it within ``agree`` (a member tolerance);
+    # the trim's ``inlier`` is tighter, and sparse members scatter beyond it on a right pose
+    agree = dist < agree_tol
+    members = {"members_seen": int(len(ids)), "members_agreeing": int(agree.sum()),
+               "members_within_trim": int(good.sum()), "disagreeing": [int(e) for e in ids[~agree]]}
     return _se3(x[:3], x[3:]), keep, members
 
 
