@@ -292,6 +292,7 @@ try:
     res["errors"]["missing_scan"] = op_error(bpy.ops.pcrecon.import_scan, filepath=out + "/nope.laz")
     s.scan_path = out + "/nope.laz"
     res["errors"]["build_missing"] = op_error(bpy.ops.pcrecon.build_model)
+    s.scan_path = cfg["office"]  # only the design missing: the error must name it
     s.design_path = out + "/nodesign.ifc"
     res["errors"]["deviation_missing"] = op_error(bpy.ops.pcrecon.deviation)
     res["ext_files_unchanged"] = files_under(ext_dir) == ext_files_before
