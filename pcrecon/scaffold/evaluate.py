@@ -192,3 +192,39 @@ def point_accuracy(pred: np.ndarray, truth: np.ndarray, n_classes: int = 4) -> d
         iou = tp / (cm.sum(0) + cm.sum(1) - tp)
     return dict(accuracy=float(tp.sum() / max(cm.sum(), 1)), recall=rec, precision=prec, iou=iou,
                 confusion=cm, n=int(ok.sum()))
+
+
+def seen(truth_tubes, truth_boards, xyz: np.ndarray, element: np.ndarray, bin_: float = 0.1,
+         min_points: int = 8, min_cover: float = 0.5) -> tuple[np.ndarray, np.ndarray]:
+    """Which ground-truth elements the scan shows at all: (tubes (n,) bool, toeboards (m,) bool).
+
+    A laser scan from a few stations misses some elements entirely (an inner-row
+    toeboard behind the outer one, a transom pointing at the scanner under a deck):
+    no method can rebuild those.  An element counts as seen when at least
+    ``min_points`` of its points (``element`` = ground-truth element index, tubes
+    first) cover ``min_cover`` of its length in ``bin_`` bins.
+    """
+    def cover(pts, a, d, L):
+        if len(pts) < min_points or L <= 0:
+            return False
+        t = (pts - a) @ d
+        nb = max(int(np.ceil(L / bin_)), 1)
+        occ = np.unique(np.clip((t / bin_).astype(int), 0, nb - 1))
+        return len(occ) / nb >= min_cover
+
+    nt = len(truth_tubes)
+    order = np.argsort(element, kind="stable")
+    el_sorted = element[order]
+    lo = np.searchsorted(el_sorted, np.arange(nt + len(truth_boards)))
+    hi = np.searchsorted(el_sorted, np.arange(nt + len(truth_boards)), side="right")
+    st = np.zeros(nt, bool)
+    for i, g in enumerate(truth_tubes):
+        a = np.asarray(g.start, float)
+        L = g.length
+        st[i] = cover(xyz[order[lo[i]:hi[i]]], a, (np.asarray(g.end) - a) / max(L, 1e-9), L)
+    sb = np.zeros(len(truth_boards), bool)
+    for j, b in enumerate(truth_boards):
+        d = np.asarray(b.axes[0], float)
+        a = np.asarray(b.centre) - d * b.size[0] / 2
+        sb[j] = cover(xyz[order[lo[nt + j]:hi[nt + j]]], a, d, float(b.size[0]))
+    return st, sb

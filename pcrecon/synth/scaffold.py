@@ -82,7 +82,8 @@ class ScaffoldScene:
 
     ``wall_origin`` (3,) is a point of the wall surface at ground level, ``wall_u``
     (3,) the horizontal facade direction and ``wall_normal`` (3,) the outward normal;
-    ``rows`` = (inner, outer) distances from the wall, metres.
+    ``rows`` = (inner, outer) distances from the wall, metres; ``noise`` the range
+    of the noise std (isotropic for photogrammetry, along the ray for a laser scan).
     """
 
     cloud: PointCloud
@@ -94,6 +95,8 @@ class ScaffoldScene:
     rows: tuple
     noise: tuple
     params: dict = field(default_factory=dict)
+    #: (k, 3) laser scanner stations (cloud's local frame); empty for photogrammetry
+    stations: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
 
 
 # ---------------------------------------------------------------- sampling
@@ -105,6 +108,9 @@ class _Sampler:
     def __init__(self, rng: np.random.Generator, density: float) -> None:
         self.rng = rng
         self.density = density
+        #: (vertices, triangles) of the solid elements (boxes, cylinders): what can hide
+        #: something from a laser scanner (wall, ground and windows lie behind everything)
+        self.meshes: list[tuple[np.ndarray, np.ndarray]] = []
         self.pts: list[np.ndarray] = []
         self.nrm: list[np.ndarray] = []
         self.part: list[np.ndarray] = []
@@ -142,6 +148,9 @@ class _Sampler:
         c = np.asarray(centre, float)
         ax = np.asarray(axes, float)
         h = np.asarray(size, float) / 2
+        corners = np.array([c + (np.array([i, j, k]) * h) @ ax
+                            for i in (-1, 1) for j in (-1, 1) for k in (-1, 1)])
+        self.meshes.append((corners, _BOX_TRIANGLES))
         for f in faces:
             k, s = divmod(f, 2)
             sgn = 1.0 if s == 0 else -1.0
@@ -167,10 +176,26 @@ class _Sampler:
         n = np.cos(phi)[:, None] * e1 + np.sin(phi)[:, None] * e2
         p = a + t[:, None] * d + r * n
         self._add(p, n, part, elem, rgb)
+        ang = np.linspace(0, 2 * np.pi, 24, endpoint=False)
+        ring = r * (np.cos(ang)[:, None] * e1 + np.sin(ang)[:, None] * e2)
+        self.meshes.append((np.vstack([a + ring, b + ring]), _PRISM_TRIANGLES))
 
     def arrays(self):
         return (np.concatenate(self.pts), np.concatenate(self.nrm), np.concatenate(self.part),
                 np.concatenate(self.elem), np.concatenate(self.rgb))
+
+
+def _prism_triangles(k: int) -> np.ndarray:
+    """Side triangles of a k-gon prism whose vertices are two rings of k."""
+    i = np.arange(k)
+    j = (i + 1) % k
+    return np.vstack([np.column_stack([i, j, k + j]), np.column_stack([i, k + j, k + i])])
+
+
+#: triangles of a box whose 8 corners are ordered by (i, j, k) in {-1, 1}^3 (k fastest)
+_BOX_TRIANGLES = np.array([[0, 1, 3], [0, 3, 2], [4, 6, 7], [4, 7, 5], [0, 4, 5], [0, 5, 1],
+                           [2, 3, 7], [2, 7, 6], [0, 2, 6], [0, 6, 4], [1, 5, 7], [1, 7, 3]])
+_PRISM_TRIANGLES = _prism_triangles(24)
 
 
 def _smooth_field(rng: np.random.Generator, k: int = 4):
@@ -183,6 +208,105 @@ def _smooth_field(rng: np.random.Generator, k: int = 4):
         return 0.5 + 0.5 * s / k
 
     return f
+
+
+def _ground_relief(p: np.ndarray, part: np.ndarray) -> None:
+    """Gently uneven ground, applied after sampling (so elements stand on z = 0), in place."""
+    g = part == PART_ID["ground"]
+    p[g, 2] += 0.03 * np.sin(1.3 * p[g, 0]) * np.cos(0.9 * p[g, 1])
+
+
+def _photogrammetry(rng, p, n, part, elem, rgb, length, wall_h, bays, occlusion, noise):
+    """Photogrammetric acquisition: view-dependent thinning, density field, holes,
+    isotropic noise varying smoothly over the scene."""
+    # two groups of cameras in front of the facade: on the ground looking slightly up
+    # and on a crane looking down; a surface is seen as well as its best view allows
+    views = np.array([[0.0, 1.0, -0.25], [0.0, 1.0, 0.8]])
+    views /= np.linalg.norm(views, axis=1, keepdims=True)
+    facing = np.clip((n @ views.T).max(axis=1), 0, 1)
+    keep_p = 0.12 + 0.88 * np.sqrt(facing)
+    dens = _smooth_field(rng)
+    keep_p *= 0.3 + 0.7 * dens(p[:, 0], p[:, 2])
+    if occlusion:
+        # patches of missing coverage on the facade, everything behind them thinned
+        for _ in range(int(rng.integers(2, 2 + bays))):
+            c = np.array([rng.uniform(0, length), rng.uniform(0.5, wall_h - 0.5)])
+            rad = rng.uniform(0.25, 0.6)
+            inside = (p[:, 0] - c[0]) ** 2 + (p[:, 2] - c[1]) ** 2 < rad ** 2
+            keep_p[inside] *= 0.25
+    keep = rng.random(len(p)) < keep_p
+    p, part, elem, rgb = p[keep], part[keep], elem[keep], rgb[keep]
+    _ground_relief(p, part)
+    sig_field = _smooth_field(rng)
+    sigma = noise[0] + (noise[1] - noise[0]) * sig_field(p[:, 0] + 3.1, p[:, 2] - 1.7)
+    p = p + rng.normal(size=p.shape) * sigma[:, None]
+    return p, part, elem, rgb
+
+
+#: laser scan densities are given at this range (points per m2 at normal incidence)
+REFERENCE_RANGE = 25.0
+#: a surface sample is kept with probability cos(incidence) (R_ref / range)^2 / this;
+#: it bounds (R_ref / range)^2 for stations at least 18.5 m from the scaffold
+_OVERSAMPLE = 1.9
+
+
+def _stations(rng, stations, n, distance, length) -> np.ndarray:
+    """Scanner stations in the facade frame (u along, v out of the wall, z up)."""
+    if stations is not None:
+        st = np.asarray(stations, float).reshape(-1, 3)
+        if len(st) == 0 or np.any(st[:, 1] < 3.0):
+            raise InvalidParameter(f"stations must stand at least 3 m in front of the wall, got {st.tolist()}")
+        return st
+    n = int(n if n is not None else rng.integers(1, 4))
+    # spread along the facade (a street in front of it), tripod heights
+    u = length * (np.arange(n) + rng.uniform(0.2, 0.8, n)) / n + rng.uniform(-0.15, 0.15) * length
+    return np.column_stack([u, rng.uniform(*distance, n), rng.uniform(1.2, 2.0, n)])
+
+
+def _laser_scan(rng, p, n, part, elem, rgb, meshes, st, thin, noise, angular_noise, mixed_pixels):
+    """Terrestrial laser scan of surface samples from stations ``st``.
+
+    Each sample is taken by one station (drawn uniformly); it is seen only when its
+    surface faces that station (a tube shows its near half), with probability
+    ``thin`` k cos(incidence) (R_ref / range)^2 (a scanner's fixed angular step; k
+    stations share the samples, ``thin`` = wanted / sampled density), and when no
+    solid element (``meshes``) lies on the ray before it.  The range gets Gaussian
+    noise along the ray (std varying smoothly between ``noise``), the angles a small
+    ``angular_noise`` (metres, across the ray); at grazing incidence on tubes and
+    toeboards a fraction ``mixed_pixels`` of the pulses straddle the edge and return a
+    point behind it (labelled clutter).
+    """
+    import open3d as o3d
+
+    from pcrecon.synth.scene import merge_meshes
+
+    k = rng.integers(0, len(st), len(p))
+    ray = p - st[k]
+    dist = np.linalg.norm(ray, axis=1)
+    d = ray / dist[:, None]
+    cosi = -np.einsum("ij,ij->i", n, d)
+    prob = np.clip(cosi, 0, 1) * (REFERENCE_RANGE / dist) ** 2 * thin * len(st)
+    keep = rng.random(len(p)) < prob
+    V, F = merge_meshes(meshes)
+    rc = o3d.t.geometry.RaycastingScene()
+    rc.add_triangles(o3d.core.Tensor(V.astype(np.float32)), o3d.core.Tensor(F.astype(np.uint32)))
+    idx = np.flatnonzero(keep)
+    rays = np.hstack([st[k[idx]], d[idx]]).astype(np.float32)
+    t_hit = rc.cast_rays(o3d.core.Tensor(rays))["t_hit"].numpy()
+    keep[idx[t_hit < dist[idx] - 0.005]] = False  # something solid in front of it
+    p, d, dist, cosi = p[keep], d[keep], dist[keep], cosi[keep]
+    part, elem, rgb = part[keep].copy(), elem[keep].copy(), rgb[keep]
+    _ground_relief(p, part)
+    field_ = _smooth_field(rng)
+    sigma = noise[0] + (noise[1] - noise[0]) * field_(p[:, 0] + 3.1, p[:, 2] - 1.7)
+    rng_err = rng.normal(size=len(p)) * sigma
+    mixed = (np.isin(part, [PART_ID[x] for x in ("standard", "ledger", "transom", "brace", "toeboard")])
+             & (cosi < 0.25) & (rng.random(len(p)) < mixed_pixels))
+    rng_err[mixed] += rng.uniform(0.03, 0.5, int(mixed.sum()))
+    part[mixed], elem[mixed] = PART_ID["clutter"], -1
+    lat = rng.normal(size=p.shape) * angular_noise
+    lat -= np.einsum("ij,ij->i", lat, d)[:, None] * d
+    return p + rng_err[:, None] * d + lat, part, elem, rgb
 
 
 def make_scaffold_scene(
@@ -200,6 +324,12 @@ def make_scaffold_scene(
     ladder: bool = True,
     yaw: float | None = None,
     origin: tuple = (0.0, 0.0, 0.0),
+    acquisition: str = "photogrammetry",
+    stations=None,
+    n_stations: int | None = None,
+    station_distance: tuple = (20.0, 30.0),
+    angular_noise: float = 0.002,
+    mixed_pixels: float = 0.0,
 ) -> ScaffoldScene:
     """Generate a scaffolded facade.
 
@@ -228,11 +358,26 @@ def make_scaffold_scene(
     origin : (3,) float
         Global position of the facade's ground-level start (large values make a
         georeferenced cloud with an offset).
+    acquisition : "photogrammetry" or "laser"
+        Photogrammetric cloud (isotropic noise, thinned back faces, coverage holes) or
+        a terrestrial laser scan (:func:`_laser_scan`): surfaces seen only from the
+        stations' side, occlusion by the scaffold's own elements, ``noise`` along the
+        ray, ``density`` points per m2 at normal incidence at 25 m per station.
+    stations : (k, 3) float or None
+        Laser stations in the facade frame (u along the facade from its start, v out
+        of the wall, z up), metres; default ``n_stations`` (1-3 drawn) stations
+        ``station_distance`` metres in front of the wall, spread along it.
+    angular_noise : float
+        Laser noise across the ray, metres (beam width, angular accuracy).
+    mixed_pixels : float in [0, 1]
+        Fraction of grazing laser pulses on tubes and toeboards that return a point behind.
     """
     if bays < 1 or lifts < 1:
         raise InvalidParameter(f"need at least one bay and one lift, got bays={bays}, lifts={lifts}")
     if density <= 0 or noise[0] < 0 or noise[1] < noise[0]:
         raise InvalidParameter(f"density must be > 0 and noise a (low, high) range, got {density}, {noise}")
+    if acquisition not in ("photogrammetry", "laser"):
+        raise InvalidParameter(f"acquisition must be 'photogrammetry' or 'laser', got {acquisition!r}")
     rng = np.random.default_rng(seed)
     b = float(bay_length or rng.choice([2.07, 2.57, 3.07]))
     d_in = float(inner if inner is not None else rng.uniform(0.3, 0.6))
@@ -248,7 +393,10 @@ def make_scaffold_scene(
     top = lifts * h + 1.0  # guard rail at the top deck
     wall_h = top + 1.5
 
-    S = _Sampler(rng, density)
+    n_st = 1 if acquisition == "photogrammetry" else (
+        len(np.asarray(stations).reshape(-1, 3)) if stations is not None else n_stations or 0)
+    # a laser scene samples surfaces densely, then thins by range and incidence per station
+    S = _Sampler(rng, density if acquisition == "photogrammetry" else density * _OVERSAMPLE * max(n_st, 3))
     tubes: list[TubeGT] = []
     boards: list[ToeboardGT] = []
 
@@ -377,32 +525,15 @@ def make_scaffold_scene(
             S._add(p, n, PART_ID["clutter"], -1, (0.2, 0.45, 0.15))
 
     p, n, part, elem, rgb = S.arrays()
-
-    # ---- photogrammetric acquisition: view-dependent thinning, density field, holes
-    # two groups of cameras in front of the facade: on the ground looking slightly up
-    # and on a crane looking down; a surface is seen as well as its best view allows
-    views = np.array([[0.0, 1.0, -0.25], [0.0, 1.0, 0.8]])
-    views /= np.linalg.norm(views, axis=1, keepdims=True)
-    facing = np.clip((n @ views.T).max(axis=1), 0, 1)
-    keep_p = 0.12 + 0.88 * np.sqrt(facing)
-    dens = _smooth_field(rng)
-    keep_p *= 0.3 + 0.7 * dens(p[:, 0], p[:, 2])
-    if occlusion:
-        # patches of missing coverage on the facade, everything behind them thinned
-        for _ in range(int(rng.integers(2, 2 + bays))):
-            c = np.array([rng.uniform(0, length), rng.uniform(0.5, wall_h - 0.5)])
-            rad = rng.uniform(0.25, 0.6)
-            inside = (p[:, 0] - c[0]) ** 2 + (p[:, 2] - c[1]) ** 2 < rad ** 2
-            keep_p[inside] *= 0.25
-    keep = rng.random(len(p)) < keep_p
-    p, part, elem, rgb = p[keep], part[keep], elem[keep], rgb[keep]
-    # ground relief only after sampling so that elements stand on z = 0
-    g = part == PART_ID["ground"]
-    p[g, 2] += 0.03 * np.sin(1.3 * p[g, 0]) * np.cos(0.9 * p[g, 1])
-    sig_field = _smooth_field(rng)
-    sigma = noise[0] + (noise[1] - noise[0]) * sig_field(p[:, 0] + 3.1, p[:, 2] - 1.7)
-    p = p + rng.normal(size=p.shape) * sigma[:, None]
-    # a few gross outliers (mismatched pixels)
+    if acquisition == "photogrammetry":
+        p, part, elem, rgb = _photogrammetry(rng, p, n, part, elem, rgb, length, wall_h, bays,
+                                             occlusion, noise)
+        st_local = np.zeros((0, 3))
+    else:
+        st_local = _stations(rng, stations, n_st or None, station_distance, length)
+        p, part, elem, rgb = _laser_scan(rng, p, n, part, elem, rgb, S.meshes, st_local,
+                                         density / S.density, noise, angular_noise, mixed_pixels)
+    # a few gross outliers (mismatched pixels, dust)
     m_out = max(1, len(p) // 500)
     out = np.column_stack([rng.uniform(-0.5, length + 0.5, m_out), rng.uniform(-1, 4.5, m_out),
                            rng.uniform(0, wall_h, m_out)])
@@ -444,5 +575,31 @@ def make_scaffold_scene(
         rows=(d_in, d_out),
         noise=tuple(noise),
         params=dict(seed=seed, bays=bays, lifts=lifts, bay_length=b, lift_height=h,
-                    density=density, yaw=yaw),
+                    density=density, yaw=yaw, acquisition=acquisition),
+        stations=loc(st_local) if len(st_local) else np.zeros((0, 3)),
+    )
+
+
+#: seeds of the laser scenes the scaffold methods were tuned on; the held-out ones
+#: (:data:`HELD_OUT_SEEDS`) were only run for the final report
+TUNING_SEEDS = tuple(range(3000, 3012))
+HELD_OUT_SEEDS = tuple(range(9000, 9012))
+
+
+def random_laser_settings(seed: int, noise: float | None = None) -> dict:
+    """Keyword arguments of :func:`make_scaffold_scene` for a laser-scanned scaffold
+    with every setting drawn from a wide range (seeded): 2-5 bays of 1.6-3.1 m,
+    1-4 lifts of 1.8-2.2 m, 1-3 stations 20-30 m away, 400-2500 points/m2 at 25 m
+    (sparse: 2-5 cm spacing), range noise ``noise`` (default drawn in 0.5-1.5 cm),
+    angular noise 1-3 mm, 0-15 % mixed pixels at grazing edges, random yaw and a
+    georeferenced offset."""
+    rng = np.random.default_rng([seed, 21])
+    return dict(
+        seed=int(seed), bays=int(rng.integers(2, 6)), lifts=int(rng.integers(1, 5)),
+        bay_length=float(rng.uniform(1.6, 3.1)), lift_height=float(rng.uniform(1.8, 2.2)),
+        density=float(rng.uniform(400, 2500)),
+        noise=(float(noise),) * 2 if noise is not None else tuple(sorted(rng.uniform(0.005, 0.015, 2))),
+        acquisition="laser", n_stations=int(rng.integers(1, 4)),
+        angular_noise=float(rng.uniform(0.001, 0.003)), mixed_pixels=float(rng.uniform(0, 0.15)),
+        origin=tuple(float(x) for x in rng.uniform([-5e5, -5e5, 0], [5e5, 5e5, 300])),
     )
