@@ -10,7 +10,7 @@ are the remaining, oblique tubes lying in a row plane.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -25,6 +25,10 @@ class Tube:
     ``start``/``end`` (3,) axis end points, metres, in the cloud's local frame;
     ``radius`` metres; ``role`` standard / ledger / transom / brace; ``n_points``
     raw points supporting it; ``rms`` radial fit residual, metres.
+    ``radius_source``: 'catalogue' (a standard tube size chosen by likelihood,
+    :mod:`pcrecon.scaffold.radius`) or 'fitted' (estimated from the data);
+    ``radius_evidence``: how (JSON-ready: candidates' log-likelihoods, the free
+    radius and its standard error, the noise model).
     """
 
     start: np.ndarray
@@ -33,6 +37,8 @@ class Tube:
     role: str
     n_points: int
     rms: float
+    radius_source: str = "fitted"
+    radius_evidence: dict = field(default_factory=dict)
 
     @property
     def length(self) -> float:
@@ -728,14 +734,9 @@ def reconstruct_tubes(
         got = section_of(raw[owner == k], s, float(raw_sigma((a + b) / 2)))
         if got is not None:
             fits.append((s, *got))
-    R, tau = shared_radius([f[1] for f in fits], r0, r0_sd)
+    models = _section_models(fits, planes, r0, r0_sd)
     out = []
-    for s, sec, t, xy in fits:
-        rad = posterior_radius(sec, R, tau)
-        c = sec.centre(rad)
-        if sec.view.any():
-            deck = _deck_above(s, planes, c, rad) if s.kind in ("u", "s") else None
-            c = em_centre(xy, sec.sigma, rad, sec.view, c, deck=deck)
+    for (s, sec, t, xy), (rad, c, source, evidence) in zip(fits, models):
         if np.hypot(*c) > 0.06:  # the raw points disagree with the voxel axis: keep the latter
             c = c * 0.06 / np.hypot(*c)
         e1, e2 = _frame(s.d)
@@ -765,5 +766,48 @@ def reconstruct_tubes(
                 start = a0 + ((start - a0) @ dn) * dn
                 end = a0 + ((end - a0) @ dn) * dn
         w = facade.world(np.vstack([start, end]))
-        out.append(Tube(w[0], w[1], rad, ROLES[s.kind], int(inl.sum()), rms))
+        out.append(Tube(w[0], w[1], rad, ROLES[s.kind], int(inl.sum()), rms, source, evidence))
+    return out
+
+
+def _section_models(fits, planes, r0, r0_sd) -> list:
+    """Radius, section centre, radius source and evidence of every fitted segment.
+
+    The scaffold's noise model comes first (:func:`~pcrecon.scaffold.radius.noise_model`):
+    under isotropic (photogrammetric) noise the silhouette radius pooled over the
+    scaffold (:func:`shared_radius`) and the visibility-aware EM centre; under laser
+    range noise each tube's size is chosen from the catalogue by likelihood, with the
+    scaffold's most likely size as the default a tube needs evidence to leave.
+    """
+    from pcrecon.scaffold import radius as rd
+
+    subs = [rd.subset(xy) for _, _, _, xy in fits]
+    pooled_in = [(x, f[1].view / np.linalg.norm(f[1].view), f[1].sigma)
+                 for x, f in zip(subs, fits) if np.linalg.norm(f[1].view) > 0.5]
+    sigma_l, pooled = rd.noise_model(pooled_in) if pooled_in else (None, None)
+    out = []
+    if sigma_l is None:
+        R, tau = shared_radius([f[1] for f in fits], r0, r0_sd)
+        for s, sec, t, xy in fits:
+            rad = posterior_radius(sec, R, tau)
+            c = sec.centre(rad)
+            if sec.view.any():
+                deck = _deck_above(s, planes, c, rad) if s.kind in ("u", "s") else None
+                c = em_centre(xy, sec.sigma, rad, sec.view, c, deck=deck)
+            out.append((rad, c, "fitted", dict(noise_model="isotropic", shared_radius=round(R, 5))))
+        return out
+    shared = int(np.argmax(pooled))
+    for (s, sec, t, xy), sub in zip(fits, subs):
+        v = rd.best_view(sub, rd.CATALOGUE[shared], sec.sigma, sigma_l, sec.view)
+        cs, lls = rd.profile(sub, v, sec.sigma, sigma_l)
+        free, se = rd.free_radius(sub, v, sec.sigma, sigma_l, lls)
+        k, source = rd.select(lls, shared, free, se)
+        if k < 0:
+            rad = free
+            c, _ = rd.fit_centre(sub, rad, v, sec.sigma, sigma_l, rd.start_for(sub, rad, v))
+        else:
+            rad, c = rd.CATALOGUE[k], cs[k]
+        fit = rd.RadiusFit(rad, source, c, tuple(lls), free, se, len(xy), v)
+        out.append((rad, c, source, dict(noise_model="range", lateral_noise_m=sigma_l,
+                                         range_noise_m=round(sec.sigma, 4), **fit.evidence())))
     return out

@@ -1,0 +1,208 @@
+"""Tube radius by model selection over the standard tube catalogue.
+
+A scan sees a tube from one side, and a laser's noise lies along its rays: a
+circle fitted to a noisy half-arc trades curvature for noise and comes out
+small (at 1 cm range noise on a 48.3 mm tube, about 15 mm for 24 mm).  The
+range noise, however, leaves the silhouette sharp: across the rays a point lies
+within one radius of the axis up to the small angular noise.  The model here
+says exactly that, for a cross-section (points in the plane normal to the
+tube's axis) seen along the unit direction ``v`` (towards the scanner) with
+lateral unit ``l``:
+
+* lateral position ``x = (p - c) . l``: uniform on [-R, R] (a scanner's rays
+  are parallel at 20-30 m and evenly spaced) blurred by the lateral noise
+  ``sigma_l``;
+* depth ``y = (p - c) . v``: the front surface ``sqrt(R^2 - x^2)`` plus the range
+  noise ``sigma_r`` (the noise measured on the wall);
+* a uniform outlier class (crossing members, deck edges, mixed pixels).
+
+For every catalogue radius the centre is fitted by maximum likelihood with the
+radius fixed, and the catalogue values are compared by their likelihoods; a
+free radius (profile likelihood) is only reported when the data resolve it and
+it is no catalogue size.  Photogrammetric clouds have isotropic noise: the same
+model with ``sigma_l = sigma_r``; which of the two a scan has is decided once
+per scaffold by the pooled likelihood (:func:`noise_model`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+#: outside diameters of common steel tubes, metres: 48.3 mm is the scaffold tube
+#: (EN 39, EN 12811-1); 33.7, 42.4, 60.3 and 76.1 mm are the neighbouring sizes
+#: of EN 10255 / EN 10219 (guard rails, aluminium systems, heavy standards)
+CATALOGUE_DIAMETERS = (0.0337, 0.0424, 0.0483, 0.0603, 0.0761)
+CATALOGUE = tuple(d / 2 for d in CATALOGUE_DIAMETERS)
+
+#: parameters of the model and of the decisions, with their reasons
+PARAMS = dict(
+    outlier_fraction=0.1,      # crossing members and deck edges inside the 8 cm reach
+    outlier_box=0.16,          # side of the square the section points come from, m
+    lateral_noise=(0.002, 0.005),  # laser angular noise / beam width candidates, m
+    switch_evidence=3.0,       # log-likelihood a tube needs to leave the scaffold's size
+    free_se_max=0.0008,        # a free radius must be known to 0.8 mm (a quarter of the
+                               # 3 mm gap between 42.4 and 48.3 mm tubes)
+    free_z=3.0,                # and lie 3 standard errors from every catalogue size,
+    free_tol=0.001,            # and at least 1 mm (the model's own error: stations seen
+                               # from several directions, uneven coverage)
+    max_points=160,            # section points used (a deterministic subset): enough to
+                               # place a silhouette to a fraction of a millimetre
+)
+
+
+@dataclass(frozen=True)
+class RadiusFit:
+    """Radius of one tube and the evidence for it.
+
+    ``radius`` metres; ``source`` 'catalogue' (a catalogue size chosen by
+    likelihood) or 'fitted' (a free radius the data resolve that is no catalogue
+    size); ``centre`` (2,) axis position in the section frame, metres;
+    ``loglik`` (k,) log-likelihood of each :data:`CATALOGUE` radius; ``free`` the
+    profile-likelihood radius and ``free_se`` its standard error, metres;
+    ``n`` section points; ``view`` (2,) the viewing direction used.
+    """
+
+    radius: float
+    source: str
+    centre: np.ndarray
+    loglik: tuple
+    free: float
+    free_se: float
+    n: int
+    view: np.ndarray = field(default_factory=lambda: np.zeros(2))
+
+    def evidence(self) -> dict:
+        """A JSON-ready summary: candidates' log-likelihoods relative to the best."""
+        ll = np.asarray(self.loglik)
+        return dict(catalogue_mm=[round(2000 * r, 1) for r in CATALOGUE],
+                    delta_loglik=[round(float(v), 2) for v in ll - ll.max()],
+                    free_radius_mm=round(1000 * self.free, 2), free_se_mm=round(1000 * self.free_se, 2),
+                    points=self.n)
+
+
+def loglik(xy: np.ndarray, centres: np.ndarray, R: float, view: np.ndarray, sigma_r: float,
+           sigma_l: float) -> np.ndarray:
+    """Log-likelihood of the section points ``xy`` (n, 2) for each centre (m, 2), (m,)."""
+    from scipy.special import ndtr
+
+    v = np.asarray(view, float)
+    lat = np.array([-v[1], v[0]])
+    q = xy[None, :, :] - centres[:, None, :]
+    x, y = q @ lat, q @ v
+    with np.errstate(divide="ignore"):
+        fx = np.log(np.clip(ndtr((R - x) / sigma_l) - ndtr((-R - x) / sigma_l), 1e-300, None)) - np.log(2 * R)
+    ys = np.sqrt(np.clip(R * R - x * x, 0, None))
+    fy = -0.5 * ((y - ys) / sigma_r) ** 2 - np.log(sigma_r * np.sqrt(2 * np.pi))
+    eps = PARAMS["outlier_fraction"]
+    out = np.log(eps) - 2 * np.log(PARAMS["outlier_box"])
+    return np.logaddexp(np.log(1 - eps) + fx + fy, out).sum(axis=1)
+
+
+def _grid(c: np.ndarray, half: float, step: float) -> np.ndarray:
+    k = np.arange(-half, half + 1e-12, step)
+    g = np.stack(np.meshgrid(k, k, indexing="ij"), axis=-1).reshape(-1, 2)
+    return c + g
+
+
+def fit_centre(xy, R, view, sigma_r, sigma_l, start, stages: int = 3) -> tuple[np.ndarray, float]:
+    """Maximum-likelihood centre for a fixed radius: coarse-to-fine grid search
+    (the likelihood has flat ridges along the view a gradient step would wander on)."""
+    c = np.asarray(start, float)
+    best = -np.inf
+    for half, step in ((0.015, 0.005), (0.005, 0.0017), (0.0017, 0.0006))[:stages]:
+        g = _grid(c, half, step)
+        ll = loglik(xy, g, R, view, sigma_r, sigma_l)
+        k = int(np.argmax(ll))
+        c, best = g[k], float(ll[k])
+    return c, best
+
+
+def best_view(xy, R, sigma_r, sigma_l, prior_view, spread: float = np.radians(45),
+              steps: int = 7) -> np.ndarray:
+    """Viewing direction within ``spread`` of ``prior_view`` (all round when the prior is
+    short: a tube pointing at the facade normal) that explains the section best."""
+    pv = np.asarray(prior_view, float)
+    if np.linalg.norm(pv) > 0.3:
+        a0 = np.arctan2(pv[1], pv[0])
+        angles = a0 + np.linspace(-spread, spread, steps)
+    else:
+        angles = np.linspace(-np.pi, np.pi, 16, endpoint=False)
+    best, best_v = -np.inf, None
+    for a in angles:
+        v = np.array([np.cos(a), np.sin(a)])
+        _, ll = fit_centre(xy, R, v, sigma_r, sigma_l, start_for(xy, R, v), stages=2)
+        if ll > best:
+            best, best_v = ll, v
+    return best_v
+
+
+def start_for(xy, R, view) -> np.ndarray:
+    """A centre to start from: the front arc's points lie pi/4 R in front of it on average."""
+    return np.median(xy, axis=0) - np.pi / 4 * R * np.asarray(view, float)
+
+
+def subset(xy: np.ndarray) -> np.ndarray:
+    """At most ``max_points`` of the section points, evenly spread (deterministic)."""
+    m = PARAMS["max_points"]
+    if len(xy) <= m:
+        return xy
+    return xy[np.linspace(0, len(xy) - 1, m).astype(int)]
+
+
+def profile(xy, view, sigma_r, sigma_l, radii=CATALOGUE, stages: int = 3):
+    """(centres (k, 2), log-likelihoods (k,)) of the section for each radius."""
+    cs, lls = [], []
+    for R in radii:
+        c, ll = fit_centre(xy, R, view, sigma_r, sigma_l, start_for(xy, R, view), stages)
+        cs.append(c)
+        lls.append(ll)
+    return np.array(cs), np.array(lls)
+
+
+def free_radius(xy, view, sigma_r, sigma_l, lls) -> tuple[float, float]:
+    """Profile-likelihood radius and its standard error (curvature of a parabola fitted
+    to the profile at the best catalogue radius and 1.5 and 3 mm either side)."""
+    k = int(np.argmax(lls))
+    rc = CATALOGUE[k]
+    rs = rc + np.array([-0.003, -0.0015, 0.0015, 0.003])
+    _, l4 = profile(xy, view, sigma_r, sigma_l, rs)
+    r = np.concatenate([rs, [rc]]) - rc
+    a, b, _ = np.polyfit(r, np.concatenate([l4, [lls[k]]]), 2)
+    if a >= 0:
+        return float(rc), float("inf")
+    return float(rc + np.clip(-b / (2 * a), -0.004, 0.004)), float(1 / np.sqrt(-2 * a))
+
+
+def select(lls: np.ndarray, shared: int | None, free: float, free_se: float) -> tuple[int, str]:
+    """Index of the catalogue radius to use and the source ('catalogue' or 'fitted').
+
+    ``shared`` is the scaffold's common size (index) or None; a tube leaves it only
+    with ``switch_evidence`` more log-likelihood for another size.  A free radius
+    wins when it is resolved (``free_se_max``) and ``free_z`` standard errors from
+    every catalogue size (then the returned index is -1).
+    """
+    k = int(np.argmax(lls))
+    if shared is not None and lls[k] - lls[shared] < PARAMS["switch_evidence"]:
+        k = shared
+    gap = np.abs(np.array(CATALOGUE) - free).min()
+    if free_se <= PARAMS["free_se_max"] and gap > max(PARAMS["free_z"] * free_se, PARAMS["free_tol"]):
+        return -1, "fitted"
+    return k, "catalogue"
+
+
+def noise_model(sections: list) -> tuple[float | None, np.ndarray]:
+    """The scaffold's lateral noise: one of the laser candidates or None (isotropic,
+    ``sigma_l = sigma_r``, photogrammetry), by the likelihood pooled over the 15 best
+    supported sections (each (xy, view, sigma_r)); also the pooled log-likelihood of
+    each catalogue radius under it (the scaffold's common size is its argmax)."""
+    cands = list(PARAMS["lateral_noise"]) + [None]
+    order = np.argsort([-len(s[0]) for s in sections], kind="stable")[:15]
+    pooled = np.zeros((len(cands), len(CATALOGUE)))
+    for i in order:
+        xy, view, sr = sections[i]
+        for j, sl in enumerate(cands):
+            pooled[j] += profile(xy, view, sr, sl if sl is not None else sr, stages=2)[1]
+    j = int(np.argmax(pooled.max(axis=1)))
+    return cands[j], pooled[j]
