@@ -272,8 +272,13 @@ def detect_scaffold(cloud, params: ScaffoldParams | None = None, model=None,
                                planes=usz[sc == 1])
         std = np.array([f.local(np.vstack([tb.start]))[0, :2] for tb in ft if tb.role == "standard"]
                        ).reshape(-1, 2)
+        # a laser's range noise lies across a board facing it: its face keeps sharp edges
+        lat = [tb.radius_evidence["lateral_noise_m"] for tb in ft
+               if tb.radius_evidence.get("noise_model") == "range"]
+        in_plane = float(np.hypot(lat[0], 0.3 * glob)) if lat else None
         fb = reconstruct_toeboards(vq[vc == 2], usz[sc == 2], sigma, f, std, params.voxel,
-                                   params.toeboard_thickness, planes=usz[sc == 1])
+                                   params.toeboard_thickness, planes=usz[sc == 1],
+                                   in_plane_sigma=in_plane)
         # per-point labels from the class and the facade geometry
         lab = np.full(len(pi), CODE_UNASSIGNED, np.uint8)
         s, z = usz[:, 1], usz[:, 2]

@@ -2,9 +2,15 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
+
+#: heights of standard toeboards, metres: 0.15 m is EN 12811-1's minimum and the
+#: system boards' size; 0.225 m is a timber scaffold board on edge (BS EN 12811)
+TOEBOARD_HEIGHTS = (0.15, 0.225)
+#: a deck edge coplanar with the board shows at least this much below it, metres
+MIN_DECK_EDGE = 0.02
 
 
 @dataclass(frozen=True, eq=False)
@@ -13,13 +19,19 @@ class Toeboard:
 
     ``centre`` (3,) metres (cloud's local frame); ``axes`` (3, 3) rows: length,
     height, thickness unit directions; ``size`` (3,) metres along them;
-    ``n_points`` supporting raw points.
+    ``n_points`` supporting raw points.  ``height_source``: 'measured' (from the
+    board face, its lower edge at the deck top when that is seen) or 'catalogue'
+    (the face continues into a coplanar deck edge whose top is not seen: the board is
+    the largest standard height the face holds, :data:`TOEBOARD_HEIGHTS`);
+    ``height_evidence`` says why (JSON-ready).
     """
 
     centre: np.ndarray
     axes: np.ndarray
     size: np.ndarray
     n_points: int
+    height_source: str = "measured"
+    height_evidence: dict = field(default_factory=dict)
 
     def corners(self) -> np.ndarray:
         """(8, 3) box corners."""
@@ -83,7 +95,7 @@ def _edges(t: np.ndarray, sigma: float) -> tuple[float, float]:
 
 
 def fit_board(raw: np.ndarray, sigma: float, thickness: float, alpha: float = 0.1,
-              deck: np.ndarray | None = None):
+              deck: np.ndarray | None = None, in_plane_sigma: float | None = None):
     """One toeboard from its raw points (k, 3) in facade coordinates.
 
     The board plane is vertical (fitted to the points' horizontal positions);
@@ -93,7 +105,10 @@ def fit_board(raw: np.ndarray, sigma: float, thickness: float, alpha: float = 0.
     :func:`_edges`.  The thickness is the prior; the visible face is the outer one,
     so the centre lies half a thickness behind it.  ``deck`` (k, 3) are plane-class
     points around the board: the plank top beside it, when found, is the board's
-    lower edge.  Returns (centre, axes, size) in facade coordinates or None.
+    lower edge.  ``in_plane_sigma``: the noise within the board's plane when it differs
+    from ``sigma`` (a laser's range noise lies across a board facing the scanner, so
+    its face keeps sharp edges).  Returns (centre, axes, size, n, height source,
+    evidence) in facade coordinates or None.
     """
     if len(raw) < 12:
         return None
@@ -137,16 +152,13 @@ def fit_board(raw: np.ndarray, sigma: float, thickness: float, alpha: float = 0.
     d_len = np.array([np.cos(ang), np.sin(ang)])
     d_hgt = np.array([-np.sin(ang), np.cos(ang)])
     P = pts2[keep]
-    l0, l1 = _edges(P @ d_len, sigma)
-    h0, h1 = _edges(P @ d_hgt, sigma)
+    s_in = sigma if in_plane_sigma is None else in_plane_sigma
+    l0, l1 = _edges(P @ d_len, s_in)
+    h0, h1 = _edges(P @ d_hgt, s_in)
+    source, evidence = "measured", dict(face_height_m=round(h1 - h0, 4))
     if deck is not None and ang == 0.0:
-        # a toeboard stands on the deck: the plank top next to it fixes its lower edge
-        # (the plank's edge face is coplanar with the board and blurs the quantile)
-        seg = deck[(np.abs((deck[:, :2] - c) @ along - (l0 + l1) / 2) < (l1 - l0) / 2)
-                   & (np.abs((deck[:, :2] - c) @ normal) < 0.6)
-                   & (np.abs(deck[:, 2] - h0) < 0.08)]
-        if len(seg) >= 20:
-            h0 = float(np.median(seg[:, 2]))
+        h0, source, evidence = _lower_edge(deck, c, along, normal, float(np.median((xy - c) @ normal)),
+                                           l0, l1, h0, h1, evidence, laser=in_plane_sigma is not None)
     mid2 = d_len * (l0 + l1) / 2 + d_hgt * (h0 + h1) / 2
     face = float(np.median((xy[keep] - c) @ normal))
     cen_xy = c + along * mid2[0] + normal * (face - thickness / 2)
@@ -154,12 +166,45 @@ def fit_board(raw: np.ndarray, sigma: float, thickness: float, alpha: float = 0.
     L3 = np.array([along[0] * d_len[0], along[1] * d_len[0], d_len[1]])
     H3 = np.array([along[0] * d_hgt[0], along[1] * d_hgt[0], d_hgt[1]])
     T3 = np.array([normal[0], normal[1], 0.0])
-    return centre, np.vstack([L3, H3, T3]), np.array([l1 - l0, h1 - h0, thickness]), len(keep)
+    return (centre, np.vstack([L3, H3, T3]), np.array([l1 - l0, h1 - h0, thickness]), len(keep),
+            source, evidence)
+
+
+def _lower_edge(deck, c, along, normal, face, l0, l1, h0, h1, evidence, laser=False):
+    """The board's lower edge: the deck top beside it when seen, else the face's.
+
+    Under isotropic (photogrammetric) noise the deck top's points scatter over the
+    face's lower end and every deck point within 8 cm of it counts.  A laser below
+    the deck sees its underside there instead, so the top must lie at least
+    :data:`MIN_DECK_EDGE` above that end.  When a laser sees no deck top, the face
+    may continue into the coplanar edge of the deck the board stands on (it cannot
+    be told from the board without the top): a face taller than a standard height
+    plus :data:`MIN_DECK_EDGE` is then the largest standard board that fits, with
+    ``catalogue`` as the height's source.
+    """
+    rel_a = (deck[:, :2] - c) @ along
+    rel_n = (deck[:, :2] - c) @ normal
+    over = (np.abs(rel_a - (l0 + l1) / 2) < (l1 - l0) / 2) & (np.abs(rel_n) < 0.6)
+    near = over & (np.abs(deck[:, 2] - h0) < 0.08)
+    top = deck[near & (deck[:, 2] > h0 + MIN_DECK_EDGE)] if laser else deck[near]
+    if len(top) >= 20:
+        # a toeboard stands on the deck: the plank top next to it fixes its lower edge
+        # (the plank's edge face is coplanar with the board and blurs the quantile)
+        z = float(np.median(top[:, 2]))
+        return z, "measured", dict(evidence, lower_edge="deck top", deck_points=len(top))
+    fits = [h for h in TOEBOARD_HEIGHTS if h <= h1 - h0 - MIN_DECK_EDGE]
+    if laser and fits:
+        behind = int((over & (rel_n < face - 0.02) & (deck[:, 2] < h0 + 0.1)).sum())
+        return h1 - fits[-1], "catalogue", dict(
+            evidence, lower_edge="deck top not seen: the face may continue into the deck edge",
+            deck_points_behind=behind, catalogue_m=list(TOEBOARD_HEIGHTS))
+    return h0, "measured", dict(evidence, lower_edge="face")
 
 
 def reconstruct_toeboards(q: np.ndarray, raw: np.ndarray, raw_sigma, facade, standards: np.ndarray,
                           voxel: float, thickness: float = 0.03, min_length: float = 0.3,
-                          planes: np.ndarray | None = None) -> list[Toeboard]:
+                          planes: np.ndarray | None = None,
+                          in_plane_sigma: float | None = None) -> list[Toeboard]:
     """Toeboards from toeboard-class voxel centres ``q`` and raw points ``raw`` (facade
     coordinates).  Connected groups are cut at the standards ``standards`` ((k, 2) u, s
     of vertical tubes), since a board spans one bay.  ``planes`` are the plane-class
@@ -198,13 +243,13 @@ def reconstruct_toeboards(q: np.ndarray, raw: np.ndarray, raw_sigma, facade, sta
             if ptree is not None:
                 ii = ptree.query_ball_point(mid, 0.5 * np.ptp(piece[:, 0]) + 0.6)
                 deck = planes[np.asarray(ii, int)] if len(ii) else None
-            fit = fit_board(pts, float(raw_sigma(mid)), thickness, deck=deck)
+            fit = fit_board(pts, float(raw_sigma(mid)), thickness, deck=deck, in_plane_sigma=in_plane_sigma)
             if fit is None:
                 continue
-            centre, axes, size, n = fit
+            centre, axes, size, n, source, evidence = fit
             if size[0] < min_length:
                 continue
             wc = facade.world(centre[None])[0]
             R = np.column_stack([facade.u, facade.normal, [0, 0, 1.0]])  # facade -> world
-            out.append(Toeboard(wc, axes @ R.T, size, n))
+            out.append(Toeboard(wc, axes @ R.T, size, n, source, evidence))
     return out
