@@ -221,7 +221,7 @@ def detect_scaffold(cloud, params: ScaffoldParams | None = None, model=None,
     from pcrecon.scaffold import classify
     from pcrecon.scaffold.features import point_features
     from pcrecon.scaffold.toeboards import reconstruct_toeboards
-    from pcrecon.scaffold.tubes import reconstruct_tubes
+    from pcrecon.scaffold.tubes import reconstruct_tubes, sparse_transoms
 
     params = (params or ScaffoldParams()).check()
     forest = model if model is not None else classify.load()
@@ -270,11 +270,14 @@ def detect_scaffold(cloud, params: ScaffoldParams | None = None, model=None,
         ft = reconstruct_tubes(vq[vc == 3], usz[sc == 3], sigma, f, params.voxel,
                                params.radius_prior, params.radius_prior_sd, params.seed,
                                planes=usz[sc == 1])
+        if any(tb.radius_evidence.get("noise_model") == "range" for tb in ft):
+            near = f.zone(f.local(xyz))
+            ft = ft + sparse_transoms(f.local(xyz[near]), ft, f, glob)
         std = np.array([f.local(np.vstack([tb.start]))[0, :2] for tb in ft if tb.role == "standard"]
                        ).reshape(-1, 2)
         # a laser's range noise lies across a board facing it: its face keeps sharp edges
         lat = [tb.radius_evidence["lateral_noise_m"] for tb in ft
-               if tb.radius_evidence.get("noise_model") == "range"]
+               if "lateral_noise_m" in tb.radius_evidence]
         in_plane = float(np.hypot(lat[0], 0.3 * glob)) if lat else None
         fb = reconstruct_toeboards(vq[vc == 2], usz[sc == 2], sigma, f, std, params.voxel,
                                    params.toeboard_thickness, planes=usz[sc == 1],
