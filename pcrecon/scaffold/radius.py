@@ -41,12 +41,15 @@ PARAMS = dict(
     outlier_fraction=0.1,      # crossing members and deck edges inside the 8 cm reach
     outlier_box=0.16,          # side of the square the section points come from, m
     lateral_noise=(0.002, 0.005),  # laser angular noise / beam width candidates, m
-    switch_evidence=3.0,       # log-likelihood a tube needs to leave the scaffold's size
+    switch_evidence=6.0,       # log-likelihood a tube needs to leave the scaffold's size
+                               # (a Bayes factor of ~400: the model is only approximate)
     free_se_max=0.0008,        # a free radius must be known to 0.8 mm (a quarter of the
                                # 3 mm gap between 42.4 and 48.3 mm tubes)
     free_z=3.0,                # and lie 3 standard errors from every catalogue size,
     free_tol=0.001,            # and at least 1 mm (the model's own error: stations seen
                                # from several directions, uneven coverage)
+    min_coverage=0.6,          # lateral coverage (:func:`lateral_coverage`) that shows a
+                               # silhouette; below it the radius rests on the depths only
     max_points=160,            # section points used (a deterministic subset): enough to
                                # place a silhouette to a fraction of a millimetre
 )
@@ -82,9 +85,31 @@ class RadiusFit:
                     points=self.n)
 
 
+def lateral_coverage(xy: np.ndarray, view: np.ndarray, R: float, bin_: float = 0.003) -> float:
+    """Fraction of the tube's central width (+-0.8 R about the points' median) that
+    the points' lateral positions cover in ``bin_`` bins.
+
+    A scanner's rays form a regular grid: at 2-4 cm spacing a tube along a scan
+    column (a standard) or row (a ledger) is hit at the same one or two lateral
+    positions all along, and its silhouette is not seen; random or oblique
+    sampling covers the width.
+    """
+    v = np.asarray(view, float)
+    x = (xy - np.median(xy, axis=0)) @ np.array([-v[1], v[0]])
+    inside = np.abs(x) < 0.8 * R
+    nb = max(int(np.ceil(1.6 * R / bin_)), 1)
+    occ = np.unique(np.floor((x[inside] + 0.8 * R) / bin_).astype(int))
+    return len(occ) / nb
+
+
 def loglik(xy: np.ndarray, centres: np.ndarray, R: float, view: np.ndarray, sigma_r: float,
-           sigma_l: float) -> np.ndarray:
-    """Log-likelihood of the section points ``xy`` (n, 2) for each centre (m, 2), (m,)."""
+           sigma_l: float, uniform: bool = True) -> np.ndarray:
+    """Log-likelihood of the section points ``xy`` (n, 2) for each centre (m, 2), (m,).
+
+    ``uniform``: the lateral positions are spread evenly over the width (the
+    silhouette term); False keeps only the depth given the lateral position and
+    the support |x| <= R (a grid-sampled tube, :func:`lateral_coverage`).
+    """
     from scipy.special import ndtr
 
     v = np.asarray(view, float)
@@ -92,7 +117,9 @@ def loglik(xy: np.ndarray, centres: np.ndarray, R: float, view: np.ndarray, sigm
     q = xy[None, :, :] - centres[:, None, :]
     x, y = q @ lat, q @ v
     with np.errstate(divide="ignore"):
-        fx = np.log(np.clip(ndtr((R - x) / sigma_l) - ndtr((-R - x) / sigma_l), 1e-300, None)) - np.log(2 * R)
+        fx = np.log(np.clip(ndtr((R - x) / sigma_l) - ndtr((-R - x) / sigma_l), 1e-300, None))
+    if uniform:
+        fx = fx - np.log(2 * R)
     ys = np.sqrt(np.clip(R * R - x * x, 0, None))
     fy = -0.5 * ((y - ys) / sigma_r) ** 2 - np.log(sigma_r * np.sqrt(2 * np.pi))
     eps = PARAMS["outlier_fraction"]
@@ -106,21 +133,22 @@ def _grid(c: np.ndarray, half: float, step: float) -> np.ndarray:
     return c + g
 
 
-def fit_centre(xy, R, view, sigma_r, sigma_l, start, stages: int = 3) -> tuple[np.ndarray, float]:
+def fit_centre(xy, R, view, sigma_r, sigma_l, start, stages: int = 3, uniform: bool = True
+               ) -> tuple[np.ndarray, float]:
     """Maximum-likelihood centre for a fixed radius: coarse-to-fine grid search
     (the likelihood has flat ridges along the view a gradient step would wander on)."""
     c = np.asarray(start, float)
     best = -np.inf
     for half, step in ((0.015, 0.005), (0.005, 0.0017), (0.0017, 0.0006))[:stages]:
         g = _grid(c, half, step)
-        ll = loglik(xy, g, R, view, sigma_r, sigma_l)
+        ll = loglik(xy, g, R, view, sigma_r, sigma_l, uniform)
         k = int(np.argmax(ll))
         c, best = g[k], float(ll[k])
     return c, best
 
 
 def best_view(xy, R, sigma_r, sigma_l, prior_view, spread: float = np.radians(45),
-              steps: int = 7) -> np.ndarray:
+              steps: int = 7, uniform: bool = True) -> np.ndarray:
     """Viewing direction within ``spread`` of ``prior_view`` (all round when the prior is
     short: a tube pointing at the facade normal) that explains the section best."""
     pv = np.asarray(prior_view, float)
@@ -132,7 +160,7 @@ def best_view(xy, R, sigma_r, sigma_l, prior_view, spread: float = np.radians(45
     best, best_v = -np.inf, None
     for a in angles:
         v = np.array([np.cos(a), np.sin(a)])
-        _, ll = fit_centre(xy, R, v, sigma_r, sigma_l, start_for(xy, R, v), stages=2)
+        _, ll = fit_centre(xy, R, v, sigma_r, sigma_l, start_for(xy, R, v), stages=2, uniform=uniform)
         if ll > best:
             best, best_v = ll, v
     return best_v
@@ -151,23 +179,23 @@ def subset(xy: np.ndarray) -> np.ndarray:
     return xy[np.linspace(0, len(xy) - 1, m).astype(int)]
 
 
-def profile(xy, view, sigma_r, sigma_l, radii=CATALOGUE, stages: int = 3):
+def profile(xy, view, sigma_r, sigma_l, radii=CATALOGUE, stages: int = 3, uniform: bool = True):
     """(centres (k, 2), log-likelihoods (k,)) of the section for each radius."""
     cs, lls = [], []
     for R in radii:
-        c, ll = fit_centre(xy, R, view, sigma_r, sigma_l, start_for(xy, R, view), stages)
+        c, ll = fit_centre(xy, R, view, sigma_r, sigma_l, start_for(xy, R, view), stages, uniform)
         cs.append(c)
         lls.append(ll)
     return np.array(cs), np.array(lls)
 
 
-def free_radius(xy, view, sigma_r, sigma_l, lls) -> tuple[float, float]:
+def free_radius(xy, view, sigma_r, sigma_l, lls, uniform: bool = True) -> tuple[float, float]:
     """Profile-likelihood radius and its standard error (curvature of a parabola fitted
     to the profile at the best catalogue radius and 1.5 and 3 mm either side)."""
     k = int(np.argmax(lls))
     rc = CATALOGUE[k]
     rs = rc + np.array([-0.003, -0.0015, 0.0015, 0.003])
-    _, l4 = profile(xy, view, sigma_r, sigma_l, rs)
+    _, l4 = profile(xy, view, sigma_r, sigma_l, rs, uniform=uniform)
     r = np.concatenate([rs, [rc]]) - rc
     a, b, _ = np.polyfit(r, np.concatenate([l4, [lls[k]]]), 2)
     if a >= 0:
@@ -175,19 +203,24 @@ def free_radius(xy, view, sigma_r, sigma_l, lls) -> tuple[float, float]:
     return float(rc + np.clip(-b / (2 * a), -0.004, 0.004)), float(1 / np.sqrt(-2 * a))
 
 
-def select(lls: np.ndarray, shared: int | None, free: float, free_se: float) -> tuple[int, str]:
+def select(lls: np.ndarray, shared: int | None, free: float, free_se: float,
+           resolved: bool = True) -> tuple[int, str]:
     """Index of the catalogue radius to use and the source ('catalogue' or 'fitted').
 
-    ``shared`` is the scaffold's common size (index) or None; a tube leaves it only
-    with ``switch_evidence`` more log-likelihood for another size.  A free radius
-    wins when it is resolved (``free_se_max``) and ``free_z`` standard errors from
-    every catalogue size (then the returned index is -1).
+    ``shared`` is the scaffold's common size (index) or None.  A tube leaves it for
+    another size only when its silhouette is sampled (``resolved``), that size has
+    ``switch_evidence`` more log-likelihood, and the free radius agrees with it
+    (a tube half hidden behind another looks narrower than any size).  A free
+    radius wins when it is resolved (``free_se_max``) and ``free_z`` standard errors
+    (and ``free_tol``) from every catalogue size; then the index is -1.
     """
-    k = int(np.argmax(lls))
-    if shared is not None and lls[k] - lls[shared] < PARAMS["switch_evidence"]:
-        k = shared
+    k = int(np.argmax(lls)) if shared is None or resolved else shared
+    if shared is not None and k != shared:
+        agrees = abs(free - CATALOGUE[k]) <= max(2.5 * free_se, PARAMS["free_tol"])
+        if lls[k] - lls[shared] < PARAMS["switch_evidence"] or not agrees:
+            k = shared
     gap = np.abs(np.array(CATALOGUE) - free).min()
-    if free_se <= PARAMS["free_se_max"] and gap > max(PARAMS["free_z"] * free_se, PARAMS["free_tol"]):
+    if resolved and free_se <= PARAMS["free_se_max"] and gap > max(PARAMS["free_z"] * free_se, PARAMS["free_tol"]):
         return -1, "fitted"
     return k, "catalogue"
 
@@ -198,7 +231,10 @@ def noise_model(sections: list) -> tuple[float | None, np.ndarray]:
     supported sections (each (xy, view, sigma_r)); also the pooled log-likelihood of
     each catalogue radius under it (the scaffold's common size is its argmax)."""
     cands = list(PARAMS["lateral_noise"]) + [None]
-    order = np.argsort([-len(s[0]) for s in sections], kind="stable")[:15]
+    order = [i for i in np.argsort([-len(s[0]) for s in sections], kind="stable")
+             if lateral_coverage(sections[i][0], sections[i][1], CATALOGUE[2]) >= PARAMS["min_coverage"]][:15]
+    if not order:  # nothing shows its silhouette: no evidence against a laser
+        order = list(np.argsort([-len(s[0]) for s in sections], kind="stable")[:15])
     pooled = np.zeros((len(cands), len(CATALOGUE)))
     for i in order:
         xy, view, sr = sections[i]

@@ -14,6 +14,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+#: horizontal and oblique tubes must rise this far above the facade's foot, metres
+GROUND_CLEARANCE = 0.12
 ROLES = {"z": "standard", "u": "ledger", "s": "transom", "o": "brace"}
 AXES = {"u": np.array([1.0, 0, 0]), "s": np.array([0, 1.0, 0]), "z": np.array([0, 0, 1.0])}
 
@@ -725,6 +727,10 @@ def reconstruct_tubes(
         segs = merge(segs)
     rows = tuple(v for v in (facade.inner, facade.outer) if v is not None)
     segs = apply_constraints(segs, rows)
+    # lines on the ground are not tubes: a laser samples the ground it grazes in rows
+    # tens of centimetres apart, each a thin line of points (a tube's axis stands at
+    # least a radius above the ground; the lowest ledger of a scaffold ~0.3 m)
+    segs = [s for s in segs if s.kind == "z" or max(e[2] for e in s.ends()) > facade.z_range[0] + GROUND_CLEARANCE]
     owner = _nearest_axis(raw, segs)
     fits = []
     for k, s in enumerate(segs):
@@ -799,17 +805,22 @@ def _section_models(fits, planes, r0, r0_sd) -> list:
     shared = int(np.argmax(pooled))
     for (s, sec, t, xy), sub in zip(fits, subs):
         v = rd.best_view(sub, rd.CATALOGUE[shared], sec.sigma, sigma_l, sec.view)
-        cs, lls = rd.profile(sub, v, sec.sigma, sigma_l)
-        free, se = rd.free_radius(sub, v, sec.sigma, sigma_l, lls)
-        k, source = rd.select(lls, shared, free, se)
+        cover = rd.lateral_coverage(sub, v, rd.CATALOGUE[shared])
+        uni = cover >= rd.PARAMS["min_coverage"]
+        if not uni:
+            v = rd.best_view(sub, rd.CATALOGUE[shared], sec.sigma, sigma_l, sec.view, uniform=False)
+        cs, lls = rd.profile(sub, v, sec.sigma, sigma_l, uniform=uni)
+        free, se = rd.free_radius(sub, v, sec.sigma, sigma_l, lls, uniform=uni)
+        k, source = rd.select(lls, shared, free, se, resolved=uni)
         if k < 0:
             rad = free
-            c, _ = rd.fit_centre(sub, rad, v, sec.sigma, sigma_l, rd.start_for(sub, rad, v))
+            c, _ = rd.fit_centre(sub, rad, v, sec.sigma, sigma_l, rd.start_for(sub, rad, v), uniform=uni)
         else:
             rad, c = rd.CATALOGUE[k], cs[k]
         fit = rd.RadiusFit(rad, source, c, tuple(lls), free, se, len(xy), v)
         out.append((rad, c, source, dict(noise_model="range", lateral_noise_m=sigma_l,
-                                         range_noise_m=round(sec.sigma, 4), **fit.evidence())))
+                                         range_noise_m=round(sec.sigma, 4),
+                                         lateral_coverage=round(cover, 2), **fit.evidence())))
     return out
 
 
