@@ -10,7 +10,16 @@ Prints a markdown report and writes it to bench/results/scaffold.md:
   facade context, both), trained on the same scenes;
 * run time and peak memory per scene.
 
-Usage: .venv/bin/python bench/bench_scaffold.py [--quick]
+Usage: .venv/bin/python bench/bench_scaffold.py [--quick] [--laser] [--previous REV]
+
+``--laser`` adds laser scans at 0.5, 1.0 and 1.5 cm range noise (issue 21): the
+generator's laser mode with random settings (tuning seeds and held-out seeds,
+:func:`pcrecon.synth.scaffold.random_laser_settings`) and an independently
+parametrised scaffold scanned by the ray-casting scanner
+(``tests/scaffold_models.py``), scored on the elements the scan shows
+(:func:`pcrecon.scaffold.evaluate.seen`).  ``--previous REV`` also runs the
+detection of git revision REV on the same clouds in the same run (a subprocess
+on an exported copy) for the figures and times beside today's.
 """
 
 from __future__ import annotations
@@ -103,10 +112,152 @@ def feature_comparison(train_scenes, eval_scenes):
     return out
 
 
+LEVELS = (0.005, 0.01, 0.015)
+
+_PREV_RUNNER = r"""
+import sys, time, numpy as np
+from pcrecon.cloud import PointCloud
+from pcrecon.scaffold.pipeline import detect_scaffold
+z = np.load(sys.argv[1])
+cloud = PointCloud(z["xyz"], z["offset"])
+t = time.perf_counter()
+res = detect_scaffold(cloud)
+dt = time.perf_counter() - t
+np.savez(sys.argv[2], dt=dt,
+         ts=np.array([t.start for t in res.tubes]).reshape(-1, 3), te=np.array([t.end for t in res.tubes]).reshape(-1, 3),
+         tr=np.array([t.radius for t in res.tubes]), role=np.array([t.role for t in res.tubes], dtype="U10"),
+         bc=np.array([b.centre for b in res.toeboards]).reshape(-1, 3),
+         ba=np.array([b.axes for b in res.toeboards]).reshape(-1, 3, 3),
+         bs=np.array([b.size for b in res.toeboards]).reshape(-1, 3))
+"""
+
+
+class _T:  # a tube / toeboard as the evaluation reads it
+    def __init__(self, **kw):
+        self.__dict__.update(kw)
+
+
+def _previous(rev_dir, cloud):
+    """Run the previous revision's detection on ``cloud`` in a subprocess."""
+    import subprocess
+    import tempfile
+
+    with tempfile.TemporaryDirectory() as tmp:
+        src, dst = Path(tmp) / "in.npz", Path(tmp) / "out.npz"
+        np.savez(src, xyz=cloud.xyz, offset=np.asarray(cloud.offset, float))
+        env = dict(__import__("os").environ, PYTHONPATH=str(rev_dir))
+        subprocess.run([sys.executable, "-c", _PREV_RUNNER, str(src), str(dst)], check=True, env=env,
+                       cwd=tmp)
+        z = np.load(dst)
+        tubes = [_T(start=a, end=b, radius=float(r), role=str(ro)) for a, b, r, ro in zip(z["ts"], z["te"], z["tr"], z["role"])]
+        boards = [_T(centre=c, axes=a, size=sz) for c, a, sz in zip(z["bc"], z["ba"], z["bs"])]
+        return tubes, boards, float(z["dt"])
+
+
+def _export(rev: str) -> Path:
+    import subprocess
+    import tempfile
+
+    d = Path(tempfile.mkdtemp(prefix="pcrecon-prev-"))
+    arc = subprocess.run(["git", "-C", str(ROOT), "archive", rev], check=True, capture_output=True).stdout
+    subprocess.run(["tar", "-x", "-C", str(d)], input=arc, check=True)
+    return d
+
+
+def laser_cases(level: float):
+    """(name, cloud, tubes, toeboards, element) of every laser case at one noise level."""
+    sys.path.insert(0, str(ROOT / "tests"))
+    from scaffold_models import independent_scaffold
+
+    from pcrecon.synth.scaffold import HELD_OUT_SEEDS, TUNING_SEEDS, random_laser_settings
+
+    for group, seeds in (("tuning", TUNING_SEEDS[:4]), ("held-out", HELD_OUT_SEEDS[:6])):
+        for sd in seeds:
+            sc = make_scaffold_scene(**random_laser_settings(sd, level))
+            yield group, sd, sc.cloud, sc.tubes, sc.toeboards, sc.cloud.attributes["gt_element"]
+    for sd in (1, 2, 3):
+        sc = independent_scaffold(sd, level)
+        yield "independent", sd, sc.cloud, sc.tubes, sc.toeboards, sc.element
+
+
+def run_laser(prev_dir=None):
+    from pcrecon.scaffold.evaluate import seen
+
+    rows = []
+    for level in LEVELS:
+        for group, sd, cloud, tubes, boards, element in laser_cases(level):
+            st, sb = seen(tubes, boards, cloud.xyz, element)
+            tv = [t for t, k in zip(tubes, st) if k]
+            bv = [b for b, k in zip(boards, sb) if k]
+            t = time.perf_counter()
+            res = detect_scaffold(cloud)
+            dt = time.perf_counter() - t
+            row = dict(level=level, group=group, seed=sd, points=len(cloud), time=dt,
+                       tubes=evaluate_tubes(res.tubes, tv), boards=evaluate_toeboards(res.toeboards, bv),
+                       n_tubes=len(tubes), n_boards=len(boards),
+                       sources=sum(t.radius_source == "catalogue" for t in res.tubes), n_found=len(res.tubes))
+            if prev_dir is not None and (group == "independent" or sd in _PREV_HELD_OUT):
+                pt, pb, pdt = _previous(prev_dir, cloud)
+                row.update(prev_time=pdt, prev_tubes=evaluate_tubes(pt, tv), prev_boards=evaluate_toeboards(pb, bv))
+            print(f"  {level} {group} {sd}: {len(cloud)} pts {dt:.1f} s, tubes {row['tubes'].reconstructed}/"
+                  f"{row['tubes'].well} of {row['tubes'].n_true}, boards {row['boards'].reconstructed}/"
+                  f"{row['boards'].well} of {row['boards'].n_true}", flush=True)
+            rows.append(row)
+    return rows
+
+
+#: held-out seeds the previous revision also runs on (time)
+_PREV_HELD_OUT = (9000, 9001)
+
+
+def _rate(evals):
+    n = sum(e.n_true for e in evals)
+    return n, sum(e.reconstructed for e in evals), sum(e.well for e in evals)
+
+
+def laser_table(rows) -> list[str]:
+    lines = ["### Laser scans at 0.5-1.5 cm range noise (issue 21)", "",
+             "Scored on the elements the scan shows (>= 8 points covering half the length; "
+             "`pcrecon.scaffold.evaluate.seen`).  *generator*: `make_scaffold_scene(acquisition='laser')` "
+             "with `random_laser_settings` (2-5 bays of 1.6-3.1 m, 1-4 lifts, 1-3 stations 20-30 m away, "
+             "400-2500 pts/m2 at 25 m, 1-3 mm angular noise, 0-15 % mixed pixels), tuning seeds 3000-3003 "
+             "and held-out seeds 9000-9005 (never looked at while tuning); *independent*: "
+             "`tests/scaffold_models.py` (unequal bays and lifts, transoms on the ledgers, 42.4 mm top rails, "
+             "timber decks and boards) scanned by the ray-casting scanner `pcrecon.synth.scanner` "
+             "(regular 0.075 deg ray grid, 2 stations 21-28 m away, mixed pixels).", "",
+             "| noise | scenes | tubes rec / well | toeboards rec / well | time (s, total) | previous: tubes rec / well | previous: toeboards rec / well | previous time (s) |",
+             "|---|---|---|---|---:|---|---|---:|"]
+    for level in LEVELS:
+        for group in ("tuning", "held-out", "independent"):
+            rs = [r for r in rows if r["level"] == level and r["group"] == group]
+            if not rs:
+                continue
+            n, rec, well = _rate([r["tubes"] for r in rs])
+            bn, brec, bwell = _rate([r["boards"] for r in rs])
+            cells = [f"{100 * level:.1f} cm", f"{group} ({len(rs)})",
+                     f"{100 * rec / max(n, 1):.1f} / {100 * well / max(n, 1):.1f} % of {n}",
+                     f"{100 * brec / max(bn, 1):.1f} / {100 * bwell / max(bn, 1):.1f} % of {bn}",
+                     f"{sum(r['time'] for r in rs):.0f}"]
+            pr = [r for r in rs if "prev_tubes" in r]
+            if pr:
+                pn, prec, pwell = _rate([r["prev_tubes"] for r in pr])
+                qn, qrec, qwell = _rate([r["prev_boards"] for r in pr])
+                cells += [f"{100 * prec / max(pn, 1):.1f} / {100 * pwell / max(pn, 1):.1f} % of {pn}",
+                          f"{100 * qrec / max(qn, 1):.1f} / {100 * qwell / max(qn, 1):.1f} % of {qn}",
+                          f"{sum(r['prev_time'] for r in pr):.0f} (today on them: {sum(r['time'] for r in pr):.0f})"]
+            else:
+                cells += ["", "", ""]
+            lines.append("| " + " | ".join(cells) + " |")
+    return lines + [""]
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser()
     ap.add_argument("--quick", action="store_true", help="two scenes, no feature comparison")
+    ap.add_argument("--laser", action="store_true", help="laser scans at 0.5-1.5 cm range noise")
+    ap.add_argument("--previous", default=None, help="git revision to run beside today's")
     args = ap.parse_args(argv)
+    prev_dir = _export(args.previous) if args.previous else None
     scenes = SCENES[:2] if args.quick else SCENES
     rows, tubes, boards, pts = run_scenes(scenes)
     lines = ["## Scaffolding tubes and toeboards (seed 002)", ""]
@@ -158,6 +309,17 @@ def main(argv=None) -> int:
             lines.append(f"| {fs} | {tt:.0f} | {100 * pp2['accuracy']:.1f} % | {100 * pp2['iou'][2]:.1f} % | "
                          f"{100 * pp2['iou'][3]:.1f} % | {100 * tp[1] / tp[0]:.1f} / {100 * tp[2] / tp[0]:.1f} % | "
                          f"{100 * bp[1] / bp[0]:.1f} / {100 * bp[2] / bp[0]:.1f} % | {dt:.1f} |")
+    if prev_dir is not None:
+        lines += ["", f"Previous revision `{args.previous}` on the same clouds:", "",
+                  "| scene | tubes rec/well | toeboards rec/well | time (s) | today (s) |", "|---|---|---|---:|---:|"]
+        for kw, npts, dt, rss, et, eb, pa in rows:
+            sc = make_scaffold_scene(**kw)
+            pt, pb, pdt = _previous(prev_dir, sc.cloud)
+            e1, e2 = evaluate_tubes(pt, sc.tubes), evaluate_toeboards(pb, sc.toeboards)
+            lines.append(f"| seed {kw['seed']} | {e1.reconstructed}/{e1.well} of {e1.n_true} | "
+                         f"{e2.reconstructed}/{e2.well} of {e2.n_true} | {pdt:.1f} | {dt:.1f} |")
+    if args.laser:
+        lines += [""] + laser_table(run_laser(prev_dir))
     text = "\n".join(lines) + "\n"
     print(text)
     out = ROOT / "bench" / "results" / "scaffold.md"

@@ -201,6 +201,60 @@ def _lower_edge(deck, c, along, normal, face, l0, l1, h0, h1, evidence, laser=Fa
     return h0, "measured", dict(evidence, lower_edge="face")
 
 
+#: a board spans its bay: its ends stand this far inside the standards' axes, metres
+#: (a standard's radius plus the clamp's clearance)
+BAY_END = 0.045
+#: a board seen over at least this share of its bay is extended to the bay's ends
+MIN_BAY_SHARE = 0.4
+
+
+def _span_bay(centre, axes, size, lo, hi, evidence):
+    """A toeboard runs from standard to standard (EN 12811-1): a horizontal board seen
+    over :data:`MIN_BAY_SHARE` of a bay bounded by standards either side (``lo``,
+    ``hi``: their u) but hidden in part (a van, a brace in front) is extended to the
+    bay's ends, and its evidence says so."""
+    if not (np.isfinite(lo) and np.isfinite(hi)) or abs(axes[0][0]) < 0.98:
+        return centre, size, evidence
+    half = size[0] / 2 * abs(axes[0][0])
+    u0, u1 = centre[0] - half, centre[0] + half
+    b0, b1 = lo + BAY_END, hi - BAY_END
+    if (u1 - u0) < MIN_BAY_SHARE * (b1 - b0) or (u0 - b0 < 0.05 and b1 - u1 < 0.05):
+        return centre, size, evidence
+    u0, u1 = min(u0, b0), max(u1, b1)
+    c = centre.copy()
+    c[0] = (u0 + u1) / 2
+    sz = size.copy()
+    sz[0] = (u1 - u0) / abs(axes[0][0])
+    return c, sz, dict(evidence, length="bay (standard to standard); seen %.2f m" % size[0])
+
+
+def merge_pieces(pieces: list, max_gap: float = 1.0, ds: float = 0.05, dz: float = 0.06) -> list:
+    """Merge the pieces of one board: (lo, hi, voxels (k, 3)) with the same bay bounds
+    (standards either side), their faces within ``ds`` and heights within ``dz`` of
+    each other, and gaps along the facade below ``max_gap`` (a standard or a brace in
+    front of a board hides a stretch of it; the classifier leaves gaps)."""
+    out = [list(p) for p in sorted(pieces, key=lambda p: (p[0], p[1], float(p[2][:, 0].min())))]
+    merged = True
+    while merged:
+        merged = False
+        for i in range(len(out)):
+            for j in range(i + 1, len(out)):
+                a, b = out[i], out[j]
+                if (a[0], a[1]) != (b[0], b[1]):
+                    continue
+                pa, pb = a[2], b[2]
+                gap = max(pb[:, 0].min() - pa[:, 0].max(), pa[:, 0].min() - pb[:, 0].max(), 0.0)
+                if (abs(np.median(pa[:, 1]) - np.median(pb[:, 1])) < ds
+                        and abs(np.median(pa[:, 2]) - np.median(pb[:, 2])) < dz and gap < max_gap):
+                    a[2] = np.vstack([pa, pb])
+                    del out[j]
+                    merged = True
+                    break
+            if merged:
+                break
+    return [tuple(p) for p in out]
+
+
 def reconstruct_toeboards(q: np.ndarray, raw: np.ndarray, raw_sigma, facade, standards: np.ndarray,
                           voxel: float, thickness: float = 0.03, min_length: float = 0.3,
                           planes: np.ndarray | None = None,
@@ -221,7 +275,7 @@ def reconstruct_toeboards(q: np.ndarray, raw: np.ndarray, raw_sigma, facade, sta
     lab = _components(len(q), pairs)
     rtree = cKDTree(raw)
     ptree = cKDTree(planes) if planes is not None and len(planes) else None
-    out = []
+    pieces = []
     for L in np.unique(lab):
         m = q[lab == L]
         if len(m) < 6:
@@ -231,25 +285,30 @@ def reconstruct_toeboards(q: np.ndarray, raw: np.ndarray, raw_sigma, facade, sta
         bounds = [-np.inf, *cuts, np.inf]
         for lo, hi in zip(bounds[:-1], bounds[1:]):
             piece = m[(m[:, 0] > lo) & (m[:, 0] < hi)]
-            if len(piece) < 6 or np.ptp(piece[:, 0]) < min_length - 2 * voxel:
-                continue
-            # raw points of this piece: near its voxels and inside the bay
-            near = rtree.query_ball_point(piece, 1.5 * voxel)
-            ii = np.unique(np.concatenate([np.asarray(x, int) for x in near]))
-            pts = raw[ii]
-            pts = pts[(pts[:, 0] > lo) & (pts[:, 0] < hi)]
-            mid = piece.mean(axis=0)
-            deck = None
-            if ptree is not None:
-                ii = ptree.query_ball_point(mid, 0.5 * np.ptp(piece[:, 0]) + 0.6)
-                deck = planes[np.asarray(ii, int)] if len(ii) else None
-            fit = fit_board(pts, float(raw_sigma(mid)), thickness, deck=deck, in_plane_sigma=in_plane_sigma)
-            if fit is None:
-                continue
-            centre, axes, size, n, source, evidence = fit
-            if size[0] < min_length:
-                continue
-            wc = facade.world(centre[None])[0]
-            R = np.column_stack([facade.u, facade.normal, [0, 0, 1.0]])  # facade -> world
-            out.append(Toeboard(wc, axes @ R.T, size, n, source, evidence))
+            if len(piece) >= 3:
+                pieces.append((lo, hi, piece))
+    out = []
+    for lo, hi, piece in merge_pieces(pieces):
+        if len(piece) < 6 or np.ptp(piece[:, 0]) < min_length - 2 * voxel:
+            continue
+        # raw points of this piece: near its voxels and inside the bay
+        near = rtree.query_ball_point(piece, 1.5 * voxel)
+        ii = np.unique(np.concatenate([np.asarray(x, int) for x in near]))
+        pts = raw[ii]
+        pts = pts[(pts[:, 0] > lo) & (pts[:, 0] < hi)]
+        mid = piece.mean(axis=0)
+        deck = None
+        if ptree is not None:
+            ii = ptree.query_ball_point(mid, 0.5 * np.ptp(piece[:, 0]) + 0.6)
+            deck = planes[np.asarray(ii, int)] if len(ii) else None
+        fit = fit_board(pts, float(raw_sigma(mid)), thickness, deck=deck, in_plane_sigma=in_plane_sigma)
+        if fit is None:
+            continue
+        centre, axes, size, n, source, evidence = fit
+        if size[0] < min_length:
+            continue
+        centre, size, evidence = _span_bay(centre, axes, size, lo, hi, evidence)
+        wc = facade.world(centre[None])[0]
+        R = np.column_stack([facade.u, facade.normal, [0, 0, 1.0]])  # facade -> world
+        out.append(Toeboard(wc, axes @ R.T, size, n, source, evidence))
     return out

@@ -16,6 +16,10 @@ import numpy as np
 
 #: horizontal and oblique tubes must rise this far above the facade's foot, metres
 GROUND_CLEARANCE = 0.12
+#: a standard's foot: base plate and jack above the ground, metres
+BASE_JACK = 0.1
+#: a standard ending this far above its foot had its lower part hidden, metres
+HIDDEN_FOOT = 0.5
 ROLES = {"z": "standard", "u": "ledger", "s": "transom", "o": "brace"}
 AXES = {"u": np.array([1.0, 0, 0]), "s": np.array([0, 1.0, 0]), "z": np.array([0, 0, 1.0])}
 
@@ -762,6 +766,12 @@ def reconstruct_tubes(
             t0, t1 = s.t0, s.t1
         elif s.kind == "z":
             t0, t1 = min(t0, s.t0), max(t1, s.t1)
+            foot = facade.z_range[0] + BASE_JACK
+            if t0 > foot + HIDDEN_FOOT and source == "catalogue":
+                # a standard carries its load to the ground: its foot was hidden (a vehicle,
+                # a site fence in front); only under the laser model, whose scans have them
+                evidence = dict(evidence, foot=f"extended to the ground from z = {t0:.2f} m")
+                t0 = foot
         start, end = p + t0 * s.d, p + t1 * s.d
         if s.kind == "o":
             # an oblique tube's direction came from voxel centres: refine it from the
