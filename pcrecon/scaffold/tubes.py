@@ -786,6 +786,13 @@ def reconstruct_tubes(
     return out
 
 
+def _off_nodes(seg, t: np.ndarray, xy: np.ndarray, end: float = 0.15, min_points: int = 30) -> np.ndarray:
+    """Section points away from the tube's ends, where crossing members join it and
+    widen the section (all of them when too few are left)."""
+    keep = (t > seg.t0 + end) & (t < seg.t1 - end)
+    return xy[keep] if keep.sum() >= min_points else xy
+
+
 def _section_models(fits, planes, r0, r0_sd) -> list:
     """Radius, section centre, radius source and evidence of every fitted segment.
 
@@ -797,7 +804,7 @@ def _section_models(fits, planes, r0, r0_sd) -> list:
     """
     from pcrecon.scaffold import radius as rd
 
-    subs = [rd.subset(xy) for _, _, _, xy in fits]
+    subs = [rd.subset(_off_nodes(s, t, xy)) for s, _, t, xy in fits]
     pooled_in = [(x, f[1].view / np.linalg.norm(f[1].view), f[1].sigma)
                  for x, f in zip(subs, fits) if np.linalg.norm(f[1].view) > 0.5]
     sigma_l, pooled = rd.noise_model(pooled_in) if pooled_in else (None, None)
@@ -816,7 +823,9 @@ def _section_models(fits, planes, r0, r0_sd) -> list:
     for (s, sec, t, xy), sub in zip(fits, subs):
         v = rd.best_view(sub, rd.CATALOGUE[shared], sec.sigma, sigma_l, sec.view)
         cover = rd.lateral_coverage(sub, v, rd.CATALOGUE[shared])
-        uni = cover >= rd.PARAMS["min_coverage"]
+        # an oblique tube's axis comes from voxel centres: a small direction error blurs
+        # its section along the length, so its silhouette does not decide its size
+        uni = cover >= rd.PARAMS["min_coverage"] and s.kind != "o"
         if not uni:
             v = rd.best_view(sub, rd.CATALOGUE[shared], sec.sigma, sigma_l, sec.view, uniform=False)
         cs, lls = rd.profile(sub, v, sec.sigma, sigma_l, uniform=uni)
