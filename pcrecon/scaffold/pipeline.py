@@ -221,7 +221,8 @@ def detect_scaffold(cloud, params: ScaffoldParams | None = None, model=None,
     from pcrecon.scaffold import classify
     from pcrecon.scaffold.features import point_features
     from pcrecon.scaffold.toeboards import reconstruct_toeboards
-    from pcrecon.scaffold.tubes import reconstruct_tubes, sparse_transoms
+    from pcrecon.scaffold.structure import sparse_transoms
+    from pcrecon.scaffold.tubes import reconstruct_tubes
 
     params = (params or ScaffoldParams()).check()
     forest = model if model is not None else classify.load()

@@ -242,3 +242,62 @@ def noise_model(sections: list) -> tuple[float | None, np.ndarray]:
             pooled[j] += profile(xy, view, sr, sl if sl is not None else sr, stages=2)[1]
     j = int(np.argmax(pooled.max(axis=1)))
     return cands[j], pooled[j]
+
+
+def _off_nodes(seg, t: np.ndarray, xy: np.ndarray, end: float = 0.15, min_points: int = 30) -> np.ndarray:
+    """Section points away from the tube's ends, where crossing members join it and
+    widen the section (all of them when too few are left)."""
+    keep = (t > seg.t0 + end) & (t < seg.t1 - end)
+    return xy[keep] if keep.sum() >= min_points else xy
+
+
+def section_models(fits, planes, r0, r0_sd) -> list:
+    """Radius, section centre, radius source and evidence of every fitted segment.
+
+    ``fits``: (segment, section, t, xy) per tube (:func:`~pcrecon.scaffold.tubes.
+    section_of`).  The scaffold's noise model comes first (:func:`noise_model`):
+    under isotropic (photogrammetric) noise the silhouette radius pooled over the
+    scaffold (:func:`~pcrecon.scaffold.tubes.shared_radius`) and the
+    visibility-aware EM centre; under laser range noise each tube's size is chosen
+    from the catalogue by likelihood, with the scaffold's most likely size as the
+    default a tube needs evidence to leave.
+    """
+    from pcrecon.scaffold.tubes import _deck_above, em_centre, posterior_radius, shared_radius
+
+    subs = [subset(_off_nodes(s, t, xy)) for s, _, t, xy in fits]
+    pooled_in = [(x, f[1].view / np.linalg.norm(f[1].view), f[1].sigma)
+                 for x, f in zip(subs, fits) if np.linalg.norm(f[1].view) > 0.5]
+    sigma_l, pooled = noise_model(pooled_in) if pooled_in else (None, None)
+    out = []
+    if sigma_l is None:
+        R, tau = shared_radius([f[1] for f in fits], r0, r0_sd)
+        for s, sec, t, xy in fits:
+            rad = posterior_radius(sec, R, tau)
+            c = sec.centre(rad)
+            if sec.view.any():
+                deck = _deck_above(s, planes, c, rad) if s.kind in ("u", "s") else None
+                c = em_centre(xy, sec.sigma, rad, sec.view, c, deck=deck)
+            out.append((rad, c, "fitted", dict(noise_model="isotropic", shared_radius=round(R, 5))))
+        return out
+    shared = int(np.argmax(pooled))
+    for (s, sec, t, xy), sub in zip(fits, subs):
+        v = best_view(sub, CATALOGUE[shared], sec.sigma, sigma_l, sec.view)
+        cover = lateral_coverage(sub, v, CATALOGUE[shared])
+        # an oblique tube's axis comes from voxel centres: a small direction error blurs
+        # its section along the length, so its silhouette does not decide its size
+        uni = cover >= PARAMS["min_coverage"] and s.kind != "o"
+        if not uni:
+            v = best_view(sub, CATALOGUE[shared], sec.sigma, sigma_l, sec.view, uniform=False)
+        cs, lls = profile(sub, v, sec.sigma, sigma_l, uniform=uni)
+        free, se = free_radius(sub, v, sec.sigma, sigma_l, lls, uniform=uni)
+        k, source = select(lls, shared, free, se, resolved=uni)
+        if k < 0:
+            rad = free
+            c, _ = fit_centre(sub, rad, v, sec.sigma, sigma_l, start_for(sub, rad, v), uniform=uni)
+        else:
+            rad, c = CATALOGUE[k], cs[k]
+        fit = RadiusFit(rad, source, c, tuple(lls), free, se, len(xy), v)
+        out.append((rad, c, source, dict(noise_model="range", lateral_noise_m=sigma_l,
+                                         range_noise_m=round(sec.sigma, 4),
+                                         lateral_coverage=round(cover, 2), **fit.evidence())))
+    return out
