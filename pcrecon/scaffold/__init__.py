@@ -15,7 +15,15 @@ Stages, in the order :func:`pcrecon.scaffold.pipeline.detect_scaffold` runs them
                 standards, transoms between the rows, braces node to node);
                 cylinders: noise-compensated silhouette radius pooled over the
                 scaffold (4 cm prior), visibility-aware EM for the axis position
-``toeboards``   thin cuboids via alpha shape + rotating calipers
+``radius``      laser scans (noise along the rays, decided per scaffold): the
+                tube size chosen from the standard catalogue (33.7-76.1 mm) by
+                likelihood, axis fitted with the radius fixed; a free radius
+                only when the data resolve it (``radius_source``, evidence)
+``structure``   elements too sparse to grow (transoms pointing at the scanner)
+                found from the standards and ledgers around them
+``toeboards``   thin cuboids via alpha shape + rotating calipers; pieces of a bay
+                merged, heights from the face (its lower edge at the deck top,
+                or a standard board height when a deck edge continues the face)
 ``evaluate``    seed 002's counts and quality classes against ground truth
 ``export``      scaffold.json / .ifc / .obj / .png
 """
