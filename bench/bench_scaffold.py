@@ -256,8 +256,15 @@ def main(argv=None) -> int:
     ap.add_argument("--quick", action="store_true", help="two scenes, no feature comparison")
     ap.add_argument("--laser", action="store_true", help="laser scans at 0.5-1.5 cm range noise")
     ap.add_argument("--previous", default=None, help="git revision to run beside today's")
+    ap.add_argument("--laser-only", action="store_true", help="only the laser cases (no photogrammetric scenes)")
     args = ap.parse_args(argv)
     prev_dir = _export(args.previous) if args.previous else None
+    if args.laser_only:
+        text = "\n".join(laser_table(run_laser(prev_dir))) + "\n"
+        print(text)
+        (ROOT / "bench" / "results").mkdir(parents=True, exist_ok=True)
+        (ROOT / "bench" / "results" / "scaffold_laser.md").write_text(text)
+        return 0
     scenes = SCENES[:2] if args.quick else SCENES
     rows, tubes, boards, pts = run_scenes(scenes)
     lines = ["## Scaffolding tubes and toeboards (seed 002)", ""]

@@ -94,6 +94,28 @@ def _edges(t: np.ndarray, sigma: float) -> tuple[float, float]:
     return float(lo), float(hi)
 
 
+def _dense_edges(t: np.ndarray, bin_: float = 0.01, frac: float = 0.3, max_gap: int = 4
+                 ) -> tuple[float, float]:
+    """Ends of the densely covered run of ``t`` around its median: a board's face seen
+    by a laser has sharp edges, while the points of a tube or mixed pixels straying
+    into the face's band are sparse (an extreme-point extent would follow them).
+    Dense ``bin_`` bins hold ``frac`` of the median count; the run bridges up to
+    ``max_gap`` bins without (a scanner's rows lie 2-4 cm apart on a board 25 m away)."""
+    lo = float(t.min())
+    k = np.floor((t - lo) / bin_).astype(int)
+    cnt = np.bincount(k)
+    dense = np.flatnonzero(cnt >= frac * np.median(cnt[cnt > 0]))
+    m = int(np.floor((np.median(t) - lo) / bin_))
+    i = int(np.searchsorted(dense, m))
+    i = min(max(i, 0), len(dense) - 1)
+    a = b = i
+    while a > 0 and dense[a] - dense[a - 1] <= max_gap + 1:
+        a -= 1
+    while b < len(dense) - 1 and dense[b + 1] - dense[b] <= max_gap + 1:
+        b += 1
+    return lo + dense[a] * bin_, lo + (dense[b] + 1) * bin_
+
+
 def fit_board(raw: np.ndarray, sigma: float, thickness: float, alpha: float = 0.1,
               deck: np.ndarray | None = None, in_plane_sigma: float | None = None):
     """One toeboard from its raw points (k, 3) in facade coordinates.
@@ -154,7 +176,7 @@ def fit_board(raw: np.ndarray, sigma: float, thickness: float, alpha: float = 0.
     P = pts2[keep]
     s_in = sigma if in_plane_sigma is None else in_plane_sigma
     l0, l1 = _edges(P @ d_len, s_in)
-    h0, h1 = _edges(P @ d_hgt, s_in)
+    h0, h1 = _edges(P @ d_hgt, s_in) if in_plane_sigma is None else _dense_edges(P @ d_hgt)
     source, evidence = "measured", dict(face_height_m=round(h1 - h0, 4))
     if deck is not None and ang == 0.0:
         h0, source, evidence = _lower_edge(deck, c, along, normal, float(np.median((xy - c) @ normal)),
@@ -186,7 +208,9 @@ def _lower_edge(deck, c, along, normal, face, l0, l1, h0, h1, evidence, laser=Fa
     rel_n = (deck[:, :2] - c) @ normal
     over = (np.abs(rel_a - (l0 + l1) / 2) < (l1 - l0) / 2) & (np.abs(rel_n) < 0.6)
     near = over & (np.abs(deck[:, 2] - h0) < 0.08)
-    top = deck[near & (deck[:, 2] > h0 + MIN_DECK_EDGE)] if laser else deck[near]
+    # a laser's deck top: above the face's lower end and behind the face (not the
+    # deck's own edge in the face's plane)
+    top = deck[near & (deck[:, 2] > h0 + MIN_DECK_EDGE) & (rel_n < face - 0.02)] if laser else deck[near]
     if len(top) >= 20:
         # a toeboard stands on the deck: the plank top next to it fixes its lower edge
         # (the plank's edge face is coplanar with the board and blurs the quantile)
