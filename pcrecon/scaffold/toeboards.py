@@ -2,9 +2,15 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
+
+#: heights of standard toeboards, metres: 0.15 m is EN 12811-1's minimum and the
+#: system boards' size; 0.225 m is a timber scaffold board on edge (BS EN 12811)
+TOEBOARD_HEIGHTS = (0.15, 0.225)
+#: a deck edge coplanar with the board shows at least this much below it, metres
+MIN_DECK_EDGE = 0.02
 
 
 @dataclass(frozen=True, eq=False)
@@ -13,13 +19,19 @@ class Toeboard:
 
     ``centre`` (3,) metres (cloud's local frame); ``axes`` (3, 3) rows: length,
     height, thickness unit directions; ``size`` (3,) metres along them;
-    ``n_points`` supporting raw points.
+    ``n_points`` supporting raw points.  ``height_source``: 'measured' (from the
+    board face, its lower edge at the deck top when that is seen) or 'catalogue'
+    (the face continues into a coplanar deck edge whose top is not seen: the board is
+    the largest standard height the face holds, :data:`TOEBOARD_HEIGHTS`);
+    ``height_evidence`` says why (JSON-ready).
     """
 
     centre: np.ndarray
     axes: np.ndarray
     size: np.ndarray
     n_points: int
+    height_source: str = "measured"
+    height_evidence: dict = field(default_factory=dict)
 
     def corners(self) -> np.ndarray:
         """(8, 3) box corners."""
@@ -82,8 +94,30 @@ def _edges(t: np.ndarray, sigma: float) -> tuple[float, float]:
     return float(lo), float(hi)
 
 
+def _dense_edges(t: np.ndarray, bin_: float = 0.01, frac: float = 0.3, max_gap: int = 4
+                 ) -> tuple[float, float]:
+    """Ends of the densely covered run of ``t`` around its median: a board's face seen
+    by a laser has sharp edges, while the points of a tube or mixed pixels straying
+    into the face's band are sparse (an extreme-point extent would follow them).
+    Dense ``bin_`` bins hold ``frac`` of the median count; the run bridges up to
+    ``max_gap`` bins without (a scanner's rows lie 2-4 cm apart on a board 25 m away)."""
+    lo = float(t.min())
+    k = np.floor((t - lo) / bin_).astype(int)
+    cnt = np.bincount(k)
+    dense = np.flatnonzero(cnt >= frac * np.median(cnt[cnt > 0]))
+    m = int(np.floor((np.median(t) - lo) / bin_))
+    i = int(np.searchsorted(dense, m))
+    i = min(max(i, 0), len(dense) - 1)
+    a = b = i
+    while a > 0 and dense[a] - dense[a - 1] <= max_gap + 1:
+        a -= 1
+    while b < len(dense) - 1 and dense[b + 1] - dense[b] <= max_gap + 1:
+        b += 1
+    return lo + dense[a] * bin_, lo + (dense[b] + 1) * bin_
+
+
 def fit_board(raw: np.ndarray, sigma: float, thickness: float, alpha: float = 0.1,
-              deck: np.ndarray | None = None):
+              deck: np.ndarray | None = None, in_plane_sigma: float | None = None):
     """One toeboard from its raw points (k, 3) in facade coordinates.
 
     The board plane is vertical (fitted to the points' horizontal positions);
@@ -93,7 +127,10 @@ def fit_board(raw: np.ndarray, sigma: float, thickness: float, alpha: float = 0.
     :func:`_edges`.  The thickness is the prior; the visible face is the outer one,
     so the centre lies half a thickness behind it.  ``deck`` (k, 3) are plane-class
     points around the board: the plank top beside it, when found, is the board's
-    lower edge.  Returns (centre, axes, size) in facade coordinates or None.
+    lower edge.  ``in_plane_sigma``: the noise within the board's plane when it differs
+    from ``sigma`` (a laser's range noise lies across a board facing the scanner, so
+    its face keeps sharp edges).  Returns (centre, axes, size, n, height source,
+    evidence) in facade coordinates or None.
     """
     if len(raw) < 12:
         return None
@@ -137,16 +174,13 @@ def fit_board(raw: np.ndarray, sigma: float, thickness: float, alpha: float = 0.
     d_len = np.array([np.cos(ang), np.sin(ang)])
     d_hgt = np.array([-np.sin(ang), np.cos(ang)])
     P = pts2[keep]
-    l0, l1 = _edges(P @ d_len, sigma)
-    h0, h1 = _edges(P @ d_hgt, sigma)
+    s_in = sigma if in_plane_sigma is None else in_plane_sigma
+    l0, l1 = _edges(P @ d_len, s_in)
+    h0, h1 = _edges(P @ d_hgt, s_in) if in_plane_sigma is None else _dense_edges(P @ d_hgt)
+    source, evidence = "measured", dict(face_height_m=round(h1 - h0, 4))
     if deck is not None and ang == 0.0:
-        # a toeboard stands on the deck: the plank top next to it fixes its lower edge
-        # (the plank's edge face is coplanar with the board and blurs the quantile)
-        seg = deck[(np.abs((deck[:, :2] - c) @ along - (l0 + l1) / 2) < (l1 - l0) / 2)
-                   & (np.abs((deck[:, :2] - c) @ normal) < 0.6)
-                   & (np.abs(deck[:, 2] - h0) < 0.08)]
-        if len(seg) >= 20:
-            h0 = float(np.median(seg[:, 2]))
+        h0, source, evidence = _lower_edge(deck, c, along, normal, float(np.median((xy - c) @ normal)),
+                                           l0, l1, h0, h1, evidence, laser=in_plane_sigma is not None)
     mid2 = d_len * (l0 + l1) / 2 + d_hgt * (h0 + h1) / 2
     face = float(np.median((xy[keep] - c) @ normal))
     cen_xy = c + along * mid2[0] + normal * (face - thickness / 2)
@@ -154,12 +188,101 @@ def fit_board(raw: np.ndarray, sigma: float, thickness: float, alpha: float = 0.
     L3 = np.array([along[0] * d_len[0], along[1] * d_len[0], d_len[1]])
     H3 = np.array([along[0] * d_hgt[0], along[1] * d_hgt[0], d_hgt[1]])
     T3 = np.array([normal[0], normal[1], 0.0])
-    return centre, np.vstack([L3, H3, T3]), np.array([l1 - l0, h1 - h0, thickness]), len(keep)
+    return (centre, np.vstack([L3, H3, T3]), np.array([l1 - l0, h1 - h0, thickness]), len(keep),
+            source, evidence)
+
+
+def _lower_edge(deck, c, along, normal, face, l0, l1, h0, h1, evidence, laser=False):
+    """The board's lower edge: the deck top beside it when seen, else the face's.
+
+    Under isotropic (photogrammetric) noise the deck top's points scatter over the
+    face's lower end and every deck point within 8 cm of it counts.  A laser below
+    the deck sees its underside there instead, so the top must lie at least
+    :data:`MIN_DECK_EDGE` above that end.  When a laser sees no deck top, the face
+    may continue into the coplanar edge of the deck the board stands on (it cannot
+    be told from the board without the top): a face taller than a standard height
+    plus :data:`MIN_DECK_EDGE` is then the largest standard board that fits, with
+    ``catalogue`` as the height's source.
+    """
+    rel_a = (deck[:, :2] - c) @ along
+    rel_n = (deck[:, :2] - c) @ normal
+    over = (np.abs(rel_a - (l0 + l1) / 2) < (l1 - l0) / 2) & (np.abs(rel_n) < 0.6)
+    near = over & (np.abs(deck[:, 2] - h0) < 0.08)
+    # a laser's deck top: above the face's lower end and behind the face (not the
+    # deck's own edge in the face's plane)
+    top = deck[near & (deck[:, 2] > h0 + MIN_DECK_EDGE) & (rel_n < face - 0.02)] if laser else deck[near]
+    if len(top) >= 20:
+        # a toeboard stands on the deck: the plank top next to it fixes its lower edge
+        # (the plank's edge face is coplanar with the board and blurs the quantile)
+        z = float(np.median(top[:, 2]))
+        return z, "measured", dict(evidence, lower_edge="deck top", deck_points=len(top))
+    fits = [h for h in TOEBOARD_HEIGHTS if h <= h1 - h0 - MIN_DECK_EDGE]
+    if laser and fits:
+        behind = int((over & (rel_n < face - 0.02) & (deck[:, 2] < h0 + 0.1)).sum())
+        return h1 - fits[-1], "catalogue", dict(
+            evidence, lower_edge="deck top not seen: the face may continue into the deck edge",
+            deck_points_behind=behind, catalogue_m=list(TOEBOARD_HEIGHTS))
+    return h0, "measured", dict(evidence, lower_edge="face")
+
+
+#: a board spans its bay: its ends stand this far inside the standards' axes, metres
+#: (a standard's radius plus the clamp's clearance)
+BAY_END = 0.045
+#: a board seen over at least this share of its bay is extended to the bay's ends
+MIN_BAY_SHARE = 0.4
+
+
+def _span_bay(centre, axes, size, lo, hi, evidence):
+    """A toeboard runs from standard to standard (EN 12811-1): a horizontal board seen
+    over :data:`MIN_BAY_SHARE` of a bay bounded by standards either side (``lo``,
+    ``hi``: their u) but hidden in part (a van, a brace in front) is extended to the
+    bay's ends, and its evidence says so."""
+    if not (np.isfinite(lo) and np.isfinite(hi)) or abs(axes[0][0]) < 0.98:
+        return centre, size, evidence
+    half = size[0] / 2 * abs(axes[0][0])
+    u0, u1 = centre[0] - half, centre[0] + half
+    b0, b1 = lo + BAY_END, hi - BAY_END
+    if (u1 - u0) < MIN_BAY_SHARE * (b1 - b0) or (u0 - b0 < 0.05 and b1 - u1 < 0.05):
+        return centre, size, evidence
+    u0, u1 = min(u0, b0), max(u1, b1)
+    c = centre.copy()
+    c[0] = (u0 + u1) / 2
+    sz = size.copy()
+    sz[0] = (u1 - u0) / abs(axes[0][0])
+    return c, sz, dict(evidence, length="bay (standard to standard); seen %.2f m" % size[0])
+
+
+def merge_pieces(pieces: list, max_gap: float = 1.0, ds: float = 0.05, dz: float = 0.06) -> list:
+    """Merge the pieces of one board: (lo, hi, voxels (k, 3)) with the same bay bounds
+    (standards either side), their faces within ``ds`` and heights within ``dz`` of
+    each other, and gaps along the facade below ``max_gap`` (a standard or a brace in
+    front of a board hides a stretch of it; the classifier leaves gaps)."""
+    out = [list(p) for p in sorted(pieces, key=lambda p: (p[0], p[1], float(p[2][:, 0].min())))]
+    merged = True
+    while merged:
+        merged = False
+        for i in range(len(out)):
+            for j in range(i + 1, len(out)):
+                a, b = out[i], out[j]
+                if (a[0], a[1]) != (b[0], b[1]):
+                    continue
+                pa, pb = a[2], b[2]
+                gap = max(pb[:, 0].min() - pa[:, 0].max(), pa[:, 0].min() - pb[:, 0].max(), 0.0)
+                if (abs(np.median(pa[:, 1]) - np.median(pb[:, 1])) < ds
+                        and abs(np.median(pa[:, 2]) - np.median(pb[:, 2])) < dz and gap < max_gap):
+                    a[2] = np.vstack([pa, pb])
+                    del out[j]
+                    merged = True
+                    break
+            if merged:
+                break
+    return [tuple(p) for p in out]
 
 
 def reconstruct_toeboards(q: np.ndarray, raw: np.ndarray, raw_sigma, facade, standards: np.ndarray,
                           voxel: float, thickness: float = 0.03, min_length: float = 0.3,
-                          planes: np.ndarray | None = None) -> list[Toeboard]:
+                          planes: np.ndarray | None = None,
+                          in_plane_sigma: float | None = None) -> list[Toeboard]:
     """Toeboards from toeboard-class voxel centres ``q`` and raw points ``raw`` (facade
     coordinates).  Connected groups are cut at the standards ``standards`` ((k, 2) u, s
     of vertical tubes), since a board spans one bay.  ``planes`` are the plane-class
@@ -176,7 +299,7 @@ def reconstruct_toeboards(q: np.ndarray, raw: np.ndarray, raw_sigma, facade, sta
     lab = _components(len(q), pairs)
     rtree = cKDTree(raw)
     ptree = cKDTree(planes) if planes is not None and len(planes) else None
-    out = []
+    pieces = []
     for L in np.unique(lab):
         m = q[lab == L]
         if len(m) < 6:
@@ -186,25 +309,30 @@ def reconstruct_toeboards(q: np.ndarray, raw: np.ndarray, raw_sigma, facade, sta
         bounds = [-np.inf, *cuts, np.inf]
         for lo, hi in zip(bounds[:-1], bounds[1:]):
             piece = m[(m[:, 0] > lo) & (m[:, 0] < hi)]
-            if len(piece) < 6 or np.ptp(piece[:, 0]) < min_length - 2 * voxel:
-                continue
-            # raw points of this piece: near its voxels and inside the bay
-            near = rtree.query_ball_point(piece, 1.5 * voxel)
-            ii = np.unique(np.concatenate([np.asarray(x, int) for x in near]))
-            pts = raw[ii]
-            pts = pts[(pts[:, 0] > lo) & (pts[:, 0] < hi)]
-            mid = piece.mean(axis=0)
-            deck = None
-            if ptree is not None:
-                ii = ptree.query_ball_point(mid, 0.5 * np.ptp(piece[:, 0]) + 0.6)
-                deck = planes[np.asarray(ii, int)] if len(ii) else None
-            fit = fit_board(pts, float(raw_sigma(mid)), thickness, deck=deck)
-            if fit is None:
-                continue
-            centre, axes, size, n = fit
-            if size[0] < min_length:
-                continue
-            wc = facade.world(centre[None])[0]
-            R = np.column_stack([facade.u, facade.normal, [0, 0, 1.0]])  # facade -> world
-            out.append(Toeboard(wc, axes @ R.T, size, n))
+            if len(piece) >= 3:
+                pieces.append((lo, hi, piece))
+    out = []
+    for lo, hi, piece in merge_pieces(pieces):
+        if len(piece) < 6 or np.ptp(piece[:, 0]) < min_length - 2 * voxel:
+            continue
+        # raw points of this piece: near its voxels and inside the bay
+        near = rtree.query_ball_point(piece, 1.5 * voxel)
+        ii = np.unique(np.concatenate([np.asarray(x, int) for x in near]))
+        pts = raw[ii]
+        pts = pts[(pts[:, 0] > lo) & (pts[:, 0] < hi)]
+        mid = piece.mean(axis=0)
+        deck = None
+        if ptree is not None:
+            ii = ptree.query_ball_point(mid, 0.5 * np.ptp(piece[:, 0]) + 0.6)
+            deck = planes[np.asarray(ii, int)] if len(ii) else None
+        fit = fit_board(pts, float(raw_sigma(mid)), thickness, deck=deck, in_plane_sigma=in_plane_sigma)
+        if fit is None:
+            continue
+        centre, axes, size, n, source, evidence = fit
+        if size[0] < min_length:
+            continue
+        centre, size, evidence = _span_bay(centre, axes, size, lo, hi, evidence)
+        wc = facade.world(centre[None])[0]
+        R = np.column_stack([facade.u, facade.normal, [0, 0, 1.0]])  # facade -> world
+        out.append(Toeboard(wc, axes @ R.T, size, n, source, evidence))
     return out

@@ -10,10 +10,16 @@ are the remaining, oblique tubes lying in a row plane.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
+#: horizontal and oblique tubes must rise this far above the facade's foot, metres
+GROUND_CLEARANCE = 0.12
+#: a standard's foot: base plate and jack above the ground, metres
+BASE_JACK = 0.1
+#: a standard ending this far above its foot had its lower part hidden, metres
+HIDDEN_FOOT = 0.5
 ROLES = {"z": "standard", "u": "ledger", "s": "transom", "o": "brace"}
 AXES = {"u": np.array([1.0, 0, 0]), "s": np.array([0, 1.0, 0]), "z": np.array([0, 0, 1.0])}
 
@@ -25,6 +31,10 @@ class Tube:
     ``start``/``end`` (3,) axis end points, metres, in the cloud's local frame;
     ``radius`` metres; ``role`` standard / ledger / transom / brace; ``n_points``
     raw points supporting it; ``rms`` radial fit residual, metres.
+    ``radius_source``: 'catalogue' (a standard tube size chosen by likelihood,
+    :mod:`pcrecon.scaffold.radius`) or 'fitted' (estimated from the data);
+    ``radius_evidence``: how (JSON-ready: candidates' log-likelihoods, the free
+    radius and its standard error, the noise model).
     """
 
     start: np.ndarray
@@ -33,6 +43,8 @@ class Tube:
     role: str
     n_points: int
     rms: float
+    radius_source: str = "fitted"
+    radius_evidence: dict = field(default_factory=dict)
 
     @property
     def length(self) -> float:
@@ -719,6 +731,10 @@ def reconstruct_tubes(
         segs = merge(segs)
     rows = tuple(v for v in (facade.inner, facade.outer) if v is not None)
     segs = apply_constraints(segs, rows)
+    # lines on the ground are not tubes: a laser samples the ground it grazes in rows
+    # tens of centimetres apart, each a thin line of points (a tube's axis stands at
+    # least a radius above the ground; the lowest ledger of a scaffold ~0.3 m)
+    segs = [s for s in segs if s.kind == "z" or max(e[2] for e in s.ends()) > facade.z_range[0] + GROUND_CLEARANCE]
     owner = _nearest_axis(raw, segs)
     fits = []
     for k, s in enumerate(segs):
@@ -728,14 +744,11 @@ def reconstruct_tubes(
         got = section_of(raw[owner == k], s, float(raw_sigma((a + b) / 2)))
         if got is not None:
             fits.append((s, *got))
-    R, tau = shared_radius([f[1] for f in fits], r0, r0_sd)
+    from pcrecon.scaffold.radius import section_models
+
+    models = section_models(fits, planes, r0, r0_sd)
     out = []
-    for s, sec, t, xy in fits:
-        rad = posterior_radius(sec, R, tau)
-        c = sec.centre(rad)
-        if sec.view.any():
-            deck = _deck_above(s, planes, c, rad) if s.kind in ("u", "s") else None
-            c = em_centre(xy, sec.sigma, rad, sec.view, c, deck=deck)
+    for (s, sec, t, xy), (rad, c, source, evidence) in zip(fits, models):
         if np.hypot(*c) > 0.06:  # the raw points disagree with the voxel axis: keep the latter
             c = c * 0.06 / np.hypot(*c)
         e1, e2 = _frame(s.d)
@@ -755,6 +768,12 @@ def reconstruct_tubes(
             t0, t1 = s.t0, s.t1
         elif s.kind == "z":
             t0, t1 = min(t0, s.t0), max(t1, s.t1)
+            foot = facade.z_range[0] + BASE_JACK
+            if t0 > foot + HIDDEN_FOOT and source == "catalogue":
+                # a standard carries its load to the ground: its foot was hidden (a vehicle,
+                # a site fence in front); only under the laser model, whose scans have them
+                evidence = dict(evidence, foot=f"extended to the ground from z = {t0:.2f} m")
+                t0 = foot
         start, end = p + t0 * s.d, p + t1 * s.d
         if s.kind == "o":
             # an oblique tube's direction came from voxel centres: refine it from the
@@ -765,5 +784,5 @@ def reconstruct_tubes(
                 start = a0 + ((start - a0) @ dn) * dn
                 end = a0 + ((end - a0) @ dn) * dn
         w = facade.world(np.vstack([start, end]))
-        out.append(Tube(w[0], w[1], rad, ROLES[s.kind], int(inl.sum()), rms))
+        out.append(Tube(w[0], w[1], rad, ROLES[s.kind], int(inl.sum()), rms, source, evidence))
     return out
