@@ -85,7 +85,7 @@ def test_front_facing_uses_the_point_station_or_any_station():
 
 
 def test_stations_file_and_bad_station_input(tmp_path):
-    from pcrecon.deviation._io import read_stations
+    from pcrecon.io.stations import read_stations
     from pcrecon.workflows.deviation import _stations_of
 
     f = tmp_path / "st.txt"

@@ -70,6 +70,8 @@ def test_no_footprints_give_one_region_covering_every_point(rng):
     assert (assign_points(xy, R) == 0).all()
 
 
+# (shapely warns about the NaN rings this test feeds it on purpose)
+@pytest.mark.filterwarnings("ignore:invalid value encountered in linearrings:RuntimeWarning")
 def test_invalid_footprints_are_repaired_or_reported_never_crash():
     bowtie = Polygon([(0, 0), (10, 10), (10, 0), (0, 10)])
     sliver = box(0, 0, 10, 0.01)

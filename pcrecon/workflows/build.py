@@ -184,7 +184,7 @@ def build(path_or_cloud, outdir: str | os.PathLike | None = None, params: dict |
         Blender, where forking the host process is unsafe: they write in-process.
     stations : (k, 3) array, path of a stations file, False or None
         Scanner positions in the scan's global frame (a file as
-        :func:`pcrecon.deviation._io.read_stations` reads it); None: the scan
+        :func:`pcrecon.io.stations.read_stations` reads it); None: the scan
         poses of an E57 file, else estimated from the scan; False: always
         estimated.  The room's floor and ceiling are the planes the stations
         stand between (see :mod:`pcrecon.manhattan.stations`).
@@ -247,23 +247,9 @@ def _stations_local(path_or_cloud, cloud, stations):
     """Stations in the cloud's local frame, or None (estimated by the reconstruction)."""
     import numpy as np
 
-    if stations is False:
-        return None
-    if stations is None:
-        if isinstance(path_or_cloud, (str, os.PathLike)):
-            from pcrecon.io import scan_stations
+    from pcrecon.io.stations import resolve_stations
 
-            st = scan_stations(path_or_cloud)  # None unless the file records its scanner positions
-        else:
-            st = None
-    elif isinstance(stations, (str, os.PathLike)):
-        from pcrecon.deviation._io import read_stations
-
-        st = read_stations(stations)
-    else:
-        st = np.asarray(stations, dtype=np.float64)
-        if st.ndim != 2 or st.shape[1] != 3 or not len(st) or not np.isfinite(st).all():
-            raise InvalidParameter(f"stations must be a (k, 3) array of finite scanner positions, got shape {st.shape}")
+    st = resolve_stations(stations, path_or_cloud)
     return None if st is None else st - np.asarray(cloud.offset, dtype=np.float64)
 
 

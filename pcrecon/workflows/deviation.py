@@ -136,20 +136,10 @@ def _stations_of(scan, cloud, n: int, stations, station_index):
 
     Returns ``(stations (k, 3) or None, index (n,) int64 with -1 = unknown)``.
     """
-    from pcrecon.deviation._io import read_stations
-    from pcrecon.io import scan_stations
+    from pcrecon.io.stations import resolve_stations
 
     unknown = np.full(n, -1, np.int64)
-    if stations is False:
-        return None, unknown
-    if stations is None:
-        st = scan_stations(scan) if isinstance(scan, (str, os.PathLike)) else None
-    elif isinstance(stations, (str, os.PathLike)):
-        st = read_stations(stations)
-    else:
-        st = np.asarray(stations, dtype=np.float64)
-        if st.ndim != 2 or st.shape[1] != 3 or not len(st) or not np.isfinite(st).all():
-            raise InvalidParameter(f"stations must be a (k, 3) array of finite scanner positions, got shape {st.shape}")
+    st = resolve_stations(stations, scan)
     if st is None:
         if station_index is not None:
             raise InvalidParameter("station_index was given without the stations it indexes")
@@ -184,7 +174,7 @@ def analyse(design, scan, *, tolerance: float = 0.01, classes=None, spacing: flo
     cyl_radius, max_distance : M3C2 cylinder radius and half-length, metres
     max_points : the analysis voxel-thins larger scans to about this many points
     stations : optional (k, 3) scanner positions in the scan's (global) frame, or the path of a
-        stations file (:func:`pcrecon.deviation._io.read_stations`); default: the scan poses of
+        stations file (:func:`pcrecon.io.stations.read_stations`); default: the scan poses of
         an E57 scan, else none; ``False`` ignores them.  A scan point lies on a design surface
         facing the station it was seen from, which tells the two faces of a plate apart and
         rejects clutter behind a member
