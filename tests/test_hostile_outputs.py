@@ -338,9 +338,11 @@ def test_a_flat_scan_is_refused_by_deviation_in_our_words(tmp_path, capsys):
 
     rng = np.random.default_rng(0)
     scan = io.write(tmp_path / "plane.laz", PointCloud(np.c_[rng.uniform(0, 10, (20000, 2)), np.zeros(20000)]))
+    t0 = time.perf_counter()
     p, err = _check(["deviation", IFC, scan, "-o", tmp_path / "d"], capsys, ["plane.laz"])
     assert not p, p
-    assert "\x1b[" not in err and "cannot be registered" in err
+    assert "\x1b[" not in err and "cannot be registered" in err and "plane" in err
+    assert time.perf_counter() - t0 < 10.0  # refused before registration (it took ~50 s)
     assert sorted(x.name for x in tmp_path.iterdir()) == ["plane.laz"]
 
 

@@ -131,6 +131,25 @@ def _without_contacts(s):
                    face=None if s.face is None else s.face[keep])
 
 
+#: a scan whose points all lie within this RMS distance of one plane (or line) has no 3D
+#: structure to register a design to: refused at once (registration would search for
+#: a minute and then fail on normals it cannot estimate).  A steel frame seen from
+#: anywhere has member depths of 0.1 m and more.
+MIN_SCAN_THICKNESS_M = 0.01
+
+
+def _check_3d_structure(xyz: np.ndarray) -> None:
+    from pcrecon.errors import ReconstructionError
+
+    sample = xyz[:: max(1, len(xyz) // 200_000)]
+    spread = np.sqrt(np.maximum(np.linalg.eigvalsh(np.cov((sample - sample.mean(axis=0)).T)), 0.0))
+    if spread[0] < MIN_SCAN_THICKNESS_M:
+        shape = "a line" if spread[1] < MIN_SCAN_THICKNESS_M else "a plane"
+        raise ReconstructionError(
+            f"the scan cannot be registered to the design: its points lie within {spread[0] * 1000:.1f} mm "
+            f"(RMS) of {shape}, it has no 3D structure (a scan of a steel structure has member depths)")
+
+
 def _stations_of(scan, cloud, n: int, stations, station_index):
     """Scanner positions (global scan frame) and the per-point station index of a scan.
 
@@ -217,6 +236,7 @@ def analyse(design, scan, *, tolerance: float = 0.01, classes=None, spacing: flo
         sidx = sidx[inside]
     if len(xyz) < 100:
         raise InvalidPointCloud(f"the scan has {len(xyz)} points (after cropping); need at least 100")
+    _check_3d_structure(xyz)
     n_scan = len(xyz)
     if len(xyz) > max_points:
         from pcrecon.preprocess import voxel_downsample
