@@ -1,4 +1,5 @@
-"""Resource guards: options checked against the input before anything big is allocated.
+"""Named limits: options checked against the input before anything big is allocated, and
+what a file's header may claim (:mod:`pcrecon.io.validate`).
 
 A spacing of a micrometre, a neighbourhood of 100 000 points or a resampling
 step of 1e-5 m are typos, not requests for 60 TiB.  Each limit below is named
@@ -20,6 +21,19 @@ LIMITS = {
     "min_resample_step_m": (0.005, "no facade scan here is finer than 5 mm; a finer grid only multiplies "
                                    "points (1e-5 m would make 1e10 per square metre)"),
     "max_spacing_queries": (20_000, "points whose nearest neighbour `info` measures (seeded sample)"),
+    # what a file's header may claim (pcrecon.io.validate)
+    "max_coordinate_m": (1e8, "no survey coordinate (UTM, national grids, geocentric ECEF ~6.4e6 m) "
+                              "comes near 1e8 m; beyond it the header or the data are garbage"),
+    "min_las_scale": (1e-12, "finer than any instrument by 6 orders of magnitude; 0 divides by zero"),
+    "max_las_scale": (1e3, "a coordinate step of a kilometre is not a point cloud"),
+    "max_laz_points_per_byte": (64, "LAZ needs well over 1/64 byte per point even for identical points; "
+                                    "a larger count is a lying header, not compression"),
+    "max_lzf_ratio": (200, "an LZF token of 2-3 bytes expands to at most 264 bytes; a larger announced "
+                           "size is a lying header"),
+    "las_bounds_outside_fraction": (0.01, "share of sampled LAS records allowed outside the header's "
+                                          "bounds (rounding; damaged records land outside, valid files "
+                                          "have none)"),
+    "las_bounds_sample": (1024, "records sampled, evenly spaced, for the bounds check (a few ms)"),
 }
 
 

@@ -195,12 +195,7 @@ def hostile_files(d: Path, seed: int = 0) -> dict[str, Path]:
     cases = {}
     for make in (_las_cases, _ply_cases, _pcd_cases, _text_cases, _e57_cases):
         cases.update(make(v, rng))
-    out = {}
-    for name, data in cases.items():
-        p = d / name
-        p.write_bytes(data)
-        out[name] = p
-    return out
+    return _write_cases(d, cases)
 
 
 def hostile_ifcs(d: Path) -> dict[str, Path]:
@@ -217,12 +212,7 @@ def hostile_ifcs(d: Path) -> dict[str, Path]:
         "ifc_empty.ifc": b"",
         "ifc_binary_tail.ifc": raw[:2000] + np.random.default_rng(2).bytes(3000) + b"\nENDSEC;\nEND-ISO-10303-21;\n",
     }
-    out = {}
-    for name, data in cases.items():
-        p = d / name
-        p.write_bytes(data)
-        out[name] = p
-    return out
+    return _write_cases(d, cases)
 
 
 # ------------------------------------------------------------------ running and checking
@@ -262,3 +252,12 @@ def refusal_problems(rc: int, err: str, seconds: float, names: list[str], expect
     if seconds > TIME_LIMIT:
         problems.append(f"took {seconds:.1f} s")
     return problems
+
+
+def _write_cases(d: Path, cases: dict) -> dict[str, Path]:
+    """Write each case's bytes into ``d``; {name: path}."""
+    out = {}
+    for name, data in cases.items():
+        out[name] = d / name
+        out[name].write_bytes(data)
+    return out

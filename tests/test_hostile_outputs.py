@@ -28,22 +28,21 @@ from pcrecon.cli import main
 IFC = SHARED_DATA / "ifc" / "IFC-staal.ifc"
 
 
-@pytest.fixture(scope="module")
-def room(tmp_path_factory):
-    d = tmp_path_factory.mktemp("room")
-    cloud, gt = synth.scan(synth.georef_room(seed=0), seed=0, step_deg=1.0)
-    path = d / "room.laz"
+def _room_scan(folder, seed: int, step_deg: float):
+    cloud, gt = synth.scan(synth.georef_room(seed=seed), seed=seed, step_deg=step_deg)
+    path = folder / "room.laz"
     synth.write_scan(path, cloud, gt)
     return path
+
+
+@pytest.fixture(scope="module")
+def room(tmp_path_factory):
+    return _room_scan(tmp_path_factory.mktemp("room"), 0, 1.0)
 
 
 @pytest.fixture(scope="module")
 def medium_room(tmp_path_factory):
-    d = tmp_path_factory.mktemp("medium")
-    cloud, gt = synth.scan(synth.georef_room(seed=1), seed=1, step_deg=0.4)
-    path = d / "room.laz"
-    synth.write_scan(path, cloud, gt)
-    return path
+    return _room_scan(tmp_path_factory.mktemp("medium"), 1, 0.4)
 
 
 def _check(argv, capsys, names, expect=2):

@@ -7,7 +7,7 @@ lies (a count larger than the file can hold, an offset into the header, a record
 length of 0, a scale of 1e300) is refused here, in our words, instead of making a
 library allocate terabytes, divide by zero, hang or crash.
 
-Limits (:data:`LIMITS`) are named with their reason; messages quote them.
+Limits (:data:`pcrecon.limits.LIMITS`) are named with their reason; messages quote them.
 """
 
 from __future__ import annotations
@@ -21,28 +21,10 @@ from typing import Iterator
 import numpy as np
 
 from pcrecon.errors import CorruptFile, IfcError, InvalidPointCloud
+from pcrecon.limits import limit
 
-#: name -> (value, reason)
-LIMITS = {
-    "max_coordinate_m": (1e8, "no survey coordinate (UTM, national grids, geocentric ECEF ~6.4e6 m) "
-                              "comes near 1e8 m; beyond it the header or the data are garbage"),
-    "min_las_scale": (1e-12, "finer than any instrument by 6 orders of magnitude; 0 divides by zero"),
-    "max_las_scale": (1e3, "a coordinate step of a kilometre is not a point cloud"),
-    "max_laz_points_per_byte": (64, "LAZ needs well over 1/64 byte per point even for identical points; "
-                                    "a larger count is a lying header, not compression"),
-    "max_lzf_ratio": (200, "an LZF token of 2-3 bytes expands to at most 264 bytes; a larger announced "
-                           "size is a lying header"),
-    "las_bounds_outside_fraction": (0.01, "share of sampled LAS records allowed outside the header's "
-                                          "bounds (rounding; damaged records land outside, valid files "
-                                          "have none)"),
-    "las_bounds_sample": (1024, "records sampled, evenly spaced, for the bounds check (a few ms)"),
-}
 
 _LAS_MIN_RECORD = {0: 20, 1: 28, 2: 26, 3: 34, 4: 57, 5: 63, 6: 30, 7: 36, 8: 38, 9: 59, 10: 67}
-
-
-def limit(name: str) -> float:
-    return LIMITS[name][0]
 
 
 class CorruptCoordinates(CorruptFile, InvalidPointCloud):
@@ -205,7 +187,7 @@ def check_las_points(path: Path, f: LasFacts, ints) -> None:
     Corrupt point data (a header followed by random bytes, a damaged LAZ chunk) put
     a share of the records outside the header's bounds and most of those beyond any
     survey's range; a valid file puts none.  Evenly spaced records are checked
-    (:data:`LIMITS` ``las_bounds_sample``), so the cost does not grow with the file.
+    (:data:`pcrecon.limits.LIMITS` ``las_bounds_sample``), so the cost does not grow with the file.
     """
     n = len(ints)
     if not n:
