@@ -48,6 +48,11 @@ TOLERANCES = {
 }
 
 
+#: overlay precision (m): GEOS overlays of polygons with near-collinear edges (1e-11 m
+#: tessellation noise) can go wrong without a grid
+GRID = 1e-6
+
+
 def _tol(name: str) -> float:
     return float(TOLERANCES[name][0])
 
@@ -142,8 +147,11 @@ def _clean(x):
 def _poly(p):
     from shapely.geometry import Polygon
 
+    import shapely
+
     g = Polygon(np.asarray(p, float))
-    return g if g.is_valid else g.buffer(0)
+    g = g if g.is_valid else g.buffer(0)
+    return shapely.set_precision(g, GRID)
 
 
 def corners_of(poly: np.ndarray, tol: float | None = None) -> np.ndarray:
@@ -209,8 +217,8 @@ def _wall_volume_iou(found: list, true: list) -> float:
         if fu is None or tu is None:
             union += (fu or tu).area * (z1 - z0)
             continue
-        inter += fu.intersection(tu).area * (z1 - z0)
-        union += fu.union(tu).area * (z1 - z0)
+        inter += fu.intersection(tu, grid_size=GRID).area * (z1 - z0)
+        union += fu.union(tu, grid_size=GRID).area * (z1 - z0)
     return inter / union if union > 0 else float("nan")
 
 
@@ -255,7 +263,7 @@ def score(building: Building, truth) -> BuildingScore:
         for j, (fr, fg) in enumerate(zip(F, fp)):
             if not _z_overlap(tr.floor, tr.ceiling, fr.floor, fr.ceiling):
                 continue
-            a = tg.intersection(fg).area
+            a = tg.intersection(fg, grid_size=GRID).area
             if a <= 0:
                 continue
             inter[i, j] = a

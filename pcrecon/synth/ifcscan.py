@@ -286,3 +286,447 @@ def scan_ifc(ifc_path: str | os.PathLike, stations: np.ndarray | None = None, *,
     info = IfcScanInfo(elements, scene.to_local(scene.stations), scene.offset, str(ifc_path), tess.schema,
                        dict(settings.to_dict(), seed=int(seed), points=len(cloud)))
     return cloud, info
+
+
+# ================================================================== whole-building truth from IfcSpaces
+#: name -> (value, reason) of the IFC building truth
+IFC_TRUTH = {
+    "section_above_floor": (0.05, "footprint = section of the space solid this far above its lowest point (m)"),
+    "simplify": (1e-3, "tessellation vertices closer than this to a straight outline are dropped (m)"),
+    "max_slab_rise": (0.6, "a slab whose z range is larger is sloped (a roof) and not a horizontal slab truth (m)"),
+    "slab_touch": (0.01, "slabs of one storey whose z ranges are this close are one slab with its finishes (m)"),
+    "probe": (0.25, "rooms on each side of a wall / opening: probed this far beyond its faces (m)"),
+    "station_height": (1.5, "station above the space's floor (m)"),
+    "station_headroom": (0.3, "a station stays this far below the space's top (m)"),
+}
+
+#: classes left out of the scan of a building survey (doors and windows are holes)
+SURVEY_SKIP = ("IfcDoor", "IfcWindow")
+
+
+_FILES: dict = {}
+
+
+def _open(path):
+    """ifcopenshell file of ``path``, opened once per (path, size, mtime) in the process."""
+    import ifcopenshell
+
+    p = Path(path)
+    if not p.is_file():
+        raise InputFileNotFound(f"{p}: IFC file not found")
+    st = p.stat()
+    key = (str(p.resolve()), st.st_size, st.st_mtime_ns)
+    if key not in _FILES:
+        try:
+            _FILES[key] = ifcopenshell.open(str(p))
+        except Exception as exc:
+            msg = (str(exc).strip().splitlines() or [type(exc).__name__])[0]
+            raise IfcError(f"{p}: cannot read IFC ({msg})") from None
+    return _FILES[key]
+
+
+def _shapes(f, elements, openings: bool = True):
+    """{element id: (vertices (v,3) world, triangles (t,3))} of elements with a body.
+
+    ``openings=False`` skips the opening subtractions (much faster; for extents only).
+    """
+    import ifcopenshell.geom
+
+    settings = ifcopenshell.geom.settings()
+    settings.set("use-world-coords", True)
+    if not openings:
+        settings.set("disable-opening-subtractions", True)
+    out = {}
+    els = [e for e in elements if getattr(e, "Representation", None) is not None]
+    if not els:
+        return out
+    it = ifcopenshell.geom.iterator(settings, f, 1, include=els)
+    ok = it.initialize()
+    while ok:
+        sh = it.get()
+        v = np.asarray(sh.geometry.verts, dtype=np.float64).reshape(-1, 3)
+        t = np.asarray(sh.geometry.faces, dtype=np.int64).reshape(-1, 3)
+        if len(t):
+            out[sh.id] = (v, t)
+        ok = it.next()
+    return out
+
+
+def mesh_section(v: np.ndarray, t: np.ndarray, z: float):
+    """Horizontal section of a closed triangle mesh at height ``z``: a shapely (Multi)Polygon (even-odd)."""
+    from shapely import polygonize
+    from shapely.geometry import LineString, Polygon
+    from shapely.ops import unary_union
+
+    v = np.asarray(v, dtype=np.float64)
+    t = np.asarray(t, dtype=np.int64)
+    dz = v[:, 2] - z
+    dz = np.where(np.abs(dz) < 1e-9, 1e-9, dz)  # vertices on the plane count as just above
+    above = dz > 0
+    # edges crossing the plane, each computed once from its lower vertex index (shared by
+    # the two triangles of the edge, so the section's segments join exactly)
+    cut = {}
+    segs = []
+    for tri in t:
+        s = above[tri]
+        if s.all() or not s.any():
+            continue
+        pts = []
+        for i in range(3):
+            a, b = int(tri[i]), int(tri[(i + 1) % 3])
+            if above[a] != above[b]:
+                key = (min(a, b), max(a, b))
+                q = cut.get(key)
+                if q is None:
+                    a, b = key
+                    w = dz[a] / (dz[a] - dz[b])
+                    q = tuple(v[a, :2] + w * (v[b, :2] - v[a, :2]))
+                    cut[key] = q
+                pts.append(q)
+        if len(pts) == 2 and pts[0] != pts[1]:
+            segs.append(LineString(pts))
+    if not segs:
+        return Polygon()
+    merged = unary_union(segs)
+    polys = list(polygonize(list(getattr(merged, "geoms", [merged]))).geoms)
+    region = Polygon()
+    for q in polys:
+        region = region.symmetric_difference(q)
+    return region
+
+
+def _largest(g):
+    from shapely.geometry import Polygon
+
+    if g.is_empty:
+        return Polygon()
+    if g.geom_type == "Polygon":
+        return g
+    return max((q for q in getattr(g, "geoms", []) if q.geom_type == "Polygon"), key=lambda q: q.area, default=Polygon())
+
+
+def _outline(g) -> np.ndarray:
+    from pcrecon.building.model import polygon_area
+
+    import shapely
+
+    g = _largest(g).simplify(IFC_TRUTH["simplify"][0])
+    # snapped to a micrometre grid: tessellation noise (1e-11 m) makes GEOS overlay of two rooms
+    # sharing a near-collinear edge go wrong (their intersection came out as one whole room)
+    g = _largest(shapely.set_precision(g, 1e-6))
+    p = np.asarray(g.exterior.coords, dtype=np.float64)[:-1]
+    return p if polygon_area(p) > 0 else p[::-1].copy()
+
+
+@dataclass(frozen=True, eq=False)
+class _IfcSpaceGeom:
+    guid: str
+    name: str
+    long_name: str
+    storey_guid: str
+    vertices: np.ndarray
+    triangles: np.ndarray
+    floor: float
+    top: float
+    footprint: object  # shapely polygon (world frame)
+
+
+def _ifc_spaces(f) -> list:
+    import ifcopenshell.util.element as ue
+
+    spaces = list(f.by_type("IfcSpace"))
+    shapes = _shapes(f, spaces)
+    out = []
+    for sp in spaces:
+        if sp.id() not in shapes:
+            continue
+        v, t = shapes[sp.id()]
+        z0, z1 = float(v[:, 2].min()), float(v[:, 2].max())
+        sec = mesh_section(v, t, z0 + IFC_TRUTH["section_above_floor"][0])
+        st = ue.get_aggregate(sp) or ue.get_container(sp)
+        while st is not None and not st.is_a("IfcBuildingStorey"):
+            st = ue.get_aggregate(st)
+        out.append(_IfcSpaceGeom(sp.GlobalId, str(sp.Name or sp.GlobalId), str(sp.LongName or ""),
+                                 st.GlobalId if st is not None else "", v, t, z0, z1, _largest(sec)))
+    return out
+
+
+def ifc_space_stations(path: str | os.PathLike, height: float | None = None) -> tuple[np.ndarray, list]:
+    """One station per IfcSpace, IFC world coordinates: ``height`` above its floor at the point of
+    its section at that height farthest from the walls (pole of inaccessibility), and outside
+    every element solid (a stair flight in a stair space moves it to the next-best free point).
+
+    Returns ``(stations (k, 3), space GlobalIds (k,))``.
+    """
+    from shapely.ops import polylabel
+
+    height = IFC_TRUTH["station_height"][0] if height is None else height
+    f = _open(path)
+    spaces = _ifc_spaces(f)
+    occ = _occupancy(path)
+    out, guids = [], []
+    for sp in spaces:
+        z = sp.floor + height
+        if z > sp.top - IFC_TRUTH["station_headroom"][0]:
+            z = 0.5 * (sp.floor + sp.top)
+        sec = _largest(mesh_section(sp.vertices, sp.triangles, z))
+        if sec.is_empty:
+            continue
+        cands = [polylabel(sec, 0.01)]
+        # fall-backs: grid points of the section, most clearance first
+        lo, hi = np.asarray(sec.bounds[:2]), np.asarray(sec.bounds[2:])
+        from shapely.geometry import Point
+
+        g = [Point(x, y) for x in np.arange(lo[0] + 0.2, hi[0], 0.2) for y in np.arange(lo[1] + 0.2, hi[1], 0.2)]
+        g = sorted((p for p in g if sec.contains(p)), key=lambda p: -sec.exterior.distance(p))
+        cands += g
+        for c in cands:
+            p = np.array([c.x, c.y, z])
+            if not occ(p):
+                out.append(p)
+                guids.append(sp.guid)
+                break
+    return np.asarray(out, dtype=np.float64).reshape(-1, 3), guids
+
+
+def _occupancy(path):
+    """Callable p (3,) -> True when p is inside (or within 0.3 m of) a scanned element's solid."""
+    import open3d as o3d
+
+    tess = tessellate_ifc(path, _survey_classes(path))
+    rc = o3d.t.geometry.RaycastingScene()
+    allv = np.vstack([v for v, _ in tess.meshes])
+    c = np.floor(0.5 * (allv.min(axis=0) + allv.max(axis=0)))
+    for v, t in tess.meshes:
+        rc.add_triangles(o3d.core.Tensor((v - c).astype(np.float32)), o3d.core.Tensor(t.astype(np.uint32)))
+
+    def occ(p):
+        q = o3d.core.Tensor(np.asarray([p - c], dtype=np.float32))
+        inside = rc.compute_occupancy(q, nsamples=3).numpy()[0] > 0.5
+        return bool(inside or rc.compute_distance(q).numpy()[0] < 0.3)
+
+    return occ
+
+
+def _survey_classes(path) -> tuple:
+    """Every class of physical element in the model except doors and windows."""
+    f = _open(path)
+    cls = {e.is_a() for e in f.by_type("IfcProduct") if getattr(e, "Representation", None) is not None}
+    return tuple(sorted(c for c in cls if c not in SURVEY_SKIP and c not in SKIP_CLASSES))
+
+
+def ifc_building_truth(path: str | os.PathLike, stations: np.ndarray | None = None,
+                       offset: np.ndarray | None = None):
+    """Whole-building truth of an IFC model from its storeys, IfcSpaces, walls, doors, windows, slabs.
+
+    In the local frame of :func:`scan_ifc_building`'s cloud (global = local + offset).
+
+    * storeys: every IfcBuildingStorey, by elevation (``Elevation``, else its placement);
+      ``height`` = to the next storey (top: to its highest space top); ``ceiling`` = its
+      highest space top;
+    * rooms: one per IfcSpace with a body; footprint = section of the space solid 5 cm
+      above its lowest point (largest polygon, CCW); floor / ceiling = z range of the
+      solid (a pitched-roof space: its ridge); one ceiling part;
+    * walls: one per IfcWall (plan minimum rotated rectangle of its body: axis along the
+      long side, thickness the short side, z range), rooms = the spaces 25 cm beyond each
+      face at its middle (OUTSIDE if none);
+    * openings: per IfcDoor / IfcWindow, from the opening element it fills (plan extent along
+      the wall = width, z range = sill and height), centre projected on the wall axis, rooms
+      probed on both sides; all open (a survey sees them as holes);
+    * slabs: horizontal IfcSlabs (z range <= 0.6 m; sloped roofs are left out), footprint =
+      the largest polygon of their mid-height section;
+    * no stair truth (IfcStair / IfcStairFlight geometry is not parsed).
+
+    ``stations``: (k, 3) IFC world coordinates, or None for :func:`ifc_space_stations`
+    (an empty array: no stations, every room ``has_station`` False).  ``offset``: the
+    cloud's offset (None: the one :func:`scan_ifc_building` gives, which needs the
+    model's full tessellation; pass zeros for a model in small coordinates to skip it).
+    """
+    import ifcopenshell.util.element as ue
+    from shapely.geometry import MultiPoint, Point
+
+    from pcrecon.building.model import OUTSIDE
+    from pcrecon.synth.building import (BuildingTruth, TruthOpening, TruthRoom, TruthSlab, TruthStorey,
+                                        TruthWall)
+
+    p = Path(path)
+    f = _open(p)
+    if stations is None:
+        stations, st_guids = ifc_space_stations(p)
+    else:
+        stations = np.asarray(stations, float).reshape(-1, 3)
+        st_guids = None
+    if offset is None:
+        scene, _ = ifc_scene(p, stations if len(stations) else None, _survey_classes(p))
+        off, trans = scene.offset, scene.translation
+    else:
+        off = np.asarray(offset, dtype=np.float64).reshape(3)
+        trans = off.copy()
+    spaces = _ifc_spaces(f)
+    # storeys
+    sts = []
+    for s in f.by_type("IfcBuildingStorey"):
+        e = s.Elevation
+        if e is None and s.ObjectPlacement is not None:
+            import ifcopenshell.util.placement as up
+
+            e = float(up.get_local_placement(s.ObjectPlacement)[2, 3])
+        sts.append((float(e or 0.0), s))
+    sts.sort(key=lambda x: x[0])
+    s_index = {s.GlobalId: i for i, (_, s) in enumerate(sts)}
+    # rooms (ordered by storey, then name)
+    spaces.sort(key=lambda sp: (s_index.get(sp.storey_guid, -1), sp.name))
+    if st_guids is None:
+        st_guids = []
+        for q in stations:
+            hit = [sp.guid for sp in spaces if sp.floor <= q[2] <= sp.top and sp.footprint.contains(Point(q[:2]))]
+            st_guids.append(hit[0] if hit else "")
+    st_local = stations - off
+    rooms = []
+    for rid, sp in enumerate(spaces):
+        fp = _outline(sp.footprint) - off[:2]
+        sel = np.array([g == sp.guid for g in st_guids], bool)
+        rooms.append(TruthRoom(rid, sp.name, s_index.get(sp.storey_guid, 0),
+                               "stair" if "stair" in (sp.long_name + sp.name).lower() else "room", fp,
+                               sp.floor - off[2], sp.top - off[2], ((fp, sp.top - off[2]),),
+                               st_local[sel] if len(st_local) else np.zeros((0, 3)), bool(sel.any())))
+    room_of_guid = {sp.guid: rid for rid, sp in enumerate(spaces)}
+    storeys = []
+    for i, (e, s) in enumerate(sts):
+        rs = [r for r in rooms if r.storey == i]
+        top = max((r.ceiling for r in rs), default=e - off[2])
+        h = (sts[i + 1][0] - e) if i + 1 < len(sts) else top - (e - off[2])
+        storeys.append(TruthStorey(i, str(s.Name or f"{i:02d}"), e - off[2], float(h), float(top),
+                                   tuple(r.id for r in rs)))
+    fps = [(r, _poly_of(r.footprint)) for r in rooms]
+
+    def room_at(xy, z):
+        for r, g in fps:
+            if r.floor - 0.05 <= z <= r.ceiling + 0.05 and g.contains(Point(xy)):
+                return r.id
+        return OUTSIDE
+
+    def storey_of(el):
+        st = ue.get_container(el)
+        return s_index.get(st.GlobalId, 0) if st is not None else 0
+
+    # walls
+    wall_els = [w for w in f.by_type("IfcWall")]
+    wshapes = _shapes(f, wall_els, openings=False)
+    walls, wall_of = [], {}
+    probe = IFC_TRUTH["probe"][0]
+    for w in wall_els:
+        if w.id() not in wshapes:
+            continue
+        v, _t = wshapes[w.id()]
+        v = v - off
+        rect = MultiPoint([tuple(q) for q in v[:, :2]]).minimum_rotated_rectangle
+        c = np.asarray(rect.exterior.coords)[:4]
+        e0, e1 = c[1] - c[0], c[2] - c[1]
+        if np.linalg.norm(e0) >= np.linalg.norm(e1):
+            axis = np.array([0.5 * (c[0] + c[3]), 0.5 * (c[1] + c[2])])
+            th = float(np.linalg.norm(e1))
+        else:
+            axis = np.array([0.5 * (c[0] + c[1]), 0.5 * (c[3] + c[2])])
+            th = float(np.linalg.norm(e0))
+        d = (axis[1] - axis[0]) / np.linalg.norm(axis[1] - axis[0])
+        nl = np.array([-d[1], d[0]])
+        mid = axis.mean(axis=0)
+        zb, zt = float(v[:, 2].min()), float(v[:, 2].max())
+        zp = min(zb + 1.0, 0.5 * (zb + zt))
+        rl = room_at(mid + nl * (th / 2 + probe), zp)
+        rr = room_at(mid - nl * (th / 2 + probe), zp)
+        wall_of[w.id()] = len(walls)
+        walls.append(TruthWall(len(walls), storey_of(w), axis, th, zb, zt, (rl, rr)))
+    # openings
+    openings = []
+    fills = [e for e in list(f.by_type("IfcDoor")) + list(f.by_type("IfcWindow"))]
+    op_els = {}
+    for e in fills:
+        for rel in getattr(e, "FillsVoids", ()) or ():
+            op_els[e.id()] = rel.RelatingOpeningElement
+    oshapes = _shapes(f, list(op_els.values()) + [e for e in fills if e.id() not in op_els])
+    for e in fills:
+        oe = op_els.get(e.id())
+        host = None
+        if oe is not None and oe.VoidsElements:
+            host = oe.VoidsElements[0].RelatingBuildingElement
+        if host is None or host.id() not in wall_of:
+            continue
+        w = walls[wall_of[host.id()]]
+        sh = oshapes.get(oe.id()) if oe is not None else None
+        if sh is None:
+            sh = oshapes.get(e.id())
+        if sh is None:
+            continue
+        v = sh[0] - off
+        d = (w.axis[1] - w.axis[0]) / np.linalg.norm(w.axis[1] - w.axis[0])
+        nl = np.array([-d[1], d[0]])
+        u = (v[:, :2] - w.axis[0]) @ d
+        # the opening element may be deeper than the wall: clip its extent to the wall's
+        u0, u1 = float(u.min()), float(u.max())
+        zb, zt = float(v[:, 2].min()), float(v[:, 2].max())
+        zb, zt = max(zb, w.bottom), min(zt, w.top)
+        c = w.axis[0] + d * 0.5 * (u0 + u1)
+        zp = zb + min(1.0, 0.5 * (zt - zb))
+        ra = room_at(c + nl * (w.thickness / 2 + probe), zp)
+        rb = room_at(c - nl * (w.thickness / 2 + probe), zp)
+        kind = "door" if e.is_a("IfcDoor") else "window"
+        openings.append(TruthOpening(len(openings), kind, False, w.id, w.storey, (ra, rb), c, u1 - u0, zt - zb, zb,
+                                     w.thickness))
+    # slabs: horizontal IfcSlabs of a storey whose z ranges touch (a structural slab and its
+    # finish layers) become one slab: union footprint (largest polygon), z range of all
+    from shapely.ops import unary_union
+
+    pieces = []
+    sl_els = list(f.by_type("IfcSlab"))
+    sshapes = _shapes(f, sl_els)
+    for s in sl_els:
+        if s.id() not in sshapes:
+            continue
+        v, t = sshapes[s.id()]
+        zb, zt = float(v[:, 2].min()), float(v[:, 2].max())
+        if zt - zb > IFC_TRUTH["max_slab_rise"][0]:
+            continue
+        sec = mesh_section(v, t, 0.5 * (zb + zt))
+        if sec.is_empty:
+            continue
+        kind = "roof" if str(getattr(s, "PredefinedType", "")) == "ROOF" else "floor"
+        pieces.append((storey_of(s), kind, zb, zt, sec))
+    pieces.sort(key=lambda q: (q[0], q[1], q[2]))
+    groups = []
+    for q in pieces:
+        g = groups[-1] if groups else None
+        if g is not None and g[0] == q[0] and g[1] == q[1] and q[2] <= g[3] + IFC_TRUTH["slab_touch"][0]:
+            groups[-1] = (g[0], g[1], min(g[2], q[2]), max(g[3], q[3]), g[4] + [q[4]])
+        else:
+            groups.append((q[0], q[1], q[2], q[3], [q[4]]))
+    slabs = [TruthSlab(i, st, kind, _outline(unary_union(secs)) - off[:2], zb - off[2], zt - off[2])
+             for i, (st, kind, zb, zt, secs) in enumerate(groups)]
+    return BuildingTruth(tuple(storeys), tuple(rooms), tuple(walls), tuple(openings), tuple(slabs), (),
+                         st_local, np.array([room_of_guid.get(g, -1) for g in st_guids], np.int64),
+                         off.copy(), 0.0, np.asarray(trans, float).copy(), f"ifc:{p.name}",
+                         {"schema": f.schema, "spaces": len(spaces)})
+
+
+def _poly_of(p):
+    from shapely.geometry import Polygon
+
+    return Polygon(np.asarray(p, float))
+
+
+def scan_ifc_building(path: str | os.PathLike, seed: int = 0, step_deg: float = 0.5, *, settings=None,
+                      ground: bool = True, progress=None):
+    """Survey-like scan of an IFC building: one station per IfcSpace (:func:`ifc_space_stations`),
+    doors and windows left out (their openings are holes), a ground plane outside.
+
+    Returns ``(cloud, info, truth)``: the cloud (local frame, global = local + offset), its
+    :class:`IfcScanInfo` and the :func:`ifc_building_truth` in the same frame.
+    """
+    stations, guids = ifc_space_stations(path)
+    if len(stations) == 0:
+        raise InvalidParameter(f"{path}: no IfcSpace to stand in")
+    cloud, info = scan_ifc(path, stations, step_deg=step_deg, settings=settings, seed=seed,
+                           classes=_survey_classes(path), ground=ground, progress=progress)
+    truth = ifc_building_truth(path, stations, cloud.offset)
+    return cloud, info, truth
