@@ -197,3 +197,64 @@ def test_score_degrades_as_expected():
     adj[0] = (a, oid, other)
     sc = score(dataclasses.replace(B, adjacency=tuple(adj)), t)
     assert not sc.adjacency_exact
+
+
+# ------------------------------------------------------------------ IFC truth
+def _gross_areas(path):
+    import ifcopenshell
+    import ifcopenshell.util.element as ue
+
+    f = ifcopenshell.open(str(path))
+    out = {}
+    for sp in f.by_type("IfcSpace"):
+        q = ue.get_psets(sp).get("BaseQuantities", {})
+        out[str(sp.Name)] = q.get("GrossFloorArea")
+    return out
+
+
+def test_ifc_truth_of_the_fzk_house(shared_data):
+    from pcrecon.synth.ifcscan import ifc_building_truth
+
+    path = shared_data / "ifc" / "AC20-FZK-Haus.ifc"
+    t = ifc_building_truth(path, np.zeros((0, 3)), np.zeros(3))
+    assert len(t.storeys) == 2 and len(t.rooms) == 7
+    assert [s.elevation for s in t.storeys] == pytest.approx([0.0, 2.7])
+    gross = _gross_areas(path)
+    for r in t.rooms:
+        assert polygon_area(r.footprint) > 0
+        assert r.area == pytest.approx(gross[r.name], rel=0.01), r.name
+    # walls: 0.24 partitions and 0.30 exterior walls; every door joins two spaces or a space and the outside
+    assert sorted({round(w.thickness, 3) for w in t.walls}) == [0.24, 0.3]
+    doors = [o for o in t.openings if o.kind == "door"]
+    assert len(doors) == 5 and sum(o.kind == "window" for o in t.openings) == 11
+    polys = {r.id: Polygon(r.footprint) for r in t.rooms}
+    for o in doors:
+        a, b = o.rooms
+        assert a != b
+        for r in (a, b):
+            if r != OUTSIDE:
+                assert polys[r].distance(Point(o.centre)) < t.walls[o.wall].thickness / 2 + 1e-3
+    assert score(truth_as_building(t), t).perfect
+
+
+def test_ifc_truth_of_the_duplex_counts(shared_data):
+    from pcrecon.synth.ifcscan import ifc_building_truth
+
+    t = ifc_building_truth(shared_data / "ifc" / "Ifc2x3_Duplex_Architecture.ifc", np.zeros((0, 3)), np.zeros(3))
+    assert len(t.storeys) == 4 and len(t.rooms) == 21
+    assert [len(s.rooms) for s in t.storeys] == [0, 10, 10, 1]
+    assert score(truth_as_building(t), t).perfect
+
+
+def test_ifc_building_scan_of_the_fzk_house(shared_data):
+    from pcrecon.synth.ifcscan import scan_ifc_building
+
+    cloud, info, t = scan_ifc_building(shared_data / "ifc" / "AC20-FZK-Haus.ifc", seed=0, step_deg=2.0)
+    assert len(t.stations) == 7 and all(r.has_station for r in t.rooms)
+    np.testing.assert_allclose(t.stations, info.stations)
+    for r in t.rooms:  # each station inside its space, 1.5 m above its floor
+        (st,) = r.stations
+        assert Polygon(r.footprint).contains(Point(st[:2]))
+        assert st[2] == pytest.approx(r.floor + 1.5)
+    cls = set(info.classes()[cloud.attributes["object_id"]])
+    assert not cls & {"IfcDoor", "IfcWindow"} and "IfcWallStandardCase" in cls

@@ -13,10 +13,12 @@ in :data:`TOLERANCES` with its reason.
   merge are *dropped*, unmatched found rooms not in a split *spurious*;
 * per matched room: footprint IoU, corner RMSE (true corners to the nearest found
   corner within ``corner_match``), missed and spurious corners;
-* walls: true walls matched to found walls (same storey, parallel, axes within
+* walls (true walls with a room on at least one side): matched to found walls (same storey, parallel, axes within
   ``wall_axis``, overlapping > half the shorter) for thickness errors (partitions
   and exterior walls apart); volumetric IoU of the union of wall bodies (plan
-  rectangle axis +- thickness/2, extruded bottom..top) against the true union;
+  rectangle axis +- thickness/2, extruded bottom..top) against the true union
+  (``wall_iou``) and against the true walls clipped to the floor..ceiling range of the
+  rooms beside them (``wall_iou_visible``: what a scan can see);
 * storeys matched in elevation order (nearest), elevation errors; slabs matched by
   storey and kind, thickness and top errors;
 * openings matched one-to-one by plan centre distance (< ``opening_centre``,
@@ -93,7 +95,8 @@ class BuildingScore:
     exterior_thickness_errors: tuple
     walls_matched: int
     walls_true: int
-    wall_iou: float
+    wall_iou: float  # against the true wall bodies (floor to slab underside)
+    wall_iou_visible: float  # against their parts between the adjacent rooms' floors and ceilings
     storeys_true: int
     storeys_found: int
     storey_elevation_errors: tuple
@@ -298,8 +301,9 @@ def score(building: Building, truth) -> BuildingScore:
                                      bool(getattr(tr, "has_station", True))))
     t2f = {T[i].id: F[j].id for i, j in match.items()}
 
-    # walls
-    TW, FW = list(truth.walls), list(building.walls)
+    # walls (true walls with no room on either side are left out: nothing could see them)
+    TW_all, FW = list(truth.walls), list(building.walls)
+    TW = [w for w in TW_all if any(r != OUTSIDE for r in w.rooms)]
     part_err, ext_err, wm = [], [], 0
     for tw in TW:
         cands = [fw for fw in FW if _walls_match(fw, tw)]
@@ -308,8 +312,19 @@ def score(building: Building, truth) -> BuildingScore:
         wm += 1
         fw = min(cands, key=lambda w: abs(w.thickness - tw.thickness))
         (ext_err if OUTSIDE in tw.rooms else part_err).append(float(fw.thickness - tw.thickness))
-    wall_iou = _wall_volume_iou([(_axis_rect(w.axis, w.thickness), w.bottom, w.top) for w in FW],
-                                [(_axis_rect(w.axis, w.thickness), w.bottom, w.top) for w in TW])
+    found_bodies = [(_axis_rect(w.axis, w.thickness), w.bottom, w.top) for w in FW]
+    wall_iou = _wall_volume_iou(found_bodies, [(_axis_rect(w.axis, w.thickness), w.bottom, w.top) for w in TW])
+    # the visible part: each true wall clipped to the floor..ceiling range of the rooms beside it
+    # (a scan cannot see a wall above a suspended ceiling or inside a ceiling void)
+    by_id = {r.id: r for r in T}
+    vis = []
+    for w in TW:
+        rs = [by_id[r] for r in w.rooms if r in by_id]
+        b = max(w.bottom, min(r.floor for r in rs))
+        t_ = min(w.top, max(r.ceiling for r in rs))
+        if t_ > b:
+            vis.append((_axis_rect(w.axis, w.thickness), b, t_))
+    wall_iou_visible = _wall_volume_iou(found_bodies, vis)
 
     # storeys and slabs
     TS, FS = list(truth.storeys), list(building.storeys)
@@ -390,7 +405,7 @@ def score(building: Building, truth) -> BuildingScore:
         spurious_corners=int(sum(r.corners_spurious for r in room_scores)),
         missed_corners=int(sum(r.corners_missed for r in room_scores)),
         partition_thickness_errors=tuple(part_err), exterior_thickness_errors=tuple(ext_err),
-        walls_matched=wm, walls_true=len(TW), wall_iou=float(wall_iou),
+        walls_matched=wm, walls_true=len(TW), wall_iou=float(wall_iou), wall_iou_visible=float(wall_iou_visible),
         storeys_true=len(TS), storeys_found=len(FS), storey_elevation_errors=tuple(s_err),
         slab_thickness_errors=tuple(slab_err), slab_top_errors=tuple(slab_top),
         openings_true=len(required), openings_found=len(FO), opening_precision=float(prec),
@@ -410,16 +425,19 @@ def truth_as_building(truth) -> Building:
     """The truth as a :class:`Building` (rooms without a seed-001 model), for writer tests and self-scoring.
 
     Closed doors become doors too (an exporter writes an IfcDoor for them); the adjacency
-    holds every door.
+    holds every door.  Walls with no room on either side (IFC foundation walls) are left
+    out, as nothing could see them; the others are renumbered 0..n-1 in order.
     """
     rooms = tuple(Room(r.id, r.name, r.storey, np.asarray(r.footprint, float), float(r.floor), float(r.ceiling),
                        None, np.asarray(r.stations, float).reshape(-1, 3),
                        "full" if getattr(r, "has_station", True) else "partial") for r in truth.rooms)
     storeys = tuple(Storey(s.index, s.name, float(s.elevation), float(s.height), tuple(s.rooms))
                     for s in truth.storeys)
-    walls = tuple(Wall(w.id, w.storey, np.asarray(w.axis, float), float(w.thickness), float(w.bottom), float(w.top),
-                       tuple(w.rooms), "two faces") for w in truth.walls)
-    openings = tuple(BuildingOpening(o.id, o.kind, o.wall, tuple(o.rooms), np.asarray(o.centre, float),
+    kept = [w for w in truth.walls if any(r != OUTSIDE for r in w.rooms)]
+    new_id = {w.id: i for i, w in enumerate(kept)}
+    walls = tuple(Wall(new_id[w.id], w.storey, np.asarray(w.axis, float), float(w.thickness), float(w.bottom),
+                       float(w.top), tuple(w.rooms), "two faces") for w in kept)
+    openings = tuple(BuildingOpening(o.id, o.kind, new_id.get(o.wall, -1), tuple(o.rooms), np.asarray(o.centre, float),
                                      float(o.width), float(o.height), float(o.sill), float(o.depth))
                      for o in truth.openings)
     slabs = tuple(Slab(s.id, s.storey, s.kind, np.asarray(s.footprint, float), float(s.bottom), float(s.top), True)

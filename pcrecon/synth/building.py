@@ -205,6 +205,11 @@ class TruthWall:
         return OUTSIDE in self.rooms
 
     @property
+    def scannable(self) -> bool:
+        """False when no room is on either side (a foundation wall, IFC truth): no station sees it."""
+        return any(r != OUTSIDE for r in self.rooms)
+
+    @property
     def length(self) -> float:
         return float(np.linalg.norm(self.axis[1] - self.axis[0]))
 

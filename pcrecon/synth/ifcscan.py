@@ -12,6 +12,39 @@ Per point, ``object_id`` indexes :attr:`IfcScanInfo.elements` (GlobalId, IFC
 class, name).  Without stations, one station stands 1.5 m above the floor of
 every ``IfcSpace`` (at the centre of its bounding box); a model without spaces
 (a steel structure, say) is scanned from four stations around it.
+
+Whole buildings (issue 18): :func:`scan_ifc_building` scans a model as a site survey
+would (one station per IfcSpace at the point of its section farthest from its walls,
+1.5 m above its floor and clear of every solid; doors and windows left out, so their
+openings are holes; a ground plane outside) and :func:`ifc_building_truth` gives the
+:class:`pcrecon.synth.building.BuildingTruth` of the model in the cloud's frame: the
+architects' IfcSpaces are the rooms, nobody here drew them.
+
+What the two reference models hold (checked, not fixed):
+
+* ``AC20-FZK-Haus.ifc`` (IFC4): 2 storeys (Erdgeschoss 0.0, Dachgeschoss 2.7), 7 spaces.
+  Section areas of the space solids equal ``BaseQuantities.GrossFloorArea`` (to 1 mm^2);
+  ``NetFloorArea`` is 3 % smaller for most rooms and 30 % for the Galerie (headroom under
+  the pitched roof not counted).  Küche and Wohnen share an edge with *no wall* between
+  them (an open plan split by a virtual boundary; a scan sees one room there).  The
+  ground-floor spaces stop at 2.5 m, the slab above is 2.5-2.7.  The Galerie (2.70-6.09)
+  is under the pitched roof (two IfcSlab ROOF, left out of the slab truth as sloped).
+  The terrace door is 2.01 x 2.375 m.  A stair (IfcStair) stands in the Flur without a
+  stair space and without an opening in the slab listed as such.
+* ``Ifc2x3_Duplex_Architecture.ifc`` (IFC2X3, Revit): 4 storeys (T/FDN -1.25 without
+  spaces, Level 1 0.0, Level 2 3.1, Roof 6.0 with one attic space R301 6.0-9.0), 21
+  spaces, two mirrored units A and B.  Space floors are 1-2 cm above their storey (on the
+  finish floor).  Section areas are ~8 % below Revit's ``Area`` pset (30.142 vs 27.66 m^2
+  for A102: Revit measures elsewhere in the wall build-up).  The stair spaces A105 and
+  B105 ("Room") span both storeys (0.02-5.70) and overlap the Level 2 bedrooms A203/B203
+  by 0.15 m^2 in plan; the hallways A201/B201 reach 6.0 (a skylight well; 4 thin walls
+  of 0.054 m line it) while the other Level 2 spaces stop at 5.70, and their solids have
+  inconsistently oriented triangles (trimesh gives them negative volumes).  Some walls
+  belong to Level 1 but stand on its ceiling void (2.61-6.0): the truth puts a wall in
+  the storey of its mid-height.  Floors are several IfcSlabs (slab on grade, joists,
+  finish layers 13-19 mm); the truth merges those of a storey that touch.  Windows are
+  stacked (three IfcWindows above each other in one wall).  Foundation walls (T/FDN)
+  have no room on either side (``TruthWall.scannable`` False; the scorer leaves them out).
 """
 
 from __future__ import annotations
@@ -606,6 +639,15 @@ def ifc_building_truth(path: str | os.PathLike, stations: np.ndarray | None = No
                 return r.id
         return OUTSIDE
 
+    def storey_at(z):
+        """The storey a wall belongs to: the highest whose elevation is below its mid-height
+        (a wall's container can be the storey below when it stands on a ceiling void)."""
+        k = 0
+        for i, s_ in enumerate(storeys):
+            if s_.elevation <= z:
+                k = i
+        return k
+
     def storey_of(el):
         st = ue.get_container(el)
         return s_index.get(st.GlobalId, 0) if st is not None else 0
@@ -637,7 +679,7 @@ def ifc_building_truth(path: str | os.PathLike, stations: np.ndarray | None = No
         rl = room_at(mid + nl * (th / 2 + probe), zp)
         rr = room_at(mid - nl * (th / 2 + probe), zp)
         wall_of[w.id()] = len(walls)
-        walls.append(TruthWall(len(walls), storey_of(w), axis, th, zb, zt, (rl, rr)))
+        walls.append(TruthWall(len(walls), storey_at(0.5 * (zb + zt)), axis, th, zb, zt, (rl, rr)))
     # openings
     openings = []
     fills = [e for e in list(f.by_type("IfcDoor")) + list(f.by_type("IfcWindow"))]
