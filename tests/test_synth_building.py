@@ -258,3 +258,18 @@ def test_ifc_building_scan_of_the_fzk_house(shared_data):
         assert st[2] == pytest.approx(r.floor + 1.5)
     cls = set(info.classes()[cloud.attributes["object_id"]])
     assert not cls & {"IfcDoor", "IfcWindow"} and "IfcWallStandardCase" in cls
+
+
+def test_truth_json_round_trip_and_e57(tmp_path):
+    from pcrecon.synth.building import BuildingTruth, read_building_scan, write_building_scan
+
+    b = random_building(1, rooms=4)
+    t2 = BuildingTruth.from_json(b.truth.to_json())
+    assert t2.summary() == b.truth.summary()
+    assert score(truth_as_building(t2), b.truth).perfect
+    cloud, st = scan_building(b, seed=0, step_deg=4.0)
+    p = write_building_scan(tmp_path / "b.e57", cloud, b.truth)
+    c2, t3 = read_building_scan(p)
+    assert len(c2) == len(cloud)
+    np.testing.assert_allclose(np.sort(c2.global_xyz()[:, 2]), np.sort(cloud.global_xyz()[:, 2]), atol=1e-3)
+    np.testing.assert_allclose(t3.global_stations(), st)

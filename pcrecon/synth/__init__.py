@@ -106,6 +106,22 @@ IFC (``pcrecon.synth.ifcscan``)
 Stations: an (k, 3) array in IFC world coordinates, ``"spaces"`` (one per IfcSpace,
 1.5 m above its floor), ``"around"`` (four outside), or None (spaces, else around).
 
+Buildings (``pcrecon.synth.building``, issue 18)
+-------------------------------------------------
+``random_building(seed, storeys=None, rooms=None, corridor=None, stair=None,
+drop_station=False) -> BuildingScene`` (``.scene``, ``.truth``): 1-3 storeys of 4-15
+rooms off single / double / L corridors, partitions 0.10-0.15 m, exterior walls
+0.25-0.50 m, open and closed doors, windows, lowered ceilings, slabs 0.20-0.35 m, a
+straight stair in a two-storey shaft, furniture, ground and neighbours outside,
+random rotation and UTM offset (ranges: ``building.RANGES``).
+``scan_building(bscene, seed=0, step_deg=None, noise=None, stations=True) -> (cloud,
+stations_global)``.  ``BuildingTruth`` (storeys, rooms, walls, openings, slabs, stairs;
+local frame; ``to_json`` / ``from_json``); ``write_building_scan`` / ``read_building_scan``
+(``<stem>.building.json`` beside the cloud).  Scoring: ``pcrecon.building.evaluate.score``.
+``TUNING_SEEDS`` (0..19) for development, ``HELD_OUT_SEEDS`` (1000..1009) for reporting only.
+IFC: ``ifcscan.scan_ifc_building(path, seed, step_deg) -> (cloud, info, truth)`` and
+``ifcscan.ifc_building_truth(path)`` (IfcSpaces as rooms).
+
 Samples: ``python -m pcrecon.synth.samples samples`` (see samples/README.md).
 """
 

@@ -77,6 +77,9 @@ import numpy as np
 from pcrecon.building.model import OUTSIDE
 from pcrecon.errors import InvalidParameter
 
+TRUTH_FORMAT = "pcrecon-building-truth"
+TRUTH_VERSION = 1
+
 TUNING_SEEDS = tuple(range(20))
 HELD_OUT_SEEDS = tuple(range(1000, 1010))
 
@@ -311,6 +314,95 @@ class BuildingTruth:
                 a, b = sorted(o.rooms)
                 out.add((a, b))
         return out
+
+    # ---------------------------------------------------------- JSON
+    def to_dict(self) -> dict:
+        """JSON-able dict (versioned, :data:`TRUTH_FORMAT`)."""
+        import dataclasses
+
+        def enc(x):
+            if isinstance(x, np.ndarray):
+                return x.tolist()
+            if isinstance(x, (np.floating, np.integer)):
+                return x.item()
+            if isinstance(x, (list, tuple)):
+                return [enc(v) for v in x]
+            if isinstance(x, dict):
+                return {str(k): enc(v) for k, v in x.items()}
+            return x
+
+        def rec(obj):
+            return {f.name: enc(getattr(obj, f.name)) for f in dataclasses.fields(obj)}
+
+        return {"format": TRUTH_FORMAT, "version": TRUTH_VERSION,
+                "storeys": [rec(o) for o in self.storeys], "rooms": [rec(o) for o in self.rooms],
+                "walls": [rec(o) for o in self.walls], "openings": [rec(o) for o in self.openings],
+                "slabs": [rec(o) for o in self.slabs], "stairs": [rec(o) for o in self.stairs],
+                "stations": enc(self.stations), "station_rooms": enc(self.station_rooms),
+                "offset": enc(self.offset), "rotation": float(self.rotation),
+                "translation": enc(self.translation), "source": self.source, "parameters": enc(self.parameters)}
+
+    def to_json(self, path=None) -> str:
+        """JSON text; also written atomically to ``path`` when given."""
+        import json
+
+        text = json.dumps(self.to_dict(), indent=1)
+        if path is not None:
+            from pathlib import Path
+
+            from pcrecon.export.atomic import atomic_path
+
+            with atomic_path(path) as tmp:
+                Path(tmp).write_text(text)
+        return text
+
+    @classmethod
+    def from_json(cls, text_or_path) -> "BuildingTruth":
+        """Read :meth:`to_json` output (text or a path)."""
+        import json
+        from pathlib import Path
+
+        from pcrecon.errors import CorruptFile
+
+        src = "building truth"
+        if isinstance(text_or_path, (str, bytes)) and str(text_or_path).lstrip().startswith("{"):
+            text = text_or_path
+        else:
+            src = str(text_or_path)
+            text = Path(text_or_path).read_text()
+        try:
+            d = json.loads(text)
+        except ValueError as exc:
+            raise CorruptFile(f"{src}: not JSON ({exc})") from None
+        if not isinstance(d, dict) or d.get("format") != TRUTH_FORMAT:
+            raise CorruptFile(f"{src}: not a pcrecon building truth")
+        if int(d.get("version", -1)) > TRUTH_VERSION:
+            raise CorruptFile(f"{src}: building truth version {d.get('version')} is newer than {TRUTH_VERSION}")
+        a = np.asarray
+        try:
+            rooms = tuple(TruthRoom(r["id"], r["name"], r["storey"], r["kind"], a(r["footprint"], float),
+                                    r["floor"], r["ceiling"],
+                                    tuple((a(pp, float), float(z)) for pp, z in r["parts"]),
+                                    a(r["stations"], float).reshape(-1, 3), bool(r["has_station"]))
+                          for r in d["rooms"])
+            return cls(
+                tuple(TruthStorey(s["index"], s["name"], s["elevation"], s["height"], s["ceiling"], tuple(s["rooms"]))
+                      for s in d["storeys"]),
+                rooms,
+                tuple(TruthWall(w["id"], w["storey"], a(w["axis"], float), w["thickness"], w["bottom"], w["top"],
+                                tuple(w["rooms"])) for w in d["walls"]),
+                tuple(TruthOpening(o["id"], o["kind"], bool(o["closed"]), o["wall"], o["storey"], tuple(o["rooms"]),
+                                   a(o["centre"], float), o["width"], o["height"], o["sill"], o["depth"])
+                      for o in d["openings"]),
+                tuple(TruthSlab(s["id"], s["storey"], s["kind"], a(s["footprint"], float), s["bottom"], s["top"],
+                                tuple(a(h, float) for h in s["holes"])) for s in d["slabs"]),
+                tuple(TruthStair(st["room"], st["storey_from"], st["storey_to"], a(st["footprint"], float),
+                                 a(st["slab_opening"], float), a(st["start"], float), a(st["end"], float),
+                                 st["width"], st["risers"], st["riser"], st["tread"]) for st in d["stairs"]),
+                a(d["stations"], float).reshape(-1, 3), a(d["station_rooms"], np.int64), a(d["offset"], float),
+                float(d["rotation"]), a(d["translation"], float), d["source"], d["parameters"])
+        except (KeyError, TypeError, ValueError) as exc:
+            raise CorruptFile(f"{src}: building truth incomplete ({exc})") from None
 
     def summary(self) -> dict:
         return {
@@ -1211,3 +1303,40 @@ def truth_surface_distance(truth: BuildingTruth, xyz: np.ndarray) -> np.ndarray:
         d_out = np.linalg.norm(np.stack([np.maximum(dx, 0), np.maximum(dy, 0), np.maximum(dz, 0)], 1), axis=1)
         best = np.minimum(best, np.where(inside, d_in, d_out))
     return best
+
+
+def truth_path(path) -> "Path":
+    """``scan.e57`` -> ``scan.building.json``."""
+    from pathlib import Path
+
+    p = Path(path)
+    return p.with_name(p.stem + ".building.json")
+
+
+def write_building_scan(path, cloud, truth: BuildingTruth, stations_global: np.ndarray | None = None, **options):
+    """Write a building scan (LAS/LAZ/PLY/E57 by extension) and ``<stem>.building.json`` beside it.
+
+    E57: one scan per station with its pose (needs the cloud's ``scan_index``), as a
+    registered survey delivers it; other formats via :func:`pcrecon.io.write` (``options``).
+    ``stations_global`` defaults to ``truth.global_stations()``.  Returns the cloud path.
+    """
+    from pathlib import Path
+
+    from pcrecon import io
+
+    if Path(path).suffix.lower() == ".e57":
+        from pcrecon.synth.scanner import write_e57
+
+        st = truth.global_stations() if stations_global is None else np.asarray(stations_global, float)
+        write_e57(path, cloud, st - cloud.offset, **options)
+    else:
+        io.write(path, cloud, **options)
+    truth.to_json(truth_path(path))
+    return Path(path)
+
+
+def read_building_scan(path):
+    """``(PointCloud, BuildingTruth)`` written by :func:`write_building_scan`."""
+    from pcrecon import io
+
+    return io.read(path), BuildingTruth.from_json(truth_path(path))
