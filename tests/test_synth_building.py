@@ -190,6 +190,21 @@ def test_score_degrades_as_expected():
     sc = score(dataclasses.replace(B, openings=tuple(ops)), t)
     assert sc.opening_recall == pytest.approx((req - 1) / req)
     assert sc.opening_recall_kind == pytest.approx((req - 2) / req)
+    # an opening found on a closed door is neither a hit nor a false positive
+    closed = [o for o in t.openings if o.kind == "door" and o.closed]
+    assert closed
+    extra_ops = tuple(o for o in B.openings if o.id != closed[0].id)
+    sc_without = score(dataclasses.replace(B, openings=extra_ops), t)
+    sc_with = score(B, t)
+    assert sc_without.opening_recall == sc_with.opening_recall == 1.0
+    assert sc_without.opening_precision == sc_with.opening_precision == 1.0
+    assert sc_with.closed_doors_found == sc_without.closed_doors_found + 1
+    # a room without a station not flagged partial
+    b2 = random_building(2, drop_station=True)
+    B2 = truth_as_building(b2.truth)
+    assert score(B2, b2.truth).perfect
+    rooms2 = tuple(dataclasses.replace(r, observed="full") for r in B2.rooms)
+    assert score(dataclasses.replace(B2, rooms=rooms2), b2.truth).observed_flag_errors == 1
     # a door between the wrong rooms breaks the adjacency
     adj = list(B.adjacency)
     a, oid, b = adj[0]

@@ -25,7 +25,9 @@ in :data:`TOLERANCES` with its reason.
   same storey) and the same rooms (through the room matching): precision and
   recall with and without the kind; closed doors are not required (a found
   opening on one is neither a hit nor a false positive, counted apart);
-* door adjacency: the room-door-room graph (through the room matching) vs truth.
+* door adjacency: the room-door-room graph (through the room matching) vs truth;
+* rooms without a station in the truth must come out ``observed == "partial"``, the others
+  "full" (``observed_flag_errors``).
 """
 
 from __future__ import annotations
@@ -89,6 +91,7 @@ class BuildingScore:
     rooms: tuple
     min_room_iou: float
     max_corner_rmse: float
+    observed_flag_errors: int  # matched rooms whose "partial" flag disagrees with the truth's has_station
     spurious_corners: int
     missed_corners: int
     partition_thickness_errors: tuple
@@ -108,6 +111,7 @@ class BuildingScore:
     opening_recall: float
     opening_precision_kind: float
     opening_recall_kind: float
+    opening_recall_position: float  # matched by centre only, rooms not checked (diagnostic)
     closed_doors_found: int
     adjacency_true: int
     adjacency_found: int
@@ -129,7 +133,7 @@ class BuildingScore:
         return (self.merged == self.split == self.dropped == self.spurious == 0
                 and self.min_room_iou > 1 - 1e-6 and self.max_corner_rmse < 1e-6 and self.spurious_corners == 0
                 and self.wall_iou > 1 - 1e-6 and self.opening_precision_kind == self.opening_recall_kind == 1.0
-                and self.adjacency_exact)
+                and self.adjacency_exact and self.observed_flag_errors == 0)
 
 
 def _clean(x):
@@ -360,20 +364,25 @@ def score(building: Building, truth) -> BuildingScore:
         f2t = {v: k for k, v in t2f.items()}
         return frozenset(f2t.get(r, -99 - k) if r != OUTSIDE else OUTSIDE for k, r in enumerate(o.rooms))
 
-    cost = np.full((len(TO), len(FO)), 1e6)
-    for i, to in enumerate(TO):
-        for j, fo in enumerate(FO):
-            ts_ = t_storey.get(to.wall)
-            if ts_ is not None and s_map.get(ts_) != f_storey.get(fo.wall, s_map.get(ts_)):
-                continue
-            d = float(np.linalg.norm(np.asarray(fo.centre, float) - np.asarray(to.centre, float)))
-            if d <= _tol("opening_centre") and f_rooms_in_truth(fo) == t_rooms(to):
-                cost[i, j] = d
-    pairs = []
-    if len(TO) and len(FO):
+    def assign(check_rooms: bool):
+        cost = np.full((len(TO), len(FO)), 1e6)
+        for i, to in enumerate(TO):
+            for j, fo in enumerate(FO):
+                ts_ = t_storey.get(to.wall)
+                if ts_ is not None and s_map.get(ts_) != f_storey.get(fo.wall, s_map.get(ts_)):
+                    continue
+                d = float(np.linalg.norm(np.asarray(fo.centre, float) - np.asarray(to.centre, float)))
+                if d <= _tol("opening_centre") and (not check_rooms or f_rooms_in_truth(fo) == t_rooms(to)):
+                    cost[i, j] = d
+        if not (len(TO) and len(FO)):
+            return []
         ri, ci = linear_sum_assignment(cost)
-        pairs = [(int(i), int(j)) for i, j in zip(ri, ci) if cost[i, j] < 1e6]
+        return [(int(i), int(j)) for i, j in zip(ri, ci) if cost[i, j] < 1e6]
+
+    pairs = assign(True)
     required = [i for i, o in enumerate(TO) if not (o.kind == "door" and o.closed)]
+    pos_hit = [(i, j) for i, j in assign(False) if i in required]
+    rec_pos = len(pos_hit) / len(required) if required else 1.0
     hit = [(i, j) for i, j in pairs if i in required]
     on_closed = [(i, j) for i, j in pairs if i not in required]
     hit_kind = [(i, j) for i, j in hit if FO[j].kind == TO[i].kind]
@@ -395,6 +404,13 @@ def score(building: Building, truth) -> BuildingScore:
     correct = len(f_adj & t_adj_all)
     exact = t_adj <= f_adj <= t_adj_all
 
+    # rooms seen only through a doorway must say so ("partial"), the others must not
+    partial_wrong = 0
+    for i, j in match.items():
+        want = "full" if bool(getattr(T[i], "has_station", True)) else "partial"
+        if getattr(F[j], "observed", "full") != want:
+            partial_wrong += 1
+
     ious = [r.iou for r in room_scores]
     rmses = [r.corner_rmse for r in room_scores if np.isfinite(r.corner_rmse)]
     return BuildingScore(
@@ -402,6 +418,7 @@ def score(building: Building, truth) -> BuildingScore:
         dropped=len(dropped), spurious=len(spurious), rooms=tuple(room_scores),
         min_room_iou=float(min(ious)) if ious else float("nan"),
         max_corner_rmse=float(max(rmses)) if rmses else float("nan"),
+        observed_flag_errors=partial_wrong,
         spurious_corners=int(sum(r.corners_spurious for r in room_scores)),
         missed_corners=int(sum(r.corners_missed for r in room_scores)),
         partition_thickness_errors=tuple(part_err), exterior_thickness_errors=tuple(ext_err),
@@ -410,7 +427,7 @@ def score(building: Building, truth) -> BuildingScore:
         slab_thickness_errors=tuple(slab_err), slab_top_errors=tuple(slab_top),
         openings_true=len(required), openings_found=len(FO), opening_precision=float(prec),
         opening_recall=float(rec), opening_precision_kind=float(prec_k), opening_recall_kind=float(rec_k),
-        closed_doors_found=len(on_closed), adjacency_true=len(t_adj), adjacency_found=len(f_adj),
+        opening_recall_position=float(rec_pos), closed_doors_found=len(on_closed), adjacency_true=len(t_adj), adjacency_found=len(f_adj),
         adjacency_correct=correct, adjacency_exact=bool(exact),
         details={"room_match": {int(T[i].id): int(F[j].id) for i, j in match.items()},
                  "merged_found_rooms": [int(F[j].id) for j in merged_f],
@@ -454,3 +471,40 @@ def truth_as_building(truth) -> Building:
         adj.append((int(a), int(o.id), int(b)))
     return Building(storeys, rooms, walls, openings, slabs, tuple(adj), np.asarray(truth.offset, float).copy(),
                     None, {"source": "truth"}, {}, ())
+
+
+def single_room_building(model) -> Building:
+    """Today's single-room result (:class:`pcrecon.model.BuildingModel`) as a one-room :class:`Building`.
+
+    The room's footprint is the union of its floor polygons, floor / ceiling its lowest floor
+    and highest ceiling level; its openings become openings of that room to the outside
+    (centre = the middle of the opening rectangle in plan); no walls, one storey, no slab.
+    For scoring what ``build`` gives today on a building scan (a baseline).
+    """
+    from shapely.geometry import Polygon
+    from shapely.ops import unary_union
+
+    from pcrecon.building.model import polygon_area
+
+    floors = [lv for lv in model.levels if lv.kind == "floor"]
+    ceilings = [lv for lv in model.levels if lv.kind == "ceiling"]
+    polys = [Polygon(np.asarray(p)[:, :2]) for lv in floors for p in lv.polygons]
+    g = unary_union([p.buffer(0) for p in polys])
+    if g.geom_type != "Polygon":
+        g = max(g.geoms, key=lambda q: q.area)
+    fp = np.asarray(g.exterior.coords)[:-1]
+    if polygon_area(fp) < 0:
+        fp = fp[::-1].copy()
+    z0 = min(lv.elevation for lv in floors)
+    z1 = max(lv.elevation for lv in ceilings)
+    room = Room(0, "00.00", 0, fp, float(z0), float(z1), model, np.zeros((0, 3)))
+    ops = []
+    for i, o in enumerate(model.openings):
+        c = np.asarray(o.corners, float)
+        xy = c[:, :2]
+        width = float(np.max(np.linalg.norm(xy[:, None] - xy[None], axis=2)))
+        ops.append(BuildingOpening(i, o.kind, -1, (0, OUTSIDE), xy.mean(axis=0), width,
+                                   float(np.ptp(c[:, 2])), float(c[:, 2].min())))
+    adj = tuple((0, o.id, OUTSIDE) for o in ops if o.kind == "door")
+    return Building((Storey(0, "00", float(z0), float(z1 - z0), (0,)),), (room,), (), tuple(ops), (), adj,
+                    np.asarray(model.offset, float).copy(), model.crs, {"source": "single-room build"})

@@ -29,8 +29,10 @@ to the underside of the slab above (the space above a lowered ceiling is not wal
 Parameter ranges (all in :data:`RANGES`, metres unless said)
 ------------------------------------------------------------
 storeys 1-3; rooms per storey 4-15 (corridor and stair not counted); corridor
-kinds single / double / L (weights in :data:`CORRIDOR_KINDS`); corridor width
-1.4-2.2; room depth 3.5-6.0, width 2.8-5.5 (>= 2.6 after fitting rows); partitions
+kinds single / double / L (probabilities in :data:`PROBABILITIES`); corridor width
+1.4-2.2; room depth 3.5-6.0 (5.0-6.0 on the stair side); the building's length is set
+by its storey with the most rooms at widths 2.8-5.5, so a storey with fewer rooms has
+wider ones (never below 2.6 m: rooms are dropped until they fit); partitions
 0.10-0.15 (each its own); exterior walls 0.25-0.50 (one per building); clear
 storey height 2.7-3.3; slabs 0.20-0.35 (each its own, ground slab and roof
 included); room ceiling drop below the slab 0 (60 %) or 0.05-0.30; lowered part
@@ -704,8 +706,6 @@ def _furniture(rng, rooms, ops) -> list:
                     b = (x0 + g, u, x0 + g + d, u + w) if side == 2 else (x1 - g - d, u, x1 - g, u + w)
                 if any(b[0] < q[2] and b[2] > q[0] and b[1] < q[3] and b[3] > q[1] for q in keep + placed):
                     continue
-                if kind != "desk" and any(o.kind == "window" and k in (o.a, o.b) for o in ops) and False:
-                    continue
                 placed.append(b)
                 out.append((k, kind, (b[0], b[1], 0.0), (b[2], b[3], h)))
                 break
@@ -999,8 +999,7 @@ class _Built:
             if not o.closed:
                 continue
             lo, hi = np.array(lo), np.array(hi)
-            a = 1 - o.axis if o.axis == 0 else 1  # axis across the wall: y for axis 1, x for axis 0
-            a = 1 if o.axis == 1 else 0
+            a = 1 if o.axis == 1 else 0  # the axis across the wall
             if o.leaf_side > 0:
                 hi[a] = o.hi - DOOR_LEAF_RECESS
                 lo[a] = hi[a] - DOOR_LEAF_THICKNESS
@@ -1155,12 +1154,10 @@ class _Built:
                 parts = tuple((xy(_ccw(np.asarray(box(*r).exterior.coords)[:-1])), zs + self.elev[s] + c)
                               for r, c in zip(rm.rects, rm.ceilings))
                 sel = np.array([q == rid for q in st_rooms], bool)
-                prefix = {"corridor": "corridor", "stair": "stair"}.get(rm.kind, "room")
                 rooms.append(TruthRoom(rid, f"{s:02d}.{len(ids) - 1:02d}", s, "stair" if rm.kind == "stair" else
                                        rm.kind, xy(fp), zs + self.elev[s], max(z for _, z in parts), parts,
                                        stations[sel] if len(stations) else np.zeros((0, 3)),
                                        bool(sel.any())))
-                del prefix
             ceil = self.elev[s] + self.H[s]
             height = (self.elev[s + 1] - self.elev[s]) if s + 1 < self.ns else self.H[s]
             storeys.append(TruthStorey(s, f"{s:02d}", zs + self.elev[s], height, zs + ceil, tuple(ids)))
@@ -1277,7 +1274,6 @@ def truth_surface_distance(truth: BuildingTruth, xyz: np.ndarray) -> np.ndarray:
                 yield poly, r.floor, z
         for o in truth.openings:
             w = truth.walls[o.wall]
-            d = w.direction if hasattr(w, "direction") else None
             a = np.asarray(w.axis)
             d = (a[1] - a[0]) / np.linalg.norm(a[1] - a[0])
             n = np.array([-d[1], d[0]])
