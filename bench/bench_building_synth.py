@@ -4,11 +4,12 @@ and what today's single-room ``build`` scores on them (the baseline the issue st
 Run:  .venv/bin/python bench/bench_building_synth.py [--quick]
 Part 1: every tuning and held-out seed, default building, scanned at 1.0 deg (--quick: 2.0):
 truth counts, points, times, share of points outside (ground and neighbours through the
-windows), and the 99th percentile of the distance of clean wall/floor/ceiling/reveal points to
-the true room surfaces.  Part 2: a 7-room storey at the default step (the issue's size and
+windows), and the 99th percentile of the distance of clean wall/floor/ceiling/reveal points
+(100 000 drawn at random) to the true room surfaces.  Part 2: a 7-room storey at the default step (the issue's size and
 time budget).  Part 3: today's ``build`` (stations given) on one-storey 7-room buildings of
 three tuning and three held-out seeds, scored with :func:`pcrecon.building.evaluate.score`.
-Prints markdown and writes bench/results/building_synth.md.
+Part 4 (alone: ``--ifc``): survey scans of AC20-FZK-Haus and the Duplex with their IfcSpace
+truth, space areas against the model's own quantities.  Prints markdown and writes bench/results/building_synth.md.
 """
 
 from __future__ import annotations
@@ -27,6 +28,7 @@ from pcrecon.synth.building import (HELD_OUT_SEEDS, TUNING_SEEDS, random_buildin
                                     truth_surface_distance)
 
 SHELL = ["wall", "floor", "ceiling", "reveal"]
+SAMPLE = 100_000  # shell points per building measured against the truth surfaces
 
 
 def part1(step: float) -> list[str]:
@@ -40,7 +42,8 @@ def part1(step: float) -> list[str]:
             cloud, _ = scan_building(b, seed=0, step_deg=step)
             t2 = time.perf_counter()
             k = b.scene.kinds()[cloud.attributes["object_id"]]
-            sel = np.isin(k, SHELL) & (cloud.attributes["outlier"] == 0)
+            sel = np.flatnonzero(np.isin(k, SHELL) & (cloud.attributes["outlier"] == 0))
+            sel = np.random.default_rng(0).choice(sel, min(len(sel), SAMPLE), replace=False)
             d = truth_surface_distance(b.truth, cloud.xyz[sel])
             s = b.truth.summary()
             rows.append(f"| {name} | {seed} | {s['storeys']} | {s['rooms']} | {s['walls']} | {s['doors']} "
@@ -89,13 +92,43 @@ def part3(step: float) -> list[str]:
     return rows
 
 
+def part4(step: float) -> list[str]:
+    """Survey scans of the architects' models, their IfcSpace truth, areas against the model's own."""
+    import ifcopenshell
+    import ifcopenshell.util.element as ue
+
+    from pcrecon.synth.ifcscan import scan_ifc_building
+
+    rows = ["| model | storeys | spaces | stations | walls | doors | windows | slabs | points | time s | "
+            "space area: section / model's own (min..max) |", "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---|"]
+    for name, pset, prop in (("AC20-FZK-Haus.ifc", "BaseQuantities", "GrossFloorArea"),
+                             ("Ifc2x3_Duplex_Architecture.ifc", "PSet_Revit_Dimensions", "Area")):
+        path = ROOT.parent / "shared" / "data" / "ifc" / name
+        t0 = time.perf_counter()
+        cloud, info, t = scan_ifc_building(path, seed=0, step_deg=step)
+        dt = time.perf_counter() - t0
+        f = ifcopenshell.open(str(path))
+        own = {str(sp.Name): ue.get_psets(sp).get(pset, {}).get(prop) for sp in f.by_type("IfcSpace")}
+        ratios = [r.area / own[r.name] for r in t.rooms if own.get(r.name)]
+        s = t.summary()
+        rows.append(f"| {name} | {s['storeys']} | {s['rooms']} | {s['stations']} | {s['walls']} | {s['doors']} | "
+                    f"{s['windows']} | {s['slabs']} | {len(cloud)} | {dt:.0f} | {min(ratios):.4f}..{max(ratios):.4f} "
+                    f"({pset}.{prop}) |")
+        print(rows[-1], flush=True)
+    return rows
+
+
 def main() -> None:
     quick = "--quick" in sys.argv
     step = 2.0 if quick else 1.0
+    if "--ifc" in sys.argv:
+        print("\n".join(part4(step)))
+        return
     out = ["# Building generator (issue 18)", "", f"Part 1: default buildings, {step} deg", ""]
     out += part1(step)
     out += ["", "Part 2: the issue's 7-room storey at the default step", ""] + part2()
     out += ["", f"Part 3: today's single-room build on 7-room storeys ({step} deg), scored", ""] + part3(step)
+    out += ["", f"Part 4: survey scans of the architects' models ({step} deg)", ""] + part4(step)
     text = "\n".join(out) + "\n"
     res = ROOT / "bench" / "results"
     res.mkdir(exist_ok=True)

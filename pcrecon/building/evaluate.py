@@ -229,7 +229,8 @@ def _wall_volume_iou(found: list, true: list) -> float:
     return inter / union if union > 0 else float("nan")
 
 
-def _axis_rect(axis, thickness) -> np.ndarray:
+def wall_body(axis, thickness) -> np.ndarray:
+    """(4, 2) counter-clockwise plan rectangle of a wall body: its axis (2, 2) +- thickness / 2."""
     a = np.asarray(axis, float)
     d = a[1] - a[0]
     d = d / np.linalg.norm(d)
@@ -316,8 +317,8 @@ def score(building: Building, truth) -> BuildingScore:
         wm += 1
         fw = min(cands, key=lambda w: abs(w.thickness - tw.thickness))
         (ext_err if OUTSIDE in tw.rooms else part_err).append(float(fw.thickness - tw.thickness))
-    found_bodies = [(_axis_rect(w.axis, w.thickness), w.bottom, w.top) for w in FW]
-    wall_iou = _wall_volume_iou(found_bodies, [(_axis_rect(w.axis, w.thickness), w.bottom, w.top) for w in TW])
+    found_bodies = [(wall_body(w.axis, w.thickness), w.bottom, w.top) for w in FW]
+    wall_iou = _wall_volume_iou(found_bodies, [(wall_body(w.axis, w.thickness), w.bottom, w.top) for w in TW])
     # the visible part: each true wall clipped to the floor..ceiling range of the rooms beside it
     # (a scan cannot see a wall above a suspended ceiling or inside a ceiling void)
     by_id = {r.id: r for r in T}
@@ -327,7 +328,7 @@ def score(building: Building, truth) -> BuildingScore:
         b = max(w.bottom, min(r.floor for r in rs))
         t_ = min(w.top, max(r.ceiling for r in rs))
         if t_ > b:
-            vis.append((_axis_rect(w.axis, w.thickness), b, t_))
+            vis.append((wall_body(w.axis, w.thickness), b, t_))
     wall_iou_visible = _wall_volume_iou(found_bodies, vis)
 
     # storeys and slabs

@@ -220,7 +220,9 @@ class TruthWall:
 
     def plan_polygon(self) -> np.ndarray:
         """(4, 2) CCW rectangle of the wall body in plan."""
-        return _axis_rect(self.axis, self.thickness)
+        from pcrecon.building.evaluate import wall_body
+
+        return wall_body(self.axis, self.thickness)
 
 
 @dataclass(frozen=True, eq=False)
@@ -415,14 +417,6 @@ class BuildingTruth:
             "slabs": len(self.slabs), "stairs": len(self.stairs), "stations": len(self.stations),
             "rooms_without_station": [r.name for r in self.rooms if not r.has_station],
         }
-
-
-def _axis_rect(axis: np.ndarray, thickness: float) -> np.ndarray:
-    a = np.asarray(axis, float)
-    d = a[1] - a[0]
-    d = d / np.linalg.norm(d)
-    n = np.array([-d[1], d[0]]) * thickness / 2
-    return np.array([a[0] - n, a[1] - n, a[1] + n, a[0] + n])
 
 
 # ================================================================== plan

@@ -34,8 +34,9 @@ What the two reference models hold (checked, not fixed):
 * ``Ifc2x3_Duplex_Architecture.ifc`` (IFC2X3, Revit): 4 storeys (T/FDN -1.25 without
   spaces, Level 1 0.0, Level 2 3.1, Roof 6.0 with one attic space R301 6.0-9.0), 21
   spaces, two mirrored units A and B.  Space floors are 1-2 cm above their storey (on the
-  finish floor).  Section areas are ~8 % below Revit's ``Area`` pset (30.142 vs 27.66 m^2
-  for A102: Revit measures elsewhere in the wall build-up).  The stair spaces A105 and
+  finish floor).  Section areas are 7-23 % below Revit's ``PSet_Revit_Dimensions.Area``
+  (A102 27.66 vs 30.14 m^2, the stair A105 3.80 vs 4.92: the more the smaller the room, as
+  if Revit measured to another boundary in the walls); there is no BaseQuantities.  The stair spaces A105 and
   B105 ("Room") span both storeys (0.02-5.70) and overlap the Level 2 bedrooms A203/B203
   by 0.15 m^2 in plan; the hallways A201/B201 reach 6.0 (a skylight well; 4 thin walls
   of 0.054 m line it) while the other Level 2 spaces stop at 5.70, and their solids have
