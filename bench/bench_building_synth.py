@@ -33,7 +33,8 @@ SAMPLE = 100_000  # shell points per building measured against the truth surface
 
 def part1(step: float) -> list[str]:
     rows = ["| set | seed | storeys | rooms | walls | doors (closed) | windows | stair | stations | points | "
-            "gen s | scan s | outside % | p99 dist mm |", "|---|---:|---:|---:|---:|---|---:|---|---:|---:|---:|---:|---:|---:|"]
+            "gen s | scan s | outside % | p99 dist mm |",
+            "|---|---:|---:|---:|---:|---|---:|---|---:|---:|---:|---:|---:|---:|"]
     for name, seeds in (("tuning", TUNING_SEEDS), ("held-out", HELD_OUT_SEEDS)):
         for seed in seeds:
             t0 = time.perf_counter()
@@ -47,7 +48,8 @@ def part1(step: float) -> list[str]:
             d = truth_surface_distance(b.truth, cloud.xyz[sel])
             s = b.truth.summary()
             rows.append(f"| {name} | {seed} | {s['storeys']} | {s['rooms']} | {s['walls']} | {s['doors']} "
-                        f"({s['closed_doors']}) | {s['windows']} | {'yes' if s['stairs'] else 'no'} | {s['stations']} | "
+                        f"({s['closed_doors']}) | {s['windows']} | {'yes' if s['stairs'] else 'no'} | "
+                        f"{s['stations']} | "
                         f"{len(cloud)} | {t1 - t0:.2f} | {t2 - t1:.1f} | "
                         f"{100 * np.isin(k, ['ground', 'exterior']).mean():.2f} | {1000 * np.quantile(d, 0.99):.1f} |")
             print(rows[-1], flush=True)

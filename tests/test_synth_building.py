@@ -143,7 +143,7 @@ def test_score_perfect_on_truth(building):
 def _merge(B, ia, ib):
     """Merge rooms ia and ib (adjacent) into one: union footprint over the wall between them."""
     ra, rb = B.rooms[ia], B.rooms[ib]
-    u = unary_union([Polygon(ra.footprint).buffer(0.08, join_style=2), Polygon(rb.footprint).buffer(0.08, join_style=2)])
+    u = unary_union([Polygon(r.footprint).buffer(0.08, join_style=2) for r in (ra, rb)])
     u = u.buffer(-0.08, join_style=2)
     fp = np.asarray(u.exterior.coords)[:-1]
     rooms = [r for k, r in enumerate(B.rooms) if k not in (ia, ib)]
@@ -288,3 +288,15 @@ def test_truth_json_round_trip_and_e57(tmp_path):
     assert len(c2) == len(cloud)
     np.testing.assert_allclose(np.sort(c2.global_xyz()[:, 2]), np.sort(cloud.global_xyz()[:, 2]), atol=1e-3)
     np.testing.assert_allclose(t3.global_stations(), st)
+
+
+def test_score_room_levels_and_opening_sizes():
+    t = random_building(4).truth
+    B = truth_as_building(t)
+    rooms = tuple(dataclasses.replace(r, ceiling=r.ceiling + 0.03) if k == 0 else r for k, r in enumerate(B.rooms))
+    ops = tuple(dataclasses.replace(o, width=o.width - 0.02) if k == 0 else o for k, o in enumerate(B.openings))
+    sc = score(dataclasses.replace(B, rooms=rooms, openings=ops), t)
+    errs = [r.ceiling_error for r in sc.rooms]
+    assert errs[0] == pytest.approx(0.03) and max(map(abs, errs[1:])) < 1e-9
+    assert min(sc.opening_width_errors) == pytest.approx(-0.02) and max(sc.opening_width_errors) < 1e-9
+    assert max(map(abs, sc.opening_sill_errors)) < 1e-9

@@ -12,7 +12,8 @@ in :data:`TOLERANCES` with its reason.
   rooms (each more than half inside it) is a *split*; unmatched true rooms not in a
   merge are *dropped*, unmatched found rooms not in a split *spurious*;
 * per matched room: footprint IoU, corner RMSE (true corners to the nearest found
-  corner within ``corner_match``), missed and spurious corners;
+  corner within ``corner_match``), missed and spurious corners, floor and (highest)
+  ceiling errors;
 * walls (true walls with a room on at least one side): matched to found walls (same storey, parallel, axes within
   ``wall_axis``, overlapping > half the shorter) for thickness errors (partitions
   and exterior walls apart); volumetric IoU of the union of wall bodies (plan
@@ -23,8 +24,9 @@ in :data:`TOLERANCES` with its reason.
   storey and kind, thickness and top errors;
 * openings matched one-to-one by plan centre distance (< ``opening_centre``,
   same storey) and the same rooms (through the room matching): precision and
-  recall with and without the kind; closed doors are not required (a found
-  opening on one is neither a hit nor a false positive, counted apart);
+  recall with and without the kind, width / height / sill errors of the matched ones;
+  closed doors are not required (a found opening on one is neither a hit nor a false
+  positive, counted apart);
 * door adjacency: the room-door-room graph (through the room matching) vs truth;
 * rooms without a station in the truth must come out ``observed == "partial"``, the others
   "full" (``observed_flag_errors``).
@@ -71,6 +73,8 @@ class RoomScore:
     corners_missed: int
     corners_spurious: int
     has_station: bool
+    floor_error: float = float("nan")  # found - true, metres
+    ceiling_error: float = float("nan")  # found - true (highest ceiling), metres
 
 
 @dataclass(frozen=True)
@@ -113,6 +117,9 @@ class BuildingScore:
     opening_recall_kind: float
     opening_recall_position: float  # matched by centre only, rooms not checked (diagnostic)
     closed_doors_found: int
+    opening_width_errors: tuple  # found - true per matched opening (right kind), metres
+    opening_height_errors: tuple
+    opening_sill_errors: tuple
     adjacency_true: int
     adjacency_found: int
     adjacency_correct: int
@@ -303,7 +310,8 @@ def score(building: Building, truth) -> BuildingScore:
             continue
         rmse, miss, spur = _corner_score(F[j].footprint, tr.footprint, tol_c)
         room_scores.append(RoomScore(tr.id, F[j].id, tr.name, float(iou[i, j]), rmse, miss, spur,
-                                     bool(getattr(tr, "has_station", True))))
+                                     bool(getattr(tr, "has_station", True)), float(F[j].floor - tr.floor),
+                                     float(F[j].ceiling - tr.ceiling)))
     t2f = {T[i].id: F[j].id for i, j in match.items()}
 
     # walls (true walls with no room on either side are left out: nothing could see them)
@@ -387,6 +395,8 @@ def score(building: Building, truth) -> BuildingScore:
     hit = [(i, j) for i, j in pairs if i in required]
     on_closed = [(i, j) for i, j in pairs if i not in required]
     hit_kind = [(i, j) for i, j in hit if FO[j].kind == TO[i].kind]
+    op_err = {k: tuple(float(getattr(FO[j], k) - getattr(TO[i], k)) for i, j in hit_kind)
+              for k in ("width", "height", "sill")}
     n_f = len(FO) - len(on_closed)
     prec = len(hit) / n_f if n_f else (1.0 if not required else 0.0)
     rec = len(hit) / len(required) if required else 1.0
@@ -428,7 +438,9 @@ def score(building: Building, truth) -> BuildingScore:
         slab_thickness_errors=tuple(slab_err), slab_top_errors=tuple(slab_top),
         openings_true=len(required), openings_found=len(FO), opening_precision=float(prec),
         opening_recall=float(rec), opening_precision_kind=float(prec_k), opening_recall_kind=float(rec_k),
-        opening_recall_position=float(rec_pos), closed_doors_found=len(on_closed), adjacency_true=len(t_adj), adjacency_found=len(f_adj),
+        opening_recall_position=float(rec_pos), closed_doors_found=len(on_closed),
+        opening_width_errors=op_err["width"], opening_height_errors=op_err["height"],
+        opening_sill_errors=op_err["sill"], adjacency_true=len(t_adj), adjacency_found=len(f_adj),
         adjacency_correct=correct, adjacency_exact=bool(exact),
         details={"room_match": {int(T[i].id): int(F[j].id) for i, j in match.items()},
                  "merged_found_rooms": [int(F[j].id) for j in merged_f],

@@ -72,6 +72,7 @@ while tuning a method, and report figures on both.
 from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
+from pathlib import Path
 from typing import Sequence
 
 import numpy as np
@@ -352,8 +353,6 @@ class BuildingTruth:
 
         text = json.dumps(self.to_dict(), indent=1)
         if path is not None:
-            from pathlib import Path
-
             from pcrecon.export.atomic import atomic_path
 
             with atomic_path(path) as tmp:
@@ -364,7 +363,6 @@ class BuildingTruth:
     def from_json(cls, text_or_path) -> "BuildingTruth":
         """Read :meth:`to_json` output (text or a path)."""
         import json
-        from pathlib import Path
 
         from pcrecon.errors import CorruptFile
 
@@ -1295,10 +1293,8 @@ def truth_surface_distance(truth: BuildingTruth, xyz: np.ndarray) -> np.ndarray:
     return best
 
 
-def truth_path(path) -> "Path":
+def truth_path(path) -> Path:
     """``scan.e57`` -> ``scan.building.json``."""
-    from pathlib import Path
-
     p = Path(path)
     return p.with_name(p.stem + ".building.json")
 
@@ -1310,8 +1306,6 @@ def write_building_scan(path, cloud, truth: BuildingTruth, stations_global: np.n
     registered survey delivers it; other formats via :func:`pcrecon.io.write` (``options``).
     ``stations_global`` defaults to ``truth.global_stations()``.  Returns the cloud path.
     """
-    from pathlib import Path
-
     from pcrecon import io
 
     if Path(path).suffix.lower() == ".e57":

@@ -436,7 +436,8 @@ def _largest(g):
         return Polygon()
     if g.geom_type == "Polygon":
         return g
-    return max((q for q in getattr(g, "geoms", []) if q.geom_type == "Polygon"), key=lambda q: q.area, default=Polygon())
+    polys = [q for q in getattr(g, "geoms", []) if q.geom_type == "Polygon"]
+    return max(polys, key=lambda q: q.area, default=Polygon())
 
 
 def _outline(g) -> np.ndarray:
