@@ -216,7 +216,7 @@ def _z_overlap(a0, a1, b0, b1) -> bool:
 
 def _wall_volume_iou(found: list, true: list) -> float:
     """Volumetric IoU of two sets of (plan polygon (k, 2), bottom, top) bodies (union vs union)."""
-    from shapely.ops import unary_union
+    import shapely
 
     zs = sorted({z for _, b, t in found + true for z in (b, t)})
     inter = union = 0.0
@@ -224,8 +224,8 @@ def _wall_volume_iou(found: list, true: list) -> float:
         zm = 0.5 * (z0 + z1)
         fa = [_poly(p) for p, b, t in found if b < zm < t]
         ta = [_poly(p) for p, b, t in true if b < zm < t]
-        fu = unary_union(fa) if fa else None
-        tu = unary_union(ta) if ta else None
+        fu = shapely.union_all(fa, grid_size=GRID) if fa else None
+        tu = shapely.union_all(ta, grid_size=GRID) if ta else None
         if fu is None and tu is None:
             continue
         if fu is None or tu is None:

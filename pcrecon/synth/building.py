@@ -134,6 +134,7 @@ CORRIDOR_KINDS = ("single", "double", "L")
 
 DOOR_LEAF_RECESS = 0.03  # closed leaf: its face this far behind one wall face
 DOOR_LEAF_THICKNESS = 0.04
+MIN_ROOMS, MAX_ROOMS = 4, 30  # rooms per storey accepted (4: the least)
 MAX_WALL = 0.6  # truth: the thickest wall body (exterior walls are at most 0.50)
 MIN_ROOM_WIDTH = 2.6  # a row is refitted until every room is at least this wide
 MIN_LOWERED_CEILING = 2.25  # door tops (2.1) + 0.15
@@ -725,7 +726,8 @@ def random_building(seed: int = 0, *, storeys: int | None = None, rooms: int | S
     seed : int
     storeys : int in 1..3, optional
     rooms : int or one int per storey, optional
-        Rooms per storey (corridor and stair not counted), 4-15 (fewer may fit).
+        Rooms per storey (corridor and stair not counted), 4-15 drawn, 4-30 accepted (fewer
+        may fit: rooms narrower than 2.6 m are dropped).
     corridor : {"single", "double", "L"}, optional
     stair : bool, optional
         Default: 80 % of buildings with two storeys or more.
@@ -752,8 +754,9 @@ def random_building(seed: int = 0, *, storeys: int | None = None, rooms: int | S
         nr = [int(rooms)] * ns
     else:
         nr = [int(r) for r in rooms]
-    if len(nr) != ns or min(nr) < 1 or max(nr) > 30:
-        raise InvalidParameter(f"rooms must be 1..30 per storey, one value per storey, got {rooms!r}")
+    if len(nr) != ns or min(nr) < MIN_ROOMS or max(nr) > MAX_ROOMS:
+        raise InvalidParameter(f"rooms must be {MIN_ROOMS}..{MAX_ROOMS} per storey, one value per storey, "
+                               f"got {rooms!r}")
     has_stair = (ns >= 2) and (stair if stair is not None else _p(rng, "stair"))
     lay = _Layout(rng, max(nr), corridor, STAIR_MIN_DEPTH if has_stair else 0.0)
     # storey levels
