@@ -139,6 +139,8 @@ def test_score_perfect_on_truth(building):
     assert max(map(abs, sc.partition_thickness_errors)) < 1e-9
     assert max(map(abs, sc.storey_elevation_errors)) < 1e-9
     assert sc.as_dict()["rooms_true"] == len(building.truth.rooms)
+    tg = sc.targets()
+    assert all(v["ok"] for v in tg.values()), {k: v for k, v in tg.items() if not v["ok"]}
 
 
 def _merge(B, ia, ib):
@@ -161,6 +163,7 @@ def test_score_degrades_as_expected():
     sc = score(dataclasses.replace(B, rooms=rooms), t)
     assert sc.max_corner_rmse == pytest.approx(0.02, abs=1e-9)
     assert sc.min_room_iou < 0.999 and not sc.perfect
+    assert not sc.targets()["max_corner_rmse"]["ok"] and sc.targets()["min_room_iou"]["ok"]
     # two neighbours merged: one merge, nothing dropped
     door = next(o for o in t.openings if o.kind == "door" and OUTSIDE not in o.rooms
                 and all(t.rooms[r].kind == "room" for r in o.rooms))

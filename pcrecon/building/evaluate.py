@@ -54,6 +54,22 @@ TOLERANCES = {
 }
 
 
+#: issue 18's acceptance figures: name -> (comparison, target, reason)
+TARGETS = {
+    "rooms_merged_split_dropped_spurious": ("==", 0, "every room its own IfcSpace"),
+    "min_room_iou": (">=", 0.95, "plan footprint IoU per room"),
+    "max_corner_rmse": ("<=", 0.01, "corner RMSE per room (m)"),
+    "spurious_corners": ("==", 0, "no spurious corners"),
+    "max_partition_thickness_error": ("<=", 0.01, "partitions found with thickness within 1 cm"),
+    "wall_iou": (">=", 0.90, "volumetric IoU of the wall bodies against the true walls"),
+    "max_storey_elevation_error": ("<=", 0.01, "storey elevations within 1 cm"),
+    "max_slab_thickness_error": ("<=", 0.01, "slab thickness within 1 cm"),
+    "opening_precision_kind": ("==", 1.0, "doors and windows: precision 1 with the right kind"),
+    "opening_recall_kind": ("==", 1.0, "doors and windows: recall 1 with the right kind"),
+    "adjacency_exact": ("==", True, "room - door - room graph as the truth's"),
+    "observed_flag_errors": ("==", 0, "rooms seen only through a doorway marked partial, the others not"),
+}
+
 #: overlay precision (m): GEOS overlays of polygons with near-collinear edges (1e-11 m
 #: tessellation noise) can go wrong without a grid
 GRID = 1e-6
@@ -133,6 +149,39 @@ class BuildingScore:
             if isinstance(v, tuple):
                 d[k] = list(v)
         return _clean(d)
+
+    def targets(self) -> dict:
+        """Issue 18's acceptance figures: ``{name: {"value", "target", "ok"}}`` (see :data:`TARGETS`)."""
+        def worst(errs):
+            return float(max((abs(e) for e in errs), default=float("nan")))
+
+        values = {
+            "rooms_merged_split_dropped_spurious": self.merged + self.split + self.dropped + self.spurious,
+            "min_room_iou": self.min_room_iou,
+            "max_corner_rmse": self.max_corner_rmse,
+            "spurious_corners": self.spurious_corners,
+            "max_partition_thickness_error": worst(self.partition_thickness_errors),
+            "wall_iou": self.wall_iou,
+            "max_storey_elevation_error": worst(self.storey_elevation_errors),
+            "max_slab_thickness_error": worst(self.slab_thickness_errors),
+            "opening_precision_kind": self.opening_precision_kind,
+            "opening_recall_kind": self.opening_recall_kind,
+            "adjacency_exact": self.adjacency_exact,
+            "observed_flag_errors": self.observed_flag_errors,
+        }
+        out = {}
+        for name, v in values.items():
+            op, target, _why = TARGETS[name]
+            if isinstance(v, float) and not np.isfinite(v):
+                ok = False
+            elif op == "<=":
+                ok = v <= target
+            elif op == ">=":
+                ok = v >= target
+            else:
+                ok = v == target
+            out[name] = {"value": _clean(v), "target": f"{op} {target}", "ok": bool(ok)}
+        return out
 
     @property
     def perfect(self) -> bool:
