@@ -304,3 +304,13 @@ def test_score_room_levels_and_opening_sizes():
     assert errs[0] == pytest.approx(0.03) and max(map(abs, errs[1:])) < 1e-9
     assert min(sc.opening_width_errors) == pytest.approx(-0.02) and max(sc.opening_width_errors) < 1e-9
     assert max(map(abs, sc.opening_sill_errors)) < 1e-9
+
+
+def test_glass_panes_let_most_pulses_through():
+    b = random_building(15, glass=True)
+    kinds = b.scene.kinds()
+    assert (kinds == "glass").sum() == sum(o.kind == "window" for o in b.truth.openings)
+    cloud, _ = scan_building(b, seed=0, step_deg=3.0)
+    k = kinds[cloud.attributes["object_id"]]
+    n_glass, n_out = int((k == "glass").sum()), int(np.isin(k, ["ground", "exterior"]).sum())
+    assert 0 < n_glass < n_out  # a few returns from the panes, most pulses reach the outside

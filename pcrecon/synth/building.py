@@ -53,7 +53,8 @@ What is NOT modelled (honestly)
 -------------------------------
 * only axis-aligned plans (in the building frame; the whole building is rotated):
   no walls at an angle, no curved walls, no columns, no beams, no skirting, no
-  door or window frames, no glass (windows are holes), no radiators, no people;
+  door or window frames, no glass unless ``glass=True`` (windows are holes), no
+  radiators, no people;
 * every storey has the same outline; no split levels, no ramps, no basement;
   one stair at most, straight, no handrail;
 * ceilings are flat; a room's parts are boxes; the space above a lowered ceiling
@@ -134,6 +135,8 @@ CORRIDOR_KINDS = ("single", "double", "L")
 
 DOOR_LEAF_RECESS = 0.03  # closed leaf: its face this far behind one wall face
 DOOR_LEAF_THICKNESS = 0.04
+GLASS_DEPTH = 0.09  # window pane behind the room-side face (glass=True)
+GLASS_TRANSMITTANCE = 0.92  # share of pulses through a pane, as pcrecon.synth.scenes
 MIN_ROOMS, MAX_ROOMS = 4, 30  # rooms per storey accepted (4: the issue's least)
 MAX_WALL = 0.6  # truth: the thickest wall body (exterior walls are at most 0.50)
 MIN_ROOM_WIDTH = 2.6  # a row is refitted until every room is at least this wide
@@ -717,7 +720,8 @@ class BuildingScene:
 
 def random_building(seed: int = 0, *, storeys: int | None = None, rooms: int | Sequence[int] | None = None,
                     corridor: str | None = None, stair: bool | None = None, drop_station: bool = False,
-                    furniture: bool = True, exterior: bool = True, rotation: float | None = None,
+                    furniture: bool = True, exterior: bool = True, glass: bool = False,
+                    rotation: float | None = None,
                     translation: Sequence[float] | None = None) -> BuildingScene:
     """Draw a building from ``seed`` (see the module docstring for the ranges).
 
@@ -735,6 +739,9 @@ def random_building(seed: int = 0, *, storeys: int | None = None, rooms: int | S
         Remove the station of one room (drawn by the seed; a room with an open door):
         it is seen only through its doorway (``TruthRoom.has_station`` False).
     furniture, exterior : bool
+    glass : bool
+        A pane in every window (kind "glass", transmittance 0.92, 9 cm behind the room-side
+        face): a few pulses return from it, most go through to the outside.
     rotation : radians, optional; translation : (3,), optional
         Placement of the building frame (default random, UTM-scale).
     """
@@ -839,7 +846,7 @@ def random_building(seed: int = 0, *, storeys: int | None = None, rooms: int | S
         translation = (prng.uniform(*RANGES["offset_x"][:2]), prng.uniform(*RANGES["offset_y"][:2]),
                        prng.uniform(*RANGES["offset_z"][:2]))
     build = _Built(lay, plans, H, slab_t, elev, stair_storey, stair_info if has_stair else None)
-    objs = build.objects(furniture)
+    objs = build.objects(furniture, glass)
     if exterior:
         objs += _exterior(lay, np.random.default_rng([int(seed), 18, 3]), elev)
     stations = build.stations()
@@ -949,8 +956,8 @@ class _Built:
         return self.stair_info["landing_y"]
 
     # ---------------------------------------------------------- scene
-    def objects(self, furniture: bool) -> list:
-        from pcrecon.synth.scene import SceneObject, box_mesh, manifold_boxes, manifold_to_mesh
+    def objects(self, furniture: bool, glass: bool = False) -> list:
+        from pcrecon.synth.scene import SceneObject, box_mesh, manifold_boxes, manifold_to_mesh, quad_mesh
 
         lay = self.lay
         block = manifold_boxes([((-lay.te, -lay.te, self.z_bottom), (lay.L + lay.te, lay.Y + lay.te, self.z_top))])
@@ -1003,6 +1010,22 @@ class _Built:
                 hi[a] = lo[a] + DOOR_LEAF_THICKNESS
             vv, tt = box_mesh(lo, hi)
             objs.append(SceneObject(f"door_leaf:{s}:{o.a}:{o.b}:{o.u0}", "door_leaf", vv, tt, (0.6, 0.42, 0.28), 0.5))
+        if glass:
+            centre = (0.5 * lay.L, 0.5 * lay.Y)
+            for s, o, lo, hi in ob:
+                if o.kind != "window":
+                    continue
+                a = 1 if o.axis == 1 else 0  # the axis across the wall
+                inner = o.lo if abs(o.lo - centre[a]) < abs(o.hi - centre[a]) else o.hi
+                c = inner + (GLASS_DEPTH if inner == o.lo else -GLASS_DEPTH)
+                e = self.elev[s]
+                if a == 1:
+                    q = [[o.u0, c, e + o.z0], [o.u1, c, e + o.z0], [o.u1, c, e + o.z1], [o.u0, c, e + o.z1]]
+                else:
+                    q = [[c, o.u0, e + o.z0], [c, o.u1, e + o.z0], [c, o.u1, e + o.z1], [c, o.u0, e + o.z1]]
+                vv, tt = quad_mesh(np.array(q))
+                objs.append(SceneObject(f"glass:{s}:{o.a}:{o.axis}:{o.u0}", "glass", vv, tt, (0.6, 0.75, 0.8), 0.3,
+                                        GLASS_TRANSMITTANCE))
         if furniture:
             for s, pl in enumerate(self.plans):
                 e = self.elev[s]
