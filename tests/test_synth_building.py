@@ -314,3 +314,36 @@ def test_glass_panes_let_most_pulses_through():
     k = kinds[cloud.attributes["object_id"]]
     n_glass, n_out = int((k == "glass").sum()), int(np.isin(k, ["ground", "exterior"]).sum())
     assert 0 < n_glass < n_out  # a few returns from the panes, most pulses reach the outside
+
+
+def test_any_ifc_scored_by_the_same_code(shared_data):
+    from pcrecon.synth.ifcscan import ifc_as_building, ifc_building_truth
+
+    path = shared_data / "ifc" / "AC20-FZK-Haus.ifc"
+    t = ifc_building_truth(path, np.zeros((0, 3)), np.zeros(3))
+    assert score(ifc_as_building(path), t).perfect
+    shifted = score(ifc_as_building(path, offset=np.array([0.03, 0.0, 0.0])), t)
+    assert shifted.max_corner_rmse == pytest.approx(0.03, abs=1e-6)
+    assert max(map(abs, shifted.storey_elevation_errors)) < 1e-9
+
+
+def test_ifc_recorded_frame_is_applied(shared_data, tmp_path):
+    import ifcopenshell
+    import ifcopenshell.api
+
+    from pcrecon.synth.ifcscan import ifc_as_building, ifc_building_truth, model_frame
+
+    src = shared_data / "ifc" / "AC20-FZK-Haus.ifc"
+    f = ifcopenshell.open(str(src))
+    site = f.by_type("IfcSite")[0]
+    ps = ifcopenshell.api.run("pset.add_pset", f, product=site, name="Pcrecon_LocalFrame")
+    ifcopenshell.api.run("pset.edit_pset", f, pset=ps, properties={
+        "Eastings": 500100.0, "Northings": 5700200.0, "OrthogonalHeight": 40.0})
+    path = tmp_path / "framed.ifc"
+    f.write(str(path))
+    frame = model_frame(path)
+    np.testing.assert_allclose(frame, [500100.0, 5700200.0, 40.0])
+    t = ifc_building_truth(src, np.zeros((0, 3)), np.zeros(3))
+    # the truth of a cloud whose offset is the frame: local = model coordinates
+    t_framed = dataclasses.replace(t, offset=frame)
+    assert score(ifc_as_building(path, offset=t_framed.offset), t_framed).perfect

@@ -774,3 +774,57 @@ def scan_ifc_building(path: str | os.PathLike, seed: int = 0, step_deg: float = 
                            classes=_survey_classes(path), ground=ground, progress=progress)
     truth = ifc_building_truth(path, stations, cloud.offset)
     return cloud, info, truth
+
+
+def model_frame(path: str | os.PathLike) -> np.ndarray:
+    """(3,) translation from an IFC model's coordinates to the global ones it records.
+
+    From its IfcMapConversion (IFC4), ePSet_MapConversion on the project (IFC2X3) or
+    ``Pcrecon_LocalFrame`` on the site (what :mod:`pcrecon.export.ifc` writes without a CRS);
+    zeros when it records none.  A rotated or scaled map conversion is refused (not needed yet).
+    """
+    import ifcopenshell.util.element as ue
+
+    f = _open(path)
+    vals = None
+    try:
+        mc = f.by_type("IfcMapConversion")
+    except RuntimeError:  # IFC2X3 has no such entity
+        mc = []
+    if mc:
+        m = mc[0]
+        vals = dict(Eastings=m.Eastings, Northings=m.Northings, OrthogonalHeight=m.OrthogonalHeight,
+                    XAxisAbscissa=m.XAxisAbscissa, XAxisOrdinate=m.XAxisOrdinate, Scale=m.Scale)
+    else:
+        for ent, pset in (("IfcProject", "ePSet_MapConversion"), ("IfcSite", "Pcrecon_LocalFrame")):
+            for e in f.by_type(ent):
+                ps = ue.get_psets(e).get(pset)
+                if ps:
+                    vals = ps
+                    break
+            if vals:
+                break
+    if not vals:
+        return np.zeros(3)
+    xa, xo, sc = vals.get("XAxisAbscissa"), vals.get("XAxisOrdinate"), vals.get("Scale")
+    if (xo not in (None, 0, 0.0)) or (xa not in (None, 1, 1.0)) or (sc not in (None, 1, 1.0)):
+        raise InvalidParameter(f"{path}: a rotated or scaled map conversion is not supported here")
+    return np.array([float(vals.get(k) or 0.0) for k in ("Eastings", "Northings", "OrthogonalHeight")])
+
+
+def ifc_as_building(path: str | os.PathLike, offset: np.ndarray | None = None):
+    """Any IFC model (a reconstruction's ``model.ifc``, Cloud2BIM's output, an architect's model)
+    read as a :class:`pcrecon.building.model.Building`, to score it with
+    :func:`pcrecon.building.evaluate.score` by the same code as everything else.
+
+    Read exactly as :func:`ifc_building_truth` reads a model (IfcSpaces as rooms, IfcWall
+    bodies, doors / windows from their openings, horizontal slabs), then
+    :func:`pcrecon.building.evaluate.truth_as_building`.  Coordinates: the model's, plus the
+    frame it records (:func:`model_frame`), minus ``offset`` (3,), the offset of the truth it
+    is scored against (``truth.offset``; default zeros).  So ``pcrecon``'s own ``model.ifc``
+    of a scan scores with ``offset=truth.offset`` whatever shift the writer chose.
+    """
+    from pcrecon.building.evaluate import truth_as_building
+
+    off = np.zeros(3) if offset is None else np.asarray(offset, dtype=np.float64).reshape(3)
+    return truth_as_building(ifc_building_truth(path, np.zeros((0, 3)), off - model_frame(path)))
