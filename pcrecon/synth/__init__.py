@@ -120,7 +120,8 @@ local frame; ``to_json`` / ``from_json``); ``write_building_scan`` / ``read_buil
 (``<stem>.building.json`` beside the cloud).  Scoring: ``pcrecon.building.evaluate.score``.
 ``TUNING_SEEDS`` (0..19) for development, ``HELD_OUT_SEEDS`` (1000..1009) for reporting only.
 IFC: ``ifcscan.scan_ifc_building(path, seed, step_deg) -> (cloud, info, truth)`` and
-``ifcscan.ifc_building_truth(path)`` (IfcSpaces as rooms).
+``ifcscan.ifc_building_truth(path)`` (IfcSpaces as rooms); ``ifcscan.ifc_as_building(path,
+offset=truth.offset)`` reads any IFC (a reconstruction's model.ifc, Cloud2BIM's) for scoring.
 
 Samples: ``python -m pcrecon.synth.samples samples`` (see samples/README.md).
 """
