@@ -155,8 +155,8 @@ EXTENT = 90.0  # half size of the ground plane
 # ================================================================== truth
 @dataclass(frozen=True, eq=False)
 class TruthStorey:
-    """Storey: ``elevation`` = floor level, ``height`` = floor to floor (top: floor to slab underside),
-    ``ceiling`` = slab underside (local z), ``rooms`` = room ids."""
+    """Storey: ``elevation`` = floor level, ``height`` = floor to floor (top: floor to its highest
+    ceiling), ``ceiling`` = underside of the slab above (local z), ``rooms`` = room ids."""
 
     index: int
     name: str
@@ -1177,7 +1177,9 @@ class _Built:
                                        stations[sel] if len(stations) else np.zeros((0, 3)),
                                        bool(sel.any())))
             ceil = self.elev[s] + self.H[s]
-            height = (self.elev[s + 1] - self.elev[s]) if s + 1 < self.ns else self.H[s]
+            # floor to floor; the top storey: floor to its highest ceiling (pcrecon.building.model)
+            top = max(r.ceiling for r in rooms if r.storey == s) - (zs + self.elev[s])
+            height = (self.elev[s + 1] - self.elev[s]) if s + 1 < self.ns else top
             storeys.append(TruthStorey(s, f"{s:02d}", zs + self.elev[s], height, zs + ceil, tuple(ids)))
         walls = []
         for wid, (s, axis, th, (a, b)) in enumerate(self.walls()):
