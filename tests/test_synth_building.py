@@ -347,3 +347,20 @@ def test_ifc_recorded_frame_is_applied(shared_data, tmp_path):
     # the truth of a cloud whose offset is the frame: local = model coordinates
     t_framed = dataclasses.replace(t, offset=frame)
     assert score(ifc_as_building(path, offset=t_framed.offset), t_framed).perfect
+
+
+def test_score_on_seeds_runs_a_method_and_aggregates():
+    from pcrecon.building.evaluate import aggregate, score_on_seeds
+    from pcrecon.building.model import Building
+
+    seen = []
+
+    def nothing(cloud, stations):
+        seen.append((len(cloud), stations is None))
+        return Building((), (), (), (), ())
+
+    rows = score_on_seeds(nothing, (1, 2), step_deg=6.0, stations=False, storeys=1, rooms=4)
+    assert [r["seed"] for r in rows] == [1, 2] and all(s for _, s in seen)
+    assert all(r["score"].dropped == r["score"].rooms_true for r in rows)
+    agg = aggregate(rows)
+    assert agg["seeds"] == 2 and agg["targets"]["rooms_merged_split_dropped_spurious"]["met"] == 0
