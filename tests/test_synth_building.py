@@ -209,6 +209,14 @@ def test_score_degrades_as_expected():
     assert score(B2, b2.truth).perfect
     rooms2 = tuple(dataclasses.replace(r, observed="full") for r in B2.rooms)
     assert score(dataclasses.replace(B2, rooms=rooms2), b2.truth).observed_flag_errors == 1
+    # an extra storey found far below renumbers the storeys: walls still match through the storey match
+    from pcrecon.building.model import Storey
+
+    st = (Storey(0, "-1", B.storeys[0].elevation - 30.0, 3.0, ()),) + tuple(
+        dataclasses.replace(s_, index=s_.index + 1) for s_ in B.storeys)
+    walls = tuple(dataclasses.replace(w, storey=w.storey + 1) for w in B.walls)
+    sc = score(dataclasses.replace(B, storeys=st, walls=walls), t)
+    assert sc.walls_matched == sc.walls_true and sc.storeys_found == len(t.storeys) + 1
     # a door between the wrong rooms breaks the adjacency
     adj = list(B.adjacency)
     a, oid, b = adj[0]

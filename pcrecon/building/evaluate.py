@@ -294,8 +294,10 @@ def wall_body(axis, thickness) -> np.ndarray:
     return np.array([a[0] - n, a[1] - n, a[1] + n, a[0] + n])
 
 
-def _walls_match(fw, tw) -> bool:
-    if fw.storey != tw.storey:
+def _walls_match(fw, tw, found_storey) -> bool:
+    """``fw`` (found) lies on ``tw`` (true): storey ``found_storey`` (the true storey's match),
+    parallel, axes close, overlapping more than half the shorter."""
+    if fw.storey != found_storey:
         return False
     fa, ta = np.asarray(fw.axis, float), np.asarray(tw.axis, float)
     df, dt = fa[1] - fa[0], ta[1] - ta[0]
@@ -363,12 +365,22 @@ def score(building: Building, truth) -> BuildingScore:
                                      float(F[j].ceiling - tr.ceiling)))
     t2f = {T[i].id: F[j].id for i, j in match.items()}
 
+    # storeys and slabs
+    TS, FS = list(truth.storeys), list(building.storeys)
+    s_err, s_map = [], {}
+    for ts in TS:
+        if not FS:
+            break
+        fs = min(FS, key=lambda s: abs(s.elevation - ts.elevation))
+        if abs(fs.elevation - ts.elevation) <= _tol("storey_match"):
+            s_err.append(float(fs.elevation - ts.elevation))
+            s_map[ts.index] = fs.index
     # walls (true walls with no room on either side are left out: nothing could see them)
     TW_all, FW = list(truth.walls), list(building.walls)
     TW = [w for w in TW_all if any(r != OUTSIDE for r in w.rooms)]
     part_err, ext_err, wm = [], [], 0
     for tw in TW:
-        cands = [fw for fw in FW if _walls_match(fw, tw)]
+        cands = [fw for fw in FW if _walls_match(fw, tw, s_map.get(tw.storey, -1))]
         if not cands:
             continue
         wm += 1
@@ -388,16 +400,6 @@ def score(building: Building, truth) -> BuildingScore:
             vis.append((wall_body(w.axis, w.thickness), b, t_))
     wall_iou_visible = _wall_volume_iou(found_bodies, vis)
 
-    # storeys and slabs
-    TS, FS = list(truth.storeys), list(building.storeys)
-    s_err, s_map = [], {}
-    for ts in TS:
-        if not FS:
-            break
-        fs = min(FS, key=lambda s: abs(s.elevation - ts.elevation))
-        if abs(fs.elevation - ts.elevation) <= _tol("storey_match"):
-            s_err.append(float(fs.elevation - ts.elevation))
-            s_map[ts.index] = fs.index
     slab_err, slab_top = [], []
     for tsl in truth.slabs:
         fstorey = s_map.get(tsl.storey)
