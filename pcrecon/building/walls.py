@@ -1,0 +1,648 @@
+"""Walls as building elements: the faces of neighbouring rooms paired into walls (issue 18).
+
+Each room's own reconstruction (:class:`pcrecon.model.BuildingModel`) gives the
+room side of its walls (:class:`pcrecon.model.WallFace`).  A partition is seen
+from both rooms as two parallel faces with opposite normals, a few centimetres
+apart; the wall between them has the faces' distance as thickness and its axis
+in the middle.  A face that no other room's face pairs with is an exterior wall
+(or one whose other side was not scanned): its thickness comes from the depth
+of its window and door reveals (:mod:`pcrecon.manhattan.reveals`) when they
+were measured, else from the default, and the wall says which.
+
+Method (nothing assumes walls along the axes; planes are compared by their
+normals with an angle tolerance):
+
+1. *Runs*: the faces of one room on one plane (parallel, same side, offsets
+   within ``same_plane``), merged along the line where they touch.  A room with
+   no model (seen only through a doorway) gives runs from its footprint edges.
+2. *Pairs*: two runs of different rooms pair when they are parallel, face each
+   other and are ``min_partition``..``max_partition`` apart, overlapping along
+   the line and in height.  Candidates are taken nearest first; the part of a run
+   an earlier (nearer) pair took is not given again, so a corridor face along
+   several rooms is split into one wall per room.
+3. *Exterior pieces*: what is left of a run after the pairs, longer than
+   ``max_partition`` (shorter leftovers are the ends of crossing walls, closed
+   by the junctions).
+4. *Junctions*: wall ends closer than half the sum of their thicknesses (plus
+   ``join_tol``) meet at one node.  At a node two collinear walls run through
+   (both end where the crossing walls' axes cross theirs) and the others stop at
+   the through walls' body; with no collinear pair (a corner) the thicker wall
+   reaches the outer side of the other and the other stops at it.  Wall bodies
+   (axis +- thickness/2 rectangles) so meet without gaps or overlaps (exactly at
+   right angles; at other angles with a sliver below ``overlap_tol``).
+5. *Openings* (:mod:`pcrecon.building.wall_openings`) and *slabs*
+   (:mod:`pcrecon.building.slabs`).
+
+Frames: local metres of the input cloud, z up, plan geometry in (x, y).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Sequence
+
+import numpy as np
+
+from pcrecon.building.model import OUTSIDE, Wall
+from pcrecon.errors import InvalidParameter
+
+#: name -> (default, reason).  Lengths in metres, angles in radians.
+WALL_PARAMS: dict = {
+    "parallel_angle": (np.deg2rad(3.0), "faces within this angle are parallel (a room's fitted faces are within "
+                                        "0.5 deg of their true direction; walls at other angles differ by more)"),
+    "min_partition": (0.05, "thinnest wall between two faces (a board partition is >= 7 cm; nearer faces are "
+                            "one surface seen twice)"),
+    "max_partition": (0.60, "thickest wall between two faces (the reveals are looked for as deep; farther faces "
+                            "are two walls with a gap or a shaft); also the shortest exterior piece kept"),
+    "same_plane": (0.03, "faces of one room whose planes are this close are one run (face fit error: mm; a "
+                         "jog in a wall is deeper than the 15 cm smallest element)"),
+    "run_gap": (0.05, "collinear faces of one room this close along the line are one run (faces split at a "
+                      "ceiling step touch; a gap is a pillar or a notch)"),
+    "min_overlap": (0.20, "two faces pair when they overlap this much along the wall (less: two rooms touching "
+                          "at a corner)"),
+    "min_height_overlap": (0.50, "two faces pair when they overlap this much in height (less: rooms of two "
+                                 "storeys meeting at a slab)"),
+    "join_tol": (0.05, "wall ends this much farther apart than half the sum of their thicknesses still meet at "
+                       "one junction (face ends are found to a few cm)"),
+    "overlap_tol": (0.01, "largest overlap area of two wall bodies accepted, m^2 (angled corners of rectangles "
+                          "overlap by a sliver)"),
+    "opening_match": (0.30, "openings of two rooms on one wall whose centres are this close along the wall are "
+                            "one doorway (half the narrowest door)"),
+    "behind_probe": (0.30, "how far behind a wall the other side of an opening is looked for in the rooms' "
+                           "footprints"),
+}
+
+
+def wall_params(params: dict | None = None) -> dict:
+    """Defaults of :data:`WALL_PARAMS` with ``params`` overrides (unknown names, non-positive values refused)."""
+    from pcrecon.building.slabs import SLAB_PARAMS
+
+    table = {**WALL_PARAMS, **SLAB_PARAMS}
+    out = {k: v[0] for k, v in table.items()}
+    for k, v in (params or {}).items():
+        if k not in table:
+            continue  # the pipeline passes one dict to every stage; others' names are theirs
+        if not isinstance(v, (int, float)) or not np.isfinite(v) or v <= 0:
+            raise InvalidParameter(f"wall parameter {k!r} must be a positive number, got {v!r}")
+        out[k] = float(v)
+    return out
+
+
+@dataclass(frozen=True, eq=False)
+class WallsResult:
+    """Walls, openings, adjacency and slabs of a set of rooms.
+
+    Parameters
+    ----------
+    walls : tuple of :class:`~pcrecon.building.model.Wall`, ordered by id
+    openings : tuple of :class:`~pcrecon.building.model.BuildingOpening`, ordered by id
+    adjacency : tuple of (room a, opening id, room b), a door between two spaces (b may be OUTSIDE)
+    slabs : tuple of :class:`~pcrecon.building.model.Slab`
+    notes : tuple of str
+        Default thicknesses, unpaired faces with a room behind, partially observed rooms.
+    parameters : dict
+        The parameters used.
+    """
+
+    walls: tuple
+    openings: tuple
+    adjacency: tuple
+    slabs: tuple
+    notes: tuple
+    parameters: dict
+
+
+# -- runs ---------------------------------------------------------------------
+
+
+@dataclass(frozen=True, eq=False)
+class _Run:
+    """Faces of one room on one plane ``n . x = c`` (n into the room), over ``s0..s1`` along ``u``."""
+
+    room: int
+    faces: tuple  # WallFace ids (negative: footprint edges of a room without a model)
+    n: np.ndarray
+    c: float
+    s0: float
+    s1: float
+    z0: float
+    z1: float
+    spans: tuple = ()  # (face id, s0, s1, z0, z1) of each face along the run
+
+    @property
+    def u(self) -> np.ndarray:
+        """Direction along the run with the room on its left."""
+        return np.array([self.n[1], -self.n[0]])
+
+    def point(self, s: float) -> np.ndarray:
+        return self.c * self.n + s * self.u
+
+
+def _faces_of(room) -> list:
+    """(face id, n (2,), c, s0, s1, z0, z1) of a room's wall faces, or of its footprint edges without a model."""
+    out = []
+    if room.model is not None:
+        for f in room.model.wall_faces:
+            c = np.asarray(f.corners, dtype=np.float64)
+            n = np.asarray(f.normal, dtype=np.float64)[:2]
+            n = n / np.linalg.norm(n)
+            u = np.array([n[1], -n[0]])
+            s = c[:, :2] @ u
+            out.append((int(f.id), n, float(np.mean(c[:, :2] @ n)), float(s.min()), float(s.max()),
+                        float(c[:, 2].min()), float(c[:, 2].max())))
+        return out
+    fp = np.asarray(room.footprint, dtype=np.float64)
+    for k in range(len(fp)):
+        p, q = fp[k], fp[(k + 1) % len(fp)]
+        d = q - p
+        L = float(np.linalg.norm(d))
+        if L <= 0:
+            continue
+        n = np.array([-d[1], d[0]]) / L
+        u = np.array([n[1], -n[0]])
+        out.append((-1 - k, n, float(p @ n), float(min(p @ u, q @ u)), float(max(p @ u, q @ u)),
+                    float(room.floor), float(room.ceiling)))
+    return out
+
+
+def room_runs(room, p: dict) -> list:
+    """The wall runs of one room: its faces grouped by plane and merged along the line where they touch."""
+    faces = sorted(_faces_of(room), key=lambda f: (round(float(np.arctan2(f[1][1], f[1][0])), 6), f[2], f[3]))
+    cos_tol = np.cos(p["parallel_angle"])
+    groups: list = []
+    for f in faces:
+        for g in groups:
+            if float(g[0][1] @ f[1]) > cos_tol and abs(g[0][2] - f[2]) < p["same_plane"]:
+                g.append(f)
+                break
+        else:
+            groups.append([f])
+    runs = []
+    for g in groups:
+        w = np.array([f[4] - f[3] for f in g])
+        n = np.sum([f[1] * wi for f, wi in zip(g, w)], axis=0)
+        n /= np.linalg.norm(n)
+        c = float(np.average([f[2] for f in g], weights=np.maximum(w, 1e-9)))
+        u = np.array([n[1], -n[0]])
+        # re-project the faces' ends on the common line, then split where they do not touch
+        ivs = sorted((min(a, b), max(a, b), f) for f in g
+                     for a, b in [tuple(((f[2] * f[1] + s * np.array([f[1][1], -f[1][0]])) @ u) for s in (f[3], f[4]))])
+        cur = [ivs[0]]
+        for iv in ivs[1:]:
+            if iv[0] <= max(x[1] for x in cur) + p["run_gap"]:
+                cur.append(iv)
+            else:
+                runs.append(_make_run(room.id, n, c, cur))
+                cur = [iv]
+        runs.append(_make_run(room.id, n, c, cur))
+    return runs
+
+
+def _make_run(room_id: int, n, c, ivs) -> _Run:
+    return _Run(room=int(room_id), faces=tuple(sorted(iv[2][0] for iv in ivs)), n=n, c=c,
+                s0=min(iv[0] for iv in ivs), s1=max(iv[1] for iv in ivs),
+                z0=min(iv[2][5] for iv in ivs), z1=max(iv[2][6] for iv in ivs),
+                spans=tuple((iv[2][0], iv[0], iv[1], iv[2][5], iv[2][6]) for iv in ivs))
+
+
+# -- pairs ----------------------------------------------------------------------
+
+
+def _to_other(s: float, a: _Run, b: _Run) -> float:
+    """Coordinate along ``b`` of the point of ``a``'s line at ``s``."""
+    return float(a.point(s) @ b.u)
+
+
+def _pair_candidate(a: _Run, b: _Run, p: dict):
+    """(distance, lo, hi) in ``a``'s coordinates when ``a`` and ``b`` face each other across a wall, else None."""
+    if a.room == b.room or float(a.n @ b.n) > -np.cos(p["parallel_angle"]):
+        return None
+    if min(a.z1, b.z1) - max(a.z0, b.z0) < p["min_height_overlap"]:
+        return None
+    sb = sorted(float(b.point(s) @ a.u) for s in (b.s0, b.s1))
+    lo, hi = max(a.s0, sb[0]), min(a.s1, sb[1])
+    if hi - lo < p["min_overlap"]:
+        return None
+    da = [a.c - float(b.point(_to_other(s, a, b)) @ a.n) for s in (lo, hi)]
+    db = [b.c - float(a.point(s) @ b.n) for s in (lo, hi)]
+    d = 0.25 * (sum(da) + sum(db))
+    if not all(p["min_partition"] <= x <= p["max_partition"] for x in da + db):
+        return None
+    return d, lo, hi
+
+
+def _subtract(ivs: list, cut: tuple) -> list:
+    """Intervals ``ivs`` minus the interval ``cut``."""
+    out = []
+    for a, b in ivs:
+        if cut[1] <= a or cut[0] >= b:
+            out.append((a, b))
+            continue
+        if cut[0] > a:
+            out.append((a, cut[0]))
+        if cut[1] < b:
+            out.append((cut[1], b))
+    return out
+
+
+def pair_runs(runs: list, p: dict) -> tuple[list, list]:
+    """Pieces of runs: ``[(i, j, lo, hi, d)]`` paired (in run i's coordinates) and ``[(i, lo, hi)]`` left over."""
+    cands = []
+    for i, a in enumerate(runs):
+        for j in range(i + 1, len(runs)):
+            c = _pair_candidate(a, runs[j], p)
+            if c is not None:
+                cands.append((c[0], i, j, c[1], c[2]))
+    cands.sort(key=lambda x: (round(x[0], 4), x[1], x[2]))
+    free = [[(r.s0, r.s1)] for r in runs]
+    pairs = []
+    for d, i, j, lo, hi in cands:
+        avail = [(max(lo, a), min(hi, b)) for a, b in free[i] if min(hi, b) > max(lo, a)]
+        for a0, a1 in avail:
+            bs = sorted(_to_other(s, runs[i], runs[j]) for s in (a0, a1))
+            for b0, b1 in free[j]:
+                x0, x1 = max(bs[0], b0), min(bs[1], b1)
+                if x1 - x0 < p["min_overlap"]:
+                    continue
+                s = sorted(_to_other(t, runs[j], runs[i]) for t in (x0, x1))
+                pairs.append((i, j, s[0], s[1], d))
+        for lo2, hi2 in [(q[2], q[3]) for q in pairs if q[0] == i and q[1] == j]:
+            free[i] = _subtract(free[i], (lo2, hi2))
+            bs = sorted(_to_other(s, runs[i], runs[j]) for s in (lo2, hi2))
+            free[j] = _subtract(free[j], (bs[0], bs[1]))
+    left = [(i, a, b) for i, iv in enumerate(free) for a, b in iv if b - a > p["max_partition"]]
+    return pairs, left
+
+
+# -- drafts: wall axes before the junctions ------------------------------------------
+
+
+def _span_of(run: _Run, lo: float, hi: float) -> tuple[list, float, float]:
+    """Face ids of ``run`` overlapping ``lo..hi`` and their z range."""
+    fs = [sp for sp in run.spans if min(hi, sp[2]) - max(lo, sp[1]) > 0]
+    if not fs:
+        return [], run.z0, run.z1
+    return [sp[0] for sp in fs], min(sp[3] for sp in fs), max(sp[4] for sp in fs)
+
+
+def _paired_draft(runs: list, piece: tuple) -> dict:
+    i, j, lo, hi, d = piece
+    a, b = runs[i], runs[j]
+    ends = []
+    for s in (lo, hi):
+        pa = a.point(s)
+        pb = b.point(_to_other(s, a, b))
+        ends.append(0.5 * (pa + pb))
+    fa, za0, za1 = _span_of(a, lo, hi)
+    bl, bh = sorted(_to_other(s, a, b) for s in (lo, hi))
+    fb, zb0, zb1 = _span_of(b, bl, bh)
+    axis = np.array(ends)
+    rooms = (a.room, b.room)
+    if b.room < a.room:
+        axis, rooms = axis[::-1].copy(), (b.room, a.room)
+    faces = [(a.room, f) for f in fa if f >= 0] + [(b.room, f) for f in fb if f >= 0]
+    return {"axis": axis, "t": float(d), "rooms": rooms, "source": "two faces", "faces": sorted(faces),
+            "z0": min(za0, zb0), "z1": max(za1, zb1), "run": i, "lo": lo, "hi": hi}
+
+
+def _reveals(rooms: Sequence) -> dict:
+    """(room id, face id) -> [(plan centre (2,), reveal depth)] of the openings whose reveal was measured."""
+    out: dict = {}
+    for r in rooms:
+        if r.model is None:
+            continue
+        stats = r.model.stats.get("openings") or []
+        for o, st in zip(r.model.openings, stats):
+            dep = st.get("reveal_depth") if isinstance(st, dict) else None
+            if dep:
+                ctr = np.asarray(o.corners, dtype=np.float64)[:, :2].mean(axis=0)
+                out.setdefault((r.id, int(o.wall_id)), []).append((ctr, float(dep)))
+    return out
+
+
+def _exterior_drafts(runs: list, left: list, reveals: dict, p: dict, default_thickness: float) -> tuple:
+    """Drafts of the unpaired pieces with their thickness: own reveals, the facade's, the building's, or default."""
+    drafts, notes = [], []
+    for i, lo, hi in left:
+        r = runs[i]
+        fs, z0, z1 = _span_of(r, lo, hi)
+        deps = [dep for f in fs for ctr, dep in reveals.get((r.room, f), ())
+                if lo <= float(ctr @ r.u) <= hi and p["min_partition"] <= dep <= p["max_partition"]]
+        drafts.append({"run": i, "lo": lo, "hi": hi, "deps": deps, "z0": z0, "z1": z1,
+                       "faces": sorted((r.room, f) for f in fs if f >= 0), "rooms": (r.room, OUTSIDE)})
+    cos_tol = np.cos(p["parallel_angle"])
+    everything = [dep for d in drafts for dep in d["deps"]]
+    for d in drafts:
+        r = runs[d["run"]]
+        if d["deps"]:
+            d["t"], d["source"] = float(np.median(d["deps"])), "reveals"
+            continue
+        facade = [dep for e in drafts for dep in e["deps"] if float(runs[e["run"]].n @ r.n) > cos_tol
+                  and abs(runs[e["run"]].c - r.c) < p["same_plane"]]
+        if facade:
+            d["t"], d["source"] = float(np.median(facade)), "reveals"
+            notes.append(f"room {r.room}: exterior wall without its own reveals takes {d['t']:.2f} m from the "
+                         "reveals on the same facade plane")
+        elif everything:
+            d["t"], d["source"] = float(np.median(everything)), "reveals"
+            notes.append(f"room {r.room}: exterior wall without reveals on its facade takes {d['t']:.2f} m, "
+                         "the median of the building's exterior reveals")
+        else:
+            d["t"], d["source"] = float(default_thickness), "default"
+            notes.append(f"room {r.room}: exterior wall thickness {default_thickness:.2f} m is the default "
+                         "(no reveal measured)")
+    for d in drafts:
+        r = runs[d["run"]]
+        d["axis"] = np.array([r.point(s) - r.n * (0.5 * d["t"]) for s in (d["lo"], d["hi"])])
+    return drafts, notes
+
+
+# -- junctions ----------------------------------------------------------------------
+
+
+def _normal(axis: np.ndarray) -> np.ndarray:
+    d = axis[1] - axis[0]
+    d = d / np.linalg.norm(d)
+    return np.array([-d[1], d[0]])
+
+
+def _hit(p0: np.ndarray, v: np.ndarray, n: np.ndarray, k: float, sin_tol: float):
+    """Parameter t of ``p0 + t v`` on the line ``n . x = k``; None when (nearly) parallel."""
+    nv = float(n @ v)
+    if abs(nv) < sin_tol:
+        return None
+    return (k - float(n @ p0)) / nv
+
+
+def _nodes(drafts: list, p: dict) -> list:
+    """Groups of wall ends ``[(wall, end)]`` that meet at one junction (single linkage on end distances)."""
+    ends = [(w, e) for w in range(len(drafts)) for e in (0, 1)]
+    parent = list(range(len(ends)))
+
+    def find(k):
+        while parent[k] != k:
+            parent[k] = parent[parent[k]]
+            k = parent[k]
+        return k
+
+    for a in range(len(ends)):
+        wa, ea = ends[a]
+        for b in range(a + 1, len(ends)):
+            wb, eb = ends[b]
+            if wa == wb:
+                continue
+            reach = 0.5 * (drafts[wa]["t"] + drafts[wb]["t"]) + p["join_tol"]
+            if np.linalg.norm(drafts[wa]["axis"][ea] - drafts[wb]["axis"][eb]) <= reach:
+                parent[find(a)] = find(b)
+    groups: dict = {}
+    for k, e in enumerate(ends):
+        groups.setdefault(find(k), []).append(e)
+    out = []
+    for g in groups.values():
+        ws = [w for w, _ in g]
+        g = [e for e in g if ws.count(e[0]) == 1]  # a wall shorter than the junction is left as it is
+        if len(g) >= 2:
+            out.append(sorted(g))
+    return sorted(out)
+
+
+def _away(d: dict, e: int) -> np.ndarray:
+    """Unit direction from end ``e`` into the wall."""
+    v = d["axis"][1 - e] - d["axis"][e]
+    return v / np.linalg.norm(v)
+
+
+def _side_line(d: dict, towards: np.ndarray, sign: float = 1.0) -> tuple:
+    """(n, k) of the body side of wall ``d`` facing the point ``towards`` (sign -1: the far side)."""
+    n = _normal(d["axis"])
+    k0 = float(n @ d["axis"][0])
+    side = 1.0 if float(n @ towards) >= k0 else -1.0
+    return n, k0 + sign * side * 0.5 * d["t"]
+
+
+def _through_pair(drafts: list, node: list, p: dict):
+    """The two collinear walls running through a node (the thickest such pair), or None."""
+    cos_tol = np.cos(p["parallel_angle"])
+    best = None
+    for a in range(len(node)):
+        for b in range(a + 1, len(node)):
+            (wa, ea), (wb, eb) = node[a], node[b]
+            da, db = drafts[wa], drafts[wb]
+            if float(_away(da, ea) @ _away(db, eb)) > -cos_tol:
+                continue
+            lateral = abs(float(_normal(da["axis"]) @ (db["axis"][eb] - da["axis"][ea])))
+            if lateral > 0.5 * (da["t"] + db["t"]):
+                continue
+            key = (-(da["t"] + db["t"]), a, b)
+            if best is None or key < best[0]:
+                best = (key, node[a], node[b])
+    return None if best is None else best[1:]
+
+
+def _resolve_node(drafts: list, node: list, p: dict) -> dict:
+    """New end points {(wall, end): (2,)} of the walls meeting at one node."""
+    sin_tol = np.sin(p["parallel_angle"])
+    new: dict = {}
+    through = _through_pair(drafts, node, p)
+    if through is not None:
+        stubs = [x for x in node if x not in through]
+        for w, e in through:
+            d = drafts[w]
+            v, p0 = _away(d, e), d["axis"][e]
+            ts = []
+            for ws, es in stubs:
+                n = _normal(drafts[ws]["axis"])
+                t = _hit(p0, v, n, float(n @ drafts[ws]["axis"][0]), sin_tol)
+                if t is not None:
+                    ts.append(t)
+            if not ts:  # two collinear walls meeting end to end: halfway
+                other = [x for x in through if x != (w, e)][0]
+                ts = [0.5 * float((drafts[other[0]]["axis"][other[1]] - p0) @ v)]
+            new[(w, e)] = p0 + float(np.mean(ts)) * v
+        for ws, es in stubs:
+            d = drafts[ws]
+            v, p0 = _away(d, es), d["axis"][es]
+            far = d["axis"][1 - es]
+            ts = [t for w, _ in through
+                  for t in [_hit(p0, v, *_side_line(drafts[w], far), sin_tol)] if t is not None]
+            if ts:
+                new[(ws, es)] = p0 + max(ts) * v
+        return new
+    order = sorted(node, key=lambda x: (-drafts[x[0]]["t"], x))
+    (wa, ea), rest = order[0], order[1:]
+    da = drafts[wa]
+    va, pa = _away(da, ea), da["axis"][ea]
+    db = drafts[rest[0][0]]
+    ta = _hit(pa, va, *_side_line(db, da["axis"][1 - ea], -1.0), sin_tol)
+    if ta is not None:
+        new[(wa, ea)] = pa + ta * va
+    for wb, eb in rest:
+        d = drafts[wb]
+        v, p0 = _away(d, eb), d["axis"][eb]
+        t = _hit(p0, v, *_side_line(da, d["axis"][1 - eb]), sin_tol)
+        if t is not None:
+            new[(wb, eb)] = p0 + t * v
+    return new
+
+
+def _end_on_body(drafts: list, w: int, e: int, p: dict):
+    """The wall whose body a free end ``(w, e)`` stops against (a T onto an unsplit wall), or None."""
+    d = drafts[w]
+    q = d["axis"][e]
+    cos_tol = np.cos(p["parallel_angle"])
+    best = None
+    for k, o in enumerate(drafts):
+        if k == w or abs(float(_away(o, 0) @ _away(d, e))) > cos_tol:
+            continue
+        u = _away(o, 0)
+        s = float((q - o["axis"][0]) @ u)
+        if not 0.0 < s < _length(o):
+            continue
+        lat = abs(float(_normal(o["axis"]) @ (q - o["axis"][0])))
+        if lat <= 0.5 * (o["t"] + d["t"]) + p["join_tol"] and (best is None or lat < best[0]):
+            best = (lat, k)
+    return None if best is None else best[1]
+
+
+def _length(d: dict) -> float:
+    return float(np.linalg.norm(d["axis"][1] - d["axis"][0]))
+
+
+def join_walls(drafts: list, p: dict) -> list:
+    """Drafts with their ends moved so that wall bodies meet at corners, T and X junctions."""
+    sin_tol = np.sin(p["parallel_angle"])
+    new: dict = {}
+    nodes = _nodes(drafts, p)
+    for node in nodes:
+        new.update(_resolve_node(drafts, node, p))
+    joined = {x for node in nodes for x in node}
+    for w in range(len(drafts)):
+        for e in (0, 1):
+            if (w, e) in joined:
+                continue
+            k = _end_on_body(drafts, w, e, p)
+            if k is not None:
+                d = drafts[w]
+                v, p0 = _away(d, e), d["axis"][e]
+                t = _hit(p0, v, *_side_line(drafts[k], d["axis"][1 - e]), sin_tol)
+                if t is not None:
+                    new[(w, e)] = p0 + t * v
+    out = []
+    for w, d in enumerate(drafts):
+        axis = np.array([new.get((w, e), d["axis"][e]) for e in (0, 1)])
+        if float((axis[1] - axis[0]) @ (d["axis"][1] - d["axis"][0])) <= 0:
+            continue  # trimmed away (a wall within a junction)
+        out.append({**d, "axis": axis})
+    return out
+
+
+# -- the whole stage -------------------------------------------------------------------
+
+
+def _room_behind(runs: list, d: dict, rooms: Sequence, p: dict):
+    """A room whose footprint lies within ``max_partition`` behind an unpaired piece, else None."""
+    from shapely.geometry import Polygon
+
+    r = runs[d["run"]]
+    a, b = r.point(d["lo"]), r.point(d["hi"])
+    off = r.n * p["max_partition"]
+    strip = Polygon([a, b, b - off, a - off])
+    best = None
+    for o in rooms:
+        if o.id == r.room or len(o.footprint) < 3 or o.floor >= d["z1"] or o.ceiling <= d["z0"]:
+            continue
+        area = strip.intersection(Polygon(np.asarray(o.footprint)[:, :2]).buffer(0)).area
+        if area > p["min_overlap"] * p["min_partition"] and (best is None or area > best[0]):
+            best = (area, o.id)
+    return None if best is None else best[1]
+
+
+def _finish(drafts: list, rooms: Sequence) -> tuple:
+    """Wall objects with stable ids (by storey, rooms, position)."""
+    storey = {r.id: r.storey for r in rooms}
+
+    def key(d):
+        m = d["axis"].mean(axis=0)
+        return (min(storey[x] for x in d["rooms"] if x != OUTSIDE), tuple(d["rooms"]),
+                round(float(m[0]), 3), round(float(m[1]), 3))
+
+    out = []
+    for k, d in enumerate(sorted(drafts, key=key)):
+        out.append(Wall(id=k, storey=key(d)[0], axis=np.asarray(d["axis"], dtype=np.float64),
+                        thickness=float(d["t"]), bottom=float(d["z0"]), top=float(d["z1"]),
+                        rooms=tuple(int(x) for x in d["rooms"]), thickness_source=d["source"],
+                        faces=tuple((int(a), int(b)) for a, b in d["faces"])))
+    return tuple(out)
+
+
+def body_overlaps(walls: Sequence, tol: float) -> list:
+    """(wall a, wall b, area m^2) of every two wall bodies overlapping by more than ``tol``."""
+    from shapely.geometry import Polygon
+    from shapely.strtree import STRtree
+
+    from pcrecon.building.slabs import wall_body
+
+    polys = [Polygon(wall_body(w)) for w in walls]
+    tree = STRtree(polys)
+    out = []
+    for i, q in enumerate(polys):
+        for j in tree.query(q):
+            j = int(j)
+            if j > i and walls[i].storey == walls[j].storey:
+                area = q.intersection(polys[j]).area
+                if area > tol:
+                    out.append((walls[i].id, walls[j].id, float(area)))
+    return out
+
+
+def walls_between_rooms(rooms: Sequence, storeys: Sequence, params: dict | None = None, *,
+                        default_thickness: float = 0.2) -> WallsResult:
+    """Walls, openings, adjacency and slabs of a building from its reconstructed rooms.
+
+    Parameters
+    ----------
+    rooms : sequence of :class:`~pcrecon.building.model.Room`
+        With ``model`` (their own reconstruction, local frame) or None (seen only
+        through a doorway: their footprint stands for their faces).
+    storeys : sequence of :class:`~pcrecon.building.model.Storey`
+    params : dict, optional
+        Overrides of :data:`WALL_PARAMS` and :data:`pcrecon.building.slabs.SLAB_PARAMS`
+        (other names are ignored: they belong to other stages).
+    default_thickness : float, metres
+        Thickness of an exterior wall with no reveal measured (``--wall-thickness``).
+
+    Returns
+    -------
+    WallsResult
+    """
+    from pcrecon.building.slabs import floor_slabs
+    from pcrecon.building.wall_openings import wall_openings
+
+    if not np.isfinite(default_thickness) or default_thickness <= 0:
+        raise InvalidParameter(f"default wall thickness must be a positive number of metres, got {default_thickness}")
+    p = wall_params(params)
+    rooms = sorted(rooms, key=lambda r: r.id)
+    runs = [run for r in rooms for run in room_runs(r, p)]
+    pairs, left = pair_runs(runs, p)
+    drafts = [_paired_draft(runs, x) for x in pairs]
+    ext, notes = _exterior_drafts(runs, left, _reveals(rooms), p, default_thickness)
+    for d in ext:
+        other = _room_behind(runs, d, rooms, p)
+        if other is not None:
+            d["rooms"] = tuple(sorted((runs[d["run"]].room, other)))
+            if d["rooms"][0] != runs[d["run"]].room:
+                d["axis"] = d["axis"][::-1].copy()
+            notes.append(f"room {runs[d['run']].room}: faces {[f for _, f in d['faces']]} pair with no face of "
+                         f"room {other} behind them (thickness: {d['source']})")
+    walls = _finish(join_walls(drafts + ext, p), rooms)
+    for a, b, area in body_overlaps(walls, p["overlap_tol"]):
+        notes.append(f"walls {a} and {b} overlap by {area:.3f} m^2 at their junction")
+    for r in rooms:
+        if r.observed == "partial" or r.model is None:
+            notes.append(f"room {r.id} ({r.name}) is partially observed: "
+                         + ("its footprint stands for its faces" if r.model is None else "modelled as far as seen"))
+    openings, adjacency, onotes = wall_openings(rooms, walls, p)
+    slabs, snotes = floor_slabs(rooms, storeys, walls, p)
+    notes = list(dict.fromkeys(notes + onotes + snotes))
+    return WallsResult(walls=walls, openings=openings, adjacency=adjacency, slabs=slabs,
+                       notes=tuple(notes), parameters=dict(p, default_thickness=float(default_thickness)))
