@@ -57,9 +57,11 @@ def rect(x0, y0, x1, y1):
 def _two_rooms(t=0.12, model_b=True):
     # A: [0,4]x[0,3]; B: [4+t,8]x[0,3]; a door 0.9 x 2.0 through the partition (A's east face = edge 1,
     # B's west face = edge 3), a window in A's south face with a 0.30 m reveal.
-    a = make_room(0, rect(0, 0, 4, 3), 0.0, 2.6, [("door", 1, 1.05, 1.95, 0.0, 2.0, t),
-                                                  ("window", 0, 1.0, 2.2, 0.9, 2.1, 0.30)])
-    b = make_room(1, rect(4 + t, 0, 8, 3), 0.0, 2.6, [("door", 3, 1.05, 1.95, 0.0, 2.0, t)], model=model_b)
+    # reveal depths as pcrecon.manhattan.reveals gives them: the far end of the last 1 cm bin (+ 5 mm)
+    a = make_room(0, rect(0, 0, 4, 3), 0.0, 2.6, [("door", 1, 1.05, 1.95, 0.0, 2.0, t + 0.005),
+                                                  ("window", 0, 1.0, 2.2, 0.9, 2.1, 0.305)])
+    b = make_room(1, rect(4 + t, 0, 8, 3), 0.0, 2.6, [("door", 3, 1.05, 1.95, 0.0, 2.0, t + 0.005)],
+                  model=model_b)
     st = Storey(0, "00", 0.0, 2.6, (0, 1))
     return [a, b], [st]
 
@@ -161,8 +163,8 @@ def test_rotated_plan_gives_the_same_walls():
     c, s = np.cos(0.5), np.sin(0.5)
     R = np.array([[c, -s], [s, c]])
     rot = [make_room(r.id, np.asarray(r.footprint) @ R.T, 0.0, 2.6,
-                     [("door", 1 if r.id == 0 else 3, 1.05, 1.95, 0.0, 2.0, 0.12)]
-                     + ([("window", 0, 1.0, 2.2, 0.9, 2.1, 0.30)] if r.id == 0 else [])) for r in rooms]
+                     [("door", 1 if r.id == 0 else 3, 1.05, 1.95, 0.0, 2.0, 0.125)]
+                     + ([("window", 0, 1.0, 2.2, 0.9, 2.1, 0.305)] if r.id == 0 else [])) for r in rooms]
     a, b = walls_between_rooms(rooms, storeys), walls_between_rooms(rot, storeys)
     assert len(a.walls) == len(b.walls)
     assert sorted((w.rooms, round(w.thickness, 9)) for w in a.walls) == sorted(

@@ -20,7 +20,7 @@ import numpy as np
 from pcrecon.building.model import OUTSIDE, BuildingOpening
 
 
-def _observations(rooms: Sequence, walls: Sequence) -> tuple[list, list]:
+def _observations(rooms: Sequence, walls: Sequence, p: dict) -> tuple[list, list]:
     """Each room opening as (wall id, room id, kind, s, width, height, sill, depth); notes of the unplaced."""
     obs, notes = [], []
     for r in rooms:
@@ -39,7 +39,7 @@ def _observations(rooms: Sequence, walls: Sequence) -> tuple[list, list]:
             st = stats[k] if k < len(stats) and isinstance(stats[k], dict) else {}
             dep = st.get("reveal_depth")
             obs.append((w.id, r.id, o.kind, s, o.width, float(c[:, 2].max() - c[:, 2].min()), o.sill,
-                        None if dep is None else float(dep)))
+                        None if dep is None else float(dep) - p["reveal_bias"]))
     return obs, notes
 
 
@@ -119,7 +119,7 @@ def wall_openings(rooms: Sequence, walls: Sequence, p: dict) -> tuple[tuple, tup
     ``adjacency`` holds (room a, opening id, room b) per door, a < b when both are
     rooms, b = OUTSIDE for a door to the outside.
     """
-    obs, notes = _observations(rooms, walls)
+    obs, notes = _observations(rooms, walls, p)
     by_id = {w.id: w for w in walls}
     ops, adj = [], []
     for k, g in enumerate(_groups(obs, p)):

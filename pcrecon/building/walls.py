@@ -68,13 +68,15 @@ WALL_PARAMS: dict = {
                           "overlap by a sliver)"),
     "opening_match": (0.30, "openings of two rooms on one wall whose centres are this close along the wall are "
                             "one doorway (half the narrowest door)"),
+    "reveal_bias": (0.005, "subtracted from a measured reveal depth: reveals.reveal_depth returns the far end "
+                           "of its last filled 1 cm bin, half a bin beyond the face on average"),
     "behind_probe": (0.30, "how far behind a wall the other side of an opening is looked for in the rooms' "
                            "footprints"),
 }
 
 
 def wall_params(params: dict | None = None) -> dict:
-    """Defaults of :data:`WALL_PARAMS` with ``params`` overrides (unknown names, non-positive values refused)."""
+    """Defaults of :data:`WALL_PARAMS` with ``params`` overrides (negative or non-numeric values refused)."""
     from pcrecon.building.slabs import SLAB_PARAMS
 
     table = {**WALL_PARAMS, **SLAB_PARAMS}
@@ -82,8 +84,8 @@ def wall_params(params: dict | None = None) -> dict:
     for k, v in (params or {}).items():
         if k not in table:
             continue  # the pipeline passes one dict to every stage; others' names are theirs
-        if not isinstance(v, (int, float)) or not np.isfinite(v) or v <= 0:
-            raise InvalidParameter(f"wall parameter {k!r} must be a positive number, got {v!r}")
+        if not isinstance(v, (int, float)) or not np.isfinite(v) or v < 0:
+            raise InvalidParameter(f"wall parameter {k!r} must be a number >= 0, got {v!r}")
         out[k] = float(v)
     return out
 
@@ -305,7 +307,7 @@ def _paired_draft(runs: list, piece: tuple) -> dict:
             "z0": min(za0, zb0), "z1": max(za1, zb1), "run": i, "lo": lo, "hi": hi}
 
 
-def _reveals(rooms: Sequence) -> dict:
+def _reveals(rooms: Sequence, p: dict) -> dict:
     """(room id, face id) -> [(plan centre (2,), reveal depth)] of the openings whose reveal was measured."""
     out: dict = {}
     for r in rooms:
@@ -315,6 +317,7 @@ def _reveals(rooms: Sequence) -> dict:
         for o, st in zip(r.model.openings, stats):
             dep = st.get("reveal_depth") if isinstance(st, dict) else None
             if dep:
+                dep = float(dep) - p["reveal_bias"]
                 ctr = np.asarray(o.corners, dtype=np.float64)[:, :2].mean(axis=0)
                 out.setdefault((r.id, int(o.wall_id)), []).append((ctr, float(dep)))
     return out
@@ -341,16 +344,18 @@ def _exterior_drafts(runs: list, left: list, reveals: dict, p: dict, default_thi
                   and abs(runs[e["run"]].c - r.c) < p["same_plane"]]
         if facade:
             d["t"], d["source"] = float(np.median(facade)), "reveals"
-            notes.append(f"room {r.room}: exterior wall without its own reveals takes {d['t']:.2f} m from the "
-                         "reveals on the same facade plane")
+            notes.append(("the reveals on the same facade plane", d["t"], r.room))
         elif everything:
             d["t"], d["source"] = float(np.median(everything)), "reveals"
-            notes.append(f"room {r.room}: exterior wall without reveals on its facade takes {d['t']:.2f} m, "
-                         "the median of the building's exterior reveals")
+            notes.append(("the median of the building's exterior reveals", d["t"], r.room))
         else:
             d["t"], d["source"] = float(default_thickness), "default"
-            notes.append(f"room {r.room}: exterior wall thickness {default_thickness:.2f} m is the default "
-                         "(no reveal measured)")
+            notes.append(("the default (no reveal measured)", d["t"], r.room))
+    summary = {}
+    for how, t, room in notes:
+        summary.setdefault((how, round(t, 3)), set()).add(room)
+    notes = [f"exterior walls of rooms {sorted(rs)} without reveals of their own: {t:.3f} m thick, {how}"
+             for (how, t), rs in summary.items()]
     for d in drafts:
         r = runs[d["run"]]
         d["axis"] = np.array([r.point(s) - r.n * (0.5 * d["t"]) for s in (d["lo"], d["hi"])])
@@ -625,7 +630,7 @@ def walls_between_rooms(rooms: Sequence, storeys: Sequence, params: dict | None 
     runs = [run for r in rooms for run in room_runs(r, p)]
     pairs, left = pair_runs(runs, p)
     drafts = [_paired_draft(runs, x) for x in pairs]
-    ext, notes = _exterior_drafts(runs, left, _reveals(rooms), p, default_thickness)
+    ext, notes = _exterior_drafts(runs, left, _reveals(rooms, p), p, default_thickness)
     for d in ext:
         other = _room_behind(runs, d, rooms, p)
         if other is not None:
