@@ -175,3 +175,24 @@ def test_rotated_plan_gives_the_same_walls():
     assert ua.symmetric_difference(ub).area < 1e-9
     assert body_overlaps(b.walls, 1e-9) == []
     assert len([o for o in b.openings if o.rooms == (0, 1)]) == 1
+
+
+def test_angled_partition_and_split_faces_are_one_wall():
+    # a partition at 71.6 deg to the facades; room A's side of it is two collinear faces (a split vertex)
+    t = 0.12
+    d = np.array([-1.0, 3.0]) / np.sqrt(10)
+    n = np.array([3.0, 1.0]) / np.sqrt(10)
+    dx = t / n[0]  # horizontal shift of the far face along y = const
+    a = make_room(0, [(0, 0), (4, 0), tuple(np.array([4, 0]) + 1.5 * np.sqrt(10) / 3 * d), (3, 3), (0, 3)], 0, 2.6)
+    b = make_room(1, [(4 + dx, 0), (8, 0), (8, 3), (3 + dx, 3)], 0, 2.6)
+    res = walls_between_rooms([a, b], [Storey(0, "00", 0.0, 2.6, (0, 1))])
+    part = [w for w in res.walls if w.rooms == (0, 1)]
+    assert len(part) == 1 and len(part[0].faces) == 3  # A's two faces and B's one
+    assert part[0].thickness == pytest.approx(t, abs=1e-9)
+    assert abs(part[0].direction @ d) == pytest.approx(1.0, abs=1e-9)
+    # the angled T junctions leave slivers of t^2/8 tan(18.4 deg) = 0.6 cm^2 at most
+    assert body_overlaps(res.walls, 1e-3) == []
+    outer = Polygon(rect(-0.2, -0.2, 8.2, 3.2))
+    expect = outer.difference(unary_union([Polygon(a.footprint), Polygon(b.footprint)]))
+    bodies = unary_union([Polygon(wall_body(w)) for w in res.walls])
+    assert bodies.symmetric_difference(expect).area < 4e-3
