@@ -250,11 +250,17 @@ def _subtract(ivs: list, cut: tuple) -> list:
 def pair_runs(runs: list, p: dict) -> tuple[list, list]:
     """Pieces of runs: ``[(i, j, lo, hi, d)]`` paired (in run i's coordinates) and ``[(i, lo, hi)]`` left over."""
     cands = []
-    for i, a in enumerate(runs):
-        for j in range(i + 1, len(runs)):
-            c = _pair_candidate(a, runs[j], p)
-            if c is not None:
-                cands.append((c[0], i, j, c[1], c[2]))
+    if runs:  # near-opposite normals and segments within reach: a cheap vectorised filter first
+        N = np.array([r.n for r in runs])
+        mid = np.array([r.point(0.5 * (r.s0 + r.s1)) for r in runs])
+        half = np.array([0.5 * (r.s1 - r.s0) for r in runs])
+        for i, a in enumerate(runs):
+            near = (N[i + 1:] @ a.n < -np.cos(p["parallel_angle"])) & (
+                np.linalg.norm(mid[i + 1:] - mid[i], axis=1) <= half[i + 1:] + half[i] + p["max_partition"])
+            for j in i + 1 + np.flatnonzero(near):
+                c = _pair_candidate(a, runs[j], p)
+                if c is not None:
+                    cands.append((c[0], i, int(j), c[1], c[2]))
     cands.sort(key=lambda x: (round(x[0], 4), x[1], x[2]))
     free = [[(r.s0, r.s1)] for r in runs]
     pairs = []
@@ -390,12 +396,15 @@ def _nodes(drafts: list, p: dict) -> list:
             k = parent[k]
         return k
 
-    for a in range(len(ends)):
-        wa, ea = ends[a]
-        for b in range(a + 1, len(ends)):
-            wb, eb = ends[b]
-            if wa == wb:
-                continue
+    if not ends:
+        return []
+    from scipy.spatial import cKDTree
+
+    pts = np.array([drafts[w]["axis"][e] for w, e in ends])
+    tmax = max(d["t"] for d in drafts)
+    for a, b in sorted(cKDTree(pts).query_pairs(tmax + p["join_tol"])):
+        (wa, ea), (wb, eb) = ends[a], ends[b]
+        if wa != wb:
             reach = 0.5 * (drafts[wa]["t"] + drafts[wb]["t"]) + p["join_tol"]
             if np.linalg.norm(drafts[wa]["axis"][ea] - drafts[wb]["axis"][eb]) <= reach:
                 parent[find(a)] = find(b)
