@@ -58,6 +58,8 @@ WALL_PARAMS: dict = {
                          "jog in a wall is deeper than the 15 cm smallest element)"),
     "run_gap": (0.05, "collinear faces of one room this close along the line are one run (faces split at a "
                       "ceiling step touch; a gap is a pillar or a notch)"),
+    "min_wall_height": (1.0, "a face lower than this is a soffit, bulkhead or stair riser of the room, not "
+                             "the side of a wall (a wall face spans floor to ceiling: >= 1.8 m)"),
     "min_overlap": (0.20, "two faces pair when they overlap this much along the wall (less: two rooms touching "
                           "at a corner)"),
     "min_height_overlap": (0.50, "two faces pair when they overlap this much in height (less: rooms of two "
@@ -140,12 +142,14 @@ class _Run:
         return self.c * self.n + s * self.u
 
 
-def _faces_of(room) -> list:
+def _faces_of(room, p: dict) -> list:
     """(face id, n (2,), c, s0, s1, z0, z1) of a room's wall faces, or of its footprint edges without a model."""
     out = []
     if room.model is not None:
         for f in room.model.wall_faces:
             c = np.asarray(f.corners, dtype=np.float64)
+            if c[:, 2].max() - c[:, 2].min() < p["min_wall_height"]:
+                continue
             n = np.asarray(f.normal, dtype=np.float64)[:2]
             n = n / np.linalg.norm(n)
             u = np.array([n[1], -n[0]])
@@ -169,7 +173,7 @@ def _faces_of(room) -> list:
 
 def room_runs(room, p: dict) -> list:
     """The wall runs of one room: its faces grouped by plane and merged along the line where they touch."""
-    faces = sorted(_faces_of(room), key=lambda f: (round(float(np.arctan2(f[1][1], f[1][0])), 6), f[2], f[3]))
+    faces = sorted(_faces_of(room, p), key=lambda f: (round(float(np.arctan2(f[1][1], f[1][0])), 6), f[2], f[3]))
     cos_tol = np.cos(p["parallel_angle"])
     groups: list = []
     for f in faces:
