@@ -126,6 +126,14 @@ def test_two_storeys_slab_thickness_measured():
     assert mid[0].bottom == pytest.approx(2.6) and mid[0].top == pytest.approx(2.85)
     # one partition per storey: the storeys' faces do not pair across the slab
     assert sorted(w.rooms for w in res.walls if OUTSIDE not in w.rooms) == [(0, 1), (2, 3)]
+    # walls span their storey from its floor to the slab's underside; each storey's junctions its own
+    for w in res.walls:
+        assert (w.bottom, w.top) == ((0.0, 2.6) if w.storey == 0 else (2.85, 5.45))
+    for k in (0, 1):
+        ws = [w for w in res.walls if w.storey == k]
+        assert body_overlaps(ws, 1e-9) == []
+        area = unary_union([Polygon(wall_body(w)) for w in ws]).area
+        assert area == pytest.approx(8.6 * 3.6 - 12 - 3.88 * 3, abs=1e-9)
 
 
 def test_door_to_an_unreconstructed_room_still_connects_it():

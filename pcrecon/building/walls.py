@@ -38,7 +38,7 @@ Frames: local metres of the input cloud, z up, plan geometry in (x, y).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Sequence
 
 import numpy as np
@@ -132,6 +132,7 @@ class _Run:
     z0: float
     z1: float
     spans: tuple = ()  # (face id, s0, s1, z0, z1) of each face along the run
+    band: int = 0  # storey index of the band (floor to slab) the run lies in
 
     @property
     def u(self) -> np.ndarray:
@@ -171,9 +172,37 @@ def _faces_of(room, p: dict) -> list:
     return out
 
 
-def room_runs(room, p: dict) -> list:
-    """The wall runs of one room: its faces grouped by plane and merged along the line where they touch."""
-    faces = sorted(_faces_of(room, p), key=lambda f: (round(float(np.arctan2(f[1][1], f[1][0])), 6), f[2], f[3]))
+def storey_bands(rooms: Sequence, storeys: Sequence) -> list:
+    """(storey index, floor z, slab underside z) per storey: walls span their storey from floor to slab.
+
+    The underside is the highest ceiling of the storey's rooms below the next storey's floor (a lower
+    ceiling is suspended or lowered; a stair shaft reaching the storey above is left out).
+    """
+    sts = sorted(storeys, key=lambda s: s.elevation)
+    if not sts:
+        return [(0, min(r.floor for r in rooms), max(r.ceiling for r in rooms))] if rooms else []
+    out = []
+    for k, st in enumerate(sts):
+        nxt = sts[k + 1].elevation if k + 1 < len(sts) else np.inf
+        cs = [r.ceiling for r in rooms if r.storey == st.index and r.ceiling <= nxt]
+        top = max(cs) if cs else (nxt if np.isfinite(nxt) else st.elevation + st.height)
+        out.append((st.index, float(st.elevation), float(top)))
+    return out
+
+
+def room_runs(room, p: dict, bands: Sequence = ((0, -np.inf, np.inf),)) -> list:
+    """The wall runs of one room per storey band: faces grouped by plane, merged along the line where they touch."""
+    runs = []
+    for band, lo, hi in bands:
+        faces = [(f[0], f[1], f[2], f[3], f[4], max(f[5], lo), min(f[6], hi)) for f in _faces_of(room, p)]
+        faces = [f for f in faces if f[6] - f[5] >= p["min_wall_height"]]
+        runs += [replace(r, band=band, z0=max(lo, r.z0) if np.isfinite(lo) else r.z0,
+                         z1=hi if np.isfinite(hi) else r.z1) for r in _plane_runs(room.id, faces, p)]
+    return runs
+
+
+def _plane_runs(room_id: int, faces: list, p: dict) -> list:
+    faces = sorted(faces, key=lambda f: (round(float(np.arctan2(f[1][1], f[1][0])), 6), f[2], f[3]))
     cos_tol = np.cos(p["parallel_angle"])
     groups: list = []
     for f in faces:
@@ -198,9 +227,9 @@ def room_runs(room, p: dict) -> list:
             if iv[0] <= max(x[1] for x in cur) + p["run_gap"]:
                 cur.append(iv)
             else:
-                runs.append(_make_run(room.id, n, c, cur))
+                runs.append(_make_run(room_id, n, c, cur))
                 cur = [iv]
-        runs.append(_make_run(room.id, n, c, cur))
+        runs.append(_make_run(room_id, n, c, cur))
     return runs
 
 
@@ -221,7 +250,7 @@ def _to_other(s: float, a: _Run, b: _Run) -> float:
 
 def _pair_candidate(a: _Run, b: _Run, p: dict):
     """(distance, lo, hi) in ``a``'s coordinates when ``a`` and ``b`` face each other across a wall, else None."""
-    if a.room == b.room or float(a.n @ b.n) > -np.cos(p["parallel_angle"]):
+    if a.room == b.room or a.band != b.band or float(a.n @ b.n) > -np.cos(p["parallel_angle"]):
         return None
     if min(a.z1, b.z1) - max(a.z0, b.z0) < p["min_height_overlap"]:
         return None
@@ -314,7 +343,7 @@ def _paired_draft(runs: list, piece: tuple) -> dict:
         axis, rooms = axis[::-1].copy(), (b.room, a.room)
     faces = [(a.room, f) for f in fa if f >= 0] + [(b.room, f) for f in fb if f >= 0]
     return {"axis": axis, "t": float(d), "rooms": rooms, "source": "two faces", "faces": sorted(faces),
-            "z0": min(za0, zb0), "z1": max(za1, zb1), "run": i, "lo": lo, "hi": hi}
+            "z0": min(a.z0, b.z0), "z1": max(a.z1, b.z1), "run": i, "lo": lo, "hi": hi, "band": a.band}
 
 
 def _reveals(rooms: Sequence, p: dict) -> dict:
@@ -341,7 +370,7 @@ def _exterior_drafts(runs: list, left: list, reveals: dict, p: dict, default_thi
         fs, z0, z1 = _span_of(r, lo, hi)
         deps = [dep for f in fs for ctr, dep in reveals.get((r.room, f), ())
                 if lo <= float(ctr @ r.u) <= hi and p["min_partition"] <= dep <= p["max_partition"]]
-        drafts.append({"run": i, "lo": lo, "hi": hi, "deps": deps, "z0": z0, "z1": z1,
+        drafts.append({"run": i, "lo": lo, "hi": hi, "deps": deps, "z0": r.z0, "z1": r.z1, "band": r.band,
                        "faces": sorted((r.room, f) for f in fs if f >= 0), "rooms": (r.room, OUTSIDE)})
     cos_tol = np.cos(p["parallel_angle"])
     everything = [dep for d in drafts for dep in d["deps"]]
@@ -408,7 +437,7 @@ def _nodes(drafts: list, p: dict) -> list:
     tmax = max(d["t"] for d in drafts)
     for a, b in sorted(cKDTree(pts).query_pairs(tmax + p["join_tol"])):
         (wa, ea), (wb, eb) = ends[a], ends[b]
-        if wa != wb:
+        if wa != wb and drafts[wa]["band"] == drafts[wb]["band"]:
             reach = 0.5 * (drafts[wa]["t"] + drafts[wb]["t"]) + p["join_tol"]
             if np.linalg.norm(drafts[wa]["axis"][ea] - drafts[wb]["axis"][eb]) <= reach:
                 parent[find(a)] = find(b)
@@ -510,7 +539,7 @@ def _end_on_body(drafts: list, w: int, e: int, p: dict):
     cos_tol = np.cos(p["parallel_angle"])
     best = None
     for k, o in enumerate(drafts):
-        if k == w or abs(float(_away(o, 0) @ _away(d, e))) > cos_tol:
+        if k == w or o["band"] != d["band"] or abs(float(_away(o, 0) @ _away(d, e))) > cos_tol:
             continue
         u = _away(o, 0)
         s = float((q - o["axis"][0]) @ u)
@@ -575,14 +604,12 @@ def _room_behind(runs: list, d: dict, rooms: Sequence, p: dict):
     return None if best is None else best[1]
 
 
-def _finish(drafts: list, rooms: Sequence) -> tuple:
+def _finish(drafts: list) -> tuple:
     """Wall objects with stable ids (by storey, rooms, position)."""
-    storey = {r.id: r.storey for r in rooms}
 
     def key(d):
         m = d["axis"].mean(axis=0)
-        return (min(storey[x] for x in d["rooms"] if x != OUTSIDE), tuple(d["rooms"]),
-                round(float(m[0]), 3), round(float(m[1]), 3))
+        return (int(d["band"]), tuple(d["rooms"]), round(float(m[0]), 3), round(float(m[1]), 3))
 
     out = []
     for k, d in enumerate(sorted(drafts, key=key)):
@@ -640,7 +667,7 @@ def walls_between_rooms(rooms: Sequence, storeys: Sequence, params: dict | None 
         raise InvalidParameter(f"default wall thickness must be a positive number of metres, got {default_thickness}")
     p = wall_params(params)
     rooms = sorted(rooms, key=lambda r: r.id)
-    runs = [run for r in rooms for run in room_runs(r, p)]
+    runs = [run for r in rooms for run in room_runs(r, p, storey_bands(rooms, storeys))]
     pairs, left = pair_runs(runs, p)
     drafts = [_paired_draft(runs, x) for x in pairs]
     ext, notes = _exterior_drafts(runs, left, _reveals(rooms, p), p, default_thickness)
@@ -652,7 +679,7 @@ def walls_between_rooms(rooms: Sequence, storeys: Sequence, params: dict | None 
                 d["axis"] = d["axis"][::-1].copy()
             notes.append(f"room {runs[d['run']].room}: faces {[f for _, f in d['faces']]} pair with no face of "
                          f"room {other} behind them (thickness: {d['source']})")
-    walls = _finish(join_walls(drafts + ext, p), rooms)
+    walls = _finish(join_walls(drafts + ext, p))
     for a, b, area in body_overlaps(walls, p["overlap_tol"]):
         notes.append(f"walls {a} and {b} overlap by {area:.3f} m^2 at their junction")
     for r in rooms:
