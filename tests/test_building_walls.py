@@ -204,3 +204,16 @@ def test_angled_partition_and_split_faces_are_one_wall():
     expect = outer.difference(unary_union([Polygon(a.footprint), Polygon(b.footprint)]))
     bodies = unary_union([Polygon(wall_body(w)) for w in res.walls])
     assert bodies.symmetric_difference(expect).area < 4e-3
+
+
+def test_a_doorway_seen_wider_from_one_side_is_the_hole_open_on_both():
+    # room B's view of the doorway took in 0.6 m of dark wall beside it: the hole is the intersection
+    t = 0.12
+    a = make_room(0, rect(0, 0, 4, 3), 0.0, 2.6, [("door", 1, 1.05, 1.95, 0.0, 2.0, t + 0.005)])
+    b = make_room(1, rect(4 + t, 0, 8, 3), 0.0, 2.6, [("door", 3, 0.45, 1.95, 0.0, 2.05, t + 0.005)])
+    res = walls_between_rooms([a, b], [Storey(0, "00", 0.0, 2.6, (0, 1))])
+    assert len(res.openings) == 1
+    d = res.openings[0]
+    assert d.rooms == (0, 1) and d.kind == "door"
+    assert d.width == pytest.approx(0.9) and d.height == pytest.approx(2.0)
+    assert np.allclose(d.centre, [4.06, 1.5])

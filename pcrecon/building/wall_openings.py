@@ -2,26 +2,43 @@
 
 A doorway in a partition is found from both rooms (two openings on the two
 faces of one wall, their centres a wall thickness apart across it and a few
-centimetres apart along it): it is one :class:`BuildingOpening` connecting both
-rooms, its size the mean of the two sides.  An opening seen from one side only
+centimetres apart along it, their extents overlapping): it is one
+:class:`BuildingOpening` connecting both rooms, its size the mean of the two
+views when they agree, else their intersection (the hole through the wall is
+open on both sides; a wider view took in a dark patch beside it).  An opening
+whose bottom is at its wall's floor is a door, whatever a view from a lower
+floor (a stair shaft) called it.  An opening seen from one side only
 connects the spaces of its wall (so a door to a room that was not reconstructed
 still connects to it when that room's footprint is behind the wall); windows of
 exterior walls connect the room and :data:`~pcrecon.building.model.OUTSIDE`.
-Thresholds: ``opening_match`` and ``behind_probe`` of
+Thresholds: ``opening_match``, ``opening_agree``, ``door_sill`` and ``behind_probe`` of
 :data:`pcrecon.building.walls.WALL_PARAMS`.
 """
 
 from __future__ import annotations
 
-from typing import Sequence
+from typing import NamedTuple, Sequence
 
 import numpy as np
 
 from pcrecon.building.model import OUTSIDE, BuildingOpening
 
 
+class _Obs(NamedTuple):
+    """One room's view of an opening, along its wall: centre ``s`` (m from the axis start)."""
+
+    wall: int
+    room: int
+    kind: str
+    s: float
+    width: float
+    height: float
+    sill: float
+    depth: float | None
+
+
 def _observations(rooms: Sequence, walls: Sequence, p: dict) -> tuple[list, list]:
-    """Each room opening as (wall id, room id, kind, s, width, height, sill, depth); notes of the unplaced."""
+    """Each room opening as an :class:`_Obs` in the wall carrying it; notes of the unplaced."""
     obs, notes = [], []
     for r in rooms:
         if r.model is None:
@@ -30,22 +47,26 @@ def _observations(rooms: Sequence, walls: Sequence, p: dict) -> tuple[list, list
         for k, o in enumerate(r.model.openings):
             c = np.asarray(o.corners, dtype=np.float64)
             ctr = c[:, :2].mean(axis=0)
-            w = _carrier(walls, r.id, int(o.wall_id), ctr)
+            w = _carrier(walls, r.id, int(o.wall_id), ctr, float(c[:, 2].mean()))
             if w is None:
                 notes.append(f"room {r.id}: {o.kind} on face {o.wall_id} is in no wall (left out)")
                 continue
             a = np.asarray(w.axis, dtype=np.float64)
-            s = float((ctr - a[0]) @ w.direction)
             st = stats[k] if k < len(stats) and isinstance(stats[k], dict) else {}
             dep = st.get("reveal_depth")
-            obs.append((w.id, r.id, o.kind, s, o.width, float(c[:, 2].max() - c[:, 2].min()), o.sill,
-                        None if dep is None else float(dep) - p["reveal_bias"]))
+            obs.append(_Obs(w.id, r.id, o.kind, float((ctr - a[0]) @ w.direction), o.width,
+                            float(c[:, 2].max() - c[:, 2].min()), o.sill,
+                            None if dep is None else float(dep) - p["reveal_bias"]))
     return obs, notes
 
 
-def _carrier(walls: Sequence, room: int, face: int, ctr: np.ndarray):
-    """The wall carrying face ``face`` of room ``room`` nearest to the plan point ``ctr`` (else a wall of the room)."""
-    cand = [w for w in walls if (room, face) in w.faces] or [w for w in walls if room in w.rooms]
+def _carrier(walls: Sequence, room: int, face: int, ctr: np.ndarray, zc: float):
+    """The wall carrying face ``face`` of room ``room`` at height ``zc`` nearest to the plan point ``ctr``.
+
+    Else the nearest wall of the room at that height; None when no wall is within its thickness + 0.5 m.
+    """
+    level = [w for w in walls if w.bottom <= zc <= w.top and room in w.rooms]
+    cand = [w for w in level if (room, face) in w.faces] or level
     best = None
     for w in cand:
         a = np.asarray(w.axis, dtype=np.float64)
@@ -58,18 +79,52 @@ def _carrier(walls: Sequence, room: int, face: int, ctr: np.ndarray):
     return best[1]
 
 
+def _overlap(a0: float, a1: float, b0: float, b1: float) -> float:
+    return min(a1, b1) - max(a0, b0)
+
+
+def _same(g: list, o: _Obs, p: dict) -> bool:
+    """Whether ``o`` (another room's view) is the opening of group ``g``: centres close or extents overlapping."""
+    if any(x.room == o.room for x in g):
+        return False
+    for x in g:
+        ds = _overlap(x.s - x.width / 2, x.s + x.width / 2, o.s - o.width / 2, o.s + o.width / 2)
+        dz = _overlap(x.sill, x.sill + x.height, o.sill, o.sill + o.height)
+        if dz >= 0.5 * min(x.height, o.height) and (
+                abs(x.s - o.s) <= p["opening_match"] or ds >= 0.5 * min(x.width, o.width)):
+            return True
+    return False
+
+
 def _groups(obs: list, p: dict) -> list:
-    """Observations of one opening: same wall, other rooms, centres within ``opening_match`` along the wall."""
-    obs = sorted(obs, key=lambda o: (o[0], o[3], o[1]))
+    """Observations of one opening: the same wall, seen from its two rooms."""
     groups: list = []
-    for o in obs:
-        g = groups[-1] if groups else None
-        if (g is not None and g[0][0] == o[0] and all(x[1] != o[1] for x in g)
-                and abs(o[3] - np.mean([x[3] for x in g])) <= p["opening_match"]):
-            g.append(o)
+    for o in sorted(obs, key=lambda o: (o.wall, o.s, o.room)):
+        for g in groups:
+            if g[0].wall == o.wall and _same(g, o, p):
+                g.append(o)
+                break
         else:
             groups.append([o])
     return groups
+
+
+def _extent(g: list, p: dict) -> tuple:
+    """(s, width, sill, height) of one opening from its views.
+
+    Views that agree within ``opening_agree`` are averaged; otherwise the hole
+    through the wall is what is open on both sides: the intersection of the views
+    (a wider view took in a dark patch next to the hole).
+    """
+    if len(g) == 1 or (np.ptp([o.width for o in g]) <= p["opening_agree"]
+                       and np.ptp([o.height for o in g]) <= p["opening_agree"]):
+        return (float(np.mean([o.s for o in g])), float(np.mean([o.width for o in g])),
+                float(np.mean([o.sill for o in g])), float(np.mean([o.height for o in g])))
+    s0 = max(o.s - o.width / 2 for o in g)
+    s1 = min(o.s + o.width / 2 for o in g)
+    z0 = max(o.sill for o in g)
+    z1 = min(o.sill + o.height for o in g)
+    return 0.5 * (s0 + s1), s1 - s0, z0, z1 - z0
 
 
 def _behind(rooms: Sequence, wall, room: int, s: float, p: dict):
@@ -89,26 +144,25 @@ def _behind(rooms: Sequence, wall, room: int, s: float, p: dict):
 
 def _opening(k: int, g: list, walls: dict, rooms: Sequence, p: dict) -> tuple:
     """(BuildingOpening, note or None) of one group of observations."""
-    w = walls[g[0][0]]
-    kinds = [o[2] for o in g]
-    kind = "door" if kinds.count("door") >= kinds.count("window") else "window"
-    seen = sorted({o[1] for o in g})
+    w = walls[g[0].wall]
+    s, width, sill, height = _extent(g, p)
+    doorish = any(o.kind == "door" for o in g) or sill <= w.bottom + p["door_sill"]
+    kind = "door" if doorish else "window"
+    seen = sorted({o.room for o in g})
     note = None
     if len(seen) >= 2:
         linked = tuple(seen[:2])
     elif OUTSIDE not in w.rooms:
         linked = tuple(sorted(w.rooms))
     else:
-        other = _behind(rooms, w, seen[0], float(np.mean([o[3] for o in g])), p)
+        other = _behind(rooms, w, seen[0], s, p)
         linked = (seen[0], OUTSIDE) if other == OUTSIDE else tuple(sorted((seen[0], other)))
         if other != OUTSIDE:
             note = f"room {seen[0]}: {kind} in an unpaired wall leads to room {other} behind it"
-    s = float(np.mean([o[3] for o in g]))
     a = np.asarray(w.axis, dtype=np.float64)
-    deps = [o[7] for o in g if o[7] is not None]
+    deps = [o.depth for o in g if o.depth is not None]
     op = BuildingOpening(id=k, kind=kind, wall=w.id, rooms=linked, centre=a[0] + s * w.direction,
-                         width=float(np.mean([o[4] for o in g])), height=float(np.mean([o[5] for o in g])),
-                         sill=float(np.mean([o[6] for o in g])),
+                         width=float(width), height=float(height), sill=float(sill),
                          depth=float(np.median(deps)) if deps else None)
     return op, note
 

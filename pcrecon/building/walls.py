@@ -70,6 +70,10 @@ WALL_PARAMS: dict = {
                           "overlap by a sliver)"),
     "opening_match": (0.30, "openings of two rooms on one wall whose centres are this close along the wall are "
                             "one doorway (half the narrowest door)"),
+    "opening_agree": (0.05, "two rooms' views of one opening whose widths and heights differ less than this "
+                            "are averaged; more: the hole is their intersection (a view took in a dark patch)"),
+    "door_sill": (0.10, "an opening whose bottom is this close to its wall's floor is a door (a window sill is "
+                        ">= 0.3 m up; a door seen from a lower floor, e.g. a stair shaft, looks like a window)"),
     "reveal_bias": (0.005, "subtracted from a measured reveal depth: reveals.reveal_depth returns the far end "
                            "of its last filled 1 cm bin, half a bin beyond the face on average"),
     "behind_probe": (0.30, "how far behind a wall the other side of an opening is looked for in the rooms' "
