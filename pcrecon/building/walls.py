@@ -74,6 +74,8 @@ WALL_PARAMS: dict = {
                             "are averaged; more: the hole is their intersection (a view took in a dark patch)"),
     "door_sill": (0.10, "an opening whose bottom is this close to its wall's floor is a door (a window sill is "
                         ">= 0.3 m up; a door seen from a lower floor, e.g. a stair shaft, looks like a window)"),
+    "min_reveals": (3, "reveal depths a facade plane needs for its own exterior thickness (their median); with "
+                       "fewer, the building's median (one reveal seen at a grazing angle ends short)"),
     "reveal_bias": (0.005, "subtracted from a measured reveal depth: reveals.reveal_depth returns the far end "
                            "of its last filled 1 cm bin, half a bin beyond the face on average"),
     "behind_probe": (0.30, "how far behind a wall the other side of an opening is looked for in the rooms' "
@@ -367,7 +369,9 @@ def _reveals(rooms: Sequence, p: dict) -> dict:
 
 
 def _exterior_drafts(runs: list, left: list, reveals: dict, p: dict, default_thickness: float) -> tuple:
-    """Drafts of the unpaired pieces with their thickness: own reveals, the facade's, the building's, or default."""
+    """Drafts of the unpaired pieces with their thickness: the median reveal depth of their facade plane
+    (a single reveal may end short where its far part was seen at a grazing angle), else of the building,
+    else the default."""
     drafts, notes = [], []
     for i, lo, hi in left:
         r = runs[i]
@@ -380,14 +384,12 @@ def _exterior_drafts(runs: list, left: list, reveals: dict, p: dict, default_thi
     everything = [dep for d in drafts for dep in d["deps"]]
     for d in drafts:
         r = runs[d["run"]]
-        if d["deps"]:
-            d["t"], d["source"] = float(np.median(d["deps"])), "reveals"
-            continue
         facade = [dep for e in drafts for dep in e["deps"] if float(runs[e["run"]].n @ r.n) > cos_tol
-                  and abs(runs[e["run"]].c - r.c) < p["same_plane"]]
-        if facade:
+                  and abs(runs[e["run"]].c - r.c) < p["same_plane"]]  # a facade plane spans the storeys
+        if len(facade) >= p["min_reveals"] or (facade and len(everything) < p["min_reveals"]):
             d["t"], d["source"] = float(np.median(facade)), "reveals"
-            notes.append(("the reveals on the same facade plane", d["t"], r.room))
+            if not d["deps"]:
+                notes.append(("the median of the reveals on its facade plane", d["t"], r.room))
         elif everything:
             d["t"], d["source"] = float(np.median(everything)), "reveals"
             notes.append(("the median of the building's exterior reveals", d["t"], r.room))
@@ -397,7 +399,7 @@ def _exterior_drafts(runs: list, left: list, reveals: dict, p: dict, default_thi
     summary = {}
     for how, t, room in notes:
         summary.setdefault((how, round(t, 3)), set()).add(room)
-    notes = [f"exterior walls of rooms {sorted(rs)} without reveals of their own: {t:.3f} m thick, {how}"
+    notes = [f"exterior walls of rooms {sorted(rs)}: {t:.3f} m thick, {how}"
              for (how, t), rs in summary.items()]
     for d in drafts:
         r = runs[d["run"]]
