@@ -217,3 +217,84 @@ def test_a_doorway_seen_wider_from_one_side_is_the_hole_open_on_both():
     assert d.rooms == (0, 1) and d.kind == "door"
     assert d.width == pytest.approx(0.9) and d.height == pytest.approx(2.0)
     assert np.allclose(d.centre, [4.06, 1.5])
+
+
+# -- a generated building (pcrecon.synth.building), rooms reconstructed one by one ----------------------------------
+
+
+@pytest.fixture(scope="module")
+def generated():
+    """Two storeys of four rooms off a corridor (tuning seed 2), scanned at 0.8 deg, walls of the rooms' models."""
+    from building_rooms import as_building, reconstructed_rooms
+
+    from pcrecon.building.evaluate import score
+    from pcrecon.synth.building import TUNING_SEEDS, random_building, scan_building
+
+    seed = TUNING_SEEDS[2]
+    bs = random_building(seed, storeys=2, rooms=4, stair=False)
+    cloud, _ = scan_building(bs, seed=seed, step_deg=0.8)
+    rooms, storeys = reconstructed_rooms(cloud, bs.truth)
+    res = walls_between_rooms(rooms, storeys)
+    return bs.truth, rooms, res, score(as_building(rooms, storeys, res, cloud.offset), bs.truth)
+
+
+def test_generated_partitions_and_wall_bodies(generated):
+    truth, rooms, res, sc = generated
+    assert len(rooms) == len(truth.rooms)
+    assert len(sc.partition_thickness_errors) == sum(OUTSIDE not in w.rooms for w in truth.walls)
+    assert np.max(np.abs(sc.partition_thickness_errors)) <= 0.01
+    assert sc.walls_matched == sc.walls_true
+    assert sc.wall_iou >= 0.90
+    assert body_overlaps(res.walls, res.parameters["overlap_tol"]) == []
+    assert {w.thickness_source for w in res.walls if OUTSIDE not in w.rooms} == {"two faces"}
+
+
+def _found_to_truth(rooms, truth):
+    by_name = {r.name: r.id for r in truth.rooms}
+    return {r.id: by_name[r.name] for r in rooms} | {OUTSIDE: OUTSIDE}
+
+
+def test_generated_doors_between_rooms_exact(generated):
+    truth, rooms, res, sc = generated
+    f2t = _found_to_truth(rooms, truth)
+    true_doors = [o for o in truth.openings if o.kind == "door" and OUTSIDE not in o.rooms]
+    found = [o for o in res.openings if o.kind == "door" and OUTSIDE not in o.rooms]
+
+    def hit(f, t):
+        return ({f2t[r] for r in f.rooms} == set(t.rooms)
+                and np.linalg.norm(np.asarray(f.centre) - np.asarray(t.centre)) < 0.3)
+
+    assert all(any(hit(f, t) for f in found) for t in true_doors if not t.closed)  # recall 1 (open doors)
+    assert all(any(hit(f, t) for t in true_doors) for f in found)  # precision 1 (closed ones may be found)
+    assert len({o.id for o in found}) == len(found) and len(found) <= len(true_doors)
+    assert {(a, b) for a, _, b in res.adjacency} == {tuple(sorted(o.rooms)) for o in res.openings if o.kind == "door"}
+
+
+def test_generated_windows_in_exterior_walls(generated):
+    truth, rooms, res, sc = generated
+    f2t = _found_to_truth(rooms, truth)
+    assert sc.opening_precision_kind == 1.0
+    wins = [o for o in res.openings if o.kind == "window"]
+    assert wins and all(OUTSIDE in o.rooms for o in wins)
+    # every window a room's model found is one building window of its room and the outside
+    seen = sum(o.kind == "window" for r in rooms for o in r.model.openings)
+    assert len(wins) == seen
+    for t in (o for o in truth.openings if o.kind == "window"):
+        near = [f for f in wins if np.linalg.norm(np.asarray(f.centre) - np.asarray(t.centre)) < 0.3
+                and abs(f.sill - t.sill) < 0.1]
+        assert len(near) <= 1
+        if near:
+            assert {f2t[r] for r in near[0].rooms} == set(t.rooms)
+
+
+def test_generated_slabs(generated):
+    truth, rooms, res, sc = generated
+    measured = [s for s in res.slabs if s.thickness_from_scan]
+    assert [(s.kind, s.storey) for s in measured] == [("floor", 1)]
+    t = [s for s in truth.slabs if s.kind == "floor" and s.storey == 1][0]
+    assert measured[0].thickness == pytest.approx(t.thickness, abs=0.01)
+    assert measured[0].top == pytest.approx(t.top, abs=0.01)
+    assert Polygon(measured[0].footprint).symmetric_difference(Polygon(t.footprint)).area < 0.02 * Polygon(t.footprint).area
+    defaults = [s for s in res.slabs if not s.thickness_from_scan]
+    assert sorted(s.kind for s in defaults) == ["floor", "roof"]
+    assert sum("slab" in n and "default" in n for n in res.notes) == 2
