@@ -13,8 +13,11 @@ Method (nothing assumes walls along the axes; planes are compared by their
 normals with an angle tolerance):
 
 1. *Runs*: the faces of one room on one plane (parallel, same side, offsets
-   within ``same_plane``), merged along the line where they touch.  A room with
-   no model (seen only through a doorway) gives runs from its footprint edges.
+   within ``same_plane``), merged along the line where they touch, per storey
+   band (a storey's floor to its slab's underside: walls span that, and a stair
+   shaft's faces reaching the storey above pair per storey).  Faces lower than
+   ``min_wall_height`` (soffits, risers) are no wall sides.  A room with no model
+   (seen only through a doorway) gives runs from its footprint edges.
 2. *Pairs*: two runs of different rooms pair when they are parallel, face each
    other and are ``min_partition``..``max_partition`` apart, overlapping along
    the line and in height.  Candidates are taken nearest first; the part of a run
@@ -22,14 +25,18 @@ normals with an angle tolerance):
    several rooms is split into one wall per room.
 3. *Exterior pieces*: what is left of a run after the pairs, longer than
    ``max_partition`` (shorter leftovers are the ends of crossing walls, closed
-   by the junctions).
+   by the junctions).  Thickness: the median reveal depth of the openings on its
+   facade plane (``min_reveals`` of them), else of all exterior openings, else
+   the default; a piece with another room's footprint right behind it is a wall
+   between the two (noted: that room's face was not found).
 4. *Junctions*: wall ends closer than half the sum of their thicknesses (plus
    ``join_tol``) meet at one node.  At a node two collinear walls run through
    (both end where the crossing walls' axes cross theirs) and the others stop at
    the through walls' body; with no collinear pair (a corner) the thicker wall
    reaches the outer side of the other and the other stops at it.  Wall bodies
    (axis +- thickness/2 rectangles) so meet without gaps or overlaps (exactly at
-   right angles; at other angles with a sliver below ``overlap_tol``).
+   right angles; at other angles with a sliver below ``overlap_tol``).  A free
+   end against another wall's side (a T onto an unsplit wall) stops at its body.
 5. *Openings* (:mod:`pcrecon.building.wall_openings`) and *slabs*
    (:mod:`pcrecon.building.slabs`).
 
