@@ -331,12 +331,9 @@ def pair_runs(runs: list, p: dict) -> tuple[list, list]:
 # -- drafts: wall axes before the junctions ------------------------------------------
 
 
-def _span_of(run: _Run, lo: float, hi: float) -> tuple[list, float, float]:
-    """Face ids of ``run`` overlapping ``lo..hi`` and their z range."""
-    fs = [sp for sp in run.spans if min(hi, sp[2]) - max(lo, sp[1]) > 0]
-    if not fs:
-        return [], run.z0, run.z1
-    return [sp[0] for sp in fs], min(sp[3] for sp in fs), max(sp[4] for sp in fs)
+def _span_of(run: _Run, lo: float, hi: float) -> list:
+    """Face ids of ``run`` overlapping ``lo..hi``."""
+    return [sp[0] for sp in run.spans if min(hi, sp[2]) - max(lo, sp[1]) > 0]
 
 
 def _paired_draft(runs: list, piece: tuple) -> dict:
@@ -347,9 +344,9 @@ def _paired_draft(runs: list, piece: tuple) -> dict:
         pa = a.point(s)
         pb = b.point(_to_other(s, a, b))
         ends.append(0.5 * (pa + pb))
-    fa, za0, za1 = _span_of(a, lo, hi)
+    fa = _span_of(a, lo, hi)
     bl, bh = sorted(_to_other(s, a, b) for s in (lo, hi))
-    fb, zb0, zb1 = _span_of(b, bl, bh)
+    fb = _span_of(b, bl, bh)
     axis = np.array(ends)
     rooms = (a.room, b.room)
     if b.room < a.room:
@@ -382,7 +379,7 @@ def _exterior_drafts(runs: list, left: list, reveals: dict, p: dict, default_thi
     drafts, notes = [], []
     for i, lo, hi in left:
         r = runs[i]
-        fs, z0, z1 = _span_of(r, lo, hi)
+        fs = _span_of(r, lo, hi)
         deps = [dep for f in fs for ctr, dep in reveals.get((r.room, f), ())
                 if lo <= float(ctr @ r.u) <= hi and p["min_partition"] <= dep <= p["max_partition"]]
         drafts.append({"run": i, "lo": lo, "hi": hi, "deps": deps, "z0": r.z0, "z1": r.z1, "band": r.band,
