@@ -298,3 +298,14 @@ def test_generated_slabs(generated):
     defaults = [s for s in res.slabs if not s.thickness_from_scan]
     assert sorted(s.kind for s in defaults) == ["floor", "roof"]
     assert sum("slab" in n and "default" in n for n in res.notes) == 2
+
+
+def test_a_window_only_one_scanned_side_saw_is_no_hole():
+    # room A "sees" a small window in the partition; room B, scanned too, saw wall there
+    t = 0.12
+    a = make_room(0, rect(0, 0, 4, 3), 0.0, 2.6, [("window", 1, 1.0, 1.25, 1.0, 1.3, None),
+                                                  ("door", 1, 2.0, 2.9, 0.0, 2.0, t + 0.005)])
+    b = make_room(1, rect(4 + t, 0, 8, 3), 0.0, 2.6)  # the door is closed: its leaf in B's face
+    res = walls_between_rooms([a, b], [Storey(0, "00", 0.0, 2.6, (0, 1))])
+    assert [(o.kind, o.rooms) for o in res.openings] == [("door", (0, 1))]
+    assert any("window" in n and "left out" in n for n in res.notes)

@@ -7,7 +7,9 @@ centimetres apart along it, their extents overlapping): it is one
 views when they agree, else their intersection (the hole through the wall is
 open on both sides; a wider view took in a dark patch beside it).  An opening
 whose bottom is at its wall's floor is a door, whatever a view from a lower
-floor (a stair shaft) called it.  An opening seen from one side only
+floor (a stair shaft) called it.  A window in a wall between two scanned rooms
+that only one of them saw is no hole through the wall (the other room's scan
+shows wall there): it is left out, with a note.  An opening seen from one side only
 connects the spaces of its wall (so a door to a room that was not reconstructed
 still connects to it when that room's footprint is behind the wall); windows of
 exterior walls connect the room and :data:`~pcrecon.building.model.OUTSIDE`.
@@ -175,8 +177,15 @@ def wall_openings(rooms: Sequence, walls: Sequence, p: dict) -> tuple[tuple, tup
     """
     obs, notes = _observations(rooms, walls, p)
     by_id = {w.id: w for w in walls}
+    scanned = {r.id for r in rooms if r.model is not None and r.observed == "full"}
     ops, adj = [], []
-    for k, g in enumerate(_groups(obs, p)):
+    for g in _groups(obs, p):
+        blind = _unseen_behind(g, by_id[g[0].wall], scanned)
+        if blind is not None:
+            notes.append(f"room {g[0].room}: window on wall {g[0].wall} not seen from room {blind} behind it, "
+                         "so no hole through the wall (left out)")
+            continue
+        k = len(ops)
         op, note = _opening(k, g, by_id, rooms, p)
         ops.append(op)
         if note:
@@ -185,3 +194,14 @@ def wall_openings(rooms: Sequence, walls: Sequence, p: dict) -> tuple[tuple, tup
             a, b = op.rooms
             adj.append((b, k, a) if a == OUTSIDE else (a, k, b))
     return tuple(ops), tuple(adj), notes
+
+
+def _unseen_behind(g: list, wall, scanned: set):
+    """The scanned room behind a window only one side saw (a hole would show from both), else None.
+
+    Doors seen from one side stay: a closed door's leaf sits in one face, the other side sees a wall.
+    """
+    if len({o.room for o in g}) > 1 or any(o.kind == "door" for o in g) or OUTSIDE in wall.rooms:
+        return None
+    other = [r for r in wall.rooms if r != g[0].room]
+    return other[0] if other and other[0] in scanned else None
