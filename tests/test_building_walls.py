@@ -309,3 +309,25 @@ def test_a_window_only_one_scanned_side_saw_is_no_hole():
     res = walls_between_rooms([a, b], [Storey(0, "00", 0.0, 2.6, (0, 1))])
     assert [(o.kind, o.rooms) for o in res.openings] == [("door", (0, 1))]
     assert any("window" in n and "left out" in n for n in res.notes)
+
+
+def test_a_face_in_front_of_a_shared_wall_is_no_wall_of_its_own():
+    # room A's east side: the wall face above 1.2 m, a cabinet front 0.22 m inside the room below it
+    from dataclasses import replace
+
+    from pcrecon.model import WallFace
+
+    rooms, storeys = _two_rooms()
+    a = rooms[0]
+    faces = [f for f in a.model.wall_faces if f.id != 1]
+    east = np.array([[4.0, 3.0, 1.2], [4.0, 0.0, 1.2], [4.0, 0.0, 2.6], [4.0, 3.0, 2.6]])
+    front = east.copy()
+    front[:, 0], front[:, 2] = 3.78, [0.0, 0.0, 1.2, 1.2]
+    faces += [WallFace(1, east, np.array([-1.0, 0, 0])), WallFace(9, front, np.array([-1.0, 0, 0]))]
+    a = replace(a, model=replace(a.model, wall_faces=tuple(faces)))
+    res = walls_between_rooms([a, rooms[1]], storeys)
+    shared = [w for w in res.walls if 1 in w.rooms and 0 in w.rooms]
+    assert len(shared) == 1 and shared[0].thickness == pytest.approx(0.12)
+    assert (0, 9) not in {f for w in res.walls for f in w.faces}
+    assert body_overlaps(res.walls, 1e-9) == []
+    assert any("in front of the wall" in n for n in res.notes)

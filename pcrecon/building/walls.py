@@ -614,6 +614,36 @@ def _room_behind(runs: list, d: dict, rooms: Sequence, p: dict):
     return None if best is None else best[1]
 
 
+def _drop_shadowed(runs: list, left: list, paired: list, p: dict) -> tuple[list, list]:
+    """Unpaired pieces standing in front of a paired wall (furniture, a lower part of the room) left out.
+
+    A piece is shadowed when a paired wall of its storey runs parallel behind it, within
+    ``max_partition``, along at least half of it: the wall is already there.
+    """
+    cos_tol = np.cos(p["parallel_angle"])
+    keep, notes = [], []
+    for piece in left:
+        i, lo, hi = piece
+        r = runs[i]
+        hit = None
+        for w in paired:
+            if w["band"] != r.band or abs(float(_normal(w["axis"]) @ r.n)) < cos_tol:
+                continue
+            behind = r.c - float(np.mean(w["axis"], axis=0) @ r.n)
+            if not 0.0 < behind - 0.5 * w["t"] <= p["max_partition"]:
+                continue
+            sw = sorted(float(x @ r.u) for x in w["axis"])
+            if min(hi, sw[1]) - max(lo, sw[0]) >= 0.5 * (hi - lo):
+                hit = (w, behind - 0.5 * w["t"])
+                break
+        if hit is None:
+            keep.append(piece)
+        else:
+            notes.append(f"room {r.room}: faces {[f for f in _span_of(r, lo, hi) if f >= 0]} stand {hit[1]:.2f} m in front of the "
+                         f"wall of rooms {hit[0]['rooms']} (furniture or a lower part), no wall of their own")
+    return keep, notes
+
+
 def _finish(drafts: list) -> tuple:
     """Wall objects with stable ids (by storey, rooms, position)."""
 
@@ -680,7 +710,9 @@ def walls_between_rooms(rooms: Sequence, storeys: Sequence, params: dict | None 
     runs = [run for r in rooms for run in room_runs(r, p, storey_bands(rooms, storeys))]
     pairs, left = pair_runs(runs, p)
     drafts = [_paired_draft(runs, x) for x in pairs]
-    ext, notes = _exterior_drafts(runs, left, _reveals(rooms, p), p, default_thickness)
+    left, notes = _drop_shadowed(runs, left, drafts, p)
+    ext, enotes = _exterior_drafts(runs, left, _reveals(rooms, p), p, default_thickness)
+    notes += enotes
     for d in ext:
         other = _room_behind(runs, d, rooms, p)
         if other is not None:
