@@ -331,3 +331,19 @@ def test_a_face_in_front_of_a_shared_wall_is_no_wall_of_its_own():
     assert (0, 9) not in {f for w in res.walls for f in w.faces}
     assert body_overlaps(res.walls, 1e-9) == []
     assert any("in front of the wall" in n for n in res.notes)
+
+
+def test_deterministic_and_bad_parameters_refused():
+    from pcrecon.errors import InvalidParameter
+
+    rooms, storeys = _two_rooms()
+    a, b = walls_between_rooms(rooms, storeys), walls_between_rooms(list(reversed(rooms)), storeys)
+    assert [(w.id, w.rooms, w.axis.tolist(), w.thickness) for w in a.walls] == [
+        (w.id, w.rooms, w.axis.tolist(), w.thickness) for w in b.walls]
+    assert [(o.id, o.kind, o.wall, o.rooms) for o in a.openings] == [(o.id, o.kind, o.wall, o.rooms) for o in b.openings]
+    assert a.notes == b.notes
+    with pytest.raises(InvalidParameter, match="max_partition"):
+        walls_between_rooms(rooms, storeys, {"max_partition": -1})
+    with pytest.raises(InvalidParameter, match="default wall thickness"):
+        walls_between_rooms(rooms, storeys, default_thickness=0.0)
+    assert walls_between_rooms(rooms, storeys, {"grid_xy": 0.02}).parameters["max_partition"] == 0.6
