@@ -357,7 +357,7 @@ def _paired_draft(runs: list, piece: tuple) -> dict:
 
 
 def _reveals(rooms: Sequence, p: dict) -> dict:
-    """(room id, face id) -> [(plan centre (2,), reveal depth)] of the openings whose reveal was measured."""
+    """(room id, face id) -> [(plan centre (2,), reveal depth, kind)] of the openings whose reveal was measured."""
     out: dict = {}
     for r in rooms:
         if r.model is None:
@@ -368,20 +368,24 @@ def _reveals(rooms: Sequence, p: dict) -> dict:
             if dep:
                 dep = float(dep) - p["reveal_bias"]
                 ctr = np.asarray(o.corners, dtype=np.float64)[:, :2].mean(axis=0)
-                out.setdefault((r.id, int(o.wall_id)), []).append((ctr, float(dep)))
+                out.setdefault((r.id, int(o.wall_id)), []).append((ctr, float(dep), o.kind))
     return out
 
 
 def _exterior_drafts(runs: list, left: list, reveals: dict, p: dict, default_thickness: float) -> tuple:
     """Drafts of the unpaired pieces with their thickness: the median reveal depth of their facade plane
     (a single reveal may end short where its far part was seen at a grazing angle), else of the building,
-    else the default."""
+    else the default.  Windows' reveals are used when there are any (doors' only otherwise)."""
     drafts, notes = [], []
+    found = [(i, lo, hi, ctr, dep, kind) for i, lo, hi in left for f in _span_of(runs[i], lo, hi)
+             for ctr, dep, kind in reveals.get((runs[i].room, f), ())
+             if lo <= float(ctr @ runs[i].u) <= hi and p["min_partition"] <= dep <= p["max_partition"]]
+    # windows' reveals when there are any: a door's is often interrupted (frame, threshold, porch step)
+    use = "window" if any(x[5] == "window" for x in found) else "door"
     for i, lo, hi in left:
         r = runs[i]
         fs = _span_of(r, lo, hi)
-        deps = [dep for f in fs for ctr, dep in reveals.get((r.room, f), ())
-                if lo <= float(ctr @ r.u) <= hi and p["min_partition"] <= dep <= p["max_partition"]]
+        deps = [x[4] for x in found if x[:3] == (i, lo, hi) and x[5] == use]
         drafts.append({"run": i, "lo": lo, "hi": hi, "deps": deps, "z0": r.z0, "z1": r.z1, "band": r.band,
                        "faces": sorted((r.room, f) for f in fs if f >= 0), "rooms": (r.room, OUTSIDE)})
     cos_tol = np.cos(p["parallel_angle"])
