@@ -1,0 +1,349 @@
+"""Walls between rooms (pcrecon.building.walls): faces paired into walls, junctions, openings, slabs.
+
+Unit level: rooms made by hand (exact numbers).  Generated buildings
+(pcrecon.synth.building) are checked against their truth further down.
+"""
+
+import numpy as np
+import pytest
+from shapely.geometry import Polygon
+from shapely.ops import unary_union
+
+from pcrecon.building.model import OUTSIDE, Room, Storey
+from pcrecon.building.slabs import wall_body
+from pcrecon.building.walls import body_overlaps, walls_between_rooms
+
+
+def polygon_model(footprint, z0, z1, openings=()):
+    """A prism room's BuildingModel by hand: ``footprint`` (k, 2) ccw, openings (kind, edge, s0, s1, b, t, depth)."""
+    import trimesh
+
+    from pcrecon.model import BuildingModel, Level, Mesh, Opening, WallFace
+
+    fp = np.asarray(footprint, dtype=float)
+    faces, ops, stats = [], [], []
+    for k in range(len(fp)):
+        p, q = fp[k], fp[(k + 1) % len(fp)]
+        u = (q - p) / np.linalg.norm(q - p)
+        n = np.array([-u[1], u[0], 0.0])
+        faces.append(WallFace(k, np.array([[*q, z0], [*p, z0], [*p, z1], [*q, z1]]), n))
+    for kind, k, s0, s1, b, t, depth in openings:
+        p, q = fp[k], fp[(k + 1) % len(fp)]
+        u = (q - p) / np.linalg.norm(q - p)
+        a, c = p + s1 * u, p + s0 * u
+        ops.append(Opening(kind, k, np.array([[*a, b], [*c, b], [*c, t], [*a, t]])))
+        stats.append({"kind": kind, "wall_id": k, "reveal_depth": depth})
+    mesh = trimesh.creation.extrude_polygon(Polygon(fp), z1 - z0)
+    solid = Mesh(np.asarray(mesh.vertices) + [0, 0, z0], np.asarray(mesh.faces, dtype=np.int64))
+    ring = np.c_[fp, np.zeros(len(fp))]
+    return BuildingModel(solid=solid, cuboids=(), rotation=0.0, pivot=np.zeros(3), corners=np.zeros((0, 3)),
+                         wall_faces=tuple(faces), openings=tuple(ops),
+                         levels=(Level("floor", z0, (ring + [0, 0, z0],)), Level("ceiling", z1, (ring + [0, 0, z1],))),
+                         wireframe=np.zeros((0, 2, 3)), wireframe_kinds=np.array([], dtype=str),
+                         stats={"openings": stats})
+
+
+def make_room(rid, footprint, z0, z1, openings=(), storey=0, model=True):
+    fp = np.asarray(footprint, dtype=float)
+    return Room(id=rid, name=f"{storey:02d}.{rid:02d}", storey=storey, footprint=fp, floor=z0, ceiling=z1,
+                model=polygon_model(fp, z0, z1, openings) if model else None, stations=np.zeros((0, 3)),
+                observed="full" if model else "partial")
+
+
+def rect(x0, y0, x1, y1):
+    return [(x0, y0), (x1, y0), (x1, y1), (x0, y1)]
+
+
+def _two_rooms(t=0.12, model_b=True):
+    # A: [0,4]x[0,3]; B: [4+t,8]x[0,3]; a door 0.9 x 2.0 through the partition (A's east face = edge 1,
+    # B's west face = edge 3), a window in A's south face with a 0.30 m reveal.
+    # reveal depths as pcrecon.manhattan.reveals gives them: the far end of the last 1 cm bin (+ 5 mm)
+    a = make_room(0, rect(0, 0, 4, 3), 0.0, 2.6, [("door", 1, 1.05, 1.95, 0.0, 2.0, t + 0.005),
+                                                  ("window", 0, 1.0, 2.2, 0.9, 2.1, 0.305)])
+    b = make_room(1, rect(4 + t, 0, 8, 3), 0.0, 2.6, [("door", 3, 1.05, 1.95, 0.0, 2.0, t + 0.005)],
+                  model=model_b)
+    st = Storey(0, "00", 0.0, 2.6, (0, 1))
+    return [a, b], [st]
+
+
+def test_two_rooms_share_one_partition_with_one_door():
+    rooms, storeys = _two_rooms()
+    res = walls_between_rooms(rooms, storeys)
+    part = [w for w in res.walls if w.rooms == (0, 1)]
+    assert len(part) == 1
+    w = part[0]
+    assert w.thickness == pytest.approx(0.12, abs=1e-9)
+    assert w.thickness_source == "two faces"
+    assert np.allclose(w.axis[:, 0], 4.06)
+    # the partition ends at the inner faces of the exterior walls (y = 0 and 3): a T at both ends
+    assert sorted(w.axis[:, 1]) == pytest.approx([0.0, 3.0], abs=1e-9)
+    assert w.direction @ [0, 1] > 0.99  # room 0 (x < 4.06) on the left going +y
+    assert set(w.faces) == {(0, 1), (1, 3)}
+    ext = [x for x in res.walls if OUTSIDE in x.rooms]
+    assert len(ext) == 6  # south and north split at the partition, west, east
+    for x in ext:  # the window's reveal, on its facade and elsewhere
+        assert x.thickness == pytest.approx(0.30) and x.thickness_source == "reveals"
+    doors = [o for o in res.openings if o.kind == "door"]
+    assert len(doors) == 1 and doors[0].rooms == (0, 1) and doors[0].wall == w.id
+    assert doors[0].width == pytest.approx(0.9) and doors[0].height == pytest.approx(2.0)
+    assert doors[0].depth == pytest.approx(0.12)
+    assert np.allclose(doors[0].centre, [4.06, 1.5])
+    wins = [o for o in res.openings if o.kind == "window"]
+    assert len(wins) == 1 and wins[0].rooms == (0, OUTSIDE) and wins[0].sill == pytest.approx(0.9)
+    assert res.adjacency == ((0, doors[0].id, 1),)
+
+
+def test_junctions_tile_the_plan_without_gaps_or_overlaps():
+    rooms, storeys = _two_rooms()
+    res = walls_between_rooms(rooms, storeys)
+    assert body_overlaps(res.walls, 1e-9) == []
+    bodies = unary_union([Polygon(wall_body(w)) for w in res.walls])
+    # the walls fill the outer rectangle minus the two rooms exactly (corners closed, T joints closed)
+    expect = Polygon(rect(-0.3, -0.3, 8.3, 3.3)).difference(
+        unary_union([Polygon(rect(0, 0, 4, 3)), Polygon(rect(4.12, 0, 8, 3))]))
+    assert bodies.symmetric_difference(expect).area < 1e-9
+
+
+def test_slabs_default_thickness_on_a_single_storey_with_notes():
+    rooms, storeys = _two_rooms()
+    res = walls_between_rooms(rooms, storeys)
+    kinds = [s.kind for s in res.slabs]
+    assert kinds == ["floor", "roof"]
+    floor, roof = res.slabs
+    assert floor.top == 0.0 and floor.thickness == pytest.approx(0.30) and not floor.thickness_from_scan
+    assert roof.bottom == 2.6 and not roof.thickness_from_scan
+    assert Polygon(floor.footprint).area == pytest.approx(8.6 * 3.6, abs=1e-6)
+    assert any("floor slab" in n for n in res.notes) and any("roof slab" in n for n in res.notes)
+
+
+def test_two_storeys_slab_thickness_measured():
+    rooms, _ = _two_rooms()
+    up = [make_room(2 + r.id, r.footprint, 2.85, 5.45, storey=1) for r in rooms]
+    storeys = [Storey(0, "00", 0.0, 2.85, (0, 1)), Storey(1, "01", 2.85, 2.6, (2, 3))]
+    res = walls_between_rooms(rooms + up, storeys)
+    mid = [s for s in res.slabs if s.storey == 1 and s.kind == "floor"]
+    assert len(mid) == 1 and mid[0].thickness_from_scan
+    assert mid[0].bottom == pytest.approx(2.6) and mid[0].top == pytest.approx(2.85)
+    # one partition per storey: the storeys' faces do not pair across the slab
+    assert sorted(w.rooms for w in res.walls if OUTSIDE not in w.rooms) == [(0, 1), (2, 3)]
+    # walls span their storey from its floor to the slab's underside; each storey's junctions its own
+    for w in res.walls:
+        assert (w.bottom, w.top) == ((0.0, 2.6) if w.storey == 0 else (2.85, 5.45))
+    for k in (0, 1):
+        ws = [w for w in res.walls if w.storey == k]
+        assert body_overlaps(ws, 1e-9) == []
+        area = unary_union([Polygon(wall_body(w)) for w in ws]).area
+        assert area == pytest.approx(8.6 * 3.6 - 12 - 3.88 * 3, abs=1e-9)
+
+
+def test_door_to_an_unreconstructed_room_still_connects_it():
+    rooms, storeys = _two_rooms(model_b=False)
+    res = walls_between_rooms(rooms, storeys)
+    doors = [o for o in res.openings if o.kind == "door"]
+    assert len(doors) == 1 and doors[0].rooms == (0, 1)
+    part = [w for w in res.walls if w.rooms == (0, 1)]
+    assert len(part) == 1 and part[0].thickness == pytest.approx(0.12)  # its footprint edge is the face
+    assert any("partially observed" in n for n in res.notes)
+
+
+def test_corridor_face_split_per_room_and_default_thickness_noted():
+    # three rooms in a row south of a corridor; no reveals anywhere -> default exterior thickness
+    t = 0.12
+    xs = [(0, 3), (3 + t, 6), (6 + 2 * t, 9)]
+    rooms = [make_room(k, rect(x0, 0, x1, 4), 0, 2.7) for k, (x0, x1) in enumerate(xs)]
+    rooms.append(make_room(3, rect(0, 4 + t, 9, 6), 0, 2.7))
+    res = walls_between_rooms(rooms, [Storey(0, "00", 0.0, 2.7, (0, 1, 2, 3))], default_thickness=0.25)
+    corridor = sorted((w for w in res.walls if 3 in w.rooms and OUTSIDE not in w.rooms), key=lambda w: w.rooms)
+    assert [w.rooms for w in corridor] == [(0, 3), (1, 3), (2, 3)]
+    assert all(w.thickness == pytest.approx(t) for w in corridor)
+    assert [w.rooms for w in res.walls if OUTSIDE not in w.rooms and 3 not in w.rooms] == [(0, 1), (1, 2)]
+    ext = [w for w in res.walls if OUTSIDE in w.rooms]
+    assert all(w.thickness_source == "default" and w.thickness == 0.25 for w in ext)
+    assert any("default" in n for n in res.notes)
+    assert body_overlaps(res.walls, 1e-9) == []
+    expect = Polygon(rect(-0.25, -0.25, 9.25, 6.25)).difference(unary_union([Polygon(r.footprint) for r in rooms]))
+    bodies = unary_union([Polygon(wall_body(w)) for w in res.walls])
+    assert bodies.symmetric_difference(expect).area < 1e-9
+
+
+def test_rotated_plan_gives_the_same_walls():
+    rooms, storeys = _two_rooms()
+    c, s = np.cos(0.5), np.sin(0.5)
+    R = np.array([[c, -s], [s, c]])
+    rot = [make_room(r.id, np.asarray(r.footprint) @ R.T, 0.0, 2.6,
+                     [("door", 1 if r.id == 0 else 3, 1.05, 1.95, 0.0, 2.0, 0.125)]
+                     + ([("window", 0, 1.0, 2.2, 0.9, 2.1, 0.305)] if r.id == 0 else [])) for r in rooms]
+    a, b = walls_between_rooms(rooms, storeys), walls_between_rooms(rot, storeys)
+    assert len(a.walls) == len(b.walls)
+    assert sorted((w.rooms, round(w.thickness, 9)) for w in a.walls) == sorted(
+        (w.rooms, round(w.thickness, 9)) for w in b.walls)
+    # the same wall bodies, rotated (which wall of an L corner runs through may differ)
+    ua = unary_union([Polygon(wall_body(w) @ R.T) for w in a.walls])
+    ub = unary_union([Polygon(wall_body(w)) for w in b.walls])
+    assert ua.symmetric_difference(ub).area < 1e-9
+    assert body_overlaps(b.walls, 1e-9) == []
+    assert len([o for o in b.openings if o.rooms == (0, 1)]) == 1
+
+
+def test_angled_partition_and_split_faces_are_one_wall():
+    # a partition at 71.6 deg to the facades; room A's side of it is two collinear faces (a split vertex)
+    t = 0.12
+    d = np.array([-1.0, 3.0]) / np.sqrt(10)
+    n = np.array([3.0, 1.0]) / np.sqrt(10)
+    dx = t / n[0]  # horizontal shift of the far face along y = const
+    a = make_room(0, [(0, 0), (4, 0), tuple(np.array([4, 0]) + 1.5 * np.sqrt(10) / 3 * d), (3, 3), (0, 3)], 0, 2.6)
+    b = make_room(1, [(4 + dx, 0), (8, 0), (8, 3), (3 + dx, 3)], 0, 2.6)
+    res = walls_between_rooms([a, b], [Storey(0, "00", 0.0, 2.6, (0, 1))])
+    part = [w for w in res.walls if w.rooms == (0, 1)]
+    assert len(part) == 1 and len(part[0].faces) == 3  # A's two faces and B's one
+    assert part[0].thickness == pytest.approx(t, abs=1e-9)
+    assert abs(part[0].direction @ d) == pytest.approx(1.0, abs=1e-9)
+    # the angled T junctions leave slivers of t^2/8 tan(18.4 deg) = 0.6 cm^2 at most
+    assert body_overlaps(res.walls, 1e-3) == []
+    outer = Polygon(rect(-0.2, -0.2, 8.2, 3.2))
+    expect = outer.difference(unary_union([Polygon(a.footprint), Polygon(b.footprint)]))
+    bodies = unary_union([Polygon(wall_body(w)) for w in res.walls])
+    assert bodies.symmetric_difference(expect).area < 4e-3
+
+
+def test_a_doorway_seen_wider_from_one_side_is_the_hole_open_on_both():
+    # room B's view of the doorway took in 0.6 m of dark wall beside it: the hole is the intersection
+    t = 0.12
+    a = make_room(0, rect(0, 0, 4, 3), 0.0, 2.6, [("door", 1, 1.05, 1.95, 0.0, 2.0, t + 0.005)])
+    b = make_room(1, rect(4 + t, 0, 8, 3), 0.0, 2.6, [("door", 3, 0.45, 1.95, 0.0, 2.05, t + 0.005)])
+    res = walls_between_rooms([a, b], [Storey(0, "00", 0.0, 2.6, (0, 1))])
+    assert len(res.openings) == 1
+    d = res.openings[0]
+    assert d.rooms == (0, 1) and d.kind == "door"
+    assert d.width == pytest.approx(0.9) and d.height == pytest.approx(2.0)
+    assert np.allclose(d.centre, [4.06, 1.5])
+
+
+# -- a generated building (pcrecon.synth.building), rooms reconstructed one by one ----------------------------------
+
+
+@pytest.fixture(scope="module")
+def generated():
+    """Two storeys of four rooms off a corridor (tuning seed 2), scanned at 0.8 deg, walls of the rooms' models."""
+    from building_rooms import as_building, reconstructed_rooms
+
+    from pcrecon.building.evaluate import score
+    from pcrecon.synth.building import TUNING_SEEDS, random_building, scan_building
+
+    seed = TUNING_SEEDS[2]
+    bs = random_building(seed, storeys=2, rooms=4, stair=False)
+    cloud, _ = scan_building(bs, seed=seed, step_deg=0.8)
+    rooms, storeys = reconstructed_rooms(cloud, bs.truth)
+    res = walls_between_rooms(rooms, storeys)
+    return bs.truth, rooms, res, score(as_building(rooms, storeys, res, cloud.offset), bs.truth)
+
+
+def test_generated_partitions_and_wall_bodies(generated):
+    truth, rooms, res, sc = generated
+    assert len(rooms) == len(truth.rooms)
+    assert len(sc.partition_thickness_errors) == sum(OUTSIDE not in w.rooms for w in truth.walls)
+    assert np.max(np.abs(sc.partition_thickness_errors)) <= 0.01
+    assert sc.walls_matched == sc.walls_true
+    assert sc.wall_iou >= 0.90
+    assert body_overlaps(res.walls, res.parameters["overlap_tol"]) == []
+    assert {w.thickness_source for w in res.walls if OUTSIDE not in w.rooms} == {"two faces"}
+
+
+def _found_to_truth(rooms, truth):
+    by_name = {r.name: r.id for r in truth.rooms}
+    return {r.id: by_name[r.name] for r in rooms} | {OUTSIDE: OUTSIDE}
+
+
+def test_generated_doors_between_rooms_exact(generated):
+    truth, rooms, res, sc = generated
+    f2t = _found_to_truth(rooms, truth)
+    true_doors = [o for o in truth.openings if o.kind == "door" and OUTSIDE not in o.rooms]
+    found = [o for o in res.openings if o.kind == "door" and OUTSIDE not in o.rooms]
+
+    def hit(f, t):
+        return ({f2t[r] for r in f.rooms} == set(t.rooms)
+                and np.linalg.norm(np.asarray(f.centre) - np.asarray(t.centre)) < 0.3)
+
+    assert all(any(hit(f, t) for f in found) for t in true_doors if not t.closed)  # recall 1 (open doors)
+    assert all(any(hit(f, t) for t in true_doors) for f in found)  # precision 1 (closed ones may be found)
+    assert len({o.id for o in found}) == len(found) and len(found) <= len(true_doors)
+    assert {(a, b) for a, _, b in res.adjacency} == {tuple(sorted(o.rooms)) for o in res.openings if o.kind == "door"}
+
+
+def test_generated_windows_in_exterior_walls(generated):
+    truth, rooms, res, sc = generated
+    f2t = _found_to_truth(rooms, truth)
+    assert sc.opening_precision_kind == 1.0
+    wins = [o for o in res.openings if o.kind == "window"]
+    assert wins and all(OUTSIDE in o.rooms for o in wins)
+    # every window a room's model found is one building window of its room and the outside
+    seen = sum(o.kind == "window" for r in rooms for o in r.model.openings)
+    assert len(wins) == seen
+    for t in (o for o in truth.openings if o.kind == "window"):
+        near = [f for f in wins if np.linalg.norm(np.asarray(f.centre) - np.asarray(t.centre)) < 0.3
+                and abs(f.sill - t.sill) < 0.1]
+        assert len(near) <= 1
+        if near:
+            assert {f2t[r] for r in near[0].rooms} == set(t.rooms)
+
+
+def test_generated_slabs(generated):
+    truth, rooms, res, sc = generated
+    measured = [s for s in res.slabs if s.thickness_from_scan]
+    assert [(s.kind, s.storey) for s in measured] == [("floor", 1)]
+    t = [s for s in truth.slabs if s.kind == "floor" and s.storey == 1][0]
+    assert measured[0].thickness == pytest.approx(t.thickness, abs=0.01)
+    assert measured[0].top == pytest.approx(t.top, abs=0.01)
+    assert Polygon(measured[0].footprint).symmetric_difference(Polygon(t.footprint)).area < 0.02 * Polygon(t.footprint).area
+    defaults = [s for s in res.slabs if not s.thickness_from_scan]
+    assert sorted(s.kind for s in defaults) == ["floor", "roof"]
+    assert sum("slab" in n and "default" in n for n in res.notes) == 2
+
+
+def test_a_window_only_one_scanned_side_saw_is_no_hole():
+    # room A "sees" a small window in the partition; room B, scanned too, saw wall there
+    t = 0.12
+    a = make_room(0, rect(0, 0, 4, 3), 0.0, 2.6, [("window", 1, 1.0, 1.25, 1.0, 1.3, None),
+                                                  ("door", 1, 2.0, 2.9, 0.0, 2.0, t + 0.005)])
+    b = make_room(1, rect(4 + t, 0, 8, 3), 0.0, 2.6)  # the door is closed: its leaf in B's face
+    res = walls_between_rooms([a, b], [Storey(0, "00", 0.0, 2.6, (0, 1))])
+    assert [(o.kind, o.rooms) for o in res.openings] == [("door", (0, 1))]
+    assert any("window" in n and "left out" in n for n in res.notes)
+
+
+def test_a_face_in_front_of_a_shared_wall_is_no_wall_of_its_own():
+    # room A's east side: the wall face above 1.2 m, a cabinet front 0.22 m inside the room below it
+    from dataclasses import replace
+
+    from pcrecon.model import WallFace
+
+    rooms, storeys = _two_rooms()
+    a = rooms[0]
+    faces = [f for f in a.model.wall_faces if f.id != 1]
+    east = np.array([[4.0, 3.0, 1.2], [4.0, 0.0, 1.2], [4.0, 0.0, 2.6], [4.0, 3.0, 2.6]])
+    front = east.copy()
+    front[:, 0], front[:, 2] = 3.78, [0.0, 0.0, 1.2, 1.2]
+    faces += [WallFace(1, east, np.array([-1.0, 0, 0])), WallFace(9, front, np.array([-1.0, 0, 0]))]
+    a = replace(a, model=replace(a.model, wall_faces=tuple(faces)))
+    res = walls_between_rooms([a, rooms[1]], storeys)
+    shared = [w for w in res.walls if 1 in w.rooms and 0 in w.rooms]
+    assert len(shared) == 1 and shared[0].thickness == pytest.approx(0.12)
+    assert (0, 9) not in {f for w in res.walls for f in w.faces}
+    assert body_overlaps(res.walls, 1e-9) == []
+    assert any("in front of the wall" in n for n in res.notes)
+
+
+def test_deterministic_and_bad_parameters_refused():
+    from pcrecon.errors import InvalidParameter
+
+    rooms, storeys = _two_rooms()
+    a, b = walls_between_rooms(rooms, storeys), walls_between_rooms(list(reversed(rooms)), storeys)
+    assert [(w.id, w.rooms, w.axis.tolist(), w.thickness) for w in a.walls] == [
+        (w.id, w.rooms, w.axis.tolist(), w.thickness) for w in b.walls]
+    assert [(o.id, o.kind, o.wall, o.rooms) for o in a.openings] == [(o.id, o.kind, o.wall, o.rooms) for o in b.openings]
+    assert a.notes == b.notes
+    with pytest.raises(InvalidParameter, match="max_partition"):
+        walls_between_rooms(rooms, storeys, {"max_partition": -1})
+    with pytest.raises(InvalidParameter, match="default wall thickness"):
+        walls_between_rooms(rooms, storeys, default_thickness=0.0)
+    assert walls_between_rooms(rooms, storeys, {"grid_xy": 0.02}).parameters["max_partition"] == 0.6
