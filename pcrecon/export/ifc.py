@@ -82,13 +82,15 @@ def write_ifc(path, model, schema: str = "IFC4", wall_thickness: float = 0.2, **
     ----------
     path : str or PathLike
         Output ``.ifc`` file (replaced only once the new one is complete).
-    model : BuildingModel
-        The reconstruction (local metres, ``model.offset`` the global offset).
+    model : BuildingModel or Building
+        The reconstruction (local metres, ``model.offset`` the global offset); a
+        :class:`~pcrecon.building.model.Building` is written by :mod:`pcrecon.export.ifc_building`.
     schema : {"IFC4", "IFC2X3"}
         IFC2X3 writes IfcWallStandardCase, an owner history on every object,
         ``BaseQuantities`` and ePSet_MapConversion for older tools.
     wall_thickness : float, metres
-        Thickness of every wall, placed outside its interior face.
+        Thickness of every wall, placed outside its interior face (a Building's walls carry
+        their own, measured or defaulted by the reconstruction).
     **options
         The keyword parameters of :func:`build_ifc`.
 
@@ -850,13 +852,19 @@ def build_ifc(
     if offset.shape != (3,) or not np.all(np.isfinite(offset)):
         raise IfcError(f"model.offset must be 3 finite numbers, got {model.offset!r}")
     crs = check_crs(crs) if crs is not None else (str(model.crs).strip() if model.crs else None)
-    layout = plan_layout(model, wall_thickness=wall_thickness, slab_thickness=slab_thickness,
-                         ceiling_thickness=ceiling_thickness, max_riser=max_riser, tread_max_area=tread_max_area,
-                         storey_min_height=storey_min_height)
     opts = dict(author=str(author), organization=str(organization), project_name=str(project_name),
                 site_name=str(site_name), building_name=str(building_name), space_name=space_name,
                 opening_margin=float(opening_margin), epoch=epoch(timestamp, source), file_name=str(file_name),
                 crs=crs, datum=float(datum))
+    from pcrecon.building.model import Building
+
+    if isinstance(model, Building):  # a whole building: its walls carry their own thickness
+        from pcrecon.export.ifc_building import build_ifc_building
+
+        return build_ifc_building(model, schema, opts)
+    layout = plan_layout(model, wall_thickness=wall_thickness, slab_thickness=slab_thickness,
+                         ceiling_thickness=ceiling_thickness, max_riser=max_riser, tread_max_area=tread_max_area,
+                         storey_min_height=storey_min_height)
     w = _Writer(model, layout, schema, opts)
     w.project()
     w.spatial()
