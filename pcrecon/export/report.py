@@ -178,7 +178,9 @@ def write_report(path: str | os.PathLike, model: BuildingModel, extra: dict | No
     Parameters
     ----------
     path : path-like
-    model : BuildingModel
+    model : BuildingModel or Building
+        A :class:`~pcrecon.building.model.Building` is written in the schema of
+        :mod:`pcrecon.export.report_building`.
     extra : dict, optional
         Added under ``"extra"`` (input file, outputs, quality metrics ...).
 
@@ -187,7 +189,14 @@ def write_report(path: str | os.PathLike, model: BuildingModel, extra: dict | No
     dict
         What was written.
     """
-    rep = build_report(model, extra)
+    from pcrecon.building.model import Building
+
+    if isinstance(model, Building):  # a whole building: its own schema
+        from pcrecon.export.report_building import build_report_building
+
+        rep = build_report_building(model, extra)
+    else:
+        rep = build_report(model, extra)
     text = json.dumps(rep, indent=2, allow_nan=False, ensure_ascii=False)
     with atomic_path(path) as tmp:
         with open(tmp, "w", encoding="utf-8", newline="\n") as fh:
