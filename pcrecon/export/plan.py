@@ -130,11 +130,20 @@ def write_plan(path: str | os.PathLike, model: BuildingModel, *, dpi: int = 110)
     ----------
     path : path-like
         Output ``.png``.
-    model : BuildingModel
+    model : BuildingModel or Building
+        A :class:`~pcrecon.building.model.Building` gets one plan per storey
+        (:mod:`pcrecon.export.plan_building`).
     dpi : int
         Resolution of the image (14 x 10 inches: 1540 x 1100 pixels at 110).
     """
-    png = _png(render_plan(model, dpi=dpi))
+    from pcrecon.building.model import Building
+
+    if isinstance(model, Building):  # a whole building: one plan per storey
+        from pcrecon.export.plan_building import render_plan_building
+
+        png = _png(render_plan_building(model, dpi=dpi))
+    else:
+        png = _png(render_plan(model, dpi=dpi))
     with atomic_path(path) as tmp:
         tmp.write_bytes(png)
 

@@ -1,0 +1,145 @@
+"""``plan.png`` of a whole building: one plan per storey, side by side.
+
+Each panel is a storey in the local frame (x, y in metres; walls at any angle, as found): rooms
+filled in a colour of their own and labelled with their name and area (a partially observed room
+lighter, "partial" in its label), walls as filled polygons of their thickness (the joined bodies
+of :mod:`pcrecon.export.building_layout`, as in the IFC), doors as gaps in the wall with green
+jambs, windows as magenta frames in the wall.  All panels share one scale.  Drawn with OpenCV
+through the single-room plan's helpers (:mod:`pcrecon.export.plan`); the bytes depend only on
+the building.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from pcrecon.building.model import Building
+from pcrecon.export.building_layout import wall_bodies
+from pcrecon.export.ifc import storey_name
+from pcrecon.export.plan import (_INCHES, _TEXT, COLOURS, Panel, _bgr, _fill, _fmt_tick, _polyline,
+                                 _scale_bar, _text, _ticks)
+
+#: room fill colours, in turn by room id (colour-blind safe, Okabe-Ito)
+ROOM_COLOURS = ("#e69f00", "#56b4e9", "#009e73", "#f0e442", "#0072b2", "#d55e00", "#cc79a7", "#999999")
+WALL_COLOUR = "#303030"
+#: opacity of a room's fill; a partially observed room's is lighter
+ROOM_ALPHA, PARTIAL_ALPHA = 0.45, 0.18
+#: metres of empty plan around the building in every panel
+MARGIN_M = 0.6
+_GRID = "#e4e4e4"
+
+
+def storey_panels(b: Building, *, dpi: int = 110):
+    """Canvas size (H, W) and {storey index: Panel}: a grid of panels at one common scale."""
+    s = dpi / 110.0
+    W, H = int(round(_INCHES[0] * dpi)), int(round(_INCHES[1] * dpi))
+    n = max(len(b.storeys), 1)
+    pts = [np.asarray(w.axis, float) for w in b.walls] + [np.asarray(r.footprint, float) for r in b.rooms]
+    allp = np.concatenate(pts) if pts else np.zeros((1, 2))
+    lo, hi = allp.min(0) - MARGIN_M, allp.max(0) + MARGIN_M
+    span = np.maximum(hi - lo, 1.0)
+    cols = min(n, max(1, int(round(math.sqrt(n * (W / H) * span[1] / span[0])))))
+    rows = int(math.ceil(n / cols))
+    top, pad = int(50 * s), int(10 * s)
+    cw, ch = (W - 2 * pad) / cols, (H - top - pad) / rows
+    k = max(min((cw - 74 * s) / span[0], (ch - 78 * s) / span[1]), 1e-6)
+    panels = {}
+    for i, st in enumerate(b.storeys):
+        r, c = divmod(i, cols)
+        ax0, ay0 = pad + c * cw + 62 * s, top + r * ch + 30 * s
+        bw, bh = int(round(span[0] * k)), int(round(span[1] * k))
+        bx0 = int(round(ax0 + (cw - 74 * s - bw) / 2))
+        by0 = int(round(ay0 + (ch - 78 * s - bh) / 2))
+        panels[st.index] = Panel("XY", (bx0, by0, bx0 + bw, by0 + bh), (lo[0], lo[0] + span[0], lo[1], lo[1] + span[1]), k)
+    return (H, W), panels
+
+
+def render_plan_building(b: Building, *, dpi: int = 110) -> np.ndarray:
+    """The plan as an (h, w, 3) uint8 BGR image (what :func:`pcrecon.export.plan.write_plan` encodes for it)."""
+    s = dpi / 110.0
+    (H, W), panels = storey_panels(b, dpi=dpi)
+    img = np.full((H, W, 3), 255, np.uint8)
+    bodies = wall_bodies(b.walls)
+    for st in b.storeys:
+        pn = panels[st.index]
+        _axes(img, pn, s)
+        for r in b.rooms_of(st.index):
+            col = _bgr(ROOM_COLOURS[r.id % len(ROOM_COLOURS)])
+            _fill(img, pn, np.asarray(r.footprint, float), col, PARTIAL_ALPHA if r.observed == "partial" else ROOM_ALPHA)
+        for w in b.walls:
+            if w.storey == st.index:
+                _fill(img, pn, _plan_outline(w, bodies[w.id].outline), _bgr(WALL_COLOUR), 1.0)
+        for o in b.openings:
+            w = next((x for x in b.walls if x.id == o.wall), None)
+            if w is not None and w.storey == st.index:
+                _opening(img, pn, w, o, s)
+        for r in b.rooms_of(st.index):
+            _room_label(img, pn, r, s)
+        x0, y0, x1, y1 = pn.box
+        title = f"{storey_name(st.index)}: floor {st.elevation:+.2f} m, {len(st.rooms)} rooms"
+        _text(img, title, ((x0 + x1) / 2, y0 - 10 * s), 0.6 * s, _bgr(_TEXT), align="center")
+        _scale_bar(img, pn, s)
+    kinds = [o.kind for o in b.openings]
+    head = (f"pcrecon: building reconstruction, {len(b.storeys)} storeys, {len(b.rooms)} rooms, {len(b.walls)} walls, "
+            f"{kinds.count('door')} doors, {kinds.count('window')} windows")
+    _text(img, head, (W / 2, 32 * s), 0.75 * s, _bgr(_TEXT), align="center")
+    return img
+
+
+def _plan_outline(w, outline) -> np.ndarray:
+    """A wall-frame outline (x along the axis, y to its left) in plan coordinates."""
+    a, e = np.asarray(w.axis, float)
+    d = (e - a) / np.linalg.norm(e - a)
+    n = np.array([-d[1], d[0]])
+    o = np.asarray(outline, float)
+    return a + o[:, :1] * d + o[:, 1:] * n
+
+
+def _opening(img, pn: Panel, w, o, s: float) -> None:
+    """A door as a gap with its jambs, a window as a bar across the wall."""
+    a, e = np.asarray(w.axis, float)
+    L = float(np.linalg.norm(e - a))
+    u = float((np.asarray(o.centre, float) - a) @ ((e - a) / L))
+    u0, u1 = max(u - 0.5 * o.width, 0.0), min(u + 0.5 * o.width, L)
+    h = 0.5 * w.thickness
+    rect = _plan_outline(w, [(u0, -h), (u1, -h), (u1, h), (u0, h)])
+    if o.kind == "door":
+        _fill(img, pn, rect, (255, 255, 255), 1.0)
+        col = _bgr(COLOURS["door"])
+        _polyline(img, pn, rect[[0, 3]], col, max(1, int(round(2 * s))))
+        _polyline(img, pn, rect[[1, 2]], col, max(1, int(round(2 * s))))
+    else:
+        col = _bgr(COLOURS["window"])
+        _fill(img, pn, rect, (255, 255, 255), 1.0)
+        _polyline(img, pn, rect, col, max(1, int(round(2 * s))), closed=True)
+        _polyline(img, pn, _plan_outline(w, [(u0, 0.0), (u1, 0.0)]), col, 1)
+
+
+def _room_label(img, pn: Panel, r, s: float) -> None:
+    c = np.asarray(r.footprint, float).mean(0)
+    u, v = pn.px(c)
+    _text(img, r.name, (u, v - 2 * s), 0.5 * s, _bgr(_TEXT), align="center", thickness=max(1, int(round(s))))
+    note = f"{r.area:.1f} m2" + (" partial" if r.observed == "partial" else "")
+    _text(img, note, (u, v + 15 * s), 0.42 * s, _bgr(_TEXT), align="center")
+
+
+def _axes(img, pn: Panel, s: float) -> None:
+    """Light grid, frame, ticks and tick labels of a storey panel (metres, local frame)."""
+    import cv2
+
+    x0, y0, x1, y1 = pn.box
+    tx, ty = _ticks(pn.lim[0], pn.lim[1]), _ticks(pn.lim[2], pn.lim[3])
+    for t in tx:
+        u = int(round(pn.px([t, 0.0])[0]))
+        cv2.line(img, (u, y0), (u, y1), _bgr(_GRID), 1)
+        cv2.line(img, (u, y1), (u, y1 + int(4 * s)), (0, 0, 0), 1)
+        _text(img, _fmt_tick(t, tx), (u, y1 + 18 * s), 0.42 * s, _bgr(_TEXT), align="center")
+    for t in ty:
+        v = int(round(pn.px([0.0, t])[1]))
+        cv2.line(img, (x0, v), (x1, v), _bgr(_GRID), 1)
+        cv2.line(img, (x0 - int(4 * s), v), (x0, v), (0, 0, 0), 1)
+        _text(img, _fmt_tick(t, ty), (x0 - 7 * s, v + 5 * s), 0.42 * s, _bgr(_TEXT), align="right")
+    cv2.rectangle(img, (x0, y0), (x1, y1), (0, 0, 0), 1)
+    _text(img, "x (m, local)", ((x0 + x1) / 2, y1 + 38 * s), 0.45 * s, _bgr(_TEXT), align="center")
