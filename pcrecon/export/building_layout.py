@@ -237,3 +237,53 @@ def _clean(pts, eps: float = 1e-9):
             continue
         keep.append(q)
     return np.array(keep) + 0.0
+
+
+def axis_frame(wall):
+    """(start (2,), unit direction (2,), left normal (2,), length) of a wall's axis."""
+    a, b = np.asarray(wall.axis, float)
+    L = float(np.linalg.norm(b - a))
+    d = (b - a) / L
+    return a, d, _perp(d), L
+
+
+def to_plan(wall, pts) -> np.ndarray:
+    """Wall-frame points (x along the axis, y to its left) -> plan (x, y)."""
+    a, d, n, _ = axis_frame(wall)
+    p = np.asarray(pts, float).reshape(-1, 2)
+    return a + p[:, :1] * d + p[:, 1:] * n
+
+
+def opening_span(wall, opening) -> tuple:
+    """(u0, u1): the opening along its wall's axis from the axis start, clipped to the wall."""
+    a, d, _, L = axis_frame(wall)
+    u = float((np.asarray(opening.centre, float) - a) @ d)
+    return max(u - 0.5 * opening.width, 0.0), min(u + 0.5 * opening.width, L)
+
+
+def opening_quad(wall, opening) -> np.ndarray:
+    """(4, 3) corners of an opening on its wall's axis plane: bl, br, tr, tl seen from the axis' right."""
+    u0, u1 = opening_span(wall, opening)
+    (p0, p1) = to_plan(wall, [(u0, 0.0), (u1, 0.0)])
+    z0, z1 = opening.sill, opening.sill + opening.height
+    return np.array([[*p0, z0], [*p1, z0], [*p1, z1], [*p0, z1]])
+
+
+def prism(outline, z0: float, z1: float) -> tuple:
+    """(2k, 3) vertices and faces (index tuples: two k-gons and k quads, outward) of a plan outline
+    (counter-clockwise) extruded from z0 to z1."""
+    p = np.asarray(outline, float).reshape(-1, 2)
+    k = len(p)
+    verts = np.vstack([np.c_[p, np.full(k, z0)], np.c_[p, np.full(k, z1)]])
+    faces = [tuple(range(k - 1, -1, -1)), tuple(range(k, 2 * k))]
+    faces += [(i, (i + 1) % k, k + (i + 1) % k, k + i) for i in range(k)]
+    return verts, faces
+
+
+def prism_edges(outline, z0: float, z1: float) -> np.ndarray:
+    """(3k, 2, 3) edges of the prism of a plan outline: bottom ring, top ring, verticals."""
+    v, _ = prism(outline, z0, z1)
+    k = len(v) // 2
+    ring = [(i, (i + 1) % k) for i in range(k)]
+    idx = ring + [(k + i, k + j) for i, j in ring] + [(i, k + i) for i in range(k)]
+    return np.array([(v[i], v[j]) for i, j in idx])

@@ -88,10 +88,18 @@ def write_dxf(path: str | os.PathLike, model: BuildingModel) -> None:
     ----------
     path : path-like
         Output ``.dxf`` file (written atomically).
-    model : BuildingModel
-        ``wireframe`` (e, 2, 3) local metres and ``wireframe_kinds`` (e,) are read.
+    model : BuildingModel or Building
+        ``wireframe`` (e, 2, 3) local metres and ``wireframe_kinds`` (e,) are read; a
+        :class:`~pcrecon.building.model.Building` gets the layers of :mod:`pcrecon.export.dxf_building`.
     """
-    g, layers, extra = _edges(model)
+    from pcrecon.building.model import Building
+
+    if isinstance(model, Building):  # a whole building: a layer per room and per storey's elements
+        from pcrecon.export.dxf_building import building_edges
+
+        g, layers, extra = building_edges(model)
+    else:
+        g, layers, extra = _edges(model)
     text = render(g, layers, extra)
     with atomic_path(path) as tmp:
         # R2007 and later are UTF-8; "\n" line ends, as ezdxf writes them

@@ -40,7 +40,7 @@ import numpy as np
 
 from pcrecon.building.model import OUTSIDE, Building, polygon_area
 from pcrecon.errors import IfcError
-from pcrecon.export.building_layout import wall_bodies
+from pcrecon.export.building_layout import axis_frame, opening_span, wall_bodies
 from pcrecon.export.ifc import _FAR, _NOT_SURVEYED, ANGLE_SECTOR, AREA_GRID, GUID_TOLERANCE, IDENTITY_GRID, _Writer
 from pcrecon.export.ifc import _inside, storey_name
 from pcrecon.export.ifc_kernel import Kernel, identity, rounded
@@ -89,6 +89,8 @@ class _BuildingWriter(_Writer):
         self.assign_type, self.qto, self.pset = self.k.assign_type, self.k.qto, self.k.pset
         # what the shared joinery properties read (the nominal lining is as deep as the thickest wall)
         self.layout = SimpleNamespace(walls=building.walls)
+        for w in building.walls:
+            self.wall_frame(w)  # refuses degenerate walls before they are joined
         self.bodies = wall_bodies(building.walls)
         self.walls_by_id = {w.id: w for w in building.walls}
 
@@ -193,8 +195,7 @@ class _BuildingWriter(_Writer):
         if not (np.isfinite(L) and L > MIN_SIZE) or not (w.thickness > 0 and w.top > w.bottom):
             raise IfcError(f"wall {w.id}: degenerate (length {L:.4f} m, thickness {w.thickness!r} m, "
                            f"{w.bottom!r}..{w.top!r} m); the reconstruction result is corrupt")
-        d = (b - a) / L
-        return a, d, np.array([-d[1], d[0]]), L
+        return axis_frame(w)
 
     def _wall_types(self):
         """One wall type with its one-layer set per thickness (mm), as the single-room writer."""
@@ -299,9 +300,8 @@ class _BuildingWriter(_Writer):
         w = self.walls_by_id.get(o.wall)
         if w is None:
             raise IfcError(f"{o.kind} {o.id} is in wall {o.wall}, which is not in the building's walls")
-        a, d, n, L = self.wall_frame(w)
-        u = float((np.asarray(o.centre, float) - a) @ d)
-        u0, u1 = max(u - 0.5 * o.width, 0.0), min(u + 0.5 * o.width, L)
+        self.wall_frame(w)  # checked
+        u0, u1 = opening_span(w, o)
         z0, z1 = max(o.sill - w.bottom, 0.0), min(o.sill + o.height - w.bottom, w.top - w.bottom)
         if u1 - u0 < MIN_SIZE or z1 - z0 < MIN_SIZE:
             raise IfcError(f"{o.kind} {o.id} does not lie in wall {o.wall} ({u0:.3f}..{u1:.3f} m along it, "

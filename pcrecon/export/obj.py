@@ -42,43 +42,64 @@ def write_obj(path: str | os.PathLike, model: BuildingModel) -> None:
     ----------
     path : path-like
         Output ``.obj`` file (written atomically).
-    model : BuildingModel
-        Read only; vertices in the local frame are written unchanged.
+    model : BuildingModel or Building
+        Read only; vertices in the local frame are written unchanged.  A
+        :class:`~pcrecon.building.model.Building` gets one object per room, per storey's walls,
+        openings and slabs (:mod:`pcrecon.export.obj_building`).
     """
-    try:
-        v = np.asarray(model.solid.vertices, dtype=np.float64).reshape(-1, 3)
-        f = np.asarray(model.solid.faces, dtype=np.int64).reshape(-1, 3)
-    except (TypeError, ValueError) as exc:
-        raise InvalidParameter(
-            f"model.solid must hold (v, 3) float vertices and (f, 3) integer faces; got {exc}"
-        ) from exc
-    if not np.isfinite(v).all():
-        raise InvalidParameter("model.solid has NaN/inf vertices; cannot write an OBJ")
-    if len(f) and (f.min() < 0 or f.max() >= len(v)):
-        raise InvalidParameter(
-            f"model.solid faces index vertices 0..{len(v) - 1} but range over {f.min()}..{f.max()}"
-        )
+    from pcrecon.building.model import Building
+
+    if isinstance(model, Building):
+        from pcrecon.export.obj_building import building_objects
+
+        header, objects = building_objects(model)
+    else:
+        v, f = checked_mesh(model.solid, "model.solid")
+        objects = [("interior", v, f)]
+        for i, op in enumerate(model.openings):
+            # corners are counter-clockwise seen from inside the room: the quad faces the room
+            objects.append((opening_name(i, op), np.asarray(op.corners, dtype=np.float64).reshape(4, 3),
+                            [(0, 1, 2, 3)]))
+        header = [f"# openings {len(model.openings)}\n"]
     off = np.asarray(model.offset, dtype=np.float64).reshape(3)
     lines = [
         "# pcrecon interior model (Wavefront OBJ)\n",
         "# units: metres; coordinates in the scan's LOCAL frame\n",
         f"# offset {off[0]:.6f} {off[1]:.6f} {off[2]:.6f}  (global = local + offset)\n",
         f"# crs {model.crs or 'none'}\n",
-        f"# openings {len(model.openings)}\n",
-        "o interior\n",
-        "g interior\n",
+        *header,
     ]
-    lines += [_FMT.format(*p) for p in v]
-    lines += [f"f {a + 1} {b + 1} {c + 1}\n" for a, b, c in f]
-    base = len(v)
-    for i, op in enumerate(model.openings):
-        name = opening_name(i, op)
-        c = np.asarray(op.corners, dtype=np.float64).reshape(4, 3)
+    write_objects(path, lines, objects)
+
+
+def checked_mesh(mesh, what: str) -> tuple[np.ndarray, np.ndarray]:
+    """(v, 3) float64 vertices and (f, 3) int64 faces of a :class:`~pcrecon.model.Mesh`, checked."""
+    try:
+        v = np.asarray(mesh.vertices, dtype=np.float64).reshape(-1, 3)
+        f = np.asarray(mesh.faces, dtype=np.int64).reshape(-1, 3)
+    except (TypeError, ValueError) as exc:
+        raise InvalidParameter(
+            f"{what} must hold (v, 3) float vertices and (f, 3) integer faces; got {exc}"
+        ) from exc
+    if not np.isfinite(v).all():
+        raise InvalidParameter(f"{what} has NaN/inf vertices; cannot write an OBJ")
+    if len(f) and (f.min() < 0 or f.max() >= len(v)):
+        raise InvalidParameter(
+            f"{what} faces index vertices 0..{len(v) - 1} but range over {f.min()}..{f.max()}"
+        )
+    return v, f
+
+
+def write_objects(path, header: list, objects) -> None:
+    """Write ``header`` lines and named objects (name, (v, 3) vertices, faces as index tuples of any
+    length, 0-based into that object's vertices) as ``o``/``g`` groups, atomically."""
+    lines = list(header)
+    base = 0
+    for name, verts, faces in objects:
         lines += [f"o {name}\n", f"g {name}\n"]
-        lines += [_FMT.format(*p) for p in c]
-        # corners are counter-clockwise seen from inside the room: the quad faces the room
-        lines.append(f"f {base + 1} {base + 2} {base + 3} {base + 4}\n")
-        base += 4
+        lines += [_FMT.format(*p) for p in verts]
+        lines += ["f " + " ".join(str(base + int(i) + 1) for i in face) + "\n" for face in faces]
+        base += len(verts)
     with atomic_path(path) as tmp:
         with open(tmp, "w", encoding="ascii", newline="\n") as fh:
             fh.writelines(lines)

@@ -16,7 +16,7 @@ import math
 import numpy as np
 
 from pcrecon.building.model import Building
-from pcrecon.export.building_layout import wall_bodies
+from pcrecon.export.building_layout import opening_span, to_plan, wall_bodies
 from pcrecon.export.ifc import storey_name
 from pcrecon.export.plan import (_INCHES, _TEXT, COLOURS, Panel, _bgr, _fill, _fmt_tick, _polyline,
                                  _scale_bar, _text, _ticks)
@@ -70,7 +70,7 @@ def render_plan_building(b: Building, *, dpi: int = 110) -> np.ndarray:
             _fill(img, pn, np.asarray(r.footprint, float), col, PARTIAL_ALPHA if r.observed == "partial" else ROOM_ALPHA)
         for w in b.walls:
             if w.storey == st.index:
-                _fill(img, pn, _plan_outline(w, bodies[w.id].outline), _bgr(WALL_COLOUR), 1.0)
+                _fill(img, pn, to_plan(w, bodies[w.id].outline), _bgr(WALL_COLOUR), 1.0)
         for o in b.openings:
             w = next((x for x in b.walls if x.id == o.wall), None)
             if w is not None and w.storey == st.index:
@@ -88,23 +88,11 @@ def render_plan_building(b: Building, *, dpi: int = 110) -> np.ndarray:
     return img
 
 
-def _plan_outline(w, outline) -> np.ndarray:
-    """A wall-frame outline (x along the axis, y to its left) in plan coordinates."""
-    a, e = np.asarray(w.axis, float)
-    d = (e - a) / np.linalg.norm(e - a)
-    n = np.array([-d[1], d[0]])
-    o = np.asarray(outline, float)
-    return a + o[:, :1] * d + o[:, 1:] * n
-
-
 def _opening(img, pn: Panel, w, o, s: float) -> None:
     """A door as a gap with its jambs, a window as a bar across the wall."""
-    a, e = np.asarray(w.axis, float)
-    L = float(np.linalg.norm(e - a))
-    u = float((np.asarray(o.centre, float) - a) @ ((e - a) / L))
-    u0, u1 = max(u - 0.5 * o.width, 0.0), min(u + 0.5 * o.width, L)
+    u0, u1 = opening_span(w, o)
     h = 0.5 * w.thickness
-    rect = _plan_outline(w, [(u0, -h), (u1, -h), (u1, h), (u0, h)])
+    rect = to_plan(w, [(u0, -h), (u1, -h), (u1, h), (u0, h)])
     if o.kind == "door":
         _fill(img, pn, rect, (255, 255, 255), 1.0)
         col = _bgr(COLOURS["door"])
@@ -114,7 +102,7 @@ def _opening(img, pn: Panel, w, o, s: float) -> None:
         col = _bgr(COLOURS["window"])
         _fill(img, pn, rect, (255, 255, 255), 1.0)
         _polyline(img, pn, rect, col, max(1, int(round(2 * s))), closed=True)
-        _polyline(img, pn, _plan_outline(w, [(u0, 0.0), (u1, 0.0)]), col, 1)
+        _polyline(img, pn, to_plan(w, [(u0, 0.0), (u1, 0.0)]), col, 1)
 
 
 def _room_label(img, pn: Panel, r, s: float) -> None:

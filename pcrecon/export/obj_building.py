@@ -1,0 +1,74 @@
+"""Objects of a whole building's ``model.obj`` (written by :func:`pcrecon.export.obj.write_obj`).
+
+One object (``o`` and ``g`` of one name) per room and per storey's walls, openings and slabs, storey
+by storey, local frame (as the single-room OBJ):
+
+* ``S<ss>_R<room name>_room``: the room's reconstructed solid (triangles), else its footprint from
+  floor to ceiling (a partially observed room without a model);
+* ``S<ss>_walls``: every wall body of the storey, joined as in the IFC
+  (:mod:`pcrecon.export.building_layout`), as prisms (two polygons and a quad per side each);
+* ``S<ss>_door_<id>_wall_<w>`` / ``S<ss>_window_<id>_wall_<w>``: each opening as one quad on its
+  wall's axis plane;
+* ``S<ss>_slab_<kind>_<id>``: each slab (floor, roof) as a prism.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from pcrecon.building.model import Building, polygon_area
+from pcrecon.export.building_layout import opening_quad, prism, to_plan, wall_bodies
+from pcrecon.export.obj import checked_mesh
+
+
+def storey_prefix(k: int) -> str:
+    """``S00``, ``S01``, ``S-1``: the storey part of object and layer names."""
+    return f"S{k:02d}"
+
+
+def room_object_name(room) -> str:
+    return f"{storey_prefix(room.storey)}_R{room.name}_room"
+
+
+def _ccw(p) -> np.ndarray:
+    p = np.asarray(p, float).reshape(-1, 2)
+    return p if polygon_area(p) > 0 else p[::-1]
+
+
+def building_objects(b: Building) -> tuple:
+    """(header comment lines, [(name, vertices, faces)]) of the building's OBJ."""
+    objects = []
+    bodies = wall_bodies(b.walls)
+    walls_by_id = {w.id: w for w in b.walls}
+    for s in b.storeys:
+        for r in b.rooms_of(s.index):
+            if r.model is not None and len(np.asarray(r.model.solid.faces)):
+                v, f = checked_mesh(r.model.solid, f"room {r.name}'s solid")
+                objects.append((room_object_name(r), v, [tuple(t) for t in f.tolist()]))
+            else:
+                objects.append((room_object_name(r), *prism(_ccw(r.footprint), r.floor, r.ceiling)))
+        verts, faces = [], []
+        for w in (w for w in b.walls if w.storey == s.index):
+            v, f = prism(to_plan(w, bodies[w.id].outline), w.bottom, w.top)
+            base = sum(len(x) for x in verts)
+            verts.append(v)
+            faces += [tuple(base + i for i in face) for face in f]
+        if verts:
+            objects.append((f"{storey_prefix(s.index)}_walls", np.vstack(verts), faces))
+        for o in b.openings:
+            w = walls_by_id.get(o.wall)
+            if w is not None and w.storey == s.index:
+                objects.append((f"{storey_prefix(s.index)}_{o.kind}_{o.id}_wall_{w.id}", opening_quad(w, o),
+                                [(0, 1, 2, 3)]))
+        for sl in (x for x in b.slabs if x.storey == s.index):
+            objects.append((f"{storey_prefix(s.index)}_slab_{sl.kind}_{sl.id}", *prism(_ccw(sl.footprint), sl.bottom,
+                                                                                       sl.top)))
+    for name, v, _ in objects:
+        if not np.isfinite(np.asarray(v, float)).all():
+            from pcrecon.errors import InvalidParameter
+
+            raise InvalidParameter(f"{name} has NaN/inf vertices; cannot write an OBJ")
+    kinds = [o.kind for o in b.openings]
+    header = [f"# building: {len(b.storeys)} storeys, {len(b.rooms)} rooms, {len(b.walls)} walls\n",
+              f"# openings {len(b.openings)} ({kinds.count('door')} doors, {kinds.count('window')} windows)\n"]
+    return header, objects
