@@ -173,21 +173,27 @@ class _Writer(GeometryMixin):
         pts = [np.asarray(model.solid.vertices, float).reshape(-1, 3), np.zeros((0, 3))]
         pts += [np.asarray(w.corners, float) for w in model.wall_faces]
         allp = np.concatenate(pts)
+        floors = [lv.elevation for lv in model.levels if lv.kind == "floor"]
+        base = min(floors) if floors else (layout.storeys[0].elevation if layout.storeys else 0.0)
+        area = sum(level_area(lv) for lv in model.levels if lv.kind == "floor")
+        self.start(allp, base, area)
+
+    def start(self, allp, base, area):
+        """The file's frame and kernel, from every point of the model (local, (n, 3)), the lowest
+        floor ``base`` and the floor area (m^2)."""
+        opts = self.o
         allp = allp if len(allp) else np.zeros((1, 3))
         centre = np.round(0.5 * (allp.min(0) + allp.max(0)))
         far = np.abs(allp).max(0) > _FAR
         far[:2] = far[:2].any()  # plan coordinates move together
         self.shift = np.where(far, centre, 0.0)
-        floors = [lv.elevation for lv in model.levels if lv.kind == "floor"]
-        base = min(floors) if floors else (layout.storeys[0].elevation if layout.storeys else 0.0)
         self.shift[2] = float(base) - float(opts["datum"])
         lo, hi = allp.min(0) + self.offset, allp.max(0) + self.offset
         # the building's identity: its CRS, names, extent and floor area (coarsely rounded, so
         # that a re-survey keeps it); every GlobalId is of it and of what the element is
-        area = sum(level_area(lv) for lv in model.levels if lv.kind == "floor")
         ident = identity("pcrecon building", opts["crs"], opts["project_name"], opts["building_name"],
                          rounded(lo, IDENTITY_GRID), rounded(hi, IDENTITY_GRID), rounded([area], AREA_GRID))
-        self.k = Kernel(schema, ident, opts["epoch"], file_name=opts["file_name"], author=opts["author"],
+        self.k = Kernel(self.schema, ident, opts["epoch"], file_name=opts["file_name"], author=opts["author"],
                         organization=opts["organization"])
         self.f = self.k.f
         self.history = self.k.history
@@ -260,7 +266,8 @@ class _Writer(GeometryMixin):
         self.plan_ctx = sub("FootPrint", "PLAN_VIEW", plan_ctx, "Plan")
         self.model_ctx = model_ctx
 
-    def spatial(self):
+    def site_and_building(self):
+        """IfcSite and IfcBuilding under the project, at the reference height of the file's origin."""
         off = self.offset + self.shift
         self.site = self.root("IfcSite", "site", name=self.o["site_name"])
         self.site.RefElevation = float(off[2])
@@ -270,18 +277,24 @@ class _Writer(GeometryMixin):
         self.aggregate([self.building], self.site)
         self.place(self.site, None)
         self.place(self.building, self.site.ObjectPlacement)
+
+    def spatial(self):
+        self.site_and_building()
         self.storeys = []
         zs = [s.elevation - self.shift[2] for s in self.layout.storeys]
         ground = int(np.argmin(np.abs(np.asarray(zs) - 0.0))) if zs else 0
         self.storey_numbers = [k - ground for k in range(len(zs))]
         for k, (s, z) in enumerate(zip(self.layout.storeys, zs)):
-            n = self.storey_numbers[k]
-            st = self.root("IfcBuildingStorey", f"storey|{k}", name=storey_name(n))
-            st.Elevation = float(round(z, 9))
-            st.LongName = f"floor at {z:+.3f} m"
-            self.aggregate([st], self.building)
-            self.place(st, self.building.ObjectPlacement, (0.0, 0.0, z))
-            self.storeys.append(st)
+            self.storeys.append(self.new_storey(k, self.storey_numbers[k], z))
+
+    def new_storey(self, k, number, z):
+        """Storey ``k`` (schedule number ``number``) at elevation ``z`` on the datum, in the building."""
+        st = self.root("IfcBuildingStorey", f"storey|{k}", name=storey_name(number))
+        st.Elevation = float(round(z, 9))
+        st.LongName = f"floor at {z:+.3f} m"
+        self.aggregate([st], self.building)
+        self.place(st, self.building.ObjectPlacement, (0.0, 0.0, z))
+        return st
 
     def georeference(self):
         """IfcMapConversion (IFC4) / ePSet_MapConversion (IFC2X3) when the CRS is known; else the
@@ -329,13 +342,7 @@ class _Writer(GeometryMixin):
         verts = np.asarray(m.solid.vertices, float)
         faces = np.asarray(m.solid.faces, np.int64)
         n0 = self.storey_numbers[0] if self.storey_numbers else 0
-        sp = self.root("IfcSpace", "space|0", name=self.o["space_name"] or f"{n0}.01")
-        sp.LongName = "Scanned interior"
-        if self.v2x3:
-            sp.InteriorOrExteriorSpace = "INTERNAL"
-        else:
-            sp.PredefinedType = "INTERNAL"
-        sp.CompositionType = "ELEMENT"
+        sp = self.new_space("space|0", self.o["space_name"] or f"{n0}.01", "Scanned interior")
         self.aggregate([sp], self.storeys[0])
         self.place(sp, self.storeys[0].ObjectPlacement)
         self.space_entity = sp
@@ -363,8 +370,45 @@ class _Writer(GeometryMixin):
             props["IsExternal"] = False
         self.pset(sp, "Pset_SpaceCommon", props)
 
-    def walls(self):
+    def new_space(self, key, name, long_name):
+        """An internal IfcSpace (an element of its storey)."""
+        sp = self.root("IfcSpace", key, name=name)
+        sp.LongName = long_name
+        if self.v2x3:
+            sp.InteriorOrExteriorSpace = "INTERNAL"
+        else:
+            sp.PredefinedType = "INTERNAL"
+        sp.CompositionType = "ELEMENT"
+        return sp
+
+    def wall_type(self, th, mat):
+        """(IfcWallType, its one-layer IfcMaterialLayerSet) of the thickness ``th`` (metres)."""
         f = self.f
+        mm = f"{th * 1000:.0f}"
+        wtype = self.root("IfcWallType", self.k.unique(f"walltype|{mm}"), name=f"As-built wall {mm} mm")
+        wtype.PredefinedType = "STANDARD" if self.v2x3 else "SOLIDWALL"
+        lset = f.create_entity("IfcMaterialLayerSet", LayerSetName=wtype.Name)
+        layer = f.create_entity("IfcMaterialLayer", Material=mat, LayerThickness=float(th))
+        if not self.v2x3:
+            layer.Name = "Core"
+        lset.MaterialLayers = [layer]
+        self.associate_material([wtype], lset, self.k.key(wtype))
+        return wtype, lset
+
+    def type_walls(self, by_storey, by_type, types, offset):
+        """Walls contained in their storeys ({storey: walls}), typed and layered by thickness
+        ({thickness: walls}, ``types`` {thickness: (type, layer set)}); ``offset(thickness)`` is the
+        layer set's offset from the wall's axis."""
+        for k, ws in sorted(by_storey.items()):
+            self.contain(ws, self.storeys[k])
+        for th, ws in sorted(by_type.items(), reverse=True):
+            wtype, lset = types[th]
+            self.assign_type(ws, wtype)
+            usage = self.f.create_entity("IfcMaterialLayerSetUsage", ForLayerSet=lset, LayerSetDirection="AXIS2",
+                                         DirectionSense="POSITIVE", OffsetFromReferenceLine=float(offset(th)))
+            self.associate_material(ws, usage, self.k.unique(f"walls|{th * 1000:.0f}"))
+
+    def walls(self):
         cls = "IfcWallStandardCase" if self.v2x3 else "IfcWall"
         self.wall_entities: dict[int, object] = {}
         self.wall_plans: dict[int, WallPlan] = {}
@@ -376,16 +420,7 @@ class _Writer(GeometryMixin):
         # ones where a partition or column between two parts of the room is thinner
         types: dict[float, tuple] = {}
         for th in sorted({round(wp.thickness, 6) for wp in self.layout.walls}, reverse=True):
-            mm = f"{th * 1000:.0f}"
-            wtype = self.root("IfcWallType", f"walltype|{mm}", name=f"As-built wall {mm} mm")
-            wtype.PredefinedType = "STANDARD" if self.v2x3 else "SOLIDWALL"
-            lset = f.create_entity("IfcMaterialLayerSet", LayerSetName=wtype.Name)
-            layer = f.create_entity("IfcMaterialLayer", Material=mat, LayerThickness=float(th))
-            if not self.v2x3:
-                layer.Name = "Core"
-            lset.MaterialLayers = [layer]
-            self.associate_material([wtype], lset, f"walltype|{mm}")
-            types[th] = (wtype, lset)
+            types[th] = self.wall_type(th, mat)
         faces = {fc.id: fc for fc in self.model.wall_faces}
         by_storey: dict[int, list] = {}
         by_type: dict[float, list] = {}
@@ -399,15 +434,8 @@ class _Writer(GeometryMixin):
             self.wall_entities[wp.face_id] = w
             self.wall_plans[wp.face_id] = wp
             self.wall_keys[wp.face_id] = key
-        for k, ws in sorted(by_storey.items()):
-            self.contain(ws, self.storeys[k])
-        for th, ws in sorted(by_type.items(), reverse=True):
-            wtype, lset = types[th]
-            self.assign_type(ws, wtype)
-            # the layer grows away from the room: axis on the room face, positive direction
-            usage = f.create_entity("IfcMaterialLayerSetUsage", ForLayerSet=lset, LayerSetDirection="AXIS2",
-                                    DirectionSense="POSITIVE", OffsetFromReferenceLine=0.0)
-            self.associate_material(ws, usage, f"walls|{th * 1000:.0f}")
+        # the layer grows away from the room: axis on the room face, positive direction
+        self.type_walls(by_storey, by_type, types, lambda th: 0.0)
         for wp in self.layout.walls:
             w = self.wall_entities[wp.face_id]
             k = self.layout.storey_of(wp.origin[2])
@@ -509,36 +537,20 @@ class _Writer(GeometryMixin):
                 self.place(op, wall.ObjectPlacement, (u0, 0.0, z0))
                 # the void: deeper than the wall on both sides, and past the wall's outline where the
                 # opening touches or crosses it, so that no face of the cut is coplanar with a wall face
-                e0 = margin if u0 <= 1e-3 else 0.0
-                e1 = margin if u1 >= wp.length - 1e-3 else 0.0
-                eb = margin if z0 <= 1e-3 else 0.0
-                et = margin if z1 >= wp.height - 1e-3 else 0.0
-                prof = self.rect(-e0, -eb, w + e0 + e1, h + eb + et)
-                # extrusion frame: X along the wall, extrusion along -Y (towards the room), profile Y up
-                pos = self.axis3((0.0, t + margin, 0.0), (0.0, -1.0, 0.0), (1.0, 0.0, 0.0))
-                rep = self.body([self.extrude(prof, t + 2 * margin, pos)])
-                self.k.layer(_STYLES["opening"][3], rep)
-                op.Representation = self.shape([rep])
+                op.Representation = self.shape([self.void(u0, u1, z0, z1, wp.length, wp.height, t, margin)])
                 if not self.v2x3:
                     self.qto(op, "Qto_OpeningElementBaseQuantities", {"Width": w, "Height": h, "Depth": t,
                                                                       "Area": area, "Volume": area * t})
                 if primary is None:
                     primary = (op, wp, w, h, t)
             op, wp, w, h, t = primary
-            el = self.root("IfcDoor" if o.kind == "door" else "IfcWindow", okey, name=label)
-            el.OverallWidth = float(w)
-            el.OverallHeight = float(h)
-            if not self.v2x3:
-                el.PredefinedType = o.kind.upper()
+            el = self.filler(o.kind, okey, label, w, h)
             el.Description = f"in wall face {plan.wall}"
             self.root("IfcRelFillsElement", f"fills|{okey}", RelatingOpeningElement=op, RelatedBuildingElement=el)
             self.fillers[plan.index] = el
             k = self.layout.storey_of(float(base[:, 2].min()))
             self.contain([el], self.storeys[k])
-            self.place(el, op.ObjectPlacement)
-            el.Representation = self.shape([self.present(o.kind, self.body(self._filling_items(o.kind, w, h, t)))])
-            qname = "Qto_DoorBaseQuantities" if o.kind == "door" else "Qto_WindowBaseQuantities"
-            self.qto(el, qname, {"Width": w, "Height": h, "Area": w * h})
+            self.filler_body(el, o.kind, op, w, h, t)
             ty, els = types[(o.kind, getattr(o, "operation", None) or "NOTDEFINED")]
             self.pset(el, "Pset_DoorCommon" if o.kind == "door" else "Pset_WindowCommon",
                       {"Reference": ty.Name, "Status": "EXISTING"})
@@ -550,6 +562,41 @@ class _Writer(GeometryMixin):
         for kind, els in by_kind.items():
             if els:  # (a material nothing uses would be an orphan resource, IFC106)
                 self.associate_material(els, self.material(*mats[kind]), f"{kind}s")
+
+    def void(self, u0, u1, z0, z1, length, height, t, margin):
+        """Body of an opening element: the opening (u0..u1 along its wall of ``length``, z0..z1 up
+        its ``height``) through the wall's thickness ``t``, in the opening's frame (origin u0, z0)."""
+        e0 = margin if u0 <= 1e-3 else 0.0
+        e1 = margin if u1 >= length - 1e-3 else 0.0
+        eb = margin if z0 <= 1e-3 else 0.0
+        et = margin if z1 >= height - 1e-3 else 0.0
+        prof = self.rect(-e0, -eb, u1 - u0 + e0 + e1, z1 - z0 + eb + et)
+        # extrusion frame: X along the wall, extrusion along -Y (towards the room), profile Y up
+        pos = self.axis3((0.0, t + margin, 0.0), (0.0, -1.0, 0.0), (1.0, 0.0, 0.0))
+        rep = self.body([self.extrude(prof, t + 2 * margin, pos)])
+        self.k.layer(_STYLES["opening"][3], rep)
+        return rep
+
+    def filler(self, kind, okey, label, w, h):
+        """The IfcDoor / IfcWindow of an opening, sized."""
+        el = self.root("IfcDoor" if kind == "door" else "IfcWindow", okey, name=label)
+        el.OverallWidth = float(w)
+        el.OverallHeight = float(h)
+        if not self.v2x3:
+            el.PredefinedType = kind.upper()
+        return el
+
+    def filler_body(self, el, kind, op, w, h, t):
+        """Place a door / window in its opening, with its nominal body and quantities."""
+        self.place(el, op.ObjectPlacement)
+        el.Representation = self.shape([self.present(kind, self.body(self._filling_items(kind, w, h, t)))])
+        qname = "Qto_DoorBaseQuantities" if kind == "door" else "Qto_WindowBaseQuantities"
+        self.qto(el, qname, {"Width": w, "Height": h, "Area": w * h})
+
+    def slab_quantities(self, sl, area, perim, th):
+        self.qto(sl, "Qto_SlabBaseQuantities", {"Width": th, "Perimeter": perim, "GrossArea": area,
+                                                 "NetArea": area, "GrossVolume": area * th,
+                                                 "NetVolume": area * th})
 
     def _filling_items(self, kind, w, h, t):
         """Door / window body in its own frame (origin bottom-left on the room face, x along the
@@ -649,10 +696,7 @@ class _Writer(GeometryMixin):
             area = abs(level_area(lv))
             perim = sum(float(np.linalg.norm(np.diff(np.vstack([p, p[:1]])[:, :2], axis=0), axis=1).sum())
                         for p in lv.polygons)
-            th = sp.top - sp.bottom
-            self.qto(sl, "Qto_SlabBaseQuantities", {"Width": th, "Perimeter": perim, "GrossArea": area,
-                                                     "NetArea": area, "GrossVolume": area * th,
-                                                     "NetVolume": area * th})
+            self.slab_quantities(sl, area, perim, sp.top - sp.bottom)
             self.pset(sl, "Pset_SlabCommon", {"Reference": "as-built floor", "Status": "EXISTING"})
         for n, (fe, fp, k) in enumerate(flights):
             items = slab_items.get(n, [])

@@ -41,9 +41,9 @@ import numpy as np
 from pcrecon.building.model import OUTSIDE, Building, polygon_area
 from pcrecon.errors import IfcError
 from pcrecon.export.building_layout import axis_frame, opening_span, wall_bodies
-from pcrecon.export.ifc import _FAR, _NOT_SURVEYED, ANGLE_SECTOR, AREA_GRID, GUID_TOLERANCE, IDENTITY_GRID, _Writer
+from pcrecon.export.ifc import _NOT_SURVEYED, ANGLE_SECTOR, GUID_TOLERANCE, _Writer
 from pcrecon.export.ifc import _inside, storey_name
-from pcrecon.export.ifc_kernel import Kernel, identity, rounded
+from pcrecon.export.ifc_kernel import rounded
 
 #: name of pcrecon's evidence property set (vendor prefix: ``Pset_`` is buildingSMART's)
 EVIDENCE = "Pcrecon_Evidence"
@@ -70,23 +70,8 @@ class _BuildingWriter(_Writer):
         self._dirs: dict = {}
         self.fillers: dict = {}
         self.offset = np.asarray(building.offset, float)
-        pts = self._points()
-        centre = np.round(0.5 * (pts.min(0) + pts.max(0)))
-        far = np.abs(pts).max(0) > _FAR
-        far[:2] = far[:2].any()
-        self.shift = np.where(far, centre, 0.0)
         base = min((s.elevation for s in building.storeys), default=0.0)
-        self.shift[2] = float(base) - float(opts["datum"])
-        lo, hi = pts.min(0) + self.offset, pts.max(0) + self.offset
-        area = sum(r.area for r in building.rooms)
-        ident = identity("pcrecon building", opts["crs"], opts["project_name"], opts["building_name"],
-                         rounded(lo, IDENTITY_GRID), rounded(hi, IDENTITY_GRID), rounded([area], AREA_GRID))
-        self.k = Kernel(schema, ident, opts["epoch"], file_name=opts["file_name"], author=opts["author"],
-                        organization=opts["organization"])
-        self.f = self.k.f
-        self.history = self.k.history
-        self.root, self.aggregate, self.contain = self.k.root, self.k.aggregate, self.k.contain
-        self.assign_type, self.qto, self.pset = self.k.assign_type, self.k.qto, self.k.pset
+        self.start(self._points(), base, sum(r.area for r in building.rooms))
         # what the shared joinery properties read (the nominal lining is as deep as the thickest wall)
         self.layout = SimpleNamespace(walls=building.walls)
         for w in building.walls:
@@ -129,37 +114,18 @@ class _BuildingWriter(_Writer):
 
     # ---- spatial structure ------------------------------------------------------------------------
     def spatial(self):
-        off = self.offset + self.shift
-        self.site = self.root("IfcSite", "site", name=self.o["site_name"])
-        self.site.RefElevation = float(off[2])
-        self.building = self.root("IfcBuilding", "building", name=self.o["building_name"])
-        self.building.ElevationOfRefHeight = float(off[2])
-        self.aggregate([self.site], self.proj)
-        self.aggregate([self.building], self.site)
-        self.place(self.site, None)
-        self.place(self.building, self.site.ObjectPlacement)
+        self.site_and_building()
         self.storeys = []
         for s in self.b.storeys:
-            z = self.z_of(s.index)
-            st = self.root("IfcBuildingStorey", f"storey|{s.index}", name=storey_name(s.index))
-            st.Elevation = float(round(z, 9))
-            st.LongName = f"floor at {z:+.3f} m"
-            self.aggregate([st], self.building)
-            self.place(st, self.building.ObjectPlacement, (0.0, 0.0, z))
-            self.storeys.append(st)
+            self.storeys.append(self.new_storey(s.index, s.index, self.z_of(s.index)))
 
     def spaces(self):
         self.space_entities = {}
         for r in self.b.rooms:
             c = np.asarray(r.footprint, float).mean(0)
             key = self.k.unique(f"space|s{r.storey}|{self.gkey(c)}")
-            sp = self.root("IfcSpace", key, name=r.name)
-            sp.LongName = f"Room {r.name}" + (" (partially observed)" if r.observed == "partial" else "")
-            if self.v2x3:
-                sp.InteriorOrExteriorSpace = "INTERNAL"
-            else:
-                sp.PredefinedType = "INTERNAL"
-            sp.CompositionType = "ELEMENT"
+            sp = self.new_space(key, r.name,
+                                f"Room {r.name}" + (" (partially observed)" if r.observed == "partial" else ""))
             st = self.storeys[r.storey]
             self.aggregate([sp], st)
             self.place(sp, st.ObjectPlacement)
@@ -199,24 +165,11 @@ class _BuildingWriter(_Writer):
 
     def _wall_types(self):
         """One wall type with its one-layer set per thickness (mm), as the single-room writer."""
-        f = self.f
         mat = self.material(_NOT_SURVEYED, "unknown")
-        types = {}
-        for th in sorted({round(w.thickness, 6) for w in self.b.walls}, reverse=True):
-            mm = f"{th * 1000:.0f}"
-            wtype = self.root("IfcWallType", self.k.unique(f"walltype|{mm}"), name=f"As-built wall {mm} mm")
-            wtype.PredefinedType = "STANDARD" if self.v2x3 else "SOLIDWALL"
-            lset = f.create_entity("IfcMaterialLayerSet", LayerSetName=wtype.Name)
-            layer = f.create_entity("IfcMaterialLayer", Material=mat, LayerThickness=float(th))
-            if not self.v2x3:
-                layer.Name = "Core"
-            lset.MaterialLayers = [layer]
-            self.associate_material([wtype], lset, self.k.key(wtype))
-            types[th] = (wtype, lset)
-        return types
+        return {th: self.wall_type(th, mat) for th in sorted({round(w.thickness, 6) for w in self.b.walls},
+                                                              reverse=True)}
 
     def walls(self):
-        f = self.f
         cls = "IfcWallStandardCase" if self.v2x3 else "IfcWall"
         self.wall_entities = {}
         if not self.b.walls:
@@ -234,15 +187,8 @@ class _BuildingWriter(_Writer):
             by_type.setdefault(round(w.thickness, 6), []).append(e)
             self._wall_geometry(w, e)
             self._wall_properties(w, e, types[round(w.thickness, 6)][0])
-        for k, ws in sorted(by_storey.items()):
-            self.contain(ws, self.storeys[k])
-        for th, ws in sorted(by_type.items(), reverse=True):
-            wtype, lset = types[th]
-            self.assign_type(ws, wtype)
-            # the layer is centred on the axis: it starts half the thickness to the axis' right
-            usage = f.create_entity("IfcMaterialLayerSetUsage", ForLayerSet=lset, LayerSetDirection="AXIS2",
-                                    DirectionSense="POSITIVE", OffsetFromReferenceLine=-0.5 * float(th))
-            self.associate_material(ws, usage, f"walls|{th * 1000:.0f}")
+        # the layer is centred on the axis: it starts half the thickness to the axis' right
+        self.type_walls(by_storey, by_type, types, lambda th: -0.5 * th)
         self._wall_connections()
 
     def _wall_geometry(self, w, e):
@@ -330,14 +276,7 @@ class _BuildingWriter(_Writer):
             # the opening's frame: bottom-left on the wall's right face, y through the wall (as the
             # single-room writer's, whose fillings and voids it reuses)
             self.place(op, wall.ObjectPlacement, (u0, -0.5 * t, z0))
-            L, H = w.length, w.top - w.bottom
-            e0, e1 = (margin if u0 <= MIN_SIZE else 0.0), (margin if u1 >= L - MIN_SIZE else 0.0)
-            eb, et = (margin if z0 <= MIN_SIZE else 0.0), (margin if z1 >= H - MIN_SIZE else 0.0)
-            prof = self.rect(-e0, -eb, u1 - u0 + e0 + e1, z1 - z0 + eb + et)
-            pos = self.axis3((0.0, t + margin, 0.0), (0.0, -1.0, 0.0), (1.0, 0.0, 0.0))
-            rep = self.body([self.extrude(prof, t + 2 * margin, pos)])
-            self.k.layer("A-OPNG", rep)
-            op.Representation = self.shape([rep])
+            op.Representation = self.shape([self.void(u0, u1, z0, z1, w.length, w.top - w.bottom, t, margin)])
             ww, hh = u1 - u0, z1 - z0
             if not self.v2x3:
                 self.qto(op, "Qto_OpeningElementBaseQuantities", {"Width": ww, "Height": hh, "Depth": t,
@@ -352,19 +291,12 @@ class _BuildingWriter(_Writer):
                 self.associate_material(els, self.material(*mats[kind]), f"{kind}s")
 
     def _filler(self, o, op, label, okey, w, h, t, types):
-        el = self.root("IfcDoor" if o.kind == "door" else "IfcWindow", okey, name=label)
-        el.OverallWidth = float(w)
-        el.OverallHeight = float(h)
-        if not self.v2x3:
-            el.PredefinedType = o.kind.upper()
+        el = self.filler(o.kind, okey, label, w, h)
         el.Description = " - ".join(self._room_name(r) for r in o.rooms)
         self.root("IfcRelFillsElement", f"fills|{okey}", RelatingOpeningElement=op, RelatedBuildingElement=el)
         self.fillers[o.id] = el
         self.contain([el], self.storeys[self.walls_by_id[o.wall].storey])
-        self.place(el, op.ObjectPlacement)
-        el.Representation = self.shape([self.present(o.kind, self.body(self._filling_items(o.kind, w, h, t)))])
-        self.qto(el, "Qto_DoorBaseQuantities" if o.kind == "door" else "Qto_WindowBaseQuantities",
-                 {"Width": w, "Height": h, "Area": w * h})
+        self.filler_body(el, o.kind, op, w, h, t)
         ty, els = types[(o.kind, getattr(o, "operation", None) or "NOTDEFINED")]
         self.pset(el, "Pset_DoorCommon" if o.kind == "door" else "Pset_WindowCommon",
                   {"Reference": ty.Name, "Status": "EXISTING"})
@@ -396,9 +328,7 @@ class _BuildingWriter(_Writer):
             area = abs(polygon_area(fp))
             perim = float(np.linalg.norm(np.diff(np.vstack([fp, fp[:1]]), axis=0), axis=1).sum())
             th = s.thickness
-            self.qto(sl, "Qto_SlabBaseQuantities", {"Width": th, "Perimeter": perim, "GrossArea": area,
-                                                     "NetArea": area, "GrossVolume": area * th,
-                                                     "NetVolume": area * th})
+            self.slab_quantities(sl, area, perim, th)
             self.pset(sl, "Pset_SlabCommon", {"Reference": f"as-built {s.kind}", "Status": "EXISTING"})
             self.pset(sl, EVIDENCE, {"ThicknessFromScan": bool(s.thickness_from_scan),
                                      "Thickness": self.f.createIfcPositiveLengthMeasure(float(th))})
