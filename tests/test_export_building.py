@@ -452,3 +452,65 @@ def test_single_room_outputs_are_byte_identical_to_those_before_the_building_exp
     assert len(names) == 6
     for n in names:
         assert (tmp_path / "after" / n).read_bytes() == (tmp_path / "before" / n).read_bytes(), n
+
+
+# ------------------------------------------------------------------------------ wall joins (plan)
+def _walls_from(segments, thickness):
+    from pcrecon.building.model import OUTSIDE, Wall
+
+    return [Wall(i, 0, np.asarray(s, float), t, 0.0, 2.5, (OUTSIDE, OUTSIDE), "default")
+            for i, (s, t) in enumerate(zip(segments, thickness))]
+
+
+def _rot(deg):
+    a = np.radians(deg)
+    return np.array([[np.cos(a), -np.sin(a)], [np.sin(a), np.cos(a)]])
+
+
+JUNCTIONS = {
+    # name: (segments before the turn, thicknesses)
+    "L 90": ([[(0, 0), (4, 0)], [(4, 0), (4, 3)]], [0.3, 0.3]),
+    "L 60 two thicknesses": ([[(0, 0), (4, 0)], [(4, 0), (4 - 1.5, 1.5 * np.sqrt(3))]], [0.3, 0.12]),
+    "L 135": ([[(0, 0), (4, 0)], [(4, 0), (6, 2)]], [0.2, 0.2]),
+    "straight continuation": ([[(0, 0), (4, 0)], [(4, 0), (7, 0)]], [0.25, 0.25]),
+    "T of three ends": ([[(0, 0), (4, 0)], [(4, 0), (8, 0)], [(4, 0), (4, 3)]], [0.3, 0.3, 0.12]),
+    "T on a path": ([[(0, 0), (8, 0)], [(4, 0), (4, 3)]], [0.3, 0.12]),
+    "X of four ends": ([[(0, 0), (4, 0)], [(4, 0), (8, 0)], [(4, 0), (4, 3)], [(4, 0), (4, -3)]],
+                       [0.3, 0.3, 0.12, 0.12]),
+    "Y at 120": ([[(0, 0), (3, 0)], [(0, 0), (-1.5, 2.6)], [(0, 0), (-1.5, -2.6)]], [0.2, 0.2, 0.2]),
+}
+
+
+@pytest.mark.parametrize("turn", [0.0, 30.0, 101.0])
+@pytest.mark.parametrize("name", sorted(JUNCTIONS))
+def test_wall_joins_leave_no_gap_and_no_overlap_at_any_angle(name, turn):
+    """The joined bodies tile the walls' union: no two overlap, and together they cover exactly
+    what the walls cover with mitred corners (shapely's mitre buffer of the axes, flat ends)."""
+    from shapely.geometry import LineString, Polygon
+    from shapely.ops import unary_union
+
+    from pcrecon.export.building_layout import to_plan, wall_bodies
+
+    segs, th = JUNCTIONS[name]
+    R = _rot(turn)
+    walls = _walls_from([np.asarray(s, float) @ R.T + [500.0, -20.0] for s in segs], th)
+    bodies = wall_bodies(walls)
+    polys = [Polygon(to_plan(w, bodies[w.id].outline)) for w in walls]
+    assert all(p.is_valid and p.area > 0 for p in polys)
+    over = sum(polys[i].intersection(polys[j]).area for i in range(len(polys)) for j in range(i + 1, len(polys)))
+    assert over < 1e-9
+    union = unary_union([p.buffer(1e-9) for p in polys])
+    assert union.geom_type == "Polygon" and len(union.interiors) == 0  # no gap inside a junction
+    # what the walls must cover: each wall's band away from its ends (at a join the faces meet, so a
+    # square end of a thicker wall may be cut where it would poke out past a thinner neighbour)
+    reach = max(th)
+    cores = [LineString([w.axis[0] + reach * w.direction, w.axis[1] - reach * w.direction]).buffer(
+        w.thickness / 2, cap_style="flat") for w in walls]
+    assert unary_union(cores).difference(union).area < 1e-9  # nothing missing...
+    bands = unary_union([LineString(w.axis).buffer(w.thickness / 2, cap_style="flat") for w in walls])
+    assert abs(union.area - bands.area) <= sum(w.thickness ** 2 for w in walls)  # ...nothing but the joins changed
+    # every wall keeps its thickness across its axis
+    for w, p in zip(walls, polys):
+        n = np.array([-w.direction[1], w.direction[0]])
+        across = (np.asarray(p.exterior.coords) - w.axis[0]) @ n
+        assert across.max() - across.min() == pytest.approx(w.thickness, abs=1e-9)
