@@ -514,3 +514,58 @@ def test_wall_joins_leave_no_gap_and_no_overlap_at_any_angle(name, turn):
         n = np.array([-w.direction[1], w.direction[0]])
         across = (np.asarray(p.exterior.coords) - w.axis[0]) @ n
         assert across.max() - across.min() == pytest.approx(w.thickness, abs=1e-9)
+
+
+# ------------------------------------------------------------------------------ generated buildings
+def test_a_generated_buildings_truth_exports_clean_with_one_space_per_room(tmp_path):
+    """bsynth's generator (seed 5, never looked at while writing the exporter): the truth as a
+    Building gives a file the IDS and ifcopenshell accept, a space per room with its area, a wall
+    per wall with its thickness, and doors bounding the spaces they join."""
+    import ifcopenshell
+    import ifcopenshell.util.element as ue
+    import ifcopenshell.validate
+    from ifctester import ids
+
+    from pcrecon.building.evaluate import truth_as_building
+    from pcrecon.export.ifc import write_ifc
+    from pcrecon.synth.building import random_building
+
+    b = truth_as_building(random_building(5).truth)
+    f = ifcopenshell.open(str(write_ifc(tmp_path / "model.ifc", b)))
+    log = ifcopenshell.validate.json_logger()
+    ifcopenshell.validate.validate(f, log, express_rules=False)
+    assert log.statements == []
+    spec = ids.open(str(IDS_PATH))
+    spec.validate(f, should_filter_version=True)
+    assert [s.name for s in spec.specifications if s.status is False] == []
+    spaces = {s.Name: s for s in f.by_type("IfcSpace")}
+    assert len(spaces) == len(b.rooms) >= 4
+    for r in b.rooms:
+        assert _qto(spaces[r.name])["NetFloorArea"] == pytest.approx(r.area, abs=1e-9)
+    walls = {w.Name: w for w in _walls(f)}
+    for w in b.walls:
+        layer = ue.get_material(walls[f"Wall {w.id}"]).ForLayerSet.MaterialLayers[0]
+        assert layer.LayerThickness == pytest.approx(w.thickness, abs=1e-9)
+    names = {r.id: r.name for r in b.rooms}
+    bounded: dict = {}
+    for rel in f.by_type("IfcRelSpaceBoundary"):
+        bounded.setdefault(rel.RelatedBuildingElement.id(), set()).add(rel.RelatingSpace.Name)
+    doors = f.by_type("IfcDoor")
+    assert len(doors) == sum(o.kind == "door" for o in b.openings)
+    two = [d for d in doors if len(bounded.get(d.id(), ())) == 2]
+    assert len(two) == sum(1 for o in b.openings if o.kind == "door" and all(r in names for r in o.rooms))
+
+
+def test_an_opening_in_a_missing_wall_and_an_empty_building_are_refused(building, tmp_path):
+    from dataclasses import replace
+
+    from pcrecon.errors import IfcError
+    from pcrecon.export.ifc import write_ifc
+
+    bad = replace(building, openings=(replace(building.openings[0], wall=999),) + building.openings[1:])
+    with pytest.raises(IfcError, match="wall 999"):
+        write_ifc(tmp_path / "bad.ifc", bad)
+    empty = replace(building, storeys=(), rooms=(), walls=(), openings=(), slabs=(), adjacency=())
+    with pytest.raises(IfcError, match="nothing to export"):
+        write_ifc(tmp_path / "empty.ifc", empty)
+    assert not list(tmp_path.iterdir())
