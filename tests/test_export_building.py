@@ -23,6 +23,7 @@ import numpy as np
 import pytest
 
 from building_models import EXTERIOR, two_storey_building
+from pcrecon.building.model import OUTSIDE
 from test_ifc_rules import _fails, rules  # noqa: F401 - the fixture runs buildingSMART's rules
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -340,7 +341,7 @@ def test_plan_draws_every_storey_with_rooms_coloured_walls_filled_and_doors_as_g
     import cv2
 
     from pcrecon.export.plan import _bgr
-    from pcrecon.export.plan_building import ROOM_COLOURS, WALL_COLOUR, storey_panels
+    from pcrecon.export.plan_building import WALL_COLOUR, room_colours, storey_panels
 
     img = cv2.imread(str(outputs["plan.png"]))
     (H, W), panels = storey_panels(building)
@@ -353,10 +354,13 @@ def test_plan_draws_every_storey_with_rooms_coloured_walls_filled_and_doors_as_g
     for r in building.rooms:
         fp = np.asarray(r.footprint)
         probe = 0.6 * fp.mean(0) + 0.4 * fp[0]  # between the label and a corner
-        colour = np.array(_bgr(ROOM_COLOURS[r.id % len(ROOM_COLOURS)]))
+        colour = np.array(_bgr(room_colours(building)[r.id]))
         assert np.abs(at(r.storey, probe) - colour).max() < 150  # tinted by its own colour...
         assert not (at(r.storey, probe) == 255).all()  # ...not blank
-    for w in building.walls:
+    colours = room_colours(building)
+    for w in building.walls:  # neighbours differ in colour
+        if OUTSIDE not in w.rooms:
+            assert colours[w.rooms[0]] != colours[w.rooms[1]]
         if not [o for o in building.openings if o.wall == w.id]:
             mid = np.asarray(w.axis).mean(0)
             assert np.abs(at(w.storey, mid) - np.array(_bgr(WALL_COLOUR))).max() <= 2

@@ -21,13 +21,15 @@ from pcrecon.export.ifc import storey_name
 from pcrecon.export.plan import (_INCHES, _TEXT, COLOURS, Panel, _bgr, _fill, _fmt_tick, _polyline,
                                  _scale_bar, _text, _ticks)
 
-#: room fill colours, in turn by room id (colour-blind safe, Okabe-Ito)
+#: room fill colours (colour-blind safe, Okabe-Ito); neighbours through a wall get different ones
 ROOM_COLOURS = ("#e69f00", "#56b4e9", "#009e73", "#f0e442", "#0072b2", "#d55e00", "#cc79a7", "#999999")
 WALL_COLOUR = "#303030"
 #: opacity of a room's fill; a partially observed room's is lighter
 ROOM_ALPHA, PARTIAL_ALPHA = 0.45, 0.18
 #: metres of empty plan around the building in every panel
 MARGIN_M = 0.6
+#: metres: precision of a room label's position (the pole of inaccessibility of its footprint)
+LABEL_PRECISION_M = 0.05
 _GRID = "#e4e4e4"
 
 
@@ -62,11 +64,12 @@ def render_plan_building(b: Building, *, dpi: int = 110) -> np.ndarray:
     (H, W), panels = storey_panels(b, dpi=dpi)
     img = np.full((H, W, 3), 255, np.uint8)
     bodies = wall_bodies(b.walls)
+    colours = room_colours(b)
     for st in b.storeys:
         pn = panels[st.index]
         _axes(img, pn, s)
         for r in b.rooms_of(st.index):
-            col = _bgr(ROOM_COLOURS[r.id % len(ROOM_COLOURS)])
+            col = _bgr(colours[r.id])
             _fill(img, pn, np.asarray(r.footprint, float), col, PARTIAL_ALPHA if r.observed == "partial" else ROOM_ALPHA)
         for w in b.walls:
             if w.storey == st.index:
@@ -88,6 +91,35 @@ def render_plan_building(b: Building, *, dpi: int = 110) -> np.ndarray:
     return img
 
 
+def room_colours(b: Building) -> dict:
+    """{room id: colour}: greedy by id, each room the first colour none of its wall neighbours has."""
+    neighbours: dict = {r.id: set() for r in b.rooms}
+    for w in b.walls:
+        for x in w.rooms:
+            for y in w.rooms:
+                if x != y and x in neighbours and y in neighbours:
+                    neighbours[x].add(y)
+    out: dict = {}
+    for r in sorted(b.rooms, key=lambda r: r.id):
+        used = {out[n] for n in neighbours[r.id] if n in out}
+        free = [c for c in ROOM_COLOURS if c not in used]
+        out[r.id] = free[0] if free else ROOM_COLOURS[r.id % len(ROOM_COLOURS)]
+    return out
+
+
+def label_point(footprint) -> np.ndarray:
+    """Where a room's label goes: the point of its footprint furthest from its outline (inside an
+    L-shaped corridor too)."""
+    from shapely.geometry import Polygon
+    from shapely.ops import polylabel
+
+    poly = Polygon(np.asarray(footprint, float))
+    if not poly.is_valid or poly.area <= 0:
+        return np.asarray(footprint, float).mean(0)
+    p = polylabel(poly, LABEL_PRECISION_M)
+    return np.array([p.x, p.y])
+
+
 def _opening(img, pn: Panel, w, o, s: float) -> None:
     """A door as a gap with its jambs, a window as a bar across the wall."""
     u0, u1 = opening_span(w, o)
@@ -106,8 +138,7 @@ def _opening(img, pn: Panel, w, o, s: float) -> None:
 
 
 def _room_label(img, pn: Panel, r, s: float) -> None:
-    c = np.asarray(r.footprint, float).mean(0)
-    u, v = pn.px(c)
+    u, v = pn.px(label_point(r.footprint))
     _text(img, r.name, (u, v - 2 * s), 0.5 * s, _bgr(_TEXT), align="center", thickness=max(1, int(round(s))))
     note = f"{r.area:.1f} m2" + (" partial" if r.observed == "partial" else "")
     _text(img, note, (u, v + 15 * s), 0.42 * s, _bgr(_TEXT), align="center")
