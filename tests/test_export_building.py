@@ -482,7 +482,18 @@ JUNCTIONS = {
     "X of four ends": ([[(0, 0), (4, 0)], [(4, 0), (8, 0)], [(4, 0), (4, 3)], [(4, 0), (4, -3)]],
                        [0.3, 0.3, 0.12, 0.12]),
     "Y at 120": ([[(0, 0), (3, 0)], [(0, 0), (-1.5, 2.6)], [(0, 0), (-1.5, -2.6)]], [0.2, 0.2, 0.2]),
+    # axes as architects draw them (to the outer corner) and reconstructions give them (to a face)
+    "L drawn to the outer corner": ([[(-0.15, 0), (4.15, 0)], [(4, -0.15), (4, 3.15)]], [0.3, 0.3]),
+    "L drawn to the inner faces": ([[(0, 0), (3.85, 0)], [(4, 0.15), (4, 3)]], [0.3, 0.3]),
+    "T stem to the face": ([[(0, 0), (8, 0)], [(4, 0.15), (4, 3)]], [0.3, 0.12]),
+    "T stem through the wall": ([[(0, 0), (8, 0)], [(4, -0.15), (4, 3)]], [0.3, 0.12]),
 }
+
+#: plan area of the joined walls where it is known by hand (m^2): mitred L of 4 m and 3 m arms, T stems cut at
+#: the through wall's face
+JUNCTION_AREAS = {"L 90": 2.1, "L drawn to the outer corner": 4.15 * 0.3 + 3.15 * 0.3, "L drawn to the inner faces": 2.1,
+                  "T stem to the face": 8 * 0.3 + 2.85 * 0.12, "T stem through the wall": 8 * 0.3 + 2.85 * 0.12,
+                  "T on a path": 8 * 0.3 + 2.85 * 0.12}
 
 
 @pytest.mark.parametrize("turn", [0.0, 30.0, 101.0])
@@ -513,6 +524,8 @@ def test_wall_joins_leave_no_gap_and_no_overlap_at_any_angle(name, turn):
     assert unary_union(cores).difference(union).area < 1e-9  # nothing missing...
     bands = unary_union([LineString(w.axis).buffer(w.thickness / 2, cap_style="flat") for w in walls])
     assert abs(union.area - bands.area) <= sum(w.thickness ** 2 for w in walls)  # ...nothing but the joins changed
+    if name in JUNCTION_AREAS:
+        assert union.area == pytest.approx(JUNCTION_AREAS[name], abs=1e-6)
     # every wall keeps its thickness across its axis
     for w, p in zip(walls, polys):
         n = np.array([-w.direction[1], w.direction[0]])

@@ -9,8 +9,12 @@ and decide only how the bodies meet, here, once for the IFC, the plan and the OB
   the point on its clockwise side through the node to the point on its counter-clockwise side.
   Two neighbours therefore share their end boundary exactly: an L corner is a mitre (also of two
   thicknesses), a T or an X of wall ends is split into pieces that tile the junction;
-* **T on a path**: a wall end on the inside of another wall's axis (not at its ends) is cut
-  along that wall's face on its side; the through wall is not changed;
+* **L drawn to the faces**: two single ends whose axes meet within ``REACH`` thicknesses of both
+  (an architect's walls drawn to the outer corner, a reconstruction's stopping at a face) join as a
+  node at the axes' intersection;
+* **T on a path**: a wall end whose axis meets the inside of another wall's axis (on it, or short
+  of it or past it by up to ``REACH`` thicknesses) is cut along that wall's face on its side; the
+  through wall is not changed;
 * a **free end** is square.
 
 Faces that are parallel (a straight continuation) meet at the node's perpendicular; a mitre
@@ -31,6 +35,10 @@ import numpy as np
 JOIN_TOLERANCE = 0.02
 #: |sin| of the angle between two face lines below which they are parallel (no intersection)
 PARALLEL_SINE = 1e-6
+#: how far (in the larger of the two thicknesses) an axis end may stop short of, or run past, the
+#: point where it meets another wall's axis and still join it there (axes drawn to a face or to the
+#: outer corner, as architects' models and reconstructions give them)
+REACH = 1.0
 #: cosine below which two walls leaving a node in opposite directions are one wall running through it
 THROUGH_COSINE = -0.999
 #: a join point further from the node than this many (larger) wall thicknesses is a spike of a very
@@ -161,12 +169,18 @@ def _through_node(walls, node, ends, joins) -> bool:
     return True
 
 
-def _path_end(walls, i, end, tol):
-    """End boundary of wall i's ``end`` on the inside of another wall's axis (a T), or None."""
-    w = walls[i]
+def _end(w, end):
+    """(point, outgoing unit direction into the wall) of a wall's ``end``."""
     a, b = np.asarray(w.axis, float)
-    p = a if end == "start" else b
-    u = (b - a) / np.linalg.norm(b - a) * (1.0 if end == "start" else -1.0)
+    d = (b - a) / np.linalg.norm(b - a)
+    return (a, d) if end == "start" else (b, -d)
+
+
+def _path_end(walls, i, end, tol):
+    """End boundary of wall i's ``end`` where its axis meets the inside of another wall's axis (a T;
+    the end on that axis, or short of it or past it by up to ``REACH`` thicknesses), or None."""
+    w = walls[i]
+    p, u = _end(w, end)
     h = 0.5 * w.thickness
     for j, o in enumerate(walls):
         if j == i:
@@ -174,9 +188,12 @@ def _path_end(walls, i, end, tol):
         oa, ob = np.asarray(o.axis, float)
         L = np.linalg.norm(ob - oa)
         d = (ob - oa) / L
-        t = float((p - oa) @ d)
-        off = float((p - oa) @ _perp(d))
-        if not (tol < t < L - tol) or abs(off) > tol or abs(float(u @ _perp(d))) < PARALLEL_SINE:
+        if abs(float(u @ _perp(d))) < PARALLEL_SINE:
+            continue
+        s_meet = _meet(p, u, oa, d)  # the stem's axis line meets the through axis at p + s u
+        x = p + s_meet * u
+        t = float((x - oa) @ d)
+        if not (tol < t < L - tol) or abs(s_meet) > REACH * max(w.thickness, o.thickness) + tol:
             continue
         side = 1.0 if float(u @ _perp(d)) > 0 else -1.0  # the through wall's face towards this wall
         q = oa + side * _perp(d) * 0.5 * o.thickness
@@ -198,11 +215,35 @@ def wall_bodies(walls, tol: float = JOIN_TOLERANCE) -> dict:
     return out
 
 
+def _corners(walls, nodes, tol) -> list:
+    """Nodes of two single wall ends whose axes meet within ``REACH`` of both ends (an L drawn to
+    the faces or to the outer corner): one node at the axes' intersection, nearest pairs first."""
+    single = [(n, node[1][0]) for n, node in enumerate(nodes) if len(node[1]) == 1]
+    pairs = []
+    for x, (n1, (i, e1, u)) in enumerate(single):
+        for n2, (j, e2, v) in single[x + 1:]:
+            if i == j:
+                continue
+            p, q = _end(walls[i], e1)[0], _end(walls[j], e2)[0]
+            s, r = _meet(p, u, q, v), _meet(q, v, p, u)
+            reach = REACH * max(walls[i].thickness, walls[j].thickness) + tol
+            if s is not None and r is not None and abs(s) <= reach and abs(r) <= reach:
+                pairs.append((abs(s) + abs(r), n1, n2, p + s * u))
+    used: set = set()
+    for _, n1, n2, c in sorted(pairs, key=lambda t: (t[0], t[1], t[2])):
+        if n1 in used or n2 in used:
+            continue
+        used |= {n1, n2}
+        nodes[n1] = [c, nodes[n1][1] + nodes[n2][1]]
+        nodes[n2] = [c, []]
+    return [node for node in nodes if node[1]]
+
+
 def _storey_bodies(walls, tol) -> dict:
     ends: dict = {}
     joins: dict = {}
     notes: dict = {}
-    for node in _nodes(walls, tol):
+    for node in _corners(walls, _nodes(walls, tol), tol):
         if len(node[1]) >= 2:
             _node_ends(walls, node, ends, joins, notes)
             continue
