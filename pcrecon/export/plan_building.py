@@ -28,6 +28,8 @@ WALL_COLOUR = "#303030"
 ROOM_ALPHA, PARTIAL_ALPHA = 0.45, 0.18
 #: metres of empty plan around the building in every panel
 MARGIN_M = 0.6
+#: metres beyond the thickest wall within which two rooms are neighbours (different colours)
+NEIGHBOUR_GAP_M = 0.05
 #: metres: precision of a room label's position (the pole of inaccessibility of its footprint)
 LABEL_PRECISION_M = 0.05
 _GRID = "#e4e4e4"
@@ -42,18 +44,23 @@ def storey_panels(b: Building, *, dpi: int = 110):
     allp = np.concatenate(pts) if pts else np.zeros((1, 2))
     lo, hi = allp.min(0) - MARGIN_M, allp.max(0) + MARGIN_M
     span = np.maximum(hi - lo, 1.0)
-    cols = min(n, max(1, int(round(math.sqrt(n * (W / H) * span[1] / span[0])))))
-    rows = int(math.ceil(n / cols))
     top, pad = int(50 * s), int(10 * s)
+
+    def scale(cols):  # pixels per metre with the storeys in ``cols`` columns
+        rows = int(math.ceil(n / cols))
+        return min(((W - 2 * pad) / cols - 74 * s) / span[0], ((H - top - pad) / rows - 88 * s) / span[1])
+
+    cols = max(range(1, n + 1), key=lambda c: (scale(c), -c))  # the grid that draws them largest
+    rows = int(math.ceil(n / cols))
     cw, ch = (W - 2 * pad) / cols, (H - top - pad) / rows
-    k = max(min((cw - 74 * s) / span[0], (ch - 78 * s) / span[1]), 1e-6)
+    k = max(scale(cols), 1e-6)
     panels = {}
     for i, st in enumerate(b.storeys):
         r, c = divmod(i, cols)
-        ax0, ay0 = pad + c * cw + 62 * s, top + r * ch + 30 * s
+        ax0, ay0 = pad + c * cw + 62 * s, top + r * ch + 40 * s
         bw, bh = int(round(span[0] * k)), int(round(span[1] * k))
         bx0 = int(round(ax0 + (cw - 74 * s - bw) / 2))
-        by0 = int(round(ay0 + (ch - 78 * s - bh) / 2))
+        by0 = int(round(ay0 + (ch - 88 * s - bh) / 2))
         panels[st.index] = Panel("XY", (bx0, by0, bx0 + bw, by0 + bh), (lo[0], lo[0] + span[0], lo[1], lo[1] + span[1]), k)
     return (H, W), panels
 
@@ -81,8 +88,7 @@ def render_plan_building(b: Building, *, dpi: int = 110) -> np.ndarray:
         for r in b.rooms_of(st.index):
             _room_label(img, pn, r, s)
         x0, y0, x1, y1 = pn.box
-        title = f"{storey_name(st.index)}: floor {st.elevation:+.2f} m, {len(st.rooms)} rooms"
-        _text(img, title, ((x0 + x1) / 2, y0 - 10 * s), 0.6 * s, _bgr(_TEXT), align="center")
+        _title(img, pn, storey_name(st.index), f"floor {st.elevation:+.2f} m, {len(st.rooms)} rooms", s)
         _scale_bar(img, pn, s)
     kinds = [o.kind for o in b.openings]
     head = (f"pcrecon: building reconstruction, {len(b.storeys)} storeys, {len(b.rooms)} rooms, {len(b.walls)} walls, "
@@ -92,13 +98,18 @@ def render_plan_building(b: Building, *, dpi: int = 110) -> np.ndarray:
 
 
 def room_colours(b: Building) -> dict:
-    """{room id: colour}: greedy by id, each room the first colour none of its wall neighbours has."""
+    """{room id: colour}: greedy by id, each room the first colour none of its neighbours has (the
+    rooms of its storey closer than the thickest wall plus ``NEIGHBOUR_GAP_M``: through a wall or
+    an open plan without one)."""
+    from shapely.geometry import Polygon
+
+    gap = max((w.thickness for w in b.walls), default=0.0) + NEIGHBOUR_GAP_M
+    polys = {r.id: Polygon(np.asarray(r.footprint, float)) for r in b.rooms}
     neighbours: dict = {r.id: set() for r in b.rooms}
-    for w in b.walls:
-        for x in w.rooms:
-            for y in w.rooms:
-                if x != y and x in neighbours and y in neighbours:
-                    neighbours[x].add(y)
+    for r in b.rooms:
+        for o in b.rooms:
+            if o.id != r.id and o.storey == r.storey and polys[r.id].distance(polys[o.id]) < gap:
+                neighbours[r.id].add(o.id)
     out: dict = {}
     for r in sorted(b.rooms, key=lambda r: r.id):
         used = {out[n] for n in neighbours[r.id] if n in out}
@@ -142,6 +153,17 @@ def _room_label(img, pn: Panel, r, s: float) -> None:
     _text(img, r.name, (u, v - 2 * s), 0.5 * s, _bgr(_TEXT), align="center", thickness=max(1, int(round(s))))
     note = f"{r.area:.1f} m2" + (" partial" if r.observed == "partial" else "")
     _text(img, note, (u, v + 15 * s), 0.42 * s, _bgr(_TEXT), align="center")
+
+
+def _title(img, pn: Panel, title: str, sub: str, s: float) -> None:
+    """Two title lines above a panel, smaller where the panel is narrow."""
+    import cv2
+
+    x0, y0, x1, _ = pn.box
+    for text, size, dy in ((title, 0.6, 24), (sub, 0.45, 7)):
+        (tw, _), _ = cv2.getTextSize(text, 0, size * s, 1)
+        scale = size * s * min(1.0, (x1 - x0 + 40 * s) / max(tw, 1))
+        _text(img, text, ((x0 + x1) / 2, y0 - dy * s), scale, _bgr(_TEXT), align="center")
 
 
 def _axes(img, pn: Panel, s: float) -> None:
