@@ -239,7 +239,12 @@ class PCRECON_OT_build_model(_ModalJob, bpy.types.Operator):
         from .tool import scene
 
         s = _settings(context)
-        scene.show_model(model, s.wall_thickness, MODEL_TEXT, MODEL_COLLECTION)
+        from pcrecon.building.model import Building
+
+        if isinstance(model, Building):
+            scene.show_building(model, MODEL_TEXT, MODEL_COLLECTION)
+        else:
+            scene.show_model(model, s.wall_thickness, MODEL_TEXT, MODEL_COLLECTION)
         scan = bpy.data.objects.get(s.scan_object)
         if scan is not None:  # the scan's ceiling points would close the room again
             scan.hide_render = True
@@ -249,8 +254,12 @@ class PCRECON_OT_build_model(_ModalJob, bpy.types.Operator):
         RESULTS.setdefault(context.scene.name, {})["report"] = os.path.join(self._outdir, "plan.png") \
             if hasattr(self, "_outdir") else ""
         kinds = [o.kind for o in model.openings]
-        s.status = (f"{len(model.wall_faces)} walls, {kinds.count('door')} doors, "
-                    f"{kinds.count('window')} windows")
+        if isinstance(model, Building):
+            s.status = (f"{len(model.storeys)} storeys, {len(model.rooms)} rooms, {len(model.walls)} walls, "
+                        f"{kinds.count('door')} doors, {kinds.count('window')} windows")
+        else:
+            s.status = (f"{len(model.wall_faces)} walls, {kinds.count('door')} doors, "
+                        f"{kinds.count('window')} windows")
         self.report({"INFO"}, f"Built model: {s.status} (scan hidden: the eye in the Outliner shows it)")
         return {"FINISHED"}
 

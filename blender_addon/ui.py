@@ -52,6 +52,7 @@ class PCRECON_PT_panel(bpy.types.Panel):
         if s.export_notes:
             for note in s.export_notes.split("; "):
                 box.label(text=note, icon="ERROR")
+        _draw_rooms(box)
         box = col.box()
         box.label(text="Deviation (as-built vs design)", icon="DRIVER_DISTANCE")
         box.prop(s, "design_path")
@@ -78,6 +79,30 @@ class PCRECON_PT_panel(bpy.types.Panel):
             draw(col.box(), context)
         if s.status:
             col.label(text=s.status, icon="INFO")
+
+
+def building_rooms(collection_name: str = "pcrecon model") -> list:
+    """[(storey collection name, [(room name, area m^2, observed)])] of a built building, from its collections."""
+    root = bpy.data.collections.get(collection_name)
+    out = []
+    for storey in (sorted(root.children, key=lambda c: c.name) if root is not None else ()):
+        rooms = []
+        for c in sorted(storey.children, key=lambda c: c.name):
+            obj = next((o for o in c.objects if o.get("pcrecon_role") == "interior"), None)
+            if c.name.startswith("Room ") and obj is not None:
+                rooms.append((c.name[5:], float(obj.get("area_m2", 0.0)), str(obj.get("observed", "full"))))
+        if rooms:
+            out.append((storey.name, rooms))
+    return out
+
+
+def _draw_rooms(box) -> None:
+    """The rooms of a built building, storey by storey (name, area, partially observed)."""
+    for storey, rooms in building_rooms():
+        box.label(text=storey, icon="OUTLINER_COLLECTION")
+        for name, area, observed in rooms:
+            box.label(text=f"{name}   {area:.1f} m2" + ("   (partially observed)" if observed == "partial" else ""),
+                      icon="MESH_CUBE")
 
 
 #: other modules append draw functions for their sections (deviation, edges, ...)

@@ -586,3 +586,56 @@ def test_an_opening_in_a_missing_wall_and_an_empty_building_are_refused(building
     with pytest.raises(IfcError, match="nothing to export"):
         write_ifc(tmp_path / "empty.ifc", empty)
     assert not list(tmp_path.iterdir())
+
+
+# ------------------------------------------------------------------------------ Blender add-on
+def test_blender_meshes_of_a_building_are_split_by_storey_and_room(building):
+    if str(ROOT / "blender_addon") not in sys.path:  # the add-on's pure-Python core, as test_blender_addon imports it
+        sys.path.insert(0, str(ROOT / "blender_addon"))
+    from core.model import meshes_from_building
+
+    specs = meshes_from_building(building)
+    rooms = [m for m in specs if m.role == "interior"]
+    assert sorted(m.collection for m in rooms) == sorted(
+        (("00 Ground floor", "01 First floor")[r.storey], f"Room {r.name}") for r in building.rooms)
+    assert sum(m.role == "wall" for m in specs) == len(building.walls)
+    assert sum(m.role in ("door", "window") for m in specs) == len(building.openings)
+    assert sum(m.role == "floor" for m in specs) == len(building.slabs)
+    for m in rooms:
+        r = next(x for x in building.rooms if f"Room {x.name}" == m.name)
+        assert m.props["area_m2"] == pytest.approx(r.area) and m.props["observed"] == r.observed
+
+
+_BLENDER = """
+import json, os, sys
+sys.path.insert(0, {tests!r})
+import bpy
+from building_models import two_storey_building
+from blender_addon import ui
+from blender_addon.tool import scene
+from pcrecon.export.ifc import write_ifc
+b = two_storey_building()
+root = scene.show_building(b, "pcrecon model.json", "pcrecon model")
+m, notes = scene.scene_model("pcrecon model.json", "pcrecon model")
+d = sys.argv[1]
+for sub, x in (("shown", m), ("built", b)):
+    os.makedirs(os.path.join(d, sub))
+    write_ifc(os.path.join(d, sub, "model.ifc"), x, timestamp=1700000000)
+print(json.dumps({{"storeys": sorted(c.name for c in root.children),
+                  "rooms": ui.building_rooms(), "notes": notes}}))
+"""
+
+
+def test_blender_shows_storey_and_room_collections_lists_the_rooms_and_exports_the_building(tmp_path):
+    pytest.importorskip("bpy")
+    code = _BLENDER.format(tests=str(ROOT / "tests"))
+    proc = subprocess.run([sys.executable, "-c", code, str(tmp_path)], capture_output=True, text=True, timeout=600,
+                          env=dict(os.environ, PYTHONPATH=str(ROOT)), check=True)
+    out = json.loads(proc.stdout.strip().splitlines()[-1])
+    b = two_storey_building()
+    assert out["storeys"] == ["00 Ground floor", "01 First floor"]
+    listed = {name: (area, observed) for _, rooms in out["rooms"] for name, area, observed in rooms}
+    assert listed == {r.name: (pytest.approx(r.area), r.observed) for r in b.rooms}
+    assert out["notes"] == []
+    # what the file keeps is the building: exported from the scene it gives the same IFC
+    assert (tmp_path / "shown" / "model.ifc").read_bytes() == (tmp_path / "built" / "model.ifc").read_bytes()

@@ -26,6 +26,8 @@ class MeshSpec:
     edges : list of (i, j)
     props : dict
         Custom properties set on the object (e.g. width, height, GlobalId).
+    collection : tuple of str
+        Nested collections (under the model's) it goes in; empty: its class collection.
     """
 
     name: str
@@ -34,6 +36,7 @@ class MeshSpec:
     faces: list = field(default_factory=list)
     edges: list = field(default_factory=list)
     props: dict = field(default_factory=dict)
+    collection: tuple = ()
 
 
 _BOX_FACES = [[0, 3, 2, 1], [4, 5, 6, 7], [0, 1, 5, 4], [1, 2, 6, 5], [2, 3, 7, 6], [3, 0, 4, 7]]
@@ -111,4 +114,47 @@ def meshes_from_model(model, wall_thickness: float = 0.2) -> list[MeshSpec]:
         verts = wire.reshape(-1, 3)
         out.append(MeshSpec("pcrecon Wireframe", "wireframe", verts, [],
                             [(2 * i, 2 * i + 1) for i in range(len(wire))]))
+    return out
+
+
+def meshes_from_building(b) -> list[MeshSpec]:
+    """A whole building (:class:`pcrecon.building.model.Building`) for the panel: per storey a
+    collection ("00 Ground floor") holding one collection per room (its solid) and the storey's
+    walls, doors, windows and slabs, with the exporters' joined wall bodies; stable order."""
+    from pcrecon.export.building_layout import opening_span, prism, to_plan, wall_bodies
+    from pcrecon.export.ifc import storey_name
+    from pcrecon.export.obj_building import _ccw
+
+    out = []
+    bodies = wall_bodies(b.walls)
+    walls = {w.id: w for w in b.walls}
+    for st in b.storeys:
+        top, tag = storey_name(st.index), f"{st.index:02d}"
+        for r in b.rooms_of(st.index):
+            if r.model is not None and len(np.asarray(r.model.solid.faces)):
+                v, f = np.asarray(r.model.solid.vertices, np.float64), np.asarray(r.model.solid.faces).tolist()
+            else:
+                v, f = prism(_ccw(r.footprint), r.floor, r.ceiling)
+            out.append(MeshSpec(f"Room {r.name}", "interior", np.asarray(v, np.float64), [list(map(int, x)) for x in f],
+                                props={"area_m2": r.area, "volume_m3": r.volume, "observed": r.observed},
+                                collection=(top, f"Room {r.name}")))
+        for w in (w for w in b.walls if w.storey == st.index):
+            v, f = prism(to_plan(w, bodies[w.id].outline), w.bottom, w.top)
+            out.append(MeshSpec(f"{tag} Wall {w.id:02d}", "wall", v, [list(x) for x in f],
+                                props={"thickness_m": w.thickness, "thickness_source": w.thickness_source},
+                                collection=(top, f"{tag} Walls")))
+        for o in b.openings:
+            w = walls.get(o.wall)
+            if w is None or w.storey != st.index:
+                continue
+            u0, u1 = opening_span(w, o)
+            h = 0.5 * w.thickness + 0.01  # 1 cm proud of both faces, as the single-room panel draws them
+            v, f = prism(to_plan(w, [(u0, -h), (u1, -h), (u1, h), (u0, h)]), o.sill, o.sill + o.height)
+            out.append(MeshSpec(f"{tag} {o.kind.capitalize()} {o.id:02d}", o.kind, v, [list(x) for x in f],
+                                props={"width_m": o.width, "height_m": o.height, "wall": int(o.wall)},
+                                collection=(top, f"{tag} {o.kind.capitalize()}s")))
+        for sl in (x for x in b.slabs if x.storey == st.index):
+            v, f = prism(_ccw(sl.footprint), sl.bottom, sl.top)
+            out.append(MeshSpec(f"{tag} {sl.kind.capitalize()} slab {sl.id:02d}", "floor", v, [list(x) for x in f],
+                                props={"thickness_m": sl.thickness}, collection=(top, f"{tag} Slabs")))
     return out

@@ -82,6 +82,55 @@ def from_json(text: str, **replace):
     return BuildingModel(**fields)
 
 
+#: the "kind" of a stored whole building (a stored room has none)
+BUILDING_KIND = "pcrecon building"
+
+
+def building_to_json(b) -> str:
+    """A :class:`pcrecon.building.model.Building` as JSON (each room's model as :func:`to_json`)."""
+    d = {"kind": BUILDING_KIND,
+         "storeys": [{"index": s.index, "name": s.name, "elevation": s.elevation, "height": s.height,
+                      "rooms": list(s.rooms)} for s in b.storeys],
+         "rooms": [{"id": r.id, "name": r.name, "storey": r.storey, "footprint": _arr(r.footprint), "floor": r.floor,
+                    "ceiling": r.ceiling, "model": None if r.model is None else to_json(r.model),
+                    "stations": _arr(np.asarray(r.stations).reshape(-1, 3)), "observed": r.observed} for r in b.rooms],
+         "walls": [{"id": w.id, "storey": w.storey, "axis": _arr(w.axis), "thickness": w.thickness, "bottom": w.bottom,
+                    "top": w.top, "rooms": list(w.rooms), "thickness_source": w.thickness_source,
+                    "faces": [list(x) for x in w.faces]} for w in b.walls],
+         "openings": [{"id": o.id, "kind": o.kind, "wall": o.wall, "rooms": list(o.rooms), "centre": _arr(o.centre),
+                       "width": o.width, "height": o.height, "sill": o.sill, "depth": o.depth} for o in b.openings],
+         "slabs": [{"id": s.id, "storey": s.storey, "kind": s.kind, "footprint": _arr(s.footprint), "bottom": s.bottom,
+                    "top": s.top, "thickness_from_scan": bool(s.thickness_from_scan)} for s in b.slabs],
+         "adjacency": [list(a) for a in b.adjacency], "offset": _arr(b.offset), "crs": b.crs,
+         "parameters": _plain(dict(b.parameters or {})), "stats": _plain(dict(b.stats or {})), "notes": list(b.notes)}
+    return json.dumps(_plain(d), sort_keys=True)
+
+
+def building_from_json(text: str):
+    """The Building of :func:`building_to_json`."""
+    from pcrecon.building.model import Building, BuildingOpening, Room, Slab, Storey, Wall
+
+    d = json.loads(text)
+    a = np.asarray
+    return Building(
+        tuple(Storey(s["index"], s["name"], s["elevation"], s["height"], tuple(s["rooms"])) for s in d["storeys"]),
+        tuple(Room(r["id"], r["name"], r["storey"], a(r["footprint"], float), r["floor"], r["ceiling"],
+                   None if r["model"] is None else from_json(r["model"]), a(r["stations"], float).reshape(-1, 3),
+                   r["observed"]) for r in d["rooms"]),
+        tuple(Wall(w["id"], w["storey"], a(w["axis"], float), w["thickness"], w["bottom"], w["top"], tuple(w["rooms"]),
+                   w["thickness_source"], tuple(tuple(x) for x in w["faces"])) for w in d["walls"]),
+        tuple(BuildingOpening(o["id"], o["kind"], o["wall"], tuple(o["rooms"]), a(o["centre"], float), o["width"],
+                              o["height"], o["sill"], o["depth"]) for o in d["openings"]),
+        tuple(Slab(s["id"], s["storey"], s["kind"], a(s["footprint"], float), s["bottom"], s["top"],
+                   s["thickness_from_scan"]) for s in d["slabs"]),
+        tuple(tuple(x) for x in d["adjacency"]), a(d["offset"], float), d["crs"], d["parameters"], d["stats"],
+        tuple(d["notes"]))
+
+
+def is_building(text: str) -> bool:
+    return json.loads(text).get("kind") == BUILDING_KIND
+
+
 def keys(model) -> dict[str, str]:
     """Object name -> key, in the order core.model.meshes_from_model names them."""
     out = {"pcrecon Interior": "solid"}

@@ -175,6 +175,26 @@ def show_model(model, wall_thickness: float, text_name: str, collection_name: st
     return root
 
 
+def show_building(b, text_name: str, collection_name: str):
+    """Keep a whole building in the .blend (Text ``text_name``) and show it under
+    ``collection_name``: a collection per storey, in it one per room and the storey's walls,
+    doors, windows and slabs (see :func:`core.model.meshes_from_building`)."""
+    from ..core import model as core_model
+    from ..core import model_store
+
+    text = bpy.data.texts.get(text_name) or bpy.data.texts.new(text_name)
+    text.from_string(model_store.building_to_json(b))
+    root = collection(collection_name, collection())
+    clear_collection(root)
+    for spec in core_model.meshes_from_building(b):
+        parent = root
+        for part in spec.collection:
+            parent = collection(part, parent)
+        obj = mesh_object(spec, parent)
+        obj["pcrecon_built"] = model_store.mesh_digest(built_vertices(obj))
+    return root
+
+
 def scene_model(text_name: str, collection_name: str):
     """(the model as the collection shows it now, notes on the edits export does not carry),
     or (None, [reason])."""
@@ -184,6 +204,12 @@ def scene_model(text_name: str, collection_name: str):
     root = bpy.data.collections.get(collection_name)
     if text is None or root is None:
         return None, ["no model in this file: run Build Model first"]
+    if model_store.is_building(text.as_string()):  # a building exports as built (no scene edits carried)
+        b = model_store.building_from_json(text.as_string())
+        moved = [o.name for o in sorted(root.all_objects, key=lambda o: o.name) if "pcrecon_built" in o
+                 and (model_store.mesh_digest(built_vertices(o)) != o["pcrecon_built"]
+                      or not np.allclose(np.array(o.matrix_world), np.eye(4)))]
+        return b, [f"{n}: edits of a building's objects are not exported yet (exported as built)" for n in moved]
     model = model_store.from_json(text.as_string())
     objs = [model_store.SceneObject(o.name, str(o.get("pcrecon_key", "")),
                                     np.array(o.matrix_world, dtype=np.float64),
