@@ -243,18 +243,21 @@ def test_slabs_floor_and_roof_with_their_thickness(opened, building, schema):
         assert ue.get_container(e) is not None
 
 
-@pytest.mark.parametrize("schema", SCHEMAS)
-def test_ids_and_ifcopenshell_validate(opened, schema):
+def _problems(f, express_rules=True) -> tuple:
+    """(ifcopenshell.validate's statements, the names of the pcrecon IDS specifications that fail)."""
     import ifcopenshell.validate
     from ifctester import ids
 
     log = ifcopenshell.validate.json_logger()
-    ifcopenshell.validate.validate(opened[schema], log, express_rules=True)
-    assert log.statements == []
+    ifcopenshell.validate.validate(f, log, express_rules=express_rules)
     spec = ids.open(str(IDS_PATH), validate=True)
-    spec.validate(opened[schema], should_filter_version=True)
-    failed = [s.name for s in spec.specifications if s.status is False]
-    assert failed == []
+    spec.validate(f, should_filter_version=True)
+    return log.statements, [s.name for s in spec.specifications if s.status is False]
+
+
+@pytest.mark.parametrize("schema", SCHEMAS)
+def test_ids_and_ifcopenshell_validate(opened, schema):
+    assert _problems(opened[schema]) == ([], [])
 
 
 def test_web_ifc_reads_the_building_with_geometry_for_every_element(outputs, opened, building):
@@ -540,8 +543,6 @@ def test_a_generated_buildings_truth_exports_clean_with_one_space_per_room(tmp_p
     per wall with its thickness, and doors bounding the spaces they join."""
     import ifcopenshell
     import ifcopenshell.util.element as ue
-    import ifcopenshell.validate
-    from ifctester import ids
 
     from pcrecon.building.evaluate import truth_as_building
     from pcrecon.export.ifc import write_ifc
@@ -549,12 +550,7 @@ def test_a_generated_buildings_truth_exports_clean_with_one_space_per_room(tmp_p
 
     b = truth_as_building(random_building(5).truth)
     f = ifcopenshell.open(str(write_ifc(tmp_path / "model.ifc", b)))
-    log = ifcopenshell.validate.json_logger()
-    ifcopenshell.validate.validate(f, log, express_rules=False)
-    assert log.statements == []
-    spec = ids.open(str(IDS_PATH))
-    spec.validate(f, should_filter_version=True)
-    assert [s.name for s in spec.specifications if s.status is False] == []
+    assert _problems(f, express_rules=False) == ([], [])
     spaces = {s.Name: s for s in f.by_type("IfcSpace")}
     assert len(spaces) == len(b.rooms) >= 4
     for r in b.rooms:
