@@ -29,8 +29,10 @@ What the two reference models hold (checked, not fixed):
   them (an open plan split by a virtual boundary; a scan sees one room there).  The
   ground-floor spaces stop at 2.5 m, the slab above is 2.5-2.7.  The Galerie (2.70-6.09)
   is under the pitched roof (two IfcSlab ROOF, left out of the slab truth as sloped).
-  The terrace door is 2.01 x 2.375 m.  A stair (IfcStair) stands in the Flur without a
-  stair space and without an opening in the slab listed as such.
+  The terrace door is 2.01 x 2.375 m.  A spiral stair (IfcStair "Wendeltreppe") stands in
+  the ground floor without a stair space of its own; the slab above has an IfcOpeningElement
+  ("Slab Opening") for it (115.6 of its 120 m^2 outline remain; the slab truth keeps the
+  outline of its section, the hole is not listed).
 * ``Ifc2x3_Duplex_Architecture.ifc`` (IFC2X3, Revit): 4 storeys (T/FDN -1.25 without
   spaces, Level 1 0.0, Level 2 3.1, Roof 6.0 with one attic space R301 6.0-9.0), 21
   spaces, two mirrored units A and B.  Space floors are 1-2 cm above their storey (on the
