@@ -31,8 +31,8 @@ What the two reference models hold (checked, not fixed):
   is under the pitched roof (two IfcSlab ROOF, left out of the slab truth as sloped).
   The terrace door is 2.01 x 2.375 m.  A spiral stair (IfcStair "Wendeltreppe") stands in
   the ground floor without a stair space of its own; the slab above has an IfcOpeningElement
-  ("Slab Opening") for it (115.6 of its 120 m^2 outline remain; the slab truth keeps the
-  outline of its section, the hole is not listed).
+  ("Slab Opening") for it; the slab truth is the outer outline of the slab's section
+  (115.6 m^2, the ground slab's 120 m^2), holes are not listed.
 * ``Ifc2x3_Duplex_Architecture.ifc`` (IFC2X3, Revit): 4 storeys (T/FDN -1.25 without
   spaces, Level 1 0.0, Level 2 3.1, Roof 6.0 with one attic space R301 6.0-9.0), 21
   spaces, two mirrored units A and B.  Space floors are 1-2 cm above their storey (on the
