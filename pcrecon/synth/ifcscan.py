@@ -31,8 +31,8 @@ What the two reference models hold (checked, not fixed):
   is under the pitched roof (two IfcSlab ROOF, left out of the slab truth as sloped).
   The terrace door is 2.01 x 2.375 m.  A spiral stair (IfcStair "Wendeltreppe") stands in
   the ground floor without a stair space of its own; the slab above has an IfcOpeningElement
-  ("Slab Opening") for it; the slab truth is the outer outline of the slab's section
-  (115.6 m^2, the ground slab's 120 m^2), holes are not listed.
+  ("Slab Opening") for it, not inside the outline of the slab's section (115.6 m^2, the
+  ground slab's 120 m^2; the section has no hole).
 * ``Ifc2x3_Duplex_Architecture.ifc`` (IFC2X3, Revit): 4 storeys (T/FDN -1.25 without
   spaces, Level 1 0.0, Level 2 3.1, Roof 6.0 with one attic space R301 6.0-9.0), 21
   spaces, two mirrored units A and B.  Space floors are 1-2 cm above their storey (on the
@@ -330,6 +330,7 @@ IFC_TRUTH = {
     "section_above_floor": (0.05, "footprint = section of the space solid this far above its lowest point (m)"),
     "simplify": (1e-3, "tessellation vertices closer than this to a straight outline are dropped (m)"),
     "max_slab_rise": (0.6, "a slab whose z range is larger is sloped (a roof) and not a horizontal slab truth (m)"),
+    "min_slab_area": (0.5, "separate slab pieces smaller than this (m^2) are left out"),
     "slab_touch": (0.01, "slabs of one storey whose z ranges are this close are one slab with its finishes (m)"),
     "probe": (0.25, "rooms on each side of a wall / opening: probed this far beyond its faces (m)"),
     "station_height": (1.5, "station above the space's floor (m)"),
@@ -571,7 +572,7 @@ def ifc_building_truth(path: str | os.PathLike, stations: np.ndarray | None = No
       the wall = width, z range = sill and height), centre projected on the wall axis, rooms
       probed on both sides; all open (a survey sees them as holes);
     * slabs: horizontal IfcSlabs (z range <= 0.6 m; sloped roofs are left out), footprint =
-      the largest polygon of their mid-height section;
+      each separate polygon of their mid-height section (>= 0.5 m^2), ``holes`` its holes;
     * no stair truth (IfcStair / IfcStairFlight geometry is not parsed).
 
     ``stations``: (k, 3) IFC world coordinates, or None for :func:`ifc_space_stations`
@@ -747,8 +748,16 @@ def ifc_building_truth(path: str | os.PathLike, stations: np.ndarray | None = No
             groups[-1] = (g[0], g[1], min(g[2], q[2]), max(g[3], q[3]), g[4] + [q[4]])
         else:
             groups.append((q[0], q[1], q[2], q[3], [q[4]]))
-    slabs = [TruthSlab(i, st, kind, _outline(unary_union(secs)) - off[:2], zb - off[2], zt - off[2])
-             for i, (st, kind, zb, zt, secs) in enumerate(groups)]
+    slabs = []
+    for st, kind, zb, zt, secs in groups:
+        g = unary_union(secs)
+        # one slab per separate piece (the Duplex's two units have a slab each)
+        for piece in sorted(getattr(g, "geoms", [g]), key=lambda q: -q.area):
+            if piece.geom_type != "Polygon" or piece.area < IFC_TRUTH["min_slab_area"][0]:
+                continue
+            holes = tuple(np.asarray(r.coords, dtype=np.float64)[:-1] - off[:2] for r in piece.interiors)
+            slabs.append(TruthSlab(len(slabs), st, kind, _outline(piece) - off[:2], zb - off[2], zt - off[2],
+                                   holes))
     return BuildingTruth(tuple(storeys), tuple(rooms), tuple(walls), tuple(openings), tuple(slabs), (),
                          st_local, np.array([room_of_guid.get(g, -1) for g in st_guids], np.int64),
                          off.copy(), 0.0, np.asarray(trans, float).copy(), f"ifc:{p.name}",
