@@ -9,7 +9,8 @@ from __future__ import annotations
 import numpy as np
 
 from pcrecon.errors import InvalidParameter, InvalidPointCloud
-from pcrecon.voxel import packed_keys, unique_keys
+from pcrecon.geometry.grids import packed_keys, unique_keys, voxel_keys  # noqa: F401
+from pcrecon.geometry.neighbourhoods import knn, knn_tree, statistical_outlier_mask  # noqa: F401
 
 
 def _check(xyz: np.ndarray, what: str = "points") -> np.ndarray:
@@ -17,56 +18,6 @@ def _check(xyz: np.ndarray, what: str = "points") -> np.ndarray:
     if xyz.ndim != 2 or xyz.shape[1] != 3:
         raise InvalidPointCloud(f"expected {what} of shape (n, 3), got {xyz.shape}")
     return xyz
-
-
-def knn_tree(xyz: np.ndarray):
-    """A k-d tree of points for exact k-nearest-neighbour queries (:func:`knn`).
-
-    Parameters
-    ----------
-    xyz : (n, 3) float64, metres
-
-    Returns
-    -------
-    pykdtree.kdtree.KDTree, or scipy.spatial.cKDTree where pykdtree is not installed
-
-    Notes
-    -----
-    pykdtree, not ``scipy.spatial.cKDTree``: the same exact neighbours at the
-    same distances, built and queried 1.5-2.5x faster, and it imports in 2 ms
-    where ``scipy.spatial`` takes 0.1-0.14 s of CPU (it loads scipy.sparse and
-    scipy.linalg).  ``build`` needs nothing else from scipy.  pykdtree has no
-    macOS wheels (it is not installed there): scipy's tree gives the same
-    distances (a point among several at exactly the same distance may differ).
-    """
-    try:
-        from pykdtree.kdtree import KDTree
-    except ImportError:
-        from scipy.spatial import cKDTree
-
-        # sliding-midpoint splits build ~2x faster than median splits; the neighbours are the same
-        return cKDTree(np.asarray(xyz, dtype=np.float64), balanced_tree=False, compact_nodes=False)
-    return KDTree(np.ascontiguousarray(xyz, dtype=np.float64))
-
-
-def knn(tree, q: np.ndarray, k: int) -> tuple[np.ndarray, np.ndarray]:
-    """The ``k`` nearest neighbours of query points, nearest first.
-
-    Parameters
-    ----------
-    tree : a :func:`knn_tree` or a ``scipy.spatial.cKDTree``
-    q : (m, 3) float64, metres
-    k : int
-
-    Returns
-    -------
-    dist : (m, k) float64, metres ((m,) for k = 1)
-    idx : (m, k) intp ((m,) for k = 1)
-    """
-    if hasattr(tree, "query_ball_point"):  # scipy
-        return tree.query(q, k=k, workers=-1)
-    d, i = tree.query(np.ascontiguousarray(q, dtype=np.float64), k=k)
-    return d, i.astype(np.intp)
 
 
 def estimate_spacing(xyz: np.ndarray, k: int = 1, sample: int = 20000, seed: int = 0, tree=None) -> float:
@@ -114,37 +65,6 @@ def estimate_spacing(xyz: np.ndarray, k: int = 1, sample: int = 20000, seed: int
     return float(np.median(d))
 
 
-def statistical_outlier_mask(xyz: np.ndarray, k: int = 16, std_ratio: float = 2.0) -> np.ndarray:
-    """Keep-mask of the statistical outlier filter (PCL's StatisticalOutlierRemoval).
-
-    A point is an outlier when its mean distance to its ``k`` neighbours exceeds
-    ``mean + std_ratio * std`` of that statistic over the cloud.
-
-    Returns
-    -------
-    (n,) bool
-        True for points to keep.
-    """
-    from scipy.spatial import cKDTree
-
-    xyz = _check(xyz)
-    if k < 1 or std_ratio <= 0:
-        raise InvalidParameter(f"statistical outlier removal needs k >= 1 and std_ratio > 0, got k={k}, std_ratio={std_ratio}")
-    if len(xyz) <= k:
-        return np.ones(len(xyz), dtype=bool)
-    d, _ = cKDTree(xyz).query(xyz, k=k + 1, workers=-1)
-    mean = d[:, 1:].mean(axis=1)
-    return mean <= mean.mean() + std_ratio * mean.std()
-
-
-def voxel_keys(xyz: np.ndarray, size: float, origin: np.ndarray | None = None) -> np.ndarray:
-    """Integer voxel coordinates ``floor((xyz - origin) / size)``, (n, 3) int64."""
-    if not size > 0:
-        raise InvalidParameter(f"voxel size must be > 0 metres, got {size}")
-    o = np.zeros(3) if origin is None else np.asarray(origin, dtype=np.float64)
-    return np.floor((_check(xyz) - o) / size).astype(np.int64)
-
-
 def _group_points(xyz: np.ndarray, size: float) -> np.ndarray:
     # Voxel index (floor(xyz / size)) of every point, voxels in sorted key
     # order (deterministic): the keys packed into one int64 when they fit.
@@ -190,20 +110,20 @@ def crop_box_mask(xyz: np.ndarray, lo, hi) -> np.ndarray:
 
 
 def crop_polygon_mask(xyz: np.ndarray, polygon_xy: np.ndarray, z_range: tuple | None = None) -> np.ndarray:
-    """Points whose XY lies inside a polygon (even-odd rule), optionally within a z range.
+    """Points whose XY lies inside a polygon (or on its boundary), optionally within a z range.
 
     Parameters
     ----------
     polygon_xy : (k, 2) float64, metres
         Vertices in order (closing vertex optional).
     """
-    from matplotlib.path import Path as MplPath
+    from pcrecon.geometry.polygons import points_in_polygon
 
     xyz = _check(xyz)
     poly = np.asarray(polygon_xy, dtype=np.float64)
     if poly.ndim != 2 or poly.shape[1] != 2 or len(poly) < 3:
         raise InvalidParameter(f"crop polygon must be (k >= 3, 2) xy vertices, got shape {poly.shape}")
-    mask = MplPath(poly).contains_points(xyz[:, :2])
+    mask = points_in_polygon(xyz[:, :2], poly)
     if z_range is not None:
         mask &= (xyz[:, 2] >= z_range[0]) & (xyz[:, 2] <= z_range[1])
     return mask

@@ -11,7 +11,8 @@ from shapely.geometry import Point, Polygon, box
 
 from pcrecon.errors import CorruptFile, InputFileNotFound, MissingDependency, UnsupportedFormat
 from pcrecon.facades.footprints import make_footprints, read_footprints, write_geojson
-from pcrecon.facades.partition import assign_points, compute_regions, points_in_polygon
+from pcrecon.facades.partition import assign_points, compute_regions
+from pcrecon.geometry.polygons import points_in_polygon
 
 
 def _scene():

@@ -190,11 +190,11 @@ def test_a_second_build_replaces_the_whole_previous_output_set(room, tmp_path, c
 
 
 def test_a_run_into_a_folder_another_run_owns_is_refused(room, tmp_path, capsys):
-    from pcrecon.export.atomic import claim_outputs
+    from pcrecon.io.atomic import claim_outputs
 
     out = tmp_path / "o"
     # the other run: a process holding the lock (flock is per open file, so a child)
-    code = ("import sys, time; from pcrecon.export.atomic import claim_outputs\n"
+    code = ("import sys, time; from pcrecon.io.atomic import claim_outputs\n"
             f"with claim_outputs({str(out)!r}):\n    print('held', flush=True); time.sleep(30)\n")
     env = dict(os.environ, PYTHONPATH=str(ROOT))
     holder = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, env=env)

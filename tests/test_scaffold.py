@@ -104,7 +104,8 @@ def test_cross_section_of_a_half_visible_noisy_tube_finds_centre_and_radius():
 
 
 def test_rotating_calipers_find_the_minimum_rectangle_of_a_rotated_board():
-    from pcrecon.scaffold.toeboards import alpha_shape_points, min_area_rectangle
+    from pcrecon.geometry.polygons import min_area_rectangle
+    from pcrecon.scaffold.toeboards import alpha_shape_points
 
     rng = np.random.default_rng(1)
     p = rng.random((800, 2)) * [2.0, 0.15]
@@ -114,8 +115,9 @@ def test_rotating_calipers_find_the_minimum_rectangle_of_a_rotated_board():
     q = np.vstack([q, [[5.0, 5.0]]])  # a stray point
     keep = alpha_shape_points(q, 0.1)
     assert len(q) - 1 not in keep
-    ang, lo, hi = min_area_rectangle(q[keep])
-    size = np.sort(hi - lo)
+    rect = min_area_rectangle(q[keep])
+    ang = -rect.angle
+    size = np.sort(rect.size)
     assert np.allclose(size, [0.15, 2.0], atol=0.01)
     assert min(abs(ang - a) % (np.pi / 2), np.pi / 2 - abs(ang - a) % (np.pi / 2)) < np.radians(1)
 

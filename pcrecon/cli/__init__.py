@@ -166,7 +166,7 @@ def _main(argv: list) -> int:
     except OSError as exc:
         # an input or output location problem no check caught earlier (a file that
         # became unreadable, a disk that filled up): one line, like every refusal
-        from pcrecon.export.atomic import location_error
+        from pcrecon.io.atomic import location_error
 
         err = location_error(exc, exc.filename or command)
         if err is None:

@@ -14,7 +14,7 @@ import numpy as np
 
 from pcrecon.cloud import PointCloud
 from pcrecon.errors import InputFileNotFound, UnsupportedFormat
-from pcrecon.export.atomic import atomic_path
+from pcrecon.io.atomic import atomic_path
 
 
 def _shared_io():

@@ -12,13 +12,7 @@ from __future__ import annotations
 import numpy as np
 
 from pcrecon.errors import InvalidParameter
-
-
-def _keys(xyz: np.ndarray, cell: float, origin: np.ndarray) -> np.ndarray:
-    k = np.floor((xyz - origin) / cell).astype(np.int64)
-    # 21 bits per axis: 2 million cells per axis (20 km at 1 cm) is plenty
-    k = np.clip(k + (1 << 20), 0, (1 << 21) - 1)
-    return (k[:, 0] << 42) | (k[:, 1] << 21) | k[:, 2]
+from pcrecon.geometry.grids import fits, pack, voxel_keys
 
 
 def occupied_mask(scan: np.ndarray, design: np.ndarray, cell: float = 0.2, dilate: int = 1) -> np.ndarray:
@@ -34,18 +28,21 @@ def occupied_mask(scan: np.ndarray, design: np.ndarray, cell: float = 0.2, dilat
     if cell <= 0:
         raise InvalidParameter(f"extraction cell size must be > 0 m, got {cell}")
     origin = np.floor(design.min(axis=0) / cell) * cell - 4 * cell
-    occ = np.unique(_keys(design, cell, origin))
+    kd = voxel_keys(design, cell, origin)
     if dilate > 0:
         r = np.arange(-dilate, dilate + 1)
         off = np.stack(np.meshgrid(r, r, r, indexing="ij"), axis=-1).reshape(-1, 3)
-        kd = np.floor((design - origin) / cell).astype(np.int64)
         kd = np.unique(kd, axis=0)
-        allk = (kd[:, None, :] + off[None]).reshape(-1, 3) + (1 << 20)
-        allk = np.clip(allk, 0, (1 << 21) - 1)
-        occ = np.unique((allk[:, 0] << 42) | (allk[:, 1] << 21) | allk[:, 2])
-    ks = _keys(scan, cell, origin)
-    pos = np.clip(np.searchsorted(occ, ks), 0, len(occ) - 1)
-    return occ[pos] == ks
+        kd = (kd[:, None, :] + off[None]).reshape(-1, 3)
+    occ = np.unique(pack(kd))  # a design wider than 2^20 cells raises (no silent clipping)
+    ks = voxel_keys(scan, cell, origin)
+    near = fits(ks)  # scan points beyond the key range are far from every design cell
+    out = np.zeros(len(ks), dtype=bool)
+    if near.any():
+        kp = pack(ks[near])
+        pos = np.clip(np.searchsorted(occ, kp), 0, len(occ) - 1)
+        out[near] = occ[pos] == kp
+    return out
 
 
 def front_facing(normals: np.ndarray, points: np.ndarray, origin: np.ndarray | None = None,

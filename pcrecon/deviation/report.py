@@ -258,7 +258,7 @@ def write_all(result, outdir: str | os.PathLike, design_path: str | None = None,
     ``scan_path`` dates deviation.ifc (its modification time; see :func:`write_deviation_ifc`)."""
     from pcrecon.cloud import PointCloud
     from pcrecon.deviation._io import write_cloud
-    from pcrecon.export.atomic import atomic_dir
+    from pcrecon.io.atomic import atomic_dir
 
     outdir = Path(outdir)
     rows = [m.as_dict() for m in result.members]

@@ -34,7 +34,7 @@ import os
 import numpy as np
 
 from pcrecon.errors import InvalidParameter
-from pcrecon.export.atomic import atomic_path
+from pcrecon.io.atomic import atomic_path
 from pcrecon.model import BuildingModel
 
 #: wireframe kind -> (layer name, ACI colour)

@@ -12,7 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
-from pcrecon.export.atomic import atomic_path
+from pcrecon.io.atomic import atomic_path
 
 #: ACI colour of each direction kind
 COLORS = {"vertical": 1, "horizontal": 5, "oblique": 3}

@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from pcrecon.export.atomic import atomic_path
+from pcrecon.io.atomic import atomic_path
 
 
 def write_labelled(path: Path, res) -> None:

@@ -8,6 +8,8 @@ point by reference (buildingSMART rule GEM111).
 
 from __future__ import annotations
 
+from pcrecon.geometry.graphs import face_components
+
 
 class GeometryMixin:
     @staticmethod
@@ -76,7 +78,7 @@ class GeometryMixin:
         if self.v2x3:
             pts = [f.createIfcCartesianPoint(v) for v in verts]
             items = []
-            for comp in _components(faces, len(verts)):
+            for comp in face_components(faces, len(verts)):
                 shell = []
                 for tri in comp:
                     loop = f.createIfcPolyLoop([pts[int(i)] for i in tri])
@@ -104,20 +106,3 @@ class GeometryMixin:
         prof = f.createIfcArbitraryClosedProfileDef("AREA", None, curve)
         return self.body([f.createIfcExtrudedAreaSolid(prof, self.axis3(), self.dir((0.0, 0.0, 1.0)),
                                                        float(height))])
-
-
-
-def _components(faces, n_verts):
-    """The triangles of each edge-connected component, in order of their first triangle."""
-    import numpy as np
-    from scipy.sparse import coo_matrix
-    from scipy.sparse.csgraph import connected_components
-
-    faces = np.asarray(faces, np.int64).reshape(-1, 3)
-    if not len(faces):
-        return []
-    rows = np.repeat(np.arange(len(faces)), 3)
-    inc = coo_matrix((np.ones(len(rows)), (rows, faces.ravel())), shape=(len(faces), max(n_verts, 1))).tocsr()
-    _, label = connected_components(inc @ inc.T, directed=False)
-    order = list(dict.fromkeys(label.tolist()))
-    return [faces[label == c] for c in order]

@@ -23,7 +23,7 @@ import os
 import numpy as np
 
 from pcrecon.errors import InvalidParameter
-from pcrecon.export.atomic import atomic_path
+from pcrecon.io.atomic import atomic_path
 from pcrecon.model import BuildingModel
 
 #: metres, written with 6 decimals: micrometres, exact for any room-size local frame.

@@ -15,7 +15,7 @@ model (no timestamps or metadata in the PNG).
 
 The model lives in the local frame; it is taken to the pose-normalised frame
 with the model's own rotation and pivot (``R(rotation) @ (p - pivot)``, the
-convention of :func:`pcrecon.manhattan.pose.to_pose`), which is a change of
+convention of :func:`pcrecon.geometry.transforms.to_pose`), which is a change of
 frame for drawing, not a recomputation of geometry.
 """
 
@@ -28,7 +28,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from pcrecon.export.atomic import atomic_path
+from pcrecon.io.atomic import atomic_path
+from pcrecon.geometry.transforms import to_pose
 from pcrecon.model import BuildingModel
 
 #: colours of the plan (also used by the tests)
@@ -48,13 +49,6 @@ _SHIFT = 4  # cv2 fixed-point bits: lines are placed to 1/16 pixel
 _ONE = 1 << _SHIFT
 #: 14 x 10 inches at ``dpi``, as the matplotlib figure this replaces
 _INCHES = (14.0, 10.0)
-
-
-def to_pose(p: np.ndarray, angle: float, pivot: np.ndarray) -> np.ndarray:
-    """Local -> pose-normalised frame, ``R(angle) @ (p - pivot)``; any (..., 3)."""
-    c, s = math.cos(angle), math.sin(angle)
-    R = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
-    return (np.asarray(p, dtype=np.float64) - np.asarray(pivot, dtype=np.float64)) @ R.T
 
 
 def _bgr(hex_colour: str) -> tuple[int, int, int]:

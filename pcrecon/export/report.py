@@ -29,7 +29,7 @@ import os
 
 import numpy as np
 
-from pcrecon.export.atomic import atomic_path
+from pcrecon.io.atomic import atomic_path
 from pcrecon.model import BuildingModel
 
 SCHEMA = "pcrecon.report/1"
@@ -81,7 +81,7 @@ def build_report(model: BuildingModel, extra: dict | None = None) -> dict:
     from pcrecon import __version__
     from pcrecon.export.obj import opening_name
 
-    from pcrecon.export.plan import to_pose
+    from pcrecon.geometry.transforms import to_pose
 
     v = np.asarray(model.solid.vertices, dtype=np.float64).reshape(-1, 3)
     lo = v.min(axis=0) if len(v) else np.zeros(3)

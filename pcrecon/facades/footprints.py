@@ -345,7 +345,7 @@ def write_geojson(path: str | Path, footprints: FootprintSet) -> None:
     """Write footprints as a GeoJSON FeatureCollection (used by tests and the synth scenes)."""
     from shapely.geometry import mapping
 
-    from pcrecon.export.atomic import atomic_path
+    from pcrecon.io.atomic import atomic_path
 
     doc = {"type": "FeatureCollection", "features": [
         {"type": "Feature", "properties": {"id": f.name}, "geometry": mapping(f.polygon)}

@@ -14,14 +14,14 @@ Pipeline (paper Figure 2):
    into six sub-triangles ``(centroid, corner, edge midpoint)`` -- a triangulation of the
    domain that has every dual edge as a constraint edge;
 5. BFS region growing over sub-triangles, never crossing a dual edge
-   (``scipy.sparse.csgraph.connected_components``).  Each maximal region holds the
+   (:func:`pcrecon.geometry.graphs.components`).  Each maximal region holds the
    sub-triangles around the vertices of one footprint group: a Voronoi-like cell of
    the group (the dual graph approximates the medial axis).  Cells of vertices on the
    domain border are split: each of their sub-triangles joins the nearest footprint group;
 6. RoI polygon = union of its sub-triangles and its footprints.
 
-Points are assigned with a vectorized Franklin crossing-number point-in-polygon test
-that supports holes (even-odd rule over all rings), accelerated by horizontal bands.
+Points are assigned with :func:`pcrecon.geometry.polygons.points_in_polygon` (shapely,
+holes supported, boundary points inside).
 """
 
 from __future__ import annotations
@@ -32,6 +32,8 @@ import numpy as np
 
 from pcrecon.errors import InvalidParameter
 from pcrecon.facades.footprints import FootprintSet
+from pcrecon.geometry.graphs import components
+from pcrecon.geometry.polygons import points_in_polygon
 
 
 @dataclass(frozen=True)
@@ -100,8 +102,6 @@ def default_domain(footprints: FootprintSet | None, xy: np.ndarray | None = None
 def _groups(footprints: FootprintSet, domain, merge_distance: float):
     """Union footprints that overlap / touch / are closer than ``merge_distance``."""
     import shapely
-    from scipy.sparse import coo_matrix
-    from scipy.sparse.csgraph import connected_components
 
     polys = footprints.polygons()
     problems = []
@@ -118,8 +118,7 @@ def _groups(footprints: FootprintSet, domain, merge_distance: float):
     tree = shapely.STRtree(kp)
     a, b = tree.query(kp, predicate="dwithin", distance=max(merge_distance, 1e-6))
     n = len(kp)
-    g = coo_matrix((np.ones(len(a)), (a, b)), shape=(n, n))
-    ncomp, lab = connected_components(g, directed=False)
+    ncomp, lab = components(n, a, b)
     groups, members = [], []
     for c in range(ncomp):
         idx = np.flatnonzero(lab == c)
@@ -155,8 +154,6 @@ def compute_regions(footprints: FootprintSet | None, domain=None, xy: np.ndarray
         footprint displacement in dense blocks).
     """
     import shapely
-    from scipy.sparse import coo_matrix
-    from scipy.sparse.csgraph import connected_components
     from shapely.geometry import Polygon
 
     if segment <= 0:
@@ -252,8 +249,7 @@ def compute_regions(footprints: FootprintSet | None, domain=None, xy: np.ndarray
     rows.append(ss[:-1][same]); cols.append(ss[1:][same])
     r = np.concatenate(rows); c = np.concatenate(cols)
     ns = 6 * m
-    G = coo_matrix((np.ones(len(r)), (r, c)), shape=(ns, ns))
-    ncomp, comp = connected_components(G, directed=False)
+    ncomp, comp = components(ns, r, c)
 
     # Owner group of each component = owner of the corner vertex of its sub-triangles.
     corner_v = np.repeat(vid, 2, axis=1).reshape(-1)
@@ -297,74 +293,6 @@ def _lookup(uniq: np.ndarray, q: np.ndarray) -> np.ndarray:
     idx = np.clip(idx, 0, len(u) - 1)
     hit = u[idx] == v
     return np.where(hit, idx, -1)
-
-
-# --------------------------------------------------------------------------- point in polygon
-def points_in_polygon(xy: np.ndarray, polygon, band: float | None = None) -> np.ndarray:
-    """Vectorized Franklin crossing-number test, holes supported (even-odd over rings).
-
-    Parameters
-    ----------
-    xy : (n, 2) float64
-    polygon : shapely.Polygon or MultiPolygon
-    band : float, optional
-        Height (m) of the horizontal bands that bucket edges; default from the extent.
-
-    Returns
-    -------
-    (n,) bool
-    """
-    xy = np.asarray(xy, dtype=np.float64)
-    n = len(xy)
-    inside = np.zeros(n, bool)
-    if n == 0 or polygon.is_empty:
-        return inside
-    rings = []
-    geoms = polygon.geoms if polygon.geom_type == "MultiPolygon" else [polygon]
-    for g in geoms:
-        rings.append(np.asarray(g.exterior.coords))
-        rings.extend(np.asarray(r.coords) for r in g.interiors)
-    E = np.concatenate([np.stack([r[:-1], r[1:]], 1) for r in rings])  # (e, 2, 2)
-    x1, y1, x2, y2 = E[:, 0, 0], E[:, 0, 1], E[:, 1, 0], E[:, 1, 1]
-    keep = y1 != y2  # horizontal edges never count (half-open rule)
-    x1, y1, x2, y2 = x1[keep], y1[keep], x2[keep], y2[keep]
-    xmin, ymin, xmax, ymax = polygon.bounds
-    cand = np.flatnonzero((xy[:, 0] >= xmin) & (xy[:, 0] <= xmax) & (xy[:, 1] >= ymin)
-                          & (xy[:, 1] <= ymax))
-    if len(cand) == 0:
-        return inside
-    px, py = xy[cand, 0], xy[cand, 1]
-    h = ymax - ymin
-    nb = max(1, min(4096, int(len(x1) / 4) + 1))
-    if band is not None:
-        nb = max(1, int(np.ceil(h / band)))
-    bw = h / nb if h > 0 else 1.0
-    pb = np.clip(((py - ymin) / bw).astype(np.int64), 0, nb - 1)
-    order = np.argsort(pb, kind="stable")
-    starts = np.searchsorted(pb[order], np.arange(nb + 1))
-    elo = np.clip(((np.minimum(y1, y2) - ymin) / bw).astype(np.int64), 0, nb - 1)
-    ehi = np.clip(((np.maximum(y1, y2) - ymin) / bw).astype(np.int64), 0, nb - 1)
-    res = np.zeros(len(cand), bool)
-    slope = (x2 - x1) / (y2 - y1)
-    for b in range(nb):
-        lo, hi = starts[b], starts[b + 1]
-        if lo == hi:
-            continue
-        es = np.flatnonzero((elo <= b) & (ehi >= b))
-        if len(es) == 0:
-            continue
-        pi = order[lo:hi]
-        qx, qy = px[pi], py[pi]
-        cnt = np.zeros(len(pi), np.int64)
-        step = max(1, int(2_000_000 // max(len(pi), 1)))
-        for s in range(0, len(es), step):
-            e = es[s:s + step]
-            Y = qy[:, None]
-            cross = ((y1[e] > Y) != (y2[e] > Y)) & (qx[:, None] < slope[e] * (Y - y1[e]) + x1[e])
-            cnt += cross.sum(axis=1)
-        res[pi] = (cnt & 1).astype(bool)
-    inside[cand] = res
-    return inside
 
 
 def assign_points(xy: np.ndarray, regions: Regions) -> np.ndarray:

@@ -451,8 +451,7 @@ def _vertical_pass(P, N, fits, tree, tol, prm):
     planes are extracted from each cluster by repeated Hough transforms (best plane, then
     the best of the rest), so they still reach the facade test.
     """
-    from scipy.sparse import coo_matrix
-    from scipy.sparse.csgraph import connected_components
+    from pcrecon.geometry.graphs import components
 
     used = np.zeros(len(P), bool)
     for _, _, m in fits:
@@ -467,8 +466,7 @@ def _vertical_pass(P, N, fits, tree, tol, prm):
     dd, jj = cKDTree(P[cand]).query(P[cand], k=kk, distance_upper_bound=prm.max_link)
     ii = np.repeat(np.arange(len(cand)), kk)
     ok = np.isfinite(dd.ravel())
-    g = coo_matrix((np.ones(int(ok.sum())), (ii[ok], jj.ravel()[ok])), shape=(len(cand),) * 2)
-    ncomp, lab = connected_components(g, directed=False)
+    ncomp, lab = components(len(cand), ii[ok], jj.ravel()[ok])
     out = []
     sizes = np.bincount(lab, minlength=ncomp)
     for c in np.argsort(-sizes, kind="stable"):

@@ -50,6 +50,8 @@ def estimate_normals(xyz: np.ndarray, k: int = 16, tree=None, neighbors=None) ->
     """
     from scipy.spatial import cKDTree
 
+    from pcrecon.geometry.neighbourhoods import neighbourhood_pca
+
     xyz = np.asarray(xyz, dtype=np.float64)
     n = len(xyz)
     if k < 3:
@@ -63,17 +65,10 @@ def estimate_normals(xyz: np.ndarray, k: int = 16, tree=None, neighbors=None) ->
         tree = tree or cKDTree(xyz)
         dist, idx = tree.query(xyz, k=k)
     spacing = float(np.median(dist[:, 1])) if k > 1 else 0.0
-    normals = np.empty((n, 3))
-    curv = np.empty(n)
-    step = 200_000  # bound the (step, k, 3) temporaries
-    for s in range(0, n, step):
-        nb = xyz[idx[s:s + step]]
-        nb = nb - nb.mean(axis=1, keepdims=True)
-        cov = np.einsum("nki,nkj->nij", nb, nb) / k
-        w, v = np.linalg.eigh(cov)
-        normals[s:s + step] = v[:, :, 0]
-        tot = w.sum(axis=1)
-        curv[s:s + step] = np.where(tot > 0, w[:, 0] / np.maximum(tot, 1e-30), 1.0)
+    w, v = neighbourhood_pca(xyz, idx)
+    normals = v[:, :, 0].copy()
+    tot = w.sum(axis=1)
+    curv = np.where(tot > 0, w[:, 0] / np.maximum(tot, 1e-30), 1.0)
     normals[normals[:, 2] < 0] *= -1
     return Normals(normals, curv, spacing)
 
@@ -109,9 +104,9 @@ def grow_regions(xyz: np.ndarray, normals: np.ndarray, curvature: np.ndarray, k:
         Segment id per point, 0..s-1 ordered by decreasing size (ties: lowest point index),
         -1 for unsegmented points.
     """
-    from scipy.sparse import coo_matrix
-    from scipy.sparse.csgraph import connected_components
     from scipy.spatial import cKDTree
+
+    from pcrecon.geometry.graphs import components
 
     n = len(xyz)
     labels = np.full(n, -1, np.int64)
@@ -136,8 +131,7 @@ def grow_regions(xyz: np.ndarray, normals: np.ndarray, curvature: np.ndarray, k:
     off_i = np.abs(np.einsum("ij,ij->i", diff, normals[i]))
     off_j = np.abs(np.einsum("ij,ij->i", diff, normals[j]))
     ok = (cosang >= np.cos(angle)) & (off_i <= dist) & (off_j <= dist)
-    g = coo_matrix((np.ones(int(ok.sum())), (i[ok], j[ok])), shape=(n, n))
-    ncomp, comp = connected_components(g, directed=False)
+    ncomp, comp = components(n, i[ok], j[ok])
     comp = np.where(flat, comp, -1)
     sizes = np.bincount(comp[comp >= 0], minlength=ncomp)
     first = np.full(ncomp, n, np.int64)

@@ -14,7 +14,7 @@ import numpy as np
 
 from pcrecon.cloud import PointCloud
 from pcrecon.errors import CorruptFile, InvalidPointCloud
-from pcrecon.export.atomic import atomic_path
+from pcrecon.io.atomic import atomic_path
 from pcrecon.io.validate import check_las_points, las_header
 
 _STANDARD = {"X", "Y", "Z", "x", "y", "z", "intensity", "red", "green", "blue", "classification"}

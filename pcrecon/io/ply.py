@@ -14,7 +14,7 @@ import numpy as np
 
 from pcrecon.cloud import PointCloud
 from pcrecon.errors import CorruptFile
-from pcrecon.export.atomic import atomic_path
+from pcrecon.io.atomic import atomic_path
 
 _TYPES = {
     "char": "i1", "int8": "i1", "uchar": "u1", "uint8": "u1", "short": "i2", "int16": "i2",

@@ -104,7 +104,7 @@ def local_stats(xyz: np.ndarray, k: int = 16, sample: int = 3000, seed: int = 0,
         sparse far parts of a terrestrial scan (the median describes the dense
         parts near the stations only).
     """
-    from pcrecon.preprocess import knn, knn_tree
+    from pcrecon.geometry.neighbourhoods import knn, knn_tree
 
     xyz = np.asarray(xyz, dtype=np.float64)
     if len(xyz) <= k:

@@ -66,7 +66,7 @@ class Forest:
         return np.argmax(self.predict_proba(X), axis=1)
 
     def save(self, path: str | Path) -> Path:
-        from pcrecon.export.atomic import atomic_path
+        from pcrecon.io.atomic import atomic_path
 
         path = Path(path)
         with atomic_path(path) as tmp:

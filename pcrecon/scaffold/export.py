@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from pcrecon.errors import IfcError
-from pcrecon.export.atomic import atomic_path
+from pcrecon.io.atomic import atomic_path
 
 _MEMBER_TYPE = {"standard": "POST", "ledger": "MEMBER", "transom": "STRUT", "brace": "BRACE"}
 

@@ -13,6 +13,7 @@ from __future__ import annotations
 import numpy as np
 
 from pcrecon.errors import require
+from pcrecon.geometry.neighbourhoods import neighbourhood_pca
 
 #: feature sets the classifier can use, by name
 FEATURE_SETS = ("fpfh", "geom", "fpfh+geom")
@@ -65,10 +66,7 @@ def covariance(xyz: np.ndarray, u: np.ndarray, scales=SCALES, support: np.ndarra
         cols = []
         for k in scales:
             k = min(k, kmax)
-            nb = xyz[rows[:, :k]]
-            c = nb - nb.mean(axis=1, keepdims=True)
-            cov = np.einsum("mki,mkj->mij", c, c) / k
-            w, v = np.linalg.eigh(cov)  # ascending
+            w, v = neighbourhood_pca(xyz, rows[:, :k])  # ascending
             w = np.clip(w, 1e-12, None)
             l1, l2, l3 = w[:, 2], w[:, 1], w[:, 0]
             e1, e3 = v[:, :, 2], v[:, :, 0]

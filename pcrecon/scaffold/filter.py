@@ -36,7 +36,8 @@ class Voxelised:
 
 def voxelise(xyz: np.ndarray, size: float = 0.04, k: int = 16, std_ratio: float = 2.0) -> Voxelised:
     """Statistical outlier filter then a voxel grid of edge ``size`` (seed 002: 4 cm)."""
-    from pcrecon.preprocess import statistical_outlier_mask, voxel_downsample
+    from pcrecon.geometry.neighbourhoods import statistical_outlier_mask
+    from pcrecon.preprocess import voxel_downsample
 
     xyz = np.asarray(xyz, dtype=np.float64)
     if xyz.ndim != 2 or xyz.shape[1] != 3 or len(xyz) < 100:

@@ -6,6 +6,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from pcrecon.errors import ReconstructionError
+from pcrecon.geometry.polygons import min_area_rectangle
+
 #: heights of standard toeboards, metres: 0.15 m is EN 12811-1's minimum and the
 #: system boards' size; 0.225 m is a timber scaffold board on edge (BS EN 12811)
 TOEBOARD_HEIGHTS = (0.15, 0.225)
@@ -57,31 +60,6 @@ def alpha_shape_points(xy: np.ndarray, alpha: float) -> np.ndarray:
     R = la * lb * lc / np.maximum(4 * area, 1e-12)
     keep = tri.simplices[R < alpha]
     return np.unique(keep)
-
-
-def min_area_rectangle(xy: np.ndarray) -> tuple[float, np.ndarray, np.ndarray]:
-    """Rotating calipers over the convex hull: the minimum-area enclosing rectangle.
-
-    Returns (angle of its first side, radians; lo (2,), hi (2,) extents in the
-    rotated frame).
-    """
-    from scipy.spatial import ConvexHull, QhullError
-
-    try:
-        hull = xy[ConvexHull(xy).vertices]
-    except QhullError:
-        hull = xy
-    e = np.roll(hull, -1, axis=0) - hull
-    ang = np.unique(np.mod(np.arctan2(e[:, 1], e[:, 0]), np.pi / 2))
-    best = None
-    for a in ang:  # one side of the optimal rectangle is collinear with a hull edge
-        R = np.array([[np.cos(a), np.sin(a)], [-np.sin(a), np.cos(a)]])
-        r = hull @ R.T
-        lo, hi = r.min(axis=0), r.max(axis=0)
-        area = np.prod(hi - lo)
-        if best is None or area < best[0]:
-            best = (area, a, lo, hi)
-    return best[1], best[2], best[3]
 
 
 def _edges(t: np.ndarray, sigma: float) -> tuple[float, float]:
@@ -162,7 +140,11 @@ def fit_board(raw: np.ndarray, sigma: float, thickness: float, alpha: float = 0.
     keep = alpha_shape_points(pts2, alpha)
     if len(keep) < 8:
         return None
-    ang, _, _ = min_area_rectangle(pts2[keep])
+    try:
+        # the rectangle's first side: its rotation that aligns the rectangle, negated
+        ang = -min_area_rectangle(pts2[keep]).angle
+    except ReconstructionError:  # the face's points on one line: no board's extent to fit
+        return None
     # orient the rectangle's long side; snap it to horizontal (scaffold constraint)
     R = np.array([[np.cos(ang), np.sin(ang)], [-np.sin(ang), np.cos(ang)]])
     r = pts2[keep] @ R.T

@@ -14,6 +14,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from pcrecon.geometry.graphs import components
+from pcrecon.geometry.neighbourhoods import neighbourhood_pca
+
 #: horizontal and oblique tubes must rise this far above the facade's foot, metres
 GROUND_CLEARANCE = 0.12
 #: a standard's foot: base plate and jack above the ground, metres
@@ -64,25 +67,13 @@ class _Seg:
         return self.p + self.t0 * self.d, self.p + self.t1 * self.d
 
 
-def _components(n: int, pairs: np.ndarray) -> np.ndarray:
-    from scipy.sparse import coo_matrix
-    from scipy.sparse.csgraph import connected_components
-
-    if len(pairs) == 0:
-        return np.arange(n)
-    g = coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(n, n))
-    return connected_components(g, directed=False)[1]
-
-
 def local_directions(q: np.ndarray, k: int = 10) -> tuple[np.ndarray, np.ndarray]:
     """Principal direction (m, 3) and linearity (m,) of each point's k neighbours."""
     from scipy.spatial import cKDTree
 
     k = min(k, len(q))
     _, idx = cKDTree(q).query(q, k=k, workers=-1)
-    nb = q[idx]
-    c = nb - nb.mean(axis=1, keepdims=True)
-    w, v = np.linalg.eigh(np.einsum("mki,mkj->mij", c, c) / k)
+    w, v = neighbourhood_pca(q, idx.reshape(len(q), k))
     w = np.clip(w, 1e-12, None)
     return v[:, :, 2], (w[:, 2] - w[:, 1]) / w[:, 2]
 
@@ -119,7 +110,7 @@ def segment(q: np.ndarray, voxel: float, max_angle: float = np.radians(25), min_
             continue
         scaled = q[idx] / np.array(stretch, float)
         pairs = cKDTree(scaled).query_pairs(r, output_type="ndarray")
-        lab = _components(len(idx), pairs)
+        lab = components(len(idx), pairs)[1]
         for L in np.unique(lab):
             m = idx[lab == L]
             if len(m) >= min_points:
@@ -130,7 +121,7 @@ def segment(q: np.ndarray, voxel: float, max_angle: float = np.radians(25), min_
         if len(pairs):
             ok = np.abs(np.einsum("ij,ij->i", d[idx[pairs[:, 0]]], d[idx[pairs[:, 1]]])) > np.cos(np.radians(15))
             pairs = pairs[ok]
-        lab = _components(len(idx), pairs)
+        lab = components(len(idx), pairs)[1]
         for L in np.unique(lab):
             m = idx[lab == L]
             if len(m) >= 2 * min_points:

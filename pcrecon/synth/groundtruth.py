@@ -406,7 +406,7 @@ class GroundTruth:
         """JSON text (versioned); also written atomically to ``path`` when given."""
         text = json.dumps(self.to_dict(), indent=1)
         if path is not None:
-            from pcrecon.export.atomic import atomic_path
+            from pcrecon.io.atomic import atomic_path
 
             with atomic_path(path) as tmp:
                 Path(tmp).write_text(text)

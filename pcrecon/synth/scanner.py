@@ -361,7 +361,7 @@ def write_e57(path, cloud: PointCloud, stations: np.ndarray, *, seed: int = 0) -
     """
     import pye57
 
-    from pcrecon.export.atomic import atomic_path
+    from pcrecon.io.atomic import atomic_path
 
     stations = np.asarray(stations, dtype=np.float64).reshape(-1, 3)
     if "scan_index" not in cloud.attributes:

@@ -356,4 +356,4 @@ def _ifc_extra(model, options) -> dict:
             "georeferencing": frame, "datum": options.get("datum", 0.0)}
 
 
-from pcrecon.export.atomic import atomic_dir, claim_outputs  # noqa: E402  (light module, kept at the end for clarity)
+from pcrecon.io.atomic import atomic_dir, claim_outputs  # noqa: E402  (light module, kept at the end for clarity)

@@ -14,7 +14,7 @@ from typing import Sequence
 import numpy as np
 
 from pcrecon.errors import InvalidParameter, PcreconError
-from pcrecon.export.atomic import atomic_paths, owns_outputs
+from pcrecon.io.atomic import atomic_paths, owns_outputs
 from pcrecon.progress import Progress, report
 
 

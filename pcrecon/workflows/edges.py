@@ -16,7 +16,7 @@ import numpy as np
 
 from pcrecon.edges.pipeline import EdgeParams, EdgeResult, extract_edges
 from pcrecon.errors import InvalidParameter
-from pcrecon.export.atomic import owns_outputs
+from pcrecon.io.atomic import owns_outputs
 from pcrecon.io import scan_stations as e57_stations  # (the name this module's callers know)
 from pcrecon.progress import Progress, report
 
@@ -62,7 +62,7 @@ def run_edges(
         Also render ``edges.png``.
     progress : callable(stage, fraction) or None
     """
-    from pcrecon.export.atomic import atomic_dir
+    from pcrecon.io.atomic import atomic_dir
     from pcrecon.export.edges import (segments_payload, write_dxf, write_edge_points, write_png,
                                       write_segments_json)
     from pcrecon.io import read

@@ -17,7 +17,7 @@ import numpy as np
 
 from pcrecon.cloud import PointCloud
 from pcrecon.errors import InvalidParameter, InvalidPointCloud
-from pcrecon.export.atomic import owns_outputs
+from pcrecon.io.atomic import owns_outputs
 from pcrecon.facades.footprints import FootprintSet, read_footprints
 from pcrecon.facades.parametric import (Lod1Solid, Surface, border_polygon, fill_gaps,
                                         lod1_solids, thin)
@@ -355,7 +355,7 @@ def run_facades(cloud_path: str | Path, outdir: str | Path, footprints_path: str
     ``rois.png`` and, when resampling, ``facades_resampled.laz``.
     """
     from pcrecon import io
-    from pcrecon.export.atomic import atomic_dir
+    from pcrecon.io.atomic import atomic_dir
     from pcrecon.export.facades import (write_cityjson, write_facades_json, write_labelled,
                                         write_lod1_obj, write_resampled, write_rois_png)
 

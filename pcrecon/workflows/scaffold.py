@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 
 from pcrecon.errors import InvalidParameter
-from pcrecon.export.atomic import owns_outputs
+from pcrecon.io.atomic import owns_outputs
 from pcrecon.progress import Progress, report
 
 #: training scenes of the shipped model: (seed, bays, lifts, density); evaluation
@@ -35,7 +35,7 @@ def run_scaffold(scan, outdir, params=None, model_path=None, progress: Progress 
     Returns a summary dict (counts, timings, output paths).
     """
     from pcrecon import io
-    from pcrecon.export.atomic import atomic_dir
+    from pcrecon.io.atomic import atomic_dir
     from pcrecon.scaffold import classify
     from pcrecon.scaffold.export import write_ifc, write_json, write_obj, write_png
     from pcrecon.scaffold.pipeline import detect_scaffold
