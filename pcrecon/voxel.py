@@ -17,8 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from pcrecon.errors import InvalidParameter, InvalidPointCloud
-from pcrecon.geometry.grids import packed_keys, unique_keys
-from pcrecon.geometry.grids import unpack as _unpack
+from pcrecon.geometry.grids import packed_keys, unique_keys, unpack
 
 
 @dataclass(frozen=True, eq=False)
@@ -85,7 +84,7 @@ def virtual_points(xyz: np.ndarray, size: float, offset: np.ndarray | None = Non
     try:
         packed, inverse = unique_keys(packed_keys(xyz, size), return_inverse=True)
         counts = np.bincount(inverse, minlength=len(packed))
-        uniq = _unpack(packed)
+        uniq = unpack(packed)
     except InvalidParameter:  # huge extent: fall back to the slower row-wise unique
         uniq, inverse, counts = np.unique(_voxel_keys(xyz, size), axis=0, return_inverse=True, return_counts=True)
     return VirtualPoints(uniq * size, inverse.reshape(-1).astype(np.int64), counts.astype(np.int64),
@@ -109,7 +108,7 @@ def voxel_centres(xyz: np.ndarray, size: float) -> np.ndarray:
     """
     size = _check_size(size)
     try:
-        uniq = _unpack(unique_keys(packed_keys(xyz, size)))
+        uniq = unpack(unique_keys(packed_keys(xyz, size)))
     except InvalidParameter:  # huge extent: the slower row-wise unique
         uniq = np.unique(_voxel_keys(xyz, size), axis=0)
     return uniq * size
@@ -156,7 +155,7 @@ def virtual_points_from_file(path: str | os.PathLike, size: float, chunk_size: i
         inverse[start:start + len(inv)] = where[inv]
         counts[where] += np.bincount(inv, minlength=len(u))
         start += len(inv)
-    return VirtualPoints(_unpack(uniq) * size, inverse, counts, size, offset)
+    return VirtualPoints(unpack(uniq) * size, inverse, counts, size, offset)
 
 
 def _xyz_chunks(path, chunk_size):

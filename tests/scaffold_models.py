@@ -25,7 +25,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from pcrecon.synth.scaffold import ToeboardGT, TubeGT
-from pcrecon.synth.scene import merge_meshes, quad_mesh, scene_from_meshes
+from pcrecon.geometry.meshes import box_mesh, merge_meshes, quad_mesh, tube_mesh
+from pcrecon.synth.scene import scene_from_meshes
 
 
 @dataclass(frozen=True, eq=False)
@@ -35,32 +36,6 @@ class IndependentScan:
     toeboards: tuple
     element: np.ndarray  # (n,) ground-truth element per point (tubes, then boards), -1 none
     stations: np.ndarray
-
-
-def _tube_mesh(a, b, r, k=20):
-    a, b = np.asarray(a, float), np.asarray(b, float)
-    d = (b - a) / np.linalg.norm(b - a)
-    e1 = np.cross(d, [0, 0, 1.0] if abs(d[2]) < 0.9 else [1.0, 0, 0])
-    e1 /= np.linalg.norm(e1)
-    e2 = np.cross(d, e1)
-    ang = np.linspace(0, 2 * np.pi, k, endpoint=False)
-    ring = r * (np.cos(ang)[:, None] * e1 + np.sin(ang)[:, None] * e2)
-    v = np.vstack([a + ring, b + ring, [a, b]])
-    i = np.arange(k)
-    j = (i + 1) % k
-    t = np.vstack([np.column_stack([i, j, k + j]), np.column_stack([i, k + j, k + i]),
-                   np.column_stack([np.full(k, 2 * k), j, i]),
-                   np.column_stack([np.full(k, 2 * k + 1), k + i, k + j])])
-    return v, t
-
-
-def _box(lo, hi):
-    lo, hi = np.asarray(lo, float), np.asarray(hi, float)
-    v = np.array([[hi[0] if q & 1 else lo[0], hi[1] if q & 2 else lo[1], hi[2] if q & 4 else lo[2]]
-                  for q in range(8)])
-    t = np.array([[0, 2, 1], [1, 2, 3], [4, 5, 6], [5, 7, 6], [0, 1, 4], [1, 5, 4],
-                  [2, 6, 3], [3, 6, 7], [0, 4, 2], [2, 4, 6], [1, 3, 5], [3, 7, 5]])
-    return v, t
 
 
 def _wall(width, height, windows):
@@ -94,7 +69,7 @@ def independent_scaffold(seed: int, noise: float, step_deg: float = 0.075) -> In
 
     def tube(a, b, rad, role, row):
         tubes.append(TubeGT(np.array(a, float), np.array(b, float), rad, role, row))
-        meshes.append((f"tube:{len(tubes) - 1}", "tube", *_tube_mesh(a, b, rad), (0.7, 0.7, 0.72), 0.5))
+        meshes.append((f"tube:{len(tubes) - 1}", "tube", *tube_mesh(a, b, rad, sides=20), (0.7, 0.7, 0.72), 0.5))
 
     for x in xs:
         for s, row in ((si, "inner"), (so, "outer")):
@@ -114,14 +89,14 @@ def independent_scaffold(seed: int, noise: float, step_deg: float = 0.075) -> In
         deck_lo, deck_hi = zt + r, zt + r + 0.05
         for b in range(nb):
             x0, x1 = xs[b] + 0.05, xs[b + 1] - 0.05
-            meshes.append((f"deck:{k}:{b}", "deck", *_box([x0, si + 0.03, deck_lo], [x1, so - 0.05, deck_hi]),
+            meshes.append((f"deck:{k}:{b}", "deck", *box_mesh([x0, si + 0.03, deck_lo], [x1, so - 0.05, deck_hi]),
                            (0.6, 0.45, 0.3), 0.6))
             # 38 mm board standing on the deck, its outer face at the deck edge
             c = np.array([(x0 + x1) / 2, so - 0.05 - 0.019, deck_hi + 0.075])
             boards.append(ToeboardGT(c, np.array([[1.0, 0, 0], [0, 0, 1.0], [0, 1.0, 0]]),
                                      np.array([x1 - x0, 0.15, 0.038]), "outer"))
             meshes.append((f"board:{len(boards) - 1}", "board",
-                           *_box(c - [(x1 - x0) / 2, 0.019, 0.075], c + [(x1 - x0) / 2, 0.019, 0.075]),
+                           *box_mesh(c - [(x1 - x0) / 2, 0.019, 0.075], c + [(x1 - x0) / 2, 0.019, 0.075]),
                            (0.8, 0.65, 0.3), 0.6))
     zs = np.concatenate([[0.35], zl])
     for b in range(0, nb, 2):
@@ -140,7 +115,7 @@ def independent_scaffold(seed: int, noise: float, step_deg: float = 0.075) -> In
     meshes.append(("ground", "ground", *quad_mesh([[-6, -4, 0], [width + 6, -4, 0], [width + 6, 40, 0],
                                                     [-6, 40, 0]]), (0.35, 0.33, 0.3), 0.4))
     vx = rng.uniform(0, width - 4)
-    meshes.append(("van", "clutter", *_box([vx, 4.5, 0.3], [vx + 4.5, 6.3, 2.3]), (0.9, 0.9, 0.9), 0.8))
+    meshes.append(("van", "clutter", *box_mesh([vx, 4.5, 0.3], [vx + 4.5, 6.3, 2.3]), (0.9, 0.9, 0.9), 0.8))
     d = rng.uniform(21, 28, 2)
     stations = np.array([[0.25 * width, d[0], 1.6], [0.75 * width, d[1], 1.7]])
     yaw = rng.uniform(0, 2 * np.pi)

@@ -54,7 +54,7 @@ def test_other_real_models_are_read(shared_data, name, schema, n):
 
 
 def test_planar_faces_of_a_box_are_six():
-    from pcrecon.synth.scene import box_mesh
+    from pcrecon.geometry.meshes import box_mesh
 
     v, f = box_mesh([0, 0, 0], [1, 2, 3])
     face, n = planar_faces(v[f])

@@ -267,7 +267,7 @@ def test_default_scans_have_between_a_third_and_one_and_a_half_million_points():
 
 
 def test_scan_of_any_triangle_scene_reports_object_ids():
-    from pcrecon.synth.scene import box_mesh
+    from pcrecon.geometry.meshes import box_mesh
 
     v, t = box_mesh([-5, -5, -1], [5, 5, 3])
     v2, t2 = box_mesh([1, -0.5, -1], [2, 0.5, 1])

@@ -41,7 +41,7 @@ def test_voxel_centres_equal_the_virtual_point_centres_also_for_a_huge_extent(rn
 
 
 def test_unique_keys_equal_numpys_unique_for_keys_in_any_order(rng):
-    from pcrecon.voxel import unique_keys
+    from pcrecon.geometry.grids import unique_keys
 
     runs = np.repeat(rng.integers(0, 50, 400), rng.integers(1, 30, 400))  # scan order: runs of a voxel
     cases = [runs, rng.permutation(runs), np.sort(runs), np.full(7, 3), np.array([5]), np.array([], dtype=np.int64),

@@ -20,6 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from pcrecon.io.atomic import atomic_path
+from pcrecon.io.obj import write_obj
 
 
 def write_labelled(path: Path, res) -> None:
@@ -161,10 +162,9 @@ def write_lod1_obj(path: Path, res) -> None:
     import shapely
     from shapely.geometry import Polygon
 
-    lines = ["# pcrecon facades LOD1", f"# offset {' '.join(map(str, res.cloud.offset.tolist()))}"]
-    nv = 0
+    objects = []
     for k, s in enumerate(res.lod1):
-        lines.append(f"g building_{k}")
+        name = f"building_{k}"
         for typ, rings, _ in _solid_surfaces(s):
             r0 = rings[0]
             if typ == "WallSurface":
@@ -182,13 +182,10 @@ def write_lod1_obj(path: Path, res) -> None:
                     tris.append([len(V), len(V) + 1, len(V) + 2])
                     V.extend(np.c_[c, np.full(3, r0[0, 2])])
                 V = np.asarray(V)
-            for p in V:
-                lines.append(f"v {p[0]:.4f} {p[1]:.4f} {p[2]:.4f}")
-            for t in tris:
-                lines.append(f"f {t[0] + nv + 1} {t[1] + nv + 1} {t[2] + nv + 1}")
-            nv += len(V)
-    with atomic_path(path) as tmp:
-        Path(tmp).write_text("\n".join(lines) + "\n", encoding="utf-8")
+            objects.append((name, V, tris))
+            name = None  # the building's further surfaces continue its group
+    write_obj(path, objects, comments=["pcrecon facades LOD1", f"offset {' '.join(map(str, res.cloud.offset.tolist()))}"],
+              decimals=4, tags=("g",))
 
 
 def write_rois_png(path: Path, res, max_points: int = 60000) -> None:

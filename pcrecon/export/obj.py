@@ -23,12 +23,8 @@ import os
 import numpy as np
 
 from pcrecon.errors import InvalidParameter
-from pcrecon.io.atomic import atomic_path
+from pcrecon.io.obj import write_obj as write_obj_file
 from pcrecon.model import BuildingModel
-
-#: metres, written with 6 decimals: micrometres, exact for any room-size local frame.
-_FMT = "v {:.6f} {:.6f} {:.6f}\n"
-
 
 def opening_name(index: int, opening) -> str:
     """Name of an opening's object in the OBJ (and elsewhere): ``door_0_wall_3``."""
@@ -59,26 +55,14 @@ def write_obj(path: str | os.PathLike, model: BuildingModel) -> None:
             f"model.solid faces index vertices 0..{len(v) - 1} but range over {f.min()}..{f.max()}"
         )
     off = np.asarray(model.offset, dtype=np.float64).reshape(3)
-    lines = [
-        "# pcrecon interior model (Wavefront OBJ)\n",
-        "# units: metres; coordinates in the scan's LOCAL frame\n",
-        f"# offset {off[0]:.6f} {off[1]:.6f} {off[2]:.6f}  (global = local + offset)\n",
-        f"# crs {model.crs or 'none'}\n",
-        f"# openings {len(model.openings)}\n",
-        "o interior\n",
-        "g interior\n",
+    comments = [
+        "pcrecon interior model (Wavefront OBJ)",
+        "units: metres; coordinates in the scan's LOCAL frame",
+        f"offset {off[0]:.6f} {off[1]:.6f} {off[2]:.6f}  (global = local + offset)",
+        f"crs {model.crs or 'none'}",
+        f"openings {len(model.openings)}",
     ]
-    lines += [_FMT.format(*p) for p in v]
-    lines += [f"f {a + 1} {b + 1} {c + 1}\n" for a, b, c in f]
-    base = len(v)
-    for i, op in enumerate(model.openings):
-        name = opening_name(i, op)
-        c = np.asarray(op.corners, dtype=np.float64).reshape(4, 3)
-        lines += [f"o {name}\n", f"g {name}\n"]
-        lines += [_FMT.format(*p) for p in c]
-        # corners are counter-clockwise seen from inside the room: the quad faces the room
-        lines.append(f"f {base + 1} {base + 2} {base + 3} {base + 4}\n")
-        base += 4
-    with atomic_path(path) as tmp:
-        with open(tmp, "w", encoding="ascii", newline="\n") as fh:
-            fh.writelines(lines)
+    # corners are counter-clockwise seen from inside the room: each quad faces the room
+    objects = [("interior", v, f)] + [(opening_name(i, op), np.asarray(op.corners, dtype=np.float64).reshape(4, 3),
+                                       [(0, 1, 2, 3)]) for i, op in enumerate(model.openings)]
+    write_obj_file(path, objects, comments=comments, decimals=6, tags=("o", "g"))

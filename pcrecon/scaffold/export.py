@@ -15,7 +15,9 @@ from pathlib import Path
 import numpy as np
 
 from pcrecon.errors import IfcError
+from pcrecon.geometry.meshes import hexahedron_mesh, tube_mesh
 from pcrecon.io.atomic import atomic_path
+from pcrecon.io.obj import write_obj as write_obj_file
 
 _MEMBER_TYPE = {"standard": "POST", "ledger": "MEMBER", "transom": "STRUT", "brace": "BRACE"}
 
@@ -60,55 +62,11 @@ def write_json(path, result, source: str | None = None) -> Path:
 # ----------------------------------------------------------------- meshes
 
 
-def tube_mesh(start, end, radius, sides: int = 12):
-    """Closed prism approximating a cylinder: (2 sides + 2, 3) vertices, faces."""
-    a, b = np.asarray(start, float), np.asarray(end, float)
-    d = b - a
-    d /= np.linalg.norm(d)
-    e1 = np.cross(d, [0, 0, 1.0]) if abs(d[2]) < 0.9 else np.cross(d, [1.0, 0, 0])
-    e1 /= np.linalg.norm(e1)
-    e2 = np.cross(d, e1)
-    ang = 2 * np.pi * np.arange(sides) / sides
-    ring = radius * (np.cos(ang)[:, None] * e1 + np.sin(ang)[:, None] * e2)
-    v = np.vstack([a + ring, b + ring, a, b])
-    f = []
-    for i in range(sides):
-        j = (i + 1) % sides
-        f += [(i, j, sides + j), (i, sides + j, sides + i)]
-        f += [(2 * sides, j, i), (2 * sides + 1, sides + i, sides + j)]
-    return v, np.array(f)
-
-
-def box_mesh(corners):
-    """Closed box from the 8 corners of :meth:`Toeboard.corners` (i, j, k bit order)."""
-    c = np.asarray(corners, float)
-    quads = [(0, 1, 3, 2), (4, 6, 7, 5), (0, 4, 5, 1), (2, 3, 7, 6), (0, 2, 6, 4), (1, 5, 7, 3)]
-    f = []
-    centre = c.mean(axis=0)
-    for q in quads:
-        tri = [(q[0], q[1], q[2]), (q[0], q[2], q[3])]
-        n = np.cross(c[q[1]] - c[q[0]], c[q[2]] - c[q[0]])
-        if n @ (c[list(q)].mean(axis=0) - centre) < 0:
-            tri = [t[::-1] for t in tri]
-        f += tri
-    return c, np.array(f)
-
-
 def write_obj(path, result) -> Path:
     """Wavefront OBJ: one object per tube (``tube_<id>_<role>``) and toeboard."""
-    path = Path(path)
-    lines = ["# pcrecon scaffold: tubes and toeboards, local metres"]
-    base = 1
     items = [(f"tube_{i}_{t.role}", *tube_mesh(t.start, t.end, t.radius)) for i, t in enumerate(result.tubes)]
-    items += [(f"toeboard_{len(result.tubes) + i}", *box_mesh(b.corners())) for i, b in enumerate(result.toeboards)]
-    for name, v, f in items:
-        lines.append(f"o {name}")
-        lines += [f"v {x:.4f} {y:.4f} {z:.4f}" for x, y, z in v]
-        lines += [f"f {a + base} {b + base} {c + base}" for a, b, c in f]
-        base += len(v)
-    with atomic_path(path) as tmp:
-        tmp.write_text("\n".join(lines) + "\n")
-    return path
+    items += [(f"toeboard_{len(result.tubes) + i}", *hexahedron_mesh(b.corners())) for i, b in enumerate(result.toeboards)]
+    return write_obj_file(path, items, comments=["pcrecon scaffold: tubes and toeboards, local metres"], decimals=4)
 
 
 # ----------------------------------------------------------------- IFC

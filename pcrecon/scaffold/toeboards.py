@@ -271,14 +271,14 @@ def reconstruct_toeboards(q: np.ndarray, raw: np.ndarray, raw_sigma, facade, sta
     raw points (decks) used by :func:`fit_board`."""
     from scipy.spatial import cKDTree
 
-    from pcrecon.scaffold.tubes import _components
+    from pcrecon.geometry.graphs import components
 
     if len(q) < 6 or len(raw) < 12:
         return []
     # grown 5x further along the facade than across it: occlusion gaps within a bay
     # do not split a board
     pairs = cKDTree(q / np.array([5.0, 1, 1])).query_pairs(2.0 * voxel, output_type="ndarray")
-    lab = _components(len(q), pairs)
+    lab = components(len(q), pairs)[1]
     rtree = cKDTree(raw)
     ptree = cKDTree(planes) if planes is not None and len(planes) else None
     pieces = []

@@ -141,7 +141,8 @@ def city_block(seed: int = 0, rows: int = 2, cols: int = 3, lot: float = 34.0,
     from shapely import affinity
 
     from pcrecon.facades.footprints import make_footprints
-    from pcrecon.synth.scene import box_mesh, cylinder_mesh, merge_meshes, scene_from_meshes
+    from pcrecon.geometry.meshes import box_mesh, cylinder_mesh, merge_meshes
+    from pcrecon.synth.scene import scene_from_meshes
 
     if rows < 1 or cols < 1:
         raise InvalidParameter(f"need rows, cols >= 1, got {rows}, {cols}")
@@ -365,7 +366,7 @@ class StreetFacade:
 
 def _face_with_holes(x0, x1, z0, z1, holes):
     """Quads of the plane y = 0 over [x0, x1] x [z0, z1] minus rectangular holes."""
-    from pcrecon.synth.scene import merge_meshes, quad_mesh
+    from pcrecon.geometry.meshes import merge_meshes, quad_mesh
 
     xs = np.unique(np.concatenate([[x0, x1], [h[0] for h in holes], [h[1] for h in holes]]))
     zs = np.unique(np.concatenate([[z0, z1], [h[2] for h in holes], [h[3] for h in holes]]))
@@ -381,7 +382,7 @@ def _face_with_holes(x0, x1, z0, z1, holes):
 
 def _opening_meshes(h, recess, fw, prot, rng):
     """Reveals, frame, mullion and glass of one opening ``h = (x0, x1, z0, z1)``."""
-    from pcrecon.synth.scene import box_mesh, merge_meshes, quad_mesh
+    from pcrecon.geometry.meshes import box_mesh, merge_meshes, quad_mesh
 
     x0, x1, z0, z1 = h
     r = recess
@@ -411,7 +412,8 @@ def street_facade(seed: int = 0, ranges: dict | None = None) -> StreetFacade:
     that stand out of it, glazed with glass that returns part of the pulses and shows an
     interior behind.  Stations stand on the street in front.
     """
-    from pcrecon.synth.scene import box_mesh, scene_from_meshes
+    from pcrecon.geometry.meshes import box_mesh
+    from pcrecon.synth.scene import scene_from_meshes
 
     rg = dict(STREET_FACADE_RANGES, **(ranges or {}))
     rng = np.random.default_rng(seed)
@@ -467,7 +469,7 @@ def street_facade(seed: int = 0, ranges: dict | None = None) -> StreetFacade:
 
 def _floors(W, back, n_st, hs):
     """Interior slabs of every storey behind the facade (seen through the glass)."""
-    from pcrecon.synth.scene import box_mesh, merge_meshes
+    from pcrecon.geometry.meshes import box_mesh, merge_meshes
 
     return merge_meshes([box_mesh([0.0, 0.35, s * hs - 0.2], [W, 0.35 + back, s * hs])
                          for s in range(1, n_st + 1)])

@@ -189,7 +189,7 @@ def ifc_scene(path: str | os.PathLike, stations: np.ndarray | None = None,
     objs = [SceneObject(f"{c}:{g}", c, v - centre, t, _rgb(c), 0.6)
             for g, c, (v, t) in zip(tess.guids, tess.classes, tess.meshes)]
     if ground:
-        from pcrecon.synth.scene import quad_mesh
+        from pcrecon.geometry.meshes import quad_mesh
 
         z = allv[:, 2].min() - 0.02 - centre[2]
         e = 100.0

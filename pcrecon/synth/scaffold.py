@@ -278,7 +278,7 @@ def _laser_scan(rng, p, n, part, elem, rgb, meshes, st, thin, noise, angular_noi
     """
     import open3d as o3d
 
-    from pcrecon.synth.scene import merge_meshes
+    from pcrecon.geometry.meshes import merge_meshes
 
     k = rng.integers(0, len(st), len(p))
     ray = p - st[k]

@@ -173,65 +173,6 @@ class Scene:
                      self.name, self.spec, self.default_step_deg)
 
 
-# ------------------------------------------------------------------ meshes
-def box_mesh(lo: Sequence[float], hi: Sequence[float]) -> tuple[np.ndarray, np.ndarray]:
-    """Closed axis-aligned box, outward-facing triangles.
-
-    Returns
-    -------
-    vertices : (8, 3) float64
-    triangles : (12, 3) int64
-    """
-    lo = np.asarray(lo, float)
-    hi = np.asarray(hi, float)
-    v = np.array([[hi[0] if i & 1 else lo[0], hi[1] if i & 2 else lo[1], hi[2] if i & 4 else lo[2]]
-                  for i in range(8)])
-    t = np.array([
-        [0, 2, 1], [1, 2, 3],  # -z
-        [4, 5, 6], [5, 7, 6],  # +z
-        [0, 1, 4], [1, 5, 4],  # -y
-        [2, 6, 3], [3, 6, 7],  # +y
-        [0, 4, 2], [2, 4, 6],  # -x
-        [1, 3, 5], [3, 7, 5],  # +x
-    ], dtype=np.int64)
-    return v, t
-
-
-def cylinder_mesh(center_bottom: Sequence[float], radius: float, height: float,
-                  segments: int = 24) -> tuple[np.ndarray, np.ndarray]:
-    """Closed vertical cylinder (prism with ``segments`` sides)."""
-    cx, cy, cz = (float(c) for c in center_bottom)
-    a = np.linspace(0.0, 2 * np.pi, segments, endpoint=False)
-    ring = np.stack([cx + radius * np.cos(a), cy + radius * np.sin(a)], axis=1)
-    bottom = np.column_stack([ring, np.full(segments, cz)])
-    top = np.column_stack([ring, np.full(segments, cz + height)])
-    v = np.vstack([bottom, top, [[cx, cy, cz]], [[cx, cy, cz + height]]])
-    tris = []
-    cb, ct = 2 * segments, 2 * segments + 1
-    for i in range(segments):
-        j = (i + 1) % segments
-        tris += [[i, j, segments + j], [i, segments + j, segments + i],
-                 [cb, j, i], [ct, segments + i, segments + j]]
-    return v, np.asarray(tris, dtype=np.int64)
-
-
-def quad_mesh(corners: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Planar quadrilateral from 4 corners (in order), two triangles."""
-    return np.asarray(corners, float).reshape(4, 3), np.array([[0, 1, 2], [0, 2, 3]], np.int64)
-
-
-def merge_meshes(parts: Iterable[tuple[np.ndarray, np.ndarray]]) -> tuple[np.ndarray, np.ndarray]:
-    """Concatenate several (vertices, triangles) meshes into one."""
-    vs, ts, n = [], [], 0
-    for v, t in parts:
-        vs.append(np.asarray(v, float))
-        ts.append(np.asarray(t, np.int64) + n)
-        n += len(v)
-    if not vs:
-        return np.zeros((0, 3)), np.zeros((0, 3), np.int64)
-    return np.vstack(vs), np.vstack(ts)
-
-
 def manifold_boxes(boxes: Iterable[tuple[Sequence[float], Sequence[float]]]):
     """Union of axis-aligned boxes as a :class:`manifold3d.Manifold`."""
     import manifold3d as m3d

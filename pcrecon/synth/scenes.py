@@ -29,16 +29,8 @@ from typing import Sequence
 import numpy as np
 
 from pcrecon.errors import InvalidParameter
-from pcrecon.synth.scene import (
-    Scene,
-    SceneObject,
-    box_mesh,
-    cylinder_mesh,
-    manifold_boxes,
-    manifold_to_mesh,
-    merge_meshes,
-    quad_mesh,
-)
+from pcrecon.geometry.meshes import box_mesh, cylinder_mesh, merge_meshes, quad_mesh
+from pcrecon.synth.scene import Scene, SceneObject, manifold_boxes, manifold_to_mesh
 
 DOOR_LEAF_RECESS = 0.03  # room-side face of a closed leaf, behind the wall face
 DOOR_LEAF_THICKNESS = 0.04

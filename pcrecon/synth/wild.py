@@ -24,7 +24,8 @@ from dataclasses import replace
 
 import numpy as np
 
-from pcrecon.synth.scene import SceneObject, box_mesh, merge_meshes
+from pcrecon.geometry.meshes import box_mesh
+from pcrecon.synth.scene import SceneObject
 
 #: closed outside world: an inverted box (its faces seen from inside)
 _WORLD_RGB = (0.55, 0.57, 0.60)

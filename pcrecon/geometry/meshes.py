@@ -1,0 +1,107 @@
+"""Triangle-mesh primitives: (vertices (v, 3) float64, triangles (t, 3) int) pairs.
+
+Closed primitives face outwards (counter-clockwise seen from outside).  The
+synthetic scenes, the scaffold exporter and the tests build their meshes from
+these; a mesh file is written by :func:`pcrecon.io.obj.write_obj`.
+"""
+
+from __future__ import annotations
+
+from typing import Iterable, Sequence
+
+import numpy as np
+
+
+def box_mesh(lo: Sequence[float], hi: Sequence[float]) -> tuple[np.ndarray, np.ndarray]:
+    """Closed axis-aligned box, outward-facing triangles.
+
+    Returns
+    -------
+    vertices : (8, 3) float64
+    triangles : (12, 3) int64
+    """
+    lo = np.asarray(lo, float)
+    hi = np.asarray(hi, float)
+    v = np.array([[hi[0] if i & 1 else lo[0], hi[1] if i & 2 else lo[1], hi[2] if i & 4 else lo[2]]
+                  for i in range(8)])
+    t = np.array([
+        [0, 2, 1], [1, 2, 3],  # -z
+        [4, 5, 6], [5, 7, 6],  # +z
+        [0, 1, 4], [1, 5, 4],  # -y
+        [2, 6, 3], [3, 6, 7],  # +y
+        [0, 4, 2], [2, 4, 6],  # -x
+        [1, 3, 5], [3, 7, 5],  # +x
+    ], dtype=np.int64)
+    return v, t
+
+
+def cylinder_mesh(center_bottom: Sequence[float], radius: float, height: float,
+                  segments: int = 24) -> tuple[np.ndarray, np.ndarray]:
+    """Closed vertical cylinder (prism with ``segments`` sides)."""
+    cx, cy, cz = (float(c) for c in center_bottom)
+    a = np.linspace(0.0, 2 * np.pi, segments, endpoint=False)
+    ring = np.stack([cx + radius * np.cos(a), cy + radius * np.sin(a)], axis=1)
+    bottom = np.column_stack([ring, np.full(segments, cz)])
+    top = np.column_stack([ring, np.full(segments, cz + height)])
+    v = np.vstack([bottom, top, [[cx, cy, cz]], [[cx, cy, cz + height]]])
+    tris = []
+    cb, ct = 2 * segments, 2 * segments + 1
+    for i in range(segments):
+        j = (i + 1) % segments
+        tris += [[i, j, segments + j], [i, segments + j, segments + i],
+                 [cb, j, i], [ct, segments + i, segments + j]]
+    return v, np.asarray(tris, dtype=np.int64)
+
+
+def quad_mesh(corners: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Planar quadrilateral from 4 corners (in order), two triangles."""
+    return np.asarray(corners, float).reshape(4, 3), np.array([[0, 1, 2], [0, 2, 3]], np.int64)
+
+
+def merge_meshes(parts: Iterable[tuple[np.ndarray, np.ndarray]]) -> tuple[np.ndarray, np.ndarray]:
+    """Concatenate several (vertices, triangles) meshes into one."""
+    vs, ts, n = [], [], 0
+    for v, t in parts:
+        vs.append(np.asarray(v, float))
+        ts.append(np.asarray(t, np.int64) + n)
+        n += len(v)
+    if not vs:
+        return np.zeros((0, 3)), np.zeros((0, 3), np.int64)
+    return np.vstack(vs), np.vstack(ts)
+
+
+def tube_mesh(start, end, radius, sides: int = 12):
+    """Closed prism approximating a cylinder from ``start`` to ``end`` (any direction):
+    (2 sides + 2, 3) vertices, (4 sides, 3) faces."""
+    a, b = np.asarray(start, float), np.asarray(end, float)
+    d = b - a
+    d /= np.linalg.norm(d)
+    e1 = np.cross(d, [0, 0, 1.0]) if abs(d[2]) < 0.9 else np.cross(d, [1.0, 0, 0])
+    e1 /= np.linalg.norm(e1)
+    e2 = np.cross(d, e1)
+    ang = 2 * np.pi * np.arange(sides) / sides
+    ring = radius * (np.cos(ang)[:, None] * e1 + np.sin(ang)[:, None] * e2)
+    v = np.vstack([a + ring, b + ring, a, b])
+    f = []
+    for i in range(sides):
+        j = (i + 1) % sides
+        f += [(i, j, sides + j), (i, sides + j, sides + i)]
+        f += [(2 * sides, j, i), (2 * sides + 1, sides + i, sides + j)]
+    return v, np.array(f)
+
+
+def hexahedron_mesh(corners):
+    """Closed box from 8 corners in (i, j, k) order (corner ``4 i + 2 j + k``, as
+    :meth:`pcrecon.scaffold.toeboards.Toeboard.corners`), triangles facing outwards:
+    (8, 3) float64, (12, 3) int."""
+    c = np.asarray(corners, float)
+    quads = [(0, 1, 3, 2), (4, 6, 7, 5), (0, 4, 5, 1), (2, 3, 7, 6), (0, 2, 6, 4), (1, 5, 7, 3)]
+    f = []
+    centre = c.mean(axis=0)
+    for q in quads:
+        tri = [(q[0], q[1], q[2]), (q[0], q[2], q[3])]
+        n = np.cross(c[q[1]] - c[q[0]], c[q[2]] - c[q[0]])
+        if n @ (c[list(q)].mean(axis=0) - centre) < 0:
+            tri = [t[::-1] for t in tri]
+        f += tri
+    return c, np.array(f)
