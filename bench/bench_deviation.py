@@ -24,6 +24,7 @@ sys.path.insert(0, str(ROOT))
 IFC = ROOT.parent / "shared" / "data" / "ifc"
 
 from pcrecon.deviation import baselines, registration as reg  # noqa: E402
+from pcrecon.geometry.fitting import se3  # noqa: E402
 from pcrecon.deviation.sample_ifc import load_design, sample_design  # noqa: E402
 from pcrecon.synth.steel import simulate_steel_scan  # noqa: E402
 
@@ -71,7 +72,7 @@ def bench_registration(name, seeds, density, methods=True):
                     break
             row["fpfh"] = (rms_err(S, good, Tf, Tg), time.perf_counter() - t)
             t1 = time.perf_counter()
-            T1 = reg._se3(np.zeros(3), np.zeros(3)) @ Tf  # fine stages from the FPFH pose
+            T1 = se3(np.zeros(3), np.zeros(3)) @ Tf  # fine stages from the FPFH pose
             Sf = reg._voxel_down(S, 0.05)
             sub = np.random.default_rng(0).permutation(len(D))[:400000]
             Dn, Nn = D[sub], s.normals[sub].astype(float)

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from pcrecon.deviation import baselines, registration as reg
+from pcrecon.geometry.fitting import se3
 from pcrecon.synth.steel import random_pose, simulate_steel_scan
 
 
@@ -46,14 +47,14 @@ def test_4pcs_with_lcp_finds_the_pose_without_an_initial_guess(case):
 
 
 def test_ndt_coarse_to_fine_converges_from_a_decimetre_offset(case):
-    T0 = reg._se3(np.radians([0.5, -0.3, 1.0]), np.array([0.15, -0.1, 0.08])) @ case["Tg"]
+    T0 = se3(np.radians([0.5, -0.3, 1.0]), np.array([0.15, -0.1, 0.08])) @ case["Tg"]
     S = reg._voxel_down(case["S"], 0.1)
     T = baselines.fine_ndt(S, reg._voxel_down(case["D"], 0.03), T0, cell_sizes=(1.0, 0.5, 0.25))
     assert _err(case, T0) > 0.15 and _err(case, T) < 0.01
 
 
 def test_point_to_plane_icp_with_member_consensus_reaches_sub_millimetre(case):
-    T0 = reg._se3(np.radians([0.3, 0.2, -0.5]), np.array([0.05, 0.04, -0.03])) @ case["Tg"]
+    T0 = se3(np.radians([0.3, 0.2, -0.5]), np.array([0.05, 0.04, -0.03])) @ case["Tg"]
     r = reg.register(case["S"], case["D"], case["N"], coarse="none", initial=T0,
                      design_element=case["element"])
     assert _err(case, r.transform) < 0.001 and r.fitness > 0.5

@@ -141,7 +141,7 @@ def test_a_full_disk_while_writing_is_one_line_and_leaves_nothing_anywhere(room,
 def test_sample_ifc_writes_its_output_pair_together_or_not_at_all(tmp_path, capsys, monkeypatch):
     if not IFC.is_file():
         pytest.skip("no shared IFC data")
-    import pcrecon.deviation._io as dio
+    import pcrecon.io as pio
 
     out = tmp_path / "design.ply"
     assert main(["sample-ifc", str(IFC), "-o", str(out), "--spacing", "0.05"]) == 0
@@ -152,7 +152,7 @@ def test_sample_ifc_writes_its_output_pair_together_or_not_at_all(tmp_path, caps
     def full(path, cloud):
         raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC), str(path))
 
-    monkeypatch.setattr(dio, "write_cloud", full)
+    monkeypatch.setattr(pio, "write", full)
     p, err = _check(["sample-ifc", IFC, "-o", out, "--spacing", "0.04"], capsys, [out.name])
     assert not p, p
     # the table was complete before the cloud failed; neither replaced the old pair

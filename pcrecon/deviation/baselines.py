@@ -17,7 +17,8 @@ import time
 
 import numpy as np
 
-from pcrecon.deviation.registration import _se3, apply, evaluate, kabsch
+from pcrecon.deviation.registration import evaluate, kabsch
+from pcrecon.geometry.fitting import apply, se3
 
 # ------------------------------------------------------------------- 4PCS
 def _select_base(P: np.ndarray, rng, diam: float, delta: float, tries: int = 200):
@@ -253,7 +254,7 @@ def fine_ndt(scan: np.ndarray, design: np.ndarray, T0: np.ndarray, *,
             if not np.any(H):
                 break
             delta = -np.linalg.solve(H + 1e-9 * np.eye(6), g)
-            T = _se3(delta[:3], delta[3:]) @ T
+            T = se3(delta[:3], delta[3:]) @ T
             if np.linalg.norm(delta[:3]) < 1e-7 and np.linalg.norm(delta[3:]) < 1e-6:
                 break
     return T

@@ -28,6 +28,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from pcrecon.errors import InvalidParameter, ReconstructionError
+from pcrecon.geometry.fitting import apply, point_to_plane_system, se3, solve_damped, tukey_weights
 
 
 @dataclass(frozen=True)
@@ -70,24 +71,6 @@ class Registration:
 
 
 # ----------------------------------------------------------------- helpers
-def apply(T: np.ndarray, xyz: np.ndarray) -> np.ndarray:
-    """Apply a 4x4 transform to (n, 3) points."""
-    return np.asarray(xyz) @ T[:3, :3].T + T[:3, 3]
-
-
-def _se3(w: np.ndarray, t: np.ndarray) -> np.ndarray:
-    th = np.linalg.norm(w)
-    K = np.array([[0, -w[2], w[1]], [w[2], 0, -w[0]], [-w[1], w[0], 0]])
-    if th < 1e-12:
-        R = np.eye(3) + K
-    else:
-        R = np.eye(3) + np.sin(th) / th * K + (1 - np.cos(th)) / th ** 2 * K @ K
-    T = np.eye(4)
-    T[:3, :3] = R
-    T[:3, 3] = t
-    return T
-
-
 def kabsch(src: np.ndarray, dst: np.ndarray) -> np.ndarray:
     """Batched least-squares rigid transforms.
 
@@ -294,17 +277,13 @@ def facing_icp(T: np.ndarray, scan: np.ndarray, tree, normals: np.ndarray, origi
                 return T
             qo, nn = q[ok], normals[i[ok]]
             r = np.einsum("ij,ij->i", tree.data[i[ok]] - qo, nn)
-            c = dmax / 2
-            w = np.where(np.abs(r) < c, (1 - (r / c) ** 2) ** 2, 0.0)
+            w = tukey_weights(r, dmax / 2)
             cen = qo.mean(axis=0)
-            J = np.concatenate([np.cross(qo - cen, nn), nn], axis=1)
-            H = (J * w[:, None]).T @ J
-            g = (J * w[:, None]).T @ r
-            delta = np.linalg.solve(H + 1e-9 * np.trace(H) * np.eye(6), g)
+            delta = solve_damped(*point_to_plane_system(qo - cen, nn, r, w))
             # the rotation is about the points' centroid: conjugate it back to the origin
             C, Ci = np.eye(4), np.eye(4)
             C[:3, 3], Ci[:3, 3] = cen, -cen
-            T = C @ _se3(delta[:3], delta[3:]) @ Ci @ T
+            T = C @ se3(delta[:3], delta[3:]) @ Ci @ T
             if np.abs(delta).max() < 1e-7:
                 break
     return T
@@ -434,7 +413,7 @@ def _member_consensus(T, scan, tree, normals, element, threshold,
             MA = np.einsum("kji,kjl->kil", M, Ae)
             H = np.einsum("k,kij,kjl->il", w, MA, M)
             g = np.einsum("k,kij,kj->i", w, MA, te)
-            x_new = np.linalg.solve(H + 1e-9 * np.trace(H) * np.eye(6), g)
+            x_new = solve_damped(H, g)
             if np.abs(x_new - x).max() < 1e-7:
                 x = x_new
                 break
@@ -449,7 +428,7 @@ def _member_consensus(T, scan, tree, normals, element, threshold,
     agree = dist < agree_tol
     members = {"members_seen": int(len(ids)), "members_agreeing": int(agree.sum()),
                "members_within_trim": int(good.sum()), "disagreeing": [int(e) for e in ids[~agree]]}
-    return _se3(x[:3], x[3:]), keep, members
+    return se3(x[:3], x[3:]), keep, members
 
 
 # ---------------------------------------------------------------- workflow
@@ -609,8 +588,7 @@ def pose_uncertainty(T: np.ndarray, scan: np.ndarray, tree, normals: np.ndarray,
     if len(r) < 10:
         return {"translation_m": [float("inf")] * 3, "rotation_rad": [float("inf")] * 3, "n": int(len(r))}
     cen = qo.mean(axis=0)
-    J = np.concatenate([np.cross(qo - cen, nn), nn], axis=1)
-    H = J.T @ J
+    H, _ = point_to_plane_system(qo - cen, nn, r)
     s2 = float(r @ r) / max(len(r) - 6, 1)
     C = s2 * np.linalg.pinv(H)
     sd = np.sqrt(np.maximum(np.diag(C), 0))

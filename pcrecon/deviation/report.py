@@ -257,7 +257,7 @@ def write_all(result, outdir: str | os.PathLike, design_path: str | None = None,
     """Write every output of ``result`` into ``outdir`` atomically; returns {name: path}.
     ``scan_path`` dates deviation.ifc (its modification time; see :func:`write_deviation_ifc`)."""
     from pcrecon.cloud import PointCloud
-    from pcrecon.deviation._io import write_cloud
+    from pcrecon import io as pio
     from pcrecon.io.atomic import atomic_dir
 
     outdir = Path(outdir)
@@ -284,8 +284,8 @@ def write_all(result, outdir: str | os.PathLike, design_path: str | None = None,
         attrs = {"deviation": d, "uncertainty": result.lod.astype(np.float32),
                  "element": result.element.astype(np.int32)}
         cloud = PointCloud.from_global(result.xyz, attrs)
-        write_cloud(tmp / "deviation.laz", cloud)
-        write_cloud(tmp / "deviation.ply", cloud.with_attributes(rgb=deviation_colors(result.distance, limit)))
+        pio.write(tmp / "deviation.laz", cloud)
+        pio.write(tmp / "deviation.ply", cloud.with_attributes(rgb=deviation_colors(result.distance, limit)))
         heat = heatmap_png(result.xyz, result.distance, limit)
         hist = histogram_png(result.distance, result.tolerance)
         (tmp / "heatmap.png").write_bytes(heat)

@@ -41,7 +41,7 @@ def sample_ifc(design: str | os.PathLike, output: str | os.PathLike, spacing: fl
     Per point: ``element`` (index into the table), ``ifc_class`` (index into the
     sorted class names of the table) and the outward ``normals``.
     """
-    from pcrecon.deviation._io import write_cloud
+    from pcrecon import io
     from pcrecon.deviation.sample_ifc import load_design, sample_design
 
     if not (0.001 <= spacing <= 1.0):
@@ -61,7 +61,7 @@ def sample_ifc(design: str | os.PathLike, output: str | os.PathLike, spacing: fl
     # the pair is one output: both complete, or neither replaced
     with atomic_paths([output, tpath]) as (ctmp, ttmp):
         ttmp.write_text(json.dumps(table, indent=1))
-        write_cloud(ctmp, s.to_cloud())
+        io.write(ctmp, s.to_cloud())
     report(progress, "done", 1.0)
     return SampleIfcResult(str(output), str(tpath), len(s), len(s.guids))
 
@@ -205,7 +205,7 @@ def analyse(design, scan, *, tolerance: float = 0.01, classes=None, spacing: flo
 
     from pcrecon.cloud import PointCloud
     from pcrecon.deviation import registration as reg
-    from pcrecon.deviation._io import read_cloud
+    from pcrecon import io
     from pcrecon.deviation.sample_ifc import Design, load_design, sample_design
     from pcrecon.errors import InvalidPointCloud
 
@@ -226,7 +226,7 @@ def analyse(design, scan, *, tolerance: float = 0.01, classes=None, spacing: flo
     if isinstance(scan, PointCloud):
         cloud = scan
     elif not isinstance(scan, np.ndarray):
-        cloud = read_cloud(scan)
+        cloud = io.read(scan)
     xyz = cloud.global_xyz() if cloud is not None else np.asarray(scan, dtype=np.float64)
     st, sidx = _stations_of(scan, cloud, len(xyz), stations, station_index)
     if crop is not None:
