@@ -116,7 +116,9 @@ def _kernel(name: str):
     """
     if name in _KERNELS:
         return _KERNELS[name]
-    import numba
+    from pcrecon.errors import require
+
+    numba = require("numba", "pcrecon[deviation]")
 
     @numba.njit(parallel=True, cache=True, nogil=True)
     def cylinders(P, start, x0, y0, cell, ny, core, nrm, r, h, margin,

@@ -27,7 +27,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from pcrecon.errors import InvalidParameter, ReconstructionError
+from pcrecon.errors import InvalidParameter, ReconstructionError, require
 from pcrecon.geometry.fitting import apply, point_to_plane_system, se3, solve_damped, tukey_weights
 
 
@@ -157,7 +157,7 @@ def _dominant_plane(xyz: np.ndarray, threshold: float, min_share: float = 0.25,
     ground does, a storey of beams at one height does not.  Returns all-False
     when no plane qualifies.
     """
-    import open3d as o3d
+    o3d = require("open3d", "pcrecon[deviation]")
 
     none = np.zeros(len(xyz), bool)
     o3d.utility.random.seed(int(seed))
@@ -188,7 +188,7 @@ def _dominant_plane(xyz: np.ndarray, threshold: float, min_share: float = 0.25,
 
 # ------------------------------------------------------------- FPFH+RANSAC
 def _o3d_cloud(xyz: np.ndarray, normals: np.ndarray | None = None):
-    import open3d as o3d
+    o3d = require("open3d", "pcrecon[deviation]")
 
     pc = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(np.ascontiguousarray(xyz, dtype=np.float64)))
     if normals is not None:
@@ -199,7 +199,7 @@ def _o3d_cloud(xyz: np.ndarray, normals: np.ndarray | None = None):
 def coarse_fpfh_ransac(scan: np.ndarray, design: np.ndarray, *, voxel: float, seed: int = 0,
                        max_iter: int = 200000, confidence: float = 0.9999) -> np.ndarray:
     """FPFH features + RANSAC on down-sampled clouds (Open3D); returns (4, 4) scan -> design."""
-    import open3d as o3d
+    o3d = require("open3d", "pcrecon[deviation]")
 
     reg = o3d.pipelines.registration
     o3d.utility.random.seed(int(seed))
@@ -227,7 +227,7 @@ def fine_icp(scan: np.ndarray, design: np.ndarray, design_normals: np.ndarray, T
     -------
     (4, 4) scan -> design
     """
-    import open3d as o3d
+    o3d = require("open3d", "pcrecon[deviation]")
 
     reg = o3d.pipelines.registration
     src = _o3d_cloud(scan)
@@ -462,7 +462,7 @@ def _estimated_stations(T: np.ndarray, S: np.ndarray, tree, element: np.ndarray,
 
 def _scan_normals(xyz: np.ndarray, voxel: float) -> np.ndarray:
     """Unit normals of the scan's ``voxel`` centres (Open3D, 2.5 voxels radius), (n, 3)."""
-    import open3d as o3d
+    o3d = require("open3d", "pcrecon[deviation]")
 
     pc = _o3d_cloud(xyz)
     pc.estimate_normals(o3d.geometry.KDTreeSearchParamHybrid(radius=2.5 * voxel, max_nn=30))

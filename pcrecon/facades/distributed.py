@@ -58,8 +58,14 @@ def run_chunks(tasks: Sequence[tuple], executor: str = "local", scheduler: str |
         raise InvalidParameter(f"executor must be 'serial' or 'local', got {executor!r}")
     if workers < 1:
         raise InvalidParameter(f"workers must be >= 1, got {workers}")
-    import dask
-    from dask.distributed import Client, LocalCluster, as_completed
+    try:
+        import dask
+        from dask.distributed import Client, LocalCluster, as_completed
+    except ImportError as exc:
+        from pcrecon.errors import MissingDependency
+
+        raise MissingDependency(f"a cluster of workers needs dask ({exc}): install it with "
+                                "pip install 'pcrecon[cluster]', or run the chunks one by one (--serial)") from exc
 
     cluster = None
     try:

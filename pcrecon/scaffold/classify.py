@@ -126,8 +126,9 @@ def fit(X: np.ndarray, y: np.ndarray, feature_set: str, n_trees: int = 40,
     ``n_jobs=1`` and a fixed ``random_state`` make the result bit-for-bit
     reproducible; ``max_leaf_nodes`` bounds the model size.
     """
-    from sklearn.ensemble import RandomForestClassifier
+    from pcrecon.errors import require
 
+    RandomForestClassifier = require("sklearn.ensemble", "pcrecon[train]").RandomForestClassifier
     if len(np.unique(y)) < 2:
         raise InvalidParameter("training needs points of at least two classes")
     rf = RandomForestClassifier(
