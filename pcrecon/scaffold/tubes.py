@@ -679,6 +679,146 @@ def _deck_above(seg: _Seg, planes: np.ndarray | None, c2: np.ndarray, radius: fl
     return up2, top + float(c2 @ up2)
 
 
+#: canonical groups of fewer voxel centres are tentative: often pieces of a brace whose
+#: local direction happened to look canonical; they wait until the braces are known
+MIN_GROUP_CENTRES = 10
+#: canonical tubes shorter than this are tentative too (metres): a brace crossing a node
+#: region often leaves one, and they must not hide brace points from the residual search
+MIN_FIRM_LENGTH = 0.6
+#: voxel centres farther than this many voxels from every canonical axis are searched for braces
+RESIDUAL_REACH_VOXELS = 2.0
+#: a tentative piece whose middle lies within this many voxels of a brace is part of that brace
+BRACE_PIECE_VOXELS = 2.0
+#: the raw points may move the voxel axis by at most this (metres): farther, they disagree
+#: with it (another member's points) and the voxel axis is kept
+MAX_AXIS_SHIFT = 0.06
+#: a transom sits on the node line of a standard within this distance along u, metres
+TRANSOM_SNAP = 0.12
+#: raw points within the radius plus this many section noise std are the tube's surface
+INLIER_SIGMAS = 3.0
+#: a standard's ends: quantiles of its inliers along the axis (stray points do not lengthen it),
+#: placed from the points when more than MIN_END_POINTS support them
+END_QUANTILE = 0.005
+MIN_END_POINTS = 10
+
+
+@dataclass(frozen=True, eq=False)
+class Axes:
+    """Stage 1 result: tube axes from the tube-class voxel centres, facade coordinates.
+
+    ``segments``: the axes after merging, the scaffold constraints (rows, canonical
+    directions) and the ground filter.  ``braces``: how many came from the residual
+    oblique search.
+    """
+
+    segments: tuple
+    braces: int
+
+
+@dataclass(frozen=True, eq=False)
+class Sections:
+    """Stage 2 result: per axis whose raw points gave a cross-section, ``fits`` rows
+    ``(segment, section, t (k,) along the axis, xy (k, 2) across it)`` and ``models`` rows
+    ``(radius m, centre (2,) m across the axis, radius source, evidence)``."""
+
+    fits: tuple
+    models: tuple
+
+
+def find_axes(q: np.ndarray, voxel: float, facade, rng: np.random.Generator) -> Axes:
+    """Stage 1: canonical axes by region growing and line fits, braces from the residual
+    centres, merged and snapped to the scaffold's constraints."""
+    segs, small = [], []
+    for kind, idx in segment(q, voxel):
+        if kind == "o":
+            continue  # oblique tubes come from the residual RANSAC below
+        s = fit_segment(kind, q[idx], voxel, rng)
+        if s is not None:
+            (segs if len(idx) >= MIN_GROUP_CENTRES else small).append(s)
+    segs = merge(segs)
+    small += [t for t in segs if t.t1 - t.t0 < MIN_FIRM_LENGTH]
+    segs = [t for t in segs if t.t1 - t.t0 >= MIN_FIRM_LENGTH]
+    braces = []
+    if len(q):
+        resid = q[_nearest_axis(q, segs, reach=RESIDUAL_REACH_VOXELS * voxel) < 0]
+        std = [(float(t.p[0]), float(t.p[1])) for t in segs if t.kind == "z"]
+        braces = oblique_lines(resid, voxel, rng, std)
+        segs = merge(segs + braces)
+        for s in small:
+            a, b = s.ends()
+            # a short piece crossed by a brace at its middle is part of that brace
+            if not any(_point_line((a + b) / 2, o) < BRACE_PIECE_VOXELS * voxel for o in braces):
+                segs.append(s)
+        segs = merge(segs)
+    rows = tuple(v for v in (facade.inner, facade.outer) if v is not None)
+    segs = apply_constraints(segs, rows)
+    # lines on the ground are not tubes: a laser samples the ground it grazes in rows
+    # tens of centimetres apart, each a thin line of points (a tube's axis stands at
+    # least a radius above the ground; the lowest ledger of a scaffold ~0.3 m)
+    segs = [s for s in segs if s.kind == "z" or max(e[2] for e in s.ends()) > facade.z_range[0] + GROUND_CLEARANCE]
+    return Axes(tuple(segs), len(braces))
+
+
+def fit_sections(raw: np.ndarray, raw_sigma, axes: Axes, planes: np.ndarray | None, r0: float,
+                 r0_sd: float) -> Sections:
+    """Stage 2: the cross-section of every axis from the raw points nearest to it, and the
+    radius models of all sections together (:func:`pcrecon.scaffold.radius.section_models`)."""
+    from pcrecon.scaffold.radius import section_models
+
+    owner = _nearest_axis(raw, list(axes.segments))
+    fits = []
+    for k, s in enumerate(axes.segments):
+        # each raw point serves only the tube whose axis is nearest (crossing
+        # members at nodes would widen the cross-section)
+        a, b = s.ends()
+        got = section_of(raw[owner == k], s, float(raw_sigma((a + b) / 2)))
+        if got is not None:
+            fits.append((s, *got))
+    return Sections(tuple(fits), tuple(section_models(fits, planes, r0, r0_sd)))
+
+
+def place_tube(fit: tuple, model: tuple, sections: Sections, facade) -> Tube:
+    """Stage 3: one tube from its section fit and radius model, in the cloud's local frame."""
+    s, sec, t, xy = fit
+    rad, c, source, evidence = model
+    if np.hypot(*c) > MAX_AXIS_SHIFT:  # the raw points disagree with the voxel axis: keep the latter
+        c = c * MAX_AXIS_SHIFT / np.hypot(*c)
+    e1, e2 = _frame(s.d)
+    p = s.p + c[0] * e1 + c[1] * e2
+    p = p - (p @ s.d) * s.d
+    if s.kind == "s":
+        # transoms sit on the node line of the standards they join: take the
+        # standard's u (better supported than the transom's few points)
+        us = [f[0].p[0] for f in sections.fits if f[0].kind == "z" and abs(f[0].p[0] - p[0]) < TRANSOM_SNAP]
+        if us:
+            p[0] = min(us, key=lambda u: abs(u - p[0]))
+    rho = np.linalg.norm(xy - c, axis=1)
+    inl = rho < rad + INLIER_SIGMAS * sec.sigma
+    rms = float(np.sqrt(np.mean((rho[inl] - rad) ** 2))) if inl.any() else float("nan")
+    t0, t1 = np.quantile(t[inl], [END_QUANTILE, 1 - END_QUANTILE]) if inl.sum() > MIN_END_POINTS else (s.t0, s.t1)
+    if s.kind in ("u", "s", "o"):  # keep the constraint-snapped ends
+        t0, t1 = s.t0, s.t1
+    elif s.kind == "z":
+        t0, t1 = min(t0, s.t0), max(t1, s.t1)
+        foot = facade.z_range[0] + BASE_JACK
+        if t0 > foot + HIDDEN_FOOT and source == "catalogue":
+            # a standard carries its load to the ground: its foot was hidden (a vehicle,
+            # a site fence in front); only under the laser model, whose scans have them
+            evidence = dict(evidence, foot=f"extended to the ground from z = {t0:.2f} m")
+            t0 = foot
+    start, end = p + t0 * s.d, p + t1 * s.d
+    if s.kind == "o":
+        # an oblique tube's direction came from voxel centres: refine it from the
+        # cross-sections of its two halves
+        axis = _two_section_axis(s, sec, xy, t, rad, p)
+        if axis is not None:
+            a0, dn = axis
+            start = a0 + ((start - a0) @ dn) * dn
+            end = a0 + ((end - a0) @ dn) * dn
+    w = facade.world(np.vstack([start, end]))
+    return Tube(w[0], w[1], rad, ROLES[s.kind], int(inl.sum()), rms, source, evidence)
+
+
 def reconstruct_tubes(
     q: np.ndarray,
     raw: np.ndarray,
@@ -693,87 +833,12 @@ def reconstruct_tubes(
     """Tubes from the tube-class voxel centres ``q`` (k, 3) and raw tube-class points
     ``raw`` (n, 3), both in facade coordinates; ``raw_sigma(usz) -> float`` gives the
     local noise std; ``planes`` (m, 3) plane-class raw points locate the decks that
-    horizontal tubes carry.  Returns tubes in the cloud's local frame."""
-    rng = np.random.default_rng(seed)
-    segs, small = [], []
-    for kind, idx in segment(q, voxel):
-        if kind == "o":
-            continue  # oblique tubes come from the residual RANSAC below
-        s = fit_segment(kind, q[idx], voxel, rng)
-        if s is not None:
-            # short canonical groups are often pieces of a brace whose local direction
-            # happened to look canonical: they wait until the braces are known
-            (segs if len(idx) >= 10 else small).append(s)
-    segs = merge(segs)
-    # short canonical pieces are tentative too: a brace crossing a node region often
-    # leaves one; they must not hide brace points from the residual search
-    small += [t for t in segs if t.t1 - t.t0 < 0.6]
-    segs = [t for t in segs if t.t1 - t.t0 >= 0.6]
-    if len(q):
-        resid = q[_nearest_axis(q, segs, reach=2.0 * voxel) < 0]
-        std = [(float(t.p[0]), float(t.p[1])) for t in segs if t.kind == "z"]
-        braces = oblique_lines(resid, voxel, rng, std)
-        segs = merge(segs + braces)
-        for s in small:
-            a, b = s.ends()
-            # a short piece crossed by a brace at its middle is part of that brace
-            if not any(_point_line((a + b) / 2, o) < 2 * voxel for o in braces):
-                segs.append(s)
-        segs = merge(segs)
-    rows = tuple(v for v in (facade.inner, facade.outer) if v is not None)
-    segs = apply_constraints(segs, rows)
-    # lines on the ground are not tubes: a laser samples the ground it grazes in rows
-    # tens of centimetres apart, each a thin line of points (a tube's axis stands at
-    # least a radius above the ground; the lowest ledger of a scaffold ~0.3 m)
-    segs = [s for s in segs if s.kind == "z" or max(e[2] for e in s.ends()) > facade.z_range[0] + GROUND_CLEARANCE]
-    owner = _nearest_axis(raw, segs)
-    fits = []
-    for k, s in enumerate(segs):
-        # each raw point serves only the tube whose axis is nearest (crossing
-        # members at nodes would widen the cross-section)
-        a, b = s.ends()
-        got = section_of(raw[owner == k], s, float(raw_sigma((a + b) / 2)))
-        if got is not None:
-            fits.append((s, *got))
-    from pcrecon.scaffold.radius import section_models
+    horizontal tubes carry.  Returns tubes in the cloud's local frame.
 
-    models = section_models(fits, planes, r0, r0_sd)
-    out = []
-    for (s, sec, t, xy), (rad, c, source, evidence) in zip(fits, models):
-        if np.hypot(*c) > 0.06:  # the raw points disagree with the voxel axis: keep the latter
-            c = c * 0.06 / np.hypot(*c)
-        e1, e2 = _frame(s.d)
-        p = s.p + c[0] * e1 + c[1] * e2
-        p = p - (p @ s.d) * s.d
-        if s.kind == "s":
-            # transoms sit on the node line of the standards they join: take the
-            # standard's u (better supported than the transom's few points)
-            us = [f[0].p[0] for f in fits if f[0].kind == "z" and abs(f[0].p[0] - p[0]) < 0.12]
-            if us:
-                p[0] = min(us, key=lambda u: abs(u - p[0]))
-        rho = np.linalg.norm(xy - c, axis=1)
-        inl = rho < rad + 3 * sec.sigma
-        rms = float(np.sqrt(np.mean((rho[inl] - rad) ** 2))) if inl.any() else float("nan")
-        t0, t1 = np.quantile(t[inl], [0.005, 0.995]) if inl.sum() > 10 else (s.t0, s.t1)
-        if s.kind in ("u", "s", "o"):  # keep the constraint-snapped ends
-            t0, t1 = s.t0, s.t1
-        elif s.kind == "z":
-            t0, t1 = min(t0, s.t0), max(t1, s.t1)
-            foot = facade.z_range[0] + BASE_JACK
-            if t0 > foot + HIDDEN_FOOT and source == "catalogue":
-                # a standard carries its load to the ground: its foot was hidden (a vehicle,
-                # a site fence in front); only under the laser model, whose scans have them
-                evidence = dict(evidence, foot=f"extended to the ground from z = {t0:.2f} m")
-                t0 = foot
-        start, end = p + t0 * s.d, p + t1 * s.d
-        if s.kind == "o":
-            # an oblique tube's direction came from voxel centres: refine it from the
-            # cross-sections of its two halves
-            axis = _two_section_axis(s, sec, xy, t, rad, p)
-            if axis is not None:
-                a0, dn = axis
-                start = a0 + ((start - a0) @ dn) * dn
-                end = a0 + ((end - a0) @ dn) * dn
-        w = facade.world(np.vstack([start, end]))
-        out.append(Tube(w[0], w[1], rad, ROLES[s.kind], int(inl.sum()), rms, source, evidence))
-    return out
+    Three stages over frozen results: :func:`find_axes` (voxel centres -> axes),
+    :func:`fit_sections` (raw points -> cross-sections and radius models),
+    :func:`place_tube` (one tube per section); thresholds are the named constants above.
+    """
+    axes = find_axes(q, voxel, facade, np.random.default_rng(seed))
+    sections = fit_sections(raw, raw_sigma, axes, planes, r0, r0_sd)
+    return [place_tube(f, m, sections, facade) for f, m in zip(sections.fits, sections.models)]
