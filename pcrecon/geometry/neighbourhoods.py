@@ -93,8 +93,7 @@ def statistical_outlier_mask(xyz: np.ndarray, k: int = 16, std_ratio: float = 2.
     return mean <= mean.mean() + std_ratio * mean.std()
 
 
-def neighbourhood_pca(points: np.ndarray, idx: np.ndarray, chunk: int = 200_000
-                      ) -> tuple[np.ndarray, np.ndarray]:
+def neighbourhood_pca(points: np.ndarray, idx: np.ndarray, chunk: int = 200_000, vectors: bool = True):
     """Eigen-decomposition of each neighbourhood's covariance.
 
     Parameters
@@ -104,6 +103,8 @@ def neighbourhood_pca(points: np.ndarray, idx: np.ndarray, chunk: int = 200_000
         Indices into ``points`` of each neighbourhood (e.g. a k-NN query).
     chunk : int
         Neighbourhoods per pass (bounds the (chunk, k, 3) temporaries).
+    vectors : bool
+        False: the eigenvalues alone (``np.linalg.eigvalsh``).
 
     Returns
     -------
@@ -111,14 +112,18 @@ def neighbourhood_pca(points: np.ndarray, idx: np.ndarray, chunk: int = 200_000
         Of ``C = sum (p - mean)(p - mean)^T / k``.
     eigenvectors : (m, 3, 3) float64
         Column ``[:, :, j]`` belongs to eigenvalue ``j`` (``[:, :, 0]`` the normal,
-        ``[:, :, 2]`` the principal direction).
+        ``[:, :, 2]`` the principal direction); only with ``vectors``.
     """
     idx = np.asarray(idx)
     m, k = idx.shape
     w = np.empty((m, 3))
-    v = np.empty((m, 3, 3))
+    v = np.empty((m, 3, 3)) if vectors else None
     for s in range(0, m, chunk):
         nb = points[idx[s:s + chunk]]
         c = nb - nb.mean(axis=1, keepdims=True)
-        w[s:s + chunk], v[s:s + chunk] = np.linalg.eigh(np.einsum("mki,mkj->mij", c, c) / k)
-    return w, v
+        cov = np.einsum("mki,mkj->mij", c, c) / k
+        if vectors:
+            w[s:s + chunk], v[s:s + chunk] = np.linalg.eigh(cov)
+        else:
+            w[s:s + chunk] = np.linalg.eigvalsh(cov)
+    return (w, v) if vectors else w

@@ -104,7 +104,7 @@ def local_stats(xyz: np.ndarray, k: int = 16, sample: int = 3000, seed: int = 0,
         sparse far parts of a terrestrial scan (the median describes the dense
         parts near the stations only).
     """
-    from pcrecon.geometry.neighbourhoods import knn, knn_tree
+    from pcrecon.geometry.neighbourhoods import knn, knn_tree, neighbourhood_pca
 
     xyz = np.asarray(xyz, dtype=np.float64)
     if len(xyz) <= k:
@@ -115,10 +115,7 @@ def local_stats(xyz: np.ndarray, k: int = 16, sample: int = 3000, seed: int = 0,
     dist, idx = knn(tree, q, k)
     nn = dist[:, 1]
     nn = nn[nn > 0]
-    nb = xyz[idx]
-    nb = nb - nb.mean(axis=1, keepdims=True)
-    cov = np.einsum("nki,nkj->nij", nb, nb) / k
-    ev = np.linalg.eigvalsh(cov)[:, 0]
+    ev = neighbourhood_pca(xyz, idx, vectors=False)[:, 0]
     # k neighbours underestimate the variance by (k-3)/k (3 fitted parameters).
     noise = float(np.sqrt(max(np.median(ev), 0.0) * k / max(k - 3, 1)))
     return noise, float(np.percentile(nn, 90)) if nn.size else 0.0
