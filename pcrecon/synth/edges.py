@@ -244,15 +244,14 @@ def scan(
 
 def box_meshes(scene: BoxScene) -> list[tuple]:
     """The scene's boxes as ``(name, kind, vertices, triangles)`` meshes (12 triangles each)."""
+    from pcrecon.geometry.meshes import hexahedron_mesh
+
     corners = np.array([[i, j, k] for i in (0, 1) for j in (0, 1) for k in (0, 1)], float)
-    tris = np.array([[0, 1, 3], [0, 3, 2], [4, 6, 7], [4, 7, 5], [0, 4, 5], [0, 5, 1],
-                     [2, 3, 7], [2, 7, 6], [0, 2, 6], [0, 6, 4], [1, 5, 7], [1, 7, 3]])
     out = []
     for i, (lo, hi) in enumerate(scene.boxes):
-        v = lo + corners * (hi - lo)
-        out.append((f"box{i}", "wall", v, tris))
+        out.append((f"box{i}", "wall", *hexahedron_mesh(lo + corners * (hi - lo))))
     for i, (lo, hi) in enumerate(() if scene.outside is None else scene.outside):
-        out.append((f"outside{i}", "outside", lo + corners * (hi - lo), tris))
+        out.append((f"outside{i}", "outside", *hexahedron_mesh(lo + corners * (hi - lo))))
     return out
 
 
