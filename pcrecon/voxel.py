@@ -17,6 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from pcrecon.errors import InvalidParameter, InvalidPointCloud
+from pcrecon.geometry.grids import packed_keys, unique_keys, unpack
 
 
 @dataclass(frozen=True, eq=False)
@@ -83,7 +84,7 @@ def virtual_points(xyz: np.ndarray, size: float, offset: np.ndarray | None = Non
     try:
         packed, inverse = unique_keys(packed_keys(xyz, size), return_inverse=True)
         counts = np.bincount(inverse, minlength=len(packed))
-        uniq = _unpack(packed)
+        uniq = unpack(packed)
     except InvalidParameter:  # huge extent: fall back to the slower row-wise unique
         uniq, inverse, counts = np.unique(_voxel_keys(xyz, size), axis=0, return_inverse=True, return_counts=True)
     return VirtualPoints(uniq * size, inverse.reshape(-1).astype(np.int64), counts.astype(np.int64),
@@ -107,156 +108,10 @@ def voxel_centres(xyz: np.ndarray, size: float) -> np.ndarray:
     """
     size = _check_size(size)
     try:
-        uniq = _unpack(unique_keys(packed_keys(xyz, size)))
+        uniq = unpack(unique_keys(packed_keys(xyz, size)))
     except InvalidParameter:  # huge extent: the slower row-wise unique
         uniq = np.unique(_voxel_keys(xyz, size), axis=0)
     return uniq * size
-
-
-def unique_keys(packed: np.ndarray, return_inverse: bool = False):
-    """``np.unique`` of 1-D integer keys, faster on keys in scan order.
-
-    Parameters
-    ----------
-    packed : (n,) int64
-        Voxel keys (packed), in the order of the points.
-    return_inverse : bool
-        Also return, per key, the index of its unique value.
-
-    Returns
-    -------
-    unique : (m,) int64, sorted
-    inverse : (n,) intp, only with ``return_inverse``
-        Exactly what ``np.unique(packed, return_inverse=True)`` returns.
-
-    Notes
-    -----
-    The sort is what costs (numpy's sort of 1 M int64 takes 8-75 ms, by CPU),
-    so it gets as few keys as possible.  A scanner writes its points in sweep
-    order, so neighbouring points mostly share a voxel: runs of equal keys are
-    collapsed first (one O(n) comparison; on the samples of a room scan
-    25-60 % of the keys are run heads), then a hash table of about as many
-    slots as run heads keeps one key per slot and the sort gets those and the
-    few that lost their slot; the inverse comes through the slots.  Input in
-    no particular order costs the comparison only.
-    """
-    packed = np.asarray(packed)
-    n = len(packed)
-    if n < 2:
-        return np.unique(packed, return_inverse=return_inverse)
-    change = np.empty(n, dtype=bool)
-    change[0] = True
-    np.not_equal(packed[1:], packed[:-1], out=change[1:])
-    heads = np.flatnonzero(change)
-    keys = packed[heads]
-    if not return_inverse:
-        return np.unique(_distinct_candidates(keys)[0])
-    cand, table = _distinct_candidates(keys, slots=True)
-    if table is None:
-        uniq, inv_heads = np.unique(keys, return_inverse=True)
-        inv_heads = inv_heads.reshape(-1)
-    else:
-        # each key's index in the sorted uniques through its hash slot (a
-        # gather, not a binary search per key: ~3x cheaper); the keys that
-        # lost their slot come last in ``cand``, in the order of ``keys``
-        uniq, inv_cand = np.unique(cand, return_inverse=True)
-        inv_cand = inv_cand.reshape(-1)
-        h, used, lost = table
-        slot_index = np.zeros(len(used), dtype=np.intp)
-        n_used = int(np.count_nonzero(used))
-        slot_index[used] = inv_cand[:n_used]
-        inv_heads = slot_index[h]
-        inv_heads[lost] = inv_cand[n_used:]
-    # every point takes its run's index: run lengths from the head positions
-    lengths = np.diff(heads, append=n)
-    return uniq, np.repeat(inv_heads, lengths)
-
-
-#: Fibonacci hashing multiplier (2^64 / golden ratio)
-_MUL = np.uint64(0x9E3779B97F4A7C15)
-
-
-def _distinct_candidates(keys: np.ndarray, slots: bool = False) -> tuple:
-    # A subset of ``keys`` holding each distinct value at least once, for a
-    # sort to finish: one pass through a hash table of about len(keys) slots
-    # (the last key written to a slot stays; keys that lost their slot are
-    # kept as well).  Room scans have 5-25 keys per distinct value here, so the
-    # sort that follows gets a fraction of them: ~2x faster than sorting all.
-    # Returns (subset, table): the subset is the keys kept in the slots (in
-    # slot order) followed by the keys that lost theirs; table = (slot of each
-    # key, slots used, positions of the keys that lost theirs), or None when
-    # the keys were too few to hash.
-    if len(keys) <= 4096 or keys.dtype != np.int64:
-        return keys, None
-    bits = int(len(keys) - 1).bit_length()
-    h = keys.view(np.uint64) * _MUL  # (wraps: multiplication modulo 2^64)
-    h >>= np.uint64(64 - bits)
-    h = h.astype(np.intp)
-    table = np.empty(1 << bits, dtype=np.int64)
-    table[h] = keys
-    lost = np.flatnonzero(table[h] != keys)
-    used = np.zeros(1 << bits, dtype=bool)
-    used[h] = True
-    return np.concatenate([table[used], keys[lost]]), ((h, used, lost) if slots else None)
-
-
-def packed_keys(xyz: np.ndarray, size: float, floor: bool = False) -> np.ndarray:
-    """Voxel keys of points packed into one int64 each (21 bits per axis).
-
-    Parameters
-    ----------
-    xyz : (n, 3) float64, metres
-    size : float, metres
-    floor : bool
-        False: the virtual-point key ``round(X / size)`` (eq. 1), centred in its
-        21 bits; True: ``floor(X / size)`` minus its minimum over the points.
-
-    Returns
-    -------
-    (n,) int64
-        Ordered like the (x, y, z) rows of the keys: np.unique on these 1-D
-        keys is far faster than on rows.
-
-    Raises
-    ------
-    InvalidParameter
-        The keys span 2^21 voxels or more along an axis.
-
-    Notes
-    -----
-    Column by column: no (n, 3) float and integer temporaries.  Rounded keys
-    are integers, exact in float64, so range checks and the subtraction of the
-    minimum are exact before the cast.
-    """
-    xyz = np.asarray(xyz, dtype=np.float64)
-    if xyz.ndim != 2 or xyz.shape[1] != 3:
-        raise InvalidPointCloud(f"expected points of shape (n, 3), got {xyz.shape}")
-    out = np.zeros(len(xyz), dtype=np.int64)
-    if not len(xyz):
-        return out
-    for ax, shift in ((0, 42), (1, 21), (2, 0)):
-        k = np.divide(xyz[:, ax], size)
-        if floor:
-            np.floor(k, out=k)
-            k -= k.min()
-            lo, hi = 0.0, float(1 << 21)
-        else:
-            np.rint(k, out=k)  # (what np.round does for 0 decimals)
-            lo, hi = -float(1 << 20), float(1 << 20)
-        if k.min() < lo or k.max() >= hi:
-            raise InvalidParameter("cloud spans more than 2^21 voxels along an axis; use a larger voxel size")
-        ki = k.astype(np.int64)
-        if not floor:
-            ki += 1 << 20
-        if shift:
-            ki <<= shift
-        out |= ki
-    return out
-
-
-def _unpack(packed: np.ndarray) -> np.ndarray:
-    mask = (1 << 21) - 1
-    return np.stack([(packed >> 42) & mask, (packed >> 21) & mask, packed & mask], 1) - (1 << 20)
 
 
 def virtual_points_from_file(path: str | os.PathLike, size: float, chunk_size: int = 2_000_000,
@@ -300,7 +155,7 @@ def virtual_points_from_file(path: str | os.PathLike, size: float, chunk_size: i
         inverse[start:start + len(inv)] = where[inv]
         counts[where] += np.bincount(inv, minlength=len(u))
         start += len(inv)
-    return VirtualPoints(_unpack(uniq) * size, inverse, counts, size, offset)
+    return VirtualPoints(unpack(uniq) * size, inverse, counts, size, offset)
 
 
 def _xyz_chunks(path, chunk_size):

@@ -141,7 +141,7 @@ def test_a_full_disk_while_writing_is_one_line_and_leaves_nothing_anywhere(room,
 def test_sample_ifc_writes_its_output_pair_together_or_not_at_all(tmp_path, capsys, monkeypatch):
     if not IFC.is_file():
         pytest.skip("no shared IFC data")
-    import pcrecon.deviation._io as dio
+    import pcrecon.io as pio
 
     out = tmp_path / "design.ply"
     assert main(["sample-ifc", str(IFC), "-o", str(out), "--spacing", "0.05"]) == 0
@@ -152,7 +152,7 @@ def test_sample_ifc_writes_its_output_pair_together_or_not_at_all(tmp_path, caps
     def full(path, cloud):
         raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC), str(path))
 
-    monkeypatch.setattr(dio, "write_cloud", full)
+    monkeypatch.setattr(pio, "write", full)
     p, err = _check(["sample-ifc", IFC, "-o", out, "--spacing", "0.04"], capsys, [out.name])
     assert not p, p
     # the table was complete before the cloud failed; neither replaced the old pair
@@ -190,11 +190,11 @@ def test_a_second_build_replaces_the_whole_previous_output_set(room, tmp_path, c
 
 
 def test_a_run_into_a_folder_another_run_owns_is_refused(room, tmp_path, capsys):
-    from pcrecon.export.atomic import claim_outputs
+    from pcrecon.io.atomic import claim_outputs
 
     out = tmp_path / "o"
     # the other run: a process holding the lock (flock is per open file, so a child)
-    code = ("import sys, time; from pcrecon.export.atomic import claim_outputs\n"
+    code = ("import sys, time; from pcrecon.io.atomic import claim_outputs\n"
             f"with claim_outputs({str(out)!r}):\n    print('held', flush=True); time.sleep(30)\n")
     env = dict(os.environ, PYTHONPATH=str(ROOT))
     holder = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, env=env)

@@ -23,12 +23,8 @@ import os
 import numpy as np
 
 from pcrecon.errors import InvalidParameter
-from pcrecon.export.atomic import atomic_path
+from pcrecon.io.obj import write_obj as write_obj_file
 from pcrecon.model import BuildingModel
-
-#: metres, written with 6 decimals: micrometres, exact for any room-size local frame.
-_FMT = "v {:.6f} {:.6f} {:.6f}\n"
-
 
 def opening_name(index: int, opening) -> str:
     """Name of an opening's object in the OBJ (and elsewhere): ``door_0_wall_3``."""
@@ -60,16 +56,16 @@ def write_obj(path: str | os.PathLike, model: BuildingModel) -> None:
             # corners are counter-clockwise seen from inside the room: the quad faces the room
             objects.append((opening_name(i, op), np.asarray(op.corners, dtype=np.float64).reshape(4, 3),
                             [(0, 1, 2, 3)]))
-        header = [f"# openings {len(model.openings)}\n"]
+        header = [f"openings {len(model.openings)}"]
     off = np.asarray(model.offset, dtype=np.float64).reshape(3)
-    lines = [
-        "# pcrecon interior model (Wavefront OBJ)\n",
-        "# units: metres; coordinates in the scan's LOCAL frame\n",
-        f"# offset {off[0]:.6f} {off[1]:.6f} {off[2]:.6f}  (global = local + offset)\n",
-        f"# crs {model.crs or 'none'}\n",
+    comments = [
+        "pcrecon interior model (Wavefront OBJ)",
+        "units: metres; coordinates in the scan's LOCAL frame",
+        f"offset {off[0]:.6f} {off[1]:.6f} {off[2]:.6f}  (global = local + offset)",
+        f"crs {model.crs or 'none'}",
         *header,
     ]
-    write_objects(path, lines, objects)
+    write_obj_file(path, objects, comments=comments, decimals=6, tags=("o", "g"))
 
 
 def checked_mesh(mesh, what: str) -> tuple[np.ndarray, np.ndarray]:
@@ -88,18 +84,3 @@ def checked_mesh(mesh, what: str) -> tuple[np.ndarray, np.ndarray]:
             f"{what} faces index vertices 0..{len(v) - 1} but range over {f.min()}..{f.max()}"
         )
     return v, f
-
-
-def write_objects(path, header: list, objects) -> None:
-    """Write ``header`` lines and named objects (name, (v, 3) vertices, faces as index tuples of any
-    length, 0-based into that object's vertices) as ``o``/``g`` groups, atomically."""
-    lines = list(header)
-    base = 0
-    for name, verts, faces in objects:
-        lines += [f"o {name}\n", f"g {name}\n"]
-        lines += [_FMT.format(*p) for p in verts]
-        lines += ["f " + " ".join(str(base + int(i) + 1) for i in face) + "\n" for face in faces]
-        base += len(verts)
-    with atomic_path(path) as tmp:
-        with open(tmp, "w", encoding="ascii", newline="\n") as fh:
-            fh.writelines(lines)

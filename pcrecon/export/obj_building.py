@@ -36,7 +36,7 @@ def _ccw(p) -> np.ndarray:
 
 
 def building_objects(b: Building) -> tuple:
-    """(header comment lines, [(name, vertices, faces)]) of the building's OBJ."""
+    """(header comments (without ``#``), [(name, vertices, faces)]) of the building's OBJ."""
     objects = []
     bodies = wall_bodies(b.walls)
     walls_by_id = {w.id: w for w in b.walls}
@@ -69,6 +69,6 @@ def building_objects(b: Building) -> tuple:
 
             raise InvalidParameter(f"{name} has NaN/inf vertices; cannot write an OBJ")
     kinds = [o.kind for o in b.openings]
-    header = [f"# building: {len(b.storeys)} storeys, {len(b.rooms)} rooms, {len(b.walls)} walls\n",
-              f"# openings {len(b.openings)} ({kinds.count('door')} doors, {kinds.count('window')} windows)\n"]
+    header = [f"building: {len(b.storeys)} storeys, {len(b.rooms)} rooms, {len(b.walls)} walls",
+              f"openings {len(b.openings)} ({kinds.count('door')} doors, {kinds.count('window')} windows)"]
     return header, objects
