@@ -858,7 +858,8 @@ def random_building(seed: int = 0, *, storeys: int | None = None, rooms: int | S
 
 
 def _exterior(lay: _Layout, rng, elev) -> list:
-    from pcrecon.synth.scene import SceneObject, box_mesh, quad_mesh
+    from pcrecon.geometry.meshes import box_mesh, quad_mesh
+    from pcrecon.synth.scene import SceneObject
 
     zg = -_u(rng, "ground_drop")
     c = np.array([lay.L / 2, lay.Y / 2])
@@ -957,7 +958,8 @@ class _Built:
 
     # ---------------------------------------------------------- scene
     def objects(self, furniture: bool, glass: bool = False) -> list:
-        from pcrecon.synth.scene import SceneObject, box_mesh, manifold_boxes, manifold_to_mesh, quad_mesh
+        from pcrecon.geometry.meshes import box_mesh, quad_mesh
+        from pcrecon.synth.scene import SceneObject, manifold_boxes, manifold_to_mesh
 
         lay = self.lay
         block = manifold_boxes([((-lay.te, -lay.te, self.z_bottom), (lay.L + lay.te, lay.Y + lay.te, self.z_top))])
