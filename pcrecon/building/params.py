@@ -1,0 +1,83 @@
+"""Parameters of the storey and room stages of a whole-building reconstruction (issue 18).
+
+Every threshold of :mod:`pcrecon.building.storeys` and :mod:`pcrecon.building.rooms`
+is here with its reason.  ``build``'s ``params`` dict holds both these names and
+the per-room method's (:data:`pcrecon.manhattan.params.DEFAULTS`);
+:func:`split` separates them.  Lengths in metres.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from pcrecon.errors import InvalidParameter
+
+#: name -> (default, reason).  ``None`` = automatic (from the measured spacing).
+DEFAULTS: dict = {
+    # -- storeys ---------------------------------------------------------------
+    "level_bin": (0.02, "z histogram bin of the horizontal planes (2 cm: a floor's noise band)"),
+    "level_min_area": (2.0, "smallest plan coverage of a floor or ceiling plane, m^2 (a desk top holds ~1)"),
+    "level_cell": (0.25, "plan cell of the coverage maps comparing two levels, m"),
+    "min_room_height": (1.8, "smallest floor-to-ceiling height of a room, m (below: a table or a shelf)"),
+    "max_room_height": (8.0, "largest floor-to-ceiling height of one storey's room, m (a hall)"),
+    "level_overlap": (0.3, "a floor must have a ceiling over this share of its coverage (ground seen "
+                           "outside through a window has none)"),
+    "min_storey_height": (2.2, "a floor at least this far above a storey's floor, over a slab, starts a "
+                               "new storey; closer ones are split levels of the same storey, m"),
+    "max_slab": (0.8, "thickest slab: a ceiling at most this far below a floor is the slab's underside, m"),
+    "slab_cut": (0.1, "without a seen underside, the storey's cloud starts this far below its floor, m"),
+    # -- rooms -----------------------------------------------------------------
+    "room_cell": (None, "plan cell of the free-space map, m (auto: 5 cm, at least 1.2 spacings)"),
+    "wall_band": ((1.0, 2.0), "heights above the floor whose points are wall evidence: above desks "
+                              "and chairs, below door heads (a doorway stays free)"),
+    "floor_band": (0.1, "points within this of a floor level show the floor, m"),
+    "top_band": (2.0, "points this far above the floor and higher show the ceiling (or a lintel), m"),
+    "max_door_width": (1.1, "widest doorway: a free-space neck narrower than this separates two rooms "
+                            "(a corridor must be wider), m"),
+    "max_partition": (0.2, "thickest partition: a wall point goes to the nearest room within half of "
+                           "it beyond the free space, so its two faces go to their two rooms, m"),
+    "fill_gap": (0.25, "holes in the seen ceiling/floor up to this size are closed (occlusion, "
+                       "sparse far parts), m"),
+    "min_room_area": (1.0, "smallest room, m^2 (a smaller free region is a niche or a reveal)"),
+    "min_wall_piece": (0.3, "shortest piece of wall evidence, m (a stray return or a chair back is shorter; "
+                            "the jamb of a doorway in a partition is its thickness deep but a wall's length long)"),
+    "min_wall_points": (2, "points of the wall band a plan cell needs to be wall evidence"),
+    "max_plan_cells": (40_000_000, "largest free-space map (a storey of 300 x 300 m at 5 cm)"),
+    "sample": (2_000_000, "points sampled for the storey levels and the plan maps (a 10 M point "
+                          "storey is measured on a seeded sample, assigned in full)"),
+    "seed": (0, "seed of the sampling"),
+}
+
+
+def split(params: dict | None) -> tuple[dict, dict]:
+    """``(building params with defaults, per-room overrides)`` of a ``build`` params dict.
+
+    ``seed`` goes to both.  Unknown names are left to the per-room method, which refuses them.
+    """
+    params = dict(params or {})
+    room = {k: v for k, v in params.items() if k not in DEFAULTS or k == "seed"}
+    out = {k: v[0] for k, v in DEFAULTS.items()}
+    for k, v in params.items():
+        if k in DEFAULTS and v is not None:
+            out[k] = _check(k, v)
+    return out, room
+
+
+def _check(name: str, value):
+    if name == "wall_band":
+        try:
+            lo, hi = (float(x) for x in value)
+        except (TypeError, ValueError):
+            raise InvalidParameter(f"wall_band must be two heights (low, high) in metres, got {value!r}") from None
+        if not 0 <= lo < hi:
+            raise InvalidParameter(f"wall_band must satisfy 0 <= low < high, got {value!r}")
+        return (lo, hi)
+    if name == "seed":
+        return int(value)
+    try:
+        x = float(value)
+    except (TypeError, ValueError):
+        raise InvalidParameter(f"parameter '{name}' must be a number, got {value!r}") from None
+    if not np.isfinite(x) or x <= 0:
+        raise InvalidParameter(f"parameter '{name}' must be a positive number, got {value!r}")
+    return x

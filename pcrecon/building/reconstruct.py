@@ -1,0 +1,282 @@
+"""A whole building from one registered scan, as a sequence of small named stages (issue 18).
+
+:func:`plan_building` (no room reconstructed yet):
+
+1. ``measure``: a seeded sample of the scan, its point spacing -> the plan cell;
+2. ``storeys``: floor and ceiling levels, one storey per floor level
+   (:func:`pcrecon.building.storeys.find_storeys`), the scan split per storey;
+3. ``rooms``: each storey's free-space map split at doorways
+   (:func:`pcrecon.building.rooms.split_rooms`), every point given its room.
+
+:func:`reconstruct_building` then:
+
+4. ``room models``: each room's cloud (its points, its stations) reconstructed
+   by the per-room method (default :func:`pcrecon.manhattan.reconstruct.reconstruct`),
+   rooms as independent jobs on :func:`pcrecon.parallel.map_items` (same result
+   in any order); a room the method cannot model is left out with a note;
+5. ``walls``: :func:`pcrecon.building.walls.walls_between_rooms` (shared walls,
+   openings between rooms, slabs) when that module is installed;
+6. the :class:`~pcrecon.building.model.Building`.
+
+``build`` uses :func:`plan_building` to decide: one storey with one room goes
+the single-room path unchanged (see :mod:`pcrecon.workflows.build`).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from pcrecon.building import params as bprm
+from pcrecon.errors import ReconstructionError
+from pcrecon.progress import report
+
+#: plan cell of the free-space map: at least this, m (two cells across a 10 cm partition)
+MIN_ROOM_CELL = 0.05
+#: ... and at least this many point spacings (each cell of a seen ceiling holds a point)
+CELL_SPACINGS = 1.2
+
+
+@dataclass(frozen=True, eq=False)
+class BuildingPlan:
+    """Storeys and rooms of a scan, before any room is reconstructed.
+
+    Parameters
+    ----------
+    storeys : list of :class:`pcrecon.building.storeys.StoreyLevels`
+    splits : list of :class:`pcrecon.building.rooms.RoomSplit`, one per storey
+    room_of : (n,) int32
+        Room index (0-based, over the whole building, storey by storey) of every point, -1 none.
+    cell : float, metres
+    params : dict, building parameters used
+    stats : dict, timings (s)
+    """
+
+    storeys: list
+    splits: list
+    room_of: np.ndarray
+    cell: float
+    params: dict
+    stats: dict
+
+    @property
+    def n_rooms(self) -> int:
+        return sum(s.count for s in self.splits)
+
+
+def _sample(xyz: np.ndarray, m: int, seed: int) -> np.ndarray:
+    if len(xyz) <= m:
+        return xyz
+    keep = np.random.default_rng(seed).random(len(xyz)) < m / len(xyz)
+    return np.compress(keep, xyz, axis=0)
+
+
+def _cell(S: np.ndarray, bp: dict) -> float:
+    from pcrecon.preprocess import estimate_spacing
+
+    if bp["room_cell"] is not None:
+        return float(bp["room_cell"])
+    s = estimate_spacing(_sample(S, 200_000, bp["seed"]), seed=bp["seed"])
+    return float(max(MIN_ROOM_CELL, CELL_SPACINGS * s))
+
+
+def plan_building(xyz: np.ndarray, params: dict | None = None, stations: np.ndarray | None = None,
+                  progress=None) -> BuildingPlan:
+    """Stages 1-3: storeys, rooms and the room of every point (see the module doc).
+
+    Parameters
+    ----------
+    xyz : (n, 3) float64, local metres, z up
+    params : dict, optional: building parameters (:data:`pcrecon.building.params.DEFAULTS`)
+        and per-room ones (ignored here)
+    stations : (k, 3) float64, optional, local frame
+    """
+    from pcrecon.building.rooms import assign_points, split_rooms
+    from pcrecon.building.storeys import find_storeys, split_by_storey
+
+    bp, _ = bprm.split(params)
+    times = {}
+    t = time.perf_counter()
+    report(progress, "building: storeys", 0.0)
+    S = _sample(xyz, int(bp["sample"]), bp["seed"])
+    cell = _cell(S, bp)
+    storeys = find_storeys(S, bp, stations)
+    times["storeys"] = time.perf_counter() - t
+    t = time.perf_counter()
+    s_of = split_by_storey(S[:, 2], storeys)
+    st_of = None if stations is None else split_by_storey(np.asarray(stations)[:, 2], storeys)
+    splits = []
+    for k, storey in enumerate(storeys):
+        report(progress, f"building: rooms of storey {k}", 0.05 * (k + 1) / len(storeys))
+        st = None if stations is None else np.asarray(stations)[st_of == k]
+        splits.append(split_rooms(S[s_of == k], storey, bp, cell, st))
+    room_of = _assign(xyz, storeys, splits)
+    times["rooms"] = time.perf_counter() - t
+    return BuildingPlan(storeys, splits, room_of, cell, bp, {"timing": times})
+
+
+def _assign(xyz: np.ndarray, storeys, splits) -> np.ndarray:
+    from pcrecon.building.rooms import assign_points
+    from pcrecon.building.storeys import split_by_storey
+
+    s_of = split_by_storey(xyz[:, 2], storeys)
+    out = np.full(len(xyz), -1, dtype=np.int32)
+    base = 0
+    for k, sp in enumerate(splits):
+        sel = np.flatnonzero(s_of == k)
+        lab = assign_points(xyz[sel], sp)
+        out[sel[lab > 0]] = base + lab[lab > 0] - 1
+        base += sp.count
+    return out
+
+
+def _room_jobs(xyz: np.ndarray, plan: BuildingPlan) -> list[tuple]:
+    """(room index, storey index, point indices, stations, partial) of every room, in id order."""
+    order = np.argsort(plan.room_of, kind="stable")
+    bounds = np.searchsorted(plan.room_of[order], np.arange(plan.n_rooms + 1))
+    jobs, r = [], 0
+    for k, sp in enumerate(plan.splits):
+        for j in range(sp.count):
+            jobs.append((r, k, order[bounds[r]: bounds[r + 1]], sp.stations[j], sp.partial[j]))
+            r += 1
+    return jobs
+
+
+def footprint_of(model) -> np.ndarray:
+    """Plan outline (k, 2), counter-clockwise, of a room model: the union of its floor polygons."""
+    from shapely.geometry import Polygon
+    from shapely.ops import unary_union
+
+    polys = [Polygon(np.asarray(p)[:, :2]) for lv in model.levels if lv.kind == "floor" for p in lv.polygons]
+    shape = unary_union([p.buffer(0) for p in polys if p.area > 0])
+    if shape.geom_type != "Polygon":
+        shape = max(shape.geoms, key=lambda g: g.area)
+    ring = np.asarray(shape.exterior.coords)[:-1]
+    from pcrecon.building.model import polygon_area
+
+    return ring if polygon_area(ring) > 0 else ring[::-1]
+
+
+def _run_room(job, cloud, room_params, method):
+    """One room job -> (model or None, note or None)."""
+    from pcrecon.cloud import PointCloud
+
+    r, k, idx, st, partial = job
+    sub = PointCloud(cloud.xyz[idx], offset=np.asarray(cloud.offset), crs=cloud.crs)
+    try:
+        return method(sub, params=room_params, progress=None, stations=st if len(st) else None), None
+    except ReconstructionError as exc:
+        return None, f"room {r} (storey {k}, {len(idx)} points): not modelled: {exc}"
+
+
+def _rooms(plan: BuildingPlan, jobs, results) -> tuple[list, list]:
+    from pcrecon.building.model import Room
+
+    rooms, notes = [], []
+    for job, (model, note) in zip(jobs, results):
+        r, k, idx, st, partial = job
+        if note:
+            notes.append(note)
+        if model is None:
+            continue
+        storey = plan.storeys[k]
+        lv = [v.elevation for v in model.levels]
+        name = f"{k:02d}.{sum(1 for x in rooms if x.storey == k) + 1:02d}"
+        rooms.append(Room(len(rooms), name, k, footprint_of(model), float(min(lv, default=storey.elevation)),
+                          float(max(lv, default=storey.elevation)), model, np.asarray(st, dtype=np.float64),
+                          "partial" if partial else "full"))
+        if partial:
+            notes.append(f"room {name}: no scanner station inside, modelled as far as seen (partially observed)")
+    return rooms, notes
+
+
+def _storeys(plan: BuildingPlan, rooms) -> tuple:
+    from pcrecon.building.model import Storey
+
+    out = []
+    for k, s in enumerate(plan.storeys):
+        mine = [r for r in rooms if r.storey == k]
+        if k + 1 < len(plan.storeys):
+            height = plan.storeys[k + 1].elevation - s.elevation
+        else:
+            height = max([r.ceiling for r in mine] + list(s.ceilings), default=s.elevation) - s.elevation
+        out.append(Storey(k, f"{k:02d}", float(s.elevation), float(height), tuple(r.id for r in mine)))
+    return tuple(out)
+
+
+def _walls(rooms, storeys, room_params) -> tuple:
+    """Stage 5 through :mod:`pcrecon.building.walls` (empty, with a note, when it is not installed)."""
+    try:
+        from pcrecon.building.walls import walls_between_rooms
+    except ImportError:
+        return (), (), (), (), ("shared walls, openings between rooms and slabs: pcrecon.building.walls is "
+                                "not available in this version",)
+    res = walls_between_rooms(tuple(rooms), storeys, params=room_params)
+    return (tuple(res.walls), tuple(res.openings), tuple(res.adjacency), tuple(res.slabs), tuple(res.notes))
+
+
+def reconstruct_building(cloud, params: dict | None = None, progress=None, stations=None, method=None,
+                         plan: BuildingPlan | None = None):
+    """Reconstruct every storey and room of a registered scan.
+
+    Parameters
+    ----------
+    cloud : PointCloud (local frame, z up)
+    params : dict, optional
+        Building parameters (:data:`pcrecon.building.params.DEFAULTS`) and per-room
+        overrides (:data:`pcrecon.manhattan.params.DEFAULTS`).
+    progress : callable(stage, fraction), optional; reported per room
+    stations : (k, 3) float64, optional, local frame
+    method : callable(cloud, params=, progress=, stations=) -> BuildingModel, optional
+        The per-room method (default :func:`pcrecon.manhattan.reconstruct.reconstruct`).
+    plan : BuildingPlan, optional
+        Stages 1-3 already run on this cloud (``build`` runs them to decide the path).
+
+    Returns
+    -------
+    pcrecon.building.model.Building
+
+    Raises
+    ------
+    ReconstructionError
+        No storey or no room could be modelled.
+    """
+    from pcrecon.building.model import Building
+    from pcrecon.parallel import map_items
+
+    if method is None:
+        from pcrecon.manhattan.reconstruct import reconstruct as method
+    t0 = time.perf_counter()
+    xyz = cloud.xyz
+    if plan is None:
+        plan = plan_building(xyz, params, stations, progress)
+    _, room_params = bprm.split(params)
+    jobs = _room_jobs(xyz, plan)
+    done = [0]
+
+    def run(job):
+        out = _run_room(job, cloud, room_params, method)
+        done[0] += 1  # (progress only: the order of the results is the jobs' order)
+        report(progress, f"building: room {done[0]} of {len(jobs)} modelled", 0.05 + 0.85 * done[0] / len(jobs))
+        return out
+
+    t = time.perf_counter()
+    rooms, notes = _rooms(plan, jobs, map_items(run, jobs))
+    t_rooms = time.perf_counter() - t
+    if not rooms:
+        raise ReconstructionError(f"none of the {len(jobs)} room(s) found could be modelled: "
+                                  + "; ".join(n for n in notes[:3]))
+    storeys = _storeys(plan, rooms)
+    t = time.perf_counter()
+    report(progress, "building: shared walls", 0.92)
+    walls, openings, adjacency, slabs, wnotes = _walls(rooms, storeys, room_params)
+    times = {**plan.stats["timing"], "room_models": t_rooms, "walls": time.perf_counter() - t,
+             "total": time.perf_counter() - t0}
+    notes = [n for sp in plan.splits for n in sp.notes] + notes + list(wnotes)
+    stats = {"points": {"input": int(len(xyz)), "in_rooms": int(np.count_nonzero(plan.room_of >= 0))},
+             "rooms_found": plan.n_rooms, "rooms_modelled": len(rooms), "plan_cell": plan.cell,
+             "timing": times}
+    return Building(storeys, tuple(rooms), walls, openings, slabs, adjacency, np.asarray(cloud.offset, dtype=np.float64),
+                    cloud.crs, {**plan.params, **room_params}, stats, tuple(notes))

@@ -1,0 +1,287 @@
+"""Rooms of one storey: its free-space map split at doorways (issue 18).
+
+On a plan grid of the storey:
+
+* **seen**: cells where the floor (points near a floor level) or the ceiling /
+  a lintel (points ``top_band`` above the floor or higher) was seen, holes up
+  to ``fill_gap`` closed;
+* **wall**: cells with points in the ``wall_band`` (above desks, below door
+  heads), widened by one cell;
+* **free** = seen and not wall.  A doorway is free (nothing at mid height),
+  a window's jambs are wall, and what is seen through it (ground metres below,
+  neighbours) is neither floor nor ceiling, so free space runs from room to
+  room only through doorways.
+
+Rooms grow from the cores of the free space: the cells farther than half
+``max_door_width`` from any non-free cell, which can only touch through necks
+wider than a door, so each core is one room.  A core widened by that half width
+is the free space a disk of the door's half width sweeps from it (it stops at
+every doorway); the free cells left (corners, the doorways) are grown into cell
+by cell, geodesically, so a doorway is split in its middle.  Known stations seed the
+room they stand in (a station outside every core makes its own seed); with
+stations known, a room without one is ``observed="partial"`` and stays a room
+of its own.  Nothing here assumes walls along the axes: the map is a raster of
+evidence, any wall angle cuts it the same way.
+
+Each point then goes to the room of its cell; a wall point (outside every
+room's free space) to the nearest room within half ``max_partition`` beyond
+the free space (plus the widening), so a partition's two faces go to their
+two rooms.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from pcrecon.errors import ReconstructionError
+
+#: cells a wall mask is widened by (a partition seen at grazing incidence has gaps)
+WALL_WIDEN = 1
+#: growth of the rooms' bodies into the free cells left, in door half widths (corners, doorways)
+GROW_STEPS = 3
+#: margin of the plan grid around the seen ceiling, m
+GRID_MARGIN = 0.5
+
+
+@dataclass(frozen=True)
+class PlanGrid:
+    """A plan raster: cell (i, j) covers ``origin + [i, i+1) x [j, j+1) * cell`` (x rows, y columns)."""
+
+    origin: np.ndarray
+    cell: float
+    shape: tuple
+
+    def index(self, xy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(flat cell index, inside mask) of (n, 2) plan points."""
+        c = np.floor((np.asarray(xy) - self.origin) / self.cell).astype(np.int64)
+        ok = (c[:, 0] >= 0) & (c[:, 1] >= 0) & (c[:, 0] < self.shape[0]) & (c[:, 1] < self.shape[1])
+        flat = np.where(ok, c[:, 0] * self.shape[1] + c[:, 1], 0)
+        return flat, ok
+
+
+@dataclass(frozen=True)
+class RoomSplit:
+    """Rooms of one storey on its plan grid.
+
+    Parameters
+    ----------
+    grid : PlanGrid
+    labels : (h, w) int32
+        Room label per cell, 1..k (0: no room).
+    reach : (h, w) int32
+        Room label each cell's points go to (labels, plus the wall cells near a room).
+    free : (h, w) bool
+    stations : tuple of (s, 3) float64 arrays
+        Stations inside room ``k + 1`` (local frame).
+    partial : tuple of bool
+        Room ``k + 1`` has no station while stations are known.
+    notes : tuple of str
+    """
+
+    grid: PlanGrid
+    labels: np.ndarray
+    reach: np.ndarray
+    free: np.ndarray
+    stations: tuple
+    partial: tuple
+    notes: tuple = ()
+
+    @property
+    def count(self) -> int:
+        return len(self.stations)
+
+
+def plan_grid(xy: np.ndarray, cell: float, max_cells: float) -> PlanGrid:
+    """Grid around the bulk (0.1-99.9 percentiles) of the seen ceiling's plan points."""
+    lo = np.percentile(xy, 0.1, axis=0) - GRID_MARGIN
+    hi = np.percentile(xy, 99.9, axis=0) + GRID_MARGIN
+    shape = tuple(int(v) for v in np.ceil((hi - lo) / cell).astype(int) + 1)
+    if shape[0] * shape[1] > max_cells:
+        raise ReconstructionError(f"the storey spans {hi[0] - lo[0]:.0f} x {hi[1] - lo[1]:.0f} m in plan: too "
+                                  f"large for a free-space map at {100 * cell:.0f} cm (is it in metres?)")
+    return PlanGrid(lo.astype(np.float64), float(cell), shape)
+
+
+def _count(grid: PlanGrid, xy: np.ndarray) -> np.ndarray:
+    flat, ok = grid.index(xy)
+    return np.bincount(flat[ok], minlength=grid.shape[0] * grid.shape[1]).reshape(grid.shape)
+
+
+def _disk(radius_cells: int) -> np.ndarray:
+    import cv2
+
+    d = 2 * max(1, radius_cells) + 1
+    return cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (d, d))
+
+
+def free_space(xyz: np.ndarray, storey, bp: dict, cell: float) -> tuple[PlanGrid, np.ndarray, np.ndarray]:
+    """(grid, free, wall) maps of one storey's points (a sample is enough)."""
+    import cv2
+
+    z, floor = xyz[:, 2], storey.elevation
+    top_hi = (max(storey.ceilings) if storey.ceilings else np.inf) + 2 * bp["floor_band"]
+    top = (z >= floor + bp["top_band"]) & (z <= top_hi)
+    if np.count_nonzero(top) < 3:
+        raise ReconstructionError(f"storey {storey.index}: no ceiling points above {floor + bp['top_band']:.2f} m: "
+                                  "not a building interior")
+    grid = plan_grid(xyz[top, :2], cell, bp["max_plan_cells"])
+    near_floor = np.min(np.abs(z[:, None] - np.asarray(storey.floors)[None, :]), axis=1) < bp["floor_band"]
+    seen = (_count(grid, xyz[top, :2]) + _count(grid, xyz[near_floor, :2])) > 0
+    k = int(np.ceil(bp["fill_gap"] / (2 * cell)))
+    seen = cv2.morphologyEx(seen.astype(np.uint8), cv2.MORPH_CLOSE, _disk(k)).astype(bool)
+    lo_b, hi_b = bp["wall_band"]
+    band = (z >= floor + lo_b) & (z <= floor + hi_b)
+    wall = _drop_specks(_count(grid, xyz[band, :2]) >= bp["min_wall_points"], cell, bp["min_wall_piece"])
+    wall = cv2.dilate(wall.astype(np.uint8), _disk(WALL_WIDEN)).astype(bool)
+    return grid, seen & ~wall, wall
+
+
+def _drop_specks(wall: np.ndarray, cell: float, min_piece: float) -> np.ndarray:
+    # wall evidence pieces shorter than min_piece (stray returns, mixed pixels, a chair back) dropped
+    import cv2
+
+    n, lab, st, _ = cv2.connectedComponentsWithStats(wall.astype(np.uint8), connectivity=8)
+    size = np.maximum(st[:, cv2.CC_STAT_WIDTH], st[:, cv2.CC_STAT_HEIGHT]) * cell
+    keep = size >= min_piece
+    keep[0] = False
+    return keep[lab]
+
+
+def _seeds(free: np.ndarray, cell: float, bp: dict, st_cells: list) -> tuple[np.ndarray, int, np.ndarray]:
+    """Marker image (1..k) of the room cores and of the stations outside every core."""
+    import cv2
+
+    dist = cv2.distanceTransform(free.astype(np.uint8), cv2.DIST_L2, 5) * cell
+    core = (dist > 0.5 * bp["max_door_width"]).astype(np.uint8)
+    n, lab = cv2.connectedComponents(core, connectivity=8)
+    lab = lab.astype(np.int32)
+    for i, j in st_cells:
+        if free[i, j] and lab[i, j] == 0:
+            n += 1
+            lab[max(0, i - 1): i + 2, max(0, j - 1): j + 2] = n - 1
+    # components of free space with no core (a niche narrower than a door) get one
+    # at their deepest cell, so no seen free space is left unlabelled
+    m, comp = cv2.connectedComponents(free.astype(np.uint8), connectivity=8)
+    have = np.zeros(m, dtype=bool)
+    have[comp[lab > 0]] = True
+    for c in range(1, m):
+        if not have[c]:
+            flat = int(np.argmax(np.where(comp == c, dist, -1.0)))
+            lab.flat[flat] = n
+            n += 1
+    return lab, n - 1, dist
+
+
+def _bodies(free: np.ndarray, markers: np.ndarray, radius: float) -> np.ndarray:
+    """Each seed widened by ``radius`` cells inside the free space (nearest seed wins).
+
+    A core cell is farther than ``radius`` from anything not free, so the disk
+    around it is free space: the widened cores are the free space a disk of a
+    door's half width can sweep from the core, which stops at every doorway.
+    """
+    from scipy import ndimage
+
+    d, (ii, jj) = ndimage.distance_transform_edt(markers == 0, return_indices=True)
+    out = markers[ii, jj]
+    out[(d > radius) | ~free] = 0
+    return out.astype(np.int32)
+
+
+def _grow(labels: np.ndarray, free: np.ndarray, steps: int) -> np.ndarray:
+    """Labels grown cell by cell into the free cells left (room corners, the doorways themselves).
+
+    Geodesic, not nearest-in-plan: a corner of one room never goes to the room
+    behind its wall.  In a doorway both rooms grow towards its middle.
+    """
+    import cv2
+
+    lab = labels.astype(np.uint16)
+    kernel = np.ones((3, 3), np.uint8)
+    for _ in range(steps):
+        todo = free & (lab == 0)
+        if not todo.any():
+            break
+        grown = cv2.dilate(lab, kernel)
+        todo &= grown > 0
+        if not todo.any():
+            break
+        lab[todo] = grown[todo]
+    return lab.astype(np.int32)
+
+
+def _relabel(labels: np.ndarray, cell: float, min_area: float) -> tuple[np.ndarray, int, int]:
+    """Labels 1..k ordered by (lowest x row, lowest y column) of each room; small ones dropped."""
+    ids, counts = np.unique(labels[labels > 0], return_counts=True)
+    keep = ids[counts * cell * cell >= min_area]
+    first = {}
+    for r in keep:
+        ii, jj = np.nonzero(labels == r)
+        first[int(r)] = (float(ii.mean()), float(jj.mean()))
+    order = sorted(first, key=lambda r: first[r])
+    lut = np.zeros(int(labels.max()) + 1, dtype=np.int32)
+    for k, r in enumerate(order):
+        lut[r] = k + 1
+    return lut[labels], len(order), len(ids) - len(keep)
+
+
+def _reach(labels: np.ndarray, cell: float, bp: dict) -> np.ndarray:
+    from scipy import ndimage
+
+    if not (labels > 0).any():
+        return labels
+    d, (ii, jj) = ndimage.distance_transform_edt(labels == 0, return_indices=True)
+    limit = (0.5 * bp["max_partition"]) / cell + WALL_WIDEN + 1
+    out = labels[ii, jj]
+    out[d > limit] = 0
+    return out.astype(np.int32)
+
+
+def split_rooms(xyz: np.ndarray, storey, bp: dict, cell: float, stations: np.ndarray | None = None) -> RoomSplit:
+    """Rooms of one storey (see the module doc).
+
+    Parameters
+    ----------
+    xyz : (n, 3) float64, local metres: the storey's points (a seeded sample is enough)
+    storey : :class:`pcrecon.building.storeys.StoreyLevels`
+    bp : dict, building parameters
+    cell : float, metres (plan cell)
+    stations : (k, 3) float64, optional, local frame: the stations of this storey
+
+    Raises
+    ------
+    ReconstructionError
+        No free space bounded by walls (no room) in the storey.
+    """
+    grid, free, _ = free_space(xyz, storey, bp, cell)
+    st = np.zeros((0, 3)) if stations is None else np.asarray(stations, dtype=np.float64).reshape(-1, 3)
+    flat, ok = grid.index(st[:, :2])
+    st_cells = [divmod(int(f), grid.shape[1]) for f, o in zip(flat, ok) if o]
+    markers, n, _ = _seeds(free, cell, bp, st_cells)
+    r = 0.5 * bp["max_door_width"] / cell
+    labels = _grow(_bodies(free, markers, r), free, int(np.ceil(GROW_STEPS * r)))
+    labels, k, dropped = _relabel(labels, cell, bp["min_room_area"])
+    if k == 0:
+        raise ReconstructionError(f"storey {storey.index} (floor {storey.elevation:.2f} m): no free space of "
+                                  f"at least {bp['min_room_area']} m^2 bounded by walls: no room to model")
+    notes = [f"storey {storey.index}: {dropped} free region(s) under {bp['min_room_area']} m^2 "
+             "(niches, reveals) left out"] if dropped else []
+    room_of_station = labels.flat[flat] * ok if len(st) else np.zeros(0, dtype=np.int32)
+    per_room = tuple(st[room_of_station == r + 1] for r in range(k))
+    partial = tuple(bool(len(st)) and not len(s) for s in per_room)
+    return RoomSplit(grid, labels, _reach(labels, cell, bp), free, per_room, partial, tuple(notes))
+
+
+def assign_points(xyz: np.ndarray, split: RoomSplit) -> np.ndarray:
+    """Room label (1..k, 0: none) of every point, (n,) int32, from the split's reach map."""
+    from pcrecon.parallel import map_chunks
+
+    out = np.zeros(len(xyz), dtype=np.int32)
+
+    def part(i: int, j: int) -> None:
+        flat, ok = split.grid.index(xyz[i:j, :2])
+        out[i:j] = np.where(ok, split.reach.ravel()[flat], 0)
+
+    map_chunks(part, len(xyz))
+    return out

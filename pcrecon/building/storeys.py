@@ -1,0 +1,168 @@
+"""Storeys of a registered building scan: floor and ceiling levels, one storey per floor level.
+
+The horizontal planes are the dense layers of the z histogram
+(:func:`pcrecon.manhattan.projection.dominant_planes`).  Which of them are
+floors and which ceilings is decided in plan: a floor has a ceiling over a good
+share of it at room height (ground seen through a window, metres below, has
+none), a slab is a ceiling with a floor right above it over the same area.
+With scanner stations the floors are the planes the stations stand on
+(:func:`pcrecon.manhattan.stations.station_levels`).
+
+A floor at least ``min_storey_height`` above a storey's floor with a slab
+under it starts a new storey; a floor closer than that (a split level, a
+raised part) or without a slab under it stays in its storey, as do rooms with
+their own ceiling heights.  The cloud is cut between storeys in the middle of
+the slab (its seen underside and its top), else ``slab_cut`` below the floor.
+
+Thresholds are in :data:`pcrecon.building.params.DEFAULTS`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from pcrecon.errors import ReconstructionError
+
+
+@dataclass(frozen=True)
+class StoreyLevels:
+    """Levels of one storey (local frame, metres).
+
+    Parameters
+    ----------
+    index : int
+        0 for the lowest storey.
+    elevation : float
+        Main floor (the floor level of the storey covering most plan area).
+    floors, ceilings : tuple of float
+        Every floor level (split levels) and ceiling level of the storey, ascending.
+    z_lo, z_hi : float
+        The storey's cloud is ``z_lo <= z < z_hi`` (-inf / +inf at the bottom / top).
+    slab_below : float or None
+        Underside of the slab under the storey's main floor (the lower storey's
+        ceiling) where seen, else None.
+    """
+
+    index: int
+    elevation: float
+    floors: tuple
+    ceilings: tuple
+    z_lo: float
+    z_hi: float
+    slab_below: float | None = None
+
+
+def _coverage(xy: np.ndarray, z: np.ndarray, planes, band: float, cell: float) -> list:
+    # plan cells (ids of a level_cell grid) holding points of each plane
+    lo = xy.min(axis=0)
+    c = np.floor((xy - lo) / cell).astype(np.int64)
+    ids = c[:, 0] * (int(c[:, 1].max()) + 1) + c[:, 1]
+    return [np.unique(ids[np.abs(z - pl.position) < band]) for pl in planes]
+
+
+def _classify(pos: np.ndarray, cov: list, bp: dict) -> tuple[np.ndarray, np.ndarray, dict]:
+    """floor-like, ceiling-like flags per plane, and slabs {upper plane: lower plane}."""
+    n = len(pos)
+    floor_like = np.zeros(n, dtype=bool)
+    ceiling_like = np.zeros(n, dtype=bool)
+    slabs: dict = {}
+    for i in range(n):
+        for j in range(i + 1, n):
+            dz = pos[j] - pos[i]
+            common = len(np.intersect1d(cov[i], cov[j], assume_unique=True))
+            if bp["min_room_height"] <= dz <= bp["max_room_height"]:
+                floor_like[i] |= common >= bp["level_overlap"] * len(cov[i])
+                ceiling_like[j] |= common >= bp["level_overlap"] * len(cov[j])
+            elif dz <= bp["max_slab"] and common >= bp["level_overlap"] * min(len(cov[i]), len(cov[j])):
+                slabs[j] = i  # (i ascending: the nearest underside below j is kept)
+    return floor_like, ceiling_like, slabs
+
+
+def _slab_pairs(floor_like, ceiling_like, slabs) -> dict:
+    # a slab: a ceiling (of a floor below) right under a floor (of a ceiling above)
+    return {j: i for j, i in slabs.items() if floor_like[j] and ceiling_like[i]}
+
+
+def find_storeys(xyz: np.ndarray, bp: dict, stations: np.ndarray | None = None) -> list[StoreyLevels]:
+    """Storeys of a (sample of a) building scan.
+
+    Parameters
+    ----------
+    xyz : (n, 3) float64, local metres, z up (a seeded sample is enough)
+    bp : dict
+        Building parameters (:func:`pcrecon.building.params.split`).
+    stations : (k, 3) float64, optional
+        Known scanner positions (local frame); their floors are the storeys' floors.
+
+    Returns
+    -------
+    list of StoreyLevels, lowest first.
+
+    Raises
+    ------
+    ReconstructionError
+        No floor with a ceiling above it (a facade, a single wall, an open scan).
+    """
+    from pcrecon.manhattan.projection import dominant_planes
+
+    planes = dominant_planes(xyz, 2, bp["level_bin"], min_coverage=bp["level_min_area"], cell=0.1)
+    pos = np.array([pl.position for pl in planes])
+    band = 2 * bp["level_bin"]
+    cov = _coverage(xyz[:, :2], xyz[:, 2], planes, band, bp["level_cell"])
+    floor_like, ceiling_like, slabs = _classify(pos, cov, bp)
+    slab_of = _slab_pairs(floor_like, ceiling_like, slabs)
+    floors = _floor_candidates(xyz, planes, pos, floor_like, ceiling_like, slab_of, band, stations)
+    if not floors:
+        raise ReconstructionError(
+            f"no floor with a ceiling above it at room height ({bp['min_room_height']}-"
+            f"{bp['max_room_height']} m) was found among {len(planes)} horizontal plane(s): "
+            "the scan is not of a building interior (a facade, a single wall or an open scan?)")
+    return _group(pos, cov, floors, ceiling_like, slab_of, bp)
+
+
+def _floor_candidates(xyz, planes, pos, floor_like, ceiling_like, slab_of, band, stations) -> list[int]:
+    """Plane indices of the floors: those the stations stand on, else floor-like planes not under a slab."""
+    if stations is not None and len(stations):
+        from pcrecon.manhattan.stations import station_levels
+
+        lv = station_levels(xyz, planes, band, np.asarray(stations, dtype=np.float64))
+        got = sorted({int(np.argmin(np.abs(pos - f))) for f in lv.floors if np.isfinite(f)})
+        if got:
+            return got
+    under = set(slab_of.values())
+    return [i for i in range(len(pos)) if floor_like[i] and i not in under]
+
+
+def _group(pos, cov, floors, ceiling_like, slab_of, bp) -> list[StoreyLevels]:
+    """Floors grouped into storeys; levels and cloud cuts of each."""
+    groups: list = []
+    for i in sorted(floors, key=lambda k: pos[k]):
+        if groups:
+            base = groups[-1][0]
+            if pos[i] - pos[base] < bp["min_storey_height"]:
+                groups[-1].append(i)
+                continue
+        groups.append([i])
+    out = []
+    for k, g in enumerate(groups):
+        main = max(g, key=lambda i: (len(cov[i]), -pos[i]))
+        below = slab_of.get(g[0])
+        z_lo = -np.inf if k == 0 else (0.5 * (pos[below] + pos[g[0]]) if below is not None
+                                       else pos[g[0]] - bp["slab_cut"])
+        out.append([k, g, main, below, z_lo])
+    storeys = []
+    for k, (idx, g, main, below, z_lo) in enumerate(out):
+        z_hi = out[k + 1][4] if k + 1 < len(out) else np.inf
+        ceil = tuple(float(pos[j]) for j in range(len(pos)) if ceiling_like[j] and z_lo <= pos[j] < z_hi
+                     and pos[j] - pos[main] >= bp["min_room_height"])
+        storeys.append(StoreyLevels(idx, float(pos[main]), tuple(float(pos[i]) for i in g), ceil,
+                                    float(z_lo), float(z_hi), None if below is None else float(pos[below])))
+    return storeys
+
+
+def split_by_storey(z: np.ndarray, storeys: list[StoreyLevels]) -> np.ndarray:
+    """Storey index of each point, (n,) int64 (cut at each storey's ``z_lo``)."""
+    cuts = np.array([s.z_lo for s in storeys[1:]], dtype=np.float64)
+    return np.searchsorted(cuts, np.asarray(z), side="right").astype(np.int64)
