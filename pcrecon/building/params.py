@@ -34,6 +34,12 @@ DEFAULTS: dict = {
     "top_band": (2.0, "points this far above the floor and higher show the ceiling (or a lintel), m"),
     "max_door_width": (1.1, "widest doorway: a free-space neck narrower than this separates two rooms "
                             "(a corridor must be wider), m"),
+    "door_head": (2.15, "highest door head above the floor, m: wall evidence above it up to the ceiling is a "
+                        "wall or a lintel, never furniture or an open doorway"),
+    "lintel_share": (0.5, "two regions stay apart only when this share of the cut between them lies under "
+                          "wall evidence above the door heads (a lintel; furniture narrowing a corridor has none)"),
+    "min_enclosure": (0.5, "share of a room's rim that must be wall evidence or another room (ground and "
+                           "roofs outside, seen through windows, have an open rim)"),
     "max_partition": (0.2, "thickest partition: a wall point goes to the nearest room within half of "
                            "it beyond the free space, so its two faces go to their two rooms, m"),
     "fill_gap": (0.25, "holes in the seen ceiling/floor up to this size are closed (occlusion, "

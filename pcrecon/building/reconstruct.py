@@ -35,6 +35,8 @@ from pcrecon.progress import report
 
 #: plan cell of the free-space map: at least this, m (two cells across a 10 cm partition)
 MIN_ROOM_CELL = 0.05
+#: points the spacing is measured on
+SPACING_SAMPLE = 100_000
 #: ... and at least this many point spacings (each cell of a seen ceiling holds a point)
 CELL_SPACINGS = 1.2
 
@@ -47,8 +49,9 @@ class BuildingPlan:
     ----------
     storeys : list of :class:`pcrecon.building.storeys.StoreyLevels`
     splits : list of :class:`pcrecon.building.rooms.RoomSplit`, one per storey
-    room_of : (n,) int32
-        Room index (0-based, over the whole building, storey by storey) of every point, -1 none.
+    room_of : (n,) int32 or None
+        Room index (0-based, over the whole building, storey by storey) of every point, -1 none
+        (None for a single room: see :func:`with_assignment`).
     cell : float, metres
     params : dict, building parameters used
     stats : dict, timings (s)
@@ -65,6 +68,11 @@ class BuildingPlan:
     def n_rooms(self) -> int:
         return sum(s.count for s in self.splits)
 
+    @property
+    def single(self) -> bool:
+        """One storey holding one room."""
+        return len(self.storeys) == 1 and self.n_rooms == 1
+
 
 def _sample(xyz: np.ndarray, m: int, seed: int) -> np.ndarray:
     if len(xyz) <= m:
@@ -78,7 +86,9 @@ def _cell(S: np.ndarray, bp: dict) -> float:
 
     if bp["room_cell"] is not None:
         return float(bp["room_cell"])
-    s = estimate_spacing(_sample(S, 200_000, bp["seed"]), seed=bp["seed"])
+    sub = _sample(S, SPACING_SAMPLE, bp["seed"])
+    # spacing on a surface scales with 1 / sqrt(density): corrected for the sampling
+    s = estimate_spacing(sub, seed=bp["seed"]) * np.sqrt(len(sub) / len(S))
     return float(max(MIN_ROOM_CELL, CELL_SPACINGS * s))
 
 
@@ -93,7 +103,7 @@ def plan_building(xyz: np.ndarray, params: dict | None = None, stations: np.ndar
         and per-room ones (ignored here)
     stations : (k, 3) float64, optional, local frame
     """
-    from pcrecon.building.rooms import assign_points, split_rooms
+    from pcrecon.building.rooms import split_rooms
     from pcrecon.building.storeys import find_storeys, split_by_storey
 
     bp, _ = bprm.split(params)
@@ -112,9 +122,21 @@ def plan_building(xyz: np.ndarray, params: dict | None = None, stations: np.ndar
         report(progress, f"building: rooms of storey {k}", 0.05 * (k + 1) / len(storeys))
         st = None if stations is None else np.asarray(stations)[st_of == k]
         splits.append(split_rooms(S[s_of == k], storey, bp, cell, st))
-    room_of = _assign(xyz, storeys, splits)
     times["rooms"] = time.perf_counter() - t
-    return BuildingPlan(storeys, splits, room_of, cell, bp, {"timing": times})
+    plan = BuildingPlan(storeys, splits, None, cell, bp, {"timing": times})
+    # (a single room needs no assignment: it goes the single-room path on the whole cloud)
+    return plan if plan.single else with_assignment(plan, xyz)
+
+
+def with_assignment(plan: BuildingPlan, xyz: np.ndarray) -> BuildingPlan:
+    """The plan with ``room_of`` (the room of every point) filled in."""
+    from dataclasses import replace
+
+    if plan.room_of is not None:
+        return plan
+    t = time.perf_counter()
+    room_of = _assign(xyz, plan.storeys, plan.splits)
+    return replace(plan, room_of=room_of, stats={"timing": {**plan.stats["timing"], "assign": time.perf_counter() - t}})
 
 
 def _assign(xyz: np.ndarray, storeys, splits) -> np.ndarray:
@@ -252,6 +274,7 @@ def reconstruct_building(cloud, params: dict | None = None, progress=None, stati
     xyz = cloud.xyz
     if plan is None:
         plan = plan_building(xyz, params, stations, progress)
+    plan = with_assignment(plan, xyz)
     _, room_params = bprm.split(params)
     jobs = _room_jobs(xyz, plan)
     done = [0]

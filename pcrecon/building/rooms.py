@@ -116,8 +116,20 @@ def _disk(radius_cells: int) -> np.ndarray:
     return cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (d, d))
 
 
-def free_space(xyz: np.ndarray, storey, bp: dict, cell: float) -> tuple[PlanGrid, np.ndarray, np.ndarray]:
-    """(grid, free, wall) maps of one storey's points (a sample is enough)."""
+def _wall_map(grid: PlanGrid, xy: np.ndarray, cell: float, bp: dict) -> np.ndarray:
+    import cv2
+
+    wall = _drop_specks(_count(grid, xy) >= bp["min_wall_points"], cell, bp["min_wall_piece"])
+    return cv2.dilate(wall.astype(np.uint8), _disk(WALL_WIDEN)).astype(bool)
+
+
+def free_space(xyz: np.ndarray, storey, bp: dict, cell: float) -> tuple[PlanGrid, np.ndarray, np.ndarray, np.ndarray]:
+    """(grid, free, wall, lintel) maps of one storey's points (a sample is enough).
+
+    ``lintel``: wall evidence between the highest door head and the lowest
+    ceiling (None when the ceilings are too low for that band): walls and the
+    lintels over doorways, not the furniture that narrows a room below it.
+    """
     import cv2
 
     z, floor = xyz[:, 2], storey.elevation
@@ -132,10 +144,13 @@ def free_space(xyz: np.ndarray, storey, bp: dict, cell: float) -> tuple[PlanGrid
     k = int(np.ceil(bp["fill_gap"] / (2 * cell)))
     seen = cv2.morphologyEx(seen.astype(np.uint8), cv2.MORPH_CLOSE, _disk(k)).astype(bool)
     lo_b, hi_b = bp["wall_band"]
-    band = (z >= floor + lo_b) & (z <= floor + hi_b)
-    wall = _drop_specks(_count(grid, xyz[band, :2]) >= bp["min_wall_points"], cell, bp["min_wall_piece"])
-    wall = cv2.dilate(wall.astype(np.uint8), _disk(WALL_WIDEN)).astype(bool)
-    return grid, seen & ~wall, wall
+    wall = _wall_map(grid, xyz[(z >= floor + lo_b) & (z <= floor + hi_b), :2], cell, bp)
+    lintel = None
+    l_lo = floor + bp["door_head"]
+    l_hi = (min(storey.ceilings) if storey.ceilings else floor + bp["top_band"]) - bp["floor_band"]
+    if l_hi - l_lo >= bp["floor_band"]:
+        lintel = _wall_map(grid, xyz[(z >= l_lo) & (z <= l_hi), :2], cell, bp)
+    return grid, seen & ~wall, wall, lintel
 
 
 def _drop_specks(wall: np.ndarray, cell: float, min_piece: float) -> np.ndarray:
@@ -166,10 +181,12 @@ def _seeds(free: np.ndarray, cell: float, bp: dict, st_cells: list) -> tuple[np.
     m, comp = cv2.connectedComponents(free.astype(np.uint8), connectivity=8)
     have = np.zeros(m, dtype=bool)
     have[comp[lab > 0]] = True
-    for c in range(1, m):
-        if not have[c]:
-            flat = int(np.argmax(np.where(comp == c, dist, -1.0)))
-            lab.flat[flat] = n
+    missing = [c for c in range(1, m) if not have[c]]
+    if missing:
+        from scipy import ndimage
+
+        for i, j in ndimage.maximum_position(dist, comp, missing):
+            lab[i, j] = n
             n += 1
     return lab, n - 1, dist
 
@@ -209,6 +226,67 @@ def _grow(labels: np.ndarray, free: np.ndarray, steps: int) -> np.ndarray:
             break
         lab[todo] = grown[todo]
     return lab.astype(np.int32)
+
+
+def _merge_open_necks(labels: np.ndarray, lintel: np.ndarray, min_share: float) -> np.ndarray:
+    """Neighbour regions merged where the cut between them has no lintel over it.
+
+    A doorway's cut lies inside its wall, under the lintel: the wall band above
+    the door heads holds points there.  A neck made by furniture (cabinets
+    facing each other across a corridor) has only ceiling above it.
+    """
+    pairs: dict = {}
+    for a, b in ((labels[1:, :], labels[:-1, :]), (labels[:, 1:], labels[:, :-1])):
+        la = lintel[1:, :] if a.shape[0] < labels.shape[0] else lintel[:, 1:]
+        lb = lintel[:-1, :] if a.shape[0] < labels.shape[0] else lintel[:, :-1]
+        m = (a > 0) & (b > 0) & (a != b)
+        key = np.minimum(a[m], b[m]).astype(np.int64) * (int(labels.max()) + 1) + np.maximum(a[m], b[m])
+        hit = (la[m] | lb[m]).astype(np.float64)
+        for k_, h, c in zip(*_group_sum(key, hit)):
+            tot = pairs.get(k_, (0.0, 0))
+            pairs[k_] = (tot[0] + h, tot[1] + c)
+    parent = np.arange(int(labels.max()) + 1)
+
+    def find(x):
+        while parent[x] != x:
+            x = parent[x]
+        return x
+
+    for k_ in sorted(pairs):
+        h, c = pairs[k_]
+        if h < min_share * c:
+            a, b = divmod(int(k_), int(labels.max()) + 1)
+            ra, rb = find(a), find(b)
+            parent[max(ra, rb)] = min(ra, rb)
+    root = np.array([find(x) for x in range(len(parent))])
+    return root[labels].astype(np.int32)
+
+
+def _group_sum(key: np.ndarray, val: np.ndarray):
+    u, inv, cnt = np.unique(key, return_inverse=True, return_counts=True)
+    return u, np.bincount(inv, weights=val, minlength=len(u)), cnt
+
+
+def _enclosed(labels: np.ndarray, wall: np.ndarray, min_share: float) -> np.ndarray:
+    """Regions whose rim is mostly wall evidence or another room (doorways) kept; the rest
+    (ground and roofs outside, seen through windows) dropped."""
+    import cv2
+
+    from scipy import ndimage
+
+    out = labels.copy()
+    h, w = labels.shape
+    for r, sl in enumerate(ndimage.find_objects(labels), start=1):
+        if sl is None:
+            continue
+        win = (slice(max(0, sl[0].start - 2), min(h, sl[0].stop + 2)), slice(max(0, sl[1].start - 2), min(w, sl[1].stop + 2)))
+        lab = labels[win]
+        reg = lab == r
+        rim = cv2.dilate(reg.astype(np.uint8), _disk(1)).astype(bool) & ~reg
+        closed = wall[win][rim] | (lab[rim] > 0)
+        if closed.size and closed.mean() < min_share:
+            out[win][reg] = 0
+    return out
 
 
 def _relabel(labels: np.ndarray, cell: float, min_area: float) -> tuple[np.ndarray, int, int]:
@@ -254,19 +332,29 @@ def split_rooms(xyz: np.ndarray, storey, bp: dict, cell: float, stations: np.nda
     ReconstructionError
         No free space bounded by walls (no room) in the storey.
     """
-    grid, free, _ = free_space(xyz, storey, bp, cell)
+    grid, free, wall, lintel = free_space(xyz, storey, bp, cell)
     st = np.zeros((0, 3)) if stations is None else np.asarray(stations, dtype=np.float64).reshape(-1, 3)
     flat, ok = grid.index(st[:, :2])
     st_cells = [divmod(int(f), grid.shape[1]) for f, o in zip(flat, ok) if o]
     markers, n, _ = _seeds(free, cell, bp, st_cells)
     r = 0.5 * bp["max_door_width"] / cell
     labels = _grow(_bodies(free, markers, r), free, int(np.ceil(GROW_STEPS * r)))
-    labels, k, dropped = _relabel(labels, cell, bp["min_room_area"])
+    labels, _, dropped = _relabel(labels, cell, bp["min_room_area"])
+    if lintel is not None:
+        labels = _merge_open_necks(labels, lintel, bp["lintel_share"])
+    n_open = int(labels.max())
+    labels, k, _ = _relabel(_enclosed(labels, wall, bp["min_enclosure"]), cell, bp["min_room_area"])
+    if k < n_open:
+        notes_open = [f"storey {storey.index}: {n_open - k} free region(s) with an open rim (outside, seen "
+                      "through openings) left out"]
+    else:
+        notes_open = []
     if k == 0:
         raise ReconstructionError(f"storey {storey.index} (floor {storey.elevation:.2f} m): no free space of "
                                   f"at least {bp['min_room_area']} m^2 bounded by walls: no room to model")
     notes = [f"storey {storey.index}: {dropped} free region(s) under {bp['min_room_area']} m^2 "
              "(niches, reveals) left out"] if dropped else []
+    notes += notes_open
     room_of_station = labels.flat[flat] * ok if len(st) else np.zeros(0, dtype=np.int32)
     per_room = tuple(st[room_of_station == r + 1] for r in range(k))
     partial = tuple(bool(len(st)) and not len(s) for s in per_room)

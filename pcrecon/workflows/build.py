@@ -158,8 +158,15 @@ def _exporter(module: str, func: str):
 def build(path_or_cloud, outdir: str | os.PathLike | None = None, params: dict | None = None,
           progress: Progress | None = None, ifc: bool = True, schema: str = "IFC4",
           wall_thickness: float = 0.2, write: bool = True, processes: bool = False,
-          stations=None, ifc_options: dict | None = None) -> BuildingModel:
-    """Reconstruct a Manhattan interior and write its outputs.
+          stations=None, ifc_options: dict | None = None, single_room: bool | None = None):
+    """Reconstruct a Manhattan interior, or a whole building, and write its outputs.
+
+    A scan of one storey holding one room goes the single-room path
+    (:func:`pcrecon.manhattan.reconstruct.reconstruct`, unchanged); a scan of
+    several rooms or storeys gives a :class:`pcrecon.building.model.Building`
+    (:func:`pcrecon.building.reconstruct.reconstruct_building`), written under
+    the same output names.  :func:`reconstruct_scan` decides and says why in
+    ``stats["path"]``.
 
     Parameters
     ----------
@@ -190,10 +197,14 @@ def build(path_or_cloud, outdir: str | os.PathLike | None = None, params: dict |
         stand between (see :mod:`pcrecon.manhattan.stations`).
     ifc_options : dict, optional
         More keyword parameters of :func:`pcrecon.export.ifc.write_ifc` (``crs``, ``datum``, ...).
+    single_room : bool, optional
+        True: always the single-room path (today's, without the storey and room
+        split: a large open-plan room whose furniture could look like partitions);
+        None: decided from the scan.
 
     Returns
     -------
-    BuildingModel
+    BuildingModel or Building
         ``model.stats["outputs"]`` lists the files written, ``model.stats["timing"]``
         includes ``read`` and ``write``.
     """
@@ -230,7 +241,7 @@ def build(path_or_cloud, outdir: str | os.PathLike | None = None, params: dict |
         ok = False
         try:
             model = _build(path_or_cloud, outdir, params, progress, ifc, names, schema, wall_thickness, write,
-                           writers, t0, stations, ifc_options)
+                           writers, t0, stations, ifc_options, single_room)
             ok = True
             return model
         finally:
@@ -254,7 +265,7 @@ def _stations_local(path_or_cloud, cloud, stations):
 
 
 def _build(path_or_cloud, outdir, params, progress, ifc, names, schema, wall_thickness, write, writers, t0,
-           stations=None, ifc_options=None):
+           stations=None, ifc_options=None, single_room=None):
     import threading
 
     from pcrecon.cloud import PointCloud
@@ -288,9 +299,8 @@ def _build(path_or_cloud, outdir, params, progress, ifc, names, schema, wall_thi
     # the pose search's start) while the prefetch thread finishes; a module it
     # needs that is still being imported there is waited for by the import
     # system's per-module lock.
-    from pcrecon.manhattan.reconstruct import reconstruct
-
-    model = reconstruct(cloud, params=params, progress=sub, stations=_stations_local(path_or_cloud, cloud, stations))
+    model = reconstruct_scan(cloud, params=params, progress=sub, stations=_stations_local(path_or_cloud, cloud, stations),
+                             single_room=single_room)
     prefetch.join()
     model.stats["timing"]["read"] = t_read
     if not write:
@@ -343,6 +353,42 @@ def _build(path_or_cloud, outdir, params, progress, ifc, names, schema, wall_thi
         else:
             fn(tmp / "report.json", model, extra=extra)
     report(progress, "done", 1.0)
+    return model
+
+
+def reconstruct_scan(cloud, params: dict | None = None, progress=None, stations=None, single_room: bool | None = None):
+    """One room (:class:`BuildingModel`) or a whole building (:class:`~pcrecon.building.model.Building`).
+
+    The storeys and rooms are found first (:func:`pcrecon.building.reconstruct.plan_building`);
+    one storey with one room, or a scan whose storeys cannot be decided (the
+    single-room method then gives its own answer or its own refusal), goes
+    :func:`pcrecon.manhattan.reconstruct.reconstruct` on the whole cloud exactly
+    as before.  ``stats["path"]`` says which path was taken and why.
+    """
+    from pcrecon.building import params as bprm
+    from pcrecon.errors import ReconstructionError
+    from pcrecon.manhattan.reconstruct import reconstruct
+
+    _, room_params = bprm.split(params)
+    if single_room:
+        path = {"decision": "single room", "reason": "asked for (single_room=True)"}
+    else:
+        from pcrecon.building.reconstruct import plan_building, reconstruct_building
+
+        try:
+            plan = plan_building(cloud.xyz, params, stations)
+        except ReconstructionError as exc:
+            path = {"decision": "single room", "reason": f"storeys and rooms undecided ({exc})"}
+        else:
+            path = {"decision": "single room", "reason": "one storey holding one room",
+                    "storeys": len(plan.storeys), "rooms": plan.n_rooms, "timing": plan.stats["timing"]}
+            if not plan.single:
+                building = reconstruct_building(cloud, params, progress, stations, plan=plan)
+                building.stats["path"] = {**path, "decision": "building",
+                                          "reason": f"{len(plan.storeys)} storey(s), {plan.n_rooms} room(s)"}
+                return building
+    model = reconstruct(cloud, params=room_params or params, progress=progress, stations=stations)
+    model.stats["path"] = path
     return model
 
 
