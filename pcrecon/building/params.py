@@ -30,14 +30,20 @@ DEFAULTS: dict = {
     "room_cell": (None, "plan cell of the free-space map, m (auto: 5 cm, at least 1.2 spacings)"),
     "wall_band": ((1.0, 2.0), "heights above the floor whose points are wall evidence: above desks "
                               "and chairs, below door heads (a doorway stays free)"),
-    "floor_band": (0.1, "points within this of a floor level show the floor, m"),
-    "top_band": (2.0, "points this far above the floor and higher show the ceiling (or a lintel), m"),
+    "floor_band": (0.1, "points within this of a floor / ceiling level show the floor / ceiling, m"),
+    "top_band": (2.0, "a ceiling level is at least this far above the floor, m (below: a table or a shelf)"),
     "max_door_width": (1.1, "widest doorway: a free-space neck narrower than this separates two rooms "
                             "(a corridor must be wider), m"),
     "door_head": (2.15, "highest door head above the floor, m: wall evidence above it up to the ceiling is a "
                         "wall or a lintel, never furniture or an open doorway"),
+    "lintel_band": (0.3, "height of the band above the door heads whose points show walls and lintels, m "
+                         "(furniture stays below it; capped under the lowest ceiling)"),
     "lintel_share": (0.5, "two regions stay apart only when this share of the cut between them lies under "
                           "wall evidence above the door heads (a lintel; furniture narrowing a corridor has none)"),
+    "min_passage": (0.5, "narrowest passage between two regions that can join them into one room, m "
+                         "(two grown regions touching at a corner do not)"),
+    "sill_band": (0.3, "wall evidence for a room's rim starts this far above the floor, m (under the window "
+                       "sills, above skirting and floor clutter)"),
     "min_enclosure": (0.5, "share of a room's rim that must be wall evidence or another room (ground and "
                            "roofs outside, seen through windows, have an open rim)"),
     "max_partition": (0.2, "thickest partition: a wall point goes to the nearest room within half of "

@@ -2,9 +2,10 @@
 
 On a plan grid of the storey:
 
-* **seen**: cells where the floor (points near a floor level) or the ceiling /
-  a lintel (points ``top_band`` above the floor or higher) was seen, holes up
-  to ``fill_gap`` closed;
+* **seen**: cells where the floor or the ceiling was seen (points within
+  ``floor_band`` of one of the storey's floor / ceiling levels), holes up to
+  ``fill_gap`` closed: a doorway's head and a window's reveal are below the
+  ceiling, so only the floor joins two rooms through a doorway;
 * **wall**: cells with points in the ``wall_band`` (above desks, below door
   heads), widened by one cell;
 * **free** = seen and not wall.  A doorway is free (nothing at mid height),
@@ -41,6 +42,8 @@ from pcrecon.errors import ReconstructionError
 WALL_WIDEN = 1
 #: growth of the rooms' bodies into the free cells left, in door half widths (corners, doorways)
 GROW_STEPS = 3
+#: thinnest band above the door heads that can show lintels, m
+MIN_LINTEL_BAND = 0.04
 #: margin of the plan grid around the seen ceiling, m
 GRID_MARGIN = 0.5
 
@@ -123,23 +126,35 @@ def _wall_map(grid: PlanGrid, xy: np.ndarray, cell: float, bp: dict) -> np.ndarr
     return cv2.dilate(wall.astype(np.uint8), _disk(WALL_WIDEN)).astype(bool)
 
 
-def free_space(xyz: np.ndarray, storey, bp: dict, cell: float) -> tuple[PlanGrid, np.ndarray, np.ndarray, np.ndarray]:
-    """(grid, free, wall, lintel) maps of one storey's points (a sample is enough).
+def _near_levels(z: np.ndarray, levels, band: float) -> np.ndarray:
+    """Points within ``band`` of any of the levels."""
+    lv = np.sort(np.asarray(levels, dtype=np.float64))
+    if not lv.size:
+        return np.zeros(len(z), dtype=bool)
+    j = np.clip(np.searchsorted(lv, z), 1, max(lv.size - 1, 1))
+    d = np.minimum(np.abs(z - lv[j - 1]), np.abs(z - lv[np.minimum(j, lv.size - 1)]))
+    return d < band
 
-    ``lintel``: wall evidence between the highest door head and the lowest
-    ceiling (None when the ceilings are too low for that band): walls and the
-    lintels over doorways, not the furniture that narrows a room below it.
+
+def free_space(xyz: np.ndarray, storey, bp: dict, cell: float) -> tuple[PlanGrid, np.ndarray, np.ndarray, np.ndarray]:
+    """(grid, free, rim, lintel) maps of one storey's points (a sample is enough).
+
+    ``rim``: wall evidence at any height below the ceiling (the wall band, below
+    the sills, above the door heads): what closes a room's outline.
+
+    ``lintel``: wall evidence in ``lintel_band`` above the highest door head,
+    below the lowest ceiling (None when the ceilings leave no such band): walls
+    and the lintels over doorways, not the furniture that narrows a room below it.
     """
     import cv2
 
     z, floor = xyz[:, 2], storey.elevation
-    top_hi = (max(storey.ceilings) if storey.ceilings else np.inf) + 2 * bp["floor_band"]
-    top = (z >= floor + bp["top_band"]) & (z <= top_hi)
+    top = _near_levels(z, storey.ceilings, bp["floor_band"]) & (z >= floor + bp["top_band"])
     if np.count_nonzero(top) < 3:
         raise ReconstructionError(f"storey {storey.index}: no ceiling points above {floor + bp['top_band']:.2f} m: "
                                   "not a building interior")
     grid = plan_grid(xyz[top, :2], cell, bp["max_plan_cells"])
-    near_floor = np.min(np.abs(z[:, None] - np.asarray(storey.floors)[None, :]), axis=1) < bp["floor_band"]
+    near_floor = _near_levels(z, storey.floors, bp["floor_band"])
     seen = (_count(grid, xyz[top, :2]) + _count(grid, xyz[near_floor, :2])) > 0
     k = int(np.ceil(bp["fill_gap"] / (2 * cell)))
     seen = cv2.morphologyEx(seen.astype(np.uint8), cv2.MORPH_CLOSE, _disk(k)).astype(bool)
@@ -147,10 +162,16 @@ def free_space(xyz: np.ndarray, storey, bp: dict, cell: float) -> tuple[PlanGrid
     wall = _wall_map(grid, xyz[(z >= floor + lo_b) & (z <= floor + hi_b), :2], cell, bp)
     lintel = None
     l_lo = floor + bp["door_head"]
-    l_hi = (min(storey.ceilings) if storey.ceilings else floor + bp["top_band"]) - bp["floor_band"]
-    if l_hi - l_lo >= bp["floor_band"]:
+    l_hi = min(l_lo + bp["lintel_band"], (min(storey.ceilings) if storey.ceilings else np.inf) - 0.5 * bp["floor_band"])
+    if l_hi - l_lo >= MIN_LINTEL_BAND:
         lintel = _wall_map(grid, xyz[(z >= l_lo) & (z <= l_hi), :2], cell, bp)
-    return grid, seen & ~wall, wall, lintel
+        # mid-height evidence is a wall where the wall goes on above the door
+        # heads: furniture (a cabinet, a bookcase) does not, and does not cut the free space
+        wall &= cv2.dilate(lintel.astype(np.uint8), _disk(WALL_WIDEN + 1)).astype(bool)
+    # the rim of a room: also the wall under the windows' sills
+    low = _wall_map(grid, xyz[(z >= floor + bp["sill_band"]) & (z <= floor + lo_b), :2], cell, bp)
+    rim = wall | low | (lintel if lintel is not None else False)
+    return grid, seen & ~wall, rim, lintel
 
 
 def _drop_specks(wall: np.ndarray, cell: float, min_piece: float) -> np.ndarray:
@@ -228,12 +249,14 @@ def _grow(labels: np.ndarray, free: np.ndarray, steps: int) -> np.ndarray:
     return lab.astype(np.int32)
 
 
-def _merge_open_necks(labels: np.ndarray, lintel: np.ndarray, min_share: float) -> np.ndarray:
+def _merge_open_necks(labels: np.ndarray, lintel: np.ndarray, min_share: float, cell: float,
+                      min_passage: float) -> np.ndarray:
     """Neighbour regions merged where the cut between them has no lintel over it.
 
     A doorway's cut lies inside its wall, under the lintel: the wall band above
     the door heads holds points there.  A neck made by furniture (cabinets
-    facing each other across a corridor) has only ceiling above it.
+    facing each other across a corridor) has only ceiling above it.  Regions
+    touching over less than ``min_passage`` (corners of two grown regions) stay apart.
     """
     pairs: dict = {}
     for a, b in ((labels[1:, :], labels[:-1, :]), (labels[:, 1:], labels[:, :-1])):
@@ -254,7 +277,7 @@ def _merge_open_necks(labels: np.ndarray, lintel: np.ndarray, min_share: float) 
 
     for k_ in sorted(pairs):
         h, c = pairs[k_]
-        if h < min_share * c:
+        if h < min_share * c and c * cell / np.sqrt(2.0) >= min_passage:
             a, b = divmod(int(k_), int(labels.max()) + 1)
             ra, rb = find(a), find(b)
             parent[max(ra, rb)] = min(ra, rb)
@@ -341,7 +364,7 @@ def split_rooms(xyz: np.ndarray, storey, bp: dict, cell: float, stations: np.nda
     labels = _grow(_bodies(free, markers, r), free, int(np.ceil(GROW_STEPS * r)))
     labels, _, dropped = _relabel(labels, cell, bp["min_room_area"])
     if lintel is not None:
-        labels = _merge_open_necks(labels, lintel, bp["lintel_share"])
+        labels = _merge_open_necks(labels, lintel, bp["lintel_share"], cell, bp["min_passage"])
     n_open = int(labels.max())
     labels, k, _ = _relabel(_enclosed(labels, wall, bp["min_enclosure"]), cell, bp["min_room_area"])
     if k < n_open:
