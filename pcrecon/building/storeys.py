@@ -25,6 +25,13 @@ import numpy as np
 
 from pcrecon.errors import ReconstructionError
 
+#: a scanner's head stands at most this high over its floor, m (tripods: 1.2-2 m)
+MAX_HEAD_HEIGHT = 2.5
+#: ... and at least this high (as :func:`pcrecon.manhattan.stations.station_levels`), m
+MIN_HEAD_HEIGHT = 0.3
+#: fewest points around a station to decide its floor
+MIN_COLUMN_POINTS = 100
+
 
 @dataclass(frozen=True)
 class StoreyLevels:
@@ -125,14 +132,37 @@ def find_storeys(xyz: np.ndarray, bp: dict, stations: np.ndarray | None = None) 
 def _floor_candidates(xyz, planes, pos, floor_like, ceiling_like, slab_of, band, stations) -> list[int]:
     """Plane indices of the floors: those the stations stand on, else floor-like planes not under a slab."""
     if stations is not None and len(stations):
-        from pcrecon.manhattan.stations import station_levels
-
-        lv = station_levels(xyz, planes, band, np.asarray(stations, dtype=np.float64))
-        got = sorted({int(np.argmin(np.abs(pos - f))) for f in lv.floors if np.isfinite(f)})
+        got = _station_floors(xyz, planes, pos, band, np.asarray(stations, dtype=np.float64))
         if got:
             return got
+    # a floor: floor-like, not the underside of a slab, and the lowest one or over a slab
     under = set(slab_of.values())
-    return [i for i in range(len(pos)) if floor_like[i] and i not in under]
+    cand = [i for i in range(len(pos)) if floor_like[i] and i not in under]
+    return cand[:1] + [i for i in cand[1:] if i in slab_of]
+
+
+def _station_floors(xyz, planes, pos, band, stations) -> list[int]:
+    """Plane indices the stations stand on.
+
+    As :func:`pcrecon.manhattan.stations.station_levels` (its column radius, its
+    share of the column's points), but the floor is the *highest* plane under the
+    head holding that share, not the one holding most: in a building the column
+    of an upper storey's station also holds the ceilings of the storeys below
+    (scanned from their own stations), and the floor a scanner stands on hides
+    everything under it.
+    """
+    from pcrecon.manhattan.stations import COLUMN_RADIUS, LEVEL_MIN_SHARE, _on_planes
+
+    which, _ = _on_planes(xyz[:, 2], planes, band)
+    got = set()
+    for s in stations:
+        near = (which >= 0) & (np.hypot(xyz[:, 0] - s[0], xyz[:, 1] - s[1]) < COLUMN_RADIUS)
+        cnt = np.bincount(which[near], minlength=len(pos)).astype(np.float64)
+        cnt[(pos >= s[2] - MIN_HEAD_HEIGHT) | (pos < s[2] - MAX_HEAD_HEIGHT)] = 0.0
+        ok = np.flatnonzero(cnt >= LEVEL_MIN_SHARE * max(cnt.sum(), 1.0))
+        if ok.size and cnt.sum() >= MIN_COLUMN_POINTS:
+            got.add(int(ok[-1]))  # (pos ascending: the highest)
+    return sorted(got)
 
 
 def _group(pos, cov, floors, ceiling_like, slab_of, bp) -> list[StoreyLevels]:
