@@ -48,8 +48,9 @@ DEFAULTS: dict = {
                            "roofs outside, seen through windows, have an open rim)"),
     "max_partition": (0.2, "thickest partition: a wall point goes to the nearest room within half of "
                            "it beyond the free space, so its two faces go to their two rooms, m"),
-    "fill_gap": (0.25, "holes in the seen ceiling/floor up to this size are closed (occlusion, "
-                       "sparse far parts), m"),
+    "fill_gap": (0.6, "holes in the seen ceiling/floor up to this size are closed, m: far from a station "
+                      "the floor and ceiling are seen as rings tens of cm apart (a 1 degree step at 3 m "
+                      "and grazing incidence); walls are cut out after, so no room joins another through it"),
     "min_room_area": (1.0, "smallest room, m^2 (a smaller free region is a niche or a reveal)"),
     "min_wall_piece": (0.3, "shortest piece of wall evidence, m (a stray return or a chair back is shorter; "
                             "the jamb of a doorway in a partition is its thickness deep but a wall's length long)"),

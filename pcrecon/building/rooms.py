@@ -122,8 +122,10 @@ def _disk(radius_cells: int) -> np.ndarray:
 def _wall_map(grid: PlanGrid, xy: np.ndarray, cell: float, bp: dict) -> np.ndarray:
     import cv2
 
-    wall = _drop_specks(_count(grid, xy) >= bp["min_wall_points"], cell, bp["min_wall_piece"])
-    return cv2.dilate(wall.astype(np.uint8), _disk(WALL_WIDEN)).astype(bool)
+    # widened first: a wall seen sparsely (far, at grazing incidence) is a dotted
+    # line of cells, whose dots would each be a speck
+    wall = cv2.dilate((_count(grid, xy) >= bp["min_wall_points"]).astype(np.uint8), _disk(WALL_WIDEN))
+    return _drop_specks(wall.astype(bool), cell, bp["min_wall_piece"])
 
 
 def _near_levels(z: np.ndarray, levels, band: float) -> np.ndarray:
@@ -361,8 +363,11 @@ def split_rooms(xyz: np.ndarray, storey, bp: dict, cell: float, stations: np.nda
     st_cells = [divmod(int(f), grid.shape[1]) for f, o in zip(flat, ok) if o]
     markers, n, _ = _seeds(free, cell, bp, st_cells)
     r = 0.5 * bp["max_door_width"] / cell
-    labels = _grow(_bodies(free, markers, r), free, int(np.ceil(GROW_STEPS * r)))
+    steps = int(np.ceil(GROW_STEPS * r))
+    labels = _grow(_bodies(free, markers, r), free, steps)
     labels, _, dropped = _relabel(labels, cell, bp["min_room_area"])
+    # the cells of the small regions left out go to the rooms they open into
+    labels = _grow(labels, free, steps)
     if lintel is not None:
         labels = _merge_open_necks(labels, lintel, bp["lintel_share"], cell, bp["min_passage"])
     n_open = int(labels.max())
