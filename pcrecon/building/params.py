@@ -46,6 +46,8 @@ DEFAULTS: dict = {
                        "sills, above skirting and floor clutter)"),
     "min_enclosure": (0.5, "share of a room's rim that must be wall evidence or another room (ground and "
                            "roofs outside, seen through windows, have an open rim)"),
+    "min_enclosure_partial": (0.25, "the same for a region without a station when stations are known: a "
+                                    "room seen only through its doorway is closed where it was seen"),
     "max_partition": (0.2, "thickest partition: a wall point goes to the nearest room within half of "
                            "it beyond the free space, so its two faces go to their two rooms, m"),
     "fill_gap": (0.6, "holes in the seen ceiling/floor up to this size are closed, m: far from a station "

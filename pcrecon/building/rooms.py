@@ -40,8 +40,9 @@ from pcrecon.errors import ReconstructionError
 
 #: cells a wall mask is widened by (a partition seen at grazing incidence has gaps)
 WALL_WIDEN = 1
-#: growth of the rooms' bodies into the free cells left, in door half widths (corners, doorways)
-GROW_STEPS = 3
+#: growth of the rooms' bodies into the free cells left, in door half widths: the corners
+#: (0.4 r) and through a doorway; what lies farther beyond a doorway is a room of its own
+GROW_STEPS = 2
 #: thinnest band above the door heads that can show lintels, m
 MIN_LINTEL_BAND = 0.04
 #: margin of the plan grid around the seen ceiling, m
@@ -251,14 +252,32 @@ def _grow(labels: np.ndarray, free: np.ndarray, steps: int) -> np.ndarray:
     return lab.astype(np.int32)
 
 
+def _regions(free: np.ndarray, markers: np.ndarray, r: float, cell: float, bp: dict) -> tuple[np.ndarray, int]:
+    """Seeds -> bodies -> grown a door width into the free cells left; what is still
+    left (the part of a room seen through its doorway, with no core of its own)
+    becomes regions of its own.  Returns (labels, number of small regions dropped)."""
+    import cv2
+
+    steps = int(np.ceil(GROW_STEPS * r))
+    labels = _grow(_bodies(free, markers, r), free, steps)
+    rest = free & (labels == 0)
+    n, comp = cv2.connectedComponents(rest.astype(np.uint8), connectivity=4)
+    if n > 1:
+        labels = np.where(rest, comp + labels.max(), labels).astype(np.int32)
+    labels, _, dropped = _relabel(labels, cell, bp["min_room_area"])
+    # the cells of the small regions left out go to the rooms they open into
+    return _grow(labels, free, steps), dropped
+
+
 def _merge_open_necks(labels: np.ndarray, lintel: np.ndarray, min_share: float, cell: float,
-                      min_passage: float) -> np.ndarray:
+                      min_passage: float, with_station=()) -> np.ndarray:
     """Neighbour regions merged where the cut between them has no lintel over it.
 
     A doorway's cut lies inside its wall, under the lintel: the wall band above
     the door heads holds points there.  A neck made by furniture (cabinets
     facing each other across a corridor) has only ceiling above it.  Regions
-    touching over less than ``min_passage`` (corners of two grown regions) stay apart.
+    touching over less than ``min_passage`` (corners of two grown regions) stay apart,
+    and so do two regions that each hold a station (two rooms, each scanned).
     """
     pairs: dict = {}
     for a, b in ((labels[1:, :], labels[:-1, :]), (labels[:, 1:], labels[:, :-1])):
@@ -271,6 +290,8 @@ def _merge_open_necks(labels: np.ndarray, lintel: np.ndarray, min_share: float, 
             tot = pairs.get(k_, (0.0, 0))
             pairs[k_] = (tot[0] + h, tot[1] + c)
     parent = np.arange(int(labels.max()) + 1)
+    scanned = np.zeros(len(parent), dtype=bool)
+    scanned[np.asarray(with_station, dtype=np.int64)] = True
 
     def find(x):
         while parent[x] != x:
@@ -282,7 +303,10 @@ def _merge_open_necks(labels: np.ndarray, lintel: np.ndarray, min_share: float, 
         if h < min_share * c and c * cell / np.sqrt(2.0) >= min_passage:
             a, b = divmod(int(k_), int(labels.max()) + 1)
             ra, rb = find(a), find(b)
+            if ra == rb or (scanned[ra] and scanned[rb]):
+                continue
             parent[max(ra, rb)] = min(ra, rb)
+            scanned[min(ra, rb)] |= scanned[max(ra, rb)]
     root = np.array([find(x) for x in range(len(parent))])
     return root[labels].astype(np.int32)
 
@@ -292,9 +316,9 @@ def _group_sum(key: np.ndarray, val: np.ndarray):
     return u, np.bincount(inv, weights=val, minlength=len(u)), cnt
 
 
-def _enclosed(labels: np.ndarray, wall: np.ndarray, min_share: float) -> np.ndarray:
+def _enclosed(labels: np.ndarray, wall: np.ndarray, min_share: np.ndarray) -> np.ndarray:
     """Regions whose rim is mostly wall evidence or another room (doorways) kept; the rest
-    (ground and roofs outside, seen through windows) dropped."""
+    (ground and roofs outside, seen through windows) dropped; ``min_share`` per label."""
     import cv2
 
     from scipy import ndimage
@@ -309,7 +333,7 @@ def _enclosed(labels: np.ndarray, wall: np.ndarray, min_share: float) -> np.ndar
         reg = lab == r
         rim = cv2.dilate(reg.astype(np.uint8), _disk(1)).astype(bool) & ~reg
         closed = wall[win][rim] | (lab[rim] > 0)
-        if closed.size and closed.mean() < min_share:
+        if closed.size and closed.mean() < min_share[r]:
             out[win][reg] = 0
     return out
 
@@ -363,15 +387,17 @@ def split_rooms(xyz: np.ndarray, storey, bp: dict, cell: float, stations: np.nda
     st_cells = [divmod(int(f), grid.shape[1]) for f, o in zip(flat, ok) if o]
     markers, n, _ = _seeds(free, cell, bp, st_cells)
     r = 0.5 * bp["max_door_width"] / cell
-    steps = int(np.ceil(GROW_STEPS * r))
-    labels = _grow(_bodies(free, markers, r), free, steps)
-    labels, _, dropped = _relabel(labels, cell, bp["min_room_area"])
-    # the cells of the small regions left out go to the rooms they open into
-    labels = _grow(labels, free, steps)
+    labels, dropped = _regions(free, markers, r, cell, bp)
     if lintel is not None:
-        labels = _merge_open_necks(labels, lintel, bp["lintel_share"], cell, bp["min_passage"])
+        with_station = np.unique(np.array([labels[i, j] for i, j in st_cells if labels[i, j] > 0], dtype=np.int64))
+        labels = _merge_open_necks(labels, lintel, bp["lintel_share"], cell, bp["min_passage"], with_station)
     n_open = int(labels.max())
-    labels, k, _ = _relabel(_enclosed(labels, wall, bp["min_enclosure"]), cell, bp["min_room_area"])
+    # a room seen only through its doorway (stations known, none inside) has an open
+    # rim where it was not seen: a lower share closes it
+    scanned = np.unique(np.array([labels[i, j] for i, j in st_cells if labels[i, j] > 0], dtype=np.int64))
+    need = np.full(int(labels.max()) + 1, bp["min_enclosure"] if not st_cells else bp["min_enclosure_partial"])
+    need[scanned] = bp["min_enclosure"]
+    labels, k, _ = _relabel(_enclosed(labels, wall, need), cell, bp["min_room_area"])
     if k < n_open:
         notes_open = [f"storey {storey.index}: {n_open - k} free region(s) with an open rim (outside, seen "
                       "through openings) left out"]
