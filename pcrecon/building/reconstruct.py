@@ -289,8 +289,8 @@ def reconstruct_building(cloud, params: dict | None = None, progress=None, stati
     rooms, notes = _rooms(plan, jobs, map_items(run, jobs))
     t_rooms = time.perf_counter() - t
     if not rooms:
-        raise ReconstructionError(f"none of the {len(jobs)} room(s) found could be modelled: "
-                                  + "; ".join(n for n in notes[:3]))
+        first = notes[0].split(": not modelled: ", 1)[-1] if notes else "no room"
+        raise ReconstructionError(f"none of the {len(jobs)} room(s) found could be modelled (the first: {first})")
     storeys = _storeys(plan, rooms)
     t = time.perf_counter()
     report(progress, "building: shared walls", 0.92)

@@ -43,6 +43,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--datum", type=float, default=0.0, metavar="M",
                         help="IFC elevation of the lowest floor on the project datum, m (default 0.00)")
     # scanner positions decide the room's floor and ceiling (issue 17)
+    # whole buildings (issue 18): a scan of several rooms or storeys is split into them
+    parser.add_argument("--single-room", action="store_true",
+                        help="model the scan as one room, as before whole buildings were found (an open-plan "
+                             "room whose free-standing partitions look like walls; skips the storey and room split)")
     parser.add_argument("--stations", default=None, metavar="FILE",
                         help="scanner positions, one 'x y z' per line in the scan's coordinates "
                              "(default: the E57 scan poses, else estimated from the scan)")
@@ -73,8 +77,13 @@ def run(args: argparse.Namespace) -> int:
     with CliProgress("build", disable=True if args.quiet else None) as bar:
         model = build(args.scan, outdir, params=params_from_args(args), progress=bar,
                       ifc=not args.no_ifc, schema=args.schema, wall_thickness=args.wall_thickness,
-                      processes=True, ifc_options=ifc_options, stations=args.stations)
+                      processes=True, ifc_options=ifc_options, stations=args.stations,
+                      single_room=True if getattr(args, "single_room", False) else None)
     st = model.stats
+    if "extent_pose" not in st:  # a whole building (pcrecon.building.model.Building)
+        _print_building(model)
+        print(f"outputs in {outdir.resolve()}: {', '.join(st['outputs'])}")
+        return 0
     size = st["extent_pose"]["size"]
     kinds = [o.kind for o in model.openings]
     print(f"room {size[0]:.2f} x {size[1]:.2f} x {size[2]:.2f} m, rotation {st['rotation_deg']:.3f} deg, "
@@ -83,6 +92,19 @@ def run(args: argparse.Namespace) -> int:
           f"({st['points']['input']:,} points, {st['timing']['end_to_end']:.1f} s)")
     print(f"outputs in {outdir.resolve()}: {', '.join(st['outputs'])}")
     return 0
+
+
+def _print_building(b) -> None:
+    """One line per storey: its rooms, walls, doors and windows."""
+    st = b.stats
+    print(f"{len(b.storeys)} storey(s), {len(b.rooms)} room(s) ({st['rooms_found']} found), {len(b.walls)} walls, "
+          f"{len(b.openings)} openings ({st['points']['input']:,} points, "
+          f"{st['timing'].get('end_to_end', st['timing']['total']):.1f} s)")
+    for s in b.storeys:
+        rooms = b.rooms_of(s.index)
+        part = sum(r.observed == "partial" for r in rooms)
+        print(f"  storey {s.name} at {s.elevation:.2f} m: {len(rooms)} room(s)"
+              + (f", {part} partially observed" if part else ""))
 
 
 def _ifc_options(args: argparse.Namespace) -> dict:
