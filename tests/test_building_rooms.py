@@ -121,3 +121,21 @@ def test_single_room_samples_take_todays_path(sample, tmp_path):
     ra = json.loads((tmp_path / "auto" / "report.json").read_text())
     rb = json.loads((tmp_path / "forced" / "report.json").read_text())
     assert strip(ra) == strip(rb)
+
+
+def test_room_seen_only_through_its_doorway_is_partial_not_merged():
+    b = random_building(2, storeys=1, rooms=4, drop_station=True)
+    cloud, st = scan_building(b, seed=0, step_deg=STEP)
+    res = reconstruct_building(cloud, stations=st - cloud.offset)
+    s = score(res, b.truth)
+    from shapely.geometry import Polygon
+
+    partial = [r for r in res.rooms if r.observed == "partial"]
+    assert len(partial) == 1
+    # what was seen of it lies inside the room without a station (modelled as far as seen)
+    unscanned = [r for r in b.truth.rooms if not r.has_station]
+    seen = Polygon(partial[0].footprint)
+    assert seen.intersection(Polygon(unscanned[0].footprint)).area >= 0.9 * seen.area
+    # every scanned room is found whole: the unscanned one was not merged into a neighbour
+    assert s.merged == 0
+    assert all(r.iou >= 0.9 for r in s.rooms if r.has_station)

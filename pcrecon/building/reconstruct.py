@@ -197,21 +197,53 @@ def _rooms(plan: BuildingPlan, jobs, results) -> tuple[list, list]:
     from pcrecon.building.model import Room
 
     rooms, notes = [], []
+    first = np.cumsum([0] + [sp.count for sp in plan.splits])
     for job, (model, note) in zip(jobs, results):
         r, k, idx, st, partial = job
         if note:
             notes.append(note)
-        if model is None:
-            continue
         storey = plan.storeys[k]
-        lv = [v.elevation for v in model.levels]
         name = f"{k:02d}.{sum(1 for x in rooms if x.storey == k) + 1:02d}"
+        if model is None:
+            if not partial:
+                continue
+            # seen only through a doorway and not modelled: its seen free space stands for it
+            fp = region_outline(plan.splits[k], r - first[k] + 1)
+            if fp is None:
+                continue
+            top = max(storey.ceilings, default=storey.elevation + plan.params["top_band"])
+            rooms.append(Room(len(rooms), name, k, fp, storey.elevation, float(top), None,
+                              np.zeros((0, 3)), "partial"))
+            notes.append(f"room {name}: no scanner station inside and not modelled: its outline is the free "
+                         "space seen through its doorway (partially observed)")
+            continue
+        lv = [v.elevation for v in model.levels]
         rooms.append(Room(len(rooms), name, k, footprint_of(model), float(min(lv, default=storey.elevation)),
                           float(max(lv, default=storey.elevation)), model, np.asarray(st, dtype=np.float64),
                           "partial" if partial else "full"))
         if partial:
             notes.append(f"room {name}: no scanner station inside, modelled as far as seen (partially observed)")
     return rooms, notes
+
+
+def region_outline(split, label: int) -> np.ndarray | None:
+    """Plan outline (k, 2), counter-clockwise, of a room's region of the free-space map
+    (cell centres, simplified within one cell); None for an empty region."""
+    import cv2
+
+    from pcrecon.building.model import polygon_area
+
+    mask = (split.labels == label).astype(np.uint8)
+    cs, _ = cv2.findContours(mask, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
+    if not cs:
+        return None
+    c = cv2.approxPolyDP(max(cs, key=cv2.contourArea), 1.0, True).reshape(-1, 2)
+    if len(c) < 3:
+        return None
+    g = split.grid
+    # (contour points are (column, row) = (y cell, x cell))
+    ring = np.c_[g.origin[0] + (c[:, 1] + 0.5) * g.cell, g.origin[1] + (c[:, 0] + 0.5) * g.cell]
+    return ring if polygon_area(ring) > 0 else ring[::-1]
 
 
 def _storeys(plan: BuildingPlan, rooms) -> tuple:

@@ -277,7 +277,9 @@ def _merge_open_necks(labels: np.ndarray, lintel: np.ndarray, min_share: float, 
     the door heads holds points there.  A neck made by furniture (cabinets
     facing each other across a corridor) has only ceiling above it.  Regions
     touching over less than ``min_passage`` (corners of two grown regions) stay apart,
-    and so do two regions that each hold a station (two rooms, each scanned).
+    and so does a region holding a station: with stations known, each room's
+    region is grown from its station, and what lies beyond without one is a room
+    seen through a doorway, never merged into its neighbour.
     """
     pairs: dict = {}
     for a, b in ((labels[1:, :], labels[:-1, :]), (labels[:, 1:], labels[:, :-1])):
@@ -303,7 +305,7 @@ def _merge_open_necks(labels: np.ndarray, lintel: np.ndarray, min_share: float, 
         if h < min_share * c and c * cell / np.sqrt(2.0) >= min_passage:
             a, b = divmod(int(k_), int(labels.max()) + 1)
             ra, rb = find(a), find(b)
-            if ra == rb or (scanned[ra] and scanned[rb]):
+            if ra == rb or scanned[ra] or scanned[rb]:
                 continue
             parent[max(ra, rb)] = min(ra, rb)
             scanned[min(ra, rb)] |= scanned[max(ra, rb)]
