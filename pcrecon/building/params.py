@@ -58,8 +58,9 @@ DEFAULTS: dict = {
                             "the jamb of a doorway in a partition is its thickness deep but a wall's length long)"),
     "min_wall_points": (2, "points of the wall band a plan cell needs to be wall evidence"),
     "max_plan_cells": (40_000_000, "largest free-space map (a storey of 300 x 300 m at 5 cm)"),
-    "sample": (2_000_000, "points sampled for the storey levels and the plan maps (a 10 M point "
-                          "storey is measured on a seeded sample, assigned in full)"),
+    "sample": (1_000_000, "points sampled for the plan maps (a 10 M point storey is mapped on a seeded "
+                          "sample, its points assigned in full): 5 cm cells of a seen ceiling need no more"),
+    "storey_sample": (300_000, "points sampled for the storey levels: a level holds tens of thousands of them"),
     "seed": (0, "seed of the sampling"),
 }
 

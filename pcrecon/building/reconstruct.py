@@ -36,7 +36,7 @@ from pcrecon.progress import report
 #: plan cell of the free-space map: at least this, m (two cells across a 10 cm partition)
 MIN_ROOM_CELL = 0.05
 #: points the spacing is measured on
-SPACING_SAMPLE = 100_000
+SPACING_SAMPLE = 30_000
 #: ... and at least this many point spacings (each cell of a seen ceiling holds a point)
 CELL_SPACINGS = 1.2
 
@@ -112,7 +112,7 @@ def plan_building(xyz: np.ndarray, params: dict | None = None, stations: np.ndar
     report(progress, "building: storeys", 0.0)
     S = _sample(xyz, int(bp["sample"]), bp["seed"])
     cell = _cell(S, bp)
-    storeys = find_storeys(S, bp, stations)
+    storeys = find_storeys(_sample(S, int(bp["storey_sample"]), bp["seed"]), bp, stations)
     times["storeys"] = time.perf_counter() - t
     t = time.perf_counter()
     s_of = split_by_storey(S[:, 2], storeys)

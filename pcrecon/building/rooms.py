@@ -45,6 +45,8 @@ WALL_WIDEN = 1
 GROW_STEPS = 2
 #: thinnest band above the door heads that can show lintels, m
 MIN_LINTEL_BAND = 0.04
+#: cells around a region's box that hold its rim
+RIM_PAD = 2
 #: margin of the plan grid around the seen ceiling, m
 GRID_MARGIN = 0.5
 
@@ -330,7 +332,8 @@ def _enclosed(labels: np.ndarray, wall: np.ndarray, min_share: np.ndarray) -> np
     for r, sl in enumerate(ndimage.find_objects(labels), start=1):
         if sl is None:
             continue
-        win = (slice(max(0, sl[0].start - 2), min(h, sl[0].stop + 2)), slice(max(0, sl[1].start - 2), min(w, sl[1].stop + 2)))
+        win = (slice(max(0, sl[0].start - RIM_PAD), min(h, sl[0].stop + RIM_PAD)),
+               slice(max(0, sl[1].start - RIM_PAD), min(w, sl[1].stop + RIM_PAD)))
         lab = labels[win]
         reg = lab == r
         rim = cv2.dilate(reg.astype(np.uint8), _disk(1)).astype(bool) & ~reg
