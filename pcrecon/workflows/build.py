@@ -366,18 +366,20 @@ def reconstruct_scan(cloud, params: dict | None = None, progress=None, stations=
     as before.  ``stats["path"]`` says which path was taken and why.
     """
     from pcrecon.building import params as bprm
-    from pcrecon.errors import ReconstructionError
-    from pcrecon.manhattan.reconstruct import reconstruct
+    from pcrecon.errors import PcreconError
+    from pcrecon.manhattan.reconstruct import MIN_POINTS, reconstruct
 
     _, room_params = bprm.split(params)
     if single_room:
         path = {"decision": "single room", "reason": "asked for (single_room=True)"}
+    elif len(cloud.xyz) < MIN_POINTS:
+        path = {"decision": "single room", "reason": f"fewer than {MIN_POINTS} points"}
     else:
         from pcrecon.building.reconstruct import plan_building, reconstruct_building
 
         try:
             plan = plan_building(cloud.xyz, params, stations)
-        except ReconstructionError as exc:
+        except PcreconError as exc:
             path = {"decision": "single room", "reason": f"storeys and rooms undecided ({exc})"}
         else:
             path = {"decision": "single room", "reason": "one storey holding one room",
