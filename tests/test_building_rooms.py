@@ -139,3 +139,16 @@ def test_room_seen_only_through_its_doorway_is_partial_not_merged():
     # every scanned room is found whole: the unscanned one was not merged into a neighbour
     assert s.merged == 0
     assert all(r.iou >= 0.9 for r in s.rooms if r.has_station)
+
+
+def test_rooms_in_parallel_or_serially_give_the_same_building(storey, monkeypatch):
+    import pcrecon.parallel as par
+
+    _, cloud, st = storey
+    a = reconstruct_building(cloud, stations=st)
+    monkeypatch.setattr(par, "workers", lambda: 1)
+    b = reconstruct_building(cloud, stations=st)
+    assert [r.name for r in a.rooms] == [r.name for r in b.rooms]
+    for ra, rb in zip(a.rooms, b.rooms):
+        assert np.array_equal(ra.footprint, rb.footprint)
+        assert np.array_equal(ra.model.solid.vertices, rb.model.solid.vertices)
