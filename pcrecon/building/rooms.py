@@ -1,0 +1,434 @@
+"""Rooms of one storey: its free-space map split at doorways (issue 18).
+
+On a plan grid of the storey:
+
+* **seen**: cells where the floor or the ceiling was seen (points within
+  ``floor_band`` of one of the storey's floor / ceiling levels), holes up to
+  ``fill_gap`` closed: a doorway's head and a window's reveal are below the
+  ceiling, so only the floor joins two rooms through a doorway;
+* **wall**: cells with points in the ``wall_band`` (above desks, below door
+  heads), widened by one cell;
+* **free** = seen and not wall.  A doorway is free (nothing at mid height),
+  a window's jambs are wall, and what is seen through it (ground metres below,
+  neighbours) is neither floor nor ceiling, so free space runs from room to
+  room only through doorways.
+
+Rooms grow from the cores of the free space: the cells farther than half
+``max_door_width`` from any non-free cell, which can only touch through necks
+wider than a door, so each core is one room.  A core widened by that half width
+is the free space a disk of the door's half width sweeps from it (it stops at
+every doorway); the free cells left (corners, the doorways) are grown into cell
+by cell, geodesically, so a doorway is split in its middle.  Known stations seed the
+room they stand in (a station outside every core makes its own seed); with
+stations known, a room without one is ``observed="partial"`` and stays a room
+of its own.  Nothing here assumes walls along the axes: the map is a raster of
+evidence, any wall angle cuts it the same way.
+
+Each point then goes to the room of its cell; a wall point (outside every
+room's free space) to the nearest room within half ``max_partition`` beyond
+the free space (plus the widening), so a partition's two faces go to their
+two rooms.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from pcrecon.errors import ReconstructionError
+
+#: cells a wall mask is widened by (a partition seen at grazing incidence has gaps)
+WALL_WIDEN = 1
+#: growth of the rooms' bodies into the free cells left, in door half widths: the corners
+#: (0.4 r) and through a doorway; what lies farther beyond a doorway is a room of its own
+GROW_STEPS = 2
+#: thinnest band above the door heads that can show lintels, m
+MIN_LINTEL_BAND = 0.04
+#: cells around a region's box that hold its rim
+RIM_PAD = 2
+#: margin of the plan grid around the seen ceiling, m
+GRID_MARGIN = 0.5
+
+
+@dataclass(frozen=True)
+class PlanGrid:
+    """A plan raster: cell (i, j) covers ``origin + [i, i+1) x [j, j+1) * cell`` (x rows, y columns)."""
+
+    origin: np.ndarray
+    cell: float
+    shape: tuple
+
+    def index(self, xy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(flat cell index, inside mask) of (n, 2) plan points."""
+        c = np.floor((np.asarray(xy) - self.origin) / self.cell).astype(np.int64)
+        ok = (c[:, 0] >= 0) & (c[:, 1] >= 0) & (c[:, 0] < self.shape[0]) & (c[:, 1] < self.shape[1])
+        flat = np.where(ok, c[:, 0] * self.shape[1] + c[:, 1], 0)
+        return flat, ok
+
+
+@dataclass(frozen=True)
+class RoomSplit:
+    """Rooms of one storey on its plan grid.
+
+    Parameters
+    ----------
+    grid : PlanGrid
+    labels : (h, w) int32
+        Room label per cell, 1..k (0: no room).
+    reach : (h, w) int32
+        Room label each cell's points go to (labels, plus the wall cells near a room).
+    free : (h, w) bool
+    stations : tuple of (s, 3) float64 arrays
+        Stations inside room ``k + 1`` (local frame).
+    partial : tuple of bool
+        Room ``k + 1`` has no station while stations are known.
+    notes : tuple of str
+    """
+
+    grid: PlanGrid
+    labels: np.ndarray
+    reach: np.ndarray
+    free: np.ndarray
+    stations: tuple
+    partial: tuple
+    notes: tuple = ()
+
+    @property
+    def count(self) -> int:
+        return len(self.stations)
+
+
+def plan_grid(xy: np.ndarray, cell: float, max_cells: float) -> PlanGrid:
+    """Grid around the bulk (0.1-99.9 percentiles) of the seen ceiling's plan points."""
+    lo = np.percentile(xy, 0.1, axis=0) - GRID_MARGIN
+    hi = np.percentile(xy, 99.9, axis=0) + GRID_MARGIN
+    shape = tuple(int(v) for v in np.ceil((hi - lo) / cell).astype(int) + 1)
+    if shape[0] * shape[1] > max_cells:
+        raise ReconstructionError(f"the storey spans {hi[0] - lo[0]:.0f} x {hi[1] - lo[1]:.0f} m in plan: too "
+                                  f"large for a free-space map at {100 * cell:.0f} cm (is it in metres?)")
+    return PlanGrid(lo.astype(np.float64), float(cell), shape)
+
+
+def _count(grid: PlanGrid, xy: np.ndarray) -> np.ndarray:
+    flat, ok = grid.index(xy)
+    return np.bincount(flat[ok], minlength=grid.shape[0] * grid.shape[1]).reshape(grid.shape)
+
+
+def _disk(radius_cells: int) -> np.ndarray:
+    import cv2
+
+    d = 2 * max(1, radius_cells) + 1
+    return cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (d, d))
+
+
+def _wall_map(grid: PlanGrid, xy: np.ndarray, cell: float, bp: dict) -> np.ndarray:
+    import cv2
+
+    # widened first: a wall seen sparsely (far, at grazing incidence) is a dotted
+    # line of cells, whose dots would each be a speck
+    wall = cv2.dilate((_count(grid, xy) >= bp["min_wall_points"]).astype(np.uint8), _disk(WALL_WIDEN))
+    return _drop_specks(wall.astype(bool), cell, bp["min_wall_piece"])
+
+
+def _near_levels(z: np.ndarray, levels, band: float) -> np.ndarray:
+    """Points within ``band`` of any of the levels."""
+    lv = np.sort(np.asarray(levels, dtype=np.float64))
+    if not lv.size:
+        return np.zeros(len(z), dtype=bool)
+    j = np.clip(np.searchsorted(lv, z), 1, max(lv.size - 1, 1))
+    d = np.minimum(np.abs(z - lv[j - 1]), np.abs(z - lv[np.minimum(j, lv.size - 1)]))
+    return d < band
+
+
+def free_space(xyz: np.ndarray, storey, bp: dict, cell: float) -> tuple[PlanGrid, np.ndarray, np.ndarray, np.ndarray]:
+    """(grid, free, rim, lintel) maps of one storey's points (a sample is enough).
+
+    ``rim``: wall evidence at any height below the ceiling (the wall band, below
+    the sills, above the door heads): what closes a room's outline.
+
+    ``lintel``: wall evidence in ``lintel_band`` above the highest door head,
+    below the lowest ceiling (None when the ceilings leave no such band): walls
+    and the lintels over doorways, not the furniture that narrows a room below it.
+    """
+    import cv2
+
+    z, floor = xyz[:, 2], storey.elevation
+    top = _near_levels(z, storey.ceilings, bp["floor_band"]) & (z >= floor + bp["top_band"])
+    if np.count_nonzero(top) < 3:
+        raise ReconstructionError(f"storey {storey.index}: no ceiling points above {floor + bp['top_band']:.2f} m: "
+                                  "not a building interior")
+    grid = plan_grid(xyz[top, :2], cell, bp["max_plan_cells"])
+    near_floor = _near_levels(z, storey.floors, bp["floor_band"])
+    seen = (_count(grid, xyz[top, :2]) + _count(grid, xyz[near_floor, :2])) > 0
+    k = int(np.ceil(bp["fill_gap"] / (2 * cell)))
+    seen = cv2.morphologyEx(seen.astype(np.uint8), cv2.MORPH_CLOSE, _disk(k)).astype(bool)
+    lo_b, hi_b = bp["wall_band"]
+    wall = _wall_map(grid, xyz[(z >= floor + lo_b) & (z <= floor + hi_b), :2], cell, bp)
+    lintel = None
+    l_lo = floor + bp["door_head"]
+    l_hi = min(l_lo + bp["lintel_band"], (min(storey.ceilings) if storey.ceilings else np.inf) - 0.5 * bp["floor_band"])
+    if l_hi - l_lo >= MIN_LINTEL_BAND:
+        lintel = _wall_map(grid, xyz[(z >= l_lo) & (z <= l_hi), :2], cell, bp)
+        # mid-height evidence is a wall where the wall goes on above the door
+        # heads: furniture (a cabinet, a bookcase) does not, and does not cut the free space
+        wall &= cv2.dilate(lintel.astype(np.uint8), _disk(WALL_WIDEN + 1)).astype(bool)
+    # the rim of a room: also the wall under the windows' sills
+    low = _wall_map(grid, xyz[(z >= floor + bp["sill_band"]) & (z <= floor + lo_b), :2], cell, bp)
+    rim = wall | low | (lintel if lintel is not None else False)
+    return grid, seen & ~wall, rim, lintel
+
+
+def _drop_specks(wall: np.ndarray, cell: float, min_piece: float) -> np.ndarray:
+    # wall evidence pieces shorter than min_piece (stray returns, mixed pixels, a chair back) dropped
+    import cv2
+
+    n, lab, st, _ = cv2.connectedComponentsWithStats(wall.astype(np.uint8), connectivity=8)
+    size = np.maximum(st[:, cv2.CC_STAT_WIDTH], st[:, cv2.CC_STAT_HEIGHT]) * cell
+    keep = size >= min_piece
+    keep[0] = False
+    return keep[lab]
+
+
+def _seeds(free: np.ndarray, cell: float, bp: dict, st_cells: list) -> tuple[np.ndarray, int, np.ndarray]:
+    """Marker image (1..k) of the room cores and of the stations outside every core."""
+    import cv2
+
+    dist = cv2.distanceTransform(free.astype(np.uint8), cv2.DIST_L2, 5) * cell
+    core = (dist > 0.5 * bp["max_door_width"]).astype(np.uint8)
+    n, lab = cv2.connectedComponents(core, connectivity=8)
+    lab = lab.astype(np.int32)
+    for i, j in st_cells:
+        if free[i, j] and lab[i, j] == 0:
+            n += 1
+            lab[max(0, i - 1): i + 2, max(0, j - 1): j + 2] = n - 1
+    # components of free space with no core (a niche narrower than a door) get one
+    # at their deepest cell, so no seen free space is left unlabelled
+    m, comp = cv2.connectedComponents(free.astype(np.uint8), connectivity=8)
+    have = np.zeros(m, dtype=bool)
+    have[comp[lab > 0]] = True
+    missing = [c for c in range(1, m) if not have[c]]
+    if missing:
+        from scipy import ndimage
+
+        for i, j in ndimage.maximum_position(dist, comp, missing):
+            lab[i, j] = n
+            n += 1
+    return lab, n - 1, dist
+
+
+def _bodies(free: np.ndarray, markers: np.ndarray, radius: float) -> np.ndarray:
+    """Each seed widened by ``radius`` cells inside the free space (nearest seed wins).
+
+    A core cell is farther than ``radius`` from anything not free, so the disk
+    around it is free space: the widened cores are the free space a disk of a
+    door's half width can sweep from the core, which stops at every doorway.
+    """
+    from scipy import ndimage
+
+    d, (ii, jj) = ndimage.distance_transform_edt(markers == 0, return_indices=True)
+    out = markers[ii, jj]
+    out[(d > radius) | ~free] = 0
+    return out.astype(np.int32)
+
+
+def _grow(labels: np.ndarray, free: np.ndarray, steps: int) -> np.ndarray:
+    """Labels grown cell by cell into the free cells left (room corners, the doorways themselves).
+
+    Geodesic, not nearest-in-plan: a corner of one room never goes to the room
+    behind its wall.  In a doorway both rooms grow towards its middle.
+    """
+    import cv2
+
+    lab = labels.astype(np.uint16)
+    kernel = np.ones((3, 3), np.uint8)
+    for _ in range(steps):
+        todo = free & (lab == 0)
+        if not todo.any():
+            break
+        grown = cv2.dilate(lab, kernel)
+        todo &= grown > 0
+        if not todo.any():
+            break
+        lab[todo] = grown[todo]
+    return lab.astype(np.int32)
+
+
+def _regions(free: np.ndarray, markers: np.ndarray, r: float, cell: float, bp: dict) -> tuple[np.ndarray, int]:
+    """Seeds -> bodies -> grown a door width into the free cells left; what is still
+    left (the part of a room seen through its doorway, with no core of its own)
+    becomes regions of its own.  Returns (labels, number of small regions dropped)."""
+    import cv2
+
+    steps = int(np.ceil(GROW_STEPS * r))
+    labels = _grow(_bodies(free, markers, r), free, steps)
+    rest = free & (labels == 0)
+    n, comp = cv2.connectedComponents(rest.astype(np.uint8), connectivity=4)
+    if n > 1:
+        labels = np.where(rest, comp + labels.max(), labels).astype(np.int32)
+    labels, _, dropped = _relabel(labels, cell, bp["min_room_area"])
+    # the cells of the small regions left out go to the rooms they open into
+    return _grow(labels, free, steps), dropped
+
+
+def _merge_open_necks(labels: np.ndarray, lintel: np.ndarray, min_share: float, cell: float,
+                      min_passage: float, with_station=()) -> np.ndarray:
+    """Neighbour regions merged where the cut between them has no lintel over it.
+
+    A doorway's cut lies inside its wall, under the lintel: the wall band above
+    the door heads holds points there.  A neck made by furniture (cabinets
+    facing each other across a corridor) has only ceiling above it.  Regions
+    touching over less than ``min_passage`` (corners of two grown regions) stay apart,
+    and so does a region holding a station: with stations known, each room's
+    region is grown from its station, and what lies beyond without one is a room
+    seen through a doorway, never merged into its neighbour.
+    """
+    pairs: dict = {}
+    for a, b in ((labels[1:, :], labels[:-1, :]), (labels[:, 1:], labels[:, :-1])):
+        la = lintel[1:, :] if a.shape[0] < labels.shape[0] else lintel[:, 1:]
+        lb = lintel[:-1, :] if a.shape[0] < labels.shape[0] else lintel[:, :-1]
+        m = (a > 0) & (b > 0) & (a != b)
+        key = np.minimum(a[m], b[m]).astype(np.int64) * (int(labels.max()) + 1) + np.maximum(a[m], b[m])
+        hit = (la[m] | lb[m]).astype(np.float64)
+        for k_, h, c in zip(*_group_sum(key, hit)):
+            tot = pairs.get(k_, (0.0, 0))
+            pairs[k_] = (tot[0] + h, tot[1] + c)
+    parent = np.arange(int(labels.max()) + 1)
+    scanned = np.zeros(len(parent), dtype=bool)
+    scanned[np.asarray(with_station, dtype=np.int64)] = True
+
+    def find(x):
+        while parent[x] != x:
+            x = parent[x]
+        return x
+
+    for k_ in sorted(pairs):
+        h, c = pairs[k_]
+        if h < min_share * c and c * cell / np.sqrt(2.0) >= min_passage:
+            a, b = divmod(int(k_), int(labels.max()) + 1)
+            ra, rb = find(a), find(b)
+            if ra == rb or scanned[ra] or scanned[rb]:
+                continue
+            parent[max(ra, rb)] = min(ra, rb)
+            scanned[min(ra, rb)] |= scanned[max(ra, rb)]
+    root = np.array([find(x) for x in range(len(parent))])
+    return root[labels].astype(np.int32)
+
+
+def _group_sum(key: np.ndarray, val: np.ndarray):
+    u, inv, cnt = np.unique(key, return_inverse=True, return_counts=True)
+    return u, np.bincount(inv, weights=val, minlength=len(u)), cnt
+
+
+def _enclosed(labels: np.ndarray, wall: np.ndarray, min_share: np.ndarray) -> np.ndarray:
+    """Regions whose rim is mostly wall evidence or another room (doorways) kept; the rest
+    (ground and roofs outside, seen through windows) dropped; ``min_share`` per label."""
+    import cv2
+
+    from scipy import ndimage
+
+    out = labels.copy()
+    h, w = labels.shape
+    for r, sl in enumerate(ndimage.find_objects(labels), start=1):
+        if sl is None:
+            continue
+        win = (slice(max(0, sl[0].start - RIM_PAD), min(h, sl[0].stop + RIM_PAD)),
+               slice(max(0, sl[1].start - RIM_PAD), min(w, sl[1].stop + RIM_PAD)))
+        lab = labels[win]
+        reg = lab == r
+        rim = cv2.dilate(reg.astype(np.uint8), _disk(1)).astype(bool) & ~reg
+        closed = wall[win][rim] | (lab[rim] > 0)
+        if closed.size and closed.mean() < min_share[r]:
+            out[win][reg] = 0
+    return out
+
+
+def _relabel(labels: np.ndarray, cell: float, min_area: float) -> tuple[np.ndarray, int, int]:
+    """Labels 1..k ordered by (lowest x row, lowest y column) of each room; small ones dropped."""
+    ids, counts = np.unique(labels[labels > 0], return_counts=True)
+    keep = ids[counts * cell * cell >= min_area]
+    first = {}
+    for r in keep:
+        ii, jj = np.nonzero(labels == r)
+        first[int(r)] = (float(ii.mean()), float(jj.mean()))
+    order = sorted(first, key=lambda r: first[r])
+    lut = np.zeros(int(labels.max()) + 1, dtype=np.int32)
+    for k, r in enumerate(order):
+        lut[r] = k + 1
+    return lut[labels], len(order), len(ids) - len(keep)
+
+
+def _reach(labels: np.ndarray, cell: float, bp: dict) -> np.ndarray:
+    from scipy import ndimage
+
+    if not (labels > 0).any():
+        return labels
+    d, (ii, jj) = ndimage.distance_transform_edt(labels == 0, return_indices=True)
+    limit = (0.5 * bp["max_partition"]) / cell + WALL_WIDEN + 1
+    out = labels[ii, jj]
+    out[d > limit] = 0
+    return out.astype(np.int32)
+
+
+def split_rooms(xyz: np.ndarray, storey, bp: dict, cell: float, stations: np.ndarray | None = None) -> RoomSplit:
+    """Rooms of one storey (see the module doc).
+
+    Parameters
+    ----------
+    xyz : (n, 3) float64, local metres: the storey's points (a seeded sample is enough)
+    storey : :class:`pcrecon.building.storeys.StoreyLevels`
+    bp : dict, building parameters
+    cell : float, metres (plan cell)
+    stations : (k, 3) float64, optional, local frame: the stations of this storey
+
+    Raises
+    ------
+    ReconstructionError
+        No free space bounded by walls (no room) in the storey.
+    """
+    grid, free, wall, lintel = free_space(xyz, storey, bp, cell)
+    st = np.zeros((0, 3)) if stations is None else np.asarray(stations, dtype=np.float64).reshape(-1, 3)
+    flat, ok = grid.index(st[:, :2])
+    st_cells = [divmod(int(f), grid.shape[1]) for f, o in zip(flat, ok) if o]
+    markers, n, _ = _seeds(free, cell, bp, st_cells)
+    r = 0.5 * bp["max_door_width"] / cell
+    labels, dropped = _regions(free, markers, r, cell, bp)
+    if lintel is not None:
+        with_station = np.unique(np.array([labels[i, j] for i, j in st_cells if labels[i, j] > 0], dtype=np.int64))
+        labels = _merge_open_necks(labels, lintel, bp["lintel_share"], cell, bp["min_passage"], with_station)
+    n_open = int(labels.max())
+    # a room seen only through its doorway (stations known, none inside) has an open
+    # rim where it was not seen: a lower share closes it
+    scanned = np.unique(np.array([labels[i, j] for i, j in st_cells if labels[i, j] > 0], dtype=np.int64))
+    need = np.full(int(labels.max()) + 1, bp["min_enclosure"] if not st_cells else bp["min_enclosure_partial"])
+    need[scanned] = bp["min_enclosure"]
+    labels, k, _ = _relabel(_enclosed(labels, wall, need), cell, bp["min_room_area"])
+    if k < n_open:
+        notes_open = [f"storey {storey.index}: {n_open - k} free region(s) with an open rim (outside, seen "
+                      "through openings) left out"]
+    else:
+        notes_open = []
+    if k == 0:
+        raise ReconstructionError(f"storey {storey.index} (floor {storey.elevation:.2f} m): no free space of "
+                                  f"at least {bp['min_room_area']} m^2 bounded by walls: no room to model")
+    notes = [f"storey {storey.index}: {dropped} free region(s) under {bp['min_room_area']} m^2 "
+             "(niches, reveals) left out"] if dropped else []
+    notes += notes_open
+    room_of_station = labels.flat[flat] * ok if len(st) else np.zeros(0, dtype=np.int32)
+    per_room = tuple(st[room_of_station == r + 1] for r in range(k))
+    partial = tuple(bool(len(st)) and not len(s) for s in per_room)
+    return RoomSplit(grid, labels, _reach(labels, cell, bp), free, per_room, partial, tuple(notes))
+
+
+def assign_points(xyz: np.ndarray, split: RoomSplit) -> np.ndarray:
+    """Room label (1..k, 0: none) of every point, (n,) int32, from the split's reach map."""
+    from pcrecon.parallel import map_chunks
+
+    out = np.zeros(len(xyz), dtype=np.int32)
+
+    def part(i: int, j: int) -> None:
+        flat, ok = split.grid.index(xyz[i:j, :2])
+        out[i:j] = np.where(ok, split.reach.ravel()[flat], 0)
+
+    map_chunks(part, len(xyz))
+    return out
