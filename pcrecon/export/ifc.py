@@ -43,7 +43,7 @@ from pathlib import Path
 import numpy as np
 
 from pcrecon.errors import IfcError, InvalidParameter
-from pcrecon.export.atomic import atomic_path
+from pcrecon.io.atomic import atomic_path
 from pcrecon.export.ifc_geometry import GeometryMixin
 from pcrecon.export.ifc_kernel import Kernel, epoch, identity, rounded
 from pcrecon.export.ifc_layout import Layout, WallPlan, level_area, plan_layout, polygon_area

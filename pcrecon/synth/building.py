@@ -357,7 +357,7 @@ class BuildingTruth:
 
         text = json.dumps(self.to_dict(), indent=1)
         if path is not None:
-            from pcrecon.export.atomic import atomic_path
+            from pcrecon.io.atomic import atomic_path
 
             with atomic_path(path) as tmp:
                 Path(tmp).write_text(text)

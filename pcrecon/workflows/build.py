@@ -2,7 +2,7 @@
 
 :func:`build` reads the scan (:func:`pcrecon.io.read`) unless given a cloud,
 runs :func:`pcrecon.manhattan.reconstruct.reconstruct` and writes every output
-into one directory atomically (:func:`pcrecon.export.atomic.atomic_dir`): either
+into one directory atomically (:func:`pcrecon.io.atomic.atomic_dir`): either
 all outputs appear, or none (a failed run never leaves a half-written OUTDIR).
 An exporter that is not installed in this version is skipped with a note in
 ``report.json`` (``extra.skipped``).
