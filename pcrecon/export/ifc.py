@@ -406,7 +406,7 @@ class _Writer(GeometryMixin):
             self.assign_type(ws, wtype)
             usage = self.f.create_entity("IfcMaterialLayerSetUsage", ForLayerSet=lset, LayerSetDirection="AXIS2",
                                          DirectionSense="POSITIVE", OffsetFromReferenceLine=float(offset(th)))
-            self.associate_material(ws, usage, self.k.unique(f"walls|{th * 1000:.0f}"))
+            self.associate_material(ws, usage, f"walls|{th * 1000:.0f}")
 
     def walls(self):
         cls = "IfcWallStandardCase" if self.v2x3 else "IfcWall"

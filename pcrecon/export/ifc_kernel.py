@@ -232,7 +232,8 @@ class Kernel:
                     setattr(o, attr, None)
 
     def associate_material(self, products, material, key: str):
-        return self.root("IfcRelAssociatesMaterial", f"material|{key}", RelatedObjects=list(products),
+        # (unique: two thicknesses the millimetre rounding merged are two relations)
+        return self.root("IfcRelAssociatesMaterial", self.unique(f"material|{key}"), RelatedObjects=list(products),
                          RelatingMaterial=material)
 
     def define(self, products, definition):
