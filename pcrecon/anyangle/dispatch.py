@@ -1,0 +1,22 @@
+"""Which method models a scan: the Manhattan one (walls in one frame) or the any-angle one."""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def route(xyz: np.ndarray, offset, crs, overrides: dict, progress=None, stations=None):
+    """The any-angle model of the scan, or None when its walls follow one Manhattan frame.
+
+    Called by :func:`pcrecon.manhattan.reconstruct.reconstruct` before anything
+    else; on a Manhattan scan it returns None and nothing of the Manhattan run
+    changes (its outputs stay byte-identical).
+    """
+    from pcrecon.anyangle.detect import scan_structure
+
+    st = scan_structure(xyz, int(overrides.get("seed", 0)))
+    if st.manhattan:
+        return None
+    from pcrecon.anyangle.reconstruct import reconstruct
+
+    return reconstruct(xyz, st, offset, crs, overrides, progress)

@@ -1,0 +1,215 @@
+"""Wall lines at any angle and the plan outline from their arrangement (issue 19).
+
+1. :func:`wall_lines`: per detected direction, the wall points whose normal is
+   within ``dir_band_deg`` of it are projected onto the normal; peaks of that
+   offset histogram with enough points spread along the line and up the wall
+   are wall lines; each is refit (total least squares) on the points of its
+   band.  A line within ``snap_deg`` of its direction takes the direction's
+   angle (the support-weighted mean of its lines' measured angles); both angles
+   are reported.
+2. :func:`outline_parts`: the lines, clipped to the room's region grown by 1 m,
+   cut the plan into cells (shapely polygonize); a cell is inside when most of
+   it lies under the ceiling region; each inside cell gets the ceiling height
+   of its ceiling points; cells of one height form one part.  Every outline edge
+   therefore lies on a measured wall line and every corner is the intersection
+   of two of them.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+#: name -> (value, reason)
+THRESHOLDS = {
+    "dir_band_deg": (3.0, "degrees: wall points of one direction (PCA normals scatter ~1 degree)"),
+    "offset_bin": (0.01, "m, offset histogram bin"),
+    "band": (0.03, "m: points of a wall line (noise 2-3 mm, walls 2 cm apart are not expected)"),
+    "min_points": (60, "points of the sample on a wall line"),
+    "min_length": (0.45, "m spread along the line (5-95 %): longer than a reveal (20-30 cm)"),
+    "min_height": (0.6, "m spread up the wall: higher than a skirting or a desk edge"),
+    "line_sep": (0.06, "m: two peaks closer than this are one wall"),
+    "snap_deg": (0.5, "degrees: a line this close to its direction is parallel to it"),
+    "inside_share": (0.5, "share of a cell under the ceiling region that makes it inside"),
+    "height_tol": (0.03, "m: cells with ceilings closer than this are one part"),
+    "min_cell_area": (0.02, "m^2: slivers between nearly coincident lines are dropped"),
+}
+
+
+def T(name: str):
+    return THRESHOLDS[name][0]
+
+
+@dataclass(frozen=True)
+class WallLine:
+    """One wall line in plan: points p with ``p . normal = offset``.
+
+    Parameters
+    ----------
+    normal : (2,) unit horizontal normal (direction of the detected peak's side)
+    offset : float, metres
+    measured_deg, snapped_deg : float, degrees in [0, 180): the line's own direction
+        (of its normal) and the one it was given
+    support : int, points of the sample on it
+    """
+
+    normal: tuple
+    offset: float
+    measured_deg: float
+    snapped_deg: float
+    support: int
+
+
+def _tls(xy: np.ndarray) -> tuple[np.ndarray, float]:
+    c = xy.mean(axis=0)
+    w, v = np.linalg.eigh(np.cov((xy - c).T))
+    n = v[:, 0]
+    return n, float(n @ c)
+
+
+def _lines_of(xy, z, n, deg: float) -> list:
+    """(fitted normal, points of the line) for each wall line of one direction."""
+    nrm = np.array([np.cos(np.deg2rad(deg)), np.sin(np.deg2rad(deg))])
+    ang = np.rad2deg(np.arctan2(n[:, 1], n[:, 0])) % 180.0
+    sel = np.abs((ang - deg + 90.0) % 180.0 - 90.0) < T("dir_band_deg")
+    P, Z = xy[sel], z[sel]
+    if len(P) < T("min_points"):
+        return []
+    r = P @ nrm
+    b = T("offset_bin")
+    edges = np.arange(r.min() - b, r.max() + 2 * b, b)
+    h, _ = np.histogram(r, edges)
+    tang = np.array([-nrm[1], nrm[0]])
+    out: list = []
+    centres: list = []
+    for i in np.argsort(-h, kind="stable"):
+        if h[i] < T("min_points") / 4:
+            break
+        c = 0.5 * (edges[i] + edges[i + 1])
+        if any(abs(c - o) < T("line_sep") for o in centres):
+            continue
+        centres.append(c)
+        m = np.abs(r - c) < T("band")
+        if m.sum() < T("min_points"):
+            continue
+        s = P[m] @ tang
+        if (np.ptp(np.percentile(s, [5, 95])) < T("min_length")
+                or np.ptp(np.percentile(Z[m], [5, 95])) < T("min_height")):
+            continue
+        nn, off = _tls(P[m])
+        if nn @ nrm < 0:
+            nn, off = -nn, -off
+        m2 = np.abs(P @ nn - off) < 0.7 * T("band")
+        if m2.sum() >= T("min_points"):
+            nn, off = _tls(P[m2])
+            if nn @ nrm < 0:
+                nn, off = -nn, -off
+            m = m2
+        out.append((nn, P[m]))
+    return out
+
+
+def wall_lines(st) -> list[WallLine]:
+    """Wall lines of a :class:`~pcrecon.anyangle.detect.ScanStructure` (see the module doc)."""
+    lines: list = []
+    for deg in st.directions_deg:
+        found = _lines_of(st.wall_xy, st.wall_z, st.wall_normal, float(deg))
+        meas = [float(np.rad2deg(np.arctan2(nn[1], nn[0])) % 180.0) for nn, _ in found]
+        dev = lambda m, ref: (m - ref + 90.0) % 180.0 - 90.0  # noqa: E731
+        close = [(dev(m, deg), len(Q)) for m, (_, Q) in zip(meas, found) if abs(dev(m, deg)) < T("snap_deg")]
+        snapped = float(deg)
+        if close:
+            w = np.array([c[1] for c in close], float)
+            snapped = float((deg + (w * np.array([c[0] for c in close])).sum() / w.sum()) % 180.0)
+        for m, (nn, Q) in zip(meas, found):
+            use = snapped if abs(dev(m, snapped)) < T("snap_deg") else m
+            u = np.array([np.cos(np.deg2rad(use)), np.sin(np.deg2rad(use))])
+            if u @ nn < 0:
+                u = -u
+            lines.append(WallLine((float(u[0]), float(u[1])), float(np.mean(Q @ u)), m, use, len(Q)))
+    lines.sort(key=lambda ln: (round(ln.snapped_deg, 3), ln.offset))
+    return lines
+
+
+def _cells(lines: list, bounds: tuple):
+    from shapely.geometry import LineString, box
+    from shapely.ops import polygonize, unary_union
+
+    x0, y0, x1, y1 = bounds
+    frame = box(x0, y0, x1, y1)
+    L = max(x1 - x0, y1 - y0) * 3
+    segs = [frame.boundary]
+    for ln in lines:
+        n = np.asarray(ln.normal)
+        t = np.array([-n[1], n[0]])
+        c = n * ln.offset
+        seg = LineString([c - L * t, c + L * t]).intersection(frame)
+        if not seg.is_empty:
+            segs.append(seg)
+    return [c for c in polygonize(unary_union(segs)) if c.area > T("min_cell_area")]
+
+
+def _coverage(cell, mask: np.ndarray, origin: np.ndarray, g: float) -> float:
+    import cv2
+
+    ring = (np.asarray(cell.exterior.coords) - origin) / g
+    x0, y0 = np.floor(ring.min(axis=0)).astype(int)
+    x1, y1 = np.ceil(ring.max(axis=0)).astype(int) + 1
+    img = np.zeros((y1 - y0, x1 - x0), np.uint8)
+    cv2.fillPoly(img, [np.round((ring - [x0, y0]) * 8).astype(np.int32)], 1, shift=3)
+    H, W = mask.shape
+    sub = np.zeros_like(img, bool)
+    ya, yb, xa, xb = max(y0, 0), min(y1, H), max(x0, 0), min(x1, W)
+    if ya < yb and xa < xb:
+        sub[ya - y0:yb - y0, xa - x0:xb - x0] = mask[ya:yb, xa:xb]
+    n = int(img.sum())
+    return float((sub & (img > 0)).sum()) / n if n else 0.0
+
+
+def _ceiling_of(cell, ceil: np.ndarray) -> float | None:
+    import shapely
+
+    inside = shapely.contains_xy(cell, ceil[:, 0], ceil[:, 1])
+    z = ceil[inside, 2]
+    if len(z) < 20:
+        return None
+    h, e = np.histogram(z, np.arange(z.min() - 0.01, z.max() + 0.02, 0.01))
+    i = int(np.argmax(h))
+    near = z[np.abs(z - 0.5 * (e[i] + e[i + 1])) < 0.02]
+    return float(np.median(near))
+
+
+def outline_parts(st, lines: list) -> list:
+    """``[(shapely Polygon, ceiling z), ...]``: the room's parts by ceiling height, largest first."""
+    from shapely.ops import unary_union
+
+    H, W = st.mask.shape
+    g = st.grid
+    bounds = (st.origin[0], st.origin[1], st.origin[0] + W * g, st.origin[1] + H * g)
+    inside = []
+    for c in _cells(lines, bounds):
+        if _coverage(c, st.mask, st.origin, g) >= T("inside_share"):
+            inside.append([c, _ceiling_of(c, st.ceiling)])
+    if not inside:
+        return []
+    known = [z for _, z in inside if z is not None]
+    main = float(np.median(known)) if known else float(st.floor + 2.5)
+    for it in inside:
+        if it[1] is None:
+            it[1] = main
+    inside.sort(key=lambda it: it[1])
+    groups: list = []
+    for c, z in inside:
+        if groups and z - groups[-1][1][-1] < T("height_tol"):
+            groups[-1][0].append(c)
+            groups[-1][1].append(z)
+        else:
+            groups.append(([c], [z]))
+    parts = []
+    for cs, zs in groups:
+        u = unary_union(cs)
+        w = np.array([c.area for c in cs])
+        parts.append((u, float(np.sum(np.array(zs) * w) / w.sum())))
+    parts.sort(key=lambda p: -p[0].area)
+    return parts

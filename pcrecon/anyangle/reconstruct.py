@@ -1,0 +1,147 @@
+"""The any-angle room: plan polygon from the scan's wall lines, prisms per ceiling height (issue 19).
+
+:func:`reconstruct` takes the :class:`~pcrecon.anyangle.detect.ScanStructure`
+measured by the dispatch and returns a :class:`~pcrecon.model.BuildingModel`
+like the Manhattan method's: the interior solid (union of one prism per
+ceiling height, manifold3d), its corners, a :class:`~pcrecon.model.WallFace`
+per wall rectangle at its true angle, floor and ceiling levels (polygons),
+openings from the Manhattan opening detector (it works in each face's own
+frame, so slanted faces need nothing else) and the wireframe.  ``cuboids`` is
+empty (no Manhattan primitives); ``rotation`` turns the strongest wall
+direction onto the x axis (for plan.png).  ``stats["anyangle"]`` lists the
+directions and every wall line with its measured and snapped angle.
+
+Not modelled yet (said in the notes when the scan suggests it): several floor
+levels (stairs), curved walls (approximated by the lines found on them).
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from pcrecon.errors import ReconstructionError
+from pcrecon.model import BuildingModel, Mesh
+
+#: smallest simplification of the outline (metres): vertices closer than this to
+#: the line of their neighbours are collinear leftovers of the arrangement
+COLLINEAR_TOL = 1e-6
+
+
+def _clean_ring(poly) -> np.ndarray:
+    ring = np.asarray(poly.exterior.coords)[:-1]
+    if not poly.exterior.is_ccw:
+        ring = ring[::-1]
+    changed = True
+    while changed and len(ring) > 3:
+        changed = False
+        prev, nxt = np.roll(ring, 1, axis=0), np.roll(ring, -1, axis=0)
+        a, b = ring - prev, nxt - ring
+        cross = np.abs(a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]) / np.maximum(np.linalg.norm(a, axis=1) * 1.0, 1e-12)
+        short = np.linalg.norm(a, axis=1) < COLLINEAR_TOL
+        bad = np.flatnonzero((cross < COLLINEAR_TOL) | short)
+        if len(bad):
+            ring = np.delete(ring, bad[0], axis=0)
+            changed = True
+    return ring
+
+
+def _solid(parts: list, floor: float):
+    import manifold3d as m3d
+
+    from pcrecon.anyangle.solid import prism
+    from pcrecon.synth.scene import manifold_to_mesh
+
+    pieces, rings = [], []
+    for poly, z in parts:
+        for g in getattr(poly, "geoms", [poly]):
+            ring = _clean_ring(g)
+            rings.append((ring, z))
+            pieces.append(prism(ring, floor, z))
+    solid = m3d.Manifold.batch_boolean(pieces, m3d.OpType.Add)
+    v, f = manifold_to_mesh(solid)
+    return Mesh(v, f), rings
+
+
+def _openings(xyz: np.ndarray, faces: tuple, lvls: tuple, overrides: dict, seed: int):
+    from pcrecon.manhattan import params as prm
+    from pcrecon.manhattan.openings import detect_openings
+    from pcrecon.manhattan.reconstruct import _measure
+
+    spacing, noise, far = _measure(xyz, seed)
+    p = prm.resolve(overrides, spacing, noise, far)
+    if not p["openings"]:
+        return (), p
+    op = {"buffer": p["wall_buffer"]}
+    if p["opening_grid"] is not None:
+        op["grid"] = p["opening_grid"]
+    return tuple(detect_openings(xyz, faces, lvls, op)), p
+
+
+def _wire(solid: Mesh, openings: tuple) -> tuple[np.ndarray, np.ndarray]:
+    from pcrecon.anyangle.solid import feature_edges
+
+    edges = feature_edges(solid)
+    wf, kinds = [edges], ["room"] * len(edges)
+    for o in openings:
+        c = np.asarray(o.corners)
+        wf.append(np.stack([c, np.roll(c, -1, axis=0)], axis=1))
+        kinds += [o.kind] * 4
+    return np.concatenate(wf), np.array(kinds, dtype=object).astype(str)
+
+
+def reconstruct(xyz: np.ndarray, st, offset, crs, overrides: dict, progress=None) -> BuildingModel:
+    """Model the room of ``xyz`` (local frame) from its measured structure ``st``."""
+    from pcrecon.anyangle.outline import wall_lines, outline_parts
+    from pcrecon.anyangle.solid import polyhedron_corners, wall_faces
+    from pcrecon.manhattan.wireframe import levels as solid_levels
+    from pcrecon.progress import report
+
+    t0 = time.perf_counter()
+    seed = int(overrides.get("seed", 0))
+    report(progress, "wall lines at any angle", 0.2)
+    lines = wall_lines(st)
+    parts = outline_parts(st, lines)
+    if not parts:
+        raise ReconstructionError("no closed room outline: the wall lines found do not enclose the ceiling region")
+    solid, rings = _solid(parts, st.floor)
+    if solid.volume <= 0:
+        raise ReconstructionError("the reconstructed interior has no volume")
+    corners = polyhedron_corners(solid.vertices, solid.faces)
+    faces = tuple(wall_faces(solid))
+    lvls = tuple(solid_levels(solid))
+    t_geom = time.perf_counter() - t0
+    report(progress, "openings", 0.6)
+    openings, p = _openings(xyz, faces, lvls, overrides, seed)
+    wire, kinds = _wire(solid, openings)
+    d0 = float(st.directions_deg[0]) if len(st.directions_deg) else 0.0
+    rotation = float(-np.deg2rad(((d0 + 45.0) % 90.0) - 45.0))
+    fp = parts[0][0]
+    pivot = np.array([fp.centroid.x, fp.centroid.y, st.floor])
+    notes = ["walls at several plan angles: modelled as a polygon outline with prisms per ceiling height "
+             "(pcrecon.anyangle), not by the Manhattan method"]
+    if len(rings) > len(parts):
+        notes.append("the room outline falls apart into several pieces; each is modelled")
+    used = {ln.snapped_deg for ln in lines}
+    stats = {
+        "method": "anyangle",
+        "points": {"input": int(len(xyz))},
+        "rotation_deg": float(np.rad2deg(rotation)),
+        "anyangle": {
+            "directions_deg": [round(float(d), 4) for d in st.directions_deg],
+            "direction_shares": [round(float(s), 4) for s in st.shares],
+            "walls": [{"normal_measured_deg": round(ln.measured_deg, 4), "normal_snapped_deg": round(ln.snapped_deg, 4),
+                       "offset_m": round(ln.offset, 4), "support": ln.support} for ln in lines],
+            "distinct_angles": len(used),
+            "parts": [{"ceiling_z": round(z, 4), "area_m2": round(float(g.area), 4)} for g, z in parts],
+            "floor_z": round(float(st.floor), 4),
+        },
+        "volume_m3": float(solid.volume),
+        "notes": notes,
+        "timing": {"geometry": t_geom, "total": time.perf_counter() - t0},
+    }
+    return BuildingModel(solid=solid, cuboids=(), rotation=rotation, pivot=pivot, corners=corners,
+                         wall_faces=faces, openings=openings, levels=lvls, wireframe=wire,
+                         wireframe_kinds=kinds, offset=np.asarray(offset, float), crs=crs, parameters=p,
+                         stats=stats, projections=())

@@ -1,0 +1,530 @@
+"""Rooms whose walls stand at any plan angle: polygon prisms with exact truth (issue 19).
+
+A :class:`PolygonSpec` is an interior made of vertical prisms (a plan polygon,
+counter-clockwise, and a floor and ceiling height each) in a *room frame*
+(metres, Z up, floor at z = 0).  Their union is the room: a second prism over
+part of the plan with a higher ceiling gives a room with two ceiling heights.
+Openings (:class:`PolyOpening`) are cut through the wall of one outline edge at
+any angle, with reveals through the wall thickness; windows may hold a pane.
+:func:`polygon_scene` turns a spec into a :class:`~pcrecon.synth.scene.Scene`
+(manifold3d CSG of extruded cross sections, the same triangle classes as the
+Manhattan scenes: wall, floor, ceiling, reveal, facade, glass, clutter and the
+exterior world of :func:`pcrecon.synth.scenes.exterior_world`), which
+:func:`pcrecon.synth.scanner.simulate` scans.
+
+:func:`polygon_truth` gives the exact truth in the scan's local frame: the
+footprint polygon, the 3D corners of the interior solid, the wall directions,
+the ceiling heights and the openings (kind, wall edge, width, height, sill).
+
+The factories (deterministic by seed, random rotation and UTM offset):
+:func:`pentagon` (one wall at 30 degrees, a door and a window in it),
+:func:`wings` (two wings 45 degrees apart, one space), :func:`three_wings`
+(three orientations), :func:`bay_room` (a bay window, 135-degree corners),
+:func:`chamfered` (random corners of 30-150 degrees, two ceiling heights).
+:data:`TUNING_SEEDS` were used while the method was tuned;
+:data:`HELD_OUT_SEEDS` only for the final figures.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Sequence
+
+import numpy as np
+
+from pcrecon.anyangle.solid import prism as _prism
+from pcrecon.errors import InvalidParameter
+from pcrecon.synth.scene import Scene, SceneObject, box_mesh, manifold_to_mesh, merge_meshes, quad_mesh
+
+#: seeds used while tuning (every factory), and the seeds kept for the final figures
+TUNING_SEEDS = (0, 1, 2)
+HELD_OUT_SEEDS = (101, 102, 103)
+
+GLASS_RECESS, GLASS_TRANSMITTANCE = 0.09, 0.92
+_RGB = {"wall": ((0.86, 0.85, 0.80), 0.7), "floor": ((0.55, 0.50, 0.45), 0.45),
+        "ceiling": ((0.93, 0.93, 0.92), 0.8), "reveal": ((0.80, 0.79, 0.75), 0.7),
+        "facade": ((0.75, 0.65, 0.55), 0.55)}
+
+
+@dataclass(frozen=True)
+class PolyOpening:
+    """A rectangular opening through the wall of one outline edge (room frame).
+
+    Parameters
+    ----------
+    kind : {"door", "window"}
+    a, b : (2,) float
+        The outline edge (room side of the wall), in the interior's counter-clockwise order.
+    s0 : float, metres
+        Start of the opening along the edge, from ``a``.
+    width : float, metres
+    z0, z1 : float, metres
+        Bottom and top (absolute z); a door's z0 is the floor.
+    """
+
+    kind: str
+    a: tuple
+    b: tuple
+    s0: float
+    width: float
+    z0: float
+    z1: float
+
+    def __post_init__(self) -> None:
+        if self.kind not in ("door", "window"):
+            raise InvalidParameter(f"opening kind must be 'door' or 'window', got {self.kind!r}")
+        length = float(np.hypot(*(np.subtract(self.b, self.a))))
+        if not (0 < self.s0 and self.s0 + self.width < length and self.z0 < self.z1):
+            raise InvalidParameter(f"opening must lie inside its edge (length {length:.2f} m) with z0 < z1: {self}")
+
+    def frame(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Edge start (2,), unit direction u (2,) and inward normal n (2,)."""
+        a = np.asarray(self.a, float)
+        u = np.asarray(self.b, float) - a
+        u /= np.linalg.norm(u)
+        return a, u, np.array([-u[1], u[0]])
+
+    def corners(self) -> np.ndarray:
+        """(4, 3) rectangle on the wall face, bottom-left first, counter-clockwise seen from inside."""
+        a, u, _ = self.frame()
+        p0, p1 = a + self.s0 * u, a + (self.s0 + self.width) * u
+        return np.array([[*p0, self.z0], [*p1, self.z0], [*p1, self.z1], [*p0, self.z1]])
+
+
+@dataclass(frozen=True)
+class PolygonSpec:
+    """An interior as the union of vertical prisms (room frame).
+
+    Parameters
+    ----------
+    parts : tuple of ((k, 2) polygon, z0, z1)
+        Counter-clockwise plan polygons with their floor and ceiling heights.
+    openings : tuple of PolyOpening
+    clutter : tuple of ((v, 3), (t, 3)) meshes standing on the floor
+    wall_thickness, slab_thickness : float, metres
+    """
+
+    parts: tuple
+    openings: tuple = ()
+    clutter: tuple = ()
+    wall_thickness: float = 0.2
+    slab_thickness: float = 0.25
+
+    def footprint(self):
+        """Union of the parts' plan polygons (shapely)."""
+        from shapely.geometry import Polygon
+        from shapely.ops import unary_union
+
+        return unary_union([Polygon(np.asarray(pg, float)) for pg, _, _ in self.parts])
+
+    def inside(self, p: np.ndarray, eps: float = 0.0) -> np.ndarray:
+        """Whether points (n, 3) lie inside the interior (``eps`` > 0 grows it)."""
+        import shapely
+        from shapely.geometry import Polygon
+
+        p = np.asarray(p, float).reshape(-1, 3)
+        out = np.zeros(len(p), bool)
+        for pg, z0, z1 in self.parts:
+            poly = Polygon(np.asarray(pg, float)).buffer(eps, join_style="mitre")
+            zin = (p[:, 2] >= z0 - eps) & (p[:, 2] <= z1 + eps)
+            out |= zin & shapely.contains_xy(poly, p[:, 0], p[:, 1])
+        return out
+
+    # (duck type of ManhattanSpec for scenes.exterior_world)
+    neighbours = ()
+
+    def box_array(self) -> np.ndarray:
+        xy = np.vstack([np.asarray(pg, float) for pg, _, _ in self.parts])
+        z0 = min(z for _, z, _ in self.parts)
+        z1 = max(z for _, _, z in self.parts)
+        return np.array([[[*xy.min(axis=0), z0], [*xy.max(axis=0), z1]]])
+
+
+def _grown(poly: np.ndarray, t: float) -> np.ndarray:
+    from shapely.geometry import Polygon
+
+    g = Polygon(np.asarray(poly, float)).buffer(t, join_style="mitre", mitre_limit=20.0)
+    ring = np.asarray(g.exterior.coords)[:-1]
+    return ring if g.exterior.is_ccw else ring[::-1]
+
+
+def _cut(o: PolyOpening, depth_out: float, depth_in: float):
+    """The opening's box, ``depth_in`` into the room and ``depth_out`` behind the face."""
+    import manifold3d as m3d
+
+    a, u, n = o.frame()
+    box = m3d.Manifold.cube([o.width, depth_out + depth_in, o.z1 - o.z0]).translate([o.s0, -depth_out, o.z0])
+    m = [[u[0], n[0], 0.0, a[0]], [u[1], n[1], 0.0, a[1]], [0.0, 0.0, 1.0, 0.0]]
+    return box.transform(m)
+
+
+def _in_cuts(spec: PolygonSpec, p: np.ndarray, depth_out: float) -> np.ndarray:
+    out = np.zeros(len(p), bool)
+    for o in spec.openings:
+        a, u, n = o.frame()
+        s = (p[:, :2] - a) @ u
+        d = (p[:, :2] - a) @ n
+        out |= ((s > o.s0) & (s < o.s0 + o.width) & (d > -depth_out) & (d < 0.05)
+                & (p[:, 2] > o.z0) & (p[:, 2] < o.z1))
+    return out
+
+
+def interior_manifold(spec: PolygonSpec):
+    """The interior solid (manifold3d) in the room frame."""
+    import manifold3d as m3d
+
+    return m3d.Manifold.batch_boolean([_prism(pg, z0, z1) for pg, z0, z1 in spec.parts], m3d.OpType.Add)
+
+
+def _shell_objects(spec: PolygonSpec) -> list[SceneObject]:
+    import manifold3d as m3d
+
+    t, s = spec.wall_thickness, spec.slab_thickness
+    outer = m3d.Manifold.batch_boolean([_prism(_grown(pg, t), z0 - s, z1 + s) for pg, z0, z1 in spec.parts],
+                                       m3d.OpType.Add)
+    shell = outer - interior_manifold(spec)
+    depth = t + 0.05
+    if spec.openings:
+        shell = shell - m3d.Manifold.batch_boolean([_cut(o, depth, 0.05) for o in spec.openings], m3d.OpType.Add)
+    v, tri = manifold_to_mesh(shell)
+    p = v[tri]
+    n = np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0])
+    area2 = np.linalg.norm(n, axis=1)
+    keep = area2 > 1e-12
+    p, tri, n = p[keep], tri[keep], n[keep] / area2[keep, None]
+    probe = p.mean(axis=1) + 0.01 * n
+    room = spec.inside(probe)
+    cls = np.full(len(p), "facade", dtype=object)
+    cls[room & (np.abs(n[:, 2]) < 0.5)] = "wall"
+    cls[room & (n[:, 2] >= 0.5)] = "floor"
+    cls[room & (n[:, 2] <= -0.5)] = "ceiling"
+    cls[~room & _in_cuts(spec, probe, depth)] = "reveal"
+    objs = []
+    for kind in ("wall", "floor", "ceiling", "reveal", "facade"):
+        sel = cls == kind
+        if sel.any():
+            rgb, refl = _RGB[kind]
+            objs.append(SceneObject(f"shell:{kind}", kind, v, tri[sel], rgb, refl))
+    return objs
+
+
+def _glass_objects(spec: PolygonSpec) -> list[SceneObject]:
+    objs = []
+    for i, o in enumerate(spec.openings):
+        if o.kind != "window":
+            continue
+        _, _, n = o.frame()
+        c = o.corners()
+        c[:, :2] -= GLASS_RECESS * n
+        v, t = quad_mesh(c)
+        objs.append(SceneObject(f"glass:{i}", "glass", v, t, (0.75, 0.85, 0.9), 0.15, GLASS_TRANSMITTANCE))
+    return objs
+
+
+def _clutter_objects(spec: PolygonSpec) -> list[SceneObject]:
+    return [SceneObject(f"clutter:{i}", "clutter", v, t, (0.55, 0.45, 0.35), 0.5)
+            for i, (v, t) in enumerate(spec.clutter)]
+
+
+def polygon_scene(spec: PolygonSpec, stations: np.ndarray, *, rotation: float = 0.0,
+                  translation: Sequence[float] = (0.0, 0.0, 0.0), seed: int = 0, exterior: bool = True,
+                  glass: bool = True, name: str = "polygon", default_step_deg: float = 0.3) -> Scene:
+    """A scannable scene of a polygon-prism interior (stations in the room frame)."""
+    from pcrecon.synth.scenes import exterior_world
+
+    stations = np.asarray(stations, float).reshape(-1, 3)
+    bad = ~spec.inside(stations, eps=-0.05)
+    if bad.any():
+        raise InvalidParameter(f"scanner stations must be inside the interior, these are not: {stations[bad].tolist()}")
+    objs = _shell_objects(spec) + _clutter_objects(spec)
+    if glass:
+        objs += _glass_objects(spec)
+    if exterior:
+        objs += exterior_world(spec, np.random.default_rng([seed, 7]))
+    return Scene(tuple(objs), stations, float(rotation), np.asarray(translation, float), name, spec,
+                 default_step_deg)
+
+
+# ------------------------------------------------------------------ truth
+@dataclass(frozen=True, eq=False)
+class PolygonTruth:
+    """Exact truth of a polygon-prism scene, in the scan's local frame.
+
+    Parameters
+    ----------
+    footprint : (k, 3) float64
+        Outline of the union of the parts at floor level, counter-clockwise.
+    corners : (c, 3) float64
+        Vertices of the interior solid where three or more face planes meet.
+    wall_angles_deg : (w,) float64
+        Distinct wall directions in [0, 180) degrees (local frame).
+    ceilings : (h,) float64
+        Ceiling heights above the floor, metres.
+    floor : float
+        Floor elevation (local z).
+    openings : tuple of dict
+        ``kind``, ``corners`` (4, 3), ``width``, ``height``, ``sill`` (above the floor),
+        ``wall_angle_deg`` (direction of its wall).
+    solid_vertices, solid_faces : the interior solid (local frame) for surface scores
+    """
+
+    footprint: np.ndarray
+    corners: np.ndarray
+    wall_angles_deg: np.ndarray
+    ceilings: np.ndarray
+    floor: float
+    openings: tuple
+    solid_vertices: np.ndarray
+    solid_faces: np.ndarray
+
+    def surface_points(self, spacing: float = 0.02, seed: int = 0) -> np.ndarray:
+        """Sample of the interior solid's surface (local frame)."""
+        from pcrecon.manhattan.evaluate import sample_mesh
+        from pcrecon.model import Mesh
+
+        return sample_mesh(Mesh(self.solid_vertices, self.solid_faces), spacing, seed)
+
+
+def _angle_deg(u: np.ndarray) -> float:
+    return float(np.rad2deg(np.arctan2(u[1], u[0])) % 180.0)
+
+
+def polygon_truth(scene: Scene) -> PolygonTruth:
+    """Truth of a scene made by :func:`polygon_scene`, in its scan's local frame."""
+    from pcrecon.anyangle.solid import polyhedron_corners
+
+    spec = scene.spec
+    v, f = manifold_to_mesh(interior_manifold(spec))
+    loc = lambda p: scene.to_local(np.asarray(p, float))  # noqa: E731
+    fp = spec.footprint().simplify(1e-9)
+    z0 = min(z for _, z, _ in spec.parts)
+    ring = np.asarray(fp.exterior.coords)[:-1]
+    ring = ring if fp.exterior.is_ccw else ring[::-1]
+    edges = np.roll(ring, -1, axis=0) - ring
+    angles = sorted({round((_angle_deg(e) + scene.rotation * 180 / np.pi) % 180.0, 9) for e in edges})
+    ops = []
+    for o in spec.openings:
+        _, u, _ = o.frame()
+        ops.append({"kind": o.kind, "corners": loc(o.corners()), "width": o.width, "height": o.z1 - o.z0,
+                    "sill": o.z0 - z0,
+                    "wall_angle_deg": (_angle_deg(u) + np.rad2deg(scene.rotation)) % 180.0})
+    return PolygonTruth(
+        footprint=loc(np.column_stack([ring, np.full(len(ring), z0)])),
+        corners=loc(polyhedron_corners(v, f)),
+        wall_angles_deg=np.array(angles),
+        ceilings=np.array(sorted({z1 - z0 for _, _, z1 in spec.parts})),
+        floor=float(loc([[0, 0, z0]])[0, 2]),
+        openings=tuple(ops),
+        solid_vertices=loc(v),
+        solid_faces=f,
+    )
+
+
+# ------------------------------------------------------------------ factories
+def _rect(centre, size, angle: float) -> np.ndarray:
+    """Counter-clockwise rectangle (4, 2) of ``size`` centred on ``centre``, turned by ``angle``."""
+    w, d = 0.5 * np.asarray(size, float)
+    c, s = np.cos(angle), np.sin(angle)
+    local = np.array([[-w, -d], [w, -d], [w, d], [-w, d]])
+    return local @ np.array([[c, s], [-s, c]]) + np.asarray(centre, float)
+
+
+def _ring(geom) -> np.ndarray:
+    g = geom.simplify(1e-9)
+    ring = np.asarray(g.exterior.coords)[:-1]
+    return ring if g.exterior.is_ccw else ring[::-1]
+
+
+def _union(*polys) -> np.ndarray:
+    from shapely.geometry import Polygon
+    from shapely.ops import unary_union
+
+    return _ring(unary_union([Polygon(p) for p in polys]))
+
+
+def _edge(ring: np.ndarray, direction_deg: float, min_len: float = 2.0) -> tuple:
+    """The outline edge of at least ``min_len`` closest in direction to ``direction_deg`` (the longest of ties)."""
+    best, key = None, None
+    for i in range(len(ring)):
+        a, b = ring[i], ring[(i + 1) % len(ring)]
+        e = b - a
+        if np.linalg.norm(e) < min_len:
+            continue
+        ang = np.rad2deg(np.arctan2(e[1], e[0])) % 360.0
+        dev = abs((ang - direction_deg + 180.0) % 360.0 - 180.0)
+        k = (round(dev, 3), -np.linalg.norm(e))
+        if key is None or k < key:
+            best, key = (tuple(a), tuple(b)), k
+    return best
+
+
+def _length(edge) -> float:
+    return float(np.hypot(*(np.subtract(edge[1], edge[0]))))
+
+
+def _door(edge, s0, floor=0.0, width=0.9, height=2.1) -> PolyOpening:
+    return PolyOpening("door", edge[0], edge[1], s0, width, floor, floor + height)
+
+
+def _window(edge, s0, floor=0.0, width=1.2, sill=0.9, height=1.2) -> PolyOpening:
+    return PolyOpening("window", edge[0], edge[1], s0, width, floor + sill, floor + sill + height)
+
+
+def _oriented_box(centre, size, angle: float):
+    v, t = box_mesh(-0.5 * np.asarray(size, float), 0.5 * np.asarray(size, float))
+    c, s = np.cos(angle), np.sin(angle)
+    v = v @ np.array([[c, s, 0], [-s, c, 0], [0, 0, 1]]) + np.asarray(centre, float)
+    return v, t
+
+
+def _clutter(ring: np.ndarray, stations: np.ndarray, openings, rng, n_desks: int = 3,
+             n_cabinets: int = 1) -> tuple:
+    """Desks at random angles in the room, cabinets against the longest walls, clear of stations and openings."""
+    from shapely.geometry import Point, Polygon, box as sbox
+    from shapely import affinity
+
+    room = Polygon(ring)
+    taken = [Point(p[:2]).buffer(1.0) for p in stations]
+    for o in openings:
+        a, u, n = o.frame()
+        c = a + (o.s0 + 0.5 * o.width) * u
+        taken.append(Point(c + 0.6 * n).buffer(0.5 * o.width + 0.6))
+    out = []
+    inner = room.buffer(-0.3)
+    for _ in range(60 * n_desks):
+        if sum(1 for _ in out) >= n_desks:
+            break
+        x, y = rng.uniform(*np.c_[ring.min(axis=0), ring.max(axis=0)].T)
+        size = (rng.uniform(0.8, 1.6), rng.uniform(0.6, 0.8), 0.75)
+        ang = rng.uniform(0, np.pi)
+        fp = affinity.rotate(sbox(x - size[0] / 2, y - size[1] / 2, x + size[0] / 2, y + size[1] / 2), ang,
+                             use_radians=True)
+        if not inner.contains(fp) or any(fp.intersects(t) for t in taken):
+            continue
+        taken.append(fp.buffer(0.3))
+        out.append(_oriented_box((x, y, 0.375), size, ang))
+    order = sorted(range(len(ring)), key=lambda i: -np.linalg.norm(ring[(i + 1) % len(ring)] - ring[i]))
+    for i in order[:n_cabinets]:
+        a, b = ring[i], ring[(i + 1) % len(ring)]
+        u = (b - a) / np.linalg.norm(b - a)
+        n = np.array([-u[1], u[0]])
+        for f in (0.5, 0.25, 0.75):
+            c = a + f * (b - a) + 0.25 * n
+            fp = Point(c).buffer(0.6)
+            if inner.buffer(0.1).contains(Point(c)) and not any(fp.intersects(t) for t in taken):
+                taken.append(fp)
+                out.append(_oriented_box((c[0], c[1], 0.95), (1.0, 0.45, 1.9), np.arctan2(u[1], u[0])))
+                break
+    return tuple(out)
+
+
+def _placement(rng) -> tuple[float, np.ndarray]:
+    rot = float(rng.uniform(0, 2 * np.pi))
+    if rng.random() < 0.5:
+        tr = np.array([rng.uniform(3e5, 7e5), rng.uniform(5.0e6, 5.9e6), rng.uniform(0, 400)])
+    else:
+        tr = rng.uniform(-20, 20, 3)
+    return rot, tr
+
+
+def _make(name: str, seed: int, ring: np.ndarray, openings, stations, height: float, rng,
+          extra_parts=(), **kw) -> Scene:
+    stations = np.asarray(stations, float)
+    clutter = _clutter(ring, stations, openings, rng)
+    spec = PolygonSpec(((ring, 0.0, height),) + tuple(extra_parts), tuple(openings), clutter)
+    rot, tr = _placement(rng)
+    return polygon_scene(spec, stations, rotation=rot, translation=tr, seed=seed, name=f"{name}:{seed}", **kw)
+
+
+def pentagon(seed: int = 0, **kw) -> Scene:
+    """A pentagon: a rectangle with one corner cut by a wall at 30 degrees (a door and a window in it)."""
+    rng = np.random.default_rng([seed, 19, 1])
+    W, D, a = rng.uniform(6.5, 7.5), rng.uniform(4.6, 5.4), rng.uniform(1.6, 2.2)
+    L = (D - a) / np.sin(np.deg2rad(30))
+    ring = np.array([[0, 0], [W, 0], [W, a], [W - L * np.cos(np.deg2rad(30)), D], [0, D]])
+    slant = (tuple(ring[2]), tuple(ring[3]))
+    h = rng.uniform(2.6, 2.9)
+    ops = [_door(slant, 0.8), _window(slant, L - 2.3), _window((tuple(ring[0]), tuple(ring[1])), 1.8)]
+    st = [[0.45 * W, 0.45 * D, 1.5]]
+    return _make("pentagon", seed, ring, ops, st, h, rng, **kw)
+
+
+def wings(seed: int = 0, **kw) -> Scene:
+    """Two wings 45 degrees apart joined into one space (openings in the turned wing)."""
+    rng = np.random.default_rng([seed, 19, 2])
+    la, wa = rng.uniform(7.0, 8.5), rng.uniform(3.8, 4.4)
+    lb, wb = rng.uniform(5.5, 6.5), rng.uniform(3.6, 4.2)
+    A = _rect((la / 2, wa / 2), (la, wa), 0.0)
+    t = np.deg2rad(45)
+    cb = np.array([la - 2.0, wa / 2]) + (lb / 2) * np.array([np.cos(t), np.sin(t)])
+    B = _rect(cb, (lb, wb), t)
+    ring = _union(A, B)
+    e45 = _edge(ring, 45.0)
+    e225 = _edge(ring, 225.0)
+    ops = [_door(e45, 0.9), _window(e225, _length(e225) - 1.8), _window(_edge(ring, 180.0), 1.5)]
+    st = [[la * 0.35, wa / 2, 1.5], [cb[0] + 0.8, cb[1] + 0.8, 1.5]]
+    return _make("wings", seed, ring, ops, st, rng.uniform(2.6, 2.9), rng, **kw)
+
+
+def three_wings(seed: int = 0, **kw) -> Scene:
+    """A hub with two wings at 30 and 150 degrees: three wall orientations (0, 30, 60 mod 90) in one space."""
+    rng = np.random.default_rng([seed, 19, 3])
+    hub = _rect((0, 0), (rng.uniform(4.8, 5.6), rng.uniform(4.8, 5.6)), 0.0)
+    parts, st = [hub], [[0.0, 0.0, 1.5]]
+    for ang in (30.0, 150.0):
+        t = np.deg2rad(ang)
+        d = np.array([np.cos(t), np.sin(t)])
+        ln, wd = rng.uniform(4.0, 4.8), rng.uniform(2.8, 3.4)
+        c = (1.2 + ln / 2) * d
+        parts.append(_rect(c, (ln, wd), t))
+        st.append([*(c + 0.6 * d), 1.5])
+    ring = _union(*parts)
+    e30, e150 = _edge(ring, 30.0), _edge(ring, 330.0)
+    ops = [_window(e30, 0.8, width=1.0), _door(e150, 0.7), _window(_edge(ring, 270.0), 0.5)]
+    return _make("three_wings", seed, ring, ops, st, rng.uniform(2.6, 2.9), rng, **kw)
+
+
+def bay_room(seed: int = 0, **kw) -> Scene:
+    """A rectangle with a bay window (45-degree sides, windows in all three bay faces)."""
+    rng = np.random.default_rng([seed, 19, 4])
+    W, D = rng.uniform(5.8, 6.8), rng.uniform(4.2, 4.8)
+    x0, bw, bd = rng.uniform(1.6, 2.2), rng.uniform(2.4, 2.8), rng.uniform(0.8, 1.0)
+    ring = np.array([[0, 0], [W, 0], [W, D], [x0 + bw, D], [x0 + bw - bd, D + bd], [x0 + bd, D + bd],
+                     [x0, D], [0, D]])
+    side_r, front, side_l = ((tuple(ring[i]), tuple(ring[i + 1])) for i in (3, 4, 5))
+    ls = _length(side_r)
+    ops = [_window(side_r, 0.25, width=ls - 0.5), _window(front, 0.2, width=_length(front) - 0.4),
+           _window(side_l, 0.25, width=ls - 0.5), _door((tuple(ring[0]), tuple(ring[1])), 1.0)]
+    st = [[W / 2, D / 2, 1.5]]
+    return _make("bay", seed, ring, ops, st, rng.uniform(2.6, 2.9), rng, **kw)
+
+
+def chamfered(seed: int = 0, **kw) -> Scene:
+    """A rectangle with two corners cut at random angles (corners 120-150 degrees) and a
+    higher ceiling over one end (a second prism): several ceiling heights on a polygon."""
+    rng = np.random.default_rng([seed, 19, 5])
+    W, D = rng.uniform(7.0, 8.0), rng.uniform(5.0, 5.8)
+    ring = [[0, 0]]
+    a1 = np.deg2rad(rng.uniform(30, 60))  # cut of the (W, 0) corner
+    c1 = rng.uniform(1.6, 2.2)
+    ring += [[W - c1, 0], [W, c1 * np.tan(a1)]]
+    a2 = np.deg2rad(rng.uniform(30, 60))  # cut of the (0, D) corner
+    c2 = rng.uniform(1.6, 2.2)
+    ring += [[W, D], [c2, D], [0, D - c2 * np.tan(a2)]]
+    ring = np.array(ring, float)
+    h1 = rng.uniform(2.5, 2.7)
+    h2 = h1 + rng.uniform(0.4, 0.6)
+    xc = rng.uniform(0.55, 0.62) * W
+    from shapely.geometry import Polygon, box as sbox
+
+    high = _ring(Polygon(ring).intersection(sbox(xc, -1, W + 1, D + 1)))
+    e1 = (tuple(ring[1]), tuple(ring[2]))
+    e2 = (tuple(ring[4]), tuple(ring[5]))
+    ops = [_door(e1, 0.5 * (_length(e1) - 0.9)), _window(e2, 0.5 * (_length(e2) - 1.0), width=1.0)]
+    st = [[0.35 * W, 0.5 * D, 1.5], [0.8 * W, 0.55 * D, 1.5]]
+    return _make("chamfered", seed, ring, ops, st, h1, rng, extra_parts=((high, 0.0, h2),), **kw)
+
+
+#: the factories, by name
+POLYGON_SCENES = {"pentagon": pentagon, "wings": wings, "three_wings": three_wings, "bay": bay_room,
+                  "chamfered": chamfered}
