@@ -28,9 +28,13 @@ THRESHOLDS = {
     "band": (0.03, "m: points of a wall line (noise 2-3 mm, walls 2 cm apart are not expected)"),
     "min_points": (60, "points of the sample on a wall line"),
     "min_length": (0.45, "m spread along the line (5-95 %): longer than a reveal (20-30 cm)"),
-    "min_height": (0.6, "m spread up the wall: higher than a skirting or a desk edge"),
+    "min_height": (0.25, "m spread up the wall (5-95 %): a ceiling step of 30 cm is a wall line too"),
     "line_sep": (0.06, "m: two peaks closer than this are one wall"),
+    "min_wall_gap": (0.2, "m: of two parallel lines closer than this only the better supported is a wall "
+                          "(a window pane 9 cm behind its wall face is not; niches shallower than this are lost)"),
     "snap_deg": (0.5, "degrees: a line this close to its direction is parallel to it"),
+    "coverage_grow": (0.15, "m the ceiling region is grown by before cells are judged: ceiling points within "
+                             "~10 cm of a wall lose their flat normal (the PCA neighbourhood reaches the wall)"),
     "inside_share": (0.5, "share of a cell under the ceiling region that makes it inside"),
     "height_tol": (0.03, "m: cells with ceilings closer than this are one part"),
     "min_cell_area": (0.02, "m^2: slivers between nearly coincident lines are dropped"),
@@ -80,11 +84,13 @@ def _lines_of(xy, z, n, deg: float) -> list:
     b = T("offset_bin")
     edges = np.arange(r.min() - b, r.max() + 2 * b, b)
     h, _ = np.histogram(r, edges)
+    w = int(round(T("band") / b))
+    h = np.convolve(h, np.ones(2 * w + 1), mode="same")  # points within the band of each bin
     tang = np.array([-nrm[1], nrm[0]])
     out: list = []
     centres: list = []
     for i in np.argsort(-h, kind="stable"):
-        if h[i] < T("min_points") / 4:
+        if h[i] < T("min_points"):
             break
         c = 0.5 * (edges[i] + edges[i + 1])
         if any(abs(c - o) < T("line_sep") for o in centres):
@@ -107,7 +113,12 @@ def _lines_of(xy, z, n, deg: float) -> list:
                 nn, off = -nn, -off
             m = m2
         out.append((nn, P[m]))
-    return out
+    kept: list = []
+    for nn, Q in sorted(out, key=lambda it: -len(it[1])):
+        off = float(np.mean(Q @ nrm))
+        if all(abs(off - float(np.mean(Q2 @ nrm))) >= T("min_wall_gap") for _, Q2 in kept):
+            kept.append((nn, Q))
+    return kept
 
 
 def wall_lines(st) -> list[WallLine]:
@@ -187,9 +198,14 @@ def outline_parts(st, lines: list) -> list:
     H, W = st.mask.shape
     g = st.grid
     bounds = (st.origin[0], st.origin[1], st.origin[0] + W * g, st.origin[1] + H * g)
+    import cv2
+
+    r = max(1, int(round(T("coverage_grow") / g)))
+    ker = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * r + 1, 2 * r + 1))
+    mask = cv2.dilate(st.mask.astype(np.uint8), ker).astype(bool)
     inside = []
     for c in _cells(lines, bounds):
-        if _coverage(c, st.mask, st.origin, g) >= T("inside_share"):
+        if _coverage(c, mask, st.origin, g) >= T("inside_share"):
             inside.append([c, _ceiling_of(c, st.ceiling)])
     if not inside:
         return []
