@@ -31,7 +31,7 @@ THRESHOLDS = {
     "reach": (0.5, "m, wall points within this of the ceiling region (walls stand at its border)"),
     "bin_deg": (0.25, "degrees, direction histogram bin"),
     "peak_share": (0.012, "share of the wall points a direction needs (the 1.3 m sides of a bay window in a 25 m room)"),
-    "peak_sep_deg": (4.0, "degrees, two peaks closer than this are one direction"),
+    "peak_sep_deg": (6.0, "degrees, two peaks closer than this are one direction (sparse scans scatter normals by 3-4 degrees)"),
     "manhattan_tol_deg": (1.0, "degrees: directions this close to one frame are Manhattan (today's method "
                                 "refines its angle to 0.002 degrees)"),
 }

@@ -41,7 +41,7 @@ def _angle_err(model_deg: np.ndarray, truth_deg: np.ndarray) -> float:
     return float(max(d.min(axis=1).max(), d.min(axis=0).max()))
 
 
-def compare(model, truth, surface: bool = True) -> dict:
+def compare(model, truth, surface: bool = True, spacing: float = 0.02) -> dict:
     """Issue 19's figures of ``model`` (BuildingModel) against ``truth`` (PolygonTruth), local frame."""
     from pcrecon.manhattan.evaluate import surface_scores
 
@@ -51,7 +51,7 @@ def compare(model, truth, surface: bool = True) -> dict:
     out = {"corners_true": len(tc), "corners_found": len(pairs), "corners_spurious": len(mc) - len(pairs),
            "corner_rmse_m": rmse}
     if surface:
-        s = surface_scores(model.solid, truth.surface_points(0.02), tol=0.05)
+        s = surface_scores(model.solid, truth.surface_points(spacing), tol=0.05, spacing=spacing)
         out.update(completeness=s["completeness"], correctness=s["correctness"])
     centres = np.array([np.asarray(o.corners).mean(axis=0) for o in model.openings]).reshape(-1, 3)
     tcent = np.array([o["corners"].mean(axis=0) for o in truth.openings]).reshape(-1, 3)

@@ -27,7 +27,7 @@ THRESHOLDS = {
     "offset_bin": (0.01, "m, offset histogram bin"),
     "band": (0.03, "m: points of a wall line (noise 2-3 mm, walls 2 cm apart are not expected)"),
     "min_points": (60, "points of the sample on a wall line"),
-    "min_length": (0.45, "m spread along the line (5-95 %): longer than a reveal (20-30 cm)"),
+    "min_length": (0.3, "m spread along the line (5-95 %): longer than a reveal through a 20 cm wall; a 40 cm wall piece is kept"),
     "min_height": (0.25, "m spread up the wall (5-95 %): a ceiling step of 30 cm is a wall line too"),
     "line_sep": (0.06, "m: two peaks closer than this are one wall"),
     "min_wall_gap": (0.2, "m: of two parallel lines closer than this only the better supported is a wall "
@@ -85,7 +85,9 @@ def _lines_of(xy, z, n, deg: float) -> list:
     edges = np.arange(r.min() - b, r.max() + 2 * b, b)
     h, _ = np.histogram(r, edges)
     w = int(round(T("band") / b))
-    h = np.convolve(h, np.ones(2 * w + 1), mode="same")  # points within the band of each bin
+    cs = np.r_[0, np.cumsum(h)]
+    k = np.arange(len(h))
+    h = cs[np.minimum(k + w + 1, len(h))] - cs[np.maximum(k - w, 0)]  # points within the band of each bin
     tang = np.array([-nrm[1], nrm[0]])
     out: list = []
     centres: list = []

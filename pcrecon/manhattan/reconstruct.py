@@ -281,6 +281,13 @@ def reconstruct(cloud, params: dict | None = None, progress=None, stations=None)
         xyz = xyz[keep]
     overrides = prm.validate(params)
     seed = int(overrides.get("seed", 0))
+    # Walls at several plan angles (issue 19): modelled by pcrecon.anyangle; a
+    # scan whose walls follow one Manhattan frame goes on below, unchanged.
+    from pcrecon.anyangle.dispatch import route
+
+    other = route(xyz, offset, crs, overrides, progress, stations)
+    if other is not None:
+        return other
 
     # 1. measurements and parameters -------------------------------------------
     report(progress, "measuring spacing and noise", 0.02)
