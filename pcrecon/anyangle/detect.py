@@ -32,6 +32,9 @@ THRESHOLDS = {
     "bin_deg": (0.25, "degrees, direction histogram bin"),
     "peak_share": (0.012, "share of the wall points a direction needs (the 1.3 m sides of a bay window in a 25 m room)"),
     "peak_sep_deg": (6.0, "degrees, two peaks closer than this are one direction (sparse scans scatter normals by 3-4 degrees)"),
+    "off_frame_share": (0.025, "share an off-frame direction needs to make a scan non-Manhattan (the 1.3 m "
+                                "sides of a bay window carry 3-4 %; real Manhattan rooms show furniture and "
+                                "scattered normals up to ~1.5 %)"),
     "manhattan_tol_deg": (1.0, "degrees: directions this close to one frame are Manhattan (today's method "
                                 "refines its angle to 0.002 degrees)"),
 }
@@ -135,6 +138,8 @@ def _peaks(ang: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     for i in np.argsort(-hs, kind="stable"):
         if any(min(abs(i - j), nb - abs(i - j)) < sep for j in out):
             continue
+        if hs[i] < hs[np.arange(i - sep, i + sep + 1) % nb].max():
+            continue  # the shoulder of a broader peak, not a direction of its own
         c = (i + 0.5) * b
         d = (ang - c + 90.0) % 180.0 - 90.0
         near = np.abs(d) < 1.5
@@ -146,13 +151,17 @@ def _peaks(ang: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return np.array([s[0] for s in shares]), np.array([s[1] for s in shares])
 
 
-def is_manhattan(directions_deg: np.ndarray, tol_deg: float | None = None) -> bool:
-    """Every direction within ``tol_deg`` of the first (strongest) one or its perpendicular."""
+def is_manhattan(directions_deg: np.ndarray, shares: np.ndarray | None = None, tol_deg: float | None = None) -> bool:
+    """Every direction (with at least ``off_frame_share`` of the wall points) within ``tol_deg``
+    of the first (strongest) one or its perpendicular."""
     tol = T("manhattan_tol_deg") if tol_deg is None else tol_deg
     if len(directions_deg) == 0:
         return True
     d = (np.asarray(directions_deg) - directions_deg[0]) % 90.0
-    return bool(np.all(np.minimum(d, 90.0 - d) <= tol))
+    off = np.minimum(d, 90.0 - d) > tol
+    if shares is not None:
+        off &= np.asarray(shares) >= T("off_frame_share")
+    return not bool(off.any())
 
 
 def scan_structure(xyz: np.ndarray, seed: int = 0) -> ScanStructure:
@@ -184,4 +193,4 @@ def scan_structure(xyz: np.ndarray, seed: int = 0) -> ScanStructure:
     ang = np.rad2deg(np.arctan2(wn[:, 1], wn[:, 0])) % 180.0
     dirs, shares = _peaks(ang)
     return ScanStructure(floor, p[wall, :2], wn, p[wall, 2], ceil, mask, origin, g, dirs, shares,
-                         is_manhattan(dirs))
+                         is_manhattan(dirs, shares))
