@@ -70,3 +70,20 @@ def test_polygon_room_against_truth(name):
     walls = model.stats["anyangle"]["walls"]
     assert walls and all(abs((w["normal_measured_deg"] - w["normal_snapped_deg"] + 90) % 180 - 90) < 0.5
                          for w in walls)
+
+
+def test_the_hook_leaves_a_manhattan_build_byte_identical(tmp_path, monkeypatch):
+    # the office built with the any-angle hook and with the hook skipped
+    # (route replaced by "not mine" without looking): the same bytes in every output
+    from pcrecon.anyangle import dispatch
+    from pcrecon.synth import write_scan
+    from pcrecon.workflows.build import build
+
+    cloud = simulate(office(0), step_deg=1.0)
+    scan = write_scan(tmp_path / "office.las", cloud)
+    assert dispatch.route(cloud.xyz, cloud.offset, None, {}) is None
+    build(scan, tmp_path / "hook", processes=False)
+    monkeypatch.setattr(dispatch, "route", lambda *a, **k: None)
+    build(scan, tmp_path / "skip", processes=False)
+    for name in ("model.ifc", "wireframe.dxf", "model.obj", "plan.png"):
+        assert (tmp_path / "hook" / name).read_bytes() == (tmp_path / "skip" / name).read_bytes(), name

@@ -8,6 +8,10 @@ above the furniture, inside that region); a histogram of their horizontal
 normal directions (mod 180 degrees) and its peaks.  A scan is Manhattan when
 every peak lies within ``manhattan_tol_deg`` of the strongest one or of its
 perpendicular: then the Manhattan method runs, unchanged.
+
+That test costs ~0.5 s (the PCA normals); :func:`quick_manhattan` runs first
+on one normal per 20 cm cell of the sample the Manhattan run draws anyway
+(~20-50 ms) and passes a clearly Manhattan scan straight on.
 """
 
 from __future__ import annotations
@@ -35,6 +39,15 @@ THRESHOLDS = {
     "off_frame_share": (0.025, "share an off-frame direction needs to make a scan non-Manhattan (the 1.3 m "
                                 "sides of a bay window carry 3-4 %; real Manhattan rooms show furniture and "
                                 "scattered normals up to ~1.5 %)"),
+    "quick_sample": (120_000, "points of the quick test: the sample the Manhattan run measures spacing and noise on "
+                              "(drawn once, shared: no cost of its own)"),
+    "quick_cell": (0.2, "m, voxel of the quick test's normals (covariance of the points in it): ~50 points on a "
+                        "wall, a normal to ~0.5 degree; a cell across a corner is not planar and is dropped"),
+    "quick_min_points": (12, "points of a quick-test cell for a normal"),
+    "quick_min_walls": (100, "wall cells the quick test needs to call a scan Manhattan (else the full test decides)"),
+    "quick_off_share": (0.015, "share of the wall cells an off-frame direction needs in the quick test: below the "
+                               "full test's 2.5 % (the bay sides carry 2.7-4 % of the cells), so it errs towards "
+                               "the full test"),
     "manhattan_tol_deg": (1.0, "degrees: directions this close to one frame are Manhattan (today's method "
                                 "refines its angle to 0.002 degrees)"),
 }
@@ -86,6 +99,39 @@ def _normals(xyz: np.ndarray, seed: int):
     nrm = estimate_normals(cen, k, neighbors=nb)
     keep = nrm.curvature < T("max_curvature")
     return cen[keep], nrm.normals[keep]
+
+
+def _cell_normals(xyz: np.ndarray, seed: int):
+    """Quick normals: one per ``quick_cell`` voxel of the shared sample, from the covariance of its points.
+
+    Vectorised sums per voxel (no neighbour search): ~20 ms where the PCA
+    normals of :func:`_normals` take ~0.5 s.  Returns (centroids (m, 3),
+    unit normals (m, 3)) of the planar cells, in voxel-key order.
+    """
+    from pcrecon.manhattan.reconstruct import _sample
+    from pcrecon.preprocess import _group_points
+
+    sub = _sample(xyz, int(T("quick_sample")), seed)
+    if len(sub) == 0:
+        return np.zeros((0, 3)), np.zeros((0, 3))
+    lo = sub.min(axis=0)
+    q = sub - lo  # (the voxel keys of a small extent: packed)
+    inv = _group_points(q, T("quick_cell"))
+    m = int(inv.max()) + 1
+    cnt = np.bincount(inv, minlength=m).astype(np.float64)
+    ok = cnt >= T("quick_min_points")
+    # first and second moments per cell (coordinates within metres of the
+    # origin: E[xx] - E[x]^2 keeps ~1e-12 m^2 of a 1e-6 m^2 variance)
+    mean = np.stack([np.bincount(inv, weights=q[:, i], minlength=m)[ok] for i in range(3)], 1) / cnt[ok, None]
+    cov = np.empty((int(ok.sum()), 3, 3))
+    for i in range(3):
+        for j in range(i, 3):
+            cov[:, i, j] = cov[:, j, i] = (np.bincount(inv, weights=q[:, i] * q[:, j], minlength=m)[ok] / cnt[ok]
+                                           - mean[:, i] * mean[:, j])
+    w, v = np.linalg.eigh(cov)
+    curv = w[:, 0] / np.maximum(w.sum(axis=1), 1e-12)
+    keep = curv < T("max_curvature")
+    return mean[keep] + lo, v[keep][:, :, 0]
 
 
 def _floor(p: np.ndarray, nz: np.ndarray) -> float:
@@ -151,17 +197,41 @@ def _peaks(ang: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return np.array([s[0] for s in shares]), np.array([s[1] for s in shares])
 
 
-def is_manhattan(directions_deg: np.ndarray, shares: np.ndarray | None = None, tol_deg: float | None = None) -> bool:
-    """Every direction (with at least ``off_frame_share`` of the wall points) within ``tol_deg``
-    of the first (strongest) one or its perpendicular."""
+def is_manhattan(directions_deg: np.ndarray, shares: np.ndarray | None = None, tol_deg: float | None = None,
+                 min_share: float | None = None) -> bool:
+    """Every direction (with at least ``min_share``, default ``off_frame_share``, of the wall
+    points) within ``tol_deg`` of the first (strongest) one or its perpendicular."""
     tol = T("manhattan_tol_deg") if tol_deg is None else tol_deg
     if len(directions_deg) == 0:
         return True
     d = (np.asarray(directions_deg) - directions_deg[0]) % 90.0
     off = np.minimum(d, 90.0 - d) > tol
     if shares is not None:
-        off &= np.asarray(shares) >= T("off_frame_share")
+        off &= np.asarray(shares) >= (T("off_frame_share") if min_share is None else min_share)
     return not bool(off.any())
+
+
+def quick_manhattan(xyz: np.ndarray, seed: int = 0) -> bool:
+    """A cheap first Manhattan test (~20 ms): True only when the scan is clearly Manhattan.
+
+    On the quick normals (:func:`_cell_normals`): the wall cells above the
+    furniture, all of them (no ceiling region: the world seen through the
+    openings counts too, so the test errs towards "not Manhattan"), with a
+    lower share for an off-frame direction (``quick_off_share``).  False sends
+    the scan on to :func:`scan_structure` (its wall points are what the
+    any-angle model is built from), which decides.
+    """
+    p, n = _cell_normals(xyz, seed)
+    if len(p) == 0:
+        return False
+    floor = _floor(p, n[:, 2])
+    wall = (np.abs(n[:, 2]) < T("wall_nz")) & (p[:, 2] > floor + T("clutter_top"))
+    if wall.sum() < T("quick_min_walls"):
+        return False
+    wn = n[wall, :2]
+    ang = np.rad2deg(np.arctan2(wn[:, 1], wn[:, 0])) % 180.0
+    dirs, shares = _peaks(ang)
+    return is_manhattan(dirs, shares, min_share=T("quick_off_share"))
 
 
 def scan_structure(xyz: np.ndarray, seed: int = 0) -> ScanStructure:

@@ -12,8 +12,10 @@ def route(xyz: np.ndarray, offset, crs, overrides: dict, progress=None, stations
     else; on a Manhattan scan it returns None and nothing of the Manhattan run
     changes (its outputs stay byte-identical).
     """
-    from pcrecon.anyangle.detect import scan_structure
+    from pcrecon.anyangle.detect import quick_manhattan, scan_structure
 
+    if quick_manhattan(xyz, int(overrides.get("seed", 0))):  # ~20-50 ms: the Manhattan scans stop here
+        return None
     st = scan_structure(xyz, int(overrides.get("seed", 0)))
     if st.manhattan:
         return None
