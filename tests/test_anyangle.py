@@ -7,6 +7,8 @@ slanted walls found with their kind (P = R = 1), wall angles within 0.1 degree.
 A Manhattan scan is routed to the Manhattan method unchanged.
 """
 
+import functools
+
 import numpy as np
 import pytest
 
@@ -17,6 +19,15 @@ from pcrecon.synth.polygon import POLYGON_SCENES, TUNING_SEEDS, pentagon, polygo
 from pcrecon.synth.scanner import simulate
 
 STEP = 0.6
+
+
+@functools.lru_cache(maxsize=None)
+def _built(name):
+    """(truth, model) of a factory's tuning seed 0 (one reconstruction shared by the tests)."""
+    from pcrecon.manhattan.reconstruct import reconstruct
+
+    scene = POLYGON_SCENES[name](TUNING_SEEDS[0])
+    return polygon_truth(scene), reconstruct(simulate(scene, step_deg=STEP))
 
 
 def _angles(truth):
@@ -52,12 +63,7 @@ def test_a_manhattan_scan_takes_the_manhattan_path():
 
 @pytest.mark.parametrize("name", sorted(POLYGON_SCENES))
 def test_polygon_room_against_truth(name):
-    from pcrecon.manhattan.reconstruct import reconstruct
-
-    scene = POLYGON_SCENES[name](TUNING_SEEDS[0])
-    truth = polygon_truth(scene)
-    cloud = simulate(scene, step_deg=STEP)
-    model = reconstruct(cloud)
+    truth, model = _built(name)
     assert model.stats["method"] == "anyangle"
     r = compare(model, truth, spacing=0.04)
     assert r["corners_found"] == r["corners_true"], r
@@ -87,3 +93,52 @@ def test_the_hook_leaves_a_manhattan_build_byte_identical(tmp_path, monkeypatch)
     build(scan, tmp_path / "skip", processes=False)
     for name in ("model.ifc", "wireframe.dxf", "model.obj", "plan.png"):
         assert (tmp_path / "hook" / name).read_bytes() == (tmp_path / "skip" / name).read_bytes(), name
+
+
+def _wall_plans(layout):
+    from shapely.geometry import Polygon
+
+    out = []
+    for wp in layout.walls:
+        prof = np.asarray(wp.profile if wp.profile is not None else
+                          [(0, 0), (0, wp.thickness), (wp.length, wp.thickness), (wp.length, 0)], float)
+        out.append(Polygon(wp.origin[:2] + prof[:, :1] * wp.xdir[:2] + prof[:, 1:] * wp.ydir[:2]))
+    return out
+
+
+@pytest.mark.parametrize("name", ["pentagon", "wings"])
+def test_ifc_walls_join_without_gaps_or_overlaps_at_any_angle(name, tmp_path):
+    # the wall bodies tile the ring between the floor outline and its offset by the thickness
+    # (plan, shapely), and their IFC bodies (ifcopenshell.geom) hold ring area x height
+    import ifcopenshell
+    import ifcopenshell.geom
+    from shapely.geometry import Polygon
+    from shapely.ops import unary_union
+
+    from pcrecon.export.ifc import write_ifc
+    from pcrecon.export.ifc_layout import plan_layout
+
+    _, model = _built(name)
+    t = 0.2
+    layout = plan_layout(model, wall_thickness=t)
+    assert any(j.adjusted == "mitre" for j in layout.joins) and all(j.adjusted != "none" for j in layout.joins)
+    floor = unary_union([Polygon(np.asarray(p)[:, :2]) for lv in model.levels if lv.kind == "floor"
+                         for p in lv.polygons])
+    ring = floor.buffer(t, join_style=2, mitre_limit=10).difference(floor)
+    plans = _wall_plans(layout)
+    overlap = sum(a.intersection(b).area for k, a in enumerate(plans) for b in plans[k + 1:])
+    assert overlap < 1e-4 * ring.area
+    assert unary_union(plans).symmetric_difference(ring).area < 1e-3 * ring.area
+    heights = {round(wp.height, 6) for wp in layout.walls}
+    assert len(heights) == 1
+    path = write_ifc(tmp_path / "m.ifc", model, wall_thickness=t)
+    s = ifcopenshell.geom.settings()
+    s.set("use-world-coords", True)
+    s.set("disable-opening-subtractions", True)
+    vol = 0.0
+    ifc = ifcopenshell.open(str(path))  # (held: its entities do not keep it alive)
+    for w in ifc.by_type("IfcWall"):
+        g = ifcopenshell.geom.create_shape(s, w).geometry
+        v = np.array(g.verts, float).reshape(-1, 3)[np.array(g.faces, np.int64).reshape(-1, 3)]
+        vol += float(np.einsum("ij,ij->i", v[:, 0], np.cross(v[:, 1], v[:, 2])).sum() / 6.0)
+    assert vol == pytest.approx(ring.area * heights.pop(), rel=0.01)

@@ -412,15 +412,17 @@ class _Writer(GeometryMixin):
             self.place(w, self.storeys[k].ObjectPlacement, self.storey_rel(wp.origin, k), (0.0, 0.0, 1.0),
                        wp.xdir)
             axis = self.wall_axis(float(wp.length))
-            body = self.present("wall", self.wall_body(float(wp.length), float(wp.height), float(wp.thickness)))
+            body = self.present("wall", self.wall_body(float(wp.length), float(wp.height), float(wp.thickness),
+                                                       wp.profile))
             w.Representation = self.shape([axis, body])
             cuts = [cu for op in self.layout.openings for cu in op.cuts if cu[0] == wp.face_id]
             side = sum(cu[5] for cu in cuts)
             foot = sum((min(cu[2], wp.length) - max(cu[1], 0.0)) * wp.thickness for cu in cuts if cu[3] <= 1e-3)
-            L, H, T = wp.length, wp.height, wp.thickness
+            L, H, T, A = wp.length, wp.height, wp.thickness, wp.plan_area  # (A = L * T but for mitred ends)
             self.qto(w, "Qto_WallBaseQuantities", {
-                "Length": L, "Width": T, "Height": H, "GrossFootprintArea": L * T, "NetFootprintArea": L * T - foot,
-                "GrossSideArea": L * H, "NetSideArea": L * H - side, "GrossVolume": L * H * T,
+                "Length": L, "Width": T, "Height": H, "GrossFootprintArea": A, "NetFootprintArea": A - foot,
+                "GrossSideArea": L * H, "NetSideArea": L * H - side,
+                "GrossVolume": L * H * T if wp.profile is None else A * H,
                 "NetVolume": (L * H - side) * T})
             # IsExternal, LoadBearing, ExtendToStructure: a scan from inside cannot tell, so not stated
             self.pset(w, "Pset_WallCommon", {"Reference": types[round(wp.thickness, 6)][0].Name,

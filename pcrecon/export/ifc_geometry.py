@@ -97,10 +97,12 @@ class GeometryMixin:
         return self.f.createIfcShapeRepresentation(self.axis_ctx, "Axis", "Curve2D",
                                                    [self.curve2d([(0.0, 0.0), (length, 0.0)])])
 
-    def wall_body(self, length, height, thickness):
-        """The wall's box: its plan rectangle (x along the wall, y away from the room) extruded up."""
+    def wall_body(self, length, height, thickness, profile=None):
+        """The wall's box: its plan rectangle (x along the wall, y away from the room) extruded up;
+        ``profile``: its plan quadrilateral instead (mitred ends, :class:`~pcrecon.export.ifc_layout.WallPlan`)."""
         f = self.f
-        curve = self.curve2d([(0.0, 0.0), (0.0, thickness), (length, thickness), (length, 0.0)], closed=True)
+        pts = [(0.0, 0.0), (0.0, thickness), (length, thickness), (length, 0.0)] if profile is None else profile
+        curve = self.curve2d([tuple(float(c) for c in p) for p in pts], closed=True)
         prof = f.createIfcArbitraryClosedProfileDef("AREA", None, curve)
         return self.body([f.createIfcExtrudedAreaSolid(prof, self.axis3(), self.dir((0.0, 0.0, 1.0)),
                                                        float(height))])

@@ -60,6 +60,12 @@ class WallPlan:
         extended at a convex corner, -thickness: shortened at a concave one, 0).
     face_length : float, metres
         Length of the interior face itself.
+    profile : ((4, 2) tuple) or None
+        The body's plan quadrilateral in the wall's placement frame (x along ``xdir``
+        from ``origin``, y along ``ydir``): inner edge on y = 0, outer edge on
+        y = thickness, each end either square or cut along the mitre of a corner
+        that is not a right angle (issue 19).  None: the box ``length`` x
+        ``thickness`` (every wall of a Manhattan room).
     """
 
     face_id: int
@@ -72,10 +78,20 @@ class WallPlan:
     start_adjust: float
     end_adjust: float
     face_length: float
+    profile: tuple = None
+
+    @property
+    def plan_area(self) -> float:
+        """Area of the body's plan (m^2): ``length * thickness`` for a box."""
+        if self.profile is None:
+            return self.length * self.thickness
+        return abs(polygon_area(np.asarray(self.profile, float)))
 
     @property
     def gross_volume(self) -> float:
-        return self.length * self.height * self.thickness
+        if self.profile is None:
+            return self.length * self.height * self.thickness
+        return self.plan_area * self.height
 
     def to_wall(self, points: np.ndarray) -> np.ndarray:
         """Local-frame points (n, 3) -> wall coordinates (u along, v into, w up)."""
@@ -90,7 +106,7 @@ class Join:
     end_face: int
     start_face: int
     kind: str  # "convex" or "concave" (as seen from the room)
-    adjusted: str  # "end", "start" or "none": which wall took the thickness
+    adjusted: str  # "end", "start" or "none": which wall took the thickness; "mitre": both cut along it
 
 
 @dataclass(frozen=True, eq=False)
@@ -237,6 +253,22 @@ def _face_frame(face, tol: float):
         )
     start[2] = zb
     return start, xdir, -n, length, zb, zt
+
+
+#: walls whose directions are closer than this (|cos|) continue each other: no corner, no mitre (2.6 degrees)
+MITRE_MAX_COS = 0.999
+#: a mitre's outer point farther than this many wall thicknesses from the room corner (an acute
+#: angle) is not drawn: the join is "none" (as the multi-room layout's MITRE_LIMIT)
+MITRE_LIMIT = 4.0
+
+
+def _meet(p, u, q, v):
+    """Parameter s of the point p + s u on the line q + r v (plan), or None when parallel."""
+    den = u[0] * v[1] - u[1] * v[0]
+    if abs(den) < 1e-9:
+        return None
+    w = q - p
+    return float((w[0] * v[1] - w[1] * v[0]) / den)
 
 
 def _covers(interval, others, tol) -> bool:
@@ -442,6 +474,33 @@ def plan_layout(
                     joins.append(Join(k, j, kind, "start"))
             else:
                 joins.append(Join(i, j, kind, "none"))
+    # ---- mitres at corners that are not right angles (issue 19) ----------------------
+    # Both walls are cut along the line from the room corner to the point where their outer
+    # faces meet: the two bodies share that cut, so they neither leave a gap nor overlap.
+    # (Right-angled corners keep the extend/shorten joins above: Manhattan rooms unchanged.)
+    outer_end = {i: [None, None] for i in wall_ids}  # u (from the face start) of a mitred end's outer corner
+    if wall_ids:
+        cosines = np.abs(X @ X.T)
+        slanted = near & ~perpendicular & (cosines < MITRE_MAX_COS) & overlap
+        for a, b in zip(*np.nonzero(slanted)):
+            i, j = wall_ids[a], wall_ids[b]
+            kind = "convex" if float(frames[j][1] @ frames[i][2]) < 0 else "concave"
+            si, xi, yi, li = frames[i][:4]
+            sj, xj, yj = frames[j][:3]
+            pi, pj = si[:2] + yi[:2] * thick[i], sj[:2] + yj[:2] * thick[j]
+            s_i = _meet(pi, xi[:2], pj, xj[:2])
+            mitre_ok = (s_i is not None and abs(zr(i)[0] - zr(j)[0]) <= tol and abs(zr(i)[1] - zr(j)[1]) <= tol
+                        and outer_end[i][1] is None and outer_end[j][0] is None and adjust[i][1] == 0.0
+                        and adjust[j][0] == 0.0)
+            if mitre_ok:
+                out = pi + s_i * xi[:2]
+                s_j = float((out - pj) @ xj[:2])
+                mitre_ok = np.linalg.norm(out - E[a]) <= MITRE_LIMIT * max(thick[i], thick[j])
+            if not mitre_ok:  # unequal heights, a very acute angle: no join is claimed
+                joins.append(Join(i, j, kind, "none"))
+                continue
+            outer_end[i][1], outer_end[j][0] = s_i, s_j
+            joins.append(Join(i, j, kind, "mitre"))
     walls = []
     for i in wall_ids:
         start, xdir, ydir, length, zb, zt = frames[i]
@@ -449,8 +508,17 @@ def plan_layout(
         total = length + a0 + a1
         if total <= tol:
             raise IfcError(f"wall face {i}: shorter ({length:.3f} m) than the corner joins need; use a thinner wall")
+        profile = None
+        o0, o1 = outer_end[i]
+        if o0 is not None or o1 is not None:
+            x_out0 = 0.0 if o0 is None else o0 + a0
+            x_out1 = total if o1 is None else o1 + a0
+            if x_out1 - x_out0 <= tol:
+                raise IfcError(f"wall face {i}: its mitres cross ({length:.3f} m between two concave corners); "
+                               "use a thinner wall")
+            profile = ((0.0, 0.0), (x_out0, thick[i]), (x_out1, thick[i]), (total, 0.0))
         walls.append(WallPlan(i, start - xdir * a0, xdir, ydir, float(total), float(zt - zb), thick[i], a0, a1,
-                              length))
+                              length, profile))
     walls, contained_in = _drop_contained(walls, tol)
     if contained_in:
         joins = [j for j in joins if j.end_face not in contained_in and j.start_face not in contained_in]
