@@ -213,6 +213,8 @@ def render_plan(model: BuildingModel, *, dpi: int = 110) -> np.ndarray:
                 _polyline(img, pn, pts, col, max(1, int(round(2 * s))), closed=True)
             u, v = pn.px(pts.mean(axis=0))
             _text(img, f"{op.kind[0].upper()}{n}", (u, v - 9 * s), 0.4 * s, col, align="center")
+        if plane == "XY" and model.stats.get("method") == "anyangle":
+            _angle_labels(img, pn, model, s)
         # frame, ticks, labels, title, scale bar
         cv2.rectangle(img, (x0, y0), (x1, y1), (0, 0, 0), 1)
         for t in ticks_x:
@@ -236,6 +238,45 @@ def render_plan(model: BuildingModel, *, dpi: int = 110) -> np.ndarray:
 
 
 # --------------------------------------------------------------------------- drawing
+
+
+#: a vertex whose edges turn by less than this is not a corner (no label), degrees
+_STRAIGHT_DEG = 0.5
+
+
+def _angle_labels(img, pn: Panel, model: BuildingModel, s: float) -> None:
+    """Walls at any angle (issue 19): the floor outline (blue), each wall's direction in the
+    scan's local frame (degrees in [0, 180), beside its middle, outside) and each corner's
+    interior angle (degrees, inside).  Only for models of :mod:`pcrecon.anyangle`."""
+    floors = [lv for lv in model.levels if lv.kind == "floor"]
+    if not floors:
+        return
+    lv = min(floors, key=lambda v: v.elevation)
+    col = _bgr(COLOURS["polygon"])
+    for poly in lv.polygons:
+        q = np.asarray(poly, dtype=np.float64).reshape(-1, 3)
+        if len(q) < 3:
+            continue
+        ccw = np.sign(0.5 * float(np.dot(q[:, 0], np.roll(q[:, 1], -1)) - np.dot(q[:, 1], np.roll(q[:, 0], -1))))
+        P = to_pose(q, model.rotation, model.pivot)[:, :2]
+        _polyline(img, pn, P, col, max(1, int(round(2 * s))), closed=True)
+        e = np.roll(q[:, :2], -1, axis=0) - q[:, :2]  # edge k: vertex k -> k + 1 (local frame)
+        heading = np.degrees(np.arctan2(e[:, 1], e[:, 0]))
+        n = len(q)
+        for k in range(n):
+            turn = (heading[k] - heading[k - 1] + 180.0) % 360.0 - 180.0
+            if abs(turn) >= _STRAIGHT_DEG:
+                inner = 180.0 - turn * ccw
+                a, b = P[k - 1] - P[k], P[(k + 1) % n] - P[k]
+                bis = a / max(np.linalg.norm(a), 1e-9) + b / max(np.linalg.norm(b), 1e-9)
+                bis = bis / max(np.linalg.norm(bis), 1e-9) * (1.0 if inner < 180.0 else -1.0)
+                u, v = pn.px(P[k] + 0.35 * bis)
+                _text(img, f"{inner:.1f}", (u, v + 4 * s), 0.36 * s, _bgr(_TEXT), align="center")
+            m = 0.5 * (P[k] + P[(k + 1) % n])
+            t = P[(k + 1) % n] - P[k]
+            out = np.array([t[1], -t[0]]) * ccw / max(np.linalg.norm(t), 1e-9)  # right of a ccw edge: outside
+            u, v = pn.px(m + 0.25 * out)
+            _text(img, f"{heading[k] % 180.0:.1f} deg", (u, v + 4 * s), 0.36 * s, col, align="center")
 
 
 def _draw_occupancy(img: np.ndarray, pn: Panel, pr) -> None:
