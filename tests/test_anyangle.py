@@ -12,7 +12,7 @@ import functools
 import numpy as np
 import pytest
 
-from pcrecon.anyangle.detect import is_manhattan, scan_structure
+from pcrecon.anyangle.detect import is_manhattan, quick_manhattan, scan_structure
 from pcrecon.anyangle.evaluate import compare
 from pcrecon.synth import office
 from pcrecon.synth.polygon import POLYGON_SCENES, TUNING_SEEDS, pentagon, polygon_truth, wings
@@ -56,6 +56,7 @@ def test_a_manhattan_scan_takes_the_manhattan_path():
     cloud = simulate(office(0), step_deg=1.0)
     st = scan_structure(cloud.xyz)
     assert st.manhattan
+    assert quick_manhattan(cloud.xyz)  # the cheap test lets it through (no PCA normals on a Manhattan run)
     from pcrecon.anyangle.dispatch import route
 
     assert route(cloud.xyz, cloud.offset, None, {}) is None
@@ -142,3 +143,20 @@ def test_ifc_walls_join_without_gaps_or_overlaps_at_any_angle(name, tmp_path):
         v = np.array(g.verts, float).reshape(-1, 3)[np.array(g.faces, np.int64).reshape(-1, 3)]
         vol += float(np.einsum("ij,ij->i", v[:, 0], np.cross(v[:, 1], v[:, 2])).sum() / 6.0)
     assert vol == pytest.approx(ring.area * heights.pop(), rel=0.01)
+
+
+def test_plan_of_an_any_angle_room_draws_its_outline_with_angles():
+    # the XY panel of the pentagon: the floor outline in the polygon colour, one wall-angle label
+    # per edge (text in the same colour: more pixels than the outline alone)
+    from dataclasses import replace
+
+    from pcrecon.export.plan import COLOURS, _bgr, layout, render_plan
+
+    _, model = _built("pentagon")
+    img = render_plan(model)
+    _, panels, _ = layout(model)
+    x0, y0, x1, y1 = panels["XY"].box
+    blue = np.all(img[y0:y1, x0:x1] == np.array(_bgr(COLOURS["polygon"]), np.uint8), axis=2).sum()
+    plain = render_plan(replace(model, stats={**model.stats, "method": "other"}))
+    blue_plain = np.all(plain[y0:y1, x0:x1] == np.array(_bgr(COLOURS["polygon"]), np.uint8), axis=2).sum()
+    assert blue_plain == 0 and blue > 0
