@@ -7,28 +7,46 @@ medians of the paired wall and CPU differences, and the CPU time of route() alon
 sample the Manhattan run draws anyway).  CPU time says more than wall time on a loaded VM.
 
 Run:  .venv/bin/python bench/bench_anyangle_route.py office,l_hallway,stairway 6 /tmp/angle-benchscans
+"""
 
-import time, numpy as np, sys
-from pcrecon import synth
-from pcrecon.anyangle import dispatch
-import pcrecon.manhattan.reconstruct as mr
-orig = dispatch.route
-res = {}
-for scene in sys.argv[1].split(","):
-    cloud, gt = synth.read_scan(f"{sys.argv[3]}/{scene}_default.las")
-    mr.reconstruct(cloud)
-    d_wall, d_cpu, route_cpu = [], [], []
-    for k in range(int(sys.argv[2])):
-        out = {}
-        for mode in (("hook", "skip") if k % 2 == 0 else ("skip", "hook")):
-            dispatch.route = orig if mode == "hook" else (lambda *a, **kw: None)
+from __future__ import annotations
+
+import sys
+import time
+
+import numpy as np
+
+
+def main(scenes: str, repeat: int, scan_dir: str) -> None:
+    import pcrecon.manhattan.reconstruct as mr
+    from pcrecon import synth
+    from pcrecon.anyangle import dispatch
+
+    orig = dispatch.route
+    for scene in scenes.split(","):
+        cloud, _ = synth.read_scan(f"{scan_dir}/{scene}_default.las")
+        mr.reconstruct(cloud)  # warm-up (first calls into OpenCV, page faults)
+        d_wall, d_cpu, route_cpu = [], [], []
+        for k in range(repeat):
+            out = {}
+            for mode in (("hook", "skip") if k % 2 == 0 else ("skip", "hook")):
+                dispatch.route = orig if mode == "hook" else (lambda *a, **kw: None)
+                mr._UNIFORM.clear()  # each run draws its own sample, as a fresh process does
+                t, c = time.perf_counter(), time.process_time()
+                mr.reconstruct(cloud)
+                out[mode] = (time.perf_counter() - t, time.process_time() - c)
+            d_wall.append(out["hook"][0] - out["skip"][0])
+            d_cpu.append(out["hook"][1] - out["skip"][1])
+            dispatch.route = orig
             mr._UNIFORM.clear()
-            t, c = time.perf_counter(), time.process_time()
-            mr.reconstruct(cloud)
-            out[mode] = (time.perf_counter() - t, time.process_time() - c)
-        d_wall.append(out["hook"][0] - out["skip"][0]); d_cpu.append(out["hook"][1] - out["skip"][1])
-        dispatch.route = orig
-        mr._UNIFORM.clear(); mr._sample(cloud.xyz, 120_000, 0)
-        c = time.process_time(); assert orig(cloud.xyz, cloud.offset, None, {}) is None; route_cpu.append(time.process_time() - c)
-    print(scene, len(cloud.xyz), "paired wall diff median %.3f s, cpu diff median %.3f s, route alone cpu median %.3f s (n=%d)" % (
-        np.median(d_wall), np.median(d_cpu), np.median(route_cpu), len(d_wall)), np.round(d_wall, 3), np.round(route_cpu, 3), flush=True)
+            mr._sample(cloud.xyz, 120_000, 0)  # the draw the Manhattan run makes anyway
+            c = time.process_time()
+            assert orig(cloud.xyz, cloud.offset, None, {}) is None
+            route_cpu.append(time.process_time() - c)
+        print(f"{scene} {len(cloud.xyz)} points: paired wall diff median {np.median(d_wall):.3f} s, "
+              f"CPU diff median {np.median(d_cpu):.3f} s, route() alone CPU median {np.median(route_cpu):.3f} s "
+              f"(n={len(d_wall)}); wall diffs {np.round(d_wall, 3).tolist()}", flush=True)
+
+
+if __name__ == "__main__":
+    main(sys.argv[1], int(sys.argv[2]), sys.argv[3])
