@@ -1,0 +1,59 @@
+"""Walls at any angle (issue 19): every polygon-room factory, tuning and held-out seeds, against truth.
+
+Scans by :func:`pcrecon.synth.scanner.simulate` at ``--step`` degrees (the tests' 0.6), modelled by
+``pcrecon.manhattan.reconstruct.reconstruct`` (which routes them to pcrecon.anyangle); the figures
+of issue 19 by :func:`pcrecon.anyangle.evaluate.compare`.  A scene passes when every figure holds:
+all corners, none spurious, RMSE <= 1 cm, completeness and correctness >= 0.98 at 5 cm, openings
+P = R = 1 with their kind, wall angles within 0.1 degree.
+
+Run:  .venv/bin/python bench/bench_anyangle.py [--step 0.6]
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+
+def _passes(r: dict) -> bool:
+    return (r["corners_found"] == r["corners_true"] and r["corners_spurious"] == 0 and r["corner_rmse_m"] <= 0.01
+            and r["completeness"] >= 0.98 and r["correctness"] >= 0.98 and r["openings_precision"] == 1.0
+            and r["openings_recall"] == 1.0 and r["angle_err_deg"] <= 0.1)
+
+
+def main() -> None:
+    from pcrecon.anyangle.evaluate import compare
+    from pcrecon.manhattan.reconstruct import reconstruct
+    from pcrecon.synth.polygon import HELD_OUT_SEEDS, POLYGON_SCENES, TUNING_SEEDS, polygon_truth
+    from pcrecon.synth.scanner import simulate
+
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--step", type=float, default=0.6, help="scanner step, degrees")
+    args = ap.parse_args()
+    print("| scene | seed | set | method | corners found/true | spurious | RMSE mm | compl. | corr. | "
+          "openings P/R | angle err deg | s | pass |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|")
+    tally = {"tuning": [0, 0], "held-out": [0, 0]}
+    for seed in TUNING_SEEDS + HELD_OUT_SEEDS:
+        which = "tuning" if seed in TUNING_SEEDS else "held-out"
+        for name in sorted(POLYGON_SCENES):
+            scene = POLYGON_SCENES[name](seed)
+            cloud = simulate(scene, step_deg=args.step)
+            t = time.perf_counter()
+            model = reconstruct(cloud)
+            dt = time.perf_counter() - t
+            r = compare(model, polygon_truth(scene), spacing=0.04)
+            ok = _passes(r)
+            tally[which][0] += ok
+            tally[which][1] += 1
+            print(f"| {name} | {seed} | {which} | {model.stats.get('method', 'manhattan')} | "
+                  f"{r['corners_found']}/{r['corners_true']} | {r['corners_spurious']} | {1000 * r['corner_rmse_m']:.1f} | "
+                  f"{r['completeness']:.4f} | {r['correctness']:.4f} | {r['openings_precision']:.2f}/"
+                  f"{r['openings_recall']:.2f} | {r['angle_err_deg']:.4f} | {dt:.1f} | {'yes' if ok else 'NO'} |",
+                  flush=True)
+    for k, (a, b) in tally.items():
+        print(f"\n{k}: {a}/{b} scenes meet every figure")
+
+
+if __name__ == "__main__":
+    main()
