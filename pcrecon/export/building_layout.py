@@ -31,6 +31,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from pcrecon.geometry.polygons import line_meet
+
 #: metres: wall axis ends this close meet at one node (the reconstruction's join tolerance)
 JOIN_TOLERANCE = 0.02
 #: |sin| of the angle between two face lines below which they are parallel (no intersection)
@@ -77,12 +79,7 @@ def _perp(u):
 
 
 def _meet(p, u, q, v):
-    """Parameter s of the point p + s u on the line q + r v, or None when parallel."""
-    den = u[0] * v[1] - u[1] * v[0]
-    if abs(den) < PARALLEL_SINE:
-        return None
-    w = q - p
-    return float((w[0] * v[1] - w[1] * v[0]) / den)
+    return line_meet(p, u, q, v, PARALLEL_SINE)
 
 
 def _nodes(walls, tol):

@@ -35,6 +35,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from pcrecon.errors import IfcError, InvalidParameter
+from pcrecon.geometry.polygons import line_meet
 
 _UP = np.array([0.0, 0.0, 1.0])
 
@@ -262,15 +263,6 @@ MITRE_MAX_COS = 0.999
 MITRE_LIMIT = 4.0
 
 
-def _meet(p, u, q, v):
-    """Parameter s of the point p + s u on the line q + r v (plan), or None when parallel."""
-    den = u[0] * v[1] - u[1] * v[0]
-    if abs(den) < 1e-9:
-        return None
-    w = q - p
-    return float((w[0] * v[1] - w[1] * v[0]) / den)
-
-
 def _covers(interval, others, tol) -> bool:
     """True when the union of ``others`` (list of (lo, hi)) covers ``interval``."""
     lo, hi = interval
@@ -488,7 +480,7 @@ def plan_layout(
             si, xi, yi, li = frames[i][:4]
             sj, xj, yj = frames[j][:3]
             pi, pj = si[:2] + yi[:2] * thick[i], sj[:2] + yj[:2] * thick[j]
-            s_i = _meet(pi, xi[:2], pj, xj[:2])
+            s_i = line_meet(pi, xi[:2], pj, xj[:2])
             mitre_ok = (s_i is not None and abs(zr(i)[0] - zr(j)[0]) <= tol and abs(zr(i)[1] - zr(j)[1]) <= tol
                         and outer_end[i][1] is None and outer_end[j][0] is None and adjust[i][1] == 0.0
                         and adjust[j][0] == 0.0)

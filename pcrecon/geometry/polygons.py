@@ -153,3 +153,13 @@ def points_in_polygon(xy: np.ndarray, polygon, boundary: bool = True) -> np.ndar
     shapely.prepare(polygon)
     test = shapely.intersects_xy if boundary else shapely.contains_xy
     return np.asarray(test(polygon, xy[:, 0], xy[:, 1]), dtype=bool)
+
+
+def line_meet(p, u, q, v, parallel: float = 1e-9):
+    """Parameter s of the point ``p + s u`` that lies on the line ``q + r v`` (plan, 2D), or None
+    when the lines are parallel (``|u x v| < parallel``; for unit directions, the sine of their angle)."""
+    den = u[0] * v[1] - u[1] * v[0]
+    if abs(den) < parallel:
+        return None
+    w = q - p
+    return float((w[0] * v[1] - w[1] * v[0]) / den)

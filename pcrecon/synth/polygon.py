@@ -34,7 +34,8 @@ import numpy as np
 
 from pcrecon.anyangle.solid import prism as _prism
 from pcrecon.errors import InvalidParameter
-from pcrecon.synth.scene import Scene, SceneObject, box_mesh, manifold_to_mesh, merge_meshes, quad_mesh
+from pcrecon.geometry.meshes import box_mesh, merge_meshes, quad_mesh
+from pcrecon.synth.scene import Scene, SceneObject, manifold_to_mesh
 
 #: seeds used while tuning (every factory), and the seeds kept for the final figures
 TUNING_SEEDS = (0, 1, 2)
