@@ -1,0 +1,83 @@
+"""``build`` of a generated storey end to end: scan file -> Building -> every output file.
+
+The other building tests check the stages (rooms, walls) and the writers (on exact
+truth) apart; this one checks that what the pipeline reconstructs is what the
+writers write: the IFC holds one space per true room and one wall per found wall,
+the doors relate the two spaces they join, and a second build of the same scan
+gives the same bytes.
+"""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from pcrecon.building.evaluate import score
+from pcrecon.building.model import OUTSIDE, Building
+from pcrecon.cloud import PointCloud
+from pcrecon.io.stations import resolve_stations
+from pcrecon.synth.building import random_building, read_building_scan, scan_building, write_building_scan
+from pcrecon.workflows.build import build
+
+ifcopenshell = pytest.importorskip("ifcopenshell")
+
+
+def read_stations_of(scan):
+    st = resolve_stations(None, scan)
+    assert st is not None and len(st) == 8  # (one per room and corridor, from the file's poses)
+    return st
+
+
+@pytest.fixture(scope="module")
+def built(tmp_path_factory):
+    d = tmp_path_factory.mktemp("e2e")
+    b = random_building(4, storeys=1, rooms=6)
+    cloud, stations = scan_building(b, seed=0, step_deg=1.5)
+    scan = write_building_scan(d / "storey.e57", cloud, b.truth, stations)
+    read, truth = read_building_scan(scan)
+    # the reader picks its own local offset: the scan re-expressed in the truth's local frame,
+    # with the stations of the E57 file's scan poses
+    local = PointCloud(read.xyz + (np.asarray(read.offset) - truth.offset), offset=truth.offset)
+    model = build(local, outdir=d / "out", stations=read_stations_of(scan))
+    return truth, model, d
+
+
+def test_rooms_and_partitions_match_the_truth(built):
+    truth, model, _ = built
+    assert isinstance(model, Building)
+    s = score(model, truth)
+    assert (s.rooms_true, s.rooms_matched, s.merged, s.split, s.dropped, s.spurious) == (7, 7, 0, 0, 0, 0)
+    assert s.min_room_iou >= 0.95
+    assert max(abs(np.asarray(s.partition_thickness_errors))) < 0.01
+
+
+def test_ifc_holds_the_building(built):
+    _, model, d = built
+    f = ifcopenshell.open(str(d / "out" / "model.ifc"))
+    spaces = {sp.Name: sp for sp in f.by_type("IfcSpace")}
+    assert sorted(spaces) == sorted(r.name for r in model.rooms)
+    assert len(f.by_type("IfcWall")) == len(model.walls)
+    assert len(f.by_type("IfcDoor")) == sum(o.kind == "door" for o in model.openings)
+    # a door between two rooms bounds both spaces
+    bounded: dict = {}
+    for rel in f.by_type("IfcRelSpaceBoundary"):
+        if rel.RelatedBuildingElement and rel.RelatedBuildingElement.is_a("IfcDoor"):
+            bounded.setdefault(rel.RelatedBuildingElement.id(), set()).add(rel.RelatingSpace.Name)
+    inner = [o for o in model.openings if o.kind == "door" and OUTSIDE not in o.rooms]
+    assert inner and sorted(len(v) for v in bounded.values()).count(2) == len(inner)
+    from ifcopenshell import validate
+
+    log = validate.json_logger()
+    validate.validate(f, log)
+    assert log.statements == []
+    report = json.loads((d / "out" / "report.json").read_text())
+    assert len(report["storeys"]) == 1
+
+
+def test_a_second_build_gives_the_same_ifc_bytes(built):
+    _, _, d = built
+    build(d / "storey.e57", outdir=d / "again")
+    build(d / "storey.e57", outdir=d / "again2")
+    assert (d / "again" / "model.ifc").read_bytes() == (d / "again2" / "model.ifc").read_bytes()
