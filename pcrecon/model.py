@@ -165,6 +165,15 @@ class BuildingModel:
         Timings per stage (seconds) and point counts.
     projections : tuple of Projection
         The XY/YZ/XZ images and traced boundaries (pose-normalised frame), for plan.png.
+    level_rotation : (3, 3) float64, default identity
+        Levelling of a tilted scan (:mod:`pcrecon.manhattan.levelling`): the room is
+        modelled in the levelled frame ``p_lev = level_rotation @ (p - level_centre)
+        + level_centre`` and every coordinate above is rotated back into the scan's
+        local frame, so on a tilted scan the walls are not exactly vertical there.
+        The pose-normalised frame (cuboids, projections) is
+        ``R(rotation) @ (p_lev - pivot)``.  Identity for a level scan.
+    level_centre : (3,) float64, default zeros
+        Point the levelling rotates about (local frame).
     """
 
     solid: Mesh
@@ -182,6 +191,8 @@ class BuildingModel:
     parameters: dict = field(default_factory=dict)
     stats: dict = field(default_factory=dict)
     projections: tuple = ()
+    level_rotation: np.ndarray = field(default_factory=lambda: np.eye(3))
+    level_centre: np.ndarray = field(default_factory=lambda: np.zeros(3))
 
 
 @dataclass(frozen=True, eq=False)

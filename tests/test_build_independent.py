@@ -42,10 +42,11 @@ def test_real_room_scans_get_few_wall_faces_on_dense_wall_points(shared_data, na
     assert len(fs["supported"]) >= 3
 
 
-@pytest.mark.xfail(strict=True, reason="issue 17 open: one far end wall of each real PCL scan (6 m away, "
-                   "sparse, the scan tilted ~1 degree) is found but covers only 4-10 % of its 10 cm cells "
-                   "within 5 cm (room_scan1: that side is open, bounded by the ceiling footprint); "
-                   "needs levelling of the scan")
+@pytest.mark.xfail(strict=True, reason="issue 17 open: one far end of each real PCL scan is sparse (6-8 m "
+                   "away): room_scan1's end wall at x ~ 8 m is not found (its ceiling beyond 4.5 m is too "
+                   "sparse for the 10 cm ceiling footprint, the face is put at the footprint's edge where no "
+                   "wall is); levelling does not help: the scans' floor, ceiling and walls disagree by "
+                   "0.4-1.3 degrees (no single tilt; levelling is refused, stats['levelling'])")
 @pytest.mark.parametrize("name", ["room_scan1.pcd", "room_scan2.pcd"])
 def test_real_room_scans_have_no_unsupported_wall_face(shared_data, name):
     cloud, model = _real(shared_data, name)
@@ -151,3 +152,25 @@ def test_build_takes_the_stations_in_the_scan_frame_and_reports_them(tmp_path):
     f = tmp_path / "stations.txt"
     f.write_text("\n".join(" ".join(f"{v:.4f}" for v in row) for row in glob))
     assert not build(cloud, write=False, stations=str(f)).stats["stations"]["estimated"]
+
+
+@pytest.mark.parametrize("factory,tilt,azimuth", [("office", 2.5, 30.0), ("l_hallway", 1.0, 200.0)])
+def test_a_tilted_scan_is_levelled_and_modelled_in_its_own_frame(factory, tilt, azimuth):
+    # a scanner set up 1-2.5 degrees out of level: 4-11 cm over 2.6 m of wall, 10-25 cm
+    # over 6 m of floor; levelled, the room's corners stay within 1 cm (in the scan frame)
+    from pcrecon.synth.wild import tilt_cloud
+
+    cloud, gt = synth.scan(getattr(synth, factory)(seed=0), seed=0, step_deg=1.0)
+    tilted, R, c = tilt_cloud(cloud, tilt, azimuth)
+    model = reconstruct(tilted)
+    lv = model.stats["levelling"]
+    assert lv["applied"] and abs(lv["tilt_deg"] - tilt) < 0.02
+    r = gt.match_corners((np.asarray(model.corners) - c) @ R + c, tol=0.10)
+    assert r["recall"] == 1.0 and r["precision"] == 1.0 and r["max"] <= 0.01
+    # the model's vertical is the scan's up: wall normals perpendicular to it
+    up = R @ np.array([0.0, 0.0, 1.0])
+    assert max(abs(np.asarray(f.normal) @ up) for f in model.wall_faces) < 1e-3
+    # a level scan is left as it is (the same model as without levelling)
+    level = reconstruct(cloud)
+    assert not level.stats["levelling"]["applied"]
+    assert np.array_equal(level.corners, reconstruct(cloud, params={"level": False}).corners)

@@ -46,6 +46,7 @@ DEFAULTS: dict = {
     "openings": (True, "detect doors and windows"),
     "fill_columns": (True, "side views: fill each column floor to ceiling (no overhangs)"),
     "refine_pose": (True, "refine the rotation on the original wall points"),
+    "level": (True, "level a tilted scan (up from its floor and ceiling) before the pose search"),
     "noise": (None, "range noise sigma, m (auto: measured)"),
     "spacing": (None, "point spacing (median nearest-neighbour distance), m (auto: measured)"),
     "spacing_far": (None, "spacing of the sparse parts (90th percentile), m (auto: measured)"),
@@ -68,7 +69,7 @@ def validate(params: dict | None) -> dict:
             raise InvalidParameter(f"unknown reconstruction parameter '{k}'; known: {', '.join(sorted(DEFAULTS))}")
         if val is None:
             continue
-        if k in ("openings", "refine_pose", "fill_columns"):
+        if k in ("openings", "refine_pose", "fill_columns", "level"):
             out[k] = bool(val)
             continue
         if k == "seed":

@@ -49,6 +49,7 @@ from pcrecon.manhattan import boundary as bnd
 from pcrecon.manhattan import params as prm
 from pcrecon.manhattan import stages
 from pcrecon.manhattan.csg import interior_solid
+from pcrecon.manhattan.levelling import LEVEL_MIN_TILT_DEG, Levelling, estimate_levelling, level, unlevel
 from pcrecon.manhattan.pose import (fold_angle, from_pose, min_area_rectangle, refine_angle, rotation_matrix,
                                     sharpness_angle, to_pose, to_pose_columns)
 from pcrecon.manhattan.primitives import extrude, polygon_to_rectangles
@@ -172,6 +173,18 @@ def _pose_start(xyz: np.ndarray, pose_voxel: float, seed: int):
     return vp, cen, angle0
 
 
+def _level_and_start(xyz: np.ndarray, pose_voxel: float, seed: int, use_level: bool):
+    """Levelling of the scan (identity when level or ``use_level`` is False), the
+    levelled points, and :func:`_pose_start` on them."""
+    if use_level:
+        lev = estimate_levelling(xyz, seed)
+    else:
+        lev = Levelling(np.eye(3), np.zeros(3), np.array([0.0, 0.0, 1.0]), 0.0, False, "off", 0)
+    if lev.applied:
+        xyz = level(xyz, lev)
+    return lev, xyz, _pose_start(xyz, pose_voxel, seed)
+
+
 def _retrack(P: np.ndarray, planes: dict, lo: np.ndarray, hi: np.ndarray, band: float,
              margin: float) -> tuple[np.ndarray, np.ndarray, dict]:
     """Wall planes re-measured after a small rotation: the median coordinate of
@@ -282,6 +295,7 @@ def reconstruct(cloud, params: dict | None = None, progress=None, stations=None)
     overrides = prm.validate(params)
     seed = int(overrides.get("seed", 0))
 
+
     # 1. measurements and parameters -------------------------------------------
     report(progress, "measuring spacing and noise", 0.02)
     # The start of the pose search needs no measured parameter: it runs on a
@@ -292,17 +306,25 @@ def reconstruct(cloud, params: dict | None = None, progress=None, stations=None)
     _sample(xyz, _SAMPLE_MEASURE, seed)  # the scan's draw, made once before the threads share it
     pose_voxel = float(overrides.get("pose_voxel", prm.DEFAULTS["pose_voxel"][0]))
     pool = executor(workers()) if workers() > 1 else None
+    # Levelling (pcrecon.manhattan.levelling): the pose search turns about z
+    # only; a tilted scan is levelled first and the model rotated back into its
+    # frame at the end.  Spacing and noise do not change under a rotation: they
+    # are measured on the scan as given while the second thread levels it.
+    use_level = bool(overrides.get("level", prm.DEFAULTS["level"][0]))
     if pool is None:  # one CPU (or called from a task of the pool itself)
         spacing, noise, spacing_far = _measure(xyz, seed)
-        vp, cen, angle0 = _pose_start(xyz, pose_voxel, seed)
+        lev, xyz_l, (vp, cen, angle0) = _level_and_start(xyz, pose_voxel, seed, use_level)
     else:
-        start = pool.submit(_pose_start, xyz, pose_voxel, seed)
+        start = pool.submit(_level_and_start, xyz, pose_voxel, seed, use_level)
         try:
             spacing, noise, spacing_far = _measure(xyz, seed)
         except BaseException:
             start.exception()  # (the pose start ends before the error is raised)
             raise
-        vp, cen, angle0 = start.result()
+        lev, xyz_l, (vp, cen, angle0) = start.result()
+    xyz = xyz_l
+    if lev.applied and stations is not None:
+        stations = level(np.asarray(stations, dtype=np.float64).reshape(-1, 3), lev)
     p = prm.resolve(overrides, spacing, noise, spacing_far)
     sigma = max(p["noise"], 5e-4)
     if p["spacing"] > SPARSE_LIMIT * p["min_element"]:
@@ -584,6 +606,12 @@ def reconstruct(cloud, params: dict | None = None, progress=None, stations=None)
     if st_levels is None:
         notes.append("the scanner stations' floor and ceiling could not be decided: the room's levels "
                      "follow the scan's lowest and highest planes (check for ground or roofs seen outside)")
+    if lev.applied:
+        notes.append(f"the scan is tilted {np.rad2deg(lev.tilt):.3f} degrees (up from its {lev.source}): the room "
+                     "was modelled in the levelled frame and rotated back into the scan's (model.level_rotation)")
+    elif lev.source not in ("off", "none") and lev.tilt > np.deg2rad(LEVEL_MIN_TILT_DEG):
+        notes.append(f"the scan looks tilted {np.rad2deg(lev.tilt):.2f} degrees, but its horizontal planes and its "
+                     f"walls disagree by {np.rad2deg(lev.disagreement):.2f} degrees (no single tilt): not levelled")
     if planes.get("open_sides"):
         notes.append("no wall found at " + ", ".join(planes["open_sides"]) + " (pose frame): the room is "
                      "bounded there by the extent of the ceiling points (an open or unscanned end)")
@@ -606,10 +634,11 @@ def reconstruct(cloud, params: dict | None = None, progress=None, stations=None)
     opening_stats = stages.opening_stats(openings_pose, faces, cols, p)
     times["openings"] = time.perf_counter() - t
 
-    # 7. back to the scan's local frame -----------------------------------------
-    back = lambda a: from_pose(a, angle, pivot)  # noqa: E731
+    # 7. back to the scan's local frame (and out of the levelled one) ---------------
+    back = lambda a: unlevel(from_pose(a, angle, pivot), lev)  # noqa: E731
     Rz = rotation_matrix(angle)
-    faces_local = tuple(WallFace(f.id, back(f.corners), np.asarray(f.normal) @ Rz) for f in faces)
+    Rl = lev.rotation if lev.applied else np.eye(3)
+    faces_local = tuple(WallFace(f.id, back(f.corners), np.asarray(f.normal) @ Rz @ Rl) for f in faces)
     openings_local = tuple(Opening(o.kind, o.wall_id, back(o.corners)) for o in openings_pose)
     lvls_local = tuple(Level(lv.kind, lv.elevation, tuple(back(pg) for pg in lv.polygons)) for lv in lvls)
     wf = [edges]
@@ -627,6 +656,7 @@ def reconstruct(cloud, params: dict | None = None, progress=None, stations=None)
     stats = {
         "points": {"input": int(len(xyz)), "in_extent": _count_in_box(cols, lo - margin, hi + margin),
                    "virtual": int(len(vp))},
+        "levelling": lev.stats(),
         "rotation_deg": float(np.rad2deg(angle)),
         "rotation_histogram_deg": float(np.rad2deg(angle0)),
         "rotation_hull_deg": float(np.rad2deg(angle_hull)),
@@ -639,7 +669,7 @@ def reconstruct(cloud, params: dict | None = None, progress=None, stations=None)
         "openings": opening_stats,
         "stations": None if st_levels is None else {
             "estimated": bool(st_levels.estimated),
-            "positions": np.round(st_levels.stations, 3).tolist(),
+            "positions": np.round(unlevel(st_levels.stations, lev), 3).tolist(),
             "floors": [None if not np.isfinite(v) else round(float(v), 4) for v in st_levels.floors],
             "ceilings": [None if not np.isfinite(v) else round(float(v), 4) for v in st_levels.ceilings]},
         "volume_m3": float(solid.volume),
@@ -651,6 +681,8 @@ def reconstruct(cloud, params: dict | None = None, progress=None, stations=None)
         cuboids=cuboids,
         rotation=float(angle),
         pivot=pivot,
+        level_rotation=np.array(Rl),
+        level_centre=np.array(lev.centre if lev.applied else np.zeros(3)),
         corners=back(corners) if len(corners) else np.zeros((0, 3)),
         wall_faces=faces_local,
         openings=openings_local,

@@ -229,3 +229,22 @@ def scan_wild(seed: int = 0, step_deg: float | None = None):
         attrs[k] = np.concatenate([v, pad])
     settings.update(points=int(len(xyz)), mixed=n_mix)
     return PointCloud(xyz, cloud.offset, attrs, source=f"synth:wild{seed}"), gt, settings
+
+
+def tilt_cloud(cloud, tilt_deg: float, azimuth_deg: float = 0.0):
+    """The scan of a scanner set up out of level: ``cloud`` rotated by ``tilt_deg``
+    about the horizontal axis at ``azimuth_deg``, through the cloud's median point.
+
+    Returns ``(PointCloud, R, centre)`` with ``p_tilted = R @ (p - centre) + centre``
+    (local frame); the ground truth stays in the level frame (map found geometry
+    back with ``(p - centre) @ R + centre``).
+    """
+    from pcrecon.cloud import PointCloud
+
+    a, b = np.radians(tilt_deg), np.radians(azimuth_deg)
+    k = np.array([np.cos(b), np.sin(b), 0.0])
+    K = np.array([[0.0, -k[2], k[1]], [k[2], 0.0, -k[0]], [-k[1], k[0], 0.0]])
+    R = np.eye(3) + np.sin(a) * K + (1 - np.cos(a)) * (K @ K)
+    centre = np.median(cloud.xyz, axis=0)
+    xyz = (cloud.xyz - centre) @ R.T + centre
+    return PointCloud(xyz, cloud.offset, dict(cloud.attributes), source=f"{cloud.source}:tilt{tilt_deg:g}"), R, centre
