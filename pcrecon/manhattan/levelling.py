@@ -7,13 +7,14 @@ PCL room scans are tilted about 1 degree) breaks that assumption: over 6 m a
 walls are split, notched or left unsupported.
 
 The up direction is measured where the scan shows it best, on its horizontal
-surfaces (floor, ceiling, table tops): the PCA normals of a seeded sample
-that lie within :data:`LEVEL_CANDIDATE_DEG` of z are averaged (robustly), then
-the largest horizontal planes are fitted by total least squares on their
-points (far more precise than the mean of noisy point normals) and their
+surfaces (floor, ceiling, table tops): the PCA normals of a small seeded
+sample pick them, the largest horizontal planes are fitted by total least
+squares on the points of a larger sample within their noise band and their
 normals combined with weights ``n * L^2`` (the inverse variance of a plane's
-direction from n points spread over L).  Without enough horizontal points the
-walls decide: up is the direction most perpendicular to the wall normals.
+direction from n points spread over L).  A tilted result is checked against
+the walls (up is then also the direction most perpendicular to the walls'
+PCA normals); where the two disagree the scan has no single tilt and is left
+as it is.
 
 The cloud is levelled by a rotation about :attr:`Levelling.centre`; the
 model is built in the levelled frame and rotated back into the scan's frame
@@ -28,8 +29,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-#: points sampled for the normals (a 10 M point scan needs no more to find its floor)
-LEVEL_SAMPLE = 20_000
+#: points sampled for the plane fits (a 10 M point scan needs no more to find its floor)
+LEVEL_SAMPLE = 40_000
+#: of which this many get a PCA normal (only to pick the horizontal surfaces and the walls)
+LEVEL_NORMALS = 6_000
+#: fewest normals of a surface kind / of a plane's candidates
+LEVEL_MIN_CANDIDATES = 100
 #: neighbours per PCA normal
 LEVEL_K = 12
 #: normals within this angle of z are candidates for horizontal surfaces (tilts up to 3 degrees
@@ -37,8 +42,12 @@ LEVEL_K = 12
 LEVEL_CANDIDATE_DEG = 10.0
 #: surface variation above which a neighbourhood is not planar (edges, clutter)
 LEVEL_MAX_CURVATURE = 0.02
-#: fewest points of a plane fit / of the candidates
+#: fewest points of a plane fit
 LEVEL_MIN_POINTS = 500
+#: half-height of the window around a height-histogram peak whose candidates seed a plane
+LEVEL_PEAK_BAND = 0.025
+#: height-histogram peaks tried as horizontal planes
+LEVEL_PEAKS = 6
 #: a horizontal plane must span this much (metres) to carry a direction
 LEVEL_MIN_SPAN = 1.0
 #: planes whose normal differs from the weighted median by more than this are not level
@@ -74,8 +83,7 @@ class Levelling:
     applied : bool
         Whether the tilt was corrected (above :data:`LEVEL_MIN_TILT_DEG`).
     source : str
-        "planes" (horizontal plane fits), "normals" (mean horizontal normal),
-        "walls" (perpendicular to the wall normals) or "none".
+        "planes" (horizontal plane fits) or "none" (no horizontal plane found).
     planes : int
         Number of horizontal planes that agreed.
     disagreement : float, radians
@@ -121,7 +129,8 @@ def _tls_normal(P: np.ndarray) -> np.ndarray:
 
 
 def _plane_fits(P: np.ndarray, up: np.ndarray, sigma: float) -> list:
-    """(normal, weight) of the large horizontal planes among candidate points ``P``."""
+    """(centre, normal) of the large horizontal planes among candidate points ``P``
+    (points whose normal is within :data:`LEVEL_CANDIDATE_DEG` of ``up``)."""
     h = P @ up
     band = max(3 * sigma, 0.01)
     b = 0.02
@@ -129,31 +138,62 @@ def _plane_fits(P: np.ndarray, up: np.ndarray, sigma: float) -> list:
     counts = np.bincount(k)
     out = []
     used = np.zeros(len(P), dtype=bool)
-    for peak in np.argsort(counts)[::-1][:6]:
-        if counts[peak] < LEVEL_MIN_POINTS:
+    for peak in np.argsort(counts, kind="stable")[::-1][:LEVEL_PEAKS]:
+        if counts[peak] < LEVEL_MIN_CANDIDATES:
             break
         z0 = h.min() + (peak + 0.5) * b
-        sel = (np.abs(h - z0) < 0.05) & ~used
-        if sel.sum() < LEVEL_MIN_POINTS:
+        # (heights along the mean normal, which is good to ~0.05 degree: a floor is
+        # flat in them to ~1 cm over 10 m, and a desk 5 cm above a sill stays apart)
+        sel = (np.abs(h - z0) < LEVEL_PEAK_BAND) & ~used
+        if sel.sum() < LEVEL_MIN_CANDIDATES:
             continue
         n = _tls_normal(P[sel])
         # again on the points within the noise band of the fitted plane
-        d = (P - P[sel].mean(axis=0)) @ n
-        sel = (np.abs(d) < band) & ~used
-        if sel.sum() < LEVEL_MIN_POINTS:
+        c = P[sel].mean(axis=0)
+        sel = (np.abs((P - c) @ n) < band) & ~used
+        if sel.sum() < LEVEL_MIN_CANDIDATES:
             continue
-        Q = P[sel]
-        n = _tls_normal(Q)
-        span = float(np.sqrt(np.ptp(Q[:, 0]) ** 2 + np.ptp(Q[:, 1]) ** 2))
         used |= sel
-        if span < LEVEL_MIN_SPAN:
-            continue
-        out.append((n, len(Q) * span ** 2))
+        out.append((P[sel].mean(axis=0), _tls_normal(P[sel])))
     return out
+
+
+def _refit(S: np.ndarray, c: np.ndarray, n: np.ndarray, sigma: float):
+    # a plane refitted on all the sample's points within the noise band (a 1 cm band
+    # around a floor holds only a thin strip of the walls): (normal, weight) or None
+    band = max(3 * sigma, 0.01)
+    for _ in range(2):
+        sel = np.abs((S - c) @ n) < band
+        if sel.sum() < LEVEL_MIN_POINTS:
+            return None
+        Q = S[sel]
+        c, n = Q.mean(axis=0), _tls_normal(Q)
+    span = float(np.hypot(np.ptp(Q[:, 0]), np.ptp(Q[:, 1])))
+    if span < LEVEL_MIN_SPAN:
+        return None
+    return n, len(Q) * span ** 2
+
+
+def _walls_up(N: np.ndarray) -> np.ndarray | None:
+    # up as the direction most perpendicular to the near-vertical PCA normals ``N``
+    W = N[np.abs(N[:, 2]) < np.sin(np.deg2rad(LEVEL_CANDIDATE_DEG))]
+    u = None
+    for lim in (None, 3.0, 1.5):  # trimmed: the normals far off the walls' great circle are clutter
+        if lim is not None:
+            W = W[np.abs(W @ u) < np.sin(np.deg2rad(lim))]
+        if len(W) < LEVEL_MIN_CANDIDATES:
+            break
+        _, v = np.linalg.eigh(W.T @ W)
+        u = v[:, 0] if v[2, 0] >= 0 else -v[:, 0]
+    return u
 
 
 def estimate_levelling(xyz: np.ndarray, seed: int = 0, sigma: float = 0.002) -> Levelling:
     """Measure the scan's up direction and the rotation that levels it.
+
+    PCA normals of a small sample pick the horizontal surfaces; their planes are
+    refitted on a larger sample (within the noise band) and combined; the walls'
+    up, from the same normals, checks the result.
 
     Parameters
     ----------
@@ -161,13 +201,14 @@ def estimate_levelling(xyz: np.ndarray, seed: int = 0, sigma: float = 0.002) -> 
     seed : int
         Seed of the point sample.
     sigma : float, metres
-        Expected noise (the plane fits' inlier band is 3 sigma, at least 1 cm).
+        Expected noise (the plane fits' band is 3 sigma, at least 1 cm).
 
     Returns
     -------
     Levelling
     """
     from pcrecon.facades.segment import estimate_normals
+    from pcrecon.preprocess import knn, knn_tree
 
     xyz = np.asarray(xyz, dtype=np.float64)
     n = len(xyz)
@@ -179,59 +220,38 @@ def estimate_levelling(xyz: np.ndarray, seed: int = 0, sigma: float = 0.002) -> 
     else:
         S = xyz
     centre = np.median(S, axis=0)
+    S = S - centre
     none = Levelling(np.eye(3), centre, np.array([0.0, 0.0, 1.0]), 0.0, False, "none", 0)
-    if len(S) < 3 * LEVEL_MIN_POINTS:
+    Sn = S[::max(1, len(S) // LEVEL_NORMALS)]
+    if len(Sn) < 3 * LEVEL_MIN_CANDIDATES:
         return none
-    from pcrecon.preprocess import knn, knn_tree
-
-    nr = estimate_normals(S, k=LEVEL_K, neighbors=knn(knn_tree(S), S, LEVEL_K))
-    flat = nr.curvature < LEVEL_MAX_CURVATURE
-    N = nr.normals  # (z >= 0)
-    cand = flat & (N[:, 2] > np.cos(np.deg2rad(LEVEL_CANDIDATE_DEG)))
-    source, planes = "none", 0
-    if cand.sum() >= LEVEL_MIN_POINTS:
-        up = N[cand].mean(axis=0)
-        up /= np.linalg.norm(up)
-        for lim in (3.0, 1.5):  # trim the normals far from the mean (edges of clutter)
-            keep = cand & (N @ up > np.cos(np.deg2rad(lim)))
-            if keep.sum() < LEVEL_MIN_POINTS:
-                break
-            up = N[keep].mean(axis=0)
-            up /= np.linalg.norm(up)
-        source = "normals"
-        fits = _plane_fits(S[cand], up, sigma)
-        if fits:
-            ns = np.array([f[0] for f in fits])
-            w = np.array([f[1] for f in fits])
-            # weighted median of the angles to the mean normal, then the agreeing planes
-            ang = np.arccos(np.clip(ns @ up, -1, 1))
-            order = np.argsort(ang)
-            med = ns[order][np.searchsorted(np.cumsum(w[order]), w.sum() / 2)]
-            ok = ns @ med > np.cos(np.deg2rad(LEVEL_AGREE_DEG))
-            up = (ns[ok] * w[ok, None]).sum(axis=0)
-            up /= np.linalg.norm(up)
-            source, planes = "planes", int(ok.sum())
-    walls = flat & (np.abs(N[:, 2]) < np.sin(np.deg2rad(LEVEL_CANDIDATE_DEG)))
-    up_walls = None
-    if walls.sum() >= LEVEL_MIN_POINTS:
-        W = N[walls]
-        for lim in (None, 3.0, 1.5):  # trimmed as the horizontal normals above
-            if lim is not None:
-                W = W[np.abs(W @ up_walls) < np.sin(np.deg2rad(lim))]
-                if len(W) < LEVEL_MIN_POINTS:
-                    break
-            _, v = np.linalg.eigh(W.T @ W)
-            up_walls = v[:, 0] if v[2, 0] >= 0 else -v[:, 0]
-    if source == "none":
-        if up_walls is None:
-            return none
-        up, source = up_walls, "walls"
+    nr = estimate_normals(Sn, k=LEVEL_K, neighbors=knn(knn_tree(Sn), Sn, LEVEL_K))
+    N = nr.normals[nr.curvature < LEVEL_MAX_CURVATURE]  # (z >= 0)
+    P = Sn[nr.curvature < LEVEL_MAX_CURVATURE]
+    cand = N[:, 2] > np.cos(np.deg2rad(LEVEL_CANDIDATE_DEG))
+    if cand.sum() < LEVEL_MIN_CANDIDATES:
+        return none
+    up = N[cand].mean(axis=0)
+    up /= np.linalg.norm(up)
+    fits = [f for f in (_refit(S, c, nn, sigma) for c, nn in _plane_fits(P[cand], up, sigma)) if f is not None]
+    if not fits:
+        return none
+    ns = np.array([f[0] for f in fits])
+    w = np.array([f[1] for f in fits])
+    # weighted median of the planes' tilts, then the planes that agree with it
+    order = np.argsort(np.arccos(np.clip(ns[:, 2], -1, 1)), kind="stable")
+    med = ns[order][np.searchsorted(np.cumsum(w[order]), w.sum() / 2)]
+    ok = ns @ med > np.cos(np.deg2rad(LEVEL_AGREE_DEG))
+    up = (ns[ok] * w[ok, None]).sum(axis=0)
+    up /= np.linalg.norm(up)
+    planes = int(ok.sum())
     tilt = float(np.arccos(np.clip(up[2], -1.0, 1.0)))
+    up_walls = _walls_up(N)
     disagree = 0.0 if up_walls is None else float(np.arccos(np.clip(up @ up_walls, -1.0, 1.0)))
     if (tilt < np.deg2rad(LEVEL_MIN_TILT_DEG) or tilt > np.deg2rad(LEVEL_MAX_TILT_DEG)
             or disagree > np.deg2rad(LEVEL_CONSISTENT_DEG)):
-        return Levelling(np.eye(3), centre, up, tilt, False, source, planes, disagree)
-    return Levelling(rotation_to_z(up), centre, up, tilt, True, source, planes, disagree)
+        return Levelling(np.eye(3), centre, up, tilt, False, "planes", planes, disagree)
+    return Levelling(rotation_to_z(up), centre, up, tilt, True, "planes", planes, disagree)
 
 
 def level(xyz: np.ndarray, lev: Levelling) -> np.ndarray:

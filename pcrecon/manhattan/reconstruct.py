@@ -173,18 +173,6 @@ def _pose_start(xyz: np.ndarray, pose_voxel: float, seed: int):
     return vp, cen, angle0
 
 
-def _level_and_start(xyz: np.ndarray, pose_voxel: float, seed: int, use_level: bool):
-    """Levelling of the scan (identity when level or ``use_level`` is False), the
-    levelled points, and :func:`_pose_start` on them."""
-    if use_level:
-        lev = estimate_levelling(xyz, seed)
-    else:
-        lev = Levelling(np.eye(3), np.zeros(3), np.array([0.0, 0.0, 1.0]), 0.0, False, "off", 0)
-    if lev.applied:
-        xyz = level(xyz, lev)
-    return lev, xyz, _pose_start(xyz, pose_voxel, seed)
-
-
 def _retrack(P: np.ndarray, planes: dict, lo: np.ndarray, hi: np.ndarray, band: float,
              margin: float) -> tuple[np.ndarray, np.ndarray, dict]:
     """Wall planes re-measured after a small rotation: the median coordinate of
@@ -310,19 +298,31 @@ def reconstruct(cloud, params: dict | None = None, progress=None, stations=None)
     # only; a tilted scan is levelled first and the model rotated back into its
     # frame at the end.  Spacing and noise do not change under a rotation: they
     # are measured on the scan as given while the second thread levels it.
+    # The pose start runs on the scan as given (most scans are level): only a
+    # tilted scan pays for a second one, on its levelled points.
     use_level = bool(overrides.get("level", prm.DEFAULTS["level"][0]))
-    if pool is None:  # one CPU (or called from a task of the pool itself)
-        spacing, noise, spacing_far = _measure(xyz, seed)
-        lev, xyz_l, (vp, cen, angle0) = _level_and_start(xyz, pose_voxel, seed, use_level)
+    if use_level:
+        lev = None
     else:
-        start = pool.submit(_level_and_start, xyz, pose_voxel, seed, use_level)
+        lev = Levelling(np.eye(3), np.zeros(3), np.array([0.0, 0.0, 1.0]), 0.0, False, "off", 0)
+    if pool is None:  # one CPU (or called from a task of the pool itself)
+        lev = lev or estimate_levelling(xyz, seed)
+        if lev.applied:
+            xyz = level(xyz, lev)
+        spacing, noise, spacing_far = _measure(xyz, seed)
+        vp, cen, angle0 = _pose_start(xyz, pose_voxel, seed)
+    else:
+        start = pool.submit(_pose_start, xyz, pose_voxel, seed)
         try:
+            lev = lev or estimate_levelling(xyz, seed)
             spacing, noise, spacing_far = _measure(xyz, seed)
         except BaseException:
             start.exception()  # (the pose start ends before the error is raised)
             raise
-        lev, xyz_l, (vp, cen, angle0) = start.result()
-    xyz = xyz_l
+        vp, cen, angle0 = start.result()
+        if lev.applied:
+            xyz = level(xyz, lev)
+            vp, cen, angle0 = _pose_start(xyz, pose_voxel, seed)
     if lev.applied and stations is not None:
         stations = level(np.asarray(stations, dtype=np.float64).reshape(-1, 3), lev)
     p = prm.resolve(overrides, spacing, noise, spacing_far)
