@@ -60,8 +60,12 @@ def reveal_depth(columns: tuple, corners: np.ndarray, normal: np.ndarray,
     # a cheap box first: the opening's plan footprint to MAX_DEPTH behind the face
     lo = np.minimum(c[0, :2], c[1, :2]) - MAX_DEPTH - SIDE_BAND
     hi = np.maximum(c[0, :2], c[1, :2]) + MAX_DEPTH + SIDE_BAND
-    box = (x > lo[0]) & (x < hi[0]) & (y > lo[1]) & (y < hi[1]) & (z > t0 - SIDE_BAND) & (z < t1 + SIDE_BAND)
-    idx = np.flatnonzero(box)
+    # (one pass over the whole x column, then only its slab's rows: on a 10 M point
+    # scan, six full passes per opening cost more than the rest of the stage)
+    idx = np.flatnonzero((x > lo[0]) & (x < hi[0]))
+    for col, a, b in ((y, lo[1], hi[1]), (z, t0 - SIDE_BAND, t1 + SIDE_BAND)):
+        v = col[idx]
+        idx = idx[(v > a) & (v < b)]
     if not len(idx):
         return None
     P = np.stack([x[idx], y[idx], z[idx]], axis=1).astype(np.float64) - c[0]

@@ -86,7 +86,7 @@ def _on_planes(z: np.ndarray, planes, band: float) -> tuple[np.ndarray, np.ndarr
     return which, pos
 
 
-def estimate_stations(xyz: np.ndarray, horizontal, band: float) -> np.ndarray:
+def estimate_stations(xyz: np.ndarray, horizontal, band: float, which: np.ndarray | None = None) -> np.ndarray:
     """Plan positions of the scanner stations from the density of horizontal-plane points.
 
     Parameters
@@ -101,7 +101,8 @@ def estimate_stations(xyz: np.ndarray, horizontal, band: float) -> np.ndarray:
     """
     import cv2
 
-    which, _ = _on_planes(xyz[:, 2], horizontal, band)
+    if which is None:  # (station_levels passes the points' planes, found once)
+        which, _ = _on_planes(xyz[:, 2], horizontal, band)
     xy = xyz[which >= 0, :2]
     if len(xy) < 50:
         return np.zeros((0, 2))
@@ -148,17 +149,19 @@ def station_levels(xyz: np.ndarray, horizontal, band: float, stations: np.ndarra
     StationLevels
     """
     estimated = stations is None
+    which, pos = _on_planes(xyz[:, 2], horizontal, band)
     if estimated:
-        st2 = estimate_stations(xyz, horizontal, band)
+        st2 = estimate_stations(xyz, horizontal, band, which)
         st = np.c_[st2, np.full(len(st2), np.nan)]
     else:
         st = np.asarray(stations, dtype=np.float64).reshape(-1, 3)
-    which, pos = _on_planes(xyz[:, 2], horizontal, band)
     floors = np.full(len(st), np.nan)
     ceilings = np.full(len(st), np.nan)
+    on = np.flatnonzero(which >= 0)  # (the columns are counted on the planes' points only)
+    x_on, y_on, w_on = xyz[on, 0], xyz[on, 1], which[on]
     for k, s in enumerate(st):
-        near = (which >= 0) & (np.hypot(xyz[:, 0] - s[0], xyz[:, 1] - s[1]) < COLUMN_RADIUS)
-        cnt = np.bincount(which[near], minlength=len(pos)).astype(np.float64)
+        near = (x_on - s[0]) ** 2 + (y_on - s[1]) ** 2 < COLUMN_RADIUS ** 2
+        cnt = np.bincount(w_on[near], minlength=len(pos)).astype(np.float64)
         if np.isnan(s[2]):
             if np.count_nonzero(cnt) < 2:
                 continue

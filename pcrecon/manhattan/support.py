@@ -39,36 +39,42 @@ SUPPORT_MIN_COVER = 0.15
 CELL_INSIDE = 0.5
 
 
-def face_cover(P: np.ndarray, axis: int, rho: float, span: tuple, other: tuple, band: float,
+def face_cover(P, axis: int, rho: float, span: tuple, other: tuple, band: float,
                other_axis: int, span_axis: int) -> float:
     """Share of the face ``coord[axis] = rho`` (``span`` along ``span_axis``, ``other`` along
     ``other_axis``) whose 10 cm cells hold a point within ``band`` of the plane.
 
     Parameters
     ----------
-    P : (n, 3) float64, pose frame
+    P : (n, 3) float64, pose frame, or its three columns (a tuple of contiguous (n,)
+        arrays: one pass over the plane's column, then only its slab's points, rather
+        than five passes over strided columns; :func:`line_support` passes them)
     """
+    cols = P if isinstance(P, tuple) else tuple(np.ascontiguousarray(P[:, j]) for j in range(3))
     s0, s1 = sorted(span)
     o0, o1 = sorted(other)
     if s1 - s0 < SUPPORT_CELL or o1 - o0 < SUPPORT_CELL:
         return float("nan")  # a sliver: too small to decide on
-    m = np.abs(P[:, axis] - rho) < SUPPORT_WINDOW
-    m &= (P[:, span_axis] > s0) & (P[:, span_axis] < s1) & (P[:, other_axis] > o0) & (P[:, other_axis] < o1)
-    if m.any():
+    sel = np.flatnonzero(np.abs(cols[axis] - rho) < SUPPORT_WINDOW)
+    sv, ov = cols[span_axis][sel], cols[other_axis][sel]
+    inside = (sv > s0) & (sv < s1) & (ov > o0) & (ov < o1)
+    sel, sv, ov = sel[inside], sv[inside], ov[inside]
+    if sel.size:
         # the face's plane is the densest slab near the line (the traced line of a
         # short face can sit centimetres off its plane)
-        v = P[m, axis]
+        v = cols[axis][sel]
         h = np.bincount(((v - rho + SUPPORT_WINDOW) / band).astype(np.int64))
         k = int(np.argmax(np.convolve(h, [1, 1], mode="full")[: len(h) + 1]))
         centre = rho - SUPPORT_WINDOW + k * band
-        m[np.flatnonzero(m)] = np.abs(v - centre) < band
+        on = np.abs(v - centre) < band
+        sv, ov = sv[on], ov[on]
     n_s = max(1, int((s1 - s0) / SUPPORT_CELL))
     n_o = max(1, int((o1 - o0) / SUPPORT_CELL))
-    if not m.any():
+    if not sv.size:
         return 0.0
-    i = np.minimum(((P[m, span_axis] - s0) / (s1 - s0) * n_s).astype(np.int64), n_s - 1)
-    j = np.minimum(((P[m, other_axis] - o0) / (o1 - o0) * n_o).astype(np.int64), n_o - 1)
-    return float(len(np.unique(i * n_o + j))) / (n_s * n_o)
+    i = np.minimum(((sv - s0) / (s1 - s0) * n_s).astype(np.int64), n_s - 1)
+    j = np.minimum(((ov - o0) / (o1 - o0) * n_o).astype(np.int64), n_o - 1)
+    return float(np.count_nonzero(np.bincount(i * n_o + j, minlength=n_s * n_o))) / (n_s * n_o)
 
 
 def line_support(P: np.ndarray, plane: tuple, lines: list, lo: np.ndarray, hi: np.ndarray,
@@ -91,11 +97,12 @@ def line_support(P: np.ndarray, plane: tuple, lines: list, lo: np.ndarray, hi: n
     """
     a, b, c = plane
     out = np.zeros(len(lines))
+    cols = tuple(np.ascontiguousarray(P[:, j]) for j in range(3))
     # stay a band off the ends: the perpendicular faces' points lie there
     for k, ln in enumerate(lines):
         ax, sax = (a, b) if ln.vertical else (b, a)
         s0, s1 = sorted((ln.start, ln.end))
-        out[k] = face_cover(P, ax, ln.rho, (s0 + 2 * band, s1 - 2 * band),
+        out[k] = face_cover(cols, ax, ln.rho, (s0 + 2 * band, s1 - 2 * band),
                             (lo[c] + 2 * band, hi[c] - 2 * band), band, c, sax)
     return out
 
