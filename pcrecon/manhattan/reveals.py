@@ -37,8 +37,55 @@ MAX_DEPTH = 0.8
 MIN_POINTS = 20
 
 
+def _box(corners: np.ndarray, normal: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    # the bounding box of the opening's bottom edge swept MAX_DEPTH behind the face
+    # (+ a band), over its height (+ a band): every point reveal_depth looks at, and
+    # (for a face on the frame's axes) not the room in front nor the wall beside it
+    c = np.asarray(corners, dtype=np.float64)
+    back = -np.asarray(normal, dtype=np.float64)[:2] * MAX_DEPTH
+    plan = np.stack([c[0, :2], c[1, :2], c[0, :2] + back, c[1, :2] + back])
+    lo = np.r_[plan.min(axis=0) - SIDE_BAND, c[:, 2].min() - SIDE_BAND]
+    hi = np.r_[plan.max(axis=0) + SIDE_BAND, c[:, 2].max() + SIDE_BAND]
+    return lo, hi
+
+
+def box_rows(columns: tuple, boxes: list) -> list:
+    """Rows of the points inside each (lo, hi) box, for all boxes in one chunked pass.
+
+    Each chunk of the three columns is read once for all boxes, while it is in
+    cache (six passes over a 10 M point scan per opening cost more than the rest
+    of the openings stage).
+    """
+    from pcrecon.parallel import map_chunks
+
+    x, y, z = columns
+
+    def part(i: int, j: int) -> list:
+        xs, ys, zs = x[i:j], y[i:j], z[i:j]
+        out = []
+        for lo, hi in boxes:
+            m = (xs > lo[0]) & (xs < hi[0])
+            m &= ys > lo[1]
+            m &= ys < hi[1]
+            m &= zs > lo[2]
+            m &= zs < hi[2]
+            out.append(np.flatnonzero(m) + i)
+        return out
+
+    parts = map_chunks(part, len(x)) if len(x) else []
+    return [np.concatenate([p[k] for p in parts]) if parts else np.zeros(0, dtype=np.intp)
+            for k in range(len(boxes))]
+
+
+def reveal_depths(columns: tuple, openings: list, max_gap: float = 0.03) -> list:
+    """:func:`reveal_depth` of every ``(corners, normal)`` in ``openings``, the points of all
+    their boxes selected in one pass (:func:`box_rows`)."""
+    rows = box_rows(columns, [_box(c, n) for c, n in openings])
+    return [reveal_depth(columns, c, n, max_gap, rows=r) for (c, n), r in zip(openings, rows)]
+
+
 def reveal_depth(columns: tuple, corners: np.ndarray, normal: np.ndarray,
-                 max_gap: float = 0.03) -> float | None:
+                 max_gap: float = 0.03, rows: np.ndarray | None = None) -> float | None:
     """Depth (metres) of an opening's reveals behind its wall face, or None if unseen.
 
     Parameters
@@ -47,6 +94,8 @@ def reveal_depth(columns: tuple, corners: np.ndarray, normal: np.ndarray,
     corners : (4, 3) float64, the opening's rectangle on the face (the order of
         :class:`pcrecon.model.Opening`: bottom edge first)
     normal : (3,) unit normal of the face, into the room
+    rows : the rows of ``columns`` inside the opening's box, if already selected
+        (:func:`box_rows`)
     """
     c = np.asarray(corners, dtype=np.float64)
     n = np.asarray(normal, dtype=np.float64)
@@ -57,15 +106,7 @@ def reveal_depth(columns: tuple, corners: np.ndarray, normal: np.ndarray,
     u /= w
     t0, t1 = float(c[:, 2].min()), float(c[:, 2].max())
     x, y, z = columns
-    # a cheap box first: the opening's plan footprint to MAX_DEPTH behind the face
-    lo = np.minimum(c[0, :2], c[1, :2]) - MAX_DEPTH - SIDE_BAND
-    hi = np.maximum(c[0, :2], c[1, :2]) + MAX_DEPTH + SIDE_BAND
-    # (one pass over the whole x column, then only its slab's rows: on a 10 M point
-    # scan, six full passes per opening cost more than the rest of the stage)
-    idx = np.flatnonzero((x > lo[0]) & (x < hi[0]))
-    for col, a, b in ((y, lo[1], hi[1]), (z, t0 - SIDE_BAND, t1 + SIDE_BAND)):
-        v = col[idx]
-        idx = idx[(v > a) & (v < b)]
+    idx = box_rows(columns, [_box(c, n)])[0] if rows is None else rows
     if not len(idx):
         return None
     P = np.stack([x[idx], y[idx], z[idx]], axis=1).astype(np.float64) - c[0]

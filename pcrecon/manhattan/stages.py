@@ -73,14 +73,17 @@ def support_pass(name, img, origin, g, boundary, lines, L, lo, hi, sigma, p, pts
 
 def opening_stats(openings, faces, cols, p) -> list:
     """Per opening: kind, wall, width and height (m) and reveal depth (m, None if unseen)."""
-    from pcrecon.manhattan.reveals import reveal_depth
+    from pcrecon.manhattan.reveals import reveal_depths
 
     normal = {f.id: np.asarray(f.normal, dtype=np.float64) for f in faces}
     gap = max(0.03, 2 * p["spacing_far"])
+    known = [o for o in openings if o.wall_id in normal]
+    depths = dict(zip(map(id, known), reveal_depths(cols, [(np.asarray(o.corners, dtype=np.float64),
+                                                            normal[o.wall_id]) for o in known], gap)))
     out = []
     for o in openings:
         c = np.asarray(o.corners, dtype=np.float64)
-        depth = reveal_depth(cols, c, normal[o.wall_id], gap) if o.wall_id in normal else None
+        depth = depths.get(id(o))
         out.append({"kind": o.kind, "wall_id": int(o.wall_id), "width": round(float(np.linalg.norm(c[1] - c[0])), 4),
                     "height": round(float(c[:, 2].max() - c[:, 2].min()), 4),
                     "reveal_depth": None if depth is None else round(depth, 3)})
