@@ -45,8 +45,9 @@ def test_real_room_scans_get_few_wall_faces_on_dense_wall_points(shared_data, na
 @pytest.mark.xfail(strict=True, reason="issue 17 open: one far end of each real PCL scan is sparse (6-8 m "
                    "away): room_scan1's end wall at x ~ 8 m is not found (its ceiling beyond 4.5 m is too "
                    "sparse for the 10 cm ceiling footprint, the face is put at the footprint's edge where no "
-                   "wall is); levelling does not help: the scans' floor, ceiling and walls disagree by "
-                   "0.4-1.3 degrees (no single tilt; levelling is refused, stats['levelling'])")
+                   "wall is); levelling does not help: the scans' floor, ceiling and walls give no "
+                   "consistent up (tilts of 0.3-1.7 degrees that disagree by more than 0.15 degree: levelling "
+                   "is refused, stats['levelling'])")
 @pytest.mark.parametrize("name", ["room_scan1.pcd", "room_scan2.pcd"])
 def test_real_room_scans_have_no_unsupported_wall_face(shared_data, name):
     cloud, model = _real(shared_data, name)

@@ -188,7 +188,7 @@ def _walls_up(N: np.ndarray) -> np.ndarray | None:
     return u
 
 
-def estimate_levelling(xyz: np.ndarray, seed: int = 0, sigma: float = 0.002) -> Levelling:
+def estimate_levelling(xyz: np.ndarray, seed: int = 0, sigma: float = 0.002, normals: tuple | None = None) -> Levelling:
     """Measure the scan's up direction and the rotation that levels it.
 
     PCA normals of a small sample pick the horizontal surfaces; their planes are
@@ -202,6 +202,9 @@ def estimate_levelling(xyz: np.ndarray, seed: int = 0, sigma: float = 0.002) -> 
         Seed of the point sample.
     sigma : float, metres
         Expected noise (the plane fits' band is 3 sigma, at least 1 cm).
+    normals : (points, normals, curvature), optional
+        PCA normals already computed on a sample of ``xyz`` ((m, 3), (m, 3) with
+        z >= 0, (m,)); else computed here on :data:`LEVEL_NORMALS` points.
 
     Returns
     -------
@@ -222,12 +225,17 @@ def estimate_levelling(xyz: np.ndarray, seed: int = 0, sigma: float = 0.002) -> 
     centre = np.median(S, axis=0)
     S = S - centre
     none = Levelling(np.eye(3), centre, np.array([0.0, 0.0, 1.0]), 0.0, False, "none", 0)
-    Sn = S[::max(1, len(S) // LEVEL_NORMALS)]
-    if len(Sn) < 3 * LEVEL_MIN_CANDIDATES:
-        return none
-    nr = estimate_normals(Sn, k=LEVEL_K, neighbors=knn(knn_tree(Sn), Sn, LEVEL_K))
-    N = nr.normals[nr.curvature < LEVEL_MAX_CURVATURE]  # (z >= 0)
-    P = Sn[nr.curvature < LEVEL_MAX_CURVATURE]
+    if normals is None:
+        Sn = S[::max(1, len(S) // LEVEL_NORMALS)]
+        if len(Sn) < 3 * LEVEL_MIN_CANDIDATES:
+            return none
+        nr = estimate_normals(Sn, k=LEVEL_K, neighbors=knn(knn_tree(Sn), Sn, LEVEL_K))
+        Sn, Nn, curv = Sn, nr.normals, nr.curvature
+    else:
+        Sn, Nn, curv = (np.asarray(a, dtype=np.float64) for a in normals)
+        Sn = Sn - centre
+    N = Nn[curv < LEVEL_MAX_CURVATURE]  # (z >= 0)
+    P = Sn[curv < LEVEL_MAX_CURVATURE]
     cand = N[:, 2] > np.cos(np.deg2rad(LEVEL_CANDIDATE_DEG))
     if cand.sum() < LEVEL_MIN_CANDIDATES:
         return none

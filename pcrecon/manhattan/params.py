@@ -90,8 +90,13 @@ def validate(params: dict | None) -> dict:
 
 
 def local_stats(xyz: np.ndarray, k: int = 16, sample: int = 3000, seed: int = 0,
-                tree=None) -> tuple[float, float]:
+                tree=None, normals: bool = False) -> tuple:
     """Noise and sparse-region spacing of a sample of points.
+
+    With ``normals``, also ``(q, normal, curvature)`` of the sampled points: (m, 3)
+    positions, (m, 3) unit PCA normals (z >= 0) and (m,) surface variation, from
+    the same neighbourhoods (the levelling's surface classes,
+    :mod:`pcrecon.manhattan.levelling`).
 
     Returns
     -------
@@ -119,10 +124,20 @@ def local_stats(xyz: np.ndarray, k: int = 16, sample: int = 3000, seed: int = 0,
     nb = xyz[idx]
     nb = nb - nb.mean(axis=1, keepdims=True)
     cov = np.einsum("nki,nkj->nij", nb, nb) / k
-    ev = np.linalg.eigvalsh(cov)[:, 0]
+    if normals:
+        evals, evecs = np.linalg.eigh(cov)
+        ev = evals[:, 0]
+    else:
+        ev = np.linalg.eigvalsh(cov)[:, 0]
     # k neighbours underestimate the variance by (k-3)/k (3 fitted parameters).
     noise = float(np.sqrt(max(np.median(ev), 0.0) * k / max(k - 3, 1)))
-    return noise, float(np.percentile(nn, 90)) if nn.size else 0.0
+    far = float(np.percentile(nn, 90)) if nn.size else 0.0
+    if not normals:
+        return noise, far
+    nrm = evecs[:, :, 0] * np.where(evecs[:, 2:3, 0] < 0, -1.0, 1.0)
+    tot = evals.sum(axis=1)
+    curv = np.where(tot > 0, evals[:, 0] / np.maximum(tot, 1e-30), 1.0)
+    return noise, far, (q, nrm, curv)
 
 
 def estimate_noise(xyz: np.ndarray, k: int = 16, sample: int = 3000, seed: int = 0) -> float:

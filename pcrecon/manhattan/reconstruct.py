@@ -76,7 +76,9 @@ def _virtual_points(xyz: np.ndarray, size: float) -> np.ndarray:
     return voxel_centres(xyz, size)
 
 
-def _measure(xyz: np.ndarray, seed: int) -> tuple[float, float, float]:
+def _measure(xyz: np.ndarray, seed: int) -> tuple[float, float, float, tuple]:
+    # spacing, noise, spacing of the sparse parts, and the sampled local planes
+    # (points, normals, surface variation) the levelling classifies
     from pcrecon.preprocess import estimate_spacing, knn_tree
 
     n = len(xyz)
@@ -85,8 +87,8 @@ def _measure(xyz: np.ndarray, seed: int) -> tuple[float, float, float]:
     s = estimate_spacing(sub, seed=seed, tree=tree)
     # Spacing on a surface scales with 1/sqrt(density): correct for the sampling.
     corr = np.sqrt(len(sub) / n)
-    noise, far = prm.local_stats(sub, seed=seed, tree=tree)
-    return float(s * corr), float(noise), float(far * corr)
+    noise, far, local = prm.local_stats(sub, seed=seed, tree=tree, normals=True)
+    return float(s * corr), float(noise), float(far * corr), local
 
 
 _UNIFORM: dict = {}
@@ -306,16 +308,17 @@ def reconstruct(cloud, params: dict | None = None, progress=None, stations=None)
     else:
         lev = Levelling(np.eye(3), np.zeros(3), np.array([0.0, 0.0, 1.0]), 0.0, False, "off", 0)
     if pool is None:  # one CPU (or called from a task of the pool itself)
-        lev = lev or estimate_levelling(xyz, seed)
+        spacing, noise, spacing_far, local = _measure(xyz, seed)
+        lev = lev or estimate_levelling(xyz, seed, max(noise, 5e-4), local)
         if lev.applied:
             xyz = level(xyz, lev)
-        spacing, noise, spacing_far = _measure(xyz, seed)
         vp, cen, angle0 = _pose_start(xyz, pose_voxel, seed)
     else:
         start = pool.submit(_pose_start, xyz, pose_voxel, seed)
         try:
-            lev = lev or estimate_levelling(xyz, seed)
-            spacing, noise, spacing_far = _measure(xyz, seed)
+            spacing, noise, spacing_far, local = _measure(xyz, seed)
+            # (from the normals the noise measurement computed: a few plane fits)
+            lev = lev or estimate_levelling(xyz, seed, max(noise, 5e-4), local)
         except BaseException:
             start.exception()  # (the pose start ends before the error is raised)
             raise
