@@ -175,3 +175,24 @@ def test_a_tilted_scan_is_levelled_and_modelled_in_its_own_frame(factory, tilt, 
     level = reconstruct(cloud)
     assert not level.stats["levelling"]["applied"]
     assert np.array_equal(level.corners, reconstruct(cloud, params={"level": False}).corners)
+
+
+def test_a_door_whose_reveals_were_not_seen_is_found_by_what_was_seen_through_it():
+    # synth.wild seed 8: a sparse scan (1.04 degree step, 39 k points), a door whose leaf
+    # stands open beside it: its jamb hidden, its reveals barely sampled (support 0.08,
+    # under min_behind_support): before, rejected as an occlusion shadow.  The sight
+    # lines from the stations to the ground and world seen behind the wall cross the
+    # doorway, and end at its jambs (the leaf's shadow merged with it is trimmed off).
+    from pcrecon.synth.wild import scan_wild
+
+    cloud, gt, settings = scan_wild(8)
+    model = reconstruct(cloud)
+    m = gt.match_openings(model.openings, tol=0.10)
+    assert m["precision"] == 1.0 and m["kind_errors"] == 0
+    doors = [ti for ti, _, _ in m["pairs"] if gt.openings[ti].kind == "door"]
+    assert len(doors) == sum(o.kind == "door" for o in gt.openings) == 1
+    ti, fj = [(ti, fj) for ti, fj, _ in m["pairs"] if ti in doors][0]
+    tc = np.asarray(gt.openings[ti].corners)
+    st = model.stats["openings"][fj]
+    assert abs(st["width"] - np.linalg.norm(tc[1] - tc[0])) < 0.02
+    assert abs(st["height"] - np.ptp(tc[:, 2])) < 0.05  # (the top: from the sparse wall's edge)

@@ -149,6 +149,7 @@ def detect_openings(
     params: dict | None = None,
     *,
     columns: tuple | None = None,
+    stations: np.ndarray | None = None,
 ) -> tuple:
     """Find doors and windows in the wall faces of an interior solid.
 
@@ -169,13 +170,18 @@ def detect_openings(
         The scan as three coordinate columns of equal length (float64 or
         float32; contiguous ones are read without any copy) instead of
         ``points``; pass ``points=None`` then.
+    stations : (k, 3) float64, optional (keyword only)
+        Scanner positions in the frame of the faces: a candidate whose reveals
+        were not seen (a sparse scan, a jamb hidden by an open leaf) is still a
+        hole when the scan saw *through* it (:func:`seen_through`).
 
     Returns
     -------
     tuple of Opening
         Sorted by wall id, then by position along the wall.
     """
-    return detect_openings_detailed(points, wall_faces, levels, params, columns=columns).openings
+    return detect_openings_detailed(points, wall_faces, levels, params, columns=columns,
+                                    stations=stations).openings
 
 
 def detect_openings_detailed(
@@ -185,17 +191,22 @@ def detect_openings_detailed(
     params: dict | None = None,
     *,
     columns: tuple | None = None,
+    stations: np.ndarray | None = None,
 ) -> OpeningResult:
     """As :func:`detect_openings`, also returning parameters and candidates."""
     p = _check_params(params)
     cloud = _Cloud(points, columns)
+    if stations is not None and len(stations) and cloud.n:
+        # (internal, not a parameter: the sample and stations of the seen-through test)
+        p["_through"] = (_through_sample(cloud), np.asarray(stations, dtype=np.float64).reshape(-1, 3))
     faces = tuple(wall_faces)
     for f in faces:
         if not isinstance(f, WallFace):
             raise InvalidParameter(f"wall_faces must hold WallFace objects, got {type(f).__name__}")
     floors = sorted(float(lv.elevation) for lv in levels if isinstance(lv, Level) and lv.kind == "floor")
 
-    used: dict = {k: v for k, v in p.items() if k not in ("grid", "surface_tol", "door_floor_tol")}
+    used: dict = {k: v for k, v in p.items()
+                  if k not in ("grid", "surface_tol", "door_floor_tol") and not k.startswith("_")}
     used.update(_empty_info())
     groups = [[faces[i] for i in g] for g in _coplanar_groups(faces)] if cloud.n else []
     results = _run(cloud, groups, floors, p)  # also rejects NaN/inf coordinates
@@ -1155,8 +1166,19 @@ def _finish_group(G: _Group, st: dict, floors: list, p: dict) -> tuple:
             t0 = _side(a_, b_, ra, rb, t0c, s0, s1, g, sigma, -1, how, rd=rd)
         width, height = s1 - s0, t1 - t0
         if support < p["min_behind_support"]:
-            reject(f"occlusion shadow: nothing seen through it (support {support:.3f})", support, kind)
-            continue
+            through, (c0, c1) = (seen_through(*p["_through"], o, u, v, G.n, (s0, s1, t0, t1), thick, extent=True)
+                                 if "_through" in p else (0.0, (s0, s1)))
+            if through < SEEN_THROUGH_MIN_COVER:
+                reject(f"occlusion shadow: nothing seen through it (support {support:.3f}, "
+                       f"seen through {through:.2f})", support, kind)
+                continue
+            # a hole merged with an occlusion shadow (an open leaf beside a door):
+            # the sight lines end at the hole's jambs; a side of the region beyond
+            # them is the shadow's, not the hole's
+            if c0 > s0 + SEEN_THROUGH_TRIM:
+                s0 = c0
+            if c1 < s1 - SEEN_THROUGH_TRIM:
+                s1 = c1
         if kind == "door" and (width < p["min_door_width"] or height < p["min_door_height"]):
             reject(f"reaches the floor but {width:.2f} x {height:.2f} m is no door", support, kind)
             continue
@@ -1169,6 +1191,99 @@ def _finish_group(G: _Group, st: dict, floors: list, p: dict) -> tuple:
         found.append((Opening(kind=kind, wall_id=wall_id, corners=corners), support))
         cands.append(Candidate(wall_id, (s0, s1), (t0, t1), kind, True, "opening", support))
     return found, cands, info
+
+
+#: seen-through test (name: value, reason):
+#: largest sample of the scan whose sight lines are followed (what lies behind an
+#: opening is metres of ground and facades: a sample shows it)
+SEEN_THROUGH_SAMPLE = 600_000
+#: margin kept off a candidate's sides (its reveals and frame lie there)
+SEEN_THROUGH_INSET = 0.10
+#: cell of the crossing-point coverage (as the support of the outline's faces)
+SEEN_THROUGH_CELL = 0.10
+#: a candidate is seen through when the sight lines of points behind the wall cross
+#: this share of its cells: behind an occlusion shadow the wall is solid and no sight
+#: line crosses it (the occluder stops them); through a hole they fill it, less the
+#: wedge an open leaf hides
+SEEN_THROUGH_MIN_COVER = 0.3
+#: fewest crossings that locate a seen-through hole's sides
+SEEN_THROUGH_MIN_POINTS = 30
+#: a side of a seen-through candidate this far outside the crossings' span is an
+#: occlusion shadow's (the region merged with it), and moves to the span
+SEEN_THROUGH_TRIM = 0.05
+
+
+def _through_sample(cloud) -> tuple:
+    # every k-th point as float64 columns (scan order: an even spread)
+    k = max(1, int(np.ceil(cloud.n / SEEN_THROUGH_SAMPLE)))
+    if cloud.pts is not None:
+        return tuple(np.ascontiguousarray(cloud.pts[::k, j], dtype=np.float64) for j in range(3))
+    return tuple(np.ascontiguousarray(c[::k], dtype=np.float64) for c in cloud.cols)
+
+
+def seen_through(sample: tuple, stations: np.ndarray, o: np.ndarray, u: np.ndarray, v: np.ndarray,
+                 n: np.ndarray, rect: tuple, depth: float, extent: bool = False):
+    """Share of a wall rectangle that sight lines to points behind the wall cross.
+
+    A point more than ``depth`` behind the wall plane (``(p - o) . n < -depth``, ``n``
+    into the room) was seen through a hole in it; the sight line from a station
+    (in front of the wall) to it crosses the plane at one point.  Returns the share
+    of the ``SEEN_THROUGH_CELL`` cells of ``rect`` = (s0, s1, t0, t1) (along ``u``,
+    ``v`` from ``o``, inset by ``SEEN_THROUGH_INSET``) that hold a crossing, over
+    the stations (each point's line from its nearest station).
+    With ``extent``, returns ``(share, (a, b))``: also the span
+    along ``u`` of the crossings within the rectangle's height (not inset along
+    ``u``; ``rect``'s own span when there are fewer than ``SEEN_THROUGH_MIN_POINTS``).
+    """
+    r0, r1 = rect[0], rect[1]
+    s0, s1, t0, t1 = rect
+    s0, s1, t0, t1 = s0 + SEEN_THROUGH_INSET, s1 - SEEN_THROUGH_INSET, t0 + SEEN_THROUGH_INSET, t1 - SEEN_THROUGH_INSET
+    none = (0.0, (r0, r1)) if extent else 0.0
+    if s1 - s0 < SEEN_THROUGH_CELL or t1 - t0 < SEEN_THROUGH_CELL:
+        return none
+    x, y, z = sample
+    d = (x - o[0]) * n[0] + (y - o[1]) * n[1] + (z - o[2]) * n[2]
+    idx = np.flatnonzero(d < -depth)
+    if not len(idx):
+        return none
+    P = np.stack([x[idx], y[idx], z[idx]], axis=1)
+    dp = d[idx]
+    ns_, nt_ = int((s1 - s0) / SEEN_THROUGH_CELL), int((t1 - t0) / SEEN_THROUGH_CELL)
+    hit = np.zeros(ns_ * nt_, dtype=bool)
+    along: list = []
+    st = np.asarray(stations, dtype=np.float64)
+    # each point's sight line from its nearest station only (which station saw it is
+    # not known; a farther station's line to it may pass through the wall it was not
+    # seen through: a point behind the plane of an L-shaped room's inner wall, seen
+    # from the station in that wing)
+    near = np.argmin(((P[:, None, :] - st[None, :, :]) ** 2).sum(axis=2), axis=1) if len(st) > 1 else \
+        np.zeros(len(P), dtype=np.intp)
+    for k, S in enumerate(st):
+        ds = float((S - o) @ n)
+        if ds <= 0:
+            continue
+        mine = near == k
+        if not mine.any():
+            continue
+        lam = ds / (ds - dp[mine])  # in (0, 1): where the line S -> p meets the plane
+        X = S[None, :] + lam[:, None] * (P[mine] - S[None, :]) - o[None, :]
+        sc, tc = X @ u, X @ v
+        m = (sc > s0) & (sc < s1) & (tc > t0) & (tc < t1)
+        if m.any():
+            i = np.minimum(((sc[m] - s0) / SEEN_THROUGH_CELL).astype(np.int64), ns_ - 1)
+            j = np.minimum(((tc[m] - t0) / SEEN_THROUGH_CELL).astype(np.int64), nt_ - 1)
+            hit[i * nt_ + j] = True
+        if extent:
+            along.append(sc[(sc > r0) & (sc < r1) & (tc > t0) & (tc < t1)])
+    share = float(hit.mean())
+    if not extent:
+        return share
+    a = np.concatenate(along) if along else np.zeros(0)
+    if len(a) < SEEN_THROUGH_MIN_POINTS:
+        return share, (r0, r1)
+    # (the extreme crossings: sight lines end at the jambs, and nothing seen
+    # behind the wall crosses it elsewhere)
+    return share, (float(a.min()), float(a.max()))
 
 
 def _support(br, bc, bd, fy0, fy1, fx0, fx1, core, thick, seg_px) -> float:

@@ -633,7 +633,9 @@ def reconstruct(cloud, params: dict | None = None, progress=None, stations=None)
             oparams = {"buffer": p["wall_buffer"]}
             if p["opening_grid"] is not None:
                 oparams["grid"] = p["opening_grid"]
-            openings_pose = tuple(detect_openings(None, tuple(faces), tuple(lvls), oparams, columns=cols))
+            openings_pose = tuple(detect_openings(None, tuple(faces), tuple(lvls), oparams, columns=cols,
+                                                  stations=None if st_levels is None else
+                                                  to_pose(st_levels.stations, angle, pivot)))
     opening_stats = stages.opening_stats(openings_pose, faces, cols, p)
     times["openings"] = time.perf_counter() - t
 
