@@ -102,6 +102,11 @@ DEFAULTS: dict = {
     "reveal_depth": 0.08,  # m, seen-into-the-wall evidence is looked for this far behind the surface
     "min_behind_support": 0.2,  # fraction of the perimeter with points seen inside the wall (reveals)
     "sides": "auto",  # "auto": reveal planes and wall-surface edge; "surface": the edge only
+    # a candidate without reveal support is kept when the stations' sight lines cross it
+    # (seen_through; needs stations).  Off by default: on the held-out synth.wild seeds
+    # 500-507 it found no missed opening and added two spurious ones (tuning seeds 0-11:
+    # two more openings found, none spurious)
+    "seen_through": False,
 }
 
 
@@ -196,7 +201,7 @@ def detect_openings_detailed(
     """As :func:`detect_openings`, also returning parameters and candidates."""
     p = _check_params(params)
     cloud = _Cloud(points, columns)
-    if stations is not None and len(stations) and cloud.n:
+    if p["seen_through"] and stations is not None and len(stations) and cloud.n:
         # (internal, not a parameter: the sample and stations of the seen-through test)
         p["_through"] = (_through_sample(cloud), np.asarray(stations, dtype=np.float64).reshape(-1, 3))
     faces = tuple(wall_faces)
@@ -272,6 +277,8 @@ def _check_params(params: dict | None) -> dict:
         raise InvalidParameter(f"opening grid must be between 0.002 and 0.5 m, got {p['grid']}")
     if p["sides"] not in ("auto", "surface"):
         raise InvalidParameter(f"opening parameter 'sides' must be 'auto' or 'surface', got {p['sides']!r}")
+    if not isinstance(p["seen_through"], bool):
+        raise InvalidParameter(f"opening parameter 'seen_through' must be True or False, got {p['seen_through']!r}")
     for k in ("rectangularity", "min_fill", "min_behind_support"):
         if not (0 <= p[k] <= 1):
             raise InvalidParameter(f"opening parameter {k!r} must be in [0, 1], got {p[k]!r}")

@@ -44,6 +44,9 @@ DEFAULTS: dict = {
     "wall_buffer": (0.20, "buffer around wall faces for opening detection, m (paper: 20 cm)"),
     "opening_grid": (None, "wall image pixel for opening detection, m (auto in the openings stage, paper: 2-2.5 cm)"),
     "openings": (True, "detect doors and windows"),
+    "openings_seen_through": (False, "keep an opening without seen reveals when the stations' sight lines cross "
+                                     "it (see pcrecon.manhattan.openings.seen_through; off: spurious ones on "
+                                     "held-out scenes)"),
     "fill_columns": (True, "side views: fill each column floor to ceiling (no overhangs)"),
     "refine_pose": (True, "refine the rotation on the original wall points"),
     "level": (True, "level a tilted scan (up from its floor and ceiling) before the pose search"),
@@ -69,7 +72,7 @@ def validate(params: dict | None) -> dict:
             raise InvalidParameter(f"unknown reconstruction parameter '{k}'; known: {', '.join(sorted(DEFAULTS))}")
         if val is None:
             continue
-        if k in ("openings", "refine_pose", "fill_columns", "level"):
+        if k in ("openings", "refine_pose", "fill_columns", "level", "openings_seen_through"):
             out[k] = bool(val)
             continue
         if k == "seed":

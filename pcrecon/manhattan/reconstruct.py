@@ -630,7 +630,7 @@ def reconstruct(cloud, params: dict | None = None, progress=None, stations=None)
             # through them, so points up to ~1.5 m behind the walls are passed too.
             # (detect_openings selects the points near each wall itself, so
             # the whole pose-frame scan is passed, not a copy of its near part)
-            oparams = {"buffer": p["wall_buffer"]}
+            oparams = {"buffer": p["wall_buffer"], "seen_through": bool(p["openings_seen_through"])}
             if p["opening_grid"] is not None:
                 oparams["grid"] = p["opening_grid"]
             openings_pose = tuple(detect_openings(None, tuple(faces), tuple(lvls), oparams, columns=cols,
