@@ -3,7 +3,8 @@
 Exporters (``pcrecon.export``) read these objects only; they never recompute
 geometry.  All coordinates are float64 metres in the *local* frame of the input
 :class:`~pcrecon.cloud.PointCloud` (global = local + ``offset``), i.e. in the
-scan's own orientation (the pose rotation has already been undone).
+scan's own orientation (the pose rotation has already been undone), levelled
+when the scan was tilted (:attr:`BuildingModel.level_rotation`).
 """
 
 from __future__ import annotations
@@ -166,12 +167,12 @@ class BuildingModel:
     projections : tuple of Projection
         The XY/YZ/XZ images and traced boundaries (pose-normalised frame), for plan.png.
     level_rotation : (3, 3) float64, default identity
-        Levelling of a tilted scan (:mod:`pcrecon.manhattan.levelling`): the room is
-        modelled in the levelled frame ``p_lev = level_rotation @ (p - level_centre)
-        + level_centre`` and every coordinate above is rotated back into the scan's
-        local frame, so on a tilted scan the walls are not exactly vertical there.
-        The pose-normalised frame (cuboids, projections) is
-        ``R(rotation) @ (p_lev - pivot)``.  Identity for a level scan.
+        Levelling of a tilted scan (:mod:`pcrecon.manhattan.levelling`): every
+        coordinate above (and ``pivot``, and the stations in ``stats``) is in the
+        LEVELLED local frame ``p_lev = level_rotation @ (p - level_centre) +
+        level_centre`` (walls vertical, levels horizontal, as the exporters need);
+        the scan's local frame is ``p = level_rotation.T @ (p_lev - level_centre) +
+        level_centre``.  Identity for a level scan (the levelled frame is the local one).
     level_centre : (3,) float64, default zeros
         Point the levelling rotates about (local frame).
     """

@@ -156,9 +156,10 @@ def test_build_takes_the_stations_in_the_scan_frame_and_reports_them(tmp_path):
 
 
 @pytest.mark.parametrize("factory,tilt,azimuth", [("office", 2.5, 30.0), ("l_hallway", 1.0, 200.0)])
-def test_a_tilted_scan_is_levelled_and_modelled_in_its_own_frame(factory, tilt, azimuth):
+def test_a_tilted_scan_is_levelled_and_modelled_in_the_levelled_frame(factory, tilt, azimuth):
     # a scanner set up 1-2.5 degrees out of level: 4-11 cm over 2.6 m of wall, 10-25 cm
-    # over 6 m of floor; levelled, the room's corners stay within 1 cm (in the scan frame)
+    # over 6 m of floor; levelled, the room's corners stay within 1 cm (taken back into
+    # the scan frame by the model's level_rotation / level_centre)
     from pcrecon.synth.wild import tilt_cloud
 
     cloud, gt = synth.scan(getattr(synth, factory)(seed=0), seed=0, step_deg=1.0)
@@ -166,11 +167,14 @@ def test_a_tilted_scan_is_levelled_and_modelled_in_its_own_frame(factory, tilt, 
     model = reconstruct(tilted)
     lv = model.stats["levelling"]
     assert lv["applied"] and abs(lv["tilt_deg"] - tilt) < 0.02
-    r = gt.match_corners((np.asarray(model.corners) - c) @ R + c, tol=0.10)
+    Rl, cl = model.level_rotation, model.level_centre
+    in_scan = (np.asarray(model.corners) - cl) @ Rl + cl
+    r = gt.match_corners((in_scan - c) @ R + c, tol=0.10)
     assert r["recall"] == 1.0 and r["precision"] == 1.0 and r["max"] <= 0.01
-    # the model's vertical is the scan's up: wall normals perpendicular to it
-    up = R @ np.array([0.0, 0.0, 1.0])
-    assert max(abs(np.asarray(f.normal) @ up) for f in model.wall_faces) < 1e-3
+    # the scan's up, levelled, is z: the walls are vertical in the model
+    up = Rl @ (R @ np.array([0.0, 0.0, 1.0]))
+    assert np.degrees(np.arccos(min(1.0, up[2]))) < 0.02
+    assert max(abs(np.asarray(f.normal)[2]) for f in model.wall_faces) < 1e-12
     # a level scan is left as it is (the same model as without levelling)
     level = reconstruct(cloud)
     assert not level.stats["levelling"]["applied"]

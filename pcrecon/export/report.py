@@ -4,7 +4,9 @@ Schema ``pcrecon.report/1`` (keys in this order; floats rounded to micrometres,
 or to 6 significant digits below 1; NaN/inf become ``null``):
 
 ``schema``, ``generator`` {name, version}, ``units`` ("m"),
-``frame`` {description, offset, crs}: every coordinate below is LOCAL,
+``frame`` {description, offset, crs[, level_rotation, level_centre]}: every coordinate below is LOCAL
+(in the levelled local frame when the scan was tilted and levelled: ``level_rotation`` and
+``level_centre`` take it back, see :class:`pcrecon.model.BuildingModel`),
 ``global = local + offset`` (the DXF is written in global coordinates);
 ``parameters`` (model.parameters, keys sorted), ``rotation`` {radians, degrees,
 pivot} (local -> pose-normalised: ``R(radians) @ (p - pivot)``),
@@ -33,6 +35,22 @@ from pcrecon.export.atomic import atomic_path
 from pcrecon.model import BuildingModel
 
 SCHEMA = "pcrecon.report/1"
+
+
+def _frame(model: BuildingModel) -> dict:
+    # the frame of the coordinates; a levelled model (a tilted scan) says so and
+    # gives the rotation back into the scan's local frame
+    out = {"description": "coordinates are local: global = local + offset",
+           "offset": np.asarray(model.offset, dtype=np.float64).reshape(3), "crs": model.crs}
+    R = np.asarray(getattr(model, "level_rotation", np.eye(3)), dtype=np.float64)
+    if not np.array_equal(R, np.eye(3)):
+        c = np.asarray(model.level_centre, dtype=np.float64).reshape(3)
+        out["description"] = ("coordinates are in the LEVELLED local frame (the scan was tilted): "
+                              "p_scan_local = level_rotation^T (p - level_centre) + level_centre, "
+                              "global = p_scan_local + offset")
+        out["level_rotation"] = R
+        out["level_centre"] = c
+    return out
 
 
 def _num(x: float):
@@ -116,11 +134,7 @@ def build_report(model: BuildingModel, extra: dict | None = None) -> dict:
         "schema": SCHEMA,
         "generator": {"name": "pcrecon", "version": __version__},
         "units": "m",
-        "frame": {
-            "description": "coordinates are local: global = local + offset",
-            "offset": np.asarray(model.offset, dtype=np.float64).reshape(3),
-            "crs": model.crs,
-        },
+        "frame": _frame(model),
         "parameters": _sorted(dict(model.parameters or {})),
         "rotation": {
             "radians": float(model.rotation),

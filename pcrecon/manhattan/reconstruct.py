@@ -30,7 +30,9 @@ Stages (timings in seconds recorded in ``model.stats["timing"]``):
 6. openings (``pcrecon.manhattan.openings.detect_openings``) on the wall faces,
    in the pose-normalised frame, and their reveal depths
    (:mod:`pcrecon.manhattan.reveals`, in ``stats["openings"]``);
-7. everything rotated back into the scan's local frame.
+7. everything rotated back into the scan's local frame; a tilted scan is levelled
+   first (:mod:`pcrecon.manhattan.levelling`) and its model stays in the levelled
+   local frame (``model.level_rotation`` / ``level_centre`` lead back to the scan's).
 """
 
 from __future__ import annotations
@@ -49,7 +51,7 @@ from pcrecon.manhattan import boundary as bnd
 from pcrecon.manhattan import params as prm
 from pcrecon.manhattan import stages
 from pcrecon.manhattan.csg import interior_solid
-from pcrecon.manhattan.levelling import LEVEL_MIN_TILT_DEG, Levelling, estimate_levelling, level, unlevel
+from pcrecon.manhattan.levelling import LEVEL_MIN_TILT_DEG, Levelling, estimate_levelling, level
 from pcrecon.manhattan.pose import (fold_angle, from_pose, min_area_rectangle, refine_angle, rotation_matrix,
                                     sharpness_angle, to_pose, to_pose_columns)
 from pcrecon.manhattan.primitives import extrude, polygon_to_rectangles
@@ -610,8 +612,8 @@ def reconstruct(cloud, params: dict | None = None, progress=None, stations=None)
         notes.append("the scanner stations' floor and ceiling could not be decided: the room's levels "
                      "follow the scan's lowest and highest planes (check for ground or roofs seen outside)")
     if lev.applied:
-        notes.append(f"the scan is tilted {np.rad2deg(lev.tilt):.3f} degrees (up from its {lev.source}): the room "
-                     "was modelled in the levelled frame and rotated back into the scan's (model.level_rotation)")
+        notes.append(f"the scan is tilted {np.rad2deg(lev.tilt):.3f} degrees (up from its {lev.source}): the model "
+                     "is in the levelled local frame (p_scan = level_rotation^T (p - level_centre) + level_centre)")
     elif lev.source not in ("off", "none") and lev.tilt > np.deg2rad(LEVEL_MIN_TILT_DEG):
         notes.append(f"the scan looks tilted {np.rad2deg(lev.tilt):.2f} degrees, but its horizontal planes and its "
                      f"walls disagree by {np.rad2deg(lev.disagreement):.2f} degrees (no single tilt): not levelled")
@@ -639,11 +641,12 @@ def reconstruct(cloud, params: dict | None = None, progress=None, stations=None)
     opening_stats = stages.opening_stats(openings_pose, faces, cols, p)
     times["openings"] = time.perf_counter() - t
 
-    # 7. back to the scan's local frame (and out of the levelled one) ---------------
-    back = lambda a: unlevel(from_pose(a, angle, pivot), lev)  # noqa: E731
+    # 7. back to the scan's local frame (the levelled one for a tilted scan: walls
+    # vertical and levels horizontal, as the exporters need) ---------------------------
+    back = lambda a: from_pose(a, angle, pivot)  # noqa: E731
     Rz = rotation_matrix(angle)
     Rl = lev.rotation if lev.applied else np.eye(3)
-    faces_local = tuple(WallFace(f.id, back(f.corners), np.asarray(f.normal) @ Rz @ Rl) for f in faces)
+    faces_local = tuple(WallFace(f.id, back(f.corners), np.asarray(f.normal) @ Rz) for f in faces)
     openings_local = tuple(Opening(o.kind, o.wall_id, back(o.corners)) for o in openings_pose)
     lvls_local = tuple(Level(lv.kind, lv.elevation, tuple(back(pg) for pg in lv.polygons)) for lv in lvls)
     wf = [edges]
@@ -674,7 +677,7 @@ def reconstruct(cloud, params: dict | None = None, progress=None, stations=None)
         "openings": opening_stats,
         "stations": None if st_levels is None else {
             "estimated": bool(st_levels.estimated),
-            "positions": np.round(unlevel(st_levels.stations, lev), 3).tolist(),
+            "positions": np.round(st_levels.stations, 3).tolist(),
             "floors": [None if not np.isfinite(v) else round(float(v), 4) for v in st_levels.floors],
             "ceilings": [None if not np.isfinite(v) else round(float(v), 4) for v in st_levels.ceilings]},
         "volume_m3": float(solid.volume),
