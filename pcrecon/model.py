@@ -3,7 +3,8 @@
 Exporters (``pcrecon.export``) read these objects only; they never recompute
 geometry.  All coordinates are float64 metres in the *local* frame of the input
 :class:`~pcrecon.cloud.PointCloud` (global = local + ``offset``), i.e. in the
-scan's own orientation (the pose rotation has already been undone).
+scan's own orientation (the pose rotation has already been undone), levelled
+when the scan was tilted (:attr:`BuildingModel.level_rotation`).
 """
 
 from __future__ import annotations
@@ -165,6 +166,15 @@ class BuildingModel:
         Timings per stage (seconds) and point counts.
     projections : tuple of Projection
         The XY/YZ/XZ images and traced boundaries (pose-normalised frame), for plan.png.
+    level_rotation : (3, 3) float64, default identity
+        Levelling of a tilted scan (:mod:`pcrecon.manhattan.levelling`): every
+        coordinate above (and ``pivot``, and the stations in ``stats``) is in the
+        LEVELLED local frame ``p_lev = level_rotation @ (p - level_centre) +
+        level_centre`` (walls vertical, levels horizontal, as the exporters need);
+        the scan's local frame is ``p = level_rotation.T @ (p_lev - level_centre) +
+        level_centre``.  Identity for a level scan (the levelled frame is the local one).
+    level_centre : (3,) float64, default zeros
+        Point the levelling rotates about (local frame).
     """
 
     solid: Mesh
@@ -182,6 +192,8 @@ class BuildingModel:
     parameters: dict = field(default_factory=dict)
     stats: dict = field(default_factory=dict)
     projections: tuple = ()
+    level_rotation: np.ndarray = field(default_factory=lambda: np.eye(3))
+    level_centre: np.ndarray = field(default_factory=lambda: np.zeros(3))
 
 
 @dataclass(frozen=True, eq=False)

@@ -42,10 +42,12 @@ def test_real_room_scans_get_few_wall_faces_on_dense_wall_points(shared_data, na
     assert len(fs["supported"]) >= 3
 
 
-@pytest.mark.xfail(strict=True, reason="issue 17 open: one far end wall of each real PCL scan (6 m away, "
-                   "sparse, the scan tilted ~1 degree) is found but covers only 4-10 % of its 10 cm cells "
-                   "within 5 cm (room_scan1: that side is open, bounded by the ceiling footprint); "
-                   "needs levelling of the scan")
+@pytest.mark.xfail(strict=True, reason="issue 17 open: one far end of each real PCL scan is sparse (6-8 m "
+                   "away): room_scan1's end wall at x ~ 8 m is not found (its ceiling beyond 4.5 m is too "
+                   "sparse for the 10 cm ceiling footprint, the face is put at the footprint's edge where no "
+                   "wall is); levelling does not help: the scans' floor, ceiling and walls give no "
+                   "consistent up (tilts of 0.3-1.7 degrees that disagree by more than 0.15 degree: levelling "
+                   "is refused, stats['levelling'])")
 @pytest.mark.parametrize("name", ["room_scan1.pcd", "room_scan2.pcd"])
 def test_real_room_scans_have_no_unsupported_wall_face(shared_data, name):
     cloud, model = _real(shared_data, name)
@@ -151,3 +153,52 @@ def test_build_takes_the_stations_in_the_scan_frame_and_reports_them(tmp_path):
     f = tmp_path / "stations.txt"
     f.write_text("\n".join(" ".join(f"{v:.4f}" for v in row) for row in glob))
     assert not build(cloud, write=False, stations=str(f)).stats["stations"]["estimated"]
+
+
+@pytest.mark.parametrize("factory,tilt,azimuth", [("office", 2.5, 30.0), ("l_hallway", 1.0, 200.0)])
+def test_a_tilted_scan_is_levelled_and_modelled_in_the_levelled_frame(factory, tilt, azimuth):
+    # a scanner set up 1-2.5 degrees out of level: 4-11 cm over 2.6 m of wall, 10-25 cm
+    # over 6 m of floor; levelled, the room's corners stay within 1 cm (taken back into
+    # the scan frame by the model's level_rotation / level_centre)
+    from pcrecon.synth.wild import tilt_cloud
+
+    cloud, gt = synth.scan(getattr(synth, factory)(seed=0), seed=0, step_deg=1.0)
+    tilted, R, c = tilt_cloud(cloud, tilt, azimuth)
+    model = reconstruct(tilted)
+    lv = model.stats["levelling"]
+    assert lv["applied"] and abs(lv["tilt_deg"] - tilt) < 0.02
+    Rl, cl = model.level_rotation, model.level_centre
+    in_scan = (np.asarray(model.corners) - cl) @ Rl + cl
+    r = gt.match_corners((in_scan - c) @ R + c, tol=0.10)
+    assert r["recall"] == 1.0 and r["precision"] == 1.0 and r["max"] <= 0.01
+    # the scan's up, levelled, is z: the walls are vertical in the model
+    up = Rl @ (R @ np.array([0.0, 0.0, 1.0]))
+    assert np.degrees(np.arccos(min(1.0, up[2]))) < 0.02
+    assert max(abs(np.asarray(f.normal)[2]) for f in model.wall_faces) < 1e-12
+    # a level scan is left as it is (the same model as without levelling)
+    level = reconstruct(cloud)
+    assert not level.stats["levelling"]["applied"]
+    assert np.array_equal(level.corners, reconstruct(cloud, params={"level": False}).corners)
+
+
+def test_a_door_whose_reveals_were_not_seen_is_found_by_what_was_seen_through_it():
+    # synth.wild seed 8: a sparse scan (1.04 degree step, 39 k points), a door whose leaf
+    # stands open beside it: its jamb hidden, its reveals barely sampled (support 0.08,
+    # under min_behind_support): before, rejected as an occlusion shadow.  The sight
+    # lines from the stations to the ground and world seen behind the wall cross the
+    # doorway, and end at its jambs (the leaf's shadow merged with it is trimmed off).
+    from pcrecon.synth.wild import scan_wild
+
+    cloud, gt, settings = scan_wild(8)
+    without = reconstruct(cloud)
+    assert not [o for o in without.openings if o.kind == "door"]
+    model = reconstruct(cloud, params={"openings_seen_through": True})  # (off by default, see its entry)
+    m = gt.match_openings(model.openings, tol=0.10)
+    assert m["precision"] == 1.0 and m["kind_errors"] == 0
+    doors = [ti for ti, _, _ in m["pairs"] if gt.openings[ti].kind == "door"]
+    assert len(doors) == sum(o.kind == "door" for o in gt.openings) == 1
+    ti, fj = [(ti, fj) for ti, fj, _ in m["pairs"] if ti in doors][0]
+    tc = np.asarray(gt.openings[ti].corners)
+    st = model.stats["openings"][fj]
+    assert abs(st["width"] - np.linalg.norm(tc[1] - tc[0])) < 0.02
+    assert abs(st["height"] - np.ptp(tc[:, 2])) < 0.05  # (the top: from the sparse wall's edge)

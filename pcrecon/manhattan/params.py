@@ -44,8 +44,12 @@ DEFAULTS: dict = {
     "wall_buffer": (0.20, "buffer around wall faces for opening detection, m (paper: 20 cm)"),
     "opening_grid": (None, "wall image pixel for opening detection, m (auto in the openings stage, paper: 2-2.5 cm)"),
     "openings": (True, "detect doors and windows"),
+    "openings_seen_through": (False, "keep an opening without seen reveals when the stations' sight lines cross "
+                                     "it (see pcrecon.manhattan.openings.seen_through; off: spurious ones on "
+                                     "held-out scenes)"),
     "fill_columns": (True, "side views: fill each column floor to ceiling (no overhangs)"),
     "refine_pose": (True, "refine the rotation on the original wall points"),
+    "level": (True, "level a tilted scan (up from its floor and ceiling) before the pose search"),
     "noise": (None, "range noise sigma, m (auto: measured)"),
     "spacing": (None, "point spacing (median nearest-neighbour distance), m (auto: measured)"),
     "spacing_far": (None, "spacing of the sparse parts (90th percentile), m (auto: measured)"),
@@ -68,7 +72,7 @@ def validate(params: dict | None) -> dict:
             raise InvalidParameter(f"unknown reconstruction parameter '{k}'; known: {', '.join(sorted(DEFAULTS))}")
         if val is None:
             continue
-        if k in ("openings", "refine_pose", "fill_columns"):
+        if k in ("openings", "refine_pose", "fill_columns", "level", "openings_seen_through"):
             out[k] = bool(val)
             continue
         if k == "seed":
@@ -89,8 +93,13 @@ def validate(params: dict | None) -> dict:
 
 
 def local_stats(xyz: np.ndarray, k: int = 16, sample: int = 3000, seed: int = 0,
-                tree=None) -> tuple[float, float]:
+                tree=None, normals: bool = False) -> tuple:
     """Noise and sparse-region spacing of a sample of points.
+
+    With ``normals``, also ``(q, normal, curvature)`` of the sampled points: (m, 3)
+    positions, (m, 3) unit PCA normals (z >= 0) and (m,) surface variation, from
+    the same neighbourhoods (the levelling's surface classes,
+    :mod:`pcrecon.manhattan.levelling`).
 
     Returns
     -------
@@ -115,10 +124,20 @@ def local_stats(xyz: np.ndarray, k: int = 16, sample: int = 3000, seed: int = 0,
     dist, idx = knn(tree, q, k)
     nn = dist[:, 1]
     nn = nn[nn > 0]
-    ev = neighbourhood_pca(xyz, idx, vectors=False)[:, 0]
+    if normals:
+        evals, evecs = neighbourhood_pca(xyz, idx)
+    else:
+        evals = neighbourhood_pca(xyz, idx, vectors=False)
+    ev = evals[:, 0]
     # k neighbours underestimate the variance by (k-3)/k (3 fitted parameters).
     noise = float(np.sqrt(max(np.median(ev), 0.0) * k / max(k - 3, 1)))
-    return noise, float(np.percentile(nn, 90)) if nn.size else 0.0
+    far = float(np.percentile(nn, 90)) if nn.size else 0.0
+    if not normals:
+        return noise, far
+    nrm = evecs[:, :, 0] * np.where(evecs[:, 2:3, 0] < 0, -1.0, 1.0)
+    tot = evals.sum(axis=1)
+    curv = np.where(tot > 0, evals[:, 0] / np.maximum(tot, 1e-30), 1.0)
+    return noise, far, (q, nrm, curv)
 
 
 def estimate_noise(xyz: np.ndarray, k: int = 16, sample: int = 3000, seed: int = 0) -> float:

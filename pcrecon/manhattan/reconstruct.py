@@ -30,7 +30,9 @@ Stages (timings in seconds recorded in ``model.stats["timing"]``):
 6. openings (``pcrecon.manhattan.openings.detect_openings``) on the wall faces,
    in the pose-normalised frame, and their reveal depths
    (:mod:`pcrecon.manhattan.reveals`, in ``stats["openings"]``);
-7. everything rotated back into the scan's local frame.
+7. everything rotated back into the scan's local frame; a tilted scan is levelled
+   first (:mod:`pcrecon.manhattan.levelling`) and its model stays in the levelled
+   local frame (``model.level_rotation`` / ``level_centre`` lead back to the scan's).
 """
 
 from __future__ import annotations
@@ -49,6 +51,7 @@ from pcrecon.manhattan import boundary as bnd
 from pcrecon.manhattan import params as prm
 from pcrecon.manhattan import stages
 from pcrecon.manhattan.csg import interior_solid
+from pcrecon.manhattan.levelling import LEVEL_MIN_TILT_DEG, Levelling, estimate_levelling, level
 from pcrecon.manhattan.pose import (fold_angle, from_pose, min_area_rectangle, refine_angle, rotation_matrix,
                                     sharpness_angle, to_pose, to_pose_columns)
 from pcrecon.manhattan.primitives import extrude, polygon_to_rectangles
@@ -75,7 +78,9 @@ def _virtual_points(xyz: np.ndarray, size: float) -> np.ndarray:
     return voxel_centres(xyz, size)
 
 
-def _measure(xyz: np.ndarray, seed: int) -> tuple[float, float, float]:
+def _measure(xyz: np.ndarray, seed: int) -> tuple[float, float, float, tuple]:
+    # spacing, noise, spacing of the sparse parts, and the sampled local planes
+    # (points, normals, surface variation) the levelling classifies
     from pcrecon.preprocess import estimate_spacing, knn_tree
 
     n = len(xyz)
@@ -84,8 +89,8 @@ def _measure(xyz: np.ndarray, seed: int) -> tuple[float, float, float]:
     s = estimate_spacing(sub, seed=seed, tree=tree)
     # Spacing on a surface scales with 1/sqrt(density): correct for the sampling.
     corr = np.sqrt(len(sub) / n)
-    noise, far = prm.local_stats(sub, seed=seed, tree=tree)
-    return float(s * corr), float(noise), float(far * corr)
+    noise, far, local = prm.local_stats(sub, seed=seed, tree=tree, normals=True)
+    return float(s * corr), float(noise), float(far * corr), local
 
 
 _UNIFORM: dict = {}
@@ -289,6 +294,7 @@ def reconstruct(cloud, params: dict | None = None, progress=None, stations=None)
     if other is not None:
         return other
 
+
     # 1. measurements and parameters -------------------------------------------
     report(progress, "measuring spacing and noise", 0.02)
     # The start of the pose search needs no measured parameter: it runs on a
@@ -299,17 +305,38 @@ def reconstruct(cloud, params: dict | None = None, progress=None, stations=None)
     _sample(xyz, _SAMPLE_MEASURE, seed)  # the scan's draw, made once before the threads share it
     pose_voxel = float(overrides.get("pose_voxel", prm.DEFAULTS["pose_voxel"][0]))
     pool = executor(workers()) if workers() > 1 else None
+    # Levelling (pcrecon.manhattan.levelling): the pose search turns about z
+    # only; a tilted scan is levelled first and the model rotated back into its
+    # frame at the end.  Spacing and noise do not change under a rotation: they
+    # are measured on the scan as given while the second thread levels it.
+    # The pose start runs on the scan as given (most scans are level): only a
+    # tilted scan pays for a second one, on its levelled points.
+    use_level = bool(overrides.get("level", prm.DEFAULTS["level"][0]))
+    if use_level:
+        lev = None
+    else:
+        lev = Levelling(np.eye(3), np.zeros(3), np.array([0.0, 0.0, 1.0]), 0.0, False, "off", 0)
     if pool is None:  # one CPU (or called from a task of the pool itself)
-        spacing, noise, spacing_far = _measure(xyz, seed)
+        spacing, noise, spacing_far, local = _measure(xyz, seed)
+        lev = lev or estimate_levelling(xyz, seed, max(noise, 5e-4), local)
+        if lev.applied:
+            xyz = level(xyz, lev)
         vp, cen, angle0 = _pose_start(xyz, pose_voxel, seed)
     else:
         start = pool.submit(_pose_start, xyz, pose_voxel, seed)
         try:
-            spacing, noise, spacing_far = _measure(xyz, seed)
+            spacing, noise, spacing_far, local = _measure(xyz, seed)
+            # (from the normals the noise measurement computed: a few plane fits)
+            lev = lev or estimate_levelling(xyz, seed, max(noise, 5e-4), local)
         except BaseException:
             start.exception()  # (the pose start ends before the error is raised)
             raise
         vp, cen, angle0 = start.result()
+        if lev.applied:
+            xyz = level(xyz, lev)
+            vp, cen, angle0 = _pose_start(xyz, pose_voxel, seed)
+    if lev.applied and stations is not None:
+        stations = level(np.asarray(stations, dtype=np.float64).reshape(-1, 3), lev)
     p = prm.resolve(overrides, spacing, noise, spacing_far)
     sigma = max(p["noise"], 5e-4)
     if p["spacing"] > SPARSE_LIMIT * p["min_element"]:
@@ -591,6 +618,12 @@ def reconstruct(cloud, params: dict | None = None, progress=None, stations=None)
     if st_levels is None:
         notes.append("the scanner stations' floor and ceiling could not be decided: the room's levels "
                      "follow the scan's lowest and highest planes (check for ground or roofs seen outside)")
+    if lev.applied:
+        notes.append(f"the scan is tilted {np.rad2deg(lev.tilt):.3f} degrees (up from its {lev.source}): the model "
+                     "is in the levelled local frame (p_scan = level_rotation^T (p - level_centre) + level_centre)")
+    elif lev.source not in ("off", "none") and lev.tilt > np.deg2rad(LEVEL_MIN_TILT_DEG):
+        notes.append(f"the scan looks tilted {np.rad2deg(lev.tilt):.2f} degrees, but its horizontal planes and its "
+                     f"walls disagree by {np.rad2deg(lev.disagreement):.2f} degrees (no single tilt): not levelled")
     if planes.get("open_sides"):
         notes.append("no wall found at " + ", ".join(planes["open_sides"]) + " (pose frame): the room is "
                      "bounded there by the extent of the ceiling points (an open or unscanned end)")
@@ -606,16 +639,20 @@ def reconstruct(cloud, params: dict | None = None, progress=None, stations=None)
             # through them, so points up to ~1.5 m behind the walls are passed too.
             # (detect_openings selects the points near each wall itself, so
             # the whole pose-frame scan is passed, not a copy of its near part)
-            oparams = {"buffer": p["wall_buffer"]}
+            oparams = {"buffer": p["wall_buffer"], "seen_through": bool(p["openings_seen_through"])}
             if p["opening_grid"] is not None:
                 oparams["grid"] = p["opening_grid"]
-            openings_pose = tuple(detect_openings(None, tuple(faces), tuple(lvls), oparams, columns=cols))
+            openings_pose = tuple(detect_openings(None, tuple(faces), tuple(lvls), oparams, columns=cols,
+                                                  stations=None if st_levels is None else
+                                                  to_pose(st_levels.stations, angle, pivot)))
     opening_stats = stages.opening_stats(openings_pose, faces, cols, p)
     times["openings"] = time.perf_counter() - t
 
-    # 7. back to the scan's local frame -----------------------------------------
+    # 7. back to the scan's local frame (the levelled one for a tilted scan: walls
+    # vertical and levels horizontal, as the exporters need) ---------------------------
     back = lambda a: from_pose(a, angle, pivot)  # noqa: E731
     Rz = rotation_matrix(angle)
+    Rl = lev.rotation if lev.applied else np.eye(3)
     faces_local = tuple(WallFace(f.id, back(f.corners), np.asarray(f.normal) @ Rz) for f in faces)
     openings_local = tuple(Opening(o.kind, o.wall_id, back(o.corners)) for o in openings_pose)
     lvls_local = tuple(Level(lv.kind, lv.elevation, tuple(back(pg) for pg in lv.polygons)) for lv in lvls)
@@ -634,6 +671,7 @@ def reconstruct(cloud, params: dict | None = None, progress=None, stations=None)
     stats = {
         "points": {"input": int(len(xyz)), "in_extent": _count_in_box(cols, lo - margin, hi + margin),
                    "virtual": int(len(vp))},
+        "levelling": lev.stats(),
         "rotation_deg": float(np.rad2deg(angle)),
         "rotation_histogram_deg": float(np.rad2deg(angle0)),
         "rotation_hull_deg": float(np.rad2deg(angle_hull)),
@@ -658,6 +696,8 @@ def reconstruct(cloud, params: dict | None = None, progress=None, stations=None)
         cuboids=cuboids,
         rotation=float(angle),
         pivot=pivot,
+        level_rotation=np.array(Rl),
+        level_centre=np.array(lev.centre if lev.applied else np.zeros(3)),
         corners=back(corners) if len(corners) else np.zeros((0, 3)),
         wall_faces=faces_local,
         openings=openings_local,
