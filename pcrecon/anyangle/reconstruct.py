@@ -69,7 +69,7 @@ def _openings(xyz: np.ndarray, faces: tuple, lvls: tuple, overrides: dict, seed:
     from pcrecon.manhattan.openings import detect_openings
     from pcrecon.manhattan.reconstruct import _measure
 
-    spacing, noise, far = _measure(xyz, seed)
+    spacing, noise, far, _ = _measure(xyz, seed)
     p = prm.resolve(overrides, spacing, noise, far)
     if not p["openings"]:
         return (), p
