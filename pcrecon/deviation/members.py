@@ -44,6 +44,11 @@ STATUS_MISSING = "not scanned"
 #: displacement of a vertex (beyond three standard errors), its shift along a weak direction
 #: (beyond three standard errors; not reported in dx/dy/dz), scanner rays through its design faces
 FLAGS = ("m3c2", "displacement", "vertex", "weak_shift", "see_through")
+#: the M3C2 flag (p95 |d| beyond the tolerance) needs at least this many points beyond it: on a
+#: member seen by two dozen points, two mixed pixels at an edge are the 5 %; a bent or moved
+#: member puts tens of points beyond the tolerance (issue-21 protocol: IFC-staal's 24-point
+#: "geveldrager" was flagged by 2 such points)
+M3C2_MIN_OUT_POINTS = 5
 
 
 @dataclass(frozen=True)
@@ -1082,8 +1087,16 @@ def member_deviations(scan: np.ndarray, element: np.ndarray, distance: np.ndarra
             coverage = float(covered.mean())
         # M3C2 distances were measured against the face of the nearest design surface; a point
         # that now belongs to another member carries a distance to a face not its own
-        d = distance[idx][m3c2_element[idx] == e]
+        # Points another member's design face explains as well (a channel's web against the
+        # angle bolted to it, in line with the angle's leg) measure that member, not this one:
+        # they are left out of the statistics (and of the M3C2 flag) when enough remain
+        foreign = foreign_of(e, idx) if n else np.zeros(0, bool)
+        own = m3c2_element[idx] == e
+        d = distance[idx][own & ~foreign]
         d = d[np.isfinite(d)]
+        if len(d) < min_points:
+            d = distance[idx][own]
+            d = d[np.isfinite(d)]
         stats = (float(d.mean()), float(d.std()), float(np.percentile(np.abs(d), 95)), float(np.abs(d).max())) \
             if len(d) else (np.nan,) * 4
         # the points of a member not built can still lie on its design faces where those are
@@ -1093,7 +1106,7 @@ def member_deviations(scan: np.ndarray, element: np.ndarray, distance: np.ndarra
         # another member explains as well show nothing of this one
         missing = n < min_points or coverage < min_coverage
         if not missing:
-            missing = n - int(np.count_nonzero(foreign_of(e, idx) | overhang_of(e, idx))) < min_points
+            missing = n - int(np.count_nonzero(foreign | overhang_of(e, idx))) < min_points
         if missing:
             out.append(MemberDeviation(e, el.guid, el.ifc_class, el.name, n, coverage, *stats, nan3, nan3,
                                        np.nan, np.nan, np.zeros(3), STATUS_MISSING))
@@ -1107,6 +1120,8 @@ def member_deviations(scan: np.ndarray, element: np.ndarray, distance: np.ndarra
         # or the fitted centroid moved beyond the tolerance (also a shift within the plane of
         # a flat bar, which M3C2 cannot see), or a vertex did by more than its uncertainty
         p95 = stats[2] if np.isfinite(stats[2]) else 0.0
+        if int(np.count_nonzero(np.abs(d) > tolerance)) < M3C2_MIN_OUT_POINTS:
+            p95 = min(p95, tolerance)  # too few points beyond it to be evidence
         # A shift along a weak direction is not reported (not measured to the 2 mm the
         # report promises) but is still evidence: flagged when it exceeds the tolerance by three
         # of its standard errors (an edge face of a flat bar seen by a dozen points)

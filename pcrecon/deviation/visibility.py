@@ -296,7 +296,7 @@ def estimate_stations(points: np.ndarray, triangles: np.ndarray, *, n_max: int =
 
 
 def member_stations(points: np.ndarray, point_element: np.ndarray, triangles: list, min_points: int,
-                    seed: int = 0) -> np.ndarray:
+                    seed: int = 0, heights=(1.5,)) -> np.ndarray:
     """:func:`estimate_stations` on the members a scan shows.
 
     Parameters
@@ -305,6 +305,8 @@ def member_stations(points: np.ndarray, point_element: np.ndarray, triangles: li
     point_element : (n,) the design element nearest to each point (-1: none; those are left out)
     triangles : list of (t_e, 3, 3) design triangles of every element, design frame, metres
     min_points : points an element needs to count as built (an unbuilt one stops no ray)
+    heights : metres above the design's lowest point where candidate stations stand (see
+        :func:`estimate_stations`; :func:`station_heights` for a multi-storey structure)
 
     Returns
     -------
@@ -315,4 +317,58 @@ def member_stations(points: np.ndarray, point_element: np.ndarray, triangles: li
     built = [e for e in np.flatnonzero(cnt >= min_points) if len(triangles[e])]
     if not built:
         return np.zeros((0, 3))
-    return estimate_stations(points[on], np.concatenate([triangles[e] for e in built]), seed=seed)
+    return estimate_stations(points[on], np.concatenate([triangles[e] for e in built]), heights=heights, seed=seed)
+
+
+#: metres between the candidate station heights of :func:`station_heights`: scanners inside a
+#: structure stand on its storeys (about 3 m apart in steel frames) or on lifts; a candidate
+#: every 2.5 m puts one within about a metre of any of them, enough to tell the side of a plate
+STATION_LEVEL_STEP_M = 2.5
+#: metres above the lowest point of the design of the first candidate height (a tripod)
+STATION_BASE_HEIGHT_M = 1.5
+
+
+def station_heights(lo_z: float, hi_z: float, step: float = STATION_LEVEL_STEP_M,
+                    base: float = STATION_BASE_HEIGHT_M) -> tuple:
+    """Candidate station heights above ``lo_z`` for :func:`estimate_stations` on a structure
+    spanning ``lo_z``..``hi_z`` (metres): ``base``, then every ``step`` below the top.
+
+    With tripod heights only, the top faces of the upper storeys' members face no candidate,
+    and their points were matched to the plates' undersides (a 16 mm flange read as moved
+    16 mm, M3C2 p95 15-18 mm on members that had not moved, in the issue-21 protocol).
+    """
+    return tuple(float(h) for h in np.arange(base, max(hi_z - lo_z, base) + 1e-9, step)) or (base,)
+
+
+def seeing_station(points: np.ndarray, triangles: np.ndarray, stations: np.ndarray,
+                   gate: float = 0.004, chunk: int = 500_000) -> np.ndarray:
+    """(n,) index of the nearest station in ``stations`` from which each point is seen, -1: none.
+
+    Seen: the ray from the station meets no design triangle more than ``gate`` metres before
+    the point.  Estimated stations (:func:`estimate_stations`) stand near the true ones, on the
+    right side of the plates; "faces some station" is a weak test once candidates stand at
+    several heights (each face of a plate then faces one), "faces a station that sees the
+    point" is not: a ray from below a plate to a point on its top face meets the underside
+    first.  ``points``, ``triangles`` ((t, 3, 3)) and ``stations`` ((k, 3)) in one frame, metres.
+    """
+    o3d = require("open3d")
+    pts = np.asarray(points, np.float64)
+    st = np.asarray(stations, np.float64).reshape(-1, 3)
+    out = np.full(len(pts), -1, np.int64)
+    tri = np.asarray(triangles, np.float64)
+    if not len(pts) or not len(st) or not len(tri):
+        return out
+    V = tri.reshape(-1, 3)
+    c0 = 0.5 * (V.min(axis=0) + V.max(axis=0))
+    scene = _scene(V, c0)
+    best = np.full(len(pts), np.inf)
+    for k, s in enumerate(st):
+        for a in range(0, len(pts), chunk):
+            d = pts[a:a + chunk] - s
+            dist = np.linalg.norm(d, axis=1)
+            rays = np.concatenate([np.broadcast_to(s - c0, d.shape), d / np.maximum(dist, 1e-12)[:, None]], axis=1)
+            th = scene.cast_rays(o3d.core.Tensor(rays.astype(np.float32)))["t_hit"].numpy()
+            seen = (th >= dist - gate) & (dist < best[a:a + chunk])
+            out[a:a + chunk][seen] = k
+            best[a:a + chunk][seen] = dist[seen]
+    return out

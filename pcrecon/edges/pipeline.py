@@ -11,7 +11,7 @@ from pcrecon.edges.boundary import boundary_points, range_image
 from pcrecon.edges.candidates import edge_candidates
 from pcrecon.edges.cluster import dbscan
 from pcrecon.edges.features import Features, pca_features
-from pcrecon.edges.lines import (Segment, dominant_directions, fit_segments, merge_collinear,
+from pcrecon.edges.lines import (Segment, bridge_creases, dominant_directions, fit_segments, merge_collinear,
                                  extend_segments, snap_to_planes, validate_segments)
 from pcrecon.edges.preprocess import outliers_and_spacing, voxel_downsample
 from pcrecon.edges.refine import refine_clusters
@@ -285,6 +285,7 @@ def extract_edges(xyz: np.ndarray, params: EdgeParams = EdgeParams(), *,
     # openings and pillars are wider than that)
     segs = merge_collinear(segs, tol=1.5 * tol, max_gap=max_gap,
                            up=axes[2] if axes is not None else None)
+    segs = bridge_creases(segs, pts, feats.normals, flat, voxel, tol=tol, up=up)
     segs = [s for s in segs if s.length >= params.min_length]
     if axes is not None:
         segs = _drop_short_oblique(segs, axes, params.min_length,

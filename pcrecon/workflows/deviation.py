@@ -368,15 +368,27 @@ def measure_members(design, sample, xyz: np.ndarray, *, tolerance: float = 0.01,
         # a bare cloud: where scanners could have stood tells which face of a plate its points
         # are on (guessed from the neighbouring members otherwise, which can pick the far face
         # of a flat bar seen from below); estimated on the members the scan shows
-        from pcrecon.deviation.visibility import member_stations
+        from pcrecon.deviation.visibility import member_stations, station_heights
 
         t_st = time.perf_counter()
         el0 = np.where(ii < len(s.xyz), s.element[np.minimum(ii, len(s.xyz) - 1)], -1)
-        st = member_stations(q, el0, [e.triangles() for e in design.elements], 30, seed=seed)
+        lo_d, hi_d = design.bounds()
+        st = member_stations(q, el0, [e.triangles() for e in design.elements], 30, seed=seed,
+                             heights=station_heights(lo_d[2], hi_d[2]))
         if len(st):
+            from pcrecon.deviation.visibility import seeing_station
+
             stations, estimated = st, True
+            # each point's own estimated station: the nearest one that sees it past the built
+            # members (with candidates at several heights every face of a plate faces some
+            # station; only one that sees the point tells which face it is on)
+            cnt = np.bincount(el0[el0 >= 0], minlength=len(design.elements))
+            built = [e for e in np.flatnonzero(cnt >= 30) if len(design.elements[e].triangles())]
+            k_seen = seeing_station(q, np.concatenate([design.elements[e].triangles() for e in built]), st)
+            origin = np.full((len(q), 3), np.nan)
+            origin[k_seen >= 0] = st[k_seen[k_seen >= 0]]
             ii, _ = extract.nearest_surface(tree, s.normals.astype(np.float64), q, max_distance,
-                                            stations=stations)
+                                            origin=origin, stations=stations)
         timings["stations"] = time.perf_counter() - t_st
     near = ii < len(s.xyz)
     q, ii, sidx = q[near], ii[near], sidx[near]
@@ -404,7 +416,10 @@ def measure_members(design, sample, xyz: np.ndarray, *, tolerance: float = 0.01,
 
     members, el = mem.member_deviations(q, el, measure, s, design, tolerance=tolerance, seed=seed,
                                         surface_index=ii, origin=origin, stations=stations, outline=sample,
-                                        stations_complete=not estimated)
+                                        stations_complete=not estimated,
+                                        # rays from estimated stations are no evidence of a move
+                                        # (16-22 false flags per scan when followed)
+                                        min_see_through=0 if estimated else 3)
     timings["m3c2"] = m3c2_out["time"]
     timings["members"] = time.perf_counter() - t - m3c2_out["time"]
     return MemberMeasurement(s, q, el, m3c2_out["distance"], m3c2_out["lod"], members,
