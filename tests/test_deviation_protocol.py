@@ -88,3 +88,30 @@ def test_one_of_identical_bays_is_ambiguous_not_a_guess(shared_data):
         assert "trustworthy" in str(exc) and "apart" in str(exc)
     else:  # only acceptable when it found the right copy
         assert _err(sim, r.transform) < 0.003
+
+
+def test_site_scan_member_answers_against_truth(shared_data):
+    """Protocol pose of IFC-staal (seed 0, a tuning pose: 15 of 77 members unbuilt, 10 moved
+    10-60 mm, extra parts, a bare cloud without stations): every moved member that is measured
+    is flagged and within 2 mm of its move (along the directions its faces constrain), every
+    unbuilt one is "not scanned", and no member that did not move is flagged."""
+    from pcrecon.workflows.deviation import analyse
+
+    d, _ = _design(shared_data, "IFC-staal.ifc")
+    sim = simulate_site_scan(d, 0, density=400)
+    res = analyse(d, sim.xyz, tolerance=0.01, seed=0, spacing=0.02)
+    measured, wrong = 0, []
+    for m in res.members:
+        tr = sim.members[m.index]
+        if tr.status == "unbuilt":
+            if m.status != "not scanned":
+                wrong.append(f"{m.index} unbuilt: {m.status}")
+        elif tr.status == "moved" and m.status != "not scanned":
+            W = m.weak_directions
+            err = np.linalg.norm(m.displacement - (tr.translation - W.T @ (W @ tr.translation)))
+            measured += 1
+            if m.status != "out of tolerance" or err > 0.002:
+                wrong.append(f"{m.index} moved: {m.status}, error {err * 1000:.1f} mm")
+        elif tr.status == "nominal" and m.status == "out of tolerance":
+            wrong.append(f"{m.index} nominal flagged by {m.flagged_by}")
+    assert not wrong and measured >= 8, (wrong, measured)

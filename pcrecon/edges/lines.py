@@ -628,7 +628,9 @@ def bridge_creases(segments: list[Segment], pts: np.ndarray, normals: np.ndarray
     (a wall-ceiling crease above a window), which breaks one edge into pieces 0.5-1 m apart.  A
     gap is bridged only when, at ``min_support`` of its samples (one per voxel), planar points of
     *both* faces that meet along the pieces (normals within 25 deg of theirs, perpendicular to
-    the line) lie within ``radius`` voxels (PCA normals are planar from 2-3 voxels off a crease): across a window or between two reveals one of the
+    the line, on that face's plane through the line within ``tol``) lie within ``radius`` voxels
+    (PCA normals are planar from 2-3 voxels off a crease): across a door recess (the leaf
+    parallel to the wall but behind it), a window or between two reveals one of the
     faces is missing, and the pieces stay apart.
     """
     from scipy.spatial import cKDTree
@@ -666,10 +668,14 @@ def bridge_creases(segments: list[Segment], pts: np.ndarray, normals: np.ndarray
                     continue
                 gs = a.p0 + np.arange(g0 + 0.5 * voxel, g1, voxel)[:, None] * da
                 ok = 0
-                for nb in tree.query_ball_point(gs, r):
+                for g, nb in zip(gs, tree.query_ball_point(gs, r)):
                     nb = np.asarray(nb, np.int64)
-                    n = normals[nb[planar[nb]]] if len(nb) else np.zeros((0, 3))
-                    ok += bool(len(n)) and all(bool(np.any(np.abs(n @ f) > 0.9)) for f in faces)
+                    nb = nb[planar[nb]] if len(nb) else nb
+                    n, off = normals[nb], pts[nb] - g
+                    # each face's points on that face's plane through the line (a door leaf
+                    # recessed 12 cm behind a wall is parallel to it, not the wall)
+                    ok += bool(len(nb)) and all(bool(np.any((np.abs(n @ f) > 0.9) & (np.abs(off @ f) <= tol)))
+                                                for f in faces)
                 if ok < min_support * len(gs):
                     continue
                 wa, wb = a.n_points, b.n_points
