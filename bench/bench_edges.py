@@ -124,11 +124,14 @@ def main() -> int:
     ap.add_argument("--office-only", action="store_true",
                     help="only the offices with reveals and the outside world (seeds 0-3), "
                          "written to bench/results/edges_office.md")
+    ap.add_argument("--office-seeds", default="0,1,2,3",
+                    help="office seeds (0-3 were looked at while tuning; 10-13 held out)")
     args = ap.parse_args()
     if args.office_only:
-        text = "\n".join(["Command: `.venv/bin/python bench/bench_edges.py --office-only`", "",
+        seeds = [int(v) for v in args.office_seeds.split(",")]
+        text = "\n".join([f"Command: `.venv/bin/python bench/bench_edges.py --office-only --office-seeds {args.office_seeds}`", "",
                           "Paper (Table 2/3): 139-437 s for 193-297 k points, F1 0.79-0.93.", ""]
-                         + office_rows(range(4))) + "\n"
+                         + office_rows(seeds)) + "\n"
         out = ROOT / "bench" / "results" / "edges_office.md"
         out.parent.mkdir(parents=True, exist_ok=True)
         out.write_text(text)

@@ -49,6 +49,11 @@ FLAGS = ("m3c2", "displacement", "vertex", "weak_shift", "see_through")
 #: member puts tens of points beyond the tolerance (issue-21 protocol: IFC-staal's 24-point
 #: "geveldrager" was flagged by 2 such points)
 M3C2_MIN_OUT_POINTS = 5
+#: metres searched each way along a member's normal axes for the start of its fit: members on
+#: site are found moved by up to 60 mm (the issue-21 protocol), and the search must pass the true
+#: offset by more than a flange thickness (a HEA180 moved 53 mm up, searched to 50 mm, locked on
+#: its flange's other face 9.5 mm short)
+MEMBER_SEARCH_REACH_M = 0.08
 
 
 @dataclass(frozen=True)
@@ -190,7 +195,7 @@ def _robust_cost(y: np.ndarray, tree, design_pts, design_nrm, gate: float = 0.03
     return float(np.sum(r * r))
 
 
-def _initial_translation(x, centroid, tree, design_pts, design_nrm, reach: float = 0.05,
+def _initial_translation(x, centroid, tree, design_pts, design_nrm, reach: float = MEMBER_SEARCH_REACH_M,
                          step: float = 0.005, sample: int = 400, view: np.ndarray | None = None,
                          origin: np.ndarray | None = None, stations: np.ndarray | None = None) -> np.ndarray:
     """Start of the member fit: coordinate search of the translation along the member's normal axes.
