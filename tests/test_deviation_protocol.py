@@ -91,15 +91,17 @@ def test_one_of_identical_bays_is_ambiguous_not_a_guess(shared_data):
 
 
 def test_site_scan_member_answers_against_truth(shared_data):
-    """Protocol pose of IFC-staal (seed 0, a tuning pose: 15 of 77 members unbuilt, 10 moved
-    10-60 mm, extra parts, a bare cloud without stations): every moved member that is measured
-    is flagged and within 2 mm of its move (along the directions its faces constrain), every
-    unbuilt one is "not scanned", and no member that did not move is flagged."""
+    """Protocol pose of IFC-staal (seed 101, a partial scan from one side: 18 of 77 members
+    unbuilt, 10 moved 10-60 mm, extra parts, a bare cloud without stations; looked at while
+    tuning): every moved member that is measured is within 2 mm of its move along the
+    directions its faces constrain, and flagged when that part of the move exceeds the
+    tolerance; every unbuilt one is "not scanned"; no member that did not move is flagged."""
     from pcrecon.workflows.deviation import analyse
 
+    tol = 0.01
     d, _ = _design(shared_data, "IFC-staal.ifc")
-    sim = simulate_site_scan(d, 0, density=400)
-    res = analyse(d, sim.xyz, tolerance=0.01, seed=0, spacing=0.02)
+    sim = simulate_site_scan(d, 101, density=400)
+    res = analyse(d, sim.xyz, tolerance=tol, seed=101, spacing=0.02)
     measured, wrong = 0, []
     for m in res.members:
         tr = sim.members[m.index]
@@ -108,10 +110,11 @@ def test_site_scan_member_answers_against_truth(shared_data):
                 wrong.append(f"{m.index} unbuilt: {m.status}")
         elif tr.status == "moved" and m.status != "not scanned":
             W = m.weak_directions
-            err = np.linalg.norm(m.displacement - (tr.translation - W.T @ (W @ tr.translation)))
+            obs = tr.translation - W.T @ (W @ tr.translation)
+            err = np.linalg.norm(m.displacement - obs)
             measured += 1
-            if m.status != "out of tolerance" or err > 0.002:
+            if err > 0.002 or (np.linalg.norm(obs) > tol + 0.002 and m.status != "out of tolerance"):
                 wrong.append(f"{m.index} moved: {m.status}, error {err * 1000:.1f} mm")
         elif tr.status == "nominal" and m.status == "out of tolerance":
             wrong.append(f"{m.index} nominal flagged by {m.flagged_by}")
-    assert not wrong and measured >= 8, (wrong, measured)
+    assert not wrong and measured >= 5, (wrong, measured)

@@ -341,15 +341,22 @@ def station_heights(lo_z: float, hi_z: float, step: float = STATION_LEVEL_STEP_M
 
 
 def seeing_station(points: np.ndarray, triangles: np.ndarray, stations: np.ndarray,
-                   gate: float = 0.004, chunk: int = 500_000) -> np.ndarray:
-    """(n,) index of the nearest station in ``stations`` from which each point is seen, -1: none.
+                   gate: float = 0.004, chunk: int = 500_000, point_element: np.ndarray | None = None,
+                   triangle_element: np.ndarray | None = None, normals: np.ndarray | None = None) -> np.ndarray:
+    """(n,) index of the nearest station in ``stations`` from which each point is seen, -1: none
+    or no single side.
 
     Seen: the ray from the station meets no design triangle more than ``gate`` metres before
     the point.  Estimated stations (:func:`estimate_stations`) stand near the true ones, on the
     right side of the plates; "faces some station" is a weak test once candidates stand at
     several heights (each face of a plate then faces one), "faces a station that sees the
     point" is not: a ray from below a plate to a point on its top face meets the underside
-    first.  ``points``, ``triangles`` ((t, 3, 3)) and ``stations`` ((k, 3)) in one frame, metres.
+    first.  With ``point_element`` (n,) and ``triangle_element`` (t,), a point's own member
+    does not block its rays (a beam moved 53 mm up hides its underside's points behind its
+    own design flange); with ``normals`` (n, 3), the plane of the design face nearest to each
+    point, a point seen from stations on both sides of that plane gets -1 (which face it is on
+    is then not known).  ``points``, ``triangles`` ((t, 3, 3)) and ``stations`` ((k, 3)) in
+    one frame, metres.
     """
     o3d = require("open3d")
     pts = np.asarray(points, np.float64)
@@ -362,13 +369,28 @@ def seeing_station(points: np.ndarray, triangles: np.ndarray, stations: np.ndarr
     c0 = 0.5 * (V.min(axis=0) + V.max(axis=0))
     scene = _scene(V, c0)
     best = np.full(len(pts), np.inf)
+    side = np.zeros((len(pts), 2), bool)
     for k, s in enumerate(st):
         for a in range(0, len(pts), chunk):
-            d = pts[a:a + chunk] - s
+            b = slice(a, a + chunk)
+            d = pts[b] - s
             dist = np.linalg.norm(d, axis=1)
             rays = np.concatenate([np.broadcast_to(s - c0, d.shape), d / np.maximum(dist, 1e-12)[:, None]], axis=1)
-            th = scene.cast_rays(o3d.core.Tensor(rays.astype(np.float32)))["t_hit"].numpy()
-            seen = (th >= dist - gate) & (dist < best[a:a + chunk])
-            out[a:a + chunk][seen] = k
-            best[a:a + chunk][seen] = dist[seen]
+            hit = scene.cast_rays(o3d.core.Tensor(rays.astype(np.float32)))
+            th = hit["t_hit"].numpy()
+            seen = th >= dist - gate
+            if point_element is not None and triangle_element is not None:
+                pid = hit["primitive_ids"].numpy().astype(np.int64)
+                own = np.isfinite(th) & (pid < len(triangle_element))
+                own[own] = triangle_element[pid[own]] == point_element[b][own]
+                seen |= own
+            if normals is not None:
+                up = np.einsum("ij,ij->i", normals[b], -d) > 0
+                side[b][seen & up, 0] = True
+                side[b][seen & ~up, 1] = True
+            near = seen & (dist < best[b])
+            out[b][near] = k
+            best[b][near] = dist[near]
+    if normals is not None:
+        out[side.all(axis=1)] = -1
     return out

@@ -380,11 +380,15 @@ def measure_members(design, sample, xyz: np.ndarray, *, tolerance: float = 0.01,
 
             stations, estimated = st, True
             # each point's own estimated station: the nearest one that sees it past the built
-            # members (with candidates at several heights every face of a plate faces some
-            # station; only one that sees the point tells which face it is on)
+            # members other than its own (with candidates at several heights every face of a
+            # plate faces some station; only one that sees the point tells which face it is
+            # on), unknown when stations on both sides of its plate see it
             cnt = np.bincount(el0[el0 >= 0], minlength=len(design.elements))
             built = [e for e in np.flatnonzero(cnt >= 30) if len(design.elements[e].triangles())]
-            k_seen = seeing_station(q, np.concatenate([design.elements[e].triangles() for e in built]), st)
+            tris = [design.elements[e].triangles() for e in built]
+            k_seen = seeing_station(q, np.concatenate(tris), st, point_element=el0,
+                                    triangle_element=np.repeat(built, [len(t) for t in tris]),
+                                    normals=s.normals[np.minimum(ii, len(s.xyz) - 1)].astype(np.float64))
             origin = np.full((len(q), 3), np.nan)
             origin[k_seen >= 0] = st[k_seen[k_seen >= 0]]
             ii, _ = extract.nearest_surface(tree, s.normals.astype(np.float64), q, max_distance,
