@@ -50,9 +50,9 @@ FLAGS = ("m3c2", "displacement", "vertex", "weak_shift", "see_through")
 #: "geveldrager" was flagged by 2 such points)
 M3C2_MIN_OUT_POINTS = 5
 #: metres searched each way along a member's normal axes for the start of its fit: members on
-#: site are found moved by up to 60 mm (the issue-21 protocol), and the search must pass the true
-#: offset by more than a flange thickness (a HEA180 moved 53 mm up, searched to 50 mm, locked on
-#: its flange's other face 9.5 mm short)
+#: site are found moved by up to 60 mm (the issue-21 protocol); a search to 50 mm cannot start a
+#: member moved 53 mm at its true offset (it then locks on a plate's other face, a flange
+#: thickness short)
 MEMBER_SEARCH_REACH_M = 0.08
 
 
