@@ -105,3 +105,22 @@ def test_stations_are_estimated_on_the_side_the_scan_was_seen_from():
     assert len(below) and np.all(below[:, 2] < 3.0), below
     assert len(above) and np.all(above[:, 2] > 3.02), above
     assert len(estimate_stations(np.zeros((0, 3)), tri)) == 0
+
+
+def test_seeing_station_tells_the_side_of_a_plate():
+    """A 10 mm plate's top face point: blocked from below by the plate's underside, seen from
+    above; its own member does not block it when told so, and then it is seen from both sides
+    of its plate (side unknown, -1)."""
+    from pcrecon.deviation.visibility import seeing_station
+
+    tri = np.array([[[-1, -1, 0], [1, -1, 0], [1, 1, 0]], [[-1, -1, 0], [1, 1, 0], [-1, 1, 0]]], float)
+    p = np.array([[0.0, 0.0, 0.01]])
+    st = np.array([[0.0, 0.0, -2.0], [0.0, 0.0, 2.0], [5.0, 0.0, 0.5]])
+    assert seeing_station(p, tri, st).tolist() == [1]
+    up = np.array([[0.0, 0.0, 1.0]])
+    assert seeing_station(p, tri, st, normals=up).tolist() == [1]
+    own = dict(point_element=np.array([0]), triangle_element=np.array([0, 0]))
+    assert seeing_station(p, tri, st, **own).tolist() == [1]  # nearest of the two that see it
+    assert seeing_station(p, tri, st, normals=up, **own).tolist() == [-1]
+    # under the plate: blocked from above, seen from the side (its ray passes beside the plate)
+    assert seeing_station(np.array([[0.0, 0.0, -0.5]]), tri, st[1:]).tolist() == [1]
