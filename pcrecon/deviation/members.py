@@ -44,11 +44,14 @@ STATUS_MISSING = "not scanned"
 #: displacement of a vertex (beyond three standard errors), its shift along a weak direction
 #: (beyond three standard errors; not reported in dx/dy/dz), scanner rays through its design faces
 FLAGS = ("m3c2", "displacement", "vertex", "weak_shift", "see_through")
-#: the M3C2 flag (p95 |d| beyond the tolerance) needs at least this many points beyond it: on a
-#: member seen by two dozen points, two mixed pixels at an edge are the 5 %; a bent or moved
-#: member puts tens of points beyond the tolerance (issue-21 protocol: IFC-staal's 24-point
-#: "geveldrager" was flagged by 2 such points)
+#: the M3C2 flag (p95 |d| beyond the tolerance) needs at least this many points beyond it, and
+#: their share must exceed 5 % by ``M3C2_FLAG_SIGMAS`` binomial standard deviations: on a member
+#: seen by two dozen points, two mixed pixels at an edge are the 5 %, on one of 115 points six
+#: are (issue-21 protocol: IFC-staal's 24-point "geveldrager", example.ifc's channel column
+#: 73 at p95 10.2 mm, fitted to 0.3 mm); a bent or moved member puts a fifth or more of its
+#: points beyond the tolerance
 M3C2_MIN_OUT_POINTS = 5
+M3C2_FLAG_SIGMAS = 2.0
 #: metres searched each way along a member's normal axes for the start of its fit: members on
 #: site are found moved by up to 60 mm (the issue-21 protocol); a search to 50 mm cannot start a
 #: member moved 53 mm at its true offset (it then locks on a plate's other face, a flange
@@ -1125,7 +1128,8 @@ def member_deviations(scan: np.ndarray, element: np.ndarray, distance: np.ndarra
         # or the fitted centroid moved beyond the tolerance (also a shift within the plane of
         # a flat bar, which M3C2 cannot see), or a vertex did by more than its uncertainty
         p95 = stats[2] if np.isfinite(stats[2]) else 0.0
-        if int(np.count_nonzero(np.abs(d) > tolerance)) < M3C2_MIN_OUT_POINTS:
+        k_out, n_d = int(np.count_nonzero(np.abs(d) > tolerance)), len(d)
+        if k_out < max(M3C2_MIN_OUT_POINTS, 0.05 * n_d + M3C2_FLAG_SIGMAS * np.sqrt(0.05 * 0.95 * n_d)):
             p95 = min(p95, tolerance)  # too few points beyond it to be evidence
         # A shift along a weak direction is not reported (not measured to the 2 mm the
         # report promises) but is still evidence: flagged when it exceeds the tolerance by three
