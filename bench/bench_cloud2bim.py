@@ -156,8 +156,8 @@ def reuse_cloud2bim(work: Path) -> dict | None:
 def cloud2bim_building(ifc_path: Path, offset=None) -> Building:
     """Bench adapter (not product code): Cloud2BIM's IFC read as a :class:`pcrecon.building.model.Building`.
 
-    The IFC is read by :func:`pcrecon.synth.ifcscan.ifc_as_building`, the reader every IFC is
-    scored with (IfcSpace bodies as rooms, IfcWall bodies as walls: axis = long side of their plan
+    The IFC is read by :func:`pcrecon.synth.ifcscan.ifc_building_truth`, the reader every IFC is
+    scored with (:func:`~pcrecon.synth.ifcscan.ifc_as_building`) (IfcSpace bodies as rooms, IfcWall bodies as walls: axis = long side of their plan
     rectangle, thickness = short side; IfcDoor / IfcWindow from the IfcOpeningElement they fill;
     horizontal IfcSlabs; IfcBuildingStorey ``Elevation``), then mapped to what Cloud2BIM means:
 
@@ -169,16 +169,30 @@ def cloud2bim_building(ifc_path: Path, offset=None) -> Building:
       faces: scored as they are (their footprint IoU shows it);
     * it cannot say a room was only partly observed: every room is ``observed="full"``;
     * no door adjacency is written beyond the opening's host wall: the adjacency is the one the
-      reader derives from each door's rooms on both sides (as for any IFC).
+      reader derives from each door's rooms on both sides (as for any IFC);
+    * every IfcWall is kept, with or without an IfcSpace beside it (the truth reader drops those).
 
     ``offset``: the truth's offset when the cloud given to Cloud2BIM was in global coordinates;
     None (zeros) when it was the local frame, as here.
     """
     from dataclasses import replace
 
-    from pcrecon.synth.ifcscan import ifc_as_building
+    from pcrecon.building.evaluate import truth_as_building
+    from pcrecon.building.model import BuildingOpening, Wall
+    from pcrecon.synth.ifcscan import ifc_building_truth, model_frame
 
-    b = ifc_as_building(ifc_path, offset)
+    # ifcscan.ifc_as_building (= truth_as_building of ifc_building_truth) leaves out walls with no
+    # IfcSpace on either side (right for a truth: nothing saw them); Cloud2BIM often writes no
+    # IfcSpace, so its walls and openings are taken from the IFC reading directly, all of them
+    off = np.zeros(3) if offset is None else np.asarray(offset, dtype=np.float64).reshape(3)
+    t = ifc_building_truth(ifc_path, np.zeros((0, 3)), off - model_frame(ifc_path))
+    b = truth_as_building(t)
+    walls = tuple(Wall(w.id, w.storey, np.asarray(w.axis, float), float(w.thickness), float(w.bottom),
+                       float(w.top), tuple(w.rooms), "two faces") for w in t.walls)
+    openings = tuple(BuildingOpening(o.id, o.kind, o.wall, tuple(o.rooms), np.asarray(o.centre, float),
+                                     float(o.width), float(o.height), float(o.sill), float(o.depth))
+                     for o in t.openings)
+    b = replace(b, walls=walls, openings=openings)
     storeys = sorted(b.storeys, key=lambda s: s.elevation)
     slabs = list(b.slabs)
     if len(storeys) >= 2 and not storeys[-1].rooms:
