@@ -437,7 +437,10 @@ def test_deviation_colours_the_scan_and_lists_members_as_the_cli_does(session):
 
 def test_a_workbench_render_of_the_deviation_shows_the_heat_map(session):
     px = session["deviation_pixels"]
-    assert px["red"] > 50 and px["blue"] > 50, px  # both signs present in the overview
+    # both signs present in the overview: this scan's deviations are mostly positive (members
+    # moved off their design faces; about 5 000 points beyond +5 mm, 140 beyond -5 mm since the
+    # per-station side of each plate is known), so blue is a small share of red
+    assert px["red"] > 50 and px["blue"] > 10, px
     close = session["deviation_closeup_pixels"]  # the worst member, framed: it reads red or blue
     assert close["red"] + close["blue"] > 0.01 * close["total"], close
 
