@@ -50,6 +50,10 @@ DEFAULTS: dict = {
                                     "room seen only through its doorway is closed where it was seen"),
     "max_partition": (0.2, "thickest partition: a wall point goes to the nearest room within half of "
                            "it beyond the free space, so its two faces go to their two rooms, m"),
+    "max_exterior_wall": (0.6, "thickest exterior wall, m: points up to this far beyond a room's free space go "
+                               "to the nearest room, so a room keeps its window and door reveals (the "
+                               "evidence of its exterior walls' thickness); a partition's two faces still go "
+                               "to their two rooms, each being nearest to its own"),
     "fill_gap": (0.6, "holes in the seen ceiling/floor up to this size are closed, m: far from a station "
                       "the floor and ceiling are seen as rings tens of cm apart (a 1 degree step at 3 m "
                       "and grazing incidence); walls are cut out after, so no room joins another through it"),

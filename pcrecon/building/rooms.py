@@ -25,9 +25,10 @@ of its own.  Nothing here assumes walls along the axes: the map is a raster of
 evidence, any wall angle cuts it the same way.
 
 Each point then goes to the room of its cell; a wall point (outside every
-room's free space) to the nearest room within half ``max_partition`` beyond
-the free space (plus the widening), so a partition's two faces go to their
-two rooms.
+room's free space) to the nearest room within ``max_exterior_wall`` beyond
+the free space (plus the widening): a partition's two faces go to their two
+rooms (each is nearest to its own), and a room keeps the reveals of its
+exterior walls' openings.
 """
 
 from __future__ import annotations
@@ -364,7 +365,7 @@ def _reach(labels: np.ndarray, cell: float, bp: dict) -> np.ndarray:
     if not (labels > 0).any():
         return labels
     d, (ii, jj) = ndimage.distance_transform_edt(labels == 0, return_indices=True)
-    limit = (0.5 * bp["max_partition"]) / cell + WALL_WIDEN + 1
+    limit = max(0.5 * bp["max_partition"], bp["max_exterior_wall"]) / cell + WALL_WIDEN + 1
     out = labels[ii, jj]
     out[d > limit] = 0
     return out.astype(np.int32)
