@@ -34,8 +34,8 @@ import numpy as np
 
 from pcrecon.anyangle.solid import prism as _prism
 from pcrecon.errors import InvalidParameter
-from pcrecon.geometry.meshes import box_mesh, merge_meshes, quad_mesh
-from pcrecon.synth.scene import Scene, SceneObject, manifold_to_mesh
+from pcrecon.geometry.meshes import box_mesh, quad_mesh
+from pcrecon.synth.scene import Scene, SceneObject, manifold_to_mesh, shell_objects
 
 #: seeds used while tuning (every factory), and the seeds kept for the final figures
 TUNING_SEEDS = (0, 1, 2)
@@ -187,26 +187,7 @@ def _shell_objects(spec: PolygonSpec) -> list[SceneObject]:
     depth = t + 0.05
     if spec.openings:
         shell = shell - m3d.Manifold.batch_boolean([_cut(o, depth, 0.05) for o in spec.openings], m3d.OpType.Add)
-    v, tri = manifold_to_mesh(shell)
-    p = v[tri]
-    n = np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0])
-    area2 = np.linalg.norm(n, axis=1)
-    keep = area2 > 1e-12
-    p, tri, n = p[keep], tri[keep], n[keep] / area2[keep, None]
-    probe = p.mean(axis=1) + 0.01 * n
-    room = spec.inside(probe)
-    cls = np.full(len(p), "facade", dtype=object)
-    cls[room & (np.abs(n[:, 2]) < 0.5)] = "wall"
-    cls[room & (n[:, 2] >= 0.5)] = "floor"
-    cls[room & (n[:, 2] <= -0.5)] = "ceiling"
-    cls[~room & _in_cuts(spec, probe, depth)] = "reveal"
-    objs = []
-    for kind in ("wall", "floor", "ceiling", "reveal", "facade"):
-        sel = cls == kind
-        if sel.any():
-            rgb, refl = _RGB[kind]
-            objs.append(SceneObject(f"shell:{kind}", kind, v, tri[sel], rgb, refl))
-    return objs
+    return shell_objects(shell, spec.inside, lambda q: _in_cuts(spec, q, depth), _RGB)
 
 
 def _glass_objects(spec: PolygonSpec) -> list[SceneObject]:

@@ -197,6 +197,37 @@ def manifold_to_mesh(solid) -> tuple[np.ndarray, np.ndarray]:
     return v, t
 
 
+def shell_objects(shell, inside, reveal, colours: dict) -> list:
+    """The surfaces of a room's shell (a manifold3d solid: the walls, floor and ceiling
+    around the interior, openings cut out) as scene objects by kind.
+
+    A triangle's kind comes from a probe 1 cm in front of it: in the room
+    (``inside(probe)``) it is a wall, floor or ceiling by its normal; outside,
+    in a cut (``reveal(probe)``) a reveal, else facade.  ``colours``: kind ->
+    (rgb, reflectance).
+    """
+    v, tri = manifold_to_mesh(shell)
+    p = v[tri]
+    n = np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0])
+    area2 = np.linalg.norm(n, axis=1)
+    keep = area2 > 1e-12
+    p, tri, n = p[keep], tri[keep], n[keep] / area2[keep, None]
+    probe = p.mean(axis=1) + 0.01 * n
+    room = inside(probe)
+    cls = np.full(len(p), "facade", dtype=object)
+    cls[room & (np.abs(n[:, 2]) < 0.5)] = "wall"
+    cls[room & (n[:, 2] >= 0.5)] = "floor"
+    cls[room & (n[:, 2] <= -0.5)] = "ceiling"
+    cls[~room & reveal(probe)] = "reveal"
+    objs = []
+    for kind in ("wall", "floor", "ceiling", "reveal", "facade"):
+        sel = cls == kind
+        if sel.any():
+            rgb, refl = colours[kind]
+            objs.append(SceneObject(f"shell:{kind}", kind, v, tri[sel], rgb, refl))
+    return objs
+
+
 def scene_from_meshes(meshes: Sequence[tuple], stations: np.ndarray, *, rotation: float = 0.0,
                       translation: Sequence[float] = (0.0, 0.0, 0.0), name: str = "scene",
                       default_step_deg: float = 0.3) -> Scene:

@@ -30,7 +30,7 @@ import numpy as np
 
 from pcrecon.errors import InvalidParameter
 from pcrecon.geometry.meshes import box_mesh, cylinder_mesh, merge_meshes, quad_mesh
-from pcrecon.synth.scene import Scene, SceneObject, manifold_boxes, manifold_to_mesh
+from pcrecon.synth.scene import Scene, SceneObject, manifold_boxes, manifold_to_mesh, shell_objects
 
 DOOR_LEAF_RECESS = 0.03  # room-side face of a closed leaf, behind the wall face
 DOOR_LEAF_THICKNESS = 0.04
@@ -246,29 +246,13 @@ def _shell_objects(spec: ManhattanSpec) -> list[SceneObject]:
     cuts = cut_boxes(spec)
     if cuts:
         shell = shell - manifold_boxes(cuts)
-    v, tri = manifold_to_mesh(shell)
-    p = v[tri]
-    n = np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0])
-    area2 = np.linalg.norm(n, axis=1)
-    keep = area2 > 1e-12
-    p, tri, n = p[keep], tri[keep], n[keep] / area2[keep, None]
-    probe = p.mean(axis=1) + 0.01 * n
-    room = spec.inside(probe)
-    in_cut = inside_boxes(np.asarray(cuts).reshape(-1, 2, 3), probe) if cuts else np.zeros(len(p), bool)
-    cls = np.full(len(p), "facade", dtype=object)
-    cls[room & (np.abs(n[:, 2]) < 0.5)] = "wall"
-    cls[room & (n[:, 2] >= 0.5)] = "floor"
-    cls[room & (n[:, 2] <= -0.5)] = "ceiling"
-    cls[~room & in_cut] = "reveal"
     colours = {"wall": (WALL_RGB, 0.7), "floor": (FLOOR_RGB, 0.45), "ceiling": (CEILING_RGB, 0.8),
                "reveal": (REVEAL_RGB, 0.7), "facade": (FACADE_RGB, 0.55)}
-    objs = []
-    for kind in ("wall", "floor", "ceiling", "reveal", "facade"):
-        sel = cls == kind
-        if sel.any():
-            rgb, refl = colours[kind]
-            objs.append(SceneObject(f"shell:{kind}", kind, v, tri[sel], rgb, refl))
-    return objs
+
+    def in_cut(q):
+        return inside_boxes(np.asarray(cuts).reshape(-1, 2, 3), q) if cuts else np.zeros(len(q), bool)
+
+    return shell_objects(shell, spec.inside, in_cut, colours)
 
 
 NEIGHBOUR_RGB = (0.80, 0.78, 0.70)
