@@ -300,7 +300,10 @@ class PCRECON_OT_export(bpy.types.Operator, ExportHelper):
             if self.format == "IFC":
                 from pcrecon.export.ifc import write_ifc
 
-                write_ifc(path, model, wall_thickness=thickness)
+                # dated like the CLI's model.ifc: the scan file's time (the same bytes for the same scan)
+                scan = _settings(context).scan_path
+                write_ifc(path, model, wall_thickness=thickness,
+                          source=scan if scan and os.path.isfile(scan) else None)
             elif self.format == "DXF":
                 from pcrecon.export.dxf import write_dxf
 

@@ -375,6 +375,9 @@ def test_panel_exports_ifc_dxf_and_obj_with_the_cli_writers(session):
     for cls in ("IfcWall", "IfcDoor", "IfcWindow", "IfcSpace", "IfcOpeningElement"):
         assert len(panel.by_type(cls)) == len(cli.by_type(cls)), cls
     assert len(panel.by_type("IfcWall")) >= 4
+    # dated like the CLI's: the scan file's time, not the 2000-01-01 fallback
+    assert panel.header.file_name.time_stamp == cli.header.file_name.time_stamp
+    assert not panel.header.file_name.time_stamp.startswith("2000-01-01")
     assert ezdxf.readfile(str(out / "panel.dxf")).audit().has_errors is False
     assert (out / "panel.obj").stat().st_size > 0
 
