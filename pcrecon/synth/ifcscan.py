@@ -166,24 +166,14 @@ def tessellate_ifc(path: str | os.PathLike, classes: Sequence[str] | None = None
     products = [e for e in wanted if getattr(e, "Representation", None) is not None
                 and not any(e.is_a(s) for s in SKIP_CLASSES)]
     spaces = [e for e in f.by_type("IfcSpace") if e.Representation is not None]
-    settings = ifcopenshell.geom.settings()
-    settings.set("use-world-coords", True)
     shapes = {}
     for group in (products, spaces):
         if not group:
             continue
         try:
-            it = ifcopenshell.geom.iterator(settings, f, 1, include=group)
-            ok = it.initialize()
+            shapes.update(_shapes(f, group))
         except Exception as exc:
             raise IfcError(f"{p}: ifcopenshell cannot tessellate the model ({exc})") from None
-        while ok:
-            sh = it.get()
-            v = np.asarray(sh.geometry.verts, dtype=np.float64).reshape(-1, 3)
-            t = np.asarray(sh.geometry.faces, dtype=np.int64).reshape(-1, 3)
-            if len(t):
-                shapes[sh.id] = (v, t)
-            ok = it.next()
     order = [e for e in products if e.id() in shapes]
     if not order:
         raise IfcError(f"{p}: no element with 3D geometry to scan")
