@@ -29,7 +29,7 @@ from pathlib import Path
 import numpy as np
 
 from pcrecon import synth
-from pcrecon.manhattan import openings as openings_mod
+from pcrecon.manhattan.openings import index as openings_index
 from pcrecon.manhattan.openings import detect_openings_detailed
 from pcrecon.model import Level, Opening, WallFace
 
@@ -124,8 +124,14 @@ def _pose(cloud, gt):
 
 
 def _load_baseline(rev: str):
-    src = subprocess.run(["git", "show", f"{rev}:pcrecon/manhattan/openings.py"], capture_output=True, text=True,
-                         check=True, cwd=Path(__file__).resolve().parents[1]).stdout
+    # (a single-module baseline: revisions before the stage became the package
+    # pcrecon/manhattan/openings/; time a later one from its own worktree instead)
+    got = subprocess.run(["git", "show", f"{rev}:pcrecon/manhattan/openings.py"], capture_output=True, text=True,
+                         cwd=Path(__file__).resolve().parents[1])
+    if got.returncode != 0:
+        raise SystemExit(f"--baseline {rev}: no single-module pcrecon/manhattan/openings.py there "
+                         "(the package split came later); run this benchmark in a worktree of that revision")
+    src = got.stdout
     path = Path(tempfile.mkdtemp()) / "openings_baseline.py"
     path.write_text(src)
     spec = importlib.util.spec_from_file_location("openings_baseline", path)
@@ -164,14 +170,14 @@ def speed(big=BIG, baseline=None, reps=3):
         slope, fixed = np.polyfit(sizes, times, 1)
         P = np.ascontiguousarray(np.stack(cols, axis=1))
         t_n3 = _best(lambda: detect_openings_detailed(P, faces, levels), reps)
-        nw = openings_mod._workers
+        nw = openings_index.workers
         try:
-            openings_mod._workers = lambda: 1
+            openings_index.workers = lambda: 1
             c0 = time.process_time()
             detect_openings_detailed(None, faces, levels, columns=cols)
             t_cpu1 = time.process_time() - c0
         finally:
-            openings_mod._workers = nw
+            openings_index.workers = nw
         t_base = _best(lambda: base.detect_openings_detailed(P, faces, levels), reps) if base else None
         rows.append({"scene": name, "step": step, "points": n, "true": len(gt.openings), "found": len(found),
                      "precision": m["precision"], "recall": m["recall"], "kind_err": m["kind_errors"],

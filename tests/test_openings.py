@@ -283,17 +283,17 @@ def test_columns_give_the_same_openings_as_the_point_array(office):
 
 
 def test_result_does_not_depend_on_chunks_threads_or_far_points(office, monkeypatch):
-    from pcrecon.manhattan import openings as mod
+    from pcrecon.manhattan.openings import index as mod  # the chunking and threads
 
     pts, faces, levels, _, res = office
     # far points (another building, an outlier cloud) are never selected
     rng = np.random.default_rng(5)
     far = rng.uniform(-50, 50, (50_000, 3)) + [200.0, 0.0, 0.0]
     mixed = np.concatenate([far[:20_000], pts, far[20_000:]])
-    monkeypatch.setattr(mod, "_CHUNK", 1 << 13)
-    monkeypatch.setattr(mod, "_SUB", 1 << 11)
+    monkeypatch.setattr(mod, "CHUNK", 1 << 13)
+    monkeypatch.setattr(mod, "SUB", 1 << 11)
     _same(res, detect_openings_detailed(mixed, faces, levels))
-    monkeypatch.setattr(mod, "_workers", lambda: 1)
+    monkeypatch.setattr(mod, "workers", lambda: 1)
     _same(res, detect_openings_detailed(pts[::-1].copy(), faces, levels))
 
 

@@ -1,0 +1,192 @@
+"""Evidence that a candidate is a hole and not an occlusion shadow.
+
+A real opening is pierced: the scanner sees *into* the wall there (its reveals, just
+behind the wall surface: :func:`support`, :func:`reveal_core`), or, with the scanner
+stations known, sees *through* it (:func:`seen_through`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+
+#: seen-through test (name: value, reason):
+#: largest sample of the scan whose sight lines are followed (what lies behind an
+#: opening is metres of ground and facades: a sample shows it)
+SEEN_THROUGH_SAMPLE = 600_000
+#: margin kept off a candidate's sides (its reveals and frame lie there)
+SEEN_THROUGH_INSET = 0.10
+#: cell of the crossing-point coverage (as the support of the outline's faces)
+SEEN_THROUGH_CELL = 0.10
+#: a candidate is seen through when the sight lines of points behind the wall cross
+#: this share of its cells: behind an occlusion shadow the wall is solid and no sight
+#: line crosses it (the occluder stops them); through a hole they fill it, less the
+#: wedge an open leaf hides
+SEEN_THROUGH_MIN_COVER = 0.3
+#: fewest crossings that locate a seen-through hole's sides
+SEEN_THROUGH_MIN_POINTS = 30
+#: a side of a seen-through candidate this far outside the crossings' span is an
+#: occlusion shadow's (the region merged with it), and moves to the span
+SEEN_THROUGH_TRIM = 0.05
+
+
+def through_sample(cloud) -> tuple:
+    # every k-th point as float64 columns (scan order: an even spread)
+    k = max(1, int(np.ceil(cloud.n / SEEN_THROUGH_SAMPLE)))
+    if cloud.pts is not None:
+        return tuple(np.ascontiguousarray(cloud.pts[::k, j], dtype=np.float64) for j in range(3))
+    return tuple(np.ascontiguousarray(c[::k], dtype=np.float64) for c in cloud.cols)
+
+
+def seen_through(sample: tuple, stations: np.ndarray, o: np.ndarray, u: np.ndarray, v: np.ndarray,
+                 n: np.ndarray, rect: tuple, depth: float, extent: bool = False):
+    """Share of a wall rectangle that sight lines to points behind the wall cross.
+
+    A point more than ``depth`` behind the wall plane (``(p - o) . n < -depth``, ``n``
+    into the room) was seen through a hole in it; the sight line from a station
+    (in front of the wall) to it crosses the plane at one point.  Returns the share
+    of the ``SEEN_THROUGH_CELL`` cells of ``rect`` = (s0, s1, t0, t1) (along ``u``,
+    ``v`` from ``o``, inset by ``SEEN_THROUGH_INSET``) that hold a crossing, over
+    the stations (each point's line from its nearest station).
+    With ``extent``, returns ``(share, (a, b))``: also the span
+    along ``u`` of the crossings within the rectangle's height (not inset along
+    ``u``; ``rect``'s own span when there are fewer than ``SEEN_THROUGH_MIN_POINTS``).
+    """
+    r0, r1 = rect[0], rect[1]
+    s0, s1, t0, t1 = rect
+    s0, s1, t0, t1 = s0 + SEEN_THROUGH_INSET, s1 - SEEN_THROUGH_INSET, t0 + SEEN_THROUGH_INSET, t1 - SEEN_THROUGH_INSET
+    none = (0.0, (r0, r1)) if extent else 0.0
+    if s1 - s0 < SEEN_THROUGH_CELL or t1 - t0 < SEEN_THROUGH_CELL:
+        return none
+    x, y, z = sample
+    d = (x - o[0]) * n[0] + (y - o[1]) * n[1] + (z - o[2]) * n[2]
+    idx = np.flatnonzero(d < -depth)
+    if not len(idx):
+        return none
+    P = np.stack([x[idx], y[idx], z[idx]], axis=1)
+    dp = d[idx]
+    ns_, nt_ = int((s1 - s0) / SEEN_THROUGH_CELL), int((t1 - t0) / SEEN_THROUGH_CELL)
+    hit = np.zeros(ns_ * nt_, dtype=bool)
+    along: list = []
+    st = np.asarray(stations, dtype=np.float64)
+    # each point's sight line from its nearest station only (which station saw it is
+    # not known; a farther station's line to it may pass through the wall it was not
+    # seen through: a point behind the plane of an L-shaped room's inner wall, seen
+    # from the station in that wing)
+    near = np.argmin(((P[:, None, :] - st[None, :, :]) ** 2).sum(axis=2), axis=1) if len(st) > 1 else \
+        np.zeros(len(P), dtype=np.intp)
+    for k, S in enumerate(st):
+        ds = float((S - o) @ n)
+        if ds <= 0:
+            continue
+        mine = near == k
+        if not mine.any():
+            continue
+        lam = ds / (ds - dp[mine])  # in (0, 1): where the line S -> p meets the plane
+        X = S[None, :] + lam[:, None] * (P[mine] - S[None, :]) - o[None, :]
+        sc, tc = X @ u, X @ v
+        m = (sc > s0) & (sc < s1) & (tc > t0) & (tc < t1)
+        if m.any():
+            i = np.minimum(((sc[m] - s0) / SEEN_THROUGH_CELL).astype(np.int64), ns_ - 1)
+            j = np.minimum(((tc[m] - t0) / SEEN_THROUGH_CELL).astype(np.int64), nt_ - 1)
+            hit[i * nt_ + j] = True
+        if extent:
+            along.append(sc[(sc > r0) & (sc < r1) & (tc > t0) & (tc < t1)])
+    share = float(hit.mean())
+    if not extent:
+        return share
+    a = np.concatenate(along) if along else np.zeros(0)
+    if len(a) < SEEN_THROUGH_MIN_POINTS:
+        return share, (r0, r1)
+    # (the extreme crossings: sight lines end at the jambs, and nothing seen
+    # behind the wall crosses it elsewhere)
+    return share, (float(a.min()), float(a.max()))
+
+
+def support(br, bc, bd, fy0, fy1, fx0, fx1, core, thick, seg_px) -> float:
+    """Seen-into-the-wall support of a candidate: fraction of its perimeter with reveal points.
+
+    The perimeter of the core rectangle is cut into segments of ``seg_px``
+    pixels (long enough to hold a point at the wall's spacing, so the measure
+    does not depend on the density); a segment is supported when a point
+    just behind the wall surface projects within two pixels of it (reveals
+    project onto the border).  A surface parallel to the wall inside the
+    footprint that holds most of the footprint's inner points is the wall's
+    own back face (a thin wall seen from outside through another opening):
+    behind an occlusion shadow the wall is solid, so those points are dropped.
+    """
+    m = (br >= fy0) & (br < fy1) & (bc >= fx0) & (bc < fx1)
+    r, c, d = br[m], bc[m], bd[m]
+    X0, X1, Y0, Y1 = core
+    inner = (r >= Y0 + 2) & (r < Y1 - 2) & (c >= X0 + 2) & (c < X1 - 2)
+    di = d[inner & (d > -thick)]
+    if len(di) >= 30:
+        hst, e = np.histogram(di, bins=np.arange(-thick, 0.0 + 0.01, 0.01))
+        k = int(np.argmax(np.convolve(hst, [1, 1, 1], mode="same")))
+        zc = 0.5 * (e[k] + e[k + 1])
+        slab = inner & (np.abs(d - zc) < 0.025)
+        if slab.sum() >= 30 and slab.sum() >= 0.5 * len(di):
+            keep = np.abs(d - zc) >= 0.025
+            r, c, inner = r[keep], c[keep], inner[keep]
+    r, c = r[~inner], c[~inner]
+    W, H = X1 - X0, Y1 - Y0
+    nw, nh = max(1, int(round(W / seg_px))), max(1, int(round(H / seg_px)))
+    total = 2 * nw + 2 * nh
+    if len(r) == 0:
+        return 0.0
+    # nearest side of each border point, and its segment along that side
+    dist = np.stack([np.abs(c - X0), np.abs(c - (X1 - 1)), np.abs(r - Y0), np.abs(r - (Y1 - 1))], axis=1)
+    side = np.argmin(dist, axis=1)
+    along_r = np.clip((r - Y0) * nh // max(H, 1), 0, nh - 1)
+    along_c = np.clip((c - X0) * nw // max(W, 1), 0, nw - 1)
+    seg = np.where(side == 0, along_r, np.where(side == 1, nh + along_r,
+                   np.where(side == 2, 2 * nh + along_c, 2 * nh + nw + along_c)))
+    return len(np.unique(seg)) / float(total)
+
+
+#: the box of a merged region's reveal points is a hole when this share of it is
+#: empty (its border pixels hold the reveals' first points, a pixel or two wide)
+MERGED_HOLE_EMPTY = 0.8
+
+
+def reveal_core(br, bc, bd, box, depth: float, min_w_px: float, min_h_px: float):
+    """Pixel box (X0, X1, Y0, Y1) of the reveal points inside ``box``, or None.
+
+    Reveal points lie just behind the wall surface (within ``depth``): the jambs,
+    sill and lintel of a hole inside a larger, irregular empty region.  The box
+    spans their 1st-99th percentiles (a door's reaches the bottom of the region
+    when they come within 3 pixels of it); it must be a proper part of ``box``
+    and at least ``min_w_px`` x ``min_h_px``.
+    """
+    X0, X1, Y0, Y1 = box
+    m = (br >= Y0) & (br < Y1) & (bc >= X0) & (bc < X1) & (bd > -depth)
+    if np.count_nonzero(m) < 20:
+        return None
+    r, c = br[m], bc[m]
+    c0, c1 = (int(v) for v in np.percentile(c, [1, 99]))
+    r0, r1 = (int(v) for v in np.percentile(r, [1, 99]))
+    c1, r1 = c1 + 1, r1 + 1
+    if r0 <= Y0 + 3:
+        r0 = Y0
+    if c1 - c0 < min_w_px or r1 - r0 < min_h_px or (c1 - c0) * (r1 - r0) >= 0.95 * (X1 - X0) * (Y1 - Y0):
+        return None
+    return c0, c1, r0, r1
+
+
+
+@dataclass(frozen=True, eq=False)
+class SightLines:
+    """What the seen-through test follows: a sample of the scan and the stations.
+
+    sample : (x, y, z) float64 columns (every k-th point, at most SEEN_THROUGH_SAMPLE);
+    stations : (k, 3) float64 scanner positions, the frame of the faces.
+    """
+
+    sample: tuple
+    stations: np.ndarray
+
+    def share(self, o, u, v, n, rect: tuple, depth: float):
+        """:func:`seen_through` of ``rect`` with ``extent``: ``(share, (a, b))``."""
+        return seen_through(self.sample, self.stations, o, u, v, n, rect, depth, extent=True)

@@ -1,0 +1,256 @@
+"""Image analysis of one wall plane: empty regions of the wall image, their tests, the
+refined rectangle of each accepted one (the method of the paper, steps 2-6, with the
+hole-versus-shadow evidence of :mod:`.evidence` and the sides of :mod:`.sides`).
+
+:func:`find_in_wall` takes a :class:`~.passes.WallEvidence` and returns a
+:class:`~.results.WallResult`; :func:`wall_image` builds the frozen :class:`WallImage`
+every candidate test reads; :func:`examine` decides one connected component.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from pcrecon.manhattan.openings.evidence import (MERGED_HOLE_EMPTY, SEEN_THROUGH_MIN_COVER, SEEN_THROUGH_TRIM,
+                                                 reveal_core, support)
+from pcrecon.manhattan.openings.frame import floor_below, owner
+from pcrecon.manhattan.openings.results import Candidate, WallResult, empty_info
+from pcrecon.manhattan.openings.sides import locate_side
+from pcrecon.model import Opening
+
+MIN_SEGMENT = 0.10  # m, shortest perimeter segment of the support (and >= 2.5 spacings, >= 3 px)
+EDGE_MARGIN = 0.06  # m, a hole keeps this (and >= 3 px) from the side and top outline of its wall
+SMALL_FACTOR = 0.6  # components narrower / lower than this share of min_width / min_height are noise
+
+
+@dataclass(frozen=True, eq=False)
+class WallImage:
+    """The wall image of one plane and the per-wall values the candidate tests use.
+
+    inside : (H, W) bool, pixel centres inside the outline (union of the face rectangles);
+    inv : (H, W) uint8, empty pixels inside the outline (after a 3x3 closing of ``occ``);
+    lab, stats : connected components of ``inv`` (OpenCV, 4-connected);
+    br, bc, bd : row, column and dr (m) of the seen-into-the-wall points in the image;
+    pad_forbidden : outside pixels a hole may not reach (sides and top), padded by ``mrg``;
+    mrg : that margin in pixels; seg_px : perimeter segment of the support, pixels;
+    door_tol : a bottom within this of a floor is a door's (m).
+    """
+
+    ev: object  # WallEvidence
+    inside: np.ndarray
+    inv: np.ndarray
+    nlab: int
+    lab: np.ndarray
+    stats: np.ndarray
+    br: np.ndarray
+    bc: np.ndarray
+    bd: np.ndarray
+    pad_forbidden: np.ndarray
+    mrg: int
+    kernel: np.ndarray
+    seg_px: int
+    door_tol: float
+
+
+def wall_image(ev, p) -> WallImage:
+    """Outline mask, empty-pixel image and its components, reveal pixels of one plane."""
+    import cv2
+
+    G, P, gr = ev.plane, ev.parts, ev.grid
+    g, W, H = gr.g, gr.W, gr.H
+    # perimeter segments for the seen-into-the-wall support: long enough to hold
+    # a point of a reveal at the measured spacing
+    seg_px = max(3, int(np.ceil(max(MIN_SEGMENT, 2.5 * gr.spacing) / g)))
+    door_tol = float(p.door_floor_tol) if p.door_floor_tol is not None else max(0.06, 3.0 * g)
+
+    # outline mask: union of the face rectangles (pixel centres inside)
+    cc = G.smin + (np.arange(W) + 0.5) * g
+    rr = G.tmin + (np.arange(H) + 0.5) * g
+    inside = np.zeros((H, W), dtype=bool)
+    for (s0, s1, t0, t1, _) in G.rects:
+        inside[np.ix_((rr > t0) & (rr < t1), (cc > s0) & (cc < s1))] = True
+
+    # closing fills gaps of one pixel between points but keeps holes' straight sides
+    occ = cv2.morphologyEx(ev.occ, cv2.MORPH_CLOSE, np.ones((3, 3), np.uint8))
+    inv = (inside & (occ == 0)).astype(np.uint8)
+
+    # seen-into-the-wall points: just behind the wall surface
+    bc = np.floor((P.HS - G.smin) / g).astype(np.int64)
+    br = np.floor((P.HT - G.tmin) / g).astype(np.int64)
+    okb = (br >= 0) & (br < H) & (bc >= 0) & (bc < W)
+    br, bc, bd = br[okb], bc[okb], P.HR[okb]
+
+    # outside pixels that are allowed to touch an opening: below the outline (doors)
+    col_has = inside.any(axis=0)
+    col_bottom = np.where(col_has, inside.argmax(axis=0), H)
+    rows = np.arange(H)[:, None]
+    forbidden = (~inside) & (rows >= col_bottom[None, :])
+    # pixels outside the image count as forbidden on the sides/top, allowed below
+    # a hole must keep a margin from the side and top outline: a component that
+    # reaches it continues beyond the face (a gap of the model, a reflex corner
+    # whose perpendicular wall closes the image), so it is not this wall's opening
+    mrg = max(3, int(np.ceil(EDGE_MARGIN / g)))
+    pad_forbidden = np.pad(forbidden, mrg, constant_values=True)
+    pad_forbidden[:mrg, :] = False  # below the image
+
+    nlab, lab, stats, _ = cv2.connectedComponentsWithStats(inv, connectivity=4)
+    kernel = np.ones((2 * mrg + 1, 2 * mrg + 1), np.uint8)
+    return WallImage(ev, inside, inv, nlab, lab, stats, br, bc, bd, pad_forbidden, mrg, kernel, seg_px, door_tol)
+
+
+def find_in_wall(ev, floors: list, p, through=None) -> WallResult:
+    """Wall image -> components -> tests -> refined sides, for one wall plane.
+
+    ``through``: the :class:`~.evidence.SightLines` of the seen-through test, or None.
+    """
+    img = wall_image(ev, p)
+    info = empty_info()
+    for i in (r[4] for r in ev.plane.rects):
+        info["grid"][i] = ev.grid.g
+        info["surface_tol"][i] = ev.fit.tol
+        info["surface_offset"][i] = ev.fit.d0
+        info["noise_sigma"][i] = ev.fit.sigma
+        info["door_floor_tol"][i] = img.door_tol
+    found: list = []
+    cands: list = []
+    for k in range(1, img.nlab):
+        verdict = examine(img, k, floors, p, through)
+        if verdict is None:
+            continue
+        cand, opening = verdict
+        cands.append(cand)
+        if opening is not None:
+            found.append(opening)
+    return WallResult(tuple(found), tuple(cands), info)
+
+
+def examine(img: WallImage, k: int, floors: list, p, through) -> tuple | None:
+    """``(Candidate, (Opening, support) or None)`` of component ``k``; None when it is too
+    small to report (noise, gaps, pictures' shadows)."""
+    G, g = img.ev.plane, img.ev.grid.g
+    x0, y0, w, h, area = (int(v_) for v_ in img.stats[k])
+    min_w, min_h = float(p.min_width), float(p.min_height)
+    min_px = (min_w * min_h) / (g * g) * 0.5
+    if area < min_px or w * g < SMALL_FACTOR * min_w or h * g < SMALL_FACTOR * min_h:
+        return None
+    s_c = (G.smin + x0 * g, G.smin + (x0 + w) * g)
+    t_c = (G.tmin + y0 * g, G.tmin + (y0 + h) * g)
+    wall_id = owner(G.rects, 0.5 * sum(s_c), 0.5 * sum(t_c))
+
+    def reject(reason, sup=0.0, kind=None):
+        return Candidate(wall_id, s_c, t_c, kind, False, reason, float(sup)), None
+
+    core, why = core_box(img, k, (x0, y0, w, h, area), p)
+    if core is None:
+        return reject(why)
+    X0, X1, Y0, Y1 = core
+    # seen-into-the-wall support in the footprint dilated by two pixels
+    H, W = img.inv.shape
+    fy0, fy1 = max(Y0 - 2, 0), min(Y1 + 2, H)
+    fx0, fx1 = max(X0 - 2, 0), min(X1 + 2, W)
+    sup = support(img.br, img.bc, img.bd, fy0, fy1, fx0, fx1, core, float(p.max_wall_thickness), img.seg_px)
+    kind, (s0, s1, t0, t1) = refine_rect(img, core, floors, p)
+    # (the size tests below read the refined rectangle before a seen-through trim)
+    width, height = s1 - s0, t1 - t0
+    if sup < p.min_behind_support:
+        through_share, (c0, c1) = (through.share(G.o, G.u, G.v, G.n, (s0, s1, t0, t1), float(p.max_wall_thickness))
+                                   if through is not None else (0.0, (s0, s1)))
+        if through_share < SEEN_THROUGH_MIN_COVER:
+            return reject(f"occlusion shadow: nothing seen through it (support {sup:.3f}, "
+                          f"seen through {through_share:.2f})", sup, kind)
+        # a hole merged with an occlusion shadow (an open leaf beside a door):
+        # the sight lines end at the hole's jambs; a side of the region beyond
+        # them is the shadow's, not the hole's
+        if c0 > s0 + SEEN_THROUGH_TRIM:
+            s0 = c0
+        if c1 < s1 - SEEN_THROUGH_TRIM:
+            s1 = c1
+    if kind == "door" and (width < p.min_door_width or height < p.min_door_height):
+        return reject(f"reaches the floor but {width:.2f} x {height:.2f} m is no door", sup, kind)
+    if width < min_w or height < min_h:
+        return reject(f"too small ({width:.2f} x {height:.2f} m)", sup, kind)
+    wall_id = owner(G.rects, 0.5 * (s0 + s1), 0.5 * (t0 + t1))
+    st = np.array([[s0, t0], [s1, t0], [s1, t1], [s0, t1]])
+    corners = G.o[None, :] + st[:, :1] * G.u[None, :] + st[:, 1:] * G.v[None, :]
+    opening = Opening(kind=kind, wall_id=wall_id, corners=corners)
+    return Candidate(wall_id, (s0, s1), (t0, t1), kind, True, "opening", sup), (opening, sup)
+
+
+def core_box(img: WallImage, k: int, box: tuple, p) -> tuple:
+    """``((X0, X1, Y0, Y1), None)``: the pixel rectangle of a hole in component ``k``, or
+    ``(None, reason)`` when the component is no hole of this wall."""
+    import cv2
+
+    x0, y0, w, h, area = box
+    g, mrg = img.ev.grid.g, img.mrg
+    sub = (img.lab[y0 : y0 + h, x0 : x0 + w] == k)
+    # inside the wall outline: the component may not touch outside pixels (but below)
+    ys, xs = slice(y0, y0 + h + 2 * mrg), slice(x0, x0 + w + 2 * mrg)
+    subp = np.pad(sub, mrg).astype(np.uint8)
+    dil = cv2.dilate(subp, img.kernel).astype(bool)
+    if (dil & img.pad_forbidden[ys, xs]).any():
+        return None, "touches the wall outline (not enclosed by this wall)"
+    # rectangularity (paper Fig. 11): rows and columns above half the peak
+    rowh = sub.sum(axis=1)
+    colh = sub.sum(axis=0)
+    frac_r = float(np.mean(rowh > 0.5 * rowh.max()))
+    frac_c = float(np.mean(colh > 0.5 * colh.max()))
+    fill = area / float(w * h)
+    if min(frac_r, frac_c) < p.rectangularity or fill < p.min_fill:
+        # An occlusion shadow (an open door leaf, furniture) merged with a hole
+        # makes the region irregular; the hole is where its reveals are: the
+        # box of the points just behind the surface, if that box is empty.
+        min_w, min_h = float(p.min_width), float(p.min_height)
+        core = reveal_core(img.br, img.bc, img.bd, (x0, x0 + w, y0, y0 + h), float(p.reveal_depth),
+                           SMALL_FACTOR * min_w / g, SMALL_FACTOR * min_h / g)
+        if core is None or img.inv[core[2]:core[3], core[0]:core[1]].mean() < MERGED_HOLE_EMPTY:
+            return None, f"not rectangular (rows {frac_r:.2f}, columns {frac_c:.2f}, fill {fill:.2f})"
+        return core, None
+    # core rectangle: columns, then rows within them, above half the peak
+    cols = np.flatnonzero(colh > 0.5 * colh.max())
+    ca, cb = int(cols.min()), int(cols.max()) + 1
+    rowh2 = sub[:, ca:cb].sum(axis=1)
+    rws = np.flatnonzero(rowh2 > 0.5 * (cb - ca))
+    if len(rws) == 0:
+        return None, "empty core rectangle"
+    ra, rb = int(rws.min()), int(rws.max()) + 1
+    return (x0 + ca, x0 + cb, y0 + ra, y0 + rb), None
+
+
+def refine_rect(img: WallImage, core: tuple, floors: list, p) -> tuple:
+    """``(kind, (s0, s1, t0, t1))``: the sides of a hole re-estimated on the original points
+    (wall frame, m); a door's bottom is the floor it reaches."""
+    G, P, g = img.ev.plane, img.ev.parts, img.ev.grid.g
+    tol, sigma = img.ev.fit.tol, img.ev.fit.sigma
+    thick = float(p.max_wall_thickness)
+    how = p.sides
+    X0, X1, Y0, Y1 = core
+    s0c, s1c = G.smin + X0 * g, G.smin + X1 * g
+    t0c, t1c = G.tmin + Y0 * g, G.tmin + Y1 * g
+
+    # each side is refined on the original points of a strip around it (every
+    # selection of the refinement lies within 4 pixels across and inside the side's
+    # extent along it); reveal candidates: the jambs, sill and lintel of a hole cut
+    # through a thick wall are planes across the wall (behind the surface,
+    # -thick < dr < -tol); their points fix a side exactly, whatever the density
+    def across_s(a_c):
+        return P.strip(a_c - 4.5 * g, a_c + 4.5 * g, t0c - g, t1c + g, tol, thick)
+
+    def across_t(a_c, b0, b1):
+        S_, T_, RS_, RT_, RD_ = P.strip(b0 - g, b1 + g, a_c - 4.5 * g, a_c + 4.5 * g, tol, thick)
+        return T_, S_, RT_, RS_, RD_
+
+    a_, b_, ra, rb, rd = across_s(s0c)
+    s0 = locate_side(a_, b_, ra, rb, s0c, t0c, t1c, g, sigma, -1, how, columns=True, rd=rd)
+    a_, b_, ra, rb, rd = across_s(s1c)
+    s1 = locate_side(a_, b_, ra, rb, s1c, t0c, t1c, g, sigma, +1, how, columns=True, rd=rd)
+    a_, b_, ra, rb, rd = across_t(t1c, s0, s1)
+    t1 = locate_side(a_, b_, ra, rb, t1c, s0, s1, g, sigma, +1, how, rd=rd)
+    floor_t = floor_below(floors, G.o[2], t0c, G.rects, 0.5 * (s0 + s1), img.door_tol)
+    if floor_t is not None:
+        return "door", (s0, s1, floor_t, t1)
+    a_, b_, ra, rb, rd = across_t(t0c, s0, s1)
+    t0 = locate_side(a_, b_, ra, rb, t0c, s0, s1, g, sigma, -1, how, rd=rd)
+    return "window", (s0, s1, t0, t1)
