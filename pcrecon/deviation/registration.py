@@ -13,15 +13,18 @@ normals with shrinking correspondence distances and a Tukey kernel (Open3D; ``"g
 generalized ICP), then :func:`facing_icp` (faces turned towards the scanner) and rounds without
 the members that disagree with one rigid pose (:func:`_member_consensus`).
 
-:func:`register` runs prepare -> coarse -> fine -> verification and returns a
+:func:`register` runs the stages :func:`centre` -> :func:`coarse_stage` -> :func:`fine_inputs`
+-> :func:`fine_stage` -> :func:`best_of_rivals` -> :func:`verify`, each returning a frozen result
+(:class:`Centred`, :class:`CoarseResult`, :class:`FineInputs`, :class:`FineResult`), and returns a
 :class:`Registration` with its evidence and per-axis uncertainty, or raises when the result is
-not trustworthy.  Everything works on centred copies (the clouds may be 100 m or 500 km away
+not trustworthy; its options are one :class:`RegistrationParams`.  Everything works on centred copies (the clouds may be 100 m or 500 km away
 from the origin) and returns a float64 4x4 scan->design transform.  The paper's 4PCS and 3D-NDT
 are in :mod:`pcrecon.deviation.baselines` (benchmark only).
 """
 
 from __future__ import annotations
 
+import numbers
 import time
 from dataclasses import dataclass, field
 
@@ -29,6 +32,7 @@ import numpy as np
 
 from pcrecon.errors import InvalidParameter, ReconstructionError, require
 from pcrecon.geometry.fitting import apply, point_to_plane_system, se3, solve_damped, tukey_weights
+from pcrecon.params import Params, param
 
 
 @dataclass(frozen=True)
@@ -445,6 +449,118 @@ MIN_AGREEING = 0.5
 #: ``"auto"`` tries FPFH+RANSAC when the level search explains less of the coarse scan than this
 #: (a frame far from level; a partial scan with clutter explains 0.4-0.5 at the right pose)
 FPFH_BELOW = 0.3
+#: design points of the cheap ICP stages (a random part of the design: they only need the pose
+#: to a few centimetres)
+COARSE_DESIGN_SAMPLE = 60_000
+#: coarse voxel when none is given: 1/100 of the design diagonal, clipped to this range (m)
+#: (a few voxels across a member, and a coarse cloud of some ten thousand points)
+COARSE_VOXEL_RANGE = (0.1, 0.3)
+
+
+@dataclass(frozen=True)
+class RegistrationParams(Params):
+    """Parameters of :func:`register` (metres, counts)."""
+
+    what = "registration"
+
+    coarse: str = param("auto", "'level' (vertical from the normals, yaw and translation by correlation: "
+                                "pcrecon.deviation.coarse), 'fpfh' (FPFH+RANSAC, any rotation), 'auto' (level "
+                                "first, FPFH when it explains less than FPFH_BELOW of the scan), or 'none' "
+                                "with an initial transform")
+    fine: str = param("icp", "'icp' (point-to-plane, Tukey kernel) or 'gicp' (Open3D's generalized ICP)")
+    coarse_voxel: float | None = param(None, "m, voxel of the coarse stage; None: 1/100 of the design "
+                                             "diagonal within COARSE_VOXEL_RANGE")
+    fine_voxel: float = param(0.05, "m, voxel of the scan in the fine stage")
+    threshold: float = param(0.02, "m, inlier distance of the reported fitness and RMS")
+    seed: int = param(0, "seed of every random choice (RANSAC, subsets)")
+    min_fitness: float = param(0.3, "below this share of the scan on the design the scan is declared not "
+                                    "to overlap it")
+    fpfh_restarts: int = param(12, "RANSAC restarts (repetitive steel often locks onto a wrong bay)")
+    trim_rounds: int = param(3, "fine rounds without the members that disagree with one rigid pose "
+                                "(with design_element)")
+    max_design: int = param(1_500_000, "most design points in the fine stage (those near the coarse-posed "
+                                       "scan first)")
+    max_fine: int = param(80_000, "most scan voxels in the fine stage (a random subset beyond that: six "
+                                  "parameters stay pinned far below a millimetre)")
+
+    def validate(self) -> None:
+        self._require(self.coarse in COARSE_METHODS + ("none",),
+                      f"coarse registration must be one of {COARSE_METHODS}, got {self.coarse!r}")
+        self._require(self.fine in FINE_METHODS,
+                      f"fine registration must be one of {FINE_METHODS}, got {self.fine!r}")
+        self._positive("fine_voxel", "threshold", unit="m")
+        self._positive("coarse_voxel", allow_none=True, unit="m")
+        self._require(0 <= self.min_fitness <= 1, f"min_fitness must be in [0, 1], got {self.min_fitness!r}")
+        for name, least in (("fpfh_restarts", 1), ("trim_rounds", 0), ("max_design", 1000), ("max_fine", 100)):
+            v = getattr(self, name)
+            self._require(isinstance(v, numbers.Integral) and v >= least,
+                          f"registration parameter {name!r} must be an integer >= {least}, got {v!r}")
+
+
+@dataclass(frozen=True, eq=False)
+class Centred:
+    """Both clouds centred (float32 inside Open3D, and well-conditioned rotations).
+
+    S : (n, 3) scan - cs; D, N : (m, 3) design - cd and its normals; cv : coarse voxel (m);
+    Tin, Tout : (4, 4) the centring of the scan and its inverse for the design
+    (``x_design = Tout Tc Tin x_scan`` for a pose ``Tc`` between the centred frames).
+    """
+
+    S: np.ndarray
+    D: np.ndarray
+    N: np.ndarray
+    cs: np.ndarray
+    cd: np.ndarray
+    cv: float
+    Tin: np.ndarray
+    Tout: np.ndarray
+
+
+@dataclass(frozen=True, eq=False)
+class CoarseResult:
+    """Coarse poses, best first: ``candidates`` of ``(T (4, 4), fitness, method)`` (centred
+    frames); ``evidence`` of the search (None for an initial pose); ``method`` of the best;
+    ``stages`` the records of the stages run."""
+
+    candidates: tuple
+    evidence: dict | None
+    method: str
+    stages: tuple
+
+
+@dataclass(frozen=True, eq=False)
+class FineInputs:
+    """What every fine run uses (centred frames).
+
+    Sf : (k, 3) scan voxels; Df, Nf, Ef : design points near the coarse poses, normals and
+    element indices (Ef None without elements); tree_f : cKDTree of Df; st_c : (s, 3)
+    stations or None; origin_f : (k, 3) station of each voxel (NaN: unknown) or None;
+    rivals : coarse candidates that explain the scan almost as well as the best.
+    """
+
+    Sf: np.ndarray
+    Df: np.ndarray
+    Nf: np.ndarray
+    Ef: np.ndarray | None
+    tree_f: object
+    st_c: np.ndarray | None
+    origin_f: np.ndarray | None
+    rivals: tuple
+
+
+@dataclass(frozen=True, eq=False)
+class FineResult:
+    """One fine run: ``T`` (4, 4) centred frames, ``keep`` (k,) voxels of the members kept,
+    ``members`` the member evidence, ``stages`` its records."""
+
+    T: np.ndarray
+    keep: np.ndarray
+    members: dict
+    stages: tuple
+
+
+def _stage(name: str, t: float, fitness: float, rms: float = 0.0) -> dict:
+    return {"name": name, "time": t, "fitness": fitness, "rms": rms}
 
 
 def _estimated_stations(T: np.ndarray, S: np.ndarray, tree, element: np.ndarray, triangles: list,
@@ -469,9 +585,45 @@ def _scan_normals(xyz: np.ndarray, voxel: float) -> np.ndarray:
     return np.asarray(pc.normals, dtype=np.float64)
 
 
-def _coarse_stage(S, D, N, coarse, cv, seed, fpfh_restarts, stages):
+
+def centre(scan: np.ndarray, design: np.ndarray, design_normals: np.ndarray, p: RegistrationParams) -> Centred:
+    """:class:`Centred` copies of the clouds and the coarse voxel."""
+    scan = np.asarray(scan, dtype=np.float64)
+    design = np.asarray(design, dtype=np.float64)
+    cs_, cd_ = scan.mean(axis=0), design.mean(axis=0)
+    S, D = scan - cs_, design - cd_
+    N = np.asarray(design_normals, dtype=np.float64)
+    diag = float(np.linalg.norm(D.max(axis=0) - D.min(axis=0)))
+    cv = p.coarse_voxel or float(np.clip(diag / 100, *COARSE_VOXEL_RANGE))
+    Tin = np.eye(4)
+    Tin[:3, 3] = -cs_
+    Tout = np.eye(4)
+    Tout[:3, 3] = cd_
+    return Centred(S, D, N, cs_, cd_, cv, Tin, Tout)
+
+
+def coarse_stage(c: Centred, p: RegistrationParams, initial: np.ndarray | None = None) -> CoarseResult:
+    """Coarse poses (or the ``initial`` one with ``coarse='none'``); raises when the best
+    explains less than half of ``min_fitness`` of the coarse scan."""
+    if p.coarse == "none":
+        if initial is None:
+            raise InvalidParameter("coarse='none' needs an initial transform")
+        T0 = np.linalg.inv(c.Tout) @ initial @ np.linalg.inv(c.Tin)
+        return CoarseResult(((T0, 1.0, "initial"),), None, "initial", ())
+    stages: list = []
+    cands, ev = _coarse_search(c.S, c.D, c.N, p.coarse, c.cv, p.seed, p.fpfh_restarts, stages)
+    fbest = cands[0][1] if cands else 0.0
+    if fbest < 0.5 * p.min_fitness:
+        raise ReconstructionError(
+            f"the scan does not overlap the design: the best coarse alignment brings only "
+            f"{100 * fbest:.0f} % of the scan within {1.5 * c.cv * 1000:.0f} mm of the design; check that "
+            "the scan shows this structure, or crop the scan to it (--crop)")
+    return CoarseResult(tuple(cands), ev, cands[0][2], tuple(stages))
+
+
+def _coarse_search(S, D, N, coarse, cv, seed, fpfh_restarts, stages):
     """Coarse candidates, best first: a list of ``(T (4, 4), fitness, method)`` (centred frames),
-    and the evidence dict of the search."""
+    and the evidence dict of the search; appends its stage records to ``stages``."""
     from scipy.spatial import cKDTree
 
     from pcrecon.deviation import coarse as cs
@@ -483,9 +635,9 @@ def _coarse_stage(S, D, N, coarse, cv, seed, fpfh_restarts, stages):
     # ... unless the design has as filled a plane (a slab it will be matched against)
     if ground.any() and _dominant_plane(Dc, cv, min_share=0.1, min_fill=0.0, seed=seed)[1] < 0.8 * gfill:
         Sc = Sc[~ground]
-        stages.append({"name": "ground_removed", "time": 0.0, "fitness": float(ground.mean()), "rms": 0.0})
+        stages.append(_stage("ground_removed", 0.0, float(ground.mean())))
     tree_c = cKDTree(Dc)
-    sub = np.random.default_rng(seed + 1).permutation(len(D))[:60000]
+    sub = np.random.default_rng(seed + 1).permutation(len(D))[:COARSE_DESIGN_SAMPLE]
     Ds, Ns = D[sub], N[sub]
 
     def refine(T):
@@ -501,22 +653,11 @@ def _coarse_stage(S, D, N, coarse, cv, seed, fpfh_restarts, stages):
         found, ev = cs.level_yaw_search(Sc, _scan_normals(_voxel_down(S, nv), nv), D[sub], Ns, voxel=cv,
                                         refine=refine, score=score)
         cands += [(c.transform, c.fitness, "level") for c in found]
-        stages.append({"name": "level_yaw_fft", "time": time.perf_counter() - t,
-                       "fitness": cands[0][1] if cands else 0.0, "rms": 0.0})
+        stages.append(_stage("level_yaw_fft", time.perf_counter() - t, cands[0][1] if cands else 0.0))
     if coarse == "fpfh" or (coarse == "auto" and (not cands or cands[0][1] < FPFH_BELOW)):
         t = time.perf_counter()
-        # RANSAC on repetitive steel often locks onto a wrong bay: restart with other
-        # seeds and keep the best LCP, stopping once most of the scan is explained
-        best = (-1.0, np.eye(4))
-        for k in range(fpfh_restarts):
-            Tk = coarse_fpfh_ransac(Sc, Dc, voxel=cv, seed=seed * 1000 + k)
-            fk = score(Tk)
-            if fk > best[0]:
-                best = (fk, Tk)
-            if best[0] >= 0.85 or (k >= 3 and best[0] < 0.3):
-                break
-        cands.append((best[1], best[0], "fpfh"))
-        stages.append({"name": "fpfh_ransac", "time": time.perf_counter() - t, "fitness": best[0], "rms": 0.0})
+        cands.append(_fpfh_restarts(Sc, Dc, cv, seed, fpfh_restarts, score))
+        stages.append(_stage("fpfh_ransac", time.perf_counter() - t, cands[-1][1]))
     cands.sort(key=lambda c: -c[1])
     distinct = []  # FPFH may find a pose the level search found too
     for c in cands:
@@ -524,44 +665,131 @@ def _coarse_stage(S, D, N, coarse, cv, seed, fpfh_restarts, stages):
             distinct.append(c)
     cands = distinct
     ev["candidates"] = [{"fitness": float(f), "method": m} for _, f, m in cands[:4]]
-    return cands, ev, Sc
+    return cands, ev
 
 
-def _fine_stage(S, Tc, Df, Nf, Ef, fine, cv, fine_voxel, threshold, trim_rounds, st_c, origin_f,
-                design_triangles, cd_, seed, stages, Sf, tree_f):
-    """Fine registration from the coarse pose ``Tc`` (centred frames).
+def _fpfh_restarts(Sc, Dc, cv, seed, restarts, score) -> tuple:
+    """``(T, fitness, "fpfh")``: the best of FPFH+RANSAC runs with other seeds.
 
-    Returns ``(T, keep mask of Sf, member evidence dict)``.
+    RANSAC on repetitive steel often locks onto a wrong bay: restart with other seeds and
+    keep the best LCP, stopping once most of the scan is explained (0.85) or when the
+    first four runs explain almost nothing (< 0.3: no overlap to find).
     """
+    best = (-1.0, np.eye(4))
+    for k in range(restarts):
+        Tk = coarse_fpfh_ransac(Sc, Dc, voxel=cv, seed=seed * 1000 + k)
+        fk = score(Tk)
+        if fk > best[0]:
+            best = (fk, Tk)
+        if best[0] >= 0.85 or (k >= 3 and best[0] < 0.3):
+            break
+    return best[1], best[0], "fpfh"
+
+
+def fine_inputs(c: Centred, coarse: CoarseResult, p: RegistrationParams, design_element=None,
+                stations=None, station_index=None) -> FineInputs:
+    """The scan voxels, the design near the coarse poses and the stations of the fine stage."""
+    from scipy.spatial import cKDTree
+
+    Sf = _voxel_down(c.S, p.fine_voxel)
+    if len(Sf) > p.max_fine:
+        # a building-size scan: a random part of its voxels pins six parameters as well (the
+        # per-axis sigma stays far below a millimetre) at a fraction of the cost
+        Sf = Sf[np.sort(np.random.default_rng(p.seed + 2).choice(len(Sf), p.max_fine, replace=False))]
+    # a second coarse pose metres away that explains the coarse scan almost as well (up to two
+    # of them: the fine stage may separate one and not the other) goes through the fine stage too
+    cands = coarse.candidates
+    rivals = tuple(x for x in cands[1:] if x[1] >= AMBIGUOUS_RATIO * cands[0][1])[:2]
+    Df_idx = _design_near(c.D, np.concatenate([apply(x[0], Sf) for x in (cands[0],) + rivals]), c.cv, p.seed,
+                          p.max_design)
+    Df, Nf = c.D[Df_idx], c.N[Df_idx]
+    Ef = None if design_element is None else np.asarray(design_element)[Df_idx]
+    origin_f, st_c = None, None
+    if stations is not None:
+        st_c = np.asarray(stations, dtype=np.float64).reshape(-1, 3) - c.cs
+        if station_index is not None:
+            # the station of each fine-stage voxel point: that of its nearest scan point
+            si = np.asarray(station_index, dtype=np.int64)
+            _, nn = cKDTree(c.S).query(Sf)
+            origin_f = np.where((si[nn] >= 0)[:, None], st_c[np.maximum(si[nn], 0)], np.nan)
+    return FineInputs(Sf, Df, Nf, Ef, cKDTree(Df), st_c, origin_f, rivals)
+
+
+def fine_stage(c: Centred, Tc: np.ndarray, f: FineInputs, p: RegistrationParams,
+               design_triangles: list | None = None) -> FineResult:
+    """Fine registration from the coarse pose ``Tc`` (centred frames): ICP at shrinking
+    distances, the facing-faces ICP with stations (given or estimated from the design
+    triangles), then rounds without the members that disagree with one rigid pose."""
+    cv, fine, Sf, Df, Nf, tree_f = c.cv, p.fine, f.Sf, f.Df, f.Nf, f.tree_f
+    stages: list = []
     # large distances on the coarse voxels against a random part of the design (cheap), the
     # last ones on the fine cloud
-    sub = np.random.default_rng(seed + 1).permutation(len(Df))[:60000]
-    Tf = fine_icp(_voxel_down(S, max(cv / 2, 0.1)), Df[sub], Nf[sub], Tc,
+    sub = np.random.default_rng(p.seed + 1).permutation(len(Df))[:COARSE_DESIGN_SAMPLE]
+    Tf = fine_icp(_voxel_down(c.S, max(cv / 2, 0.1)), Df[sub], Nf[sub], Tc,
                   distances=(3 * cv, cv, 0.3 * cv), method=fine, iterations=30)
     Tf = fine_icp(Sf, Df, Nf, Tf, distances=(0.05, 0.02, 0.012), method=fine, iterations=30)
+    st_c = f.st_c
     if st_c is not None:
-        Tf = facing_icp(Tf, Sf, tree_f, Nf, origin_f, st_c)
-    elif design_triangles is not None and Ef is not None:
-        st_c = _estimated_stations(Tf, Sf, tree_f, Ef, design_triangles, cd_, seed)
-        stages.append({"name": "stations_estimated", "time": 0.0, "fitness": float(len(st_c)), "rms": 0.0})
+        Tf = facing_icp(Tf, Sf, tree_f, Nf, f.origin_f, st_c)
+    elif design_triangles is not None and f.Ef is not None:
+        st_c = _estimated_stations(Tf, Sf, tree_f, f.Ef, design_triangles, c.cd, p.seed)
+        stages.append(_stage("stations_estimated", 0.0, float(len(st_c))))
         if len(st_c):
             Tf = facing_icp(Tf, Sf, tree_f, Nf, None, st_c)
         else:
             st_c = None
     keep, members = np.ones(len(Sf), bool), {}
-    if Ef is not None and trim_rounds > 0:
-        for _ in range(trim_rounds):
-            dT, keep_k, members = _member_consensus(Tf, Sf, tree_f, Nf, Ef, 2 * threshold)
+    if f.Ef is not None and p.trim_rounds > 0:
+        for _ in range(p.trim_rounds):
+            dT, keep_k, members = _member_consensus(Tf, Sf, tree_f, Nf, f.Ef, 2 * p.threshold)
             if keep_k.sum() < 0.2 * len(Sf):
                 break
             keep = keep_k
             Tf = dT @ Tf
             if st_c is not None:
-                Tf = facing_icp(Tf, Sf[keep], tree_f, Nf, None if origin_f is None else origin_f[keep], st_c)
+                Tf = facing_icp(Tf, Sf[keep], tree_f, Nf, None if f.origin_f is None else f.origin_f[keep], st_c)
             else:
                 Tf = fine_icp(Sf[keep], Df, Nf, Tf, distances=(0.03, 0.015, 0.01), method=fine, iterations=30)
-        stages.append({"name": "member_trim", "time": 0.0, "fitness": float(keep.mean()), "rms": 0.0})
-    return Tf, keep, members
+        stages.append(_stage("member_trim", 0.0, float(keep.mean())))
+    return FineResult(Tf, keep, members, tuple(stages))
+
+
+def best_of_rivals(c: Centred, best: FineResult, f: FineInputs, p: RegistrationParams, reach: float,
+                   evidence: dict, design_triangles: list | None = None) -> tuple:
+    """``(FineResult, fitness, rms)``: the best fine pose over the coarse rivals; raises when a
+    rival metres away explains the scan as well (the scan cannot tell them apart).
+
+    ``evidence`` receives ``second_pose`` (and, when raising, the inlier fraction and members).
+    """
+    ff, rf = evaluate(best.T, f.Sf, f.tree_f, p.threshold, f.Nf, reach)
+    for rival in f.rivals:
+        other = fine_stage(c, rival[0], f, p, design_triangles)
+        f2 = evaluate(other.T, f.Sf, f.tree_f, p.threshold, f.Nf, reach)[0]
+        apart = float(np.sqrt(np.mean(np.sum((apply(best.T, f.Sf) - apply(other.T, f.Sf)) ** 2, axis=1))))
+        evidence["second_pose"] = {"fitness": f2, "apart_m": apart}
+        if apart > 2 * p.threshold and min(f2, ff) >= FINE_AMBIGUOUS_RATIO * max(f2, ff):
+            evidence.update(inlier_fraction=max(ff, f2), members=best.members)
+            raise _untrusted(f"two poses {apart:.2f} m apart explain the scan as well (fitness "
+                             f"{100 * ff:.0f} % and {100 * f2:.0f} %): the scan shows too little of what makes "
+                             "the structure unique", evidence)
+        if f2 > ff:
+            # (the rival's own stage records are not reported: the best pose's are)
+            best = FineResult(other.T, other.keep, other.members, best.stages)
+            ff, rf = f2, evaluate(other.T, f.Sf, f.tree_f, p.threshold, f.Nf, reach)[1]
+    return best, ff, rf
+
+
+def verify(ff: float, members: dict, evidence: dict, p: RegistrationParams) -> None:
+    """Raise :class:`ReconstructionError` when the fine pose is not trustworthy: too little of
+    the scan on the design, or most of the members it shows disagreeing with the pose."""
+    if ff < p.min_fitness:
+        raise ReconstructionError(
+            f"the scan does not overlap the design: after registration only {100 * ff:.0f} % of the scan "
+            f"points lie within {p.threshold * 1000:.0f} mm of the design (need {100 * p.min_fitness:.0f} %); "
+            "check that the scan shows this structure, or crop the scan to it (--crop)")
+    if members.get("members_seen", 0) >= 4 and \
+            members["members_agreeing"] < MIN_AGREEING * members["members_seen"]:
+        raise _untrusted("most of the members the scan shows disagree with the fitted pose", evidence)
 
 
 def pose_uncertainty(T: np.ndarray, scan: np.ndarray, tree, normals: np.ndarray, threshold: float) -> dict:
@@ -619,36 +847,26 @@ def _untrusted(what: str, evidence: dict) -> ReconstructionError:
         f"{agree}); check that the scan shows this structure, or crop the scan to it (--crop)")
 
 
+
 def register(scan: np.ndarray, design: np.ndarray, design_normals: np.ndarray, *,
-             coarse: str = "auto", fine: str = "icp", coarse_voxel: float | None = None,
-             fine_voxel: float = 0.05, threshold: float = 0.02, seed: int = 0,
-             min_fitness: float = 0.3, initial: np.ndarray | None = None, fpfh_restarts: int = 12,
-             design_element: np.ndarray | None = None, trim_rounds: int = 3,
-             stations: np.ndarray | None = None, station_index: np.ndarray | None = None,
-             design_triangles: list | None = None, max_design: int = 1_500_000,
-             max_fine: int = 80_000) -> Registration:
-    """Register a scan to the as-designed cloud.
+             params: RegistrationParams | dict | None = None, initial: np.ndarray | None = None,
+             design_element: np.ndarray | None = None, stations: np.ndarray | None = None,
+             station_index: np.ndarray | None = None, design_triangles: list | None = None,
+             **options) -> Registration:
+    """Register a scan to the as-designed cloud: centre -> coarse -> fine -> verification.
 
     Parameters
     ----------
     scan : (n, 3) float64 scan points (any frame within 10 degrees of level for ``"level"``)
     design : (m, 3) float64 as-designed points, design frame (+z up)
     design_normals : (m, 3) outward normals of ``design``
+    params : RegistrationParams (or a dict of its fields); ``**options``: single fields
+        overriding it (``coarse="fpfh"``, ``seed=3``, ...; see :class:`RegistrationParams`)
+    initial : (4, 4) scan -> design start, with ``coarse="none"``
     design_element : (m,) element index of every design point; when given the fine stage
         is repeated ``trim_rounds`` times without the members that deviate from the design
         (moved or bent members would otherwise pull the whole scan by millimetres;
         see :func:`_member_consensus`), and which members agree is reported as evidence
-    coarse : ``"level"`` (vertical from the normals, yaw and translation by correlation:
-        :mod:`pcrecon.deviation.coarse`), ``"fpfh"`` (FPFH+RANSAC, any rotation), ``"auto"``
-        (level first, FPFH when it explains less than half of the scan), or ``"none"`` with ``initial``
-    fine : ``"icp"`` (point-to-plane, Tukey kernel) or ``"gicp"``
-    coarse_voxel : voxel of the coarse stage, metres (default: 1/100 of the design diagonal,
-        clipped to 0.1-0.3 m)
-    fine_voxel : voxel of the scan in the fine stage, metres
-    threshold : inlier distance for the reported fitness and RMS, metres
-    max_design : most design points in the fine stage (those near the coarse-posed scan first)
-    max_fine : most scan voxels in the fine stage (a random subset beyond that)
-    min_fitness : below this the scan is declared not to overlap the design
     stations : optional (k, 3) scanner positions in the scan frame; station_index : optional (n,)
         station of each scan point (-1 = unknown).  With them the fine stage ends with a
         point-to-plane ICP in which a point only matches design faces turned towards its
@@ -661,95 +879,31 @@ def register(scan: np.ndarray, design: np.ndarray, design_normals: np.ndarray, *
 
     Raises
     ------
+    InvalidParameter
+        On an unknown or invalid parameter.
     ReconstructionError
         When the result is not trustworthy, with the evidence: fewer than ``min_fitness`` of
         the scan on the design, fewer than :data:`MIN_AGREEING` of the members the scan shows
         agreeing with one rigid pose, or a second pose metres away that explains the scan as well.
     """
-    from scipy.spatial import cKDTree
-
-    if coarse not in COARSE_METHODS + ("none",):
-        raise InvalidParameter(f"coarse registration must be one of {COARSE_METHODS}, got {coarse!r}")
-    if fine not in FINE_METHODS:
-        raise InvalidParameter(f"fine registration must be one of {FINE_METHODS}, got {fine!r}")
+    p = RegistrationParams.coerce(params)
+    if options:
+        p = RegistrationParams.from_dict({**p.to_dict(), **options})
     t_all = time.perf_counter()
-    scan = np.asarray(scan, dtype=np.float64)
-    design = np.asarray(design, dtype=np.float64)
-    # centre both clouds (float32 inside Open3D, and well-conditioned rotations)
-    cs_, cd_ = scan.mean(axis=0), design.mean(axis=0)
-    S, D = scan - cs_, design - cd_
-    N = np.asarray(design_normals, dtype=np.float64)
-    diag = float(np.linalg.norm(D.max(axis=0) - D.min(axis=0)))
-    cv = coarse_voxel or float(np.clip(diag / 100, 0.1, 0.3))
-    stages, evidence = [], {}
-    Tin = np.eye(4); Tin[:3, 3] = -cs_
-    Tout = np.eye(4); Tout[:3, 3] = cd_
-    if coarse == "none":
-        if initial is None:
-            raise InvalidParameter("coarse='none' needs an initial transform")
-        cands, method = [(np.linalg.inv(Tout) @ initial @ np.linalg.inv(Tin), 1.0, "initial")], "initial"
-    else:
-        cands, evidence["coarse"], Sc = _coarse_stage(S, D, N, coarse, cv, seed, fpfh_restarts, stages)
-        fbest = cands[0][1] if cands else 0.0
-        if fbest < 0.5 * min_fitness:
-            raise ReconstructionError(
-                f"the scan does not overlap the design: the best coarse alignment brings only "
-                f"{100 * fbest:.0f} % of the scan within {1.5 * cv * 1000:.0f} mm of the design; check that "
-                "the scan shows this structure, or crop the scan to it (--crop)")
-        method = cands[0][2]
-    # fine
+    c = centre(scan, design, design_normals, p)
+    coarse = coarse_stage(c, p, initial)
+    evidence: dict = {} if coarse.evidence is None else {"coarse": coarse.evidence}
     t = time.perf_counter()
-    Sf = _voxel_down(S, fine_voxel)
-    if len(Sf) > max_fine:
-        # a building-size scan: a random part of its voxels pins six parameters as well (the
-        # per-axis sigma stays far below a millimetre) at a fraction of the cost
-        Sf = Sf[np.sort(np.random.default_rng(seed + 2).choice(len(Sf), max_fine, replace=False))]
-    # a second coarse pose metres away that explains the coarse scan almost as well (up to two
-    # of them: the fine stage may separate one and not the other) goes through the fine stage too
-    rivals = [c for c in cands[1:] if c[1] >= AMBIGUOUS_RATIO * cands[0][1]][:2]
-    Df_idx = _design_near(D, np.concatenate([apply(c[0], Sf) for c in [cands[0]] + rivals]), cv, seed, max_design)
-    Df, Nf = D[Df_idx], N[Df_idx]
-    Ef = None if design_element is None else np.asarray(design_element)[Df_idx]
-    tree_f = cKDTree(Df)
-    origin_f, st_c = None, None
-    if stations is not None:
-        st_c = np.asarray(stations, dtype=np.float64).reshape(-1, 3) - cs_
-        if station_index is not None:
-            # the station of each fine-stage voxel point: that of its nearest scan point
-            si = np.asarray(station_index, dtype=np.int64)
-            _, nn = cKDTree(S).query(Sf)
-            origin_f = np.where((si[nn] >= 0)[:, None], st_c[np.maximum(si[nn], 0)], np.nan)
-    args = (Df, Nf, Ef, fine, cv, fine_voxel, threshold, trim_rounds, st_c, origin_f, design_triangles, cd_,
-            seed, stages, Sf, tree_f)
-    Tf, keep, members = _fine_stage(S, cands[0][0], *args)
+    f = fine_inputs(c, coarse, p, design_element, stations, station_index)
+    fine = fine_stage(c, coarse.candidates[0][0], f, p, design_triangles)
     # inliers: on a design face within ``threshold``, the design samples' spacing allowed for
-    reach = float(np.hypot(threshold, _design_spacing(tree_f, seed)))
-    ff, rf = evaluate(Tf, Sf, tree_f, threshold, Nf, reach)
-    # if a rival also ends as good, the scan cannot tell them apart
-    for rival in rivals:
-        T2, keep2, m2 = _fine_stage(S, rival[0], *args[:13], [], Sf, tree_f)
-        f2 = evaluate(T2, Sf, tree_f, threshold, Nf, reach)[0]
-        apart = float(np.sqrt(np.mean(np.sum((apply(Tf, Sf) - apply(T2, Sf)) ** 2, axis=1))))
-        evidence["second_pose"] = {"fitness": f2, "apart_m": apart}
-        if apart > 2 * threshold and min(f2, ff) >= FINE_AMBIGUOUS_RATIO * max(f2, ff):
-            evidence.update(inlier_fraction=max(ff, f2), members=members)
-            raise _untrusted(f"two poses {apart:.2f} m apart explain the scan as well (fitness "
-                             f"{100 * ff:.0f} % and {100 * f2:.0f} %): the scan shows too little of what makes "
-                             "the structure unique", evidence)
-        if f2 > ff:
-            Tf, ff, rf, members, keep = T2, f2, evaluate(T2, Sf, tree_f, threshold, Nf, reach)[1], m2, keep2
-    stages.append({"name": fine, "time": time.perf_counter() - t, "fitness": ff, "rms": rf})
-    evidence.update(inlier_fraction=ff, members=members)
-    if ff < min_fitness:
-        raise ReconstructionError(
-            f"the scan does not overlap the design: after registration only {100 * ff:.0f} % of the scan "
-            f"points lie within {threshold * 1000:.0f} mm of the design (need {100 * min_fitness:.0f} %); "
-            "check that the scan shows this structure, or crop the scan to it (--crop)")
-    if members.get("members_seen", 0) >= 4 and \
-            members["members_agreeing"] < MIN_AGREEING * members["members_seen"]:
-        raise _untrusted("most of the members the scan shows disagree with the fitted pose", evidence)
-    sigma = pose_uncertainty(Tf, Sf[keep], tree_f, Nf, threshold)
+    reach = float(np.hypot(p.threshold, _design_spacing(f.tree_f, p.seed)))
+    fine, ff, rf = best_of_rivals(c, fine, f, p, reach, evidence, design_triangles)
+    stages = coarse.stages + fine.stages + (_stage(p.fine, time.perf_counter() - t, ff, rf),)
+    evidence.update(inlier_fraction=ff, members=fine.members)
+    verify(ff, fine.members, evidence, p)
+    sigma = pose_uncertainty(fine.T, f.Sf[fine.keep], f.tree_f, f.Nf, p.threshold)
     # back to the original frames: x_design = Tf (x_scan - cs) + cd
-    T = Tout @ Tf @ Tin
-    return Registration(T, ff, rf, f"{method}+{fine}", time.perf_counter() - t_all, threshold, tuple(stages),
-                        evidence, sigma)
+    T = c.Tout @ fine.T @ c.Tin
+    return Registration(T, ff, rf, f"{coarse.method}+{p.fine}", time.perf_counter() - t_all, p.threshold,
+                        stages, evidence, sigma)

@@ -66,9 +66,9 @@ def dbscan(xyz: np.ndarray, eps: float, min_samples: int = 4, backend: str = "sc
 
         raw = DBSCAN(eps=eps, min_samples=min_samples, algorithm="kd_tree").fit_predict(xyz)
         return _renumber(np.asarray(raw, np.int64))
-    from scipy.sparse import coo_matrix
-    from scipy.sparse.csgraph import connected_components
     from scipy.spatial import cKDTree
+
+    from pcrecon.geometry.graphs import components
 
     tree = cKDTree(xyz)
     pairs = tree.query_pairs(eps, output_type="ndarray")
@@ -77,8 +77,7 @@ def dbscan(xyz: np.ndarray, eps: float, min_samples: int = 4, backend: str = "sc
     raw = np.full(n, -1, np.int64)
     if core.any():
         cc = pairs[core[pairs[:, 0]] & core[pairs[:, 1]]]
-        g = coo_matrix((np.ones(len(cc)), (cc[:, 0], cc[:, 1])), shape=(n, n))
-        _, comp = connected_components(g, directed=False)
+        _, comp = components(n, cc)
         raw[core] = comp[core]
         # border points: the cluster of their nearest core neighbour
         border = np.flatnonzero(~core & (deg > 1))

@@ -1,8 +1,9 @@
 """Per-point PCA eigen-features on the k nearest neighbours (seed 000, section 4.3).
 
 Everything is vectorized over all points: one kd-tree query (scipy's cKDTree
-with ``workers=-1``), the (n, 3, 3) covariances by an einsum, and one batched
-``eigh``; there is no Python loop per point.
+with ``workers=-1``) and the shared neighbourhood PCA
+(:func:`pcrecon.geometry.neighbourhoods.neighbourhood_pca`: batched covariances and
+``eigh``); there is no Python loop per point.
 """
 
 from __future__ import annotations
@@ -12,6 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from pcrecon.errors import InvalidParameter, InvalidPointCloud
+from pcrecon.geometry.neighbourhoods import neighbourhood_pca
 
 
 @dataclass(frozen=True, eq=False)
@@ -99,11 +101,8 @@ def pca_features(xyz: np.ndarray, k: int = 10) -> Features:
             "use a smaller voxel size or a larger scan"
         )
     dist, idx = knn(xyz, k)
-    nb = xyz[idx]  # (n, k, 3)
-    mean = nb.mean(axis=1)
-    d = nb - mean[:, None, :]
-    cov = np.einsum("nki,nkj->nij", d, d) / k
-    w, v = np.linalg.eigh(cov)  # ascending
+    w, v = neighbourhood_pca(xyz, idx)  # ascending
+    mean = xyz[idx].mean(axis=1)
     w = np.clip(w, 0.0, None)
     l3, l2, l1 = w[:, 0], w[:, 1], w[:, 2]
     tiny = 1e-18

@@ -129,14 +129,14 @@ def local_directions(xyz: np.ndarray, k: int = 12) -> tuple[np.ndarray, np.ndarr
     """
     from scipy.spatial import cKDTree
 
+    from pcrecon.geometry.neighbourhoods import neighbourhood_pca
+
     n = len(xyz)
     k = int(min(k, n))
     if k < 3:
         return np.tile([1.0, 0.0, 0.0], (n, 1)), np.zeros(n)
     _, idx = cKDTree(xyz).query(xyz, k=k, workers=-1)
-    nb = xyz[idx]
-    d = nb - nb.mean(axis=1, keepdims=True)
-    w, v = np.linalg.eigh(np.einsum("nki,nkj->nij", d, d) / k)
+    w, v = neighbourhood_pca(xyz, idx)
     lin = (w[:, 2] - w[:, 1]) / np.maximum(w[:, 2], 1e-18)
     return v[:, :, 2], lin
 

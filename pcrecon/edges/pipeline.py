@@ -16,38 +16,41 @@ from pcrecon.edges.lines import (Segment, bridge_creases, dominant_directions, f
 from pcrecon.edges.preprocess import outliers_and_spacing, voxel_downsample
 from pcrecon.edges.refine import refine_clusters
 from pcrecon.errors import InvalidParameter, InvalidPointCloud
+from pcrecon.params import Params, param
 from pcrecon.progress import Progress, report
 
 
 @dataclass(frozen=True)
-class EdgeParams:
-    """Parameters of the line-frame method (metres, counts).
+class EdgeParams(Params):
+    """Parameters of the line-frame method (metres, counts); validated when made.
 
     ``voxel=None`` picks 3 cm (the paper's best) or twice the measured spacing
     when the scan is sparser; ``eps=None`` is twice the voxel (the paper's 5-6 cm
     at 3 cm); ``tol=None`` is one voxel.
     """
 
-    voxel: float | None = None
-    sor_k: int = 16
-    sor_std: float = 2.0
-    k: int = 10
-    mode: str = "adaptive"
-    z: float = 6.0
-    eps: float | None = None
-    min_samples: int = 4
-    alpha: float = 0.08
-    refine: str = "fast"
-    tol: float | None = None
-    min_length: float = 0.3
-    min_points: int = 8
-    max_gap: float | None = None
-    snap: bool = True
-    snap_angle_deg: float = 8.0
-    boundaries: str = "auto"
-    seed: int = 0
+    what = "edge"
 
-    def check(self) -> None:
+    voxel: float | None = param(None, "m, voxel of the down-sampling; None: max(3 cm, 2 spacings)")
+    sor_k: int = param(16, "neighbours of the statistical outlier removal")
+    sor_std: float = param(2.0, "outlier: mean neighbour distance above mean + sor_std std")
+    k: int = param(10, "neighbours of the PCA features (the paper: 10)")
+    mode: str = param("adaptive", "edge-candidate thresholds (pcrecon.edges.candidates.MODES)")
+    z: float = param(6.0, "robust deviations above the median curvature of an 'adaptive' candidate")
+    eps: float | None = param(None, "m, DBSCAN radius; None: 2 voxels (the paper: 5-6 cm at 3 cm)")
+    min_samples: int = param(4, "DBSCAN core points' neighbours, the point included")
+    alpha: float = param(0.08, "m, alpha of the cluster refinement")
+    refine: str = param("fast", "cluster refinement (pcrecon.edges.refine.METHODS)")
+    tol: float | None = param(None, "m, line-fit inlier distance; None: one voxel")
+    min_length: float = param(0.3, "m, shortest segment kept")
+    min_points: int = param(8, "fewest points of a fitted segment")
+    max_gap: float | None = param(None, "m, largest gap along a segment; None: 8 voxels")
+    snap: bool = param(True, "snap directions to the dominant axes of the planes")
+    snap_angle_deg: float = param(8.0, "degrees, largest angle snapped to an axis")
+    boundaries: str = param("auto", "boundary edges: 'on', 'off', 'auto' (with scanner stations)")
+    seed: int = param(0, "seed of the line fitting's sampling")
+
+    def validate(self) -> None:
         for name in ("sor_k", "k", "min_samples", "min_points"):
             if int(getattr(self, name)) < 1:
                 raise InvalidParameter(f"{name} must be a positive integer, got {getattr(self, name)}")

@@ -1,9 +1,10 @@
 """Pre-processing of the edges method: statistical outlier removal, voxel down-sampling.
 
-The filters are the shared ones of :mod:`pcrecon.preprocess` (SOR on the mean
-distance to k neighbours, voxel centroids).  :func:`outliers_and_spacing` does
-the SOR and measures the point spacing from the same neighbour query (the
-single most expensive step of the method, done once).
+Voxel centroids are the shared ones of :mod:`pcrecon.preprocess`.
+:func:`outliers_and_spacing` does the SOR (Open3D's parallel implementation of the
+filter of :func:`pcrecon.geometry.neighbourhoods.statistical_outlier_mask`) and
+measures the point spacing on the kept points (the single most expensive step of
+the method, done once).
 """
 
 from __future__ import annotations
@@ -11,13 +12,6 @@ from __future__ import annotations
 import numpy as np
 
 from pcrecon.errors import InvalidParameter
-
-
-def outlier_mask(xyz: np.ndarray, k: int = 16, std_ratio: float = 2.0) -> np.ndarray:
-    """(n,) bool, True for points kept by statistical outlier removal."""
-    from pcrecon.preprocess import statistical_outlier_mask
-
-    return np.asarray(statistical_outlier_mask(xyz, k=k, std_ratio=std_ratio), bool)
 
 
 def voxel_downsample(xyz: np.ndarray, size: float) -> tuple[np.ndarray, np.ndarray]:
@@ -28,13 +22,6 @@ def voxel_downsample(xyz: np.ndarray, size: float) -> tuple[np.ndarray, np.ndarr
         raise InvalidParameter(f"voxel size must be > 0 metres, got {size}")
     c, inv = shared(xyz, size)
     return np.asarray(c, float), np.asarray(inv, np.int64)
-
-
-def estimate_spacing(xyz: np.ndarray, sample: int = 20000, seed: int = 0) -> float:
-    """Median nearest-neighbour distance of a random sample, metres."""
-    from pcrecon.preprocess import estimate_spacing as shared
-
-    return float(shared(xyz, sample=sample, seed=seed))
 
 
 def outliers_and_spacing(xyz: np.ndarray, k: int = 16, std_ratio: float = 2.0,

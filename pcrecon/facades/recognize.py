@@ -23,6 +23,7 @@ from dataclasses import asdict, dataclass, field
 import numpy as np
 
 from pcrecon.errors import InvalidParameter
+from pcrecon.params import Params
 from pcrecon.facades.hough import CylinderFit, PlaneFit, hough_cylinder, hough_plane
 from pcrecon.facades.segment import estimate_normals, grow_regions
 
@@ -31,7 +32,7 @@ TYPE_NAMES = {0: "none", PLANE: "plane", CYLINDER: "cylinder"}
 
 
 @dataclass(frozen=True)
-class FacadeParams:
+class FacadeParams(Params):
     """Parameters of the per-chunk recognition (metres and radians).
 
     Attributes
@@ -57,7 +58,11 @@ class FacadeParams:
         reliefs are then decided by whether they lie in an opening (else they are wall at
         another depth) instead of by their offset alone
     seed : seeds the Hough subsampling
+
+    Validated when made (:class:`pcrecon.params.Params`).
     """
+
+    what = "facade"
 
     k_normals: int = 16
     k_grow: int = 12
