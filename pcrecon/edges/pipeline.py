@@ -146,7 +146,8 @@ def extract_edges(xyz: np.ndarray, params: EdgeParams = EdgeParams(), *,
                   stations: np.ndarray | None = None, scan_index: np.ndarray | None = None,
                   crop: np.ndarray | None = None, crop_axes: np.ndarray | None = None,
                   progress: Progress | None = None) -> EdgeResult:
-    """Line frame of a point cloud.
+    """Line frame of a point cloud: :func:`preprocess` -> PCA features and candidates ->
+    :func:`boundaries` -> DBSCAN -> alpha refinement -> :func:`lines`.
 
     Parameters
     ----------
@@ -172,6 +173,59 @@ def extract_edges(xyz: np.ndarray, params: EdgeParams = EdgeParams(), *,
     EdgeResult
     """
     params.check()
+    xyz, stations, scan_index, crop, crop_axes, inside = _checked_inputs(xyz, stations, scan_index, crop, crop_axes)
+    tm: dict[str, float] = {}
+    t0, c0 = time.perf_counter(), time.process_time()
+    report(progress, "outlier removal", 0.0)
+    pre = preprocess(xyz, inside, params, progress)
+    _lap(tm, "preprocess", t0, c0)
+    t, c = time.perf_counter(), time.process_time()
+    report(progress, "PCA features", 0.2)
+    feats = pca_features(pre.points, params.k)
+    cand = edge_candidates(feats, params.mode, params.z)
+    axes = dominant_directions(feats.normals, feats.planarity) if params.snap else None
+    _lap(tm, "features", t, c)
+    t, c = time.perf_counter(), time.process_time()
+    use_b = params.boundaries == "on" or (params.boundaries == "auto" and stations is not None)
+    if use_b:
+        report(progress, "boundaries", 0.35)
+    bmask = (boundaries(xyz, pre, feats, cand, axes, stations, scan_index, crop, crop_axes) if use_b
+             else np.zeros(len(pre.points), bool))
+    edge_mask = cand.mask | bmask
+    _lap(tm, "boundaries", t, c)
+    t, c = time.perf_counter(), time.process_time()
+    report(progress, "DBSCAN", 0.45)
+    pts, voxel = pre.points, pre.voxel
+    eps = params.eps or 2.0 * voxel
+    cidx = np.flatnonzero(edge_mask)
+    lab_c = dbscan(pts[cidx], eps, params.min_samples)
+    _lap(tm, "cluster", t, c)
+    t, c = time.perf_counter(), time.process_time()
+    report(progress, "alpha-shape refinement", 0.6)
+    lab_c = refine_clusters(pts[cidx], lab_c, params.alpha, params.refine, params.min_samples)
+    labels = np.full(len(pts), -1, np.int64)
+    labels[cidx] = lab_c
+    _lap(tm, "refine", t, c)
+    t, c = time.perf_counter(), time.process_time()
+    report(progress, "line fitting", 0.7)
+    tol = params.tol or 1.0 * voxel
+    segs = lines(pts, feats, cand, bmask, cidx, lab_c, axes, voxel, tol, params)
+    _lap(tm, "lines", t, c)
+    tm["total"] = time.perf_counter() - t0
+    tm["cpu_total"] = time.process_time() - c0
+    report(progress, "done", 1.0)
+    return EdgeResult(segs, pts, feats, edge_mask, bmask, labels, axes, float(voxel), float(eps),
+                      float(tol), tm, len(xyz), int(pre.keep.sum()))
+
+
+def _lap(tm: dict, name: str, t: float, c: float) -> None:
+    """Elapsed and processor seconds of a stage since ``t``, ``c``."""
+    tm[name] = time.perf_counter() - t
+    tm[f"cpu_{name}"] = time.process_time() - c
+
+
+def _checked_inputs(xyz, stations, scan_index, crop, crop_axes) -> tuple:
+    """The inputs as arrays, and the mask of the points inside ``crop``; raises on bad input."""
     xyz = np.asarray(xyz, float)
     if xyz.ndim != 2 or xyz.shape[1] != 3 or len(xyz) < 50:
         raise InvalidPointCloud(
@@ -179,9 +233,6 @@ def extract_edges(xyz: np.ndarray, params: EdgeParams = EdgeParams(), *,
         )
     if not np.isfinite(xyz).all():
         raise InvalidPointCloud("the cloud has NaN or infinite coordinates; remove them first")
-    tm: dict[str, float] = {}
-    t0, c0 = time.perf_counter(), time.process_time()
-    report(progress, "outlier removal", 0.0)
     if stations is not None:
         stations = np.asarray(stations, float).reshape(-1, 3)
         if not np.isfinite(stations).all():
@@ -207,6 +258,27 @@ def extract_edges(xyz: np.ndarray, params: EdgeParams = EdgeParams(), *,
             raise InvalidPointCloud(
                 f"only {int(inside.sum())} points lie inside the crop box {crop.tolist()}"
             )
+    return xyz, stations, scan_index, crop, crop_axes, inside
+
+
+@dataclass(frozen=True, eq=False)
+class Preprocessed:
+    """The cloud after outlier removal and voxel down-sampling.
+
+    keep : (n,) bool, input points kept; kept : (n_kept, 3) those points; tree : cKDTree of
+    ``kept``; voxel : the voxel used (m); points : (m, 3) float64 voxel centroids.
+    """
+
+    keep: np.ndarray
+    kept: np.ndarray
+    tree: object
+    voxel: float
+    points: np.ndarray
+
+
+def preprocess(xyz: np.ndarray, inside: np.ndarray, params: EdgeParams,
+               progress: Progress | None = None) -> Preprocessed:
+    """Statistical outlier removal (inside the crop), the voxel and the voxel centroids."""
     keep = np.zeros(len(xyz), bool)
     keep[inside], spacing, raw_tree = outliers_and_spacing(xyz[inside], k=params.sor_k,
                                                            std_ratio=params.sor_std,
@@ -222,52 +294,29 @@ def extract_edges(xyz: np.ndarray, params: EdgeParams = EdgeParams(), *,
             f"only {len(pts)} voxels of {voxel:.3f} m remain, fewer than k={params.k}; "
             "use a smaller --voxel"
         )
-    tm["preprocess"] = time.perf_counter() - t0
-    tm["cpu_preprocess"] = time.process_time() - c0
-    t, c = time.perf_counter(), time.process_time()
-    report(progress, "PCA features", 0.2)
-    feats = pca_features(pts, params.k)
-    cand = edge_candidates(feats, params.mode, params.z)
-    axes = dominant_directions(feats.normals, feats.planarity) if params.snap else None
-    tm["features"] = time.perf_counter() - t
-    tm["cpu_features"] = time.process_time() - c
-    t, c = time.perf_counter(), time.process_time()
-    bmask = np.zeros(len(pts), bool)
-    use_b = params.boundaries == "on" or (params.boundaries == "auto" and stations is not None)
-    if use_b:
-        report(progress, "boundaries", 0.35)
-        images = None
-        if stations is not None and len(stations):
-            images = []
-            # every return is evidence of a surface, outliers included: use the raw points
-            for i, o in enumerate(stations):
-                own = xyz if scan_index is None else xyz[scan_index == i]
-                if len(own) >= 10:
-                    images.append(range_image(own, o))
-        bmask, _ = boundary_points(pts, feats.normals, feats.directions, voxel, raw=x,
-                                   raw_tree=raw_tree, axes=axes,
-                                   images=images, planar=~cand.mask, crop=crop,
-                                   crop_axes=crop_axes)
+    return Preprocessed(keep, x, raw_tree, voxel, pts)
+
+
+def boundaries(xyz, pre: Preprocessed, feats, cand, axes, stations, scan_index, crop, crop_axes) -> np.ndarray:
+    """(m,) bool boundary points among the voxels (a surface ends in free space)."""
+    images = None
+    if stations is not None and len(stations):
+        images = []
+        # every return is evidence of a surface, outliers included: use the raw points
+        for i, o in enumerate(stations):
+            own = xyz if scan_index is None else xyz[scan_index == i]
+            if len(own) >= 10:
+                images.append(range_image(own, o))
+    bmask, _ = boundary_points(pre.points, feats.normals, feats.directions, pre.voxel, raw=pre.kept,
+                               raw_tree=pre.tree, axes=axes,
+                               images=images, planar=~cand.mask, crop=crop,
+                               crop_axes=crop_axes)
+    return bmask
+
+
+def lines(pts, feats, cand, bmask, cidx, lab_c, axes, voxel: float, tol: float, params: EdgeParams) -> list:
+    """Segments of the refined clusters: fit, merge, validate, snap, extend, bridge, filter."""
     edge_mask = cand.mask | bmask
-    tm["boundaries"] = time.perf_counter() - t
-    tm["cpu_boundaries"] = time.process_time() - c
-    t, c = time.perf_counter(), time.process_time()
-    report(progress, "DBSCAN", 0.45)
-    eps = params.eps or 2.0 * voxel
-    cidx = np.flatnonzero(edge_mask)
-    lab_c = dbscan(pts[cidx], eps, params.min_samples)
-    tm["cluster"] = time.perf_counter() - t
-    tm["cpu_cluster"] = time.process_time() - c
-    t, c = time.perf_counter(), time.process_time()
-    report(progress, "alpha-shape refinement", 0.6)
-    lab_c = refine_clusters(pts[cidx], lab_c, params.alpha, params.refine, params.min_samples)
-    labels = np.full(len(pts), -1, np.int64)
-    labels[cidx] = lab_c
-    tm["refine"] = time.perf_counter() - t
-    tm["cpu_refine"] = time.process_time() - c
-    t, c = time.perf_counter(), time.process_time()
-    report(progress, "line fitting", 0.7)
-    tol = params.tol or 1.0 * voxel
     max_gap = params.max_gap or 8.0 * voxel
     ok = lab_c >= 0
     # pieces may be shorter than min_length here: extension and merging lengthen them,
@@ -293,10 +342,4 @@ def extract_edges(xyz: np.ndarray, params: EdgeParams = EdgeParams(), *,
     if axes is not None:
         segs = _drop_short_oblique(segs, axes, params.min_length,
                                    np.radians(params.snap_angle_deg))
-    tm["lines"] = time.perf_counter() - t
-    tm["cpu_lines"] = time.process_time() - c
-    tm["total"] = time.perf_counter() - t0
-    tm["cpu_total"] = time.process_time() - c0
-    report(progress, "done", 1.0)
-    return EdgeResult(segs, pts, feats, edge_mask, bmask, labels, axes, float(voxel), float(eps),
-                      float(tol), tm, len(xyz), int(keep.sum()))
+    return segs

@@ -16,7 +16,6 @@ number of threads (tests/test_openings.py).
 
 from __future__ import annotations
 
-import os
 import threading
 
 import numpy as np
@@ -29,12 +28,10 @@ BLOCK = 64  # points per bounding box of the local queries
 
 
 def workers() -> int:
-    """Threads to use: the CPUs this process may run on (at most 8)."""
-    try:
-        n = len(os.sched_getaffinity(0))
-    except AttributeError:  # pragma: no cover - not Linux
-        n = os.cpu_count() or 1
-    return max(1, min(8, n))
+    """Threads to use (:func:`pcrecon.parallel.workers`; a name here so a test can pin it)."""
+    from pcrecon.parallel import workers as shared
+
+    return shared()
 
 
 class Runner:
