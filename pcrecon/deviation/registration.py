@@ -17,8 +17,8 @@ the members that disagree with one rigid pose (:func:`_member_consensus`).
 -> :func:`fine_stage` -> :func:`best_of_rivals` -> :func:`verify`, each returning a frozen result
 (:class:`Centred`, :class:`CoarseResult`, :class:`FineInputs`, :class:`FineResult`), and returns a
 :class:`Registration` with its evidence and per-axis uncertainty, or raises when the result is
-not trustworthy; its options are one :class:`RegistrationParams`.  Everything works on centred copies (the clouds may be 100 m or 500 km away
-from the origin) and returns a float64 4x4 scan->design transform.  The paper's 4PCS and 3D-NDT
+not trustworthy; its options are one :class:`RegistrationParams`.  Everything works on
+centred copies (the clouds may be 100 m or 500 km away from the origin) and returns a float64 4x4 scan->design transform.  The paper's 4PCS and 3D-NDT
 are in :mod:`pcrecon.deviation.baselines` (benchmark only).
 """
 

@@ -215,86 +215,135 @@ def fit_segments(
     rng = np.random.default_rng(seed)
     up = axes[2] if axes is not None else np.array([0.0, 0.0, 1.0])
     out: list[Segment] = []
-    cos_compat = np.cos(np.radians(30.0))
     is_bnd = np.zeros(len(xyz), bool) if boundary is None else np.asarray(boundary, bool)
+    fit = _LineFit(axes, tol, min_points, min_length, max_gap, snap_angle, hypotheses, up)
     for lab in np.unique(labels[labels >= 0]):
         P = xyz[labels == lab]
         BP = is_bnd[labels == lab]
         if len(P) < min_points:
             continue
-        D, lin = local_directions(P, k_dir)
-        # snap the seed directions too: hypotheses then agree exactly with the frame
-        if axes is not None:
-            c = np.abs(D @ axes.T)
-            best = c.argmax(axis=1)
-            ok = c.max(axis=1) >= np.cos(snap_angle * 2)
-            D = np.where(ok[:, None], axes[best], D)
-        alive = np.ones(len(P), bool)
-        for _ in range(200):  # rounds; a cluster rarely holds more than ~20 edges
-            idx = np.flatnonzero(alive)
-            if len(idx) < min_points:
-                break
-            Q, DQ = P[idx], D[idx]
-            w = lin[idx] + 1e-3
-            h = min(hypotheses, len(idx))
-            seeds = rng.choice(len(idx), h, replace=False, p=w / w.sum())
-            S, SD = Q[seeds], DQ[seeds]
-            # squared distance of every point to every hypothesis line, (m, h),
-            # from dot products only (no (h, m, 3) temporary)
-            q2 = np.einsum("mi,mi->m", Q, Q)[:, None]
-            s2 = np.einsum("hi,hi->h", S, S)[None, :]
-            qs = Q @ S.T
-            t = Q @ SD.T - np.einsum("hi,hi->h", S, SD)[None, :]
-            dist2 = q2 - 2.0 * qs + s2 - t * t
-            inl = (dist2 < tol * tol) & (np.abs(DQ @ SD.T) >= cos_compat)
-            score = inl.sum(axis=0)
-            b = int(np.argmax(score))
-            if score[b] < min_points:
-                break
-            sel = inl[:, b]
-            # least-squares refinement, twice (inliers change with the line)
-            for _ in range(2):
-                c0, d0, snapped = _fit(Q[sel], axes, snap_angle)
-                r = Q - c0
-                tt = r @ d0
-                dd = np.linalg.norm(r - tt[:, None] * d0, axis=1)
-                new = (dd < tol) & (np.abs(DQ @ d0) >= cos_compat)
-                if new.sum() < min_points:
-                    break
-                sel = new
-            c0, d0, snapped = _fit(Q[sel], axes, snap_angle)
-            r = Q - c0
-            tt = r @ d0
-            dd = np.linalg.norm(r - tt[:, None] * d0, axis=1)
-            sel = (dd < tol) & (np.abs(DQ @ d0) >= cos_compat)
-            if sel.sum() < min_points:
-                alive[idx[seeds[b]]] = False
-                continue
-            ts = tt[sel]
-            order = np.argsort(ts)
-            ts_sorted = ts[order]
-            cuts = np.flatnonzero(np.diff(ts_sorted) > max_gap)
-            starts = np.concatenate([[0], cuts + 1])
-            ends = np.concatenate([cuts + 1, [len(ts_sorted)]])
-            sel_idx = np.flatnonzero(sel)[order]
-            for s0, e0 in zip(starts, ends):
-                piece = sel_idx[s0:e0]
-                if len(piece) < min_points:
-                    continue
-                a, bnd = ts_sorted[s0], ts_sorted[e0 - 1]
-                if bnd - a < min_length:
-                    continue
-                pc, pd, psnap = _fit(Q[piece], axes, snap_angle)
-                # keep the piece's own centre but span its extent on the refined line
-                tp = (Q[piece] - pc) @ pd
-                res = np.sqrt(np.mean(np.sum((Q[piece] - pc - tp[:, None] * pd) ** 2, axis=1)))
-                p0, p1 = pc + tp.min() * pd, pc + tp.max() * pd
-                et = "boundary" if BP[idx[piece]].mean() > 0.5 else "crease"
-                out.append(Segment(p0, p1, len(piece), float(res), int(lab), _kind(pd, up), psnap, et))
-            # remove the line's points, and any point lying on it within its extent
-            lo, hi = ts.min() - tol, ts.max() + tol
-            on = (dd < tol) & (tt >= lo) & (tt <= hi)
-            alive[idx[on | sel]] = False
+        out += _cluster_segments(P, BP, int(lab), fit, k_dir, rng)
+    return out
+
+
+#: a point supports a line only when its local direction is within this of the line's
+COMPATIBLE_ANGLE_DEG = 30.0
+#: RANSAC rounds per cluster (each takes one line out; a cluster rarely holds more than ~20 edges)
+MAX_ROUNDS = 200
+
+
+@dataclass(frozen=True, eq=False)
+class _LineFit:
+    """The options of :func:`fit_segments` that every cluster uses (see there)."""
+
+    axes: np.ndarray | None
+    tol: float
+    min_points: int
+    min_length: float
+    max_gap: float
+    snap_angle: float
+    hypotheses: int
+    up: np.ndarray
+
+
+def _cluster_segments(P: np.ndarray, BP: np.ndarray, lab: int, fit: _LineFit, k_dir: int, rng) -> list:
+    """Segments of one cluster: rounds of RANSAC lines, each split at gaps, its points removed."""
+    axes, tol, min_points = fit.axes, fit.tol, fit.min_points
+    cos_compat = np.cos(np.radians(COMPATIBLE_ANGLE_DEG))
+    out: list = []
+    D, lin = local_directions(P, k_dir)
+    # snap the seed directions too: hypotheses then agree exactly with the frame
+    if axes is not None:
+        c = np.abs(D @ axes.T)
+        best = c.argmax(axis=1)
+        ok = c.max(axis=1) >= np.cos(fit.snap_angle * 2)
+        D = np.where(ok[:, None], axes[best], D)
+    alive = np.ones(len(P), bool)
+    for _ in range(MAX_ROUNDS):
+        idx = np.flatnonzero(alive)
+        if len(idx) < min_points:
+            break
+        Q, DQ = P[idx], D[idx]
+        seed_b, sel = _ransac_line(Q, DQ, lin[idx], fit, cos_compat, rng)
+        if sel is None:
+            break
+        c0, d0, snapped = _fit(Q[sel], axes, fit.snap_angle)
+        r = Q - c0
+        tt = r @ d0
+        dd = np.linalg.norm(r - tt[:, None] * d0, axis=1)
+        sel = (dd < tol) & (np.abs(DQ @ d0) >= cos_compat)
+        if sel.sum() < min_points:
+            alive[idx[seed_b]] = False
+            continue
+        out += _pieces(Q, BP[idx], sel, tt, lab, fit)
+        # remove the line's points, and any point lying on it within its extent
+        ts = tt[sel]
+        lo, hi = ts.min() - tol, ts.max() + tol
+        on = (dd < tol) & (tt >= lo) & (tt <= hi)
+        alive[idx[on | sel]] = False
+    return out
+
+
+def _ransac_line(Q, DQ, lin, fit: _LineFit, cos_compat: float, rng) -> tuple:
+    """``(seed index, inlier mask)`` of the best of ``hypotheses`` lines through points of ``Q``
+    along their local directions ``DQ`` (drawn by linearity), refined by least squares; the
+    mask is None when no line has ``min_points`` inliers."""
+    tol, min_points = fit.tol, fit.min_points
+    w = lin + 1e-3
+    h = min(fit.hypotheses, len(Q))
+    seeds = rng.choice(len(Q), h, replace=False, p=w / w.sum())
+    S, SD = Q[seeds], DQ[seeds]
+    # squared distance of every point to every hypothesis line, (m, h),
+    # from dot products only (no (h, m, 3) temporary)
+    q2 = np.einsum("mi,mi->m", Q, Q)[:, None]
+    s2 = np.einsum("hi,hi->h", S, S)[None, :]
+    qs = Q @ S.T
+    t = Q @ SD.T - np.einsum("hi,hi->h", S, SD)[None, :]
+    dist2 = q2 - 2.0 * qs + s2 - t * t
+    inl = (dist2 < tol * tol) & (np.abs(DQ @ SD.T) >= cos_compat)
+    score = inl.sum(axis=0)
+    b = int(np.argmax(score))
+    if score[b] < min_points:
+        return seeds[b], None
+    sel = inl[:, b]
+    # least-squares refinement, twice (inliers change with the line)
+    for _ in range(2):
+        c0, d0, snapped = _fit(Q[sel], fit.axes, fit.snap_angle)
+        r = Q - c0
+        tt = r @ d0
+        dd = np.linalg.norm(r - tt[:, None] * d0, axis=1)
+        new = (dd < tol) & (np.abs(DQ @ d0) >= cos_compat)
+        if new.sum() < min_points:
+            break
+        sel = new
+    return seeds[b], sel
+
+
+def _pieces(Q, BQ, sel, tt, lab: int, fit: _LineFit) -> list:
+    """The inliers ``sel`` of a line (``tt``: position along it) split where consecutive ones
+    are more than ``max_gap`` apart; a Segment of each piece long and supported enough."""
+    ts = tt[sel]
+    order = np.argsort(ts)
+    ts_sorted = ts[order]
+    cuts = np.flatnonzero(np.diff(ts_sorted) > fit.max_gap)
+    starts = np.concatenate([[0], cuts + 1])
+    ends = np.concatenate([cuts + 1, [len(ts_sorted)]])
+    sel_idx = np.flatnonzero(sel)[order]
+    out = []
+    for s0, e0 in zip(starts, ends):
+        piece = sel_idx[s0:e0]
+        if len(piece) < fit.min_points:
+            continue
+        a, bnd = ts_sorted[s0], ts_sorted[e0 - 1]
+        if bnd - a < fit.min_length:
+            continue
+        pc, pd, psnap = _fit(Q[piece], fit.axes, fit.snap_angle)
+        # keep the piece's own centre but span its extent on the refined line
+        tp = (Q[piece] - pc) @ pd
+        res = np.sqrt(np.mean(np.sum((Q[piece] - pc - tp[:, None] * pd) ** 2, axis=1)))
+        p0, p1 = pc + tp.min() * pd, pc + tp.max() * pd
+        et = "boundary" if BQ[piece].mean() > 0.5 else "crease"
+        out.append(Segment(p0, p1, len(piece), float(res), int(lab), _kind(pd, fit.up), psnap, et))
     return out
 
 

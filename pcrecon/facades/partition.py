@@ -174,6 +174,28 @@ def compute_regions(footprints: FootprintSet | None, domain=None, xy: np.ndarray
         return Regions((domain,), ((),), domain, empty3, np.zeros((0, 2, 2)), empty3,
                        np.zeros(0, np.int64), tuple(problems))
 
+    T, holes = _free_space_triangles(domain, groups, segment)
+    vid, owner, einv, has_dual = _topology(T, holes)
+    C = T.mean(axis=1)  # (m, 2)
+    M = 0.5 * (T + np.roll(T, -1, axis=1))  # midpoint of edge k
+    dual = np.stack([np.repeat(C[:, None], 3, 1), M], axis=2)[has_dual]
+    S, comp, ncomp = _sub_triangles(T, C, M, vid, einv, has_dual)
+    # Owner group of each component = owner of the corner vertex of its sub-triangles.
+    corner_v = np.repeat(vid, 2, axis=1).reshape(-1)
+    comp_owner = np.full(ncomp, -1, np.int64)
+    ov = owner[corner_v]
+    np.maximum.at(comp_owner, comp, ov)
+    sub_region_group = comp_owner[comp]
+    polys, blds, sub_region = _region_polygons(S, sub_region_group, groups, members)
+    return Regions(tuple(polys), tuple(blds), domain, T, dual, S, sub_region, tuple(problems))
+
+
+def _free_space_triangles(domain, groups: list, segment: float) -> tuple:
+    """``(T (m, 3, 2), holes)``: constrained Delaunay triangles of the domain less the footprint
+    groups (rings densified to ``segment``), and the densified groups."""
+    import shapely
+    from shapely.geometry import Polygon
+
     dom_d = shapely.segmentize(domain, segment)
     holes = [shapely.segmentize(g, segment) for g in groups]
     free = Polygon(dom_d.exterior.coords, [h.exterior.coords for h in holes])
@@ -185,8 +207,14 @@ def compute_regions(footprints: FootprintSet | None, domain=None, xy: np.ndarray
                        key=lambda q: q.area)
     tris = shapely.constrained_delaunay_triangles(free)
     T = np.array([np.asarray(t.exterior.coords)[:3] for t in tris.geoms], dtype=np.float64)
-    m = len(T)
+    return T, holes
 
+
+def _topology(T: np.ndarray, holes: list) -> tuple:
+    """``(vid (m, 3), owner (v,), einv (m, 3), has_dual (m, 3))``: vertex ids, their owner
+    (hole group, -1 for the domain border), each edge's id, and which edges get a dual edge
+    (all but the footprint edges)."""
+    m = len(T)
     # Vertex ids and their owner (hole group or -1 for the domain border).
     flat = T.reshape(-1, 2)
     key = np.round(flat, 6)
@@ -198,7 +226,6 @@ def compute_regions(footprints: FootprintSet | None, domain=None, xy: np.ndarray
         # Map ring coordinates onto vertex ids through a structured view (exact match).
         hv = _lookup(uniq, hc)
         owner[hv[hv >= 0]] = gi
-    # Vertices of a hole ring not found (make_valid moved them): nearest hole.
     # Edges and their multiplicity.
     e0 = vid
     e1 = np.roll(vid, -1, axis=1)  # edge k joins corner k -> k+1
@@ -209,11 +236,13 @@ def compute_regions(footprints: FootprintSet | None, domain=None, xy: np.ndarray
     ow0, ow1 = owner[e0], owner[e1]
     footprint_edge = boundary & (ow0 >= 0) & (ow0 == ow1)
     has_dual = ~footprint_edge  # interior and domain-border edges get a dual edge
+    return vid, owner, einv, has_dual
 
-    C = T.mean(axis=1)  # (m, 2)
-    M = 0.5 * (T + np.roll(T, -1, axis=1))  # midpoint of edge k
-    dual = np.stack([np.repeat(C[:, None], 3, 1), M], axis=2)[has_dual]
 
+def _sub_triangles(T, C, M, vid, einv, has_dual) -> tuple:
+    """``(S (6m, 3, 2), comp (6m,), ncomp)``: the six sub-triangles of every triangle and
+    their components when joined across everything but the dual edges."""
+    m = len(T)
     # Sub-triangles: s = 6t + 2k + j; j=0 -> (C, corner k, mid of edge k),
     # j=1 -> (C, corner k, mid of edge k-1).
     S = np.empty((m, 3, 2, 3, 2))
@@ -248,15 +277,15 @@ def compute_regions(footprints: FootprintSet | None, domain=None, xy: np.ndarray
     same = (ks[1:] == ks[:-1]).all(axis=1)
     rows.append(ss[:-1][same]); cols.append(ss[1:][same])
     r = np.concatenate(rows); c = np.concatenate(cols)
-    ns = 6 * m
-    ncomp, comp = components(ns, r, c)
+    ncomp, comp = components(6 * m, r, c)
+    return S, comp, ncomp
 
-    # Owner group of each component = owner of the corner vertex of its sub-triangles.
-    corner_v = np.repeat(vid, 2, axis=1).reshape(-1)
-    comp_owner = np.full(ncomp, -1, np.int64)
-    ov = owner[corner_v]
-    np.maximum.at(comp_owner, comp, ov)
-    sub_region_group = comp_owner[comp]
+
+def _region_polygons(S, sub_region_group, groups: list, members: list) -> tuple:
+    """``(polygons, buildings, sub_region (6m,))`` of the groups: the union of each group's
+    sub-triangles and footprints; sub-triangles of domain-border cells go to the nearest group."""
+    import shapely
+
     # Cells of domain-border vertices: each of their sub-triangles goes to the nearest
     # footprint group (what the Voronoi cell of the groups would do there).
     border = np.flatnonzero(sub_region_group < 0)
@@ -281,7 +310,7 @@ def compute_regions(footprints: FootprintSet | None, domain=None, xy: np.ndarray
         polys.append(u)
         blds.append(tuple(sorted(members[gi])))
     sub_region = np.array([region_of_group.get(int(g), -1) for g in sub_region_group], np.int64)
-    return Regions(tuple(polys), tuple(blds), domain, T, dual, S, sub_region, tuple(problems))
+    return polys, blds, sub_region
 
 
 def _lookup(uniq: np.ndarray, q: np.ndarray) -> np.ndarray:

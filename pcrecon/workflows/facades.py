@@ -170,7 +170,37 @@ def recognize_facades(cloud: PointCloud, footprints: FootprintSet | None = None,
     results = run_chunks(tasks, executor=executor, scheduler=scheduler, workers=workers,
                          processes=processes, progress=progress, span=(0.1, 0.85))
     timings["recognition_s"] = time.perf_counter() - t1
-    # ---- merge chunk results into global arrays with global ids
+    m = _merge_chunks(results, xyz, regions)
+    report(progress, "parametric resampling and LOD1", 0.88)
+    rs_pts, rs_fid, rs_syn = _resample(m, xyz, roi, resample, resample_step)
+    # ---- LOD1
+    lod1 = _lod1(xyz, roi, regions, fs, m.facades, m.surfaces, m.points)
+    timings["total_s"] = time.perf_counter() - t0
+    report(progress, "facades done", 0.95)
+    return FacadeResult(cloud, fs, regions, roi, m.facade, m.primitive, m.ptype, m.facade_id, m.facades,
+                        m.n_primitives, tuple(lod1), rs_pts, rs_fid, rs_syn, tuple(problems),
+                        timings, "scheduler" if scheduler else executor, m.opening)
+
+
+@dataclass(frozen=True, eq=False)
+class _Merged:
+    """The chunk results as global per-point arrays (n,) with global primitive ids, and the
+    facades (with their surfaces and points, by facade id)."""
+
+    facade: np.ndarray
+    primitive: np.ndarray
+    ptype: np.ndarray
+    facade_id: np.ndarray
+    opening: np.ndarray
+    facades: tuple
+    n_primitives: int
+    surfaces: dict
+    points: dict
+
+
+def _merge_chunks(results: list, xyz: np.ndarray, regions) -> _Merged:
+    """Merge the chunk results into global arrays with global ids."""
+    n = len(xyz)
     facade = np.zeros(n, bool)
     prim = np.full(n, -1, np.int32)
     ptype = np.zeros(n, np.uint8)
@@ -211,12 +241,17 @@ def recognize_facades(cloud: PointCloud, footprints: FootprintSet | None = None,
             fpoints[f.id] = pts
             facades.append(f)
         next_prim += len(res.primitives)
-    report(progress, "parametric resampling and LOD1", 0.88)
-    # ---- parametric resampling
+    return _Merged(facade, prim, ptype, fid, opening, tuple(facades), next_prim, surfaces, fpoints)
+
+
+def _resample(m: _Merged, xyz: np.ndarray, roi: np.ndarray, resample: str, resample_step: float) -> tuple:
+    """Parametric resampling of every facade: ``(points (k, 3) float64, facade id (k,) int32,
+    synthetic (k,) uint8)`` (auto: fill facades sparser than one point per ``resample_step``
+    square, thin those four times denser)."""
     rs_pts, rs_fid, rs_syn = [], [], []
     if resample != "none":
-        for f in facades:
-            pts = fpoints[f.id]
+        for f in m.facades:
+            pts = m.points[f.id]
             area = max(f.width * (f.zmax - f.zmin), 1e-6)
             density = len(pts) / area
             mode = resample
@@ -234,15 +269,8 @@ def recognize_facades(cloud: PointCloud, footprints: FootprintSet | None = None,
                 rs_pts.append(new)
                 rs_fid.append(np.full(len(new), f.id))
                 rs_syn.append(np.ones(len(new), np.uint8))
-    # ---- LOD1
-    lod1 = _lod1(xyz, roi, regions, fs, facades, surfaces, fpoints)
-    timings["total_s"] = time.perf_counter() - t0
-    report(progress, "facades done", 0.95)
     cat = (lambda a, d, e: np.concatenate(a).astype(d) if a else np.zeros(e, d))
-    return FacadeResult(cloud, fs, regions, roi, facade, prim, ptype, fid, tuple(facades),
-                        next_prim, tuple(lod1), cat(rs_pts, np.float64, (0, 3)),
-                        cat(rs_fid, np.int32, 0), cat(rs_syn, np.uint8, 0), tuple(problems),
-                        timings, "scheduler" if scheduler else executor, opening)
+    return cat(rs_pts, np.float64, (0, 3)), cat(rs_fid, np.int32, 0), cat(rs_syn, np.uint8, 0)
 
 
 def _ground_z(xyz: np.ndarray, in_roi: np.ndarray, pts: np.ndarray) -> float:
