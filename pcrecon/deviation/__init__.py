@@ -3,7 +3,9 @@
 Stages, in the order the workflow runs them:
 
 - :mod:`~pcrecon.deviation.sample_ifc`   IFC -> per-element triangle meshes -> as-designed cloud
-- :mod:`~pcrecon.deviation.registration` coarse (4PCS+LCP, FPFH+RANSAC) and fine (3D-NDT, ICP)
+- :mod:`~pcrecon.deviation.registration` coarse (level + yaw correlation, FPFH+RANSAC) and fine
+  (point-to-plane ICP, member consensus); the paper's 4PCS and 3D-NDT are in
+  :mod:`~pcrecon.deviation.baselines`, for the benchmark only
 - :mod:`~pcrecon.deviation.extract`      keep scan points in cells occupied by the design
 - :mod:`~pcrecon.deviation.m3c2`         M3C2 (Lague et al. 2013), compiled grid walk (numba)
 - :mod:`~pcrecon.deviation.members`      per-member statistics and rigid per-member fits

@@ -1,0 +1,109 @@
+"""The code's structure (issue 20): one parameter convention, baselines off the product path."""
+
+from __future__ import annotations
+
+import ast
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from pcrecon.errors import InvalidParameter
+from pcrecon.params import Params, param
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+@dataclass(frozen=True)
+class _Demo(Params):
+    what = "demo"
+    size: float = param(0.5, "m, why")
+    mode: str = param("a", "one of a, b")
+
+    def validate(self) -> None:
+        self._positive("size", unit="m")
+        self._one_of("mode", ("a", "b"))
+
+
+def test_params_base_validates_when_made_and_builds_from_dicts():
+    assert _Demo.from_dict(None) == _Demo() and _Demo.from_dict({"size": 2.0}).size == 2.0
+    assert _Demo.coerce(_Demo(size=3.0)).size == 3.0 and _Demo.coerce({"mode": "b"}).mode == "b"
+    assert list(_Demo(size=1.0).to_dict().items()) == [("size", 1.0), ("mode", "a")]
+    assert _Demo.table() == [("size", 0.5, "m, why"), ("mode", "a", "one of a, b")]
+    assert _Demo().replace(size=4.0).size == 4.0
+    for bad in ({"size": 0.0}, {"size": float("nan")}, {"size": True}, {"mode": "c"}):
+        with pytest.raises(InvalidParameter):
+            _Demo(**bad)
+    with pytest.raises(InvalidParameter, match=r"unknown demo parameter\(s\) \['sise'\]"):
+        _Demo.from_dict({"sise": 1.0})
+    with pytest.raises(InvalidParameter):
+        _Demo().replace(size=-1.0)
+    with pytest.raises(InvalidParameter):
+        _Demo.coerce([("size", 1.0)])
+
+
+def test_method_params_share_the_base():
+    from pcrecon.deviation.registration import RegistrationParams
+    from pcrecon.edges.pipeline import EdgeParams
+    from pcrecon.facades.recognize import FacadeParams
+    from pcrecon.manhattan.openings import DEFAULTS, OpeningParams
+
+    for cls in (RegistrationParams, EdgeParams, FacadeParams, OpeningParams):
+        assert issubclass(cls, Params)
+        cls()  # the defaults are valid
+    # the openings' dict of defaults is the dataclass's, in the order the reports list them
+    assert list(DEFAULTS)[:3] == ["buffer", "closed_leaf_depth", "grid"] and DEFAULTS["buffer"] == 0.20
+    assert DEFAULTS == OpeningParams().to_dict() and DEFAULTS["seen_through"] is False
+    for cls, bad in ((RegistrationParams, {"coarse": "4pcs"}), (RegistrationParams, {"fine": "ndt"}),
+                     (RegistrationParams, {"fine_voxel": 0}), (RegistrationParams, {"trim_rounds": -1}),
+                     (EdgeParams, {"voxel": -1.0}), (FacadeParams, {"tol": 0.0}),
+                     (OpeningParams, {"grid": 0.001}), (OpeningParams, {"sides": "reveal"})):
+        with pytest.raises(InvalidParameter):
+            cls(**bad)
+
+
+def test_register_rejects_unknown_options_before_any_work():
+    from pcrecon.deviation.registration import register
+
+    pts = np.zeros((10, 3))
+    with pytest.raises(InvalidParameter, match="unknown registration parameter"):
+        register(pts, pts, pts, coarse_voxels=0.2)
+    with pytest.raises(InvalidParameter, match="coarse registration"):
+        register(pts, pts, pts, params={"coarse": "4pcs"})
+
+
+def test_openings_reject_unknown_parameters_by_name():
+    from pcrecon.manhattan.openings import detect_openings
+
+    with pytest.raises(InvalidParameter, match=r"unknown opening parameter\(s\) \['buffr'\]"):
+        detect_openings(np.zeros((10, 3)), (), (), {"buffr": 0.1})
+
+
+def test_paper_baselines_are_off_the_product_path():
+    """Only bench/ and tests import pcrecon.deviation.baselines (4PCS 7/10, NDT 0/10 in our bench)."""
+    users = []
+    for f in sorted((ROOT / "pcrecon").rglob("*.py")):
+        if f.name == "baselines.py":
+            continue
+        for node in ast.walk(ast.parse(f.read_text())):
+            names = []
+            if isinstance(node, ast.ImportFrom):
+                names = [node.module or ""] + [f"{node.module}.{a.name}" for a in node.names]
+            elif isinstance(node, ast.Import):
+                names = [a.name for a in node.names]
+            if any(n.endswith("deviation.baselines") for n in names):
+                users.append(str(f.relative_to(ROOT)))
+    assert users == []
+    assert (ROOT / "pcrecon" / "deviation" / "baselines.py").is_file()  # kept for the benchmark
+
+
+def test_openings_is_a_package_of_stage_modules_of_moderate_size():
+    pkg = ROOT / "pcrecon" / "manhattan" / "openings"
+    sizes = {f.name: len(f.read_text().splitlines()) for f in pkg.glob("*.py")}
+    assert {"pipeline.py", "passes.py", "image.py", "sides.py", "evidence.py", "index.py"} <= set(sizes)
+    assert max(sizes.values()) <= 600
+    for f in pkg.glob("*.py"):
+        for node in ast.walk(ast.parse(f.read_text())):
+            if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)):
+                assert node.end_lineno - node.lineno + 1 <= 120, (f.name, node.name)
