@@ -107,3 +107,21 @@ def test_openings_is_a_package_of_stage_modules_of_moderate_size():
         for node in ast.walk(ast.parse(f.read_text())):
             if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)):
                 assert node.end_lineno - node.lineno + 1 <= 120, (f.name, node.name)
+
+
+def test_one_outlier_filter_two_engines_agree_off_the_threshold():
+    """The edges method's Open3D SOR is the geometry filter's second engine, not a twin."""
+    from pcrecon.geometry.neighbourhoods import statistical_outlier_mask
+
+    rng = np.random.default_rng(3)
+    g = np.c_[rng.uniform(0, 2, (4000, 2)), rng.normal(0, 0.002, 4000)]  # a noisy plane
+    gx, gy = np.meshgrid(np.arange(8) * 0.6, np.arange(5) * 0.6)
+    far = np.c_[gx.ravel(), gy.ravel(), np.full(40, 1.5)]  # sparse points 0.6 m apart, well off it
+    xyz = np.r_[g, far]
+    a = statistical_outlier_mask(xyz, k=8, std_ratio=2.0)
+    b = statistical_outlier_mask(xyz, k=8, std_ratio=2.0, engine="open3d")
+    assert not a[4000:].any() and not b[4000:].any()  # both drop every far point
+    assert a[:4000].mean() > 0.95 and b[:4000].mean() > 0.95
+    assert (a == b).mean() > 0.97  # differences only at the threshold
+    with pytest.raises(InvalidParameter):
+        statistical_outlier_mask(xyz, engine="pcl")

@@ -28,11 +28,11 @@ def outliers_and_spacing(xyz: np.ndarray, k: int = 16, std_ratio: float = 2.0,
                          sample: int = 20000, seed: int = 0, return_tree: bool = False):
     """Statistical outlier removal and the median nearest-neighbour distance.
 
-    Same filter as :func:`pcrecon.preprocess.statistical_outlier_mask`: a point
-    is an outlier when its mean distance to its ``k`` neighbours exceeds
-    ``mean + std_ratio * std`` of that statistic.  Open3D's parallel C++
-    implementation is used when available (2.5x less CPU than a scipy query of
-    17 neighbours); the spacing is measured on a random sample of kept points.
+    The filter is :func:`pcrecon.geometry.neighbourhoods.statistical_outlier_mask` with
+    its Open3D engine (a point is an outlier when its mean distance to its ``k``
+    neighbours exceeds ``mean + std_ratio * std`` of that statistic; 2.5x less CPU
+    than a scipy query of 17 neighbours); the spacing is measured on a random sample
+    of kept points.
 
     Returns
     -------
@@ -44,18 +44,15 @@ def outliers_and_spacing(xyz: np.ndarray, k: int = 16, std_ratio: float = 2.0,
     """
     from scipy.spatial import cKDTree
 
+    from pcrecon.geometry.neighbourhoods import statistical_outlier_mask
+
     if k < 1 or not std_ratio > 0:
         raise InvalidParameter(f"outlier removal needs k >= 1 and std_ratio > 0, got {k}, {std_ratio}")
     n = len(xyz)
     if n <= k + 1:
         keep = np.ones(n, bool)
         return (keep, float("nan"), cKDTree(xyz)) if return_tree else (keep, float("nan"))
-    import open3d as o3d
-
-    pcd = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(np.ascontiguousarray(xyz)))
-    _, ind = pcd.remove_statistical_outlier(nb_neighbors=k, std_ratio=std_ratio)
-    keep = np.zeros(n, bool)
-    keep[np.asarray(ind, np.int64)] = True
+    keep = statistical_outlier_mask(xyz, k=k, std_ratio=std_ratio, engine="open3d")
     x = xyz[keep]
     tree = cKDTree(x)
     rng = np.random.default_rng(seed)

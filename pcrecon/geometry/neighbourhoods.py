@@ -70,22 +70,43 @@ def knn(tree, q: np.ndarray, k: int) -> tuple[np.ndarray, np.ndarray]:
     return d, i.astype(np.intp)
 
 
-def statistical_outlier_mask(xyz: np.ndarray, k: int = 16, std_ratio: float = 2.0) -> np.ndarray:
+def statistical_outlier_mask(xyz: np.ndarray, k: int = 16, std_ratio: float = 2.0, *,
+                             engine: str = "scipy") -> np.ndarray:
     """Keep-mask of the statistical outlier filter (PCL's StatisticalOutlierRemoval).
 
     A point is an outlier when its mean distance to its ``k`` neighbours exceeds
     ``mean + std_ratio * std`` of that statistic over the cloud.
+
+    Parameters
+    ----------
+    engine : ``"scipy"`` or ``"open3d"``
+        ``"open3d"``: Open3D's parallel C++ filter (``remove_statistical_outlier``,
+        about 2.5x less CPU than a scipy query of k + 1 neighbours; the edges method
+        uses it).  Its neighbour count and standard deviation follow Open3D's own
+        conventions, so a point right at the threshold may be kept by one engine and
+        dropped by the other.
 
     Returns
     -------
     (n,) bool
         True for points to keep.
     """
+    xyz = _check(xyz)
+    if k < 1 or not std_ratio > 0:
+        raise InvalidParameter(f"statistical outlier removal needs k >= 1 and std_ratio > 0, got k={k}, std_ratio={std_ratio}")
+    if engine not in ("scipy", "open3d"):
+        raise InvalidParameter(f"outlier filter engine must be 'scipy' or 'open3d', got {engine!r}")
+    if engine == "open3d":
+        from pcrecon.errors import require
+
+        o3d = require("open3d", "pcrecon[deviation]")
+        pcd = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(np.ascontiguousarray(xyz)))
+        _, ind = pcd.remove_statistical_outlier(nb_neighbors=k, std_ratio=std_ratio)
+        keep = np.zeros(len(xyz), bool)
+        keep[np.asarray(ind, np.int64)] = True
+        return keep
     from scipy.spatial import cKDTree
 
-    xyz = _check(xyz)
-    if k < 1 or std_ratio <= 0:
-        raise InvalidParameter(f"statistical outlier removal needs k >= 1 and std_ratio > 0, got k={k}, std_ratio={std_ratio}")
     if len(xyz) <= k:
         return np.ones(len(xyz), dtype=bool)
     d, _ = cKDTree(xyz).query(xyz, k=k + 1, workers=-1)
