@@ -46,10 +46,12 @@ def test_params_base_validates_when_made_and_builds_from_dicts():
 def test_method_params_share_the_base():
     from pcrecon.deviation.registration import RegistrationParams
     from pcrecon.edges.pipeline import EdgeParams
+    from pcrecon.facades.openings import OPENING_PARAMS, FacadeOpeningParams
     from pcrecon.facades.recognize import FacadeParams
     from pcrecon.manhattan.openings import DEFAULTS, OpeningParams
 
-    for cls in (RegistrationParams, EdgeParams, FacadeParams, OpeningParams):
+    assert OPENING_PARAMS["behind"] == 1.2 and OPENING_PARAMS["min_sides"] == 2
+    for cls in (RegistrationParams, EdgeParams, FacadeParams, OpeningParams, FacadeOpeningParams):
         assert issubclass(cls, Params)
         cls()  # the defaults are valid
     # the openings' dict of defaults is the dataclass's, in the order the reports list them
@@ -58,7 +60,8 @@ def test_method_params_share_the_base():
     for cls, bad in ((RegistrationParams, {"coarse": "4pcs"}), (RegistrationParams, {"fine": "ndt"}),
                      (RegistrationParams, {"fine_voxel": 0}), (RegistrationParams, {"trim_rounds": -1}),
                      (EdgeParams, {"voxel": -1.0}), (FacadeParams, {"tol": 0.0}),
-                     (OpeningParams, {"grid": 0.001}), (OpeningParams, {"sides": "reveal"})):
+                     (OpeningParams, {"grid": 0.001}), (OpeningParams, {"sides": "reveal"}),
+                     (FacadeOpeningParams, {"max_solid": 1.5}), (FacadeOpeningParams, {"min_sides": 5})):
         with pytest.raises(InvalidParameter):
             cls(**bad)
 

@@ -38,51 +38,57 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from pcrecon.params import Params, param
+
 #: Parameters of the opening analysis, with the reason for each value.
-OPENING_PARAMS = {
-    # on-plane band: 3 sigma of the wall's own residuals, at least 1 cm (sub-cm planes
-    # are rarer than scanner noise), at most the recognizer's tolerance
-    "band_sigmas": 3.0,
-    "band_min": 0.01,
-    # depth window around the plane that can hold opening evidence: recesses and glass
-    # 5-40 cm, interiors seen through the glass up to ~1 m behind in the window region;
-    # frames protrude a few cm; further points belong to other objects
-    "behind": 1.2,
-    "front": 0.3,
-    # rooms seen through the glass: points this far behind an opening are in it
-    "see_through": 8.0,
-    # a parallel plane this far in front of the wall at most is a wall part (pilaster,
-    # cornice, band); balconies and parapets stand farther out
-    "front_part": 0.5,
-    # grid cell: 1.5x the point spacing (every cell of a sampled surface holds a point),
-    # not below 3 cm
-    "cell_spacings": 1.5,
-    "cell_min": 0.03,
-    # frames and mullions up to ~2 x 0.12 m wide are closed over
-    "close_radius": 0.12,
-    # the smallest opening: a 0.4 x 0.5 m window; narrower regions are seams, joints,
-    # drain pipes
-    "min_side": 0.35,
-    "min_area": 0.2,
-    # wall cells inside the region's bounding rectangle: a window under a roof's slope or
-    # a gable triangle has up to half; more is not an opening
-    "max_solid": 0.5,
-    # up to this much wall in the rectangle (frames, mullions, the closing's misses) the
-    # whole rectangle is the opening
-    "rect_solid": 0.12,
-    # a region is an opening when wall borders it on this many of its four sides (a door
-    # on the ground, under an awning's shadow, still has wall left and right; a set-back
-    # band at the facade's edge has one); a side is walled when, in the strip of
-    # side_width along it, points were seen on side_seen of the cells and side_wall of
-    # those are wall
-    "min_sides": 2,
-    "side_width": 0.3,
-    "side_seen": 0.2,
-    "side_wall": 0.5,
-    # the grid reaches this far beyond the wall's points (wall strips just outside it
-    # still border the openings)
-    "margin": 0.5,
-}
+@dataclass(frozen=True)
+class FacadeOpeningParams(Params):
+    """Parameters of the facade openings (metres, fractions); validated when made."""
+
+    what = "facade opening"
+
+    band_sigmas: float = param(3.0, "on-plane band: this many sigma of the wall's own residuals (at least "
+                                    "band_min, at most the recognizer's tolerance)")
+    band_min: float = param(0.01, "m, narrowest on-plane band (sub-cm planes are rarer than scanner noise)")
+    behind: float = param(1.2, "m, depth behind the plane that can hold opening evidence: recesses and glass "
+                               "5-40 cm, interiors seen through the glass up to ~1 m behind")
+    front: float = param(0.3, "m, in front of the plane (frames protrude a few cm; further points belong to "
+                              "other objects)")
+    see_through: float = param(8.0, "m, rooms seen through the glass: points this far behind an opening are in it")
+    front_part: float = param(0.5, "m, a parallel plane at most this far in front of the wall is a wall part "
+                                   "(pilaster, cornice, band); balconies and parapets stand farther out")
+    cell_spacings: float = param(1.5, "grid cell in point spacings (every cell of a sampled surface holds a "
+                                      "point)")
+    cell_min: float = param(0.03, "m, smallest grid cell")
+    close_radius: float = param(0.12, "m, frames and mullions up to ~2 x this wide are closed over")
+    min_side: float = param(0.35, "m, smallest opening side (a 0.4 x 0.5 m window; narrower regions are "
+                                  "seams, joints, drain pipes)")
+    min_area: float = param(0.2, "m^2, smallest opening area")
+    max_solid: float = param(0.5, "share of wall cells inside a region's bounding rectangle above which it is "
+                                  "no opening (a window under a roof's slope or a gable triangle has up to half)")
+    rect_solid: float = param(0.12, "up to this share of wall in the rectangle (frames, mullions, the "
+                                    "closing's misses) the whole rectangle is the opening")
+    min_sides: int = param(2, "of its four sides, this many must be walled (a door on the ground, under an "
+                              "awning's shadow, still has wall left and right; a set-back band at the "
+                              "facade's edge has one)")
+    side_width: float = param(0.3, "m, strip along a side in which it is tested for wall")
+    side_seen: float = param(0.2, "a side is walled when points were seen on this share of its strip's cells ...")
+    side_wall: float = param(0.5, "... and this share of those are wall")
+    margin: float = param(0.5, "m, the grid reaches this far beyond the wall's points (wall strips just "
+                               "outside it still border the openings)")
+
+    def validate(self) -> None:
+        self._positive("band_sigmas", "band_min", "behind", "front", "see_through", "front_part", "cell_spacings",
+                       "cell_min", "close_radius", "min_side", "min_area", "side_width", "margin")
+        for name in ("max_solid", "rect_solid", "side_seen", "side_wall"):
+            v = getattr(self, name)
+            self._require(0 <= v <= 1, f"facade opening parameter {name!r} must be in [0, 1], got {v!r}")
+        self._require(self.min_sides in (0, 1, 2, 3, 4),
+                      f"facade opening parameter 'min_sides' must be 0..4, got {self.min_sides!r}")
+
+
+#: the defaults as a dict
+OPENING_PARAMS: dict = FacadeOpeningParams().to_dict()
 
 
 @dataclass(frozen=True)
@@ -128,7 +134,7 @@ class PlaneFrame:
 
 
 def refit_plane(P: np.ndarray, members: np.ndarray, normal: np.ndarray, tol: float,
-                params: dict = OPENING_PARAMS) -> PlaneFrame | None:
+                params: FacadeOpeningParams | dict | None = None) -> PlaneFrame | None:
     """Least-squares plane of a primitive's members within ``tol``, with its noise band.
 
     Parameters
@@ -138,6 +144,7 @@ def refit_plane(P: np.ndarray, members: np.ndarray, normal: np.ndarray, tol: flo
     normal : (3,) float64 the primitive's normal
     tol : float the recognizer's inlier distance (m)
     """
+    params = FacadeOpeningParams.coerce(params)
     Q = P[members]
     if len(Q) < 10:
         return None
@@ -146,7 +153,7 @@ def refit_plane(P: np.ndarray, members: np.ndarray, normal: np.ndarray, tol: flo
     for _ in range(3):  # a few trimmed refits: members carry frames and glass within tol
         d = (Q - c) @ n
         mad = 1.4826 * np.median(np.abs(d - np.median(d)))
-        band = float(np.clip(params["band_sigmas"] * mad, params["band_min"], tol))
+        band = float(np.clip(params.band_sigmas * mad, params.band_min, tol))
         keep = np.abs(d - np.median(d)) <= band
         if keep.sum() < 10:
             return None
@@ -182,7 +189,7 @@ def orient_frame(frame: PlaneFrame, P: np.ndarray, members: np.ndarray,
 
 def find_openings(P: np.ndarray, members: np.ndarray, frame: PlaneFrame, spacing: float,
                   forced_off: np.ndarray | None = None, forced_on: np.ndarray | None = None,
-                  params: dict = OPENING_PARAMS) -> tuple[np.ndarray, list[Opening]]:
+                  params: FacadeOpeningParams | dict | None = None) -> tuple[np.ndarray, list[Opening]]:
     """Points of the chunk that lie in an opening of the (oriented) facade plane ``frame``.
 
     Parameters
@@ -204,6 +211,7 @@ def find_openings(P: np.ndarray, members: np.ndarray, frame: PlaneFrame, spacing
         ``see_through`` metres)
     openings : list of Opening
     """
+    params = FacadeOpeningParams.coerce(params)
     from scipy import ndimage
 
     mask = np.zeros(len(P), bool)
@@ -211,12 +219,12 @@ def find_openings(P: np.ndarray, members: np.ndarray, frame: PlaneFrame, spacing
     u, w, d = R @ frame.u, R @ frame.w, R @ frame.normal
     # the grid reaches a little beyond the primitive: wall strips just outside it
     # (returns, other planes at the same depth) still border the openings
-    mg = params["margin"]
+    mg = params.margin
     u0, u1 = u[members].min() - mg, u[members].max() + mg
     w0, w1 = w[members].min() - mg, w[members].max() + mg
     idx = np.flatnonzero((u >= u0) & (u <= u1) & (w >= w0) & (w <= w1)
-                         & (d >= -params["behind"]) & (d <= params["front"]))
-    g = max(params["cell_spacings"] * spacing, params["cell_min"])
+                         & (d >= -params.behind) & (d <= params.front))
+    g = max(params.cell_spacings * spacing, params.cell_min)
     nu, nw = int((u1 - u0) / g) + 1, int((w1 - w0) / g) + 1
     if nu < 3 or nw < 3 or nu * nw > 25_000_000:
         return mask, []
@@ -236,13 +244,13 @@ def find_openings(P: np.ndarray, members: np.ndarray, frame: PlaneFrame, spacing
     n_on = np.bincount(cell[on], minlength=nu * nw).reshape(nu, nw)
     n_off = np.bincount(cell[off], minlength=nu * nw).reshape(nu, nw)
     wall = n_on > n_off
-    r = max(1, int(round(params["close_radius"] / g)))
+    r = max(1, int(round(params.close_radius / g)))
     st = np.ones((2 * r + 1, 2 * r + 1), bool)
     # padded so that the closing does not erode regions at the grid's border
     closed = ndimage.binary_closing(np.pad(n_off > n_on, r, mode="edge"), st)[r:-r, r:-r]
     lab, k = ndimage.label(ndimage.binary_fill_holes(closed))
     seen = (n_on + n_off) > 0
-    k_side = max(2, int(round(params["side_width"] / g)))
+    k_side = max(2, int(round(params.side_width / g)))
     openings = []
     cells = np.zeros_like(lab)  # opening number of every cell, 0 none
     for c, sl in enumerate(ndimage.find_objects(lab), start=1):
@@ -252,15 +260,15 @@ def find_openings(P: np.ndarray, members: np.ndarray, frame: PlaneFrame, spacing
         # wall inside the bounding rectangle: glass without returns leaves empty cells,
         # which say nothing; wall cells say the region is not a rectangle of opening
         solid = (wall[sl] & ~region).mean()
-        if area < params["min_area"] or min(su, sw) < params["min_side"] \
-                or solid > params["max_solid"]:
+        if area < params.min_area or min(su, sw) < params.min_side \
+                or solid > params.max_solid:
             continue
-        if _walled_sides(wall, seen, sl, k_side, params) < params["min_sides"]:
+        if _walled_sides(wall, seen, sl, k_side, params) < params.min_sides:
             continue
         # a rectangle takes its whole box (the frames around its glass too); any other
         # shape (a window under a roof's slope) only its own cells
         take = region | ~wall[sl]
-        if solid <= params["rect_solid"]:
+        if solid <= params.rect_solid:
             near = ndimage.binary_dilation(region, st)
             take |= near
         cells[sl][take & (cells[sl] == 0)] = c
@@ -273,14 +281,14 @@ def find_openings(P: np.ndarray, members: np.ndarray, frame: PlaneFrame, spacing
     mask[idx] = cells[iu, iw] > 0
     # what lies farther behind in an opening's cells was seen through it (an interior)
     far = np.flatnonzero((u >= u0) & (u <= u1) & (w >= w0) & (w <= w1)
-                         & (d < -params["behind"]) & (d >= -params["see_through"]))
+                         & (d < -params.behind) & (d >= -params.see_through))
     fu = np.clip(((u[far] - u0) / g).astype(np.int64), 0, nu - 1)
     fw = np.clip(((w[far] - w0) / g).astype(np.int64), 0, nw - 1)
     mask[far] = cells[fu, fw] > 0
     return mask, openings
 
 
-def _walled_sides(wall: np.ndarray, seen: np.ndarray, sl: tuple, k: int, params: dict) -> int:
+def _walled_sides(wall: np.ndarray, seen: np.ndarray, sl: tuple, k: int, params: FacadeOpeningParams) -> int:
     """Sides of the box ``sl`` bordered by wall.
 
     The strip of ``k`` cells just outside each side is looked at; cells without points say
@@ -296,7 +304,7 @@ def _walled_sides(wall: np.ndarray, seen: np.ndarray, sl: tuple, k: int, params:
     for s, length in zip(sides, (b1 - b0, b1 - b0, a1 - a0, a1 - a0)):
         sn, wl = seen[s], wall[s]
         full = k * length
-        if sn.sum() >= params["side_seen"] * full and wl.sum() >= params["side_wall"] * sn.sum():
+        if sn.sum() >= params.side_seen * full and wl.sum() >= params.side_wall * sn.sum():
             n += 1
     return n
 
@@ -321,7 +329,7 @@ def _related_planes(P, mb, frame, planes, fits, members, done, params):
         if p.id in done or abs(fits[p.id][1].normal @ frame.normal) < cos5:
             continue
         off = float(np.median((P[members[p.id]] - frame.origin) @ frame.normal))
-        if -params["see_through"] <= off <= params["front_part"]:
+        if -params.see_through <= off <= params.front_part:
             cand[p.id] = off
     uw = _uw(P[mb], frame)
     lo, hi = uw.min(axis=0) - 0.5, uw.max(axis=0) + 0.5
@@ -352,7 +360,7 @@ def _related_planes(P, mb, frame, planes, fits, members, done, params):
 
 def opening_filter(primitives: list, fits: list, P: np.ndarray, prim: np.ndarray, spacing: float,
                    tol: float, vertical_eps: float, stations: np.ndarray | None = None,
-                   params: dict = OPENING_PARAMS) -> tuple[list, np.ndarray]:
+                   params: FacadeOpeningParams | dict | None = None) -> tuple[list, np.ndarray]:
     """Openings of every facade plane of a chunk, and the wall parts at other depths.
 
     For each facade plane, largest first: re-fit it tightly, orient it to the viewer,
@@ -378,6 +386,7 @@ def opening_filter(primitives: list, fits: list, P: np.ndarray, prim: np.ndarray
     primitives : list, with ``is_facade`` / ``reason`` updated
     mask : (n,) bool, points in an opening of some facade
     """
+    params = FacadeOpeningParams.coerce(params)
     from dataclasses import replace
 
     mask = np.zeros(len(P), bool)
@@ -413,7 +422,7 @@ def opening_filter(primitives: list, fits: list, P: np.ndarray, prim: np.ndarray
                 out[pid] = replace(out[pid], is_facade=False,
                                    reason=f"in (or seen through) an opening of facade plane {big.id} "
                                           f"({offs[pid]:+.2f} m off it)")
-            elif offs[pid] >= -params["behind"]:
+            elif offs[pid] >= -params.behind:
                 # wall at another depth: its points join the facade they are part of
                 prim[members[pid]] = big.id
                 out[pid] = replace(out[pid], is_facade=False, n_points=0,

@@ -309,9 +309,10 @@ def recognize_chunk(xyz: np.ndarray, roi: int = 0, index: np.ndarray | None = No
                                     zmax, width, reason))
     opening = np.zeros(m, bool)
     if prm.openings:
-        from pcrecon.facades.openings import OPENING_PARAMS, opening_filter
+        from pcrecon.facades.openings import FacadeOpeningParams, opening_filter
 
-        op = dict(OPENING_PARAMS, behind=float(prm.relief_depth or OPENING_PARAMS["behind"]))
+        op = FacadeOpeningParams()
+        op = op.replace(behind=float(prm.relief_depth or op.behind))
         primitives, opening = opening_filter(primitives, fits, P, prim, nrm.spacing, tol,
                                              prm.vertical_eps, params=op)
     elif prm.relief_depth:
