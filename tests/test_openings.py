@@ -418,3 +418,14 @@ def test_end_to_end_build_of_the_synth_office_finds_every_opening(tmp_path):
     assert {"model.obj", "wireframe.dxf", "plan.png", "report.json"} <= {p.name for p in out.iterdir()}
     rep = json.loads((out / "report.json").read_text())
     assert [o["kind"] for o in rep["openings"]] == [o.kind for o in model.openings]
+
+
+def test_a_params_object_and_its_dict_give_the_same_openings(office):
+    from pcrecon.manhattan.openings import OpeningParams
+
+    pts, faces, levels, _, res = office
+    _same(res, detect_openings_detailed(pts, faces, levels, OpeningParams()))
+    p = OpeningParams(sides="surface")
+    a = detect_openings_detailed(pts, faces, levels, p)
+    _same(a, detect_openings_detailed(pts, faces, levels, p.to_dict()))
+    assert a.parameters["sides"] == "surface" and res.parameters["sides"] == "auto"
