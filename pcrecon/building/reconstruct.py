@@ -193,8 +193,9 @@ def _run_room(job, cloud, room_params, method):
         return None, f"room {r} (storey {k}, {len(idx)} points): not modelled: {exc}"
 
 
-def _rooms(plan: BuildingPlan, jobs, results) -> tuple[list, list]:
+def _rooms(plan: BuildingPlan, jobs, results, xyz: np.ndarray | None = None) -> tuple[list, list]:
     from pcrecon.building.model import Room
+    from pcrecon.building.room_extent import extend_room
 
     rooms, notes = [], []
     first = np.cumsum([0] + [sp.count for sp in plan.splits])
@@ -218,9 +219,15 @@ def _rooms(plan: BuildingPlan, jobs, results) -> tuple[list, list]:
                          "space seen through its doorway (partially observed)")
             continue
         lv = [v.elevation for v in model.levels]
-        rooms.append(Room(len(rooms), name, k, footprint_of(model), float(min(lv, default=storey.elevation)),
-                          float(max(lv, default=storey.elevation)), model, np.asarray(st, dtype=np.float64),
-                          "partial" if partial else "full"))
+        room = Room(len(rooms), name, k, footprint_of(model), float(min(lv, default=storey.elevation)),
+                    float(max(lv, default=storey.elevation)), model, np.asarray(st, dtype=np.float64),
+                    "partial" if partial else "full")
+        if xyz is not None:
+            # the model may stop short of the room's free space (long corridors: sparse far ends)
+            room, ext = extend_room(room, plan.splits[k], r - first[k] + 1, xyz[idx], plan.params)
+            if ext:
+                notes.append(ext)
+        rooms.append(room)
         if partial:
             notes.append(f"room {name}: no scanner station inside, modelled as far as seen (partially observed)")
     return rooms, notes
@@ -318,7 +325,7 @@ def reconstruct_building(cloud, params: dict | None = None, progress=None, stati
         return out
 
     t = time.perf_counter()
-    rooms, notes = _rooms(plan, jobs, map_items(run, jobs))
+    rooms, notes = _rooms(plan, jobs, map_items(run, jobs), xyz)
     t_rooms = time.perf_counter() - t
     if not rooms:
         first = notes[0].split(": not modelled: ", 1)[-1] if notes else "no room"

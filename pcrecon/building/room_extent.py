@@ -1,0 +1,206 @@
+"""A room model that stops short of its free-space region, pushed out to the region's walls (issue 18).
+
+The single-room method bounds a side where it found no wall by the extent of the
+ceiling points it could close into one region (and its plan projection by where its
+occupancy images hold points).  On a long corridor seen from one or two stations the
+far ceiling and floor are too sparse for that (1 degree steps at 10 m: 0.4 m between
+rings), so the model ends metres before the corridor's end walls, while the
+building's free-space map (floor or ceiling seen, nothing at mid height) reaches
+them.  Here, per room with a model:
+
+1. every edge of the model's footprint is pushed outward while the room's own
+   region of the free-space map covers at least ``region_cover`` of the edge's span
+   (a doorway in the edge is narrower than that: the room does not leak into it);
+2. a push of at least ``min_push`` is refined on the room's own points at mid height:
+   the densest plane parallel to the edge within ``refine_window`` of the region's end
+   is the wall face met there (the region ends a cell or two before it: the wall mask
+   is widened); none there (the region ends at another room's region, not at a wall):
+   the region's end is kept and the note says so;
+3. the footprint is the union of the model's and the pushed strips; the model's wall
+   faces that now lie inside it (the old, open ends) are dropped with their openings,
+   and the new stretches of the outline become wall faces (floor to the model's
+   median face top), so :mod:`pcrecon.building.walls` pairs them as any other face.
+
+Nothing assumes walls along the axes: edges are pushed along their own normals.
+Frames: the room's local metres, z up.
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+
+#: name -> (default, reason).  Lengths in metres.
+EXTENT_PARAMS: dict = {
+    "region_cover": (0.6, "an edge is pushed while the room's region covers this share of its span (a doorway "
+                          "in a wall covers < 0.5 of a room side >= 2 m; a corridor's open end all of it)"),
+    "min_push": (0.30, "pushes shorter than this are the region's cell noise at a wall (1-2 cells of 5 cm "
+                       "plus the wall mask's widening), not a missed part of the room"),
+    "min_edge": (0.50, "edges shorter than this (jogs, the sides of a door reveal) are not pushed"),
+    "edge_margin": (0.10, "the span's ends are left out of the coverage and refinement strips (the "
+                          "neighbouring walls' faces and their widened mask)"),
+    "refine_window": (0.40, "the wall face is looked for this far before and beyond the region's end"),
+    "refine_bin": (0.01, "histogram bin of the wall-face refinement (the faces' noise: mm)"),
+    "refine_min_share": (0.25, "a wall face met by a push has points over this share of the span (1 cm bins "
+                               "along it; a chair leg or a door jamb has far less)"),
+    "keep_inside": (0.05, "a model face farther than this inside the pushed footprint is an old open end"),
+    "new_face_min": (0.10, "new outline stretches shorter than this are no faces (corner slivers)"),
+}
+
+
+def extent_params(params: dict | None = None) -> dict:
+    out = {k: v[0] for k, v in EXTENT_PARAMS.items()}
+    out.update({k: v for k, v in (params or {}).items() if k in EXTENT_PARAMS})
+    return out
+
+
+def _coverage(mask: np.ndarray, grid, p0: np.ndarray, u: np.ndarray, n: np.ndarray, s: np.ndarray,
+              t: float) -> float:
+    """Share of the plan points p0 + s u + t n that fall in ``mask`` cells."""
+    xy = p0 + np.outer(s, u) + t * n
+    flat, ok = grid.index(xy)
+    return float(np.mean(ok & mask.ravel()[flat]))
+
+
+def _push(mask, grid, p0, u, n, L, p) -> float:
+    """Depth (m) the room's region reaches beyond the edge p0 + [0, L] u along n; 0 when it does not."""
+    step = grid.cell / 2
+    s = np.arange(p["edge_margin"], L - p["edge_margin"] + 1e-9, step)
+    if len(s) < 2:
+        return 0.0
+    limit = float(np.hypot(*np.multiply(grid.shape, grid.cell)))
+    t, last = step, 0.0
+    while t < limit and _coverage(mask, grid, p0, u, n, s, t) >= p["region_cover"]:
+        last = t
+        t += step
+    return last
+
+
+def _face_at(P: np.ndarray, p0, u, n, L, depth, p) -> float | None:
+    """Offset along n of the wall face the room's mid-height points show near ``depth``; None if none."""
+    if not len(P):
+        return None
+    d = P[:, :2] - p0
+    s, v = d @ u, d @ n
+    w = p["refine_window"]
+    sel = (s > p["edge_margin"]) & (s < L - p["edge_margin"]) & (v > depth - w) & (v < depth + w)
+    if np.count_nonzero(sel) < 10:
+        return None
+    v, s = v[sel], s[sel]
+    b = p["refine_bin"]
+    edges = np.arange(depth - w, depth + w + b, b)
+    h = np.histogram(v, bins=edges)[0]
+    h3 = np.convolve(h, np.ones(3), mode="same")
+    k = int(np.argmax(h3))
+    near = np.abs(v - (edges[k] + b / 2)) < 1.5 * b
+    # a wall spans the edge; a leg or a jamb does not
+    cols = np.unique(np.floor(s[near] / b)).size
+    if cols < p["refine_min_share"] * (L - 2 * p["edge_margin"]) / b:
+        return None
+    return float(np.median(v[near]))
+
+
+def _ccw(poly):
+    from shapely.geometry.polygon import orient
+
+    return orient(poly, 1.0)
+
+
+def _new_faces(model, F, M, z0: float, z1: float, p: dict) -> tuple[list, set]:
+    """(new WallFaces along F's outline not on M's, ids of M's faces now inside F)."""
+    from shapely.geometry import LineString, Point
+
+    from pcrecon.model import WallFace
+
+    ring = F.exterior
+    drop = set()
+    for f in model.wall_faces:
+        c = np.asarray(f.corners, dtype=np.float64)
+        mid = c[:, :2].mean(axis=0)
+        if F.contains(Point(mid)) and ring.distance(Point(mid)) > p["keep_inside"]:
+            drop.add(int(f.id))
+    fresh = ring.difference(M.exterior.buffer(p["keep_inside"]))
+    pieces = [fresh] if fresh.geom_type == "LineString" else list(getattr(fresh, "geoms", []))
+    out, nid = [], 1 + max((int(f.id) for f in model.wall_faces), default=-1)
+    for piece in pieces:
+        xy = np.asarray(piece.coords)
+        for a, b in zip(xy[:-1], xy[1:]):
+            if np.linalg.norm(b - a) < p["new_face_min"]:
+                continue
+            if not LineString([a, b]).within(ring.buffer(1e-6)):
+                continue
+            d = (b - a) / np.linalg.norm(b - a)
+            # F is counter-clockwise: the interior is to the left of each edge
+            nin = np.array([-d[1], d[0], 0.0])
+            corners = np.array([[*a, z0], [*b, z0], [*b, z1], [*a, z1]])
+            out.append(WallFace(nid, corners, nin))
+            nid += 1
+    return out, drop
+
+
+def extend_room(room, split, label: int, P: np.ndarray, params: dict | None = None):
+    """The room pushed out to its region of the free-space map (see the module doc).
+
+    Parameters
+    ----------
+    room : :class:`pcrecon.building.model.Room` with a model
+    split : :class:`pcrecon.building.rooms.RoomSplit` of its storey; ``label`` its region (1-based)
+    P : (n, 3) float64, the room's points, local frame
+
+    Returns
+    -------
+    (room, note or None): the room unchanged (and None) when nothing was pushed.
+    """
+    from shapely.geometry import Polygon
+    from shapely.ops import unary_union
+
+    from pcrecon.building.model import polygon_area
+
+    p = extent_params(params)
+    if room.model is None or len(room.footprint) < 3:
+        return room, None
+    mask = split.labels == label
+    M = _ccw(Polygon(np.asarray(room.footprint)[:, :2]).buffer(0))
+    if M.geom_type != "Polygon" or np.count_nonzero(mask) * split.grid.cell ** 2 < M.area + p["min_push"] ** 2:
+        return room, None
+    z = [float(room.floor) + 0.5, float(room.ceiling) - 0.3]
+    mid = P[(P[:, 2] > z[0]) & (P[:, 2] < z[1])]
+    ring = np.asarray(M.exterior.coords)
+    strips, unrefined = [], 0
+    for a, b in zip(ring[:-1], ring[1:]):
+        L = float(np.linalg.norm(b - a))
+        if L < p["min_edge"]:
+            continue
+        u = (b - a) / L
+        n = np.array([u[1], -u[0]])  # outward of a counter-clockwise ring
+        depth = _push(mask, split.grid, a, u, n, L, p)
+        if depth < p["min_push"]:
+            continue
+        face = _face_at(mid, a, u, n, L, depth, p)
+        if face is None:
+            unrefined += 1
+            face = depth
+        strips.append(Polygon([a, b, b + face * n, a + face * n]))
+    if not strips:
+        return room, None
+    F = unary_union([M] + [s.buffer(0) for s in strips]).simplify(1e-3)
+    if F.geom_type != "Polygon":
+        F = max(F.geoms, key=lambda g: g.area)
+    F = _ccw(Polygon(F.exterior))
+    tops = [float(np.asarray(f.corners)[:, 2].max()) for f in room.model.wall_faces]
+    z1 = float(np.median(tops)) if tops else float(room.ceiling)
+    new, drop = _new_faces(room.model, F, M, float(room.floor), z1, p)
+    m = room.model
+    keep = [k for k, o in enumerate(m.openings) if int(o.wall_id) not in drop]
+    stats = dict(m.stats)
+    if isinstance(stats.get("openings"), (list, tuple)):
+        stats["openings"] = [stats["openings"][k] for k in keep if k < len(stats["openings"])]
+    model = replace(m, wall_faces=tuple(f for f in m.wall_faces if int(f.id) not in drop) + tuple(new),
+                    openings=tuple(m.openings[k] for k in keep), stats=stats)
+    fp = np.asarray(F.exterior.coords)[:-1]
+    fp = fp if polygon_area(fp) > 0 else fp[::-1]
+    note = (f"room {room.name}: its model stopped {F.area - M.area:.1f} m^2 short of its free space (open or "
+            f"sparsely seen ends): {len(strips)} side(s) pushed out to the walls the region meets"
+            + (f" ({unrefined} at the region's edge: no wall face there)" if unrefined else ""))
+    return replace(room, footprint=fp, model=model), note
