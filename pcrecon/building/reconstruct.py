@@ -117,15 +117,31 @@ def plan_building(xyz: np.ndarray, params: dict | None = None, stations: np.ndar
     t = time.perf_counter()
     s_of = split_by_storey(S[:, 2], storeys)
     st_of = None if stations is None else split_by_storey(np.asarray(stations)[:, 2], storeys)
-    splits = []
+    splits, failed = [], []
     for k, storey in enumerate(storeys):
         report(progress, f"building: rooms of storey {k}", 0.05 * (k + 1) / len(storeys))
         st = None if stations is None else np.asarray(stations)[st_of == k]
-        splits.append(split_rooms(S[s_of == k], storey, bp, cell, st))
+        try:
+            splits.append(split_rooms(S[s_of == k], storey, bp, cell, st))
+        except ReconstructionError as exc:
+            # one storey with no room (a roof open to the sky, an attic under a pitched roof with no
+            # level ceiling) does not void the others; a scan with no room anywhere is refused
+            failed.append(exc)
+            splits.append(_no_rooms(storey, f"storey {k} (floor {storey.elevation:.2f} m): no room modelled: {exc}"))
+    if len(failed) == len(storeys):
+        raise failed[0]
     times["rooms"] = time.perf_counter() - t
     plan = BuildingPlan(storeys, splits, None, cell, bp, {"timing": times})
     # (a single room needs no assignment: it goes the single-room path on the whole cloud)
     return plan if plan.single else with_assignment(plan, xyz)
+
+
+def _no_rooms(storey, note: str):
+    """The :class:`~pcrecon.building.rooms.RoomSplit` of a storey where no room was found: no label, one note."""
+    from pcrecon.building.rooms import PlanGrid, RoomSplit
+
+    z = np.zeros((1, 1), dtype=np.int32)
+    return RoomSplit(PlanGrid(np.zeros(2), 1.0, (1, 1)), z, z.copy(), np.zeros((1, 1), dtype=bool), (), (), (note,))
 
 
 def with_assignment(plan: BuildingPlan, xyz: np.ndarray) -> BuildingPlan:

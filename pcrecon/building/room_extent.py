@@ -42,8 +42,11 @@ EXTENT_PARAMS: dict = {
                           "neighbouring walls' faces and their widened mask)"),
     "refine_window": (0.40, "the wall face is looked for this far before and beyond the region's end"),
     "refine_bin": (0.01, "histogram bin of the wall-face refinement (the faces' noise: mm)"),
-    "refine_min_share": (0.25, "a wall face met by a push has points over this share of the span (1 cm bins "
-                               "along it; a chair leg or a door jamb has far less)"),
+    "refine_min_share": (0.5, "a wall face met by a push has points spread over this share of the edge (a "
+                              "chair leg or a door jamb far less; a doorway in the wall leaves its sides)"),
+    "refine_min_points": (10, "and at least this many points within 1.5 bins of its plane"),
+    "fit_window": (0.25, "a new face's wall is looked for this far either side of its place on the pushed outline"),
+    "fit_angle": (np.deg2rad(3.0), "a fitted face turned more than this from its place is not that wall"),
     "keep_inside": (0.05, "a model face farther than this inside the pushed footprint is an old open end"),
     "new_face_min": (0.10, "new outline stretches shorter than this are no faces (corner slivers)"),
 }
@@ -94,11 +97,43 @@ def _face_at(P: np.ndarray, p0, u, n, L, depth, p) -> float | None:
     h3 = np.convolve(h, np.ones(3), mode="same")
     k = int(np.argmax(h3))
     near = np.abs(v - (edges[k] + b / 2)) < 1.5 * b
-    # a wall spans the edge; a leg or a jamb does not
-    cols = np.unique(np.floor(s[near] / b)).size
-    if cols < p["refine_min_share"] * (L - 2 * p["edge_margin"]) / b:
+    # a wall spans the edge; a leg or a jamb does not (spread, not a count of columns: a far wall
+    # seen at 1 degree steps has a point every 0.3 m along it)
+    if np.count_nonzero(near) < p["refine_min_points"] or np.ptp(s[near]) < p["refine_min_share"] * L:
         return None
     return float(np.median(v[near]))
+
+
+def _fit_line(P: np.ndarray, a: np.ndarray, b: np.ndarray, p: dict):
+    """The segment a-b moved onto the wall face the room's mid-height points show along it (a plane fit:
+    the model's pose angle, good to a fraction of a degree over the part it saw, is metres off along a
+    corridor pushed 20 m further); (a, b) unchanged when the points do not show one face."""
+    L = float(np.linalg.norm(b - a))
+    u = (b - a) / L
+    n = np.array([-u[1], u[0]])
+    d = P[:, :2] - a
+    s, v = d @ u, d @ n
+    w = p["fit_window"]
+    sel = (s > p["edge_margin"]) & (s < L - p["edge_margin"]) & (np.abs(v) < w)
+    if np.count_nonzero(sel) < 2 * p["refine_min_points"]:
+        return a, b
+    xy, v = P[sel, :2], v[sel]
+    bins = np.arange(-w, w + p["refine_bin"], p["refine_bin"])
+    h = np.convolve(np.histogram(v, bins=bins)[0], np.ones(3), mode="same")
+    v0 = bins[int(np.argmax(h))] + p["refine_bin"] / 2
+    keep = np.abs(v - v0) < 3 * p["refine_bin"]
+    for band in (3 * p["refine_bin"], 2 * p["refine_bin"]):
+        q = xy[keep]
+        if len(q) < p["refine_min_points"] or np.ptp((q - a) @ u) < p["refine_min_share"] * L:
+            return a, b
+        c = q.mean(axis=0)
+        e = np.linalg.eigh(np.cov((q - c).T))[1][:, -1]
+        e = e if e @ u > 0 else -e
+        if abs(e @ n) > np.sin(p["fit_angle"]):
+            return a, b
+        m = np.array([-e[1], e[0]])
+        keep = np.abs((xy - c) @ m) < band
+    return c + ((a - c) @ e) * e, c + ((b - c) @ e) * e
 
 
 def _ccw(poly):
@@ -107,7 +142,7 @@ def _ccw(poly):
     return orient(poly, 1.0)
 
 
-def _new_faces(model, F, M, z0: float, z1: float, p: dict) -> tuple[list, set]:
+def _new_faces(model, F, M, P: np.ndarray, z0: float, z1: float, p: dict) -> tuple[list, set]:
     """(new WallFaces along F's outline not on M's, ids of M's faces now inside F)."""
     from shapely.geometry import LineString, Point
 
@@ -130,6 +165,7 @@ def _new_faces(model, F, M, z0: float, z1: float, p: dict) -> tuple[list, set]:
                 continue
             if not LineString([a, b]).within(ring.buffer(1e-6)):
                 continue
+            a, b = _fit_line(P, a, b, p)
             d = (b - a) / np.linalg.norm(b - a)
             # F is counter-clockwise: the interior is to the left of each edge
             nin = np.array([-d[1], d[0], 0.0])
@@ -190,7 +226,7 @@ def extend_room(room, split, label: int, P: np.ndarray, params: dict | None = No
     F = _ccw(Polygon(F.exterior))
     tops = [float(np.asarray(f.corners)[:, 2].max()) for f in room.model.wall_faces]
     z1 = float(np.median(tops)) if tops else float(room.ceiling)
-    new, drop = _new_faces(room.model, F, M, float(room.floor), z1, p)
+    new, drop = _new_faces(room.model, F, M, mid, float(room.floor), z1, p)
     m = room.model
     keep = [k for k, o in enumerate(m.openings) if int(o.wall_id) not in drop]
     stats = dict(m.stats)
