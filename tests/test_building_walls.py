@@ -347,3 +347,69 @@ def test_deterministic_and_bad_parameters_refused():
     with pytest.raises(InvalidParameter, match="default wall thickness"):
         walls_between_rooms(rooms, storeys, default_thickness=0.0)
     assert walls_between_rooms(rooms, storeys, {"grid_xy": 0.02}).parameters["max_partition"] == 0.6
+
+
+def _corridor_scene(angle, length=20.0, width=2.0, seen=6.0, model_turn=0.0):
+    """A corridor 0..length x 0..width turned by ``angle`` about the origin: its wall points at mid height
+    (every 5 cm, 2 mm noise), its free-space region (labels) and a room whose model saw only x < ``seen``
+    (the method's open end), that model turned by ``model_turn`` more than the walls."""
+    from pcrecon.building.rooms import PlanGrid, RoomSplit
+
+    c, s = np.cos(angle), np.sin(angle)
+    R = np.array([[c, -s], [s, c]])
+    rng = np.random.default_rng(0)
+    along = np.arange(0.0, length, 0.05)
+    across = np.arange(0.0, width, 0.05)
+    walls = [np.c_[along, np.zeros_like(along)], np.c_[along, np.full_like(along, width)],
+             np.c_[np.full_like(across, length), across]]
+    pts = []
+    for w in walls:
+        for z in (1.0, 1.4, 1.8):
+            pts.append(np.c_[w @ R.T + rng.normal(0, 0.002, w.shape), np.full(len(w), z)])
+    P = np.concatenate(pts)
+    cell = 0.05
+    grid = PlanGrid(np.array([-3.0, -3.0]), cell, (int(30 / cell), int(30 / cell)))
+    ii, jj = np.meshgrid(np.arange(grid.shape[0]), np.arange(grid.shape[1]), indexing="ij")
+    xy = np.c_[ii.ravel(), jj.ravel()] * cell + grid.origin + cell / 2
+    loc = xy @ R  # (the inverse turn)
+    inside = (loc[:, 0] > 0.1) & (loc[:, 0] < length - 0.1) & (loc[:, 1] > 0.1) & (loc[:, 1] < width - 0.1)
+    labels = inside.reshape(grid.shape).astype(np.int32)
+    split = RoomSplit(grid, labels, labels.copy(), labels > 0, (np.zeros((1, 3)),), (False,))
+    cm, sm = np.cos(angle + model_turn), np.sin(angle + model_turn)
+    Rm = np.array([[cm, -sm], [sm, cm]])
+    fp = np.asarray(rect(0, 0, seen, width)) @ Rm.T
+    return make_room(0, fp, 0.0, 2.7), split, P, R
+
+
+@pytest.mark.parametrize("angle, turn", [(0.0, 0.0), (np.radians(30.0), np.radians(0.8))])
+def test_a_corridor_model_short_of_its_free_space_is_pushed_to_its_end_wall(angle, turn):
+    from pcrecon.building.room_extent import extend_room
+
+    room, split, P, R = _corridor_scene(angle, model_turn=turn)
+    out, note = extend_room(room, split, 1, P)
+    assert note and "pushed out" in note
+    true = Polygon(np.asarray(rect(0, 0, 20, 2)) @ R.T)
+    got = Polygon(out.footprint)
+    assert got.intersection(true).area / got.union(true).area > 0.98
+    # the open end at x = 6 is no face any more; the end wall at x = 20 and the sides beyond 6 m are,
+    # fitted on the points (to their noise, whatever the model's own angle)
+    assert got.intersection(true).area / got.union(true).area > 0.98
+    loc = [np.asarray(f.corners)[:, :2] @ R for f in out.model.wall_faces]
+    assert not any(np.ptp(c[:, 0]) < 0.01 and 1.0 < c[0, 0] < 19.0 for c in loc)
+    ends = [c for c in loc if np.ptp(c[:, 0]) < 0.01 and c[0, 0] > 19.0]
+    assert len(ends) == 1 and abs(ends[0][0, 0] - 20.0) < 0.005
+    far = [c for c in loc if np.ptp(c[:, 1]) < 0.02 and c[:, 0].max() > 19.0]
+    assert len(far) == 2 and all(np.abs(c[:, 1] - round(c[0, 1] / 2) * 2).max() < 0.005 for c in far)
+    # a room along the pushed part pairs with it across a 12 cm partition
+    side = make_room(1, np.asarray(rect(12, -3.12, 16, -0.12)) @ R.T, 0.0, 2.7)
+    res = walls_between_rooms([out, side], [Storey(0, "00", 0.0, 2.7, (0, 1))])
+    shared = [w for w in res.walls if set(w.rooms) == {0, 1}]
+    assert len(shared) == 1 and shared[0].thickness == pytest.approx(0.12, abs=0.005)
+
+
+def test_a_room_model_covering_its_free_space_is_left_as_it_is():
+    from pcrecon.building.room_extent import extend_room
+
+    room, split, P, _ = _corridor_scene(0.0, seen=20.0)
+    out, note = extend_room(room, split, 1, P)
+    assert out is room and note is None

@@ -45,7 +45,11 @@ EXTENT_PARAMS: dict = {
     "refine_min_share": (0.5, "a wall face met by a push has points spread over this share of the edge (a "
                               "chair leg or a door jamb far less; a doorway in the wall leaves its sides)"),
     "refine_min_points": (10, "and at least this many points within 1.5 bins of its plane"),
-    "fit_window": (0.25, "a new face's wall is looked for this far either side of its place on the pushed outline"),
+    "fit_window": (0.40, "a new face's wall is looked for this far either side of its place on the pushed outline "
+                         "(the model's angle, 0.5-1 degree off, over 20 m)"),
+    "fit_piece": (2.0, "length of the pieces a new face's offset is first found on"),
+    "fit_outlier": (0.05, "pieces whose offset is farther than this from the line through the others are "
+                          "furniture or a recess, not the face"),
     "fit_angle": (np.deg2rad(3.0), "a fitted face turned more than this from its place is not that wall"),
     "keep_inside": (0.05, "a model face farther than this inside the pushed footprint is an old open end"),
     "new_face_min": (0.10, "new outline stretches shorter than this are no faces (corner slivers)"),
@@ -80,6 +84,33 @@ def _push(mask, grid, p0, u, n, L, p) -> float:
     return last
 
 
+def _peaks(v: np.ndarray, s: np.ndarray, lo: float, hi: float, span: float, p: dict) -> np.ndarray:
+    """Offsets of the faces among offsets ``v`` (positions ``s`` along the edge) over [lo, hi]: histogram
+    peaks with ``refine_min_points`` points within 1.5 bins, spread over ``refine_min_share`` of ``span``."""
+    b = p["refine_bin"]
+    edges = np.arange(lo, hi + b, b)
+    h = np.convolve(np.histogram(v, bins=edges)[0], np.ones(3), mode="same")
+    cand = np.flatnonzero((h >= p["refine_min_points"]) & (h >= np.roll(h, 1)) & (h >= np.roll(h, -1)))
+    out = []
+    for k in cand:
+        c = edges[k] + b / 2
+        near = np.abs(v - c) < 1.5 * b
+        if np.ptp(s[near]) >= p["refine_min_share"] * span:
+            out.append(c)
+    return np.asarray(out)
+
+
+def _inner_peak(v: np.ndarray, s: np.ndarray, lo: float, hi: float, span: float, p: dict, inward: float):
+    """Offset of the face nearest the room's inside (``inward``: +1 when the inside is towards +v), None if
+    none.  A partition's other face, 10-15 cm behind, may carry far more points (each wall point goes to its
+    nearest room, which can be this one; seen from the other room's station it is dense): the room's own
+    face is the first surface seen from inside, however sparse, if it runs along the edge."""
+    k = _peaks(v, s, lo, hi, span, p)
+    if not len(k):
+        return None
+    return float(k.max() if inward > 0 else k.min())
+
+
 def _face_at(P: np.ndarray, p0, u, n, L, depth, p) -> float | None:
     """Offset along n of the wall face the room's mid-height points show near ``depth``; None if none."""
     if not len(P):
@@ -92,11 +123,10 @@ def _face_at(P: np.ndarray, p0, u, n, L, depth, p) -> float | None:
         return None
     v, s = v[sel], s[sel]
     b = p["refine_bin"]
-    edges = np.arange(depth - w, depth + w + b, b)
-    h = np.histogram(v, bins=edges)[0]
-    h3 = np.convolve(h, np.ones(3), mode="same")
-    k = int(np.argmax(h3))
-    near = np.abs(v - (edges[k] + b / 2)) < 1.5 * b
+    c = _inner_peak(v, s, depth - w, depth + w, L, p, -1.0)
+    if c is None:
+        return None
+    near = np.abs(v - c) < 1.5 * b
     # a wall spans the edge; a leg or a jamb does not (spread, not a count of columns: a far wall
     # seen at 1 degree steps has a point every 0.3 m along it)
     if np.count_nonzero(near) < p["refine_min_points"] or np.ptp(s[near]) < p["refine_min_share"] * L:
@@ -106,23 +136,42 @@ def _face_at(P: np.ndarray, p0, u, n, L, depth, p) -> float | None:
 
 def _fit_line(P: np.ndarray, a: np.ndarray, b: np.ndarray, p: dict):
     """The segment a-b moved onto the wall face the room's mid-height points show along it (a plane fit:
-    the model's pose angle, good to a fraction of a degree over the part it saw, is metres off along a
-    corridor pushed 20 m further); (a, b) unchanged when the points do not show one face."""
+    the model's pose angle, good to a fraction of a degree over the part it saw, is decimetres off along
+    a corridor pushed 20 m further); (a, b) unchanged when the points do not show one face.
+
+    The face is found piece by piece along the segment (``fit_piece`` long, so a turned face is not
+    smeared over one histogram): the innermost face of each piece (:func:`_inner_peak`), a line through
+    them (pieces off it by more than ``fit_outlier``, furniture, dropped), then a total least-squares fit
+    of the points near that line.
+    """
     L = float(np.linalg.norm(b - a))
     u = (b - a) / L
     n = np.array([-u[1], u[0]])
     d = P[:, :2] - a
     s, v = d @ u, d @ n
-    w = p["fit_window"]
+    w, bin_ = p["fit_window"], p["refine_bin"]
     sel = (s > p["edge_margin"]) & (s < L - p["edge_margin"]) & (np.abs(v) < w)
     if np.count_nonzero(sel) < 2 * p["refine_min_points"]:
         return a, b
-    xy, v = P[sel, :2], v[sel]
-    bins = np.arange(-w, w + p["refine_bin"], p["refine_bin"])
-    h = np.convolve(np.histogram(v, bins=bins)[0], np.ones(3), mode="same")
-    v0 = bins[int(np.argmax(h))] + p["refine_bin"] / 2
-    keep = np.abs(v - v0) < 3 * p["refine_bin"]
-    for band in (3 * p["refine_bin"], 2 * p["refine_bin"]):
+    xy, s, v = P[sel, :2], s[sel], v[sel]
+    k = max(2, int(round(L / p["fit_piece"])))
+    cut = np.linspace(p["edge_margin"], L - p["edge_margin"], k + 1)
+    ps, pv = [], []
+    for s0, s1 in zip(cut[:-1], cut[1:]):
+        m = (s >= s0) & (s < s1)
+        c = _inner_peak(v[m], s[m], -w, w, s1 - s0, p, 1.0) if np.count_nonzero(m) >= p["refine_min_points"] else None
+        if c is not None:
+            ps.append(0.5 * (s0 + s1))
+            pv.append(c)
+    ps, pv = np.asarray(ps), np.asarray(pv)
+    ok = np.ones(len(ps), dtype=bool)
+    for _ in range(2):
+        if np.count_nonzero(ok) < 2:
+            return a, b
+        slope, icpt = np.polyfit(ps[ok], pv[ok], 1)
+        ok = np.abs(pv - (slope * ps + icpt)) < p["fit_outlier"]
+    keep = np.abs(v - (slope * s + icpt)) < 3 * bin_
+    for band in (3 * bin_, 2 * bin_):
         q = xy[keep]
         if len(q) < p["refine_min_points"] or np.ptp((q - a) @ u) < p["refine_min_share"] * L:
             return a, b
@@ -134,6 +183,59 @@ def _fit_line(P: np.ndarray, a: np.ndarray, b: np.ndarray, p: dict):
         m = np.array([-e[1], e[0]])
         keep = np.abs((xy - c) @ m) < band
     return c + ((a - c) @ e) * e, c + ((b - c) @ e) * e
+
+
+def _edge_lines(ring: np.ndarray, faces: list, p: dict) -> list:
+    """Per edge of the outline (k, 2) ccw: (point, unit direction, fitted) of its line: the line of the
+    fitted new face covering most of it (a pushed side's fit holds for the model's part of the side
+    too: the model's angle is the error), else the edge's own."""
+    lines = []
+    for a, b in zip(ring, np.roll(ring, -1, axis=0)):
+        L = float(np.linalg.norm(b - a))
+        u = (b - a) / L
+        n = np.array([-u[1], u[0]])
+        best, line = 0.5 * L, (a, u, False)
+        for f in faces:
+            c = np.asarray(f.corners, dtype=np.float64)[:2, :2]
+            fl = float(np.linalg.norm(c[1] - c[0]))
+            if np.abs((c - a) @ n).max() < p["fit_window"] and fl > best and (c[1] - c[0]) @ u > 0:
+                best, line = fl, (c[0], (c[1] - c[0]) / fl, True)
+        lines.append(line)
+    return lines
+
+
+def _outline_on_lines(ring: np.ndarray, lines: list, p: dict) -> np.ndarray:
+    """The outline with its corners at the crossings of its edges' lines."""
+    from pcrecon.geometry.polygons import line_meet
+
+    out = ring.copy()
+    for k in range(len(ring)):
+        (p0, u0, _), (p1, u1, _) = lines[k - 1], lines[k]
+        t = line_meet(p0, u0, p1, u1, parallel=np.sin(np.deg2rad(10.0)))
+        if t is not None and np.linalg.norm(p0 + t * u0 - ring[k]) < p["fit_window"]:
+            out[k] = p0 + t * u0
+    return out
+
+
+def _faces_on_lines(faces, ring: np.ndarray, lines: list, p: dict) -> list:
+    """The model's faces lying on an outline edge whose line was fitted, moved onto that line (same id:
+    their openings stay theirs)."""
+    from pcrecon.model import WallFace
+
+    out = []
+    for f in faces:
+        c = np.asarray(f.corners, dtype=np.float64)
+        for a, b, (q, e, fitted) in zip(ring, np.roll(ring, -1, axis=0), lines):
+            u = (b - a) / np.linalg.norm(b - a)
+            n = np.array([-u[1], u[0]])
+            if fitted and np.abs((c[:, :2] - a) @ n).max() < p["keep_inside"] and \
+                    abs(float(np.asarray(f.normal)[:2] @ n)) > np.cos(p["fit_angle"]):
+                xy = q + np.outer((c[:, :2] - q) @ e, e)
+                m = np.array([-e[1], e[0]])
+                f = WallFace(f.id, np.c_[xy, c[:, 2]], np.array([*(m if m @ n > 0 else -m), 0.0]))
+                break
+        out.append(f)
+    return out
 
 
 def _ccw(poly):
@@ -228,13 +330,16 @@ def extend_room(room, split, label: int, P: np.ndarray, params: dict | None = No
     z1 = float(np.median(tops)) if tops else float(room.ceiling)
     new, drop = _new_faces(room.model, F, M, mid, float(room.floor), z1, p)
     m = room.model
+    ring = np.asarray(F.exterior.coords)[:-1]
+    lines = _edge_lines(ring, new, p)
+    kept = _faces_on_lines([f for f in m.wall_faces if int(f.id) not in drop], ring, lines, p)
     keep = [k for k, o in enumerate(m.openings) if int(o.wall_id) not in drop]
     stats = dict(m.stats)
     if isinstance(stats.get("openings"), (list, tuple)):
         stats["openings"] = [stats["openings"][k] for k in keep if k < len(stats["openings"])]
-    model = replace(m, wall_faces=tuple(f for f in m.wall_faces if int(f.id) not in drop) + tuple(new),
+    model = replace(m, wall_faces=tuple(kept) + tuple(new),
                     openings=tuple(m.openings[k] for k in keep), stats=stats)
-    fp = np.asarray(F.exterior.coords)[:-1]
+    fp = _outline_on_lines(ring, lines, p)
     fp = fp if polygon_area(fp) > 0 else fp[::-1]
     note = (f"room {room.name}: its model stopped {F.area - M.area:.1f} m^2 short of its free space (open or "
             f"sparsely seen ends): {len(strips)} side(s) pushed out to the walls the region meets"
