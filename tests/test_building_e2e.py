@@ -81,3 +81,26 @@ def test_a_second_build_gives_the_same_ifc_bytes(built):
     build(d / "storey.e57", outdir=d / "again")
     build(d / "storey.e57", outdir=d / "again2")
     assert (d / "again" / "model.ifc").read_bytes() == (d / "again2" / "model.ifc").read_bytes()
+
+
+def test_fzk_haus_survey_scan_scored_against_its_ifc_spaces(shared_data):
+    """The whole pipeline on a scan simulated from a real architects' model (AC20-FZK-Haus: a station in
+    each IfcSpace, doors and windows left out), scored against its IfcSpaces.  What it can and cannot
+    give: the three ground-floor rooms closed by walls exact; the hall, kitchen and living room share one
+    open floor with no wall between them (the model separates them only by space boundaries): one room;
+    the attic under the pitched roof has no level ceiling: its storey found, its room not modelled, said."""
+    from pcrecon.building.reconstruct import reconstruct_building
+    from pcrecon.synth.ifcscan import scan_ifc_building
+
+    cloud, _, truth = scan_ifc_building(shared_data / "ifc" / "AC20-FZK-Haus.ifc", step_deg=1.0)
+    b = reconstruct_building(cloud, stations=np.asarray(truth.stations))
+    s = score(b, truth)
+    assert s.storeys_found == 2 and max(abs(np.asarray(s.storey_elevation_errors))) < 0.01
+    iou = {r.name: r.iou for r in s.rooms}
+    assert min(iou["2"], iou["3"], iou["4"]) >= 0.95
+    open_plan = [r for r in b.rooms if r.storey == 0 and r.area > 50]
+    assert len(open_plan) == 1 and s.merged == 1
+    assert any("storey 1" in n and "no room modelled" in n for n in b.notes)
+    # the walls of the closed rooms: partitions exact, exterior walls from the window reveals
+    assert sorted(abs(e) < 0.01 for e in s.partition_thickness_errors).count(True) >= 2
+    assert s.exterior_thickness_errors and max(abs(np.asarray(s.exterior_thickness_errors))) < 0.01
