@@ -349,10 +349,12 @@ def test_deterministic_and_bad_parameters_refused():
     assert walls_between_rooms(rooms, storeys, {"grid_xy": 0.02}).parameters["max_partition"] == 0.6
 
 
-def _corridor_scene(angle, length=20.0, width=2.0, seen=6.0, model_turn=0.0):
+def _corridor_scene(angle, length=20.0, width=2.0, seen=6.0, model_turn=0.0, far_face=False):
     """A corridor 0..length x 0..width turned by ``angle`` about the origin: its wall points at mid height
     (every 5 cm, 2 mm noise), its free-space region (labels) and a room whose model saw only x < ``seen``
-    (the method's open end), that model turned by ``model_turn`` more than the walls."""
+    (the method's open end), that model turned by ``model_turn`` more than the walls about its middle;
+    ``far_face``: the neighbours' faces of the partition along y = 0 (12 cm behind, 10x denser: seen from
+    their own stations) among the corridor's points, as the room split gives them."""
     from pcrecon.building.rooms import PlanGrid, RoomSplit
 
     c, s = np.cos(angle), np.sin(angle)
@@ -366,6 +368,10 @@ def _corridor_scene(angle, length=20.0, width=2.0, seen=6.0, model_turn=0.0):
     for w in walls:
         for z in (1.0, 1.4, 1.8):
             pts.append(np.c_[w @ R.T + rng.normal(0, 0.002, w.shape), np.full(len(w), z)])
+    if far_face:
+        far = np.c_[np.arange(0.0, length, 0.005), np.full(len(np.arange(0.0, length, 0.005)), -0.12)]
+        for z in (1.0, 1.4, 1.8):
+            pts.append(np.c_[far @ R.T + rng.normal(0, 0.002, far.shape), np.full(len(far), z)])
     P = np.concatenate(pts)
     cell = 0.05
     grid = PlanGrid(np.array([-3.0, -3.0]), cell, (int(30 / cell), int(30 / cell)))
@@ -377,15 +383,18 @@ def _corridor_scene(angle, length=20.0, width=2.0, seen=6.0, model_turn=0.0):
     split = RoomSplit(grid, labels, labels.copy(), labels > 0, (np.zeros((1, 3)),), (False,))
     cm, sm = np.cos(angle + model_turn), np.sin(angle + model_turn)
     Rm = np.array([[cm, -sm], [sm, cm]])
-    fp = np.asarray(rect(0, 0, seen, width)) @ Rm.T
+    base = np.asarray(rect(0, 0, seen, width), dtype=float)
+    mid = base.mean(axis=0)  # (the model's turn is about the middle of what it saw)
+    fp = (base - mid) @ Rm.T + mid @ R.T
     return make_room(0, fp, 0.0, 2.7), split, P, R
 
 
-@pytest.mark.parametrize("angle, turn", [(0.0, 0.0), (np.radians(30.0), np.radians(0.8))])
-def test_a_corridor_model_short_of_its_free_space_is_pushed_to_its_end_wall(angle, turn):
+@pytest.mark.parametrize("angle, turn, far", [(0.0, 0.0, False), (np.radians(30.0), np.radians(0.8), False),
+                                              (np.radians(30.0), np.radians(0.3), True)])
+def test_a_corridor_model_short_of_its_free_space_is_pushed_to_its_end_wall(angle, turn, far):
     from pcrecon.building.room_extent import extend_room
 
-    room, split, P, R = _corridor_scene(angle, model_turn=turn)
+    room, split, P, R = _corridor_scene(angle, model_turn=turn, far_face=far)
     out, note = extend_room(room, split, 1, P)
     assert note and "pushed out" in note
     true = Polygon(np.asarray(rect(0, 0, 20, 2)) @ R.T)

@@ -50,6 +50,8 @@ EXTENT_PARAMS: dict = {
     "fit_piece": (2.0, "length of the pieces a new face's offset is first found on"),
     "fit_outlier": (0.05, "pieces whose offset is farther than this from the line through the others are "
                           "furniture or a recess, not the face"),
+    "fit_joint": (0.08, "a fitted new face must pass this close to the model's face it continues (the model's "
+                        "faces are good to mm where it saw them; a partition's far face is 10-15 cm off)"),
     "fit_angle": (np.deg2rad(3.0), "a fitted face turned more than this from its place is not that wall"),
     "keep_inside": (0.05, "a model face farther than this inside the pushed footprint is an old open end"),
     "new_face_min": (0.10, "new outline stretches shorter than this are no faces (corner slivers)"),
@@ -267,7 +269,13 @@ def _new_faces(model, F, M, P: np.ndarray, z0: float, z1: float, p: dict) -> tup
                 continue
             if not LineString([a, b]).within(ring.buffer(1e-6)):
                 continue
-            a, b = _fit_line(P, a, b, p)
+            fa, fb = _fit_line(P, a, b, p)
+            # where the segment continues a face of the model, the model saw that wall: a fit that
+            # leaves it there found another surface (a partition's far face), not an angle correction
+            joint = [x for x, y in ((a, fa), (b, fb)) if M.exterior.distance(Point(x)) < p["keep_inside"] + 0.01]
+            if all(np.linalg.norm(x - y) <= p["fit_joint"] for x, y in ((a, fa), (b, fb))
+                   if any(x is j for j in joint)):
+                a, b = fa, fb
             d = (b - a) / np.linalg.norm(b - a)
             # F is counter-clockwise: the interior is to the left of each edge
             nin = np.array([-d[1], d[0], 0.0])
