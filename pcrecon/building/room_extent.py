@@ -246,9 +246,10 @@ def _ccw(poly):
     return orient(poly, 1.0)
 
 
-def _new_faces(model, F, M, P: np.ndarray, z0: float, z1: float, p: dict) -> tuple[list, set]:
+def _new_faces(model, F, M, P: np.ndarray, z0: float, z1: float, p: dict, open_ends=()) -> tuple[list, set]:
     """(new WallFaces along F's outline not on M's, ids of M's faces now inside F)."""
     from shapely.geometry import LineString, Point
+    from shapely.ops import unary_union
 
     from pcrecon.model import WallFace
 
@@ -260,6 +261,9 @@ def _new_faces(model, F, M, P: np.ndarray, z0: float, z1: float, p: dict) -> tup
         if F.contains(Point(mid)) and ring.distance(Point(mid)) > p["keep_inside"]:
             drop.add(int(f.id))
     fresh = ring.difference(M.exterior.buffer(p["keep_inside"]))
+    if open_ends:
+        # a push that met no wall ended at another room's region: no face there
+        fresh = fresh.difference(unary_union([LineString(e).buffer(p["keep_inside"]) for e in open_ends]))
     pieces = [fresh] if fresh.geom_type == "LineString" else list(getattr(fresh, "geoms", []))
     out, nid = [], 1 + max((int(f.id) for f in model.wall_faces), default=-1)
     for piece in pieces:
@@ -313,7 +317,7 @@ def extend_room(room, split, label: int, P: np.ndarray, params: dict | None = No
     z = [float(room.floor) + 0.5, float(room.ceiling) - 0.3]
     mid = P[(P[:, 2] > z[0]) & (P[:, 2] < z[1])]
     ring = np.asarray(M.exterior.coords)
-    strips, unrefined = [], 0
+    strips, unrefined, open_ends = [], 0, []
     for a, b in zip(ring[:-1], ring[1:]):
         L = float(np.linalg.norm(b - a))
         if L < p["min_edge"]:
@@ -327,6 +331,7 @@ def extend_room(room, split, label: int, P: np.ndarray, params: dict | None = No
         if face is None:
             unrefined += 1
             face = depth
+            open_ends.append([a + face * n, b + face * n])
         strips.append(Polygon([a, b, b + face * n, a + face * n]))
     if not strips:
         return room, None
@@ -336,7 +341,7 @@ def extend_room(room, split, label: int, P: np.ndarray, params: dict | None = No
     F = _ccw(Polygon(F.exterior))
     tops = [float(np.asarray(f.corners)[:, 2].max()) for f in room.model.wall_faces]
     z1 = float(np.median(tops)) if tops else float(room.ceiling)
-    new, drop = _new_faces(room.model, F, M, mid, float(room.floor), z1, p)
+    new, drop = _new_faces(room.model, F, M, mid, float(room.floor), z1, p, open_ends)
     m = room.model
     ring = np.asarray(F.exterior.coords)[:-1]
     lines = _edge_lines(ring, new, p)
