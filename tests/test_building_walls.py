@@ -422,3 +422,20 @@ def test_a_room_model_covering_its_free_space_is_left_as_it_is():
     room, split, P, _ = _corridor_scene(0.0, seen=20.0)
     out, note = extend_room(room, split, 1, P)
     assert out is room and note is None
+
+
+def test_a_push_that_meets_another_rooms_region_and_no_wall_makes_no_face_there():
+    from dataclasses import replace
+
+    from pcrecon.building.room_extent import extend_room
+
+    room, split, P, R = _corridor_scene(0.0)
+    # the corridor cut in two at x = 14 (a neck between two stations' regions): no wall there
+    cells = np.indices(split.labels.shape)[0] * split.grid.cell + split.grid.origin[0] + split.grid.cell / 2
+    labels = np.where((split.labels == 1) & (cells > 14.0), 2, split.labels).astype(np.int32)
+    out, note = extend_room(room, replace(split, labels=labels), 1, P)
+    assert note and "no wall face there" in note
+    x = np.asarray(out.footprint)[:, 0]
+    assert 13.8 < x.max() < 14.1
+    across = [np.asarray(f.corners) for f in out.model.wall_faces if np.ptp(np.asarray(f.corners)[:, 0]) < 0.01]
+    assert [round(float(c[0, 0])) for c in across] == [0]
