@@ -402,7 +402,6 @@ def test_a_corridor_model_short_of_its_free_space_is_pushed_to_its_end_wall(angl
     assert got.intersection(true).area / got.union(true).area > 0.98
     # the open end at x = 6 is no face any more; the end wall at x = 20 and the sides beyond 6 m are,
     # fitted on the points (to their noise, whatever the model's own angle)
-    assert got.intersection(true).area / got.union(true).area > 0.98
     loc = [np.asarray(f.corners)[:, :2] @ R for f in out.model.wall_faces]
     assert not any(np.ptp(c[:, 0]) < 0.01 and 1.0 < c[0, 0] < 19.0 for c in loc)
     ends = [c for c in loc if np.ptp(c[:, 0]) < 0.01 and c[0, 0] > 19.0]
