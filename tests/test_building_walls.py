@@ -6,7 +6,7 @@ Unit level: rooms made by hand (exact numbers).  Generated buildings
 
 import numpy as np
 import pytest
-from shapely.geometry import Polygon
+from shapely.geometry import Point, Polygon
 from shapely.ops import unary_union
 
 from pcrecon.building.model import OUTSIDE, Room, Storey
@@ -408,6 +408,19 @@ def test_a_corridor_model_short_of_its_free_space_is_pushed_to_its_end_wall(angl
     assert len(ends) == 1 and abs(ends[0][0, 0] - 20.0) < 0.005
     far = [c for c in loc if np.ptp(c[:, 1]) < 0.02 and c[:, 0].max() > 19.0]
     assert len(far) == 2 and all(np.abs(c[:, 1] - round(c[0, 1] / 2) * 2).max() < 0.005 for c in far)
+    # the space's body grew with it: its volume, floor and ceiling are those of the pushed footprint
+    # (the IfcSpace body and Qto volume are drawn from the solid, the FootPrint from the footprint)
+    area = got.area
+    assert out.model.solid.volume == pytest.approx(area * 2.7, rel=0.005)
+    assert out.volume == pytest.approx(area * 2.7, rel=0.005)
+    for kind, z in (("floor", 0.0), ("ceiling", 2.7)):
+        lv = [lv for lv in out.model.levels if lv.kind == kind]
+        assert len(lv) == 1 and lv[0].elevation == pytest.approx(z, abs=1e-6)
+        assert sum(Polygon(q[:, :2]).area for q in lv[0].polygons) == pytest.approx(area, rel=0.005)
+    v = np.asarray(out.model.solid.vertices)
+    inside = Polygon(out.footprint).buffer(1e-6)
+    assert all(inside.covers(Point(x, y)) for x, y in v[:, :2])
+    assert np.asarray(out.model.wireframe).shape[1:] == (2, 3) and len(out.model.corners) >= 8
     # a room along the pushed part pairs with it across a 12 cm partition
     side = make_room(1, np.asarray(rect(12, -3.12, 16, -0.12)) @ R.T, 0.0, 2.7)
     res = walls_between_rooms([out, side], [Storey(0, "00", 0.0, 2.7, (0, 1))])

@@ -19,7 +19,11 @@ them.  Here, per room with a model:
 3. the footprint is the union of the model's and the pushed strips; the model's wall
    faces that now lie inside it (the old, open ends) are dropped with their openings,
    and the new stretches of the outline become wall faces (floor to the model's
-   median face top), so :mod:`pcrecon.building.walls` pairs them as any other face.
+   median face top), so :mod:`pcrecon.building.walls` pairs them as any other face;
+4. the model's interior solid grows with it (the pushed part of the footprint extruded
+   from the floor to that face top, united with the old solid and cut to the new
+   footprint), and its corners, levels and wireframe are derived again from it, so the
+   space's body and quantities (volume, areas) agree with its footprint and walls.
 
 Nothing assumes walls along the axes: edges are pushed along their own normals.
 Frames: the room's local metres, z up.
@@ -289,6 +293,41 @@ def _new_faces(model, F, M, P: np.ndarray, z0: float, z1: float, p: dict, open_e
     return out, drop
 
 
+def _grown_model(m, fp: np.ndarray, M, z0: float, z1: float, faces: tuple, openings: tuple):
+    """``m`` with its solid grown over the footprint ``fp`` ((k, 2), counter-clockwise)
+    beyond the old footprint ``M`` (shapely) from ``z0`` to ``z1``; corners, levels and
+    the wireframe derived from the new solid, ``faces``/``openings`` as given."""
+    import manifold3d as m3d
+    from shapely.geometry import Polygon
+
+    from pcrecon.anyangle.reconstruct import _wire
+    from pcrecon.anyangle.solid import polyhedron_corners, prism
+    from pcrecon.manhattan.wireframe import levels as solid_levels
+    from pcrecon.model import Mesh
+    from pcrecon.synth.scene import manifold_to_mesh
+
+    v, f = np.asarray(m.solid.vertices, float), np.asarray(m.solid.faces)
+    old = m3d.Manifold(m3d.Mesh64(vert_properties=np.ascontiguousarray(v),
+                                  tri_verts=np.ascontiguousarray(f, dtype=np.uint64)))
+    F = Polygon(fp).buffer(0)
+    # The added part overlaps the old solid by a millimetre: touching operands of a
+    # manifold3d union stay apart (an internal double face), overlapping ones merge.
+    added = F.difference(M).buffer(1e-3, join_style=2).intersection(F)
+    pieces = [old]
+    for g in getattr(added, "geoms", [added]):
+        if g.geom_type == "Polygon" and g.area > 1e-6:
+            pieces.append(prism(_ccw(Polygon(g.exterior)).exterior.coords[:-1], z0, z1))
+    lo, hi = float(v[:, 2].min()) - 1.0, float(v[:, 2].max()) + 1.0
+    solid = m3d.Manifold.batch_boolean(pieces, m3d.OpType.Add) ^ prism(np.asarray(_ccw(F).exterior.coords)[:-1], lo, hi)
+    sv, sf = manifold_to_mesh(solid)
+    mesh = Mesh(sv, sf)
+    if not len(sf) or mesh.volume <= 0:
+        return None
+    wire, kinds = _wire(mesh, openings)
+    return replace(m, solid=mesh, corners=polyhedron_corners(sv, sf), levels=tuple(solid_levels(mesh)),
+                   wall_faces=faces, openings=openings, wireframe=wire, wireframe_kinds=kinds)
+
+
 def extend_room(room, split, label: int, P: np.ndarray, params: dict | None = None):
     """The room pushed out to its region of the free-space map (see the module doc).
 
@@ -350,10 +389,13 @@ def extend_room(room, split, label: int, P: np.ndarray, params: dict | None = No
     stats = dict(m.stats)
     if isinstance(stats.get("openings"), (list, tuple)):
         stats["openings"] = [stats["openings"][k] for k in keep if k < len(stats["openings"])]
-    model = replace(m, wall_faces=tuple(kept) + tuple(new),
-                    openings=tuple(m.openings[k] for k in keep), stats=stats)
     fp = _outline_on_lines(ring, lines, p)
     fp = fp if polygon_area(fp) > 0 else fp[::-1]
+    faces, openings = tuple(kept) + tuple(new), tuple(m.openings[k] for k in keep)
+    grown = _grown_model(replace(m, stats=stats), np.asarray(fp)[:, :2], M, float(room.floor), z1, faces, openings)
+    if grown is None:
+        return room, None
+    model = grown
     note = (f"room {room.name}: its model stopped {F.area - M.area:.1f} m^2 short of its free space (open or "
             f"sparsely seen ends): {len(strips)} side(s) pushed out to the walls the region meets"
             + (f" ({unrefined} at the region's edge: no wall face there)" if unrefined else ""))
