@@ -6,14 +6,18 @@
 2. ``storeys``: floor and ceiling levels, one storey per floor level
    (:func:`pcrecon.building.storeys.find_storeys`), the scan split per storey;
 3. ``rooms``: each storey's free-space map split at doorways
-   (:func:`pcrecon.building.rooms.split_rooms`), every point given its room.
+   (:func:`pcrecon.building.rooms.split_rooms`), every point given its room; a storey
+   with no room (a roof open to the sky, an attic with no level ceiling) is kept with a
+   note and no rooms (a scan with no room in any storey is refused).
 
 :func:`reconstruct_building` then:
 
 4. ``room models``: each room's cloud (its points, its stations) reconstructed
    by the per-room method (default :func:`pcrecon.manhattan.reconstruct.reconstruct`),
    rooms as independent jobs on :func:`pcrecon.parallel.map_items` (same result
-   in any order); a room the method cannot model is left out with a note;
+   in any order); a room the method cannot model is left out with a note; a model
+   that stops short of its room's free space (a long corridor's sparse far ends) is
+   pushed out to the walls its region meets (:func:`pcrecon.building.room_extent.extend_room`);
 5. ``walls``: :func:`pcrecon.building.walls.walls_between_rooms` (shared walls,
    openings between rooms, slabs) when that module is installed;
 6. the :class:`~pcrecon.building.model.Building`.
@@ -117,15 +121,31 @@ def plan_building(xyz: np.ndarray, params: dict | None = None, stations: np.ndar
     t = time.perf_counter()
     s_of = split_by_storey(S[:, 2], storeys)
     st_of = None if stations is None else split_by_storey(np.asarray(stations)[:, 2], storeys)
-    splits = []
+    splits, failed = [], []
     for k, storey in enumerate(storeys):
         report(progress, f"building: rooms of storey {k}", 0.05 * (k + 1) / len(storeys))
         st = None if stations is None else np.asarray(stations)[st_of == k]
-        splits.append(split_rooms(S[s_of == k], storey, bp, cell, st))
+        try:
+            splits.append(split_rooms(S[s_of == k], storey, bp, cell, st))
+        except ReconstructionError as exc:
+            # one storey with no room (a roof open to the sky, an attic under a pitched roof with no
+            # level ceiling) does not void the others; a scan with no room anywhere is refused
+            failed.append(exc)
+            splits.append(_no_rooms(storey, f"storey {k} (floor {storey.elevation:.2f} m): no room modelled: {exc}"))
+    if len(failed) == len(storeys):
+        raise failed[0]
     times["rooms"] = time.perf_counter() - t
     plan = BuildingPlan(storeys, splits, None, cell, bp, {"timing": times})
     # (a single room needs no assignment: it goes the single-room path on the whole cloud)
     return plan if plan.single else with_assignment(plan, xyz)
+
+
+def _no_rooms(storey, note: str):
+    """The :class:`~pcrecon.building.rooms.RoomSplit` of a storey where no room was found: no label, one note."""
+    from pcrecon.building.rooms import PlanGrid, RoomSplit
+
+    z = np.zeros((1, 1), dtype=np.int32)
+    return RoomSplit(PlanGrid(np.zeros(2), 1.0, (1, 1)), z, z.copy(), np.zeros((1, 1), dtype=bool), (), (), (note,))
 
 
 def with_assignment(plan: BuildingPlan, xyz: np.ndarray) -> BuildingPlan:
@@ -193,8 +213,9 @@ def _run_room(job, cloud, room_params, method):
         return None, f"room {r} (storey {k}, {len(idx)} points): not modelled: {exc}"
 
 
-def _rooms(plan: BuildingPlan, jobs, results) -> tuple[list, list]:
+def _rooms(plan: BuildingPlan, jobs, results, xyz: np.ndarray | None = None) -> tuple[list, list]:
     from pcrecon.building.model import Room
+    from pcrecon.building.room_extent import extend_room
 
     rooms, notes = [], []
     first = np.cumsum([0] + [sp.count for sp in plan.splits])
@@ -218,9 +239,15 @@ def _rooms(plan: BuildingPlan, jobs, results) -> tuple[list, list]:
                          "space seen through its doorway (partially observed)")
             continue
         lv = [v.elevation for v in model.levels]
-        rooms.append(Room(len(rooms), name, k, footprint_of(model), float(min(lv, default=storey.elevation)),
-                          float(max(lv, default=storey.elevation)), model, np.asarray(st, dtype=np.float64),
-                          "partial" if partial else "full"))
+        room = Room(len(rooms), name, k, footprint_of(model), float(min(lv, default=storey.elevation)),
+                    float(max(lv, default=storey.elevation)), model, np.asarray(st, dtype=np.float64),
+                    "partial" if partial else "full")
+        if xyz is not None:
+            # the model may stop short of the room's free space (long corridors: sparse far ends)
+            room, ext = extend_room(room, plan.splits[k], r - first[k] + 1, xyz[idx], plan.params)
+            if ext:
+                notes.append(ext)
+        rooms.append(room)
         if partial:
             notes.append(f"room {name}: no scanner station inside, modelled as far as seen (partially observed)")
     return rooms, notes
@@ -318,7 +345,7 @@ def reconstruct_building(cloud, params: dict | None = None, progress=None, stati
         return out
 
     t = time.perf_counter()
-    rooms, notes = _rooms(plan, jobs, map_items(run, jobs))
+    rooms, notes = _rooms(plan, jobs, map_items(run, jobs), xyz)
     t_rooms = time.perf_counter() - t
     if not rooms:
         first = notes[0].split(": not modelled: ", 1)[-1] if notes else "no room"
