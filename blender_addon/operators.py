@@ -1,10 +1,10 @@
 """Operators: translate UI events into pcrecon calls; report errors, never raise.
 
-Long jobs (build, deviation) run as modal operators: the workflow runs in a worker
-thread (core.jobs.Job), a timer polls its progress into wm.progress_* and the
-status line, Esc cancels, and results are applied on the main thread.  In
-background mode there is no event loop (timers never fire), so ``invoke`` falls
-through to ``execute``, which does the whole job synchronously.
+The tools run as modal operators: the workflow runs in a worker process
+(core.jobs.ProcessJob), a timer polls its progress into wm.progress_* and the
+status line, Esc ends the worker at once, and results are applied on the main
+thread.  In background mode there is no event loop (timers never fire), so
+``invoke`` falls through to ``execute``, which runs the same worker and waits.
 """
 
 from __future__ import annotations
@@ -23,7 +23,7 @@ from .core import scan as core_scan
 #: built model itself lives in the .blend (see _finish of build), not here
 RESULTS: dict[str, dict] = {}
 #: the one job running (a second would share the two cores and Blender's data with the first)
-ACTIVE: dict = {"job": None, "label": ""}
+ACTIVE: dict = {"job": None, "label": "", "last": None}
 #: name of the Text datablock holding the built model (saved with the .blend)
 MODEL_TEXT = "pcrecon model.json"
 MODEL_COLLECTION = "pcrecon model"
@@ -145,6 +145,7 @@ class _ModalJob:
         return _poll(cls, context, cls.tool)
 
     def execute(self, context):
+        job = None
         try:
             job = self.make_job(context)
             ACTIVE.update(job=job, label=self.bl_label)
@@ -154,7 +155,7 @@ class _ModalJob:
             _settings(context).status = "failed"
             return {"CANCELLED"}
         finally:
-            ACTIVE["job"] = None
+            ACTIVE.update(job=None, last=job)
         return self._finish(context, result)
 
     def invoke(self, context, event):
@@ -175,8 +176,9 @@ class _ModalJob:
     def modal(self, context, event):
         job = self._job
         if event.type == "ESC":
-            # answer at once: the worker stops at its next stage boundary and its result is
-            # discarded; a new job can start once it has stopped (busy() says so meanwhile)
+            # a worker process ends here and now (its temporary outputs removed); a thread
+            # worker stops at its next stage boundary (busy() says so meanwhile).  Nothing of
+            # the job reaches the scene: results are applied only when a job finished.
             job.cancel()
             self._end(context)
             self.report({"WARNING"}, f"{self.bl_label} cancelled")
@@ -233,7 +235,8 @@ class PCRECON_OT_build_model(_ModalJob, bpy.types.Operator):
             params["openings"] = False
         outdir = output_base(context, s.scan_path)
         self._outdir = outdir
-        return jobs.Job(build, s.scan_path, outdir=outdir, params=params, wall_thickness=s.wall_thickness)
+        return jobs.make(build, s.scan_path, outdir=outdir, params=params, wall_thickness=s.wall_thickness,
+                         watch=[outdir])
 
     def _finish(self, context, model):
         from .tool import scene
@@ -349,7 +352,7 @@ class PCRECON_OT_deviation(_ModalJob, bpy.types.Operator):
         design = bpy.path.abspath(s.design_path)
         outdir = os.path.join(output_base(context, s.scan_path),
                               os.path.splitext(os.path.basename(s.scan_path))[0] + "_deviation")
-        return jobs.Job(deviation, design, s.scan_path, outdir, tolerance=s.tolerance)
+        return jobs.make(deviation, design, s.scan_path, outdir, tolerance=s.tolerance, watch=[outdir])
 
     def _finish(self, context, result):
         from .core import deviation as core_dev
@@ -479,7 +482,8 @@ class PCRECON_OT_edges(_ToolJob, bpy.types.Operator):
         from pcrecon.workflows.edges import run_edges
 
         _need_scan(_settings(context))
-        return jobs.Job(run_edges, _settings(context).scan_path, _tool_outdir(context, "_edges"))
+        outdir = _tool_outdir(context, "_edges")
+        return jobs.make(run_edges, _settings(context).scan_path, outdir, watch=[outdir])
 
     def _finish(self, context, run):
         from .core import tools
@@ -500,7 +504,8 @@ class PCRECON_OT_scaffold(_ToolJob, bpy.types.Operator):
         from pcrecon.workflows.scaffold import run_scaffold
 
         _need_scan(_settings(context))
-        return jobs.Job(run_scaffold, _settings(context).scan_path, _tool_outdir(context, "_scaffold"))
+        outdir = _tool_outdir(context, "_scaffold")
+        return jobs.make(run_scaffold, _settings(context).scan_path, outdir, watch=[outdir])
 
     def _finish(self, context, summary):
         from .core import tools
@@ -524,9 +529,9 @@ class PCRECON_OT_facades(_ToolJob, bpy.types.Operator):
         s = _settings(context)
         _need_scan(s)
         fp = bpy.path.abspath(s.footprints_path) if s.footprints_path else None
-        # threads, not processes: a Blender session must not fork worker interpreters
-        return jobs.Job(run_facades, s.scan_path, _tool_outdir(context, "_facades"), footprints_path=fp,
-                        executor="serial")
+        # serial inside the one worker process: the job's process is the unit Esc ends
+        outdir = _tool_outdir(context, "_facades")
+        return jobs.make(run_facades, s.scan_path, outdir, footprints_path=fp, executor="serial", watch=[outdir])
 
     def _finish(self, context, result):
         from .core import tools

@@ -8,19 +8,27 @@ panel tool headless and writes what it observed as JSON (the test process checks
 
 import json
 import sys
+import time
 
 cfg = json.load(open(sys.argv[-1]))
 sys.path.append(cfg["blender_site"])  # -I -S: no site-packages at all until here
 
 import importlib.util  # noqa: E402
 import os  # noqa: E402
-import time  # noqa: E402
 import traceback  # noqa: E402
 
 PROJECT = ("pcrecon", "laspy", "lazrs", "open3d", "scipy", "ifcopenshell", "numba", "cv2")
 res: dict = {"errors": {}, "before": {m: importlib.util.find_spec(m) is not None for m in PROJECT}}
 res["sys_path_before"] = list(sys.path)
 out = cfg["outdir"]
+_t_last = [time.perf_counter()]
+
+
+def mark(label):
+    """Seconds spent since the previous mark, under ``label`` (where the session's time goes)."""
+    now = time.perf_counter()
+    res.setdefault("timing", {})[label] = round(now - _t_last[0], 2)
+    _t_last[0] = now
 
 
 def op_error(fn, **kw):
@@ -70,6 +78,29 @@ def count_near(px, rgb_linear, tol=0.05):
     c = np.asarray(rgb_linear[:3], np.float64)
     srgb = np.where(c <= 0.0031308, 12.92 * c, 1.055 * np.power(c, 1 / 2.4) - 0.055)
     return int((np.abs(px - srgb).max(axis=1) < tol).sum())
+
+
+def scene_state():
+    """What a tool changes in a file: objects (with their collection), collections, texts, hidden objects."""
+    import bpy
+
+    sc = bpy.context.scene
+    return {"objects": sorted((o.name, o.users_collection[0].name if o.users_collection else "") for o in sc.objects),
+            "collections": sorted(c.name for c in bpy.data.collections), "texts": sorted(t.name for t in bpy.data.texts),
+            "meshes": len(bpy.data.meshes), "hidden": sorted(o.name for o in sc.objects if o.name in bpy.context.view_layer.objects and o.hide_get()),
+            "status": sc.pcrecon.status}
+
+
+def ran(tool, t0):
+    """Keep a finished tool's wall time and its progress reports (when it reported, which stage)."""
+    last = ops().ACTIVE.get("last")
+    res.setdefault("run_s", {})[tool] = round(time.perf_counter() - t0, 2)
+    res.setdefault("histories", {})[tool] = [(round(t, 3), st, round(f, 4)) for t, st, f in last.history] \
+        if last is not None else []
+
+
+def ops():
+    return sys.modules["bl_ext.user_default.pcrecon.operators"]
 
 
 def aim_camera(centre, offset):
@@ -136,6 +167,7 @@ try:
     s.display_budget = 50_000
     s.output_dir = out
     res["export_poll_before_build"] = bpy.ops.pcrecon.export.poll()
+    mark('install, start-up probes')
     # ---------------------------------------------------------------- LAZ import, build, export
     res["import"] = sorted(bpy.ops.pcrecon.import_scan(filepath=cfg["office"]))
     obj = bpy.data.objects[s.scan_object]
@@ -143,7 +175,9 @@ try:
                           "vertices": len(obj.data.vertices), "total": int(obj["pcrecon_points_total"]),
                           "offset": list(obj["pcrecon_offset"]), "color_source": obj["pcrecon_color_source"],
                           "has_color": "Col" in obj.data.color_attributes}
+    t = time.perf_counter()
     res["build"] = sorted(bpy.ops.pcrecon.build_model())
+    ran("build", t)
     root = bpy.data.collections["pcrecon model"]
     res["model_collections"] = sorted(c.name for c in root.children)
     res["objects"] = sorted((o.name, o.get("pcrecon_role", ""), len(o.data.vertices), len(o.data.edges),
@@ -163,6 +197,7 @@ try:
     res["build_pixels"] = {role: count_near(px, tscene.CLASS_COLOURS[role])
                            for role in ("wall", "floor", "door", "window", "ceiling")}
     res["build_pixels"]["total"] = len(px)
+    mark('office build, export, render')
     # ---------------------------------------------------------------- save, reload, move, export
     blend = f"{out}/office.blend"
     bpy.ops.wm.save_as_mainfile(filepath=blend)
@@ -189,15 +224,35 @@ try:
         ceiling.data.vertices[0].co.x += 0.5
     res["export_moved"] = sorted(bpy.ops.pcrecon.export(filepath=f"{out}/moved.ifc", format="IFC"))
     res["export_notes"] = s.export_notes
+    mark('save, reload, export')
     # ---------------------------------------------------------------- a real scan (PCD)
     bpy.ops.wm.read_homefile(use_empty=True)
     s = bpy.context.scene.pcrecon
     s.display_budget, s.output_dir = 50_000, out + "/real"
     os.makedirs(out + "/real", exist_ok=True)
-    res["real_import"] = sorted(bpy.ops.pcrecon.import_scan(filepath=cfg["real_scan"]))
-    res["real_build"] = sorted(bpy.ops.pcrecon.build_model())
+    # undo as a user has it: each operator call pushes an undo step ('EXEC_DEFAULT', True: what
+    # a click does; a script's bpy.ops call in background mode pushes none)
+    bpy.ops.ed.undo_push(message="pcrecon test: empty file")
+    undo = {"empty": scene_state()}
+    res["real_import"] = sorted(bpy.ops.pcrecon.import_scan("EXEC_DEFAULT", True, filepath=cfg["real_scan"]))
+    undo["imported"] = scene_state()
+    t = time.perf_counter()
+    res["real_build"] = sorted(bpy.ops.pcrecon.build_model("EXEC_DEFAULT", True))
+    ran("build (real scan)", t)
+    undo["built"] = scene_state()
+    undo["undo"] = sorted(bpy.ops.ed.undo())
+    undo["after_undo"] = scene_state()  # (undo reloads the file's data: settings read anew)
+    undo["export_poll_after_undo"] = bpy.ops.pcrecon.export.poll()
+    undo["export_message_after_undo"] = op_error(bpy.ops.pcrecon.export, filepath=f"{out}/real/undone.ifc")
+    undo["undo_again"] = sorted(bpy.ops.ed.undo())
+    undo["after_second_undo"] = scene_state()
+    undo["redo"] = sorted(bpy.ops.ed.redo()) + sorted(bpy.ops.ed.redo())
+    undo["after_redo"] = scene_state()
+    res["undo"] = undo
+    s = bpy.context.scene.pcrecon
     res["real_status"] = s.status
     res["real_export"] = sorted(bpy.ops.pcrecon.export(filepath=f"{out}/real/panel.ifc", format="IFC"))
+    mark('real scan build')
     # ---------------------------------------------------------------- deviation
     bpy.ops.wm.read_homefile(use_empty=True)
     s = bpy.context.scene.pcrecon
@@ -207,6 +262,7 @@ try:
     t = time.perf_counter()
     res["deviation"] = sorted(bpy.ops.pcrecon.deviation())
     res["deviation_s"] = time.perf_counter() - t
+    ran("deviation", t)
     res["deviation_status"] = s.status
     dcoll = bpy.data.collections["pcrecon deviation"]
     res["deviation_objects"] = sorted(o.name for o in dcoll.objects)
@@ -238,21 +294,70 @@ try:
         worst = bpy.data.objects[s.members[0].object_name]
         aim_camera(bbox_centre([worst]), (2.5, -3.0, 2.5))
         res["deviation_closeup_pixels"] = heat(render(f"{out}/render_deviation_member.png"))
+    mark('deviation')
     # ---------------------------------------------------------------- the other tools
     tools = {}
     for op, path, coll_name in ((bpy.ops.pcrecon.edges, cfg["edges_scan"], "pcrecon edges"),
                                 (bpy.ops.pcrecon.scaffold, cfg["scaffold_scan"], "pcrecon scaffold"),
                                 (bpy.ops.pcrecon.facades, cfg["facade_scan"], "pcrecon facades")):
         bpy.ops.pcrecon.import_scan(filepath=path)
+        t = time.perf_counter()
         try:
             r = sorted(op())
         except RuntimeError as exc:
             r = [str(exc)]
+        ran(coll_name.split()[-1], t)
         coll_t = bpy.data.collections.get(coll_name)
         tools[coll_name] = {"op": r, "status": s.status, "objects": sorted(
             (o.name, o.get("pcrecon_role", ""), len(o.data.vertices), len(o.data.edges), len(o.data.polygons))
             for o in (coll_t.objects if coll_t else []))}
     res["tools"] = tools
+    mark('edges, scaffold, facades')
+    # ---------------------------------------------------------------- Esc in the middle of each tool
+    # The modal operator's Esc, with the job its invoke starts (a real worker process), halfway
+    # through the tool's run above: how long until the operator has returned and the worker is gone
+    from types import SimpleNamespace
+
+    O = ops()
+    s.output_dir = out + "/cancel"
+    os.makedirs(s.output_dir, exist_ok=True)
+    cancel = {}
+    for tool, cls, scan in (("build", O.PCRECON_OT_build_model, cfg["office"]),
+                            ("deviation", O.PCRECON_OT_deviation, cfg["steel_scan"]),
+                            ("edges", O.PCRECON_OT_edges, cfg["edges_scan"]),
+                            ("scaffold", O.PCRECON_OT_scaffold, cfg["scaffold_scan"]),
+                            ("facades", O.PCRECON_OT_facades, cfg["facade_scan"])):
+        s.scan_path = scan
+        state, files, around = scene_state(), files_under(out + "/cancel"), sorted(os.listdir(out))
+        reports = []
+        fake = SimpleNamespace(bl_label=cls.bl_label, _end=lambda ctx: None,
+                               report=lambda kind, msg: reports.append(msg))
+        job = cls.make_job(fake, bpy.context)
+        fake._job = job.start()
+        O.ACTIVE.update(job=job, label=cls.bl_label)
+        at = min(max(0.5 * res["run_s"][tool], 1.5), 8.0)
+        time.sleep(at)
+        c = {"kind": type(job).__name__, "at_s": at, "stage": job.stage, "alive_before": job.alive}
+        pid = job.proc.pid if getattr(job, "proc", None) else None
+        t = time.perf_counter()
+        c["answer"] = sorted(O._ModalJob.modal(fake, bpy.context, SimpleNamespace(type="ESC")))
+        c["seconds"] = time.perf_counter() - t
+        try:  # the worker is gone (reaped: no such process)
+            os.kill(pid, 0)
+            c["worker_gone"] = False
+        except ProcessLookupError:
+            c["worker_gone"] = True
+        c["returncode"] = job.proc.returncode if pid else None
+        c["busy_after"] = O.busy()
+        c["scene_unchanged"] = {k: v for k, v in scene_state().items() if k != "status"} == \
+            {k: v for k, v in state.items() if k != "status"}
+        c["files_added"] = sorted(set(files_under(out + "/cancel")) - set(files))
+        c["around_added"] = sorted(set(os.listdir(out)) - set(around))
+        c["reports"] = reports
+        cancel[tool] = c
+    res["cancel"] = cancel
+    s.output_dir = out
+    mark('Esc in each tool')
     # ---------------------------------------------------------------- operators as Blender expects
     ops = sys.modules[mod + ".operators"]
     res["undo_flags"] = {c.bl_idname: "UNDO" in getattr(c, "bl_options", set()) for c in ops.classes}
@@ -265,6 +370,7 @@ try:
     running = jobs.Job(lambda progress=None: gate.wait(30)).start()
     ops.ACTIVE.update(job=running, label="Build Model")
     res["poll_while_busy"] = bpy.ops.pcrecon.edges.poll()
+    res["poll_message_while_busy"] = op_error(bpy.ops.pcrecon.edges)
     gate.set()
     running.wait(10)
     res["poll_after_busy"] = bpy.ops.pcrecon.edges.poll()
@@ -308,6 +414,7 @@ try:
 
         with open(os.path.join(ext_dir, "blender_manifest.toml"), "rb") as fh:
             res["manifest_after_py313"] = tomllib.load(fh).get("blender_version_min")
+    mark("operators, errors, disable, 3.13 zip")
 except Exception:
     res["fatal"] = traceback.format_exc()
 with open(cfg["result"], "w") as fh:

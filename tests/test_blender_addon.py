@@ -64,6 +64,76 @@ def test_job_progress_can_cancel_a_workflow_between_stages():
     assert core_jobs.Job(workflow).run() == "finished"
 
 
+def _stuck_in_c(outdir, progress=None):
+    """A workflow inside a long C call when cancelled (SIGTERM never reaches its Python), with its
+    temporary output folder and lock open, as pcrecon.io.atomic makes them."""
+    import signal
+    import time
+
+    from pcrecon.io.atomic import atomic_dir, claim_outputs
+
+    signal.signal(signal.SIGTERM, signal.SIG_IGN)
+    with claim_outputs(outdir, outputs=["a.txt"]), atomic_dir(outdir) as tmp:
+        (tmp / "a.txt").write_text("half")
+        progress("writing", 0.5)
+        time.sleep(60)
+
+
+def _wait_for_stage(job, stage, timeout=60.0):
+    import time
+
+    t = time.perf_counter()
+    while job.stage != stage and not job.done and time.perf_counter() - t < timeout:
+        time.sleep(0.01)
+    assert job.stage == stage, (job.stage, job.error)
+
+
+def test_a_worker_process_is_ended_at_once_inside_a_stage_and_its_temporaries_removed(tmp_path):
+    import time
+
+    outdir = tmp_path / "out"
+    job = core_jobs.ProcessJob(_stuck_in_c, str(outdir), watch=[outdir]).start()
+    _wait_for_stage(job, "writing")
+    leftovers = sorted(p.name for p in tmp_path.iterdir())
+    assert any(n.endswith(".tmp") for n in leftovers) and any(n.endswith(".pcrecon-lock") for n in leftovers)
+    t = time.perf_counter()
+    job.cancel()
+    dt = time.perf_counter() - t
+    # SIGTERM ignored: killed after the grace period, and the parent removes what it left
+    assert dt < core_jobs.TERM_GRACE_S + 0.6, dt
+    assert job.done and job.cancelled and not job.alive and job.proc.returncode < 0
+    assert sorted(p.name for p in tmp_path.iterdir()) == []  # no temporary folder, no lock, no outdir
+
+
+def test_a_cancelled_build_worker_stops_within_a_second_and_writes_nothing(tmp_path):
+    import time
+
+    from pcrecon.workflows.build import build
+
+    outdir = tmp_path / "out"
+    job = core_jobs.ProcessJob(build, str(ROOT / "samples" / "office.laz"), outdir=str(outdir), watch=[outdir])
+    job.start()
+    _wait_for_stage(job, "pose normalisation")  # inside the reconstruction, seconds from a stage end
+    t = time.perf_counter()
+    job.cancel()
+    dt = time.perf_counter() - t
+    assert dt < 1.0 and job.cancelled and not job.alive and job.result is None, dt
+    assert job.proc.returncode == 143  # it ended on SIGTERM itself: its finally blocks ran
+    assert sorted(p.name for p in tmp_path.iterdir()) == []
+    # the same job run to its end: a result the parent can use, the outputs written
+    model = core_jobs.ProcessJob(build, str(ROOT / "samples" / "office.laz"), outdir=str(outdir)).run()
+    assert len(model.wall_faces) >= 4 and (outdir / "model.ifc").exists()
+
+
+def test_a_worker_error_reaches_the_user_as_one_line(tmp_path):
+    from pcrecon.workflows.edges import run_edges
+
+    job = core_jobs.ProcessJob(run_edges, str(tmp_path / "nope.laz"), str(tmp_path / "out"))
+    with pytest.raises(Exception) as info:
+        job.run()
+    assert "nope.laz" in core_jobs.error_message(info.value) and "\n" not in core_jobs.error_message(info.value)
+
+
 def test_job_errors_become_one_line_messages():
     from pcrecon.errors import ReconstructionError
 
@@ -478,6 +548,40 @@ def test_facades_tool_shows_facade_border_polygons(session):
     assert t["op"] == ["FINISHED"], t
     facades = [o for o in t["objects"] if o[1] == "facade"]
     assert len(facades) >= 1 and all(o[4] == 1 and o[2] >= 3 for o in facades)
+
+
+def test_undo_takes_the_build_back_and_redo_brings_it_again(session):
+    u = session["undo"]
+    assert session["real_build"] == ["FINISHED"] and u["undo"] == ["FINISHED"]
+    built, imported = u["built"], u["imported"]
+    # the build added the model (objects, collections, the stored model text) and hid the scan
+    assert len(built["objects"]) > len(imported["objects"]) + 4
+    assert "pcrecon model.json" in built["texts"] and "pcrecon model.json" not in imported["texts"]
+    assert built["hidden"] and not imported["hidden"]
+    assert u["after_undo"] == imported  # one undo: exactly the imported scan, nothing of the build
+    assert u["export_poll_after_undo"] is False
+    assert "no model in this file: run Build Model first" in u["export_message_after_undo"]
+    assert u["after_second_undo"]["objects"] == u["empty"]["objects"] == []  # and the import is undone too
+    assert u["redo"] == ["FINISHED", "FINISHED"] and u["after_redo"] == built
+    assert session["real_export"] == ["FINISHED"]  # the redone model exports
+
+
+def test_poll_says_why_a_tool_cannot_run(session):
+    # shown by Blender as the button's tooltip; a script's call raises with it
+    assert "Build Model is running (Esc cancels it)" in session["poll_message_while_busy"]
+    assert "poll()" in session["poll_message_while_busy"]
+
+
+@pytest.mark.parametrize("tool", ["build", "deviation", "edges", "scaffold", "facades"])
+def test_esc_ends_each_tool_within_a_second_and_leaves_the_scene_and_folder_as_they_were(session, tool):
+    c = session["cancel"][tool]
+    assert c["kind"] == "ProcessJob" and c["alive_before"], c  # a real worker, inside its work
+    assert c["stage"] not in ("starting", "done", "cancelled", "failed"), c
+    assert c["answer"] == ["CANCELLED"] and c["reports"] == [f"{c['reports'][0].split(' cancelled')[0]} cancelled"]
+    # operator returned and worker gone within a second (1.5 s: a loaded 2-core machine)
+    assert c["seconds"] < 1.5 and c["worker_gone"] and c["returncode"] is not None, c
+    assert c["busy_after"] is None  # the next job can start at once
+    assert c["scene_unchanged"] and c["files_added"] == [] and c["around_added"] == [], c
 
 
 def test_operators_undo_poll_one_job_and_menus(session):
