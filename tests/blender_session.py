@@ -151,7 +151,7 @@ try:
     for label, user in (("with", os.environ["BLENDER_USER_RESOURCES"]), ("without", cfg["outdir"] + "/empty_user")):
         env = dict(os.environ, BLENDER_USER_RESOURCES=user)
         runs = [subprocess.run([sys.executable, "-I", "-S", "-c", probe], capture_output=True, text=True, env=env)
-                for _ in range(2)]
+                for _ in range(1)]  # (one each: the test allows 2 s, start-ups take 0.1-0.4 s)
         starts[label] = [r.stdout.split()[-2:] if r.returncode == 0 else r.stderr[-300:] for r in runs]
     res["startup"] = starts
     import lazrs
@@ -335,7 +335,7 @@ try:
         job = cls.make_job(fake, bpy.context)
         fake._job = job.start()
         O.ACTIVE.update(job=job, label=cls.bl_label)
-        at = min(max(0.5 * res["run_s"][tool], 1.5), 8.0)
+        at = min(max(0.3 * res["run_s"][tool], 1.5), 4.0)
         time.sleep(at)
         c = {"kind": type(job).__name__, "at_s": at, "stage": job.stage, "alive_before": job.alive}
         pid = job.proc.pid if getattr(job, "proc", None) else None
@@ -390,6 +390,7 @@ try:
     gate.set()
     long_job.wait(10)
     res["esc"]["busy_after_worker_stopped"] = ops.busy()
+    mark("operators")
     s.output_dir = ext_dir  # writes inside the extension directory are refused
     res["errors"]["output_in_extension"] = op_error(bpy.ops.pcrecon.edges)
     s.output_dir = out
@@ -403,10 +404,12 @@ try:
     res["errors"]["deviation_missing"] = op_error(bpy.ops.pcrecon.deviation)
     res["ext_files_unchanged"] = files_under(ext_dir) == ext_files_before
     res["ext_files_added"] = sorted(set(files_under(ext_dir)) - set(ext_files_before))[:10]
+    mark("error paths")
     bpy.ops.preferences.addon_disable(module=mod)
     res["disabled_clean"] = not hasattr(bpy.types.Scene, "pcrecon")
     res["ops_gone"] = "PCRECON_OT_import_scan" not in dir(bpy.types)
     # the 3.13 zip (Blender 5.1+) must not install into this Blender 5.0
+    mark("disable")
     if cfg.get("zip_py313"):
         res["py313_install"] = op_error(bpy.ops.extensions.package_install_files, filepath=cfg["zip_py313"],
                                         repo="user_default", enable_on_install=True) or "no error"
@@ -414,7 +417,7 @@ try:
 
         with open(os.path.join(ext_dir, "blender_manifest.toml"), "rb") as fh:
             res["manifest_after_py313"] = tomllib.load(fh).get("blender_version_min")
-    mark("operators, errors, disable, 3.13 zip")
+    mark("3.13 zip refused")
 except Exception:
     res["fatal"] = traceback.format_exc()
 with open(cfg["result"], "w") as fh:
