@@ -99,6 +99,34 @@ def ran(tool, t0):
         if last is not None else []
 
 
+def modal_run(cls):
+    """Run a tool as Blender's UI does (invoke starts the worker, a 0.25 s timer polls it into the
+    status line, its last tick applies the result); the operator object is faked: background
+    mode has no event loop.  Returns the modal's answer; the statuses shown go into res."""
+    from types import SimpleNamespace
+
+    import bpy
+
+    O = ops()
+    fake = SimpleNamespace(bl_label=cls.bl_label, collection_name=getattr(cls, "collection_name", ""),
+                           _end=lambda ctx: None, report=lambda kind, msg: None)
+    fake._finish = lambda ctx, result: cls._finish(fake, ctx, result)
+    fake._show = lambda ctx, specs, summary: cls._show(fake, ctx, specs, summary)
+    fake._job = cls.make_job(fake, bpy.context).start()
+    O.ACTIVE.update(job=fake._job, label=cls.bl_label)
+    shown = []
+    while True:
+        time.sleep(0.25)
+        answer = O._ModalJob.modal(fake, bpy.context, SimpleNamespace(type="TIMER"))
+        if not shown or shown[-1] != bpy.context.scene.pcrecon.status:
+            shown.append(bpy.context.scene.pcrecon.status)
+        if answer != {"RUNNING_MODAL"}:
+            break
+    O.ACTIVE["last"] = fake._job
+    res.setdefault("modal_statuses", {})[cls.bl_idname] = shown
+    return sorted(answer)
+
+
 def ops():
     return sys.modules["bl_ext.user_default.pcrecon.operators"]
 
@@ -303,7 +331,7 @@ try:
         bpy.ops.pcrecon.import_scan(filepath=path)
         t = time.perf_counter()
         try:
-            r = sorted(op())
+            r = modal_run(ops().PCRECON_OT_edges) if coll_name == "pcrecon edges" else sorted(op())
         except RuntimeError as exc:
             r = [str(exc)]
         ran(coll_name.split()[-1], t)
@@ -405,11 +433,9 @@ try:
     res["ext_files_unchanged"] = files_under(ext_dir) == ext_files_before
     res["ext_files_added"] = sorted(set(files_under(ext_dir)) - set(ext_files_before))[:10]
     mark("error paths")
-    bpy.ops.preferences.addon_disable(module=mod)
-    res["disabled_clean"] = not hasattr(bpy.types.Scene, "pcrecon")
-    res["ops_gone"] = "PCRECON_OT_import_scan" not in dir(bpy.types)
-    # the 3.13 zip (Blender 5.1+) must not install into this Blender 5.0
-    mark("disable")
+    # the 3.13 zip (Blender 5.1+) must not install into this Blender 5.0, nor displace the 3.11
+    # extension (tried while that is enabled: refused in ~2 s; after a disable Blender first
+    # re-syncs every wheel, 30-60 s)
     if cfg.get("zip_py313"):
         res["py313_install"] = op_error(bpy.ops.extensions.package_install_files, filepath=cfg["zip_py313"],
                                         repo="user_default", enable_on_install=True) or "no error"
@@ -417,7 +443,12 @@ try:
 
         with open(os.path.join(ext_dir, "blender_manifest.toml"), "rb") as fh:
             res["manifest_after_py313"] = tomllib.load(fh).get("blender_version_min")
+        res["enabled_after_py313"] = mod in bpy.context.preferences.addons.keys()
     mark("3.13 zip refused")
+    bpy.ops.preferences.addon_disable(module=mod)
+    res["disabled_clean"] = not hasattr(bpy.types.Scene, "pcrecon")
+    res["ops_gone"] = "PCRECON_OT_import_scan" not in dir(bpy.types)
+    mark("disable")
 except Exception:
     res["fatal"] = traceback.format_exc()
 with open(cfg["result"], "w") as fh:

@@ -532,6 +532,13 @@ def test_edges_tool_shows_the_line_frame_as_edge_meshes(session):
     assert f"{n_edges} edge segments" == t["status"]
 
 
+def test_a_tool_run_from_the_ui_shows_its_progress_and_applies_its_result_on_the_last_tick(session):
+    shown = session["modal_statuses"]["pcrecon.edges"]  # (the edges tool above ran this way)
+    progress = [st for st in shown if st.startswith("pcrecon: ") and st.endswith("% - Esc to cancel")]
+    assert len(progress) >= 2 and len(set(progress)) >= 2, shown  # the line moves
+    assert shown[-1].endswith("edge segments"), shown
+
+
 def test_scaffold_tool_shows_one_object_per_tube_and_toeboard(session, tool_scans):
     t = session["tools"]["pcrecon scaffold"]
     assert t["op"] == ["FINISHED"], t
@@ -621,6 +628,7 @@ def test_the_addon_disables_cleanly(session):
 def test_the_python_3_13_zip_does_not_install_into_a_python_3_11_blender(session):
     # Blender refuses it (blender_version_min 5.1.0): the installed 3.11 extension stays
     assert session["manifest_after_py313"] == "4.2.0", session["py313_install"]
+    assert session["enabled_after_py313"]
 
 
 def test_build_workflow_runs_without_open3d_as_in_blender_5_1(tmp_path):

@@ -187,10 +187,20 @@ class ProcessJob(Job):
                     return  # cancel() finishes the job
                 self._collect()
         finally:
+            self._close_pipes()
             with self._lock:
                 if not self._cancel.is_set():
                     self._cleanup_jobdir()
                     self._done.set()
+
+    def _close_pipes(self) -> None:
+        if self.proc.poll() is None:
+            return  # (the reader stopped early: cancel() ends the worker, the pipes go with it)
+        for pipe in (self.proc.stdin, self.proc.stdout):
+            try:
+                pipe.close()
+            except (OSError, ValueError):
+                pass
 
     def _collect(self) -> None:
         path = os.path.join(self._jobdir, "result.pickle")
