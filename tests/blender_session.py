@@ -434,8 +434,8 @@ try:
     res["ext_files_added"] = sorted(set(files_under(ext_dir)) - set(ext_files_before))[:10]
     mark("error paths")
     # the 3.13 zip (Blender 5.1+) must not install into this Blender 5.0, nor displace the 3.11
-    # extension (tried while that is enabled: refused in ~2 s; after a disable Blender first
-    # re-syncs every wheel, 30-60 s)
+    # extension (tried while that is enabled: refused in ~2 s; after the disable below, which
+    # makes Blender re-sync the wheels, it would wait for that sync, 30-60 s)
     if cfg.get("zip_py313"):
         res["py313_install"] = op_error(bpy.ops.extensions.package_install_files, filepath=cfg["zip_py313"],
                                         repo="user_default", enable_on_install=True) or "no error"

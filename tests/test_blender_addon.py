@@ -534,7 +534,7 @@ def test_edges_tool_shows_the_line_frame_as_edge_meshes(session):
 
 def test_a_tool_run_from_the_ui_shows_its_progress_and_applies_its_result_on_the_last_tick(session):
     shown = session["modal_statuses"]["pcrecon.edges"]  # (the edges tool above ran this way)
-    progress = [st for st in shown if st.startswith("pcrecon: ") and st.endswith("% - Esc to cancel")]
+    progress = [st for st in shown if st.startswith("pcrecon: ") and st.endswith("%) - Esc to cancel")]
     assert len(progress) >= 2 and len(set(progress)) >= 2, shown  # the line moves
     assert shown[-1].endswith("edge segments"), shown
 

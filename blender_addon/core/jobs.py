@@ -2,9 +2,10 @@
 
 A :class:`ProcessJob` (what the operators use, :func:`make`) runs the workflow in a child
 interpreter (``worker.py``, Blender's own Python with the parent's module path): Esc ends that
-process within :data:`TERM_GRACE_S` + a kill, whatever stage it is in (a stage can spend 40 s
-inside numba, Open3D or ifcopenshell without reaching Python, so a flag checked between stages
-answers late), and the temporary outputs a killed worker leaves are removed.  The scene is only
+process within :data:`TERM_GRACE_S` + a kill, whatever stage it is in (deviation's member stage
+reports no progress for up to two minutes on a loaded machine, inside numba and Open3D: a flag
+checked between stages answered that late), and the temporary outputs a killed worker leaves
+are removed.  The scene is only
 changed when a job has finished (the operator applies the result on the main thread; bpy is not
 thread-safe), so a cancelled job leaves it as it was.
 
