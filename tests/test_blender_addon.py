@@ -125,6 +125,15 @@ def test_a_cancelled_build_worker_stops_within_a_second_and_writes_nothing(tmp_p
     assert len(model.wall_faces) >= 4 and (outdir / "model.ifc").exists()
 
 
+def test_jobs_run_in_a_process_where_blender_has_a_python_and_in_a_thread_where_not(monkeypatch):
+    from pcrecon.workflows.edges import run_edges
+
+    assert isinstance(core_jobs.make(run_edges, "a.laz", "out"), core_jobs.ProcessJob)  # this Python
+    monkeypatch.setattr(sys, "executable", "/opt/blender-5.0/blender")  # an embedded Python only
+    job = core_jobs.make(run_edges, "a.laz", "out")
+    assert type(job) is core_jobs.Job  # cancelled at the workflow's next progress report
+
+
 def test_a_worker_error_reaches_the_user_as_one_line(tmp_path):
     from pcrecon.workflows.edges import run_edges
 
