@@ -596,6 +596,7 @@ def test_esc_ends_each_tool_within_a_second_and_leaves_the_scene_and_folder_as_t
     assert c["answer"] == ["CANCELLED"] and c["reports"] == [f"{c['reports'][0].split(' cancelled')[0]} cancelled"]
     # operator returned and worker gone within a second (1.5 s: a loaded 2-core machine)
     assert c["seconds"] < 1.5 and c["worker_gone"] and c["returncode"] is not None, c
+    assert c["returncode"] in (143, -9), c  # ended on SIGTERM, or killed after the grace period
     assert c["busy_after"] is None  # the next job can start at once
     assert c["scene_unchanged"] and c["files_added"] == [] and c["around_added"] == [], c
 

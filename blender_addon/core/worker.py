@@ -27,7 +27,11 @@ class Terminated(BaseException):
     """Raised in the main thread by SIGTERM (BaseException: no ``except Exception`` swallows it)."""
 
 
+_TERMINATED = []
+
+
 def _on_term(signum, frame):
+    _TERMINATED.append(signum)
     raise Terminated()
 
 
@@ -61,10 +65,14 @@ def main(jobdir: str) -> int:
     except Terminated:
         return 143
     except Exception as exc:  # the parent reports it (jobs.error_message)
+        if _TERMINATED:  # a library turned the SIGTERM into an error of its own: cancelled all the same
+            return 143
         import traceback
 
         traceback.print_exc()
         outcome = (False, exc)
+    if _TERMINATED:
+        return 143
     tmp = os.path.join(jobdir, "result.pickle.tmp")
     with open(tmp, "wb") as fh:
         try:
