@@ -41,6 +41,22 @@ def _angle_err(model_deg: np.ndarray, truth_deg: np.ndarray) -> float:
     return float(max(d.min(axis=1).max(), d.min(axis=0).max()))
 
 
+#: a model circle whose centre lies within this of a true one's (metres) is that curved wall
+ARC_MATCH = 0.5
+
+
+def _arc_figures(model_arcs: list, truth_arcs) -> dict:
+    """Curved walls found / true / spurious, worst radius and centre error of the matched ones."""
+    mc = np.array([a["centre_xy_m"] for a in model_arcs], float).reshape(-1, 2)
+    tc = np.array([a["centre"] for a in truth_arcs], float).reshape(-1, 2)
+    pairs = [(i, j) for i, j, _ in match_points(mc, tc, ARC_MATCH)
+             if abs(model_arcs[i]["radius_m"] - truth_arcs[j]["radius"]) < ARC_MATCH]
+    return {"arcs_true": len(tc), "arcs_found": len(pairs), "arcs_spurious": len(mc) - len(pairs),
+            "radius_err_m": max([abs(model_arcs[i]["radius_m"] - truth_arcs[j]["radius"]) for i, j in pairs],
+                                default=0.0),
+            "arc_centre_err_m": max([float(np.linalg.norm(mc[i] - tc[j])) for i, j in pairs], default=0.0)}
+
+
 def compare(model, truth, surface: bool = True, spacing: float = 0.02) -> dict:
     """Issue 19's figures of ``model`` (BuildingModel) against ``truth`` (PolygonTruth), local frame."""
     from pcrecon.manhattan.evaluate import surface_scores
@@ -62,8 +78,13 @@ def compare(model, truth, surface: bool = True, spacing: float = 0.02) -> dict:
     out["opening_size_err_m"] = max([max(abs(model.openings[i].width - truth.openings[j]["width"]),
                                          abs(model.openings[i].height - truth.openings[j]["height"]))
                                      for i, j in good], default=0.0)
+    marcs = (model.stats or {}).get("anyangle", {}).get("curved_walls", [])
+    out.update(_arc_figures(marcs, getattr(truth, "arcs", ())))
+    arc_faces = {i for a in marcs for i in a["faces"]}
     fa = []
     for f in model.wall_faces:
+        if f.id in arc_faces:
+            continue  # (facets of a curved wall: no wall direction)
         e = np.asarray(f.corners)[1] - np.asarray(f.corners)[0]
         fa.append(np.rad2deg(np.arctan2(e[1], e[0])) % 180.0)
     out["angle_err_deg"] = _angle_err(np.array(fa), np.asarray(truth.wall_angles_deg))

@@ -145,7 +145,7 @@ def wall_lines(st) -> list[WallLine]:
     return lines
 
 
-def _cells(lines: list, bounds: tuple):
+def _cells(lines: list, bounds: tuple, arcs: tuple = ()):
     from shapely.geometry import LineString, box
     from shapely.ops import polygonize, unary_union
 
@@ -158,6 +158,13 @@ def _cells(lines: list, bounds: tuple):
         t = np.array([-n[1], n[0]])
         c = n * ln.offset
         seg = LineString([c - L * t, c + L * t]).intersection(frame)
+        if not seg.is_empty:
+            segs.append(seg)
+    for a in arcs:  # curved walls: their circles, as polygons within seg_tol (pcrecon.anyangle.curved)
+        from pcrecon.anyangle.curved import circle_ring
+
+        ring = circle_ring(a)
+        seg = LineString(np.vstack([ring, ring[:1]])).intersection(frame)
         if not seg.is_empty:
             segs.append(seg)
     return [c for c in polygonize(unary_union(segs)) if c.area > T("min_cell_area")]
@@ -193,8 +200,11 @@ def _ceiling_of(cell, ceil: np.ndarray) -> float | None:
     return float(np.median(near))
 
 
-def outline_parts(st, lines: list) -> list:
-    """``[(shapely Polygon, ceiling z), ...]``: the room's parts by ceiling height, largest first."""
+def outline_parts(st, lines: list, arcs: tuple = ()) -> list:
+    """``[(shapely Polygon, ceiling z), ...]``: the room's parts by ceiling height, largest first.
+
+    ``arcs``: curved walls (:class:`pcrecon.anyangle.curved.Arc`), whose circles cut the plan too.
+    """
     from shapely.ops import unary_union
 
     H, W = st.mask.shape
@@ -206,7 +216,7 @@ def outline_parts(st, lines: list) -> list:
     ker = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * r + 1, 2 * r + 1))
     mask = cv2.dilate(st.mask.astype(np.uint8), ker).astype(bool)
     inside = []
-    for c in _cells(lines, bounds):
+    for c in _cells(lines, bounds, tuple(arcs)):
         if _coverage(c, mask, st.origin, g) >= T("inside_share"):
             inside.append([c, _ceiling_of(c, st.ceiling)])
     if not inside:

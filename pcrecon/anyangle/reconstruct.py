@@ -12,7 +12,9 @@ direction onto the x axis (for plan.png).  ``stats["anyangle"]`` lists the
 directions and every wall line with its measured and snapped angle.
 
 Not modelled yet (said in the notes when the scan suggests it): several floor
-levels (stairs), curved walls (approximated by the lines found on them).
+levels (stairs), openings in curved walls.  Curved walls (:mod:`pcrecon.anyangle.curved`)
+are circles in the plan arrangement, approximated by plane segments in the solid;
+``stats["anyangle"]["curved_walls"]`` reports each circle.
 """
 
 from __future__ import annotations
@@ -21,6 +23,7 @@ import time
 
 import numpy as np
 
+from pcrecon.anyangle.curved import T as CURVED_T
 from pcrecon.errors import ReconstructionError
 from pcrecon.model import BuildingModel, Mesh
 
@@ -79,6 +82,28 @@ def _openings(xyz: np.ndarray, faces: tuple, lvls: tuple, overrides: dict, seed:
     return tuple(detect_openings(xyz, faces, lvls, op)), p
 
 
+#: a wall face whose bottom corners lie this close to a curved wall's circle is one of its
+#: facets (metres): the facets' vertices are within seg_tol of it
+ARC_FACE_TOL = 0.01
+
+
+def _on_arcs(face, arcs) -> bool:
+    from pcrecon.anyangle.curved import on_arc
+
+    if not arcs:
+        return False
+    k = on_arc(np.asarray(face.corners)[:2, :2], arcs, ARC_FACE_TOL)
+    return bool(k[0] >= 0 and k[0] == k[1])
+
+
+def arc_stats(a, faces) -> dict:
+    """The report entry of a curved wall: circle, arc, fit, and the wall faces that approximate it."""
+    return {"centre_xy_m": [round(a.centre[0], 5), round(a.centre[1], 5)], "radius_m": round(a.radius, 5),
+            "start_deg": round(a.start_deg % 360.0, 3), "end_deg": round(a.start_deg % 360.0 + a.end_deg - a.start_deg, 3),
+            "arc_length_m": round(a.arc_len, 4), "fit_rms_m": round(a.rms, 5), "support": a.support,
+            "faces": [f.id for f in faces if _on_arcs(f, [a])]}
+
+
 def _wire(solid: Mesh, openings: tuple) -> tuple[np.ndarray, np.ndarray]:
     from pcrecon.anyangle.solid import feature_edges
 
@@ -93,6 +118,7 @@ def _wire(solid: Mesh, openings: tuple) -> tuple[np.ndarray, np.ndarray]:
 
 def reconstruct(xyz: np.ndarray, st, offset, crs, overrides: dict, progress=None) -> BuildingModel:
     """Model the room of ``xyz`` (local frame) from its measured structure ``st``."""
+    from pcrecon.anyangle.curved import on_arc, with_arcs
     from pcrecon.anyangle.outline import wall_lines, outline_parts
     from pcrecon.anyangle.solid import polyhedron_corners, wall_faces
     from pcrecon.manhattan.wireframe import levels as solid_levels
@@ -102,18 +128,22 @@ def reconstruct(xyz: np.ndarray, st, offset, crs, overrides: dict, progress=None
     seed = int(overrides.get("seed", 0))
     report(progress, "wall lines at any angle", 0.2)
     lines = wall_lines(st)
-    parts = outline_parts(st, lines)
+    lines, arcs = with_arcs(st, lines, seed)
+    parts = outline_parts(st, lines, arcs)
     if not parts:
         raise ReconstructionError("no closed room outline: the wall lines found do not enclose the ceiling region")
     solid, rings = _solid(parts, st.floor)
     if solid.volume <= 0:
         raise ReconstructionError("the reconstructed interior has no volume")
-    corners = polyhedron_corners(solid.vertices, solid.faces)
+    curved = (lambda xy: on_arc(xy, arcs, ARC_FACE_TOL) >= 0) if arcs else None  # noqa: E731
+    corners = polyhedron_corners(solid.vertices, solid.faces, curved)
     faces = tuple(wall_faces(solid))
     lvls = tuple(solid_levels(solid))
     t_geom = time.perf_counter() - t0
     report(progress, "openings", 0.6)
-    openings, p = _openings(xyz, faces, lvls, overrides, seed)
+    # (openings in the facets of a curved wall are not looked for: the detector's grid is per plane)
+    straight = tuple(f for f in faces if not _on_arcs(f, arcs))
+    openings, p = _openings(xyz, straight, lvls, overrides, seed)
     wire, kinds = _wire(solid, openings)
     d0 = float(st.directions_deg[0]) if len(st.directions_deg) else 0.0
     rotation = float(-np.deg2rad(((d0 + 45.0) % 90.0) - 45.0))
@@ -121,6 +151,11 @@ def reconstruct(xyz: np.ndarray, st, offset, crs, overrides: dict, progress=None
     pivot = np.array([fp.centroid.x, fp.centroid.y, st.floor])
     notes = ["walls at several plan angles: modelled as a polygon outline with prisms per ceiling height "
              "(pcrecon.anyangle), not by the Manhattan method"]
+    if arcs:
+        notes.append(f"{len(arcs)} curved wall(s) (vertical cylinders, radius and centre in "
+                     "stats.anyangle.curved_walls): the solid, spaces and wall faces approximate each "
+                     f"by plane segments within {1000 * CURVED_T('seg_tol'):.0f} mm of the circle; "
+                     "openings in curved walls are not looked for")
     if len(rings) > len(parts):
         notes.append("the room outline falls apart into several pieces; each is modelled")
     used = {ln.snapped_deg for ln in lines}
@@ -136,6 +171,7 @@ def reconstruct(xyz: np.ndarray, st, offset, crs, overrides: dict, progress=None
             "distinct_angles": len(used),
             "parts": [{"ceiling_z": round(z, 4), "area_m2": round(float(g.area), 4)} for g, z in parts],
             "floor_z": round(float(st.floor), 4),
+            "curved_walls": [arc_stats(a, faces) for a in arcs],
         },
         "volume_m3": float(solid.volume),
         "notes": notes,

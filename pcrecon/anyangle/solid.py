@@ -49,8 +49,14 @@ def plane_ids(v: np.ndarray, f: np.ndarray) -> np.ndarray:
     return ids
 
 
-def polyhedron_corners(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
+def polyhedron_corners(vertices: np.ndarray, faces: np.ndarray, curved=None,
+                       smooth_deg: float = 10.0) -> np.ndarray:
     """Vertices where three or more planes with independent normals meet.
+
+    ``curved``: optional function of plan points (n, 2) -> bool (n,), True on a
+    curved wall; there a vertex is a corner only when its wall planes turn by
+    ``smooth_deg`` or more (not the facets of a circle's polygon, nor a tangential
+    join of an arc and a wall).
 
     Returns
     -------
@@ -68,6 +74,18 @@ def polyhedron_corners(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
             planes.setdefault(int(inv[f[t, k]]), {})[int(pid[t])] = n[t]
     out = [uniq[i] for i, d in planes.items()
            if len(d) >= 3 and np.linalg.matrix_rank(np.array(list(d.values())), tol=1e-3) == 3]
+    if out and curved is not None:
+        keep = []
+        on = curved(np.array(out)[:, :2])
+        for p, o in zip(out, on):
+            if o:
+                d = planes[int(np.flatnonzero(np.all(uniq == p, axis=1))[0])]
+                wn = np.array([q for q in d.values() if abs(q[2]) < 1e-6])
+                turn = np.rad2deg(np.arccos(np.clip((wn @ wn.T).min(), -1, 1))) if len(wn) > 1 else 0.0
+                if turn < smooth_deg:
+                    continue
+            keep.append(p)
+        out = keep
     if not out:
         return np.zeros((0, 3))
     c = np.array(out)

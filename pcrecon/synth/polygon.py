@@ -103,6 +103,8 @@ class PolygonSpec:
     openings : tuple of PolyOpening
     clutter : tuple of ((v, 3), (t, 3)) meshes standing on the floor
     wall_thickness, slab_thickness : float, metres
+    arcs : tuple of ((2,) centre, radius) curved walls (vertical cylinders) of the outline, whose
+        polygon vertices (:func:`arc_points`, within ``ARC_TOL``) lie on the circle
     """
 
     parts: tuple
@@ -110,6 +112,7 @@ class PolygonSpec:
     clutter: tuple = ()
     wall_thickness: float = 0.2
     slab_thickness: float = 0.25
+    arcs: tuple = ()
 
     def footprint(self):
         """Union of the parts' plan polygons (shapely)."""
@@ -248,6 +251,10 @@ class PolygonTruth:
         ``kind``, ``corners`` (4, 3), ``width``, ``height``, ``sill`` (above the floor),
         ``wall_angle_deg`` (direction of its wall).
     solid_vertices, solid_faces : the interior solid (local frame) for surface scores
+    arcs : tuple of dict
+        Curved walls: ``centre`` (2,) local frame, ``radius`` metres.  Their polygon vertices
+        are no corners (nor the smooth joins where an arc meets a wall tangentially:
+        :func:`smooth_corner`); their edges no wall directions.
     """
 
     footprint: np.ndarray
@@ -258,6 +265,7 @@ class PolygonTruth:
     openings: tuple
     solid_vertices: np.ndarray
     solid_faces: np.ndarray
+    arcs: tuple = ()
 
     def surface_points(self, spacing: float = 0.02, seed: int = 0) -> np.ndarray:
         """Sample of the interior solid's surface (local frame)."""
@@ -283,6 +291,14 @@ def polygon_truth(scene: Scene) -> PolygonTruth:
     ring = np.asarray(fp.exterior.coords)[:-1]
     ring = ring if fp.exterior.is_ccw else ring[::-1]
     edges = np.roll(ring, -1, axis=0) - ring
+    arcs = [{"centre": c, "radius": r} for c, r in spec.arcs]
+    curved = None
+    if arcs:
+        from pcrecon.anyangle.curved import T as curved_T, on_arc
+
+        a, b = on_arc(ring, arcs, 1e-6), on_arc(np.roll(ring, -1, axis=0), arcs, 1e-6)
+        edges = edges[(a < 0) | (a != b)]  # (the segments of an arc have no wall direction)
+        curved = lambda xy: on_arc(xy, arcs, 1e-6) >= 0  # noqa: E731
     angles = sorted({round((_angle_deg(e) + scene.rotation * 180 / np.pi) % 180.0, 9) for e in edges})
     ops = []
     for o in spec.openings:
@@ -292,13 +308,14 @@ def polygon_truth(scene: Scene) -> PolygonTruth:
                     "wall_angle_deg": (_angle_deg(u) + np.rad2deg(scene.rotation)) % 180.0})
     return PolygonTruth(
         footprint=loc(np.column_stack([ring, np.full(len(ring), z0)])),
-        corners=loc(polyhedron_corners(v, f)),
+        corners=loc(polyhedron_corners(v, f, curved, curved_T("smooth_turn_deg") if arcs else 10.0)),
         wall_angles_deg=np.array(angles),
         ceilings=np.array(sorted({z1 - z0 for _, _, z1 in spec.parts})),
         floor=float(loc([[0, 0, z0]])[0, 2]),
         openings=tuple(ops),
         solid_vertices=loc(v),
         solid_faces=f,
+        arcs=tuple({"centre": loc([[*c, z0]])[0, :2], "radius": float(r)} for c, r in spec.arcs),
     )
 
 
@@ -410,10 +427,10 @@ def _placement(rng) -> tuple[float, np.ndarray]:
 
 
 def _make(name: str, seed: int, ring: np.ndarray, openings, stations, height: float, rng,
-          extra_parts=(), **kw) -> Scene:
+          extra_parts=(), arcs=(), **kw) -> Scene:
     stations = np.asarray(stations, float)
     clutter = _clutter(ring, stations, openings, rng)
-    spec = PolygonSpec(((ring, 0.0, height),) + tuple(extra_parts), tuple(openings), clutter)
+    spec = PolygonSpec(((ring, 0.0, height),) + tuple(extra_parts), tuple(openings), clutter, arcs=tuple(arcs))
     rot, tr = _placement(rng)
     return polygon_scene(spec, stations, rotation=rot, translation=tr, seed=seed, name=f"{name}:{seed}", **kw)
 
@@ -507,6 +524,36 @@ def chamfered(seed: int = 0, **kw) -> Scene:
     return _make("chamfered", seed, ring, ops, st, h1, rng, extra_parts=((high, 0.0, h2),), **kw)
 
 
-#: the factories, by name
+#: chords of the generated circles lie within this of them (metres): far below the 5 cm of
+#: the surface scores and the 1 cm asked of the radius
+ARC_TOL = 0.0005
+
+
+def curved(seed: int = 0, **kw) -> Scene:
+    """A rectangle with a rounded corner (a quarter circle of radius 1.5-2.5 m, tangent to both
+    walls) and one long side bulging outwards on a circle of radius up to 6 m (real corners at
+    its ends): two curved walls, a door and a window in the straight ones."""
+    from pcrecon.anyangle.curved import arc_points
+
+    rng = np.random.default_rng([seed, 19, 6])
+    W, D = rng.uniform(5.6, 6.6), rng.uniform(4.4, 5.2)
+    r1 = rng.uniform(1.5, 2.5)
+    r2 = rng.uniform(0.5 * W + 0.6, 6.0)
+    c1 = (W - r1, r1)
+    h = np.sqrt(r2 ** 2 - (0.5 * W) ** 2)
+    c2 = (0.5 * W, D - h)
+    b0 = np.arctan2(h, 0.5 * W)
+    corner = arc_points(c1, r1, -0.5 * np.pi, 0.0, ARC_TOL, inscribed=True)
+    bulge = arc_points(c2, r2, b0, np.pi - b0, ARC_TOL, inscribed=True)
+    ring = np.vstack([[[0.0, 0.0]], corner, bulge])
+    left = (tuple(bulge[-1]), (0.0, 0.0))
+    bottom = ((0.0, 0.0), tuple(corner[0]))
+    ops = [_door(bottom, 0.8), _window(left, 0.5 * (_length(left) - 1.2))]
+    st = [[0.45 * W, 0.5 * D, 1.5]]
+    return _make("curved", seed, ring, ops, st, rng.uniform(2.6, 2.9), rng, arcs=((c1, r1), (c2, r2)), **kw)
+
+
+#: the factories, by name (``curved``: the curved walls of issue 19, figures of their own)
 POLYGON_SCENES = {"pentagon": pentagon, "wings": wings, "three_wings": three_wings, "bay": bay_room,
                   "chamfered": chamfered}
+CURVED_SCENES = {"curved": curved}
