@@ -37,6 +37,9 @@ THRESHOLDS = {
     "max_arcs": (4, "curved walls per room"),
     "line_band": (0.04, "m: wall points this close to a straight wall line (and parallel to it) are not free"),
     "seg_tol": (0.002, "m: the segments of a circle's polygon lie within this of it (the outline, prisms, spaces)"),
+    "tangent_tol": (0.01, "m: a wall line this close to touching a circle meets it tangentially (a rounded corner)"),
+    "tangent_depth": (0.002, "m a tangent wall line is moved to cut its circle: beyond the +-1 mm of the circle's "
+                             "polygon (seg_tol / 2), so the two always cross"),
     "smooth_turn_deg": (10.0, "degrees: a vertex on a circle where the outline turns less than this is a smooth "
                               "join (an arc vertex or where an arc meets a wall tangentially), not a corner"),
 }
@@ -259,4 +262,23 @@ def with_arcs(st, lines: list, seed: int = 0) -> tuple[list, list[Arc]]:
     if len(kept) < len(lines):
         free = free_points(xy, nrm, kept)
         arcs = find_arcs(xy[free], nrm[free], seed)
-    return kept, arcs
+    return [_secant(ln, arcs) for ln in kept], arcs
+
+
+def _secant(line, arcs):
+    """A line within ``tangent_tol`` of touching a circle, moved to cut it ``tangent_depth`` deep.
+
+    A wall meeting an arc tangentially (a rounded corner) touches its circle: measured,
+    the line passes a millimetre outside or inside it, and the arrangement either
+    misses the join (the corner is filled square) or cuts a sliver.  Cut just inside,
+    the two meet in a lens below ``min_cell_area`` and the outline runs from the wall
+    onto the arc.
+    """
+    from dataclasses import replace
+
+    n = np.asarray(line.normal, float)
+    for a in arcs:
+        s = float(np.asarray(a.centre) @ n - line.offset)
+        if abs(abs(s) - a.radius) < T("tangent_tol"):
+            return replace(line, offset=float(np.asarray(a.centre) @ n - np.sign(s) * (a.radius - T("tangent_depth"))))
+    return line

@@ -159,8 +159,13 @@ def reconstruct(xyz: np.ndarray, st, offset, crs, overrides: dict, progress=None
     if len(rings) > len(parts):
         notes.append("the room outline falls apart into several pieces; each is modelled")
     used = {ln.snapped_deg for ln in lines}
+    R = np.array([[np.cos(rotation), -np.sin(rotation)], [np.sin(rotation), np.cos(rotation)]])
+    vp = np.column_stack([(np.asarray(solid.vertices)[:, :2] - pivot[:2]) @ R.T, np.asarray(solid.vertices)[:, 2]])
+    lo, hi = vp.min(axis=0), vp.max(axis=0)
     stats = {
         "method": "anyangle",
+        # (the bounding box in the frame turned by ``rotation``, about ``pivot``, as the Manhattan stats)
+        "extent_pose": {"lo": lo.tolist(), "hi": hi.tolist(), "size": (hi - lo).tolist()},
         "points": {"input": int(len(xyz))},
         "rotation_deg": float(np.rad2deg(rotation)),
         "anyangle": {
