@@ -441,7 +441,7 @@ class _Writer(GeometryMixin):
             k = self.layout.storey_of(wp.origin[2])
             self.place(w, self.storeys[k].ObjectPlacement, self.storey_rel(wp.origin, k), (0.0, 0.0, 1.0),
                        wp.xdir)
-            axis = self.wall_axis(float(wp.length))
+            axis = self.wall_axis(float(wp.length)) if wp.arc is None else self.arc_axis(*wp.arc)
             body = self.present("wall", self.wall_body(float(wp.length), float(wp.height), float(wp.thickness),
                                                        wp.profile))
             w.Representation = self.shape([axis, body])

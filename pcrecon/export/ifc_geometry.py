@@ -99,6 +99,23 @@ class GeometryMixin:
         return self.f.createIfcShapeRepresentation(self.axis_ctx, "Axis", "Curve2D",
                                                    [self.curve2d([(0.0, 0.0), (length, 0.0)])])
 
+    def arc_axis(self, centre, radius, points):
+        """A curved wall's Axis (issue 19): the arc through ``points`` (start, middle, end; plan,
+        placement frame) on the circle ``centre``, ``radius``.  IFC4: an IfcIndexedPolyCurve of one
+        IfcArcIndex; IFC2X3: an IfcTrimmedCurve of an IfcCircle, trimmed by the two end points."""
+        f = self.f
+        pts = [tuple(float(c) for c in p) for p in points]
+        if self.v2x3:
+            circle = f.createIfcCircle(f.createIfcAxis2Placement2D(self.pt(centre), None), float(radius))
+            (x0, y0), (x1, y1), (x2, y2) = pts
+            ccw = (x1 - x0) * (y2 - y0) - (y1 - y0) * (x2 - x0) > 0
+            a, b = (pts[0], pts[2]) if ccw else (pts[2], pts[0])
+            curve = f.createIfcTrimmedCurve(circle, [self.pt(a)], [self.pt(b)], True, "CARTESIAN")
+        else:
+            curve = f.createIfcIndexedPolyCurve(f.createIfcCartesianPointList2D(pts),
+                                                [f.createIfcArcIndex((1, 2, 3))], False)
+        return self.f.createIfcShapeRepresentation(self.axis_ctx, "Axis", "Curve2D", [curve])
+
     def wall_body(self, length, height, thickness, profile=None):
         """The wall's box: its plan rectangle (x along the wall, y away from the room) extruded up;
         ``profile``: its plan quadrilateral instead (mitred ends, :class:`~pcrecon.export.ifc_layout.WallPlan`)."""

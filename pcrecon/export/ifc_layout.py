@@ -66,7 +66,11 @@ class WallPlan:
         from ``origin``, y along ``ydir``): inner edge on y = 0, outer edge on
         y = thickness, each end either square or cut along the mitre of a corner
         that is not a right angle (issue 19).  None: the box ``length`` x
-        ``thickness`` (every wall of a Manhattan room).
+        ``thickness`` (every wall of a Manhattan room).  A curved wall's profile is
+        the polygon of its facets' bodies (:mod:`pcrecon.export.ifc_arcs`).
+    arc : (centre (2,), radius, ((3, 2) start, middle, end)) or None
+        A curved wall (issue 19): its room face's circle in the placement frame, and
+        three points of the axis arc on it.  ``length`` is then the arc's length.
     """
 
     face_id: int
@@ -80,6 +84,7 @@ class WallPlan:
     end_adjust: float
     face_length: float
     profile: tuple = None
+    arc: tuple = None
 
     @property
     def plan_area(self) -> float:
@@ -514,6 +519,10 @@ def plan_layout(
     walls, contained_in = _drop_contained(walls, tol)
     if contained_in:
         joins = [j for j in joins if j.end_face not in contained_in and j.start_face not in contained_in]
+    if (model.stats or {}).get("anyangle", {}).get("curved_walls"):  # (issue 19: one IfcWall per curved wall)
+        from pcrecon.export.ifc_arcs import merge_arc_walls
+
+        walls, joins, contained_in = merge_arc_walls(model, walls, joins, contained_in)
 
     openings = _plan_openings(model, frames, walls)
 
