@@ -6,7 +6,10 @@ of issue 19 by :func:`pcrecon.anyangle.evaluate.compare`.  A scene passes when e
 all corners, none spurious, RMSE <= 1 cm, completeness and correctness >= 0.98 at 5 cm, openings
 P = R = 1 with their kind, wall angles within 0.1 degree.
 
-Run:  .venv/bin/python bench/bench_anyangle.py [--step 0.6]
+Then the curved-wall scenes (``synth.polygon.CURVED_SCENES``): circles found, radius and centre
+errors against the generator's circles (radius within 1 cm asked), and the same room figures.
+
+Run:  .venv/bin/python bench/bench_anyangle.py [--step 0.6] [--curved-only]
 """
 
 from __future__ import annotations
@@ -21,6 +24,31 @@ def _passes(r: dict) -> bool:
             and r["openings_recall"] == 1.0 and r["angle_err_deg"] <= 0.1)
 
 
+def _curved(step: float) -> None:
+    """Curved walls (issue 19, beyond): circles found, radius and centre errors, and the room figures."""
+    from pcrecon.anyangle.evaluate import compare
+    from pcrecon.manhattan.reconstruct import reconstruct
+    from pcrecon.synth.polygon import CURVED_SCENES, HELD_OUT_SEEDS, TUNING_SEEDS, polygon_truth
+    from pcrecon.synth.scanner import simulate
+
+    print("\n| scene | seed | set | true radii m | arcs found/true | spurious | radius err mm | centre err mm | "
+          "corners | spurious | RMSE mm | compl. | corr. | openings P/R | pass |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
+    for seed in TUNING_SEEDS + HELD_OUT_SEEDS:
+        which = "tuning" if seed in TUNING_SEEDS else "held-out"
+        for name in sorted(CURVED_SCENES):
+            scene = CURVED_SCENES[name](seed)
+            truth = polygon_truth(scene)
+            r = compare(reconstruct(simulate(scene, step_deg=step)), truth, spacing=0.04)
+            ok = _passes(r) and r["arcs_found"] == r["arcs_true"] and not r["arcs_spurious"] and r["radius_err_m"] <= 0.01
+            radii = "/".join(f"{a['radius']:.2f}" for a in truth.arcs)
+            print(f"| {name} | {seed} | {which} | {radii} | {r['arcs_found']}/{r['arcs_true']} | {r['arcs_spurious']} | "
+                  f"{1000 * r['radius_err_m']:.2f} | {1000 * r['arc_centre_err_m']:.2f} | {r['corners_found']}/"
+                  f"{r['corners_true']} | {r['corners_spurious']} | {1000 * r['corner_rmse_m']:.1f} | "
+                  f"{r['completeness']:.4f} | {r['correctness']:.4f} | {r['openings_precision']:.2f}/"
+                  f"{r['openings_recall']:.2f} | {'yes' if ok else 'NO'} |", flush=True)
+
+
 def main() -> None:
     from pcrecon.anyangle.evaluate import compare
     from pcrecon.manhattan.reconstruct import reconstruct
@@ -29,7 +57,11 @@ def main() -> None:
 
     ap = argparse.ArgumentParser()
     ap.add_argument("--step", type=float, default=0.6, help="scanner step, degrees")
+    ap.add_argument("--curved-only", action="store_true", help="only the curved-wall scenes")
     args = ap.parse_args()
+    if args.curved_only:
+        _curved(args.step)
+        return
     print("| scene | seed | set | method | corners found/true | spurious | RMSE mm | compl. | corr. | "
           "openings P/R | angle err deg | s | pass |")
     print("|---|---|---|---|---|---|---|---|---|---|---|---|---|")
@@ -51,6 +83,7 @@ def main() -> None:
                   f"{r['completeness']:.4f} | {r['correctness']:.4f} | {r['openings_precision']:.2f}/"
                   f"{r['openings_recall']:.2f} | {r['angle_err_deg']:.4f} | {dt:.1f} | {'yes' if ok else 'NO'} |",
                   flush=True)
+    _curved(args.step)
     for k, (a, b) in tally.items():
         print(f"\n{k}: {a}/{b} scenes meet every figure")
 

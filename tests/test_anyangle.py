@@ -160,3 +160,80 @@ def test_plan_of_an_any_angle_room_draws_its_outline_with_angles():
     plain = render_plan(replace(model, stats={**model.stats, "method": "other"}))
     blue_plain = np.all(plain[y0:y1, x0:x1] == np.array(_bgr(COLOURS["polygon"]), np.uint8), axis=2).sum()
     assert blue_plain == 0 and blue > 0
+
+
+# ------------------------------------------------------------------ curved walls (issue 19, beyond)
+@functools.lru_cache(maxsize=None)
+def _built_curved(seed=TUNING_SEEDS[0]):
+    from pcrecon.manhattan.reconstruct import reconstruct
+    from pcrecon.synth.polygon import curved
+
+    scene = curved(seed)
+    return polygon_truth(scene), reconstruct(simulate(scene, step_deg=STEP))
+
+
+def test_circle_fit_recovers_radius_and_centre_of_a_noisy_arc():
+    from pcrecon.anyangle.curved import find_arcs, fit_circle
+
+    rng = np.random.default_rng(3)
+    t = rng.uniform(0.2, 1.6, 3000)
+    c, r = np.array([4.0, -2.5]), 3.3
+    xy = c + (r + rng.normal(0, 0.003, len(t)))[:, None] * np.column_stack([np.cos(t), np.sin(t)])
+    cc, rr, rms = fit_circle(xy)
+    assert abs(rr - r) < 1e-3 and np.linalg.norm(cc - c) < 2e-3 and rms < 0.004
+    nrm = (c - xy) / np.linalg.norm(c - xy, axis=1, keepdims=True)
+    line = np.column_stack([rng.uniform(0, 5, 2000), np.full(2000, 8.0)])  # a straight wall: no circle
+    arcs = find_arcs(np.vstack([xy, line]), np.vstack([nrm, np.tile([0.0, -1.0], (2000, 1))]))
+    assert len(arcs) == 1 and abs(arcs[0].radius - r) < 2e-3
+    assert find_arcs(line, np.tile([0.0, -1.0], (2000, 1))) == []
+
+
+def test_curved_room_against_truth():
+    truth, model = _built_curved()
+    assert model.stats["method"] == "anyangle"
+    r = compare(model, truth, spacing=0.04)
+    assert r["arcs_found"] == r["arcs_true"] == 2 and r["arcs_spurious"] == 0, r
+    assert r["radius_err_m"] <= 0.01 and r["arc_centre_err_m"] <= 0.01, r
+    assert r["corners_found"] == r["corners_true"] and r["corners_spurious"] == 0, r
+    assert r["corner_rmse_m"] <= 0.01, r
+    assert r["completeness"] >= 0.98 and r["correctness"] >= 0.98, r
+    assert r["openings_precision"] == 1.0 and r["openings_recall"] == 1.0, r
+    assert r["angle_err_deg"] <= 0.1, r
+
+
+def test_curved_walls_are_ifc_walls_on_arc_axes(tmp_path):
+    # one IfcWall per curved wall, its Axis one IfcArcIndex whose points lie on the reported circle
+    # (room face) within 1 cm; the wall bodies (facets merged) hold the same volume as the facet walls
+    import ifcopenshell
+    import ifcopenshell.geom
+    from dataclasses import replace
+
+    from pcrecon.export.ifc import write_ifc
+    from pcrecon.export.ifc_layout import plan_layout
+
+    _, model = _built_curved()
+    arcs = model.stats["anyangle"]["curved_walls"]
+    layout = plan_layout(model)
+    flat = plan_layout(replace(model, stats={k: v for k, v in model.stats.items() if k != "anyangle"}))
+    assert sum(wp.arc is not None for wp in layout.walls) == len(arcs) == 2
+    assert len(layout.walls) == len(flat.walls) - sum(len(a["faces"]) for a in arcs) + len(arcs)
+    assert sum(wp.gross_volume for wp in layout.walls) == pytest.approx(sum(wp.gross_volume for wp in flat.walls),
+                                                                        rel=1e-6)
+    path = write_ifc(tmp_path / "m.ifc", model)
+    ifc = ifcopenshell.open(str(path))
+    on_arcs = 0
+    for w in ifc.by_type("IfcWall"):
+        ax = [r for r in w.Representation.Representations if r.RepresentationIdentifier == "Axis"][0].Items[0]
+        if not (ax.is_a("IfcIndexedPolyCurve") and ax.Segments):
+            continue
+        on_arcs += 1
+        assert ax.Segments[0].is_a("IfcArcIndex")
+        pl = w.ObjectPlacement.RelativePlacement
+        x = np.array(pl.RefDirection.DirectionRatios)[:2]
+        y = np.array([-x[1], x[0]])
+        loc = np.array(pl.Location.Coordinates)[:2] + np.array(w.ObjectPlacement.PlacementRelTo.RelativePlacement
+                                                                 .Location.Coordinates)[:2]
+        pts = np.array([loc + p[0] * x + p[1] * y for p in ax.Points.CoordList])
+        d = [min(abs(np.linalg.norm(pts - a["centre_xy_m"], axis=1) - a["radius_m"]).max() for a in arcs)]
+        assert max(d) < 0.01, d
+    assert on_arcs == 2

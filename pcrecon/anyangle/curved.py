@@ -32,6 +32,10 @@ THRESHOLDS = {
     "min_arc_len": (1.0, "m of arc (5-95 % of the points' angles)"),
     "min_arc_deg": (12.0, "degrees of arc: less is as good as straight for a wall line"),
     "min_sagitta": (0.04, "m the arc bends away from its chord: >10x the noise, so a straight wall never passes"),
+    "coverage_bin": (0.1, "m of arc per bin of the coverage test"),
+    "min_coverage": (0.5, "share of the arc's 10 cm bins holding a point: a wall is seen along its arc (real curved "
+                          "walls 0.75-0.82, generated ones ~1; a circle through scattered clutter of a real "
+                          "Manhattan room (room_scan1) 0.19)"),
     "draws": (600, "RANSAC pairs (seeded): a wall with 10 % of the free points is hit ~6 times"),
     "pair_dist": (0.3, "m: the two points of a draw at least this far apart (crossing of normals well-posed)"),
     "max_arcs": (4, "curved walls per room"),
@@ -153,6 +157,11 @@ def _accept(P, c, r):
         return None
     sag = r * (1.0 - np.cos(0.5 * min(ang, np.pi)))
     if sag < T("min_sagitta"):
+        return None
+    rel = (np.rad2deg(np.arctan2(P[:, 1] - c[1], P[:, 0] - c[0])) - a0) % 360.0
+    nb = max(1, int(ang * r / T("coverage_bin")))
+    h, _ = np.histogram(rel, bins=nb, range=(0.0, a1 - a0))
+    if (h > 0).mean() < T("min_coverage"):
         return None
     return a0, a1
 
