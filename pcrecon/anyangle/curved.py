@@ -97,34 +97,17 @@ def arc_points(centre, radius: float, a0: float, a1: float, tol: float | None = 
     return np.asarray(centre, float) + r * np.column_stack([np.cos(t), np.sin(t)])
 
 
-def _fit_kasa(xy: np.ndarray) -> tuple[np.ndarray, float]:
-    """Algebraic circle fit (x^2 + y^2 + D x + E y + F = 0, least squares): centre, radius."""
-    c0 = xy.mean(axis=0)
-    q = xy - c0
-    A = np.column_stack([q, np.ones(len(q))])
-    b = -(q ** 2).sum(axis=1)
-    (D, E, F), *_ = np.linalg.lstsq(A, b, rcond=None)
-    c = np.array([-D / 2, -E / 2])
-    return c + c0, float(np.sqrt(max(c @ c - F, 0.0)))
-
-
 def fit_circle(xy: np.ndarray, iters: int = 20) -> tuple[np.ndarray, float, float]:
-    """Geometric circle fit: Kasa start, Gauss-Newton on ``|p - c| - r``.  Returns centre (2,), radius, RMS."""
+    """Geometric circle fit of plan points (n, 2) (:mod:`pcrecon.geometry.circles`: Kasa start,
+    Gauss-Newton).  Returns centre (2,), radius, RMS distance to the circle (metres)."""
+    from pcrecon.geometry.circles import geometric_circle, kasa_circle
+
     xy = np.asarray(xy, float)
-    c, r = _fit_kasa(xy)
-    for _ in range(iters):
-        d = xy - c
-        rho = np.linalg.norm(d, axis=1)
-        rho = np.maximum(rho, 1e-12)
-        res = rho - r
-        J = np.column_stack([-d[:, 0] / rho, -d[:, 1] / rho, -np.ones(len(xy))])
-        step, *_ = np.linalg.lstsq(J, -res, rcond=None)
-        c = c + step[:2]
-        r = r + step[2]
-        if np.abs(step).max() < 1e-9:
-            break
-    res = np.linalg.norm(xy - c, axis=1) - r
-    return c, float(r), float(np.sqrt(np.mean(res ** 2)))
+    c0 = xy.mean(axis=0)  # (fitted about the centroid: UTM-sized coordinates would cost digits)
+    c, _ = kasa_circle(xy - c0)
+    c, r = geometric_circle(xy - c0, c, iters)
+    res = np.linalg.norm(xy - c0 - c, axis=1) - r
+    return c + c0, float(r), float(np.sqrt(np.mean(res ** 2)))
 
 
 def _inliers(xy, nrm, c, r, band):

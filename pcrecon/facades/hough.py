@@ -22,6 +22,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from pcrecon.errors import InvalidParameter
+from pcrecon.geometry.circles import geometric_circle as _geometric_circle
+from pcrecon.geometry.circles import kasa_circle as _kasa
 
 
 @dataclass(frozen=True)
@@ -286,14 +288,6 @@ def _circle_centre(q: np.ndarray, m: np.ndarray) -> np.ndarray:
     return np.linalg.solve(lhs, rhs)
 
 
-def _kasa(q: np.ndarray) -> tuple[np.ndarray, float]:
-    A = np.c_[2 * q, np.ones(len(q))]
-    b = (q**2).sum(axis=1)
-    sol, *_ = np.linalg.lstsq(A, b, rcond=None)
-    c = sol[:2]
-    return c, float(np.sqrt(max(sol[2] + c @ c, 0.0)))
-
-
 def hough_cylinder(xyz: np.ndarray, normals: np.ndarray, tol: float = 0.05,
                    axis: np.ndarray | None = None, rel_window: float = 0.3,
                    r_bin: float | None = None, max_points: int = 3000,
@@ -395,18 +389,3 @@ def hough_cylinder(xyz: np.ndarray, normals: np.ndarray, tol: float = 0.05,
     return CylinderFit(r1, r2v, centre3, ax, votes, inl, rms, arc)
 
 
-def _geometric_circle(q: np.ndarray, c0: np.ndarray, iters: int = 10):
-    """Gauss-Newton geometric circle fit starting at c0: (centre (2,), radius)."""
-    c = np.asarray(c0, float).copy()
-    for _ in range(iters):
-        d = q - c
-        r = np.linalg.norm(d, axis=1)
-        r = np.maximum(r, 1e-9)
-        R = r.mean()
-        J = -(d / r[:, None]) + (d / r[:, None]).mean(axis=0)
-        res = r - R
-        step, *_ = np.linalg.lstsq(J, -res, rcond=None)
-        c += step
-        if np.linalg.norm(step) < 1e-7:
-            break
-    return c, float(np.linalg.norm(q - c, axis=1).mean())
