@@ -37,6 +37,10 @@ THRESHOLDS = {
                              "~10 cm of a wall lose their flat normal (the PCA neighbourhood reaches the wall)"),
     "inside_share": (0.5, "share of a cell under the ceiling region that makes it inside"),
     "height_tol": (0.03, "m: cells with ceilings closer than this are one part"),
+    "behind_support": (0.6, "share of a shared cell edge's 5 cm bins with wall points that makes it a wall "
+                             "(a window leaves the strip above it; a door the lintel)"),
+    "behind_density": (0.1, "ceiling points per m^2 of a cell behind a wall, relative to its neighbour's, "
+                             "below which it is outside (a room cell holds thousands, one behind a wall none)"),
     "min_cell_area": (0.02, "m^2: slivers between nearly coincident lines are dropped"),
 }
 
@@ -200,6 +204,68 @@ def _ceiling_of(cell, ceil: np.ndarray) -> float | None:
     return float(np.median(near))
 
 
+def _line_of(p0: np.ndarray, p1: np.ndarray, lines: list):
+    for ln in lines:
+        n = np.asarray(ln.normal, float)
+        if abs(p0 @ n - ln.offset) < 1e-3 and abs(p1 @ n - ln.offset) < 1e-3:
+            return ln
+    return None
+
+
+def _walled(ln, p0: np.ndarray, p1: np.ndarray, st, z_top: float) -> bool:
+    """Whether wall points stand along the segment p0-p1 of wall line ``ln`` below ``z_top``
+    (in ``behind_support`` of its 5 cm bins): a wall there, not a line carried on through a room."""
+    n = np.asarray(ln.normal, float)
+    cos_tol = np.cos(np.deg2rad(T("dir_band_deg")))
+    on = ((np.abs(st.wall_xy @ n - ln.offset) < T("band")) & (np.abs(st.wall_normal @ n) > cos_tol)
+          & (st.wall_z < z_top))
+    L = float(np.linalg.norm(p1 - p0))
+    s = (st.wall_xy[on] - p0) @ ((p1 - p0) / L)
+    s = s[(s >= 0) & (s <= L)]
+    nb = max(1, int(L / 0.05))
+    h, _ = np.histogram(s, bins=nb, range=(0.0, L))
+    return bool((h > 0).mean() >= T("behind_support"))
+
+
+def _drop_behind_walls(inside: list, lines: list, st) -> list:
+    """The inside cells without those behind a wall: of two cells that meet along a stretch of
+    wall line with wall points all along it (below the lower ceiling: a ceiling step is no
+    wall), the one with under ``behind_density`` of the other's ceiling points per m^2 is outside.
+
+    The coverage test grows and closes the ceiling region by tens of centimetres, so a small
+    cell just behind a short wall (the triangle beyond the front of a bay whose sides would
+    meet 30 cm further out) counts as inside; its ceiling points (none) say it is not.
+    """
+    import shapely
+    from shapely.ops import linemerge
+
+    dens = [float(shapely.contains_xy(c, st.ceiling[:, 0], st.ceiling[:, 1]).sum()) / c.area for c, _ in inside]
+    drop: set = set()
+    for i in range(len(inside)):
+        for j in range(i + 1, len(inside)):
+            a, b = inside[i][0], inside[j][0]
+            if not a.intersects(b):
+                continue
+            shared = a.boundary.intersection(b.boundary)
+            pieces = [g for g in getattr(shared, "geoms", [shared]) if g.geom_type == "LineString"]
+            if not pieces:
+                continue
+            merged = linemerge(pieces) if len(pieces) > 1 else pieces[0]
+            lo, hi = (i, j) if dens[i] <= dens[j] else (j, i)
+            if dens[lo] >= T("behind_density") * dens[hi]:
+                continue
+            z_top = min(z for z in (inside[i][1], inside[j][1], np.inf) if z is not None) - 0.05
+            for g in getattr(merged, "geoms", [merged]):
+                p0, p1 = np.asarray(g.coords)[[0, -1]]
+                if np.linalg.norm(p1 - p0) < T("min_length"):
+                    continue
+                ln = _line_of(p0, p1, lines)
+                if ln is not None and _walled(ln, p0, p1, st, z_top):
+                    drop.add(lo)
+                    break
+    return [it for k, it in enumerate(inside) if k not in drop]
+
+
 def outline_parts(st, lines: list, arcs: tuple = ()) -> list:
     """``[(shapely Polygon, ceiling z), ...]``: the room's parts by ceiling height, largest first.
 
@@ -221,6 +287,7 @@ def outline_parts(st, lines: list, arcs: tuple = ()) -> list:
             inside.append([c, _ceiling_of(c, st.ceiling)])
     if not inside:
         return []
+    inside = _drop_behind_walls(inside, lines, st)
     known = [z for _, z in inside if z is not None]
     main = float(np.median(known)) if known else float(st.floor + 2.5)
     for it in inside:

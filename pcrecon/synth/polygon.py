@@ -483,6 +483,10 @@ def three_wings(seed: int = 0, **kw) -> Scene:
     return _make("three_wings", seed, ring, ops, st, rng.uniform(2.6, 2.9), rng, **kw)
 
 
+#: narrowest window the factories cut (metres): a bay front of 0.5 m would otherwise get a 10 cm "window"
+MIN_WINDOW = 0.4
+
+
 def bay_room(seed: int = 0, **kw) -> Scene:
     """A rectangle with a bay window (45-degree sides, windows in all three bay faces)."""
     rng = np.random.default_rng([seed, 19, 4])
@@ -492,8 +496,10 @@ def bay_room(seed: int = 0, **kw) -> Scene:
                      [x0, D], [0, D]])
     side_r, front, side_l = ((tuple(ring[i]), tuple(ring[i + 1])) for i in (3, 4, 5))
     ls = _length(side_r)
-    ops = [_window(side_r, 0.25, width=ls - 0.5), _window(front, 0.2, width=_length(front) - 0.4),
-           _window(side_l, 0.25, width=ls - 0.5), _door((tuple(ring[0]), tuple(ring[1])), 1.0)]
+    ops = [_window(side_r, 0.25, width=ls - 0.5)]
+    if _length(front) - 0.4 >= MIN_WINDOW:  # (a front of 0.4-1.2 m: a window only where one fits)
+        ops.append(_window(front, 0.2, width=_length(front) - 0.4))
+    ops += [_window(side_l, 0.25, width=ls - 0.5), _door((tuple(ring[0]), tuple(ring[1])), 1.0)]
     st = [[W / 2, D / 2, 1.5]]
     return _make("bay", seed, ring, ops, st, rng.uniform(2.6, 2.9), rng, **kw)
 
