@@ -237,3 +237,29 @@ def test_curved_walls_are_ifc_walls_on_arc_axes(tmp_path):
         d = [min(abs(np.linalg.norm(pts - a["centre_xy_m"], axis=1) - a["radius_m"]).max() for a in arcs)]
         assert max(d) < 0.01, d
     assert on_arcs == 2
+
+
+def test_a_cell_behind_a_short_wall_is_outside():
+    # a 4 x 3 m room cell and the 0.6 m-wide triangle beyond its wall y = 3 (the sides of a bay
+    # meeting 30 cm further out): wall points all along the shared edge, ceiling points only in
+    # the room -> the triangle is dropped; without the wall points (a line through open space) kept
+    from shapely.geometry import Polygon
+
+    from pcrecon.anyangle.detect import ScanStructure
+    from pcrecon.anyangle.outline import WallLine, _drop_behind_walls
+
+    rng = np.random.default_rng(0)
+    room = Polygon([(0, 0), (4, 0), (4, 3), (0, 3)])
+    tri = Polygon([(1.7, 3), (2.3, 3), (2.0, 3.3)])
+    ceil = np.column_stack([rng.uniform(0.1, 3.9, 4000), rng.uniform(0.1, 2.9, 4000), np.full(4000, 2.7)])
+    x = rng.uniform(0.0, 4.0, 3000)
+    wall = np.column_stack([x, np.full_like(x, 3.0) + rng.normal(0, 0.002, len(x))])
+    line = WallLine((0.0, 1.0), 3.0, 90.0, 90.0, len(x))
+
+    def st(wxy):
+        return ScanStructure(0.0, wxy, np.tile([0.0, -1.0], (len(wxy), 1)), rng.uniform(1.4, 2.6, len(wxy)), ceil,
+                             np.ones((1, 1), bool), np.zeros(2), 0.05, np.array([90.0]), np.array([1.0]), False)
+
+    kept = _drop_behind_walls([[room, 2.7], [tri, None]], [line], st(wall))
+    assert len(kept) == 1 and kept[0][0] is room
+    assert len(_drop_behind_walls([[room, 2.7], [tri, None]], [line], st(wall[:0]))) == 2

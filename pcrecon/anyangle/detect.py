@@ -48,6 +48,10 @@ THRESHOLDS = {
     "quick_off_share": (0.015, "share of the wall cells an off-frame direction needs in the quick test: below the "
                                "full test's 2.5 % (the bay sides carry 2.7-4 % of the cells), so it errs towards "
                                "the full test"),
+    "quick_curved_deg": (5.0, "degrees off the frame that make a quick-test wall cell off-frame"),
+    "quick_curved_share": (0.05, "share of off-frame wall cells (spread, not in a peak) that sends a scan to the "
+                                 "full test, which looks for curved walls (a 1.5 m quarter circle in a 20 m room "
+                                 "holds ~10 %; generated Manhattan rooms ~1 %)"),
     "manhattan_tol_deg": (1.0, "degrees: directions this close to one frame are Manhattan (today's method "
                                 "refines its angle to 0.002 degrees)"),
 }
@@ -231,7 +235,18 @@ def quick_manhattan(xyz: np.ndarray, seed: int = 0) -> bool:
     wn = n[wall, :2]
     ang = np.rad2deg(np.arctan2(wn[:, 1], wn[:, 0])) % 180.0
     dirs, shares = _peaks(ang)
+    if len(dirs) and off_frame_share(ang, float(dirs[0])) > T("quick_curved_share"):
+        return False  # normals spread off the frame without a peak of their own: a curved wall?
     return is_manhattan(dirs, shares, min_share=T("quick_off_share"))
+
+
+def off_frame_share(ang_deg: np.ndarray, frame_deg: float) -> float:
+    """Share of the normal directions ``ang_deg`` (degrees, mod 180) more than ``quick_curved_deg``
+    from the frame of ``frame_deg`` and its perpendicular."""
+    if len(ang_deg) == 0:
+        return 0.0
+    d = (np.asarray(ang_deg) - frame_deg) % 90.0
+    return float((np.minimum(d, 90.0 - d) > T("quick_curved_deg")).mean())
 
 
 def scan_structure(xyz: np.ndarray, seed: int = 0) -> ScanStructure:

@@ -27,7 +27,12 @@ THRESHOLDS = {
     "offset_bin": (0.01, "m, offset histogram bin"),
     "band": (0.03, "m: points of a wall line (noise 2-3 mm, walls 2 cm apart are not expected)"),
     "min_points": (60, "points of the sample on a wall line"),
-    "min_length": (0.3, "m spread along the line (5-95 %): longer than a reveal through a 20 cm wall; a 40 cm wall piece is kept"),
+    "min_length": (0.2, "m spread along the line (5-95 %): a 40 cm wall between two obtuse corners shows only "
+                        "~23 cm of points with clean normals (10 cm lost at each corner); a reveal through a 20 cm "
+                        "wall shows less, and is harmless anyway (its line cuts cells that are inside on both sides)"),
+    "short_length": (0.3, "m: a line spread less than this (a 40 cm wall, or a reveal) must reach up to the ceiling"),
+    "short_top": (0.3, "m below the lowest ceiling (5 % of its points) a short line's points must reach (95 %): "
+                       "a wall stands up to the ceiling, a reveal ends at its lintel (2.1 m, 0.5-0.8 m lower)"),
     "min_height": (0.25, "m spread up the wall (5-95 %): a ceiling step of 30 cm is a wall line too"),
     "line_sep": (0.06, "m: two peaks closer than this are one wall"),
     "min_wall_gap": (0.2, "m: of two parallel lines closer than this only the better supported is a wall "
@@ -76,7 +81,7 @@ def _tls(xy: np.ndarray) -> tuple[np.ndarray, float]:
     return n, float(n @ c)
 
 
-def _lines_of(xy, z, n, deg: float) -> list:
+def _lines_of(xy, z, n, deg: float, ceiling_low: float = np.inf) -> list:
     """(fitted normal, points of the line) for each wall line of one direction."""
     nrm = np.array([np.cos(np.deg2rad(deg)), np.sin(np.deg2rad(deg))])
     ang = np.rad2deg(np.arctan2(n[:, 1], n[:, 0])) % 180.0
@@ -106,9 +111,11 @@ def _lines_of(xy, z, n, deg: float) -> list:
         if m.sum() < T("min_points"):
             continue
         s = P[m] @ tang
-        if (np.ptp(np.percentile(s, [5, 95])) < T("min_length")
-                or np.ptp(np.percentile(Z[m], [5, 95])) < T("min_height")):
+        spread = np.ptp(np.percentile(s, [5, 95]))
+        if spread < T("min_length") or np.ptp(np.percentile(Z[m], [5, 95])) < T("min_height"):
             continue
+        if spread < T("short_length") and np.percentile(Z[m], 95) < ceiling_low - T("short_top"):
+            continue  # short and ending below the ceiling: the jamb of a door or window, not a wall
         nn, off = _tls(P[m])
         if nn @ nrm < 0:
             nn, off = -nn, -off
@@ -130,8 +137,9 @@ def _lines_of(xy, z, n, deg: float) -> list:
 def wall_lines(st) -> list[WallLine]:
     """Wall lines of a :class:`~pcrecon.anyangle.detect.ScanStructure` (see the module doc)."""
     lines: list = []
+    low = float(np.percentile(st.ceiling[:, 2], 5)) if len(st.ceiling) else np.inf
     for deg in st.directions_deg:
-        found = _lines_of(st.wall_xy, st.wall_z, st.wall_normal, float(deg))
+        found = _lines_of(st.wall_xy, st.wall_z, st.wall_normal, float(deg), low)
         meas = [float(np.rad2deg(np.arctan2(nn[1], nn[0])) % 180.0) for nn, _ in found]
         dev = lambda m, ref: (m - ref + 90.0) % 180.0 - 90.0  # noqa: E731
         close = [(dev(m, deg), len(Q)) for m, (_, Q) in zip(meas, found) if abs(dev(m, deg)) < T("snap_deg")]

@@ -559,7 +559,26 @@ def curved(seed: int = 0, **kw) -> Scene:
     return _make("curved", seed, ring, ops, st, rng.uniform(2.6, 2.9), rng, arcs=((c1, r1), (c2, r2)), **kw)
 
 
+def curved_in(seed: int = 0, **kw) -> Scene:
+    """A rectangle whose far long side curves into the room (the room outside its circle, radius
+    3.6-6 m, concave seen from inside), a door and a window in the straight walls."""
+    from pcrecon.anyangle.curved import arc_points
+
+    rng = np.random.default_rng([seed, 19, 7])
+    W, D = rng.uniform(5.6, 6.6), rng.uniform(4.6, 5.4)
+    r = rng.uniform(0.5 * W + 0.6, 6.0)
+    h = np.sqrt(r ** 2 - (0.5 * W) ** 2)
+    c = (0.5 * W, D + h)
+    b0 = np.arctan2(-h, 0.5 * W)  # (W, D) seen from the centre, below it
+    arc = arc_points(c, r, b0, -np.pi - b0, ARC_TOL, inscribed=True)  # clockwise to (0, D)
+    ring = np.vstack([[[0.0, 0.0], [W, 0.0]], arc])
+    bottom, right = ((0.0, 0.0), (W, 0.0)), ((W, 0.0), tuple(arc[0]))
+    ops = [_door(bottom, 1.0), _window(right, 0.5 * (_length(right) - 1.2))]
+    st = [[0.5 * W, 0.3 * D, 1.5]]
+    return _make("curved_in", seed, ring, ops, st, rng.uniform(2.6, 2.9), rng, arcs=((c, r),), **kw)
+
+
 #: the factories, by name (``curved``: the curved walls of issue 19, figures of their own)
 POLYGON_SCENES = {"pentagon": pentagon, "wings": wings, "three_wings": three_wings, "bay": bay_room,
                   "chamfered": chamfered}
-CURVED_SCENES = {"curved": curved}
+CURVED_SCENES = {"curved": curved, "curved_in": curved_in}
