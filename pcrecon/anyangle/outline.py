@@ -11,8 +11,10 @@
    cut the plan into cells (shapely polygonize); a cell is inside when most of
    it lies under the ceiling region; each inside cell gets the ceiling height
    of its ceiling points; cells of one height form one part.  Every outline edge
-   therefore lies on a measured wall line and every corner is the intersection
-   of two of them.
+   therefore lies on a measured wall line (or a curved wall's circle) and every
+   corner is the intersection of two of them.  Of two inside cells that meet
+   along a stretch of wall with wall points all along it, the one without
+   ceiling points is behind the wall and left out (:func:`_drop_behind_walls`).
 """
 
 from __future__ import annotations
@@ -37,7 +39,10 @@ THRESHOLDS = {
     "line_sep": (0.06, "m: two peaks closer than this are one wall"),
     "min_wall_gap": (0.2, "m: of two parallel lines closer than this only the better supported is a wall "
                           "(a window pane 9 cm behind its wall face is not; niches shallower than this are lost)"),
-    "snap_deg": (0.5, "degrees: a line this close to its direction is parallel to it"),
+    "snap_deg": (0.5, "degrees: a line this close to its direction is parallel to it, if its angle agrees with "
+                      "the others' within its precision (3 standard errors + snap_floor_deg)"),
+    "snap_floor_deg": (0.05, "degrees a line may differ from its parallels beyond its standard errors (half the "
+                             "0.1 degree asked)"),
     "coverage_grow": (0.15, "m the ceiling region is grown by before cells are judged: ceiling points within "
                              "~10 cm of a wall lose their flat normal (the PCA neighbourhood reaches the wall)"),
     "inside_share": (0.5, "share of a cell under the ceiling region that makes it inside"),
@@ -134,6 +139,15 @@ def _lines_of(xy, z, n, deg: float, ceiling_low: float = np.inf) -> list:
     return kept
 
 
+def _angle_sigma_deg(nn: np.ndarray, Q: np.ndarray) -> float:
+    """Standard error (degrees) of a total-least-squares line's angle: residual RMS over the
+    points' spread along it and the square root of their number."""
+    t = np.array([-nn[1], nn[0]])
+    along, across = Q @ t, Q @ nn
+    spread = max(float(np.std(along)), 1e-3)
+    return float(np.rad2deg(np.std(across) / (spread * np.sqrt(len(Q)))))
+
+
 def wall_lines(st) -> list[WallLine]:
     """Wall lines of a :class:`~pcrecon.anyangle.detect.ScanStructure` (see the module doc)."""
     lines: list = []
@@ -141,14 +155,21 @@ def wall_lines(st) -> list[WallLine]:
     for deg in st.directions_deg:
         found = _lines_of(st.wall_xy, st.wall_z, st.wall_normal, float(deg), low)
         meas = [float(np.rad2deg(np.arctan2(nn[1], nn[0])) % 180.0) for nn, _ in found]
+        sig = [_angle_sigma_deg(nn, Q) for nn, Q in found]
         dev = lambda m, ref: (m - ref + 90.0) % 180.0 - 90.0  # noqa: E731
-        close = [(dev(m, deg), len(Q)) for m, (_, Q) in zip(meas, found) if abs(dev(m, deg)) < T("snap_deg")]
+        close = [k for k, m in enumerate(meas) if abs(dev(m, deg)) < T("snap_deg")]
         snapped = float(deg)
-        if close:
-            w = np.array([c[1] for c in close], float)
-            snapped = float((deg + (w * np.array([c[0] for c in close])).sum() / w.sum()) % 180.0)
-        for m, (nn, Q) in zip(meas, found):
-            use = snapped if abs(dev(m, snapped)) < T("snap_deg") else m
+        while close:
+            w = np.array([len(found[k][1]) for k in close], float)
+            snapped = float((deg + (w * np.array([dev(meas[k], deg) for k in close])).sum() / w.sum()) % 180.0)
+            # a line measured further from the others than its precision allows is not parallel to
+            # them (two chamfers 0.5 degrees apart): it keeps its angle, the rest are fitted again
+            z = [abs(dev(meas[k], snapped)) - 3.0 * sig[k] - T("snap_floor_deg") for k in close]
+            if max(z) <= 0:
+                break
+            close.pop(int(np.argmax(z)))
+        for k, (m, (nn, Q)) in enumerate(zip(meas, found)):
+            use = snapped if k in close else m
             u = np.array([np.cos(np.deg2rad(use)), np.sin(np.deg2rad(use))])
             if u @ nn < 0:
                 u = -u
