@@ -39,6 +39,8 @@ THRESHOLDS = {
     "line_sep": (0.06, "m: two peaks closer than this are one wall"),
     "min_wall_gap": (0.2, "m: of two parallel lines closer than this only the better supported is a wall "
                           "(a window pane 9 cm behind its wall face is not; niches shallower than this are lost)"),
+    "residual_sep_deg": (2.0, "degrees: a direction of the points no line explains this close to a direction "
+                              "already searched is its scatter (clutter, reveals), not a wall of its own"),
     "snap_deg": (0.5, "degrees: a line this close to its direction is parallel to it, if its angle agrees with "
                       "the others' within its precision (3 standard errors + snap_floor_deg)"),
     "snap_floor_deg": (0.05, "degrees a line may differ from its parallels beyond its standard errors (half the "
@@ -148,12 +150,35 @@ def _angle_sigma_deg(nn: np.ndarray, Q: np.ndarray) -> float:
     return float(np.rad2deg(np.std(across) / (spread * np.sqrt(len(Q)))))
 
 
+def _directions(st, low: float):
+    """(direction in degrees, its lines as :func:`_lines_of` gives them) pairs: the scan's
+    directions on all wall points, then the directions of the points no line of those explains
+    (a wall 4 degrees off a stronger one: its peak was merged into the stronger one's,
+    ``peak_sep_deg``), whose lines are looked for among those points only."""
+    from pcrecon.anyangle.curved import free_points
+    from pcrecon.anyangle.detect import T as detect_T, _peaks
+
+    out = [(float(d), _lines_of(st.wall_xy, st.wall_z, st.wall_normal, float(d), low)) for d in st.directions_deg]
+    first = [WallLine((float(nn[0]), float(nn[1])), float(np.mean(Q @ nn)), 0.0, 0.0, len(Q))
+             for _, found in out for nn, Q in found]
+    free = free_points(st.wall_xy, st.wall_normal, first)
+    if free.sum() < T("min_points"):
+        return out
+    ang = np.rad2deg(np.arctan2(st.wall_normal[free, 1], st.wall_normal[free, 0])) % 180.0
+    dirs, shares = _peaks(ang)
+    for d, sh in zip(dirs, shares):
+        near = np.abs((np.asarray(st.directions_deg) - d + 90.0) % 180.0 - 90.0)
+        if sh * free.sum() < detect_T("peak_share") * len(st.wall_xy) or (len(near) and near.min() < T("residual_sep_deg")):
+            continue
+        out.append((float(d), _lines_of(st.wall_xy[free], st.wall_z[free], st.wall_normal[free], float(d), low)))
+    return out
+
+
 def wall_lines(st) -> list[WallLine]:
     """Wall lines of a :class:`~pcrecon.anyangle.detect.ScanStructure` (see the module doc)."""
     lines: list = []
     low = float(np.percentile(st.ceiling[:, 2], 5)) if len(st.ceiling) else np.inf
-    for deg in st.directions_deg:
-        found = _lines_of(st.wall_xy, st.wall_z, st.wall_normal, float(deg), low)
+    for deg, found in _directions(st, low):
         meas = [float(np.rad2deg(np.arctan2(nn[1], nn[0])) % 180.0) for nn, _ in found]
         sig = [_angle_sigma_deg(nn, Q) for nn, Q in found]
         dev = lambda m, ref: (m - ref + 90.0) % 180.0 - 90.0  # noqa: E731
