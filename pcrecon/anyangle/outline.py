@@ -41,6 +41,8 @@ THRESHOLDS = {
                           "(a window pane 9 cm behind its wall face is not; niches shallower than this are lost)"),
     "residual_sep_deg": (2.0, "degrees: a direction of the points no line explains this close to a direction "
                               "already searched is its scatter (clutter, reveals), not a wall of its own"),
+    "residual_sharp": (4.0, "a residual direction holds this many times more normals within 1.5 degrees than "
+                            "3-6 degrees off (8x the density): a plane's peak; a curved wall's spread holds 0.5x"),
     "snap_deg": (0.5, "degrees: a line this close to its direction is parallel to it, if its angle agrees with "
                       "the others' within its precision (3 standard errors + snap_floor_deg)"),
     "snap_floor_deg": (0.05, "degrees a line may differ from its parallels beyond its standard errors (half the "
@@ -170,6 +172,9 @@ def _directions(st, low: float):
         near = np.abs((np.asarray(st.directions_deg) - d + 90.0) % 180.0 - 90.0)
         if sh * free.sum() < detect_T("peak_share") * len(st.wall_xy) or (len(near) and near.min() < T("residual_sep_deg")):
             continue
+        off = np.abs((ang - d + 90.0) % 180.0 - 90.0)
+        if (off < 1.5).sum() < T("residual_sharp") * ((off > 3.0) & (off < 6.0)).sum():
+            continue  # normals spread evenly (a curved wall), not a plane's narrow peak
         out.append((float(d), _lines_of(st.wall_xy[free], st.wall_z[free], st.wall_normal[free], float(d), low)))
     return out
 
