@@ -208,6 +208,8 @@ class Slab:
     bottom, top : float, metres (local z)
     thickness_from_scan : bool
         True when both faces were seen (lower storey's ceiling and this floor).
+    holes : tuple of (k, 2) float64, metres, counter-clockwise
+        Openings through the slab (a stair well: :attr:`Stair.well`).
     """
 
     id: int
@@ -217,10 +219,65 @@ class Slab:
     bottom: float
     top: float
     thickness_from_scan: bool
+    holes: tuple = ()
 
     @property
     def thickness(self) -> float:
         return float(self.top - self.bottom)
+
+
+@dataclass(frozen=True, eq=False)
+class Stair:
+    """A straight stair flight from one storey's floor to the next's, through a well in the slab.
+
+    Parameters
+    ----------
+    id : int
+    storey_from, storey_to : int
+        :attr:`Storey.index` of the floor it starts on and of the floor it reaches.
+    well : (4, 2) float64, metres, counter-clockwise
+        Outline of the hole in the slab of ``storey_to`` (measured on the well's faces).
+    start, end : (2,) float64, metres
+        Plan points of the flight's centre line at its first and its last riser.
+    width : float, metres
+        Flight width (the treads' extent across the walking line).
+    risers : int
+        Number of risers (the last one steps onto the upper floor); treads = risers - 1.
+    riser, going : float, metres
+        Riser height (rise / risers) and going (tread depth, measured along the walking line).
+    bottom, top : float, metres (local z)
+        The two floor levels.
+    treads_seen : int
+        How many of the ``risers - 1`` treads were found in the scan at their heights.
+    room, upper_room : int
+        :attr:`Room.id` of the room holding the flight (lower storey) and of the room above the
+        well (upper storey), -1 when none: together the stair space spanning both storeys.
+    """
+
+    id: int
+    storey_from: int
+    storey_to: int
+    well: np.ndarray
+    start: np.ndarray
+    end: np.ndarray
+    width: float
+    risers: int
+    riser: float
+    going: float
+    bottom: float
+    top: float
+    treads_seen: int = 0
+    room: int = -1
+    upper_room: int = -1
+
+    @property
+    def rise(self) -> float:
+        return float(self.top - self.bottom)
+
+    @property
+    def run(self) -> float:
+        """Plan length of the flight, first to last riser (m)."""
+        return float(np.linalg.norm(np.asarray(self.end) - np.asarray(self.start)))
 
 
 @dataclass(frozen=True, eq=False)
@@ -242,6 +299,7 @@ class Building:
         Timings per stage (seconds), point counts.
     notes : tuple of str
         What the method could not decide and said so (partially observed rooms, default thicknesses).
+    stairs : tuple of :class:`Stair`, ordered by id
     """
 
     storeys: tuple
@@ -255,6 +313,7 @@ class Building:
     parameters: dict = field(default_factory=dict)
     stats: dict = field(default_factory=dict)
     notes: tuple = ()
+    stairs: tuple = ()
 
     def rooms_of(self, storey: int) -> tuple:
         return tuple(r for r in self.rooms if r.storey == storey)

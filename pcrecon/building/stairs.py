@@ -1,0 +1,393 @@
+"""Stairs between storeys: the stair well through a slab and the flight under it (issue 18, point 6).
+
+A stair connecting storey k to storey k+1 leaves a hole in the slab between them:
+over the hole neither the upper floor nor the slab's underside (the lower
+storey's ceiling) is seen, while under it the scan holds a flight of treads,
+horizontal surfaces one riser apart, climbing from the lower floor towards the
+upper one.  Found from the points (not from the room split, which cuts a stair
+room where its steps stand in the wall band):
+
+1. *Well*: on a plan grid inside the upper storey's outline, the cells where
+   the upper floor and the slab underside are both missing (each seen-mask
+   closed over ``fill_gap``: far from a station floors are seen in rings),
+   opened by ``well_open`` (wall bodies, up to 0.6 m thick, have no floor
+   either), components of at least ``min_well_area``.  A component with no
+   flight under it (a room nobody scanned, a double-height hall) is no stair.
+2. *Treads*: the points under the well between the floors make a z histogram
+   whose sharp peaks are the treads (risers, the flight's side and the well's
+   walls spread over z).  The riser count is the storey-to-storey rise over the
+   peaks' median spacing; the stair is taken when at least ``min_tread_share``
+   of the treads it implies are seen at their heights.
+3. *Flight*: tread points projected on the well's axes: the axis their height
+   climbs along is the walking line; the going is the slope of the treads'
+   along-axis positions against their index, the first and last risers the
+   fitted ends, the width the across-axis extent of the treads.
+4. *Outline*: the well's minimum-area rectangle, each side moved to the densest
+   line of the points on its face inside the slab's thickness (the well's walls
+   and the slab edge): cm-accurate where the cell grid is 5 cm.
+
+Only straight flights in a rectangular well are looked for; a well whose
+flight cannot be decided gives a note, never a guessed stair.
+
+Thresholds (name: default, reason) in :data:`STAIR_PARAMS`.  Frames: local
+metres of the cloud, z up.
+"""
+
+from __future__ import annotations
+
+from typing import Sequence
+
+import numpy as np
+
+from pcrecon.building.model import Stair, polygon_area
+
+STAIR_PARAMS: dict = {
+    "stair_cell": (0.05, "plan cell of the well maps, m (two cells across the thinnest partition)"),
+    "level_band": (0.03, "points within this of the upper floor / slab underside show them, m (a floor's noise "
+                         "band is ~1 cm, a tread is at least 12 cm from them)"),
+    "fill_gap": (0.6, "holes in the seen floor / underside up to this size are closed, m (far from a station "
+                      "they are seen in rings tens of cm apart), as the room split's"),
+    "well_open": (0.35, "the well mask is opened by this radius, m: wall bodies (at most 0.6 m) go, a stair "
+                        "well (a flight is at least 0.8 m wide) stays"),
+    "min_well_area": (1.5, "smallest stair well, m^2 (a 0.8 m flight of 2 m going)"),
+    "min_riser": (0.12, "lowest stair riser, m (building codes: 0.12-0.22)"),
+    "max_riser": (0.23, "highest stair riser, m"),
+    "tread_bin": (0.005, "z histogram bin of the tread search, m"),
+    "tread_band": (0.015, "points within this of a tread's height are on the tread, m (noise ~2-5 mm)"),
+    "min_tread_share": (0.6, "share of a flight's treads that must be seen at their heights (the top and "
+                             "bottom ones can be hidden from both stations)"),
+    "min_tread_cells": (6, "plan cells whose top surface a tread must be to count as seen (a 1 x 0.25 m "
+                            "tread covers 100 cells of 5 cm; a sparse scan sees it in rings)"),
+    "edge_reach": (0.15, "points this far either side of a well side are its face's evidence, m"),
+    "wall_snap": (0.12, "a flight side this near a side of the well runs along that wall, m (its treads are "
+                        "seen up to a few cm from it)"),
+    "margin": (1.5, "the well search box reaches this far beyond the building's outline, m (so that "
+                     "the outside touches its border)"),
+    "stair_sample": (2_000_000, "points sampled for the stair search (a tread holds thousands of them)"),
+}
+
+
+def stair_params(params: dict | None = None) -> dict:
+    p = {k: v[0] for k, v in STAIR_PARAMS.items()}
+    for k, v in (params or {}).items():
+        if k in p and v is not None:
+            p[k] = v
+    return p
+
+
+def _grid(xy, lo, cell, shape) -> tuple[np.ndarray, np.ndarray]:
+    ij = np.floor((xy - lo) / cell).astype(np.int64)
+    ok = (ij[:, 0] >= 0) & (ij[:, 1] >= 0) & (ij[:, 0] < shape[0]) & (ij[:, 1] < shape[1])
+    return ij, ok
+
+
+def _seen(xyz, z, band, lo, cell, shape) -> np.ndarray:
+    m = np.zeros(shape, bool)
+    sel = np.abs(xyz[:, 2] - z) < band
+    ij, ok = _grid(xyz[sel, :2], lo, cell, shape)
+    m[ij[ok, 0], ij[ok, 1]] = True
+    return m
+
+
+def _disk(r_cells: int):
+    import cv2
+
+    k = 2 * max(int(r_cells), 1) + 1
+    return cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (k, k))
+
+
+def well_masks(xyz: np.ndarray, lo: np.ndarray, hi: np.ndarray, floor_z: float, p: dict):
+    """(labels (nx, ny) int32, count, grid origin (2,)) of the candidate wells in the plan box lo..hi.
+
+    The box must reach beyond the building: the outside (neither floor nor underside either) is
+    the part touching the box's border, and is left out (the exterior walls, opened away,
+    no longer join it to a well along the facade).
+    """
+    import cv2
+
+    cell = p["stair_cell"]
+    lo = np.asarray(lo, float)
+    shape = tuple(np.ceil((np.asarray(hi, float) - lo) / cell).astype(int) + 1)
+    close = _disk(round(0.5 * p["fill_gap"] / cell))
+    # (the underside is no evidence here: a tread can lie at its height, and the closing would join
+    # that tread to the landing's underside; what is under the floor's gaps is decided by the treads)
+    seen = _seen(xyz, floor_z, p["level_band"], lo, cell, shape).astype(np.uint8)
+    seen = cv2.morphologyEx(seen, cv2.MORPH_CLOSE, close)
+    hole = (seen == 0).astype(np.uint8)
+    hole = cv2.morphologyEx(hole, cv2.MORPH_OPEN, _disk(round(p["well_open"] / cell)))
+    n, lab = cv2.connectedComponents(hole, connectivity=4)
+    areas = np.bincount(lab.ravel(), minlength=n) * cell * cell
+    keep = areas >= p["min_well_area"]
+    keep[0] = False
+    border = np.unique(np.r_[lab[0], lab[-1], lab[:, 0], lab[:, -1]])
+    keep[border] = False
+    # renumber the kept components 1..m in label order (deterministic)
+    new = np.zeros(n, np.int32)
+    new[np.flatnonzero(keep)] = np.arange(1, int(keep.sum()) + 1)
+    return new[lab], int(keep.sum()), lo
+
+
+def _cell_tops(q: np.ndarray, lo, cell, shape) -> np.ndarray:
+    """Highest z of the points ``q`` (m, 3) in each plan cell they fall in: over a flight, its treads
+    (the well above is open; risers and the flight's side face reach no higher than their tread)."""
+    ij, ok = _grid(q[:, :2], lo, cell, shape)
+    key = ij[ok, 0] * shape[1] + ij[ok, 1]
+    z = q[ok, 2]
+    order = np.lexsort((z, key))
+    k = key[order]
+    last = np.r_[k[1:] != k[:-1], True] if len(k) else np.zeros(0, bool)
+    return z[order][last]
+
+
+def _on_top(q: np.ndarray, lo, cell, shape, band: float) -> np.ndarray:
+    """The points of ``q`` within ``band`` of the highest point of their plan cell."""
+    ij, ok = _grid(q[:, :2], lo, cell, shape)
+    q, ij = q[ok], ij[ok]
+    key = ij[:, 0] * shape[1] + ij[:, 1]
+    top = np.full(int(shape[0]) * int(shape[1]), -np.inf)
+    np.maximum.at(top, key, q[:, 2])
+    return q[q[:, 2] > top[key] - band]
+
+
+def _peaks(z: np.ndarray, z0: float, z1: float, p: dict, refine: np.ndarray) -> np.ndarray:
+    """Heights (ascending) of the sharp peaks of the z histogram of ``z`` (cell tops) in (z0, z1): the
+    treads, each refined to the median of the ``refine`` heights (all points) near it."""
+    b = p["tread_bin"]
+    edges = np.arange(z0, z1 + b, b)
+    h, _ = np.histogram(z, edges)
+    if not h.any():
+        return np.zeros(0)
+    s = np.convolve(h, np.ones(3), "same")
+    base = max(float(np.median(s)), 1.0)
+    w = max(int(round(0.5 * p["min_riser"] / b)), 1)  # two treads are at least a riser apart
+    out = []
+    for i in np.argsort(-s, kind="stable"):
+        if s[i] < max(4.0 * base, p["min_tread_cells"]):
+            break
+        if all(abs(i - j) > w for j in out):
+            out.append(int(i))
+    centres = []
+    for i in sorted(out):
+        c = edges[i] + 0.5 * b
+        near = refine[np.abs(refine - c) < p["tread_band"]]
+        centres.append(float(np.median(near)) if len(near) else float(c))
+    return np.asarray(centres)
+
+
+def _risers(peaks: np.ndarray, f0: float, f1: float, p: dict):
+    """(riser count, riser height, matched (tread index, peak z) pairs) or None."""
+    if len(peaks) < 3:
+        return None
+    d = np.diff(peaks)
+    d = d[(d >= p["min_riser"]) & (d <= p["max_riser"])]
+    if not len(d):
+        return None
+    n = int(round((f1 - f0) / float(np.median(d))))
+    if n < 3:
+        return None
+    r = (f1 - f0) / n
+    if not p["min_riser"] <= r <= p["max_riser"]:
+        return None
+    idx = np.rint((peaks - f0) / r).astype(int)
+    ok = (idx >= 1) & (idx <= n - 1) & (np.abs(peaks - (f0 + idx * r)) < p["tread_band"])
+    pairs = sorted({int(i): float(z) for i, z in zip(idx[ok], peaks[ok])}.items())
+    if len(pairs) < max(3, p["min_tread_share"] * (n - 1)):
+        return None
+    return n, float(r), pairs
+
+
+def _axes(angle: float) -> np.ndarray:
+    """(2, 2) rows: the unit axes of a rectangle turned so ``rotate(p, angle)`` aligns it."""
+    c, s = np.cos(-angle), np.sin(-angle)
+    return np.array([[c, s], [-s, c]])
+
+
+def _flight(q: np.ndarray, pairs, axes, p: dict):
+    """Walking line of the flight: (axis (2,), across (2,), lo[i], hi[i], across extents) or None.
+
+    ``q``: the top-surface points under the well (a riser's or the flight's side face's points at a
+    tread's height are not on the tread)."""
+    tread_pts = [q[np.abs(q[:, 2] - z) < p["tread_band"], :2] for _, z in pairs]
+    keep = [(i, t) for (i, _), t in zip(pairs, tread_pts) if len(t) >= p["min_tread_cells"]]
+    if len(keep) < 3:
+        return None
+    idx = np.array([i for i, _ in keep], float)
+    best = None
+    for a in range(2):
+        for sign in (1.0, -1.0):
+            u = sign * axes[a]
+            mid = np.array([np.median(t @ u) for _, t in keep])
+            slope = np.polyfit(idx, mid, 1)[0]
+            if best is None or slope > best[0]:
+                best = (slope, u, axes[1 - a])
+    slope, u, v = best
+    if slope <= 0:
+        return None
+    mid = np.array([np.median(t @ u) for _, t in keep])
+    across = np.concatenate([t @ v for _, t in keep])
+    return u, v, idx, mid, np.percentile(across, [0.5, 99.5])
+
+
+def _refine_side(pts: np.ndarray, origin: np.ndarray, normal: np.ndarray, reach: float, b: float = 0.005) -> float:
+    """Offset along ``normal`` of the densest line of ``pts`` within ``reach`` of ``origin``'s line (0: none)."""
+    d = (pts - origin) @ normal
+    d = d[np.abs(d) < reach]
+    if len(d) < 20:
+        return 0.0
+    h, e = np.histogram(d, np.arange(-reach, reach + b, b))
+    i = int(np.argmax(np.convolve(h, np.ones(3), "same")))
+    c = e[i] + 0.5 * b
+    near = d[np.abs(d - c) < 1.5 * b]
+    return float(np.median(near)) if len(near) else float(c)
+
+
+def _outline(cells_xy: np.ndarray, band_pts: np.ndarray, p: dict) -> np.ndarray:
+    """(4, 2) CCW rectangle of a well: min-area rectangle of its cells, each side on its face's points."""
+    from pcrecon.geometry.polygons import min_area_rectangle
+
+    ax = _axes(min_area_rectangle(cells_xy).angle)
+    ext = []
+    for a in range(2):
+        # (percentiles, not the extremes: a bump of the mask where the floor by the edge was not seen
+        # would move a side; cell centres: the mask reaches half a cell beyond them)
+        t = cells_xy @ ax[a]
+        for sign, q in ((-1.0, 1.0), (1.0, 99.0)):
+            side = sign * (np.percentile(t, q) + sign * 0.5 * p["stair_cell"])
+            o = ax[a] * sign * side
+            ext.append(side + _refine_side(band_pts, o, sign * ax[a], p["edge_reach"]))
+    (um, up_), (vm, vp) = (-ext[0], ext[1]), (-ext[2], ext[3])
+    u, v = ax[0], ax[1]
+    ring = np.array([um * u + vm * v, up_ * u + vm * v, up_ * u + vp * v, um * u + vp * v])
+    return ring if polygon_area(ring) > 0 else ring[::-1].copy()
+
+
+def find_stairs(xyz: np.ndarray, levels: Sequence, extent: np.ndarray, params: dict | None = None,
+                seed: int = 0) -> tuple[tuple, list]:
+    """Stairs between consecutive storeys of a building scan.
+
+    Parameters
+    ----------
+    xyz : (n, 3) float64, local metres (the whole building; a seeded sample is taken)
+    levels : sequence of :class:`pcrecon.building.storeys.StoreyLevels`, lowest first
+    extent : (m, 2) float64, plan points the building lies among (its storeys' outlines, rooms);
+        the search box reaches ``margin`` beyond them
+    params : overrides of :data:`STAIR_PARAMS`
+    seed : sampling seed
+
+    Returns
+    -------
+    (stairs, notes): tuple of :class:`pcrecon.building.model.Stair` (ids in storey, then plan order),
+    list of str (wells whose flight could not be decided).
+    """
+    p = stair_params(params)
+    xyz = np.asarray(xyz, dtype=np.float64)
+    if len(xyz) > p["stair_sample"]:
+        keep = np.random.default_rng(seed).random(len(xyz)) < p["stair_sample"] / len(xyz)
+        xyz = np.compress(keep, xyz, axis=0)
+    stairs, notes = [], []
+    for k in range(len(levels) - 1):
+        lower, upper = levels[k], levels[k + 1]
+        f0, f1 = float(lower.elevation), float(upper.elevation)
+        under = upper.slab_below
+        if under is None:
+            continue  # (no slab underside seen: no slab to find a hole in)
+        band = xyz[(xyz[:, 2] > f0 - 0.05) & (xyz[:, 2] < f1 + 0.05)]
+        ext = np.asarray(extent, float).reshape(-1, 2)
+        lab, n, lo = well_masks(band, ext.min(axis=0) - p["margin"], ext.max(axis=0) + p["margin"], f1, p)
+        for w in range(1, n + 1):
+            st, note = _stair_in_well(band, lab == w, lo, lower, upper, float(under), p, len(stairs))
+            if st is not None:
+                stairs.append(st)
+            elif note:
+                notes.append(note)
+    return tuple(stairs), notes
+
+
+def _stair_in_well(pts, mask, lo, lower, upper, under, p, sid):
+    """The stair under one well mask, or (None, note)."""
+    import cv2
+
+    cell = p["stair_cell"]
+    f0, f1 = float(lower.elevation), float(upper.elevation)
+    ii, jj = np.nonzero(mask)
+    cells_xy = np.c_[lo[0] + (ii + 0.5) * cell, lo[1] + (jj + 0.5) * cell]
+    inner = cv2.erode(mask.astype(np.uint8), _disk(1)).astype(bool)  # (off the well's walls)
+    ij, ok = _grid(pts[:, :2], lo, cell, mask.shape)
+    sel = np.zeros(len(pts), bool)
+    sel[ok] = inner[ij[ok, 0], ij[ok, 1]]
+    q = pts[sel & (pts[:, 2] > f0 + 0.5 * p["min_riser"]) & (pts[:, 2] < f1 - 0.5 * p["min_riser"])]
+    where = f"storeys {lower.index}-{upper.index}: a {mask.sum() * cell * cell:.1f} m^2 hole in the slab at " \
+            f"({cells_xy[:, 0].mean():.2f}, {cells_xy[:, 1].mean():.2f})"
+    got = _risers(_peaks(_cell_tops(q, lo, cell, mask.shape), f0, f1, p, q[:, 2]), f0, f1, p)
+    if got is None:
+        return None, f"{where} has no stair flight under it that could be measured (not modelled as a stair)"
+    n, r, pairs = got
+    # the well's outline: faces inside the slab's thickness, off the tread heights
+    near = np.zeros(len(pts), bool)
+    dil = cv2.dilate(mask.astype(np.uint8), _disk(round(p["edge_reach"] / cell) + 1)).astype(bool)
+    near[ok] = dil[ij[ok, 0], ij[ok, 1]]
+    zb = pts[:, 2]
+    in_slab = near & (zb > under + p["level_band"]) & (zb < f1 - p["level_band"])
+    for _, z in pairs:
+        in_slab &= np.abs(zb - z) > p["tread_band"]
+    ring = _outline(cells_xy, pts[in_slab, :2], p)
+    from pcrecon.geometry.polygons import min_area_rectangle
+
+    axes = _axes(min_area_rectangle(ring).angle)
+    fl = _flight(_on_top(q, lo, cell, mask.shape, p["tread_band"]), pairs, axes, p)
+    if fl is None:
+        return None, f"{where}: treads found, but no walking line climbs through them (not modelled as a stair)"
+    u, v, idx, mid, (a0, a1) = fl
+    # tread i spans first + (i - 1) * going .. first + i * going: its middle climbs one going per
+    # tread (medians: a tread seen sparsely or in part still has its middle in place)
+    going, c = np.polyfit(idx - 0.5, mid, 1)
+    first, last = c, c + (n - 1) * going
+    # a flight against a wall of the well reaches it (its treads' last cells by the wall are lost to
+    # the well's erosion and to grazing incidence)
+    wv = ring @ v
+    a0 = float(wv.min()) if a0 - wv.min() < p["wall_snap"] else float(a0)
+    a1 = float(wv.max()) if wv.max() - a1 < p["wall_snap"] else float(a1)
+    width, mid = a1 - a0, 0.5 * (a0 + a1)
+    return Stair(id=sid, storey_from=lower.index, storey_to=upper.index, well=ring,
+                 start=u * first + v * mid, end=u * last + v * mid, width=float(width), risers=int(n),
+                 riser=float(r), going=float(going), bottom=f0, top=f1,
+                 treads_seen=len(pairs)), None
+
+
+def _room_over(rooms, storey: int, well: np.ndarray) -> int:
+    """Id of the room of ``storey`` covering most of the well (-1: none covers a quarter of it)."""
+    from shapely.geometry import Polygon
+
+    wp = Polygon(well)
+    best, rid = 0.25 * wp.area, -1
+    for r in rooms:
+        if r.storey != storey or len(r.footprint) < 3:
+            continue
+        a = Polygon(np.asarray(r.footprint)[:, :2]).buffer(0).intersection(wp).area
+        if a > best:
+            best, rid = a, r.id
+    return rid
+
+
+def with_stairs(building, xyz: np.ndarray, levels: Sequence, params: dict | None = None):
+    """``building`` with its stairs found (:func:`find_stairs`), each well cut out of its slab as a hole,
+    and the rooms holding the flight and above the well named on the stair."""
+    from dataclasses import replace
+
+    ext = [np.asarray(s.footprint, float) for s in building.slabs] + \
+        [np.asarray(r.footprint, float) for r in building.rooms]
+    seed = int((params or {}).get("seed", 0) or 0)
+    stairs, notes = find_stairs(xyz, levels, np.concatenate(ext), params, seed)
+    if not stairs and not notes:
+        return building
+    stairs = tuple(replace(s, room=_room_over(building.rooms, s.storey_from, s.well),
+                           upper_room=_room_over(building.rooms, s.storey_to, s.well)) for s in stairs)
+    slabs = []
+    for sl in building.slabs:
+        holes = tuple(s.well for s in stairs if sl.kind == "floor" and sl.storey == s.storey_to)
+        slabs.append(replace(sl, holes=tuple(sl.holes) + holes) if holes else sl)
+    for s in stairs:
+        notes.append(f"stair {s.id}: storeys {s.storey_from}-{s.storey_to}, {s.risers} risers of "
+                     f"{s.riser * 1000:.0f} mm, going {s.going * 1000:.0f} mm, width {s.width:.2f} m "
+                     f"({s.treads_seen} of {s.risers - 1} treads seen)")
+    return replace(building, slabs=tuple(slabs), stairs=stairs, notes=tuple(building.notes) + tuple(notes))
