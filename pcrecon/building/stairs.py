@@ -8,10 +8,11 @@ upper one.  Found from the points (not from the room split, which cuts a stair
 room where its steps stand in the wall band):
 
 1. *Well*: on a plan grid inside the upper storey's outline, the cells where
-   the upper floor and the slab underside are both missing (each seen-mask
-   closed over ``fill_gap``: far from a station floors are seen in rings),
-   opened by ``well_open`` (wall bodies, up to 0.6 m thick, have no floor
-   either), components of at least ``min_well_area``.  A component with no
+   the upper floor is missing (its seen-mask
+   closed over ``fill_gap``: far from a station floors are seen in rings) and
+   no wall stands (points at the upper storey's wall heights: over a well there
+   is only air, its walls close it off from the outside), opened by
+   ``well_open``, components of at least ``min_well_area`` off the box border.  A component with no
    flight under it (a room nobody scanned, a double-height hall) is no stair.
 2. *Treads*: the points under the well between the floors make a z histogram
    whose sharp peaks are the treads (risers, the flight's side and the well's
@@ -47,8 +48,10 @@ STAIR_PARAMS: dict = {
                          "band is ~1 cm, a tread is at least 12 cm from them)"),
     "fill_gap": (0.6, "holes in the seen floor / underside up to this size are closed, m (far from a station "
                       "they are seen in rings tens of cm apart), as the room split's"),
-    "well_open": (0.35, "the well mask is opened by this radius, m: wall bodies (at most 0.6 m) go, a stair "
-                        "well (a flight is at least 0.8 m wide) stays"),
+    "wall_band": ((0.3, 2.0), "heights above the upper floor whose points are walls (or furniture) closing a "
+                              "well off, m: over the well there is only air"),
+    "well_open": (0.35, "the well mask is opened by this radius, m: slivers along walls go, a stair well "
+                        "(a flight is at least 0.8 m wide) stays"),
     "min_well_area": (1.5, "smallest stair well, m^2 (a 0.8 m flight of 2 m going)"),
     "min_riser": (0.12, "lowest stair riser, m (building codes: 0.12-0.22)"),
     "max_riser": (0.23, "highest stair riser, m"),
@@ -99,9 +102,9 @@ def _disk(r_cells: int):
 def well_masks(xyz: np.ndarray, lo: np.ndarray, hi: np.ndarray, floor_z: float, p: dict):
     """(labels (nx, ny) int32, count, grid origin (2,)) of the candidate wells in the plan box lo..hi.
 
-    The box must reach beyond the building: the outside (neither floor nor underside either) is
-    the part touching the box's border, and is left out (the exterior walls, opened away,
-    no longer join it to a well along the facade).
+    The box must reach beyond the building: the outside (no floor either) is the part touching the
+    box's border, and is left out; a well is closed off from it and from the wall bodies by its
+    walls' faces (points at wall heights over the upper floor).
     """
     import cv2
 
@@ -113,7 +116,15 @@ def well_masks(xyz: np.ndarray, lo: np.ndarray, hi: np.ndarray, floor_z: float, 
     # that tread to the landing's underside; what is under the floor's gaps is decided by the treads)
     seen = _seen(xyz, floor_z, p["level_band"], lo, cell, shape).astype(np.uint8)
     seen = cv2.morphologyEx(seen, cv2.MORPH_CLOSE, close)
-    hole = (seen == 0).astype(np.uint8)
+    # walls: cells with points at the upper storey's wall heights; over an open well there is only
+    # air, so its walls' faces close it off from the wall bodies and the outside (unseen as well)
+    zb = xyz[:, 2]
+    wall = (zb > floor_z + p["wall_band"][0]) & (zb < floor_z + p["wall_band"][1])
+    barrier = np.zeros(shape, np.uint8)
+    ij, ok = _grid(xyz[wall, :2], lo, cell, shape)
+    barrier[ij[ok, 0], ij[ok, 1]] = 1
+    barrier = cv2.dilate(barrier, _disk(1))
+    hole = ((seen == 0) & (barrier == 0)).astype(np.uint8)
     hole = cv2.morphologyEx(hole, cv2.MORPH_OPEN, _disk(round(p["well_open"] / cell)))
     n, lab = cv2.connectedComponents(hole, connectivity=4)
     areas = np.bincount(lab.ravel(), minlength=n) * cell * cell
@@ -291,7 +302,7 @@ def find_stairs(xyz: np.ndarray, levels: Sequence, extent: np.ndarray, params: d
         under = upper.slab_below
         if under is None:
             continue  # (no slab underside seen: no slab to find a hole in)
-        band = xyz[(xyz[:, 2] > f0 - 0.05) & (xyz[:, 2] < f1 + 0.05)]
+        band = xyz[(xyz[:, 2] > f0 - 0.05) & (xyz[:, 2] < f1 + p["wall_band"][1])]
         ext = np.asarray(extent, float).reshape(-1, 2)
         lab, n, lo = well_masks(band, ext.min(axis=0) - p["margin"], ext.max(axis=0) + p["margin"], f1, p)
         for w in range(1, n + 1):
@@ -301,6 +312,25 @@ def find_stairs(xyz: np.ndarray, levels: Sequence, extent: np.ndarray, params: d
             elif note:
                 notes.append(note)
     return tuple(stairs), notes
+
+
+def _off_underside(pts, mask, lo, under, treads, p) -> np.ndarray:
+    """The well mask without the cells where the slab's underside is seen (a floor hidden under a
+    scanner's tripod on the landing is no hole), its largest part; the underside points at a tread's
+    height are no evidence (that tread may lie at the underside's height)."""
+    import cv2
+
+    if any(abs(under - z) < p["tread_band"] + p["level_band"] for z in treads):
+        return mask
+    m = _seen(pts, under, p["level_band"], lo, p["stair_cell"], mask.shape).astype(np.uint8)
+    m = cv2.morphologyEx(m, cv2.MORPH_CLOSE, _disk(round(0.5 * p["fill_gap"] / p["stair_cell"])))
+    out = (mask & (m == 0)).astype(np.uint8)
+    out = cv2.morphologyEx(out, cv2.MORPH_OPEN, _disk(round(p["well_open"] / p["stair_cell"])))
+    n, lab = cv2.connectedComponents(out, connectivity=4)
+    if n < 2:
+        return mask
+    big = 1 + int(np.argmax(np.bincount(lab.ravel(), minlength=n)[1:]))
+    return lab == big
 
 
 def _stair_in_well(pts, mask, lo, lower, upper, under, p, sid):
@@ -322,6 +352,10 @@ def _stair_in_well(pts, mask, lo, lower, upper, under, p, sid):
     if got is None:
         return None, f"{where} has no stair flight under it that could be measured (not modelled as a stair)"
     n, r, pairs = got
+    mask = _off_underside(pts, mask, lo, under, [f0 + i * r for i in range(1, n)], p)
+    ii, jj = np.nonzero(mask)
+    cells_xy = np.c_[lo[0] + (ii + 0.5) * cell, lo[1] + (jj + 0.5) * cell]
+    ij, ok = _grid(pts[:, :2], lo, cell, mask.shape)
     # the well's outline: faces inside the slab's thickness, off the tread heights
     near = np.zeros(len(pts), bool)
     dil = cv2.dilate(mask.astype(np.uint8), _disk(round(p["edge_reach"] / cell) + 1)).astype(bool)

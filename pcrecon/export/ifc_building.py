@@ -21,6 +21,10 @@ layers per class), with what a building adds:
   room was scanned, so ``IsExternal`` is not stated, as ``ifc/pcrecon.ids`` asks);
   IfcRelConnectsPathElements between joined walls;
 * IfcSlab per :class:`Slab` (FLOOR, or ROOF for the top), with ``Pcrecon_Evidence.ThicknessFromScan``;
+  each of its holes (a stair well) an IfcOpeningElement voiding it through its thickness;
+* per :class:`Stair` an IfcStair (STRAIGHT_RUN_STAIR) contained in its lower storey, aggregating an
+  IfcStairFlight: body the steps (solid to the floor), riser count, riser height and going
+  (IFC4: Pset_StairFlightCommon, the attributes being deprecated there; IFC2X3: the attributes);
 * per :class:`BuildingOpening` an IfcOpeningElement voiding its wall through its whole thickness and
   the IfcDoor / IfcWindow filling it;
 * first-level IfcRelSpaceBoundary between each space and every wall (its face on the room's side,
@@ -41,7 +45,7 @@ import numpy as np
 from pcrecon.building.model import OUTSIDE, Building, polygon_area
 from pcrecon.errors import IfcError
 from pcrecon.export.building_layout import axis_frame, opening_span, wall_bodies
-from pcrecon.export.ifc import _NOT_SURVEYED, ANGLE_SECTOR, GUID_TOLERANCE, _Writer
+from pcrecon.export.ifc import _NOT_SURVEYED, _STYLES, ANGLE_SECTOR, GUID_TOLERANCE, _Writer
 from pcrecon.export.ifc import _inside, storey_name
 from pcrecon.export.ifc_kernel import rounded
 
@@ -50,6 +54,8 @@ EVIDENCE = "Pcrecon_Evidence"
 #: metres: a boundary or opening narrower than this is not written (a rounding sliver)
 MIN_SIZE = 1e-3
 _UP = np.array([0.0, 0.0, 1.0])
+#: presentation layer of opening bodies (the single-room writer's)
+_OPENING_LAYER = _STYLES["opening"][3]
 
 
 def _ccw(poly) -> np.ndarray:
@@ -334,11 +340,79 @@ class _BuildingWriter(_Writer):
                                      "Thickness": self.f.createIfcPositiveLengthMeasure(float(th))})
             self.slab_entities[s.id] = sl
             by_storey.setdefault(k, []).append(sl)
+            for n, h in enumerate(getattr(s, "holes", ())):
+                self._slab_hole(s, sl, n, _ccw(h), z0)
         for k, els in sorted(by_storey.items()):
             self.contain(els, self.storeys[k])
         if self.b.slabs:
             self.associate_material(list(self.slab_entities.values()),
                                     self.material("Slab (material not surveyed)", "concrete"), "slabs")
+
+    def _slab_hole(self, s, sl, n, hole, z0):
+        """An IfcOpeningElement voiding slab ``sl`` through its thickness at ``hole`` (a stair well)."""
+        margin = float(self.o["opening_margin"])
+        okey = self.k.unique(f"slabhole|{self.k.key(sl)}|{self.gkey(hole.mean(0))}")
+        op = self.root("IfcOpeningElement", f"opening|{okey}", name=f"Stair well {n + 1} in {sl.Name}")
+        if self.v2x3:
+            op.ObjectType = "Opening"
+        else:
+            op.PredefinedType = "OPENING"
+        self.root("IfcRelVoidsElement", f"voids|{okey}", RelatingBuildingElement=sl, RelatedOpeningElement=op)
+        self.place(op, sl.ObjectPlacement)
+        rep = self.body([self.extrude(self.profile(self.rel(hole, s.storey)), s.thickness + 2 * margin,
+                                      self.axis3((0.0, 0.0, z0 - margin)))])
+        self.k.layer(_OPENING_LAYER, rep)
+        op.Representation = self.shape([rep])
+        area = abs(polygon_area(hole))
+        if not self.v2x3:
+            self.qto(op, "Qto_OpeningElementBaseQuantities", {"Depth": s.thickness, "Area": area,
+                                                              "Volume": area * s.thickness})
+
+    # ---- stairs ---------------------------------------------------------------------------------
+    def stairs(self):
+        """IfcStair (contained in its lower storey) aggregating one IfcStairFlight per :class:`Stair`:
+        its steps as a solid (sawtooth section swept across the width), riser count and height,
+        going (IFC4: Pset_StairFlightCommon, the attributes being deprecated; IFC2X3: the attributes)."""
+        for st in getattr(self.b, "stairs", ()):
+            k = st.storey_from
+            a, e = np.asarray(st.start, float), np.asarray(st.end, float)
+            L = float(np.linalg.norm(e - a))
+            if st.risers < 2 or not (L > MIN_SIZE and st.width > MIN_SIZE and st.riser > MIN_SIZE):
+                raise IfcError(f"stair {st.id}: degenerate ({st.risers} risers, run {L:.3f} m, width {st.width!r} m)")
+            key = self.k.unique(f"stair|s{k}|{self.gkey(a)}")
+            stair = self.root("IfcStair", key, name=f"Stair {st.id + 1}")
+            stair.Description = f"storey {storey_name(st.storey_from)} to {storey_name(st.storey_to)}"
+            if self.v2x3:
+                stair.ShapeType = "STRAIGHT_RUN_STAIR"
+            else:
+                stair.PredefinedType = "STRAIGHT_RUN_STAIR"
+            self.contain([stair], self.storeys[k])
+            self.place(stair, self.storeys[k].ObjectPlacement)
+            fe = self.root("IfcStairFlight", f"flight|{key}|0", name=f"Flight {st.id + 1}")
+            props = {"NumberOfRiser": int(st.risers), "NumberOfTreads": int(st.risers - 1),
+                     "RiserHeight": float(st.riser), "TreadLength": float(st.going)}
+            if self.v2x3:
+                for name, v in props.items():
+                    setattr(fe, name, v)
+            else:
+                fe.PredefinedType = "STRAIGHT"
+                self.pset(fe, "Pset_StairFlightCommon", {**props, "Status": "EXISTING"})
+            d = (e - a) / L
+            z0 = st.bottom - self.b.storeys[k].elevation
+            self.place(fe, stair.ObjectPlacement, (*self.rel(a, k), z0), (0.0, 0.0, 1.0), (d[0], d[1], 0.0))
+            g, r, n = float(st.going), float(st.riser), int(st.risers)
+            prof = [(0.0, 0.0)]
+            for i in range(1, n):  # tread i at height i * r, from riser i to riser i + 1
+                prof += [((i - 1) * g, i * r), (i * g, i * r)]
+            prof.append(((n - 1) * g, 0.0))
+            # profile in the flight's vertical plane (x along the walking line, y up), swept across its width
+            pos = self.axis3((0.0, 0.5 * st.width, 0.0), (0.0, -1.0, 0.0), (1.0, 0.0, 0.0))
+            body = self.body([self.extrude(self.profile(prof), float(st.width), pos)])
+            fe.Representation = self.shape([self.present("stair", body)])
+            self.pset(fe, EVIDENCE, {"TreadsSeen": int(st.treads_seen),
+                                     "Rise": self.f.createIfcPositiveLengthMeasure(float(st.rise)),
+                                     "Width": self.f.createIfcPositiveLengthMeasure(float(st.width))})
+            self.aggregate([fe], stair)
 
     # ---- space boundaries -------------------------------------------------------------------------
     def _boundary(self, space, element, origin, z, x, outer, inners, what):
@@ -431,5 +505,6 @@ def build_ifc_building(building: Building, schema: str, opts: dict):
     w.walls()
     w.openings()
     w.slabs()
+    w.stairs()
     w.space_boundaries()
     return w.k.finish()
