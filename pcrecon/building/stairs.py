@@ -62,8 +62,8 @@ STAIR_PARAMS: dict = {
     "min_tread_cells": (6, "plan cells whose top surface a tread must be to count as seen (a 1 x 0.25 m "
                             "tread covers 100 cells of 5 cm; a sparse scan sees it in rings)"),
     "edge_reach": (0.15, "points this far either side of a well side are its face's evidence, m"),
-    "wall_snap": (0.12, "a flight side this near a side of the well runs along that wall, m (its treads are "
-                        "seen up to a few cm from it)"),
+    "wall_snap": (0.2, "a flight side this near a side of the well runs along that wall, m (its treads are "
+                        "seen to within ~10 cm of it: the erosion off the walls, grazing incidence)"),
     "margin": (1.5, "the well search box reaches this far beyond the building's outline, m (so that "
                      "the outside touches its border)"),
     "stair_sample": (2_000_000, "points sampled for the stair search (a tread holds thousands of them)"),

@@ -1,0 +1,93 @@
+"""Stairs between storeys (issue 18, point 6) on a generated two-storey building with a straight stair.
+
+The stair is found from the scan (:mod:`pcrecon.building.stairs`) and checked against the
+generator's truth: riser count, riser height and going within 1 cm, width within 3 cm, the well's
+outline against the true slab opening (IoU), the hole in the upper floor slab; no stair where the
+building has none.  The IFC holds it as an IfcStair contained in the lower storey with its flight
+(IFC4: Pset_StairFlightCommon) and an IfcOpeningElement voiding the upper floor slab, and passes
+ifcopenshell.validate and ``ifc/pcrecon.ids``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from pcrecon.building.evaluate import score, score_stairs
+from pcrecon.building.reconstruct import plan_building, reconstruct_building
+from pcrecon.building.stairs import find_stairs
+from pcrecon.synth.building import random_building, scan_building
+
+STEP = 1.0  # degrees: ~0.75 M points for 2 x 5 rooms
+
+
+@pytest.fixture(scope="module")
+def stair_building():
+    b = random_building(7, storeys=2, rooms=4, stair=True)
+    cloud, st = scan_building(b, seed=0, step_deg=STEP)
+    return b.truth, reconstruct_building(cloud, stations=st - cloud.offset)
+
+
+def test_the_stair_is_found_with_its_risers_going_and_width(stair_building):
+    truth, res = stair_building
+    s = score_stairs(res, truth)
+    assert (s.stairs_true, s.stairs_found, s.matched) == (1, 1, 1)
+    (st,), (t,) = res.stairs, truth.stairs
+    assert (st.storey_from, st.storey_to) == (0, 1)
+    assert st.risers == t.risers
+    assert abs(st.riser - t.riser) < 0.01
+    assert abs(st.going - t.tread) < 0.01
+    assert abs(st.width - t.width) < 0.03
+    assert s.well_iou[0] >= 0.95
+    # the walking line climbs from the first riser to the landing
+    d = np.asarray(t.end) - np.asarray(t.start)
+    assert float(np.dot(np.asarray(st.end) - np.asarray(st.start), d)) > 0.9 * float(d @ d)
+    assert np.linalg.norm(np.asarray(st.end) - np.asarray(t.end)) < 0.1
+    assert s.ok
+
+
+def test_the_upper_floor_slab_has_the_well_as_its_hole_and_its_thickness(stair_building):
+    truth, res = stair_building
+    assert score_stairs(res, truth).slab_holes_found == 1
+    (slab,) = [sl for sl in res.slabs if sl.kind == "floor" and sl.storey == 1]
+    assert len(slab.holes) == 1 and slab.thickness_from_scan
+    (tslab,) = [sl for sl in truth.slabs if sl.kind == "floor" and sl.storey == 1]
+    assert abs(slab.thickness - tslab.thickness) < 0.01
+    assert max(abs(e) for e in score(res, truth).storey_elevation_errors) < 0.01
+
+
+def test_no_stair_where_there_is_none():
+    b = random_building(7, storeys=2, rooms=4, stair=False)
+    cloud, st = scan_building(b, seed=0, step_deg=1.5)
+    plan = plan_building(cloud.xyz, None, st - cloud.offset)
+    ext = np.concatenate([s.footprint for s in b.truth.slabs])
+    stairs, _notes = find_stairs(cloud.xyz, plan.storeys, ext)
+    assert stairs == ()
+
+
+@pytest.mark.parametrize("schema", ("IFC4", "IFC2X3"))
+def test_ifc_stair_flight_and_slab_opening(stair_building, schema, tmp_path):
+    ifcopenshell = pytest.importorskip("ifcopenshell")
+    from test_export_building import _problems
+
+    from pcrecon.export.ifc import write_ifc
+
+    truth, res = stair_building
+    f = ifcopenshell.open(str(write_ifc(tmp_path / "m.ifc", res, schema=schema, timestamp=1700000000)))
+    (stair,) = f.by_type("IfcStair")
+    assert stair.ContainedInStructure[0].RelatingStructure.Name.startswith("00")
+    (flight,) = f.by_type("IfcStairFlight")
+    assert flight.Decomposes[0].RelatingObject == stair
+    if schema == "IFC4":
+        import ifcopenshell.util.element as el
+
+        ps = el.get_psets(flight)["Pset_StairFlightCommon"]
+        assert ps["NumberOfRiser"] == truth.stairs[0].risers
+        assert abs(ps["RiserHeight"] - truth.stairs[0].riser) < 0.01
+        assert abs(ps["TreadLength"] - truth.stairs[0].tread) < 0.01
+    else:
+        assert flight.NumberOfRiser == truth.stairs[0].risers
+    wells = [r for r in f.by_type("IfcRelVoidsElement") if r.RelatingBuildingElement.is_a("IfcSlab")]
+    assert len(wells) == 1
+    assert wells[0].RelatingBuildingElement.ContainedInStructure[0].RelatingStructure.Name.startswith("01")
+    assert _problems(f) == ([], [])
