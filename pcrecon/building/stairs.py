@@ -64,6 +64,9 @@ STAIR_PARAMS: dict = {
     "edge_reach": (0.15, "points this far either side of a well side are its face's evidence, m"),
     "wall_snap": (0.2, "a flight side this near a side of the well runs along that wall, m (its treads are "
                         "seen to within ~10 cm of it: the erosion off the walls, grazing incidence)"),
+    "min_edge_points": (6, "points of the landing's edge face (within 1.5 cm of one line) that move the "
+                           "well's side at the top of the flight onto it: its part over the top tread is "
+                           "seen at grazing incidence, a few points only"),
     "margin": (1.5, "the well search box reaches this far beyond the building's outline, m (so that "
                      "the outside touches its border)"),
     "stair_sample": (2_000_000, "points sampled for the stair search (a tread holds thousands of them)"),
@@ -252,11 +255,12 @@ def _refine_side(pts: np.ndarray, origin: np.ndarray, normal: np.ndarray, reach:
     return float(np.median(near)) if len(near) else float(c)
 
 
-def _outline(cells_xy: np.ndarray, band_pts: np.ndarray, p: dict) -> np.ndarray:
-    """(4, 2) CCW rectangle of a well: min-area rectangle of its cells, each side on its face's points."""
+def _outline(cells_xy: np.ndarray, band_pts: np.ndarray, p: dict, angle: float | None = None) -> np.ndarray:
+    """(4, 2) CCW rectangle of a well, turned by ``angle`` (the building's walls; default: the
+    min-area rectangle of its cells), each side on its face's points."""
     from pcrecon.geometry.polygons import min_area_rectangle
 
-    ax = _axes(min_area_rectangle(cells_xy).angle)
+    ax = _axes(min_area_rectangle(cells_xy).angle if angle is None else angle)
     ext = []
     for a in range(2):
         # (percentiles, not the extremes: a bump of the mask where the floor by the edge was not seen
@@ -273,7 +277,7 @@ def _outline(cells_xy: np.ndarray, band_pts: np.ndarray, p: dict) -> np.ndarray:
 
 
 def find_stairs(xyz: np.ndarray, levels: Sequence, extent: np.ndarray, params: dict | None = None,
-                seed: int = 0) -> tuple[tuple, list]:
+                seed: int = 0, angle: float | None = None) -> tuple[tuple, list]:
     """Stairs between consecutive storeys of a building scan.
 
     Parameters
@@ -284,6 +288,10 @@ def find_stairs(xyz: np.ndarray, levels: Sequence, extent: np.ndarray, params: d
         the search box reaches ``margin`` beyond them
     params : overrides of :data:`STAIR_PARAMS`
     seed : sampling seed
+    angle : radians, optional
+        Plan angle of the building's walls (``rotate(p, angle)`` puts them along the axes, as
+        :attr:`pcrecon.model.BuildingModel.rotation`): the wells' sides follow it.  Default: each
+        well's own minimum-area rectangle (its cells are 5 cm: a degree or so off).
 
     Returns
     -------
@@ -306,7 +314,7 @@ def find_stairs(xyz: np.ndarray, levels: Sequence, extent: np.ndarray, params: d
         ext = np.asarray(extent, float).reshape(-1, 2)
         lab, n, lo = well_masks(band, ext.min(axis=0) - p["margin"], ext.max(axis=0) + p["margin"], f1, p)
         for w in range(1, n + 1):
-            st, note = _stair_in_well(band, lab == w, lo, lower, upper, float(under), p, len(stairs))
+            st, note = _stair_in_well(band, lab == w, lo, lower, upper, float(under), p, len(stairs), angle)
             if st is not None:
                 stairs.append(st)
             elif note:
@@ -314,18 +322,27 @@ def find_stairs(xyz: np.ndarray, levels: Sequence, extent: np.ndarray, params: d
     return tuple(stairs), notes
 
 
-def _off_underside(pts, mask, lo, under, treads, p) -> np.ndarray:
-    """The well mask without the cells where the slab's underside is seen (a floor hidden under a
-    scanner's tripod on the landing is no hole), its largest part; the underside points at a tread's
-    height are no evidence (that tread may lie at the underside's height)."""
+def _off_underside(pts, mask, lo, under, top, treads, p) -> np.ndarray:
+    """The well mask cut where the slab is: cells where its underside is seen (a floor hidden under
+    a scanner's tripod on the landing is no hole) or its edge face (points inside the slab's thickness,
+    above the top tread: the landing's edge across the well); its largest part.  Underside points
+    at a tread's height are no evidence (that tread may lie at the underside's height)."""
     import cv2
 
-    if any(abs(under - z) < p["tread_band"] + p["level_band"] for z in treads):
-        return mask
-    m = _seen(pts, under, p["level_band"], lo, p["stair_cell"], mask.shape).astype(np.uint8)
-    m = cv2.morphologyEx(m, cv2.MORPH_CLOSE, _disk(round(0.5 * p["fill_gap"] / p["stair_cell"])))
+    cell = p["stair_cell"]
+    z = pts[:, 2]
+    # (above the top tread only the last riser and the slab's edge stand in the well: lower down, the
+    # risers of the top steps would cut it short)
+    edge = (z > max(under, max(treads, default=under)) + p["tread_band"]) & (z < top - p["level_band"])
+    m = np.zeros(mask.shape, np.uint8)
+    ij, ok = _grid(pts[edge, :2], lo, cell, mask.shape)
+    m[ij[ok, 0], ij[ok, 1]] = 1
+    m = cv2.dilate(m, _disk(1))
+    if not any(abs(under - t) < p["tread_band"] + p["level_band"] for t in treads):
+        u = _seen(pts, under, p["level_band"], lo, cell, mask.shape).astype(np.uint8)
+        m |= cv2.morphologyEx(u, cv2.MORPH_CLOSE, _disk(round(0.5 * p["fill_gap"] / cell)))
     out = (mask & (m == 0)).astype(np.uint8)
-    out = cv2.morphologyEx(out, cv2.MORPH_OPEN, _disk(round(p["well_open"] / p["stair_cell"])))
+    out = cv2.morphologyEx(out, cv2.MORPH_OPEN, _disk(round(p["well_open"] / cell)))
     n, lab = cv2.connectedComponents(out, connectivity=4)
     if n < 2:
         return mask
@@ -333,7 +350,36 @@ def _off_underside(pts, mask, lo, under, treads, p) -> np.ndarray:
     return lab == big
 
 
-def _stair_in_well(pts, mask, lo, lower, upper, under, p, sid):
+def _landing_edge(ring: np.ndarray, u: np.ndarray, last: float, edge_pts: np.ndarray, p: dict) -> np.ndarray:
+    """The well's side at the top of the flight moved onto the landing's edge where the mask overshot it.
+
+    Between the top tread and the upper floor only the last riser and the slab's edge stand in a well:
+    the densest line of those points across the walking line, from the last riser on, is the edge
+    (a landing hidden under a scanner's tripod and seen from below only at grazing incidence is
+    missing from the floor and the underside both, and the mask runs on over it)."""
+    v = np.array([-u[1], u[0]])
+    rv = ring @ v
+    # (off the well's side walls, whose faces reach these heights all along the well)
+    inner = (edge_pts @ v > rv.min() + p["edge_reach"]) & (edge_pts @ v < rv.max() - p["edge_reach"])
+    t = edge_pts[inner] @ u
+    far = float((ring @ u).max())
+    t = t[(t > last - p["edge_reach"]) & (t < far - p["edge_reach"])]
+    if len(t) < p["min_edge_points"]:
+        return ring
+    b = 0.01
+    h, e = np.histogram(t, np.arange(last - p["edge_reach"], far, b))
+    i = int(np.argmax(np.convolve(h, np.ones(3), "same")))
+    if h[max(i - 1, 0): i + 2].sum() < p["min_edge_points"]:
+        return ring
+    c = e[i] + 0.5 * b
+    edge = float(np.median(t[np.abs(t - c) < 1.5 * b]))
+    out = ring.copy()
+    top = (ring @ u) > far - 1e-6 - 0.5 * (far - float((ring @ u).min()))
+    out[top] += np.outer((edge - ring[top] @ u), u)
+    return out
+
+
+def _stair_in_well(pts, mask, lo, lower, upper, under, p, sid, angle=None):
     """The stair under one well mask, or (None, note)."""
     import cv2
 
@@ -352,7 +398,7 @@ def _stair_in_well(pts, mask, lo, lower, upper, under, p, sid):
     if got is None:
         return None, f"{where} has no stair flight under it that could be measured (not modelled as a stair)"
     n, r, pairs = got
-    mask = _off_underside(pts, mask, lo, under, [f0 + i * r for i in range(1, n)], p)
+    mask = _off_underside(pts, mask, lo, under, f1, [f0 + i * r for i in range(1, n)], p)
     ii, jj = np.nonzero(mask)
     cells_xy = np.c_[lo[0] + (ii + 0.5) * cell, lo[1] + (jj + 0.5) * cell]
     ij, ok = _grid(pts[:, :2], lo, cell, mask.shape)
@@ -364,7 +410,7 @@ def _stair_in_well(pts, mask, lo, lower, upper, under, p, sid):
     in_slab = near & (zb > under + p["level_band"]) & (zb < f1 - p["level_band"])
     for _, z in pairs:
         in_slab &= np.abs(zb - z) > p["tread_band"]
-    ring = _outline(cells_xy, pts[in_slab, :2], p)
+    ring = _outline(cells_xy, pts[in_slab, :2], p, angle)
     from pcrecon.geometry.polygons import min_area_rectangle
 
     axes = _axes(min_area_rectangle(ring).angle)
@@ -376,6 +422,8 @@ def _stair_in_well(pts, mask, lo, lower, upper, under, p, sid):
     # tread (medians: a tread seen sparsely or in part still has its middle in place)
     going, c = np.polyfit(idx - 0.5, mid, 1)
     first, last = c, c + (n - 1) * going
+    ring = _landing_edge(ring, u, last, pts[near & (zb > f1 - r + p["tread_band"]) & (zb < f1 - p["level_band"]), :2],
+                         p)
     # a flight against a wall of the well reaches it (its treads' last cells by the wall are lost to
     # the well's erosion and to grazing incidence)
     wv = ring @ v
@@ -411,7 +459,10 @@ def with_stairs(building, xyz: np.ndarray, levels: Sequence, params: dict | None
     ext = [np.asarray(s.footprint, float) for s in building.slabs] + \
         [np.asarray(r.footprint, float) for r in building.rooms]
     seed = int((params or {}).get("seed", 0) or 0)
-    stairs, notes = find_stairs(xyz, levels, np.concatenate(ext), params, seed)
+    # the building's wall directions: those of its largest reconstructed room
+    models = sorted((r for r in building.rooms if r.model is not None), key=lambda r: (-r.area, r.id))
+    angle = float(models[0].model.rotation) if models else None
+    stairs, notes = find_stairs(xyz, levels, np.concatenate(ext), params, seed, angle)
     if not stairs and not notes:
         return building
     stairs = tuple(replace(s, room=_room_over(building.rooms, s.storey_from, s.well),

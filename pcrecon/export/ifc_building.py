@@ -260,6 +260,16 @@ class _BuildingWriter(_Writer):
                            f"{z0:.3f}..{z1:.3f} m up)")
         return u0, u1, z0, z1
 
+    def _opening_element(self, okey, name, host):
+        """An IfcOpeningElement named ``name`` voiding ``host`` (a wall or a slab)."""
+        op = self.root("IfcOpeningElement", f"opening|{okey}", name=name)
+        if self.v2x3:
+            op.ObjectType = "Opening"
+        else:
+            op.PredefinedType = "OPENING"
+        self.root("IfcRelVoidsElement", f"voids|{okey}", RelatingBuildingElement=host, RelatedOpeningElement=op)
+        return op
+
     def openings(self):
         margin = float(self.o["opening_margin"])
         types = self._opening_types()
@@ -273,12 +283,7 @@ class _BuildingWriter(_Writer):
             counters[o.kind] += 1
             label = f"{o.kind.capitalize()} {counters[o.kind]}"
             okey = self.k.unique(f"{o.kind}|{self.gkey(o.centre)}|{o.sill + self.offset[2]:.2f}")
-            op = self.root("IfcOpeningElement", f"opening|{okey}", name=f"Opening for {label}")
-            if self.v2x3:
-                op.ObjectType = "Opening"
-            else:
-                op.PredefinedType = "OPENING"
-            self.root("IfcRelVoidsElement", f"voids|{okey}", RelatingBuildingElement=wall, RelatedOpeningElement=op)
+            op = self._opening_element(okey, f"Opening for {label}", wall)
             # the opening's frame: bottom-left on the wall's right face, y through the wall (as the
             # single-room writer's, whose fillings and voids it reuses)
             self.place(op, wall.ObjectPlacement, (u0, -0.5 * t, z0))
@@ -352,12 +357,7 @@ class _BuildingWriter(_Writer):
         """An IfcOpeningElement voiding slab ``sl`` through its thickness at ``hole`` (a stair well)."""
         margin = float(self.o["opening_margin"])
         okey = self.k.unique(f"slabhole|{self.k.key(sl)}|{self.gkey(hole.mean(0))}")
-        op = self.root("IfcOpeningElement", f"opening|{okey}", name=f"Stair well {n + 1} in {sl.Name}")
-        if self.v2x3:
-            op.ObjectType = "Opening"
-        else:
-            op.PredefinedType = "OPENING"
-        self.root("IfcRelVoidsElement", f"voids|{okey}", RelatingBuildingElement=sl, RelatedOpeningElement=op)
+        op = self._opening_element(okey, f"Stair well {n + 1} in {sl.Name}", sl)
         self.place(op, sl.ObjectPlacement)
         rep = self.body([self.extrude(self.profile(self.rel(hole, s.storey)), s.thickness + 2 * margin,
                                       self.axis3((0.0, 0.0, z0 - margin)))])
