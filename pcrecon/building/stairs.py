@@ -46,6 +46,8 @@ STAIR_PARAMS: dict = {
     "stair_cell": (0.05, "plan cell of the well maps, m (two cells across the thinnest partition)"),
     "level_band": (0.03, "points within this of the upper floor / slab underside show them, m (a floor's noise "
                          "band is ~1 cm, a tread is at least 12 cm from them)"),
+    "min_level_points": (1, "points a cell needs to show the upper floor (2 cut the wells short: a floor seen at "
+                            "grazing incidence holds single points per cell)"),
     "fill_gap": (0.6, "holes in the seen floor / underside up to this size are closed, m (far from a station "
                       "they are seen in rings tens of cm apart), as the room split's"),
     "wall_band": ((0.3, 2.0), "heights above the upper floor whose points are walls (or furniture) closing a "
@@ -87,12 +89,13 @@ def _grid(xy, lo, cell, shape) -> tuple[np.ndarray, np.ndarray]:
     return ij, ok
 
 
-def _seen(xyz, z, band, lo, cell, shape) -> np.ndarray:
-    m = np.zeros(shape, bool)
+def _seen(xyz, z, band, lo, cell, shape, min_points: int = 1) -> np.ndarray:
+    """(nx, ny) bool: cells holding at least ``min_points`` points within ``band`` of height ``z``."""
     sel = np.abs(xyz[:, 2] - z) < band
     ij, ok = _grid(xyz[sel, :2], lo, cell, shape)
-    m[ij[ok, 0], ij[ok, 1]] = True
-    return m
+    n = np.zeros(int(shape[0]) * int(shape[1]), np.int64)
+    np.add.at(n, ij[ok, 0] * shape[1] + ij[ok, 1], 1)
+    return (n >= min_points).reshape(shape)
 
 
 def _disk(r_cells: int):
@@ -117,7 +120,7 @@ def well_masks(xyz: np.ndarray, lo: np.ndarray, hi: np.ndarray, floor_z: float, 
     close = _disk(round(0.5 * p["fill_gap"] / cell))
     # (the underside is no evidence here: a tread can lie at its height, and the closing would join
     # that tread to the landing's underside; what is under the floor's gaps is decided by the treads)
-    seen = _seen(xyz, floor_z, p["level_band"], lo, cell, shape).astype(np.uint8)
+    seen = _seen(xyz, floor_z, p["level_band"], lo, cell, shape, p["min_level_points"]).astype(np.uint8)
     seen = cv2.morphologyEx(seen, cv2.MORPH_CLOSE, close)
     # walls: cells with points at the upper storey's wall heights; over an open well there is only
     # air, so its walls' faces close it off from the wall bodies and the outside (unseen as well)
@@ -322,25 +325,20 @@ def find_stairs(xyz: np.ndarray, levels: Sequence, extent: np.ndarray, params: d
     return tuple(stairs), notes
 
 
-def _off_underside(pts, mask, lo, under, top, treads, p) -> np.ndarray:
-    """The well mask cut where the slab is: cells where its underside is seen (a floor hidden under
-    a scanner's tripod on the landing is no hole) or its edge face (points inside the slab's thickness,
-    above the top tread: the landing's edge across the well); its largest part.  Underside points
-    at a tread's height are no evidence (that tread may lie at the underside's height)."""
+def _off_underside(pts, mask, lo, under, treads, p) -> np.ndarray:
+    """The well mask cut where the slab's underside is seen (a floor hidden under a scanner's tripod on
+    the landing is no hole), its largest part.  Underside points at a tread's height are no evidence
+    (that tread may lie at the underside's height).  (The slab's edge face is no cut: the top tread's
+    nosing shows a line of mixed pixels above it; see :func:`_landing_edge`.)"""
     import cv2
 
     cell = p["stair_cell"]
-    z = pts[:, 2]
-    # (above the top tread only the last riser and the slab's edge stand in the well: lower down, the
-    # risers of the top steps would cut it short)
-    edge = (z > max(under, max(treads, default=under)) + p["tread_band"]) & (z < top - p["level_band"])
-    m = np.zeros(mask.shape, np.uint8)
-    ij, ok = _grid(pts[edge, :2], lo, cell, mask.shape)
-    m[ij[ok, 0], ij[ok, 1]] = 1
-    m = cv2.dilate(m, _disk(1))
-    if not any(abs(under - t) < p["tread_band"] + p["level_band"] for t in treads):
-        u = _seen(pts, under, p["level_band"], lo, cell, mask.shape).astype(np.uint8)
-        m |= cv2.morphologyEx(u, cv2.MORPH_CLOSE, _disk(round(0.5 * p["fill_gap"] / cell)))
+    if any(abs(under - t) < p["tread_band"] + p["level_band"] for t in treads):
+        return mask
+    # (not closed: mixed pixels over the top tread's nosing fall in the underside's band here and there,
+    # and a closing would join them to the landing's underside, cutting the top tread off; the opening
+    # below removes what the underside's rings leave of a tripod's shadow)
+    m = cv2.dilate(_seen(pts, under, p["level_band"], lo, cell, mask.shape).astype(np.uint8), _disk(1))
     out = (mask & (m == 0)).astype(np.uint8)
     out = cv2.morphologyEx(out, cv2.MORPH_OPEN, _disk(round(p["well_open"] / cell)))
     n, lab = cv2.connectedComponents(out, connectivity=4)
@@ -350,32 +348,39 @@ def _off_underside(pts, mask, lo, under, top, treads, p) -> np.ndarray:
     return lab == big
 
 
-def _landing_edge(ring: np.ndarray, u: np.ndarray, last: float, edge_pts: np.ndarray, p: dict) -> np.ndarray:
-    """The well's side at the top of the flight moved onto the landing's edge where the mask overshot it.
+def _landing_edge(ring: np.ndarray, u: np.ndarray, last: float, going: float, edge_pts: np.ndarray,
+                  p: dict) -> np.ndarray:
+    """The well's side at the top of the flight on the landing's edge.
 
-    Between the top tread and the upper floor only the last riser and the slab's edge stand in a well:
-    the densest line of those points across the walking line, from the last riser on, is the edge
-    (a landing hidden under a scanner's tripod and seen from below only at grazing incidence is
-    missing from the floor and the underside both, and the mask runs on over it)."""
+    Between the top tread and the upper floor only the last riser and the slab's edge stand in a
+    well: the densest line of those points across the walking line, from half a going before the
+    fitted last riser on (the top tread's nosing shows a line of mixed pixels one going short of it),
+    is the edge.  The floor mask misses it both ways: a landing hidden under a scanner's tripod and
+    seen from below only at grazing incidence runs it on, mixed pixels at the floor's height over the
+    top tread cut it short.  Without such a line, a side short of the last riser goes to it."""
     v = np.array([-u[1], u[0]])
-    rv = ring @ v
+    rv, ru = ring @ v, ring @ u
+    far = float(ru.max())
     # (off the well's side walls, whose faces reach these heights all along the well)
     inner = (edge_pts @ v > rv.min() + p["edge_reach"]) & (edge_pts @ v < rv.max() - p["edge_reach"])
     t = edge_pts[inner] @ u
-    far = float((ring @ u).max())
-    t = t[(t > last - p["edge_reach"]) & (t < far - p["edge_reach"])]
-    if len(t) < p["min_edge_points"]:
-        return ring
-    b = 0.01
-    h, e = np.histogram(t, np.arange(last - p["edge_reach"], far, b))
-    i = int(np.argmax(np.convolve(h, np.ones(3), "same")))
-    if h[max(i - 1, 0): i + 2].sum() < p["min_edge_points"]:
-        return ring
-    c = e[i] + 0.5 * b
-    edge = float(np.median(t[np.abs(t - c) < 1.5 * b]))
+    lo_t, hi_t = last - 0.5 * going, max(far, last) + p["edge_reach"]
+    t = t[(t > lo_t) & (t < hi_t)]
+    edge = None
+    if len(t) >= p["min_edge_points"]:
+        b = 0.01
+        h, e = np.histogram(t, np.arange(lo_t, hi_t + b, b))
+        i = int(np.argmax(np.convolve(h, np.ones(3), "same")))
+        if h[max(i - 1, 0): i + 2].sum() >= p["min_edge_points"]:
+            c = e[i] + 0.5 * b
+            edge = float(np.median(t[np.abs(t - c) < 1.5 * b]))
+    if edge is None:
+        if far >= lo_t:
+            return ring
+        edge = last
     out = ring.copy()
-    top = (ring @ u) > far - 1e-6 - 0.5 * (far - float((ring @ u).min()))
-    out[top] += np.outer((edge - ring[top] @ u), u)
+    top = ru > 0.5 * (far + float(ru.min()))
+    out[top] += np.outer(edge - ru[top], u)
     return out
 
 
@@ -396,9 +401,15 @@ def _stair_in_well(pts, mask, lo, lower, upper, under, p, sid, angle=None):
             f"({cells_xy[:, 0].mean():.2f}, {cells_xy[:, 1].mean():.2f})"
     got = _risers(_peaks(_cell_tops(q, lo, cell, mask.shape), f0, f1, p, q[:, 2]), f0, f1, p)
     if got is None:
+        # the slab's underside seen under most of it: the floor was only hidden from above (a scanner's
+        # tripod, furniture), no hole in the slab; else say so
+        u = _seen(pts, under, p["level_band"], lo, cell, mask.shape).astype(np.uint8)
+        u = cv2.morphologyEx(u, cv2.MORPH_CLOSE, _disk(round(0.5 * p["fill_gap"] / cell)))
+        if u[mask].mean() > 0.5:
+            return None, None
         return None, f"{where} has no stair flight under it that could be measured (not modelled as a stair)"
     n, r, pairs = got
-    mask = _off_underside(pts, mask, lo, under, f1, [f0 + i * r for i in range(1, n)], p)
+    mask = _off_underside(pts, mask, lo, under, [f0 + i * r for i in range(1, n)], p)
     ii, jj = np.nonzero(mask)
     cells_xy = np.c_[lo[0] + (ii + 0.5) * cell, lo[1] + (jj + 0.5) * cell]
     ij, ok = _grid(pts[:, :2], lo, cell, mask.shape)
@@ -422,7 +433,7 @@ def _stair_in_well(pts, mask, lo, lower, upper, under, p, sid, angle=None):
     # tread (medians: a tread seen sparsely or in part still has its middle in place)
     going, c = np.polyfit(idx - 0.5, mid, 1)
     first, last = c, c + (n - 1) * going
-    ring = _landing_edge(ring, u, last, pts[near & (zb > f1 - r + p["tread_band"]) & (zb < f1 - p["level_band"]), :2],
+    ring = _landing_edge(ring, u, last, going, pts[near & (zb > f1 - r + p["tread_band"]) & (zb < f1 - p["level_band"]), :2],
                          p)
     # a flight against a wall of the well reaches it (its treads' last cells by the wall are lost to
     # the well's erosion and to grazing incidence)
@@ -437,11 +448,11 @@ def _stair_in_well(pts, mask, lo, lower, upper, under, p, sid, angle=None):
 
 
 def _room_over(rooms, storey: int, well: np.ndarray) -> int:
-    """Id of the room of ``storey`` covering most of the well (-1: none covers a quarter of it)."""
+    """Id of the room of ``storey`` covering most of the well (-1: none covers half of it)."""
     from shapely.geometry import Polygon
 
     wp = Polygon(well)
-    best, rid = 0.25 * wp.area, -1
+    best, rid = 0.5 * wp.area, -1
     for r in rooms:
         if r.storey != storey or len(r.footprint) < 3:
             continue
@@ -449,6 +460,36 @@ def _room_over(rooms, storey: int, well: np.ndarray) -> int:
         if a > best:
             best, rid = a, r.id
     return rid
+
+
+def _well_spaces(building, stairs, levels):
+    """A stair space for each stair whose flight no room of its lower storey holds: the well, from the
+    lower floor to the upper storey's ceiling, spanning both storeys (the room split cuts a stair room
+    where its steps stand in the wall band).  New rooms take the next ids and the next names of
+    their storey; nothing else is renumbered."""
+    from dataclasses import replace
+
+    from pcrecon.building.model import Room
+
+    rooms, storeys, out, notes = list(building.rooms), list(building.storeys), [], []
+    for s in stairs:
+        if s.room >= 0:
+            out.append(s)
+            continue
+        up = levels[s.storey_to]
+        ceiling = max(up.ceilings, default=up.elevation + (up.elevation - s.bottom))
+        k = s.storey_from
+        name = f"{k:02d}.{sum(1 for r in rooms if r.storey == k) + 1:02d}"
+        rid = max((r.id for r in rooms), default=-1) + 1
+        rooms.append(Room(rid, name, k, np.asarray(s.well, float), float(s.bottom), float(ceiling), None,
+                          np.zeros((0, 3)), "full"))
+        storeys = [replace(st, rooms=tuple(st.rooms) + (rid,)) if st.index == k else st for st in storeys]
+        out.append(replace(s, room=rid))
+        notes.append(f"room {name}: the stair well of stair {s.id} (no room of storey {k} held its flight), "
+                     f"from the floor at {s.bottom:.3f} m to the ceiling of storey {s.storey_to} at {ceiling:.3f} m")
+    if len(rooms) == len(building.rooms):
+        return building, stairs, notes
+    return replace(building, rooms=tuple(rooms), storeys=tuple(storeys)), tuple(out), notes
 
 
 def with_stairs(building, xyz: np.ndarray, levels: Sequence, params: dict | None = None):
@@ -467,6 +508,8 @@ def with_stairs(building, xyz: np.ndarray, levels: Sequence, params: dict | None
         return building
     stairs = tuple(replace(s, room=_room_over(building.rooms, s.storey_from, s.well),
                            upper_room=_room_over(building.rooms, s.storey_to, s.well)) for s in stairs)
+    building, stairs, wnotes = _well_spaces(building, stairs, levels)
+    notes += wnotes
     slabs = []
     for sl in building.slabs:
         holes = tuple(s.well for s in stairs if sl.kind == "floor" and sl.storey == s.storey_to)
