@@ -91,3 +91,25 @@ def test_ifc_stair_flight_and_slab_opening(stair_building, schema, tmp_path):
     assert len(wells) == 1
     assert wells[0].RelatingBuildingElement.ContainedInStructure[0].RelatingStructure.Name.startswith("01")
     assert _problems(f) == ([], [])
+
+
+def test_report_and_plan_show_the_stair(stair_building, tmp_path):
+    import json
+
+    import cv2
+
+    from pcrecon.export.plan import write_plan
+    from pcrecon.export.report import write_report
+
+    truth, res = stair_building
+    write_report(tmp_path / "report.json", res)
+    rep = json.loads((tmp_path / "report.json").read_text())
+    (st,) = rep["stairs"]
+    assert rep["counts"]["stairs"] == 1
+    assert st["risers"] == truth.stairs[0].risers and st["from_storey"] == 0 and st["to_storey"] == 1
+    holes = [sl["holes"] for s in rep["storeys"] for sl in s["slabs"] if sl["kind"] == "floor" and s["index"] == 1]
+    assert len(holes) == 1 and len(holes[0]) == 1
+    write_plan(tmp_path / "plan.png", res)
+    img = cv2.imread(str(tmp_path / "plan.png"))
+    # the stair's colour is drawn (flight and well)
+    assert np.count_nonzero(np.all(img == (0x9a, 0x3d, 0x6a), axis=2)) > 100

@@ -4,7 +4,8 @@ Each panel is a storey in the local frame (x, y in metres; walls at any angle, a
 filled in a colour of their own and labelled with their name and area (a partially observed room
 lighter, "partial" in its label), walls as filled polygons of their thickness (the joined bodies
 of :mod:`pcrecon.export.building_layout`, as in the IFC), doors as gaps in the wall with green
-jambs, windows as magenta frames in the wall.  All panels share one scale.  Drawn with OpenCV
+jambs, windows as magenta frames in the wall; a stair as its treads and walking line on its lower
+storey and as the well in the slab (outline and diagonals) on its upper storey.  All panels share one scale.  Drawn with OpenCV
 through the single-room plan's helpers (:mod:`pcrecon.export.plan`); the bytes depend only on
 the building.
 """
@@ -24,6 +25,8 @@ from pcrecon.export.plan import (_INCHES, _TEXT, COLOURS, Panel, _bgr, _fill, _f
 #: room fill colours (colour-blind safe, Okabe-Ito); neighbours through a wall get different ones
 ROOM_COLOURS = ("#e69f00", "#56b4e9", "#009e73", "#f0e442", "#0072b2", "#d55e00", "#cc79a7", "#999999")
 WALL_COLOUR = "#303030"
+#: stair flights (lower storey) and stair wells (upper storey)
+STAIR_COLOUR = "#6a3d9a"
 #: opacity of a room's fill; a partially observed room's is lighter
 ROOM_ALPHA, PARTIAL_ALPHA = 0.45, 0.18
 #: metres of empty plan around the building in every panel
@@ -85,6 +88,8 @@ def render_plan_building(b: Building, *, dpi: int = 110) -> np.ndarray:
             w = next((x for x in b.walls if x.id == o.wall), None)
             if w is not None and w.storey == st.index:
                 _opening(img, pn, w, o, s)
+        for stair in getattr(b, "stairs", ()):
+            _stair(img, pn, stair, st.index, s)
         for r in b.rooms_of(st.index):
             _room_label(img, pn, r, s)
         x0, y0, x1, y1 = pn.box
@@ -146,6 +151,30 @@ def _opening(img, pn: Panel, w, o, s: float) -> None:
         _fill(img, pn, rect, (255, 255, 255), 1.0)
         _polyline(img, pn, rect, col, max(1, int(round(2 * s))), closed=True)
         _polyline(img, pn, to_plan(w, [(u0, 0.0), (u1, 0.0)]), col, 1)
+
+
+def _stair(img, pn: Panel, st, storey: int, s: float) -> None:
+    """A stair: on its lower storey the flight's treads (a line per riser) and its walking line; on
+    its upper storey the well in the slab (outline and diagonals, as a void is drawn)."""
+    col = _bgr(STAIR_COLOUR)
+    a, e = np.asarray(st.start, float), np.asarray(st.end, float)
+    L = float(np.linalg.norm(e - a))
+    if L <= 0:
+        return
+    d = (e - a) / L
+    n = np.array([-d[1], d[0]]) * (0.5 * st.width)
+    if storey == st.storey_from:
+        for i in range(st.risers):
+            c = a + d * (i * st.going)
+            _polyline(img, pn, np.array([c - n, c + n]), col, 1)
+        _polyline(img, pn, np.array([a - n, e - n, e + n, a + n]), col, 1, closed=True)
+        _polyline(img, pn, np.array([a, e]), col, max(1, int(round(2 * s))))
+    elif storey == st.storey_to:
+        w = np.asarray(st.well, float)
+        _fill(img, pn, w, (255, 255, 255), 1.0)
+        _polyline(img, pn, w, col, max(1, int(round(2 * s))), closed=True)
+        _polyline(img, pn, w[[0, 2]], col, 1)
+        _polyline(img, pn, w[[1, 3]], col, 1)
 
 
 def _room_label(img, pn: Panel, r, s: float) -> None:

@@ -4,15 +4,16 @@ Schema ``pcrecon.building-report/1`` (keys in this order; numbers rounded as
 :func:`pcrecon.export.report.jsonable` does; every coordinate LOCAL, ``global = local + offset``):
 
 ``schema``, ``generator``, ``units``, ``frame`` {description, offset, crs}, ``parameters``,
-``counts`` {storeys, rooms, rooms_partial, walls, doors, windows, slabs, adjacency},
+``counts`` {storeys, rooms, rooms_partial, walls, doors, windows, slabs, adjacency, stairs},
 ``storeys`` [{index, name, elevation, height, rooms: [{id, name, observed, footprint, area, floor,
 ceiling, height, volume_m3, stations, model {corners, wall_faces, openings, levels} or null,
 walls: [{id, thickness, thickness_source, length, axis, other_side}], openings: [{id, kind, wall,
 to, centre, width, height, sill, depth}]}], slabs: [{id, kind, bottom, top, thickness,
-thickness_from_scan, area}]}], ``walls`` [every wall: {id, storey, axis, length, angle_deg,
+thickness_from_scan, area, holes (stair wells, (k, 2) outlines)}]}], ``walls`` [every wall: {id, storey, axis, length, angle_deg,
 thickness, thickness_source, bottom, top, rooms (names, "outside")}], ``openings`` [every door and
 window], ``adjacency`` {nodes: [room names and "outside"], edges: [{a, b, opening, kind}]} (room -
-door - room, and doors to the outside), ``notes`` (what the method could not decide), ``timing_s``,
+door - room, and doors to the outside), ``stairs`` [{id, from_storey, to_storey, risers, treads, riser,
+going, width, rise, run, start, end, well, treads_seen, room, upper_room (names or null)}], ``notes`` (what the method could not decide), ``timing_s``,
 ``point_counts``, ``stats``, ``extra``.
 """
 
@@ -69,7 +70,17 @@ def _storey(b: Building, s, names) -> dict:
             "rooms": [_room(b, r, names) for r in b.rooms_of(s.index)],
             "slabs": [{"id": int(x.id), "kind": x.kind, "bottom": x.bottom, "top": x.top, "thickness": x.thickness,
                        "thickness_from_scan": bool(x.thickness_from_scan),
-                       "area": abs(polygon_area(x.footprint))} for x in b.slabs if x.storey == s.index]}
+                       "area": abs(polygon_area(x.footprint)),
+                       "holes": [np.asarray(h, float) for h in getattr(x, "holes", ())]}
+                      for x in b.slabs if x.storey == s.index]}
+
+
+def _stair(st, names) -> dict:
+    return {"id": int(st.id), "from_storey": int(st.storey_from), "to_storey": int(st.storey_to),
+            "risers": int(st.risers), "treads": int(st.risers - 1), "riser": st.riser, "going": st.going,
+            "width": st.width, "rise": st.rise, "run": st.run, "start": np.asarray(st.start, float),
+            "end": np.asarray(st.end, float), "well": np.asarray(st.well, float), "treads_seen": int(st.treads_seen),
+            "room": names.get(st.room), "upper_room": names.get(st.upper_room)}
 
 
 def adjacency_graph(b: Building) -> dict:
@@ -99,11 +110,12 @@ def build_report_building(b: Building, extra: dict | None = None) -> dict:
         "counts": {"storeys": len(b.storeys), "rooms": len(b.rooms),
                    "rooms_partial": sum(r.observed == "partial" for r in b.rooms), "walls": len(b.walls),
                    "doors": kinds.count("door"), "windows": kinds.count("window"), "slabs": len(b.slabs),
-                   "adjacency": len(b.adjacency)},
+                   "adjacency": len(b.adjacency), "stairs": len(getattr(b, "stairs", ()))},
         "storeys": [_storey(b, s, names) for s in b.storeys],
         "walls": [_wall(w, names) for w in b.walls],
         "openings": [_opening(o, names) for o in b.openings],
         "adjacency": adjacency_graph(b),
+        "stairs": [_stair(st, names) for st in getattr(b, "stairs", ())],
         "notes": list(b.notes),
         "timing_s": stats.get("timing", stats.get("timings", {})),
         "point_counts": stats.get("points", stats.get("point_counts", {})),
