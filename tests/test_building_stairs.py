@@ -113,3 +113,22 @@ def test_report_and_plan_show_the_stair(stair_building, tmp_path):
     img = cv2.imread(str(tmp_path / "plan.png"))
     # the stair's colour is drawn (flight and well)
     assert np.count_nonzero(np.all(img == (0x9a, 0x3d, 0x6a), axis=2)) > 100
+
+
+def test_obj_has_the_flight_with_its_steps(stair_building, tmp_path):
+    from pcrecon.export.obj import write_obj
+
+    truth, res = stair_building
+    write_obj(tmp_path / "m.obj", res)
+    text = (tmp_path / "m.obj").read_text().splitlines()
+    i = text.index("o S00_stair_0")
+    verts = []
+    for line in text[i + 1:]:
+        if line.startswith("o "):
+            break
+        if line.startswith("v "):
+            verts.append([float(x) for x in line.split()[1:4]])
+    z = np.asarray(verts)[:, 2]
+    t = truth.stairs[0]
+    # its top tread one riser under the upper floor
+    assert abs(z.max() - (truth.storeys[1].elevation - t.riser)) < 0.01

@@ -9,7 +9,8 @@ by storey, local frame (as the single-room OBJ):
   (:mod:`pcrecon.export.building_layout`), as prisms (two polygons and a quad per side each);
 * ``S<ss>_door_<id>_wall_<w>`` / ``S<ss>_window_<id>_wall_<w>``: each opening as one quad on its
   wall's axis plane;
-* ``S<ss>_slab_<kind>_<id>``: each slab (floor, roof) as a prism.
+* ``S<ss>_stair_<id>``: each stair flight on its lower storey, a prism per tread (floor to tread);
+* ``S<ss>_slab_<kind>_<id>``: each slab (floor, roof) as a prism (its stair wells are not cut out).
 """
 
 from __future__ import annotations
@@ -33,6 +34,21 @@ def room_object_name(room) -> str:
 def _ccw(p) -> np.ndarray:
     p = np.asarray(p, float).reshape(-1, 2)
     return p if polygon_area(p) > 0 else p[::-1]
+
+
+def _flight(st) -> tuple:
+    """(vertices, faces) of a stair flight: one prism per tread, from the floor to the tread."""
+    a, e = np.asarray(st.start, float), np.asarray(st.end, float)
+    d = (e - a) / max(float(np.linalg.norm(e - a)), 1e-12)
+    n = np.array([-d[1], d[0]]) * (0.5 * st.width)
+    verts, faces = [], []
+    for i in range(1, st.risers):
+        c0, c1 = a + d * ((i - 1) * st.going), a + d * (i * st.going)
+        v, f = prism(_ccw(np.array([c0 - n, c1 - n, c1 + n, c0 + n])), st.bottom, st.bottom + i * st.riser)
+        base = sum(len(x) for x in verts)
+        verts.append(v)
+        faces += [tuple(base + j for j in face) for face in f]
+    return np.vstack(verts), faces
 
 
 def building_objects(b: Building) -> tuple:
@@ -60,6 +76,8 @@ def building_objects(b: Building) -> tuple:
             if w is not None and w.storey == s.index:
                 objects.append((f"{storey_prefix(s.index)}_{o.kind}_{o.id}_wall_{w.id}", opening_quad(w, o),
                                 [(0, 1, 2, 3)]))
+        for st in (x for x in getattr(b, "stairs", ()) if x.storey_from == s.index):
+            objects.append((f"{storey_prefix(s.index)}_stair_{st.id}", *_flight(st)))
         for sl in (x for x in b.slabs if x.storey == s.index):
             objects.append((f"{storey_prefix(s.index)}_slab_{sl.kind}_{sl.id}", *prism(_ccw(sl.footprint), sl.bottom,
                                                                                        sl.top)))
