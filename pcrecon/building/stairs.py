@@ -64,6 +64,8 @@ STAIR_PARAMS: dict = {
     "min_tread_cells": (6, "plan cells whose top surface a tread must be to count as seen (a 1 x 0.25 m "
                             "tread covers 100 cells of 5 cm; a sparse scan sees it in rings)"),
     "edge_reach": (0.15, "points this far either side of a well side are its face's evidence, m"),
+    "wall_clear": (0.03, "tread points are taken this far inside the well's measured outline, m (off its "
+                         "walls' faces, their noise and mixed pixels)"),
     "wall_snap": (0.2, "a flight side this near a side of the well runs along that wall, m (its treads are "
                         "seen to within ~10 cm of it: the erosion off the walls, grazing incidence)"),
     "min_edge_points": (6, "points of the landing's edge face (within 1.5 cm of one line) that move the "
@@ -241,8 +243,24 @@ def _flight(q: np.ndarray, pairs, axes, p: dict):
     if slope <= 0:
         return None
     mid = np.array([np.median(t @ u) for _, t in keep])
-    across = np.concatenate([t @ v for _, t in keep])
-    return u, v, idx, mid, np.percentile(across, [0.5, 99.5])
+    return u, v, idx, mid, _extent(np.concatenate([t @ v for _, t in keep]))
+
+
+def _extent(x: np.ndarray, b: float = 0.02, share: float = 0.2) -> tuple:
+    """(low, high) of the run of ``b``-bins around the median of ``x`` each holding at least ``share``
+    of the median bin's count: the treads' extent across the walking line, without the stray points
+    (noise and mixed pixels off the well's walls) a percentile would reach."""
+    m = float(np.median(x))
+    edges = np.arange(x.min() - b, x.max() + 2 * b, b)
+    h, _ = np.histogram(x, edges)
+    ok = h >= share * np.median(h[h > 0])
+    i0 = i1 = int(np.clip(np.searchsorted(edges, m) - 1, 0, len(h) - 1))
+    while i0 > 0 and ok[i0 - 1]:
+        i0 -= 1
+    while i1 < len(h) - 1 and ok[i1 + 1]:
+        i1 += 1
+    x = x[(x >= edges[i0]) & (x <= edges[i1 + 1])]
+    return float(np.percentile(x, 0.5)), float(np.percentile(x, 99.5))
 
 
 def _refine_side(pts: np.ndarray, origin: np.ndarray, normal: np.ndarray, reach: float, b: float = 0.005) -> float:
@@ -425,7 +443,16 @@ def _stair_in_well(pts, mask, lo, lower, upper, under, p, sid, angle=None):
     from pcrecon.geometry.polygons import min_area_rectangle
 
     axes = _axes(min_area_rectangle(ring).angle)
-    fl = _flight(_on_top(q, lo, cell, mask.shape, p["tread_band"]), pairs, axes, p)
+    # the treads inside the measured well (off its walls by a few cm): the mask's erosion and its cut
+    # at the walls' evidence lose a strip along them
+    from shapely.geometry import Polygon
+
+    from pcrecon.geometry.polygons import points_in_polygon
+
+    zq = pts[:, 2]
+    q2 = pts[(zq > f0 + 0.5 * p["min_riser"]) & (zq < f1 - 0.5 * p["min_riser"])]
+    q2 = q2[points_in_polygon(q2[:, :2], Polygon(ring).buffer(-p["wall_clear"], join_style=2))]
+    fl = _flight(_on_top(q2, lo, cell, mask.shape, p["tread_band"]), pairs, axes, p)
     if fl is None:
         return None, f"{where}: treads found, but no walking line climbs through them (not modelled as a stair)"
     u, v, idx, mid, (a0, a1) = fl
