@@ -1,34 +1,45 @@
 """Stairs between storeys: the stair well through a slab and the flight under it (issue 18, point 6).
 
 A stair connecting storey k to storey k+1 leaves a hole in the slab between them:
-over the hole neither the upper floor nor the slab's underside (the lower
-storey's ceiling) is seen, while under it the scan holds a flight of treads,
-horizontal surfaces one riser apart, climbing from the lower floor towards the
-upper one.  Found from the points (not from the room split, which cuts a stair
-room where its steps stand in the wall band):
+over the hole the upper floor is not seen, while under it the scan holds a flight
+of treads, horizontal surfaces one riser apart, climbing from the lower floor
+towards the upper one.  Found from the points, not from the room split (which
+cuts a stair room where its steps stand in the wall band):
 
-1. *Well*: on a plan grid inside the upper storey's outline, the cells where
-   the upper floor is missing (its seen-mask
-   closed over ``fill_gap``: far from a station floors are seen in rings) and
-   no wall stands (points at the upper storey's wall heights: over a well there
-   is only air, its walls close it off from the outside), opened by
-   ``well_open``, components of at least ``min_well_area`` off the box border.  A component with no
-   flight under it (a room nobody scanned, a double-height hall) is no stair.
-2. *Treads*: the points under the well between the floors make a z histogram
-   whose sharp peaks are the treads (risers, the flight's side and the well's
-   walls spread over z).  The riser count is the storey-to-storey rise over the
+1. *Well*: on a plan grid reaching ``margin`` beyond the building, the cells
+   where the upper floor is not seen (its seen-mask closed over ``fill_gap``:
+   far from a station floors are seen in rings) and no wall stands (points at
+   the upper storey's wall heights: over a well there is only air, and its
+   walls close it off from the outside, which is unseen as well), opened by
+   ``well_open``; components of at least ``min_well_area`` off the box border.
+   A component with no flight under it (a scanner's tripod shadow, a room
+   nobody scanned, a double-height hall) is no stair; it gets a note only when
+   the slab's underside is not seen under it either (a hole, but no stair).
+2. *Treads*: the highest point of each plan cell under the well, between the
+   floors, is a tread there (the well above is open); their z histogram's sharp
+   peaks are the treads.  The riser count is the storey-to-storey rise over the
    peaks' median spacing; the stair is taken when at least ``min_tread_share``
-   of the treads it implies are seen at their heights.
-3. *Flight*: tread points projected on the well's axes: the axis their height
-   climbs along is the walking line; the going is the slope of the treads'
-   along-axis positions against their index, the first and last risers the
-   fitted ends, the width the across-axis extent of the treads.
-4. *Outline*: the well's minimum-area rectangle, each side moved to the densest
-   line of the points on its face inside the slab's thickness (the well's walls
-   and the slab edge): cm-accurate where the cell grid is 5 cm.
+   of the treads it implies are seen at their heights (within ``tread_band``).
+3. *Outline*: the well's cells without those under a seen slab underside (a
+   landing under a tripod's shadow), as a rectangle along the building's walls
+   (the pose angle of its largest room), each side at its percentile of the
+   cells and moved onto the densest line of the points on its face inside the
+   slab's thickness (cm-accurate where the grid is 5 cm); the side at the top
+   of the flight onto the landing's edge face (:func:`_landing_edge`).
+4. *Flight*: the tread points inside the outline projected on its axes: the
+   axis their height climbs along is the walking line; the going is the slope
+   of the treads' middles against their index, the first and last risers the
+   fitted ends, the width the treads' extent across (a side within
+   ``wall_snap`` of a well wall runs along it).
 
-Only straight flights in a rectangular well are looked for; a well whose
-flight cannot be decided gives a note, never a guessed stair.
+:func:`with_stairs` adds them to a :class:`~pcrecon.building.model.Building`:
+each well becomes a hole of its upper floor slab; the rooms holding the flight
+and above the well are named on the stair, and where no room of the lower storey
+holds the flight, the well becomes a stair space of its own, from the lower floor
+to the upper storey's ceiling (spanning both storeys).
+
+Only straight flights in a rectangular well are looked for; a well whose flight
+cannot be decided gives a note, never a guessed stair.
 
 Thresholds (name: default, reason) in :data:`STAIR_PARAMS`.  Frames: local
 metres of the cloud, z up.
