@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 
 from pcrecon.building.evaluate import score, score_stairs
+from pcrecon.building.model import polygon_area
 from pcrecon.building.reconstruct import plan_building, reconstruct_building
 from pcrecon.building.stairs import find_stairs
 from pcrecon.synth.building import random_building, scan_building
@@ -132,3 +133,35 @@ def test_obj_has_the_flight_with_its_steps(stair_building, tmp_path):
     t = truth.stairs[0]
     # its top tread one riser under the upper floor
     assert abs(z.max() - (truth.storeys[1].elevation - t.riser)) < 0.01
+
+
+def test_web_ifc_reads_the_flight_with_its_volume_and_the_slab_with_its_well(stair_building, tmp_path):
+    import json
+    import shutil
+    import subprocess
+    from pathlib import Path
+
+    webifc = Path(__file__).resolve().parent / "webifc"
+    if not (shutil.which("node") and (webifc / "node_modules" / "web-ifc").is_dir()):
+        pytest.skip("node or web-ifc not installed (npm install --prefix tests/webifc)")
+    from pcrecon.export.ifc import write_ifc
+
+    truth, res = stair_building
+    paths = [write_ifc(tmp_path / f"m_{s}.ifc", res, schema=s, timestamp=1700000000) for s in ("IFC4", "IFC2X3")]
+    proc = subprocess.run(["node", str(webifc / "check.mjs"), *map(str, paths)], capture_output=True, text=True,
+                          timeout=300, check=True, cwd=str(webifc))
+    assert "error" not in proc.stderr.lower()
+    st = res.stairs[0]
+    # the flight's solid: a step per tread, floor to tread
+    want = st.width * st.going * st.riser * sum(range(1, st.risers))
+    for line in [ln for ln in proc.stdout.splitlines() if ln.strip()]:
+        r = json.loads(line)
+        (fl,) = r["elements"]["IfcStairFlight"]
+        assert fl["has_geometry"] and fl["volume"] == pytest.approx(want, rel=1e-3)
+        assert r["counts"]["IfcSlab"] == len(res.slabs)
+        assert all(e["has_geometry"] for e in r["elements"]["IfcSlab"])
+        # web-ifc cuts the well out of the upper floor slab (the opening voids it)
+        (sl,) = [x for x in res.slabs if x.kind == "floor" and x.storey == 1]
+        vol = (abs(polygon_area(sl.footprint)) - abs(polygon_area(sl.holes[0]))) * sl.thickness
+        (got,) = [e["volume"] for e in r["elements"]["IfcSlab"] if e["name"].startswith("Floor 01")]
+        assert got == pytest.approx(vol, rel=1e-3)
