@@ -12,9 +12,9 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from shapely.geometry import Polygon
 
 from pcrecon.building.evaluate import score, score_stairs
-from pcrecon.building.model import polygon_area
 from pcrecon.building.reconstruct import plan_building, reconstruct_building
 from pcrecon.building.stairs import find_stairs
 from pcrecon.synth.building import random_building, scan_building
@@ -162,6 +162,6 @@ def test_web_ifc_reads_the_flight_with_its_volume_and_the_slab_with_its_well(sta
         assert all(e["has_geometry"] for e in r["elements"]["IfcSlab"])
         # web-ifc cuts the well out of the upper floor slab (the opening voids it)
         (sl,) = [x for x in res.slabs if x.kind == "floor" and x.storey == 1]
-        vol = (abs(polygon_area(sl.footprint)) - abs(polygon_area(sl.holes[0]))) * sl.thickness
+        vol = Polygon(sl.footprint).difference(Polygon(sl.holes[0])).area * sl.thickness
         (got,) = [e["volume"] for e in r["elements"]["IfcSlab"] if e["name"].startswith("Floor 01")]
         assert got == pytest.approx(vol, rel=1e-3)
