@@ -1,10 +1,11 @@
 """Stairs between storeys on generated buildings (issue 18, point 6): found vs truth per seed.
 
-    PYTHONPATH=. python bench/stairs_seeds.py tuning|held-out [--step 1.0] [--rooms 4]
+    PYTHONPATH=. python bench/stairs_seeds.py tuning|held-out [--step 1.0] [--rooms 4] [--no-stair]
 
 Buildings: ``random_building(seed, rooms=ROOMS)`` for the seeds whose building has a stair; scanned
 at ``--step`` degrees with stations; reconstructed with :func:`pcrecon.building.reconstruct.reconstruct_building`.
-Prints one JSON line per seed: stair score, storey-elevation and slab-thickness errors.
+Prints one JSON line per seed: stair score, storey-elevation and slab-thickness errors.  ``--no-stair``:
+the same seeds' buildings drawn without a stair (every stair found is a false positive).
 """
 
 from __future__ import annotations
@@ -26,6 +27,8 @@ def main():
     ap.add_argument("--step", type=float, default=1.0)
     ap.add_argument("--rooms", type=int, default=4)
     ap.add_argument("--limit", type=int, default=100)
+    ap.add_argument("--no-stair", action="store_true",
+                    help="the same seeds' buildings drawn without their stair (false positives)")
     a = ap.parse_args()
     seeds = TUNING_SEEDS if a.seeds == "tuning" else HELD_OUT_SEEDS
     done = 0
@@ -33,6 +36,8 @@ def main():
         b = random_building(seed, rooms=a.rooms)
         if not b.truth.stairs or done >= a.limit:
             continue
+        if a.no_stair:
+            b = random_building(seed, rooms=a.rooms, stair=False)
         done += 1
         cloud, st = scan_building(b, seed=0, step_deg=a.step)
         t0 = time.perf_counter()
