@@ -165,3 +165,20 @@ def test_web_ifc_reads_the_flight_with_its_volume_and_the_slab_with_its_well(sta
         vol = Polygon(sl.footprint).difference(Polygon(sl.holes[0])).area * sl.thickness
         (got,) = [e["volume"] for e in r["elements"]["IfcSlab"] if e["name"].startswith("Floor 01")]
         assert got == pytest.approx(vol, rel=1e-3)
+
+
+def test_the_stair_space_spans_both_storeys_in_the_ifc(stair_building, tmp_path):
+    ifcopenshell = pytest.importorskip("ifcopenshell")
+    from pcrecon.export.ifc import write_ifc
+
+    truth, res = stair_building
+    st = res.stairs[0]
+    room = next(r for r in res.rooms if r.id == st.room)
+    t = next(r for r in truth.rooms if r.id == truth.stairs[0].room)
+    # the stair space: lower floor to the upper storey's ceiling (the truth's stair shaft)
+    assert room.storey == 0 and abs(room.floor - t.floor) < 0.01 and abs(room.ceiling - t.ceiling) < 0.01
+    f = ifcopenshell.open(str(write_ifc(tmp_path / "m.ifc", res, timestamp=1700000000)))
+    sp = next(x for x in f.by_type("IfcSpace") if x.Name == room.name)
+    ceil = [b for b in sp.BoundedBy if b.Description == "ceiling"]
+    # its ceiling is bounded by the roof over the upper storey, not by the slab it passes through
+    assert [b.RelatedBuildingElement.PredefinedType for b in ceil] == ["ROOF"]

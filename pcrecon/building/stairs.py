@@ -500,6 +500,22 @@ def _room_over(rooms, storey: int, well: np.ndarray) -> int:
     return rid
 
 
+def _covering(footprint: np.ndarray, wells: Sequence) -> np.ndarray:
+    """``footprint`` (k, 2) CCW grown to cover ``wells`` (its outer ring; the same array when it does)."""
+    from shapely.geometry import Polygon
+    from shapely.ops import unary_union
+
+    fp = Polygon(footprint).buffer(0)
+    add = [Polygon(w).buffer(0) for w in wells if not fp.buffer(1e-6).covers(Polygon(w))]
+    if not add:
+        return footprint
+    u = unary_union([fp] + add)
+    if u.geom_type != "Polygon":
+        u = max(u.geoms, key=lambda g: g.area)
+    ring = np.asarray(u.simplify(1e-4).exterior.coords)[:-1]
+    return ring if polygon_area(ring) > 0 else ring[::-1].copy()
+
+
 def _well_spaces(building, stairs, levels):
     """A stair space for each stair whose flight no room of its lower storey holds: the well, from the
     lower floor to the upper storey's ceiling, spanning both storeys (the room split cuts a stair room
@@ -551,7 +567,14 @@ def with_stairs(building, xyz: np.ndarray, levels: Sequence, params: dict | None
     slabs = []
     for sl in building.slabs:
         holes = tuple(s.well for s in stairs if sl.kind == "floor" and sl.storey == s.storey_to)
-        slabs.append(replace(sl, holes=tuple(sl.holes) + holes) if holes else sl)
+        # the slab with the well and the one over the upper storey reach over the well (a storey's
+        # outline is its rooms' and walls': the stair's part of it may be missing from it)
+        cover = [s.well for s in stairs if sl.storey == s.storey_to and sl.kind == "floor"
+                 or (sl.storey == s.storey_to + 1 and sl.kind == "floor") or (sl.storey == s.storey_to and sl.kind == "roof")]
+        fp = _covering(np.asarray(sl.footprint, float), cover)
+        if holes or fp is not sl.footprint:
+            sl = replace(sl, footprint=fp, holes=tuple(sl.holes) + holes)
+        slabs.append(sl)
     for s in stairs:
         notes.append(f"stair {s.id}: storeys {s.storey_from}-{s.storey_to}, {s.risers} risers of "
                      f"{s.riser * 1000:.0f} mm, going {s.going * 1000:.0f} mm, width {s.width:.2f} m "

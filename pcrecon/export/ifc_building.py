@@ -456,6 +456,10 @@ class _BuildingWriter(_Writer):
         floors = [s for s in self.b.slabs if s.kind == "floor" and s.storey == r.storey and inside(s)]
         above = [s for s in self.b.slabs if inside(s) and ((s.kind == "floor" and s.storey == r.storey + 1)
                                                            or (s.kind == "roof" and s.storey == r.storey))]
+        if above and r.ceiling > max(s.top for s in above):
+            # a stair space reaching through the slab above (its well): the slab or roof over its ceiling
+            over = [s for s in self.b.slabs if inside(s) and s.bottom >= r.ceiling - 0.5 * s.thickness]
+            above = over or above
         return (floors[0] if floors else None), (min(above, key=lambda s: s.bottom) if above else None)
 
     def _wall_boundary(self, r, sp, w, side):
