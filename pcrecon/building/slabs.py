@@ -24,9 +24,6 @@ SLAB_PARAMS: dict = {
     "floor_slab": (0.30, "thickness of the lowest floor slab, whose underside is not scanned, m (a ground "
                          "slab on insulation: 0.25-0.35 m)"),
     "roof_slab": (0.30, "thickness of the roof / top ceiling slab, whose upper face is not scanned, m"),
-    "min_ceiling_room": (2.0, "smallest room whose ceiling can be the slab's underside, m^2 (a fragment of a "
-                              "stair well, cut off by the steps, has a tread or the well's rim as 'ceiling'; "
-                              "the storeys' levels need 2 m^2 too)"),
     "close_gap": (0.02, "plan gaps narrower than this between rooms and walls are closed in a slab "
                         "outline, m (face positions are found to a few mm)"),
 }
@@ -58,10 +55,9 @@ def storey_outline(rooms: Sequence, walls: Sequence, close_gap: float) -> tuple[
     return ring, len(parts)
 
 
-def _top_ceiling(rooms: Sequence, below: float, min_area: float = 0.0) -> float | None:
-    """Highest ceiling of the reconstructed rooms of at least ``min_area`` that is below ``below``
-    (None: none seen)."""
-    cs = [r.ceiling for r in rooms if r.model is not None and r.ceiling < below and r.area >= min_area]
+def _top_ceiling(rooms: Sequence, below: float) -> float | None:
+    """Highest ceiling of the reconstructed rooms that is below ``below`` (None: none seen)."""
+    cs = [r.ceiling for r in rooms if r.model is not None and r.ceiling < below]
     return max(cs) if cs else None
 
 
@@ -78,8 +74,7 @@ def floor_slabs(rooms: Sequence, storeys: Sequence, walls: Sequence, p: dict) ->
             notes.append(f"storey {st.name}: rooms and walls form {parts} separate parts; "
                          "its slabs follow the largest")
         top = float(st.elevation)
-        bottom = _top_ceiling([r for r in rooms if r.storey == sts[k - 1].index], top,
-                              p["min_ceiling_room"]) if k else None
+        bottom = _top_ceiling([r for r in rooms if r.storey == sts[k - 1].index], top) if k else None
         seen = bottom is not None and any(r.model is not None for r in rs)
         if not seen:
             bottom = top - p["floor_slab"]

@@ -500,6 +500,27 @@ def _room_over(rooms, storey: int, well: np.ndarray) -> int:
     return rid
 
 
+def _underside(rooms, slab, stairs) -> float:
+    """The underside of a slab with stair wells: the highest ceiling of the lower storey's reconstructed
+    rooms, leaving out those mostly inside a well (a piece of the stair room cut off by its steps has
+    a tread or the well's rim as its 'ceiling'); the slab's own when no other room is left."""
+    from shapely.geometry import Polygon
+
+    from pcrecon.building.slabs import _top_ceiling
+
+    wells = [Polygon(s.well).buffer(0) for s in stairs]
+    lower = {s.storey_from for s in stairs}
+    keep = []
+    for r in rooms:
+        if r.storey not in lower or len(r.footprint) < 3:
+            continue
+        fp = Polygon(np.asarray(r.footprint)[:, :2]).buffer(0)
+        if sum(fp.intersection(w).area for w in wells) <= 0.5 * fp.area:
+            keep.append(r)
+    c = _top_ceiling(keep, slab.top)
+    return float(slab.bottom) if c is None else float(c)
+
+
 def _covering(footprint: np.ndarray, wells: Sequence) -> np.ndarray:
     """``footprint`` (k, 2) CCW grown to cover ``wells`` (its outer ring; the same array when it does)."""
     from shapely.geometry import Polygon
@@ -574,6 +595,8 @@ def with_stairs(building, xyz: np.ndarray, levels: Sequence, params: dict | None
         fp = _covering(np.asarray(sl.footprint, float), cover)
         if holes or fp is not sl.footprint:
             sl = replace(sl, footprint=fp, holes=tuple(sl.holes) + holes)
+        if holes and sl.thickness_from_scan:
+            sl = replace(sl, bottom=_underside(building.rooms, sl, [s for s in stairs if s.storey_to == sl.storey]))
         slabs.append(sl)
     for s in stairs:
         notes.append(f"stair {s.id}: storeys {s.storey_from}-{s.storey_to}, {s.risers} risers of "
