@@ -18,6 +18,7 @@ from pcrecon.building.evaluate import score, score_stairs
 from pcrecon.building.reconstruct import plan_building, reconstruct_building
 from pcrecon.building.stairs import find_stairs
 from pcrecon.synth.building import random_building, scan_building
+from test_ifc_rules import rules  # noqa: F401 - the fixture runs buildingSMART's rules
 
 STEP = 1.0  # degrees: ~0.75 M points for 2 x 5 rooms
 
@@ -182,3 +183,14 @@ def test_the_stair_space_spans_both_storeys_in_the_ifc(stair_building, tmp_path)
     ceil = [b for b in sp.BoundedBy if b.Description == "ceiling"]
     # its ceiling is bounded by the roof over the upper storey, not by the slab it passes through
     assert [b.RelatedBuildingElement.PredefinedType for b in ceil] == ["ROOF"]
+
+
+@pytest.mark.parametrize("schema", ("IFC4", "IFC2X3"))
+def test_buildingsmart_rules_find_no_failure_with_the_stair(stair_building, schema, tmp_path, rules):  # noqa: F811
+    from test_ifc_rules import _fails
+
+    from pcrecon.export.ifc import write_ifc
+
+    _, res = stair_building
+    result = rules(write_ifc(tmp_path / "m.ifc", res, schema=schema, timestamp=1700000000))
+    assert _fails(result) == {}
