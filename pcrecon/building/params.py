@@ -38,6 +38,9 @@ DEFAULTS: dict = {
                         "wall or a lintel, never furniture or an open doorway"),
     "lintel_band": (0.3, "height of the band above the door heads whose points show walls and lintels, m "
                          "(furniture stays below it; capped under the lowest ceiling)"),
+    "lintel_reach": (0.2, "mid-height evidence within this of a lintel-band piece is wall, m: the band is seen "
+                          "at grazing incidence as a dotted line (a closed door's leaf under a sparse lintel "
+                          "stays wall); furniture stands against the walls or farther than this from them"),
     "lintel_share": (0.5, "two regions stay apart only when this share of the cut between them lies under "
                           "wall evidence above the door heads (a lintel; furniture narrowing a corridor has none)"),
     "min_passage": (0.5, "narrowest passage between two regions that can join them into one room, m "
@@ -57,6 +60,12 @@ DEFAULTS: dict = {
     "fill_gap": (0.6, "holes in the seen ceiling/floor up to this size are closed, m: far from a station "
                       "the floor and ceiling are seen as rings tens of cm apart (a 1 degree step at 3 m "
                       "and grazing incidence); walls are cut out after, so no room joins another through it"),
+    "max_unseen_hole": (4.0, "largest unseen piece of a room's plan closed as seen, m^2: far from the stations "
+                              "the floor and ceiling are seen in rings over a metre apart, gaps walled or "
+                              "seen on every side (a larger piece, or one reaching the map's edge, is outside)"),
+    "max_wall_gap": (0.5, "gaps up to this along a line of wall evidence are closed, m: a wall seen at grazing "
+                          "incidence or far from every station is a dotted line; a doorway is wider (0.7 m "
+                          "and more)"),
     "min_room_area": (1.0, "smallest room, m^2 (a smaller free region is a niche or a reveal)"),
     "min_wall_piece": (0.3, "shortest piece of wall evidence, m (a stray return or a chair back is shorter; "
                             "the jamb of a doorway in a partition is its thickness deep but a wall's length long)"),

@@ -39,6 +39,8 @@ import numpy as np
 
 from pcrecon.errors import ReconstructionError
 
+#: directions a dotted wall's gaps are closed along (every 7.5 degrees: any wall angle)
+LINE_ANGLES = 24
 #: cells a wall mask is widened by (a partition seen at grazing incidence has gaps)
 WALL_WIDEN = 1
 #: growth of the rooms' bodies into the free cells left, in door half widths: the corners
@@ -129,7 +131,30 @@ def _wall_map(grid: PlanGrid, xy: np.ndarray, cell: float, bp: dict) -> np.ndarr
     # widened first: a wall seen sparsely (far, at grazing incidence) is a dotted
     # line of cells, whose dots would each be a speck
     wall = cv2.dilate((_count(grid, xy) >= bp["min_wall_points"]).astype(np.uint8), _disk(WALL_WIDEN))
+    wall = _close_along_lines(wall, int(round(bp["max_wall_gap"] / cell)))
     return _drop_specks(wall.astype(bool), cell, bp["min_wall_piece"])
+
+
+def _close_along_lines(wall: np.ndarray, length: int) -> np.ndarray:
+    """Gaps shorter than ``length`` cells along a line of wall evidence closed, at any angle.
+
+    A cell is filled when every ``length``-cell segment through it in one of
+    ``LINE_ANGLES`` directions meets evidence: the gaps of a dotted wall (seen at
+    grazing incidence, or sampled) are, a doorway (wider) and a room (no segment
+    across it meets evidence) are not.
+    """
+    import cv2
+
+    if length < 3:
+        return wall
+    out = wall.copy()
+    r = 0.5 * (length - 1)
+    for a in np.linspace(0.0, np.pi, LINE_ANGLES, endpoint=False):
+        k = np.zeros((length, length), np.uint8)
+        c, s_ = np.cos(a) * r, np.sin(a) * r
+        cv2.line(k, (int(round(r - s_)), int(round(r - c))), (int(round(r + s_)), int(round(r + c))), 1)
+        out |= cv2.morphologyEx(wall, cv2.MORPH_CLOSE, k)
+    return out
 
 
 def _near_levels(z: np.ndarray, levels, band: float) -> np.ndarray:
@@ -166,6 +191,7 @@ def free_space(xyz: np.ndarray, storey, bp: dict, cell: float) -> tuple[PlanGrid
     seen = cv2.morphologyEx(seen.astype(np.uint8), cv2.MORPH_CLOSE, _disk(k)).astype(bool)
     lo_b, hi_b = bp["wall_band"]
     wall = _wall_map(grid, xyz[(z >= floor + lo_b) & (z <= floor + hi_b), :2], cell, bp)
+    mid = wall.copy()
     lintel = None
     l_lo = floor + bp["door_head"]
     l_hi = min(l_lo + bp["lintel_band"], (min(storey.ceilings) if storey.ceilings else np.inf) - 0.5 * bp["floor_band"])
@@ -173,11 +199,34 @@ def free_space(xyz: np.ndarray, storey, bp: dict, cell: float) -> tuple[PlanGrid
         lintel = _wall_map(grid, xyz[(z >= l_lo) & (z <= l_hi), :2], cell, bp)
         # mid-height evidence is a wall where the wall goes on above the door
         # heads: furniture (a cabinet, a bookcase) does not, and does not cut the free space
-        wall &= cv2.dilate(lintel.astype(np.uint8), _disk(WALL_WIDEN + 1)).astype(bool)
+        # (within lintel_reach: the band is thin and seen at grazing incidence, a dotted line)
+        wall &= cv2.dilate(lintel.astype(np.uint8), _disk(int(round(bp["lintel_reach"] / cell)))).astype(bool)
     # the rim of a room: also the wall under the windows' sills
     low = _wall_map(grid, xyz[(z >= floor + bp["sill_band"]) & (z <= floor + lo_b), :2], cell, bp)
     rim = wall | low | (lintel if lintel is not None else False)
-    return grid, seen & ~wall, rim, lintel
+    seen |= _enclosed_holes(seen, rim, cell, bp["max_unseen_hole"])
+    # what keeps two regions apart: a lintel, or a wall or closed door leaf at mid height
+    return grid, seen & ~wall, rim, (lintel | mid if lintel is not None else None)
+
+
+def _enclosed_holes(seen: np.ndarray, rim: np.ndarray, cell: float, max_area: float) -> np.ndarray:
+    """Unseen cells enclosed by seen cells and wall evidence, in pieces up to ``max_area``.
+
+    Far from every station the floor and ceiling are seen as rings a metre and
+    more apart (a long corridor scanned from its ends): the gaps are inside a room,
+    walled on every side.  A piece that reaches the grid's border, or is larger,
+    is outside (or open to it through an unseen wall) and stays unseen.
+    """
+    import cv2
+
+    hole = (~seen & ~rim).astype(np.uint8)
+    n, lab, st, _ = cv2.connectedComponentsWithStats(hole, connectivity=4)
+    h, w = seen.shape
+    x0, y0 = st[:, cv2.CC_STAT_LEFT], st[:, cv2.CC_STAT_TOP]
+    border = (x0 == 0) | (y0 == 0) | (x0 + st[:, cv2.CC_STAT_WIDTH] == w) | (y0 + st[:, cv2.CC_STAT_HEIGHT] == h)
+    keep = ~border & (st[:, cv2.CC_STAT_AREA] * cell * cell <= max_area)
+    keep[0] = False
+    return keep[lab]
 
 
 def _drop_specks(wall: np.ndarray, cell: float, min_piece: float) -> np.ndarray:
@@ -308,7 +357,7 @@ def _merge_open_necks(labels: np.ndarray, lintel: np.ndarray, min_share: float, 
         if h < min_share * c and c * cell / np.sqrt(2.0) >= min_passage:
             a, b = divmod(int(k_), int(labels.max()) + 1)
             ra, rb = find(a), find(b)
-            if ra == rb or scanned[ra] or scanned[rb]:
+            if ra == rb:
                 continue
             parent[max(ra, rb)] = min(ra, rb)
             scanned[min(ra, rb)] |= scanned[max(ra, rb)]
