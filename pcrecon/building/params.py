@@ -57,15 +57,17 @@ DEFAULTS: dict = {
                                "to the nearest room, so a room keeps its window and door reveals (the "
                                "evidence of its exterior walls' thickness); a partition's two faces still go "
                                "to their two rooms, each being nearest to its own"),
-    "fill_gap": (0.6, "holes in the seen ceiling/floor up to this size are closed, m: far from a station "
-                      "the floor and ceiling are seen as rings tens of cm apart (a 1 degree step at 3 m "
-                      "and grazing incidence); walls are cut out after, so no room joins another through it"),
+    "fill_gap": (1.2, "holes in the seen ceiling/floor up to this size are closed, m: far from a station "
+                      "the floor and ceiling are seen as rings up to a metre apart (a 1 degree step, "
+                      "8 m along a corridor, 1.3 m below the ceiling: 0.9 m); walls are cut out after, so no room joins another through it"),
     "max_unseen_hole": (4.0, "largest unseen piece of a room's plan closed as seen, m^2: far from the stations "
                               "the floor and ceiling are seen in rings over a metre apart, gaps walled or "
                               "seen on every side (a larger piece, or one reaching the map's edge, is outside)"),
     "max_wall_gap": (0.5, "gaps up to this along a line of wall evidence are closed, m: a wall seen at grazing "
                           "incidence or far from every station is a dotted line; a doorway is wider (0.7 m "
                           "and more)"),
+    "station_clear": (0.4, "wall evidence this close to a known station does not keep two regions apart, m "
+                            "(a scanner does not see itself: its tripod, its operator)"),
     "min_room_area": (1.0, "smallest room, m^2 (a smaller free region is a niche or a reveal)"),
     "min_wall_piece": (0.3, "shortest piece of wall evidence, m (a stray return or a chair back is shorter; "
                             "the jamb of a doorway in a partition is its thickness deep but a wall's length long)"),

@@ -48,6 +48,8 @@ WALL_WIDEN = 1
 GROW_STEPS = 2
 #: thinnest band above the door heads that can show lintels, m
 MIN_LINTEL_BAND = 0.04
+#: cells of a cut next to a region's edge left out of its lintel share (the widened evidence of the walls)
+CUT_MARGIN = 3
 #: cells around a region's box that hold its rim
 RIM_PAD = 2
 #: margin of the plan grid around the seen ceiling, m
@@ -245,7 +247,9 @@ def _seeds(free: np.ndarray, cell: float, bp: dict, st_cells: list) -> tuple[np.
     import cv2
 
     dist = cv2.distanceTransform(free.astype(np.uint8), cv2.DIST_L2, 5) * cell
-    core = (dist > 0.5 * bp["max_door_width"]).astype(np.uint8)
+    # (the free space stops a widened wall cell short of each face: a doorway's free
+    # neck is that much narrower than the doorway)
+    core = (dist > 0.5 * bp["max_door_width"] - (WALL_WIDEN + 0.5) * cell).astype(np.uint8)
     n, lab = cv2.connectedComponents(core, connectivity=8)
     lab = lab.astype(np.int32)
     for i, j in st_cells:
@@ -321,31 +325,38 @@ def _regions(free: np.ndarray, markers: np.ndarray, r: float, cell: float, bp: d
     return _grow(labels, free, steps), dropped
 
 
-def _merge_open_necks(labels: np.ndarray, lintel: np.ndarray, min_share: float, cell: float,
-                      min_passage: float, with_station=()) -> np.ndarray:
+def _merge_open_necks(labels: np.ndarray, lintel: np.ndarray, free: np.ndarray, min_share: float, cell: float,
+                      min_passage: float) -> np.ndarray:
     """Neighbour regions merged where the cut between them has no lintel over it.
 
     A doorway's cut lies inside its wall, under the lintel: the wall band above
-    the door heads holds points there.  A neck made by furniture (cabinets
-    facing each other across a corridor) has only ceiling above it.  Regions
-    touching over less than ``min_passage`` (corners of two grown regions) stay apart,
-    and so does a region holding a station: with stations known, each room's
-    region is grown from its station, and what lies beyond without one is a room
-    seen through a doorway, never merged into its neighbour.
+    the door heads holds points there (a closed door's leaf, mid-height points).
+    A neck made by furniture, or two regions of one corridor grown from two
+    stations, has only ceiling above it.  The share is taken over the cut's
+    cells away from the region's edges (``CUT_MARGIN``): the widened wall evidence
+    reaches into the free space along every wall, and across a narrow corridor
+    those ends would be half of its cut.  Regions touching over less than
+    ``min_passage`` (corners of two grown regions) stay apart.  A room seen
+    through its doorway (no station) is cut under the doorway's lintel, so it
+    stays a room of its own.
     """
+    import cv2
+
+    inner = cv2.erode(free.astype(np.uint8), _disk(CUT_MARGIN)).astype(bool)
     pairs: dict = {}
-    for a, b in ((labels[1:, :], labels[:-1, :]), (labels[:, 1:], labels[:, :-1])):
-        la = lintel[1:, :] if a.shape[0] < labels.shape[0] else lintel[:, 1:]
-        lb = lintel[:-1, :] if a.shape[0] < labels.shape[0] else lintel[:, :-1]
+    n_lab = int(labels.max()) + 1
+    for a, b, ea, eb, ia, ib in ((labels[1:, :], labels[:-1, :], lintel[1:, :], lintel[:-1, :], inner[1:, :], inner[:-1, :]),
+                                 (labels[:, 1:], labels[:, :-1], lintel[:, 1:], lintel[:, :-1], inner[:, 1:], inner[:, :-1])):
         m = (a > 0) & (b > 0) & (a != b)
-        key = np.minimum(a[m], b[m]).astype(np.int64) * (int(labels.max()) + 1) + np.maximum(a[m], b[m])
-        hit = (la[m] | lb[m]).astype(np.float64)
-        for k_, h, c in zip(*_group_sum(key, hit)):
-            tot = pairs.get(k_, (0.0, 0))
-            pairs[k_] = (tot[0] + h, tot[1] + c)
-    parent = np.arange(int(labels.max()) + 1)
-    scanned = np.zeros(len(parent), dtype=bool)
-    scanned[np.asarray(with_station, dtype=np.int64)] = True
+        key = np.minimum(a[m], b[m]).astype(np.int64) * n_lab + np.maximum(a[m], b[m])
+        mid = (ia[m] & ib[m]).astype(np.float64)
+        hit = (ea[m] | eb[m]) * mid
+        u, h, c = _group_sum(key, hit)
+        _, c_in, _ = _group_sum(key, mid)
+        for k_, h_, ci, ca in zip(u, h, c_in, c):
+            tot = pairs.get(k_, (0.0, 0.0, 0))
+            pairs[k_] = (tot[0] + h_, tot[1] + ci, tot[2] + ca)
+    parent = np.arange(n_lab)
 
     def find(x):
         while parent[x] != x:
@@ -353,14 +364,12 @@ def _merge_open_necks(labels: np.ndarray, lintel: np.ndarray, min_share: float, 
         return x
 
     for k_ in sorted(pairs):
-        h, c = pairs[k_]
-        if h < min_share * c and c * cell / np.sqrt(2.0) >= min_passage:
-            a, b = divmod(int(k_), int(labels.max()) + 1)
+        h, c_in, c = pairs[k_]
+        if c_in > 0 and h < min_share * c_in and c * cell / np.sqrt(2.0) >= min_passage:
+            a, b = divmod(int(k_), n_lab)
             ra, rb = find(a), find(b)
-            if ra == rb:
-                continue
-            parent[max(ra, rb)] = min(ra, rb)
-            scanned[min(ra, rb)] |= scanned[max(ra, rb)]
+            if ra != rb:
+                parent[max(ra, rb)] = min(ra, rb)
     root = np.array([find(x) for x in range(len(parent))])
     return root[labels].astype(np.int32)
 
@@ -436,6 +445,8 @@ def split_rooms(xyz: np.ndarray, storey, bp: dict, cell: float, stations: np.nda
     ReconstructionError
         No free space bounded by walls (no room) in the storey.
     """
+    import cv2
+
     grid, free, wall, lintel = free_space(xyz, storey, bp, cell)
     st = np.zeros((0, 3)) if stations is None else np.asarray(stations, dtype=np.float64).reshape(-1, 3)
     flat, ok = grid.index(st[:, :2])
@@ -444,8 +455,13 @@ def split_rooms(xyz: np.ndarray, storey, bp: dict, cell: float, stations: np.nda
     r = 0.5 * bp["max_door_width"] / cell
     labels, dropped = _regions(free, markers, r, cell, bp)
     if lintel is not None:
-        with_station = np.unique(np.array([labels[i, j] for i, j in st_cells if labels[i, j] > 0], dtype=np.int64))
-        labels = _merge_open_necks(labels, lintel, bp["lintel_share"], cell, bp["min_passage"], with_station)
+        # a station sees nothing of itself: evidence within station_clear of one is the
+        # scanner's own tripod or operator, not a wall
+        near_st = np.zeros(free.shape, np.uint8)
+        for i, j in st_cells:
+            near_st[i, j] = 1
+        lintel = lintel & ~cv2.dilate(near_st, _disk(int(round(bp["station_clear"] / cell)))).astype(bool)
+        labels = _merge_open_necks(labels, lintel, free, bp["lintel_share"], cell, bp["min_passage"])
     n_open = int(labels.max())
     # a room seen only through its doorway (stations known, none inside) has an open
     # rim where it was not seen: a lower share closes it
