@@ -57,9 +57,13 @@ DEFAULTS: dict = {
                                "to the nearest room, so a room keeps its window and door reveals (the "
                                "evidence of its exterior walls' thickness); a partition's two faces still go "
                                "to their two rooms, each being nearest to its own"),
-    "fill_gap": (1.2, "holes in the seen ceiling/floor up to this size are closed, m: far from a station "
-                      "the floor and ceiling are seen as rings up to a metre apart (a 1 degree step, "
-                      "8 m along a corridor, 1.3 m below the ceiling: 0.9 m); walls are cut out after, so no room joins another through it"),
+    "fill_gap": (0.6, "holes in the seen ceiling/floor up to this size are closed, m: far from a station "
+                      "the floor and ceiling are seen as rings tens of cm apart (a 1 degree step at 3 m "
+                      "and grazing incidence); walls are cut out after, so no room joins another through it"),
+    "far_fill_gap": (1.2, "wider gaps, up to this, closed where they open onto the seen space (not only onto "
+                          "walls: the outside of an inner corner), m: far from the stations the floor and ceiling "
+                          "are seen in rings up to a metre apart (1 degree, 8 m along a corridor, 1.3 m below "
+                          "the ceiling: 0.9 m)"),
     "max_unseen_hole": (4.0, "largest unseen piece of a room's plan closed as seen, m^2: far from the stations "
                               "the floor and ceiling are seen in rings over a metre apart, gaps walled or "
                               "seen on every side (a larger piece, or one reaching the map's edge, is outside)"),

@@ -41,6 +41,8 @@ from pcrecon.errors import ReconstructionError
 
 #: directions a dotted wall's gaps are closed along (every 7.5 degrees: any wall angle)
 LINE_ANGLES = 24
+#: cells a room grows into the dents of its walls' faces that closing the dotted walls filled
+FACE_STEPS = 2
 #: cells a wall mask is widened by (a partition seen at grazing incidence has gaps)
 WALL_WIDEN = 1
 #: growth of the rooms' bodies into the free cells left, in door half widths: the corners
@@ -127,14 +129,16 @@ def _disk(radius_cells: int) -> np.ndarray:
     return cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (d, d))
 
 
-def _wall_map(grid: PlanGrid, xy: np.ndarray, cell: float, bp: dict) -> np.ndarray:
+def _wall_map(grid: PlanGrid, xy: np.ndarray, cell: float, bp: dict, both: bool = False):
+    """Wall evidence of plan points, its dotted lines closed (and, ``both``: also not closed)."""
     import cv2
 
     # widened first: a wall seen sparsely (far, at grazing incidence) is a dotted
     # line of cells, whose dots would each be a speck
     wall = cv2.dilate((_count(grid, xy) >= bp["min_wall_points"]).astype(np.uint8), _disk(WALL_WIDEN))
-    wall = _close_along_lines(wall, int(round(bp["max_wall_gap"] / cell)))
-    return _drop_specks(wall.astype(bool), cell, bp["min_wall_piece"])
+    closed = _drop_specks(_close_along_lines(wall, int(round(bp["max_wall_gap"] / cell))).astype(bool),
+                          cell, bp["min_wall_piece"])
+    return (closed, _drop_specks(wall.astype(bool), cell, bp["min_wall_piece"])) if both else closed
 
 
 def _close_along_lines(wall: np.ndarray, length: int) -> np.ndarray:
@@ -169,16 +173,30 @@ def _near_levels(z: np.ndarray, levels, band: float) -> np.ndarray:
     return d < band
 
 
-def free_space(xyz: np.ndarray, storey, bp: dict, cell: float) -> tuple[PlanGrid, np.ndarray, np.ndarray, np.ndarray]:
-    """(grid, free, rim, lintel) maps of one storey's points (a sample is enough).
+@dataclass(frozen=True)
+class FreeSpace:
+    """Plan maps of one storey, (h, w) bool each on ``grid``.
 
+    ``free``: seen floor or ceiling, no wall at mid height (dotted walls closed).
     ``rim``: wall evidence at any height below the ceiling (the wall band, below
     the sills, above the door heads): what closes a room's outline.
-
-    ``lintel``: wall evidence in ``lintel_band`` above the highest door head,
-    below the lowest ceiling (None when the ceilings leave no such band): walls
-    and the lintels over doorways, not the furniture that narrows a room below it.
+    ``apart``: what keeps two regions apart: wall evidence in ``lintel_band`` above
+    the highest door head, below the lowest ceiling (walls and the lintels over
+    doorways, not the furniture below it), or at mid height (a closed door's leaf);
+    None when the ceilings leave no such band.
+    ``to_face``: ``free`` with the walls' dotted lines left open: a room's cells
+    reach its walls' faces (closing a ragged face's dents thickens it).
     """
+
+    grid: PlanGrid
+    free: np.ndarray
+    rim: np.ndarray
+    apart: np.ndarray | None
+    to_face: np.ndarray
+
+
+def free_space(xyz: np.ndarray, storey, bp: dict, cell: float) -> FreeSpace:
+    """:class:`FreeSpace` maps of one storey's points (a sample is enough)."""
     import cv2
 
     z, floor = xyz[:, 2], storey.elevation
@@ -188,11 +206,11 @@ def free_space(xyz: np.ndarray, storey, bp: dict, cell: float) -> tuple[PlanGrid
                                   "not a building interior")
     grid = plan_grid(xyz[top, :2], cell, bp["max_plan_cells"])
     near_floor = _near_levels(z, storey.floors, bp["floor_band"])
-    seen = (_count(grid, xyz[top, :2]) + _count(grid, xyz[near_floor, :2])) > 0
+    raw_seen = ((_count(grid, xyz[top, :2]) + _count(grid, xyz[near_floor, :2])) > 0).astype(np.uint8)
     k = int(np.ceil(bp["fill_gap"] / (2 * cell)))
-    seen = cv2.morphologyEx(seen.astype(np.uint8), cv2.MORPH_CLOSE, _disk(k)).astype(bool)
+    seen = cv2.morphologyEx(raw_seen, cv2.MORPH_CLOSE, _disk(k)).astype(bool)
     lo_b, hi_b = bp["wall_band"]
-    wall = _wall_map(grid, xyz[(z >= floor + lo_b) & (z <= floor + hi_b), :2], cell, bp)
+    wall, dotted = _wall_map(grid, xyz[(z >= floor + lo_b) & (z <= floor + hi_b), :2], cell, bp, both=True)
     mid = wall.copy()
     lintel = None
     l_lo = floor + bp["door_head"]
@@ -202,13 +220,36 @@ def free_space(xyz: np.ndarray, storey, bp: dict, cell: float) -> tuple[PlanGrid
         # mid-height evidence is a wall where the wall goes on above the door
         # heads: furniture (a cabinet, a bookcase) does not, and does not cut the free space
         # (within lintel_reach: the band is thin and seen at grazing incidence, a dotted line)
-        wall &= cv2.dilate(lintel.astype(np.uint8), _disk(int(round(bp["lintel_reach"] / cell)))).astype(bool)
+        near = cv2.dilate(lintel.astype(np.uint8), _disk(int(round(bp["lintel_reach"] / cell)))).astype(bool)
+        wall &= near
+        dotted &= near
     # the rim of a room: also the wall under the windows' sills
     low = _wall_map(grid, xyz[(z >= floor + bp["sill_band"]) & (z <= floor + lo_b), :2], cell, bp)
     rim = wall | low | (lintel if lintel is not None else False)
+    seen |= _far_gaps(raw_seen, seen, rim, int(np.ceil(bp["far_fill_gap"] / (2 * cell))))
     seen |= _enclosed_holes(seen, rim, cell, bp["max_unseen_hole"])
     # what keeps two regions apart: a lintel, or a wall or closed door leaf at mid height
-    return grid, seen & ~wall, rim, (lintel | mid if lintel is not None else None)
+    return FreeSpace(grid, seen & ~wall, rim, (lintel | mid if lintel is not None else None), seen & ~dotted)
+
+
+def _far_gaps(raw_seen: np.ndarray, seen: np.ndarray, rim: np.ndarray, k: int) -> np.ndarray:
+    """The wider gaps of the seen floor / ceiling (rings far from every station) that
+    open onto the seen space itself, not only onto walls.
+
+    A closing over ``k`` cells also fills the outside of a plan's inner corner (seen
+    on both arms, across the walls); that piece meets the seen space only across
+    wall evidence, and is left out.
+    """
+    import cv2
+
+    wide = cv2.morphologyEx(raw_seen, cv2.MORPH_CLOSE, _disk(k)).astype(bool)
+    add = (wide & ~seen & ~rim).astype(np.uint8)
+    n, lab = cv2.connectedComponents(add, connectivity=4)
+    touch = cv2.dilate(seen.astype(np.uint8), np.array([[0, 1, 0], [1, 1, 1], [0, 1, 0]], np.uint8)).astype(bool)
+    keep = np.zeros(n, dtype=bool)
+    keep[np.unique(lab[touch & (lab > 0)])] = True
+    keep[0] = False
+    return keep[lab]
 
 
 def _enclosed_holes(seen: np.ndarray, rim: np.ndarray, cell: float, max_area: float) -> np.ndarray:
@@ -221,7 +262,10 @@ def _enclosed_holes(seen: np.ndarray, rim: np.ndarray, cell: float, max_area: fl
     """
     import cv2
 
-    hole = (~seen & ~rim).astype(np.uint8)
+    # (a cell short of the walls: the unseen core of a partition, between its two
+    # faces' evidence, is not a hole of either room)
+    near_rim = cv2.dilate(rim.astype(np.uint8), _disk(1)).astype(bool)
+    hole = (~seen & ~near_rim).astype(np.uint8)
     n, lab, st, _ = cv2.connectedComponentsWithStats(hole, connectivity=4)
     h, w = seen.shape
     x0, y0 = st[:, cv2.CC_STAT_LEFT], st[:, cv2.CC_STAT_TOP]
@@ -326,7 +370,7 @@ def _regions(free: np.ndarray, markers: np.ndarray, r: float, cell: float, bp: d
 
 
 def _merge_open_necks(labels: np.ndarray, lintel: np.ndarray, free: np.ndarray, min_share: float, cell: float,
-                      min_passage: float) -> np.ndarray:
+                      min_passage: float, scanned=None, door: float = np.inf) -> np.ndarray:
     """Neighbour regions merged where the cut between them has no lintel over it.
 
     A doorway's cut lies inside its wall, under the lintel: the wall band above
@@ -337,26 +381,37 @@ def _merge_open_necks(labels: np.ndarray, lintel: np.ndarray, free: np.ndarray, 
     reaches into the free space along every wall, and across a narrow corridor
     those ends would be half of its cut.  Regions touching over less than
     ``min_passage`` (corners of two grown regions) stay apart.  A room seen
-    through its doorway (no station) is cut under the doorway's lintel, so it
-    stays a room of its own.
+    through its doorway (no station) is cut under the doorway's lintel; and with
+    ``scanned`` (label -> holds a station) a region without a station joins one
+    with a station only over a cut longer than ``door`` (the widest doorway, m):
+    what is seen through a doorway stays a room of its own, a piece of a corridor
+    between two stations joins it.
     """
     import cv2
 
     inner = cv2.erode(free.astype(np.uint8), _disk(CUT_MARGIN)).astype(bool)
     pairs: dict = {}
     n_lab = int(labels.max()) + 1
+    cut_cells: dict = {}
     for a, b, ea, eb, ia, ib in ((labels[1:, :], labels[:-1, :], lintel[1:, :], lintel[:-1, :], inner[1:, :], inner[:-1, :]),
                                  (labels[:, 1:], labels[:, :-1], lintel[:, 1:], lintel[:, :-1], inner[:, 1:], inner[:, :-1])):
         m = (a > 0) & (b > 0) & (a != b)
         key = np.minimum(a[m], b[m]).astype(np.int64) * n_lab + np.maximum(a[m], b[m])
         mid = (ia[m] & ib[m]).astype(np.float64)
         hit = (ea[m] | eb[m]) * mid
+        ii, jj = np.nonzero(m)
+        for k_ in np.unique(key):
+            sel = key == k_
+            cut_cells.setdefault(int(k_), []).append(np.c_[ii[sel], jj[sel]])
         u, h, c = _group_sum(key, hit)
         _, c_in, _ = _group_sum(key, mid)
         for k_, h_, ci, ca in zip(u, h, c_in, c):
             tot = pairs.get(k_, (0.0, 0.0, 0))
             pairs[k_] = (tot[0] + h_, tot[1] + ci, tot[2] + ca)
     parent = np.arange(n_lab)
+    has = np.zeros(n_lab, dtype=bool)
+    if scanned is not None:
+        has[np.asarray(scanned, dtype=np.int64)] = True
 
     def find(x):
         while parent[x] != x:
@@ -368,10 +423,24 @@ def _merge_open_necks(labels: np.ndarray, lintel: np.ndarray, free: np.ndarray, 
         if c_in > 0 and h < min_share * c_in and c * cell / np.sqrt(2.0) >= min_passage:
             a, b = divmod(int(k_), n_lab)
             ra, rb = find(a), find(b)
-            if ra != rb:
-                parent[max(ra, rb)] = min(ra, rb)
+            if ra == rb:
+                continue
+            if scanned is not None and has[ra] != has[rb] and _extent(np.vstack(cut_cells[int(k_)])) * cell <= door:
+                continue
+            parent[max(ra, rb)] = min(ra, rb)
+            has[min(ra, rb)] |= has[max(ra, rb)]
     root = np.array([find(x) for x in range(len(parent))])
     return root[labels].astype(np.int32)
+
+
+def _extent(ij: np.ndarray) -> float:
+    """Length (cells) of a cut: the span of its cells along their main direction (any angle)."""
+    if len(ij) < 2:
+        return float(len(ij))
+    x = ij - ij.mean(axis=0)
+    _, _, vt = np.linalg.svd(x.astype(np.float64), full_matrices=False)
+    p = x @ vt[0]
+    return float(p.max() - p.min() + 1.0)
 
 
 def _group_sum(key: np.ndarray, val: np.ndarray):
@@ -447,7 +516,8 @@ def split_rooms(xyz: np.ndarray, storey, bp: dict, cell: float, stations: np.nda
     """
     import cv2
 
-    grid, free, wall, lintel = free_space(xyz, storey, bp, cell)
+    fs = free_space(xyz, storey, bp, cell)
+    grid, free, wall, lintel = fs.grid, fs.free, fs.rim, fs.apart
     st = np.zeros((0, 3)) if stations is None else np.asarray(stations, dtype=np.float64).reshape(-1, 3)
     flat, ok = grid.index(st[:, :2])
     st_cells = [divmod(int(f), grid.shape[1]) for f, o in zip(flat, ok) if o]
@@ -461,7 +531,9 @@ def split_rooms(xyz: np.ndarray, storey, bp: dict, cell: float, stations: np.nda
         for i, j in st_cells:
             near_st[i, j] = 1
         lintel = lintel & ~cv2.dilate(near_st, _disk(int(round(bp["station_clear"] / cell)))).astype(bool)
-        labels = _merge_open_necks(labels, lintel, free, bp["lintel_share"], cell, bp["min_passage"])
+        with_station = np.unique(np.array([labels[i, j] for i, j in st_cells if labels[i, j] > 0], dtype=np.int64))
+        labels = _merge_open_necks(labels, lintel, free, bp["lintel_share"], cell, bp["min_passage"],
+                                   with_station if st_cells else None, bp["max_door_width"])
     n_open = int(labels.max())
     # a room seen only through its doorway (stations known, none inside) has an open
     # rim where it was not seen: a lower share closes it
@@ -483,7 +555,9 @@ def split_rooms(xyz: np.ndarray, storey, bp: dict, cell: float, stations: np.nda
     room_of_station = labels.flat[flat] * ok if len(st) else np.zeros(0, dtype=np.int32)
     per_room = tuple(st[room_of_station == r + 1] for r in range(k))
     partial = tuple(bool(len(st)) and not len(s) for s in per_room)
-    return RoomSplit(grid, labels, _reach(labels, cell, bp), free, per_room, partial, tuple(notes))
+    # (each room grown to its walls' faces, so a partition's two faces go to their two rooms)
+    reach = _reach(_grow(labels, fs.to_face & ~free, FACE_STEPS), cell, bp)
+    return RoomSplit(grid, labels, reach, free, per_room, partial, tuple(notes))
 
 
 def assign_points(xyz: np.ndarray, split: RoomSplit) -> np.ndarray:
