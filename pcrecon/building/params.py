@@ -36,8 +36,9 @@ DEFAULTS: dict = {
                             "(a corridor must be wider), m"),
     "door_head": (2.15, "highest door head above the floor, m: wall evidence above it up to the ceiling is a "
                         "wall or a lintel, never furniture or an open doorway"),
-    "lintel_band": (0.3, "height of the band above the door heads whose points show walls and lintels, m "
-                         "(furniture stays below it; capped under the lowest ceiling)"),
+    "lintel_band": (0.6, "height of the band above the door heads whose points show walls and lintels, m "
+                         "(furniture stays below it; capped under the lowest ceiling): a lintel far from every "
+                         "station has a point or two per cell and metre of height"),
     "lintel_reach": (0.2, "mid-height evidence within this of a lintel-band piece is wall, m: the band is seen "
                           "at grazing incidence as a dotted line (a closed door's leaf under a sparse lintel "
                           "stays wall); furniture stands against the walls or farther than this from them"),
