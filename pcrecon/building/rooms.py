@@ -315,6 +315,24 @@ def _seeds(free: np.ndarray, cell: float, bp: dict, st_cells: list) -> tuple[np.
     return lab, n - 1, dist
 
 
+def _station_labels(labels: np.ndarray, st_cells: list, cell: float, bp: dict, keep_zero: bool = False) -> np.ndarray:
+    """Label of the room each station stands in: its cell's, else the nearest room's within
+    ``station_snap`` (the floor right under a scanner is not seen, and what stands beside it
+    can be wall evidence).  0: none (left out unless ``keep_zero``)."""
+    from scipy import ndimage
+
+    if not st_cells:
+        return np.zeros(0, dtype=np.int64)
+    ii = np.array([c[0] for c in st_cells])
+    jj = np.array([c[1] for c in st_cells])
+    out = labels[ii, jj].astype(np.int64)
+    if (out == 0).any() and (labels > 0).any():
+        d, (ni, nj) = ndimage.distance_transform_edt(labels == 0, return_indices=True)
+        snap = (out == 0) & (d[ii, jj] * cell <= bp["station_snap"])
+        out[snap] = labels[ni[ii[snap], jj[snap]], nj[ii[snap], jj[snap]]]
+    return out if keep_zero else out[out > 0]
+
+
 def _bodies(free: np.ndarray, markers: np.ndarray, radius: float) -> np.ndarray:
     """Each seed widened by ``radius`` cells inside the free space (nearest seed wins).
 
@@ -531,13 +549,13 @@ def split_rooms(xyz: np.ndarray, storey, bp: dict, cell: float, stations: np.nda
         for i, j in st_cells:
             near_st[i, j] = 1
         lintel = lintel & ~cv2.dilate(near_st, _disk(int(round(bp["station_clear"] / cell)))).astype(bool)
-        with_station = np.unique(np.array([labels[i, j] for i, j in st_cells if labels[i, j] > 0], dtype=np.int64))
+        with_station = np.unique(_station_labels(labels, st_cells, cell, bp))
         labels = _merge_open_necks(labels, lintel, free, bp["lintel_share"], cell, bp["min_passage"],
                                    with_station if st_cells else None, bp["max_door_width"])
     n_open = int(labels.max())
     # a room seen only through its doorway (stations known, none inside) has an open
     # rim where it was not seen: a lower share closes it
-    scanned = np.unique(np.array([labels[i, j] for i, j in st_cells if labels[i, j] > 0], dtype=np.int64))
+    scanned = np.unique(_station_labels(labels, st_cells, cell, bp))
     need = np.full(int(labels.max()) + 1, bp["min_enclosure"] if not st_cells else bp["min_enclosure_partial"])
     need[scanned] = bp["min_enclosure"]
     labels, k, _ = _relabel(_enclosed(labels, wall, need), cell, bp["min_room_area"])
@@ -552,7 +570,8 @@ def split_rooms(xyz: np.ndarray, storey, bp: dict, cell: float, stations: np.nda
     notes = [f"storey {storey.index}: {dropped} free region(s) under {bp['min_room_area']} m^2 "
              "(niches, reveals) left out"] if dropped else []
     notes += notes_open
-    room_of_station = labels.flat[flat] * ok if len(st) else np.zeros(0, dtype=np.int32)
+    room_of_station = np.zeros(len(st), dtype=np.int64)
+    room_of_station[np.flatnonzero(ok)] = _station_labels(labels, st_cells, cell, bp, keep_zero=True)
     per_room = tuple(st[room_of_station == r + 1] for r in range(k))
     partial = tuple(bool(len(st)) and not len(s) for s in per_room)
     # (each room grown to its walls' faces, so a partition's two faces go to their two rooms)
