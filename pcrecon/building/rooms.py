@@ -129,15 +129,19 @@ def _disk(radius_cells: int) -> np.ndarray:
     return cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (d, d))
 
 
-def _wall_map(grid: PlanGrid, xy: np.ndarray, cell: float, bp: dict, both: bool = False):
-    """Wall evidence of plan points, its dotted lines closed (and, ``both``: also not closed)."""
+def _wall_map(grid: PlanGrid, xy: np.ndarray, cell: float, bp: dict, floor_seen: np.ndarray, both: bool = False):
+    """Wall evidence of plan points, its dotted lines closed (and, ``both``: also not closed).
+
+    Only cells with no floor or ceiling point are closed: a gap in a wall is inside
+    the wall, a dent of a ragged face (clutter against it) or a doorway is floor.
+    """
     import cv2
 
     # widened first: a wall seen sparsely (far, at grazing incidence) is a dotted
     # line of cells, whose dots would each be a speck
     wall = cv2.dilate((_count(grid, xy) >= bp["min_wall_points"]).astype(np.uint8), _disk(WALL_WIDEN))
-    closed = _drop_specks(_close_along_lines(wall, int(round(bp["max_wall_gap"] / cell))).astype(bool),
-                          cell, bp["min_wall_piece"])
+    gaps = _close_along_lines(wall, int(round(bp["max_wall_gap"] / cell))).astype(bool) & ~floor_seen
+    closed = _drop_specks(wall.astype(bool) | gaps, cell, bp["min_wall_piece"])
     return (closed, _drop_specks(wall.astype(bool), cell, bp["min_wall_piece"])) if both else closed
 
 
@@ -207,16 +211,18 @@ def free_space(xyz: np.ndarray, storey, bp: dict, cell: float) -> FreeSpace:
     grid = plan_grid(xyz[top, :2], cell, bp["max_plan_cells"])
     near_floor = _near_levels(z, storey.floors, bp["floor_band"])
     raw_seen = ((_count(grid, xyz[top, :2]) + _count(grid, xyz[near_floor, :2])) > 0).astype(np.uint8)
+    floor_seen = raw_seen.astype(bool)
     k = int(np.ceil(bp["fill_gap"] / (2 * cell)))
     seen = cv2.morphologyEx(raw_seen, cv2.MORPH_CLOSE, _disk(k)).astype(bool)
     lo_b, hi_b = bp["wall_band"]
-    wall, dotted = _wall_map(grid, xyz[(z >= floor + lo_b) & (z <= floor + hi_b), :2], cell, bp, both=True)
+    wall, dotted = _wall_map(grid, xyz[(z >= floor + lo_b) & (z <= floor + hi_b), :2], cell, bp, floor_seen,
+                             both=True)
     mid = wall.copy()
     lintel = None
     l_lo = floor + bp["door_head"]
     l_hi = min(l_lo + bp["lintel_band"], (min(storey.ceilings) if storey.ceilings else np.inf) - 0.5 * bp["floor_band"])
     if l_hi - l_lo >= MIN_LINTEL_BAND:
-        lintel = _wall_map(grid, xyz[(z >= l_lo) & (z <= l_hi), :2], cell, bp)
+        lintel = _wall_map(grid, xyz[(z >= l_lo) & (z <= l_hi), :2], cell, bp, floor_seen)
         # mid-height evidence is a wall where the wall goes on above the door
         # heads: furniture (a cabinet, a bookcase) does not, and does not cut the free space
         # (within lintel_reach: the band is thin and seen at grazing incidence, a dotted line)
@@ -224,7 +230,7 @@ def free_space(xyz: np.ndarray, storey, bp: dict, cell: float) -> FreeSpace:
         wall &= near
         dotted &= near
     # the rim of a room: also the wall under the windows' sills
-    low = _wall_map(grid, xyz[(z >= floor + bp["sill_band"]) & (z <= floor + lo_b), :2], cell, bp)
+    low = _wall_map(grid, xyz[(z >= floor + bp["sill_band"]) & (z <= floor + lo_b), :2], cell, bp, floor_seen)
     rim = wall | low | (lintel if lintel is not None else False)
     seen |= _far_gaps(raw_seen, seen, rim, int(np.ceil(bp["far_fill_gap"] / (2 * cell))))
     seen |= _enclosed_holes(seen, rim, cell, bp["max_unseen_hole"])
@@ -438,7 +444,7 @@ def _merge_open_necks(labels: np.ndarray, lintel: np.ndarray, free: np.ndarray, 
 
     for k_ in sorted(pairs):
         h, c_in, c = pairs[k_]
-        if c_in > 0 and h < min_share * c_in and c * cell / np.sqrt(2.0) >= min_passage:
+        if c_in > 0 and h < min_share * c_in and _extent(np.vstack(cut_cells[int(k_)])) * cell >= min_passage:
             a, b = divmod(int(k_), n_lab)
             ra, rb = find(a), find(b)
             if ra == rb:
