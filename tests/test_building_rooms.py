@@ -152,3 +152,70 @@ def test_rooms_in_parallel_or_serially_give_the_same_building(storey, monkeypatc
     for ra, rb in zip(a.rooms, b.rooms):
         assert np.array_equal(ra.footprint, rb.footprint)
         assert np.array_equal(ra.model.solid.vertices, rb.model.solid.vertices)
+
+
+def _plan_rooms_scored(plan, offset, truth):
+    """The plan's room regions (free-space outlines, no room model) scored against the truth."""
+    from pcrecon.building.model import Building, Room, Storey
+    from pcrecon.building.reconstruct import region_outline
+
+    rooms, storeys = [], []
+    for k, (s, sp) in enumerate(zip(plan.storeys, plan.splits)):
+        top = max(s.ceilings)
+        ids = []
+        for lab in range(1, sp.count + 1):
+            fp = region_outline(sp, lab)
+            ids.append(len(rooms))
+            rooms.append(Room(len(rooms), f"{k:02d}.{lab:02d}", k, fp, float(s.elevation), float(top), None,
+                              sp.stations[lab - 1], "partial" if sp.partial[lab - 1] else "full"))
+        storeys.append(Storey(k, f"{k:02d}", float(s.elevation), float(top - s.elevation), tuple(ids)))
+    b = Building(tuple(storeys), tuple(rooms), (), (), (), (), np.asarray(offset, float), None, {}, {}, ())
+    return score(b, truth)
+
+
+@pytest.mark.parametrize("with_stations", [True, False])
+def test_long_corridor_one_room_with_and_without_stations(with_stations):
+    """Tuning seed 0: 13 rooms off a 1.4 m corridor 20 m long, scanned from three stations in it (its
+    middle seen as floor/ceiling rings a metre apart).  The corridor used to come out in pieces (split
+    at its stations, or at its unseen middle) and, without stations, a room was dropped."""
+    b = random_building(0)
+    cloud, st = scan_building(b, seed=0, step_deg=1.0, stations=with_stations)
+    plan = plan_building(cloud.xyz, None, None if st is None else st - cloud.offset)
+    s = _plan_rooms_scored(plan, cloud.offset, b.truth)
+    assert s.rooms_found == s.rooms_true == 15
+    assert (s.merged, s.split, s.dropped, s.spurious) == (0, 0, 0, 0)
+    # free-space regions stop a widened wall cell short of each face: IoU ~0.85 before the room models
+    assert min(r.iou for r in s.rooms) >= 0.8
+    assert s.observed_flag_errors == 0
+
+
+def test_dotted_wall_closed_at_any_angle_doorway_kept():
+    """A wall at 68 degrees seen as dots 0.15-0.28 m apart is closed; its 0.8 m doorway stays open."""
+    import cv2
+
+    from pcrecon.building import rooms as R
+
+    cell, n = 0.05, 200
+    img = np.zeros((n, n), np.uint8)
+    u = np.array([np.cos(np.radians(68)), np.sin(np.radians(68))])
+    rng = np.random.default_rng(0)
+    t, dots = 0.0, []
+    while t < 8.0:
+        if not 2.9 <= t <= 3.9:  # the doorway
+            dots.append(t)
+        t += rng.uniform(0.15, 0.28)
+    for t in dots:
+        i, j = (np.array([1.0, 1.0]) + t * u) / cell
+        img[int(i), int(j)] = 1
+    wall = cv2.dilate(img, R._disk(R.WALL_WIDEN))
+    closed = R._close_along_lines(wall, int(round(0.5 / cell))).astype(bool)
+
+    n_raw, _ = cv2.connectedComponents(wall, connectivity=8)
+    n_closed, lab = cv2.connectedComponents(closed.astype(np.uint8), connectivity=8)
+    assert n_raw - 1 > 15 and n_closed - 1 == 2  # two wall pieces, one each side of the doorway
+    jambs = (max(t for t in dots if t < 3.4), min(t for t in dots if t > 3.4))
+    assert jambs[1] - jambs[0] >= 0.9
+    ends = [(np.array([1.0, 1.0]) + t * u) / cell for t in jambs]
+    assert lab[int(ends[0][0]), int(ends[0][1])] != lab[int(ends[1][0]), int(ends[1][1])]
+    # closing fills the gaps, it does not widen the wall
+    assert closed.sum() < 1.5 * (8.0 / cell) * (2 * R.WALL_WIDEN + 1)

@@ -68,9 +68,10 @@ DEFAULTS: dict = {
     "max_unseen_hole": (4.0, "largest unseen piece of a room's plan closed as seen, m^2: far from the stations "
                               "the floor and ceiling are seen in rings over a metre apart, gaps walled or "
                               "seen on every side (a larger piece, or one reaching the map's edge, is outside)"),
-    "max_wall_gap": (0.5, "gaps up to this along a line of wall evidence are closed, m: a wall seen at grazing "
-                          "incidence or far from every station is a dotted line; a doorway is wider (0.7 m "
-                          "and more)"),
+    "max_wall_gap": (0.5, "length of the segments a line of wall evidence is closed along, m (gaps up to about "
+                          "half of it are closed at any angle, up to all of it along the closing's directions): "
+                          "a wall seen at grazing incidence or far from every station is a dotted line; a "
+                          "doorway is wider (0.7 m and more)"),
     "station_clear": (0.4, "wall evidence this close to a known station does not keep two regions apart, m "
                             "(a scanner does not see itself: its tripod, its operator)"),
     "station_snap": (1.0, "a station outside every room's free space stands in the nearest room within this, m "

@@ -129,19 +129,15 @@ def _disk(radius_cells: int) -> np.ndarray:
     return cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (d, d))
 
 
-def _wall_map(grid: PlanGrid, xy: np.ndarray, cell: float, bp: dict, floor_seen: np.ndarray, both: bool = False):
-    """Wall evidence of plan points, its dotted lines closed (and, ``both``: also not closed).
-
-    Only cells with no floor or ceiling point are closed: a gap in a wall is inside
-    the wall, a dent of a ragged face (clutter against it) or a doorway is floor.
-    """
+def _wall_map(grid: PlanGrid, xy: np.ndarray, cell: float, bp: dict, both: bool = False):
+    """Wall evidence of plan points, its dotted lines closed (and, ``both``: also not closed)."""
     import cv2
 
     # widened first: a wall seen sparsely (far, at grazing incidence) is a dotted
     # line of cells, whose dots would each be a speck
     wall = cv2.dilate((_count(grid, xy) >= bp["min_wall_points"]).astype(np.uint8), _disk(WALL_WIDEN))
-    gaps = _close_along_lines(wall, int(round(bp["max_wall_gap"] / cell))).astype(bool) & ~floor_seen
-    closed = _drop_specks(wall.astype(bool) | gaps, cell, bp["min_wall_piece"])
+    closed = _drop_specks(_close_along_lines(wall, int(round(bp["max_wall_gap"] / cell))).astype(bool),
+                          cell, bp["min_wall_piece"])
     return (closed, _drop_specks(wall.astype(bool), cell, bp["min_wall_piece"])) if both else closed
 
 
@@ -162,7 +158,7 @@ def _close_along_lines(wall: np.ndarray, length: int) -> np.ndarray:
     for a in np.linspace(0.0, np.pi, LINE_ANGLES, endpoint=False):
         k = np.zeros((length, length), np.uint8)
         c, s_ = np.cos(a) * r, np.sin(a) * r
-        cv2.line(k, (int(round(r - s_)), int(round(r - c))), (int(round(r + s_)), int(round(r + c))), 1)
+        cv2.line(k, (int(round(r - s_)), int(round(r - c))), (int(round(r + s_)), int(round(r + c))), 1, thickness=2)
         out |= cv2.morphologyEx(wall, cv2.MORPH_CLOSE, k)
     return out
 
@@ -211,18 +207,16 @@ def free_space(xyz: np.ndarray, storey, bp: dict, cell: float) -> FreeSpace:
     grid = plan_grid(xyz[top, :2], cell, bp["max_plan_cells"])
     near_floor = _near_levels(z, storey.floors, bp["floor_band"])
     raw_seen = ((_count(grid, xyz[top, :2]) + _count(grid, xyz[near_floor, :2])) > 0).astype(np.uint8)
-    floor_seen = raw_seen.astype(bool)
     k = int(np.ceil(bp["fill_gap"] / (2 * cell)))
     seen = cv2.morphologyEx(raw_seen, cv2.MORPH_CLOSE, _disk(k)).astype(bool)
     lo_b, hi_b = bp["wall_band"]
-    wall, dotted = _wall_map(grid, xyz[(z >= floor + lo_b) & (z <= floor + hi_b), :2], cell, bp, floor_seen,
-                             both=True)
+    wall, dotted = _wall_map(grid, xyz[(z >= floor + lo_b) & (z <= floor + hi_b), :2], cell, bp, both=True)
     mid = wall.copy()
     lintel = None
     l_lo = floor + bp["door_head"]
     l_hi = min(l_lo + bp["lintel_band"], (min(storey.ceilings) if storey.ceilings else np.inf) - 0.5 * bp["floor_band"])
     if l_hi - l_lo >= MIN_LINTEL_BAND:
-        lintel = _wall_map(grid, xyz[(z >= l_lo) & (z <= l_hi), :2], cell, bp, floor_seen)
+        lintel = _wall_map(grid, xyz[(z >= l_lo) & (z <= l_hi), :2], cell, bp)
         # mid-height evidence is a wall where the wall goes on above the door
         # heads: furniture (a cabinet, a bookcase) does not, and does not cut the free space
         # (within lintel_reach: the band is thin and seen at grazing incidence, a dotted line)
@@ -230,7 +224,7 @@ def free_space(xyz: np.ndarray, storey, bp: dict, cell: float) -> FreeSpace:
         wall &= near
         dotted &= near
     # the rim of a room: also the wall under the windows' sills
-    low = _wall_map(grid, xyz[(z >= floor + bp["sill_band"]) & (z <= floor + lo_b), :2], cell, bp, floor_seen)
+    low = _wall_map(grid, xyz[(z >= floor + bp["sill_band"]) & (z <= floor + lo_b), :2], cell, bp)
     rim = wall | low | (lintel if lintel is not None else False)
     seen |= _far_gaps(raw_seen, seen, rim, int(np.ceil(bp["far_fill_gap"] / (2 * cell))))
     seen |= _enclosed_holes(seen, rim, cell, bp["max_unseen_hole"])
