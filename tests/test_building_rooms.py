@@ -184,8 +184,10 @@ def test_long_corridor_one_room_with_and_without_stations(with_stations):
     s = _plan_rooms_scored(plan, cloud.offset, b.truth)
     assert s.rooms_found == s.rooms_true == 15
     assert (s.merged, s.split, s.dropped, s.spurious) == (0, 0, 0, 0)
-    # free-space regions stop a widened wall cell short of each face: IoU ~0.85 before the room models
-    assert min(r.iou for r in s.rooms) >= 0.8
+    # free-space regions stop a widened wall cell or two short of each face (0.8-0.9 IoU before the
+    # room models; the narrow corridor loses most)
+    assert min(r.iou for r in s.rooms) >= 0.75
+    assert np.median([r.iou for r in s.rooms]) >= 0.82
     assert s.observed_flag_errors == 0
 
 
