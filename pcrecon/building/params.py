@@ -76,6 +76,8 @@ DEFAULTS: dict = {
                             "(a scanner does not see itself: its tripod, its operator)"),
     "station_snap": (1.0, "a station outside every room's free space stands in the nearest room within this, m "
                            "(the floor right under a scanner is not seen)"),
+    "min_room_width": (0.6, "narrowest room, m: a free region nowhere this wide is a strip along an exterior "
+                            "wall's outer face or in a reveal, seen past the wall (a corridor is wider than a door)"),
     "min_room_area": (1.0, "smallest room, m^2 (a smaller free region is a niche or a reveal)"),
     "min_wall_piece": (0.3, "shortest piece of wall evidence, m (a stray return or a chair back is shorter; "
                             "the jamb of a doorway in a partition is its thickness deep but a wall's length long)"),

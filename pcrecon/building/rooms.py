@@ -489,6 +489,23 @@ def _enclosed(labels: np.ndarray, wall: np.ndarray, min_share: np.ndarray) -> np
     return out
 
 
+def _thin_dropped(labels: np.ndarray, cell: float, min_width: float) -> np.ndarray:
+    """Regions nowhere ``min_width`` wide dropped: strips along an exterior wall's outer face or
+    in a reveal, seen past the wall; every room (and a corridor) is wider somewhere."""
+    from scipy import ndimage
+
+    if not (labels > 0).any():
+        return labels
+    out = labels.copy()
+    for r, sl in enumerate(ndimage.find_objects(labels), start=1):
+        if sl is None:
+            continue
+        reg = np.pad(labels[sl] == r, 1)
+        if 2.0 * ndimage.distance_transform_edt(reg).max() * cell < min_width:
+            out[sl][labels[sl] == r] = 0
+    return out
+
+
 def _relabel(labels: np.ndarray, cell: float, min_area: float) -> tuple[np.ndarray, int, int]:
     """Labels 1..k ordered by (lowest x row, lowest y column) of each room; small ones dropped."""
     ids, counts = np.unique(labels[labels > 0], return_counts=True)
@@ -558,10 +575,11 @@ def split_rooms(xyz: np.ndarray, storey, bp: dict, cell: float, stations: np.nda
     scanned = np.unique(_station_labels(labels, st_cells, cell, bp))
     need = np.full(int(labels.max()) + 1, bp["min_enclosure"] if not st_cells else bp["min_enclosure_partial"])
     need[scanned] = bp["min_enclosure"]
-    labels, k, _ = _relabel(_enclosed(labels, wall, need), cell, bp["min_room_area"])
+    labels, k, _ = _relabel(_thin_dropped(_enclosed(labels, wall, need), cell, bp["min_room_width"]), cell,
+                            bp["min_room_area"])
     if k < n_open:
         notes_open = [f"storey {storey.index}: {n_open - k} free region(s) with an open rim (outside, seen "
-                      "through openings) left out"]
+                      f"through openings) or nowhere {bp['min_room_width']} m wide left out"]
     else:
         notes_open = []
     if k == 0:
