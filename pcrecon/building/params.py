@@ -36,8 +36,12 @@ DEFAULTS: dict = {
                             "(a corridor must be wider), m"),
     "door_head": (2.15, "highest door head above the floor, m: wall evidence above it up to the ceiling is a "
                         "wall or a lintel, never furniture or an open doorway"),
-    "lintel_band": (0.3, "height of the band above the door heads whose points show walls and lintels, m "
-                         "(furniture stays below it; capped under the lowest ceiling)"),
+    "lintel_band": (0.6, "height of the band above the door heads whose points show walls and lintels, m "
+                         "(furniture stays below it; capped under the lowest ceiling): a lintel far from every "
+                         "station has a point or two per cell and metre of height"),
+    "lintel_reach": (0.2, "mid-height evidence within this of a lintel-band piece is wall, m: the band is seen "
+                          "at grazing incidence as a dotted line (a closed door's leaf under a sparse lintel "
+                          "stays wall); furniture stands against the walls or farther than this from them"),
     "lintel_share": (0.5, "two regions stay apart only when this share of the cut between them lies under "
                           "wall evidence above the door heads (a lintel; furniture narrowing a corridor has none)"),
     "min_passage": (0.5, "narrowest passage between two regions that can join them into one room, m "
@@ -57,6 +61,23 @@ DEFAULTS: dict = {
     "fill_gap": (0.6, "holes in the seen ceiling/floor up to this size are closed, m: far from a station "
                       "the floor and ceiling are seen as rings tens of cm apart (a 1 degree step at 3 m "
                       "and grazing incidence); walls are cut out after, so no room joins another through it"),
+    "far_fill_gap": (1.2, "wider gaps, up to this, closed where they open onto the seen space (not only onto "
+                          "walls: the outside of an inner corner), m: far from the stations the floor and ceiling "
+                          "are seen in rings up to a metre apart (1 degree, 8 m along a corridor, 1.3 m below "
+                          "the ceiling: 0.9 m)"),
+    "max_unseen_hole": (4.0, "largest unseen piece of a room's plan closed as seen, m^2: far from the stations "
+                              "the floor and ceiling are seen in rings over a metre apart, gaps walled or "
+                              "seen on every side (a larger piece, or one reaching the map's edge, is outside)"),
+    "max_wall_gap": (0.5, "length of the segments a line of wall evidence is closed along, m (gaps up to about "
+                          "half of it are closed at any angle, up to all of it along the closing's directions): "
+                          "a wall seen at grazing incidence or far from every station is a dotted line; a "
+                          "doorway is wider (0.7 m and more)"),
+    "station_clear": (0.4, "wall evidence this close to a known station does not keep two regions apart, m "
+                            "(a scanner does not see itself: its tripod, its operator)"),
+    "station_snap": (1.0, "a station outside every room's free space stands in the nearest room within this, m "
+                           "(the floor right under a scanner is not seen)"),
+    "min_room_width": (0.6, "narrowest room, m: a free region nowhere this wide is a strip along an exterior "
+                            "wall's outer face or in a reveal, seen past the wall (a corridor is wider than a door)"),
     "min_room_area": (1.0, "smallest room, m^2 (a smaller free region is a niche or a reveal)"),
     "min_wall_piece": (0.3, "shortest piece of wall evidence, m (a stray return or a chair back is shorter; "
                             "the jamb of a doorway in a partition is its thickness deep but a wall's length long)"),

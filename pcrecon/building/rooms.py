@@ -39,6 +39,10 @@ import numpy as np
 
 from pcrecon.errors import ReconstructionError
 
+#: directions a dotted wall's gaps are closed along (every 7.5 degrees: any wall angle)
+LINE_ANGLES = 24
+#: cells a room grows into the dents of its walls' faces that closing the dotted walls filled
+FACE_STEPS = 2
 #: cells a wall mask is widened by (a partition seen at grazing incidence has gaps)
 WALL_WIDEN = 1
 #: growth of the rooms' bodies into the free cells left, in door half widths: the corners
@@ -46,6 +50,8 @@ WALL_WIDEN = 1
 GROW_STEPS = 2
 #: thinnest band above the door heads that can show lintels, m
 MIN_LINTEL_BAND = 0.04
+#: cells of a cut next to a region's edge left out of its lintel share (the widened evidence of the walls)
+CUT_MARGIN = 3
 #: cells around a region's box that hold its rim
 RIM_PAD = 2
 #: margin of the plan grid around the seen ceiling, m
@@ -123,13 +129,38 @@ def _disk(radius_cells: int) -> np.ndarray:
     return cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (d, d))
 
 
-def _wall_map(grid: PlanGrid, xy: np.ndarray, cell: float, bp: dict) -> np.ndarray:
+def _wall_map(grid: PlanGrid, xy: np.ndarray, cell: float, bp: dict, both: bool = False):
+    """Wall evidence of plan points, its dotted lines closed (and, ``both``: also not closed)."""
     import cv2
 
     # widened first: a wall seen sparsely (far, at grazing incidence) is a dotted
     # line of cells, whose dots would each be a speck
     wall = cv2.dilate((_count(grid, xy) >= bp["min_wall_points"]).astype(np.uint8), _disk(WALL_WIDEN))
-    return _drop_specks(wall.astype(bool), cell, bp["min_wall_piece"])
+    closed = _drop_specks(_close_along_lines(wall, int(round(bp["max_wall_gap"] / cell))).astype(bool),
+                          cell, bp["min_wall_piece"])
+    return (closed, _drop_specks(wall.astype(bool), cell, bp["min_wall_piece"])) if both else closed
+
+
+def _close_along_lines(wall: np.ndarray, length: int) -> np.ndarray:
+    """Gaps shorter than ``length`` cells along a line of wall evidence closed, at any angle.
+
+    A cell is filled when every ``length``-cell segment through it in one of
+    ``LINE_ANGLES`` directions meets evidence: the gaps of a dotted wall (seen at
+    grazing incidence, or sampled) are, a doorway (wider) and a room (no segment
+    across it meets evidence) are not.
+    """
+    import cv2
+
+    if length < 3:
+        return wall
+    out = wall.copy()
+    r = 0.5 * (length - 1)
+    for a in np.linspace(0.0, np.pi, LINE_ANGLES, endpoint=False):
+        k = np.zeros((length, length), np.uint8)
+        c, s_ = np.cos(a) * r, np.sin(a) * r
+        cv2.line(k, (int(round(r - s_)), int(round(r - c))), (int(round(r + s_)), int(round(r + c))), 1, thickness=2)
+        out |= cv2.morphologyEx(wall, cv2.MORPH_CLOSE, k)
+    return out
 
 
 def _near_levels(z: np.ndarray, levels, band: float) -> np.ndarray:
@@ -142,16 +173,30 @@ def _near_levels(z: np.ndarray, levels, band: float) -> np.ndarray:
     return d < band
 
 
-def free_space(xyz: np.ndarray, storey, bp: dict, cell: float) -> tuple[PlanGrid, np.ndarray, np.ndarray, np.ndarray]:
-    """(grid, free, rim, lintel) maps of one storey's points (a sample is enough).
+@dataclass(frozen=True)
+class FreeSpace:
+    """Plan maps of one storey, (h, w) bool each on ``grid``.
 
+    ``free``: seen floor or ceiling, no wall at mid height (dotted walls closed).
     ``rim``: wall evidence at any height below the ceiling (the wall band, below
     the sills, above the door heads): what closes a room's outline.
-
-    ``lintel``: wall evidence in ``lintel_band`` above the highest door head,
-    below the lowest ceiling (None when the ceilings leave no such band): walls
-    and the lintels over doorways, not the furniture that narrows a room below it.
+    ``apart``: what keeps two regions apart: wall evidence in ``lintel_band`` above
+    the highest door head, below the lowest ceiling (walls and the lintels over
+    doorways, not the furniture below it), or at mid height (a closed door's leaf);
+    None when the ceilings leave no such band.
+    ``to_face``: ``free`` with the walls' dotted lines left open: a room's cells
+    reach its walls' faces (closing a ragged face's dents thickens it).
     """
+
+    grid: PlanGrid
+    free: np.ndarray
+    rim: np.ndarray
+    apart: np.ndarray | None
+    to_face: np.ndarray
+
+
+def free_space(xyz: np.ndarray, storey, bp: dict, cell: float) -> FreeSpace:
+    """:class:`FreeSpace` maps of one storey's points (a sample is enough)."""
     import cv2
 
     z, floor = xyz[:, 2], storey.elevation
@@ -161,11 +206,12 @@ def free_space(xyz: np.ndarray, storey, bp: dict, cell: float) -> tuple[PlanGrid
                                   "not a building interior")
     grid = plan_grid(xyz[top, :2], cell, bp["max_plan_cells"])
     near_floor = _near_levels(z, storey.floors, bp["floor_band"])
-    seen = (_count(grid, xyz[top, :2]) + _count(grid, xyz[near_floor, :2])) > 0
+    raw_seen = ((_count(grid, xyz[top, :2]) + _count(grid, xyz[near_floor, :2])) > 0).astype(np.uint8)
     k = int(np.ceil(bp["fill_gap"] / (2 * cell)))
-    seen = cv2.morphologyEx(seen.astype(np.uint8), cv2.MORPH_CLOSE, _disk(k)).astype(bool)
+    seen = cv2.morphologyEx(raw_seen, cv2.MORPH_CLOSE, _disk(k)).astype(bool)
     lo_b, hi_b = bp["wall_band"]
-    wall = _wall_map(grid, xyz[(z >= floor + lo_b) & (z <= floor + hi_b), :2], cell, bp)
+    wall, dotted = _wall_map(grid, xyz[(z >= floor + lo_b) & (z <= floor + hi_b), :2], cell, bp, both=True)
+    mid = wall.copy()
     lintel = None
     l_lo = floor + bp["door_head"]
     l_hi = min(l_lo + bp["lintel_band"], (min(storey.ceilings) if storey.ceilings else np.inf) - 0.5 * bp["floor_band"])
@@ -173,11 +219,60 @@ def free_space(xyz: np.ndarray, storey, bp: dict, cell: float) -> tuple[PlanGrid
         lintel = _wall_map(grid, xyz[(z >= l_lo) & (z <= l_hi), :2], cell, bp)
         # mid-height evidence is a wall where the wall goes on above the door
         # heads: furniture (a cabinet, a bookcase) does not, and does not cut the free space
-        wall &= cv2.dilate(lintel.astype(np.uint8), _disk(WALL_WIDEN + 1)).astype(bool)
+        # (within lintel_reach: the band is thin and seen at grazing incidence, a dotted line)
+        near = cv2.dilate(lintel.astype(np.uint8), _disk(int(round(bp["lintel_reach"] / cell)))).astype(bool)
+        wall &= near
+        dotted &= near
     # the rim of a room: also the wall under the windows' sills
     low = _wall_map(grid, xyz[(z >= floor + bp["sill_band"]) & (z <= floor + lo_b), :2], cell, bp)
     rim = wall | low | (lintel if lintel is not None else False)
-    return grid, seen & ~wall, rim, lintel
+    seen |= _far_gaps(raw_seen, seen, rim, int(np.ceil(bp["far_fill_gap"] / (2 * cell))))
+    seen |= _enclosed_holes(seen, rim, cell, bp["max_unseen_hole"])
+    # what keeps two regions apart: a lintel, or a wall or closed door leaf at mid height
+    return FreeSpace(grid, seen & ~wall, rim, (lintel | mid if lintel is not None else None), seen & ~dotted)
+
+
+def _far_gaps(raw_seen: np.ndarray, seen: np.ndarray, rim: np.ndarray, k: int) -> np.ndarray:
+    """The wider gaps of the seen floor / ceiling (rings far from every station) that
+    open onto the seen space itself, not only onto walls.
+
+    A closing over ``k`` cells also fills the outside of a plan's inner corner (seen
+    on both arms, across the walls); that piece meets the seen space only across
+    wall evidence, and is left out.
+    """
+    import cv2
+
+    wide = cv2.morphologyEx(raw_seen, cv2.MORPH_CLOSE, _disk(k)).astype(bool)
+    add = (wide & ~seen & ~rim).astype(np.uint8)
+    n, lab = cv2.connectedComponents(add, connectivity=4)
+    touch = cv2.dilate(seen.astype(np.uint8), np.array([[0, 1, 0], [1, 1, 1], [0, 1, 0]], np.uint8)).astype(bool)
+    keep = np.zeros(n, dtype=bool)
+    keep[np.unique(lab[touch & (lab > 0)])] = True
+    keep[0] = False
+    return keep[lab]
+
+
+def _enclosed_holes(seen: np.ndarray, rim: np.ndarray, cell: float, max_area: float) -> np.ndarray:
+    """Unseen cells enclosed by seen cells and wall evidence, in pieces up to ``max_area``.
+
+    Far from every station the floor and ceiling are seen as rings a metre and
+    more apart (a long corridor scanned from its ends): the gaps are inside a room,
+    walled on every side.  A piece that reaches the grid's border, or is larger,
+    is outside (or open to it through an unseen wall) and stays unseen.
+    """
+    import cv2
+
+    # (a cell short of the walls: the unseen core of a partition, between its two
+    # faces' evidence, is not a hole of either room)
+    near_rim = cv2.dilate(rim.astype(np.uint8), _disk(1)).astype(bool)
+    hole = (~seen & ~near_rim).astype(np.uint8)
+    n, lab, st, _ = cv2.connectedComponentsWithStats(hole, connectivity=4)
+    h, w = seen.shape
+    x0, y0 = st[:, cv2.CC_STAT_LEFT], st[:, cv2.CC_STAT_TOP]
+    border = (x0 == 0) | (y0 == 0) | (x0 + st[:, cv2.CC_STAT_WIDTH] == w) | (y0 + st[:, cv2.CC_STAT_HEIGHT] == h)
+    keep = ~border & (st[:, cv2.CC_STAT_AREA] * cell * cell <= max_area)
+    keep[0] = False
+    return keep[lab]
 
 
 def _drop_specks(wall: np.ndarray, cell: float, min_piece: float) -> np.ndarray:
@@ -196,7 +291,9 @@ def _seeds(free: np.ndarray, cell: float, bp: dict, st_cells: list) -> tuple[np.
     import cv2
 
     dist = cv2.distanceTransform(free.astype(np.uint8), cv2.DIST_L2, 5) * cell
-    core = (dist > 0.5 * bp["max_door_width"]).astype(np.uint8)
+    # (the free space stops a widened wall cell short of each face: a doorway's free
+    # neck is that much narrower than the doorway)
+    core = (dist > 0.5 * bp["max_door_width"] - (WALL_WIDEN + 0.5) * cell).astype(np.uint8)
     n, lab = cv2.connectedComponents(core, connectivity=8)
     lab = lab.astype(np.int32)
     for i, j in st_cells:
@@ -216,6 +313,24 @@ def _seeds(free: np.ndarray, cell: float, bp: dict, st_cells: list) -> tuple[np.
             lab[i, j] = n
             n += 1
     return lab, n - 1, dist
+
+
+def _station_labels(labels: np.ndarray, st_cells: list, cell: float, bp: dict, keep_zero: bool = False) -> np.ndarray:
+    """Label of the room each station stands in: its cell's, else the nearest room's within
+    ``station_snap`` (the floor right under a scanner is not seen, and what stands beside it
+    can be wall evidence).  0: none (left out unless ``keep_zero``)."""
+    from scipy import ndimage
+
+    if not st_cells:
+        return np.zeros(0, dtype=np.int64)
+    ii = np.array([c[0] for c in st_cells])
+    jj = np.array([c[1] for c in st_cells])
+    out = labels[ii, jj].astype(np.int64)
+    if (out == 0).any() and (labels > 0).any():
+        d, (ni, nj) = ndimage.distance_transform_edt(labels == 0, return_indices=True)
+        snap = (out == 0) & (d[ii, jj] * cell <= bp["station_snap"])
+        out[snap] = labels[ni[ii[snap], jj[snap]], nj[ii[snap], jj[snap]]]
+    return out if keep_zero else out[out > 0]
 
 
 def _bodies(free: np.ndarray, markers: np.ndarray, radius: float) -> np.ndarray:
@@ -272,31 +387,49 @@ def _regions(free: np.ndarray, markers: np.ndarray, r: float, cell: float, bp: d
     return _grow(labels, free, steps), dropped
 
 
-def _merge_open_necks(labels: np.ndarray, lintel: np.ndarray, min_share: float, cell: float,
-                      min_passage: float, with_station=()) -> np.ndarray:
+def _merge_open_necks(labels: np.ndarray, lintel: np.ndarray, free: np.ndarray, min_share: float, cell: float,
+                      min_passage: float, scanned=None, door: float = np.inf) -> np.ndarray:
     """Neighbour regions merged where the cut between them has no lintel over it.
 
     A doorway's cut lies inside its wall, under the lintel: the wall band above
-    the door heads holds points there.  A neck made by furniture (cabinets
-    facing each other across a corridor) has only ceiling above it.  Regions
-    touching over less than ``min_passage`` (corners of two grown regions) stay apart,
-    and so does a region holding a station: with stations known, each room's
-    region is grown from its station, and what lies beyond without one is a room
-    seen through a doorway, never merged into its neighbour.
+    the door heads holds points there (a closed door's leaf, mid-height points).
+    A neck made by furniture, or two regions of one corridor grown from two
+    stations, has only ceiling above it.  The share is taken over the cut's
+    cells away from the region's edges (``CUT_MARGIN``): the widened wall evidence
+    reaches into the free space along every wall, and across a narrow corridor
+    those ends would be half of its cut.  Regions touching over less than
+    ``min_passage`` (corners of two grown regions) stay apart.  A room seen
+    through its doorway (no station) is cut under the doorway's lintel; and with
+    ``scanned`` (label -> holds a station) a region without a station joins one
+    with a station only over a cut longer than ``door`` (the widest doorway, m):
+    what is seen through a doorway stays a room of its own, a piece of a corridor
+    between two stations joins it.
     """
+    import cv2
+
+    inner = cv2.erode(free.astype(np.uint8), _disk(CUT_MARGIN)).astype(bool)
     pairs: dict = {}
-    for a, b in ((labels[1:, :], labels[:-1, :]), (labels[:, 1:], labels[:, :-1])):
-        la = lintel[1:, :] if a.shape[0] < labels.shape[0] else lintel[:, 1:]
-        lb = lintel[:-1, :] if a.shape[0] < labels.shape[0] else lintel[:, :-1]
+    n_lab = int(labels.max()) + 1
+    cut_cells: dict = {}
+    for a, b, ea, eb, ia, ib in ((labels[1:, :], labels[:-1, :], lintel[1:, :], lintel[:-1, :], inner[1:, :], inner[:-1, :]),
+                                 (labels[:, 1:], labels[:, :-1], lintel[:, 1:], lintel[:, :-1], inner[:, 1:], inner[:, :-1])):
         m = (a > 0) & (b > 0) & (a != b)
-        key = np.minimum(a[m], b[m]).astype(np.int64) * (int(labels.max()) + 1) + np.maximum(a[m], b[m])
-        hit = (la[m] | lb[m]).astype(np.float64)
-        for k_, h, c in zip(*_group_sum(key, hit)):
-            tot = pairs.get(k_, (0.0, 0))
-            pairs[k_] = (tot[0] + h, tot[1] + c)
-    parent = np.arange(int(labels.max()) + 1)
-    scanned = np.zeros(len(parent), dtype=bool)
-    scanned[np.asarray(with_station, dtype=np.int64)] = True
+        key = np.minimum(a[m], b[m]).astype(np.int64) * n_lab + np.maximum(a[m], b[m])
+        mid = (ia[m] & ib[m]).astype(np.float64)
+        hit = (ea[m] | eb[m]) * mid
+        ii, jj = np.nonzero(m)
+        for k_ in np.unique(key):
+            sel = key == k_
+            cut_cells.setdefault(int(k_), []).append(np.c_[ii[sel], jj[sel]])
+        u, h, c = _group_sum(key, hit)
+        _, c_in, _ = _group_sum(key, mid)
+        for k_, h_, ci, ca in zip(u, h, c_in, c):
+            tot = pairs.get(k_, (0.0, 0.0, 0))
+            pairs[k_] = (tot[0] + h_, tot[1] + ci, tot[2] + ca)
+    parent = np.arange(n_lab)
+    has = np.zeros(n_lab, dtype=bool)
+    if scanned is not None:
+        has[np.asarray(scanned, dtype=np.int64)] = True
 
     def find(x):
         while parent[x] != x:
@@ -304,16 +437,28 @@ def _merge_open_necks(labels: np.ndarray, lintel: np.ndarray, min_share: float, 
         return x
 
     for k_ in sorted(pairs):
-        h, c = pairs[k_]
-        if h < min_share * c and c * cell / np.sqrt(2.0) >= min_passage:
-            a, b = divmod(int(k_), int(labels.max()) + 1)
+        h, c_in, c = pairs[k_]
+        if c_in > 0 and h < min_share * c_in and _extent(np.vstack(cut_cells[int(k_)])) * cell >= min_passage:
+            a, b = divmod(int(k_), n_lab)
             ra, rb = find(a), find(b)
-            if ra == rb or scanned[ra] or scanned[rb]:
+            if ra == rb:
+                continue
+            if scanned is not None and has[ra] != has[rb] and _extent(np.vstack(cut_cells[int(k_)])) * cell <= door:
                 continue
             parent[max(ra, rb)] = min(ra, rb)
-            scanned[min(ra, rb)] |= scanned[max(ra, rb)]
+            has[min(ra, rb)] |= has[max(ra, rb)]
     root = np.array([find(x) for x in range(len(parent))])
     return root[labels].astype(np.int32)
+
+
+def _extent(ij: np.ndarray) -> float:
+    """Length (cells) of a cut: the span of its cells along their main direction (any angle)."""
+    if len(ij) < 2:
+        return float(len(ij))
+    x = ij - ij.mean(axis=0)
+    _, _, vt = np.linalg.svd(x.astype(np.float64), full_matrices=False)
+    p = x @ vt[0]
+    return float(p.max() - p.min() + 1.0)
 
 
 def _group_sum(key: np.ndarray, val: np.ndarray):
@@ -341,6 +486,23 @@ def _enclosed(labels: np.ndarray, wall: np.ndarray, min_share: np.ndarray) -> np
         closed = wall[win][rim] | (lab[rim] > 0)
         if closed.size and closed.mean() < min_share[r]:
             out[win][reg] = 0
+    return out
+
+
+def _thin_dropped(labels: np.ndarray, cell: float, min_width: float) -> np.ndarray:
+    """Regions nowhere ``min_width`` wide dropped: strips along an exterior wall's outer face or
+    in a reveal, seen past the wall; every room (and a corridor) is wider somewhere."""
+    from scipy import ndimage
+
+    if not (labels > 0).any():
+        return labels
+    out = labels.copy()
+    for r, sl in enumerate(ndimage.find_objects(labels), start=1):
+        if sl is None:
+            continue
+        reg = np.pad(labels[sl] == r, 1)
+        if 2.0 * ndimage.distance_transform_edt(reg).max() * cell < min_width:
+            out[sl][labels[sl] == r] = 0
     return out
 
 
@@ -387,7 +549,10 @@ def split_rooms(xyz: np.ndarray, storey, bp: dict, cell: float, stations: np.nda
     ReconstructionError
         No free space bounded by walls (no room) in the storey.
     """
-    grid, free, wall, lintel = free_space(xyz, storey, bp, cell)
+    import cv2
+
+    fs = free_space(xyz, storey, bp, cell)
+    grid, free, wall, lintel = fs.grid, fs.free, fs.rim, fs.apart
     st = np.zeros((0, 3)) if stations is None else np.asarray(stations, dtype=np.float64).reshape(-1, 3)
     flat, ok = grid.index(st[:, :2])
     st_cells = [divmod(int(f), grid.shape[1]) for f, o in zip(flat, ok) if o]
@@ -395,18 +560,26 @@ def split_rooms(xyz: np.ndarray, storey, bp: dict, cell: float, stations: np.nda
     r = 0.5 * bp["max_door_width"] / cell
     labels, dropped = _regions(free, markers, r, cell, bp)
     if lintel is not None:
-        with_station = np.unique(np.array([labels[i, j] for i, j in st_cells if labels[i, j] > 0], dtype=np.int64))
-        labels = _merge_open_necks(labels, lintel, bp["lintel_share"], cell, bp["min_passage"], with_station)
+        # a station sees nothing of itself: evidence within station_clear of one is the
+        # scanner's own tripod or operator, not a wall
+        near_st = np.zeros(free.shape, np.uint8)
+        for i, j in st_cells:
+            near_st[i, j] = 1
+        lintel = lintel & ~cv2.dilate(near_st, _disk(int(round(bp["station_clear"] / cell)))).astype(bool)
+        with_station = np.unique(_station_labels(labels, st_cells, cell, bp))
+        labels = _merge_open_necks(labels, lintel, free, bp["lintel_share"], cell, bp["min_passage"],
+                                   with_station if st_cells else None, bp["max_door_width"])
     n_open = int(labels.max())
     # a room seen only through its doorway (stations known, none inside) has an open
     # rim where it was not seen: a lower share closes it
-    scanned = np.unique(np.array([labels[i, j] for i, j in st_cells if labels[i, j] > 0], dtype=np.int64))
+    scanned = np.unique(_station_labels(labels, st_cells, cell, bp))
     need = np.full(int(labels.max()) + 1, bp["min_enclosure"] if not st_cells else bp["min_enclosure_partial"])
     need[scanned] = bp["min_enclosure"]
-    labels, k, _ = _relabel(_enclosed(labels, wall, need), cell, bp["min_room_area"])
+    labels, k, _ = _relabel(_thin_dropped(_enclosed(labels, wall, need), cell, bp["min_room_width"]), cell,
+                            bp["min_room_area"])
     if k < n_open:
         notes_open = [f"storey {storey.index}: {n_open - k} free region(s) with an open rim (outside, seen "
-                      "through openings) left out"]
+                      f"through openings) or nowhere {bp['min_room_width']} m wide left out"]
     else:
         notes_open = []
     if k == 0:
@@ -415,10 +588,13 @@ def split_rooms(xyz: np.ndarray, storey, bp: dict, cell: float, stations: np.nda
     notes = [f"storey {storey.index}: {dropped} free region(s) under {bp['min_room_area']} m^2 "
              "(niches, reveals) left out"] if dropped else []
     notes += notes_open
-    room_of_station = labels.flat[flat] * ok if len(st) else np.zeros(0, dtype=np.int32)
+    room_of_station = np.zeros(len(st), dtype=np.int64)
+    room_of_station[np.flatnonzero(ok)] = _station_labels(labels, st_cells, cell, bp, keep_zero=True)
     per_room = tuple(st[room_of_station == r + 1] for r in range(k))
     partial = tuple(bool(len(st)) and not len(s) for s in per_room)
-    return RoomSplit(grid, labels, _reach(labels, cell, bp), free, per_room, partial, tuple(notes))
+    # (each room grown to its walls' faces, so a partition's two faces go to their two rooms)
+    reach = _reach(_grow(labels, fs.to_face & ~free, FACE_STEPS), cell, bp)
+    return RoomSplit(grid, labels, reach, free, per_room, partial, tuple(notes))
 
 
 def assign_points(xyz: np.ndarray, split: RoomSplit) -> np.ndarray:
