@@ -2,7 +2,9 @@
 
 Closed primitives face outwards (counter-clockwise seen from outside).  The
 synthetic scenes, the scaffold exporter and the tests build their meshes from
-these; a mesh file is written by :func:`pcrecon.io.obj.write_obj`.
+these; a mesh file is written by :func:`pcrecon.io.obj.write_obj`.  :func:`closest_on_triangles`
+and :func:`closest_on_mesh` give the closest point of points on triangles (the deviation
+job's point-to-surface terms).
 """
 
 from __future__ import annotations
@@ -105,3 +107,53 @@ def hexahedron_mesh(corners):
             tri = [t[::-1] for t in tri]
         f += tri
     return c, np.array(f)
+
+
+def closest_on_triangles(p: np.ndarray, tri: np.ndarray) -> np.ndarray:
+    """Closest point of each point on each triangle (Ericson, Real-Time Collision Detection 5.1.5).
+
+    Parameters
+    ----------
+    p : (n, 3) points, metres
+    tri : (t, 3, 3) triangle corners, metres, or (n, t, 3, 3): triangles of each point
+
+    Returns
+    -------
+    (n, t, 3) closest points, metres
+    """
+    tri = tri[None] if tri.ndim == 3 else tri
+    a, b, c = tri[:, :, 0], tri[:, :, 1], tri[:, :, 2]
+    P = p[:, None, :]
+    ab, ac = b - a, c - a
+    dot = lambda u, v: np.einsum("...j,...j->...", u, v)  # noqa: E731
+    ap, bp, cp = P - a, P - b, P - c
+    d1, d2, d3, d4, d5, d6 = dot(ab, ap), dot(ac, ap), dot(ab, bp), dot(ac, bp), dot(ab, cp), dot(ac, cp)
+    va, vb, vc = d3 * d6 - d5 * d4, d5 * d2 - d1 * d6, d1 * d4 - d3 * d2
+    den = va + vb + vc
+    den = np.where(np.abs(den) < 1e-300, 1e-300, den)
+    out = a + (vb / den)[..., None] * ab + (vc / den)[..., None] * ac  # inside the triangle
+    # the Voronoi regions of the edges and corners (disjoint: the order does not matter)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        wbc = (d4 - d3) / ((d4 - d3) + (d5 - d6))
+        for m, q in (((va <= 0) & (d4 >= d3) & (d5 >= d6), b + wbc[..., None] * (c - b)),
+                     ((vb <= 0) & (d2 >= 0) & (d6 <= 0), a + (d2 / (d2 - d6))[..., None] * ac),
+                     ((vc <= 0) & (d1 >= 0) & (d3 <= 0), a + (d1 / (d1 - d3))[..., None] * ab),
+                     ((d6 >= 0) & (d5 <= d6), np.broadcast_to(c, out.shape)),
+                     ((d3 >= 0) & (d4 <= d3), np.broadcast_to(b, out.shape)),
+                     ((d1 <= 0) & (d2 <= 0), np.broadcast_to(a, out.shape))):
+            out = np.where(m[..., None], q, out)
+    return out
+
+
+def closest_on_mesh(p: np.ndarray, tri: np.ndarray, chunk: int = 20000) -> tuple[np.ndarray, np.ndarray]:
+    """(n, 3) closest point of each point ``p`` (n, 3) on the triangles ``tri`` (t, 3, 3) and (n,) the triangle.
+
+    ``chunk`` bounds the (points x triangles) temporaries of :func:`closest_on_triangles`.
+    """
+    out, which = np.zeros((len(p), 3)), np.zeros(len(p), np.int64)
+    step = max(1, chunk // max(len(tri), 1))
+    for s in range(0, len(p), step):
+        c = closest_on_triangles(p[s:s + step], tri)
+        j = np.argmin(np.einsum("ntj,ntj->nt", c - p[s:s + step, None], c - p[s:s + step, None]), axis=1)
+        out[s:s + step], which[s:s + step] = c[np.arange(len(j)), j], j
+    return out, which
