@@ -3,10 +3,10 @@
 Gauss-Newton, 6 degrees of freedom about the member centroid, Tukey weights, shrinking
 correspondence distances (:mod:`pcrecon.geometry.fitting` builds and solves the normal
 equations).  The fit is point-to-plane inside a design face and point-to-surface beyond its
-outline (:class:`MemberOutline`): the underside of a flat bar moved across its width overhangs
+outline (:class:`pcrecon.deviation.member_outline.MemberOutline`): the underside of a flat bar moved across its width overhangs
 its design edge, and that overhang (not another member's face in line with it) measures the
 move, once the scan holds the face from both sides.  It starts from a grid search of the
-translation over the member's constrained axes (:func:`initial_translation`): a member moved by
+translation over the member's constrained axes (:func:`pcrecon.deviation.member_search.initial_translation`): a member moved by
 more than a plate thickness otherwise settles with a flange's points on its other face.
 Directions that the visible surfaces do not constrain (a prismatic beam seen without its ends
 cannot show an axial shift) are not fitted, reported as zero and listed as weak, with the
@@ -25,26 +25,9 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from pcrecon.deviation.extract import front_facing, nearest_surface
+from pcrecon.deviation.member_outline import MemberOutline, edge_terms, member_outline  # noqa: F401
+from pcrecon.deviation.member_search import MEMBER_SEARCH_REACH_M, initial_translation  # noqa: F401
 from pcrecon.geometry.fitting import point_to_plane_system, se3, tukey_weights
-from pcrecon.geometry.meshes import closest_on_mesh, closest_on_triangles
-
-#: metres searched each way along a member's normal axes for the start of its fit: members on
-#: site are found moved by up to 60 mm (the issue-21 protocol); a search to 50 mm cannot start a
-#: member moved 53 mm at its true offset (it then locks on a plate's other face, a flange
-#: thickness short)
-MEMBER_SEARCH_REACH_M = 0.08
-#: metres between the grid offsets of that search (the basin of the true offset of a 10 mm plate,
-#: capped at 5 mm residuals, is about 10 mm wide; each local minimum is refined at a fifth of it)
-MEMBER_SEARCH_STEP_M = 0.005
-#: scan points of a member scored on the grid (the refinement uses up to 400): 100 points put the
-#: true basin's cost clearly below a wrong one's (IFC-staal's angle moved 32 mm up: 3x), and the
-#: grid then costs what the former axis-by-axis sweeps did
-SEARCH_GRID_POINTS = 100
-#: grid local minima refined (lowest first): the true offset, a plate thickness short, and a
-#: few others where a member's faces line up with its neighbours'
-SEARCH_STARTS = 6
-#: grid minima costlier than this times the best one are not refined
-SEARCH_KEEP_RATIO = 3.0
 
 
 @dataclass(frozen=True)
@@ -91,321 +74,6 @@ def _rotvec(R: np.ndarray) -> np.ndarray:
 
 def _extent(v: np.ndarray) -> float:
     return float(np.linalg.norm(v.max(axis=0) - v.min(axis=0)))
-
-
-def _costs(xs, shifts, tree, design_pts, design_nrm, gate: float = 0.03, c: float = 0.005,
-           view: np.ndarray | None = None, origin: np.ndarray | None = None,
-           stations: np.ndarray | None = None) -> np.ndarray:
-    """(s,) robust point-to-plane cost of points ``xs`` (n, 3, design frame) at each shift (s, 3).
-
-    Sum over the points of the squared distance to the plane of the nearest design sample
-    within ``gate``, capped at ``c`` (a miss costs ``c^2``).  With scanner positions a point only
-    matches surfaces that face its station; with ``view`` only faces not turned away from it.
-    """
-    ns, n = len(shifts), len(xs)
-    y = (xs[None] + shifts[:, None]).reshape(-1, 3)
-    if origin is not None or stations is not None:
-        og = None if origin is None else np.tile(origin, (ns, 1))
-        _, dpl = nearest_surface(tree, design_nrm, y, gate, k=8, origin=og, stations=stations)
-        r = np.minimum(dpl, c)
-    else:
-        d, i = tree.query(y, distance_upper_bound=gate)
-        ok = np.isfinite(d)
-        if view is not None:
-            ok[ok] &= design_nrm[i[ok]] @ view > -0.3
-        r = np.full(len(y), c)
-        r[ok] = np.minimum(np.abs(np.einsum("ij,ij->i", y[ok] - design_pts[i[ok]], design_nrm[i[ok]])), c)
-    return np.sum((r * r).reshape(ns, n), axis=1)
-
-
-def _local_minima(costs: np.ndarray, shape: tuple) -> np.ndarray:
-    """Flat indices of the cells of a cost grid (``shape``) no neighbour (8- / 26-connected) beats."""
-    g = costs.reshape(shape)
-    pad = np.pad(g, 1, constant_values=np.inf)
-    best = np.ones(g.shape, bool)
-    for off in np.ndindex(*(3,) * g.ndim):
-        if all(o == 1 for o in off):
-            continue
-        sl = tuple(slice(o, o + s) for o, s in zip(off, g.shape))
-        best &= g <= pad[sl]
-    return np.flatnonzero(best.ravel())
-
-
-def initial_translation(x, centroid, tree, design_pts, design_nrm, reach: float = MEMBER_SEARCH_REACH_M,
-                         step: float = MEMBER_SEARCH_STEP_M, sample: int = 400, view: np.ndarray | None = None,
-                         origin: np.ndarray | None = None, stations: np.ndarray | None = None) -> np.ndarray:
-    """Start of the member fit: a grid search of the translation over the member's normal axes.
-
-    A member moved by more than half a plate thickness puts scan points of one face of a flange
-    closer to the flange's other face, where plain ICP gets stuck (the two faces are parallel and
-    ~10 mm apart).  The robust point-to-plane cost of all the member's points jointly (every
-    visible face at once) is much lower at the true offset.  A search one axis at a time misses
-    it when the section's axes are not the directions of the move (an angle turned 45 degrees
-    moved up: the sweep along one leg's normal stops in the basin one leg thickness short), so
-    the translation is searched on a grid over the constrained axes jointly (``step`` apart, a
-    basin of a 10 mm plate is wider), and every local minimum of the grid is then refined (a
-    grid point ``step / 2`` off the true offset costs more than an exact hit of the wrong basin).
-    When a plate shows one face only the two basins fit equally well; ``view`` (the mean outward
-    normal of the faces seen on the neighbouring members, i.e. roughly where the scanners stood)
-    then tells which design face the points can be on; the scanner positions themselves
-    (``origin`` per point, or ``stations``), when known, say it point by point.  Near-ties go to
-    the smallest offset: only a clearly better cost moves the start.
-    """
-    rng = np.random.default_rng(0)
-    pick = np.arange(len(x)) if len(x) <= sample else rng.choice(len(x), sample, replace=False)
-    xs = x[pick] + centroid
-    og = None if origin is None else origin[pick]
-    kw = dict(view=view, origin=og, stations=stations)
-    w, V = np.linalg.eigh(design_nrm.T @ design_nrm)
-    # only directions the visible faces constrain (not along a beam without its ends)
-    axes = np.array([V[:, a] for a in range(3) if w[a] >= 0.05 * w[-1]][::-1])
-    offs = np.arange(-reach, reach + 1e-9, step)
-    # the grid over the two best-constrained axes (a third, the end faces of a beam, is swept
-    # from each candidate: a 3D grid costs 30x more for a direction few points measure)
-    grid_axes = axes[:2]
-    mesh = np.stack(np.meshgrid(*([offs] * len(grid_axes)), indexing="ij"), axis=-1).reshape(-1, len(grid_axes))
-    # a move is at most ``reach`` long: the grid's corners beyond it are not scored
-    inside = np.linalg.norm(mesh, axis=1) <= reach + 1e-9
-    gsel = rng.choice(len(xs), SEARCH_GRID_POINTS, replace=False) if len(xs) > SEARCH_GRID_POINTS \
-        else np.arange(len(xs))
-    sub, sog = xs[gsel], None if og is None else og[gsel]
-    shifts = mesh @ grid_axes
-    gc = np.full(len(mesh), np.inf)
-    gc[inside] = _costs(sub, shifts[inside], tree, design_pts, design_nrm, view=view, stations=stations,
-                        origin=sog)
-    mins = _local_minima(gc, (len(offs),) * len(grid_axes))
-    mins = mins[np.isfinite(gc[mins])]
-    mins = mins[np.argsort(gc[mins], kind="stable")][:SEARCH_STARTS]
-    # a start far worse than the best grid cell cannot win after refining (its basin is a
-    # plate thickness or more from where its points are)
-    mins = mins[gc[mins] <= SEARCH_KEEP_RATIO * gc[mins[0]]] if len(mins) else mins
-    best_t, best_c = [], []
-    for m0 in mins:
-        t = shifts[m0].copy()
-        if len(axes) > len(grid_axes):
-            # the third axis (a beam's end faces) swept from the start
-            cand = t + offs[:, None] * axes[2]
-            cc = _costs(sub, cand, tree, design_pts, design_nrm, view=view, stations=stations, origin=sog)
-            t = cand[np.argmin(cc)]
-        t = _refine_translation(xs, t, axes, tree, design_pts, design_nrm, **kw)
-        best_t.append(t)
-        best_c.append(_costs(xs, t[None], tree, design_pts, design_nrm, **kw)[0])
-    if not best_t:
-        return np.zeros(3)
-    best_t, best_c = np.array(best_t), np.array(best_c)
-    ok = np.flatnonzero(best_c <= 1.1 * best_c.min())
-    return best_t[ok[np.argmin(np.linalg.norm(best_t[ok], axis=1))]]
-
-
-def _refine_translation(xs, t, axes, tree, design_pts, design_nrm, gate: float = 0.03, c: float = 0.005,
-                        iterations: int = 6, view=None, origin=None, stations=None) -> np.ndarray:
-    """Translation-only point-to-plane Gauss-Newton from ``t`` (3,), along ``axes`` (a, 3) only.
-
-    Tukey weights at ``c`` (the cap of the search cost): a start within a basin's half-width
-    (a grid cell) settles at its bottom in a few steps; points matched to another basin get no
-    weight.
-    """
-    from pcrecon.geometry.fitting import tukey_weights
-
-    for _ in range(iterations):
-        y = xs + t
-        if origin is not None or stations is not None:
-            i, dpl = nearest_surface(tree, design_nrm, y, gate, k=8, origin=origin, stations=stations)
-            ok = np.isfinite(dpl)
-            i = i[ok]
-        else:
-            d, i = tree.query(y, distance_upper_bound=gate)
-            ok = np.isfinite(d)
-            i = i[ok]
-            if view is not None:
-                keep = design_nrm[i] @ view > -0.3
-                ok[ok], i = keep, i[keep]
-        if len(i) < 6:
-            break
-        n = design_nrm[i]
-        r = np.einsum("ij,ij->i", design_pts[i] - y[ok], n)
-        w = tukey_weights(r, c)
-        J = n @ axes.T
-        H = (J * w[:, None]).T @ J
-        if np.linalg.eigvalsh(H).min() <= 1e-9 * max(np.trace(H), 1e-300):
-            break
-        step = np.linalg.solve(H, (J * w[:, None]).T @ r) @ axes
-        t = t + step
-        if np.abs(step).max() < 1e-5:
-            break
-    return t
-
-
-@dataclass(frozen=True, eq=False)
-class MemberOutline:
-    """The planar faces of one member's design mesh and their boundary edges.
-
-    What the point-to-surface terms of :func:`fit_member` need: the face of each design sample,
-    the triangles of each face and the segments of the face's outline, each with the outward
-    unit normal in the face's plane, grouped by that direction into "sides" (the two long
-    edges of a flat bar's underside are two sides, opposite to each other).
-
-    Attributes
-    ----------
-    tri : (t, 3, 3) triangle corners, metres; tri_face : (t,) planar face of each triangle
-    sample_face : (m,) planar face of each design sample (the ``design_pts`` of the fit)
-    seg : (s, 2, 3) outline segments, metres; seg_face : (s,) their face; seg_out : (s, 3) outward
-        in-plane unit normal; seg_side : (s,) side of each segment
-    side_opp : (k,) the side opposite to each side (outward normals antiparallel), -1: none
-    face_tri : (f, T, 3, 3) the triangles of each face, padded with repeats of its first one
-    face_seg : (f, S) the outline segments of each face, padded with repeats (-1: none at all)
-    """
-
-    tri: np.ndarray
-    tri_face: np.ndarray
-    sample_face: np.ndarray
-    seg: np.ndarray
-    seg_face: np.ndarray
-    seg_out: np.ndarray
-    seg_side: np.ndarray
-    side_opp: np.ndarray
-    face_tri: np.ndarray = field(default_factory=lambda: np.zeros((0, 1, 3, 3)))
-    face_seg: np.ndarray = field(default_factory=lambda: np.zeros((0, 1), np.int64))
-
-
-def member_outline(triangles: np.ndarray, design_pts: np.ndarray,
-                   design_nrm: np.ndarray | None = None) -> MemberOutline:
-    """Planar faces, outlines and sides of a member's mesh (see :class:`MemberOutline`).
-
-    Parameters
-    ----------
-    triangles : (t, 3, 3) the member's design triangles, metres (outward by the right-hand rule)
-    design_pts : (m, 3) the member's design samples, metres (each lies on a triangle)
-    design_nrm : optional (m, 3) their unit normals (those of their triangles)
-    """
-    from pcrecon.deviation.sample_ifc import planar_faces
-
-    tri = np.asarray(triangles, np.float64)
-    cr = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
-    good = np.linalg.norm(cr, axis=1) > 1e-12
-    tri, cr = tri[good], cr[good]
-    fn = cr / np.linalg.norm(cr, axis=1, keepdims=True)
-    face, n_f = planar_faces(tri)
-    # the face of each sample: the one whose plane it lies in with the same normal (a planar face
-    # is all the triangles of one plane and normal); a sample on none (the 1 mm rounding of the
-    # face grouping) takes the face of its closest triangle
-    pts = np.asarray(design_pts, np.float64)
-    first = np.array([np.flatnonzero(face == f)[0] for f in range(n_f)], np.int64)
-    nf, of = fn[first], np.einsum("ij,ij->i", fn[first], tri[first, 0])
-    off = np.abs(pts @ nf.T - of)
-    on = off < 1e-3
-    if design_nrm is not None:
-        on &= np.asarray(design_nrm, np.float64) @ nf.T > 0.999
-    sample_face = np.argmin(np.where(on, off, np.inf), axis=1)
-    lost = ~on.any(axis=1)
-    if lost.any():
-        _, k = closest_on_mesh(pts[lost], tri)
-        sample_face[lost] = face[k]
-    # outline: the triangle edges of a face that no other triangle of the face shares (vertices
-    # matched to 0.1 mm), and only where the face does not go on past the edge (a T-junction
-    # of the tessellation would otherwise be an outline in the middle of a face)
-    _, vid = np.unique(np.round(tri.reshape(-1, 3) / 1e-4).astype(np.int64), axis=0, return_inverse=True)
-    vid = vid.reshape(-1, 3)
-    e0, e1 = vid, np.roll(vid, -1, axis=1)  # edge k: corner k -> corner k + 1
-    ek = np.stack([np.repeat(face, 3), np.minimum(e0, e1).ravel(), np.maximum(e0, e1).ravel()], axis=1)
-    _, inv, cnt = np.unique(ek, axis=0, return_inverse=True, return_counts=True)
-    once = cnt[inv.reshape(-1)] == 1
-    te = np.repeat(np.arange(len(tri)), 3)[once]
-    kk = np.tile(np.arange(3), len(tri))[once]
-    p0, p1 = tri[te, kk], tri[te, (kk + 1) % 3]
-    third = tri[te, (kk + 2) % 3]
-    d = p1 - p0
-    out = np.cross(d, fn[te])
-    out /= np.maximum(np.linalg.norm(out, axis=1, keepdims=True), 1e-300)
-    out *= np.where(np.einsum("ij,ij->i", out, third - p0) > 0, -1.0, 1.0)[:, None]
-    # just outside the midpoint of a true outline edge there is no triangle of the same face
-    probe = 0.5 * (p0 + p1) + 1e-3 * out
-    keep = np.ones(len(te), bool)
-    for f in np.unique(face[te]):
-        sel = np.flatnonzero(face[te] == f)
-        c, _ = closest_on_mesh(probe[sel], tri[face == f])
-        keep[sel] = np.linalg.norm(c - probe[sel], axis=1) > 5e-4
-    te, p0, p1, out = te[keep], p0[keep], p1[keep], out[keep]
-    # sides: outward directions within ~18 degrees of each other
-    side = np.full(len(out), -1, np.int64)
-    dirs = []
-    for s in range(len(out)):
-        for k, v in enumerate(dirs):
-            if out[s] @ v > 0.95:
-                side[s] = k
-                break
-        else:
-            side[s] = len(dirs)
-            dirs.append(out[s])
-    dirs = np.array(dirs).reshape(-1, 3)
-    cos = dirs @ dirs.T
-    opp = np.where((cos < -0.95).any(axis=1), np.argmin(cos, axis=1), -1) if len(dirs) else np.zeros(0, np.int64)
-    # per face, padded with repeats (a repeated triangle or segment does not change a minimum):
-    # the per-point work is then one vectorised pass whatever the number of faces
-    n_f = int(face.max()) + 1 if len(face) else 0
-    tris = [np.flatnonzero(face == f) for f in range(n_f)]
-    segs = [np.flatnonzero(face[te] == f) for f in range(n_f)]
-    T = max((len(v) for v in tris), default=1)
-    S = max((len(v) for v in segs), default=1) or 1
-    face_tri = np.stack([tri[np.resize(v, T)] for v in tris]) if n_f else np.zeros((0, 1, 3, 3))
-    face_seg = np.stack([np.resize(v, S) if len(v) else np.full(S, -1) for v in segs]) if n_f \
-        else np.zeros((0, 1), np.int64)
-    return MemberOutline(tri, face, sample_face, np.stack([p0, p1], axis=1), face[te], out, side, opp,
-                         face_tri, face_seg.astype(np.int64))
-
-
-def _edge_terms(yc: np.ndarray, j: np.ndarray, nrm: np.ndarray, design_pts: np.ndarray,
-                outline: MemberOutline, ray: np.ndarray | None = None):
-    """Where each point lies relative to the outline of the design face it matched.
-
-    Parameters
-    ----------
-    yc : (k, 3) points, design frame, metres; j : (k,) the design sample each one matched
-    nrm : (k, 3) that sample's unit normal; design_pts : (m, 3) the member's design samples
-    ray : optional (k, 3) unit direction of the scanner ray of each point (NaN: unknown).  A
-        scanner's noise is along its ray: the ray's intersection with the face's plane is where
-        on the face the point was measured, without the in-plane part of the range noise (which
-        at an oblique view blurs an edge by millimetres); orthogonal projection without it
-
-    Returns
-    -------
-    u : (k, 3) in-plane unit vector: towards the face for a point beyond its outline, else the
-        inward normal of the nearest outline segment
-    beyond : (k,) metres, how far beyond the outline the point's projection on the face's plane
-        lies (0 inside)
-    inside : (k,) metres, how far inside the outline it lies (0 beyond, inf: the face has no outline)
-    side : (k,) the side (:class:`MemberOutline`) of the nearest outline segment, -1: none
-    """
-    h = np.einsum("ij,ij->i", design_pts[j] - yc, nrm)  # height under the plane along the normal
-    proj = yc + h[:, None] * nrm
-    if ray is not None:
-        dn = np.einsum("ij,ij->i", ray, nrm)
-        # along the ray where it meets the plane at 30 degrees or more (a grazing ray's
-        # intersection would move by the plane's misfit over its slope)
-        along = np.isfinite(dn) & (np.abs(dn) >= 0.5)
-        proj[along] = yc[along] + (h[along] / dn[along])[:, None] * ray[along]
-    f = outline.sample_face[j]
-    # closest point of the projection on the face: itself inside, a point of the outline beyond
-    cand = closest_on_triangles(proj, outline.face_tri[f])
-    dd = np.einsum("ntj,ntj->nt", cand - proj[:, None], cand - proj[:, None])
-    o = cand[np.arange(len(proj)), np.argmin(dd, axis=1)] - proj
-    d = np.linalg.norm(o, axis=1)
-    out = d > 1e-6
-    # the nearest outline segment (its side and inward normal)
-    sg = outline.face_seg[f]
-    has = sg[:, 0] >= 0
-    sgc = np.maximum(sg, 0)
-    a, b = outline.seg[sgc, 0], outline.seg[sgc, 1]
-    ab = b - a
-    tt = np.clip(np.einsum("nsj,nsj->ns", proj[:, None] - a, ab) / np.maximum(np.einsum("nsj,nsj->ns", ab, ab), 1e-300),
-                 0, 1)
-    dq = np.linalg.norm(proj[:, None] - (a + tt[..., None] * ab), axis=2)
-    near = sgc[np.arange(len(proj)), np.argmin(dq, axis=1)]
-    side = np.where(has, outline.seg_side[near], -1)
-    inside = np.where(out, 0.0, np.where(has, dq.min(axis=1), np.inf))
-    u = np.where(out[:, None], o / np.maximum(d, 1e-300)[:, None], -outline.seg_out[near])
-    beyond = np.where(out, d, 0.0)
-    return u, beyond, inside, side
 
 
 @dataclass(frozen=True, eq=False)
@@ -461,7 +129,7 @@ def _nearest_face_beyond(p: FitProblem, y, ok, b, ray, dmax, cols):
     nb, kk = kc.shape
     rep = lambda a: np.repeat(a, kk, axis=0)  # noqa: E731
     cn = p.design_nrm[kc.ravel()]
-    cu, cb, ci, cs = _edge_terms(rep(q), kc.ravel(), cn, p.design_pts, p.outline, None if ray is None else rep(ray[b]))
+    cu, cb, ci, cs = edge_terms(rep(q), kc.ravel(), cn, p.design_pts, p.outline, None if ray is None else rep(ray[b]))
     cr = np.einsum("ij,ij->i", p.design_pts[kc.ravel()] - rep(q), cn)
     cd = np.where(cok.ravel(), np.hypot(cr, cb), np.inf).reshape(nb, kk)
     best = np.argmin(cd, axis=1)
@@ -497,7 +165,7 @@ def _terms(p: FitProblem, R, t, dmax, allowed, factor, band):
             # the rays, turned with the points into the fitted frame
             ray = (p.points[ok] - p.origin[ok]) @ R.T
             ray /= np.linalg.norm(ray, axis=1, keepdims=True)
-        u, beyond, inside, side = _edge_terms(yo + p.centroid, i[ok], nn, p.design_pts, p.outline, ray)
+        u, beyond, inside, side = edge_terms(yo + p.centroid, i[ok], nn, p.design_pts, p.outline, ray)
         # a point inside its face is already there (no other face's surface is nearer than its plane)
         b = np.flatnonzero(beyond > 0)
         if len(b):

@@ -55,6 +55,11 @@ FLAGS = ("m3c2", "displacement", "vertex", "weak_shift", "see_through")
 #: points beyond the tolerance
 M3C2_MIN_OUT_POINTS = 5
 M3C2_FLAG_SIGMAS = 2.0
+#: scan neighbours of a point off its member's fitted surface whose PCA normal is its scanned
+#: surface's, and the |cosine| to the design face that surface needs to be "parallel" (a bent
+#: flange is, to a few degrees; a sheet behind the member, seen past its edges, is not)
+CLUTTER_NORMAL_K = 12
+CLUTTER_PARALLEL_COS = 0.8
 
 
 @dataclass(frozen=True)
@@ -125,17 +130,6 @@ def assign(scan: np.ndarray, design_tree, design_element: np.ndarray, max_dist: 
     return el
 
 
-def _pca_normals(points: np.ndarray, tree, idx: np.ndarray, k: int = 12) -> np.ndarray:
-    """(len(idx), 3) unit normals of the scan surface at ``points[idx]`` (PCA of k neighbours)."""
-    if not len(idx):
-        return np.zeros((0, 3))
-    _, nb = tree.query(points[idx], k=min(k, len(points)))
-    nb = np.atleast_2d(nb)
-    q = points[nb] - points[nb].mean(axis=1, keepdims=True)
-    _, vec = np.linalg.eigh(np.einsum("nki,nkj->nij", q, q))
-    return vec[:, :, 0]
-
-
 def _groups(labels: np.ndarray, n: int) -> list[np.ndarray]:
     order = np.argsort(labels, kind="stable")
     starts = np.searchsorted(labels[order], np.arange(n + 1))
@@ -163,6 +157,341 @@ def _on_faces(q: np.ndarray, xyz: np.ndarray, nrm: np.ndarray, gate: float, offs
     dv = q[:, None, :] - xyz
     h = np.einsum("nkj,nkj->nk", dv, nrm)
     return (np.abs(h) <= gate) & (np.einsum("nkj,nkj->nk", dv, dv) - h * h <= offset ** 2)
+
+
+@dataclass(frozen=True, eq=False)
+class MemberScene:
+    """What the stages of :func:`member_deviations` share (design frame, metres).
+
+    ``scan`` (n, 3) the points, ``sample`` the design samples compared with and ``outline`` all
+    of them (also the faces in contact); ``sgroups`` / ``ogroups`` the samples of each element in
+    either; ``snrm`` / ``onrm`` their normals (float64); ``pn`` (n, 3) the normal of each point's
+    nearest design surface; ``ptree`` a k-d tree of ``scan``; ``origin`` / ``stations`` the scanner
+    positions (see :func:`member_deviations`); ``rng`` the seeded generator of the fits' point
+    subsets (drawn in element order); ``cache`` the k-d trees and outlines built on demand.
+    """
+
+    scan: np.ndarray
+    sample: object
+    outline: object
+    design: object
+    sgroups: list
+    ogroups: list
+    snrm: np.ndarray
+    onrm: np.ndarray
+    pn: np.ndarray
+    ptree: object
+    origin: np.ndarray | None
+    stations: np.ndarray | None
+    rng: np.random.Generator
+    reach: float
+    offset: float
+    near_gate: float
+    view_radius: float
+    max_fit_points: int
+    cache: dict = field(default_factory=dict)
+
+    def origin_of(self, rows):
+        return None if self.origin is None else self.origin[rows]
+
+
+def _tree_of(sc: MemberScene, e: int, which: str = "sample"):
+    """k-d tree of member ``e``'s design samples (``which``: "sample" or "outline")."""
+    key = (which, e)
+    if key not in sc.cache:
+        from scipy.spatial import cKDTree
+
+        src, groups = (sc.sample, sc.sgroups) if which == "sample" else (sc.outline, sc.ogroups)
+        sc.cache[key] = cKDTree(src.xyz[groups[e]])
+    return sc.cache[key]
+
+
+def _outline_of(sc: MemberScene, e: int) -> MemberOutline:
+    if ("outline", e, "mesh") not in sc.cache:
+        sidx = sc.sgroups[e]
+        sc.cache[("outline", e, "mesh")] = member_outline(sc.design.elements[e].triangles(), sc.sample.xyz[sidx],
+                                                          sc.snrm[sidx])
+    return sc.cache[("outline", e, "mesh")]
+
+
+def _within_outline(sc: MemberScene, e, q, rows, limit):
+    """(len(q),) whether points ``q`` (frame of member ``e``'s design) lie on a face of ``e``.
+
+    The outline test uses every design sample of the member, also those on faces in contact with
+    another member (left out of ``sample``): where a flat bar touches a flange, the flange's own
+    points near that edge are otherwise "beyond its outline".
+    """
+    og = sc.ogroups[e]
+    if not len(og):
+        return np.zeros(len(q), bool)
+    j, _ = nearest_surface(_tree_of(sc, e, "outline"), sc.onrm[og], q, sc.reach, k=8, origin=sc.origin_of(rows),
+                           stations=sc.stations, max_offset=limit)
+    return j < len(og)
+
+
+def _foreign_of(sc: MemberScene, e, rows):
+    """(len(rows),) whether another member's design face explains ``scan[rows]`` too.
+
+    Within ``near_gate`` of the face's plane, within a sample spacing of one of its samples
+    and (stations known) facing the point's scanner: the flange of a beam in line with a
+    flat bar's underside, next to the bar's edge, lies "beyond the bar's outline" but is no
+    evidence that the bar moved.
+    """
+    ol = sc.outline
+    if ("all",) not in sc.cache:
+        from scipy.spatial import cKDTree
+
+        sc.cache[("all",)] = cKDTree(ol.xyz)
+    q = sc.scan[rows]
+    d, i = sc.cache[("all",)].query(q, k=8, distance_upper_bound=max(sc.reach, 2 * ol.spacing))
+    ok = np.isfinite(d)
+    ic = np.minimum(i, len(ol.xyz) - 1)
+    ok &= ol.element[ic] != e
+    if sc.origin is not None or sc.stations is not None:
+        ok &= front_facing(sc.onrm[ic], q, sc.origin_of(rows), sc.stations)
+    ok &= _on_faces(q, ol.xyz[ic], sc.onrm[ic], sc.near_gate, ol.spacing)
+    return ok.any(axis=1)
+
+
+def _overhang_of(sc: MemberScene, fits: dict, e, rows):
+    """(len(rows),) whether another member's fit, with its unreported shift along its weak directions, explains ``scan[rows]``.
+
+    A member moved along a direction its fit reports as weak (a beam's axis, its far end
+    hidden) still carries the shift the fit found there: its points beyond its design end,
+    inside the design of the member it should meet, are its own.  Within ``near_gate`` of a
+    face of member k so placed and within ``offset`` of one of its samples along it.
+    """
+    q0 = sc.scan[rows]
+    res = np.zeros(len(rows), bool)
+    lo, hi = q0.min(axis=0) - sc.reach, q0.max(axis=0) + sc.reach
+    for k in sorted(fits):
+        f = fits[k]
+        W = f.weak_directions
+        if k == e or not len(W) or not len(sc.sgroups[k]) or not np.all(np.isfinite(f.weak_shift)):
+            continue
+        V = sc.design.elements[k].vertices
+        if np.any(V.min(axis=0) > hi) or np.any(V.max(axis=0) < lo):
+            continue
+        c = sc.design.elements[k].centroid()
+        R, t = _scan_to_design(f, c, weak=True)
+        q = (q0 - c) @ R.T + c + t
+        dd, j = _tree_of(sc, k).query(q, k=8, distance_upper_bound=max(sc.reach, 2 * sc.offset))
+        ok = np.isfinite(dd)
+        if not ok.any():
+            continue
+        sid = sc.sgroups[k][np.minimum(j, len(sc.sgroups[k]) - 1)]
+        res |= (ok & _on_faces(q, sc.sample.xyz[sid], sc.snrm[sid], sc.near_gate, sc.offset)).any(axis=1)
+    return res
+
+
+def _fit_of(sc: MemberScene, element, e, idx) -> MemberFit:
+    """The rigid fit of member ``e`` on the points ``idx`` (at most ``max_fit_points`` of them)."""
+    el = sc.design.elements[e]
+    sidx = sc.sgroups[e]
+    pick = idx if len(idx) <= sc.max_fit_points else sc.rng.choice(idx, sc.max_fit_points, replace=False)
+    # point-to-surface terms: a point beyond the outline of its design face pulls in the
+    # face's plane (see fit_member), unless another member's face explains it
+    kw = {"outline": _outline_of(sc, e), "foreign": _foreign_of(sc, e, pick)}
+    args = (sc.scan[pick], sc.sample.xyz[sidx], sc.snrm[sidx], el.vertices, el.centroid())
+    if sc.origin is not None or sc.stations is not None:
+        return fit_member(*args, origin=sc.origin_of(pick), stations=sc.stations, **kw)
+    # no scanner known: the faces seen on the neighbouring members say roughly where it stood
+    near = np.asarray(sc.ptree.query_ball_point(el.centroid(), sc.view_radius + 0.5 * _extent(el.vertices)))
+    near = near[element[near] != e] if len(near) else near
+    view = None
+    if len(near) >= 50:
+        v = sc.pn[near].mean(axis=0)
+        view = v / np.linalg.norm(v) if np.linalg.norm(v) > 0.2 else None
+    return fit_member(*args, view=view, **kw)
+
+
+def _member_distance(sc: MemberScene, e, fit, q, rows, gate: float = 0.03):
+    """(len(q),) distance of points ``q`` to member ``e``'s fitted surface (inf: off it or beyond its outline)."""
+    c = sc.design.elements[e].centroid()
+    if fit is not None:
+        R, t = _scan_to_design(fit, c)
+        q = (q - c) @ R.T + c + t
+    sidx = sc.sgroups[e]
+    _, dpl = nearest_surface(_tree_of(sc, e), sc.snrm[sidx], q, gate, k=8, origin=sc.origin_of(rows),
+                             stations=sc.stations)
+    f = np.isfinite(dpl)
+    dpl[f] = np.where(_within_outline(sc, e, q[f], rows[f], sc.offset), dpl[f], np.inf)
+    return dpl
+
+
+def _reassign(sc: MemberScene, element, fits):
+    """Each point to the member whose fitted surface it lies closest to; (element, that distance).
+
+    Candidates come from the design *and* from the as-built (fitted) surfaces: a beam moved by
+    30 mm onto a flat bar has its points next to the bar's design faces, and its own design
+    samples may not be among their nearest; its fitted faces are.
+    """
+    from scipy.spatial import cKDTree
+
+    s, scan = sc.sample, sc.scan
+    built = s.xyz.copy()
+    for e, f in fits.items():
+        c = sc.design.elements[e].centroid()
+        R, t = _scan_to_design(f, c)
+        built[sc.sgroups[e]] = (s.xyz[sc.sgroups[e]] - c - t) @ R + c
+    m = len(s.xyz)
+    cands = [element[:, None]]
+    for xyz in (s.xyz, built):
+        _, ki = cKDTree(xyz).query(scan, k=8, distance_upper_bound=sc.reach)
+        cands.append(np.where(ki < m, s.element[np.minimum(ki, m - 1)], -1))
+    cand = np.concatenate(cands, axis=1)
+    dist = np.full(cand.shape, np.inf)
+    for e in np.unique(cand[cand >= 0]):
+        rows, cols = np.nonzero(cand == e)
+        first = np.unique(rows, return_index=True)[1]
+        rows, cols = rows[first], cols[first]
+        if len(sc.sgroups[e]):
+            dist[rows, cols] = _member_distance(sc, e, fits.get(e), scan[rows], rows)
+    best = np.argmin(dist, axis=1)
+    dbest = dist[np.arange(len(scan)), best]
+    element = np.where(np.isfinite(dbest), cand[np.arange(len(scan)), best], element).astype(np.int64)
+    return element, dbest
+
+
+def _drop_clutter(sc: MemberScene, element, dbest, fits):
+    """``element`` with -1 for the points off their member's fitted surface that are clutter.
+
+    A point on its member's fitted surface (within ``near_gate``, three noise sigmas) is that
+    member's.  One farther off (up to the 3 cm gate), or that no fitted surface explains (it
+    keeps its first member), is either the member bending away from its rigid fit or clutter
+    beside it (a sheet 15 mm behind a beam, seen past the beam's edges, is "2 cm under the beam's
+    bottom face").  It stays only if it lies well within the member's outline (half the offset:
+    on a face a point is within a spacing of a sample, so about half of a bent member's far
+    points stay) and the scanned surface there is parallel to the face (a bent flange is, to a
+    few degrees; the sheet is not).
+    """
+    from pcrecon.geometry.neighbourhoods import neighbourhood_pca
+
+    check = np.flatnonzero((element >= 0) & ~(dbest <= sc.near_gate))
+    ok_all = np.zeros(len(check), bool)
+    for e in np.unique(element[check]):
+        sel = element[check] == e
+        r = check[sel]
+        sg = sc.sgroups[e]
+        if not len(sg):
+            continue
+        q = sc.scan[r]
+        if e in fits:
+            c = sc.design.elements[e].centroid()
+            R, t = _scan_to_design(fits[e], c)
+            q = (q - c) @ R.T + c + t
+        j, _ = nearest_surface(_tree_of(sc, e), sc.snrm[sg], q, sc.reach, k=8, origin=sc.origin_of(r),
+                               stations=sc.stations)
+        ok = j < len(sg)
+        ok[ok] &= _within_outline(sc, e, q[ok], r[ok], 0.5 * sc.offset)
+        if ok.any():
+            # the scanned surface's normal: PCA of each point's 12 nearest scan points
+            _, nb = sc.ptree.query(sc.scan[r[ok]], k=min(CLUTTER_NORMAL_K, len(sc.scan)))
+            nrm = neighbourhood_pca(sc.scan, np.atleast_2d(nb))[1][:, :, 0]
+            ok[ok] &= np.abs(np.einsum("ij,ij->i", nrm, sc.snrm[sg[j[ok]]])) >= CLUTTER_PARALLEL_COS
+        ok_all[sel] = ok
+    element = element.copy()
+    element[check[~ok_all]] = -1
+    return element
+
+
+def _final_distances(sc: MemberScene, groups, si, distance):
+    """M3C2 on the final assignment: (distance (n,), element of the face each was measured on (n,)).
+
+    Each point is compared with the design face of the member it now belongs to.  Measured on
+    the nearest-design labels instead, the points of a beam moved onto a flat bar count as the
+    bar's (they are nearer its design face) and make the bar look 20 mm out.  Points of no member
+    (clutter) are compared with nothing and sit in no member's cylinders.
+    """
+    m = len(sc.sample.xyz)
+    si = si.copy()
+    for e, idx in enumerate(groups):
+        sidx = sc.sgroups[e]
+        if not len(idx) or not len(sidx):
+            continue
+        j, _ = nearest_surface(_tree_of(sc, e), sc.snrm[sidx], sc.scan[idx], sc.reach, k=8,
+                               origin=sc.origin_of(idx), stations=sc.stations)
+        si[idx] = np.where(j < len(sidx), sidx[np.minimum(j, len(sidx) - 1)], m)
+    distance = np.asarray(distance(si), dtype=np.float64)
+    return distance, np.where(si < m, sc.sample.element[np.minimum(si, m - 1)], -1)
+
+
+def _m3c2_stats(sc: MemberScene, e, idx, distance, m3c2_element, foreign, min_points):
+    """(mean, std, p95 |d|, max |d|) of member ``e``'s M3C2 distances and the distances used (k,).
+
+    M3C2 distances measured against another member's face are not this member's.  Points another
+    member's design face explains as well (a channel's web against the angle bolted to it, in
+    line with the angle's leg) measure that member, not this one: they are left out of the
+    statistics (and of the M3C2 flag) when enough remain.
+    """
+    own = m3c2_element[idx] == e
+    d = distance[idx][own & ~foreign]
+    d = d[np.isfinite(d)]
+    if len(d) < min_points:
+        d = distance[idx][own]
+        d = d[np.isfinite(d)]
+    stats = (float(d.mean()), float(d.std()), float(np.percentile(np.abs(d), 95)), float(np.abs(d).max())) \
+        if len(d) else (np.nan,) * 4
+    return stats, d
+
+
+def _flags(fit: MemberFit, el, stats, d, tolerance):
+    """What puts a member out of tolerance (a tuple of :data:`FLAGS`) and the weak shift that flags it.
+
+    The M3C2 distances (bent members, moves across the faces), the fitted centroid displacement
+    (also a shift within the plane of a flat bar, which M3C2 cannot see), a vertex moved by more
+    than its uncertainty, or a shift along a weak direction beyond three standard errors.
+    """
+    p95 = stats[2] if np.isfinite(stats[2]) else 0.0
+    k_out, n_d = int(np.count_nonzero(np.abs(d) > tolerance)), len(d)
+    if k_out < max(M3C2_MIN_OUT_POINTS, 0.05 * n_d + M3C2_FLAG_SIGMAS * np.sqrt(0.05 * 0.95 * n_d)):
+        p95 = min(p95, tolerance)  # too few points beyond it to be evidence
+    # A shift along a weak direction is not reported (not measured to the 2 mm the report
+    # promises) but is still evidence: flagged when it exceeds the tolerance by three of its
+    # standard errors (an edge face of a flat bar seen by a dozen points)
+    weak_flag = np.abs(fit.weak_shift) > tolerance + 3 * fit.weak_se
+    # a vertex moved beyond the tolerance counts when it does so by more than three standard
+    # errors (a fit on a few dozen points, or about an axis the faces barely fix, tilts by noise)
+    vert_out = vertex_significance(fit, el.vertices, el.centroid()) > tolerance
+    flags = tuple(f for f, on in zip(FLAGS, (p95 > tolerance, float(np.linalg.norm(fit.displacement)) > tolerance,
+                                             vert_out, bool(np.any(weak_flag)), False)) if on)
+    return flags, float(np.abs(fit.weak_shift[weak_flag]).max()) if weak_flag.any() else 0.0
+
+
+def _member_answer(sc: MemberScene, e, idx, element, fits, first_idx, distance, m3c2_element, tolerance,
+                   min_points, min_coverage, coverage_radius) -> MemberDeviation:
+    """Statistics and status of member ``e`` on its final points ``idx``."""
+    from scipy.spatial import cKDTree
+
+    el, sidx, n = sc.design.elements[e], sc.sgroups[e], len(idx)
+    coverage = 0.0
+    if n and len(sidx):
+        covered = np.isfinite(cKDTree(sc.scan[idx]).query(sc.sample.xyz[sidx], distance_upper_bound=coverage_radius)[0])
+        coverage = float(covered.mean())
+    foreign = _foreign_of(sc, e, idx) if n else np.zeros(0, bool)
+    stats, d = _m3c2_stats(sc, e, idx, distance, m3c2_element, foreign, min_points)
+    # the points of a member not built can still lie on its design faces where those are
+    # in line with a neighbour's (a flat bar's underside with the flange beside it), or be a
+    # neighbour's that overhangs into its design by a shift the neighbour's fit could not
+    # measure (a beam moved 30 mm along its axis into the stub it should meet): points
+    # another member explains as well show nothing of this one
+    missing = n < min_points or coverage < min_coverage
+    if not missing:
+        missing = n - int(np.count_nonzero(foreign | _overhang_of(sc, fits, e, idx))) < min_points
+    nan3 = np.full(3, np.nan)
+    if missing:
+        return MemberDeviation(e, el.guid, el.ifc_class, el.name, n, coverage, *stats, nan3, nan3,
+                               np.nan, np.nan, np.zeros(3), STATUS_MISSING)
+    fit = fits.get(e)
+    if fit is None or len(np.setxor1d(first_idx[e], idx)) > max(3, 0.01 * n):
+        # the reassignment changed this member's points: the first fit saw points of another
+        # member (and tilted to take them in); refit on its own
+        fit = _fit_of(sc, element, e, idx)
+    flags, weak_shift = _flags(fit, el, stats, d, tolerance)
+    return MemberDeviation(e, el.guid, el.ifc_class, el.name, n, coverage, *stats, fit.displacement,
+                           fit.rotation, fit.max_displacement, fit.rms, fit.weak,
+                           STATUS_OUT if flags else STATUS_OK, fit.weak_directions,
+                           np.sqrt(np.maximum(np.diag(fit.covariance), 0)), flagged_by=flags, weak_shift=weak_shift)
 
 
 def member_deviations(scan: np.ndarray, element: np.ndarray, distance: np.ndarray, sample, design,
@@ -229,276 +558,37 @@ def member_deviations(scan: np.ndarray, element: np.ndarray, distance: np.ndarra
     """
     from scipy.spatial import cKDTree
 
-    rng = np.random.default_rng(seed)
     n_el = len(design.elements)
-    offset = 1.2 * sample.spacing if offset is None else offset
     if surface_index is None:
         _, surface_index = cKDTree(sample.xyz).query(scan)
     si = np.minimum(surface_index, len(sample.xyz) - 1)
-    pn = sample.normals[si].astype(np.float64)
-    m3c2_element = sample.element[si]
-    ptree = cKDTree(scan)
-    sgroups = _groups(sample.element, n_el)
-    snrm = sample.normals.astype(np.float64)
-    trees = {}
-
-    def tree_of(e):
-        if e not in trees:
-            trees[e] = cKDTree(sample.xyz[sgroups[e]])
-        return trees[e]
-
-    # the outline test uses every design sample of the member, also those on faces in contact
-    # with another member (left out of ``sample``): where a flat bar touches a flange, the
-    # flange's own points near that edge are otherwise "beyond its outline"
     outline = sample if outline is None else outline
-    ogroups = _groups(outline.element, n_el)
-    onrm = outline.normals.astype(np.float64)
-    otrees = {}
-
-    def within_outline(e, q, rows, limit):
-        """(len(q),) whether points ``q`` (frame of member ``e``'s design) lie on a face of ``e``."""
-        if not len(ogroups[e]):
-            return np.zeros(len(q), bool)
-        if e not in otrees:
-            otrees[e] = cKDTree(outline.xyz[ogroups[e]])
-        j, _ = nearest_surface(otrees[e], onrm[ogroups[e]], q, reach, k=8,
-                               origin=None if origin is None else origin[rows], stations=stations,
-                               max_offset=limit)
-        return j < len(ogroups[e])
-
-    outlines = {}
-    all_tree = []
-
-    def foreign_of(e, rows):
-        """(len(rows),) whether another member's design face explains ``scan[rows]`` too.
-
-        Within ``near_gate`` of the face's plane, within a sample spacing of one of its samples
-        and (stations known) facing the point's scanner: the flange of a beam in line with a
-        flat bar's underside, next to the bar's edge, lies "beyond the bar's outline" but is no
-        evidence that the bar moved.
-        """
-        if not all_tree:
-            all_tree.append(cKDTree(outline.xyz))
-        q = scan[rows]
-        d, i = all_tree[0].query(q, k=8, distance_upper_bound=max(reach, 2 * outline.spacing))
-        ok = np.isfinite(d)
-        ic = np.minimum(i, len(outline.xyz) - 1)
-        ok &= outline.element[ic] != e
-        if origin is not None or stations is not None:
-            ok &= front_facing(onrm[ic], q, None if origin is None else origin[rows], stations)
-        ok &= _on_faces(q, outline.xyz[ic], onrm[ic], near_gate, outline.spacing)
-        return ok.any(axis=1)
-
-    def overhang_of(e, rows):
-        """(len(rows),) whether another member's fit, with its unreported shift along its weak directions, explains ``scan[rows]``.
-
-        A member moved along a direction its fit reports as weak (a beam's axis, its far end
-        hidden) still carries the shift the fit found there: its points beyond its design end,
-        inside the design of the member it should meet, are its own.  Within ``near_gate`` of a
-        face of member k so placed and within ``offset`` of one of its samples along it.
-        """
-        q0 = scan[rows]
-        res = np.zeros(len(rows), bool)
-        lo, hi = q0.min(axis=0) - reach, q0.max(axis=0) + reach
-        for k in sorted(fits):
-            f = fits[k]
-            W = f.weak_directions
-            if k == e or not len(W) or not len(sgroups[k]) or not np.all(np.isfinite(f.weak_shift)):
-                continue
-            V = design.elements[k].vertices
-            if np.any(V.min(axis=0) > hi) or np.any(V.max(axis=0) < lo):
-                continue
-            c = design.elements[k].centroid()
-            R, t = _scan_to_design(f, c, weak=True)
-            q = (q0 - c) @ R.T + c + t
-            dd, j = tree_of(k).query(q, k=8, distance_upper_bound=max(reach, 2 * offset))
-            ok = np.isfinite(dd)
-            if not ok.any():
-                continue
-            sid = sgroups[k][np.minimum(j, len(sgroups[k]) - 1)]
-            res |= (ok & _on_faces(q, sample.xyz[sid], snrm[sid], near_gate, offset)).any(axis=1)
-        return res
-
-    def fit_of(e, idx):
-        el = design.elements[e]
-        sidx = sgroups[e]
-        pick = idx if len(idx) <= max_fit_points else rng.choice(idx, max_fit_points, replace=False)
-        if e not in outlines:
-            outlines[e] = member_outline(el.triangles(), sample.xyz[sidx], snrm[sidx])
-        # point-to-surface terms: a point beyond the outline of its design face pulls in the
-        # face's plane (see fit_member), unless another member's face explains it
-        kw = {"outline": outlines[e], "foreign": foreign_of(e, pick)}
-        view = None
-        if origin is not None or stations is not None:
-            return fit_member(scan[pick], sample.xyz[sidx], snrm[sidx], el.vertices, el.centroid(),
-                              origin=None if origin is None else origin[pick], stations=stations, **kw)
-        near = np.asarray(ptree.query_ball_point(el.centroid(), view_radius + 0.5 * _extent(el.vertices)))
-        near = near[element[near] != e] if len(near) else near
-        if len(near) >= 50:
-            v = pn[near].mean(axis=0)
-            view = v / np.linalg.norm(v) if np.linalg.norm(v) > 0.2 else None
-        return fit_member(scan[pick], sample.xyz[sidx], snrm[sidx], el.vertices, el.centroid(), view=view, **kw)
-
+    sc = MemberScene(scan, sample, outline, design, _groups(sample.element, n_el), _groups(outline.element, n_el),
+                     sample.normals.astype(np.float64), outline.normals.astype(np.float64),
+                     sample.normals[si].astype(np.float64), cKDTree(scan), origin, stations,
+                     np.random.default_rng(seed), reach, 1.2 * sample.spacing if offset is None else offset,
+                     near_gate, view_radius, max_fit_points)
+    m3c2_element = sample.element[si]
     # pass 1: fit on the nearest-design assignment
     fits, first_idx = {}, {}
     for e, idx in enumerate(_groups(np.where(element < 0, n_el, element), n_el + 1)[:n_el]):
-        if len(idx) >= min_points and len(sgroups[e]):
-            fits[e] = fit_of(e, idx)
+        if len(idx) >= min_points and len(sc.sgroups[e]):
+            fits[e] = _fit_of(sc, element, e, idx)
             first_idx[e] = idx
-    # reassignment to the closest fitted member surface
-    # Candidates come from the design *and* from the as-built (fitted) surfaces: a beam moved by
-    # 30 mm onto a flat bar has its points next to the bar's design faces, and its own design
-    # samples may not be among their nearest; its fitted faces are
-    built = sample.xyz.copy()
-    for e, f in fits.items():
-        c = design.elements[e].centroid()
-        R, t = _scan_to_design(f, c)
-        built[sgroups[e]] = (sample.xyz[sgroups[e]] - c - t) @ R + c
-    m = len(sample.xyz)
-    cands = [element[:, None]]
-    for xyz in (sample.xyz, built):
-        _, ki = cKDTree(xyz).query(scan, k=8, distance_upper_bound=reach)
-        cands.append(np.where(ki < m, sample.element[np.minimum(ki, m - 1)], -1))
-    cand = np.concatenate(cands, axis=1)
-    dist = np.full(cand.shape, np.inf)
-    for e in np.unique(cand[cand >= 0]):
-        rows, cols = np.nonzero(cand == e)
-        first = np.unique(rows, return_index=True)[1]
-        rows, cols = rows[first], cols[first]
-        q = scan[rows]
-        c = design.elements[e].centroid()
-        if e in fits:
-            R, t = _scan_to_design(fits[e], c)
-            q = (q - c) @ R.T + c + t
-        sidx = sgroups[e]
-        if not len(sidx):
-            continue
-        _, dpl = nearest_surface(tree_of(e), snrm[sidx], q, 0.03, k=8,
-                                 origin=None if origin is None else origin[rows], stations=stations)
-        dpl[np.isfinite(dpl)] = np.where(within_outline(e, q[np.isfinite(dpl)], rows[np.isfinite(dpl)], offset),
-                                         dpl[np.isfinite(dpl)], np.inf)
-        dist[rows, cols] = dpl
-    best = np.argmin(dist, axis=1)
-    dbest = dist[np.arange(len(scan)), best]
-    has = np.isfinite(dbest)
-    element = np.where(has, cand[np.arange(len(scan)), best], element).astype(np.int64)
-    # A point on its member's fitted surface (within three noise sigmas) is that member's.  One
-    # farther off (up to the 3 cm gate), or that no fitted surface explains (it keeps its first
-    # member), is either the member bending away from its rigid fit or clutter beside it (a sheet
-    # 15 mm behind a beam, seen past the beam's edges, is "2 cm under the beam's bottom face").
-    # It stays only if it lies well within the member's outline (half the offset allowed above:
-    # on a face a point is within a spacing of a sample, so about half of a bent member's far
-    # points stay) and the scanned surface there is parallel to the face (a bent flange is, to a
-    # few degrees; the sheet is not)
-    check = np.flatnonzero((element >= 0) & ~(dbest <= near_gate))
-    ok_all = np.zeros(len(check), bool)
-    for e in np.unique(element[check]):
-        sel = element[check] == e
-        r = check[sel]
-        if not len(sgroups[e]):
-            continue
-        q = scan[r]
-        if e in fits:
-            c = design.elements[e].centroid()
-            R, t = _scan_to_design(fits[e], c)
-            q = (q - c) @ R.T + c + t
-        j, _ = nearest_surface(tree_of(e), snrm[sgroups[e]], q, reach, k=8,
-                               origin=None if origin is None else origin[r], stations=stations)
-        ok = j < len(sgroups[e])
-        ok[ok] &= within_outline(e, q[ok], r[ok], 0.5 * offset)
-        ok[ok] &= np.abs(np.einsum("ij,ij->i", _pca_normals(scan, ptree, r[ok]),
-                                   snrm[sgroups[e][j[ok]]])) >= 0.8
-        ok_all[sel] = ok
-    element[check[~ok_all]] = -1
+    element, dbest = _reassign(sc, element, fits)
+    element = _drop_clutter(sc, element, dbest, fits)
     groups = _groups(np.where(element < 0, n_el, element), n_el + 1)[:n_el]
     if callable(distance):
-        # M3C2 on the final assignment: each point is compared with the design face of the member
-        # it now belongs to.  Measured on the nearest-design labels instead, the points of a beam
-        # moved onto a flat bar count as the bar's (they are nearer its design face) and make
-        # the bar look 20 mm out
-        # points of no member (clutter) are compared with nothing and sit in no member's cylinders
-        si = np.where(element >= 0, si, len(sample.xyz))
-        for e in range(n_el):
-            idx, sidx = groups[e], sgroups[e]
-            if not len(idx) or not len(sidx):
-                continue
-            j, _ = nearest_surface(tree_of(e), snrm[sidx], scan[idx], reach, k=8,
-                                   origin=None if origin is None else origin[idx], stations=stations)
-            si[idx] = np.where(j < len(sidx), sidx[np.minimum(j, len(sidx) - 1)], len(sample.xyz))
-        distance = np.asarray(distance(si), dtype=np.float64)
-        m3c2_element = np.where(si < len(sample.xyz), sample.element[np.minimum(si, len(sample.xyz) - 1)], -1)
-
+        distance, m3c2_element = _final_distances(sc, groups, np.where(element >= 0, si, len(sample.xyz)), distance)
     # pass 2: statistics and status on the final assignment
-    out = []
-    nan3 = np.full(3, np.nan)
-    for e, el in enumerate(design.elements):
-        idx = groups[e]
-        sidx = sgroups[e]
-        n = len(idx)
-        coverage = 0.0
-        if n and len(sidx):
-            covered = np.isfinite(cKDTree(scan[idx]).query(sample.xyz[sidx], distance_upper_bound=coverage_radius)[0])
-            coverage = float(covered.mean())
-        # M3C2 distances were measured against the face of the nearest design surface; a point
-        # that now belongs to another member carries a distance to a face not its own
-        # Points another member's design face explains as well (a channel's web against the
-        # angle bolted to it, in line with the angle's leg) measure that member, not this one:
-        # they are left out of the statistics (and of the M3C2 flag) when enough remain
-        foreign = foreign_of(e, idx) if n else np.zeros(0, bool)
-        own = m3c2_element[idx] == e
-        d = distance[idx][own & ~foreign]
-        d = d[np.isfinite(d)]
-        if len(d) < min_points:
-            d = distance[idx][own]
-            d = d[np.isfinite(d)]
-        stats = (float(d.mean()), float(d.std()), float(np.percentile(np.abs(d), 95)), float(np.abs(d).max())) \
-            if len(d) else (np.nan,) * 4
-        # the points of a member not built can still lie on its design faces where those are
-        # in line with a neighbour's (a flat bar's underside with the flange beside it), or be a
-        # neighbour's that overhangs into its design by a shift the neighbour's fit could not
-        # measure (a beam moved 30 mm along its axis into the stub it should meet): points
-        # another member explains as well show nothing of this one
-        missing = n < min_points or coverage < min_coverage
-        if not missing:
-            missing = n - int(np.count_nonzero(foreign | overhang_of(e, idx))) < min_points
-        if missing:
-            out.append(MemberDeviation(e, el.guid, el.ifc_class, el.name, n, coverage, *stats, nan3, nan3,
-                                       np.nan, np.nan, np.zeros(3), STATUS_MISSING))
-            continue
-        fit = fits.get(e)
-        if fit is None or len(np.setxor1d(first_idx[e], idx)) > max(3, 0.01 * n):
-            # the reassignment changed this member's points: the first fit saw points of another
-            # member (and tilted to take them in); refit on its own
-            fit = fit_of(e, idx)
-        # out of tolerance: the M3C2 distances say so (bent members, moves across the faces),
-        # or the fitted centroid moved beyond the tolerance (also a shift within the plane of
-        # a flat bar, which M3C2 cannot see), or a vertex did by more than its uncertainty
-        p95 = stats[2] if np.isfinite(stats[2]) else 0.0
-        k_out, n_d = int(np.count_nonzero(np.abs(d) > tolerance)), len(d)
-        if k_out < max(M3C2_MIN_OUT_POINTS, 0.05 * n_d + M3C2_FLAG_SIGMAS * np.sqrt(0.05 * 0.95 * n_d)):
-            p95 = min(p95, tolerance)  # too few points beyond it to be evidence
-        # A shift along a weak direction is not reported (not measured to the 2 mm the
-        # report promises) but is still evidence: flagged when it exceeds the tolerance by three
-        # of its standard errors (an edge face of a flat bar seen by a dozen points)
-        weak_flag = np.abs(fit.weak_shift) > tolerance + 3 * fit.weak_se
-        # a vertex moved beyond the tolerance counts when it does so by more than three standard
-        # errors (a fit on a few dozen points, or about an axis the faces barely fix, tilts by noise)
-        vert_out = vertex_significance(fit, el.vertices, el.centroid()) > tolerance
-        flags = tuple(f for f, on in zip(FLAGS, (p95 > tolerance, float(np.linalg.norm(fit.displacement)) > tolerance,
-                                                 vert_out, bool(np.any(weak_flag)), False)) if on)
-        out.append(MemberDeviation(e, el.guid, el.ifc_class, el.name, n, coverage, *stats, fit.displacement,
-                                   fit.rotation, fit.max_displacement, fit.rms, fit.weak,
-                                   STATUS_OUT if flags else STATUS_OK, fit.weak_directions,
-                                   np.sqrt(np.maximum(np.diag(fit.covariance), 0)), flagged_by=flags,
-                                   weak_shift=float(np.abs(fit.weak_shift[weak_flag]).max()) if weak_flag.any() else 0.0))
+    out = [_member_answer(sc, e, groups[e], element, fits, first_idx, distance, m3c2_element, tolerance, min_points,
+                          min_coverage, coverage_radius) for e in range(n_el)]
     if (origin is not None or (stations is not None and stations_complete)) and min_see_through > 0:
-        out = _with_see_through(out, scan, origin, element, design, sample, snrm, sgroups, outlines,
-                                tolerance, near_gate, min_see_through, stations)
+        out = _with_see_through(out, sc, element, tolerance, min_see_through)
     return out, element
 
 
-def _with_see_through(out: list, scan, origin, element, design, sample, snrm, sgroups, outlines: dict,
-                      tolerance: float, gate: float, min_rays: int, stations=None) -> list:
+def _with_see_through(out: list, sc: MemberScene, element, tolerance: float, min_rays: int) -> list:
     """The statuses with the free-space evidence of :mod:`pcrecon.deviation.visibility`.
 
     Rays (from each point's station, ``origin``; else from all the ``stations``, see
@@ -512,22 +602,14 @@ def _with_see_through(out: list, scan, origin, element, design, sample, snrm, sg
 
     from pcrecon.deviation.visibility import see_through, see_through_stations
 
-    present = {}
-    for m in out:
-        if m.status == STATUS_MISSING:
-            continue
-        e = m.index
-        if e not in outlines:
-            sidx = sgroups[e]
-            outlines[e] = member_outline(design.elements[e].triangles(), sample.xyz[sidx], snrm[sidx])
-        present[e] = outlines[e]
-    if origin is not None:
-        st = see_through(scan, origin, element, present, tolerance, gate)
+    present = {m.index: _outline_of(sc, m.index) for m in out if m.status != STATUS_MISSING}
+    if sc.origin is not None:
+        st = see_through(sc.scan, sc.origin, element, present, tolerance, sc.near_gate)
     else:
         # all the stations but not the station of each point (a stations file without the
         # index): a point counts when no station sees it and every one crosses the same member
         # (estimated stations are not used: see member_deviations)
-        st = see_through_stations(scan, stations, element, present, tolerance, gate)
+        st = see_through_stations(sc.scan, sc.stations, element, present, tolerance, sc.near_gate)
     res = []
     for m in out:
         v = st.get(m.index)
