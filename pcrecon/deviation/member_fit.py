@@ -25,8 +25,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from pcrecon.deviation.extract import front_facing, nearest_surface
-from pcrecon.deviation.member_outline import MemberOutline, edge_terms, member_outline  # noqa: F401
-from pcrecon.deviation.member_search import MEMBER_SEARCH_REACH_M, initial_translation  # noqa: F401
+from pcrecon.deviation.member_outline import MemberOutline, edge_terms
+from pcrecon.deviation.member_search import initial_translation
 from pcrecon.geometry.fitting import point_to_plane_system, se3, tukey_weights
 
 

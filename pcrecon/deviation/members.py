@@ -36,9 +36,9 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from pcrecon.deviation.extract import front_facing, nearest_surface
-# the fit of one member (re-exported: it was defined here)
-from pcrecon.deviation.member_fit import (MEMBER_SEARCH_REACH_M, MemberFit, MemberOutline, _extent,  # noqa: F401
-                                          fit_member, member_outline, vertex_significance)
+# the fit of one member (MemberFit, fit_member, member_outline were defined here: importable still)
+from pcrecon.deviation.member_fit import MemberFit, _extent, fit_member, vertex_significance
+from pcrecon.deviation.member_outline import MemberOutline, member_outline
 
 STATUS_OK = "within tolerance"
 STATUS_OUT = "out of tolerance"
