@@ -350,9 +350,10 @@ def member_scores(res, sim, tol=0.01):
             "unbuilt_not_reported_missing": int(unbuilt_bad)}
 
 
-def bench_protocol(keys, seeds, members=True, previous=3):
+def bench_protocol(keys, seeds, members=True, previous=3, log=None):
     """The issue-21 protocol: per pose the registration error, evidence, sigma and (``members``)
-    the per-member answers; the previous version's registration on the first ``previous`` poses."""
+    the per-member answers; the previous version's registration on the first ``previous`` poses.
+    ``log``: a path each pose's row is appended to as one JSON line when it is done."""
     from pcrecon.errors import PcreconError
     from pcrecon.synth.steel import simulate_site_scan
     from pcrecon.workflows.deviation import analyse
@@ -396,6 +397,9 @@ def bench_protocol(keys, seeds, members=True, previous=3):
                 row["prev_time"] = time.perf_counter() - t
             rows.append(row)
             print(json.dumps(row, default=str), flush=True)
+            if log is not None:
+                with open(log, "a") as f:
+                    f.write(json.dumps(row, default=str) + "\n")
     return rows
 
 
@@ -412,7 +416,7 @@ def protocol_section(rows):
              "Previous version (commit c6f8c2a, FPFH first) on the first poses of each design, same run.", "",
              "| design | seed | members | scan pts | partial | tilt deg | offset m | reg err mm | sigma mm | "
              "members agreeing | moved flagged | moved <= 2 mm | false flags | unbuilt not 'not scanned' | "
-             "time s | previous: err mm / time s |", "|" + "---|" * 16]
+             "moved err max mm | time s | previous: err mm / time s |", "|" + "---|" * 17]
     for r in rows:
         sig = max(r["sigma"]["translation_m"]) * 1000 if r.get("sigma") else float("nan")
         prev = (f"{r['prev_reg_mm']:.2f} / {r['prev_time']:.0f}" if "prev_time" in r else "")
@@ -421,7 +425,9 @@ def protocol_section(rows):
         lines.append(f"| {r['design']} | {r['seed']} | {r['members_in_design']} | {r['scan_points']} | "
                      f"{'yes' if r['partial'] else ''} | {r['tilt_deg']:.1f} | {r['offset_m']:.0f} | "
                      f"{r['reg_mm']:.2f} | {sig:.3f} | {r.get('members_agreeing')}/{r.get('members_seen')} | {mv} | {le} | "
-                     f"{r.get('false_flags', '-')} | {r.get('unbuilt_not_reported_missing', '-')} | {r['time']:.0f} | {prev} |")
+                     f"{r.get('false_flags', '-')} | {r.get('unbuilt_not_reported_missing', '-')} | "
+                     f"{'-' if r.get('moved_err_max_mm') is None else format(r['moved_err_max_mm'], '.2f')} | "
+                     f"{r['time']:.0f} | {prev} |")
     for key in sorted({r["design"] for r in rows}):
         rr = [r for r in rows if r["design"] == key]
         ok = sum(r["reg_mm"] <= 3 for r in rr)
@@ -432,10 +438,13 @@ def protocol_section(rows):
 
 def protocol_main(a):
     keys = [k.strip() for k in a.designs.split(",")]
-    rows = bench_protocol(keys, HELD_OUT[: a.seeds], members=not a.registration_only, previous=a.previous)
+    seeds = [int(x) for x in a.seed_list.split(",")] if a.seed_list else list(HELD_OUT[: a.seeds])
+    out = ROOT / "bench" / "results" / f"deviation_protocol_{'_'.join(keys)}.md"
+    out.parent.mkdir(parents=True, exist_ok=True)
+    rows = bench_protocol(keys, seeds, members=not a.registration_only, previous=a.previous,
+                          log=out.with_suffix(".jsonl"))
     text = "\n".join(protocol_section(rows)) + "\n"
     print(text)
-    out = ROOT / "bench" / "results" / f"deviation_protocol_{'_'.join(keys)}.md"
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(text)
     out.with_suffix(".json").write_text(json.dumps(rows, indent=1, default=str))
@@ -448,6 +457,8 @@ def main(argv=None):
     ap.add_argument("--registration-only", action="store_true", help="protocol: no member analysis")
     ap.add_argument("--previous", type=int, default=3, help="protocol: poses per design also run on the previous version")
     ap.add_argument("--seeds", type=int, default=10)
+    ap.add_argument("--seed-list", default=None,
+                    help="protocol: comma-separated seeds instead of the first --seeds held-out ones")
     ap.add_argument("--quick", action="store_true", help="3 seeds, no method comparison on example.ifc")
     ap.add_argument("--members-only", action="store_true",
                     help="rerun only the per-member section (seeds 0-4) and replace it in the results")

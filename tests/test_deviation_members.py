@@ -244,3 +244,49 @@ def test_a_stub_not_built_is_not_scanned_when_its_neighbour_moved_into_it(shared
     for k, m in enumerate(mm.members):
         if near[k] is not stub and near[k] is not beam:
             assert m.status == "within tolerance" and _err(m, np.zeros(3)) <= 0.002, (m.name, m.as_dict())
+
+
+def _angle_faces(leg=0.08, t=0.008, length=2.0):
+    """The six long faces of an angle L leg x leg x t along x: (corner, edge along x, edge across, outward normal)."""
+    ex = np.array([length, 0.0, 0.0])
+    y, z = np.array([0.0, 1.0, 0.0]), np.array([0.0, 0.0, 1.0])
+    return [(np.zeros(3), ex, leg * y, -z), (t * z, ex, (leg - t) * y + 0 * z, z),  # horizontal leg under / over
+            (leg * y, ex, t * z, y), (np.zeros(3), ex, leg * z, -y),  # its tip; the vertical leg's back
+            (t * y + t * z, ex, (leg - t) * z, y), (leg * z, ex, t * y, z)]  # vertical leg's front, its tip
+
+
+def _angle_cloud(rng, R, shift, stations, spacing, noise=0.0):
+    pts, nrm = [], []
+    for c, a, b, n in _angle_faces():
+        na, nb = max(2, int(np.linalg.norm(a) / spacing)), max(2, int(np.linalg.norm(b) / spacing))
+        if noise:
+            u, v = rng.random(na * nb), rng.random(na * nb)
+        else:
+            u, v = [g.ravel() for g in np.meshgrid((np.arange(na) + 0.5) / na, (np.arange(nb) + 0.5) / nb)]
+        pts.append(c + u[:, None] * a + v[:, None] * b)
+        nrm.append(np.repeat(n[None], len(u), axis=0))
+    p, n = np.concatenate(pts) @ R.T + shift, np.concatenate(nrm) @ R.T
+    if noise:
+        # a face is scanned when it faces a station
+        seen = front_facing(n, p, stations=stations)
+        p = p[seen] + rng.normal(0, noise, (seen.sum(), 3))
+    return p, n
+
+
+@pytest.mark.parametrize("shift", [(0.0, 0.0176, 0.0323), (0.0, -0.025, 0.02), (0.0, 0.03, -0.045)])
+def test_angle_turned_45_degrees_moved_more_than_a_leg_thickness_is_fitted_at_its_move(shift):
+    # IFC-staal's "hoeklijn bordes": an angle whose legs are at 45 degrees to the axes, moved up by
+    # 32 mm, was fitted 10 mm short (the start searched one leg normal at a time and stopped in
+    # the basin where a leg's scanned face lies on the design's other face of that leg)
+    from pcrecon.deviation.members import fit_member
+    from pcrecon.synth.steel import rotation_matrix
+
+    rng = np.random.default_rng(3)
+    R = rotation_matrix(np.array([1.0, 0.0, 0.0]), np.radians(45.0))
+    stations = np.array([[1.0, -3.0, -1.0], [1.0, 3.0, -1.0], [1.0, 0.0, 4.0]])
+    design_pts, design_nrm = _angle_cloud(rng, R, np.zeros(3), stations, 0.02)
+    scan, _ = _angle_cloud(rng, R, np.asarray(shift), stations, 0.012, noise=0.002)
+    corners = np.array([c + s * _angle_faces()[0][1] for c, _, b, _ in _angle_faces() for s in (0, 1)]) @ R.T
+    fit = fit_member(scan, design_pts, design_nrm, corners, design_pts.mean(axis=0), stations=stations)
+    assert _err(fit, shift) <= 0.002, (fit.displacement, fit.weak_directions)
+    assert any(abs(w[0]) > 0.9 for w in fit.weak_directions)  # no end face seen: the axis is weak

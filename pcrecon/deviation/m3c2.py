@@ -120,6 +120,13 @@ def _kernel(name: str):
 
     numba = require("numba", "pcrecon[deviation]")
 
+    _KERNELS.update(cylinders=_cylinders_kernel(numba), spheres=_spheres_kernel(numba))
+    return _KERNELS[name]
+
+
+def _cylinders_kernel(numba):
+    """Count, mean and co-moment of the axial distances of the points in each core's cylinder (compiled)."""
+
     @numba.njit(parallel=True, cache=True, nogil=True)
     def cylinders(P, start, x0, y0, cell, ny, core, nrm, r, h, margin,
                   pn, use_pn, cos_min, lab, clab, use_lab, n_out, mean_out, m2_out):
@@ -184,6 +191,12 @@ def _kernel(name: str):
             mean_out[i] = mean
             m2_out[i] = m2
 
+    return cylinders
+
+
+def _spheres_kernel(numba):
+    """Count, mean and co-moment matrix of the points in each core's open ball (compiled)."""
+
     @numba.njit(parallel=True, cache=True, nogil=True)
     def spheres(P, start, x0, y0, cell, ny, core, rad, margin, n_out, mean_out, cov_out):
         # points at distance < rad (strict, like the KD-tree bound this replaced): count, mean,
@@ -246,8 +259,7 @@ def _kernel(name: str):
             cov_out[i, 0, 2] = cov_out[i, 2, 0] = cxz
             cov_out[i, 1, 2] = cov_out[i, 2, 1] = cyz
 
-    _KERNELS.update(cylinders=cylinders, spheres=spheres)
-    return _KERNELS[name]
+    return spheres
 
 
 def _as_int_labels(*arrays):
