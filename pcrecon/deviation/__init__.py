@@ -6,6 +6,9 @@ Stages, in the order the workflow runs them:
 - :mod:`~pcrecon.deviation.registration` coarse (4PCS+LCP, FPFH+RANSAC) and fine (3D-NDT, ICP)
 - :mod:`~pcrecon.deviation.extract`      keep scan points in cells occupied by the design
 - :mod:`~pcrecon.deviation.m3c2`         M3C2 (Lague et al. 2013), compiled grid walk (numba)
-- :mod:`~pcrecon.deviation.members`      per-member statistics and rigid per-member fits
+- :mod:`~pcrecon.deviation.members`      per-member statistics and statuses (stages over a MemberScene)
+- :mod:`~pcrecon.deviation.member_fit`   the rigid fit of one member (start: ``member_search``,
+  point-to-surface terms: ``member_outline``)
+- :mod:`~pcrecon.deviation.visibility`   scanner stations (estimated) and rays through design faces
 - :mod:`~pcrecon.deviation.report`       heat map, histogram, HTML, CSV/JSON, coloured clouds, IFC, BCF
 """

@@ -4,9 +4,10 @@ Seed 003 stops at a coloured cloud; site QA needs per-member numbers.  For every
 design element we collect the scan points assigned to it (nearest design
 surface within ``max_dist``), its coverage (share of its design samples with a
 scan point nearby), the statistics of the M3C2 distances of those points, and a
-rigid fit of the points onto the member's own design surfaces (Gauss-Newton, 6
-degrees of freedom about the member centroid, Tukey weights, shrinking
-correspondence distances).  The fit is point-to-plane inside a design face and
+rigid fit of the points onto the member's own design surfaces
+(:func:`pcrecon.deviation.member_fit.fit_member`: Gauss-Newton, 6 degrees of freedom
+about the member centroid, Tukey weights, shrinking correspondence distances, from a
+grid search of the translation, :mod:`pcrecon.deviation.member_search`).  The fit is point-to-plane inside a design face and
 point-to-surface beyond its outline: the underside of a flat bar moved across its
 width overhangs its design edge, and that overhang (not another member's face in
 line with it) measures the move, once the scan holds the face from both sides.
@@ -27,6 +28,12 @@ With the scanner of every point known, a move the fit cannot see (within the pla
 of the visible faces, its evidence hidden) is still flagged when scanner rays pass
 through the design faces where a member within tolerance would have stopped them
 (:mod:`pcrecon.deviation.visibility`).
+
+Stages of :func:`member_deviations`, each a function of the frozen :class:`MemberScene`: the
+first fits on the nearest-design assignment (:func:`_fit_of`), the reassignment to the fitted
+surfaces (:func:`_reassign`), the clutter left out (:func:`_drop_clutter`), M3C2 on the final
+assignment (:func:`_final_distances`), then each member's answer (:func:`_member_answer`,
+:func:`_flags`) and the scanner-ray evidence (:func:`_with_see_through`).
 """
 
 from __future__ import annotations
