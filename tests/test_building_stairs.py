@@ -178,6 +178,9 @@ def test_the_stair_space_spans_both_storeys_in_the_ifc(stair_building, tmp_path)
     t = next(r for r in truth.rooms if r.id == truth.stairs[0].room)
     # the stair space: lower floor to the upper storey's ceiling (the truth's stair shaft)
     assert room.storey == 0 and abs(room.floor - t.floor) < 0.01 and abs(room.ceiling - t.ceiling) < 0.01
+    if room.model is not None:  # a room that held the flight: its body reaches up through the well
+        z = np.asarray(room.model.solid.vertices)[:, 2]
+        assert abs(z.max() - t.ceiling) < 0.01 and abs(z.min() - t.floor) < 0.01
     f = ifcopenshell.open(str(write_ifc(tmp_path / "m.ifc", res, timestamp=1700000000)))
     sp = next(x for x in f.by_type("IfcSpace") if x.Name == room.name)
     ceil = [b for b in sp.BoundedBy if b.Description == "ceiling"]

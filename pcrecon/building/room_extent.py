@@ -293,10 +293,24 @@ def _new_faces(model, F, M, P: np.ndarray, z0: float, z1: float, p: dict, open_e
     return out, drop
 
 
-def _grown_model(m, fp: np.ndarray, M, z0: float, z1: float, faces: tuple, openings: tuple):
-    """``m`` with its solid grown over the footprint ``fp`` ((k, 2), counter-clockwise)
-    beyond the old footprint ``M`` (shapely) from ``z0`` to ``z1``; corners, levels and
-    the wireframe derived from the new solid, ``faces``/``openings`` as given."""
+def grow_model(m, pieces: list, clip=None, faces: tuple | None = None, openings: tuple | None = None):
+    """``m`` (a room's :class:`~pcrecon.model.BuildingModel`) with its interior solid grown.
+
+    Parameters
+    ----------
+    pieces : list of (shapely Polygon, z0, z1)
+        Plan parts extruded from ``z0`` to ``z1`` and united with the solid.  They must
+        overlap the solid where they meet it (a millimetre is enough): touching operands
+        of a manifold3d union stay apart as an internal double face.
+    clip : shapely Polygon or None
+        The grown solid is cut to this footprint (all heights).
+    faces, openings : the model's wall faces and openings after the change (default: as they are)
+
+    Returns
+    -------
+    The model with the new solid, and corners, levels and wireframe derived from it
+    again (so the space's body and quantities agree); None when nothing is left.
+    """
     import manifold3d as m3d
     from shapely.geometry import Polygon
 
@@ -306,19 +320,20 @@ def _grown_model(m, fp: np.ndarray, M, z0: float, z1: float, faces: tuple, openi
     from pcrecon.model import Mesh
     from pcrecon.synth.scene import manifold_to_mesh
 
+    faces = m.wall_faces if faces is None else faces
+    openings = m.openings if openings is None else openings
     v, f = np.asarray(m.solid.vertices, float), np.asarray(m.solid.faces)
-    old = m3d.Manifold(m3d.Mesh64(vert_properties=np.ascontiguousarray(v),
-                                  tri_verts=np.ascontiguousarray(f, dtype=np.uint64)))
-    F = Polygon(fp).buffer(0)
-    # The added part overlaps the old solid by a millimetre: touching operands of a
-    # manifold3d union stay apart (an internal double face), overlapping ones merge.
-    added = F.difference(M).buffer(1e-3, join_style=2).intersection(F)
-    pieces = [old]
-    for g in getattr(added, "geoms", [added]):
-        if g.geom_type == "Polygon" and g.area > 1e-6:
-            pieces.append(prism(_ccw(Polygon(g.exterior)).exterior.coords[:-1], z0, z1))
-    lo, hi = float(v[:, 2].min()) - 1.0, float(v[:, 2].max()) + 1.0
-    solid = m3d.Manifold.batch_boolean(pieces, m3d.OpType.Add) ^ prism(np.asarray(_ccw(F).exterior.coords)[:-1], lo, hi)
+    parts = [m3d.Manifold(m3d.Mesh64(vert_properties=np.ascontiguousarray(v),
+                                     tri_verts=np.ascontiguousarray(f, dtype=np.uint64)))]
+    for poly, z0, z1 in pieces:
+        for g in getattr(poly, "geoms", [poly]):
+            if g.geom_type == "Polygon" and g.area > 1e-6 and z1 > z0:
+                parts.append(prism(np.asarray(_ccw(Polygon(g.exterior)).exterior.coords)[:-1], z0, z1))
+    solid = m3d.Manifold.batch_boolean(parts, m3d.OpType.Add)
+    if clip is not None:
+        lo = min(float(v[:, 2].min()), *(z0 for _, z0, _ in pieces)) - 1.0
+        hi = max(float(v[:, 2].max()), *(z1 for _, _, z1 in pieces)) + 1.0
+        solid = solid ^ prism(np.asarray(_ccw(clip).exterior.coords)[:-1], lo, hi)
     sv, sf = manifold_to_mesh(solid)
     mesh = Mesh(sv, sf)
     if not len(sf) or mesh.volume <= 0:
@@ -392,7 +407,10 @@ def extend_room(room, split, label: int, P: np.ndarray, params: dict | None = No
     fp = _outline_on_lines(ring, lines, p)
     fp = fp if polygon_area(fp) > 0 else fp[::-1]
     faces, openings = tuple(kept) + tuple(new), tuple(m.openings[k] for k in keep)
-    grown = _grown_model(replace(m, stats=stats), np.asarray(fp)[:, :2], M, float(room.floor), z1, faces, openings)
+    F = Polygon(np.asarray(fp)[:, :2]).buffer(0)
+    # (the added part overlaps the old solid by a millimetre, see grow_model)
+    added = F.difference(M).buffer(1e-3, join_style=2).intersection(F)
+    grown = grow_model(replace(m, stats=stats), [(added, float(room.floor), z1)], F, faces, openings)
     if grown is None:
         return room, None
     model = grown

@@ -34,9 +34,10 @@ cuts a stair room where its steps stand in the wall band):
 
 :func:`with_stairs` adds them to a :class:`~pcrecon.building.model.Building`:
 each well becomes a hole of its upper floor slab; the rooms holding the flight
-and above the well are named on the stair, and where no room of the lower storey
-holds the flight, the well becomes a stair space of its own, from the lower floor
-to the upper storey's ceiling (spanning both storeys).
+and above the well are named on the stair.  The room of the lower storey that holds
+the flight reaches up through the well to the upper storey's ceiling (its solid
+grown over the well, so the space spans both storeys); where no room holds it, the
+well becomes a stair space of its own, from the lower floor to that ceiling.
 
 Only straight flights in a rectangular well are looked for; a well whose flight
 cannot be decided gives a note, never a guessed stair.
@@ -537,6 +538,32 @@ def _covering(footprint: np.ndarray, wells: Sequence) -> np.ndarray:
     return ring if polygon_area(ring) > 0 else ring[::-1].copy()
 
 
+def _through_well(room, stair, ceiling: float):
+    """``room`` (holding ``stair``'s flight) grown up through the well to ``ceiling``: its solid
+    united with the well's part of its footprint from its floor up (a stair space spans both
+    storeys), its ceiling the upper one.  Returns (room, note or None)."""
+    from dataclasses import replace
+
+    from shapely.geometry import Polygon
+
+    from pcrecon.building.room_extent import grow_model
+
+    if ceiling <= room.ceiling + 0.05:
+        return room, None
+    fp = Polygon(np.asarray(room.footprint)[:, :2]).buffer(0)
+    shaft = fp.intersection(Polygon(np.asarray(stair.well)[:, :2]).buffer(0))
+    if shaft.area < 0.1 * Polygon(np.asarray(stair.well)[:, :2]).area:
+        return room, None
+    model = room.model
+    if model is not None and len(np.asarray(model.solid.faces)):
+        model = grow_model(model, [(shaft, float(room.floor), ceiling)], fp)
+        if model is None:
+            return room, None
+    note = (f"room {room.name}: holds the flight of stair {stair.id} and reaches up through its well "
+            f"({shaft.area:.1f} m^2) to the ceiling of storey {stair.storey_to} at {ceiling:.3f} m")
+    return replace(room, ceiling=ceiling, model=model), note
+
+
 def _well_spaces(building, stairs, levels):
     """A stair space for each stair whose flight no room of its lower storey holds: the well, from the
     lower floor to the upper storey's ceiling, spanning both storeys (the room split cuts a stair room
@@ -548,11 +575,15 @@ def _well_spaces(building, stairs, levels):
 
     rooms, storeys, out, notes = list(building.rooms), list(building.storeys), [], []
     for s in stairs:
-        if s.room >= 0:
-            out.append(s)
-            continue
         up = levels[s.storey_to]
         ceiling = max(up.ceilings, default=up.elevation + (up.elevation - s.bottom))
+        if s.room >= 0:
+            # the room holding the flight reaches up through the well to the upper storey's ceiling
+            out.append(s)
+            k = next(i for i, r in enumerate(rooms) if r.id == s.room)
+            rooms[k], note = _through_well(rooms[k], s, float(ceiling))
+            notes += [note] if note else []
+            continue
         k = s.storey_from
         name = f"{k:02d}.{sum(1 for r in rooms if r.storey == k) + 1:02d}"
         rid = max((r.id for r in rooms), default=-1) + 1
@@ -562,7 +593,7 @@ def _well_spaces(building, stairs, levels):
         out.append(replace(s, room=rid))
         notes.append(f"room {name}: the stair well of stair {s.id} (no room of storey {k} held its flight), "
                      f"from the floor at {s.bottom:.3f} m to the ceiling of storey {s.storey_to} at {ceiling:.3f} m")
-    if len(rooms) == len(building.rooms):
+    if all(a is b for a, b in zip(rooms, building.rooms)) and len(rooms) == len(building.rooms):
         return building, stairs, notes
     return replace(building, rooms=tuple(rooms), storeys=tuple(storeys)), tuple(out), notes
 
