@@ -4,8 +4,9 @@ The CLI turns SIGINT and SIGTERM into exceptions of its main thread
 (:mod:`pcrecon.cli`), so every ``finally`` block removes its temporaries and the
 run ends with one line.  Ctrl-C in a terminal reaches the whole process group,
 though: a worker process that gets it too prints its own KeyboardInterrupt
-traceback.  Processes started inside :func:`children_ignore_sigint` ignore
-SIGINT and are shut down by their parent instead.
+traceback.  Worker processes forked by a fork server started with SIGINT ignored
+(:func:`forkserver_ignoring_sigint`) ignore it too and are shut down by their
+parent instead.
 """
 
 from __future__ import annotations
@@ -16,21 +17,29 @@ import threading
 from typing import Iterator
 
 
-@contextlib.contextmanager
-def children_ignore_sigint() -> Iterator[None]:
-    """Start worker processes inside: they ignore Ctrl-C, their parent handles it.
+def forkserver_ignoring_sigint(ctx) -> None:
+    """Start ``ctx``'s fork server (a ``multiprocessing`` "forkserver" context) so that
+    every worker it forks ignores Ctrl-C; their parent handles it and shuts them down.
 
-    Only an *ignored* disposition survives exec (a blocked mask does not: Python's
-    process spawning resets it), so SIGINT is ignored by this process too while the
-    workers start: a Ctrl-C in that window (a few seconds) is lost and must be
-    repeated.  SIGTERM is untouched.
+    Ctrl-C in a terminal reaches the whole process group, and a worker that gets it
+    prints its own KeyboardInterrupt traceback.  Only an *ignored* disposition
+    survives exec (a handler is reset, and Python's process spawning clears a blocked
+    mask), and a Python started with SIGINT ignored keeps it ignored; the fork server
+    restores that disposition in every process it forks.  So SIGINT is ignored here
+    only while the fork server's process is spawned (milliseconds: a Ctrl-C in that
+    window is lost), not while the workers start and register (seconds, during which
+    a Ctrl-C now stops the run).  A fork server already running is left as it is.
     """
+    from multiprocessing import forkserver
+
+    if ctx.get_start_method() != "forkserver":
+        raise ValueError(f"a forkserver context is needed, got {ctx.get_start_method()!r}")
     if threading.current_thread() is not threading.main_thread():
-        yield
+        forkserver.ensure_running()
         return
     old = signal.signal(signal.SIGINT, signal.SIG_IGN)
     try:
-        yield
+        forkserver.ensure_running()
     finally:
         signal.signal(signal.SIGINT, old)
 

@@ -12,23 +12,15 @@ traceback), 1 unexpected internal error, 130 interrupted (SIGINT), 143 terminate
 
 from __future__ import annotations
 
+# (the start-up's signal handlers are installed first of all by pcrecon/__init__.py)
 import argparse
 import importlib
 import os
 import sys
 from typing import Sequence
 
-if sys.argv and (sys.argv[0] == "-m" or os.path.basename(sys.argv[0]) == "pcrecon-ifc"):
-    # started as the command (``python -m pcrecon.cli``, ``pcrecon-ifc``), not imported:
-    # until main installs its handlers there is nothing to clean up, so a signal
-    # during start-up ends the process quietly with the usual codes
-    import signal as _signal
-
-    _signal.signal(_signal.SIGINT, lambda *_: os._exit(130))
-    _signal.signal(_signal.SIGTERM, lambda *_: os._exit(143))
-
-from pcrecon import __version__  # noqa: E402
-from pcrecon.errors import PcreconError  # noqa: E402
+from pcrecon import __version__
+from pcrecon.errors import PcreconError
 
 #: subcommand -> (module, one-line help). Order is the order shown in --help.
 COMMANDS: dict[str, tuple[str, str]] = {

@@ -71,7 +71,8 @@ def run_chunks(tasks: Sequence[tuple], executor: str = "local", scheduler: str |
     try:
         with dask.config.set({"distributed.worker.daemon": False,
                               "distributed.admin.tick.limit": "30s",
-                              "distributed.logging.distributed": "error"}):
+                              "distributed.logging.distributed": "error",
+                              "distributed.worker.multiprocessing-method": "forkserver"}):
             if scheduler is not None:
                 _probe(scheduler)
                 try:
@@ -83,12 +84,17 @@ def run_chunks(tasks: Sequence[tuple], executor: str = "local", scheduler: str |
                         "--scheduler to use a local cluster") from exc
             else:
                 try:
-                    from pcrecon.signals import children_ignore_sigint
+                    if processes:
+                        # workers forked by a fork server that ignores Ctrl-C (this process
+                        # shuts them down); this process keeps handling it while they start
+                        from distributed.utils import get_mp_context
 
-                    with children_ignore_sigint():  # (Ctrl-C: this process shuts the workers down)
-                        cluster = LocalCluster(n_workers=workers, threads_per_worker=1,
-                                               processes=processes, dashboard_address=":0",
-                                               silence_logs=50)
+                        from pcrecon.signals import forkserver_ignoring_sigint
+
+                        forkserver_ignoring_sigint(get_mp_context())
+                    cluster = LocalCluster(n_workers=workers, threads_per_worker=1,
+                                           processes=processes, dashboard_address=":0",
+                                           silence_logs=50)
                 except Exception as exc:  # workers that cannot start (spawn guard, limits)
                     raise ClusterError(
                         f"cannot start a local Dask cluster of {workers} "
@@ -120,6 +126,15 @@ def run_chunks(tasks: Sequence[tuple], executor: str = "local", scheduler: str |
                 return out
             finally:
                 client.close()
+    except KeyboardInterrupt:
+        # Ctrl-C / SIGTERM while chunks are scattered: the pending transfers end with
+        # "Task exception was never retrieved" tracebacks logged by asyncio in the
+        # cluster's event loop as the cluster closes; the interruption is reported
+        # by the caller in one line
+        import logging
+
+        logging.getLogger("asyncio").setLevel(logging.CRITICAL)
+        raise
     finally:
         if cluster is not None:
             cluster.close()
