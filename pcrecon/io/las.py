@@ -258,6 +258,17 @@ def read_xyz(path: Path) -> PointCloud:
     header directly (:func:`_plain_header`).  LAZ is decoded with lazrs on all
     cores and, for LAS 1.4 point formats 6-10 (layered chunks), only the X, Y
     and Z layers are decompressed.
+
+    Damage confined to the other fields' layers of a LAZ file is therefore not
+    seen here, and deliberately so: the header, the chunk table and every chunk's
+    coordinates are checked (:func:`pcrecon.io.validate.las_header`,
+    :func:`~pcrecon.io.validate.check_las_points`), and nothing read here depends
+    on the unread bytes (LAZ compresses each layer on its own: a damaged
+    intensity layer cannot change a decoded coordinate), so the result is the one
+    an undamaged file gives.  Every reader of all fields (:func:`read`, the chunk
+    streams) decodes those layers and refuses the file, with a message that says
+    the coordinates are intact and that build accepts it.  Decoding every layer
+    here only to check it would cost what the fast path saves.
     """
     facts = las_header(path)  # the same checks (and messages) as every other LAS reader
     plain = _plain_header(path)
@@ -381,9 +392,35 @@ def iter_xyz(path: Path, chunk_size: int) -> Iterator[tuple[np.ndarray, np.ndarr
 def _unreadable(path: Path, exc: Exception) -> CorruptFile:
     why = _why(exc)
     if "fill whole buffer" in why or "unexpected end" in why.lower() or "eof" in why.lower():
+        if _xyz_layers_decode(path):
+            # (the coordinate fast path of build decodes only these layers: say so, so that
+            # "build accepts it, info refuses it" is not a contradiction to the user)
+            return CorruptFile(f"{path}: damaged LAZ: the X, Y and Z layers decode but the other fields "
+                               f"(intensity, classification, times...) do not ({why}); build, which reads "
+                               "only X, Y and Z, accepts this file, commands that read every field refuse "
+                               "it; rewrite it from its source")
         return CorruptFile(f"{path}: truncated or damaged LAZ: the compressed point data do not decode "
                            f"into the points the header announces ({why})")
     return CorruptFile(f"{path}: not a readable LAS/LAZ file ({why})")
+
+
+def _xyz_layers_decode(path: Path) -> bool:
+    """True when a LAZ file of layered chunks (point formats 6-10) decodes in X, Y, Z alone.
+
+    Asked only after a full decode failed (the cost of one coordinate pass), to tell
+    damage confined to the other fields' layers (which build's fast path never reads)
+    from damage to the coordinates.
+    """
+    import laspy
+
+    try:
+        with laspy.open(str(path)) as reader:
+            if not reader.header.are_points_compressed or reader.header.point_format.id < 6:
+                return False
+        read_xyz(path)
+    except Exception:  # any failure: the coordinates are damaged too
+        return False
+    return True
 
 
 def _why(exc: Exception) -> str:
