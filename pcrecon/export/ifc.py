@@ -30,9 +30,11 @@ Conventions (checked against Bonsai's ``project0-openings.ifc`` and ArchiCAD's
   (IFC4) or ePSet_MapConversion / ePSet_ProjectedCRS on the IfcProject (IFC2X3).  Without a
   CRS the model is a local engineering frame: the offset is recorded in ``Pcrecon_LocalFrame``
   on the IfcSite, and no map conversion is written.
-* Deterministic: GlobalIds from what each element is (:func:`_Writer.wall_key` and friends:
-  storey, role, position rounded to ``GUID_TOLERANCE``) and the building's identity, never from
-  run options or creation order; the time stamp from :func:`pcrecon.export.ifc_kernel.epoch`.
+* Deterministic: GlobalIds from what each element is (:meth:`_Writer.wall_keys_of` and friends:
+  storey, role, direction, ordinal among similar elements by position, clustered at
+  ``GUID_TOLERANCE``; openings by their wall and their ordinal along it) and the building's
+  identity, never from run options or creation order; the time stamp from
+  :func:`pcrecon.export.ifc_kernel.epoch`.
 """
 
 from __future__ import annotations
@@ -45,7 +47,8 @@ import numpy as np
 from pcrecon.errors import IfcError, InvalidParameter
 from pcrecon.io.atomic import atomic_path
 from pcrecon.export.ifc_geometry import GeometryMixin
-from pcrecon.export.ifc_kernel import Kernel, epoch, identity, rounded
+from pcrecon.export.ifc_kernel import (Kernel, direction_label, epoch, frame_angle, identity, rank_labels,
+                                       rounded)
 from pcrecon.export.ifc_layout import Layout, WallPlan, level_area, plan_layout, polygon_area
 
 SCHEMAS = ("IFC4", "IFC2X3")
@@ -53,13 +56,16 @@ _FAR = 100.0  # metres: local coordinates beyond this are shifted towards the or
 #: metres: positions in GlobalId keys are rounded to this, the survey's tolerance (LOD 200 /
 #: USIBD LOA20 is +-15..50 mm): a re-survey moves a wall by millimetres, never by this much
 GUID_TOLERANCE = 0.05
-#: metres: the building's extent in its identity is rounded this coarsely, so that a re-survey
-#: of the same building keeps it and a different building does not
-IDENTITY_GRID = 1.0
+#: metres: the plan centre of the building in its identity is rounded this coarsely, so that a
+#: re-survey keeps it (a centre that moves by d crosses a cell boundary with chance ~2 d / 10 m
+#: per axis: 0.2 % for 1 cm) and a building elsewhere does not.  (The extent's six bounds on a
+#: 1 m grid and the area on a 2 m^2 grid, before, changed every id of ~1 run in 6.)
+IDENTITY_GRID = 10.0
 #: degrees: wall orientation sectors in GlobalId keys
 ANGLE_SECTOR = 10.0
-#: m^2: the floor area in the identity is rounded to this (two rooms with one bounding box differ)
-AREA_GRID = 2.0
+#: the floor area and the height of the model in the identity, in bins of this ratio (two rooms
+#: at one place differ; a value that changes by 1 % crosses a bin boundary with chance ~1/17)
+AREA_BIN_RATIO = 2.0 ** 0.25
 _STOREY_WORDS = {-2: "Second basement", -1: "Basement", 0: "Ground floor", 1: "First floor",
                  2: "Second floor", 3: "Third floor"}
 #: surface style (name, RGB, transparency) and presentation layer of each class
@@ -189,10 +195,12 @@ class _Writer(GeometryMixin):
         self.shift = np.where(far, centre, 0.0)
         self.shift[2] = float(base) - float(opts["datum"])
         lo, hi = allp.min(0) + self.offset, allp.max(0) + self.offset
-        # the building's identity: its CRS, names, extent and floor area (coarsely rounded, so
-        # that a re-survey keeps it); every GlobalId is of it and of what the element is
+        # the building's identity: its CRS, names, plan centre, floor area and height (coarsely
+        # rounded, so that a re-survey keeps it); every GlobalId is of it and of what the element is
         ident = identity("pcrecon building", opts["crs"], opts["project_name"], opts["building_name"],
-                         rounded(lo, IDENTITY_GRID), rounded(hi, IDENTITY_GRID), rounded([area], AREA_GRID))
+                         rounded(0.5 * (lo + hi)[:2], IDENTITY_GRID),
+                         round(math.log(max(area, 1.0)) / math.log(AREA_BIN_RATIO)),
+                         round(math.log(max(hi[2] - lo[2], 0.1)) / math.log(AREA_BIN_RATIO)))
         self.k = Kernel(self.schema, ident, opts["epoch"], file_name=opts["file_name"], author=opts["author"],
                         organization=opts["organization"])
         self.f = self.k.f
@@ -200,23 +208,49 @@ class _Writer(GeometryMixin):
         self.root, self.aggregate, self.contain = self.k.root, self.k.aggregate, self.k.contain
         self.assign_type, self.qto, self.pset = self.k.assign_type, self.k.qto, self.k.pset
 
-    # ---- keys: what an element is, in global coordinates rounded to the survey's tolerance ----
+    # ---- keys: what an element is, and its ordinal among similar ones by position ----------
     def gkey(self, p) -> str:
         return rounded(np.asarray(p, float).reshape(-1)[:3] + self.offset, GUID_TOLERANCE)
 
-    def wall_key(self, face, k) -> str:
-        c = np.asarray(face.corners, float)
-        n = np.asarray(face.normal, float)
-        sector = int(round(math.degrees(math.atan2(n[1], n[0])) / ANGLE_SECTOR)) % int(360 / ANGLE_SECTOR)
-        # the plan mid-point of its room face: its heights follow the floor and ceiling levels,
-        # which a re-survey moves more than the wall (the storey says which level it is on)
-        mid = 0.5 * (c.min(0) + c.max(0)) + self.offset
-        return self.k.unique(f"wall|s{k}|{rounded(mid[:2], GUID_TOLERANCE)}|a{sector}")
+    def wall_keys_of(self, walls, faces) -> dict:
+        """{face id: key} of every wall: its storey, the right angle of the building frame it
+        faces (:func:`~pcrecon.export.ifc_kernel.direction_label`), and its ordinal among the
+        walls of that storey and direction: first by the offset of its plane along its normal,
+        then (walls in one plane) along the wall, then (pieces above one another, beside a stair)
+        by height (:func:`~pcrecon.export.ifc_kernel.rank_labels`, clustered at ``GUID_TOLERANCE``).  The plan mid-point of its room face is the position:
+        its heights follow the floor and ceiling levels, which a re-survey moves more than the wall.
+        No grid: a wall that moves by less than the tolerance keeps its key wherever it lies."""
+        theta0 = frame_angle([faces[wp.face_id].normal for wp in walls])
+        groups: dict = {}
+        for wp in walls:
+            face = faces[wp.face_id]
+            n = np.asarray(face.normal, float)
+            c = np.asarray(face.corners, float)
+            mid = 0.5 * (c.min(0) + c.max(0))
+            k = self.layout.storey_of(wp.origin[2])
+            label = direction_label(n, theta0, ANGLE_SECTOR)
+            # the frame's axes for that direction: offset along the normal, position along the wall
+            a = theta0 + (math.radians(90.0 * int(label[1:])) if label[0] == "d" else math.atan2(n[1], n[0]))
+            u, t = np.array([math.cos(a), math.sin(a)]), np.array([-math.sin(a), math.cos(a)])
+            groups.setdefault((k, label), []).append((wp.face_id, (float(mid[:2] @ u), float(mid[:2] @ t),
+                                                                  float(mid[2]))))
+        keys = {}
+        for (k, label), items in sorted(groups.items()):
+            for (fid, _), r in zip(items, rank_labels([xy for _, xy in items], GUID_TOLERANCE)):
+                keys[fid] = self.k.unique(f"wall|s{k}|{label}|{r}")
+        return keys
 
     def level_key(self, role, level, z) -> str:
-        c = _centroid(level.polygons)
-        c[2] = z
-        return self.k.unique(f"{role}|{self.gkey(c)}")
+        """Key of a slab, covering or stair on ``level``: its role and the level's ordinal among
+        the model's levels of its kind (floors, ceilings) by elevation, then (levels at one
+        height) by plan position."""
+        if not hasattr(self, "_level_labels"):
+            self._level_labels = {}
+            for kind in sorted({v.kind for v in self.model.levels}):
+                lv = [v for v in self.model.levels if v.kind == kind]
+                pos = [[v.elevation, *_centroid(v.polygons)[:2]] for v in lv]
+                self._level_labels.update({id(v): r for v, r in zip(lv, rank_labels(pos, GUID_TOLERANCE))})
+        return self.k.unique(f"{role}|{self._level_labels.get(id(level), self.gkey(_centroid(level.polygons)))}")
 
     # ---- presentation ---------------------------------------------------------------------
     def present(self, kind, rep):
@@ -424,9 +458,10 @@ class _Writer(GeometryMixin):
         faces = {fc.id: fc for fc in self.model.wall_faces}
         by_storey: dict[int, list] = {}
         by_type: dict[float, list] = {}
+        keys = self.wall_keys_of(self.layout.walls, faces)
         for wp in self.layout.walls:
             k = self.layout.storey_of(wp.origin[2])
-            key = self.wall_key(faces[wp.face_id], k)
+            key = keys[wp.face_id]
             w = self.root(cls, key, name=f"Wall {wp.face_id}")
             w.Description = f"behind interior face {wp.face_id}"
             by_storey.setdefault(k, []).append(w)
@@ -518,13 +553,22 @@ class _Writer(GeometryMixin):
         counters = {"door": 0, "window": 0}
         mats = {"door": ("Door (material not surveyed)", "wood"), "window": ("Window (material not surveyed)", "glass")}
         by_kind: dict[str, list] = {"door": [], "window": []}
+        # key of a door or window: the wall it fills an opening of, and its ordinal along that
+        # wall (then by sill height), clustered at the survey's tolerance (no grid: see walls)
+        on_wall: dict[int, list] = {}
+        for plan in self.layout.openings:
+            c = plan.cuts[0]
+            on_wall.setdefault(plan.wall, []).append((plan.index, (0.5 * (c[1] + c[2]), c[3])))
+        ordinal = {}
+        for fid, items in on_wall.items():
+            ordinal.update(zip([i for i, _ in items], rank_labels([p for _, p in items], GUID_TOLERANCE)))
         for plan in self.layout.openings:
             o = m.openings[plan.index]
             counters[o.kind] += 1
             label = f"{o.kind.capitalize()} {counters[o.kind]}"
             primary = None
             base = np.asarray(o.corners, float)
-            okey = self.k.unique(f"{o.kind}|{self.gkey(base.min(0))}")
+            okey = self.k.unique(f"{o.kind}|{self.wall_keys.get(plan.wall, plan.wall)}|{ordinal[plan.index]}")
             for part, (face_id, u0, u1, z0, z1, area) in enumerate(plan.cuts):
                 wp, wall = self.wall_plans[face_id], self.wall_entities[face_id]
                 w, h, t = u1 - u0, z1 - z0, wp.thickness
@@ -791,7 +835,7 @@ class _Writer(GeometryMixin):
                         holes.append(rect)
                         fills.append((self.fillers.get(plan.index), rect[::-1]))
             origin = self.storey_rel(start, 0)
-            where = self.gkey(start)
+            where = "face"  # (a second boundary of the element is told apart by its ordinal)
             boundary(element, origin, ydir, xdir, [(0.0, 0.0), (length, 0.0), (length, -h), (0.0, -h)], holes,
                      what, where)
             for filler, rect in fills:
@@ -816,8 +860,7 @@ class _Writer(GeometryMixin):
                 sign = -1.0 if down else 1.0
                 to2 = lambda q: [(float(a), sign * float(b)) for a, b in self.local(q)[:, :2]]
                 boundary(element, origin, (0.0, 0.0, -1.0 if down else 1.0), (1.0, 0.0, 0.0), to2(p),
-                         [to2(hh) for hh in inner], "floor" if down else "ceiling",
-                         self.gkey(_centroid([p])))
+                         [to2(hh) for hh in inner], "floor" if down else "ceiling", "face")
 
 def _inside(q, poly) -> bool:
     """Even-odd point-in-polygon test in XY."""

@@ -43,7 +43,7 @@ from pcrecon.errors import IfcError
 from pcrecon.export.building_layout import axis_frame, opening_span, wall_bodies
 from pcrecon.export.ifc import _NOT_SURVEYED, ANGLE_SECTOR, GUID_TOLERANCE, _Writer
 from pcrecon.export.ifc import _inside, storey_name
-from pcrecon.export.ifc_kernel import rounded
+from pcrecon.export.ifc_kernel import direction_label, frame_angle, rank_labels, rounded
 
 #: name of pcrecon's evidence property set (vendor prefix: ``Pset_`` is buildingSMART's)
 EVIDENCE = "Pcrecon_Evidence"
@@ -112,6 +112,36 @@ class _BuildingWriter(_Writer):
         p = np.asarray(p, float).reshape(-1)
         return rounded(p + self.offset[: len(p)], GUID_TOLERANCE)
 
+    # ---- keys: ordinals among similar elements by position (see _Writer.wall_keys_of) ------------
+    def frame(self):
+        """(theta0, u, t): the building's plan orientation and its two unit axes."""
+        if not hasattr(self, "_frame"):
+            th = frame_angle([(math.cos(w.angle), math.sin(w.angle), 0.0) for w in self.b.walls])
+            self._frame = (th, np.array([math.cos(th), math.sin(th)]), np.array([-math.sin(th), math.cos(th)]))
+        return self._frame
+
+    def ranked(self, groups: dict, prefix) -> dict:
+        """{item: key} for ``groups`` {group key: [(item, coords)]}: ``prefix(group)|ordinal``."""
+        keys = {}
+        for g, items in sorted(groups.items(), key=lambda kv: str(kv[0])):
+            for (item, _), r in zip(items, rank_labels([c for _, c in items], GUID_TOLERANCE)):
+                keys[item] = self.k.unique(f"{prefix(g)}|{r}")
+        return keys
+
+    def wall_keys_of(self) -> dict:
+        """{wall id: key}: storey, axis direction in the building frame (a wall's axis has no
+        side: d0/d1, or a 10-degree sector mod 180), ordinal by offset across its axis, then along it."""
+        th, u, t = self.frame()
+        groups: dict = {}
+        for w in self.b.walls:
+            a, d, n, L = self.wall_frame(w)
+            lab = direction_label((math.cos(w.angle), math.sin(w.angle)), th, ANGLE_SECTOR)
+            lab = f"d{int(lab[1:]) % 2}" if lab[0] == "d" else f"o{int(lab[1:]) % int(180 / ANGLE_SECTOR)}"
+            mid = a + 0.5 * L * d
+            across, along = (t, u) if lab == "d0" else (u, t)
+            groups.setdefault((w.storey, lab), []).append((w.id, (float(mid @ across), float(mid @ along))))
+        return self.ranked(groups, lambda g: f"wall|s{g[0]}|{g[1]}")
+
     # ---- spatial structure ------------------------------------------------------------------------
     def spatial(self):
         self.site_and_building()
@@ -121,9 +151,14 @@ class _BuildingWriter(_Writer):
 
     def spaces(self):
         self.space_entities = {}
-        for r in self.b.rooms:
+        _, u, t = self.frame()
+        groups: dict = {}
+        for i, r in enumerate(self.b.rooms):
             c = np.asarray(r.footprint, float).mean(0)
-            key = self.k.unique(f"space|s{r.storey}|{self.gkey(c)}")
+            groups.setdefault(r.storey, []).append((i, (float(c @ u), float(c @ t))))
+        keys = self.ranked(groups, lambda k: f"space|s{k}")
+        for i, r in enumerate(self.b.rooms):
+            key = keys[i]
             sp = self.new_space(key, r.name,
                                 f"Room {r.name}" + (" (partially observed)" if r.observed == "partial" else ""))
             st = self.storeys[r.storey]
@@ -176,10 +211,9 @@ class _BuildingWriter(_Writer):
             return
         types = self._wall_types()
         by_storey, by_type = {}, {}
+        self.wall_keys = keys = self.wall_keys_of()
         for w in self.b.walls:
-            a, d, n, L = self.wall_frame(w)
-            sector = int(round(math.degrees(w.angle) / ANGLE_SECTOR)) % int(180 / ANGLE_SECTOR)
-            key = self.k.unique(f"wall|s{w.storey}|{self.gkey(a + 0.5 * L * d)}|a{sector}")
+            key = keys[w.id]
             e = self.root(cls, key, name=f"Wall {w.id}")
             e.Description = "exterior wall" if OUTSIDE in w.rooms else "partition"
             self.wall_entities[w.id] = e
@@ -260,13 +294,21 @@ class _BuildingWriter(_Writer):
         mats = {"door": ("Door (material not surveyed)", "wood"), "window": ("Window (material not surveyed)", "glass")}
         by_kind = {"door": [], "window": []}
         counters = {"door": 0, "window": 0}
-        for o in self.b.openings:
+        # a door or window: its wall and its ordinal along it (then by sill height)
+        on_wall: dict = {}
+        for i, o in enumerate(self.b.openings):
+            u0, u1, z0, z1 = self.opening_rect(o)
+            on_wall.setdefault(o.wall, []).append((i, (0.5 * (u0 + u1), z0)))
+        ordinal = {}
+        for wid, items in on_wall.items():
+            ordinal.update(zip([i for i, _ in items], rank_labels([c for _, c in items], GUID_TOLERANCE)))
+        for i, o in enumerate(self.b.openings):
             w = self.walls_by_id.get(o.wall)
             u0, u1, z0, z1 = self.opening_rect(o)
             wall, t = self.wall_entities[w.id], float(w.thickness)
             counters[o.kind] += 1
             label = f"{o.kind.capitalize()} {counters[o.kind]}"
-            okey = self.k.unique(f"{o.kind}|{self.gkey(o.centre)}|{o.sill + self.offset[2]:.2f}")
+            okey = self.k.unique(f"{o.kind}|{self.wall_keys[w.id]}|{ordinal[i]}")
             op = self.root("IfcOpeningElement", f"opening|{okey}", name=f"Opening for {label}")
             if self.v2x3:
                 op.ObjectType = "Opening"
@@ -311,10 +353,16 @@ class _BuildingWriter(_Writer):
     def slabs(self):
         self.slab_entities = {}
         by_storey = {}
-        for s in self.b.slabs:
+        _, u, t = self.frame()
+        groups: dict = {}
+        for i, s in enumerate(self.b.slabs):
+            c = _ccw(s.footprint).mean(0)
+            groups.setdefault((s.kind, s.storey), []).append((i, (float(s.top), float(c @ u), float(c @ t))))
+        keys = self.ranked(groups, lambda g: f"{g[0]}|s{g[1]}")
+        for i, s in enumerate(self.b.slabs):
             k = s.storey
             fp = _ccw(s.footprint)
-            key = self.k.unique(f"{s.kind}|s{k}|{self.gkey(np.r_[fp.mean(0), s.top])}")
+            key = keys[i]
             name = "Roof" if s.kind == "roof" else f"Floor {storey_name(k)}"
             sl = self.root("IfcSlab", key, name=name)
             sl.PredefinedType = "ROOF" if s.kind == "roof" else "FLOOR"

@@ -12,9 +12,11 @@ that the header policy, the owner history, the GlobalIds and the schema quirks a
   explicit ``timestamp``, else ``SOURCE_DATE_EPOCH`` when set (reproducible builds), else the
   modification time of the input file, else 2000-01-01 (an in-memory model without a source).
 * GlobalIds are uuid5 of the file's *identity* (what it describes, e.g. the building) and the
-  entity's *key* (what the entity is: storey, role, rounded position; see :meth:`Kernel.guid`),
-  never of run options or creation order: a re-survey of the same building keeps its ids, two
-  different files do not share them.  A key used twice in one file is an error of the writer.
+  entity's *key* (what the entity is: storey, role, direction, and its ordinal among similar
+  ones sorted by position, clustered at the survey's tolerance: :func:`rank_labels`; see
+  :meth:`Kernel.guid`), never of run options or creation order: a re-survey of the same
+  building keeps its ids, two different files do not share them.  A key used twice in one
+  file is an error of the writer.
 * Relationships are what ``ifcopenshell.api`` would create (one IfcRelAggregates per relating
   object, one IfcRelContainedInSpatialStructure per structure, ...), written directly: the API's
   import alone costs more than writing a model, and ``ifcopenshell.api.run`` is deprecated.
@@ -100,6 +102,80 @@ def rounded(values, step: float) -> str:
         q = round(float(v) / step) * step
         out.append(f"{q + 0.0:.3f}")
     return ",".join(out)
+
+
+def cluster_ranks(values, tol: float):
+    """Rank of each value's cluster, 0, 1, ... in increasing order ((n,) int array).
+
+    Values closer than ``tol`` to a neighbour (sorted) are one cluster: a chain of
+    small gaps.  This is the matching step of the GlobalId keys: a value that moves
+    by less than ``tol`` keeps its rank, wherever it lies (rounding to a grid of
+    ``tol`` changes the key of a value close to a half-step however small the move).
+    """
+    import numpy as np
+
+    v = np.asarray(values, float).reshape(-1)
+    order = np.argsort(v, kind="stable")
+    gaps = np.diff(v[order]) > tol
+    ranks = np.empty(len(v), dtype=np.int64)
+    ranks[order] = np.concatenate([[0], np.cumsum(gaps)]) if len(v) else []
+    return ranks
+
+
+def rank_labels(coords, tol: float) -> list[str]:
+    """Labels such as ``'2.0.1'`` for items at ``coords`` ((n, d), priority order of the axes).
+
+    The first number is the item's :func:`cluster_ranks` along axis 0 among all items,
+    the next its rank along axis 1 among the items of that cluster, and so on: the
+    ordinal of the item among similar ones sorted by position, clustered at ``tol``, so
+    that shifts smaller than ``tol`` keep every label.  Items in the same cluster on
+    every axis get ``'#2'``, ``'#3'``... in order of their last coordinate.
+    """
+    import numpy as np
+
+    c = np.asarray(coords, float)
+    if not c.size:
+        return []
+    c = c.reshape(len(c), -1)
+    labels = [""] * len(c)
+
+    def split(idx, axis, prefix):
+        if axis == c.shape[1]:
+            for n, i in enumerate(sorted(idx, key=lambda i: tuple(c[i]))):
+                labels[i] = prefix + (f"#{n + 1}" if n else "")
+            return
+        ranks = cluster_ranks(c[idx, axis], tol)
+        for r in np.unique(ranks):
+            split([i for i, ri in zip(idx, ranks) if ri == r], axis + 1, f"{prefix}{'.' if axis else ''}{int(r)}")
+
+    split(list(range(len(c))), 0, "")
+    return labels
+
+
+def frame_angle(normals) -> float:
+    """The building's plan orientation in radians, in [-pi/4, pi/4): the mean of the wall
+    normals' directions modulo a right angle (the circular mean of 4 x angle)."""
+    import numpy as np
+
+    n = np.asarray(normals, float).reshape(-1, 3)
+    if not len(n):
+        return 0.0
+    a = np.arctan2(n[:, 1], n[:, 0])
+    w = np.hypot(n[:, 0], n[:, 1])
+    return float(np.arctan2((w * np.sin(4 * a)).sum(), (w * np.cos(4 * a)).sum()) / 4.0)
+
+
+def direction_label(normal, theta0: float, sector_deg: float) -> str:
+    """``'d0'``..``'d3'``: the right angle of the building frame (``theta0``) a wall faces,
+    when within 20 degrees of one (boundaries 45 degrees from the walls of a rectangular
+    plan, never reached by noise); else ``'o<k>'``, its sector of ``sector_deg`` in that frame."""
+    import math
+
+    deg = math.degrees(math.atan2(normal[1], normal[0]) - theta0) % 360.0
+    q = round(deg / 90.0)
+    if abs(deg - 90.0 * q) <= 20.0:
+        return f"d{q % 4}"
+    return f"o{int(round(deg / sector_deg)) % int(round(360.0 / sector_deg))}"
 
 
 class Kernel:

@@ -285,7 +285,7 @@ def read_xyz(path: Path) -> PointCloud:
             header = reader.header
             compressed = header.are_points_compressed
     except Exception as exc:
-        raise _unreadable(path, exc) from exc
+        raise _unreadable(path, exc, all_fields=False) from exc
     n = int(header.point_count)
     if not n:
         return PointCloud(np.zeros((0, 3)), np.asarray(header.offsets), {}, _crs(header), str(path))
@@ -332,7 +332,7 @@ def _read_points(path: Path, header, n: int, compressed: bool, laspy, facts) -> 
         with laspy.open(str(path), laz_backend=backend, decompression_selection=selection) as reader:
             points = reader.read_points(n)
     except Exception as exc:
-        raise _unreadable(path, exc) from exc
+        raise _unreadable(path, exc, all_fields=False) from exc
     if len(points) != n:
         raise CorruptFile(f"{path}: truncated: the header announces {n} points but only "
                           f"{len(points)} could be read")
@@ -389,10 +389,11 @@ def iter_xyz(path: Path, chunk_size: int) -> Iterator[tuple[np.ndarray, np.ndarr
         yield offset, xyz
 
 
-def _unreadable(path: Path, exc: Exception) -> CorruptFile:
+def _unreadable(path: Path, exc: Exception, all_fields: bool = True) -> CorruptFile:
+    """Our message for a LAS/LAZ decoding failure (``all_fields``: of a reader of every field)."""
     why = _why(exc)
     if "fill whole buffer" in why or "unexpected end" in why.lower() or "eof" in why.lower():
-        if _xyz_layers_decode(path):
+        if all_fields and _xyz_layers_decode(path):
             # (the coordinate fast path of build decodes only these layers: say so, so that
             # "build accepts it, info refuses it" is not a contradiction to the user)
             return CorruptFile(f"{path}: damaged LAZ: the X, Y and Z layers decode but the other fields "

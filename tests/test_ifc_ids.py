@@ -1,0 +1,130 @@
+"""GlobalIds (issue 22): what an element is, not where a grid cell boundary happens to fall.
+
+Checked: the ordinal labels keep every label under shifts smaller than the survey
+tolerance wherever the values lie (rounding to a 5 cm grid changes the label of a value
+near a half-step however small the move); a whole model moved by a few millimetres keeps
+every GlobalId (the earlier keys, positions rounded to 5 cm, lost some in every such
+move); no GlobalId appears twice in any file we write; different models share none;
+door and window types say that the operation was not surveyed (NOTDEFINED).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from pcrecon.export.ifc_kernel import cluster_ranks, direction_label, frame_angle, rank_labels
+from test_export_ifc import SCENES, georef_room, synth_model
+
+TOL = 0.05
+
+
+def test_cluster_ranks_and_labels_on_known_numbers():
+    assert cluster_ranks([0.3, 0.0, 0.04, 1.0, 0.08], TOL).tolist() == [1, 0, 0, 2, 0]  # a chain of small gaps
+    # walls: offset across (axis 0), then along (axis 1) within each line
+    assert rank_labels([[0, 0], [0, 5], [0.01, 2.5], [3, 0], [3, 0]], TOL) == ["0.0", "0.2", "0.1", "1.0", "1.0#2"]
+    assert rank_labels(np.zeros((0, 2)), TOL) == []
+
+
+def test_labels_survive_every_shift_below_the_tolerance_even_across_grid_half_steps():
+    rng = np.random.default_rng(0)
+    # positions on a survey-like layout, several of them 1 mm from a 5 cm half-step (x.x25 m)
+    base = np.r_[np.arange(8) * 0.9 + 0.025 - 0.001, np.arange(5) * 1.7 + 0.3].reshape(-1, 1)
+    base = np.c_[base, rng.uniform(0, 10, len(base)).round(2)]
+    ref = rank_labels(base, TOL)
+    for _ in range(50):
+        moved = base + rng.uniform(-0.012, 0.012, base.shape)
+        assert rank_labels(moved, TOL) == ref
+    # what the grid would have done to the same moves
+    grid = lambda v: [round(x / TOL) for x in v[:, 0]]  # noqa: E731
+    assert any(grid(base + d) != grid(base) for d in (0.002, -0.002))
+
+
+def test_the_frame_and_direction_labels_ignore_small_rotations_and_the_wall_side():
+    for theta in (0.0, 0.41, -0.77, 1.2):
+        normals = [(np.cos(theta + k * np.pi / 2), np.sin(theta + k * np.pi / 2), 0.0) for k in range(4)]
+        th0 = frame_angle(normals)
+        labels = [direction_label(n, th0, 10.0) for n in normals]
+        assert sorted(labels) == ["d0", "d1", "d2", "d3"]
+        jitter = np.radians(0.5)
+        th1 = frame_angle([(np.cos(a + jitter), np.sin(a + jitter), 0.0) for a in np.arctan2(
+            [n[1] for n in normals], [n[0] for n in normals])])
+        assert [direction_label((np.cos(np.arctan2(n[1], n[0]) + jitter), np.sin(np.arctan2(n[1], n[0]) + jitter)),
+                                th1, 10.0) for n in normals] == labels
+
+
+def _ids(path):
+    import ifcopenshell
+
+    f = ifcopenshell.open(str(path))
+    return {e.GlobalId: e.is_a() for e in f.by_type("IfcRoot")}
+
+
+def _element_ids(path):
+    import ifcopenshell
+
+    f = ifcopenshell.open(str(path))
+    return {e.GlobalId: e.is_a() for e in f.by_type("IfcElement") + f.by_type("IfcSpatialElement")
+            + f.by_type("IfcTypeObject")}
+
+
+@pytest.mark.parametrize("scene", ["office", "l_hallway", "stairway"])
+def test_a_model_moved_by_millimetres_keeps_every_globalid(scene, tmp_path):
+    from pcrecon.export.ifc import write_ifc
+
+    model = synth_model(scene)
+    a = _element_ids(write_ifc(tmp_path / "a.ifc", model, timestamp=0))
+    for k, d in enumerate([(0.013, -0.021, 0.004), (-0.017, 0.009, -0.006), (0.022, 0.018, 0.0)]):
+        moved = dataclasses.replace(model, offset=np.asarray(model.offset, float) + d)
+        b = _element_ids(write_ifc(tmp_path / f"b{k}.ifc", moved, timestamp=0))
+        assert a == b, (scene, d, len(set(a) & set(b)), len(a))
+    assert len(a) >= 10
+
+
+def test_no_globalid_twice_in_any_file_and_none_shared_between_models(tmp_path):
+    from building_models import two_storey_building
+
+    from pcrecon.export.ifc import write_ifc
+
+    seen = {}
+    scenes = dict(SCENES, building=two_storey_building)
+    for name, make in scenes.items():
+        model = make()
+        for schema in ("IFC4", "IFC2X3"):
+            import ifcopenshell
+
+            f = ifcopenshell.open(str(write_ifc(tmp_path / f"{name}_{schema}.ifc", model, schema=schema,
+                                                timestamp=0)))
+            ids = [e.GlobalId for e in f.by_type("IfcRoot")]
+            assert len(ids) == len(set(ids)), (name, schema)
+            if schema == "IFC4":
+                seen[name] = set(ids)
+    # (rect and two_level are one 5 x 4 x 3 m room at one place, two_level with a platform built
+    # in: a re-survey of the same room, whose walls are meant to keep their ids)
+    same_room = {("rect", "two_level")}
+    names = sorted(seen)
+    shared = {(a, b): len(seen[a] & seen[b]) for i, a in enumerate(names) for b in names[i + 1:]
+              if (a, b) not in same_room and seen[a] & seen[b]}
+    assert not shared, shared
+    assert seen["rect"] & seen["two_level"]
+
+
+def test_door_and_window_types_say_the_operation_was_not_surveyed(tmp_path):
+    import ifcopenshell
+
+    from pcrecon.export.ifc import write_ifc
+
+    for schema in ("IFC4", "IFC2X3"):
+        f = ifcopenshell.open(str(write_ifc(tmp_path / f"g_{schema}.ifc", georef_room(), schema=schema)))
+        doors = f.by_type("IfcDoorType" if schema == "IFC4" else "IfcDoorStyle")
+        windows = f.by_type("IfcWindowType" if schema == "IFC4" else "IfcWindowStyle")
+        assert len(doors) == 1 and len(windows) == 1
+        assert doors[0].OperationType == "NOTDEFINED" and "operation not surveyed" in doors[0].Name
+        if schema == "IFC4":
+            assert windows[0].PartitioningType == "NOTDEFINED" and "not surveyed" in windows[0].Name
+            # BLT001: the occurrence leaves the operation to its type
+            assert all(d.OperationType is None for d in f.by_type("IfcDoor"))
+        panels = f.by_type("IfcDoorPanelProperties")
+        assert panels and all(p.PanelOperation == "NOTDEFINED" for p in panels)
