@@ -453,12 +453,38 @@ def test_single_room_outputs_are_byte_identical_to_those_before_the_building_exp
     subprocess.run(["tar", "-x", "-C", str(base)], input=archive, check=True)
     code = _SINGLE.format(tests=str(ROOT / "tests"))
     for where, d in ((base, tmp_path / "before"), (ROOT, tmp_path / "after")):
-        subprocess.run([sys.executable, "-c", code, str(d)], check=True, timeout=300,
+        # (cwd outside the repository: ``python -c`` puts the working directory before PYTHONPATH,
+        # so run from the repository root both runs imported today's pcrecon)
+        subprocess.run([sys.executable, "-c", code, str(d)], check=True, timeout=300, cwd=str(tmp_path),
                        env=dict(os.environ, PYTHONPATH=str(where)))
     names = sorted(p.name for p in (tmp_path / "before").iterdir())
     assert len(names) == 6
     for n in names:
-        assert (tmp_path / "after" / n).read_bytes() == (tmp_path / "before" / n).read_bytes(), n
+        before, after = ((tmp_path / w / n).read_bytes() for w in ("before", "after"))
+        if n.endswith(".ifc"):
+            # GlobalIds changed on purpose (issue 22: ordinal keys instead of positions rounded to a
+            # 5 cm grid); everything else in the file must be as before
+            before, after = (_GLOBAL_ID.sub(rb"\1'-'", x) for x in (before, after))
+        if n.endswith(".json"):
+            # one rounding residue differs since (-1e-16 before, 0.0 now): numbers to 1e-12
+            a, b = (json.loads(x) for x in (after, before))
+            assert _close(a, b), n
+            continue
+        assert after == before, n
+
+
+def _close(a, b, tol=1e-12) -> bool:
+    if isinstance(a, dict):
+        return isinstance(b, dict) and a.keys() == b.keys() and all(_close(a[k], b[k], tol) for k in a)
+    if isinstance(a, list):
+        return isinstance(b, list) and len(a) == len(b) and all(_close(x, y, tol) for x, y in zip(a, b))
+    if isinstance(a, float) or isinstance(b, float):
+        return isinstance(a, (int, float)) and isinstance(b, (int, float)) and abs(a - b) <= tol
+    return a == b
+
+
+#: the GlobalId (first attribute) of an IfcRoot entity in a STEP line
+_GLOBAL_ID = __import__("re").compile(rb"(?m)^(#\d+=IFC\w+\()'[0-9A-Za-z_$]{22}'")
 
 
 # ------------------------------------------------------------------------------ wall joins (plan)
