@@ -320,7 +320,7 @@ def test_ctrl_c_during_a_dask_facades_run_prints_one_line_and_no_worker_tracebac
     p = subprocess.Popen([sys.executable, "-m", "pcrecon.cli", "facades", str(medium_room), "-o", str(out),
                           "--workers", "2"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env,
                          start_new_session=True)
-    time.sleep(15.0)  # the local cluster is up (a Ctrl-C while it starts is ignored: pcrecon.signals)
+    time.sleep(15.0)  # the local cluster is up, chunks running (a Ctrl-C while it starts: test_hostile_signals)
     os.killpg(p.pid, signal.SIGINT)
     _, err = p.communicate(timeout=60)
     if p.returncode == 0:

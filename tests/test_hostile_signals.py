@@ -45,18 +45,21 @@ def _frames(err: str) -> list[str]:
 
 @pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM])
 def test_a_signal_in_the_first_milliseconds_never_gives_a_traceback_from_pcrecon_code(signum, tmp_path):
-    # Delays from 0 to ~0.2 s cover the interpreter's own start (site, .pth files:
-    # out of our reach, Python's default handling), the import of pcrecon and the
-    # command's set-up.  A traceback with a frame in pcrecon's package means the
+    # Moments from 0 to the length of a whole run cover the interpreter's own start
+    # (site, .pth files: out of our reach, Python's default handling), the import of
+    # pcrecon and the command's set-up.  A traceback with a frame in pcrecon's package means the
     # signal arrived after pcrecon's code started and was not handled.
     code = 143 if signum == signal.SIGTERM else 130
     env = dict(os.environ, PYTHONPATH=str(ROOT))
     seen = {"handled": 0, "before python": 0, "before pcrecon": 0}
     bad = []
+    argv = [sys.executable, "-m", "pcrecon.cli", "info", str(tmp_path / "none.laz")]
+    t = time.perf_counter()
+    subprocess.run(argv, capture_output=True, env=env, timeout=60)  # the whole run, unsignalled
+    whole = time.perf_counter() - t  # (the moments follow the machine's load)
     for i in range(36):
-        p = subprocess.Popen([sys.executable, "-m", "pcrecon.cli", "info", str(tmp_path / "none.laz")],
-                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
-        time.sleep(i * 0.006)
+        p = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
+        time.sleep(i / 36 * 0.8 * whole)
         p.send_signal(signum)
         _, err = p.communicate(timeout=30)
         frames = _frames(err)
@@ -69,7 +72,7 @@ def test_a_signal_in_the_first_milliseconds_never_gives_a_traceback_from_pcrecon
         elif not refusal_problems(p.returncode, err, 0.0, [], code):
             seen["handled"] += 1
         else:
-            bad.append((i * 6, p.returncode, err[-400:]))
+            bad.append((round(i / 36 * 0.8 * whole, 3), p.returncode, err[-400:]))
     assert not bad, bad
     assert seen["handled"] >= 10, seen  # the sweep reached pcrecon's own start
 
