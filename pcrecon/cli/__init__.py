@@ -118,8 +118,15 @@ def main(argv: Sequence[str] | None = None) -> int:
     :func:`_exit_now`); with ``argv`` it returns the exit code.
     """
     if argv is None:
-        _exit_now(_main(sys.argv[1:]))
-    return _main(list(argv))
+        _exit_now(_guarded(sys.argv[1:]))
+    return _guarded(list(argv))
+
+
+def _guarded(argv: list) -> int:
+    try:
+        return _main(argv)
+    except KeyboardInterrupt as exc:  # (one that arrived while _main restored the handlers)
+        return _interrupted(exc)
 
 
 def _exit_now(rc: int) -> None:
@@ -138,6 +145,18 @@ def _exit_now(rc: int) -> None:
 def _main(argv: list) -> int:
     # first: a signal arriving while the libraries load is reported like any other
     previous = _catch_signals()
+    try:
+        return _reported(argv)
+    except KeyboardInterrupt as exc:
+        # a signal while a refusal or an error was being reported (inside an except clause,
+        # before it could settle): still an interruption, not a traceback
+        return _interrupted(exc)
+    finally:
+        _restore_signals(previous)
+
+
+def _reported(argv: list) -> int:
+    """The command's exit code, every failure reported in one line."""
     command = None
     try:
         command = next((a for a in argv if not a.startswith("-")), None)
@@ -173,8 +192,6 @@ def _main(argv: list) -> int:
         if stop is None:
             raise
         return _interrupted(stop)
-    finally:
-        _restore_signals(previous)
 
 
 def _interruption(exc: BaseException) -> KeyboardInterrupt | None:

@@ -217,8 +217,8 @@ class _Writer(GeometryMixin):
         faces (:func:`~pcrecon.export.ifc_kernel.direction_label`), and its ordinal among the
         walls of that storey and direction: first by the offset of its plane along its normal,
         then (walls in one plane) along the wall, then (pieces above one another, beside a stair)
-        by height (:func:`~pcrecon.export.ifc_kernel.rank_labels`, clustered at ``GUID_TOLERANCE``).  The plan mid-point of its room face is the position:
-        its heights follow the floor and ceiling levels, which a re-survey moves more than the wall.
+        by height (:func:`~pcrecon.export.ifc_kernel.rank_labels`, clustered at ``GUID_TOLERANCE``).
+        The mid-point of its room face is the position.
         No grid: a wall that moves by less than the tolerance keeps its key wherever it lies."""
         theta0 = frame_angle([faces[wp.face_id].normal for wp in walls])
         groups: dict = {}
