@@ -24,7 +24,13 @@ TOL = 0.05
 def test_cluster_ranks_and_labels_on_known_numbers():
     assert cluster_ranks([0.3, 0.0, 0.04, 1.0, 0.08], TOL).tolist() == [1, 0, 0, 2, 0]  # a chain of small gaps
     # walls: offset across (axis 0), then along (axis 1) within each line
-    assert rank_labels([[0, 0], [0, 5], [0.01, 2.5], [3, 0], [3, 0]], TOL) == ["0.0", "0.2", "0.1", "1.0", "1.0#2"]
+    assert rank_labels([[0, 0], [0, 5], [0.01, 2.5], [3, 0], [3, 0]], TOL) == ["a0.a0", "a0.b0", "a0.a1", "b0.a0",
+                                                                            "b0.a0#2"]
+    # a wall added at one end of a row renumbers that side only
+    row = [[0.0], [1.0], [2.0], [3.0], [4.0]]
+    assert rank_labels(row, TOL) == ["a0", "a1", "a2", "b1", "b0"]
+    assert rank_labels(row + [[5.0]], TOL)[:2] == ["a0", "a1"]
+    assert rank_labels([[-1.0]] + row, TOL)[-2:] == ["b1", "b0"]
     assert rank_labels(np.zeros((0, 2)), TOL) == []
 
 

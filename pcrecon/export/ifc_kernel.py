@@ -125,11 +125,14 @@ def cluster_ranks(values, tol: float):
 def rank_labels(coords, tol: float) -> list[str]:
     """Labels such as ``'2.0.1'`` for items at ``coords`` ((n, d), priority order of the axes).
 
-    The first number is the item's :func:`cluster_ranks` along axis 0 among all items,
+    The first part is the item's :func:`cluster_ranks` along axis 0 among all items,
     the next its rank along axis 1 among the items of that cluster, and so on: the
     ordinal of the item among similar ones sorted by position, clustered at ``tol``, so
-    that shifts smaller than ``tol`` keep every label.  Items in the same cluster on
-    every axis get ``'#2'``, ``'#3'``... in order of their last coordinate.
+    that shifts smaller than ``tol`` keep every label.  Each rank is counted from the
+    nearer end of its row (``'a0'`` the first, ``'b0'`` the last, ``'a1'``, ``'b1'``... inwards):
+    an element that a re-survey adds or loses renumbers only its side of the row, and the
+    outermost ones (a room's enclosing walls) keep their labels.  Items in the same
+    cluster on every axis get ``'#2'``, ``'#3'``... in order of their last coordinate.
     """
     import numpy as np
 
@@ -145,8 +148,10 @@ def rank_labels(coords, tol: float) -> list[str]:
                 labels[i] = prefix + (f"#{n + 1}" if n else "")
             return
         ranks = cluster_ranks(c[idx, axis], tol)
+        last = int(ranks.max())
         for r in np.unique(ranks):
-            split([i for i, ri in zip(idx, ranks) if ri == r], axis + 1, f"{prefix}{'.' if axis else ''}{int(r)}")
+            end = f"a{int(r)}" if r <= last - r else f"b{last - int(r)}"
+            split([i for i, ri in zip(idx, ranks) if ri == r], axis + 1, f"{prefix}{'.' if axis else ''}{end}")
 
     split(list(range(len(c))), 0, "")
     return labels
