@@ -12,23 +12,15 @@ traceback), 1 unexpected internal error, 130 interrupted (SIGINT), 143 terminate
 
 from __future__ import annotations
 
+# (the start-up's signal handlers are installed first of all by pcrecon/__init__.py)
 import argparse
 import importlib
 import os
 import sys
 from typing import Sequence
 
-if sys.argv and (sys.argv[0] == "-m" or os.path.basename(sys.argv[0]) == "pcrecon-ifc"):
-    # started as the command (``python -m pcrecon.cli``, ``pcrecon-ifc``), not imported:
-    # until main installs its handlers there is nothing to clean up, so a signal
-    # during start-up ends the process quietly with the usual codes
-    import signal as _signal
-
-    _signal.signal(_signal.SIGINT, lambda *_: os._exit(130))
-    _signal.signal(_signal.SIGTERM, lambda *_: os._exit(143))
-
-from pcrecon import __version__  # noqa: E402
-from pcrecon.errors import PcreconError  # noqa: E402
+from pcrecon import __version__
+from pcrecon.errors import PcreconError
 
 #: subcommand -> (module, one-line help). Order is the order shown in --help.
 COMMANDS: dict[str, tuple[str, str]] = {
@@ -126,8 +118,15 @@ def main(argv: Sequence[str] | None = None) -> int:
     :func:`_exit_now`); with ``argv`` it returns the exit code.
     """
     if argv is None:
-        _exit_now(_main(sys.argv[1:]))
-    return _main(list(argv))
+        _exit_now(_guarded(sys.argv[1:]))
+    return _guarded(list(argv))
+
+
+def _guarded(argv: list) -> int:
+    try:
+        return _main(argv)
+    except KeyboardInterrupt as exc:  # (one that arrived while _main restored the handlers)
+        return _interrupted(exc)
 
 
 def _exit_now(rc: int) -> None:
@@ -146,6 +145,18 @@ def _exit_now(rc: int) -> None:
 def _main(argv: list) -> int:
     # first: a signal arriving while the libraries load is reported like any other
     previous = _catch_signals()
+    try:
+        return _reported(argv)
+    except KeyboardInterrupt as exc:
+        # a signal while a refusal or an error was being reported (inside an except clause,
+        # before it could settle): still an interruption, not a traceback
+        return _interrupted(exc)
+    finally:
+        _restore_signals(previous)
+
+
+def _reported(argv: list) -> int:
+    """The command's exit code, every failure reported in one line."""
     command = None
     try:
         command = next((a for a in argv if not a.startswith("-")), None)
@@ -181,8 +192,6 @@ def _main(argv: list) -> int:
         if stop is None:
             raise
         return _interrupted(stop)
-    finally:
-        _restore_signals(previous)
 
 
 def _interruption(exc: BaseException) -> KeyboardInterrupt | None:
