@@ -14,8 +14,8 @@
 
 4. ``room models``: each room's cloud (its points, its stations) reconstructed
    by the per-room method (default :func:`pcrecon.manhattan.reconstruct.reconstruct`),
-   rooms as independent jobs on :func:`pcrecon.parallel.map_items` (same result
-   in any order); a room the method cannot model is left out with a note; a model
+   rooms as independent jobs on :func:`pcrecon.parallel.map_items`, or on a Dask
+   cluster (``scheduler=``, :mod:`pcrecon.building.jobs`) (same result in any order); a room the method cannot model is left out with a note; a model
    that stops short of its room's free space (a long corridor's sparse far ends) is
    pushed out to the walls its region meets (:func:`pcrecon.building.room_extent.extend_room`);
 5. ``walls``: :func:`pcrecon.building.walls.walls_between_rooms` (shared walls,
@@ -203,14 +203,10 @@ def footprint_of(model) -> np.ndarray:
 
 def _run_room(job, cloud, room_params, method):
     """One room job -> (model or None, note or None)."""
-    from pcrecon.cloud import PointCloud
+    from pcrecon.building.jobs import model_room, room_label
 
     r, k, idx, st, partial = job
-    sub = PointCloud(cloud.xyz[idx], offset=np.asarray(cloud.offset), crs=cloud.crs)
-    try:
-        return method(sub, params=room_params, progress=None, stations=st if len(st) else None), None
-    except ReconstructionError as exc:
-        return None, f"room {r} (storey {k}, {len(idx)} points): not modelled: {exc}"
+    return model_room(cloud.xyz[idx], cloud.offset, cloud.crs, st, room_params, method, room_label(job))
 
 
 def _rooms(plan: BuildingPlan, jobs, results, xyz: np.ndarray | None = None) -> tuple[list, list]:
@@ -299,7 +295,7 @@ def _walls(rooms, storeys, room_params) -> tuple:
 
 
 def reconstruct_building(cloud, params: dict | None = None, progress=None, stations=None, method=None,
-                         plan: BuildingPlan | None = None):
+                         plan: BuildingPlan | None = None, scheduler: str | None = None):
     """Reconstruct every storey and room of a registered scan.
 
     Parameters
@@ -314,6 +310,10 @@ def reconstruct_building(cloud, params: dict | None = None, progress=None, stati
         The per-room method (default :func:`pcrecon.manhattan.reconstruct.reconstruct`).
     plan : BuildingPlan, optional
         Stages 1-3 already run on this cloud (``build`` runs them to decide the path).
+    scheduler : str, optional
+        Address of a running Dask scheduler (``tcp://host:8786``): the room jobs run on
+        that cluster (:mod:`pcrecon.building.jobs`; each job gets its room's points only),
+        with the same result.  Default: threads of this process.
 
     Returns
     -------
@@ -345,7 +345,13 @@ def reconstruct_building(cloud, params: dict | None = None, progress=None, stati
         return out
 
     t = time.perf_counter()
-    rooms, notes = _rooms(plan, jobs, map_items(run, jobs), xyz)
+    if scheduler is None:
+        results = map_items(run, jobs)
+    else:
+        from pcrecon.building.jobs import run_rooms_on_cluster
+
+        results = run_rooms_on_cluster(jobs, cloud, room_params, method, scheduler, progress)
+    rooms, notes = _rooms(plan, jobs, results, xyz)
     t_rooms = time.perf_counter() - t
     if not rooms:
         first = notes[0].split(": not modelled: ", 1)[-1] if notes else "no room"

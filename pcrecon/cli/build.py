@@ -47,6 +47,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--single-room", action="store_true",
                         help="model the scan as one room, as before whole buildings were found (an open-plan "
                              "room whose free-standing partitions look like walls; skips the storey and room split)")
+    parser.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                        help="Dask scheduler address (tcp://host:8786): run a building's room jobs on that "
+                             "cluster, same outputs (needs pcrecon[cluster]; default: threads of this process)")
     parser.add_argument("--stations", default=None, metavar="FILE",
                         help="scanner positions, one 'x y z' per line in the scan's coordinates "
                              "(default: the E57 scan poses, else estimated from the scan)")
@@ -78,7 +81,8 @@ def run(args: argparse.Namespace) -> int:
         model = build(args.scan, outdir, params=params_from_args(args), progress=bar,
                       ifc=not args.no_ifc, schema=args.schema, wall_thickness=args.wall_thickness,
                       processes=True, ifc_options=ifc_options, stations=args.stations,
-                      single_room=True if getattr(args, "single_room", False) else None)
+                      single_room=True if getattr(args, "single_room", False) else None,
+                      scheduler=getattr(args, "scheduler", None))
     st = model.stats
     if "extent_pose" not in st:  # a whole building (pcrecon.building.model.Building)
         _print_building(model)

@@ -18,12 +18,12 @@ from __future__ import annotations
 
 from typing import Sequence
 
+from pcrecon.cluster import DASK_CONFIG, ClusterError, import_distributed
+from pcrecon.cluster import probe as _probe
 from pcrecon.errors import InvalidParameter, PcreconError
 from pcrecon.progress import Progress, report
 
-
-class ClusterError(PcreconError, RuntimeError):
-    """The Dask cluster cannot be reached or a task failed on it."""
+__all__ = ["ClusterError", "run_chunks"]
 
 
 def run_chunks(tasks: Sequence[tuple], executor: str = "local", scheduler: str | None = None,
@@ -58,20 +58,12 @@ def run_chunks(tasks: Sequence[tuple], executor: str = "local", scheduler: str |
         raise InvalidParameter(f"executor must be 'serial' or 'local', got {executor!r}")
     if workers < 1:
         raise InvalidParameter(f"workers must be >= 1, got {workers}")
-    try:
-        import dask
-        from dask.distributed import Client, LocalCluster, as_completed
-    except ImportError as exc:
-        from pcrecon.errors import MissingDependency
-
-        raise MissingDependency(f"a cluster of workers needs dask ({exc}): install it with "
-                                "pip install 'pcrecon[cluster]', or run the chunks one by one (--serial)") from exc
+    dask, dd = import_distributed("run the chunks one by one (--serial)")
+    Client, LocalCluster, as_completed = dd.Client, dd.LocalCluster, dd.as_completed
 
     cluster = None
     try:
-        with dask.config.set({"distributed.worker.daemon": False,
-                              "distributed.admin.tick.limit": "30s",
-                              "distributed.logging.distributed": "error"}):
+        with dask.config.set(DASK_CONFIG):
             if scheduler is not None:
                 _probe(scheduler)
                 try:
@@ -124,26 +116,3 @@ def run_chunks(tasks: Sequence[tuple], executor: str = "local", scheduler: str |
         if cluster is not None:
             cluster.close()
 
-
-def _probe(address: str, timeout: float = 5.0) -> None:
-    """Fail fast (one TCP connect) when nothing listens at a tcp:// scheduler address."""
-    import socket
-    from urllib.parse import urlsplit
-
-    u = urlsplit(address if "://" in address else f"tcp://{address}")
-    if u.scheme not in ("tcp", "tls"):
-        return  # inproc://, ucx://, ws://: left to distributed itself
-    if not u.hostname:
-        raise InvalidParameter(
-            f"scheduler address must look like tcp://host:8786, got {address!r}")
-    try:
-        port = u.port or 8786
-    except ValueError as exc:
-        raise InvalidParameter(f"scheduler address {address!r} has a bad port") from exc
-    try:
-        socket.create_connection((u.hostname, port), timeout=timeout).close()
-    except OSError as exc:
-        raise ClusterError(
-            f"no Dask scheduler answers at {address} ({exc.strerror or exc}); start one with "
-            "'dask scheduler' and workers with 'dask worker ADDRESS', or omit --scheduler "
-            "to use a local cluster") from exc

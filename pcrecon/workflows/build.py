@@ -158,7 +158,8 @@ def _exporter(module: str, func: str):
 def build(path_or_cloud, outdir: str | os.PathLike | None = None, params: dict | None = None,
           progress: Progress | None = None, ifc: bool = True, schema: str = "IFC4",
           wall_thickness: float = 0.2, write: bool = True, processes: bool = False,
-          stations=None, ifc_options: dict | None = None, single_room: bool | None = None):
+          stations=None, ifc_options: dict | None = None, single_room: bool | None = None,
+          scheduler: str | None = None):
     """Reconstruct a Manhattan interior, or a whole building, and write its outputs.
 
     A scan of one storey holding one room goes the single-room path
@@ -201,6 +202,11 @@ def build(path_or_cloud, outdir: str | os.PathLike | None = None, params: dict |
         True: always the single-room path (today's, without the storey and room
         split: a large open-plan room whose furniture could look like partitions);
         None: decided from the scan.
+    scheduler : str, optional
+        Address of a running Dask scheduler (``tcp://host:8786``): a building's room
+        jobs run on that cluster, with the same outputs (see
+        :mod:`pcrecon.building.jobs`); checked before anything is read or written.
+        A single room is one job and runs here.  Default: threads of this process.
 
     Returns
     -------
@@ -220,6 +226,11 @@ def build(path_or_cloud, outdir: str | os.PathLike | None = None, params: dict |
     seed = (params or {}).get("seed", 0)
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or not 0 <= seed < 2**32:
         raise InvalidParameter(f"seed must be an integer in 0..{2**32 - 1}, got {seed!r}")
+    if scheduler is not None:
+        from pcrecon.cluster import import_distributed, probe
+
+        import_distributed("omit --scheduler")
+        probe(scheduler)  # (a wrong address: one line now, not after the scan is read)
     t0 = time.perf_counter()
     names = [n for n in OUTPUTS if ifc or n != "model.ifc"]
     is_path = not isinstance(path_or_cloud, PointCloud)
@@ -241,7 +252,7 @@ def build(path_or_cloud, outdir: str | os.PathLike | None = None, params: dict |
         ok = False
         try:
             model = _build(path_or_cloud, outdir, params, progress, ifc, names, schema, wall_thickness, write,
-                           writers, t0, stations, ifc_options, single_room)
+                           writers, t0, stations, ifc_options, single_room, scheduler)
             ok = True
             return model
         finally:
@@ -265,7 +276,7 @@ def _stations_local(path_or_cloud, cloud, stations):
 
 
 def _build(path_or_cloud, outdir, params, progress, ifc, names, schema, wall_thickness, write, writers, t0,
-           stations=None, ifc_options=None, single_room=None):
+           stations=None, ifc_options=None, single_room=None, scheduler=None):
     import threading
 
     from pcrecon.cloud import PointCloud
@@ -300,7 +311,7 @@ def _build(path_or_cloud, outdir, params, progress, ifc, names, schema, wall_thi
     # needs that is still being imported there is waited for by the import
     # system's per-module lock.
     model = reconstruct_scan(cloud, params=params, progress=sub, stations=_stations_local(path_or_cloud, cloud, stations),
-                             single_room=single_room)
+                             single_room=single_room, scheduler=scheduler)
     prefetch.join()
     model.stats["timing"]["read"] = t_read
     if not write:
@@ -356,14 +367,17 @@ def _build(path_or_cloud, outdir, params, progress, ifc, names, schema, wall_thi
     return model
 
 
-def reconstruct_scan(cloud, params: dict | None = None, progress=None, stations=None, single_room: bool | None = None):
+def reconstruct_scan(cloud, params: dict | None = None, progress=None, stations=None, single_room: bool | None = None,
+                     scheduler: str | None = None):
     """One room (:class:`BuildingModel`) or a whole building (:class:`~pcrecon.building.model.Building`).
 
     The storeys and rooms are found first (:func:`pcrecon.building.reconstruct.plan_building`);
     one storey with one room, or a scan whose storeys cannot be decided (the
     single-room method then gives its own answer or its own refusal), goes
     :func:`pcrecon.manhattan.reconstruct.reconstruct` on the whole cloud exactly
-    as before.  ``stats["path"]`` says which path was taken and why.
+    as before.  ``stats["path"]`` says which path was taken and why.  ``scheduler``: a
+    Dask scheduler's address, where a building's room jobs run (see
+    :func:`~pcrecon.building.reconstruct.reconstruct_building`).
     """
     from pcrecon.building import params as bprm
     from pcrecon.errors import PcreconError
@@ -385,7 +399,7 @@ def reconstruct_scan(cloud, params: dict | None = None, progress=None, stations=
             path = {"decision": "single room", "reason": "one storey holding one room",
                     "storeys": len(plan.storeys), "rooms": plan.n_rooms, "timing": plan.stats["timing"]}
             if not plan.single:
-                building = reconstruct_building(cloud, params, progress, stations, plan=plan)
+                building = reconstruct_building(cloud, params, progress, stations, plan=plan, scheduler=scheduler)
                 building.stats["path"] = {**path, "decision": "building",
                                           "reason": f"{len(plan.storeys)} storey(s), {plan.n_rooms} room(s)"}
                 return building
