@@ -18,6 +18,10 @@ from pcrecon.io.atomic import atomic_path
 from pcrecon.io.validate import check_las_points, las_header
 
 _STANDARD = {"X", "Y", "Z", "x", "y", "z", "intensity", "red", "green", "blue", "classification"}
+#: LAZ points decoded at a time by :func:`read_xyz`: the decoder's record buffer (20-67 bytes a
+#: point by format) stays ~100 MB instead of the whole file's (a 100 M point scan of format 7 held
+#: 4.9 GB of records beside its coordinates); still ~40 LAZ chunks for lazrs's threads per batch
+LAZ_READ_BATCH = 2_000_000
 
 
 def _crs(header) -> str | None:
@@ -317,15 +321,24 @@ def _read_points(path: Path, header, n: int, compressed: bool, laspy, facts) -> 
     backend = laspy.LazBackend.LazrsParallel
     if backend not in laspy.LazBackend.detect_available():  # pragma: no cover - lazrs is a dependency
         backend = None
+    # X, Y, Z integers filled batch by batch (12 bytes a point), records of one batch at a time
+    ints = np.empty((n, 3), dtype=np.int32)
+    seen = 0
     try:
         with laspy.open(str(path), laz_backend=backend, decompression_selection=selection) as reader:
-            points = reader.read_points(n)
+            while seen < n:
+                points = reader.read_points(min(LAZ_READ_BATCH, n - seen))
+                if not len(points):
+                    break
+                for j, name in enumerate("XYZ"):
+                    ints[seen: seen + len(points), j] = points[name]
+                seen += len(points)
+                del points
     except Exception as exc:
         raise _unreadable(path, exc) from exc
-    if len(points) != n:
+    if seen != n:
         raise CorruptFile(f"{path}: truncated: the header announces {n} points but only "
-                          f"{len(points)} could be read")
-    ints = np.stack([points.X, points.Y, points.Z], axis=1)
+                          f"{seen} could be read")
     check_las_points(path, facts, ints)  # (damaged chunks decode into garbage, not errors)
     return _xyz_local(ints, header)
 
