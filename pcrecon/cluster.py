@@ -89,3 +89,34 @@ def scheduler_client(address: str, fallback: str = "omit --scheduler"):
             yield client
         finally:
             client.close()
+
+
+def results_in_order(futures: dict, what, done=None) -> list:
+    """The results of ``{future: index}`` as a list in index order, gathered as they finish.
+
+    Parameters
+    ----------
+    futures : dict of ``distributed.Future`` -> int (0..len-1)
+    what : callable(index) -> str, how an error names the task
+    done : callable(count, index), optional, called after each result (progress)
+
+    Raises
+    ------
+    PcreconError
+        Raised by a task (our own errors keep their type and message).
+    ClusterError
+        Anything else a task raised (a worker died, pickling failed, ...).
+    """
+    _, dd = import_distributed()
+    out = [None] * len(futures)
+    for count, f in enumerate(dd.as_completed(list(futures)), 1):
+        i = futures[f]
+        try:
+            out[i] = f.result()
+        except PcreconError:
+            raise
+        except Exception as exc:  # a worker died, pickling failed, ...
+            raise ClusterError(f"{what(i)} failed on the Dask cluster: {type(exc).__name__}: {exc}") from exc
+        if done is not None:
+            done(count, i)
+    return out

@@ -29,7 +29,7 @@ import uuid
 
 import numpy as np
 
-from pcrecon.errors import PcreconError, ReconstructionError
+from pcrecon.errors import ReconstructionError
 from pcrecon.progress import report
 
 
@@ -76,13 +76,13 @@ def run_rooms_on_cluster(jobs, cloud, room_params: dict, method, scheduler: str,
         The scheduler cannot be reached, or a job failed there for a reason that is not ours
         (a worker died, pickling failed).
     """
-    from pcrecon.cluster import ClusterError, import_distributed, scheduler_client
+    from pcrecon.cluster import import_distributed, results_in_order, scheduler_client
 
     lo, hi = span
     n = len(jobs)
     if n == 0:
         return []
-    _, dd = import_distributed("omit --scheduler")
+    import_distributed("omit --scheduler")
     run = uuid.uuid4().hex[:12]  # (keys of this run only: two builds may share a scheduler)
     offset = np.asarray(cloud.offset, dtype=np.float64)
     with scheduler_client(scheduler) as client:
@@ -94,15 +94,6 @@ def run_rooms_on_cluster(jobs, cloud, room_params: dict, method, scheduler: str,
             f = client.submit(model_room, pts, offset, cloud.crs, np.asarray(st, dtype=np.float64), room_params,
                               method, room_label(jobs[i]), pure=False, key=f"pcrecon-room-{run}-{i}")
             futs[f] = i
-        out = [None] * n
-        for done, f in enumerate(dd.as_completed(list(futs)), 1):
-            i = futs[f]
-            try:
-                out[i] = f.result()
-            except PcreconError:
-                raise
-            except Exception as exc:  # a worker died, pickling failed, ...
-                raise ClusterError(f"{room_label(jobs[i])} failed on the Dask cluster at {scheduler}: "
-                                   f"{type(exc).__name__}: {exc}") from exc
-            report(progress, f"building: room {done} of {n} modelled (cluster)", lo + (hi - lo) * done / n)
-        return out
+        return results_in_order(
+            futs, lambda i: f"{room_label(jobs[i])} at {scheduler}",
+            lambda done, i: report(progress, f"building: room {done} of {n} modelled (cluster)", lo + (hi - lo) * done / n))

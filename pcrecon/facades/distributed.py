@@ -18,9 +18,9 @@ from __future__ import annotations
 
 from typing import Sequence
 
-from pcrecon.cluster import DASK_CONFIG, ClusterError, import_distributed
+from pcrecon.cluster import DASK_CONFIG, ClusterError, import_distributed, results_in_order
 from pcrecon.cluster import probe as _probe
-from pcrecon.errors import InvalidParameter, PcreconError
+from pcrecon.errors import InvalidParameter
 from pcrecon.progress import Progress, report
 
 __all__ = ["ClusterError", "run_chunks"]
@@ -59,7 +59,7 @@ def run_chunks(tasks: Sequence[tuple], executor: str = "local", scheduler: str |
     if workers < 1:
         raise InvalidParameter(f"workers must be >= 1, got {workers}")
     dask, dd = import_distributed("run the chunks one by one (--serial)")
-    Client, LocalCluster, as_completed = dd.Client, dd.LocalCluster, dd.as_completed
+    Client, LocalCluster = dd.Client, dd.LocalCluster
 
     cluster = None
     try:
@@ -97,19 +97,9 @@ def run_chunks(tasks: Sequence[tuple], executor: str = "local", scheduler: str |
                     args = (xyz_f, tasks[i][1], idx_f) + tuple(tasks[i][3:])
                     f = client.submit(recognize_chunk, *args, pure=False, key=f"facade-chunk-{i}")
                     futs[f] = i
-                out = [None] * n
-                done = 0
-                for f in as_completed(list(futs)):
-                    i = futs[f]
-                    try:
-                        out[i] = f.result()
-                    except PcreconError:
-                        raise
-                    except Exception as exc:  # a worker died, pickling failed, ...
-                        raise ClusterError(f"chunk {i} failed on the Dask cluster: {exc}") from exc
-                    done += 1
-                    report(progress, f"{stage} ({done}/{n} chunks)", lo + (hi - lo) * done / n)
-                return out
+                return results_in_order(
+                    futs, lambda i: f"chunk {i}",
+                    lambda done, i: report(progress, f"{stage} ({done}/{n} chunks)", lo + (hi - lo) * done / n))
             finally:
                 client.close()
     finally:
