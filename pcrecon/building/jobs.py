@@ -16,7 +16,8 @@ to the worker
     ``pcrecon`` installed);
 back
     the room's :class:`~pcrecon.manhattan.model.BuildingModel` (levels, corners,
-    wall faces, openings, solid mesh: tens of kB) or the note saying why it was not
+    wall faces, openings, solid mesh: 50-60 kB on small rooms, 800 kB for a 2.5 M point room
+    whose points are 57 MB) or the note saying why it was not
     modelled.
 
 Pushing a model out to its free space (``extend_room``), the shared walls and the
