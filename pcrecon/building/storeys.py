@@ -31,6 +31,9 @@ MAX_HEAD_HEIGHT = 2.5
 MIN_HEAD_HEIGHT = 0.3
 #: fewest points around a station to decide its floor
 MIN_COLUMN_POINTS = 100
+#: a plan cell shows a level when its points within the level's band outnumber this
+#: many times those just above and below it (a wall crossing the level: about 1)
+SURFACE_RATIO = 2.0
 
 
 @dataclass(frozen=True)
@@ -62,11 +65,30 @@ class StoreyLevels:
 
 
 def _coverage(xy: np.ndarray, z: np.ndarray, planes, band: float, cell: float) -> list:
-    # plan cells (ids of a level_cell grid) holding points of each plane
+    """Plan cells (ids of a ``cell`` grid) where each plane is a horizontal surface.
+
+    A cell counts when its points within ``band`` of the plane outnumber
+    :data:`SURFACE_RATIO` times those in the shells ``band``-``2 band`` above and
+    below it.  A wall crossing the plane's height puts as many points in the
+    shells as in the band (it goes on in z), a floor or ceiling none: without
+    this test every wall of the storey showed as a line of cells on every level,
+    and those lines, shared by all levels, made ceilings of neighbouring rooms
+    12 cm apart look like the two faces of a slab (how many depended on the
+    sample: finer scans of the same building split it at a wrong storey).  A
+    ratio of counts holds for any density.
+    """
     lo = xy.min(axis=0)
     c = np.floor((xy - lo) / cell).astype(np.int64)
     ids = c[:, 0] * (int(c[:, 1].max()) + 1) + c[:, 1]
-    return [np.unique(ids[np.abs(z - pl.position) < band]) for pl in planes]
+    out = []
+    for pl in planes:
+        d = np.abs(z - pl.position)
+        near = d < 2 * band
+        u, inv = np.unique(ids[near], return_inverse=True)
+        n_band = np.bincount(inv, weights=(d[near] < band).astype(np.float64), minlength=len(u))
+        n_shell = np.bincount(inv, minlength=len(u)) - n_band
+        out.append(u[(n_band > 0) & (n_band > SURFACE_RATIO * n_shell)])
+    return out
 
 
 def _classify(pos: np.ndarray, cov: list, bp: dict) -> tuple[np.ndarray, np.ndarray, dict]:
