@@ -97,15 +97,28 @@ def _classify(pos: np.ndarray, cov: list, bp: dict) -> tuple[np.ndarray, np.ndar
     floor_like = np.zeros(n, dtype=bool)
     ceiling_like = np.zeros(n, dtype=bool)
     slabs: dict = {}
+    above: list = [[] for _ in range(n)]  # cells of the levels at room height above / below each
+    below: list = [[] for _ in range(n)]
     for i in range(n):
         for j in range(i + 1, n):
             dz = pos[j] - pos[i]
-            common = len(np.intersect1d(cov[i], cov[j], assume_unique=True))
             if bp["min_room_height"] <= dz <= bp["max_room_height"]:
-                floor_like[i] |= common >= bp["level_overlap"] * len(cov[i])
-                ceiling_like[j] |= common >= bp["level_overlap"] * len(cov[j])
-            elif dz <= bp["max_slab"] and common >= bp["level_overlap"] * min(len(cov[i]), len(cov[j])):
+                above[i].append(cov[j])
+                below[j].append(cov[i])
+            elif dz <= bp["max_slab"] and (len(np.intersect1d(cov[i], cov[j], assume_unique=True))
+                                           >= bp["level_overlap"] * min(len(cov[i]), len(cov[j]))):
                 slabs[j] = i  # (i ascending: the nearest underside below j is kept)
+
+    def share(i: int, others: list) -> float:
+        # share of level i's cells under (over) any of the others: a room's ceiling may be
+        # in parts at two heights (and a ceiling over floors at two heights)
+        if not others or not len(cov[i]):
+            return 0.0
+        return len(np.intersect1d(cov[i], np.unique(np.concatenate(others)), assume_unique=True)) / len(cov[i])
+
+    for i in range(n):
+        floor_like[i] = share(i, above[i]) >= bp["level_overlap"]
+        ceiling_like[i] = share(i, below[i]) >= bp["level_overlap"]
     return floor_like, ceiling_like, slabs
 
 
