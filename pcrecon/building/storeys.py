@@ -105,8 +105,10 @@ def _classify(pos: np.ndarray, cov: list, bp: dict) -> tuple[np.ndarray, np.ndar
             if bp["min_room_height"] <= dz <= bp["max_room_height"]:
                 above[i].append(cov[j])
                 below[j].append(cov[i])
-            elif dz <= bp["max_slab"] and (len(np.intersect1d(cov[i], cov[j], assume_unique=True))
-                                           >= bp["level_overlap"] * min(len(cov[i]), len(cov[j]))):
+            elif dz <= bp["max_slab"] and min(len(cov[i]), len(cov[j])) > 0 and (
+                    len(np.intersect1d(cov[i], cov[j], assume_unique=True))
+                    >= bp["level_overlap"] * min(len(cov[i]), len(cov[j]))):
+                # (a level with no surface cell, only walls crossing it, is no slab face)
                 slabs[j] = i  # (i ascending: the nearest underside below j is kept)
 
     def share(i: int, others: list) -> float:
