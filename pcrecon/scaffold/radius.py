@@ -52,7 +52,33 @@ PARAMS = dict(
                                # silhouette; below it the radius rests on the depths only
     max_points=160,            # section points used (a deterministic subset): enough to
                                # place a silhouette to a fraction of a millimetre
+    column_share=0.8,          # and the share of section points that must lie within it
+    column_spread=0.3,         # lateral half-width (/ catalogue radius) within which the
+                               # section is one column of a scanner's ray grid (a 48 mm tube
+                               # at 25 m and 0.075 deg gets one or two); the depths then hold
+                               # no curvature and every centre on a half circle round the
+                               # column fits them as well
 )
+
+
+def column_centre(xy: np.ndarray, R: float, view: np.ndarray) -> np.ndarray | None:
+    """Centre of a section that is a single column of rays, or None when it is not.
+
+    A column that alone hits a tube of radius R while its neighbours, one grid
+    step s away, miss lies within s - R of the axis laterally (|x0| < 8.5 mm for a
+    48.3 mm tube under a 3.3 cm step), so the axis is at the column's lateral
+    position and one radius behind its median depth (sqrt(R^2 - x0^2) >= 0.94 R).
+    The likelihood fit cannot tell this (it is flat along the half circle) and
+    wanders up to a radius sideways.
+    """
+    if np.linalg.norm(view) < 0.3:  # no camera side known
+        return None
+    v = np.asarray(view, float) / np.linalg.norm(view)
+    lat = np.array([-v[1], v[0]])
+    x, y = xy @ lat, xy @ v
+    if len(x) < 8 or np.mean(np.abs(x - np.median(x)) < PARAMS["column_spread"] * R) < PARAMS["column_share"]:
+        return None
+    return float(np.median(x)) * lat + (float(np.median(y)) - R) * v
 
 
 @dataclass(frozen=True)
@@ -296,6 +322,14 @@ def section_models(fits, planes, r0, r0_sd) -> list:
             c, _ = fit_centre(sub, rad, v, sec.sigma, sigma_l, start_for(sub, rad, v), uniform=uni)
         else:
             rad, c = CATALOGUE[k], cs[k]
+        col = column_centre(sub, rad, sec.view)
+        import os
+        if os.environ.get("SCF_DEBUG") and s.kind == "z":
+            vv = sec.view / max(np.linalg.norm(sec.view), 1e-9); la = np.array([-vv[1], vv[0]])
+            print("DBG z", np.round(s.p, 2), "uni", uni, "cover", round(cover, 2), "latsd mm", round(float(np.std(sub @ la)) * 1000, 1),
+                  "hist", np.histogram(sub @ la, bins=np.linspace(-0.05, 0.05, 11))[0], "c", np.round(np.asarray(c) * 1000, 1), "col", col is not None)
+        if col is not None:
+            c = col
         fit = RadiusFit(rad, source, c, tuple(lls), free, se, len(xy), v)
         out.append((rad, c, source, dict(noise_model="range", lateral_noise_m=sigma_l,
                                          range_noise_m=round(sec.sigma, 4),
