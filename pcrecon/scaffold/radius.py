@@ -53,8 +53,8 @@ PARAMS = dict(
     max_points=160,            # section points used (a deterministic subset): enough to
                                # place a silhouette to a fraction of a millimetre
     column_share=0.8,          # and the share of section points that must lie within it
-    column_spread=0.3,         # lateral half-width (/ catalogue radius) within which the
-                               # section is one column of a scanner's ray grid (a 48 mm tube
+    column_spread=0.3,         # lateral half-width (/ catalogue radius) within which a
+                               # section of one column of a scanner's ray grid (a 48 mm tube
                                # at 25 m and 0.075 deg gets one or two); the depths then hold
                                # no curvature and every centre on a half circle round the
                                # column fits them as well
@@ -323,11 +323,6 @@ def section_models(fits, planes, r0, r0_sd) -> list:
         else:
             rad, c = CATALOGUE[k], cs[k]
         col = column_centre(sub, rad, sec.view)
-        import os
-        if os.environ.get("SCF_DEBUG") and s.kind == "z":
-            vv = sec.view / max(np.linalg.norm(sec.view), 1e-9); la = np.array([-vv[1], vv[0]])
-            print("DBG z", np.round(s.p, 2), "uni", uni, "cover", round(cover, 2), "latsd mm", round(float(np.std(sub @ la)) * 1000, 1),
-                  "hist", np.histogram(sub @ la, bins=np.linspace(-0.05, 0.05, 11))[0], "c", np.round(np.asarray(c) * 1000, 1), "col", col is not None)
         if col is not None:
             c = col
         fit = RadiusFit(rad, source, c, tuple(lls), free, se, len(xy), v)
