@@ -193,6 +193,13 @@ def _lower_edge(deck, c, along, normal, face, l0, l1, h0, h1, evidence, laser=Fa
     # a laser's deck top: above the face's lower end and behind the face (not the
     # deck's own edge in the face's plane)
     top = deck[near & (deck[:, 2] > h0 + MIN_DECK_EDGE) & (rel_n < face - 0.02)] if laser else deck[near]
+    if laser and len(top):
+        # range noise along steep rays scatters the underside of the deck (seen from below,
+        # level with the face's lower end) vertically by centimetres: its upper tail is no
+        # top.  A top seen from above is the bulk of the points behind the face there.
+        beh = deck[near & (rel_n < face - 0.02), 2]
+        if np.median(beh) < h0 + MIN_DECK_EDGE:
+            top = top[:0]
     if len(top) >= 20:
         # a toeboard stands on the deck: the plank top next to it fixes its lower edge
         # (the plank's edge face is coplanar with the board and blurs the quantile)
@@ -307,6 +314,10 @@ def reconstruct_toeboards(q: np.ndarray, raw: np.ndarray, raw_sigma, facade, sta
         if ptree is not None:
             ii = ptree.query_ball_point(mid, 0.5 * np.ptp(piece[:, 0]) + 0.6)
             deck = planes[np.asarray(ii, int)] if len(ii) else None
+        if deck is None and in_plane_sigma is not None:
+            # a laser that sees no plank near the board still sees the face, which may
+            # continue into the deck's edge: the catalogue test of :func:`_lower_edge` applies
+            deck = np.empty((0, 3))
         fit = fit_board(pts, float(raw_sigma(mid)), thickness, deck=deck, in_plane_sigma=in_plane_sigma)
         if fit is None:
             continue
