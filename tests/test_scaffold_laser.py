@@ -51,6 +51,31 @@ def test_catalogue_selection_is_unbiased_where_a_circle_fit_is_not(sigma):
     assert np.mean(np.isclose(picks, TUBE_RADIUS)) >= 0.6
 
 
+@pytest.mark.parametrize("sigma", (0.01, 0.015))
+def test_a_single_ray_column_is_centred_on_the_column(sigma):
+    """A vertical tube 25 m away under a 0.075 deg ray grid (3.3 cm step) gets one
+    column of rays: its depths alone leave the centre anywhere on a half circle,
+    the column's own position puts it within a few millimetres."""
+    rng = np.random.default_rng(int(sigma * 1e4) + 1)
+    R, step = TUBE_RADIUS, 0.0327
+    errs, fitted = [], []
+    for _ in range(10):
+        x0 = rng.uniform(-(step - R), step - R)  # alone on the tube: neighbours miss
+        n = 60
+        xy = np.column_stack([x0 + rng.normal(0, 0.001, n),
+                              np.sqrt(R * R - x0 * x0) + rng.normal(0, sigma, n)])
+        c = rd.column_centre(xy, R, np.array([0, 1.0]))
+        assert c is not None
+        errs.append(np.hypot(*c))
+        fitted.append(np.hypot(*rd.fit_centre(xy, R, np.array([0, 1.0]), sigma, 0.002,
+                                              rd.start_for(xy, R, np.array([0, 1.0])), uniform=False)[0]))
+    # within the 25 % of a diameter the evaluation allows, on every tube
+    assert max(errs) < 0.25 * 2 * R
+    assert np.mean(errs) < 0.5 * np.mean(fitted) or np.mean(errs) < 0.006
+    # a section spread over the width (a silhouette) is no column
+    assert rd.column_centre(_half_arc(rng, 120, R, sigma), R, np.array([0, 1.0])) is None
+
+
 def test_a_different_tube_size_is_recognised_and_a_grid_sampled_one_keeps_the_scaffold_size():
     rng = np.random.default_rng(5)
     r42 = 0.0424 / 2
