@@ -175,9 +175,16 @@ def laser_cases(level: float):
         for sd in seeds:
             sc = make_scaffold_scene(**random_laser_settings(sd, level))
             yield group, sd, sc.cloud, sc.tubes, sc.toeboards, sc.cloud.attributes["gt_element"]
-    for sd in (1, 2, 3):
-        sc = independent_scaffold(sd, level)
-        yield "independent", sd, sc.cloud, sc.tubes, sc.toeboards, sc.element
+    for group, seeds in (("independent", INDEPENDENT_TUNING), ("independent held-out", INDEPENDENT_HELD_OUT)):
+        for sd in seeds:
+            sc = independent_scaffold(sd, level)
+            yield group, sd, sc.cloud, sc.tubes, sc.toeboards, sc.element
+
+
+#: seeds of ``tests/scaffold_models.py``: 1-3 were used to diagnose failures (sessions 8
+#: and 10); 11-13 are held out (session 10: run only for the tables, never diagnosed)
+INDEPENDENT_TUNING = (1, 2, 3)
+INDEPENDENT_HELD_OUT = (11, 12, 13)
 
 
 def run_laser(prev_dir=None):
@@ -196,7 +203,7 @@ def run_laser(prev_dir=None):
                        tubes=evaluate_tubes(res.tubes, tv), boards=evaluate_toeboards(res.toeboards, bv),
                        n_tubes=len(tubes), n_boards=len(boards),
                        sources=sum(t.radius_source == "catalogue" for t in res.tubes), n_found=len(res.tubes))
-            if prev_dir is not None and (group == "independent" or sd in _PREV_HELD_OUT):
+            if prev_dir is not None and (group.startswith("independent") or sd in _PREV_HELD_OUT):
                 pt, pb, pdt = _previous(prev_dir, cloud)
                 row.update(prev_time=pdt, prev_tubes=evaluate_tubes(pt, tv), prev_boards=evaluate_toeboards(pb, bv))
             print(f"  {level} {group} {sd}: {len(cloud)} pts {dt:.1f} s, tubes {row['tubes'].reconstructed}/"
@@ -222,13 +229,13 @@ def laser_table(rows) -> list[str]:
              "with `random_laser_settings` (2-5 bays of 1.6-3.1 m, 1-4 lifts, 1-3 stations 20-30 m away, "
              "400-2500 pts/m2 at 25 m, 1-3 mm angular noise, 0-15 % mixed pixels), tuning seeds 3000-3003 "
              "and held-out seeds 9000-9005 (never looked at while tuning); *independent*: "
-             "`tests/scaffold_models.py` (unequal bays and lifts, transoms on the ledgers, 42.4 mm top rails, "
+             "`tests/scaffold_models.py` seeds 1-3 (diagnosed) and *independent held-out* seeds 11-13 (unequal bays and lifts, transoms on the ledgers, 42.4 mm top rails, "
              "timber decks and boards) scanned by the ray-casting scanner `pcrecon.synth.scanner` "
              "(regular 0.075 deg ray grid, 2 stations 21-28 m away, mixed pixels).", "",
              "| noise | scenes | tubes rec / well | toeboards rec / well | time (s, total) | previous: tubes rec / well | previous: toeboards rec / well | previous time (s) |",
              "|---|---|---|---|---:|---|---|---:|"]
     for level in LEVELS:
-        for group in ("tuning", "held-out", "independent"):
+        for group in ("tuning", "held-out", "independent", "independent held-out"):
             rs = [r for r in rows if r["level"] == level and r["group"] == group]
             if not rs:
                 continue
