@@ -311,7 +311,10 @@ def section_models(fits, planes, r0, r0_sd) -> list:
         cover = lateral_coverage(sub, v, CATALOGUE[shared])
         # an oblique tube's axis comes from voxel centres: a small direction error blurs
         # its section along the length, so its silhouette does not decide its size
-        uni = cover >= PARAMS["min_coverage"] and s.kind != "o"
+        # one column of the ray grid (:func:`column_centre`) shows no silhouette either,
+        # however its noise spreads over the 3 mm coverage bins
+        col = column_centre(sub, CATALOGUE[shared], sec.view)
+        uni = cover >= PARAMS["min_coverage"] and s.kind != "o" and col is None
         if not uni:
             v = best_view(sub, CATALOGUE[shared], sec.sigma, sigma_l, sec.view, uniform=False)
         cs, lls = profile(sub, v, sec.sigma, sigma_l, uniform=uni)
@@ -322,9 +325,9 @@ def section_models(fits, planes, r0, r0_sd) -> list:
             c, _ = fit_centre(sub, rad, v, sec.sigma, sigma_l, start_for(sub, rad, v), uniform=uni)
         else:
             rad, c = CATALOGUE[k], cs[k]
-        col = column_centre(sub, rad, sec.view)
         if col is not None:
-            c = col
+            col = column_centre(sub, rad, sec.view)
+            c = col if col is not None else c
         fit = RadiusFit(rad, source, c, tuple(lls), free, se, len(xy), v)
         out.append((rad, c, source, dict(noise_model="range", lateral_noise_m=sigma_l,
                                          range_noise_m=round(sec.sigma, 4),
