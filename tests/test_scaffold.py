@@ -248,3 +248,6 @@ def test_a_real_street_facade_without_scaffold_loses_no_points(shared_data):
     assert res.facades and all(f.inner is None and f.outer is None for f in res.facades)
     assert len(res.tubes) == 0 and len(res.toeboards) == 0
     assert not res.scaffold_mask.any()
+    # the empty result says what it rests on (never silently nothing)
+    (note,) = res.stats["notes"]
+    assert note.startswith("no scaffold tube or toeboard modelled") and f"{len(res.facades)} facade(s)" in note

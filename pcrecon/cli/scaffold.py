@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import sys
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -74,4 +75,6 @@ def run(args: argparse.Namespace) -> int:
     print(f"tubes: {summary['tubes']} ({roles}); toeboards: {summary['toeboards']}; "
           f"scaffold points: {summary['scaffold_points']:,} of {summary['points']:,}")
     print(f"outputs in {out}: " + ", ".join(p.rsplit('/', 1)[-1] for p in summary["outputs"]))
+    for note in summary["stats"].get("notes", ()):
+        print(f"note: {note}", file=sys.stderr)
     return 0

@@ -328,6 +328,13 @@ def detect_scaffold(cloud, params: ScaffoldParams | None = None, model=None,
     stats = dict(points=n, voxels=len(vox.centres), main_body_voxels=int(prep.main_body.sum()),
                  facades=len(prep.facades), tubes=len(tubes), toeboards=len(boards),
                  feature_set=forest.feature_set, **{k: round(v, 3) for k, v in timings.items()})
+    if not tubes and not boards:
+        # an empty result is an answer (a bare facade) or a miss (a scaffold too sparsely seen):
+        # the outputs and the command say which evidence it rests on, never silently nothing
+        rows = sum(1 for f in prep.facades if has_scaffold(f))
+        stats["notes"] = [f"no scaffold tube or toeboard modelled: {len(prep.facades)} facade(s) found, "
+                          f"{rows} with a scaffold row in front of it"
+                          + ("" if rows else " (none there, or its tubes too sparsely seen to form a row)")]
     return ScaffoldResult(tuple(tubes), tuple(boards), prep.facades, labels, seed_class, element,
                           float(np.median(sigmas)) if sigmas else 0.0, np.asarray(cloud.offset),
                           cloud.crs, stats)
