@@ -363,8 +363,15 @@ try:
         job = cls.make_job(fake, bpy.context)
         fake._job = job.start()
         O.ACTIVE.update(job=job, label=cls.bl_label)
-        at = min(max(0.3 * res["run_s"][tool], 1.5), 4.0)
-        time.sleep(at)
+        # Esc once the worker is inside its work: after its first progress report (the worker's start
+        # takes 0.5-1.4 s), a little further in, never later than 30 % of the tool's run (a quick
+        # build on a quiet machine is done within 1.5 s of its start)
+        t0 = time.perf_counter()
+        limit = t0 + min(max(0.3 * res["run_s"][tool], 1.5), 4.0)
+        while job.stage == "starting" and time.perf_counter() < limit:
+            time.sleep(0.02)
+        time.sleep(max(0.0, min(0.1 * res["run_s"][tool], 0.5, limit - time.perf_counter())))
+        at = time.perf_counter() - t0
         c = {"kind": type(job).__name__, "at_s": at, "stage": job.stage, "alive_before": job.alive}
         pid = job.proc.pid if getattr(job, "proc", None) else None
         t = time.perf_counter()

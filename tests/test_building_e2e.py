@@ -104,3 +104,18 @@ def test_fzk_haus_survey_scan_scored_against_its_ifc_spaces(shared_data):
     # the walls of the closed rooms: partitions exact, exterior walls from the window reveals
     assert sorted(abs(e) < 0.01 for e in s.partition_thickness_errors).count(True) >= 2
     assert s.exterior_thickness_errors and max(abs(np.asarray(s.exterior_thickness_errors))) < 0.01
+
+
+@pytest.mark.parametrize("name", ["room_scan1.pcd", "room_scan2.pcd"])
+def test_a_real_single_room_scan_takes_the_single_room_path(shared_data, name):
+    """PCL's real room scans: the room split also finds a region or two of a metre or so (a
+    niche behind furniture, a few hundred points) that the room method cannot model; the scan is
+    still one room, modelled as before, and the path says why."""
+    from pcrecon.model import BuildingModel
+    from pcrecon.workflows.build import build
+
+    model = build(str(shared_data / "scans" / name), write=False)
+    assert isinstance(model, BuildingModel)
+    path = model.stats["path"]
+    assert path["decision"] == "single room" and path["storeys"] == 1
+    assert path["rooms"] == 1 or "fewer than 1000 points" in path["reason"]

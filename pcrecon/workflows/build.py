@@ -398,7 +398,12 @@ def reconstruct_scan(cloud, params: dict | None = None, progress=None, stations=
         else:
             path = {"decision": "single room", "reason": "one storey holding one room",
                     "storeys": len(plan.storeys), "rooms": plan.n_rooms, "timing": plan.stats["timing"]}
-            if not plan.single:
+            few = _rooms_too_small(plan, cloud.xyz, MIN_POINTS)
+            if few:
+                # (the building path would leave those out as unmodellable: one room remains)
+                path["reason"] = (f"one storey holding one room with enough points to model ({few} more "
+                                  f"region(s) of fewer than {MIN_POINTS} points)")
+            elif not plan.single:
                 building = reconstruct_building(cloud, params, progress, stations, plan=plan, scheduler=scheduler)
                 building.stats["path"] = {**path, "decision": "building",
                                           "reason": f"{len(plan.storeys)} storey(s), {plan.n_rooms} room(s)"}
@@ -406,6 +411,21 @@ def reconstruct_scan(cloud, params: dict | None = None, progress=None, stations=
     model = reconstruct(cloud, params=room_params or params, progress=progress, stations=stations)
     model.stats["path"] = path
     return model
+
+
+def _rooms_too_small(plan, xyz, min_points: int) -> int:
+    """How many rooms besides one are too small for the room method (fewer than ``min_points``)
+    when ``plan`` is one storey of which exactly one room has enough points; else 0."""
+    import numpy as np
+
+    from pcrecon.building.reconstruct import with_assignment
+
+    if plan.single or len(plan.storeys) != 1:
+        return 0
+    room_of = with_assignment(plan, xyz).room_of
+    counts = np.bincount(room_of[room_of >= 0], minlength=plan.n_rooms)
+    big = int(np.count_nonzero(counts >= min_points))
+    return len(counts) - big if big == 1 else 0
 
 
 def _ifc_extra(model, options) -> dict:
