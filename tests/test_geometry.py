@@ -198,3 +198,24 @@ def test_one_point_to_plane_step_recovers_a_small_rigid_motion_between_three_pla
     r = -np.einsum("ij,ij->i", q, n)  # signed distance to the plane through the origin along n
     x = solve_damped(*point_to_plane_system(q, n, r))
     np.testing.assert_allclose(se3(x[:3], x[3:]), T, atol=2e-5)
+
+
+def test_weld_mesh_merges_nanometre_twins_and_drops_the_slivers_they_leave():
+    from pcrecon.geometry.meshes import box_mesh, weld_mesh
+    from pcrecon.model import Mesh
+
+    v, f = box_mesh([0, 0, 0], [2, 1, 3])
+    # a twin of vertex 0 a nanometre off, used by a sliver triangle and by one of the box's own
+    v2 = np.vstack([v, v[0] + 1e-9])
+    f2 = np.vstack([f, [[0, len(v), 1]]])
+    f2[0] = np.where(f2[0] == 0, len(v), f2[0])
+    w, g = weld_mesh(v2, f2)
+    assert len(w) == len(v) and len(g) == len(f)
+    assert Mesh(w, g).volume == pytest.approx(6.0)
+    # every edge used by exactly two triangles again (a closed shell)
+    e = np.sort(np.concatenate([g[:, [0, 1]], g[:, [1, 2]], g[:, [2, 0]]]), axis=1)
+    _, counts = np.unique(e, axis=0, return_counts=True)
+    assert (counts == 2).all()
+    # vertices a millimetre apart are distinct walls' corners: kept
+    w3, g3 = weld_mesh(np.vstack([v, v[0] + 1e-3]), np.vstack([f, [[0, len(v), 1]]]))
+    assert len(w3) == len(v) + 1 and len(g3) == len(f) + 1

@@ -316,6 +316,7 @@ def grow_model(m, pieces: list, clip=None, faces: tuple | None = None, openings:
 
     from pcrecon.anyangle.reconstruct import _wire
     from pcrecon.anyangle.solid import polyhedron_corners, prism
+    from pcrecon.geometry.meshes import weld_mesh
     from pcrecon.manhattan.wireframe import levels as solid_levels
     from pcrecon.model import Mesh
     from pcrecon.synth.scene import manifold_to_mesh
@@ -334,7 +335,7 @@ def grow_model(m, pieces: list, clip=None, faces: tuple | None = None, openings:
         lo = min(float(v[:, 2].min()), *(z0 for _, z0, _ in pieces)) - 1.0
         hi = max(float(v[:, 2].max()), *(z1 for _, _, z1 in pieces)) + 1.0
         solid = solid ^ prism(np.asarray(_ccw(clip).exterior.coords)[:-1], lo, hi)
-    sv, sf = manifold_to_mesh(solid)
+    sv, sf = weld_mesh(*manifold_to_mesh(solid))
     mesh = Mesh(sv, sf)
     if not len(sf) or mesh.volume <= 0:
         return None

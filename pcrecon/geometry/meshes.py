@@ -157,3 +157,38 @@ def closest_on_mesh(p: np.ndarray, tri: np.ndarray, chunk: int = 20000) -> tuple
         j = np.argmin(np.einsum("ntj,ntj->nt", c - p[s:s + step, None], c - p[s:s + step, None]), axis=1)
         out[s:s + step], which[s:s + step] = c[np.arange(len(j)), j], j
     return out, which
+
+
+def weld_mesh(vertices: np.ndarray, faces: np.ndarray, tol: float = 1e-6) -> tuple[np.ndarray, np.ndarray]:
+    """The mesh with vertices closer than ``tol`` merged and the triangles that collapse dropped.
+
+    Booleans of solids whose coordinates came through different computations (a footprint
+    from shapely, a solid from manifold3d) leave vertex pairs a nanometre apart joined by
+    sliver triangles; an IFC writer rounding coordinates turns them into duplicate points
+    and open shells (buildingSMART GEM111, GEM001).
+
+    Parameters
+    ----------
+    vertices : (v, 3) float64, metres
+    faces : (t, 3) int
+    tol : float, metres
+
+    Returns
+    -------
+    (vertices (w, 3) float64, faces (s, 3) int64): each merged group at its first vertex,
+    unused vertices removed, order otherwise kept.
+    """
+    from scipy.spatial import cKDTree
+
+    from pcrecon.geometry.graphs import components
+
+    v = np.asarray(vertices, dtype=np.float64)
+    f = np.asarray(faces, dtype=np.int64).reshape(-1, 3)
+    pairs = cKDTree(v).query_pairs(tol, output_type="ndarray")
+    _, lab = components(len(v), pairs)
+    first = np.full(int(lab.max()) + 1 if len(lab) else 0, len(v), dtype=np.int64)
+    np.minimum.at(first, lab, np.arange(len(v)))
+    f = first[lab[f]]
+    f = f[(f[:, 0] != f[:, 1]) & (f[:, 1] != f[:, 2]) & (f[:, 0] != f[:, 2])]
+    used, inv = np.unique(f, return_inverse=True)
+    return v[used], inv.reshape(-1, 3).astype(np.int64)
