@@ -54,7 +54,7 @@ def _solid(parts: list, floor: float):
     import manifold3d as m3d
 
     from pcrecon.anyangle.solid import prism
-    from pcrecon.synth.scene import manifold_to_mesh
+    from pcrecon.geometry.meshes import manifold_to_mesh
 
     pieces, rings = [], []
     for poly, z in parts:
@@ -104,23 +104,11 @@ def arc_stats(a, faces) -> dict:
             "faces": [f.id for f in faces if _on_arcs(f, [a])]}
 
 
-def _wire(solid: Mesh, openings: tuple) -> tuple[np.ndarray, np.ndarray]:
-    from pcrecon.anyangle.solid import feature_edges
-
-    edges = feature_edges(solid)
-    wf, kinds = [edges], ["room"] * len(edges)
-    for o in openings:
-        c = np.asarray(o.corners)
-        wf.append(np.stack([c, np.roll(c, -1, axis=0)], axis=1))
-        kinds += [o.kind] * 4
-    return np.concatenate(wf), np.array(kinds, dtype=object).astype(str)
-
-
 def reconstruct(xyz: np.ndarray, st, offset, crs, overrides: dict, progress=None) -> BuildingModel:
     """Model the room of ``xyz`` (local frame) from its measured structure ``st``."""
     from pcrecon.anyangle.curved import on_arc, with_arcs
     from pcrecon.anyangle.outline import wall_lines, outline_parts
-    from pcrecon.anyangle.solid import polyhedron_corners, wall_faces
+    from pcrecon.anyangle.solid import polyhedron_corners, wall_faces, wireframe
     from pcrecon.manhattan.wireframe import levels as solid_levels
     from pcrecon.progress import report
 
@@ -144,7 +132,7 @@ def reconstruct(xyz: np.ndarray, st, offset, crs, overrides: dict, progress=None
     # (openings in the facets of a curved wall are not looked for: the detector's grid is per plane)
     straight = tuple(f for f in faces if not _on_arcs(f, arcs))
     openings, p = _openings(xyz, straight, lvls, overrides, seed)
-    wire, kinds = _wire(solid, openings)
+    wire, kinds = wireframe(solid, openings)
     d0 = float(st.directions_deg[0]) if len(st.directions_deg) else 0.0
     rotation = float(-np.deg2rad(((d0 + 45.0) % 90.0) - 45.0))
     fp = parts[0][0]

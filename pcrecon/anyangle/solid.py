@@ -146,3 +146,15 @@ def wall_faces(mesh: Mesh) -> list[WallFace]:
         for wf in axis_faces(sub):
             out.append(WallFace(len(out), np.asarray(wf.corners) @ R, np.asarray(wf.normal) @ R))
     return out
+
+
+def wireframe(solid: Mesh, openings: tuple) -> tuple[np.ndarray, np.ndarray]:
+    """The solid's feature edges and each opening's outline, (e, 2, 3), with their kinds
+    ("room", "door", "window") (e,) str."""
+    edges = feature_edges(solid)
+    wf, kinds = [edges], ["room"] * len(edges)
+    for o in openings:
+        c = np.asarray(o.corners)
+        wf.append(np.stack([c, np.roll(c, -1, axis=0)], axis=1))
+        kinds += [o.kind] * 4
+    return np.concatenate(wf), np.array(kinds, dtype=object).astype(str)

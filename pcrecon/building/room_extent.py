@@ -314,12 +314,11 @@ def grow_model(m, pieces: list, clip=None, faces: tuple | None = None, openings:
     import manifold3d as m3d
     from shapely.geometry import Polygon
 
-    from pcrecon.anyangle.reconstruct import _wire
-    from pcrecon.anyangle.solid import polyhedron_corners, prism
+    from pcrecon.anyangle.solid import polyhedron_corners, prism, wireframe
     from pcrecon.geometry.meshes import weld_mesh
     from pcrecon.manhattan.wireframe import levels as solid_levels
     from pcrecon.model import Mesh
-    from pcrecon.synth.scene import manifold_to_mesh
+    from pcrecon.geometry.meshes import manifold_to_mesh
 
     faces = m.wall_faces if faces is None else faces
     openings = m.openings if openings is None else openings
@@ -339,7 +338,7 @@ def grow_model(m, pieces: list, clip=None, faces: tuple | None = None, openings:
     mesh = Mesh(sv, sf)
     if not len(sf) or mesh.volume <= 0:
         return None
-    wire, kinds = _wire(mesh, openings)
+    wire, kinds = wireframe(mesh, openings)
     return replace(m, solid=mesh, corners=polyhedron_corners(sv, sf), levels=tuple(solid_levels(mesh)),
                    wall_faces=faces, openings=openings, wireframe=wire, wireframe_kinds=kinds)
 

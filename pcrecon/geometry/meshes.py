@@ -159,6 +159,14 @@ def closest_on_mesh(p: np.ndarray, tri: np.ndarray, chunk: int = 20000) -> tuple
     return out, which
 
 
+def manifold_to_mesh(solid) -> tuple[np.ndarray, np.ndarray]:
+    """Triangles of a manifold3d solid, (v, 3) float64 and (t, 3) int64."""
+    mesh = solid.to_mesh64()
+    v = np.asarray(mesh.vert_properties, dtype=np.float64)[:, :3]
+    t = np.asarray(mesh.tri_verts, dtype=np.int64).reshape(-1, 3)
+    return v, t
+
+
 def weld_mesh(vertices: np.ndarray, faces: np.ndarray, tol: float = 1e-6) -> tuple[np.ndarray, np.ndarray]:
     """The mesh with vertices closer than ``tol`` merged and the triangles that collapse dropped.
 

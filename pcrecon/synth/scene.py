@@ -21,6 +21,7 @@ from typing import Iterable, Sequence
 import numpy as np
 
 from pcrecon.errors import InvalidParameter
+from pcrecon.geometry.meshes import manifold_to_mesh  # noqa: F401 (the scene builders' name for it)
 
 #: object kinds used by the Manhattan scenes (any other string is allowed too).
 OBJECT_KINDS = {
@@ -187,14 +188,6 @@ def manifold_boxes(boxes: Iterable[tuple[Sequence[float], Sequence[float]]]):
     if not parts:
         return m3d.Manifold()
     return m3d.Manifold.batch_boolean(parts, m3d.OpType.Add)
-
-
-def manifold_to_mesh(solid) -> tuple[np.ndarray, np.ndarray]:
-    """Triangles of a manifold3d solid, (v, 3) float64 and (t, 3) int64."""
-    mesh = solid.to_mesh64()
-    v = np.asarray(mesh.vert_properties, dtype=np.float64)[:, :3]
-    t = np.asarray(mesh.tri_verts, dtype=np.int64).reshape(-1, 3)
-    return v, t
 
 
 def shell_objects(shell, inside, reveal, colours: dict) -> list:
