@@ -389,7 +389,7 @@ def reconstruct_scan(cloud, params: dict | None = None, progress=None, stations=
     elif len(cloud.xyz) < MIN_POINTS:
         path = {"decision": "single room", "reason": f"fewer than {MIN_POINTS} points"}
     else:
-        from pcrecon.building.reconstruct import plan_building, reconstruct_building
+        from pcrecon.building.reconstruct import plan_building, reconstruct_building, with_assignment
 
         try:
             plan = plan_building(cloud.xyz, params, stations)
@@ -398,7 +398,9 @@ def reconstruct_scan(cloud, params: dict | None = None, progress=None, stations=
         else:
             path = {"decision": "single room", "reason": "one storey holding one room",
                     "storeys": len(plan.storeys), "rooms": plan.n_rooms, "timing": plan.stats["timing"]}
-            few = _rooms_too_small(plan, cloud.xyz, MIN_POINTS)
+            if not plan.single and len(plan.storeys) == 1:
+                plan = with_assignment(plan, cloud.xyz)  # (kept: the building path reuses it)
+            few = _rooms_too_small(plan, MIN_POINTS)
             if few:
                 # (the building path would leave those out as unmodellable: one room remains)
                 path["reason"] = (f"one storey holding one room with enough points to model ({few} more "
@@ -413,16 +415,15 @@ def reconstruct_scan(cloud, params: dict | None = None, progress=None, stations=
     return model
 
 
-def _rooms_too_small(plan, xyz, min_points: int) -> int:
+def _rooms_too_small(plan, min_points: int) -> int:
     """How many rooms besides one are too small for the room method (fewer than ``min_points``)
-    when ``plan`` is one storey of which exactly one room has enough points; else 0."""
+    when ``plan`` (its points assigned) is one storey of which exactly one room has enough
+    points; else 0."""
     import numpy as np
 
-    from pcrecon.building.reconstruct import with_assignment
-
-    if plan.single or len(plan.storeys) != 1:
+    if plan.single or len(plan.storeys) != 1 or plan.room_of is None:
         return 0
-    room_of = with_assignment(plan, xyz).room_of
+    room_of = plan.room_of
     counts = np.bincount(room_of[room_of >= 0], minlength=plan.n_rooms)
     big = int(np.count_nonzero(counts >= min_points))
     return len(counts) - big if big == 1 else 0
