@@ -19,6 +19,7 @@ import numpy as np
 
 def main(scenes: str, repeat: int, scan_dir: str) -> None:
     import pcrecon.manhattan.reconstruct as mr
+    import pcrecon.manhattan.sampling as ms
     from pcrecon import synth
     from pcrecon.anyangle import dispatch
 
@@ -31,15 +32,15 @@ def main(scenes: str, repeat: int, scan_dir: str) -> None:
             out = {}
             for mode in (("hook", "skip") if k % 2 == 0 else ("skip", "hook")):
                 dispatch.route = orig if mode == "hook" else (lambda *a, **kw: None)
-                mr._UNIFORM.clear()  # each run draws its own sample, as a fresh process does
+                ms._UNIFORM.clear()  # each run draws its own sample, as a fresh process does
                 t, c = time.perf_counter(), time.process_time()
                 mr.reconstruct(cloud)
                 out[mode] = (time.perf_counter() - t, time.process_time() - c)
             d_wall.append(out["hook"][0] - out["skip"][0])
             d_cpu.append(out["hook"][1] - out["skip"][1])
             dispatch.route = orig
-            mr._UNIFORM.clear()
-            mr._sample(cloud.xyz, 120_000, 0)  # the draw the Manhattan run makes anyway
+            ms._UNIFORM.clear()
+            ms.sample(cloud.xyz, 120_000, 0)  # the draw the Manhattan run makes anyway
             c = time.process_time()
             assert orig(cloud.xyz, cloud.offset, None, {}) is None
             route_cpu.append(time.process_time() - c)

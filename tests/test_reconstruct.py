@@ -181,20 +181,20 @@ def test_cuboids_are_extruded_with_the_room_extent_and_intersect_to_the_solid():
 def test_samples_are_seeded_nested_read_only_and_follow_the_scan():
     import gc
 
-    from pcrecon.manhattan import reconstruct as rec
+    from pcrecon.manhattan import sampling as rec
 
     xyz = np.random.default_rng(5).random((2_500_000, 3))
     u = np.random.default_rng(3).random(len(xyz), dtype=np.float32)
     for m in (120_000, 400_000, 1_000_000, 120_000, 1_500_000):
-        s = rec._sample(xyz, m, 3)
+        s = rec.sample(xyz, m, 3)
         # exactly the points whose seeded draw is below the rate, in input order
         np.testing.assert_array_equal(s, xyz[u < m / len(xyz)])
         if m <= rec._SAMPLE_CAP:
             assert not s.flags.writeable  # shared between callers
-    assert rec._sample(xyz, 120_000, 3) is rec._sample(xyz, 120_000, 3)
+    assert rec.sample(xyz, 120_000, 3) is rec.sample(xyz, 120_000, 3)
     # another array of the same length (the scan rotated): the same points of it
     other = xyz[:, ::-1].copy()
-    np.testing.assert_array_equal(rec._sample(other, 150_000, 3), other[u < 150_000 / len(xyz)])
+    np.testing.assert_array_equal(rec.sample(other, 150_000, 3), other[u < 150_000 / len(xyz)])
     # the rows cached for a scan go with the scan
     rows = rec._UNIFORM[(len(xyz), 3)][3]
     del xyz, s

@@ -128,3 +128,72 @@ def test_one_outlier_filter_two_engines_agree_off_the_threshold():
     assert (a == b).mean() > 0.97  # differences only at the threshold
     with pytest.raises(InvalidParameter):
         statistical_outlier_mask(xyz, engine="pcl")
+
+
+_STAGE_MODULES = ("reconstruct", "measure", "orient", "outlines", "solid", "sampling")
+
+
+def _functions(path: Path):
+    for node in ast.walk(ast.parse(path.read_text())):
+        if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)):
+            yield node.name, node.end_lineno - node.lineno + 1
+
+
+def test_reconstruct_is_a_sequence_of_small_stages_over_frozen_results():
+    import dataclasses
+
+    from pcrecon.manhattan.measure import Measured
+    from pcrecon.manhattan.orient import Pose
+    from pcrecon.manhattan.outlines import Outlines
+    from pcrecon.manhattan.solid import Interior, Primitives
+
+    for mod in _STAGE_MODULES:
+        for name, n in _functions(ROOT / "pcrecon" / "manhattan" / f"{mod}.py"):
+            assert n <= (80 if name == "reconstruct" else 120), (mod, name, n)
+    for cls in (Measured, Pose, Outlines, Primitives, Interior):
+        assert dataclasses.is_dataclass(cls) and cls.__dataclass_params__.frozen, cls
+
+
+def test_reconstruct_thresholds_are_named_with_their_reasons():
+    from pcrecon.manhattan import params as prm
+
+    table = prm.Thresholds.table()
+    assert len(table) >= 25 and all(len(doc) > 20 for _, _, doc in table)
+    assert isinstance(prm.THRESHOLDS, Params)
+    # fixed thresholds are not user parameters: the model's parameter record is unchanged
+    assert not set(prm.Thresholds.names()) & set(prm.DEFAULTS)
+    with pytest.raises(InvalidParameter):
+        prm.Thresholds(refine_stop=0.0)
+    with pytest.raises(InvalidParameter):
+        prm.Thresholds(min_on_planes=1.5)
+
+
+def test_the_stages_composed_by_hand_give_reconstructs_model():
+    """The orchestrator adds nothing to its stages: run one by one on the office sample,
+    they give its corners, and those are the sample's true corners."""
+    import json
+
+    from pcrecon import io
+    from pcrecon.geometry.transforms import from_pose
+    from pcrecon.manhattan import params as prm
+    from pcrecon.manhattan.measure import measure_stage
+    from pcrecon.manhattan.orient import pose_stage
+    from pcrecon.manhattan.outlines import outline_stage
+    from pcrecon.manhattan.reconstruct import reconstruct
+    from pcrecon.manhattan.solid import on_planes, primitive_stage, solid_stage
+
+    cloud = io.read(ROOT / "samples" / "office.laz")
+    gt = json.loads((ROOT / "samples" / "office.gt.json").read_text())
+    model = reconstruct(cloud, {"openings": False})
+    m = measure_stage(cloud.xyz, prm.validate({"openings": False}), None)
+    pose = pose_stage(m)
+    ol = outline_stage(m, pose)
+    pr = primitive_stage(ol, m.p)
+    inner = solid_stage(pr)
+    assert on_planes(m, pose, ol, pr) == model.stats["points_on_model_planes"]
+    np.testing.assert_array_equal(from_pose(inner.corners, pose.angle, pose.pivot), model.corners)
+    assert pose.angle == model.rotation and len(inner.faces) == len(model.wall_faces) == len(gt["wall_faces"])
+    # every true corner within 2 cm
+    true = np.asarray(gt["corners"], dtype=np.float64)
+    d = np.linalg.norm(true[:, None] - model.corners[None], axis=2)
+    assert len(model.corners) == len(true) and d.min(axis=1).max() < 0.02

@@ -112,7 +112,7 @@ def _cell_normals(xyz: np.ndarray, seed: int):
     normals of :func:`_normals` take ~0.5 s.  Returns (centroids (m, 3),
     unit normals (m, 3)) of the planar cells, in voxel-key order.
     """
-    from pcrecon.manhattan.reconstruct import _sample
+    from pcrecon.manhattan.sampling import sample as _sample
     from pcrecon.preprocess import _group_points
 
     sub = _sample(xyz, int(T("quick_sample")), seed)

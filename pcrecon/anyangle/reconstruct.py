@@ -70,7 +70,7 @@ def _solid(parts: list, floor: float):
 def _openings(xyz: np.ndarray, faces: tuple, lvls: tuple, overrides: dict, seed: int):
     from pcrecon.manhattan import params as prm
     from pcrecon.manhattan.openings import detect_openings
-    from pcrecon.manhattan.reconstruct import _measure
+    from pcrecon.manhattan.measure import measure as _measure
 
     spacing, noise, far, _ = _measure(xyz, seed)
     p = prm.resolve(overrides, spacing, noise, far)

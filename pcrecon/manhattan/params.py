@@ -19,9 +19,12 @@ element.  Any value can be overridden; the chosen values are recorded in
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 from pcrecon.errors import InvalidParameter
+from pcrecon.params import Params, param
 
 #: name -> (default, description).  ``None`` means "automatic".
 DEFAULTS: dict = {
@@ -189,3 +192,83 @@ def resolve(overrides: dict, spacing: float, noise: float, spacing_far: float | 
         p["snap"] = float(min(max(2.0 * max(p["grid_xy"], p["grid_yz"], p["grid_xz"]), 6 * sigma, 0.02),
                               0.5 * me))
     return p
+
+
+@dataclass(frozen=True)
+class Thresholds(Params):
+    """Fixed thresholds of the reconstruction's stages, each with its reason.
+
+    Not user parameters (they are not in :data:`DEFAULTS` nor in
+    ``BuildingModel.parameters``): they follow from the method, not from the scan.
+    Lengths in metres, angles in degrees, samples in points.
+    """
+
+    what = "reconstruction threshold"
+
+    # -- measurements and samples (seeded, see pcrecon.manhattan.sampling)
+    noise_floor: float = param(5e-4, "m: smallest noise sigma used; a noiseless (synthetic) scan still gets "
+                                     "bands and tolerances of a few times it")
+    sample_measure: int = param(120_000, "points: spacing and noise are medians over a few thousand "
+                                         "neighbourhoods; more points change them by < 1 %")
+    sample_extent: int = param(150_000, "points: the plane-density histograms of the extent and the pose "
+                                        "refinement (millimetre bins need ~1e5 points)")
+    sample_lines: int = param(400_000, "points: millimetre line positions need thousands of points per line, "
+                                       "not all of a 10 M point scan")
+    sample_pose: int = param(1_000_000, "points: the 10 cm virtual points of the hull stay occupied (with "
+                                        "400 k, the hull of a 13 M point hallway turned 1.5 degrees)")
+    sample_centroids: int = param(400_000, "points: the 5 cm voxel centroids of the histogram-sharpness start")
+    sample_sharpness: int = param(40_000, "points: plan points scored by the histogram sharpness")
+    sample_on_planes: int = param(200_000, "points: the share of points on the model's planes (a percentage)")
+    # -- pose start
+    centroid_voxel: float = param(0.05, "m: voxel of the centroids the sharpness is scored on; they even out "
+                                        "the dense floor rings around a scanner")
+    sharpness_bin: float = param(0.02, "m: histogram bin of the sharpness score (a wall's noise band)")
+    hull_margin: float = param(0.3, "m: virtual points this far outside the robust extent still count for the "
+                                    "hull (a wall's thickness; beyond it lies what was seen through openings)")
+    hull_min_points: int = param(10, "virtual points inside the extent needed before the hull is trusted")
+    hull_max_turn: float = param(2.0, "degrees: the hull's angle is trusted only this close to the histogram "
+                                      "angle (the minimum-area rectangle of an unusual plan is not its walls)")
+    hull_reach: float = param(0.025, "m: a turn moving the farthest wall point less than this (half the wide "
+                                     "band) re-measures the known walls instead of searching again")
+    # -- pose refinement on the wall points
+    extent_margin_sigmas: float = param(4.0, "noise sigmas of the margin around the extent (with 2 grid cells "
+                                             "and extent_margin_min: a wall's noisy points stay inside)")
+    extent_margin_cells: float = param(2.0, "grid cells of the margin around the extent (a wall's traced "
+                                            "pixels may lie a cell outside its fitted plane)")
+    extent_margin_min: float = param(0.02, "m: smallest margin around the extent")
+    wide_band: float = param(0.05, "m: band of the first refinement steps and of re-tracking a wall (a "
+                                   "half-degree turn moves a 5 m wall by 4 cm)")
+    tight_band_sigmas: float = param(3.0, "noise sigmas of the band of the last refinement steps")
+    tight_band_min: float = param(0.01, "m: smallest tight band")
+    refine_steps: int = param(12, "largest number of refinement steps (a poor hull 1.5 degrees off takes "
+                                  "several undershooting wide steps)")
+    refine_search: float = param(0.5, "degrees: a correction above this moves walls by more than the band: "
+                                      "the extent is searched again")
+    refine_retrack: float = param(0.05, "degrees: a correction above this (9 mm over 10 m) re-measures the "
+                                        "known walls; below it, the wide band is left for the tight one")
+    refine_stop: float = param(0.002, "degrees: the refinement stops below this correction (walls move "
+                                      "< 0.4 mm over 10 m)")
+    retrack_min_points: int = param(10, "points near a wall needed to re-measure its position (else it stays)")
+    # -- outlines
+    min_depth_share: float = param(0.99, "share of min_element a boundary step must reach to be kept (just "
+                                         "below 1: a riser of exactly min_element survives rounding)")
+    plan_min_size: float = param(0.5, "m: the plan outline tightens the extent only when it keeps at least "
+                                      "this in x and y (a collapsed outline does not shrink the room)")
+    # -- primitives, solid and checks
+    csg_overlap: float = param(1.0, "m: the CSG's extrusions go this far beyond the extent, so no face of one "
+                                    "plane's solid is coplanar with another's extent by accident")
+    on_plane_sigmas: float = param(4.0, "noise sigmas within which a point lies on a model plane")
+    on_plane_min: float = param(0.02, "m: smallest on-plane tolerance")
+    min_on_planes: float = param(0.25, "share of the points on the model's planes below which the scan is "
+                                       "refused as not a Manhattan interior")
+
+    def validate(self) -> None:
+        self._positive(*self.names())
+        for name in ("min_depth_share", "min_on_planes"):
+            self._require(getattr(self, name) <= 1, f"{self.what} {name!r} is a share (<= 1), got {getattr(self, name)!r}")
+        self._require(self.refine_stop < self.refine_retrack < self.refine_search,
+                      "refinement thresholds must grow: refine_stop < refine_retrack < refine_search")
+
+
+#: the thresholds the stages use
+THRESHOLDS = Thresholds()

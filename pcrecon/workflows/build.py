@@ -217,7 +217,6 @@ def build(path_or_cloud, outdir: str | os.PathLike | None = None, params: dict |
     import numpy as np
 
     from pcrecon.cloud import PointCloud
-    from pcrecon.manhattan.reconstruct import reconstruct
 
     if schema not in ("IFC4", "IFC2X3"):
         raise InvalidParameter(f"schema must be IFC4 or IFC2X3, got '{schema}'")
