@@ -57,7 +57,7 @@ def run_scenes(scenes, model=None):
     for kw in scenes:
         sc = make_scaffold_scene(**kw)
         t = time.perf_counter()
-        res = detect_scaffold(sc.cloud, ScaffoldParams(), model)
+        res = detect_scaffold(sc.cloud, ScaffoldParams(), model=model)
         dt = time.perf_counter() - t
         et = evaluate_tubes(res.tubes, sc.tubes)
         eb = evaluate_toeboards(res.toeboards, sc.toeboards)

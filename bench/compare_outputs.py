@@ -4,8 +4,8 @@ Run:  .venv/bin/python bench/compare_outputs.py BEFORE_TREE AFTER_TREE [-o /tmp/
 
 e.g. with ``git worktree add /tmp/before <rev>`` (or ``git archive <rev> | tar -x -C /tmp/before``)
 for the tree before a refactoring and ``.`` for this one.  Each tree runs, in its own
-process with ``PYTHONPATH`` set to it: ``build`` on samples/office.laz and
-samples/stairway.laz, ``scaffold`` on a generated facade (seed 1002) and ``facades`` on a
+process with ``PYTHONPATH`` set to it: ``build`` on every samples/*.laz and on the real
+scans ../shared/data/scans/room_scan1.pcd and room_scan2.pcd (when present), ``scaffold`` on a generated facade (seed 1002) and ``facades`` on a
 generated airborne block (seed 1).  Files must be byte-identical, except JSON reports
 (compared without their timings and input and output paths) and IFC files (without the header's and
 owner history's time stamps).  Exit 1 when anything else differs.
@@ -28,8 +28,10 @@ import numpy as np
 from pcrecon import io
 from pcrecon.cli import main
 out = Path(sys.argv[1]); out.mkdir(parents=True, exist_ok=True)
-for s in ("office", "stairway"):
-    assert main(["build", f"samples/{s}.laz", "-o", str(out / s), "--quiet"]) == 0
+scans = sorted(Path("samples").glob("*.laz"))
+scans += [p for p in (Path(sys.argv[2]) / "scans" / f"room_scan{k}.pcd" for k in (1, 2)) if p.is_file()]
+for s in scans:
+    assert main(["build", str(s), "-o", str(out / s.stem), "--quiet"]) == 0
 from pcrecon.synth.scaffold import make_scaffold_scene
 scene = make_scaffold_scene(1002, bays=2, lifts=1, density=1200.0, origin=(691000.0, 5335000.0, 510.0))
 io.write(out / "facade.laz", scene.cloud)
@@ -74,12 +76,14 @@ def main(argv=None) -> int:
     ap.add_argument("before")
     ap.add_argument("after")
     ap.add_argument("-o", "--out", default="/tmp/pcrecon-compare")
+    ap.add_argument("--data", default=str(Path(__file__).resolve().parents[2] / "shared" / "data"),
+                    help="the shared data folder (real scans); default ../shared/data")
     args = ap.parse_args(argv)
     outs = []
     for name, tree in (("before", args.before), ("after", args.after)):
         tree = Path(tree).resolve()
         out = Path(args.out) / name
-        subprocess.run([sys.executable, "-c", RUN, str(out)], cwd=tree, check=True,
+        subprocess.run([sys.executable, "-c", RUN, str(out), str(Path(args.data).resolve())], cwd=tree, check=True,
                        env={**os.environ, "PYTHONPATH": str(tree)}, stdout=subprocess.DEVNULL)
         outs.append(out)
     bad = 0

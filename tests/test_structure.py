@@ -197,3 +197,34 @@ def test_the_stages_composed_by_hand_give_reconstructs_model():
     true = np.asarray(gt["corners"], dtype=np.float64)
     d = np.linalg.norm(true[:, None] - model.corners[None], axis=2)
     assert len(model.corners) == len(true) and d.min(axis=1).max() < 0.02
+
+
+def test_manhattan_and_scaffold_params_share_the_base_with_keyword_only_options():
+    import inspect
+
+    from pcrecon.manhattan import params as prm
+    from pcrecon.manhattan.reconstruct import reconstruct
+    from pcrecon.scaffold.pipeline import ScaffoldParams, detect_scaffold
+
+    assert issubclass(prm.ManhattanParams, Params) and issubclass(ScaffoldParams, Params)
+    # the dict of defaults is the table of the dataclass (what the reports list)
+    assert prm.DEFAULTS == {n: (d, doc) for n, d, doc in prm.ManhattanParams.table()}
+    assert prm.DEFAULTS["min_element"] == (0.15, "smallest structural element to model, m (stair riser)")
+    # an instance means its fields that differ from the defaults
+    assert prm.validate(prm.ManhattanParams(grid_xy=0.03, openings=False)) == {"grid_xy": 0.03, "openings": False}
+    assert prm.validate({"grid_xy": 0.03, "seed": 2.0}) == {"grid_xy": 0.03, "seed": 2}
+    for bad in ({"grid_xy": -1.0}, {"grid_xy": True}, {"merge_angle": 95.0}, {"density_frac": 1.0},
+                {"seed": "x"}, {"openings": 1}):
+        with pytest.raises(InvalidParameter):
+            prm.ManhattanParams(**bad)
+    with pytest.raises(InvalidParameter, match="unknown reconstruction parameter 'gridxy'"):
+        prm.validate({"gridxy": 0.03})
+    assert ScaffoldParams.from_dict({"voxel": 0.05}).voxel == 0.05
+    for bad in ({"voxel": 0.0}, {"pixel": float("inf")}, {"seed": 1.5}):
+        with pytest.raises(InvalidParameter):
+            ScaffoldParams(**bad)
+    for fn, data, options in ((reconstruct, "cloud", {"progress", "stations"}),
+                              (detect_scaffold, "cloud", {"model", "progress"})):
+        sig = inspect.signature(fn).parameters
+        assert list(sig)[0] == data
+        assert {n for n, p in sig.items() if p.kind is p.KEYWORD_ONLY} == options

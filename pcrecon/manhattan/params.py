@@ -26,48 +26,108 @@ import numpy as np
 from pcrecon.errors import InvalidParameter
 from pcrecon.params import Params, param
 
-#: name -> (default, description).  ``None`` means "automatic".
-DEFAULTS: dict = {
-    "pose_voxel": (0.10, "virtual point size for the pose search, m (paper: 10 cm)"),
-    "min_element": (0.15, "smallest structural element to model, m (stair riser)"),
-    "grid_xy": (None, "XY image pixel, m (auto: from spacing and noise, < min_element/2)"),
-    "grid_yz": (None, "YZ image pixel, m (auto)"),
-    "grid_xz": (None, "XZ image pixel, m (auto)"),
-    "dp_xy": (None, "Douglas-Peucker threshold on XY, m (auto: between grid and min_element)"),
-    "dp_yz": (None, "Douglas-Peucker threshold on YZ, m (auto)"),
-    "dp_xz": (None, "Douglas-Peucker threshold on XZ, m (auto)"),
-    "plan_band": (0.35, "ceiling-level band (below the lowest ceiling) that masks the XY outline, m"),
-    "plan_cell": (0.10, "pixel of the ceiling-level XY mask, m (below the wall thickness)"),
-    "merge_angle": (45.0, "merge consecutive segment groups turning by <= this, degrees"),
-    "density_frac": (0.05, "pixel occupied if count >= this fraction of the median count"),
-    "plane_bin": (None, "bin of the plane-density histograms, m (auto: 2 noise, >= 5 mm)"),
-    "min_wall_area": (0.5, "smallest area of a plane that can bound the room, m^2"),
-    "rel_wall_area": (0.1, "bounding plane must cover this fraction of the largest one"),
-    "snap": (None, "line positions of different planes closer than this are one plane, m (auto)"),
-    "wall_buffer": (0.20, "buffer around wall faces for opening detection, m (paper: 20 cm)"),
-    "opening_grid": (None, "wall image pixel for opening detection, m (auto in the openings stage, paper: 2-2.5 cm)"),
-    "openings": (True, "detect doors and windows"),
-    "openings_seen_through": (False, "keep an opening without seen reveals when the stations' sight lines cross "
-                                     "it (see pcrecon.manhattan.openings.seen_through; off: spurious ones on "
-                                     "held-out scenes)"),
-    "fill_columns": (True, "side views: fill each column floor to ceiling (no overhangs)"),
-    "refine_pose": (True, "refine the rotation on the original wall points"),
-    "level": (True, "level a tilted scan (up from its floor and ceiling) before the pose search"),
-    "noise": (None, "range noise sigma, m (auto: measured)"),
-    "spacing": (None, "point spacing (median nearest-neighbour distance), m (auto: measured)"),
-    "spacing_far": (None, "spacing of the sparse parts (90th percentile), m (auto: measured)"),
-    "seed": (0, "seed of the sampling used for the measurements"),
-}
+_BOOLS = ("openings", "refine_pose", "fill_columns", "level", "openings_seen_through")
+_AUTO = ("grid_xy", "grid_yz", "grid_xz", "dp_xy", "dp_yz", "dp_xz", "plane_bin", "snap", "opening_grid",
+         "spacing", "spacing_far")
 
 
-def validate(params: dict | None) -> dict:
+@dataclass(frozen=True)
+class ManhattanParams(Params):
+    """The user's parameters of :func:`pcrecon.manhattan.reconstruct.reconstruct`.
+
+    ``None`` means "automatic" (chosen from the measured spacing and noise by
+    :func:`resolve`).  :data:`DEFAULTS` lists the same fields as ``name -> (default,
+    description)``.
+    """
+
+    what = "reconstruction"
+
+    pose_voxel: float = param(0.10, "virtual point size for the pose search, m (paper: 10 cm)")
+    min_element: float = param(0.15, "smallest structural element to model, m (stair riser)")
+    grid_xy: float | None = param(None, "XY image pixel, m (auto: from spacing and noise, < min_element/2)")
+    grid_yz: float | None = param(None, "YZ image pixel, m (auto)")
+    grid_xz: float | None = param(None, "XZ image pixel, m (auto)")
+    dp_xy: float | None = param(None, "Douglas-Peucker threshold on XY, m (auto: between grid and min_element)")
+    dp_yz: float | None = param(None, "Douglas-Peucker threshold on YZ, m (auto)")
+    dp_xz: float | None = param(None, "Douglas-Peucker threshold on XZ, m (auto)")
+    plan_band: float = param(0.35, "ceiling-level band (below the lowest ceiling) that masks the XY outline, m")
+    plan_cell: float = param(0.10, "pixel of the ceiling-level XY mask, m (below the wall thickness)")
+    merge_angle: float = param(45.0, "merge consecutive segment groups turning by <= this, degrees")
+    density_frac: float = param(0.05, "pixel occupied if count >= this fraction of the median count")
+    plane_bin: float | None = param(None, "bin of the plane-density histograms, m (auto: 2 noise, >= 5 mm)")
+    min_wall_area: float = param(0.5, "smallest area of a plane that can bound the room, m^2")
+    rel_wall_area: float = param(0.1, "bounding plane must cover this fraction of the largest one")
+    snap: float | None = param(None, "line positions of different planes closer than this are one plane, m (auto)")
+    wall_buffer: float = param(0.20, "buffer around wall faces for opening detection, m (paper: 20 cm)")
+    opening_grid: float | None = param(None, "wall image pixel for opening detection, m (auto in the openings "
+                                             "stage, paper: 2-2.5 cm)")
+    openings: bool = param(True, "detect doors and windows")
+    openings_seen_through: bool = param(False, "keep an opening without seen reveals when the stations' sight "
+                                               "lines cross it (see pcrecon.manhattan.openings.seen_through; "
+                                               "off: spurious ones on held-out scenes)")
+    fill_columns: bool = param(True, "side views: fill each column floor to ceiling (no overhangs)")
+    refine_pose: bool = param(True, "refine the rotation on the original wall points")
+    level: bool = param(True, "level a tilted scan (up from its floor and ceiling) before the pose search")
+    noise: float | None = param(None, "range noise sigma, m (auto: measured)")
+    spacing: float | None = param(None, "point spacing (median nearest-neighbour distance), m (auto: measured)")
+    spacing_far: float | None = param(None, "spacing of the sparse parts (90th percentile), m (auto: measured)")
+    seed: int = param(0, "seed of the sampling used for the measurements")
+
+    def validate(self) -> None:
+        for k, v in self.to_dict().items():
+            if v is None:
+                self._require(k in _AUTO or k == "noise", f"parameter '{k}' cannot be None (automatic)")
+            elif k in _BOOLS:
+                self._require(isinstance(v, (bool, np.bool_)), f"parameter '{k}' must be true or false, got {v!r}")
+            elif k == "seed":
+                self._require(isinstance(v, (int, np.integer)) and not isinstance(v, bool),
+                              f"parameter 'seed' must be an integer, got {v!r}")
+            else:
+                _check_number(k, v)
+
+    def overrides(self) -> dict:
+        """The fields that differ from their defaults (what :func:`validate` returns for them)."""
+        base = ManhattanParams()
+        return {k: v for k, v in self.to_dict().items() if v is not None and v != getattr(base, k)}
+
+
+def _check_number(k: str, val) -> float:
+    try:
+        x = float(val)
+    except (TypeError, ValueError):
+        raise InvalidParameter(f"parameter '{k}' must be a number, got {val!r}") from None
+    if isinstance(val, bool) or not np.isfinite(x) or x < 0 or (x == 0 and k != "noise"):
+        raise InvalidParameter(f"parameter '{k}' must be a positive number, got {val!r}")
+    if k == "merge_angle" and not 0 < x < 90:
+        raise InvalidParameter(f"merge_angle must be between 0 and 90 degrees, got {x}")
+    if k in ("density_frac", "rel_wall_area") and x >= 1:
+        raise InvalidParameter(f"{k} must be a fraction below 1, got {x}")
+    return x
+
+
+#: name -> (default, description).  ``None`` means "automatic".  (The fields of
+#: :class:`ManhattanParams`.)
+DEFAULTS: dict = {name: (default, doc) for name, default, doc in ManhattanParams.table()}
+
+
+def validate(params) -> dict:
     """Check user overrides: known names, positive numbers.
+
+    ``params``: a dict of overrides, a :class:`ManhattanParams` or None.
 
     Returns
     -------
     dict
         The overrides (unknown names raise, ``None`` values are dropped).
     """
+    if isinstance(params, ManhattanParams):
+        return params.overrides()
+    if params is not None and not isinstance(params, dict):
+        from collections.abc import Mapping
+
+        if not isinstance(params, Mapping):
+            raise InvalidParameter(f"reconstruction parameters must be a ManhattanParams or a dict, "
+                                   f"got {type(params).__name__}")
     params = dict(params or {})
     out = {}
     for k, val in params.items():
@@ -75,23 +135,17 @@ def validate(params: dict | None) -> dict:
             raise InvalidParameter(f"unknown reconstruction parameter '{k}'; known: {', '.join(sorted(DEFAULTS))}")
         if val is None:
             continue
-        if k in ("openings", "refine_pose", "fill_columns", "level", "openings_seen_through"):
+        if k in _BOOLS:
             out[k] = bool(val)
             continue
         if k == "seed":
-            out[k] = int(val)
+            try:
+                out[k] = int(val)
+            except (TypeError, ValueError):
+                raise InvalidParameter(f"parameter 'seed' must be an integer, got {val!r}") from None
             continue
-        try:
-            x = float(val)
-        except (TypeError, ValueError):
-            raise InvalidParameter(f"parameter '{k}' must be a number, got {val!r}") from None
-        if not np.isfinite(x) or x < 0 or (x == 0 and k != "noise"):
-            raise InvalidParameter(f"parameter '{k}' must be a positive number, got {val!r}")
-        if k == "merge_angle" and not 0 < x < 90:
-            raise InvalidParameter(f"merge_angle must be between 0 and 90 degrees, got {x}")
-        if k in ("density_frac", "rel_wall_area") and x >= 1:
-            raise InvalidParameter(f"{k} must be a fraction below 1, got {x}")
-        out[k] = x
+        out[k] = _check_number(k, val)
+    ManhattanParams(**out)  # (every check of the table: the same as above, kept in one place)
     return out
 
 

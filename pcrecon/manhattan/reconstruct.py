@@ -68,15 +68,17 @@ _measure, _sample = measure, sample
 _UNIFORM, _SAMPLE_CAP = sampling._UNIFORM, sampling._SAMPLE_CAP
 
 
-def reconstruct(cloud, params: dict | None = None, progress=None, stations=None) -> BuildingModel:
+def reconstruct(cloud, params: prm.ManhattanParams | dict | None = None, *, progress=None,
+                stations=None) -> BuildingModel:
     """Reconstruct the Manhattan interior of one building component.
 
     Parameters
     ----------
     cloud : PointCloud or (n, 3) float64 array (local metres)
-    params : dict, optional
-        Overrides of :data:`pcrecon.manhattan.params.DEFAULTS` (``None`` = automatic).
-    progress : callable(stage, fraction), optional
+    params : ManhattanParams or dict, optional
+        The parameters (:class:`pcrecon.manhattan.params.ManhattanParams`), or overrides
+        of :data:`pcrecon.manhattan.params.DEFAULTS` (``None`` = automatic).
+    progress : callable(stage, fraction), optional (keyword only, as ``stations``)
     stations : (k, 3) float64, optional
         Scanner positions in the cloud's local frame (E57 poses, PCD VIEWPOINT, a
         stations file); default: estimated from the scan

@@ -6,7 +6,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from pcrecon.errors import InvalidParameter, ReconstructionError
+from pcrecon.errors import ReconstructionError
+from pcrecon.params import Params, param
 from pcrecon.progress import Progress, report
 
 #: labelled.laz classification codes (ASPRS 2 ground, 6 building; 64+ user range)
@@ -19,35 +20,29 @@ SCAFFOLD_CODES = (CODE_TUBE, CODE_TOEBOARD, CODE_PLANK, CODE_SCAFFOLD_OTHER)
 
 
 @dataclass(frozen=True)
-class ScaffoldParams:
-    """Parameters of :func:`detect_scaffold` (metres).
+class ScaffoldParams(Params):
+    """Parameters of :func:`detect_scaffold` (metres), on the common base
+    (:class:`pcrecon.params.Params`: validated when made, :meth:`from_dict`)."""
 
-    voxel : voxel edge (seed 002: 4 cm); pixel : counting-image pixel (about three
-    tube diameters); min_height : structure height selected as main body;
-    plane_threshold : RANSAC inlier distance; radius_prior : tube radius prior
-    (seed 002: 4 cm) and radius_prior_sd its spread, the prior of the radius
-    shared by the scaffold's tubes (:func:`~pcrecon.scaffold.tubes.shared_radius`,
-    data-dominated when a scaffold has more than a few tubes); toeboard_thickness : fixed
-    toeboard thickness (a 3 cm board cannot be measured under 1-2 cm noise);
-    seed : RANSAC seed.
-    """
+    what = "scaffold"
 
-    voxel: float = 0.04
-    pixel: float = 0.15
-    min_height: float = 1.2
-    plane_threshold: float = 0.05
-    radius_prior: float = 0.04
-    radius_prior_sd: float = 0.015
-    toeboard_thickness: float = 0.03
-    seed: int = 0
+    voxel: float = param(0.04, "voxel edge, m (seed 002: 4 cm, the tube radius)")
+    pixel: float = param(0.15, "counting-image pixel, m (about three tube diameters)")
+    min_height: float = param(1.2, "height of the structure selected as the main body, m")
+    plane_threshold: float = param(0.05, "RANSAC inlier distance of the facade planes, m")
+    radius_prior: float = param(0.04, "tube radius prior, m (seed 002: 4 cm); the prior of the radius shared "
+                                      "by the scaffold's tubes (pcrecon.scaffold.tubes.shared_radius, "
+                                      "data-dominated when a scaffold has more than a few tubes)")
+    radius_prior_sd: float = param(0.015, "spread of the tube radius prior, m")
+    toeboard_thickness: float = param(0.03, "fixed toeboard thickness, m (a 3 cm board cannot be measured "
+                                            "under 1-2 cm noise)")
+    seed: int = param(0, "RANSAC seed")
 
-    def check(self) -> "ScaffoldParams":
-        for name in ("voxel", "pixel", "min_height", "plane_threshold", "radius_prior",
-                     "radius_prior_sd", "toeboard_thickness"):
-            v = getattr(self, name)
-            if not (np.isfinite(v) and v > 0):
-                raise InvalidParameter(f"scaffold parameter {name} must be > 0, got {v}")
-        return self
+    def validate(self) -> None:
+        self._positive("voxel", "pixel", "min_height", "plane_threshold", "radius_prior",
+                       "radius_prior_sd", "toeboard_thickness", unit="m")
+        self._require(isinstance(self.seed, (int, np.integer)) and not isinstance(self.seed, bool),
+                      f"scaffold parameter 'seed' must be an integer, got {self.seed!r}")
 
 
 @dataclass(frozen=True, eq=False)
@@ -112,7 +107,7 @@ def voxel_labels(vox, point_labels: np.ndarray, n_classes: int = 4) -> np.ndarra
     return np.argmax(counts, axis=1)
 
 
-def training_data(scenes, feature_set: str, params: ScaffoldParams | None = None,
+def training_data(scenes, feature_set: str, params: ScaffoldParams | dict | None = None, *,
                   per_class: int = 4000, seed: int = 0):
     """Features and ground-truth classes of the facade voxels of generated scenes.
 
@@ -121,7 +116,7 @@ def training_data(scenes, feature_set: str, params: ScaffoldParams | None = None
     """
     from pcrecon.scaffold.features import point_features
 
-    params = (params or ScaffoldParams()).check()
+    params = ScaffoldParams.coerce(params)
     rng = np.random.default_rng(seed)
     Xs, ys = [], []
     for scene in scenes:
@@ -204,15 +199,15 @@ def _noise_model(usz_raw: np.ndarray, plane_mask: np.ndarray):
     return sigma, glob
 
 
-def detect_scaffold(cloud, params: ScaffoldParams | None = None, model=None,
+def detect_scaffold(cloud, params: ScaffoldParams | dict | None = None, *, model=None,
                     progress: Progress | None = None) -> ScaffoldResult:
     """Detect and reconstruct the scaffold in front of the facades of ``cloud``.
 
     Parameters
     ----------
     cloud : PointCloud
-    params : ScaffoldParams
-    model : Forest or None
+    params : ScaffoldParams or dict of overrides, optional
+    model : Forest or None (keyword only, as ``progress``)
         Classifier (default: the shipped model).
     progress : callback (stage, fraction)
     """
@@ -224,7 +219,7 @@ def detect_scaffold(cloud, params: ScaffoldParams | None = None, model=None,
     from pcrecon.scaffold.structure import sparse_transoms
     from pcrecon.scaffold.tubes import reconstruct_tubes
 
-    params = (params or ScaffoldParams()).check()
+    params = ScaffoldParams.coerce(params)
     forest = model if model is not None else classify.load()
     timings = {}
     t = time.perf_counter()

@@ -43,7 +43,7 @@ def run_scaffold(scan, outdir, params=None, model_path=None, progress: Progress 
     report(progress, "reading", 0.0)
     cloud = io.read(scan)
     model = classify.load(model_path) if model_path else None
-    result = detect_scaffold(cloud, params, model, _scaled(progress, 0.02, 0.85))
+    result = detect_scaffold(cloud, params, model=model, progress=_scaled(progress, 0.02, 0.85))
     outdir = Path(outdir)
     report(progress, "writing outputs", 0.86)
     with atomic_dir(outdir) as tmp:
