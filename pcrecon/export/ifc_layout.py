@@ -279,6 +279,35 @@ def _covers(interval, others, tol) -> bool:
     return reach >= hi - tol
 
 
+@dataclass(frozen=True, eq=False)
+class _FaceRoles:
+    # what each vertical face of the model is (wall, step, soffit) and what the steps and
+    # soffits ask of the levels' slabs and coverings
+    frames: dict  # face id -> (start, xdir, ydir, length, z bottom, z top)
+    wall_ids: list
+    steps: list
+    soffits: list
+    step_bottom: dict  # floor level -> lowest bottom asked by its step faces
+    riser_edges: list  # (lower level, upper level, rise)
+    soffit_top: dict
+    consumed_ceilings: set
+    step_level: dict
+    soffit_level: dict
+    ceiling_slab: dict
+
+
+@dataclass(frozen=True, eq=False)
+class _CornerPairs:
+    # walls meeting at their ends: all pairs at once
+    ends: dict  # wall -> walls starting where it ends (perpendicular, overlapping in height)
+    starts: dict  # wall -> walls ending where it starts
+    X: np.ndarray  # (w, 3) wall directions
+    E: np.ndarray  # (w, 2) plan points where the walls end
+    near: np.ndarray  # (w, w) end of a at start of b
+    perpendicular: np.ndarray
+    overlap: np.ndarray  # in height
+
+
 def plan_layout(
     model,
     wall_thickness: float = 0.2,
@@ -324,6 +353,41 @@ def plan_layout(
     levels = tuple(model.levels)
     floors = [i for i, lv in enumerate(levels) if lv.kind == "floor"]
     ceilings = [i for i, lv in enumerate(levels) if lv.kind == "ceiling"]
+    fr = _face_roles(model, levels, floors, ceilings, slab_thickness, ceiling_thickness, tol, join_tol)
+    frames, wall_ids = fr.frames, fr.wall_ids
+    thick = _thicknesses(frames, wall_ids, t, tol)
+    pairs = _corner_pairs(frames, wall_ids, tol, join_tol)
+    adjust, joins = _corner_joins(frames, wall_ids, thick, pairs, tol, min_length)
+    outer_end = _mitres(frames, wall_ids, thick, pairs, adjust, joins, tol)
+    walls = _wall_plans(frames, wall_ids, thick, adjust, outer_end, tol)
+    walls, contained_in = _drop_contained(walls, tol)
+    if contained_in:
+        joins = [j for j in joins if j.end_face not in contained_in and j.start_face not in contained_in]
+    if (model.stats or {}).get("anyangle", {}).get("curved_walls"):  # (issue 19: one IfcWall per curved wall)
+        from pcrecon.export.ifc_arcs import merge_arc_walls
+
+        walls, joins, contained_in = merge_arc_walls(model, walls, joins, contained_in)
+
+    openings = _plan_openings(model, frames, walls)
+    flights, in_flight, landing, stair_of_flight, n_stairs, below, above = _stairs(
+        levels, floors, fr.riser_edges, max_riser, tread_max_area, tol)
+    slabs = _slabs(levels, floors, fr.step_bottom, in_flight, landing, stair_of_flight, below, above,
+                   slab_thickness)
+    coverings = []
+    for i in sorted(ceilings, key=lambda k: (levels[k].elevation, k)):
+        if i in fr.consumed_ceilings:
+            continue
+        e = float(levels[i].elevation)
+        coverings.append(CoveringPlan(i, e, float(max(e + ceiling_thickness, fr.soffit_top.get(i, -np.inf)))))
+    storeys = _storeys(model, slabs, storey_min_height, tol)
+    return Layout(tuple(walls), tuple(joins), tuple(fr.steps), tuple(fr.soffits), tuple(slabs), tuple(coverings),
+                  tuple(flights), n_stairs, storeys, openings, fr.step_level, fr.soffit_level, fr.ceiling_slab,
+                  contained_in)
+
+
+def _face_roles(model, levels, floors, ceilings, slab_thickness, ceiling_thickness, tol, join_tol) -> _FaceRoles:
+    """Each vertical face a wall, a step (riser or slab edge, held by the upper floor's
+    slab or flight) or a soffit (held by the lower ceiling's covering)."""
     f_el = np.array([levels[i].elevation for i in floors], float)
     c_el = np.array([levels[i].elevation for i in ceilings], float)
 
@@ -337,15 +401,7 @@ def plan_layout(
             hit = [i for i in idx_list if abs(levels[i].elevation - z) <= tol]
         return hit
 
-    frames = {}
-    steps, soffits, wall_ids = [], [], []
-    step_bottom: dict[int, float] = {}  # floor level -> lowest bottom asked by its step faces
-    riser_edges: list[tuple[int, int, float]] = []  # (lower level, upper level, rise)
-    soffit_top: dict[int, float] = {}
-    consumed_ceilings: set[int] = set()
-    step_level: dict[int, int] = {}
-    soffit_level: dict[int, int] = {}
-    ceiling_slab: dict[int, int] = {}
+    r = _FaceRoles({}, [], [], [], {}, [], {}, set(), {}, {}, {})
     seen_ids = set()
     for face in model.wall_faces:
         if face.id in seen_ids:
@@ -353,41 +409,45 @@ def plan_layout(
         seen_ids.add(face.id)
         fr = _face_frame(face, tol)
         start, xdir, ydir, length, zb, zt = fr
-        frames[face.id] = fr
+        r.frames[face.id] = fr
         edge_xy = np.array([start[:2] + xdir[:2] * length * s for s in (0.25, 0.5, 0.75)])
         top_floor = at(zt, f_el) and not at(zt, c_el)
         if top_floor and (at(zb, f_el) or at(zb, c_el)):
-            steps.append(face.id)
+            r.steps.append(face.id)
             uppers = levels_with_edge(floors, zt, edge_xy)
             if at(zb, f_el):
                 lowers = levels_with_edge(floors, zb, edge_xy)
                 bottom = zb - slab_thickness
                 for lo in lowers:
                     for up in uppers:
-                        riser_edges.append((lo, up, zt - zb))
+                        r.riser_edges.append((lo, up, zt - zb))
             else:  # slab edge above a ceiling: the slab reaches down to that ceiling
                 bottom = zb
                 for c in levels_with_edge(ceilings, zb, edge_xy):
-                    consumed_ceilings.add(c)
+                    r.consumed_ceilings.add(c)
                     if uppers:
-                        ceiling_slab.setdefault(c, uppers[0])
+                        r.ceiling_slab.setdefault(c, uppers[0])
             if uppers:
-                step_level[face.id] = uppers[0]
+                r.step_level[face.id] = uppers[0]
             for up in uppers:
-                step_bottom[up] = min(step_bottom.get(up, np.inf), bottom)
+                r.step_bottom[up] = min(r.step_bottom.get(up, np.inf), bottom)
         elif at(zb, c_el) and at(zt, c_el) and not at(zb, f_el):
-            soffits.append(face.id)
+            r.soffits.append(face.id)
             lows = levels_with_edge(ceilings, zb, edge_xy)
             if lows:
-                soffit_level[face.id] = lows[0]
+                r.soffit_level[face.id] = lows[0]
             for lo in lows:
-                soffit_top[lo] = max(soffit_top.get(lo, -np.inf), zt + ceiling_thickness)
+                r.soffit_top[lo] = max(r.soffit_top.get(lo, -np.inf), zt + ceiling_thickness)
         else:
-            wall_ids.append(face.id)
+            r.wall_ids.append(face.id)
+    return r
 
-    # ---- thickness: thin partitions and columns between two parts of the room -----------
-    # Two wall faces facing each other closer than twice the thickness enclose a thin solid
-    # element; each wall takes half of the gap so that neither enters the room on the other side.
+
+def _thicknesses(frames, wall_ids, t, tol) -> dict:
+    """Wall id -> thickness: thin partitions and columns between two parts of the room.
+
+    Two wall faces facing each other closer than twice the thickness enclose a thin solid
+    element; each wall takes half of the gap so that neither enters the room on the other side."""
     thick = {i: t for i in wall_ids}
     for i in wall_ids:
         si, xi, yi, li, zbi, zti = frames[i]
@@ -402,12 +462,13 @@ def plan_layout(
             if min(li, uj[1]) - max(0.0, uj[0]) <= tol or min(zti, ztj) - max(zbi, zbj) <= tol:
                 continue
             thick[i] = min(thick[i], 0.5 * d)
+    return thick
 
-    # ---- corner joins between walls -------------------------------------------------
-    adjust = {i: [0.0, 0.0] for i in wall_ids}  # [start, end]
-    joins = []
+
+def _corner_pairs(frames, wall_ids, tol, join_tol) -> _CornerPairs:
     # wall -> walls starting where it ends (perpendicular, overlapping in height); all pairs at once
     ends: dict[int, list[int]] = {i: [] for i in wall_ids}
+    X = E = near = perpendicular = overlap = None
     if wall_ids:
         S = np.array([frames[i][0][:2] for i in wall_ids])
         X = np.array([frames[i][1] for i in wall_ids])
@@ -424,9 +485,18 @@ def plan_layout(
     for i in wall_ids:
         for j in ends[i]:
             starts[j].append(i)
-    # Convex corners first (extensions never fail), then concave ones: the wall that ends at the
-    # corner is shortened unless that would use up its length (a jog shorter than the wall
-    # thickness, common in real reconstructions), in which case its partner is.
+    return _CornerPairs(ends, starts, X, E, near, perpendicular, overlap)
+
+
+def _corner_joins(frames, wall_ids, thick, pairs: _CornerPairs, tol, min_length) -> tuple[dict, list]:
+    """Right-angled corner joins: (wall -> [start, end] adjustment, joins).
+
+    Convex corners first (extensions never fail), then concave ones: the wall that ends at the
+    corner is shortened unless that would use up its length (a jog shorter than the wall
+    thickness, common in real reconstructions), in which case its partner is."""
+    ends, starts = pairs.ends, pairs.starts
+    adjust = {i: [0.0, 0.0] for i in wall_ids}  # [start, end]
+    joins = []
     done_start: set[int] = set()
     done_end: set[int] = set()
 
@@ -442,6 +512,7 @@ def plan_layout(
             # convex when the partner runs into the room side of wall i (against its ydir)
             kind = "convex" if float(frames[ends[i][0]][1] @ frames[i][2]) < 0 else "concave"
             corners.append((kind != "convex", wall_ids.index(i), i, kind))
+
     def step(partners, kind):
         # the corner square is as deep as the partners' walls are thick
         th = [thick[p] for p in partners]
@@ -471,33 +542,47 @@ def plan_layout(
                     joins.append(Join(k, j, kind, "start"))
             else:
                 joins.append(Join(i, j, kind, "none"))
-    # ---- mitres at corners that are not right angles (issue 19) ----------------------
-    # Both walls are cut along the line from the room corner to the point where their outer
-    # faces meet: the two bodies share that cut, so they neither leave a gap nor overlap.
-    # (Right-angled corners keep the extend/shorten joins above: Manhattan rooms unchanged.)
-    outer_end = {i: [None, None] for i in wall_ids}  # u (from the face start) of a mitred end's outer corner
-    if wall_ids:
-        cosines = np.abs(X @ X.T)
-        slanted = near & ~perpendicular & (cosines < MITRE_MAX_COS) & overlap
-        for a, b in zip(*np.nonzero(slanted)):
-            i, j = wall_ids[a], wall_ids[b]
-            kind = "convex" if float(frames[j][1] @ frames[i][2]) < 0 else "concave"
-            si, xi, yi, li = frames[i][:4]
-            sj, xj, yj = frames[j][:3]
-            pi, pj = si[:2] + yi[:2] * thick[i], sj[:2] + yj[:2] * thick[j]
-            s_i = line_meet(pi, xi[:2], pj, xj[:2])
-            mitre_ok = (s_i is not None and abs(zr(i)[0] - zr(j)[0]) <= tol and abs(zr(i)[1] - zr(j)[1]) <= tol
-                        and outer_end[i][1] is None and outer_end[j][0] is None and adjust[i][1] == 0.0
-                        and adjust[j][0] == 0.0)
-            if mitre_ok:
-                out = pi + s_i * xi[:2]
-                s_j = float((out - pj) @ xj[:2])
-                mitre_ok = np.linalg.norm(out - E[a]) <= MITRE_LIMIT * max(thick[i], thick[j])
-            if not mitre_ok:  # unequal heights, a very acute angle: no join is claimed
-                joins.append(Join(i, j, kind, "none"))
-                continue
-            outer_end[i][1], outer_end[j][0] = s_i, s_j
-            joins.append(Join(i, j, kind, "mitre"))
+    return adjust, joins
+
+
+def _mitres(frames, wall_ids, thick, pairs: _CornerPairs, adjust, joins: list, tol) -> dict:
+    """Mitres at corners that are not right angles (issue 19); appends their joins.
+
+    Both walls are cut along the line from the room corner to the point where their outer
+    faces meet: the two bodies share that cut, so they neither leave a gap nor overlap.
+    (Right-angled corners keep the extend/shorten joins: Manhattan rooms unchanged.)
+    Returns wall -> [u of the mitred start's outer corner, of the end's] (from the face start)."""
+    outer_end = {i: [None, None] for i in wall_ids}
+    if not wall_ids:
+        return outer_end
+    X, E = pairs.X, pairs.E
+    cosines = np.abs(X @ X.T)
+    slanted = pairs.near & ~pairs.perpendicular & (cosines < MITRE_MAX_COS) & pairs.overlap
+    for a, b in zip(*np.nonzero(slanted)):
+        i, j = wall_ids[a], wall_ids[b]
+        kind = "convex" if float(frames[j][1] @ frames[i][2]) < 0 else "concave"
+        si, xi, yi, li = frames[i][:4]
+        sj, xj, yj = frames[j][:3]
+        pi, pj = si[:2] + yi[:2] * thick[i], sj[:2] + yj[:2] * thick[j]
+        s_i = line_meet(pi, xi[:2], pj, xj[:2])
+        mitre_ok = (s_i is not None and abs(frames[i][4] - frames[j][4]) <= tol
+                    and abs(frames[i][5] - frames[j][5]) <= tol
+                    and outer_end[i][1] is None and outer_end[j][0] is None and adjust[i][1] == 0.0
+                    and adjust[j][0] == 0.0)
+        if mitre_ok:
+            out = pi + s_i * xi[:2]
+            s_j = float((out - pj) @ xj[:2])
+            mitre_ok = np.linalg.norm(out - E[a]) <= MITRE_LIMIT * max(thick[i], thick[j])
+        if not mitre_ok:  # unequal heights, a very acute angle: no join is claimed
+            joins.append(Join(i, j, kind, "none"))
+            continue
+        outer_end[i][1], outer_end[j][0] = s_i, s_j
+        joins.append(Join(i, j, kind, "mitre"))
+    return outer_end
+
+
+def _wall_plans(frames, wall_ids, thick, adjust, outer_end, tol) -> list:
+    # one WallPlan per wall face, its corner adjustments and mitred profile applied
     walls = []
     for i in wall_ids:
         start, xdir, ydir, length, zb, zt = frames[i]
@@ -516,17 +601,14 @@ def plan_layout(
             profile = ((0.0, 0.0), (x_out0, thick[i]), (x_out1, thick[i]), (total, 0.0))
         walls.append(WallPlan(i, start - xdir * a0, xdir, ydir, float(total), float(zt - zb), thick[i], a0, a1,
                               length, profile))
-    walls, contained_in = _drop_contained(walls, tol)
-    if contained_in:
-        joins = [j for j in joins if j.end_face not in contained_in and j.start_face not in contained_in]
-    if (model.stats or {}).get("anyangle", {}).get("curved_walls"):  # (issue 19: one IfcWall per curved wall)
-        from pcrecon.export.ifc_arcs import merge_arc_walls
+    return walls
 
-        walls, joins, contained_in = merge_arc_walls(model, walls, joins, contained_in)
 
-    openings = _plan_openings(model, frames, walls)
+def _stairs(levels, floors, riser_edges, max_riser, tread_max_area, tol):
+    """Treads linked by risers: flights (connected treads), landings (a flight below and
+    one above) and stairs (flights connected through landings).
 
-    # ---- stairs: treads linked by risers -------------------------------------------
+    Returns (flights, level -> flight, landings, flight -> stair, number of stairs, below, above)."""
     areas = {i: abs(level_area(levels[i])) for i in floors}
     below: dict[int, list[tuple[int, float]]] = {i: [] for i in floors}
     above: dict[int, list[tuple[int, float]]] = {i: [] for i in floors}
@@ -535,23 +617,7 @@ def plan_layout(
         above[lo].append((up, rise))
     tread = {i for i in floors if areas[i] <= tread_max_area and below[i]
              and all(r <= max_riser + tol for _, r in below[i] + above[i])}
-    # connected components of treads (through riser edges between treads)
-    flights_idx: list[list[int]] = []
-    seen: set[int] = set()
-    for i in sorted(tread, key=lambda k: (levels[k].elevation, k)):
-        if i in seen:
-            continue
-        comp, stack = [], [i]
-        seen.add(i)
-        while stack:
-            k = stack.pop()
-            comp.append(k)
-            for m, _ in below[k] + above[k]:
-                if m in tread and m not in seen:
-                    seen.add(m)
-                    stack.append(m)
-        if len(comp) >= 2:
-            flights_idx.append(sorted(comp, key=lambda k: (levels[k].elevation, k)))
+    flights_idx = _tread_components(levels, tread, below, above)
     in_flight = {k: n for n, fl in enumerate(flights_idx) for k in fl}
     # landings: non-tread levels with a flight below and a flight above
     landing = set()
@@ -583,7 +649,33 @@ def plan_layout(
         base_levels = [m for k in fl for m, _ in below[k] if m not in in_flight]
         base = min((levels[m].elevation for m in base_levels), default=levels[fl[0]].elevation - rises[0])
         flights.append(FlightPlan(tuple(fl), stair_of_flight[n], len(rises), float(np.mean(rises)), float(base)))
+    return flights, in_flight, landing, stair_of_flight, len(roots), below, above
 
+
+def _tread_components(levels, tread, below, above) -> list:
+    # connected components of treads (through riser edges between treads), two or more treads each
+    flights_idx: list[list[int]] = []
+    seen: set[int] = set()
+    for i in sorted(tread, key=lambda k: (levels[k].elevation, k)):
+        if i in seen:
+            continue
+        comp, stack = [], [i]
+        seen.add(i)
+        while stack:
+            k = stack.pop()
+            comp.append(k)
+            for m, _ in below[k] + above[k]:
+                if m in tread and m not in seen:
+                    seen.add(m)
+                    stack.append(m)
+        if len(comp) >= 2:
+            flights_idx.append(sorted(comp, key=lambda k: (levels[k].elevation, k)))
+    return flights_idx
+
+
+def _slabs(levels, floors, step_bottom, in_flight, landing, stair_of_flight, below, above,
+           slab_thickness) -> list:
+    # one slab per floor level, down to the lowest step face it holds
     slabs = []
     for i in sorted(floors, key=lambda k: (levels[k].elevation, k)):
         e = float(levels[i].elevation)
@@ -595,14 +687,11 @@ def plan_layout(
             slabs.append(SlabPlan(i, bottom, e, "landing", -1, st))
         else:
             slabs.append(SlabPlan(i, bottom, e, "floor"))
-    coverings = []
-    for i in sorted(ceilings, key=lambda k: (levels[k].elevation, k)):
-        if i in consumed_ceilings:
-            continue
-        e = float(levels[i].elevation)
-        coverings.append(CoveringPlan(i, e, float(max(e + ceiling_thickness, soffit_top.get(i, -np.inf)))))
+    return slabs
 
-    # ---- storeys ----------------------------------------------------------------------
+
+def _storeys(model, slabs, storey_min_height, tol) -> tuple:
+    # a floor at least storey_min_height above the current storey starts a new one
     base_els = sorted(s.top for s in slabs if s.role == "floor") or sorted(s.top for s in slabs)
     if not base_els:
         zs = np.asarray(model.solid.vertices, float)[:, 2] if len(model.solid.vertices) else np.zeros(1)
@@ -611,10 +700,7 @@ def plan_layout(
     for e in base_els[1:]:
         if e >= storey_els[-1] + storey_min_height - tol:
             storey_els.append(e)
-    storeys = tuple(StoreyPlan(f"Level {k}", float(e)) for k, e in enumerate(storey_els))
-    return Layout(tuple(walls), tuple(joins), tuple(steps), tuple(soffits), tuple(slabs), tuple(coverings),
-                  tuple(flights), len(roots), storeys, openings, step_level, soffit_level, ceiling_slab,
-                  contained_in)
+    return tuple(StoreyPlan(f"Level {k}", float(e)) for k, e in enumerate(storey_els))
 
 
 def _drop_contained(walls: list, tol: float) -> tuple[list, dict]:
