@@ -318,9 +318,64 @@ def _walls_match(fw, tw, found_storey) -> bool:
 # ------------------------------------------------------------------ score
 def score(building: Building, truth) -> BuildingScore:
     """Score ``building`` against ``truth`` (a :class:`pcrecon.synth.building.BuildingTruth`)."""
+    T, F = list(truth.rooms), list(building.rooms)
+    rm = _match_rooms(T, F)
+    s_err, s_map = _match_storeys(list(truth.storeys), list(building.storeys))
+    # walls (true walls with no room on either side are left out: nothing could see them)
+    FW = list(building.walls)
+    TW = [w for w in truth.walls if any(r != OUTSIDE for r in w.rooms)]
+    walls = _wall_scores(TW, FW, T, s_map)
+    slab_err, slab_top = _slab_errors(truth, building, s_map)
+    op = _opening_scores(list(truth.openings), list(building.openings), TW, FW, s_map, rm.t2f)
+    t_adj, f_adj, correct, exact = _adjacency(truth, building, rm.t2f)
+    # rooms seen only through a doorway must say so ("partial"), the others must not
+    partial_wrong = 0
+    for i, j in rm.match.items():
+        want = "full" if bool(getattr(T[i], "has_station", True)) else "partial"
+        if getattr(F[j], "observed", "full") != want:
+            partial_wrong += 1
+
+    room_scores, match = rm.room_scores, rm.match
+    ious = [r.iou for r in room_scores]
+    rmses = [r.corner_rmse for r in room_scores if np.isfinite(r.corner_rmse)]
+    return BuildingScore(
+        rooms_true=len(T), rooms_found=len(F), rooms_matched=len(match), merged=len(rm.merged_f),
+        split=len(rm.split_t), dropped=len(rm.dropped), spurious=len(rm.spurious), rooms=tuple(room_scores),
+        min_room_iou=float(min(ious)) if ious else float("nan"),
+        max_corner_rmse=float(max(rmses)) if rmses else float("nan"),
+        observed_flag_errors=partial_wrong,
+        spurious_corners=int(sum(r.corners_spurious for r in room_scores)),
+        missed_corners=int(sum(r.corners_missed for r in room_scores)),
+        partition_thickness_errors=tuple(walls["part_err"]), exterior_thickness_errors=tuple(walls["ext_err"]),
+        walls_matched=walls["matched"], walls_true=len(TW), wall_iou=float(walls["iou"]),
+        wall_iou_visible=float(walls["iou_visible"]),
+        storeys_true=len(truth.storeys), storeys_found=len(building.storeys), storey_elevation_errors=tuple(s_err),
+        slab_thickness_errors=tuple(slab_err), slab_top_errors=tuple(slab_top),
+        **op, adjacency_true=len(t_adj), adjacency_found=len(f_adj),
+        adjacency_correct=correct, adjacency_exact=bool(exact),
+        details={"room_match": {int(T[i].id): int(F[j].id) for i, j in match.items()},
+                 "merged_found_rooms": [int(F[j].id) for j in rm.merged_f],
+                 "split_true_rooms": [int(T[i].id) for i in rm.split_t],
+                 "dropped_true_rooms": [int(T[i].id) for i in rm.dropped],
+                 "spurious_found_rooms": [int(F[j].id) for j in rm.spurious]},
+    )
+
+
+@dataclass(frozen=True, eq=False)
+class _RoomMatch:
+    # true rooms matched to found ones (one to one by footprint IoU) and what is left over
+    match: dict  # true index -> found index
+    merged_f: list  # found rooms holding two or more true ones
+    split_t: list  # true rooms split into two or more found ones
+    dropped: list
+    spurious: list
+    room_scores: list
+    t2f: dict  # true room id -> found room id
+
+
+def _match_rooms(T: list, F: list) -> _RoomMatch:
     from scipy.optimize import linear_sum_assignment
 
-    T, F = list(truth.rooms), list(building.rooms)
     tp = [_poly(r.footprint) for r in T]
     fp = [_poly(r.footprint) for r in F]
     iou = np.zeros((len(T), len(F)))
@@ -364,9 +419,11 @@ def score(building: Building, truth) -> BuildingScore:
                                      bool(getattr(tr, "has_station", True)), float(F[j].floor - tr.floor),
                                      float(F[j].ceiling - tr.ceiling)))
     t2f = {T[i].id: F[j].id for i, j in match.items()}
+    return _RoomMatch(match, merged_f, split_t, dropped, spurious, room_scores, t2f)
 
-    # storeys and slabs
-    TS, FS = list(truth.storeys), list(building.storeys)
+
+def _match_storeys(TS: list, FS: list) -> tuple[list, dict]:
+    # elevation errors of the matched storeys, true storey index -> found storey index
     s_err, s_map = [], {}
     for ts in TS:
         if not FS:
@@ -375,9 +432,11 @@ def score(building: Building, truth) -> BuildingScore:
         if abs(fs.elevation - ts.elevation) <= _tol("storey_match"):
             s_err.append(float(fs.elevation - ts.elevation))
             s_map[ts.index] = fs.index
-    # walls (true walls with no room on either side are left out: nothing could see them)
-    TW_all, FW = list(truth.walls), list(building.walls)
-    TW = [w for w in TW_all if any(r != OUTSIDE for r in w.rooms)]
+    return s_err, s_map
+
+
+def _wall_scores(TW: list, FW: list, T: list, s_map: dict) -> dict:
+    # thickness errors of the matched walls and the wall volume IoU (all, and the visible part)
     part_err, ext_err, wm = [], [], 0
     for tw in TW:
         cands = [fw for fw in FW if _walls_match(fw, tw, s_map.get(tw.storey, -1))]
@@ -398,8 +457,12 @@ def score(building: Building, truth) -> BuildingScore:
         t_ = min(w.top, max(r.ceiling for r in rs))
         if t_ > b:
             vis.append((wall_body(w.axis, w.thickness), b, t_))
-    wall_iou_visible = _wall_volume_iou(found_bodies, vis)
+    return {"part_err": part_err, "ext_err": ext_err, "matched": wm, "iou": wall_iou,
+            "iou_visible": _wall_volume_iou(found_bodies, vis)}
 
+
+def _slab_errors(truth, building: Building, s_map: dict) -> tuple[list, list]:
+    # thickness and top errors of the true slabs matched (same kind, matched storey, nearest top)
     slab_err, slab_top = [], []
     for tsl in truth.slabs:
         fstorey = s_map.get(tsl.storey)
@@ -409,19 +472,19 @@ def score(building: Building, truth) -> BuildingScore:
         fsl = min(c, key=lambda s: abs(s.top - tsl.top))
         slab_err.append(float(fsl.thickness - tsl.thickness))
         slab_top.append(float(fsl.top - tsl.top))
+    return slab_err, slab_top
 
-    # openings
-    TO, FO = list(truth.openings), list(building.openings)
-    f_storey = {}
-    for fwall in FW:
-        f_storey[fwall.id] = fwall.storey
+
+def _opening_scores(TO: list, FO: list, TW: list, FW: list, s_map: dict, t2f: dict) -> dict:
+    """The opening fields of :class:`BuildingScore`: matched by centre within the same
+    storey, with (``opening_precision``...) and without (``..._position``) the rooms they join."""
+    from scipy.optimize import linear_sum_assignment
+
+    f_storey = {fwall.id: fwall.storey for fwall in FW}
     t_storey = {w.id: w.storey for w in TW}
-
-    def t_rooms(o):
-        return frozenset(o.rooms)
+    f2t = {v: k for k, v in t2f.items()}
 
     def f_rooms_in_truth(o):
-        f2t = {v: k for k, v in t2f.items()}
         return frozenset(f2t.get(r, -99 - k) if r != OUTSIDE else OUTSIDE for k, r in enumerate(o.rooms))
 
     def assign(check_rooms: bool):
@@ -432,7 +495,7 @@ def score(building: Building, truth) -> BuildingScore:
                 if ts_ is not None and s_map.get(ts_) != f_storey.get(fo.wall, s_map.get(ts_)):
                     continue
                 d = float(np.linalg.norm(np.asarray(fo.centre, float) - np.asarray(to.centre, float)))
-                if d <= _tol("opening_centre") and (not check_rooms or f_rooms_in_truth(fo) == t_rooms(to)):
+                if d <= _tol("opening_centre") and (not check_rooms or f_rooms_in_truth(fo) == frozenset(to.rooms)):
                     cost[i, j] = d
         if not (len(TO) and len(FO)):
             return []
@@ -442,19 +505,26 @@ def score(building: Building, truth) -> BuildingScore:
     pairs = assign(True)
     required = [i for i, o in enumerate(TO) if not (o.kind == "door" and o.closed)]
     pos_hit = [(i, j) for i, j in assign(False) if i in required]
-    rec_pos = len(pos_hit) / len(required) if required else 1.0
     hit = [(i, j) for i, j in pairs if i in required]
     on_closed = [(i, j) for i, j in pairs if i not in required]
     hit_kind = [(i, j) for i, j in hit if FO[j].kind == TO[i].kind]
     op_err = {k: tuple(float(getattr(FO[j], k) - getattr(TO[i], k)) for i, j in hit_kind)
               for k in ("width", "height", "sill")}
     n_f = len(FO) - len(on_closed)
-    prec = len(hit) / n_f if n_f else (1.0 if not required else 0.0)
-    rec = len(hit) / len(required) if required else 1.0
-    prec_k = len(hit_kind) / n_f if n_f else (1.0 if not required else 0.0)
-    rec_k = len(hit_kind) / len(required) if required else 1.0
+    none_found = 1.0 if not required else 0.0
+    return dict(
+        openings_true=len(required), openings_found=len(FO),
+        opening_precision=float(len(hit) / n_f if n_f else none_found),
+        opening_recall=float(len(hit) / len(required) if required else 1.0),
+        opening_precision_kind=float(len(hit_kind) / n_f if n_f else none_found),
+        opening_recall_kind=float(len(hit_kind) / len(required) if required else 1.0),
+        opening_recall_position=float(len(pos_hit) / len(required) if required else 1.0),
+        closed_doors_found=len(on_closed), opening_width_errors=op_err["width"],
+        opening_height_errors=op_err["height"], opening_sill_errors=op_err["sill"])
 
-    # adjacency through doors (closed doors included on both sides when found)
+
+def _adjacency(truth, building: Building, t2f: dict):
+    # adjacency through doors (closed doors included on both sides when found), in true room ids
     t_adj = {tuple(sorted(p)) for p in truth.adjacency(closed=False)}
     t_adj_all = {tuple(sorted(p)) for p in truth.adjacency(closed=True)}
     f2t = {v: k for k, v in t2f.items()}
@@ -463,42 +533,7 @@ def score(building: Building, truth) -> BuildingScore:
         ta = OUTSIDE if a == OUTSIDE else f2t.get(a, -1000 - a)
         tb = OUTSIDE if b == OUTSIDE else f2t.get(b, -1000 - b)
         f_adj.add(tuple(sorted((ta, tb))))
-    correct = len(f_adj & t_adj_all)
-    exact = t_adj <= f_adj <= t_adj_all
-
-    # rooms seen only through a doorway must say so ("partial"), the others must not
-    partial_wrong = 0
-    for i, j in match.items():
-        want = "full" if bool(getattr(T[i], "has_station", True)) else "partial"
-        if getattr(F[j], "observed", "full") != want:
-            partial_wrong += 1
-
-    ious = [r.iou for r in room_scores]
-    rmses = [r.corner_rmse for r in room_scores if np.isfinite(r.corner_rmse)]
-    return BuildingScore(
-        rooms_true=len(T), rooms_found=len(F), rooms_matched=len(match), merged=len(merged_f), split=len(split_t),
-        dropped=len(dropped), spurious=len(spurious), rooms=tuple(room_scores),
-        min_room_iou=float(min(ious)) if ious else float("nan"),
-        max_corner_rmse=float(max(rmses)) if rmses else float("nan"),
-        observed_flag_errors=partial_wrong,
-        spurious_corners=int(sum(r.corners_spurious for r in room_scores)),
-        missed_corners=int(sum(r.corners_missed for r in room_scores)),
-        partition_thickness_errors=tuple(part_err), exterior_thickness_errors=tuple(ext_err),
-        walls_matched=wm, walls_true=len(TW), wall_iou=float(wall_iou), wall_iou_visible=float(wall_iou_visible),
-        storeys_true=len(TS), storeys_found=len(FS), storey_elevation_errors=tuple(s_err),
-        slab_thickness_errors=tuple(slab_err), slab_top_errors=tuple(slab_top),
-        openings_true=len(required), openings_found=len(FO), opening_precision=float(prec),
-        opening_recall=float(rec), opening_precision_kind=float(prec_k), opening_recall_kind=float(rec_k),
-        opening_recall_position=float(rec_pos), closed_doors_found=len(on_closed),
-        opening_width_errors=op_err["width"], opening_height_errors=op_err["height"],
-        opening_sill_errors=op_err["sill"], adjacency_true=len(t_adj), adjacency_found=len(f_adj),
-        adjacency_correct=correct, adjacency_exact=bool(exact),
-        details={"room_match": {int(T[i].id): int(F[j].id) for i, j in match.items()},
-                 "merged_found_rooms": [int(F[j].id) for j in merged_f],
-                 "split_true_rooms": [int(T[i].id) for i in split_t],
-                 "dropped_true_rooms": [int(T[i].id) for i in dropped],
-                 "spurious_found_rooms": [int(F[j].id) for j in spurious]},
-    )
+    return t_adj, f_adj, len(f_adj & t_adj_all), t_adj <= f_adj <= t_adj_all
 
 
 # ------------------------------------------------------------------ truth as a Building
