@@ -87,6 +87,18 @@ def _tube_profile(radius: float):
     return f"measured tube D{2000 * radius:.1f}", round(float(radius), 4), min(wall, 0.5 * radius)
 
 
+def _pt(f, p):
+    return f.createIfcCartesianPoint([float(x) + 0.0 for x in p])
+
+
+def _dirn(f, d):
+    return f.createIfcDirection([float(x) + 0.0 for x in d])
+
+
+def _placement3(f, origin=(0.0, 0.0, 0.0), axis=(0.0, 0.0, 1.0), ref=(1.0, 0.0, 0.0)):
+    return f.createIfcAxis2Placement3D(_pt(f, origin), _dirn(f, axis), _dirn(f, ref))
+
+
 def build_ifc(result, name: str = "Scaffold", timestamp=None, source=None):
     """An IFC4 model: IfcProject > IfcSite > IfcBuilding > IfcBuildingStorey containing one
     IfcElementAssembly per facade (ObjectType SCAFFOLDING) that aggregates IfcMember tubes (hollow
@@ -105,42 +117,10 @@ def build_ifc(result, name: str = "Scaffold", timestamp=None, source=None):
     k = Kernel("IFC4", identity("pcrecon scaffold", result.crs, sorted(keys)), epoch(timestamp, source),
                file_name="scaffold.ifc")
     f = k.f
-    project = k.root("IfcProject", "project", name="pcrecon scaffold survey")
-    units = [f.create_entity("IfcSIUnit", UnitType=u, Name=n) for u, n in (
-        ("LENGTHUNIT", "METRE"), ("AREAUNIT", "SQUARE_METRE"), ("VOLUMEUNIT", "CUBIC_METRE"),
-        ("PLANEANGLEUNIT", "RADIAN"))]
-    project.UnitsInContext = f.create_entity("IfcUnitAssignment", Units=units)
-
-    def pt(p):
-        return f.createIfcCartesianPoint([float(x) + 0.0 for x in p])
-
-    def dirn(d):
-        return f.createIfcDirection([float(x) + 0.0 for x in d])
-
-    def placement3(origin=(0.0, 0.0, 0.0), axis=(0.0, 0.0, 1.0), ref=(1.0, 0.0, 0.0)):
-        return f.createIfcAxis2Placement3D(pt(origin), dirn(axis), dirn(ref))
-
-    model = f.createIfcGeometricRepresentationContext(None, "Model", 3, 1e-05, placement3())
-    project.RepresentationContexts = [model]
-    body = f.create_entity("IfcGeometricRepresentationSubContext", ContextIdentifier="Body", ContextType="Model",
-                           ParentContext=model, TargetView="MODEL_VIEW")
-    site = k.root("IfcSite", "site", name="Site")
-    building = k.root("IfcBuilding", "building", name="Scaffolded building")
-    storey = k.root("IfcBuildingStorey", "storey|0", name="00 Scaffold")
-    storey.Elevation = 0.0
-    k.aggregate([site], project)
-    k.aggregate([building], site)
-    k.aggregate([storey], building)
-    world = f.createIfcLocalPlacement(None, placement3())
-    site.ObjectPlacement = world
-    building.ObjectPlacement = f.createIfcLocalPlacement(world, placement3())
-    storey.ObjectPlacement = f.createIfcLocalPlacement(building.ObjectPlacement, placement3())
-    _georeference(k, result, project, site, model, units[0])
-
+    body, storey = _spatial_structure(k, result)
     steel = f.create_entity("IfcMaterial", Name="Steel (scaffold tube)", Category="steel")
     timber = f.create_entity("IfcMaterial", Name="Timber (toeboard)", Category="wood")
-    tube_style = k.style("Scaffold tube", (0.70, 0.72, 0.75))
-    board_style = k.style("Toeboard", (0.80, 0.65, 0.40))
+    styles = (k.style("Scaffold tube", (0.70, 0.72, 0.75)), k.style("Toeboard", (0.80, 0.65, 0.40)))
 
     def shape(solid, style, layer):
         rep = f.createIfcShapeRepresentation(body, "Body", "SweptSolid", [solid])
@@ -155,52 +135,15 @@ def build_ifc(result, name: str = "Scaffold", timestamp=None, source=None):
         asm.PredefinedType = "USERDEFINED"
         asm.ObjectType = "SCAFFOLDING"
         asm.AssemblyPlace = "SITE"
-        asm.ObjectPlacement = f.createIfcLocalPlacement(storey.ObjectPlacement, placement3())
+        asm.ObjectPlacement = f.createIfcLocalPlacement(storey.ObjectPlacement, _placement3(f))
         assemblies.append(asm)
     k.contain(assemblies, storey)
     parts: dict[int, list] = {a: [] for a in range(len(assemblies))}
-    profiles, types, by_type = {}, {}, {}
     origin2d = f.createIfcAxis2Placement2D(f.createIfcCartesianPoint((0.0, 0.0)), None)
-    for i, t in enumerate(result.tubes):
-        a, b = np.asarray(t.start, float), np.asarray(t.end, float)
-        d = (b - a) / np.linalg.norm(b - a)
-        ref = np.cross(d, [0, 0, 1.0]) if abs(d[2]) < 0.9 else np.cross(d, [1.0, 0, 0])
-        ref /= np.linalg.norm(ref)
-        pname, r, wall = _tube_profile(float(t.radius))
-        if pname not in profiles:
-            profiles[pname] = f.createIfcCircleHollowProfileDef("AREA", pname, origin2d, float(r), float(wall))
-        solid = f.createIfcExtrudedAreaSolid(profiles[pname], placement3(a, d, ref), dirn([0, 0, 1]),
-                                             float(t.length))
-        role = _MEMBER_TYPE[t.role]
-        if role not in types:
-            types[role] = k.root("IfcMemberType", f"membertype|{role}", name=f"Scaffold {t.role} ({pname})",
-                                 PredefinedType=role)
-        m = k.root("IfcMember", f"member|{keys[i]}", name=f"{t.role} {i}")
-        m.ObjectType = t.role
-        asm_k = fac_of_tube[0][i]
-        m.ObjectPlacement = f.createIfcLocalPlacement(assemblies[asm_k].ObjectPlacement, placement3())
-        m.Representation = shape(solid, tube_style, "S-SCAF-TUBE")
-        k.pset(m, "Pset_MemberCommon", {"Reference": pname, "Status": "EXISTING"})
-        k.pset(m, "Pcrecon_ScaffoldMember", {
-            "Role": t.role, "FittedRadius": f.createIfcPositiveLengthMeasure(float(t.radius)),
-            "Length": f.createIfcPositiveLengthMeasure(float(t.length)), "PointCount": int(t.n_points),
-            "FitRMS": f.createIfcLengthMeasure(float(t.rms))})
-        parts[asm_k].append(m)
-        by_type.setdefault(role, []).append(m)
-    for i, bd in enumerate(result.toeboards):
-        L, H, T = (np.asarray(v, float) for v in bd.axes)
-        bottom = np.asarray(bd.centre) - H * bd.size[1] / 2
-        prof = f.createIfcRectangleProfileDef("AREA", "toeboard", origin2d, float(bd.size[0]), float(bd.size[2]))
-        solid = f.createIfcExtrudedAreaSolid(prof, placement3(bottom, H, L), dirn([0, 0, 1]), float(bd.size[1]))
-        p = k.root("IfcPlate", f"plate|{keys[len(result.tubes) + i]}", name=f"toeboard {len(result.tubes) + i}")
-        p.PredefinedType = "USERDEFINED"
-        p.ObjectType = "TOEBOARD"
-        asm_k = fac_of_tube[1][i]
-        p.ObjectPlacement = f.createIfcLocalPlacement(assemblies[asm_k].ObjectPlacement, placement3())
-        p.Representation = shape(solid, board_style, "S-SCAF-TOEB")
-        k.pset(p, "Pset_PlateCommon", {"Reference": "toeboard", "Status": "EXISTING"})
-        k.pset(p, "Pcrecon_ScaffoldMember", {"Role": "toeboard", "PointCount": int(bd.n_points)})
-        parts[asm_k].append(p)
+    types, by_type = _tube_members(k, result, keys, assemblies, fac_of_tube[0], parts, origin2d,
+                                   lambda solid: shape(solid, styles[0], "S-SCAF-TUBE"))
+    _toeboard_plates(k, result, keys, assemblies, fac_of_tube[1], parts, origin2d,
+                     lambda solid: shape(solid, styles[1], "S-SCAF-TOEB"))
     for a, items in parts.items():
         if items:
             k.aggregate(items, assemblies[a])
@@ -212,6 +155,86 @@ def build_ifc(result, name: str = "Scaffold", timestamp=None, source=None):
     if plates:
         k.associate_material(plates, timber, "toeboards")
     return k.finish()
+
+
+def _spatial_structure(k, result):
+    # project (units, contexts), site, building and storey, georeferenced: (body context, storey)
+    f = k.f
+    project = k.root("IfcProject", "project", name="pcrecon scaffold survey")
+    units = [f.create_entity("IfcSIUnit", UnitType=u, Name=n) for u, n in (
+        ("LENGTHUNIT", "METRE"), ("AREAUNIT", "SQUARE_METRE"), ("VOLUMEUNIT", "CUBIC_METRE"),
+        ("PLANEANGLEUNIT", "RADIAN"))]
+    project.UnitsInContext = f.create_entity("IfcUnitAssignment", Units=units)
+    model = f.createIfcGeometricRepresentationContext(None, "Model", 3, 1e-05, _placement3(f))
+    project.RepresentationContexts = [model]
+    body = f.create_entity("IfcGeometricRepresentationSubContext", ContextIdentifier="Body", ContextType="Model",
+                           ParentContext=model, TargetView="MODEL_VIEW")
+    site = k.root("IfcSite", "site", name="Site")
+    building = k.root("IfcBuilding", "building", name="Scaffolded building")
+    storey = k.root("IfcBuildingStorey", "storey|0", name="00 Scaffold")
+    storey.Elevation = 0.0
+    k.aggregate([site], project)
+    k.aggregate([building], site)
+    k.aggregate([storey], building)
+    world = f.createIfcLocalPlacement(None, _placement3(f))
+    site.ObjectPlacement = world
+    building.ObjectPlacement = f.createIfcLocalPlacement(world, _placement3(f))
+    storey.ObjectPlacement = f.createIfcLocalPlacement(building.ObjectPlacement, _placement3(f))
+    _georeference(k, result, project, site, model, units[0])
+    return body, storey
+
+
+def _tube_members(k, result, keys, assemblies, assembly_of, parts, origin2d, shape):
+    # one IfcMember per tube (hollow profile extruded along its axis), typed by role
+    f = k.f
+    profiles, types, by_type = {}, {}, {}
+    for i, t in enumerate(result.tubes):
+        a, b = np.asarray(t.start, float), np.asarray(t.end, float)
+        d = (b - a) / np.linalg.norm(b - a)
+        ref = np.cross(d, [0, 0, 1.0]) if abs(d[2]) < 0.9 else np.cross(d, [1.0, 0, 0])
+        ref /= np.linalg.norm(ref)
+        pname, r, wall = _tube_profile(float(t.radius))
+        if pname not in profiles:
+            profiles[pname] = f.createIfcCircleHollowProfileDef("AREA", pname, origin2d, float(r), float(wall))
+        solid = f.createIfcExtrudedAreaSolid(profiles[pname], _placement3(f, a, d, ref), _dirn(f, [0, 0, 1]),
+                                             float(t.length))
+        role = _MEMBER_TYPE[t.role]
+        if role not in types:
+            types[role] = k.root("IfcMemberType", f"membertype|{role}", name=f"Scaffold {t.role} ({pname})",
+                                 PredefinedType=role)
+        m = k.root("IfcMember", f"member|{keys[i]}", name=f"{t.role} {i}")
+        m.ObjectType = t.role
+        asm_k = assembly_of[i]
+        m.ObjectPlacement = f.createIfcLocalPlacement(assemblies[asm_k].ObjectPlacement, _placement3(f))
+        m.Representation = shape(solid)
+        k.pset(m, "Pset_MemberCommon", {"Reference": pname, "Status": "EXISTING"})
+        k.pset(m, "Pcrecon_ScaffoldMember", {
+            "Role": t.role, "FittedRadius": f.createIfcPositiveLengthMeasure(float(t.radius)),
+            "Length": f.createIfcPositiveLengthMeasure(float(t.length)), "PointCount": int(t.n_points),
+            "FitRMS": f.createIfcLengthMeasure(float(t.rms))})
+        parts[asm_k].append(m)
+        by_type.setdefault(role, []).append(m)
+    return types, by_type
+
+
+def _toeboard_plates(k, result, keys, assemblies, assembly_of, parts, origin2d, shape):
+    # one IfcPlate per toeboard (a rectangle extruded over the board's height)
+    f = k.f
+    for i, bd in enumerate(result.toeboards):
+        L, H, T = (np.asarray(v, float) for v in bd.axes)
+        bottom = np.asarray(bd.centre) - H * bd.size[1] / 2
+        prof = f.createIfcRectangleProfileDef("AREA", "toeboard", origin2d, float(bd.size[0]), float(bd.size[2]))
+        solid = f.createIfcExtrudedAreaSolid(prof, _placement3(f, bottom, H, L), _dirn(f, [0, 0, 1]),
+                                             float(bd.size[1]))
+        p = k.root("IfcPlate", f"plate|{keys[len(result.tubes) + i]}", name=f"toeboard {len(result.tubes) + i}")
+        p.PredefinedType = "USERDEFINED"
+        p.ObjectType = "TOEBOARD"
+        asm_k = assembly_of[i]
+        p.ObjectPlacement = f.createIfcLocalPlacement(assemblies[asm_k].ObjectPlacement, _placement3(f))
+        p.Representation = shape(solid)
+        k.pset(p, "Pset_PlateCommon", {"Reference": "toeboard", "Status": "EXISTING"})
+        k.pset(p, "Pcrecon_ScaffoldMember", {"Role": "toeboard", "PointCount": int(bd.n_points)})
+        parts[asm_k].append(p)
 
 
 def _georeference(k, result, project, site, context, length_unit):

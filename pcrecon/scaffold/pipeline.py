@@ -214,10 +214,6 @@ def detect_scaffold(cloud, params: ScaffoldParams | dict | None = None, *, model
     import time
 
     from pcrecon.scaffold import classify
-    from pcrecon.scaffold.features import point_features
-    from pcrecon.scaffold.toeboards import reconstruct_toeboards
-    from pcrecon.scaffold.structure import sparse_transoms
-    from pcrecon.scaffold.tubes import reconstruct_tubes
 
     params = ScaffoldParams.coerce(params)
     forest = model if model is not None else classify.load()
@@ -228,17 +224,8 @@ def detect_scaffold(cloud, params: ScaffoldParams | dict | None = None, *, model
     timings["prepare_s"] = time.perf_counter() - t
     vox = prep.vox
     n = len(xyz)
-    vcls = np.full(len(vox.centres), -1, np.int8)
-    vfac = np.full(len(vox.centres), -1, np.int32)
     t = time.perf_counter()
-    for k, (f, idx, usz, sup) in enumerate(zip(prep.facades, prep.members, prep.usz, prep.support)):
-        report(progress, f"classifying facade {k + 1}/{len(prep.facades)}", 0.3 + 0.3 * k / len(prep.facades))
-        if len(idx) < 50 or not has_scaffold(f):
-            continue  # no scaffold row in front of this wall: nothing to classify
-        X = point_features(vox.centres[idx], usz, f, params.voxel, forest.feature_set,
-                           support=vox.centres[sup])
-        vcls[idx] = forest.predict(X)
-        vfac[idx] = k
+    vcls, vfac = _classify_voxels(prep, params, forest, progress)
     timings["classify_s"] = time.perf_counter() - t
     ok = vox.inverse >= 0
     seed_class = np.full(n, -1, np.int8)
@@ -256,62 +243,10 @@ def detect_scaffold(cloud, params: ScaffoldParams | dict | None = None, *, model
         pi = np.flatnonzero(pfac == k)
         if len(pi) == 0:
             continue
-        usz = f.local(xyz[pi])
-        sc = seed_class[pi]
-        sigma, glob = _noise_model(usz, sc == 1)
+        ft, fb, lab, el, glob = _facade_elements(xyz, pi, seed_class[pi], f, prep.members[k], prep.usz[k],
+                                                 vcls, params, len(tubes), len(boards))
         sigmas.append(glob)
-        vi = prep.members[k]
-        vq = prep.usz[k]
-        vc = vcls[vi]
-        ft = reconstruct_tubes(vq[vc == 3], usz[sc == 3], sigma, f, params.voxel,
-                               params.radius_prior, params.radius_prior_sd, params.seed,
-                               planes=usz[sc == 1])
-        if any(tb.radius_evidence.get("noise_model") == "range" for tb in ft):
-            near = f.zone(f.local(xyz))
-            ft = ft + sparse_transoms(f.local(xyz[near]), ft, f, glob)
-        std = np.array([f.local(np.vstack([tb.start]))[0, :2] for tb in ft if tb.role == "standard"]
-                       ).reshape(-1, 2)
-        # a laser's range noise lies across a board facing it: its face keeps sharp edges
-        lat = [tb.radius_evidence["lateral_noise_m"] for tb in ft
-               if "lateral_noise_m" in tb.radius_evidence]
-        in_plane = float(np.hypot(lat[0], 0.3 * glob)) if lat else None
-        fb = reconstruct_toeboards(vq[vc == 2], usz[sc == 2], sigma, f, std, params.voxel,
-                                   params.toeboard_thickness, planes=usz[sc == 1],
-                                   in_plane_sigma=in_plane)
-        # per-point labels from the class and the facade geometry
-        lab = np.full(len(pi), CODE_UNASSIGNED, np.uint8)
-        s, z = usz[:, 1], usz[:, 2]
-        scaffold_zone = s > 0.2
-        lab[(sc == 1) & ~scaffold_zone] = CODE_BUILDING
-        lab[(sc == 1) & scaffold_zone] = CODE_PLANK
-        lab[(sc == 1) & (z < f.z_range[0] + 0.15)] = CODE_GROUND
-        lab[(sc == 0) & scaffold_zone] = CODE_SCAFFOLD_OTHER
-        lab[sc == 2] = CODE_TOEBOARD
-        lab[sc == 3] = CODE_TUBE
-        el = np.full(len(pi), -1, np.int32)
-        # points explained by a reconstructed element take its class
-        base_t, base_b = len(tubes), len(boards)
-        for j, tb in enumerate(ft):
-            a, b = f.local(np.vstack([tb.start, tb.end]))
-            d = b - a
-            L = np.linalg.norm(d)
-            d /= L
-            r = usz - a
-            tt = r @ d
-            dist = np.linalg.norm(r - np.outer(tt, d), axis=1)
-            m = (tt > -0.02) & (tt < L + 0.02) & (dist < tb.radius + 2.5 * glob) & (sc != 2)
-            lab[m] = CODE_TUBE
-            el[m] = base_t + j
         tubes.extend(ft)
-        for j, bd in enumerate(fb):
-            c = f.local(bd.centre[None])[0]
-            R = np.column_stack([f.u, f.normal, [0, 0, 1.0]])
-            ax = bd.axes @ R  # world -> facade directions
-            rel = (usz - c) @ ax.T
-            half = bd.size / 2 + np.array([0.02, 2 * glob, 2.5 * glob])
-            m = np.all(np.abs(rel) < half, axis=1) & (sc != 3)
-            lab[m] = CODE_TOEBOARD
-            el[m] = -2 - (base_b + j)  # resolved after all tubes are known
         boards.extend(fb)
         labels[pi] = lab
         element[pi] = el
@@ -333,3 +268,90 @@ def detect_scaffold(cloud, params: ScaffoldParams | dict | None = None, *, model
     return ScaffoldResult(tuple(tubes), tuple(boards), prep.facades, labels, seed_class, element,
                           float(np.median(sigmas)) if sigmas else 0.0, np.asarray(cloud.offset),
                           cloud.crs, stats)
+
+
+def _classify_voxels(prep: Prepared, params: ScaffoldParams, forest, progress) -> tuple[np.ndarray, np.ndarray]:
+    # class (-1: none) and facade index of every voxel in front of a facade with a scaffold row
+    from pcrecon.scaffold.features import point_features
+
+    vox = prep.vox
+    vcls = np.full(len(vox.centres), -1, np.int8)
+    vfac = np.full(len(vox.centres), -1, np.int32)
+    for k, (f, idx, usz, sup) in enumerate(zip(prep.facades, prep.members, prep.usz, prep.support)):
+        report(progress, f"classifying facade {k + 1}/{len(prep.facades)}", 0.3 + 0.3 * k / len(prep.facades))
+        if len(idx) < 50 or not has_scaffold(f):
+            continue  # no scaffold row in front of this wall: nothing to classify
+        X = point_features(vox.centres[idx], usz, f, params.voxel, forest.feature_set,
+                           support=vox.centres[sup])
+        vcls[idx] = forest.predict(X)
+        vfac[idx] = k
+    return vcls, vfac
+
+
+def _facade_elements(xyz, pi, sc, f, vi, vq, vcls, params: ScaffoldParams, base_t: int, base_b: int):
+    """Tubes and toeboards of one facade and the labels of its points.
+
+    ``pi``: the facade's points, ``sc`` their seed classes, ``vi``/``vq`` its voxels and
+    their facade coordinates.  Returns (tubes, toeboards, labels, elements, noise):
+    elements index the tubes from ``base_t``; boards are ``-2 - (base_b + j)``, resolved
+    once all tubes are known."""
+    from pcrecon.scaffold.structure import sparse_transoms
+    from pcrecon.scaffold.toeboards import reconstruct_toeboards
+    from pcrecon.scaffold.tubes import reconstruct_tubes
+
+    usz = f.local(xyz[pi])
+    sigma, glob = _noise_model(usz, sc == 1)
+    vc = vcls[vi]
+    ft = reconstruct_tubes(vq[vc == 3], usz[sc == 3], sigma, f, params.voxel,
+                           params.radius_prior, params.radius_prior_sd, params.seed,
+                           planes=usz[sc == 1])
+    if any(tb.radius_evidence.get("noise_model") == "range" for tb in ft):
+        near = f.zone(f.local(xyz))
+        ft = ft + sparse_transoms(f.local(xyz[near]), ft, f, glob)
+    std = np.array([f.local(np.vstack([tb.start]))[0, :2] for tb in ft if tb.role == "standard"]
+                   ).reshape(-1, 2)
+    # a laser's range noise lies across a board facing it: its face keeps sharp edges
+    lat = [tb.radius_evidence["lateral_noise_m"] for tb in ft
+           if "lateral_noise_m" in tb.radius_evidence]
+    in_plane = float(np.hypot(lat[0], 0.3 * glob)) if lat else None
+    fb = reconstruct_toeboards(vq[vc == 2], usz[sc == 2], sigma, f, std, params.voxel,
+                               params.toeboard_thickness, planes=usz[sc == 1],
+                               in_plane_sigma=in_plane)
+    lab, el = _point_labels(usz, sc, f, ft, fb, glob, base_t, base_b)
+    return ft, fb, lab, el, glob
+
+
+def _point_labels(usz, sc, f, ft, fb, glob, base_t: int, base_b: int):
+    # per-point labels from the class and the facade geometry; points explained by a
+    # reconstructed element take its class (and its index)
+    lab = np.full(len(usz), CODE_UNASSIGNED, np.uint8)
+    s, z = usz[:, 1], usz[:, 2]
+    scaffold_zone = s > 0.2
+    lab[(sc == 1) & ~scaffold_zone] = CODE_BUILDING
+    lab[(sc == 1) & scaffold_zone] = CODE_PLANK
+    lab[(sc == 1) & (z < f.z_range[0] + 0.15)] = CODE_GROUND
+    lab[(sc == 0) & scaffold_zone] = CODE_SCAFFOLD_OTHER
+    lab[sc == 2] = CODE_TOEBOARD
+    lab[sc == 3] = CODE_TUBE
+    el = np.full(len(usz), -1, np.int32)
+    for j, tb in enumerate(ft):
+        a, b = f.local(np.vstack([tb.start, tb.end]))
+        d = b - a
+        L = np.linalg.norm(d)
+        d /= L
+        r = usz - a
+        tt = r @ d
+        dist = np.linalg.norm(r - np.outer(tt, d), axis=1)
+        m = (tt > -0.02) & (tt < L + 0.02) & (dist < tb.radius + 2.5 * glob) & (sc != 2)
+        lab[m] = CODE_TUBE
+        el[m] = base_t + j
+    for j, bd in enumerate(fb):
+        c = f.local(bd.centre[None])[0]
+        R = np.column_stack([f.u, f.normal, [0, 0, 1.0]])
+        ax = bd.axes @ R  # world -> facade directions
+        rel = (usz - c) @ ax.T
+        half = bd.size / 2 + np.array([0.02, 2 * glob, 2.5 * glob])
+        m = np.all(np.abs(rel) < half, axis=1) & (sc != 3)
+        lab[m] = CODE_TOEBOARD
+        el[m] = -2 - (base_b + j)  # resolved after all tubes are known
+    return lab, el
