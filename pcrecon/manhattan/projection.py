@@ -268,22 +268,6 @@ def robust_extent(xyz: np.ndarray, bin_size: float, *, min_coverage: float = 0.5
         If no closed room is found (fewer than two walls per axis, no floor
         and ceiling).
     """
-    names = "xyz"
-
-    def fail(axis: int, k: int):
-        what = "walls" if axis < 2 else "a floor and a ceiling"
-        raise ReconstructionError(
-            f"found {k} dominant plane(s) perpendicular to {names[axis]} in the "
-            f"pose-normalised scan, but a Manhattan room needs at least two ({what}); "
-            "the input does not look like a closed Manhattan interior (single wall, "
-            "too few points, or surfaces that are not axis-parallel)")
-
-    def significant(pl: list) -> list:
-        if not pl:
-            return []
-        ref = max(p.coverage for p in pl)
-        return [p for p in pl if p.coverage >= rel_coverage * ref]
-
     # Only the ceiling(s) are needed from this pass; floors are decided below.
     # No test relative to the largest plane here: the ground outside, seen
     # through windows, can be far larger than the room's ceiling.  Exterior
@@ -291,19 +275,11 @@ def robust_extent(xyz: np.ndarray, bin_size: float, *, min_coverage: float = 0.5
     zpl = (dominant_planes(xyz, 2, bin_size, min_coverage=min_coverage, cell=cell)
            if horizontal is None else list(horizontal))
     if len(zpl) < 1:
-        fail(2, len(zpl))
+        _fail(2, len(zpl))
     band = max(2 * bin_size, 0.01)
     st_floor, st_ceiling = _level_bounds(levels)
     top = zpl[-1].position if st_ceiling is None else st_ceiling
-    on = np.zeros(len(xyz), dtype=bool)
-    # (the wide band only where the stations decided the ceiling: without them
-    # the highest plane may be anything, and a band of 20 cm under it anything too)
-    fp_band = max(band, CEILING_FOOTPRINT_BAND) if st_ceiling is not None else band
-    ceilings = [pl.position for pl in zpl if top - ceiling_range <= pl.position <= top + band]
-    for c in ceilings:
-        on |= np.abs(xyz[:, 2] - c) < fp_band
-    # (np.compress: row selections ~2x faster than boolean indexing of (n, 3) rows)
-    flo, fhi = _footprint(np.compress(on, xyz[:, :2], axis=0), cell)
+    ceilings, flo, fhi = _ceiling_footprint(xyz, zpl, top, band, st_ceiling is not None, ceiling_range, cell)
 
     lo = np.zeros(3)
     hi = np.zeros(3)
@@ -311,6 +287,62 @@ def robust_extent(xyz: np.ndarray, bin_size: float, *, min_coverage: float = 0.5
     # Walls: points below the ceiling, within the footprint (+ a margin that
     # keeps the walls themselves).
     reach = 0.5
+    walls = _wall_planes(xyz, zpl, top, st_floor, flo, fhi, reach, bin_size, min_coverage, cell)
+    ref = max([p.coverage for a in (0, 1) for p in walls[a]], default=0.0)
+    good = {axis: [p for p in walls[axis] if p.coverage >= rel_coverage * ref] for axis in (0, 1)}
+    n_walls = len(good[0]) + len(good[1])
+    if n_walls < 2 or max(len(good[0]), len(good[1])) < 2:
+        # A corridor whose ends were not scanned still has two parallel walls.
+        _fail(0 if len(good[0]) < len(good[1]) else 1, max(len(good[0]), len(good[1])))
+    st = None if stations is None or not len(stations) else np.asarray(stations, dtype=np.float64)
+    for axis in (0, 1):
+        planes[axis] = walls[axis]
+    planes["open_sides"] = _bounding_walls(good, flo, fhi, st, reach, lo, hi)
+    inside = np.compress(np.all(xyz[:, :2] > lo[:2] - band, axis=1) & np.all(xyz[:, :2] < hi[:2] + band, axis=1),
+                         xyz, axis=0)
+    # Floors of a stairway are narrow treads and landings: no relative test
+    # against the ceiling here, an absolute area only (the ground outside is
+    # already excluded by the walls).
+    zin = dominant_planes(inside, 2, bin_size, min_coverage=min_floor_area, cell=cell)
+    if st_floor is not None:
+        # below the lowest station floor / above the highest station ceiling
+        # is what the scanner saw outside (the ground through a door)
+        zin = [pl for pl in zin if st_floor - band <= pl.position <= top + band]
+    if len(zin) < 2:
+        _fail(2, len(zin))
+    planes[2] = zin
+    planes["ceilings"] = ceilings
+    planes["horizontal"] = zpl
+    lo[2] = zin[0].position
+    hi[2] = zin[-1].position
+    return lo, hi, planes
+
+
+def _fail(axis: int, k: int):
+    what = "walls" if axis < 2 else "a floor and a ceiling"
+    raise ReconstructionError(
+        f"found {k} dominant plane(s) perpendicular to {'xyz'[axis]} in the "
+        f"pose-normalised scan, but a Manhattan room needs at least two ({what}); "
+        "the input does not look like a closed Manhattan interior (single wall, "
+        "too few points, or surfaces that are not axis-parallel)")
+
+
+def _ceiling_footprint(xyz, zpl, top, band, station_ceiling: bool, ceiling_range, cell):
+    # the ceiling planes and the plan box of their points' largest connected footprint
+    on = np.zeros(len(xyz), dtype=bool)
+    # (the wide band only where the stations decided the ceiling: without them
+    # the highest plane may be anything, and a band of 20 cm under it anything too)
+    fp_band = max(band, CEILING_FOOTPRINT_BAND) if station_ceiling else band
+    ceilings = [pl.position for pl in zpl if top - ceiling_range <= pl.position <= top + band]
+    for c in ceilings:
+        on |= np.abs(xyz[:, 2] - c) < fp_band
+    # (np.compress: row selections ~2x faster than boolean indexing of (n, 3) rows)
+    flo, fhi = _footprint(np.compress(on, xyz[:, :2], axis=0), cell)
+    return ceilings, flo, fhi
+
+
+def _wall_planes(xyz, zpl, top, st_floor, flo, fhi, reach, bin_size, min_coverage, cell) -> dict:
+    # axis (0, 1) -> dominant vertical planes of the points below the ceiling, within the footprint
     # Below the ceiling: down to the lowest plane, or to the bottom of the
     # data when only the ceiling was found at this stage.
     zl = zpl[0].position if len(zpl) > 1 else float(np.percentile(xyz[:, 2], 0.5))
@@ -334,16 +366,13 @@ def robust_extent(xyz: np.ndarray, bin_size: float, *, min_coverage: float = 0.5
             walls[axis] = sorted(walls[axis] + [pl for pl in coarse
                                                 if all(abs(pl.position - k) > 2 * WALL_COARSE_BIN for k in known)],
                                  key=lambda pl: pl.position)
-    ref = max([p.coverage for a in (0, 1) for p in walls[a]], default=0.0)
-    good = {axis: [p for p in walls[axis] if p.coverage >= rel_coverage * ref] for axis in (0, 1)}
-    n_walls = len(good[0]) + len(good[1])
-    if n_walls < 2 or max(len(good[0]), len(good[1])) < 2:
-        # A corridor whose ends were not scanned still has two parallel walls.
-        fail(0 if len(good[0]) < len(good[1]) else 1, max(len(good[0]), len(good[1])))
+    return walls
+
+
+def _bounding_walls(good: dict, flo, fhi, st, reach, lo: np.ndarray, hi: np.ndarray) -> list:
+    # lo[:2], hi[:2] set to the walls that bound the footprint; returns the open sides
     open_sides = []
-    st = None if stations is None or not len(stations) else np.asarray(stations, dtype=np.float64)
     for axis in (0, 1):
-        planes[axis] = walls[axis]
         pos = np.array([p.position for p in good[axis]])
         # The ceiling footprint ends at the wall surface (+- a cell); take the
         # plane nearest to each edge, else the edge itself (an open end).  A
@@ -358,28 +387,10 @@ def robust_extent(xyz: np.ndarray, bin_size: float, *, min_coverage: float = 0.5
                 out[axis] = float(pos[near][np.argmin(d[near])])
             else:
                 out[axis] = float(target)
-                open_sides.append(f"{names[axis]}{side}")
+                open_sides.append(f"{'xyz'[axis]}{side}")
         if hi[axis] - lo[axis] < 0.5:
-            fail(axis, 1)
-    planes["open_sides"] = open_sides
-    inside = np.compress(np.all(xyz[:, :2] > lo[:2] - band, axis=1) & np.all(xyz[:, :2] < hi[:2] + band, axis=1),
-                         xyz, axis=0)
-    # Floors of a stairway are narrow treads and landings: no relative test
-    # against the ceiling here, an absolute area only (the ground outside is
-    # already excluded by the walls).
-    zin = dominant_planes(inside, 2, bin_size, min_coverage=min_floor_area, cell=cell)
-    if st_floor is not None:
-        # below the lowest station floor / above the highest station ceiling
-        # is what the scanner saw outside (the ground through a door)
-        zin = [pl for pl in zin if st_floor - band <= pl.position <= top + band]
-    if len(zin) < 2:
-        fail(2, len(zin))
-    planes[2] = zin
-    planes["ceilings"] = ceilings
-    planes["horizontal"] = zpl
-    lo[2] = zin[0].position
-    hi[2] = zin[-1].position
-    return lo, hi, planes
+            _fail(axis, 1)
+    return open_sides
 
 
 def project(xyz: np.ndarray, plane: str, grid: float, lo: np.ndarray, hi: np.ndarray,
