@@ -12,9 +12,12 @@ direction onto the x axis (for plan.png).  ``stats["anyangle"]`` lists the
 directions and every wall line with its measured and snapped angle.
 
 Not modelled yet (said in the notes when the scan suggests it): several floor
-levels (stairs), openings in curved walls.  Curved walls (:mod:`pcrecon.anyangle.curved`)
-are circles in the plan arrangement, approximated by plane segments in the solid;
-``stats["anyangle"]["curved_walls"]`` reports each circle.
+levels (stairs).  Curved walls (:mod:`pcrecon.anyangle.curved`) are circles in the
+plan arrangement, approximated by plane segments in the solid;
+``stats["anyangle"]["curved_walls"]`` reports each circle; their openings are found
+on the unrolled wall (:mod:`pcrecon.anyangle.arc_openings`).  ``stats["openings"]``
+lists every opening as the Manhattan method does (kind, wall, width, height, reveal
+depth), ``curved_wall`` the index of its circle (None: a straight wall).
 """
 
 from __future__ import annotations
@@ -75,11 +78,20 @@ def _openings(xyz: np.ndarray, faces: tuple, lvls: tuple, overrides: dict, seed:
     spacing, noise, far, _ = _measure(xyz, seed)
     p = prm.resolve(overrides, spacing, noise, far)
     if not p["openings"]:
-        return (), p
+        return (), p, None
     op = {"buffer": p["wall_buffer"]}
     if p["opening_grid"] is not None:
         op["grid"] = p["opening_grid"]
-    return tuple(detect_openings(xyz, faces, lvls, op)), p
+    return tuple(detect_openings(xyz, faces, lvls, op)), p, op
+
+
+def _arc_openings(xyz, arcs, faces, lvls, op, p) -> tuple[tuple, list, list]:
+    """Openings in the curved walls (:mod:`pcrecon.anyangle.arc_openings`), their report, notes."""
+    from pcrecon.anyangle.arc_openings import detect_arc_openings
+
+    if not arcs or op is None:
+        return (), [], []
+    return detect_arc_openings(xyz, arcs, faces, lambda f, a: _on_arcs(f, [a]), lvls, op, p)
 
 
 #: a wall face whose bottom corners lie this close to a curved wall's circle is one of its
@@ -129,9 +141,14 @@ def reconstruct(xyz: np.ndarray, st, offset, crs, overrides: dict, progress=None
     lvls = tuple(solid_levels(solid))
     t_geom = time.perf_counter() - t0
     report(progress, "openings", 0.6)
-    # (openings in the facets of a curved wall are not looked for: the detector's grid is per plane)
+    # (a curved wall's facets are one unrolled plane for the detector: _arc_openings)
     straight = tuple(f for f in faces if not _on_arcs(f, arcs))
-    openings, p = _openings(xyz, straight, lvls, overrides, seed)
+    openings, p, op = _openings(xyz, straight, lvls, overrides, seed)
+    from pcrecon.manhattan.stages import opening_stats
+
+    op_report = [dict(r, curved_wall=None) for r in opening_stats(openings, straight, tuple(xyz.T), p)]
+    arc_ops, arc_report, arc_notes = _arc_openings(xyz, arcs, faces, lvls, op, p)
+    openings, op_report = openings + arc_ops, op_report + arc_report
     wire, kinds = wireframe(solid, openings)
     d0 = float(st.directions_deg[0]) if len(st.directions_deg) else 0.0
     rotation = float(-np.deg2rad(((d0 + 45.0) % 90.0) - 45.0))
@@ -143,7 +160,11 @@ def reconstruct(xyz: np.ndarray, st, offset, crs, overrides: dict, progress=None
         notes.append(f"{len(arcs)} curved wall(s) (vertical cylinders, radius and centre in "
                      "stats.anyangle.curved_walls): the solid, spaces and wall faces approximate each "
                      f"by plane segments within {1000 * CURVED_T('seg_tol'):.0f} mm of the circle; "
-                     "openings in curved walls are not looked for")
+                     "openings in them are found on the unrolled wall, their corners on the circle")
+        notes += arc_notes
+        if arc_ops:
+            notes.append(f"{len(arc_ops)} opening(s) in curved walls: in the report, OBJ and plan, not yet cut "
+                         "into the IFC's curved walls")
     if len(rings) > len(parts):
         notes.append("the room outline falls apart into several pieces; each is modelled")
     used = {ln.snapped_deg for ln in lines}
@@ -166,6 +187,7 @@ def reconstruct(xyz: np.ndarray, st, offset, crs, overrides: dict, progress=None
             "floor_z": round(float(st.floor), 4),
             "curved_walls": [arc_stats(a, faces) for a in arcs],
         },
+        "openings": op_report,
         "volume_m3": float(solid.volume),
         "notes": notes,
         "timing": {"geometry": t_geom, "total": time.perf_counter() - t0},

@@ -126,10 +126,18 @@ def merge_arc_walls(model, walls: list, joins: list, contained_in: dict) -> tupl
     if not remap:
         return walls, joins, contained_in
     out_w = [by_face[w.face_id] for w in walls if w.face_id in by_face]
-    out_j = []
+    out_j, seen = [], {}
     for j in joins:
         e, s = remap.get(j.end_face, j.end_face), remap.get(j.start_face, j.start_face)
         if e == s:
             continue  # (a join inside the run)
+        if (e, s) in seen:
+            # two facets of a run both meet the same wall (a short end facet beside the last
+            # mitred one): one IfcRelConnectsPathElements, the adjusted join's
+            k = seen[(e, s)]
+            if out_j[k].adjusted == "none" and j.adjusted != "none":
+                out_j[k] = replace(j, end_face=e, start_face=s)
+            continue
+        seen[(e, s)] = len(out_j)
         out_j.append(replace(j, end_face=e, start_face=s))
     return out_w, out_j, contained_in

@@ -647,7 +647,12 @@ def _drop_contained(walls: list, tol: float) -> tuple[list, dict]:
 def _plan_openings(model, frames, walls, plane_tol: float = 0.01) -> tuple:
     """Assign each opening to the coplanar walls it overlaps (see :class:`OpeningPlan`)."""
     out = []
+    # (an opening in a curved wall has its corners on the circle, not on one facet's plane: not cut
+    # into the arc IfcWall yet; the model's notes say so, pcrecon.anyangle.reconstruct)
+    on_arc = {i for a in ((model.stats or {}).get("anyangle") or {}).get("curved_walls") or [] for i in a["faces"]}
     for k, o in enumerate(model.openings):
+        if o.wall_id in on_arc:
+            continue
         if o.kind not in ("door", "window"):
             raise IfcError(f"opening {k}: kind must be 'door' or 'window', got {o.kind!r}")
         c = np.asarray(o.corners, float)

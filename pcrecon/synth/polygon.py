@@ -156,6 +156,8 @@ def _cut(o: PolyOpening, depth_out: float, depth_in: float):
     """The opening's box, ``depth_in`` into the room and ``depth_out`` behind the face."""
     import manifold3d as m3d
 
+    if hasattr(o, "cut"):  # (an opening in a curved wall: synth.polygon_arcs)
+        return o.cut(depth_out, depth_in)
     a, u, n = o.frame()
     box = m3d.Manifold.cube([o.width, depth_out + depth_in, o.z1 - o.z0]).translate([o.s0, -depth_out, o.z0])
     m = [[u[0], n[0], 0.0, a[0]], [u[1], n[1], 0.0, a[1]], [0.0, 0.0, 1.0, 0.0]]
@@ -165,6 +167,9 @@ def _cut(o: PolyOpening, depth_out: float, depth_in: float):
 def _in_cuts(spec: PolygonSpec, p: np.ndarray, depth_out: float) -> np.ndarray:
     out = np.zeros(len(p), bool)
     for o in spec.openings:
+        if hasattr(o, "in_cut"):
+            out |= o.in_cut(p)
+            continue
         a, u, n = o.frame()
         s = (p[:, :2] - a) @ u
         d = (p[:, :2] - a) @ n
@@ -198,10 +203,13 @@ def _glass_objects(spec: PolygonSpec) -> list[SceneObject]:
     for i, o in enumerate(spec.openings):
         if o.kind != "window":
             continue
-        _, _, n = o.frame()
-        c = o.corners()
-        c[:, :2] -= GLASS_RECESS * n
-        v, t = quad_mesh(c)
+        if hasattr(o, "glass_mesh"):
+            v, t = o.glass_mesh(GLASS_RECESS)
+        else:
+            _, _, n = o.frame()
+            c = o.corners()
+            c[:, :2] -= GLASS_RECESS * n
+            v, t = quad_mesh(c)
         objs.append(SceneObject(f"glass:{i}", "glass", v, t, (0.75, 0.85, 0.9), 0.15, GLASS_TRANSMITTANCE))
     return objs
 
@@ -535,10 +543,12 @@ def chamfered(seed: int = 0, **kw) -> Scene:
 ARC_TOL = 0.0005
 
 
-def curved(seed: int = 0, **kw) -> Scene:
+def curved(seed: int = 0, arc_openings: bool = False, **kw) -> Scene:
     """A rectangle with a rounded corner (a quarter circle of radius 1.5-2.5 m, tangent to both
     walls) and one long side bulging outwards on a circle of radius up to 6 m (real corners at
-    its ends): two curved walls, a door and a window in the straight ones."""
+    its ends): two curved walls, a door and a window in the straight ones.  ``arc_openings``:
+    also a window and a door in the bulge (radial jambs,
+    :mod:`pcrecon.synth.polygon_arcs`); the same room otherwise."""
     from pcrecon.anyangle.curved import arc_points
 
     rng = np.random.default_rng([seed, 19, 6])
@@ -555,13 +565,20 @@ def curved(seed: int = 0, **kw) -> Scene:
     left = (tuple(bulge[-1]), (0.0, 0.0))
     bottom = ((0.0, 0.0), tuple(corner[0]))
     ops = [_door(bottom, 0.8), _window(left, 0.5 * (_length(left) - 1.2))]
+    if arc_openings:
+        from pcrecon.synth.polygon_arcs import arc_opening
+
+        half = 0.5 * np.pi - b0  # (half the bulge's angle)
+        ops += [arc_opening("window", c2, r2, 0.5 * np.pi - 0.45 * half, 1.2, 0.9, 2.1),
+                arc_opening("door", c2, r2, 0.5 * np.pi + 0.45 * half, 0.9, 0.0, 2.1)]
     st = [[0.45 * W, 0.5 * D, 1.5]]
-    return _make("curved", seed, ring, ops, st, rng.uniform(2.6, 2.9), rng, arcs=((c1, r1), (c2, r2)), **kw)
+    return _make("curved_open" if arc_openings else "curved", seed, ring, ops, st, rng.uniform(2.6, 2.9), rng, arcs=((c1, r1), (c2, r2)), **kw)
 
 
-def curved_in(seed: int = 0, **kw) -> Scene:
+def curved_in(seed: int = 0, arc_openings: bool = False, **kw) -> Scene:
     """A rectangle whose far long side curves into the room (the room outside its circle, radius
-    3.6-6 m, concave seen from inside), a door and a window in the straight walls."""
+    3.6-6 m, concave seen from inside), a door and a window in the straight walls.
+    ``arc_openings``: also a door and a window in the curved wall; the same room otherwise."""
     from pcrecon.anyangle.curved import arc_points
 
     rng = np.random.default_rng([seed, 19, 7])
@@ -574,11 +591,31 @@ def curved_in(seed: int = 0, **kw) -> Scene:
     ring = np.vstack([[[0.0, 0.0], [W, 0.0]], arc])
     bottom, right = ((0.0, 0.0), (W, 0.0)), ((W, 0.0), tuple(arc[0]))
     ops = [_door(bottom, 1.0), _window(right, 0.5 * (_length(right) - 1.2))]
+    if arc_openings:
+        from pcrecon.synth.polygon_arcs import arc_opening
+
+        half = b0 + 0.5 * np.pi  # (half the arc's angle)
+        ops += [arc_opening("door", c, r, -0.5 * np.pi + 0.45 * half, 0.9, 0.0, 2.1, room_inside=False),
+                arc_opening("window", c, r, -0.5 * np.pi - 0.45 * half, 1.2, 0.9, 2.1, room_inside=False)]
     st = [[0.5 * W, 0.3 * D, 1.5]]
-    return _make("curved_in", seed, ring, ops, st, rng.uniform(2.6, 2.9), rng, arcs=((c, r),), **kw)
+    return _make("curved_in_open" if arc_openings else "curved_in", seed, ring, ops, st, rng.uniform(2.6, 2.9), rng, arcs=((c, r),), **kw)
 
 
 #: the factories, by name (``curved``: the curved walls of issue 19, figures of their own)
 POLYGON_SCENES = {"pentagon": pentagon, "wings": wings, "three_wings": three_wings, "bay": bay_room,
                   "chamfered": chamfered}
 CURVED_SCENES = {"curved": curved, "curved_in": curved_in}
+
+
+def curved_open(seed: int = 0, **kw) -> Scene:
+    """:func:`curved` with a door and a window in its curved walls."""
+    return curved(seed, arc_openings=True, **kw)
+
+
+def curved_in_open(seed: int = 0, **kw) -> Scene:
+    """:func:`curved_in` with a door and a window in its curved wall."""
+    return curved_in(seed, arc_openings=True, **kw)
+
+
+#: the curved rooms with openings in their curved walls (issue 19: openings in curved walls)
+ARC_OPENING_SCENES = {"curved_open": curved_open, "curved_in_open": curved_in_open}

@@ -1,0 +1,86 @@
+"""Openings in slanted and curved walls (issue 19): kinds, corners and reveal depths against truth.
+
+Coarse scans (1 degree steps) of tuning seed 0: the pentagon (a door and a window in the
+30-degree wall) and the room whose long side curves into it (a door and a window in the
+curved wall, radial jambs: pcrecon.synth.polygon_arcs).
+"""
+
+from __future__ import annotations
+
+import functools
+
+import numpy as np
+import pytest
+
+from pcrecon.anyangle.arc_openings import Unrolling
+from pcrecon.anyangle.evaluate import compare, match_points
+from pcrecon.manhattan.reconstruct import reconstruct
+from pcrecon.synth.polygon import curved_in_open, pentagon, polygon_truth
+from pcrecon.synth.scanner import simulate
+
+STEP = 1.0
+#: the generator's walls are 0.2 m thick
+WALL = 0.2
+
+
+@functools.lru_cache(maxsize=None)
+def _built(factory):
+    scene = factory(0)
+    return polygon_truth(scene), reconstruct(simulate(scene, step_deg=STEP))
+
+
+def test_unrolling_maps_points_back_and_forth():
+    rng = np.random.default_rng(0)
+    for inside in (True, False):
+        u = Unrolling(np.array([3e5, 5.5e6]), 4.2, 0.7, inside)
+        ang = 0.7 + rng.uniform(-1.5, 1.5, 50)
+        rho = 4.2 + rng.uniform(-0.8, 0.8, 50)
+        p = np.column_stack([3e5 + rho * np.cos(ang), 5.5e6 + rho * np.sin(ang), rng.uniform(0, 3, 50)])
+        q = u.forward(p)
+        assert np.allclose(u.back(q), p, atol=1e-6)
+        # s is the arc length on the circle, d grows into the room (towards the centre when inside)
+        assert np.allclose(q[:, 0], 4.2 * (ang - 0.7))
+        assert np.allclose(q[:, 1], (4.2 - rho) if inside else (rho - 4.2))
+
+
+def test_reveals_of_openings_in_a_slanted_wall_are_measured():
+    truth, model = _built(pentagon)
+    r = compare(model, truth, surface=False)
+    assert r["openings_precision"] == r["openings_recall"] == 1.0
+    ops = model.stats["openings"]
+    assert [o["kind"] for o in ops] == [o.kind for o in model.openings]
+    windows = [o["reveal_depth"] for o in ops if o["kind"] == "window"]
+    assert len(windows) == 2 and all(abs(d - WALL) <= 0.02 for d in windows), windows
+    assert all(o["curved_wall"] is None for o in ops)
+
+
+def test_openings_in_a_curved_wall_against_truth():
+    truth, model = _built(curved_in_open)
+    r = compare(model, truth, surface=False)
+    assert r["openings_precision"] == r["openings_recall"] == 1.0, r
+    arc = [(o, s) for o, s in zip(model.openings, model.stats["openings"]) if s["curved_wall"] is not None]
+    assert sorted(o.kind for o, _ in arc) == ["door", "window"]
+    circle = model.stats["anyangle"]["curved_walls"][0]
+    tc = np.array([o["corners"] for o in truth.openings[2:]])  # (the two in the curved wall)
+    for o, s in arc:
+        c = np.asarray(o.corners)
+        # corners on the room-side circle (the report rounds it to 10 um), within 3 cm of the true ones
+        assert np.abs(np.linalg.norm(c[:, :2] - circle["centre_xy_m"], axis=1) - circle["radius_m"]).max() < 1e-4
+        pairs = match_points(c.mean(axis=0)[None], tc.mean(axis=1), 0.3)
+        assert pairs, c
+        assert np.abs(c - tc[pairs[0][1]]).max() < 0.03
+        assert s["reveal_depth"] is not None and s["arc_length"] > s["width"]
+        if o.kind == "window":
+            assert abs(s["reveal_depth"] - WALL) <= 0.02, s
+
+
+def test_openings_in_curved_walls_leave_the_ifc_written(tmp_path):
+    import ifcopenshell
+
+    from pcrecon.export.ifc import write_ifc
+
+    _, model = _built(curved_in_open)
+    ifc = ifcopenshell.open(str(write_ifc(tmp_path / "m.ifc", model)))
+    straight = sum(s["curved_wall"] is None for s in model.stats["openings"])
+    assert len(ifc.by_type("IfcOpeningElement")) == straight == 2
+    assert any("not yet cut into the IFC" in n for n in model.stats["notes"])
