@@ -9,7 +9,9 @@ P = R = 1 with their kind, wall angles within 0.1 degree.
 Then the curved-wall scenes (``synth.polygon.CURVED_SCENES``): circles found, radius and centre
 errors against the generator's circles (radius within 1 cm asked), and the same room figures.
 
-Run:  .venv/bin/python bench/bench_anyangle.py [--step 0.6] [--curved-only]
+Then the openings in curved walls (``synth.polygon.ARC_OPENING_SCENES``, radial jambs).
+
+Run:  .venv/bin/python bench/bench_anyangle.py [--step 0.6] [--curved-only] [--arc-openings-only]
 """
 
 from __future__ import annotations
@@ -49,6 +51,35 @@ def _curved(step: float) -> None:
                   f"{r['openings_recall']:.2f} | {'yes' if ok else 'NO'} |", flush=True)
 
 
+def _arc_openings(step: float) -> None:
+    """Openings in curved walls (synth.polygon.ARC_OPENING_SCENES): found with their kind, sizes,
+    reveal depths (walls 0.2 m thick), and the holes the method left undecided (notes)."""
+    from pcrecon.anyangle.evaluate import compare
+    from pcrecon.manhattan.reconstruct import reconstruct
+    from pcrecon.synth.polygon import ARC_OPENING_SCENES, HELD_OUT_SEEDS, TUNING_SEEDS, polygon_truth
+    from pcrecon.synth.scanner import simulate
+
+    print("\n| scene | seed | set | openings P/R | in curved walls found/true | size err mm | reveal depths m "
+          "(curved walls) | undecided holes noted | corners | compl. | corr. |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|")
+    for seed in TUNING_SEEDS + HELD_OUT_SEEDS:
+        which = "tuning" if seed in TUNING_SEEDS else "held-out"
+        for name in sorted(ARC_OPENING_SCENES):
+            scene = ARC_OPENING_SCENES[name](seed)
+            truth = polygon_truth(scene)
+            m = reconstruct(simulate(scene, step_deg=step))
+            r = compare(m, truth, spacing=0.04)
+            arc = [o for o in m.stats["openings"] if o["curved_wall"] is not None]
+            n_true = sum(1 for o in scene.spec.openings if hasattr(o, "cut"))
+            depths = ", ".join(f"{o['kind'][0]} {o['reveal_depth']}" for o in arc)
+            und = sum("is not modelled: its reveals were not seen" in n for n in m.stats["notes"])
+            print(f"| {name} | {seed} | {which} | {r['openings_precision']:.2f}/{r['openings_recall']:.2f} | "
+                  f"{len(arc)}/{n_true} | {1000 * r['opening_size_err_m']:.0f} | "
+                  f"{depths} | {und} | "
+                  f"{r['corners_found']}/{r['corners_true']} | {r['completeness']:.4f} | {r['correctness']:.4f} |",
+                  flush=True)
+
+
 def main() -> None:
     from pcrecon.anyangle.evaluate import compare
     from pcrecon.manhattan.reconstruct import reconstruct
@@ -58,13 +89,18 @@ def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--step", type=float, default=0.6, help="scanner step, degrees")
     ap.add_argument("--curved-only", action="store_true", help="only the curved-wall scenes")
+    ap.add_argument("--arc-openings-only", action="store_true", help="only the openings in curved walls")
     args = ap.parse_args()
+    if args.arc_openings_only:
+        _arc_openings(args.step)
+        return
     if args.curved_only:
         _curved(args.step)
+        _arc_openings(args.step)
         return
     print("| scene | seed | set | method | corners found/true | spurious | RMSE mm | compl. | corr. | "
-          "openings P/R | angle err deg | s | pass |")
-    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|")
+          "openings P/R | angle err deg | window reveal err mm | s | pass |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
     tally = {"tuning": [0, 0], "held-out": [0, 0]}
     for seed in TUNING_SEEDS + HELD_OUT_SEEDS:
         which = "tuning" if seed in TUNING_SEEDS else "held-out"
@@ -76,14 +112,19 @@ def main() -> None:
             dt = time.perf_counter() - t
             r = compare(model, polygon_truth(scene), spacing=0.04)
             ok = _passes(r)
+            # (reveal depth of the windows against the wall thickness; doors' reveals run on along the floor)
+            rev = [abs(o["reveal_depth"] - scene.spec.wall_thickness) if o["reveal_depth"] is not None else float("inf")
+                   for o in model.stats.get("openings", []) if o["kind"] == "window"]
             tally[which][0] += ok
             tally[which][1] += 1
             print(f"| {name} | {seed} | {which} | {model.stats.get('method', 'manhattan')} | "
                   f"{r['corners_found']}/{r['corners_true']} | {r['corners_spurious']} | {1000 * r['corner_rmse_m']:.1f} | "
                   f"{r['completeness']:.4f} | {r['correctness']:.4f} | {r['openings_precision']:.2f}/"
-                  f"{r['openings_recall']:.2f} | {r['angle_err_deg']:.4f} | {dt:.1f} | {'yes' if ok else 'NO'} |",
+                  f"{r['openings_recall']:.2f} | {r['angle_err_deg']:.4f} | {1000 * max(rev, default=0.0):.0f} | {dt:.1f} | "
+                  f"{'yes' if ok else 'NO'} |",
                   flush=True)
     _curved(args.step)
+    _arc_openings(args.step)
     for k, (a, b) in tally.items():
         print(f"\n{k}: {a}/{b} scenes meet every figure")
 

@@ -74,13 +74,34 @@ def test_openings_in_a_curved_wall_against_truth():
             assert abs(s["reveal_depth"] - WALL) <= 0.02, s
 
 
-def test_openings_in_curved_walls_leave_the_ifc_written(tmp_path):
+def test_openings_in_a_curved_wall_are_cut_into_its_arc_ifc_wall(tmp_path):
+    # every opening an IfcOpeningElement; the curved wall's body loses the ring sectors between
+    # the jambs' radii (0.2 m thick walls), its openings placed on their chords
     import ifcopenshell
+    import ifcopenshell.geom
 
     from pcrecon.export.ifc import write_ifc
 
     _, model = _built(curved_in_open)
     ifc = ifcopenshell.open(str(write_ifc(tmp_path / "m.ifc", model)))
-    straight = sum(s["curved_wall"] is None for s in model.stats["openings"])
-    assert len(ifc.by_type("IfcOpeningElement")) == straight == 2
-    assert any("not yet cut into the IFC" in n for n in model.stats["notes"])
+    assert len(ifc.by_type("IfcOpeningElement")) == len(model.openings) == 4
+    assert len(ifc.by_type("IfcDoor")) == len(ifc.by_type("IfcWindow")) == 2
+
+    def volume(e, cut: bool) -> float:
+        st = ifcopenshell.geom.settings()
+        st.set(st.USE_WORLD_COORDS, True)
+        st.set(st.DISABLE_OPENING_SUBTRACTIONS, not cut)
+        g = ifcopenshell.geom.create_shape(st, e).geometry
+        p = np.array(g.verts).reshape(-1, 3)[np.array(g.faces).reshape(-1, 3)]
+        return float(np.einsum("ij,ij->i", p[:, 0], np.cross(p[:, 1], p[:, 2])).sum() / 6)
+
+    (wall,) = [w for w in ifc.by_type("IfcWall") if len(w.HasOpenings) == 2 and any(
+        r.Items[0].is_a("IfcIndexedPolyCurve") and r.Items[0].Segments for r in w.Representation.Representations
+        if r.RepresentationIdentifier == "Axis")]
+    R = model.stats["anyangle"]["curved_walls"][0]["radius_m"]
+    sectors = 0.0
+    for o, s in zip(model.openings, model.stats["openings"]):
+        if s["curved_wall"] is not None:  # (the room outside the circle: the wall from R - 0.2 to R)
+            h = np.ptp(np.asarray(o.corners)[:, 2])
+            sectors += 0.5 * (s["arc_length"] / R) * (R ** 2 - (R - WALL) ** 2) * h
+    assert volume(wall, False) - volume(wall, True) == pytest.approx(sectors, rel=0.02)

@@ -162,9 +162,6 @@ def reconstruct(xyz: np.ndarray, st, offset, crs, overrides: dict, progress=None
                      f"by plane segments within {1000 * CURVED_T('seg_tol'):.0f} mm of the circle; "
                      "openings in them are found on the unrolled wall, their corners on the circle")
         notes += arc_notes
-        if arc_ops:
-            notes.append(f"{len(arc_ops)} opening(s) in curved walls: in the report, OBJ and plan, not yet cut "
-                         "into the IFC's curved walls")
     if len(rings) > len(parts):
         notes.append("the room outline falls apart into several pieces; each is modelled")
     used = {ln.snapped_deg for ln in lines}

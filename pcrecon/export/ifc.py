@@ -580,10 +580,17 @@ class _Writer(GeometryMixin):
                     op.ObjectType = "Opening"
                 self.root("IfcRelVoidsElement", f"voids|{self.k.key(op)}", RelatingBuildingElement=wall,
                           RelatedOpeningElement=op)
-                self.place(op, wall.ObjectPlacement, (u0, 0.0, z0))
-                # the void: deeper than the wall on both sides, and past the wall's outline where the
-                # opening touches or crosses it, so that no face of the cut is coplanar with a wall face
-                op.Representation = self.shape([self.void(u0, u1, z0, z1, wp.length, wp.height, t, margin)])
+                if plan.arc is not None:  # (in a curved wall: on its chord, radial jambs)
+                    from pcrecon.export.ifc_arc_openings import arc_void
+
+                    rep = arc_void(self, op, wall, plan.arc, wp.height, margin)
+                    self.k.layer(_STYLES["opening"][3], rep)
+                    op.Representation = self.shape([rep])
+                else:
+                    self.place(op, wall.ObjectPlacement, (u0, 0.0, z0))
+                    # the void: deeper than the wall on both sides, and past the wall's outline where the
+                    # opening touches or crosses it, so that no face of the cut is coplanar with a wall face
+                    op.Representation = self.shape([self.void(u0, u1, z0, z1, wp.length, wp.height, t, margin)])
                 if not self.v2x3:
                     self.qto(op, "Qto_OpeningElementBaseQuantities", {"Width": w, "Height": h, "Depth": t,
                                                                       "Area": area, "Volume": area * t})
@@ -825,7 +832,7 @@ class _Writer(GeometryMixin):
             holes, fills = [], []
             a0 = self.wall_plans[face.id].start_adjust if face.id in self.wall_plans else 0.0
             for plan in lay.openings:
-                for cut in plan.cuts:
+                for cut in plan.cuts if plan.arc is None else ():  # (see ifc_arc_openings)
                     if cut[0] != face.id:
                         continue
                     u0, u1 = max(cut[1] - a0, 0.0), min(cut[2] - a0, length)

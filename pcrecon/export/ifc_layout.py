@@ -171,6 +171,8 @@ class OpeningPlan:
     kind: str
     wall: int
     cuts: tuple
+    #: an opening in a curved wall: its chord frame and void (pcrecon.export.ifc_arc_openings.arc_cut)
+    arc: tuple = None
 
 
 @dataclass(frozen=True, eq=False)
@@ -524,7 +526,7 @@ def plan_layout(
 
         walls, joins, contained_in = merge_arc_walls(model, walls, joins, contained_in)
 
-    openings = _plan_openings(model, frames, walls)
+    openings = _plan_openings(model, frames, walls, contained_in=contained_in)
 
     # ---- stairs: treads linked by risers -------------------------------------------
     areas = {i: abs(level_area(levels[i])) for i in floors}
@@ -644,14 +646,32 @@ def _drop_contained(walls: list, tol: float) -> tuple[list, dict]:
     return kept, contained_in
 
 
-def _plan_openings(model, frames, walls, plane_tol: float = 0.01) -> tuple:
+def _arc_plan(k: int, o, walls, contained_in) -> OpeningPlan:
+    """The plan of opening ``k`` in a curved wall (:func:`pcrecon.export.ifc_arc_openings.arc_cut`)."""
+    from pcrecon.export.ifc_arc_openings import arc_cut
+
+    fid = (contained_in or {}).get(o.wall_id, o.wall_id)
+    wp = next((w for w in walls if w.face_id == fid and w.arc is not None), None)
+    got = None if wp is None else arc_cut(wp, o.corners, ARC_VOID_MARGIN)
+    if got is None:
+        raise IfcError(f"{o.kind} {k} is on curved-wall face {o.wall_id}, but no curved wall holds it on its circle")
+    return OpeningPlan(k, o.kind, fid, (got[0],), got[1])
+
+
+#: the void of an opening in a curved wall reaches this far beyond the wall's faces (metres):
+#: the writer's default ``opening_margin`` (no face of the cut coplanar with one of the wall)
+ARC_VOID_MARGIN = 0.05
+
+
+def _plan_openings(model, frames, walls, plane_tol: float = 0.01, contained_in=None) -> tuple:
     """Assign each opening to the coplanar walls it overlaps (see :class:`OpeningPlan`)."""
     out = []
-    # (an opening in a curved wall has its corners on the circle, not on one facet's plane: not cut
-    # into the arc IfcWall yet; the model's notes say so, pcrecon.anyangle.reconstruct)
+    # (an opening in a curved wall has its corners on the circle, not on one facet's plane: it
+    # goes to the arc wall its facet was merged into, pcrecon.export.ifc_arc_openings)
     on_arc = {i for a in ((model.stats or {}).get("anyangle") or {}).get("curved_walls") or [] for i in a["faces"]}
     for k, o in enumerate(model.openings):
         if o.wall_id in on_arc:
+            out.append(_arc_plan(k, o, walls, contained_in))
             continue
         if o.kind not in ("door", "window"):
             raise IfcError(f"opening {k}: kind must be 'door' or 'window', got {o.kind!r}")
