@@ -1,8 +1,8 @@
 """Openings in slanted and curved walls (issue 19): kinds, corners and reveal depths against truth.
 
 Coarse scans (1 degree steps) of tuning seed 0: the pentagon (a door and a window in the
-30-degree wall) and the room whose long side curves into it (a door and a window in the
-curved wall, radial jambs: pcrecon.synth.polygon_arcs).
+30-degree wall), the room whose long side curves into it and the room whose long side
+bulges out (a door and a window in each curved wall, radial jambs: pcrecon.synth.polygon_arcs).
 """
 
 from __future__ import annotations
@@ -15,7 +15,7 @@ import pytest
 from pcrecon.anyangle.arc_openings import Unrolling
 from pcrecon.anyangle.evaluate import compare, match_points
 from pcrecon.manhattan.reconstruct import reconstruct
-from pcrecon.synth.polygon import curved_in_open, pentagon, polygon_truth
+from pcrecon.synth.polygon import curved_in_open, curved_open, pentagon, polygon_truth
 from pcrecon.synth.scanner import simulate
 
 STEP = 1.0
@@ -72,6 +72,16 @@ def test_openings_in_a_curved_wall_against_truth():
         assert s["reveal_depth"] is not None and s["arc_length"] > s["width"]
         if o.kind == "window":
             assert abs(s["reveal_depth"] - WALL) <= 0.02, s
+
+
+def test_openings_in_a_convex_curved_wall_are_seen_through():
+    # the station stands near the bulge's centre: the window's radial jambs are seen edge-on
+    # (too few reveal points); the sight lines through it (stations estimated) make it a hole
+    truth, model = _built(curved_open)
+    r = compare(model, truth, surface=False)
+    assert r["openings_precision"] == r["openings_recall"] == 1.0, r
+    assert r["opening_size_err_m"] < 0.03
+    assert sorted(s["kind"] for s in model.stats["openings"] if s["curved_wall"] is not None) == ["door", "window"]
 
 
 def test_openings_in_a_curved_wall_are_cut_into_its_arc_ifc_wall(tmp_path):

@@ -21,7 +21,7 @@ def route(xyz: np.ndarray, offset, crs, overrides: dict, progress=None, stations
         return None
     from pcrecon.anyangle.reconstruct import reconstruct
 
-    return reconstruct(xyz, st, offset, crs, overrides, progress)
+    return reconstruct(xyz, st, offset, crs, overrides, progress, stations)
 
 
 def _curved(st, seed: int) -> bool:

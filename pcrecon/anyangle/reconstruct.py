@@ -85,13 +85,33 @@ def _openings(xyz: np.ndarray, faces: tuple, lvls: tuple, overrides: dict, seed:
     return tuple(detect_openings(xyz, faces, lvls, op)), p, op
 
 
-def _arc_openings(xyz, arcs, faces, lvls, op, p) -> tuple[tuple, list, list]:
+#: points of the sample the stations are estimated from (as the Manhattan method's extent sample)
+STATION_SAMPLE = 200_000
+
+
+def _stations(xyz: np.ndarray, p: dict, stations, seed: int):
+    """The scanner stations (k, 3) local: the known ones, else estimated from the floor and ceiling
+    points (:func:`pcrecon.manhattan.stages.levels_of`); None when they cannot be decided."""
+    from pcrecon.manhattan.reconstruct import _sample
+    from pcrecon.manhattan.stages import levels_of
+
+    if stations is not None:
+        return np.asarray(stations, np.float64).reshape(-1, 3)
+    try:
+        _, lv = levels_of(_sample(xyz, STATION_SAMPLE, seed), p, None)
+    except ReconstructionError:
+        return None
+    return None if lv is None else np.asarray(lv.stations, np.float64)
+
+
+def _arc_openings(xyz, arcs, faces, lvls, op, p, stations, seed) -> tuple[tuple, list, list]:
     """Openings in the curved walls (:mod:`pcrecon.anyangle.arc_openings`), their report, notes."""
     from pcrecon.anyangle.arc_openings import detect_arc_openings
 
     if not arcs or op is None:
         return (), [], []
-    return detect_arc_openings(xyz, arcs, faces, lambda f, a: _on_arcs(f, [a]), lvls, op, p)
+    return detect_arc_openings(xyz, arcs, faces, lambda f, a: _on_arcs(f, [a]), lvls, op, p,
+                               _stations(xyz, p, stations, seed))
 
 
 #: a wall face whose bottom corners lie this close to a curved wall's circle is one of its
@@ -116,8 +136,9 @@ def arc_stats(a, faces) -> dict:
             "faces": [f.id for f in faces if _on_arcs(f, [a])]}
 
 
-def reconstruct(xyz: np.ndarray, st, offset, crs, overrides: dict, progress=None) -> BuildingModel:
-    """Model the room of ``xyz`` (local frame) from its measured structure ``st``."""
+def reconstruct(xyz: np.ndarray, st, offset, crs, overrides: dict, progress=None, stations=None) -> BuildingModel:
+    """Model the room of ``xyz`` (local frame) from its measured structure ``st``; ``stations``
+    (k, 3) local, if known (the seen-through test of curved walls' openings; else estimated)."""
     from pcrecon.anyangle.curved import on_arc, with_arcs
     from pcrecon.anyangle.outline import wall_lines, outline_parts
     from pcrecon.anyangle.solid import polyhedron_corners, wall_faces, wireframe
@@ -147,7 +168,7 @@ def reconstruct(xyz: np.ndarray, st, offset, crs, overrides: dict, progress=None
     from pcrecon.manhattan.stages import opening_stats
 
     op_report = [dict(r, curved_wall=None) for r in opening_stats(openings, straight, tuple(xyz.T), p)]
-    arc_ops, arc_report, arc_notes = _arc_openings(xyz, arcs, faces, lvls, op, p)
+    arc_ops, arc_report, arc_notes = _arc_openings(xyz, arcs, faces, lvls, op, p, stations, seed)
     openings, op_report = openings + arc_ops, op_report + arc_report
     wire, kinds = wireframe(solid, openings)
     d0 = float(st.directions_deg[0]) if len(st.directions_deg) else 0.0

@@ -70,12 +70,18 @@ def detect_openings_detailed(
     *,
     columns: tuple | None = None,
     stations: np.ndarray | None = None,
+    sight_lines=None,
 ) -> OpeningResult:
-    """As :func:`detect_openings`, also returning parameters and candidates."""
+    """As :func:`detect_openings`, also returning parameters and candidates.
+
+    ``sight_lines``: the seen-through test to use (an object with the ``share`` method of
+    :class:`SightLines`) instead of the straight sight lines of ``stations`` (the curved
+    walls' unrolled frame: :mod:`pcrecon.anyangle.arc_openings`).
+    """
     p = OpeningParams.coerce(params)
     cloud = index.ScanColumns(points, columns)
-    through = None
-    if p.seen_through and stations is not None and len(stations) and cloud.n:
+    through = sight_lines
+    if through is None and p.seen_through and stations is not None and len(stations) and cloud.n:
         through = SightLines(through_sample(cloud), np.asarray(stations, dtype=np.float64).reshape(-1, 3))
     faces = tuple(wall_faces)
     for f in faces:
