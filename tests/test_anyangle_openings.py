@@ -115,3 +115,29 @@ def test_openings_in_a_curved_wall_are_cut_into_its_arc_ifc_wall(tmp_path):
             h = np.ptp(np.asarray(o.corners)[:, 2])
             sectors += 0.5 * (s["arc_length"] / R) * (R ** 2 - (R - WALL) ** 2) * h
     assert volume(wall, False) - volume(wall, True) == pytest.approx(sectors, rel=0.02)
+
+
+def test_blender_addon_shows_a_curved_wall_as_one_body_on_its_circle():
+    import sys
+    from pathlib import Path
+
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "blender_addon"))
+    from core import model as core_model
+
+    _, model = _built(curved_in_open)
+    arc = model.stats["anyangle"]["curved_walls"][0]
+    specs = core_model.meshes_from_model(model, WALL)
+    (cw,) = [s for s in specs if s.name.startswith("Curved wall")]
+    assert cw.props["radius_m"] == arc["radius_m"] and sorted(cw.props["facets"]) == sorted(arc["faces"])
+    walls = [s for s in specs if s.role == "wall"]
+    assert len(walls) == len(model.wall_faces) - len(arc["faces"]) + 1
+    # the room side on the circle (the facets' vertices, within 2 mm), the far side 0.2 m nearer
+    # its centre (the room lies outside this circle), the plan the ring sector between them
+    rho = np.linalg.norm(cw.vertices[:, :2] - arc["centre_xy_m"], axis=1)
+    R = arc["radius_m"]
+    assert np.all((np.abs(rho - R) < 0.002) | (np.abs(rho - (R - WALL)) < 0.002))
+    m = len(cw.vertices) // 2
+    plan = cw.vertices[:m, :2]
+    area = 0.5 * abs(np.sum(plan[:, 0] * np.roll(plan[:, 1], -1) - np.roll(plan[:, 0], -1) * plan[:, 1]))
+    theta = cw.props["arc_length_m"] / R
+    assert area == pytest.approx(0.5 * theta * (R ** 2 - (R - WALL) ** 2), rel=0.01)

@@ -77,13 +77,72 @@ def _convex_ends(walls) -> dict[int, tuple[bool, bool]]:
     return out
 
 
+#: consecutive points of a curved wall's facet chain farther apart than this are a gap (metres)
+ARC_CHAIN_TOL = 1e-4
+
+
+def _arc_wall(k: int, a: dict, walls: dict, thickness: float):
+    """One body for curved wall ``k`` (``stats["anyangle"]["curved_walls"]`` entry ``a``): the
+    room side along its facets, the far side ``thickness`` away along the radii; None when its
+    facets are not one chain of one height (then each facet shows as a wall of its own)."""
+    facets = [walls[i] for i in a["faces"] if i in walls]
+    if len(facets) < 2:
+        return None
+    c0 = np.array([np.asarray(f.corners, dtype=np.float64)[:2] for f in facets])  # (f, 2, 3) bottom edges
+    zt = [float(np.asarray(f.corners)[2, 2]) for f in facets]
+    if np.ptp(c0[:, :, 2]) > 1e-6 or np.ptp(zt) > 1e-6:
+        return None
+    centre = np.asarray(a["centre_xy_m"], dtype=np.float64)
+    mids = c0.mean(axis=1)[:, :2] - centre
+    ref = np.arctan2(np.sin(np.arctan2(mids[:, 1], mids[:, 0])).sum(), np.cos(np.arctan2(mids[:, 1], mids[:, 0])).sum())
+    pts = c0.reshape(-1, 3)[:, :2]
+    rel = (np.arctan2(pts[:, 1] - centre[1], pts[:, 0] - centre[0]) - ref + np.pi) % (2 * np.pi) - np.pi
+    order = np.argsort(rel, kind="stable")
+    ring = [pts[order[0]]]
+    for i in order[1:]:
+        if np.linalg.norm(pts[i] - ring[-1]) > ARC_CHAIN_TOL:
+            ring.append(pts[i])
+    ring = np.array(ring)
+    seg = np.linalg.norm(np.diff(ring, axis=0), axis=1)
+    if len(ring) != len(facets) + 1 or seg.max() > 2 * max(np.linalg.norm(c[1] - c[0]) for c in c0):
+        return None  # (not one chain: a gap between runs)
+    n0 = np.asarray(facets[0].normal, dtype=np.float64)[:2]
+    inside = float(n0 @ (centre - c0[0].mean(axis=0)[:2])) > 0  # (the normals point at the centre)
+    radial = (ring - centre) / np.linalg.norm(ring - centre, axis=1)[:, None]
+    outer = ring + (thickness if inside else -thickness) * radial
+    zb, top = float(c0[0, 0, 2]), zt[0]
+    m = len(ring)
+    plan = np.vstack([ring, outer[::-1]])  # (one closed outline: the room side, then back along the far side)
+    v = np.vstack([np.column_stack([plan, np.full(2 * m, zb)]), np.column_stack([plan, np.full(2 * m, top)])])
+    p = 2 * m
+    area = 0.5 * float(np.sum(plan[:, 0] * np.roll(plan[:, 1], -1) - np.roll(plan[:, 0], -1) * plan[:, 1]))
+    bottom = list(range(p))[::-1] if area > 0 else list(range(p))  # (outward normals: down, up)
+    faces = [bottom, [i + p for i in bottom[::-1]]]
+    faces += [[i, (i + 1) % p, (i + 1) % p + p, i + p] if area > 0 else [i, i + p, (i + 1) % p + p, (i + 1) % p]
+              for i in range(p)]
+    return MeshSpec(f"Curved wall {k:02d}", "wall", v, faces,
+                    props={"radius_m": float(a["radius_m"]), "centre_xy_m": [float(x) for x in centre],
+                           "arc_length_m": float(np.sum(seg)), "height_m": top - zb, "thickness_m": thickness,
+                           "facets": [int(f.id) for f in facets]})
+
+
 def meshes_from_model(model, wall_thickness: float = 0.2) -> list[MeshSpec]:
-    """Everything the panel shows for a reconstruction, in a stable order."""
+    """Everything the panel shows for a reconstruction, in a stable order (a curved wall of the
+    any-angle method, issue 19, as one body along its circle, ``Curved wall k``)."""
     out = [MeshSpec("pcrecon Interior", "interior", np.asarray(model.solid.vertices, dtype=np.float64),
                     [list(map(int, f)) for f in np.asarray(model.solid.faces)],
                     props={"volume_m3": float(model.solid.volume)})]
     convex = _convex_ends(model.wall_faces)
+    by_id = {wf.id: wf for wf in model.wall_faces}
+    on_arcs: set = set()
+    for k, a in enumerate(((model.stats or {}).get("anyangle") or {}).get("curved_walls") or []):
+        spec = _arc_wall(k, a, by_id, wall_thickness)
+        if spec is not None:
+            out.append(spec)
+            on_arcs.update(spec.props["facets"])
     for wf in model.wall_faces:
+        if wf.id in on_arcs:
+            continue
         n = np.asarray(wf.normal, dtype=np.float64)
         c = np.asarray(wf.corners, dtype=np.float64).copy()
         u = (c[1] - c[0]) / max(np.linalg.norm(c[1] - c[0]), 1e-12)
