@@ -215,6 +215,7 @@ def detect_arc_openings(xyz: np.ndarray, arcs, faces: tuple, on_arc_face, levels
     :class:`ArcSightLines` (None: reveals only).
     """
     from pcrecon.manhattan.openings.evidence import SEEN_THROUGH_SAMPLE
+    from pcrecon.manhattan.openings.frame import face_frame
     from pcrecon.manhattan.openings.pipeline import detect_openings_detailed
     from pcrecon.manhattan.stages import opening_stats
 
@@ -241,9 +242,7 @@ def detect_arc_openings(xyz: np.ndarray, arcs, faces: tuple, on_arc_face, levels
             through = ArcSightLines(u, xyz[::step], np.asarray(stations, np.float64).reshape(-1, 3))
         res = detect_openings_detailed(q, tuple(flat), levels, params, sight_lines=through)
         found = res.openings
-        from pcrecon.manhattan.openings.frame import face_frame
-
-        fu, fv, _, fo = face_frame(flat[0])
+        fu, fv, _, fo = face_frame(flat[0])  # (the detector's plane frame: the group's first face)
         notes += _undecided(k, res.candidates, params, through, (fo, fu, fv))
         if not found:
             continue

@@ -606,16 +606,5 @@ POLYGON_SCENES = {"pentagon": pentagon, "wings": wings, "three_wings": three_win
                   "chamfered": chamfered}
 CURVED_SCENES = {"curved": curved, "curved_in": curved_in}
 
-
-def curved_open(seed: int = 0, **kw) -> Scene:
-    """:func:`curved` with a door and a window in its curved walls."""
-    return curved(seed, arc_openings=True, **kw)
-
-
-def curved_in_open(seed: int = 0, **kw) -> Scene:
-    """:func:`curved_in` with a door and a window in its curved wall."""
-    return curved_in(seed, arc_openings=True, **kw)
-
-
-#: the curved rooms with openings in their curved walls (issue 19: openings in curved walls)
-ARC_OPENING_SCENES = {"curved_open": curved_open, "curved_in_open": curved_in_open}
+# (the curved rooms with openings in their curved walls: pcrecon.synth.polygon_arcs)
+from pcrecon.synth.polygon_arcs import ARC_OPENING_SCENES, curved_in_open, curved_open  # noqa: E402,F401

@@ -134,3 +134,21 @@ def arc_opening(kind: str, centre, radius: float, mid: float, width: float, z0: 
     half = float(np.arcsin(0.5 * width / radius))
     return ArcOpening(kind, tuple(map(float, centre)), float(radius), mid - half, mid + half, float(z0), float(z1),
                       room_inside, thickness)
+
+
+def curved_open(seed: int = 0, **kw):
+    """:func:`pcrecon.synth.polygon.curved` with a window and a door in its bulge."""
+    from pcrecon.synth.polygon import curved
+
+    return curved(seed, arc_openings=True, **kw)
+
+
+def curved_in_open(seed: int = 0, **kw):
+    """:func:`pcrecon.synth.polygon.curved_in` with a door and a window in its curved wall."""
+    from pcrecon.synth.polygon import curved_in
+
+    return curved_in(seed, arc_openings=True, **kw)
+
+
+#: the curved rooms with openings in their curved walls (issue 19: openings in curved walls)
+ARC_OPENING_SCENES = {"curved_open": curved_open, "curved_in_open": curved_in_open}
