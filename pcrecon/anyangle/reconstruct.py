@@ -12,9 +12,12 @@ direction onto the x axis (for plan.png).  ``stats["anyangle"]`` lists the
 directions and every wall line with its measured and snapped angle.
 
 Not modelled yet (said in the notes when the scan suggests it): several floor
-levels (stairs), openings in curved walls.  Curved walls (:mod:`pcrecon.anyangle.curved`)
-are circles in the plan arrangement, approximated by plane segments in the solid;
-``stats["anyangle"]["curved_walls"]`` reports each circle.
+levels (stairs).  Curved walls (:mod:`pcrecon.anyangle.curved`) are circles in the
+plan arrangement, approximated by plane segments in the solid;
+``stats["anyangle"]["curved_walls"]`` reports each circle; their openings are found
+on the unrolled wall (:mod:`pcrecon.anyangle.arc_openings`).  ``stats["openings"]``
+lists every opening as the Manhattan method does (kind, wall, width, height, reveal
+depth), ``curved_wall`` the index of its circle (None: a straight wall).
 """
 
 from __future__ import annotations
@@ -75,11 +78,40 @@ def _openings(xyz: np.ndarray, faces: tuple, lvls: tuple, overrides: dict, seed:
     spacing, noise, far, _ = _measure(xyz, seed)
     p = prm.resolve(overrides, spacing, noise, far)
     if not p["openings"]:
-        return (), p
+        return (), p, None
     op = {"buffer": p["wall_buffer"]}
     if p["opening_grid"] is not None:
         op["grid"] = p["opening_grid"]
-    return tuple(detect_openings(xyz, faces, lvls, op)), p
+    return tuple(detect_openings(xyz, faces, lvls, op)), p, op
+
+
+#: points of the sample the stations are estimated from (as the Manhattan method's extent sample)
+STATION_SAMPLE = 200_000
+
+
+def _stations(xyz: np.ndarray, p: dict, stations, seed: int):
+    """The scanner stations (k, 3) local: the known ones, else estimated from the floor and ceiling
+    points (:func:`pcrecon.manhattan.stages.levels_of`); None when they cannot be decided."""
+    from pcrecon.manhattan.reconstruct import _sample
+    from pcrecon.manhattan.stages import levels_of
+
+    if stations is not None:
+        return np.asarray(stations, np.float64).reshape(-1, 3)
+    try:
+        _, lv = levels_of(_sample(xyz, STATION_SAMPLE, seed), p, None)
+    except ReconstructionError:
+        return None
+    return None if lv is None else np.asarray(lv.stations, np.float64)
+
+
+def _arc_openings(xyz, arcs, faces, lvls, op, p, stations, seed) -> tuple[tuple, list, list]:
+    """Openings in the curved walls (:mod:`pcrecon.anyangle.arc_openings`), their report, notes."""
+    from pcrecon.anyangle.arc_openings import detect_arc_openings
+
+    if not arcs or op is None:
+        return (), [], []
+    return detect_arc_openings(xyz, arcs, faces, lambda f, a: _on_arcs(f, [a]), lvls, op, p,
+                               _stations(xyz, p, stations, seed))
 
 
 #: a wall face whose bottom corners lie this close to a curved wall's circle is one of its
@@ -104,8 +136,9 @@ def arc_stats(a, faces) -> dict:
             "faces": [f.id for f in faces if _on_arcs(f, [a])]}
 
 
-def reconstruct(xyz: np.ndarray, st, offset, crs, overrides: dict, progress=None) -> BuildingModel:
-    """Model the room of ``xyz`` (local frame) from its measured structure ``st``."""
+def reconstruct(xyz: np.ndarray, st, offset, crs, overrides: dict, progress=None, stations=None) -> BuildingModel:
+    """Model the room of ``xyz`` (local frame) from its measured structure ``st``; ``stations``
+    (k, 3) local, if known (the seen-through test of curved walls' openings; else estimated)."""
     from pcrecon.anyangle.curved import on_arc, with_arcs
     from pcrecon.anyangle.outline import wall_lines, outline_parts
     from pcrecon.anyangle.solid import polyhedron_corners, wall_faces, wireframe
@@ -129,9 +162,14 @@ def reconstruct(xyz: np.ndarray, st, offset, crs, overrides: dict, progress=None
     lvls = tuple(solid_levels(solid))
     t_geom = time.perf_counter() - t0
     report(progress, "openings", 0.6)
-    # (openings in the facets of a curved wall are not looked for: the detector's grid is per plane)
+    # (a curved wall's facets are one unrolled plane for the detector: _arc_openings)
     straight = tuple(f for f in faces if not _on_arcs(f, arcs))
-    openings, p = _openings(xyz, straight, lvls, overrides, seed)
+    openings, p, op = _openings(xyz, straight, lvls, overrides, seed)
+    from pcrecon.manhattan.stages import opening_stats
+
+    op_report = [dict(r, curved_wall=None) for r in opening_stats(openings, straight, tuple(xyz.T), p)]
+    arc_ops, arc_report, arc_notes = _arc_openings(xyz, arcs, faces, lvls, op, p, stations, seed)
+    openings, op_report = openings + arc_ops, op_report + arc_report
     wire, kinds = wireframe(solid, openings)
     d0 = float(st.directions_deg[0]) if len(st.directions_deg) else 0.0
     rotation = float(-np.deg2rad(((d0 + 45.0) % 90.0) - 45.0))
@@ -143,7 +181,8 @@ def reconstruct(xyz: np.ndarray, st, offset, crs, overrides: dict, progress=None
         notes.append(f"{len(arcs)} curved wall(s) (vertical cylinders, radius and centre in "
                      "stats.anyangle.curved_walls): the solid, spaces and wall faces approximate each "
                      f"by plane segments within {1000 * CURVED_T('seg_tol'):.0f} mm of the circle; "
-                     "openings in curved walls are not looked for")
+                     "openings in them are found on the unrolled wall, their corners on the circle")
+        notes += arc_notes
     if len(rings) > len(parts):
         notes.append("the room outline falls apart into several pieces; each is modelled")
     used = {ln.snapped_deg for ln in lines}
@@ -166,6 +205,7 @@ def reconstruct(xyz: np.ndarray, st, offset, crs, overrides: dict, progress=None
             "floor_z": round(float(st.floor), 4),
             "curved_walls": [arc_stats(a, faces) for a in arcs],
         },
+        "openings": op_report,
         "volume_m3": float(solid.volume),
         "notes": notes,
         "timing": {"geometry": t_geom, "total": time.perf_counter() - t0},
