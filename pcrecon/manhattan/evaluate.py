@@ -116,8 +116,17 @@ def wall_support(model: BuildingModel, xyz: np.ndarray, reach: float = 0.05, min
             "faces": per}
 
 
+#: a point this far behind a face, seen from a station, was seen through it (nearer
+#: behind is the wall's own spread: out of plumb, skirting, reveals)
+SIGHT_GAP = 0.15
+#: fewest points whose rays end on a face for it to be a wall seen sparsely
+SIGHT_MIN_HITS = 30
+#: a face not supported is hidden when this share of the rays through it end in front of it
+HIDDEN_SHARE = 0.8
+
+
 def face_support(model: BuildingModel, xyz: np.ndarray, reach: float = 0.05, cell: float = 0.1,
-                 min_cover: float = 0.15) -> dict:
+                 min_cover: float = 0.15, stations: np.ndarray | None = None) -> dict:
     """Which wall faces the scan's wall points support.
 
     A face is supported when the points within ``reach`` of its plane (and inside its
@@ -126,14 +135,26 @@ def face_support(model: BuildingModel, xyz: np.ndarray, reach: float = 0.05, cel
     shadow or a gap of the silhouette covers nothing, and the surfaces crossing it (floor,
     perpendicular walls) only a row of cells.
 
+    With ``stations`` (where the scanner stood, same frame), a face below ``min_cover`` is
+    judged by the rays through it (:func:`pcrecon.geometry.sight.sight_counts`): a far
+    wall sampled every 20-30 cm covers few 10 cm cells, but the rays through it end on
+    it (``SIGHT_MIN_HITS`` hits and no more seen through, more than ``SIGHT_GAP`` behind,
+    than on it): supported; a face where the scanner saw through to a surface behind
+    (a footprint edge short of the wall, an open end) is not; a face whose rays nearly
+    all end in front of it (``HIDDEN_SHARE``: a bookcase, a cabinet) is ``hidden``: its
+    lack of points refutes nothing.
+
     Returns
     -------
     dict
-        ``faces`` (number of wall faces), ``supported``, ``unsupported`` (lists of face ids),
-        ``cover`` {id: share of cells occupied}.
+        ``faces`` (number of wall faces), ``supported``, ``unsupported``, ``hidden``
+        (lists of face ids), ``cover`` {id: share of cells occupied}, ``sight``
+        {id: (hits, before, beyond)} for the faces judged by their rays.
     """
+    from pcrecon.geometry.sight import sight_counts
+
     xyz = np.asarray(xyz, dtype=np.float64)
-    cover, sup, uns = {}, [], []
+    cover, sup, uns, hid, sight = {}, [], [], [], {}
     for f in model.wall_faces:
         c = np.asarray(f.corners, dtype=np.float64)
         n = np.asarray(f.normal, dtype=np.float64)
@@ -151,5 +172,22 @@ def face_support(model: BuildingModel, xyz: np.ndarray, reach: float = 0.05, cel
         j = np.clip(((t[m] - reach) / cell).astype(np.int64), 0, nt - 1)
         cv = len(np.unique(i * nt + j)) / (ns * nt) if m.any() else 0.0
         cover[f.id] = float(cv)
-        (sup if cv >= min_cover else uns).append(f.id)
-    return {"faces": len(model.wall_faces), "supported": sup, "unsupported": uns, "cover": cover}
+        if cv >= min_cover:
+            sup.append(f.id)
+            continue
+        if stations is None:
+            uns.append(f.id)
+            continue
+        cnt = np.zeros(3, dtype=np.int64)
+        for st in np.asarray(stations, dtype=np.float64).reshape(-1, 3):
+            cnt += sight_counts(xyz, st, c, n, reach, SIGHT_GAP, reach)
+        hits, before, beyond = (int(v) for v in cnt)
+        sight[f.id] = (hits, before, beyond)
+        if hits >= SIGHT_MIN_HITS and beyond <= hits:
+            sup.append(f.id)
+        elif before >= HIDDEN_SHARE * (hits + before + beyond) and before > 0:
+            hid.append(f.id)
+        else:
+            uns.append(f.id)
+    return {"faces": len(model.wall_faces), "supported": sup, "unsupported": uns, "hidden": hid,
+            "cover": cover, "sight": sight}
