@@ -42,16 +42,36 @@ def test_real_room_scans_get_few_wall_faces_on_dense_wall_points(shared_data, na
     assert len(fs["supported"]) >= 3
 
 
-@pytest.mark.xfail(strict=True, reason="issue 17 open: one far end of each real PCL scan is sparse (6-8 m "
-                   "away): room_scan1's end wall at x ~ 8 m is not found (its ceiling beyond 4.5 m is too "
-                   "sparse for the 10 cm ceiling footprint, the face is put at the footprint's edge where no "
-                   "wall is); levelling does not help: the scans' floor, ceiling and walls give no "
-                   "consistent up (tilts of 0.3-1.7 degrees that disagree by more than 0.15 degree: levelling "
-                   "is refused, stats['levelling'])")
 @pytest.mark.parametrize("name", ["room_scan1.pcd", "room_scan2.pcd"])
 def test_real_room_scans_have_no_unsupported_wall_face(shared_data, name):
+    # one far end of each scan is sparse (6-8 m from the scanner, points 20-30 cm apart):
+    # its wall covers few 10 cm cells, but the rays from the scanner (the PCD's VIEWPOINT,
+    # the origin) through it end on it; a face short of it would let them through
     cloud, model = _real(shared_data, name)
-    assert face_support(model, cloud.xyz)["unsupported"] == []
+    fs = face_support(model, cloud.xyz, stations=-np.asarray(cloud.offset)[None])
+    assert fs["unsupported"] == [] and fs["hidden"] == []
+    # without the stations only the dense faces count: the sparse far wall is one face
+    assert len(face_support(model, cloud.xyz)["unsupported"]) <= 1
+
+
+def test_the_sparse_far_wall_of_a_real_scan_is_found_where_the_rays_end(shared_data):
+    # room_scan1's end wall is ~8 m from the scanner (pose x ~ 7.35 m, measured by hand
+    # on the scan: the plane where the rays through the room's cross-section end); its
+    # ceiling footprint breaks up at 4.5 m, where the model used to end
+    cloud, model = _real(shared_data, "room_scan1.pcd")
+    assert model.stats["extent_pose"]["size"][0] > 10.0
+    assert any("sparse far end" in n for n in model.stats["notes"])
+    # the face at the footprint's old edge is refuted by the rays: they end 3 m behind it
+    from pcrecon.geometry.sight import sight_counts
+
+    far = max(model.wall_faces, key=lambda f: np.asarray(f.corners)[:, 0].mean())
+    c = np.asarray(far.corners, dtype=np.float64)
+    hits, _, beyond = sight_counts(cloud.xyz, np.zeros(3), c, far.normal, 0.05, 0.15, 0.05)
+    assert hits > beyond
+    short = c.copy()
+    short[:, 0] -= 3.0
+    hits, _, beyond = sight_counts(cloud.xyz, np.zeros(3), short, far.normal, 0.05, 0.15, 0.05)
+    assert beyond > 10 * max(hits, 1)
 
 
 def test_the_stations_of_a_real_scan_are_found_where_its_viewpoint_is(shared_data):

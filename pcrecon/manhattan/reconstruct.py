@@ -627,6 +627,9 @@ def reconstruct(cloud, params: dict | None = None, progress=None, stations=None)
     if planes.get("open_sides"):
         notes.append("no wall found at " + ", ".join(planes["open_sides"]) + " (pose frame): the room is "
                      "bounded there by the extent of the ceiling points (an open or unscanned end)")
+    if planes.get("far_walls"):
+        notes.append("sparse far end(s) at " + ", ".join(planes["far_walls"]) + " (pose frame): the wall is the "
+                     "plane where the stations' rays end (pcrecon.manhattan.farwall), not a dense wall plane")
     openings_pose: tuple = ()
     if p["openings"]:
         report(progress, "openings", 0.65)
