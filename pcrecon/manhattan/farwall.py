@@ -48,6 +48,14 @@ FAR_GAP = 0.15
 FAR_MARGIN = 0.10
 FAR_MIN_HITS = 30
 FAR_MAX_THROUGH = 0.5
+#: the ceiling must continue up to the wall: no stretch longer than this without a
+#: ceiling point across the room (scan rings at 8 m lie 0.2-0.3 m apart along the room
+#: on the real PCL scans; an opening onto the outside has no ceiling at the room's
+#: height beyond it, and the outside's walls, which stop rays too, are no wall of the room)
+FAR_CEILING_GAP = 1.0
+#: half-height of the ceiling band (a real scan's far ceiling lies up to 10 cm off its
+#: level near the station: projection.CEILING_FOOTPRINT_BAND)
+FAR_CEILING_BAND = 0.2
 #: largest sample of the scan the candidates are counted on
 FAR_SAMPLE = 60_000
 
@@ -103,6 +111,15 @@ def wall_beyond(P: np.ndarray, stations, axis: int, side: str, edge: float, othe
     if not np.any(far > sign * edge - inset):
         return None
     top = float(np.max(far))
+    o = 1 - axis
+    strip = (P[:, o] > other[0] + FAR_MARGIN) & (P[:, o] < other[1] - FAR_MARGIN)
+    ceil = np.sort(far[strip & (np.abs(P[:, 2] - z[1]) < FAR_CEILING_BAND) & (far > sign * edge - inset)])
+    if not ceil.size or ceil[0] - (sign * edge - inset) > FAR_CEILING_GAP:
+        return None
+    # the ceiling reaches as far as its points follow each other without a long gap
+    gaps = np.flatnonzero(np.diff(ceil) > FAR_CEILING_GAP)
+    ceiling_end = float(ceil[gaps[0]] if gaps.size else ceil[-1])
+    top = min(top, ceiling_end + FAR_CEILING_GAP)
     rhos = sign * np.arange(sign * edge - inset, top + FAR_STEP, FAR_STEP)
     for k, rho in enumerate(rhos):
         hits, _, beyond = _counts(P, st, axis, float(rho), other, z)
@@ -113,7 +130,6 @@ def wall_beyond(P: np.ndarray, stations, axis: int, side: str, edge: float, othe
             best = near[int(np.argmax(hit))]
             # refined on the points: the median of the hits of the best candidate
             v = P[:, axis]
-            o = 1 - axis
             sel = (np.abs(v - best) < FAR_REACH) & (P[:, o] > other[0] + FAR_MARGIN) & \
                   (P[:, o] < other[1] - FAR_MARGIN) & (P[:, 2] > z[0] + FAR_MARGIN) & (P[:, 2] < z[1] - FAR_MARGIN)
             return float(np.median(v[sel])) if np.count_nonzero(sel) >= FAR_MIN_HITS else best
