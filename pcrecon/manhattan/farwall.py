@@ -49,10 +49,11 @@ FAR_MARGIN = 0.10
 FAR_MIN_HITS = 30
 FAR_MAX_THROUGH = 0.5
 #: the ceiling must continue up to the wall: no stretch longer than this without a
-#: ceiling point across the room (scan rings at 8 m lie 0.2-0.3 m apart along the room
-#: on the real PCL scans; an opening onto the outside has no ceiling at the room's
-#: height beyond it, and the outside's walls, which stop rays too, are no wall of the room)
-FAR_CEILING_GAP = 1.0
+#: ceiling point across the room (the real PCL scans leave 0.3 m at 7 m; a 2 degree step
+#: under a ceiling 1.3 m above the scanner leaves 1 m at 8 m); an opening onto the outside
+#: has no ceiling at the room's height beyond it, and the outside's walls, which stop
+#: rays too, are no wall of the room
+FAR_CEILING_GAP = 1.5
 #: half-height of the ceiling band (a real scan's far ceiling lies up to 10 cm off its
 #: level near the station: projection.CEILING_FOOTPRINT_BAND)
 FAR_CEILING_BAND = 0.2
