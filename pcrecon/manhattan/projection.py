@@ -224,7 +224,13 @@ def robust_extent(xyz: np.ndarray, bin_size: float, *, min_coverage: float = 0.5
        is the room (the ground and the facades seen through windows, and the
        next room's wedge seen through a door, are not part of it).
     2. Walls: for each side of the footprint, the dominant vertical plane
-       nearest to the footprint's edge (the ceiling reaches the walls).
+       nearest to the footprint's edge (the ceiling reaches the walls).  A side
+       without one (a sparse far end: its ceiling rings too far apart for the
+       footprint, its wall too sparse for a dominant plane) takes the plane
+       where the stations' rays end, under a ceiling that continues up to it
+       (:func:`pcrecon.manhattan.farwall.wall_beyond`); else it is open, bounded
+       by the footprint (``planes["open_sides"]``; ``planes["far_walls"]`` lists
+       the sides found from the rays).
     3. Floor: the lowest significant horizontal plane among the points inside
        the walls (the ground outside, below the floor, is excluded by then).
 
