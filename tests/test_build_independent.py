@@ -60,6 +60,7 @@ def test_the_sparse_far_wall_of_a_real_scan_is_found_where_the_rays_end(shared_d
     # ceiling footprint breaks up at 4.5 m, where the model used to end
     cloud, model = _real(shared_data, "room_scan1.pcd")
     assert model.stats["extent_pose"]["size"][0] > 10.0
+    assert model.stats["sides"] == {"open": [], "far_walls": ["xmax"]}
     assert any("sparse far end" in n for n in model.stats["notes"])
     # the face at the footprint's old edge is refuted by the rays: they end 3 m behind it
     from pcrecon.geometry.sight import sight_counts

@@ -684,6 +684,8 @@ def reconstruct(cloud, params: dict | None = None, progress=None, stations=None)
         "extent_planes": {"lo": lo.tolist(), "hi": hi.tolist(), "size": dims.tolist()},
         "dominant_planes": {"xyz"[ax]: [round(pl.position, 4) for pl in planes[ax]] for ax in range(3)},
         "points_on_model_planes": on_frac,
+        # sides of the extent (pose frame, e.g. "xmax") with no wall seen / with the wall found from the rays
+        "sides": {"open": list(planes.get("open_sides", ())), "far_walls": list(planes.get("far_walls", ()))},
         "openings": opening_stats,
         "stations": None if st_levels is None else {
             "estimated": bool(st_levels.estimated),
