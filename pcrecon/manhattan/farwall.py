@@ -135,3 +135,31 @@ def wall_beyond(P: np.ndarray, stations, axis: int, side: str, edge: float, othe
                   (P[:, o] < other[1] - FAR_MARGIN) & (P[:, 2] > z[0] + FAR_MARGIN) & (P[:, 2] < z[1] - FAR_MARGIN)
             return float(np.median(v[sel])) if np.count_nonzero(sel) >= FAR_MIN_HITS else best
     return None
+
+
+def close_far_sides(xyz: np.ndarray, stations, open_sides: list, lo: np.ndarray, hi: np.ndarray, z: tuple,
+                    inset: float, walls: dict) -> list:
+    """The open sides of a room's extent closed by the wall where the rays end (:func:`wall_beyond`).
+
+    ``open_sides`` (names such as ``"xmax"``), ``lo`` / ``hi`` (the extent, bounded by the
+    footprint on the open sides) and ``walls`` (axis -> sorted list of
+    :class:`pcrecon.manhattan.projection.Plane`) are updated in place: a side whose wall is
+    found is bounded by it, and the wall joins that axis's planes.  Returns the sides closed.
+    """
+    from pcrecon.manhattan.projection import Plane
+
+    closed = []
+    for side in list(open_sides):
+        axis, end = "xyz".index(side[0]), side[1:]
+        bound = hi if end == "max" else lo
+        o = 1 - axis
+        pos = wall_beyond(xyz, stations, axis, end, float(bound[axis]), (float(lo[o]), float(hi[o])), z,
+                          inset=inset)
+        if pos is None:
+            continue
+        bound[axis] = pos
+        walls[axis].append(Plane(axis, pos, 0, 0.0))
+        walls[axis].sort(key=lambda pl: pl.position)
+        open_sides.remove(side)
+        closed.append(side)
+    return closed

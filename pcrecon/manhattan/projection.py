@@ -22,7 +22,6 @@ from dataclasses import dataclass
 import numpy as np
 
 from pcrecon.errors import ReconstructionError
-from pcrecon.manhattan.farwall import wall_beyond
 
 #: plane name -> (first axis, second axis, missing axis)
 PLANES = {"XY": (0, 1, 2), "YZ": (1, 2, 0), "XZ": (0, 2, 1)}
@@ -347,9 +346,10 @@ def robust_extent(xyz: np.ndarray, bin_size: float, *, min_coverage: float = 0.5
     if n_walls < 2 or max(len(good[0]), len(good[1])) < 2:
         # A corridor whose ends were not scanned still has two parallel walls.
         fail(0 if len(good[0]) < len(good[1]) else 1, max(len(good[0]), len(good[1])))
-    open_sides, far_walls = [], []
+    open_sides = []
     st = None if stations is None or not len(stations) else np.asarray(stations, dtype=np.float64)
     for axis in (0, 1):
+        planes[axis] = walls[axis]
         pos = np.array([p.position for p in good[axis]])
         # The ceiling footprint ends at the wall surface (+- a cell); take the
         # plane nearest to each edge, else the edge itself (an open end).  A
@@ -362,23 +362,16 @@ def robust_extent(xyz: np.ndarray, bin_size: float, *, min_coverage: float = 0.5
                     (pos > st[:, axis].max() + STATION_CLEARANCE)
             if near.any():
                 out[axis] = float(pos[near][np.argmin(d[near])])
-                continue
-            # no dense wall at the edge: the plane where the rays beyond it end (a sparse
-            # far end), else an open side bounded by the footprint (pcrecon.manhattan.farwall)
-            far = wall_beyond(xyz, st, axis, side, float(target), (flo[1 - axis], fhi[1 - axis]), (zl, zt),
-                              inset=reach)
-            if far is not None:
-                out[axis] = far
-                walls[axis] = sorted(walls[axis] + [Plane(axis, far, 0, 0.0)], key=lambda pl: pl.position)
-                far_walls.append(f"{names[axis]}{side}")
             else:
                 out[axis] = float(target)
                 open_sides.append(f"{names[axis]}{side}")
-        planes[axis] = walls[axis]
         if hi[axis] - lo[axis] < 0.5:
             fail(axis, 1)
+    # a side with no dense wall at its edge: the wall where the stations' rays end (a sparse far end)
+    from pcrecon.manhattan.farwall import close_far_sides
+
+    planes["far_walls"] = close_far_sides(xyz, st, open_sides, lo, hi, (zl, zt), reach, walls)
     planes["open_sides"] = open_sides
-    planes["far_walls"] = far_walls
     inside = np.compress(np.all(xyz[:, :2] > lo[:2] - band, axis=1) & np.all(xyz[:, :2] < hi[:2] + band, axis=1),
                          xyz, axis=0)
     # Floors of a stairway are narrow treads and landings: no relative test
