@@ -5,7 +5,10 @@
   distance tolerance (5 cm).
 * :func:`wall_support`: how well the model's wall faces sit on the scan's wall
   points (median point-to-face distance of the points near each face), the
-  check for real scans without ground truth.
+  check for real scans without ground truth;
+* :func:`face_support`: which wall faces the scan's points (or, given the
+  stations, the rays that end on them) support, which are hidden behind an
+  occluder and which are not supported.
 """
 
 from __future__ import annotations
