@@ -124,6 +124,11 @@ def wall_support(model: BuildingModel, xyz: np.ndarray, reach: float = 0.05, min
 SIGHT_GAP = 0.15
 #: fewest points whose rays end on a face for it to be a wall seen sparsely
 SIGHT_MIN_HITS = 30
+#: share of the rays reaching a face's plane (ending on it or seen through it) that must end
+#: on it: a wall glazed over half its area still stops a third (room_scan2's long wall:
+#: 0.43), a plane short of the wall or across the room stops at most a quarter (the real
+#: PCL scans: <= 0.08 across the room, 0.2 through the station, 0.25 in front of a wall)
+SIGHT_MIN_SHARE = 1 / 3
 #: a face not supported is hidden when this share of the rays through it end in front of it
 HIDDEN_SHARE = 0.8
 
@@ -141,8 +146,8 @@ def face_support(model: BuildingModel, xyz: np.ndarray, reach: float = 0.05, cel
     With ``stations`` (where the scanner stood, same frame), a face below ``min_cover`` is
     judged by the rays through it (:func:`pcrecon.geometry.sight.sight_counts`): a far
     wall sampled every 20-30 cm covers few 10 cm cells, but the rays through it end on
-    it (``SIGHT_MIN_HITS`` hits and no more seen through, more than ``SIGHT_GAP`` behind,
-    than on it): supported; a face where the scanner saw through to a surface behind
+    it (``SIGHT_MIN_HITS`` hits, and at least ``SIGHT_MIN_SHARE`` of the rays that reach
+    its plane end on it rather than more than ``SIGHT_GAP`` behind it): supported; a face where the scanner saw through to a surface behind
     (a footprint edge short of the wall, an open end) is not; a face whose rays nearly
     all end in front of it (``HIDDEN_SHARE``: a bookcase, a cabinet) is ``hidden``: its
     lack of points refutes nothing.
@@ -186,7 +191,7 @@ def face_support(model: BuildingModel, xyz: np.ndarray, reach: float = 0.05, cel
             cnt += sight_counts(xyz, st, c, n, reach, SIGHT_GAP, reach)
         hits, before, beyond = (int(v) for v in cnt)
         sight[f.id] = (hits, before, beyond)
-        if hits >= SIGHT_MIN_HITS and beyond <= hits:
+        if hits >= SIGHT_MIN_HITS and hits >= SIGHT_MIN_SHARE * (hits + beyond):
             sup.append(f.id)
         elif before >= HIDDEN_SHARE * (hits + before + beyond) and before > 0:
             hid.append(f.id)
