@@ -223,7 +223,13 @@ def robust_extent(xyz: np.ndarray, bin_size: float, *, min_coverage: float = 0.5
        is the room (the ground and the facades seen through windows, and the
        next room's wedge seen through a door, are not part of it).
     2. Walls: for each side of the footprint, the dominant vertical plane
-       nearest to the footprint's edge (the ceiling reaches the walls).
+       nearest to the footprint's edge (the ceiling reaches the walls).  A side
+       without one (a sparse far end: its ceiling rings too far apart for the
+       footprint, its wall too sparse for a dominant plane) takes the plane
+       where the stations' rays end, under a ceiling that continues up to it
+       (:func:`pcrecon.manhattan.farwall.wall_beyond`); else it is open, bounded
+       by the footprint (``planes["open_sides"]``; ``planes["far_walls"]`` lists
+       the sides found from the rays).
     3. Floor: the lowest significant horizontal plane among the points inside
        the walls (the ground outside, below the floor, is excluded by then).
 
@@ -287,7 +293,7 @@ def robust_extent(xyz: np.ndarray, bin_size: float, *, min_coverage: float = 0.5
     # Walls: points below the ceiling, within the footprint (+ a margin that
     # keeps the walls themselves).
     reach = 0.5
-    walls = _wall_planes(xyz, zpl, top, st_floor, flo, fhi, reach, bin_size, min_coverage, cell)
+    walls, zband = _wall_planes(xyz, zpl, top, st_floor, flo, fhi, reach, bin_size, min_coverage, cell)
     ref = max([p.coverage for a in (0, 1) for p in walls[a]], default=0.0)
     good = {axis: [p for p in walls[axis] if p.coverage >= rel_coverage * ref] for axis in (0, 1)}
     n_walls = len(good[0]) + len(good[1])
@@ -297,7 +303,12 @@ def robust_extent(xyz: np.ndarray, bin_size: float, *, min_coverage: float = 0.5
     st = None if stations is None or not len(stations) else np.asarray(stations, dtype=np.float64)
     for axis in (0, 1):
         planes[axis] = walls[axis]
-    planes["open_sides"] = _bounding_walls(good, flo, fhi, st, reach, lo, hi)
+    open_sides = _bounding_walls(good, flo, fhi, st, reach, lo, hi)
+    # a side with no dense wall at its edge: the wall where the stations' rays end (a sparse far end)
+    from pcrecon.manhattan.farwall import close_far_sides
+
+    planes["far_walls"] = close_far_sides(xyz, st, open_sides, lo, hi, zband, reach, walls)
+    planes["open_sides"] = open_sides
     inside = np.compress(np.all(xyz[:, :2] > lo[:2] - band, axis=1) & np.all(xyz[:, :2] < hi[:2] + band, axis=1),
                          xyz, axis=0)
     # Floors of a stairway are narrow treads and landings: no relative test
@@ -341,8 +352,9 @@ def _ceiling_footprint(xyz, zpl, top, band, station_ceiling: bool, ceiling_range
     return ceilings, flo, fhi
 
 
-def _wall_planes(xyz, zpl, top, st_floor, flo, fhi, reach, bin_size, min_coverage, cell) -> dict:
-    # axis (0, 1) -> dominant vertical planes of the points below the ceiling, within the footprint
+def _wall_planes(xyz, zpl, top, st_floor, flo, fhi, reach, bin_size, min_coverage, cell) -> tuple[dict, tuple]:
+    # axis (0, 1) -> dominant vertical planes of the points below the ceiling, within the footprint,
+    # and the height band (zl, zt) they were taken from
     # Below the ceiling: down to the lowest plane, or to the bottom of the
     # data when only the ceiling was found at this stage.
     zl = zpl[0].position if len(zpl) > 1 else float(np.percentile(xyz[:, 2], 0.5))
@@ -366,7 +378,7 @@ def _wall_planes(xyz, zpl, top, st_floor, flo, fhi, reach, bin_size, min_coverag
             walls[axis] = sorted(walls[axis] + [pl for pl in coarse
                                                 if all(abs(pl.position - k) > 2 * WALL_COARSE_BIN for k in known)],
                                  key=lambda pl: pl.position)
-    return walls
+    return walls, (zl, zt)
 
 
 def _bounding_walls(good: dict, flo, fhi, st, reach, lo: np.ndarray, hi: np.ndarray) -> list:

@@ -180,6 +180,9 @@ def _notes(m: Measured, pose: Pose, ol: Outlines) -> list:
     if pose.planes.get("open_sides"):
         notes.append("no wall found at " + ", ".join(pose.planes["open_sides"]) + " (pose frame): the room is "
                      "bounded there by the extent of the ceiling points (an open or unscanned end)")
+    if pose.planes.get("far_walls"):
+        notes.append("sparse far end(s) at " + ", ".join(pose.planes["far_walls"]) + " (pose frame): the wall is the "
+                     "plane where the stations' rays end (pcrecon.manhattan.farwall), not a dense wall plane")
     return notes
 
 
@@ -223,6 +226,8 @@ def _stats(m: Measured, pose: Pose, ol: Outlines, pr: Primitives, inner: Interio
         "extent_planes": {"lo": lo.tolist(), "hi": hi.tolist(), "size": (hi - lo).tolist()},
         "dominant_planes": {"xyz"[ax]: [round(pl.position, 4) for pl in planes[ax]] for ax in range(3)},
         "points_on_model_planes": on_frac,
+        # sides of the extent (pose frame, e.g. "xmax") with no wall seen / with the wall found from the rays
+        "sides": {"open": list(planes.get("open_sides", ())), "far_walls": list(planes.get("far_walls", ()))},
         "openings": opening_stats,
         "stations": None if st_levels is None else {
             "estimated": bool(st_levels.estimated),
