@@ -451,3 +451,53 @@ def test_a_push_that_meets_another_rooms_region_and_no_wall_makes_no_face_there(
     assert 13.8 < x.max() < 14.1
     across = [np.asarray(f.corners) for f in out.model.wall_faces if np.ptp(np.asarray(f.corners)[:, 0]) < 0.01]
     assert [round(float(c[0, 0])) for c in across] == [0]
+
+
+def _pushed_onto_neighbour(pushed: bool):
+    # A [0,4]x[0,3] | 0.12 partition | B [4.12,8]x[0,3]; C [0,8]x[3.14,6] north of both.  A's north face is
+    # 0.14 m from C (a measured partition); B's model reaches y = 3.14, C's face: B was pushed through the
+    # partition to its far face (room_extent), so B's north face and C's south face are one plane.
+    from dataclasses import replace
+
+    a = make_room(0, rect(0, 0, 4, 3), 0.0, 2.6)
+    b = make_room(1, rect(4.12, 0, 8, 3.14), 0.0, 2.6)
+    c = make_room(2, rect(0, 3.14, 8, 6), 0.0, 2.6)
+    if pushed:
+        b = replace(b, pushed=(2,))  # edge 2 of B's footprint: its north face
+    return [a, b, c], [Storey(0, "00", 0.0, 2.6, (0, 1, 2))]
+
+
+def test_a_pushed_face_on_a_neighbours_face_is_a_partition_on_its_side():
+    rooms, storeys = _pushed_onto_neighbour(True)
+    res = walls_between_rooms(rooms, storeys)
+    bc = [w for w in res.walls if w.rooms == (1, 2)]
+    assert len(bc) == 1
+    w = bc[0]
+    # as thick as the storey's measured partitions (0.12 and 0.14: median 0.13), on B's side of C's face
+    assert w.thickness_source == "partitions" and w.thickness == pytest.approx(0.13, abs=1e-9)
+    assert np.allclose(w.axis[:, 1], 3.14 - 0.065)
+    assert not [x for x in res.walls if x.rooms in ((1, OUTSIDE), (2, OUTSIDE)) and abs(x.axis[0, 1] - x.axis[1, 1]) < 1e-9
+                and 2.9 < x.axis[0, 1] < 3.5]  # no exterior wall either side of that plane
+    assert body_overlaps(res.walls, 1e-6) == []
+
+
+def test_faces_back_to_back_not_pushed_are_one_partition_between_them_noted():
+    rooms, storeys = _pushed_onto_neighbour(False)
+    res = walls_between_rooms(rooms, storeys)
+    bc = [w for w in res.walls if w.rooms == (1, 2)]
+    assert len(bc) == 1 and bc[0].thickness_source == "partitions"
+    assert np.allclose(bc[0].axis[:, 1], 3.14)  # undecided: centred on the (single) plane
+    assert any("was not decided" in n for n in res.notes)
+
+
+def test_two_unseen_outlines_on_one_line_are_no_wall():
+    # a corridor cut in two by the room split: two pieces, both outlines there placed by the push
+    from dataclasses import replace
+
+    a = replace(make_room(0, rect(0, 0, 5, 2), 0.0, 2.6), pushed=(1,))
+    b = replace(make_room(1, rect(5, 0, 9, 2), 0.0, 2.6), pushed=(3,))
+    res = walls_between_rooms([a, b], [Storey(0, "00", 0.0, 2.6, (0, 1))])
+    assert not [w for w in res.walls if 4.5 < w.axis[:, 0].mean() < 5.5 and abs(w.axis[0, 0] - w.axis[1, 0]) < 1e-9]
+    assert any("no wall there" in n for n in res.notes)
+    # the long sides run through the cut as exterior walls of both pieces, meeting end to end
+    assert body_overlaps(res.walls, 1e-6) == []

@@ -25,7 +25,7 @@ from pcrecon.model import BuildingModel
 OUTSIDE = -1
 
 Observed = Literal["full", "partial"]
-ThicknessSource = Literal["two faces", "reveals", "default"]
+ThicknessSource = Literal["two faces", "reveals", "partitions", "default"]
 
 
 def polygon_area(poly: np.ndarray) -> float:
@@ -84,6 +84,11 @@ class Room:
         Scanner stations inside the room (local frame); may be empty.
     observed : {"full", "partial"}
         "partial": no station inside, modelled only as far as it was seen.
+    pushed : tuple of int
+        Ids of the model's wall faces placed where the room was pushed out to its free-space
+        region (:func:`pcrecon.building.room_extent.extend_room`), not fitted by the room's own
+        method: such a face may be the far face of a partition or the region's edge, so the
+        walls stage does not take it for the room side of a wall when it meets another room's face.
     """
 
     id: int
@@ -95,6 +100,7 @@ class Room:
     model: BuildingModel | None
     stations: np.ndarray
     observed: Observed = "full"
+    pushed: tuple = ()
 
     @property
     def area(self) -> float:
@@ -126,9 +132,11 @@ class Wall:
     bottom, top : float, metres (local z)
     rooms : tuple of int
         Room ids on the left and right of the axis (start -> end); :data:`OUTSIDE` for the outside.
-    thickness_source : {"two faces", "reveals", "default"}
+    thickness_source : {"two faces", "reveals", "partitions", "default"}
         How the thickness was found: the distance of the wall's two scanned faces,
-        the depth of its window/door reveals, or the ``--wall-thickness`` default.
+        the depth of its window/door reveals, the median of the storey's measured
+        partitions (a partition with one face seen: the other room's outline lies on
+        it), or the ``--wall-thickness`` default.
     faces : tuple of (int, int)
         (room id, :attr:`pcrecon.model.WallFace.id` in that room's model) of every room face this wall carries.
     """

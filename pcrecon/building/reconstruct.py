@@ -210,6 +210,8 @@ def _run_room(job, cloud, room_params, method):
 
 
 def _rooms(plan: BuildingPlan, jobs, results, xyz: np.ndarray | None = None) -> tuple[list, list]:
+    from dataclasses import replace
+
     from pcrecon.building.model import Room
     from pcrecon.building.room_extent import extend_room
 
@@ -243,6 +245,9 @@ def _rooms(plan: BuildingPlan, jobs, results, xyz: np.ndarray | None = None) -> 
             room, ext = extend_room(room, plan.splits[k], r - first[k] + 1, xyz[idx], plan.params)
             if ext:
                 notes.append(ext)
+                old = {int(f.id) for f in model.wall_faces}
+                room = replace(room, pushed=tuple(sorted(int(f.id) for f in room.model.wall_faces
+                                                         if int(f.id) not in old)))
         rooms.append(room)
         if partial:
             notes.append(f"room {name}: no scanner station inside, modelled as far as seen (partially observed)")
@@ -370,4 +375,21 @@ def reconstruct_building(cloud, params: dict | None = None, progress=None, stati
 
     b = Building(storeys, tuple(rooms), walls, openings, slabs, adjacency, np.asarray(cloud.offset, dtype=np.float64),
                  cloud.crs, {**plan.params, **room_params}, stats, tuple(notes))
-    return with_stairs(b, xyz, plan.storeys, room_params)  # stage 6: stairs between storeys, wells in the slabs
+    s = with_stairs(b, xyz, plan.storeys, room_params)  # stage 6: stairs between storeys, wells in the slabs
+    return s if _same_rooms(s.rooms, b.rooms) else _walls_again(s, wnotes, room_params)
+
+
+def _same_rooms(a, b) -> bool:
+    return len(a) == len(b) and all(x is y for x, y in zip(a, b))
+
+
+def _walls_again(b, wnotes, room_params):
+    """``b`` with its walls, openings and adjacency found again: the stair stage added a stair space
+    (a well no room held) or grew a room through its well, so faces that met none before meet one now
+    (the stair room's walls, the partitions beside it).  The slabs (with their wells) are kept."""
+    from dataclasses import replace
+
+    walls, openings, adjacency, _, notes = _walls(b.rooms, b.storeys, room_params)
+    old = set(wnotes)
+    return replace(b, walls=walls, openings=openings, adjacency=adjacency,
+                   notes=tuple(n for n in b.notes if n not in old) + tuple(notes))

@@ -93,8 +93,9 @@ WALL_PARAMS: dict = {
 def wall_params(params: dict | None = None) -> dict:
     """Defaults of :data:`WALL_PARAMS` with ``params`` overrides (negative or non-numeric values refused)."""
     from pcrecon.building.slabs import SLAB_PARAMS
+    from pcrecon.building.wall_backs import BACK_PARAMS
 
-    table = {**WALL_PARAMS, **SLAB_PARAMS}
+    table = {**WALL_PARAMS, **SLAB_PARAMS, **BACK_PARAMS}
     out = {k: v[0] for k, v in table.items()}
     for k, v in (params or {}).items():
         if k not in table:
@@ -705,6 +706,7 @@ def walls_between_rooms(rooms: Sequence, storeys: Sequence, params: dict | None 
     WallsResult
     """
     from pcrecon.building.slabs import floor_slabs
+    from pcrecon.building.wall_backs import backs
     from pcrecon.building.wall_openings import wall_openings
 
     if not np.isfinite(default_thickness) or default_thickness <= 0:
@@ -714,7 +716,11 @@ def walls_between_rooms(rooms: Sequence, storeys: Sequence, params: dict | None 
     runs = [run for r in rooms for run in room_runs(r, p, storey_bands(rooms, storeys))]
     pairs, left = pair_runs(runs, p)
     drafts = [_paired_draft(runs, x) for x in pairs]
-    left, notes = _drop_shadowed(runs, left, drafts, p)
+    # faces of two rooms nearer than a wall: one is a pushed outline or the room split's cut
+    back, left, notes = backs(runs, pairs, left, rooms, p, default_thickness)
+    drafts += back
+    left, snotes = _drop_shadowed(runs, left, drafts, p)
+    notes += snotes
     ext, enotes = _exterior_drafts(runs, left, _reveals(rooms, p), p, default_thickness)
     notes += enotes
     for d in ext:

@@ -254,7 +254,8 @@ class _BuildingWriter(_Writer):
         # IsExternal not stated (as the single-room writer, ifc/pcrecon.ids): "outside" is only where no
         # room was scanned; the evidence set says which sides are rooms
         self.pset(e, "Pset_WallCommon", {"Reference": wtype.Name, "Status": "EXISTING"})
-        self.pset(e, EVIDENCE, {"ThicknessFromScan": w.thickness_source != "default",
+        # measured on this wall: its two faces or its reveals ("partitions": the storey's median, inferred)
+        self.pset(e, EVIDENCE, {"ThicknessFromScan": w.thickness_source in ("two faces", "reveals"),
                                 "ThicknessSource": w.thickness_source,
                                 "Thickness": self.f.createIfcPositiveLengthMeasure(float(w.thickness)),
                                 "Sides": " | ".join(self._room_name(r) for r in w.rooms)})

@@ -1,0 +1,142 @@
+"""Two rooms' faces back to back, less than a wall apart: one of them is not a wall side (issue 18).
+
+:func:`pcrecon.building.walls.pair_runs` pairs two rooms' faces ``min_partition`` to
+``max_partition`` apart.  Two opposite faces of two rooms that lie nearer (within
+``min_partition``, either way) cannot both be the room sides of one wall.  On the
+scans this happens where a room's outline was not fitted by its own method:
+
+* a room pushed out to its free-space region (:func:`pcrecon.building.room_extent.extend_room`,
+  ``Room.pushed``) took the *far* face of a partition for its wall (the partition's far
+  face, seen through the doorway, is denser than its near face), so its outline lies on
+  the neighbour's face: the wall is on the pushed room's side of the neighbour's face;
+* two pieces of one space cut apart by the room split (a corridor split at a neck), or
+  a room seen only through a doorway (no model: its footprint edges stand for its
+  faces), meet along the region's edge: both outlines on one line (``cut_tol``), no
+  wall between them at all.
+
+Left as they were, each face became an exterior wall of the reveals' thickness on its
+own side: two wrong walls.  Here, per such section (the overlap of two leftover pieces):
+
+* both faces unseen and on one line: no wall (noted);
+* one face unseen: a partition on that side of the seen face, as thick as the median
+  of the storey's measured partitions (two faces), else of the building's, else the
+  default; ``thickness_source`` "partitions" (not measured on this wall);
+* both seen (or both unseen, apart): a partition of that thickness centred between
+  them, noted as undecided.
+
+Frames: local metres, z up, plan geometry in (x, y).
+"""
+
+from __future__ import annotations
+
+from typing import Sequence
+
+import numpy as np
+
+#: name -> (default, reason).  Lengths in metres.
+BACK_PARAMS: dict = {
+    "cut_tol": (0.02, "two unseen outlines this close along the whole section are one line: the room split's "
+                      "cut (the region's cell is 5 cm; both outlines come from the same cell edge)"),
+}
+
+
+def _unseen(run, rooms_by_id: dict, lo: float, hi: float) -> bool:
+    """Every face of ``run`` over ``lo..hi`` was placed without being fitted by the room's own method."""
+    from pcrecon.building.walls import _span_of
+
+    room = rooms_by_id[run.room]
+    pushed = set(getattr(room, "pushed", ()) or ())
+    fs = _span_of(run, lo, hi)
+    return bool(fs) and all(f < 0 or f in pushed for f in fs)
+
+
+def _gaps(a, b, lo: float, hi: float) -> list:
+    """Distances (a's face to b's face along a's normal into a) at ``lo`` and ``hi`` (a's coordinates)."""
+    from pcrecon.building.walls import _to_other
+
+    return [a.c - float(b.point(_to_other(s, a, b)) @ a.n) for s in (lo, hi)]
+
+
+def _candidates(runs: list, left: list, p: dict) -> list:
+    """(max |gap|, piece a, piece b, lo, hi) of leftover pieces of two rooms facing each other within min_partition."""
+    cos_tol = np.cos(p["parallel_angle"])
+    out = []
+    for ka, (i, lo, hi) in enumerate(left):
+        a = runs[i]
+        for kb in range(ka + 1, len(left)):
+            j, lo2, hi2 = left[kb]
+            b = runs[j]
+            if b.room == a.room or b.band != a.band or float(a.n @ b.n) > -cos_tol:
+                continue
+            if min(a.z1, b.z1) - max(a.z0, b.z0) < p["min_height_overlap"]:
+                continue
+            sb = sorted(float(b.point(s) @ a.u) for s in (lo2, hi2))
+            x0, x1 = max(lo, sb[0]), min(hi, sb[1])
+            if x1 - x0 < p["min_overlap"]:
+                continue
+            g = _gaps(a, b, x0, x1)
+            if max(abs(x) for x in g) < p["min_partition"]:
+                out.append((max(abs(x) for x in g), ka, kb, x0, x1))
+    return sorted(out, key=lambda c: (round(c[0], 4), c[1], c[2]))
+
+
+def partition_thickness(pairs: list, runs: list, band: int, default: float) -> float:
+    """Median thickness of the measured partitions (two faces) of ``band``, else of all bands, else ``default``."""
+    mine = [d for i, j, lo, hi, d in pairs if runs[i].band == band]
+    every = [d for *_, d in pairs]
+    return float(np.median(mine)) if mine else float(np.median(every)) if every else float(default)
+
+
+def backs(runs: list, pairs: list, left: list, rooms: Sequence, p: dict, default_thickness: float) -> tuple:
+    """Leftover pieces back to back with another room's: (drafts of the partitions there, remaining
+    leftover pieces, notes).  See the module doc."""
+    from pcrecon.building.walls import _span_of, _subtract, _to_other
+
+    p = {**{k: v[0] for k, v in BACK_PARAMS.items()}, **p}
+    by_id = {r.id: r for r in rooms}
+    free = {k: [(lo, hi)] for k, (_, lo, hi) in enumerate(left)}
+    drafts, notes, cut = [], [], {}
+    for _, ka, kb, x0, x1 in _candidates(runs, left, p):
+        i, j = left[ka][0], left[kb][0]
+        a, b = runs[i], runs[j]
+        for y0, y1 in list(free[ka]):
+            s0, s1 = max(x0, y0), min(x1, y1)
+            bs = sorted(_to_other(s, a, b) for s in (s0, s1))
+            for z0, z1 in list(free[kb]):
+                t0, t1 = max(bs[0], z0), min(bs[1], z1)
+                if t1 - t0 < p["min_overlap"]:
+                    continue
+                lo, hi = sorted(_to_other(t, b, a) for t in (t0, t1))
+                g = _gaps(a, b, lo, hi)
+                ua, ub = _unseen(a, by_id, lo, hi), _unseen(b, by_id, t0, t1)
+                free[ka] = _subtract(free[ka], (lo, hi))
+                free[kb] = _subtract(free[kb], (t0, t1))
+                if ua and ub and max(abs(x) for x in g) <= p["cut_tol"]:
+                    key = tuple(sorted((a.room, b.room)))
+                    cut[key] = cut.get(key, 0.0) + (hi - lo)
+                    continue
+                t = partition_thickness(pairs, runs, a.band, default_thickness)
+                if ua != ub:
+                    seen, s_lo, s_hi = (b, t0, t1) if ua else (a, lo, hi)
+                    off = 0.5 * t  # the seen face is the wall's face; the wall stands on the other side
+                else:
+                    seen, s_lo, s_hi = a, lo, hi
+                    off = 0.5 * float(np.mean(g))  # between the two faces
+                    notes.append(f"rooms {a.room} and {b.room}: faces {float(np.mean(g)) * 100:.1f} cm apart over "
+                                 f"{hi - lo:.2f} m, neither placed by a push: a partition of {t:.3f} m centred "
+                                 "between them (which face is the wall's was not decided)")
+                axis = np.array([seen.point(s) - seen.n * off for s in (s_lo, s_hi)])
+                other = a if seen is b else b
+                rooms_ = (seen.room, other.room)
+                if rooms_[1] < rooms_[0]:
+                    axis, rooms_ = axis[::-1].copy(), rooms_[::-1]
+                faces = sorted([(a.room, f) for f in _span_of(a, lo, hi) if f >= 0]
+                               + [(b.room, f) for f in _span_of(b, t0, t1) if f >= 0])
+                drafts.append({"axis": axis, "t": float(t), "rooms": rooms_, "source": "partitions",
+                               "faces": faces, "z0": min(a.z0, b.z0), "z1": max(a.z1, b.z1), "run": i,
+                               "lo": lo, "hi": hi, "band": a.band})
+    for (ra, rb), length in sorted(cut.items()):
+        notes.append(f"rooms {ra} and {rb}: outlines on one line over {length:.2f} m, neither a fitted face "
+                     "(the room split's cut through one space, or a room seen only through a doorway): no wall there")
+    rest = [(left[k][0], lo, hi) for k in sorted(free) for lo, hi in free[k] if hi - lo > p["max_partition"]]
+    return drafts, rest, notes
