@@ -501,3 +501,19 @@ def test_two_unseen_outlines_on_one_line_are_no_wall():
     assert any("no wall there" in n for n in res.notes)
     # the long sides run through the cut as exterior walls of both pieces, meeting end to end
     assert body_overlaps(res.walls, 1e-6) == []
+
+
+def test_a_corridor_face_turned_against_the_rooms_across_is_refitted_to_their_line():
+    # three rooms in a row (0.12 m partitions) south of a corridor whose model is turned 0.56 deg: its
+    # south face runs from 0.18 m above the rooms' north faces (y = 3) at x = 0 to 0.06 m at x = 12
+    t = 0.12
+    xs = [(0, 4), (4 + t, 8), (8 + t, 12)]
+    rooms = [make_room(k, rect(x0, 0, x1, 3), 0, 2.7) for k, (x0, x1) in enumerate(xs)]
+    rooms.append(make_room(3, [(0, 3.18), (12, 3.06), (12, 5), (0, 5)], 0, 2.7))
+    res = walls_between_rooms(rooms, [Storey(0, "00", 0.0, 2.7, (0, 1, 2, 3))])
+    corridor = sorted((w for w in res.walls if w.rooms in ((0, 3), (1, 3), (2, 3))), key=lambda w: w.rooms)
+    assert [w.rooms for w in corridor] == [(0, 3), (1, 3), (2, 3)]
+    for w in corridor:  # on the rooms' line, the measured partitions' thickness
+        assert w.thickness == pytest.approx(t, abs=1e-6) and w.thickness_source == "partitions"
+        assert np.allclose(w.axis[:, 1], 3 + t / 2, atol=1e-6)
+    assert any("turned" in n and "refitted" in n for n in res.notes)

@@ -21,8 +21,9 @@ own side: two wrong walls.  Here, per such section (the overlap of two leftover 
 * one face unseen: a partition on that side of the seen face, as thick as the median
   of the storey's measured partitions (two faces), else of the building's, else the
   default; ``thickness_source`` "partitions" (not measured on this wall);
-* both seen (or both unseen, apart): a partition of that thickness centred between
-  them, noted as undecided.
+* both seen (or both unseen, apart): the face seen from a markedly nearer station is
+  the wall's (``near_ratio``), the partition on the other side; else a partition of
+  that thickness centred between them, noted as undecided.
 
 Frames: local metres, z up, plan geometry in (x, y).
 """
@@ -35,6 +36,14 @@ import numpy as np
 
 #: name -> (default, reason).  Lengths in metres.
 BACK_PARAMS: dict = {
+    "near_ratio": (1.5, "two faces back to back: the one seen from a station this many times nearer is the "
+                        "wall's (density ~ 1 / range^2: 2.25 times the points); less, undecided"),
+    "tilt_angle": (np.deg2rad(0.15), "a face turned more than this from the one line of the faces across it is "
+                                     "misfit (faces are fitted to 0.05 deg where their room's rotation is right)"),
+    "tilt_gap": (0.02, "... when its gap to them changes by more than this along it (a partition's thickness "
+                       "is wanted within 1 cm)"),
+    "line_cover": (0.6, "the faces across a turned face that lie on one line must make this share of their length "
+                        "(the others: recesses, furniture, a wall that steps)"),
     "cut_tol": (0.02, "two unseen outlines this close along the whole section are one line: the room split's "
                       "cut (the region's cell is 5 cm; both outlines come from the same cell edge)"),
 }
@@ -48,6 +57,23 @@ def _unseen(run, rooms_by_id: dict, lo: float, hi: float) -> bool:
     pushed = set(getattr(room, "pushed", ()) or ())
     fs = _span_of(run, lo, hi)
     return bool(fs) and all(f < 0 or f in pushed for f in fs)
+
+
+def _nearer(a, b, by_id: dict, lo: float, hi: float, p: dict):
+    """0 or 1: which of two rooms' faces over a section was seen from a station markedly nearer
+    (``near_ratio``): a face's point density falls with the square of the range and at grazing
+    angles, where a partition's far face seen through a doorway is taken for its near face.
+    None: no stations, or about as near."""
+    mid = a.point(0.5 * (lo + hi))
+    d = []
+    for r in (a, b):
+        st = np.asarray(by_id[r.room].stations, dtype=np.float64).reshape(-1, 3)
+        if not len(st):
+            return None
+        d.append(float(np.min(np.linalg.norm(st[:, :2] - mid, axis=1))))
+    if max(d) < p["near_ratio"] * min(d):
+        return None
+    return int(np.argmin(d))
 
 
 def _gaps(a, b, lo: float, hi: float) -> list:
@@ -116,8 +142,15 @@ def backs(runs: list, pairs: list, left: list, rooms: Sequence, p: dict, default
                     cut[key] = cut.get(key, 0.0) + (hi - lo)
                     continue
                 t = partition_thickness(pairs, runs, a.band, default_thickness)
-                if ua != ub:
-                    seen, s_lo, s_hi = (b, t0, t1) if ua else (a, lo, hi)
+                near = None if ua != ub else _nearer(a, b, by_id, lo, hi, p)
+                if ua != ub or near is not None:
+                    if ua != ub:
+                        seen, s_lo, s_hi = (b, t0, t1) if ua else (a, lo, hi)
+                    else:
+                        seen, s_lo, s_hi = (a, lo, hi) if near == 0 else (b, t0, t1)
+                        notes.append(f"rooms {a.room} and {b.room}: faces {float(np.mean(g)) * 100:.1f} cm apart over "
+                                     f"{hi - lo:.2f} m: room {seen.room}'s face, seen from the nearer station, taken "
+                                     f"for the wall's; a partition of {t:.3f} m on the other side")
                     off = 0.5 * t  # the seen face is the wall's face; the wall stands on the other side
                 else:
                     seen, s_lo, s_hi = a, lo, hi
@@ -140,3 +173,96 @@ def backs(runs: list, pairs: list, left: list, rooms: Sequence, p: dict, default
                      "(the room split's cut through one space, or a room seen only through a doorway): no wall there")
     rest = [(left[k][0], lo, hi) for k in sorted(free) for lo, hi in free[k] if hi - lo > p["max_partition"]]
     return drafts, rest, notes
+
+
+def _opposite(runs: list, i: int, p: dict) -> list:
+    """Runs of other rooms across run ``i`` within ``max_partition`` (either way) over ``min_overlap``:
+    [(j, lo, hi)] with lo..hi in run i's coordinates."""
+    from pcrecon.building.walls import _to_other
+
+    a = runs[i]
+    cos_tol = np.cos(p["parallel_angle"])
+    out = []
+    for j, b in enumerate(runs):
+        if b.room == a.room or b.band != a.band or float(a.n @ b.n) > -cos_tol:
+            continue
+        sb = sorted(_to_other(s, b, a) for s in (b.s0, b.s1))
+        lo, hi = max(a.s0, sb[0]), min(a.s1, sb[1])
+        if hi - lo < p["min_overlap"]:
+            continue
+        if all(abs(x) <= p["max_partition"] for x in _gaps(a, b, lo, hi)):
+            out.append((j, lo, hi))
+    return out
+
+
+def _common_line(a, runs: list, opp: list, p: dict):
+    """(alpha, beta, s of the ends used): the line y = alpha + beta s (a's frame, y along a.n) the faces
+    across ``a`` lie on within ``same_plane``, the farthest face dropped while that fails (a recess, a
+    face of furniture), as long as faces of two rooms covering ``line_cover`` of their length remain;
+    None otherwise."""
+    keep = list(opp)
+    total = sum(hi - lo for _, lo, hi in opp)
+    while len({runs[j].room for j, _, _ in keep}) >= 2 and sum(hi - lo for _, lo, hi in keep) >= p["line_cover"] * total:
+        S = np.array([s for _, lo, hi in keep for s in (lo, hi)])
+        Y = np.array([a.c - _gaps(a, runs[j], s, s)[0] for j, lo, hi in keep for s in (lo, hi)])
+        A = np.c_[np.ones_like(S), S]
+        (alpha, beta), *_ = np.linalg.lstsq(A, Y, rcond=None)
+        res = np.abs(A @ [alpha, beta] - Y).reshape(-1, 2).max(axis=1)
+        if res.max() <= p["same_plane"]:
+            return float(alpha), float(beta), S
+        keep.pop(int(np.argmax(res)))
+    return None
+
+
+def refit_tilted(runs: list, pairs: list, p: dict, default_thickness: float) -> tuple:
+    """Runs turned against the faces of two or more other rooms across them, refitted parallel to those.
+
+    A long face (a corridor's side along several rooms) from a room model whose rotation is off by
+    half a degree crosses the partition over 20-30 m: its gaps to the rooms across run from more than
+    the wall to less than nothing.  When the faces across (two or more rooms) lie on one line
+    (``same_plane``) and the run is turned from it by more than ``tilt_angle``, with the gap changing
+    by more than ``tilt_gap`` along it, those independent fits outweigh the one run: it is moved onto
+    the line parallel to theirs, the storey's median partition thickness away (its pairs then say
+    "partitions").  Returns (runs, {refitted run: the thickness it was set at}, notes).
+    """
+    p = {**{k: v[0] for k, v in BACK_PARAMS.items()}, **p}
+    out, fixed, notes = list(runs), {}, []
+    for i, a in enumerate(runs):
+        opp = _opposite(runs, i, p)
+        if len({runs[j].room for j, _, _ in opp}) < 2:
+            continue
+        line = _common_line(a, runs, opp, p)
+        if line is None:
+            continue  # the faces across are no one line: nothing to trust more than the run
+        alpha, beta, S = line
+        span = float(S.max() - S.min())
+        if abs(np.arctan(beta)) <= p["tilt_angle"] or abs(beta) * span <= p["tilt_gap"]:
+            continue
+        t = partition_thickness([q for q in pairs if i not in q[:2] and q[0] not in fixed], runs, a.band,
+                                default_thickness)
+        # the line across: y = alpha + beta s; its normal into a's room, a's new plane t beyond it
+        u_new = (a.u + beta * a.n) / np.hypot(1.0, beta)
+        n_new = np.array([-u_new[1], u_new[0]])
+        if float(n_new @ a.n) < 0:
+            n_new = -n_new
+        p0 = alpha * a.n  # the point of the line across at s = 0
+        c_new = float(n_new @ p0) + t
+        ends = [a.point(s) for s in (a.s0, a.s1)]
+        u2 = np.array([n_new[1], -n_new[0]])
+        s_new = sorted(float(e @ u2) for e in ends)
+        out[i] = replace_run(a, n_new, c_new, s_new)
+        fixed[i] = t
+        notes.append(f"room {a.room}: its face over {a.s1 - a.s0:.2f} m is turned {np.degrees(np.arctan(abs(beta))):.2f} "
+                     f"deg from the faces of rooms {sorted({runs[j].room for j, _, _ in opp})} across it (one line "
+                     f"within {p['same_plane'] * 100:.0f} cm): refitted parallel to them, {t:.3f} m away (the "
+                     "storey's median partition)")
+    return out, fixed, notes
+
+
+def replace_run(a, n, c: float, s: list):
+    """Run ``a`` on the plane ``n . x = c`` over ``s[0]..s[1]``, its faces' spans mapped by position."""
+    from dataclasses import replace
+
+    scale = (s[1] - s[0]) / max(a.s1 - a.s0, 1e-12)
+    spans = tuple((f, s[0] + (x0 - a.s0) * scale, s[0] + (x1 - a.s0) * scale, z0, z1) for f, x0, x1, z0, z1 in a.spans)
+    return replace(a, n=np.asarray(n, dtype=np.float64), c=float(c), s0=float(s[0]), s1=float(s[1]), spans=spans)

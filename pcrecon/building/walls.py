@@ -706,7 +706,7 @@ def walls_between_rooms(rooms: Sequence, storeys: Sequence, params: dict | None 
     WallsResult
     """
     from pcrecon.building.slabs import floor_slabs
-    from pcrecon.building.wall_backs import backs
+    from pcrecon.building.wall_backs import backs, refit_tilted
     from pcrecon.building.wall_openings import wall_openings
 
     if not np.isfinite(default_thickness) or default_thickness <= 0:
@@ -715,10 +715,17 @@ def walls_between_rooms(rooms: Sequence, storeys: Sequence, params: dict | None 
     rooms = sorted(rooms, key=lambda r: r.id)
     runs = [run for r in rooms for run in room_runs(r, p, storey_bands(rooms, storeys))]
     pairs, left = pair_runs(runs, p)
+    runs, fixed, notes = refit_tilted(runs, pairs, p, default_thickness)
+    if fixed:
+        pairs, left = pair_runs(runs, p)
     drafts = [_paired_draft(runs, x) for x in pairs]
+    for q, d in zip(pairs, drafts):
+        if q[0] in fixed or q[1] in fixed:  # one of its faces was refitted to the other's line
+            d["source"], d["t"] = "partitions", fixed.get(q[0], fixed.get(q[1]))
     # faces of two rooms nearer than a wall: one is a pushed outline or the room split's cut
-    back, left, notes = backs(runs, pairs, left, rooms, p, default_thickness)
+    back, left, bnotes = backs(runs, pairs, left, rooms, p, default_thickness)
     drafts += back
+    notes += bnotes
     left, snotes = _drop_shadowed(runs, left, drafts, p)
     notes += snotes
     ext, enotes = _exterior_drafts(runs, left, _reveals(rooms, p), p, default_thickness)
