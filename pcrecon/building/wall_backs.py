@@ -30,9 +30,13 @@ Frames: local metres, z up, plan geometry in (x, y).
 
 from __future__ import annotations
 
+from dataclasses import replace
 from typing import Sequence
 
 import numpy as np
+
+# (walls imports this module only inside its functions: no cycle at import time)
+from pcrecon.building.walls import _span_of, _subtract, _to_other
 
 #: name -> (default, reason).  Lengths in metres.
 BACK_PARAMS: dict = {
@@ -51,8 +55,6 @@ BACK_PARAMS: dict = {
 
 def _unseen(run, rooms_by_id: dict, lo: float, hi: float) -> bool:
     """Every face of ``run`` over ``lo..hi`` was placed without being fitted by the room's own method."""
-    from pcrecon.building.walls import _span_of
-
     room = rooms_by_id[run.room]
     pushed = set(getattr(room, "pushed", ()) or ())
     fs = _span_of(run, lo, hi)
@@ -78,13 +80,13 @@ def _nearer(a, b, by_id: dict, lo: float, hi: float, p: dict):
 
 def _gaps(a, b, lo: float, hi: float) -> list:
     """Distances (a's face to b's face along a's normal into a) at ``lo`` and ``hi`` (a's coordinates)."""
-    from pcrecon.building.walls import _to_other
-
     return [a.c - float(b.point(_to_other(s, a, b)) @ a.n) for s in (lo, hi)]
 
 
-def _candidates(runs: list, left: list, p: dict) -> list:
-    """(max |gap|, piece a, piece b, lo, hi) of leftover pieces of two rooms facing each other within min_partition."""
+def _candidates(runs: list, left: list, rooms_by_id: dict, p: dict) -> list:
+    """(max |gap|, piece a, piece b, lo, hi) of leftover pieces of two rooms facing each other within
+    ``min_partition`` (either way), or, when exactly one of the two was placed by a push, crossing or
+    nearer than ``max_partition`` (a pushed face refitted half a degree off crosses the wall)."""
     cos_tol = np.cos(p["parallel_angle"])
     out = []
     for ka, (i, lo, hi) in enumerate(left):
@@ -101,7 +103,11 @@ def _candidates(runs: list, left: list, p: dict) -> list:
             if x1 - x0 < p["min_overlap"]:
                 continue
             g = _gaps(a, b, x0, x1)
-            if max(abs(x) for x in g) < p["min_partition"]:
+            near = max(abs(x) for x in g) < p["min_partition"]
+            if not near and -p["min_partition"] < min(g) and max(g) <= p["max_partition"]:
+                bs = sorted(_to_other(s, a, b) for s in (x0, x1))
+                near = _unseen(a, rooms_by_id, x0, x1) != _unseen(b, rooms_by_id, *bs)
+            if near:
                 out.append((max(abs(x) for x in g), ka, kb, x0, x1))
     return sorted(out, key=lambda c: (round(c[0], 4), c[1], c[2]))
 
@@ -116,13 +122,11 @@ def partition_thickness(pairs: list, runs: list, band: int, default: float) -> f
 def backs(runs: list, pairs: list, left: list, rooms: Sequence, p: dict, default_thickness: float) -> tuple:
     """Leftover pieces back to back with another room's: (drafts of the partitions there, remaining
     leftover pieces, notes).  See the module doc."""
-    from pcrecon.building.walls import _span_of, _subtract, _to_other
-
     p = {**{k: v[0] for k, v in BACK_PARAMS.items()}, **p}
     by_id = {r.id: r for r in rooms}
     free = {k: [(lo, hi)] for k, (_, lo, hi) in enumerate(left)}
     drafts, notes, cut = [], [], {}
-    for _, ka, kb, x0, x1 in _candidates(runs, left, p):
+    for _, ka, kb, x0, x1 in _candidates(runs, left, by_id, p):
         i, j = left[ka][0], left[kb][0]
         a, b = runs[i], runs[j]
         for y0, y1 in list(free[ka]):
@@ -178,8 +182,6 @@ def backs(runs: list, pairs: list, left: list, rooms: Sequence, p: dict, default
 def _opposite(runs: list, i: int, p: dict) -> list:
     """Runs of other rooms across run ``i`` within ``max_partition`` (either way) over ``min_overlap``:
     [(j, lo, hi)] with lo..hi in run i's coordinates."""
-    from pcrecon.building.walls import _to_other
-
     a = runs[i]
     cos_tol = np.cos(p["parallel_angle"])
     out = []
@@ -261,8 +263,6 @@ def refit_tilted(runs: list, pairs: list, p: dict, default_thickness: float) -> 
 
 def replace_run(a, n, c: float, s: list):
     """Run ``a`` on the plane ``n . x = c`` over ``s[0]..s[1]``, its faces' spans mapped by position."""
-    from dataclasses import replace
-
     scale = (s[1] - s[0]) / max(a.s1 - a.s0, 1e-12)
     spans = tuple((f, s[0] + (x0 - a.s0) * scale, s[0] + (x1 - a.s0) * scale, z0, z1) for f, x0, x1, z0, z1 in a.spans)
     return replace(a, n=np.asarray(n, dtype=np.float64), c=float(c), s0=float(s[0]), s1=float(s[1]), spans=spans)
