@@ -517,3 +517,12 @@ def test_a_corridor_face_turned_against_the_rooms_across_is_refitted_to_their_li
         assert w.thickness == pytest.approx(t, abs=1e-6) and w.thickness_source == "partitions"
         assert np.allclose(w.axis[:, 1], 3 + t / 2, atol=1e-6)
     assert any("turned" in n and "refitted" in n for n in res.notes)
+
+
+def test_a_room_seen_only_through_a_doorway_gives_no_wall_where_no_face_lies_across_its_outline():
+    rooms, storeys = _two_rooms(model_b=False)
+    res = walls_between_rooms(rooms, storeys)
+    assert [w.rooms for w in res.walls if 1 in w.rooms] == [(0, 1)]  # the partition A's face sees
+    assert not [w for w in res.walls if w.rooms == (1, OUTSIDE)]
+    assert len([w for w in res.walls if w.rooms == (0, OUTSIDE)]) == 3  # A's own west, south, north
+    assert any("room 1: seen only through a doorway" in n for n in res.notes)

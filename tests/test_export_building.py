@@ -115,7 +115,7 @@ def test_walls_carry_their_measured_thickness_and_its_source(opened, building, s
         assert layer.LayerThickness == pytest.approx(w.thickness, abs=1e-9)
         assert usage.OffsetFromReferenceLine == pytest.approx(-w.thickness / 2, abs=1e-9)
         ev = ue.get_pset(e, "Pcrecon_Evidence")
-        assert ev["ThicknessFromScan"] is (w.thickness_source != "default")
+        assert ev["ThicknessFromScan"] is (w.thickness_source in ("two faces", "reveals"))  # measured on it
         assert ev["ThicknessSource"] == w.thickness_source
         assert ue.get_container(e).Name.startswith(f"{w.storey:02d} ")
         # the axis at the true angle: the placement's x axis is the axis direction

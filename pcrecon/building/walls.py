@@ -23,6 +23,11 @@ normals with an angle tolerance):
    the line and in height.  Candidates are taken nearest first; the part of a run
    an earlier (nearer) pair took is not given again, so a corridor face along
    several rooms is split into one wall per room.
+   A long face turned against the one line of the faces of two or more rooms across
+   it (a corridor model's rotation off by half a degree) is refitted parallel to them
+   first (:func:`pcrecon.building.wall_backs.refit_tilted`); two rooms' faces back to
+   back, nearer than a wall (a pushed outline on the far face of a partition, the room
+   split's cut through one space), are resolved by :func:`pcrecon.building.wall_backs.backs`.
 3. *Exterior pieces*: what is left of a run after the pairs, longer than
    ``max_partition`` (shorter leftovers are the ends of crossing walls, closed
    by the junctions).  Thickness: the median reveal depth of the openings on its
@@ -51,6 +56,7 @@ from typing import Sequence
 import numpy as np
 
 from pcrecon.building.model import OUTSIDE, Wall
+from pcrecon.building.wall_joins import _normal, join_walls
 from pcrecon.errors import InvalidParameter
 
 #: name -> (default, reason).  Lengths in metres, angles in radians.
@@ -416,186 +422,7 @@ def _exterior_drafts(runs: list, left: list, reveals: dict, p: dict, default_thi
     return drafts, notes
 
 
-# -- junctions ----------------------------------------------------------------------
-
-
-def _normal(axis: np.ndarray) -> np.ndarray:
-    d = axis[1] - axis[0]
-    d = d / np.linalg.norm(d)
-    return np.array([-d[1], d[0]])
-
-
-def _hit(p0: np.ndarray, v: np.ndarray, n: np.ndarray, k: float, sin_tol: float):
-    """Parameter t of ``p0 + t v`` on the line ``n . x = k``; None when (nearly) parallel."""
-    nv = float(n @ v)
-    if abs(nv) < sin_tol:
-        return None
-    return (k - float(n @ p0)) / nv
-
-
-def _nodes(drafts: list, p: dict) -> list:
-    """Groups of wall ends ``[(wall, end)]`` that meet at one junction (single linkage on end distances)."""
-    ends = [(w, e) for w in range(len(drafts)) for e in (0, 1)]
-    parent = list(range(len(ends)))
-
-    def find(k):
-        while parent[k] != k:
-            parent[k] = parent[parent[k]]
-            k = parent[k]
-        return k
-
-    if not ends:
-        return []
-    from scipy.spatial import cKDTree
-
-    pts = np.array([drafts[w]["axis"][e] for w, e in ends])
-    tmax = max(d["t"] for d in drafts)
-    for a, b in sorted(cKDTree(pts).query_pairs(tmax + p["join_tol"])):
-        (wa, ea), (wb, eb) = ends[a], ends[b]
-        if wa != wb and drafts[wa]["band"] == drafts[wb]["band"]:
-            reach = 0.5 * (drafts[wa]["t"] + drafts[wb]["t"]) + p["join_tol"]
-            if np.linalg.norm(drafts[wa]["axis"][ea] - drafts[wb]["axis"][eb]) <= reach:
-                parent[find(a)] = find(b)
-    groups: dict = {}
-    for k, e in enumerate(ends):
-        groups.setdefault(find(k), []).append(e)
-    out = []
-    for g in groups.values():
-        ws = [w for w, _ in g]
-        g = [e for e in g if ws.count(e[0]) == 1]  # a wall shorter than the junction is left as it is
-        if len(g) >= 2:
-            out.append(sorted(g))
-    return sorted(out)
-
-
-def _away(d: dict, e: int) -> np.ndarray:
-    """Unit direction from end ``e`` into the wall."""
-    v = d["axis"][1 - e] - d["axis"][e]
-    return v / np.linalg.norm(v)
-
-
-def _side_line(d: dict, towards: np.ndarray, sign: float = 1.0) -> tuple:
-    """(n, k) of the body side of wall ``d`` facing the point ``towards`` (sign -1: the far side)."""
-    n = _normal(d["axis"])
-    k0 = float(n @ d["axis"][0])
-    side = 1.0 if float(n @ towards) >= k0 else -1.0
-    return n, k0 + sign * side * 0.5 * d["t"]
-
-
-def _through_pair(drafts: list, node: list, p: dict):
-    """The two collinear walls running through a node (the thickest such pair), or None."""
-    cos_tol = np.cos(p["parallel_angle"])
-    best = None
-    for a in range(len(node)):
-        for b in range(a + 1, len(node)):
-            (wa, ea), (wb, eb) = node[a], node[b]
-            da, db = drafts[wa], drafts[wb]
-            if float(_away(da, ea) @ _away(db, eb)) > -cos_tol:
-                continue
-            lateral = abs(float(_normal(da["axis"]) @ (db["axis"][eb] - da["axis"][ea])))
-            if lateral > 0.5 * (da["t"] + db["t"]):
-                continue
-            key = (-(da["t"] + db["t"]), a, b)
-            if best is None or key < best[0]:
-                best = (key, node[a], node[b])
-    return None if best is None else best[1:]
-
-
-def _resolve_node(drafts: list, node: list, p: dict) -> dict:
-    """New end points {(wall, end): (2,)} of the walls meeting at one node."""
-    sin_tol = np.sin(p["parallel_angle"])
-    new: dict = {}
-    through = _through_pair(drafts, node, p)
-    if through is not None:
-        stubs = [x for x in node if x not in through]
-        for w, e in through:
-            d = drafts[w]
-            v, p0 = _away(d, e), d["axis"][e]
-            ts = []
-            for ws, es in stubs:
-                n = _normal(drafts[ws]["axis"])
-                t = _hit(p0, v, n, float(n @ drafts[ws]["axis"][0]), sin_tol)
-                if t is not None:
-                    ts.append(t)
-            if not ts:  # two collinear walls meeting end to end: halfway
-                other = [x for x in through if x != (w, e)][0]
-                ts = [0.5 * float((drafts[other[0]]["axis"][other[1]] - p0) @ v)]
-            new[(w, e)] = p0 + float(np.mean(ts)) * v
-        for ws, es in stubs:
-            d = drafts[ws]
-            v, p0 = _away(d, es), d["axis"][es]
-            far = d["axis"][1 - es]
-            ts = [t for w, _ in through
-                  for t in [_hit(p0, v, *_side_line(drafts[w], far), sin_tol)] if t is not None]
-            if ts:
-                new[(ws, es)] = p0 + max(ts) * v
-        return new
-    order = sorted(node, key=lambda x: (-drafts[x[0]]["t"], x))
-    (wa, ea), rest = order[0], order[1:]
-    da = drafts[wa]
-    va, pa = _away(da, ea), da["axis"][ea]
-    db = drafts[rest[0][0]]
-    ta = _hit(pa, va, *_side_line(db, da["axis"][1 - ea], -1.0), sin_tol)
-    if ta is not None:
-        new[(wa, ea)] = pa + ta * va
-    for wb, eb in rest:
-        d = drafts[wb]
-        v, p0 = _away(d, eb), d["axis"][eb]
-        t = _hit(p0, v, *_side_line(da, d["axis"][1 - eb]), sin_tol)
-        if t is not None:
-            new[(wb, eb)] = p0 + t * v
-    return new
-
-
-def _end_on_body(drafts: list, w: int, e: int, p: dict):
-    """The wall whose body a free end ``(w, e)`` stops against (a T onto an unsplit wall), or None."""
-    d = drafts[w]
-    q = d["axis"][e]
-    cos_tol = np.cos(p["parallel_angle"])
-    best = None
-    for k, o in enumerate(drafts):
-        if k == w or o["band"] != d["band"] or abs(float(_away(o, 0) @ _away(d, e))) > cos_tol:
-            continue
-        u = _away(o, 0)
-        s = float((q - o["axis"][0]) @ u)
-        if not 0.0 < s < _length(o):
-            continue
-        lat = abs(float(_normal(o["axis"]) @ (q - o["axis"][0])))
-        if lat <= 0.5 * (o["t"] + d["t"]) + p["join_tol"] and (best is None or lat < best[0]):
-            best = (lat, k)
-    return None if best is None else best[1]
-
-
-def _length(d: dict) -> float:
-    return float(np.linalg.norm(d["axis"][1] - d["axis"][0]))
-
-
-def join_walls(drafts: list, p: dict) -> list:
-    """Drafts with their ends moved so that wall bodies meet at corners, T and X junctions."""
-    sin_tol = np.sin(p["parallel_angle"])
-    new: dict = {}
-    nodes = _nodes(drafts, p)
-    for node in nodes:
-        new.update(_resolve_node(drafts, node, p))
-    joined = {x for node in nodes for x in node}
-    for w in range(len(drafts)):
-        for e in (0, 1):
-            if (w, e) in joined:
-                continue
-            k = _end_on_body(drafts, w, e, p)
-            if k is not None:
-                d = drafts[w]
-                v, p0 = _away(d, e), d["axis"][e]
-                t = _hit(p0, v, *_side_line(drafts[k], d["axis"][1 - e]), sin_tol)
-                if t is not None:
-                    new[(w, e)] = p0 + t * v
-    out = []
-    for w, d in enumerate(drafts):
-        axis = np.array([new.get((w, e), d["axis"][e]) for e in (0, 1)])
-        if float((axis[1] - axis[0]) @ (d["axis"][1] - d["axis"][0])) <= 0:
-            continue  # trimmed away (a wall within a junction)
-        out.append({**d, "axis": axis})
-    return out
+# -- junctions: pcrecon.building.wall_joins (stage 4) ------------------------------------
 
 
 # -- the whole stage -------------------------------------------------------------------
@@ -646,6 +473,21 @@ def _drop_shadowed(runs: list, left: list, paired: list, p: dict) -> tuple[list,
         else:
             notes.append(f"room {r.room}: faces {[f for f in _span_of(r, lo, hi) if f >= 0]} stand {hit[1]:.2f} m in front of the "
                          f"wall of rooms {hit[0]['rooms']} (furniture or a lower part), no wall of their own")
+    return keep, notes
+
+
+def _drop_unseen_edges(runs: list, left: list, rooms: Sequence) -> tuple[list, list]:
+    """Unpaired pieces of rooms seen only through a doorway and not modelled left out.
+
+    Such a room's outline is the free space seen through the doorway: where no room's face lies
+    across it, it ends where the view ended (often outside the building, through an exterior door),
+    not at a wall face; a wall there would be a guess of its place and thickness.  Its edges that
+    pair with a neighbour's face are kept (that face is seen)."""
+    unseen = {r.id for r in rooms if r.model is None and r.observed == "partial"}
+    keep = [x for x in left if runs[x[0]].room not in unseen]
+    dropped = sorted({runs[x[0]].room for x in left if runs[x[0]].room in unseen})
+    notes = [f"room {r}: seen only through a doorway and not modelled: its outline's edges with no room's face "
+             "across them give no wall (the view ended there, no wall face was seen)" for r in dropped]
     return keep, notes
 
 
@@ -728,6 +570,8 @@ def walls_between_rooms(rooms: Sequence, storeys: Sequence, params: dict | None 
     notes += bnotes
     left, snotes = _drop_shadowed(runs, left, drafts, p)
     notes += snotes
+    left, unotes = _drop_unseen_edges(runs, left, rooms)
+    notes += unotes
     ext, enotes = _exterior_drafts(runs, left, _reveals(rooms, p), p, default_thickness)
     notes += enotes
     for d in ext:
