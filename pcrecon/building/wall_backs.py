@@ -131,6 +131,8 @@ def backs(runs: list, pairs: list, left: list, rooms: Sequence, p: dict, default
         a, b = runs[i], runs[j]
         for y0, y1 in list(free[ka]):
             s0, s1 = max(x0, y0), min(x1, y1)
+            if s1 - s0 < p["min_overlap"]:
+                continue
             bs = sorted(_to_other(s, a, b) for s in (s0, s1))
             for z0, z1 in list(free[kb]):
                 t0, t1 = max(bs[0], z0), min(bs[1], z1)
