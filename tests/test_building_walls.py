@@ -4,6 +4,8 @@ Unit level: rooms made by hand (exact numbers).  Generated buildings
 (pcrecon.synth.building) are checked against their truth further down.
 """
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 from shapely.geometry import Point, Polygon
@@ -526,3 +528,24 @@ def test_a_room_seen_only_through_a_doorway_gives_no_wall_where_no_face_lies_acr
     assert not [w for w in res.walls if w.rooms == (1, OUTSIDE)]
     assert len([w for w in res.walls if w.rooms == (0, OUTSIDE)]) == 3  # A's own west, south, north
     assert any("room 1: seen only through a doorway" in n for n in res.notes)
+
+
+def test_walls_are_found_again_when_the_stair_stage_adds_a_stair_space():
+    # the stair stage runs after the walls: a stair space it adds (a well no room held: no model) gets its
+    # walls, and the room beside it its partition, only when the walls are found again with it
+    from pcrecon.building.model import Building
+    from pcrecon.building.reconstruct import _walls_again
+
+    a = make_room(0, rect(0, 0, 4, 3), 0.0, 2.6)
+    st = (Storey(0, "00", 0.0, 2.6, (0,)),)
+    first = walls_between_rooms([a], st)
+    b = Building(st, (a,), first.walls, first.openings, first.slabs, first.adjacency,
+                 notes=("a plan note",) + first.notes)
+    well = Room(1, "00.02", 0, np.asarray(rect(4.12, 0, 6, 3), float), 0.0, 2.6, None, np.zeros((0, 3)), "full")
+    again = _walls_again(replace(b, rooms=(a, well)), first.notes, {})
+    assert [w.rooms for w in again.walls if w.rooms == (0, 1)] == [(0, 1)]
+    assert [w.thickness for w in again.walls if w.rooms == (0, 1)] == [pytest.approx(0.12)]
+    assert any(OUTSIDE in w.rooms and 1 in w.rooms for w in again.walls)  # the well's own edges
+    assert again.slabs == b.slabs and again.notes[0] == "a plan note"
+    assert not [w for w in again.walls if w.rooms == (0, OUTSIDE) and np.allclose(w.axis[:, 0], w.axis[0, 0])
+                and w.axis[0, 0] > 3.9]  # A's east face is no exterior wall any more
