@@ -4,6 +4,8 @@ Unit level: rooms made by hand (exact numbers).  Generated buildings
 (pcrecon.synth.building) are checked against their truth further down.
 """
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 from shapely.geometry import Point, Polygon
@@ -451,3 +453,99 @@ def test_a_push_that_meets_another_rooms_region_and_no_wall_makes_no_face_there(
     assert 13.8 < x.max() < 14.1
     across = [np.asarray(f.corners) for f in out.model.wall_faces if np.ptp(np.asarray(f.corners)[:, 0]) < 0.01]
     assert [round(float(c[0, 0])) for c in across] == [0]
+
+
+def _pushed_onto_neighbour(pushed: bool):
+    # A [0,4]x[0,3] | 0.12 partition | B [4.12,8]x[0,3]; C [0,8]x[3.14,6] north of both.  A's north face is
+    # 0.14 m from C (a measured partition); B's model reaches y = 3.14, C's face: B was pushed through the
+    # partition to its far face (room_extent), so B's north face and C's south face are one plane.
+    from dataclasses import replace
+
+    a = make_room(0, rect(0, 0, 4, 3), 0.0, 2.6)
+    b = make_room(1, rect(4.12, 0, 8, 3.14), 0.0, 2.6)
+    c = make_room(2, rect(0, 3.14, 8, 6), 0.0, 2.6)
+    if pushed:
+        b = replace(b, pushed=(2,))  # edge 2 of B's footprint: its north face
+    return [a, b, c], [Storey(0, "00", 0.0, 2.6, (0, 1, 2))]
+
+
+def test_a_pushed_face_on_a_neighbours_face_is_a_partition_on_its_side():
+    rooms, storeys = _pushed_onto_neighbour(True)
+    res = walls_between_rooms(rooms, storeys)
+    bc = [w for w in res.walls if w.rooms == (1, 2)]
+    assert len(bc) == 1
+    w = bc[0]
+    # as thick as the storey's measured partitions (0.12 and 0.14: median 0.13), on B's side of C's face
+    assert w.thickness_source == "partitions" and w.thickness == pytest.approx(0.13, abs=1e-9)
+    assert np.allclose(w.axis[:, 1], 3.14 - 0.065)
+    assert not [x for x in res.walls if x.rooms in ((1, OUTSIDE), (2, OUTSIDE)) and abs(x.axis[0, 1] - x.axis[1, 1]) < 1e-9
+                and 2.9 < x.axis[0, 1] < 3.5]  # no exterior wall either side of that plane
+    assert body_overlaps(res.walls, 1e-6) == []
+
+
+def test_faces_back_to_back_not_pushed_are_one_partition_between_them_noted():
+    rooms, storeys = _pushed_onto_neighbour(False)
+    res = walls_between_rooms(rooms, storeys)
+    bc = [w for w in res.walls if w.rooms == (1, 2)]
+    assert len(bc) == 1 and bc[0].thickness_source == "partitions"
+    assert np.allclose(bc[0].axis[:, 1], 3.14)  # undecided: centred on the (single) plane
+    assert any("was not decided" in n for n in res.notes)
+
+
+def test_two_unseen_outlines_on_one_line_are_no_wall():
+    # a corridor cut in two by the room split: two pieces, both outlines there placed by the push
+    from dataclasses import replace
+
+    a = replace(make_room(0, rect(0, 0, 5, 2), 0.0, 2.6), pushed=(1,))
+    b = replace(make_room(1, rect(5, 0, 9, 2), 0.0, 2.6), pushed=(3,))
+    res = walls_between_rooms([a, b], [Storey(0, "00", 0.0, 2.6, (0, 1))])
+    assert not [w for w in res.walls if 4.5 < w.axis[:, 0].mean() < 5.5 and abs(w.axis[0, 0] - w.axis[1, 0]) < 1e-9]
+    assert any("no wall there" in n for n in res.notes)
+    # the long sides run through the cut as exterior walls of both pieces, meeting end to end
+    assert body_overlaps(res.walls, 1e-6) == []
+
+
+def test_a_corridor_face_turned_against_the_rooms_across_is_refitted_to_their_line():
+    # three rooms in a row (0.12 m partitions) south of a corridor whose model is turned 0.56 deg: its
+    # south face runs from 0.18 m above the rooms' north faces (y = 3) at x = 0 to 0.06 m at x = 12
+    t = 0.12
+    xs = [(0, 4), (4 + t, 8), (8 + t, 12)]
+    rooms = [make_room(k, rect(x0, 0, x1, 3), 0, 2.7) for k, (x0, x1) in enumerate(xs)]
+    rooms.append(make_room(3, [(0, 3.18), (12, 3.06), (12, 5), (0, 5)], 0, 2.7))
+    res = walls_between_rooms(rooms, [Storey(0, "00", 0.0, 2.7, (0, 1, 2, 3))])
+    corridor = sorted((w for w in res.walls if w.rooms in ((0, 3), (1, 3), (2, 3))), key=lambda w: w.rooms)
+    assert [w.rooms for w in corridor] == [(0, 3), (1, 3), (2, 3)]
+    for w in corridor:  # on the rooms' line, the measured partitions' thickness
+        assert w.thickness == pytest.approx(t, abs=1e-6) and w.thickness_source == "partitions"
+        assert np.allclose(w.axis[:, 1], 3 + t / 2, atol=1e-6)
+    assert any("turned" in n and "refitted" in n for n in res.notes)
+
+
+def test_a_room_seen_only_through_a_doorway_gives_no_wall_where_no_face_lies_across_its_outline():
+    rooms, storeys = _two_rooms(model_b=False)
+    res = walls_between_rooms(rooms, storeys)
+    assert [w.rooms for w in res.walls if 1 in w.rooms] == [(0, 1)]  # the partition A's face sees
+    assert not [w for w in res.walls if w.rooms == (1, OUTSIDE)]
+    assert len([w for w in res.walls if w.rooms == (0, OUTSIDE)]) == 3  # A's own west, south, north
+    assert any("room 1: seen only through a doorway" in n for n in res.notes)
+
+
+def test_walls_are_found_again_when_the_stair_stage_adds_a_stair_space():
+    # the stair stage runs after the walls: a stair space it adds (a well no room held: no model) gets its
+    # walls, and the room beside it its partition, only when the walls are found again with it
+    from pcrecon.building.model import Building
+    from pcrecon.building.reconstruct import _walls_again
+
+    a = make_room(0, rect(0, 0, 4, 3), 0.0, 2.6)
+    st = (Storey(0, "00", 0.0, 2.6, (0,)),)
+    first = walls_between_rooms([a], st)
+    b = Building(st, (a,), first.walls, first.openings, first.slabs, first.adjacency,
+                 notes=("a plan note",) + first.notes)
+    well = Room(1, "00.02", 0, np.asarray(rect(4.12, 0, 6, 3), float), 0.0, 2.6, None, np.zeros((0, 3)), "full")
+    again = _walls_again(replace(b, rooms=(a, well)), first.notes, {})
+    assert [w.rooms for w in again.walls if w.rooms == (0, 1)] == [(0, 1)]
+    assert [w.thickness for w in again.walls if w.rooms == (0, 1)] == [pytest.approx(0.12)]
+    assert any(OUTSIDE in w.rooms and 1 in w.rooms for w in again.walls)  # the well's own edges
+    assert again.slabs == b.slabs and again.notes[0] == "a plan note"
+    assert not [w for w in again.walls if w.rooms == (0, OUTSIDE) and np.allclose(w.axis[:, 0], w.axis[0, 0])
+                and w.axis[0, 0] > 3.9]  # A's east face is no exterior wall any more
