@@ -43,6 +43,8 @@ MIN_ROOM_CELL = 0.05
 SPACING_SAMPLE = 30_000
 #: ... and at least this many point spacings (each cell of a seen ceiling holds a point)
 CELL_SPACINGS = 1.2
+#: points assigned to their rooms at a time (the per-storey gathers are of one chunk)
+ASSIGN_CHUNK = 1 << 22
 
 
 @dataclass(frozen=True, eq=False)
@@ -79,10 +81,9 @@ class BuildingPlan:
 
 
 def _sample(xyz: np.ndarray, m: int, seed: int) -> np.ndarray:
-    if len(xyz) <= m:
-        return xyz
-    keep = np.random.default_rng(seed).random(len(xyz)) < m / len(xyz)
-    return np.compress(keep, xyz, axis=0)
+    from pcrecon.building.memory import seeded_sample
+
+    return seeded_sample(xyz, m, seed)  # (in chunks: no draw of the whole scan's size)
 
 
 def _cell(S: np.ndarray, bp: dict) -> float:
@@ -163,25 +164,31 @@ def _assign(xyz: np.ndarray, storeys, splits) -> np.ndarray:
     from pcrecon.building.rooms import assign_points
     from pcrecon.building.storeys import split_by_storey
 
-    s_of = split_by_storey(xyz[:, 2], storeys)
     out = np.full(len(xyz), -1, dtype=np.int32)
-    base = 0
-    for k, sp in enumerate(splits):
-        sel = np.flatnonzero(s_of == k)
-        lab = assign_points(xyz[sel], sp)
-        out[sel[lab > 0]] = base + lab[lab > 0] - 1
-        base += sp.count
+    base = np.cumsum([0] + [sp.count for sp in splits])
+    # chunk by chunk: the storey labels, indices and coordinates gathered per storey are
+    # of one chunk, not of the scan (40-60 bytes a point of the whole scan at once before)
+    for s in range(0, len(xyz), ASSIGN_CHUNK):
+        part = xyz[s: s + ASSIGN_CHUNK]
+        s_of = split_by_storey(part[:, 2], storeys)
+        for k, sp in enumerate(splits):
+            sel = np.flatnonzero(s_of == k)
+            if not len(sel):
+                continue
+            lab = assign_points(part[sel], sp)
+            out[s + sel[lab > 0]] = base[k] + lab[lab > 0] - 1
     return out
 
 
 def _room_jobs(xyz: np.ndarray, plan: BuildingPlan) -> list[tuple]:
     """(room index, storey index, point indices, stations, partial) of every room, in id order."""
-    order = np.argsort(plan.room_of, kind="stable")
-    bounds = np.searchsorted(plan.room_of[order], np.arange(plan.n_rooms + 1))
+    from pcrecon.building.memory import room_indices
+
+    idx = room_indices(plan.room_of, plan.n_rooms)  # (int32, rooms' points only)
     jobs, r = [], 0
     for k, sp in enumerate(plan.splits):
         for j in range(sp.count):
-            jobs.append((r, k, order[bounds[r]: bounds[r + 1]], sp.stations[j], sp.partial[j]))
+            jobs.append((r, k, idx[r], sp.stations[j], sp.partial[j]))
             r += 1
     return jobs
 
@@ -337,9 +344,13 @@ def reconstruct_building(cloud, params: dict | None = None, progress=None, stati
     _, room_params = bprm.split(params)
     jobs = _room_jobs(xyz, plan)
     done = [0]
+    from pcrecon.building.memory import PointBudget
+
+    budget = PointBudget()  # (two big rooms at once were the build's peak memory)
 
     def run(job):
-        out = _run_room(job, cloud, room_params, method)
+        with budget.hold(len(job[2])):
+            out = _run_room(job, cloud, room_params, method)
         done[0] += 1  # (progress only: the order of the results is the jobs' order)
         report(progress, f"building: room {done[0]} of {len(jobs)} modelled", 0.05 + 0.85 * done[0] / len(jobs))
         return out

@@ -334,8 +334,9 @@ def find_stairs(xyz: np.ndarray, levels: Sequence, extent: np.ndarray, params: d
     p = stair_params(params)
     xyz = np.asarray(xyz, dtype=np.float64)
     if len(xyz) > p["stair_sample"]:
-        keep = np.random.default_rng(seed).random(len(xyz)) < p["stair_sample"] / len(xyz)
-        xyz = np.compress(keep, xyz, axis=0)
+        from pcrecon.building.memory import seeded_sample
+
+        xyz = seeded_sample(xyz, p["stair_sample"], seed)  # (in chunks: no draw of the scan's size)
     stairs, notes = [], []
     for k in range(len(levels) - 1):
         lower, upper = levels[k], levels[k + 1]
