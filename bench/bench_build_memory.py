@@ -1,6 +1,7 @@
 """Peak memory of ``build`` on generated building LAZ scans of growing size (issue 18, "Speed and scale").
 
 Run:  .venv/bin/python bench/bench_build_memory.py [--steps 0.75 0.375 0.25] [-o /tmp/buildmem]
+      [--laz SCAN.laz ...] [--code /path/to/other/checkout]
 
 For each angular step a 2-storey, 5-rooms-a-storey building (``random_building(5)``) is
 scanned (finer step: more points), written as LAZ, and ``pcrecon-ifc build`` is run on it in
@@ -43,10 +44,10 @@ def _tree(pid: int) -> list[int]:
     return out
 
 
-def peak_rss(cmd: list[str]) -> dict:
+def peak_rss(cmd: list[str], env: dict | None = None, cwd: str | None = None) -> dict:
     """Run ``cmd``; its wall time, exit code and peak memory (MB)."""
     t0 = time.time()
-    p = subprocess.Popen(cmd, stdout=subprocess.DEVNULL)
+    p = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, env=env, cwd=cwd)
     main = tree = 0
     while p.poll() is None:
         main = max(main, _status(p.pid, "VmHWM:"))
@@ -60,6 +61,8 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--steps", type=float, nargs="+", default=[0.75, 0.375, 0.25])
     ap.add_argument("-o", "--out", default="/tmp/buildmem")
+    ap.add_argument("--laz", nargs="+", help="existing scans to build instead of generating them (any size)")
+    ap.add_argument("--code", help="a pcrecon checkout to run the build of (PYTHONPATH): the 'before' of a change")
     args = ap.parse_args(argv)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
@@ -67,16 +70,22 @@ def main(argv=None) -> int:
     from pcrecon.synth.building import random_building, scan_building
 
     rows = []
-    for step in args.steps:
-        laz = out / f"b{step:g}.laz"
+    env = None
+    if args.code:
+        env = {**os.environ, "PYTHONPATH": str(Path(args.code).resolve())}
+    for step in (args.laz or args.steps):
+        if args.laz:
+            laz, tag = Path(step), Path(step).stem
+        else:
+            laz, tag = out / f"b{step:g}.laz", f"{step:g}"
         if not laz.exists():
             cloud, _ = scan_building(random_building(5, storeys=2, rooms=5), seed=0, step_deg=step)
             io.write(laz, cloud)
             del cloud
-        r = peak_rss([sys.executable, "-m", "pcrecon.cli", "build", str(laz), "-o", str(out / f"o{step:g}"),
-                      "--quiet"])
-        rep = json.loads((out / f"o{step:g}" / "report.json").read_text()) if r["rc"] == 0 else {}
-        r.update(step_deg=step, points=rep.get("stats", {}).get("points", {}).get("input"),
+        r = peak_rss([sys.executable, "-m", "pcrecon.cli", "build", str(laz), "-o", str(out / f"o{tag}"),
+                      "--quiet"], env, args.code)  # (cwd: python -m puts it first on the path)
+        rep = json.loads((out / f"o{tag}" / "report.json").read_text()) if r["rc"] == 0 else {}
+        r.update(scan=str(laz), points=rep.get("stats", {}).get("points", {}).get("input"),
                  rooms=f"{rep.get('stats', {}).get('rooms_modelled')} of {rep.get('stats', {}).get('rooms_found')}")
         rows.append(r)
         print(json.dumps(r), flush=True)
