@@ -1,6 +1,7 @@
 """Speed of the whole-building path vs the single-room path (issue 18), side by side in one run.
 
     PYTHONPATH=. python bench/bench_building.py [--seed 3] [--rooms 7] [--storeys 1] [--step 0.5] [--repeat 2]
+        [--clock wall|cpu]
 
 Times, in one process on the same machine:
 
@@ -28,12 +29,18 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 
 
+#: the clock of :func:`_best`: wall (``perf_counter``) or CPU of the whole process (``process_time``, all
+#: threads: under another job's load the wall times of two stages measured minutes apart are not comparable)
+_CLOCK = [time.perf_counter]
+
+
 def _best(fn, repeat: int):
     out, best = None, np.inf
+    clock = _CLOCK[0]
     for _ in range(repeat):
-        t = time.perf_counter()
+        t = clock()
         out = fn()
-        best = min(best, time.perf_counter() - t)
+        best = min(best, clock() - t)
     return out, best
 
 
@@ -50,7 +57,10 @@ def main(argv=None) -> int:
     ap.add_argument("--storeys", type=int, default=1)
     ap.add_argument("--step", type=float, default=0.5)
     ap.add_argument("--repeat", type=int, default=2)
+    ap.add_argument("--clock", choices=("wall", "cpu"), default="wall",
+                    help="cpu: process CPU time (user + system, all threads), for a loaded machine")
     a = ap.parse_args(argv)
+    _CLOCK[0] = time.process_time if a.clock == "cpu" else time.perf_counter
     b = random_building(a.seed, storeys=a.storeys, rooms=a.rooms)
     cloud, st = scan_building(b, seed=0, step_deg=a.step)
     st = st - cloud.offset
@@ -74,7 +84,7 @@ def main(argv=None) -> int:
     tm = res.stats["timing"]
     print(f"building seed {a.seed}: {a.storeys} storey(s), {len(res.rooms)} rooms modelled of "
           f"{len(b.truth.rooms)} true, {n:,} points, step {a.step} deg")
-    print("| path | points | time (s) | us / point | ratio |")
+    print(f"| path | points | {a.clock} time (s) | us / point | ratio |")
     print("|---|---:|---:|---:|---:|")
     per_room = 1e6 * t_rooms / max(n_rooms, 1)
     per_b = 1e6 * t_b / n
