@@ -373,6 +373,37 @@ def test_plan_draws_every_storey_with_rooms_coloured_walls_filled_and_doors_as_g
             assert (at(w.storey, o.centre) == 255).all()  # a gap in the wall
 
 
+def test_plan_has_side_views_below_the_storeys_with_slabs_rooms_and_levels(outputs, building):
+    import cv2
+
+    from pcrecon.export.plan_building import side_panels, storey_panels
+
+    img = cv2.imread(str(outputs["plan.png"]))
+    sides = side_panels(building)
+    assert set(sides) == {"XZ", "YZ"}
+    plans = storey_panels(building)[1].values()
+    for plane, pn in sides.items():
+        a = 0 if plane == "XZ" else 1
+        x0, y0, x1, y1 = pn.box
+        assert y1 < img.shape[0] and all(y0 > p.box[3] for p in plans)  # below every storey plan
+
+        def at(u, z):
+            c, r = np.rint(pn.px([u, z])).astype(int)
+            return img[r, c].astype(int)
+
+        for sl in building.slabs:  # in section grey across its middle
+            fp = np.asarray(sl.footprint)[:, a]
+            z = 0.5 * (sl.bottom + sl.top)
+            dark = [at(u, z).max() < 200 for u in np.linspace(fp.min(), fp.max(), 7)[1:-1]]
+            assert sum(dark) >= 4
+        for r in building.rooms:  # a room's extent is tinted, not blank
+            fp = np.asarray(r.footprint)[:, a]
+            assert not (at(0.5 * (fp.min() + fp.max()), 0.5 * (r.floor + r.ceiling)) == 255).all()
+        for st in building.storeys:  # each storey level dashed across the panel
+            row = img[int(round(pn.px([0.0, st.elevation])[1])), x0 + 1: x1 - 1]
+            assert np.count_nonzero((row < 60).all(axis=1)) > 0.25 * (x1 - x0)
+
+
 def test_dxf_has_a_layer_per_room_and_per_storeys_elements_in_global_coordinates(outputs, building):
     from ezdxf import recover
 
