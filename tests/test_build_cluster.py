@@ -58,6 +58,27 @@ def test_room_jobs_on_a_cluster_give_the_same_outputs(scan):
     assert report == _without_timings(scan / "local" / "report.json")
 
 
+def test_room_jobs_one_at_a_time_under_a_small_point_budget_give_the_same_outputs(scan, monkeypatch):
+    # a budget below every room's size: each room job waits until it runs alone (the bound that keeps a
+    # 100 M point building's peak memory down); the outputs cannot depend on which jobs overlapped
+    from pcrecon.building import memory
+
+    held = []
+    hold = memory.PointBudget.hold
+
+    def spy(self, k):
+        held.append((self.limit, k))
+        return hold(self, k)
+
+    monkeypatch.setattr(memory, "ROOM_POINTS_IN_FLIGHT", 1_000)
+    monkeypatch.setattr(memory.PointBudget, "hold", spy)
+    assert main(["build", str(scan / "storey.laz"), "-o", str(scan / "budget"), "--quiet"]) == 0
+    assert held and all(limit == 1_000 and k > limit for limit, k in held)
+    for name in OUTPUTS:
+        assert (scan / "budget" / name).read_bytes() == (scan / "local" / name).read_bytes(), name
+    assert _without_timings(scan / "budget" / "report.json") == _without_timings(scan / "local" / "report.json")
+
+
 def test_unreachable_scheduler_is_one_line_exit_2_nothing_written(scan, capsys):
     capsys.readouterr()
     out = scan / "nowhere"

@@ -78,8 +78,8 @@ class PointBudget:
     waits until it is alone).  Which jobs overlap changes only when they run, never a result.
     """
 
-    def __init__(self, limit: int = ROOM_POINTS_IN_FLIGHT) -> None:
-        self.limit = int(limit)
+    def __init__(self, limit: int | None = None) -> None:
+        self.limit = int(ROOM_POINTS_IN_FLIGHT if limit is None else limit)  # (read when made: a test may lower it)
         self.used = 0
         self.cv = threading.Condition()
 
