@@ -321,7 +321,8 @@ def _related_planes(P, mb, frame, planes, fits, members, done, params):
     the same wall split by the recognizer, taken first and repeatedly, so that the wall's
     extent grows over them; reliefs (offset beyond the band, within the depth window)
     with half their points in that extent come next.  Returns (list of member arrays of
-    the pieces, relief ids, {relief id: median offset}); adds the pieces to ``done``.
+    the pieces, relief ids, {relief id: median offset}, piece ids); adds the pieces to
+    ``done``.
     """
     cos5 = np.cos(np.radians(5.0))
     cand = {}
@@ -333,7 +334,7 @@ def _related_planes(P, mb, frame, planes, fits, members, done, params):
             cand[p.id] = off
     uw = _uw(P[mb], frame)
     lo, hi = uw.min(axis=0) - 0.5, uw.max(axis=0) + 0.5
-    same, grown = [], True
+    same, same_ids, grown = [], [], True
     while grown:
         grown = False
         for pid, off in list(cand.items()):
@@ -342,6 +343,7 @@ def _related_planes(P, mb, frame, planes, fits, members, done, params):
             q = _uw(P[members[pid]], frame)
             if np.all((q >= lo) & (q <= hi), axis=1).any():
                 same.append(members[pid])
+                same_ids.append(pid)
                 done.add(pid)
                 del cand[pid]
                 lo = np.minimum(lo, q.min(axis=0) - 0.5)
@@ -355,7 +357,7 @@ def _related_planes(P, mb, frame, planes, fits, members, done, params):
         if np.all((q >= lo) & (q <= hi), axis=1).mean() >= 0.5:
             parts.append(pid)
             offs[pid] = off
-    return same, parts, offs
+    return same, parts, offs, same_ids
 
 
 def opening_filter(primitives: list, fits: list, P: np.ndarray, prim: np.ndarray, spacing: float,
@@ -406,7 +408,7 @@ def opening_filter(primitives: list, fits: list, P: np.ndarray, prim: np.ndarray
         if frame is None:
             continue
         frame = orient_frame(frame, P, mb, stations)
-        same, parts, offs = _related_planes(P, mb, frame, planes, fits, members, done, params)
+        same, parts, offs, same_ids = _related_planes(P, mb, frame, planes, fits, members, done, params)
         forced = np.zeros(len(P), bool)
         for pid in parts:
             forced[members[pid]] = True
@@ -415,6 +417,16 @@ def opening_filter(primitives: list, fits: list, P: np.ndarray, prim: np.ndarray
             on[sm] = True
         m, _ = find_openings(P, np.concatenate([mb] + same), frame, spacing, forced, on, params)
         mask |= m
+        for pid in same_ids:
+            # A piece of the same wall plane (within its noise band, touching its extent)
+            # that the size filters rejected on its own -- a pier between two openings, a
+            # strip under a sill -- is that wall: its points join the facade plane (those
+            # in an opening are still kept out by the mask).
+            if not out[pid].is_facade and out[pid].reason.startswith(("height", "width")):
+                prim[members[pid]] = big.id
+                out[pid] = replace(out[pid], n_points=0,
+                                   reason=f"piece of facade plane {big.id} (in its noise band), merged into it")
+                out[big.id] = replace(out[big.id], n_points=out[big.id].n_points + len(members[pid]))
         for pid in parts:
             done.add(pid)
             frac = m[members[pid]].mean()
