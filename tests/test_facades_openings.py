@@ -43,3 +43,32 @@ def test_generated_street_facade_wall_f1(seed):
 
     plain = recognize_facades(c, None, executor="serial", params=FacadeParams(openings=False))
     assert point_scores(plain.facade, c.attributes["gt_facade"]).precision < s.precision - 0.1
+
+
+def test_narrow_piece_of_the_wall_plane_joins_the_facade():
+    """A pier beyond a door gap, too narrow and low to pass the size filters alone and
+    turned 4 degrees (so the recognizer keeps it a primitive of its own), lies in the wall
+    plane's noise band: its points are wall (NUIST: piers and strips between openings)."""
+    from pcrecon.facades.recognize import recognize_chunk
+
+    rng = np.random.default_rng(0)
+
+    def grid(u0, u1, z0, z1, s=0.06):
+        u, z = np.meshgrid(np.arange(u0, u1, s), np.arange(z0, z1, s))
+        return u.ravel(), z.ravel()
+
+    u, z = grid(0.0, 4.0, 0.0, 3.0)
+    wall = np.column_stack([u, np.zeros_like(u), z])
+    pu, pz = grid(-0.45, 0.45, 0.0, 2.2)
+    a = np.radians(4.0)
+    pier = np.column_stack([-0.75 + pu * np.cos(a), pu * np.sin(a), pz])
+    xyz = np.vstack([wall, pier]) + rng.normal(0, 0.003, (len(wall) + len(pier), 3))
+    r = recognize_chunk(xyz)
+    n = len(wall)
+    assert r.facade[:n].mean() > 0.98
+    assert r.facade[n:].mean() > 0.95
+    # a piece off the plane (a free-standing board 0.3 m in front) is not merged
+    xyz2 = xyz.copy()
+    xyz2[n:, 1] += 0.3
+    r2 = recognize_chunk(xyz2)
+    assert r2.facade[n:].mean() < 0.05

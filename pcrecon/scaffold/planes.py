@@ -133,14 +133,19 @@ def vertical_planes(
 
 
 def standards_in(pts: np.ndarray, cell: float = 0.1, min_height: float = 1.5,
-                 min_cover: float = 0.6) -> int:
+                 min_cover: float = 0.6, min_run: float = 2.0, max_gap: float = 0.2) -> int:
     """Number of standard-like vertical lines among the points of a row plane.
 
     A scaffold row is held by standards: narrow vertical columns covering most of
     the row's height.  Window frames, sills and balconies in front of a wall make
     planes too, but no column of theirs spans the whole height.  Columns are
     ``cell`` wide along the plane; a column counts when its occupied ``cell``-high
-    cells cover ``min_cover`` of the plane's height (at least ``min_height``).
+    cells cover ``min_cover`` of the plane's height (at least ``min_height``), or
+    when they hold one unbroken run (gaps up to ``max_gap``: a ledger's shadow, a
+    missed return) of at least ``min_run``: a lift's height of standard, seen when a
+    parked vehicle or a hoarding hides the lower lifts (a window frame in front of a
+    wall is 1.3-1.5 m high; independent scaffold seed 12 had its outer standards seen
+    over their top 2.6 m only, 55 % of the row's height).
     """
     if len(pts) < 20:
         return 0
@@ -157,8 +162,24 @@ def standards_in(pts: np.ndarray, cell: float = 0.1, min_height: float = 1.5,
     occ = np.zeros((int(iu.max()) + 1, nz), bool)
     occ[iu, iz] = True
     good = occ.mean(axis=1) >= min_cover
+    good |= _longest_run(occ, int(round(max_gap / cell))) * cell >= min_run
     # a standard may straddle two columns: count runs of good columns
     return int(np.sum(good & ~np.concatenate([[False], good[:-1]])))
+
+
+def _longest_run(occ: np.ndarray, gap: int) -> np.ndarray:
+    """Per row of ``occ`` (columns x height cells): the longest run of occupied cells,
+    gaps of up to ``gap`` empty cells bridged (in cells)."""
+    best = np.zeros(len(occ), np.int64)
+    for i, col in enumerate(occ):
+        z = np.flatnonzero(col)
+        if len(z) == 0:
+            continue
+        brk = np.flatnonzero(np.diff(z) > gap + 1)
+        starts = np.concatenate([[z[0]], z[brk + 1]])
+        ends = np.concatenate([z[brk], [z[-1]]])
+        best[i] = int((ends - starts + 1).max())
+    return best
 
 
 def group_facades(
