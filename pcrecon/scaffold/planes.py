@@ -142,10 +142,12 @@ def standards_in(pts: np.ndarray, cell: float = 0.1, min_height: float = 1.5,
     ``cell`` wide along the plane; a column counts when its occupied ``cell``-high
     cells cover ``min_cover`` of the plane's height (at least ``min_height``), or
     when they hold one unbroken run (gaps up to ``max_gap``: a ledger's shadow, a
-    missed return) of at least ``min_run``: a lift's height of standard, seen when a
-    parked vehicle or a hoarding hides the lower lifts (a window frame in front of a
-    wall is 1.3-1.5 m high; independent scaffold seed 12 had its outer standards seen
-    over their top 2.6 m only, 55 % of the row's height).
+    missed return) of at least ``min_run`` that reaches the top of the plane: a lift's
+    height of standard seen from the row's top down, the lower lifts hidden by a parked
+    vehicle or a hoarding (independent scaffold seed 12 had its outer standards seen
+    over their top 2.6 m only, 55 % of the row's height).  A window or door frame in
+    front of a wall is 1.3-2.4 m high and stops below the plane's top (the NUIST street
+    facade's shop doors make no row).
     """
     if len(pts) < 20:
         return 0
@@ -162,24 +164,26 @@ def standards_in(pts: np.ndarray, cell: float = 0.1, min_height: float = 1.5,
     occ = np.zeros((int(iu.max()) + 1, nz), bool)
     occ[iu, iz] = True
     good = occ.mean(axis=1) >= min_cover
-    good |= _longest_run(occ, int(round(max_gap / cell))) * cell >= min_run
+    run, top = _top_run(occ, int(round(max_gap / cell)))
+    good |= (run * cell >= min_run) & (top >= nz - 1 - int(round(max_gap / cell)))
     # a standard may straddle two columns: count runs of good columns
     return int(np.sum(good & ~np.concatenate([[False], good[:-1]])))
 
 
-def _longest_run(occ: np.ndarray, gap: int) -> np.ndarray:
-    """Per row of ``occ`` (columns x height cells): the longest run of occupied cells,
-    gaps of up to ``gap`` empty cells bridged (in cells)."""
-    best = np.zeros(len(occ), np.int64)
+def _top_run(occ: np.ndarray, gap: int) -> tuple[np.ndarray, np.ndarray]:
+    """Per row of ``occ`` (columns x height cells): the length (cells) and the top cell of
+    the highest run of occupied cells, gaps of up to ``gap`` empty cells bridged (top -1
+    for an empty column)."""
+    run = np.zeros(len(occ), np.int64)
+    top = np.full(len(occ), -1, np.int64)
     for i, col in enumerate(occ):
         z = np.flatnonzero(col)
         if len(z) == 0:
             continue
         brk = np.flatnonzero(np.diff(z) > gap + 1)
-        starts = np.concatenate([[z[0]], z[brk + 1]])
-        ends = np.concatenate([z[brk], [z[-1]]])
-        best[i] = int((ends - starts + 1).max())
-    return best
+        start = z[brk[-1] + 1] if len(brk) else z[0]
+        run[i], top[i] = int(z[-1] - start + 1), int(z[-1])
+    return run, top
 
 
 def group_facades(
