@@ -37,3 +37,15 @@ def test_window_frames_are_no_standards():
     sills = _ledgers([0.9, 2.3, 3.9, 5.3], 5.0, rng)
     top = _column(0.0, 5.9, 6.0, rng)
     assert standards_in(np.vstack(cols + [sills, top])) == 0
+
+
+def test_door_frames_from_the_ground_are_no_standards():
+    """Shop-door frames 2.4 m high (a lift's height and more) in a 6 m plane stop below its
+    top: not standards seen from the top down (NUIST street facade: a false row before)."""
+    rng = np.random.default_rng(3)
+    frames = [_column(u, 0.0, 2.4, rng) for u in (0.5, 1.6, 3.0, 4.1)]
+    bands = _ledgers([2.4, 3.0, 5.9], 5.0, rng)
+    assert standards_in(np.vstack(frames + [bands])) == 0
+    # the same columns moved to the plane's top are standards with their feet hidden
+    moved = [f + [0, 0, 3.6] for f in frames]
+    assert standards_in(np.vstack(moved + [_ledgers([0.0, 0.3], 5.0, rng)])) == 4
