@@ -9,6 +9,14 @@ depth bins, starting at the face, that the points on the side lines fill
 without a gap.  The depth of a window's reveal is also evidence of the wall's
 thickness seen from inside only.
 
+Each side (two jambs, sill, lintel) is measured on its own and the sides vote: the
+reveal depth is the lower median of their run ends.  A side whose plane does not
+end at the wall's back face would drag a pooled run on to ``MAX_DEPTH``: a door's
+threshold (the floor runs on into the next room), a jamb flush with a wall of the
+next room.  The floor is told by its points *in front of* the face as well (a
+plane across the wall plane, not a reveal: that side is left out); a jamb flush
+with a wall behind is outvoted by the other sides.
+
 Thresholds (name: value, reason):
 
 ``SIDE_BAND`` 0.03 m
@@ -25,6 +33,13 @@ Thresholds (name: value, reason):
     reveal, or a frame's shadow).
 ``MIN_POINTS`` 20
     fewer reveal points: the depth is not reported (None).
+``MIN_SIDE_POINTS`` 6
+    a side with fewer reveal points does not vote (an unseen jamb).
+``FRONT_DEPTH`` 0.15 m, ``FRONT_FILL`` 0.5
+    a side whose line has points in at least half of the 1 cm bins 3-15 cm *in
+    front of* the face lies on a plane that crosses the wall (a floor under a
+    door): it does not vote.  (Clutter exactly at a window's sill height is
+    rarer than that fill.)
 """
 
 from __future__ import annotations
@@ -35,6 +50,9 @@ SIDE_BAND = 0.03
 DEPTH_BIN = 0.01
 MAX_DEPTH = 0.8
 MIN_POINTS = 20
+MIN_SIDE_POINTS = 6
+FRONT_DEPTH = 0.15
+FRONT_FILL = 0.5
 
 
 def _box(corners: np.ndarray, normal: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -42,8 +60,9 @@ def _box(corners: np.ndarray, normal: np.ndarray) -> tuple[np.ndarray, np.ndarra
     # (+ a band), over its height (+ a band): every point reveal_depth looks at, and
     # (for a face on the frame's axes) not the room in front nor the wall beside it
     c = np.asarray(corners, dtype=np.float64)
-    back = -np.asarray(normal, dtype=np.float64)[:2] * MAX_DEPTH
-    plan = np.stack([c[0, :2], c[1, :2], c[0, :2] + back, c[1, :2] + back])
+    nxy = np.asarray(normal, dtype=np.float64)[:2]
+    back, front = -nxy * MAX_DEPTH, nxy * FRONT_DEPTH
+    plan = np.stack([c[0, :2], c[1, :2], c[0, :2] + back, c[1, :2] + back, c[0, :2] + front, c[1, :2] + front])
     lo = np.r_[plan.min(axis=0) - SIDE_BAND, c[:, 2].min() - SIDE_BAND]
     hi = np.r_[plan.max(axis=0) + SIDE_BAND, c[:, 2].max() + SIDE_BAND]
     return lo, hi
@@ -113,14 +132,35 @@ def reveal_depth(columns: tuple, corners: np.ndarray, normal: np.ndarray,
     d = -(P @ n)  # > 0 behind the face
     s = P @ u
     t = P[:, 2] + c[0, 2]
-    deep = (d > 0) & (d < MAX_DEPTH)
     inner_s = (s > SIDE_BAND) & (s < w - SIDE_BAND)
     inner_t = (t > t0 + SIDE_BAND) & (t < t1 - SIDE_BAND)
-    on_side = ((np.abs(s) < SIDE_BAND) | (np.abs(s - w) < SIDE_BAND)) & inner_t
-    on_side |= ((np.abs(t - t0) < SIDE_BAND) | (np.abs(t - t1) < SIDE_BAND)) & inner_s
-    dd = d[deep & on_side]
-    if len(dd) < MIN_POINTS:
+    sides = (
+        (np.abs(s) < SIDE_BAND) & inner_t, (np.abs(s - w) < SIDE_BAND) & inner_t,
+        (np.abs(t - t0) < SIDE_BAND) & inner_s, (np.abs(t - t1) < SIDE_BAND) & inner_s,
+    )
+    deep = (d > 0) & (d < MAX_DEPTH)
+    if int(sum(int(np.count_nonzero(deep & m)) for m in sides)) < MIN_POINTS:
         return None
+    front_bins = np.arange(int(round(SIDE_BAND / DEPTH_BIN)), int(round(FRONT_DEPTH / DEPTH_BIN)))
+    ends = []
+    for m in sides:
+        dd = d[deep & m]
+        if len(dd) < MIN_SIDE_POINTS:
+            continue
+        fr = np.unique((-d[m & (d < 0)] / DEPTH_BIN).astype(np.int64))
+        if np.isin(front_bins, fr).mean() >= FRONT_FILL:
+            continue  # a plane across the wall (the floor under a door), not a reveal
+        e = _run_end(dd, max_gap)
+        if e:
+            ends.append(e)
+    if not ends:
+        return None
+    ends.sort()
+    return float(ends[(len(ends) - 1) // 2])  # the lower median
+
+
+def _run_end(dd: np.ndarray, max_gap: float) -> float:
+    """End (m) of the run of filled depth bins from the face, 0 if the first bins are empty too long."""
     h = np.bincount((dd / DEPTH_BIN).astype(np.int64), minlength=int(MAX_DEPTH / DEPTH_BIN) + 1)
     end, gap = 0, 0
     gap_bins = max(1, int(round(max_gap / DEPTH_BIN)))
@@ -131,4 +171,4 @@ def reveal_depth(columns: tuple, corners: np.ndarray, normal: np.ndarray,
             gap += 1
             if gap >= gap_bins and end > 0:
                 break
-    return float(end * DEPTH_BIN) if end else None
+    return end * DEPTH_BIN

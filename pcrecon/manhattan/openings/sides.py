@@ -101,8 +101,8 @@ def refine_side(a: np.ndarray, b: np.ndarray, a_c: float, b0: float, b1: float, 
     Returns
     -------
     position : float
-        Per bin along b the last surface point before the hole, median over
-        bins, plus the gap expected for the measured sampling (half the scan
+        Per bin along b the last surface point before the hole, the
+        :func:`nearest_edge` of the bins, plus the gap expected for the measured sampling (half the scan
         column spacing, or the median gap of a Poisson sample).
     reliable : bool
         False (and the coarse value returned) when too few points border the side.
@@ -131,7 +131,7 @@ def refine_side(a: np.ndarray, b: np.ndarray, a_c: float, b0: float, b1: float, 
     good = counts >= 2
     if good.sum() < 3:
         return float(a_c), False, g
-    edge = float(np.median(edge_pts[good]))
+    edge = nearest_edge(edge_pts[good], side)
     # density of surface points on the wall side of the side, per unit area
     if side < 0:
         ws = (aa > edge - 3 * g) & (aa < edge - 0.5 * g)
@@ -152,6 +152,26 @@ def refine_side(a: np.ndarray, b: np.ndarray, a_c: float, b0: float, b1: float, 
             gap = 0.5 * col
     gap = min(gap, g)
     return float(edge + gap if side < 0 else edge - gap), True, float(gap)
+
+
+#: the wall-surface edge of a side is the per-bin edge that this share of the bins (and at
+#: least EDGE_MIN_BINS) reach or pass towards the hole: an occluder in front of the wall
+#: (a desk under a window, an open leaf) shadows part of a jamb and makes the hole look
+#: larger there, never smaller, so the median of the bins falls into the shadow when it
+#: covers half the side (a window 11 cm wide on synth.wild seed 0); a stray point in the
+#: hole (noise, a mixed pixel) moves one bin only
+EDGE_SHARE = 0.25
+EDGE_MIN_BINS = 2
+
+
+def nearest_edge(edges: np.ndarray, side: int) -> float:
+    """The per-bin edge reached by ``EDGE_SHARE`` of the bins (at least ``EDGE_MIN_BINS``),
+    counted from the hole: ``side`` -1, the wall at smaller ``a`` (its edges are maxima)."""
+    e = np.sort(np.asarray(edges, dtype=np.float64))
+    if side < 0:
+        e = e[::-1]
+    k = min(len(e), max(EDGE_MIN_BINS, int(np.ceil(EDGE_SHARE * len(e))))) - 1
+    return float(e[k])
 
 
 def column_spacing(x: np.ndarray, edge: float, noise: float):
