@@ -9,13 +9,12 @@ depth bins, starting at the face, that the points on the side lines fill
 without a gap.  The depth of a window's reveal is also evidence of the wall's
 thickness seen from inside only.
 
-Each side (two jambs, sill, lintel) is measured on its own and the sides vote: the
-reveal depth is the lower median of their run ends.  A side whose plane does not
-end at the wall's back face would drag a pooled run on to ``MAX_DEPTH``: a door's
-threshold (the floor runs on into the next room), a jamb flush with a wall of the
-next room.  The floor is told by its points *in front of* the face as well (a
-plane across the wall plane, not a reveal: that side is left out); a jamb flush
-with a wall behind is outvoted by the other sides.
+A side whose plane does not end at the wall's back face drags the run on to
+``MAX_DEPTH``: a door's threshold (the floor runs on into the next room; FZK-Haus
+doors came out 0.80 m deep in 0.24 m walls).  Such a plane crosses the wall plane,
+so it has points *in front of* the face too: that side is left out of the pool.
+(Each side's own run, voted, was tried: a side alone is too sparse, its run ends at
+its first gap, 2-27 cm short on synth.wild seeds 0-2.)
 
 Thresholds (name: value, reason):
 
@@ -33,8 +32,6 @@ Thresholds (name: value, reason):
     reveal, or a frame's shadow).
 ``MIN_POINTS`` 20
     fewer reveal points: the depth is not reported (None).
-``MIN_SIDE_POINTS`` 6
-    a side with fewer reveal points does not vote (an unseen jamb).
 ``FRONT_DEPTH`` 0.15 m, ``FRONT_FILL`` 0.5
     a side whose line has points in at least half of the 1 cm bins 3-15 cm *in
     front of* the face lies on a plane that crosses the wall (a floor under a
@@ -50,7 +47,6 @@ SIDE_BAND = 0.03
 DEPTH_BIN = 0.01
 MAX_DEPTH = 0.8
 MIN_POINTS = 20
-MIN_SIDE_POINTS = 6
 FRONT_DEPTH = 0.15
 FRONT_FILL = 0.5
 
@@ -139,24 +135,18 @@ def reveal_depth(columns: tuple, corners: np.ndarray, normal: np.ndarray,
         (np.abs(t - t0) < SIDE_BAND) & inner_s, (np.abs(t - t1) < SIDE_BAND) & inner_s,
     )
     deep = (d > 0) & (d < MAX_DEPTH)
-    if int(sum(int(np.count_nonzero(deep & m)) for m in sides)) < MIN_POINTS:
-        return None
     front_bins = np.arange(int(round(SIDE_BAND / DEPTH_BIN)), int(round(FRONT_DEPTH / DEPTH_BIN)))
-    ends = []
+    keep = np.zeros(len(d), dtype=bool)
     for m in sides:
-        dd = d[deep & m]
-        if len(dd) < MIN_SIDE_POINTS:
-            continue
         fr = np.unique((-d[m & (d < 0)] / DEPTH_BIN).astype(np.int64))
         if np.isin(front_bins, fr).mean() >= FRONT_FILL:
             continue  # a plane across the wall (the floor under a door), not a reveal
-        e = _run_end(dd, max_gap)
-        if e:
-            ends.append(e)
-    if not ends:
+        keep |= m
+    dd = d[deep & keep]
+    if len(dd) < MIN_POINTS:
         return None
-    ends.sort()
-    return float(ends[(len(ends) - 1) // 2])  # the lower median
+    end = _run_end(dd, max_gap)
+    return float(end) if end else None
 
 
 def _run_end(dd: np.ndarray, max_gap: float) -> float:
