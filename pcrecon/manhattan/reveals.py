@@ -13,6 +13,9 @@ A side whose plane does not end at the wall's back face drags the run on to
 ``MAX_DEPTH``: a door's threshold (the floor runs on into the next room; FZK-Haus
 doors came out 0.80 m deep in 0.24 m walls).  Such a plane crosses the wall plane,
 so it has points *in front of* the face too: that side is left out of the pool.
+A door's jambs often run on into walls of the next room flush with them (FZK-Haus:
+jamb points on to 0.40 m in 0.24 m walls); its lintel does not (the ceiling beyond is
+higher), so a door's depth is its lintel's when the lintel was seen (``MIN_POINTS``).
 (Each side's own run, voted, was tried: a side alone is too sparse, its run ends at
 its first gap, 2-27 cm short on synth.wild seeds 0-2.)
 
@@ -136,12 +139,16 @@ def reveal_depth(columns: tuple, corners: np.ndarray, normal: np.ndarray,
     )
     deep = (d > 0) & (d < MAX_DEPTH)
     front_bins = np.arange(int(round(SIDE_BAND / DEPTH_BIN)), int(round(FRONT_DEPTH / DEPTH_BIN)))
-    keep = np.zeros(len(d), dtype=bool)
+    crossing = []
     for m in sides:
         fr = np.unique((-d[m & (d < 0)] / DEPTH_BIN).astype(np.int64))
-        if np.isin(front_bins, fr).mean() >= FRONT_FILL:
-            continue  # a plane across the wall (the floor under a door), not a reveal
-        keep |= m
+        crossing.append(bool(np.isin(front_bins, fr).mean() >= FRONT_FILL))
+    keep = np.zeros(len(d), dtype=bool)
+    for m, cross in zip(sides, crossing):
+        if not cross:  # (a crossing plane: the floor under a door, not a reveal)
+            keep |= m
+    if crossing[2] and not crossing[3] and np.count_nonzero(deep & sides[3]) >= MIN_POINTS:
+        keep = sides[3]  # a door (the floor runs through it): its lintel, see the module notes
     dd = d[deep & keep]
     if len(dd) < MIN_POINTS:
         return None

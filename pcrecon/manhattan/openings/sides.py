@@ -131,7 +131,10 @@ def refine_side(a: np.ndarray, b: np.ndarray, a_c: float, b0: float, b1: float, 
     good = counts >= 2
     if good.sum() < 3:
         return float(a_c), False, g
-    edge = nearest_edge(edge_pts[good], side)
+    # (a vertical side is crossed by scan columns: its per-bin edges are one column's
+    # where unshadowed; a horizontal one is not, its per-bin edges spread and the median
+    # is the unbiased one that ``gap`` below completes)
+    edge = nearest_edge(edge_pts[good], side) if columns else float(np.median(edge_pts[good]))
     # density of surface points on the wall side of the side, per unit area
     if side < 0:
         ws = (aa > edge - 3 * g) & (aa < edge - 0.5 * g)
