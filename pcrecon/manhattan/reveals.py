@@ -15,7 +15,9 @@ doors came out 0.80 m deep in 0.24 m walls).  Such a plane crosses the wall plan
 so it has points *in front of* the face too: that side is left out of the pool.
 A door's jambs often run on into walls of the next room flush with them (FZK-Haus:
 jamb points on to 0.40 m in 0.24 m walls); its lintel does not (the ceiling beyond is
-higher), so a door's depth is its lintel's when the lintel was seen (``MIN_POINTS``).
+higher), so a door's depth is its lintel's when the lintel was seen (``MIN_POINTS``)
+and the pooled run goes on more than two ``max_gap`` beyond it (a lintel alone, thinly
+sampled, ends a few cm short: 2.8 cm on synth.wild seed 0).
 (Each side's own run, voted, was tried: a side alone is too sparse, its run ends at
 its first gap, 2-27 cm short on synth.wild seeds 0-2.)
 
@@ -147,12 +149,17 @@ def reveal_depth(columns: tuple, corners: np.ndarray, normal: np.ndarray,
     for m, cross in zip(sides, crossing):
         if not cross:  # (a crossing plane: the floor under a door, not a reveal)
             keep |= m
-    if crossing[2] and not crossing[3] and np.count_nonzero(deep & sides[3]) >= MIN_POINTS:
-        keep = sides[3]  # a door (the floor runs through it): its lintel, see the module notes
     dd = d[deep & keep]
     if len(dd) < MIN_POINTS:
         return None
     end = _run_end(dd, max_gap)
+    top = d[deep & sides[3]]
+    if crossing[2] and not crossing[3] and len(top) >= MIN_POINTS:
+        # a door (the floor runs through it): its lintel when the jambs run on well beyond
+        # it (more than two gaps: not the lintel's own sampling), see the module notes
+        lintel = _run_end(top, max_gap)
+        if lintel and end - lintel > 2 * max_gap:
+            end = lintel
     return float(end) if end else None
 
 
