@@ -4,6 +4,7 @@ Run:  PYTHONPATH=. .venv/bin/python bench/bench_openings_independent.py wild 0 1
       PYTHONPATH=. .venv/bin/python bench/bench_openings_independent.py stage 0 1 2 ...  (true walls)
       PYTHONPATH=. .venv/bin/python bench/bench_openings_independent.py ifc fzk:Wohnen duplex:A102 ...
       (``ifc fzk`` / ``ifc duplex`` alone: every space of the model)
+      PYTHONPATH=. .venv/bin/python bench/bench_openings_independent.py summary out1.jsonl ...
 
 One JSON line per room: true / found openings, strict precision and recall (the right kind and
 width and height within 2 cm), and per true opening its kind, width / height / reveal-depth
@@ -170,8 +171,34 @@ def ifc_spaces(key: str) -> list:
     return [r.name for r in t.rooms]
 
 
+def summary(lines: list) -> dict:
+    """Totals over rooms (JSON lines of this script): strict P / R, errors of the matched ones."""
+    rows = [json.loads(x) for x in lines if x.strip()]
+    ok = [r for r in rows if "FAIL" not in r]
+    t = sum(r["true"] for r in ok)
+    f = sum(r["found"] for r in ok)
+    g = sum(round(r["recall"] * r["true"]) for r in ok)
+    m = [x for r in ok for x in r["rows"] if not x.get("missed") and x["found_kind"] == x["kind"]]
+    dw = np.abs([x["dw"] for x in m]) if m else np.zeros(0)
+    dh = np.abs([x["dh"] for x in m]) if m else np.zeros(0)
+    dr = np.array([abs(x["drev"]) for x in m if x["drev"] is not None])
+    doors = np.array([x["dw"] for x in m if x["kind"] == "door"])
+    return dict(rooms=len(rows), refused=len(rows) - len(ok), true=t, found=f, strict=g,
+                precision=round(g / f, 3) if f else None, recall=round(g / t, 3) if t else None,
+                matched=len(m), missed=sum(1 for r in ok for x in r["rows"] if x.get("missed")),
+                spurious=sum(len(r["spurious"]) for r in ok),
+                wh_within_2cm=int(np.sum((dw <= TOL) & (dh <= TOL))),
+                reveal_within_2cm=f"{int(np.sum(dr <= TOL))}/{len(dr)} (None: {len(m) - len(dr)})",
+                reveal_median=round(float(np.median(dr)), 3) if len(dr) else None,
+                door_dw=[round(float(v), 3) for v in sorted(doors)])
+
+
 if __name__ == "__main__":
     mode, items = sys.argv[1], sys.argv[2:]
+    if mode == "summary":
+        for a in items:
+            print(a, json.dumps(summary(open(a).read().splitlines())))
+        sys.exit(0)
     for a in items:
         if mode in ("wild", "stage"):
             print(json.dumps(wild(int(a), stage=mode == "stage")), flush=True)
