@@ -7,7 +7,7 @@ from pcrecon.manhattan.openings.sides import refine_side
 from pcrecon.manhattan.reveals import reveal_depth
 
 
-def _door_in_wall(T=0.24, floor_beyond=True, walls_beyond=False, s=0.01, seed=0, floor_front=True):
+def _door_in_wall(T=0.24, floor_beyond=True, walls_beyond=False, s=0.01, seed=0):
     """A wall y=0 (room at y > 0, normal +y), a door 0.9 x 2.0 m at x 1..1.9, jambs and lintel
     T deep (y from 0 to -T), the floor z=0 in front (the room) and, if ``floor_beyond``, running
     on behind the wall 1 m into the next room; ``walls_beyond``: the next room is a corridor as
@@ -33,7 +33,7 @@ def _door_in_wall(T=0.24, floor_beyond=True, walls_beyond=False, s=0.01, seed=0,
     # the floor: in front of the wall and through the doorway
     X, Y = np.meshgrid(np.arange(0, 2.9, s), np.arange(-(1.0 if floor_beyond else T), 1.5, s))
     X, Y = X.ravel(), Y.ravel()
-    keep = ((Y >= 0) & floor_front) | ((Y < 0) & (X > 1.0) & (X < 1.9))
+    keep = (Y >= 0) | ((X > 1.0) & (X < 1.9))
     pts.append(np.c_[X[keep], Y[keep], np.zeros(keep.sum())])
     del g
     P = np.vstack(pts)
@@ -54,16 +54,6 @@ def test_a_doors_reveal_is_the_wall_thickness_though_the_floor_runs_on_through_i
             P, c = _door_in_wall(T, walls_beyond=beyond)
             d = reveal_depth(_cols(P), c, np.array([0.0, 1.0, 0.0]))
             assert d is not None and abs(d - T) <= 0.02, (T, beyond, d)
-
-
-def test_a_door_whose_room_floor_was_not_sampled_near_it_is_told_by_its_kind():
-    # FZK-Haus: a door 5 m from the station, the floor in front sampled too thinly to show it
-    # crosses the wall plane (0.34 m for 0.30): a door's bottom is a floor by its kind
-    P, c = _door_in_wall(0.3, floor_front=False)
-    cols, n = _cols(P), np.array([0.0, 1.0, 0.0])
-    assert reveal_depth(cols, c, n) > 0.5  # (as a window: the floor behind is its "sill")
-    d = reveal_depth(cols, c, n, door=True)
-    assert d is not None and abs(d - 0.3) <= 0.02
 
 
 def test_a_window_reveal_keeps_its_sill():

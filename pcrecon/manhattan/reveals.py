@@ -98,15 +98,14 @@ def box_rows(columns: tuple, boxes: list) -> list:
 
 
 def reveal_depths(columns: tuple, openings: list, max_gap: float = 0.03) -> list:
-    """:func:`reveal_depth` of every ``(corners, normal)`` or ``(corners, normal, kind)`` in
-    ``openings``, the points of all their boxes selected in one pass (:func:`box_rows`)."""
-    rows = box_rows(columns, [_box(o[0], o[1]) for o in openings])
-    return [reveal_depth(columns, o[0], o[1], max_gap, rows=r, door=len(o) > 2 and o[2] == "door")
-            for o, r in zip(openings, rows)]
+    """:func:`reveal_depth` of every ``(corners, normal)`` in ``openings``, the points of all
+    their boxes selected in one pass (:func:`box_rows`)."""
+    rows = box_rows(columns, [_box(c, n) for c, n in openings])
+    return [reveal_depth(columns, c, n, max_gap, rows=r) for (c, n), r in zip(openings, rows)]
 
 
 def reveal_depth(columns: tuple, corners: np.ndarray, normal: np.ndarray,
-                 max_gap: float = 0.03, rows: np.ndarray | None = None, door: bool = False) -> float | None:
+                 max_gap: float = 0.03, rows: np.ndarray | None = None) -> float | None:
     """Depth (metres) of an opening's reveals behind its wall face, or None if unseen.
 
     Parameters
@@ -117,8 +116,6 @@ def reveal_depth(columns: tuple, corners: np.ndarray, normal: np.ndarray,
     normal : (3,) unit normal of the face, into the room
     rows : the rows of ``columns`` inside the opening's box, if already selected
         (:func:`box_rows`)
-    door : True for a door: its bottom side is a floor that runs through it (never a
-        reveal), whether or not the floor in front was sampled densely enough to tell
     """
     c = np.asarray(corners, dtype=np.float64)
     n = np.asarray(normal, dtype=np.float64)
@@ -148,7 +145,6 @@ def reveal_depth(columns: tuple, corners: np.ndarray, normal: np.ndarray,
     for m in sides:
         fr = np.unique((-d[m & (d < 0)] / DEPTH_BIN).astype(np.int64))
         crossing.append(bool(np.isin(front_bins, fr).mean() >= FRONT_FILL))
-    crossing[2] |= door
     keep = np.zeros(len(d), dtype=bool)
     for m, cross in zip(sides, crossing):
         if not cross:  # (a crossing plane: the floor under a door, not a reveal)

@@ -79,7 +79,7 @@ def opening_stats(openings, faces, cols, p) -> list:
     gap = max(0.03, 2 * p["spacing_far"])
     known = [o for o in openings if o.wall_id in normal]
     depths = dict(zip(map(id, known), reveal_depths(cols, [(np.asarray(o.corners, dtype=np.float64),
-                                                            normal[o.wall_id], o.kind) for o in known], gap)))
+                                                            normal[o.wall_id]) for o in known], gap)))
     out = []
     for o in openings:
         c = np.asarray(o.corners, dtype=np.float64)
