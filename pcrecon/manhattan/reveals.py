@@ -12,7 +12,10 @@ thickness seen from inside only.
 A side whose plane does not end at the wall's back face drags the run on to
 ``MAX_DEPTH``: a door's threshold (the floor runs on into the next room; FZK-Haus
 doors came out 0.80 m deep in 0.24 m walls).  Such a plane crosses the wall plane,
-so it has points *in front of* the face too: that side is left out of the pool.
+so it has points *in front of* the face too: that side is left out of the pool,
+unless its own run ends within two ``max_gap`` of the others' (a threshold over a
+floor that stops at the wall's back face: synth.wild seed 101's door, 3 cm short
+without it).
 A door's jambs often run on into walls of the next room flush with them (FZK-Haus:
 jamb points on to 0.40 m in 0.24 m walls); its lintel does not (the ceiling beyond is
 higher), so a door's depth is its lintel's when the lintel was seen (``MIN_POINTS``)
@@ -153,6 +156,15 @@ def reveal_depth(columns: tuple, corners: np.ndarray, normal: np.ndarray,
     if len(dd) < MIN_POINTS:
         return None
     end = _run_end(dd, max_gap)
+    # a crossing side whose own run ends with the others' (a threshold over a floor that
+    # does not run on: the ground lies lower outside) is the densest reveal of a door
+    for m, cross in zip(sides, crossing):
+        if cross and np.count_nonzero(deep & m) >= MIN_POINTS:
+            e = _run_end(d[deep & m], max_gap)
+            if e and e <= end + 2 * max_gap:
+                keep |= m
+    if keep.sum() > 0:
+        end = max(end, _run_end(d[deep & keep], max_gap))
     top = d[deep & sides[3]]
     if crossing[2] and not crossing[3] and len(top) >= MIN_POINTS:
         # a door (the floor runs through it): its lintel when the jambs run on well beyond
