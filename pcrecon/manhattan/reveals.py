@@ -43,8 +43,8 @@ Thresholds (name: value, reason):
 ``FRONT_DEPTH`` 0.15 m, ``FRONT_FILL`` 0.5
     a side whose line has points in at least half of the 1 cm bins 3-15 cm *in
     front of* the face lies on a plane that crosses the wall (a floor under a
-    door): it does not vote.  (Clutter exactly at a window's sill height is
-    rarer than that fill.)
+    door): it is left out of the pool unless its own run ends with the others'.
+    (Clutter exactly at a window's sill height is rarer than that fill.)
 """
 
 from __future__ import annotations
@@ -163,8 +163,7 @@ def reveal_depth(columns: tuple, corners: np.ndarray, normal: np.ndarray,
             e = _run_end(d[deep & m], max_gap)
             if e and e <= end + 2 * max_gap:
                 keep |= m
-    if keep.sum() > 0:
-        end = max(end, _run_end(d[deep & keep], max_gap))
+    end = max(end, _run_end(d[deep & keep], max_gap))
     top = d[deep & sides[3]]
     if crossing[2] and not crossing[3] and len(top) >= MIN_POINTS:
         # a door (the floor runs through it): its lintel when the jambs run on well beyond
