@@ -13,15 +13,14 @@ A side whose plane does not end at the wall's back face drags the run on to
 ``MAX_DEPTH``: a door's threshold (the floor runs on into the next room; FZK-Haus
 doors came out 0.80 m deep in 0.24 m walls).  Such a plane crosses the wall plane,
 so it has points *in front of* the face too: that side is left out of the pool,
-unless its own run ends within two ``max_gap`` of the others' or at all before
-``MAX_DEPTH`` (a threshold over a floor that stops at the wall's back face: synth.wild
-seeds 101 and 9, doors 3 and 12 cm short without it).
+unless its own run ends within two ``max_gap`` of the others' (a threshold over a
+floor that stops at the wall's back face: synth.wild seed 101's door, 3 cm short
+without it).
 A door's jambs often run on into walls of the next room flush with them (FZK-Haus:
 jamb points on to 0.40 m in 0.24 m walls); its lintel does not (the ceiling beyond is
 higher), so a door's depth is its lintel's when the lintel was seen (``MIN_POINTS``)
-and the pooled run goes on more than two ``max_gap`` beyond it while no lintel point
-lies deeper (a lintel alone, thinly sampled, ends a few cm short: 2.8 cm on synth.wild
-seed 0; 12 cm on seed 9).
+and the pooled run goes on more than two ``max_gap`` beyond it (a lintel alone, thinly
+sampled, ends a few cm short: 2.8 cm on synth.wild seed 0).
 (Each side's own run, voted, was tried: a side alone is too sparse, its run ends at
 its first gap, 2-27 cm short on synth.wild seeds 0-2.)
 
@@ -162,16 +161,15 @@ def reveal_depth(columns: tuple, corners: np.ndarray, normal: np.ndarray,
     for m, cross in zip(sides, crossing):
         if cross and np.count_nonzero(deep & m) >= MIN_POINTS:
             e = _run_end(d[deep & m], max_gap)
-            if e and (e <= end + 2 * max_gap or e < MAX_DEPTH - 2 * max_gap):
-                keep |= m  # it ends (does not run on to MAX_DEPTH), or with the others
+            if e and e <= end + 2 * max_gap:
+                keep |= m
     end = max(end, _run_end(d[deep & keep], max_gap))
     top = d[deep & sides[3]]
     if crossing[2] and not crossing[3] and len(top) >= MIN_POINTS:
         # a door (the floor runs through it): its lintel when the jambs run on well beyond
-        # it (more than two gaps: not the lintel's own sampling) and the lintel stops
-        # there (none of its points deeper: a thinly sampled lintel has some)
+        # it (more than two gaps: not the lintel's own sampling), see the module notes
         lintel = _run_end(top, max_gap)
-        if lintel and end - lintel > 2 * max_gap and not np.any(top > lintel + max_gap):
+        if lintel and end - lintel > 2 * max_gap:
             end = lintel
     return float(end) if end else None
 
