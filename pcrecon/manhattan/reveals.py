@@ -9,6 +9,21 @@ depth bins, starting at the face, that the points on the side lines fill
 without a gap.  The depth of a window's reveal is also evidence of the wall's
 thickness seen from inside only.
 
+A side whose plane does not end at the wall's back face drags the run on to
+``MAX_DEPTH``: a door's threshold (the floor runs on into the next room; FZK-Haus
+doors came out 0.80 m deep in 0.24 m walls).  Such a plane crosses the wall plane,
+so it has points *in front of* the face too: that side is left out of the pool,
+unless its own run ends within two ``max_gap`` of the others' (a threshold over a
+floor that stops at the wall's back face: synth.wild seed 101's door, 3 cm short
+without it).
+A door's jambs often run on into walls of the next room flush with them (FZK-Haus:
+jamb points on to 0.40 m in 0.24 m walls); its lintel does not (the ceiling beyond is
+higher), so a door's depth is its lintel's when the lintel was seen (``MIN_POINTS``)
+and the pooled run goes on more than two ``max_gap`` beyond it (a lintel alone, thinly
+sampled, ends a few cm short: 2.8 cm on synth.wild seed 0).
+(Each side's own run, voted, was tried: a side alone is too sparse, its run ends at
+its first gap, 2-27 cm short on synth.wild seeds 0-2.)
+
 Thresholds (name: value, reason):
 
 ``SIDE_BAND`` 0.03 m
@@ -25,6 +40,11 @@ Thresholds (name: value, reason):
     reveal, or a frame's shadow).
 ``MIN_POINTS`` 20
     fewer reveal points: the depth is not reported (None).
+``FRONT_DEPTH`` 0.15 m, ``FRONT_FILL`` 0.5
+    a side whose line has points in at least half of the 1 cm bins 3-15 cm *in
+    front of* the face lies on a plane that crosses the wall (a floor under a
+    door): it is left out of the pool unless its own run ends with the others'.
+    (Clutter exactly at a window's sill height is rarer than that fill.)
 """
 
 from __future__ import annotations
@@ -35,6 +55,8 @@ SIDE_BAND = 0.03
 DEPTH_BIN = 0.01
 MAX_DEPTH = 0.8
 MIN_POINTS = 20
+FRONT_DEPTH = 0.15
+FRONT_FILL = 0.5
 
 
 def _box(corners: np.ndarray, normal: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -42,8 +64,9 @@ def _box(corners: np.ndarray, normal: np.ndarray) -> tuple[np.ndarray, np.ndarra
     # (+ a band), over its height (+ a band): every point reveal_depth looks at, and
     # (for a face on the frame's axes) not the room in front nor the wall beside it
     c = np.asarray(corners, dtype=np.float64)
-    back = -np.asarray(normal, dtype=np.float64)[:2] * MAX_DEPTH
-    plan = np.stack([c[0, :2], c[1, :2], c[0, :2] + back, c[1, :2] + back])
+    nxy = np.asarray(normal, dtype=np.float64)[:2]
+    back, front = -nxy * MAX_DEPTH, nxy * FRONT_DEPTH
+    plan = np.stack([c[0, :2], c[1, :2], c[0, :2] + back, c[1, :2] + back, c[0, :2] + front, c[1, :2] + front])
     lo = np.r_[plan.min(axis=0) - SIDE_BAND, c[:, 2].min() - SIDE_BAND]
     hi = np.r_[plan.max(axis=0) + SIDE_BAND, c[:, 2].max() + SIDE_BAND]
     return lo, hi
@@ -113,14 +136,46 @@ def reveal_depth(columns: tuple, corners: np.ndarray, normal: np.ndarray,
     d = -(P @ n)  # > 0 behind the face
     s = P @ u
     t = P[:, 2] + c[0, 2]
-    deep = (d > 0) & (d < MAX_DEPTH)
     inner_s = (s > SIDE_BAND) & (s < w - SIDE_BAND)
     inner_t = (t > t0 + SIDE_BAND) & (t < t1 - SIDE_BAND)
-    on_side = ((np.abs(s) < SIDE_BAND) | (np.abs(s - w) < SIDE_BAND)) & inner_t
-    on_side |= ((np.abs(t - t0) < SIDE_BAND) | (np.abs(t - t1) < SIDE_BAND)) & inner_s
-    dd = d[deep & on_side]
+    sides = (
+        (np.abs(s) < SIDE_BAND) & inner_t, (np.abs(s - w) < SIDE_BAND) & inner_t,
+        (np.abs(t - t0) < SIDE_BAND) & inner_s, (np.abs(t - t1) < SIDE_BAND) & inner_s,
+    )
+    deep = (d > 0) & (d < MAX_DEPTH)
+    front_bins = np.arange(int(round(SIDE_BAND / DEPTH_BIN)), int(round(FRONT_DEPTH / DEPTH_BIN)))
+    crossing = []
+    for m in sides:
+        fr = np.unique((-d[m & (d < 0)] / DEPTH_BIN).astype(np.int64))
+        crossing.append(bool(np.isin(front_bins, fr).mean() >= FRONT_FILL))
+    keep = np.zeros(len(d), dtype=bool)
+    for m, cross in zip(sides, crossing):
+        if not cross:  # (a crossing plane: the floor under a door, not a reveal)
+            keep |= m
+    dd = d[deep & keep]
     if len(dd) < MIN_POINTS:
         return None
+    end = _run_end(dd, max_gap)
+    # a crossing side whose own run ends with the others' (a threshold over a floor that
+    # does not run on: the ground lies lower outside) is the densest reveal of a door
+    for m, cross in zip(sides, crossing):
+        if cross and np.count_nonzero(deep & m) >= MIN_POINTS:
+            e = _run_end(d[deep & m], max_gap)
+            if e and e <= end + 2 * max_gap:
+                keep |= m
+    end = max(end, _run_end(d[deep & keep], max_gap))
+    top = d[deep & sides[3]]
+    if crossing[2] and not crossing[3] and len(top) >= MIN_POINTS:
+        # a door (the floor runs through it): its lintel when the jambs run on well beyond
+        # it (more than two gaps: not the lintel's own sampling), see the module notes
+        lintel = _run_end(top, max_gap)
+        if lintel and end - lintel > 2 * max_gap:
+            end = lintel
+    return float(end) if end else None
+
+
+def _run_end(dd: np.ndarray, max_gap: float) -> float:
+    """End (m) of the run of filled depth bins from the face, 0 if the first bins are empty too long."""
     h = np.bincount((dd / DEPTH_BIN).astype(np.int64), minlength=int(MAX_DEPTH / DEPTH_BIN) + 1)
     end, gap = 0, 0
     gap_bins = max(1, int(round(max_gap / DEPTH_BIN)))
@@ -131,4 +186,4 @@ def reveal_depth(columns: tuple, corners: np.ndarray, normal: np.ndarray,
             gap += 1
             if gap >= gap_bins and end > 0:
                 break
-    return float(end * DEPTH_BIN) if end else None
+    return end * DEPTH_BIN
