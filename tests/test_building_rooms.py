@@ -4,6 +4,8 @@ the single-room path of ``build`` unchanged; bad input refused."""
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -221,3 +223,69 @@ def test_dotted_wall_closed_at_any_angle_doorway_kept():
     assert lab[int(ends[0][0]), int(ends[0][1])] != lab[int(ends[1][0]), int(ends[1][1])]
     # closing fills the gaps, it does not widen the wall
     assert closed.sum() < 1.5 * (8.0 / cell) * (2 * R.WALL_WIDEN + 1)
+
+
+def _corridor_maps(angle_deg: float, raw_along: tuple, width: float, cell: float = 0.05):
+    """A corridor ``width`` wide at ``angle_deg`` cut across at u = 0 into labels 1 / 2, the widened
+    apart map over the whole cut (what a sign or a soffit at one end, widened and closed, gives),
+    the raw evidence over the cut only where ``raw_along`` (v range across the corridor, m)."""
+    n = int(8.0 / cell)
+    i, j = np.mgrid[0:n, 0:n]
+    p = (np.stack([i, j], -1) + 0.5) * cell - 4.0
+    a = np.radians(angle_deg)
+    u = p @ np.array([np.cos(a), np.sin(a)])
+    v = p @ np.array([-np.sin(a), np.cos(a)])
+    free = (np.abs(v) < 0.5 * width) & (np.abs(u) < 3.0)
+    labels = np.where(free, np.where(u < 0, 1, 2), 0).astype(np.int32)
+    apart = np.abs(u) < 0.15
+    raw = (np.abs(u) < 0.04) & (v >= raw_along[0]) & (v <= raw_along[1])
+    return labels, apart, free, raw
+
+
+@pytest.mark.parametrize("angle", [0.0, 68.0])
+def test_corridor_cut_without_a_lintel_along_it_is_merged_doorway_kept(angle):
+    """The real storey's corridor (multiroom_floor_sample2) was cut in two at a bend: a soffit at one
+    end of the cut and a sign at the other, widened and closed, covered the whole cut.  A cut with raw
+    evidence above the door heads along under LINTEL_COVER of its length is open; a doorway's lintel,
+    seen along all of it, keeps its two rooms apart, and so does a long cut (a wall seen sparsely)."""
+    from pcrecon.building import rooms as R
+
+    cell = 0.05
+    labels, apart, free, raw = _corridor_maps(angle, (0.3, 0.5), 0.95)
+    out = R._merge_open_necks(labels, apart, free, 0.5, cell, 0.5, None, 1.1, raw, 0.2)
+    assert len(np.unique(out[out > 0])) == 1
+    labels, apart, free, raw = _corridor_maps(angle, (-0.5, 0.5), 0.95)
+    out = R._merge_open_necks(labels, apart, free, 0.5, cell, 0.5, None, 1.1, raw, 0.2)
+    assert len(np.unique(out[out > 0])) == 2
+    # without the raw evidence the widened maps alone decide (as before)
+    out = R._merge_open_necks(labels, apart, free, 0.5, cell, 0.5, None, 1.1, None, 0.2)
+    assert len(np.unique(out[out > 0])) == 2
+    # a cut longer than the widest doorway under widened evidence stays apart even with sparse raw evidence
+    labels, apart, free, raw = _corridor_maps(angle, (0.5, 0.9), 2.0)
+    out = R._merge_open_necks(labels, apart, free, 0.5, cell, 0.5, None, 1.1, raw, 0.2)
+    assert len(np.unique(out[out > 0])) == 2
+
+
+REAL_STOREY = Path(__file__).resolve().parents[1] / ".." / "shared" / "data" / "scans" / "multiroom_floor_sample2.ply"
+
+
+@pytest.mark.skipif(not REAL_STOREY.exists(), reason="real storey scan not available")
+def test_real_storey_corridor_arms_one_room():
+    """Real storey scan (10 cm spacing, walls 68 degrees off the axes): the corridor's two arms
+    either side of its bend (points read off the inspected plan) are one region; the storey has
+    between 10 and 16 regions (counted on the plan: ~11 rooms and offices, a split corridor)."""
+    from pcrecon.io import read
+
+    c = read(REAL_STOREY)
+    plan = plan_building(c.xyz, None, None)
+    assert len(plan.storeys) == 1
+    sp = plan.splits[0]
+    assert 10 <= sp.count <= 16
+
+    def label(xy):
+        f, ok = sp.grid.index(np.array([xy]))
+        return int(sp.labels.ravel()[f[0]]) if ok[0] else 0
+
+    arm_a, arm_b = label((15.81, 15.35)), label((12.32, 19.42))
+    assert arm_a > 0 and arm_a == arm_b
+    assert label((17.16, 23.55)) not in (0, arm_a)  # the large room beside the corridor stays apart

@@ -249,6 +249,22 @@ def _rooms(plan: BuildingPlan, jobs, results, xyz: np.ndarray | None = None) -> 
     return rooms, notes
 
 
+def _why_not(notes: list) -> str:
+    """The reasons rooms were not modelled, each once with how many rooms it stopped
+    (numbers such as a spacing differ per room: the first room's wording is kept)."""
+    import re
+
+    groups: dict = {}
+    for n in notes:
+        if ": not modelled: " not in n:
+            continue
+        why = n.split(": not modelled: ", 1)[1]
+        groups.setdefault(re.sub(r"[0-9.]+", "#", why), []).append(why)
+    if not groups:
+        return "no room"
+    return "; ".join(f"{len(v)} room(s): {v[0]}" for v in sorted(groups.values(), key=len, reverse=True))
+
+
 def region_outline(split, label: int) -> np.ndarray | None:
     """Plan outline (k, 2), counter-clockwise, of a room's region of the free-space map
     (cell centres, simplified within one cell); None for an empty region."""
@@ -354,8 +370,7 @@ def reconstruct_building(cloud, params: dict | None = None, progress=None, stati
     rooms, notes = _rooms(plan, jobs, results, xyz)
     t_rooms = time.perf_counter() - t
     if not rooms:
-        first = notes[0].split(": not modelled: ", 1)[-1] if notes else "no room"
-        raise ReconstructionError(f"none of the {len(jobs)} room(s) found could be modelled (the first: {first})")
+        raise ReconstructionError(f"none of the {len(jobs)} room(s) found could be modelled: {_why_not(notes)}")
     storeys = _storeys(plan, rooms)
     t = time.perf_counter()
     report(progress, "building: shared walls", 0.92)

@@ -52,6 +52,12 @@ GROW_STEPS = 2
 MIN_LINTEL_BAND = 0.04
 #: cells of a cut next to a region's edge left out of its lintel share (the widened evidence of the walls)
 CUT_MARGIN = 3
+#: a cut keeps two regions apart only when raw evidence above the door heads or at mid height (a
+#: lintel, a closed leaf) lies along at least this share of its length: the widened and closed
+#: evidence reaches into a corridor's bend from its walls and from a sign or a soffit at one end
+LINTEL_COVER = 0.45
+#: bins of that share along the cut, cells (a lintel 10 cm spaced, seen on 5 cm cells, fills every other cell)
+COVER_BIN = 2
 #: cells around a region's box that hold its rim
 RIM_PAD = 2
 #: margin of the plan grid around the seen ceiling, m
@@ -193,6 +199,7 @@ class FreeSpace:
     rim: np.ndarray
     apart: np.ndarray | None
     to_face: np.ndarray
+    evidence: np.ndarray | None = None
 
 
 def free_space(xyz: np.ndarray, storey, bp: dict, cell: float) -> FreeSpace:
@@ -212,11 +219,15 @@ def free_space(xyz: np.ndarray, storey, bp: dict, cell: float) -> FreeSpace:
     lo_b, hi_b = bp["wall_band"]
     wall, dotted = _wall_map(grid, xyz[(z >= floor + lo_b) & (z <= floor + hi_b), :2], cell, bp, both=True)
     mid = wall.copy()
-    lintel = None
+    lintel = evidence = None
     l_lo = floor + bp["door_head"]
     l_hi = min(l_lo + bp["lintel_band"], (min(storey.ceilings) if storey.ceilings else np.inf) - 0.5 * bp["floor_band"])
     if l_hi - l_lo >= MIN_LINTEL_BAND:
-        lintel = _wall_map(grid, xyz[(z >= l_lo) & (z <= l_hi), :2], cell, bp)
+        lintel_xy = xyz[(z >= l_lo) & (z <= l_hi), :2]
+        lintel = _wall_map(grid, lintel_xy, cell, bp)
+        # raw (not widened, not closed) evidence above the door heads and at mid height: what a
+        # doorway's lintel or a closed leaf shows along the whole cut, a corridor's bend only at its ends
+        evidence = (_count(grid, lintel_xy) > 0) | (_count(grid, xyz[(z >= floor + lo_b) & (z <= floor + hi_b), :2]) > 0)
         # mid-height evidence is a wall where the wall goes on above the door
         # heads: furniture (a cabinet, a bookcase) does not, and does not cut the free space
         # (within lintel_reach: the band is thin and seen at grazing incidence, a dotted line)
@@ -229,7 +240,8 @@ def free_space(xyz: np.ndarray, storey, bp: dict, cell: float) -> FreeSpace:
     seen |= _far_gaps(raw_seen, seen, rim, int(np.ceil(bp["far_fill_gap"] / (2 * cell))))
     seen |= _enclosed_holes(seen, rim, cell, bp["max_unseen_hole"])
     # what keeps two regions apart: a lintel, or a wall or closed door leaf at mid height
-    return FreeSpace(grid, seen & ~wall, rim, (lintel | mid if lintel is not None else None), seen & ~dotted)
+    return FreeSpace(grid, seen & ~wall, rim, (lintel | mid if lintel is not None else None), seen & ~dotted,
+                     evidence)
 
 
 def _far_gaps(raw_seen: np.ndarray, seen: np.ndarray, rim: np.ndarray, k: int) -> np.ndarray:
@@ -388,7 +400,8 @@ def _regions(free: np.ndarray, markers: np.ndarray, r: float, cell: float, bp: d
 
 
 def _merge_open_necks(labels: np.ndarray, lintel: np.ndarray, free: np.ndarray, min_share: float, cell: float,
-                      min_passage: float, scanned=None, door: float = np.inf) -> np.ndarray:
+                      min_passage: float, scanned=None, door: float = np.inf, evidence=None,
+                      max_partition: float = 0.2) -> np.ndarray:
     """Neighbour regions merged where the cut between them has no lintel over it.
 
     A doorway's cut lies inside its wall, under the lintel: the wall band above
@@ -403,7 +416,10 @@ def _merge_open_necks(labels: np.ndarray, lintel: np.ndarray, free: np.ndarray, 
     ``scanned`` (label -> holds a station) a region without a station joins one
     with a station only over a cut longer than ``door`` (the widest doorway, m):
     what is seen through a doorway stays a room of its own, a piece of a corridor
-    between two stations joins it.
+    between two stations joins it.  ``evidence`` (raw lintel-band and mid-height cells): a cut
+    no longer than ``door`` with such evidence along less than ``LINTEL_COVER`` of its
+    length (within half of ``max_partition`` of it) has no lintel over it, whatever the widened
+    maps show.
     """
     import cv2
 
@@ -436,9 +452,15 @@ def _merge_open_necks(labels: np.ndarray, lintel: np.ndarray, free: np.ndarray, 
             x = parent[x]
         return x
 
+    strip = int(np.ceil(0.5 * max_partition / cell)) + 1
     for k_ in sorted(pairs):
         h, c_in, c = pairs[k_]
-        if c_in > 0 and h < min_share * c_in and _extent(np.vstack(cut_cells[int(k_)])) * cell >= min_passage:
+        cut = np.vstack(cut_cells[int(k_)])
+        # (a cut longer than a doorway under widened evidence is a wall seen sparsely: the cover
+        # test is for doorway-sized cuts, whose widened evidence may be only the walls' at its ends)
+        open_ = c_in > 0 and (h < min_share * c_in or (evidence is not None and _extent(cut) * cell <= door
+                                                       and _cut_cover(cut, evidence, strip) < LINTEL_COVER))
+        if open_ and _extent(cut) * cell >= min_passage:
             a, b = divmod(int(k_), n_lab)
             ra, rb = find(a), find(b)
             if ra == rb:
@@ -449,6 +471,27 @@ def _merge_open_necks(labels: np.ndarray, lintel: np.ndarray, free: np.ndarray, 
             has[min(ra, rb)] |= has[max(ra, rb)]
     root = np.array([find(x) for x in range(len(parent))])
     return root[labels].astype(np.int32)
+
+
+def _cut_cover(ij: np.ndarray, evidence: np.ndarray, strip: int) -> float:
+    """Share of a cut's length (in ``COVER_BIN`` bins along its main direction, any angle) with
+    ``evidence`` cells within ``strip`` cells of it."""
+    import cv2
+
+    if len(ij) < 2:
+        return 1.0
+    lo = np.maximum(ij.min(axis=0) - strip, 0)
+    hi = np.minimum(ij.max(axis=0) + strip + 1, evidence.shape)
+    mask = np.zeros(tuple(hi - lo), np.uint8)
+    mask[ij[:, 0] - lo[0], ij[:, 1] - lo[1]] = 1
+    near = cv2.dilate(mask, _disk(strip)).astype(bool) & evidence[lo[0]:hi[0], lo[1]:hi[1]]
+    mean = ij.mean(axis=0)
+    _, _, vt = np.linalg.svd((ij - mean).astype(np.float64), full_matrices=False)
+    p = (ij - mean) @ vt[0]
+    q = (np.argwhere(near) + lo - mean) @ vt[0]
+    q = q[(q >= p.min()) & (q <= p.max())]
+    n_bins = int((p.max() - p.min()) // COVER_BIN) + 1
+    return float(len(np.unique(((q - p.min()) // COVER_BIN).astype(np.int64)))) / n_bins
 
 
 def _extent(ij: np.ndarray) -> float:
@@ -568,7 +611,8 @@ def split_rooms(xyz: np.ndarray, storey, bp: dict, cell: float, stations: np.nda
         lintel = lintel & ~cv2.dilate(near_st, _disk(int(round(bp["station_clear"] / cell)))).astype(bool)
         with_station = np.unique(_station_labels(labels, st_cells, cell, bp))
         labels = _merge_open_necks(labels, lintel, free, bp["lintel_share"], cell, bp["min_passage"],
-                                   with_station if st_cells else None, bp["max_door_width"])
+                                   with_station if st_cells else None, bp["max_door_width"], fs.evidence,
+                                   bp["max_partition"])
     n_open = int(labels.max())
     # a room seen only through its doorway (stations known, none inside) has an open
     # rim where it was not seen: a lower share closes it
