@@ -289,3 +289,24 @@ def test_real_storey_corridor_arms_one_room():
     arm_a, arm_b = label((15.81, 15.35)), label((12.32, 19.42))
     assert arm_a > 0 and arm_a == arm_b
     assert label((17.16, 23.55)) not in (0, arm_a)  # the large room beside the corridor stays apart
+
+
+def test_region_of_closed_gaps_only_is_dropped_a_far_seen_room_kept():
+    """A region whose cells hold floor / ceiling points under MIN_SEEN_SHARE of them was never seen
+    (tuning seed 1: strips outside an exterior wall's face and beside a stair flight, 0-3 % seen,
+    made by the gap closing); a room seen far from every station as rings a metre apart (20 % of
+    its cells) is kept."""
+    from pcrecon.building import rooms as R
+
+    n = 120
+    labels = np.zeros((n, n), np.int32)
+    labels[10:60, 10:110] = 1  # a room seen as rings: every fifth row of cells seen
+    labels[70:85, 10:110] = 2  # a strip of closed gaps: one seen cell in a hundred
+    seen = np.zeros((n, n), bool)
+    seen[10:60:5, 10:110] = True
+    seen[70:85, 10:110:100] = True
+    share = [seen[labels == k].mean() for k in (1, 2)]
+    assert share[0] >= 0.2 > R.MIN_SEEN_SHARE > 0.01 >= share[1]
+    out = R._unseen_dropped(labels, seen)
+    assert np.array_equal(out == 1, labels == 1) and not (out == 2).any()
+    assert np.array_equal(R._unseen_dropped(labels, None), labels)

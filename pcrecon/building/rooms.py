@@ -58,6 +58,10 @@ CUT_MARGIN = 3
 LINTEL_COVER = 0.45
 #: bins of that share along the cut, cells (a lintel 10 cm spaced, seen on 5 cm cells, fills every other cell)
 COVER_BIN = 2
+#: share of a room's cells with floor or ceiling points of their own: the rest is closed gaps (rings far
+#: from every station still leave >= 20 %); a region made of closed gaps only (a strip outside an
+#: exterior wall's face, beside a stair flight) was never seen and is no room (those hold <= 3 %)
+MIN_SEEN_SHARE = 0.08
 #: cells around a region's box that hold its rim
 RIM_PAD = 2
 #: margin of the plan grid around the seen ceiling, m
@@ -200,6 +204,7 @@ class FreeSpace:
     apart: np.ndarray | None
     to_face: np.ndarray
     evidence: np.ndarray | None = None
+    raw_seen: np.ndarray | None = None
 
 
 def free_space(xyz: np.ndarray, storey, bp: dict, cell: float) -> FreeSpace:
@@ -241,7 +246,7 @@ def free_space(xyz: np.ndarray, storey, bp: dict, cell: float) -> FreeSpace:
     seen |= _enclosed_holes(seen, rim, cell, bp["max_unseen_hole"])
     # what keeps two regions apart: a lintel, or a wall or closed door leaf at mid height
     return FreeSpace(grid, seen & ~wall, rim, (lintel | mid if lintel is not None else None), seen & ~dotted,
-                     evidence)
+                     evidence, raw_seen.astype(bool))
 
 
 def _far_gaps(raw_seen: np.ndarray, seen: np.ndarray, rim: np.ndarray, k: int) -> np.ndarray:
@@ -549,6 +554,18 @@ def _thin_dropped(labels: np.ndarray, cell: float, min_width: float) -> np.ndarr
     return out
 
 
+def _unseen_dropped(labels: np.ndarray, raw_seen: np.ndarray | None) -> np.ndarray:
+    """Regions with floor or ceiling points in under ``MIN_SEEN_SHARE`` of their cells dropped."""
+    if raw_seen is None or not (labels > 0).any():
+        return labels
+    n = int(labels.max()) + 1
+    cells = np.bincount(labels.ravel(), minlength=n)
+    seen = np.bincount(labels.ravel(), weights=raw_seen.ravel().astype(np.float64), minlength=n)
+    keep = seen >= MIN_SEEN_SHARE * np.maximum(cells, 1)
+    keep[0] = False
+    return np.where(keep[labels], labels, 0).astype(np.int32)
+
+
 def _relabel(labels: np.ndarray, cell: float, min_area: float) -> tuple[np.ndarray, int, int]:
     """Labels 1..k ordered by (lowest x row, lowest y column) of each room; small ones dropped."""
     ids, counts = np.unique(labels[labels > 0], return_counts=True)
@@ -619,11 +636,11 @@ def split_rooms(xyz: np.ndarray, storey, bp: dict, cell: float, stations: np.nda
     scanned = np.unique(_station_labels(labels, st_cells, cell, bp))
     need = np.full(int(labels.max()) + 1, bp["min_enclosure"] if not st_cells else bp["min_enclosure_partial"])
     need[scanned] = bp["min_enclosure"]
-    labels, k, _ = _relabel(_thin_dropped(_enclosed(labels, wall, need), cell, bp["min_room_width"]), cell,
-                            bp["min_room_area"])
+    labels, k, _ = _relabel(_unseen_dropped(_thin_dropped(_enclosed(labels, wall, need), cell, bp["min_room_width"]),
+                                            fs.raw_seen), cell, bp["min_room_area"])
     if k < n_open:
         notes_open = [f"storey {storey.index}: {n_open - k} free region(s) with an open rim (outside, seen "
-                      f"through openings) or nowhere {bp['min_room_width']} m wide left out"]
+                      f"through openings), nowhere {bp['min_room_width']} m wide or barely seen (closed gaps) left out"]
     else:
         notes_open = []
     if k == 0:
