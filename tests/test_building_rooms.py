@@ -310,26 +310,3 @@ def test_region_of_closed_gaps_only_is_dropped_a_far_seen_room_kept():
     out = R._unseen_dropped(labels, seen)
     assert np.array_equal(out == 1, labels == 1) and not (out == 2).any()
     assert np.array_equal(R._unseen_dropped(labels, None), labels)
-
-
-def test_station_rule_needs_some_evidence_along_the_cut():
-    """Stations known, a region with one and a region without stay apart over a doorway-sized cut
-    (what is seen through a doorway is a room of its own) only when something lies above the door
-    heads or at mid height along the cut: tuning seeds 6 and 7 had a corridor and a stair shaft cut
-    where nothing was seen at all (a narrowing, no lintel), kept in two pieces by the station alone."""
-    from pcrecon.building import rooms as R
-
-    cell = 0.05
-    # nothing along the cut: not even the widened maps (the regions meet in open free space)
-    labels, apart, free, raw = _corridor_maps(68.0, (9.0, 9.0), 0.95)
-    apart[:] = False
-    out = R._merge_open_necks(labels, apart, free, 0.5, cell, 0.5, np.array([1]), 1.1, raw, 0.2)
-    assert len(np.unique(out[out > 0])) == 1
-    # a lintel seen along a third of the cut (a doorway seen at grazing incidence): kept apart
-    labels, apart, free, raw = _corridor_maps(68.0, (-0.5, -0.2), 0.95)
-    apart[:] = False
-    out = R._merge_open_necks(labels, apart, free, 0.5, cell, 0.5, np.array([1]), 1.1, raw, 0.2)
-    assert len(np.unique(out[out > 0])) == 2
-    # without stations the same cut is open (share of the widened evidence 0)
-    out = R._merge_open_necks(labels, apart, free, 0.5, cell, 0.5, None, 1.1, raw, 0.2)
-    assert len(np.unique(out[out > 0])) == 1

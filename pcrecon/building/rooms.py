@@ -56,10 +56,6 @@ CUT_MARGIN = 3
 #: lintel, a closed leaf) lies along at least this share of its length: the widened and closed
 #: evidence reaches into a corridor's bend from its walls and from a sign or a soffit at one end
 LINTEL_COVER = 0.45
-#: below this share (no raw evidence at all along the cut) the cut is no doorway even between a region
-#: with a station and one without (tuning: such cuts inside one corridor or stair 0.00, a stair's
-#: doorway to its corridor 0.29)
-NO_LINTEL = 0.1
 #: bins of that share along the cut, cells (a lintel 10 cm spaced, seen on 5 cm cells, fills every other cell)
 COVER_BIN = 2
 #: share of a room's cells with floor or ceiling points of their own: the rest is closed gaps (rings far
@@ -428,8 +424,7 @@ def _merge_open_necks(labels: np.ndarray, lintel: np.ndarray, free: np.ndarray, 
     between two stations joins it.  ``evidence`` (raw lintel-band and mid-height cells): a cut
     no longer than ``door`` with such evidence along less than ``LINTEL_COVER`` of its
     length (within half of ``max_partition`` of it) has no lintel over it, whatever the widened
-    maps show; one with none at all along it (under ``NO_LINTEL``) is no doorway even between
-    a region with a station and one without.
+    maps show.
     """
     import cv2
 
@@ -466,18 +461,16 @@ def _merge_open_necks(labels: np.ndarray, lintel: np.ndarray, free: np.ndarray, 
     for k_ in sorted(pairs):
         h, c_in, c = pairs[k_]
         cut = np.vstack(cut_cells[int(k_)])
-        length = _extent(cut) * cell
         # (a cut longer than a doorway under widened evidence is a wall seen sparsely: the cover
         # test is for doorway-sized cuts, whose widened evidence may be only the walls' at its ends)
-        cover = _cut_cover(cut, evidence, strip) if evidence is not None and length <= door else 1.0
-        if c_in > 0 and (h < min_share * c_in or cover < LINTEL_COVER) and length >= min_passage:
+        open_ = c_in > 0 and (h < min_share * c_in or (evidence is not None and _extent(cut) * cell <= door
+                                                       and _cut_cover(cut, evidence, strip) < LINTEL_COVER))
+        if open_ and _extent(cut) * cell >= min_passage:
             a, b = divmod(int(k_), n_lab)
             ra, rb = find(a), find(b)
             if ra == rb:
                 continue
-            # (a doorway-sized cut with nothing at all above the door heads or at mid height along
-            # it is no doorway, whoever holds a station: a corridor's piece past a narrowing)
-            if scanned is not None and has[ra] != has[rb] and length <= door and cover >= NO_LINTEL:
+            if scanned is not None and has[ra] != has[rb] and _extent(np.vstack(cut_cells[int(k_)])) * cell <= door:
                 continue
             parent[max(ra, rb)] = min(ra, rb)
             has[min(ra, rb)] |= has[max(ra, rb)]
