@@ -293,6 +293,19 @@ def _new_faces(model, F, M, P: np.ndarray, z0: float, z1: float, p: dict, open_e
     return out, drop
 
 
+#: plan parts of a grown solid that touch at a corner only are bridged by a closing of this
+#: radius (metres): far below the survey's tolerance, enough for the union to stay one manifold
+PINCH_CLOSING = 1e-3
+
+
+def pinched_edges(faces: np.ndarray) -> int:
+    """Number of edges of the triangle mesh ``faces`` (t, 3) used by more than two triangles."""
+    f = np.asarray(faces, dtype=np.int64).reshape(-1, 3)
+    e = np.sort(np.concatenate([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]]), axis=1)
+    _, c = np.unique(e, axis=0, return_counts=True)
+    return int((c > 2).sum())
+
+
 def grow_model(m, pieces: list, clip=None, faces: tuple | None = None, openings: tuple | None = None):
     """``m`` (a room's :class:`~pcrecon.model.BuildingModel`) with its interior solid grown.
 
@@ -309,7 +322,8 @@ def grow_model(m, pieces: list, clip=None, faces: tuple | None = None, openings:
     Returns
     -------
     The model with the new solid, and corners, levels and wireframe derived from it
-    again (so the space's body and quantities agree); None when nothing is left.
+    again (so the space's body and quantities agree); None when nothing is left, or when
+    the grown solid is not a closed manifold even after :data:`PINCH_CLOSING`.
     """
     import manifold3d as m3d
     from shapely.geometry import Polygon
@@ -323,18 +337,31 @@ def grow_model(m, pieces: list, clip=None, faces: tuple | None = None, openings:
     faces = m.wall_faces if faces is None else faces
     openings = m.openings if openings is None else openings
     v, f = np.asarray(m.solid.vertices, float), np.asarray(m.solid.faces)
-    parts = [m3d.Manifold(m3d.Mesh64(vert_properties=np.ascontiguousarray(v),
-                                     tri_verts=np.ascontiguousarray(f, dtype=np.uint64)))]
-    for poly, z0, z1 in pieces:
-        for g in getattr(poly, "geoms", [poly]):
-            if g.geom_type == "Polygon" and g.area > 1e-6 and z1 > z0:
-                parts.append(prism(np.asarray(_ccw(Polygon(g.exterior)).exterior.coords)[:-1], z0, z1))
-    solid = m3d.Manifold.batch_boolean(parts, m3d.OpType.Add)
-    if clip is not None:
-        lo = min(float(v[:, 2].min()), *(z0 for _, z0, _ in pieces)) - 1.0
-        hi = max(float(v[:, 2].max()), *(z1 for _, _, z1 in pieces)) + 1.0
-        solid = solid ^ prism(np.asarray(_ccw(clip).exterior.coords)[:-1], lo, hi)
-    sv, sf = weld_mesh(*manifold_to_mesh(solid))
+
+    def grown(pieces, clip):
+        parts = [m3d.Manifold(m3d.Mesh64(vert_properties=np.ascontiguousarray(v),
+                                         tri_verts=np.ascontiguousarray(f, dtype=np.uint64)))]
+        for poly, z0, z1 in pieces:
+            for g in getattr(poly, "geoms", [poly]):
+                if g.geom_type == "Polygon" and g.area > 1e-6 and z1 > z0:
+                    parts.append(prism(np.asarray(_ccw(Polygon(g.exterior)).exterior.coords)[:-1], z0, z1))
+        solid = m3d.Manifold.batch_boolean(parts, m3d.OpType.Add)
+        if clip is not None:
+            lo = min(float(v[:, 2].min()), *(z0 for _, z0, _ in pieces)) - 1.0
+            hi = max(float(v[:, 2].max()), *(z1 for _, _, z1 in pieces)) + 1.0
+            solid = solid ^ prism(np.asarray(_ccw(clip).exterior.coords)[:-1], lo, hi)
+        return weld_mesh(*manifold_to_mesh(solid))
+
+    sv, sf = grown(pieces, clip)
+    if pinched_edges(sf):
+        # plan parts touching at a corner only: welded, the solid has an edge of four faces
+        # (not a closed shell: buildingSMART GEM001).  A closing by a millimetre bridges the pinch.
+        def close(g):
+            return g.buffer(PINCH_CLOSING, join_style=2).buffer(-PINCH_CLOSING, join_style=2)
+
+        sv, sf = grown([(close(p), z0, z1) for p, z0, z1 in pieces], None if clip is None else close(clip))
+        if pinched_edges(sf):
+            return None
     mesh = Mesh(sv, sf)
     if not len(sf) or mesh.volume <= 0:
         return None
