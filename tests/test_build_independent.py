@@ -54,6 +54,26 @@ def test_real_room_scans_have_no_unsupported_wall_face(shared_data, name):
     assert len(face_support(model, cloud.xyz)["unsupported"]) <= 1
 
 
+@pytest.mark.parametrize("name", ["room_scan1.pcd", "room_scan2.pcd"])
+def test_real_room_scans_have_no_unsupported_wall_face_whatever_the_seed(shared_data, name):
+    # with the PCD's viewpoint as the station, a short line kept because clutter hides
+    # it used to cut a 10-15 cm strip across the plan whose far-corner end nobody saw
+    # (seeds 0 and 3 of room_scan2: a slot of 4 unsupported faces); the same faces on
+    # every seed, all supported
+    from pcrecon import io
+
+    cloud = io.read(shared_data / "scans" / name)
+    st = -np.asarray(cloud.offset)[None]
+    counts = []
+    for seed in range(4):
+        model = reconstruct(cloud, {"seed": seed}, stations=st)
+        fs = face_support(model, cloud.xyz, stations=st)
+        assert fs["unsupported"] == [] and fs["hidden"] == [], (seed, fs["cover"], fs["sight"])
+        assert wall_support(model, cloud.xyz)["median"] < 0.02
+        counts.append(fs["faces"])
+    assert len(set(counts)) == 1 and counts[0] <= 7, counts
+
+
 def test_the_sparse_far_wall_of_a_real_scan_is_found_where_the_rays_end(shared_data):
     # room_scan1's end wall is ~8 m from the scanner (pose x ~ 7.35 m, measured by hand
     # on the scan: the plane where the rays through the room's cross-section end); its

@@ -162,7 +162,10 @@ def regularised_image(img: np.ndarray, origin: np.ndarray, grid: float, lines: l
     silhouette ``img`` fills at least ``CELL_INSIDE`` of it; then, where
     ``inside_img`` (what the scan saw at all) is given, a cell it fills joins an
     inside neighbour across an edge that no supported line holds: a supported
-    wall bounds the room, an unsupported gap of the silhouette does not.
+    wall bounds the room, an unsupported gap of the silhouette does not.  A cell
+    nothing was seen in joins when inside cells hold it on two opposite sides across
+    such edges: a slot (a shadow between two seen parts, such as the strip a short
+    line kept as hidden cuts across the grid) whose two faces have no wall points.
     """
     keep = np.asarray(keep, dtype=bool).copy()
     if keep.all():
@@ -207,21 +210,25 @@ def regularised_image(img: np.ndarray, origin: np.ndarray, grid: float, lines: l
             inside[i, j] = occ[j0:j1, i0:i1].mean() >= CELL_INSIDE
             if inside_img is not None:
                 seen[i, j] = inside_img[j0:j1, i0:i1].mean() >= CELL_INSIDE
+    def joins(i: int, j: int, di: int, dj: int) -> bool:
+        # whether cell (i, j) meets an inside neighbour across an edge no supported line holds
+        a, b = i + di, j + dj
+        if not (0 <= a < nI and 0 <= b < nJ and inside[a, b]):
+            return False
+        if di:  # across the column edge between i and a
+            return not held(True, cols[max(i, a)], rows[j], rows[j + 1])
+        return not held(False, rows[max(j, b)], cols[i], cols[i + 1])
+
     grow = True
     while grow and inside_img is not None:
         grow = False
-        for i, j in zip(*np.nonzero(seen & ~inside)):
-            for di, dj in ((-1, 0), (1, 0), (0, -1), (0, 1)):
-                a, b = i + di, j + dj
-                if not (0 <= a < nI and 0 <= b < nJ and inside[a, b]):
-                    continue
-                if di:  # across the column edge between i and a
-                    edge = held(True, cols[max(i, a)], rows[j], rows[j + 1])
-                else:
-                    edge = held(False, rows[max(j, b)], cols[i], cols[i + 1])
-                if not edge:
-                    inside[i, j] = grow = True
-                    break
+        for i, j in zip(*np.nonzero(~inside)):
+            # a seen cell joins an inside neighbour; an unseen one (a shadow) joins when
+            # inside cells on two opposite sides hold it: a slot whose two faces have
+            # no wall points is not a slot
+            if (seen[i, j] and any(joins(i, j, di, dj) for di, dj in ((-1, 0), (1, 0), (0, -1), (0, 1)))) or \
+                    (joins(i, j, -1, 0) and joins(i, j, 1, 0)) or (joins(i, j, 0, -1) and joins(i, j, 0, 1)):
+                inside[i, j] = grow = True
     out = np.zeros_like(img, dtype=bool)
     for i, j in zip(*np.nonzero(inside)):
         out[rows[j]:rows[j + 1], cols[i]:cols[i + 1]] = True
