@@ -210,6 +210,7 @@ def regularised_image(img: np.ndarray, origin: np.ndarray, grid: float, lines: l
             inside[i, j] = occ[j0:j1, i0:i1].mean() >= CELL_INSIDE
             if inside_img is not None:
                 seen[i, j] = inside_img[j0:j1, i0:i1].mean() >= CELL_INSIDE
+
     def joins(i: int, j: int, di: int, dj: int) -> bool:
         # whether cell (i, j) meets an inside neighbour across an edge no supported line holds
         a, b = i + di, j + dj
