@@ -293,8 +293,8 @@ def _new_faces(model, F, M, P: np.ndarray, z0: float, z1: float, p: dict, open_e
     return out, drop
 
 
-#: plan parts of a grown solid that touch at a corner only are bridged by a closing of this
-#: radius (metres): far below the survey's tolerance, enough for the union to stay one manifold
+#: pieces of a grown solid that touch it at a corner only are grown by this much (metres) to
+#: overlap it: far below the survey's tolerance, enough for the union to stay one manifold
 PINCH_CLOSING = 1e-3
 
 
@@ -354,12 +354,15 @@ def grow_model(m, pieces: list, clip=None, faces: tuple | None = None, openings:
 
     sv, sf = grown(pieces, clip)
     if pinched_edges(sf):
-        # plan parts touching at a corner only: welded, the solid has an edge of four faces
-        # (not a closed shell: buildingSMART GEM001).  A closing by a millimetre bridges the pinch.
+        # a piece touching the solid (or a plan part touching another) at a corner only: welded,
+        # the solid has an edge of four faces (not a closed shell: buildingSMART GEM001).  The
+        # pieces grown by a millimetre overlap what they touch, the clip closed by one bridges
+        # its own pinches.
         def close(g):
             return g.buffer(PINCH_CLOSING, join_style=2).buffer(-PINCH_CLOSING, join_style=2)
 
-        sv, sf = grown([(close(p), z0, z1) for p, z0, z1 in pieces], None if clip is None else close(clip))
+        sv, sf = grown([(p.buffer(PINCH_CLOSING, join_style=2), z0, z1) for p, z0, z1 in pieces],
+                       None if clip is None else close(clip))
         if pinched_edges(sf):
             return None
     mesh = Mesh(sv, sf)
