@@ -125,6 +125,29 @@ class EdgeResult:
         return np.array([[s.p0, s.p1] for s in self.segments], float).reshape(-1, 2, 3)
 
 
+# An edge seen from afar (a reveal's outer corner through the window, 3-6 m away) is a
+# single row of voxels spaced more than eps / 2 apart: each has one neighbour on either
+# side, fewer than min_samples, and DBSCAN calls the whole row noise.  Such leftovers are
+# clustered again with SPARSE_MIN_SAMPLES (the point and its two neighbours in the row);
+# line fitting still needs min_points on one line and min_length, so scattered noise stays out.
+# Only boundary points (a face ends in free space): crease leftovers taken too gave one
+# more false segment and no more true ones on the offices (seeds 0-3).
+SPARSE_MIN_SAMPLES = 3
+
+
+def _sparse_lines(xyz: np.ndarray, labels: np.ndarray, eps: float, boundary: np.ndarray) -> np.ndarray:
+    """``labels`` with the boundary points left as noise clustered again at SPARSE_MIN_SAMPLES
+    (new labels after the existing ones)."""
+    labels = np.asarray(labels, np.int64).copy()
+    idx = np.flatnonzero((labels < 0) & boundary)
+    if len(idx) < SPARSE_MIN_SAMPLES:
+        return labels
+    sub = dbscan(xyz[idx], eps, SPARSE_MIN_SAMPLES)
+    ok = sub >= 0
+    labels[idx[ok]] = sub[ok] + (labels.max() + 1 if len(labels) else 0)
+    return labels
+
+
 def _drop_short_oblique(segs: list, axes: np.ndarray, min_length: float, angle: float) -> list:
     """Segments off every dominant direction and shorter than ``2 * min_length`` dropped.
 
@@ -203,6 +226,7 @@ def extract_edges(xyz: np.ndarray, params: EdgeParams = EdgeParams(), *,
     t, c = time.perf_counter(), time.process_time()
     report(progress, "alpha-shape refinement", 0.6)
     lab_c = refine_clusters(pts[cidx], lab_c, params.alpha, params.refine, params.min_samples)
+    lab_c = _sparse_lines(pts[cidx], lab_c, eps, bmask[cidx])
     labels = np.full(len(pts), -1, np.int64)
     labels[cidx] = lab_c
     _lap(tm, "refine", t, c)
