@@ -309,6 +309,194 @@ def _laser_scan(rng, p, n, part, elem, rgb, meshes, st, thin, noise, angular_noi
     return p + rng_err[:, None] * d + lat, part, elem, rgb
 
 
+def _sample_wall(S: _Sampler, length: float, wall_h: float) -> None:
+    """The wall with its windows (recessed glass + reveals) and the ground in front of it."""
+    win_w, win_h, sill, depth = 1.2, 1.4, 0.9, 0.2
+    storey = 3.0
+    windows = []
+    for ks in range(int(wall_h // storey)):
+        nwin = int((length - 1.0) // 2.5)
+        for kw in range(nwin):
+            cu = 0.5 + (length - 1.0) * (kw + 0.5) / nwin
+            z0 = ks * storey + sill
+            if z0 + win_h < wall_h - 0.3:
+                windows.append((cu - win_w / 2, cu + win_w / 2, z0, z0 + win_h))
+    win = np.array(windows) if windows else np.zeros((0, 4))
+
+    def not_window(p):
+        inside = np.zeros(len(p), bool)
+        for a0, a1, z0, z1 in win:
+            inside |= (p[:, 0] > a0) & (p[:, 0] < a1) & (p[:, 2] > z0) & (p[:, 2] < z1)
+        return ~inside
+
+    S.rect([0, 0, 0], [length, 0, 0], [0, 0, wall_h], PART_ID["wall"], rgb=(0.78, 0.72, 0.62),
+           keep=not_window, toward=[0, 1, 0])
+    for a0, a1, z0, z1 in win:
+        S.rect([a0, -depth, z0], [a1 - a0, 0, 0], [0, 0, z1 - z0], PART_ID["window"],
+               rgb=(0.3, 0.35, 0.4), factor=0.3, toward=[0, 1, 0])
+        S.rect([a0, 0, z0], [a1 - a0, 0, 0], [0, -depth, 0], PART_ID["window"], rgb=(0.7, 0.7, 0.7),
+               toward=[0, 0, 1])
+        S.rect([a0, -depth, z1], [a1 - a0, 0, 0], [0, depth, 0], PART_ID["window"], rgb=(0.7, 0.7, 0.7),
+               toward=[0, 0, -1])
+        S.rect([a0, -depth, z0], [0, depth, 0], [0, 0, z1 - z0], PART_ID["window"], rgb=(0.7, 0.7, 0.7),
+               toward=[1, 0, 0])
+        S.rect([a1, 0, z0], [0, -depth, 0], [0, 0, z1 - z0], PART_ID["window"], rgb=(0.7, 0.7, 0.7),
+               toward=[-1, 0, 0])
+
+    # ---- ground (gently uneven) in front of the facade
+    S.rect([-0.5, 0, 0], [length + 1.0, 0, 0], [0, 4.5, 0], PART_ID["ground"], rgb=(0.35, 0.32, 0.28),
+           factor=0.5, toward=[0, 0, 1])
+
+
+def _sample_tubes(S: _Sampler, us: np.ndarray, decks: np.ndarray, d_in: float, d_out: float,
+                  top: float) -> list[TubeGT]:
+    """Standards, ledgers, guard rails, transoms and braces, in the order of their element ids."""
+    bays, lifts = len(us) - 1, len(decks)
+    rows = {"inner": d_in, "outer": d_out}
+    tubes: list[TubeGT] = []
+
+    def tube(a, c, role, row):
+        tubes.append(TubeGT(np.array(a, float), np.array(c, float), TUBE_RADIUS, role, row))
+        S.cylinder(a, c, TUBE_RADIUS, PART_ID[role if role != "guardrail" else "ledger"], len(tubes) - 1)
+
+    for row, v in rows.items():
+        for u in us:
+            tube([u, v, 0.05], [u, v, top], "standard", row)
+    for z in decks:
+        for k in range(bays):
+            tube([us[k], d_in, z], [us[k + 1], d_in, z], "ledger", "inner")
+            for dz in (0.0, 0.5, 1.0):
+                tube([us[k], d_out, z + dz], [us[k + 1], d_out, z + dz], "ledger", "outer")
+        for u in us:
+            tube([u, d_in, z - 0.06], [u, d_out, z - 0.06], "transom", "between")
+    # a low ledger above the base jacks
+    for row, v in rows.items():
+        for k in range(bays):
+            tube([us[k], v, 0.3], [us[k + 1], v, 0.3], "ledger", row)
+    # diagonal braces in the outer plane, just outside the standards
+    brace_bays = sorted({0, bays - 1} | set(range(0, bays, 3)))
+    vb = d_out + 0.065
+    for k in brace_bays:
+        zs = np.concatenate([[0.3], decks])
+        for j in range(lifts):
+            lo, hi = zs[j], zs[j + 1]
+            a, c = ([us[k], vb, lo], [us[k + 1], vb, hi]) if (j + k) % 2 == 0 else \
+                ([us[k + 1], vb, lo], [us[k], vb, hi])
+            tube(a, c, "brace", "outer")
+    return tubes
+
+
+def _sample_decks(S: _Sampler, us: np.ndarray, decks: np.ndarray, d_in: float, d_out: float,
+                  n_tubes: int) -> list[ToeboardGT]:
+    """Planks (deck top 7 cm above the ledger axis) and toeboards (element ids after the tubes)."""
+    t_board, h_board = 0.03, 0.15
+    boards: list[ToeboardGT] = []
+    for z in decks:
+        ztop = z + 0.07
+        for k in range(len(us) - 1):
+            a0, a1 = us[k] + 0.04, us[k + 1] - 0.04
+            # planks: 4 cm thick, top and edges visible (underside thinned by visibility)
+            S.box([(a0 + a1) / 2, (d_in + d_out) / 2, ztop - 0.02], np.eye(3),
+                  [a1 - a0, d_out - d_in - 0.06, 0.04], PART_ID["plank"], rgb=(0.55, 0.42, 0.25))
+            for row, v in (("outer", d_out - 0.045), ("inner", d_in + 0.045)):
+                if row == "inner" and d_in < 0.45:
+                    continue  # inner toeboard only where the gap to the wall is wide
+                c = np.array([(a0 + a1) / 2, v, ztop + h_board / 2])
+                ax = np.array([[1.0, 0, 0], [0, 0, 1.0], [0, 1.0, 0]])
+                size = np.array([a1 - a0, h_board, t_board])
+                boards.append(ToeboardGT(c, ax, size, row))
+                S.box(c, ax, size, PART_ID["toeboard"], n_tubes + len(boards) - 1,
+                      rgb=(0.85, 0.6, 0.15))
+    return boards
+
+
+def _sample_ladder(S: _Sampler, us: np.ndarray, decks: np.ndarray, d_in: float, d_out: float) -> None:
+    """A ladder in the last bay from the ground to the first deck (rails + rungs), not a target."""
+    vl = (d_in + d_out) / 2
+    ua, ub = us[-1] - 0.3, us[-1] - 0.3 - 1.2
+    za, zb = 0.0, decks[0] + 0.07
+    d = np.array([ub - ua, 0, zb - za])
+    L = np.linalg.norm(d)
+    d /= L
+    for dv in (-0.2, 0.2):
+        c = np.array([(ua + ub) / 2, vl + dv, (za + zb) / 2])
+        ax = np.array([d, [0, 1.0, 0], np.cross(d, [0, 1.0, 0])])
+        S.box(c, ax, [L, 0.025, 0.065], PART_ID["ladder"], rgb=(0.8, 0.8, 0.82))
+    for t in np.arange(0.25, L - 0.1, 0.28):
+        p = np.array([ua, vl, za]) + t * d
+        S.cylinder(p - [0, 0.2, 0], p + [0, 0.2, 0], 0.015, PART_ID["ladder"])
+
+
+def _sample_clutter(S: _Sampler, rng: np.random.Generator, length: float, density: float) -> None:
+    """A few boxes and irregular heaps on the ground away from the scaffold."""
+    for _ in range(int(rng.integers(2, 5))):
+        c = np.array([rng.uniform(0, length), rng.uniform(2.2, 4.0), 0])
+        sz = rng.uniform([0.3, 0.3, 0.2], [1.2, 0.8, 1.0])
+        c[2] = sz[2] / 2
+        ang = rng.uniform(0, np.pi)
+        ax = np.array([[np.cos(ang), np.sin(ang), 0], [-np.sin(ang), np.cos(ang), 0], [0, 0, 1]])
+        S.box(c, ax, sz, PART_ID["clutter"], rgb=(0.3, 0.5, 0.3), faces=range(5))  # no bottom face
+    for _ in range(int(rng.integers(1, 4))):
+        c = np.array([rng.uniform(0, length), rng.uniform(2.0, 4.2), 0.3])
+        m = int(density * rng.uniform(0.5, 1.5))
+        p = c + rng.normal(0, [0.35, 0.3, 0.25], (m, 3))
+        p[:, 2] = np.abs(p[:, 2])
+        n = rng.normal(size=(m, 3))
+        n /= np.linalg.norm(n, axis=1, keepdims=True)
+        S._add(p, n, PART_ID["clutter"], -1, (0.2, 0.45, 0.15))
+
+
+def _add_outliers(rng, p, part, elem, rgb, length: float, wall_h: float):
+    """A few gross outliers (mismatched pixels, dust), one per 500 points."""
+    m_out = max(1, len(p) // 500)
+    out = np.column_stack([rng.uniform(-0.5, length + 0.5, m_out), rng.uniform(-1, 4.5, m_out),
+                           rng.uniform(0, wall_h, m_out)])
+    p = np.vstack([p, out])
+    part = np.concatenate([part, np.full(m_out, PART_ID["clutter"], np.uint8)])
+    elem = np.concatenate([elem, np.full(m_out, -1, np.int32)])
+    rgb = np.vstack([rgb, rng.random((m_out, 3)).astype(np.float32)])
+    return p, part, elem, rgb
+
+
+def _place_scene(rng, p, part, elem, rgb, tubes, boards, st_local, yaw: float, origin, *,
+                 seed, rows, noise, params) -> ScaffoldScene:
+    """Shuffle the points (files are not ordered by element) and place the facade frame in the world."""
+    cu, su = np.cos(yaw), np.sin(yaw)
+    R = np.array([[cu, -su, 0], [su, cu, 0], [0, 0, 1.0]])  # columns: u, v, z in world
+    o = np.asarray(origin, float)
+
+    def world(q):
+        return np.asarray(q) @ R.T + o
+
+    order = rng.permutation(len(p))  # files are not ordered by element
+    p, part, elem, rgb = p[order], part[order], elem[order], rgb[order]
+    cls = np.array([PARTS[k][1] for k in range(len(PARTS))], np.uint8)[part]
+    cloud = PointCloud.from_global(
+        world(p),
+        {"rgb": rgb, "gt_class": cls, "gt_part": part, "gt_element": elem},
+        source=f"synthetic scaffold seed={seed}",
+    )
+    off = cloud.offset
+
+    def loc(q):
+        return world(q) - off
+
+    tubes_w = tuple(TubeGT(loc(t.start), loc(t.end), t.radius, t.role, t.row) for t in tubes)
+    boards_w = tuple(ToeboardGT(loc(t.centre), t.axes @ R.T, t.size, t.row) for t in boards)
+    return ScaffoldScene(
+        cloud=cloud,
+        tubes=tubes_w,
+        toeboards=boards_w,
+        wall_origin=loc([0, 0, 0]),
+        wall_u=R[:, 0].copy(),
+        wall_normal=R[:, 1].copy(),
+        rows=rows,
+        noise=tuple(noise),
+        params=params,
+        stations=loc(st_local) if len(st_local) else np.zeros((0, 3)),
+    )
+
+
 def make_scaffold_scene(
     seed: int = 0,
     bays: int = 3,
@@ -386,7 +574,6 @@ def make_scaffold_scene(
         raise InvalidParameter(f"rows must satisfy 0.1 < inner < outer - 0.3, got {d_in}, {d_out}")
     yaw = float(rng.uniform(0, 2 * np.pi) if yaw is None else yaw)
     h = float(lift_height)
-    r = TUBE_RADIUS
     margin = 0.8
     u0 = margin
     length = 2 * margin + bays * b
@@ -397,132 +584,15 @@ def make_scaffold_scene(
         len(np.asarray(stations).reshape(-1, 3)) if stations is not None else n_stations or 0)
     # a laser scene samples surfaces densely, then thins by range and incidence per station
     S = _Sampler(rng, density if acquisition == "photogrammetry" else density * _OVERSAMPLE * max(n_st, 3))
-    tubes: list[TubeGT] = []
-    boards: list[ToeboardGT] = []
-
-    # ---- wall with windows (recessed glass + reveals)
-    win_w, win_h, sill, depth = 1.2, 1.4, 0.9, 0.2
-    storey = 3.0
-    windows = []
-    for ks in range(int(wall_h // storey)):
-        nwin = int((length - 1.0) // 2.5)
-        for kw in range(nwin):
-            cu = 0.5 + (length - 1.0) * (kw + 0.5) / nwin
-            z0 = ks * storey + sill
-            if z0 + win_h < wall_h - 0.3:
-                windows.append((cu - win_w / 2, cu + win_w / 2, z0, z0 + win_h))
-    win = np.array(windows) if windows else np.zeros((0, 4))
-
-    def not_window(p):
-        inside = np.zeros(len(p), bool)
-        for a0, a1, z0, z1 in win:
-            inside |= (p[:, 0] > a0) & (p[:, 0] < a1) & (p[:, 2] > z0) & (p[:, 2] < z1)
-        return ~inside
-
-    S.rect([0, 0, 0], [length, 0, 0], [0, 0, wall_h], PART_ID["wall"], rgb=(0.78, 0.72, 0.62),
-           keep=not_window, toward=[0, 1, 0])
-    for a0, a1, z0, z1 in win:
-        S.rect([a0, -depth, z0], [a1 - a0, 0, 0], [0, 0, z1 - z0], PART_ID["window"],
-               rgb=(0.3, 0.35, 0.4), factor=0.3, toward=[0, 1, 0])
-        S.rect([a0, 0, z0], [a1 - a0, 0, 0], [0, -depth, 0], PART_ID["window"], rgb=(0.7, 0.7, 0.7),
-               toward=[0, 0, 1])
-        S.rect([a0, -depth, z1], [a1 - a0, 0, 0], [0, depth, 0], PART_ID["window"], rgb=(0.7, 0.7, 0.7),
-               toward=[0, 0, -1])
-        S.rect([a0, -depth, z0], [0, depth, 0], [0, 0, z1 - z0], PART_ID["window"], rgb=(0.7, 0.7, 0.7),
-               toward=[1, 0, 0])
-        S.rect([a1, 0, z0], [0, -depth, 0], [0, 0, z1 - z0], PART_ID["window"], rgb=(0.7, 0.7, 0.7),
-               toward=[-1, 0, 0])
-
-    # ---- ground (gently uneven) in front of the facade
-    S.rect([-0.5, 0, 0], [length + 1.0, 0, 0], [0, 4.5, 0], PART_ID["ground"], rgb=(0.35, 0.32, 0.28),
-           factor=0.5, toward=[0, 0, 1])
-
-    # ---- scaffold
-    rows = {"inner": d_in, "outer": d_out}
+    _sample_wall(S, length, wall_h)
     us = u0 + b * np.arange(bays + 1)
     decks = h * np.arange(1, lifts + 1)
-
-    def tube(a, c, role, row):
-        tubes.append(TubeGT(np.array(a, float), np.array(c, float), r, role, row))
-        S.cylinder(a, c, r, PART_ID[role if role != "guardrail" else "ledger"], len(tubes) - 1)
-
-    for row, v in rows.items():
-        for u in us:
-            tube([u, v, 0.05], [u, v, top], "standard", row)
-    for z in decks:
-        for k in range(bays):
-            tube([us[k], d_in, z], [us[k + 1], d_in, z], "ledger", "inner")
-            for dz in (0.0, 0.5, 1.0):
-                tube([us[k], d_out, z + dz], [us[k + 1], d_out, z + dz], "ledger", "outer")
-        for u in us:
-            tube([u, d_in, z - 0.06], [u, d_out, z - 0.06], "transom", "between")
-    # a low ledger above the base jacks
-    for row, v in rows.items():
-        for k in range(bays):
-            tube([us[k], v, 0.3], [us[k + 1], v, 0.3], "ledger", row)
-    # diagonal braces in the outer plane, just outside the standards
-    brace_bays = sorted({0, bays - 1} | set(range(0, bays, 3)))
-    vb = d_out + 0.065
-    for k in brace_bays:
-        zs = np.concatenate([[0.3], decks])
-        for j in range(lifts):
-            lo, hi = zs[j], zs[j + 1]
-            a, c = ([us[k], vb, lo], [us[k + 1], vb, hi]) if (j + k) % 2 == 0 else \
-                ([us[k + 1], vb, lo], [us[k], vb, hi])
-            tube(a, c, "brace", "outer")
-
-    # planks (deck top 7 cm above the ledger axis) and toeboards
-    t_board, h_board = 0.03, 0.15
-    for z in decks:
-        ztop = z + 0.07
-        for k in range(bays):
-            a0, a1 = us[k] + 0.04, us[k + 1] - 0.04
-            # planks: 4 cm thick, top and edges visible (underside thinned by visibility)
-            S.box([(a0 + a1) / 2, (d_in + d_out) / 2, ztop - 0.02], np.eye(3),
-                  [a1 - a0, d_out - d_in - 0.06, 0.04], PART_ID["plank"], rgb=(0.55, 0.42, 0.25))
-            for row, v in (("outer", d_out - 0.045), ("inner", d_in + 0.045)):
-                if row == "inner" and d_in < 0.45:
-                    continue  # inner toeboard only where the gap to the wall is wide
-                c = np.array([(a0 + a1) / 2, v, ztop + h_board / 2])
-                ax = np.array([[1.0, 0, 0], [0, 0, 1.0], [0, 1.0, 0]])
-                size = np.array([a1 - a0, h_board, t_board])
-                boards.append(ToeboardGT(c, ax, size, row))
-                S.box(c, ax, size, PART_ID["toeboard"], len(tubes) + len(boards) - 1,
-                      rgb=(0.85, 0.6, 0.15))
-
-    # ladder in the last bay from the ground to the first deck (rails + rungs), not a target
+    tubes = _sample_tubes(S, us, decks, d_in, d_out, top)
+    boards = _sample_decks(S, us, decks, d_in, d_out, len(tubes))
     if ladder:
-        vl = (d_in + d_out) / 2
-        ua, ub = us[-1] - 0.3, us[-1] - 0.3 - 1.2
-        za, zb = 0.0, decks[0] + 0.07
-        d = np.array([ub - ua, 0, zb - za])
-        L = np.linalg.norm(d)
-        d /= L
-        for dv in (-0.2, 0.2):
-            c = np.array([(ua + ub) / 2, vl + dv, (za + zb) / 2])
-            ax = np.array([d, [0, 1.0, 0], np.cross(d, [0, 1.0, 0])])
-            S.box(c, ax, [L, 0.025, 0.065], PART_ID["ladder"], rgb=(0.8, 0.8, 0.82))
-        for t in np.arange(0.25, L - 0.1, 0.28):
-            p = np.array([ua, vl, za]) + t * d
-            S.cylinder(p - [0, 0.2, 0], p + [0, 0.2, 0], 0.015, PART_ID["ladder"])
-
-    # clutter: a few boxes and irregular heaps on the ground away from the scaffold
+        _sample_ladder(S, us, decks, d_in, d_out)
     if clutter:
-        for _ in range(int(rng.integers(2, 5))):
-            c = np.array([rng.uniform(0, length), rng.uniform(2.2, 4.0), 0])
-            sz = rng.uniform([0.3, 0.3, 0.2], [1.2, 0.8, 1.0])
-            c[2] = sz[2] / 2
-            ang = rng.uniform(0, np.pi)
-            ax = np.array([[np.cos(ang), np.sin(ang), 0], [-np.sin(ang), np.cos(ang), 0], [0, 0, 1]])
-            S.box(c, ax, sz, PART_ID["clutter"], rgb=(0.3, 0.5, 0.3), faces=range(5))  # no bottom face
-        for _ in range(int(rng.integers(1, 4))):
-            c = np.array([rng.uniform(0, length), rng.uniform(2.0, 4.2), 0.3])
-            m = int(density * rng.uniform(0.5, 1.5))
-            p = c + rng.normal(0, [0.35, 0.3, 0.25], (m, 3))
-            p[:, 2] = np.abs(p[:, 2])
-            n = rng.normal(size=(m, 3))
-            n /= np.linalg.norm(n, axis=1, keepdims=True)
-            S._add(p, n, PART_ID["clutter"], -1, (0.2, 0.45, 0.15))
+        _sample_clutter(S, rng, length, density)
 
     p, n, part, elem, rgb = S.arrays()
     if acquisition == "photogrammetry":
@@ -533,51 +603,11 @@ def make_scaffold_scene(
         st_local = _stations(rng, stations, n_st or None, station_distance, length)
         p, part, elem, rgb = _laser_scan(rng, p, n, part, elem, rgb, S.meshes, st_local,
                                          density / S.density, noise, angular_noise, mixed_pixels)
-    # a few gross outliers (mismatched pixels, dust)
-    m_out = max(1, len(p) // 500)
-    out = np.column_stack([rng.uniform(-0.5, length + 0.5, m_out), rng.uniform(-1, 4.5, m_out),
-                           rng.uniform(0, wall_h, m_out)])
-    p = np.vstack([p, out])
-    part = np.concatenate([part, np.full(m_out, PART_ID["clutter"], np.uint8)])
-    elem = np.concatenate([elem, np.full(m_out, -1, np.int32)])
-    rgb = np.vstack([rgb, rng.random((m_out, 3)).astype(np.float32)])
-
-    # ---- place the facade frame in the world
-    cu, su = np.cos(yaw), np.sin(yaw)
-    R = np.array([[cu, -su, 0], [su, cu, 0], [0, 0, 1.0]])  # columns: u, v, z in world
-    o = np.asarray(origin, float)
-
-    def world(q):
-        return np.asarray(q) @ R.T + o
-
-    order = rng.permutation(len(p))  # files are not ordered by element
-    p, part, elem, rgb = p[order], part[order], elem[order], rgb[order]
-    cls = np.array([PARTS[k][1] for k in range(len(PARTS))], np.uint8)[part]
-    cloud = PointCloud.from_global(
-        world(p),
-        {"rgb": rgb, "gt_class": cls, "gt_part": part, "gt_element": elem},
-        source=f"synthetic scaffold seed={seed}",
-    )
-    off = cloud.offset
-
-    def loc(q):
-        return world(q) - off
-
-    tubes_w = tuple(TubeGT(loc(t.start), loc(t.end), t.radius, t.role, t.row) for t in tubes)
-    boards_w = tuple(ToeboardGT(loc(t.centre), t.axes @ R.T, t.size, t.row) for t in boards)
-    return ScaffoldScene(
-        cloud=cloud,
-        tubes=tubes_w,
-        toeboards=boards_w,
-        wall_origin=loc([0, 0, 0]),
-        wall_u=R[:, 0].copy(),
-        wall_normal=R[:, 1].copy(),
-        rows=(d_in, d_out),
-        noise=tuple(noise),
-        params=dict(seed=seed, bays=bays, lifts=lifts, bay_length=b, lift_height=h,
-                    density=density, yaw=yaw, acquisition=acquisition),
-        stations=loc(st_local) if len(st_local) else np.zeros((0, 3)),
-    )
+    p, part, elem, rgb = _add_outliers(rng, p, part, elem, rgb, length, wall_h)
+    return _place_scene(rng, p, part, elem, rgb, tubes, boards, st_local, yaw, origin, seed=seed,
+                        rows=(d_in, d_out), noise=noise,
+                        params=dict(seed=seed, bays=bays, lifts=lifts, bay_length=b, lift_height=h,
+                                    density=density, yaw=yaw, acquisition=acquisition))
 
 
 #: seeds of the laser scenes the scaffold methods were tuned on; the held-out ones
