@@ -570,12 +570,7 @@ def ifc_building_truth(path: str | os.PathLike, stations: np.ndarray | None = No
     cloud's offset (None: the one :func:`scan_ifc_building` gives, which needs the
     model's full tessellation; pass zeros for a model in small coordinates to skip it).
     """
-    import ifcopenshell.util.element as ue
-    from shapely.geometry import MultiPoint, Point
-
-    from pcrecon.building.model import OUTSIDE
-    from pcrecon.synth.building import (BuildingTruth, TruthOpening, TruthRoom, TruthSlab, TruthStorey,
-                                        TruthWall)
+    from pcrecon.synth.building import BuildingTruth
 
     p = Path(path)
     f = _open(p)
@@ -591,7 +586,27 @@ def ifc_building_truth(path: str | os.PathLike, stations: np.ndarray | None = No
         off = np.asarray(offset, dtype=np.float64).reshape(3)
         trans = off.copy()
     spaces = _ifc_spaces(f)
-    # storeys
+    sts, s_index = _storey_elevations(f)
+    # rooms (ordered by storey, then name)
+    spaces.sort(key=lambda sp: (s_index.get(sp.storey_guid, -1), sp.name))
+    st_guids = _station_spaces(spaces, stations) if st_guids is None else st_guids
+    st_local = stations - off
+    rooms = _truth_rooms(spaces, s_index, st_guids, st_local, off)
+    room_of_guid = {sp.guid: rid for rid, sp in enumerate(spaces)}
+    storeys = _truth_storeys(sts, rooms, off)
+    fps = [(r, _poly_of(r.footprint)) for r in rooms]
+    walls, wall_of = _truth_walls(f, off, fps, storeys)
+    openings = _truth_openings(f, off, fps, walls, wall_of)
+    slabs = _truth_slabs(f, off, s_index)
+    return BuildingTruth(tuple(storeys), tuple(rooms), tuple(walls), tuple(openings), tuple(slabs), (),
+                         st_local, np.array([room_of_guid.get(g, -1) for g in st_guids], np.int64),
+                         off.copy(), 0.0, np.asarray(trans, float).copy(), f"ifc:{p.name}",
+                         {"schema": f.schema, "spaces": len(spaces)})
+
+
+def _storey_elevations(f) -> tuple[list, dict]:
+    """``[(elevation, IfcBuildingStorey)]`` by elevation (``Elevation``, else its placement) and
+    the index of each storey's GlobalId in that list."""
     sts = []
     for s in f.by_type("IfcBuildingStorey"):
         e = s.Elevation
@@ -601,15 +616,24 @@ def ifc_building_truth(path: str | os.PathLike, stations: np.ndarray | None = No
             e = float(up.get_local_placement(s.ObjectPlacement)[2, 3])
         sts.append((float(e or 0.0), s))
     sts.sort(key=lambda x: x[0])
-    s_index = {s.GlobalId: i for i, (_, s) in enumerate(sts)}
-    # rooms (ordered by storey, then name)
-    spaces.sort(key=lambda sp: (s_index.get(sp.storey_guid, -1), sp.name))
-    if st_guids is None:
-        st_guids = []
-        for q in stations:
-            hit = [sp.guid for sp in spaces if sp.floor <= q[2] <= sp.top and sp.footprint.contains(Point(q[:2]))]
-            st_guids.append(hit[0] if hit else "")
-    st_local = stations - off
+    return sts, {s.GlobalId: i for i, (_, s) in enumerate(sts)}
+
+
+def _station_spaces(spaces, stations) -> list:
+    """The GlobalId of the first space holding each station ("" for none)."""
+    from shapely.geometry import Point
+
+    st_guids = []
+    for q in stations:
+        hit = [sp.guid for sp in spaces if sp.floor <= q[2] <= sp.top and sp.footprint.contains(Point(q[:2]))]
+        st_guids.append(hit[0] if hit else "")
+    return st_guids
+
+
+def _truth_rooms(spaces, s_index, st_guids, st_local, off) -> list:
+    """One room per space (local frame), with the stations standing in it."""
+    from pcrecon.synth.building import TruthRoom
+
     rooms = []
     for rid, sp in enumerate(spaces):
         fp = _outline(sp.footprint) - off[:2]
@@ -618,7 +642,14 @@ def ifc_building_truth(path: str | os.PathLike, stations: np.ndarray | None = No
                                "stair" if "stair" in (sp.long_name + sp.name).lower() else "room", fp,
                                sp.floor - off[2], sp.top - off[2], ((fp, sp.top - off[2]),),
                                st_local[sel] if len(st_local) else np.zeros((0, 3)), bool(sel.any())))
-    room_of_guid = {sp.guid: rid for rid, sp in enumerate(spaces)}
+    return rooms
+
+
+def _truth_storeys(sts, rooms, off) -> list:
+    """Storeys: ``height`` to the next one (top: to its highest room ceiling), ``ceiling`` the
+    highest ceiling of its rooms."""
+    from pcrecon.synth.building import TruthStorey
+
     storeys = []
     for i, (e, s) in enumerate(sts):
         rs = [r for r in rooms if r.storey == i]
@@ -626,28 +657,38 @@ def ifc_building_truth(path: str | os.PathLike, stations: np.ndarray | None = No
         h = (sts[i + 1][0] - e) if i + 1 < len(sts) else top - (e - off[2])
         storeys.append(TruthStorey(i, str(s.Name or f"{i:02d}"), e - off[2], float(h), float(top),
                                    tuple(r.id for r in rs)))
-    fps = [(r, _poly_of(r.footprint)) for r in rooms]
+    return storeys
 
-    def room_at(xy, z):
-        for r, g in fps:
-            if r.floor - 0.05 <= z <= r.ceiling + 0.05 and g.contains(Point(xy)):
-                return r.id
-        return OUTSIDE
 
-    def storey_at(z):
-        """The storey a wall belongs to: the highest whose elevation is below its mid-height
-        (a wall's container can be the storey below when it stands on a ceiling void)."""
-        k = 0
-        for i, s_ in enumerate(storeys):
-            if s_.elevation <= z:
-                k = i
-        return k
+def _room_at(fps, xy, z) -> int:
+    """The first room (of ``fps``, ``[(room, footprint polygon)]``) holding the point, else OUTSIDE."""
+    from shapely.geometry import Point
 
-    def storey_of(el):
-        st = ue.get_container(el)
-        return s_index.get(st.GlobalId, 0) if st is not None else 0
+    from pcrecon.building.model import OUTSIDE
 
-    # walls
+    for r, g in fps:
+        if r.floor - 0.05 <= z <= r.ceiling + 0.05 and g.contains(Point(xy)):
+            return r.id
+    return OUTSIDE
+
+
+def _storey_at(storeys, z) -> int:
+    """The storey a wall belongs to: the highest whose elevation is below its mid-height
+    (a wall's container can be the storey below when it stands on a ceiling void)."""
+    k = 0
+    for i, s_ in enumerate(storeys):
+        if s_.elevation <= z:
+            k = i
+    return k
+
+
+def _truth_walls(f, off, fps, storeys) -> tuple[list, dict]:
+    """One wall per IfcWall with a body (plan minimum rotated rectangle: axis along the long side,
+    thickness the short side), its rooms probed beyond each face; and wall index by entity id."""
+    from shapely.geometry import MultiPoint
+
+    from pcrecon.synth.building import TruthWall
+
     wall_els = [w for w in f.by_type("IfcWall")]
     wshapes = _shapes(f, wall_els, openings=False)
     walls, wall_of = [], {}
@@ -671,11 +712,19 @@ def ifc_building_truth(path: str | os.PathLike, stations: np.ndarray | None = No
         mid = axis.mean(axis=0)
         zb, zt = float(v[:, 2].min()), float(v[:, 2].max())
         zp = min(zb + 1.0, 0.5 * (zb + zt))
-        rl = room_at(mid + nl * (th / 2 + probe), zp)
-        rr = room_at(mid - nl * (th / 2 + probe), zp)
+        rl = _room_at(fps, mid + nl * (th / 2 + probe), zp)
+        rr = _room_at(fps, mid - nl * (th / 2 + probe), zp)
         wall_of[w.id()] = len(walls)
-        walls.append(TruthWall(len(walls), storey_at(0.5 * (zb + zt)), axis, th, zb, zt, (rl, rr)))
-    # openings
+        walls.append(TruthWall(len(walls), _storey_at(storeys, 0.5 * (zb + zt)), axis, th, zb, zt, (rl, rr)))
+    return walls, wall_of
+
+
+def _truth_openings(f, off, fps, walls, wall_of) -> list:
+    """Per IfcDoor / IfcWindow in a truth wall, from the opening element it fills (else its own
+    body): extent along the wall clipped to it, rooms probed on both sides; all open."""
+    from pcrecon.synth.building import TruthOpening
+
+    probe = IFC_TRUTH["probe"][0]
     openings = []
     fills = [e for e in list(f.by_type("IfcDoor")) + list(f.by_type("IfcWindow"))]
     op_els = {}
@@ -706,14 +755,25 @@ def ifc_building_truth(path: str | os.PathLike, stations: np.ndarray | None = No
         zb, zt = max(zb, w.bottom), min(zt, w.top)
         c = w.axis[0] + d * 0.5 * (u0 + u1)
         zp = zb + min(1.0, 0.5 * (zt - zb))
-        ra = room_at(c + nl * (w.thickness / 2 + probe), zp)
-        rb = room_at(c - nl * (w.thickness / 2 + probe), zp)
+        ra = _room_at(fps, c + nl * (w.thickness / 2 + probe), zp)
+        rb = _room_at(fps, c - nl * (w.thickness / 2 + probe), zp)
         kind = "door" if e.is_a("IfcDoor") else "window"
         openings.append(TruthOpening(len(openings), kind, False, w.id, w.storey, (ra, rb), c, u1 - u0, zt - zb, zb,
                                      w.thickness))
-    # slabs: horizontal IfcSlabs of a storey whose z ranges touch (a structural slab and its
-    # finish layers) become one slab: union footprint (largest polygon), z range of all
+    return openings
+
+
+def _truth_slabs(f, off, s_index) -> list:
+    """Horizontal IfcSlabs of a storey whose z ranges touch (a structural slab and its finish
+    layers) become one slab: union footprint, one slab per separate polygon, z range of all."""
+    import ifcopenshell.util.element as ue
     from shapely.ops import unary_union
+
+    from pcrecon.synth.building import TruthSlab
+
+    def storey_of(el):
+        st = ue.get_container(el)
+        return s_index.get(st.GlobalId, 0) if st is not None else 0
 
     pieces = []
     sl_els = list(f.by_type("IfcSlab"))
@@ -748,11 +808,7 @@ def ifc_building_truth(path: str | os.PathLike, stations: np.ndarray | None = No
             holes = tuple(np.asarray(r.coords, dtype=np.float64)[:-1] - off[:2] for r in piece.interiors)
             slabs.append(TruthSlab(len(slabs), st, kind, _outline(piece) - off[:2], zb - off[2], zt - off[2],
                                    holes))
-    return BuildingTruth(tuple(storeys), tuple(rooms), tuple(walls), tuple(openings), tuple(slabs), (),
-                         st_local, np.array([room_of_guid.get(g, -1) for g in st_guids], np.int64),
-                         off.copy(), 0.0, np.asarray(trans, float).copy(), f"ifc:{p.name}",
-                         {"schema": f.schema, "spaces": len(spaces)})
-
+    return slabs
 
 def _poly_of(p):
     from shapely.geometry import Polygon
