@@ -177,6 +177,44 @@ def simulate_steel_scan(design, *, seed: int = 0, density: float = 2500.0, noise
     lo, hi = design.bounds()
     centre = (lo + hi) / 2
     size = hi - lo
+    n_unbuilt, unbuilt, moved_idx, bent_idx = _pick_deviations(rng, m, unbuilt_fraction, n_moved, n_bent, moved)
+    truths, perturbed_tris, bend = _perturb_members(rng, els, m, unbuilt, moved_idx, bent_idx, moved,
+                                                    move_range, max_rot_deg, sag_range)
+    if stations is None:
+        r = 0.5 * np.linalg.norm(size[:2]) + 4.0
+        ang = rng.uniform(0, 2 * np.pi) + np.arange(4) * np.pi / 2 + rng.uniform(-0.3, 0.3, 4)
+        stations = np.stack([centre[0] + r * np.cos(ang), centre[1] + r * np.sin(ang),
+                             np.full(4, lo[2] + 1.6)], axis=1)
+    stations = np.asarray(stations, float).reshape(-1, 3)
+
+    # ray casting scene: built, non-bent members in their as-built pose (a bent member's
+    # mesh is not bent, so it is left out of the occluders; its own points get a facing test)
+    scene = o3d.t.geometry.RaycastingScene()
+    built = [i for i in range(len(els)) if i not in unbuilt]
+    occ = [i for i in built if i not in bend]
+    if occ:
+        tri = np.concatenate([perturbed_tris[i] for i in occ]) - centre
+        V = tri.reshape(-1, 3).astype(np.float32)
+        F = np.arange(len(V), dtype=np.uint32).reshape(-1, 3)
+        scene.add_triangles(o3d.core.Tensor(V), o3d.core.Tensor(F))
+
+    P, N, L = _sample_built(rng, els, m, built, truths, bend, density)
+    P, L, sidx = _scan_from_stations(rng, P, N, L, stations, scene if occ else None, centre, noise)
+    P, L, sidx = _add_ground_and_outliers(rng, P, L, sidx, lo, hi, noise, ground, outliers, seed, len(stations))
+    perm = rng.permutation(len(P))
+    P, L, sidx = P[perm], L[perm], sidx[perm]
+    if region is not None:
+        inside = np.all((P >= np.asarray(region[0], float)) & (P <= np.asarray(region[1], float)), axis=1)
+        P, L, sidx = P[inside], L[inside], sidx[inside]
+    T = random_pose(rng, max_tilt_deg, offset_range) if transform is None else np.asarray(transform, float)
+    xyz = P @ T[:3, :3].T + T[:3, 3]
+    return SteelScan(xyz, L, P, T, tuple(truths), stations, noise,
+                     {"seed": seed, "density": density, "n_unbuilt": n_unbuilt,
+                      "n_extra": len(extra_parts)}, sidx)
+
+
+def _pick_deviations(rng, m: int, unbuilt_fraction: float, n_moved: int, n_bent: int, moved: dict | None):
+    """Which members are left unbuilt, moved and bent: ``(n_unbuilt, unbuilt set, moved, bent)``."""
     order = rng.permutation(m)
     n_unbuilt = int(round(unbuilt_fraction * m))
     unbuilt = set(order[:n_unbuilt].tolist())
@@ -189,6 +227,12 @@ def simulate_steel_scan(design, *, seed: int = 0, density: float = 2500.0, noise
         unbuilt -= set(moved_idx)
         rest = [i for i in range(m) if i not in unbuilt and i not in moved_idx]
         bent_idx = rest[:n_bent]
+    return n_unbuilt, unbuilt, moved_idx, bent_idx
+
+
+def _perturb_members(rng, els, m, unbuilt, moved_idx, bent_idx, moved, move_range, max_rot_deg, sag_range):
+    """Per design member its truth (status, rigid motion, sag), the as-built triangles of every
+    element and the bend of each bent member ``{i: (centre, axis, s0, s1, direction, sag)}``."""
     truths = []
     perturbed_tris = {}
     bend = {}
@@ -222,25 +266,12 @@ def simulate_steel_scan(design, *, seed: int = 0, density: float = 2500.0, noise
         perturbed_tris[i] = v[el.faces]
         maxd = float(np.linalg.norm(v - el.vertices, axis=1).max()) if st == "moved" else sag
         truths.append(MemberTruth(i, st, t, R, sag, maxd))
+    return truths, perturbed_tris, bend
 
-    if stations is None:
-        r = 0.5 * np.linalg.norm(size[:2]) + 4.0
-        ang = rng.uniform(0, 2 * np.pi) + np.arange(4) * np.pi / 2 + rng.uniform(-0.3, 0.3, 4)
-        stations = np.stack([centre[0] + r * np.cos(ang), centre[1] + r * np.sin(ang),
-                             np.full(4, lo[2] + 1.6)], axis=1)
-    stations = np.asarray(stations, float).reshape(-1, 3)
 
-    # ray casting scene: built, non-bent members in their as-built pose (a bent member's
-    # mesh is not bent, so it is left out of the occluders; its own points get a facing test)
-    scene = o3d.t.geometry.RaycastingScene()
-    built = [i for i in range(len(els)) if i not in unbuilt]
-    occ = [i for i in built if i not in bend]
-    if occ:
-        tri = np.concatenate([perturbed_tris[i] for i in occ]) - centre
-        V = tri.reshape(-1, 3).astype(np.float32)
-        F = np.arange(len(V), dtype=np.uint32).reshape(-1, 3)
-        scene.add_triangles(o3d.core.Tensor(V), o3d.core.Tensor(F))
-
+def _sample_built(rng, els, m, built, truths, bend, density):
+    """Surface samples of the built elements in their as-built pose: points, normals, labels
+    (element index; -2 for an extra part)."""
     pts, nrm, lab = [], [], []
     for i in built:
         el = els[i]
@@ -262,10 +293,15 @@ def simulate_steel_scan(design, *, seed: int = 0, density: float = 2500.0, noise
         pts.append(p)
         nrm.append(nn)
         lab.append(np.full(len(p), i if i < m else -2, np.int32))
-    P = np.concatenate(pts)
-    N = np.concatenate(nrm)
-    L = np.concatenate(lab)
-    # each point is scanned from the first station (random order per point) that sees it
+    return np.concatenate(pts), np.concatenate(nrm), np.concatenate(lab)
+
+
+def _scan_from_stations(rng, P, N, L, stations, scene, centre, noise):
+    """Keep the samples a station sees (each from the first station, in a random order per point,
+    that sees it: facing it and not occluded by ``scene``, None for no occluders), with range
+    noise along its ray; returns points, labels, station indices."""
+    import open3d as o3d
+
     seen = np.zeros(len(P), bool)
     origin = np.zeros((len(P), 3))
     sidx = np.full(len(P), -1, np.int32)
@@ -280,8 +316,8 @@ def simulate_steel_scan(design, *, seed: int = 0, density: float = 2500.0, noise
         dirs = d / dist[:, None]
         facing = np.einsum("ij,ij->i", N[todo], -dirs) > 0.05
         rays = np.concatenate([S - centre, dirs], axis=1).astype(np.float32)
-        hit = scene.cast_rays(o3d.core.Tensor(rays))["t_hit"].numpy().astype(np.float64) if occ else \
-            np.full(len(todo), np.inf)
+        hit = scene.cast_rays(o3d.core.Tensor(rays))["t_hit"].numpy().astype(np.float64) \
+            if scene is not None else np.full(len(todo), np.inf)
         vis = facing & (hit >= dist - 0.003)
         seen[todo[vis]] = True
         origin[todo[vis]] = S[vis]
@@ -290,6 +326,11 @@ def simulate_steel_scan(design, *, seed: int = 0, density: float = 2500.0, noise
     d = P - origin
     d /= np.linalg.norm(d, axis=1)[:, None]
     P = P + rng.normal(0, noise, len(P))[:, None] * d
+    return P, L, sidx
+
+
+def _add_ground_and_outliers(rng, P, L, sidx, lo, hi, noise, ground, outliers, seed, n_stations):
+    """Append a ground patch (label -1) and uniform outliers (label -1) to the scan."""
     extra, extra_lab = [], []
     if ground:
         # ground patch under the structure, sparser than the steel (a cropped site)
@@ -308,19 +349,9 @@ def simulate_steel_scan(design, *, seed: int = 0, density: float = 2500.0, noise
         # a separate stream, so that adding station indices left every other draw (and so
         # every seeded scan) as it was
         n_extra = sum(len(e) for e in extra)
-        sidx = np.concatenate([sidx, np.random.default_rng([seed, 1]).integers(0, len(stations), n_extra)
+        sidx = np.concatenate([sidx, np.random.default_rng([seed, 1]).integers(0, n_stations, n_extra)
                                .astype(np.int32)])
-    perm = rng.permutation(len(P))
-    P, L, sidx = P[perm], L[perm], sidx[perm]
-    if region is not None:
-        inside = np.all((P >= np.asarray(region[0], float)) & (P <= np.asarray(region[1], float)), axis=1)
-        P, L, sidx = P[inside], L[inside], sidx[inside]
-    T = random_pose(rng, max_tilt_deg, offset_range) if transform is None else np.asarray(transform, float)
-    xyz = P @ T[:3, :3].T + T[:3, 3]
-    return SteelScan(xyz, L, P, T, tuple(truths), stations, noise,
-                     {"seed": seed, "density": density, "n_unbuilt": n_unbuilt,
-                      "n_extra": len(extra_parts)}, sidx)
-
+    return P, L, sidx
 
 # ----------------------------------------------------------- generated frames
 def _i_section(p0: np.ndarray, p1: np.ndarray, h: float, b: float, tw: float, tf: float,
