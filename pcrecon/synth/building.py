@@ -521,8 +521,18 @@ class _Layout:
 def _storey_plan(rng, lay: _Layout, n_rooms: int, H: float, stair_slot: tuple | None,
                  stair_role: str) -> _StoreyPlan:
     """Rooms, openings and furniture of one storey (building frame, z above the storey floor)."""
-    rooms: list[_Room] = []
+    xA0, wA, wB, tA, tB = _fit_rows(rng, lay, n_rooms, stair_slot)
+    rooms = _storey_rooms(rng, lay, H, stair_slot, xA0, wA, wB, tA, tB)
     ops: list[_Opening] = []
+    _storey_doors(rng, lay, rooms, ops, H)
+    _storey_windows(rng, lay, rooms, ops, H)
+    furniture = _furniture(rng, rooms, ops)
+    return _StoreyPlan(rooms, ops, furniture)
+
+
+def _fit_rows(rng, lay: _Layout, n_rooms: int, stair_slot: tuple | None):
+    """Room widths of rows A and B and the partitions between them, ``(xA0, wA, wB, tA, tB)``
+    (xA0: where row A starts); a room less per row until they fit."""
     nA = n_rooms if lay.kind == "single" else int(np.ceil(n_rooms / 2))
     nB = n_rooms - nA
     for _ in range(50):
@@ -542,11 +552,18 @@ def _storey_plan(rng, lay: _Layout, n_rooms: int, H: float, stair_slot: tuple | 
         raise InvalidParameter("could not fit the rooms of a storey")
     tA = parts[0]
     tB = parts[1] if nB else []
+    return xA0, wA, wB, tA, tB
 
-    def ceiling():
-        return H - (_u(rng, "ceiling_drop") if _p(rng, "room_ceiling_drop") else 0.0)
 
-    corr_c = ceiling()
+def _room_ceiling(rng, H: float) -> float:
+    """A room's ceiling height: the storey's, or dropped (suspended ceiling)."""
+    return H - (_u(rng, "ceiling_drop") if _p(rng, "room_ceiling_drop") else 0.0)
+
+
+def _storey_rooms(rng, lay: _Layout, H: float, stair_slot, xA0, wA, wB, tA, tB) -> list[_Room]:
+    """The stair shaft (first), the rooms of rows A and B (some with a lowered part), the corridor (last)."""
+    rooms: list[_Room] = []
+    corr_c = _room_ceiling(rng, H)
     corr = _Room("corridor", lay.corridor_rects(), [_mm(corr_c)] * len(lay.corridor_rects()))
     if stair_slot is not None:
         x0, x1 = 0.0, stair_slot[0]
@@ -562,7 +579,7 @@ def _storey_plan(rng, lay: _Layout, n_rooms: int, H: float, stair_slot: tuple | 
         x = _mm(x + w + (tB[i] if i < len(tB) else 0))
     for row, rects in (("A", rowA), ("B", rowB)):
         for r in rects:
-            c = _mm(ceiling())
+            c = _mm(_room_ceiling(rng, H))
             if _p(rng, "room_lowered") and c - RANGES["lowered_drop"][1] >= MIN_LOWERED_CEILING:
                 f = _u(rng, "lowered_fraction")
                 cut = _mm(r[0] + f * (r[2] - r[0]))
@@ -571,22 +588,30 @@ def _storey_plan(rng, lay: _Layout, n_rooms: int, H: float, stair_slot: tuple | 
             else:
                 rooms.append(_Room("room", [r], [c], row=row))
     rooms.append(corr)
+    return rooms
+
+
+def _min_ceiling(rooms, k: int, H: float) -> float:
+    return min(rooms[k].ceilings) if k != OUTSIDE else H
+
+
+def _door(rng, ops, rooms, H, a, b, axis, lo, hi, u_lo, u_hi, closed=False) -> bool:
+    """Add a door between rooms a and b in the wall ``lo..hi`` across ``axis``, somewhere in
+    ``u_lo..u_hi``; False when the wall is too short for it."""
+    w = _mm(_u(rng, "door_width"))
+    if u_hi - u_lo < w + 2 * OPENING_END_CLEARANCE:
+        return False
+    lo_u = u_lo + OPENING_END_CLEARANCE
+    u0 = _mm(rng.uniform(lo_u, max(lo_u, u_hi - OPENING_END_CLEARANCE - w)))
+    h = _mm(min(_u(rng, "door_height"), _min_ceiling(rooms, a, H) - 0.15, _min_ceiling(rooms, b, H) - 0.15))
+    ops.append(_Opening("door", closed, a, b, axis, lo, hi, u0, _mm(u0 + w), 0.0, h,
+                        leaf_side=int(rng.choice([-1, 1]))))
+    return True
+
+
+def _storey_doors(rng, lay: _Layout, rooms, ops, H: float) -> None:
+    """Doors from every room to the corridor (the last room), then between neighbours of a row."""
     ic = len(rooms) - 1
-
-    def min_ceiling(k):
-        return min(rooms[k].ceilings) if k != OUTSIDE else H
-
-    def door(a, b, axis, lo, hi, u_lo, u_hi, closed=False):
-        w = _mm(_u(rng, "door_width"))
-        if u_hi - u_lo < w + 2 * OPENING_END_CLEARANCE:
-            return False
-        lo_u = u_lo + OPENING_END_CLEARANCE
-        u0 = _mm(rng.uniform(lo_u, max(lo_u, u_hi - OPENING_END_CLEARANCE - w)))
-        h = _mm(min(_u(rng, "door_height"), min_ceiling(a) - 0.15, min_ceiling(b) - 0.15))
-        ops.append(_Opening("door", closed, a, b, axis, lo, hi, u0, _mm(u0 + w), 0.0, h,
-                            leaf_side=int(rng.choice([-1, 1]))))
-        return True
-
     # doors to the corridor
     for k, rm in enumerate(rooms):
         if rm.kind == "corridor":
@@ -594,14 +619,15 @@ def _storey_plan(rng, lay: _Layout, n_rooms: int, H: float, stair_slot: tuple | 
         x0 = min(r[0] for r in rm.rects)
         x1 = max(r[2] for r in rm.rects)
         if rm.kind == "stair":  # lower storey: under the landing; upper storey: onto the landing
-            door(k, ic, 1, lay.dA, lay.yc0, x0 + 0.0, x1)
+            _door(rng, ops, rooms, H, k, ic, 1, lay.dA, lay.yc0, x0 + 0.0, x1)
             continue
         if rm.row == "A":
-            door(k, ic, 1, lay.dA, lay.yc0, x0, x1, closed=_p(rng, "door_closed"))
+            _door(rng, ops, rooms, H, k, ic, 1, lay.dA, lay.yc0, x0, x1, closed=_p(rng, "door_closed"))
         else:
-            door(k, ic, 1, lay.yc1, lay.yB0, x0, min(x1, lay.xB1), closed=_p(rng, "door_closed"))
+            _door(rng, ops, rooms, H, k, ic, 1, lay.yc1, lay.yB0, x0, min(x1, lay.xB1),
+                  closed=_p(rng, "door_closed"))
     # doors between neighbouring rooms of a row
-    for row, ts in (("A", tA), ("B", tB)):
+    for row in ("A", "B"):
         idx = [k for k, rm in enumerate(rooms) if rm.row == row and rm.kind == "room"]
         for i in range(len(idx) - 1):
             if _p(rng, "door_between_rooms"):
@@ -609,25 +635,30 @@ def _storey_plan(rng, lay: _Layout, n_rooms: int, H: float, stair_slot: tuple | 
                 xa = max(r[2] for r in rooms[a].rects)
                 xb = min(r[0] for r in rooms[b].rects)
                 y0, y1 = rooms[a].rects[0][1], rooms[a].rects[0][3]
-                door(a, b, 0, xa, xb, y0, y1)
-    # windows: exterior faces of rooms (row A: y = 0 side; row B: y = Y side; the end rooms: x sides)
+                _door(rng, ops, rooms, H, a, b, 0, xa, xb, y0, y1)
+
+
+def _windows(rng, ops, rooms, H, k, axis, lo, hi, u_lo, u_hi, n_max=2) -> None:
+    """One (or, on a face over 4 m, maybe two) windows of room k in the exterior wall ``lo..hi``."""
+    n = 1 + (n_max > 1 and u_hi - u_lo > 4.0 and _p(rng, "second_window"))
+    seg = (u_hi - u_lo) / n
+    for j in range(n):
+        a0, a1 = u_lo + j * seg, u_lo + (j + 1) * seg
+        w = np.floor(1000 * min(_u(rng, "window_width"), a1 - a0 - 2 * OPENING_END_CLEARANCE)) / 1000
+        if w < 0.6:
+            continue
+        lo_u = a0 + OPENING_END_CLEARANCE
+        u0 = np.ceil(1000 * rng.uniform(lo_u, max(lo_u, a1 - OPENING_END_CLEARANCE - w))) / 1000
+        u0 = min(u0, np.floor(1000 * (a1 - OPENING_END_CLEARANCE - w)) / 1000)
+        sill = _mm(_u(rng, "window_sill"))
+        top = _mm(min(sill + _u(rng, "window_height"), _min_ceiling(rooms, k, H) - 0.15))
+        ops.append(_Opening("window", False, k, OUTSIDE, axis, lo, hi, u0, _mm(u0 + w), sill, top))
+
+
+def _storey_windows(rng, lay: _Layout, rooms, ops, H: float) -> None:
+    """Windows in the exterior faces of rooms (row A: y = 0 side; row B: y = Y side; the end
+    rooms: x sides) and maybe at the corridor's ends."""
     te = lay.te
-
-    def windows(k, axis, lo, hi, u_lo, u_hi, n_max=2):
-        n = 1 + (n_max > 1 and u_hi - u_lo > 4.0 and _p(rng, "second_window"))
-        seg = (u_hi - u_lo) / n
-        for j in range(n):
-            a0, a1 = u_lo + j * seg, u_lo + (j + 1) * seg
-            w = np.floor(1000 * min(_u(rng, "window_width"), a1 - a0 - 2 * OPENING_END_CLEARANCE)) / 1000
-            if w < 0.6:
-                continue
-            lo_u = a0 + OPENING_END_CLEARANCE
-            u0 = np.ceil(1000 * rng.uniform(lo_u, max(lo_u, a1 - OPENING_END_CLEARANCE - w))) / 1000
-            u0 = min(u0, np.floor(1000 * (a1 - OPENING_END_CLEARANCE - w)) / 1000)
-            sill = _mm(_u(rng, "window_sill"))
-            top = _mm(min(sill + _u(rng, "window_height"), min_ceiling(k) - 0.15))
-            ops.append(_Opening("window", False, k, OUTSIDE, axis, lo, hi, u0, _mm(u0 + w), sill, top))
-
     for k, rm in enumerate(rooms):
         if rm.kind == "stair":
             continue
@@ -635,25 +666,22 @@ def _storey_plan(rng, lay: _Layout, n_rooms: int, H: float, stair_slot: tuple | 
             for side in (0, 1):
                 if _p(rng, "corridor_end_window"):
                     if side == 0:
-                        windows(k, 0, -te, 0.0, lay.yc0, lay.yc1, 1)
+                        _windows(rng, ops, rooms, H, k, 0, -te, 0.0, lay.yc0, lay.yc1, 1)
                     else:
-                        windows(k, 0, lay.L, lay.L + te, lay.yc0, lay.yc1, 1)
+                        _windows(rng, ops, rooms, H, k, 0, lay.L, lay.L + te, lay.yc0, lay.yc1, 1)
             continue
         x0 = min(r[0] for r in rm.rects)
         x1 = max(r[2] for r in rm.rects)
         if rm.row == "A":
-            windows(k, 1, -te, 0.0, x0, x1)
+            _windows(rng, ops, rooms, H, k, 1, -te, 0.0, x0, x1)
         else:
-            windows(k, 1, lay.Y, lay.Y + te, x0, x1)
+            _windows(rng, ops, rooms, H, k, 1, lay.Y, lay.Y + te, x0, x1)
         if x0 == 0.0:
             y0, y1 = rm.rects[0][1], rm.rects[0][3]
-            windows(k, 0, -te, 0.0, y0, y1, 1)
+            _windows(rng, ops, rooms, H, k, 0, -te, 0.0, y0, y1, 1)
         if x1 == lay.L:
             y0, y1 = rm.rects[0][1], rm.rects[0][3]
-            windows(k, 0, lay.L, lay.L + te, y0, y1, 1)
-    furniture = _furniture(rng, rooms, ops)
-    return _StoreyPlan(rooms, ops, furniture)
-
+            _windows(rng, ops, rooms, H, k, 0, lay.L, lay.L + te, y0, y1, 1)
 
 _FURNITURE = {  # kind: (depth, (width lo, hi), height)
     "desk": (0.8, (1.2, 1.8), 0.75),
