@@ -780,18 +780,7 @@ def random_building(seed: int = 0, *, storeys: int | None = None, rooms: int | S
     if corridor is not None and corridor not in CORRIDOR_KINDS:
         raise InvalidParameter(f"corridor must be one of {CORRIDOR_KINDS}, got {corridor!r}")
     rng = np.random.default_rng([int(seed), 18])
-    ns = storeys if storeys is not None else _i(rng, "storeys")
-    if not 1 <= ns <= 3:
-        raise InvalidParameter(f"storeys must be 1..3, got {ns}")
-    if rooms is None:
-        nr = [_i(rng, "rooms") for _ in range(ns)]
-    elif np.ndim(rooms) == 0:
-        nr = [int(rooms)] * ns
-    else:
-        nr = [int(r) for r in rooms]
-    if len(nr) != ns or min(nr) < MIN_ROOMS or max(nr) > MAX_ROOMS:
-        raise InvalidParameter(f"rooms must be {MIN_ROOMS}..{MAX_ROOMS} per storey, one value per storey, "
-                               f"got {rooms!r}")
+    ns, nr = _draw_room_counts(rng, storeys, rooms)
     has_stair = (ns >= 2) and (stair if stair is not None else _p(rng, "stair"))
     lay = _Layout(rng, max(nr), corridor, STAIR_MIN_DEPTH if has_stair else 0.0)
     # storey levels
@@ -804,15 +793,7 @@ def random_building(seed: int = 0, *, storeys: int | None = None, rooms: int | S
     stair_storey = None
     stair_info = None
     if has_stair:
-        stair_storey = int(rng.integers(0, ns - 1))
-        rise = elev[stair_storey + 1] - elev[stair_storey]
-        n_r = _i(rng, "risers")
-        tread = min(STAIR_TREAD, (lay.dA - STAIR_START - STAIR_LANDING) / (n_r - 1))
-        sw = _mm(_u(rng, "stair_width"))
-        x_shaft = _mm(sw + _u(rng, "stair_lane"))
-        stair_slot = (x_shaft, _mm(x_shaft + _mm(_u(rng, "partition"))))
-        stair_info = dict(risers=n_r, riser=rise / n_r, tread=tread, width=sw,
-                          landing_y=STAIR_START + (n_r - 1) * tread)
+        stair_storey, stair_slot, stair_info = _draw_stair(rng, lay, ns, elev)
     plans = []
     for s in range(ns):
         role = ""
@@ -823,15 +804,76 @@ def random_building(seed: int = 0, *, storeys: int | None = None, rooms: int | S
             slot, role = stair_slot, "upper"
         plans.append(_storey_plan(rng, lay, nr[s], H[s], slot, role))
     if has_stair:
-        # the shaft spans both storeys: over the flight (the slab opening) the lower storey's
-        # stair room goes up to the upper ceiling; the slab over the landing is left whole
-        low = plans[stair_storey].rooms[0]
-        x0, y0, x1, y1 = low.rects[0]
-        low.rects = [low.rects[0], (x0, y0, x1, _mm(stair_info["landing_y"]))]
-        low.ceilings = [H[stair_storey], _mm(elev[stair_storey + 1] - elev[stair_storey] + H[stair_storey + 1])]
-        plans[stair_storey + 1].rooms[0].kind = "stair_upper"  # the same room, above the slab
+        _join_stair_shaft(plans, stair_storey, stair_info, H, elev)
     # stations
     srng = np.random.default_rng([int(seed), 18, 1])
+    _place_stations(srng, plans, stair_info)
+    if drop_station:
+        _drop_a_station(srng, plans)
+    # placement
+    prng = np.random.default_rng([int(seed), 18, 2])
+    if rotation is None:
+        rotation = float(prng.uniform(0, 2 * np.pi))
+    if translation is None:
+        translation = (prng.uniform(*RANGES["offset_x"][:2]), prng.uniform(*RANGES["offset_y"][:2]),
+                       prng.uniform(*RANGES["offset_z"][:2]))
+    build = _Built(lay, plans, H, slab_t, elev, stair_storey, stair_info if has_stair else None)
+    objs = build.objects(furniture, glass)
+    if exterior:
+        objs += _exterior(lay, np.random.default_rng([int(seed), 18, 3]), elev)
+    stations = build.stations()
+    scene = Scene(tuple(objs), stations, float(rotation), np.asarray(translation, float),
+                  f"building-{seed}", None, DEFAULT_STEP_DEG)
+    truth = build.truth(scene, dict(seed=int(seed), storeys=ns, rooms=nr, corridor=lay.kind,
+                                    stair=bool(has_stair), drop_station=bool(drop_station)))
+    return BuildingScene(scene, truth, int(seed))
+
+
+def _draw_room_counts(rng, storeys, rooms) -> tuple[int, list[int]]:
+    """Number of storeys and rooms per storey (drawn where not given), validated."""
+    ns = storeys if storeys is not None else _i(rng, "storeys")
+    if not 1 <= ns <= 3:
+        raise InvalidParameter(f"storeys must be 1..3, got {ns}")
+    if rooms is None:
+        nr = [_i(rng, "rooms") for _ in range(ns)]
+    elif np.ndim(rooms) == 0:
+        nr = [int(rooms)] * ns
+    else:
+        nr = [int(r) for r in rooms]
+    if len(nr) != ns or min(nr) < MIN_ROOMS or max(nr) > MAX_ROOMS:
+        raise InvalidParameter(f"rooms must be {MIN_ROOMS}..{MAX_ROOMS} per storey, one value per storey, "
+                               f"got {rooms!r}")
+    return ns, nr
+
+
+def _draw_stair(rng, lay: _Layout, ns: int, elev: list) -> tuple[int, tuple, dict]:
+    """The storey the stair starts from, the x range ``(shaft end, partition end)`` of its shaft
+    at the start of row A, and its flight (risers, riser, tread, width, landing_y)."""
+    stair_storey = int(rng.integers(0, ns - 1))
+    rise = elev[stair_storey + 1] - elev[stair_storey]
+    n_r = _i(rng, "risers")
+    tread = min(STAIR_TREAD, (lay.dA - STAIR_START - STAIR_LANDING) / (n_r - 1))
+    sw = _mm(_u(rng, "stair_width"))
+    x_shaft = _mm(sw + _u(rng, "stair_lane"))
+    stair_slot = (x_shaft, _mm(x_shaft + _mm(_u(rng, "partition"))))
+    stair_info = dict(risers=n_r, riser=rise / n_r, tread=tread, width=sw,
+                      landing_y=STAIR_START + (n_r - 1) * tread)
+    return stair_storey, stair_slot, stair_info
+
+
+def _join_stair_shaft(plans, stair_storey: int, stair_info: dict, H: list, elev: list) -> None:
+    """The shaft spans both storeys: over the flight (the slab opening) the lower storey's
+    stair room goes up to the upper ceiling; the slab over the landing is left whole."""
+    low = plans[stair_storey].rooms[0]
+    x0, y0, x1, y1 = low.rects[0]
+    low.rects = [low.rects[0], (x0, y0, x1, _mm(stair_info["landing_y"]))]
+    low.ceilings = [H[stair_storey], _mm(elev[stair_storey + 1] - elev[stair_storey] + H[stair_storey + 1])]
+    plans[stair_storey + 1].rooms[0].kind = "stair_upper"  # the same room, above the slab
+
+
+def _place_stations(srng, plans, stair_info: dict | None) -> None:
+    """A station per room (jittered about its middle), one or two per corridor arm, one in the
+    stair's lane beside the flight."""
     for s, pl in enumerate(plans):
         for rm in pl.rooms:
             if rm.kind == "stair_upper":
@@ -858,32 +900,17 @@ def random_building(seed: int = 0, *, storeys: int | None = None, rooms: int | S
                 continue
             j = srng.uniform(*RANGES["station_jitter"][:2], 2)
             rm.stations.append((0.5 * (x0 + x1) + j[0], 0.5 * (y0 + y1) + j[1], _u(srng, "station_height")))
-    if drop_station:
-        cands = [(s, k) for s, pl in enumerate(plans) for k, rm in enumerate(pl.rooms)
-                 if rm.kind == "room" and any(o.kind == "door" and not o.closed and k in (o.a, o.b)
-                                              for o in pl.openings)]
-        if cands:
-            s, k = cands[int(srng.integers(len(cands)))]
-            plans[s].rooms[k].stations = []
-            plans[s].rooms[k].station = False
-    # placement
-    prng = np.random.default_rng([int(seed), 18, 2])
-    if rotation is None:
-        rotation = float(prng.uniform(0, 2 * np.pi))
-    if translation is None:
-        translation = (prng.uniform(*RANGES["offset_x"][:2]), prng.uniform(*RANGES["offset_y"][:2]),
-                       prng.uniform(*RANGES["offset_z"][:2]))
-    build = _Built(lay, plans, H, slab_t, elev, stair_storey, stair_info if has_stair else None)
-    objs = build.objects(furniture, glass)
-    if exterior:
-        objs += _exterior(lay, np.random.default_rng([int(seed), 18, 3]), elev)
-    stations = build.stations()
-    scene = Scene(tuple(objs), stations, float(rotation), np.asarray(translation, float),
-                  f"building-{seed}", None, DEFAULT_STEP_DEG)
-    truth = build.truth(scene, dict(seed=int(seed), storeys=ns, rooms=nr, corridor=lay.kind,
-                                    stair=bool(has_stair), drop_station=bool(drop_station)))
-    return BuildingScene(scene, truth, int(seed))
 
+
+def _drop_a_station(srng, plans) -> None:
+    """Remove the station of one room with an open door (drawn)."""
+    cands = [(s, k) for s, pl in enumerate(plans) for k, rm in enumerate(pl.rooms)
+             if rm.kind == "room" and any(o.kind == "door" and not o.closed and k in (o.a, o.b)
+                                          for o in pl.openings)]
+    if cands:
+        s, k = cands[int(srng.integers(len(cands)))]
+        plans[s].rooms[k].stations = []
+        plans[s].rooms[k].station = False
 
 def _exterior(lay: _Layout, rng, elev) -> list:
     from pcrecon.geometry.meshes import box_mesh, quad_mesh
