@@ -265,49 +265,13 @@ def simulate(scene: Scene, stations: np.ndarray | None = None, settings: Scanner
         d = dirs.reshape(-1, 3)
         t, obj, nrm = _cast(rc, lut, origin, d)
         if trans_lut.max() > 0:
-            # transparent objects (glass): a pulse passes with probability = transmittance
-            fresh = np.arange(len(t))  # rays whose current hit has not been tried yet
-            for _ in range(4):
-                tr = trans_lut[obj[fresh]]
-                cand = np.isfinite(t[fresh]) & (tr > 0)
-                passing = fresh[cand][rng.random(int(cand.sum())) < tr[cand]]
-                if not len(passing):
-                    break
-                fresh = passing
-                t0 = t[passing] + 1e-4
-                t2, o2, n2 = _cast(rc, lut, origin + d[passing] * t0[:, None], d[passing])
-                t[passing] = t0 + t2
-                obj[passing] = o2
-                nrm[passing] = n2
+            _pass_glass(rng, rc, lut, trans_lut, origin, d, t, obj, nrm)
         t[(t < settings.min_range) | (t > settings.max_range) | (obj < 0)] = np.inf
-        r_img = t.reshape(shape)
-        outlier = np.zeros(t.size, dtype=np.uint8)
-        meas = t.copy()
-        if settings.mixed_pixel_prob > 0:
-            far, near = _mixed_pixels(r_img, settings.mixed_pixel_jump, settings.mixed_pixel_prob, rng)
-            w = rng.uniform(0.05, 0.95, len(far))
-            meas[far] = near + w * (t[far] - near)
-            outlier[far] = MIXED_PIXEL
-        hit = np.isfinite(meas)
-        idx = np.flatnonzero(hit)
-        meas = meas[idx]
-        outlier = outlier[idx]
-        if settings.spurious_fraction > 0:
-            sp = rng.random(len(idx)) < settings.spurious_fraction
-            meas[sp] = rng.uniform(settings.min_range, np.maximum(meas[sp], settings.min_range))
-            outlier[sp] = SPURIOUS
-        sigma = settings.noise_a + settings.noise_b * meas
-        meas = meas + rng.standard_normal(len(idx)) * sigma
+        idx, meas, outlier = _measure_ranges(rng, settings, t, shape)
         dd = d[idx]
         p = origin + dd * meas[:, None]
         if k > 0 and (settings.registration_sigma > 0 or settings.registration_angle_sigma > 0):
-            # drawn from a separate stream so that switching it on leaves the noise unchanged
-            rr = np.random.default_rng([seed, 99, k])
-            ang = rr.normal(0.0, settings.registration_angle_sigma)
-            dt = rr.normal(0.0, settings.registration_sigma, 3)
-            c, s_ = np.cos(ang), np.sin(ang)
-            q = p - origin
-            p = origin + dt + np.column_stack([c * q[:, 0] - s_ * q[:, 1], s_ * q[:, 0] + c * q[:, 1], q[:, 2]])
+            p = _registration_error(p, origin, settings, seed, k)
         o = obj[idx]
         n = nrm[idx].astype(np.float64)
         cosi = np.abs(np.einsum("ij,ij->i", n, dd))
@@ -324,6 +288,66 @@ def simulate(scene: Scene, stations: np.ndarray | None = None, settings: Scanner
         out["range"].append(meas.astype(np.float32))
         out["normal"].append(n.astype(np.float32))
     report(progress, "scanning", 1.0)
+    return _merged_cloud(scene, out, with_normals)
+
+
+def _pass_glass(rng, rc, lut, trans_lut, origin, d, t, obj, nrm) -> None:
+    """Transparent objects (glass): a pulse passes with probability = transmittance and is cast
+    on from just behind the hit (up to 4 panes); ``t``, ``obj``, ``nrm`` updated in place."""
+    fresh = np.arange(len(t))  # rays whose current hit has not been tried yet
+    for _ in range(4):
+        tr = trans_lut[obj[fresh]]
+        cand = np.isfinite(t[fresh]) & (tr > 0)
+        passing = fresh[cand][rng.random(int(cand.sum())) < tr[cand]]
+        if not len(passing):
+            break
+        fresh = passing
+        t0 = t[passing] + 1e-4
+        t2, o2, n2 = _cast(rc, lut, origin + d[passing] * t0[:, None], d[passing])
+        t[passing] = t0 + t2
+        obj[passing] = o2
+        nrm[passing] = n2
+
+
+def _measure_ranges(rng, settings: ScannerSettings, t: np.ndarray, shape: tuple):
+    """Measured ranges of the returns (true ranges ``t``, inf = none, on the (n_el, n_az) grid
+    ``shape``): mixed pixels, spurious returns, range noise.  Returns the flat indices of the
+    returns, their measured ranges and outlier codes."""
+    r_img = t.reshape(shape)
+    outlier = np.zeros(t.size, dtype=np.uint8)
+    meas = t.copy()
+    if settings.mixed_pixel_prob > 0:
+        far, near = _mixed_pixels(r_img, settings.mixed_pixel_jump, settings.mixed_pixel_prob, rng)
+        w = rng.uniform(0.05, 0.95, len(far))
+        meas[far] = near + w * (t[far] - near)
+        outlier[far] = MIXED_PIXEL
+    hit = np.isfinite(meas)
+    idx = np.flatnonzero(hit)
+    meas = meas[idx]
+    outlier = outlier[idx]
+    if settings.spurious_fraction > 0:
+        sp = rng.random(len(idx)) < settings.spurious_fraction
+        meas[sp] = rng.uniform(settings.min_range, np.maximum(meas[sp], settings.min_range))
+        outlier[sp] = SPURIOUS
+    sigma = settings.noise_a + settings.noise_b * meas
+    meas = meas + rng.standard_normal(len(idx)) * sigma
+    return idx, meas, outlier
+
+
+def _registration_error(p: np.ndarray, origin: np.ndarray, settings: ScannerSettings, seed: int,
+                        k: int) -> np.ndarray:
+    """Station k's points moved by a registration error (a turn about z at the station, a shift)."""
+    # drawn from a separate stream so that switching it on leaves the noise unchanged
+    rr = np.random.default_rng([seed, 99, k])
+    ang = rr.normal(0.0, settings.registration_angle_sigma)
+    dt = rr.normal(0.0, settings.registration_sigma, 3)
+    c, s_ = np.cos(ang), np.sin(ang)
+    q = p - origin
+    return origin + dt + np.column_stack([c * q[:, 0] - s_ * q[:, 1], s_ * q[:, 0] + c * q[:, 1], q[:, 2]])
+
+
+def _merged_cloud(scene: Scene, out: dict, with_normals: bool) -> PointCloud:
+    """The stations' returns as one cloud in the scene's local frame."""
     cat = {k: np.concatenate(v) for k, v in out.items()}
     attrs = {
         "intensity": cat["intensity"],
@@ -339,7 +363,6 @@ def simulate(scene: Scene, stations: np.ndarray | None = None, settings: Scanner
         attrs["normals"] = np.stack([c * nn[:, 0] - s * nn[:, 1], s * nn[:, 0] + c * nn[:, 1], nn[:, 2]],
                                     axis=1).astype(np.float32)
     return PointCloud(scene.to_local(cat["p"]), scene.offset, attrs, source=f"synth:{scene.name}")
-
 
 def write_e57(path, cloud: PointCloud, stations: np.ndarray, *, seed: int = 0) -> None:
     """Write a multi-station scan as an E57 file, one scan per station, each with its pose.
