@@ -138,10 +138,7 @@ def city_block(seed: int = 0, rows: int = 2, cols: int = 3, lot: float = 34.0,
         Building types in lot order (cycled); default a seeded mix that always holds
         a tower and a curved front.
     """
-    from shapely import affinity
-
     from pcrecon.facades.footprints import make_footprints
-    from pcrecon.geometry.meshes import box_mesh, cylinder_mesh, merge_meshes
     from pcrecon.synth.scene import scene_from_meshes
 
     if rows < 1 or cols < 1:
@@ -163,54 +160,78 @@ def city_block(seed: int = 0, rows: int = 2, cols: int = 3, lot: float = 34.0,
         ring = np.asarray(poly.exterior.coords)[:-1]
         wv, wt = _wall_quads(ring, 0.0, H)
         meshes.append((f"facade:{b}", FACADE_KIND, wv, wt, (0.8, 0.7, 0.6)))
-        if roof == "flat":
-            meshes.append((f"roof:{b}", "roof", *_cap(poly, H), (0.5, 0.2, 0.2)))
-        else:
-            x_lo, y_lo, x_hi, y_hi = poly.bounds
-            ridge = H + rng.uniform(2.5, 4.5)
-            if x_hi - x_lo >= y_hi - y_lo:  # ridge along x
-                ym = 0.5 * (y_lo + y_hi)
-                s1 = np.array([[x_lo, y_lo, H], [x_hi, y_lo, H], [x_hi, ym, ridge], [x_lo, ym, ridge]])
-                s2 = np.array([[x_hi, y_hi, H], [x_lo, y_hi, H], [x_lo, ym, ridge], [x_hi, ym, ridge]])
-                g1 = np.array([[x_lo, y_lo, H], [x_lo, y_hi, H], [x_lo, ym, ridge]])
-                g2 = np.array([[x_hi, y_lo, H], [x_hi, y_hi, H], [x_hi, ym, ridge]])
-            else:
-                xm = 0.5 * (x_lo + x_hi)
-                s1 = np.array([[x_lo, y_lo, H], [x_lo, y_hi, H], [xm, y_hi, ridge], [xm, y_lo, ridge]])
-                s2 = np.array([[x_hi, y_hi, H], [x_hi, y_lo, H], [xm, y_lo, ridge], [xm, y_hi, ridge]])
-                g1 = np.array([[x_lo, y_lo, H], [x_hi, y_lo, H], [xm, y_lo, ridge]])
-                g2 = np.array([[x_lo, y_hi, H], [x_hi, y_hi, H], [xm, y_hi, ridge]])
-            q = np.array([[0, 1, 2], [0, 2, 3]])
-            meshes.append((f"roof:{b}", "roof", np.vstack([s1, s2]), np.vstack([q, q + 4]),
-                           (0.5, 0.2, 0.2)))
-            meshes.append((f"gable:{b}", FACADE_KIND, np.vstack([g1, g2]),
-                           np.array([[0, 1, 2], [3, 4, 5]]), (0.8, 0.7, 0.6)))
+        meshes += _roof_meshes(rng, b, poly, H, roof)
         if balconies and kind in ("box", "L"):
-            # Balconies on the -y side: slab and parapet, 1.3 m deep, per storey.
-            x_lo, y_lo, x_hi, _ = poly.bounds
-            parts, k = [], 0
-            for z in np.arange(3.0, H - 2.0, 3.0):
-                bx = x_lo + rng.uniform(1.0, max(1.5, (x_hi - x_lo) - 5.0))
-                parts.append(box_mesh([bx, y_lo - 1.3, z], [bx + 3.5, y_lo - 0.001, z + 0.15]))
-                parts.append(box_mesh([bx, y_lo - 1.3, z + 0.15], [bx + 3.5, y_lo - 1.22, z + 1.1]))
-                k += 1
-            if parts:
-                meshes.append((f"balcony:{b}", "balcony", *merge_meshes(parts), (0.6, 0.6, 0.6)))
+            meshes += _balcony_meshes(rng, b, poly, H)
         polys.append(poly)
         binfo.append({"building": b, "type": kind, "height": H, "roof": roof})
         if cyl is not None:
             cyls.append({"building": b, **cyl})
-        # What the algorithm gets: displaced, rotated, simplified.
-        ang = rng.uniform(0, 2 * np.pi)
-        dxy = displacement * rng.uniform(0.5, 1.0) * np.array([np.cos(ang), np.sin(ang)])
-        fp = affinity.rotate(poly, rng.uniform(-1.0, 1.0), origin="centroid")
-        fp = affinity.translate(fp, *dxy).simplify(simplify)
-        fps.append(fp)
+        fps.append(_given_footprint(rng, poly, displacement, simplify))
     W, Hy = cols * lot, rows * lot
     # Ground slightly larger than the block, gently sloped (not perfectly flat).
     g = np.array([[-10, -10, -0.05], [W + 10, -10, 0.05], [W + 10, Hy + 10, 0.1], [-10, Hy + 10, 0.0]])
     meshes.append(("ground", "ground", g, np.array([[0, 1, 2], [0, 2, 3]]), (0.3, 0.3, 0.3)))
-    # Trees and cars along the streets (lot borders), garden walls inside lots.
+    meshes += _street_objects(rng, trees, cars, rows, cols, lot)
+    scene = scene_from_meshes(meshes, _street_stations(rows, cols, lot), name=f"city_block_{seed}",
+                              default_step_deg=0.5)
+    footprints = make_footprints(fps, [str(i) for i in range(n)], source="synth")
+    return CityBlock(scene, tuple(polys), footprints, tuple(cyls), tuple(binfo))
+
+
+def _roof_meshes(rng, b: int, poly, H: float, roof: str) -> list:
+    """Building b's roof: a flat cap, or a gabled roof (ridge along the longer side, 2.5-4.5 m
+    high) with its two gable walls (facade kind)."""
+    if roof == "flat":
+        return [(f"roof:{b}", "roof", *_cap(poly, H), (0.5, 0.2, 0.2))]
+    x_lo, y_lo, x_hi, y_hi = poly.bounds
+    ridge = H + rng.uniform(2.5, 4.5)
+    if x_hi - x_lo >= y_hi - y_lo:  # ridge along x
+        ym = 0.5 * (y_lo + y_hi)
+        s1 = np.array([[x_lo, y_lo, H], [x_hi, y_lo, H], [x_hi, ym, ridge], [x_lo, ym, ridge]])
+        s2 = np.array([[x_hi, y_hi, H], [x_lo, y_hi, H], [x_lo, ym, ridge], [x_hi, ym, ridge]])
+        g1 = np.array([[x_lo, y_lo, H], [x_lo, y_hi, H], [x_lo, ym, ridge]])
+        g2 = np.array([[x_hi, y_lo, H], [x_hi, y_hi, H], [x_hi, ym, ridge]])
+    else:
+        xm = 0.5 * (x_lo + x_hi)
+        s1 = np.array([[x_lo, y_lo, H], [x_lo, y_hi, H], [xm, y_hi, ridge], [xm, y_lo, ridge]])
+        s2 = np.array([[x_hi, y_hi, H], [x_hi, y_lo, H], [xm, y_lo, ridge], [xm, y_hi, ridge]])
+        g1 = np.array([[x_lo, y_lo, H], [x_hi, y_lo, H], [xm, y_lo, ridge]])
+        g2 = np.array([[x_lo, y_hi, H], [x_hi, y_hi, H], [xm, y_hi, ridge]])
+    q = np.array([[0, 1, 2], [0, 2, 3]])
+    return [(f"roof:{b}", "roof", np.vstack([s1, s2]), np.vstack([q, q + 4]), (0.5, 0.2, 0.2)),
+            (f"gable:{b}", FACADE_KIND, np.vstack([g1, g2]), np.array([[0, 1, 2], [3, 4, 5]]), (0.8, 0.7, 0.6))]
+
+
+def _balcony_meshes(rng, b: int, poly, H: float) -> list:
+    """Balconies on the -y side: slab and parapet, 1.3 m deep, per storey (none: [])."""
+    from pcrecon.geometry.meshes import box_mesh, merge_meshes
+
+    x_lo, y_lo, x_hi, _ = poly.bounds
+    parts = []
+    for z in np.arange(3.0, H - 2.0, 3.0):
+        bx = x_lo + rng.uniform(1.0, max(1.5, (x_hi - x_lo) - 5.0))
+        parts.append(box_mesh([bx, y_lo - 1.3, z], [bx + 3.5, y_lo - 0.001, z + 0.15]))
+        parts.append(box_mesh([bx, y_lo - 1.3, z + 0.15], [bx + 3.5, y_lo - 1.22, z + 1.1]))
+    return [(f"balcony:{b}", "balcony", *merge_meshes(parts), (0.6, 0.6, 0.6))] if parts else []
+
+
+def _given_footprint(rng, poly, displacement: float, simplify: float):
+    """What the algorithm gets: the footprint displaced, rotated, simplified."""
+    from shapely import affinity
+
+    ang = rng.uniform(0, 2 * np.pi)
+    dxy = displacement * rng.uniform(0.5, 1.0) * np.array([np.cos(ang), np.sin(ang)])
+    fp = affinity.rotate(poly, rng.uniform(-1.0, 1.0), origin="centroid")
+    return affinity.translate(fp, *dxy).simplify(simplify)
+
+
+def _street_objects(rng, trees: int, cars: int, rows: int, cols: int, lot: float) -> list:
+    """Trees and cars along the streets (lot borders), garden walls inside lots."""
+    from pcrecon.geometry.meshes import box_mesh, cylinder_mesh
+
+    W = cols * lot
+    meshes = []
     for t in range(trees):
         x = rng.uniform(0, W)
         y = lot * rng.integers(0, rows + 1) + rng.choice([-1.5, 1.5])
@@ -223,13 +244,18 @@ def city_block(seed: int = 0, rows: int = 2, cols: int = 3, lot: float = 34.0,
         x = rng.uniform(2, W - 6)
         meshes.append((f"car:{k}", "car", *box_mesh([x, y - 0.9, 0.3], [x + 4.5, y + 0.9, 1.5]),
                        (0.2, 0.2, 0.7)))
-    for b in range(n):
+    for b in range(rows * cols):
         r, c = divmod(b, cols)
         x0, y0 = c * lot, r * lot
         meshes.append((f"garden_wall:{b}", "wall",
                        *box_mesh([x0 + 2.0, y0 + 1.6, 0], [x0 + lot - 2.0, y0 + 1.85, 1.8]),
                        (0.6, 0.5, 0.5)))
-    # Street stations: on the street axes, every ~12 m.
+    return meshes
+
+
+def _street_stations(rows: int, cols: int, lot: float) -> np.ndarray:
+    """Street stations: on the street axes, every ~12 m."""
+    W, Hy = cols * lot, rows * lot
     st = []
     for r in range(rows + 1):
         for x in np.arange(6, W, 12.0):
@@ -237,10 +263,7 @@ def city_block(seed: int = 0, rows: int = 2, cols: int = 3, lot: float = 34.0,
     for c in range(cols + 1):
         for y in np.arange(6, Hy, 12.0):
             st.append([c * lot, y, 1.8])
-    scene = scene_from_meshes(meshes, np.array(st), name=f"city_block_{seed}", default_step_deg=0.5)
-    footprints = make_footprints(fps, [str(i) for i in range(n)], source="synth")
-    return CityBlock(scene, tuple(polys), footprints, tuple(cyls), tuple(binfo))
-
+    return np.array(st)
 
 def scan_block(block: CityBlock, mode: str = "street", seed: int = 0, step_deg: float = 0.5,
                spacing: float = 0.35, noise: float = 0.03, stations: int | None = None) -> PointCloud:
