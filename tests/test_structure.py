@@ -230,12 +230,10 @@ def test_manhattan_and_scaffold_params_share_the_base_with_keyword_only_options(
         assert {n for n, p in sig.items() if p.kind is p.KEYWORD_ONLY} == options
 
 
-def test_no_library_function_over_120_lines_outside_the_generators():
-    """(pcrecon.synth, the scene generators, is not library code a user calls per scan.)"""
+def test_no_library_function_over_120_lines():
+    """Issue 20, the scene generators (pcrecon.synth) included: no exemptions left."""
     long = []
     for f in sorted((ROOT / "pcrecon").rglob("*.py")):
         rel = f.relative_to(ROOT / "pcrecon")
-        if rel.parts[0] == "synth":
-            continue
         long += [f"{rel}:{name} ({n} lines)" for name, n in _functions(f) if n > 120]
     assert long == []
