@@ -66,6 +66,29 @@ def test_method_params_share_the_base():
             cls(**bad)
 
 
+def test_building_params_are_the_dict_of_defaults_and_split_reads_them():
+    from pcrecon.building import params as bprm
+
+    cls = bprm.BuildingParams
+    assert issubclass(cls, Params) and cls().room_cell is None
+    # the dict of defaults is the table of the dataclass, in field order (what the reports list)
+    assert bprm.DEFAULTS == {n: (d, doc) for n, d, doc in cls.table()} and list(bprm.DEFAULTS)[0] == "level_bin"
+    assert bprm.DEFAULTS["wall_band"][0] == (1.0, 2.0) and bprm.DEFAULTS["seed"] == (0, "seed of the sampling")
+    bp, room = bprm.split({"wall_band": [0.5, 1.5], "level_bin": "0.03", "seed": 2, "grid_xy": 0.03, "room_cell": None})
+    assert bp == dict(cls().to_dict(), wall_band=(0.5, 1.5), level_bin=0.03, seed=2) and room == {"seed": 2, "grid_xy": 0.03}
+    assert cls.from_dict({"wall_band": [0.5, 1.5]}).wall_band == (0.5, 1.5)
+    with pytest.raises(InvalidParameter, match="unknown building parameter"):
+        cls.from_dict({"levelbin": 0.02})
+    for bad, msg in (({"level_bin": -1}, "'level_bin' must be a positive number"),
+                     ({"max_slab": "x"}, "'max_slab' must be a number"),
+                     ({"wall_band": (2.0, 1.0)}, "0 <= low < high"), ({"seed": "x"}, "'seed' must be an integer")):
+        with pytest.raises(InvalidParameter, match=msg):
+            bprm.split(bad)
+    for bad in ({"level_bin": None}, {"level_bin": True}, {"wall_band": [1.0, 2.0]}, {"seed": 1.5}):
+        with pytest.raises(InvalidParameter):
+            cls(**bad)
+
+
 def test_register_rejects_unknown_options_before_any_work():
     from pcrecon.deviation.registration import register
 
