@@ -34,6 +34,12 @@ Thresholds (name: value, reason):
 ``LEVEL_MIN_SHARE`` 0.15
     the floor / ceiling must hold this share of the column's points on
     horizontal planes below / above the head (a desk top holds less).
+``ESTIMATED_MIN_HEIGHT`` 1.5 m
+    an estimated station's floor and ceiling are at least this far apart: a tripod head
+    stands 1-1.8 m over its floor with the ceiling above it, so two planes closer than
+    this are two ceilings (a soffit, a lowered ceiling beside the full height one), not a
+    floor and a ceiling (a room with two ceiling heights whose floor ring, in the blind
+    cone, holds fewer points than either ceiling had its "floor" 26 cm under its ceiling).
 """
 
 from __future__ import annotations
@@ -50,6 +56,7 @@ STATION_MIN_PEAK = 0.25
 STATION_MIN_SEP = 2.0
 COLUMN_RADIUS = 2.5
 LEVEL_MIN_SHARE = 0.15
+ESTIMATED_MIN_HEIGHT = 1.5
 
 
 @dataclass(frozen=True)
@@ -165,7 +172,7 @@ def station_levels(xyz: np.ndarray, horizontal, band: float, stations: np.ndarra
         if np.isnan(s[2]):
             if np.count_nonzero(cnt) < 2:
                 continue
-            two = np.sort(np.argsort(-cnt, kind="stable")[:2])
+            two = _floor_and_ceiling(cnt, pos)
             floors[k], ceilings[k] = pos[two[0]], pos[two[1]]
             st[k, 2] = 0.5 * (pos[two[0]] + pos[two[1]])
             continue
@@ -179,3 +186,16 @@ def station_levels(xyz: np.ndarray, horizontal, band: float, stations: np.ndarra
             if c[i] >= LEVEL_MIN_SHARE * c.sum():
                 out[k] = pos[i]
     return StationLevels(st, floors, ceilings, estimated)
+
+
+def _floor_and_ceiling(cnt: np.ndarray, pos: np.ndarray) -> tuple[int, int]:
+    """Planes (lower, upper) of an estimated station's column: the pair holding the most of its
+    points whose gap is at least ``ESTIMATED_MIN_HEIGHT``; no such pair: the two densest planes."""
+    i, j = np.meshgrid(np.arange(len(pos)), np.arange(len(pos)), indexing="ij")
+    ok = (pos[j] - pos[i] >= ESTIMATED_MIN_HEIGHT) & (cnt[i] > 0) & (cnt[j] > 0)
+    if not ok.any():
+        two = np.sort(np.argsort(-cnt, kind="stable")[:2])
+        return int(two[0]), int(two[1])
+    score = np.where(ok, cnt[i] + cnt[j], -1.0)
+    b = int(np.argmax(score))  # (first in (i, j) order on ties: deterministic)
+    return int(i.flat[b]), int(j.flat[b])
