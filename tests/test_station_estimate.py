@@ -20,7 +20,7 @@ def two_ceilings():
 
 def test_estimated_station_stands_on_the_floor_not_between_two_ceilings(two_ceilings):
     cloud, gt = two_ceilings
-    xyz = gt.to_room(cloud.xyz) if hasattr(gt, "to_room") else cloud.xyz
+    xyz = gt.to_room(cloud.xyz)
     lv = station_levels(xyz, dominant_planes(xyz, 2, 0.02, min_coverage=1.0, cell=0.1), 0.04, None)
     assert lv.estimated and len(lv.floors) == 1
     assert abs(lv.floors[0] - 0.0) < 0.02  # (before: the 2.54 m ceiling, 26 cm under the other)
