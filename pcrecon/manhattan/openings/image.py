@@ -16,6 +16,7 @@ import numpy as np
 from pcrecon.manhattan.openings.evidence import (MERGED_HOLE_EMPTY, SEEN_THROUGH_MIN_COVER, SEEN_THROUGH_TRIM,
                                                  reveal_core, support)
 from pcrecon.manhattan.openings.frame import floor_below, owner
+from pcrecon.manhattan.openings.outline import BOUNDED_SIDE_COVER, side_bounded, side_hits
 from pcrecon.manhattan.openings.results import Candidate, WallResult, empty_info
 from pcrecon.manhattan.openings.sides import locate_side
 from pcrecon.model import Opening
@@ -190,8 +191,11 @@ def core_box(img: WallImage, k: int, box: tuple, p) -> tuple:
     ys, xs = slice(y0, y0 + h + 2 * mrg), slice(x0, x0 + w + 2 * mrg)
     subp = np.pad(sub, mrg).astype(np.uint8)
     dil = cv2.dilate(subp, img.kernel).astype(bool)
-    if (dil & img.pad_forbidden[ys, xs]).any():
-        return None, "touches the wall outline (not enclosed by this wall)"
+    hit = dil & img.pad_forbidden[ys, xs]
+    if hit.any():
+        why = outline_reason(img, hit, (x0, y0, w, h), p)
+        if why is not None:
+            return None, why
     # rectangularity (paper Fig. 11): rows and columns above half the peak
     rowh = sub.sum(axis=1)
     colh = sub.sum(axis=0)
@@ -254,3 +258,18 @@ def refine_rect(img: WallImage, core: tuple, floors: list, p) -> tuple:
     a_, b_, ra, rb, rd = across_t(t0c, s0, s1)
     t0 = locate_side(a_, b_, ra, rb, t0c, s0, s1, g, sigma, -1, how, rd=rd)
     return "window", (s0, s1, t0, t1)
+
+
+def outline_reason(img: WallImage, hit: np.ndarray, box: tuple, p) -> str | None:
+    """Why a component within the margin of the side / top outline is no hole of this
+    wall, or None when every side near the outline is bounded by this wall's points
+    (:mod:`.outline`: a window 5 cm from a corner is enclosed, a gap at the face's end
+    is not)."""
+    sides, notch = side_hits(hit, box, img.mrg)
+    if notch:
+        return "touches the wall outline (not enclosed by this wall)"
+    for side in sides:
+        cover = side_bounded(img, box, side, img.ev.fit.tol, float(p.max_wall_thickness))
+        if cover < BOUNDED_SIDE_COVER:
+            return f"touches the wall outline (not enclosed by this wall: {side} strip {cover:.2f} covered)"
+    return None
