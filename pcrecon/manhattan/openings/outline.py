@@ -22,6 +22,12 @@ BOUNDED_SIDE_COVER = 0.8
 #: the perpendicular wall's (the ceiling's) points within the surface tolerance lie on the
 #: outline line, within its noise: the strip starts this many surface tolerances inside it
 CORNER_CLEARANCE = 2.0
+#: a jamb's points end at the wall's other face; points behind the plane whose
+#: JAMB_PERCENTILE-th depth exceeds JAMB_MAX_DEPTH of the depth looked at
+#: (max_wall_thickness) are a wall running on behind it (walls thicker than this share
+#: are not told apart: their holes at the outline stay rejected)
+JAMB_PERCENTILE = 95.0
+JAMB_MAX_DEPTH = 0.8
 
 
 def side_hits(hit: np.ndarray, box: tuple, mrg: int) -> tuple:
@@ -54,7 +60,12 @@ def side_bounded(img, box: tuple, side: str, tol: float, thick: float) -> float:
     # the perpendicular wall's plane into the wall) count up to the outline line itself,
     # the perpendicular wall's points lie in front of the surface, not behind it
     S, T = _strip_points(P, G.rects, side, (s_a, s_b, t_a, t_b), reach, CORNER_CLEARANCE * tol, tol, thick, 0)
-    RS, RT = _strip_points(P, G.rects, side, (s_a, s_b, t_a, t_b), reach, -tol, tol, thick, 1)
+    RS, RT, RD = _strip_points(P, G.rects, side, (s_a, s_b, t_a, t_b), reach, -tol, tol, thick, 1)
+    if len(RD) and np.percentile(RD, JAMB_PERCENTILE) > JAMB_MAX_DEPTH * thick:
+        # points behind the plane at every depth looked at: not a jamb, which ends at the
+        # wall's other face, but a perpendicular wall running on behind this plane (a
+        # reflex corner); they bound nothing
+        RS, RT = np.zeros(0), np.zeros(0)
     along = np.concatenate([T, RT]) if side != "top" else np.concatenate([S, RS])
     a0, a1 = (t_a, t_b) if side != "top" else (s_a, s_b)
     seg = img.seg_px * g
@@ -78,7 +89,7 @@ def _strip_points(P, rects: list, side: str, box: tuple, reach: float, clear: fl
     if s1 <= s0 or t1 <= t0:
         return np.zeros(0), np.zeros(0)  # no room for a strip between the hole and the outline
     out = P.strip(s0, s1, t0, t1, tol, thick)
-    return out[:2] if which == 0 else out[2:4]
+    return out[:2] if which == 0 else out[2:]
 
 
 def _edge(rects: list, s: float, t0: float, t1: float, sign: int) -> float:
