@@ -77,8 +77,8 @@ def side_bounded(img, box: tuple, side: str, tol: float, thick: float) -> float:
 
 def _strip_points(P, rects: list, side: str, box: tuple, reach: float, clear: float, tol: float, thick: float,
                   which: int) -> tuple:
-    """(s, t) of the surface (which 0) or reveal (which 1) points in the strip between the
-    box's ``side`` and the outline, ``clear`` inside the outline."""
+    """``(s, t)`` of the surface points (which 0) or ``(s, t, depth)`` of the reveal points
+    (which 1) in the strip between the box's ``side`` and the outline, ``clear`` inside it."""
     s_a, s_b, t_a, t_b = box
     if side == "left":
         s0, s1, t0, t1 = max(s_a - reach, _edge(rects, s_a, t_a, t_b, -1) + clear), s_a, t_a, t_b
