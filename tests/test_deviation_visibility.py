@@ -107,6 +107,28 @@ def test_stations_are_estimated_on_the_side_the_scan_was_seen_from():
     assert len(estimate_stations(np.zeros((0, 3)), tri)) == 0
 
 
+def test_member_stations_keep_a_minor_view():
+    # most points on a large plate's underside (seen from below); 2 % on the top face of a
+    # block beside it, lower, seen only from above: the member stage keeps the station that
+    # explains them (with a 3 % gain they were left to a station below, through their block)
+    from pcrecon.deviation.visibility import MEMBER_STATION_MIN_GAIN, member_stations
+
+    els = [box("deck", (0, 0, 3.0), (4.0, 4.0, 3.02), "IfcPlate"),
+           box("step", (6.0, 0, 0.0), (6.5, 0.5, 2.02), "IfcColumn")]
+    g = np.arange(0.025, 4.0, 0.05)
+    deck = np.array([[x, y, 3.0] for x in g for y in g])
+    h = np.arange(0.02, 0.5, 0.04)
+    step = np.array([[6.0 + x, y, 2.02] for x in h for y in h])
+    pts = np.concatenate([deck, step])
+    el = np.repeat([0, 1], [len(deck), len(step)])
+    assert 0.01 < len(step) / len(pts) < 0.03
+    tri = [e.vertices[e.faces] for e in els]
+    few = member_stations(pts, el, tri, 30, heights=(1.0, 4.0), min_gain=0.03)
+    more = member_stations(pts, el, tri, 30, heights=(1.0, 4.0), min_gain=MEMBER_STATION_MIN_GAIN)
+    assert len(few) == 1 and few[0, 2] < 2.02, few
+    assert len(more) == 2 and more[0, 2] < 2.02 and more[1, 2] > 3.02, more
+
+
 def test_seeing_station_tells_the_side_of_a_plate():
     """A 10 mm plate's top face point: blocked from below by the plate's underside, seen from
     above; its own member does not block it when told so, and then it is seen from both sides

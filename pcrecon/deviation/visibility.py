@@ -295,8 +295,18 @@ def estimate_stations(points: np.ndarray, triangles: np.ndarray, *, n_max: int =
     return cand[chosen]
 
 
+#: share of the sampled points a further estimated station must explain in the member stage
+#: (:func:`estimate_stations`' ``min_gain``).  With its default (3 %), IFC-staal protocol pose 103
+#: got 4 stations for 10 true ones, two of them high up: the underside and outer leg of a landing
+#: angle ("hoeklijn bordes") were then seen only from above, through the angle itself, and matched
+#: to its far faces (253 points on the wrong side of their plate, a false flag); the fifth and
+#: sixth candidates (2.5 and 1.6 % of the points: ground stations) bring that to 55, none on it.
+#: A station explaining 1 % (200 sampled points) is still a real view, not noise.
+MEMBER_STATION_MIN_GAIN = 0.01
+
+
 def member_stations(points: np.ndarray, point_element: np.ndarray, triangles: list, min_points: int,
-                    seed: int = 0, heights=(1.5,)) -> np.ndarray:
+                    seed: int = 0, heights=(1.5,), min_gain: float = 0.03) -> np.ndarray:
     """:func:`estimate_stations` on the members a scan shows.
 
     Parameters
@@ -307,6 +317,7 @@ def member_stations(points: np.ndarray, point_element: np.ndarray, triangles: li
     min_points : points an element needs to count as built (an unbuilt one stops no ray)
     heights : metres above the design's lowest point where candidate stations stand (see
         :func:`estimate_stations`; :func:`station_heights` for a multi-storey structure)
+    min_gain : see :func:`estimate_stations` (:data:`MEMBER_STATION_MIN_GAIN` in the member stage)
 
     Returns
     -------
@@ -317,7 +328,8 @@ def member_stations(points: np.ndarray, point_element: np.ndarray, triangles: li
     built = [e for e in np.flatnonzero(cnt >= min_points) if len(triangles[e])]
     if not built:
         return np.zeros((0, 3))
-    return estimate_stations(points[on], np.concatenate([triangles[e] for e in built]), heights=heights, seed=seed)
+    return estimate_stations(points[on], np.concatenate([triangles[e] for e in built]), heights=heights, seed=seed,
+                             min_gain=min_gain)
 
 
 #: metres between the candidate station heights of :func:`station_heights`: scanners inside a

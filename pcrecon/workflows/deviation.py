@@ -368,13 +368,13 @@ def measure_members(design, sample, xyz: np.ndarray, *, tolerance: float = 0.01,
         # a bare cloud: where scanners could have stood tells which face of a plate its points
         # are on (guessed from the neighbouring members otherwise, which can pick the far face
         # of a flat bar seen from below); estimated on the members the scan shows
-        from pcrecon.deviation.visibility import member_stations, station_heights
+        from pcrecon.deviation.visibility import MEMBER_STATION_MIN_GAIN, member_stations, station_heights
 
         t_st = time.perf_counter()
         el0 = np.where(ii < len(s.xyz), s.element[np.minimum(ii, len(s.xyz) - 1)], -1)
         lo_d, hi_d = design.bounds()
         st = member_stations(q, el0, [e.triangles() for e in design.elements], 30, seed=seed,
-                             heights=station_heights(lo_d[2], hi_d[2]))
+                             heights=station_heights(lo_d[2], hi_d[2]), min_gain=MEMBER_STATION_MIN_GAIN)
         if len(st):
             from pcrecon.deviation.visibility import seeing_station
 
