@@ -29,29 +29,25 @@ def _hit(p0: np.ndarray, v: np.ndarray, n: np.ndarray, k: float, sin_tol: float)
 def _nodes(drafts: list, p: dict) -> list:
     """Groups of wall ends ``[(wall, end)]`` that meet at one junction (single linkage on end distances)."""
     ends = [(w, e) for w in range(len(drafts)) for e in (0, 1)]
-    parent = list(range(len(ends)))
-
-    def find(k):
-        while parent[k] != k:
-            parent[k] = parent[parent[k]]
-            k = parent[k]
-        return k
-
     if not ends:
         return []
     from scipy.spatial import cKDTree
 
+    from pcrecon.geometry.graphs import components
+
     pts = np.array([drafts[w]["axis"][e] for w, e in ends])
     tmax = max(d["t"] for d in drafts)
+    links = []
     for a, b in sorted(cKDTree(pts).query_pairs(tmax + p["join_tol"])):
         (wa, ea), (wb, eb) = ends[a], ends[b]
         if wa != wb and drafts[wa]["band"] == drafts[wb]["band"]:
             reach = 0.5 * (drafts[wa]["t"] + drafts[wb]["t"]) + p["join_tol"]
             if np.linalg.norm(drafts[wa]["axis"][ea] - drafts[wb]["axis"][eb]) <= reach:
-                parent[find(a)] = find(b)
+                links.append((a, b))
+    _, label = components(len(ends), np.array(links, dtype=np.int64).reshape(-1, 2))
     groups: dict = {}
-    for k, e in enumerate(ends):
-        groups.setdefault(find(k), []).append(e)
+    for k, e in enumerate(ends):  # (groups in the order of their first end, as before)
+        groups.setdefault(int(label[k]), []).append(e)
     out = []
     for g in groups.values():
         ws = [w for w, _ in g]
