@@ -122,3 +122,24 @@ def test_ctrl_c_while_the_dask_cluster_starts_stops_the_run_in_one_line(tmp_path
     time.sleep(1.0)
     alive = [k.pid for k in kids if k.is_running() and k.status() != psutil.STATUS_ZOMBIE]
     assert not alive, alive
+
+
+def test_a_signal_after_the_refusal_is_printed_adds_no_second_line(monkeypatch, capsys, tmp_path):
+    # The race CI hit: the missing-file refusal was printed, then a SIGINT (one the
+    # handler had deferred out of an import) arrived and "interrupted" followed it.
+    from pcrecon import cli
+
+    said = cli.error
+
+    def refuse_then_get_signalled(message):
+        rc = said(message)
+        os.kill(os.getpid(), signal.SIGINT)  # handled at the next bytecode, still in here
+        time.sleep(0.05)
+        return rc
+
+    monkeypatch.setattr(cli, "error", refuse_then_get_signalled)
+    rc = cli.main(["info", str(tmp_path / "none.laz")])
+    err = capsys.readouterr().err
+    assert rc == 2, err
+    assert len(err.strip().splitlines()) == 1 and "none.laz" in err, err
+    assert "interrupted" not in err

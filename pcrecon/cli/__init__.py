@@ -62,10 +62,22 @@ def build_parser(command: str | None = None) -> argparse.ArgumentParser:
     return parser
 
 
+#: set once the command's one line (a refusal or an interruption) is printed: a
+#: signal after it must not add a second line, the outcome is already said
+_outcome_said = False
+_outcome_code = 0
+
+
+def _say_outcome(line: str, code: int) -> int:
+    global _outcome_said, _outcome_code
+    _outcome_said, _outcome_code = True, code
+    print(line, file=sys.stderr)
+    return code
+
+
 def error(message: str) -> int:
     """Print one line on stderr in the CLI's style and return exit code 2."""
-    print(f"{PROG}: error: {message}", file=sys.stderr)
-    return 2
+    return _say_outcome(f"{PROG}: error: {message}", 2)
 
 
 def _malloc_settings() -> None:
@@ -118,13 +130,15 @@ def main(argv: Sequence[str] | None = None) -> int:
     :func:`_exit_now`); with ``argv`` it returns the exit code.
     """
     if argv is None:
-        _exit_now(_guarded(sys.argv[1:]))
-    return _guarded(list(argv))
+        _exit_now(_guarded(sys.argv[1:], ending=True))
+    return _guarded(list(argv), ending=False)
 
 
-def _guarded(argv: list) -> int:
+def _guarded(argv: list, *, ending: bool) -> int:
+    global _outcome_said
+    _outcome_said = False
     try:
-        return _main(argv)
+        return _main(argv, ending=ending)
     except KeyboardInterrupt as exc:  # (one that arrived while _main restored the handlers)
         return _interrupted(exc)
 
@@ -142,7 +156,7 @@ def _exit_now(rc: int) -> None:
     os._exit(rc)
 
 
-def _main(argv: list) -> int:
+def _main(argv: list, *, ending: bool) -> int:
     # first: a signal arriving while the libraries load is reported like any other
     previous = _catch_signals()
     try:
@@ -152,7 +166,12 @@ def _main(argv: list) -> int:
         # before it could settle): still an interruption, not a traceback
         return _interrupted(exc)
     finally:
-        _restore_signals(previous)
+        if ending:
+            # the process ends with the outcome decided here: the start-up handlers
+            # (pcrecon/__init__.py) would print a second line for a late signal
+            _ignore_signals()
+        else:
+            _restore_signals(previous)
 
 
 def _reported(argv: list) -> int:
@@ -207,8 +226,10 @@ def _interruption(exc: BaseException) -> KeyboardInterrupt | None:
 def _interrupted(exc: KeyboardInterrupt) -> int:
     # every temporary file and folder was removed by the finally blocks on the way here
     name = "SIGTERM" if isinstance(exc, Terminated) else "SIGINT"
-    print(f"{PROG}: interrupted ({name}); no partial outputs were left", file=sys.stderr)
-    return 143 if isinstance(exc, Terminated) else 130
+    if _outcome_said:  # a signal after a refusal was printed: the refusal stands
+        return _outcome_code
+    return _say_outcome(f"{PROG}: interrupted ({name}); no partial outputs were left",
+                        143 if isinstance(exc, Terminated) else 130)
 
 
 def _dispatch(argv: list, command: str | None) -> int:
@@ -292,6 +313,10 @@ def _on_signal(signum, frame) -> None:
         t.daemon = True
         t.start()
         return
+    if _outcome_said:
+        # the command's line is printed and its code decided: nothing left to stop
+        # (a signal re-sent by the timer above can arrive this late)
+        return
     # the first signal starts the clean-up; further ones must not interrupt it
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_IGN)
@@ -305,6 +330,15 @@ def _catch_signals() -> dict | None:
     if threading.current_thread() is not threading.main_thread():
         return None
     return {s: signal.signal(s, _on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
+
+
+def _ignore_signals() -> None:
+    import signal
+    import threading
+
+    if threading.current_thread() is threading.main_thread():
+        for s in (signal.SIGINT, signal.SIGTERM):
+            signal.signal(s, signal.SIG_IGN)
 
 
 def _restore_signals(previous: dict | None) -> None:
