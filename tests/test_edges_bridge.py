@@ -4,7 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from pcrecon.edges.lines import Segment, bridge_creases
+from pcrecon.edges.bridge import bridge_creases
+from pcrecon.edges.lines import Segment
 
 VOX = 0.03
 

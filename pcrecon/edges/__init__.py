@@ -14,7 +14,10 @@ Stages (each a module, arrays in and small dataclasses out):
 * :mod:`~pcrecon.edges.cluster` -- DBSCAN (eps = 2 voxels);
 * :mod:`~pcrecon.edges.refine` -- alpha-shape / ball-pivoting refinement (alpha 0.08);
 * :mod:`~pcrecon.edges.lines` -- direction-guided sequential RANSAC, collinear merging,
-  snapping to the scan's dominant directions and onto the faces that meet there;
+  snapping to the scan's dominant directions;
+* :mod:`~pcrecon.edges.faces` -- segments moved onto the faces that meet there, dropped
+  inside one flat face, extended over the edge points that continue them;
+* :mod:`~pcrecon.edges.bridge` -- collinear crease pieces joined across gaps both faces span;
 * :mod:`~pcrecon.edges.evaluate` -- segment-level precision / recall / F1.
 
 :func:`pcrecon.edges.pipeline.extract_edges` runs them all on an (n, 3) array;

@@ -8,11 +8,12 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from pcrecon.edges.boundary import boundary_points, range_image
+from pcrecon.edges.bridge import bridge_creases
 from pcrecon.edges.candidates import edge_candidates
 from pcrecon.edges.cluster import dbscan
+from pcrecon.edges.faces import extend_segments, snap_to_planes, validate_segments
 from pcrecon.edges.features import Features, pca_features
-from pcrecon.edges.lines import (Segment, bridge_creases, dominant_directions, fit_segments, merge_collinear,
-                                 extend_segments, snap_to_planes, validate_segments)
+from pcrecon.edges.lines import Segment, dominant_directions, fit_segments, merge_collinear
 from pcrecon.edges.preprocess import outliers_and_spacing, voxel_downsample
 from pcrecon.edges.refine import refine_clusters
 from pcrecon.errors import InvalidParameter, InvalidPointCloud
