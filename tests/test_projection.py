@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 
 from pcrecon.errors import ReconstructionError
-from pcrecon.manhattan.projection import (column_fill, dominant_planes, occupancy, patch_area, plan_occupancy,
-                                          project, robust_extent)
+from pcrecon.manhattan.extent import dominant_planes, patch_area, robust_extent
+from pcrecon.manhattan.projection import column_fill, occupancy, plan_occupancy, project
 
 
 def _box_surface(lo, hi, n, rng, noise=0.002):

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from pcrecon import synth
-from pcrecon.manhattan.projection import dominant_planes
+from pcrecon.manhattan.extent import dominant_planes
 from pcrecon.manhattan.reconstruct import reconstruct
 from pcrecon.manhattan.stations import station_levels
 

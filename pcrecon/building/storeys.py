@@ -1,7 +1,7 @@
 """Storeys of a registered building scan: floor and ceiling levels, one storey per floor level.
 
 The horizontal planes are the dense layers of the z histogram
-(:func:`pcrecon.manhattan.projection.dominant_planes`).  Which of them are
+(:func:`pcrecon.manhattan.extent.dominant_planes`).  Which of them are
 floors and which ceilings is decided in plan: a floor has a ceiling over a good
 share of it at room height (ground seen through a window, metres below, has
 none), a slab is a ceiling with a floor right above it over the same area.
@@ -149,7 +149,7 @@ def find_storeys(xyz: np.ndarray, bp: dict, stations: np.ndarray | None = None) 
     ReconstructionError
         No floor with a ceiling above it (a facade, a single wall, an open scan).
     """
-    from pcrecon.manhattan.projection import dominant_planes
+    from pcrecon.manhattan.extent import dominant_planes
 
     planes = dominant_planes(xyz, 2, bp["level_bin"], min_coverage=bp["level_min_area"], cell=0.1)
     pos = np.array([pl.position for pl in planes])

@@ -7,8 +7,8 @@ Stages, in the order it runs them:
 ``params``      automatic parameters from measured spacing and noise
 ``pose``        rotation about Z (histogram start, exact minimum-area rectangle,
                 refinement on the original wall points)
-``projection``  robust room extent (dominant planes, ceiling footprint) and
-                per-plane count / binary images
+``extent``      robust room extent (dominant planes, ceiling footprint)
+``projection``  per-plane count / binary images
 ``boundary``    boundary tracing, Douglas-Peucker, group merging, Manhattan
                 lines (Hough in Hessian form + least squares on original points)
 ``primitives``  rectangles along vertical lines, cuboids by extrusion

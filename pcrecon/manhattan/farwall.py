@@ -1,7 +1,7 @@
 """The wall of a sparse far end, found from the lines of sight (issue 17).
 
 The room's extent ends at the edge of the ceiling footprint (10 cm cells,
-:func:`pcrecon.manhattan.projection.robust_extent`).  At a far end of a room
+:func:`pcrecon.manhattan.extent.robust_extent`).  At a far end of a room
 scanned from one station, 6-8 m away, the ceiling is seen at grazing
 incidence: its scan rings lie 0.5 m and more apart, the footprint breaks up
 and ends metres before the wall, and no dense wall plane lies near its edge.
@@ -55,7 +55,7 @@ FAR_MAX_THROUGH = 0.5
 #: rays too, are no wall of the room
 FAR_CEILING_GAP = 1.5
 #: half-height of the ceiling band (a real scan's far ceiling lies up to 10 cm off its
-#: level near the station: projection.CEILING_FOOTPRINT_BAND)
+#: level near the station: extent.CEILING_FOOTPRINT_BAND)
 FAR_CEILING_BAND = 0.2
 #: largest sample of the scan the candidates are counted on
 FAR_SAMPLE = 60_000
@@ -143,10 +143,10 @@ def close_far_sides(xyz: np.ndarray, stations, open_sides: list, lo: np.ndarray,
 
     ``open_sides`` (names such as ``"xmax"``), ``lo`` / ``hi`` (the extent, bounded by the
     footprint on the open sides) and ``walls`` (axis -> sorted list of
-    :class:`pcrecon.manhattan.projection.Plane`) are updated in place: a side whose wall is
+    :class:`pcrecon.manhattan.extent.Plane`) are updated in place: a side whose wall is
     found is bounded by it, and the wall joins that axis's planes.  Returns the sides closed.
     """
-    from pcrecon.manhattan.projection import Plane
+    from pcrecon.manhattan.extent import Plane
 
     closed = []
     for side in list(open_sides):

@@ -2,7 +2,7 @@
 (:func:`pose_stage` -> :class:`Pose`).
 
 Levels from the scanner stations (known, or estimated, :mod:`pcrecon.manhattan.stations`);
-the robust extent (:func:`pcrecon.manhattan.projection.robust_extent`) at the
+the robust extent (:func:`pcrecon.manhattan.extent.robust_extent`) at the
 histogram-sharpness angle; the exact minimum-area rectangle of the virtual points
 inside it; then refinements of the angle on the original points of the dominant walls.
 After a small turn the known walls are re-measured where they now are
@@ -17,10 +17,10 @@ import numpy as np
 
 from pcrecon.errors import InvalidParameter
 from pcrecon.manhattan import stages
+from pcrecon.manhattan.extent import robust_extent
 from pcrecon.manhattan.measure import Measured
 from pcrecon.manhattan.params import THRESHOLDS as T
 from pcrecon.manhattan.pose import fold_angle, min_area_rectangle, refine_angle, to_pose
-from pcrecon.manhattan.projection import robust_extent
 from pcrecon.manhattan.sampling import in_box, sample
 
 

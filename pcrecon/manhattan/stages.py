@@ -97,7 +97,7 @@ def levels_of(S: np.ndarray, p: dict, stations) -> tuple[list, object]:
     floor and ceiling cannot be decided (the extent then follows the scan's
     planes alone, and the model's notes say so).
     """
-    from pcrecon.manhattan.projection import dominant_planes
+    from pcrecon.manhattan.extent import dominant_planes
     from pcrecon.manhattan.stations import station_levels
 
     horizontal = dominant_planes(S, 2, p["plane_bin"], min_coverage=p["min_wall_area"], cell=0.1)

@@ -99,7 +99,7 @@ def estimate_stations(xyz: np.ndarray, horizontal, band: float, which: np.ndarra
     Parameters
     ----------
     xyz : (n, 3) float64, metres (a sample of the scan is enough)
-    horizontal : list of :class:`~pcrecon.manhattan.projection.Plane` (axis 2)
+    horizontal : list of :class:`~pcrecon.manhattan.extent.Plane` (axis 2)
     band : float, metres (half-width of a plane's point band)
 
     Returns
