@@ -9,6 +9,7 @@ Stages, in the order the workflow (:mod:`pcrecon.workflows.facades`) runs them:
 ``segment``     per RoI chunk: normals, region growing into smooth segments.
 ``hough``       Hough transforms: planes (theta, phi, rho) and vertical cylinders (r1, r2).
 ``recognize``   per chunk: segments -> primitives -> facade test -> per-point labels.
+``merge``       per chunk: primitives merged, turned into cylinders, grown over left-over points.
 ``parametric``  border polygons, gap filling / resampling from the fitted surfaces, LOD1 solids.
 ``distributed`` run the independent chunks serially or on a Dask cluster (same results).
 """
