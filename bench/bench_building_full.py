@@ -5,7 +5,7 @@
     PYTHONPATH=. python bench/bench_building_full.py --ifc                  # FZK-Haus and the Duplex
 
 :func:`pcrecon.building.reconstruct.reconstruct_building` (stations given), scored by
-:func:`pcrecon.building.evaluate.score` (:func:`~pcrecon.building.evaluate.score_on_seeds`: scanned at
+:func:`pcrecon.building.evaluate.score` (:func:`~pcrecon.building.evaluate_seeds.score_on_seeds`: scanned at
 1.0 deg, scan seed 0).  One line per building: rooms found / true, merged, split, dropped, spurious,
 min room IoU, wall volumetric IoU, partitions off by more than 1 cm, seconds.
 """
@@ -30,7 +30,8 @@ def line(name, s, seconds) -> str:
 
 
 def main(argv=None) -> int:
-    from pcrecon.building.evaluate import score, score_on_seeds
+    from pcrecon.building.evaluate import score
+    from pcrecon.building.evaluate_seeds import score_on_seeds
     from pcrecon.building.reconstruct import reconstruct_building
     from pcrecon.synth.building import HELD_OUT_SEEDS, TUNING_SEEDS
 

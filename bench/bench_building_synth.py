@@ -23,7 +23,8 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from pcrecon.building.evaluate import score, single_room_building  # noqa: E402
+from pcrecon.building.evaluate import score  # noqa: E402
+from pcrecon.building.evaluate_truth import single_room_building  # noqa: E402
 from pcrecon.synth.building import (HELD_OUT_SEEDS, TUNING_SEEDS, random_building, scan_building,  # noqa: E402
                                     truth_surface_distance)
 

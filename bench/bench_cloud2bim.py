@@ -177,7 +177,7 @@ def cloud2bim_building(ifc_path: Path, offset=None) -> Building:
     """
     from dataclasses import replace
 
-    from pcrecon.building.evaluate import truth_as_building
+    from pcrecon.building.evaluate_truth import truth_as_building
     from pcrecon.building.model import BuildingOpening, Wall
     from pcrecon.synth.ifcscan import ifc_building_truth, model_frame
 

@@ -5,7 +5,7 @@
 
 Each storey's room regions (``region_outline`` of the free-space labels) stand for the rooms and
 are scored by :func:`pcrecon.building.evaluate.score` (merged / split / dropped / spurious); the
-scan settings are :func:`pcrecon.building.evaluate.score_on_seeds`' (1 degree step, scan seed 0).
+scan settings are :func:`pcrecon.building.evaluate_seeds.score_on_seeds`' (1 degree step, scan seed 0).
 Seconds per building; ``--png`` writes each storey's label image for inspection.
 """
 

@@ -16,7 +16,8 @@ import time
 
 import numpy as np
 
-from pcrecon.building.evaluate import score, score_stairs
+from pcrecon.building.evaluate import score
+from pcrecon.building.evaluate_stairs import score_stairs
 from pcrecon.building.reconstruct import reconstruct_building
 from pcrecon.synth.building import HELD_OUT_SEEDS, TUNING_SEEDS, random_building, scan_building
 

@@ -14,7 +14,8 @@ import numpy as np
 import pytest
 from shapely.geometry import Polygon
 
-from pcrecon.building.evaluate import score, score_stairs
+from pcrecon.building.evaluate import score
+from pcrecon.building.evaluate_stairs import score_stairs
 from pcrecon.building.reconstruct import plan_building, reconstruct_building
 from pcrecon.building.stairs import find_stairs
 from pcrecon.synth.building import random_building, scan_building

@@ -601,7 +601,7 @@ def test_a_generated_buildings_truth_exports_clean_with_one_space_per_room(tmp_p
     import ifcopenshell
     import ifcopenshell.util.element as ue
 
-    from pcrecon.building.evaluate import truth_as_building
+    from pcrecon.building.evaluate_truth import truth_as_building
     from pcrecon.export.ifc import write_ifc
     from pcrecon.synth.building import random_building
 

@@ -10,7 +10,8 @@ import pytest
 from shapely.geometry import Point, Polygon
 from shapely.ops import unary_union
 
-from pcrecon.building.evaluate import score, truth_as_building
+from pcrecon.building.evaluate import score
+from pcrecon.building.evaluate_truth import truth_as_building
 from pcrecon.building.model import OUTSIDE, polygon_area
 from pcrecon.synth.building import (
     HELD_OUT_SEEDS,
@@ -358,7 +359,7 @@ def test_ifc_recorded_frame_is_applied(shared_data, tmp_path):
 
 
 def test_score_on_seeds_runs_a_method_and_aggregates():
-    from pcrecon.building.evaluate import aggregate, score_on_seeds
+    from pcrecon.building.evaluate_seeds import aggregate, score_on_seeds
     from pcrecon.building.model import Building
 
     seen = []

@@ -30,6 +30,10 @@ in :data:`TOLERANCES` with its reason.
 * door adjacency: the room-door-room graph (through the room matching) vs truth;
 * rooms without a station in the truth must come out ``observed == "partial"``, the others
   "full" (``observed_flag_errors``).
+
+Beside it: stairs (:mod:`~pcrecon.building.evaluate_stairs`), runs over generated seeds
+(:mod:`~pcrecon.building.evaluate_seeds`), the truth or a single-room result as a Building
+(:mod:`~pcrecon.building.evaluate_truth`); their names stay importable from here.
 """
 
 from __future__ import annotations
@@ -38,7 +42,7 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
-from pcrecon.building.model import OUTSIDE, Building, BuildingOpening, Room, Slab, Storey, Wall
+from pcrecon.building.model import OUTSIDE, Building
 
 #: name -> (value, reason)
 TOLERANCES = {
@@ -536,207 +540,16 @@ def _adjacency(truth, building: Building, t2f: dict):
     return t_adj, f_adj, len(f_adj & t_adj_all), t_adj <= f_adj <= t_adj_all
 
 
-# ------------------------------------------------------------------ truth as a Building
-def truth_as_building(truth) -> Building:
-    """The truth as a :class:`Building` (rooms without a seed-001 model), for writer tests and self-scoring.
-
-    Closed doors become doors too (an exporter writes an IfcDoor for them); the adjacency
-    holds every door.  Walls with no room on either side (IFC foundation walls) are left
-    out, as nothing could see them; the others are renumbered 0..n-1 in order.
-    """
-    rooms = tuple(Room(r.id, r.name, r.storey, np.asarray(r.footprint, float), float(r.floor), float(r.ceiling),
-                       None, np.asarray(r.stations, float).reshape(-1, 3),
-                       "full" if getattr(r, "has_station", True) else "partial") for r in truth.rooms)
-    storeys = tuple(Storey(s.index, s.name, float(s.elevation), float(s.height), tuple(s.rooms))
-                    for s in truth.storeys)
-    kept = [w for w in truth.walls if any(r != OUTSIDE for r in w.rooms)]
-    new_id = {w.id: i for i, w in enumerate(kept)}
-    walls = tuple(Wall(new_id[w.id], w.storey, np.asarray(w.axis, float), float(w.thickness), float(w.bottom),
-                       float(w.top), tuple(w.rooms), "two faces") for w in kept)
-    openings = tuple(BuildingOpening(o.id, o.kind, new_id.get(o.wall, -1), tuple(o.rooms), np.asarray(o.centre, float),
-                                     float(o.width), float(o.height), float(o.sill), float(o.depth))
-                     for o in truth.openings)
-    slabs = tuple(Slab(s.id, s.storey, s.kind, np.asarray(s.footprint, float), float(s.bottom), float(s.top), True)
-                  for s in truth.slabs)
-    adj = []
-    for o in truth.openings:
-        if o.kind != "door":
-            continue
-        a, b = o.rooms
-        if b != OUTSIDE and a != OUTSIDE and a > b:
-            a, b = b, a
-        if a == OUTSIDE:
-            a, b = b, a
-        adj.append((int(a), int(o.id), int(b)))
-    return Building(storeys, rooms, walls, openings, slabs, tuple(adj), np.asarray(truth.offset, float).copy(),
-                    None, {"source": "truth"}, {}, ())
+#: names whose code moved to topic modules (issue 20), still importable from here
+_MOVED = {"truth_as_building": "evaluate_truth", "single_room_building": "evaluate_truth",
+          "score_on_seeds": "evaluate_seeds", "aggregate": "evaluate_seeds",
+          "STAIR_TOLERANCES": "evaluate_stairs", "StairScore": "evaluate_stairs", "score_stairs": "evaluate_stairs"}
 
 
-def single_room_building(model) -> Building:
-    """Today's single-room result (:class:`pcrecon.model.BuildingModel`) as a one-room :class:`Building`.
+def __getattr__(name: str):
+    # lazily: the moved modules import this one (tolerances, overlay helpers, score)
+    if name in _MOVED:
+        import importlib
 
-    The room's footprint is the union of its floor polygons, floor / ceiling its lowest floor
-    and highest ceiling level; its openings become openings of that room to the outside
-    (centre = the middle of the opening rectangle in plan); no walls, one storey, no slab.
-    For scoring what ``build`` gives today on a building scan (a baseline).
-    """
-    from shapely.geometry import Polygon
-    from shapely.ops import unary_union
-
-    from pcrecon.building.model import polygon_area
-
-    floors = [lv for lv in model.levels if lv.kind == "floor"]
-    ceilings = [lv for lv in model.levels if lv.kind == "ceiling"]
-    polys = [Polygon(np.asarray(p)[:, :2]) for lv in floors for p in lv.polygons]
-    g = unary_union([p.buffer(0) for p in polys])
-    if g.geom_type != "Polygon":
-        g = max(g.geoms, key=lambda q: q.area)
-    fp = np.asarray(g.exterior.coords)[:-1]
-    if polygon_area(fp) < 0:
-        fp = fp[::-1].copy()
-    z0 = min(lv.elevation for lv in floors)
-    z1 = max(lv.elevation for lv in ceilings)
-    room = Room(0, "00.00", 0, fp, float(z0), float(z1), model, np.zeros((0, 3)))
-    ops = []
-    for i, o in enumerate(model.openings):
-        c = np.asarray(o.corners, float)
-        xy = c[:, :2]
-        width = float(np.max(np.linalg.norm(xy[:, None] - xy[None], axis=2)))
-        ops.append(BuildingOpening(i, o.kind, -1, (0, OUTSIDE), xy.mean(axis=0), width,
-                                   float(np.ptp(c[:, 2])), float(c[:, 2].min())))
-    adj = tuple((0, o.id, OUTSIDE) for o in ops if o.kind == "door")
-    return Building((Storey(0, "00", float(z0), float(z1 - z0), (0,)),), (room,), (), tuple(ops), (), adj,
-                    np.asarray(model.offset, float).copy(), model.crs, {"source": "single-room build"})
-
-
-def score_on_seeds(reconstruct, seeds, *, step_deg: float = 1.0, stations: bool = True, scan_seed: int = 0,
-                   **building_options) -> list:
-    """Generate, scan, reconstruct and score one building per seed.
-
-    Parameters
-    ----------
-    reconstruct : callable(cloud, stations_global or None) -> Building
-        The method under test (``stations=False``: it gets None and no ``scan_index``).
-    seeds : iterable of int
-        :data:`pcrecon.synth.building.TUNING_SEEDS` while developing;
-        :data:`~pcrecon.synth.building.HELD_OUT_SEEDS` for reporting only.
-    step_deg, stations, scan_seed : scan settings (:func:`pcrecon.synth.building.scan_building`)
-    building_options : passed to :func:`pcrecon.synth.building.random_building`
-
-    Returns
-    -------
-    list of dict
-        ``{"seed", "points", "seconds", "score": BuildingScore}`` per seed (``"error"`` instead of
-        ``"score"`` when the method raised a :class:`pcrecon.errors.PcreconError`).
-    """
-    import time
-
-    from pcrecon.errors import PcreconError
-    from pcrecon.synth.building import random_building, scan_building
-
-    out = []
-    for seed in seeds:
-        b = random_building(int(seed), **building_options)
-        cloud, st = scan_building(b, seed=scan_seed, step_deg=step_deg, stations=stations)
-        t0 = time.perf_counter()
-        row = {"seed": int(seed), "points": len(cloud)}
-        try:
-            found = reconstruct(cloud, st)
-        except PcreconError as exc:
-            row.update(seconds=time.perf_counter() - t0, error=str(exc))
-            out.append(row)
-            continue
-        row["seconds"] = time.perf_counter() - t0
-        row["score"] = score(found, b.truth)
-        out.append(row)
-    return out
-
-
-def aggregate(rows: list) -> dict:
-    """Worst case over :func:`score_on_seeds` rows: each target's worst value and how many seeds meet it."""
-    scored = [r["score"] for r in rows if "score" in r]
-    out = {"seeds": len(rows), "errors": sum("error" in r for r in rows), "targets": {}}
-    for name, (op, target, _why) in TARGETS.items():
-        vals = [s.targets()[name] for s in scored]
-        nums = [v["value"] for v in vals if isinstance(v["value"], (int, float)) and not isinstance(v["value"], bool)]
-        worst = None
-        if nums:
-            worst = min(nums) if op == ">=" else max(nums)
-        out["targets"][name] = {"target": f"{op} {target}", "met": sum(v["ok"] for v in vals),
-                                "of": len(vals), "worst": worst}
-    return out
-
-
-# ------------------------------------------------------------------ stairs (issue 18, point 6)
-#: stair tolerances: name -> (value, reason)
-STAIR_TOLERANCES = {
-    "stair_match": (0.5, "a found stair matches a true one (same storeys) when its well's outline overlaps the "
-                         "true slab opening by at least this IoU"),
-    "riser": (0.01, "issue 18: rise within 1 cm"),
-}
-
-
-@dataclass(frozen=True)
-class StairScore:
-    """Stairs found against the truth's (``BuildingTruth.stairs``); errors found - true, metres.
-
-    ``matched`` pairs are one-to-one on the well / slab-opening IoU; per matched stair: the
-    well IoU, whether the riser count is right, riser, going and width errors.
-    """
-
-    stairs_true: int
-    stairs_found: int
-    matched: int
-    well_iou: tuple
-    risers_right: tuple
-    riser_errors: tuple
-    going_errors: tuple
-    width_errors: tuple
-    slab_holes_found: int  # holes in the found slabs matched to a true slab opening
-
-    @property
-    def ok(self) -> bool:
-        """Every true stair found, none spurious, riser count right and rise within 1 cm."""
-        return (self.matched == self.stairs_true == self.stairs_found and all(self.risers_right)
-                and all(abs(e) <= STAIR_TOLERANCES["riser"][0] for e in self.riser_errors))
-
-    def as_dict(self) -> dict:
-        d = asdict(self)
-        d["ok"] = self.ok
-        return _clean({k: list(v) if isinstance(v, tuple) else v for k, v in d.items()})
-
-
-def score_stairs(building: Building, truth) -> StairScore:
-    """Score ``building.stairs`` and its slabs' holes against ``truth.stairs`` (same local frame)."""
-    from scipy.optimize import linear_sum_assignment
-
-    T = list(getattr(truth, "stairs", ()))
-    F = list(getattr(building, "stairs", ()))
-    iou = np.zeros((len(T), len(F)))
-    for i, t in enumerate(T):
-        for j, f in enumerate(F):
-            if (f.storey_from, f.storey_to) != (t.storey_from, t.storey_to):
-                continue
-            a, b = _poly(t.slab_opening), _poly(f.well)
-            inter = a.intersection(b, grid_size=GRID).area
-            iou[i, j] = inter / max(a.area + b.area - inter, 1e-12)
-    pairs = []
-    if T and F:
-        ri, ci = linear_sum_assignment(-iou)
-        pairs = [(int(i), int(j)) for i, j in zip(ri, ci) if iou[i, j] >= STAIR_TOLERANCES["stair_match"][0]]
-    holes = 0
-    for t in T:
-        for sl in building.slabs:
-            if sl.kind == "floor" and sl.storey == t.storey_to:
-                for h in getattr(sl, "holes", ()):
-                    a, b = _poly(t.slab_opening), _poly(h)
-                    inter = a.intersection(b, grid_size=GRID).area
-                    holes += inter / max(a.area + b.area - inter, 1e-12) >= STAIR_TOLERANCES["stair_match"][0]
-    return StairScore(
-        stairs_true=len(T), stairs_found=len(F), matched=len(pairs),
-        well_iou=tuple(float(iou[i, j]) for i, j in pairs),
-        risers_right=tuple(bool(F[j].risers == T[i].risers) for i, j in pairs),
-        riser_errors=tuple(float(F[j].riser - T[i].riser) for i, j in pairs),
-        going_errors=tuple(float(F[j].going - T[i].tread) for i, j in pairs),
-        width_errors=tuple(float(F[j].width - T[i].width) for i, j in pairs),
-        slab_holes_found=int(holes))
+        return getattr(importlib.import_module(f"pcrecon.building.{_MOVED[name]}"), name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
