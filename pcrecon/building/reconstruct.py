@@ -397,7 +397,7 @@ def reconstruct_building(cloud, params: dict | None = None, progress=None, stati
     stats = {"points": {"input": int(len(xyz)), "in_rooms": int(np.count_nonzero(plan.room_of >= 0))},
              "rooms_found": plan.n_rooms, "rooms_modelled": len(rooms), "plan_cell": plan.cell,
              "timing": times}
-    from pcrecon.building.stairs import with_stairs
+    from pcrecon.building.stair_wells import with_stairs
 
     b = Building(storeys, tuple(rooms), walls, openings, slabs, adjacency, np.asarray(cloud.offset, dtype=np.float64),
                  cloud.crs, {**plan.params, **room_params}, stats, tuple(notes))
