@@ -5,7 +5,7 @@ plane facets within a few millimetres of its circle, and reports the circle in
 ``model.stats["anyangle"]["curved_walls"]`` with the ids of its facets.  The layout
 first gives every facet a mitred wall like any other face (so the chain joins its
 straight neighbours without gaps or overlaps); :func:`merge_arc_walls` then replaces
-each run of a circle's facet walls by one :class:`~pcrecon.export.ifc_layout.WallPlan`
+each run of a circle's facet walls by one :class:`~pcrecon.export.ifc_plans.WallPlan`
 whose body is the union of their plan profiles and whose ``arc`` is the room face's
 circle (the IfcWall's Axis: an arc, not a polyline).  The facets' space boundaries go
 to that wall through ``contained_in``; joins inside the run are dropped, the run's

@@ -118,7 +118,7 @@ class GeometryMixin:
 
     def wall_body(self, length, height, thickness, profile=None):
         """The wall's box: its plan rectangle (x along the wall, y away from the room) extruded up;
-        ``profile``: its plan quadrilateral instead (mitred ends, :class:`~pcrecon.export.ifc_layout.WallPlan`)."""
+        ``profile``: its plan quadrilateral instead (mitred ends, :class:`~pcrecon.export.ifc_plans.WallPlan`)."""
         f = self.f
         pts = [(0.0, 0.0), (0.0, thickness), (length, thickness), (length, 0.0)] if profile is None else profile
         curve = self.curve2d([tuple(float(c) for c in p) for p in pts], closed=True)
