@@ -10,6 +10,7 @@ from __future__ import annotations
 import numpy as np
 
 from pcrecon.export.ifc_plans import FlightPlan, SlabPlan, level_area
+from pcrecon.geometry.graphs import components
 
 
 def _stairs(levels, floors, riser_edges, max_riser, tread_max_area, tol):
@@ -36,28 +37,20 @@ def _stairs(levels, floors, riser_edges, max_riser, tread_max_area, tol):
         fa = {in_flight[m] for m, _ in above[i] if m in in_flight}
         if fb and fa:
             landing.add(i)
-    # stairs: connected flights + landings
-    parent = list(range(len(flights_idx)))
-
-    def find(a):
-        while parent[a] != a:
-            parent[a] = parent[parent[a]]
-            a = parent[a]
-        return a
-
-    for i in landing:
+    # stairs: flights connected through landings, numbered by their lowest flight
+    links = []
+    for i in sorted(landing):
         fl = sorted({in_flight[m] for m, _ in below[i] + above[i] if m in in_flight})
-        for a in fl[1:]:
-            parent[find(a)] = find(fl[0])
-    roots = sorted({find(a) for a in range(len(flights_idx))})
-    stair_of_flight = {a: roots.index(find(a)) for a in range(len(flights_idx))}
+        links += [(fl[0], a) for a in fl[1:]]
+    n_stairs, label = components(len(flights_idx), np.array(links, dtype=np.int64).reshape(-1, 2))
+    stair_of_flight = {a: int(label[a]) for a in range(len(flights_idx))}
     flights = []
     for n, fl in enumerate(flights_idx):
         rises = [r for k in fl for _, r in below[k]] + [r for k in fl for m, r in above[k] if m not in in_flight]
         base_levels = [m for k in fl for m, _ in below[k] if m not in in_flight]
         base = min((levels[m].elevation for m in base_levels), default=levels[fl[0]].elevation - rises[0])
         flights.append(FlightPlan(tuple(fl), stair_of_flight[n], len(rises), float(np.mean(rises)), float(base)))
-    return flights, in_flight, landing, stair_of_flight, len(roots), below, above
+    return flights, in_flight, landing, stair_of_flight, n_stairs, below, above
 
 
 def _tread_components(levels, tread, below, above) -> list:
