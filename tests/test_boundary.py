@@ -94,3 +94,44 @@ def test_consecutive_collinear_lines_are_merged_and_a_lost_step_is_reinserted():
     stepped = [bnd.Line(False, 0.0, 0, 1, 10), bnd.Line(False, 0.5, 1, 3, 30), bnd.Line(True, 3.0, 0.5, 2, 10),
                bnd.Line(False, 2.0, 3, 0, 10), bnd.Line(True, 0.0, 2, 0, 10)]
     assert len(bnd.merge_collinear(stepped, 0.02)) == 6
+
+
+def _stair_section(risers=12, rise=0.175, going=0.28):
+    """Side view of a stairway: floor, ``risers`` steps, the upper landing, the ceiling."""
+    poly = [(-1.5, 0.0), (0.0, 0.0)]
+    for i in range(1, risers + 1):
+        u = going * (i - 1)
+        poly += [(u, rise * i), (u + going, rise * i)] if i < risers else [(u, rise * i), (4.8, rise * i)]
+    return poly + [(4.8, 4.8), (-1.5, 4.8)]
+
+
+@pytest.mark.parametrize("grid", [0.026, 0.0265, 0.039])
+def test_every_stair_tread_is_a_line_whatever_the_grid(grid):
+    # A chord from one tread's nosing to the back of the next lies within the Douglas-Peucker
+    # threshold (half the smallest element) of the corners between them by less than a pixel of
+    # quantisation: which treads survived depended on the grid, i.e. on the scan's spacing
+    # (stairway sample: 13 treads at seed 0, 11 at seed 1, 10 thinned by half).  Without the step
+    # test of douglas_peucker this loses 1-3 treads at each of these grids.
+    poly = _stair_section()
+    treads = sorted({round(v, 4) for _, v in poly if 0 < v < 3})
+    origin = np.array([-1.6, -0.1])
+    pts = _outline_points(poly, 200000, np.random.default_rng(1))
+    for off in np.linspace(0, grid, 4, endpoint=False):  # where the pixel edges fall
+        o = origin + off
+        img = _raster(poly, grid, o, (int(5.0 / grid), int(6.5 / grid)))
+        _, lines = bnd.model_boundary(img, o, grid, pts, dp_threshold=0.075, sigma=0.002, merge_tol=0.05,
+                                      min_depth=0.1485)
+        found = sorted(round(ln.rho, 3) for ln in lines if not ln.vertical and 0 < ln.rho < 3)
+        assert len(found) == len(treads), (off, found)
+        assert np.abs(np.array(found) - treads).max() < 0.005
+
+
+def test_a_gentle_straight_slope_is_not_split_into_steps():
+    # a ramp rising 0.3 m over 1.5 m (11 degrees) traced on a 2.5 cm grid: within a pixel of
+    # its chord everywhere, so the step test adds no corner
+    grid = 0.025
+    poly = [(0, 0), (1.0, 0), (2.5, 0.3), (4.0, 0.3), (4.0, 3.0), (0, 3.0)]
+    origin = np.array([-0.1, -0.1])
+    img = _raster(poly, grid, origin, (int(3.3 / grid), int(4.3 / grid)))
+    b = bnd.trace_boundary(img, origin, grid)
+    assert len(bnd.douglas_peucker(b, 0.075, 0.15 - grid, grid)) == len(bnd.douglas_peucker(b, 0.075))

@@ -90,13 +90,27 @@ def _signed_area(p: np.ndarray) -> float:
     return 0.5 * float(np.dot(x, np.roll(y, -1)) - np.dot(np.roll(x, -1), y))
 
 
-def douglas_peucker(points: np.ndarray, eps: float) -> np.ndarray:
+def douglas_peucker(points: np.ndarray, eps: float, min_step: float | None = None, pixel: float = 0.0,
+                    step_tilt: float = np.deg2rad(20.0)) -> np.ndarray:
     """Douglas-Peucker vertices of a closed polyline.
 
     Parameters
     ----------
     points : (k, 2) float64
     eps : float, metres
+    min_step : float, metres, optional
+        A chord within ``step_tilt`` of an axis that rises across that axis by at least this
+        (a step of the smallest modelled depth) is split at its farthest point even when that
+        point lies within ``eps``, if it lies more than ``pixel`` off the chord.  Such a chord
+        joins the nosing of one stair tread to the back of the next: it becomes part of one
+        axis line and the riser between them is lost, although the riser is deeper than the
+        smallest element.  Its corners lie ``r g / sqrt(4 g^2 + r^2)`` off the chord (8.4 cm for
+        17.5 cm risers and 28 cm goings), close to ``eps`` (half the smallest element): which
+        steps survive depended on a pixel of quantisation (the grid follows the spacing, so a
+        thinned scan or another seed's spacing sample lost other treads).  A traced straight
+        edge stays within a pixel of its chord, so a true slope is not split.
+    pixel : float, metres
+        The traced boundary's pixel (see ``min_step``).
 
     Returns
     -------
@@ -130,13 +144,18 @@ def douglas_peucker(points: np.ndarray, eps: float) -> np.ndarray:
         else:
             dist = np.abs(d[0] * (mid[:, 1] - p[1]) - d[1] * (mid[:, 0] - p[0])) / nrm
         j = int(np.argmax(dist))
-        if dist[j] > eps:
+        if dist[j] > eps or (min_step is not None and dist[j] > pixel and _hides_step(d, min_step, step_tilt)):
             m = a + 1 + j
             kept_pos.add(m)
             stack.append((a, m))
             stack.append((m, b))
     idx = order[sorted(kept_pos)]
     return np.sort(idx)
+
+
+def _hides_step(chord: np.ndarray, min_step: float, step_tilt: float) -> bool:
+    # a chord near an axis (it would join that axis' line) rising across it by a step
+    return bool(_tilt(chord) <= step_tilt and min(abs(chord[0]), abs(chord[1])) >= min_step)
 
 
 def _tilt(d: np.ndarray) -> np.ndarray:
@@ -512,7 +531,8 @@ def model_boundary(image: np.ndarray, origin: np.ndarray, grid: float, points2d:
     lines : list of Line (alternating orientation, counter-clockwise)
     """
     boundary = trace_boundary(image, origin, grid)
-    verts = douglas_peucker(boundary, dp_threshold)
+    # a step of min_depth may be traced a pixel shallower (each level is quantised to the grid)
+    verts = douglas_peucker(boundary, dp_threshold, None if min_depth is None else min_depth - grid, grid)
     groups = segment_groups(boundary, verts, max_turn=max_turn, long_diagonal=1.5 * dp_threshold)
     # The true surface lies within about a Douglas-Peucker threshold of the
     # traced outline (occlusion can pull the outline in by that much).
