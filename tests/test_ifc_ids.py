@@ -15,7 +15,7 @@ import dataclasses
 import numpy as np
 import pytest
 
-from pcrecon.export.ifc_kernel import cluster_ranks, direction_label, frame_angle, rank_labels
+from pcrecon.export.ifc_kernel import cluster_ranks, direction_label, end_labels, frame_angle, rank_labels
 from test_export_ifc import SCENES, georef_room, synth_model
 
 TOL = 0.05
@@ -32,6 +32,57 @@ def test_cluster_ranks_and_labels_on_known_numbers():
     assert rank_labels(row + [[5.0]], TOL)[:2] == ["a0", "a1"]
     assert rank_labels([[-1.0]] + row, TOL)[-2:] == ["b1", "b0"]
     assert rank_labels(np.zeros((0, 2)), TOL) == []
+
+
+def test_end_labels_count_from_the_end_an_item_lies_near_so_a_lost_one_passes_on_no_label():
+    # room_scan2's wall, seed 0: windows at 2.45 and 4.37 m along 4.7 m; thinned, the first is lost
+    two = end_labels([[2.45, 2.2], [4.37, 1.3]], 4.7, TOL)
+    assert two == ["m.a0.a0", "b0.a0"]
+    assert end_labels([[4.37, 1.6]], 4.7, TOL) == [two[1]]  # kept its label (the sill moved 30 cm)
+    assert rank_labels([[4.37, 1.6]], TOL) == rank_labels([[2.45, 2.2], [4.37, 1.3]], TOL)[:1]  # (took the lost one's)
+    # a row of doors: one lost renumbers only those between it and its end
+    row = [[0.5, 0.0], [1.5, 0.0], [2.5, 0.0], [8.5, 0.0], [9.5, 0.0]]
+    ref = end_labels(row, 10.0, TOL)
+    assert ref == ["a0.a0", "a1.a0", "a2.a0", "b1.a0", "b0.a0"]
+    assert end_labels(row[1:], 10.0, TOL) == ["a0.a0", "a1.a0", "b1.a0", "b0.a0"]
+    assert end_labels(row[:3] + row[4:], 10.0, TOL) == ref[:3] + ref[4:]
+    # one window anywhere in a wall, moved by up to a centimetre: its label stays but within a
+    # centimetre of the middle band's edges (0.3 and 0.7 of the length)
+    rng = np.random.default_rng(1)
+    for u in rng.uniform(0.2, 3.8, 200):
+        if min(abs(u - 1.2), abs(u - 2.8)) < 0.011:
+            continue
+        assert end_labels([[u + rng.uniform(-0.01, 0.01), 1.0]], 4.0 + rng.uniform(-0.01, 0.01), TOL) == \
+            end_labels([[u, 1.0]], 4.0, TOL)
+    assert end_labels([[1.0, 0.0]], 0.0, TOL) == rank_labels([[1.0, 0.0]], TOL)
+
+
+def _fillers(path):
+    """{GlobalId: placement (mm)} of the doors and windows of a file."""
+    import ifcopenshell
+    import ifcopenshell.util.placement
+
+    f = ifcopenshell.open(str(path))
+    return {e.GlobalId: tuple(np.round(ifcopenshell.util.placement.get_local_placement(e.ObjectPlacement)[:3, 3], 3))
+            for e in f.by_type("IfcDoor") + f.by_type("IfcWindow")}
+
+
+@pytest.mark.parametrize("writer", ["room", "building"])
+def test_an_opening_a_resurvey_loses_passes_its_globalid_to_no_other(writer, tmp_path):
+    """l_hallway's wall with three doors (the building: at most one of each kind per wall); each
+    opening dropped in turn: every other keeps its GlobalId, none takes the lost one's."""
+    from building_models import two_storey_building
+
+    from pcrecon.export.ifc import write_ifc
+
+    model = synth_model("l_hallway") if writer == "room" else two_storey_building()
+    full = _fillers(write_ifc(tmp_path / "full.ifc", model, timestamp=0))
+    ops = model.openings
+    for k in range(len(ops)):
+        less = dataclasses.replace(model, openings=ops[:k] + ops[k + 1:])
+        got = _fillers(write_ifc(tmp_path / f"less{k}.ifc", less, timestamp=0))
+        assert len(got) == len(full) - 1
+        assert all(full.get(g) == c for g, c in got.items()), (writer, k)
 
 
 def test_labels_survive_every_shift_below_the_tolerance_even_across_grid_half_steps():

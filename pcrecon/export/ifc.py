@@ -47,8 +47,8 @@ import numpy as np
 from pcrecon.errors import IfcError, InvalidParameter
 from pcrecon.io.atomic import atomic_path
 from pcrecon.export.ifc_geometry import GeometryMixin
-from pcrecon.export.ifc_kernel import (Kernel, direction_label, epoch, frame_angle, identity, rank_labels,
-                                       rounded)
+from pcrecon.export.ifc_kernel import (Kernel, direction_label, end_labels, epoch, frame_angle, identity,
+                                       rank_labels, rounded)
 from pcrecon.export.ifc_layout import Layout, WallPlan, level_area, plan_layout, polygon_area
 
 SCHEMAS = ("IFC4", "IFC2X3")
@@ -553,15 +553,17 @@ class _Writer(GeometryMixin):
         counters = {"door": 0, "window": 0}
         mats = {"door": ("Door (material not surveyed)", "wood"), "window": ("Window (material not surveyed)", "glass")}
         by_kind: dict[str, list] = {"door": [], "window": []}
-        # key of a door or window: the wall it fills an opening of, and its ordinal along that
-        # wall (then by sill height), clustered at the survey's tolerance (no grid: see walls)
-        on_wall: dict[int, list] = {}
+        # key of a door or window: the wall it fills an opening of, and its ordinal among the
+        # doors (windows) of that wall from the wall's end it is nearer to (then by sill height),
+        # clustered at the survey's tolerance (no grid: see walls; :func:`end_labels`)
+        on_wall: dict[tuple, list] = {}
         for plan in self.layout.openings:
             c = plan.cuts[0]
-            on_wall.setdefault(plan.wall, []).append((plan.index, (0.5 * (c[1] + c[2]), c[3])))
+            on_wall.setdefault((plan.wall, plan.kind), []).append((plan.index, (0.5 * (c[1] + c[2]), c[3])))
         ordinal = {}
-        for fid, items in on_wall.items():
-            ordinal.update(zip([i for i, _ in items], rank_labels([p for _, p in items], GUID_TOLERANCE)))
+        for (fid, _), items in on_wall.items():
+            length = self.wall_plans[fid].length if fid in self.wall_plans else 0.0
+            ordinal.update(zip([i for i, _ in items], end_labels([p for _, p in items], length, GUID_TOLERANCE)))
         for plan in self.layout.openings:
             o = m.openings[plan.index]
             counters[o.kind] += 1

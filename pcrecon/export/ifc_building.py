@@ -47,7 +47,7 @@ from pcrecon.errors import IfcError
 from pcrecon.export.building_layout import axis_frame, opening_span, wall_bodies
 from pcrecon.export.ifc import _NOT_SURVEYED, _STYLES, ANGLE_SECTOR, GUID_TOLERANCE, _Writer
 from pcrecon.export.ifc import _inside, storey_name
-from pcrecon.export.ifc_kernel import direction_label, frame_angle, rank_labels, rounded
+from pcrecon.export.ifc_kernel import direction_label, end_labels, frame_angle, rank_labels, rounded
 
 #: name of pcrecon's evidence property set (vendor prefix: ``Pset_`` is buildingSMART's)
 EVIDENCE = "Pcrecon_Evidence"
@@ -311,14 +311,16 @@ class _BuildingWriter(_Writer):
         mats = {"door": ("Door (material not surveyed)", "wood"), "window": ("Window (material not surveyed)", "glass")}
         by_kind = {"door": [], "window": []}
         counters = {"door": 0, "window": 0}
-        # a door or window: its wall and its ordinal along it (then by sill height)
+        # a door or window: its wall and its ordinal among the doors (windows) of that wall from
+        # the wall's end it is nearer to (then by sill height; see _Writer.openings)
         on_wall: dict = {}
         for i, o in enumerate(self.b.openings):
             u0, u1, z0, z1 = self.opening_rect(o)
-            on_wall.setdefault(o.wall, []).append((i, (0.5 * (u0 + u1), z0)))
+            on_wall.setdefault((o.wall, o.kind), []).append((i, (0.5 * (u0 + u1), z0)))
         ordinal = {}
-        for wid, items in on_wall.items():
-            ordinal.update(zip([i for i, _ in items], rank_labels([c for _, c in items], GUID_TOLERANCE)))
+        for (wid, _), items in on_wall.items():
+            ordinal.update(zip([i for i, _ in items], end_labels([c for _, c in items],
+                                                                 self.walls_by_id[wid].length, GUID_TOLERANCE)))
         for i, o in enumerate(self.b.openings):
             w = self.walls_by_id.get(o.wall)
             u0, u1, z0, z1 = self.opening_rect(o)

@@ -157,6 +157,58 @@ def rank_labels(coords, tol: float) -> list[str]:
     return labels
 
 
+#: share of a wall's length each side of its middle whose doors and windows are labelled
+#: among themselves (:func:`end_labels`): a window centred in its wall, or a few centimetres
+#: off centre, is far from a boundary (a band of the tolerance alone put the stairway sample's
+#: window, 5 cm off centre, on it); the boundaries at 0.3 and 0.7 of the length lie clear of the
+#: regular layouts (centres at 1/4, 1/3 and 1/2 of the length; 2/7 is 1.4 % of it away)
+MIDDLE_SHARE = 0.2
+
+
+def end_labels(coords, length: float, tol: float) -> list[str]:
+    """Labels such as ``'b0.a0'`` for items along a segment ``[0, length]`` (doors and windows
+    along their wall): ``coords`` (n, d), axis 0 the position along it, the others as in
+    :func:`rank_labels` (the sill height).
+
+    An item in the segment's outer parts is labelled by the end it lies nearer to, by its own
+    position (``'a'`` the start, ``'b'`` the end), and its ordinal counted from that end
+    (:func:`cluster_ranks`, clustered at ``tol``), then the :func:`rank_labels` of the other axes
+    within its cluster; the items within ``MIDDLE_SHARE`` of the length of the middle are
+    ``'m'`` and their :func:`rank_labels` among themselves.  :func:`rank_labels` alone decides
+    the nearer end by the item's rank, so with one item lost the others changed ends: of two
+    windows ``a0`` and ``b0``, the one a re-survey kept became ``a0``, the id of the one it lost
+    (room_scan2 thinned by half).  Here an item added or lost renumbers only the items between
+    it and its own end (or the middle ones).  (A segment of no length: :func:`rank_labels`.)
+    """
+    import numpy as np
+
+    c = np.asarray(coords, float)
+    if not c.size:
+        return []
+    c = c.reshape(len(c), -1)
+    L = float(length)
+    if not (np.isfinite(L) and L > 0):
+        return rank_labels(c, tol)
+    u = c[:, 0]
+    band = max(tol, MIDDLE_SHARE * L)
+    side = np.where(u < 0.5 * L - band, "a", np.where(u > 0.5 * L + band, "b", "m"))
+    labels = [""] * len(c)
+    mid = np.flatnonzero(side == "m")
+    for i, lab in zip(mid, rank_labels(c[mid], tol)):
+        labels[i] = f"m.{lab}"
+    for s in ("a", "b"):
+        idx = np.flatnonzero(side == s)
+        if not len(idx):
+            continue
+        ranks = cluster_ranks(L - u[idx] if s == "b" else u[idx], tol)
+        for r in np.unique(ranks):
+            members = idx[ranks == r]
+            rest = c[members, 1:] if c.shape[1] > 1 else np.zeros((len(members), 1))
+            for i, sub in zip(members, rank_labels(rest, tol)):
+                labels[i] = f"{s}{int(r)}.{sub}"
+    return labels
+
+
 def frame_angle(normals) -> float:
     """The building's plan orientation in radians, in [-pi/4, pi/4): the mean of the wall
     normals' directions modulo a right angle (the circular mean of 4 x angle)."""
