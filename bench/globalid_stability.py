@@ -2,7 +2,7 @@
 
     python bench/globalid_stability.py [--scans office hallway ...]
 
-For each scan: builds with ``--seed 0``, ``--seed 1`` and of the scan thinned by half
+For each scan: builds with ``--seed 0``, ``--seed 1`` (``--seed``) and of the scan thinned by half (``--thin``)
 (every second point, seed 0); counts the elements (IfcElement and IfcSpace, by class)
 of the seed-0 model whose GlobalId is also in the other model.  To tell an id scheme's
 instability from the reconstruction's, every element of the seed-0 model is also
@@ -28,7 +28,10 @@ sys.path.insert(0, str(ROOT))
 SCANS = {"office": ROOT / "samples" / "office.laz", "hallway": ROOT / "samples" / "hallway.laz",
          "georef": ROOT / "samples" / "georef.laz", "stairway": ROOT / "samples" / "stairway.laz",
          "room_scan1": ROOT.parent / "shared" / "data" / "scans" / "room_scan1.pcd",
-         "room_scan2": ROOT.parent / "shared" / "data" / "scans" / "room_scan2.pcd"}
+         "room_scan2": ROOT.parent / "shared" / "data" / "scans" / "room_scan2.pcd",
+         "multiroom": ROOT.parent / "shared" / "data" / "scans" / "multiroom_floor_sample2.ply"}
+#: scans run unless named (a whole storey: minutes)
+OPTIONAL = ("multiroom",)
 
 
 def elements(ifc_path: Path) -> dict:
@@ -66,27 +69,30 @@ def compare(a: dict, b: dict, move: float, verbose: bool = False) -> tuple[int, 
     return len(a), kept, same_place, kept_same
 
 
-def thinned(src: Path, dst: Path) -> Path:
+def thinned(src: Path, dst: Path, every: int = 2, start: int = 0) -> Path:
     from pcrecon import io
 
     c = io.read(src)
-    keep = np.arange(len(c)) % 2 == 0
-    out = dst / (src.stem + "_half.laz")
+    keep = np.arange(len(c)) % every == start
+    out = dst / (src.stem + f"_{every}_{start}.laz")
     io.write(out, c.subset(keep))
     return out
 
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--scans", nargs="*", default=list(SCANS))
+    ap.add_argument("--scans", nargs="*", default=[s for s in SCANS if s not in OPTIONAL])
+    ap.add_argument("--seed", type=int, default=1, help="the other seed (held-out checks: 4, 5, ...)")
+    ap.add_argument("--thin", type=int, default=2, help="keep every THIN-th point (held-out: 3)")
+    ap.add_argument("--thin-start", type=int, default=0, help="... starting at this point")
     ap.add_argument("--verbose", action="store_true", help="list the elements whose id changed")
     ap.add_argument("--move", type=float, default=0.05, help="metres: an element further than this moved")
     a = ap.parse_args()
     from pcrecon.workflows.build import build
 
     work = Path(tempfile.mkdtemp(prefix="gid_"))
-    print("| scan | elements | seed 1: ids kept | same place (<= %.0f mm) | ids kept there | thinned: ids kept "
-          "| same place | ids kept there |" % (a.move * 1000))
+    print("| scan | elements | seed %d: ids kept | same place (<= %.0f mm) | ids kept there | thinned 1/%d: ids kept "
+          "| same place | ids kept there |" % (a.seed, a.move * 1000, a.thin))
     print("|---|---:|---:|---:|---:|---:|---:|---:|")
     try:
         for name in a.scans:
@@ -96,9 +102,9 @@ def main() -> int:
                 continue
             t = time.perf_counter()
             models = {}
-            for tag, scan, seed in (("s0", src, 0), ("s1", src, 1), ("half", None, 0)):
+            for tag, scan, seed in (("s0", src, 0), ("s1", src, a.seed), ("half", None, 0)):
                 if scan is None:
-                    scan = thinned(src, work)
+                    scan = thinned(src, work, a.thin, a.thin_start)
                 out = work / f"{name}_{tag}"
                 try:
                     build(scan, out, params={"seed": seed})

@@ -185,3 +185,25 @@ def test_door_and_window_types_say_the_operation_was_not_surveyed(tmp_path):
             assert all(d.OperationType is None for d in f.by_type("IfcDoor"))
         panels = f.by_type("IfcDoorPanelProperties")
         assert panels and all(p.PanelOperation == "NOTDEFINED" for p in panels)
+
+
+def test_the_stairway_sample_keeps_every_element_id_across_a_seed_and_a_scan_thinned_by_half(tmp_path):
+    """All 36 elements and spaces (the bench: 32 at seed 1 and 30 thinned before the step test of
+    the outline's Douglas-Peucker; treads were lost, and the wall pieces beside them merged)."""
+    from pathlib import Path
+
+    from pcrecon import io
+    from pcrecon.export.ifc import write_ifc
+    from pcrecon.workflows.build import build
+
+    scan = Path(__file__).resolve().parents[1] / "samples" / "stairway.laz"
+    c = io.read(scan)
+    half = tmp_path / "half.laz"
+    io.write(half, c.subset(np.arange(len(c)) % 2 == 0))
+    ids = []
+    for k, (src, seed) in enumerate([(scan, 0), (scan, 1), (half, 0)]):
+        model = build(src, write=False, params={"seed": seed})
+        assert sum(lv.kind == "floor" for lv in model.levels) == 13  # 12 risers: the floor, 11 treads, the landing
+        ids.append(_element_ids(write_ifc(tmp_path / f"m{k}.ifc", model, timestamp=0)))
+    assert len(ids[0]) >= 36
+    assert ids[1] == ids[0] and ids[2] == ids[0]

@@ -13,7 +13,8 @@ that the header policy, the owner history, the GlobalIds and the schema quirks a
   modification time of the input file, else 2000-01-01 (an in-memory model without a source).
 * GlobalIds are uuid5 of the file's *identity* (what it describes, e.g. the building) and the
   entity's *key* (what the entity is: storey, role, direction, and its ordinal among similar
-  ones sorted by position, clustered at the survey's tolerance: :func:`rank_labels`; see
+  ones sorted by position, clustered at the survey's tolerance: :func:`rank_labels`; doors and
+  windows from the end of their wall they lie near: :func:`end_labels`; see
   :meth:`Kernel.guid`), never of run options or creation order: a re-survey of the same
   building keeps its ids, two different files do not share them.  A key used twice in one
   file is an error of the writer.
