@@ -12,6 +12,11 @@ import numpy as np
 
 from pcrecon.model import WallFace
 
+#: m, points are selected up to buffer + this in front of a face: the wall surface may lie
+#: in front of the model's face (a face put inside a wall that is mostly holes: Duplex's
+#: stacked windows, 22-29 cm), and the surface fit looks for it there
+FRONT_REACH = 0.30
+
 
 def face_frame(face: WallFace) -> tuple:
     """Unit vectors (u along the wall, v up, n into the room) and the origin corner."""
@@ -76,7 +81,7 @@ class WallPlane:
         depth = float(p.max_wall_thickness)
         margin = 0.05
         # the room-side half space in front of / behind the plane, cut to the group's extent
-        self.dlo, self.dhi = -depth - 0.1, buffer + 0.1
+        self.dlo, self.dhi = -depth - 0.1, buffer + FRONT_REACH
         self.slo, self.shi = self.smin - margin, self.smax + margin
         self.tlo, self.thi = self.tmin - margin, self.tmax + margin
         self.nax = exact_axis(n)

@@ -24,6 +24,10 @@ from pcrecon.model import Opening
 MIN_SEGMENT = 0.10  # m, shortest perimeter segment of the support (and >= 2.5 spacings, >= 3 px)
 EDGE_MARGIN = 0.06  # m, a hole keeps this (and >= 3 px) from the side and top outline of its wall
 SMALL_FACTOR = 0.6  # components narrower / lower than this share of min_width / min_height are noise
+# a hole near a floor is a window when the wall runs on below it (:func:`has_sill`):
+SILL_MIN = 0.03  # m, lowest sill told from a door's threshold (a door reaches the floor)
+SILL_CLEAR = 0.015  # m (and >= 4 sigma): the floor's own line at the wall foot is no sill
+SILL_COVER = 0.5  # share of the width (bins along it) where the wall surface runs on below the hole
 
 
 @dataclass(frozen=True, eq=False)
@@ -253,11 +257,33 @@ def refine_rect(img: WallImage, core: tuple, floors: list, p) -> tuple:
     a_, b_, ra, rb, rd = across_t(t1c, s0, s1)
     t1 = locate_side(a_, b_, ra, rb, t1c, s0, s1, g, sigma, +1, how, rd=rd)
     floor_t = floor_below(floors, G.o[2], t0c, G.rects, 0.5 * (s0 + s1), img.door_tol)
-    if floor_t is not None:
-        return "door", (s0, s1, floor_t, t1)
     a_, b_, ra, rb, rd = across_t(t0c, s0, s1)
     t0 = locate_side(a_, b_, ra, rb, t0c, s0, s1, g, sigma, -1, how, rd=rd)
+    if floor_t is not None and not has_sill(P, (s0, s1), floor_t, t0, g, sigma):
+        return "door", (s0, s1, floor_t, t1)
     return "window", (s0, s1, t0, t1)
+
+
+def has_sill(P, s: tuple, floor_t: float, t0: float, g: float, sigma: float) -> bool:
+    """Whether a hole whose bottom lies within ``door_floor_tol`` of a floor is a window:
+    its refined bottom ``t0`` stands ``SILL_MIN`` above the floor and the wall surface runs
+    on below it, between the floor and ``t0``, over ``SILL_COVER`` of its width.  A door's
+    floor runs through the wall: below its bottom there is no wall surface, only the
+    floor's line at the wall foot (within ``SILL_CLEAR`` of the floor); a window with a
+    low sill (Duplex: 8 cm, below a 5 cm pixel's door tolerance) has its wall there."""
+    if t0 - floor_t < SILL_MIN:
+        return False
+    clear = max(SILL_CLEAR, 4.0 * sigma)
+    h = max(2.0 * g, 0.03)
+    lo, hi = s[0] + 2.0 * g, s[1] - 2.0 * g
+    if hi - lo < 2 * h:
+        lo, hi = s[0], s[1]
+    S, T = P.surf.query(lo, hi, floor_t + clear, t0 - 0.5 * clear)
+    if hi - lo <= 0 or t0 - floor_t < 2 * clear:
+        return False
+    nb = max(int((hi - lo) / h), 1)
+    k = np.clip(((S - lo) / (hi - lo) * nb).astype(np.int64), 0, nb - 1)
+    return float(np.mean(np.bincount(k, minlength=nb) >= 2)) >= SILL_COVER
 
 
 def outline_reason(img: WallImage, hit: np.ndarray, box: tuple, p) -> str | None:

@@ -11,11 +11,16 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from pcrecon.manhattan.openings.frame import FRONT_REACH
 from pcrecon.manhattan.openings.index import BlockIndex
 
 HBIN = 1e-4  # m, bin of the distance histogram (surface offset and noise)
 SPACING_CELL = 0.10  # m, cell of the density count of the wall spacing (a few points per cell)
 DEFAULT_SPACING = 0.0125  # m, spacing assumed on a wall with too few surface points to count
+# the surface beyond the buffer wins only as a clearly better plane (:meth:`DistanceHistogram.surface`):
+FRONT_OVERLAP = 0.03  # m, the front window starts this far inside the buffer (a surface at its edge)
+FRONT_DENSER = 2.0  # times the points within 2 cm of the plane
+FRONT_SHARPER = 2.0  # times smaller sigma (a wall surface is a plane to the noise; a reveal's mode is not)
 
 
 @dataclass(frozen=True)
@@ -35,8 +40,8 @@ class SurfaceFit:
 class DistanceHistogram:
     """Fine histogram of the distances d to the face over the whole selected range.
 
-    The selected points have -max_wall_thickness - 0.1 < d < buffer + 0.1, so with
-    two spare bins at each end no point falls outside (no clipping); a bin edge
+    The selected points have -max_wall_thickness - 0.1 < d < buffer + FRONT_REACH, so
+    with two spare bins at each end no point falls outside (no clipping); a bin edge
     lies exactly at -buffer.
     """
 
@@ -45,7 +50,7 @@ class DistanceHistogram:
         self.w = HBIN
         self.k_lo = int(np.ceil((depth + 0.1 - buffer) / self.w)) + 2  # bins below -buffer
         self.e0 = -buffer - self.k_lo * self.w
-        self.nh = self.k_lo + int(np.ceil((2 * buffer + 0.1) / self.w)) + 2
+        self.nh = self.k_lo + int(np.ceil((2 * buffer + FRONT_REACH) / self.w)) + 2
 
     def counts(self, d):
         q = d - self.e0
@@ -55,18 +60,40 @@ class DistanceHistogram:
     def surface(self, h) -> tuple:
         """Offset of the wall surface from the face and its noise sigma (robust), from the histogram.
 
-        The mode of 5 mm bins (smoothed by [1, 2, 1] so that one noisy bin does not
-        win) within +-buffer, the median within 1.5 cm of it, then the median and
-        MAD sigma within 2 cm of that median (medians to a fraction of a bin);
-        (0, 3 mm) when fewer than 20 points lie within +-buffer.
+        The plane of :meth:`window_fit` within +-buffer; but when that is no plane
+        (its sigma FRONT_SHARPER times the one further in front, with FRONT_DENSER
+        times fewer points) the plane up to FRONT_REACH in front of the buffer: the
+        model's face may lie inside a wall that is mostly holes (Duplex: a wall of
+        stacked windows put 22-29 cm behind its surface), and then the mode within
+        +-buffer is a reveal's or nothing's; (0, 3 mm) when fewer than 20 points lie
+        within +-buffer.
         """
-        buffer, w = self.buffer, self.w
-        k0 = self.k_lo
-        k1 = k0 + int(round(2 * buffer / w))
+        inner = self.window_fit(h, -self.buffer, self.buffer)
+        if inner is None:
+            return 0.0, 0.003
+        d0, sigma, n = inner
+        outer = self.window_fit(h, self.buffer - FRONT_OVERLAP, self.buffer + FRONT_REACH - 0.01)
+        if outer is not None and outer[2] >= FRONT_DENSER * n and outer[1] * FRONT_SHARPER <= sigma:
+            return outer[0], outer[1]
+        return d0, sigma
+
+    def window_fit(self, h, lo: float, hi: float):
+        """``(d, sigma, n)`` of the densest plane between ``lo`` and ``hi`` (m), or None.
+
+        The mode of 5 mm bins (smoothed by [1, 2, 1] so that one noisy bin does not
+        win), the median within 1.5 cm of it, then the median and MAD sigma within
+        2 cm of that median (medians to a fraction of a bin; n: the points there);
+        None when fewer than 20 points lie in the window; the mode itself (sigma 3
+        mm) when fewer than 10 lie near it.
+        """
+        w = self.w
+        k0 = int(round((lo - self.e0) / w))
+        k1 = min(k0 + int(round((hi - lo) / w)), len(h))
+        lo = self.e0 + k0 * w
         hin = h[k0:k1].astype(np.float64)
         if hin.sum() < 20:
-            return 0.0, 0.003
-        bins = np.arange(-buffer, buffer + 0.005, 0.005)
+            return None
+        bins = np.arange(lo, lo + (k1 - k0) * w + 0.005, 0.005)
         nbc = len(bins) - 1
         f = int(round(0.005 / w))
         m = min(nbc, len(hin) // f)
@@ -76,22 +103,23 @@ class DistanceHistogram:
             hc[m] = hin[m * f :].sum()
         hs = np.convolve(hc, [1, 2, 1], mode="same")
         peak = 0.5 * (bins[np.argmax(hs)] + bins[np.argmax(hs) + 1])
-        edges = -buffer + np.arange(len(hin) + 1) * w
+        hi = lo + len(hin) * w
+        edges = lo + np.arange(len(hin) + 1) * w
         cum = np.concatenate([[0.0], np.cumsum(hin)])
 
-        def median(lo, hi):
-            clo, chi = np.interp([lo, hi], edges, cum)
+        def median(a, b):
+            clo, chi = np.interp([a, b], edges, cum)
             return float(np.interp(0.5 * (clo + chi), cum, edges)), chi - clo
 
-        d0, nn = median(max(peak - 0.015, -buffer), min(peak + 0.015, buffer))
+        d0, nn = median(max(peak - 0.015, lo), min(peak + 0.015, hi))
         if nn < 10:
-            return float(peak), 0.003
-        lo2, hi2 = max(d0 - 0.02, -buffer), min(d0 + 0.02, buffer)
+            return float(peak), 0.003, float(nn)
+        lo2, hi2 = max(d0 - 0.02, lo), min(d0 + 0.02, hi)
         med, n2 = median(lo2, hi2)
         r = np.arange(0.0, 0.04 + w, 0.25 * w)
         G = np.interp(np.minimum(med + r, hi2), edges, cum) - np.interp(np.maximum(med - r, lo2), edges, cum)
         sigma = 1.4826 * float(np.interp(0.5 * n2, G, r))
-        return med, max(sigma, 1e-4)
+        return med, max(sigma, 1e-4), float(n2)
 
 
 def fit_surface(spec: DistanceHistogram, hist: np.ndarray, surface_tol: float | None) -> SurfaceFit:
