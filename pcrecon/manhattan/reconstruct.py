@@ -136,8 +136,8 @@ def reconstruct(cloud, params: prm.ManhattanParams | dict | None = None, *, prog
 
     t = time.perf_counter()
     notes = _notes(m, pose, ol)
-    openings_pose = _openings(m, pose, ol, inner, notes, progress)
-    opening_stats = stages.opening_stats(openings_pose, inner.faces, ol.cols, m.p)
+    openings_pose, surfaces = _openings(m, pose, ol, inner, notes, progress)
+    opening_stats = stages.opening_stats(openings_pose, inner.faces, ol.cols, m.p, surfaces)
     times["openings"] = time.perf_counter() - t
 
     stats = _stats(m, pose, ol, pr, inner, on_frac, opening_stats, notes)
@@ -187,16 +187,17 @@ def _notes(m: Measured, pose: Pose, ol: Outlines) -> list:
 
 
 def _openings(m: Measured, pose: Pose, ol: Outlines, inner: Interior, notes: list, progress) -> tuple:
-    # openings on the wall faces, pose frame (a note in ``notes`` when they were skipped)
+    # (openings on the wall faces, pose frame; the measured wall surface's offset per face id)
+    # (a note in ``notes`` when they were skipped)
     p = m.p
     if not p["openings"]:
-        return ()
+        return (), {}
     report(progress, "openings", 0.65)
     try:
-        from pcrecon.manhattan.openings import detect_openings
+        from pcrecon.manhattan.openings import detect_openings_detailed
     except ImportError as exc:
         notes.append(f"openings skipped: pcrecon.manhattan.openings is not available ({exc})")
-        return ()
+        return (), {}
     # Openings are told apart from occlusion shadows by what is seen
     # through them, so points up to ~1.5 m behind the walls are passed too.
     # (detect_openings selects the points near each wall itself, so
@@ -204,8 +205,9 @@ def _openings(m: Measured, pose: Pose, ol: Outlines, inner: Interior, notes: lis
     oparams = {"buffer": p["wall_buffer"], "seen_through": bool(p["openings_seen_through"])}
     if p["opening_grid"] is not None:
         oparams["grid"] = p["opening_grid"]
-    return tuple(detect_openings(None, tuple(inner.faces), tuple(inner.levels), oparams, columns=ol.cols,
-                                 stations=pose.stations_pose()))
+    res = detect_openings_detailed(None, tuple(inner.faces), tuple(inner.levels), oparams, columns=ol.cols,
+                                   stations=pose.stations_pose())
+    return res.openings, dict(res.parameters.get("surface_offset", {}))
 
 
 def _stats(m: Measured, pose: Pose, ol: Outlines, pr: Primitives, inner: Interior, on_frac: float,

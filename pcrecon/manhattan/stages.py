@@ -71,15 +71,34 @@ def support_pass(name, img, origin, g, boundary, lines, L, lo, hi, sigma, p, pts
     return new, boundary2, lines2, max(0, len(lines) - len(lines2))
 
 
-def opening_stats(openings, faces, cols, p) -> list:
-    """Per opening: kind, wall, width and height (m) and reveal depth (m, None if unseen)."""
+#: m, a face farther than this from its measured wall surface is not on it: the reveal depth
+#: is measured from the surface (Duplex window walls put 22-29 cm inside the wall; a face
+#: within 2 cm is the surface, as the reveals' 1 cm bins were set on)
+SURFACE_SHIFT_MIN = 0.02
+
+
+def opening_stats(openings, faces, cols, p, surfaces: dict | None = None) -> list:
+    """Per opening: kind, wall, width and height (m) and reveal depth (m, None if unseen).
+
+    ``surfaces``: {face id: offset (m, + into the room) of the measured wall surface from
+    the face} (the opening stage's ``surface_offset``): a reveal runs from the surface.
+    """
     from pcrecon.manhattan.reveals import reveal_depths
 
     normal = {f.id: np.asarray(f.normal, dtype=np.float64) for f in faces}
     gap = max(0.03, 2 * p["spacing_far"])
     known = [o for o in openings if o.wall_id in normal]
-    depths = dict(zip(map(id, known), reveal_depths(cols, [(np.asarray(o.corners, dtype=np.float64),
-                                                            normal[o.wall_id]) for o in known], gap)))
+
+    def on_surface(o):
+        c = np.asarray(o.corners, dtype=np.float64)
+        d0 = float((surfaces or {}).get(o.wall_id, 0.0))
+        if abs(d0) <= SURFACE_SHIFT_MIN:
+            return c
+        n = normal[o.wall_id].copy()
+        n[2] = 0.0
+        return c + d0 * n / np.linalg.norm(n)
+
+    depths = dict(zip(map(id, known), reveal_depths(cols, [(on_surface(o), normal[o.wall_id]) for o in known], gap)))
     out = []
     for o in openings:
         c = np.asarray(o.corners, dtype=np.float64)
