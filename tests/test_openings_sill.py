@@ -83,3 +83,51 @@ def test_the_surface_is_measured_in_front_of_a_face_set_inside_the_wall(points):
     res = detect_openings_detailed(points, _faces(-0.25), LEVELS, {"grid": 0.05})
     assert res.parameters["surface_offset"][0] == pytest.approx(0.25, abs=0.005)
     assert res.parameters["noise_sigma"][0] < 0.004
+
+
+# A door with a low shadow at its foot (a fixture beside it, between the door and the
+# station: the Duplex A104 bathroom): the component is the door and the shadow's wedge, not
+# a rectangle, and only one jamb is seen (the other faces away from the station), so the
+# reveals do not box the hole; its tall columns do.
+DOOR2 = (1.20, 1.96, 0.0, 2.02)
+
+
+def _door_with_shadow(seed=0, step_deg=0.25, noise=0.002, station=(3.0, 1.6, 1.5)):
+    Lr, Wr, Hr, Tr = 4.0, 3.0, 2.6, 0.124
+    boxes = [((-8, -8, -0.3), (12, 12, 0.0)),                               # floor + ground
+             ((-0.2, -Tr, Hr), (Lr + 0.2, Wr + 0.2, Hr + 0.2))]             # ceiling
+    boxes += _wall_x(-0.2, Lr + 0.2, -Tr, 0.0, 0.0, Hr, [DOOR2])            # south wall
+    boxes += _wall_x(-0.2, Lr + 0.2, Wr, Wr + 0.2, 0.0, Hr, [])             # north wall
+    boxes += _swap_xy(_wall_x(-Tr, Wr + 0.2, -0.2, 0.0, 0.0, Hr, []))       # west wall
+    boxes += _swap_xy(_wall_x(-Tr, Wr + 0.2, Lr, Lr + 0.2, 0.0, Hr, []))    # east wall
+    boxes += [((2.0, 0.3, 0.0), (2.8, 0.6, 0.45))]                          # the fixture
+    boxes += [((-8, -4.0, 0.0), (12, -3.8, 3.0))]                           # next room's far wall
+    lo = np.array([b[0] for b in boxes], float)
+    hi = np.array([b[1] for b in boxes], float)
+    rng = np.random.default_rng(seed)
+    st = np.asarray(station, float)
+    az = np.deg2rad(np.arange(0, 360, step_deg) + rng.uniform(0, step_deg))
+    el = np.deg2rad(np.arange(-60, 90, step_deg))
+    A, E = np.meshgrid(az, el)
+    d = np.stack([np.cos(E) * np.cos(A), np.cos(E) * np.sin(A), np.sin(E)], -1).reshape(-1, 3)
+    t = _ray_boxes(st, d, lo, hi)
+    ok = np.isfinite(t) & (t < 40)
+    pts = st + d[ok] * (t[ok] + rng.normal(0, noise, ok.sum()))[:, None]
+    faces = []
+    for i, (p0, p1, nrm) in enumerate([((0, 0), (Lr, 0), (0, 1, 0)), ((Lr, 0), (Lr, Wr), (-1, 0, 0)),
+                                        ((Lr, Wr), (0, Wr), (0, -1, 0)), ((0, Wr), (0, 0), (1, 0, 0))]):
+        c, n = _face(p0, p1, 0.0, Hr, nrm)
+        faces.append(WallFace(i, c, n))
+    return pts, tuple(faces), (Level("floor", 0.0, ()), Level("ceiling", Hr, ()))
+
+
+def test_a_door_merged_with_a_low_shadow_at_its_foot_is_found_by_its_tall_columns():
+    pts, faces, levels = _door_with_shadow()
+    res = detect_openings_detailed(pts, faces, levels)
+    truth = _truth_corners(faces, [("door", 0, DOOR2)])
+    pairs = _match(res.openings, truth, tol=0.10)
+    assert len(pairs) == 1, [(c.s, c.t, c.kind, c.reason) for c in res.candidates if c.wall_id == 0]
+    assert len(res.openings) == 1  # the shadow itself is no opening
+    o, kind, tc = pairs[0]
+    assert o.kind == "door"
+    assert np.abs(np.asarray(o.corners) - tc).max() < 0.02

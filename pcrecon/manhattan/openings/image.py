@@ -24,6 +24,7 @@ from pcrecon.model import Opening
 MIN_SEGMENT = 0.10  # m, shortest perimeter segment of the support (and >= 2.5 spacings, >= 3 px)
 EDGE_MARGIN = 0.06  # m, a hole keeps this (and >= 3 px) from the side and top outline of its wall
 SMALL_FACTOR = 0.6  # components narrower / lower than this share of min_width / min_height are noise
+MERGED_CORE_SHARE = 0.95  # a merged hole's core is a proper part of the component's box
 # a hole near a floor is a window when the wall runs on below it (:func:`has_sill`):
 SILL_MIN = 0.03  # m, lowest sill told from a door's threshold (a door reaches the floor)
 SILL_CLEAR = 0.015  # m (and >= 4 sigma): the floor's own line at the wall foot is no sill
@@ -214,17 +215,36 @@ def core_box(img: WallImage, k: int, box: tuple, p) -> tuple:
         core = reveal_core(img.br, img.bc, img.bd, (x0, x0 + w, y0, y0 + h), float(p.reveal_depth),
                            SMALL_FACTOR * min_w / g, SMALL_FACTOR * min_h / g)
         if core is None or img.inv[core[2]:core[3], core[0]:core[1]].mean() < MERGED_HOLE_EMPTY:
-            return None, f"not rectangular (rows {frac_r:.2f}, columns {frac_c:.2f}, fill {fill:.2f})"
+            # (one jamb seen only, or none: the reveals do not box the hole) the columns
+            # that run the component's height: a hole with a low shadow at its foot (a
+            # fixture's, a stair's beside the wall) is its tall columns; the candidate still
+            # needs its reveal support (a shadow alone has none)
+            core = column_core(sub, x0, y0)
+            if (core is None or (core[1] - core[0]) * g < SMALL_FACTOR * min_w
+                    or (core[3] - core[2]) * g < SMALL_FACTOR * min_h
+                    or (core[1] - core[0]) * (core[3] - core[2]) >= MERGED_CORE_SHARE * w * h
+                    or img.inv[core[2]:core[3], core[0]:core[1]].mean() < MERGED_HOLE_EMPTY):
+                return None, f"not rectangular (rows {frac_r:.2f}, columns {frac_c:.2f}, fill {fill:.2f})"
         return core, None
-    # core rectangle: columns, then rows within them, above half the peak
+    core = column_core(sub, x0, y0)
+    if core is None:
+        return None, "empty core rectangle"
+    return core, None
+
+
+def column_core(sub: np.ndarray, x0: int, y0: int):
+    """The core rectangle of a component mask ``sub`` (its box at column ``x0``, row ``y0``):
+    the columns above half the peak of the column histogram, then the rows within them
+    that are more than half empty; ``(X0, X1, Y0, Y1)`` pixels, or None."""
+    colh = sub.sum(axis=0)
     cols = np.flatnonzero(colh > 0.5 * colh.max())
     ca, cb = int(cols.min()), int(cols.max()) + 1
     rowh2 = sub[:, ca:cb].sum(axis=1)
     rws = np.flatnonzero(rowh2 > 0.5 * (cb - ca))
     if len(rws) == 0:
-        return None, "empty core rectangle"
+        return None
     ra, rb = int(rws.min()), int(rws.max()) + 1
-    return (x0 + ca, x0 + cb, y0 + ra, y0 + rb), None
+    return x0 + ca, x0 + cb, y0 + ra, y0 + rb
 
 
 def refine_rect(img: WallImage, core: tuple, floors: list, p) -> tuple:
@@ -266,11 +286,13 @@ def refine_rect(img: WallImage, core: tuple, floors: list, p) -> tuple:
 
 def has_sill(P, s: tuple, floor_t: float, t0: float, g: float, sigma: float) -> bool:
     """Whether a hole whose bottom lies within ``door_floor_tol`` of a floor is a window:
-    its refined bottom ``t0`` stands ``SILL_MIN`` above the floor and the wall surface runs
-    on below it, between the floor and ``t0``, over ``SILL_COVER`` of its width.  A door's
+    its refined bottom ``t0`` stands ``SILL_MIN`` above the floor, and the wall surface runs
+    on below it (between the floor and ``t0``, over ``SILL_COVER`` of its width).  A door's
     floor runs through the wall: below its bottom there is no wall surface, only the
-    floor's line at the wall foot (within ``SILL_CLEAR`` of the floor); a window with a
-    low sill (Duplex: 8 cm, below a 5 cm pixel's door tolerance) has its wall there."""
+    floor's line at the wall foot (within ``SILL_CLEAR`` of the floor), and its bottom plane
+    is the floor; a window with a low sill (Duplex: 8 cm, below a 5 cm pixel's door
+    tolerance) has its wall there.  (A sill hidden by a shadow at the wall's foot is not
+    seen: such a hole is called a door.)"""
     if t0 - floor_t < SILL_MIN:
         return False
     clear = max(SILL_CLEAR, 4.0 * sigma)
