@@ -92,15 +92,16 @@ def test_the_surface_is_measured_in_front_of_a_face_set_inside_the_wall(points):
 DOOR2 = (1.20, 1.96, 0.0, 2.02)
 
 
-def _door_with_shadow(seed=0, step_deg=0.25, noise=0.002, station=(3.0, 1.6, 1.5)):
+def _door_with_shadow(seed=0, step_deg=0.25, noise=0.002, station=(3.0, 1.6, 1.5), hole=DOOR2, fixture_x0=2.0,
+                      fixture_top=0.45):
     Lr, Wr, Hr, Tr = 4.0, 3.0, 2.6, 0.124
     boxes = [((-8, -8, -0.3), (12, 12, 0.0)),                               # floor + ground
              ((-0.2, -Tr, Hr), (Lr + 0.2, Wr + 0.2, Hr + 0.2))]             # ceiling
-    boxes += _wall_x(-0.2, Lr + 0.2, -Tr, 0.0, 0.0, Hr, [DOOR2])            # south wall
+    boxes += _wall_x(-0.2, Lr + 0.2, -Tr, 0.0, 0.0, Hr, [hole])             # south wall
     boxes += _wall_x(-0.2, Lr + 0.2, Wr, Wr + 0.2, 0.0, Hr, [])             # north wall
     boxes += _swap_xy(_wall_x(-Tr, Wr + 0.2, -0.2, 0.0, 0.0, Hr, []))       # west wall
     boxes += _swap_xy(_wall_x(-Tr, Wr + 0.2, Lr, Lr + 0.2, 0.0, Hr, []))    # east wall
-    boxes += [((2.0, 0.3, 0.0), (2.8, 0.6, 0.45))]                          # the fixture
+    boxes += [((fixture_x0, 0.3, 0.0), (2.8, 0.6, fixture_top))]            # the fixture
     boxes += [((-8, -4.0, 0.0), (12, -3.8, 3.0))]                           # next room's far wall
     lo = np.array([b[0] for b in boxes], float)
     hi = np.array([b[1] for b in boxes], float)
@@ -131,3 +132,14 @@ def test_a_door_merged_with_a_low_shadow_at_its_foot_is_found_by_its_tall_column
     o, kind, tc = pairs[0]
     assert o.kind == "door"
     assert np.abs(np.asarray(o.corners) - tc).max() < 0.02
+
+
+def test_a_window_whose_sill_lies_in_a_shadow_is_not_reported_as_a_door():
+    # a fixture across the whole width of a low-sill window hides its foot and merges its
+    # shadow with the hole: neither the wall below the sill nor a floor running through is
+    # seen, so it is no door (not decidable: left out, with the reason)
+    win = (1.20, 1.96, 0.08, 2.02)
+    pts, faces, levels = _door_with_shadow(hole=win, fixture_x0=1.3, fixture_top=0.8)
+    res = detect_openings_detailed(pts, faces, levels)
+    assert not [o for o in res.openings if o.kind == "door"]
+    assert any("cannot be told" in c.reason for c in res.candidates if c.wall_id == 0)

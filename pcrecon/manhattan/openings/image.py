@@ -25,6 +25,7 @@ MIN_SEGMENT = 0.10  # m, shortest perimeter segment of the support (and >= 2.5 s
 EDGE_MARGIN = 0.06  # m, a hole keeps this (and >= 3 px) from the side and top outline of its wall
 SMALL_FACTOR = 0.6  # components narrower / lower than this share of min_width / min_height are noise
 MERGED_CORE_SHARE = 0.95  # a merged hole's core is a proper part of the component's box
+MERGED = "merged"  # core_box's note: the core is a merged component's tall columns
 # a hole near a floor is a window when the wall runs on below it (:func:`has_sill`):
 SILL_MIN = 0.03  # m, lowest sill told from a door's threshold (a door reaches the floor)
 SILL_CLEAR = 0.015  # m (and >= 4 sigma): the floor's own line at the wall foot is no sill
@@ -151,6 +152,7 @@ def examine(img: WallImage, k: int, floors: list, p, through) -> tuple | None:
     core, why = core_box(img, k, (x0, y0, w, h, area), p)
     if core is None:
         return reject(why)
+    merged = why == MERGED
     X0, X1, Y0, Y1 = core
     # seen-into-the-wall support in the footprint dilated by two pixels
     H, W = img.inv.shape
@@ -158,6 +160,13 @@ def examine(img: WallImage, k: int, floors: list, p, through) -> tuple | None:
     fx0, fx1 = max(X0 - 2, 0), min(X1 + 2, W)
     sup = support(img.br, img.bc, img.bd, fy0, fy1, fx0, fx1, core, float(p.max_wall_thickness), img.seg_px)
     kind, (s0, s1, t0, t1) = refine_rect(img, core, floors, p)
+    if merged and kind == "door" and not floor_through(img.ev.parts, (s0, s1), t0, g, img.ev.fit.sigma,
+                                                       float(p.max_wall_thickness)):
+        # a shadow at the hole's foot hides its bottom: neither a door's floor running
+        # through the wall nor a window's wall below it was seen (Duplex A203: a window
+        # whose 8 cm sill lies in a stair's shadow came out a door)
+        return reject("merged with a shadow at its foot: its bottom (a floor running through, or a sill) "
+                      "was not seen, door or window cannot be told", sup, kind)
     # (the size tests below read the refined rectangle before a seen-through trim)
     width, height = s1 - s0, t1 - t0
     if sup < p.min_behind_support:
@@ -225,11 +234,30 @@ def core_box(img: WallImage, k: int, box: tuple, p) -> tuple:
                     or (core[1] - core[0]) * (core[3] - core[2]) >= MERGED_CORE_SHARE * w * h
                     or img.inv[core[2]:core[3], core[0]:core[1]].mean() < MERGED_HOLE_EMPTY):
                 return None, f"not rectangular (rows {frac_r:.2f}, columns {frac_c:.2f}, fill {fill:.2f})"
+            return core, MERGED
         return core, None
     core = column_core(sub, x0, y0)
     if core is None:
         return None, "empty core rectangle"
     return core, None
+
+
+def floor_through(P, s: tuple, floor_t: float, g: float, sigma: float, thick: float) -> bool:
+    """Whether the floor runs on into the wall under a hole: points behind the surface
+    (within ``thick``) at the floor's height, within SILL_CLEAR (>= 4 sigma), over
+    SILL_COVER of the hole's width (bins of max(2 g, 3 cm))."""
+    clear = max(SILL_CLEAR, 4.0 * sigma)
+    h = max(2.0 * g, 0.03)
+    lo, hi = s[0] + 2.0 * g, s[1] - 2.0 * g
+    if hi - lo < 2 * h:
+        lo, hi = s[0], s[1]
+    if hi - lo <= 0:
+        return False
+    DS, DT, DR = P.deep.query(lo, hi, floor_t - clear, floor_t + clear)
+    DS = DS[DR > -thick]
+    nb = max(int((hi - lo) / h), 1)
+    k = np.clip(((DS - lo) / (hi - lo) * nb).astype(np.int64), 0, nb - 1)
+    return float(np.mean(np.bincount(k, minlength=nb) >= 2)) >= SILL_COVER
 
 
 def column_core(sub: np.ndarray, x0: int, y0: int):
