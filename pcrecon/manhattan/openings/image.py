@@ -160,8 +160,11 @@ def examine(img: WallImage, k: int, floors: list, p, through) -> tuple | None:
     fx0, fx1 = max(X0 - 2, 0), min(X1 + 2, W)
     sup = support(img.br, img.bc, img.bd, fy0, fy1, fx0, fx1, core, float(p.max_wall_thickness), img.seg_px)
     kind, (s0, s1, t0, t1) = refine_rect(img, core, floors, p)
-    if merged and kind == "door" and not floor_through(img.ev.parts, (s0, s1), t0, g, img.ev.fit.sigma,
-                                                       float(p.max_wall_thickness)):
+    if merged and kind != "door":
+        # (the tall-column core is a door's beside a low shadow at its foot; a window's
+        # there took the shadow's edge for a side: synth.wild seeds 5 and 6, 4-5 cm off)
+        return reject("not rectangular: a merged component's tall columns are kept as a door only", sup, kind)
+    if merged and not floor_through(img.ev.parts, (s0, s1), t0, g, img.ev.fit.sigma, float(p.max_wall_thickness)):
         # a shadow at the hole's foot hides its bottom: neither a door's floor running
         # through the wall nor a window's wall below it was seen (Duplex A203: a window
         # whose 8 cm sill lies in a stair's shadow came out a door)
