@@ -248,19 +248,29 @@ def core_box(img: WallImage, k: int, box: tuple, p) -> tuple:
 def floor_through(P, s: tuple, floor_t: float, g: float, sigma: float, thick: float) -> bool:
     """Whether the floor runs on into the wall under a hole: points behind the surface
     (within ``thick``) at the floor's height, within SILL_CLEAR (>= 4 sigma), over
-    SILL_COVER of the hole's width (bins of max(2 g, 3 cm))."""
+    SILL_COVER of the hole's width ``s``."""
     clear = max(SILL_CLEAR, 4.0 * sigma)
+    lo, hi, nb = width_bins(s, g)
+    DS, _, DR = P.deep.query(lo, hi, floor_t - clear, floor_t + clear)
+    return width_cover(DS[DR > -thick], lo, hi, nb) >= SILL_COVER
+
+
+def width_bins(s: tuple, g: float) -> tuple:
+    """``(lo, hi, n)``: the inner part of a hole's width ``s`` (2 pixels in from each side,
+    unless that leaves less than two bins) and its number of bins of max(2 g, 3 cm)."""
     h = max(2.0 * g, 0.03)
     lo, hi = s[0] + 2.0 * g, s[1] - 2.0 * g
     if hi - lo < 2 * h:
         lo, hi = s[0], s[1]
-    if hi - lo <= 0:
-        return False
-    DS, DT, DR = P.deep.query(lo, hi, floor_t - clear, floor_t + clear)
-    DS = DS[DR > -thick]
-    nb = max(int((hi - lo) / h), 1)
-    k = np.clip(((DS - lo) / (hi - lo) * nb).astype(np.int64), 0, nb - 1)
-    return float(np.mean(np.bincount(k, minlength=nb) >= 2)) >= SILL_COVER
+    return lo, hi, max(int((hi - lo) / h), 1)
+
+
+def width_cover(a: np.ndarray, lo: float, hi: float, nb: int) -> float:
+    """Share of the ``nb`` bins between ``lo`` and ``hi`` holding at least two of ``a``."""
+    if hi <= lo:
+        return 0.0
+    k = np.clip(((a - lo) / (hi - lo) * nb).astype(np.int64), 0, nb - 1)
+    return float(np.mean(np.bincount(k, minlength=nb) >= 2))
 
 
 def column_core(sub: np.ndarray, x0: int, y0: int):
@@ -324,19 +334,12 @@ def has_sill(P, s: tuple, floor_t: float, t0: float, g: float, sigma: float) -> 
     is the floor; a window with a low sill (Duplex: 8 cm, below a 5 cm pixel's door
     tolerance) has its wall there.  (A sill hidden by a shadow at the wall's foot is not
     seen: such a hole is called a door.)"""
-    if t0 - floor_t < SILL_MIN:
-        return False
     clear = max(SILL_CLEAR, 4.0 * sigma)
-    h = max(2.0 * g, 0.03)
-    lo, hi = s[0] + 2.0 * g, s[1] - 2.0 * g
-    if hi - lo < 2 * h:
-        lo, hi = s[0], s[1]
-    S, T = P.surf.query(lo, hi, floor_t + clear, t0 - 0.5 * clear)
-    if hi - lo <= 0 or t0 - floor_t < 2 * clear:
+    if t0 - floor_t < max(SILL_MIN, 2 * clear):
         return False
-    nb = max(int((hi - lo) / h), 1)
-    k = np.clip(((S - lo) / (hi - lo) * nb).astype(np.int64), 0, nb - 1)
-    return float(np.mean(np.bincount(k, minlength=nb) >= 2)) >= SILL_COVER
+    lo, hi, nb = width_bins(s, g)
+    S, _ = P.surf.query(lo, hi, floor_t + clear, t0 - 0.5 * clear)
+    return width_cover(S, lo, hi, nb) >= SILL_COVER
 
 
 def outline_reason(img: WallImage, hit: np.ndarray, box: tuple, p) -> str | None:
