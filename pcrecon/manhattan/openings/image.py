@@ -24,6 +24,12 @@ from pcrecon.model import Opening
 MIN_SEGMENT = 0.10  # m, shortest perimeter segment of the support (and >= 2.5 spacings, >= 3 px)
 EDGE_MARGIN = 0.06  # m, a hole keeps this (and >= 3 px) from the side and top outline of its wall
 SMALL_FACTOR = 0.6  # components narrower / lower than this share of min_width / min_height are noise
+MERGED_CORE_SHARE = 0.95  # a merged hole's core is a proper part of the component's box
+MERGED = "merged"  # core_box's note: the core is a merged component's tall columns
+# a hole near a floor is a window when the wall runs on below it (:func:`has_sill`):
+SILL_MIN = 0.03  # m, lowest sill told from a door's threshold (a door reaches the floor)
+SILL_CLEAR = 0.015  # m (and >= 4 sigma): the floor's own line at the wall foot is no sill
+SILL_COVER = 0.5  # share of the width (bins along it) where the wall surface runs on below the hole
 
 
 @dataclass(frozen=True, eq=False)
@@ -146,6 +152,7 @@ def examine(img: WallImage, k: int, floors: list, p, through) -> tuple | None:
     core, why = core_box(img, k, (x0, y0, w, h, area), p)
     if core is None:
         return reject(why)
+    merged = why == MERGED
     X0, X1, Y0, Y1 = core
     # seen-into-the-wall support in the footprint dilated by two pixels
     H, W = img.inv.shape
@@ -153,6 +160,16 @@ def examine(img: WallImage, k: int, floors: list, p, through) -> tuple | None:
     fx0, fx1 = max(X0 - 2, 0), min(X1 + 2, W)
     sup = support(img.br, img.bc, img.bd, fy0, fy1, fx0, fx1, core, float(p.max_wall_thickness), img.seg_px)
     kind, (s0, s1, t0, t1) = refine_rect(img, core, floors, p)
+    if merged and kind != "door":
+        # (the tall-column core is a door's beside a low shadow at its foot; a window's
+        # there took the shadow's edge for a side: synth.wild seeds 5 and 6, 4-5 cm off)
+        return reject("not rectangular: a merged component's tall columns are kept as a door only", sup, kind)
+    if merged and not floor_through(img.ev.parts, (s0, s1), t0, g, img.ev.fit.sigma, float(p.max_wall_thickness)):
+        # a shadow at the hole's foot hides its bottom: neither a door's floor running
+        # through the wall nor a window's wall below it was seen (Duplex A203: a window
+        # whose 8 cm sill lies in a stair's shadow came out a door)
+        return reject("merged with a shadow at its foot: its bottom (a floor running through, or a sill) "
+                      "was not seen, door or window cannot be told", sup, kind)
     # (the size tests below read the refined rectangle before a seen-through trim)
     width, height = s1 - s0, t1 - t0
     if sup < p.min_behind_support:
@@ -210,17 +227,65 @@ def core_box(img: WallImage, k: int, box: tuple, p) -> tuple:
         core = reveal_core(img.br, img.bc, img.bd, (x0, x0 + w, y0, y0 + h), float(p.reveal_depth),
                            SMALL_FACTOR * min_w / g, SMALL_FACTOR * min_h / g)
         if core is None or img.inv[core[2]:core[3], core[0]:core[1]].mean() < MERGED_HOLE_EMPTY:
-            return None, f"not rectangular (rows {frac_r:.2f}, columns {frac_c:.2f}, fill {fill:.2f})"
+            # (one jamb seen only, or none: the reveals do not box the hole) the columns
+            # that run the component's height: a hole with a low shadow at its foot (a
+            # fixture's, a stair's beside the wall) is its tall columns; the candidate still
+            # needs its reveal support (a shadow alone has none)
+            core = column_core(sub, x0, y0)
+            if (core is None or (core[1] - core[0]) * g < SMALL_FACTOR * min_w
+                    or (core[3] - core[2]) * g < SMALL_FACTOR * min_h
+                    or (core[1] - core[0]) * (core[3] - core[2]) >= MERGED_CORE_SHARE * w * h
+                    or img.inv[core[2]:core[3], core[0]:core[1]].mean() < MERGED_HOLE_EMPTY):
+                return None, f"not rectangular (rows {frac_r:.2f}, columns {frac_c:.2f}, fill {fill:.2f})"
+            return core, MERGED
         return core, None
-    # core rectangle: columns, then rows within them, above half the peak
+    core = column_core(sub, x0, y0)
+    if core is None:
+        return None, "empty core rectangle"
+    return core, None
+
+
+def floor_through(P, s: tuple, floor_t: float, g: float, sigma: float, thick: float) -> bool:
+    """Whether the floor runs on into the wall under a hole: points behind the surface
+    (within ``thick``) at the floor's height, within SILL_CLEAR (>= 4 sigma), over
+    SILL_COVER of the hole's width ``s``."""
+    clear = max(SILL_CLEAR, 4.0 * sigma)
+    lo, hi, nb = width_bins(s, g)
+    DS, _, DR = P.deep.query(lo, hi, floor_t - clear, floor_t + clear)
+    return width_cover(DS[DR > -thick], lo, hi, nb) >= SILL_COVER
+
+
+def width_bins(s: tuple, g: float) -> tuple:
+    """``(lo, hi, n)``: the inner part of a hole's width ``s`` (2 pixels in from each side,
+    unless that leaves less than two bins) and its number of bins of max(2 g, 3 cm)."""
+    h = max(2.0 * g, 0.03)
+    lo, hi = s[0] + 2.0 * g, s[1] - 2.0 * g
+    if hi - lo < 2 * h:
+        lo, hi = s[0], s[1]
+    return lo, hi, max(int((hi - lo) / h), 1)
+
+
+def width_cover(a: np.ndarray, lo: float, hi: float, nb: int) -> float:
+    """Share of the ``nb`` bins between ``lo`` and ``hi`` holding at least two of ``a``."""
+    if hi <= lo:
+        return 0.0
+    k = np.clip(((a - lo) / (hi - lo) * nb).astype(np.int64), 0, nb - 1)
+    return float(np.mean(np.bincount(k, minlength=nb) >= 2))
+
+
+def column_core(sub: np.ndarray, x0: int, y0: int):
+    """The core rectangle of a component mask ``sub`` (its box at column ``x0``, row ``y0``):
+    the columns above half the peak of the column histogram, then the rows within them
+    that are more than half empty; ``(X0, X1, Y0, Y1)`` pixels, or None."""
+    colh = sub.sum(axis=0)
     cols = np.flatnonzero(colh > 0.5 * colh.max())
     ca, cb = int(cols.min()), int(cols.max()) + 1
     rowh2 = sub[:, ca:cb].sum(axis=1)
     rws = np.flatnonzero(rowh2 > 0.5 * (cb - ca))
     if len(rws) == 0:
-        return None, "empty core rectangle"
+        return None
     ra, rb = int(rws.min()), int(rws.max()) + 1
-    return (x0 + ca, x0 + cb, y0 + ra, y0 + rb), None
+    return x0 + ca, x0 + cb, y0 + ra, y0 + rb
 
 
 def refine_rect(img: WallImage, core: tuple, floors: list, p) -> tuple:
@@ -253,11 +318,28 @@ def refine_rect(img: WallImage, core: tuple, floors: list, p) -> tuple:
     a_, b_, ra, rb, rd = across_t(t1c, s0, s1)
     t1 = locate_side(a_, b_, ra, rb, t1c, s0, s1, g, sigma, +1, how, rd=rd)
     floor_t = floor_below(floors, G.o[2], t0c, G.rects, 0.5 * (s0 + s1), img.door_tol)
-    if floor_t is not None:
-        return "door", (s0, s1, floor_t, t1)
     a_, b_, ra, rb, rd = across_t(t0c, s0, s1)
     t0 = locate_side(a_, b_, ra, rb, t0c, s0, s1, g, sigma, -1, how, rd=rd)
+    if floor_t is not None and not has_sill(P, (s0, s1), floor_t, t0, g, sigma):
+        return "door", (s0, s1, floor_t, t1)
     return "window", (s0, s1, t0, t1)
+
+
+def has_sill(P, s: tuple, floor_t: float, t0: float, g: float, sigma: float) -> bool:
+    """Whether a hole whose bottom lies within ``door_floor_tol`` of a floor is a window:
+    its refined bottom ``t0`` stands ``SILL_MIN`` above the floor, and the wall surface runs
+    on below it (between the floor and ``t0``, over ``SILL_COVER`` of its width).  A door's
+    floor runs through the wall: below its bottom there is no wall surface, only the
+    floor's line at the wall foot (within ``SILL_CLEAR`` of the floor), and its bottom plane
+    is the floor; a window with a low sill (Duplex: 8 cm, below a 5 cm pixel's door
+    tolerance) has its wall there.  (A sill hidden by a shadow at the wall's foot is not
+    seen: such a hole is called a door.)"""
+    clear = max(SILL_CLEAR, 4.0 * sigma)
+    if t0 - floor_t < max(SILL_MIN, 2 * clear):
+        return False
+    lo, hi, nb = width_bins(s, g)
+    S, _ = P.surf.query(lo, hi, floor_t + clear, t0 - 0.5 * clear)
+    return width_cover(S, lo, hi, nb) >= SILL_COVER
 
 
 def outline_reason(img: WallImage, hit: np.ndarray, box: tuple, p) -> str | None:
