@@ -249,7 +249,7 @@ class GroundTruth:
 
     def inside(self, xyz: np.ndarray, eps: float = 0.0) -> np.ndarray:
         """Whether local points (..., 3) are inside the interior grown by ``eps`` metres."""
-        from pcrecon.synth.scenes import inside_boxes
+        from pcrecon.synth.scenes_spec import inside_boxes
 
         return inside_boxes(self.boxes_room, self.to_room(xyz), eps)
 

@@ -223,7 +223,7 @@ def polygon_scene(spec: PolygonSpec, stations: np.ndarray, *, rotation: float = 
                   translation: Sequence[float] = (0.0, 0.0, 0.0), seed: int = 0, exterior: bool = True,
                   glass: bool = True, name: str = "polygon", default_step_deg: float = 0.3) -> Scene:
     """A scannable scene of a polygon-prism interior (stations in the room frame)."""
-    from pcrecon.synth.scenes import exterior_world
+    from pcrecon.synth.scenes_objects import exterior_world
 
     stations = np.asarray(stations, float).reshape(-1, 3)
     bad = ~spec.inside(stations, eps=-0.05)

@@ -19,400 +19,60 @@ spec into a triangle :class:`~pcrecon.synth.scene.Scene`:
 The scene factories :func:`office`, :func:`l_hallway`, :func:`stairway` and
 :func:`georef_room` are deterministic by seed (clutter and the exterior world),
 rotate the room frame about Z by an arbitrary angle and translate it far away.
+
+Modules: this one builds scenes (:func:`manhattan_scene`) and holds the factories;
+:mod:`pcrecon.synth.scenes_spec` the specifications, :mod:`pcrecon.synth.scenes_objects` the
+triangle objects, :mod:`pcrecon.synth.scenes_layout` the furniture and neighbour rooms.
+Every name stays importable from here.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from typing import Sequence
 
 import numpy as np
 
 from pcrecon.errors import InvalidParameter
-from pcrecon.geometry.meshes import box_mesh, cylinder_mesh, merge_meshes, quad_mesh
-from pcrecon.synth.scene import Scene, SceneObject, manifold_boxes, manifold_to_mesh, shell_objects
+from pcrecon.synth.scene import Scene
 
-DOOR_LEAF_RECESS = 0.03  # room-side face of a closed leaf, behind the wall face
-DOOR_LEAF_THICKNESS = 0.04
-
-
-@dataclass(frozen=True)
-class OpeningSpec:
-    """A rectangular opening cut through a wall, in the room frame.
-
-    Parameters
-    ----------
-    kind : {"door", "window"}
-    axis : {0, 1}
-        The wall plane is ``x = coord`` (axis 0) or ``y = coord`` (axis 1); it must be
-        the room-side face of a wall of the interior.
-    coord : float, metres
-    u0, u1 : float, metres
-        Extent along the other horizontal axis (y for axis 0, x for axis 1).
-    z0, z1 : float, metres
-        Bottom and top (absolute z in the room frame); a door's z0 is the floor.
-    closed : bool
-        A closed door: the hole is filled by a door leaf (not an opening in the ground truth).
-    name : str
-    """
-
-    kind: str
-    axis: int
-    coord: float
-    u0: float
-    u1: float
-    z0: float
-    z1: float
-    closed: bool = False
-    name: str = ""
-
-    def __post_init__(self) -> None:
-        if self.kind not in ("door", "window"):
-            raise InvalidParameter(f"opening kind must be 'door' or 'window', got {self.kind!r}")
-        if self.axis not in (0, 1):
-            raise InvalidParameter(f"opening axis must be 0 (wall x=const) or 1 (wall y=const), got {self.axis}")
-        if not (self.u0 < self.u1 and self.z0 < self.z1):
-            raise InvalidParameter(f"opening needs u0 < u1 and z0 < z1, got {self}")
-        if self.closed and self.kind != "door":
-            raise InvalidParameter("only doors can be closed")
-
-    @property
-    def width(self) -> float:
-        return self.u1 - self.u0
-
-    @property
-    def height(self) -> float:
-        return self.z1 - self.z0
-
-
-def door(axis: int, coord: float, u0: float, width: float = 0.9, height: float = 2.1,
-         floor: float = 0.0, closed: bool = False, name: str = "") -> OpeningSpec:
-    """A door in wall ``axis``/``coord`` from ``u0`` to ``u0 + width``, standing on ``floor``."""
-    return OpeningSpec("door", axis, coord, u0, u0 + width, floor, floor + height, closed, name)
-
-
-def window(axis: int, coord: float, u0: float, width: float = 1.2, sill: float = 0.9,
-           height: float = 1.2, floor: float = 0.0, name: str = "") -> OpeningSpec:
-    """A window in wall ``axis``/``coord``, ``sill`` metres above ``floor``."""
-    return OpeningSpec("window", axis, coord, u0, u0 + width, floor + sill, floor + sill + height, False, name)
-
-
-@dataclass(frozen=True)
-class ClutterSpec:
-    """A piece of furniture: one or more boxes, one scene object.
-
-    Parameters
-    ----------
-    kind : str
-        "desk", "cabinet", "partition", ...
-    boxes : tuple of ((3,), (3,)) lo/hi corners, room frame
-    rgb : (3,) colour
-    """
-
-    kind: str
-    boxes: tuple
-    rgb: tuple = (0.55, 0.45, 0.35)
-
-
-@dataclass(frozen=True)
-class ManhattanSpec:
-    """Definition of a Manhattan interior in the room frame.
-
-    Parameters
-    ----------
-    boxes : tuple of ((3,), (3,))
-        Interior = union of these boxes (lo, hi), metres.
-    openings : tuple of OpeningSpec
-        Including closed doors (``closed=True``).
-    clutter : tuple of ClutterSpec
-    wall_thickness, slab_thickness : float, metres
-    neighbours : tuple of ((3,), (3,))
-        Interiors of adjacent rooms (not part of the interior), seen through the
-        openings; each must touch the outer face of the shell, never overlap it.
-    """
-
-    boxes: tuple
-    openings: tuple = ()
-    clutter: tuple = ()
-    wall_thickness: float = 0.2
-    slab_thickness: float = 0.25
-    neighbours: tuple = ()
-
-    def __post_init__(self) -> None:
-        bx = tuple((tuple(float(c) for c in lo), tuple(float(c) for c in hi)) for lo, hi in self.boxes)
-        if not bx:
-            raise InvalidParameter("a Manhattan spec needs at least one interior box")
-        for lo, hi in bx:
-            if not all(a < b for a, b in zip(lo, hi)):
-                raise InvalidParameter(f"interior box must have lo < hi on every axis, got {lo}, {hi}")
-        object.__setattr__(self, "boxes", bx)
-        nb = tuple((tuple(float(c) for c in lo), tuple(float(c) for c in hi)) for lo, hi in self.neighbours)
-        grow = np.array([self.wall_thickness, self.wall_thickness, self.slab_thickness])
-        for lo, hi in nb:
-            for blo, bhi in bx:
-                if np.all(np.asarray(lo) < np.asarray(bhi) + grow - 1e-9) and \
-                        np.all(np.asarray(hi) > np.asarray(blo) - grow + 1e-9):
-                    raise InvalidParameter(
-                        f"neighbour room {lo}..{hi} overlaps the shell around interior box {blo}..{bhi}; "
-                        "it must start at the outer face of the wall (wall thickness away from the interior)"
-                    )
-        object.__setattr__(self, "neighbours", nb)
-        object.__setattr__(self, "openings", tuple(self.openings))
-        object.__setattr__(self, "clutter", tuple(self.clutter))
-
-    def box_array(self) -> np.ndarray:
-        """Interior boxes as (b, 2, 3) float64."""
-        return np.asarray(self.boxes, dtype=np.float64)
-
-    def inside(self, p: np.ndarray, eps: float = 0.0) -> np.ndarray:
-        """Whether points (..., 3) are inside the interior (closed boxes grown by ``eps``)."""
-        return inside_boxes(self.box_array(), p, eps)
-
-    def inward_sign(self, o: OpeningSpec) -> int:
-        """+1 if the room is on the +axis side of the opening's wall plane, -1 if on the - side."""
-        c = _opening_centre(o)
-        e = np.zeros(3)
-        e[o.axis] = 0.02
-        a, b = bool(self.inside(c + e)), bool(self.inside(c - e))
-        if a == b:
-            raise InvalidParameter(
-                f"opening {o.name or o} does not lie on a wall of the interior "
-                f"(room on {'both sides' if a else 'neither side'} of plane axis {o.axis} = {o.coord})"
-            )
-        return 1 if a else -1
-
-    def floor_below(self, p: np.ndarray) -> float:
-        """Elevation of the interior floor below a point (room frame)."""
-        bx = self.box_array()
-        ok = (bx[:, 0, 0] <= p[0] + 1e-9) & (p[0] - 1e-9 <= bx[:, 1, 0]) & \
-             (bx[:, 0, 1] <= p[1] + 1e-9) & (p[1] - 1e-9 <= bx[:, 1, 1]) & (bx[:, 0, 2] <= p[2] + 1e-9)
-        if not ok.any():
-            raise InvalidParameter(f"no interior floor below point {p}")
-        return float(bx[ok, 0, 2].max())
-
-
-def inside_boxes(boxes: np.ndarray, p: np.ndarray, eps: float = 0.0) -> np.ndarray:
-    """Whether points (..., 3) lie in the union of boxes (b, 2, 3) grown by ``eps``."""
-    p = np.asarray(p, dtype=np.float64)
-    flat = p.reshape(-1, 3)
-    out = np.zeros(len(flat), dtype=bool)
-    for lo, hi in boxes:
-        out |= np.all((flat >= lo - eps) & (flat <= hi + eps), axis=1)
-    return out.reshape(p.shape[:-1])
-
-
-def _opening_centre(o: OpeningSpec) -> np.ndarray:
-    c = np.zeros(3)
-    c[o.axis] = o.coord
-    c[1 - o.axis] = 0.5 * (o.u0 + o.u1)
-    c[2] = 0.5 * (o.z0 + o.z1)
-    return c
-
-
-def _opening_box(o: OpeningSpec, sign: int, depth_out: float, depth_in: float,
-                 shrink: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
-    """Box spanning the opening rectangle from ``depth_in`` inside to ``depth_out`` outside the wall face."""
-    lo, hi = np.zeros(3), np.zeros(3)
-    a, u = o.axis, 1 - o.axis
-    ends = sorted([o.coord + sign * depth_in, o.coord - sign * depth_out])
-    lo[a], hi[a] = ends
-    lo[u], hi[u] = o.u0 + shrink, o.u1 - shrink
-    lo[2], hi[2] = o.z0 + shrink, o.z1 - shrink
-    return lo, hi
-
-
-def cut_boxes(spec: ManhattanSpec) -> list[tuple[np.ndarray, np.ndarray]]:
-    """The boxes subtracted from the shell for the openings (through the wall, a bit beyond)."""
-    return [_opening_box(o, spec.inward_sign(o), spec.wall_thickness + 0.05, 0.05) for o in spec.openings]
-
-
-# ------------------------------------------------------------------ colours
-WALL_RGB = (0.86, 0.85, 0.80)
-FLOOR_RGB = (0.55, 0.50, 0.45)
-CEILING_RGB = (0.93, 0.93, 0.92)
-REVEAL_RGB = (0.80, 0.79, 0.75)
-FACADE_RGB = (0.75, 0.65, 0.55)
-LEAF_RGB = (0.60, 0.42, 0.28)
-GROUND_RGB = (0.40, 0.45, 0.33)
-
-
-def _shell_objects(spec: ManhattanSpec) -> list[SceneObject]:
-    t, s = spec.wall_thickness, spec.slab_thickness
-    grow = np.array([t, t, s])
-    bx = spec.box_array()
-    outer = manifold_boxes([(lo - grow, hi + grow) for lo, hi in bx])
-    inner = manifold_boxes([(lo, hi) for lo, hi in bx])
-    shell = outer - inner
-    cuts = cut_boxes(spec)
-    if cuts:
-        shell = shell - manifold_boxes(cuts)
-    colours = {"wall": (WALL_RGB, 0.7), "floor": (FLOOR_RGB, 0.45), "ceiling": (CEILING_RGB, 0.8),
-               "reveal": (REVEAL_RGB, 0.7), "facade": (FACADE_RGB, 0.55)}
-
-    def in_cut(q):
-        return inside_boxes(np.asarray(cuts).reshape(-1, 2, 3), q) if cuts else np.zeros(len(q), bool)
-
-    return shell_objects(shell, spec.inside, in_cut, colours)
-
-
-NEIGHBOUR_RGB = (0.80, 0.78, 0.70)
-
-
-def _neighbour_objects(spec: ManhattanSpec) -> list[SceneObject]:
-    """Shells of the adjacent rooms, without the parts inside the main shell (so doors lead in)."""
-    if not spec.neighbours:
-        return []
-    t, s = spec.wall_thickness, spec.slab_thickness
-    grow = np.array([t, t, s])
-    main = manifold_boxes([(lo - grow, hi + grow) for lo, hi in spec.box_array()])
-    objs = []
-    for i, (lo, hi) in enumerate(np.asarray(spec.neighbours, dtype=np.float64)):
-        # the cavity reaches 1 mm into the main shell: a face exactly coplanar with the
-        # shell's outer face would survive the CSG as a zero-thickness sheet across the door
-        eps = np.array([0.001, 0.001, 0.0])
-        shell = manifold_boxes([(lo - grow, hi + grow)]) - manifold_boxes([(lo - eps, hi + eps)]) - main
-        v, tri = manifold_to_mesh(shell)
-        objs.append(SceneObject(f"neighbour:{i}", "neighbour", v, tri, NEIGHBOUR_RGB, 0.6))
-    return objs
-
-
-def _leaf_objects(spec: ManhattanSpec) -> list[SceneObject]:
-    objs = []
-    for i, o in enumerate(spec.openings):
-        if not o.closed:
-            continue
-        sign = spec.inward_sign(o)
-        lo, hi = _opening_box(o, sign, DOOR_LEAF_RECESS + DOOR_LEAF_THICKNESS, -DOOR_LEAF_RECESS)
-        v, t = box_mesh(lo, hi)
-        objs.append(SceneObject(f"door_leaf:{i}", "door_leaf", v, t, LEAF_RGB, 0.5))
-    return objs
-
-
-FRAME_RGB = (0.95, 0.95, 0.95)
-FRAME_RECESS, FRAME_DEPTH, FRAME_WIDTH = 0.06, 0.06, 0.05
-
-
-def _frame_objects(spec: ManhattanSpec) -> list[SceneObject]:
-    """Frames inside the open openings: 5 cm profiles, 6 cm behind the room-side wall face.
-
-    Doors get two jambs and a head, windows also a sill profile.  The ground truth
-    opening stays the structural hole cut through the wall.
-    """
-    objs = []
-    fw = FRAME_WIDTH
-    for i, o in enumerate(spec.openings):
-        if o.closed:
-            continue
-        sign = spec.inward_sign(o)
-        a, u = o.axis, 1 - o.axis
-        ends = sorted([o.coord - sign * FRAME_RECESS, o.coord - sign * (FRAME_RECESS + FRAME_DEPTH)])
-        parts = [(o.u0, o.u0 + fw, o.z0, o.z1), (o.u1 - fw, o.u1, o.z0, o.z1), (o.u0 + fw, o.u1 - fw, o.z1 - fw, o.z1)]
-        if o.kind == "window":
-            parts.append((o.u0 + fw, o.u1 - fw, o.z0, o.z0 + fw))
-        meshes = []
-        for u0, u1, z0, z1 in parts:
-            lo, hi = np.zeros(3), np.zeros(3)
-            lo[a], hi[a] = ends
-            lo[u], hi[u] = u0, u1
-            lo[2], hi[2] = z0, z1
-            meshes.append(box_mesh(lo, hi))
-        v, t = merge_meshes(meshes)
-        objs.append(SceneObject(f"frame:{i}", "frame", v, t, FRAME_RGB, 0.8))
-    return objs
-
-
-GLASS_RECESS, GLASS_TRANSMITTANCE = 0.09, 0.92
-
-
-def _glass_objects(spec: ManhattanSpec, transmittance: float = GLASS_TRANSMITTANCE) -> list[SceneObject]:
-    """A pane in every open window, 9 cm behind the room-side wall face; most pulses pass."""
-    objs = []
-    for i, o in enumerate(spec.openings):
-        if o.kind != "window":
-            continue
-        sign = spec.inward_sign(o)
-        a, u = o.axis, 1 - o.axis
-        corners = []
-        for uu, zz in ((o.u0, o.z0), (o.u1, o.z0), (o.u1, o.z1), (o.u0, o.z1)):
-            p = np.zeros(3)
-            p[a], p[u], p[2] = o.coord - sign * GLASS_RECESS, uu, zz
-            corners.append(p)
-        v, t = quad_mesh(np.array(corners))
-        objs.append(SceneObject(f"glass:{i}", "glass", v, t, (0.75, 0.85, 0.9), 0.15, transmittance))
-    return objs
-
-
-def _clutter_objects(spec: ManhattanSpec) -> list[SceneObject]:
-    objs = []
-    counts: dict[str, int] = {}
-    for c in spec.clutter:
-        k = counts.get(c.kind, 0)
-        counts[c.kind] = k + 1
-        v, t = merge_meshes(box_mesh(lo, hi) for lo, hi in c.boxes)
-        objs.append(SceneObject(f"clutter:{c.kind}:{k}", "clutter", v, t, c.rgb, 0.5))
-    return objs
-
-
-def exterior_world(spec: ManhattanSpec, rng: np.random.Generator, *, n_buildings: int = 5,
-                   n_trees: int = 8, ground_drop: float = 0.12, extent: float = 90.0) -> list[SceneObject]:
-    """Ground plane, buildings and trees around the interior (room frame), random by ``rng``.
-
-    The ground lies ``ground_drop`` below the lowest floor; buildings stand 6-30 m and
-    trees 4-20 m outside the building's footprint, never overlapping it.
-    """
-    bx = spec.box_array()
-    if spec.neighbours:
-        bx = np.concatenate([bx, np.asarray(spec.neighbours, dtype=np.float64)])
-    t = spec.wall_thickness
-    lo = bx[:, 0].min(axis=0) - t
-    hi = bx[:, 1].max(axis=0) + t
-    zg = bx[:, 0, 2].min() - ground_drop
-    c = 0.5 * (lo + hi)
-    objs = []
-    e = extent
-    v, tri = quad_mesh(np.array([[c[0] - e, c[1] - e, zg], [c[0] + e, c[1] - e, zg],
-                                 [c[0] + e, c[1] + e, zg], [c[0] - e, c[1] + e, zg]]))
-    objs.append(SceneObject("ground", "ground", v, tri, GROUND_RGB, 0.35))
-    placed: list[tuple[np.ndarray, np.ndarray]] = [(lo[:2] - 3.0, hi[:2] + 3.0)]
-
-    def free(a: np.ndarray, b: np.ndarray) -> bool:
-        return all(np.any(b < pl) or np.any(a > ph) for pl, ph in placed)
-
-    k = 0
-    for _ in range(200):
-        if k >= n_buildings:
-            break
-        size = rng.uniform([4, 4, 3], [12, 12, 14])
-        ang = rng.uniform(0, 2 * np.pi)
-        dist = rng.uniform(6, 30) + 0.5 * np.linalg.norm(hi[:2] - lo[:2])
-        ctr = c[:2] + dist * np.array([np.cos(ang), np.sin(ang)])
-        a, b = ctr - size[:2] / 2, ctr + size[:2] / 2
-        if not free(a - 1, b + 1):
-            continue
-        placed.append((a, b))
-        v, tri = box_mesh([a[0], a[1], zg - 0.5], [b[0], b[1], zg + size[2]])
-        rgb = tuple(np.clip(np.array(FACADE_RGB) + rng.uniform(-0.15, 0.15, 3), 0, 1))
-        objs.append(SceneObject(f"building:{k}", "exterior", v, tri, rgb, 0.5))
-        k += 1
-    k = 0
-    for _ in range(300):
-        if k >= n_trees:
-            break
-        ang = rng.uniform(0, 2 * np.pi)
-        dist = rng.uniform(4, 20) + 0.5 * np.linalg.norm(hi[:2] - lo[:2])
-        ctr = c[:2] + dist * np.array([np.cos(ang), np.sin(ang)])
-        r_crown = rng.uniform(1.0, 2.2)
-        if not free(ctr - r_crown, ctr + r_crown):
-            continue
-        placed.append((ctr - r_crown, ctr + r_crown))
-        trunk_h = rng.uniform(1.8, 3.0)
-        v1, t1 = cylinder_mesh([ctr[0], ctr[1], zg], rng.uniform(0.1, 0.22), trunk_h + 0.3, 12)
-        v2, t2 = cylinder_mesh([ctr[0], ctr[1], zg + trunk_h], r_crown, rng.uniform(2.0, 4.0), 16)
-        objs.append(SceneObject(f"tree:{k}:trunk", "exterior", v1, t1, (0.35, 0.25, 0.15), 0.3))
-        objs.append(SceneObject(f"tree:{k}:crown", "exterior", v2, t2, (0.2, 0.45, 0.15), 0.3))
-        k += 1
-    return objs
-
+# (the parts, each importable from here as before the split)
+from pcrecon.synth.scenes_layout import _Placer, random_clutter, rooms_behind_doors  # noqa: F401
+from pcrecon.synth.scenes_objects import (  # noqa: F401
+    CEILING_RGB,
+    DOOR_LEAF_RECESS,
+    DOOR_LEAF_THICKNESS,
+    FACADE_RGB,
+    FLOOR_RGB,
+    FRAME_DEPTH,
+    FRAME_RECESS,
+    FRAME_RGB,
+    FRAME_WIDTH,
+    GLASS_RECESS,
+    GLASS_TRANSMITTANCE,
+    GROUND_RGB,
+    LEAF_RGB,
+    NEIGHBOUR_RGB,
+    REVEAL_RGB,
+    WALL_RGB,
+    _clutter_objects,
+    _frame_objects,
+    _glass_objects,
+    _leaf_objects,
+    _neighbour_objects,
+    _shell_objects,
+    exterior_world,
+)
+from pcrecon.synth.scenes_spec import (  # noqa: F401
+    ClutterSpec,
+    ManhattanSpec,
+    OpeningSpec,
+    _opening_box,
+    _opening_centre,
+    cut_boxes,
+    door,
+    inside_boxes,
+    window,
+)
 
 def manhattan_scene(boxes: Sequence, openings: Sequence[OpeningSpec] = (), clutter: Sequence[ClutterSpec] = (),
                     stations: np.ndarray | None = None, *, wall_thickness: float = 0.2,
@@ -480,176 +140,6 @@ def manhattan_scene(boxes: Sequence, openings: Sequence[OpeningSpec] = (), clutt
         objs += exterior_world(spec, np.random.default_rng([seed, 7]))
     return Scene(tuple(objs), stations, float(rotation), np.asarray(translation, float), name, spec,
                  default_step_deg)
-
-
-# ------------------------------------------------------------------ clutter
-class _Placer:
-    """Random, non-overlapping furniture placement on the floor of the interior."""
-
-    def __init__(self, spec_boxes, openings, stations, rng, keep_views: bool = False):
-        self.tmp = ManhattanSpec(spec_boxes, openings)
-        self.rng = rng
-        self.taken: list[tuple[np.ndarray, np.ndarray]] = []
-        if keep_views:
-            # squares along every station-to-opening sight line that stays inside the room
-            for o in openings:
-                c = _opening_centre(o)
-                c[o.axis] += self.tmp.inward_sign(o) * 0.05
-                for st in np.asarray(stations, float).reshape(-1, 3):
-                    f = np.linspace(0.0, 1.0, max(int(np.linalg.norm(c[:2] - st[:2]) / 0.25), 2))
-                    line = st[None, :2] + f[:, None] * (c[:2] - st[:2])[None, :]
-                    pts = np.column_stack([line, np.full(len(line), st[2])])
-                    if self.tmp.inside(pts).all():
-                        self.taken += [(q - 0.45, q + 0.45) for q in line]
-        for o in openings:  # keep the space in front of every opening free
-            s = self.tmp.inward_sign(o)
-            lo, hi = _opening_box(o, s, 0.0, 1.2)
-            lo[1 - o.axis] -= 0.3
-            hi[1 - o.axis] += 0.3
-            self.taken.append((lo[:2], hi[:2]))
-        for st in np.asarray(stations, float).reshape(-1, 3):
-            self.taken.append((st[:2] - 0.7, st[:2] + 0.7))
-        self.out: list[ClutterSpec] = []
-
-    def fits(self, lo: np.ndarray, hi: np.ndarray) -> bool:
-        """Footprint [lo, hi] (3,) on one constant floor, under the ceiling by >= 0.3 m, free."""
-        xs = np.linspace(lo[0], hi[0], 4)
-        ys = np.linspace(lo[1], hi[1], 4)
-        g = np.array([[x, y] for x in xs for y in ys])
-        base = np.column_stack([g, np.full(len(g), lo[2] + 0.05)])
-        below = np.column_stack([g, np.full(len(g), lo[2] - 0.01)])
-        top = np.column_stack([g, np.full(len(g), hi[2] + 0.3)])
-        if not (self.tmp.inside(base, eps=-0.02).all() and not self.tmp.inside(below).any()
-                and self.tmp.inside(top).all()):
-            return False
-        return all(np.any(hi[:2] + 0.05 < a) or np.any(lo[:2] - 0.05 > b) for a, b in self.taken)
-
-    def add(self, kind, boxes, rgb) -> bool:
-        bx = np.asarray(boxes, float)
-        lo, hi = bx[:, 0].min(axis=0), bx[:, 1].max(axis=0)
-        if not self.fits(lo, hi):
-            return False
-        self.taken.append((lo[:2], hi[:2]))
-        self.out.append(ClutterSpec(kind, tuple((tuple(a), tuple(b)) for a, b in bx), rgb))
-        return True
-
-    def _spot(self, box, w, d):
-        lo, hi = np.asarray(box[0]), np.asarray(box[1])
-        if hi[0] - lo[0] < w + 0.1 or hi[1] - lo[1] < d + 0.1:
-            return None
-        x = self.rng.uniform(lo[0] + 0.05, hi[0] - w - 0.05)
-        y = self.rng.uniform(lo[1] + 0.05, hi[1] - d - 0.05)
-        return np.array([x, y, lo[2]])
-
-    def _box(self):
-        bx = self.tmp.box_array()
-        area = np.prod(bx[:, 1, :2] - bx[:, 0, :2], axis=1)
-        return bx[self.rng.choice(len(bx), p=area / area.sum())]
-
-    def desk(self, tries=40):
-        for _ in range(tries):
-            w, d = (1.4, 0.7) if self.rng.random() < 0.5 else (0.7, 1.4)
-            p = self._spot(self._box(), w, d)
-            if p is None:
-                continue
-            h = 0.74
-            top = (p + [0, 0, h - 0.03], p + [w, d, h])
-            if w > d:
-                sides = [(p, p + [0.03, d, h - 0.03]), (p + [w - 0.03, 0, 0], p + [w, d, h - 0.03]),
-                         (p + [0.03, d - 0.03, 0.3], p + [w - 0.03, d, h - 0.03])]
-            else:
-                sides = [(p, p + [w, 0.03, h - 0.03]), (p + [0, d - 0.03, 0], p + [w, d, h - 0.03]),
-                         (p + [w - 0.03, 0.03, 0.3], p + [w, d - 0.03, h - 0.03])]
-            if self.add("desk", [top] + sides, (0.62, 0.50, 0.36)):
-                return True
-        return False
-
-    def cabinet(self, tries=60):
-        """A tall cabinet 2 cm off a wall (it occludes the wall behind it)."""
-        for _ in range(tries):
-            b = self._box()
-            lo, hi = np.asarray(b[0]), np.asarray(b[1])
-            w, d, h = self.rng.uniform(0.8, 1.4), 0.45, self.rng.uniform(1.6, 2.1)
-            side = self.rng.integers(4)
-            ax = side // 2
-            u = 1 - ax
-            if hi[u] - lo[u] < w + 0.2:
-                continue
-            u0 = self.rng.uniform(lo[u] + 0.1, hi[u] - w - 0.1)
-            a0 = lo[ax] + 0.02 if side % 2 == 0 else hi[ax] - 0.02 - d
-            c_lo = np.zeros(3)
-            c_hi = np.zeros(3)
-            c_lo[ax], c_hi[ax] = a0, a0 + d
-            c_lo[u], c_hi[u] = u0, u0 + w
-            c_lo[2], c_hi[2] = lo[2], lo[2] + h
-            # the face behind it must be a real wall
-            behind = c_lo.copy()
-            behind[ax] = (lo[ax] - 0.05) if side % 2 == 0 else (hi[ax] + 0.05)
-            behind[u] = u0 + w / 2
-            behind[2] = lo[2] + 1.0
-            if self.tmp.inside(behind):
-                continue
-            if self.add("cabinet", [(c_lo, c_hi)], (0.45, 0.47, 0.52)):
-                return True
-        return False
-
-    def partition(self, tries=40):
-        for _ in range(tries):
-            length, h = self.rng.uniform(1.0, 1.8), self.rng.uniform(1.4, 1.75)
-            w, d = (length, 0.05) if self.rng.random() < 0.5 else (0.05, length)
-            p = self._spot(self._box(), w, d)
-            if p is None:
-                continue
-            if self.add("partition", [(p, p + [w, d, h])], (0.35, 0.42, 0.55)):
-                return True
-        return False
-
-
-def random_clutter(boxes, openings, stations, rng: np.random.Generator, *, desks: int = 3,
-                   cabinets: int = 2, partitions: int = 1, keep_views: bool = False) -> tuple:
-    """Furniture placed at random on the floor, clear of the openings and the stations.
-
-    ``keep_views=True`` also keeps clear the straight sight lines (0.9 m wide) from every
-    station to every opening it faces inside the room.  Returns a tuple of
-    :class:`ClutterSpec` (fewer than asked when the room is full).
-    """
-    pl = _Placer(tuple(boxes), tuple(openings), stations, rng, keep_views)
-    for _ in range(cabinets):
-        pl.cabinet()
-    for _ in range(desks):
-        pl.desk()
-    for _ in range(partitions):
-        pl.partition()
-    return tuple(pl.out)
-
-
-def rooms_behind_doors(boxes, openings, *, depth: float = 3.5, width: float = 3.2, height: float = 2.7,
-                       wall_thickness: float = 0.2, slab_thickness: float = 0.25) -> tuple:
-    """Neighbour-room boxes behind every open door (skipping those that would collide).
-
-    Each room is ``width`` wide (centred on its door), ``depth`` deep, ``height`` high,
-    on the door's floor, starting at the outer face of the wall.
-    """
-    spec = ManhattanSpec(tuple(boxes), tuple(openings), (), wall_thickness, slab_thickness)
-    grow = np.array([wall_thickness, wall_thickness, slab_thickness])
-    taken = [(np.asarray(lo) - grow, np.asarray(hi) + grow) for lo, hi in spec.boxes]
-    out = []
-    for o in spec.openings:
-        if o.kind != "door" or o.closed:
-            continue
-        sign = spec.inward_sign(o)
-        lo, hi = np.zeros(3), np.zeros(3)
-        a, u = o.axis, 1 - o.axis
-        ends = sorted([o.coord - sign * wall_thickness, o.coord - sign * (wall_thickness + depth)])
-        lo[a], hi[a] = ends
-        mid = 0.5 * (o.u0 + o.u1)
-        lo[u], hi[u] = mid - width / 2, mid + width / 2
-        lo[2], hi[2] = o.z0, o.z0 + height
-        if any(np.all(lo < th - 1e-9) and np.all(hi > tl + 1e-9) for tl, th in taken):
-            continue
-        taken.append((lo - grow, hi + grow))
-        out.append((tuple(lo), tuple(hi)))
-    return tuple(out)
 
 
 # ------------------------------------------------------------------ factories
