@@ -278,7 +278,7 @@ def random_room(seed: int = 0, *, n_boxes: int | None = None, n_openings: int | 
     lines from the stations to the openings clear; random rotation and a
     translation of a few km unless given.  Deterministic by ``seed``.
     """
-    from pcrecon.synth.groundtruth import _Grid, _rectangles
+    from pcrecon.synth.groundtruth_grid import _Grid, _rectangles
 
     rng = np.random.default_rng([seed, 5])
     n_boxes = int(rng.integers(1, 4)) if n_boxes is None else int(n_boxes)
