@@ -80,8 +80,6 @@ Every name stays importable from here.
 
 from __future__ import annotations
 
-from __future__ import annotations
-
 from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Sequence
@@ -239,7 +237,6 @@ def random_building(seed: int = 0, *, storeys: int | None = None, rooms: int | S
     return BuildingScene(scene, truth, int(seed))
 
 
-
 # ================================================================== scan
 def scan_building(bscene: BuildingScene, *, seed: int = 0, step_deg: float | None = None,
                   noise: float | None = None, settings=None, stations: bool = True, progress=None):
@@ -276,7 +273,6 @@ def scan_building(bscene: BuildingScene, *, seed: int = 0, step_deg: float | Non
         attrs = {k: v for k, v in cloud.attributes.items() if k != "scan_index"}
         return PointCloud(cloud.xyz, cloud.offset, attrs, source=cloud.source), None
     return cloud, bscene.truth.global_stations()
-
 
 
 def truth_path(path) -> Path:

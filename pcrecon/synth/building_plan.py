@@ -388,8 +388,6 @@ def _furniture(rng, rooms, ops) -> list:
     return out
 
 
-
-
 def _draw_room_counts(rng, storeys, rooms) -> tuple[int, list[int]]:
     """Number of storeys and rooms per storey (drawn where not given), validated."""
     ns = storeys if storeys is not None else _i(rng, "storeys")

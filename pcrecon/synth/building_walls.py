@@ -206,7 +206,6 @@ class _TruthOfPlan:
                              params)
 
 
-
 def _ccw(p: np.ndarray) -> np.ndarray:
     from pcrecon.building.model import polygon_area
 

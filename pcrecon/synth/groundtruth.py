@@ -233,6 +233,7 @@ def _visibility(scene, scan, corners_room, wall_faces, all_openings, info):
         info[i]["visible_fraction"] = fr
     return corner_vis, wall_vis
 
+
 def _rot(n: np.ndarray, rotation: float) -> np.ndarray:
     c, s = np.cos(rotation), np.sin(rotation)
     return np.array([c * n[0] - s * n[1], s * n[0] + c * n[1], n[2]])

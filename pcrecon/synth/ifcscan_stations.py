@@ -23,6 +23,7 @@ from pcrecon.synth.ifcscan_read import (
     tessellate_ifc,
 )
 
+
 def stations_around(vertices: np.ndarray, height: float = 1.5) -> np.ndarray:
     """Four stations outside the model's bounding box (one facing each side), ``height`` above its bottom.
 

@@ -26,6 +26,7 @@ from pcrecon.synth.ifcscan_read import (
 )
 from pcrecon.synth.ifcscan_stations import ifc_space_stations
 
+
 def ifc_building_truth(path: str | os.PathLike, stations: np.ndarray | None = None,
                        offset: np.ndarray | None = None):
     """Whole-building truth of an IFC model from its storeys, IfcSpaces, walls, doors, windows, slabs.
@@ -293,6 +294,7 @@ def _truth_slabs(f, off, s_index) -> list:
             slabs.append(TruthSlab(len(slabs), st, kind, _outline(piece) - off[:2], zb - off[2], zt - off[2],
                                    holes))
     return slabs
+
 
 def _poly_of(p):
     from shapely.geometry import Polygon

@@ -14,6 +14,7 @@ import numpy as np
 from pcrecon.synth.polygon_spec import interior_manifold
 from pcrecon.synth.scene import Scene, manifold_to_mesh
 
+
 @dataclass(frozen=True, eq=False)
 class PolygonTruth:
     """Exact truth of a polygon-prism scene, in the scan's local frame.

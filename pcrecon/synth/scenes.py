@@ -74,6 +74,7 @@ from pcrecon.synth.scenes_spec import (  # noqa: F401
     window,
 )
 
+
 def manhattan_scene(boxes: Sequence, openings: Sequence[OpeningSpec] = (), clutter: Sequence[ClutterSpec] = (),
                     stations: np.ndarray | None = None, *, wall_thickness: float = 0.2,
                     slab_thickness: float = 0.25, exterior: bool = True, neighbours: Sequence = (),

@@ -11,6 +11,7 @@ import numpy as np
 
 from pcrecon.synth.scenes_spec import ClutterSpec, ManhattanSpec, _opening_box, _opening_centre
 
+
 # ------------------------------------------------------------------ clutter
 class _Placer:
     """Random, non-overlapping furniture placement on the floor of the interior."""

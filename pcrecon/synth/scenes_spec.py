@@ -14,6 +14,7 @@ import numpy as np
 
 from pcrecon.errors import InvalidParameter
 
+
 @dataclass(frozen=True)
 class OpeningSpec:
     """A rectangular opening cut through a wall, in the room frame.
