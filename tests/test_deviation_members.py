@@ -85,8 +85,9 @@ def test_front_facing_uses_the_point_station_or_any_station():
 
 
 def test_stations_file_and_bad_station_input(tmp_path):
+    from pcrecon.cloud import PointCloud
+    from pcrecon.io import read_scan
     from pcrecon.io.stations import read_stations
-    from pcrecon.workflows.deviation import _stations_of
 
     f = tmp_path / "st.txt"
     f.write_text("# x y z\n1 2 3\n4,5,6  # second\n")
@@ -100,17 +101,21 @@ def test_stations_file_and_bad_station_input(tmp_path):
         read_stations(bad)
     with pytest.raises(InputFileNotFound):
         read_stations(tmp_path / "missing.txt")
+    # (the deviation workflow takes its stations from the one scan type, pcrecon.io.read_scan)
+    cloud = PointCloud(np.zeros((3, 3)))
     with pytest.raises(InvalidParameter):
-        _stations_of(np.zeros((3, 3)), None, 3, None, np.zeros(3))  # an index without stations
+        read_scan(cloud, None, station_index=np.zeros(3))  # an index without stations
     with pytest.raises(InvalidParameter):
-        _stations_of(np.zeros((3, 3)), None, 3, np.zeros((2, 3)), np.array([0, 1, 2]))  # index past the stations
+        read_scan(cloud, np.zeros((2, 3)), station_index=np.array([0, 1, 2]))  # index past the stations
     with pytest.raises(InvalidParameter):
-        _stations_of(np.zeros((3, 3)), None, 3, np.zeros((2, 3)), np.array([0, 1]))  # wrong length
-    st, idx = _stations_of(np.zeros((3, 3)), None, 3, np.ones((2, 3)), None)
-    assert st.shape == (2, 3) and (idx == -1).all()
-    st, idx = _stations_of(str(tmp_path / "scan.laz"), None, 2, str(f), np.array([1, -1]))  # a stations file
-    assert st.tolist() == [[1, 2, 3], [4, 5, 6]] and idx.tolist() == [1, -1]
-    assert _stations_of(np.zeros((3, 3)), None, 3, False, None)[0] is None  # --no-stations
+        read_scan(cloud, np.zeros((2, 3)), station_index=np.array([0, 1]))  # wrong length
+    sc = read_scan(cloud, np.ones((2, 3)))
+    assert sc.stations.shape == (2, 3) and sc.station_index is None and sc.stations_from == "given"
+    two = PointCloud(np.zeros((2, 3)), offset=np.array([1.0, 1.0, 1.0]))
+    sc = read_scan(two, str(f), station_index=np.array([1, -1]))  # a stations file
+    assert sc.global_stations().tolist() == [[1, 2, 3], [4, 5, 6]] and sc.station_index.tolist() == [1, -1]
+    assert sc.stations.tolist() == [[0, 1, 2], [3, 4, 5]] and sc.stations_from == "stations file"
+    assert read_scan(cloud, False).stations is None  # --no-stations
 
 
 @pytest.mark.parametrize("shift", [0.02, -0.02], ids=["towards +y", "towards -y"])

@@ -10,6 +10,8 @@ PCD                ascii, binary and binary_compressed (LZF), any fields
 XYZ/TXT/PTS/CSV    delimiter and header detected; PTS count line skipped
 =================  =====================================================
 
+``read_scan(path)`` gives the cloud with its scanner stations (E57 poses, PCD
+VIEWPOINT, a stations file) and the station of each point (:mod:`pcrecon.io.scan`).
 ``write(path, cloud)`` writes LAS/LAZ (extra attributes as extra bytes) and PLY.
 Every failure is a :class:`~pcrecon.errors.PcreconError` naming the file.
 """
@@ -119,19 +121,38 @@ def read(path: str | os.PathLike, *, allow_empty: bool = False, xyz_only: bool =
     return cloud
 
 
-def scan_stations(path: str | os.PathLike):
-    """(k, 3) scanner positions stored in a scan file (E57 scan poses), global metres, or None.
+def scan_stations(path: str | os.PathLike, cloud: PointCloud | None = None):
+    """(k, 3) scanner positions stored in a scan file, global metres, or None.
 
-    Station ``i`` saw the points with ``scan_index == i``.  None for a format that
-    stores no poses (every format but E57) or an E57 file whose scans have none;
-    :class:`CorruptFile` for an E57 file that cannot be read.
+    E57: each scan's pose (station ``i`` saw the points with ``scan_index == i``); PCD:
+    the VIEWPOINT (PCL's default ``0 0 0 1 0 0 0`` only when the points show a scanner
+    stood at the origin, :func:`pcrecon.io.pcd.stations`).  None for the other formats,
+    which store no stations, and for a file whose header holds none;
+    :class:`CorruptFile` for a file whose poses cannot be read.  ``cloud``: the file's
+    points already read (a PCD's default viewpoint is then tested without reading it
+    again).  Most callers want :func:`read_scan`, the cloud with its stations.
     """
     p = Path(path)
-    if p.suffix.lower() != ".e57":
-        return None
-    from pcrecon.io import e57
+    ext = p.suffix.lower()
+    if ext == ".e57":
+        from pcrecon.io import e57
 
-    return e57.stations(check_input(p))
+        return e57.stations(check_input(p))
+    if ext == ".pcd":
+        from pcrecon.io import pcd
+
+        return pcd.stations(check_input(p), cloud)
+    return None
+
+
+def read_scan(scan, stations=None, *, station_index=None, xyz_only: bool = False):
+    """A :class:`pcrecon.io.scan.Scan`: the cloud, its stations and the station of each point.
+
+    See :func:`pcrecon.io.scan.read_scan`.
+    """
+    from pcrecon.io.scan import read_scan as _read_scan
+
+    return _read_scan(scan, stations, station_index=station_index, xyz_only=xyz_only)
 
 
 def write(path: str | os.PathLike, cloud: PointCloud, **options) -> Path:

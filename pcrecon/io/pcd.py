@@ -3,7 +3,8 @@
 Hand-written because Open3D's reader keeps only xyz/rgb/normals and drops
 other fields, and no maintained Python package decodes PCL's LZF-compressed
 variant; the LZF decoder below follows liblzf's format (about 0.2 s for the 112 k
-point room scans of the PCL tutorials).
+point room scans of the PCL tutorials).  The header's VIEWPOINT is the scan's
+station (:func:`stations`, read through :func:`pcrecon.io.read_scan`).
 """
 
 from __future__ import annotations
@@ -57,8 +58,8 @@ def lzf_decompress(data: bytes, out_len: int) -> bytes:
     return bytes(out)
 
 
-def read(path: Path) -> PointCloud:
-    raw = path.read_bytes()
+def _header(path: Path, raw: bytes) -> tuple[dict, int]:
+    """The header's keywords (upper case) -> their values, and where the data starts."""
     header: dict[str, list[str]] = {}
     pos = 0
     while True:
@@ -72,9 +73,87 @@ def read(path: Path) -> PointCloud:
         tok = line.split()
         header[tok[0].upper()] = tok[1:]
         if tok[0].upper() == "DATA":
-            break
+            return header, pos
         if len(header) > 20:
             raise CorruptFile(f"{path}: not a PCD file (header has no DATA line)")
+
+
+#: the VIEWPOINT PCL writes when no sensor pose was set (``sensor_origin_`` zero,
+#: ``sensor_orientation_`` the identity quaternion): every file PCL saves has a VIEWPOINT
+IDENTITY_VIEWPOINT = (0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0)
+#: an identity VIEWPOINT is the scanner's station only when the points are one scan seen
+#: from the origin (:func:`pcrecon.geometry.sight.seen_from`): at most this share of them
+#: behind a nearer return in their direction (single real scans 0.2-0.8 %, merged or
+#: seen from elsewhere 5.8-38 %) ...
+VIEWPOINT_MAX_BEHIND = 0.02
+#: ... and the origin surrounded in plan: every 45-degree sector holding at least this
+#: share of the points (a terrestrial scan ~12 %; an origin at a corner of the points or
+#: far from them 0)
+VIEWPOINT_MIN_SECTOR = 0.02
+#: bytes read for the header when only the VIEWPOINT is wanted (PCL headers are ~200 bytes)
+_HEADER_BYTES = 1 << 16
+
+
+def stations(path: Path, cloud: PointCloud | None = None) -> np.ndarray | None:
+    """The file's VIEWPOINT as its one scanner station, (1, 3) float64 global metres, or None.
+
+    PCL keeps the points as stored and the viewpoint beside them, in the points' frame
+    (``sensor_origin_``, which its normal estimation takes as the viewpoint), so the
+    station is the translation ``tx ty tz``; the orientation does not move a position.
+
+    Which VIEWPOINT is a station (issue 20):
+
+    * a VIEWPOINT other than PCL's default is a pose someone set: it is the station;
+    * the default ``0 0 0 1 0 0 0`` is written for every file whether or not a sensor
+      stood at the origin, so the header alone cannot tell.  A sensor's own frame puts
+      it there: PCL's real room scans (tutorials/room_scan1/2.pcd) are 360-degree scans
+      in the scanner's frame, floor 1.3 m below the origin and ceiling 1.7 m above, a
+      0.8 m floor shadow (the tripod's blind cone) and the densest ceiling right above
+      it, every direction around it covered, 0.2-0.3 % of points behind a nearer one
+      seen from there; the reconstruction's own estimate lands within 0.13 m of it.  A
+      cloud registered, merged or converted into another frame keeps the default too,
+      with no scanner at its origin (a corner of the site, kilometres away, or among
+      points seen from elsewhere).  So the default is the station only when the points
+      say a scanner stood there (:data:`VIEWPOINT_MAX_BEHIND`,
+      :data:`VIEWPOINT_MIN_SECTOR`), else None (stations are then estimated or given).
+
+    ``cloud``: the file's points already read (:func:`read`), to test the default
+    viewpoint without reading the file again.  :class:`CorruptFile` for a VIEWPOINT that
+    is not seven finite numbers.
+    """
+    with open(path, "rb") as fh:
+        raw = fh.read(_HEADER_BYTES)
+    try:
+        header, _ = _header(path, raw)
+    except CorruptFile:  # a header longer than the prefix (comments): the whole file
+        header, _ = _header(path, path.read_bytes())
+    if "VIEWPOINT" not in header:
+        return None
+    try:
+        vp = np.asarray([float(v) for v in header["VIEWPOINT"]], dtype=np.float64)
+    except ValueError:
+        vp = np.zeros(0)
+    if vp.shape != (7,) or not np.isfinite(vp).all():
+        raise CorruptFile(f"{path}: VIEWPOINT must be 7 finite numbers (tx ty tz qw qx qy qz), "
+                          f"got {' '.join(header['VIEWPOINT'])!r}")
+    station = vp[None, :3].copy()
+    if not np.array_equal(vp, IDENTITY_VIEWPOINT):
+        return station
+    from pcrecon.geometry.sight import seen_from
+
+    cloud = read(path) if cloud is None else cloud
+    from pcrecon.io.scan import station_index_of
+
+    sidx = station_index_of(cloud)
+    if sidx is not None and len(np.unique(sidx[sidx >= 0])) > 1:
+        return None  # points marked as several scans: one viewpoint is not their stations
+    behind, sector = seen_from(cloud.xyz, station[0] - cloud.offset)
+    return station if behind <= VIEWPOINT_MAX_BEHIND and sector >= VIEWPOINT_MIN_SECTOR else None
+
+
+def read(path: Path) -> PointCloud:
+    raw = path.read_bytes()
+    header, pos = _header(path, raw)
     fields, counts, dtypes, npts, kind, record = pcd_layout(path, header, len(raw) - pos)
     try:
         cols = _columns(path, raw, pos, kind, fields, counts, dtypes, npts, record)
@@ -111,7 +190,6 @@ def read(path: Path) -> PointCloud:
     if not keep.all():
         xyz = xyz[keep]
         attrs = {k: v[keep] for k, v in attrs.items()}
-    viewpoint = header.get("VIEWPOINT")
     cloud = PointCloud.from_global(xyz, attrs, None, str(path))
     return cloud
 

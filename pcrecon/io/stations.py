@@ -2,7 +2,7 @@
 
 Every method that uses stations (build's floor/ceiling decision, deviation's facing
 faces and rays, edges) resolves the same ``stations`` argument here:
-``None`` the scan's own (E57 scan poses), ``False`` none, a path a stations file,
+``None`` the scan's own (E57 scan poses, PCD VIEWPOINT), ``False`` none, a path a stations file,
 or an array.  Positions are in the scan's global frame (metres).
 """
 
@@ -56,12 +56,14 @@ def read_stations(path: str | os.PathLike) -> np.ndarray:
     return st
 
 
-def resolve_stations(stations, scan=None) -> np.ndarray | None:
+def resolve_stations(stations, scan=None, *, cloud=None) -> np.ndarray | None:
     """(k, 3) float64 global scanner positions, or None when there are none.
 
-    ``stations``: None (the scan file's own, :func:`pcrecon.io.scan_stations`; an
-    in-memory scan has none), False (ignore any), a path (:func:`read_stations`)
-    or an array-like of (k, 3) finite positions.
+    ``stations``: None (the scan file's own, :func:`pcrecon.io.scan_stations`: E57
+    poses, PCD VIEWPOINT; an in-memory scan has none), False (ignore any), a path
+    (:func:`read_stations`) or an array-like of (k, 3) finite positions.  ``cloud``:
+    the scan file's points when already read.  :func:`pcrecon.io.read_scan` gives them
+    with the cloud, in its frame.
     """
     if stations is False:
         return None
@@ -69,7 +71,7 @@ def resolve_stations(stations, scan=None) -> np.ndarray | None:
         if isinstance(scan, (str, os.PathLike)):
             from pcrecon.io import scan_stations
 
-            return scan_stations(scan)
+            return scan_stations(scan, cloud)
         return None
     if isinstance(stations, (str, os.PathLike)):
         return read_stations(stations)

@@ -193,8 +193,9 @@ def build(path_or_cloud, outdir: str | os.PathLike | None = None, params: dict |
     stations : (k, 3) array, path of a stations file, False or None
         Scanner positions in the scan's global frame (a file as
         :func:`pcrecon.io.stations.read_stations` reads it); None: the scan
-        poses of an E57 file, else estimated from the scan; False: always
-        estimated.  The room's floor and ceiling are the planes the stations
+        file's own (E57 poses, PCD VIEWPOINT: :func:`pcrecon.io.read_scan`), else
+        estimated from the scan; False: always estimated.  Known stations' source is
+        reported in ``stats["stations"]["from"]``.  The room's floor and ceiling are the planes the stations
         stand between (see :mod:`pcrecon.manhattan.stations`).
     ifc_options : dict, optional
         More keyword parameters of :func:`pcrecon.export.ifc.write_ifc` (``crs``, ``datum``, ...).
@@ -264,14 +265,16 @@ _RECONSTRUCTION_IMPORTS = ("pykdtree.kdtree", "cv2", "manifold3d", "pcrecon.manh
                            "pcrecon.manhattan.openings")
 
 
-def _stations_local(path_or_cloud, cloud, stations):
-    """Stations in the cloud's local frame, or None (estimated by the reconstruction)."""
-    import numpy as np
-
-    from pcrecon.io.stations import resolve_stations
-
-    st = resolve_stations(stations, path_or_cloud)
-    return None if st is None else st - np.asarray(cloud.offset, dtype=np.float64)
+def _note_stations(model, scan) -> None:
+    """Say in the report where known stations came from (nothing when there were none,
+    so a scan without stations reports as before)."""
+    if scan.stations is None:
+        return
+    st = model.stats.get("stations")
+    if isinstance(st, dict) and not st.get("estimated", True):
+        st["from"] = scan.stations_from
+    else:
+        model.stats["stations_from"] = scan.stations_from
 
 
 def _build(path_or_cloud, outdir, params, progress, ifc, names, schema, wall_thickness, write, writers, t0,
@@ -285,17 +288,17 @@ def _build(path_or_cloud, outdir, params, progress, ifc, names, schema, wall_thi
     prefetch = threading.Thread(target=_preload, args=(_RECONSTRUCTION_IMPORTS,), daemon=True)
     prefetch.start()
 
-    source = None
-    if isinstance(path_or_cloud, PointCloud):
-        cloud = path_or_cloud
-        source = cloud.source
-    else:
-        from pcrecon import io
+    from pcrecon.io.scan import read_scan
 
+    if isinstance(path_or_cloud, PointCloud):
+        source = path_or_cloud.source
+    else:
         report(progress, "reading scan", 0.0)
         source = str(path_or_cloud)
-        # the reconstruction uses coordinates only: skip decoding attributes
-        cloud = io.read(path_or_cloud, xyz_only=True)
+    # the reconstruction uses coordinates only: skip decoding attributes.  The stations
+    # (given, a stations file, E57 poses, PCD VIEWPOINT) come with the scan, in its frame.
+    scan = read_scan(path_or_cloud, stations, xyz_only=True)
+    cloud = scan.cloud
     t_read = time.perf_counter() - t0
     if write and outdir is None:
         if source is None:
@@ -309,8 +312,9 @@ def _build(path_or_cloud, outdir, params, progress, ifc, names, schema, wall_thi
     # the pose search's start) while the prefetch thread finishes; a module it
     # needs that is still being imported there is waited for by the import
     # system's per-module lock.
-    model = reconstruct_scan(cloud, params=params, progress=sub, stations=_stations_local(path_or_cloud, cloud, stations),
+    model = reconstruct_scan(cloud, params=params, progress=sub, stations=scan.stations,
                              single_room=single_room, scheduler=scheduler)
+    _note_stations(model, scan)
     prefetch.join()
     model.stats["timing"]["read"] = t_read
     if not write:

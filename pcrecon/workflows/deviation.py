@@ -150,31 +150,6 @@ def _check_3d_structure(xyz: np.ndarray) -> None:
             f"(RMS) of {shape}, it has no 3D structure (a scan of a steel structure has member depths)")
 
 
-def _stations_of(scan, cloud, n: int, stations, station_index):
-    """Scanner positions (global scan frame) and the per-point station index of a scan.
-
-    Returns ``(stations (k, 3) or None, index (n,) int64 with -1 = unknown)``.
-    """
-    from pcrecon.io.stations import resolve_stations
-
-    unknown = np.full(n, -1, np.int64)
-    st = resolve_stations(stations, scan)
-    if st is None:
-        if station_index is not None:
-            raise InvalidParameter("station_index was given without the stations it indexes")
-        return None, unknown
-    if station_index is None and cloud is not None and cloud.has("scan_index"):
-        station_index = cloud.attributes["scan_index"]
-    if station_index is None:
-        return st, unknown
-    idx = np.asarray(station_index).astype(np.int64).reshape(-1)
-    if len(idx) != n:
-        raise InvalidParameter(f"station_index has {len(idx)} entries for a scan of {n} points")
-    if idx.max(initial=-1) >= len(st):
-        raise InvalidParameter(f"station_index refers to station {idx.max()} but only {len(st)} stations are known")
-    return st, np.where(idx >= 0, idx, -1)
-
-
 def analyse(design, scan, *, tolerance: float = 0.01, classes=None, spacing: float = 0.02,
             crop=None, coarse: str = "auto", fine: str = "icp", extract_cell: float = 0.2,
             cyl_radius: float = 0.03, max_distance: float = 0.1, max_points: int = 1_500_000,
@@ -193,13 +168,13 @@ def analyse(design, scan, *, tolerance: float = 0.01, classes=None, spacing: flo
     cyl_radius, max_distance : M3C2 cylinder radius and half-length, metres
     max_points : the analysis voxel-thins larger scans to about this many points
     stations : optional (k, 3) scanner positions in the scan's (global) frame, or the path of a
-        stations file (:func:`pcrecon.io.stations.read_stations`); default: the scan poses of
-        an E57 scan, else none; ``False`` ignores them.  A scan point lies on a design surface
+        stations file (:func:`pcrecon.io.stations.read_stations`); default: the scan file's own
+        (E57 poses, PCD VIEWPOINT: :func:`pcrecon.io.read_scan`), else none; ``False`` ignores them.  A scan point lies on a design surface
         facing the station it was seen from, which tells the two faces of a plate apart and
         rejects clutter behind a member
     station_index : optional (n,) station of each scan point (index into ``stations``, -1 =
-        unknown); default the cloud's ``scan_index`` attribute (one per E57 scan) when there
-        is one.  Without it a point may come from any station (a weaker test)
+        unknown); default the cloud's ``scan_index`` (one per E57 scan) or ``scan_id`` attribute
+        when there is one.  Without it a point may come from any station (a weaker test)
     """
     import time
 
@@ -222,13 +197,15 @@ def analyse(design, scan, *, tolerance: float = 0.01, classes=None, spacing: flo
     timings["design"] = time.perf_counter() - t
     t = time.perf_counter()
     report(progress, "reading scan", 0.1)
-    cloud = None
-    if isinstance(scan, PointCloud):
-        cloud = scan
-    elif not isinstance(scan, np.ndarray):
-        cloud = io.read(scan)
-    xyz = cloud.global_xyz() if cloud is not None else np.asarray(scan, dtype=np.float64)
-    st, sidx = _stations_of(scan, cloud, len(xyz), stations, station_index)
+    if isinstance(scan, np.ndarray):  # global coordinates: a cloud of offset 0 holds them as they are
+        scan = PointCloud(np.asarray(scan, dtype=np.float64))
+    # the stations (given, a stations file, E57 poses, PCD VIEWPOINT) and the station of
+    # each point (given, else the file's scan_index / scan_id) come with the scan
+    sc = io.read_scan(scan, stations, station_index=station_index)
+    xyz = sc.cloud.global_xyz()
+    st = sc.global_stations()
+    sidx = sc.indexed_stations()
+    sidx = np.full(len(xyz), -1, np.int64) if sidx is None else sidx
     if crop is not None:
         lo, hi = np.asarray(crop[:3], float), np.asarray(crop[3:], float)
         inside = np.all((xyz >= lo) & (xyz <= hi), axis=1)

@@ -17,7 +17,7 @@ import numpy as np
 from pcrecon.edges.pipeline import EdgeParams, EdgeResult, extract_edges
 from pcrecon.errors import InvalidParameter
 from pcrecon.io.atomic import owns_outputs
-from pcrecon.io import scan_stations as e57_stations  # (the name this module's callers know)
+from pcrecon.io import scan_stations as e57_stations  # noqa: F401 (the name this module's callers know)
 from pcrecon.progress import Progress, report
 
 OUTPUTS = ("edges.dxf", "edge_points.ply", "segments.json", "edges.png")
@@ -38,7 +38,7 @@ def run_edges(
     outdir: str | os.PathLike,
     params: EdgeParams = EdgeParams(),
     *,
-    stations: np.ndarray | None = None,
+    stations=None,
     crop: np.ndarray | None = None,
     png: bool = True,
     progress: Progress | None = None,
@@ -52,10 +52,10 @@ def run_edges(
     outdir : path
         Receives ``edges.dxf``, ``edge_points.ply``, ``segments.json`` and ``edges.png``.
     params : EdgeParams
-    stations : (s, 3) float64 or None, metres, *global* coordinates
-        Scanner positions (``scan_index`` of the file, when present, says which
-        station saw each point).  For E57 files without it, the scans' pose
-        translations are used.
+    stations : (s, 3) float64, path of a stations file, False or None; metres, *global* coordinates
+        Scanner positions (the file's ``scan_index`` / ``scan_id``, when present,
+        says which station saw each point); None: the file's own (E57 poses, PCD
+        VIEWPOINT, :func:`pcrecon.io.read_scan`); False: none.
     crop : (2, 3) float64 or None, metres, *global* coordinates
         Box to keep; its faces are not reported as edges.
     png : bool
@@ -65,33 +65,29 @@ def run_edges(
     from pcrecon.io.atomic import atomic_dir
     from pcrecon.export.edges import (segments_payload, write_dxf, write_edge_points, write_png,
                                       write_segments_json)
-    from pcrecon.io import read
+    from pcrecon.io.scan import read_scan
 
     from pcrecon.limits import check_neighbours
 
     check_neighbours(params.k, None)
     report(progress, "reading", 0.0)
-    cloud = read(scan)
-    check_neighbours(params.k, len(cloud))
-    off = np.asarray(cloud.offset, float)
-    if stations is None and Path(scan).suffix.lower() == ".e57":
-        stations = e57_stations(scan)
-    local_stations = None
-    if stations is not None:
+    if stations is not None and not isinstance(stations, (str, os.PathLike)):
         st = np.asarray(stations, float).reshape(-1, 3)
         if not np.isfinite(st).all():
             raise InvalidParameter("scanner positions must be finite x, y, z metres")
-        local_stations = st - off
+        stations = st
+    # the stations (given, a stations file, E57 poses, PCD VIEWPOINT) and the station of
+    # each point (the file's scan_index / scan_id) come with the scan, in its frame
+    sc = read_scan(scan, stations)
+    cloud = sc.cloud
+    check_neighbours(params.k, len(cloud))
+    off = np.asarray(cloud.offset, float)
+    local_stations = sc.stations
     local_crop = None
     if crop is not None:
         c = np.asarray(crop, float).reshape(2, 3)
         local_crop = c - off
-    sidx = cloud.attributes.get("scan_index") if local_stations is not None else None
-    if sidx is not None and (np.asarray(sidx).min() < 0 or np.asarray(sidx).max() >= len(local_stations)):
-        raise InvalidParameter(
-            f"the file's scan_index runs {int(np.min(sidx))}..{int(np.max(sidx))} but "
-            f"{len(local_stations)} scanner position(s) were given; give one per scan"
-        )
+    sidx = sc.indexed_stations()
 
     def sub(stage: str, f: float) -> None:
         report(progress, stage, 0.05 + 0.85 * f)
