@@ -219,4 +219,7 @@ def test_e57_scan_poses_give_the_scanner_positions(shared_data):
 
     st = e57_stations(shared_data / "scans" / "pumpAVisualReferenceImage.e57")
     assert st is not None and st.shape == (1, 3) and np.isfinite(st).all()
-    assert e57_stations(shared_data / "scans" / "room_scan1.pcd") is None
+    # a PCD's VIEWPOINT is its station (PCL's real room scans: the scanner at the origin,
+    # tests/test_stations_scan.py); a text file stores none
+    np.testing.assert_array_equal(e57_stations(shared_data / "scans" / "room_scan1.pcd"), [[0.0, 0.0, 0.0]])
+    assert e57_stations(shared_data / "scans" / "scan000_m_zup.xyz") is None

@@ -147,3 +147,18 @@ def test_edges_take_a_pcd_viewpoint_as_their_station(tmp_path):
     payload = json.loads((tmp_path / "edges" / "segments.json").read_text())
     np.testing.assert_allclose(payload["stations"], truth, atol=1e-9)
     assert len(run.result.segments) > 0
+
+
+def test_the_edges_command_reads_a_stations_file_like_build_and_deviation(tmp_path):
+    from pcrecon.cli import main
+
+    cloud, truth = _sample("georef")
+    path = write_pcd(tmp_path / "georef.pcd", cloud.global_xyz()[::8], [0, 0, 0, 1, 0, 0, 0])  # site frame: no station
+    f = tmp_path / "st.txt"
+    f.write_text(" ".join(repr(float(v)) for v in truth[0]) + "\n")
+    assert main(["edges", str(path), "-o", str(tmp_path / "e"), "--stations", str(f), "--no-png"]) == 0
+    payload = json.loads((tmp_path / "e" / "segments.json").read_text())
+    np.testing.assert_allclose(payload["stations"], truth, atol=1e-9)
+    assert main(["edges", str(path), "-o", str(tmp_path / "n"), "--no-png"]) == 0
+    assert "stations" not in json.loads((tmp_path / "n" / "segments.json").read_text())
+    assert main(["edges", str(path), "--stations", str(f), "--scanner", "1,2,3"]) == 2

@@ -52,7 +52,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "cluster, same outputs (needs pcrecon[cluster]; default: threads of this process)")
     parser.add_argument("--stations", default=None, metavar="FILE",
                         help="scanner positions, one 'x y z' per line in the scan's coordinates "
-                             "(default: the E57 scan poses, else estimated from the scan)")
+                             "(default: the file's own, E57 scan poses or PCD VIEWPOINT, else estimated from the scan)")
 
 
 def params_from_args(args: argparse.Namespace) -> dict:

@@ -33,11 +33,11 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="fine registration (default icp: point-to-plane)")
     p.add_argument("--stations", default=None,
                    help="scanner positions, one 'x y z' per line in the scan's coordinates (line i = the "
-                        "points with scan_index i, when the scan has that attribute); default: the scan "
-                        "poses of an E57 scan. A point lies on a design face turned towards its scanner, "
+                        "points with scan_index / scan_id i, when the scan has that attribute); default: the "
+                        "scan file's own, E57 scan poses or PCD VIEWPOINT. A point lies on a design face turned towards its scanner, "
                         "which tells the two faces of a plate apart and rejects clutter behind members")
     p.add_argument("--no-stations", action="store_true",
-                   help="ignore scanner positions, also those of an E57 file, and do not estimate them "
+                   help="ignore scanner positions, also those of the scan file (E57 poses, PCD VIEWPOINT), and do not estimate them "
                         "(by default a scan without them gets stations estimated from where a scanner "
                         "could have seen its points)")
     p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")

@@ -46,10 +46,14 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="do not snap directions to the scan's dominant (Manhattan) directions")
     p.add_argument("--boundaries", choices=["auto", "on", "off"], default="auto",
                    help="also find edges where a surface ends in free space (auto: when "
-                        "--scanner positions are given) (default: %(default)s)")
+                        "scanner positions are known: --scanner, --stations, E57 poses, PCD VIEWPOINT) "
+                        "(default: %(default)s)")
     p.add_argument("--scanner", action="append", metavar="X,Y,Z", default=[],
                    help="scanner position in the file's coordinates; repeat per station, in "
-                        "the order of the file's scan_index")
+                        "the order of the file's scan_index (default: the file's own, E57 poses or PCD VIEWPOINT)")
+    p.add_argument("--stations", default=None, metavar="FILE",
+                   help="scanner positions, one 'x y z' per line in the file's coordinates (as build "
+                        "and deviation read them); instead of --scanner")
     p.add_argument("--crop", metavar="XMIN,YMIN,ZMIN,XMAX,YMAX,ZMAX",
                    help="keep only this box (file coordinates); its faces are not edges")
     p.add_argument("--no-png", action="store_true", help="skip edges.png")
@@ -76,8 +80,10 @@ def run(args: argparse.Namespace) -> int:
         raise InvalidParameter(f"-k/--neighbours must be at least 4, got {args.neighbours}")
     if not (math.isfinite(args.z) and args.z > 0):
         raise InvalidParameter(f"--z must be a positive number, got {args.z}")
-    stations = None
+    stations = args.stations
     if args.scanner:
+        if args.stations:
+            raise InvalidParameter("--scanner and --stations exclude each other")
         stations = np.array([_floats(s, 3, "--scanner") for s in args.scanner], float)
     crop = None
     if args.crop:
