@@ -162,3 +162,15 @@ def test_the_edges_command_reads_a_stations_file_like_build_and_deviation(tmp_pa
     assert main(["edges", str(path), "-o", str(tmp_path / "n"), "--no-png"]) == 0
     assert "stations" not in json.loads((tmp_path / "n" / "segments.json").read_text())
     assert main(["edges", str(path), "--stations", str(f), "--scanner", "1,2,3"]) == 2
+
+
+def test_build_and_edges_see_the_same_station_of_a_pcd_marked_as_several_scans(tmp_path):
+    # build reads coordinates only: the file's scan index still rules the default viewpoint out
+    cloud, truth = _sample("office")
+    g = cloud.global_xyz()
+    sidx = np.asarray(cloud.attributes["scan_index"])
+    sel = sidx == 0
+    path = write_pcd(tmp_path / "idx.pcd", g[sel] - truth[0], [0, 0, 0, 1, 0, 0, 0], np.arange(sel.sum()) % 2)
+    assert io.read_scan(path, xyz_only=True).stations is None
+    assert io.read_scan(path).stations is None
+    assert io.scan_stations(path) is None

@@ -140,10 +140,11 @@ def stations(path: Path, cloud: PointCloud | None = None) -> np.ndarray | None:
     if not np.array_equal(vp, IDENTITY_VIEWPOINT):
         return station
     from pcrecon.geometry.sight import seen_from
+    from pcrecon.io.scan import STATION_INDEX_NAMES, station_index_of
 
-    cloud = read(path) if cloud is None else cloud
-    from pcrecon.io.scan import station_index_of
-
+    indexed = set(STATION_INDEX_NAMES) & set(header.get("FIELDS", ()))
+    if cloud is None or (indexed and station_index_of(cloud) is None):  # (a coordinates-only read)
+        cloud = read(path)
     sidx = station_index_of(cloud)
     if sidx is not None and len(np.unique(sidx[sidx >= 0])) > 1:
         return None  # points marked as several scans: one viewpoint is not their stations

@@ -32,7 +32,9 @@ from pcrecon.cloud import PointCloud
 from pcrecon.errors import InvalidParameter
 
 #: per-point attributes that say which station saw a point, first found wins:
-#: ``scan_index`` (what our E57 reader and samples write), ``scan_id`` (3DTK's exports)
+#: ``scan_index`` (what our E57 reader and samples write), ``scan_id`` (3DTK's exports).
+#: Not LAS ``point_source_id``: most writers leave it 0 (or a flight line), and read as a
+#: station it would tie every point to station 0 of a stations file
 STATION_INDEX_NAMES = ("scan_index", "scan_id")
 
 

@@ -194,9 +194,10 @@ def build(path_or_cloud, outdir: str | os.PathLike | None = None, params: dict |
         Scanner positions in the scan's global frame (a file as
         :func:`pcrecon.io.stations.read_stations` reads it); None: the scan
         file's own (E57 poses, PCD VIEWPOINT: :func:`pcrecon.io.read_scan`), else
-        estimated from the scan; False: always estimated.  Known stations' source is
-        reported in ``stats["stations"]["from"]``.  The room's floor and ceiling are the planes the stations
-        stand between (see :mod:`pcrecon.manhattan.stations`).
+        estimated from the scan; False: always estimated.  Where known stations came
+        from is reported (``stats["stations"]["from"]``).  The room's floor and
+        ceiling are the planes the stations stand between (see
+        :mod:`pcrecon.manhattan.stations`).
     ifc_options : dict, optional
         More keyword parameters of :func:`pcrecon.export.ifc.write_ifc` (``crs``, ``datum``, ...).
     single_room : bool, optional

@@ -169,8 +169,8 @@ def analyse(design, scan, *, tolerance: float = 0.01, classes=None, spacing: flo
     max_points : the analysis voxel-thins larger scans to about this many points
     stations : optional (k, 3) scanner positions in the scan's (global) frame, or the path of a
         stations file (:func:`pcrecon.io.stations.read_stations`); default: the scan file's own
-        (E57 poses, PCD VIEWPOINT: :func:`pcrecon.io.read_scan`), else none; ``False`` ignores them.  A scan point lies on a design surface
-        facing the station it was seen from, which tells the two faces of a plate apart and
+        (E57 poses, PCD VIEWPOINT: :func:`pcrecon.io.read_scan`), else none; ``False`` ignores
+        them.  A scan point lies on a design surface facing the station it was seen from, which tells the two faces of a plate apart and
         rejects clutter behind a member
     station_index : optional (n,) station of each scan point (index into ``stations``, -1 =
         unknown); default the cloud's ``scan_index`` (one per E57 scan) or ``scan_id`` attribute

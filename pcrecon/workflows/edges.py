@@ -15,7 +15,6 @@ from pathlib import Path
 import numpy as np
 
 from pcrecon.edges.pipeline import EdgeParams, EdgeResult, extract_edges
-from pcrecon.errors import InvalidParameter
 from pcrecon.io.atomic import owns_outputs
 from pcrecon.io import scan_stations as e57_stations  # noqa: F401 (the name this module's callers know)
 from pcrecon.progress import Progress, report
@@ -71,11 +70,6 @@ def run_edges(
 
     check_neighbours(params.k, None)
     report(progress, "reading", 0.0)
-    if stations is not None and not isinstance(stations, (str, os.PathLike)):
-        st = np.asarray(stations, float).reshape(-1, 3)
-        if not np.isfinite(st).all():
-            raise InvalidParameter("scanner positions must be finite x, y, z metres")
-        stations = st
     # the stations (given, a stations file, E57 poses, PCD VIEWPOINT) and the station of
     # each point (the file's scan_index / scan_id) come with the scan, in its frame
     sc = read_scan(scan, stations)
