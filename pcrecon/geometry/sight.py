@@ -104,7 +104,7 @@ def seen_from(xyz: np.ndarray, origin: np.ndarray) -> tuple[float, float]:
     Measured on real scans (issue 20): PCL's room_scan1/2 seen from their origin
     0.3 % / 0.2 % behind; the same seen from 3 m away 9.9 %; the two merged 16 %;
     the first station alone of the synthetic samples 0.2-0.8 %, all stations merged
-    5.8-38 %.
+    5.8-38 % (held-out numbers: BENCHMARKS.md, issue 20; ``bench/viewpoint_stations.py``).
 
     Parameters
     ----------

@@ -83,13 +83,18 @@ def _header(path: Path, raw: bytes) -> tuple[dict, int]:
 IDENTITY_VIEWPOINT = (0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0)
 #: an identity VIEWPOINT is the scanner's station only when the points are one scan seen
 #: from the origin (:func:`pcrecon.geometry.sight.seen_from`): at most this share of them
-#: behind a nearer return in their direction (single real scans 0.2-0.8 %, merged or
-#: seen from elsewhere 5.8-38 %) ...
+#: behind a nearer return in their direction.  Tuned on PCL's room scans and the first
+#: station of the office/hallway/stairway samples (one scan from its station 0.2-0.8 %;
+#: merged, or seen from 3 m away, 5.8-38 %); held out: the samples' other stations alone
+#: 0.1-0.9 %, merged 3.7-55 %, random_room seeds 100-103 alone 0.0 %, merged 5.3-12 %,
+#: seen from 2 m away 2.1-11 % ...
 VIEWPOINT_MAX_BEHIND = 0.02
 #: ... and the origin surrounded in plan: every 45-degree sector holding at least this
-#: share of the points (a terrestrial scan ~12 %; an origin at a corner of the points or
-#: far from them 0)
-VIEWPOINT_MIN_SECTOR = 0.02
+#: share of the points (one 360-degree scan from its station 10.9-12.5 %; from 2 m away
+#: 0-2.2 %, an origin at a corner of the points or far from them 0; a scanner with a
+#: narrower field of view, as the real pumpA E57 scan, is refused: its stations are then
+#: estimated or given)
+VIEWPOINT_MIN_SECTOR = 0.05
 #: bytes read for the header when only the VIEWPOINT is wanted (PCL headers are ~200 bytes)
 _HEADER_BYTES = 1 << 16
 
