@@ -4,7 +4,7 @@ Run:  PYTHONPATH=. python bench/viewpoint_stations.py   (about a minute; needs .
 
 Prints, for single scans seen from their own station and for merged clouds or scans seen
 from elsewhere, the share of points behind a nearer return and the thinnest 45-degree plan
-sector (:func:`pcrecon.geometry.sight.seen_from`), and the verdict of the thresholds.
+sector (:func:`pcrecon.io.stations.seen_from`), and the verdict of the thresholds.
 Tuned on: the PCL room scans, the first station of office/hallway/stairway; the rest is
 held out (the other stations, georef, random_room seeds 100-103, pumpA).
 """
@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from pcrecon import io, synth
-from pcrecon.geometry.sight import seen_from
+from pcrecon.io.stations import seen_from
 from pcrecon.io.pcd import VIEWPOINT_MAX_BEHIND, VIEWPOINT_MIN_SECTOR
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -82,7 +82,7 @@ def test_pcls_default_viewpoint_is_the_station_of_its_real_room_scans(shared_dat
     # 1.7 m above, the tripod's floor shadow and the densest ceiling around it (see
     # pcrecon.io.pcd.stations); the method's own estimate lands within 0.13 m of it
     # (test_build_independent.test_the_stations_of_a_real_scan_are_found_where_its_viewpoint_is)
-    from pcrecon.geometry.sight import seen_from
+    from pcrecon.io.stations import seen_from
 
     for name in ("room_scan1.pcd", "room_scan2.pcd"):
         sc = io.read_scan(shared_data / "scans" / name)

@@ -15,7 +15,7 @@ imports its geometry from here instead of writing it again:
 * :mod:`~pcrecon.geometry.meshes`: triangle-mesh primitives (box, hexahedron, tube,
   cylinder, quad) and their concatenation;
 * :mod:`~pcrecon.geometry.sight`: rays from a scanner station through a rectangle
-  (ending on it, in front of it, beyond it); whether a cloud is one scan seen from a point.
+  (ending on it, in front of it, beyond it).
 
 Arrays in, arrays out; metres and radians.  Nothing is imported here, so
 ``import pcrecon.geometry`` costs nothing; heavy libraries (scipy, shapely) are

@@ -82,7 +82,7 @@ def _header(path: Path, raw: bytes) -> tuple[dict, int]:
 #: ``sensor_orientation_`` the identity quaternion): every file PCL saves has a VIEWPOINT
 IDENTITY_VIEWPOINT = (0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0)
 #: an identity VIEWPOINT is the scanner's station only when the points are one scan seen
-#: from the origin (:func:`pcrecon.geometry.sight.seen_from`): at most this share of them
+#: from the origin (:func:`pcrecon.io.stations.seen_from`): at most this share of them
 #: behind a nearer return in their direction.  Tuned on PCL's room scans and the first
 #: station of the office/hallway/stairway samples (one scan from its station 0.2-0.8 %;
 #: merged, or seen from 3 m away, 5.8-38 %); held out: the samples' other stations alone
@@ -144,8 +144,8 @@ def stations(path: Path, cloud: PointCloud | None = None) -> np.ndarray | None:
     station = vp[None, :3].copy()
     if not np.array_equal(vp, IDENTITY_VIEWPOINT):
         return station
-    from pcrecon.geometry.sight import seen_from
     from pcrecon.io.scan import STATION_INDEX_NAMES, station_index_of
+    from pcrecon.io.stations import seen_from
 
     indexed = set(STATION_INDEX_NAMES) & set(header.get("FIELDS", ()))
     if cloud is None or (indexed and station_index_of(cloud) is None):  # (a coordinates-only read)
