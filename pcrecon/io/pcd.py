@@ -9,7 +9,6 @@ station (:func:`stations`, read through :func:`pcrecon.io.read_scan`).
 
 from __future__ import annotations
 
-import struct
 from pathlib import Path
 
 import numpy as np
