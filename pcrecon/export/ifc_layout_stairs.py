@@ -54,24 +54,15 @@ def _stairs(levels, floors, riser_edges, max_riser, tread_max_area, tol):
 
 
 def _tread_components(levels, tread, below, above) -> list:
-    # connected components of treads (through riser edges between treads), two or more treads each
-    flights_idx: list[list[int]] = []
-    seen: set[int] = set()
-    for i in sorted(tread, key=lambda k: (levels[k].elevation, k)):
-        if i in seen:
-            continue
-        comp, stack = [], [i]
-        seen.add(i)
-        while stack:
-            k = stack.pop()
-            comp.append(k)
-            for m, _ in below[k] + above[k]:
-                if m in tread and m not in seen:
-                    seen.add(m)
-                    stack.append(m)
-        if len(comp) >= 2:
-            flights_idx.append(sorted(comp, key=lambda k: (levels[k].elevation, k)))
-    return flights_idx
+    # connected components of treads (through riser edges between treads), two or more treads each;
+    # members and components in order of (elevation, level index), components by their lowest tread
+    order = sorted(tread, key=lambda k: (levels[k].elevation, k))
+    pairs = [(k, m) for k in order for m, _ in below[k] + above[k] if m in tread]
+    _, label = components(max(tread, default=-1) + 1, np.array(pairs, dtype=np.int64).reshape(-1, 2))
+    comps: dict[int, list[int]] = {}
+    for k in order:
+        comps.setdefault(int(label[k]), []).append(k)
+    return [c for c in comps.values() if len(c) >= 2]
 
 
 def _slabs(levels, floors, step_bottom, in_flight, landing, stair_of_flight, below, above,
