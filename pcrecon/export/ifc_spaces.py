@@ -10,6 +10,7 @@ from __future__ import annotations
 import numpy as np
 
 from pcrecon.export.ifc_plans import level_area, polygon_area
+from pcrecon.geometry.polygons import points_in_polygon
 
 
 class SpacesMixin:
@@ -136,11 +137,8 @@ class SpacesMixin:
 
 
 def _inside(q, poly) -> bool:
-    """Even-odd point-in-polygon test in XY."""
-    x, y = float(q[0]), float(q[1])
-    p = np.asarray(poly, float)
-    inside = False
-    for (x1, y1), (x2, y2) in zip(p, np.roll(p, -1, axis=0)):
-        if (y1 > y) != (y2 > y) and x < x1 + (y - y1) * (x2 - x1) / (y2 - y1):
-            inside = not inside
-    return inside
+    """Whether the XY point ``q`` lies in the polygon ``poly`` ((k, 2+) vertices, XY used): the shared
+    containment test (:func:`pcrecon.geometry.polygons.points_in_polygon`); a point on the boundary
+    counts as inside (a hole's first vertex on its outer's boundary still belongs to it)."""
+    p = np.asarray(poly, float)[:, :2]
+    return bool(points_in_polygon(np.asarray(q, float).reshape(-1)[:2], p)[0])
