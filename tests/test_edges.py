@@ -176,6 +176,27 @@ def test_edges_command_writes_dxf_json_ply_png_with_the_same_segments(small_scan
     assert len(top) == 1
 
 
+def test_edges_dxf_is_byte_identical_when_the_command_runs_again(small_scan, tmp_path):
+    # ezdxf writes the clock and random GUIDs in the header and its CLASS entries in set
+    # order (hash seeds 0 and 4 differ): two runs, each in its own interpreter, same bytes
+    import os
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    sc, _, path = small_scan
+    root = str(Path(__file__).resolve().parents[1])
+    out = []
+    for seed in ("0", "4"):
+        d = tmp_path / f"h{seed}"
+        args = [sys.executable, "-m", "pcrecon.cli", "edges", str(path), "-o", str(d), "--no-png"]
+        args += ["--scanner=" + ",".join(f"{v:.3f}" for v in s) for s in sc.scanners]
+        subprocess.run(args, check=True, capture_output=True, cwd=root,
+                       env={**os.environ, "PYTHONHASHSEED": seed, "PYTHONPATH": root})
+        out.append((d / "edges.dxf").read_bytes())
+    assert b"LINE" in out[0] and out[0] == out[1]
+
+
 def test_edges_command_fails_cleanly_on_bad_input(small_scan, tmp_path, capsys):
     from pcrecon.cli import main
 

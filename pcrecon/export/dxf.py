@@ -30,6 +30,7 @@ Two writers give the same bytes:
 from __future__ import annotations
 
 import os
+from contextlib import contextmanager
 
 import numpy as np
 
@@ -257,20 +258,41 @@ def _lines(g: np.ndarray, layers: list, first: int, owner: str) -> str:
 
 def write_dxf_ezdxf(path: str | os.PathLike, model: BuildingModel) -> None:
     """:func:`write_dxf` with ezdxf's document model (the reference; same bytes)."""
-    import ezdxf
-
     g, layers, extra = _edges(model)
-    # Same model, same bytes: ezdxf's fixed metadata (creation/update dates and
-    # document GUIDs) instead of the clock and random GUIDs; the option is
-    # global in ezdxf, so it is restored for the caller's own documents.
-    fixed = ezdxf.options.write_fixed_meta_data_for_testing
-    ezdxf.options.write_fixed_meta_data_for_testing = True
-    try:
+    with fixed_metadata():
         doc = _ezdxf_document(g, layers, extra)
         with atomic_path(path) as tmp:
             doc.saveas(tmp)
+
+
+@contextmanager
+def fixed_metadata():
+    """Same document, same bytes, for every DXF pcrecon writes with ezdxf.
+
+    Inside the block ezdxf saves its fixed metadata (creation/update dates and
+    document GUIDs) instead of the clock and random GUIDs.  The option is global
+    in ezdxf, so it is restored on leaving, for the caller's own documents.
+    """
+    import ezdxf
+
+    fixed = ezdxf.options.write_fixed_meta_data_for_testing
+    ezdxf.options.write_fixed_meta_data_for_testing = True
+    try:
+        yield
     finally:
         ezdxf.options.write_fixed_meta_data_for_testing = fixed
+
+
+def fixed_classes(doc) -> None:
+    """Add the CLASS entries ezdxf requires now, in a fixed order.
+
+    ezdxf adds them from a set when saving, so their order (and the file's bytes)
+    would follow the interpreter's hash seed.
+    """
+    from collections import OrderedDict
+
+    doc.classes.add_required_classes(doc.dxfversion)
+    doc.classes.classes = OrderedDict(sorted(doc.classes.classes.items()))
 
 
 def _ezdxf_document(g: np.ndarray, layers: list, extra: list):
@@ -293,12 +315,7 @@ def _ezdxf_document(g: np.ndarray, layers: list, extra: list):
         # (except a zero-vector minimum, which it takes for "unset"): both are set
         msp.dxf.extmin, msp.dxf.extmax = lo, hi
         doc.header["$EXTMIN"], doc.header["$EXTMAX"] = lo, hi
-    # ezdxf adds the required CLASS entries from a set, so their order (and the file's bytes)
-    # would follow the interpreter's hash seed: add them now, in a fixed order
-    from collections import OrderedDict
-
-    doc.classes.add_required_classes(doc.dxfversion)
-    doc.classes.classes = OrderedDict(sorted(doc.classes.classes.items()))
+    fixed_classes(doc)
     return doc
 
 
@@ -312,9 +329,7 @@ def make_template() -> tuple:
 
     import ezdxf
 
-    fixed = ezdxf.options.write_fixed_meta_data_for_testing
-    ezdxf.options.write_fixed_meta_data_for_testing = True
-    try:
+    with fixed_metadata():
         empty = np.zeros((0, 2, 3))
         stream = io.StringIO()
         _ezdxf_document(empty, [], []).write(stream)
@@ -322,8 +337,6 @@ def make_template() -> tuple:
         probe = _ezdxf_document(empty, [], [])
         line = probe.modelspace().add_line((0, 0, 0), (1, 0, 0))
         base, owner = line.dxf.handle, line.dxf.owner
-    finally:
-        ezdxf.options.write_fixed_meta_data_for_testing = fixed
     return stream.getvalue(), {"base_handle": base, "ezdxf_version": ezdxf.__version__, "model_space": owner}
 
 

@@ -26,25 +26,31 @@ def layer_name(edge_type: str, kind: str) -> str:
 
 def write_dxf(path: str | os.PathLike, segments: list, offset: np.ndarray) -> Path:
     """3D LINE entities, one layer per kind of edge (crease / boundary x vertical /
-    horizontal / oblique); boundary layers are drawn dashed."""
+    horizontal / oblique); boundary layers are drawn dashed.  Same segments, same bytes
+    (the wireframe writer's fixed metadata and CLASS order)."""
     import ezdxf
 
-    doc = ezdxf.new("R2010", setup=True)
-    doc.units = 6  # metres
-    for et in EDGE_TYPES:
-        for kind, color in COLORS.items():
-            attrs = {"linetype": "DASHED"} if et == "boundary" else {}
-            doc.layers.add(layer_name(et, kind), color=color, **attrs)
-    msp = doc.modelspace()
-    off = np.asarray(offset, float)
-    for s in segments:
-        kind = s.kind if s.kind in COLORS else "oblique"
-        layer = layer_name(s.edge_type if s.edge_type in EDGE_TYPES else "crease", kind)
-        a = tuple(float(v) for v in np.asarray(s.p0) + off)
-        b = tuple(float(v) for v in np.asarray(s.p1) + off)
-        msp.add_line(a, b, dxfattribs={"layer": layer})
-    with atomic_path(path) as tmp:
-        doc.saveas(tmp)
+    from pcrecon.export.dxf import fixed_classes, fixed_metadata
+
+    # the document is made inside the block too: ezdxf stamps its creation when it is made
+    with fixed_metadata():
+        doc = ezdxf.new("R2010", setup=True)
+        doc.units = 6  # metres
+        for et in EDGE_TYPES:
+            for kind, color in COLORS.items():
+                attrs = {"linetype": "DASHED"} if et == "boundary" else {}
+                doc.layers.add(layer_name(et, kind), color=color, **attrs)
+        msp = doc.modelspace()
+        off = np.asarray(offset, float)
+        for s in segments:
+            kind = s.kind if s.kind in COLORS else "oblique"
+            layer = layer_name(s.edge_type if s.edge_type in EDGE_TYPES else "crease", kind)
+            a = tuple(float(v) for v in np.asarray(s.p0) + off)
+            b = tuple(float(v) for v in np.asarray(s.p1) + off)
+            msp.add_line(a, b, dxfattribs={"layer": layer})
+        fixed_classes(doc)
+        with atomic_path(path) as tmp:
+            doc.saveas(tmp)
     return Path(path)
 
 
