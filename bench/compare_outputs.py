@@ -50,9 +50,18 @@ _VOLATILE = re.compile(r"(^|_)(time|times|timing|timings|seconds|source|outdir|e
 _IFC_STAMPS = [re.compile(rb"FILE_NAME\('([^']*)','[^']*'"), re.compile(rb"IFCOWNERHISTORY\((.*?),\d+,(.*?),\d+\)")]
 
 
+#: keys that hold a path in one report and a count in another ("input": the build report's input
+#: file, the reconstruction statistics' number of input points): dropped only when they hold text
+_PATHS = re.compile(r"(^|_)input$")
+
+
+def _volatile(key, value) -> bool:
+    return bool(_VOLATILE.search(str(key)) or (isinstance(value, str) and _PATHS.search(str(key))))
+
+
 def _strip(obj):
     if isinstance(obj, dict):
-        return {k: _strip(v) for k, v in obj.items() if not _VOLATILE.search(str(k))}
+        return {k: _strip(v) for k, v in obj.items() if not _volatile(k, v)}
     if isinstance(obj, list):
         return [_strip(v) for v in obj]
     return obj
