@@ -35,7 +35,7 @@ $(STAMP): pyproject.toml $(wildcard tests/webifc/package.json) $(SYSSTAMP)
 	@test -x $(BIN)/python || $(PY) -m venv $(VENV) || python3 -m venv $(VENV)
 	@# -qq: errors only (the machine's pip config may warn about every index location it skips)
 	$(BIN)/python -m pip install -qq --upgrade pip
-	$(BIN)/python -m pip install -qq -e '.[test,cluster,train,blender]'
+	$(BIN)/python -m pip install -qq -e '.[test,deviation,cluster,train,blender]'
 	@if [ -f tests/webifc/package.json ]; then npm install --silent --no-audit --no-fund --prefix tests/webifc; fi
 	@$(BIN)/python -m pip check | grep -v 'bpy 5.0.1 is not supported on this platform' | grep -v '^No broken' && exit 1 || true
 	@touch $@

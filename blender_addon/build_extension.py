@@ -7,8 +7,10 @@ runs Blender's own ``blender_ext.py validate`` and ``build`` (shipped in the bpy
 wheel).  Bundled: the pcrecon wheel built from this tree and the *unmodified*
 PyPI wheels of what the panel's tools import, for one platform and one Python:
 
-- pcrecon's runtime requirements and their requirements, including laspy's ``lazrs``
-  backend (LAZ read and write),
+- pcrecon's runtime requirements, read from this tree's ``pyproject.toml`` (not from the
+  metadata of an installed pcrecon, which may be older), with the extras the panel's tools
+  need (:data:`EXTRAS`: the deviation tool's numba), and their requirements with the extras
+  asked for (laspy's ``lazrs`` backend: LAZ read and write),
 - minus what Blender ships (:data:`BLENDER_SHIPS`) and what no panel tool imports
   (:data:`NOT_USED`),
 - Open3D (deviation's registration) as the package that has wheels for the target
@@ -44,7 +46,11 @@ VERSION = "0.1.0"
 #: Blender's own Python packages (its bundled site-packages): never bundle a second copy
 BLENDER_SHIPS = {"numpy", "requests", "certifi", "charset-normalizer", "idna", "urllib3", "zstandard",
                  "cython", "bpy"}
-#: requirements no panel tool imports, with the reason
+#: pcrecon's extras the panel's tools need: deviation runs registration (Open3D) and M3C2 (numba).
+#: Not [cluster], [train] or [test] (see NOT_USED)
+EXTRAS = ("deviation",)
+#: requirements no panel tool imports, with the reason (none of them is a base requirement or in
+#: EXTRAS: a guard, and the zip's bundle.json lists them)
 NOT_USED = {
     "trimesh": "used by the tests only",
     "scikit-learn": "training the scaffold classifier (the shipped forest is plain numpy) and an optional DBSCAN backend",
@@ -101,32 +107,44 @@ def _norm(name: str) -> str:
     return re.sub(r"[-_.]+", "-", name).lower()
 
 
-def _reqs(dist: str, env: dict) -> list[str]:
-    """Names of the requirements of an installed distribution that apply to ``env``."""
+def _applying(requirements: list[str], env: dict, extras=()) -> list[tuple[str, tuple[str, ...]]]:
+    """(name, extras asked for) of the requirements that apply to ``env`` with ``extras``."""
     from packaging.requirements import Requirement
 
     out = []
-    for r in metadata.requires(dist) or []:
+    for r in requirements:
         req = Requirement(r)
-        if req.marker is None or req.marker.evaluate(env):
-            out.append(req.name)
+        if req.marker is None or any(req.marker.evaluate({**env, "extra": e}) for e in ("", *extras)):
+            out.append((req.name, tuple(sorted(req.extras))))
     return out
+
+
+def _pcrecon_requirements(env: dict) -> list[tuple[str, tuple[str, ...]]]:
+    """pcrecon's base requirements and those of :data:`EXTRAS`, from this tree's pyproject.toml."""
+    project = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]
+    reqs = list(project["dependencies"])
+    for extra in EXTRAS:
+        reqs += project["optional-dependencies"][extra]
+    return _applying(reqs, env)
 
 
 def closure(platform: str = "linux-x64", python: str = "3.11") -> list[tuple[str, str]]:
     """(name, installed version) of the wheels to bundle for a Blender platform and Python.
 
-    pcrecon's requirements (with laspy's ``lazrs`` extra) and theirs, minus
+    pcrecon's requirements with EXTRAS (with laspy's ``lazrs`` extra) and theirs, minus
     BLENDER_SHIPS and NOT_USED; Open3D is replaced by OPEN3D[platform] with OPEN3D_IMPORTS.
     """
     env = {"extra": "", **MARKERS[platform], "python_version": python, "python_full_version": f"{python}.0"}
     skip = BLENDER_SHIPS | set(NOT_USED)
     seen: dict[str, str] = {}
-    todo = _reqs("pcrecon", env) + ["lazrs"]
+    todo = _pcrecon_requirements(env)
+    done: set[tuple[str, tuple[str, ...]]] = set()
     while todo:
-        name = _norm(todo.pop())
-        if name in seen or name in skip:
+        name, extras = todo.pop()
+        name = _norm(name)
+        if (name, extras) in done or name in skip:
             continue
+        done.add((name, extras))
         if name == "open3d":
             o3d = OPEN3D[platform]
             if o3d is not None:
@@ -138,7 +156,7 @@ def closure(platform: str = "linux-x64", python: str = "3.11") -> list[tuple[str
             seen[name] = metadata.version(name)
         except metadata.PackageNotFoundError:
             continue
-        todo += _reqs(name, env)
+        todo += _applying(metadata.requires(name) or [], env, extras)
     return sorted(seen.items())
 
 

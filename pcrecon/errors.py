@@ -104,3 +104,32 @@ def require(module: str, extra: str = "") -> object:
             f"pcrecon needs the optional package '{pkg}' for this step but it is not "
             f"installed ({exc}); install it with: pip install '{pkg}'"
         ) from exc
+
+
+def require_installed(modules, extra: str, job: str) -> None:
+    """Refuse ``job`` before its work when one of its optional engines is not installed.
+
+    Only ``importlib.util.find_spec`` (no import: ``import open3d`` takes a second, and the
+    module that needs an engine imports it through :func:`require` when it runs).
+
+    Parameters
+    ----------
+    modules : iterable of str
+        Top-level module names, e.g. ``("open3d", "numba")``.
+    extra : str
+        The pip requirement that brings them, e.g. ``"pcrecon[deviation]"``.
+    job : str
+        What cannot run, for the message (``"the deviation job"``).
+    """
+    import importlib.util
+
+    def found(name: str) -> bool:
+        try:
+            return importlib.util.find_spec(name) is not None
+        except (ImportError, ValueError):  # a broken package, or a parent that is no package
+            return False
+
+    missing = [m for m in modules if not found(m)]
+    if missing:
+        raise MissingDependency(f"{job} needs {' and '.join(missing)}, not installed here; "
+                                f"install it with: pip install '{extra}'")

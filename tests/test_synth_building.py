@@ -337,15 +337,16 @@ def test_any_ifc_scored_by_the_same_code(shared_data):
 
 def test_ifc_recorded_frame_is_applied(shared_data, tmp_path):
     import ifcopenshell
-    import ifcopenshell.api
+    import ifcopenshell.api.pset
 
     from pcrecon.synth.ifcscan import ifc_as_building, ifc_building_truth, model_frame
 
     src = shared_data / "ifc" / "AC20-FZK-Haus.ifc"
     f = ifcopenshell.open(str(src))
     site = f.by_type("IfcSite")[0]
-    ps = ifcopenshell.api.run("pset.add_pset", f, product=site, name="Pcrecon_LocalFrame")
-    ifcopenshell.api.run("pset.edit_pset", f, pset=ps, properties={
+    # the module functions: ifcopenshell.api.run("pset.add_pset", ...) is deprecated in 0.9
+    ps = ifcopenshell.api.pset.add_pset(f, product=site, name="Pcrecon_LocalFrame")
+    ifcopenshell.api.pset.edit_pset(f, pset=ps, properties={
         "Eastings": 500100.0, "Northings": 5700200.0, "OrthogonalHeight": 40.0})
     path = tmp_path / "framed.ifc"
     f.write(str(path))

@@ -46,9 +46,11 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     from pcrecon.deviation.members import STATUS_MISSING, STATUS_OUT
     from pcrecon.progress import CliProgress
-    from pcrecon.workflows.deviation import deviation
+    from pcrecon.workflows.deviation import check_engines, deviation
 
     from pcrecon.errors import InvalidParameter
+
+    check_engines()  # first: without them the job would fail only after reading and sampling
 
     crop = _box(args.crop) if args.crop else None
     if args.stations and args.no_stations:

@@ -56,7 +56,7 @@ def _scene(vertices: np.ndarray, centre: np.ndarray):
 
     Float32 inside Open3D: about a local centre it is sub-micrometre at tens of metres.
     """
-    o3d = require("open3d")
+    o3d = require("open3d", "pcrecon[deviation]")
     scene = o3d.t.geometry.RaycastingScene()
     scene.add_triangles(o3d.core.Tensor((vertices - centre).astype(np.float32)),
                         o3d.core.Tensor(np.arange(len(vertices), dtype=np.uint32).reshape(-1, 3)))
@@ -153,7 +153,7 @@ class _Rays:
     """The design faces of the present members as a ray-casting scene, and the crossing test."""
 
     def __init__(self, outlines: dict, tolerance: float, gate: float, min_depth: float | None):
-        self.o3d = require("open3d")
+        self.o3d = require("open3d", "pcrecon[deviation]")
         self.outlines = outlines
         self.tolerance, self.gate = tolerance, gate
         self.min_depth = tolerance + gate if min_depth is None else min_depth
@@ -257,7 +257,7 @@ def estimate_stations(points: np.ndarray, triangles: np.ndarray, *, n_max: int =
     -------
     (k, 3) float64 station positions (k = 0 when nothing explains the points)
     """
-    o3d = require("open3d")
+    o3d = require("open3d", "pcrecon[deviation]")
     pts = np.asarray(points, np.float64)
     tri = np.asarray(triangles, np.float64)
     if not len(pts) or not len(tri):
@@ -370,7 +370,7 @@ def seeing_station(points: np.ndarray, triangles: np.ndarray, stations: np.ndarr
     is then not known).  ``points``, ``triangles`` ((t, 3, 3)) and ``stations`` ((k, 3)) in
     one frame, metres.
     """
-    o3d = require("open3d")
+    o3d = require("open3d", "pcrecon[deviation]")
     pts = np.asarray(points, np.float64)
     st = np.asarray(stations, np.float64).reshape(-1, 3)
     out = np.full(len(pts), -1, np.int64)

@@ -26,6 +26,19 @@ class SampleIfcResult:
     n_elements: int
 
 
+#: the deviation job's optional engines (registration: Open3D, M3C2: numba) and the extra that brings them
+ENGINES = ("open3d", "numba")
+EXTRA = "pcrecon[deviation]"
+
+
+def check_engines() -> None:
+    """Raise :class:`~pcrecon.errors.MissingDependency` naming the extra when an engine is missing
+    (before reading the inputs: the job would fail only after its first minutes)."""
+    from pcrecon.errors import require_installed
+
+    require_installed(ENGINES, EXTRA, "the deviation job")
+
+
 def table_path(output: str | os.PathLike) -> Path:
     """Side-car JSON of the element lookup table of an as-designed cloud."""
     p = Path(output)
@@ -203,6 +216,7 @@ def analyse(design, scan, *, tolerance: float = 0.01, classes=None, spacing: flo
     """
     import time
 
+    check_engines()
     from pcrecon.cloud import PointCloud
     from pcrecon.deviation import registration as reg
     from pcrecon import io
