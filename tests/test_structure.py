@@ -260,3 +260,19 @@ def test_no_library_function_over_120_lines():
         rel = f.relative_to(ROOT / "pcrecon")
         long += [f"{rel}:{name} ({n} lines)" for name, n in _functions(f) if n > 120]
     assert long == []
+
+
+def test_deprecation_warnings_fail_the_tests_and_none_is_hidden_wholesale():
+    import tomllib
+    import warnings
+
+    filters = tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["pytest"]["ini_options"]["filterwarnings"]
+    assert filters[0] == "error::DeprecationWarning"
+    for f in filters[1:]:
+        action, message, category, module = (f.split(":") + ["", "", "", ""])[:4]
+        if action == "ignore" and "Deprecation" in category:
+            # a library's own warning: named by its message and the module that raises it
+            assert message.strip() and module.strip(), f
+    # and it is in force here: a DeprecationWarning raised in a test is an error
+    with pytest.raises(DeprecationWarning):
+        warnings.warn("deprecated", DeprecationWarning, stacklevel=1)
