@@ -349,8 +349,12 @@ def _sample_wall(S: _Sampler, length: float, wall_h: float) -> None:
 
 
 def _sample_tubes(S: _Sampler, us: np.ndarray, decks: np.ndarray, d_in: float, d_out: float,
-                  top: float) -> list[TubeGT]:
-    """Standards, ledgers, guard rails, transoms and braces, in the order of their element ids."""
+                  top: float, transoms: str = "hung", overhang: tuple = (0.0, 0.0)) -> list[TubeGT]:
+    """Standards, ledgers, guard rails, transoms and braces, in the order of their element ids.
+
+    ``transoms``: "hung" (a system scaffold's, 6 cm under the ledger axis between the
+    rows) or "on_ledgers" (tube and coupler: resting on the ledgers, axis two radii above
+    theirs, running ``overhang`` = (inside, outside) metres past the rows)."""
     bays, lifts = len(us) - 1, len(decks)
     rows = {"inner": d_in, "outer": d_out}
     tubes: list[TubeGT] = []
@@ -368,7 +372,11 @@ def _sample_tubes(S: _Sampler, us: np.ndarray, decks: np.ndarray, d_in: float, d
             for dz in (0.0, 0.5, 1.0):
                 tube([us[k], d_out, z + dz], [us[k + 1], d_out, z + dz], "ledger", "outer")
         for u in us:
-            tube([u, d_in, z - 0.06], [u, d_out, z - 0.06], "transom", "between")
+            if transoms == "on_ledgers":
+                zt = z + 2 * TUBE_RADIUS
+                tube([u, d_in - overhang[0], zt], [u, d_out + overhang[1], zt], "transom", "between")
+            else:
+                tube([u, d_in, z - 0.06], [u, d_out, z - 0.06], "transom", "between")
     # a low ledger above the base jacks
     for row, v in rows.items():
         for k in range(bays):
@@ -387,12 +395,13 @@ def _sample_tubes(S: _Sampler, us: np.ndarray, decks: np.ndarray, d_in: float, d
 
 
 def _sample_decks(S: _Sampler, us: np.ndarray, decks: np.ndarray, d_in: float, d_out: float,
-                  n_tubes: int) -> list[ToeboardGT]:
-    """Planks (deck top 7 cm above the ledger axis) and toeboards (element ids after the tubes)."""
+                  n_tubes: int, transoms: str = "hung") -> list[ToeboardGT]:
+    """Planks (deck top 7 cm above the ledger axis; on transoms resting on the ledgers, 4 cm
+    above their top) and toeboards (element ids after the tubes)."""
     t_board, h_board = 0.03, 0.15
     boards: list[ToeboardGT] = []
     for z in decks:
-        ztop = z + 0.07
+        ztop = z + (3 * TUBE_RADIUS + 0.04 if transoms == "on_ledgers" else 0.07)
         for k in range(len(us) - 1):
             a0, a1 = us[k] + 0.04, us[k + 1] - 0.04
             # planks: 4 cm thick, top and edges visible (underside thinned by visibility)
@@ -518,6 +527,9 @@ def make_scaffold_scene(
     station_distance: tuple = (20.0, 30.0),
     angular_noise: float = 0.002,
     mixed_pixels: float = 0.0,
+    bay_lengths=None,
+    transoms: str = "hung",
+    transom_overhang: tuple = (0.0, 0.0),
 ) -> ScaffoldScene:
     """Generate a scaffolded facade.
 
@@ -559,11 +571,22 @@ def make_scaffold_scene(
         Laser noise across the ray, metres (beam width, angular accuracy).
     mixed_pixels : float in [0, 1]
         Fraction of grazing laser pulses on tubes and toeboards that return a point behind.
+    bay_lengths : sequence of ``bays`` floats or None
+        Unequal bays (real scaffolds mix system lengths and shorten end bays), metres;
+        default every bay ``bay_length``.
+    transoms : "hung" or "on_ledgers"
+        A system scaffold's transoms under the deck between the rows, or tube-and-coupler
+        transoms resting on the ledgers (two radii higher, the deck on them) and running
+        ``transom_overhang`` = (inside, outside) metres past the rows.
     """
     if bays < 1 or lifts < 1:
         raise InvalidParameter(f"need at least one bay and one lift, got bays={bays}, lifts={lifts}")
     if density <= 0 or noise[0] < 0 or noise[1] < noise[0]:
         raise InvalidParameter(f"density must be > 0 and noise a (low, high) range, got {density}, {noise}")
+    if transoms not in ("hung", "on_ledgers"):
+        raise InvalidParameter(f"transoms must be 'hung' or 'on_ledgers', got {transoms!r}")
+    if bay_lengths is not None and (len(bay_lengths) != bays or min(bay_lengths) < 0.5):
+        raise InvalidParameter(f"bay_lengths must be {bays} lengths of at least 0.5 m, got {bay_lengths}")
     if acquisition not in ("photogrammetry", "laser"):
         raise InvalidParameter(f"acquisition must be 'photogrammetry' or 'laser', got {acquisition!r}")
     rng = np.random.default_rng(seed)
@@ -576,7 +599,8 @@ def make_scaffold_scene(
     h = float(lift_height)
     margin = 0.8
     u0 = margin
-    length = 2 * margin + bays * b
+    widths = np.full(bays, b) if bay_lengths is None else np.asarray(bay_lengths, float)
+    length = 2 * margin + float(widths.sum())
     top = lifts * h + 1.0  # guard rail at the top deck
     wall_h = top + 1.5
 
@@ -585,10 +609,10 @@ def make_scaffold_scene(
     # a laser scene samples surfaces densely, then thins by range and incidence per station
     S = _Sampler(rng, density if acquisition == "photogrammetry" else density * _OVERSAMPLE * max(n_st, 3))
     _sample_wall(S, length, wall_h)
-    us = u0 + b * np.arange(bays + 1)
+    us = u0 + np.concatenate([[0.0], np.cumsum(widths)])
     decks = h * np.arange(1, lifts + 1)
-    tubes = _sample_tubes(S, us, decks, d_in, d_out, top)
-    boards = _sample_decks(S, us, decks, d_in, d_out, len(tubes))
+    tubes = _sample_tubes(S, us, decks, d_in, d_out, top, transoms, tuple(transom_overhang))
+    boards = _sample_decks(S, us, decks, d_in, d_out, len(tubes), transoms)
     if ladder:
         _sample_ladder(S, us, decks, d_in, d_out)
     if clutter:
@@ -607,13 +631,15 @@ def make_scaffold_scene(
     return _place_scene(rng, p, part, elem, rgb, tubes, boards, st_local, yaw, origin, seed=seed,
                         rows=(d_in, d_out), noise=noise,
                         params=dict(seed=seed, bays=bays, lifts=lifts, bay_length=b, lift_height=h,
-                                    density=density, yaw=yaw, acquisition=acquisition))
+                                    density=density, yaw=yaw, acquisition=acquisition,
+                                    bay_lengths=[float(w) for w in widths], transoms=transoms))
 
 
-#: seeds of the laser scenes the scaffold methods were tuned on; the held-out ones
-#: (:data:`HELD_OUT_SEEDS`) were only run for the final report
-TUNING_SEEDS = tuple(range(3000, 3012))
-HELD_OUT_SEEDS = tuple(range(9000, 9012))
+#: seeds of the laser scenes the scaffold methods were tuned on (9000-9011 were held out
+#: until session 11, whose tables showed them); the held-out ones (:data:`HELD_OUT_SEEDS`,
+#: new in session 12) are only run for the final report
+TUNING_SEEDS = tuple(range(3000, 3012)) + tuple(range(9000, 9012))
+HELD_OUT_SEEDS = tuple(range(9031, 9036))
 
 
 def random_laser_settings(seed: int, noise: float | None = None) -> dict:
@@ -622,14 +648,24 @@ def random_laser_settings(seed: int, noise: float | None = None) -> dict:
     1-4 lifts of 1.8-2.2 m, 1-3 stations 20-30 m away, 400-2500 points/m2 at 25 m
     (sparse: 2-5 cm spacing), range noise ``noise`` (default drawn in 0.5-1.5 cm),
     angular noise 1-3 mm, 0-15 % mixed pixels at grazing edges, random yaw and a
-    georeferenced offset."""
+    georeferenced offset; half of the scaffolds with unequal bays (each 0.7-1.3 times the
+    drawn length), half with tube-and-coupler transoms resting on the ledgers and running
+    0-15 cm past the rows (drawn from a stream of their own: the other settings are
+    those of earlier sessions)."""
     rng = np.random.default_rng([seed, 21])
-    return dict(
-        seed=int(seed), bays=int(rng.integers(2, 6)), lifts=int(rng.integers(1, 5)),
-        bay_length=float(rng.uniform(1.6, 3.1)), lift_height=float(rng.uniform(1.8, 2.2)),
-        density=float(rng.uniform(400, 2500)),
-        noise=(float(noise),) * 2 if noise is not None else tuple(sorted(rng.uniform(0.005, 0.015, 2))),
-        acquisition="laser", n_stations=int(rng.integers(1, 4)),
-        angular_noise=float(rng.uniform(0.001, 0.003)), mixed_pixels=float(rng.uniform(0, 0.15)),
-        origin=tuple(float(x) for x in rng.uniform([-5e5, -5e5, 0], [5e5, 5e5, 300])),
-    )
+    # the draws in the order of earlier sessions (same settings for the same seed)
+    nb, lifts = int(rng.integers(2, 6)), int(rng.integers(1, 5))
+    b, lift_h, density = float(rng.uniform(1.6, 3.1)), float(rng.uniform(1.8, 2.2)), float(rng.uniform(400, 2500))
+    noise_r = (float(noise),) * 2 if noise is not None else tuple(sorted(rng.uniform(0.005, 0.015, 2)))
+    n_st, ang, mixed = int(rng.integers(1, 4)), float(rng.uniform(0.001, 0.003)), float(rng.uniform(0, 0.15))
+    origin = tuple(float(x) for x in rng.uniform([-5e5, -5e5, 0], [5e5, 5e5, 300]))
+    extra = np.random.default_rng([seed, 22])
+    transoms, over = "hung", (0.0, 0.0)
+    if extra.random() < 0.5:
+        transoms, over = "on_ledgers", tuple(float(x) for x in extra.uniform(0.0, 0.15, 2))
+    uneven = extra.random() < 0.5
+    scale = extra.uniform(0.7, 1.3, nb)
+    return dict(seed=int(seed), bays=nb, lifts=lifts, bay_length=b, lift_height=lift_h, density=density,
+                noise=noise_r, acquisition="laser", n_stations=n_st, angular_noise=ang, mixed_pixels=mixed,
+                origin=origin, bay_lengths=[float(b * k) for k in scale] if uneven else None,
+                transoms=transoms, transom_overhang=over)
