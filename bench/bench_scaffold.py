@@ -164,35 +164,42 @@ def _export(rev: str) -> Path:
     return d
 
 
-def laser_cases(level: float):
-    """(name, cloud, tubes, toeboards, element) of every laser case at one noise level."""
+def laser_cases(level: float, groups=None):
+    """(group, seed, cloud, tubes, toeboards, element) of every laser case at one noise level
+    (of the named ``groups`` only, when given)."""
     sys.path.insert(0, str(ROOT / "tests"))
     from scaffold_models import independent_scaffold
 
     from pcrecon.synth.scaffold import HELD_OUT_SEEDS, TUNING_SEEDS, random_laser_settings
 
-    for group, seeds in (("tuning", TUNING_SEEDS[:4]), ("held-out", HELD_OUT_SEEDS[:6])):
+    for group, seeds in (("tuning", TUNING_SEEDS[:4]), ("held-out", HELD_OUT_SEEDS)):
+        if groups and group not in groups:
+            continue
         for sd in seeds:
             sc = make_scaffold_scene(**random_laser_settings(sd, level))
             yield group, sd, sc.cloud, sc.tubes, sc.toeboards, sc.cloud.attributes["gt_element"]
     for group, seeds in (("independent", INDEPENDENT_TUNING), ("independent held-out", INDEPENDENT_HELD_OUT)):
+        if groups and group not in groups:
+            continue
         for sd in seeds:
             sc = independent_scaffold(sd, level)
             yield group, sd, sc.cloud, sc.tubes, sc.toeboards, sc.element
 
 
-#: seeds of ``tests/scaffold_models.py``: 1-3 were used to diagnose failures (sessions 8
-#: and 10); 11-13 are held out (session 10: run only for the tables, never diagnosed)
-INDEPENDENT_TUNING = (1, 2, 3)
-INDEPENDENT_HELD_OUT = (11, 12, 13)
+#: seeds of ``tests/scaffold_models.py``: 1-7 were used to diagnose failures (sessions 8
+#: and 10), 11-13 and 21-23 were held out until their tables (sessions 10 and 11) showed
+#: them and are tuning data since session 12; 31-35 are held out (session 12: run only
+#: for the final table, never diagnosed)
+INDEPENDENT_TUNING = (1, 2, 3, 4, 5, 6, 7, 11, 12, 13, 21, 22, 23)
+INDEPENDENT_HELD_OUT = (31, 32, 33, 34, 35)
 
 
-def run_laser(prev_dir=None):
+def run_laser(prev_dir=None, groups=None):
     from pcrecon.scaffold.evaluate import seen
 
     rows = []
     for level in LEVELS:
-        for group, sd, cloud, tubes, boards, element in laser_cases(level):
+        for group, sd, cloud, tubes, boards, element in laser_cases(level, groups):
             st, sb = seen(tubes, boards, cloud.xyz, element)
             tv = [t for t, k in zip(tubes, st) if k]
             bv = [b for b, k in zip(boards, sb) if k]
@@ -214,7 +221,7 @@ def run_laser(prev_dir=None):
 
 
 #: held-out seeds the previous revision also runs on (time)
-_PREV_HELD_OUT = (9000, 9001)
+_PREV_HELD_OUT = (9031, 9032)
 
 
 def _rate(evals):
@@ -227,9 +234,11 @@ def laser_table(rows) -> list[str]:
              "Scored on the elements the scan shows (>= 8 points covering half the length; "
              "`pcrecon.scaffold.evaluate.seen`).  *generator*: `make_scaffold_scene(acquisition='laser')` "
              "with `random_laser_settings` (2-5 bays of 1.6-3.1 m, 1-4 lifts, 1-3 stations 20-30 m away, "
-             "400-2500 pts/m2 at 25 m, 1-3 mm angular noise, 0-15 % mixed pixels), tuning seeds 3000-3003 "
-             "and held-out seeds 9000-9005 (never looked at while tuning); *independent*: "
-             "`tests/scaffold_models.py` seeds 1-3 (diagnosed) and *independent held-out* seeds 11-13 (unequal bays and lifts, transoms on the ledgers, 42.4 mm top rails, "
+             "400-2500 pts/m2 at 25 m, 1-3 mm angular noise, 0-15 % mixed pixels, half with unequal bays, "
+             "half with transoms resting on the ledgers), tuning seeds 3000-3003 "
+             "and held-out seeds 9031-9035 (never looked at while tuning); *independent*: "
+             "`tests/scaffold_models.py` tuning seeds 1-7, 11-13, 21-23 (diagnosed or seen) and *independent "
+             "held-out* seeds 31-35 (unequal bays and lifts, transoms on the ledgers, 42.4 mm top rails, "
              "timber decks and boards) scanned by the ray-casting scanner `pcrecon.synth.scanner` "
              "(regular 0.075 deg ray grid, 2 stations 21-28 m away, mixed pixels).", "",
              "| noise | scenes | tubes rec / well | toeboards rec / well | time (s, total) | previous: tubes rec / well | previous: toeboards rec / well | previous time (s) |",
@@ -264,10 +273,12 @@ def main(argv=None) -> int:
     ap.add_argument("--laser", action="store_true", help="laser scans at 0.5-1.5 cm range noise")
     ap.add_argument("--previous", default=None, help="git revision to run beside today's")
     ap.add_argument("--laser-only", action="store_true", help="only the laser cases (no photogrammetric scenes)")
+    ap.add_argument("--groups", nargs="*", default=None,
+                    help="laser groups to run (tuning, held-out, independent, 'independent held-out')")
     args = ap.parse_args(argv)
     prev_dir = _export(args.previous) if args.previous else None
     if args.laser_only:
-        text = "\n".join(laser_table(run_laser(prev_dir))) + "\n"
+        text = "\n".join(laser_table(run_laser(prev_dir, args.groups))) + "\n"
         print(text)
         (ROOT / "bench" / "results").mkdir(parents=True, exist_ok=True)
         (ROOT / "bench" / "results" / "scaffold_laser.md").write_text(text)
