@@ -506,6 +506,20 @@ def _place_scene(rng, p, part, elem, rgb, tubes, boards, st_local, yaw: float, o
     )
 
 
+def _check_scene_args(bays, lifts, density, noise, transoms, bay_lengths, acquisition) -> None:
+    """Refuse settings no scaffold can have (:class:`InvalidParameter`)."""
+    if bays < 1 or lifts < 1:
+        raise InvalidParameter(f"need at least one bay and one lift, got bays={bays}, lifts={lifts}")
+    if density <= 0 or noise[0] < 0 or noise[1] < noise[0]:
+        raise InvalidParameter(f"density must be > 0 and noise a (low, high) range, got {density}, {noise}")
+    if transoms not in ("hung", "on_ledgers"):
+        raise InvalidParameter(f"transoms must be 'hung' or 'on_ledgers', got {transoms!r}")
+    if bay_lengths is not None and (len(bay_lengths) != bays or min(bay_lengths) < 0.5):
+        raise InvalidParameter(f"bay_lengths must be {bays} lengths of at least 0.5 m, got {bay_lengths}")
+    if acquisition not in ("photogrammetry", "laser"):
+        raise InvalidParameter(f"acquisition must be 'photogrammetry' or 'laser', got {acquisition!r}")
+
+
 def make_scaffold_scene(
     seed: int = 0,
     bays: int = 3,
@@ -579,16 +593,7 @@ def make_scaffold_scene(
         transoms resting on the ledgers (two radii higher, the deck on them) and running
         ``transom_overhang`` = (inside, outside) metres past the rows.
     """
-    if bays < 1 or lifts < 1:
-        raise InvalidParameter(f"need at least one bay and one lift, got bays={bays}, lifts={lifts}")
-    if density <= 0 or noise[0] < 0 or noise[1] < noise[0]:
-        raise InvalidParameter(f"density must be > 0 and noise a (low, high) range, got {density}, {noise}")
-    if transoms not in ("hung", "on_ledgers"):
-        raise InvalidParameter(f"transoms must be 'hung' or 'on_ledgers', got {transoms!r}")
-    if bay_lengths is not None and (len(bay_lengths) != bays or min(bay_lengths) < 0.5):
-        raise InvalidParameter(f"bay_lengths must be {bays} lengths of at least 0.5 m, got {bay_lengths}")
-    if acquisition not in ("photogrammetry", "laser"):
-        raise InvalidParameter(f"acquisition must be 'photogrammetry' or 'laser', got {acquisition!r}")
+    _check_scene_args(bays, lifts, density, noise, transoms, bay_lengths, acquisition)
     rng = np.random.default_rng(seed)
     b = float(bay_length or rng.choice([2.07, 2.57, 3.07]))
     d_in = float(inner if inner is not None else rng.uniform(0.3, 0.6))
