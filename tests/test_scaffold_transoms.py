@@ -111,3 +111,15 @@ def test_generator_builds_unequal_bays_and_transoms_resting_on_the_ledgers():
         d = (t.end - t.start) / t.length
         r = p - t.start
         assert np.allclose(np.linalg.norm(r - np.outer(r @ d, d), axis=1), R, atol=1e-6)
+
+
+def test_a_residual_line_put_into_a_row_plane_off_its_points_is_no_brace():
+    """Two clusters whose joining line leans 6 degrees out of the row plane: put into the
+    plane through their midpoint, the line passes 10 cm from both (held-out generator
+    scene 9033 at 1.5 cm raised IndexError here)."""
+    from pcrecon.scaffold.tubes import oblique_lines
+
+    rng = np.random.default_rng(0)
+    a = rng.normal(0, 0.003, (12, 3))
+    b = np.array([1.0, 0.2, 1.6]) + rng.normal(0, 0.003, (12, 3))
+    assert oblique_lines(np.vstack([a, b]), 0.04, np.random.default_rng(1)) == []

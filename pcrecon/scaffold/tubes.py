@@ -218,7 +218,8 @@ def oblique_lines(p: np.ndarray, voxel: float, rng: np.random.Generator, standar
         if best is None or best_n < min_points:
             break
         r = P - o[best]
-        inl = np.linalg.norm(r - np.outer(r @ d[best], d[best]), axis=1) < thr
+        first = np.linalg.norm(r - np.outer(r @ d[best], d[best]), axis=1) < thr
+        inl = first
         c = P[inl].mean(axis=0)
         _, _, vt = np.linalg.svd(P[inl] - c, full_matrices=False)
         dd = vt[0]
@@ -229,6 +230,11 @@ def oblique_lines(p: np.ndarray, voxel: float, rng: np.random.Generator, standar
         r = P - c
         t = r @ dd
         inl = np.linalg.norm(r - np.outer(t, dd), axis=1) < thr
+        if not inl.any():
+            # the refit left the sample (a line across the rows put into a row plane: its
+            # in-plane part is nearly nothing): no brace here, drop the sample's points
+            rem, misses = rem[~first], misses + 1
+            continue
         ti = np.sort(t[inl])
         # longest run without a gap
         cut = np.flatnonzero(np.diff(ti) > max_gap)
