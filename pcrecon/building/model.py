@@ -19,6 +19,7 @@ from typing import Literal
 
 import numpy as np
 
+from pcrecon.geometry.polygons import polygon_area
 from pcrecon.model import BuildingModel
 
 #: id used in :attr:`Wall.rooms` / :attr:`BuildingOpening.rooms` for the outside
@@ -26,13 +27,6 @@ OUTSIDE = -1
 
 Observed = Literal["full", "partial"]
 ThicknessSource = Literal["two faces", "reveals", "partitions", "default"]
-
-
-def polygon_area(poly: np.ndarray) -> float:
-    """Signed area (m^2) of a (k, 2) polygon; positive when counter-clockwise."""
-    p = np.asarray(poly, dtype=np.float64)
-    x, y = p[:, 0], p[:, 1]
-    return float(0.5 * (np.dot(x, np.roll(y, -1)) - np.dot(y, np.roll(x, -1))))
 
 
 @dataclass(frozen=True, eq=False)

@@ -16,7 +16,8 @@ import numpy as np
 from pcrecon.building.model import Building
 from pcrecon.errors import InvalidParameter
 from pcrecon.export.building_layout import opening_quad, prism_edges, to_plan, wall_bodies
-from pcrecon.export.obj_building import _ccw, room_object_name, storey_prefix
+from pcrecon.export.obj_building import room_object_name, storey_prefix
+from pcrecon.geometry.polygons import counter_clockwise
 
 #: ACI colour of each kind of building layer
 LAYER_COLOURS = {"room": 7, "walls": 8, "doors": 3, "windows": 5, "slabs": 9}
@@ -26,7 +27,7 @@ def _room_edges(r) -> np.ndarray:
     m = r.model
     if m is not None and len(np.asarray(m.wireframe).reshape(-1, 2, 3)):
         return np.asarray(m.wireframe, float).reshape(-1, 2, 3)
-    return prism_edges(_ccw(r.footprint), r.floor, r.ceiling)
+    return prism_edges(counter_clockwise(r.footprint), r.floor, r.ceiling)
 
 
 def building_edges(b: Building) -> tuple:
@@ -47,7 +48,7 @@ def building_edges(b: Building) -> tuple:
             groups.append((f"{pre}_{kind}s", LAYER_COLOURS[f"{kind}s"],
                            [np.stack([q, np.roll(q, -1, axis=0)], axis=1) for q in quads]))
         groups.append((f"{pre}_slabs", LAYER_COLOURS["slabs"],
-                       [prism_edges(_ccw(x.footprint), x.bottom, x.top) for x in b.slabs if x.storey == s.index]))
+                       [prism_edges(counter_clockwise(x.footprint), x.bottom, x.top) for x in b.slabs if x.storey == s.index]))
     edges, layers, extra = [], [], []
     for name, colour, parts in groups:
         e = np.concatenate([np.asarray(p, float).reshape(-1, 2, 3) for p in parts]) if len(parts) else np.zeros((0, 2, 3))

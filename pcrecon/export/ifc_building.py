@@ -42,12 +42,13 @@ from types import SimpleNamespace
 
 import numpy as np
 
-from pcrecon.building.model import OUTSIDE, Building, polygon_area
+from pcrecon.building.model import OUTSIDE, Building
 from pcrecon.errors import IfcError
 from pcrecon.export.building_layout import axis_frame, opening_span, wall_bodies
 from pcrecon.export.ifc import _NOT_SURVEYED, _STYLES, ANGLE_SECTOR, GUID_TOLERANCE, _Writer
 from pcrecon.export.ifc import _inside, storey_name
 from pcrecon.export.ifc_kernel import direction_label, end_labels, frame_angle, rank_labels, rounded
+from pcrecon.geometry.polygons import counter_clockwise, polygon_area
 
 #: name of pcrecon's evidence property set (vendor prefix: ``Pset_`` is buildingSMART's)
 EVIDENCE = "Pcrecon_Evidence"
@@ -56,11 +57,6 @@ MIN_SIZE = 1e-3
 _UP = np.array([0.0, 0.0, 1.0])
 #: presentation layer of opening bodies (the single-room writer's)
 _OPENING_LAYER = _STYLES["opening"][3]
-
-
-def _ccw(poly) -> np.ndarray:
-    p = np.asarray(poly, float)[:, :2]
-    return p if polygon_area(p) > 0 else p[::-1]
 
 
 class _BuildingWriter(_Writer):
@@ -171,7 +167,7 @@ class _BuildingWriter(_Writer):
             self.aggregate([sp], st)
             self.place(sp, st.ObjectPlacement)
             sp.Representation = self.shape([self.present("space", self._space_body(r)),
-                                            self.footprint([self.rel(_ccw(r.footprint), r.storey)])])
+                                            self.footprint([self.rel(counter_clockwise(r.footprint), r.storey)])])
             perim = float(np.linalg.norm(np.diff(np.vstack([r.footprint, r.footprint[:1]]), axis=0), axis=1).sum())
             self.qto(sp, "Qto_SpaceBaseQuantities", {"Height": r.height, "NetFloorArea": r.area,
                                                       "GrossFloorArea": r.area, "GrossPerimeter": perim,
@@ -191,7 +187,7 @@ class _BuildingWriter(_Writer):
             verts = self.rel(np.asarray(r.model.solid.vertices, float), r.storey)
             return self.mesh([self._c(v) for v in verts], np.asarray(r.model.solid.faces, np.int64))
         z0 = r.floor - self.b.storeys[r.storey].elevation
-        prof = self.profile(self.rel(_ccw(r.footprint), r.storey))
+        prof = self.profile(self.rel(counter_clockwise(r.footprint), r.storey))
         return self.body([self.extrude(prof, r.height, self.axis3((0.0, 0.0, z0)))])
 
     # ---- walls ----------------------------------------------------------------------------------
@@ -370,12 +366,12 @@ class _BuildingWriter(_Writer):
         _, u, t = self.frame()
         groups: dict = {}
         for i, s in enumerate(self.b.slabs):
-            c = _ccw(s.footprint).mean(0)
+            c = counter_clockwise(s.footprint).mean(0)
             groups.setdefault((s.kind, s.storey), []).append((i, (float(s.top), float(c @ u), float(c @ t))))
         keys = self.ranked(groups, lambda g: f"{g[0]}|s{g[1]}")
         for i, s in enumerate(self.b.slabs):
             k = s.storey
-            fp = _ccw(s.footprint)
+            fp = counter_clockwise(s.footprint)
             key = keys[i]
             name = "Roof" if s.kind == "roof" else f"Floor {storey_name(k)}"
             sl = self.root("IfcSlab", key, name=name)
@@ -397,7 +393,7 @@ class _BuildingWriter(_Writer):
             self.slab_entities[s.id] = sl
             by_storey.setdefault(k, []).append(sl)
             for n, h in enumerate(getattr(s, "holes", ())):
-                self._slab_hole(s, sl, n, _ccw(h), z0)
+                self._slab_hole(s, sl, n, counter_clockwise(h), z0)
         for k, els in sorted(by_storey.items()):
             self.contain(els, self.storeys[k])
         if self.b.slabs:
@@ -491,7 +487,7 @@ class _BuildingWriter(_Writer):
                 if slab is None:
                     continue
                 sign = -1.0 if down else 1.0
-                fp = self.rel(_ccw(r.footprint), r.storey)
+                fp = self.rel(counter_clockwise(r.footprint), r.storey)
                 pts = [(float(p[0]), sign * float(p[1])) for p in (fp if not down else fp[::-1])]
                 origin = (0.0, 0.0, z - self.b.storeys[r.storey].elevation)
                 self._boundary(sp, self.slab_entities[slab.id], origin, (0.0, 0.0, sign), (1.0, 0.0, 0.0), pts, (),

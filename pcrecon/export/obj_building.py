@@ -17,9 +17,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from pcrecon.building.model import Building, polygon_area
+from pcrecon.building.model import Building
 from pcrecon.export.building_layout import opening_quad, prism, to_plan, wall_bodies
 from pcrecon.export.obj import checked_mesh
+from pcrecon.geometry.polygons import counter_clockwise
 
 
 def storey_prefix(k: int) -> str:
@@ -31,11 +32,6 @@ def room_object_name(room) -> str:
     return f"{storey_prefix(room.storey)}_R{room.name}_room"
 
 
-def _ccw(p) -> np.ndarray:
-    p = np.asarray(p, float).reshape(-1, 2)
-    return p if polygon_area(p) > 0 else p[::-1]
-
-
 def _flight(st) -> tuple:
     """(vertices, faces) of a stair flight: one prism per tread, from the floor to the tread."""
     a, e = np.asarray(st.start, float), np.asarray(st.end, float)
@@ -44,7 +40,7 @@ def _flight(st) -> tuple:
     verts, faces = [], []
     for i in range(1, st.risers):
         c0, c1 = a + d * ((i - 1) * st.going), a + d * (i * st.going)
-        v, f = prism(_ccw(np.array([c0 - n, c1 - n, c1 + n, c0 + n])), st.bottom, st.bottom + i * st.riser)
+        v, f = prism(counter_clockwise(np.array([c0 - n, c1 - n, c1 + n, c0 + n])), st.bottom, st.bottom + i * st.riser)
         base = sum(len(x) for x in verts)
         verts.append(v)
         faces += [tuple(base + j for j in face) for face in f]
@@ -62,7 +58,7 @@ def building_objects(b: Building) -> tuple:
                 v, f = checked_mesh(r.model.solid, f"room {r.name}'s solid")
                 objects.append((room_object_name(r), v, [tuple(t) for t in f.tolist()]))
             else:
-                objects.append((room_object_name(r), *prism(_ccw(r.footprint), r.floor, r.ceiling)))
+                objects.append((room_object_name(r), *prism(counter_clockwise(r.footprint), r.floor, r.ceiling)))
         verts, faces = [], []
         for w in (w for w in b.walls if w.storey == s.index):
             v, f = prism(to_plan(w, bodies[w.id].outline), w.bottom, w.top)
@@ -79,7 +75,7 @@ def building_objects(b: Building) -> tuple:
         for st in (x for x in getattr(b, "stairs", ()) if x.storey_from == s.index):
             objects.append((f"{storey_prefix(s.index)}_stair_{st.id}", *_flight(st)))
         for sl in (x for x in b.slabs if x.storey == s.index):
-            objects.append((f"{storey_prefix(s.index)}_slab_{sl.kind}_{sl.id}", *prism(_ccw(sl.footprint), sl.bottom,
+            objects.append((f"{storey_prefix(s.index)}_slab_{sl.kind}_{sl.id}", *prism(counter_clockwise(sl.footprint), sl.bottom,
                                                                                        sl.top)))
     for name, v, _ in objects:
         if not np.isfinite(np.asarray(v, float)).all():

@@ -1,4 +1,5 @@
-"""Plane polygons and 2D point sets: hull, minimum-area rectangle, containment.
+"""Plane polygons and 2D point sets: signed area and orientation, hull, minimum-area
+rectangle, containment.
 
 Array functions on (n, 2) float64 coordinates in metres.  Containment and
 simplification go through shapely (a runtime dependency) rather than a
@@ -11,7 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from pcrecon.errors import ReconstructionError
+from pcrecon.errors import InvalidParameter, ReconstructionError
 from pcrecon.geometry.transforms import fold_angle
 
 
@@ -36,6 +37,28 @@ class MinAreaRect:
     area: float
     size: np.ndarray
     centre: np.ndarray
+
+
+def polygon_area(poly: np.ndarray) -> float:
+    """Signed area (m^2) of a (k, 2) polygon; positive when counter-clockwise."""
+    p = np.asarray(poly, dtype=np.float64)
+    x, y = p[:, 0], p[:, 1]
+    return float(0.5 * (np.dot(x, np.roll(y, -1)) - np.dot(y, np.roll(x, -1))))
+
+
+def counter_clockwise(poly) -> np.ndarray:
+    """(k, 2) float64 copy of a polygon's vertices, reversed when they run clockwise.
+
+    ``poly`` is (k, 2) or (k, 3) (z is dropped: exporters and the synthetic truth want the plan
+    ring).  A ring without a positive area (zero: collinear, repeated or fewer than three
+    vertices; NaN) has no orientation to find and comes back reversed, as all three former
+    copies of this function did; callers pass rooms, slabs and holes of positive area.
+    """
+    p = np.asarray(poly, dtype=np.float64)
+    if p.ndim != 2 or p.shape[1] < 2:
+        raise InvalidParameter(f"polygon must be (k, 2) or (k, 3) vertices, got shape {p.shape}")
+    p = p[:, :2]
+    return p.copy() if polygon_area(p) > 0 else p[::-1].copy()
 
 
 def convex_hull(xy: np.ndarray) -> np.ndarray:

@@ -119,7 +119,7 @@ from pcrecon.synth.building_shell import (  # noqa: F401
     DOOR_LEAF_RECESS,
     DOOR_LEAF_THICKNESS,
     EXTENT,
-    GLASS_DEPTH,
+    GLASS_RECESS,
     GLASS_TRANSMITTANCE,
     _Built,
     _exterior,

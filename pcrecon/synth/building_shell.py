@@ -12,11 +12,10 @@ import numpy as np
 
 from pcrecon.synth.building_plan import STAIR_START, _i, _Layout, _u
 from pcrecon.synth.building_walls import _TruthOfPlan
+from pcrecon.synth.scene import GLASS_RECESS, GLASS_TRANSMITTANCE
 
 DOOR_LEAF_RECESS = 0.03  # closed leaf: its face this far behind one wall face
 DOOR_LEAF_THICKNESS = 0.04
-GLASS_DEPTH = 0.09  # window pane behind the room-side face (glass=True)
-GLASS_TRANSMITTANCE = 0.92  # share of pulses through a pane, as pcrecon.synth.scenes
 CUT_MARGIN = 0.01  # opening cut boxes reach this far into the rooms on both sides
 EXTENT = 90.0  # half size of the ground plane
 
@@ -184,7 +183,7 @@ class _Built(_TruthOfPlan):
                     continue
                 a = 1 if o.axis == 1 else 0  # the axis across the wall
                 inner = o.lo if abs(o.lo - centre[a]) < abs(o.hi - centre[a]) else o.hi
-                c = inner + (GLASS_DEPTH if inner == o.lo else -GLASS_DEPTH)
+                c = inner + (GLASS_RECESS if inner == o.lo else -GLASS_RECESS)
                 e = self.elev[s]
                 if a == 1:
                     q = [[o.u0, c, e + o.z0], [o.u1, c, e + o.z0], [o.u1, c, e + o.z1], [o.u0, c, e + o.z1]]

@@ -12,6 +12,7 @@ import numpy as np
 
 from pcrecon.building.model import OUTSIDE
 from pcrecon.errors import InvalidParameter
+from pcrecon.geometry.polygons import counter_clockwise
 from pcrecon.synth.building_plan import STAIR_START, _mm
 from pcrecon.synth.building_truth import (
     BuildingTruth,
@@ -142,8 +143,8 @@ class _TruthOfPlan:
                 rid = self.ids[s][k]
                 ids.append(rid)
                 poly = unary_union([box(*r) for r in rm.rects]).simplify(1e-9)
-                fp = _ccw(np.asarray(poly.exterior.coords)[:-1])
-                parts = tuple((xy(_ccw(np.asarray(box(*r).exterior.coords)[:-1])), zs + self.elev[s] + c)
+                fp = counter_clockwise(np.asarray(poly.exterior.coords)[:-1])
+                parts = tuple((xy(counter_clockwise(np.asarray(box(*r).exterior.coords)[:-1])), zs + self.elev[s] + c)
                               for r, c in zip(rm.rects, rm.ceilings))
                 sel = np.array([q == rid for q in st_rooms], bool)
                 rooms.append(TruthRoom(rid, f"{s:02d}.{len(ids) - 1:02d}", s, "stair" if rm.kind == "stair" else
@@ -204,10 +205,3 @@ class _TruthOfPlan:
                              tuple(stairs), stations, np.asarray(st_rooms, np.int64), scene.offset.copy(),
                              float(scene.rotation), scene.translation.copy(), f"synth:building-{params['seed']}",
                              params)
-
-
-def _ccw(p: np.ndarray) -> np.ndarray:
-    from pcrecon.building.model import polygon_area
-
-    p = np.asarray(p, float)
-    return p if polygon_area(p) > 0 else p[::-1].copy()

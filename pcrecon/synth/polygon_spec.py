@@ -15,9 +15,8 @@ import numpy as np
 from pcrecon.anyangle.solid import prism as _prism
 from pcrecon.errors import InvalidParameter
 from pcrecon.geometry.meshes import quad_mesh
-from pcrecon.synth.scene import Scene, SceneObject, shell_objects
+from pcrecon.synth.scene import GLASS_RECESS, GLASS_TRANSMITTANCE, Scene, SceneObject, shell_objects
 
-GLASS_RECESS, GLASS_TRANSMITTANCE = 0.09, 0.92
 _RGB = {"wall": ((0.86, 0.85, 0.80), 0.7), "floor": ((0.55, 0.50, 0.45), 0.45),
         "ceiling": ((0.93, 0.93, 0.92), 0.8), "reveal": ((0.80, 0.79, 0.75), 0.7),
         "facade": ((0.75, 0.65, 0.55), 0.55)}

@@ -39,6 +39,14 @@ OBJECT_KINDS = {
     "neighbour": "shell of an adjacent room seen through a door (not part of the interior)",
 }
 
+#: window panes (kind "glass") of every scene generator: the share of pulses that pass a pane.
+#: An air-glass face reflects ~4 % at normal incidence, a pane has two, so ~8 % return from it
+#: and the rest go on to the world outside, as a real scan sees it through a window.
+GLASS_TRANSMITTANCE = 0.92
+#: metres from the room-side wall face back to the pane: a pane sits in its frame (frames are
+#: 6-12 cm deep), so its returns stand off the wall plane instead of looking like wall points.
+GLASS_RECESS = 0.09
+
 
 @dataclass(frozen=True, eq=False)
 class SceneObject:

@@ -10,7 +10,8 @@ from __future__ import annotations
 import numpy as np
 
 from pcrecon.geometry.meshes import box_mesh, cylinder_mesh, merge_meshes, quad_mesh
-from pcrecon.synth.scene import SceneObject, manifold_boxes, manifold_to_mesh, shell_objects
+from pcrecon.synth.scene import (GLASS_RECESS, GLASS_TRANSMITTANCE, SceneObject, manifold_boxes, manifold_to_mesh,
+                                 shell_objects)
 from pcrecon.synth.scenes_spec import ManhattanSpec, _opening_box, cut_boxes, inside_boxes
 
 DOOR_LEAF_RECESS = 0.03  # room-side face of a closed leaf, behind the wall face
@@ -110,9 +111,6 @@ def _frame_objects(spec: ManhattanSpec) -> list[SceneObject]:
         v, t = merge_meshes(meshes)
         objs.append(SceneObject(f"frame:{i}", "frame", v, t, FRAME_RGB, 0.8))
     return objs
-
-
-GLASS_RECESS, GLASS_TRANSMITTANCE = 0.09, 0.92
 
 
 def _glass_objects(spec: ManhattanSpec, transmittance: float = GLASS_TRANSMITTANCE) -> list[SceneObject]:
