@@ -80,6 +80,71 @@ def test_to_pose_takes_any_leading_shape_and_is_the_rotation_about_the_pivot():
     np.testing.assert_allclose(from_pose(got, 0.4, piv), p, atol=1e-12)
 
 
+def _old_shoelace(p):
+    # building.model.polygon_area before the shared one (the three _ccw copies called it)
+    p = np.asarray(p, dtype=np.float64)
+    x, y = p[:, 0], p[:, 1]
+    return float(0.5 * (np.dot(x, np.roll(y, -1)) - np.dot(y, np.roll(x, -1))))
+
+
+def _old_ccw_obj(p):  # export/obj_building._ccw
+    p = np.asarray(p, float).reshape(-1, 2)
+    return p if _old_shoelace(p) > 0 else p[::-1]
+
+
+def _old_ccw_ifc(poly):  # export/ifc_building._ccw
+    p = np.asarray(poly, float)[:, :2]
+    return p if _old_shoelace(p) > 0 else p[::-1]
+
+
+def _old_ccw_walls(p):  # synth/building_walls._ccw
+    p = np.asarray(p, float)
+    return p if _old_shoelace(p) > 0 else p[::-1].copy()
+
+
+def test_polygon_area_is_the_signed_area_of_known_shapes():
+    from pcrecon.geometry.polygons import polygon_area
+
+    rect = np.array([[1.0, 2.0], [4.0, 2.0], [4.0, 4.5], [1.0, 4.5]])  # 3 x 2.5, counter-clockwise
+    assert polygon_area(rect) == pytest.approx(7.5)
+    assert polygon_area(rect[::-1]) == pytest.approx(-7.5)
+    tri = np.array([[0.0, 0.0, 9.0], [2.0, 0.0, 9.0], [0.0, 3.0, 9.0]])  # z is ignored
+    assert polygon_area(tri) == pytest.approx(3.0)
+    assert polygon_area([[0.0, 0.0], [1.0, 1.0], [2.0, 2.0]]) == 0.0
+
+
+@pytest.mark.parametrize("seed", range(5))
+def test_counter_clockwise_gives_what_each_replaced_copy_gave(seed):
+    from pcrecon.geometry.polygons import counter_clockwise, polygon_area
+
+    rng = np.random.default_rng(seed)
+    ang = np.sort(rng.uniform(0, 2 * np.pi, 7))
+    star = np.c_[np.cos(ang), np.sin(ang)] * rng.uniform(1, 5, (7, 1)) + rng.uniform(-1e5, 1e5, 2)
+    cases = [star, star[::-1], star[:2], star[:1], np.zeros((0, 2)), np.repeat(star[:1], 3, 0),
+             [[0, 0], [1, 0], [2, 0]], [[0, 0], [1, 1], [1, 0], [0, 1]], [[0, 0], [np.nan, 0], [1, 1]]]
+    for c in cases:
+        got = counter_clockwise(c)
+        assert got.dtype == np.float64 and got.flags.c_contiguous
+        for old in (_old_ccw_obj, _old_ccw_ifc, _old_ccw_walls):
+            np.testing.assert_array_equal(got, old(c))
+    assert polygon_area(counter_clockwise(star[::-1])) > 0
+    np.testing.assert_array_equal(counter_clockwise(star[::-1]), star)
+
+
+def test_counter_clockwise_takes_the_plan_of_3d_rings_copies_and_refuses_other_shapes():
+    from pcrecon.geometry.polygons import counter_clockwise
+
+    cw = np.array([[0.0, 0.0, 3.0], [0.0, 1.0, 3.0], [1.0, 1.0, 3.0], [1.0, 0.0, 3.0]])
+    np.testing.assert_array_equal(counter_clockwise(cw), cw[::-1, :2])
+    ccw = cw[::-1, :2].copy()
+    out = counter_clockwise(ccw)
+    out[0] = 99.0  # a copy: the caller's footprint is not changed through it
+    assert ccw[0, 0] == 1.0
+    for bad in ([0.0, 0.0, 1.0, 1.0], np.zeros((3, 1))):
+        with pytest.raises(InvalidParameter):
+            counter_clockwise(bad)
+
+
 # ------------------------------------------------------------------ graphs
 def test_components_label_the_islands_of_a_graph_in_order_of_their_lowest_node():
     from pcrecon.geometry.graphs import components
