@@ -182,7 +182,7 @@ def meshes_from_building(b) -> list[MeshSpec]:
     walls, doors, windows and slabs, with the exporters' joined wall bodies; stable order."""
     from pcrecon.export.building_layout import opening_span, prism, to_plan, wall_bodies
     from pcrecon.export.ifc import storey_name
-    from pcrecon.export.obj_building import _ccw
+    from pcrecon.geometry.polygons import counter_clockwise
 
     out = []
     bodies = wall_bodies(b.walls)
@@ -193,7 +193,7 @@ def meshes_from_building(b) -> list[MeshSpec]:
             if r.model is not None and len(np.asarray(r.model.solid.faces)):
                 v, f = np.asarray(r.model.solid.vertices, np.float64), np.asarray(r.model.solid.faces).tolist()
             else:
-                v, f = prism(_ccw(r.footprint), r.floor, r.ceiling)
+                v, f = prism(counter_clockwise(r.footprint), r.floor, r.ceiling)
             out.append(MeshSpec(f"Room {r.name}", "interior", np.asarray(v, np.float64), [list(map(int, x)) for x in f],
                                 props={"area_m2": r.area, "volume_m3": r.volume, "observed": r.observed},
                                 collection=(top, f"Room {r.name}")))
@@ -213,7 +213,7 @@ def meshes_from_building(b) -> list[MeshSpec]:
                                 props={"width_m": o.width, "height_m": o.height, "wall": int(o.wall)},
                                 collection=(top, f"{tag} {o.kind.capitalize()}s")))
         for sl in (x for x in b.slabs if x.storey == st.index):
-            v, f = prism(_ccw(sl.footprint), sl.bottom, sl.top)
+            v, f = prism(counter_clockwise(sl.footprint), sl.bottom, sl.top)
             out.append(MeshSpec(f"{tag} {sl.kind.capitalize()} slab {sl.id:02d}", "floor", v, [list(x) for x in f],
                                 props={"thickness_m": sl.thickness}, collection=(top, f"{tag} Slabs")))
     return out

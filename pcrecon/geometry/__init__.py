@@ -5,8 +5,8 @@ imports its geometry from here instead of writing it again:
 
 * :mod:`~pcrecon.geometry.transforms`: rotation about Z, the pose-normalised frame
   (``to_pose`` / ``from_pose``), angle folding;
-* :mod:`~pcrecon.geometry.polygons`: convex hull, minimum-area rectangle, point
-  containment (shapely);
+* :mod:`~pcrecon.geometry.polygons`: signed area and counter-clockwise order, convex
+  hull, minimum-area rectangle, point containment (shapely);
 * :mod:`~pcrecon.geometry.grids`: voxel keys and the one 64-bit key packer (raises
   where a key does not fit, never clips);
 * :mod:`~pcrecon.geometry.neighbourhoods`: k-NN tree, neighbourhood PCA, statistical
