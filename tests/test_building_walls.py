@@ -549,3 +549,82 @@ def test_walls_are_found_again_when_the_stair_stage_adds_a_stair_space():
     assert again.slabs == b.slabs and again.notes[0] == "a plan note"
     assert not [w for w in again.walls if w.rooms == (0, OUTSIDE) and np.allclose(w.axis[:, 0], w.axis[0, 0])
                 and w.axis[0, 0] > 3.9]  # A's east face is no exterior wall any more
+
+
+# ------------------------------------------------------- faces on a partition's far side (rooms18)
+def _wall_between(res, a, b):
+    return [w for w in res.walls if set(w.rooms) == {a, b}]
+
+
+def _x_span(w):
+    """Plan x range of a wall body (its axis +- half its thickness along x for a wall along y)."""
+    return float(w.axis[:, 0].mean() - 0.5 * w.thickness), float(w.axis[:, 0].mean() + 0.5 * w.thickness)
+
+
+def test_a_face_split_at_a_height_its_upper_part_on_the_far_face_is_no_wall_of_its_own():
+    # A [0,4]x[0,3] | 0.12 partition | B [4.12,8]x[0,3]; A's model took B's face of the partition above
+    # 1.2 m (tuning seed 6: a 0.435 m "exterior" wall reaching into B)
+    from dataclasses import replace
+
+    from pcrecon.model import WallFace
+
+    rooms, storeys = _two_rooms()
+    a = rooms[0]
+    faces = [f for f in a.model.wall_faces if f.id != 1]
+    low = np.array([[4.0, 3.0, 0.0], [4.0, 0.0, 0.0], [4.0, 0.0, 1.2], [4.0, 3.0, 1.2]])
+    up = low.copy()
+    up[:, 0], up[:, 2] = 4.12, [1.2, 1.2, 2.6, 2.6]
+    faces += [WallFace(1, low, np.array([-1.0, 0, 0])), WallFace(9, up, np.array([-1.0, 0, 0]))]
+    res = walls_between_rooms([replace(a, model=replace(a.model, wall_faces=tuple(faces))), rooms[1]], storeys)
+    shared = _wall_between(res, 0, 1)
+    assert len(shared) == 1 and shared[0].thickness == pytest.approx(0.12)
+    assert _x_span(shared[0]) == pytest.approx((4.0, 4.12))
+    assert (0, 9) not in {f for w in res.walls for f in w.faces}
+    assert body_overlaps(res.walls, 1e-9) == []
+    assert any("far side of the wall" in n for n in res.notes)
+
+
+def test_a_jog_of_a_room_outline_onto_the_neighbours_face_keeps_the_measured_wall_there():
+    # A's east side at x = 4.0 except over y 1..2, where its outline took B's face (x = 4.12; tuning
+    # seed 0): the wall there stands where the rest of the A-B wall was measured, as thick
+    a = make_room(0, [(0, 0), (4, 0), (4, 1), (4.12, 1), (4.12, 2), (4, 2), (4, 3), (0, 3)], 0.0, 2.6)
+    b = make_room(1, rect(4.12, 0, 8, 3), 0.0, 2.6)
+    res = walls_between_rooms([a, b], [Storey(0, "00", 0.0, 2.6, (0, 1))])
+    shared = _wall_between(res, 0, 1)
+    ys = sorted((float(w.axis[:, 1].min()), float(w.axis[:, 1].max())) for w in shared)
+    assert ys[0][0] == pytest.approx(0.0, abs=0.07) and ys[-1][1] == pytest.approx(3.0, abs=0.07)
+    for w in shared:
+        assert abs(w.axis[0, 0] - w.axis[1, 0]) < 1e-9 and _x_span(w) == pytest.approx((4.0, 4.12), abs=1e-6)
+    assert any("line of their measured wall" in n for n in res.notes)
+
+
+def test_a_corridor_face_on_the_far_faces_of_the_rooms_off_it_is_moved_to_their_side():
+    # A [0,4]x[0,3] | 0.12 | B [4.12,8]x[0,3], a corridor C north of both whose model took the rooms'
+    # faces of the partition (y = 3.0) for its own along its whole length (tuning seed 4): one face
+    # against two independent fits on one line; the partition goes on C's side, as thick as the
+    # storey's measured one
+    a = make_room(0, rect(0, 0, 4, 3), 0.0, 2.6)
+    b = make_room(1, rect(4.12, 0, 8, 3), 0.0, 2.6)
+    c = make_room(2, rect(0, 3.0, 8, 5), 0.0, 2.6)
+    res = walls_between_rooms([a, b, c], [Storey(0, "00", 0.0, 2.6, (0, 1, 2))])
+    for r in (0, 1):
+        w = _wall_between(res, r, 2)
+        assert len(w) == 1 and w[0].thickness_source == "partitions"
+        assert w[0].thickness == pytest.approx(0.12) and np.allclose(w[0].axis[:, 1], 3.06)
+    assert any("met by one room only" in n for n in res.notes)
+
+
+def test_an_unpaired_face_with_a_room_behind_is_a_partition_not_an_exterior_wall():
+    # A's east face pairs with nothing (B's model has no west face), B's footprint lies behind it; A's
+    # window reveals (0.35 m, exterior) must not make that wall 0.35 m thick: the storey's measured
+    # partition (A-C, 0.14 m) stands there, on B's side of A's face
+    from dataclasses import replace
+
+    a = make_room(0, rect(0, 0, 4, 3), 0.0, 2.6, openings=[("window", 3, 1.0, 2.0, 0.9, 2.0, 0.35)])
+    b = make_room(1, rect(4.12, 0, 8, 3), 0.0, 2.6)
+    b = replace(b, model=replace(b.model, wall_faces=tuple(f for f in b.model.wall_faces if f.id != 3)))
+    c = make_room(2, rect(0, 3.14, 4, 6), 0.0, 2.6)
+    res = walls_between_rooms([a, b, c], [Storey(0, "00", 0.0, 2.6, (0, 1, 2))])
+    w = _wall_between(res, 0, 1)
+    assert len(w) == 1 and w[0].thickness_source == "partitions"
+    assert w[0].thickness == pytest.approx(0.14) and _x_span(w[0]) == pytest.approx((4.0, 4.14))

@@ -450,7 +450,11 @@ def _drop_shadowed(runs: list, left: list, paired: list, p: dict) -> tuple[list,
     """Unpaired pieces standing in front of a paired wall (furniture, a lower part of the room) left out.
 
     A piece is shadowed when a paired wall of its storey runs parallel behind it, within
-    ``max_partition``, along at least half of it: the wall is already there.
+    ``max_partition``, along at least half of it: the wall is already there.  So is a piece
+    of one of that wall's own rooms lying inside the wall's body or on its far face (up to
+    ``same_plane`` beyond): the room's model took the neighbour's face of the partition for
+    part of its height (a face split at a height, its upper part on the far face), and the
+    wall measured from the two near faces is already there.
     """
     cos_tol = np.cos(p["parallel_angle"])
     keep, notes = [], []
@@ -462,7 +466,9 @@ def _drop_shadowed(runs: list, left: list, paired: list, p: dict) -> tuple[list,
             if w["band"] != r.band or abs(float(_normal(w["axis"]) @ r.n)) < cos_tol:
                 continue
             behind = r.c - float(np.mean(w["axis"], axis=0) @ r.n)
-            if not 0.0 < behind - 0.5 * w["t"] <= p["max_partition"]:
+            gap = behind - 0.5 * w["t"]  # > 0: in front of the body; -t..0: inside it or on its far face
+            lo_gap = -w["t"] - p["same_plane"] if r.room in w["rooms"] else 0.0
+            if not lo_gap < gap <= p["max_partition"]:
                 continue
             sw = sorted(float(x @ r.u) for x in w["axis"])
             if min(hi, sw[1]) - max(lo, sw[0]) >= 0.5 * (hi - lo):
@@ -471,8 +477,10 @@ def _drop_shadowed(runs: list, left: list, paired: list, p: dict) -> tuple[list,
         if hit is None:
             keep.append(piece)
         else:
-            notes.append(f"room {r.room}: faces {[f for f in _span_of(r, lo, hi) if f >= 0]} stand {hit[1]:.2f} m in front of the "
-                         f"wall of rooms {hit[0]['rooms']} (furniture or a lower part), no wall of their own")
+            where = (f"stand {hit[1]:.2f} m in front of the wall of rooms {hit[0]['rooms']} (furniture or a lower part)"
+                     if hit[1] > 0 else f"lie on the far side of the wall of rooms {hit[0]['rooms']} (the neighbour's "
+                     "face of the partition)")
+            notes.append(f"room {r.room}: faces {[f for f in _span_of(r, lo, hi) if f >= 0]} {where}, no wall of their own")
     return keep, notes
 
 
@@ -548,7 +556,7 @@ def walls_between_rooms(rooms: Sequence, storeys: Sequence, params: dict | None 
     WallsResult
     """
     from pcrecon.building.slabs import floor_slabs
-    from pcrecon.building.wall_backs import backs, refit_tilted
+    from pcrecon.building.wall_backs import backs, partition_thickness, refit_tilted
     from pcrecon.building.wall_openings import wall_openings
 
     if not np.isfinite(default_thickness) or default_thickness <= 0:
@@ -577,11 +585,16 @@ def walls_between_rooms(rooms: Sequence, storeys: Sequence, params: dict | None 
     for d in ext:
         other = _room_behind(runs, d, rooms, p)
         if other is not None:
-            d["rooms"] = tuple(sorted((runs[d["run"]].room, other)))
-            if d["rooms"][0] != runs[d["run"]].room:
+            # a wall between two rooms is a partition: as thick as the storey's measured ones (the
+            # exterior reveals' depth made it 0.25-0.5 m, reaching into the room behind)
+            r = runs[d["run"]]
+            d["t"], d["source"] = partition_thickness(pairs, runs, r.band, default_thickness), "partitions"
+            d["axis"] = np.array([r.point(s) - r.n * (0.5 * d["t"]) for s in (d["lo"], d["hi"])])
+            d["rooms"] = tuple(sorted((r.room, other)))
+            if d["rooms"][0] != r.room:
                 d["axis"] = d["axis"][::-1].copy()
-            notes.append(f"room {runs[d['run']].room}: faces {[f for _, f in d['faces']]} pair with no face of "
-                         f"room {other} behind them (thickness: {d['source']})")
+            notes.append(f"room {r.room}: faces {[f for _, f in d['faces']]} pair with no face of room {other} behind "
+                         f"them: a partition of {d['t']:.3f} m (the storey's median partition)")
     walls = _finish(join_walls(drafts + ext, p))
     for a, b, area in body_overlaps(walls, p["overlap_tol"]):
         notes.append(f"walls {a} and {b} overlap by {area:.3f} m^2 at their junction")
