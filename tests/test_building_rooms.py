@@ -310,3 +310,41 @@ def test_region_of_closed_gaps_only_is_dropped_a_far_seen_room_kept():
     out = R._unseen_dropped(labels, seen)
     assert np.array_equal(out == 1, labels == 1) and not (out == 2).any()
     assert np.array_equal(R._unseen_dropped(labels, None), labels)
+
+
+def test_plan_grid_holds_a_sparse_far_end_not_stray_returns():
+    """A corridor's far end seen as rings a metre apart holds < 0.1 % of the ceiling's points: the grid
+    drawn around the 0.1-99.9 percentiles cut 5 m of tuning seed 5's corridor off the map.  A few stray
+    returns 30 m out stay off it."""
+    from pcrecon.building.rooms import GRID_MARGIN, plan_grid
+
+    rng = np.random.default_rng(0)
+    dense = rng.uniform([0, 0], [20, 2], (200_000, 2))
+    rings = np.array([[x, y] for x in np.arange(-15.0, 0.0, 0.9) for y in np.linspace(0, 2, 5)])  # 85 points
+    stray = np.array([[60.0, 40.0], [61.0, 40.5], [-50.0, -30.0]])
+    g = plan_grid(np.vstack([dense, rings, stray]), 0.05, 1e9)
+    assert g.origin[0] <= -15.0 - GRID_MARGIN + 0.01  # the far end is on the map
+    hi = g.origin + np.array(g.shape) * g.cell
+    assert hi[0] < 25 and hi[1] < 5 and g.origin[1] > -5  # the stray returns are not
+
+
+def test_a_stations_view_adds_the_corridor_end_it_saw_not_what_lies_behind_its_walls():
+    """Floor/ceiling points only within 6 m of the station (rings farther are gaps), the walls' tops at
+    ceiling level seen up to the end wall at x = 20: the corridor up to the end wall is seen through, what
+    lies beyond its walls (and beyond the end wall) is not."""
+    from pcrecon.building.rooms import RAY_MARGIN, PlanGrid, _ray_seen
+
+    g = PlanGrid(np.array([-2.0, -2.0]), 0.05, (500, 120))  # x -2..23, y -2..4
+    c = g.origin + (np.indices(g.shape).reshape(2, -1).T + 0.5) * g.cell
+    x, y = c[:, 0], c[:, 1]
+    wall = ((np.abs(y - 0.0) < 0.06) | (np.abs(y - 2.0) < 0.06)) & (x > -0.1) & (x < 20.1)
+    wall |= ((np.abs(x - 0.0) < 0.06) | (np.abs(x - 20.0) < 0.06)) & (y > -0.1) & (y < 2.1)
+    rim = wall.reshape(g.shape)
+    rng = np.random.default_rng(1)
+    near = rng.uniform([0.1, 0.1], [6.0, 1.9], (3000, 2))
+    end_top = np.c_[np.full(40, 20.0), np.linspace(0.1, 1.9, 40)]
+    sides_top = np.array([[s, y] for s in np.arange(6.0, 20.0, 0.3) for y in (0.0, 2.0)])  # wall tops, sparse
+    seen = _ray_seen(g, rim, np.vstack([near, end_top, sides_top]), np.array([[1.0, 1.0, 1.5]]), 0.3).ravel()
+    inside = (x > 0.2) & (x < 20.0 - RAY_MARGIN - 0.2) & (y > 0.3) & (y < 1.7)
+    assert seen[inside & (x > 6.5)].mean() > 0.95  # the far part, no floor/ceiling point there
+    assert not seen[(y < -0.15) | (y > 2.15) | (x > 20.1)].any()  # beyond the walls

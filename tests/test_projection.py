@@ -139,3 +139,17 @@ def test_project_many_reads_coordinate_columns_like_the_point_array():
     (b, ob), = project_many(tuple(np.ascontiguousarray(P[:, k]) for k in range(3)), rq)
     np.testing.assert_array_equal(a, b)
     np.testing.assert_array_equal(oa, ob)
+
+
+def test_plan_occupancy_with_a_ceiling_image_beside_the_silhouette_keeps_the_silhouette():
+    """The ceiling-level image's largest piece lies beside the all-points silhouette (a 60 m corridor
+    whose far ceiling is rings apart, tuning seed 6): the plain silhouette, not "no points fall into
+    the room's extent"."""
+    from pcrecon.manhattan.projection import plan_occupancy
+
+    counts = np.zeros((40, 200), dtype=np.int64)
+    counts[10:30, 5:120] = 5
+    high = np.zeros_like(counts)
+    high[12:28, 150:195] = 9  # (a piece of its own, away from the silhouette)
+    img, used_high = plan_occupancy(counts, high, 0.05, 1)
+    assert not used_high and img[10:30, 5:120].all() and not img[:, 130:].any()

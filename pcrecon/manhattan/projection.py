@@ -661,4 +661,8 @@ def plan_occupancy(counts: np.ndarray, counts_high: np.ndarray, density_frac: fl
     if mask.sum() < 0.5 * full.sum():
         return full, False
     both = (full & mask).astype(np.int32)
+    if not both.any():
+        # the ceiling-level image's largest piece lies beside the silhouette's (a 60 m corridor whose far
+        # ceiling is rings apart): no mask to use, the plain silhouette (was: "no points fall into ...")
+        return full, False
     return occupancy(both, 0.0), True
