@@ -66,18 +66,6 @@ MIN_SEEN_SHARE = 0.08
 RIM_PAD = 2
 #: margin of the plan grid around the seen ceiling, m
 GRID_MARGIN = 0.5
-#: coarse cell (m) and least share of the ceiling's points of the pieces the plan grid is drawn around
-#: (rings far from a station are a metre apart: joined over one empty 0.5 m cell; a stray return's
-#: piece holds a few points)
-BODY_CELL = 0.5
-BODY_SHARE = 0.01
-#: angular bins of a station's view in plan (0.25 deg: 9 cm at 20 m, under the 1 deg scan step's ring gap)
-RAY_BINS = 1440
-#: a station's view in a direction stops this short of the first point at mid height there, or of the
-#: farthest floor/ceiling point (m): the cells of the faces themselves are the wall map's
-RAY_MARGIN = 0.15
-#: stations' views add the free space they cross (False: the seen floor and ceiling only)
-RAY_VIEWS = True
 
 
 @dataclass(frozen=True)
@@ -128,33 +116,10 @@ class RoomSplit:
         return len(self.stations)
 
 
-def _body_box(xy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(lo, hi) of the plan points in the pieces of the ``BODY_CELL`` raster that hold at least
-    ``BODY_SHARE`` of them (its occupied cells joined over one empty cell): stray returns far out
-    are left out, a sparse far end of the building (rings a metre apart) is not."""
-    import cv2
-
-    lo0 = xy.min(axis=0)
-    ij = np.floor((xy - lo0) / BODY_CELL).astype(np.int64)
-    shape = tuple(int(v) for v in ij.max(axis=0) + 1)
-    if shape[0] * shape[1] > 4e7:
-        return np.percentile(xy, 0.1, axis=0), np.percentile(xy, 99.9, axis=0)
-    occ = np.zeros(shape, np.uint8)
-    occ[ij[:, 0], ij[:, 1]] = 1
-    n, lab = cv2.connectedComponents(cv2.dilate(occ, np.ones((3, 3), np.uint8)), connectivity=8)
-    of = lab[ij[:, 0], ij[:, 1]]
-    big = np.flatnonzero(np.bincount(of, minlength=n) >= BODY_SHARE * len(xy))
-    keep = np.isin(of, big)
-    return xy[keep].min(axis=0), xy[keep].max(axis=0)
-
-
 def plan_grid(xy: np.ndarray, cell: float, max_cells: float) -> PlanGrid:
-    """Grid around the bulk (0.1-99.9 percentiles) of the seen ceiling's plan points, and around
-    the whole body of them (:func:`_body_box`): the sparse far end of a long corridor holds less
-    than 0.1 % of the ceiling's points (tuning seed 5: 5 m of it were cut off the map)."""
-    blo, bhi = _body_box(xy)
-    lo = np.minimum(np.percentile(xy, 0.1, axis=0), blo) - GRID_MARGIN
-    hi = np.maximum(np.percentile(xy, 99.9, axis=0), bhi) + GRID_MARGIN
+    """Grid around the bulk (0.1-99.9 percentiles) of the seen ceiling's plan points."""
+    lo = np.percentile(xy, 0.1, axis=0) - GRID_MARGIN
+    hi = np.percentile(xy, 99.9, axis=0) + GRID_MARGIN
     shape = tuple(int(v) for v in np.ceil((hi - lo) / cell).astype(int) + 1)
     if shape[0] * shape[1] > max_cells:
         raise ReconstructionError(f"the storey spans {hi[0] - lo[0]:.0f} x {hi[1] - lo[1]:.0f} m in plan: too "
@@ -242,46 +207,8 @@ class FreeSpace:
     raw_seen: np.ndarray | None = None
 
 
-def _ray_seen(grid: PlanGrid, rim: np.ndarray, xy_lev: np.ndarray, stations: np.ndarray, clear: float) -> np.ndarray:
-    """Cells each station's view crosses in plan, (h, w) bool: free space seen through, not seen on.
-
-    Far from every station (a long corridor's end) the floor and ceiling are rings a metre and more
-    apart, the last ring short of the end wall: the plan shows no floor there, but the station saw
-    that wall and its ceiling edge across it.  Per station and direction (``RAY_BINS``) the view
-    reaches the nearer of the first cell of the rim (wall evidence at any height, under a window's
-    sill and over a doorway's head too: the view stops at every wall and opening, never joins the
-    outside or the room beyond) and the farthest floor/ceiling point, less ``RAY_MARGIN``; rim cells
-    within ``clear`` of the station (the scanner's own tripod) stop nothing.
-    """
-    out = np.zeros(grid.shape, dtype=bool)
-    if not len(stations) or not len(xy_lev):
-        return out
-    ii, jj = np.meshgrid(np.arange(grid.shape[0]), np.arange(grid.shape[1]), indexing="ij")
-    centres = grid.origin + (np.c_[ii.ravel(), jj.ravel()] + 0.5) * grid.cell
-    walls = centres[rim.ravel()]
-
-    def polar(xy, p):
-        d = xy - p
-        b = ((np.arctan2(d[:, 1], d[:, 0]) + np.pi) / (2 * np.pi) * RAY_BINS).astype(np.int64) % RAY_BINS
-        return b, np.hypot(d[:, 0], d[:, 1])
-
-    for p in np.asarray(stations, dtype=np.float64)[:, :2]:
-        reach = np.zeros(RAY_BINS)
-        b, r = polar(xy_lev, p)
-        np.maximum.at(reach, b, r)
-        b, r = polar(walls, p)
-        first = np.full(RAY_BINS, np.inf)
-        far = r > clear
-        np.minimum.at(first, b[far], r[far])
-        reach = np.minimum(reach, first)
-        b, r = polar(centres, p)
-        out |= (r < reach[b] - RAY_MARGIN).reshape(grid.shape)
-    return out
-
-
-def free_space(xyz: np.ndarray, storey, bp: dict, cell: float, stations: np.ndarray | None = None) -> FreeSpace:
-    """:class:`FreeSpace` maps of one storey's points (a sample is enough); ``stations`` (k, 3), when
-    known, add the cells their views cross (:func:`_ray_seen`)."""
+def free_space(xyz: np.ndarray, storey, bp: dict, cell: float) -> FreeSpace:
+    """:class:`FreeSpace` maps of one storey's points (a sample is enough)."""
     import cv2
 
     z, floor = xyz[:, 2], storey.elevation
@@ -317,8 +244,6 @@ def free_space(xyz: np.ndarray, storey, bp: dict, cell: float, stations: np.ndar
     rim = wall | low | (lintel if lintel is not None else False)
     seen |= _far_gaps(raw_seen, seen, rim, int(np.ceil(bp["far_fill_gap"] / (2 * cell))))
     seen |= _enclosed_holes(seen, rim, cell, bp["max_unseen_hole"])
-    if stations is not None and len(stations):
-        seen |= _ray_seen(grid, rim, xyz[top | near_floor, :2], stations, bp["station_clear"]) & ~rim
     # what keeps two regions apart: a lintel, or a wall or closed door leaf at mid height
     return FreeSpace(grid, seen & ~wall, rim, (lintel | mid if lintel is not None else None), seen & ~dotted,
                      evidence, raw_seen.astype(bool))
@@ -686,9 +611,9 @@ def split_rooms(xyz: np.ndarray, storey, bp: dict, cell: float, stations: np.nda
     """
     import cv2
 
-    st = np.zeros((0, 3)) if stations is None else np.asarray(stations, dtype=np.float64).reshape(-1, 3)
-    fs = free_space(xyz, storey, bp, cell, st if RAY_VIEWS else None)
+    fs = free_space(xyz, storey, bp, cell)
     grid, free, wall, lintel = fs.grid, fs.free, fs.rim, fs.apart
+    st = np.zeros((0, 3)) if stations is None else np.asarray(stations, dtype=np.float64).reshape(-1, 3)
     flat, ok = grid.index(st[:, :2])
     st_cells = [divmod(int(f), grid.shape[1]) for f, o in zip(flat, ok) if o]
     markers, n, _ = _seeds(free, cell, bp, st_cells)
