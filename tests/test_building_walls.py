@@ -629,16 +629,3 @@ def test_an_unpaired_face_with_a_room_behind_is_a_partition_not_an_exterior_wall
     assert len(w) == 1 and w[0].thickness_source == "partitions"
     assert w[0].thickness == pytest.approx(0.14) and _x_span(w[0]) == pytest.approx((4.0, 4.14))
 
-
-def test_a_neighbours_face_on_the_longer_face_of_a_room_with_a_recess_goes_to_the_neighbours_side():
-    # A's east face at x = 4.0 but over y 1..2 a cabinet front at x = 3.85; B's model took A's face
-    # (x = 4.0) for its own along all of it (tuning seed 3).  B pairs with A's cabinet front only, over
-    # 1 m; A's face lies on B's over 2 m: A's long face is the wall's, the partition on B's side
-    a = make_room(0, [(0, 0), (4, 0), (4, 1), (3.85, 1), (3.85, 2), (4, 2), (4, 3), (0, 3)], 0.0, 2.6)
-    b = make_room(1, rect(4.0, 0, 8, 3), 0.0, 2.6)
-    res = walls_between_rooms([a, b], [Storey(0, "00", 0.0, 2.6, (0, 1))])
-    backs = [w for w in _wall_between(res, 0, 1) if w.thickness_source == "partitions"]
-    assert sum(abs(w.axis[1, 1] - w.axis[0, 1]) for w in backs) == pytest.approx(2.0, abs=0.16)
-    for w in backs:
-        assert _x_span(w) == pytest.approx((4.0, 4.15), abs=1e-6)
-    assert any("the longer on this line" in n for n in res.notes)

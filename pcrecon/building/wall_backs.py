@@ -78,25 +78,23 @@ def _nearer(a, b, by_id: dict, lo: float, hi: float, p: dict):
     return int(np.argmin(d))
 
 
-def _confirmed(i: int, j: int, runs: list, pairs: list, across: dict, length: float):
-    """(0 or 1, thickness or None): which of runs ``i``, ``j`` (two rooms' faces back to back; the two
-    rooms' faces are so over ``length`` in all) is the wall's face by the other faces around it, else None.
+def _confirmed(i: int, j: int, runs: list, pairs: list, across: dict):
+    """(0 or 1, thickness or None): which of runs ``i``, ``j`` (two rooms' faces back to back) is the
+    wall's face by the other faces around it, else None.
 
-    * the one whose run pairs elsewhere along its line with a face of the other room over more than
-      ``length`` (a measured wall between the same two rooms: the other room's face here is a jog onto
-      the partition's far face, a stretch of its outline on the neighbour's side); thickness: that
-      wall's.  Paired over less, the other room's longer face on this line is taken for the wall's
-      and its short one for a recess or a cabinet front (tuning seed 3); thickness: the storey's;
+    * the one whose run pairs elsewhere along its line with a face of the other room (a measured wall
+      between the same two rooms: the other room's face here is a jog onto the partition's far face,
+      a stretch of its outline on the neighbour's side); thickness: that wall's.  (Which of the two
+      is wrong is not always this: on tuning seed 3 the single face is a corridor's on the far face,
+      paired with a cabinet front of the room; comparing the two faces' lengths got seeds 0 and 8 wrong);
     * else the one of a room met back to back by one room only, when the other run is met so by two or
       more rooms along it: their independent fits on one line outweigh the one long face (a corridor
       model that took the partitions' far faces along all the rooms off it)."""
     rooms = (runs[i].room, runs[j].room)
     for k, (x, y) in enumerate(((i, j), (j, i))):
-        mine = [(d, hi - lo) for a, b, lo, hi, d in pairs if x in (a, b) and runs[b if a == x else a].room == rooms[1 - k]]
+        mine = [d for a, b, lo, hi, d in pairs if x in (a, b) and runs[b if a == x else a].room == rooms[1 - k]]
         if mine:
-            if sum(w for _, w in mine) >= length:
-                return k, float(np.median([d for d, _ in mine]))
-            return 1 - k, None
+            return k, float(np.median(mine))
     ni, nj = len(across.get(i, ())), len(across.get(j, ()))
     if ni == 1 and nj >= 2:
         return 0, None
@@ -155,13 +153,10 @@ def backs(runs: list, pairs: list, left: list, rooms: Sequence, p: dict, default
     drafts, notes, cut = [], [], {}
     cands = _candidates(runs, left, by_id, p)
     across: dict = {}  # run -> rooms whose faces meet it back to back
-    b2b: dict = {}  # (room, room) -> length of their faces back to back
-    for _, ka, kb, x0, x1 in cands:
+    for _, ka, kb, _, _ in cands:
         i, j = left[ka][0], left[kb][0]
         across.setdefault(i, set()).add(runs[j].room)
         across.setdefault(j, set()).add(runs[i].room)
-        key = tuple(sorted((runs[i].room, runs[j].room)))
-        b2b[key] = b2b.get(key, 0.0) + (x1 - x0)
     for _, ka, kb, x0, x1 in cands:
         i, j = left[ka][0], left[kb][0]
         a, b = runs[i], runs[j]
@@ -184,8 +179,7 @@ def backs(runs: list, pairs: list, left: list, rooms: Sequence, p: dict, default
                     cut[key] = cut.get(key, 0.0) + (hi - lo)
                     continue
                 t = partition_thickness(pairs, runs, a.band, default_thickness)
-                conf = None if ua != ub else _confirmed(i, j, runs, pairs, across,
-                                                        b2b[tuple(sorted((a.room, b.room)))])
+                conf = None if ua != ub else _confirmed(i, j, runs, pairs, across)
                 near = None if ua != ub or conf is not None else _nearer(a, b, by_id, lo, hi, p)
                 if ua != ub or conf is not None or near is not None:
                     if ua != ub:
@@ -196,7 +190,7 @@ def backs(runs: list, pairs: list, left: list, rooms: Sequence, p: dict, default
                         notes.append(f"rooms {a.room} and {b.room}: faces {float(np.mean(g)) * 100:.1f} cm apart over "
                                      f"{hi - lo:.2f} m: room {seen.room}'s face, "
                                      + ("on the line of their measured wall" if conf[1] is not None else
-                                        "the longer on this line, or met by one room only (the other by several)")
+                                        "met by one room only (the other face by several)")
                                      + f", taken for the wall's; a partition of {t:.3f} m on the other side")
                     else:
                         seen, s_lo, s_hi = (a, lo, hi) if near == 0 else (b, t0, t1)
