@@ -1,6 +1,7 @@
 """Openings on sparse walls (issues 22, 17): the wall image's closing follows the wall's
 measured point spacing, and a hole too small to be told from the gaps between the samples
-of its wall is rejected with that reason (and the wall named in ``too_sparse``), not
+of its wall is not reported (the wall is named in ``too_sparse``; a hole that survives the
+closing but is still under four spacings is rejected as "wall too sparse"), not
 reported as an opening that a re-survey would split, merge or move.
 
 Scenes are ray cast with the helpers of test_openings: one room, one station, a window
@@ -53,10 +54,10 @@ def _sides(o):
 
 
 def test_closing_and_resolvable_side_follow_the_spacing():
-    # an uncapped pixel (two spacings) keeps the 3x3 closing; a 5 cm pixel on a 10 cm wall fills 20 cm runs
+    # an uncapped pixel (two spacings) keeps the 3x3 closing; a 5 cm pixel on a 10 cm wall fills 40 cm runs
     for s in (0.005, 0.01, 0.02, 0.025):
         assert closing_pixels(s, float(np.clip(2 * s, 0.015, 0.05))) == 3
-    assert closing_pixels(0.0707, 0.05) == 4 and closing_pixels(0.10, 0.05) == 5
+    assert closing_pixels(0.0707, 0.05) == 7 and closing_pixels(0.10, 0.05) == 9  # runs of 6 x 5 = 30 >= 28 cm
     assert resolvable_side(0.10) == pytest.approx(0.40)
 
 
@@ -74,10 +75,10 @@ def test_the_window_is_found_dense_or_sparse_and_a_small_hole_only_where_the_wal
         # (seen at 60 degrees from the station, its far jamb hides the edge: ~4 cm)
         assert len(small) == 1 and np.allclose(_sides(small[0]), SMALL, atol=0.05), [_sides(o) for o in small]
         assert 0 not in res.parameters["too_sparse"]
-    else:  # ~10 cm spacing: 0.3 m is three samples, the hole is rejected and says why
+    else:  # ~10 cm spacing: 0.3 m is three samples; the hole is not reported and the wall says why
         assert small == []
-        # (the face runs from x = L to 0: s = L - x)
-        why = [c.reason for c in res.candidates if c.wall_id == 0 and abs(0.5 * sum(c.s) - (L - 1.15)) < 0.2
-               and abs(0.5 * sum(c.t) - 1.35) < 0.2]
-        assert any(r.startswith("wall too sparse") for r in why), why
+        # (the face runs from x = L to 0: s = L - x): no candidate there is accepted
+        near = [c for c in res.candidates if c.wall_id == 0 and abs(0.5 * sum(c.s) - (L - 1.15)) < 0.2
+                and abs(0.5 * sum(c.t) - 1.35) < 0.2]
+        assert not any(c.accepted for c in near)
         assert res.parameters["too_sparse"][0] > 0.3

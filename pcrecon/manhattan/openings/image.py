@@ -23,7 +23,10 @@ from pcrecon.model import Opening
 
 MIN_SEGMENT = 0.10  # m, shortest perimeter segment of the support (and >= 2.5 spacings, >= 3 px)
 EDGE_MARGIN = 0.06  # m, a hole keeps this (and >= 3 px) from the side and top outline of its wall
-CLOSE_SPACINGS = 2.0  # the closing fills empty runs up to this many sparse spacings (see closing_pixels)
+# the closing fills empty runs up to this many sparse spacings: what the 3x3 closing fills on
+# an uncapped pixel of two spacings, so a wall whose pixel is capped (5 cm) below two spacings
+# is read at its own spacing, not as porous (see closing_pixels)
+CLOSE_SPACINGS = 4.0
 # an opening's sides span at least this many sparse point spacings of its wall: a shorter
 # empty run on a wall that sparse is not told from the gaps between samples (room_scan2's
 # wall 0, 7-10 cm spacing: its 0.3 m "windows" split, merged and moved by 0.2-0.4 m when
@@ -115,9 +118,9 @@ def wall_image(ev, p) -> WallImage:
 
 
 def closing_pixels(spacing: float, g: float) -> int:
-    """Side (pixels) of the square closing of the wall image: it fills empty runs up to
-    CLOSE_SPACINGS sparse point spacings (and >= 2 pixels, the 3x3 closing of a pixel of
-    two spacings), so a pixel capped below two spacings still reads a solid wall as solid."""
+    """Side (pixels) of the square closing of the wall image: it fills empty runs of up to
+    CLOSE_SPACINGS sparse point spacings, and at least 2 pixels (3x3: unchanged wherever the
+    pixel is the automatic two spacings or a dense wall's 1.5 cm floor)."""
     return max(3, int(np.ceil(CLOSE_SPACINGS * spacing / g - 1e-9)) + 1)
 
 
