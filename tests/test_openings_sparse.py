@@ -57,7 +57,8 @@ def test_closing_and_resolvable_side_follow_the_spacing():
     # an uncapped pixel (two spacings) keeps the 3x3 closing; a 5 cm pixel on a 10 cm wall fills 40 cm runs
     for s in (0.005, 0.01, 0.02, 0.025):
         assert closing_pixels(s, float(np.clip(2 * s, 0.015, 0.05))) == 3
-    assert closing_pixels(0.0707, 0.05) == 7 and closing_pixels(0.10, 0.05) == 9  # runs of 6 x 5 = 30 >= 28 cm
+    assert closing_pixels(0.0267, 0.05) == 3  # (just above the cap: rounded, still 3x3)
+    assert closing_pixels(0.0707, 0.05) == 7 and closing_pixels(0.10, 0.05) == 9  # runs of 30 and 40 cm
     assert resolvable_side(0.10) == pytest.approx(0.40)
 
 

@@ -118,10 +118,13 @@ def wall_image(ev, p) -> WallImage:
 
 
 def closing_pixels(spacing: float, g: float) -> int:
-    """Side (pixels) of the square closing of the wall image: it fills empty runs of up to
+    """Side (pixels, odd) of the square closing of the wall image: it fills empty runs of about
     CLOSE_SPACINGS sparse point spacings, and at least 2 pixels (3x3: unchanged wherever the
     pixel is the automatic two spacings or a dense wall's 1.5 cm floor)."""
-    return max(3, int(np.ceil(CLOSE_SPACINGS * spacing / g - 1e-9)) + 1)
+    # odd (a centred square: an even one shifts the closed image by a pixel, a door's foot
+    # by 17 cm on the stairway sample); radius rounded, so a wall just above the cap keeps 3x3
+    r = int(np.floor(0.5 * CLOSE_SPACINGS * spacing / g + 0.5))
+    return 2 * max(1, r) + 1
 
 
 def resolvable_side(spacing: float) -> float:
