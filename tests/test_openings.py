@@ -57,6 +57,31 @@ def _face(p0, p1, z0, z1, normal):
     c = np.array([p0, p1, p1 + [0, 0, z1 - z0], p0 + [0, 0, z1 - z0]])
     return c, n
 
+def _scan_boxes(boxes, station, step_deg, rng, noise, max_range=40.0):
+    """(n, 3) points of one panoramic station's scan of a union of boxes: a ray every
+    ``step_deg`` in azimuth (randomly phased) and elevation (-60 to 90 degrees), range noise."""
+    lo = np.array([b[0] for b in boxes], float)
+    hi = np.array([b[1] for b in boxes], float)
+    st = np.asarray(station, float)
+    az = np.deg2rad(np.arange(0, 360, step_deg) + rng.uniform(0, step_deg))
+    el = np.deg2rad(np.arange(-60, 90, step_deg))
+    A, E = np.meshgrid(az, el)
+    d = np.stack([np.cos(E) * np.cos(A), np.cos(E) * np.sin(A), np.sin(E)], -1).reshape(-1, 3)
+    with np.errstate(invalid="ignore"):  # (a ray along an axis: 0 * inf in the slab test, no hit)
+        t = _ray_boxes(st, d, lo, hi)
+    ok = np.isfinite(t) & (t < max_range)
+    return st + d[ok] * (t[ok] + rng.normal(0, noise, ok.sum()))[:, None]
+
+def _room_faces(L, W, H, south_y=0.0):
+    """The four wall faces of an L x W x H room with its south-west floor corner at the origin
+    (``south_y`` < 0: the south face set inside the wall, behind its surface)."""
+    faces = []
+    for i, (p0, p1, nrm) in enumerate([((0, south_y), (L, south_y), (0, 1, 0)), ((L, 0), (L, W), (-1, 0, 0)),
+                                        ((L, W), (0, W), (0, -1, 0)), ((0, W), (0, 0), (1, 0, 0))]):
+        c, n = _face(p0, p1, 0.0, H, nrm)
+        faces.append(WallFace(i, c, n))
+    return tuple(faces)
+
 def _office(seed=0, step_deg=0.3, noise=0.002, stations=((3.0, 2.0, 1.5), (1.6, 3.0, 1.4))):
     L, W, H, T = 6.0, 4.0, 3.0, 0.2
     door = (1.0, 1.9, 0.0, 2.1); win = (3.0, 4.5, 0.9, 2.1); closed = (4.9, 5.8, 0.0, 2.1)

@@ -10,8 +10,8 @@ import numpy as np
 import pytest
 
 from pcrecon.manhattan.openings import detect_openings_detailed
-from pcrecon.model import Level, WallFace
-from test_openings import _face, _match, _ray_boxes, _swap_xy, _truth_corners, _wall_x
+from pcrecon.model import Level
+from test_openings import _room_faces, _scan_boxes, _match, _swap_xy, _truth_corners, _wall_x
 
 L, W, H, T = 4.0, 3.0, 2.6, 0.40  # room (m) and a thick south wall, as the Duplex's 0.417 m
 NEAR = (0.05, 0.85, 1.00, 2.51)  # 5 cm from the west corner, 9 cm below the ceiling
@@ -27,22 +27,8 @@ def _scan(seed=0, step_deg=0.3, noise=0.002, station=(2.0, 1.6, 1.4)):
     boxes += _swap_xy(_wall_x(-T, W + 0.2, L, L + 0.2, 0.0, H, []))         # east wall
     boxes += [((3.0, 2.3, 0.0), (3.7, 2.7, 2.2))]                           # cupboard: its shadow
     boxes += [((-8, -6.0, 0.0), (12, -5.8, 6.0))]                           # building outside
-    lo = np.array([b[0] for b in boxes], float)
-    hi = np.array([b[1] for b in boxes], float)
-    rng = np.random.default_rng(seed)
-    st = np.asarray(station, float)
-    az = np.deg2rad(np.arange(0, 360, step_deg) + rng.uniform(0, step_deg))
-    el = np.deg2rad(np.arange(-60, 90, step_deg))
-    A, E = np.meshgrid(az, el)
-    d = np.stack([np.cos(E) * np.cos(A), np.cos(E) * np.sin(A), np.sin(E)], -1).reshape(-1, 3)
-    t = _ray_boxes(st, d, lo, hi)
-    ok = np.isfinite(t) & (t < 40)
-    pts = st + d[ok] * (t[ok] + rng.normal(0, noise, ok.sum()))[:, None]
-    faces = []
-    for i, (p0, p1, nrm) in enumerate([((0, 0), (L, 0), (0, 1, 0)), ((L, 0), (L, W), (-1, 0, 0)),
-                                        ((L, W), (0, W), (0, -1, 0)), ((0, W), (0, 0), (1, 0, 0))]):
-        c, n = _face(p0, p1, 0.0, H, nrm)
-        faces.append(WallFace(i, c, n))
+    pts = _scan_boxes(boxes, station, step_deg, np.random.default_rng(seed), noise, 40)
+    faces = _room_faces(L, W, H)
     levels = (Level("floor", 0.0, ()), Level("ceiling", H, ()))
     return pts, tuple(faces), levels
 
