@@ -22,7 +22,7 @@ EXTENT = 90.0  # half size of the ground plane
 
 def _exterior(lay: _Layout, rng, elev) -> list:
     from pcrecon.geometry.meshes import box_mesh, quad_mesh
-    from pcrecon.synth.scene import SceneObject
+    from pcrecon.synth.scene import SceneObject, free_footprints
 
     zg = -_u(rng, "ground_drop")
     c = np.array([lay.L / 2, lay.Y / 2])
@@ -32,23 +32,11 @@ def _exterior(lay: _Layout, rng, elev) -> list:
     objs = [SceneObject("ground", "ground", v, t, (0.42, 0.46, 0.33), 0.35)]
     lo = np.array([-lay.te, -lay.te]) - 8.0
     hi = np.array([lay.L + lay.te, lay.Y + lay.te]) + 8.0
-    placed = [(lo, hi)]
-    n = _i(rng, "neighbours")
-    k = 0
-    for _ in range(200):
-        if k >= n:
-            break
-        size = rng.uniform([5, 5, 4], [20, 14, 25])
-        ang = rng.uniform(0, 2 * np.pi)
-        dist = rng.uniform(8, 40) + 0.5 * float(np.linalg.norm(hi - lo))
-        ctr = c + dist * np.array([np.cos(ang), np.sin(ang)])
-        a, b = ctr - size[:2] / 2, ctr + size[:2] / 2
-        if not all(np.any(b < pl - 1) or np.any(a > ph + 1) for pl, ph in placed):
-            continue
-        placed.append((a, b))
+    spread = 0.5 * float(np.linalg.norm(hi - lo))
+    blocks = free_footprints(rng, c, [(lo, hi)], _i(rng, "neighbours"), ([5, 5, 4], [20, 14, 25]), (8, 40), spread)
+    for k, (a, b, size) in enumerate(blocks):
         v, t = box_mesh([a[0], a[1], zg - 0.5], [b[0], b[1], zg + size[2]])
         objs.append(SceneObject(f"exterior:block:{k}", "exterior", v, t, tuple(rng.uniform(0.5, 0.8, 3)), 0.5))
-        k += 1
     return objs
 
 

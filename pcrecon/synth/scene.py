@@ -182,6 +182,33 @@ class Scene:
                      self.name, self.spec, self.default_step_deg)
 
 
+def free_footprints(rng: np.random.Generator, centre, placed: list, n: int, size_range: tuple,
+                    distance_range: tuple, spread: float, *, gap: float = 1.0, tries: int = 200):
+    """Yield up to ``n`` (lo (2,), hi (2,), size (3,)) boxes of neighbouring buildings around
+    ``centre`` (2,): sizes drawn in ``size_range`` ((3,), (3,)), at ``distance_range`` metres
+    plus ``spread`` from it in a random direction, ``gap`` metres clear of every (lo, hi) plan
+    box in ``placed`` (the building's own first), each appended to it; ``tries`` draws at most
+    (a crowded plot yields fewer).
+
+    A generator, so that the caller's own draws for each box (its colour) follow the box's
+    in the stream, as the scene generators have always drawn them.
+    """
+    k = 0
+    for _ in range(tries):
+        if k >= n:
+            break
+        size = rng.uniform(*size_range)
+        ang = rng.uniform(0, 2 * np.pi)
+        dist = rng.uniform(*distance_range) + spread
+        ctr = centre + dist * np.array([np.cos(ang), np.sin(ang)])
+        a, b = ctr - size[:2] / 2, ctr + size[:2] / 2
+        if not all(np.any(b + gap < pl) or np.any(a - gap > ph) for pl, ph in placed):
+            continue
+        placed.append((a, b))
+        yield a, b, size
+        k += 1
+
+
 def manifold_boxes(boxes: Iterable[tuple[Sequence[float], Sequence[float]]]):
     """Union of axis-aligned boxes as a :class:`manifold3d.Manifold`."""
     import manifold3d as m3d

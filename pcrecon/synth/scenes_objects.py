@@ -10,8 +10,8 @@ from __future__ import annotations
 import numpy as np
 
 from pcrecon.geometry.meshes import box_mesh, cylinder_mesh, merge_meshes, quad_mesh
-from pcrecon.synth.scene import (GLASS_RECESS, GLASS_TRANSMITTANCE, SceneObject, manifold_boxes, manifold_to_mesh,
-                                 shell_objects)
+from pcrecon.synth.scene import (GLASS_RECESS, GLASS_TRANSMITTANCE, SceneObject, free_footprints, manifold_boxes,
+                                 manifold_to_mesh, shell_objects)
 from pcrecon.synth.scenes_spec import ManhattanSpec, _opening_box, cut_boxes, inside_boxes
 
 DOOR_LEAF_RECESS = 0.03  # room-side face of a closed leaf, behind the wall face
@@ -167,22 +167,12 @@ def exterior_world(spec: ManhattanSpec, rng: np.random.Generator, *, n_buildings
     def free(a: np.ndarray, b: np.ndarray) -> bool:
         return all(np.any(b < pl) or np.any(a > ph) for pl, ph in placed)
 
-    k = 0
-    for _ in range(200):
-        if k >= n_buildings:
-            break
-        size = rng.uniform([4, 4, 3], [12, 12, 14])
-        ang = rng.uniform(0, 2 * np.pi)
-        dist = rng.uniform(6, 30) + 0.5 * np.linalg.norm(hi[:2] - lo[:2])
-        ctr = c[:2] + dist * np.array([np.cos(ang), np.sin(ang)])
-        a, b = ctr - size[:2] / 2, ctr + size[:2] / 2
-        if not free(a - 1, b + 1):
-            continue
-        placed.append((a, b))
+    spread = 0.5 * np.linalg.norm(hi[:2] - lo[:2])
+    blocks = free_footprints(rng, c[:2], placed, n_buildings, ([4, 4, 3], [12, 12, 14]), (6, 30), spread)
+    for k, (a, b, size) in enumerate(blocks):
         v, tri = box_mesh([a[0], a[1], zg - 0.5], [b[0], b[1], zg + size[2]])
         rgb = tuple(np.clip(np.array(FACADE_RGB) + rng.uniform(-0.15, 0.15, 3), 0, 1))
         objs.append(SceneObject(f"building:{k}", "exterior", v, tri, rgb, 0.5))
-        k += 1
     k = 0
     for _ in range(300):
         if k >= n_trees:
