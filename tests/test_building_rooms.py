@@ -197,7 +197,8 @@ def test_dotted_wall_closed_at_any_angle_doorway_kept():
     """A wall at 68 degrees seen as dots 0.15-0.28 m apart is closed; its 0.8 m doorway stays open."""
     import cv2
 
-    from pcrecon.building import rooms as R
+    from pcrecon.building import free_space as F
+    from pcrecon.geometry.grids import disk
 
     cell, n = 0.05, 200
     img = np.zeros((n, n), np.uint8)
@@ -211,8 +212,8 @@ def test_dotted_wall_closed_at_any_angle_doorway_kept():
     for t in dots:
         i, j = (np.array([1.0, 1.0]) + t * u) / cell
         img[int(i), int(j)] = 1
-    wall = cv2.dilate(img, R._disk(R.WALL_WIDEN))
-    closed = R._close_along_lines(wall, int(round(0.5 / cell))).astype(bool)
+    wall = cv2.dilate(img, disk(F.WALL_WIDEN))
+    closed = F._close_along_lines(wall, int(round(0.5 / cell))).astype(bool)
 
     n_raw, _ = cv2.connectedComponents(wall, connectivity=8)
     n_closed, lab = cv2.connectedComponents(closed.astype(np.uint8), connectivity=8)
@@ -222,7 +223,7 @@ def test_dotted_wall_closed_at_any_angle_doorway_kept():
     ends = [(np.array([1.0, 1.0]) + t * u) / cell for t in jambs]
     assert lab[int(ends[0][0]), int(ends[0][1])] != lab[int(ends[1][0]), int(ends[1][1])]
     # closing fills the gaps, it does not widen the wall
-    assert closed.sum() < 1.5 * (8.0 / cell) * (2 * R.WALL_WIDEN + 1)
+    assert closed.sum() < 1.5 * (8.0 / cell) * (2 * F.WALL_WIDEN + 1)
 
 
 def _corridor_maps(angle_deg: float, raw_along: tuple, width: float, cell: float = 0.05):

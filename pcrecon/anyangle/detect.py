@@ -20,6 +20,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from pcrecon.geometry.grids import disk
+
 #: name -> (value, reason)
 THRESHOLDS = {
     "sample": (150_000, "points for the normals: ~0.3 s, and thousands per wall even on coarse scans"),
@@ -161,7 +163,7 @@ def _region(ceil: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
     img = np.zeros((shape[1], shape[0]), np.uint8)
     img[ij[:, 1], ij[:, 0]] = 1
     r = max(1, int(round(T("close") / g)))
-    ker = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * r + 1, 2 * r + 1))
+    ker = disk(r)
     img = cv2.morphologyEx(img, cv2.MORPH_CLOSE, ker)
     n, lab, st, _ = cv2.connectedComponentsWithStats(img, connectivity=8)
     if n <= 1:

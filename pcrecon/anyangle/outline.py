@@ -23,6 +23,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from pcrecon.geometry.grids import disk
+
 #: name -> (value, reason)
 THRESHOLDS = {
     "dir_band_deg": (3.0, "degrees: wall points of one direction (PCA normals scatter ~1 degree)"),
@@ -338,7 +340,7 @@ def outline_parts(st, lines: list, arcs: tuple = ()) -> list:
     import cv2
 
     r = max(1, int(round(T("coverage_grow") / g)))
-    ker = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * r + 1, 2 * r + 1))
+    ker = disk(r)
     mask = cv2.dilate(st.mask.astype(np.uint8), ker).astype(bool)
     inside = []
     for c in _cells(lines, bounds, tuple(arcs)):

@@ -53,6 +53,7 @@ from typing import Sequence
 import numpy as np
 
 from pcrecon.building.model import Stair, polygon_area
+from pcrecon.geometry.grids import disk
 
 STAIR_PARAMS: dict = {
     "stair_cell": (0.05, "plan cell of the well maps, m (two cells across the thinnest partition)"),
@@ -112,13 +113,6 @@ def _seen(xyz, z, band, lo, cell, shape, min_points: int = 1) -> np.ndarray:
     return (n >= min_points).reshape(shape)
 
 
-def _disk(r_cells: int):
-    import cv2
-
-    k = 2 * max(int(r_cells), 1) + 1
-    return cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (k, k))
-
-
 def well_masks(xyz: np.ndarray, lo: np.ndarray, hi: np.ndarray, floor_z: float, p: dict):
     """(labels (nx, ny) int32, count, grid origin (2,)) of the candidate wells in the plan box lo..hi.
 
@@ -131,7 +125,7 @@ def well_masks(xyz: np.ndarray, lo: np.ndarray, hi: np.ndarray, floor_z: float, 
     cell = p["stair_cell"]
     lo = np.asarray(lo, float)
     shape = tuple(np.ceil((np.asarray(hi, float) - lo) / cell).astype(int) + 1)
-    close = _disk(round(0.5 * p["fill_gap"] / cell))
+    close = disk(round(0.5 * p["fill_gap"] / cell))
     # (the underside is no evidence here: a tread can lie at its height, and the closing would join
     # that tread to the landing's underside; what is under the floor's gaps is decided by the treads)
     seen = _seen(xyz, floor_z, p["level_band"], lo, cell, shape, p["min_level_points"]).astype(np.uint8)
@@ -143,9 +137,9 @@ def well_masks(xyz: np.ndarray, lo: np.ndarray, hi: np.ndarray, floor_z: float, 
     barrier = np.zeros(shape, np.uint8)
     ij, ok = _grid(xyz[wall, :2], lo, cell, shape)
     barrier[ij[ok, 0], ij[ok, 1]] = 1
-    barrier = cv2.dilate(barrier, _disk(1))
+    barrier = cv2.dilate(barrier, disk(1))
     hole = ((seen == 0) & (barrier == 0)).astype(np.uint8)
-    hole = cv2.morphologyEx(hole, cv2.MORPH_OPEN, _disk(round(p["well_open"] / cell)))
+    hole = cv2.morphologyEx(hole, cv2.MORPH_OPEN, disk(round(p["well_open"] / cell)))
     n, lab = cv2.connectedComponents(hole, connectivity=4)
     areas = np.bincount(lab.ravel(), minlength=n) * cell * cell
     keep = areas >= p["min_well_area"]
@@ -369,9 +363,9 @@ def _off_underside(pts, mask, lo, under, treads, p) -> np.ndarray:
     # (not closed: mixed pixels over the top tread's nosing fall in the underside's band here and there,
     # and a closing would join them to the landing's underside, cutting the top tread off; the opening
     # below removes what the underside's rings leave of a tripod's shadow)
-    m = cv2.dilate(_seen(pts, under, p["level_band"], lo, cell, mask.shape).astype(np.uint8), _disk(1))
+    m = cv2.dilate(_seen(pts, under, p["level_band"], lo, cell, mask.shape).astype(np.uint8), disk(1))
     out = (mask & (m == 0)).astype(np.uint8)
-    out = cv2.morphologyEx(out, cv2.MORPH_OPEN, _disk(round(p["well_open"] / cell)))
+    out = cv2.morphologyEx(out, cv2.MORPH_OPEN, disk(round(p["well_open"] / cell)))
     n, lab = cv2.connectedComponents(out, connectivity=4)
     if n < 2:
         return mask
@@ -423,7 +417,7 @@ def _stair_in_well(pts, mask, lo, lower, upper, under, p, sid, angle=None):
     f0, f1 = float(lower.elevation), float(upper.elevation)
     ii, jj = np.nonzero(mask)
     cells_xy = np.c_[lo[0] + (ii + 0.5) * cell, lo[1] + (jj + 0.5) * cell]
-    inner = cv2.erode(mask.astype(np.uint8), _disk(1)).astype(bool)  # (off the well's walls)
+    inner = cv2.erode(mask.astype(np.uint8), disk(1)).astype(bool)  # (off the well's walls)
     ij, ok = _grid(pts[:, :2], lo, cell, mask.shape)
     sel = np.zeros(len(pts), bool)
     sel[ok] = inner[ij[ok, 0], ij[ok, 1]]
@@ -435,7 +429,7 @@ def _stair_in_well(pts, mask, lo, lower, upper, under, p, sid, angle=None):
         # the slab's underside seen under most of it: the floor was only hidden from above (a scanner's
         # tripod, furniture), no hole in the slab; else say so
         u = _seen(pts, under, p["level_band"], lo, cell, mask.shape).astype(np.uint8)
-        u = cv2.morphologyEx(u, cv2.MORPH_CLOSE, _disk(round(0.5 * p["fill_gap"] / cell)))
+        u = cv2.morphologyEx(u, cv2.MORPH_CLOSE, disk(round(0.5 * p["fill_gap"] / cell)))
         if u[mask].mean() > 0.5:
             return None, None
         return None, f"{where} has no stair flight under it that could be measured (not modelled as a stair)"
@@ -446,7 +440,7 @@ def _stair_in_well(pts, mask, lo, lower, upper, under, p, sid, angle=None):
     ij, ok = _grid(pts[:, :2], lo, cell, mask.shape)
     # the well's outline: faces inside the slab's thickness, off the tread heights
     near = np.zeros(len(pts), bool)
-    dil = cv2.dilate(mask.astype(np.uint8), _disk(round(p["edge_reach"] / cell) + 1)).astype(bool)
+    dil = cv2.dilate(mask.astype(np.uint8), disk(round(p["edge_reach"] / cell) + 1)).astype(bool)
     near[ok] = dil[ij[ok, 0], ij[ok, 1]]
     zb = pts[:, 2]
     in_slab = near & (zb > under + p["level_band"]) & (zb < f1 - p["level_band"])

@@ -1,4 +1,4 @@
-"""Integer grids over points: voxel keys and the one 64-bit key packer.
+"""Integer grids over points: voxel keys and the one 64-bit key packer; raster kernels.
 
 Array functions.  Voxel indices of (n, 3) float64 points in metres are packed
 21 bits per axis into one int64 (:func:`pack`, :func:`packed_keys`) so that
@@ -195,3 +195,12 @@ def packed_keys(xyz: np.ndarray, size: float, floor: bool = False) -> np.ndarray
             ki <<= shift
         out |= ki
     return out
+
+
+def disk(radius_cells: int) -> np.ndarray:
+    """(2r+1, 2r+1) uint8 disk (OpenCV's elliptic structuring element) of radius ``radius_cells``,
+    at least 1: the kernel every plan raster is dilated, closed and opened with."""
+    import cv2
+
+    d = 2 * max(1, int(radius_cells)) + 1
+    return cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (d, d))

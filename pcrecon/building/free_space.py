@@ -1,0 +1,229 @@
+"""Free-space map of one storey: where the floor or ceiling was seen and no wall stands (issue 18).
+
+The first stage of :mod:`pcrecon.building.rooms`, on a plan grid of the storey:
+
+* **seen**: cells where the floor or the ceiling was seen (points within
+  ``floor_band`` of one of the storey's floor / ceiling levels), holes up to
+  ``fill_gap`` closed: a doorway's head and a window's reveal are below the
+  ceiling, so only the floor joins two rooms through a doorway;
+* **wall**: cells with points in the ``wall_band`` (above desks, below door
+  heads), widened by one cell, dotted lines closed at any angle;
+* **free** = seen and not wall.  A doorway is free (nothing at mid height),
+  a window's jambs are wall, and what is seen through it (ground metres below,
+  neighbours) is neither floor nor ceiling, so free space runs from room to
+  room only through doorways.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from pcrecon.errors import ReconstructionError
+from pcrecon.geometry.grids import disk
+
+#: directions a dotted wall's gaps are closed along (every 7.5 degrees: any wall angle)
+LINE_ANGLES = 24
+#: cells a wall mask is widened by (a partition seen at grazing incidence has gaps)
+WALL_WIDEN = 1
+#: thinnest band above the door heads that can show lintels, m
+MIN_LINTEL_BAND = 0.04
+#: margin of the plan grid around the seen ceiling, m
+GRID_MARGIN = 0.5
+
+
+@dataclass(frozen=True)
+class PlanGrid:
+    """A plan raster: cell (i, j) covers ``origin + [i, i+1) x [j, j+1) * cell`` (x rows, y columns)."""
+
+    origin: np.ndarray
+    cell: float
+    shape: tuple
+
+    def index(self, xy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(flat cell index, inside mask) of (n, 2) plan points."""
+        c = np.floor((np.asarray(xy) - self.origin) / self.cell).astype(np.int64)
+        ok = (c[:, 0] >= 0) & (c[:, 1] >= 0) & (c[:, 0] < self.shape[0]) & (c[:, 1] < self.shape[1])
+        flat = np.where(ok, c[:, 0] * self.shape[1] + c[:, 1], 0)
+        return flat, ok
+
+
+def plan_grid(xy: np.ndarray, cell: float, max_cells: float) -> PlanGrid:
+    """Grid around the bulk (0.1-99.9 percentiles) of the seen ceiling's plan points."""
+    lo = np.percentile(xy, 0.1, axis=0) - GRID_MARGIN
+    hi = np.percentile(xy, 99.9, axis=0) + GRID_MARGIN
+    shape = tuple(int(v) for v in np.ceil((hi - lo) / cell).astype(int) + 1)
+    if shape[0] * shape[1] > max_cells:
+        raise ReconstructionError(f"the storey spans {hi[0] - lo[0]:.0f} x {hi[1] - lo[1]:.0f} m in plan: too "
+                                  f"large for a free-space map at {100 * cell:.0f} cm (is it in metres?)")
+    return PlanGrid(lo.astype(np.float64), float(cell), shape)
+
+
+def _count(grid: PlanGrid, xy: np.ndarray) -> np.ndarray:
+    flat, ok = grid.index(xy)
+    return np.bincount(flat[ok], minlength=grid.shape[0] * grid.shape[1]).reshape(grid.shape)
+
+
+def _wall_map(grid: PlanGrid, xy: np.ndarray, cell: float, bp: dict, both: bool = False):
+    """Wall evidence of plan points, its dotted lines closed (and, ``both``: also not closed)."""
+    import cv2
+
+    # widened first: a wall seen sparsely (far, at grazing incidence) is a dotted
+    # line of cells, whose dots would each be a speck
+    wall = cv2.dilate((_count(grid, xy) >= bp["min_wall_points"]).astype(np.uint8), disk(WALL_WIDEN))
+    closed = _drop_specks(_close_along_lines(wall, int(round(bp["max_wall_gap"] / cell))).astype(bool),
+                          cell, bp["min_wall_piece"])
+    return (closed, _drop_specks(wall.astype(bool), cell, bp["min_wall_piece"])) if both else closed
+
+
+def _close_along_lines(wall: np.ndarray, length: int) -> np.ndarray:
+    """Gaps shorter than ``length`` cells along a line of wall evidence closed, at any angle.
+
+    A cell is filled when every ``length``-cell segment through it in one of
+    ``LINE_ANGLES`` directions meets evidence: the gaps of a dotted wall (seen at
+    grazing incidence, or sampled) are, a doorway (wider) and a room (no segment
+    across it meets evidence) are not.
+    """
+    import cv2
+
+    if length < 3:
+        return wall
+    out = wall.copy()
+    r = 0.5 * (length - 1)
+    for a in np.linspace(0.0, np.pi, LINE_ANGLES, endpoint=False):
+        k = np.zeros((length, length), np.uint8)
+        c, s_ = np.cos(a) * r, np.sin(a) * r
+        cv2.line(k, (int(round(r - s_)), int(round(r - c))), (int(round(r + s_)), int(round(r + c))), 1, thickness=2)
+        out |= cv2.morphologyEx(wall, cv2.MORPH_CLOSE, k)
+    return out
+
+
+def _near_levels(z: np.ndarray, levels, band: float) -> np.ndarray:
+    """Points within ``band`` of any of the levels."""
+    lv = np.sort(np.asarray(levels, dtype=np.float64))
+    if not lv.size:
+        return np.zeros(len(z), dtype=bool)
+    j = np.clip(np.searchsorted(lv, z), 1, max(lv.size - 1, 1))
+    d = np.minimum(np.abs(z - lv[j - 1]), np.abs(z - lv[np.minimum(j, lv.size - 1)]))
+    return d < band
+
+
+@dataclass(frozen=True)
+class FreeSpace:
+    """Plan maps of one storey, (h, w) bool each on ``grid``.
+
+    ``free``: seen floor or ceiling, no wall at mid height (dotted walls closed).
+    ``rim``: wall evidence at any height below the ceiling (the wall band, below
+    the sills, above the door heads): what closes a room's outline.
+    ``apart``: what keeps two regions apart: wall evidence in ``lintel_band`` above
+    the highest door head, below the lowest ceiling (walls and the lintels over
+    doorways, not the furniture below it), or at mid height (a closed door's leaf);
+    None when the ceilings leave no such band.
+    ``to_face``: ``free`` with the walls' dotted lines left open: a room's cells
+    reach its walls' faces (closing a ragged face's dents thickens it).
+    """
+
+    grid: PlanGrid
+    free: np.ndarray
+    rim: np.ndarray
+    apart: np.ndarray | None
+    to_face: np.ndarray
+    evidence: np.ndarray | None = None
+    raw_seen: np.ndarray | None = None
+
+
+def free_space(xyz: np.ndarray, storey, bp: dict, cell: float) -> FreeSpace:
+    """:class:`FreeSpace` maps of one storey's points (a sample is enough)."""
+    import cv2
+
+    z, floor = xyz[:, 2], storey.elevation
+    top = _near_levels(z, storey.ceilings, bp["floor_band"]) & (z >= floor + bp["top_band"])
+    if np.count_nonzero(top) < 3:
+        raise ReconstructionError(f"storey {storey.index}: no ceiling points above {floor + bp['top_band']:.2f} m: "
+                                  "not a building interior")
+    grid = plan_grid(xyz[top, :2], cell, bp["max_plan_cells"])
+    near_floor = _near_levels(z, storey.floors, bp["floor_band"])
+    raw_seen = ((_count(grid, xyz[top, :2]) + _count(grid, xyz[near_floor, :2])) > 0).astype(np.uint8)
+    k = int(np.ceil(bp["fill_gap"] / (2 * cell)))
+    seen = cv2.morphologyEx(raw_seen, cv2.MORPH_CLOSE, disk(k)).astype(bool)
+    lo_b, hi_b = bp["wall_band"]
+    wall, dotted = _wall_map(grid, xyz[(z >= floor + lo_b) & (z <= floor + hi_b), :2], cell, bp, both=True)
+    mid = wall.copy()
+    lintel = evidence = None
+    l_lo = floor + bp["door_head"]
+    l_hi = min(l_lo + bp["lintel_band"], (min(storey.ceilings) if storey.ceilings else np.inf) - 0.5 * bp["floor_band"])
+    if l_hi - l_lo >= MIN_LINTEL_BAND:
+        lintel_xy = xyz[(z >= l_lo) & (z <= l_hi), :2]
+        lintel = _wall_map(grid, lintel_xy, cell, bp)
+        # raw (not widened, not closed) evidence above the door heads and at mid height: what a
+        # doorway's lintel or a closed leaf shows along the whole cut, a corridor's bend only at its ends
+        evidence = (_count(grid, lintel_xy) > 0) | (_count(grid, xyz[(z >= floor + lo_b) & (z <= floor + hi_b), :2]) > 0)
+        # mid-height evidence is a wall where the wall goes on above the door
+        # heads: furniture (a cabinet, a bookcase) does not, and does not cut the free space
+        # (within lintel_reach: the band is thin and seen at grazing incidence, a dotted line)
+        near = cv2.dilate(lintel.astype(np.uint8), disk(int(round(bp["lintel_reach"] / cell)))).astype(bool)
+        wall &= near
+        dotted &= near
+    # the rim of a room: also the wall under the windows' sills
+    low = _wall_map(grid, xyz[(z >= floor + bp["sill_band"]) & (z <= floor + lo_b), :2], cell, bp)
+    rim = wall | low | (lintel if lintel is not None else False)
+    seen |= _far_gaps(raw_seen, seen, rim, int(np.ceil(bp["far_fill_gap"] / (2 * cell))))
+    seen |= _enclosed_holes(seen, rim, cell, bp["max_unseen_hole"])
+    # what keeps two regions apart: a lintel, or a wall or closed door leaf at mid height
+    return FreeSpace(grid, seen & ~wall, rim, (lintel | mid if lintel is not None else None), seen & ~dotted,
+                     evidence, raw_seen.astype(bool))
+
+
+def _far_gaps(raw_seen: np.ndarray, seen: np.ndarray, rim: np.ndarray, k: int) -> np.ndarray:
+    """The wider gaps of the seen floor / ceiling (rings far from every station) that
+    open onto the seen space itself, not only onto walls.
+
+    A closing over ``k`` cells also fills the outside of a plan's inner corner (seen
+    on both arms, across the walls); that piece meets the seen space only across
+    wall evidence, and is left out.
+    """
+    import cv2
+
+    wide = cv2.morphologyEx(raw_seen, cv2.MORPH_CLOSE, disk(k)).astype(bool)
+    add = (wide & ~seen & ~rim).astype(np.uint8)
+    n, lab = cv2.connectedComponents(add, connectivity=4)
+    touch = cv2.dilate(seen.astype(np.uint8), np.array([[0, 1, 0], [1, 1, 1], [0, 1, 0]], np.uint8)).astype(bool)
+    keep = np.zeros(n, dtype=bool)
+    keep[np.unique(lab[touch & (lab > 0)])] = True
+    keep[0] = False
+    return keep[lab]
+
+
+def _enclosed_holes(seen: np.ndarray, rim: np.ndarray, cell: float, max_area: float) -> np.ndarray:
+    """Unseen cells enclosed by seen cells and wall evidence, in pieces up to ``max_area``.
+
+    Far from every station the floor and ceiling are seen as rings a metre and
+    more apart (a long corridor scanned from its ends): the gaps are inside a room,
+    walled on every side.  A piece that reaches the grid's border, or is larger,
+    is outside (or open to it through an unseen wall) and stays unseen.
+    """
+    import cv2
+
+    # (a cell short of the walls: the unseen core of a partition, between its two
+    # faces' evidence, is not a hole of either room)
+    near_rim = cv2.dilate(rim.astype(np.uint8), disk(1)).astype(bool)
+    hole = (~seen & ~near_rim).astype(np.uint8)
+    n, lab, st, _ = cv2.connectedComponentsWithStats(hole, connectivity=4)
+    h, w = seen.shape
+    x0, y0 = st[:, cv2.CC_STAT_LEFT], st[:, cv2.CC_STAT_TOP]
+    border = (x0 == 0) | (y0 == 0) | (x0 + st[:, cv2.CC_STAT_WIDTH] == w) | (y0 + st[:, cv2.CC_STAT_HEIGHT] == h)
+    keep = ~border & (st[:, cv2.CC_STAT_AREA] * cell * cell <= max_area)
+    keep[0] = False
+    return keep[lab]
+
+
+def _drop_specks(wall: np.ndarray, cell: float, min_piece: float) -> np.ndarray:
+    # wall evidence pieces shorter than min_piece (stray returns, mixed pixels, a chair back) dropped
+    import cv2
+
+    n, lab, st, _ = cv2.connectedComponentsWithStats(wall.astype(np.uint8), connectivity=8)
+    size = np.maximum(st[:, cv2.CC_STAT_WIDTH], st[:, cv2.CC_STAT_HEIGHT]) * cell
+    keep = size >= min_piece
+    keep[0] = False
+    return keep[lab]
