@@ -35,6 +35,12 @@ import numpy as np
 #: of EN 10255 / EN 10219 (guard rails, aluminium systems, heavy standards)
 CATALOGUE_DIAMETERS = (0.0337, 0.0424, 0.0483, 0.0603, 0.0761)
 CATALOGUE = tuple(d / 2 for d in CATALOGUE_DIAMETERS)
+#: the size a tube gets when its own section does not resolve one: the scaffold tube
+#: (EN 39 48.3 mm).  Not the scaffold's pooled most likely size: at 1.5 cm range noise
+#: the model leans 1-2 mm small on 48.3 mm tubes, and the pooled best-seen sections of
+#: a two-lift scaffold are a quarter 42.4 mm top rails, so the pooled size came out
+#: 42.4 mm and every unresolved 48.3 mm tube followed it (issue 21, seeds 2, 6, 7, 12)
+DEFAULT = CATALOGUE_DIAMETERS.index(0.0483)
 
 #: parameters of the model and of the decisions, with their reasons
 PARAMS = dict(
@@ -251,11 +257,23 @@ def select(lls: np.ndarray, shared: int | None, free: float, free_se: float,
     return k, "catalogue"
 
 
+def resolved_size(lls: np.ndarray, k: int, sampled: bool, default: int = DEFAULT) -> bool:
+    """Whether a tube's own section chose its size: a free radius (``k`` -1), another
+    size than the default (:func:`select` needs ``switch_evidence`` for it), or the
+    default on a sampled silhouette that beats every other size by ``switch_evidence``.
+    False: the size is the default because the data did not single one out."""
+    if k < 0 or k != default:
+        return True
+    others = np.delete(np.asarray(lls, float), k)
+    return bool(sampled and lls[k] - others.max() >= PARAMS["switch_evidence"])
+
+
 def noise_model(sections: list) -> tuple[float | None, np.ndarray]:
     """The scaffold's lateral noise: one of the laser candidates or None (isotropic,
     ``sigma_l = sigma_r``, photogrammetry), by the likelihood pooled over the 15 best
     supported sections (each (xy, view, sigma_r)); also the pooled log-likelihood of
-    each catalogue radius under it (the scaffold's common size is its argmax)."""
+    each catalogue radius under it (reported only: it is no default for a tube's size,
+    see :data:`DEFAULT`)."""
     cands = list(PARAMS["lateral_noise"]) + [None]
     order = [i for i in np.argsort([-len(s[0]) for s in sections], kind="stable")
              if lateral_coverage(sections[i][0], sections[i][1], CATALOGUE[2]) >= PARAMS["min_coverage"]][:15]
@@ -285,8 +303,9 @@ def section_models(fits, planes, r0, r0_sd) -> list:
     under isotropic (photogrammetric) noise the silhouette radius pooled over the
     scaffold (:func:`~pcrecon.scaffold.tubes.shared_radius`) and the
     visibility-aware EM centre; under laser range noise each tube's size is chosen
-    from the catalogue by likelihood, with the scaffold's most likely size as the
-    default a tube needs evidence to leave.
+    from the catalogue by likelihood, with the standard tube (:data:`DEFAULT`) as the
+    default a tube needs its own evidence to leave; a tube whose evidence does not
+    single out its size says so (``radius_resolved`` False in its evidence).
     """
     from pcrecon.scaffold.tubes import _deck_above, em_centre, posterior_radius, shared_radius
 
@@ -305,7 +324,7 @@ def section_models(fits, planes, r0, r0_sd) -> list:
                 c = em_centre(xy, sec.sigma, rad, sec.view, c, deck=deck)
             out.append((rad, c, "fitted", dict(noise_model="isotropic", shared_radius=round(R, 5))))
         return out
-    shared = int(np.argmax(pooled))
+    shared = DEFAULT
     for (s, sec, t, xy), sub in zip(fits, subs):
         v = best_view(sub, CATALOGUE[shared], sec.sigma, sigma_l, sec.view)
         cover = lateral_coverage(sub, v, CATALOGUE[shared])
@@ -331,5 +350,9 @@ def section_models(fits, planes, r0, r0_sd) -> list:
         fit = RadiusFit(rad, source, c, tuple(lls), free, se, len(xy), v)
         out.append((rad, c, source, dict(noise_model="range", lateral_noise_m=sigma_l,
                                          range_noise_m=round(sec.sigma, 4),
-                                         lateral_coverage=round(cover, 2), **fit.evidence())))
+                                         lateral_coverage=round(cover, 2),
+                                         radius_resolved=resolved_size(lls, k, uni, shared),
+                                         default_mm=round(2000 * CATALOGUE[shared], 1),
+                                         pooled_best_mm=round(2000 * CATALOGUE[int(np.argmax(pooled))], 1),
+                                         **fit.evidence())))
     return out

@@ -169,7 +169,7 @@ def sparse_transoms(usz: np.ndarray, tubes: list, facade, sigma: float) -> list[
             z0, a, b, n = got
             w = facade.world(np.array([[u, a, z0], [u, b, z0]]))
             ev = dict(noise_model="range", note="too few points to fit: the scaffold's common size",
-                      points=n, found="from the structure (standard and lift)")
+                      radius_resolved=False, points=n, found="from the structure (standard and lift)")
             out.append(Tube(w[0], w[1], radius, "transom", n, float("nan"), "catalogue", ev))
             have.append(np.array([[u, a, z0], [u, b, z0]]))
     return out
