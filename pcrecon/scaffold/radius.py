@@ -36,10 +36,11 @@ import numpy as np
 CATALOGUE_DIAMETERS = (0.0337, 0.0424, 0.0483, 0.0603, 0.0761)
 CATALOGUE = tuple(d / 2 for d in CATALOGUE_DIAMETERS)
 #: the size a tube gets when its own section does not resolve one: the scaffold tube
-#: (EN 39 48.3 mm).  Not the scaffold's pooled most likely size: at 1.5 cm range noise
-#: the model leans 1-2 mm small on 48.3 mm tubes, and the pooled best-seen sections of
-#: a two-lift scaffold are a quarter 42.4 mm top rails, so the pooled size came out
-#: 42.4 mm and every unresolved 48.3 mm tube followed it (issue 21, seeds 2, 6, 7, 12)
+#: (EN 39 48.3 mm).  Not the scaffold's pooled most likely size (:func:`noise_model`):
+#: at 1.5 cm range noise the model leans 1-2 mm small on 48.3 mm tubes, and the pooled
+#: sections (all at the ``max_points`` cap, so the first 15 in list order) of a two-lift
+#: scaffold were half its 42.4 mm top rails (seed 6: 7 of 15), so the pooled size came
+#: out 42.4 mm and every unresolved 48.3 mm tube followed it (issue 21)
 DEFAULT = CATALOGUE_DIAMETERS.index(0.0483)
 
 #: parameters of the model and of the decisions, with their reasons
