@@ -242,16 +242,23 @@ def select(lls: np.ndarray, shared: int | None, free: float, free_se: float,
 
     ``shared`` is the scaffold's common size (index) or None.  A tube leaves it for
     another size only when its silhouette is sampled (``resolved``), that size has
-    ``switch_evidence`` more log-likelihood, and the free radius agrees with it
-    (a tube half hidden behind another looks narrower than any size).  A free
+    ``switch_evidence`` more log-likelihood than it and than every size between them,
+    and the free radius agrees with it (a tube half hidden behind another looks
+    narrower than any size); else it goes to the next size towards ``shared``.  A free
     radius wins when it is resolved (``free_se_max``) and ``free_z`` standard errors
     (and ``free_tol``) from every catalogue size; then the index is -1.
     """
     k = int(np.argmax(lls)) if shared is None or resolved else shared
-    if shared is not None and k != shared:
+    while shared is not None and k != shared:
+        # a tube goes only as far from the default as its evidence reaches: a size two
+        # steps away must also beat the one between (at 1.5 cm the model leans small,
+        # and a 48.3 mm tube favouring 33.7 mm over 48.3 mm mostly ties with 42.4 mm)
+        step = 1 if k < shared else -1
+        rival = max(lls[j] for j in range(k + step, shared + step, step))
         agrees = abs(free - CATALOGUE[k]) <= max(2.5 * free_se, PARAMS["free_tol"])
-        if lls[k] - lls[shared] < PARAMS["switch_evidence"] or not agrees:
-            k = shared
+        if lls[k] - rival >= PARAMS["switch_evidence"] and agrees:
+            break
+        k += step
     gap = np.abs(np.array(CATALOGUE) - free).min()
     if resolved and free_se <= PARAMS["free_se_max"] and gap > max(PARAMS["free_z"] * free_se, PARAMS["free_tol"]):
         return -1, "fitted"
