@@ -4,7 +4,7 @@ laser-scanned at 1.5 cm range noise (issue 21).
 The scaffold (``tests/scaffold_models.py`` seed 6: two lifts, so the 42.4 mm rails are
 a quarter of its ledgers) is scanned by the ray-casting scanner.  Before the fix the
 scaffold's pooled most likely size (42.4 mm) was the default every tube needed
-evidence to leave, and 44 of its 59 matched tubes got 42.4 mm; now the default is the
+evidence to leave, and 43 of its 59 matched tubes got 42.4 mm; now the default is the
 standard 48.3 mm tube and each tube leaves it on its own evidence only.
 """
 
@@ -42,7 +42,7 @@ def test_rails_and_tubes_each_get_their_size_at_1_5_cm(rail_case):
     big = [t.radius for g, t in pairs if np.isclose(g, r48)]
     rails = [t.radius for g, t in pairs if np.isclose(g, r42)]
     assert len(big) >= 40 and len(rails) >= 8
-    # before: 11 of 49 48.3 mm tubes got their size
+    # before: 5 of 49 48.3 mm tubes got their size
     assert np.mean(np.isclose(big, r48)) >= 0.8
     assert np.mean(np.isclose(rails, r42)) >= 0.7
 
