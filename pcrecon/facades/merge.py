@@ -13,6 +13,7 @@ import numpy as np
 
 from pcrecon.errors import InvalidParameter
 from pcrecon.facades.hough import hough_cylinder, hough_plane
+from pcrecon.geometry.graphs import components
 
 
 def _surface_distance(kind: str, fit, P: np.ndarray) -> np.ndarray:
@@ -26,16 +27,9 @@ def merge_primitives(fits, P, N, tol, prm):
     from scipy.spatial import cKDTree
 
     n = len(fits)
-    parent = list(range(n))
-
-    def find(a):
-        while parent[a] != a:
-            parent[a] = parent[parent[a]]
-            a = parent[a]
-        return a
-
     boxes = [(P[m].min(axis=0), P[m].max(axis=0)) for _, _, m in fits]
     trees = {}
+    pairs = []
     for a in range(n):
         ka, fa, ma = fits[a]
         for b in range(a + 1, n):
@@ -62,18 +56,19 @@ def merge_primitives(fits, P, N, tol, prm):
                 trees[b] = cKDTree(P[mb])
             dd, _ = trees[b].query(P[ma][:: max(1, len(ma) // 500)], k=1)
             if dd.min() <= 3.0:
-                parent[find(b)] = find(a)
-    groups = {}
-    for i in range(n):
-        groups.setdefault(find(i), []).append(i)
+                pairs.append((a, b))
+    # groups in order of their lowest member (components numbers them so)
+    _, label = components(n, np.array(pairs, dtype=np.int64).reshape(-1, 2))
+    groups: dict[int, list[int]] = {}
+    for i, c in enumerate(label.tolist()):
+        groups.setdefault(c, []).append(i)
     out = []
-    for root in sorted(groups):
-        mem = groups[root]
+    for mem in groups.values():
         if len(mem) == 1:
             out.append(fits[mem[0]])
             continue
         members = np.sort(np.concatenate([fits[i][2] for i in mem]))
-        kind = fits[root][0]
+        kind = fits[mem[0]][0]  # one kind per group: only primitives of one kind are paired
         # Refit the merged set (a larger support gives a better primitive).
         if kind == "plane":
             fit = hough_plane(P[members], N[members], tol=tol, seed=prm.seed)
@@ -95,8 +90,6 @@ def vertical_pass(P, N, fits, tree, tol, prm):
     planes are extracted from each cluster by repeated Hough transforms (best plane, then
     the best of the rest), so they still reach the facade test.
     """
-    from pcrecon.geometry.graphs import components
-
     used = np.zeros(len(P), bool)
     for _, _, m in fits:
         used[m] = True
@@ -157,13 +150,7 @@ def merge_into_cylinders(fits, P, N, tol, prm):
         else:
             n = None
         hdir[i] = n
-    parent = {i: i for i in vert}
-
-    def find(a):
-        while parent[a] != a:
-            a = parent[a]
-        return a
-
+    pairs = []  # positions in vert of facets that may belong to one cylinder
     for x in range(len(vert)):
         for y in range(x + 1, len(vert)):
             a, b = vert[x], vert[y]
@@ -174,14 +161,15 @@ def merge_into_cylinders(fits, P, N, tol, prm):
             ma = fits[a][2]
             d, _ = trees[b].query(P[ma[:: max(1, len(ma) // 300)]], k=1)
             if d.min() <= prm.max_link:
-                parent[find(b)] = find(a)
-    groups = {}
-    for i in vert:
-        groups.setdefault(find(i), []).append(i)
+                pairs.append((x, y))
+    # groups in order of their lowest member, members ascending (components numbers them so)
+    _, label = components(len(vert), np.array(pairs, dtype=np.int64).reshape(-1, 2))
+    groups: dict[int, list[int]] = {}
+    for x, c in enumerate(label.tolist()):
+        groups.setdefault(c, []).append(vert[x])
     replaced, new = set(), []
     zaxis = np.array([0, 0, 1.0])
-    for root in sorted(groups):
-        mem = sorted(groups[root])
+    for mem in groups.values():
         while len(mem) >= 2:
             idx = np.concatenate([fits[i][2] for i in mem])
             try:
