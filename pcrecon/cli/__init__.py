@@ -62,15 +62,14 @@ def build_parser(command: str | None = None) -> argparse.ArgumentParser:
     return parser
 
 
-#: set once the command's one line (a refusal or an interruption) is printed: a
-#: signal after it must not add a second line, the outcome is already said
-_outcome_said = False
-_outcome_code = 0
+#: exit code of the command's one line (a refusal or an interruption) once it is printed, else
+#: None: a signal after it must not add a second line, the outcome is already said
+_outcome_code: int | None = None
 
 
 def _say_outcome(line: str, code: int) -> int:
-    global _outcome_said, _outcome_code
-    _outcome_said, _outcome_code = True, code
+    global _outcome_code
+    _outcome_code = code
     print(line, file=sys.stderr)
     return code
 
@@ -135,8 +134,8 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 
 def _guarded(argv: list, *, ending: bool) -> int:
-    global _outcome_said
-    _outcome_said = False
+    global _outcome_code
+    _outcome_code = None
     try:
         return _main(argv, ending=ending)
     except KeyboardInterrupt as exc:  # (one that arrived while _main restored the handlers)
@@ -225,9 +224,9 @@ def _interruption(exc: BaseException) -> KeyboardInterrupt | None:
 
 def _interrupted(exc: KeyboardInterrupt) -> int:
     # every temporary file and folder was removed by the finally blocks on the way here
-    name = "SIGTERM" if isinstance(exc, Terminated) else "SIGINT"
-    if _outcome_said:  # a signal after a refusal was printed: the refusal stands
+    if _outcome_code is not None:  # a signal after a refusal was printed: the refusal stands
         return _outcome_code
+    name = "SIGTERM" if isinstance(exc, Terminated) else "SIGINT"
     return _say_outcome(f"{PROG}: interrupted ({name}); no partial outputs were left",
                         143 if isinstance(exc, Terminated) else 130)
 
@@ -313,7 +312,7 @@ def _on_signal(signum, frame) -> None:
         t.daemon = True
         t.start()
         return
-    if _outcome_said:
+    if _outcome_code is not None:
         # the command's line is printed and its code decided: nothing left to stop
         # (a signal re-sent by the timer above can arrive this late)
         return
