@@ -90,7 +90,7 @@ def test_vertical_ransac_groups_wall_inner_and_outer_row_at_their_true_distances
 
 
 def test_cross_section_of_a_half_visible_noisy_tube_finds_centre_and_radius():
-    from pcrecon.scaffold.tubes import cross_section, em_centre
+    from pcrecon.scaffold.sections import cross_section, em_centre
 
     rng = np.random.default_rng(3)
     r, sig = 0.024, 0.015

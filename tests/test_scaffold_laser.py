@@ -31,7 +31,7 @@ def _half_arc(rng, n, R, sigma_r, spread_deg=25.0, lateral=0.002):
 @pytest.mark.parametrize("sigma", LEVELS)
 def test_catalogue_selection_is_unbiased_where_a_circle_fit_is_not(sigma):
     rng = np.random.default_rng(int(sigma * 1e4))
-    from pcrecon.scaffold.tubes import cross_section
+    from pcrecon.scaffold.sections import cross_section
 
     picks, free, before = [], [], []
     for _ in range(12):

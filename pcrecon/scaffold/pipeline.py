@@ -31,7 +31,7 @@ class ScaffoldParams(Params):
     min_height: float = param(1.2, "height of the structure selected as the main body, m")
     plane_threshold: float = param(0.05, "RANSAC inlier distance of the facade planes, m")
     radius_prior: float = param(0.04, "tube radius prior, m (seed 002: 4 cm); the prior of the radius shared "
-                                      "by the scaffold's tubes (pcrecon.scaffold.tubes.shared_radius, "
+                                      "by the scaffold's tubes (pcrecon.scaffold.sections.shared_radius, "
                                       "data-dominated when a scaffold has more than a few tubes)")
     radius_prior_sd: float = param(0.015, "spread of the tube radius prior, m")
     toeboard_thickness: float = param(0.03, "fixed toeboard thickness, m (a 3 cm board cannot be measured "

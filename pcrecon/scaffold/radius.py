@@ -309,13 +309,13 @@ def section_models(fits, planes, r0, r0_sd) -> list:
     ``fits``: (segment, section, t, xy) per tube (:func:`~pcrecon.scaffold.tubes.
     section_of`).  The scaffold's noise model comes first (:func:`noise_model`):
     under isotropic (photogrammetric) noise the silhouette radius pooled over the
-    scaffold (:func:`~pcrecon.scaffold.tubes.shared_radius`) and the
+    scaffold (:func:`~pcrecon.scaffold.sections.shared_radius`) and the
     visibility-aware EM centre; under laser range noise each tube's size is chosen
     from the catalogue by likelihood, with the standard tube (:data:`DEFAULT`) as the
     default a tube needs its own evidence to leave; a tube whose evidence does not
     single out its size says so (``radius_resolved`` False in its evidence).
     """
-    from pcrecon.scaffold.tubes import _deck_above, em_centre, posterior_radius, shared_radius
+    from pcrecon.scaffold.sections import _deck_above, em_centre, posterior_radius, shared_radius
 
     subs = [subset(_off_nodes(s, t, xy)) for s, _, t, xy in fits]
     pooled_in = [(x, f[1].view / np.linalg.norm(f[1].view), f[1].sigma)
