@@ -311,3 +311,43 @@ def test_region_of_closed_gaps_only_is_dropped_a_far_seen_room_kept():
     out = R._unseen_dropped(labels, seen)
     assert np.array_equal(out == 1, labels == 1) and not (out == 2).any()
     assert np.array_equal(R._unseen_dropped(labels, None), labels)
+
+
+@pytest.mark.skipif(not REAL_STOREY.exists(), reason="real storey scan not available")
+def test_real_storey_thinned_to_10_cm_is_modelled_room_by_room_on_its_wall_points():
+    """The real storey (10.2 cm spacing) was refused: "none of the 14 room(s) found could be
+    modelled: 10 room(s): the scan's points are 10.2 cm apart ... needs at most 5 cm".  Its rooms
+    are now modelled at a coarser min_element (said in the notes) with the noise of their largest
+    plane (the 16-neighbour estimate, 3-5 cm, spans edges at this spacing; the floor is 5 mm thick):
+    most rooms modelled, each with its walls on the wall points and few faces."""
+    from pcrecon.building.reconstruct import reconstruct_building
+    from pcrecon.io import read
+    from pcrecon.manhattan.evaluate import wall_support
+
+    c = read(REAL_STOREY)
+    b = reconstruct_building(c)
+    rooms = [r for r in b.rooms if r.model is not None]
+    assert len(rooms) >= 9
+    assert any("modelled at min_element 31 cm" in n for n in b.notes)
+    for r in rooms:
+        assert r.model.parameters["min_element"] == pytest.approx(0.31)
+        assert len(r.model.wall_faces) <= 10, r.name
+        assert wall_support(r.model, c.xyz)["median"] < 0.02, r.name
+
+
+def test_plane_noise_is_the_range_noise_of_the_largest_plane_under_clutter():
+    """measure.plane_noise: a tilted 6 x 4 m floor with 4 mm noise, 10 cm apart, a table top 0.75 m
+    above it and scattered clutter: 4 mm within 15 % (the 16-neighbour estimate is not)."""
+    from pcrecon.manhattan.measure import coarse, plane_noise
+
+    rng = np.random.default_rng(3)
+    g = np.stack(np.meshgrid(np.arange(0, 6, 0.1), np.arange(0, 4, 0.1)), -1).reshape(-1, 2)
+    floor = np.c_[g, 0.02 * g[:, 0] + rng.normal(0, 0.004, len(g))]
+    table = np.c_[rng.uniform(1, 2.5, (400, 2)), np.full(400, 0.75)]
+    clutter = rng.uniform((0, 0, 0), (6, 4, 2.5), (600, 3))
+    xyz = np.vstack([floor, table, clutter])
+    assert plane_noise(xyz, 0) == pytest.approx(0.004, rel=0.15)
+    # a room this sparse is modelled at min_element spacing / SPARSE_LIMIT, with that noise
+    p = coarse(xyz, {})
+    assert p["min_element"] == pytest.approx(0.30, abs=0.011) and p["noise"] == pytest.approx(0.004, rel=0.15)
+    assert coarse(xyz, {"min_element": 0.2}) == {"min_element": 0.2}

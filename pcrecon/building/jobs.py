@@ -48,9 +48,12 @@ def model_room(xyz: np.ndarray, offset, crs, stations, room_params: dict, method
     label : str, how the note names the room
     """
     from pcrecon.cloud import PointCloud
+    from pcrecon.manhattan.measure import coarse
 
     sub = PointCloud(xyz, offset=np.asarray(offset), crs=crs)
     try:
+        # a room of a storey thinned to 10 cm: modelled at a coarser min_element (said in the notes)
+        room_params = coarse(xyz, room_params)
         return method(sub, params=room_params, progress=None, stations=stations if len(stations) else None), None
     except ReconstructionError as exc:
         return None, f"{label}: not modelled: {exc}"

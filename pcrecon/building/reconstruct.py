@@ -258,7 +258,21 @@ def _rooms(plan: BuildingPlan, jobs, results, xyz: np.ndarray | None = None) -> 
         rooms.append(room)
         if partial:
             notes.append(f"room {name}: no scanner station inside, modelled as far as seen (partially observed)")
-    return rooms, notes
+    return rooms, notes + _coarse_rooms(rooms)
+
+
+def _coarse_rooms(rooms: list) -> list:
+    # the rooms of a sparse storey modelled at a coarser min_element (pcrecon.manhattan.measure.coarse)
+    from pcrecon.manhattan.params import DEFAULTS
+
+    me = float(DEFAULTS["min_element"][0])
+    coarse = [r for r in rooms if r.model is not None and float(r.model.parameters.get("min_element", me)) > me]
+    if not coarse:
+        return []
+    sizes = sorted({round(100 * float(r.model.parameters["min_element"])) for r in coarse})
+    return [f"rooms {', '.join(r.name for r in coarse)}: the scan is too sparse for elements of {100 * me:.0f} cm: "
+            f"modelled at min_element {'-'.join(map(str, sizes))} cm (smaller steps, niches and reveals are not "
+            "resolved), the noise measured on each room's largest plane"]
 
 
 def _why_not(notes: list) -> str:

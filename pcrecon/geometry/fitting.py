@@ -1,4 +1,4 @@
-"""Rigid fits of points onto planes: the point-to-plane Gauss-Newton step.
+"""Rigid fits of points onto planes: the point-to-plane Gauss-Newton step, and one RANSAC plane.
 
 Array functions; metres and radians.  A registration (ICP, member fits) linearises
 the residual ``r = n . (design - (R p + t))`` about the current pose, so that a
@@ -68,3 +68,38 @@ def point_to_plane_system(p: np.ndarray, n: np.ndarray, r: np.ndarray, w: np.nda
 def solve_damped(H: np.ndarray, g: np.ndarray, damping: float = DAMPING) -> np.ndarray:
     """``(H + damping trace(H) I)^-1 g``: the Gauss-Newton step, (6,)."""
     return np.linalg.solve(H + damping * np.trace(H) * np.eye(len(H)), g)
+
+
+def ransac_plane(xyz: np.ndarray, threshold: float, *, iterations: int = 1000, score_points: int = 20_000,
+                 seed: int = 0) -> tuple[np.ndarray, float, np.ndarray] | None:
+    """The plane with the most points within ``threshold`` (seeded RANSAC, numpy).
+
+    Orientation-free (a scan not yet levelled).  Open3D's ``segment_plane`` does the
+    same, but the build path does not otherwise need Open3D, and its seed is global.
+    Candidates are scored on a seeded sample of ``score_points`` points (1000 triples
+    find a plane holding 15 % of the points with probability 0.97).
+
+    Returns
+    -------
+    (normal (3,) unit, offset d with ``normal . p = d``, inlier mask (n,) bool), or None
+    for fewer than 3 points.
+    """
+    xyz = np.asarray(xyz, dtype=np.float64)
+    if len(xyz) < 3:
+        return None
+    rng = np.random.default_rng(seed)
+    q = xyz if len(xyz) <= score_points else xyz[rng.choice(len(xyz), score_points, replace=False)]
+    best, best_n, best_d = -1, None, 0.0
+    for tri in rng.integers(0, len(q), size=(iterations, 3)):
+        a, b, c = q[tri]
+        n = np.cross(b - a, c - a)
+        norm = float(np.linalg.norm(n))
+        if norm < 1e-12:
+            continue
+        n /= norm
+        count = int(np.count_nonzero(np.abs(q @ n - n @ a) < threshold))
+        if count > best:
+            best, best_n, best_d = count, n, float(n @ a)
+    if best_n is None:
+        return None
+    return best_n, best_d, np.abs(xyz @ best_n - best_d) < threshold

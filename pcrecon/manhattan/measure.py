@@ -26,6 +26,16 @@ MIN_POINTS = 1000
 #: (params.resolve), so a sparser scan cannot resolve it (a storey thinned to
 #: 10 cm spacing is refused with this reason, not with a missing wall)
 SPARSE_LIMIT = 1.0 / 3.0
+#: a scan too sparse for the default min_element is modelled at a coarser one (spacing /
+#: SPARSE_LIMIT, said in the notes) up to this size, metres: rooms, walls and doors
+#: (0.8 m) are still resolved; a sparser scan is refused
+COARSE_MAX_ELEMENT = 0.40
+#: inlier band of the largest plane whose points measure the range noise of a sparse
+#: scan, metres: wide against noise (mm to 1 cm), narrow against furniture tops and
+#: skirting (5 cm and more off the floor)
+PLANE_NOISE_BAND = 0.03
+#: fewest points of that plane for its noise to be used
+PLANE_NOISE_MIN_POINTS = 200
 
 
 @dataclass(frozen=True, eq=False)
@@ -126,6 +136,73 @@ def measure_stage(xyz: np.ndarray, overrides: dict, stations) -> Measured:
     p = prm.resolve(overrides, spacing, noise, spacing_far)
     _check_density(p)
     return Measured(xyz, stations, lev, p, max(p["noise"], T.noise_floor), vp, angle0, seed)
+
+
+def coarse(xyz: np.ndarray, overrides: dict) -> dict:
+    """Overrides for one room of a storey scan too sparse for the default ``min_element``
+    (used by :func:`pcrecon.building.jobs.model_room`).
+
+    A room whose points lie more than ``SPARSE_LIMIT * min_element`` apart (a storey
+    thinned to 10 cm) cannot resolve a 15 cm riser, but its walls and doors are still
+    there: it is modelled with the smallest element ``spacing / SPARSE_LIMIT`` (at most
+    :data:`COARSE_MAX_ELEMENT`; a ``min_element`` the user gave is kept and refused if too
+    small).  The neighbourhood noise is then wrong too: 16 neighbours 10 cm apart span
+    40 cm of edges and clutter (3-5 cm "noise" on a real storey whose floor is 5 mm
+    thick), so the noise is measured on the room's largest plane (:func:`plane_noise`).
+    A denser room: ``overrides`` unchanged.
+
+    Not used for a single-room scan: there the room's extent comes from the scan alone,
+    and thinned real room scans (``room_scan1/2.pcd`` at 9-10 cm) gave outlines metres
+    off; a storey's rooms are regions of its free-space plan first.
+    """
+    from pcrecon.preprocess import estimate_spacing
+
+    me = float(prm.DEFAULTS["min_element"][0])
+    if "min_element" in overrides or len(xyz) < MIN_POINTS:
+        return overrides
+    seed = int(overrides.get("seed", 0))
+    if "spacing" in overrides:
+        spacing = float(overrides["spacing"])
+    else:
+        sub = sample(xyz, T.sample_measure, seed)
+        spacing = float(estimate_spacing(sub, seed=seed) * np.sqrt(len(sub) / len(xyz)))
+    want = float(np.ceil(100 * spacing / SPARSE_LIMIT) / 100)
+    if spacing <= SPARSE_LIMIT * me or want > COARSE_MAX_ELEMENT:
+        return overrides  # dense, or refused by the room naming its spacing
+    out = {**overrides, "min_element": want}
+    if "noise" not in overrides:
+        pn = plane_noise(xyz, seed)
+        if pn is not None:
+            out["noise"] = pn
+    return out
+
+
+def plane_noise(xyz: np.ndarray, seed: int) -> float | None:
+    """Range noise sigma (metres) of the points of the scan's largest plane.
+
+    The plane with most points within :data:`PLANE_NOISE_BAND` (seeded RANSAC on a
+    sample: a floor, a ceiling or a long wall, whatever the scan's tilt), refitted
+    to its points (PCA) with three rounds of 3-MAD trimming (furniture on the floor,
+    a slight bow); the noise is the MAD sigma of the last residuals.  None with fewer
+    than :data:`PLANE_NOISE_MIN_POINTS` points on it.
+    """
+    from pcrecon.geometry.fitting import ransac_plane
+
+    q = sample(xyz, T.sample_measure, seed)
+    found = ransac_plane(q, PLANE_NOISE_BAND, seed=seed)
+    if found is None:
+        return None
+    s = q[found[2]]
+    mad = None
+    for _ in range(3):
+        if len(s) < PLANE_NOISE_MIN_POINTS:
+            return None
+        c = s.mean(axis=0)
+        n = np.linalg.eigh(np.cov((s - c).T))[1][:, 0]
+        r = (s - c) @ n
+        mad = 1.4826 * float(np.median(np.abs(r - np.median(r))))
+        s = s[np.abs(r - np.median(r)) <= max(3.0 * mad, 1e-4)]
+    return mad if len(s) >= PLANE_NOISE_MIN_POINTS else None
 
 
 def _check_density(p: dict) -> None:
