@@ -1,6 +1,6 @@
 """Two rooms' faces back to back, less than a wall apart: one of them is not a wall side (issue 18).
 
-:func:`pcrecon.building.walls.pair_runs` pairs two rooms' faces ``min_partition`` to
+:func:`pcrecon.building.wall_runs.pair_runs` pairs two rooms' faces ``min_partition`` to
 ``max_partition`` apart.  Two opposite faces of two rooms that lie nearer (within
 ``min_partition``, either way) cannot both be the room sides of one wall.  On the
 scans this happens where a room's outline was not fitted by its own method:
@@ -35,8 +35,7 @@ from typing import Sequence
 
 import numpy as np
 
-# (walls imports this module only inside its functions: no cycle at import time)
-from pcrecon.building.walls import _span_of, _subtract, _to_other
+from pcrecon.building.wall_runs import _span_of, _subtract, _to_other
 
 #: name -> (default, reason).  Lengths in metres.
 BACK_PARAMS: dict = {
