@@ -34,6 +34,8 @@ first fits on the nearest-design assignment (:func:`_fit_of`), the reassignment 
 surfaces (:func:`_reassign`), the clutter left out (:func:`_drop_clutter`), M3C2 on the final
 assignment (:func:`_final_distances`), then each member's answer (:func:`_member_answer`,
 :func:`_flags`) and the scanner-ray evidence (:func:`_with_see_through`).
+The scene, its per-member queries and the fits are :mod:`pcrecon.deviation.member_scene`; the
+reassignment, clutter and final M3C2 stages :mod:`pcrecon.deviation.member_assign`.
 """
 
 from __future__ import annotations
@@ -42,10 +44,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from pcrecon.deviation.extract import front_facing, nearest_surface
+from pcrecon.deviation.member_assign import _drop_clutter, _final_distances, _reassign
 # the fit of one member (MemberFit, fit_member, member_outline were defined here: importable still)
-from pcrecon.deviation.member_fit import MemberFit, _extent, fit_member, vertex_significance
-from pcrecon.deviation.member_outline import MemberOutline, member_outline
+from pcrecon.deviation.member_fit import MemberFit, fit_member, vertex_significance  # noqa: F401
+from pcrecon.deviation.member_outline import member_outline  # noqa: F401
+from pcrecon.deviation.member_scene import MemberScene, _fit_of, _foreign_of, _outline_of, _overhang_of
 
 STATUS_OK = "within tolerance"
 STATUS_OUT = "out of tolerance"
@@ -62,11 +65,6 @@ FLAGS = ("m3c2", "displacement", "vertex", "weak_shift", "see_through")
 #: points beyond the tolerance
 M3C2_MIN_OUT_POINTS = 5
 M3C2_FLAG_SIGMAS = 2.0
-#: scan neighbours of a point off its member's fitted surface whose PCA normal is its scanned
-#: surface's, and the |cosine| to the design face that surface needs to be "parallel" (a bent
-#: flange is, to a few degrees; a sheet behind the member, seen past its edges, is not)
-CLUTTER_NORMAL_K = 12
-CLUTTER_PARALLEL_COS = 0.8
 
 
 @dataclass(frozen=True)
@@ -141,286 +139,6 @@ def _groups(labels: np.ndarray, n: int) -> list[np.ndarray]:
     order = np.argsort(labels, kind="stable")
     starts = np.searchsorted(labels[order], np.arange(n + 1))
     return [order[starts[e]:starts[e + 1]] for e in range(n)]
-
-
-def _scan_to_design(fit: MemberFit, centroid: np.ndarray, weak: bool = False):
-    """(R, t) of the fitted member: design-frame point of a scan point q is R (q - c) + c + t.
-
-    ``weak``: with the fit's unreported shift along its weak directions too.
-    """
-    from scipy.spatial.transform import Rotation
-
-    Rb = Rotation.from_rotvec(fit.rotation).as_matrix()
-    R = Rb.T
-    disp = fit.displacement + fit.weak_directions.T @ fit.weak_shift if weak else fit.displacement
-    return R, -R @ disp
-
-
-def _on_faces(q: np.ndarray, xyz: np.ndarray, nrm: np.ndarray, gate: float, offset: float) -> np.ndarray:
-    """(n, k) whether points ``q`` (n, 3) lie on the faces of their candidate samples ``xyz``/``nrm`` (n, k, 3).
-
-    Within ``gate`` of the sample's plane and within ``offset`` of it along the plane.
-    """
-    dv = q[:, None, :] - xyz
-    h = np.einsum("nkj,nkj->nk", dv, nrm)
-    return (np.abs(h) <= gate) & (np.einsum("nkj,nkj->nk", dv, dv) - h * h <= offset ** 2)
-
-
-@dataclass(frozen=True, eq=False)
-class MemberScene:
-    """What the stages of :func:`member_deviations` share (design frame, metres).
-
-    ``scan`` (n, 3) the points, ``sample`` the design samples compared with and ``outline`` all
-    of them (also the faces in contact); ``sgroups`` / ``ogroups`` the samples of each element in
-    either; ``snrm`` / ``onrm`` their normals (float64); ``pn`` (n, 3) the normal of each point's
-    nearest design surface; ``ptree`` a k-d tree of ``scan``; ``origin`` / ``stations`` the scanner
-    positions (see :func:`member_deviations`); ``rng`` the seeded generator of the fits' point
-    subsets (drawn in element order); ``cache`` the k-d trees and outlines built on demand.
-    """
-
-    scan: np.ndarray
-    sample: object
-    outline: object
-    design: object
-    sgroups: list
-    ogroups: list
-    snrm: np.ndarray
-    onrm: np.ndarray
-    pn: np.ndarray
-    ptree: object
-    origin: np.ndarray | None
-    stations: np.ndarray | None
-    rng: np.random.Generator
-    reach: float
-    offset: float
-    near_gate: float
-    view_radius: float
-    max_fit_points: int
-    cache: dict = field(default_factory=dict)
-
-    def origin_of(self, rows):
-        return None if self.origin is None else self.origin[rows]
-
-
-def _tree_of(sc: MemberScene, e: int, which: str = "sample"):
-    """k-d tree of member ``e``'s design samples (``which``: "sample" or "outline")."""
-    key = (which, e)
-    if key not in sc.cache:
-        from scipy.spatial import cKDTree
-
-        src, groups = (sc.sample, sc.sgroups) if which == "sample" else (sc.outline, sc.ogroups)
-        sc.cache[key] = cKDTree(src.xyz[groups[e]])
-    return sc.cache[key]
-
-
-def _outline_of(sc: MemberScene, e: int) -> MemberOutline:
-    if ("outline", e, "mesh") not in sc.cache:
-        sidx = sc.sgroups[e]
-        sc.cache[("outline", e, "mesh")] = member_outline(sc.design.elements[e].triangles(), sc.sample.xyz[sidx],
-                                                          sc.snrm[sidx])
-    return sc.cache[("outline", e, "mesh")]
-
-
-def _within_outline(sc: MemberScene, e, q, rows, limit):
-    """(len(q),) whether points ``q`` (frame of member ``e``'s design) lie on a face of ``e``.
-
-    The outline test uses every design sample of the member, also those on faces in contact with
-    another member (left out of ``sample``): where a flat bar touches a flange, the flange's own
-    points near that edge are otherwise "beyond its outline".
-    """
-    og = sc.ogroups[e]
-    if not len(og):
-        return np.zeros(len(q), bool)
-    j, _ = nearest_surface(_tree_of(sc, e, "outline"), sc.onrm[og], q, sc.reach, k=8, origin=sc.origin_of(rows),
-                           stations=sc.stations, max_offset=limit)
-    return j < len(og)
-
-
-def _foreign_of(sc: MemberScene, e, rows):
-    """(len(rows),) whether another member's design face explains ``scan[rows]`` too.
-
-    Within ``near_gate`` of the face's plane, within a sample spacing of one of its samples
-    and (stations known) facing the point's scanner: the flange of a beam in line with a
-    flat bar's underside, next to the bar's edge, lies "beyond the bar's outline" but is no
-    evidence that the bar moved.
-    """
-    ol = sc.outline
-    if ("all",) not in sc.cache:
-        from scipy.spatial import cKDTree
-
-        sc.cache[("all",)] = cKDTree(ol.xyz)
-    q = sc.scan[rows]
-    d, i = sc.cache[("all",)].query(q, k=8, distance_upper_bound=max(sc.reach, 2 * ol.spacing))
-    ok = np.isfinite(d)
-    ic = np.minimum(i, len(ol.xyz) - 1)
-    ok &= ol.element[ic] != e
-    if sc.origin is not None or sc.stations is not None:
-        ok &= front_facing(sc.onrm[ic], q, sc.origin_of(rows), sc.stations)
-    ok &= _on_faces(q, ol.xyz[ic], sc.onrm[ic], sc.near_gate, ol.spacing)
-    return ok.any(axis=1)
-
-
-def _overhang_of(sc: MemberScene, fits: dict, e, rows):
-    """(len(rows),) whether another member's fit, with its unreported shift along its weak directions, explains ``scan[rows]``.
-
-    A member moved along a direction its fit reports as weak (a beam's axis, its far end
-    hidden) still carries the shift the fit found there: its points beyond its design end,
-    inside the design of the member it should meet, are its own.  Within ``near_gate`` of a
-    face of member k so placed and within ``offset`` of one of its samples along it.
-    """
-    q0 = sc.scan[rows]
-    res = np.zeros(len(rows), bool)
-    lo, hi = q0.min(axis=0) - sc.reach, q0.max(axis=0) + sc.reach
-    for k in sorted(fits):
-        f = fits[k]
-        W = f.weak_directions
-        if k == e or not len(W) or not len(sc.sgroups[k]) or not np.all(np.isfinite(f.weak_shift)):
-            continue
-        V = sc.design.elements[k].vertices
-        if np.any(V.min(axis=0) > hi) or np.any(V.max(axis=0) < lo):
-            continue
-        c = sc.design.elements[k].centroid()
-        R, t = _scan_to_design(f, c, weak=True)
-        q = (q0 - c) @ R.T + c + t
-        dd, j = _tree_of(sc, k).query(q, k=8, distance_upper_bound=max(sc.reach, 2 * sc.offset))
-        ok = np.isfinite(dd)
-        if not ok.any():
-            continue
-        sid = sc.sgroups[k][np.minimum(j, len(sc.sgroups[k]) - 1)]
-        res |= (ok & _on_faces(q, sc.sample.xyz[sid], sc.snrm[sid], sc.near_gate, sc.offset)).any(axis=1)
-    return res
-
-
-def _fit_of(sc: MemberScene, element, e, idx) -> MemberFit:
-    """The rigid fit of member ``e`` on the points ``idx`` (at most ``max_fit_points`` of them)."""
-    el = sc.design.elements[e]
-    sidx = sc.sgroups[e]
-    pick = idx if len(idx) <= sc.max_fit_points else sc.rng.choice(idx, sc.max_fit_points, replace=False)
-    # point-to-surface terms: a point beyond the outline of its design face pulls in the
-    # face's plane (see fit_member), unless another member's face explains it
-    kw = {"outline": _outline_of(sc, e), "foreign": _foreign_of(sc, e, pick)}
-    args = (sc.scan[pick], sc.sample.xyz[sidx], sc.snrm[sidx], el.vertices, el.centroid())
-    if sc.origin is not None or sc.stations is not None:
-        return fit_member(*args, origin=sc.origin_of(pick), stations=sc.stations, **kw)
-    # no scanner known: the faces seen on the neighbouring members say roughly where it stood
-    near = np.asarray(sc.ptree.query_ball_point(el.centroid(), sc.view_radius + 0.5 * _extent(el.vertices)))
-    near = near[element[near] != e] if len(near) else near
-    view = None
-    if len(near) >= 50:
-        v = sc.pn[near].mean(axis=0)
-        view = v / np.linalg.norm(v) if np.linalg.norm(v) > 0.2 else None
-    return fit_member(*args, view=view, **kw)
-
-
-def _member_distance(sc: MemberScene, e, fit, q, rows, gate: float = 0.03):
-    """(len(q),) distance of points ``q`` to member ``e``'s fitted surface (inf: off it or beyond its outline)."""
-    c = sc.design.elements[e].centroid()
-    if fit is not None:
-        R, t = _scan_to_design(fit, c)
-        q = (q - c) @ R.T + c + t
-    sidx = sc.sgroups[e]
-    _, dpl = nearest_surface(_tree_of(sc, e), sc.snrm[sidx], q, gate, k=8, origin=sc.origin_of(rows),
-                             stations=sc.stations)
-    f = np.isfinite(dpl)
-    dpl[f] = np.where(_within_outline(sc, e, q[f], rows[f], sc.offset), dpl[f], np.inf)
-    return dpl
-
-
-def _reassign(sc: MemberScene, element, fits):
-    """Each point to the member whose fitted surface it lies closest to; (element, that distance).
-
-    Candidates come from the design *and* from the as-built (fitted) surfaces: a beam moved by
-    30 mm onto a flat bar has its points next to the bar's design faces, and its own design
-    samples may not be among their nearest; its fitted faces are.
-    """
-    from scipy.spatial import cKDTree
-
-    s, scan = sc.sample, sc.scan
-    built = s.xyz.copy()
-    for e, f in fits.items():
-        c = sc.design.elements[e].centroid()
-        R, t = _scan_to_design(f, c)
-        built[sc.sgroups[e]] = (s.xyz[sc.sgroups[e]] - c - t) @ R + c
-    m = len(s.xyz)
-    cands = [element[:, None]]
-    for xyz in (s.xyz, built):
-        _, ki = cKDTree(xyz).query(scan, k=8, distance_upper_bound=sc.reach)
-        cands.append(np.where(ki < m, s.element[np.minimum(ki, m - 1)], -1))
-    cand = np.concatenate(cands, axis=1)
-    dist = np.full(cand.shape, np.inf)
-    for e in np.unique(cand[cand >= 0]):
-        rows, cols = np.nonzero(cand == e)
-        first = np.unique(rows, return_index=True)[1]
-        rows, cols = rows[first], cols[first]
-        if len(sc.sgroups[e]):
-            dist[rows, cols] = _member_distance(sc, e, fits.get(e), scan[rows], rows)
-    best = np.argmin(dist, axis=1)
-    dbest = dist[np.arange(len(scan)), best]
-    element = np.where(np.isfinite(dbest), cand[np.arange(len(scan)), best], element).astype(np.int64)
-    return element, dbest
-
-
-def _drop_clutter(sc: MemberScene, element, dbest, fits):
-    """``element`` with -1 for the points off their member's fitted surface that are clutter.
-
-    A point on its member's fitted surface (within ``near_gate``, three noise sigmas) is that
-    member's.  One farther off (up to the 3 cm gate), or that no fitted surface explains (it
-    keeps its first member), is either the member bending away from its rigid fit or clutter
-    beside it (a sheet 15 mm behind a beam, seen past the beam's edges, is "2 cm under the beam's
-    bottom face").  It stays only if it lies well within the member's outline (half the offset:
-    on a face a point is within a spacing of a sample, so about half of a bent member's far
-    points stay) and the scanned surface there is parallel to the face (a bent flange is, to a
-    few degrees; the sheet is not).
-    """
-    from pcrecon.geometry.neighbourhoods import neighbourhood_pca
-
-    check = np.flatnonzero((element >= 0) & ~(dbest <= sc.near_gate))
-    ok_all = np.zeros(len(check), bool)
-    for e in np.unique(element[check]):
-        sel = element[check] == e
-        r = check[sel]
-        sg = sc.sgroups[e]
-        if not len(sg):
-            continue
-        q = sc.scan[r]
-        if e in fits:
-            c = sc.design.elements[e].centroid()
-            R, t = _scan_to_design(fits[e], c)
-            q = (q - c) @ R.T + c + t
-        j, _ = nearest_surface(_tree_of(sc, e), sc.snrm[sg], q, sc.reach, k=8, origin=sc.origin_of(r),
-                               stations=sc.stations)
-        ok = j < len(sg)
-        ok[ok] &= _within_outline(sc, e, q[ok], r[ok], 0.5 * sc.offset)
-        if ok.any():
-            # the scanned surface's normal: PCA of each point's 12 nearest scan points
-            _, nb = sc.ptree.query(sc.scan[r[ok]], k=min(CLUTTER_NORMAL_K, len(sc.scan)))
-            nrm = neighbourhood_pca(sc.scan, np.atleast_2d(nb))[1][:, :, 0]
-            ok[ok] &= np.abs(np.einsum("ij,ij->i", nrm, sc.snrm[sg[j[ok]]])) >= CLUTTER_PARALLEL_COS
-        ok_all[sel] = ok
-    element = element.copy()
-    element[check[~ok_all]] = -1
-    return element
-
-
-def _final_distances(sc: MemberScene, groups, si, distance):
-    """M3C2 on the final assignment: (distance (n,), element of the face each was measured on (n,)).
-
-    Each point is compared with the design face of the member it now belongs to.  Measured on
-    the nearest-design labels instead, the points of a beam moved onto a flat bar count as the
-    bar's (they are nearer its design face) and make the bar look 20 mm out.  Points of no member
-    (clutter) are compared with nothing and sit in no member's cylinders.
-    """
-    m = len(sc.sample.xyz)
-    si = si.copy()
-    for e, idx in enumerate(groups):
-        sidx = sc.sgroups[e]
-        if not len(idx) or not len(sidx):
-            continue
-        j, _ = nearest_surface(_tree_of(sc, e), sc.snrm[sidx], sc.scan[idx], sc.reach, k=8,
-                               origin=sc.origin_of(idx), stations=sc.stations)
-        si[idx] = np.where(j < len(sidx), sidx[np.minimum(j, len(sidx) - 1)], m)
-    distance = np.asarray(distance(si), dtype=np.float64)
-    return distance, np.where(si < m, sc.sample.element[np.minimum(si, m - 1)], -1)
 
 
 def _m3c2_stats(sc: MemberScene, e, idx, distance, m3c2_element, foreign, min_points):

@@ -1,0 +1,117 @@
+"""The assignment stages of :func:`pcrecon.deviation.members.member_deviations`.
+
+After the first fits: each point given to the member whose fitted surface explains it
+(:func:`_reassign`), the points off it that are clutter left out (:func:`_drop_clutter`),
+and the M3C2 distances measured again on that final assignment (:func:`_final_distances`).
+Each is a function of the frozen :class:`~pcrecon.deviation.member_scene.MemberScene`.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from pcrecon.deviation.extract import nearest_surface
+from pcrecon.deviation.member_scene import MemberScene, _member_distance, _scan_to_design, _tree_of, _within_outline
+
+#: scan neighbours of a point off its member's fitted surface whose PCA normal is its scanned
+#: surface's, and the |cosine| to the design face that surface needs to be "parallel" (a bent
+#: flange is, to a few degrees; a sheet behind the member, seen past its edges, is not)
+CLUTTER_NORMAL_K = 12
+CLUTTER_PARALLEL_COS = 0.8
+
+
+def _reassign(sc: MemberScene, element, fits):
+    """Each point to the member whose fitted surface it lies closest to; (element, that distance).
+
+    Candidates come from the design *and* from the as-built (fitted) surfaces: a beam moved by
+    30 mm onto a flat bar has its points next to the bar's design faces, and its own design
+    samples may not be among their nearest; its fitted faces are.
+    """
+    from scipy.spatial import cKDTree
+
+    s, scan = sc.sample, sc.scan
+    built = s.xyz.copy()
+    for e, f in fits.items():
+        c = sc.design.elements[e].centroid()
+        R, t = _scan_to_design(f, c)
+        built[sc.sgroups[e]] = (s.xyz[sc.sgroups[e]] - c - t) @ R + c
+    m = len(s.xyz)
+    cands = [element[:, None]]
+    for xyz in (s.xyz, built):
+        _, ki = cKDTree(xyz).query(scan, k=8, distance_upper_bound=sc.reach)
+        cands.append(np.where(ki < m, s.element[np.minimum(ki, m - 1)], -1))
+    cand = np.concatenate(cands, axis=1)
+    dist = np.full(cand.shape, np.inf)
+    for e in np.unique(cand[cand >= 0]):
+        rows, cols = np.nonzero(cand == e)
+        first = np.unique(rows, return_index=True)[1]
+        rows, cols = rows[first], cols[first]
+        if len(sc.sgroups[e]):
+            dist[rows, cols] = _member_distance(sc, e, fits.get(e), scan[rows], rows)
+    best = np.argmin(dist, axis=1)
+    dbest = dist[np.arange(len(scan)), best]
+    element = np.where(np.isfinite(dbest), cand[np.arange(len(scan)), best], element).astype(np.int64)
+    return element, dbest
+
+
+def _drop_clutter(sc: MemberScene, element, dbest, fits):
+    """``element`` with -1 for the points off their member's fitted surface that are clutter.
+
+    A point on its member's fitted surface (within ``near_gate``, three noise sigmas) is that
+    member's.  One farther off (up to the 3 cm gate), or that no fitted surface explains (it
+    keeps its first member), is either the member bending away from its rigid fit or clutter
+    beside it (a sheet 15 mm behind a beam, seen past the beam's edges, is "2 cm under the beam's
+    bottom face").  It stays only if it lies well within the member's outline (half the offset:
+    on a face a point is within a spacing of a sample, so about half of a bent member's far
+    points stay) and the scanned surface there is parallel to the face (a bent flange is, to a
+    few degrees; the sheet is not).
+    """
+    from pcrecon.geometry.neighbourhoods import neighbourhood_pca
+
+    check = np.flatnonzero((element >= 0) & ~(dbest <= sc.near_gate))
+    ok_all = np.zeros(len(check), bool)
+    for e in np.unique(element[check]):
+        sel = element[check] == e
+        r = check[sel]
+        sg = sc.sgroups[e]
+        if not len(sg):
+            continue
+        q = sc.scan[r]
+        if e in fits:
+            c = sc.design.elements[e].centroid()
+            R, t = _scan_to_design(fits[e], c)
+            q = (q - c) @ R.T + c + t
+        j, _ = nearest_surface(_tree_of(sc, e), sc.snrm[sg], q, sc.reach, k=8, origin=sc.origin_of(r),
+                               stations=sc.stations)
+        ok = j < len(sg)
+        ok[ok] &= _within_outline(sc, e, q[ok], r[ok], 0.5 * sc.offset)
+        if ok.any():
+            # the scanned surface's normal: PCA of each point's 12 nearest scan points
+            _, nb = sc.ptree.query(sc.scan[r[ok]], k=min(CLUTTER_NORMAL_K, len(sc.scan)))
+            nrm = neighbourhood_pca(sc.scan, np.atleast_2d(nb))[1][:, :, 0]
+            ok[ok] &= np.abs(np.einsum("ij,ij->i", nrm, sc.snrm[sg[j[ok]]])) >= CLUTTER_PARALLEL_COS
+        ok_all[sel] = ok
+    element = element.copy()
+    element[check[~ok_all]] = -1
+    return element
+
+
+def _final_distances(sc: MemberScene, groups, si, distance):
+    """M3C2 on the final assignment: (distance (n,), element of the face each was measured on (n,)).
+
+    Each point is compared with the design face of the member it now belongs to.  Measured on
+    the nearest-design labels instead, the points of a beam moved onto a flat bar count as the
+    bar's (they are nearer its design face) and make the bar look 20 mm out.  Points of no member
+    (clutter) are compared with nothing and sit in no member's cylinders.
+    """
+    m = len(sc.sample.xyz)
+    si = si.copy()
+    for e, idx in enumerate(groups):
+        sidx = sc.sgroups[e]
+        if not len(idx) or not len(sidx):
+            continue
+        j, _ = nearest_surface(_tree_of(sc, e), sc.snrm[sidx], sc.scan[idx], sc.reach, k=8,
+                               origin=sc.origin_of(idx), stations=sc.stations)
+        si[idx] = np.where(j < len(sidx), sidx[np.minimum(j, len(sidx) - 1)], m)
+    distance = np.asarray(distance(si), dtype=np.float64)
+    return distance, np.where(si < m, sc.sample.element[np.minimum(si, m - 1)], -1)
