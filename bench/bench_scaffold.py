@@ -37,7 +37,8 @@ sys.path.insert(0, str(ROOT))
 
 from pcrecon.scaffold.evaluate import evaluate_toeboards, evaluate_tubes, point_accuracy  # noqa: E402
 from pcrecon.scaffold.pipeline import ScaffoldParams, detect_scaffold  # noqa: E402
-from pcrecon.synth.scaffold import CLASSES, make_scaffold_scene  # noqa: E402
+from pcrecon.synth.scaffold import make_scaffold_scene  # noqa: E402
+from pcrecon.synth.scaffold_parts import CLASSES  # noqa: E402
 
 #: evaluation scenes (seeds never used for training)
 SCENES = [

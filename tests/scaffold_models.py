@@ -14,8 +14,8 @@ rays and mixed pixels at depth jumps):
 * the top lift's guard rails of 42.4 mm tube, the rest 48.3 mm;
 * a wall with window openings (an interior behind them), a parked van, ground.
 
-Ground truth uses the generator's containers (:class:`~pcrecon.synth.scaffold.TubeGT`,
-:class:`~pcrecon.synth.scaffold.ToeboardGT`) so the same evaluation applies.
+Ground truth uses the generator's containers (:class:`~pcrecon.synth.scaffold_parts.TubeGT`,
+:class:`~pcrecon.synth.scaffold_parts.ToeboardGT`) so the same evaluation applies.
 """
 
 from __future__ import annotations
@@ -24,7 +24,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from pcrecon.synth.scaffold import ToeboardGT, TubeGT
+from pcrecon.synth.scaffold_parts import ToeboardGT, TubeGT
 from pcrecon.geometry.meshes import box_mesh, merge_meshes, quad_mesh, tube_mesh
 from pcrecon.synth.scene import scene_from_meshes
 

@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 
 from pcrecon.errors import InvalidParameter, InvalidPointCloud, ReconstructionError
-from pcrecon.synth.scaffold import PART_ID, TUBE_RADIUS, make_scaffold_scene
+from pcrecon.synth.scaffold import make_scaffold_scene
+from pcrecon.synth.scaffold_parts import PART_ID, TUBE_RADIUS
 
 #: evaluation scenes use seeds >= 1000; the shipped model was trained on seeds 1-10
 SCENE = dict(seed=1001, bays=2, lifts=2, density=1500.0)

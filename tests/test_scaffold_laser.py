@@ -12,7 +12,8 @@ import numpy as np
 import pytest
 
 from pcrecon.scaffold import radius as rd
-from pcrecon.synth.scaffold import TUBE_RADIUS, make_scaffold_scene
+from pcrecon.synth.scaffold import make_scaffold_scene
+from pcrecon.synth.scaffold_parts import TUBE_RADIUS
 
 LEVELS = (0.005, 0.01, 0.015)
 
