@@ -285,12 +285,7 @@ def robust_extent(xyz: np.ndarray, bin_size: float, *, min_coverage: float = 0.5
     # keeps the walls themselves).
     reach = 0.5
     walls, zband = _wall_planes(xyz, zpl, top, st_floor, flo, fhi, reach, bin_size, min_coverage, cell)
-    ref = max([p.coverage for a in (0, 1) for p in walls[a]], default=0.0)
-    good = {axis: [p for p in walls[axis] if p.coverage >= rel_coverage * ref] for axis in (0, 1)}
-    n_walls = len(good[0]) + len(good[1])
-    if n_walls < 2 or max(len(good[0]), len(good[1])) < 2:
-        # A corridor whose ends were not scanned still has two parallel walls.
-        _fail(0 if len(good[0]) < len(good[1]) else 1, max(len(good[0]), len(good[1])))
+    good = _good_walls(walls, rel_coverage)
     st = None if stations is None or not len(stations) else np.asarray(stations, dtype=np.float64)
     for axis in (0, 1):
         planes[axis] = walls[axis]
@@ -300,6 +295,31 @@ def robust_extent(xyz: np.ndarray, bin_size: float, *, min_coverage: float = 0.5
 
     planes["far_walls"] = close_far_sides(xyz, st, open_sides, lo, hi, zband, reach, walls)
     planes["open_sides"] = open_sides
+    zin = _floor_planes(xyz, lo, hi, band, bin_size, min_floor_area, cell, st_floor, top)
+    planes[2] = zin
+    planes["ceilings"] = ceilings
+    planes["horizontal"] = zpl
+    lo[2] = zin[0].position
+    hi[2] = zin[-1].position
+    return lo, hi, planes
+
+
+def _good_walls(walls: dict, rel_coverage: float) -> dict:
+    """Axis -> the wall planes covering ``rel_coverage`` of the largest wall; fails with fewer than two walls."""
+    ref = max([p.coverage for a in (0, 1) for p in walls[a]], default=0.0)
+    good = {axis: [p for p in walls[axis] if p.coverage >= rel_coverage * ref] for axis in (0, 1)}
+    n_walls = len(good[0]) + len(good[1])
+    if n_walls < 2 or max(len(good[0]), len(good[1])) < 2:
+        # A corridor whose ends were not scanned still has two parallel walls.
+        _fail(0 if len(good[0]) < len(good[1]) else 1, max(len(good[0]), len(good[1])))
+    return good
+
+
+def _floor_planes(xyz, lo, hi, band, bin_size, min_floor_area, cell, st_floor, top) -> list:
+    """Horizontal dominant planes of the points inside the walls ``lo``..``hi`` (step 3), lowest first.
+
+    Fails with fewer than two (a floor and a ceiling).
+    """
     inside = np.compress(np.all(xyz[:, :2] > lo[:2] - band, axis=1) & np.all(xyz[:, :2] < hi[:2] + band, axis=1),
                          xyz, axis=0)
     # Floors of a stairway are narrow treads and landings: no relative test
@@ -312,12 +332,7 @@ def robust_extent(xyz: np.ndarray, bin_size: float, *, min_coverage: float = 0.5
         zin = [pl for pl in zin if st_floor - band <= pl.position <= top + band]
     if len(zin) < 2:
         _fail(2, len(zin))
-    planes[2] = zin
-    planes["ceilings"] = ceilings
-    planes["horizontal"] = zpl
-    lo[2] = zin[0].position
-    hi[2] = zin[-1].position
-    return lo, hi, planes
+    return zin
 
 
 def _fail(axis: int, k: int):
