@@ -246,6 +246,44 @@ def recognize_chunk(xyz: np.ndarray, roi: int = 0, index: np.ndarray | None = No
                        max_curvature=prm.max_curvature, dist=max(tol, nrm.spacing),
                        max_link=prm.max_link, min_points=prm.min_points, neighbors=nb)
     del nb
+    fits = _region_fits(P, N, seg, tol, prm)
+    if prm.vertical_pass:
+        fits.extend(vertical_pass(P, N, fits, tree, tol, prm))
+    fits = merge_primitives(fits, P, N, tol, prm)
+    fits = merge_into_cylinders(fits, P, N, tol, prm)
+    # Assign points: each point to the primitive it was fitted in.
+    for pid, (kind, fit, members) in enumerate(fits):
+        prim[members] = pid
+    if prm.absorb and fits:
+        absorb(fits, P, prim, tree, tol, prm)
+    primitives = []
+    order = np.argsort(prim, kind="stable")
+    bounds = np.searchsorted(prim[order], np.arange(len(fits) + 1))
+    for pid, (kind, fit, _) in enumerate(fits):
+        members = order[bounds[pid]:bounds[pid + 1]]
+        primitives.append(_judged(pid, kind, fit, P[members], prm, footprints, origin))
+    opening = np.zeros(m, bool)
+    if prm.openings:
+        from pcrecon.facades.openings import FacadeOpeningParams, opening_filter
+
+        op = FacadeOpeningParams()
+        op = op.replace(behind=float(prm.relief_depth or op.behind))
+        primitives, opening = opening_filter(primitives, fits, P, prim, nrm.spacing, tol,
+                                             prm.vertical_eps, params=op)
+    elif prm.relief_depth:
+        primitives = _relief_filter(primitives, fits, P, prim, tol, prm)
+    for p in primitives:
+        members = prim == p.id
+        if p.is_facade:
+            facade[members] = True
+        ptype[members] = PLANE if p.kind == "plane" else CYLINDER
+    facade &= ~opening
+    return ChunkResult(roi, index, origin, facade, prim, ptype, tuple(primitives), opening)
+
+
+def _region_fits(P, N, seg, tol, prm) -> list:
+    """(kind, fit, member indices) of the grown regions ``seg``: each region fitted, the rest of
+    a fitted region queued again as a region of its own."""
     order = np.argsort(seg, kind="stable")
     starts = np.searchsorted(seg[order], np.arange(seg.max() + 2)) if seg.max() >= 0 else [0]
     queue = [order[starts[s]:starts[s + 1]] for s in range(int(seg.max()) + 1)]
@@ -264,63 +302,34 @@ def recognize_chunk(xyz: np.ndarray, roi: int = 0, index: np.ndarray | None = No
         if len(rest) >= prm.min_points and len(queue) < 4 * (int(seg.max()) + 1) + 64 \
                 and len(members) >= prm.min_points:
             queue.append(rest)
-    if prm.vertical_pass:
-        fits.extend(vertical_pass(P, N, fits, tree, tol, prm))
-    fits = merge_primitives(fits, P, N, tol, prm)
-    fits = merge_into_cylinders(fits, P, N, tol, prm)
-    # Assign points: each point to the primitive it was fitted in.
-    for pid, (kind, fit, members) in enumerate(fits):
-        prim[members] = pid
-    if prm.absorb and fits:
-        absorb(fits, P, prim, tree, tol, prm)
-    primitives = []
-    order = np.argsort(prim, kind="stable")
-    bounds = np.searchsorted(prim[order], np.arange(len(fits) + 1))
-    for pid, (kind, fit, _) in enumerate(fits):
-        members = order[bounds[pid]:bounds[pid + 1]]
-        if len(members) == 0:
-            primitives.append(Primitive(pid, kind, _plane_params(fit) if kind == "plane" else
-                                        _cyl_params(fit), False, 0, 0.0, 0.0, 0.0, 0.0, "empty"))
-            continue
-        Q = P[members]
-        zmin, zmax, width = _extent(kind, fit, Q)
-        d = fit.distance(Q)
-        rms = float(np.sqrt(np.mean(d**2)))
-        reason = ""
-        if kind == "plane":
-            if fit.inclination <= np.pi / 2 - prm.vertical_eps:
-                reason = f"not vertical (phi {np.degrees(fit.inclination):.1f} deg)"
-        else:
-            if fit.tilt >= prm.vertical_eps:
-                reason = f"axis tilted {np.degrees(fit.tilt):.1f} deg"
-        if not reason and zmax - zmin < prm.min_height:
-            reason = f"height {zmax - zmin:.2f} m < {prm.min_height} m"
-        if not reason and width < prm.min_width:
-            reason = f"width {width:.2f} m < {prm.min_width} m"
-        if not reason and footprints and prm.max_footprint_distance is not None:
-            dist = _footprint_distance(Q[:, :2] + origin[:2], footprints)
-            if dist > prm.max_footprint_distance:
-                reason = f"{dist:.1f} m from the nearest footprint outline"
-        params = _plane_params(fit) if kind == "plane" else _cyl_params(fit)
-        primitives.append(Primitive(pid, kind, params, reason == "", len(members), rms, zmin,
-                                    zmax, width, reason))
-    opening = np.zeros(m, bool)
-    if prm.openings:
-        from pcrecon.facades.openings import FacadeOpeningParams, opening_filter
+    return fits
 
-        op = FacadeOpeningParams()
-        op = op.replace(behind=float(prm.relief_depth or op.behind))
-        primitives, opening = opening_filter(primitives, fits, P, prim, nrm.spacing, tol,
-                                             prm.vertical_eps, params=op)
-    elif prm.relief_depth:
-        primitives = _relief_filter(primitives, fits, P, prim, tol, prm)
-    for p in primitives:
-        members = prim == p.id
-        if p.is_facade:
-            facade[members] = True
-        ptype[members] = PLANE if p.kind == "plane" else CYLINDER
-    facade &= ~opening
-    return ChunkResult(roi, index, origin, facade, prim, ptype, tuple(primitives), opening)
+
+def _judged(pid: int, kind: str, fit, Q: np.ndarray, prm: FacadeParams, footprints, origin) -> Primitive:
+    """Primitive ``pid`` on its points ``Q``, a facade unless its reason says why not."""
+    if len(Q) == 0:
+        return Primitive(pid, kind, _plane_params(fit) if kind == "plane" else
+                         _cyl_params(fit), False, 0, 0.0, 0.0, 0.0, 0.0, "empty")
+    zmin, zmax, width = _extent(kind, fit, Q)
+    d = fit.distance(Q)
+    rms = float(np.sqrt(np.mean(d**2)))
+    reason = ""
+    if kind == "plane":
+        if fit.inclination <= np.pi / 2 - prm.vertical_eps:
+            reason = f"not vertical (phi {np.degrees(fit.inclination):.1f} deg)"
+    else:
+        if fit.tilt >= prm.vertical_eps:
+            reason = f"axis tilted {np.degrees(fit.tilt):.1f} deg"
+    if not reason and zmax - zmin < prm.min_height:
+        reason = f"height {zmax - zmin:.2f} m < {prm.min_height} m"
+    if not reason and width < prm.min_width:
+        reason = f"width {width:.2f} m < {prm.min_width} m"
+    if not reason and footprints and prm.max_footprint_distance is not None:
+        dist = _footprint_distance(Q[:, :2] + origin[:2], footprints)
+        if dist > prm.max_footprint_distance:
+            reason = f"{dist:.1f} m from the nearest footprint outline"
+    params = _plane_params(fit) if kind == "plane" else _cyl_params(fit)
+    return Primitive(pid, kind, params, reason == "", len(Q), rms, zmin, zmax, width, reason)
 
 
 def _relief_filter(primitives, fits, P, prim, tol, prm):
