@@ -204,13 +204,7 @@ def boundary_points(
     raw = pts if raw is None else np.asarray(raw, float)
     tree = raw_tree if raw_tree is not None else cKDTree(raw)
     tang = tangent_probes(normals, axes, directions)
-    cand = np.ones(n, bool) if planar is None else np.asarray(planar, bool).copy()
-    if crop is not None:
-        # a crop is no edge: drop points near the crop box faces
-        lo, hi = np.asarray(crop, float)
-        w = crop_margin * voxel
-        cl = pts if crop_axes is None else pts @ np.asarray(crop_axes, float).T
-        cand &= ~((np.abs(cl - lo) < w) | (np.abs(hi - cl) < w)).any(axis=1)
+    cand = _candidates(pts, planar, crop, crop_axes, crop_margin * voxel)
     margin = 1.5 * voxel + 0.01 if margin is None else margin
     mask = np.zeros(n, bool)
     outward = np.zeros((n, 3))
@@ -227,20 +221,7 @@ def boundary_points(
             if len(sub) == 0:
                 continue
             u, q0, Ns = u_all[sub], q0[sub], N[sub]
-            r_e = np.full(len(sub), voxel)
-            ok = np.ones(len(sub), bool)
-            if images:
-                best = np.full(len(sub), np.inf)
-                for img in images:
-                    rmin, rq = img.lookup(q0)
-                    seen = img.in_view(q0) & ~(rmin < rq - margin)
-                    dirs = (q0 - img.origin) / np.maximum(rq, 1e-12)[:, None]
-                    cos = np.maximum(np.abs(np.einsum("ij,ij->i", dirs, Ns)), 0.26)
-                    spacing = rq * (img.step / 1.5) / cos
-                    best = np.where(seen, np.minimum(best, spacing), best)
-                r_e = np.maximum(voxel, 1.2 * best)
-                ok = np.isfinite(best) & (r_e <= max_radius * voxel)
-            r_e = np.where(ok, r_e, voxel)
+            r_e, ok = _emptiness_radius(q0, Ns, images, margin, voxel, max_radius)
             q = P[sub] + (r_e + voxel)[:, None] * u
             d, _ = tree.query(q, k=1, distance_upper_bound=float(r_e.max()) + 1e-9, workers=-1)
             empty = ok & (d > r_e)
@@ -250,3 +231,39 @@ def boundary_points(
     nrm = np.linalg.norm(outward, axis=1)
     outward[nrm > 0] /= nrm[nrm > 0, None]
     return mask, outward
+
+
+def _candidates(pts: np.ndarray, planar, crop, crop_axes, w: float) -> np.ndarray:
+    """(n,) the points that may be boundary points: ``planar`` ones farther than ``w`` from the crop box faces."""
+    n = len(pts)
+    cand = np.ones(n, bool) if planar is None else np.asarray(planar, bool).copy()
+    if crop is not None:
+        # a crop is no edge: drop points near the crop box faces
+        lo, hi = np.asarray(crop, float)
+        cl = pts if crop_axes is None else pts @ np.asarray(crop_axes, float).T
+        cand &= ~((np.abs(cl - lo) < w) | (np.abs(hi - cl) < w)).any(axis=1)
+    return cand
+
+
+def _emptiness_radius(q0: np.ndarray, Ns: np.ndarray, images, margin: float, voxel: float,
+                      max_radius: float) -> tuple[np.ndarray, np.ndarray]:
+    """(radius, usable) of each probe ``q0`` on a surface of normal ``Ns``.
+
+    Without range images the radius is the voxel.  With them: 1.2 times the raw spacing the best
+    station seeing the probe gives there; a probe no station sees, or sampled coarser than
+    ``max_radius`` voxels, is not usable (its radius then the voxel).
+    """
+    r_e = np.full(len(q0), voxel)
+    ok = np.ones(len(q0), bool)
+    if images:
+        best = np.full(len(q0), np.inf)
+        for img in images:
+            rmin, rq = img.lookup(q0)
+            seen = img.in_view(q0) & ~(rmin < rq - margin)
+            dirs = (q0 - img.origin) / np.maximum(rq, 1e-12)[:, None]
+            cos = np.maximum(np.abs(np.einsum("ij,ij->i", dirs, Ns)), 0.26)
+            spacing = rq * (img.step / 1.5) / cos
+            best = np.where(seen, np.minimum(best, spacing), best)
+        r_e = np.maximum(voxel, 1.2 * best)
+        ok = np.isfinite(best) & (r_e <= max_radius * voxel)
+    return np.where(ok, r_e, voxel), ok
