@@ -302,6 +302,38 @@ class MemberMeasurement:
     stations_estimated: bool = False
 
 
+def _estimated_stations(design, s, tree, q: np.ndarray, ii: np.ndarray, max_distance: float, seed: int):
+    """Stations estimated from a bare cloud on the members it shows, each point's own, and the
+    nearest design surfaces found again with them: (stations, origin (n, 3), ii), or None when
+    no station was found."""
+    from pcrecon.deviation import extract
+    from pcrecon.deviation.visibility import MEMBER_STATION_MIN_GAIN, member_stations, station_heights
+
+    el0 = np.where(ii < len(s.xyz), s.element[np.minimum(ii, len(s.xyz) - 1)], -1)
+    lo_d, hi_d = design.bounds()
+    st = member_stations(q, el0, [e.triangles() for e in design.elements], 30, seed=seed,
+                         heights=station_heights(lo_d[2], hi_d[2]), min_gain=MEMBER_STATION_MIN_GAIN)
+    if not len(st):
+        return None
+    from pcrecon.deviation.visibility import seeing_station
+
+    # each point's own estimated station: the nearest one that sees it past the built
+    # members other than its own (with candidates at several heights every face of a
+    # plate faces some station; only one that sees the point tells which face it is
+    # on), unknown when stations on both sides of its plate see it
+    cnt = np.bincount(el0[el0 >= 0], minlength=len(design.elements))
+    built = [e for e in np.flatnonzero(cnt >= 30) if len(design.elements[e].triangles())]
+    tris = [design.elements[e].triangles() for e in built]
+    k_seen = seeing_station(q, np.concatenate(tris), st, point_element=el0,
+                            triangle_element=np.repeat(built, [len(t) for t in tris]),
+                            normals=s.normals[np.minimum(ii, len(s.xyz) - 1)].astype(np.float64))
+    origin = np.full((len(q), 3), np.nan)
+    origin[k_seen >= 0] = st[k_seen[k_seen >= 0]]
+    ii, _ = extract.nearest_surface(tree, s.normals.astype(np.float64), q, max_distance,
+                                    origin=origin, stations=st)
+    return st, origin, ii
+
+
 def measure_members(design, sample, xyz: np.ndarray, *, tolerance: float = 0.01,
                     stations: np.ndarray | None = None, station_index: np.ndarray | None = None,
                     extract_cell: float = 0.2, cyl_radius: float = 0.03, max_distance: float = 0.1,
@@ -359,31 +391,10 @@ def measure_members(design, sample, xyz: np.ndarray, *, tolerance: float = 0.01,
         # a bare cloud: where scanners could have stood tells which face of a plate its points
         # are on (guessed from the neighbouring members otherwise, which can pick the far face
         # of a flat bar seen from below); estimated on the members the scan shows
-        from pcrecon.deviation.visibility import MEMBER_STATION_MIN_GAIN, member_stations, station_heights
-
         t_st = time.perf_counter()
-        el0 = np.where(ii < len(s.xyz), s.element[np.minimum(ii, len(s.xyz) - 1)], -1)
-        lo_d, hi_d = design.bounds()
-        st = member_stations(q, el0, [e.triangles() for e in design.elements], 30, seed=seed,
-                             heights=station_heights(lo_d[2], hi_d[2]), min_gain=MEMBER_STATION_MIN_GAIN)
-        if len(st):
-            from pcrecon.deviation.visibility import seeing_station
-
-            stations, estimated = st, True
-            # each point's own estimated station: the nearest one that sees it past the built
-            # members other than its own (with candidates at several heights every face of a
-            # plate faces some station; only one that sees the point tells which face it is
-            # on), unknown when stations on both sides of its plate see it
-            cnt = np.bincount(el0[el0 >= 0], minlength=len(design.elements))
-            built = [e for e in np.flatnonzero(cnt >= 30) if len(design.elements[e].triangles())]
-            tris = [design.elements[e].triangles() for e in built]
-            k_seen = seeing_station(q, np.concatenate(tris), st, point_element=el0,
-                                    triangle_element=np.repeat(built, [len(t) for t in tris]),
-                                    normals=s.normals[np.minimum(ii, len(s.xyz) - 1)].astype(np.float64))
-            origin = np.full((len(q), 3), np.nan)
-            origin[k_seen >= 0] = st[k_seen[k_seen >= 0]]
-            ii, _ = extract.nearest_surface(tree, s.normals.astype(np.float64), q, max_distance,
-                                            origin=origin, stations=stations)
+        found = _estimated_stations(design, s, tree, q, ii, max_distance, seed)
+        if found is not None:
+            (stations, origin, ii), estimated = found, True
         timings["stations"] = time.perf_counter() - t_st
     near = ii < len(s.xyz)
     q, ii, sidx = q[near], ii[near], sidx[near]
