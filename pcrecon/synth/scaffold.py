@@ -21,6 +21,8 @@ the scene placed in the world (here).
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 from pcrecon.cloud import PointCloud
@@ -82,6 +84,64 @@ def _check_scene_args(bays, lifts, density, noise, transoms, bay_lengths, acquis
         raise InvalidParameter(f"bay_lengths must be {bays} lengths of at least 0.5 m, got {bay_lengths}")
     if acquisition not in ("photogrammetry", "laser"):
         raise InvalidParameter(f"acquisition must be 'photogrammetry' or 'laser', got {acquisition!r}")
+
+
+@dataclass(frozen=True, eq=False)
+class _Layout:
+    """The scaffold's dimensions in the facade frame (u along the wall, v out of it, z up), metres.
+
+    ``b`` the standard spacing drawn or given, ``d_in`` / ``d_out`` the rows' distances from the
+    wall, ``yaw`` the facade direction (radians), ``h`` the lift height, ``widths`` the bays,
+    ``length`` the wall (the bays plus a margin at both ends), ``top`` the standards' top (the
+    top deck's guard rail), ``wall_h`` the wall's height, ``us`` the standards' u, ``decks`` the
+    deck heights.
+    """
+
+    b: float
+    d_in: float
+    d_out: float
+    yaw: float
+    h: float
+    widths: np.ndarray
+    length: float
+    top: float
+    wall_h: float
+    us: np.ndarray
+    decks: np.ndarray
+
+
+def _layout(rng, lifts, bay_length, lift_height, inner, outer, yaw, bays, bay_lengths) -> _Layout:
+    """The dimensions not given drawn from ``rng`` (bay length, rows, yaw, in this order)."""
+    b = float(bay_length or rng.choice([2.07, 2.57, 3.07]))
+    d_in = float(inner if inner is not None else rng.uniform(0.3, 0.6))
+    d_out = float(outer if outer is not None else rng.uniform(1.1, 1.4))
+    if not 0.1 < d_in < d_out - 0.3:
+        raise InvalidParameter(f"rows must satisfy 0.1 < inner < outer - 0.3, got {d_in}, {d_out}")
+    yaw = float(rng.uniform(0, 2 * np.pi) if yaw is None else yaw)
+    h = float(lift_height)
+    margin = 0.8
+    u0 = margin
+    widths = np.full(bays, b) if bay_lengths is None else np.asarray(bay_lengths, float)
+    length = 2 * margin + float(widths.sum())
+    top = lifts * h + 1.0  # guard rail at the top deck
+    wall_h = top + 1.5
+    us = u0 + np.concatenate([[0.0], np.cumsum(widths)])
+    decks = h * np.arange(1, lifts + 1)
+    return _Layout(b, d_in, d_out, yaw, h, widths, length, top, wall_h, us, decks)
+
+
+def _sampled(rng, lay: _Layout, density, acquisition, n_st, transoms, transom_overhang, ladder, clutter):
+    """Stage 1: the wall, tubes, decks, ladder and clutter sampled; (sampler, tubes, toeboards)."""
+    # a laser scene samples surfaces densely, then thins by range and incidence per station
+    S = _Sampler(rng, density if acquisition == "photogrammetry" else density * _OVERSAMPLE * max(n_st, 3))
+    _sample_wall(S, lay.length, lay.wall_h)
+    tubes = _sample_tubes(S, lay.us, lay.decks, lay.d_in, lay.d_out, lay.top, transoms, tuple(transom_overhang))
+    boards = _sample_decks(S, lay.us, lay.decks, lay.d_in, lay.d_out, len(tubes), transoms)
+    if ladder:
+        _sample_ladder(S, lay.us, lay.decks, lay.d_in, lay.d_out)
+    if clutter:
+        _sample_clutter(S, rng, lay.length, density)
+    return S, tubes, boards
 
 
 def make_scaffold_scene(
@@ -159,49 +219,26 @@ def make_scaffold_scene(
     """
     _check_scene_args(bays, lifts, density, noise, transoms, bay_lengths, acquisition)
     rng = np.random.default_rng(seed)
-    b = float(bay_length or rng.choice([2.07, 2.57, 3.07]))
-    d_in = float(inner if inner is not None else rng.uniform(0.3, 0.6))
-    d_out = float(outer if outer is not None else rng.uniform(1.1, 1.4))
-    if not 0.1 < d_in < d_out - 0.3:
-        raise InvalidParameter(f"rows must satisfy 0.1 < inner < outer - 0.3, got {d_in}, {d_out}")
-    yaw = float(rng.uniform(0, 2 * np.pi) if yaw is None else yaw)
-    h = float(lift_height)
-    margin = 0.8
-    u0 = margin
-    widths = np.full(bays, b) if bay_lengths is None else np.asarray(bay_lengths, float)
-    length = 2 * margin + float(widths.sum())
-    top = lifts * h + 1.0  # guard rail at the top deck
-    wall_h = top + 1.5
-
+    lay = _layout(rng, lifts, bay_length, lift_height, inner, outer, yaw, bays, bay_lengths)
     n_st = 1 if acquisition == "photogrammetry" else (
         len(np.asarray(stations).reshape(-1, 3)) if stations is not None else n_stations or 0)
-    # a laser scene samples surfaces densely, then thins by range and incidence per station
-    S = _Sampler(rng, density if acquisition == "photogrammetry" else density * _OVERSAMPLE * max(n_st, 3))
-    _sample_wall(S, length, wall_h)
-    us = u0 + np.concatenate([[0.0], np.cumsum(widths)])
-    decks = h * np.arange(1, lifts + 1)
-    tubes = _sample_tubes(S, us, decks, d_in, d_out, top, transoms, tuple(transom_overhang))
-    boards = _sample_decks(S, us, decks, d_in, d_out, len(tubes), transoms)
-    if ladder:
-        _sample_ladder(S, us, decks, d_in, d_out)
-    if clutter:
-        _sample_clutter(S, rng, length, density)
+    S, tubes, boards = _sampled(rng, lay, density, acquisition, n_st, transoms, transom_overhang, ladder, clutter)
 
     p, n, part, elem, rgb = S.arrays()
     if acquisition == "photogrammetry":
-        p, part, elem, rgb = _photogrammetry(rng, p, n, part, elem, rgb, length, wall_h, bays,
+        p, part, elem, rgb = _photogrammetry(rng, p, n, part, elem, rgb, lay.length, lay.wall_h, bays,
                                              occlusion, noise)
         st_local = np.zeros((0, 3))
     else:
-        st_local = _stations(rng, stations, n_st or None, station_distance, length)
+        st_local = _stations(rng, stations, n_st or None, station_distance, lay.length)
         p, part, elem, rgb = _laser_scan(rng, p, n, part, elem, rgb, S.meshes, st_local,
                                          density / S.density, noise, angular_noise, mixed_pixels)
-    p, part, elem, rgb = _add_outliers(rng, p, part, elem, rgb, length, wall_h)
-    return _place_scene(rng, p, part, elem, rgb, tubes, boards, st_local, yaw, origin, seed=seed,
-                        rows=(d_in, d_out), noise=noise,
-                        params=dict(seed=seed, bays=bays, lifts=lifts, bay_length=b, lift_height=h,
-                                    density=density, yaw=yaw, acquisition=acquisition,
-                                    bay_lengths=[float(w) for w in widths], transoms=transoms))
+    p, part, elem, rgb = _add_outliers(rng, p, part, elem, rgb, lay.length, lay.wall_h)
+    return _place_scene(rng, p, part, elem, rgb, tubes, boards, st_local, lay.yaw, origin, seed=seed,
+                        rows=(lay.d_in, lay.d_out), noise=noise,
+                        params=dict(seed=seed, bays=bays, lifts=lifts, bay_length=lay.b, lift_height=lay.h,
+                                    density=density, yaw=lay.yaw, acquisition=acquisition,
+                                    bay_lengths=[float(w) for w in lay.widths], transoms=transoms))
 
 
 #: seeds of the laser scenes the scaffold methods were tuned on (9000-9011 were held out
