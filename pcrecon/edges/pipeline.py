@@ -10,6 +10,7 @@ import numpy as np
 from pcrecon.edges.boundary import boundary_points, range_image
 from pcrecon.edges.bridge import bridge_creases
 from pcrecon.edges.candidates import edge_candidates
+from pcrecon.edges.corners import join_corners
 from pcrecon.edges.cluster import dbscan
 from pcrecon.edges.faces import extend_segments, snap_to_planes, validate_segments
 from pcrecon.edges.features import Features, pca_features
@@ -234,7 +235,7 @@ def extract_edges(xyz: np.ndarray, params: EdgeParams = EdgeParams(), *,
     t, c = time.perf_counter(), time.process_time()
     report(progress, "line fitting", 0.7)
     tol = params.tol or 1.0 * voxel
-    segs = lines(pts, feats, cand, bmask, cidx, lab_c, axes, voxel, tol, params)
+    segs = lines(pts, feats, cand, bmask, cidx, lab_c, axes, voxel, tol, params, stations)
     _lap(tm, "lines", t, c)
     tm["total"] = time.perf_counter() - t0
     tm["cpu_total"] = time.process_time() - c0
@@ -339,8 +340,10 @@ def boundaries(xyz, pre: Preprocessed, feats, cand, axes, stations, scan_index, 
     return bmask
 
 
-def lines(pts, feats, cand, bmask, cidx, lab_c, axes, voxel: float, tol: float, params: EdgeParams) -> list:
-    """Segments of the refined clusters: fit, merge, validate, snap, extend, bridge, filter."""
+def lines(pts, feats, cand, bmask, cidx, lab_c, axes, voxel: float, tol: float, params: EdgeParams,
+          stations: np.ndarray | None = None) -> list:
+    """Segments of the refined clusters: fit, merge, validate, snap, extend, bridge, filter,
+    join corners (with ``stations``)."""
     edge_mask = cand.mask | bmask
     max_gap = params.max_gap or 8.0 * voxel
     ok = lab_c >= 0
@@ -367,4 +370,6 @@ def lines(pts, feats, cand, bmask, cidx, lab_c, axes, voxel: float, tol: float, 
     if axes is not None:
         segs = _drop_short_oblique(segs, axes, params.min_length,
                                    np.radians(params.snap_angle_deg))
+        segs = join_corners(segs, pts, feats.normals, flat, axes, voxel, tol=tol,
+                            min_length=params.min_length, stations=stations, up=up)
     return segs
