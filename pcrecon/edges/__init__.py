@@ -18,6 +18,8 @@ Stages (each a module, arrays in and small dataclasses out):
 * :mod:`~pcrecon.edges.faces` -- segments moved onto the faces that meet there, dropped
   inside one flat face, extended over the edge points that continue them;
 * :mod:`~pcrecon.edges.bridge` -- collinear crease pieces joined across gaps both faces span;
+* :mod:`~pcrecon.edges.corners` -- short edges (a reveal's depth, a beam's end) joining the
+  ends of found segments where a scanned face ends along them (with scanner stations);
 * :mod:`~pcrecon.edges.evaluate` -- segment-level precision / recall / F1.
 
 :func:`pcrecon.edges.pipeline.extract_edges` runs them all on an (n, 3) array;

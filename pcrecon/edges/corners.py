@@ -21,8 +21,8 @@ from pcrecon.edges.lines import Segment, _kind
 #: m, longest joining edge hypothesised: the deepest reveals (0.45 m) and a beam's depth
 #: (0.4 m) with margin; longer edges carry enough points for line fitting
 JOIN_MAX_LENGTH = 0.6
-#: the hypothesis's far end may miss the segment it meets by this many tolerances (the outer
-#: rim's end stops a scan row short of the corner)
+#: the hypothesis may pass this many tolerances off the line of the segment it meets (fitted
+#: lines sit within a voxel or two of the faces)
 JOIN_HIT_TOLS = 2.0
 #: m, how far beyond its end the other segment's line may be met: the outer rim of a reveal
 #: seen through the window is found only where its boundary points are dense, 5-20 cm short
@@ -65,8 +65,9 @@ def _face_ends(loc: np.ndarray, nloc: np.ndarray, planar: np.ndarray, tree, p: n
 
     Where a face ends against another one (a concave edge: the jamb on the sill), that other
     face points towards the side the first face's points are on; when no station sees it
-    below :data:`JOIN_COS_GRAZING` it cannot be seen, and the first face ending looks the same as its occlusion shadow
-    (the floor running under a door jamb that faces away from every station): not evidence.
+    below the grazing limit (:data:`JOIN_COS_GRAZING`) it cannot be seen, and the first face
+    ending looks the same as its occlusion shadow (the floor running under a door jamb that
+    faces away from every station): not evidence.
     """
     R = JOIN_RADIUS_VOXELS * voxel
     mid = p.copy()
@@ -153,7 +154,7 @@ def join_corners(segments: list[Segment], pts: np.ndarray, normals: np.ndarray, 
     reach = np.full((len(anchors), 3), JOIN_HIT_TOLS * tol)
     reach[np.arange(len(anchors)), ax] = max(JOIN_LINE_REACH, JOIN_HIT_TOLS * tol)
     found = [np.array([s.p0, s.p1]) @ axes.T for s in segments if s.length >= min_length]
-    cands: list[tuple[int, np.ndarray]] = []
+    cands: list[tuple[bool, int, np.ndarray]] = []  # (placed on a line, face points, ends)
     for i, (a, p0, p1) in enumerate(anchors):
         for e in (p0, p1):
             for b in range(3):
@@ -191,7 +192,8 @@ def join_corners(segments: list[Segment], pts: np.ndarray, normals: np.ndarray, 
     # lies on the faces), then the best-supported
     new, support = [], []
     for _, n, h in sorted(cands, key=lambda c: (not c[0], -c[1])):
-        if not any(covered_fraction(h, g, JOIN_DUPLICATE_TOLS * tol) >= JOIN_MAX_COVERED for g in found + new):
+        if not any(covered_fraction(h, g, JOIN_DUPLICATE_TOLS * tol) >= JOIN_MAX_COVERED
+                   for g in found + new):
             new.append(h)
             support.append(n)
     if not new:

@@ -34,7 +34,8 @@ class Segment:
     residual : float, metres
         RMS distance of the supporting points to the line.
     cluster : int
-        DBSCAN cluster it came from (the largest one when merged).
+        DBSCAN cluster it came from (the largest one when merged; -1 for an edge joined
+        between the corners of others, :mod:`~pcrecon.edges.corners`).
     kind : str
         ``"vertical"``, ``"horizontal"`` or ``"oblique"`` (the DXF layer).
     snapped : bool
