@@ -311,14 +311,15 @@ def _storeys(plan: BuildingPlan, rooms) -> tuple:
     return tuple(out)
 
 
-def _walls(rooms, storeys, room_params) -> tuple:
-    """Stage 5 through :mod:`pcrecon.building.walls` (empty, with a note, when it is not installed)."""
+def _walls(rooms, storeys, room_params, xyz=None) -> tuple:
+    """Stage 5 through :mod:`pcrecon.building.walls` (empty, with a note, when it is not installed);
+    ``xyz`` the scan, for faces on a partition's far side (:mod:`pcrecon.building.face_sheets`)."""
     try:
         from pcrecon.building.walls import walls_between_rooms
     except ImportError:
         return (), (), (), (), ("shared walls, openings between rooms and slabs: pcrecon.building.walls is "
                                 "not available in this version",)
-    res = walls_between_rooms(tuple(rooms), storeys, params=room_params)
+    res = walls_between_rooms(tuple(rooms), storeys, params=room_params, points=xyz)
     return (tuple(res.walls), tuple(res.openings), tuple(res.adjacency), tuple(res.slabs), tuple(res.notes))
 
 
@@ -390,7 +391,7 @@ def reconstruct_building(cloud, params: dict | None = None, progress=None, stati
     storeys = _storeys(plan, rooms)
     t = time.perf_counter()
     report(progress, "building: shared walls", 0.92)
-    walls, openings, adjacency, slabs, wnotes = _walls(rooms, storeys, room_params)
+    walls, openings, adjacency, slabs, wnotes = _walls(rooms, storeys, room_params, xyz)
     times = {**plan.stats["timing"], "room_models": t_rooms, "walls": time.perf_counter() - t,
              "total": time.perf_counter() - t0}
     notes = [n for sp in plan.splits for n in sp.notes] + notes + list(wnotes)
@@ -402,20 +403,20 @@ def reconstruct_building(cloud, params: dict | None = None, progress=None, stati
     b = Building(storeys, tuple(rooms), walls, openings, slabs, adjacency, np.asarray(cloud.offset, dtype=np.float64),
                  cloud.crs, {**plan.params, **room_params}, stats, tuple(notes))
     s = with_stairs(b, xyz, plan.storeys, room_params)  # stage 6: stairs between storeys, wells in the slabs
-    return s if _same_rooms(s.rooms, b.rooms) else _walls_again(s, wnotes, room_params)
+    return s if _same_rooms(s.rooms, b.rooms) else _walls_again(s, wnotes, room_params, xyz)
 
 
 def _same_rooms(a, b) -> bool:
     return len(a) == len(b) and all(x is y for x, y in zip(a, b))
 
 
-def _walls_again(b, wnotes, room_params):
+def _walls_again(b, wnotes, room_params, xyz=None):
     """``b`` with its walls, openings and adjacency found again: the stair stage added a stair space
     (a well no room held) or grew a room through its well, so faces that met none before meet one now
     (the stair room's walls, the partitions beside it).  The slabs (with their wells) are kept."""
     from dataclasses import replace
 
-    walls, openings, adjacency, _, notes = _walls(b.rooms, b.storeys, room_params)
+    walls, openings, adjacency, _, notes = _walls(b.rooms, b.storeys, room_params, xyz)
     old = set(wnotes)
     return replace(b, walls=walls, openings=openings, adjacency=adjacency,
                    notes=tuple(n for n in b.notes if n not in old) + tuple(notes))

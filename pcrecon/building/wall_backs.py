@@ -144,9 +144,24 @@ def partition_thickness(pairs: list, runs: list, band: int, default: float) -> f
     return float(np.median(mine)) if mine else float(np.median(every)) if every else float(default)
 
 
-def backs(runs: list, pairs: list, left: list, rooms: Sequence, p: dict, default_thickness: float) -> tuple:
+def _sheet_side(a, b, lo: float, hi: float, t0: float, t1: float, sheets):
+    """(0 or 1, thickness): which of two faces back to back is the wall's by the scan's points: the other
+    has a sheet of points in front of it, inside its own room (the partition's near face:
+    :func:`pcrecon.building.face_sheets.sheet_in_front`), at the partition's thickness; None when
+    neither or both have one, or no points were given."""
+    if sheets is None:
+        return None
+    da, db = sheets(a, lo, hi), sheets(b, t0, t1)
+    if (da is None) == (db is None):
+        return None
+    return (1, da) if da is not None else (0, db)
+
+
+def backs(runs: list, pairs: list, left: list, rooms: Sequence, p: dict, default_thickness: float,
+          sheets=None) -> tuple:
     """Leftover pieces back to back with another room's: (drafts of the partitions there, remaining
-    leftover pieces, notes).  See the module doc."""
+    leftover pieces, notes).  See the module doc.  ``sheets(run, lo, hi)``: the distance of a sheet of
+    points in front of that section of the run (None: none), or None without points."""
     p = {**{k: v[0] for k, v in BACK_PARAMS.items()}, **p}
     by_id = {r.id: r for r in rooms}
     free = {k: [(lo, hi)] for k, (_, lo, hi) in enumerate(left)}
@@ -180,6 +195,9 @@ def backs(runs: list, pairs: list, left: list, rooms: Sequence, p: dict, default
                     continue
                 t = partition_thickness(pairs, runs, a.band, default_thickness)
                 conf = None if ua != ub else _confirmed(i, j, runs, pairs, across)
+                sheet = None if ua != ub or conf is not None else _sheet_side(a, b, lo, hi, t0, t1, sheets)
+                if sheet is not None:  # the sheet's distance is from the wrong face; the wall from the other
+                    conf = (sheet[0], sheet[1] + float(np.mean(g)))
                 near = None if ua != ub or conf is not None else _nearer(a, b, by_id, lo, hi, p)
                 if ua != ub or conf is not None or near is not None:
                     if ua != ub:
@@ -189,8 +207,9 @@ def backs(runs: list, pairs: list, left: list, rooms: Sequence, p: dict, default
                         t = conf[1] if conf[1] is not None else t
                         notes.append(f"rooms {a.room} and {b.room}: faces {float(np.mean(g)) * 100:.1f} cm apart over "
                                      f"{hi - lo:.2f} m: room {seen.room}'s face, "
-                                     + ("on the line of their measured wall" if conf[1] is not None else
-                                        "met by one room only (the other face by several)")
+                                     + ("the other having the partition's near face in front of it in the points"
+                                        if sheet is not None else "on the line of their measured wall"
+                                        if conf[1] is not None else "met by one room only (the other face by several)")
                                      + f", taken for the wall's; a partition of {t:.3f} m on the other side")
                     else:
                         seen, s_lo, s_hi = (a, lo, hi) if near == 0 else (b, t0, t1)
@@ -211,7 +230,8 @@ def backs(runs: list, pairs: list, left: list, rooms: Sequence, p: dict, default
                     axis, rooms_ = axis[::-1].copy(), rooms_[::-1]
                 faces = sorted([(a.room, f) for f in _span_of(a, lo, hi) if f >= 0]
                                + [(b.room, f) for f in _span_of(b, t0, t1) if f >= 0])
-                drafts.append({"axis": axis, "t": float(t), "rooms": rooms_, "source": "partitions",
+                drafts.append({"axis": axis, "t": float(t), "rooms": rooms_,
+                               "source": "partitions" if sheet is None else "two faces",
                                "faces": faces, "z0": min(a.z0, b.z0), "z1": max(a.z1, b.z1), "run": i,
                                "lo": lo, "hi": hi, "band": a.band})
     for (ra, rb), length in sorted(cut.items()):

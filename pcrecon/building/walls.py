@@ -98,10 +98,11 @@ WALL_PARAMS: dict = {
 
 def wall_params(params: dict | None = None) -> dict:
     """Defaults of :data:`WALL_PARAMS` with ``params`` overrides (negative or non-numeric values refused)."""
+    from pcrecon.building.face_sheets import SHEET_PARAMS
     from pcrecon.building.slabs import SLAB_PARAMS
     from pcrecon.building.wall_backs import BACK_PARAMS
 
-    table = {**WALL_PARAMS, **SLAB_PARAMS, **BACK_PARAMS}
+    table = {**WALL_PARAMS, **SLAB_PARAMS, **BACK_PARAMS, **SHEET_PARAMS}
     out = {k: v[0] for k, v in table.items()}
     for k, v in (params or {}).items():
         if k not in table:
@@ -535,8 +536,44 @@ def body_overlaps(walls: Sequence, tol: float) -> list:
     return out
 
 
+def _sheets_of(points, p: dict):
+    """``(run, lo, hi) -> distance or None`` of the sheet of points in front of a run's section
+    (:func:`pcrecon.building.face_sheets.sheet_in_front`); None without points."""
+    if points is None:
+        return None
+    from pcrecon.building.face_sheets import PlanIndex, sheet_in_front
+
+    index = PlanIndex(points)
+
+    def sheet(run, lo: float, hi: float):
+        return sheet_in_front(index, run.n, run.c, lo, hi, run.z0, run.z1, p)
+
+    return sheet
+
+
+def _far_face_pieces(runs: list, ext: list, sheets, p: dict) -> list:
+    """Unpaired pieces on the far face of a partition, moved onto its near face's side: a sheet of the
+    scan's points stands in front of the piece inside its room (the partition's near face), so the wall
+    is between the two, as thick as their distance (measured, "two faces").  Returns notes."""
+    notes = []
+    if sheets is None:
+        return notes
+    for d in ext:
+        r = runs[d["run"]]
+        t = sheets(r, d["lo"], d["hi"])
+        if t is None:
+            continue
+        d["t"], d["source"] = t, "two faces"
+        d["axis"] = np.array([r.point(s) + r.n * (0.5 * t) for s in (d["lo"], d["hi"])])
+        if d["rooms"][0] != r.room:
+            d["axis"] = d["axis"][::-1].copy()
+        notes.append(f"room {r.room}: faces {[f for _, f in d['faces']]} lie on the far face of a partition (its near "
+                     f"face {t:.3f} m in front of them in the points): a wall of {t:.3f} m between the two")
+    return notes
+
+
 def walls_between_rooms(rooms: Sequence, storeys: Sequence, params: dict | None = None, *,
-                        default_thickness: float = 0.2) -> WallsResult:
+                        default_thickness: float = 0.2, points: np.ndarray | None = None) -> WallsResult:
     """Walls, openings, adjacency and slabs of a building from its reconstructed rooms.
 
     Parameters
@@ -550,6 +587,9 @@ def walls_between_rooms(rooms: Sequence, storeys: Sequence, params: dict | None 
         (other names are ignored: they belong to other stages).
     default_thickness : float, metres
         Thickness of an exterior wall with no reveal measured (``--wall-thickness``).
+    points : (m, 3) float64, optional
+        The scan (local frame): two rooms' faces back to back and unpaired faces are checked for the
+        partition's near face in front of them (:mod:`pcrecon.building.face_sheets`).
 
     Returns
     -------
@@ -573,7 +613,8 @@ def walls_between_rooms(rooms: Sequence, storeys: Sequence, params: dict | None 
         if q[0] in fixed or q[1] in fixed:  # one of its faces was refitted to the other's line
             d["source"], d["t"] = "partitions", fixed.get(q[0], fixed.get(q[1]))
     # faces of two rooms nearer than a wall: one is a pushed outline or the room split's cut
-    back, left, bnotes = backs(runs, pairs, left, rooms, p, default_thickness)
+    sheets = _sheets_of(points, p)
+    back, left, bnotes = backs(runs, pairs, left, rooms, p, default_thickness, sheets)
     drafts += back
     notes += bnotes
     left, snotes = _drop_shadowed(runs, left, drafts, p)
@@ -595,6 +636,7 @@ def walls_between_rooms(rooms: Sequence, storeys: Sequence, params: dict | None 
                 d["axis"] = d["axis"][::-1].copy()
             notes.append(f"room {r.room}: faces {[f for _, f in d['faces']]} pair with no face of room {other} behind "
                          f"them: a partition of {d['t']:.3f} m (the storey's median partition)")
+    notes += _far_face_pieces(runs, ext, sheets, p)
     walls = _finish(join_walls(drafts + ext, p))
     for a, b, area in body_overlaps(walls, p["overlap_tol"]):
         notes.append(f"walls {a} and {b} overlap by {area:.3f} m^2 at their junction")

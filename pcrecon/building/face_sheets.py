@@ -1,0 +1,102 @@
+"""A room face on the far side of a partition, told by the scan's points in front of it (issue 18).
+
+A room model may put a stretch of its outline on the *far* face of a partition (the
+neighbour's face): its points took in what its station saw through a doorway or over a
+low partition top, or the room split gave it the partition's other side.  In the walls
+stage that face then meets the neighbour's face back to back (no gap: which one is the
+wall's?), or is left unpaired (a wall placed behind it, reaching into the room behind).
+
+The scan tells which: a face on the far side has the partition's *near* face in front of
+it, inside its own room: a sheet of points parallel to it, ``min_partition`` to
+``sheet_max`` nearer the room, over most of the face's length and height (the room's own
+station sees that face straight on).  A face that is the room side of its wall has no such
+sheet in front (furniture stands lower than the ceiling and covers part of the length; a
+doorway's other side lies behind the face, not in front).  :func:`sheet_in_front` returns
+that sheet's distance: the partition's thickness, measured, and its near face.
+
+Frames: local metres, z up, plan geometry in (x, y).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+#: name -> (default, reason).  Lengths in metres.
+SHEET_PARAMS: dict = {
+    "sheet_max": (0.35, "farthest sheet in front of a face taken for the partition's near face (partitions are "
+                        "0.07-0.30 m; a sheet farther in front is furniture or a second wall)"),
+    "sheet_tol": (0.015, "points this close to a plane are on it (laser noise 3-5 mm, a face's fit 1 cm)"),
+    "sheet_cell": (0.25, "cell of the face's (along, up) grid the sheet's cover is counted on (point spacing "
+                         "on a face 5-10 cm at 1 deg from a few metres)"),
+    "sheet_margin": (0.25, "kept off the section's ends, floor and ceiling (crossing walls, skirting, the "
+                           "ceiling's edge lie there)"),
+    "sheet_cover": (0.6, "share of the cells a sheet must cover: the partition's near face with a door in it "
+                         "(0.9 of >= 2 m) and a cabinet before it; furniture alone covers less (not up to the "
+                         "ceiling)"),
+}
+
+
+class PlanIndex:
+    """Points binned by plan cell (``cell`` m) for strip queries."""
+
+    def __init__(self, xyz: np.ndarray, cell: float = 1.0):
+        self.xyz = np.asarray(xyz, dtype=np.float64).reshape(-1, 3)
+        self.cell = float(cell)
+        ij = np.floor(self.xyz[:, :2] / self.cell).astype(np.int64)
+        self.lo = ij.min(axis=0) if len(ij) else np.zeros(2, np.int64)
+        ij -= self.lo
+        self.w = int(ij[:, 1].max()) + 1 if len(ij) else 1
+        key = ij[:, 0] * self.w + ij[:, 1]
+        self.order = np.argsort(key, kind="stable")
+        self.keys, self.starts = np.unique(key[self.order], return_index=True)
+        self.ends = np.r_[self.starts[1:], len(key)]
+
+    def in_box(self, x0: float, y0: float, x1: float, y1: float) -> np.ndarray:
+        """Indices of the points whose plan cell meets the box."""
+        if not len(self.xyz):
+            return np.zeros(0, np.int64)
+        i0, j0 = np.floor(np.array([x0, y0]) / self.cell).astype(np.int64) - self.lo
+        i1, j1 = np.floor(np.array([x1, y1]) / self.cell).astype(np.int64) - self.lo
+        out = []
+        for i in range(max(i0, 0), i1 + 1):
+            k0, k1 = i * self.w + max(j0, 0), i * self.w + min(j1, self.w - 1)
+            if k1 < k0:
+                continue
+            a, b = np.searchsorted(self.keys, [k0, k1 + 1])
+            for s, e in zip(self.starts[a:b], self.ends[a:b]):
+                out.append(self.order[s:e])
+        return np.concatenate(out) if out else np.zeros(0, np.int64)
+
+
+def sheet_in_front(index: PlanIndex, n: np.ndarray, c: float, lo: float, hi: float, z0: float, z1: float,
+                   p: dict):
+    """Distance (``min_partition``..``sheet_max``) of the sheet of points parallel in front of the face
+    ``n . x = c`` (n into its room) over ``lo..hi`` along ``u = (n_y, -n_x)`` and ``z0..z1``, covering
+    ``sheet_cover`` of the face's cells; None when there is none (or the section is too small to tell)."""
+    q = {k: v[0] for k, v in SHEET_PARAMS.items()}
+    q.update({k: v for k, v in p.items() if k in SHEET_PARAMS or k == "min_partition"})
+    n = np.asarray(n, dtype=np.float64)
+    u = np.array([n[1], -n[0]])
+    m, cell = q["sheet_margin"], q["sheet_cell"]
+    s0, s1, h0, h1 = lo + m, hi - m, z0 + m, z1 - m
+    if s1 - s0 < 2 * cell or h1 - h0 < 2 * cell:
+        return None
+    reach = q["sheet_max"] + q["sheet_tol"]
+    ends = np.array([c * n + s * u + y * n for s in (s0, s1) for y in (0.0, reach)])
+    idx = index.in_box(*ends.min(axis=0), *ends.max(axis=0))
+    P = index.xyz[idx]
+    s, y, z = P[:, :2] @ u, P[:, :2] @ n - c, P[:, 2]
+    keep = (s >= s0) & (s < s1) & (z >= h0) & (z < h1) & (y > q["min_partition"] - q["sheet_tol"]) & (y < reach)
+    s, y, z = s[keep], y[keep], z[keep]
+    ns, nz = int((s1 - s0) // cell), int((h1 - h0) // cell)
+    cells = np.minimum(((s - s0) // cell).astype(np.int64), ns - 1) * nz + np.minimum(((z - h0) // cell).astype(np.int64), nz - 1)
+    best = None
+    for y0 in np.arange(q["min_partition"], q["sheet_max"] + 1e-9, 0.005):
+        on = np.abs(y - y0) <= q["sheet_tol"]
+        cover = len(np.unique(cells[on])) / (ns * nz)
+        if cover >= q["sheet_cover"] and (best is None or cover > best[0]):
+            best = (cover, y0)
+    if best is None:
+        return None
+    on = np.abs(y - best[1]) <= q["sheet_tol"]
+    return float(np.median(y[on]))
