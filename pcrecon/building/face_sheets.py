@@ -47,9 +47,13 @@ class PlanIndex:
         ij -= self.lo
         self.w = int(ij[:, 1].max()) + 1 if len(ij) else 1
         key = ij[:, 0] * self.w + ij[:, 1]
-        self.order = np.argsort(key, kind="stable")
-        self.keys, self.starts = np.unique(key[self.order], return_index=True)
+        del ij
+        order = np.argsort(key, kind="stable")
+        # (4 bytes a point kept: the index lives through the walls stage beside the whole scan)
+        self.order = order.astype(np.int32) if len(key) < 2**31 else order
+        self.keys, self.starts = np.unique(key[order], return_index=True)
         self.ends = np.r_[self.starts[1:], len(key)]
+        del order, key
 
     def in_box(self, x0: float, y0: float, x1: float, y1: float) -> np.ndarray:
         """Indices of the points whose plan cell meets the box."""
@@ -89,7 +93,8 @@ def sheet_in_front(index: PlanIndex, n: np.ndarray, c: float, lo: float, hi: flo
     keep = (s >= s0) & (s < s1) & (z >= h0) & (z < h1) & (y > q["min_partition"] - q["sheet_tol"]) & (y < reach)
     s, y, z = s[keep], y[keep], z[keep]
     ns, nz = int((s1 - s0) // cell), int((h1 - h0) // cell)
-    cells = np.minimum(((s - s0) // cell).astype(np.int64), ns - 1) * nz + np.minimum(((z - h0) // cell).astype(np.int64), nz - 1)
+    cs = np.minimum(((s - s0) // cell).astype(np.int64), ns - 1)
+    cells = cs * nz + np.minimum(((z - h0) // cell).astype(np.int64), nz - 1)
     best = None
     for y0 in np.arange(q["min_partition"], q["sheet_max"] + 1e-9, 0.005):
         on = np.abs(y - y0) <= q["sheet_tol"]
