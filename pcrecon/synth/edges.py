@@ -377,6 +377,11 @@ def clip_axis_segments(edges: np.ndarray, box: np.ndarray) -> np.ndarray:
     return np.array(out, float).reshape(-1, 2, 3)
 
 
+#: an edge of min_length made of generated coordinates may come out shorter by rounding
+#: (0.6 L + 0.3 - 0.6 L = 0.29999999999999982): lengths are compared with this slack, metres
+LENGTH_ROUNDING = 1e-9
+
+
 def visible_edges(
     scene: BoxScene,
     edges: np.ndarray,
@@ -435,7 +440,7 @@ def visible_edges(
     cos_glimpse = np.cos(np.radians(85.0))
     for ei, (e, fc) in enumerate(zip(np.asarray(edges, float), faces)):
         length = float(np.linalg.norm(e[1] - e[0]))
-        if not np.isfinite(length) or length < min_length:
+        if not np.isfinite(length) or length < min_length - LENGTH_ROUNDING:
             continue
         m = max(2, int(np.ceil(length / step)))
         s = e[0] + ((np.arange(m) + 0.5) / m)[:, None] * (e[1] - e[0])
@@ -477,7 +482,7 @@ def visible_edges(
         d = np.diff(np.concatenate([[0], v.astype(int), [0]]))
         for r0, r1 in zip(np.flatnonzero(d == 1), np.flatnonzero(d == -1)):
             a0, a1 = r0 / m, r1 / m
-            if (a1 - a0) * length >= min_length:
+            if (a1 - a0) * length >= min_length - LENGTH_ROUNDING:
                 out.append([e[0] + a0 * (e[1] - e[0]), e[0] + a1 * (e[1] - e[0])])
     return np.array(out, float).reshape(-1, 2, 3)
 
