@@ -100,9 +100,34 @@ def reconstruct(cloud, params: prm.ManhattanParams | dict | None = None, *, prog
         A parameter override is invalid.
     """
     t0 = time.perf_counter()
-    times: dict = {}
     xyz, offset, crs = _input(cloud)
     overrides = prm.validate(params)
+    from pcrecon.manhattan.slopes import refusal, sloped_over_model
+
+    try:
+        model = _reconstruct(xyz, offset, crs, overrides, progress, stations, t0)
+    except ReconstructionError as exc:
+        # a room under a pitched roof has no level ceiling over most of it: the box model
+        # fails; the refusal then names the sloped ceilings and their pitch
+        from pcrecon.manhattan.slopes import SlopedCeilingError, refusal, sloped_ceilings
+
+        if isinstance(exc, SlopedCeilingError):
+            raise
+        found = sloped_ceilings(xyz, stations, int(overrides.get("seed", 0)))
+        if found:
+            raise refusal(found, f"the box model failed: {exc}") from None
+        raise
+    # a box modelled under part of a pitched roof (its ridge taken for a flat ceiling) is not the room
+    found = sloped_over_model(model, xyz, int(overrides.get("seed", 0)))
+    if found:
+        v = np.asarray(model.solid.vertices)
+        raise refusal(found, "the box model would be a {:.2f} x {:.2f} x {:.2f} m box under them".format(
+            *np.ptp(v, axis=0)))
+    return model
+
+
+def _reconstruct(xyz, offset, crs, overrides, progress, stations, t0) -> BuildingModel:
+    times: dict = {}
     # Walls at several plan angles (issue 19): modelled by pcrecon.anyangle; a
     # scan whose walls follow one Manhattan frame goes on below, unchanged.
     from pcrecon.anyangle.dispatch import route

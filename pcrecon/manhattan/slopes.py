@@ -1,0 +1,281 @@
+"""Sloped ceilings (issue 19): the tilted planes of a pitched roof seen from inside a room.
+
+A room under a pitched roof is its plan outline extruded up to a ceiling made of
+horizontal and tilted planar pieces: a 2.5D height field ``z(x, y) = min over the
+ceiling planes`` (a gable roof of two slopes, a one-sided lean-to, a slope meeting a
+flat collar ceiling).  The Manhattan method (:mod:`pcrecon.manhattan.reconstruct`)
+models boxes; this module finds the tilted pieces so that
+
+* :func:`sloped_ceilings` reports each one (pitch, the plan direction it falls
+  towards, its area and height range), and
+* :func:`clip_to_ceilings` cuts a room's vertical prism by them (the solid under
+  the roof), which :func:`sloped_room` applies to a Manhattan model of the room
+  below the slopes (walls, floor, openings).
+
+Detection: 5 cm voxel representatives, a normal per point from its 16 nearest
+neighbours (:func:`pcrecon.geometry.neighbourhoods.neighbourhood_pca`), points whose
+normal is tilted 15-60 degrees from the vertical (with a margin, :data:`SLOPES`)
+and planar; the densest normal direction among them, the peak of its plane offsets,
+a least-squares plane through its inliers, kept when its inliers cover enough area
+on a plane grid and lie above the stations (seen from below: a ceiling, not a ramp
+or a desk's slanted top).  Repeated on what is left.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from pcrecon.errors import ReconstructionError
+
+#: name -> (value, reason)
+SLOPES = {
+    "voxel": (0.05, "points are thinned to one per voxel this size (m): the scanner's density near the "
+                    "station must not outweigh the far slope"),
+    "knn": (16, "neighbours of a point's normal: a 20-40 cm patch at 5 cm voxels, flat on a roof slope"),
+    "planarity": (0.02, "smallest / sum of the neighbourhood eigenvalues above this: not planar "
+                        "(edges, clutter), no normal"),
+    "min_pitch": (12.0, "degrees; the issue's pitched roofs are 15-60, minus a margin for the normal noise; "
+                        "flatter is a horizontal ceiling to the Manhattan method"),
+    "max_pitch": (63.0, "degrees; steeper is a wall leaning in, not a roof slope (60 + margin)"),
+    "normal_cone": (6.0, "degrees; points whose normal is within this of the candidate's are on its plane"),
+    "seeds": (400, "candidate normals tried for the densest direction (seeded)"),
+    "offset_bin": (0.02, "m; histogram bin of the plane offsets along a candidate normal"),
+    "inlier": (0.03, "m; a point this close to the plane is on it (noise 2-5 mm + voxel representative)"),
+    "cell": (0.10, "m; grid cell on the plane for its covered area"),
+    "min_area": (1.0, "m^2; a sloped ceiling covers at least this much (a desk top or a stair's "
+                      "slanted stringer does not)"),
+    "above_station": (0.2, "m; a ceiling piece's median height is this far above the highest station"),
+    "below_margin": (0.5, "m; points this far below the ceiling limit still enter (the lower edge of a "
+                          "slope's patch keeps its neighbours)"),
+    "quick_voxel": (0.10, "m; voxels of the quick reject (a box room's check stays a small fraction of its build)"),
+    "quick_points": (12000, "points the quick reject thins at most (every k-th of the scan's)"),
+    "quick_knn": (10, "neighbours of a normal in the quick reject (a 30 cm patch at 10 cm voxels)"),
+    "max_planes": (6, "planes tried at most (a hip roof has 4 slopes, dormers add 2)"),
+}
+
+#: m; a box model's sloped ceilings are looked for this far around its plan extent (a box under
+#: the ridge of a gable roof is narrower than the slopes over the room)
+SLOPE_REACH = 1.0
+#: m; the quick reject of a box model keeps this clear of its plan extent's edges (its walls)
+SLOPE_WALL_CLEAR = 0.3
+
+
+@dataclass(frozen=True)
+class SlopedCeiling:
+    """A tilted planar piece of a room's ceiling.
+
+    Parameters
+    ----------
+    normal : (3,) float64
+        Unit normal pointing up (``normal[2] > 0``); the plane is ``normal . p = offset``.
+    offset : float, metres
+    pitch_deg : float
+        Angle between the plane and the horizontal (degrees).
+    falls_towards_deg : float
+        Plan direction the slope goes down to, counter-clockwise from the frame's +x (degrees, [0, 360)).
+    area : float, square metres
+        Area its points cover on the plane (10 cm cells).
+    z_range : (2,) float64, metres
+        5th and 95th percentile height of its points.
+    points : int
+        Voxel representatives on it.
+    rms : float, metres
+        Root-mean-square distance of those points to the plane.
+    """
+
+    normal: np.ndarray
+    offset: float
+    pitch_deg: float
+    falls_towards_deg: float
+    area: float
+    z_range: np.ndarray
+    points: int
+    rms: float
+
+    def height_at(self, xy: np.ndarray) -> np.ndarray:
+        """Height of the plane above the plan points ``xy`` ((m, 2) metres)."""
+        xy = np.asarray(xy, float).reshape(-1, 2)
+        return (self.offset - xy @ self.normal[:2]) / self.normal[2]
+
+    def describe(self) -> str:
+        """One line for notes and error messages."""
+        return (f"sloped ceiling pitched {self.pitch_deg:.1f} deg, falling towards {self.falls_towards_deg:.0f} deg "
+                f"(plan, from +x), {self.area:.1f} m^2 between {self.z_range[0]:.2f} and {self.z_range[1]:.2f} m")
+
+
+class SlopedCeilingError(ReconstructionError):
+    """A room under sloped ceilings the box model cannot represent; ``ceilings`` lists them."""
+
+    def __init__(self, message: str, ceilings: tuple):
+        super().__init__(message)
+        self.ceilings = tuple(ceilings)
+
+
+def _thin(xyz: np.ndarray, size: float) -> np.ndarray:
+    from pcrecon.geometry.grids import packed_keys, unique_keys
+
+    # the first point of each voxel (deterministic: scan order)
+    keys = packed_keys(xyz, size)
+    _, inv = unique_keys(keys, return_inverse=True)
+    _, first = np.unique(inv, return_index=True)
+    return xyz[np.sort(first)]
+
+
+def _normals(p: np.ndarray, k: int, planarity: float) -> tuple[np.ndarray, np.ndarray]:
+    from pcrecon.geometry.neighbourhoods import knn, knn_tree, neighbourhood_pca
+
+    k = min(k, len(p))
+    _, idx = knn(knn_tree(p), p, k)
+    ev, vec = neighbourhood_pca(p, np.asarray(idx).reshape(len(p), k))
+    n = vec[:, :, 0]
+    n = n * np.where(n[:, 2:3] < 0, -1.0, 1.0)  # up
+    flat = ev[:, 0] / np.maximum(ev.sum(axis=1), 1e-12) < planarity
+    return n, flat
+
+
+def sloped_ceilings(xyz: np.ndarray, stations: np.ndarray | None = None, seed: int = 0,
+                    params: dict | None = None, quick: np.ndarray | None = None) -> tuple:
+    """The sloped ceiling pieces of a scan (levelled frame: z up), largest first.
+
+    Parameters
+    ----------
+    xyz : (n, 3) float64, metres
+    stations : (k, 3) float64, optional
+        Scanner positions: a ceiling piece lies above the highest; without them, above the
+        median height of the thinned scan.
+    seed : int
+    params : dict, optional
+        Overrides of :data:`SLOPES` values.
+    quick : (m, 3) float64, optional
+        The points of the quick reject (default ``xyz``): a subset where any sloped ceiling
+        must show (a box model's interior under its ceiling).
+
+    Returns
+    -------
+    tuple of SlopedCeiling
+    """
+    p = {k: v[0] for k, v in SLOPES.items()}
+    p.update(params or {})
+    xyz = np.asarray(xyz, dtype=np.float64).reshape(-1, 3)
+    if len(xyz) < 100:
+        return ()
+    if stations is not None and len(np.asarray(stations).reshape(-1, 3)):
+        z_min = float(np.asarray(stations, float).reshape(-1, 3)[:, 2].max()) + p["above_station"]
+    else:
+        z_min = float(np.median(_thin(xyz, p["quick_voxel"])[:, 2]))
+    # only what lies above the stations (less the margin) can be a ceiling: the floor and the
+    # furniture never enter the normals
+    xyz = xyz[xyz[:, 2] >= z_min - p["below_margin"]]
+    quick = xyz if quick is None else np.asarray(quick, dtype=np.float64).reshape(-1, 3)
+    if not _maybe_sloped(quick[quick[:, 2] >= z_min], p):
+        return ()
+    pts = _thin(xyz, p["voxel"])
+    if len(pts) < p["knn"] * 4:
+        return ()
+    n, flat = _normals(pts, int(p["knn"]), p["planarity"])
+    tilt = np.degrees(np.arccos(np.clip(n[:, 2], -1.0, 1.0)))
+    cand = np.flatnonzero(flat & (tilt >= p["min_pitch"]) & (tilt <= p["max_pitch"]))
+    rng = np.random.default_rng(seed)
+    cos_cone = np.cos(np.radians(p["normal_cone"]))
+    out = []
+    left = cand
+    cell_area = p["cell"] ** 2
+    for _ in range(int(p["max_planes"])):
+        if len(left) < 50:
+            break
+        trial = left if len(left) <= p["seeds"] else rng.choice(left, int(p["seeds"]), replace=False)
+        agree = (n[trial] @ n[left].T) >= cos_cone
+        best = trial[int(np.argmax(agree.sum(axis=1)))]
+        near = left[(n[left] @ n[best]) >= cos_cone]
+        nn = n[near].mean(axis=0)
+        nn /= np.linalg.norm(nn)
+        d = pts[near] @ nn
+        b = p["offset_bin"]
+        h, edges = np.histogram(d, bins=max(1, int(np.ceil(np.ptp(d) / b)) + 1))
+        d0 = 0.5 * (edges[np.argmax(h)] + edges[np.argmax(h) + 1])
+        on = near[np.abs(d - d0) < p["inlier"]]
+        normal, off = nn, d0
+        for _it in range(2):  # least squares, then its inliers again (the plane from the points, not the histogram)
+            if len(on) < 3:
+                break
+            c = pts[on].mean(axis=0)
+            _, _, vt = np.linalg.svd(pts[on] - c, full_matrices=False)
+            normal = vt[2] if vt[2, 2] > 0 else -vt[2]
+            off = float(normal @ c)
+            on = near[np.abs(pts[near] @ normal - off) < p["inlier"]]
+        left = np.setdiff1d(left, near if len(on) < 3 else np.union1d(on, near), assume_unique=True)
+        if len(on) < 3:
+            continue
+        area = _covered(pts[on], normal, p["cell"]) * cell_area
+        zs = pts[on, 2]
+        pitch = float(np.degrees(np.arccos(np.clip(normal[2], -1.0, 1.0))))
+        if area < p["min_area"] or np.median(zs) < z_min or not (p["min_pitch"] <= pitch <= p["max_pitch"]):
+            continue
+        res = pts[on] @ normal - off
+        fall = float(np.degrees(np.arctan2(normal[1], normal[0])) % 360.0)
+        out.append(SlopedCeiling(normal.copy(), off, pitch, fall, float(area),
+                                 np.percentile(zs, [5, 95]), int(len(on)), float(np.sqrt(np.mean(res ** 2)))))
+    return tuple(sorted(out, key=lambda s: -s.area))
+
+
+def _maybe_sloped(xyz: np.ndarray, p: dict) -> bool:
+    # quick reject on coarse voxels (a box room's check costs a small fraction of its build):
+    # fewer tilted planar cells than half the smallest ceiling's area
+    # (every k-th point first, k fixed by the count: what a 10 cm voxel needs is still there)
+    q = _thin(xyz[::max(1, len(xyz) // int(p["quick_points"]))], p["quick_voxel"])
+    if len(q) < p["quick_knn"] * 4:
+        return False
+    n, flat = _normals(q, int(p["quick_knn"]), p["planarity"])
+    tilt = np.degrees(np.arccos(np.clip(n[:, 2], -1.0, 1.0)))
+    k = np.count_nonzero(flat & (tilt >= p["min_pitch"]) & (tilt <= p["max_pitch"]))
+    return k * p["quick_voxel"] ** 2 >= 0.5 * p["min_area"]
+
+
+def _covered(q: np.ndarray, normal: np.ndarray, cell: float) -> int:
+    # cells of a grid on the plane that hold a point
+    u = np.cross(normal, [0.0, 0.0, 1.0]) if abs(normal[2]) < 0.999 else np.array([1.0, 0.0, 0.0])
+    u /= np.linalg.norm(u)
+    v = np.cross(normal, u)
+    ij = np.floor(np.column_stack([q @ u, q @ v]) / cell).astype(np.int64)
+    return int(len(np.unique(ij, axis=0)))
+
+
+def sloped_over_model(model, xyz: np.ndarray, seed: int = 0) -> tuple:
+    """The sloped ceilings over a box model's plan extent (+ :data:`SLOPE_REACH`), above its stations.
+
+    ``xyz`` is the scan (local frame); a levelled model's rotation is applied first.  The extent
+    is the model's box in its pose frame (the frame its walls follow).
+    """
+    from pcrecon.geometry.transforms import to_pose
+
+    v = np.asarray(model.solid.vertices, dtype=np.float64)
+    st = (model.stats.get("stations") or {}).get("positions")
+    st = np.asarray(st, dtype=np.float64).reshape(-1, 3) if st else None
+    if not len(v) or st is None or not len(st):
+        return ()
+    z_min = float(st[:, 2].max()) + SLOPES["above_station"][0] - SLOPES["below_margin"][0]
+    q = np.asarray(xyz, dtype=np.float64)
+    R, c = np.asarray(model.level_rotation, float), np.asarray(model.level_centre, float)
+    if not np.allclose(R, np.eye(3)):
+        q = (q - c) @ R.T + c
+    q = q[q[:, 2] >= z_min]
+    qp = to_pose(q, model.rotation, model.pivot)[:, :2]
+    vp = to_pose(v, model.rotation, model.pivot)[:, :2]
+    lo, hi = vp.min(axis=0), vp.max(axis=0)
+    keep = np.all((qp >= lo - SLOPE_REACH) & (qp <= hi + SLOPE_REACH), axis=1)
+    near, qp = q[keep], qp[keep]
+    # the quick reject looks under the ceiling only, clear of the walls (cheap on a box room)
+    inner = near[np.all((qp >= lo + SLOPE_WALL_CLEAR) & (qp <= hi - SLOPE_WALL_CLEAR), axis=1)]
+    return sloped_ceilings(near, st, seed, quick=inner)
+
+
+def refusal(ceilings: tuple, reason: str = "") -> SlopedCeilingError:
+    """The error of a room under sloped ceilings that is not modelled: names each ceiling and its pitch."""
+    lines = "; ".join(c.describe() for c in ceilings)
+    why = f" ({reason})" if reason else ""
+    return SlopedCeilingError(
+        f"the room is under {len(ceilings)} sloped ceiling(s) that the box model cannot represent{why}: {lines}. "
+        "Its solid would be its outline extruded up to these planes (pcrecon.manhattan.slopes.sloped_room "
+        "gives it for a measurement); build does not write it as a box.", ceilings)
