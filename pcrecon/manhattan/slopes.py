@@ -58,6 +58,13 @@ SLOPES = {
 #: m; a box model's sloped ceilings are looked for this far around its plan extent (a box under
 #: the ridge of a gable roof is narrower than the slopes over the room)
 SLOPE_REACH = 1.0
+#: m; points of a sloped ceiling's plane this far below its 5th-percentile height are lifted too
+#: (the slope's lowest strip, down to the knee wall)
+LIFT_BELOW = 0.6
+#: m; the lifted points go this far above the sloped ceilings' highest points (95th percentile):
+#: above any ridge, which the planes' cut then makes (a ridge 2 m wide at 30 degrees is 0.6 m above
+#: its slopes' 95th-percentile points)
+LIFT_ABOVE = 1.0
 #: m; the quick reject of a box model keeps this clear of its plan extent's edges (its walls)
 SLOPE_WALL_CLEAR = 0.3
 
@@ -269,6 +276,100 @@ def sloped_over_model(model, xyz: np.ndarray, seed: int = 0) -> tuple:
     # the quick reject looks under the ceiling only, clear of the walls (cheap on a box room)
     inner = near[np.all((qp >= lo + SLOPE_WALL_CLEAR) & (qp <= hi - SLOPE_WALL_CLEAR), axis=1)]
     return sloped_ceilings(near, st, seed, quick=inner)
+
+
+def clip_to_ceilings(solid, ceilings: tuple, flat_top: float | None = None):
+    """A solid cut by sloped ceilings: what lies below every plane (and below ``flat_top``).
+
+    Parameters
+    ----------
+    solid : pcrecon.model.Mesh, closed
+    ceilings : tuple of SlopedCeiling (or objects with ``normal`` and ``offset``)
+    flat_top : float, optional
+        A horizontal ceiling at this height (a collar ceiling between the slopes).
+
+    Returns
+    -------
+    pcrecon.model.Mesh
+    """
+    import manifold3d as m3d
+
+    from pcrecon.geometry.meshes import manifold_to_mesh
+    from pcrecon.model import Mesh
+
+    # (copies: manifold3d takes writable arrays only, a mesh it made holds read-only views)
+    v = np.array(solid.vertices, dtype=np.float64, order="C")
+    f = np.array(solid.faces, dtype=np.uint64, order="C")
+    body = m3d.Manifold(m3d.Mesh64(vert_properties=v, tri_verts=f))
+    for c in ceilings:
+        n = np.asarray(c.normal, dtype=np.float64)
+        body = body.trim_by_plane(tuple(float(a) for a in -n), -float(c.offset))  # keeps n . p <= offset
+    if flat_top is not None:
+        body = body.trim_by_plane((0.0, 0.0, -1.0), -float(flat_top))
+    vv, tt = manifold_to_mesh(body)
+    if not len(tt):
+        raise ReconstructionError("the sloped ceilings leave nothing of the room's solid")
+    return Mesh(vv, tt)
+
+
+@dataclass(frozen=True, eq=False)
+class SlopedRoom:
+    """A room under sloped ceilings: the box model of its walls and floor, cut by the slopes.
+
+    Parameters
+    ----------
+    solid : pcrecon.model.Mesh
+        The interior solid (local frame of the scan): the outline extruded up to the ceiling
+        height field ``z(x, y) = min over the ceilings``.
+    ceilings : tuple of SlopedCeiling
+    box : pcrecon.model.BuildingModel
+        The Manhattan model of the scan with the sloped ceilings' points lifted to the
+        highest one (walls, floor, outline; its ceiling is that virtual flat top).
+    flat_top : float or None
+        A horizontal ceiling that also bounds the room (a collar ceiling), or None.
+    """
+
+    solid: object
+    ceilings: tuple
+    box: object
+    flat_top: float | None
+
+
+def sloped_room(cloud, stations: np.ndarray | None = None, seed: int = 0) -> SlopedRoom:
+    """Model a single room under sloped ceilings (a measurement; ``build`` refuses such rooms).
+
+    The points on the sloped ceilings are lifted vertically to the highest of them, so the
+    scan looks like a box room to :func:`pcrecon.manhattan.reconstruct.reconstruct` (its
+    outline, floor and walls; openings off: the knee walls end where the slopes begin, the
+    missing wall above them is no opening); that box is then cut by the sloped planes
+    (:func:`clip_to_ceilings`).  A horizontal ceiling lower than the ridge over part of the
+    room (a collar ceiling, found as the box model's highest ceiling level under the lifted
+    top) bounds it too.
+
+    Raises
+    ------
+    ReconstructionError
+        No sloped ceiling in the scan, or the box model of the lifted scan fails.
+    """
+    from pcrecon.cloud import PointCloud
+    from pcrecon.manhattan.reconstruct import _input, _reconstruct
+
+    xyz, offset, crs = _input(cloud)
+    ceilings = sloped_ceilings(xyz, stations, seed)
+    if not ceilings:
+        raise ReconstructionError("no sloped ceiling in the scan")
+    on = np.zeros(len(xyz), dtype=bool)
+    tol = SLOPES["inlier"][0]
+    for c in ceilings:
+        on |= (np.abs(xyz @ c.normal - c.offset) < tol) & (xyz[:, 2] >= c.z_range[0] - LIFT_BELOW)
+    top = float(max(c.z_range[1] for c in ceilings)) + LIFT_ABOVE
+    lifted = xyz.copy()
+    lifted[on, 2] = top
+    box = _reconstruct(lifted, offset, crs, {"openings": False, "seed": int(seed)}, None, stations, 0.0)
+    # a flat ceiling level of the box lower than the lifted top is a real one (a collar)
+    flat = [lv.elevation for lv in box.levels if lv.kind == "ceiling" and lv.elevation < top - 2 * tol]
+    flat_top = max(flat) if flat else None
+    return SlopedRoom(clip_to_ceilings(box.solid, ceilings, flat_top), ceilings, box, flat_top)
 
 
 def refusal(ceilings: tuple, reason: str = "") -> SlopedCeilingError:
