@@ -132,7 +132,11 @@ def plan_building(xyz: np.ndarray, params: dict | None = None, stations: np.ndar
             # one storey with no room (a roof open to the sky, an attic under a pitched roof with no
             # level ceiling) does not void the others; a scan with no room anywhere is refused
             failed.append(exc)
-            splits.append(_no_rooms(storey, f"storey {k} (floor {storey.elevation:.2f} m): no room modelled: {exc}"))
+            from pcrecon.manhattan.slopes import sloped_ceilings
+
+            slopes = sloped_ceilings(S[s_of == k], st, int(bp["seed"]))  # (a pitched roof: named, with its pitch)
+            why = "; ".join(c.describe() for c in slopes) + " (not modelled); " if slopes else ""
+            splits.append(_no_rooms(storey, f"storey {k} (floor {storey.elevation:.2f} m): no room modelled: {why}{exc}"))
     if len(failed) == len(storeys):
         raise failed[0]
     times["rooms"] = time.perf_counter() - t

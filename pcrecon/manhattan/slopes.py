@@ -65,6 +65,9 @@ LIFT_BELOW = 0.6
 #: above any ridge, which the planes' cut then makes (a ridge 2 m wide at 30 degrees is 0.6 m above
 #: its slopes' 95th-percentile points)
 LIFT_ABOVE = 1.0
+#: m; a collar ceiling lies at most this far above the slopes' highest point (they meet it; the
+#: points on the slope just under it are within a few centimetres of its plane)
+COLLAR_ABOVE = 0.10
 #: m; the quick reject of a box model keeps this clear of its plan extent's edges (its walls)
 SLOPE_WALL_CLEAR = 0.3
 
@@ -275,7 +278,14 @@ def sloped_over_model(model, xyz: np.ndarray, seed: int = 0) -> tuple:
     near, qp = q[keep], qp[keep]
     # the quick reject looks under the ceiling only, clear of the walls (cheap on a box room)
     inner = near[np.all((qp >= lo + SLOPE_WALL_CLEAR) & (qp <= hi - SLOPE_WALL_CLEAR), axis=1)]
-    return sloped_ceilings(near, st, seed, quick=inner)
+    found = sloped_ceilings(near, st, seed, quick=inner)
+    if not found:
+        return ()
+    # reported whole: the same planes found on the whole scan above the stations (the box covers a strip)
+    cone = np.cos(np.radians(SLOPES["normal_cone"][0]))
+    whole = [c for c in sloped_ceilings(q, st, seed)
+             if any(c.normal @ f.normal >= cone and abs(c.offset - f.offset) < SLOPES["inlier"][0] for f in found)]
+    return tuple(whole) if len(whole) >= len(found) else found
 
 
 def clip_to_ceilings(solid, ceilings: tuple, flat_top: float | None = None):
@@ -326,7 +336,8 @@ class SlopedRoom:
         The Manhattan model of the scan with the sloped ceilings' points lifted to the
         highest one (walls, floor, outline; its ceiling is that virtual flat top).
     flat_top : float or None
-        A horizontal ceiling that also bounds the room (a collar ceiling), or None.
+        The horizontal ceiling the slopes meet (a collar ceiling), or None: the sloped
+        points were lifted to it.
     """
 
     solid: object
@@ -343,8 +354,8 @@ def sloped_room(cloud, stations: np.ndarray | None = None, seed: int = 0) -> Slo
     outline, floor and walls; openings off: the knee walls end where the slopes begin, the
     missing wall above them is no opening); that box is then cut by the sloped planes
     (:func:`clip_to_ceilings`).  A horizontal ceiling lower than the ridge over part of the
-    room (a collar ceiling, found as the box model's highest ceiling level under the lifted
-    top) bounds it too.
+    room (a collar ceiling: the largest horizontal plane above the stations up to the slopes'
+    highest point) bounds it too: the sloped points are lifted to it instead.
 
     Raises
     ------
@@ -362,14 +373,30 @@ def sloped_room(cloud, stations: np.ndarray | None = None, seed: int = 0) -> Slo
     tol = SLOPES["inlier"][0]
     for c in ceilings:
         on |= (np.abs(xyz @ c.normal - c.offset) < tol) & (xyz[:, 2] >= c.z_range[0] - LIFT_BELOW)
-    top = float(max(c.z_range[1] for c in ceilings)) + LIFT_ABOVE
+    flat_top = _collar(xyz[~on], float(xyz[on, 2].max()) if on.any() else 0.0, ceilings, stations)
+    # lifted to the collar, the slopes' points extend its plane (the box's ceiling there is the
+    # collar, the slopes cut it); with none, above the ridge (the slopes' cut makes the ridge)
+    top = flat_top if flat_top is not None else float(max(c.z_range[1] for c in ceilings)) + LIFT_ABOVE
     lifted = xyz.copy()
     lifted[on, 2] = top
     box = _reconstruct(lifted, offset, crs, {"openings": False, "seed": int(seed)}, None, stations, 0.0)
-    # a flat ceiling level of the box lower than the lifted top is a real one (a collar)
-    flat = [lv.elevation for lv in box.levels if lv.kind == "ceiling" and lv.elevation < top - 2 * tol]
-    flat_top = max(flat) if flat else None
-    return SlopedRoom(clip_to_ceilings(box.solid, ceilings, flat_top), ceilings, box, flat_top)
+    return SlopedRoom(clip_to_ceilings(box.solid, ceilings), ceilings, box, flat_top)
+
+
+def _collar(rest: np.ndarray, slope_top: float, ceilings: tuple, stations) -> float | None:
+    # the largest horizontal plane above the stations and up to the slopes' highest point (where
+    # a collar meets them), among the points not on the slopes (the ridge's strip of slope points
+    # is no plane then)
+    from pcrecon.manhattan.extent import dominant_planes
+
+    z_lo = (float(np.asarray(stations, float).reshape(-1, 3)[:, 2].max()) if stations is not None
+            and len(np.asarray(stations).reshape(-1, 3)) else float(min(c.z_range[0] for c in ceilings)))
+    z_hi = slope_top + COLLAR_ABOVE
+    q = rest[(rest[:, 2] > z_lo + SLOPES["above_station"][0]) & (rest[:, 2] < z_hi)]
+    if len(q) < 100:
+        return None
+    planes = dominant_planes(q, 2, SLOPES["offset_bin"][0], min_coverage=SLOPES["min_area"][0], cell=SLOPES["cell"][0])
+    return float(max(planes, key=lambda pl: pl.coverage).position) if planes else None
 
 
 def refusal(ceilings: tuple, reason: str = "") -> SlopedCeilingError:
