@@ -68,6 +68,8 @@ LIFT_ABOVE = 1.0
 #: m; a collar ceiling lies at most this far above the slopes' highest point (they meet it; the
 #: points on the slope just under it are within a few centimetres of its plane)
 COLLAR_ABOVE = 0.10
+#: points of a scan the quick reject of a box model starts from (every k-th)
+QUICK_SAMPLE = 100_000
 #: m; the quick reject of a box model keeps this clear of its plan extent's edges (its walls)
 SLOPE_WALL_CLEAR = 0.3
 
@@ -265,26 +267,35 @@ def sloped_over_model(model, xyz: np.ndarray, seed: int = 0) -> tuple:
     st = np.asarray(st, dtype=np.float64).reshape(-1, 3) if st else None
     if not len(v) or st is None or not len(st):
         return ()
-    z_min = float(st[:, 2].max()) + SLOPES["above_station"][0] - SLOPES["below_margin"][0]
-    q = np.asarray(xyz, dtype=np.float64)
+    z_min = float(st[:, 2].max()) + SLOPES["above_station"][0]
     R, c = np.asarray(model.level_rotation, float), np.asarray(model.level_centre, float)
-    if not np.allclose(R, np.eye(3)):
-        q = (q - c) @ R.T + c
-    q = q[q[:, 2] >= z_min]
-    qp = to_pose(q, model.rotation, model.pivot)[:, :2]
+    levelled = not np.allclose(R, np.eye(3))
     vp = to_pose(v, model.rotation, model.pivot)[:, :2]
     lo, hi = vp.min(axis=0), vp.max(axis=0)
-    keep = np.all((qp >= lo - SLOPE_REACH) & (qp <= hi + SLOPE_REACH), axis=1)
-    near, qp = q[keep], qp[keep]
-    # the quick reject looks under the ceiling only, clear of the walls (cheap on a box room)
-    inner = near[np.all((qp >= lo + SLOPE_WALL_CLEAR) & (qp <= hi - SLOPE_WALL_CLEAR), axis=1)]
-    found = sloped_ceilings(near, st, seed, quick=inner)
+
+    def above(q, z):
+        q = np.asarray(q, dtype=np.float64)
+        q = (q - c) @ R.T + c if levelled else q
+        return q[q[:, 2] >= z]
+
+    # the quick reject first, on every k-th point under the ceiling, clear of the walls (a box
+    # room's check is then a small fraction of its build)
+    sub = above(np.asarray(xyz)[::max(1, len(xyz) // QUICK_SAMPLE)], z_min)
+    sp = to_pose(sub, model.rotation, model.pivot)[:, :2]
+    inner = sub[np.all((sp >= lo + SLOPE_WALL_CLEAR) & (sp <= hi - SLOPE_WALL_CLEAR), axis=1)]
+    p = {k: val[0] for k, val in SLOPES.items()}
+    if not _maybe_sloped(inner, p):
+        return ()
+    q = above(xyz, z_min - SLOPES["below_margin"][0])
+    qp = to_pose(q, model.rotation, model.pivot)[:, :2]
+    near = q[np.all((qp >= lo - SLOPE_REACH) & (qp <= hi + SLOPE_REACH), axis=1)]
+    found = sloped_ceilings(near, st, seed)
     if not found:
         return ()
     # reported whole: the same planes found on the whole scan above the stations (the box covers a strip)
     cone = np.cos(np.radians(SLOPES["normal_cone"][0]))
-    whole = [c for c in sloped_ceilings(q, st, seed)
-             if any(c.normal @ f.normal >= cone and abs(c.offset - f.offset) < SLOPES["inlier"][0] for f in found)]
+    whole = [w for w in sloped_ceilings(q, st, seed)
+             if any(w.normal @ f.normal >= cone and abs(w.offset - f.offset) < SLOPES["inlier"][0] for f in found)]
     return tuple(whole) if len(whole) >= len(found) else found
 
 
