@@ -134,9 +134,10 @@ def plan_building(xyz: np.ndarray, params: dict | None = None, stations: np.ndar
             failed.append(exc)
             from pcrecon.manhattan.slopes import sloped_ceilings
 
-            slopes = sloped_ceilings(S[s_of == k], st, int(bp["seed"]))  # (a pitched roof: named, with its pitch)
+            slopes = sloped_ceilings(S[s_of == k], st, int(bp["seed"]))  # (a pitched roof: named, its pitch)
             why = "; ".join(c.describe() for c in slopes) + " (not modelled); " if slopes else ""
-            splits.append(_no_rooms(storey, f"storey {k} (floor {storey.elevation:.2f} m): no room modelled: {why}{exc}"))
+            splits.append(_no_rooms(storey, f"storey {k} (floor {storey.elevation:.2f} m): no room modelled: "
+                                            f"{why}{exc}"))
     if len(failed) == len(storeys):
         raise failed[0]
     times["rooms"] = time.perf_counter() - t

@@ -109,7 +109,7 @@ def reconstruct(cloud, params: prm.ManhattanParams | dict | None = None, *, prog
     except ReconstructionError as exc:
         # a room under a pitched roof has no level ceiling over most of it: the box model
         # fails; the refusal then names the sloped ceilings and their pitch
-        from pcrecon.manhattan.slopes import SlopedCeilingError, refusal, sloped_ceilings
+        from pcrecon.manhattan.slopes import SlopedCeilingError, sloped_ceilings
 
         if isinstance(exc, SlopedCeilingError):
             raise
@@ -120,9 +120,9 @@ def reconstruct(cloud, params: prm.ManhattanParams | dict | None = None, *, prog
     # a box modelled under part of a pitched roof (its ridge taken for a flat ceiling) is not the room
     found = sloped_over_model(model, xyz, int(overrides.get("seed", 0)))
     if found:
-        v = np.asarray(model.solid.vertices)
-        raise refusal(found, "the box model would be a {:.2f} x {:.2f} x {:.2f} m box under them".format(
-            *np.ptp(v, axis=0)))
+        size = (model.stats.get("extent_pose") or {}).get("size")  # (in the frame its walls follow)
+        size = np.ptp(np.asarray(model.solid.vertices), axis=0) if size is None else size
+        raise refusal(found, "the box model would be a {:.2f} x {:.2f} x {:.2f} m box under them".format(*size))
     return model
 
 

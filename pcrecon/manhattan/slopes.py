@@ -373,7 +373,6 @@ def sloped_room(cloud, stations: np.ndarray | None = None, seed: int = 0) -> Slo
     ReconstructionError
         No sloped ceiling in the scan, or the box model of the lifted scan fails.
     """
-    from pcrecon.cloud import PointCloud
     from pcrecon.manhattan.reconstruct import _input, _reconstruct
 
     xyz, offset, crs = _input(cloud)
