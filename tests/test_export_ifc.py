@@ -22,7 +22,7 @@ import numpy as np
 import pytest
 
 from pcrecon.errors import IfcError, InvalidParameter
-from pcrecon.export.ifc_plans import polygon_area
+from pcrecon.geometry.polygons import polygon_area
 from pcrecon.model import BuildingModel, Level, Mesh, Opening, WallFace
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -31,7 +31,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from pcrecon.geometry.polygons import line_meet
+from pcrecon.geometry.polygons import line_meet, polygon_area
 
 #: metres: wall axis ends this close meet at one node (the reconstruction's join tolerance)
 JOIN_TOLERANCE = 0.02
@@ -70,8 +70,7 @@ class WallBody:
 
     @property
     def area(self) -> float:
-        p = self.outline
-        return float(0.5 * (np.dot(p[:, 0], np.roll(p[:, 1], -1)) - np.dot(p[:, 1], np.roll(p[:, 0], -1))))
+        return polygon_area(self.outline)
 
 
 def _perp(u):

@@ -18,6 +18,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from pcrecon.geometry.polygons import polygon_area
+
 #: the void's plan sector reaches this far beyond both faces of the wall (metres), as
 #: the straight openings' void does (``opening_margin`` of the writer) plus the chords'
 #: deviation of its polygon (VOID_TOL)
@@ -66,7 +68,7 @@ def arc_cut(wp, corners: np.ndarray, margin: float) -> tuple[tuple, tuple] | Non
     inner = arc_points(centre, lo, b0, b1, VOID_TOL, inscribed=True)[::-1]
     ring = np.vstack([outer, inner])
     prof = np.column_stack([(ring - p0) @ x, (ring - p0) @ y])
-    if float(np.sum(prof[:, 0] * np.roll(prof[:, 1], -1) - np.roll(prof[:, 0], -1) * prof[:, 1])) < 0:
+    if polygon_area(prof) < 0:
         prof = prof[::-1]  # (counter-clockwise in the chord frame)
     z0, z1 = float(uvw[:, 2].min()), float(uvw[:, 2].max())
     s_start = abs((_angle(p0, centre) - _angle(axis[0], centre) + np.pi) % (2 * np.pi) - np.pi) * radius

@@ -45,7 +45,7 @@ from pcrecon.export.ifc_layout_walls import (_corner_joins, _corner_pairs, _drop
                                              _wall_plans)
 # the plan records are the layout's results: importable from here as before (issue 20 moved them)
 from pcrecon.export.ifc_plans import (CoveringPlan, FlightPlan, Join, Layout, OpeningPlan, SlabPlan,  # noqa: F401
-                                      StoreyPlan, WallPlan, level_area, polygon_area)
+                                      StoreyPlan, WallPlan, level_area)
 
 _UP = np.array([0.0, 0.0, 1.0])
 

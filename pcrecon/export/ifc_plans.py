@@ -11,6 +11,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from pcrecon.geometry.polygons import polygon_area
+
 
 @dataclass(frozen=True, eq=False)
 class WallPlan:
@@ -177,13 +179,6 @@ class Layout:
             if z >= s.elevation - tol:
                 idx = i
         return idx
-
-
-def polygon_area(poly: np.ndarray) -> float:
-    """Signed area (m^2) of a polygon's XY projection, > 0 counter-clockwise."""
-    p = np.asarray(poly, float)[:, :2]
-    x, y = p[:, 0], p[:, 1]
-    return float(0.5 * (np.dot(x, np.roll(y, -1)) - np.dot(y, np.roll(x, -1))))
 
 
 def level_area(level) -> float:

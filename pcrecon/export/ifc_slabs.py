@@ -9,7 +9,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from pcrecon.export.ifc_plans import level_area, polygon_area
+from pcrecon.export.ifc_plans import level_area
+from pcrecon.geometry.polygons import polygon_area
 from pcrecon.export.ifc_spaces import _inside
 
 

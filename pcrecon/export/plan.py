@@ -29,6 +29,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from pcrecon.io.atomic import atomic_path
+from pcrecon.geometry.polygons import polygon_area
 from pcrecon.geometry.transforms import to_pose
 from pcrecon.model import BuildingModel
 
@@ -260,7 +261,7 @@ def _angle_labels(img, pn: Panel, model: BuildingModel, s: float) -> None:
         q = np.asarray(poly, dtype=np.float64).reshape(-1, 3)
         if len(q) < 3:
             continue
-        ccw = np.sign(0.5 * float(np.dot(q[:, 0], np.roll(q[:, 1], -1)) - np.dot(q[:, 1], np.roll(q[:, 0], -1))))
+        ccw = np.sign(polygon_area(q))
         P = to_pose(q, model.rotation, model.pivot)[:, :2]
         _polyline(img, pn, P, col, max(1, int(round(2 * s))), closed=True)
         e = np.roll(q[:, :2], -1, axis=0) - q[:, :2]  # edge k: vertex k -> k + 1 (local frame)

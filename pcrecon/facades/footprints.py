@@ -354,11 +354,5 @@ def write_geojson(path: str | Path, footprints: FootprintSet) -> None:
         Path(tmp).write_text(json.dumps(doc), encoding="utf-8")
 
 
-def polygon_area(xy: np.ndarray) -> float:
-    """Signed shoelace area of a ring, (k, 2) -> m^2 (positive counter-clockwise)."""
-    x, y = xy[:, 0], xy[:, 1]
-    return 0.5 * float(np.dot(x, np.roll(y, -1)) - np.dot(y, np.roll(x, -1)))
-
-
 __all__ = ["Footprint", "FootprintSet", "read_footprints", "make_footprints", "repair_polygon",
-           "write_geojson", "polygon_area", "MIN_AREA"]
+           "write_geojson", "MIN_AREA"]

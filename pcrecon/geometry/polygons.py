@@ -40,7 +40,8 @@ class MinAreaRect:
 
 
 def polygon_area(poly: np.ndarray) -> float:
-    """Signed area (m^2) of a (k, 2) polygon; positive when counter-clockwise."""
+    """Signed area (m^2) of a (k, 2) polygon, or of the XY projection of a (k, 3) one; positive
+    when counter-clockwise."""
     p = np.asarray(poly, dtype=np.float64)
     x, y = p[:, 0], p[:, 1]
     return float(0.5 * (np.dot(x, np.roll(y, -1)) - np.dot(y, np.roll(x, -1))))

@@ -17,6 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from pcrecon.errors import ReconstructionError
+from pcrecon.geometry.polygons import polygon_area
 
 
 @dataclass(frozen=True)
@@ -80,14 +81,9 @@ def trace_boundary(image: np.ndarray, origin: np.ndarray, grid: float) -> np.nda
     pts = origin + (c + 0.5) * grid
     # Counter-clockwise in plane coordinates (rows grow with v, so OpenCV's
     # orientation is already mathematical, but make it explicit).
-    if _signed_area(pts) < 0:
+    if polygon_area(pts) < 0:
         pts = pts[::-1]
     return pts
-
-
-def _signed_area(p: np.ndarray) -> float:
-    x, y = p[:, 0], p[:, 1]
-    return 0.5 * float(np.dot(x, np.roll(y, -1)) - np.dot(np.roll(x, -1), y))
 
 
 def douglas_peucker(points: np.ndarray, eps: float, min_step: float | None = None, pixel: float = 0.0,
@@ -377,7 +373,7 @@ def resolve_diagonals(lines: list[Line], points2d: np.ndarray | None = None, sig
                 if any(c.diagonal for c in cand):
                     area = -abs(rho - d.p1[ax])  # unresolved neighbours: nearest the slope's end
                 else:
-                    area = abs(_signed_area(np.array(_raw_corners(cand))))
+                    area = abs(polygon_area(np.array(_raw_corners(cand))))
                 if best is None or area > best[0] + 1e-12:
                     best = (area, step)
             step = best[1]
@@ -491,7 +487,7 @@ def corners(lines: list[Line]) -> np.ndarray:
         else:
             pts.append((b.rho, a.rho))
     poly = np.array(pts, dtype=np.float64)
-    if _signed_area(poly) < 0:
+    if polygon_area(poly) < 0:
         poly = poly[::-1]
     return poly
 

@@ -18,6 +18,7 @@ from collections import defaultdict
 
 import numpy as np
 
+from pcrecon.geometry.polygons import polygon_area
 from pcrecon.model import Level, Mesh, WallFace
 from pcrecon.manhattan.primitives import polygon_to_rectangles
 
@@ -250,8 +251,7 @@ def levels(mesh: Mesh) -> list[Level]:
         polys = []
         for poly in _face_polygons(v, f, tris, (0, 1)):
             ring = np.asarray(poly.exterior.coords)[:-1]
-            x, y = ring[:, 0], ring[:, 1]
-            if np.dot(x, np.roll(y, -1)) - np.dot(np.roll(x, -1), y) < 0:
+            if polygon_area(ring) < 0:
                 ring = ring[::-1]
             polys.append(np.column_stack([ring, np.full(len(ring), off)]))
         polys.sort(key=lambda p: (p[:, 0].min(), p[:, 1].min()))

@@ -25,6 +25,7 @@ from __future__ import annotations
 import numpy as np
 
 from pcrecon.errors import InvalidParameter
+from pcrecon.geometry.polygons import polygon_area
 from pcrecon.model import Level, Opening, WallFace
 from pcrecon.synth.groundtruth_grid import _Grid, _rectangles, _runs  # noqa: F401
 from pcrecon.synth.groundtruth_record import FORMAT, VERSION, GroundTruth, _l, _room_to_local  # noqa: F401
@@ -204,8 +205,7 @@ def _truth_levels(scene, g: _Grid) -> list:
         for pg in sorted(geoms, key=lambda p: (-p.area, p.bounds)):
             pg = pg.simplify(0.0)
             ring = np.asarray(pg.exterior.coords)[:-1]
-            area = 0.5 * np.sum(ring[:, 0] * np.roll(ring[:, 1], -1) - np.roll(ring[:, 0], -1) * ring[:, 1])
-            if area < 0:
+            if polygon_area(ring) < 0:
                 ring = ring[::-1]
             rings.append(scene.to_local(np.column_stack([ring, np.full(len(ring), z)])))
         levels.append(Level(kind, float(z + (scene.translation - scene.offset)[2]), tuple(rings)))
