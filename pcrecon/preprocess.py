@@ -10,14 +10,8 @@ import numpy as np
 
 from pcrecon.errors import InvalidParameter, InvalidPointCloud
 from pcrecon.geometry.grids import packed_keys, unique_keys, voxel_keys  # noqa: F401
+from pcrecon.geometry.neighbourhoods import _check  # the one (n, 3) float64 points check
 from pcrecon.geometry.neighbourhoods import knn, knn_tree, statistical_outlier_mask  # noqa: F401
-
-
-def _check(xyz: np.ndarray, what: str = "points") -> np.ndarray:
-    xyz = np.asarray(xyz, dtype=np.float64)
-    if xyz.ndim != 2 or xyz.shape[1] != 3:
-        raise InvalidPointCloud(f"expected {what} of shape (n, 3), got {xyz.shape}")
-    return xyz
 
 
 def estimate_spacing(xyz: np.ndarray, k: int = 1, sample: int = 20000, seed: int = 0, tree=None) -> float:

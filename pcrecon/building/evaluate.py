@@ -43,6 +43,7 @@ from dataclasses import asdict, dataclass, field
 import numpy as np
 
 from pcrecon.building.model import OUTSIDE, Building
+from pcrecon.building.slabs import wall_body
 
 #: name -> (value, reason)
 TOLERANCES = {
@@ -289,15 +290,6 @@ def _wall_volume_iou(found: list, true: list) -> float:
     return inter / union if union > 0 else float("nan")
 
 
-def wall_body(axis, thickness) -> np.ndarray:
-    """(4, 2) counter-clockwise plan rectangle of a wall body: its axis (2, 2) +- thickness / 2."""
-    a = np.asarray(axis, float)
-    d = a[1] - a[0]
-    d = d / np.linalg.norm(d)
-    n = np.array([-d[1], d[0]]) * thickness / 2
-    return np.array([a[0] - n, a[1] - n, a[1] + n, a[0] + n])
-
-
 def _walls_match(fw, tw, found_storey) -> bool:
     """``fw`` (found) lies on ``tw`` (true): storey ``found_storey`` (the true storey's match),
     parallel, axes close, overlapping more than half the shorter."""
@@ -449,8 +441,8 @@ def _wall_scores(TW: list, FW: list, T: list, s_map: dict) -> dict:
         wm += 1
         fw = min(cands, key=lambda w: abs(w.thickness - tw.thickness))
         (ext_err if OUTSIDE in tw.rooms else part_err).append(float(fw.thickness - tw.thickness))
-    found_bodies = [(wall_body(w.axis, w.thickness), w.bottom, w.top) for w in FW]
-    wall_iou = _wall_volume_iou(found_bodies, [(wall_body(w.axis, w.thickness), w.bottom, w.top) for w in TW])
+    found_bodies = [(wall_body(w), w.bottom, w.top) for w in FW]
+    wall_iou = _wall_volume_iou(found_bodies, [(wall_body(w), w.bottom, w.top) for w in TW])
     # the visible part: each true wall clipped to the floor..ceiling range of the rooms beside it
     # (a scan cannot see a wall above a suspended ceiling or inside a ceiling void)
     by_id = {r.id: r for r in T}
@@ -460,7 +452,7 @@ def _wall_scores(TW: list, FW: list, T: list, s_map: dict) -> dict:
         b = max(w.bottom, min(r.floor for r in rs))
         t_ = min(w.top, max(r.ceiling for r in rs))
         if t_ > b:
-            vis.append((wall_body(w.axis, w.thickness), b, t_))
+            vis.append((wall_body(w), b, t_))
     return {"part_err": part_err, "ext_err": ext_err, "matched": wm, "iou": wall_iou,
             "iou_visible": _wall_volume_iou(found_bodies, vis)}
 

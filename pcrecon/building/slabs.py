@@ -30,7 +30,11 @@ SLAB_PARAMS: dict = {
 
 
 def wall_body(wall) -> np.ndarray:
-    """(4, 2) plan rectangle of a wall body: its axis +- thickness / 2, counter-clockwise."""
+    """(4, 2) plan rectangle of a wall body: its axis +- thickness / 2, counter-clockwise.
+
+    ``wall``: anything with ``axis`` ((2, 2) plan end points) and ``thickness`` (metres): a found
+    :class:`~pcrecon.building.model.Wall` or a truth wall.
+    """
     a = np.asarray(wall.axis, dtype=np.float64)
     d = a[1] - a[0]
     d = d / np.linalg.norm(d)

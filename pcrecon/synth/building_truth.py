@@ -95,9 +95,9 @@ class TruthWall:
 
     def plan_polygon(self) -> np.ndarray:
         """(4, 2) CCW rectangle of the wall body in plan."""
-        from pcrecon.building.evaluate import wall_body
+        from pcrecon.building.slabs import wall_body
 
-        return wall_body(self.axis, self.thickness)
+        return wall_body(self)
 
 
 @dataclass(frozen=True, eq=False)
