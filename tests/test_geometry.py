@@ -219,6 +219,22 @@ def test_neighbourhood_pca_is_the_eigen_decomposition_of_each_neighbourhood_cova
     assert np.median(np.abs(v[:, 2, 0])) > 0.99  # the normal (smallest eigenvalue) is z
 
 
+
+@pytest.mark.parametrize("engine", ["scipy", "open3d"])
+def test_outlier_filter_takes_read_only_points_and_drops_the_far_ones(engine):
+    # a PointCloud's xyz is read-only; Open3D's Vector3dVector refuses such an array
+    from pcrecon.geometry.neighbourhoods import statistical_outlier_mask
+
+    rng = np.random.default_rng(4)
+    plane = np.c_[rng.uniform(0, 2, (3000, 2)), rng.normal(0, 0.002, 3000)]
+    far = np.array([[0.5, 0.5, 1.0], [1.5, 1.5, -1.0], [1.0, 0.2, 2.0]])
+    xyz = np.r_[plane, far]
+    ro = xyz.copy()
+    ro.flags.writeable = False
+    keep = statistical_outlier_mask(ro, k=8, std_ratio=2.0, engine=engine)
+    assert keep.shape == (len(xyz),) and not keep[3000:].any() and keep[:3000].mean() > 0.95
+    np.testing.assert_array_equal(keep, statistical_outlier_mask(xyz, k=8, std_ratio=2.0, engine=engine))
+
 # ------------------------------------------------------------------ meshes, OBJ
 def test_obj_lines_write_named_objects_with_one_based_polygons():
     from pcrecon.io.obj import obj_lines

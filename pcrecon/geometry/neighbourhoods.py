@@ -100,7 +100,8 @@ def statistical_outlier_mask(xyz: np.ndarray, k: int = 16, std_ratio: float = 2.
         from pcrecon.errors import require
 
         o3d = require("open3d", "pcrecon[deviation]")
-        pcd = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(np.ascontiguousarray(xyz)))
+        # Vector3dVector refuses a read-only array (a PointCloud's xyz is one): a writeable C copy
+        pcd = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(np.require(xyz, np.float64, ("C", "W"))))
         _, ind = pcd.remove_statistical_outlier(nb_neighbors=k, std_ratio=std_ratio)
         keep = np.zeros(len(xyz), bool)
         keep[np.asarray(ind, np.int64)] = True
