@@ -19,6 +19,11 @@ import numpy as np
 from pcrecon.errors import ReconstructionError
 
 
+#: points a plane in front of a line must hold before the line moves onto it (a surface, not
+#: a few scan lines of a sill; :func:`_surface_inward`)
+SURFACE_MIN_POINTS = 30
+
+
 @dataclass(frozen=True)
 class Line:
     """A Manhattan boundary line of a plane polygon.
@@ -244,9 +249,36 @@ def _robust_level(values: np.ndarray, guess: float, band: float, sigma: float) -
     return float(c), support
 
 
+def _surface_inward(col: np.ndarray, other: np.ndarray, rho: float, inward: float, along: tuple,
+                    depth: float, ratio: float, sigma: float) -> tuple[float, int] | None:
+    # The wall surface in front of a line that lies on no surface of its own.  Where a wall is
+    # mostly openings (a 4.8 m window and a door in a 5.8 m wall) and their heads reach the
+    # ceiling-level band, the silhouette runs along the reveals' outer ends: the line then sits
+    # on the scan lines of sills, soffits and jambs crossing it (evenly spread in depth), while
+    # the surface the piers and heads share lies up to a wall's thickness inward.  That plane
+    # explains the wall's points; the reveals behind it are openings.  A wall face that has
+    # points of its own (a wall behind a low cabinet, a wall above a radiator) keeps its line:
+    # the plane inward must hold ``ratio`` times the line's own points.
+    win = 2.5 * max(sigma, 1e-3)
+    s_lo, s_hi = along
+    sel = (other > s_lo) & (other < s_hi)
+    d = (col[sel] - rho) * inward  # > 0: into the room
+    d = d[(d > -win) & (d < depth)]
+    own = int(np.count_nonzero(np.abs(d) < win))
+    ahead = d[d >= 2 * win]
+    if ahead.size < 10:
+        return None
+    half = 0.5 * (depth - 2 * win)
+    c, sup = _robust_level(ahead, 2 * win + half, half, sigma)
+    if sup < SURFACE_MIN_POINTS or sup < ratio * max(own, 1):
+        return None
+    return rho + inward * c, sup
+
+
 def fit_lines(boundary: np.ndarray, groups: list[np.ndarray], points2d: np.ndarray, grid: float,
               sigma: float, band: float | None = None,
-              diagonal_tilt: float | None = np.deg2rad(20.0)) -> list[Line]:
+              diagonal_tilt: float | None = np.deg2rad(20.0), surface_depth: float = 0.0,
+              surface_ratio: float = np.inf, surface_vertical_only: bool = False) -> list[Line]:
     """One Manhattan line per group: Hough in Hessian form, then least squares.
 
     Parameters
@@ -263,6 +295,14 @@ def fit_lines(boundary: np.ndarray, groups: list[np.ndarray], points2d: np.ndarr
     diagonal_tilt : float, radians, optional
         Groups whose chord is tilted more than this from both axes become
         diagonal placeholders (see :func:`resolve_diagonals`).
+    surface_depth, surface_ratio : float
+        A line with a plane up to ``surface_depth`` into the room (the boundary is
+        counter-clockwise: the room lies on its left) that holds ``surface_ratio`` times
+        the line's own points is moved onto that plane (see :func:`_surface_inward`);
+        ``surface_depth = 0``: never.
+    surface_vertical_only : bool
+        Only the lines ``u = rho`` are walls (side views: the others are floors and
+        ceilings, whose furniture tops are planes in front of them too).
 
     Returns
     -------
@@ -300,6 +340,12 @@ def fit_lines(boundary: np.ndarray, groups: list[np.ndarray], points2d: np.ndarr
         along = other[near]
         rho, support = _robust_level(col[near[(along > s_lo + margin) & (along < s_hi - margin)]],
                                      rho0, band, sigma)
+        if surface_depth > 0 and (vertical or not surface_vertical_only):
+            inward = float(np.sign(-chord[1] if vertical else chord[0]))
+            moved = _surface_inward(col, other, rho, inward, (s_lo + margin, s_hi - margin),
+                                    surface_depth, surface_ratio, sigma)
+            if moved is not None:
+                rho, support = moved
         span = (float(p[:, 1 - ax].min()), float(p[:, 1 - ax].max()))
         lines.append(Line(bool(vertical), rho, float(a0), float(a1), support, span=span))
     return lines
@@ -522,8 +568,11 @@ def clean_polygon(poly: np.ndarray, tol: float = 1e-9) -> np.ndarray:
 def model_boundary(image: np.ndarray, origin: np.ndarray, grid: float, points2d: np.ndarray,
                    dp_threshold: float, sigma: float, merge_tol: float,
                    min_depth: float | None = None,
-                   max_turn: float = np.pi / 4) -> tuple[np.ndarray, list[Line]]:
+                   max_turn: float = np.pi / 4, surface: tuple = (0.0, np.inf, False)) -> tuple[np.ndarray, list[Line]]:
     """The whole chain for one plane: trace, segment, group, fit, merge.
+
+    ``surface``: (depth, ratio, vertical only) of the search for a wall surface in front of
+    a line on none (:func:`fit_lines`' ``surface_*``).
 
     Returns
     -------
@@ -537,7 +586,8 @@ def model_boundary(image: np.ndarray, origin: np.ndarray, grid: float, points2d:
     # The true surface lies within about a Douglas-Peucker threshold of the
     # traced outline (occlusion can pull the outline in by that much).
     band = max(2 * grid + 4 * sigma, 2 * dp_threshold)
-    lines = fit_lines(boundary, groups, points2d, grid, sigma, band=band)
+    lines = fit_lines(boundary, groups, points2d, grid, sigma, band=band, surface_depth=surface[0],
+                      surface_ratio=surface[1], surface_vertical_only=surface[2])
     lines = resolve_diagonals(lines, points2d, sigma, band=band, tol=merge_tol)
     lines = merge_collinear(lines, merge_tol)
     if min_depth is not None:

@@ -97,7 +97,8 @@ def _plane_lines(name, img, images, L, lo, hi, m: Measured, pose: Pose):
     try:
         boundary, lines = bnd.model_boundary(img, origin, g, pts2, p[f"dp_{name.lower()}"],
                                              sigma, p["snap"], min_depth=p["min_element"] * T.min_depth_share,
-                                             max_turn=np.deg2rad(p["merge_angle"]))
+                                             max_turn=np.deg2rad(p["merge_angle"]),
+                                             surface=stages.surface_search(name))
         # (the plan's cells are judged on the plain silhouette: the ceiling-level
         # mask that keeps open doors' reveals out of the outline also cuts the
         # room's far ends where the ceiling is sparse, and the reveals lie beyond

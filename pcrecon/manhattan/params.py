@@ -306,6 +306,11 @@ class Thresholds(Params):
     # -- outlines
     min_depth_share: float = param(0.99, "share of min_element a boundary step must reach to be kept (just "
                                          "below 1: a riser of exactly min_element survives rounding)")
+    surface_depth: float = param(0.6, "m: a wall line on no surface of its own looks this far into the room "
+                                       "for the wall's surface (the deepest reveal: an exterior wall's thickness, "
+                                       "Duplex 0.42-0.49 m)")
+    surface_ratio: float = param(4.0, "times the line's own points that plane must hold (a wall above a low "
+                                      "cabinet has more points of its own than the cabinet's front)")
     plan_min_size: float = param(0.5, "m: the plan outline tightens the extent only when it keeps at least "
                                       "this in x and y (a collapsed outline does not shrink the room)")
     # -- primitives, solid and checks

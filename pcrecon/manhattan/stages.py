@@ -12,6 +12,7 @@ import numpy as np
 
 from pcrecon.errors import ReconstructionError
 from pcrecon.manhattan import boundary as bnd
+from pcrecon.manhattan.params import THRESHOLDS as T
 from pcrecon.manhattan.projection import PLANES
 
 #: largest sample the support of the faces is measured on (10 cm cells need no more)
@@ -67,8 +68,14 @@ def support_pass(name, img, origin, g, boundary, lines, L, lo, hi, sigma, p, pts
         return img, boundary, lines, 0
     boundary2, lines2 = bnd.model_boundary(new, origin, g, pts2, p[f"dp_{name.lower()}"], sigma, p["snap"],
                                            min_depth=p["min_element"] * 0.99,
-                                           max_turn=np.deg2rad(p["merge_angle"]))
+                                           max_turn=np.deg2rad(p["merge_angle"]), surface=surface_search(name))
     return new, boundary2, lines2, max(0, len(lines) - len(lines2))
+
+
+def surface_search(name: str) -> tuple:
+    """The wall-surface search of a plane's boundary lines (``bnd.model_boundary``'s ``surface``):
+    every XY line is a wall; in the side views only the lines ``u = rho`` are."""
+    return (T.surface_depth, T.surface_ratio, name != "XY")
 
 
 #: m, a face farther than this from its measured wall surface is not on it: the reveal depth
