@@ -22,6 +22,10 @@ from pcrecon.errors import ReconstructionError
 #: points a plane in front of a line must hold before the line moves onto it (a surface, not
 #: a few scan lines of a sill; :func:`_surface_inward`)
 SURFACE_MIN_POINTS = 30
+#: m^2: a line whose own points cover this (cells of SURFACE_CELL with 6 of 8 neighbours) lies
+#: on a surface and stays (a 25 cm strip of wall above a tall wardrobe along 1 m)
+SURFACE_OWN_AREA = 0.2
+SURFACE_CELL = 0.1
 
 
 @dataclass(frozen=True)
@@ -250,7 +254,8 @@ def _robust_level(values: np.ndarray, guess: float, band: float, sigma: float) -
 
 
 def _surface_inward(col: np.ndarray, other: np.ndarray, rho: float, inward: float, along: tuple,
-                    depth: float, ratio: float, sigma: float) -> tuple[float, int] | None:
+                    depth: float, ratio: float, sigma: float,
+                    third: np.ndarray | None = None) -> tuple[float, int] | None:
     # The wall surface in front of a line that lies on no surface of its own.  Where a wall is
     # mostly openings (a 4.8 m window and a door in a 5.8 m wall) and their heads reach the
     # ceiling-level band, the silhouette runs along the reveals' outer ends: the line then sits
@@ -258,13 +263,18 @@ def _surface_inward(col: np.ndarray, other: np.ndarray, rho: float, inward: floa
     # the surface the piers and heads share lies up to a wall's thickness inward.  That plane
     # explains the wall's points; the reveals behind it are openings.  A wall face that has
     # points of its own (a wall behind a low cabinet, a wall above a radiator) keeps its line:
-    # the plane inward must hold ``ratio`` times the line's own points.
+    # the plane inward must hold ``ratio`` times the line's own points, and (given ``third``,
+    # the plane's missing coordinate) the line's own points must not cover a patch of
+    # SURFACE_OWN_AREA (the wall above a tall wardrobe: few points, but a surface; crossing
+    # surfaces cover lines of cells only).
     win = 2.5 * max(sigma, 1e-3)
     s_lo, s_hi = along
-    sel = (other > s_lo) & (other < s_hi)
+    sel = np.flatnonzero((other > s_lo) & (other < s_hi))
     d = (col[sel] - rho) * inward  # > 0: into the room
-    d = d[(d > -win) & (d < depth)]
-    own = int(np.count_nonzero(np.abs(d) < win))
+    near = (d > -win) & (d < depth)
+    sel, d = sel[near], d[near]
+    on = np.abs(d) < win
+    own = int(np.count_nonzero(on))
     ahead = d[d >= 2 * win]
     if ahead.size < 10:
         return None
@@ -272,6 +282,12 @@ def _surface_inward(col: np.ndarray, other: np.ndarray, rho: float, inward: floa
     c, sup = _robust_level(ahead, 2 * win + half, half, sigma)
     if sup < SURFACE_MIN_POINTS or sup < ratio * max(own, 1):
         return None
+    if third is not None and own >= 10:
+        from pcrecon.manhattan.extent import patch_area
+
+        uv = np.stack([other[sel[on]], third[sel[on]]], axis=1)
+        if patch_area(uv, SURFACE_CELL) >= SURFACE_OWN_AREA:
+            return None
     return rho + inward * c, sup
 
 
@@ -285,8 +301,10 @@ def fit_lines(boundary: np.ndarray, groups: list[np.ndarray], points2d: np.ndarr
     ----------
     boundary : (k, 2) float64, traced boundary (plane coordinates)
     groups : list of index arrays from :func:`segment_groups`
-    points2d : (n, 2) float64
-        ORIGINAL points projected to the plane (used for the refinement).
+    points2d : (n, 2) or (n, 3) float64
+        ORIGINAL points projected to the plane (used for the refinement); a third column
+        (the plane's missing coordinate) lets the wall-surface search tell a line's own
+        surface from the surfaces crossing it.
     grid : float, metres
     sigma : float, metres (noise)
     band : float, optional
@@ -343,7 +361,8 @@ def fit_lines(boundary: np.ndarray, groups: list[np.ndarray], points2d: np.ndarr
         if surface_depth > 0 and (vertical or not surface_vertical_only):
             inward = float(np.sign(-chord[1] if vertical else chord[0]))
             moved = _surface_inward(col, other, rho, inward, (s_lo + margin, s_hi - margin),
-                                    surface_depth, surface_ratio, sigma)
+                                    surface_depth, surface_ratio, sigma,
+                                    points2d[:, 2] if points2d.shape[1] > 2 else None)
             if moved is not None:
                 rho, support = moved
         span = (float(p[:, 1 - ax].min()), float(p[:, 1 - ax].max()))

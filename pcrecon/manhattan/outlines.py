@@ -93,7 +93,7 @@ def _plane_lines(name, img, images, L, lo, hi, m: Measured, pose: Pose):
     a, b, _ = PLANES[name]
     g = p[f"grid_{name.lower()}"]
     counts, origin = images[name]
-    pts2 = L[:, [a, b]]
+    pts2 = L[:, list(PLANES[name])]  # (the missing coordinate third: see bnd.fit_lines)
     try:
         boundary, lines = bnd.model_boundary(img, origin, g, pts2, p[f"dp_{name.lower()}"],
                                              sigma, p["snap"], min_depth=p["min_element"] * T.min_depth_share,

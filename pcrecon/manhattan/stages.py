@@ -74,8 +74,10 @@ def support_pass(name, img, origin, g, boundary, lines, L, lo, hi, sigma, p, pts
 
 def surface_search(name: str) -> tuple:
     """The wall-surface search of a plane's boundary lines (``bnd.model_boundary``'s ``surface``):
-    every XY line is a wall; in the side views only the lines ``u = rho`` are."""
-    return (T.surface_depth, T.surface_ratio, name != "XY")
+    on the plan only, where every line is a wall.  (A side view's wall line may be a shadow's
+    slope above a wardrobe, whose front is a plane in front of it; the plan's faces bound the
+    room's solid where the side views reach farther.)"""
+    return (T.surface_depth, T.surface_ratio, False) if name == "XY" else (0.0, np.inf, False)
 
 
 #: m, a face farther than this from its measured wall surface is not on it: the reveal depth
