@@ -26,6 +26,9 @@ SURFACE_MIN_POINTS = 30
 #: on a surface and stays (a 25 cm strip of wall above a tall wardrobe along 1 m)
 SURFACE_OWN_AREA = 0.2
 SURFACE_CELL = 0.1
+#: m: the line's own surface is looked for this far behind it too (a sparse wall's mode set a
+#: few cm in front of it: room_scan2, 7 cm spacing, 4 cm)
+SURFACE_BEHIND = 0.05
 
 
 @dataclass(frozen=True)
@@ -271,10 +274,13 @@ def _surface_inward(col: np.ndarray, other: np.ndarray, rho: float, inward: floa
     s_lo, s_hi = along
     sel = np.flatnonzero((other > s_lo) & (other < s_hi))
     d = (col[sel] - rho) * inward  # > 0: into the room
-    near = (d > -win) & (d < depth)
+    near = (d > -SURFACE_BEHIND) & (d < depth)
     sel, d = sel[near], d[near]
     on = np.abs(d) < win
-    own = int(np.count_nonzero(on))
+    # the line's own points: the densest slab of 2 win at the line or just behind it (a
+    # sparse wall's mode may be missed by a few cm: its plane is still there)
+    back = np.sort(d[d < win])
+    own = int(np.max(np.searchsorted(back, back + 2 * win) - np.arange(len(back)))) if len(back) else 0
     ahead = d[d >= 2 * win]
     if ahead.size < 10:
         return None
