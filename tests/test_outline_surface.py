@@ -49,7 +49,7 @@ def _faces(model, normal):
 
 def test_the_window_wall_face_lies_on_the_wall_surface(model):
     c = _faces(model, np.array([0.0, 1.0]))
-    assert np.abs(c[:, 1]).max() < 0.02, c  # (was -0.35: the reveals' outer ends)
+    assert np.abs(c[:, 1]).max() < 0.02, c
 
 
 def test_the_wall_behind_a_low_cabinet_keeps_its_face(model):
