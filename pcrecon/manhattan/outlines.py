@@ -90,10 +90,9 @@ def _occupancy(name: str, images: dict, p: dict, planes: dict) -> tuple[np.ndarr
 def _plane_lines(name, img, images, L, lo, hi, m: Measured, pose: Pose):
     # boundary lines of one plane, the unsupported ones dropped: (image, boundary, lines, n dropped)
     p, sigma = m.p, m.sigma
-    a, b, _ = PLANES[name]
     g = p[f"grid_{name.lower()}"]
     counts, origin = images[name]
-    pts2 = L[:, list(PLANES[name])]  # (the missing coordinate third: see bnd.fit_lines)
+    pts2 = L[:, list(PLANES[name])]  # the plane's two coordinates, then the missing one (bnd.fit_lines)
     try:
         boundary, lines = bnd.model_boundary(img, origin, g, pts2, p[f"dp_{name.lower()}"],
                                              sigma, p["snap"], min_depth=p["min_element"] * T.min_depth_share,
