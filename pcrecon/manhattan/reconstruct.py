@@ -207,6 +207,11 @@ def _openings(m: Measured, pose: Pose, ol: Outlines, inner: Interior, notes: lis
         oparams["grid"] = p["opening_grid"]
     res = detect_openings_detailed(None, tuple(inner.faces), tuple(inner.levels), oparams, columns=ol.cols,
                                    stations=pose.stations_pose())
+    sparse = res.parameters.get("too_sparse", {})
+    if sparse:
+        # (a hole smaller than that on these walls was not reported: it is not told from sampling gaps)
+        notes.append("openings: wall(s) " + ", ".join(f"{w} (sides < {v:.2f} m)" for w, v in sorted(sparse.items()))
+                     + " too sparse to tell the smallest openings from the gaps between their points")
     return res.openings, dict(res.parameters.get("surface_offset", {}))
 
 

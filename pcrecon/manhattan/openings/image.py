@@ -23,6 +23,15 @@ from pcrecon.model import Opening
 
 MIN_SEGMENT = 0.10  # m, shortest perimeter segment of the support (and >= 2.5 spacings, >= 3 px)
 EDGE_MARGIN = 0.06  # m, a hole keeps this (and >= 3 px) from the side and top outline of its wall
+# the closing fills empty runs up to this many sparse spacings: what the 3x3 closing fills on
+# an uncapped pixel of two spacings, so a wall whose pixel is capped (5 cm) below two spacings
+# is read at its own spacing, not as porous (see closing_pixels)
+CLOSE_SPACINGS = 4.0
+# an opening's sides span at least this many sparse point spacings of its wall: a shorter
+# empty run on a wall that sparse is not told from the gaps between samples (room_scan2's
+# wall 0, 7-10 cm spacing: its 0.3 m "windows" split, merged and moved by 0.2-0.4 m when
+# every second point was dropped); binds only on walls sparser than min side / 4 (6 cm)
+SPARSE_SIDE_SPACINGS = 4.0
 SMALL_FACTOR = 0.6  # components narrower / lower than this share of min_width / min_height are noise
 MERGED_CORE_SHARE = 0.95  # a merged hole's core is a proper part of the component's box
 MERGED = "merged"  # core_box's note: the core is a merged component's tall columns
@@ -79,8 +88,9 @@ def wall_image(ev, p) -> WallImage:
     for (s0, s1, t0, t1, _) in G.rects:
         inside[np.ix_((rr > t0) & (rr < t1), (cc > s0) & (cc < s1))] = True
 
-    # closing fills gaps of one pixel between points but keeps holes' straight sides
-    occ = cv2.morphologyEx(ev.occ, cv2.MORPH_CLOSE, np.ones((3, 3), np.uint8))
+    # closing fills the gaps between neighbouring points but keeps holes' straight sides
+    close_px = closing_pixels(gr.spacing, g)
+    occ = cv2.morphologyEx(ev.occ, cv2.MORPH_CLOSE, np.ones((close_px, close_px), np.uint8))
     inv = (inside & (occ == 0)).astype(np.uint8)
 
     # seen-into-the-wall points: just behind the wall surface
@@ -107,6 +117,21 @@ def wall_image(ev, p) -> WallImage:
     return WallImage(ev, inside, inv, nlab, lab, stats, br, bc, bd, pad_forbidden, mrg, kernel, seg_px, door_tol)
 
 
+def closing_pixels(spacing: float, g: float) -> int:
+    """Side (pixels, odd) of the square closing of the wall image: it fills empty runs of about
+    CLOSE_SPACINGS sparse point spacings, and at least 2 pixels (3x3: unchanged wherever the
+    pixel is the automatic two spacings or a dense wall's 1.5 cm floor)."""
+    # odd (a centred square: an even one shifts the closed image by a pixel, a door's foot
+    # by 17 cm on the stairway sample); radius rounded, so a wall just above the cap keeps 3x3
+    r = int(np.floor(0.5 * CLOSE_SPACINGS * spacing / g + 0.5))
+    return 2 * max(1, r) + 1
+
+
+def resolvable_side(spacing: float) -> float:
+    """Shortest opening side (m) a wall of this sparse point spacing tells from its sampling gaps."""
+    return SPARSE_SIDE_SPACINGS * spacing
+
+
 def find_in_wall(ev, floors: list, p, through=None) -> WallResult:
     """Wall image -> components -> tests -> refined sides, for one wall plane.
 
@@ -120,6 +145,8 @@ def find_in_wall(ev, floors: list, p, through=None) -> WallResult:
         info["surface_offset"][i] = ev.fit.d0
         info["noise_sigma"][i] = ev.fit.sigma
         info["door_floor_tol"][i] = img.door_tol
+        if resolvable_side(ev.grid.spacing) > min(float(p.min_width), float(p.min_height)):
+            info["too_sparse"][i] = resolvable_side(ev.grid.spacing)
     found: list = []
     cands: list = []
     for k in range(1, img.nlab):
@@ -189,6 +216,10 @@ def examine(img: WallImage, k: int, floors: list, p, through) -> tuple | None:
         return reject(f"reaches the floor but {width:.2f} x {height:.2f} m is no door", sup, kind)
     if width < min_w or height < min_h:
         return reject(f"too small ({width:.2f} x {height:.2f} m)", sup, kind)
+    if min(width, height) < resolvable_side(img.ev.grid.spacing):
+        return reject(f"wall too sparse: a {width:.2f} x {height:.2f} m hole is not told from the gaps between "
+                      f"its samples (spacing {img.ev.grid.spacing * 100:.1f} cm, sides of at least "
+                      f"{resolvable_side(img.ev.grid.spacing):.2f} m are)", sup, kind)
     wall_id = owner(G.rects, 0.5 * (s0 + s1), 0.5 * (t0 + t1))
     st = np.array([[s0, t0], [s1, t0], [s1, t1], [s0, t1]])
     corners = G.o[None, :] + st[:, :1] * G.u[None, :] + st[:, 1:] * G.v[None, :]

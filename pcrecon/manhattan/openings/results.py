@@ -57,4 +57,7 @@ class WallResult:
 
 def empty_info() -> dict:
     """The per-wall parameter tables of a result, empty (``{name: {wall_id: value}}``)."""
-    return {"grid": {}, "surface_tol": {}, "surface_offset": {}, "noise_sigma": {}, "door_floor_tol": {}}
+    return {"grid": {}, "surface_tol": {}, "surface_offset": {}, "noise_sigma": {}, "door_floor_tol": {},
+            # walls too sparse to tell the smallest opening from sampling gaps: the
+            # shortest side they resolve (m; see image.resolvable_side)
+            "too_sparse": {}}

@@ -1,0 +1,85 @@
+"""Openings on sparse walls (issues 22, 17): the wall image's closing follows the wall's
+measured point spacing, and a hole too small to be told from the gaps between the samples
+of its wall is not reported (the wall is named in ``too_sparse``; a hole that survives the
+closing but is still under four spacings is rejected as "wall too sparse"), not
+reported as an opening that a re-survey would split, merge or move.
+
+Scenes are ray cast with the helpers of test_openings: one room, one station, a window
+of 1.5 x 1.2 m and a 0.3 x 0.3 m hole in the south wall.
+"""
+
+import numpy as np
+import pytest
+
+from pcrecon.manhattan.openings import detect_openings_detailed
+from pcrecon.manhattan.openings.image import closing_pixels, resolvable_side
+from pcrecon.model import Level, WallFace
+from test_openings import _face, _ray_boxes, _swap_xy, _wall_x
+
+L, W, H, T = 6.0, 4.0, 3.0, 0.2
+WINDOW = (3.0, 4.5, 0.9, 2.1)
+SMALL = (1.0, 1.3, 1.2, 1.5)
+
+
+def _room(step_deg, seed=0, noise=0.002):
+    boxes = [((-6, -6, -T), (12, 10, 0.0)), ((-T, -T, H), (L + T, W + T, H + T))]
+    boxes += _wall_x(-T, L + T, -T, 0.0, 0.0, H, [WINDOW, SMALL])
+    boxes += _wall_x(-T, L + T, W, W + T, 0.0, H, [])
+    boxes += _swap_xy(_wall_x(-T, W + T, -T, 0.0, 0.0, H, []))
+    boxes += _swap_xy(_wall_x(-T, W + T, L, L + T, 0.0, H, []))
+    boxes += [((-6, -3.2, 0.0), (12, -3.0, 3.0))]  # something seen through the holes
+    lo = np.array([b[0] for b in boxes], float)
+    hi = np.array([b[1] for b in boxes], float)
+    rng = np.random.default_rng(seed)
+    st = np.array([3.0, 2.0, 1.5])
+    az = np.deg2rad(np.arange(0, 360, step_deg) + rng.uniform(0, step_deg))
+    el = np.deg2rad(np.arange(-60, 90, step_deg))
+    A, E = np.meshgrid(az, el)
+    d = np.stack([np.cos(E) * np.cos(A), np.cos(E) * np.sin(A), np.sin(E)], -1).reshape(-1, 3)
+    with np.errstate(invalid="ignore"):  # (a ray along an axis: 0 * inf in the slab test, no hit)
+        t = _ray_boxes(st, d, lo, hi)
+    ok = np.isfinite(t) & (t < 60)
+    pts = st + d[ok] * (t[ok] + rng.normal(0, noise, ok.sum()))[:, None]
+    faces = []
+    for i, (p0, p1, nrm) in enumerate([((0, 0), (L, 0), (0, 1, 0)), ((L, 0), (L, W), (-1, 0, 0)),
+                                        ((L, W), (0, W), (0, -1, 0)), ((0, W), (0, 0), (1, 0, 0))]):
+        c, n = _face(p0, p1, 0.0, H, nrm)
+        faces.append(WallFace(i, c, n))
+    return pts, tuple(faces), (Level("floor", 0.0, ()), Level("ceiling", H, ()))
+
+
+def _sides(o):
+    c = np.asarray(o.corners)
+    return c[:, 0].min(), c[:, 0].max(), c[:, 2].min(), c[:, 2].max()
+
+
+def test_closing_and_resolvable_side_follow_the_spacing():
+    # an uncapped pixel (two spacings) keeps the 3x3 closing; a 5 cm pixel on a 10 cm wall fills 40 cm runs
+    for s in (0.005, 0.01, 0.02, 0.025):
+        assert closing_pixels(s, float(np.clip(2 * s, 0.015, 0.05))) == 3
+    assert closing_pixels(0.0267, 0.05) == 3  # (just above the cap: rounded, still 3x3)
+    assert closing_pixels(0.0707, 0.05) == 7 and closing_pixels(0.10, 0.05) == 9  # runs of 30 and 40 cm
+    assert resolvable_side(0.10) == pytest.approx(0.40)
+
+
+@pytest.mark.parametrize("step_deg", [0.3, 2.0])
+def test_the_window_is_found_dense_or_sparse_and_a_small_hole_only_where_the_wall_resolves_it(step_deg):
+    pts, faces, levels = _room(step_deg)
+    res = detect_openings_detailed(pts, faces, levels)
+    south = [o for o in res.openings if o.wall_id == 0]
+    win = [o for o in south if abs(0.5 * sum(_sides(o)[:2]) - 3.75) < 0.2]
+    assert len(win) == 1 and win[0].kind == "window"
+    tol = 0.02 if step_deg < 1 else 0.06  # (sides to about half a spacing where no reveal was seen)
+    assert np.allclose(_sides(win[0]), WINDOW, atol=tol), _sides(win[0])
+    small = [o for o in south if abs(0.5 * sum(_sides(o)[:2]) - 1.15) < 0.2]
+    if step_deg < 1:  # ~1.6 cm spacing: the 0.3 m hole is an opening
+        # (seen at 60 degrees from the station, its far jamb hides the edge: ~4 cm)
+        assert len(small) == 1 and np.allclose(_sides(small[0]), SMALL, atol=0.05), [_sides(o) for o in small]
+        assert 0 not in res.parameters["too_sparse"]
+    else:  # ~10 cm spacing: 0.3 m is three samples; the hole is not reported and the wall says why
+        assert small == []
+        # (the face runs from x = L to 0: s = L - x): no candidate there is accepted
+        near = [c for c in res.candidates if c.wall_id == 0 and abs(0.5 * sum(c.s) - (L - 1.15)) < 0.2
+                and abs(0.5 * sum(c.t) - 1.35) < 0.2]
+        assert not any(c.accepted for c in near)
+        assert res.parameters["too_sparse"][0] > 0.3
