@@ -1,11 +1,13 @@
-"""Openings on sparse walls (issues 22, 17): the wall image's closing follows the wall's
-measured point spacing, and a hole too small to be told from the gaps between the samples
-of its wall is not reported (the wall is named in ``too_sparse``; a hole that survives the
-closing but is still under four spacings is rejected as "wall too sparse"), not
+"""Openings on sparse walls (issues 22, 17): the wall image's closing fills the gaps between
+the wall surface's samples at the wall's measured point spacing (points off the surface, in
+the band, by 3x3 as on a dense wall), and a hole too small to be told from the gaps between
+the samples of its wall is not reported (the wall is named in ``too_sparse``; a hole that
+survives the closing but is still under four spacings is rejected as "wall too sparse"), not
 reported as an opening that a re-survey would split, merge or move.
 
 Scenes are ray cast with the helpers of test_openings: one room, one station, a window
-of 1.5 x 1.2 m and a 0.3 x 0.3 m hole in the south wall.
+of 1.5 x 1.2 m and a 0.3 x 0.3 m hole (or a door) in the south wall; and the real PCL
+room_scan2, full and thinned by half.
 """
 
 import numpy as np
@@ -21,13 +23,14 @@ WINDOW = (3.0, 4.5, 0.9, 2.1)
 SMALL = (1.0, 1.3, 1.2, 1.5)
 
 
-def _room(step_deg, seed=0, noise=0.002):
+def _room(step_deg, seed=0, noise=0.002, south=(WINDOW, SMALL), extra=()):
     boxes = [((-6, -6, -T), (12, 10, 0.0)), ((-T, -T, H), (L + T, W + T, H + T))]
-    boxes += _wall_x(-T, L + T, -T, 0.0, 0.0, H, [WINDOW, SMALL])
+    boxes += _wall_x(-T, L + T, -T, 0.0, 0.0, H, list(south))
     boxes += _wall_x(-T, L + T, W, W + T, 0.0, H, [])
     boxes += _swap_xy(_wall_x(-T, W + T, -T, 0.0, 0.0, H, []))
     boxes += _swap_xy(_wall_x(-T, W + T, L, L + T, 0.0, H, []))
     boxes += [((-6, -3.2, 0.0), (12, -3.0, 3.0))]  # something seen through the holes
+    boxes += list(extra)
     lo = np.array([b[0] for b in boxes], float)
     hi = np.array([b[1] for b in boxes], float)
     rng = np.random.default_rng(seed)
@@ -83,3 +86,49 @@ def test_the_window_is_found_dense_or_sparse_and_a_small_hole_only_where_the_wal
                 and abs(0.5 * sum(c.t) - 1.35) < 0.2]
         assert not any(c.accepted for c in near)
         assert res.parameters["too_sparse"][0] > 0.3
+
+
+def _openings_of(cloud):
+    from pcrecon.manhattan.reconstruct import reconstruct
+
+    out = []
+    for o in reconstruct(cloud).openings:
+        c = np.asarray(o.corners)
+        out.append((o.kind, o.wall_id, c.mean(axis=0), o.width, o.height))
+    return sorted(out, key=lambda r: (r[1], r[2][0], r[2][1]))
+
+
+def test_real_sparse_wall_keeps_its_openings_when_every_second_point_is_dropped(shared_data):
+    # room_scan2 (real, PCL): wall 0 is sampled at 7 cm (10 cm thinned), its image pixel capped at
+    # 5 cm; a 0.6 x 0.4 m window high on it (its glass 5-10 cm behind the wall surface, reveals
+    # seen on 40-60 % of its perimeter).  With the 3x3 closing the thinned wall read as porous:
+    # the window merged with the gaps below it and was lost (its GlobalId with it)
+    from pcrecon import io
+
+    cloud = io.read(shared_data / "scans" / "room_scan2.pcd")
+    full = _openings_of(cloud)
+    half = _openings_of(cloud.subset(np.arange(len(cloud)) % 2 == 0))
+    assert [(k, w) for k, w, *_ in full] == [(k, w) for k, w, *_ in half]
+    for a, b in zip(full, half):
+        assert np.linalg.norm(a[2] - b[2]) < 0.05 and abs(a[3] - b[3]) < 0.05 and abs(a[4] - b[4]) < 0.06
+    assert any(k == "window" and w == 0 for k, w, *_ in full)
+
+
+DOOR = (1.0, 1.9, 0.0, 2.0)
+# a gate across the door's foot, 8 cm in front of the wall: 0.5 m bars 15 cm apart, whose
+# points lie in the wall's band but off its surface
+GATE = [((x, 0.08, 0.0), (x + 0.04, 0.10, 0.5)) for x in (1.05, 1.2, 1.35, 1.5, 1.65)]
+
+
+@pytest.mark.parametrize("gate", [False, True])
+def test_a_door_on_a_sparse_wall_keeps_its_foot_whatever_stands_in_front_of_it(gate):
+    # ~10 cm spacing (a 9x9 closing of the wall's samples): the bars' points are no samples
+    # of the wall; closed with the wall's square they made a 0.5 m sill (the door a window),
+    # as a few points in a corridor door's foot did on the generated building of
+    # test_building_walls
+    pts, faces, levels = _room(2.0, south=(DOOR, WINDOW), extra=GATE if gate else ())
+    res = detect_openings_detailed(pts, faces, levels)
+    assert res.parameters["too_sparse"].get(0, 0) > 0.3  # (the wall is read at its sparse spacing)
+    door = [o for o in res.openings if o.wall_id == 0 and abs(0.5 * sum(_sides(o)[:2]) - 1.45) < 0.2]
+    assert len(door) == 1 and door[0].kind == "door", [(o.kind, _sides(o)) for o in door]
+    assert np.allclose(_sides(door[0]), DOOR, atol=0.06), _sides(door[0])

@@ -23,9 +23,10 @@ from pcrecon.model import Opening
 
 MIN_SEGMENT = 0.10  # m, shortest perimeter segment of the support (and >= 2.5 spacings, >= 3 px)
 EDGE_MARGIN = 0.06  # m, a hole keeps this (and >= 3 px) from the side and top outline of its wall
-# the closing fills empty runs up to this many sparse spacings: what the 3x3 closing fills on
-# an uncapped pixel of two spacings, so a wall whose pixel is capped (5 cm) below two spacings
-# is read at its own spacing, not as porous (see closing_pixels)
+# the closing fills empty runs between the wall surface's samples up to this many sparse
+# spacings: what the 3x3 closing fills on an uncapped pixel of two spacings, so a wall whose
+# pixel is capped (5 cm) below two spacings is read at its own spacing, not as porous (see
+# closing_pixels, closed_occupancy)
 CLOSE_SPACINGS = 4.0
 # an opening's sides span at least this many sparse point spacings of its wall: a shorter
 # empty run on a wall that sparse is not told from the gaps between samples (room_scan2's
@@ -46,7 +47,8 @@ class WallImage:
     """The wall image of one plane and the per-wall values the candidate tests use.
 
     inside : (H, W) bool, pixel centres inside the outline (union of the face rectangles);
-    inv : (H, W) uint8, empty pixels inside the outline (after a 3x3 closing of ``occ``);
+    inv : (H, W) uint8, empty pixels inside the outline (after the closing of ``occ``,
+    :func:`closed_occupancy`);
     lab, stats : connected components of ``inv`` (OpenCV, 4-connected);
     br, bc, bd : row, column and dr (m) of the seen-into-the-wall points in the image;
     pad_forbidden : outside pixels a hole may not reach (sides and top), padded by ``mrg``;
@@ -89,8 +91,7 @@ def wall_image(ev, p) -> WallImage:
         inside[np.ix_((rr > t0) & (rr < t1), (cc > s0) & (cc < s1))] = True
 
     # closing fills the gaps between neighbouring points but keeps holes' straight sides
-    close_px = closing_pixels(gr.spacing, g)
-    occ = cv2.morphologyEx(ev.occ, cv2.MORPH_CLOSE, np.ones((close_px, close_px), np.uint8))
+    occ = closed_occupancy(ev)
     inv = (inside & (occ == 0)).astype(np.uint8)
 
     # seen-into-the-wall points: just behind the wall surface
@@ -125,6 +126,40 @@ def closing_pixels(spacing: float, g: float) -> int:
     # by 17 cm on the stairway sample); radius rounded, so a wall just above the cap keeps 3x3
     r = int(np.floor(0.5 * CLOSE_SPACINGS * spacing / g + 0.5))
     return 2 * max(1, r) + 1
+
+
+def closed_occupancy(ev) -> np.ndarray:
+    """The occupancy image closed so that the gaps between neighbouring samples of the wall
+    are filled but holes keep their straight sides: the wall surface's points by the square
+    of :func:`closing_pixels` (its sparse spacing), every point of the band by 3x3.
+
+    The points off the surface (a door's leaf, a frame, things seen in a hole within the
+    band) are no samples of the wall at its spacing: closed by the wall's square, the few
+    points seen in a door's foot on a sparse corridor wall (7.1 cm, a 7x7 square) merged
+    with its jamb into a 0.4 m sill and the door came out a window.
+    """
+    import cv2
+
+    k = closing_pixels(ev.grid.spacing, ev.grid.g)
+    out = cv2.morphologyEx(ev.occ, cv2.MORPH_CLOSE, np.ones((3, 3), np.uint8))
+    if k > 3:
+        out |= cv2.morphologyEx(surface_image(ev), cv2.MORPH_CLOSE, np.ones((k, k), np.uint8))
+    return out
+
+
+def surface_image(ev) -> np.ndarray:
+    """(H, W) uint8: 1 where a pixel holds a point of the wall surface in the band (the
+    surface part of ``ev.occ``)."""
+    G, P, gr = ev.plane, ev.parts, ev.grid
+    out = np.zeros((gr.H, gr.W), dtype=np.uint8)
+    for S, T, sb in zip(P.S, P.T, P.SB):
+        if sb is not None:
+            S, T = S[sb], T[sb]
+        c = np.floor((S - G.smin) / gr.g).astype(np.intp)
+        r = np.floor((T - G.tmin) / gr.g).astype(np.intp)
+        ok = (c >= 0) & (c < gr.W) & (r >= 0) & (r < gr.H)
+        out[r[ok], c[ok]] = 1
+    return out
 
 
 def resolvable_side(spacing: float) -> float:
@@ -216,10 +251,11 @@ def examine(img: WallImage, k: int, floors: list, p, through) -> tuple | None:
         return reject(f"reaches the floor but {width:.2f} x {height:.2f} m is no door", sup, kind)
     if width < min_w or height < min_h:
         return reject(f"too small ({width:.2f} x {height:.2f} m)", sup, kind)
-    if min(width, height) < resolvable_side(img.ev.grid.spacing):
+    spacing = img.ev.grid.spacing
+    if min(width, height) < resolvable_side(spacing):
         return reject(f"wall too sparse: a {width:.2f} x {height:.2f} m hole is not told from the gaps between "
-                      f"its samples (spacing {img.ev.grid.spacing * 100:.1f} cm, sides of at least "
-                      f"{resolvable_side(img.ev.grid.spacing):.2f} m are)", sup, kind)
+                      f"its samples (spacing {spacing * 100:.1f} cm, sides of at least "
+                      f"{resolvable_side(spacing):.2f} m are)", sup, kind)
     wall_id = owner(G.rects, 0.5 * (s0 + s1), 0.5 * (t0 + t1))
     st = np.array([[s0, t0], [s1, t0], [s1, t1], [s0, t1]])
     corners = G.o[None, :] + st[:, :1] * G.u[None, :] + st[:, 1:] * G.v[None, :]
