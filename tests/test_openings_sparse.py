@@ -7,7 +7,7 @@ reported as an opening that a re-survey would split, merge or move.
 
 Scenes are ray cast with the helpers of test_openings: one room, one station, a window
 of 1.5 x 1.2 m and a 0.3 x 0.3 m hole (or a door) in the south wall; and the real PCL
-room_scan2, full and thinned by half.
+room_scan2 and room_scan1 (the same room from another station), full and thinned by half.
 """
 
 import numpy as np
@@ -88,30 +88,52 @@ def test_the_window_is_found_dense_or_sparse_and_a_small_hole_only_where_the_wal
         assert res.parameters["too_sparse"][0] > 0.3
 
 
-def _openings_of(cloud):
-    from pcrecon.manhattan.reconstruct import reconstruct
-
+def _openings_of(model):
     out = []
-    for o in reconstruct(cloud).openings:
+    for o in model.openings:
         c = np.asarray(o.corners)
         out.append((o.kind, o.wall_id, c.mean(axis=0), o.width, o.height))
     return sorted(out, key=lambda r: (r[1], r[2][0], r[2][1]))
 
 
-def test_real_sparse_wall_keeps_its_openings_when_every_second_point_is_dropped(shared_data):
-    # room_scan2 (real, PCL): wall 0 is sampled at 7 cm (10 cm thinned), its image pixel capped at
-    # 5 cm; a 0.6 x 0.4 m window high on it (its glass 5-10 cm behind the wall surface, reveals
-    # seen on 40-60 % of its perimeter).  With the 3x3 closing the thinned wall read as porous:
-    # the window merged with the gaps below it and was lost (its GlobalId with it)
-    from pcrecon import io
+def _lean(cloud, model, s_range, heights):
+    # median depth (m, + into the room) of the points on wall 0 over s_range (along the face),
+    # per 0.2 m of height above the floor from each of heights
+    f = model.wall_faces[0]
+    c, n = np.asarray(f.corners), np.asarray(f.normal)
+    u = (c[1] - c[0]) / np.linalg.norm(c[1] - c[0])
+    X = np.asarray(cloud.xyz, float) - c[0]
+    s, h, dr = X @ u, X[:, 2] + c[0, 2] - model.levels[0].elevation, X @ n
+    strip = (s > s_range[0]) & (s < s_range[1]) & (dr > -0.15) & (dr < 0.03)
+    return np.array([np.median(dr[strip & (h > z) & (h < z + 0.2)]) for z in heights])
 
-    cloud = io.read(shared_data / "scans" / "room_scan2.pcd")
-    full = _openings_of(cloud)
-    half = _openings_of(cloud.subset(np.arange(len(cloud)) % 2 == 0))
+
+@pytest.mark.parametrize("scan", ["room_scan2", "room_scan1"])
+def test_real_sparse_wall_keeps_its_openings_when_every_second_point_is_dropped(shared_data, scan):
+    # the PCL room (real; two stations): the end wall is sampled at 7 cm (10 cm thinned), its
+    # image pixel capped at 5 cm.  With the 3x3 closing room_scan2's thinned wall read as porous
+    # and its openings merged and moved.  The wall holds a panel 1.1 m wide (s 1.75-2.85 m on
+    # both stations' face) sampled as densely as the wall, leaning back from its surface: the
+    # depth grows smoothly with height (no step: no sill, no reveal) to 5-6 cm, beyond the 4 cm
+    # surface tolerance; read at the wall's spacing, its top came out a 0.3-0.45 m high
+    # "window" at another place per station and per thinning (room_scan1: 0.45 x 0.30 m full,
+    # 1.25 x 0.40 m thinned, its GlobalId lost)
+    from pcrecon import io
+    from pcrecon.manhattan.reconstruct import reconstruct
+
+    cloud = io.read(shared_data / "scans" / f"{scan}.pcd")
+    model = reconstruct(cloud)
+    full = _openings_of(model)
+    half = _openings_of(reconstruct(cloud.subset(np.arange(len(cloud)) % 2 == 0)))
     assert [(k, w) for k, w, *_ in full] == [(k, w) for k, w, *_ in half]
     for a, b in zip(full, half):
         assert np.linalg.norm(a[2] - b[2]) < 0.05 and abs(a[3] - b[3]) < 0.05 and abs(a[4] - b[4]) < 0.06
-    assert any(k == "window" and w == 0 for k, w, *_ in full)
+    depth = _lean(cloud, model, (1.75, 2.85), np.arange(1.2, 2.5, 0.2))
+    # (the evidence: a smooth lean of 3-6 cm per m, its top beyond the tolerance)
+    steps = np.diff(depth)
+    assert depth[-1] - depth[0] < -0.04 and np.all(np.abs(steps) < 0.02), np.round(depth, 3)
+    assert depth[-1] < -0.045, np.round(depth, 3)
+    assert not [o for o in model.openings if o.wall_id == 0], [(o.kind, o.width, o.height) for o in model.openings]
 
 
 DOOR = (1.0, 1.9, 0.0, 2.0)

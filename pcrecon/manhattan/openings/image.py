@@ -33,6 +33,14 @@ CLOSE_SPACINGS = 4.0
 # wall 0, 7-10 cm spacing: its 0.3 m "windows" split, merged and moved by 0.2-0.4 m when
 # every second point was dropped); binds only on walls sparser than min side / 4 (6 cm)
 SPARSE_SIDE_SPACINGS = 4.0
+# a hole whose pixels hold points just behind the wall surface (within reveal_depth) at least
+# this share as often as the pixels around it hold wall-surface points is a surface sampled
+# like the wall, a few cm behind it (a leaning or recessed panel, a closed leaf), not a hole:
+# the PCL room's end wall (room_scan1 and room_scan2, 600-700 points/m2 on and behind it) holds
+# a panel leaning back 5 cm per m whose top lies beyond the surface tolerance; each station read
+# another 0.3-0.4 m "window" where it crossed the tolerance (0.85-1.0 here).  A pane returns a
+# few pulses (synth glass: 8 %), a reveal seen at an angle fills a strip at the hole's side
+FILLED_SHARE = 0.5
 SMALL_FACTOR = 0.6  # components narrower / lower than this share of min_width / min_height are noise
 MERGED_CORE_SHARE = 0.95  # a merged hole's core is a proper part of the component's box
 MERGED = "merged"  # core_box's note: the core is a merged component's tall columns
@@ -232,6 +240,10 @@ def examine(img: WallImage, k: int, floors: list, p, through) -> tuple | None:
         # whose 8 cm sill lies in a stair's shadow came out a door)
         return reject("merged with a shadow at its foot: its bottom (a floor running through, or a sill) "
                       "was not seen, door or window cannot be told", sup, kind)
+    filled = filled_share(img, (s0, s1, t0, t1), p)
+    if filled >= FILLED_SHARE:
+        return reject(f"a surface just behind the wall fills it ({filled:.2f} of the wall's own sampling around it, "
+                      f"within {float(p.reveal_depth):.2f} m behind): a panel or a closed leaf, no hole", sup, kind)
     # (the size tests below read the refined rectangle before a seen-through trim)
     width, height = s1 - s0, t1 - t0
     if sup < p.min_behind_support:
@@ -310,6 +322,41 @@ def core_box(img: WallImage, k: int, box: tuple, p) -> tuple:
     if core is None:
         return None, "empty core rectangle"
     return core, None
+
+
+def filled_share(img: WallImage, rect: tuple, p) -> float:
+    """How densely a hole ``rect`` (s0, s1, t0, t1; m) is sampled by points just behind the wall
+    surface (within ``reveal_depth``): the share of its pixels that hold one, over the share of
+    the pixels around it (two spacings, inside the outline) that hold a wall-surface point."""
+    G, P, gr = img.ev.plane, img.ev.parts, img.ev.grid
+    g = gr.g
+    H, W = img.inv.shape
+    s0, s1, t0, t1 = rect
+    X0, X1 = (int(np.clip(np.floor((v - G.smin) / g + 0.5), 0, W)) for v in (s0, s1))
+    Y0, Y1 = (int(np.clip(np.floor((v - G.tmin) / g + 0.5), 0, H)) for v in (t0, t1))
+    if X1 <= X0 or Y1 <= Y0:
+        return 0.0
+    rp = max(2, int(np.ceil(2.0 * gr.spacing / g)))
+    a0, a1, b0, b1 = max(X0 - rp, 0), min(X1 + rp, W), max(Y0 - rp, 0), min(Y1 + rp, H)
+
+    def pixels(S, T):
+        c = np.floor((S - G.smin) / g).astype(np.intp) - a0
+        r = np.floor((T - G.tmin) / g).astype(np.intp) - b0
+        out = np.zeros((b1 - b0, a1 - a0), dtype=bool)
+        ok = (c >= 0) & (c < a1 - a0) & (r >= 0) & (r < b1 - b0)
+        out[r[ok], c[ok]] = True
+        return out
+
+    box = (G.smin + a0 * g, G.smin + a1 * g, G.tmin + b0 * g, G.tmin + b1 * g)
+    DS, DT, DR = P.deep.query(*box)
+    near = DR > -float(p.reveal_depth)
+    behind = pixels(DS[near], DT[near])
+    surf = pixels(*P.surf.query(*box))
+    hole = np.zeros_like(behind)
+    hole[Y0 - b0:Y1 - b0, X0 - a0:X1 - a0] = True
+    ring = img.inside[b0:b1, a0:a1] & ~hole
+    wall = float(surf[ring].mean()) if ring.any() else 0.0
+    return float(behind[hole].mean()) / wall if wall > 0 else 0.0
 
 
 def floor_through(P, s: tuple, floor_t: float, g: float, sigma: float, thick: float) -> bool:
