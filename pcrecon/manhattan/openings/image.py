@@ -38,7 +38,7 @@ SPARSE_SIDE_SPACINGS = 4.0
 # like the wall, a few cm behind it (a leaning or recessed panel, a closed leaf), not a hole:
 # the PCL room's end wall (room_scan1 and room_scan2, 600-700 points/m2 on and behind it) holds
 # a panel leaning back 5 cm per m whose top lies beyond the surface tolerance; each station read
-# another 0.3-0.4 m "window" where it crossed the tolerance (0.85-1.0 here).  A pane returns a
+# another 0.3-0.4 m "window" where it crossed the tolerance (1.6-5.8 on them).  A pane returns a
 # few pulses (synth glass: 8 %), a reveal seen at an angle fills a strip at the hole's side
 FILLED_SHARE = 0.5
 SMALL_FACTOR = 0.6  # components narrower / lower than this share of min_width / min_height are noise
