@@ -23,6 +23,24 @@ from pcrecon.model import Opening
 
 MIN_SEGMENT = 0.10  # m, shortest perimeter segment of the support (and >= 2.5 spacings, >= 3 px)
 EDGE_MARGIN = 0.06  # m, a hole keeps this (and >= 3 px) from the side and top outline of its wall
+# the closing fills empty runs between the wall surface's samples up to this many sparse
+# spacings: what the 3x3 closing fills on an uncapped pixel of two spacings, so a wall whose
+# pixel is capped (5 cm) below two spacings is read at its own spacing, not as porous (see
+# closing_pixels, closed_occupancy)
+CLOSE_SPACINGS = 4.0
+# an opening's sides span at least this many sparse point spacings of its wall: a shorter
+# empty run on a wall that sparse is not told from the gaps between samples (room_scan2's
+# wall 0, 7-10 cm spacing: its 0.3 m "windows" split, merged and moved by 0.2-0.4 m when
+# every second point was dropped); binds only on walls sparser than min side / 4 (6 cm)
+SPARSE_SIDE_SPACINGS = 4.0
+# a hole whose pixels hold points just behind the wall surface (within reveal_depth) at least
+# this share as often as the pixels around it hold wall-surface points is a surface sampled
+# like the wall, a few cm behind it (a leaning or recessed panel, a closed leaf), not a hole:
+# the PCL room's end wall (room_scan1 and room_scan2, 600-700 points/m2 on and behind it) holds
+# a panel leaning back 5 cm per m whose top lies beyond the surface tolerance; each station read
+# another 0.3-0.4 m "window" where it crossed the tolerance (1.6-5.8 on them).  A pane returns a
+# few pulses (synth glass: 8 %), a reveal seen at an angle fills a strip at the hole's side
+FILLED_SHARE = 0.5
 SMALL_FACTOR = 0.6  # components narrower / lower than this share of min_width / min_height are noise
 MERGED_CORE_SHARE = 0.95  # a merged hole's core is a proper part of the component's box
 MERGED = "merged"  # core_box's note: the core is a merged component's tall columns
@@ -37,7 +55,8 @@ class WallImage:
     """The wall image of one plane and the per-wall values the candidate tests use.
 
     inside : (H, W) bool, pixel centres inside the outline (union of the face rectangles);
-    inv : (H, W) uint8, empty pixels inside the outline (after a 3x3 closing of ``occ``);
+    inv : (H, W) uint8, empty pixels inside the outline (after the closing of ``occ``,
+    :func:`closed_occupancy`);
     lab, stats : connected components of ``inv`` (OpenCV, 4-connected);
     br, bc, bd : row, column and dr (m) of the seen-into-the-wall points in the image;
     pad_forbidden : outside pixels a hole may not reach (sides and top), padded by ``mrg``;
@@ -79,8 +98,8 @@ def wall_image(ev, p) -> WallImage:
     for (s0, s1, t0, t1, _) in G.rects:
         inside[np.ix_((rr > t0) & (rr < t1), (cc > s0) & (cc < s1))] = True
 
-    # closing fills gaps of one pixel between points but keeps holes' straight sides
-    occ = cv2.morphologyEx(ev.occ, cv2.MORPH_CLOSE, np.ones((3, 3), np.uint8))
+    # closing fills the gaps between neighbouring points but keeps holes' straight sides
+    occ = closed_occupancy(ev)
     inv = (inside & (occ == 0)).astype(np.uint8)
 
     # seen-into-the-wall points: just behind the wall surface
@@ -107,6 +126,55 @@ def wall_image(ev, p) -> WallImage:
     return WallImage(ev, inside, inv, nlab, lab, stats, br, bc, bd, pad_forbidden, mrg, kernel, seg_px, door_tol)
 
 
+def closing_pixels(spacing: float, g: float) -> int:
+    """Side (pixels, odd) of the square closing of the wall image: it fills empty runs of about
+    CLOSE_SPACINGS sparse point spacings, and at least 2 pixels (3x3: unchanged wherever the
+    pixel is the automatic two spacings or a dense wall's 1.5 cm floor)."""
+    # odd (a centred square: an even one shifts the closed image by a pixel, a door's foot
+    # by 17 cm on the stairway sample); radius rounded, so a wall just above the cap keeps 3x3
+    r = int(np.floor(0.5 * CLOSE_SPACINGS * spacing / g + 0.5))
+    return 2 * max(1, r) + 1
+
+
+def closed_occupancy(ev) -> np.ndarray:
+    """The occupancy image closed so that the gaps between neighbouring samples of the wall
+    are filled but holes keep their straight sides: the wall surface's points by the square
+    of :func:`closing_pixels` (its sparse spacing), every point of the band by 3x3.
+
+    The points off the surface (a door's leaf, a frame, things seen in a hole within the
+    band) are no samples of the wall at its spacing: closed by the wall's square, the few
+    points seen in a door's foot on a sparse corridor wall (7.1 cm, a 7x7 square) merged
+    with its jamb into a 0.4 m sill and the door came out a window.
+    """
+    import cv2
+
+    k = closing_pixels(ev.grid.spacing, ev.grid.g)
+    out = cv2.morphologyEx(ev.occ, cv2.MORPH_CLOSE, np.ones((3, 3), np.uint8))
+    if k > 3:
+        out |= cv2.morphologyEx(surface_image(ev), cv2.MORPH_CLOSE, np.ones((k, k), np.uint8))
+    return out
+
+
+def surface_image(ev) -> np.ndarray:
+    """(H, W) uint8: 1 where a pixel holds a point of the wall surface in the band (the
+    surface part of ``ev.occ``)."""
+    G, P, gr = ev.plane, ev.parts, ev.grid
+    out = np.zeros((gr.H, gr.W), dtype=np.uint8)
+    for S, T, sb in zip(P.S, P.T, P.SB):
+        if sb is not None:
+            S, T = S[sb], T[sb]
+        c = np.floor((S - G.smin) / gr.g).astype(np.intp)
+        r = np.floor((T - G.tmin) / gr.g).astype(np.intp)
+        ok = (c >= 0) & (c < gr.W) & (r >= 0) & (r < gr.H)
+        out[r[ok], c[ok]] = 1
+    return out
+
+
+def resolvable_side(spacing: float) -> float:
+    """Shortest opening side (m) a wall of this sparse point spacing tells from its sampling gaps."""
+    return SPARSE_SIDE_SPACINGS * spacing
+
+
 def find_in_wall(ev, floors: list, p, through=None) -> WallResult:
     """Wall image -> components -> tests -> refined sides, for one wall plane.
 
@@ -120,6 +188,8 @@ def find_in_wall(ev, floors: list, p, through=None) -> WallResult:
         info["surface_offset"][i] = ev.fit.d0
         info["noise_sigma"][i] = ev.fit.sigma
         info["door_floor_tol"][i] = img.door_tol
+        if resolvable_side(ev.grid.spacing) > min(float(p.min_width), float(p.min_height)):
+            info["too_sparse"][i] = resolvable_side(ev.grid.spacing)
     found: list = []
     cands: list = []
     for k in range(1, img.nlab):
@@ -170,6 +240,10 @@ def examine(img: WallImage, k: int, floors: list, p, through) -> tuple | None:
         # whose 8 cm sill lies in a stair's shadow came out a door)
         return reject("merged with a shadow at its foot: its bottom (a floor running through, or a sill) "
                       "was not seen, door or window cannot be told", sup, kind)
+    filled = filled_share(img, (s0, s1, t0, t1), p)
+    if filled >= FILLED_SHARE:
+        return reject(f"a surface just behind the wall fills it ({filled:.2f} of the wall's own sampling around it, "
+                      f"within {float(p.reveal_depth):.2f} m behind): a panel or a closed leaf, no hole", sup, kind)
     # (the size tests below read the refined rectangle before a seen-through trim)
     width, height = s1 - s0, t1 - t0
     if sup < p.min_behind_support:
@@ -189,6 +263,11 @@ def examine(img: WallImage, k: int, floors: list, p, through) -> tuple | None:
         return reject(f"reaches the floor but {width:.2f} x {height:.2f} m is no door", sup, kind)
     if width < min_w or height < min_h:
         return reject(f"too small ({width:.2f} x {height:.2f} m)", sup, kind)
+    spacing = img.ev.grid.spacing
+    if min(width, height) < resolvable_side(spacing):
+        return reject(f"wall too sparse: a {width:.2f} x {height:.2f} m hole is not told from the gaps between "
+                      f"its samples (spacing {spacing * 100:.1f} cm, sides of at least "
+                      f"{resolvable_side(spacing):.2f} m are)", sup, kind)
     wall_id = owner(G.rects, 0.5 * (s0 + s1), 0.5 * (t0 + t1))
     st = np.array([[s0, t0], [s1, t0], [s1, t1], [s0, t1]])
     corners = G.o[None, :] + st[:, :1] * G.u[None, :] + st[:, 1:] * G.v[None, :]
@@ -243,6 +322,41 @@ def core_box(img: WallImage, k: int, box: tuple, p) -> tuple:
     if core is None:
         return None, "empty core rectangle"
     return core, None
+
+
+def filled_share(img: WallImage, rect: tuple, p) -> float:
+    """How densely a hole ``rect`` (s0, s1, t0, t1; m) is sampled by points just behind the wall
+    surface (within ``reveal_depth``): the share of its pixels that hold one, over the share of
+    the pixels around it (two spacings, inside the outline) that hold a wall-surface point."""
+    G, P, gr = img.ev.plane, img.ev.parts, img.ev.grid
+    g = gr.g
+    H, W = img.inv.shape
+    s0, s1, t0, t1 = rect
+    X0, X1 = (int(np.clip(np.floor((v - G.smin) / g + 0.5), 0, W)) for v in (s0, s1))
+    Y0, Y1 = (int(np.clip(np.floor((v - G.tmin) / g + 0.5), 0, H)) for v in (t0, t1))
+    if X1 <= X0 or Y1 <= Y0:
+        return 0.0
+    rp = max(2, int(np.ceil(2.0 * gr.spacing / g)))
+    a0, a1, b0, b1 = max(X0 - rp, 0), min(X1 + rp, W), max(Y0 - rp, 0), min(Y1 + rp, H)
+
+    def pixels(S, T):
+        c = np.floor((S - G.smin) / g).astype(np.intp) - a0
+        r = np.floor((T - G.tmin) / g).astype(np.intp) - b0
+        out = np.zeros((b1 - b0, a1 - a0), dtype=bool)
+        ok = (c >= 0) & (c < a1 - a0) & (r >= 0) & (r < b1 - b0)
+        out[r[ok], c[ok]] = True
+        return out
+
+    box = (G.smin + a0 * g, G.smin + a1 * g, G.tmin + b0 * g, G.tmin + b1 * g)
+    DS, DT, DR = P.deep.query(*box)
+    near = DR > -float(p.reveal_depth)
+    behind = pixels(DS[near], DT[near])
+    surf = pixels(*P.surf.query(*box))
+    hole = np.zeros_like(behind)
+    hole[Y0 - b0:Y1 - b0, X0 - a0:X1 - a0] = True
+    ring = img.inside[b0:b1, a0:a1] & ~hole
+    wall = float(surf[ring].mean()) if ring.any() else 0.0
+    return float(behind[hole].mean()) / wall if wall > 0 else 0.0
 
 
 def floor_through(P, s: tuple, floor_t: float, g: float, sigma: float, thick: float) -> bool:
