@@ -313,13 +313,20 @@ def _fit_of(sc: MemberScene, element, e, idx) -> MemberFit:
 
 
 def _member_distance(sc: MemberScene, e, fit, q, rows, gate: float = 0.03):
-    """(len(q),) distance of points ``q`` to member ``e``'s fitted surface (inf: off it or beyond its outline)."""
+    """(len(q),) distance of points ``q`` to member ``e``'s fitted surface (inf: off it or beyond its outline).
+
+    The fitted surface is the whole member, its faces in contact with another member included
+    (``outline``): a member moved off a contact shows that face (a channel moved 30 mm sideways
+    shows the web strip an angle was bolted to), and without it those points go to the
+    neighbour whose design face lies parallel within the gate (the angle, 20 mm "out", or an
+    unbuilt angle "scanned").  Where the members still touch nothing is scanned.
+    """
     c = sc.design.elements[e].centroid()
     if fit is not None:
         R, t = _scan_to_design(fit, c)
         q = (q - c) @ R.T + c + t
-    sidx = sc.sgroups[e]
-    _, dpl = nearest_surface(_tree_of(sc, e), sc.snrm[sidx], q, gate, k=8, origin=sc.origin_of(rows),
+    sidx = sc.ogroups[e]
+    _, dpl = nearest_surface(_tree_of(sc, e, "outline"), sc.onrm[sidx], q, gate, k=8, origin=sc.origin_of(rows),
                              stations=sc.stations)
     f = np.isfinite(dpl)
     dpl[f] = np.where(_within_outline(sc, e, q[f], rows[f], sc.offset), dpl[f], np.inf)
@@ -335,12 +342,13 @@ def _reassign(sc: MemberScene, element, fits):
     """
     from scipy.spatial import cKDTree
 
-    s, scan = sc.sample, sc.scan
+    # every face of each member, also those in contact (see _member_distance)
+    s, scan = sc.outline, sc.scan
     built = s.xyz.copy()
     for e, f in fits.items():
         c = sc.design.elements[e].centroid()
         R, t = _scan_to_design(f, c)
-        built[sc.sgroups[e]] = (s.xyz[sc.sgroups[e]] - c - t) @ R + c
+        built[sc.ogroups[e]] = (s.xyz[sc.ogroups[e]] - c - t) @ R + c
     m = len(s.xyz)
     cands = [element[:, None]]
     for xyz in (s.xyz, built):
@@ -352,9 +360,19 @@ def _reassign(sc: MemberScene, element, fits):
         rows, cols = np.nonzero(cand == e)
         first = np.unique(rows, return_index=True)[1]
         rows, cols = rows[first], cols[first]
-        if len(sc.sgroups[e]):
+        if len(sc.ogroups[e]):
             dist[rows, cols] = _member_distance(sc, e, fits.get(e), scan[rows], rows)
     best = np.argmin(dist, axis=1)
+    # a point on two fitted surfaces to the noise (both within near_gate) goes to the member
+    # whose fit more points carry: a member fitted onto a neighbour's points (an angle, or an
+    # unbuilt one, whose first fit took the web strip of the channel moved into its place)
+    # explains them as well as that neighbour does, whose fit its other points fix
+    on = dist <= sc.near_gate
+    tie = np.count_nonzero(on, axis=1) >= 2
+    if tie.any():
+        support = np.array([fits[e].n_used if e in fits else 0 for e in range(len(sc.sgroups))] + [-1])
+        sup = np.where(on[tie], support[cand[tie]], -2)
+        best[tie] = np.argmax(sup, axis=1)
     dbest = dist[np.arange(len(scan)), best]
     element = np.where(np.isfinite(dbest), cand[np.arange(len(scan)), best], element).astype(np.int64)
     return element, dbest
