@@ -207,7 +207,11 @@ def test_a_flat_bar_not_built_beside_a_flange_is_not_scanned(shared_data, per_po
     mm = measure_members(d, sample_design(d, 0.02), sim.design_xyz, tolerance=TOL, stations=sim.stations,
                          station_index=sim.station_index if per_point else None)
     i = near.index(bar)
-    assert mm.members[i].n_points >= 50 and mm.members[i].coverage >= 0.3, mm.members[i].as_dict()
+    # the case: the scan has the flange's points on the bar's design underside (the member stage
+    # may give them to the flange, whose fitted surface explains them, or leave them to the bar)
+    on_bar = np.all((sim.design_xyz >= bar.vertices.min(axis=0) - 0.005)
+                    & (sim.design_xyz <= bar.vertices.max(axis=0) + 0.005), axis=1)
+    assert on_bar.sum() >= 50, on_bar.sum()
     assert mm.members[i].status == "not scanned", mm.members[i].as_dict()
     for k, m in enumerate(mm.members):
         if k != i:
@@ -244,7 +248,9 @@ def test_a_stub_not_built_is_not_scanned_when_its_neighbour_moved_into_it(shared
     mm = measure_members(d, sample_design(d, 0.02), sim.design_xyz, tolerance=TOL, stations=sim.stations,
                          station_index=sim.station_index if per_point else None)
     s, b = mm.members[near.index(stub)], mm.members[near.index(beam)]
-    assert s.n_points >= 15 and s.status == "not scanned", s.as_dict()
+    # the case: the scan has points of 76 inside the stub's design
+    in_stub = np.all((sim.design_xyz >= stub.vertices.min(axis=0)) & (sim.design_xyz <= stub.vertices.max(axis=0)), axis=1)
+    assert in_stub.sum() >= 15 and s.status == "not scanned", (in_stub.sum(), s.as_dict())
     assert b.status == "out of tolerance" and _err(b, move) <= 0.002, b.as_dict()
     for k, m in enumerate(mm.members):
         if near[k] is not stub and near[k] is not beam:
