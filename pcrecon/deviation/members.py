@@ -508,9 +508,13 @@ def _member_answer(sc: MemberScene, e, idx, element, fits, first_idx, distance, 
         return MemberDeviation(e, el.guid, el.ifc_class, el.name, n, coverage, *stats, nan3, nan3,
                                np.nan, np.nan, np.zeros(3), STATUS_MISSING)
     fit = fits.get(e)
-    if fit is None or len(np.setxor1d(first_idx[e], idx)) > max(3, 0.01 * n):
-        # the reassignment changed this member's points: the first fit saw points of another
-        # member (and tilted to take them in); refit on its own
+    if fit is None or len(np.setdiff1d(first_idx[e], idx)) > max(3, 0.01 * n):
+        # the reassignment took points from this member: the first fit saw points of another
+        # member (and tilted to take them in); refit on its own.  Points only added were given
+        # to it because its first fit explains them (within the gate of its fitted surface):
+        # a refit on them adds nothing it measures and can lose what the first fit had (a
+        # channel's 15 mm rise refitted on its web strip; an H beam's poorly constrained axis
+        # refitted on 4 points of a neighbour, 5 mm elsewhere)
         fit = _fit_of(sc, element, e, idx)
     flags, weak_shift = _flags(fit, el, stats, d, tolerance)
     return MemberDeviation(e, el.guid, el.ifc_class, el.name, n, coverage, *stats, fit.displacement,
