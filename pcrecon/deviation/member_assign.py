@@ -29,12 +29,13 @@ def _reassign(sc: MemberScene, element, fits):
     """
     from scipy.spatial import cKDTree
 
-    s, scan = sc.sample, sc.scan
+    # every face of each member, also those in contact (see _member_distance)
+    s, scan = sc.outline, sc.scan
     built = s.xyz.copy()
     for e, f in fits.items():
         c = sc.design.elements[e].centroid()
         R, t = _scan_to_design(f, c)
-        built[sc.sgroups[e]] = (s.xyz[sc.sgroups[e]] - c - t) @ R + c
+        built[sc.ogroups[e]] = (s.xyz[sc.ogroups[e]] - c - t) @ R + c
     m = len(s.xyz)
     cands = [element[:, None]]
     for xyz in (s.xyz, built):
@@ -46,9 +47,19 @@ def _reassign(sc: MemberScene, element, fits):
         rows, cols = np.nonzero(cand == e)
         first = np.unique(rows, return_index=True)[1]
         rows, cols = rows[first], cols[first]
-        if len(sc.sgroups[e]):
+        if len(sc.ogroups[e]):
             dist[rows, cols] = _member_distance(sc, e, fits.get(e), scan[rows], rows)
     best = np.argmin(dist, axis=1)
+    # a point on two fitted surfaces to the noise (both within near_gate) goes to the member
+    # whose fit more points carry: a member fitted onto a neighbour's points (an angle, or an
+    # unbuilt one, whose first fit took the web strip of the channel moved into its place)
+    # explains them as well as that neighbour does, whose fit its other points fix
+    on = dist <= sc.near_gate
+    tie = np.count_nonzero(on, axis=1) >= 2
+    if tie.any():
+        support = np.array([fits[e].n_used if e in fits else 0 for e in range(len(sc.sgroups))] + [-1])
+        sup = np.where(on[tie], support[cand[tie]], -2)
+        best[tie] = np.argmax(sup, axis=1)
     dbest = dist[np.arange(len(scan)), best]
     element = np.where(np.isfinite(dbest), cand[np.arange(len(scan)), best], element).astype(np.int64)
     return element, dbest

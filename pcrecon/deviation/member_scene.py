@@ -189,13 +189,20 @@ def _fit_of(sc: MemberScene, element, e, idx) -> MemberFit:
 
 
 def _member_distance(sc: MemberScene, e, fit, q, rows, gate: float = 0.03):
-    """(len(q),) distance of points ``q`` to member ``e``'s fitted surface (inf: off it or beyond its outline)."""
+    """(len(q),) distance of points ``q`` to member ``e``'s fitted surface (inf: off it or beyond its outline).
+
+    The fitted surface is the whole member, its faces in contact with another member included
+    (``outline``): a member moved off a contact shows that face (a channel moved 30 mm sideways
+    shows the web strip an angle was bolted to), and without it those points go to the
+    neighbour whose design face lies parallel within the gate (the angle, 20 mm "out", or an
+    unbuilt angle "scanned").  Where the members still touch nothing is scanned.
+    """
     c = sc.design.elements[e].centroid()
     if fit is not None:
         R, t = _scan_to_design(fit, c)
         q = (q - c) @ R.T + c + t
-    sidx = sc.sgroups[e]
-    _, dpl = nearest_surface(_tree_of(sc, e), sc.snrm[sidx], q, gate, k=8, origin=sc.origin_of(rows),
+    sidx = sc.ogroups[e]
+    _, dpl = nearest_surface(_tree_of(sc, e, "outline"), sc.onrm[sidx], q, gate, k=8, origin=sc.origin_of(rows),
                              stations=sc.stations)
     f = np.isfinite(dpl)
     dpl[f] = np.where(_within_outline(sc, e, q[f], rows[f], sc.offset), dpl[f], np.inf)
