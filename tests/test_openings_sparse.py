@@ -15,8 +15,8 @@ import pytest
 
 from pcrecon.manhattan.openings import detect_openings_detailed
 from pcrecon.manhattan.openings.image import closing_pixels, resolvable_side
-from pcrecon.model import Level, WallFace
-from test_openings import _face, _ray_boxes, _swap_xy, _wall_x
+from pcrecon.model import Level
+from test_openings import _room_faces, _scan_boxes, _swap_xy, _wall_x
 
 L, W, H, T = 6.0, 4.0, 3.0, 0.2
 WINDOW = (3.0, 4.5, 0.9, 2.1)
@@ -31,24 +31,9 @@ def _room(step_deg, seed=0, noise=0.002, south=(WINDOW, SMALL), extra=()):
     boxes += _swap_xy(_wall_x(-T, W + T, L, L + T, 0.0, H, []))
     boxes += [((-6, -3.2, 0.0), (12, -3.0, 3.0))]  # something seen through the holes
     boxes += list(extra)
-    lo = np.array([b[0] for b in boxes], float)
-    hi = np.array([b[1] for b in boxes], float)
-    rng = np.random.default_rng(seed)
-    st = np.array([3.0, 2.0, 1.5])
-    az = np.deg2rad(np.arange(0, 360, step_deg) + rng.uniform(0, step_deg))
-    el = np.deg2rad(np.arange(-60, 90, step_deg))
-    A, E = np.meshgrid(az, el)
-    d = np.stack([np.cos(E) * np.cos(A), np.cos(E) * np.sin(A), np.sin(E)], -1).reshape(-1, 3)
-    with np.errstate(invalid="ignore"):  # (a ray along an axis: 0 * inf in the slab test, no hit)
-        t = _ray_boxes(st, d, lo, hi)
-    ok = np.isfinite(t) & (t < 60)
-    pts = st + d[ok] * (t[ok] + rng.normal(0, noise, ok.sum()))[:, None]
-    faces = []
-    for i, (p0, p1, nrm) in enumerate([((0, 0), (L, 0), (0, 1, 0)), ((L, 0), (L, W), (-1, 0, 0)),
-                                        ((L, W), (0, W), (0, -1, 0)), ((0, W), (0, 0), (1, 0, 0))]):
-        c, n = _face(p0, p1, 0.0, H, nrm)
-        faces.append(WallFace(i, c, n))
-    return pts, tuple(faces), (Level("floor", 0.0, ()), Level("ceiling", H, ()))
+    pts = _scan_boxes(boxes, (3.0, 2.0, 1.5), step_deg, np.random.default_rng(seed), noise, max_range=60)
+    faces = _room_faces(L, W, H)
+    return pts, faces, (Level("floor", 0.0, ()), Level("ceiling", H, ()))
 
 
 def _sides(o):
