@@ -17,7 +17,7 @@ import sys
 
 import numpy as np
 
-from bench_openings_independent import FILES, ifc_spaces
+from bench_openings_independent import ifc_spaces, space_scan
 
 LOW, HIGH = -0.6, 1.5  # m, the offsets compared (beyond: another wall's surface)
 TOL = 0.02
@@ -66,25 +66,16 @@ def face_offsets(model, truth, rid: int) -> list:
 
 def room(key: str, space: str, step: float = 0.3) -> dict:
     from pcrecon.manhattan.reconstruct import reconstruct
-    from pcrecon.synth.ifcscan import _ifc_spaces, _open, _survey_classes, ifc_building_truth, ifc_space_stations, scan_ifc
 
-    path = FILES[key]
-    stations, guids = ifc_space_stations(path)
-    names = {r.name: r.id for r in ifc_building_truth(path, np.zeros((0, 3)), np.zeros(3)).rooms}
-    guid = [sp.guid for sp in _ifc_spaces(_open(path)) if sp.name == space][0]
-    st = stations[[g == guid for g in guids]][:1]
-    out = dict(ifc=key, space=space)
-    if not len(st):
-        out["FAIL"] = "no station"
+    out, cloud, truth, rid = space_scan(key, space, step)
+    if cloud is None:
         return out
-    cloud, _ = scan_ifc(path, st, step_deg=step, classes=_survey_classes(path), ground=True)
-    truth = ifc_building_truth(path, st, cloud.offset)
     try:
         m = reconstruct(cloud)
     except Exception as e:  # noqa: BLE001 - the refusal is the result
         out["FAIL"] = str(e)[:160]
         return out
-    out["faces"] = face_offsets(m, truth, names[space])
+    out["faces"] = face_offsets(m, truth, rid)
     return out
 
 

@@ -119,25 +119,34 @@ def wild(seed: int, stage: bool = False) -> dict:
     return out
 
 
-def ifc_room(key: str, space: str, step: float = 0.3) -> dict:
-    from pcrecon.manhattan.reconstruct import reconstruct
-    from pcrecon.synth.ifcscan import _survey_classes, ifc_building_truth, ifc_space_stations, scan_ifc
+def space_scan(key: str, space: str, step: float = 0.3):
+    """The survey of one IfcSpace of model ``key``: ``(out, cloud, truth, room id)``.
+
+    One station per IfcSpace, ``step`` degrees, doors and windows left out, a ground
+    plane; ``out`` starts the result row; ``cloud`` is None (and ``out["FAIL"]`` set)
+    when the space has no station.
+    """
+    from pcrecon.synth.ifcscan import _ifc_spaces, _open, _survey_classes, ifc_building_truth, ifc_space_stations, scan_ifc
 
     path = FILES[key]
     stations, guids = ifc_space_stations(path)
-    truth0 = ifc_building_truth(path, np.zeros((0, 3)), np.zeros(3))
-    names = {r.name: r.id for r in truth0.rooms}
-    rid = names[space]
-    from pcrecon.synth.ifcscan import _ifc_spaces, _open
-
+    names = {r.name: r.id for r in ifc_building_truth(path, np.zeros((0, 3)), np.zeros(3)).rooms}
     guid = [sp.guid for sp in _ifc_spaces(_open(path)) if sp.name == space][0]
     st = stations[[g == guid for g in guids]][:1]
     out = dict(ifc=key, space=space)
     if not len(st):
         out["FAIL"] = "no station"
-        return out
+        return out, None, None, names[space]
     cloud, _ = scan_ifc(path, st, step_deg=step, classes=_survey_classes(path), ground=True)
-    truth = ifc_building_truth(path, st, cloud.offset)
+    return out, cloud, ifc_building_truth(path, st, cloud.offset), names[space]
+
+
+def ifc_room(key: str, space: str, step: float = 0.3) -> dict:
+    from pcrecon.manhattan.reconstruct import reconstruct
+
+    out, cloud, truth, rid = space_scan(key, space, step)
+    if cloud is None:
+        return out
     room = truth.rooms[rid]
     out.update(n=len(cloud.xyz), floor=round(room.floor, 2), ceiling=round(room.ceiling, 2))
     walls = {w.id: w for w in truth.walls}
