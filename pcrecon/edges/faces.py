@@ -11,6 +11,14 @@ import numpy as np
 
 from pcrecon.edges.lines import Segment
 
+#: share of a segment's length kept off each end of its evidence window (at most the
+#: window's radius): corners at the ends bring other faces in; a fixed radius left no window
+#: on segments shorter than 2 radii (0.24 m at 3 cm voxels), which were kept unchecked
+END_SHARE = 0.25
+#: fewest planar points that give a face's orientation (a plane's normal is stable from a
+#: handful of PCA normals; the side counts need ``min_support``)
+FACE_MIN_ORIENT = 5
+
 
 def snap_to_planes(
     segments: list[Segment],
@@ -134,6 +142,7 @@ def validate_segments(
     min_support: int = 12,
     two_sided: float = 0.3,
     second_face: float = 0.12,
+    faceless_below: float = 0.0,
 ) -> list[Segment]:
     """Drop segments that lie inside one flat surface.
 
@@ -158,6 +167,11 @@ def validate_segments(
         The smaller side must hold at least this share for "flat".
     second_face : float
         Share of normals more than 30 degrees off the main one that makes a crease.
+    faceless_below : float, metres
+        Segments shorter than this with no face around them (fewer than
+        :data:`FACE_MIN_ORIENT` planar points) are dropped: an edge is where faces meet
+        or end, and a short line among edge candidates only (grazing, noisy sampling)
+        has none; longer ones are kept unchecked (0: all kept).
 
     Returns
     -------
@@ -179,10 +193,12 @@ def validate_segments(
         rel = pts[near] - mid
         t = rel @ d
         perp = rel - np.outer(t, d)
-        inside = (np.abs(t) < L / 2 - R) & (np.einsum("ij,ij->i", perp, perp) < R * R)
-        inside &= planar[near]
-        if inside.sum() < min_support:
-            out.append(s)
+        cyl = (np.abs(t) < L / 2 - min(R, END_SHARE * L)) & (np.einsum("ij,ij->i", perp, perp) < R * R)
+        inside = cyl & planar[near]
+        few = inside.sum() < min_support
+        if inside.sum() < FACE_MIN_ORIENT:
+            if L >= faceless_below:
+                out.append(s)
             continue
         n = normals[near[inside]]
         w, v = np.linalg.eigh(n.T @ n)
@@ -193,18 +209,39 @@ def validate_segments(
             continue
         side = np.cross(n1, d)
         nrm = np.linalg.norm(side)
+        if few:
+            # too few planar points to count sides (a short segment's window, a crease's
+            # band of candidates around it): they still give the face's orientation, and
+            # all the points on its plane tell whether it runs on across the line
+            h = perp[inside] @ n1
+            if nrm < 1e-6 or not _face_continues(perp[cyl] @ (side / nrm), perp[cyl] @ n1,
+                                                 float(np.median(h)), voxel, two_sided):
+                out.append(s)
+            continue
         if nrm < 1e-6:  # the line runs along the normal: not an edge of this face
             continue
         u = perp[inside] @ (side / nrm)
         lm, rm = u < -0.5 * voxel, u > 0.5 * voxel
         left, right = int(lm.sum()), int(rm.sum())
+        h = perp[inside] @ n1
         if left and right and min(left, right) >= two_sided * (left + right):
             # both sides face the same way: flat only if they are one plane, not a step
-            h = perp[inside] @ n1
             if abs(float(np.median(h[lm]) - np.median(h[rm]))) <= 1.5 * voxel:
                 continue  # one flat face on both sides: not an edge
+        elif _face_continues(perp[cyl] @ (side / nrm), perp[cyl] @ n1, float(np.median(h)),
+                             voxel, two_sided):
+            continue
         out.append(s)
     return out
+
+
+def _face_continues(u: np.ndarray, h: np.ndarray, h0: float, voxel: float, two_sided: float) -> bool:
+    """Whether the face at height ``h0`` runs on across the line: all points (edge candidates
+    included) on its plane, more than a voxel to either side, hold the ``two_sided`` share on the
+    smaller side."""
+    slab = np.abs(h - h0) < voxel
+    left, right = int((slab & (u < -voxel)).sum()), int((slab & (u > voxel)).sum())
+    return left > 0 and right > 0 and min(left, right) >= two_sided * (left + right)
 
 
 def extend_segments(segments: list[Segment], edge_pts: np.ndarray, tol: float,

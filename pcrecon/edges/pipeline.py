@@ -370,6 +370,11 @@ def lines(pts, feats, cand, bmask, cidx, lab_c, axes, voxel: float, tol: float, 
     if axes is not None:
         segs = _drop_short_oblique(segs, axes, params.min_length,
                                    np.radians(params.snap_angle_deg))
+    # checked again where they now lie: extension, merging and bridging lengthened and
+    # moved them (a 0.26 m piece checked before became a 0.37 m line on a flat ceiling)
+    segs = validate_segments(segs, pts, feats.normals, flat, voxel,
+                             faceless_below=2.0 * params.min_length)
+    if axes is not None:
         segs = join_corners(segs, pts, feats.normals, flat, axes, voxel, tol=tol,
                             min_length=params.min_length, stations=stations, up=up)
     return segs
