@@ -56,6 +56,15 @@ def test_every_joined_edge_lies_on_an_edge_of_the_boxes(office0):
         assert any(covered_fraction(j, e, 0.05) >= 0.9 for e in boxes), j
 
 
+def test_every_segment_lies_on_an_edge_of_the_boxes(office0):
+    # main left 4 lines 10-15 cm off the room's corners (on the ceiling, on a wall) whose
+    # evidence window was empty or whose face ran on under the corner's candidates
+    sc, _, res = office0
+    boxes = box_union_edges(np.concatenate([sc.boxes, sc.outside]))
+    for s in res.segment_array():
+        assert any(covered_fraction(s, e, 0.05) >= 0.5 for e in boxes), s.round(2).tolist()
+
+
 def test_no_edge_is_joined_without_stations_or_across_a_flat_face():
     # two parallel 1 m creases 0.35 m apart on a flat, densely sampled floor: the line
     # between their ends crosses the floor (points on both sides), no face ends there
