@@ -57,3 +57,18 @@ def test_a_short_line_with_no_face_around_it_is_dropped_only_when_short():
     assert _kept(segs, pts, normals, planar) == [True]  # default: no evidence, kept
     assert _kept(segs, pts, normals, planar, faceless_below=0.6) == [False]
     assert _kept(segs, pts, normals, planar, faceless_below=0.3) == [True]
+
+
+def test_a_short_copy_of_an_edge_a_few_centimetres_off_is_dropped():
+    from pcrecon.edges.pipeline import _drop_duplicates
+
+    long_ = _seg([0.0, 0.0, 2.7], [4.0, 0.0, 2.7])  # a wall-ceiling crease
+    copy = _seg([1.1, 0.066, 2.7], [1.45, 0.066, 2.7])  # 6.6 cm off it, 0.35 m
+    across = _seg([1.0, 0.0, 2.7], [1.0, 0.35, 2.7])  # a depth edge meeting it
+    far = _seg([1.1, 0.15, 2.7], [1.45, 0.15, 2.7])  # 15 cm off: another edge
+    leaf = [_seg([0.0, 1.0, 0.0], [0.0, 1.0, 2.0]), _seg([0.0, 1.04, 0.0], [0.0, 1.04, 2.0])]
+    segs = [long_, copy, across, far, *leaf]
+    out = _drop_duplicates(segs, VOXEL, 0.3, np.radians(8.0))
+    # the copy goes; the perpendicular edge, the one 5 voxels off and the two long faces of a
+    # thin leaf 4 cm apart stay
+    assert [any(o is s for o in out) for s in segs] == [True, False, True, True, True, True]

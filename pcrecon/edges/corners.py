@@ -42,8 +42,9 @@ JOIN_MIN_SPAN = 0.5
 #: concave edge's face ends against (beyond, almost no returns: the ground truth's "glimpse")
 JOIN_COS_GRAZING = float(np.cos(np.radians(85.0)))
 #: copies of one joining edge this many tolerances apart are one edge (more than the scoring's
-#: 5 cm at the 3 cm default voxel)
-JOIN_DUPLICATE_TOLS = 2.0
+#: 5 cm at the 3 cm default voxel; the pipeline's DUPLICATE_VOXELS at tol = voxel: at 2.0 a
+#: beam end's two copies 6.3 cm apart both stayed)
+JOIN_DUPLICATE_TOLS = 2.5
 #: a hypothesis this much covered by a found segment (the scoring's 50 % rule) is not new
 JOIN_MAX_COVERED = 0.5
 

@@ -167,6 +167,36 @@ def _drop_short_oblique(segs: list, axes: np.ndarray, min_length: float, angle: 
     return out
 
 
+# Lines this many voxels apart are one edge found twice: edge points form a band a few
+# voxels wide (two clusters of one crease's band, a corner join placed from both anchors),
+# and snap_to_planes already treats a face farther than its max_shift (2.5 voxels) as another.
+DUPLICATE_VOXELS = 2.5
+
+
+def _drop_duplicates(segs: list, voxel: float, min_length: float, angle: float) -> list:
+    """Segments shorter than ``2 * min_length`` that lie mostly (half their length) within
+    :data:`DUPLICATE_VOXELS` of a longer (or, as long, better supported) parallel one dropped.
+
+    Only short ones: a long segment carries its own evidence, and two long parallel edges a
+    few centimetres apart (both faces of a thin leaf) are real.
+    """
+    from pcrecon.edges.evaluate import covered_fraction
+
+    order = sorted(range(len(segs)), key=lambda i: (-segs[i].length, -segs[i].n_points))
+    kept: list[int] = []
+    cos = np.cos(angle)
+    for i in order:
+        s = segs[i]
+        if s.length < 2.0 * min_length:
+            a = np.array([s.p0, s.p1])
+            if any(abs(float(s.direction @ segs[k].direction)) >= cos
+                   and covered_fraction(a, np.array([segs[k].p0, segs[k].p1]),
+                                        DUPLICATE_VOXELS * voxel) >= 0.5 for k in kept):
+                continue
+        kept.append(i)
+    return [segs[i] for i in sorted(kept)]
+
+
 def extract_edges(xyz: np.ndarray, params: EdgeParams = EdgeParams(), *,
                   stations: np.ndarray | None = None, scan_index: np.ndarray | None = None,
                   crop: np.ndarray | None = None, crop_axes: np.ndarray | None = None,
@@ -377,4 +407,4 @@ def lines(pts, feats, cand, bmask, cidx, lab_c, axes, voxel: float, tol: float, 
     if axes is not None:
         segs = join_corners(segs, pts, feats.normals, flat, axes, voxel, tol=tol,
                             min_length=params.min_length, stations=stations, up=up)
-    return segs
+    return _drop_duplicates(segs, voxel, params.min_length, np.radians(params.snap_angle_deg))
