@@ -162,7 +162,9 @@ def validate_segments(
     radius : float, voxels
         Cylinder radius around the segment.
     min_support : int
-        Fewer planar points than this: no evidence, the segment is kept.
+        Fewer planar points than this: too few to count sides; with at least
+        :data:`FACE_MIN_ORIENT` only :func:`_face_continues` is asked, below that the
+        segment is kept (see ``faceless_below``).
     two_sided : float
         The smaller side must hold at least this share for "flat".
     second_face : float
