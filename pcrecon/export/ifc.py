@@ -52,6 +52,7 @@ from pcrecon.export.ifc_keys import ANGLE_SECTOR, AREA_BIN_RATIO, GUID_TOLERANCE
 from pcrecon.export.ifc_layout import plan_layout
 from pcrecon.export.ifc_openings import OpeningsMixin
 from pcrecon.export.ifc_plans import Layout, level_area
+from pcrecon.export.ifc_roofs import RoofsMixin
 from pcrecon.export.ifc_slabs import SlabsMixin
 from pcrecon.export.ifc_spaces import SpacesMixin, _inside  # noqa: F401 - _inside: ifc_building
 # the header helpers and the styles are importable from here as before (issue 20 moved them)
@@ -104,7 +105,8 @@ def write_ifc(path, model, schema: str = "IFC4", wall_thickness: float = 0.2, **
     return path
 
 
-class _Writer(SpatialMixin, SpacesMixin, WallsMixin, OpeningsMixin, SlabsMixin, StylesMixin, KeysMixin, GeometryMixin):
+class _Writer(SpatialMixin, SpacesMixin, WallsMixin, OpeningsMixin, SlabsMixin, RoofsMixin, StylesMixin, KeysMixin,
+              GeometryMixin):
     """Builds one IFC file; methods are the steps, state is the kernel and the model's frames.
 
     The steps of each topic are a mixin of their own module: header objects and georeferencing
@@ -256,6 +258,7 @@ def build_ifc(
     w.walls()
     w.openings()
     w.slabs_and_stairs()
+    w.roof_slabs(slab_thickness)  # (a room under sloped ceilings only)
     w.coverings()
     w.space_boundaries()
     return w.k.finish()

@@ -47,7 +47,8 @@ PROPERTY_TYPES = {"Reference": "IfcIdentifier", "IsExternal": "IfcBoolean", "Loa
                   "Name": "IfcLabel", "Description": "IfcLabel", "NumberOfRiser": "IfcCountMeasure",
                   "NumberOfTreads": "IfcCountMeasure", "RiserHeight": "IfcPositiveLengthMeasure",
                   "TreadLength": "IfcPositiveLengthMeasure", "Span": "IfcPositiveLengthMeasure",
-                  "Category": "IfcLabel", "Note": "IfcText", "Frame": "IfcLabel"}
+                  "Category": "IfcLabel", "Note": "IfcText", "Frame": "IfcLabel",
+                  "PitchAngle": "IfcPlaneAngleMeasure"}
 
 
 def version_digits() -> str:

@@ -110,8 +110,15 @@ class SpacesMixin:
                         fills.append((self.fillers.get(plan.index), rect[::-1]))
             origin = self.storey_rel(start, 0)
             where = "face"  # (a second boundary of the element is told apart by its ordinal)
-            boundary(element, origin, ydir, xdir, [(0.0, 0.0), (length, 0.0), (length, -h), (0.0, -h)], holes,
-                     what, where)
+            outer = [(0.0, 0.0), (length, 0.0), (length, -h), (0.0, -h)]
+            if self.slopes:  # (the face under the sloped ceilings)
+                from pcrecon.export.ifc_roofs import clip_face
+
+                outer = [(float(u), -float(v)) for u, v in clip_face(np.asarray(start, float), np.asarray(xdir, float),
+                                                                      length, h, self.slopes)]
+                if len(outer) < 3:
+                    continue
+            boundary(element, origin, ydir, xdir, outer, holes, what, where)
             for filler, rect in fills:
                 if filler is not None:
                     boundary(filler, origin, ydir, xdir, rect, (), "opening", where)
@@ -135,6 +142,7 @@ class SpacesMixin:
                 to2 = lambda q: [(float(a), sign * float(b)) for a, b in self.local(q)[:, :2]]
                 boundary(element, origin, (0.0, 0.0, -1.0 if down else 1.0), (1.0, 0.0, 0.0), to2(p),
                          [to2(hh) for hh in inner], "floor" if down else "ceiling", "face")
+        self.slope_boundaries(boundary)
 
 
 def _inside(q, poly) -> bool:

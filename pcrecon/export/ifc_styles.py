@@ -10,6 +10,7 @@ from __future__ import annotations
 #: surface style (name, RGB, transparency) and presentation layer of each class
 _STYLES = {"wall": ("Wall (as-built)", (0.82, 0.80, 0.76), 0.0, "A-WALL"),
            "slab": ("Slab (as-built)", (0.62, 0.62, 0.64), 0.0, "A-FLOR"),
+           "roof": ("Roof (as-built)", (0.60, 0.38, 0.30), 0.0, "A-ROOF"),
            "covering": ("Ceiling (as-built)", (0.95, 0.95, 0.93), 0.0, "A-CLNG"),
            "stair": ("Stair (as-built)", (0.55, 0.52, 0.50), 0.0, "A-FLOR-STRS"),
            "door": ("Door (as-built)", (0.55, 0.38, 0.22), 0.0, "A-DOOR"),

@@ -76,8 +76,8 @@ class WallsMixin:
             self.place(w, self.storeys[k].ObjectPlacement, self.storey_rel(wp.origin, k), (0.0, 0.0, 1.0),
                        wp.xdir)
             axis = self.wall_axis(float(wp.length)) if wp.arc is None else self.arc_axis(*wp.arc)
-            body = self.present("wall", self.wall_body(float(wp.length), float(wp.height), float(wp.thickness),
-                                                       wp.profile))
+            body = self.wall_body(float(wp.length), float(wp.height), float(wp.thickness), wp.profile)
+            body = self.present("wall", self.clipped_wall(body, wp) if self.slopes else body)
             w.Representation = self.shape([axis, body])
             cuts = [cu for op in self.layout.openings for cu in op.cuts if cu[0] == wp.face_id]
             side = sum(cu[5] for cu in cuts)
@@ -87,7 +87,7 @@ class WallsMixin:
                 "Length": L, "Width": T, "Height": H, "GrossFootprintArea": A, "NetFootprintArea": A - foot,
                 "GrossSideArea": L * H, "NetSideArea": L * H - side,
                 "GrossVolume": L * H * T if wp.profile is None else A * H,
-                "NetVolume": (L * H - side) * T})
+                "NetVolume": (L * H - side) * T, **(self.wall_quantities(wp) if self.slopes else {})})
             # IsExternal, LoadBearing, ExtendToStructure: a scan from inside cannot tell, so not stated
             self.pset(w, "Pset_WallCommon", {"Reference": types[round(wp.thickness, 6)][0].Name,
                                              "Status": "EXISTING"})

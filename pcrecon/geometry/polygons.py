@@ -187,3 +187,23 @@ def line_meet(p, u, q, v, parallel: float = 1e-9):
         return None
     w = q - p
     return float((w[0] * v[1] - w[1] * v[0]) / den)
+
+
+def clip_half_plane(poly, a, b: float) -> np.ndarray:
+    """The part of a (k, 2) polygon where ``a . p <= b`` (Sutherland-Hodgman against one line).
+
+    A non-convex polygon cut into several pieces comes back as one ring joined along the line
+    (zero-width bridges); callers clip rooms by roof planes, whose pieces stay one.  Returns
+    (m, 2) float64, ``m == 0`` when nothing is left.
+    """
+    p = np.asarray(poly, dtype=np.float64).reshape(-1, 2)
+    a = np.asarray(a, dtype=np.float64).reshape(2)
+    s = p @ a - float(b)
+    out = []
+    for i in range(len(p)):
+        j = (i + 1) % len(p)
+        if s[i] <= 0.0:
+            out.append(p[i])
+        if (s[i] < 0.0 < s[j]) or (s[j] < 0.0 < s[i]):  # the edge crosses the line
+            out.append(p[i] + (p[j] - p[i]) * (s[i] / (s[i] - s[j])))
+    return np.array(out, dtype=np.float64).reshape(-1, 2)

@@ -102,7 +102,8 @@ def reconstruct(cloud, params: prm.ManhattanParams | dict | None = None, *, prog
     t0 = time.perf_counter()
     xyz, offset, crs = _input(cloud)
     overrides = prm.validate(params)
-    from pcrecon.manhattan.slopes import refusal, sloped_over_model
+    from pcrecon.manhattan.sloped_model import sloped_model
+    from pcrecon.manhattan.slopes import sloped_over_model
 
     try:
         model = _reconstruct(xyz, offset, crs, overrides, progress, stations, t0)
@@ -115,14 +116,16 @@ def reconstruct(cloud, params: prm.ManhattanParams | dict | None = None, *, prog
             raise
         found = sloped_ceilings(xyz, stations, int(overrides.get("seed", 0)))
         if found:
-            raise refusal(found, f"the box model failed: {exc}") from None
+            # modelled under them when the scan decides the roof, else refused by name
+            return sloped_model(xyz, offset, crs, found, stations, overrides, f"the box model failed: {exc}")
         raise
     # a box modelled under part of a pitched roof (its ridge taken for a flat ceiling) is not the room
     found = sloped_over_model(model, xyz, int(overrides.get("seed", 0)))
     if found:
         size = (model.stats.get("extent_pose") or {}).get("size")  # (in the frame its walls follow)
         size = np.ptp(np.asarray(model.solid.vertices), axis=0) if size is None else size
-        raise refusal(found, "the box model would be a {:.2f} x {:.2f} x {:.2f} m box under them".format(*size))
+        return sloped_model(xyz, offset, crs, found, stations, overrides,
+                            "the box model would be a {:.2f} x {:.2f} x {:.2f} m box under them".format(*size))
     return model
 
 

@@ -373,10 +373,17 @@ def sloped_room(cloud, stations: np.ndarray | None = None, seed: int = 0) -> Slo
     ReconstructionError
         No sloped ceiling in the scan, or the box model of the lifted scan fails.
     """
-    from pcrecon.manhattan.reconstruct import _input, _reconstruct
+    from pcrecon.manhattan.reconstruct import _input
 
     xyz, offset, crs = _input(cloud)
-    ceilings = sloped_ceilings(xyz, stations, seed)
+    return room_under(xyz, offset, crs, sloped_ceilings(xyz, stations, seed), stations, {"seed": int(seed)})
+
+
+def room_under(xyz: np.ndarray, offset, crs, ceilings: tuple, stations, overrides: dict) -> SlopedRoom:
+    """:func:`sloped_room` of a scan's points (``xyz``, local frame) under the ``ceilings`` found on
+    it, the box model made with the parameter ``overrides`` (openings off)."""
+    from pcrecon.manhattan.reconstruct import _reconstruct
+
     if not ceilings:
         raise ReconstructionError("no sloped ceiling in the scan")
     on = np.zeros(len(xyz), dtype=bool)
@@ -389,7 +396,7 @@ def sloped_room(cloud, stations: np.ndarray | None = None, seed: int = 0) -> Slo
     top = flat_top if flat_top is not None else float(max(c.z_range[1] for c in ceilings)) + LIFT_ABOVE
     lifted = xyz.copy()
     lifted[on, 2] = top
-    box = _reconstruct(lifted, offset, crs, {"openings": False, "seed": int(seed)}, None, stations, 0.0)
+    box = _reconstruct(lifted, offset, crs, {**overrides, "openings": False}, None, stations, 0.0)
     return SlopedRoom(clip_to_ceilings(box.solid, ceilings), ceilings, box, flat_top)
 
 
