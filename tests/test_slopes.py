@@ -8,7 +8,7 @@ import pytest
 
 from pcrecon.manhattan.evaluate import sample_mesh, surface_scores
 from pcrecon.manhattan.reconstruct import reconstruct
-from pcrecon.manhattan.slopes import (SlopedCeilingError, clip_to_ceilings, sloped_ceilings, sloped_room)
+from pcrecon.manhattan.slopes import clip_to_ceilings, sloped_ceilings, sloped_room
 from pcrecon.model import Mesh
 
 
@@ -58,13 +58,14 @@ def test_the_slopes_of_a_generated_attic_are_found_within_a_tenth_of_a_degree(ga
         assert abs(f.offset - t.offset) < 0.01
 
 
-def test_build_refuses_an_attic_naming_its_sloped_ceilings_and_their_pitch(gable):
+def test_build_models_an_attic_under_its_sloped_ceilings_naming_them_and_their_pitch(gable):
     cloud, truth, st = gable
-    with pytest.raises(SlopedCeilingError) as e:
-        reconstruct(cloud, stations=st)
-    assert len(e.value.ceilings) == 2
+    m = reconstruct(cloud, stations=st)  # (refused before build wrote sloped rooms: tests/test_sloped_build.py)
+    assert len(m.stats["slopes"]) == 2
+    note = [n for n in m.stats["notes"] if "sloped ceiling" in n][0]
     for t in truth.slopes:
-        assert f"pitched {t.pitch_deg:.1f} deg" in str(e.value)
+        assert f"pitched {t.pitch_deg:.1f} deg" in note
+    assert _iou(m.solid, truth.solid) >= 0.99
 
 
 def test_the_attic_solid_is_its_outline_cut_by_the_slopes(gable):
@@ -97,7 +98,7 @@ def test_a_box_room_has_no_sloped_ceiling_and_is_modelled_as_before():
     assert len(m.corners) >= 8
 
 
-def test_the_fzk_galerie_under_its_pitched_roof_is_refused_by_name_and_measured(shared_data):
+def test_the_fzk_galerie_under_its_pitched_roof_is_modelled_and_measured(shared_data):
     """AC20-FZK-Haus, the Galerie (IfcSpace "7") under two 30-degree slopes: its walls and slabs (the two
     roof slabs among them) scanned from one station at 1 deg, openings closed (tessellated without the
     opening subtractions: seconds instead of a minute)."""
@@ -113,9 +114,9 @@ def test_the_fzk_galerie_under_its_pitched_roof_is_refused_by_name_and_measured(
     cloud = simulate(Scene(tuple(objs), st), step_deg=1.0)
     sp = [s for s in _ifc_spaces(f) if s.long_name == "Galerie"][0]
     truth = Mesh(sp.vertices, sp.triangles)
-    with pytest.raises(SlopedCeilingError) as e:
-        reconstruct(cloud)
-    assert str(e.value).count("pitched 30.0 deg") == 2
+    m = reconstruct(cloud, stations=st)  # build writes it (it refused it by name before)
+    assert [round(r["pitch_deg"], 1) for r in m.stats["slopes"]] == [30.0, 30.0]
+    assert _iou(m.solid, truth) >= 0.99
     room = sloped_room(cloud, st)
     for c in room.ceilings:
         assert abs(c.pitch_deg - 30.0) < 0.1

@@ -176,7 +176,27 @@ def sloped_model(xyz: np.ndarray, offset, crs, ceilings: tuple, stations, overri
     stats["volume_m3"] = float(solid.volume)
     wf = model_edges(solid)
     return dataclasses.replace(box, solid=solid, corners=model_corners(solid), levels=levels, wireframe=wf,
-                               wireframe_kinds=np.array(["room"] * len(wf)), stats=stats)
+                               wireframe_kinds=np.array(["room"] * len(wf)), stats=stats,
+                               projections=tuple(side_view(pr, solid, box) for pr in box.projections))
+
+
+def side_view(pr, solid, box):
+    """A projection of the box model (its points lifted) for plan.png, cut to the solid's outline in the
+    side views (XZ, YZ: the slopes show; the plan stays the footprint)."""
+    from pcrecon.geometry.polygons import convex_hull, points_in_polygon
+    from pcrecon.geometry.transforms import to_pose
+
+    if pr.plane == "XY":
+        return pr
+    ax = {"XZ": [0, 2], "YZ": [1, 2]}[pr.plane]
+    v = to_pose(np.asarray(solid.vertices, float), box.rotation, box.pivot)[:, ax]
+    hull = convex_hull(v)  # (the room's side outline: the slopes over its walls, convex for one or two slopes)
+    img = np.asarray(pr.image, bool)
+    h, w = img.shape
+    jj, ii = np.meshgrid(np.arange(w), np.arange(h))
+    centres = np.column_stack([jj.ravel(), ii.ravel()]) * float(pr.grid) + np.asarray(pr.origin, float) + 0.5 * pr.grid
+    inside = points_in_polygon(centres, hull).reshape(h, w)
+    return dataclasses.replace(pr, image=img & inside, boundary=hull, polygon=hull)
 
 
 def face_polygons(solid, normal, offset) -> list:

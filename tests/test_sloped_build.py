@@ -1,0 +1,177 @@
+"""``build`` writes a room under sloped ceilings (issue 19): the IFC read back against the truth.
+
+The IfcSpace body is the box cut by the slope planes, the walls are clipped under them (gable walls
+reach the ridge, knee walls end at the slope), each slope is an IfcSlab ROOF with its pitch; a slope
+seen only in a small patch is refused (exit 2), never a guessed roof.
+"""
+
+from __future__ import annotations
+
+import json
+import shutil
+import subprocess
+
+import numpy as np
+import pytest
+
+from pcrecon.manhattan.reconstruct import reconstruct
+from pcrecon.manhattan.slopes import SlopedCeilingError
+from pcrecon.model import Mesh
+from test_export_ifc import WEBIFC
+
+
+def _geom(e):
+    import ifcopenshell.geom
+
+    s = ifcopenshell.geom.settings()
+    s.set("use-world-coords", True)
+    g = ifcopenshell.geom.create_shape(s, e).geometry
+    return np.array(g.verts, float).reshape(-1, 3), np.array(g.faces, np.int64).reshape(-1, 3)
+
+
+@pytest.fixture(scope="module")
+def attic():
+    """Attic seed 0 (tuning): a gable of 44.4 and 47.4 degrees, knee walls 0.81 m, 3 clutter boxes."""
+    from pcrecon.synth.attic import scan_attic
+
+    cloud, truth, st = scan_attic(0, step_deg=0.6)
+    return cloud, truth, st, reconstruct(cloud, stations=st)
+
+
+@pytest.fixture(scope="module")
+def written(attic, tmp_path_factory):
+    from pcrecon.export.ifc import write_ifc
+
+    model = attic[3]
+    out = {}
+    for schema in ("IFC4", "IFC2X3"):
+        p = tmp_path_factory.mktemp("sloped") / f"{schema}.ifc"
+        write_ifc(p, model, schema=schema, timestamp=0)
+        out[schema] = p
+    return out
+
+
+def _shift(model, f):
+    # the file's frame: the model's less the writer's shift (lowest floor at the datum)
+    (sp,) = f.by_type("IfcSpace")
+    v, _ = _geom(sp)
+    return np.asarray(model.solid.vertices).min(axis=0) - v.min(axis=0)
+
+
+@pytest.mark.parametrize("schema", ["IFC4", "IFC2X3"])
+def test_the_written_space_is_the_attic_under_its_slopes(attic, written, schema):
+    import ifcopenshell
+
+    cloud, truth, st, model = attic
+    f = ifcopenshell.open(str(written[schema]))
+    (sp,) = f.by_type("IfcSpace")
+    v, t = _geom(sp)
+    assert Mesh(v, t).volume == pytest.approx(truth.solid.volume, rel=0.02)
+    # its height is the ridge's above the floor (the box's virtual top is gone)
+    tv = np.asarray(truth.solid.vertices)
+    assert np.ptp(v[:, 2]) == pytest.approx(np.ptp(tv[:, 2]), abs=0.01)
+    roofs = [e for e in f.by_type("IfcSlab") if e.PredefinedType == "ROOF"]
+    assert len(roofs) == 2
+    pitches = sorted(float(np.degrees(p.NominalValue.wrappedValue)) for r in roofs for d in r.IsDefinedBy
+                     if d.is_a("IfcRelDefinesByProperties") and d.RelatingPropertyDefinition.is_a("IfcPropertySet")
+                     for p in d.RelatingPropertyDefinition.HasProperties if p.Name == "PitchAngle")
+    assert np.allclose(pitches, sorted(s.pitch_deg for s in truth.slopes), atol=0.1)
+    assert not f.by_type("IfcCovering")  # (no flat ceiling at the box's virtual top)
+
+
+def test_gable_walls_reach_the_ridge_and_knee_walls_end_at_the_slope(attic, written):
+    import ifcopenshell
+
+    cloud, truth, st, model = attic
+    f = ifcopenshell.open(str(written["IFC4"]))
+    shift = _shift(model, f)
+    tv = np.asarray(truth.solid.vertices) - shift
+    tops = []
+    for w in f.by_type("IfcWall"):
+        wv, _ = _geom(w)
+        face = [fc for fc in model.wall_faces if f"Wall {fc.id}" == w.Name][0]
+        n, c = np.asarray(face.normal, float), np.asarray(face.corners, float)[0] - shift
+        top = wv[np.abs((wv - c) @ n) < 0.01, 2].max()  # the body's top on the interior face
+        true_top = tv[np.abs((tv - c) @ n) < 0.05, 2].max()  # the truth room's highest point on that face
+        assert top == pytest.approx(true_top, abs=0.01), w.Name
+        tops.append(top)
+    ridge, knee = tv[:, 2].max(), truth.spec["knee"] + tv[:, 2].min()
+    assert sorted(tops)[-2:] == pytest.approx([ridge, ridge], abs=0.01)  # the two gables
+    assert sorted(tops)[:2] == pytest.approx([knee, knee], abs=0.02)  # the two knee walls
+    # the quantities are the clipped body's
+    for w in f.by_type("IfcWall"):
+        q = {x.Name: x[3] for d in w.IsDefinedBy if d.is_a("IfcRelDefinesByProperties")
+             and d.RelatingPropertyDefinition.is_a("IfcElementQuantity") for x in d.RelatingPropertyDefinition.Quantities}
+        v, t = _geom(w)
+        assert q["NetVolume"] == pytest.approx(Mesh(v, t).volume, rel=1e-6)
+        assert q["Height"] == pytest.approx(np.ptp(v[:, 2]), abs=1e-6)
+
+
+@pytest.mark.parametrize("schema", ["IFC4", "IFC2X3"])
+def test_the_sloped_room_file_passes_validate_and_the_ids(written, schema):
+    import ifcopenshell
+    import ifcopenshell.validate
+    from ifctester import ids
+
+    from test_export_ifc import IDS_PATH
+
+    f = ifcopenshell.open(str(written[schema]))
+    log = ifcopenshell.validate.json_logger()
+    ifcopenshell.validate.validate(f, log, express_rules=True)
+    assert log.statements == []
+    spec = ids.open(str(IDS_PATH), validate=True)
+    spec.validate(f, should_filter_version=True)
+    assert [s.name for s in spec.specifications if s.status is False] == []
+
+
+def test_web_ifc_reads_the_clipped_walls_and_roof_slabs_as_ifcopenshell_does(written):
+    import ifcopenshell
+
+    if shutil.which("node") is None or not (WEBIFC / "node_modules" / "web-ifc").exists():
+        pytest.skip("node or web-ifc not installed (npm install --prefix tests/webifc)")
+    proc = subprocess.run(["node", str(WEBIFC / "check.mjs"), str(written["IFC4"]), str(written["IFC2X3"])],
+                          capture_output=True, text=True, timeout=300, check=True)
+    for line, schema in zip(proc.stdout.splitlines(), ("IFC4", "IFC2X3")):
+        r = json.loads(line)
+        assert "error" not in r
+        f = ifcopenshell.open(str(written[schema]))
+        for cls in ("IfcWallStandardCase" if schema == "IFC2X3" else "IfcWall", "IfcSlab", "IfcSpace"):
+            for e in r["elements"][cls]:
+                x = next(y for y in f.by_type(cls) if y.Name == e["name"])
+                assert e["has_geometry"]
+                assert e["volume"] == pytest.approx(Mesh(*_geom(x)).volume, rel=1e-3), (schema, e["name"])
+
+
+def test_the_same_scan_writes_the_same_file(attic, written, tmp_path):
+    from pcrecon.export.ifc import write_ifc
+
+    again = reconstruct(attic[0], stations=attic[2])
+    write_ifc(tmp_path / "IFC4.ifc", again, timestamp=0)  # (the header names the file)
+    assert (tmp_path / "IFC4.ifc").read_bytes() == written["IFC4"].read_bytes()
+
+
+def test_the_report_lists_each_slope(attic):
+    truth, model = attic[1], attic[3]
+    rows = model.stats["slopes"]
+    assert len(rows) == 2
+    for t in truth.slopes:
+        r = min(rows, key=lambda r: abs(r["pitch_deg"] - t.pitch_deg))
+        assert abs(r["pitch_deg"] - t.pitch_deg) < 0.1
+        assert abs((r["falls_towards_deg"] - t.falls_towards_deg + 180) % 360 - 180) < 0.5
+        assert r["face_area_m2"] > 5 and 0.5 <= r["seen_share"] <= 1.0
+
+
+def test_a_slope_seen_only_in_a_small_patch_is_refused(attic):
+    """The same attic with one slope's points cut to a 1.2 x 1.2 m patch (a hatch's view): refused by name."""
+    cloud, truth, st, _ = attic
+    from pcrecon.cloud import PointCloud
+
+    s = truth.slopes[0]
+    xyz = cloud.xyz
+    on = np.abs(xyz @ s.normal - s.offset) < 0.05
+    centre = xyz[on].mean(axis=0)
+    patch = on & (np.abs(xyz - centre)[:, :2].max(axis=1) < 0.6)
+    thin = PointCloud(xyz[~on | patch], offset=cloud.offset, crs=cloud.crs)
+    with pytest.raises(SlopedCeilingError) as e:
+        reconstruct(thin, stations=st)
+    assert "pitched" in str(e.value)
