@@ -174,6 +174,10 @@ def sloped_model(xyz: np.ndarray, offset, crs, ceilings: tuple, stations, overri
         + "; ".join(c.describe() for c in kept)
         + ". Openings are not looked for under sloped ceilings (knee walls and gables)"]
     stats["volume_m3"] = float(solid.volume)
+    from pcrecon.geometry.transforms import to_pose
+
+    vp = to_pose(np.asarray(solid.vertices, float), box.rotation, box.pivot)  # (the summary's room size)
+    stats["extent_pose"] = {"lo": vp.min(axis=0).tolist(), "hi": vp.max(axis=0).tolist(), "size": np.ptp(vp, axis=0).tolist()}
     wf = model_edges(solid)
     return dataclasses.replace(box, solid=solid, corners=model_corners(solid), levels=levels, wireframe=wf,
                                wireframe_kinds=np.array(["room"] * len(wf)), stats=stats,

@@ -422,5 +422,6 @@ def refusal(ceilings: tuple, reason: str = "") -> SlopedCeilingError:
     why = f" ({reason})" if reason else ""
     return SlopedCeilingError(
         f"the room is under {len(ceilings)} sloped ceiling(s) that the box model cannot represent{why}: {lines}. "
-        "Its solid would be its outline extruded up to these planes (pcrecon.manhattan.slopes.sloped_room "
-        "gives it for a measurement); build does not write it as a box.", ceilings)
+        "build writes a room under sloped ceilings only when the scan shows each slope over at least half of "
+        "its face in the model and the slopes close the room (pcrecon.manhattan.slopes.sloped_room gives the "
+        "solid for a measurement); it does not write it as a box.", ceilings)
