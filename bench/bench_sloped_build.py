@@ -32,6 +32,17 @@ def _geom(e):
     return np.array(g.verts, float).reshape(-1, 3), np.array(g.faces, np.int64).reshape(-1, 3)
 
 
+def _trim(v, t, along, lo, hi) -> np.ndarray:
+    # the vertices of a closed mesh cut to lo <= along . p <= hi
+    import manifold3d as m3d
+
+    m = m3d.Manifold(m3d.Mesh64(vert_properties=np.array(v, dtype=np.float64, order="C"),
+                                tri_verts=np.array(t, dtype=np.uint64, order="C")))
+    a = tuple(float(x) for x in along)
+    m = m.trim_by_plane(a, float(lo)).trim_by_plane(tuple(-x for x in a), -float(hi))
+    return np.asarray(m.to_mesh64().vert_properties, float)[:, :3]
+
+
 def score_ifc(model, truth_solid: Mesh, truth_pitches=()) -> dict:
     """The IFC of ``model`` read back, against the truth solid (model's local frame)."""
     from pcrecon.export.ifc import build_ifc
@@ -61,7 +72,7 @@ def score_ifc(model, truth_solid: Mesh, truth_pitches=()) -> dict:
     floor = tv[:, 2].min()
     worst = 0.0
     for w in f.by_type("IfcWall") + f.by_type("IfcWallStandardCase"):
-        wv, _ = _geom(w)
+        wv, wt = _geom(w)
         # the wall's interior face: the truth's vertices on its plane (within 5 cm), their highest
         face = [fc for fc in model.wall_faces if f"Wall {fc.id}" == w.Name][0]
         n = np.asarray(face.normal, float)
@@ -69,7 +80,12 @@ def score_ifc(model, truth_solid: Mesh, truth_pitches=()) -> dict:
         near = tv[np.abs((tv - c) @ n) < 0.05]
         if not len(near):
             continue
-        top = wv[np.abs((wv - c) @ n) < 0.01, 2]  # (the body's top on the interior face: outside it the roof rises on)
+        # the body's top on the interior face, within the face's length (a wall extended past a corner by the
+        # joins meets the roof higher or lower there, outside the room)
+        along = np.cross([0.0, 0.0, 1.0], n)
+        u = (np.asarray(face.corners, float) - shift) @ along
+        cut = _trim(wv, wt, along, u.min(), u.max())
+        top = cut[np.abs((cut - c) @ n) < 0.01, 2]
         if len(top):
             worst = max(worst, abs(top.max() - near[:, 2].max()))
     out["walls"] = len(f.by_type("IfcWall") + f.by_type("IfcWallStandardCase"))
