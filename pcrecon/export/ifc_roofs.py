@@ -116,7 +116,8 @@ class RoofsMixin:
 
     def roof_slabs(self, thickness: float):
         """An IfcSlab ROOF per slope: the slope's part of the roof over the room's outline grown by
-        the walls' thickness, ``thickness`` thick along its normal."""
+        the walls' thickness (where it is the lowest slope, and below a collar ceiling), ``thickness``
+        thick along its normal."""
         from shapely.geometry import Polygon
         from shapely.ops import unary_union
 
@@ -132,6 +133,7 @@ class RoofsMixin:
         rings = [counter_clockwise(np.asarray(g.exterior.coords)[:-1]) for g in getattr(outline, "geoms", [outline])]
         self.roof_entities = []
         slabs = []
+        top = ((m.stats or {}).get("sloped") or {}).get("flat_top")
         for i, (n, d, s) in enumerate(self.slopes):
             a_i, c_i = n[:2], n[2]
             parts = []
@@ -142,6 +144,8 @@ class RoofsMixin:
                         q = clip_half_plane(q, -a_i / c_i + n2[:2] / n2[2], d2 / n2[2] - d / c_i)
                         if len(q) < 3:
                             break
+                if len(q) >= 3 and top is not None:  # up to the collar ceiling (above it the roof was not seen)
+                    q = clip_half_plane(q, -a_i / c_i, top - d / c_i)
                 if len(q) >= 3 and polygon_area(q) > 1e-4:
                     parts.append(q)
             if not parts:
