@@ -77,6 +77,15 @@ def test_the_written_space_is_the_attic_under_its_slopes(attic, written, schema)
                      for p in d.RelatingPropertyDefinition.HasProperties if p.Name == "PitchAngle")
     assert np.allclose(pitches, sorted(s.pitch_deg for s in truth.slopes), atol=0.1)
     assert not f.by_type("IfcCovering")  # (no flat ceiling at the box's virtual top)
+    # the space's quantities follow its solid: height to the ridge, volume, the slopes as its ceiling
+    q = {x.Name: x[3] for d in sp.IsDefinedBy if d.is_a("IfcRelDefinesByProperties")
+         and d.RelatingPropertyDefinition.is_a("IfcElementQuantity") for x in d.RelatingPropertyDefinition.Quantities}
+    assert q["Height"] == pytest.approx(np.ptp(tv[:, 2]), abs=0.01)
+    assert q["NetVolume"] == pytest.approx(truth.solid.volume, rel=0.02)
+    tf = np.asarray(truth.solid.faces)
+    cr = np.cross(tv[tf[:, 1]] - tv[tf[:, 0]], tv[tf[:, 2]] - tv[tf[:, 0]])
+    up = cr[:, 2] / np.linalg.norm(cr, axis=1) > 0.1
+    assert q["GrossCeilingArea"] == pytest.approx(0.5 * np.linalg.norm(cr[up], axis=1).sum(), rel=0.02)
 
 
 def test_gable_walls_reach_the_ridge_and_knee_walls_end_at_the_slope(attic, written):

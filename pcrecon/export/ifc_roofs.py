@@ -114,6 +114,19 @@ class RoofsMixin:
         return {"Height": float(z.max() - z.min()), "GrossSideArea": side, "NetSideArea": side,
                 "GrossVolume": float(body.volume), "NetVolume": float(body.volume)}
 
+    def sloped_areas(self, flat_ceiling: float) -> tuple[float, float]:
+        """(wall area, ceiling area) of the space under the slopes: its wall faces clipped under them,
+        ``flat_ceiling`` (a collar's) plus the slope faces of the interior solid."""
+        from pcrecon.export.ifc_layout import _face_frame
+        from pcrecon.manhattan.sloped_model import face_area
+
+        wall = 0.0
+        for face in self.model.wall_faces:
+            start, xdir, _, length, zb, zt = _face_frame(face, 1e-3)
+            q = clip_face(np.asarray(start, float), np.asarray(xdir, float), length, zt - zb, self.slopes)
+            wall += abs(polygon_area(q)) if len(q) else 0.0
+        return wall, flat_ceiling + sum(face_area(self.model.solid, n, d) for n, d, _ in self.slopes)
+
     def roof_slabs(self, thickness: float):
         """An IfcSlab ROOF per slope: the slope's part of the roof over the room's outline grown by
         the walls' thickness (where it is the lowest slope, and below a collar ceiling), ``thickness``

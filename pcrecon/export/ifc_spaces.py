@@ -40,6 +40,8 @@ class SpacesMixin:
         wall_area = sum(w.width * w.height for w in m.wall_faces)
         open_area = sum(o.width * o.height for o in m.openings)
         ceiling_area = sum(level_area(lv) for lv in m.levels if lv.kind == "ceiling")
+        if self.slopes:  # under sloped ceilings: the wall faces below them, the slopes part of the ceiling
+            wall_area, ceiling_area = self.sloped_areas(ceiling_area)
         self.qto(sp, "Qto_SpaceBaseQuantities", {"Height": height, "NetFloorArea": floor_area,
                                                   "GrossFloorArea": floor_area, "GrossWallArea": wall_area,
                                                   "NetWallArea": wall_area - open_area,
