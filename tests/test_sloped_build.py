@@ -184,3 +184,13 @@ def test_a_slope_seen_only_in_a_small_patch_is_refused(attic):
     with pytest.raises(SlopedCeilingError) as e:
         reconstruct(thin, stations=st)
     assert "pitched" in str(e.value)
+
+
+def test_clip_half_plane_keeps_the_part_below_the_line():
+    from pcrecon.geometry.polygons import clip_half_plane, polygon_area
+
+    sq = np.array([[0.0, 0.0], [2.0, 0.0], [2.0, 2.0], [0.0, 2.0]])
+    assert polygon_area(clip_half_plane(sq, (1.0, 0.0), 0.5)) == pytest.approx(1.0)  # x <= 0.5
+    assert polygon_area(clip_half_plane(sq, (1.0, 1.0), 2.0)) == pytest.approx(2.0)  # below the diagonal
+    assert len(clip_half_plane(sq, (1.0, 0.0), -1.0)) == 0
+    assert np.array_equal(clip_half_plane(sq, (0.0, 1.0), 5.0), sq)
