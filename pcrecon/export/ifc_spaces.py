@@ -40,6 +40,8 @@ class SpacesMixin:
         wall_area = sum(w.width * w.height for w in m.wall_faces)
         open_area = sum(o.width * o.height for o in m.openings)
         ceiling_area = sum(level_area(lv) for lv in m.levels if lv.kind == "ceiling")
+        if self.slopes:  # under sloped ceilings: the wall faces below them, the slopes part of the ceiling
+            wall_area, ceiling_area = self.sloped_areas(ceiling_area)
         self.qto(sp, "Qto_SpaceBaseQuantities", {"Height": height, "NetFloorArea": floor_area,
                                                   "GrossFloorArea": floor_area, "GrossWallArea": wall_area,
                                                   "NetWallArea": wall_area - open_area,
@@ -110,8 +112,15 @@ class SpacesMixin:
                         fills.append((self.fillers.get(plan.index), rect[::-1]))
             origin = self.storey_rel(start, 0)
             where = "face"  # (a second boundary of the element is told apart by its ordinal)
-            boundary(element, origin, ydir, xdir, [(0.0, 0.0), (length, 0.0), (length, -h), (0.0, -h)], holes,
-                     what, where)
+            outer = [(0.0, 0.0), (length, 0.0), (length, -h), (0.0, -h)]
+            if self.slopes:  # (the face under the sloped ceilings)
+                from pcrecon.export.ifc_roofs import clip_face
+
+                outer = [(float(u), -float(v)) for u, v in clip_face(np.asarray(start, float), np.asarray(xdir, float),
+                                                                      length, h, self.slopes)]
+                if len(outer) < 3:
+                    continue
+            boundary(element, origin, ydir, xdir, outer, holes, what, where)
             for filler, rect in fills:
                 if filler is not None:
                     boundary(filler, origin, ydir, xdir, rect, (), "opening", where)
@@ -135,6 +144,7 @@ class SpacesMixin:
                 to2 = lambda q: [(float(a), sign * float(b)) for a, b in self.local(q)[:, :2]]
                 boundary(element, origin, (0.0, 0.0, -1.0 if down else 1.0), (1.0, 0.0, 0.0), to2(p),
                          [to2(hh) for hh in inner], "floor" if down else "ceiling", "face")
+        self.slope_boundaries(boundary)
 
 
 def _inside(q, poly) -> bool:
