@@ -73,10 +73,11 @@ class PlanIndex:
 
 
 def sheet_in_front(index: PlanIndex, n: np.ndarray, c: float, lo: float, hi: float, z0: float, z1: float,
-                   p: dict):
+                   p: dict, holes=()):
     """Distance (``min_partition``..``sheet_max``) of the sheet of points parallel in front of the face
     ``n . x = c`` (n into its room) over ``lo..hi`` along ``u = (n_y, -n_x)`` and ``z0..z1``, covering
-    ``sheet_cover`` of the face's cells; None when there is none (or the section is too small to tell)."""
+    ``sheet_cover`` of the face's cells; None when there is none (or the section is too small to tell).
+    ``holes``: (s0, s1, z0, z1) rectangles (openings) whose cells are not counted (nor their points)."""
     q = {k: v[0] for k, v in SHEET_PARAMS.items()}
     q.update({k: v for k, v in p.items() if k in SHEET_PARAMS or k == "min_partition"})
     n = np.asarray(n, dtype=np.float64)
@@ -95,13 +96,44 @@ def sheet_in_front(index: PlanIndex, n: np.ndarray, c: float, lo: float, hi: flo
     ns, nz = int((s1 - s0) // cell), int((h1 - h0) // cell)
     cs = np.minimum(((s - s0) // cell).astype(np.int64), ns - 1)
     cells = cs * nz + np.minimum(((z - h0) // cell).astype(np.int64), nz - 1)
+    solid = _solid_cells(s0, h0, ns, nz, cell, holes)
+    keep = solid[cells]
+    y, cells = y[keep], cells[keep]
+    total = int(solid.sum())
+    if total < 4:
+        return None
     best = None
     for y0 in np.arange(q["min_partition"], q["sheet_max"] + 1e-9, 0.005):
         on = np.abs(y - y0) <= q["sheet_tol"]
-        cover = len(np.unique(cells[on])) / (ns * nz)
+        cover = len(np.unique(cells[on])) / total
         if cover >= q["sheet_cover"] and (best is None or cover > best[0]):
             best = (cover, y0)
     if best is None:
         return None
     on = np.abs(y - best[1]) <= q["sheet_tol"]
     return float(np.median(y[on]))
+
+
+def _solid_cells(s0: float, h0: float, ns: int, nz: int, cell: float, holes) -> np.ndarray:
+    """(ns * nz,) bool: the cells of a face's grid whose centre lies in none of ``holes`` grown by half
+    a cell (an opening's reveal and frame points lie around it)."""
+    sc = s0 + (np.arange(ns) + 0.5) * cell
+    zc = h0 + (np.arange(nz) + 0.5) * cell
+    S, Z = np.meshgrid(sc, zc, indexing="ij")
+    solid = np.ones((ns, nz), dtype=bool)
+    g = 0.5 * cell
+    for a, b, za, zb in holes:
+        solid &= ~((S > a - g) & (S < b + g) & (Z > za - g) & (Z < zb + g))
+    return solid.ravel()
+
+
+def sheet_behind(index: PlanIndex, n: np.ndarray, c: float, lo: float, hi: float, z0: float, z1: float,
+                 p: dict, holes=()):
+    """Distance of the sheet of points parallel *behind* the face ``n . x = c`` (n into its room), the
+    same way as :func:`sheet_in_front`: the wall's other face, scanned from its other side (a partition's
+    far face seen from the room or corridor behind it), so the wall's thickness, measured.  Cells in the
+    face's openings (``holes``, in the face's (along, up) frame) are not counted: points seen through an
+    opening from the room itself (reveals, what lies beyond) are no face of the wall; behind the solid
+    part only a station on the other side sees anything."""
+    flipped = [(-b, -a, za, zb) for a, b, za, zb in holes]  # u of the flipped plane is -u
+    return sheet_in_front(index, -np.asarray(n, dtype=np.float64), -c, -hi, -lo, z0, z1, p, flipped)

@@ -157,10 +157,12 @@ def _sheet_side(a, b, lo: float, hi: float, t0: float, t1: float, sheets):
 
 
 def backs(runs: list, pairs: list, left: list, rooms: Sequence, p: dict, default_thickness: float,
-          sheets=None) -> tuple:
+          sheets=None, behind=None) -> tuple:
     """Leftover pieces back to back with another room's: (drafts of the partitions there, remaining
     leftover pieces, notes).  See the module doc.  ``sheets(run, lo, hi)``: the distance of a sheet of
-    points in front of that section of the run (None: none), or None without points."""
+    points in front of that section of the run (None: none), or None without points; ``behind`` the
+    same behind it (the wall's other face): a partition put on one side of the seen face with no
+    measured thickness is given that distance when there is one."""
     p = {**{k: v[0] for k, v in BACK_PARAMS.items()}, **p}
     by_id = {r.id: r for r in rooms}
     free = {k: [(lo, hi)] for k, (_, lo, hi) in enumerate(left)}
@@ -198,6 +200,7 @@ def backs(runs: list, pairs: list, left: list, rooms: Sequence, p: dict, default
                 if sheet is not None:  # the sheet's distance is from the wrong face; the wall from the other
                     conf = (sheet[0], sheet[1] + float(np.mean(g)))
                 near = None if ua != ub or conf is not None else _nearer(a, b, by_id, lo, hi, p)
+                measured = None
                 if ua != ub or conf is not None or near is not None:
                     if ua != ub:
                         seen, s_lo, s_hi = (b, t0, t1) if ua else (a, lo, hi)
@@ -215,6 +218,12 @@ def backs(runs: list, pairs: list, left: list, rooms: Sequence, p: dict, default
                         notes.append(f"rooms {a.room} and {b.room}: faces {float(np.mean(g)) * 100:.1f} cm apart over "
                                      f"{hi - lo:.2f} m: room {seen.room}'s face, seen from the nearer station, taken "
                                      f"for the wall's; a partition of {t:.3f} m on the other side")
+                    if behind is not None and (ua != ub or conf is None or conf[1] is None) and sheet is None:
+                        measured = behind(seen, s_lo, s_hi)  # its other face in the points, seen from behind
+                    if measured is not None:
+                        t = measured
+                        notes.append(f"rooms {a.room} and {b.room}: the partition's other face {t:.3f} m behind "
+                                     f"room {seen.room}'s face in the points: its thickness, measured")
                     off = 0.5 * t  # the seen face is the wall's face; the wall stands on the other side
                 else:
                     seen, s_lo, s_hi = a, lo, hi
@@ -230,7 +239,7 @@ def backs(runs: list, pairs: list, left: list, rooms: Sequence, p: dict, default
                 faces = sorted([(a.room, f) for f in _span_of(a, lo, hi) if f >= 0]
                                + [(b.room, f) for f in _span_of(b, t0, t1) if f >= 0])
                 drafts.append({"axis": axis, "t": float(t), "rooms": rooms_,
-                               "source": "partitions" if sheet is None else "two faces",
+                               "source": "two faces" if sheet is not None or measured is not None else "partitions",
                                "faces": faces, "z0": min(a.z0, b.z0), "z1": max(a.z1, b.z1), "run": i,
                                "lo": lo, "hi": hi, "band": a.band})
     for (ra, rb), length in sorted(cut.items()):

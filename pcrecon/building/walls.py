@@ -336,19 +336,60 @@ def body_overlaps(walls: Sequence, tol: float) -> list:
     return out
 
 
-def _sheets_of(points, p: dict):
+def _sheets_of(points, p: dict, rooms: Sequence = ()):
     """``(run, lo, hi) -> distance or None`` of the sheet of points in front of a run's section
-    (:func:`pcrecon.building.face_sheets.sheet_in_front`); None without points."""
+    (:func:`pcrecon.building.face_sheets.sheet_in_front`), and the same behind it (the wall's other face:
+    :func:`~pcrecon.building.face_sheets.sheet_behind`, the openings of the run's faces left out); (None,
+    None) without points."""
     if points is None:
-        return None
-    from pcrecon.building.face_sheets import PlanIndex, sheet_in_front
+        return None, None
+    from pcrecon.building.face_sheets import PlanIndex, sheet_behind, sheet_in_front
 
     index = PlanIndex(points)
+    by_id = {r.id: r for r in rooms}
 
     def sheet(run, lo: float, hi: float):
         return sheet_in_front(index, run.n, run.c, lo, hi, run.z0, run.z1, p)
 
-    return sheet
+    def behind(run, lo: float, hi: float):
+        return sheet_behind(index, run.n, run.c, lo, hi, run.z0, run.z1, p, _holes(by_id.get(run.room), run))
+
+    return sheet, behind
+
+
+def _holes(room, run) -> list:
+    """(s0, s1, z0, z1) along ``run`` of its room's openings in the run's faces."""
+    if room is None or room.model is None:
+        return []
+    out = []
+    for o in room.model.openings:
+        if int(o.wall_id) in run.faces:
+            c = np.asarray(o.corners, dtype=np.float64)
+            s = c[:, :2] @ run.u
+            out.append((float(s.min()), float(s.max()), float(c[:, 2].min()), float(c[:, 2].max())))
+    return out
+
+
+def _measured_behind(runs: list, ext: list, behind, p: dict) -> list:
+    """Unpaired pieces whose wall's other face is in the points (a sheet behind them: the far face of a
+    partition to a room not modelled there or not found, seen from its side): their thickness is that
+    distance ("two faces"), the axis in the middle, instead of the reveals' or the storey's median
+    partition.  Returns notes."""
+    notes = []
+    if behind is None:
+        return notes
+    for d in ext:
+        r = runs[d["run"]]
+        t = behind(r, d["lo"], d["hi"])
+        if t is None:
+            continue
+        d["t"], d["source"] = t, "two faces"
+        d["axis"] = np.array([r.point(s) - r.n * (0.5 * t) for s in (d["lo"], d["hi"])])
+        if d["rooms"][0] != r.room:
+            d["axis"] = d["axis"][::-1].copy()
+        notes.append(f"room {r.room}: faces {[f for _, f in d['faces']]} have the wall's other face {t:.3f} m behind "
+                     f"them in the points: a wall of {t:.3f} m, measured")
+    return notes
 
 
 def _far_face_pieces(runs: list, ext: list, sheets, p: dict) -> list:
@@ -413,8 +454,8 @@ def walls_between_rooms(rooms: Sequence, storeys: Sequence, params: dict | None 
         if q[0] in fixed or q[1] in fixed:  # one of its faces was refitted to the other's line
             d["source"], d["t"] = "partitions", fixed.get(q[0], fixed.get(q[1]))
     # faces of two rooms nearer than a wall: one is a pushed outline or the room split's cut
-    sheets = _sheets_of(points, p)
-    back, left, bnotes = backs(runs, pairs, left, rooms, p, default_thickness, sheets)
+    sheets, behind = _sheets_of(points, p, rooms)
+    back, left, bnotes = backs(runs, pairs, left, rooms, p, default_thickness, sheets, behind)
     drafts += back
     notes += bnotes
     left, snotes = _drop_shadowed(runs, left, drafts, p)
@@ -436,6 +477,7 @@ def walls_between_rooms(rooms: Sequence, storeys: Sequence, params: dict | None 
                 d["axis"] = d["axis"][::-1].copy()
             notes.append(f"room {r.room}: faces {[f for _, f in d['faces']]} pair with no face of room {other} behind "
                          f"them: a partition of {d['t']:.3f} m (the storey's median partition)")
+    notes += _measured_behind(runs, ext, behind, p)
     notes += _far_face_pieces(runs, ext, sheets, p)
     walls = _finish(join_walls(drafts + ext, p))
     for a, b, area in body_overlaps(walls, p["overlap_tol"]):
