@@ -370,6 +370,26 @@ def _holes(room, run) -> list:
     return out
 
 
+def _refit_measured(runs: list, q: tuple, d: dict, fixed: dict, behind) -> list:
+    """A pair one of whose runs was refitted onto the line of the faces across it (at the storey's median
+    partition): the thickness measured behind the other run's face (its own fit, on the line) when the
+    wall's other face is in the points, the axis half of it behind that face.  Returns notes."""
+    if behind is None or (q[0] in fixed and q[1] in fixed):
+        return []
+    i, j, lo, hi = q[:4]
+    k = j if i in fixed else i
+    r = runs[k]
+    if k != i:
+        lo, hi = sorted(_to_other(x, runs[i], r) for x in (lo, hi))
+    t = behind(r, lo, hi)
+    if t is None:
+        return []
+    d["t"], d["source"] = t, "two faces"
+    d["axis"] = np.array([e + r.n * ((r.c - 0.5 * t) - float(e @ r.n)) for e in d["axis"]])
+    return [f"room {r.room}: the wall's other face {t:.3f} m behind its face in the points, where room "
+            f"{runs[i if k == j else j].room}'s refitted face stands: a wall of {t:.3f} m, measured"]
+
+
 def _measured_behind(runs: list, ext: list, behind, p: dict) -> list:
     """Unpaired pieces whose wall's other face is in the points (a sheet behind them: the far face of a
     partition to a room not modelled there or not found, seen from its side): their thickness is that
@@ -450,11 +470,12 @@ def walls_between_rooms(rooms: Sequence, storeys: Sequence, params: dict | None 
     if fixed:
         pairs, left = pair_runs(runs, p)
     drafts = [_paired_draft(runs, x) for x in pairs]
+    sheets, behind = _sheets_of(points, p, rooms)
     for q, d in zip(pairs, drafts):
         if q[0] in fixed or q[1] in fixed:  # one of its faces was refitted to the other's line
             d["source"], d["t"] = "partitions", fixed.get(q[0], fixed.get(q[1]))
+            notes += _refit_measured(runs, q, d, fixed, behind)
     # faces of two rooms nearer than a wall: one is a pushed outline or the room split's cut
-    sheets, behind = _sheets_of(points, p, rooms)
     back, left, bnotes = backs(runs, pairs, left, rooms, p, default_thickness, sheets, behind)
     drafts += back
     notes += bnotes
