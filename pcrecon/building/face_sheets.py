@@ -33,6 +33,11 @@ SHEET_PARAMS: dict = {
     "sheet_cover": (0.6, "share of the cells a sheet must cover: the partition's near face with a door in it "
                          "(0.9 of >= 2 m) and a cabinet before it; furniture alone covers less (not up to the "
                          "ceiling)"),
+    "face_reach": (0.03, "points this close to a model face are looked at for where its surface lies in the section "
+                         "(the faces of a room's model lie within 1 cm of their points, a long face turned by "
+                         "0.2 deg 2-3 cm off at a 10 m section; a partition's other face is >= 5 cm away)"),
+    "face_refine": (0.005, "a face whose surface lies this far or more from it in the section is moved onto it "
+                           "(less: within the face's fit and the 3 mm laser noise; left as fitted)"),
 }
 
 
@@ -137,3 +142,33 @@ def sheet_behind(index: PlanIndex, n: np.ndarray, c: float, lo: float, hi: float
     part only a station on the other side sees anything."""
     flipped = [(-b, -a, za, zb) for a, b, za, zb in holes]  # u of the flipped plane is -u
     return sheet_in_front(index, -np.asarray(n, dtype=np.float64), -c, -hi, -lo, z0, z1, p, flipped)
+
+
+def face_offset(index: PlanIndex, n: np.ndarray, c: float, lo: float, hi: float, z0: float, z1: float, p: dict):
+    """Where the surface of the face ``n . x = c`` (n into its room) lies over the section ``lo..hi``,
+    ``z0..z1``: the median offset along ``n`` of the points within ``face_reach`` of it, taken again within
+    ``sheet_tol`` of that, when they cover ``sheet_cover`` of the section's cells; else None.  A long face
+    fitted as one plane (a corridor's side) is off by a few centimetres at one room's section when its
+    room's model is turned a fraction of a degree; its own points there say by how much."""
+    q = {k: v[0] for k, v in SHEET_PARAMS.items()}
+    q.update({k: v for k, v in p.items() if k in SHEET_PARAMS})
+    n = np.asarray(n, dtype=np.float64)
+    u = np.array([n[1], -n[0]])
+    m, cell, reach = q["sheet_margin"], q["sheet_cell"], q["face_reach"]
+    s0, s1, h0, h1 = lo + m, hi - m, z0 + m, z1 - m
+    if s1 - s0 < 2 * cell or h1 - h0 < 2 * cell:
+        return None
+    ends = np.array([c * n + s * u + y * n for s in (s0, s1) for y in (-reach, reach)])
+    P = index.xyz[index.in_box(*ends.min(axis=0), *ends.max(axis=0))]
+    s, y, z = P[:, :2] @ u, P[:, :2] @ n - c, P[:, 2]
+    keep = (s >= s0) & (s < s1) & (z >= h0) & (z < h1) & (np.abs(y) <= reach)
+    s, y, z = s[keep], y[keep], z[keep]
+    if not len(y):
+        return None
+    on = np.abs(y - np.median(y)) <= q["sheet_tol"]
+    ns, nz = int((s1 - s0) // cell), int((h1 - h0) // cell)
+    cells = np.minimum(((s[on] - s0) // cell).astype(np.int64), ns - 1) * nz + np.minimum(
+        ((z[on] - h0) // cell).astype(np.int64), nz - 1)
+    if len(np.unique(cells)) < q["sheet_cover"] * ns * nz:
+        return None
+    return float(np.median(y[on]))

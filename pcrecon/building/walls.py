@@ -338,11 +338,11 @@ def body_overlaps(walls: Sequence, tol: float) -> list:
 
 def _sheets_of(points, p: dict, rooms: Sequence = ()):
     """``(run, lo, hi) -> distance or None`` of the sheet of points in front of a run's section
-    (:func:`pcrecon.building.face_sheets.sheet_in_front`), and the same behind it (the wall's other face:
-    :func:`~pcrecon.building.face_sheets.sheet_behind`, the openings of the run's faces left out); (None,
-    None) without points."""
+    (:func:`pcrecon.building.face_sheets.sheet_in_front`), the same behind it (the wall's other face:
+    :func:`~pcrecon.building.face_sheets.sheet_behind`, the openings of the run's faces left out), and the
+    points' :class:`~pcrecon.building.face_sheets.PlanIndex`; (None, None, None) without points."""
     if points is None:
-        return None, None
+        return None, None, None
     from pcrecon.building.face_sheets import PlanIndex, sheet_behind, sheet_in_front
 
     index = PlanIndex(points)
@@ -354,7 +354,7 @@ def _sheets_of(points, p: dict, rooms: Sequence = ()):
     def behind(run, lo: float, hi: float):
         return sheet_behind(index, run.n, run.c, lo, hi, run.z0, run.z1, p, _holes(by_id.get(run.room), run))
 
-    return sheet, behind
+    return sheet, behind, index
 
 
 def _holes(room, run) -> list:
@@ -368,6 +368,34 @@ def _holes(room, run) -> list:
             s = c[:, :2] @ run.u
             out.append((float(s.min()), float(s.max()), float(c[:, 2].min()), float(c[:, 2].max())))
     return out
+
+
+def _faces_on_points(runs: list, pairs: list, drafts: list, fixed: dict, index, p: dict) -> list:
+    """Walls measured from two faces, each face moved onto its surface in the points over the wall's
+    section when it lies ``face_refine`` or more off (:func:`pcrecon.building.face_sheets.face_offset`): the
+    thickness and axis follow.  Returns notes."""
+    if index is None:
+        return []
+    from pcrecon.building.face_sheets import face_offset
+
+    notes = []
+    for (i, j, lo, hi, d), w in zip(pairs, drafts):
+        if i in fixed or j in fixed:
+            continue
+        a, b = runs[i], runs[j]
+        bl, bh = sorted(_to_other(x, a, b) for x in (lo, hi))
+        ya = face_offset(index, a.n, a.c, lo, hi, max(a.z0, b.z0), min(a.z1, b.z1), p)
+        yb = face_offset(index, b.n, b.c, bl, bh, max(a.z0, b.z0), min(a.z1, b.z1), p)
+        if ya is None or yb is None or max(abs(ya), abs(yb)) < p["face_refine"]:
+            continue
+        t = float(d + ya + yb)
+        if not p["min_partition"] <= t <= p["max_partition"]:
+            continue
+        w["t"] = t
+        w["axis"] = w["axis"] + a.n * (0.5 * (ya - yb))
+        notes.append(f"rooms {a.room} and {b.room}: their faces lie {ya * 100:+.1f} / {yb * 100:+.1f} cm off their "
+                     f"surfaces in the points over the wall's {hi - lo:.2f} m: a wall of {t:.3f} m (was {d:.3f})")
+    return notes
 
 
 def _refit_measured(runs: list, q: tuple, d: dict, fixed: dict, behind) -> list:
@@ -470,11 +498,12 @@ def walls_between_rooms(rooms: Sequence, storeys: Sequence, params: dict | None 
     if fixed:
         pairs, left = pair_runs(runs, p)
     drafts = [_paired_draft(runs, x) for x in pairs]
-    sheets, behind = _sheets_of(points, p, rooms)
+    sheets, behind, points_index = _sheets_of(points, p, rooms)
     for q, d in zip(pairs, drafts):
         if q[0] in fixed or q[1] in fixed:  # one of its faces was refitted to the other's line
             d["source"], d["t"] = "partitions", fixed.get(q[0], fixed.get(q[1]))
             notes += _refit_measured(runs, q, d, fixed, behind)
+    notes += _faces_on_points(runs, pairs, drafts, fixed, points_index, p)
     # faces of two rooms nearer than a wall: one is a pushed outline or the room split's cut
     back, left, bnotes = backs(runs, pairs, left, rooms, p, default_thickness, sheets, behind)
     drafts += back
