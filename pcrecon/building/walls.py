@@ -105,8 +105,9 @@ def wall_params(params: dict | None = None) -> dict:
     from pcrecon.building.face_sheets import SHEET_PARAMS
     from pcrecon.building.slabs import SLAB_PARAMS
     from pcrecon.building.wall_backs import BACK_PARAMS
+    from pcrecon.building.wall_points import POINT_PARAMS
 
-    table = {**WALL_PARAMS, **SLAB_PARAMS, **BACK_PARAMS, **SHEET_PARAMS}
+    table = {**WALL_PARAMS, **SLAB_PARAMS, **BACK_PARAMS, **SHEET_PARAMS, **POINT_PARAMS}
     out = {k: v[0] for k, v in table.items()}
     for k, v in (params or {}).items():
         if k not in table:
@@ -344,6 +345,7 @@ def _sheets_of(points, p: dict, rooms: Sequence = ()):
     if points is None:
         return None, None, None
     from pcrecon.building.face_sheets import PlanIndex, sheet_behind, sheet_in_front
+    from pcrecon.building.wall_points import holes
 
     index = PlanIndex(points)
     by_id = {r.id: r for r in rooms}
@@ -352,92 +354,9 @@ def _sheets_of(points, p: dict, rooms: Sequence = ()):
         return sheet_in_front(index, run.n, run.c, lo, hi, run.z0, run.z1, p)
 
     def behind(run, lo: float, hi: float):
-        return sheet_behind(index, run.n, run.c, lo, hi, run.z0, run.z1, p, _holes(by_id.get(run.room), run))
+        return sheet_behind(index, run.n, run.c, lo, hi, run.z0, run.z1, p, holes(by_id.get(run.room), run))
 
     return sheet, behind, index
-
-
-def _holes(room, run) -> list:
-    """(s0, s1, z0, z1) along ``run`` of its room's openings in the run's faces."""
-    if room is None or room.model is None:
-        return []
-    out = []
-    for o in room.model.openings:
-        if int(o.wall_id) in run.faces:
-            c = np.asarray(o.corners, dtype=np.float64)
-            s = c[:, :2] @ run.u
-            out.append((float(s.min()), float(s.max()), float(c[:, 2].min()), float(c[:, 2].max())))
-    return out
-
-
-def _faces_on_points(runs: list, pairs: list, drafts: list, fixed: dict, index, p: dict) -> list:
-    """Walls measured from two faces, each face moved onto its surface in the points over the wall's
-    section when it lies ``face_refine`` or more off (:func:`pcrecon.building.face_sheets.face_offset`): the
-    thickness and axis follow.  Returns notes."""
-    if index is None:
-        return []
-    from pcrecon.building.face_sheets import face_offset
-
-    notes = []
-    for (i, j, lo, hi, d), w in zip(pairs, drafts):
-        if i in fixed or j in fixed:
-            continue
-        a, b = runs[i], runs[j]
-        bl, bh = sorted(_to_other(x, a, b) for x in (lo, hi))
-        ya = face_offset(index, a.n, a.c, lo, hi, max(a.z0, b.z0), min(a.z1, b.z1), p)
-        yb = face_offset(index, b.n, b.c, bl, bh, max(a.z0, b.z0), min(a.z1, b.z1), p)
-        if ya is None or yb is None or max(abs(ya), abs(yb)) < p["face_refine"]:
-            continue
-        t = float(d + ya + yb)
-        if not p["min_partition"] <= t <= p["max_partition"]:
-            continue
-        w["t"] = t
-        w["axis"] = w["axis"] + a.n * (0.5 * (ya - yb))
-        notes.append(f"rooms {a.room} and {b.room}: their faces lie {ya * 100:+.1f} / {yb * 100:+.1f} cm off their "
-                     f"surfaces in the points over the wall's {hi - lo:.2f} m: a wall of {t:.3f} m (was {d:.3f})")
-    return notes
-
-
-def _refit_measured(runs: list, q: tuple, d: dict, fixed: dict, behind) -> list:
-    """A pair one of whose runs was refitted onto the line of the faces across it (at the storey's median
-    partition): the thickness measured behind the other run's face (its own fit, on the line) when the
-    wall's other face is in the points, the axis half of it behind that face.  Returns notes."""
-    if behind is None or (q[0] in fixed and q[1] in fixed):
-        return []
-    i, j, lo, hi = q[:4]
-    k = j if i in fixed else i
-    r = runs[k]
-    if k != i:
-        lo, hi = sorted(_to_other(x, runs[i], r) for x in (lo, hi))
-    t = behind(r, lo, hi)
-    if t is None:
-        return []
-    d["t"], d["source"] = t, "two faces"
-    d["axis"] = np.array([e + r.n * ((r.c - 0.5 * t) - float(e @ r.n)) for e in d["axis"]])
-    return [f"room {r.room}: the wall's other face {t:.3f} m behind its face in the points, where room "
-            f"{runs[i if k == j else j].room}'s refitted face stands: a wall of {t:.3f} m, measured"]
-
-
-def _measured_behind(runs: list, ext: list, behind, p: dict) -> list:
-    """Unpaired pieces whose wall's other face is in the points (a sheet behind them: the far face of a
-    partition to a room not modelled there or not found, seen from its side): their thickness is that
-    distance ("two faces"), the axis in the middle, instead of the reveals' or the storey's median
-    partition.  Returns notes."""
-    notes = []
-    if behind is None:
-        return notes
-    for d in ext:
-        r = runs[d["run"]]
-        t = behind(r, d["lo"], d["hi"])
-        if t is None:
-            continue
-        d["t"], d["source"] = t, "two faces"
-        d["axis"] = np.array([r.point(s) - r.n * (0.5 * t) for s in (d["lo"], d["hi"])])
-        if d["rooms"][0] != r.room:
-            d["axis"] = d["axis"][::-1].copy()
-        notes.append(f"room {r.room}: faces {[f for _, f in d['faces']]} have the wall's other face {t:.3f} m behind "
-                     f"them in the points: a wall of {t:.3f} m, measured")
-    return notes
 
 
 def _far_face_pieces(runs: list, ext: list, sheets, p: dict) -> list:
@@ -487,6 +406,7 @@ def walls_between_rooms(rooms: Sequence, storeys: Sequence, params: dict | None 
     from pcrecon.building.slabs import floor_slabs
     from pcrecon.building.wall_backs import backs, partition_thickness, refit_tilted
     from pcrecon.building.wall_openings import wall_openings
+    from pcrecon.building.wall_points import faces_on_points, furniture_fronts, measured_behind, refit_measured
 
     if not np.isfinite(default_thickness) or default_thickness <= 0:
         raise InvalidParameter(f"default wall thickness must be a positive number of metres, got {default_thickness}")
@@ -502,8 +422,9 @@ def walls_between_rooms(rooms: Sequence, storeys: Sequence, params: dict | None 
     for q, d in zip(pairs, drafts):
         if q[0] in fixed or q[1] in fixed:  # one of its faces was refitted to the other's line
             d["source"], d["t"] = "partitions", fixed.get(q[0], fixed.get(q[1]))
-            notes += _refit_measured(runs, q, d, fixed, behind)
-    notes += _faces_on_points(runs, pairs, drafts, fixed, points_index, p)
+            notes += refit_measured(runs, q, d, fixed, behind)
+    notes += furniture_fronts(runs, pairs, drafts, fixed, points_index, rooms, p)
+    notes += faces_on_points(runs, pairs, drafts, fixed, points_index, p)
     # faces of two rooms nearer than a wall: one is a pushed outline or the room split's cut
     back, left, bnotes = backs(runs, pairs, left, rooms, p, default_thickness, sheets, behind)
     drafts += back
@@ -527,7 +448,7 @@ def walls_between_rooms(rooms: Sequence, storeys: Sequence, params: dict | None 
                 d["axis"] = d["axis"][::-1].copy()
             notes.append(f"room {r.room}: faces {[f for _, f in d['faces']]} pair with no face of room {other} behind "
                          f"them: a partition of {d['t']:.3f} m (the storey's median partition)")
-    notes += _measured_behind(runs, ext, behind, p)
+    notes += measured_behind(runs, ext, behind, p)
     notes += _far_face_pieces(runs, ext, sheets, p)
     walls = _finish(join_walls(drafts + ext, p))
     for a, b, area in body_overlaps(walls, p["overlap_tol"]):
