@@ -45,6 +45,10 @@ normals with an angle tolerance):
 5. *Openings* (:mod:`pcrecon.building.wall_openings`) and *slabs*
    (:mod:`pcrecon.building.slabs`).
 
+With the scan's points (``points=``), thicknesses the faces leave unmeasured or wrong are taken from
+the points (:mod:`pcrecon.building.wall_points`): the wall's other face seen behind a face, a face
+fitted off its points, a face on a furniture front.
+
 Stages 1 and 2 are :mod:`pcrecon.building.wall_runs`, stage 4 :mod:`pcrecon.building.wall_joins`;
 this module holds the parameters, stage 3 and the whole stage (:func:`walls_between_rooms`).
 
