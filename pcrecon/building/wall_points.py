@@ -95,26 +95,33 @@ def refit_measured(runs: list, q: tuple, d: dict, fixed: dict, behind) -> list:
             f"{runs[i if k == j else j].room}'s refitted face stands: a wall of {t:.3f} m, measured"]
 
 
-def measured_behind(runs: list, ext: list, behind, p: dict) -> list:
-    """Unpaired pieces whose wall's other face is in the points (a sheet behind them: the far face of a
-    partition to a room not modelled there or not found, seen from its side): their thickness is that
-    distance ("two faces"), the axis in the middle, instead of the reveals' or the storey's median
-    partition.  Returns notes."""
+def sheet_pieces(runs: list, ext: list, probe, side: float, say) -> list:
+    """Unpaired pieces (drafts) with a sheet of points ``probe(run, lo, hi)`` away from their face: the wall
+    is between the face and the sheet, as thick as their distance ("two faces"); ``side`` +1: the sheet is
+    in front of the face (in its room), -1: behind it.  ``say(room, faces, t)``: the note.  Returns notes."""
     notes = []
-    if behind is None:
+    if probe is None:
         return notes
     for d in ext:
         r = runs[d["run"]]
-        t = behind(r, d["lo"], d["hi"])
+        t = probe(r, d["lo"], d["hi"])
         if t is None:
             continue
         d["t"], d["source"] = t, "two faces"
-        d["axis"] = np.array([r.point(s) - r.n * (0.5 * t) for s in (d["lo"], d["hi"])])
+        d["axis"] = np.array([r.point(s) + side * r.n * (0.5 * t) for s in (d["lo"], d["hi"])])
         if d["rooms"][0] != r.room:
             d["axis"] = d["axis"][::-1].copy()
-        notes.append(f"room {r.room}: faces {[f for _, f in d['faces']]} have the wall's other face {t:.3f} m behind "
-                     f"them in the points: a wall of {t:.3f} m, measured")
+        notes.append(say(r.room, [f for _, f in d["faces"]], t))
     return notes
+
+
+def measured_behind(runs: list, ext: list, behind) -> list:
+    """Unpaired pieces whose wall's other face is in the points (a sheet behind them: the far face of a
+    partition to a room not modelled there or not found, seen from its side): their thickness is that
+    distance, the axis in the middle, instead of the reveals' or the storey's median partition."""
+    return sheet_pieces(runs, ext, behind, -1.0, lambda room, faces, t: (
+        f"room {room}: faces {faces} have the wall's other face {t:.3f} m behind them in the points: a wall of "
+        f"{t:.3f} m, measured"))
 
 
 def furniture_fronts(runs: list, pairs: list, drafts: list, fixed: dict, index, rooms, p: dict) -> list:

@@ -363,25 +363,15 @@ def _sheets_of(points, p: dict, rooms: Sequence = ()):
     return sheet, behind, index
 
 
-def _far_face_pieces(runs: list, ext: list, sheets, p: dict) -> list:
+def _far_face_pieces(runs: list, ext: list, sheets) -> list:
     """Unpaired pieces on the far face of a partition, moved onto its near face's side: a sheet of the
     scan's points stands in front of the piece inside its room (the partition's near face), so the wall
     is between the two, as thick as their distance (measured, "two faces").  Returns notes."""
-    notes = []
-    if sheets is None:
-        return notes
-    for d in ext:
-        r = runs[d["run"]]
-        t = sheets(r, d["lo"], d["hi"])
-        if t is None:
-            continue
-        d["t"], d["source"] = t, "two faces"
-        d["axis"] = np.array([r.point(s) + r.n * (0.5 * t) for s in (d["lo"], d["hi"])])
-        if d["rooms"][0] != r.room:
-            d["axis"] = d["axis"][::-1].copy()
-        notes.append(f"room {r.room}: faces {[f for _, f in d['faces']]} lie on the far face of a partition (its near "
-                     f"face {t:.3f} m in front of them in the points): a wall of {t:.3f} m between the two")
-    return notes
+    from pcrecon.building.wall_points import sheet_pieces
+
+    return sheet_pieces(runs, ext, sheets, 1.0, lambda room, faces, t: (
+        f"room {room}: faces {faces} lie on the far face of a partition (its near face {t:.3f} m in front of "
+        f"them in the points): a wall of {t:.3f} m between the two"))
 
 
 def walls_between_rooms(rooms: Sequence, storeys: Sequence, params: dict | None = None, *,
@@ -452,8 +442,8 @@ def walls_between_rooms(rooms: Sequence, storeys: Sequence, params: dict | None 
                 d["axis"] = d["axis"][::-1].copy()
             notes.append(f"room {r.room}: faces {[f for _, f in d['faces']]} pair with no face of room {other} behind "
                          f"them: a partition of {d['t']:.3f} m (the storey's median partition)")
-    notes += measured_behind(runs, ext, behind, p)
-    notes += _far_face_pieces(runs, ext, sheets, p)
+    notes += measured_behind(runs, ext, behind)
+    notes += _far_face_pieces(runs, ext, sheets)
     walls = _finish(join_walls(drafts + ext, p))
     for a, b, area in body_overlaps(walls, p["overlap_tol"]):
         notes.append(f"walls {a} and {b} overlap by {area:.3f} m^2 at their junction")
