@@ -78,3 +78,24 @@ def test_a_face_fitted_off_its_points_is_moved_onto_them_and_the_thickness_follo
     a2, b2 = _rooms(4.0 + t + 0.003, t)
     w2 = _wall_between(walls_between_rooms([a2, b2], storeys, points=_points(t)), 0, 1)
     assert len(w2) == 1 and w2[0].thickness == pytest.approx(t + 0.003, abs=1e-6)
+
+
+def test_a_face_on_a_bookcase_front_is_moved_onto_the_wall_face_seen_above_it():
+    # B's model took the front of a 2.0 m high bookcase standing against the partition (0.37 m deep with its
+    # gap) for its west face: the pair measures 0.49 m for a 0.12 m partition.  Under B's ceiling the front
+    # has no points and the partition's face is seen above the bookcase: the wall is 4.0..4.12
+    t, front = 0.12, 0.37
+    a = make_room(0, rect(0, 0, 4.0, 3), 0.0, 2.6)
+    b = make_room(1, rect(4.0 + t + front, 0, 8, 3), 0.0, 2.6)
+    storeys = [Storey(0, "00", 0.0, 2.6, (0, 1))]
+    blind = _wall_between(walls_between_rooms([a, b], storeys), 0, 1)
+    assert len(blind) == 1 and blind[0].thickness == pytest.approx(t + front, abs=1e-6)
+    rng = np.random.default_rng(2)
+    pts = np.vstack([_face_points(4.0, 0, 3, 0, 2.6, rng), _face_points(4.0 + t + front, 0, 3, 0, 2.0, rng),
+                     _face_points(4.0 + t, 0, 3, 2.0, 2.6, rng), _face_points(0.0, 0, 3, 0, 2.6, rng)])
+    res = walls_between_rooms([a, b], storeys, points=pts)
+    w = _wall_between(res, 0, 1)
+    assert len(w) == 1 and w[0].thickness == pytest.approx(t, abs=0.01)
+    assert _x_span(w[0]) == pytest.approx((4.0, 4.0 + t), abs=0.01)
+    assert _plan_iou(w[0], t) >= 0.90
+    assert any("furniture" in n for n in res.notes)
