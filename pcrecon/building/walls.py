@@ -45,6 +45,10 @@ normals with an angle tolerance):
 5. *Openings* (:mod:`pcrecon.building.wall_openings`) and *slabs*
    (:mod:`pcrecon.building.slabs`).
 
+With the scan's points (``points=``), thicknesses the faces leave unmeasured or wrong are taken from
+the points (:mod:`pcrecon.building.wall_points`): the wall's other face seen behind a face, a face
+fitted off its points, a face on a furniture front.
+
 Stages 1 and 2 are :mod:`pcrecon.building.wall_runs`, stage 4 :mod:`pcrecon.building.wall_joins`;
 this module holds the parameters, stage 3 and the whole stage (:func:`walls_between_rooms`).
 
@@ -105,8 +109,9 @@ def wall_params(params: dict | None = None) -> dict:
     from pcrecon.building.face_sheets import SHEET_PARAMS
     from pcrecon.building.slabs import SLAB_PARAMS
     from pcrecon.building.wall_backs import BACK_PARAMS
+    from pcrecon.building.wall_points import POINT_PARAMS
 
-    table = {**WALL_PARAMS, **SLAB_PARAMS, **BACK_PARAMS, **SHEET_PARAMS}
+    table = {**WALL_PARAMS, **SLAB_PARAMS, **BACK_PARAMS, **SHEET_PARAMS, **POINT_PARAMS}
     out = {k: v[0] for k, v in table.items()}
     for k, v in (params or {}).items():
         if k not in table:
@@ -336,40 +341,37 @@ def body_overlaps(walls: Sequence, tol: float) -> list:
     return out
 
 
-def _sheets_of(points, p: dict):
+def _sheets_of(points, p: dict, rooms: Sequence = ()):
     """``(run, lo, hi) -> distance or None`` of the sheet of points in front of a run's section
-    (:func:`pcrecon.building.face_sheets.sheet_in_front`); None without points."""
+    (:func:`pcrecon.building.face_sheets.sheet_in_front`), the same behind it (the wall's other face:
+    :func:`~pcrecon.building.face_sheets.sheet_behind`, the openings of the run's faces left out), and the
+    points' :class:`~pcrecon.building.face_sheets.PlanIndex`; (None, None, None) without points."""
     if points is None:
-        return None
-    from pcrecon.building.face_sheets import PlanIndex, sheet_in_front
+        return None, None, None
+    from pcrecon.building.face_sheets import PlanIndex, sheet_behind, sheet_in_front
+    from pcrecon.building.wall_points import holes
 
     index = PlanIndex(points)
+    by_id = {r.id: r for r in rooms}
 
     def sheet(run, lo: float, hi: float):
         return sheet_in_front(index, run.n, run.c, lo, hi, run.z0, run.z1, p)
 
-    return sheet
+    def behind(run, lo: float, hi: float):
+        return sheet_behind(index, run.n, run.c, lo, hi, run.z0, run.z1, p, holes(by_id.get(run.room), run))
+
+    return sheet, behind, index
 
 
-def _far_face_pieces(runs: list, ext: list, sheets, p: dict) -> list:
+def _far_face_pieces(runs: list, ext: list, sheets) -> list:
     """Unpaired pieces on the far face of a partition, moved onto its near face's side: a sheet of the
     scan's points stands in front of the piece inside its room (the partition's near face), so the wall
     is between the two, as thick as their distance (measured, "two faces").  Returns notes."""
-    notes = []
-    if sheets is None:
-        return notes
-    for d in ext:
-        r = runs[d["run"]]
-        t = sheets(r, d["lo"], d["hi"])
-        if t is None:
-            continue
-        d["t"], d["source"] = t, "two faces"
-        d["axis"] = np.array([r.point(s) + r.n * (0.5 * t) for s in (d["lo"], d["hi"])])
-        if d["rooms"][0] != r.room:
-            d["axis"] = d["axis"][::-1].copy()
-        notes.append(f"room {r.room}: faces {[f for _, f in d['faces']]} lie on the far face of a partition (its near "
-                     f"face {t:.3f} m in front of them in the points): a wall of {t:.3f} m between the two")
-    return notes
+    from pcrecon.building.wall_points import sheet_pieces
+
+    return sheet_pieces(runs, ext, sheets, 1.0, lambda room, faces, t: (
+        f"room {room}: faces {faces} lie on the far face of a partition (its near face {t:.3f} m in front of "
+        f"them in the points): a wall of {t:.3f} m between the two"))
 
 
 def walls_between_rooms(rooms: Sequence, storeys: Sequence, params: dict | None = None, *,
@@ -398,6 +400,7 @@ def walls_between_rooms(rooms: Sequence, storeys: Sequence, params: dict | None 
     from pcrecon.building.slabs import floor_slabs
     from pcrecon.building.wall_backs import backs, partition_thickness, refit_tilted
     from pcrecon.building.wall_openings import wall_openings
+    from pcrecon.building.wall_points import faces_on_points, furniture_fronts, measured_behind, refit_measured
 
     if not np.isfinite(default_thickness) or default_thickness <= 0:
         raise InvalidParameter(f"default wall thickness must be a positive number of metres, got {default_thickness}")
@@ -409,12 +412,15 @@ def walls_between_rooms(rooms: Sequence, storeys: Sequence, params: dict | None 
     if fixed:
         pairs, left = pair_runs(runs, p)
     drafts = [_paired_draft(runs, x) for x in pairs]
+    sheets, behind, points_index = _sheets_of(points, p, rooms)
     for q, d in zip(pairs, drafts):
         if q[0] in fixed or q[1] in fixed:  # one of its faces was refitted to the other's line
             d["source"], d["t"] = "partitions", fixed.get(q[0], fixed.get(q[1]))
+            notes += refit_measured(runs, q, d, fixed, behind)
+    notes += furniture_fronts(runs, pairs, drafts, fixed, points_index, rooms, p)
+    notes += faces_on_points(runs, pairs, drafts, fixed, points_index, p)
     # faces of two rooms nearer than a wall: one is a pushed outline or the room split's cut
-    sheets = _sheets_of(points, p)
-    back, left, bnotes = backs(runs, pairs, left, rooms, p, default_thickness, sheets)
+    back, left, bnotes = backs(runs, pairs, left, rooms, p, default_thickness, sheets, behind)
     drafts += back
     notes += bnotes
     left, snotes = _drop_shadowed(runs, left, drafts, p)
@@ -436,7 +442,8 @@ def walls_between_rooms(rooms: Sequence, storeys: Sequence, params: dict | None 
                 d["axis"] = d["axis"][::-1].copy()
             notes.append(f"room {r.room}: faces {[f for _, f in d['faces']]} pair with no face of room {other} behind "
                          f"them: a partition of {d['t']:.3f} m (the storey's median partition)")
-    notes += _far_face_pieces(runs, ext, sheets, p)
+    notes += measured_behind(runs, ext, behind)
+    notes += _far_face_pieces(runs, ext, sheets)
     walls = _finish(join_walls(drafts + ext, p))
     for a, b, area in body_overlaps(walls, p["overlap_tol"]):
         notes.append(f"walls {a} and {b} overlap by {area:.3f} m^2 at their junction")
