@@ -156,8 +156,11 @@ def dominant_planes(xyz: np.ndarray, axis: int, bin_size: float, *, min_coverage
     return out
 
 
-def _footprint(xy: np.ndarray, cell: float) -> tuple[np.ndarray, np.ndarray]:
-    # Bounding box of the largest connected region of occupied plan cells.
+def _footprint(xy: np.ndarray, cell: float, stations: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    # Bounding box of the connected region of occupied plan cells the stations stand under (the
+    # most of them; on a tie the first station's, the densest of estimated ones; the largest
+    # region with no station under any): the next room's ceiling seen through a door can be
+    # larger than the room's own (a hallway, a utility room).
     import cv2
 
     o = xy.min(axis=0) - 2 * cell
@@ -170,10 +173,35 @@ def _footprint(xy: np.ndarray, cell: float) -> tuple[np.ndarray, np.ndarray]:
     if n <= 1:
         return xy.min(axis=0), xy.max(axis=0)
     big = 1 + int(np.argmax(st[1:, cv2.CC_STAT_AREA]))
+    if stations is not None and len(stations):
+        under, first = _regions_under(lab, np.floor((stations[:, :2] - o) / cell).astype(np.int64), n, cell)
+        if under.max() > 0:
+            big = int(np.lexsort((-st[:, cv2.CC_STAT_AREA], first, -under))[0])
     ii, jj = np.nonzero(lab == big)
     lo = o + np.array([ii.min(), jj.min()]) * cell
     hi = o + np.array([ii.max() + 1, jj.max() + 1]) * cell
     return lo, hi
+
+
+def _regions_under(lab: np.ndarray, cells: np.ndarray, n: int, cell: float) -> tuple:
+    # ((n,) stations per labelled region (0 = background) of the plan image ``lab``, (n,) the
+    # index of its first station or len(cells)): a station's region is its cell's, or that of
+    # the occupied cell nearest to it within STATION_REGION_REACH (a station under a skylight
+    # or a ceiling light has no ceiling point straight above it)
+    out = np.zeros(n, dtype=np.int64)
+    first = np.full(n, len(cells), dtype=np.int64)
+    r = int(np.ceil(STATION_REGION_REACH / cell))
+    for s, (i, j) in enumerate(cells):
+        a, b = max(0, i - r), max(0, j - r)
+        win = lab[a: i + r + 1, b: j + r + 1]
+        ii, jj = np.nonzero(win)
+        if not len(ii):
+            continue
+        k = int(np.argmin((ii + a - i) ** 2 + (jj + b - j) ** 2))
+        g = win[ii[k], jj[k]]
+        out[g] += 1
+        first[g] = min(first[g], s)
+    return out, first
 
 
 #: a wall plane must pass this far from every station (a scanner head is never
@@ -184,6 +212,21 @@ STATION_CLEARANCE = 0.2
 #: scans: 5-9 cm over 5 m), a band of the histogram's width would keep only the
 #: ceiling around the station
 CEILING_FOOTPRINT_BAND = 0.2
+#: how far from a station the ceiling region it stands under may begin (m): a skylight or a
+#: light fitting above the head leaves a hole in the ceiling's plan image, never a metre
+STATION_REGION_REACH = 1.0
+#: a floor void (stairwell): points this far below the floor (m) inside the walls; a threshold
+#: or a door's sill is a few cm, the storey below or a stair flight a metre or more
+FLOOR_VOID_DEPTH = 0.3
+#: ... farther than this inside the walls' planes (m): points just beyond a wall seen through
+#: a door's foot, and the wall's own noise, are not inside
+FLOOR_VOID_MARGIN = 0.15
+#: ... in plan cells holding at least this many of the (sampled) points: a stray mixed pixel or
+#: an outlier is one point
+FLOOR_VOID_CELL_POINTS = 2
+#: ... over at least this area (m^2) of one connected region: a stair opening is 0.8 x 2 m or
+#: more (a station sees part of it), a floor drain or a duct's grille under 0.1 m^2
+FLOOR_VOID_AREA = 0.5
 #: histogram bin of the second wall search when the first (at the noise's bin)
 #: finds fewer than two walls on an axis
 WALL_COARSE_BIN = 0.02
@@ -276,7 +319,14 @@ def robust_extent(xyz: np.ndarray, bin_size: float, *, min_coverage: float = 0.5
     band = max(2 * bin_size, 0.01)
     st_floor, st_ceiling = _level_bounds(levels)
     top = zpl[-1].position if st_ceiling is None else st_ceiling
-    ceilings, flo, fhi = _ceiling_footprint(xyz, zpl, top, band, st_ceiling is not None, ceiling_range, cell)
+    st = None if stations is None or not len(stations) else np.asarray(stations, dtype=np.float64)
+    ceilings, flo, fhi = _ceiling_footprint(xyz, zpl, top, band, st_ceiling is not None, ceiling_range, cell, st)
+    if st is not None:
+        # a station outside the box of the ceiling the room's stations stand under is not the
+        # room's (an estimated one where the next room's floor and ceiling are seen through a
+        # door): it does not decide which side of a wall is inside
+        under = np.all((st[:, :2] >= flo) & (st[:, :2] <= fhi), axis=1)
+        st = st[under] if under.any() else st
 
     lo = np.zeros(3)
     hi = np.zeros(3)
@@ -286,16 +336,20 @@ def robust_extent(xyz: np.ndarray, bin_size: float, *, min_coverage: float = 0.5
     reach = 0.5
     walls, zband = _wall_planes(xyz, zpl, top, st_floor, flo, fhi, reach, bin_size, min_coverage, cell)
     good = _good_walls(walls, rel_coverage)
-    st = None if stations is None or not len(stations) else np.asarray(stations, dtype=np.float64)
     for axis in (0, 1):
         planes[axis] = walls[axis]
     open_sides = _bounding_walls(good, flo, fhi, st, reach, lo, hi)
+    # a partition with a door under a ceiling shared with the next room closes the room
+    from pcrecon.manhattan.closing import closing_sides
+
+    planes["closed_sides"] = closing_sides(xyz, good, st, open_sides, lo, hi, zband)
     # a side with no dense wall at its edge: the wall where the stations' rays end (a sparse far end)
     from pcrecon.manhattan.farwall import close_far_sides
 
     planes["far_walls"] = close_far_sides(xyz, st, open_sides, lo, hi, zband, reach, walls)
     planes["open_sides"] = open_sides
     zin = _floor_planes(xyz, lo, hi, band, bin_size, min_floor_area, cell, st_floor, top)
+    _refuse_floor_void(xyz, lo, hi, zin[0].position, cell)
     planes[2] = zin
     planes["ceilings"] = ceilings
     planes["horizontal"] = zpl
@@ -327,12 +381,59 @@ def _floor_planes(xyz, lo, hi, band, bin_size, min_floor_area, cell, st_floor, t
     # already excluded by the walls).
     zin = dominant_planes(inside, 2, bin_size, min_coverage=min_floor_area, cell=cell)
     if st_floor is not None:
+        # a plane below the stations' floor covering more of the room than it is the floor: the
+        # stations' "floor" was the tops of counters and tables around an estimated station (the
+        # storey below seen down a stairwell covers less than the floor around it)
+        at = max([pl.coverage for pl in zin if abs(pl.position - st_floor) <= band], default=0.0)
+        lower = [pl for pl in zin if pl.position < st_floor - band and pl.coverage > at]
+        if lower:
+            st_floor = max(lower, key=lambda pl: pl.coverage).position
         # below the lowest station floor / above the highest station ceiling
         # is what the scanner saw outside (the ground through a door)
         zin = [pl for pl in zin if st_floor - band <= pl.position <= top + band]
+    if len(zin) == 1 and st_floor is not None and zin[0].position > st_floor + 0.5:
+        # (the stations' floor was that of the room next door, seen through a door under a shared ceiling)
+        raise ReconstructionError(
+            f"no floor inside the walls: the only horizontal plane there is the ceiling at {zin[0].position:.2f} m "
+            "(pose frame); the scanner saw no floor under it (not scanned, or missing from the scene), so the room "
+            "cannot be closed")
     if len(zin) < 2:
         _fail(2, len(zin))
     return zin
+
+
+def _refuse_floor_void(xyz, lo, hi, floor: float, cell: float) -> None:
+    """Refuse a room whose floor has a hole the scanner saw down through (a stairwell).
+
+    Inside the walls, points lie below the floor only where the floor is open: nothing seen
+    through a door or a window lies inside the walls.  A box would take the void for floor.
+    """
+    import cv2
+
+    inside = np.all((xyz[:, :2] > lo[:2] + FLOOR_VOID_MARGIN) & (xyz[:, :2] < hi[:2] - FLOOR_VOID_MARGIN), axis=1)
+    below = np.compress(inside & (xyz[:, 2] < floor - FLOOR_VOID_DEPTH), xyz, axis=0)
+    if len(below) < FLOOR_VOID_CELL_POINTS * FLOOR_VOID_AREA / cell ** 2:
+        return
+    c = np.floor((below[:, :2] - lo[:2]) / cell).astype(np.int64)
+    shape = tuple(int(v) + 1 for v in c.max(axis=0))
+    img = np.zeros(shape, dtype=np.int32)
+    np.add.at(img, (c[:, 0], c[:, 1]), 1)
+    occ = cv2.morphologyEx((img >= FLOOR_VOID_CELL_POINTS).astype(np.uint8), cv2.MORPH_CLOSE, np.ones((3, 3), np.uint8))
+    n, lab, st, _ = cv2.connectedComponentsWithStats(occ, connectivity=8)
+    if n <= 1:
+        return
+    k = 1 + int(np.argmax(st[1:, cv2.CC_STAT_AREA]))
+    area = float(st[k, cv2.CC_STAT_AREA]) * cell ** 2
+    if area < FLOOR_VOID_AREA:
+        return
+    ii, jj = np.nonzero(lab == k)
+    size = (np.ptp(ii) + 1) * cell, (np.ptp(jj) + 1) * cell
+    depth = floor - float(np.percentile(below[:, 2], 5))
+    raise ReconstructionError(
+        f"the floor inside the walls is open: over about {area:.1f} m^2 ({size[0]:.1f} x {size[1]:.1f} m in the "
+        f"pose frame) the scanner saw down through it, up to {depth:.1f} m below the floor (a stairwell or an "
+        "opening in the floor): the room is open to the storey below, not a closed interior, and a box model "
+        "would take the void for floor")
 
 
 def _fail(axis: int, k: int):
@@ -344,7 +445,7 @@ def _fail(axis: int, k: int):
         "too few points, or surfaces that are not axis-parallel)")
 
 
-def _ceiling_footprint(xyz, zpl, top, band, station_ceiling: bool, ceiling_range, cell):
+def _ceiling_footprint(xyz, zpl, top, band, station_ceiling: bool, ceiling_range, cell, stations=None):
     # the ceiling planes and the plan box of their points' largest connected footprint
     on = np.zeros(len(xyz), dtype=bool)
     # (the wide band only where the stations decided the ceiling: without them
@@ -354,7 +455,7 @@ def _ceiling_footprint(xyz, zpl, top, band, station_ceiling: bool, ceiling_range
     for c in ceilings:
         on |= np.abs(xyz[:, 2] - c) < fp_band
     # (np.compress: row selections ~2x faster than boolean indexing of (n, 3) rows)
-    flo, fhi = _footprint(np.compress(on, xyz[:, :2], axis=0), cell)
+    flo, fhi = _footprint(np.compress(on, xyz[:, :2], axis=0), cell, stations)
     return ceilings, flo, fhi
 
 

@@ -137,6 +137,24 @@ def levels_of(S: np.ndarray, p: dict, stations) -> tuple[list, object]:
             raise ReconstructionError("no ceiling plane above the scanner station(s) "
                                       f"{np.round(lv.stations[bad], 2).tolist()}: a scan without a ceiling "
                                       "cannot be modelled as a closed room")
+    else:
+        _refuse_no_height(horizontal, lv)
     if not np.isfinite(lv.floors).any() or not np.isfinite(lv.ceilings).any():
         return horizontal, None
     return horizontal, lv
+
+
+def _refuse_no_height(horizontal: list, lv) -> None:
+    # estimated stations whose columns hold no two planes a storey apart: there is no ceiling
+    # over a floor (a roof or a terrace under the open sky, its parapets' tops the "ceiling")
+    from pcrecon.manhattan.stations import ESTIMATED_MIN_HEIGHT
+
+    gap = lv.ceilings - lv.floors
+    ok = np.isfinite(gap)
+    if not ok.any() or np.any(gap[ok] >= ESTIMATED_MIN_HEIGHT):
+        return
+    z = sorted(round(pl.position, 2) for pl in horizontal)
+    raise ReconstructionError(
+        f"no ceiling over a floor: the horizontal planes of the scan ({z} m) are at most {float(gap[ok].max()):.2f} m "
+        f"apart where the stations stand (a room needs {ESTIMATED_MIN_HEIGHT:.1f} m or more): nothing was seen "
+        "above the scanner (open sky: a roof or a terrace), so the scan cannot be modelled as a closed room")

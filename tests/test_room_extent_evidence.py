@@ -1,0 +1,68 @@
+"""The room's extent from what the stations saw, on the shapes of the Duplex IFC model (issue 17).
+
+Ray-cast scans of boxes (one station, estimated): a utility room under a ceiling it shares with
+the room next door (Duplex A205 / B205), a hallway with a stairwell in its floor (A201 / B201)
+and a roof terrace under the open sky (R301).
+"""
+import numpy as np
+import pytest
+
+from pcrecon.errors import ReconstructionError
+from pcrecon.manhattan.reconstruct import reconstruct
+from test_openings import _scan_boxes, _swap_xy, _wall_x
+
+T = 0.1  # wall thickness
+
+
+def _walls_around(x1, y1, z0, z1, holes_y1=()):
+    # the four walls of a room x 0..x1, y 0..y1 (their inner faces there)
+    return (_wall_x(-T, x1 + T, -T, 0.0, z0, z1, []) + _wall_x(-T, x1 + T, y1, y1 + T, z0, z1, list(holes_y1))
+            + _swap_xy(_wall_x(-T, y1 + T, -T, 0.0, z0, z1, [])) + _swap_xy(_wall_x(-T, y1 + T, x1, x1 + T, z0, z1, [])))
+
+
+def _scan(boxes, station, seed=0):
+    return _scan_boxes(boxes, station, 0.4, np.random.default_rng(seed), 0.002)
+
+
+def test_a_utility_room_under_a_ceiling_shared_with_the_next_room_is_modelled_without_it():
+    # 2.4 x 1.6 m room; through a 0.8 m door in its north partition (head 2.1 m, the partition
+    # up to the ceiling) a 2.4 x 3 m room under the same ceiling, the larger region of it
+    # (main took the next room's north wall for the room's, and the part seen through the door)
+    H, L, W, N = 2.5, 2.4, 1.6, 4.7
+    boxes = [((-5, -5, -0.2), (7, 9, 0.0)), ((-T, -T, H), (L + T, N + T, H + 0.2))]
+    boxes += _walls_around(L, W, 0.0, H, [(0.8, 1.6, 0.0, 2.1)])
+    boxes += _wall_x(-T, L + T, N, N + T, 0.0, H, [])
+    boxes += _swap_xy(_wall_x(W, N + T, -T, 0.0, 0.0, H, [])) + _swap_xy(_wall_x(W, N + T, L, L + T, 0.0, H, []))
+    m = reconstruct(_scan(boxes, (1.1, 0.7, 1.5)))
+    c = np.asarray(m.corners)
+    true = np.array([[x, y, z] for x in (0.0, L) for y in (0.0, W) for z in (0.0, H)])
+    d_true = np.min(np.linalg.norm(true[:, None] - c[None], axis=2), axis=1)
+    d_found = np.min(np.linalg.norm(c[:, None] - true[None], axis=2), axis=1)
+    assert d_true.max() < 0.02, (d_true, c.round(3))
+    assert d_found.max() < 0.02, c.round(3)  # nothing of the next room
+    assert len(m.wall_faces) == 4
+
+
+def test_a_hallway_open_to_a_stairwell_is_refused_as_open_to_the_storey_below():
+    # 2.4 x 5 m hallway; a 1.2 x 1.6 m stairwell in its floor against the east wall, a flight
+    # going down in it to the storey below (2.8 m lower): a box would take the void for floor
+    H, L = 2.6, 2.4
+    boxes = [((-T, -T, -0.3), (L + T, 2.4, 0.0)), ((-T, 2.4, -0.3), (1.2, 5 + T, 0.0)),
+             ((1.2, 4.0, -0.3), (L + T, 5 + T, 0.0)),  # the floor round the void
+             ((-5, -5, -3.0), (7, 10, -2.8)), ((-T, -T, H), (L + T, 5 + T, H + 0.2))]
+    boxes += _walls_around(L, 5.0, -2.8, H)
+    boxes += [((1.2, 2.4 + 0.25 * k, -2.8), (L, 2.65 + 0.25 * k, -0.2 - 0.2 * k)) for k in range(13)]  # the flight
+    with pytest.raises(ReconstructionError, match="open to the storey below"):
+        reconstruct(_scan(boxes, (0.8, 1.0, 1.5)))
+
+
+def test_a_roof_under_the_open_sky_is_refused_as_having_no_ceiling():
+    # a 6 x 8 m roof inside 0.4 m thick parapets 0.15 m high (their tops a plane, as on the
+    # Duplex roof R301), the scanner 1.5 m above it, the ground 7 m below
+    P = 0.4
+    boxes = [((-20, -20, -7.2), (30, 30, -7.0)), ((-P, -P, -0.3), (6 + P, 8 + P, 0.0))]
+    boxes += (_wall_x(-P, 6 + P, -P, 0.0, -7.0, 0.15, []) + _wall_x(-P, 6 + P, 8.0, 8 + P, -7.0, 0.15, [])
+              + _swap_xy(_wall_x(-P, 8 + P, -P, 0.0, -7.0, 0.15, []))
+              + _swap_xy(_wall_x(-P, 8 + P, 6.0, 6 + P, -7.0, 0.15, [])))
+    with pytest.raises(ReconstructionError, match="no ceiling over a floor"):
+        reconstruct(_scan(boxes, (3.0, 3.5, 1.5)))
