@@ -138,23 +138,37 @@ def levels_of(S: np.ndarray, p: dict, stations) -> tuple[list, object]:
                                       f"{np.round(lv.stations[bad], 2).tolist()}: a scan without a ceiling "
                                       "cannot be modelled as a closed room")
     else:
-        _refuse_no_height(horizontal, lv)
+        _refuse_no_height(S, horizontal, lv)
     if not np.isfinite(lv.floors).any() or not np.isfinite(lv.ceilings).any():
         return horizontal, None
     return horizontal, lv
 
 
-def _refuse_no_height(horizontal: list, lv) -> None:
-    # estimated stations whose columns hold no two planes a storey apart: there is no ceiling
-    # over a floor (a roof or a terrace under the open sky, its parapets' tops the "ceiling")
+def _refuse_no_height(S: np.ndarray, horizontal: list, lv) -> None:
+    # estimated stations whose columns hold no two planes a storey apart, and (almost) nothing
+    # seen above the highest plane: there is no ceiling over a floor (a roof or a terrace under
+    # the open sky, its parapets' tops the "ceiling"); with points above, something else is
+    # wrong (a vault, a sloped or unlevelled scan) and the later stages name it
     from pcrecon.manhattan.stations import ESTIMATED_MIN_HEIGHT
 
     gap = lv.ceilings - lv.floors
     ok = np.isfinite(gap)
-    if not ok.any() or np.any(gap[ok] >= ESTIMATED_MIN_HEIGHT):
+    if not ok.any() or np.any(gap[ok] >= ESTIMATED_MIN_HEIGHT) or not horizontal:
+        return
+    top = max(pl.position for pl in horizontal)
+    above = float(np.mean(S[:, 2] > top + OPEN_SKY_CLEARANCE))
+    if above > OPEN_SKY_SHARE:
         return
     z = sorted(round(pl.position, 2) for pl in horizontal)
     raise ReconstructionError(
         f"no ceiling over a floor: the horizontal planes of the scan ({z} m) are at most {float(gap[ok].max()):.2f} m "
-        f"apart where the stations stand (a room needs {ESTIMATED_MIN_HEIGHT:.1f} m or more): nothing was seen "
-        "above the scanner (open sky: a roof or a terrace), so the scan cannot be modelled as a closed room")
+        f"apart where the stations stand (a room needs {ESTIMATED_MIN_HEIGHT:.1f} m or more), and {above:.1%} of the "
+        f"points lie more than {OPEN_SKY_CLEARANCE:.1f} m above the highest: nothing was seen above the scanner (open "
+        "sky: a roof or a terrace), so the scan cannot be modelled as a closed room")
+
+
+#: open sky over estimated stations: at most this share of the points lies higher than
+#: OPEN_SKY_CLEARANCE (m) above the highest horizontal plane (a roof's parapets, a chimney:
+#: a fraction of a per cent; a room's ceiling, vault or pitched roof: a large share)
+OPEN_SKY_SHARE = 0.005
+OPEN_SKY_CLEARANCE = 0.5
