@@ -7,6 +7,14 @@ of those planes, so that points seen through open doors and windows (metres
 outside the room, sparse and spread over depth) and isolated outliers never
 enlarge it: the paper's plain AABB needed the outdoor points removed by hand.
 The count images of the extent are :mod:`pcrecon.manhattan.projection`'s.
+
+From the stations (issue 17): the room's ceiling footprint is the connected region the
+stations stand under, not the largest one (a hallway or a utility room sees a larger room's
+ceiling through its door); a partition with a lintel under a ceiling shared with the next
+room closes the room (:mod:`pcrecon.manhattan.closing`); a plane below the stations' floor
+that covers more of the room is the floor (counter tops around an estimated station); points
+seen below the floor inside the walls are a void in it (a stairwell: refused by name, as a
+room with no floor inside its walls).
 """
 
 from __future__ import annotations
@@ -16,6 +24,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from pcrecon.errors import ReconstructionError
+from pcrecon.manhattan.closing import closing_sides
 
 
 @dataclass(frozen=True)
@@ -183,6 +192,16 @@ def _footprint(xy: np.ndarray, cell: float, stations: np.ndarray | None = None) 
     return lo, hi
 
 
+def _stations_under(st: np.ndarray | None, flo: np.ndarray, fhi: np.ndarray) -> np.ndarray | None:
+    # A station outside the box of the ceiling the room's stations stand under is not the room's
+    # (an estimated one where the next room's floor and ceiling are seen through a door): it does
+    # not decide which side of a wall is inside.  (None, or all of them when none is under it.)
+    if st is None:
+        return None
+    under = np.all((st[:, :2] >= flo) & (st[:, :2] <= fhi), axis=1)
+    return st[under] if under.any() else st
+
+
 def _regions_under(lab: np.ndarray, cells: np.ndarray, n: int, cell: float) -> tuple:
     # ((n,) stations per labelled region (0 = background) of the plan image ``lab``, (n,) the
     # index of its first station or len(cells)): a station's region is its cell's, or that of
@@ -321,12 +340,7 @@ def robust_extent(xyz: np.ndarray, bin_size: float, *, min_coverage: float = 0.5
     top = zpl[-1].position if st_ceiling is None else st_ceiling
     st = None if stations is None or not len(stations) else np.asarray(stations, dtype=np.float64)
     ceilings, flo, fhi = _ceiling_footprint(xyz, zpl, top, band, st_ceiling is not None, ceiling_range, cell, st)
-    if st is not None:
-        # a station outside the box of the ceiling the room's stations stand under is not the
-        # room's (an estimated one where the next room's floor and ceiling are seen through a
-        # door): it does not decide which side of a wall is inside
-        under = np.all((st[:, :2] >= flo) & (st[:, :2] <= fhi), axis=1)
-        st = st[under] if under.any() else st
+    st = _stations_under(st, flo, fhi)
 
     lo = np.zeros(3)
     hi = np.zeros(3)
@@ -339,9 +353,7 @@ def robust_extent(xyz: np.ndarray, bin_size: float, *, min_coverage: float = 0.5
     for axis in (0, 1):
         planes[axis] = walls[axis]
     open_sides = _bounding_walls(good, flo, fhi, st, reach, lo, hi)
-    # a partition with a door under a ceiling shared with the next room closes the room
-    from pcrecon.manhattan.closing import closing_sides
-
+    # (a partition with a door under a ceiling shared with the next room closes the room)
     planes["closed_sides"] = closing_sides(xyz, good, st, open_sides, lo, hi, zband)
     # a side with no dense wall at its edge: the wall where the stations' rays end (a sparse far end)
     from pcrecon.manhattan.farwall import close_far_sides
