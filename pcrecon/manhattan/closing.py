@@ -10,10 +10,12 @@ is built like a wall with an opening in it, not like the end of an L's notch or 
 
 - at the ceiling it spans the room's width (the wall over the door, its lintel: the room
   seen beyond it is seen *through* the plane);
-- low down it stands over a good part of the width (the wall beside the door; a beam or a
-  bulkhead has nothing there).
+- over a good part of the width it stands from the floor to the ceiling (the wall beside
+  the door; a step of the ceiling, a bulkhead or a beam has nothing low down).
 
-An L-shaped room's notch wall leaves the other arm open at the ceiling, and stays.
+An L-shaped room's notch wall leaves the other arm open at the ceiling, and stays; so does a
+wing under a lower ceiling (its soffit spans the width like a lintel, but beyond it there is
+no ceiling at the room's height).
 
 Thresholds (name: value, reason):
 
@@ -27,12 +29,18 @@ Thresholds (name: value, reason):
 ``CLOSE_TOP_SHARE`` 0.85
     of the width covered in the top band: the lintel runs the whole width, broken only by
     a stray missing cell.
-``CLOSE_LOW`` (0.1, 1.0) m above the floor
-    the band beside a door (a skirting and furniture feet below 0.1 m are left out).
+``CLOSE_FULL_HEIGHT`` 0.8
+    a column (``CLOSE_CELL`` wide) of the plane stands from the floor to the ceiling when
+    this share of its ``CLOSE_CELL`` height bins hold points (furniture in front of the
+    wall, a switch or a shadow leave a few empty).
 ``CLOSE_LOW_SHARE`` 0.25
-    of the width covered there: a 0.9 m door in a 1.2 m wall leaves a quarter.
+    of the width standing so: a 0.9 m door in a 1.2 m wall leaves a quarter.
 ``CLOSE_MIN_WIDTH`` 0.5 m
     the room's width across the plane: narrower, a door fills the wall.
+``CLOSE_CEILING_BAND`` 0.05 m, ``CLOSE_BEYOND_AREA`` 0.2 m^2
+    beyond the plane the ceiling runs on within this of the room's ceiling height over at
+    least this area: the next room under the same ceiling (a wing under a lower ceiling,
+    whose soffit looks like a lintel, is the room's own).
 """
 
 from __future__ import annotations
@@ -43,9 +51,11 @@ CLOSE_BAND = 0.03
 CLOSE_CELL = 0.1
 CLOSE_TOP = 0.35
 CLOSE_TOP_SHARE = 0.85
-CLOSE_LOW = (0.1, 1.0)
 CLOSE_LOW_SHARE = 0.25
+CLOSE_FULL_HEIGHT = 0.8
 CLOSE_MIN_WIDTH = 0.5
+CLOSE_CEILING_BAND = 0.05
+CLOSE_BEYOND_AREA = 0.2
 
 
 def closing_sides(xyz: np.ndarray, walls: dict, st: np.ndarray | None, open_sides: list, lo: np.ndarray,
@@ -85,7 +95,8 @@ def closing_sides(xyz: np.ndarray, walls: dict, st: np.ndarray | None, open_side
             # nearest to the stations first
             cand.sort(key=lambda c: -c if side == "min" else c)
             for c in cand:
-                if _closes(xyz, axis, c, lo[other], hi[other], zl, zt):
+                if _closes(xyz, axis, c, lo[other], hi[other], zl, zt) and \
+                        _same_ceiling_beyond(xyz, axis, c, bound[axis], lo[other], hi[other], zt):
                     bound[axis] = c
                     moved.append(f"{'xyz'[axis]}{side}")
                     break
@@ -101,7 +112,28 @@ def _closes(xyz: np.ndarray, axis: int, c: float, a: float, b: float, zl: float,
     n = max(1, int(np.floor((b - a) / CLOSE_CELL)))
     cells = np.clip(np.floor((p[:, other] - a) / CLOSE_CELL).astype(np.int64), 0, n - 1)
     top = (p[:, 2] > zt - CLOSE_TOP) & (p[:, 2] < zt - CLOSE_BAND)
-    low = (p[:, 2] > zl + CLOSE_LOW[0]) & (p[:, 2] < zl + CLOSE_LOW[1])
     top_share = np.unique(cells[top]).size / n
-    low_share = np.unique(cells[low]).size / n
-    return bool(top_share >= CLOSE_TOP_SHARE and low_share >= CLOSE_LOW_SHARE)
+    if top_share < CLOSE_TOP_SHARE:
+        return False
+    # the wall beside the door stands from the floor to the ceiling: columns whose height bins
+    # are filled (a step of the ceiling, a bulkhead or a beam has none)
+    nz = max(1, int(np.floor((zt - zl) / CLOSE_CELL)))
+    rows = np.floor((p[:, 2] - zl) / CLOSE_CELL).astype(np.int64)
+    inz = (rows >= 0) & (rows < nz)
+    filled = np.zeros((n, nz), dtype=bool)
+    filled[cells[inz], rows[inz]] = True
+    full = np.count_nonzero(filled.mean(axis=1) >= CLOSE_FULL_HEIGHT) / n
+    return bool(full >= CLOSE_LOW_SHARE)
+
+
+def _same_ceiling_beyond(xyz: np.ndarray, axis: int, c: float, bound: float, a: float, b: float, zt: float) -> bool:
+    # beyond the plane (towards the old bound) the ceiling runs on at the room's height: the next
+    # room under the shared ceiling, seen through the door (an alcove or a wing under a lower
+    # ceiling, whose soffit is the "lintel", belongs to the room and has none)
+    other = 1 - axis
+    lo_, hi_ = sorted((c, bound))
+    sel = (xyz[:, axis] > lo_ + CLOSE_CELL) & (xyz[:, axis] < hi_ - CLOSE_CELL)
+    sel &= (xyz[:, other] > a) & (xyz[:, other] < b) & (np.abs(xyz[:, 2] - zt) < CLOSE_CEILING_BAND)
+    q = np.compress(sel, xyz[:, :2], axis=0)
+    cells = np.unique(np.floor(q / CLOSE_CELL).astype(np.int64), axis=0) if len(q) else q
+    return len(cells) * CLOSE_CELL ** 2 >= CLOSE_BEYOND_AREA
