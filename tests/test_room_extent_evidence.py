@@ -1,8 +1,8 @@
 """The room's extent from what the stations saw, on the shapes of the Duplex IFC model (issue 17).
 
-Ray-cast scans of boxes (one station, estimated): a utility room under a ceiling it shares with
-the room next door (Duplex A205 / B205), a hallway with a stairwell in its floor (A201 / B201)
-and a roof terrace under the open sky (R301).
+The Duplex utility room A205 (scanned from the IFC model), and ray-cast scans of boxes (one
+station, estimated) shaped like its hallway with a stairwell in its floor (A201 / B201) and
+its roof under the open sky (R301).
 """
 import numpy as np
 import pytest
@@ -24,23 +24,19 @@ def _scan(boxes, station, seed=0):
     return _scan_boxes(boxes, station, 0.4, np.random.default_rng(seed), 0.002)
 
 
-def test_a_utility_room_under_a_ceiling_shared_with_the_next_room_is_modelled_without_it():
-    # 2.4 x 1.6 m room; through a 0.8 m door in its north partition (head 2.1 m, the partition
-    # up to the ceiling) a 2.4 x 3 m room under the same ceiling, the larger region of it
-    # (main took the next room's north wall for the room's, and the part seen through the door)
-    H, L, W, N = 2.5, 2.4, 1.6, 4.7
-    boxes = [((-5, -5, -0.2), (7, 9, 0.0)), ((-T, -T, H), (L + T, N + T, H + 0.2))]
-    boxes += _walls_around(L, W, 0.0, H, [(0.8, 1.6, 0.0, 2.1)])
-    boxes += _wall_x(-T, L + T, N, N + T, 0.0, H, [])
-    boxes += _swap_xy(_wall_x(W, N + T, -T, 0.0, 0.0, H, [])) + _swap_xy(_wall_x(W, N + T, L, L + T, 0.0, H, []))
-    m = reconstruct(_scan(boxes, (1.1, 0.7, 1.5)))
-    c = np.asarray(m.corners)
-    true = np.array([[x, y, z] for x in (0.0, L) for y in (0.0, W) for z in (0.0, H)])
-    d_true = np.min(np.linalg.norm(true[:, None] - c[None], axis=2), axis=1)
-    d_found = np.min(np.linalg.norm(c[:, None] - true[None], axis=2), axis=1)
-    assert d_true.max() < 0.02, (d_true, c.round(3))
-    assert d_found.max() < 0.02, c.round(3)  # nothing of the next room
-    assert len(m.wall_faces) == 4
+def test_the_duplex_utility_room_without_a_floor_is_refused_for_that(shared_data):
+    # Duplex A205 (1.52 x 0.93 m): the model has no floor in it, and through its door the
+    # scanner sees the larger ceiling of the bathroom next door (main took that room's ceiling
+    # for the room's and failed on its outline: "the boundary gave 1 Manhattan lines")
+    from pcrecon.synth.ifcscan import _ifc_spaces, _open, _survey_classes, ifc_space_stations, scan_ifc
+
+    path = shared_data / "ifc" / "Ifc2x3_Duplex_Architecture.ifc"
+    stations, guids = ifc_space_stations(path)
+    guid = [sp.guid for sp in _ifc_spaces(_open(path)) if sp.name == "A205"][0]
+    cloud, _ = scan_ifc(path, stations[[g == guid for g in guids]][:1], step_deg=0.5,
+                        classes=_survey_classes(path), ground=True)
+    with pytest.raises(ReconstructionError, match="no floor inside the walls"):
+        reconstruct(cloud)
 
 
 def test_a_hallway_open_to_a_stairwell_is_refused_as_open_to_the_storey_below():

@@ -10,8 +10,7 @@ The count images of the extent are :mod:`pcrecon.manhattan.projection`'s.
 
 From the stations (issue 17): the room's ceiling footprint is the connected region the
 stations stand under, not the largest one (a hallway or a utility room sees a larger room's
-ceiling through its door); a partition with a lintel under a ceiling shared with the next
-room closes the room (:mod:`pcrecon.manhattan.closing`); a plane below the stations' floor
+ceiling through its door); a plane below the stations' floor
 that covers more of the room is the floor (counter tops around an estimated station); points
 seen below the floor inside the walls are a void in it (a stairwell: refused by name, as a
 room with no floor inside its walls).
@@ -24,7 +23,6 @@ from dataclasses import dataclass
 import numpy as np
 
 from pcrecon.errors import ReconstructionError
-from pcrecon.manhattan.closing import closing_sides
 
 
 @dataclass(frozen=True)
@@ -353,8 +351,6 @@ def robust_extent(xyz: np.ndarray, bin_size: float, *, min_coverage: float = 0.5
     for axis in (0, 1):
         planes[axis] = walls[axis]
     open_sides = _bounding_walls(good, flo, fhi, st, reach, lo, hi)
-    # (a partition with a door under a ceiling shared with the next room closes the room)
-    planes["closed_sides"] = closing_sides(xyz, good, st, open_sides, lo, hi, zband)
     # a side with no dense wall at its edge: the wall where the stations' rays end (a sparse far end)
     from pcrecon.manhattan.farwall import close_far_sides
 
