@@ -64,18 +64,25 @@ def face_offsets(model, truth, rid: int) -> list:
     return rows
 
 
-def room(key: str, space: str, step: float = 0.3) -> dict:
+def space_model(key: str, space: str, step: float = 0.3, chars: int = 160):
+    """``(out, model or None, truth, room id)`` of one IfcSpace's survey (``space_scan``); a
+    refusal's message (its first ``chars``) in ``out["FAIL"]``."""
     from pcrecon.manhattan.reconstruct import reconstruct
 
     out, cloud, truth, rid = space_scan(key, space, step)
     if cloud is None:
-        return out
+        return out, None, truth, rid
     try:
-        m = reconstruct(cloud)
+        return out, reconstruct(cloud), truth, rid
     except Exception as e:  # noqa: BLE001 - the refusal is the result
-        out["FAIL"] = str(e)[:160]
-        return out
-    out["faces"] = face_offsets(m, truth, rid)
+        out["FAIL"] = str(e)[:chars]
+        return out, None, truth, rid
+
+
+def room(key: str, space: str, step: float = 0.3) -> dict:
+    out, m, truth, rid = space_model(key, space, step)
+    if m is not None:
+        out["faces"] = face_offsets(m, truth, rid)
     return out
 
 
