@@ -39,7 +39,33 @@ def locate_side(a, b, ra, rb, a_c, b0, b1, g, sigma, side, how="auto", columns=F
         return min(touching, key=lambda q: abs(q - raw))
     tol = float(np.clip(1.5 * gap, 0.02, 0.04))
     best = min(planes, key=lambda q: abs(q - e_s))
-    return best if abs(best - e_s) <= tol else e_s
+    if abs(best - e_s) <= tol:
+        return best
+    # a plane inside the hole whose points run from the wall surface into the wall is the
+    # jamb itself, the surface beside it in a shadow (an open leaf's, a desk's): the hole
+    # looked larger there (synth.wild seed 1: a door 8.7 cm wide); a frame set into the
+    # hole starts behind its recess and is left alone
+    inner = [q for q in planes if (q - e_s) * side < -tol and reaches_surface(ra, rd, q, sigma)]
+    if inner:
+        return min(inner) if side < 0 else max(inner)
+    return e_s
+
+
+#: a reveal plane is a jamb reaching the wall surface when some of its points lie within this
+#: of it (behind; a frame: 6 cm recess in synth scenes and usual joinery, is not)
+JAMB_SURFACE_REACH = 0.025
+#: ... and at least this many of them
+JAMB_SURFACE_POINTS = 3
+
+
+def reaches_surface(ra, rd, q: float, sigma: float) -> bool:
+    """Whether the reveal points (``ra`` across the side, ``rd`` depth, negative behind the
+    surface) on the plane at ``q`` reach the wall surface (within JAMB_SURFACE_REACH)."""
+    if rd is None:
+        return False
+    w = max(3.0 * sigma, 0.004)
+    on = np.abs(np.asarray(ra) - q) < 1.5 * w
+    return int(np.count_nonzero(np.asarray(rd)[on] > -JAMB_SURFACE_REACH)) >= JAMB_SURFACE_POINTS
 
 
 def reveal_side(a: np.ndarray, b: np.ndarray, a_c: float, b0: float, b1: float, g: float, sigma: float,
@@ -153,6 +179,16 @@ def refine_side(a: np.ndarray, b: np.ndarray, a_c: float, b0: float, b1: float, 
         col = column_spacing(side_pts, edge if side < 0 else -edge, noise)
         if col is not None:
             gap = 0.5 * col
+    elif good.sum() >= EDGE_SHARP_BINS:
+        # the per-bin last points of a sampled edge spread over about the gap (the sampling
+        # does not know where the edge is); when they agree to within the noise they are
+        # points of the edge itself (the first centimetre of a sill or lintel seen across
+        # it, within the surface tolerance) or one scan row along it: the gap is at most
+        # their spread, not the density's (synth.wild seed 5: a sill found 4.5 cm high, the
+        # capped density gap added to the sill's own points); a row along the edge leaves
+        # up to one row spacing (seed 3: a lintel 1.5 cm high, was 0.8 cm low)
+        q1, q3 = np.percentile(edge_pts[good], [25, 75])
+        gap = min(gap, max(float(q3 - q1), 2.0 * noise))
     gap = min(gap, g)
     return float(edge + gap if side < 0 else edge - gap), True, float(gap)
 
@@ -165,6 +201,8 @@ def refine_side(a: np.ndarray, b: np.ndarray, a_c: float, b0: float, b1: float, 
 #: hole (noise, a mixed pixel) moves one bin only
 EDGE_SHARE = 0.25
 EDGE_MIN_BINS = 2
+#: fewest per-bin edges of a horizontal side whose spread bounds its gap (refine_side)
+EDGE_SHARP_BINS = 6
 
 
 def nearest_edge(edges: np.ndarray, side: int) -> float:
