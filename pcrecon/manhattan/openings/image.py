@@ -43,11 +43,6 @@ SPARSE_SIDE_SPACINGS = 4.0
 FILLED_SHARE = 0.5
 SMALL_FACTOR = 0.6  # components narrower / lower than this share of min_width / min_height are noise
 MERGED_CORE_SHARE = 0.95  # a merged hole's core is a proper part of the component's box
-# a hole merged with a shadow that reaches the outline is the box of its reveals
-# (:func:`enclosed_core`): run on down this many pixels past the reveals it is a merged core;
-# it must be this share of the component (its border pixels hold the reveals' first points)
-ENCLOSED_EXTEND_PX = 3
-ENCLOSED_EMPTY = 0.6
 MERGED = "merged"  # core_box's note: the core is a merged component's tall columns
 # a hole near a floor is a window when the wall runs on below it (:func:`has_sill`):
 SILL_MIN = 0.03  # m, lowest sill told from a door's threshold (a door reaches the floor)
@@ -296,11 +291,7 @@ def core_box(img: WallImage, k: int, box: tuple, p) -> tuple:
     if hit.any():
         why = outline_reason(img, hit, (x0, y0, w, h), p)
         if why is not None:
-            # a hole merged with a shadow that runs on to the outline (a cabinet's or a
-            # leaf's shadow into the corner beside it) is the box of its reveals when that
-            # box is enclosed: synth.wild 0-11, 6 of the 11 missed openings
-            core, merged = enclosed_core(img, k, box, p)
-            return (None, why) if core is None else (core, MERGED if merged else None)
+            return None, why
     # rectangularity (paper Fig. 11): rows and columns above half the peak
     rowh = sub.sum(axis=1)
     colh = sub.sum(axis=0)
@@ -331,38 +322,6 @@ def core_box(img: WallImage, k: int, box: tuple, p) -> tuple:
     if core is None:
         return None, "empty core rectangle"
     return core, None
-
-
-def enclosed_core(img: WallImage, k: int, box: tuple, p) -> tuple:
-    """``((X0, X1, Y0, Y1), merged)``: the hole in component ``k``, which reaches the side /
-    top outline, from the box of its reveal points (:func:`reveal_core`), or ``(None, False)``.
-
-    The reveals seen may be only the top of the hole (a door's lower jambs in the shadow of
-    a leaf or a desk beside it): the box runs on down over the rows that are more than half
-    of the component across its columns; a box extended so (``merged``) is kept as a door
-    only, whose floor is seen running through (as the tall-column core).  The box must be
-    mostly of the component and keep the margin from the outline (the rest is the shadow).
-    """
-    x0, y0, w, h, _ = box
-    g, mrg = img.ev.grid.g, img.mrg
-    min_w, min_h = float(p.min_width), float(p.min_height)
-    core = reveal_core(img.br, img.bc, img.bd, (x0, x0 + w, y0, y0 + h), float(p.reveal_depth),
-                       SMALL_FACTOR * min_w / g, SMALL_FACTOR * min_h / g)
-    if core is None:
-        return None, False
-    X0, X1, Y0, Y1 = core
-    rows = (img.lab[:, X0:X1] == k).sum(axis=1) > 0.5 * (X1 - X0)
-    y = Y0
-    while y > 0 and rows[y - 1]:
-        y -= 1
-    merged = y < Y0 - ENCLOSED_EXTEND_PX
-    Y0 = y
-    if (img.lab[Y0:Y1, X0:X1] == k).mean() < ENCLOSED_EMPTY:
-        return None, False
-    # the box widened by the margin on the outline's forbidden pixels (padded by mrg)
-    if img.pad_forbidden[Y0:Y1 + 2 * mrg, X0:X1 + 2 * mrg].any():
-        return None, False
-    return (X0, X1, Y0, Y1), merged
 
 
 def filled_share(img: WallImage, rect: tuple, p) -> float:
