@@ -42,10 +42,13 @@ def locate_side(a, b, ra, rb, a_c, b0, b1, g, sigma, side, how="auto", columns=F
     if abs(best - e_s) <= tol:
         return best
     # a plane inside the hole whose points run from the wall surface into the wall is the
-    # jamb itself, the surface beside it in a shadow (an open leaf's, a desk's): the hole
-    # looked larger there (synth.wild seed 1: a door 8.7 cm wide); a frame set into the
-    # hole starts behind its recess and is left alone
-    inner = [q for q in planes if (q - e_s) * side < -tol and reaches_surface(ra, rd, q, sigma)]
+    # jamb itself, the surface beside it in a shadow (an open leaf's, a desk's) when the
+    # strip between them holds no point at all: the hole looked larger there (synth.wild
+    # seed 1: a door 8.7 cm wide); a frame set into the hole starts behind its recess, and
+    # a strip with points behind the surface is a step of the wall (Duplex A104: a face
+    # 1-2 cm back, 3.7 cm wide, beside the jamb), both left alone
+    inner = [q for q in planes if (q - e_s) * side < -tol and reaches_surface(ra, rd, q, sigma)
+             and shadowed(ra, e_s, q, sigma)]
     if inner:
         return min(inner) if side < 0 else max(inner)
     return e_s
@@ -56,6 +59,19 @@ def locate_side(a, b, ra, rb, a_c, b0, b1, g, sigma, side, how="auto", columns=F
 JAMB_SURFACE_REACH = 0.025
 #: ... and at least this many of them
 JAMB_SURFACE_POINTS = 3
+#: the strip between a shadowed surface edge and the jamb holds at most this many points
+#: behind the surface (stray noise); more is a face of the wall (a step), not a shadow
+JAMB_STRIP_POINTS = 2
+
+
+def shadowed(ra, e_s: float, q: float, sigma: float) -> bool:
+    """Whether the strip between the surface edge ``e_s`` and a plane at ``q`` holds no point
+    behind the surface (``ra``: the reveal points across the side) off the plane's band."""
+    w = max(3.0 * sigma, 0.004)
+    a = np.asarray(ra)
+    lo, hi = min(e_s, q), max(e_s, q)
+    between = (a > lo) & (a < hi) & (np.abs(a - q) >= 1.5 * w)
+    return int(np.count_nonzero(between)) <= JAMB_STRIP_POINTS
 
 
 def reaches_surface(ra, rd, q: float, sigma: float) -> bool:
