@@ -20,8 +20,10 @@ def locate_side(a, b, ra, rb, a_c, b0, b1, g, sigma, side, how="auto", columns=F
     about half a point spacing) and the planes across the wall seen near it
     (:func:`reveal_side`; exact to the noise when the reveal was seen).  A
     reveal plane that agrees with the surface edge wins; a plane well inside
-    the hole is a frame set into it, so then the surface edge is kept.  With no
-    usable surface edge the outermost plane is taken.
+    the hole is a frame set into it, so then the surface edge is kept, unless the
+    plane runs from the surface into the wall and nothing lies between it and the
+    edge (the jamb, its wall surface in a shadow: :func:`reaches_surface`,
+    :func:`shadowed`).  With no usable surface edge the outermost plane is taken.
     """
     # vertical sides (a = position along the wall) are crossed by the scan columns
     e_s, reliable, gap = refine_side(a, b, a_c, b0, b1, g, side, columns=columns, noise=sigma)
@@ -201,8 +203,9 @@ def refine_side(a: np.ndarray, b: np.ndarray, a_c: float, b0: float, b1: float, 
         # points of the edge itself (the first centimetre of a sill or lintel seen across
         # it, within the surface tolerance) or one scan row along it: the gap is at most
         # their spread, not the density's (synth.wild seed 5: a sill found 4.5 cm high, the
-        # capped density gap added to the sill's own points); a row along the edge leaves
-        # up to one row spacing (seed 3: a lintel 1.5 cm high, was 0.8 cm low)
+        # capped density gap added to the sill's own points); where one scan row runs
+        # along the edge this leaves up to one row spacing (wild 0-11 and 400-411: no
+        # height worse by more than 4 mm)
         q1, q3 = np.percentile(edge_pts[good], [25, 75])
         gap = min(gap, max(float(q3 - q1), 2.0 * noise))
     gap = min(gap, g)
