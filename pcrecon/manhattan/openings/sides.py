@@ -20,8 +20,10 @@ def locate_side(a, b, ra, rb, a_c, b0, b1, g, sigma, side, how="auto", columns=F
     about half a point spacing) and the planes across the wall seen near it
     (:func:`reveal_side`; exact to the noise when the reveal was seen).  A
     reveal plane that agrees with the surface edge wins; a plane well inside
-    the hole is a frame set into it, so then the surface edge is kept.  With no
-    usable surface edge the outermost plane is taken.
+    the hole is a frame set into it, so then the surface edge is kept, unless the
+    plane runs from the surface into the wall and nothing lies between it and the
+    edge (the jamb, its wall surface in a shadow: :func:`reaches_surface`,
+    :func:`shadowed`).  With no usable surface edge the outermost plane is taken.
     """
     # vertical sides (a = position along the wall) are crossed by the scan columns
     e_s, reliable, gap = refine_side(a, b, a_c, b0, b1, g, side, columns=columns, noise=sigma)
@@ -39,7 +41,49 @@ def locate_side(a, b, ra, rb, a_c, b0, b1, g, sigma, side, how="auto", columns=F
         return min(touching, key=lambda q: abs(q - raw))
     tol = float(np.clip(1.5 * gap, 0.02, 0.04))
     best = min(planes, key=lambda q: abs(q - e_s))
-    return best if abs(best - e_s) <= tol else e_s
+    if abs(best - e_s) <= tol:
+        return best
+    # a plane inside the hole whose points run from the wall surface into the wall is the
+    # jamb itself, the surface beside it in a shadow (an open leaf's, a desk's) when the
+    # strip between them holds no point at all: the hole looked larger there (synth.wild
+    # seed 1: a door 8.7 cm wide); a frame set into the hole starts behind its recess, and
+    # a strip with points behind the surface is a step of the wall (Duplex A104: a face
+    # 1-2 cm back, 3.7 cm wide, beside the jamb), both left alone
+    inner = [q for q in planes if (q - e_s) * side < -tol and reaches_surface(ra, rd, q, sigma)
+             and shadowed(ra, e_s, q, sigma)]
+    if inner:
+        return min(inner) if side < 0 else max(inner)
+    return e_s
+
+
+#: a reveal plane is a jamb reaching the wall surface when some of its points lie within this
+#: of it (behind; a frame: 6 cm recess in synth scenes and usual joinery, is not)
+JAMB_SURFACE_REACH = 0.025
+#: ... and at least this many of them
+JAMB_SURFACE_POINTS = 3
+#: the strip between a shadowed surface edge and the jamb holds at most this many points
+#: behind the surface (stray noise); more is a face of the wall (a step), not a shadow
+JAMB_STRIP_POINTS = 2
+
+
+def shadowed(ra, e_s: float, q: float, sigma: float) -> bool:
+    """Whether the strip between the surface edge ``e_s`` and a plane at ``q`` holds no point
+    behind the surface (``ra``: the reveal points across the side) off the plane's band."""
+    w = max(3.0 * sigma, 0.004)
+    a = np.asarray(ra)
+    lo, hi = min(e_s, q), max(e_s, q)
+    between = (a > lo) & (a < hi) & (np.abs(a - q) >= 1.5 * w)
+    return int(np.count_nonzero(between)) <= JAMB_STRIP_POINTS
+
+
+def reaches_surface(ra, rd, q: float, sigma: float) -> bool:
+    """Whether the reveal points (``ra`` across the side, ``rd`` depth, negative behind the
+    surface) on the plane at ``q`` reach the wall surface (within JAMB_SURFACE_REACH)."""
+    if rd is None:
+        return False
+    w = max(3.0 * sigma, 0.004)
+    on = np.abs(np.asarray(ra) - q) < 1.5 * w
+    return int(np.count_nonzero(np.asarray(rd)[on] > -JAMB_SURFACE_REACH)) >= JAMB_SURFACE_POINTS
 
 
 def reveal_side(a: np.ndarray, b: np.ndarray, a_c: float, b0: float, b1: float, g: float, sigma: float,
@@ -153,6 +197,17 @@ def refine_side(a: np.ndarray, b: np.ndarray, a_c: float, b0: float, b1: float, 
         col = column_spacing(side_pts, edge if side < 0 else -edge, noise)
         if col is not None:
             gap = 0.5 * col
+    elif good.sum() >= EDGE_SHARP_BINS:
+        # the per-bin last points of a sampled edge spread over about the gap (the sampling
+        # does not know where the edge is); when they agree to within the noise they are
+        # points of the edge itself (the first centimetre of a sill or lintel seen across
+        # it, within the surface tolerance) or one scan row along it: the gap is at most
+        # their spread, not the density's (synth.wild seed 5: a sill found 4.5 cm high, the
+        # capped density gap added to the sill's own points); where one scan row runs
+        # along the edge this leaves up to one row spacing (wild 0-11 and 400-411: no
+        # height worse by more than 4 mm)
+        q1, q3 = np.percentile(edge_pts[good], [25, 75])
+        gap = min(gap, max(float(q3 - q1), 2.0 * noise))
     gap = min(gap, g)
     return float(edge + gap if side < 0 else edge - gap), True, float(gap)
 
@@ -165,6 +220,8 @@ def refine_side(a: np.ndarray, b: np.ndarray, a_c: float, b0: float, b1: float, 
 #: hole (noise, a mixed pixel) moves one bin only
 EDGE_SHARE = 0.25
 EDGE_MIN_BINS = 2
+#: fewest per-bin edges of a horizontal side whose spread bounds its gap (refine_side)
+EDGE_SHARP_BINS = 6
 
 
 def nearest_edge(edges: np.ndarray, side: int) -> float:
