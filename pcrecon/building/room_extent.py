@@ -76,16 +76,26 @@ def _coverage(mask: np.ndarray, grid, p0: np.ndarray, u: np.ndarray, n: np.ndarr
     return float(np.mean(ok & mask.ravel()[flat]))
 
 
-def _push(mask, grid, p0, u, n, L, p) -> float:
-    """Depth (m) the room's region reaches beyond the edge p0 + [0, L] u along n; 0 when it does not."""
+def _push(mask, grid, p0, u, n, L, p, unseen=None) -> float:
+    """Depth (m) the room's region reaches beyond the edge p0 + [0, L] u along n; 0 when it does not.
+
+    ``unseen`` (cells with no evidence at all): the push goes on across a strip the region covers
+    too little of while the region and unseen cells together cover it, and ends at the farthest
+    strip the region itself covers.  Midway between a long corridor's stations the floor and ceiling
+    are rings metres apart, and the gaps between them run out through the dotted exterior wall, so
+    the region is bitten there; nothing seen in the bites says the room ends (a wall, another room,
+    seen free space of no room would), and the room's own region goes on beyond them.
+    """
     step = grid.cell / 2
     s = np.arange(p["edge_margin"], L - p["edge_margin"] + 1e-9, step)
     if len(s) < 2:
         return 0.0
     limit = float(np.hypot(*np.multiply(grid.shape, grid.cell)))
+    either = mask if unseen is None else mask | unseen
     t, last = step, 0.0
-    while t < limit and _coverage(mask, grid, p0, u, n, s, t) >= p["region_cover"]:
-        last = t
+    while t < limit and _coverage(either, grid, p0, u, n, s, t) >= p["region_cover"]:
+        if unseen is None or _coverage(mask, grid, p0, u, n, s, t) >= p["region_cover"]:
+            last = t
         t += step
     return last
 
@@ -408,7 +418,7 @@ def extend_room(room, split, label: int, P: np.ndarray, params: dict | None = No
             continue
         u = (b - a) / L
         n = np.array([u[1], -u[0]])  # outward of a counter-clockwise ring
-        depth = _push(mask, split.grid, a, u, n, L, p)
+        depth = _push(mask, split.grid, a, u, n, L, p, getattr(split, "unseen", None))
         if depth < p["min_push"]:
             continue
         face = _face_at(mid, a, u, n, L, depth, p)

@@ -79,6 +79,9 @@ class RoomSplit:
     partial : tuple of bool
         Room ``k + 1`` has no station while stations are known.
     notes : tuple of str
+    unseen : (h, w) bool or None
+        Cells with no evidence at all: neither floor nor ceiling seen, nor any wall
+        (between the rings of a far floor and ceiling, outside the building).
     """
 
     grid: PlanGrid
@@ -88,6 +91,7 @@ class RoomSplit:
     stations: tuple
     partial: tuple
     notes: tuple = ()
+    unseen: np.ndarray | None = None
 
     @property
     def count(self) -> int:
@@ -446,7 +450,8 @@ def split_rooms(xyz: np.ndarray, storey, bp: dict, cell: float, stations: np.nda
     partial = tuple(bool(len(st)) and not len(s) for s in per_room)
     # (each room grown to its walls' faces, so a partition's two faces go to their two rooms)
     reach = _reach(_grow(labels, fs.to_face & ~free, FACE_STEPS), cell, bp)
-    return RoomSplit(grid, labels, reach, free, per_room, partial, tuple(notes))
+    # (free is seen and not wall, and the rim holds every wall: what is neither is unseen)
+    return RoomSplit(grid, labels, reach, free, per_room, partial, tuple(notes), ~free & ~wall)
 
 
 def assign_points(xyz: np.ndarray, split: RoomSplit) -> np.ndarray:
