@@ -56,13 +56,11 @@ class PlanGrid:
 def plan_grid(xy: np.ndarray, cell: float, max_cells: float) -> PlanGrid:
     """Grid around the seen ceiling's plan points: their bulk (0.1-99.9 percentiles) and the
     pieces of the ceiling connected to it (:func:`ceiling_body`)."""
-    lo = np.percentile(xy, 0.1, axis=0) - GRID_MARGIN
-    hi = np.percentile(xy, 99.9, axis=0) + GRID_MARGIN
-    b_lo, b_hi = ceiling_body(xy, lo + GRID_MARGIN, hi - GRID_MARGIN)
-    # (a side moves out only where the connected ceiling leaves the map: points already on it
-    # need no larger map, and moving its border moves what touches the border)
-    lo = np.where(b_lo < lo, b_lo - GRID_MARGIN, lo)
-    hi = np.where(b_hi > hi, b_hi + GRID_MARGIN, hi)
+    lo, hi = ceiling_body(xy, np.percentile(xy, 0.1, axis=0), np.percentile(xy, 99.9, axis=0))
+    # (the margin around every ceiling point kept: a room's exterior wall and its rim lie beyond
+    # its last ceiling point; keeping only the points already on the map, seed 5's room 00.00
+    # had its wall 2 cm from the border and the corridor's model changed: 0.896 -> 0.767)
+    lo, hi = lo - GRID_MARGIN, hi + GRID_MARGIN
     shape = tuple(int(v) for v in np.ceil((hi - lo) / cell).astype(int) + 1)
     if shape[0] * shape[1] > max_cells:
         raise ReconstructionError(f"the storey spans {hi[0] - lo[0]:.0f} x {hi[1] - lo[1]:.0f} m in plan: too "
