@@ -31,10 +31,6 @@ WALL_WIDEN = 1
 MIN_LINTEL_BAND = 0.04
 #: margin of the plan grid around the seen ceiling, m
 GRID_MARGIN = 0.5
-#: raster (m) the seen ceiling's connected body is traced on: it bridges the partitions and the
-#: exterior walls (<= 0.5 m) and the rings of a far ceiling along a corridor (< 0.5 m apart where
-#: they run across it), not the metres to a neighbour seen through a window
-BODY_CELL = 0.5
 
 
 @dataclass(frozen=True)
@@ -54,45 +50,14 @@ class PlanGrid:
 
 
 def plan_grid(xy: np.ndarray, cell: float, max_cells: float) -> PlanGrid:
-    """Grid around the seen ceiling's plan points: their bulk (0.1-99.9 percentiles) and the
-    pieces of the ceiling connected to it (:func:`ceiling_body`)."""
-    lo, hi = ceiling_body(xy, np.percentile(xy, 0.1, axis=0), np.percentile(xy, 99.9, axis=0))
-    # (the margin around every ceiling point kept: a room's exterior wall and its rim lie beyond
-    # its last ceiling point; keeping only the points already on the map, seed 5's room 00.00
-    # had its wall 2 cm from the border and the corridor's model changed: 0.896 -> 0.767)
-    lo, hi = lo - GRID_MARGIN, hi + GRID_MARGIN
+    """Grid around the bulk (0.1-99.9 percentiles) of the seen ceiling's plan points."""
+    lo = np.percentile(xy, 0.1, axis=0) - GRID_MARGIN
+    hi = np.percentile(xy, 99.9, axis=0) + GRID_MARGIN
     shape = tuple(int(v) for v in np.ceil((hi - lo) / cell).astype(int) + 1)
     if shape[0] * shape[1] > max_cells:
         raise ReconstructionError(f"the storey spans {hi[0] - lo[0]:.0f} x {hi[1] - lo[1]:.0f} m in plan: too "
                                   f"large for a free-space map at {100 * cell:.0f} cm (is it in metres?)")
     return PlanGrid(lo.astype(np.float64), float(cell), shape)
-
-
-def ceiling_body(xy: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(lo, hi) of the bulk box grown to the ceiling points connected to the bulk.
-
-    The percentiles leave out stray returns, and also the sparse far end of a long
-    corridor seen from stations 20-30 m away (seed 5: its last 5 m hold < 0.1 % of the
-    ceiling points): a room there fell off the map.  A far ceiling is seen in rings, each
-    a line of points across the room; on a :data:`BODY_CELL` raster they stay connected
-    to the rest of the ceiling, a neighbour's facade seen through a window does not.
-    """
-    import cv2
-
-    c0 = xy.min(axis=0)
-    ij = np.floor((xy - c0) / BODY_CELL).astype(np.int64)
-    shape = ij.max(axis=0) + 1
-    if shape[0] * shape[1] > 4e7:  # (a scan far too large for a plan: plan_grid says so)
-        return lo, hi
-    occ = np.zeros(tuple(shape), np.uint8)
-    occ[ij[:, 0], ij[:, 1]] = 1
-    _, lab = cv2.connectedComponents(occ, connectivity=8)
-    a, b = np.floor((lo - c0) / BODY_CELL).astype(int), np.floor((hi - c0) / BODY_CELL).astype(int)
-    inner = np.unique(lab[max(a[0], 0):b[0] + 1, max(a[1], 0):b[1] + 1])
-    keep = np.isin(lab[ij[:, 0], ij[:, 1]], inner[inner > 0])
-    if not keep.any():
-        return lo, hi
-    return np.minimum(lo, xy[keep].min(axis=0)), np.maximum(hi, xy[keep].max(axis=0))
 
 
 def _count(grid: PlanGrid, xy: np.ndarray) -> np.ndarray:
