@@ -418,7 +418,7 @@ def extend_room(room, split, label: int, P: np.ndarray, params: dict | None = No
             continue
         u = (b - a) / L
         n = np.array([u[1], -u[0]])  # outward of a counter-clockwise ring
-        depth = _push(mask, split.grid, a, u, n, L, p, getattr(split, "unseen", None))
+        depth = _push(mask, split.grid, a, u, n, L, p, split.unseen)
         if depth < p["min_push"]:
             continue
         face = _face_at(mid, a, u, n, L, depth, p)
