@@ -43,7 +43,8 @@ def test_vertical_from_normals_of_a_tilted_frame(rng):
 
 @pytest.mark.parametrize("name,seed", [("IFC-staal.ifc", 0), ("IFC-staal.ifc", 2), ("example.ifc", 1)])
 def test_site_scan_registers_within_3_mm_with_evidence(shared_data, name, seed):
-    """Protocol poses (seed 2: one side only, half the structure): <= 3 mm, evidence and sigma."""
+    """Protocol poses (seed 2: one side only, half the structure): <= 3 mm, evidence, and a
+    per-axis sigma that covers the error."""
     d, s = _design(shared_data, name)
     sim = simulate_site_scan(d, seed, density=150)
     r = reg.register(sim.xyz, s.xyz, s.normals, seed=seed, design_element=s.element,
@@ -53,6 +54,10 @@ def test_site_scan_registers_within_3_mm_with_evidence(shared_data, name, seed):
     assert m["members_agreeing"] >= 0.5 * m["members_seen"] > 0
     sig = np.array(r.sigma["translation_m"] + r.sigma["rotation_rad"])
     assert np.all(np.isfinite(sig)) and np.all(sig > 0) and np.all(np.array(r.sigma["translation_m"]) < 0.003)
+    # the per-axis sigma covers the error: at the centroid it refers to, within 4 sigma
+    c = np.asarray(r.sigma["centroid"]) + s.xyz.mean(axis=0)
+    err = reg.apply(r.transform, reg.apply(np.linalg.inv(sim.scan_to_design()), c[None]))[0] - c
+    assert np.all(np.abs(err) <= 4 * np.asarray(r.sigma["translation_m"])), (err, r.sigma)
     js = r.as_dict()
     assert set(js["uncertainty"]) >= {"translation_m", "rotation_rad"} and "inlier_fraction" in js["evidence"]
 

@@ -58,7 +58,8 @@ class Registration:
         (the vertical found, its tilt, the yaw candidates, the candidates' fitness);
         ``second_pose`` when a second coarse pose was run through the fine stage
     sigma : dict, 1-sigma registration uncertainty per axis (:func:`pose_uncertainty`):
-        ``translation_m`` (x, y, z of the design frame), ``rotation_rad`` (about x, y, z)
+        ``translation_m`` (x, y, z of the design frame, at ``centroid``), ``rotation_rad``
+        (about x, y, z); with ``design_element``, each member counted as one observation
     """
 
     transform: np.ndarray
@@ -98,6 +99,10 @@ COARSE_DESIGN_SAMPLE = 60_000
 #: coarse voxel when none is given: 1/100 of the design diagonal, clipped to this range (m)
 #: (a few voxels across a member, and a coarse cloud of some ten thousand points)
 COARSE_VOXEL_RANGE = (0.1, 0.3)
+#: fewest members for the cluster-robust sigma of :func:`pose_uncertainty`: its 6 x 6 middle
+#: term is a sum over members and is rank-deficient or erratic with only a few of them (below
+#: this the independent-points sigma is reported alone)
+MIN_CLUSTER_MEMBERS = 10
 
 
 @dataclass(frozen=True)
@@ -435,36 +440,54 @@ def verify(ff: float, members: dict, evidence: dict, p: RegistrationParams) -> N
         raise _untrusted("most of the members the scan shows disagree with the fitted pose", evidence)
 
 
-def pose_uncertainty(T: np.ndarray, scan: np.ndarray, tree, normals: np.ndarray, threshold: float) -> dict:
+def pose_uncertainty(T: np.ndarray, scan: np.ndarray, tree, normals: np.ndarray, threshold: float,
+                     element: np.ndarray | None = None) -> dict:
     """1-sigma uncertainty of a point-to-plane registration per axis (design frame).
 
     From the Gauss-Newton Hessian ``H = J^T J`` of the point-to-plane residuals ``r`` of the
     inlier points (``|r| < threshold``), ``Cov = s^2 H^-1`` with ``s^2 = sum r^2 / (n - 6)``;
-    rotations about the inliers' centroid.  The points are taken as independent (they are
-    voxel-thinned), so this is a lower bound when residuals are correlated along a member.
+    rotations about the inliers' centroid.  That takes the points as independent, and the
+    residuals of one member are not (its fabrication, its sampling, a move below the trim):
+    on the issue-21 protocol poses it put the translation error at 1.3-2.4 of its sigma
+    (RMS per axis).  With ``element`` (the design element of every design point of ``tree``)
+    the reported sigma is also the cluster-robust one, ``H^-1 (sum_m g_m g_m^T) H^-1`` over
+    the members' summed scores ``g_m = J_m^T r_m`` (each member one observation), and the larger of the two
+    per axis; the independent-points sigma stays under ``*_independent``.
 
     Returns
     -------
     dict: ``translation_m`` (3,) sigma along design x, y, z at the centroid; ``rotation_rad`` (3,)
     sigma about x, y, z; ``centroid`` (3,) centred design frame; ``n`` inlier points; ``sigma_m``
-    the residual scale
+    the residual scale; ``cluster_members`` the members of the cluster-robust term (0: not used)
     """
     q = apply(T, scan)
     d, i = tree.query(q, distance_upper_bound=threshold)
     ok = np.isfinite(d)
-    qo, nn = q[ok], normals[i[ok]]
-    r = np.einsum("ij,ij->i", tree.data[i[ok]] - qo, nn)
+    qo, nn, io = q[ok], normals[i[ok]], i[ok]
+    r = np.einsum("ij,ij->i", tree.data[io] - qo, nn)
     inl = np.abs(r) < threshold
-    qo, nn, r = qo[inl], nn[inl], r[inl]
+    qo, nn, r, io = qo[inl], nn[inl], r[inl], io[inl]
     if len(r) < 10:
         return {"translation_m": [float("inf")] * 3, "rotation_rad": [float("inf")] * 3, "n": int(len(r))}
     cen = qo.mean(axis=0)
     H, _ = point_to_plane_system(qo - cen, nn, r)
+    Hi = np.linalg.pinv(H)
     s2 = float(r @ r) / max(len(r) - 6, 1)
-    C = s2 * np.linalg.pinv(H)
-    sd = np.sqrt(np.maximum(np.diag(C), 0))
+    sd_iid = np.sqrt(np.maximum(np.diag(s2 * Hi), 0))
+    sd, n_members = sd_iid, 0
+    if element is not None:
+        el, inv = np.unique(np.asarray(element)[io], return_inverse=True)
+        if len(el) >= MIN_CLUSTER_MEMBERS:
+            G = np.zeros((len(el), 6))
+            np.add.at(G, inv, np.concatenate([np.cross(qo - cen, nn), nn], axis=1) * r[:, None])
+            # the fit's own residuals (facing faces, Tukey weights) sum to zero scores; these,
+            # nearest-sample ones, need not: only their scatter over the members counts
+            G -= G.mean(axis=0)
+            Cc = Hi @ (G.T @ G * len(el) / (len(el) - 1)) @ Hi
+            sd, n_members = np.maximum(sd_iid, np.sqrt(np.maximum(np.diag(Cc), 0))), len(el)
     return {"translation_m": sd[3:].tolist(), "rotation_rad": sd[:3].tolist(), "centroid": cen.tolist(),
-            "n": int(len(r)), "sigma_m": float(np.sqrt(s2))}
+            "n": int(len(r)), "sigma_m": float(np.sqrt(s2)), "cluster_members": int(n_members),
+            "translation_m_independent": sd_iid[3:].tolist(), "rotation_rad_independent": sd_iid[:3].tolist()}
 
 
 def _design_near(D: np.ndarray, q: np.ndarray, cv: float, seed: int, max_design: int) -> np.ndarray:
@@ -545,7 +568,7 @@ def register(scan: np.ndarray, design: np.ndarray, design_normals: np.ndarray, *
     stages = coarse.stages + fine.stages + (_stage(p.fine, time.perf_counter() - t, ff, rf),)
     evidence.update(inlier_fraction=ff, members=fine.members)
     verify(ff, fine.members, evidence, p)
-    sigma = pose_uncertainty(fine.T, f.Sf[fine.keep], f.tree_f, f.Nf, p.threshold)
+    sigma = pose_uncertainty(fine.T, f.Sf[fine.keep], f.tree_f, f.Nf, p.threshold, f.Ef)
     # back to the original frames: x_design = Tf (x_scan - cs) + cd
     T = c.Tout @ fine.T @ c.Tin
     return Registration(T, ff, rf, f"{coarse.method}+{p.fine}", time.perf_counter() - t_all, p.threshold,
