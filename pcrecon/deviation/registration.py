@@ -448,8 +448,8 @@ def pose_uncertainty(T: np.ndarray, scan: np.ndarray, tree, normals: np.ndarray,
     inlier points (``|r| < threshold``), ``Cov = s^2 H^-1`` with ``s^2 = sum r^2 / (n - 6)``;
     rotations about the inliers' centroid.  That takes the points as independent, and the
     residuals of one member are not (its fabrication, its sampling, a move below the trim):
-    on the issue-21 protocol poses it put the translation error at 1.3-2.4 of its sigma
-    (RMS per axis).  With ``element`` (the design element of every design point of ``tree``)
+    on IFC-staal's issue-21 protocol poses the translation error was 1.2/1.3/2.2 of that sigma
+    (RMS over 10 poses, x/y/z; up to 3.8).  With ``element`` (the design element of every design point of ``tree``)
     the reported sigma is also the cluster-robust one, ``H^-1 (sum_m g_m g_m^T) H^-1`` over
     the members' summed scores ``g_m = J_m^T r_m`` (each member one observation), and the larger of the two
     per axis; the independent-points sigma stays under ``*_independent``.
