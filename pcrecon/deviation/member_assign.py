@@ -11,7 +11,8 @@ from __future__ import annotations
 import numpy as np
 
 from pcrecon.deviation.extract import nearest_surface
-from pcrecon.deviation.member_scene import MemberScene, _member_distance, _scan_to_design, _tree_of, _within_outline
+from pcrecon.deviation.member_scene import (MemberScene, _fit_of, _member_distance, _scan_to_design, _tree_of,
+                                            _within_outline)
 
 #: scan neighbours of a point off its member's fitted surface whose PCA normal is its scanned
 #: surface's, and the |cosine| to the design face that surface needs to be "parallel" (a bent
@@ -63,6 +64,77 @@ def _reassign(sc: MemberScene, element, fits):
     dbest = dist[np.arange(len(scan)), best]
     element = np.where(np.isfinite(dbest), cand[np.arange(len(scan)), best], element).astype(np.int64)
     return element, dbest
+
+
+def took_points(first: np.ndarray, idx: np.ndarray) -> bool:
+    """Whether the reassignment took points from a member: more than max(3, 1 %) of its first points are gone.
+
+    Its first fit then saw points of another member (and tilted to take them in); points only
+    added were given to it because that fit explains them.
+    """
+    return len(np.setdiff1d(first, idx)) > max(3, 0.01 * len(idx))
+
+
+def fitted_coverage(sc: MemberScene, e, idx, fit, radius: float) -> float:
+    """Share of member ``e``'s design samples with one of the points ``idx`` within ``radius``, where its fit puts them.
+
+    Measured at the design position, the faces of a member moved by about ``radius`` or more look
+    unscanned however many of its points there are (an angle moved 50 mm: 0.25 of its samples
+    within 5 cm of its 69 points at the design pose, 0.64 of them once its fit takes them back).
+    """
+    from scipy.spatial import cKDTree
+
+    sidx = sc.sgroups[e]
+    if not len(idx) or not len(sidx):
+        return 0.0
+    q = sc.scan[idx]
+    if fit is not None:
+        c = sc.design.elements[e].centroid()
+        R, t = _scan_to_design(fit, c)
+        q = (q - c) @ R.T + c + t
+    return float(np.isfinite(cKDTree(q).query(sc.sample.xyz[sidx], distance_upper_bound=radius)[0]).mean())
+
+
+def _second_look(sc: MemberScene, element, dbest, fits, first_idx, min_points, min_coverage, radius):
+    """(element, fits, first_idx) with the members left too few points refitted on the points no fit explains.
+
+    A member moved into a neighbour's place has most of its points nearer the neighbour's
+    design, and its first fit, on the neighbour's points it got instead (the channel's web
+    strip an angle was bolted to), is wrong: the reassignment gives those back to the neighbour
+    and leaves the member's own points on no fitted surface (example.ifc 103: an angle moved
+    50 mm, 61 of its 403 points kept, 173 dropped as clutter, 169 more than ``near_gate`` off the
+    channel's fit).  Such a member (fewer than ``min_points`` points, or less than
+    ``min_coverage`` of its faces covered) is fitted again, from the start, on its points and
+    the points within ``reach`` of its design that no fitted surface explains to the noise
+    (farther than ``near_gate`` from it, or dropped).  The points the new fit puts on its
+    surface (within ``near_gate``) become its own when there are ``min_points`` of them and they
+    cover ``min_coverage`` of its faces where the fit puts them: points sitting consistently at
+    an offset are the member.  A member not built gets points lying on its design faces that
+    belong to another member (in line with that member's face): they cover a strip of it, not
+    its faces (example.ifc 103: 0.09-0.10 against 0.64), and stay with the answer's foreign test.
+    """
+    free = (element < 0) | ~(dbest <= sc.near_gate)
+    element, fits, first_idx = element.copy(), dict(fits), dict(first_idx)
+    for e in range(len(sc.sgroups)):
+        if not len(sc.ogroups[e]):
+            continue
+        idx = np.flatnonzero(element == e)
+        # the first fit holds where the reassignment took (almost) nothing from it (see _member_answer)
+        held = None if e in first_idx and took_points(first_idx[e], idx) else fits.get(e)
+        if len(idx) >= min_points and fitted_coverage(sc, e, idx, held, radius) >= min_coverage:
+            continue
+        d, _ = _tree_of(sc, e, "outline").query(sc.scan, distance_upper_bound=sc.reach)
+        cand = np.union1d(idx, np.flatnonzero(np.isfinite(d) & free))
+        if len(cand) < min_points:
+            continue
+        fit = _fit_of(sc, element, e, cand)
+        on = cand[_member_distance(sc, e, fit, sc.scan[cand], cand) <= sc.near_gate]
+        if len(on) < min_points or fitted_coverage(sc, e, on, fit, radius) < min_coverage:
+            continue
+        element[on] = e
+        free[on] = False
+        fits[e], first_idx[e] = fit, on
+    return element, fits, first_idx
 
 
 def _drop_clutter(sc: MemberScene, element, dbest, fits):

@@ -207,3 +207,26 @@ def _member_distance(sc: MemberScene, e, fit, q, rows, gate: float = 0.03):
     f = np.isfinite(dpl)
     dpl[f] = np.where(_within_outline(sc, e, q[f], rows[f], sc.offset), dpl[f], np.inf)
     return dpl
+
+
+def _nearer_another(sc: MemberScene, fits: dict, e, rows, dist) -> np.ndarray:
+    """(len(rows),) whether another member's fitted surface is nearer ``scan[rows]`` than ``dist`` (their distance to ``e``'s).
+
+    The members tried are those with a design sample within ``reach`` of a point (each with its
+    fit in ``fits``, else at its design position), their distance as in :func:`_member_distance`.
+    """
+    res = np.zeros(len(rows), bool)
+    if not len(rows):
+        return res
+    ol = sc.outline
+    if ("all",) not in sc.cache:
+        from scipy.spatial import cKDTree
+
+        sc.cache[("all",)] = cKDTree(ol.xyz)
+    q = sc.scan[rows]
+    _, i = sc.cache[("all",)].query(q, k=8, distance_upper_bound=sc.reach)
+    near = np.unique(ol.element[i[i < len(ol.xyz)]])
+    for k in near[near != e]:
+        if len(sc.ogroups[k]):
+            res |= _member_distance(sc, int(k), fits.get(int(k)), q, rows) < dist
+    return res

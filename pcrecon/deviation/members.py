@@ -44,11 +44,13 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from pcrecon.deviation.member_assign import _drop_clutter, _final_distances, _reassign
+from pcrecon.deviation.member_assign import (_drop_clutter, _final_distances, _reassign, _second_look, fitted_coverage,
+                                             took_points)
 # the fit of one member (MemberFit, fit_member, member_outline were defined here: importable still)
 from pcrecon.deviation.member_fit import MemberFit, fit_member, vertex_significance  # noqa: F401
 from pcrecon.deviation.member_outline import member_outline  # noqa: F401
-from pcrecon.deviation.member_scene import MemberScene, _fit_of, _foreign_of, _outline_of, _overhang_of
+from pcrecon.deviation.member_scene import (MemberScene, _fit_of, _foreign_of, _member_distance, _nearer_another,
+                                            _outline_of, _overhang_of)
 
 STATUS_OK = "within tolerance"
 STATUS_OUT = "out of tolerance"
@@ -142,7 +144,7 @@ def _groups(labels: np.ndarray, n: int) -> list[np.ndarray]:
 
 
 def _m3c2_stats(sc: MemberScene, e, idx, distance, m3c2_element, foreign, min_points):
-    """(mean, std, p95 |d|, max |d|) of member ``e``'s M3C2 distances and the distances used (k,).
+    """(mean, std, p95 |d|, max |d|) of member ``e``'s M3C2 distances, the distances used (k,) and their rows in ``idx``.
 
     M3C2 distances measured against another member's face are not this member's.  Points another
     member's design face explains as well (a channel's web against the angle bolted to it, in
@@ -150,25 +152,31 @@ def _m3c2_stats(sc: MemberScene, e, idx, distance, m3c2_element, foreign, min_po
     statistics (and of the M3C2 flag) when enough remain.
     """
     own = m3c2_element[idx] == e
-    d = distance[idx][own & ~foreign]
-    d = d[np.isfinite(d)]
-    if len(d) < min_points:
-        d = distance[idx][own]
-        d = d[np.isfinite(d)]
+    use = own & ~foreign & np.isfinite(distance[idx])
+    if np.count_nonzero(use) < min_points:
+        use = own & np.isfinite(distance[idx])
+    d = distance[idx][use]
     stats = (float(d.mean()), float(d.std()), float(np.percentile(np.abs(d), 95)), float(np.abs(d).max())) \
         if len(d) else (np.nan,) * 4
-    return stats, d
+    return stats, d, np.flatnonzero(use)
 
 
-def _flags(fit: MemberFit, el, stats, d, tolerance):
+def _flags(fit: MemberFit, el, stats, d, off_fit, tolerance):
     """What puts a member out of tolerance (a tuple of :data:`FLAGS`) and the weak shift that flags it.
 
     The M3C2 distances (bent members, moves across the faces), the fitted centroid displacement
     (also a shift within the plane of a flat bar, which M3C2 cannot see), a vertex moved by more
     than its uncertainty, or a shift along a weak direction beyond three standard errors.
+    ``off_fit`` (len(d),): the points the member's rigid fit leaves off its fitted surface.
     """
     p95 = stats[2] if np.isfinite(stats[2]) else 0.0
-    k_out, n_d = int(np.count_nonzero(np.abs(d) > tolerance)), len(d)
+    # the M3C2 flag is the evidence of what a rigid fit cannot show (a bend): its points beyond
+    # the tolerance count where the fit leaves them off the member's fitted surface.  Where the
+    # fit puts a point on it, the distance is the fit's own displacement (flagged as such) or a
+    # point measured against the wrong face: one on a face in contact with another member has no
+    # design sample of its own and is measured against the nearest other face (a channel's web
+    # strip, uncovered by the angle moved off it, 10-14 mm "out" with its fit at 0.1 mm)
+    k_out, n_d = int(np.count_nonzero((np.abs(d) > tolerance) & off_fit)), len(d)
     if k_out < max(M3C2_MIN_OUT_POINTS, 0.05 * n_d + M3C2_FLAG_SIGMAS * np.sqrt(0.05 * 0.95 * n_d)):
         p95 = min(p95, tolerance)  # too few points beyond it to be evidence
     # A shift along a weak direction is not reported (not measured to the 2 mm the report
@@ -186,15 +194,20 @@ def _flags(fit: MemberFit, el, stats, d, tolerance):
 def _member_answer(sc: MemberScene, e, idx, element, fits, first_idx, distance, m3c2_element, tolerance,
                    min_points, min_coverage, coverage_radius) -> MemberDeviation:
     """Statistics and status of member ``e`` on its final points ``idx``."""
-    from scipy.spatial import cKDTree
-
     el, sidx, n = sc.design.elements[e], sc.sgroups[e], len(idx)
-    coverage = 0.0
-    if n and len(sidx):
-        covered = np.isfinite(cKDTree(sc.scan[idx]).query(sc.sample.xyz[sidx], distance_upper_bound=coverage_radius)[0])
-        coverage = float(covered.mean())
     foreign = _foreign_of(sc, e, idx) if n else np.zeros(0, bool)
-    stats, d = _m3c2_stats(sc, e, idx, distance, m3c2_element, foreign, min_points)
+    stats, d, rows = _m3c2_stats(sc, e, idx, distance, m3c2_element, foreign, min_points)
+    fit = fits.get(e) if n >= min_points and len(sidx) else None
+    if n >= min_points and len(sidx) and (fit is None or took_points(first_idx[e], idx)):
+        # the reassignment took points from this member: the first fit saw points of another
+        # member (and tilted to take them in); refit on its own.  Points only added were given
+        # to it because its first fit explains them (within the gate of its fitted surface):
+        # a refit on them adds nothing it measures and can lose what the first fit had (a
+        # channel's 15 mm rise refitted on its web strip; an H beam's poorly constrained axis
+        # refitted on 4 points of a neighbour, 5 mm elsewhere)
+        fit = _fit_of(sc, element, e, idx)
+    # its faces' coverage where the fit puts its points (see fitted_coverage)
+    coverage = fitted_coverage(sc, e, idx, fit, coverage_radius) if n and len(sidx) else 0.0
     # the points of a member not built can still lie on its design faces where those are
     # in line with a neighbour's (a flat bar's underside with the flange beside it), or be a
     # neighbour's that overhangs into its design by a shift the neighbour's fit could not
@@ -207,16 +220,15 @@ def _member_answer(sc: MemberScene, e, idx, element, fits, first_idx, distance, 
     if missing:
         return MemberDeviation(e, el.guid, el.ifc_class, el.name, n, coverage, *stats, nan3, nan3,
                                np.nan, np.nan, np.zeros(3), STATUS_MISSING)
-    fit = fits.get(e)
-    if fit is None or len(np.setdiff1d(first_idx[e], idx)) > max(3, 0.01 * n):
-        # the reassignment took points from this member: the first fit saw points of another
-        # member (and tilted to take them in); refit on its own.  Points only added were given
-        # to it because its first fit explains them (within the gate of its fitted surface):
-        # a refit on them adds nothing it measures and can lose what the first fit had (a
-        # channel's 15 mm rise refitted on its web strip; an H beam's poorly constrained axis
-        # refitted on 4 points of a neighbour, 5 mm elsewhere)
-        fit = _fit_of(sc, element, e, idx)
-    flags, weak_shift = _flags(fit, el, stats, d, tolerance)
+    # the points its fit leaves off its surface that another member's fitted surface lies nearer
+    # are that member's (given to this one by a first fit the reassignment has since undone: a
+    # nominal angle's first fit on the web strip of the channel moved off it; 41 of the 60
+    # channel points it kept, 8 mm off the channel's fit and 11 mm off the angle's refit)
+    dist = _member_distance(sc, e, fit, sc.scan[idx[rows]], idx[rows])
+    off_fit = ~(dist <= sc.near_gate)
+    far = np.flatnonzero(off_fit & (np.abs(d) > tolerance))
+    off_fit[far[_nearer_another(sc, fits, e, idx[rows][far], dist[far])]] = False
+    flags, weak_shift = _flags(fit, el, stats, d, off_fit, tolerance)
     return MemberDeviation(e, el.guid, el.ifc_class, el.name, n, coverage, *stats, fit.displacement,
                            fit.rotation, fit.max_displacement, fit.rms, fit.weak,
                            STATUS_OUT if flags else STATUS_OK, fit.weak_directions,
@@ -306,6 +318,8 @@ def member_deviations(scan: np.ndarray, element: np.ndarray, distance: np.ndarra
             first_idx[e] = idx
     element, dbest = _reassign(sc, element, fits)
     element = _drop_clutter(sc, element, dbest, fits)
+    element, fits, first_idx = _second_look(sc, element, dbest, fits, first_idx, min_points, min_coverage,
+                                            coverage_radius)
     groups = _groups(np.where(element < 0, n_el, element), n_el + 1)[:n_el]
     if callable(distance):
         distance, m3c2_element = _final_distances(sc, groups, np.where(element >= 0, si, len(sample.xyz)), distance)
