@@ -1,7 +1,9 @@
 """The assignment stages of :func:`pcrecon.deviation.members.member_deviations`.
 
 After the first fits: each point given to the member whose fitted surface explains it
-(:func:`_reassign`), the points off it that are clutter left out (:func:`_drop_clutter`),
+(:func:`_reassign`), the points off it that are clutter left out (:func:`_drop_clutter`), the
+members left too few points fitted again on the points no fit explains (:func:`_second_look`,
+with the coverage of a member's faces where its fit puts its points, :func:`fitted_coverage`),
 and the M3C2 distances measured again on that final assignment (:func:`_final_distances`).
 Each is a function of the frozen :class:`~pcrecon.deviation.member_scene.MemberScene`.
 """

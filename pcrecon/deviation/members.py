@@ -31,7 +31,8 @@ through the design faces where a member within tolerance would have stopped them
 
 Stages of :func:`member_deviations`, each a function of the frozen :class:`MemberScene`: the
 first fits on the nearest-design assignment (:func:`_fit_of`), the reassignment to the fitted
-surfaces (:func:`_reassign`), the clutter left out (:func:`_drop_clutter`), M3C2 on the final
+surfaces (:func:`_reassign`), the clutter left out (:func:`_drop_clutter`), the members left too
+few points fitted again on the points no fit explains (:func:`_second_look`), M3C2 on the final
 assignment (:func:`_final_distances`), then each member's answer (:func:`_member_answer`,
 :func:`_flags`) and the scanner-ray evidence (:func:`_with_see_through`).
 The scene, its per-member queries and the fits are :mod:`pcrecon.deviation.member_scene`; the
@@ -274,7 +275,10 @@ def member_deviations(scan: np.ndarray, element: np.ndarray, distance: np.ndarra
     near_gate : metres; a point farther than this from its member's fitted surface must also lie
         well within the member's outline on a surface parallel to the face (else it is clutter)
     min_points, min_coverage : a member with fewer points, or with a smaller share of its design
-        samples within ``coverage_radius`` of a point, is "not scanned" (15 points: a short flat
+        samples within ``coverage_radius`` of a point (its points taken where its fit puts them:
+        a member moved by more than the radius is still covered), is "not scanned" (a member left
+        with too few is first fitted again on the points no fitted surface explains,
+        :func:`pcrecon.deviation.member_assign._second_look`) (15 points: a short flat
         bar seen by 27 points over 96 % of its surface is measured, not dismissed); so is one with
         fewer than ``min_points`` that no other member explains as well, by its design face (a
         flat bar not built, its underside in line with the flange beside it, gets the flange's
