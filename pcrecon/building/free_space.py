@@ -133,12 +133,29 @@ class FreeSpace:
     raw_seen: np.ndarray | None = None
 
 
-def free_space(xyz: np.ndarray, storey, bp: dict, cell: float) -> FreeSpace:
-    """:class:`FreeSpace` maps of one storey's points (a sample is enough)."""
+def on_slopes(xyz: np.ndarray, slopes, band: float) -> np.ndarray:
+    """Points within ``band`` of any of the sloped ceiling planes (:class:`pcrecon.manhattan.slopes.SlopedCeiling`)."""
+    out = np.zeros(len(xyz), dtype=bool)
+    for s in slopes:
+        out |= np.abs(xyz @ np.asarray(s.normal, float) - float(s.offset)) < band
+    return out
+
+
+def free_space(xyz: np.ndarray, storey, bp: dict, cell: float, slopes: tuple = ()) -> FreeSpace:
+    """:class:`FreeSpace` maps of one storey's points (a sample is enough).
+
+    ``slopes``: the sloped ceilings of a storey with no level ceiling (an attic under a pitched
+    roof): their points are its ceiling seen, and no wall evidence (a 30-degree slope crosses the
+    wall band in a strip a metre wide along the eaves).
+    """
     import cv2
 
     z, floor = xyz[:, 2], storey.elevation
     top = _near_levels(z, storey.ceilings, bp["floor_band"]) & (z >= floor + bp["top_band"])
+    roof = None
+    if slopes:
+        roof = on_slopes(xyz, slopes, bp["floor_band"]) & (z > floor + bp["floor_band"])
+        top |= roof
     if np.count_nonzero(top) < 3:
         raise ReconstructionError(f"storey {storey.index}: no ceiling points above {floor + bp['top_band']:.2f} m: "
                                   "not a building interior")
@@ -147,6 +164,8 @@ def free_space(xyz: np.ndarray, storey, bp: dict, cell: float) -> FreeSpace:
     raw_seen = ((_count(grid, xyz[top, :2]) + _count(grid, xyz[near_floor, :2])) > 0).astype(np.uint8)
     k = int(np.ceil(bp["fill_gap"] / (2 * cell)))
     seen = cv2.morphologyEx(raw_seen, cv2.MORPH_CLOSE, disk(k)).astype(bool)
+    if roof is not None:
+        xyz, z = xyz[~roof], z[~roof]  # (the roof's points are no wall evidence)
     lo_b, hi_b = bp["wall_band"]
     wall, dotted = _wall_map(grid, xyz[(z >= floor + lo_b) & (z <= floor + hi_b), :2], cell, bp, both=True)
     mid = wall.copy()

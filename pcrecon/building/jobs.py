@@ -54,16 +54,9 @@ def model_room(xyz: np.ndarray, offset, crs, stations, room_params: dict, method
     try:
         # a room of a storey thinned to 10 cm: modelled at a coarser min_element (said in the notes)
         room_params = coarse(xyz, room_params)
-        model = method(sub, params=room_params, progress=None, stations=stations if len(stations) else None)
+        return method(sub, params=room_params, progress=None, stations=stations if len(stations) else None), None
     except ReconstructionError as exc:
         return None, f"{label}: not modelled: {exc}"
-    slopes = (getattr(model, "stats", None) or {}).get("slopes")
-    if slopes:
-        # the building's writers do not clip walls under a roof yet: named, not written as a box
-        return None, (f"{label}: not modelled: under {len(slopes)} sloped ceiling(s) pitched "
-                      + ", ".join(f"{s['pitch_deg']:.1f}" for s in slopes)
-                      + " deg (a scan of this room alone builds it; a whole building does not write it yet)")
-    return model, None
 
 
 def room_label(job) -> str:

@@ -129,21 +129,41 @@ def plan_building(xyz: np.ndarray, params: dict | None = None, stations: np.ndar
         try:
             splits.append(split_rooms(S[s_of == k], storey, bp, cell, st))
         except ReconstructionError as exc:
-            # one storey with no room (a roof open to the sky, an attic under a pitched roof with no
-            # level ceiling) does not void the others; a scan with no room anywhere is refused
-            failed.append(exc)
-            from pcrecon.manhattan.slopes import sloped_ceilings
-
-            slopes = sloped_ceilings(S[s_of == k], st, int(bp["seed"]))  # (a pitched roof: named, its pitch)
-            why = "; ".join(c.describe() for c in slopes) + " (not modelled); " if slopes else ""
-            splits.append(_no_rooms(storey, f"storey {k} (floor {storey.elevation:.2f} m): no room modelled: "
-                                            f"{why}{exc}"))
+            # one storey with no room (a roof open to the sky) does not void the others; a scan with
+            # no room anywhere is refused
+            split = _under_slopes(S[s_of == k], storey, bp, cell, st, exc)
+            if not split.count:
+                failed.append(exc)
+            splits.append(split)
     if len(failed) == len(storeys):
         raise failed[0]
     times["rooms"] = time.perf_counter() - t
     plan = BuildingPlan(storeys, splits, None, cell, bp, {"timing": times})
     # (a single room needs no assignment: it goes the single-room path on the whole cloud)
     return plan if plan.single else with_assignment(plan, xyz)
+
+
+def _under_slopes(xyz: np.ndarray, storey, bp: dict, cell: float, st, exc: ReconstructionError):
+    """The rooms of a storey whose split found no room, under its sloped ceilings (an attic under a
+    pitched roof has no level ceiling: the slopes' points are its ceiling seen), else no room with a note."""
+    from pcrecon.building.rooms import split_rooms
+    from pcrecon.manhattan.slopes import sloped_ceilings
+
+    k = storey.index
+    slopes = sloped_ceilings(xyz, st, int(bp["seed"]))  # (a pitched roof: named, its pitch)
+    why = "; ".join(c.describe() for c in slopes)
+    if slopes and not storey.ceilings:
+        try:
+            split = split_rooms(xyz, storey, bp, cell, st, slopes)
+        except ReconstructionError as again:
+            exc = again
+        else:
+            from dataclasses import replace
+
+            return replace(split, notes=split.notes + (f"storey {k} (floor {storey.elevation:.2f} m): no level "
+                                                       f"ceiling: its rooms found under {why}",))
+    return _no_rooms(storey, f"storey {k} (floor {storey.elevation:.2f} m): no room modelled: "
+                             f"{why + ' (not modelled); ' if slopes else ''}{exc}")
 
 
 def _no_rooms(storey, note: str):
@@ -249,10 +269,14 @@ def _rooms(plan: BuildingPlan, jobs, results, xyz: np.ndarray | None = None) -> 
                          "space seen through its doorway (partially observed)")
             continue
         lv = [v.elevation for v in model.levels]
+        from pcrecon.building.slabs import sloped as is_sloped
+
+        sloped = is_sloped(model)
+        # (under sloped ceilings the highest ceiling is the solid's top: the ridge or a collar)
+        top = float(np.asarray(model.solid.vertices)[:, 2].max()) if sloped else float(max(lv, default=storey.elevation))
         room = Room(len(rooms), name, k, footprint_of(model), float(min(lv, default=storey.elevation)),
-                    float(max(lv, default=storey.elevation)), model, np.asarray(st, dtype=np.float64),
-                    "partial" if partial else "full")
-        if xyz is not None:
+                    top, model, np.asarray(st, dtype=np.float64), "partial" if partial else "full")
+        if xyz is not None and not sloped:  # (a box pushed out would lose the slopes' cut: not pushed)
             # the model may stop short of the room's free space (long corridors: sparse far ends)
             room, ext = extend_room(room, plan.splits[k], r - first[k] + 1, xyz[idx], plan.params)
             if ext:

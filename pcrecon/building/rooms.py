@@ -384,7 +384,8 @@ def _reach(labels: np.ndarray, cell: float, bp: dict) -> np.ndarray:
     return out.astype(np.int32)
 
 
-def split_rooms(xyz: np.ndarray, storey, bp: dict, cell: float, stations: np.ndarray | None = None) -> RoomSplit:
+def split_rooms(xyz: np.ndarray, storey, bp: dict, cell: float, stations: np.ndarray | None = None,
+                slopes: tuple = ()) -> RoomSplit:
     """Rooms of one storey (see the module doc).
 
     Parameters
@@ -394,6 +395,8 @@ def split_rooms(xyz: np.ndarray, storey, bp: dict, cell: float, stations: np.nda
     bp : dict, building parameters
     cell : float, metres (plan cell)
     stations : (k, 3) float64, optional, local frame: the stations of this storey
+    slopes : tuple of :class:`pcrecon.manhattan.slopes.SlopedCeiling`, optional
+        The sloped ceilings of a storey with no level ceiling (see :func:`free_space`).
 
     Raises
     ------
@@ -402,7 +405,7 @@ def split_rooms(xyz: np.ndarray, storey, bp: dict, cell: float, stations: np.nda
     """
     import cv2
 
-    fs = free_space(xyz, storey, bp, cell)
+    fs = free_space(xyz, storey, bp, cell, slopes)
     grid, free, wall, lintel = fs.grid, fs.free, fs.rim, fs.apart
     st = np.zeros((0, 3)) if stations is None else np.asarray(stations, dtype=np.float64).reshape(-1, 3)
     flat, ok = grid.index(st[:, :2])

@@ -59,6 +59,11 @@ def storey_outline(rooms: Sequence, walls: Sequence, close_gap: float) -> tuple[
     return ring, len(parts)
 
 
+def sloped(model) -> bool:
+    """A room model under sloped ceilings (:mod:`pcrecon.manhattan.sloped_model`)."""
+    return model is not None and bool((model.stats or {}).get("slopes"))
+
+
 def _top_ceiling(rooms: Sequence, below: float) -> float | None:
     """Highest ceiling of the reconstructed rooms that is below ``below`` (None: none seen)."""
     cs = [r.ceiling for r in rooms if r.model is not None and r.ceiling < below]
@@ -86,7 +91,11 @@ def floor_slabs(rooms: Sequence, storeys: Sequence, walls: Sequence, p: dict) ->
                          "(its underside was not scanned)")
         slabs.append(Slab(id=len(slabs), storey=st.index, kind="floor", footprint=fp, bottom=float(bottom),
                           top=top, thickness_from_scan=bool(seen)))
-        if k == len(sts) - 1:
+        if k == len(sts) - 1 and all(sloped(r.model) for r in rs):
+            # under a pitched roof: the roof is its slopes (the IFC writer's slab per slope), not a flat top
+            notes.append(f"storey {st.name}: the roof is its rooms' sloped ceilings, a slab per slope "
+                         f"{p['roof_slab']:.2f} m thick by default (its upper face was not scanned)")
+        elif k == len(sts) - 1:
             c = _top_ceiling(rs, np.inf)
             c = float(max(r.ceiling for r in rs)) if c is None else c
             slabs.append(Slab(id=len(slabs), storey=st.index, kind="roof", footprint=fp, bottom=c,

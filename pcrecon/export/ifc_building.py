@@ -47,6 +47,7 @@ from pcrecon.errors import IfcError
 from pcrecon.export.building_layout import axis_frame, opening_span, wall_bodies
 from pcrecon.export.ifc import _NOT_SURVEYED, _STYLES, ANGLE_SECTOR, GUID_TOLERANCE, _Writer
 from pcrecon.export.ifc import _inside, storey_name
+from pcrecon.export.ifc_building_roofs import BuildingRoofsMixin
 from pcrecon.export.ifc_kernel import direction_label, end_labels, frame_angle, rank_labels, rounded
 from pcrecon.geometry.polygons import counter_clockwise, polygon_area
 
@@ -59,7 +60,7 @@ _UP = np.array([0.0, 0.0, 1.0])
 _OPENING_LAYER = _STYLES["opening"][3]
 
 
-class _BuildingWriter(_Writer):
+class _BuildingWriter(BuildingRoofsMixin, _Writer):
     """The single-room writer's project, georeference and presentation steps, with the building's
     own spatial tree, spaces, walls, openings, slabs and boundaries."""
 
@@ -234,7 +235,7 @@ class _BuildingWriter(_Writer):
         self.place(e, self.storeys[k].ObjectPlacement, (*self.rel(a, k), z0), (0.0, 0.0, 1.0), (d[0], d[1], 0.0))
         outline = self.bodies[w.id].outline
         prof = self.f.createIfcArbitraryClosedProfileDef("AREA", None, self.curve2d(outline, closed=True))
-        body = self.present("wall", self.body([self.extrude(prof, w.top - w.bottom)]))
+        body = self.present("wall", self.sloped_wall_body(w, self.body([self.extrude(prof, w.top - w.bottom)])))
         e.Representation = self.shape([self.wall_axis(L), body])
 
     def _wall_properties(self, w, e, wtype):
@@ -246,7 +247,7 @@ class _BuildingWriter(_Writer):
         self.qto(e, "Qto_WallBaseQuantities", {
             "Length": L, "Width": T, "Height": H, "GrossFootprintArea": foot, "NetFootprintArea": foot - door_foot,
             "GrossSideArea": L * H, "NetSideArea": L * H - side, "GrossVolume": foot * H,
-            "NetVolume": foot * H - side * T})
+            "NetVolume": foot * H - side * T, **self.sloped_wall_quantities(w, side)})
         # IsExternal not stated (as the single-room writer, ifc/pcrecon.ids): "outside" is only where no
         # room was scanned; the evidence set says which sides are rooms
         self.pset(e, "Pset_WallCommon", {"Reference": wtype.Name, "Status": "EXISTING"})
@@ -483,6 +484,9 @@ class _BuildingWriter(_Writer):
                     if rid == r.id:
                         self._wall_boundary(r, sp, w, side)
             below, above = self._slabs_of(r)
+            if self.room_slopes(r.id):  # (under sloped ceilings: its slope faces, on its roof slabs)
+                above = None
+                self.slope_faces(r, sp)
             for slab, z, down in ((below, r.floor, True), (above, r.ceiling, False)):
                 if slab is None:
                     continue
@@ -538,7 +542,11 @@ class _BuildingWriter(_Writer):
                 fills.append((self.fillers.get(o.id), rect[::-1], o))
         what = "exterior wall face" if OUTSIDE in w.rooms else "wall face"
         z3, x3 = (float(away[0]), float(away[1]), 0.0), (float(x[0]), float(x[1]), 0.0)
-        outer = [(0.0, 0.0), (length, 0.0), (length, -height), (0.0, -height)]
+        outer = self.face_under_slopes(r, start, x, zb, length, height)
+        if outer is None:
+            outer = [(0.0, 0.0), (length, 0.0), (length, -height), (0.0, -height)]
+        elif len(outer) < 3:
+            return
         self._boundary(sp, self.wall_entities[w.id], origin, z3, x3, outer, holes, what)
         for filler, rect, o in fills:
             if filler is not None:
@@ -556,6 +564,7 @@ def build_ifc_building(building: Building, schema: str, opts: dict):
     w.walls()
     w.openings()
     w.slabs()
+    w.sloped_roofs()  # (rooms under sloped ceilings only)
     w.stairs()
     w.space_boundaries()
     return w.k.finish()
