@@ -9,6 +9,9 @@ slope, and each wall's top against the truth: its height (body mesh) against the
 on the wall's interior face, worst over the walls (gable walls reach the ridge, knee walls end at the
 slope; the body's vertices on the interior face, within 1 cm).  A refusal is a result (``build`` then exits 2).
 Attic seeds 0-9 were looked at while tuning; 100-119 are held out (run once).
+``building``: the same, through the whole-building path (``reconstruct_building`` + the building IFC
+writer): FZK-Haus scanned whole (a station per IfcSpace, as tests/test_building_e2e.py; ``fzk`` at
+1.0 deg, ``fzk:0.7`` at 0.7 deg) scored on the Galerie, or an attic seed as a one-room building.
 FZK: the Galerie (IfcSpace "7") from bench_slopes' station (6, 5, 4.2) at 0.5 deg, and from its own
 station (bench_openings_independent.space_scan) at 0.5 deg; truth = the IfcSpace's solid.
 """
@@ -139,10 +142,85 @@ def fzk() -> list:
     return rows
 
 
+def score_building_ifc(b, room, truth_solid: Mesh, truth_pitches=()) -> dict:
+    """The building IFC of ``b`` read back: ``room``'s IfcSpace against ``truth_solid`` (local frame),
+    its roof slabs' pitches and its walls' tops on the room's face (clipped under the slopes)."""
+    from pcrecon.export.ifc import build_ifc
+
+    f = build_ifc(b)
+    (sp,) = [e for e in f.by_type("IfcSpace") if e.Name == room.name]
+    v, t = _geom(sp)
+    shift = np.asarray(room.model.solid.vertices).min(axis=0) - v.min(axis=0)
+    truth = Mesh(np.asarray(truth_solid.vertices) - shift, truth_solid.faces)
+    space = Mesh(v, t)
+    s = surface_scores(space, sample_mesh(truth, 0.02), tol=0.05)
+    out = dict(iou=round(_iou(space, truth), 4), comp=round(s["completeness"], 4), corr=round(s["correctness"], 4),
+               vol_err=round(space.volume / truth.volume - 1, 4))
+    pitches = [float(np.degrees(p.NominalValue.wrappedValue)) for r in f.by_type("IfcSlab") if r.PredefinedType == "ROOF"
+               for d in r.IsDefinedBy if d.RelatingPropertyDefinition.is_a("IfcPropertySet")
+               for p in d.RelatingPropertyDefinition.HasProperties if p.Name == "PitchAngle"]
+    out["roofs"] = len(pitches)
+    if truth_pitches and pitches:
+        out["pitch_err"] = round(max(min(abs(p - q) for p in pitches) for q in truth_pitches), 4)
+    tv = np.asarray(truth.vertices)
+    worst, clipped, mine = 0.0, 0, [w for w in b.walls if room.id in w.rooms]
+    for w in mine:
+        e = next(x for x in f.by_type("IfcWall") if x.Name == f"Wall {w.id}")
+        clipped += any(r.RepresentationType == "Clipping" for r in e.Representation.Representations)
+        a, z = np.asarray(w.axis, float)
+        d = np.r_[(z - a) / np.linalg.norm(z - a), 0.0]
+        n = np.r_[-d[1], d[0], 0.0] * (1.0 if w.rooms[0] == room.id else -1.0)
+        c = np.r_[a, 0.0] + 0.5 * w.thickness * n - shift
+        near = tv[np.abs((tv - c) @ n) < 0.05]
+        if not len(near):
+            continue
+        wv, wt = _geom(e)
+        cut = _trim(wv, wt, d, (near @ d).min(), (near @ d).max())
+        top = cut[np.abs((cut - c) @ n) < 0.01, 2]
+        if len(top):
+            worst = max(worst, abs(top.max() - near[:, 2].max()))
+    out.update(walls=len(mine), clipped=clipped, wall_top_err=round(worst, 4))
+    return out
+
+
+def building(what: str) -> dict:
+    from pcrecon.building.reconstruct import reconstruct_building
+    from pcrecon.errors import ReconstructionError
+
+    if what.startswith("fzk"):
+        from pcrecon.synth.ifcscan import scan_ifc_building
+        from pcrecon.synth.ifcscan_read import _ifc_spaces, _open
+
+        step = float(what.split(":")[1]) if ":" in what else 1.0
+        cloud, _, truth = scan_ifc_building(FZK, step_deg=step)
+        st = np.asarray(truth.stations)
+        sp = [s for s in _ifc_spaces(_open(FZK)) if s.long_name == "Galerie"][0]
+        solid, pitches, out = Mesh(sp.vertices - cloud.offset, sp.triangles), [30.0, 30.0], dict(ifc="FZK", step=step)
+    else:
+        from pcrecon.synth.attic import scan_attic
+
+        cloud, truth, st = scan_attic(int(what))
+        solid, pitches = truth.solid, [s.pitch_deg for s in truth.slopes]
+        out = dict(seed=int(what), **{k: truth.spec[k] for k in ("slopes", "pitches", "collar")})
+    try:
+        b = reconstruct_building(cloud, stations=st)
+    except ReconstructionError as e:
+        return {**out, "build": "refused", "why": str(e)[:200]}
+    top = max(s.index for s in b.storeys)
+    rooms = [r for r in b.rooms if r.storey == top]
+    out.update(storeys=len(b.storeys), top_rooms=len(rooms))
+    sloped = [r for r in rooms if r.model is not None and r.model.stats.get("slopes")]
+    if not sloped:
+        return {**out, "build": "no sloped room", "notes": [n[:120] for n in b.notes if "storey" in n][:3]}
+    out["build"] = "written"
+    out.update(score_building_ifc(b, sloped[0], solid, pitches))
+    return out
+
+
 if __name__ == "__main__":
     mode, items = sys.argv[1], sys.argv[2:]
     if mode == "fzk":
         for row in fzk():
             print(json.dumps(row), flush=True)
     for a in items:
-        print(json.dumps(attic(int(a))), flush=True)
+        print(json.dumps(building(a) if mode == "building" else attic(int(a))), flush=True)

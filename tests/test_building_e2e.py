@@ -83,27 +83,85 @@ def test_a_second_build_gives_the_same_ifc_bytes(built):
     assert (d / "again" / "model.ifc").read_bytes() == (d / "again2" / "model.ifc").read_bytes()
 
 
-def test_fzk_haus_survey_scan_scored_against_its_ifc_spaces(shared_data):
-    """The whole pipeline on a scan simulated from a real architects' model (AC20-FZK-Haus: a station in
-    each IfcSpace, doors and windows left out), scored against its IfcSpaces.  What it can and cannot
-    give: the three ground-floor rooms closed by walls exact; the hall, kitchen and living room share one
-    open floor with no wall between them (the model separates them only by space boundaries): one room;
-    the attic under the pitched roof has no level ceiling: its storey found, its room not modelled, said."""
+@pytest.fixture(scope="module")
+def fzk(shared_data):
+    """AC20-FZK-Haus scanned (a station in each IfcSpace, doors and windows left out) and reconstructed."""
     from pcrecon.building.reconstruct import reconstruct_building
     from pcrecon.synth.ifcscan import scan_ifc_building
 
     cloud, _, truth = scan_ifc_building(shared_data / "ifc" / "AC20-FZK-Haus.ifc", step_deg=1.0)
-    b = reconstruct_building(cloud, stations=np.asarray(truth.stations))
+    return cloud, truth, reconstruct_building(cloud, stations=np.asarray(truth.stations))
+
+
+def test_fzk_haus_survey_scan_scored_against_its_ifc_spaces(fzk):
+    """The whole pipeline on a scan simulated from a real architects' model (AC20-FZK-Haus: a station in
+    each IfcSpace, doors and windows left out), scored against its IfcSpaces.  What it can and cannot
+    give: the three ground-floor rooms closed by walls exact; the hall, kitchen and living room share one
+    open floor with no wall between them (the model separates them only by space boundaries): one room;
+    the attic (the Galerie, "7") under the pitched roof has no level ceiling: split under its slopes."""
+    _, truth, b = fzk
     s = score(b, truth)
     assert s.storeys_found == 2 and max(abs(np.asarray(s.storey_elevation_errors))) < 0.01
     iou = {r.name: r.iou for r in s.rooms}
     assert min(iou["2"], iou["3"], iou["4"]) >= 0.95
     open_plan = [r for r in b.rooms if r.storey == 0 and r.area > 50]
     assert len(open_plan) == 1 and s.merged == 1
-    assert any("storey 1" in n and "no room modelled" in n for n in b.notes)
+    attic = [r for r in s.rooms if r.name == "7"][0]
+    assert attic.iou >= 0.95 and attic.corners_missed == 0 and attic.corners_spurious == 0
+    assert any("storey 1" in n and "no level ceiling" in n for n in b.notes)
     # the walls of the closed rooms: partitions exact, exterior walls from the window reveals
     assert sorted(abs(e) < 0.01 for e in s.partition_thickness_errors).count(True) >= 2
     assert s.exterior_thickness_errors and max(abs(np.asarray(s.exterior_thickness_errors))) < 0.01
+
+
+def test_fzk_haus_attic_is_written_under_its_roof(fzk, shared_data, tmp_path):
+    """The Galerie's IfcSpace is the IfcSpace of the architects' model (volume IoU), its four walls are
+    clipped under the two 30-degree slopes (gables to the ridge, knee walls to the slope), each slope is
+    a ROOF slab, and the file passes validate and the IDS."""
+    import ifcopenshell.validate
+    from ifctester import ids
+
+    from pcrecon.export.ifc import write_ifc
+    from pcrecon.model import Mesh
+    from pcrecon.synth.ifcscan_read import _ifc_spaces, _open
+    from test_export_ifc import IDS_PATH
+    from test_sloped_build import _geom
+    from test_slopes import _iou
+
+    cloud, _, b = fzk
+    write_ifc(tmp_path / "model.ifc", b, timestamp=0)
+    f = ifcopenshell.open(str(tmp_path / "model.ifc"))
+    (room,) = [r for r in b.rooms if r.storey == 1]
+    (sp,) = [e for e in f.by_type("IfcSpace") if e.Name == room.name]
+    v, t = _geom(sp)
+    shift = np.asarray(room.model.solid.vertices).min(axis=0) - v.min(axis=0)  # (file = local - shift)
+    (gal,) = [x for x in _ifc_spaces(_open(shared_data / "ifc" / "AC20-FZK-Haus.ifc")) if x.long_name == "Galerie"]
+    truth = Mesh(gal.vertices - cloud.offset - shift, gal.triangles)
+    assert _iou(Mesh(v, t), truth) >= 0.99
+    roofs = [e for e in f.by_type("IfcSlab") if e.PredefinedType == "ROOF"]
+    pitch = [p.NominalValue.wrappedValue for r in roofs for d in r.IsDefinedBy
+             if d.RelatingPropertyDefinition.is_a("IfcPropertySet") for p in d.RelatingPropertyDefinition.HasProperties
+             if p.Name == "PitchAngle"]
+    assert len(roofs) == 2 and np.allclose(np.degrees(pitch), 30.0, atol=0.1)
+    tv = np.asarray(truth.vertices)
+    mine = [w for w in b.walls if room.id in w.rooms]
+    assert len(mine) == 4
+    for w in mine:
+        e = next(x for x in f.by_type("IfcWall") if x.Name == f"Wall {w.id}")
+        assert [r.RepresentationType for r in e.Representation.Representations if r.RepresentationIdentifier == "Body"] == ["Clipping"]
+        a, z = np.asarray(w.axis, float)
+        d = (z - a) / np.linalg.norm(z - a)
+        n = np.r_[-d[1], d[0], 0.0] * (1.0 if w.rooms[0] == room.id else -1.0)  # (towards the room)
+        c = np.r_[a, 0.0] + 0.5 * w.thickness * n - shift
+        wv, _ = _geom(e)
+        top = wv[np.abs((wv - c) @ n) < 0.01, 2].max()  # the body's top on the room's face
+        assert abs(top - tv[np.abs((tv - c) @ n) < 0.05, 2].max()) < 0.01
+    log = ifcopenshell.validate.json_logger()
+    ifcopenshell.validate.validate(f, log, express_rules=True)
+    assert log.statements == []
+    spec = ids.open(str(IDS_PATH), validate=True)
+    spec.validate(f, should_filter_version=True)
+    assert [x.name for x in spec.specifications if x.status is False] == []
 
 
 @pytest.mark.parametrize("name", ["room_scan1.pcd", "room_scan2.pcd"])

@@ -7,17 +7,20 @@
    (:func:`pcrecon.building.storeys.find_storeys`), the scan split per storey;
 3. ``rooms``: each storey's free-space map split at doorways
    (:func:`pcrecon.building.rooms.split_rooms`), every point given its room; a storey
-   with no room (a roof open to the sky, an attic with no level ceiling) is kept with a
-   note and no rooms (a scan with no room in any storey is refused).
+   with no level ceiling under sloped ceilings (an attic under a pitched roof) is split
+   with the slopes' points as its ceiling seen; a storey with no room (a roof open to the
+   sky) is kept with a note and no rooms (a scan with no room in any storey is refused).
 
 :func:`reconstruct_building` then:
 
 4. ``room models``: each room's cloud (its points, its stations) reconstructed
-   by the per-room method (default :func:`pcrecon.manhattan.reconstruct.reconstruct`),
+   by the per-room method (default :func:`pcrecon.manhattan.reconstruct.reconstruct`: a room
+   under sloped ceilings is its box cut by the slopes, :mod:`pcrecon.manhattan.sloped_model`),
    rooms as independent jobs on :func:`pcrecon.parallel.map_items`, or on a Dask
    cluster (``scheduler=``, :mod:`pcrecon.building.jobs`) (same result in any order); a room the method cannot model is left out with a note; a model
    that stops short of its room's free space (a long corridor's sparse far ends) is
-   pushed out to the walls its region meets (:func:`pcrecon.building.room_extent.extend_room`);
+   pushed out to the walls its region meets (:func:`pcrecon.building.room_extent.extend_room`;
+   not a room under slopes: a box pushed out would lose their cut);
 5. ``walls``: :func:`pcrecon.building.walls.walls_between_rooms` (shared walls,
    openings between rooms, slabs) when that module is installed;
 6. the :class:`~pcrecon.building.model.Building`.
