@@ -96,7 +96,8 @@ def floor_slabs(rooms: Sequence, storeys: Sequence, walls: Sequence, p: dict) ->
             notes.append(f"storey {st.name}: the roof is its rooms' sloped ceilings, a slab per slope "
                          f"{p['roof_slab']:.2f} m thick by default (its upper face was not scanned)")
         elif k == len(sts) - 1:
-            c = _top_ceiling(rs, np.inf)
+            # (over the box rooms: a sloped room's ridge is not the flat roof's underside)
+            c = _top_ceiling([r for r in rs if not sloped(r.model)], np.inf)
             c = float(max(r.ceiling for r in rs)) if c is None else c
             slabs.append(Slab(id=len(slabs), storey=st.index, kind="roof", footprint=fp, bottom=c,
                               top=c + p["roof_slab"], thickness_from_scan=False))
