@@ -247,8 +247,10 @@ def _run_room(job, cloud, room_params, method):
 def _rooms(plan: BuildingPlan, jobs, results, xyz: np.ndarray | None = None) -> tuple[list, list]:
     from dataclasses import replace
 
+    from pcrecon.building.jobs import room_label
     from pcrecon.building.model import Room
     from pcrecon.building.room_extent import extend_room
+    from pcrecon.building.slabs import sloped as is_sloped
 
     rooms, notes = [], []
     first = np.cumsum([0] + [sp.count for sp in plan.splits])
@@ -258,6 +260,13 @@ def _rooms(plan: BuildingPlan, jobs, results, xyz: np.ndarray | None = None) -> 
             notes.append(note)
         storey = plan.storeys[k]
         name = f"{k:02d}.{sum(1 for x in rooms if x.storey == k) + 1:02d}"
+        if model is not None and is_sloped(model) and not plan.splits[k].slopes:
+            # split on its level ceilings: a slope crossing the wall band was taken for a wall, so the
+            # room's region (and its points) may stop there: named, not written
+            notes.append(f"{room_label(job)}: not modelled: under {len(model.stats['slopes'])} sloped ceiling(s) in a "
+                         "storey with a level ceiling, split without them (its region may stop where a slope "
+                         "crosses the wall band)")
+            model = None
         if model is None:
             if not partial:
                 continue
@@ -272,8 +281,6 @@ def _rooms(plan: BuildingPlan, jobs, results, xyz: np.ndarray | None = None) -> 
                          "space seen through its doorway (partially observed)")
             continue
         lv = [v.elevation for v in model.levels]
-        from pcrecon.building.slabs import sloped as is_sloped
-
         sloped = is_sloped(model)
         # (under sloped ceilings the highest ceiling is the solid's top: the ridge or a collar)
         top = float(np.asarray(model.solid.vertices)[:, 2].max()) if sloped else float(max(lv, default=storey.elevation))

@@ -79,6 +79,8 @@ class RoomSplit:
     partial : tuple of bool
         Room ``k + 1`` has no station while stations are known.
     notes : tuple of str
+    slopes : tuple of :class:`pcrecon.manhattan.slopes.SlopedCeiling`
+        The sloped ceilings the split took for the storey's ceiling (empty: its level ceilings).
     """
 
     grid: PlanGrid
@@ -88,6 +90,7 @@ class RoomSplit:
     stations: tuple
     partial: tuple
     notes: tuple = ()
+    slopes: tuple = ()
 
     @property
     def count(self) -> int:
@@ -449,7 +452,7 @@ def split_rooms(xyz: np.ndarray, storey, bp: dict, cell: float, stations: np.nda
     partial = tuple(bool(len(st)) and not len(s) for s in per_room)
     # (each room grown to its walls' faces, so a partition's two faces go to their two rooms)
     reach = _reach(_grow(labels, fs.to_face & ~free, FACE_STEPS), cell, bp)
-    return RoomSplit(grid, labels, reach, free, per_room, partial, tuple(notes))
+    return RoomSplit(grid, labels, reach, free, per_room, partial, tuple(notes), tuple(slopes))
 
 
 def assign_points(xyz: np.ndarray, split: RoomSplit) -> np.ndarray:
