@@ -130,7 +130,9 @@ def plan_building(xyz: np.ndarray, params: dict | None = None, stations: np.ndar
         report(progress, f"building: rooms of storey {k}", 0.05 * (k + 1) / len(storeys))
         st = None if stations is None else np.asarray(stations)[st_of == k]
         try:
-            splits.append(split_rooms(S[s_of == k], storey, bp, cell, st))
+            split = split_rooms(S[s_of == k], storey, bp, cell, st)
+            # (the top storey's level ceiling may be a collar under a pitched roof)
+            splits.append(_with_roof(S[s_of == k], storey, bp, cell, st, split) if k == len(storeys) - 1 else split)
         except ReconstructionError as exc:
             # one storey with no room (a roof open to the sky) does not void the others; a scan with
             # no room anywhere is refused
@@ -167,6 +169,26 @@ def _under_slopes(xyz: np.ndarray, storey, bp: dict, cell: float, st, exc: Recon
                                                        f"ceiling: its rooms found under {why}",))
     return _no_rooms(storey, f"storey {k} (floor {storey.elevation:.2f} m): no room modelled: "
                              f"{why + ' (not modelled); ' if slopes else ''}{exc}")
+
+
+def _with_roof(xyz: np.ndarray, storey, bp: dict, cell: float, st, split):
+    """The top storey's rooms split again under its sloped ceilings when it has any besides its level
+    ceilings (a collar under the slopes): a slope crossing the wall band is no wall.  ``split`` (on the
+    level ceilings) when none is found or that split fails."""
+    from dataclasses import replace
+
+    from pcrecon.building.rooms import split_rooms
+    from pcrecon.manhattan.slopes import sloped_ceilings
+
+    slopes = sloped_ceilings(xyz, st, int(bp["seed"]))
+    if not slopes:
+        return split
+    try:
+        again = split_rooms(xyz, storey, bp, cell, st, slopes)
+    except ReconstructionError:
+        return split
+    return replace(again, notes=again.notes + (f"storey {storey.index} (floor {storey.elevation:.2f} m): its rooms "
+                                               f"found under {'; '.join(c.describe() for c in slopes)}",))
 
 
 def _no_rooms(storey, note: str):
