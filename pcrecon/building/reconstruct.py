@@ -7,17 +7,20 @@
    (:func:`pcrecon.building.storeys.find_storeys`), the scan split per storey;
 3. ``rooms``: each storey's free-space map split at doorways
    (:func:`pcrecon.building.rooms.split_rooms`), every point given its room; a storey
-   with no room (a roof open to the sky, an attic with no level ceiling) is kept with a
-   note and no rooms (a scan with no room in any storey is refused).
+   with no level ceiling under sloped ceilings (an attic under a pitched roof) is split
+   with the slopes' points as its ceiling seen; a storey with no room (a roof open to the
+   sky) is kept with a note and no rooms (a scan with no room in any storey is refused).
 
 :func:`reconstruct_building` then:
 
 4. ``room models``: each room's cloud (its points, its stations) reconstructed
-   by the per-room method (default :func:`pcrecon.manhattan.reconstruct.reconstruct`),
+   by the per-room method (default :func:`pcrecon.manhattan.reconstruct.reconstruct`: a room
+   under sloped ceilings is its box cut by the slopes, :mod:`pcrecon.manhattan.sloped_model`),
    rooms as independent jobs on :func:`pcrecon.parallel.map_items`, or on a Dask
    cluster (``scheduler=``, :mod:`pcrecon.building.jobs`) (same result in any order); a room the method cannot model is left out with a note; a model
    that stops short of its room's free space (a long corridor's sparse far ends) is
-   pushed out to the walls its region meets (:func:`pcrecon.building.room_extent.extend_room`);
+   pushed out to the walls its region meets (:func:`pcrecon.building.room_extent.extend_room`;
+   not a room under slopes: a box pushed out would lose their cut);
 5. ``walls``: :func:`pcrecon.building.walls.walls_between_rooms` (shared walls,
    openings between rooms, slabs) when that module is installed;
 6. the :class:`~pcrecon.building.model.Building`.
@@ -127,23 +130,65 @@ def plan_building(xyz: np.ndarray, params: dict | None = None, stations: np.ndar
         report(progress, f"building: rooms of storey {k}", 0.05 * (k + 1) / len(storeys))
         st = None if stations is None else np.asarray(stations)[st_of == k]
         try:
-            splits.append(split_rooms(S[s_of == k], storey, bp, cell, st))
+            split = split_rooms(S[s_of == k], storey, bp, cell, st)
+            # (the top storey's level ceiling may be a collar under a pitched roof)
+            splits.append(_with_roof(S[s_of == k], storey, bp, cell, st, split) if k == len(storeys) - 1 else split)
         except ReconstructionError as exc:
-            # one storey with no room (a roof open to the sky, an attic under a pitched roof with no
-            # level ceiling) does not void the others; a scan with no room anywhere is refused
-            failed.append(exc)
-            from pcrecon.manhattan.slopes import sloped_ceilings
-
-            slopes = sloped_ceilings(S[s_of == k], st, int(bp["seed"]))  # (a pitched roof: named, its pitch)
-            why = "; ".join(c.describe() for c in slopes) + " (not modelled); " if slopes else ""
-            splits.append(_no_rooms(storey, f"storey {k} (floor {storey.elevation:.2f} m): no room modelled: "
-                                            f"{why}{exc}"))
+            # one storey with no room (a roof open to the sky) does not void the others; a scan with
+            # no room anywhere is refused
+            split = _under_slopes(S[s_of == k], storey, bp, cell, st, exc)
+            if not split.count:
+                failed.append(exc)
+            splits.append(split)
     if len(failed) == len(storeys):
         raise failed[0]
     times["rooms"] = time.perf_counter() - t
     plan = BuildingPlan(storeys, splits, None, cell, bp, {"timing": times})
     # (a single room needs no assignment: it goes the single-room path on the whole cloud)
     return plan if plan.single else with_assignment(plan, xyz)
+
+
+def _under_slopes(xyz: np.ndarray, storey, bp: dict, cell: float, st, exc: ReconstructionError):
+    """The rooms of a storey whose split found no room, under its sloped ceilings (an attic under a
+    pitched roof has no level ceiling: the slopes' points are its ceiling seen), else no room with a note."""
+    from pcrecon.building.rooms import split_rooms
+    from pcrecon.manhattan.slopes import sloped_ceilings
+
+    k = storey.index
+    slopes = sloped_ceilings(xyz, st, int(bp["seed"]))  # (a pitched roof: named, its pitch)
+    why = "; ".join(c.describe() for c in slopes)
+    if slopes and not storey.ceilings:
+        try:
+            split = split_rooms(xyz, storey, bp, cell, st, slopes)
+        except ReconstructionError as again:
+            exc = again
+        else:
+            from dataclasses import replace
+
+            return replace(split, notes=split.notes + (f"storey {k} (floor {storey.elevation:.2f} m): no level "
+                                                       f"ceiling: its rooms found under {why}",))
+    return _no_rooms(storey, f"storey {k} (floor {storey.elevation:.2f} m): no room modelled: "
+                             f"{why + ' (not modelled); ' if slopes else ''}{exc}")
+
+
+def _with_roof(xyz: np.ndarray, storey, bp: dict, cell: float, st, split):
+    """The top storey's rooms split again under its sloped ceilings when it has any besides its level
+    ceilings (a collar under the slopes): a slope crossing the wall band is no wall.  ``split`` (on the
+    level ceilings) when none is found or that split fails."""
+    from dataclasses import replace
+
+    from pcrecon.building.rooms import split_rooms
+    from pcrecon.manhattan.slopes import sloped_ceilings
+
+    slopes = sloped_ceilings(xyz, st, int(bp["seed"]))
+    if not slopes:
+        return split
+    try:
+        again = split_rooms(xyz, storey, bp, cell, st, slopes)
+    except ReconstructionError:
+        return split
+    return replace(again, notes=again.notes + (f"storey {storey.index} (floor {storey.elevation:.2f} m): its rooms "
+                                               f"found under {'; '.join(c.describe() for c in slopes)}",))
 
 
 def _no_rooms(storey, note: str):
@@ -224,8 +269,10 @@ def _run_room(job, cloud, room_params, method):
 def _rooms(plan: BuildingPlan, jobs, results, xyz: np.ndarray | None = None) -> tuple[list, list]:
     from dataclasses import replace
 
+    from pcrecon.building.jobs import room_label
     from pcrecon.building.model import Room
     from pcrecon.building.room_extent import extend_room
+    from pcrecon.building.slabs import sloped as is_sloped
 
     rooms, notes = [], []
     first = np.cumsum([0] + [sp.count for sp in plan.splits])
@@ -235,6 +282,13 @@ def _rooms(plan: BuildingPlan, jobs, results, xyz: np.ndarray | None = None) -> 
             notes.append(note)
         storey = plan.storeys[k]
         name = f"{k:02d}.{sum(1 for x in rooms if x.storey == k) + 1:02d}"
+        if model is not None and is_sloped(model) and not plan.splits[k].slopes:
+            # split on its level ceilings: a slope crossing the wall band was taken for a wall, so the
+            # room's region (and its points) may stop there: named, not written
+            notes.append(f"{room_label(job)}: not modelled: under {len(model.stats['slopes'])} sloped ceiling(s) in a "
+                         "storey with a level ceiling, split without them (its region may stop where a slope "
+                         "crosses the wall band)")
+            model = None
         if model is None:
             if not partial:
                 continue
@@ -249,10 +303,12 @@ def _rooms(plan: BuildingPlan, jobs, results, xyz: np.ndarray | None = None) -> 
                          "space seen through its doorway (partially observed)")
             continue
         lv = [v.elevation for v in model.levels]
+        sloped = is_sloped(model)
+        # (under sloped ceilings the highest ceiling is the solid's top: the ridge or a collar)
+        top = float(np.asarray(model.solid.vertices)[:, 2].max()) if sloped else float(max(lv, default=storey.elevation))
         room = Room(len(rooms), name, k, footprint_of(model), float(min(lv, default=storey.elevation)),
-                    float(max(lv, default=storey.elevation)), model, np.asarray(st, dtype=np.float64),
-                    "partial" if partial else "full")
-        if xyz is not None:
+                    top, model, np.asarray(st, dtype=np.float64), "partial" if partial else "full")
+        if xyz is not None and not sloped:  # (a box pushed out would lose the slopes' cut: not pushed)
             # the model may stop short of the room's free space (long corridors: sparse far ends)
             room, ext = extend_room(room, plan.splits[k], r - first[k] + 1, xyz[idx], plan.params)
             if ext:

@@ -82,6 +82,8 @@ class RoomSplit:
     unseen : (h, w) bool or None
         Cells with no evidence at all: neither floor nor ceiling seen, nor any wall
         (between the rings of a far floor and ceiling, outside the building).
+    slopes : tuple of :class:`pcrecon.manhattan.slopes.SlopedCeiling`
+        The sloped ceilings the split took for the storey's ceiling (empty: its level ceilings).
     """
 
     grid: PlanGrid
@@ -92,6 +94,7 @@ class RoomSplit:
     partial: tuple
     notes: tuple = ()
     unseen: np.ndarray | None = None
+    slopes: tuple = ()
 
     @property
     def count(self) -> int:
@@ -388,7 +391,8 @@ def _reach(labels: np.ndarray, cell: float, bp: dict) -> np.ndarray:
     return out.astype(np.int32)
 
 
-def split_rooms(xyz: np.ndarray, storey, bp: dict, cell: float, stations: np.ndarray | None = None) -> RoomSplit:
+def split_rooms(xyz: np.ndarray, storey, bp: dict, cell: float, stations: np.ndarray | None = None,
+                slopes: tuple = ()) -> RoomSplit:
     """Rooms of one storey (see the module doc).
 
     Parameters
@@ -398,6 +402,8 @@ def split_rooms(xyz: np.ndarray, storey, bp: dict, cell: float, stations: np.nda
     bp : dict, building parameters
     cell : float, metres (plan cell)
     stations : (k, 3) float64, optional, local frame: the stations of this storey
+    slopes : tuple of :class:`pcrecon.manhattan.slopes.SlopedCeiling`, optional
+        The sloped ceilings of a storey with no level ceiling (see :func:`free_space`).
 
     Raises
     ------
@@ -406,7 +412,7 @@ def split_rooms(xyz: np.ndarray, storey, bp: dict, cell: float, stations: np.nda
     """
     import cv2
 
-    fs = free_space(xyz, storey, bp, cell)
+    fs = free_space(xyz, storey, bp, cell, slopes)
     grid, free, wall, lintel = fs.grid, fs.free, fs.rim, fs.apart
     st = np.zeros((0, 3)) if stations is None else np.asarray(stations, dtype=np.float64).reshape(-1, 3)
     flat, ok = grid.index(st[:, :2])
@@ -451,7 +457,8 @@ def split_rooms(xyz: np.ndarray, storey, bp: dict, cell: float, stations: np.nda
     # (each room grown to its walls' faces, so a partition's two faces go to their two rooms)
     reach = _reach(_grow(labels, fs.to_face & ~free, FACE_STEPS), cell, bp)
     # (free is seen and not wall, and the rim holds every wall: what is neither is unseen)
-    return RoomSplit(grid, labels, reach, free, per_room, partial, tuple(notes), ~free & ~wall)
+    return RoomSplit(grid, labels, reach, free, per_room, partial, tuple(notes),
+                     unseen=~free & ~wall, slopes=tuple(slopes))
 
 
 def assign_points(xyz: np.ndarray, split: RoomSplit) -> np.ndarray:
