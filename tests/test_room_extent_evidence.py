@@ -62,3 +62,19 @@ def test_a_roof_under_the_open_sky_is_refused_as_having_no_ceiling():
               + _swap_xy(_wall_x(-P, 8 + P, 6.0, 6 + P, -7.0, 0.15, [])))
     with pytest.raises(ReconstructionError, match="no ceiling over a floor"):
         reconstruct(_scan(boxes, (3.0, 3.5, 1.5)))
+
+
+def test_the_duplex_utility_room_b205_seeing_a_floor_only_through_its_door_is_refused(shared_data):
+    # Duplex B205 (1.52 x 0.92 m) has no floor in the scan either, but its door, in its corner,
+    # opens on a 0.8 m wide room whose floor it sees: merge14 took that room in (faces 0.48 and
+    # 0.72 m beyond the true walls) and stood the model on its floor.  Every floor point of
+    # the extent lies beyond the door's wall plane from the station.
+    from pcrecon.synth.ifcscan import _ifc_spaces, _open, _survey_classes, ifc_space_stations, scan_ifc
+
+    path = shared_data / "ifc" / "Ifc2x3_Duplex_Architecture.ifc"
+    stations, guids = ifc_space_stations(path)
+    guid = [sp.guid for sp in _ifc_spaces(_open(path)) if sp.name == "B205"][0]
+    cloud, _ = scan_ifc(path, stations[[g == guid for g in guids]][:1], step_deg=0.5,
+                        classes=_survey_classes(path), ground=True)
+    with pytest.raises(ReconstructionError, match="no floor on the scanner's side of the wall plane y"):
+        reconstruct(cloud)

@@ -358,6 +358,10 @@ def robust_extent(xyz: np.ndarray, bin_size: float, *, min_coverage: float = 0.5
     planes["open_sides"] = open_sides
     zin = _floor_planes(xyz, lo, hi, band, bin_size, min_floor_area, cell, st_floor, top)
     _refuse_floor_void(xyz, lo, hi, zin[0].position, cell)
+    # (a floor seen only through a door, beyond a partition: the stations' room has none)
+    from pcrecon.manhattan.station_floor import refuse_floor_beyond_partition
+
+    refuse_floor_beyond_partition(xyz, lo, hi, zin[0].position, st, good)
     planes[2] = zin
     planes["ceilings"] = ceilings
     planes["horizontal"] = zpl
