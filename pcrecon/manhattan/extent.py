@@ -361,7 +361,7 @@ def robust_extent(xyz: np.ndarray, bin_size: float, *, min_coverage: float = 0.5
     # (a floor seen only through a door, beyond a partition: the stations' room has none)
     from pcrecon.manhattan.station_floor import refuse_floor_beyond_partition
 
-    refuse_floor_beyond_partition(xyz, lo, hi, zin[0].position, st, good)
+    refuse_floor_beyond_partition(xyz, lo, hi, zin, st, good)
     planes[2] = zin
     planes["ceilings"] = ceilings
     planes["horizontal"] = zpl

@@ -19,6 +19,10 @@ from pcrecon.errors import ReconstructionError
 #: half-height (m) of the band of floor points around the floor plane: a level floor's noise
 #: and the scanner's levelling (0.5 deg over 2 m: 2 cm); a step or a sill beyond is not floor
 FLOOR_BAND = 0.03
+#: a horizontal plane this far (m) below the lowest station may be the floor it stands on (a
+#: scanner's head is 1-2 m above its floor): every such plane counts, so that a table top, a
+#: step or a sunken part on the stations' side keeps the room
+BELOW_STATION = 0.3
 #: points this close (m) to a wall plane are its foot, not floor
 WALL_MARGIN = 0.1
 #: plan cell (m) of the floor image, and the points a cell needs (a mixed pixel is one point)
@@ -41,22 +45,30 @@ def _floor_area(pts: np.ndarray, lo: np.ndarray) -> float:
     return float((counts >= CELL_POINTS).sum()) * CELL ** 2
 
 
-def refuse_floor_beyond_partition(xyz: np.ndarray, lo: np.ndarray, hi: np.ndarray, floor: float,
+def refuse_floor_beyond_partition(xyz: np.ndarray, lo: np.ndarray, hi: np.ndarray, horizontal: list,
                                   stations: np.ndarray | None, walls: dict) -> None:
     """Raise when every floor point inside ``lo``..``hi`` lies beyond a wall plane from the stations.
 
-    ``walls``: axis (0, 1) -> the dominant wall planes (``.position``) of the extent.
+    ``horizontal``: the horizontal planes (``.position``) inside the walls; those more than
+    ``BELOW_STATION`` below the lowest station are the floors looked for.  ``walls``: axis
+    (0, 1) -> the dominant wall planes of the extent.
     """
     if stations is None or not len(stations):
         return
+    floors = [p.position for p in horizontal if p.position < stations[:, 2].min() - BELOW_STATION]
+    if not floors:
+        return
+    floor = min(floors)
     inside = np.all((xyz[:, :2] > lo[:2] + WALL_MARGIN) & (xyz[:, :2] < hi[:2] - WALL_MARGIN), axis=1)
-    pts = np.compress(inside & (np.abs(xyz[:, 2] - floor) < FLOOR_BAND), xyz, axis=0)
+    on = np.zeros(len(xyz), dtype=bool)
+    for f in floors:
+        on |= np.abs(xyz[:, 2] - f) < FLOOR_BAND
+    pts = np.compress(inside & on, xyz, axis=0)
+    keep = np.ones(len(pts), dtype=bool)
     for axis in (0, 1):
-        pos = np.array([p.position for p in walls[axis]])
-        if len(pos):
-            # (the feet of the other walls are no floor)
-            near = np.abs(pts[:, axis][:, None] - pos[None, :]).min(axis=1) < WALL_MARGIN
-            pts = pts[~near]
+        for p in walls[axis]:
+            keep &= np.abs(pts[:, axis] - p.position) >= WALL_MARGIN  # (the walls' feet are no floor)
+    pts = pts[keep]
     for axis in (0, 1):
         for p in walls[axis]:
             q = p.position
