@@ -1,6 +1,6 @@
 """The room's extent from what the stations saw, on the shapes of the Duplex IFC model (issue 17).
 
-The Duplex utility room A205 (scanned from the IFC model), and ray-cast scans of boxes (one
+The Duplex utility rooms A205 and B205 (scanned from the IFC model), and ray-cast scans of boxes (one
 station, estimated) shaped like its hallway with a stairwell in its floor (A201 / B201) and
 its roof under the open sky (R301).
 """
@@ -24,19 +24,24 @@ def _scan(boxes, station, seed=0):
     return _scan_boxes(boxes, station, 0.4, np.random.default_rng(seed), 0.002)
 
 
-def test_the_duplex_utility_room_without_a_floor_is_refused_for_that(shared_data):
-    # Duplex A205 (1.52 x 0.93 m): the model has no floor in it, and through its door the
-    # scanner sees the larger ceiling of the bathroom next door (main took that room's ceiling
-    # for the room's and failed on its outline: "the boundary gave 1 Manhattan lines")
+def _duplex_space(shared_data, name):
+    # the Duplex IfcSpace ``name`` scanned from its station at 0.5 deg (doors and windows open)
     from pcrecon.synth.ifcscan import _ifc_spaces, _open, _survey_classes, ifc_space_stations, scan_ifc
 
     path = shared_data / "ifc" / "Ifc2x3_Duplex_Architecture.ifc"
     stations, guids = ifc_space_stations(path)
-    guid = [sp.guid for sp in _ifc_spaces(_open(path)) if sp.name == "A205"][0]
+    guid = [sp.guid for sp in _ifc_spaces(_open(path)) if sp.name == name][0]
     cloud, _ = scan_ifc(path, stations[[g == guid for g in guids]][:1], step_deg=0.5,
                         classes=_survey_classes(path), ground=True)
+    return cloud
+
+
+def test_the_duplex_utility_room_without_a_floor_is_refused_for_that(shared_data):
+    # Duplex A205 (1.52 x 0.93 m): the model has no floor in it, and through its door the
+    # scanner sees the larger ceiling of the bathroom next door (main took that room's ceiling
+    # for the room's and failed on its outline: "the boundary gave 1 Manhattan lines")
     with pytest.raises(ReconstructionError, match="no floor inside the walls"):
-        reconstruct(cloud)
+        reconstruct(_duplex_space(shared_data, "A205"))
 
 
 def test_a_hallway_open_to_a_stairwell_is_refused_as_open_to_the_storey_below():
@@ -69,12 +74,33 @@ def test_the_duplex_utility_room_b205_seeing_a_floor_only_through_its_door_is_re
     # opens on a 0.8 m wide room whose floor it sees: merge14 took that room in (faces 0.48 and
     # 0.72 m beyond the true walls) and stood the model on its floor.  Every floor point of
     # the extent lies beyond the door's wall plane from the station.
-    from pcrecon.synth.ifcscan import _ifc_spaces, _open, _survey_classes, ifc_space_stations, scan_ifc
-
-    path = shared_data / "ifc" / "Ifc2x3_Duplex_Architecture.ifc"
-    stations, guids = ifc_space_stations(path)
-    guid = [sp.guid for sp in _ifc_spaces(_open(path)) if sp.name == "B205"][0]
-    cloud, _ = scan_ifc(path, stations[[g == guid for g in guids]][:1], step_deg=0.5,
-                        classes=_survey_classes(path), ground=True)
     with pytest.raises(ReconstructionError, match="no floor on the scanner's side of the wall plane y"):
-        reconstruct(cloud)
+        reconstruct(_duplex_space(shared_data, "B205"))
+
+
+def _utility_room(floor_under_it, w, station):
+    # a w x 0.9 m room whose door (0.8 m, in its corner) opens on a 0.8 x 2.8 m room; one
+    # ceiling over both at 2.6 m; the room beyond has its floor, this one has one or not
+    d, bw, bl, h = 0.9, 0.8, 2.8, 2.6
+    boxes = [((-T, d + T, -0.2), (bw, d + T + bl, 0.0)), ((-T, -T, h), (w + T, d + 2 * T + bl, h + 0.2))]
+    boxes += [((-T, -T, -0.2), (w + T, d + T, 0.0))] if floor_under_it else []
+    boxes += (_wall_x(-T, w + T, -T, 0.0, -0.2, h, []) + _wall_x(-T, w + T, d, d + T, -0.2, h, [(0.0, bw, 0.0, 2.0)])
+              + _wall_x(-T, bw + T, d + T + bl, d + 2 * T + bl, -0.2, h, [])
+              + _swap_xy(_wall_x(-T, d + 2 * T + bl, -T, 0.0, -0.2, h, []))
+              + _swap_xy(_wall_x(-T, d + T, w, w + T, -0.2, h, []))
+              + _swap_xy(_wall_x(d + T, d + 2 * T + bl, bw, bw + T, -0.2, h, [])))
+    return _scan(boxes, station)
+
+
+def test_a_room_with_no_floor_whose_door_shows_the_next_rooms_floor_is_refused():
+    # the scanner (1.4 m up, blind 30 deg round the nadir) sees the feet of the walls round it
+    # and no floor in front of them: merge14 gave a 1.5 x 0.9 m box on the next room's floor
+    with pytest.raises(ReconstructionError, match="no floor on the scanner's side of the wall plane"):
+        reconstruct(_utility_room(False, 1.5, (1.0, 0.45, 1.4)))
+
+
+def test_a_wc_whose_whole_floor_lies_in_the_blind_cone_is_not_refused_for_it():
+    # 1.2 x 0.9 m, the scanner in its middle: its floor and the near walls' feet are all in the
+    # blind cone (0.8 m round the station), so no evidence says the floor is missing
+    m = reconstruct(_utility_room(True, 1.2, (0.6, 0.45, 1.4)))
+    assert abs(min(lv.elevation for lv in m.levels)) < 0.02

@@ -35,6 +35,12 @@ INSIDE = 0.3
 #: from the sill of the door), and beyond it at least this area: a real floor, not a ledge
 NONE_AREA = 0.05
 FLOOR_AREA = 0.5
+#: the walls' feet (points at the floor's height by the walls) seen on the stations' side over
+#: at least this many cells' area (m^2: 0.5 m of foot): the scanner looked down to the floor's
+#: height there, so a floor in front of those feet would have been seen.  A tripod scanner's
+#: blind cone (30 deg round the nadir: 0.8 m of floor under a head 1.4 m high) hides the whole
+#: floor of a WC, but then it hides the near walls' feet too, and the room is kept
+FEET_AREA = 0.05
 
 
 def _floor_area(pts: np.ndarray, lo: np.ndarray) -> float:
@@ -59,16 +65,16 @@ def refuse_floor_beyond_partition(xyz: np.ndarray, lo: np.ndarray, hi: np.ndarra
     if not floors:
         return
     floor = min(floors)
-    inside = np.all((xyz[:, :2] > lo[:2] + WALL_MARGIN) & (xyz[:, :2] < hi[:2] - WALL_MARGIN), axis=1)
+    near = np.all((xyz[:, :2] > lo[:2] - WALL_MARGIN) & (xyz[:, :2] < hi[:2] + WALL_MARGIN), axis=1)
     on = np.zeros(len(xyz), dtype=bool)
     for f in floors:
         on |= np.abs(xyz[:, 2] - f) < FLOOR_BAND
-    pts = np.compress(inside & on, xyz, axis=0)
-    keep = np.ones(len(pts), dtype=bool)
+    pts = np.compress(near & on, xyz, axis=0)
+    foot = ~np.all((pts[:, :2] > lo[:2] + WALL_MARGIN) & (pts[:, :2] < hi[:2] - WALL_MARGIN), axis=1)
     for axis in (0, 1):
         for p in walls[axis]:
-            keep &= np.abs(pts[:, axis] - p.position) >= WALL_MARGIN  # (the walls' feet are no floor)
-    pts = pts[keep]
+            foot |= np.abs(pts[:, axis] - p.position) < WALL_MARGIN
+    pts, feet = pts[~foot], pts[foot]
     for axis in (0, 1):
         for p in walls[axis]:
             q = p.position
@@ -80,8 +86,10 @@ def refuse_floor_beyond_partition(xyz: np.ndarray, lo: np.ndarray, hi: np.ndarra
             mine = (pts[:, axis] - q) * side[0] > 0
             if _floor_area(pts[mine], lo) >= NONE_AREA or _floor_area(pts[~mine], lo) < FLOOR_AREA:
                 continue
+            if _floor_area(feet[(feet[:, axis] - q) * side[0] > 0], lo) < FEET_AREA:
+                continue  # (the walls' feet unseen there too: the floor may lie in the scanner's blind cone)
             raise ReconstructionError(
                 f"no floor on the scanner's side of the wall plane {'xy'[axis]} = {q:.2f} m (pose frame): the "
                 f"floor at {floor:.2f} m is seen only beyond it, through its opening (the next room's floor); "
-                "the scanner's own room has no floor in the scan (not scanned, or missing from the scene), so "
-                "the room cannot be closed")
+                "the scanner's own room has no floor in the scan, though the feet of its walls are (not scanned, or "
+                "missing from the scene), so the room cannot be closed")
