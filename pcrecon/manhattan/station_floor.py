@@ -7,7 +7,9 @@ neighbour's, seen through the door; the scanner's own room has no floor in the s
 B205, a utility room with no floor slab: the model took in the 0.8 m room beyond its corner
 door and stood on that room's floor).  A box would then be the neighbour's room with the
 scanner's ceiling.  This never closes a room: it refuses, by name, a room whose stations stand
-over no floor at all, which a single room with its scanner on its own floor cannot be.
+over no floor at all, which a single room with its scanner on its own floor cannot be.  It
+refuses only where the feet of the walls on the stations' side were seen (the scanner looked
+down to the floor's height there): a floor hidden in the scanner's blind cone is no evidence.
 """
 
 from __future__ import annotations
