@@ -10,6 +10,7 @@ import pytest
 from pcrecon.errors import ReconstructionError
 from pcrecon.manhattan.reconstruct import reconstruct
 from test_openings import _scan_boxes, _swap_xy, _wall_x
+from test_slopes import _iou
 
 T = 0.1  # wall thickness
 
@@ -104,3 +105,21 @@ def test_a_wc_whose_whole_floor_lies_in_the_blind_cone_is_not_refused_for_it():
     # blind cone (0.8 m round the station), so no evidence says the floor is missing
     m = reconstruct(_utility_room(True, 1.2, (0.6, 0.45, 1.4)))
     assert abs(min(lv.elevation for lv in m.levels)) < 0.02
+
+
+def test_a_gallery_with_a_stair_opening_in_its_floor_is_written_with_a_note(shared_data):
+    # AC20-FZK-Haus, the Galerie (IfcSpace "7", 84 m^2 of floor seen) from its own station: its
+    # stair opening shows 0.9 m^2 of the storey below, 1 % of the floor (a hallway over a
+    # stairwell: 14-38 %); merge14 refused it as open to the storey below
+    from pcrecon.model import Mesh
+    from pcrecon.synth.ifcscan import _ifc_spaces, _open, _survey_classes, ifc_space_stations, scan_ifc
+
+    path = shared_data / "ifc" / "AC20-FZK-Haus.ifc"
+    stations, guids = ifc_space_stations(path)
+    sp = [s for s in _ifc_spaces(_open(path)) if s.long_name == "Galerie"][0]
+    cloud, _ = scan_ifc(path, stations[[g == sp.guid for g in guids]][:1], step_deg=0.5,
+                        classes=_survey_classes(path), ground=True)
+    m = reconstruct(cloud)
+    assert len(m.stats["slopes"]) == 2
+    assert _iou(m.solid, Mesh(sp.vertices - cloud.offset, sp.triangles)) >= 0.99
+    assert any("the floor has an opening of about" in n for n in m.stats["notes"]), m.stats["notes"]

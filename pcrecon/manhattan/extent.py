@@ -244,6 +244,13 @@ FLOOR_VOID_CELL_POINTS = 2
 #: ... over at least this area (m^2) of one connected region: a stair opening is 0.8 x 2 m or
 #: more (a station sees part of it), a floor drain or a duct's grille under 0.1 m^2
 FLOOR_VOID_AREA = 0.5
+#: ... and making at least this share of the walkable floor (the floor plane's cells plus the
+#: void's): a hallway over a stairwell is a large share open (Duplex A201 / B201 from their
+#: stations: 2.0 of 5.3 m^2 seen, 38 %; the 2.4 x 5 m test hallway 1.1 of 7.9 m^2, 14 %), a
+#: stair opening in a room's floor a small one (FZK-Haus Galerie: 0.9 of 84 m^2, 1.1 %).
+#: Under it the box's floor misses a small share and the model carries a note; over it a box
+#: would take a large part of the room's floor from the void
+FLOOR_VOID_SHARE = 0.05
 #: histogram bin of the second wall search when the first (at the noise's bin)
 #: finds fewer than two walls on an axis
 WALL_COARSE_BIN = 0.02
@@ -357,7 +364,7 @@ def robust_extent(xyz: np.ndarray, bin_size: float, *, min_coverage: float = 0.5
     planes["far_walls"] = close_far_sides(xyz, st, open_sides, lo, hi, zband, reach, walls)
     planes["open_sides"] = open_sides
     zin = _floor_planes(xyz, lo, hi, band, bin_size, min_floor_area, cell, st_floor, top)
-    _refuse_floor_void(xyz, lo, hi, zin[0].position, cell)
+    planes["floor_void"] = _refuse_floor_void(xyz, lo, hi, zin[0], cell)
     # (a floor seen only through a door, beyond a partition: the stations' room has none)
     from pcrecon.manhattan.station_floor import refuse_floor_beyond_partition
 
@@ -414,18 +421,22 @@ def _floor_planes(xyz, lo, hi, band, bin_size, min_floor_area, cell, st_floor, t
     return zin
 
 
-def _refuse_floor_void(xyz, lo, hi, floor: float, cell: float) -> None:
+def _refuse_floor_void(xyz, lo, hi, floor_plane, cell: float):
     """Refuse a room whose floor has a hole the scanner saw down through (a stairwell).
 
     Inside the walls, points lie below the floor only where the floor is open: nothing seen
     through a door or a window lies inside the walls.  A box would take the void for floor.
+    A void under ``FLOOR_VOID_SHARE`` of the walkable floor (a stair opening in a room's floor)
+    is kept: returns ``(area m^2, (size x, size y) m)`` for a note, else None.
     """
     import cv2
+
+    floor = floor_plane.position
 
     inside = np.all((xyz[:, :2] > lo[:2] + FLOOR_VOID_MARGIN) & (xyz[:, :2] < hi[:2] - FLOOR_VOID_MARGIN), axis=1)
     below = np.compress(inside & (xyz[:, 2] < floor - FLOOR_VOID_DEPTH), xyz, axis=0)
     if len(below) < FLOOR_VOID_CELL_POINTS * FLOOR_VOID_AREA / cell ** 2:
-        return
+        return None
     c = np.floor((below[:, :2] - lo[:2]) / cell).astype(np.int64)
     shape = tuple(int(v) + 1 for v in c.max(axis=0))
     img = np.zeros(shape, dtype=np.int32)
@@ -433,13 +444,15 @@ def _refuse_floor_void(xyz, lo, hi, floor: float, cell: float) -> None:
     occ = cv2.morphologyEx((img >= FLOOR_VOID_CELL_POINTS).astype(np.uint8), cv2.MORPH_CLOSE, np.ones((3, 3), np.uint8))
     n, lab, st, _ = cv2.connectedComponentsWithStats(occ, connectivity=8)
     if n <= 1:
-        return
+        return None
     k = 1 + int(np.argmax(st[1:, cv2.CC_STAT_AREA]))
     area = float(st[k, cv2.CC_STAT_AREA]) * cell ** 2
     if area < FLOOR_VOID_AREA:
-        return
+        return None
     ii, jj = np.nonzero(lab == k)
-    size = (np.ptp(ii) + 1) * cell, (np.ptp(jj) + 1) * cell
+    size = float((np.ptp(ii) + 1) * cell), float((np.ptp(jj) + 1) * cell)
+    if area < FLOOR_VOID_SHARE * (floor_plane.coverage + area):
+        return area, size
     depth = floor - float(np.percentile(below[:, 2], 5))
     raise ReconstructionError(
         f"the floor inside the walls is open: over about {area:.1f} m^2 ({size[0]:.1f} x {size[1]:.1f} m in the "

@@ -208,6 +208,11 @@ def _notes(m: Measured, pose: Pose, ol: Outlines) -> list:
     if pose.planes.get("open_sides"):
         notes.append("no wall found at " + ", ".join(pose.planes["open_sides"]) + " (pose frame): the room is "
                      "bounded there by the extent of the ceiling points (an open or unscanned end)")
+    if pose.planes.get("floor_void"):
+        area, size = pose.planes["floor_void"]
+        notes.append(f"the floor has an opening of about {area:.1f} m^2 ({size[0]:.1f} x {size[1]:.1f} m, pose "
+                     "frame) the scanner saw down through (a stair opening): a small share of the floor, the "
+                     "model's floor runs over it")
     if pose.planes.get("far_walls"):
         notes.append("sparse far end(s) at " + ", ".join(pose.planes["far_walls"]) + " (pose frame): the wall is the "
                      "plane where the stations' rays end (pcrecon.manhattan.farwall), not a dense wall plane")
