@@ -123,3 +123,32 @@ def test_the_fzk_galerie_under_its_pitched_roof_is_modelled_and_measured(shared_
     assert _iou(room.solid, truth) >= 0.99
     s = surface_scores(room.solid, sample_mesh(truth, 0.02), tol=0.05)
     assert s["completeness"] >= 0.98 and s["correctness"] >= 0.98
+
+
+def test_slopes_seen_over_a_level_ceiling_through_an_opening_are_not_the_rooms(shared_data):
+    """AC20-FZK-Haus, the living room (IfcSpace "5", ceiling 2.5 m) from its own station: through the
+    Galerie's stair opening over it the scanner sees the roof's 30-degree slopes from 3.5 m up.  merge14
+    modelled it under them (6.09 m tall, 145 m^3, volume IoU 0.39) and build_ifc then failed."""
+    import manifold3d as m3d
+
+    from pcrecon.synth.ifcscan import _ifc_spaces, _open, _survey_classes, ifc_space_stations, scan_ifc
+
+    path = shared_data / "ifc" / "AC20-FZK-Haus.ifc"
+    stations, guids = ifc_space_stations(path)
+    sps = {s.name: s for s in _ifc_spaces(_open(path))}
+    cloud, _ = scan_ifc(path, stations[[g == sps["5"].guid for g in guids]][:1], step_deg=0.5,
+                        classes=_survey_classes(path), ground=True)
+    m = reconstruct(cloud)
+    assert not m.stats.get("slopes")
+    assert abs(np.asarray(m.solid.vertices)[:, 2].max() - (2.5 - cloud.offset[2])) < 0.02
+    # no wall parts it from the kitchen ("6") and the hall ("1"): scored against the three
+    def man(v, f):
+        return m3d.Manifold(m3d.Mesh64(vert_properties=np.array(v, dtype=np.float64, order="C"),
+                                       tri_verts=np.array(f, dtype=np.uint64, order="C")))
+
+    union = man(sps["5"].vertices - cloud.offset, sps["5"].triangles)
+    for k in ("6", "1"):
+        union = union + man(sps[k].vertices - cloud.offset, sps[k].triangles)
+    model = man(m.solid.vertices, m.solid.faces)
+    inter = (model ^ union).volume()
+    assert inter / (model.volume() + union.volume() - inter) >= 0.85

@@ -72,6 +72,12 @@ COLLAR_ABOVE = 0.10
 QUICK_SAMPLE = 100_000
 #: m; the quick reject of a box model keeps this clear of its plan extent's edges (its walls)
 SLOPE_WALL_CLEAR = 0.3
+#: m; a sloped plane whose low end (5th-percentile height) lies this far above the box model's
+#: highest level ceiling is not the room's: the scanner saw it over that ceiling, through an
+#: opening in it (FZK-Haus Wohnen, ceiling 2.5 m, the roof's slopes from 3.5 m through the
+#: Galerie's stair opening); a box that took a ridge or a collar for its ceiling has the slopes
+#: starting below it (the Galerie: 4.1 m under a 5.9 m ridge strip)
+SLOPE_OVER_CEILING = 0.3
 
 
 @dataclass(frozen=True)
@@ -290,6 +296,9 @@ def sloped_over_model(model, xyz: np.ndarray, seed: int = 0) -> tuple:
     qp = to_pose(q, model.rotation, model.pivot)[:, :2]
     near = q[np.all((qp >= lo - SLOPE_REACH) & (qp <= hi + SLOPE_REACH), axis=1)]
     found = sloped_ceilings(near, st, seed)
+    tops = [lv.elevation for lv in model.levels if lv.kind == "ceiling"]
+    if tops:  # (the level ceiling the stations stand under comes first)
+        found = tuple(f for f in found if f.z_range[0] < max(tops) + SLOPE_OVER_CEILING)
     if not found:
         return ()
     # reported whole: the same planes found on the whole scan above the stations (the box covers a strip)
