@@ -118,13 +118,12 @@ def test_fzk_haus_attic_is_written_under_its_roof(fzk, shared_data, tmp_path):
     """The Galerie's IfcSpace is the IfcSpace of the architects' model (volume IoU), its four walls are
     clipped under the two 30-degree slopes (gables to the ridge, knee walls to the slope), each slope is
     a ROOF slab, and the file passes validate and the IDS."""
-    import ifcopenshell.validate
-    from ifctester import ids
+    import ifcopenshell
 
     from pcrecon.export.ifc import write_ifc
     from pcrecon.model import Mesh
     from pcrecon.synth.ifcscan_read import _ifc_spaces, _open
-    from test_export_ifc import IDS_PATH
+    from test_export_building import _problems
     from test_sloped_build import _geom
     from test_slopes import _iou
 
@@ -156,12 +155,7 @@ def test_fzk_haus_attic_is_written_under_its_roof(fzk, shared_data, tmp_path):
         wv, _ = _geom(e)
         top = wv[np.abs((wv - c) @ n) < 0.01, 2].max()  # the body's top on the room's face
         assert abs(top - tv[np.abs((tv - c) @ n) < 0.05, 2].max()) < 0.01
-    log = ifcopenshell.validate.json_logger()
-    ifcopenshell.validate.validate(f, log, express_rules=True)
-    assert log.statements == []
-    spec = ids.open(str(IDS_PATH), validate=True)
-    spec.validate(f, should_filter_version=True)
-    assert [x.name for x in spec.specifications if x.status is False] == []
+    assert _problems(f) == ([], [])
 
 
 @pytest.mark.parametrize("name", ["room_scan1.pcd", "room_scan2.pcd"])

@@ -119,18 +119,10 @@ def test_gable_walls_reach_the_ridge_and_knee_walls_end_at_the_slope(attic, writ
 @pytest.mark.parametrize("schema", ["IFC4", "IFC2X3"])
 def test_the_sloped_room_file_passes_validate_and_the_ids(written, schema):
     import ifcopenshell
-    import ifcopenshell.validate
-    from ifctester import ids
 
-    from test_export_ifc import IDS_PATH
+    from test_export_building import _problems
 
-    f = ifcopenshell.open(str(written[schema]))
-    log = ifcopenshell.validate.json_logger()
-    ifcopenshell.validate.validate(f, log, express_rules=True)
-    assert log.statements == []
-    spec = ids.open(str(IDS_PATH), validate=True)
-    spec.validate(f, should_filter_version=True)
-    assert [s.name for s in spec.specifications if s.status is False] == []
+    assert _problems(ifcopenshell.open(str(written[schema]))) == ([], [])
 
 
 def test_web_ifc_reads_the_clipped_walls_and_roof_slabs_as_ifcopenshell_does(written):
