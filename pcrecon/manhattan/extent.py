@@ -461,9 +461,14 @@ def _refuse_floor_void(xyz, lo, hi, floor_plane, cell: float):
         "would take the void for floor")
 
 
+class TooFewPlanes(ReconstructionError):
+    """The extent search found fewer dominant planes than a closed room needs (its generic refusal;
+    :func:`pcrecon.manhattan.levelling.refuse_tilted` names a tilt behind it)."""
+
+
 def _fail(axis: int, k: int):
     what = "walls" if axis < 2 else "a floor and a ceiling"
-    raise ReconstructionError(
+    raise TooFewPlanes(
         f"found {k} dominant plane(s) perpendicular to {'xyz'[axis]} in the "
         f"pose-normalised scan, but a Manhattan room needs at least two ({what}); "
         "the input does not look like a closed Manhattan interior (single wall, "

@@ -276,3 +276,48 @@ def unlevel(xyz: np.ndarray, lev: Levelling) -> np.ndarray:
     if not lev.applied:
         return a
     return (a - lev.centre) @ lev.rotation + lev.centre
+
+
+#: a tilt the levelling measured but did not correct, above which it is named as the reason a
+#: room's floor or ceiling (or the walls between them) were not found: over 10 m a 1 degree tilt
+#: moves a level surface 17 cm, some twenty plane bins of a 1 cm scan, so a floor spreads over
+#: them and is no dominant plane (the real 3DTK corridor, 2.3-2.7 degrees); below it the extent
+#: search's own refusal stands
+TILT_REFUSAL_DEG = 1.0
+#: fewest horizontal planes agreeing on that tilt: one plane (a table top, a patch of a curved
+#: sensor's floor) is no evidence of the scan's up (room_scan1's single "plane" says 19 degrees)
+TILT_REFUSAL_PLANES = 2
+
+
+def refuse_tilted(xyz: np.ndarray, lev: Levelling, seed: int, sigma: float, exc: Exception) -> Exception:
+    """The refusal of a box search that found too few planes, naming an uncorrected tilt behind it.
+
+    ``lev`` is the run's levelling; when it found no horizontal plane on the measurement's
+    sample it is measured again on its own normals.  Returns a ReconstructionError naming the
+    tilt when the levelling measured one of :data:`TILT_REFUSAL_DEG` to :data:`LEVEL_MAX_TILT_DEG`
+    on :data:`TILT_REFUSAL_PLANES` or more planes and left it uncorrected, else ``exc`` itself
+    (only a run that already failed comes here: no model changes).
+    """
+    from pcrecon.errors import ReconstructionError
+
+    if lev.applied:
+        return exc
+    if lev.source != "planes":
+        lev = estimate_levelling(xyz, seed, sigma)
+    tilt = float(np.rad2deg(lev.tilt))
+    if lev.source != "planes" or lev.planes < TILT_REFUSAL_PLANES or not TILT_REFUSAL_DEG <= tilt <= LEVEL_MAX_TILT_DEG:
+        return exc
+    dis = float(np.rad2deg(lev.disagreement))
+    if dis > LEVEL_CONSISTENT_DEG:
+        why = (f"it was not levelled because its horizontal planes and its walls disagree on the up direction by "
+               f"{dis:.2f} degrees (more than {LEVEL_CONSISTENT_DEG} degrees: no single tilt, a distorted or "
+               "misregistered scan)")
+    else:
+        why = "the levelling's own sample did not find it (too few horizontal points), so it was not corrected"
+    up = ", ".join(f"{v:.3f}" for v in lev.up)
+    drift = 10.0 * np.tan(lev.tilt)
+    return ReconstructionError(
+        f"the scan is not level: its horizontal planes ({lev.planes} agreeing) are tilted {tilt:.1f} degrees from its "
+        f"z axis (up = [{up}]) and {why}; tilted, a level surface drifts {drift:.2f} m in height over 10 m, so its "
+        f"floor and ceiling are no horizontal planes, and the box search, which needs a level scan, "
+        f"{str(exc).split(' in the ')[0]}")

@@ -51,7 +51,8 @@ from pcrecon.progress import report
 
 from pcrecon.manhattan import params as prm
 from pcrecon.manhattan import stages
-from pcrecon.manhattan.levelling import LEVEL_MIN_TILT_DEG
+from pcrecon.manhattan.extent import TooFewPlanes
+from pcrecon.manhattan.levelling import LEVEL_MIN_TILT_DEG, refuse_tilted
 from pcrecon.manhattan.measure import MIN_POINTS, SPARSE_LIMIT, Measured, measure, measure_stage
 from pcrecon.manhattan.orient import Pose, pose_stage
 from pcrecon.manhattan.outlines import Outlines, outline_stage
@@ -145,7 +146,11 @@ def _reconstruct(xyz, offset, crs, overrides, progress, stations, t0) -> Buildin
 
     t = time.perf_counter()
     report(progress, "pose normalisation", 0.1)
-    pose = pose_stage(m)
+    try:
+        pose = pose_stage(m)
+    except TooFewPlanes as exc:
+        # (a scan tilted beyond what the box search tolerates and left unlevelled: named as such)
+        raise refuse_tilted(m.xyz, m.lev, m.seed, m.sigma, exc) from exc
     times["pose"] = time.perf_counter() - t
 
     t = time.perf_counter()
