@@ -94,3 +94,16 @@ def test_a_tilt_on_a_single_plane_is_no_reason(monkeypatch):
                        tilted.disagreement)
     named = lv.refuse_tilted(np.zeros((10, 3)), two, 0, 0.002, exc)
     assert isinstance(named, E) and "tilted 2.3 degrees" in str(named) and "0.80 degrees" in str(named)
+
+
+def test_a_tilted_scan_the_levelling_corrects_is_refused_for_what_it_lacks():
+    # a floor and a ceiling 2.5 m apart, both tilted 2.3 degrees, no walls: levelled (one tilt),
+    # then refused for the missing walls, not for the tilt
+    from pcrecon.manhattan.reconstruct import reconstruct
+
+    rng = np.random.default_rng(4)
+    a, b = rng.random((20000, 2)) * 6, rng.random((20000, 2)) * 6
+    planes = np.r_[np.c_[a, 0.04 * a[:, 0]], np.c_[b, 2.5 + 0.04 * b[:, 0]]]
+    with pytest.raises(ReconstructionError, match="perpendicular to y") as info:
+        reconstruct(planes)
+    assert "not level" not in str(info.value)
