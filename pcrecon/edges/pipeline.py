@@ -11,6 +11,7 @@ from pcrecon.edges.boundary import boundary_points, range_image
 from pcrecon.edges.bridge import bridge_creases
 from pcrecon.edges.candidates import edge_candidates
 from pcrecon.edges.corners import join_corners
+from pcrecon.edges.face_ends import face_end_creases
 from pcrecon.edges.cluster import dbscan
 from pcrecon.edges.faces import extend_segments, snap_to_planes, validate_segments
 from pcrecon.edges.features import Features, pca_features
@@ -246,7 +247,10 @@ def extract_edges(xyz: np.ndarray, params: EdgeParams = EdgeParams(), *,
         report(progress, "boundaries", 0.35)
     bmask = (boundaries(xyz, pre, feats, cand, axes, stations, scan_index, crop, crop_axes) if use_b
              else np.zeros(len(pre.points), bool))
-    edge_mask = cand.mask | bmask
+    # creases whose second face is seen at grazing incidence look flat to PCA
+    fmask = face_end_creases(pre.points, feats.normals, feats.directions, ~cand.mask & ~bmask,
+                             pre.voxel, pre.tree, axes)
+    edge_mask = cand.mask | bmask | fmask
     _lap(tm, "boundaries", t, c)
     t, c = time.perf_counter(), time.process_time()
     report(progress, "DBSCAN", 0.45)
@@ -265,7 +269,7 @@ def extract_edges(xyz: np.ndarray, params: EdgeParams = EdgeParams(), *,
     t, c = time.perf_counter(), time.process_time()
     report(progress, "line fitting", 0.7)
     tol = params.tol or 1.0 * voxel
-    segs = lines(pts, feats, cand, bmask, cidx, lab_c, axes, voxel, tol, params, stations)
+    segs = lines(pts, feats, cand, bmask, cidx, lab_c, axes, voxel, tol, params, stations, fmask)
     _lap(tm, "lines", t, c)
     tm["total"] = time.perf_counter() - t0
     tm["cpu_total"] = time.process_time() - c0
@@ -371,10 +375,13 @@ def boundaries(xyz, pre: Preprocessed, feats, cand, axes, stations, scan_index, 
 
 
 def lines(pts, feats, cand, bmask, cidx, lab_c, axes, voxel: float, tol: float, params: EdgeParams,
-          stations: np.ndarray | None = None) -> list:
+          stations: np.ndarray | None = None, face_ends: np.ndarray | None = None) -> list:
     """Segments of the refined clusters: fit, merge, validate, snap, extend, bridge, filter,
-    join corners (with ``stations``)."""
+    join corners (with ``stations``).  ``face_ends``: the crease points of
+    :func:`~pcrecon.edges.face_ends.face_end_creases` (edge points, yet planar: face evidence)."""
     edge_mask = cand.mask | bmask
+    if face_ends is not None:
+        edge_mask = edge_mask | face_ends
     max_gap = params.max_gap or 8.0 * voxel
     ok = lab_c >= 0
     # pieces may be shorter than min_length here: extension and merging lengthen them,
