@@ -26,9 +26,11 @@ FACE_END_STEP = 2.0
 #: voxels, how far off the dense face the other face's points are looked for: its scan rows
 #: at grazing incidence lie up to ~12 cm (4 voxels at 3 cm) from the crease
 FACE_END_REACH = 4.0
-#: voxels, the other face's points lie this close to the plane through the last row
-#: perpendicular to the step (a voxel centroid sits within half a voxel of its face, plus noise)
-FACE_END_PLANE = 0.5
+#: voxels, where along the step the other face's points may lie, from the last row: the
+#: face's last voxel centroid sits up to a voxel short of where the face ends (the voxel
+#: grid cuts the face anywhere), and a centroid of the other face half a voxel either side
+#: of its plane; the step's empty probe (FACE_END_STEP) lies beyond
+FACE_END_PLANE = (-0.5, 1.25)
 #: |cos| between the other face's PCA normal and the step: its normal is along the step
 FACE_END_COS = 0.9
 #: fewest points of the other face: one is a stray point, two lie on a row or two rows
@@ -79,7 +81,8 @@ def face_end_creases(pts: np.ndarray, normals: np.ndarray, directions: np.ndarra
             rel = pts[idx[k]] - pts[idx[ends[q]]]
             uq = u[ends[q]]
             nq = normals[idx[ends[q]]]
-            on_plane = np.abs(np.einsum("ij,ij->i", rel, uq)) <= FACE_END_PLANE * voxel
+            ahead = np.einsum("ij,ij->i", rel, uq)
+            on_plane = (ahead >= FACE_END_PLANE[0] * voxel) & (ahead <= FACE_END_PLANE[1] * voxel)
             off_face = np.abs(np.einsum("ij,ij->i", rel, nq)) >= voxel
             along = np.abs(np.einsum("ij,ij->i", normals[idx[k]], uq)) >= FACE_END_COS
             hit = on_plane & off_face & along

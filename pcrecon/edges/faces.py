@@ -80,7 +80,12 @@ def snap_to_planes(
         b, c = [i for i in range(3) if i != a]
         p0, p1 = s.p0 @ axes.T, s.p1 @ axes.T
         lo, hi = sorted((p0[a], p1[a]))
-        if hi - lo <= 2 * R:
+        # the ends' corners bring other faces in: a margin off each end, at most a quarter of
+        # the length (as validate_segments), so a short segment is snapped on its own length
+        # (a fixed radius left segments under 2 radii, 0.24 m, where they were fitted: a beam
+        # end's 0.23 m piece 6 cm off the wall)
+        end = min(R, END_SHARE * (hi - lo))
+        if hi - lo <= 2 * end:
             out.append(s)
             continue
         mid = 0.5 * (p0 + p1)
@@ -89,7 +94,7 @@ def snap_to_planes(
         near = tree.query_ball_point(mid, np.sqrt(half**2 + 2 * R * R))
         near = np.asarray(near, np.int64)
         q = loc[near]
-        inside = (q[:, a] > lo + R) & (q[:, a] < hi - R)
+        inside = (q[:, a] > lo + end) & (q[:, a] < hi - end)
         db, dc = q[:, b] - mid[b], q[:, c] - mid[c]
         inside &= db * db + dc * dc < R * R
         near, q, db, dc = near[inside], q[inside], db[inside], dc[inside]

@@ -355,6 +355,7 @@ def merge_collinear(
     max_gap: float = 0.15,
     max_angle: float = np.radians(5.0),
     up: np.ndarray | None = None,
+    corners: bool = False,
 ) -> list[Segment]:
     """Merge segments that lie on one line and overlap or nearly touch.
 
@@ -362,7 +363,9 @@ def merge_collinear(
     each one's endpoints lie within ``tol`` of the other's line, and the gap
     between them along the line is below ``max_gap``.  The merged segment keeps
     the heavier one's direction, on the support-weighted mean line, spanning both.
-    Passes repeat until nothing merges.
+    Passes repeat until nothing merges.  With ``corners``, a gap whose two ends are
+    both corners (a perpendicular segment ends within :data:`CORNER_TOLS` tolerances
+    of each) is not crossed: there the edges turn (see :func:`_gap_at_corners`).
     """
     up = np.array([0.0, 0.0, 1.0]) if up is None else up
     segs = sorted(segments, key=lambda s: -s.n_points)
@@ -391,7 +394,11 @@ def merge_collinear(
                     continue
                 ta = np.sort([0.0, float((a.p1 - a.p0) @ da)])
                 tb = np.sort(r @ da)
-                if max(tb[0] - ta[1], ta[0] - tb[1]) > max_gap:
+                gap = max(tb[0] - ta[1], ta[0] - tb[1])
+                if gap > max_gap:
+                    continue
+                if corners and gap > CORNER_TOLS * tol and _gap_at_corners(
+                        a.p0, da, ta, tb, P0, P1, D, cos_max, CORNER_TOLS * tol):
                     continue
                 wa, wb = a.n_points, b.n_points
                 m = ends.mean(axis=0) - a.p0
@@ -406,3 +413,29 @@ def merge_collinear(
         segs = [s for s, ok in zip(segs, alive) if ok]
     segs.sort(key=lambda s: (s.kind, tuple(np.round(s.p0, 4)), tuple(np.round(s.p1, 4))))
     return segs
+
+
+#: tolerances (of the merge) within which a perpendicular segment's end makes a gap's end a
+#: corner: extended lines reach their corners to a scan row or two (3-7 cm at 3 cm voxels)
+CORNER_TOLS = 1.7
+
+
+def _gap_at_corners(a0, da, ta, tb, P0, P1, D, cos_par: float, r: float) -> bool:
+    """Whether both ends of the gap between two collinear segments (positions ``ta``, ``tb``
+    along ``da`` from ``a0``) have a perpendicular segment (rows of ``P0``, ``P1``, ``D``)
+    ending within ``r``.
+
+    A beam's end against a wall and a window's head beside it lie on one line 15 cm apart,
+    and so do the wall-ceiling creases either side of a beam: each piece ends where a
+    perpendicular edge starts (the beam's, the jamb's), and the wall between them is flat.
+    A crease broken by a gap in its edge points has no such edges at the gap.
+    """
+    if tb[0] > ta[1]:
+        ends = (a0 + ta[1] * da, a0 + tb[0] * da)
+    else:
+        ends = (a0 + tb[1] * da, a0 + ta[0] * da)
+    perp = np.abs(D @ da) < np.sqrt(max(1.0 - cos_par**2, 0.0)) + 0.1
+    if not perp.any():
+        return False
+    E = np.concatenate([P0[perp], P1[perp]])
+    return all(bool((np.linalg.norm(E - e, axis=1) <= r).any()) for e in ends)

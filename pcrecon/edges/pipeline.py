@@ -401,7 +401,7 @@ def lines(pts, feats, cand, bmask, cidx, lab_c, axes, voxel: float, tol: float, 
     # collinear pieces bridge gaps of up to 1.5 max_gap (thin candidate bands break up;
     # openings and pillars are wider than that)
     segs = merge_collinear(segs, tol=1.5 * tol, max_gap=max_gap,
-                           up=axes[2] if axes is not None else None)
+                           up=axes[2] if axes is not None else None, corners=True)
     segs = bridge_creases(segs, pts, feats.normals, flat, voxel, tol=tol, up=up)
     segs = [s for s in segs if s.length >= params.min_length]
     if axes is not None:
