@@ -80,16 +80,9 @@ def snap_to_planes(
         b, c = [i for i in range(3) if i != a]
         p0, p1 = s.p0 @ axes.T, s.p1 @ axes.T
         lo, hi = sorted((p0[a], p1[a]))
-        # the ends' corners bring other faces in: a margin off each end, at most a quarter of
-        # the length (as validate_segments), so a short segment is snapped on its own length
-        # (a fixed radius left segments under 2 radii, 0.24 m, where they were fitted: a beam
-        # end's 0.23 m piece 6 cm off the wall)
-        end = min(R, END_SHARE * (hi - lo))
-        if hi - lo <= 2 * end:
-            out.append(s)
-            continue
-        mid = 0.5 * (p0 + p1)
-        half = 0.5 * (hi - lo)
+        # corners at the ends bring other faces in; a short one is snapped on its own length
+        # (END_SHARE, as validate_segments: a beam end's 0.23 m piece was left 6 cm off the wall)
+        end, mid, half = min(R, END_SHARE * (hi - lo)), 0.5 * (p0 + p1), 0.5 * (hi - lo)
         # candidates in a box around the segment, then the cylinder without its ends
         near = tree.query_ball_point(mid, np.sqrt(half**2 + 2 * R * R))
         near = np.asarray(near, np.int64)
