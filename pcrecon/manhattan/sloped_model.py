@@ -172,15 +172,22 @@ def sloped_model(xyz: np.ndarray, offset, crs, ceilings: tuple, stations, overri
     stats["notes"] = list(stats.get("notes", [])) + [
         f"the room is under {len(kept)} sloped ceiling(s), modelled as its outline cut by them: "
         + "; ".join(c.describe() for c in kept)
-        + ". Openings are not looked for under sloped ceilings (knee walls and gables)"]
+        + ". Openings in its walls are looked for under the slopes (pcrecon.manhattan.openings.under_slopes)"]
     stats["volume_m3"] = float(solid.volume)
     from pcrecon.geometry.transforms import to_pose
 
     vp = to_pose(np.asarray(solid.vertices, float), box.rotation, box.pivot)  # (the summary's room size)
     stats["extent_pose"] = {"lo": vp.min(axis=0).tolist(), "hi": vp.max(axis=0).tolist(), "size": np.ptp(vp, axis=0).tolist()}
+    from pcrecon.manhattan.openings.under_slopes import detect_under_slopes
+
+    # (gables and knee walls, on the points not lifted; the box was made with openings off)
+    found = detect_under_slopes(xyz, box, tuple(kept), bool(overrides.get("openings", True)))
+    stats["openings"] = found.stats
+    stats["notes"] += found.notes
     wf = model_edges(solid)
-    return dataclasses.replace(box, solid=solid, corners=model_corners(solid), levels=levels, wireframe=wf,
-                               wireframe_kinds=np.array(["room"] * len(wf)), stats=stats,
+    return dataclasses.replace(box, solid=solid, corners=model_corners(solid), levels=levels,
+                               wireframe=np.concatenate([wf, found.wireframe]), openings=found.openings,
+                               wireframe_kinds=np.array(["room"] * len(wf) + list(found.kinds)), stats=stats,
                                projections=tuple(side_view(pr, solid, box) for pr in box.projections))
 
 

@@ -46,6 +46,9 @@ class AtticTruth:
     floor : float
     spec : dict
         What was drawn (size, knee, pitches, rotation, ...).
+    openings : tuple of pcrecon.model.Opening
+        The doors and windows (``attic_scene(openings=True)``): rectangles on the walls' interior
+        faces, local frame; ``wall_id`` 0-3 as in :mod:`pcrecon.synth.attic_openings`.
     """
 
     slopes: tuple
@@ -54,6 +57,7 @@ class AtticTruth:
     footprint: np.ndarray
     floor: float
     spec: dict
+    openings: tuple = ()
 
 
 def _plane(p0: np.ndarray, normal_scene: np.ndarray, scene) -> TruthSlope:
@@ -65,8 +69,13 @@ def _plane(p0: np.ndarray, normal_scene: np.ndarray, scene) -> TruthSlope:
     return TruthSlope(nl, float(nl @ q), pitch, float(np.degrees(np.arctan2(nl[1], nl[0])) % 360.0))
 
 
-def attic_scene(seed: int, slopes: int | None = None):
-    """The scene and its truth: ``(scene, truth)``; ``slopes`` 1 or 2 (None: drawn from the seed)."""
+def attic_scene(seed: int, slopes: int | None = None, openings: bool = False):
+    """The scene and its truth: ``(scene, truth)``; ``slopes`` 1 or 2 (None: drawn from the seed).
+
+    ``openings``: doors and windows in the walls (:mod:`pcrecon.synth.attic_openings`, drawn from a
+    stream of their own: the room, roof and clutter are the seed's without them); ``truth.spec
+    ["openings"]`` lists them, their interior-face rectangles (local frame) in ``truth.openings``.
+    """
     from pcrecon.geometry.meshes import box_mesh, quad_mesh
     from pcrecon.manhattan.slopes import clip_to_ceilings
     from pcrecon.synth.scene import Scene, SceneObject
@@ -124,7 +133,7 @@ def attic_scene(seed: int, slopes: int | None = None):
     # clutter: boxes on the floor, clear of the station
     st = np.array([L * rng.uniform(0.4, 0.6), st_y if k == 2 else st_y, 1.5])
     n_c = int(rng.integers(2, 5))
-    placed = 0
+    placed, boxes = 0, []
     for _ in range(50):
         if placed == n_c:
             break
@@ -136,7 +145,19 @@ def attic_scene(seed: int, slopes: int | None = None):
             continue
         v, tr = box_mesh([x0, y0, 0.0], [x0 + sx, y0 + sy, sz])
         objs.append(SceneObject(f"clutter:{placed}", "clutter", v, tr, (0.4, 0.35, 0.3), 0.5))
+        boxes.append((np.array([x0, y0]), np.array([x0 + sx, y0 + sy])))
         placed += 1
+    drawn = []
+    if openings:
+        from pcrecon.synth.attic_openings import draw_openings
+
+        def h_of_y(y):
+            h = knee + y * np.tan(p1)
+            h = np.minimum(h, knee + (W - y) * np.tan(p2)) if k == 2 else h
+            return np.minimum(h, collar) if collar is not None else h
+
+        drawn = draw_openings(seed, L, W, knee, h_of_y, k, boxes)
+        objs = _walls_with_holes(objs, drawn, L, W, t, top, rgb)
     rot = float(rng.uniform(0, 2 * np.pi))
     trans = np.array([rng.uniform(-50, 50), rng.uniform(-50, 50), rng.uniform(0, 10)])
     scene = Scene(tuple(objs), st[None, :], rot, trans, f"attic:{seed}", None, 0.3)
@@ -154,14 +175,52 @@ def attic_scene(seed: int, slopes: int | None = None):
                 pitches=[round(float(np.degrees(p1)), 3)] + ([round(float(np.degrees(p2)), 3)] if k == 2 else []),
                 collar=None if collar is None else round(collar, 3), ridge=round(ridge, 3),
                 rotation_deg=round(np.degrees(rot), 2), clutter=placed)
-    truth = AtticTruth(tuple(planes), None if collar is None else collar + z0, solid, fp[:, :2], z0, spec)
+    if openings:
+        spec["openings"] = [{k_: (round(v, 4) if isinstance(v, float) else v) for k_, v in o.items()} for o in drawn]
+    truth = AtticTruth(tuple(planes), None if collar is None else collar + z0, solid, fp[:, :2], z0, spec,
+                       _truth_openings(drawn, scene, L, W))
     return scene, truth
 
 
-def scan_attic(seed: int, step_deg: float = 0.4, slopes: int | None = None):
+def _walls_with_holes(objs: list, drawn: list, L: float, W: float, t: float, top: float, rgb) -> list:
+    # the four wall boxes cut around their openings (scene frame); the other objects as they were
+    from pcrecon.geometry.meshes import box_mesh
+    from pcrecon.synth.attic_openings import wall_pieces
+    from pcrecon.synth.scene import SceneObject
+
+    boxes = {0: ([-t, -t, -0.1], [L + t, 0, top], 0), 1: ([-t, W, -0.1], [L + t, W + t, top], 0),
+             2: ([-t, 0, -0.1], [0, W, top], 1), 3: ([L, 0, -0.1], [L + t, W, top], 1)}
+    out = [o for o in objs if o.kind != "wall"]
+    for i, (lo, hi, along) in boxes.items():
+        holes = [(o["a0"], o["a1"], o["z0"] if o["z0"] > 0 else -0.1, o["z1"]) for o in drawn if o["wall"] == i]
+        for j, (a, b) in enumerate(wall_pieces(lo, hi, along, holes)):
+            v, tr = box_mesh(a, b)
+            out.append(SceneObject(f"wall:{i}:{j}", "wall", v, tr, rgb, 0.6))
+    return out
+
+
+def _truth_openings(drawn: list, scene, L: float, W: float) -> tuple:
+    # each opening's rectangle on the wall's interior face, local frame of the scan
+    from pcrecon.model import Opening
+
+    out = []
+    for o in drawn:
+        a0, a1, z0, z1 = o["a0"], o["a1"], o["z0"], o["z1"]
+        wall = o["wall"]
+        if wall in (0, 1):
+            y = 0.0 if wall == 0 else W
+            c = [[a0, y, z0], [a1, y, z0], [a1, y, z1], [a0, y, z1]]
+        else:
+            x = 0.0 if wall == 2 else L
+            c = [[x, a0, z0], [x, a1, z0], [x, a1, z1], [x, a0, z1]]
+        out.append(Opening(o["kind"], int(wall), scene.to_local(np.array(c, float))))
+    return tuple(out)
+
+
+def scan_attic(seed: int, step_deg: float = 0.4, slopes: int | None = None, openings: bool = False):
     """Simulated scan of :func:`attic_scene`: ``(cloud, truth, stations)`` (stations in the local frame)."""
     from pcrecon.synth.scanner import simulate
 
-    scene, truth = attic_scene(seed, slopes)
+    scene, truth = attic_scene(seed, slopes, openings)
     cloud = simulate(scene, seed=seed, step_deg=step_deg)
     return cloud, truth, scene.to_local(scene.stations)
