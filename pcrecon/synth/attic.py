@@ -149,14 +149,9 @@ def attic_scene(seed: int, slopes: int | None = None, openings: bool = False):
         placed += 1
     drawn = []
     if openings:
-        from pcrecon.synth.attic_openings import draw_openings
+        from pcrecon.synth.attic_openings import ceiling_over, draw_openings
 
-        def h_of_y(y):
-            h = knee + y * np.tan(p1)
-            h = np.minimum(h, knee + (W - y) * np.tan(p2)) if k == 2 else h
-            return np.minimum(h, collar) if collar is not None else h
-
-        drawn = draw_openings(seed, L, W, knee, h_of_y, k, boxes)
+        drawn = draw_openings(seed, L, W, knee, ceiling_over(knee, W, p1, p2, collar), k, boxes)
         objs = _walls_with_holes(objs, drawn, L, W, t, top, rgb)
     rot = float(rng.uniform(0, 2 * np.pi))
     trans = np.array([rng.uniform(-50, 50), rng.uniform(-50, 50), rng.uniform(0, 10)])

@@ -47,6 +47,17 @@ def _place(rng, h, length, taken, blocked, w, sill, height, c, tries=60):
     return None
 
 
+def ceiling_over(knee: float, W: float, p1: float, p2: float | None, collar: float | None):
+    """The attic's ceiling height over the floor at y (vectorised): the slopes (pitches in radians,
+    ``p2`` None for a lean-to) and a collar ceiling."""
+    def h(y):
+        z = knee + y * np.tan(p1)
+        z = np.minimum(z, knee + (W - y) * np.tan(p2)) if p2 is not None else z
+        return np.minimum(z, collar) if collar is not None else z
+
+    return h
+
+
 def draw_openings(seed: int, L: float, W: float, knee: float, h_of_y, k: int, clutter: list) -> list:
     """The openings of an attic (scene frame): dicts ``kind, wall, a0, a1, z0, z1, above_eaves``.
 
