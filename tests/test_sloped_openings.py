@@ -138,3 +138,68 @@ def test_a_gable_face_is_filled_above_the_slopes_only():
     assert np.asarray(cut.corners)[:, 2].max() == pytest.approx(4.0)  # (the ridge: 1 + 3 m)
     ridge_line = 1.0 + np.minimum(pts[:, 1], 6 - pts[:, 1])
     assert len(pts) > 1000 and np.all(pts[:, 2] >= ridge_line - 1e-9) and np.all(pts[:, 0] == 0)
+
+
+def _wall_with_hole(inside, rng, n=60000):
+    # a 3 x 3 m wall surface at x = 0 (room at x > 0, face normal +x), points off the hole, and the
+    # hole's reveal through a 0.3 m wall (points behind the surface on the hole's edge)
+    yz = rng.uniform(-1.5, 1.5, (n, 2))
+    surf = yz[~inside(yz)]
+    pts = [np.column_stack([rng.normal(0, 0.002, len(surf)), surf])]
+    edge = rng.uniform(-0.6, 0.6, (20 * n, 2))
+    edge = edge[inside(edge) & ~inside(edge * 1.02)][:400]
+    pts.append(np.column_stack([-rng.uniform(0.03, 0.28, len(edge)), edge]))
+    return np.concatenate(pts)
+
+
+def _face_and_window(w, h):
+    from pcrecon.model import Opening, WallFace
+
+    face = WallFace(0, np.array([[0, 1.5, -1.5], [0, -1.5, -1.5], [0, -1.5, 1.5], [0, 1.5, 1.5]], float),
+                    np.array([1.0, 0, 0]))
+    # (the face runs along -y: its frame's u is -y; an opening fitted inside the hole, as the stage gives it)
+    o = Opening("window", 0, np.array([[0, w / 2, -h / 2], [0, -w / 2, -h / 2], [0, -w / 2, h / 2],
+                                       [0, w / 2, h / 2]], float))
+    return face, o
+
+
+def test_a_round_window_is_fitted_by_its_reveal_and_a_square_one_is_not_round():
+    from pcrecon.manhattan.openings.round import as_square, round_shape
+
+    rng = np.random.default_rng(1)
+    P = _wall_with_hole(lambda q: np.hypot(q[:, 0] - 0.1, q[:, 1] + 0.05) < 0.5, rng)
+    face, o = _face_and_window(0.80, 0.94)  # (what the rectangle fit gives for FZK's 1.0 m oculus)
+    fit = round_shape(o, face, P, 0.0, 0.6)
+    assert fit is not None and fit.source == "reveal"
+    assert 2 * fit.radius == pytest.approx(1.0, abs=0.01)
+    sq = np.asarray(as_square(o, face, fit).corners)
+    assert np.ptp(sq[:, 1]) == pytest.approx(1.0, abs=0.01) and np.ptp(sq[:, 2]) == pytest.approx(1.0, abs=0.01)
+    assert sq[:, 1].mean() == pytest.approx(0.1, abs=0.01) and sq[:, 2].mean() == pytest.approx(-0.05, abs=0.01)
+    square = _wall_with_hole(lambda q: np.all(np.abs(q) < 0.45, axis=1), rng)
+    assert round_shape(_face_and_window(0.9, 0.9)[1], face, square, 0.0, 0.6) is None
+
+
+def test_a_round_window_gets_a_round_void_and_the_file_validates(attic, tmp_path):
+    """The writer's side: an opening the stats call round is voided by a circle inscribed in its square."""
+    import dataclasses
+
+    import ifcopenshell
+
+    from pcrecon.export.ifc import write_ifc
+    from test_export_building import _problems
+
+    model = attic[3]
+    rows = [dict(r) for r in model.stats["openings"]]
+    i = next(k for k, o in enumerate(model.openings) if o.kind == "window")
+    rows[i]["shape"] = "round"
+    c = np.asarray(model.openings[i].corners, float)  # (made square: its width)
+    c[2:, 2] = c[0, 2] + np.linalg.norm(c[1] - c[0])
+    ops = list(model.openings)
+    ops[i] = dataclasses.replace(ops[i], corners=c)
+    m = dataclasses.replace(model, openings=tuple(ops), stats={**model.stats, "openings": rows})
+    for schema in ("IFC4", "IFC2X3"):
+        write_ifc(tmp_path / f"{schema}.ifc", m, schema=schema, timestamp=0)
+        f = ifcopenshell.open(str(tmp_path / f"{schema}.ifc"))
+        prof = [o.Representation.Representations[0].Items[0].SweptArea for o in f.by_type("IfcOpeningElement")]
+        assert sorted(p.is_a() for p in prof).count("IfcArbitraryClosedProfileDef") == 1
+        assert _problems(f) == ([], [])

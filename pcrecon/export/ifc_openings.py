@@ -110,7 +110,8 @@ class OpeningsMixin:
                     self.place(op, wall.ObjectPlacement, (u0, 0.0, z0))
                     # the void: deeper than the wall on both sides, and past the wall's outline where the
                     # opening touches or crosses it, so that no face of the cut is coplanar with a wall face
-                    op.Representation = self.shape([self.void(u0, u1, z0, z1, wp.length, wp.height, t, margin)])
+                    op.Representation = self.shape([self.void(u0, u1, z0, z1, wp.length, wp.height, t, margin,
+                                                              self.is_round(plan.index))])
                 if not self.v2x3:
                     self.qto(op, "Qto_OpeningElementBaseQuantities", {"Width": w, "Height": h, "Depth": t,
                                                                       "Area": area, "Volume": area * t})
@@ -123,7 +124,7 @@ class OpeningsMixin:
             self.fillers[plan.index] = el
             k = self.layout.storey_of(float(base[:, 2].min()))
             self.contain([el], self.storeys[k])
-            self.filler_body(el, o.kind, op, w, h, t)
+            self.filler_body(el, o.kind, op, w, h, t, self.is_round(plan.index))
             ty, els = types[(o.kind, getattr(o, "operation", None) or "NOTDEFINED")]
             self.pset(el, "Pset_DoorCommon" if o.kind == "door" else "Pset_WindowCommon",
                       {"Reference": ty.Name, "Status": "EXISTING"})
@@ -136,14 +137,24 @@ class OpeningsMixin:
             if els:  # (a material nothing uses would be an orphan resource, IFC106)
                 self.associate_material(els, self.material(*mats[kind]), f"{kind}s")
 
-    def void(self, u0, u1, z0, z1, length, height, t, margin):
+    def is_round(self, index: int) -> bool:
+        """Whether opening ``index`` of the model is a round window (its stats row says so:
+        :mod:`pcrecon.manhattan.openings.round`); its rectangle is the square around the circle."""
+        rows = (getattr(self.model, "stats", None) or {}).get("openings") or ()
+        return index < len(rows) and isinstance(rows[index], dict) and rows[index].get("shape") == "round"
+
+    def void(self, u0, u1, z0, z1, length, height, t, margin, round_=False):
         """Body of an opening element: the opening (u0..u1 along its wall of ``length``, z0..z1 up
-        its ``height``) through the wall's thickness ``t``, in the opening's frame (origin u0, z0)."""
+        its ``height``) through the wall's thickness ``t``, in the opening's frame (origin u0, z0);
+        ``round_``: the circle inscribed in that square (a round window, inside its wall)."""
         e0 = margin if u0 <= 1e-3 else 0.0
         e1 = margin if u1 >= length - 1e-3 else 0.0
         eb = margin if z0 <= 1e-3 else 0.0
         et = margin if z1 >= height - 1e-3 else 0.0
-        prof = self.rect(-e0, -eb, u1 - u0 + e0 + e1, z1 - z0 + eb + et)
+        if round_:
+            prof = self.profile(_circle(0.5 * (u1 - u0), 0.5 * (z1 - z0), 0.5 * min(u1 - u0, z1 - z0)))
+        else:
+            prof = self.rect(-e0, -eb, u1 - u0 + e0 + e1, z1 - z0 + eb + et)
         # extrusion frame: X along the wall, extrusion along -Y (towards the room), profile Y up
         pos = self.axis3((0.0, t + margin, 0.0), (0.0, -1.0, 0.0), (1.0, 0.0, 0.0))
         rep = self.body([self.extrude(prof, t + 2 * margin, pos)])
@@ -159,10 +170,11 @@ class OpeningsMixin:
             el.PredefinedType = kind.upper()
         return el
 
-    def filler_body(self, el, kind, op, w, h, t):
+    def filler_body(self, el, kind, op, w, h, t, round_=False):
         """Place a door / window in its opening, with its nominal body and quantities."""
         self.place(el, op.ObjectPlacement)
-        el.Representation = self.shape([self.present(kind, self.body(self._filling_items(kind, w, h, t)))])
+        items = self._round_items(w, h, t) if round_ else self._filling_items(kind, w, h, t)
+        el.Representation = self.shape([self.present(kind, self.body(items))])
         qname = "Qto_DoorBaseQuantities" if kind == "door" else "Qto_WindowBaseQuantities"
         self.qto(el, qname, {"Width": w, "Height": h, "Area": w * h})
 
@@ -184,3 +196,24 @@ class OpeningsMixin:
         panel = self.extrude(self.rect(x0, 0.5 * (t - leaf), w - 2 * x0, leaf), z1 - z0,
                              self.axis3((0.0, 0.0, z0)))
         return [self.extrude(lining, t, through), panel]
+
+    def _round_items(self, w, h, t):
+        """A round window's nominal body: a ring lining through the wall and a round pane in its middle."""
+        r = 0.5 * min(w, h)
+        fr = min(0.05, r / 4.0)
+        c = (0.5 * w, 0.5 * h)
+        lining = self.profile(_circle(*c, r), [_circle(*c, r - fr)[::-1]])
+        leaf = min(0.02, 0.5 * t)
+        through = self.axis3((0.0, t, 0.0), (0.0, -1.0, 0.0), (1.0, 0.0, 0.0))
+        pane = self.axis3((0.0, 0.5 * (t + leaf), 0.0), (0.0, -1.0, 0.0), (1.0, 0.0, 0.0))
+        return [self.extrude(lining, t, through), self.extrude(self.profile(_circle(*c, r - fr)), leaf, pane)]
+
+
+#: sides of the polygon a round opening and its lining are drawn with (its area within 0.3 % of the circle's)
+CIRCLE_SIDES = 48
+
+
+def _circle(cx, cy, r):
+    # counter-clockwise polygon on the circle (vertices on it)
+    a = np.linspace(0.0, 2 * np.pi, CIRCLE_SIDES, endpoint=False)
+    return [(float(cx + r * np.cos(x)), float(cy + r * np.sin(x))) for x in a]

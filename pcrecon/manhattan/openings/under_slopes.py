@@ -122,6 +122,21 @@ def _outside(o, origin_u_poly) -> float:
     return worst
 
 
+def _round_windows(openings: list, faces: list, Pp: np.ndarray, surfaces: dict) -> tuple:
+    # round windows (an oculus in a gable) as the square around their circle; the fit per opening or None
+    from pcrecon.manhattan.openings.params import DEFAULTS
+    from pcrecon.manhattan.openings.round import as_square, round_shape
+
+    by_id = {f.id: f for f in faces}
+    out, fits = [], []
+    for o in openings:
+        fit = round_shape(o, by_id[o.wall_id], Pp, float(surfaces.get(o.wall_id, 0.0)),
+                          float(DEFAULTS["max_wall_thickness"]))
+        out.append(o if fit is None else as_square(o, by_id[o.wall_id], fit))
+        fits.append(fit)
+    return out, fits
+
+
 def detect_under_slopes(xyz: np.ndarray, box, planes: tuple, enabled: bool = True) -> SlopedOpenings:
     """Openings in the walls of ``box`` (the sloped room's box model, local frame; made with openings
     off) under ``planes`` (its slopes in the box's levelled frame, objects with ``normal`` and
@@ -172,8 +187,12 @@ def detect_under_slopes(xyz: np.ndarray, box, planes: tuple, enabled: bool = Tru
     if len(kept) < len(res.openings):
         notes.append(f"openings under slopes: {len(res.openings) - len(kept)} hole(s) reaching above the slopes over "
                      "their wall dropped (not in the wall)")
+    kept, rounds = _round_windows(kept, faces, Pp, dict(res.parameters.get("surface_offset", {})))
     real = tuple(np.ascontiguousarray(Pp[:, k]) for k in range(3))
     rows = opening_stats(kept, faces, real, p, dict(res.parameters.get("surface_offset", {})))
+    for row, fit in zip(rows, rounds):
+        if fit is not None:  # (width = height = its diameter)
+            row.update(shape="round", diameter=round(2 * fit.radius, 4), diameter_from=fit.source)
     ops = tuple(Opening(o.kind, o.wall_id, from_pose(np.asarray(o.corners, float), angle, pivot)) for o in kept)
     wf = [np.stack([np.asarray(o.corners), np.roll(np.asarray(o.corners), -1, axis=0)], axis=1) for o in ops]
     kinds = tuple(k for o in ops for k in [o.kind] * 4)

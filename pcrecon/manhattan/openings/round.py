@@ -1,0 +1,114 @@
+"""Round windows (an oculus in a gable, FZK-Haus's Galerie): the opening's shape and its diameter.
+
+The opening stage fits rectangles; a round hole gives one inside the circle (FZK's 1.0 m windows:
+0.81 x 0.95 m).  :func:`round_shape` looks at the wall's own surface points around a found window:
+
+* the hole's edge, the innermost surface point in each of :data:`ROUND` ``bins`` directions from
+  the rectangle's centre, is fitted with a circle (algebraic least squares); the window is round
+  when the edge lies on it (rms within ``max_residual`` of the radius: a square hole's edge is off
+  a circle by ~10 % of it) all round (``min_bins`` directions: wall on every side, so no door);
+* its radius is the reveal's, the points on the cylinder through the wall (the surface edge lies
+  up to a point spacing outside the hole): their median distance from the circle's axis, when
+  ``min_reveal`` of them are seen; the surface edge's circle otherwise.
+
+The window's rectangle becomes the square around the circle (width = height = the diameter), and
+its stats row says ``shape: "round"`` (the IFC writer makes its void and lining round).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+#: name -> (value, reason)
+ROUND = {
+    "bins": (72, "directions around the centre the hole's edge is taken in (5 degrees: a 1 m hole's edge "
+                 "every 4.4 cm, about a point spacing of a survey at 5 m)"),
+    "min_bins": (64, "directions that must hold surface points (the hole closed by wall all round)"),
+    "max_residual": (0.045, "rms of the edge off the circle / its radius: FZK's round windows 0.015 (0.3 deg) "
+                            "and 0.033 (0.5 deg), a square hole's edge about 0.1"),
+    "surface": (0.02, "m; points this close to the wall surface are its face (the edge)"),
+    "reach": (1.6, "the edge is looked for within this times the rectangle's half size from its centre"),
+    "min_reveal": (12, "reveal points on the cylinder that decide the radius"),
+    "reveal_band": (0.06, "m; reveal points within this of the edge's circle are on the cylinder"),
+}
+
+
+@dataclass(frozen=True)
+class RoundFit:
+    """A round hole: centre (along, up) in the face frame, radius (m), and what decided the radius."""
+
+    centre: np.ndarray
+    radius: float
+    residual: float
+    source: str  #: "reveal" or "surface edge"
+
+
+def round_shape(o, face, P: np.ndarray, d0: float, depth: float) -> RoundFit | None:
+    """The circle of window ``o`` (on ``face``, pose frame) from the scan ``P`` (pose frame, (n, 3)),
+    ``d0`` the wall surface's offset from the face (into the room), ``depth`` how deep reveals are
+    looked for; None when the hole is not round."""
+    from pcrecon.manhattan.openings.frame import face_frame
+
+    if o.kind != "window":
+        return None
+    p = {k: v[0] for k, v in ROUND.items()}
+    u, v, n, origin = face_frame(face)
+    c = np.asarray(o.corners, float)
+    s_c, t_c = (c - origin) @ u, c[:, 2]
+    centre = np.array([s_c.mean(), t_c.mean()])
+    half = 0.5 * max(np.ptp(s_c), np.ptp(t_c))
+    Q = P - origin
+    d = Q @ n
+    st = np.column_stack([Q @ u, P[:, 2]]) - centre
+    near = np.all(np.abs(st) < p["reach"] * half, axis=1)
+    surf = near & (np.abs(d - d0) < p["surface"])
+    if surf.sum() < p["bins"]:
+        return None
+    xy = st[surf]
+    r = np.hypot(xy[:, 0], xy[:, 1])
+    b = np.floor((np.arctan2(xy[:, 1], xy[:, 0]) + np.pi) / (2 * np.pi) * p["bins"]).astype(np.int64) % p["bins"]
+    order = np.lexsort((r, b))
+    first = order[np.r_[True, b[order][1:] != b[order][:-1]]]  # (the innermost point of each direction)
+    if len(first) < p["min_bins"]:
+        return None
+    x, y = xy[first, 0], xy[first, 1]
+    A = np.column_stack([x, y, np.ones_like(x)])
+    sol = np.linalg.lstsq(A, x * x + y * y, rcond=None)[0]
+    cx, cy = 0.5 * sol[0], 0.5 * sol[1]
+    R = float(np.sqrt(max(sol[2] + cx * cx + cy * cy, 0.0)))
+    res = float(np.sqrt(np.mean((np.hypot(x - cx, y - cy) - R) ** 2))) / max(R, 1e-9)
+    if R <= 0 or res > p["max_residual"] or R < 0.5 * min(np.ptp(s_c), np.ptp(t_c)):
+        return None
+    # the reveal: points behind the surface, inside the wall, on the cylinder of the edge's circle
+    deep = near & (d < d0 - p["surface"]) & (d > d0 - depth)
+    rr = np.hypot(st[deep, 0] - cx, st[deep, 1] - cy)
+    rr = rr[np.abs(rr - R) < p["reveal_band"]]
+    src = "surface edge"
+    if len(rr) >= p["min_reveal"]:
+        R, src = float(np.median(rr)), "reveal"
+    return RoundFit(centre + np.array([cx, cy]), R, res, src)
+
+
+def as_square(o, face, fit: RoundFit):
+    """``o`` with its corners on the square around the circle (same ordering as the face's)."""
+    import dataclasses
+
+    from pcrecon.manhattan.openings.frame import face_frame
+
+    u, _, n, origin = face_frame(face)
+    c = np.asarray(o.corners, float)
+    s_c = (c - origin) @ u
+    base = c - np.outer(s_c, u)  # (the corners' foot on the face's origin line, their plane offset kept)
+    lo_s, hi_s = fit.centre[0] - fit.radius, fit.centre[0] + fit.radius
+    lo_t, hi_t = fit.centre[1] - fit.radius, fit.centre[1] + fit.radius
+    mid = s_c.mean()
+    new = []
+    for k in range(4):
+        s = lo_s if s_c[k] < mid else hi_s
+        t = lo_t if c[k, 2] < c[:, 2].mean() else hi_t
+        q = base[k] + s * u
+        q[2] = t
+        new.append(q)
+    return dataclasses.replace(o, corners=np.array(new))
