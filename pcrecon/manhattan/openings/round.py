@@ -3,10 +3,12 @@
 The opening stage fits rectangles; a round hole gives one inside the circle (FZK's 1.0 m windows:
 0.81 x 0.95 m).  :func:`round_shape` looks at the wall's own surface points around a found window:
 
-* the hole's edge, the innermost surface point in each of :data:`ROUND` ``bins`` directions from
-  the rectangle's centre, is fitted with a circle (algebraic least squares); the window is round
-  when the edge lies on it (rms within ``max_residual`` of the radius: a square hole's edge is off
-  a circle by ~10 % of it) all round (``min_bins`` directions: wall on every side, so no door);
+* the hole's edge, the innermost surface point in each of up to :data:`ROUND` ``bins`` directions
+  from the rectangle's centre (fewer on a sparse wall), is fitted with a circle (algebraic least
+  squares); the window is round when the edge lies on it (rms within ``max_residual`` of the
+  radius: a square hole's edge is off a circle by ~10 % of it) all round (``closed`` of the
+  directions: wall on every side, so no door).  A wall sampled more coarsely than ``max_spacing``
+  of the hole's half size keeps the rectangle (FZK's Galerie surveyed at 0.7 or 1.0 degrees);
 * its radius is the reveal's, the points on the cylinder through the wall (the surface edge lies
   up to a point spacing outside the hole): their median distance from the circle's axis, when
   ``min_reveal`` of them are seen; the surface edge's circle otherwise.
@@ -25,7 +27,11 @@ import numpy as np
 ROUND = {
     "bins": (72, "directions around the centre the hole's edge is taken in (5 degrees: a 1 m hole's edge "
                  "every 4.4 cm, about a point spacing of a survey at 5 m)"),
-    "min_bins": (64, "directions that must hold surface points (the hole closed by wall all round)"),
+    "min_bins": (16, "directions at least (a sparse wall: one per bin_spacings point spacings of the edge)"),
+    "bin_spacings": (1.2, "point spacings of the edge per direction (fewer directions on a sparse wall)"),
+    "closed": (0.85, "share of the directions that must hold surface points (wall all round: no door)"),
+    "max_spacing": (0.12, "point spacing / the hole's half size above which its shape is not decided "
+                          "(the edge's rms off a circle grows to a third of the spacing)"),
     "max_residual": (0.045, "rms of the edge off the circle / its radius: FZK's round windows 0.015 (0.3 deg) "
                             "and 0.033 (0.5 deg), a square hole's edge about 0.1"),
     "surface": (0.02, "m; points this close to the wall surface are its face (the edge)"),
@@ -67,11 +73,18 @@ def round_shape(o, face, P: np.ndarray, d0: float, depth: float) -> RoundFit | N
     if surf.sum() < p["bins"]:
         return None
     xy = st[surf]
+    # the wall's point spacing around the hole (its surface points outside the rectangle)
+    out_rect = ~np.all(np.abs(xy) < 0.5 * np.array([np.ptp(s_c), np.ptp(t_c)]), axis=1)
+    area = (2 * p["reach"] * half) ** 2 - np.ptp(s_c) * np.ptp(t_c)
+    spacing = float(np.sqrt(area / max(int(out_rect.sum()), 1)))
+    if spacing > p["max_spacing"] * half:
+        return None  # (the edge is sampled too coarsely to tell a circle from a square)
+    nb = int(np.clip(2 * np.pi * half / (p["bin_spacings"] * spacing), p["min_bins"], p["bins"]))
     r = np.hypot(xy[:, 0], xy[:, 1])
-    b = np.floor((np.arctan2(xy[:, 1], xy[:, 0]) + np.pi) / (2 * np.pi) * p["bins"]).astype(np.int64) % p["bins"]
+    b = np.floor((np.arctan2(xy[:, 1], xy[:, 0]) + np.pi) / (2 * np.pi) * nb).astype(np.int64) % nb
     order = np.lexsort((r, b))
     first = order[np.r_[True, b[order][1:] != b[order][:-1]]]  # (the innermost point of each direction)
-    if len(first) < p["min_bins"]:
+    if len(first) < p["closed"] * nb:
         return None
     x, y = xy[first, 0], xy[first, 1]
     A = np.column_stack([x, y, np.ones_like(x)])
