@@ -32,8 +32,8 @@ ROUND = {
     "closed": (0.85, "share of the directions that must hold surface points (wall all round: no door)"),
     "max_spacing": (0.12, "point spacing / the hole's half size above which its shape is not decided "
                           "(the edge's rms off a circle grows to a third of the spacing)"),
-    "max_residual": (0.045, "rms of the edge off the circle / its radius: FZK's round windows 0.015 (0.3 deg) "
-                            "and 0.033 (0.5 deg), a square hole's edge about 0.1"),
+    "max_residual": (0.045, "rms of the edge off the circle / its radius: FZK's round windows 0.015-0.026 "
+                            "(0.3-0.5 deg), a square hole's edge about 0.1"),
     "surface": (0.02, "m; points this close to the wall surface are its face (the edge)"),
     "reach": (1.6, "the edge is looked for within this times the rectangle's half size from its centre"),
     "min_reveal": (12, "reveal points on the cylinder that decide the radius"),
