@@ -231,9 +231,9 @@ def test_a_door_whose_reveals_were_not_seen_is_found_by_what_was_seen_through_it
     from pcrecon.synth.wild import scan_wild
 
     cloud, gt, settings = scan_wild(8)
-    without = reconstruct(cloud)
+    without = reconstruct(cloud, params={"openings_seen_through": False})
     assert not [o for o in without.openings if o.kind == "door"]
-    model = reconstruct(cloud, params={"openings_seen_through": True})  # (off by default, see its entry)
+    model = reconstruct(cloud)  # (on by default since the in-sight test keeps shadows out)
     m = gt.match_openings(model.openings, tol=0.10)
     assert m["precision"] == 1.0 and m["kind_errors"] == 0
     doors = [ti for ti, _, _ in m["pairs"] if gt.openings[ti].kind == "door"]

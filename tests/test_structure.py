@@ -56,7 +56,7 @@ def test_method_params_share_the_base():
         cls()  # the defaults are valid
     # the openings' dict of defaults is the dataclass's, in the order the reports list them
     assert list(DEFAULTS)[:3] == ["buffer", "closed_leaf_depth", "grid"] and DEFAULTS["buffer"] == 0.20
-    assert DEFAULTS == OpeningParams().to_dict() and DEFAULTS["seen_through"] is False
+    assert DEFAULTS == OpeningParams().to_dict() and DEFAULTS["seen_through"] is True
     for cls, bad in ((RegistrationParams, {"coarse": "4pcs"}), (RegistrationParams, {"fine": "ndt"}),
                      (RegistrationParams, {"fine_voxel": 0}), (RegistrationParams, {"trim_rounds": -1}),
                      (EdgeParams, {"voxel": -1.0}), (FacadeParams, {"tol": 0.0}),

@@ -62,9 +62,9 @@ class ManhattanParams(Params):
     opening_grid: float | None = param(None, "wall image pixel for opening detection, m (auto in the openings "
                                              "stage, paper: 2-2.5 cm)")
     openings: bool = param(True, "detect doors and windows")
-    openings_seen_through: bool = param(False, "keep an opening without seen reveals when the stations' sight "
-                                               "lines cross it (see pcrecon.manhattan.openings.seen_through; "
-                                               "off: spurious ones on held-out scenes)")
+    openings_seen_through: bool = param(True, "keep an opening without seen reveals when the stations' sight "
+                                              "lines cross it and it is in their sight (see "
+                                              "pcrecon.manhattan.openings.seen_through and in_sight)")
     fill_columns: bool = param(True, "side views: fill each column floor to ceiling (no overhangs)")
     refine_pose: bool = param(True, "refine the rotation on the original wall points")
     level: bool = param(True, "level a tilted scan (up from its floor and ceiling) before the pose search")

@@ -31,6 +31,31 @@ SEEN_THROUGH_MIN_POINTS = 30
 #: occlusion shadow's (the region merged with it), and moves to the span
 SEEN_THROUGH_TRIM = 0.05
 
+#: in-sight test (:func:`in_sight`): the wall behind an occlusion shadow is hidden from
+#: every station by the object in front of it; a hole is in sight of some station.
+#: Points nearer the wall than this are the wall's own (its frames, a closed leaf, noise)
+#: and hide nothing of it
+IN_SIGHT_FRONT = 0.05  # m
+#: points this near a station (along the wall's normal) are not between it and the wall
+IN_SIGHT_STATION = 0.3  # m
+#: a station sees a wall cell when its sight line meets the wall at most ~66 deg from the
+#: normal: beyond, its samples on the wall lie 2.5x (and more) farther apart than face-on,
+#: and a wall seen that obliquely looks empty where it is not (synth.wild 11: a door leaf's
+#: shadow "in sight" of a station 7 m along the wall, 1.1 m in front of it, 81 deg)
+IN_SIGHT_MIN_COS = 0.4
+#: a cell is hidden from a station when the sight lines to its 3x3 neighbourhood cross
+#: at least this many points in front of the wall (a lone mixed pixel hides nothing)
+IN_SIGHT_MIN_HITS = 2
+#: a candidate of which less than this share is in sight of any station is an occlusion
+#: shadow, whatever its reveal support (synth.wild 0-11: the leaf shadows beside doors that
+#: took the door's jamb for their reveals 0.00; accepted holes 0.36-1.00, the lowest a
+#: window whose lower part a piece of furniture hides)
+IN_SIGHT_MIN = 0.15
+#: a candidate without reveal support is kept as seen through only when this share of it
+#: is in sight of a station as well (sight lines to points behind the wall that cross a
+#: hidden wall were drawn from the wrong station: a station's shadow is no hole)
+IN_SIGHT_THROUGH = 0.5
+
 
 def through_sample(cloud) -> tuple:
     # every k-th point as float64 columns (scan order: an even spread)
@@ -103,6 +128,59 @@ def seen_through(sample: tuple, stations: np.ndarray, o: np.ndarray, u: np.ndarr
     # (the extreme crossings: sight lines end at the jambs, and nothing seen
     # behind the wall crosses it elsewhere)
     return share, (float(a.min()), float(a.max()))
+
+
+def in_sight(sample: tuple, stations: np.ndarray, o: np.ndarray, u: np.ndarray, v: np.ndarray, n: np.ndarray,
+             rect: tuple) -> float | None:
+    """Share of a wall rectangle that some station has in sight (None: no station in front):
+    the mean of :func:`sight_mask`."""
+    seen = sight_mask(sample, stations, o, u, v, n, rect)
+    return None if seen is None else float(seen.mean())
+
+
+def sight_mask(sample: tuple, stations: np.ndarray, o: np.ndarray, u: np.ndarray, v: np.ndarray, n: np.ndarray,
+               rect: tuple) -> np.ndarray | None:
+    """(nt, ns) bool: the cells of a wall rectangle some station has in sight (None: no station
+    in front of the wall); row j, column i is the cell at ``t0 + j c``, ``s0 + i c``.
+
+    For each station ``S`` in front of the wall (``n`` into the room), every point between it
+    and the wall (more than IN_SIGHT_FRONT in front of the wall, less far than the station)
+    is projected from ``S`` onto the wall plane: there it hides the wall from ``S``.  A
+    ``SEEN_THROUGH_CELL`` cell of ``rect`` = (s0, s1, t0, t1) (along ``u``, ``v`` from ``o``)
+    is in sight of ``S`` when fewer than IN_SIGHT_MIN_HITS projections fall in its 3x3
+    neighbourhood and ``S`` sees it at most IN_SIGHT_MIN_COS off the normal.  An occluded
+    wall is hidden by a solid object from every station (that is why it has no points);
+    a hole is in sight of the station that saw through it.  Which station scanned each point
+    is not needed: a point hides what lies behind it from any station.
+    """
+    s0, s1, t0, t1 = rect
+    c = SEEN_THROUGH_CELL
+    ns, nt = max(1, int(np.ceil((s1 - s0) / c))), max(1, int(np.ceil((t1 - t0) / c)))
+    x, y, z = sample
+    d = (x - o[0]) * n[0] + (y - o[1]) * n[1] + (z - o[2]) * n[2]
+    cs = s0 + (np.arange(ns) + 0.5) * c
+    ct = t0 + (np.arange(nt) + 0.5) * c
+    seen = np.zeros((nt, ns), dtype=bool)
+    front = False
+    for S in np.asarray(stations, dtype=np.float64).reshape(-1, 3):
+        ds = float((S - o) @ n)
+        if ds <= IN_SIGHT_FRONT + IN_SIGHT_STATION:
+            continue
+        front = True
+        m = np.flatnonzero((d > IN_SIGHT_FRONT) & (d < ds - IN_SIGHT_STATION))
+        lam = ds / (ds - d[m])  # > 1: the sight line S -> p meets the wall beyond p
+        Sl = S - o
+        X = Sl[None, :] + lam[:, None] * (np.stack([x[m], y[m], z[m]], axis=1) - S[None, :])
+        i = np.floor((X @ u - s0) / c).astype(np.int64)
+        j = np.floor((X @ v - t0) / c).astype(np.int64)
+        ok = (i >= 0) & (i < ns) & (j >= 0) & (j < nt)
+        cnt = np.zeros((nt + 2, ns + 2))
+        np.add.at(cnt, (j[ok] + 1, i[ok] + 1), 1.0)
+        hits = sum(cnt[a:a + nt, b:b + ns] for a in range(3) for b in range(3))
+        du, dv = cs[None, :] - float(Sl @ u), ct[:, None] - float(Sl @ v)
+        cos = ds / np.sqrt(du * du + dv * dv + ds * ds)
+        seen |= (hits < IN_SIGHT_MIN_HITS) & (cos >= IN_SIGHT_MIN_COS)
+    return seen if front else None
 
 
 def support(br, bc, bd, fy0, fy1, fx0, fx1, core, thick, seg_px) -> float:
@@ -181,12 +259,23 @@ class SightLines:
     """What the seen-through test follows: a sample of the scan and the stations.
 
     sample : (x, y, z) float64 columns (every k-th point, at most SEEN_THROUGH_SAMPLE);
-    stations : (k, 3) float64 scanner positions, the frame of the faces.
+    stations : (k, 3) float64 scanner positions, the frame of the faces;
+    through : whether a candidate without reveals is kept when seen through (``seen_through``);
+    what is in sight of the stations (:meth:`in_sight`) is read either way.
     """
 
     sample: tuple
     stations: np.ndarray
+    through: bool = True
 
     def share(self, o, u, v, n, rect: tuple, depth: float):
         """:func:`seen_through` of ``rect`` with ``extent``: ``(share, (a, b))``."""
         return seen_through(self.sample, self.stations, o, u, v, n, rect, depth, extent=True)
+
+    def in_sight(self, o, u, v, n, rect: tuple):
+        """:func:`in_sight` of ``rect``: the share some station has in sight, or None."""
+        return in_sight(self.sample, self.stations, o, u, v, n, rect)
+
+    def sight_mask(self, o, u, v, n, rect: tuple):
+        """:func:`sight_mask` of ``rect``: the cells in sight of a station, or None."""
+        return sight_mask(self.sample, self.stations, o, u, v, n, rect)

@@ -13,7 +13,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from pcrecon.manhattan.openings.evidence import (MERGED_HOLE_EMPTY, SEEN_THROUGH_MIN_COVER, SEEN_THROUGH_TRIM,
+from pcrecon.manhattan.openings.evidence import (IN_SIGHT_MIN, IN_SIGHT_THROUGH, MERGED_HOLE_EMPTY,
+                                                 SEEN_THROUGH_CELL, SEEN_THROUGH_MIN_COVER, SEEN_THROUGH_TRIM,
                                                  reveal_core, support)
 from pcrecon.manhattan.openings.frame import floor_below, owner
 from pcrecon.manhattan.openings.outline import BOUNDED_SIDE_COVER, side_bounded, side_hits
@@ -44,6 +45,12 @@ FILLED_SHARE = 0.5
 SMALL_FACTOR = 0.6  # components narrower / lower than this share of min_width / min_height are noise
 MERGED_CORE_SHARE = 0.95  # a merged hole's core is a proper part of the component's box
 MERGED = "merged"  # core_box's note: the core is a merged component's tall columns
+SIGHTED = "sighted"  # the core is the part of a component in sight of a station (sight_core)
+SIGHT_PCT = 0.5  # percentile of the sighted part's extreme pixels taken for its box
+# a sighted hole's jambs: the share of each side's height with wall or reveal points beside it
+# (a side where the shadow cuts across the hole has none; a jamb seen over half its height
+# places the side)
+SIGHT_SIDE_COVER = 0.5
 # a hole near a floor is a window when the wall runs on below it (:func:`has_sill`):
 SILL_MIN = 0.03  # m, lowest sill told from a door's threshold (a door reaches the floor)
 SILL_CLEAR = 0.015  # m (and >= 4 sigma): the floor's own line at the wall foot is no sill
@@ -220,6 +227,10 @@ def examine(img: WallImage, k: int, floors: list, p, through) -> tuple | None:
         return Candidate(wall_id, s_c, t_c, kind, False, reason, float(sup)), None
 
     core, why = core_box(img, k, (x0, y0, w, h, area), p)
+    if core is None and through is not None:
+        sighted = sight_core(img, k, (x0, y0, w, h, area), through, p)
+        if sighted is not None:
+            core, why = sighted, SIGHTED
     if core is None:
         return reject(why)
     merged = why == MERGED
@@ -240,24 +251,45 @@ def examine(img: WallImage, k: int, floors: list, p, through) -> tuple | None:
         # whose 8 cm sill lies in a stair's shadow came out a door)
         return reject("merged with a shadow at its foot: its bottom (a floor running through, or a sill) "
                       "was not seen, door or window cannot be told", sup, kind)
+    if why == SIGHTED:
+        bounded = min(side_seen(img, s_, (t0, t1), p) for s_ in (s0, s1))
+        if bounded < SIGHT_SIDE_COVER:
+            # (the part in sight ends where a shadow cuts across the hole: that side is not its jamb)
+            return reject(f"merged with occlusion shadows: the part in sight of a station has a side no wall or reveal "
+                          f"point bounds ({bounded:.2f} of it): its size cannot be told", sup, kind)
     filled = filled_share(img, (s0, s1, t0, t1), p)
     if filled >= FILLED_SHARE:
         return reject(f"a surface just behind the wall fills it ({filled:.2f} of the wall's own sampling around it, "
                       f"within {float(p.reveal_depth):.2f} m behind): a panel or a closed leaf, no hole", sup, kind)
     # (the size tests below read the refined rectangle before a seen-through trim)
     width, height = s1 - s0, t1 - t0
+    seen = getattr(through, "in_sight", None)
+    sight = seen(G.o, G.u, G.v, G.n, (s0, s1, t0, t1)) if seen is not None else None
+    if sight is not None and sight < IN_SIGHT_MIN:
+        # (the wall there is hidden from every station by something in front of it: an open
+        # leaf's shadow beside its door takes the door's jamb for its reveal support)
+        return reject(f"occlusion shadow: hidden from every station by an object in front of the wall "
+                      f"({sight:.2f} of it in sight, support {sup:.3f})", sup, kind)
     if sup < p.min_behind_support:
         through_share, (c0, c1) = (through.share(G.o, G.u, G.v, G.n, (s0, s1, t0, t1), float(p.max_wall_thickness))
-                                   if through is not None else (0.0, (s0, s1)))
+                                   if through is not None and getattr(through, "through", True) else (0.0, (s0, s1)))
         if through_share < SEEN_THROUGH_MIN_COVER:
             return reject(f"occlusion shadow: nothing seen through it (support {sup:.3f}, "
                           f"seen through {through_share:.2f})", sup, kind)
+        if sight is not None and sight < IN_SIGHT_THROUGH:
+            return reject(f"occlusion shadow: sight lines cross it but {sight:.2f} of it is in sight of a station "
+                          f"(support {sup:.3f})", sup, kind)
         # a hole merged with an occlusion shadow (an open leaf beside a door):
         # the sight lines end at the hole's jambs; a side of the region beyond
         # them is the shadow's, not the hole's
-        if c0 > s0 + SEEN_THROUGH_TRIM:
+        # them is the shadow's, not the hole's, when that strip is hidden from the stations
+        # (the crossings on the wall's surface plane stop short of a jamb the station looks
+        # past at a slant, in sight: a 0.3 m reveal seen 45 deg off took 0.2-0.3 m off
+        # synth.wild 6's window),
+        # synth.wild 5's door and 6's window), or its jamb's reveal was seen along it
+        if c0 > s0 + SEEN_THROUGH_TRIM and _hidden(G, seen, (s0, c0, t0, t1)):
             s0 = c0
-        if c1 < s1 - SEEN_THROUGH_TRIM:
+        if c1 < s1 - SEEN_THROUGH_TRIM and _hidden(G, seen, (c1, s1, t0, t1)):
             s1 = c1
     if kind == "door" and (width < p.min_door_width or height < p.min_door_height):
         return reject(f"reaches the floor but {width:.2f} x {height:.2f} m is no door", sup, kind)
@@ -281,17 +313,11 @@ def core_box(img: WallImage, k: int, box: tuple, p) -> tuple:
     import cv2
 
     x0, y0, w, h, area = box
-    g, mrg = img.ev.grid.g, img.mrg
+    g = img.ev.grid.g
     sub = (img.lab[y0 : y0 + h, x0 : x0 + w] == k)
-    # inside the wall outline: the component may not touch outside pixels (but below)
-    ys, xs = slice(y0, y0 + h + 2 * mrg), slice(x0, x0 + w + 2 * mrg)
-    subp = np.pad(sub, mrg).astype(np.uint8)
-    dil = cv2.dilate(subp, img.kernel).astype(bool)
-    hit = dil & img.pad_forbidden[ys, xs]
-    if hit.any():
-        why = outline_reason(img, hit, (x0, y0, w, h), p)
-        if why is not None:
-            return None, why
+    why = outline_check(img, sub, x0, y0, p)
+    if why is not None:
+        return None, why
     # rectangularity (paper Fig. 11): rows and columns above half the peak
     rowh = sub.sum(axis=1)
     colh = sub.sum(axis=0)
@@ -322,6 +348,75 @@ def core_box(img: WallImage, k: int, box: tuple, p) -> tuple:
     if core is None:
         return None, "empty core rectangle"
     return core, None
+
+
+def outline_check(img: WallImage, sub: np.ndarray, x0: int, y0: int, p) -> str | None:
+    """Why the pixel mask ``sub`` (its box at column ``x0``, row ``y0``) is no hole of this
+    wall, or None: inside the wall outline it may not come within the margin of outside
+    pixels (but below), unless every side there is bounded by this wall (:func:`outline_reason`)."""
+    import cv2
+
+    h, w = sub.shape
+    mrg = img.mrg
+    ys, xs = slice(y0, y0 + h + 2 * mrg), slice(x0, x0 + w + 2 * mrg)
+    dil = cv2.dilate(np.pad(sub, mrg).astype(np.uint8), img.kernel).astype(bool)
+    hit = dil & img.pad_forbidden[ys, xs]
+    return outline_reason(img, hit, (x0, y0, w, h), p) if hit.any() else None
+
+
+def sight_core(img: WallImage, k: int, box: tuple, through, p) -> tuple | None:
+    """The pixel rectangle (X0, X1, Y0, Y1) of the part of component ``k`` that a station has
+    in sight (:func:`~.evidence.sight_mask`), or None: a hole merged with occlusion shadows that
+    reach the wall outline (furniture, a leaf) is the empty wall a station sees; the shadows
+    are hidden from every station.  The part must be a proper, empty, enclosed part of the
+    component; it is still a candidate only (its support or seen-through test follows)."""
+    import cv2
+
+    mask = getattr(through, "sight_mask", None)
+    if mask is None:
+        return None
+    G, g = img.ev.plane, img.ev.grid.g
+    x0, y0, w, h, _ = box
+    m = mask(G.o, G.u, G.v, G.n, (G.smin + x0 * g, G.smin + (x0 + w) * g, G.tmin + y0 * g, G.tmin + (y0 + h) * g))
+    if m is None:
+        return None
+    ci = np.minimum(((np.arange(w) + 0.5) * g / SEEN_THROUGH_CELL).astype(np.int64), m.shape[1] - 1)
+    rj = np.minimum(((np.arange(h) + 0.5) * g / SEEN_THROUGH_CELL).astype(np.int64), m.shape[0] - 1)
+    sub = (img.lab[y0:y0 + h, x0:x0 + w] == k) & m[np.ix_(rj, ci)]
+    if not sub.any():
+        return None
+    n, lab, st, _ = cv2.connectedComponentsWithStats(sub.astype(np.uint8), connectivity=4)
+    # the box of the part in sight: a hole's columns and rows each in sight somewhere over
+    # its span (a shadow cast across the hole's corner leaves the rest of its side in sight);
+    # its extreme percentiles (stray cells at the shadow's ragged edge)
+    r, c = np.nonzero(lab == 1 + int(np.argmax(st[1:, 4])))
+    c0, c1 = (int(v) for v in np.percentile(c, [SIGHT_PCT, 100 - SIGHT_PCT]))
+    r0, r1 = (int(v) for v in np.percentile(r, [SIGHT_PCT, 100 - SIGHT_PCT]))
+    X0, X1, Y0, Y1 = x0 + c0, x0 + c1 + 1, y0 + r0, y0 + r1 + 1
+    if ((X1 - X0) * g < float(p.min_width) or (Y1 - Y0) * g < float(p.min_height)
+            or (X1 - X0) * (Y1 - Y0) >= MERGED_CORE_SHARE * w * h
+            or img.inv[Y0:Y1, X0:X1].mean() < MERGED_HOLE_EMPTY
+            or outline_check(img, np.ones((Y1 - Y0, X1 - X0), bool), X0, Y0, p) is not None):
+        return None
+    return X0, X1, Y0, Y1
+
+
+def _hidden(G, seen, rect: tuple) -> bool:
+    # a strip of a candidate (s0, s1, t0, t1) that no station has in sight (True without the test)
+    share = seen(G.o, G.u, G.v, G.n, rect) if seen is not None else None
+    return share is None or share < IN_SIGHT_THROUGH
+
+
+def side_seen(img: WallImage, s: float, t: tuple, p) -> float:
+    """Share of the bins (MIN_SEGMENT, >= 2.5 spacings) along a vertical side at ``s`` over
+    ``t`` = (t0, t1) with a wall-surface or reveal point within the margin of it."""
+    P, g = img.ev.parts, img.ev.grid.g
+    reach = img.mrg * g
+    S, T, RS, RT, RD = P.strip(s - reach, s + reach, t[0], t[1], img.ev.fit.tol, float(p.max_wall_thickness))
+    seg = img.seg_px * g
+    n = max(1, int(np.floor((t[1] - t[0]) / seg)))
+    k = np.floor((np.concatenate([T, RT]) - t[0]) / (t[1] - t[0]) * n).astype(np.int64)
+    return float(len(np.unique(k[(k >= 0) & (k < n)]))) / n
 
 
 def filled_share(img: WallImage, rect: tuple, p) -> float:

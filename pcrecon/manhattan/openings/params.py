@@ -36,11 +36,11 @@ class OpeningParams(Params):
     min_behind_support: float = param(0.2, "fraction of the perimeter with points seen inside the wall "
                                            "(reveals)")
     sides: str = param("auto", "'auto': reveal planes and wall-surface edge; 'surface': the edge only")
-    seen_through: bool = param(False, "a candidate without reveal support is kept when the stations' sight "
-                                      "lines cross it (seen_through; needs stations).  Off by default: on the "
-                                      "held-out synth.wild seeds 500-507 it found no missed opening and added "
-                                      "two spurious ones (tuning seeds 0-11: two more openings found, none "
-                                      "spurious)")
+    seen_through: bool = param(True, "a candidate without reveal support is kept when the stations' sight "
+                                     "lines cross it (seen_through; needs stations) and half of it is in a "
+                                     "station's sight (in_sight: a shadow is hidden by its occluder).  Without "
+                                     "the in-sight test it was off: two spurious openings on synth.wild "
+                                     "500-507")
 
     def validate(self) -> None:
         def number(v):

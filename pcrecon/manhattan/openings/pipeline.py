@@ -81,8 +81,11 @@ def detect_openings_detailed(
     p = OpeningParams.coerce(params)
     cloud = index.ScanColumns(points, columns)
     through = sight_lines
-    if through is None and p.seen_through and stations is not None and len(stations) and cloud.n:
-        through = SightLines(through_sample(cloud), np.asarray(stations, dtype=np.float64).reshape(-1, 3))
+    # (the stations' sight lines: what is in sight of them (every candidate) and, with
+    # ``seen_through``, what they saw through a candidate without reveals)
+    if through is None and stations is not None and len(stations) and cloud.n:
+        through = SightLines(through_sample(cloud), np.asarray(stations, dtype=np.float64).reshape(-1, 3),
+                             bool(p.seen_through))
     faces = tuple(wall_faces)
     for f in faces:
         if not isinstance(f, WallFace):
