@@ -74,3 +74,43 @@ def test_an_open_leafs_shadow_beside_its_door_is_no_second_door():
     assert m["precision"] == 1.0 and m["kind_errors"] == 0
     assert len(model.openings) == len(m["pairs"]) == 5
     assert len(gt.openings) == 6  # (the sixth: a window merged with a 4.3 m furniture shadow)
+
+
+def _true_match(seed, width):
+    """(true opening, its found stats) of synth.wild ``seed``'s opening ``width`` m wide, or None."""
+    from pcrecon.manhattan.reconstruct import reconstruct
+    from pcrecon.synth.wild import scan_wild
+
+    cloud, gt, _ = scan_wild(seed)
+    model = reconstruct(cloud)
+    m = gt.match_openings(model.openings, tol=0.10)
+    assert m["precision"] == 1.0 and m["kind_errors"] == 0
+    for ti, fj, _ in m["pairs"]:
+        tc = np.asarray(gt.openings[ti].corners)
+        if abs(np.linalg.norm(tc[1] - tc[0]) - width) < 1e-6:
+            return tc, model.stats["openings"][fj]
+    return None
+
+
+def test_a_window_seen_through_past_its_deep_reveal_keeps_its_width():
+    # synth.wild seed 6: a 1.55 m window in a 0.37 m wall, its reveals thinly seen (support
+    # 0.17).  Seen through, its sides were trimmed to the span of the sight lines' crossings
+    # on the wall surface, which stops 0.3 m short of the jamb the station looks past at a
+    # slant (before: missed by default, 1.25 m with seen_through).  That strip is in sight:
+    # the side stays on its jamb.
+    found = _true_match(6, 1.55)
+    assert found is not None
+    tc, st = found
+    assert abs(st["width"] - np.linalg.norm(tc[1] - tc[0])) < 0.02
+    assert abs(st["height"] - np.ptp(tc[:, 2])) < 0.02
+
+
+def test_a_window_merged_with_shadows_that_reach_the_outline_is_its_part_in_sight():
+    # synth.wild seed 3: a 1.55 m window in one empty region with the shadows of furniture
+    # that run to the wall's end (3.95 x 2.35 m, "touches the wall outline": missed before).
+    # The station has the window in sight and not the shadows: the part in sight is the hole.
+    found = _true_match(3, 1.55)
+    assert found is not None
+    tc, st = found
+    assert abs(st["width"] - np.linalg.norm(tc[1] - tc[0])) < 0.04  # (-3.5 cm: a jamb in the shadow's edge)
+    assert abs(st["height"] - np.ptp(tc[:, 2])) < 0.03

@@ -38,11 +38,12 @@ SEEN_THROUGH_TRIM = 0.05
 IN_SIGHT_FRONT = 0.05  # m
 #: points this near a station (along the wall's normal) are not between it and the wall
 IN_SIGHT_STATION = 0.3  # m
-#: a station sees a wall cell when its sight line meets the wall at most ~66 deg from the
-#: normal: beyond, its samples on the wall lie 2.5x (and more) farther apart than face-on,
+#: a station sees a wall cell when its sight line meets the wall at most ~78 deg from the
+#: normal: beyond, its samples on the wall lie 5x (and more) farther apart than face-on,
 #: and a wall seen that obliquely looks empty where it is not (synth.wild 11: a door leaf's
-#: shadow "in sight" of a station 7 m along the wall, 1.1 m in front of it, 81 deg)
-IN_SIGHT_MIN_COS = 0.4
+#: shadow "in sight" of a station 7 m along the wall, 1.1 m in front of it, 81 deg; FZK-Haus
+#: space 1's door, seen 74 deg off and sampled at 0.3 deg, is in sight)
+IN_SIGHT_MIN_COS = 0.2
 #: a cell is hidden from a station when the sight lines to its 3x3 neighbourhood cross
 #: at least this many points in front of the wall (a lone mixed pixel hides nothing)
 IN_SIGHT_MIN_HITS = 2

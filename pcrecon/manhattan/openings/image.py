@@ -310,8 +310,6 @@ def examine(img: WallImage, k: int, floors: list, p, through) -> tuple | None:
 def core_box(img: WallImage, k: int, box: tuple, p) -> tuple:
     """``((X0, X1, Y0, Y1), None)``: the pixel rectangle of a hole in component ``k``, or
     ``(None, reason)`` when the component is no hole of this wall."""
-    import cv2
-
     x0, y0, w, h, area = box
     g = img.ev.grid.g
     sub = (img.lab[y0 : y0 + h, x0 : x0 + w] == k)
