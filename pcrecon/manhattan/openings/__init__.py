@@ -42,6 +42,14 @@ What a product needs beyond the paper, and how it is done here:
   through (behind a cabinet's shadow, say); and a surface parallel to the wall
   inside its thickness that covers the footprint is the wall's own back face
   (seen from outside through another opening), so it is dropped too.
+* **In sight of a station.**  With the stations (known or estimated), a shadow
+  is told by its cause: every point between a station and the wall hides the
+  wall behind it from that station (:func:`in_sight`: the points projected from
+  each station onto the wall plane).  A candidate hidden from every station is
+  a shadow, whatever reveal support a neighbouring jamb lends it; a candidate
+  without reveals is a hole when sight lines to points behind the wall cross
+  it and it is in sight (``seen_through``); a hole merged with shadows that run
+  to the wall outline is the part of the region in sight.
 * **Precise sides.**  The pixel outline is only a starting value: each side is
   re-estimated on the ORIGINAL points.  Two estimates: (a) the edge of the
   wall surface (per bin along the side, the last surface point before the
@@ -82,9 +90,10 @@ refinement), :mod:`.pipeline` (the whole stage), :mod:`.results`.
 
 from __future__ import annotations
 
-from pcrecon.manhattan.openings.evidence import (MERGED_HOLE_EMPTY, SEEN_THROUGH_CELL, SEEN_THROUGH_INSET,
+from pcrecon.manhattan.openings.evidence import (IN_SIGHT_MIN, MERGED_HOLE_EMPTY, SEEN_THROUGH_CELL, SEEN_THROUGH_INSET,
                                                  SEEN_THROUGH_MIN_COVER, SEEN_THROUGH_MIN_POINTS,
-                                                 SEEN_THROUGH_SAMPLE, SEEN_THROUGH_TRIM, SightLines, seen_through)
+                                                 SEEN_THROUGH_SAMPLE, SEEN_THROUGH_TRIM, SightLines, in_sight,
+                                                 seen_through, sight_mask)
 from pcrecon.manhattan.openings.params import DEFAULTS, OpeningParams
 from pcrecon.manhattan.openings.pipeline import detect_openings, detect_openings_detailed
 from pcrecon.manhattan.openings.results import Candidate, OpeningResult
@@ -93,4 +102,5 @@ __all__ = [
     "DEFAULTS", "OpeningParams", "Candidate", "OpeningResult", "detect_openings", "detect_openings_detailed",
     "seen_through", "SightLines", "MERGED_HOLE_EMPTY", "SEEN_THROUGH_CELL", "SEEN_THROUGH_INSET",
     "SEEN_THROUGH_MIN_COVER", "SEEN_THROUGH_MIN_POINTS", "SEEN_THROUGH_SAMPLE", "SEEN_THROUGH_TRIM",
+    "in_sight", "sight_mask", "IN_SIGHT_MIN",
 ]
