@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from pcrecon.manhattan.openings.evidence import (IN_SIGHT_MIN, IN_SIGHT_THROUGH, MERGED_HOLE_EMPTY,
-                                                 SEEN_THROUGH_CELL, SEEN_THROUGH_MIN_COVER, SEEN_THROUGH_TRIM,
+                                                 SEEN_THROUGH_INSET, SEEN_THROUGH_MIN_COVER, SEEN_THROUGH_TRIM,
                                                  reveal_core, support)
 from pcrecon.manhattan.openings.frame import floor_below, owner
 from pcrecon.manhattan.openings.outline import BOUNDED_SIDE_COVER, side_bounded, side_hits
@@ -45,12 +45,6 @@ FILLED_SHARE = 0.5
 SMALL_FACTOR = 0.6  # components narrower / lower than this share of min_width / min_height are noise
 MERGED_CORE_SHARE = 0.95  # a merged hole's core is a proper part of the component's box
 MERGED = "merged"  # core_box's note: the core is a merged component's tall columns
-SIGHTED = "sighted"  # the core is the part of a component in sight of a station (sight_core)
-SIGHT_PCT = 0.5  # percentile of the sighted part's extreme pixels taken for its box
-# a sighted hole's jambs: the share of each side's height with wall or reveal points beside it
-# (a side where the shadow cuts across the hole has none; a jamb seen over half its height
-# places the side)
-SIGHT_SIDE_COVER = 0.5
 # a hole near a floor is a window when the wall runs on below it (:func:`has_sill`):
 SILL_MIN = 0.03  # m, lowest sill told from a door's threshold (a door reaches the floor)
 SILL_CLEAR = 0.015  # m (and >= 4 sigma): the floor's own line at the wall foot is no sill
@@ -227,10 +221,6 @@ def examine(img: WallImage, k: int, floors: list, p, through) -> tuple | None:
         return Candidate(wall_id, s_c, t_c, kind, False, reason, float(sup)), None
 
     core, why = core_box(img, k, (x0, y0, w, h, area), p)
-    if core is None and through is not None:
-        sighted = sight_core(img, k, (x0, y0, w, h, area), through, p)
-        if sighted is not None:
-            core, why = sighted, SIGHTED
     if core is None:
         return reject(why)
     merged = why == MERGED
@@ -251,12 +241,6 @@ def examine(img: WallImage, k: int, floors: list, p, through) -> tuple | None:
         # whose 8 cm sill lies in a stair's shadow came out a door)
         return reject("merged with a shadow at its foot: its bottom (a floor running through, or a sill) "
                       "was not seen, door or window cannot be told", sup, kind)
-    if why == SIGHTED:
-        bounded = min(side_seen(img, s_, (t0, t1), p) for s_ in (s0, s1))
-        if bounded < SIGHT_SIDE_COVER:
-            # (the part in sight ends where a shadow cuts across the hole: that side is not its jamb)
-            return reject(f"merged with occlusion shadows: the part in sight of a station has a side no wall or reveal "
-                          f"point bounds ({bounded:.2f} of it): its size cannot be told", sup, kind)
     filled = filled_share(img, (s0, s1, t0, t1), p)
     if filled >= FILLED_SHARE:
         return reject(f"a surface just behind the wall fills it ({filled:.2f} of the wall's own sampling around it, "
@@ -279,6 +263,14 @@ def examine(img: WallImage, k: int, floors: list, p, through) -> tuple | None:
         if sight is not None and sight < IN_SIGHT_THROUGH:
             return reject(f"occlusion shadow: sight lines cross it but {sight:.2f} of it is in sight of a station "
                           f"(support {sup:.3f})", sup, kind)
+        niche = filled_share(img, (s0, s1, t0, t1), p, float(p.max_wall_thickness), SEEN_THROUGH_INSET)
+        if niche >= FILLED_SHARE:
+            # (a hole's reveals and frame project onto its sides: inside them, a surface within
+            # the wall's thickness sampled like the wall is a niche or a panel set back, and the
+            # few sight lines crossing it ran past its edges; room_scan1's end wall: 0.58 m)
+            return reject(f"a surface within the wall's thickness behind it fills it ({niche:.2f} of the wall's own "
+                          f"sampling, {SEEN_THROUGH_INSET:.2f} m in from its sides): a niche or a panel, not seen "
+                          f"through (support {sup:.3f})", sup, kind)
         # a hole merged with an occlusion shadow (an open leaf beside a door):
         # the sight lines end at the hole's jambs; a side of the region beyond
         # them is the shadow's, not the hole's
@@ -362,65 +354,17 @@ def outline_check(img: WallImage, sub: np.ndarray, x0: int, y0: int, p) -> str |
     return outline_reason(img, hit, (x0, y0, w, h), p) if hit.any() else None
 
 
-def sight_core(img: WallImage, k: int, box: tuple, through, p) -> tuple | None:
-    """The pixel rectangle (X0, X1, Y0, Y1) of the part of component ``k`` that a station has
-    in sight (:func:`~.evidence.sight_mask`), or None: a hole merged with occlusion shadows that
-    reach the wall outline (furniture, a leaf) is the empty wall a station sees; the shadows
-    are hidden from every station.  The part must be a proper, empty, enclosed part of the
-    component; it is still a candidate only (its support or seen-through test follows)."""
-    import cv2
-
-    mask = getattr(through, "sight_mask", None)
-    if mask is None:
-        return None
-    G, g = img.ev.plane, img.ev.grid.g
-    x0, y0, w, h, _ = box
-    m = mask(G.o, G.u, G.v, G.n, (G.smin + x0 * g, G.smin + (x0 + w) * g, G.tmin + y0 * g, G.tmin + (y0 + h) * g))
-    if m is None:
-        return None
-    ci = np.minimum(((np.arange(w) + 0.5) * g / SEEN_THROUGH_CELL).astype(np.int64), m.shape[1] - 1)
-    rj = np.minimum(((np.arange(h) + 0.5) * g / SEEN_THROUGH_CELL).astype(np.int64), m.shape[0] - 1)
-    sub = (img.lab[y0:y0 + h, x0:x0 + w] == k) & m[np.ix_(rj, ci)]
-    if not sub.any():
-        return None
-    n, lab, st, _ = cv2.connectedComponentsWithStats(sub.astype(np.uint8), connectivity=4)
-    # the box of the part in sight: a hole's columns and rows each in sight somewhere over
-    # its span (a shadow cast across the hole's corner leaves the rest of its side in sight);
-    # its extreme percentiles (stray cells at the shadow's ragged edge)
-    r, c = np.nonzero(lab == 1 + int(np.argmax(st[1:, 4])))
-    c0, c1 = (int(v) for v in np.percentile(c, [SIGHT_PCT, 100 - SIGHT_PCT]))
-    r0, r1 = (int(v) for v in np.percentile(r, [SIGHT_PCT, 100 - SIGHT_PCT]))
-    X0, X1, Y0, Y1 = x0 + c0, x0 + c1 + 1, y0 + r0, y0 + r1 + 1
-    if ((X1 - X0) * g < float(p.min_width) or (Y1 - Y0) * g < float(p.min_height)
-            or (X1 - X0) * (Y1 - Y0) >= MERGED_CORE_SHARE * w * h
-            or img.inv[Y0:Y1, X0:X1].mean() < MERGED_HOLE_EMPTY
-            or outline_check(img, np.ones((Y1 - Y0, X1 - X0), bool), X0, Y0, p) is not None):
-        return None
-    return X0, X1, Y0, Y1
-
-
 def _hidden(G, seen, rect: tuple) -> bool:
     # a strip of a candidate (s0, s1, t0, t1) that no station has in sight (True without the test)
     share = seen(G.o, G.u, G.v, G.n, rect) if seen is not None else None
     return share is None or share < IN_SIGHT_THROUGH
 
 
-def side_seen(img: WallImage, s: float, t: tuple, p) -> float:
-    """Share of the bins (MIN_SEGMENT, >= 2.5 spacings) along a vertical side at ``s`` over
-    ``t`` = (t0, t1) with a wall-surface or reveal point within the margin of it."""
-    P, g = img.ev.parts, img.ev.grid.g
-    reach = img.mrg * g
-    S, T, RS, RT, RD = P.strip(s - reach, s + reach, t[0], t[1], img.ev.fit.tol, float(p.max_wall_thickness))
-    seg = img.seg_px * g
-    n = max(1, int(np.floor((t[1] - t[0]) / seg)))
-    k = np.floor((np.concatenate([T, RT]) - t[0]) / (t[1] - t[0]) * n).astype(np.int64)
-    return float(len(np.unique(k[(k >= 0) & (k < n)]))) / n
-
-
-def filled_share(img: WallImage, rect: tuple, p) -> float:
+def filled_share(img: WallImage, rect: tuple, p, depth: float | None = None, inset: float = 0.0) -> float:
     """How densely a hole ``rect`` (s0, s1, t0, t1; m) is sampled by points just behind the wall
-    surface (within ``reveal_depth``): the share of its pixels that hold one, over the share of
-    the pixels around it (two spacings, inside the outline) that hold a wall-surface point."""
+    surface (within ``reveal_depth``, or ``depth``): the share of its pixels (``inset`` m in from
+    its sides) that hold one, over the share of the pixels around it (two spacings, inside the
+    outline) that hold a wall-surface point."""
     G, P, gr = img.ev.plane, img.ev.parts, img.ev.grid
     g = gr.g
     H, W = img.inv.shape
@@ -442,14 +386,19 @@ def filled_share(img: WallImage, rect: tuple, p) -> float:
 
     box = (G.smin + a0 * g, G.smin + a1 * g, G.tmin + b0 * g, G.tmin + b1 * g)
     DS, DT, DR = P.deep.query(*box)
-    near = DR > -float(p.reveal_depth)
+    near = DR > -float(p.reveal_depth if depth is None else depth)
     behind = pixels(DS[near], DT[near])
     surf = pixels(*P.surf.query(*box))
     hole = np.zeros_like(behind)
     hole[Y0 - b0:Y1 - b0, X0 - a0:X1 - a0] = True
     ring = img.inside[b0:b1, a0:a1] & ~hole
     wall = float(surf[ring].mean()) if ring.any() else 0.0
-    return float(behind[hole].mean()) / wall if wall > 0 else 0.0
+    k = int(round(inset / g))
+    core = np.zeros_like(hole)
+    core[Y0 - b0 + k:Y1 - b0 - k, X0 - a0 + k:X1 - a0 - k] = True
+    if not core.any():
+        return 0.0
+    return float(behind[core].mean()) / wall if wall > 0 else 0.0
 
 
 def floor_through(P, s: tuple, floor_t: float, g: float, sigma: float, thick: float) -> bool:
