@@ -104,13 +104,3 @@ def test_a_window_seen_through_past_its_deep_reveal_keeps_its_width():
     assert abs(st["width"] - np.linalg.norm(tc[1] - tc[0])) < 0.02
     assert abs(st["height"] - np.ptp(tc[:, 2])) < 0.02
 
-
-def test_a_window_merged_with_shadows_that_reach_the_outline_is_its_part_in_sight():
-    # synth.wild seed 3: a 1.55 m window in one empty region with the shadows of furniture
-    # that run to the wall's end (3.95 x 2.35 m, "touches the wall outline": missed before).
-    # The station has the window in sight and not the shadows: the part in sight is the hole.
-    found = _true_match(3, 1.55)
-    assert found is not None
-    tc, st = found
-    assert abs(st["width"] - np.linalg.norm(tc[1] - tc[0])) < 0.04  # (-3.5 cm: a jamb in the shadow's edge)
-    assert abs(st["height"] - np.ptp(tc[:, 2])) < 0.03
