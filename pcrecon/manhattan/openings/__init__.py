@@ -48,8 +48,8 @@ What a product needs beyond the paper, and how it is done here:
   each station onto the wall plane).  A candidate hidden from every station is
   a shadow, whatever reveal support a neighbouring jamb lends it; a candidate
   without reveals is a hole when sight lines to points behind the wall cross
-  it and it is in sight (``seen_through``); a hole merged with shadows that run
-  to the wall outline is the part of the region in sight.
+  it, it is in sight, and no surface within the wall's thickness fills it
+  (``seen_through``).
 * **Precise sides.**  The pixel outline is only a starting value: each side is
   re-estimated on the ORIGINAL points.  Two estimates: (a) the edge of the
   wall surface (per bin along the side, the last surface point before the

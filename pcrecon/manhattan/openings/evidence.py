@@ -276,7 +276,3 @@ class SightLines:
     def in_sight(self, o, u, v, n, rect: tuple):
         """:func:`in_sight` of ``rect``: the share some station has in sight, or None."""
         return in_sight(self.sample, self.stations, o, u, v, n, rect)
-
-    def sight_mask(self, o, u, v, n, rect: tuple):
-        """:func:`sight_mask` of ``rect``: the cells in sight of a station, or None."""
-        return sight_mask(self.sample, self.stations, o, u, v, n, rect)

@@ -273,12 +273,10 @@ def examine(img: WallImage, k: int, floors: list, p, through) -> tuple | None:
                           f"through (support {sup:.3f})", sup, kind)
         # a hole merged with an occlusion shadow (an open leaf beside a door):
         # the sight lines end at the hole's jambs; a side of the region beyond
-        # them is the shadow's, not the hole's
-        # them is the shadow's, not the hole's, when that strip is hidden from the stations
-        # (the crossings on the wall's surface plane stop short of a jamb the station looks
-        # past at a slant, in sight: a 0.3 m reveal seen 45 deg off took 0.2-0.3 m off
-        # synth.wild 6's window),
-        # synth.wild 5's door and 6's window), or its jamb's reveal was seen along it
+        # them is the shadow's, not the hole's, when that strip is hidden from the
+        # stations (the crossings on the wall's surface plane stop short of a jamb the
+        # station looks past at a slant, with the strip in sight: a 0.37 m reveal took
+        # 0.30 m off synth.wild 6's window)
         if c0 > s0 + SEEN_THROUGH_TRIM and _hidden(G, seen, (s0, c0, t0, t1)):
             s0 = c0
         if c1 < s1 - SEEN_THROUGH_TRIM and _hidden(G, seen, (c1, s1, t0, t1)):
@@ -302,12 +300,20 @@ def examine(img: WallImage, k: int, floors: list, p, through) -> tuple | None:
 def core_box(img: WallImage, k: int, box: tuple, p) -> tuple:
     """``((X0, X1, Y0, Y1), None)``: the pixel rectangle of a hole in component ``k``, or
     ``(None, reason)`` when the component is no hole of this wall."""
+    import cv2
+
     x0, y0, w, h, area = box
-    g = img.ev.grid.g
+    g, mrg = img.ev.grid.g, img.mrg
     sub = (img.lab[y0 : y0 + h, x0 : x0 + w] == k)
-    why = outline_check(img, sub, x0, y0, p)
-    if why is not None:
-        return None, why
+    # inside the wall outline: the component may not touch outside pixels (but below)
+    ys, xs = slice(y0, y0 + h + 2 * mrg), slice(x0, x0 + w + 2 * mrg)
+    subp = np.pad(sub, mrg).astype(np.uint8)
+    dil = cv2.dilate(subp, img.kernel).astype(bool)
+    hit = dil & img.pad_forbidden[ys, xs]
+    if hit.any():
+        why = outline_reason(img, hit, (x0, y0, w, h), p)
+        if why is not None:
+            return None, why
     # rectangularity (paper Fig. 11): rows and columns above half the peak
     rowh = sub.sum(axis=1)
     colh = sub.sum(axis=0)
@@ -338,20 +344,6 @@ def core_box(img: WallImage, k: int, box: tuple, p) -> tuple:
     if core is None:
         return None, "empty core rectangle"
     return core, None
-
-
-def outline_check(img: WallImage, sub: np.ndarray, x0: int, y0: int, p) -> str | None:
-    """Why the pixel mask ``sub`` (its box at column ``x0``, row ``y0``) is no hole of this
-    wall, or None: inside the wall outline it may not come within the margin of outside
-    pixels (but below), unless every side there is bounded by this wall (:func:`outline_reason`)."""
-    import cv2
-
-    h, w = sub.shape
-    mrg = img.mrg
-    ys, xs = slice(y0, y0 + h + 2 * mrg), slice(x0, x0 + w + 2 * mrg)
-    dil = cv2.dilate(np.pad(sub, mrg).astype(np.uint8), img.kernel).astype(bool)
-    hit = dil & img.pad_forbidden[ys, xs]
-    return outline_reason(img, hit, (x0, y0, w, h), p) if hit.any() else None
 
 
 def _hidden(G, seen, rect: tuple) -> bool:
