@@ -9,7 +9,11 @@ taken for a second door (its reveal support was the real door's jamb, 10 cm away
 import numpy as np
 import pytest
 
-from pcrecon.manhattan.openings.evidence import in_sight
+
+def in_sight(*args):
+    from pcrecon.manhattan.openings.evidence import in_sight as f
+
+    return f(*args)
 
 # the wall x = 0, its normal +x into the room; s along +y, t along +z from the origin
 O = np.zeros(3)
