@@ -13,7 +13,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from pcrecon.manhattan.openings.evidence import (MERGED_HOLE_EMPTY, SEEN_THROUGH_MIN_COVER, SEEN_THROUGH_TRIM,
+from pcrecon.manhattan.openings.evidence import (IN_SIGHT_MIN, IN_SIGHT_THROUGH, MERGED_HOLE_EMPTY,
+                                                 SEEN_THROUGH_INSET, SEEN_THROUGH_MIN_COVER, SEEN_THROUGH_TRIM,
                                                  reveal_core, support)
 from pcrecon.manhattan.openings.frame import floor_below, owner
 from pcrecon.manhattan.openings.outline import BOUNDED_SIDE_COVER, side_bounded, side_hits
@@ -246,18 +247,39 @@ def examine(img: WallImage, k: int, floors: list, p, through) -> tuple | None:
                       f"within {float(p.reveal_depth):.2f} m behind): a panel or a closed leaf, no hole", sup, kind)
     # (the size tests below read the refined rectangle before a seen-through trim)
     width, height = s1 - s0, t1 - t0
+    seen = getattr(through, "in_sight", None)
+    sight = seen(G.o, G.u, G.v, G.n, (s0, s1, t0, t1)) if seen is not None else None
+    if sight is not None and sight < IN_SIGHT_MIN:
+        # (the wall there is hidden from every station by something in front of it: an open
+        # leaf's shadow beside its door takes the door's jamb for its reveal support)
+        return reject(f"occlusion shadow: hidden from every station by an object in front of the wall "
+                      f"({sight:.2f} of it in sight, support {sup:.3f})", sup, kind)
     if sup < p.min_behind_support:
         through_share, (c0, c1) = (through.share(G.o, G.u, G.v, G.n, (s0, s1, t0, t1), float(p.max_wall_thickness))
-                                   if through is not None else (0.0, (s0, s1)))
+                                   if through is not None and getattr(through, "through", True) else (0.0, (s0, s1)))
         if through_share < SEEN_THROUGH_MIN_COVER:
             return reject(f"occlusion shadow: nothing seen through it (support {sup:.3f}, "
                           f"seen through {through_share:.2f})", sup, kind)
+        if sight is not None and sight < IN_SIGHT_THROUGH:
+            return reject(f"occlusion shadow: sight lines cross it but {sight:.2f} of it is in sight of a station "
+                          f"(support {sup:.3f})", sup, kind)
+        niche = filled_share(img, (s0, s1, t0, t1), p, float(p.max_wall_thickness), SEEN_THROUGH_INSET)
+        if niche >= FILLED_SHARE:
+            # (a hole's reveals and frame project onto its sides: inside them, a surface within
+            # the wall's thickness sampled like the wall is a niche or a panel set back, and the
+            # few sight lines crossing it ran past its edges; room_scan1's end wall: 0.58 m)
+            return reject(f"a surface within the wall's thickness behind it fills it ({niche:.2f} of the wall's own "
+                          f"sampling, {SEEN_THROUGH_INSET:.2f} m in from its sides): a niche or a panel, not seen "
+                          f"through (support {sup:.3f})", sup, kind)
         # a hole merged with an occlusion shadow (an open leaf beside a door):
         # the sight lines end at the hole's jambs; a side of the region beyond
-        # them is the shadow's, not the hole's
-        if c0 > s0 + SEEN_THROUGH_TRIM:
+        # them is the shadow's, not the hole's, when that strip is hidden from the
+        # stations (the crossings on the wall's surface plane stop short of a jamb the
+        # station looks past at a slant, with the strip in sight: a 0.37 m reveal took
+        # 0.30 m off synth.wild 6's window)
+        if c0 > s0 + SEEN_THROUGH_TRIM and _hidden(G, seen, (s0, c0, t0, t1)):
             s0 = c0
-        if c1 < s1 - SEEN_THROUGH_TRIM:
+        if c1 < s1 - SEEN_THROUGH_TRIM and _hidden(G, seen, (c1, s1, t0, t1)):
             s1 = c1
     if kind == "door" and (width < p.min_door_width or height < p.min_door_height):
         return reject(f"reaches the floor but {width:.2f} x {height:.2f} m is no door", sup, kind)
@@ -324,10 +346,17 @@ def core_box(img: WallImage, k: int, box: tuple, p) -> tuple:
     return core, None
 
 
-def filled_share(img: WallImage, rect: tuple, p) -> float:
+def _hidden(G, seen, rect: tuple) -> bool:
+    # a strip of a candidate (s0, s1, t0, t1) that no station has in sight (True without the test)
+    share = seen(G.o, G.u, G.v, G.n, rect) if seen is not None else None
+    return share is None or share < IN_SIGHT_THROUGH
+
+
+def filled_share(img: WallImage, rect: tuple, p, depth: float | None = None, inset: float = 0.0) -> float:
     """How densely a hole ``rect`` (s0, s1, t0, t1; m) is sampled by points just behind the wall
-    surface (within ``reveal_depth``): the share of its pixels that hold one, over the share of
-    the pixels around it (two spacings, inside the outline) that hold a wall-surface point."""
+    surface (within ``reveal_depth``, or ``depth``): the share of its pixels (``inset`` m in from
+    its sides) that hold one, over the share of the pixels around it (two spacings, inside the
+    outline) that hold a wall-surface point."""
     G, P, gr = img.ev.plane, img.ev.parts, img.ev.grid
     g = gr.g
     H, W = img.inv.shape
@@ -349,14 +378,19 @@ def filled_share(img: WallImage, rect: tuple, p) -> float:
 
     box = (G.smin + a0 * g, G.smin + a1 * g, G.tmin + b0 * g, G.tmin + b1 * g)
     DS, DT, DR = P.deep.query(*box)
-    near = DR > -float(p.reveal_depth)
+    near = DR > -float(p.reveal_depth if depth is None else depth)
     behind = pixels(DS[near], DT[near])
     surf = pixels(*P.surf.query(*box))
     hole = np.zeros_like(behind)
     hole[Y0 - b0:Y1 - b0, X0 - a0:X1 - a0] = True
     ring = img.inside[b0:b1, a0:a1] & ~hole
     wall = float(surf[ring].mean()) if ring.any() else 0.0
-    return float(behind[hole].mean()) / wall if wall > 0 else 0.0
+    k = int(round(inset / g))
+    core = np.zeros_like(hole)
+    core[Y0 - b0 + k:Y1 - b0 - k, X0 - a0 + k:X1 - a0 - k] = True
+    if not core.any():
+        return 0.0
+    return float(behind[core].mean()) / wall if wall > 0 else 0.0
 
 
 def floor_through(P, s: tuple, floor_t: float, g: float, sigma: float, thick: float) -> bool:
