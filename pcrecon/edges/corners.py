@@ -33,6 +33,14 @@ JOIN_LINE_REACH = 0.3
 JOIN_RADIUS_VOXELS = 3.0
 #: fewest planar points of the face that ends along the hypothesis
 JOIN_MIN_FACE_POINTS = 5
+#: |cos| between a crease voxel's PCA normal and the face's normal above which it counts as a
+#: point of that face (within 18 degrees): next to a crease whose other face is seen at grazing
+#: incidence, the face's rows within 2-3 voxels of it hold a few of the other face's points among
+#: their 10 neighbours and are crease candidates, yet their normals stay on the face (0.95-1.00);
+#: counting only planar voxels left a reveal's 0.32 m depth edge with 4 of the 4.4 bins it needs
+#: (validation offices 12, 13, 21).  A voxel of the other face, or a blend of both at the
+#: crease, has its normal 30-60 degrees off and is not counted
+JOIN_EDGE_FACE_COS = 0.95
 #: largest share of the face's points on the far side of the line (beyond: the line crosses
 #: the face, it is not where the face ends)
 JOIN_MAX_OTHER_SIDE = 0.1
@@ -79,10 +87,13 @@ def _face_ends(loc: np.ndarray, nloc: np.ndarray, planar: np.ndarray, tree, p: n
     q = loc[near]
     t = q[:, b] - p[b]
     # the ends are the corners of the other edges: their faces are not this edge's evidence
-    inside = (t > voxel) & (t < length - voxel) & planar[near]
+    # (the face's points: planar voxels and crease voxels whose normal is the face's,
+    # JOIN_EDGE_FACE_COS)
+    inside = (t > voxel) & (t < length - voxel)
     others = [k for k in range(3) if k != b]
     for u, v in (others, others[::-1]):
-        on = inside & (nloc[near, u] > 0.9) & (np.abs(q[:, u] - p[u]) <= tol)
+        face = planar[near] | (nloc[near, u] >= JOIN_EDGE_FACE_COS)
+        on = inside & face & (nloc[near, u] > 0.9) & (np.abs(q[:, u] - p[u]) <= tol)
         off = q[:, v] - p[v]
         on &= np.abs(off) <= R
         pos, neg = on & (off > 0.5 * voxel), on & (off < -0.5 * voxel)
