@@ -9,6 +9,13 @@ slope, and each wall's top against the truth: its height (body mesh) against the
 on the wall's interior face, worst over the walls (gable walls reach the ridge, knee walls end at the
 slope; the body's vertices on the interior face, within 1 cm).  A refusal is a result (``build`` then exits 2).
 Attic seeds 0-9 were looked at while tuning; 100-119 are held out (run once).
+``wide`` (helper attic25, declared before its fix was tuned, run once at the end): held-out attic seeds
+200-239 with the generator's ranges widened (:data:`WIDE`: room 3-10 x 2.5-7 m, knee 0.4-2.0 m, pitch
+15-60 deg) and the scan's drawn per seed (step 0.3-0.8 deg, range noise 1-6 mm); every odd seed has one
+slope's points cut to a square patch (half side 0.2-1.2 m, centred on its points: a hatch's view or a
+glazed slope), the manipulation of tests/test_sloped_build.py.  ``wide-building``: seeds 200-219 unpatched
+through the whole-building path.  A row is ``wrong`` when written (exit 0) with IoU < 0.999 or as a box
+without its slopes.
 ``building``: the same, through the whole-building path (``reconstruct_building`` + the building IFC
 writer): FZK-Haus scanned whole (a station per IfcSpace, as tests/test_building_e2e.py; ``fzk`` at
 1.0 deg, ``fzk:0.7`` at 0.7 deg) scored on the Galerie, or an attic seed as a one-room building.
@@ -120,6 +127,39 @@ def attic(seed: int) -> dict:
     return out
 
 
+#: the widened ranges of the held-out ``wide`` set (pcrecon.synth.attic.RANGES: 4-8, 3-6, 0.8-1.6, 20-50)
+WIDE = {"L": (3.0, 10.0), "W": (2.5, 7.0), "knee": (0.4, 2.0), "pitch": (15.0, 60.0)}
+
+
+def wide_scan(seed: int):
+    """The ``wide`` set's scan of ``seed``: ``(cloud, truth, stations, draw)`` (``draw``: the scan's settings)."""
+    from pcrecon.cloud import PointCloud
+    from pcrecon.synth.attic import scan_attic
+    from pcrecon.synth.scanner import ScannerSettings
+
+    rng = np.random.default_rng(10_000 + seed)  # (the scan's draws, apart from the scene's)
+    draw = dict(step=round(float(rng.uniform(0.3, 0.8)), 3), noise_mm=round(float(rng.uniform(1.0, 6.0)), 2),
+                patch_half=round(float(rng.uniform(0.2, 1.2)), 3) if seed % 2 else None)
+    cloud, truth, st = scan_attic(seed, step_deg=draw["step"], ranges=WIDE,
+                                  settings=ScannerSettings(noise_a=draw["noise_mm"] / 1000.0))
+    if draw["patch_half"] is not None:
+        s = truth.slopes[int(rng.integers(len(truth.slopes)))]
+        xyz = cloud.xyz
+        on = np.abs(xyz @ s.normal - s.offset) < 0.05
+        centre = xyz[on].mean(axis=0)
+        patch = on & (np.abs(xyz - centre)[:, :2].max(axis=1) < draw["patch_half"])
+        cloud = PointCloud(xyz[~on | patch], offset=cloud.offset, crs=cloud.crs)
+    return cloud, truth, st, draw
+
+
+def wide(seed: int) -> dict:
+    cloud, truth, st, draw = wide_scan(seed)
+    out = dict(seed=seed, **draw, **{k: truth.spec[k] for k in ("L", "W", "knee", "slopes", "pitches", "collar")})
+    out.update(_run(cloud, st, truth.solid, [s.pitch_deg for s in truth.slopes]))
+    out["wrong"] = out["build"] != "refused (exit 2)" and (out["build"] != "written" or out["iou"] < 0.999)
+    return out
+
+
 def fzk() -> list:
     from bench_openings_independent import space_scan
     from pcrecon.synth.ifcscan import scan_ifc, tessellate_ifc
@@ -196,6 +236,13 @@ def building(what: str) -> dict:
         st = np.asarray(truth.stations)
         sp = [s for s in _ifc_spaces(_open(FZK)) if s.long_name == "Galerie"][0]
         solid, pitches, out = Mesh(sp.vertices - cloud.offset, sp.triangles), [30.0, 30.0], dict(ifc="FZK", step=step)
+    elif what.startswith("wide"):
+        from pcrecon.synth.attic import scan_attic
+
+        cloud, truth, st = scan_attic(int(what[4:]), ranges=WIDE)
+        solid, pitches = truth.solid, [s.pitch_deg for s in truth.slopes]
+        out = dict(seed=int(what[4:]), wide=True, **{k: truth.spec[k] for k in ("L", "W", "knee", "slopes", "pitches",
+                                                                                "collar")})
     else:
         from pcrecon.synth.attic import scan_attic
 
@@ -222,5 +269,10 @@ if __name__ == "__main__":
     if mode == "fzk":
         for row in fzk():
             print(json.dumps(row), flush=True)
+    if mode == "wide":
+        items = items or [str(k) for k in range(200, 240)]
+    if mode == "wide-building":
+        mode, items = "building", [f"wide{k}" for k in (items or range(200, 220))]
     for a in items:
-        print(json.dumps(building(a) if mode == "building" else attic(int(a))), flush=True)
+        row = building(a) if mode == "building" else wide(int(a)) if mode == "wide" else attic(int(a))
+        print(json.dumps(row), flush=True)

@@ -65,19 +65,25 @@ def _plane(p0: np.ndarray, normal_scene: np.ndarray, scene) -> TruthSlope:
     return TruthSlope(nl, float(nl @ q), pitch, float(np.degrees(np.arctan2(nl[1], nl[0])) % 360.0))
 
 
-def attic_scene(seed: int, slopes: int | None = None):
-    """The scene and its truth: ``(scene, truth)``; ``slopes`` 1 or 2 (None: drawn from the seed)."""
+#: the generator's ranges (metres, degrees): name -> (low, high); ``attic_scene(ranges=...)`` overrides them
+RANGES = {"L": (4.0, 8.0), "W": (3.0, 6.0), "knee": (0.8, 1.6), "pitch": (20.0, 50.0)}
+
+
+def attic_scene(seed: int, slopes: int | None = None, ranges: dict | None = None):
+    """The scene and its truth: ``(scene, truth)``; ``slopes`` 1 or 2 (None: drawn from the seed);
+    ``ranges`` overrides :data:`RANGES` (the same seed draws the same numbers within other bounds)."""
     from pcrecon.geometry.meshes import box_mesh, quad_mesh
     from pcrecon.manhattan.slopes import clip_to_ceilings
     from pcrecon.synth.scene import Scene, SceneObject
 
+    r = {**RANGES, **(ranges or {})}
     rng = np.random.default_rng(seed)
     k = int(slopes) if slopes is not None else int(rng.integers(1, 3))
     for _ in range(200):
-        L, W = rng.uniform(4.0, 8.0), rng.uniform(3.0, 6.0)
-        knee = rng.uniform(0.8, 1.6)
-        p1 = np.radians(rng.uniform(20.0, 50.0))
-        p2 = np.radians(rng.uniform(20.0, 50.0)) if k == 2 else None
+        L, W = rng.uniform(*r["L"]), rng.uniform(*r["W"])
+        knee = rng.uniform(*r["knee"])
+        p1 = np.radians(rng.uniform(*r["pitch"]))
+        p2 = np.radians(rng.uniform(*r["pitch"])) if k == 2 else None
         if k == 2:
             y_r = W * np.tan(p2) / (np.tan(p1) + np.tan(p2))  # the ridge: both slopes at the same height
             ridge = knee + y_r * np.tan(p1)
@@ -158,10 +164,12 @@ def attic_scene(seed: int, slopes: int | None = None):
     return scene, truth
 
 
-def scan_attic(seed: int, step_deg: float = 0.4, slopes: int | None = None):
-    """Simulated scan of :func:`attic_scene`: ``(cloud, truth, stations)`` (stations in the local frame)."""
+def scan_attic(seed: int, step_deg: float = 0.4, slopes: int | None = None, ranges: dict | None = None,
+               settings=None):
+    """Simulated scan of :func:`attic_scene`: ``(cloud, truth, stations)`` (stations in the local frame);
+    ``settings`` a :class:`pcrecon.synth.scanner.ScannerSettings` (noise; ``step_deg`` wins)."""
     from pcrecon.synth.scanner import simulate
 
-    scene, truth = attic_scene(seed, slopes)
-    cloud = simulate(scene, seed=seed, step_deg=step_deg)
+    scene, truth = attic_scene(seed, slopes, ranges)
+    cloud = simulate(scene, settings=settings, seed=seed, step_deg=step_deg)
     return cloud, truth, scene.to_local(scene.stations)
