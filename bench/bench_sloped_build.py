@@ -104,12 +104,12 @@ def score_ifc(model, truth_solid: Mesh, truth_pitches=()) -> dict:
 
 
 def _run(cloud, stations, truth_solid, pitches) -> dict:
+    from pcrecon.errors import ReconstructionError
     from pcrecon.manhattan.reconstruct import reconstruct
-    from pcrecon.manhattan.slopes import SlopedCeilingError
 
     try:
         model = reconstruct(cloud, stations=stations)
-    except SlopedCeilingError as e:
+    except ReconstructionError as e:  # (build's exit 2; a SlopedCeilingError names the slopes)
         return {"build": "refused (exit 2)", "why": str(e)[:200]}
     out = {"build": "written", "slopes": len(model.stats.get("slopes") or ())}
     if not out["slopes"]:

@@ -186,3 +186,57 @@ def test_clip_half_plane_keeps_the_part_below_the_line():
     assert polygon_area(clip_half_plane(sq, (1.0, 1.0), 2.0)) == pytest.approx(2.0)  # below the diagonal
     assert len(clip_half_plane(sq, (1.0, 0.0), -1.0)) == 0
     assert np.array_equal(clip_half_plane(sq, (0.0, 1.0), 5.0), sq)
+
+
+@pytest.fixture(scope="module")
+def lean_to_with_collar():
+    """Attic seed 6 (tuning): a 40.4-degree lean-to from a 1.06 m knee wall up to a collar ceiling at 2.72 m."""
+    from pcrecon.synth.attic import scan_attic
+
+    return scan_attic(6, step_deg=0.6)
+
+
+@pytest.mark.parametrize("half", [0.6, 0.3])
+def test_a_lean_to_seen_in_a_patch_beyond_the_collar_is_refused_not_a_box(lean_to_with_collar, half):
+    """Seed 6 with its slope cut to a square patch (1.2 m: 2.1 m^2 on the slope; 0.6 m: under the 1 m^2 a
+    slope needs elsewhere).  The box under the collar found no wall on the slope's side (the knee wall is
+    1.9 m beyond the collar's edge) and ended there: a 62.8 m^3 box for the 78.7 m^3 room, written with exit 0.
+    The patch lies outside that box, where the slope search did not look."""
+    from pcrecon.cloud import PointCloud
+
+    cloud, truth, st = lean_to_with_collar
+    (s,) = truth.slopes
+    xyz = cloud.xyz
+    on = np.abs(xyz @ s.normal - s.offset) < 0.05
+    patch = on & (np.abs(xyz - xyz[on].mean(axis=0))[:, :2].max(axis=1) < half)
+    with pytest.raises(SlopedCeilingError) as e:
+        reconstruct(PointCloud(xyz[~on | patch], offset=cloud.offset, crs=cloud.crs), stations=st)
+    assert "40.4 deg" in str(e.value) and "\n" not in str(e.value)
+
+
+def test_the_lean_to_with_collar_scanned_whole_is_written_under_its_slope(lean_to_with_collar):
+    from pcrecon.manhattan.evaluate import sample_mesh, surface_scores
+
+    cloud, truth, st = lean_to_with_collar
+    model = reconstruct(cloud, stations=st)
+    (row,) = model.stats["slopes"]
+    assert abs(row["pitch_deg"] - truth.slopes[0].pitch_deg) < 0.05
+    assert model.solid.volume == pytest.approx(truth.solid.volume, rel=0.002)
+    sc = surface_scores(model.solid, sample_mesh(truth.solid, 0.02), tol=0.05)
+    assert sc["completeness"] > 0.99 and sc["correctness"] > 0.99
+
+
+def test_a_gable_with_one_slope_unseen_is_refused_not_the_half_under_the_other(attic):
+    """Attic seed 0 with one slope's points cut to a 0.5 m patch (under the detection's 1 m^2): only the other
+    slope is found; the box under its lifted points ended at the ridge (no wall there, only the end of the
+    ceiling points), and the room written was that half: 5.9 of 25.7 m^3 (IoU 0.23), exit 0."""
+    from pcrecon.cloud import PointCloud
+
+    cloud, truth, st, _ = attic
+    s = truth.slopes[0]
+    xyz = cloud.xyz
+    on = np.abs(xyz @ s.normal - s.offset) < 0.05
+    patch = on & (np.abs(xyz - xyz[on].mean(axis=0))[:, :2].max(axis=1) < 0.25)
+    with pytest.raises(SlopedCeilingError) as e:
+        reconstruct(PointCloud(xyz[~on | patch], offset=cloud.offset, crs=cloud.crs), stations=st)
+    assert "found no wall at" in str(e.value) and "\n" not in str(e.value)

@@ -9,7 +9,12 @@ slope planes, when the scan shows enough of each slope to decide:
   its own points on at least :data:`SLOPED_MODEL` ``min_seen`` of that face (a slope seen in a
   small patch would make the whole roof a guess);
 * the slopes (and a collar ceiling) close the room: nothing of the box's virtual top, above the
-  ridge, is left.
+  ridge, is left;
+* the box has a wall seen on every side (none of ``stats["sides"]["open"]`` or ``["far_walls"]``): a
+  side bounded only by where the (lifted) ceiling points end, or where the stations' rays end, is
+  where a slope the scan did not see goes on (a gable with one slope seen in a patch under the
+  detection's area, or not at all: the box was the half under the other slope, IoU 0.2-0.5 with
+  exit 0; in a building the room's points end at its region's edge, and the rays with them).
 
 Otherwise the room is refused by name (:func:`pcrecon.manhattan.slopes.refusal`), never a box.
 The model keeps the box's wall faces (rectangles up to the virtual top: the IFC writer clips
@@ -135,6 +140,12 @@ def sloped_model(xyz: np.ndarray, offset, crs, ceilings: tuple, stations, overri
     except ReconstructionError as exc:
         raise refusal(ceilings, f"{why}; the room under them could not be modelled either: {exc}") from None
     box = room.box
+    sides = box.stats.get("sides") or {}
+    opened = list(sides.get("open") or ()) + list(sides.get("far_walls") or ())
+    if opened:
+        raise refusal(room.ceilings, f"{why}; the box under them found no wall at {', '.join(opened)} (pose frame), "
+                                     "only the end of the ceiling points or of the stations' rays: a slope there was "
+                                     "not seen, the room's extent and roof on that side are not decided")
     planes = levelled(room.ceilings, box)
     solid = clip_to_ceilings(box.solid, planes)
     p = {k: v[0] for k, v in SLOPED_MODEL.items()}

@@ -72,6 +72,13 @@ COLLAR_ABOVE = 0.10
 QUICK_SAMPLE = 100_000
 #: m; the quick reject of a box model keeps this clear of its plan extent's edges (its walls)
 SLOPE_WALL_CLEAR = 0.3
+#: m^2; a sloped ceiling beyond an open side of a box model (no wall found there: the box ends where
+#: the ceiling points end) is taken from this area on, not :data:`SLOPES` ``min_area``: a slope over
+#: the rest of the room seen only in a patch (a hatch's view, a glazed or dark slope) is the reason
+#: the box found no wall there, and the box is not the room (attic seed 6 with its slope cut to a
+#: patch: a 62.8 m^3 box under the collar for the 78.7 m^3 room, exit 0).  sloped_model then refuses
+#: it by coverage; nothing of a box room's own ceiling is looked at with this area
+OPEN_SIDE_MIN_AREA = 0.2
 #: m; a sloped plane whose low end (5th-percentile height) lies this far above the box model's
 #: highest level ceiling is not the room's: the scanner saw it over that ceiling, through an
 #: opening in it (FZK-Haus Wohnen, ceiling 2.5 m, the roof's slopes from 3.5 m through the
@@ -264,7 +271,10 @@ def sloped_over_model(model, xyz: np.ndarray, seed: int = 0) -> tuple:
     """The sloped ceilings over a box model's plan extent (+ :data:`SLOPE_REACH`), above its stations.
 
     ``xyz`` is the scan (local frame); a levelled model's rotation is applied first.  The extent
-    is the model's box in its pose frame (the frame its walls follow).
+    is the model's box in its pose frame (the frame its walls follow).  Beyond a side where the
+    box found no wall (``stats["sides"]["open"]``: bounded by the extent of its ceiling points)
+    the search runs on over the whole scan, and a slope there counts from :data:`OPEN_SIDE_MIN_AREA`:
+    the room may go on under a slope the scan saw only in part.
     """
     from pcrecon.geometry.transforms import to_pose
 
@@ -278,6 +288,13 @@ def sloped_over_model(model, xyz: np.ndarray, seed: int = 0) -> tuple:
     levelled = not np.allclose(R, np.eye(3))
     vp = to_pose(v, model.rotation, model.pivot)[:, :2]
     lo, hi = vp.min(axis=0), vp.max(axis=0)
+    inner_lo, inner_hi = lo + SLOPE_WALL_CLEAR, hi - SLOPE_WALL_CLEAR
+    near_lo, near_hi = lo - SLOPE_REACH, hi + SLOPE_REACH
+    opened = [s for s in (model.stats.get("sides") or {}).get("open") or () if s[0] in "xy"]
+    for side in opened:  # (no wall there: the room's extent beyond is not known)
+        ax = "xy".index(side[0])
+        for a in ((inner_lo, near_lo) if side[1:] == "min" else (inner_hi, near_hi)):
+            a[ax] = -np.inf if side[1:] == "min" else np.inf
 
     def above(q, z):
         q = np.asarray(q, dtype=np.float64)
@@ -288,14 +305,21 @@ def sloped_over_model(model, xyz: np.ndarray, seed: int = 0) -> tuple:
     # room's check is then a small fraction of its build)
     sub = above(np.asarray(xyz)[::max(1, len(xyz) // QUICK_SAMPLE)], z_min)
     sp = to_pose(sub, model.rotation, model.pivot)[:, :2]
-    inner = sub[np.all((sp >= lo + SLOPE_WALL_CLEAR) & (sp <= hi - SLOPE_WALL_CLEAR), axis=1)]
+    inner = sub[np.all((sp >= inner_lo) & (sp <= inner_hi), axis=1)]
     p = {k: val[0] for k, val in SLOPES.items()}
-    if not _maybe_sloped(inner, p):
+    beyond = None
+    if opened:  # (the part of the search region outside the box, where a small patch counts)
+        beyond = np.any((sp < lo) | (sp > hi), axis=1) & np.all((sp >= inner_lo) & (sp <= inner_hi), axis=1)
+    small = {**p, "min_area": OPEN_SIDE_MIN_AREA}
+    if not _maybe_sloped(inner, p) and (beyond is None or not _maybe_sloped(sub[beyond], small)):
         return ()
     q = above(xyz, z_min - SLOPES["below_margin"][0])
     qp = to_pose(q, model.rotation, model.pivot)[:, :2]
-    near = q[np.all((qp >= lo - SLOPE_REACH) & (qp <= hi + SLOPE_REACH), axis=1)]
+    near = q[np.all((qp >= near_lo) & (qp <= near_hi), axis=1)]
     found = sloped_ceilings(near, st, seed)
+    if not found and opened:
+        out = np.any((qp < lo) | (qp > hi), axis=1) & np.all((qp >= near_lo) & (qp <= near_hi), axis=1)
+        found = sloped_ceilings(q[out], st, seed, params={"min_area": OPEN_SIDE_MIN_AREA})
     tops = [lv.elevation for lv in model.levels if lv.kind == "ceiling"]
     if tops:  # (the level ceiling the stations stand under comes first)
         found = tuple(f for f in found if f.z_range[0] < max(tops) + SLOPE_OVER_CEILING)
