@@ -240,3 +240,20 @@ def test_a_gable_with_one_slope_unseen_is_refused_not_the_half_under_the_other(a
     with pytest.raises(SlopedCeilingError) as e:
         reconstruct(PointCloud(xyz[~on | patch], offset=cloud.offset, crs=cloud.crs), stations=st)
     assert "found no wall at" in str(e.value) and "\n" not in str(e.value)
+
+
+def test_a_box_ending_at_furniture_where_a_slope_was_not_seen_is_refused():
+    """Attic seed 15 (tuning, a 49.3 / 43.4-degree gable) with its 49.3-degree slope cut to a 0.5 m patch: the
+    box under the other slope ended on a clutter box's front (no slope seen beyond), 46.2 of 61.6 m^3,
+    IoU 0.70, exit 0.  That wall face is seen on 9 % of it; every real wall of the attics on >= 69 %."""
+    from pcrecon.cloud import PointCloud
+    from pcrecon.synth.attic import scan_attic
+
+    cloud, truth, st = scan_attic(15, step_deg=0.6)
+    s = truth.slopes[0]
+    xyz = cloud.xyz
+    on = np.abs(xyz @ s.normal - s.offset) < 0.05
+    patch = on & (np.abs(xyz - xyz[on].mean(axis=0))[:, :2].max(axis=1) < 0.25)
+    with pytest.raises(SlopedCeilingError) as e:
+        reconstruct(PointCloud(xyz[~on | patch], offset=cloud.offset, crs=cloud.crs), stations=st)
+    assert "is seen on" in str(e.value) and "\n" not in str(e.value)

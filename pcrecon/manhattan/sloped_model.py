@@ -10,6 +10,10 @@ slope planes, when the scan shows enough of each slope to decide:
   small patch would make the whole roof a guess);
 * the slopes (and a collar ceiling) close the room: nothing of the box's virtual top, above the
   ridge, is left;
+* every wall face of the cut solid is covered by its points on at least ``wall_seen`` of it (10 cm
+  cells): a box side on a clutter box's front, where the slope over the rest of the room was not
+  seen, covers <= 10 % (attic 15 with one slope cut to a patch: IoU 0.70 with exit 0); the walls of
+  the tuning attics and the FZK Galerie cover 69-100 %;
 * the box has a wall seen on every side (none of ``stats["sides"]["open"]`` or ``["far_walls"]``): a
   side bounded only by where the (lifted) ceiling points end, or where the stations' rays end, is
   where a slope the scan did not see goes on (a gable with one slope seen in a patch under the
@@ -41,6 +45,9 @@ SLOPED_MODEL = {
     "top_left": (0.01, "m^2; more horizontal face left at the box's virtual top: the slopes do not close the "
                        "room (its ceiling there was never seen)"),
     "edge_angle": (0.5, "degrees; adjacent triangles whose normals differ more meet at a model edge"),
+    "wall_seen": (0.25, "share of a wall's face in the model (under the slopes) its points must cover (10 cm cells): "
+                        "a box side on a clutter box's front where a slope was not seen covers <= 0.1"),
+    "wall_band": (0.05, "m; a point this close to a wall face's plane is on it (noise + the face's fit)"),
 }
 
 
@@ -174,6 +181,7 @@ def sloped_model(xyz: np.ndarray, offset, crs, ceilings: tuple, stations, overri
         if left > p["top_left"]:
             raise refusal(room.ceilings, f"{why}; the slopes leave {left:.1f} m^2 of the room without a ceiling "
                                          "seen (they do not meet at a ridge over it)")
+    _walls_seen(xyz, box, solid, room.ceilings, why, p)
     levels = tuple(lv if lv.kind == "floor" else clip_level(lv, kept) for lv in box.levels)
     levels = tuple(lv for lv in levels if lv is not None)
     stats = dict(box.stats)
@@ -193,6 +201,36 @@ def sloped_model(xyz: np.ndarray, offset, crs, ceilings: tuple, stations, overri
     return dataclasses.replace(box, solid=solid, corners=model_corners(solid), levels=levels, wireframe=wf,
                                wireframe_kinds=np.array(["room"] * len(wf)), stats=stats,
                                projections=tuple(side_view(pr, solid, box) for pr in box.projections))
+
+
+def _walls_seen(xyz: np.ndarray, box, solid, ceilings: tuple, why: str, p: dict) -> None:
+    """Refuse when a wall face of the cut solid is covered by its points on less than ``wall_seen`` of it:
+    the box stopped at something that is not the room's wall (a clutter box's front, with the slope over
+    the rest of the room not seen)."""
+    from pcrecon.geometry.polygons import points_in_polygon
+    from pcrecon.manhattan.slopes import refusal
+
+    R, c = np.asarray(box.level_rotation, float), np.asarray(box.level_centre, float)
+    q = np.asarray(xyz, float) if np.allclose(R, np.eye(3)) else (np.asarray(xyz, float) - c) @ R.T + c
+    cell = 0.1  # (m; the slopes' coverage grid)
+    for face in box.wall_faces:
+        n = np.asarray(face.normal, float)
+        off = float(n @ np.asarray(face.corners, float)[0])
+        rings = face_polygons(solid, -n, -off)  # (the solid's face there looks out of the room)
+        if not rings:
+            continue
+        u = np.cross([0.0, 0.0, 1.0], n)
+        area = face_area(solid, -n, -off)
+        near = q[np.abs(q @ n - off) < p["wall_band"]]
+        uz = np.column_stack([near @ u, near[:, 2]])
+        inside = np.zeros(len(uz), dtype=bool)
+        for r in rings:
+            inside |= points_in_polygon(uz, np.column_stack([r @ u, r[:, 2]]))
+        seen = len(np.unique(np.floor(uz[inside] / cell).astype(np.int64), axis=0)) * cell ** 2
+        if area > 0 and seen < p["wall_seen"] * area:
+            raise refusal(ceilings, f"{why}; its wall {face.id} is seen on {min(seen / area, 1.0):.0%} of its "
+                                    f"{area:.1f} m^2 face under the slopes (at least {p['wall_seen']:.0%}): the box "
+                                    "may end at furniture where a slope was not seen, the room's extent is not decided")
 
 
 def side_view(pr, solid, box):
