@@ -188,6 +188,17 @@ def test_clip_half_plane_keeps_the_part_below_the_line():
     assert np.array_equal(clip_half_plane(sq, (0.0, 1.0), 5.0), sq)
 
 
+def _cut_to_patch(cloud, slope, half: float):
+    """The scan with the points on ``slope`` cut to a square patch (half side ``half`` m in plan) around their
+    centre: a slope seen through a hatch, or glazed / dark but for a patch."""
+    from pcrecon.cloud import PointCloud
+
+    xyz = cloud.xyz
+    on = np.abs(xyz @ slope.normal - slope.offset) < 0.05
+    patch = on & (np.abs(xyz - xyz[on].mean(axis=0))[:, :2].max(axis=1) < half)
+    return PointCloud(xyz[~on | patch], offset=cloud.offset, crs=cloud.crs)
+
+
 @pytest.fixture(scope="module")
 def lean_to_with_collar():
     """Attic seed 6 (tuning): a 40.4-degree lean-to from a 1.06 m knee wall up to a collar ceiling at 2.72 m."""
@@ -202,15 +213,9 @@ def test_a_lean_to_seen_in_a_patch_beyond_the_collar_is_refused_not_a_box(lean_t
     slope needs elsewhere).  The box under the collar found no wall on the slope's side (the knee wall is
     1.9 m beyond the collar's edge) and ended there: a 62.8 m^3 box for the 78.7 m^3 room, written with exit 0.
     The patch lies outside that box, where the slope search did not look."""
-    from pcrecon.cloud import PointCloud
-
     cloud, truth, st = lean_to_with_collar
-    (s,) = truth.slopes
-    xyz = cloud.xyz
-    on = np.abs(xyz @ s.normal - s.offset) < 0.05
-    patch = on & (np.abs(xyz - xyz[on].mean(axis=0))[:, :2].max(axis=1) < half)
     with pytest.raises(SlopedCeilingError) as e:
-        reconstruct(PointCloud(xyz[~on | patch], offset=cloud.offset, crs=cloud.crs), stations=st)
+        reconstruct(_cut_to_patch(cloud, truth.slopes[0], half), stations=st)
     assert "40.4 deg" in str(e.value) and "\n" not in str(e.value)
 
 
@@ -230,15 +235,9 @@ def test_a_gable_with_one_slope_unseen_is_refused_not_the_half_under_the_other(a
     """Attic seed 0 with one slope's points cut to a 0.5 m patch (under the detection's 1 m^2): only the other
     slope is found; the box under its lifted points ended at the ridge (no wall there, only the end of the
     ceiling points), and the room written was that half: 5.9 of 25.7 m^3 (IoU 0.23), exit 0."""
-    from pcrecon.cloud import PointCloud
-
     cloud, truth, st, _ = attic
-    s = truth.slopes[0]
-    xyz = cloud.xyz
-    on = np.abs(xyz @ s.normal - s.offset) < 0.05
-    patch = on & (np.abs(xyz - xyz[on].mean(axis=0))[:, :2].max(axis=1) < 0.25)
     with pytest.raises(SlopedCeilingError) as e:
-        reconstruct(PointCloud(xyz[~on | patch], offset=cloud.offset, crs=cloud.crs), stations=st)
+        reconstruct(_cut_to_patch(cloud, truth.slopes[0], 0.25), stations=st)
     assert "found no wall at" in str(e.value) and "\n" not in str(e.value)
 
 
@@ -246,14 +245,9 @@ def test_a_box_ending_at_furniture_where_a_slope_was_not_seen_is_refused():
     """Attic seed 15 (tuning, a 49.3 / 43.4-degree gable) with its 49.3-degree slope cut to a 0.5 m patch: the
     box under the other slope ended on a clutter box's front (no slope seen beyond), 46.2 of 61.6 m^3,
     IoU 0.70, exit 0.  That wall face is seen on 9 % of it; every real wall of the attics on >= 69 %."""
-    from pcrecon.cloud import PointCloud
     from pcrecon.synth.attic import scan_attic
 
     cloud, truth, st = scan_attic(15, step_deg=0.6)
-    s = truth.slopes[0]
-    xyz = cloud.xyz
-    on = np.abs(xyz @ s.normal - s.offset) < 0.05
-    patch = on & (np.abs(xyz - xyz[on].mean(axis=0))[:, :2].max(axis=1) < 0.25)
     with pytest.raises(SlopedCeilingError) as e:
-        reconstruct(PointCloud(xyz[~on | patch], offset=cloud.offset, crs=cloud.crs), stations=st)
+        reconstruct(_cut_to_patch(cloud, truth.slopes[0], 0.25), stations=st)
     assert "is seen on" in str(e.value) and "\n" not in str(e.value)
