@@ -186,3 +186,68 @@ def test_clip_half_plane_keeps_the_part_below_the_line():
     assert polygon_area(clip_half_plane(sq, (1.0, 1.0), 2.0)) == pytest.approx(2.0)  # below the diagonal
     assert len(clip_half_plane(sq, (1.0, 0.0), -1.0)) == 0
     assert np.array_equal(clip_half_plane(sq, (0.0, 1.0), 5.0), sq)
+
+
+def _cut_to_patch(cloud, slope, half: float):
+    """The scan with the points on ``slope`` cut to a square patch (half side ``half`` m in plan) around their
+    centre: a slope seen through a hatch, or glazed / dark but for a patch."""
+    from pcrecon.cloud import PointCloud
+
+    xyz = cloud.xyz
+    on = np.abs(xyz @ slope.normal - slope.offset) < 0.05
+    patch = on & (np.abs(xyz - xyz[on].mean(axis=0))[:, :2].max(axis=1) < half)
+    return PointCloud(xyz[~on | patch], offset=cloud.offset, crs=cloud.crs)
+
+
+@pytest.fixture(scope="module")
+def lean_to_with_collar():
+    """Attic seed 6 (tuning): a 40.4-degree lean-to from a 1.06 m knee wall up to a collar ceiling at 2.72 m."""
+    from pcrecon.synth.attic import scan_attic
+
+    return scan_attic(6, step_deg=0.6)
+
+
+@pytest.mark.parametrize("half", [0.6, 0.3])
+def test_a_lean_to_seen_in_a_patch_beyond_the_collar_is_refused_not_a_box(lean_to_with_collar, half):
+    """Seed 6 with its slope cut to a square patch (1.2 m: 2.1 m^2 on the slope; 0.6 m: under the 1 m^2 a
+    slope needs elsewhere).  The box under the collar found no wall on the slope's side (the knee wall is
+    1.9 m beyond the collar's edge) and ended there: a 62.8 m^3 box for the 78.7 m^3 room, written with exit 0.
+    The patch lies outside that box, where the slope search did not look."""
+    cloud, truth, st = lean_to_with_collar
+    with pytest.raises(SlopedCeilingError) as e:
+        reconstruct(_cut_to_patch(cloud, truth.slopes[0], half), stations=st)
+    assert "40.4 deg" in str(e.value) and "\n" not in str(e.value)
+
+
+def test_the_lean_to_with_collar_scanned_whole_is_written_under_its_slope(lean_to_with_collar):
+    from pcrecon.manhattan.evaluate import sample_mesh, surface_scores
+
+    cloud, truth, st = lean_to_with_collar
+    model = reconstruct(cloud, stations=st)
+    (row,) = model.stats["slopes"]
+    assert abs(row["pitch_deg"] - truth.slopes[0].pitch_deg) < 0.05
+    assert model.solid.volume == pytest.approx(truth.solid.volume, rel=0.002)
+    sc = surface_scores(model.solid, sample_mesh(truth.solid, 0.02), tol=0.05)
+    assert sc["completeness"] > 0.99 and sc["correctness"] > 0.99
+
+
+def test_a_gable_with_one_slope_unseen_is_refused_not_the_half_under_the_other(attic):
+    """Attic seed 0 with one slope's points cut to a 0.5 m patch (under the detection's 1 m^2): only the other
+    slope is found; the box under its lifted points ended at the ridge (no wall there, only the end of the
+    ceiling points), and the room written was that half: 5.9 of 25.7 m^3 (IoU 0.23), exit 0."""
+    cloud, truth, st, _ = attic
+    with pytest.raises(SlopedCeilingError) as e:
+        reconstruct(_cut_to_patch(cloud, truth.slopes[0], 0.25), stations=st)
+    assert "found no wall at" in str(e.value) and "\n" not in str(e.value)
+
+
+def test_a_box_ending_at_furniture_where_a_slope_was_not_seen_is_refused():
+    """Attic seed 15 (tuning, a 49.3 / 43.4-degree gable) with its 49.3-degree slope cut to a 0.5 m patch: the
+    box under the other slope ended on a clutter box's front (no slope seen beyond), 46.2 of 61.6 m^3,
+    IoU 0.70, exit 0.  That wall face is seen on 9 % of it; every real wall of the attics on >= 69 %."""
+    from pcrecon.synth.attic import scan_attic
+
+    cloud, truth, st = scan_attic(15, step_deg=0.6)
+    with pytest.raises(SlopedCeilingError) as e:
+        reconstruct(_cut_to_patch(cloud, truth.slopes[0], 0.25), stations=st)
+    assert "is seen on" in str(e.value) and "\n" not in str(e.value)
