@@ -282,6 +282,13 @@ class Thresholds(Params):
     hull_min_points: int = param(10, "virtual points inside the extent needed before the hull is trusted")
     hull_max_turn: float = param(2.0, "degrees: the hull's angle is trusted only this close to the histogram "
                                       "angle (the minimum-area rectangle of an unusual plan is not its walls)")
+    hull_max_reach: float = param(0.3, "m: the hull's angle is trusted only when its turn from the histogram "
+                                         "angle moves the farthest wall point by less than this: the hull is tilted "
+                                         "by what it takes in within hull_margin outside the walls (reveals, rooms "
+                                         "seen through doorways), and over a long room a turn the 2-degree test "
+                                         "allows smears each wall far beyond the 5 cm band the refinement catches "
+                                         "(1 degree over 25 m: 0.44 m), while the histogram's 0.1-degree angle is "
+                                         "within 2.2 cm there (seed 2004's corridor: 1.03 degrees off)")
     hull_reach: float = param(0.025, "m: a turn moving the farthest wall point less than this (half the wide "
                                      "band) re-measures the known walls instead of searching again")
     # -- pose refinement on the wall points
