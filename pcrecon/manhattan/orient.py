@@ -107,8 +107,9 @@ def _hull_angle(f: _Frame, vp: np.ndarray, angle0: float, lo: np.ndarray, hi: np
         # walls except for unusual plans (e.g. a staircase-shaped footprint):
         # trust it only close to the histogram angle.
         turn = abs(fold_angle(rect.angle - angle0))
-        # ... and only when the turn moves the farthest wall by less than what the hull may have
-        # taken in beyond one end (hull_max_reach): a long corridor's rectangle is tilted by it
+        # ... and only when the turn moves the farthest wall by less than hull_max_reach: the hull
+        # is tilted by what lies just outside the walls (reveals, rooms seen through doorways), and
+        # over a long corridor a wrong turn smears each wall beyond what the refinement's band catches
         reach = float(np.max(np.abs(np.stack([lo[:2], hi[:2]])))) * turn
         if turn < np.deg2rad(T.hull_max_turn) and reach < T.hull_max_reach:
             return rect.angle
