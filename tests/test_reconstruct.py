@@ -127,6 +127,14 @@ def test_a_sphere_is_not_manhattan():
         reconstruct(sphere)
 
 
+def test_a_few_repeated_positions_are_refused_not_a_crash():
+    # 5000 points on 50 distinct positions: no cell holds a planar patch; this was an IndexError
+    rng = np.random.default_rng(0)
+    spots = rng.uniform(0.0, 5.0, (50, 3))
+    with pytest.raises(ReconstructionError, match="no surface found"):
+        reconstruct(spots[rng.integers(0, 50, 5000)])
+
+
 @pytest.mark.parametrize("name", ["room_scan1.pcd", "room_scan2.pcd", "scan000_m_zup.xyz"])
 def test_real_scans_give_walls_that_lie_on_dense_wall_points(shared_data, name):
     from pcrecon import io

@@ -20,6 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from pcrecon.errors import ReconstructionError
 from pcrecon.geometry.grids import disk
 
 #: name -> (value, reason)
@@ -254,6 +255,10 @@ def off_frame_share(ang_deg: np.ndarray, frame_deg: float) -> float:
 def scan_structure(xyz: np.ndarray, seed: int = 0) -> ScanStructure:
     """Floor, ceiling region, wall points and wall directions of a scan (see the module doc)."""
     p, n = _normals(xyz, seed)
+    if len(p) == 0:
+        # a cloud of a few repeated positions (or pure noise) has no planar patch at all
+        raise ReconstructionError("no surface found: no part of the scan is flat enough to be a floor, wall "
+                                  "or ceiling")
     floor = _floor(p, n[:, 2])
     flat = np.abs(n[:, 2]) > T("flat_nz")
     ceil = p[flat & (p[:, 2] > floor + T("ceiling_min"))]
