@@ -102,14 +102,14 @@ def mutate(raw: bytes, kind: str, rng: np.random.Generator, is_las: bool, is_tex
     return b" ".join(parts) + raw[600:], f"header number -> {value.decode()}"
 
 
-def run_case(args: list[str], cwd: Path) -> tuple[int, str, float, float]:
-    """(exit code, stderr, seconds, peak RSS MB) of one CLI run."""
+def run_case(args: list[str], cwd: Path, limit: float = 3 * TIME_LIMIT) -> tuple[int, str, float, float]:
+    """(exit code, stderr, seconds, peak RSS MB) of one CLI run, killed after ``limit`` seconds."""
     env = dict(os.environ, PYTHONPATH=str(ROOT))
     t = time.perf_counter()
     with tempfile.TemporaryFile() as errf:
         p = subprocess.Popen([sys.executable, "-m", "pcrecon.cli", *args], cwd=cwd, env=env,
                              stdout=subprocess.DEVNULL, stderr=errf)
-        deadline = t + 3 * TIME_LIMIT
+        deadline = t + limit
         while True:
             pid, status, usage = os.wait4(p.pid, os.WNOHANG)
             if pid:

@@ -21,6 +21,11 @@ from pcrecon.manhattan.sampling import sample
 
 #: smallest input the method can model (also the fewest points inside the extent)
 MIN_POINTS = 1000
+#: largest span, metres, of the central 98 % of a scan's points along any axis: the
+#: largest halls are a few hundred metres; beyond this the coordinates are not a scan
+#: of an interior (wrong units, a terrain or airborne tile), and the pose histograms
+#: (2 cm bins over the span) would take gigabytes before any other check refuses
+MAX_EXTENT_M = 2000.0
 #: largest median point spacing, as a share of min_element: the projection grid
 #: must stay below a third of the smallest element and hold >= 2 spacings
 #: (params.resolve), so a sparser scan cannot resolve it (a storey thinned to

@@ -52,7 +52,7 @@ from pcrecon.progress import report
 from pcrecon.manhattan import params as prm
 from pcrecon.manhattan import stages
 from pcrecon.manhattan.levelling import LEVEL_MIN_TILT_DEG
-from pcrecon.manhattan.measure import MIN_POINTS, SPARSE_LIMIT, Measured, measure, measure_stage
+from pcrecon.manhattan.measure import MAX_EXTENT_M, MIN_POINTS, SPARSE_LIMIT, Measured, measure, measure_stage
 from pcrecon.manhattan.orient import Pose, pose_stage
 from pcrecon.manhattan.outlines import Outlines, outline_stage
 from pcrecon.manhattan.pose import from_pose, rotation_matrix
@@ -189,6 +189,12 @@ def _input(cloud) -> tuple:
     if not isinstance(cloud, PointCloud) and not np.isfinite(xyz).all():  # a PointCloud is finite
         keep = np.isfinite(xyz).all(axis=1)
         xyz = xyz[keep]
+    # (on every 1/100 000th point: a few ms; far returns and strays are outside the 1-99 %)
+    span = np.ptp(np.percentile(xyz[:: max(1, len(xyz) // 100_000)], [1, 99], axis=0), axis=0)
+    if not span.max() <= MAX_EXTENT_M:
+        raise ReconstructionError("the central 98 % of the scan's points spans {:.3g} x {:.3g} x {:.3g} m, more "
+                                  "than the {:.0f} m of any building interior: not a room or building scan "
+                                  "(wrong units, or a terrain tile?)".format(*span, MAX_EXTENT_M))
     return xyz, offset, crs
 
 

@@ -6,7 +6,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from pcrecon.errors import InvalidParameter, InvalidPointCloud
+from pcrecon.errors import InvalidParameter, InvalidPointCloud, ReconstructionError
+
+#: most pixels of the ground counting image: 5e7 (about 1 x 1 km at 15 cm) is 0.4 GB for
+#: each of the image's copies (counts, local maximum, labels, distances); a facade with
+#: its scaffold spans well under a kilometre, a larger plan is strays or not a facade scan
+MAX_IMAGE_PIXELS = 50_000_000
 
 
 @dataclass(frozen=True, eq=False)
@@ -84,6 +89,12 @@ def counting_image(centres: np.ndarray, pixel: float, layer: float) -> tuple[np.
     origin = centres[:, :2].min(axis=0)
     ij = np.floor((centres[:, :2] - origin) / pixel).astype(np.int64)
     shape = ij.max(axis=0) + 1  # eq. 1: ceil(l / P_size)
+    if int(shape[0]) * int(shape[1]) > MAX_IMAGE_PIXELS:  # (exact: Python integers)
+        raise ReconstructionError(
+            "the scan spans {:.3g} x {:.3g} m in plan: its ground image of {:.2g} pixels of {:.2f} m is above the "
+            "limit of {:.0e} (a facade with its scaffold spans well under a kilometre); crop the scan to the "
+            "facade".format(*np.ptp(centres[:, :2], axis=0), float(shape[0]) * float(shape[1]), pixel,
+                            MAX_IMAGE_PIXELS))
     k = np.floor((centres[:, 2] - centres[:, 2].min()) / layer).astype(np.int64)
     key = (ij[:, 0] * shape[1] + ij[:, 1]) * (k.max() + 1) + k
     cell = np.unique(key) // (k.max() + 1)
