@@ -80,7 +80,7 @@ def geometries(rng: np.random.Generator, room: np.ndarray) -> dict[str, tuple[np
     plane = np.c_[u(n, [0, 0], [5, 4]), rng.normal(0, 0.001, n)]
     sphere = rng.normal(size=(n, 3))
     far = rng.normal(size=(20, 3))
-    distinct = room[rng.choice(len(room), len(room) // 10, replace=False)]
+    twice = room[rng.choice(len(room), 9 * len(room) // 10, replace=False)]  # 90 % of the points again
     huge = np.c_[u(n, [-1e30] * 3, [1e30] * 3)]
     return {
         "control_room": (room, True),
@@ -99,7 +99,7 @@ def geometries(rng: np.random.Generator, room: np.ndarray) -> dict[str, tuple[np
         "room_1mm": ((room - room.mean(axis=0)) * (1e-3 / ROOM[0]), False),
         "room_plus_20_at_1km": (np.r_[room, room.mean(axis=0) + 1000.0 * far / np.linalg.norm(far, axis=1,
                                                                                                keepdims=True)], True),
-        "room_90pct_duplicates": (distinct[rng.integers(0, len(distinct), len(room))], True),
+        "room_90pct_duplicates": (np.r_[room, twice][rng.permutation(len(room) + len(twice))], True),
         "slab_2cm": (np.c_[u(n, [0, 0], [5, 4]), rng.uniform(0, 0.02, n)], False),
         "values_1e30": (huge, False),
         "room_plus_5_at_1e30": (np.r_[room, huge[:5]], False),

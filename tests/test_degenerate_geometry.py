@@ -64,3 +64,16 @@ def test_twenty_points_1_km_away_do_not_hide_the_room():
     xyz = np.r_[cloud.xyz, cloud.xyz.mean(axis=0) + 1000.0 * far / np.linalg.norm(far, axis=1, keepdims=True)]
     size = np.sort(reconstruct(xyz).stats["extent_pose"]["size"])
     assert np.abs(size - [2.7, 4.0, 5.0]).max() < 0.05
+
+
+def test_fifty_repeated_positions_are_no_facade():
+    # 5000 points on 50 spots in a 5 m cube: a few spots near one vertical plane made a
+    # 2.5 m "facade" of 859 points (exit 0); they are a handful of positions, not a surface
+    from pcrecon.facades.recognize import recognize_chunk
+
+    rng = np.random.default_rng(0)
+    spots = rng.uniform(0, 5, (50, 3))
+    res = recognize_chunk(spots[rng.integers(0, 50, 5000)])
+    assert not res.facade.any()
+    assert not any(p.is_facade for p in res.primitives)
+    assert any("distinct positions" in p.reason for p in res.primitives)

@@ -320,6 +320,11 @@ def _judged(pid: int, kind: str, fit, Q: np.ndarray, prm: FacadeParams, footprin
     else:
         if fit.tilt >= prm.vertical_eps:
             reason = f"axis tilted {np.degrees(fit.tilt):.1f} deg"
+    # a cloud of a few repeated positions: hundreds of points on a handful of spots that
+    # happen to lie near one plane are no surface (exact duplicates only: a real scan has none)
+    distinct = len(np.unique(Q, axis=0)) if not reason else prm.min_points
+    if distinct < prm.min_points:
+        reason = f"{distinct} distinct positions < {prm.min_points}"
     if not reason and zmax - zmin < prm.min_height:
         reason = f"height {zmax - zmin:.2f} m < {prm.min_height} m"
     if not reason and width < prm.min_width:
