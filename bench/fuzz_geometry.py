@@ -42,7 +42,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "tests"))
 sys.path.insert(0, str(ROOT))
 
-from fuzz_hostile import MEMORY_LIMIT_MB, run_case  # noqa: E402
+from fuzz_hostile import aftermath_problems, run_case  # noqa: E402
 from hostile_cases import SHARED_DATA, digest, listing, refusal_problems  # noqa: E402
 
 CASE_LIMIT = 60.0  # s: a room of 50 k points builds in ~5 s here; 12x that is a hang
@@ -174,13 +174,7 @@ def run_one(case_dir: Path, path: Path, command: str, xyz: np.ndarray, has_room:
         problems = refusal_problems(rc, err, 0.0, [path.name])
         if control:
             problems.append("the control was refused")
-    left = {p for p in after if not (rc == 0 and p.startswith("out"))}
-    if left:
-        problems.append(f"left {sorted(left)}")
-    if digest(path) != before_hash:
-        problems.append("input modified")
-    if mb > MEMORY_LIMIT_MB:
-        problems.append(f"peak memory {mb:.0f} MB")
+    problems += aftermath_problems(rc, after, path, before_hash, mb)
     if dt >= CASE_LIMIT:
         problems.append(f"killed after {dt:.0f} s")
     shutil.rmtree(case_dir / "out", ignore_errors=True)

@@ -125,6 +125,20 @@ def run_case(args: list[str], cwd: Path, limit: float = 3 * TIME_LIMIT) -> tuple
     return rc, err, time.perf_counter() - t, usage.ru_maxrss / 1024.0
 
 
+def aftermath_problems(rc: int, after: set, path: Path, before_hash: str, mb: float) -> list[str]:
+    """What a run left wrong: files beside its outputs ("out*", only after exit 0), a changed
+    input, a peak memory above the bound."""
+    problems = []
+    left = {p for p in after if not (rc == 0 and p.startswith("out"))}
+    if left:
+        problems.append(f"left {sorted(left)}")
+    if digest(path) != before_hash:
+        problems.append("input modified")
+    if mb > MEMORY_LIMIT_MB:
+        problems.append(f"peak memory {mb:.0f} MB")
+    return problems
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--cases", type=int, default=200)
@@ -169,13 +183,7 @@ def main() -> int:
             else:
                 problems = refusal_problems(rc, err, dt, [path.name])
                 outcomes["refused (exit 2, one line)" if not problems else "FAILED"] += 1
-            left = {p for p in after if not (rc == 0 and p.startswith("out"))}
-            if left:
-                problems.append(f"left {sorted(left)}")
-            if digest(path) != before_hash:
-                problems.append("input modified")
-            if mb > MEMORY_LIMIT_MB:
-                problems.append(f"peak memory {mb:.0f} MB")
+            problems += aftermath_problems(rc, after, path, before_hash, mb)
             if dt > TIME_LIMIT and rc != 0:  # (refusals; a run that works may take its time)
                 problems.append(f"took {dt:.1f} s")
             rows.append({"case": i, "base": name, "mutation": what, "command": cmd[0], "exit": rc,
