@@ -15,7 +15,8 @@ and (the small degenerate clouds) ``deviation`` against a real IFC of
 A case passes when it exits 2 with one stderr line naming the file, no traceback,
 nothing left behind (the checks of tests/hostile_cases.py), or exits 0 with a
 plausible output: every OBJ vertex finite and inside the scan's bounds (plus a
-margin), no NaN/Infinity in a JSON output, and from ``build`` a model only where
+margin), no NaN/Infinity in a JSON output, no facade, tube or edge segment found in
+points that hold no surface (NO_SURFACE), and from ``build`` a model only where
 the scan holds the 5 x 4 x 2.7 m room, of that size within 10 cm.  The control
 must exit 0.  Every case must end within CASE_LIMIT seconds.
 
@@ -48,6 +49,13 @@ from hostile_cases import SHARED_DATA, digest, listing, refusal_problems  # noqa
 CASE_LIMIT = 60.0  # s: a room of 50 k points builds in ~5 s here; 12x that is a hang
 ROOM = (5.0, 4.0, 2.7)  # interior of the generated room, metres
 ROOM_TOL = 0.10  # m: a model of the room must have its size within this
+#: cases whose points hold no surface at all (a handful of positions, a line, random points
+#: kilometres apart): an exit 0 there must report no facade and no scaffold tube, nor (but
+#: for the line) an edge segment
+NO_SURFACE = {"identical", "one_point", "two_points", "three_points", "collinear", "repeated_50",
+              "extent_1e7_utm", "values_1e30"}
+#: output file -> its list of found elements
+FOUND = {"facades.json": "facades", "scaffold.json": "tubes", "segments.json": "segments"}
 DESIGN = SHARED_DATA / "ifc" / "example.ifc"  # real steel IFC (Revit), for `deviation`
 COMMANDS = {
     "build": ["build", "{f}", "-o", "out", "--quiet"],
@@ -129,9 +137,13 @@ def obj_vertices(path: Path) -> np.ndarray:
     return np.array(rows).reshape(-1, 3) + offset
 
 
-def output_problems(out: Path, command: str, xyz: np.ndarray, has_room: bool) -> list[str]:
+def output_problems(out: Path, command: str, name: str, xyz: np.ndarray, has_room: bool) -> list[str]:
     """What is implausible in the outputs of a run that exited 0 (empty when plausible)."""
     problems = []
+    for f, key in FOUND.items():
+        found = json.loads((out / f).read_text()).get(key, []) if (out / f).is_file() else []
+        if found and name in NO_SURFACE and not (f == "segments.json" and name == "collinear"):
+            problems.append(f"{len(found)} {key} in {f} from points that hold no surface")
     lo, hi = xyz.min(axis=0), xyz.max(axis=0)
     margin = max(1.0, 0.1 * float(np.linalg.norm(hi - lo)))
     for f in sorted(out.rglob("*.json")):
@@ -161,7 +173,7 @@ def build_problems(out: Path, has_room: bool) -> list[str]:
     return [] if err <= ROOM_TOL else [f"room size {np.round(sizes[0], 3).tolist()}, expected {list(ROOM)}"]
 
 
-def run_one(case_dir: Path, path: Path, command: str, xyz: np.ndarray, has_room: bool, control: bool) -> dict:
+def run_one(case_dir: Path, path: Path, command: str, name: str, xyz: np.ndarray, has_room: bool) -> dict:
     """Run one command on one file and judge it."""
     cmd = [a.replace("{f}", path.name) for a in COMMANDS[command]]
     before_hash, before = digest(path), listing(case_dir)
@@ -169,10 +181,10 @@ def run_one(case_dir: Path, path: Path, command: str, xyz: np.ndarray, has_room:
     after = listing(case_dir) - before
     problems = []
     if rc == 0:
-        problems = output_problems(case_dir / "out", command, xyz, has_room) if command != "info" else []
+        problems = output_problems(case_dir / "out", command, name, xyz, has_room) if command != "info" else []
     else:
         problems = refusal_problems(rc, err, 0.0, [path.name])
-        if control:
+        if name == "control_room":
             problems.append("the control was refused")
     problems += aftermath_problems(rc, after, path, before_hash, mb)
     if dt >= CASE_LIMIT:
@@ -209,7 +221,7 @@ def main() -> int:
             for command in commands:
                 if command == "deviation" and (len(xyz) > 10_000 or not DESIGN.is_file()):
                     continue  # the design's registration on a 50 k point room takes ~100 s: small clouds only
-                row = run_one(case_dir, path, command, xyz, has_room, name == "control_room")
+                row = run_one(case_dir, path, command, name, xyz, has_room)
                 rows.append({"case": name, "file": path.name, **row})
                 mark = "FAIL" if row["problems"] else "ok"
                 print(f"{mark:4} {name:22} {path.suffix:4} {command:9} exit {row['exit']:3} {row['seconds']:5.1f} s"
