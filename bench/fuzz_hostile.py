@@ -102,14 +102,14 @@ def mutate(raw: bytes, kind: str, rng: np.random.Generator, is_las: bool, is_tex
     return b" ".join(parts) + raw[600:], f"header number -> {value.decode()}"
 
 
-def run_case(args: list[str], cwd: Path) -> tuple[int, str, float, float]:
-    """(exit code, stderr, seconds, peak RSS MB) of one CLI run."""
+def run_case(args: list[str], cwd: Path, limit: float = 3 * TIME_LIMIT) -> tuple[int, str, float, float]:
+    """(exit code, stderr, seconds, peak RSS MB) of one CLI run, killed after ``limit`` seconds."""
     env = dict(os.environ, PYTHONPATH=str(ROOT))
     t = time.perf_counter()
     with tempfile.TemporaryFile() as errf:
         p = subprocess.Popen([sys.executable, "-m", "pcrecon.cli", *args], cwd=cwd, env=env,
                              stdout=subprocess.DEVNULL, stderr=errf)
-        deadline = t + 3 * TIME_LIMIT
+        deadline = t + limit
         while True:
             pid, status, usage = os.wait4(p.pid, os.WNOHANG)
             if pid:
@@ -123,6 +123,20 @@ def run_case(args: list[str], cwd: Path) -> tuple[int, str, float, float]:
         err = errf.read().decode(errors="replace")
     rc = os.waitstatus_to_exitcode(status)
     return rc, err, time.perf_counter() - t, usage.ru_maxrss / 1024.0
+
+
+def aftermath_problems(rc: int, after: set, path: Path, before_hash: str, mb: float) -> list[str]:
+    """What a run left wrong: files beside its outputs ("out*", only after exit 0), a changed
+    input, a peak memory above the bound."""
+    problems = []
+    left = {p for p in after if not (rc == 0 and p.startswith("out"))}
+    if left:
+        problems.append(f"left {sorted(left)}")
+    if digest(path) != before_hash:
+        problems.append("input modified")
+    if mb > MEMORY_LIMIT_MB:
+        problems.append(f"peak memory {mb:.0f} MB")
+    return problems
 
 
 def main() -> int:
@@ -169,13 +183,7 @@ def main() -> int:
             else:
                 problems = refusal_problems(rc, err, dt, [path.name])
                 outcomes["refused (exit 2, one line)" if not problems else "FAILED"] += 1
-            left = {p for p in after if not (rc == 0 and p.startswith("out"))}
-            if left:
-                problems.append(f"left {sorted(left)}")
-            if digest(path) != before_hash:
-                problems.append("input modified")
-            if mb > MEMORY_LIMIT_MB:
-                problems.append(f"peak memory {mb:.0f} MB")
+            problems += aftermath_problems(rc, after, path, before_hash, mb)
             if dt > TIME_LIMIT and rc != 0:  # (refusals; a run that works may take its time)
                 problems.append(f"took {dt:.1f} s")
             rows.append({"case": i, "base": name, "mutation": what, "command": cmd[0], "exit": rc,
