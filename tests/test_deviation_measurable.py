@@ -70,3 +70,30 @@ def test_a_channel_whose_angle_moved_off_it_is_not_flagged_by_its_uncovered_web_
     assert an.status == "out of tolerance" and err(an, move) <= 0.002, (an.displacement, an.weak_directions)
     for m in mm.members[1:3]:
         assert m.status == "within tolerance", m
+
+
+def test_an_angle_locked_a_leg_thickness_off_with_estimated_stations_is_declared_ambiguous():
+    """The channel/angle scene above without the stations: estimated from the cloud, every face
+    of the angle's top leg faces some station, and the fit puts the leg's top-face points on its
+    underside, 9.4 mm up (z 23.0 for 13.7) with a 0.1 mm standard error.  The fit shifted by the
+    leg's 9.5 mm thickness explains as many points as seen from a station past the angle's own
+    solid: the answer is either within 2 mm or names the shift it cannot rule out (and that
+    shift brings it within 2 mm of the truth).  On wip-dev24mem: 9.4 mm, nothing declared."""
+    L, T = 1.5, 0.0095
+    channel = _union("channel", [box("w", (0, 0, 2.7), (0.008, L, 3.0)), box("f1", (0.008, 0, 2.988), (0.09, L, 3.0)),
+                                 box("f2", (0.008, 0, 2.7), (0.09, L, 2.712))])
+    angle = _union("angle", [box("v", (-T, 0, 2.911), (0, L, 3.0)), box("h", (-0.089, 0, 3.0 - T), (-T, L, 3.0))])
+    columns = [box("column", (1.2, 0.65, 0.0), (1.4, 0.85, 3.2), "IfcColumn"), COLUMNS[1]]
+    stations = [[1.0, 0.4, 1.6], [0.9, 1.3, 4.0], [-1.0, 0.75, 1.8], [-0.8, 0.75, 4.2], [0.7, 0.75, 1.0]]
+    move = np.array([0.043, 0.0, 0.0137])
+    sim, mm = run([channel, *columns, angle], {3: move}, stations, per_point=None, density=2500.0)
+    an = mm.members[3]
+    assert an.status == "out of tolerance"
+    amb = np.asarray(getattr(an, "side_ambiguity", np.zeros((0, 3))))
+    errs = [err(an, move)] + [float(np.linalg.norm(an.displacement + a - move)) for a in amb]
+    assert min(errs) <= 0.002, (an.displacement, amb, errs)
+    # the thickness named is the leg's, across the leg (z)
+    assert err(an, move) <= 0.002 or any(abs(abs(a[2]) - T) <= 0.0015 for a in amb), amb
+    assert an.as_dict()["side_ambiguity"] == [[round(float(v), 4) for v in a] for a in amb]
+    for m in mm.members[:3]:
+        assert m.status == "within tolerance", m

@@ -51,7 +51,8 @@ class MemberScene:
     either; ``snrm`` / ``onrm`` their normals (float64); ``pn`` (n, 3) the normal of each point's
     nearest design surface; ``ptree`` a k-d tree of ``scan``; ``origin`` / ``stations`` the scanner
     positions (see :func:`member_deviations`); ``rng`` the seeded generator of the fits' point
-    subsets (drawn in element order); ``cache`` the k-d trees and outlines built on demand.
+    subsets (drawn in element order); ``cache`` the k-d trees and outlines built on demand;
+    ``stations_estimated`` the stations (and each point's ``origin``) are guesses, not given.
     """
 
     scan: np.ndarray
@@ -73,6 +74,7 @@ class MemberScene:
     view_radius: float
     max_fit_points: int
     cache: dict = field(default_factory=dict)
+    stations_estimated: bool = False
 
     def origin_of(self, rows):
         return None if self.origin is None else self.origin[rows]

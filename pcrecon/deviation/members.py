@@ -41,7 +41,7 @@ reassignment, clutter and final M3C2 stages :mod:`pcrecon.deviation.member_assig
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -50,6 +50,7 @@ from pcrecon.deviation.member_assign import (_drop_clutter, _final_distances, _r
 # the fit of one member (MemberFit, fit_member, member_outline were defined here: importable still)
 from pcrecon.deviation.member_fit import MemberFit, fit_member, vertex_significance  # noqa: F401
 from pcrecon.deviation.member_outline import member_outline  # noqa: F401
+from pcrecon.deviation.member_sides import side_check
 from pcrecon.deviation.member_scene import (MemberScene, _fit_of, _foreign_of, _member_distance, _nearer_another,
                                             _outline_of, _overhang_of)
 
@@ -104,6 +105,7 @@ class MemberDeviation:
     vacated: float = 0.0
     flagged_by: tuple = ()
     weak_shift: float = 0.0
+    side_ambiguity: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
 
     def as_dict(self) -> dict:
         f = lambda x: None if not np.isfinite(x) else round(float(x), 6)  # noqa: E731
@@ -125,6 +127,9 @@ class MemberDeviation:
             "vacated": round(float(self.vacated), 6),
             "flagged_by": list(self.flagged_by),
             "weak_shift": round(float(self.weak_shift), 6),
+            # the points fit as well with the displacement plus each of these (a plate thickness
+            # across a face seen from one side, stations estimated): known only up to them
+            "side_ambiguity": [[round(float(v), 4) for v in w] for w in self.side_ambiguity],
             "status": self.status,
         }
 
@@ -229,11 +234,16 @@ def _member_answer(sc: MemberScene, e, idx, element, fits, first_idx, distance, 
     off_fit = ~(dist <= sc.near_gate)
     far = np.flatnonzero(off_fit & (np.abs(d) > tolerance))
     off_fit[far[_nearer_another(sc, fits, e, idx[rows][far], dist[far])]] = False
+    # the fit against the same fit a plate thickness across each face seen from one side
+    side = side_check(sc, e, idx, fit)
+    if np.any(side.shift):
+        fit = replace(fit, displacement=fit.displacement + side.shift)
     flags, weak_shift = _flags(fit, el, stats, d, off_fit, tolerance)
     return MemberDeviation(e, el.guid, el.ifc_class, el.name, n, coverage, *stats, fit.displacement,
                            fit.rotation, fit.max_displacement, fit.rms, fit.weak,
                            STATUS_OUT if flags else STATUS_OK, fit.weak_directions,
-                           np.sqrt(np.maximum(np.diag(fit.covariance), 0)), flagged_by=flags, weak_shift=weak_shift)
+                           np.sqrt(np.maximum(np.diag(fit.covariance), 0)), flagged_by=flags, weak_shift=weak_shift,
+                           side_ambiguity=side.ambiguous)
 
 
 def member_deviations(scan: np.ndarray, element: np.ndarray, distance: np.ndarray, sample, design,
@@ -312,7 +322,7 @@ def member_deviations(scan: np.ndarray, element: np.ndarray, distance: np.ndarra
                      sample.normals.astype(np.float64), outline.normals.astype(np.float64),
                      sample.normals[si].astype(np.float64), cKDTree(scan), origin, stations,
                      np.random.default_rng(seed), reach, 1.2 * sample.spacing if offset is None else offset,
-                     near_gate, view_radius, max_fit_points)
+                     near_gate, view_radius, max_fit_points, stations_estimated=not stations_complete)
     m3c2_element = sample.element[si]
     # pass 1: fit on the nearest-design assignment
     fits, first_idx = {}, {}

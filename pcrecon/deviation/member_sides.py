@@ -1,0 +1,201 @@
+"""Which side of a plate a member's points lie on: the fit shifted by the plate's thickness.
+
+A face seen from one side only (the top of an angle's leg, the outer wall of a hollow section)
+and the face behind it (the leg's underside, the wall's inner face) are parallel, a plate
+thickness apart.  Where the station of each point is not known (stations estimated from the
+cloud), both faces face *some* station and a rigid fit explains the points on either: the
+offset across that face is then locked one plate thickness off with a tiny standard error
+(example.ifc 103's angle 7, 9.3 mm for its 9.5 mm legs; an SHS's 6 mm wall).  Here the fit is
+compared with the same fit shifted by the thickness across each such face, by what the points
+can have been seen on: a face with a line of sight, within its outward hemisphere, that the
+member's own solid does not block (a hollow section's inner faces are never seen), from any
+direction (the estimated stations are what locked the fit).  A candidate that puts a larger
+share of its points where no line of sight reaches is ruled out; where the shares agree, the
+shift is reported as ambiguous (direction times thickness), not decided.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from pcrecon.deviation.extract import nearest_surface
+from pcrecon.deviation.member_scene import MemberScene, _member_distance, _scan_to_design, _tree_of
+
+#: matched design normals within ~11 degrees are one face direction (rolled sections have fillets:
+#: wider groups mix a leg with the fillet and the heel)
+SIDE_NORMAL_COS = 0.98
+#: the face behind a seen face: normals opposite within ~25 degrees (tapered flanges, coarse
+#: tessellations of rolled profiles)
+SIDE_BACK_COS = 0.9
+#: the plate behind a seen face is there when this many of its points (or half) find the back
+#: face straight behind them (a leg's inner face ends at the fillet: a narrow strip of samples)
+SIDE_MIN_BACK = 5
+#: a face direction needs this many points to be a seen face that could be on the wrong side
+SIDE_MIN_POINTS = 10
+#: the opposite direction counts as seen (the plate is seen from both sides, its offset fixed)
+#: with this share of the first direction's points
+SIDE_OPPOSITE_SHARE = 0.1
+#: plates up to this thick are looked for behind a seen face (rolled sections: 3-25 mm walls)
+SIDE_MAX_THICKNESS = 0.03
+#: a candidate is ruled out when the share of the points it puts on its surface where no line
+#: of sight reaches exceeds the other's by more than this (edge pixels and fillets make a few
+#: percent either way, on a correct fit too)
+SIDE_MARGIN = 0.05
+#: the shifted fit (not refitted) is a candidate when it puts at least this share of the points
+#: the fit explains on its surface
+SIDE_MIN_EXPLAINED = 0.5
+#: a ray starts this far off its point's face, along the face normal, before the member's solid
+#: is tested (2 mm noise: the point's own face is not an obstacle)
+SIDE_RAY_CLEARANCE = 0.004
+#: design samples are looked up this far from a point (they are 2 cm apart: the point-to-plane
+#: distance, within the near gate, decides)
+SIDE_SAMPLE_REACH = 0.03
+#: lines of sight tried per point (evenly over the sphere; those within ~84 degrees of its
+#: face normal, ``SIDE_MIN_COS``)
+SIDE_DIRECTIONS = 48
+SIDE_MIN_COS = 0.1
+#: at most this many points (evenly strided, deterministic) are tested per member
+SIDE_MAX_POINTS = 300
+
+
+@dataclass(frozen=True)
+class SideCheck:
+    """Outcome of the thickness check of one member's fit (design frame, metres).
+
+    ``shift`` (3,) added to the fit's displacement (the other side won; zeros otherwise);
+    ``ambiguous`` (w, 3) shifts that explain the points as well as the reported displacement
+    (direction times plate thickness): the displacement is known only up to them;
+    ``seen`` (candidates,) points explained as seen under the fit and each tried shift.
+    """
+
+    shift: np.ndarray
+    ambiguous: np.ndarray
+    seen: tuple = ()
+
+
+def _segments_blocked(P: np.ndarray, S: np.ndarray, tri: np.ndarray) -> np.ndarray:
+    """(n,) whether the segment from ``S`` (n, 3) to ``P`` (n, 3) crosses a triangle of ``tri`` (f, 3, 3)."""
+    d = P - S  # Moller-Trumbore with the segment parameter in (0, 1)
+    e1, e2 = tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]
+    h = np.cross(d[:, None, :], e2[None])
+    a = np.einsum("fj,nfj->nf", e1, h)
+    ok = np.abs(a) > 1e-12
+    inv = np.where(ok, 1.0 / np.where(ok, a, 1.0), 0.0)
+    s = S[:, None, :] - tri[None, :, 0]
+    u = np.einsum("nfj,nfj->nf", s, h) * inv
+    qv = np.cross(s, e1[None])
+    v = np.einsum("nj,nfj->nf", d, qv) * inv
+    t = np.einsum("fj,nfj->nf", e2, qv) * inv
+    return (ok & (u >= 0) & (v >= 0) & (u + v <= 1) & (t > 0) & (t < 1)).any(axis=1)
+
+
+def _directions(n: int) -> np.ndarray:
+    """(n, 3) unit vectors spread evenly over the sphere (Fibonacci)."""
+    k = np.arange(n) + 0.5
+    z = 1 - 2 * k / n
+    r = np.sqrt(1 - z * z)
+    phi = np.pi * (3 - np.sqrt(5)) * k
+    return np.stack([r * np.cos(phi), r * np.sin(phi), z], axis=1)
+
+
+def _seen(sc: MemberScene, e, fit, q, rows, tri) -> tuple[int, int]:
+    """(on, seen): points of ``q`` (scan frame) on member ``e``'s surface at ``fit``, and of them on a face some scanner could see.
+
+    A point counts when its matched face looks towards at least one of ``SIDE_DIRECTIONS``
+    directions along which the member's own solid leaves a free line of sight: wherever the
+    stations stood (they are estimated: their guess is what locked the fit), a point on a face
+    no line of sight reaches (a hollow section's inner wall) cannot have been scanned.
+    """
+    on = _member_distance(sc, e, fit, q, rows) <= sc.near_gate
+    if not on.any():
+        return 0, 0
+    c = sc.design.elements[e].centroid()
+    R, t = _scan_to_design(fit, c)
+    qd = (q[on] - c) @ R.T + c + t
+    sidx = sc.sgroups[e]
+    j, h = nearest_surface(_tree_of(sc, e), sc.snrm[sidx], qd, SIDE_SAMPLE_REACH, k=8)
+    hit = (j < len(sidx)) & (np.abs(h) <= sc.near_gate)
+    qd, m = qd[hit], sc.snrm[sidx][j[hit]]
+    reach = 2.0 * float(np.linalg.norm(np.ptp(sc.design.elements[e].vertices, axis=0))) + 0.1
+    seen = np.zeros(len(qd), bool)
+    # the ray leaves from just off the point's face (noise and grazing rays would cross it)
+    start = qd + SIDE_RAY_CLEARANCE * m
+    for u in _directions(SIDE_DIRECTIONS):
+        test = (m @ u > SIDE_MIN_COS) & ~seen
+        if test.any():
+            ii = np.flatnonzero(test)
+            seen[ii[~_segments_blocked(start[ii], start[ii] + reach * u, tri)]] = True
+    return int(np.count_nonzero(on)), int(np.count_nonzero(seen))
+
+
+def _one_sided_faces(sc: MemberScene, e, fit, q) -> list:
+    """[(m, thickness)]: face directions ``m`` the fit puts points on, unseen from the other side, with the plate behind them."""
+    c = sc.design.elements[e].centroid()
+    R, t = _scan_to_design(fit, c)
+    qd = (q - c) @ R.T + c + t
+    sidx = sc.sgroups[e]
+    j, h = nearest_surface(_tree_of(sc, e), sc.snrm[sidx], qd, SIDE_SAMPLE_REACH, k=8, stations=sc.stations)
+    hit = (j < len(sidx)) & (np.abs(h) <= sc.near_gate)
+    nrm, xyz = sc.snrm[sidx], sc.sample.xyz[sidx]
+    left, out = np.flatnonzero(hit), []
+    while len(left) >= SIDE_MIN_POINTS:
+        # the face direction most points share, then their mean normal
+        nl = nrm[j[left]]
+        near = nl @ nl.T > SIDE_NORMAL_COS
+        m = nl[near[int(np.argmax(near.sum(axis=1)))]].sum(axis=0)
+        m /= max(np.linalg.norm(m), 1e-12)
+        same = nl @ m > SIDE_NORMAL_COS
+        grp, left = left[same], left[~same]
+        if not len(grp):
+            break
+        if len(grp) < SIDE_MIN_POINTS:
+            continue
+        if np.count_nonzero(nrm[j[hit]] @ m < -SIDE_NORMAL_COS) >= SIDE_OPPOSITE_SHARE * len(grp):
+            continue
+        back = np.flatnonzero(nrm @ m < -SIDE_BACK_COS)
+        if not len(back):
+            continue
+        # depth of the opposite face straight behind each matched sample
+        dv = xyz[j[grp]][:, None, :] - xyz[back][None]
+        depth = dv @ m
+        lat = np.einsum("nkj,nkj->nk", dv, dv) - depth ** 2
+        ok = (depth > 1e-3) & (depth <= SIDE_MAX_THICKNESS) & (lat <= (1.5 * sc.sample.spacing) ** 2)
+        dmin = np.where(ok, depth, np.inf).min(axis=1)
+        if np.count_nonzero(np.isfinite(dmin)) >= min(0.5 * len(grp), SIDE_MIN_BACK):
+            out.append((m, float(np.median(dmin[np.isfinite(dmin)]))))
+    return out
+
+
+def side_check(sc: MemberScene, e, idx, fit) -> SideCheck:
+    """Compare member ``e``'s ``fit`` with the fit shifted by the plate thickness across each one-sided face."""
+    none = SideCheck(np.zeros(3), np.zeros((0, 3)))
+    if fit is None or sc.stations is None or len(idx) < SIDE_MIN_POINTS or (
+            sc.origin is not None and not sc.stations_estimated):
+        return none  # a station given per point decides the side already (front_facing)
+    # the estimated station of each point is what locked the fit: no candidate is judged by it
+    sc = replace(sc, origin=None)
+    rows = idx[:: max(1, int(np.ceil(len(idx) / SIDE_MAX_POINTS)))]
+    q = sc.scan[rows]
+    el = sc.design.elements[e]
+    tri = el.triangles().astype(np.float64)
+    faces = _one_sided_faces(sc, e, fit, q)
+    if not faces:
+        return none
+    on0, seen0 = _seen(sc, e, fit, q, rows, tri)
+    shift, amb, seen = np.zeros(3), [], [(on0, seen0)]
+    bad0 = (on0 - seen0) / max(on0, 1)
+    for m, th in faces:
+        if len(fit.weak_directions) and np.linalg.norm(fit.weak_directions @ m) > 0.7:
+            continue  # not measured across this face anyway
+        on1, seen1 = _seen(sc, e, replace(fit, displacement=fit.displacement + th * m), q, rows, tri)
+        seen.append((on1, seen1))
+        if on1 < SIDE_MIN_EXPLAINED * on0:
+            continue  # the shifted fit does not explain the points
+        bad1 = (on1 - seen1) / max(on1, 1)
+        if bad0 - bad1 > SIDE_MARGIN:
+            shift = shift + th * m  # more of the fit's points lie where no line of sight reaches
+        elif bad1 - bad0 <= SIDE_MARGIN:
+            amb.append(th * m)
+    return SideCheck(shift, np.asarray(amb, float).reshape(-1, 3), tuple(seen))
