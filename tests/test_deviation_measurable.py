@@ -33,6 +33,18 @@ def _union(name, boxes, cls="IfcBeam") -> DesignElement:
     return DesignElement(name.ljust(22, "_"), cls, name, np.concatenate(V), np.concatenate(F))
 
 
+def _channel_angle():
+    """A PFC-like channel (web 8 mm, flanges 12 mm), two columns and an angle (9.5 mm legs) bolted on
+    the channel web's outer face, moved 43 mm into the channel and 13.7 mm up; five stations."""
+    L, T = 1.5, 0.0095
+    channel = _union("channel", [box("w", (0, 0, 2.7), (0.008, L, 3.0)), box("f1", (0.008, 0, 2.988), (0.09, L, 3.0)),
+                                 box("f2", (0.008, 0, 2.7), (0.09, L, 2.712))])
+    angle = _union("angle", [box("v", (-T, 0, 2.911), (0, L, 3.0)), box("h", (-0.089, 0, 3.0 - T), (-T, L, 3.0))])
+    columns = [box("column", (1.2, 0.65, 0.0), (1.4, 0.85, 3.2), "IfcColumn"), COLUMNS[1]]
+    stations = [[1.0, 0.4, 1.6], [0.9, 1.3, 4.0], [-1.0, 0.75, 1.8], [-0.8, 0.75, 4.2], [0.7, 0.75, 1.0]]
+    return [channel, *columns, angle], stations, np.array([0.043, 0.0, 0.0137])
+
+
 @pytest.mark.parametrize("per_point", [True, None], ids=["station per point", "stations estimated"])
 def test_a_plate_moved_60_mm_off_its_faces_is_measured_not_missing(per_point):
     """A 1.5 x 0.3 m plate 10 mm thick moved 60 mm up: its points lie 60 mm from every design
@@ -57,14 +69,8 @@ def test_a_channel_whose_angle_moved_off_it_is_not_flagged_by_its_uncovered_web_
     contact face) and is measured by M3C2 against another face, 10-14 mm "out".  The channel's
     fit explains it (0.1 mm): the channel is within tolerance, the angle measured to 2 mm and
     flagged.  Before, the channel was flagged by M3C2 alone."""
-    L, T = 1.5, 0.0095
-    channel = _union("channel", [box("w", (0, 0, 2.7), (0.008, L, 3.0)), box("f1", (0.008, 0, 2.988), (0.09, L, 3.0)),
-                                 box("f2", (0.008, 0, 2.7), (0.09, L, 2.712))])
-    angle = _union("angle", [box("v", (-T, 0, 2.911), (0, L, 3.0)), box("h", (-0.089, 0, 3.0 - T), (-T, L, 3.0))])
-    columns = [box("column", (1.2, 0.65, 0.0), (1.4, 0.85, 3.2), "IfcColumn"), COLUMNS[1]]
-    stations = [[1.0, 0.4, 1.6], [0.9, 1.3, 4.0], [-1.0, 0.75, 1.8], [-0.8, 0.75, 4.2], [0.7, 0.75, 1.0]]
-    move = np.array([0.043, 0.0, 0.0137])
-    sim, mm = run([channel, *columns, angle], {3: move}, stations, per_point=True, density=2500.0)
+    elements, stations, move = _channel_angle()
+    sim, mm = run(elements, {3: move}, stations, per_point=True, density=2500.0)
     ch, an = mm.members[0], mm.members[3]
     assert ch.status == "within tolerance", (ch.flagged_by, ch.displacement, ch.p95)
     assert an.status == "out of tolerance" and err(an, move) <= 0.002, (an.displacement, an.weak_directions)
@@ -79,21 +85,15 @@ def test_an_angle_locked_a_leg_thickness_off_with_estimated_stations_is_declared
     leg's 9.5 mm thickness explains as many points as seen from a station past the angle's own
     solid: the answer is either within 2 mm or names the shift it cannot rule out (and that
     shift brings it within 2 mm of the truth).  On wip-dev24mem: 9.4 mm, nothing declared."""
-    L, T = 1.5, 0.0095
-    channel = _union("channel", [box("w", (0, 0, 2.7), (0.008, L, 3.0)), box("f1", (0.008, 0, 2.988), (0.09, L, 3.0)),
-                                 box("f2", (0.008, 0, 2.7), (0.09, L, 2.712))])
-    angle = _union("angle", [box("v", (-T, 0, 2.911), (0, L, 3.0)), box("h", (-0.089, 0, 3.0 - T), (-T, L, 3.0))])
-    columns = [box("column", (1.2, 0.65, 0.0), (1.4, 0.85, 3.2), "IfcColumn"), COLUMNS[1]]
-    stations = [[1.0, 0.4, 1.6], [0.9, 1.3, 4.0], [-1.0, 0.75, 1.8], [-0.8, 0.75, 4.2], [0.7, 0.75, 1.0]]
-    move = np.array([0.043, 0.0, 0.0137])
-    sim, mm = run([channel, *columns, angle], {3: move}, stations, per_point=None, density=2500.0)
+    elements, stations, move = _channel_angle()
+    sim, mm = run(elements, {3: move}, stations, per_point=None, density=2500.0)
     an = mm.members[3]
     assert an.status == "out of tolerance"
     amb = np.asarray(getattr(an, "side_ambiguity", np.zeros((0, 3))))
     errs = [err(an, move)] + [float(np.linalg.norm(an.displacement + a - move)) for a in amb]
     assert min(errs) <= 0.002, (an.displacement, amb, errs)
     # the thickness named is the leg's, across the leg (z)
-    assert err(an, move) <= 0.002 or any(abs(abs(a[2]) - T) <= 0.0015 for a in amb), amb
+    assert err(an, move) <= 0.002 or any(abs(abs(a[2]) - 0.0095) <= 0.0015 for a in amb), amb
     assert an.as_dict()["side_ambiguity"] == [[round(float(v), 4) for v in a] for a in amb]
     for m in mm.members[:3]:
         assert m.status == "within tolerance", m
