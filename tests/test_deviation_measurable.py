@@ -78,13 +78,15 @@ def test_a_channel_whose_angle_moved_off_it_is_not_flagged_by_its_uncovered_web_
         assert m.status == "within tolerance", m
 
 
-def test_an_angle_locked_a_leg_thickness_off_with_estimated_stations_is_declared_ambiguous():
-    """The channel/angle scene above without the stations: estimated from the cloud, every face
-    of the angle's top leg faces some station, and the fit puts the leg's top-face points on its
-    underside, 9.4 mm up (z 23.0 for 13.7) with a 0.1 mm standard error.  The fit shifted by the
-    leg's 9.5 mm thickness explains as many points as seen from a station past the angle's own
-    solid: the answer is either within 2 mm or names the shift it cannot rule out (and that
-    shift brings it within 2 mm of the truth).  On wip-dev24mem: 9.4 mm, nothing declared."""
+def test_an_angle_locked_a_leg_thickness_off_with_estimated_stations_is_refitted_its_neighbours_not_declared():
+    """The channel/angle scene above without the stations: estimated from the cloud (all three
+    at 1.5 m: the high stations that saw the top leg are not found), the fit puts the leg's
+    top-face points on its underside, 9.4 mm up (z 23.0 for 13.7) with a 0.1 mm standard error.
+    Refitted from a leg thickness across, no station trusted, it puts 198 of the tested points on
+    its surface where a line of sight reaches, against 135: the answer is within 2 mm (or, where
+    that cannot be told, names the shift and the shift brings it within 2 mm).  On main: 9.4 mm,
+    nothing declared; on wip-dev24mem2: declared, and the channel (at its design pose) declared
+    ambiguous by its 12 mm flange too."""
     elements, stations, move = _channel_angle()
     sim, mm = run(elements, {3: move}, stations, per_point=None, density=2500.0)
     an = mm.members[3]
@@ -95,5 +97,9 @@ def test_an_angle_locked_a_leg_thickness_off_with_estimated_stations_is_declared
     # the thickness named is the leg's, across the leg (z)
     assert err(an, move) <= 0.002 or any(abs(abs(a[2]) - 0.0095) <= 0.0015 for a in amb), amb
     assert an.as_dict()["side_ambiguity"] == [[round(float(v), 4) for v in a] for a in amb]
+    # the channel's top flange is seen from below only and its fit shifted by the 12 mm flange
+    # explains its points as well, but its fit is the design pose: no ambiguity is declared for
+    # a member built as designed (on wip-dev24mem2: [0, 0, -12] mm declared)
     for m in mm.members[:3]:
         assert m.status == "within tolerance", m
+        assert len(m.side_ambiguity) == 0 and m.as_dict()["side_ambiguity"] == [], (m.name, m.side_ambiguity)

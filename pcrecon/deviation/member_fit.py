@@ -355,7 +355,7 @@ def fit_member(points: np.ndarray, design_pts: np.ndarray, design_nrm: np.ndarra
                min_flag_support: float = 8.0, view: np.ndarray | None = None,
                origin: np.ndarray | None = None, stations: np.ndarray | None = None,
                outline: MemberOutline | None = None, foreign: np.ndarray | None = None,
-               min_side: float = 3.0) -> MemberFit:
+               min_side: float = 3.0, start: np.ndarray | None = None) -> MemberFit:
     """Rigid fit of a member's scan points onto its design surfaces.
 
     Point-to-plane inside the design faces; with ``outline``, point-to-surface: a point whose
@@ -394,6 +394,9 @@ def fit_member(points: np.ndarray, design_pts: np.ndarray, design_nrm: np.ndarra
         no term for lying beyond the outline
     min_side : (Tukey-weighted) points an outline side needs at it, and its opposite side too,
         before either counts
+    start : optional (3,) design-frame displacement to refine instead of searching: no grid
+        search, only the last (narrowest) gate of ``distances`` (the reading of the points on the
+        other face of a plate, :mod:`pcrecon.deviation.member_sides`)
     """
     from scipy.spatial import cKDTree
 
@@ -401,8 +404,11 @@ def fit_member(points: np.ndarray, design_pts: np.ndarray, design_nrm: np.ndarra
     x = points - centroid
     if origin is not None or stations is not None:
         view = None
-    t0 = initial_translation(x, centroid, tree, design_pts, design_nrm, view=view, origin=origin,
-                             stations=stations)
+    if start is None:
+        t0 = initial_translation(x, centroid, tree, design_pts, design_nrm, view=view, origin=origin,
+                                 stations=stations)
+    else:
+        t0, distances = -np.asarray(start, np.float64), tuple(distances)[-1:]
     scale = max(0.5 * _extent(vertices), 0.05) if len(vertices) else max(0.5 * _extent(points), 0.05)
     # the facing test removes candidates (the far face of a plate): look at a few more
     k_near = 8 if origin is not None or stations is not None else 6

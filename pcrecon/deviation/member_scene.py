@@ -169,8 +169,11 @@ def _overhang_of(sc: MemberScene, fits: dict, e, rows):
     return res
 
 
-def _fit_of(sc: MemberScene, element, e, idx) -> MemberFit:
-    """The rigid fit of member ``e`` on the points ``idx`` (at most ``max_fit_points`` of them)."""
+def _fit_of(sc: MemberScene, element, e, idx, start: np.ndarray | None = None) -> MemberFit:
+    """The rigid fit of member ``e`` on the points ``idx`` (at most ``max_fit_points`` of them).
+
+    ``start`` (3,): the fit refines the member displaced by it (see ``fit_member``).
+    """
     el = sc.design.elements[e]
     sidx = sc.sgroups[e]
     pick = idx if len(idx) <= sc.max_fit_points else sc.rng.choice(idx, sc.max_fit_points, replace=False)
@@ -178,6 +181,10 @@ def _fit_of(sc: MemberScene, element, e, idx) -> MemberFit:
     # face's plane (see fit_member), unless another member's face explains it
     kw = {"outline": _outline_of(sc, e), "foreign": _foreign_of(sc, e, pick)}
     args = (sc.scan[pick], sc.sample.xyz[sidx], sc.snrm[sidx], el.vertices, el.centroid())
+    if start is not None:
+        # refined from the start with no facing test: the reading of the points on a plate's
+        # other face is one no estimated station may face (the side check of member_sides)
+        return fit_member(*args, start=start, **kw)
     if sc.origin is not None or sc.stations is not None:
         return fit_member(*args, origin=sc.origin_of(pick), stations=sc.stations, **kw)
     # no scanner known: the faces seen on the neighbouring members say roughly where it stood

@@ -235,7 +235,7 @@ def _member_answer(sc: MemberScene, e, idx, element, fits, first_idx, distance, 
     far = np.flatnonzero(off_fit & (np.abs(d) > tolerance))
     off_fit[far[_nearer_another(sc, fits, e, idx[rows][far], dist[far])]] = False
     # the fit against the same fit a plate thickness across each face seen from one side
-    side = side_check(sc, e, idx, fit)
+    side = side_check(sc, e, idx, fit, fits, element)
     if np.any(side.shift):
         fit = replace(fit, displacement=fit.displacement + side.shift)
     flags, weak_shift = _flags(fit, el, stats, d, off_fit, tolerance)
