@@ -239,7 +239,12 @@ def _whole(fit):
 
 
 def side_check(sc: MemberScene, e, idx, fit, fits: dict, element: np.ndarray) -> SideCheck:
-    """Compare member ``e``'s ``fit`` with the fit shifted by the plate thickness across each one-sided face."""
+    """Compare member ``e``'s ``fit`` with its refit from a plate thickness across each one-sided face.
+
+    Only with stations estimated (or given without the station of each point).  ``fits`` the
+    members' fits and ``element`` the final assignment (the neighbours' solids); at most
+    ``SIDE_MAX_POINTS`` of the member's points ``idx`` are tested and refitted.
+    """
     none = SideCheck(np.zeros(3), np.zeros((0, 3)))
     if fit is None or sc.stations is None or len(idx) < SIDE_MIN_POINTS or (
             sc.origin is not None and not sc.stations_estimated):

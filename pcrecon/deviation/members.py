@@ -80,7 +80,11 @@ class MemberDeviation:
     displacement is zero along them); ``displacement_se`` (3,) the standard error of the
     displacement per design axis, metres; ``mean``/``std``/``p95``/``max`` the M3C2 statistics;
     ``flagged_by`` what put it out of tolerance (any of ``FLAGS``); ``weak_shift`` metres, the
-    largest shift along a weak direction that flagged it (not in ``displacement``), else 0.
+    largest shift along a weak direction that flagged it (not in ``displacement``), else 0;
+    ``side_ambiguity`` (k, 3) metres, shifts that explain the points as well as ``displacement``
+    (its points read on a plate's other face, stations estimated; neither reading is the design
+    pose): the displacement is ``displacement`` or ``displacement`` plus one of them
+    (:mod:`pcrecon.deviation.member_sides`).
     """
 
     index: int
