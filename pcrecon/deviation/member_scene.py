@@ -51,7 +51,8 @@ class MemberScene:
     either; ``snrm`` / ``onrm`` their normals (float64); ``pn`` (n, 3) the normal of each point's
     nearest design surface; ``ptree`` a k-d tree of ``scan``; ``origin`` / ``stations`` the scanner
     positions (see :func:`member_deviations`); ``rng`` the seeded generator of the fits' point
-    subsets (drawn in element order); ``cache`` the k-d trees and outlines built on demand.
+    subsets (drawn in element order); ``cache`` the k-d trees and outlines built on demand;
+    ``stations_estimated`` the stations (and each point's ``origin``) are guesses, not given.
     """
 
     scan: np.ndarray
@@ -73,6 +74,7 @@ class MemberScene:
     view_radius: float
     max_fit_points: int
     cache: dict = field(default_factory=dict)
+    stations_estimated: bool = False
 
     def origin_of(self, rows):
         return None if self.origin is None else self.origin[rows]
@@ -167,8 +169,11 @@ def _overhang_of(sc: MemberScene, fits: dict, e, rows):
     return res
 
 
-def _fit_of(sc: MemberScene, element, e, idx) -> MemberFit:
-    """The rigid fit of member ``e`` on the points ``idx`` (at most ``max_fit_points`` of them)."""
+def _fit_of(sc: MemberScene, element, e, idx, start: np.ndarray | None = None) -> MemberFit:
+    """The rigid fit of member ``e`` on the points ``idx`` (at most ``max_fit_points`` of them).
+
+    ``start`` (3,): the fit refines the member displaced by it (see ``fit_member``).
+    """
     el = sc.design.elements[e]
     sidx = sc.sgroups[e]
     pick = idx if len(idx) <= sc.max_fit_points else sc.rng.choice(idx, sc.max_fit_points, replace=False)
@@ -176,6 +181,10 @@ def _fit_of(sc: MemberScene, element, e, idx) -> MemberFit:
     # face's plane (see fit_member), unless another member's face explains it
     kw = {"outline": _outline_of(sc, e), "foreign": _foreign_of(sc, e, pick)}
     args = (sc.scan[pick], sc.sample.xyz[sidx], sc.snrm[sidx], el.vertices, el.centroid())
+    if start is not None:
+        # refined from the start with no facing test: the reading of the points on a plate's
+        # other face is one no estimated station may face (the side check of member_sides)
+        return fit_member(*args, start=start, **kw)
     if sc.origin is not None or sc.stations is not None:
         return fit_member(*args, origin=sc.origin_of(pick), stations=sc.stations, **kw)
     # no scanner known: the faces seen on the neighbouring members say roughly where it stood
