@@ -301,3 +301,31 @@ def test_angle_turned_45_degrees_moved_more_than_a_leg_thickness_is_fitted_at_it
     fit = fit_member(scan, design_pts, design_nrm, corners, design_pts.mean(axis=0), stations=stations)
     assert _err(fit, shift) <= 0.002, (fit.displacement, fit.weak_directions)
     assert any(abs(w[0]) > 0.9 for w in fit.weak_directions)  # no end face seen: the axis is weak
+
+
+def test_largest_vertex_displacement_is_the_built_pose_s():
+    # a 2 m beam turned 4 mrad about its centroid and moved 6 mm along its axis: the far
+    # vertices move by the turn and the shift together (the fit's rotation, not its inverse)
+    from scipy.spatial.transform import Rotation
+
+    from pcrecon.deviation.member_fit import fit_member
+
+    rng = np.random.default_rng(0)
+    lo, hi = np.zeros(3), np.array([2.0, 0.2, 0.3])
+    pts, nrm = [], []
+    for ax in range(3):
+        for side, val in ((-1.0, lo[ax]), (1.0, hi[ax])):
+            u = rng.uniform(lo, hi, (3000, 3))
+            u[:, ax] = val
+            n = np.zeros((3000, 3))
+            n[:, ax] = side
+            pts.append(u)
+            nrm.append(n)
+    P, N = np.concatenate(pts), np.concatenate(nrm)
+    V = np.array([[x, y, z] for x in (0, 2.0) for y in (0, 0.2) for z in (0, 0.3)], float)
+    c = V.mean(axis=0)
+    Rb = Rotation.from_rotvec([0.0, 0.0, 0.004]).as_matrix()
+    d = np.array([0.006, 0.0, 0.0])
+    fit = fit_member((P - c) @ Rb.T + c + d, P, N, V, c)
+    true = np.linalg.norm((V - c) @ Rb.T + c + d - V, axis=1).max()
+    assert abs(fit.max_displacement - true) < 1e-6, (fit.max_displacement, true)

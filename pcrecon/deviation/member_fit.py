@@ -303,7 +303,7 @@ def _fit_result(p: FitProblem, vertices, R, t, used, rms, Hf, allowed, max_se, m
     # p_built = R^T (p_design - c - t) + c
     Rb = R.T
     disp = -Rb @ t
-    vb = (vertices - centroid - t) @ Rb + centroid
+    vb = (vertices - centroid - t) @ R + centroid  # rows: R^T (v - c - t) + c
     # covariance of the fitted parameters (the translation's is marginal over the rotation: a
     # beam's axial shift and its tilt share the end-face points).  The residual RMS is floored at
     # 1 mm: a fit on a handful of points can come out with a tiny RMS by chance

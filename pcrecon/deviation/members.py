@@ -201,6 +201,19 @@ def _flags(fit: MemberFit, el, stats, d, off_fit, tolerance):
     return flags, float(np.abs(fit.weak_shift[weak_flag]).max()) if weak_flag.any() else 0.0
 
 
+def _shifted(fit: MemberFit, shift: np.ndarray, vertices: np.ndarray, centroid: np.ndarray) -> MemberFit:
+    """``fit`` moved by ``shift`` (metres, the other side of a plate won): the displacement and the
+    largest vertex displacement both follow, so the report's columns agree with each other."""
+    from scipy.spatial.transform import Rotation
+
+    disp = fit.displacement + shift
+    if not len(vertices):
+        return replace(fit, displacement=disp, max_displacement=float(np.linalg.norm(disp)))
+    Rb = Rotation.from_rotvec(fit.rotation).as_matrix()
+    moved = (vertices - centroid) @ Rb.T + centroid + disp - vertices
+    return replace(fit, displacement=disp, max_displacement=float(np.linalg.norm(moved, axis=1).max()))
+
+
 def _member_answer(sc: MemberScene, e, idx, element, fits, first_idx, distance, m3c2_element, tolerance,
                    min_points, min_coverage, coverage_radius) -> MemberDeviation:
     """Statistics and status of member ``e`` on its final points ``idx``."""
@@ -241,7 +254,7 @@ def _member_answer(sc: MemberScene, e, idx, element, fits, first_idx, distance, 
     # the fit against the same fit a plate thickness across each face seen from one side
     side = side_check(sc, e, idx, fit, fits, element)
     if np.any(side.shift):
-        fit = replace(fit, displacement=fit.displacement + side.shift)
+        fit = _shifted(fit, side.shift, el.vertices, el.centroid())
     flags, weak_shift = _flags(fit, el, stats, d, off_fit, tolerance)
     return MemberDeviation(e, el.guid, el.ifc_class, el.name, n, coverage, *stats, fit.displacement,
                            fit.rotation, fit.max_displacement, fit.rms, fit.weak,
