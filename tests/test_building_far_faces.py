@@ -75,3 +75,22 @@ def test_an_unpaired_face_on_the_far_face_is_moved_in_front_and_a_face_behind_fu
     west = [x for x in walls_between_rooms([a, b], _storey(), points=_scan([cabinet])).walls
             if x.rooms[0] == 0 and abs(x.axis[0, 0] - x.axis[1, 0]) < 1e-6 and x.axis[0, 0] < 1.0]
     assert len(west) == 1 and west[0].axis[0, 0] + 0.5 * west[0].thickness == pytest.approx(0.0, abs=1e-6)
+
+
+def test_plan_index_built_in_chunks_finds_every_point_of_a_box():
+    from pcrecon.building import face_sheets
+
+    rng = np.random.default_rng(3)
+    xyz = rng.uniform([-7.3, 2.0, 0.0], [12.1, 9.5, 3.0], (50_000, 3))
+    chunk, face_sheets.INDEX_CHUNK = face_sheets.INDEX_CHUNK, 4096  # several chunks
+    try:
+        ix = face_sheets.PlanIndex(xyz, 0.5)
+    finally:
+        face_sheets.INDEX_CHUNK = chunk
+    assert ix.order.dtype == np.int32 and sorted(ix.order.tolist()) == list(range(len(xyz)))
+    got = np.sort(ix.in_box(-1.2, 3.3, 4.9, 6.1))
+    # every point whose 0.5 m cell meets the box, and no other
+    c = np.floor(xyz[:, :2] / 0.5)
+    want = np.flatnonzero((c[:, 0] >= np.floor(-1.2 / 0.5)) & (c[:, 0] <= np.floor(4.9 / 0.5))
+                          & (c[:, 1] >= np.floor(3.3 / 0.5)) & (c[:, 1] <= np.floor(6.1 / 0.5)))
+    assert np.array_equal(got, want)

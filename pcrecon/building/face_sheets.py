@@ -41,24 +41,40 @@ SHEET_PARAMS: dict = {
 }
 
 
+#: points a chunk while the plan index computes its cell keys (bounds its float temporaries to ~50 MB)
+INDEX_CHUNK = 1 << 21
+
+
 class PlanIndex:
     """Points binned by plan cell (``cell`` m) for strip queries."""
 
     def __init__(self, xyz: np.ndarray, cell: float = 1.0):
         self.xyz = np.asarray(xyz, dtype=np.float64).reshape(-1, 3)
         self.cell = float(cell)
-        ij = np.floor(self.xyz[:, :2] / self.cell).astype(np.int64)
-        self.lo = ij.min(axis=0) if len(ij) else np.zeros(2, np.int64)
-        ij -= self.lo
-        self.w = int(ij[:, 1].max()) + 1 if len(ij) else 1
-        key = ij[:, 0] * self.w + ij[:, 1]
-        del ij
+        n = len(self.xyz)
+        if not n:
+            self.lo, self.w = np.zeros(2, np.int64), 1
+            self.order, self.keys, self.starts, self.ends = (np.zeros(0, np.int64),) * 4
+            return
+        # cell keys a chunk at a time into the narrowest integer that holds them, the runs of equal
+        # keys read off the sorted keys (no second sort): this index is built over the whole scan,
+        # and whole-scan float and int64 temporaries cost ~50 B a point at its peak (9 GB at 100 M)
+        self.lo = np.floor(self.xyz[:, :2].min(axis=0) / self.cell).astype(np.int64)
+        top = np.floor(self.xyz[:, :2].max(axis=0) / self.cell).astype(np.int64) - self.lo
+        self.w = int(top[1]) + 1
+        key = np.empty(n, np.int32 if (int(top[0]) + 1) * self.w < 2**31 else np.int64)
+        for a in range(0, n, INDEX_CHUNK):
+            ij = np.floor(self.xyz[a:a + INDEX_CHUNK, :2] / self.cell).astype(np.int64) - self.lo
+            key[a:a + INDEX_CHUNK] = ij[:, 0] * self.w + ij[:, 1]
         order = np.argsort(key, kind="stable")
         # (4 bytes a point kept: the index lives through the walls stage beside the whole scan)
-        self.order = order.astype(np.int32) if len(key) < 2**31 else order
-        self.keys, self.starts = np.unique(key[order], return_index=True)
-        self.ends = np.r_[self.starts[1:], len(key)]
-        del order, key
+        self.order = order.astype(np.int32) if n < 2**31 else order
+        del order
+        key = key[self.order]
+        self.starts = np.flatnonzero(np.r_[True, key[1:] != key[:-1]])
+        self.keys = key[self.starts].astype(np.int64)
+        self.ends = np.r_[self.starts[1:], n]
+        del key
 
     def in_box(self, x0: float, y0: float, x1: float, y1: float) -> np.ndarray:
         """Indices of the points whose plan cell meets the box."""
