@@ -26,12 +26,33 @@ def _panel(x, y0, y1, z0, z1, step=0.02):
     return np.full(y.size, float(x)), y.ravel(), z.ravel()
 
 
+def _wall_from(S, step_deg, y0, y1, z0, z1, keep=lambda y, z: np.ones(y.shape, bool)):
+    """Columns of the wall x = 0 (y in [y0, y1], z in [z0, z1]) as a station at S scanning at an
+    angular step samples it: its rays' hits, less where ``keep`` is False (a hole, a shadow)."""
+    d = np.radians(step_deg)
+    az, el = np.meshgrid(np.arange(np.pi / 2 + d / 2, 3 * np.pi / 2, d), np.arange(-np.pi / 2 + d / 2, np.pi / 2, d))
+    ray = np.stack([np.cos(el) * np.cos(az), np.cos(el) * np.sin(az), np.sin(el)], axis=-1).reshape(-1, 3)
+    lam = -S[0] / ray[:, 0]
+    y, z = S[1] + lam * ray[:, 1], S[2] + lam * ray[:, 2]
+    m = (y >= y0) & (y <= y1) & (z >= z0) & (z <= z1)
+    y, z = y[m], z[m]
+    k = keep(y, z)
+    return np.zeros(int(k.sum())), y[k], z[k]
+
+
+def _cat(*cols):
+    return tuple(np.concatenate([c[j] for c in cols]) for j in range(3))
+
+
 @pytest.fixture(scope="module")
 def scene():
     # a 1 x 1.5 m panel 1 m in front of the wall, a station 3 m in front: its shadow on the wall
-    # is the panel scaled by 3 / 2 about the station's foot: y in [-0.75, 0.75], z in [0.75, 3.0]
-    px, py, pz = _panel(1.0, -0.5, 0.5, 0.5, 2.0)
-    return (px, py, pz), np.array([[3.0, 0.0, 1.5]])
+    # is the panel scaled by 3 / 2 about the station's foot: y in [-0.75, 0.75], z in [0.75, 3.0];
+    # the wall is sampled by that station at 0.3 deg but in that shadow, the panel 2 m from it
+    # at 1 cm (the same angular step)
+    S = np.array([3.0, 0.0, 1.5])
+    wall = _wall_from(S, 0.3, -4.0, 4.0, 0.0, 3.2, lambda y, z: ~((np.abs(y) < 0.75) & (z > 0.75) & (z < 3.0)))
+    return _cat(_panel(1.0, -0.5, 0.5, 0.5, 2.0, 0.01), wall), S[None, :]
 
 
 def test_a_panels_shadow_is_hidden_from_the_station_and_the_wall_beside_it_is_in_sight(scene):
@@ -57,12 +78,35 @@ def test_a_lone_point_in_front_hides_nothing_and_a_station_behind_the_wall_sees_
 
 
 def test_a_wall_seen_at_a_grazing_angle_is_not_counted_in_sight(scene):
-    # a station 0.8 m in front of the wall and 6 m along it sees the rectangle about 82 deg
-    # off the normal: its samples there lie 7x farther apart than face-on, the wall looks
-    # empty where it is not, so that view is no evidence of a hole
+    # a second station 0.8 m in front of the wall and 6 m along it sees the panel's shadow about
+    # 82 deg off the normal: it would sample the wall there at 0.02 of the density the wall
+    # around is sampled, so a solid wall would look empty from it: that view is no evidence
+    sample, st = scene
+    graze = np.vstack([st, [[0.8, -6.0, 1.5]]])
+    assert in_sight(sample, graze, O, U, V, N, (-0.5, 0.5, 1.0, 2.0)) == 0.0
+
+
+def test_stray_points_in_a_long_sight_cone_do_not_hide_a_window():
+    # a window 1.4 x 1.4 m in a wall 9.5 m in front of the one station (0.25 deg), the room 3 m
+    # wide, and 600 mixed pixels spread through the room's volume (0.1 % of a 600 000 point
+    # sample): about 2.3 fall in the sight cone of each 3x3 neighbourhood.  Before, 2 hid a
+    # cell (0.3 of the window in sight, under the seen-through test's 0.5); a solid surface
+    # there would give about 50: the stray points hide nothing
+    rng = np.random.default_rng(5)
+    S = np.array([9.5, 0.0, 1.3])
+    hole = lambda y, z: ~((np.abs(y) < 0.7) & (z > 0.9) & (z < 2.3))
+    wall = _wall_from(S, 0.25, -1.5, 1.5, 0.0, 2.6, hole)
+    stray = tuple(rng.uniform(lo, hi, 600) for lo, hi in ((0.0, 9.5), (-1.5, 1.5), (0.0, 2.6)))
+    assert in_sight(_cat(wall, stray), S[None, :], O, U, V, N, (-0.7, 0.7, 0.9, 2.3)) == 1.0
+
+
+def test_a_wall_the_stations_do_not_explain_has_no_in_sight_evidence(scene):
+    # the stations given stand behind a 3 m wide partition 1.5 m in front of the wall: the wall's
+    # points were scanned by a station not among them (an estimate missed it): what is hidden
+    # from those given says nothing (synth.wild 605's window in the far wing of an L)
     sample, _ = scene
-    graze = np.array([[0.8, -6.0, 1.5]])
-    assert in_sight(sample, graze, O, U, V, N, (1.0, 1.8, 0.8, 2.0)) == 0.0
+    part = _panel(1.5, -2.5, 2.5, 0.0, 3.2, 0.01)
+    assert in_sight(_cat(sample, part), np.array([[3.0, 0.0, 1.5]]), O, U, V, N, (1.0, 1.8, 0.8, 2.0)) is None
 
 
 def test_an_open_leafs_shadow_beside_its_door_is_no_second_door():
@@ -108,3 +152,15 @@ def test_a_window_seen_through_past_its_deep_reveal_keeps_its_width():
     assert abs(st["width"] - np.linalg.norm(tc[1] - tc[0])) < 0.02
     assert abs(st["height"] - np.ptp(tc[:, 2])) < 0.02
 
+
+
+def test_a_window_seen_from_a_station_the_estimate_missed_is_kept():
+    # synth.wild seed 605 (an L): a 1.4 x 1.5 m window in the far wing, its reveals seen (support
+    # 0.79) by the one of three stations the estimate missed; from the two estimated, a wall of
+    # the L stands in front of it (10 000 points in one's sight cone): 0.00 in sight, rejected.
+    # The wall's own points around it are hidden from them too: those stations do not explain it
+    found = _true_match(605, 1.4)
+    assert found is not None
+    tc, st = found
+    assert abs(st["width"] - np.linalg.norm(tc[1] - tc[0])) < 0.02
+    assert abs(st["height"] - np.ptp(tc[:, 2])) < 0.02

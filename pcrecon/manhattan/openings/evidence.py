@@ -38,15 +38,31 @@ SEEN_THROUGH_TRIM = 0.05
 IN_SIGHT_FRONT = 0.05  # m
 #: points this near a station (along the wall's normal) are not between it and the wall
 IN_SIGHT_STATION = 0.3  # m
-#: a station sees a wall cell when its sight line meets the wall at most ~78 deg from the
-#: normal: beyond, its samples on the wall lie 5x (and more) farther apart than face-on,
-#: and a wall seen that obliquely looks empty where it is not (synth.wild 11: a door leaf's
-#: shadow "in sight" of a station 7 m along the wall, 1.1 m in front of it, 81 deg; FZK-Haus
-#: space 1's door, seen 74 deg off and sampled at 0.3 deg, is in sight)
-IN_SIGHT_MIN_COS = 0.2
-#: a cell is hidden from a station when the sight lines to its 3x3 neighbourhood cross
-#: at least this many points in front of the wall (a lone mixed pixel hides nothing)
+#: the wall's own sampling is read this far around the rectangle (m): wall points (within
+#: IN_SIGHT_FRONT of the plane) in the cells there, over the stations' view factor, give the
+#: points per steradian a station puts on a surface (its angular sampling in the sample)
+IN_SIGHT_RING = 1.0
+#: a cell is hidden from a station when the points in front of the wall projected from it into
+#: the cell's 3x3 neighbourhood are at least this share of what the station would put on a solid
+#: surface filling that view (its angular sampling x the neighbourhood's solid angle).  A solid
+#: occluder is sampled like the wall (a dark one at 0.35 of it, seen from one station of three
+#: at a third); mixed pixels spread through the room's volume give (their density per m^3) x
+#: (range^3 / 3) / (angular sampling x cos): synth.wild 605's window 7.7-9.5 m from its
+#: stations ~0.1, where a count of 2 hid it
+IN_SIGHT_DENSE = 0.25
+#: fewest projections that hide a cell whatever the density (a lone mixed pixel hides nothing)
 IN_SIGHT_MIN_HITS = 2
+#: a station has a cell in sight only when it would sample it at least this share as densely as
+#: the wall around the rectangle is sampled (the median of its cells with points): a view that
+#: sparse (grazing, or far) leaves a solid wall looking empty at the wall's resolution, so it is
+#: no evidence of a hole (synth.wild 11: a door leaf's shadow seen from a station 7 m along the
+#: wall, 1.1 m in front, 81 deg off the normal; FZK-Haus space 1's door, 74 deg off, the one
+#: station's view of that whole wall, is in sight)
+IN_SIGHT_MIN_SAMPLING = 0.2
+#: the stations explain a wall when at least this share of the ring's cells holding wall points
+#: are in sight of one of them; else a station that scanned the wall there is missing and the
+#: in-sight test has no say
+IN_SIGHT_EXPLAINED = 0.5
 #: a candidate of which less than this share is in sight of any station is an occlusion
 #: shadow, whatever its reveal support (synth.wild 0-11: the leaf shadows beside doors that
 #: took the door's jamb for their reveals 0.00; accepted holes 0.36-1.00, the lowest a
@@ -139,6 +155,58 @@ def in_sight(sample: tuple, stations: np.ndarray, o: np.ndarray, u: np.ndarray, 
     return None if seen is None else float(seen.mean())
 
 
+def _front_stations(stations, o, n) -> list:
+    # (station, its distance in front of the wall) for the stations that stand in front of it
+    out = []
+    for S in np.asarray(stations, dtype=np.float64).reshape(-1, 3):
+        ds = float((S - o) @ n)
+        if ds > IN_SIGHT_FRONT + IN_SIGHT_STATION:
+            out.append((S, ds))
+    return out
+
+
+def _view(S, ds, o, u, v, cs, ct) -> np.ndarray:
+    # (nt, ns) view factor cos / r^2 = ds / r^3 of the cells at (cs, ct) seen from S: a station's
+    # samples per cell on a surface there are its points per steradian times this (and the cell)
+    Sl = S - o
+    du, dv = cs[None, :] - float(Sl @ u), ct[:, None] - float(Sl @ v)
+    r2 = du * du + dv * dv + ds * ds
+    return ds / (r2 * np.sqrt(r2))
+
+
+def wall_sampling(sample: tuple, front: list, o, u, v, n, rect: tuple):
+    """The wall's own sampling around ``rect``: ``(rho, typical, counts)`` or None (no wall points).
+
+    The wall points of the sample (within IN_SIGHT_FRONT of the plane) are counted in
+    SEEN_THROUGH_CELL cells over ``rect`` grown by IN_SIGHT_RING.  ``rho``: the median over the
+    cells that hold any of a cell's count over the summed view factors of the stations in front
+    (the points per steradian a station puts on a surface, stations assumed alike); ``typical``:
+    the median count of those cells; ``counts``: the (nt + 2g, ns + 2g) counts (g cells of ring).
+    Cells of holes and shadows hold none and do not count.
+    """
+    s0, s1, t0, t1 = rect
+    c = SEEN_THROUGH_CELL
+    g = int(np.ceil(IN_SIGHT_RING / c))
+    es, et = s0 - g * c, t0 - g * c
+    ns = max(1, int(np.ceil((s1 - s0) / c))) + 2 * g
+    nt = max(1, int(np.ceil((t1 - t0) / c))) + 2 * g
+    x, y, z = sample
+    d = (x - o[0]) * n[0] + (y - o[1]) * n[1] + (z - o[2]) * n[2]
+    w = np.flatnonzero(np.abs(d) <= IN_SIGHT_FRONT)
+    X = np.stack([x[w] - o[0], y[w] - o[1], z[w] - o[2]], axis=1)
+    i = np.floor((X @ u - es) / c).astype(np.int64)
+    j = np.floor((X @ v - et) / c).astype(np.int64)
+    ok = (i >= 0) & (i < ns) & (j >= 0) & (j < nt)
+    W = np.zeros((nt, ns))
+    np.add.at(W, (j[ok], i[ok]), 1.0)
+    has = W > 0
+    if not has.any():
+        return None
+    cs, ct = es + (np.arange(ns) + 0.5) * c, et + (np.arange(nt) + 0.5) * c
+    G = sum(_view(S, ds, o, u, v, cs, ct) for S, ds in front)
+    return float(np.median(W[has] / G[has])), float(np.median(W[has])), W
+
+
 def sight_mask(sample: tuple, stations: np.ndarray, o: np.ndarray, u: np.ndarray, v: np.ndarray, n: np.ndarray,
                rect: tuple) -> np.ndarray | None:
     """(nt, ns) bool: the cells of a wall rectangle some station has in sight (None: no station
@@ -146,42 +214,67 @@ def sight_mask(sample: tuple, stations: np.ndarray, o: np.ndarray, u: np.ndarray
 
     For each station ``S`` in front of the wall (``n`` into the room), every point between it
     and the wall (more than IN_SIGHT_FRONT in front of the wall, less far than the station)
-    is projected from ``S`` onto the wall plane: there it hides the wall from ``S``.  A
-    ``SEEN_THROUGH_CELL`` cell of ``rect`` = (s0, s1, t0, t1) (along ``u``, ``v`` from ``o``)
-    is in sight of ``S`` when fewer than IN_SIGHT_MIN_HITS projections fall in its 3x3
-    neighbourhood and ``S`` sees it at most IN_SIGHT_MIN_COS off the normal.  An occluded
-    wall is hidden by a solid object from every station (that is why it has no points);
-    a hole is in sight of the station that saw through it.  Which station scanned each point
-    is not needed: a point hides what lies behind it from any station.
+    is projected from ``S`` onto the wall plane: there it hides the wall from ``S``.  What a
+    solid surface filling a view from ``S`` would give is the station's angular sampling (read
+    off the wall's own points around the rectangle: :func:`wall_sampling`) times the view
+    factor.  A ``SEEN_THROUGH_CELL`` cell of ``rect`` = (s0, s1, t0, t1) (along ``u``, ``v``
+    from ``o``) is hidden from ``S`` when the projections in its 3x3 neighbourhood are at least
+    IN_SIGHT_DENSE of that (and IN_SIGHT_MIN_HITS): mixed pixels scattered through the room
+    are far sparser than a surface, however long the sight cone.  It is in sight of ``S`` when
+    not hidden and ``S`` samples it at least IN_SIGHT_MIN_SAMPLING as densely as the wall
+    around is sampled (a grazing or far view leaves a solid wall looking empty).  An occluded
+    wall is hidden by a solid object from every station (that is why it has no points); a hole
+    is in sight of the station that saw through it.  Which station scanned each point is not
+    needed: a point hides what lies behind it from any station.  Without wall points around
+    the rectangle, a cell is hidden by IN_SIGHT_MIN_HITS projections alone.
     """
     s0, s1, t0, t1 = rect
     c = SEEN_THROUGH_CELL
     ns, nt = max(1, int(np.ceil((s1 - s0) / c))), max(1, int(np.ceil((t1 - t0) / c)))
+    front = _front_stations(stations, o, n)
+    if not front:
+        return None
     x, y, z = sample
     d = (x - o[0]) * n[0] + (y - o[1]) * n[1] + (z - o[2]) * n[2]
-    cs = s0 + (np.arange(ns) + 0.5) * c
-    ct = t0 + (np.arange(nt) + 0.5) * c
-    seen = np.zeros((nt, ns), dtype=bool)
-    front = False
-    for S in np.asarray(stations, dtype=np.float64).reshape(-1, 3):
-        ds = float((S - o) @ n)
-        if ds <= IN_SIGHT_FRONT + IN_SIGHT_STATION:
-            continue
-        front = True
+    ref = wall_sampling(sample, front, o, u, v, n, rect)
+    # the grid of the rectangle grown by the ring (g cells each side): the rectangle's cells are
+    # judged as before (projections inside it only), the ring's to check the stations
+    g = int(np.ceil(IN_SIGHT_RING / c)) if ref is not None else 0
+    NS, NT = ns + 2 * g, nt + 2 * g
+    es, et = s0 - g * c, t0 - g * c
+    cs, ct = es + (np.arange(NS) + 0.5) * c, et + (np.arange(NT) + 0.5) * c
+    seen = np.zeros((NT, NS), dtype=bool)
+    for S, ds in front:
         m = np.flatnonzero((d > IN_SIGHT_FRONT) & (d < ds - IN_SIGHT_STATION))
         lam = ds / (ds - d[m])  # > 1: the sight line S -> p meets the wall beyond p
         Sl = S - o
         X = Sl[None, :] + lam[:, None] * (np.stack([x[m], y[m], z[m]], axis=1) - S[None, :])
-        i = np.floor((X @ u - s0) / c).astype(np.int64)
-        j = np.floor((X @ v - t0) / c).astype(np.int64)
-        ok = (i >= 0) & (i < ns) & (j >= 0) & (j < nt)
-        cnt = np.zeros((nt + 2, ns + 2))
+        i = np.floor((X @ u - es) / c).astype(np.int64)
+        j = np.floor((X @ v - et) / c).astype(np.int64)
+        ok = (i >= 0) & (i < NS) & (j >= 0) & (j < NT)
+        cnt = np.zeros((NT + 2, NS + 2))
         np.add.at(cnt, (j[ok] + 1, i[ok] + 1), 1.0)
-        hits = sum(cnt[a:a + nt, b:b + ns] for a in range(3) for b in range(3))
-        du, dv = cs[None, :] - float(Sl @ u), ct[:, None] - float(Sl @ v)
-        cos = ds / np.sqrt(du * du + dv * dv + ds * ds)
-        seen |= (hits < IN_SIGHT_MIN_HITS) & (cos >= IN_SIGHT_MIN_COS)
-    return seen if front else None
+        inner = np.zeros((nt + 2, ns + 2))
+        inner[1:-1, 1:-1] = cnt[g + 1:g + 1 + nt, g + 1:g + 1 + ns]
+        hits = sum(cnt[a:a + NT, b:b + NS] for a in range(3) for b in range(3))
+        hits[g:g + nt, g:g + ns] = sum(inner[a:a + nt, b:b + ns] for a in range(3) for b in range(3))
+        if ref is None:
+            seen |= hits < IN_SIGHT_MIN_HITS
+            continue
+        # (S's samples per cell on a solid surface there, the 3x3 neighbourhood's nine times it)
+        expect = ref[0] * _view(S, ds, o, u, v, cs, ct)
+        hidden = hits >= np.maximum(IN_SIGHT_MIN_HITS, IN_SIGHT_DENSE * 9.0 * expect)
+        seen |= ~hidden & (expect >= IN_SIGHT_MIN_SAMPLING * ref[1])
+    if ref is not None:
+        ring = ref[2] > 0
+        ring[g:g + nt, g:g + ns] = False
+        if ring.any() and seen[ring].mean() < IN_SIGHT_EXPLAINED:
+            # the wall's own points around the rectangle are hidden from these stations too:
+            # a station that scanned them is missing (estimated stations), and what is hidden
+            # from the others is no evidence (synth.wild 605: a window in the far wing of an L,
+            # seen from the station the estimate missed)
+            return None
+    return seen[g:g + nt, g:g + ns]
 
 
 def support(br, bc, bd, fy0, fy1, fx0, fx1, core, thick, seg_px) -> float:
