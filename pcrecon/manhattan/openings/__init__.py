@@ -45,7 +45,9 @@ What a product needs beyond the paper, and how it is done here:
 * **In sight of a station.**  With the stations (known or estimated), a shadow
   is told by its cause: every point between a station and the wall hides the
   wall behind it from that station (:func:`in_sight`: the points projected from
-  each station onto the wall plane).  A candidate hidden from every station is
+  each station onto the wall plane, hiding a spot when about as dense as a surface
+  the station samples there; a view too sparse to show a wall counts out; stations
+  that do not explain the wall's own points around give no say).  A candidate hidden from every station is
   a shadow, whatever reveal support a neighbouring jamb lends it; a candidate
   without reveals is a hole when sight lines to points behind the wall cross
   it, it is in sight, and no surface within the wall's thickness fills it
