@@ -140,18 +140,22 @@ def _true_match(seed, width):
     return None
 
 
+def _assert_within_2cm(seed, width):
+    # synth.wild ``seed``'s opening ``width`` m wide is found, its width and height within 2 cm
+    found = _true_match(seed, width)
+    assert found is not None
+    tc, st = found
+    assert abs(st["width"] - np.linalg.norm(tc[1] - tc[0])) < 0.02
+    assert abs(st["height"] - np.ptp(tc[:, 2])) < 0.02
+
+
 def test_a_window_seen_through_past_its_deep_reveal_keeps_its_width():
     # synth.wild seed 6: a 1.55 m window in a 0.37 m wall, its reveals thinly seen (support
     # 0.17).  Seen through, its sides were trimmed to the span of the sight lines' crossings
     # on the wall surface, which stops 0.3 m short of the jamb the station looks past at a
     # slant (before: missed by default, 1.25 m with seen_through).  That strip is in sight:
     # the side stays on its jamb.
-    found = _true_match(6, 1.55)
-    assert found is not None
-    tc, st = found
-    assert abs(st["width"] - np.linalg.norm(tc[1] - tc[0])) < 0.02
-    assert abs(st["height"] - np.ptp(tc[:, 2])) < 0.02
-
+    _assert_within_2cm(6, 1.55)
 
 
 def test_a_window_seen_from_a_station_the_estimate_missed_is_kept():
@@ -159,8 +163,4 @@ def test_a_window_seen_from_a_station_the_estimate_missed_is_kept():
     # 0.79) by the one of three stations the estimate missed; from the two estimated, a wall of
     # the L stands in front of it (10 000 points in one's sight cone): 0.00 in sight, rejected.
     # The wall's own points around it are hidden from them too: those stations do not explain it
-    found = _true_match(605, 1.4)
-    assert found is not None
-    tc, st = found
-    assert abs(st["width"] - np.linalg.norm(tc[1] - tc[0])) < 0.02
-    assert abs(st["height"] - np.ptp(tc[:, 2])) < 0.02
+    _assert_within_2cm(605, 1.4)
