@@ -79,7 +79,7 @@ def test_a_lone_point_in_front_hides_nothing_and_a_station_behind_the_wall_sees_
 
 def test_a_wall_seen_at_a_grazing_angle_is_not_counted_in_sight(scene):
     # a second station 0.8 m in front of the wall and 6 m along it sees the panel's shadow about
-    # 82 deg off the normal: it would sample the wall there at 0.02 of the density the wall
+    # 82 deg off the normal: it would sample the wall there at about 0.03 of the density the wall
     # around is sampled, so a solid wall would look empty from it: that view is no evidence
     sample, st = scene
     graze = np.vstack([st, [[0.8, -6.0, 1.5]]])
