@@ -25,6 +25,7 @@ import numpy as np
 
 from pcrecon.deviation.extract import nearest_surface
 from pcrecon.deviation.member_scene import MemberScene, _fit_of, _member_distance, _scan_to_design, _tree_of
+from pcrecon.errors import require
 
 #: matched design normals within ~11 degrees are one face direction (rolled sections have fillets:
 #: wider groups mix a leg with the fillet and the heel)
@@ -107,7 +108,7 @@ def _neighbour_scene(sc: MemberScene, fits: dict, element: np.ndarray):
     """
     key = ("sides", "scene")
     if key not in sc.cache:
-        import open3d as o3d
+        o3d = require("open3d", "pcrecon[deviation]")
 
         n_el = len(sc.design.elements)
         counts = np.bincount(element[element >= 0], minlength=n_el)
@@ -130,7 +131,7 @@ def _neighbour_scene(sc: MemberScene, fits: dict, element: np.ndarray):
 
 def _blocked_by_others(scene_info, e, P: np.ndarray, U: np.ndarray, reach: float) -> np.ndarray:
     """(n,) whether the ray from ``P`` (n, 3) along ``U`` (n, 3, unit; scan frame) meets another member's solid than ``e`` within ``reach``."""
-    import open3d as o3d
+    o3d = require("open3d", "pcrecon[deviation]")
 
     scene, centre, owner = scene_info
     if not len(P) or not len(owner):

@@ -23,6 +23,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from pcrecon.geometry.circles import kasa_circle
+
 #: name -> (value, reason)
 ROUND = {
     "bins": (72, "directions around the centre the hole's edge is taken in (5 degrees: a 1 m hole's edge "
@@ -87,10 +89,7 @@ def round_shape(o, face, P: np.ndarray, d0: float, depth: float) -> RoundFit | N
     if len(first) < p["closed"] * nb:
         return None
     x, y = xy[first, 0], xy[first, 1]
-    A = np.column_stack([x, y, np.ones_like(x)])
-    sol = np.linalg.lstsq(A, x * x + y * y, rcond=None)[0]
-    cx, cy = 0.5 * sol[0], 0.5 * sol[1]
-    R = float(np.sqrt(max(sol[2] + cx * cx + cy * cy, 0.0)))
+    (cx, cy), R = kasa_circle(np.column_stack([x, y]))
     res = float(np.sqrt(np.mean((np.hypot(x - cx, y - cy) - R) ** 2))) / max(R, 1e-9)
     if R <= 0 or res > p["max_residual"] or R < 0.5 * min(np.ptp(s_c), np.ptp(t_c)):
         return None
