@@ -49,6 +49,10 @@ MERGED = "merged"  # core_box's note: the core is a merged component's tall colu
 SILL_MIN = 0.03  # m, lowest sill told from a door's threshold (a door reaches the floor)
 SILL_CLEAR = 0.015  # m (and >= 4 sigma): the floor's own line at the wall foot is no sill
 SILL_COVER = 0.5  # share of the width (bins along it) where the wall surface runs on below the hole
+# a seen-through side trimmed off a hidden strip stops at a jamb in it: a pixel column whose reveal
+# points hold this share of the candidate's height segments (a jamb runs the opening's height; a
+# shadow's hidden wall has no points behind it; half, as the support reads a perimeter segment)
+TRIM_JAMB_COVER = 0.5
 
 
 @dataclass(frozen=True, eq=False)
@@ -278,9 +282,9 @@ def examine(img: WallImage, k: int, floors: list, p, through) -> tuple | None:
         # station looks past at a slant, with the strip in sight: a 0.37 m reveal took
         # 0.30 m off synth.wild 6's window)
         if c0 > s0 + SEEN_THROUGH_TRIM and _hidden(G, seen, (s0, c0, t0, t1)):
-            s0 = c0
+            s0 = trim_to_jamb(img, (s0, c0), (t0, t1), -1, p)
         if c1 < s1 - SEEN_THROUGH_TRIM and _hidden(G, seen, (c1, s1, t0, t1)):
-            s1 = c1
+            s1 = trim_to_jamb(img, (c1, s1), (t0, t1), +1, p)
     if kind == "door" and (width < p.min_door_width or height < p.min_door_height):
         return reject(f"reaches the floor but {width:.2f} x {height:.2f} m is no door", sup, kind)
     if width < min_w or height < min_h:
@@ -347,9 +351,47 @@ def core_box(img: WallImage, k: int, box: tuple, p) -> tuple:
 
 
 def _hidden(G, seen, rect: tuple) -> bool:
-    # a strip of a candidate (s0, s1, t0, t1) that no station has in sight (True without the test)
-    share = seen(G.o, G.u, G.v, G.n, rect) if seen is not None else None
-    return share is None or share < IN_SIGHT_THROUGH
+    # a strip of a candidate (s0, s1, t0, t1) that no station has in sight.  Without the test
+    # (a curved wall's sight lines) True: the trim as it was before the test.  When the test
+    # has no say (None: no station in front, or the stations given do not explain the wall's
+    # points around it) False: unknown is not hidden, and the strip stays (synth.wild 709: a
+    # 0.95 m door cut 16 cm narrow to the crossings of the one station the estimate found)
+    if seen is None:
+        return True
+    share = seen(G.o, G.u, G.v, G.n, rect)
+    return share is not None and share < IN_SIGHT_THROUGH
+
+
+def trim_to_jamb(img: WallImage, strip: tuple, t: tuple, side: int, p) -> float:
+    """Where a seen-through candidate's side goes when the hidden ``strip`` (a, b) along the
+    wall beyond the crossings' span is cut off (``side`` -1: the strip is left of the span,
+    +1: right): the jamb nearest the span inside it, else the span's end.
+
+    The crossings stop short of a jamb where an open leaf hinged on it hides the wedge next
+    to it from the station; the jamb itself was seen into (its reveal or frame: points behind
+    the surface at one s, over the opening's height), a shadow's wall behind an occluder is
+    not (synth.wild 709: the door's hinge jamb 0.15 m beyond the crossings, 18 points at
+    5.5 cm depth over its height).  A jamb is a pixel column of the strip whose reveal points
+    (within the wall's thickness behind the surface) hold TRIM_JAMB_COVER of the height's
+    segments (the support's segment length); the side is their median s.
+    """
+    a, b = strip
+    P, g, tol = img.ev.parts, img.ev.grid.g, img.ev.fit.tol
+    end = b if side < 0 else a
+    t0, t1 = t
+    _, _, RS, RT, _ = P.strip(a, b, t0, t1, tol, float(p.max_wall_thickness))
+    if not len(RS):
+        return end
+    seg = img.seg_px * g
+    nt = max(1, int(round((t1 - t0) / seg)))
+    col = np.floor((RS - a) / g).astype(np.int64)
+    row = np.clip(((RT - t0) / seg).astype(np.int64), 0, nt - 1)
+    cols = np.unique(col)
+    jambs = [k for k in cols if len(np.unique(row[col == k])) >= TRIM_JAMB_COVER * nt]
+    if not jambs:
+        return end
+    k = max(jambs) if side < 0 else min(jambs)  # (nearest the span)
+    return float(np.median(RS[col == k]))
 
 
 def filled_share(img: WallImage, rect: tuple, p, depth: float | None = None, inset: float = 0.0) -> float:
