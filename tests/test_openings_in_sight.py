@@ -164,3 +164,32 @@ def test_a_window_seen_from_a_station_the_estimate_missed_is_kept():
     # the L stands in front of it (10 000 points in one's sight cone): 0.00 in sight, rejected.
     # The wall's own points around it are hidden from them too: those stations do not explain it
     _assert_within_2cm(605, 1.4)
+
+
+def test_a_strip_the_stations_have_no_say_on_is_not_trimmed_off(scene):
+    # the seen-through trim cuts a strip beyond the sight lines' crossings only when it is hidden
+    # from the stations.  Behind a partition the given stations do not explain the wall (no say:
+    # None): unknown is not hidden, the strip stays; the panel's shadow, seen from the station
+    # that explains the wall, is hidden and is cut
+    from types import SimpleNamespace
+
+    from pcrecon.manhattan.openings.image import _hidden
+
+    sample, st = scene
+    G = SimpleNamespace(o=O, u=U, v=V, n=N)
+    part = _cat(sample, _panel(1.5, -2.5, 2.5, 0.0, 3.2, 0.01))
+    behind = np.array([[3.0, 0.0, 1.5]])
+    rect = (1.0, 1.8, 0.8, 2.0)
+    assert in_sight(part, behind, O, U, V, N, rect) is None
+    assert _hidden(G, lambda *a: in_sight(part, behind, *a), rect) is False
+    assert _hidden(G, lambda *a: in_sight(sample, st, *a), (-0.5, 0.5, 1.0, 2.0)) is True
+    assert _hidden(G, lambda *a: in_sight(sample, st, *a), rect) is False
+
+
+def test_a_door_trimmed_off_its_leafs_shadow_keeps_its_hinge_jamb():
+    # synth.wild seed 709: a 0.95 m door merged with its open leaf's shadow (2.13 m region, support
+    # 0.19), kept as seen through; the shadow strip is hidden and was cut to the crossings' span,
+    # which stops 0.15 m short of the hinge jamb (the leaf hides the wedge next to it): 0.79 m.
+    # The jamb was seen into (18 points 5.5 cm behind the surface over the door's height): the
+    # side stops there
+    _assert_within_2cm(709, 0.95)
