@@ -183,6 +183,11 @@ class BuildingOpening:
         Bottom of the opening.
     depth : float or None, metres
         Reveal depth measured in the scan, None when not seen.
+    shape : {"rectangle", "round"}
+        A round window (an oculus in a gable: :mod:`pcrecon.manhattan.openings.round`) is the circle
+        inscribed in its width x height square; its IFC void and lining are round.
+    diameter : float or None, metres
+        The round window's diameter (= width = height), None for a rectangle.
     """
 
     id: int
@@ -194,6 +199,8 @@ class BuildingOpening:
     height: float
     sill: float
     depth: float | None = None
+    shape: Literal["rectangle", "round"] = "rectangle"
+    diameter: float | None = None
 
 
 @dataclass(frozen=True, eq=False)

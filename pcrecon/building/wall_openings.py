@@ -37,6 +37,7 @@ class _Obs(NamedTuple):
     height: float
     sill: float
     depth: float | None
+    diameter: float | None = None  #: a round window's (its stats row: shape "round"), else None
 
 
 def _observations(rooms: Sequence, walls: Sequence, p: dict) -> tuple[list, list]:
@@ -56,9 +57,10 @@ def _observations(rooms: Sequence, walls: Sequence, p: dict) -> tuple[list, list
             a = np.asarray(w.axis, dtype=np.float64)
             st = stats[k] if k < len(stats) and isinstance(stats[k], dict) else {}
             dep = st.get("reveal_depth")
+            dia = float(st["diameter"]) if st.get("shape") == "round" and st.get("diameter") else None
             obs.append(_Obs(w.id, r.id, o.kind, float((ctr - a[0]) @ w.direction), o.width,
                             float(c[:, 2].max() - c[:, 2].min()), o.sill,
-                            None if dep is None else float(dep) - p["reveal_bias"]))
+                            None if dep is None else float(dep) - p["reveal_bias"], dia))
     return obs, notes
 
 
@@ -163,9 +165,15 @@ def _opening(k: int, g: list, walls: dict, rooms: Sequence, p: dict) -> tuple:
             note = f"room {seen[0]}: {kind} in an unpaired wall leads to room {other} behind it"
     a = np.asarray(w.axis, dtype=np.float64)
     deps = [o.depth for o in g if o.depth is not None]
+    shape, dia = "rectangle", None
+    if kind == "window" and all(o.diameter is not None for o in g):
+        # round seen from every side it was seen from: the circle of their mean diameter, about the
+        # centre of the views' square (its width and height are the diameter)
+        dia = float(np.mean([o.diameter for o in g]))
+        shape, sill, width, height = "round", sill + 0.5 * (height - dia), dia, dia
     op = BuildingOpening(id=k, kind=kind, wall=w.id, rooms=linked, centre=a[0] + s * w.direction,
                          width=float(width), height=float(height), sill=float(sill),
-                         depth=float(np.median(deps)) if deps else None)
+                         depth=float(np.median(deps)) if deps else None, shape=shape, diameter=dia)
     return op, note
 
 

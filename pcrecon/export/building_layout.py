@@ -31,6 +31,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from pcrecon.geometry.circles import circle_polygon
 from pcrecon.geometry.polygons import line_meet, polygon_area
 
 #: metres: wall axis ends this close meet at one node (the reconstruction's join tolerance)
@@ -304,6 +305,18 @@ def opening_quad(wall, opening) -> np.ndarray:
     (p0, p1) = to_plan(wall, [(u0, 0.0), (u1, 0.0)])
     z0, z1 = opening.sill, opening.sill + opening.height
     return np.array([[*p0, z0], [*p1, z0], [*p1, z1], [*p0, z1]])
+
+
+def opening_outline(wall, opening) -> np.ndarray:
+    """(k, 3) outline of an opening on its wall's axis plane, counter-clockwise seen from the axis' right:
+    its :func:`opening_quad`, or for a round window (``shape`` "round") the polygon on the circle
+    inscribed in that square (:func:`pcrecon.geometry.circles.circle_polygon`)."""
+    if getattr(opening, "shape", "rectangle") != "round":
+        return opening_quad(wall, opening)
+    u0, u1 = opening_span(wall, opening)
+    r = 0.5 * min(u1 - u0, opening.height)
+    uz = np.array(circle_polygon(0.5 * (u0 + u1), opening.sill + 0.5 * opening.height, r))
+    return np.column_stack([to_plan(wall, np.column_stack([uz[:, 0], np.zeros(len(uz))])), uz[:, 1]])
 
 
 def prism(outline, z0: float, z1: float) -> tuple:

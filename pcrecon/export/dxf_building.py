@@ -15,7 +15,7 @@ import numpy as np
 
 from pcrecon.building.model import Building
 from pcrecon.errors import InvalidParameter
-from pcrecon.export.building_layout import opening_quad, prism_edges, to_plan, wall_bodies
+from pcrecon.export.building_layout import opening_outline, prism_edges, to_plan, wall_bodies
 from pcrecon.export.obj_building import room_object_name, storey_prefix
 from pcrecon.geometry.polygons import counter_clockwise
 
@@ -43,7 +43,7 @@ def building_edges(b: Building) -> tuple:
         groups.append((f"{pre}_walls", LAYER_COLOURS["walls"],
                        [prism_edges(to_plan(w, bodies[w.id].outline), w.bottom, w.top) for w in walls]))
         for kind in ("door", "window"):
-            quads = [opening_quad(walls_by_id[o.wall], o) for o in b.openings
+            quads = [opening_outline(walls_by_id[o.wall], o) for o in b.openings
                      if o.kind == kind and o.wall in walls_by_id and walls_by_id[o.wall].storey == s.index]
             groups.append((f"{pre}_{kind}s", LAYER_COLOURS[f"{kind}s"],
                            [np.stack([q, np.roll(q, -1, axis=0)], axis=1) for q in quads]))

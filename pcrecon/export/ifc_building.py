@@ -26,7 +26,8 @@ layers per class), with what a building adds:
   IfcStairFlight: body the steps (solid to the floor), riser count, riser height and going
   (IFC4: Pset_StairFlightCommon, the attributes being deprecated there; IFC2X3: the attributes);
 * per :class:`BuildingOpening` an IfcOpeningElement voiding its wall through its whole thickness and
-  the IfcDoor / IfcWindow filling it;
+  the IfcDoor / IfcWindow filling it (a round window: the single-room writer's round void, ring lining
+  and pane, :mod:`pcrecon.export.ifc_openings`; its area that of the circle);
 * first-level IfcRelSpaceBoundary between each space and every wall (its face on the room's side,
   openings as inner boundaries), door, window, floor slab and the slab or roof above it: a door
   between two rooms is thus related to both spaces.
@@ -49,6 +50,7 @@ from pcrecon.export.ifc import _NOT_SURVEYED, _STYLES, ANGLE_SECTOR, GUID_TOLERA
 from pcrecon.export.ifc import _inside, storey_name
 from pcrecon.export.ifc_building_roofs import BuildingRoofsMixin
 from pcrecon.export.ifc_kernel import direction_label, end_labels, frame_angle, rank_labels, rounded
+from pcrecon.geometry.circles import circle_polygon
 from pcrecon.geometry.polygons import counter_clockwise, polygon_area
 
 #: name of pcrecon's evidence property set (vendor prefix: ``Pset_`` is buildingSMART's)
@@ -242,7 +244,7 @@ class _BuildingWriter(BuildingRoofsMixin, _Writer):
         L, T, H = w.length, w.thickness, w.top - w.bottom
         foot = self.bodies[w.id].area
         ops = [o for o in self.b.openings if o.wall == w.id]
-        side = sum(o.width * o.height for o in ops)
+        side = sum(_area(o, o.width, o.height) for o in ops)
         door_foot = sum(o.width * T for o in ops if o.sill <= w.bottom + MIN_SIZE)
         self.qto(e, "Qto_WallBaseQuantities", {
             "Length": L, "Width": T, "Height": H, "GrossFootprintArea": foot, "NetFootprintArea": foot - door_foot,
@@ -329,11 +331,13 @@ class _BuildingWriter(BuildingRoofsMixin, _Writer):
             # the opening's frame: bottom-left on the wall's right face, y through the wall (as the
             # single-room writer's, whose fillings and voids it reuses)
             self.place(op, wall.ObjectPlacement, (u0, -0.5 * t, z0))
-            op.Representation = self.shape([self.void(u0, u1, z0, z1, w.length, w.top - w.bottom, t, margin)])
+            op.Representation = self.shape([self.void(u0, u1, z0, z1, w.length, w.top - w.bottom, t, margin,
+                                                      _round(o))])
             ww, hh = u1 - u0, z1 - z0
             if not self.v2x3:
+                area = _area(o, ww, hh)
                 self.qto(op, "Qto_OpeningElementBaseQuantities", {"Width": ww, "Height": hh, "Depth": t,
-                                                                  "Area": ww * hh, "Volume": ww * hh * t})
+                                                                  "Area": area, "Volume": area * t})
             el = self._filler(o, op, label, okey, ww, hh, t, types)
             by_kind[o.kind].append(el)
         for (kind, _), (ty, els) in sorted(types.items()):
@@ -349,7 +353,7 @@ class _BuildingWriter(BuildingRoofsMixin, _Writer):
         self.root("IfcRelFillsElement", f"fills|{okey}", RelatingOpeningElement=op, RelatedBuildingElement=el)
         self.fillers[o.id] = el
         self.contain([el], self.storeys[self.walls_by_id[o.wall].storey])
-        self.filler_body(el, o.kind, op, w, h, t)
+        self.filler_body(el, o.kind, op, w, h, t, _round(o))
         ty, els = types[(o.kind, getattr(o, "operation", None) or "NOTDEFINED")]
         self.pset(el, "Pset_DoorCommon" if o.kind == "door" else "Pset_WindowCommon",
                   {"Reference": ty.Name, "Status": "EXISTING"})
@@ -538,6 +542,8 @@ class _BuildingWriter(BuildingRoofsMixin, _Writer):
             v0, v1 = max(z0 + w.bottom - zb, 0.0), min(z1 + w.bottom - zb, height)
             if s1 - s0 > MIN_SIZE and v1 - v0 > MIN_SIZE:
                 rect = [(s0, -v0), (s0, -v1), (s1, -v1), (s1, -v0)]
+                if _round(o) and abs((s1 - s0) - (v1 - v0)) < MIN_SIZE:  # (the circle in its square, if uncut)
+                    rect = circle_polygon(0.5 * (s0 + s1), -0.5 * (v0 + v1), 0.5 * (s1 - s0))
                 holes.append(rect)
                 fills.append((self.fillers.get(o.id), rect[::-1], o))
         what = "exterior wall face" if OUTSIDE in w.rooms else "wall face"
@@ -552,6 +558,16 @@ class _BuildingWriter(BuildingRoofsMixin, _Writer):
             if filler is not None:
                 kind = "exterior opening" if OUTSIDE in o.rooms else "opening"
                 self._boundary(sp, filler, origin, z3, x3, rect, (), kind)
+
+
+def _round(o) -> bool:
+    """Whether building opening ``o`` is a round window (drawn as the circle inscribed in its square)."""
+    return getattr(o, "shape", "rectangle") == "round"
+
+
+def _area(o, w: float, h: float) -> float:
+    """The area of opening ``o`` drawn ``w`` x ``h`` (a round window: its circle's)."""
+    return math.pi / 4.0 * w * h if _round(o) else w * h
 
 
 def build_ifc_building(building: Building, schema: str, opts: dict):

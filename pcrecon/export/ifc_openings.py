@@ -12,6 +12,7 @@ import numpy as np
 from pcrecon.export.ifc_kernel import end_labels
 from pcrecon.export.ifc_keys import GUID_TOLERANCE
 from pcrecon.export.ifc_styles import _STYLES
+from pcrecon.geometry.circles import circle_polygon as _circle
 
 
 class OpeningsMixin:
@@ -207,13 +208,3 @@ class OpeningsMixin:
         through = self.axis3((0.0, t, 0.0), (0.0, -1.0, 0.0), (1.0, 0.0, 0.0))
         pane = self.axis3((0.0, 0.5 * (t + leaf), 0.0), (0.0, -1.0, 0.0), (1.0, 0.0, 0.0))
         return [self.extrude(lining, t, through), self.extrude(self.profile(_circle(*c, r - fr)), leaf, pane)]
-
-
-#: sides of the polygon a round opening and its lining are drawn with (its area within 0.3 % of the circle's)
-CIRCLE_SIDES = 48
-
-
-def _circle(cx, cy, r):
-    # counter-clockwise polygon on the circle (vertices on it)
-    a = np.linspace(0.0, 2 * np.pi, CIRCLE_SIDES, endpoint=False)
-    return [(float(cx + r * np.cos(x)), float(cy + r * np.sin(x))) for x in a]

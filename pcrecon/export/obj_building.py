@@ -8,7 +8,7 @@ by storey, local frame (as the single-room OBJ):
 * ``S<ss>_walls``: every wall body of the storey, joined as in the IFC
   (:mod:`pcrecon.export.building_layout`), as prisms (two polygons and a quad per side each);
 * ``S<ss>_door_<id>_wall_<w>`` / ``S<ss>_window_<id>_wall_<w>``: each opening as one quad on its
-  wall's axis plane;
+  wall's axis plane (a round window: one polygon on its circle);
 * ``S<ss>_stair_<id>``: each stair flight on its lower storey, a prism per tread (floor to tread);
 * ``S<ss>_slab_<kind>_<id>``: each slab (floor, roof) as a prism (its stair wells are not cut out).
 """
@@ -18,7 +18,7 @@ from __future__ import annotations
 import numpy as np
 
 from pcrecon.building.model import Building
-from pcrecon.export.building_layout import opening_quad, prism, to_plan, wall_bodies
+from pcrecon.export.building_layout import opening_outline, prism, to_plan, wall_bodies
 from pcrecon.export.obj import checked_mesh
 from pcrecon.geometry.polygons import counter_clockwise
 
@@ -70,8 +70,9 @@ def building_objects(b: Building) -> tuple:
         for o in b.openings:
             w = walls_by_id.get(o.wall)
             if w is not None and w.storey == s.index:
-                objects.append((f"{storey_prefix(s.index)}_{o.kind}_{o.id}_wall_{w.id}", opening_quad(w, o),
-                                [(0, 1, 2, 3)]))
+                ring = opening_outline(w, o)  # (a round window: a polygon on its circle)
+                objects.append((f"{storey_prefix(s.index)}_{o.kind}_{o.id}_wall_{w.id}", ring,
+                                [tuple(range(len(ring)))]))
         for st in (x for x in getattr(b, "stairs", ()) if x.storey_from == s.index):
             objects.append((f"{storey_prefix(s.index)}_stair_{st.id}", *_flight(st)))
         for sl in (x for x in b.slabs if x.storey == s.index):

@@ -19,7 +19,7 @@ import math
 import numpy as np
 
 from pcrecon.building.model import Building
-from pcrecon.export.building_layout import opening_span, to_plan, wall_bodies
+from pcrecon.export.building_layout import opening_outline, opening_span, to_plan, wall_bodies
 from pcrecon.export.ifc import storey_name
 from pcrecon.export.plan import (_INCHES, _TEXT, COLOURS, Panel, _bgr, _fill, _fmt_tick, _polyline,
                                  _scale_bar, _text, _ticks)
@@ -137,6 +137,8 @@ def _side_view(img, pn: Panel, b: Building, colours: dict, s: float) -> None:
         if np.ptp(u) < 1e-3:  # (its wall seen edge-on: a bar)
             _polyline(img, pn, q[[0, 3]], col, max(2, int(round(3 * s))))
         else:
+            if getattr(o, "shape", "rectangle") == "round":  # (its circle, foreshortened on a slanted wall)
+                q = opening_outline(w, o)[:, [a, 2]]
             _fill(img, pn, q, col, 0.35)
             _polyline(img, pn, q, col, 1, closed=True)
     for st in getattr(b, "stairs", ()):

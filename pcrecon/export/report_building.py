@@ -36,9 +36,12 @@ def _names(b: Building) -> dict:
 
 
 def _opening(o, names) -> dict:
-    return {"id": int(o.id), "kind": o.kind, "wall": int(o.wall), "to": [names.get(r, str(r)) for r in o.rooms],
-            "centre": np.asarray(o.centre, float), "width": o.width, "height": o.height, "sill": o.sill,
-            "depth": o.depth}
+    row = {"id": int(o.id), "kind": o.kind, "wall": int(o.wall), "to": [names.get(r, str(r)) for r in o.rooms],
+           "centre": np.asarray(o.centre, float), "width": o.width, "height": o.height, "sill": o.sill,
+           "depth": o.depth}
+    if getattr(o, "shape", "rectangle") == "round":  # (rectangles keep the rows they had)
+        row.update(shape="round", diameter=o.diameter)
+    return row
 
 
 def _wall(w, names) -> dict:

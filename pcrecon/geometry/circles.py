@@ -1,7 +1,8 @@
 """Circles in the plane: the algebraic (Kasa) fit and the geometric (Gauss-Newton) fit.
 
 Array functions; metres.  Used by the cylinder fits of the facades (``facades.hough``)
-and the curved walls of the any-angle rooms (``anyangle.curved``).
+and the curved walls of the any-angle rooms (``anyangle.curved``); :func:`circle_polygon` draws a
+round window (its IFC void and lining, its DXF / OBJ outline).
 """
 
 from __future__ import annotations
@@ -40,3 +41,14 @@ def geometric_circle(q: np.ndarray, c0: np.ndarray, iters: int = 10):
         if np.linalg.norm(step) < 1e-7:
             break
     return c, float(np.linalg.norm(q - c, axis=1).mean())
+
+
+#: sides of the polygon a round opening is drawn with (its area within 0.3 % of the circle's)
+CIRCLE_SIDES = 48
+
+
+def circle_polygon(cx: float, cy: float, r: float, sides: int = CIRCLE_SIDES) -> list:
+    """The counter-clockwise polygon of ``sides`` vertices on the circle (centre (cx, cy), radius r),
+    the first at angle 0: a list of (x, y) float tuples."""
+    a = np.linspace(0.0, 2 * np.pi, sides, endpoint=False)
+    return [(float(cx + r * np.cos(x)), float(cy + r * np.sin(x))) for x in a]
