@@ -3,6 +3,7 @@
 Run:  PYTHONPATH=.:bench .venv/bin/python bench/bench_sloped_openings.py attic 0 1 2 ...
       PYTHONPATH=.:bench .venv/bin/python bench/bench_sloped_openings.py fzk
       PYTHONPATH=.:bench .venv/bin/python bench/bench_sloped_openings.py summary out.jsonl ...
+      PYTHONPATH=.:bench .venv/bin/python bench/bench_sloped_openings.py building fzk:0.5 300 301 ...
 One JSON line per room: true / found openings, strict precision and recall (right kind, width and
 height within 2 cm: bench_openings_independent._score), per true opening its errors or "missed",
 and whether ``build``'s IFC (in memory) voids its walls: IfcOpeningElements, IfcRelVoidsElement on
@@ -15,6 +16,12 @@ a clipped wall (representation "Clipping"), doors / windows filling them.
   1.8 m above its floor, above the 0.67 m eaves), surveyed from its own station at 0.5 deg
   (bench_openings_independent.ifc_room: doors and windows left out, a ground plane; truth = the
   IfcWindows / IfcDoors of its walls).
+* building: the whole-building path (``reconstruct_building`` + the building IFC writer, in memory):
+  ``fzk:<step>`` FZK-Haus scanned whole (a station per IfcSpace, as bench_sloped_build's building
+  mode) scored on the top storey's openings (truth: the IFC's windows / doors of that storey's
+  walls), an attic seed (``openings=True``) as a one-room building.  Each found opening says its
+  shape and diameter; the IFC's round voids are counted (a circle profile: IfcArbitraryClosedProfileDef).
+  Held out for the building path (helper round26, declared before its first run): attic seeds 320-322.
 """
 from __future__ import annotations
 
@@ -66,6 +73,61 @@ def fzk() -> dict:
     return ifc_room("fzk", "7", 0.5)
 
 
+def _building_found(b, storey) -> list:
+    # the building's openings in walls of ``storey`` as bench_openings_independent._found rows
+    walls = {w.id: w for w in b.walls}
+    return [dict(kind=o.kind, centre=np.asarray(o.centre, float), z0=o.sill, z1=o.sill + o.height, width=o.width,
+                 height=o.height, reveal=o.depth, shape=getattr(o, "shape", "rectangle"),
+                 diameter=getattr(o, "diameter", None))
+            for o in b.openings if walls[o.wall].storey == storey]
+
+
+def building(what: str) -> dict:
+    """One whole-building run (see the module doc): true / found openings of its top storey, strict P / R,
+    and the round windows found (diameter) and voided in the building IFC."""
+    from pcrecon.building.reconstruct import reconstruct_building
+    from pcrecon.export.ifc import build_ifc
+
+    if what.startswith("fzk"):
+        from bench_slopes import FZK
+        from pcrecon.synth.ifcscan import scan_ifc_building
+
+        step = float(what.split(":")[1]) if ":" in what else 1.0
+        cloud, _, truth = scan_ifc_building(FZK, step_deg=step)
+        st, out = np.asarray(truth.stations), dict(ifc="FZK", step=step)
+        top = max(s.index for s in truth.storeys)
+        walls = {w.id: w for w in truth.walls}
+        true = [dict(kind=o.kind, centre=np.asarray(o.centre, float), z0=o.sill, z1=o.sill + o.height,
+                     width=float(o.width), height=float(o.height), depth=float(walls[o.wall].thickness))
+                for o in truth.openings if o.wall in walls and walls[o.wall].storey == top]
+    else:
+        from pcrecon.synth.attic import scan_attic
+
+        cloud, truth, st = scan_attic(int(what), openings=True)
+        out = dict(seed=int(what), slopes=truth.spec["slopes"], collar=truth.spec["collar"])
+        true = []
+        for o in truth.openings:
+            c = np.asarray(o.corners, float)
+            true.append(dict(kind=o.kind, centre=c[:, :2].mean(0), z0=float(c[:, 2].min()), z1=float(c[:, 2].max()),
+                             width=float(np.linalg.norm(c[1] - c[0])), height=float(np.ptp(c[:, 2])), depth=0.2))
+    try:
+        b = reconstruct_building(cloud, stations=st)
+    except Exception as e:  # noqa: BLE001 - the refusal is the result
+        return {**out, "FAIL": str(e)[:150]}
+    k = max(s.index for s in b.storeys)
+    found = _building_found(b, k)
+    # (a building opening's centre is on its wall's axis, a room face's half a wall in front of it)
+    out.update(_score(true, found, 0.15))
+    out["round"] = [round(f["diameter"], 4) for f in found if f["shape"] == "round"]
+    out["rectangles"] = [(round(f["width"], 3), round(f["height"], 3)) for f in found if f["shape"] != "round"
+                         and f["kind"] == "window"]
+    f = build_ifc(b)
+    prof = [op.Representation.Representations[0].Items[0].SweptArea for op in f.by_type("IfcOpeningElement")
+            if op.Name.startswith("Opening for")]
+    out.update(ifc_openings=len(prof), ifc_round_voids=sum(p.is_a("IfcArbitraryClosedProfileDef") for p in prof))
+    return out
+
+
 def summary(lines: list) -> dict:
     from bench_openings_independent import summary as s
 
@@ -78,6 +140,9 @@ if __name__ == "__main__":
         print(json.dumps(summary([x for p in items for x in open(p)])))
     elif mode == "fzk":
         print(json.dumps(fzk(), default=float), flush=True)
+    elif mode == "building":
+        for a in items:
+            print(json.dumps(building(a), default=float), flush=True)
     else:
         for a in items:
             print(json.dumps(attic(int(a)), default=float), flush=True)
