@@ -13,6 +13,9 @@ shows wall there): it is left out, with a note.  An opening seen from one side o
 connects the spaces of its wall (so a door to a room that was not reconstructed
 still connects to it when that room's footprint is behind the wall); windows of
 exterior walls connect the room and :data:`~pcrecon.building.model.OUTSIDE`.
+A window a room saw as round (its stats row: ``shape`` "round", :mod:`pcrecon.manhattan.openings.round`)
+is round in the building when every view of it is: the circle of their mean diameter, centred in the
+views' square (width = height = the diameter).
 Thresholds: ``opening_match``, ``opening_agree``, ``door_sill`` and ``behind_probe`` of
 :data:`pcrecon.building.walls.WALL_PARAMS`.
 """

@@ -48,6 +48,9 @@ SLOPED_MODEL = {
     "wall_seen": (0.25, "share of a wall's face in the model (under the slopes) its points must cover (10 cm cells): "
                         "a box side on a clutter box's front where a slope was not seen covers <= 0.1"),
     "wall_band": (0.05, "m; a point this close to a wall face's plane is on it (noise + the face's fit)"),
+    "min_wall_face": (0.05, "m^2; a wall face of the cut solid smaller than this is not judged by wall_seen: "
+                            "five 10 cm cells, too few to tell (a sliver where the box's top steps under the ridge: "
+                            "FZK's Galerie gable in the whole-building scan at 0.5 deg, 0.002 m^2)"),
 }
 
 
@@ -234,7 +237,7 @@ def _walls_seen(xyz: np.ndarray, box, solid, ceilings: tuple, why: str, p: dict)
         for r in rings:
             inside |= points_in_polygon(uz, np.column_stack([r @ u, r[:, 2]]))
         seen = len(np.unique(np.floor(uz[inside] / cell).astype(np.int64), axis=0)) * cell ** 2
-        if area > 0 and seen < p["wall_seen"] * area:
+        if area >= p["min_wall_face"] and seen < p["wall_seen"] * area:
             raise refusal(ceilings, f"{why}; its wall {face.id} is seen on {min(seen / area, 1.0):.0%} of its "
                                     f"{area:.1f} m^2 face under the slopes (at least {p['wall_seen']:.0%}): the box "
                                     "may end at furniture where a slope was not seen, the room's extent is not decided")
