@@ -270,6 +270,8 @@ def _merge_open_necks(labels: np.ndarray, lintel: np.ndarray, free: np.ndarray, 
                 continue
             if scanned is not None and has[ra] != has[rb] and _extent(np.vstack(cut_cells[int(k_)])) * cell <= door:
                 continue
+            if scanned is not None and has[ra] and has[rb] and _door_piece(cut, evidence, strip, cell, min_passage, door):
+                continue
             parent[max(ra, rb)] = min(ra, rb)
             has[min(ra, rb)] |= has[max(ra, rb)]
     root = np.array([find(x) for x in range(len(parent))])
@@ -310,6 +312,38 @@ def _extent(ij: np.ndarray) -> float:
 def _group_sum(key: np.ndarray, val: np.ndarray):
     u, inv, cnt = np.unique(key, return_inverse=True, return_counts=True)
     return u, np.bincount(inv, weights=val, minlength=len(u)), cnt
+
+
+# --- two stationed regions kept apart across a doorway (corr26) -------------------------------------
+
+
+def _door_piece(cut: np.ndarray, evidence: np.ndarray | None, strip: int, cell: float, narrowest: float,
+                widest: float) -> bool:
+    """Whether a cut between two regions that each hold a station has a doorway in it: a piece of
+    the cut (its cells in touch, at most a cell apart) between ``narrowest`` and ``widest`` long
+    (m) with raw evidence above the door heads along at least ``LINTEL_COVER`` of it.
+
+    Why: each region holds a station, so each is a place a scanner stood in, and a door-sized gap
+    under a lintel between two such places is a doorway, not a neck of one room.  The widened
+    lintel share misses it when the lintel was seen on a few cells only (grazing, far from both
+    stations), and a cut of several pieces (the door, and a partition's stretch hidden behind a
+    bookcase from one side) is judged over its whole length.  Only door-sized pieces count: an
+    open-plan room's wide opening and a corridor's neck without a lintel still join.
+    """
+    import cv2
+
+    if evidence is None or len(cut) < 2:
+        return False
+    lo = cut.min(axis=0) - 1
+    mask = np.zeros(tuple(cut.max(axis=0) - lo + 2), np.uint8)
+    mask[cut[:, 0] - lo[0], cut[:, 1] - lo[1]] = 1
+    n, comp = cv2.connectedComponents(cv2.dilate(mask, np.ones((3, 3), np.uint8)), connectivity=8)
+    piece = comp[cut[:, 0] - lo[0], cut[:, 1] - lo[1]]
+    for p in range(1, n):
+        ij = cut[piece == p]
+        if narrowest <= _extent(ij) * cell <= widest and _cut_cover(ij, evidence, strip) >= LINTEL_COVER:
+            return True
+    return False
 
 
 def _enclosed(labels: np.ndarray, wall: np.ndarray, min_share: np.ndarray) -> np.ndarray:
