@@ -21,7 +21,8 @@ every doorway); the free cells left (corners, the doorways) are grown into cell
 by cell, geodesically, so a doorway is split in its middle.  Known stations seed the
 room they stand in (a station outside every core makes its own seed); with
 stations known, a room without one is ``observed="partial"`` and stays a room
-of its own.  Nothing here assumes walls along the axes: the map is a raster of
+of its own; two regions that each hold a station stay apart across any door-sized piece
+of the cut between them with a lintel over it (:func:`_door_piece`).  Nothing here assumes walls along the axes: the map is a raster of
 evidence, any wall angle cuts it the same way.
 
 Each point then goes to the room of its cell; a wall point (outside every
