@@ -22,8 +22,9 @@ by cell, geodesically, so a doorway is split in its middle.  Known stations seed
 room they stand in (a station outside every core makes its own seed); with
 stations known, a room without one is ``observed="partial"`` and stays a room
 of its own; two regions that each hold a station stay apart across any door-sized piece
-of the cut between them with a lintel over it (:func:`_door_piece`).  Nothing here assumes walls along the axes: the map is a raster of
-evidence, any wall angle cuts it the same way.
+of the cut between them with a lintel over it (:func:`_door_piece`).  Nothing here
+assumes walls along the axes: the map is a raster of evidence, any wall angle cuts it
+the same way.
 
 Each point then goes to the room of its cell; a wall point (outside every
 room's free space) to the nearest room within ``max_exterior_wall`` beyond
