@@ -272,7 +272,9 @@ def _merge_open_necks(labels: np.ndarray, lintel: np.ndarray, free: np.ndarray, 
                 continue
             if scanned is not None and has[ra] != has[rb] and _extent(np.vstack(cut_cells[int(k_)])) * cell <= door:
                 continue
-            if scanned is not None and has[ra] and has[rb] and _door_piece(cut, evidence, strip, cell, min_passage, door):
+            # (two places a scanner stood in, a door-sized piece under a lintel between them: a doorway)
+            if scanned is not None and has[ra] and has[rb] and _door_piece(cut, evidence, strip, cell,
+                                                                           min_passage, door):
                 continue
             parent[max(ra, rb)] = min(ra, rb)
             has[min(ra, rb)] |= has[max(ra, rb)]
