@@ -18,11 +18,9 @@ def _two_rooms(openings: tuple, lintel_over: tuple, angle_deg: float = 0.0):
     partition along ``lintel_over`` (v ranges); the widened lintel map is empty (a lintel seen on a
     few cells only, its widened share under ``lintel_share``).  The plan is turned ``angle_deg``."""
     n = int(10.0 / CELL)
-    i, j = np.mgrid[0:n, 0:n]
-    p = (np.stack([i, j], -1) + 0.5) * CELL - 5.0
     a = np.radians(angle_deg)
-    u = p @ np.array([np.cos(a), np.sin(a)])
-    v = p @ np.array([-np.sin(a), np.cos(a)])
+    turn = np.array([[np.cos(a), -np.sin(a)], [np.sin(a), np.cos(a)]])
+    u, v = np.moveaxis(((np.indices((n, n)).T + 0.5) * CELL - 5.0) @ turn, -1, 0)
     inside = (np.abs(u) < 3.1) & (np.abs(v) < 2.0)
     gap = np.zeros_like(inside)
     for v0, v1 in openings:
