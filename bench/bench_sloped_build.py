@@ -14,7 +14,10 @@ Attic seeds 0-9 were looked at while tuning; 100-119 are held out (run once).
 15-60 deg) and the scan's drawn per seed (step 0.3-0.8 deg, range noise 1-6 mm); every odd seed has one
 slope's points cut to a square patch (half side 0.2-1.2 m, centred on its points: a hatch's view or a
 glazed slope), the manipulation of tests/test_sloped_build.py.  ``wide-building``: seeds 200-219 unpatched
-through the whole-building path.  A row is ``wrong`` when written (exit 0) with IoU < 0.999 or as a box
+through the whole-building path.  ``gone`` (helper slope26): the ``wide`` scans with one slope's points
+removed entirely (no patch).  Held out by slope26, declared before its change (run once at the end):
+``wide`` 400-419, ``wide-building`` 400-409, ``gone`` 400-419; its tuning: attics 0-19 (``gone`` and as
+scanned), wide-building 203, attics 310 / 313 / 317 with openings.  A row is ``wrong`` when written (exit 0) with IoU < 0.999 or as a box
 without its slopes.
 ``building``: the same, through the whole-building path (``reconstruct_building`` + the building IFC
 writer): FZK-Haus scanned whole (a station per IfcSpace, as tests/test_building_e2e.py; ``fzk`` at
@@ -131,8 +134,10 @@ def attic(seed: int) -> dict:
 WIDE = {"L": (3.0, 10.0), "W": (2.5, 7.0), "knee": (0.4, 2.0), "pitch": (15.0, 60.0)}
 
 
-def wide_scan(seed: int):
-    """The ``wide`` set's scan of ``seed``: ``(cloud, truth, stations, draw)`` (``draw``: the scan's settings)."""
+def wide_scan(seed: int, gone: bool = False):
+    """The ``wide`` set's scan of ``seed``: ``(cloud, truth, stations, draw)`` (``draw``: the scan's settings).
+    ``gone``: one slope's points (drawn as the patched one) removed entirely, on every seed (a glazed, dark
+    or unscanned slope)."""
     from pcrecon.cloud import PointCloud
     from pcrecon.synth.attic import scan_attic
     from pcrecon.synth.scanner import ScannerSettings
@@ -140,6 +145,8 @@ def wide_scan(seed: int):
     rng = np.random.default_rng(10_000 + seed)  # (the scan's draws, apart from the scene's)
     draw = dict(step=round(float(rng.uniform(0.3, 0.8)), 3), noise_mm=round(float(rng.uniform(1.0, 6.0)), 2),
                 patch_half=round(float(rng.uniform(0.2, 1.2)), 3) if seed % 2 else None)
+    if gone:
+        draw["patch_half"] = 0.0
     cloud, truth, st = scan_attic(seed, step_deg=draw["step"], ranges=WIDE,
                                   settings=ScannerSettings(noise_a=draw["noise_mm"] / 1000.0))
     if draw["patch_half"] is not None:
@@ -152,8 +159,8 @@ def wide_scan(seed: int):
     return cloud, truth, st, draw
 
 
-def wide(seed: int) -> dict:
-    cloud, truth, st, draw = wide_scan(seed)
+def wide(seed: int, gone: bool = False) -> dict:
+    cloud, truth, st, draw = wide_scan(seed, gone)
     out = dict(seed=seed, **draw, **{k: truth.spec[k] for k in ("L", "W", "knee", "slopes", "pitches", "collar")})
     out.update(_run(cloud, st, truth.solid, [s.pitch_deg for s in truth.slopes]))
     out["wrong"] = out["build"] != "refused (exit 2)" and (out["build"] != "written" or out["iou"] < 0.999)
@@ -271,8 +278,11 @@ if __name__ == "__main__":
             print(json.dumps(row), flush=True)
     if mode == "wide":
         items = items or [str(k) for k in range(200, 240)]
+    if mode == "gone":  # (the wide set with one slope unseen: refused or marked, never a box with exit 0)
+        items = items or [str(k) for k in range(400, 420)]
     if mode == "wide-building":
         mode, items = "building", [f"wide{k}" for k in (items or range(200, 220))]
     for a in items:
-        row = building(a) if mode == "building" else wide(int(a)) if mode == "wide" else attic(int(a))
+        row = (building(a) if mode == "building" else wide(int(a), mode == "gone") if mode in ("wide", "gone")
+               else attic(int(a)))
         print(json.dumps(row), flush=True)
