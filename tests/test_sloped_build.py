@@ -251,3 +251,39 @@ def test_a_box_ending_at_furniture_where_a_slope_was_not_seen_is_refused():
     with pytest.raises(SlopedCeilingError) as e:
         reconstruct(_cut_to_patch(cloud, truth.slopes[0], 0.25), stations=st)
     assert "is seen on" in str(e.value) and "\n" not in str(e.value)
+
+
+def test_a_lean_to_whose_slope_shows_no_point_is_refused_not_the_box_under_the_collar(lean_to_with_collar):
+    """Seed 6 with its slope's points removed entirely (glazed, dark or unscanned): no slope is found, and the
+    box under the collar (no wall found on the slope's side) was written with exit 0: 54.1 of 78.7 m^3, IoU 0.67.
+    Its floor goes on 1.8 m beyond that side to the knee wall, with nothing seen above the station over it."""
+    from pcrecon.errors import ReconstructionError
+    from pcrecon.manhattan.unseen_ceiling import UnseenCeilingError
+
+    cloud, truth, st = lean_to_with_collar
+    with pytest.raises(ReconstructionError) as e:
+        reconstruct(_cut_to_patch(cloud, truth.slopes[0], 0.0), stations=st)
+    assert isinstance(e.value, UnseenCeilingError) and "\n" not in str(e.value)
+    # the floor beyond: the knee wall is (collar - knee) / tan(pitch) beyond the collar's edge
+    depth = float(str(e.value).split("floor goes on ")[1].split(" m")[0])
+    s = truth.spec
+    assert depth == pytest.approx((s["collar"] - s["knee"]) / np.tan(np.radians(s["pitches"][0])), abs=0.15)
+
+
+def test_a_lean_to_whose_low_knee_wall_is_a_far_wall_is_written():
+    """Held-out wide-building 203 of helper attic25 (seen since): a 9.2 x 3.3 m lean-to from a 0.59 m knee wall
+    up a 48.2-degree slope to a 4.3 m high wall.  The knee wall (5.4 m^2) covers less than 10 % of the high
+    wall's 40 m^2, so the box took it from where the rays end (a far wall) and the far-wall rule refused the room;
+    the knee wall's face is seen on 99 % of it, and the room is written within 0.2 % of its volume."""
+    from pcrecon.manhattan.evaluate import sample_mesh, surface_scores
+    from pcrecon.synth.attic import scan_attic
+
+    wide = {"L": (3.0, 10.0), "W": (2.5, 7.0), "knee": (0.4, 2.0), "pitch": (15.0, 60.0)}  # (bench_sloped_build.WIDE)
+    cloud, truth, st = scan_attic(203, step_deg=0.6, ranges=wide)
+    model = reconstruct(cloud, stations=st)
+    assert model.stats["sides"]["far_walls"]  # (the case: a side taken from the rays)
+    (row,) = model.stats["slopes"]
+    assert abs(row["pitch_deg"] - truth.slopes[0].pitch_deg) < 0.05
+    assert model.solid.volume == pytest.approx(truth.solid.volume, rel=0.002)
+    sc = surface_scores(model.solid, sample_mesh(truth.solid, 0.02), tol=0.05)
+    assert sc["completeness"] > 0.99 and sc["correctness"] > 0.99

@@ -127,6 +127,10 @@ def reconstruct(cloud, params: prm.ManhattanParams | dict | None = None, *, prog
         size = np.ptp(np.asarray(model.solid.vertices), axis=0) if size is None else size
         return sloped_model(xyz, offset, crs, found, stations, overrides,
                             "the box model would be a {:.2f} x {:.2f} x {:.2f} m box under them".format(*size))
+    from pcrecon.manhattan.unseen_ceiling import refuse_unseen
+
+    # (a side with no wall, its floor going on under nothing seen: a slope with no points on it)
+    refuse_unseen(model, xyz)
     return model
 
 

@@ -48,6 +48,9 @@ SLOPED_MODEL = {
     "wall_seen": (0.25, "share of a wall's face in the model (under the slopes) its points must cover (10 cm cells): "
                         "a box side on a clutter box's front where a slope was not seen covers <= 0.1"),
     "wall_band": (0.05, "m; a point this close to a wall face's plane is on it (noise + the face's fit)"),
+    "far_wall_seen": (0.5, "share of a far wall's face (put where the rays end) its points must cover to count as a "
+                           "wall seen: wide-building 203's 0.59 m knee wall, failing the box's 10 % coverage beside "
+                           "the 4.3 m high wall, covers FIXME"),
 }
 
 
@@ -147,15 +150,15 @@ def sloped_model(xyz: np.ndarray, offset, crs, ceilings: tuple, stations, overri
     except ReconstructionError as exc:
         raise refusal(ceilings, f"{why}; the room under them could not be modelled either: {exc}") from None
     box = room.box
+    planes = levelled(room.ceilings, box)
+    solid = clip_to_ceilings(box.solid, planes)
+    p = {k: v[0] for k, v in SLOPED_MODEL.items()}
     sides = box.stats.get("sides") or {}
-    opened = list(sides.get("open") or ()) + list(sides.get("far_walls") or ())
+    opened = list(sides.get("open") or ()) + _far_walls_unseen(xyz, box, solid, list(sides.get("far_walls") or ()), p)
     if opened:
         raise refusal(room.ceilings, f"{why}; the box under them found no wall at {', '.join(opened)} (pose frame), "
                                      "only the end of the ceiling points or of the stations' rays: a slope there was "
                                      "not seen, the room's extent and roof on that side are not decided")
-    planes = levelled(room.ceilings, box)
-    solid = clip_to_ceilings(box.solid, planes)
-    p = {k: v[0] for k, v in SLOPED_MODEL.items()}
     rows, kept = [], []
     for c in planes:
         fa = face_area(solid, c.normal, c.offset)
@@ -210,34 +213,74 @@ def sloped_model(xyz: np.ndarray, offset, crs, ceilings: tuple, stations, overri
                                projections=tuple(side_view(pr, solid, box) for pr in box.projections))
 
 
+def _levelled_points(xyz: np.ndarray, box) -> np.ndarray:
+    R, c = np.asarray(box.level_rotation, float), np.asarray(box.level_centre, float)
+    return np.asarray(xyz, float) if np.allclose(R, np.eye(3)) else (np.asarray(xyz, float) - c) @ R.T + c
+
+
+def _face_seen(q: np.ndarray, face, solid, p: dict) -> tuple:
+    """``(seen, area)`` m^2 of a box wall face's part in the cut solid: the 10 cm cells of it its points
+    (``q``, levelled) cover, and its area (0 when the solid has no face there)."""
+    from pcrecon.geometry.polygons import points_in_polygon
+
+    cell = 0.1  # (m; the slopes' coverage grid)
+    n = np.asarray(face.normal, float)
+    off = float(n @ np.asarray(face.corners, float)[0])
+    rings = face_polygons(solid, -n, -off)  # (the solid's face there looks out of the room)
+    if not rings:
+        return 0.0, 0.0
+    u = np.cross([0.0, 0.0, 1.0], n)
+    near = q[np.abs(q @ n - off) < p["wall_band"]]
+    uz = np.column_stack([near @ u, near[:, 2]])
+    inside = np.zeros(len(uz), dtype=bool)
+    for r in rings:
+        inside |= points_in_polygon(uz, np.column_stack([r @ u, r[:, 2]]))
+    seen = len(np.unique(np.floor(uz[inside] / cell).astype(np.int64), axis=0)) * cell ** 2
+    return float(seen), face_area(solid, -n, -off)
+
+
 def _walls_seen(xyz: np.ndarray, box, solid, ceilings: tuple, why: str, p: dict) -> None:
     """Refuse when a wall face of the cut solid is covered by its points on less than ``wall_seen`` of it:
     the box stopped at something that is not the room's wall (a clutter box's front, with the slope over
     the rest of the room not seen)."""
-    from pcrecon.geometry.polygons import points_in_polygon
     from pcrecon.manhattan.slopes import refusal
 
-    R, c = np.asarray(box.level_rotation, float), np.asarray(box.level_centre, float)
-    q = np.asarray(xyz, float) if np.allclose(R, np.eye(3)) else (np.asarray(xyz, float) - c) @ R.T + c
-    cell = 0.1  # (m; the slopes' coverage grid)
+    q = _levelled_points(xyz, box)
     for face in box.wall_faces:
-        n = np.asarray(face.normal, float)
-        off = float(n @ np.asarray(face.corners, float)[0])
-        rings = face_polygons(solid, -n, -off)  # (the solid's face there looks out of the room)
-        if not rings:
-            continue
-        u = np.cross([0.0, 0.0, 1.0], n)
-        area = face_area(solid, -n, -off)
-        near = q[np.abs(q @ n - off) < p["wall_band"]]
-        uz = np.column_stack([near @ u, near[:, 2]])
-        inside = np.zeros(len(uz), dtype=bool)
-        for r in rings:
-            inside |= points_in_polygon(uz, np.column_stack([r @ u, r[:, 2]]))
-        seen = len(np.unique(np.floor(uz[inside] / cell).astype(np.int64), axis=0)) * cell ** 2
+        seen, area = _face_seen(q, face, solid, p)
         if area > 0 and seen < p["wall_seen"] * area:
             raise refusal(ceilings, f"{why}; its wall {face.id} is seen on {min(seen / area, 1.0):.0%} of its "
                                     f"{area:.1f} m^2 face under the slopes (at least {p['wall_seen']:.0%}): the box "
                                     "may end at furniture where a slope was not seen, the room's extent is not decided")
+
+
+def _far_walls_unseen(xyz: np.ndarray, box, solid, sides: list, p: dict) -> list:
+    """The far-wall sides (pose frame names, the wall put where the stations' rays end) whose face in the cut
+    solid its points do not cover on ``far_wall_seen``: a wall that is there shows (a lean-to's knee wall, too
+    low a plane beside the tall wall for the box's relative coverage test); the end of a building region's
+    points, or of the rays under an unseen slope, shows none."""
+    from pcrecon.geometry.transforms import to_pose
+
+    if not sides:
+        return []
+    q = _levelled_points(xyz, box)
+    ext = box.stats.get("extent_planes") or {}
+    lo, hi = np.asarray(ext.get("lo", (np.nan,) * 3), float), np.asarray(ext.get("hi", (np.nan,) * 3), float)
+    out = []
+    for side in sides:
+        ax = "xy".index(side[0])
+        at = lo[ax] if side[1:] == "min" else hi[ax]
+        seen, area, best = 0.0, 0.0, None
+        for face in box.wall_faces:  # (the face on that side: along the axis, nearest to the extent's plane)
+            n = to_pose(np.asarray(face.normal, float) + np.asarray(box.pivot, float), box.rotation, box.pivot)
+            gap = abs(to_pose(np.asarray(face.corners, float), box.rotation, box.pivot)[:, ax].mean() - at)
+            if abs(n[ax]) > 0.9 and (best is None or gap < best[0]):
+                best = (gap, face)
+        if best is not None and best[0] < 0.3:
+            seen, area = _face_seen(q, best[1], solid, p)
+        if not area or seen < p["far_wall_seen"] * area:
+            out.append(side)
+    return out
 
 
 def side_view(pr, solid, box):
