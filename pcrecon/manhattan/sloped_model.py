@@ -14,7 +14,9 @@ slope planes, when the scan shows enough of each slope to decide:
   cells): a box side on a clutter box's front, where the slope over the rest of the room was not
   seen, covers <= 10 % (attic 15 with one slope cut to a patch: IoU 0.70 with exit 0); the walls of
   the tuning attics and the FZK Galerie cover 69-100 %;
-* the box has a wall seen on every side (none of ``stats["sides"]["open"]`` or ``["far_walls"]``): a
+* the box has a wall seen on every side (none of ``stats["sides"]["open"]``, and each of ``["far_walls"]``
+  with its face covered on ``far_wall_seen``: a lean-to's low knee wall fails the box's relative coverage
+  beside its tall wall and is put where the rays end, but it is seen): a
   side bounded only by where the (lifted) ceiling points end, or where the stations' rays end, is
   where a slope the scan did not see goes on (a gable with one slope seen in a patch under the
   detection's area, or not at all: the box was the half under the other slope, IoU 0.2-0.5 with
@@ -50,7 +52,7 @@ SLOPED_MODEL = {
     "wall_band": (0.05, "m; a point this close to a wall face's plane is on it (noise + the face's fit)"),
     "far_wall_seen": (0.5, "share of a far wall's face (put where the rays end) its points must cover to count as a "
                            "wall seen: wide-building 203's 0.59 m knee wall, failing the box's 10 % coverage beside "
-                           "the 4.3 m high wall, covers FIXME"),
+                           "the 4.3 m high wall, covers 99 %; the end of a region's or a slope's points is no wall face"),
 }
 
 
