@@ -258,11 +258,12 @@ def test_a_lean_to_whose_slope_shows_no_point_is_refused_not_the_box_under_the_c
     box under the collar (no wall found on the slope's side) was written with exit 0: 54.1 of 78.7 m^3, IoU 0.67.
     Its floor goes on 1.8 m beyond that side to the knee wall, with nothing seen above the station over it."""
     from pcrecon.errors import ReconstructionError
-    from pcrecon.manhattan.unseen_ceiling import UnseenCeilingError
 
     cloud, truth, st = lean_to_with_collar
     with pytest.raises(ReconstructionError) as e:
         reconstruct(_cut_to_patch(cloud, truth.slopes[0], 0.0), stations=st)
+    from pcrecon.manhattan.unseen_ceiling import UnseenCeilingError
+
     assert isinstance(e.value, UnseenCeilingError) and "\n" not in str(e.value)
     # the floor beyond: the knee wall is (collar - knee) / tan(pitch) beyond the collar's edge
     depth = float(str(e.value).split("floor goes on ")[1].split(" m")[0])
