@@ -33,6 +33,8 @@ UNSEEN = {
                        "seen through a door is a short stretch of it"),
     "above_station": (0.2, "m; what lies this far above the highest station is over the scanner's head (a "
                            "ceiling, a slope, a beam); lower is furniture or a knee wall"),
+    "wall_rows": (2, "cells; a floor cell this near its column's farthest floor cell is not judged: the wall there "
+                     "(a knee wall rising above the station's head) shows over it, and is no ceiling"),
     "max_roofed": (0.1, "share of the floor cells beyond with something seen over them at most: a ceiling "
                         "seen there covers most of them, a knee wall's top or a stray point a few"),
 }
@@ -84,6 +86,15 @@ def unseen_ceiling(model, xyz: np.ndarray) -> list:
             continue
         # (from min_depth on: the seen ceiling's own edge lies within a cell or two of the side)
         fcells = np.unique(ij[on_floor & (d >= p["min_depth"])], axis=0)
+        # (a wall standing at the floor's far end, rising above the head (a knee wall taller than the
+        # station), is no ceiling over it: only floor cells with floor further out, by ``wall_rows``,
+        # are judged)
+        far = np.full(int(col.max() - col.min()) + 1, -1, np.int64)
+        np.maximum.at(far, col - col.min(), ij[on_floor, 0])
+        if len(fcells):
+            fcells = fcells[fcells[:, 0] <= far[fcells[:, 1] - col.min()] - p["wall_rows"]]
+        if not len(fcells):
+            continue
         over = np.unique(ij[strip & (q[:, 2] > head)], axis=0)
         roofed = _shared(fcells, over) / max(len(fcells), 1)
         if roofed <= p["max_roofed"]:
