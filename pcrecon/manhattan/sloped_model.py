@@ -215,7 +215,8 @@ def sloped_model(xyz: np.ndarray, offset, crs, ceilings: tuple, stations, overri
                                projections=tuple(side_view(pr, solid, box) for pr in box.projections))
 
 
-def _levelled_points(xyz: np.ndarray, box) -> np.ndarray:
+def levelled_points(xyz: np.ndarray, box) -> np.ndarray:
+    """Scan points (local frame) in a box model's levelled frame (unchanged for a level scan)."""
     R, c = np.asarray(box.level_rotation, float), np.asarray(box.level_centre, float)
     return np.asarray(xyz, float) if np.allclose(R, np.eye(3)) else (np.asarray(xyz, float) - c) @ R.T + c
 
@@ -247,7 +248,7 @@ def _walls_seen(xyz: np.ndarray, box, solid, ceilings: tuple, why: str, p: dict)
     the rest of the room not seen)."""
     from pcrecon.manhattan.slopes import refusal
 
-    q = _levelled_points(xyz, box)
+    q = levelled_points(xyz, box)
     for face in box.wall_faces:
         seen, area = _face_seen(q, face, solid, p)
         if area > 0 and seen < p["wall_seen"] * area:
@@ -265,7 +266,7 @@ def _far_walls_unseen(xyz: np.ndarray, box, solid, sides: list, p: dict) -> list
 
     if not sides:
         return []
-    q = _levelled_points(xyz, box)
+    q = levelled_points(xyz, box)
     ext = box.stats.get("extent_planes") or {}
     lo, hi = np.asarray(ext.get("lo", (np.nan,) * 3), float), np.asarray(ext.get("hi", (np.nan,) * 3), float)
     out = []

@@ -52,6 +52,7 @@ def unseen_ceiling(model, xyz: np.ndarray) -> list:
     floor beyond is short, narrow, or under a ceiling that was seen.
     """
     from pcrecon.geometry.transforms import to_pose
+    from pcrecon.manhattan.sloped_model import levelled_points
 
     opened = [s for s in (model.stats.get("sides") or {}).get("open") or () if s[0] in "xy"]
     st = (model.stats.get("stations") or {}).get("positions")
@@ -59,10 +60,7 @@ def unseen_ceiling(model, xyz: np.ndarray) -> list:
     if not opened or not st or not ext:
         return []
     p = {k: v[0] for k, v in UNSEEN.items()}
-    R, c = np.asarray(model.level_rotation, float), np.asarray(model.level_centre, float)
-    q = np.asarray(xyz, float)
-    q = q if np.allclose(R, np.eye(3)) else (q - c) @ R.T + c
-    q = to_pose(q, model.rotation, model.pivot)
+    q = to_pose(levelled_points(xyz, model), model.rotation, model.pivot)
     lo, hi = np.asarray(ext["lo"], float), np.asarray(ext["hi"], float)
     head = float(np.asarray(st, float).reshape(-1, 3)[:, 2].max()) + p["above_station"]
     floor = float(lo[2])
