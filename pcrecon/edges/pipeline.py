@@ -136,15 +136,41 @@ class EdgeResult:
 # Only boundary points (a face ends in free space): crease leftovers taken too gave one
 # more false segment and no more true ones on the offices (seeds 0-3).
 SPARSE_MIN_SAMPLES = 3
+# A face seen at grazing incidence ending in free space (the floor through a door, ending
+# at the wall's outer face) is sampled in rows up to 2 voxels apart (the ground truth's
+# "seen well" limit, 6 cm at the 3 cm voxel), crossing the edge at a slant: the boundary
+# voxels are the last few of each row, one short streak per row, and the streaks' nearest
+# points lie up to a row spacing plus a voxel (centroid placement) apart -- at or beyond
+# DBSCAN's 2 voxels.  The edge fell apart into clusters of 4-11 points, each too few or too
+# short for a line (validation offices 10, 12, 20: the door's outer floor edge).  Boundary
+# points of clusters that cannot give a segment alone (fewer than min_points, or shorter than
+# min_length) are re-clustered with the leftovers at SPARSE_EPS_VOXELS.
+SPARSE_EPS_VOXELS = 3.0
 
 
-def _sparse_lines(xyz: np.ndarray, labels: np.ndarray, eps: float, boundary: np.ndarray) -> np.ndarray:
+def _sparse_lines(xyz: np.ndarray, labels: np.ndarray, eps: float, boundary: np.ndarray,
+                  min_points: int = 0, min_length: float = 0.0, voxel: float = 0.0) -> np.ndarray:
     """``labels`` with the boundary points left as noise clustered again at SPARSE_MIN_SAMPLES
-    (new labels after the existing ones)."""
+    (new labels after the existing ones).  With ``min_points`` / ``min_length``, the boundary
+    points of clusters with fewer points or a shorter extent join them, clustered at
+    ``max(eps, SPARSE_EPS_VOXELS * voxel)``."""
     labels = np.asarray(labels, np.int64).copy()
-    idx = np.flatnonzero((labels < 0) & boundary)
+    free = labels < 0
+    if (min_points or min_length) and (labels >= 0).any():
+        k = labels.max() + 1
+        own = labels >= 0
+        cnt = np.bincount(labels[own], minlength=k)
+        lo = np.full((k, 3), np.inf)
+        hi = np.full((k, 3), -np.inf)
+        np.minimum.at(lo, labels[own], xyz[own])
+        np.maximum.at(hi, labels[own], xyz[own])
+        small = (cnt < min_points) | (np.linalg.norm(hi - lo, axis=1) < min_length)
+        free |= own & small[np.maximum(labels, 0)]
+        eps = max(eps, SPARSE_EPS_VOXELS * voxel)
+    idx = np.flatnonzero(free & boundary)
     if len(idx) < SPARSE_MIN_SAMPLES:
         return labels
+    labels[idx] = -1
     sub = dbscan(xyz[idx], eps, SPARSE_MIN_SAMPLES)
     ok = sub >= 0
     labels[idx[ok]] = sub[ok] + (labels.max() + 1 if len(labels) else 0)
@@ -262,7 +288,8 @@ def extract_edges(xyz: np.ndarray, params: EdgeParams = EdgeParams(), *,
     t, c = time.perf_counter(), time.process_time()
     report(progress, "alpha-shape refinement", 0.6)
     lab_c = refine_clusters(pts[cidx], lab_c, params.alpha, params.refine, params.min_samples)
-    lab_c = _sparse_lines(pts[cidx], lab_c, eps, bmask[cidx])
+    lab_c = _sparse_lines(pts[cidx], lab_c, eps, bmask[cidx], params.min_points,
+                          params.min_length, voxel)
     labels = np.full(len(pts), -1, np.int64)
     labels[cidx] = lab_c
     _lap(tm, "refine", t, c)
