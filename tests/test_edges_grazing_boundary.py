@@ -95,3 +95,34 @@ def test_every_segment_at_the_door_lies_on_an_edge_of_the_boxes(office20):
     assert near
     for s in near:
         assert any(covered_fraction(s, e, 0.05) >= 0.9 for e in boxes), s.round(3).tolist()
+
+
+def _plane(ys, x1=1.2, step=0.03):
+    xs = np.arange(0.0, x1 + 1e-9, step)
+    pts = np.array([[x, y, 0.0] for y in ys for x in xs])
+    return pts, np.tile([0.0, 0.0, 1.0], (len(pts), 1)), np.ones(len(pts), bool)
+
+
+def test_a_line_between_scan_rows_is_dropped_and_a_face_end_kept():
+    from pcrecon.edges.lines import Segment
+    from pcrecon.edges.pipeline import _face_ends_along
+
+    st = np.array([[0.6, 2.0, 1.5]])
+    seg = lambda y, c: Segment(np.array([0.1, y, 0.0]), np.array([1.1, y, 0.0]), 20, 0.0, c,
+                               "horizontal", True, "boundary")
+    # a ceiling seen from afar: rows 15 cm apart, a line drawn along the middle row
+    pts, nrm, flat = _plane(np.arange(0.0, 0.61, 0.15))
+    out = _face_ends_along([seg(0.30, 7), seg(0.30, 3)], np.array([7]), pts, nrm, flat, np.eye(3),
+                           VOXEL, VOXEL, st)
+    assert [s.cluster for s in out] == [3]  # the promoted one goes, an ordinary cluster stays
+    # a face that ends: points on one side only
+    pts, nrm, flat = _plane(np.arange(0.0, 0.61, 0.03))
+    out = _face_ends_along([seg(0.0, 7)], np.array([7]), pts, nrm, flat, np.eye(3), VOXEL, VOXEL, st)
+    assert len(out) == 1
+    # the same line crossing the middle of the face: points on both sides
+    out = _face_ends_along([seg(0.30, 7)], np.array([7]), pts, nrm, flat, np.eye(3), VOXEL, VOXEL, st)
+    assert out == []
+    # off the frame: a row's slant
+    diag = Segment(np.array([0.1, 0.0, 0.0]), np.array([1.0, 0.5, 0.0]), 20, 0.0, 7, "horizontal",
+                   False, "boundary")
+    assert _face_ends_along([diag], np.array([7]), pts, nrm, flat, np.eye(3), VOXEL, VOXEL, st) == []

@@ -149,32 +149,75 @@ SPARSE_EPS_VOXELS = 3.0
 
 
 def _sparse_lines(xyz: np.ndarray, labels: np.ndarray, eps: float, boundary: np.ndarray,
-                  min_points: int = 0, min_length: float = 0.0, voxel: float = 0.0) -> np.ndarray:
+                  min_points: int = 0, min_length: float = 0.0, voxel: float = 0.0,
+                  return_promoted: bool = False):
     """``labels`` with the boundary points left as noise clustered again at SPARSE_MIN_SAMPLES
-    (new labels after the existing ones).  With ``min_points`` / ``min_length``, the boundary
-    points of clusters with fewer points or a shorter extent join them, clustered at
-    ``max(eps, SPARSE_EPS_VOXELS * voxel)``."""
+    (new labels after the existing ones).  With ``min_points`` / ``min_length``, then the
+    boundary points of clusters with fewer points or a shorter extent and those still noise
+    are clustered once more at ``SPARSE_EPS_VOXELS * voxel``; ``return_promoted``: also the
+    labels made so (their lines need a face ending along them, :func:`_face_ends_along`)."""
     labels = np.asarray(labels, np.int64).copy()
-    free = labels < 0
-    if (min_points or min_length) and (labels >= 0).any():
-        k = labels.max() + 1
-        own = labels >= 0
-        cnt = np.bincount(labels[own], minlength=k)
-        lo = np.full((k, 3), np.inf)
-        hi = np.full((k, 3), -np.inf)
-        np.minimum.at(lo, labels[own], xyz[own])
-        np.maximum.at(hi, labels[own], xyz[own])
-        small = (cnt < min_points) | (np.linalg.norm(hi - lo, axis=1) < min_length)
-        free |= own & small[np.maximum(labels, 0)]
-        eps = max(eps, SPARSE_EPS_VOXELS * voxel)
-    idx = np.flatnonzero(free & boundary)
+    none = np.zeros(0, np.int64)
+    idx = np.flatnonzero((labels < 0) & boundary)
+    if len(idx) >= SPARSE_MIN_SAMPLES:
+        sub = dbscan(xyz[idx], eps, SPARSE_MIN_SAMPLES)
+        ok = sub >= 0
+        labels[idx[ok]] = sub[ok] + (labels.max() + 1 if len(labels) else 0)
+    if not (min_points or min_length) or not (labels >= 0).any():
+        return (labels, none) if return_promoted else labels
+    k = labels.max() + 1
+    own = labels >= 0
+    cnt = np.bincount(labels[own], minlength=k)
+    lo = np.full((k, 3), np.inf)
+    hi = np.full((k, 3), -np.inf)
+    np.minimum.at(lo, labels[own], xyz[own])
+    np.maximum.at(hi, labels[own], xyz[own])
+    small = (cnt < min_points) | (np.linalg.norm(hi - lo, axis=1) < min_length)
+    idx = np.flatnonzero(((labels < 0) | (own & small[np.maximum(labels, 0)])) & boundary)
     if len(idx) < SPARSE_MIN_SAMPLES:
-        return labels
+        return (labels, none) if return_promoted else labels
     labels[idx] = -1
-    sub = dbscan(xyz[idx], eps, SPARSE_MIN_SAMPLES)
+    sub = dbscan(xyz[idx], max(eps, SPARSE_EPS_VOXELS * voxel), SPARSE_MIN_SAMPLES)
     ok = sub >= 0
-    labels[idx[ok]] = sub[ok] + (labels.max() + 1 if len(labels) else 0)
+    first = labels.max() + 1
+    labels[idx[ok]] = sub[ok] + first
+    if return_promoted:
+        return labels, np.arange(first, first + (sub.max() + 1 if ok.any() else 0))
     return labels
+
+
+def _face_ends_along(segs: list, promoted: np.ndarray, pts: np.ndarray, normals: np.ndarray,
+                     flat: np.ndarray, axes: np.ndarray | None, voxel: float, tol: float,
+                     stations: np.ndarray | None) -> list:
+    """``segs`` without the lines of clusters re-clustered at SPARSE_EPS_VOXELS (``promoted``)
+    along which no scanned face ends (its points on one side only: the test of a corner join,
+    :func:`~pcrecon.edges.corners._face_ends`).  At 3 voxels the boundary voxels of a face
+    sampled in rows farther apart than the boundary probe (a ceiling seen from afar, the real
+    room_scan1) join along each row into lines with the face on both sides, or on neither."""
+    from scipy.spatial import cKDTree
+
+    from pcrecon.edges.corners import _face_ends, _frame
+
+    promo = set(promoted.tolist())
+    if axes is None or stations is None or len(stations) == 0:
+        return [s for s in segs if s.cluster not in promo]
+    loc = pts @ axes.T
+    nloc = np.abs(normals @ axes.T)
+    tree = cKDTree(loc)
+    st = np.asarray(stations, float).reshape(-1, 3) @ axes.T
+    keep = []
+    for s in segs:
+        if s.cluster in promo:
+            f = _frame(s, axes)
+            if f is None:  # off the frame: a row's own slant, not a face's end
+                continue
+            b, p0, p1 = f
+            start = p0 if p0[b] <= p1[b] else p1
+            if not _face_ends(loc, nloc, flat, tree, start, b, abs(float(p1[b] - p0[b])), voxel,
+                              tol, st):
+                continue
+        keep.append(s)
+    return keep
 
 
 def _drop_short_oblique(segs: list, axes: np.ndarray, min_length: float, angle: float) -> list:
@@ -288,15 +331,16 @@ def extract_edges(xyz: np.ndarray, params: EdgeParams = EdgeParams(), *,
     t, c = time.perf_counter(), time.process_time()
     report(progress, "alpha-shape refinement", 0.6)
     lab_c = refine_clusters(pts[cidx], lab_c, params.alpha, params.refine, params.min_samples)
-    lab_c = _sparse_lines(pts[cidx], lab_c, eps, bmask[cidx], params.min_points,
-                          params.min_length, voxel)
+    lab_c, promoted = _sparse_lines(pts[cidx], lab_c, eps, bmask[cidx], params.min_points,
+                                    params.min_length, voxel, return_promoted=True)
     labels = np.full(len(pts), -1, np.int64)
     labels[cidx] = lab_c
     _lap(tm, "refine", t, c)
     t, c = time.perf_counter(), time.process_time()
     report(progress, "line fitting", 0.7)
     tol = params.tol or 1.0 * voxel
-    segs = lines(pts, feats, cand, bmask, cidx, lab_c, axes, voxel, tol, params, stations, fmask)
+    segs = lines(pts, feats, cand, bmask, cidx, lab_c, axes, voxel, tol, params, stations, fmask,
+                 promoted)
     _lap(tm, "lines", t, c)
     tm["total"] = time.perf_counter() - t0
     tm["cpu_total"] = time.process_time() - c0
@@ -402,7 +446,8 @@ def boundaries(xyz, pre: Preprocessed, feats, cand, axes, stations, scan_index, 
 
 
 def lines(pts, feats, cand, bmask, cidx, lab_c, axes, voxel: float, tol: float, params: EdgeParams,
-          stations: np.ndarray | None = None, face_ends: np.ndarray | None = None) -> list:
+          stations: np.ndarray | None = None, face_ends: np.ndarray | None = None,
+          promoted: np.ndarray | None = None) -> list:
     """Segments of the refined clusters: fit, merge, validate, snap, extend, bridge, filter,
     join corners (with ``stations``).  ``face_ends``: the crease points of
     :func:`~pcrecon.edges.face_ends.face_end_creases` (edge points, yet planar: face evidence)."""
@@ -417,6 +462,9 @@ def lines(pts, feats, cand, bmask, cidx, lab_c, axes, voxel: float, tol: float, 
                         min_length=0.6 * params.min_length, max_gap=max_gap,
                         snap_angle=np.radians(params.snap_angle_deg),
                         boundary=bmask[cidx][ok], seed=params.seed)
+    if promoted is not None and len(promoted):
+        segs = _face_ends_along(segs, promoted, pts, feats.normals, ~cand.mask, axes, voxel, tol,
+                                stations)
     up = axes[2] if axes is not None else None
     segs = merge_collinear(segs, tol=1.5 * tol, max_gap=max_gap, up=up)
     # boundary points lie on their plane (their normals are good); crease points do not
