@@ -68,7 +68,7 @@ def _frame(s: Segment, axes: np.ndarray) -> tuple[int, np.ndarray, np.ndarray] |
 
 def _face_ends(loc: np.ndarray, nloc: np.ndarray, planar: np.ndarray, tree, p: np.ndarray,
                b: int, length: float, voxel: float, tol: float,
-               stations: np.ndarray) -> int:
+               stations: np.ndarray, side_margin: float = 0.5) -> int:
     """Points of a scanned face that ends along the frame-axis-``b`` line from ``p`` of
     ``length`` (0: no such face).
 
@@ -76,7 +76,8 @@ def _face_ends(loc: np.ndarray, nloc: np.ndarray, planar: np.ndarray, tree, p: n
     face points towards the side the first face's points are on; when no station sees it
     below the grazing limit (:data:`JOIN_COS_GRAZING`) it cannot be seen, and the first face
     ending looks the same as its occlusion shadow (the floor running under a door jamb that
-    faces away from every station): not evidence.
+    faces away from every station): not evidence.  ``side_margin``: voxels off the line within
+    which a point is on neither side.
     """
     R = JOIN_RADIUS_VOXELS * voxel
     mid = p.copy()
@@ -96,7 +97,7 @@ def _face_ends(loc: np.ndarray, nloc: np.ndarray, planar: np.ndarray, tree, p: n
         on = inside & face & (nloc[near, u] > 0.9) & (np.abs(q[:, u] - p[u]) <= tol)
         off = q[:, v] - p[v]
         on &= np.abs(off) <= R
-        pos, neg = on & (off > 0.5 * voxel), on & (off < -0.5 * voxel)
+        pos, neg = on & (off > side_margin * voxel), on & (off < -side_margin * voxel)
         n_pos, n_neg = int(pos.sum()), int(neg.sum())
         n = n_pos + n_neg
         if n < JOIN_MIN_FACE_POINTS or min(n_pos, n_neg) > JOIN_MAX_OTHER_SIDE * n:

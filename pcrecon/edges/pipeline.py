@@ -185,6 +185,11 @@ def _sparse_lines(xyz: np.ndarray, labels: np.ndarray, eps: float, boundary: np.
         return labels, np.arange(first, first + (sub.max() + 1 if ok.any() else 0))
     return labels
 
+# A boundary line is fitted to the centroids of the face's last voxels, up to a voxel inside
+# where the face ends: the face's points between the line and its end (office 20's door floor
+# edge, fitted 2.6 cm inside: 5 of 47 points) are on neither side, as far as 1.5 voxels
+BOUNDARY_SIDE_MARGIN_VOXELS = 1.5
+
 
 def _face_ends_along(segs: list, promoted: np.ndarray, pts: np.ndarray, normals: np.ndarray,
                      flat: np.ndarray, axes: np.ndarray | None, voxel: float, tol: float,
@@ -214,7 +219,7 @@ def _face_ends_along(segs: list, promoted: np.ndarray, pts: np.ndarray, normals:
             b, p0, p1 = f
             start = p0 if p0[b] <= p1[b] else p1
             if not _face_ends(loc, nloc, flat, tree, start, b, abs(float(p1[b] - p0[b])), voxel,
-                              tol, st):
+                              tol, st, side_margin=BOUNDARY_SIDE_MARGIN_VOXELS):
                 continue
         keep.append(s)
     return keep
