@@ -31,6 +31,10 @@ WALL_WIDEN = 1
 MIN_LINTEL_BAND = 0.04
 #: margin of the plan grid around the seen ceiling, m
 GRID_MARGIN = 0.5
+#: peak-to-background ratio of a horizontal surface inside the lintel band: the band is
+#: mostly walls, whose points fill every z bin (a 4.4 m^2 soffit: 2.5x the background; the
+#: storey levels' 4 misses it), the surface test per cell then keeps the walls' points
+SOFFIT_CONTRAST = 2.0
 
 
 @dataclass(frozen=True)
@@ -173,7 +177,7 @@ def free_space(xyz: np.ndarray, storey, bp: dict, cell: float, slopes: tuple = (
     l_lo = floor + bp["door_head"]
     l_hi = min(l_lo + bp["lintel_band"], (min(storey.ceilings) if storey.ceilings else np.inf) - 0.5 * bp["floor_band"])
     if l_hi - l_lo >= MIN_LINTEL_BAND:
-        lintel_xy = xyz[(z >= l_lo) & (z <= l_hi), :2]
+        lintel_xy = _lintel_points(xyz[(z >= l_lo) & (z <= l_hi)], bp)
         lintel = _wall_map(grid, lintel_xy, cell, bp)
         # raw (not widened, not closed) evidence above the door heads and at mid height: what a
         # doorway's lintel or a closed leaf shows along the whole cut, a corridor's bend only at its ends
@@ -192,6 +196,31 @@ def free_space(xyz: np.ndarray, storey, bp: dict, cell: float, slopes: tuple = (
     # what keeps two regions apart: a lintel, or a wall or closed door leaf at mid height
     return FreeSpace(grid, seen & ~wall, rim, (lintel | mid if lintel is not None else None), seen & ~dotted,
                      evidence, raw_seen.astype(bool))
+
+
+def _lintel_points(band_xyz: np.ndarray, bp: dict) -> np.ndarray:
+    """Plan points of the lintel band that are wall evidence: its points less those of a
+    horizontal surface inside it.
+
+    The band ends under the storey's lowest ceiling level, but a room's lower ceiling part
+    (a soffit over half a room, 2.998 m in a storey whose levels start at 3.083) is no level
+    of the storey: its z peak stands on the walls' points in every bin (contrast under 4).
+    As lintel evidence it made the whole part "wall above the door heads", so a cabinet's
+    top at mid height half a metre from the wall became wall too and the dotted-wall closing
+    joined it to the partition: the room stopped short of its wall face, and the face's points
+    went to the room behind (tuning building 0, room 6).  Found as a peak of the band's z
+    histogram at a lower contrast and kept only in the cells where it is a surface (walls
+    crossing it keep their points).
+    """
+    from pcrecon.building.storeys import on_surfaces
+    from pcrecon.manhattan.extent import dominant_planes
+
+    if len(band_xyz) < 10:
+        return band_xyz[:, :2]
+    planes = dominant_planes(band_xyz, 2, bp["level_bin"], min_coverage=bp["level_min_area"],
+                             contrast=SOFFIT_CONTRAST, cell=0.1)
+    flat = on_surfaces(band_xyz, planes, 2 * bp["level_bin"], bp["level_cell"], bp["level_min_area"])
+    return band_xyz[~flat, :2]
 
 
 def _far_gaps(raw_seen: np.ndarray, seen: np.ndarray, rim: np.ndarray, k: int) -> np.ndarray:

@@ -77,17 +77,39 @@ def _coverage(xy: np.ndarray, z: np.ndarray, planes, band: float, cell: float) -
     sample: finer scans of the same building split it at a wrong storey).  A
     ratio of counts holds for any density.
     """
-    lo = xy.min(axis=0)
-    c = np.floor((xy - lo) / cell).astype(np.int64)
-    ids = c[:, 0] * (int(c[:, 1].max()) + 1) + c[:, 1]
-    out = []
+    ids = _cell_ids(xy, cell)
+    return [_surface_cells(ids, np.abs(z - pl.position), band) for pl in planes]
+
+
+def _cell_ids(xy: np.ndarray, cell: float) -> np.ndarray:
+    # id of each point's plan cell on a ``cell`` grid from the points' lower corner
+    c = np.floor((xy - xy.min(axis=0)) / cell).astype(np.int64)
+    return c[:, 0] * (int(c[:, 1].max()) + 1) + c[:, 1]
+
+
+def _surface_cells(ids: np.ndarray, d: np.ndarray, band: float) -> np.ndarray:
+    # cell ids where the points within band (d: |z - level|) outnumber SURFACE_RATIO x the shells'
+    near = d < 2 * band
+    u, inv = np.unique(ids[near], return_inverse=True)
+    n_band = np.bincount(inv, weights=(d[near] < band).astype(np.float64), minlength=len(u))
+    n_shell = np.bincount(inv, minlength=len(u)) - n_band
+    return u[(n_band > 0) & (n_band > SURFACE_RATIO * n_shell)]
+
+
+def on_surfaces(xyz: np.ndarray, planes, band: float, cell: float, min_area: float) -> np.ndarray:
+    """(n,) bool: points within ``band`` of one of the horizontal ``planes`` in the plan cells
+    where that plane is a surface (the test of :func:`_coverage`), for the planes that are a
+    surface over at least ``min_area`` m^2 (a room's lower ceiling part; a wall crossing the
+    level is no surface and keeps its points)."""
+    out = np.zeros(len(xyz), dtype=bool)
+    if not len(xyz):
+        return out
+    ids = _cell_ids(xyz[:, :2], cell)
     for pl in planes:
-        d = np.abs(z - pl.position)
-        near = d < 2 * band
-        u, inv = np.unique(ids[near], return_inverse=True)
-        n_band = np.bincount(inv, weights=(d[near] < band).astype(np.float64), minlength=len(u))
-        n_shell = np.bincount(inv, minlength=len(u)) - n_band
-        out.append(u[(n_band > 0) & (n_band > SURFACE_RATIO * n_shell)])
+        d = np.abs(xyz[:, 2] - pl.position)
+        cells = _surface_cells(ids, d, band)
+        if len(cells) * cell * cell >= min_area:
+            out |= (d < band) & np.isin(ids, cells)
     return out
 
 
