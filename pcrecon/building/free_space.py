@@ -31,6 +31,10 @@ WALL_WIDEN = 1
 MIN_LINTEL_BAND = 0.04
 #: margin of the plan grid around the seen ceiling, m
 GRID_MARGIN = 0.5
+#: raster (m) the seen ceiling's connected body is traced on: it bridges the partitions and the
+#: exterior walls (<= 0.5 m) and the rings of a far ceiling along a corridor (< 0.5 m apart where
+#: they run across it), not the metres to a neighbour seen through a window
+BODY_CELL = 0.5
 
 
 @dataclass(frozen=True)
@@ -50,14 +54,57 @@ class PlanGrid:
 
 
 def plan_grid(xy: np.ndarray, cell: float, max_cells: float) -> PlanGrid:
-    """Grid around the bulk (0.1-99.9 percentiles) of the seen ceiling's plan points."""
-    lo = np.percentile(xy, 0.1, axis=0) - GRID_MARGIN
-    hi = np.percentile(xy, 99.9, axis=0) + GRID_MARGIN
+    """Grid around the seen ceiling's plan points: their bulk (0.1-99.9 percentiles) grown to the
+    ceiling connected to it (:func:`ceiling_body`), with :data:`GRID_MARGIN` around."""
+    lo, hi = np.percentile(xy, 0.1, axis=0) - GRID_MARGIN, np.percentile(xy, 99.9, axis=0) + GRID_MARGIN
+    b_lo, b_hi = ceiling_body(xy, lo + GRID_MARGIN, hi - GRID_MARGIN)
+    if (b_lo < lo).any() or (b_hi > hi).any():
+        # connected ceiling off the map: the margin kept around every ceiling point (a room's
+        # exterior wall and its rim lie beyond its last one), the grid grown by whole cells so the
+        # cells already on it keep their places; a map that holds the whole body stays as it was
+        lo = lo - np.ceil(np.maximum(lo - (b_lo - GRID_MARGIN), 0.0) / cell) * cell
+        hi = np.maximum(hi, b_hi + GRID_MARGIN)
     shape = tuple(int(v) for v in np.ceil((hi - lo) / cell).astype(int) + 1)
     if shape[0] * shape[1] > max_cells:
         raise ReconstructionError(f"the storey spans {hi[0] - lo[0]:.0f} x {hi[1] - lo[1]:.0f} m in plan: too "
                                   f"large for a free-space map at {100 * cell:.0f} cm (is it in metres?)")
     return PlanGrid(lo.astype(np.float64), float(cell), shape)
+
+
+def ceiling_body(xy: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(lo, hi) of the box ``lo``-``hi`` (the ceiling's bulk) grown to the ceiling points connected to it.
+
+    The percentiles leave out stray returns, and also the sparse far end of a long corridor seen
+    from stations 20-30 m away (its last metres hold < 0.1 % of the ceiling points): a room there
+    fell off the map.  A far ceiling is seen in rings, each a line of points across the room; on a
+    :data:`BODY_CELL` raster they stay connected to the rest of the ceiling (8-neighbours), while a
+    neighbour's facade seen through a window, or a stray return a kilometre off, is a piece of its
+    own and leaves the box as it is.  The raster is sparse (occupied cells only): far points cost
+    nothing and cannot blow the map up.
+    """
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    xy = np.asarray(xy, dtype=np.float64)
+    cells, inv = np.unique(np.floor(xy / BODY_CELL).astype(np.int64), axis=0, return_inverse=True)
+    base = cells.min(axis=0) - 1
+    width = int(cells[:, 1].max() - base[1]) + 2
+    key = (cells[:, 0] - base[0]) * width + (cells[:, 1] - base[1])  # (sorted: unique sorts the rows)
+    rows, cols = [], []
+    for di, dj in ((0, 1), (1, -1), (1, 0), (1, 1)):
+        nb = key + di * width + dj
+        pos = np.minimum(np.searchsorted(key, nb), len(key) - 1)
+        rows.append(np.flatnonzero(key[pos] == nb))
+        cols.append(pos[key[pos] == nb])
+    r, c = np.concatenate(rows), np.concatenate(cols)
+    _, comp = connected_components(coo_matrix((np.ones(len(r)), (r, c)), shape=(len(key),) * 2), directed=False)
+    centre = (cells + 0.5) * BODY_CELL
+    bulk = np.zeros(comp.max() + 1, dtype=bool)
+    bulk[comp[((centre >= lo) & (centre <= hi)).all(axis=1)]] = True
+    keep = bulk[comp[inv.ravel()]]
+    if not keep.any():
+        return lo, hi
+    return np.minimum(lo, xy[keep].min(axis=0)), np.maximum(hi, xy[keep].max(axis=0))
 
 
 def _count(grid: PlanGrid, xy: np.ndarray) -> np.ndarray:

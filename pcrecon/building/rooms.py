@@ -60,6 +60,9 @@ COVER_BIN = 2
 MIN_SEEN_SHARE = 0.08
 #: cells around a region's box that hold its rim
 RIM_PAD = 2
+#: cells the raw evidence over a cut is widened by before it is taken for a line across the way
+#: between two regions: a lintel's points lie on its face in scan rows a cell or so apart
+OVER_WIDEN = 1
 
 
 @dataclass(frozen=True)
@@ -204,7 +207,7 @@ def _regions(free: np.ndarray, markers: np.ndarray, r: float, cell: float, bp: d
 
 def _merge_open_necks(labels: np.ndarray, lintel: np.ndarray, free: np.ndarray, min_share: float, cell: float,
                       min_passage: float, scanned=None, door: float = np.inf, evidence=None,
-                      max_partition: float = 0.2) -> np.ndarray:
+                      max_partition: float = 0.2, over=None) -> np.ndarray:
     """Neighbour regions merged where the cut between them has no lintel over it.
 
     A doorway's cut lies inside its wall, under the lintel: the wall band above
@@ -222,7 +225,11 @@ def _merge_open_necks(labels: np.ndarray, lintel: np.ndarray, free: np.ndarray, 
     between two stations joins it.  ``evidence`` (raw lintel-band and mid-height cells): a cut
     no longer than ``door`` with such evidence along less than ``LINTEL_COVER`` of its
     length (within half of ``max_partition`` of it) has no lintel over it, whatever the widened
-    maps show.
+    maps show.  ``over`` (raw evidence above the door heads and at mid height, the stations' own
+    cells left out): a cut is open only when the two regions also meet round it without passing
+    under such evidence (:func:`_lintel_between`): the two regions' growth meets where it meets,
+    often a metre beyond a doorway into a far corridor, away from the lintel its room's stations
+    saw, but the lintel still lies across the way from one region to the other.
     """
     import cv2
 
@@ -263,6 +270,8 @@ def _merge_open_necks(labels: np.ndarray, lintel: np.ndarray, free: np.ndarray, 
         # test is for doorway-sized cuts, whose widened evidence may be only the walls' at its ends)
         open_ = c_in > 0 and (h < min_share * c_in or (evidence is not None and _extent(cut) * cell <= door
                                                        and _cut_cover(cut, evidence, strip) < LINTEL_COVER))
+        if open_ and over is not None:
+            open_ = not _lintel_between(labels, *divmod(int(k_), n_lab), over)
         if open_ and _extent(cut) * cell >= min_passage:
             a, b = divmod(int(k_), n_lab)
             ra, rb = find(a), find(b)
@@ -274,6 +283,30 @@ def _merge_open_necks(labels: np.ndarray, lintel: np.ndarray, free: np.ndarray, 
             has[min(ra, rb)] |= has[max(ra, rb)]
     root = np.array([find(x) for x in range(len(parent))])
     return root[labels].astype(np.int32)
+
+
+def _lintel_between(labels: np.ndarray, a: int, b: int, over: np.ndarray) -> bool:
+    """Whether evidence above the door heads lies across every way from region ``a`` to region ``b``.
+
+    The two regions' cells less the ``over`` evidence (widened by :data:`OVER_WIDEN`) fall into pieces; each region's home is the piece
+    holding most of its cells.  Two homes: a line of evidence runs across the way between them
+    from wall to wall, a doorway's lintel or a window's head, wherever the regions' growth met (a
+    room's region reaches a metre through its doorway into a far corridor, away from the lintel the
+    room's stations saw).  One home: a corridor's open neck (a sign or a soffit at one end of it).
+    """
+    import cv2
+
+    both = (labels == a) | (labels == b)
+    ii, jj = np.nonzero(both)
+    sl = (slice(ii.min(), ii.max() + 1), slice(jj.min(), jj.max() + 1))
+    lab = labels[sl]
+    k = 2 * OVER_WIDEN + 1
+    wall = cv2.dilate(over[sl].astype(np.uint8), np.ones((k, k), np.uint8)).astype(bool)
+    way = both[sl] & ~wall
+    n, comp = cv2.connectedComponents(way.astype(np.uint8), connectivity=4)
+    home_a = np.bincount(comp[way & (lab == a)], minlength=n)[1:]
+    home_b = np.bincount(comp[way & (lab == b)], minlength=n)[1:]
+    return bool(home_a.any() and home_b.any() and np.argmax(home_a) != np.argmax(home_b))
 
 
 def _cut_cover(ij: np.ndarray, evidence: np.ndarray, strip: int) -> float:
@@ -426,11 +459,12 @@ def split_rooms(xyz: np.ndarray, storey, bp: dict, cell: float, stations: np.nda
         near_st = np.zeros(free.shape, np.uint8)
         for i, j in st_cells:
             near_st[i, j] = 1
-        lintel = lintel & ~cv2.dilate(near_st, disk(int(round(bp["station_clear"] / cell)))).astype(bool)
+        clear = cv2.dilate(near_st, disk(int(round(bp["station_clear"] / cell)))).astype(bool)
+        lintel = lintel & ~clear
         with_station = np.unique(_station_labels(labels, st_cells, cell, bp))
         labels = _merge_open_necks(labels, lintel, free, bp["lintel_share"], cell, bp["min_passage"],
                                    with_station if st_cells else None, bp["max_door_width"], fs.evidence,
-                                   bp["max_partition"])
+                                   bp["max_partition"], None if fs.evidence is None else fs.evidence & ~clear)
     n_open = int(labels.max())
     # a room seen only through its doorway (stations known, none inside) has an open
     # rim where it was not seen: a lower share closes it
