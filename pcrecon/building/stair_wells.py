@@ -59,11 +59,16 @@ def _covering(footprint: np.ndarray, wells: Sequence) -> np.ndarray:
     from shapely.geometry import Polygon
     from shapely.ops import unary_union
 
+    from pcrecon.building.slabs import SLAB_PARAMS
+
     fp = Polygon(footprint).buffer(0)
     add = [Polygon(w).buffer(0) for w in wells if not fp.buffer(1e-6).covers(Polygon(w))]
     if not add:
         return footprint
-    u = unary_union([fp] + add)
+    # a well against the outline's edge, a fraction of a mm off it (the outline is simplified), is
+    # joined to it as the storey outline joins its rooms: else the union's largest part drops it
+    g = 0.5 * SLAB_PARAMS["close_gap"][0]
+    u = unary_union([fp] + add).buffer(g, join_style=2).buffer(-g, join_style=2)
     if u.geom_type != "Polygon":
         u = max(u.geoms, key=lambda g: g.area)
     ring = np.asarray(u.simplify(1e-4).exterior.coords)[:-1]
@@ -146,7 +151,9 @@ def with_stairs(building, xyz: np.ndarray, levels: Sequence, params: dict | None
         return building
     stairs = tuple(replace(s, room=_room_over(building.rooms, s.storey_from, s.well),
                            upper_room=_room_over(building.rooms, s.storey_to, s.well)) for s in stairs)
+    held = {s.room for s in stairs}
     building, stairs, wnotes = _well_spaces(building, stairs, levels)
+    spaces = {s.room for s in stairs} - held
     notes += wnotes
     slabs = []
     for sl in building.slabs:
@@ -154,7 +161,10 @@ def with_stairs(building, xyz: np.ndarray, levels: Sequence, params: dict | None
         # the slab with the well and the one over the upper storey reach over the well (a storey's
         # outline is its rooms' and walls': the stair's part of it may be missing from it)
         cover = [s.well for s in stairs if sl.storey == s.storey_to and sl.kind == "floor"
-                 or (sl.storey == s.storey_to + 1 and sl.kind == "floor") or (sl.storey == s.storey_to and sl.kind == "roof")]
+                 or (sl.storey == s.storey_to + 1 and sl.kind == "floor") or (sl.storey == s.storey_to and sl.kind == "roof")
+                 # under a stair space of its own (no room of the lower storey held the flight, so
+                 # the lower storey's outline may stop at the well): the lower floor reaches under it
+                 or (sl.storey == s.storey_from and sl.kind == "floor" and s.room in spaces)]
         fp = _covering(np.asarray(sl.footprint, float), cover)
         if holes or fp is not sl.footprint:
             sl = replace(sl, footprint=fp, holes=tuple(sl.holes) + holes)
