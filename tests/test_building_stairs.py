@@ -189,6 +189,30 @@ def test_the_stair_space_spans_both_storeys_in_the_ifc(stair_building, tmp_path)
     assert [b.RelatedBuildingElement.PredefinedType for b in ceil] == ["ROOF"]
 
 
+def test_a_stair_space_of_its_own_has_the_floor_under_it_and_the_slabs_over_it():
+    """A well whose flight no lower room holds (the shaft a room of its own, kept apart from the corridor by
+    its doorway's lintel, not modelled: its ceiling is the upper storey's) lies beside the storeys'
+    outlines, 0.24 mm off their edge as on seed 7: the upper floor and the roof reach over it, the lower
+    floor under it (the IFC space's floor and roof boundaries are found by its centre)."""
+    from pcrecon.building.model import Slab, Stair
+    from pcrecon.building.stair_wells import slabs_over_wells
+
+    outline = np.array([[0.0, 0.0], [8.0, 0.0], [8.0, 6.0], [0.0, 6.0]])
+    well = np.array([[8.00024, 1.0], [12.0, 1.0], [12.0, 2.2], [8.00024, 2.2]])
+    slabs = (Slab(0, 0, "floor", outline, -0.3, 0.0, False), Slab(1, 1, "floor", outline, 2.7, 3.0, False),
+             Slab(2, 1, "roof", outline, 5.7, 6.0, False))
+    stair = Stair(0, 0, 1, well, np.array([8.5, 1.6]), np.array([11.5, 1.6]), 1.0, 17, 0.176, 0.25, 0.0, 3.0,
+                  room=7)
+    covered = [Polygon(s.footprint).buffer(1e-6).covers(Polygon(well)) for s in slabs_over_wells(slabs, (stair,), (), {7})]
+    assert covered == [True, True, True]
+    out = slabs_over_wells(slabs, (stair,), (), {7})
+    assert [len(s.holes) for s in out] == [0, 1, 0] and np.allclose(out[1].holes[0], well)
+    assert abs(Polygon(out[1].footprint).area - (48.0 + 4.0 * 1.2)) < 0.01  # the outline's own edges kept
+    # a room of the lower storey holds the flight (its floor is the room's): the lower floor as it was
+    held = slabs_over_wells(slabs, (stair,), (), set())
+    assert held[0].footprint is outline and Polygon(held[1].footprint).buffer(1e-6).covers(Polygon(well))
+
+
 @pytest.mark.parametrize("schema", ("IFC4", "IFC2X3"))
 def test_buildingsmart_rules_find_no_failure_with_the_stair(stair_building, schema, tmp_path, rules):  # noqa: F811
     from test_ifc_rules import _fails

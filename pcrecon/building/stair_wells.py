@@ -135,6 +135,33 @@ def _well_spaces(building, stairs, levels):
     return replace(building, rooms=tuple(rooms), storeys=tuple(storeys)), tuple(out), notes
 
 
+def slabs_over_wells(slabs: Sequence, stairs: Sequence, rooms: Sequence, spaces=frozenset()) -> tuple:
+    """``slabs`` with each stair's well cut out of its upper floor slab and covered by the slabs
+    that reach over or under it: the upper floor's, the next floor's or the roof over the upper
+    storey, and, for a stair whose room is in ``spaces`` (room ids of the stair spaces of their own,
+    :func:`_well_spaces`: no model, the lower storey's outline may stop at the well), the lower
+    storey's floor."""
+    from dataclasses import replace
+
+    out = []
+    for sl in slabs:
+        holes = tuple(s.well for s in stairs if sl.kind == "floor" and sl.storey == s.storey_to)
+        # the slab with the well and the one over the upper storey reach over the well (a storey's
+        # outline is its rooms' and walls': the stair's part of it may be missing from it)
+        cover = [s.well for s in stairs if sl.storey == s.storey_to and sl.kind == "floor"
+                 or (sl.storey == s.storey_to + 1 and sl.kind == "floor") or (sl.storey == s.storey_to and sl.kind == "roof")
+                 # under a stair space of its own (no room of the lower storey held the flight, so
+                 # the lower storey's outline may stop at the well): the lower floor reaches under it
+                 or (sl.storey == s.storey_from and sl.kind == "floor" and s.room in spaces)]
+        fp = _covering(np.asarray(sl.footprint, float), cover)
+        if holes or fp is not sl.footprint:
+            sl = replace(sl, footprint=fp, holes=tuple(sl.holes) + holes)
+        if holes and sl.thickness_from_scan:
+            sl = replace(sl, bottom=_underside(rooms, sl, [s for s in stairs if s.storey_to == sl.storey]))
+        out.append(sl)
+    return tuple(out)
+
+
 def with_stairs(building, xyz: np.ndarray, levels: Sequence, params: dict | None = None):
     """``building`` with its stairs found (:func:`find_stairs`), each well cut out of its slab as a hole,
     and the rooms holding the flight and above the well named on the stair."""
@@ -155,24 +182,9 @@ def with_stairs(building, xyz: np.ndarray, levels: Sequence, params: dict | None
     building, stairs, wnotes = _well_spaces(building, stairs, levels)
     spaces = {s.room for s in stairs} - held
     notes += wnotes
-    slabs = []
-    for sl in building.slabs:
-        holes = tuple(s.well for s in stairs if sl.kind == "floor" and sl.storey == s.storey_to)
-        # the slab with the well and the one over the upper storey reach over the well (a storey's
-        # outline is its rooms' and walls': the stair's part of it may be missing from it)
-        cover = [s.well for s in stairs if sl.storey == s.storey_to and sl.kind == "floor"
-                 or (sl.storey == s.storey_to + 1 and sl.kind == "floor") or (sl.storey == s.storey_to and sl.kind == "roof")
-                 # under a stair space of its own (no room of the lower storey held the flight, so
-                 # the lower storey's outline may stop at the well): the lower floor reaches under it
-                 or (sl.storey == s.storey_from and sl.kind == "floor" and s.room in spaces)]
-        fp = _covering(np.asarray(sl.footprint, float), cover)
-        if holes or fp is not sl.footprint:
-            sl = replace(sl, footprint=fp, holes=tuple(sl.holes) + holes)
-        if holes and sl.thickness_from_scan:
-            sl = replace(sl, bottom=_underside(building.rooms, sl, [s for s in stairs if s.storey_to == sl.storey]))
-        slabs.append(sl)
+    slabs = slabs_over_wells(building.slabs, stairs, building.rooms, spaces)
     for s in stairs:
         notes.append(f"stair {s.id}: storeys {s.storey_from}-{s.storey_to}, {s.risers} risers of "
                      f"{s.riser * 1000:.0f} mm, going {s.going * 1000:.0f} mm, width {s.width:.2f} m "
                      f"({s.treads_seen} of {s.risers - 1} treads seen)")
-    return replace(building, slabs=tuple(slabs), stairs=stairs, notes=tuple(building.notes) + tuple(notes))
+    return replace(building, slabs=slabs, stairs=stairs, notes=tuple(building.notes) + tuple(notes))
