@@ -65,10 +65,12 @@ def _covering(footprint: np.ndarray, wells: Sequence) -> np.ndarray:
     add = [Polygon(w).buffer(0) for w in wells if not fp.buffer(1e-6).covers(Polygon(w))]
     if not add:
         return footprint
-    # a well against the outline's edge, a fraction of a mm off it (the outline is simplified), is
-    # joined to it as the storey outline joins its rooms: else the union's largest part drops it
-    g = 0.5 * SLAB_PARAMS["close_gap"][0]
-    u = unary_union([fp] + add).buffer(g, join_style=2).buffer(-g, join_style=2)
+    u = unary_union([fp] + add)
+    if u.geom_type != "Polygon":
+        # a well against the outline's edge, a fraction of a mm off it (the outline is simplified),
+        # is joined to it as the storey outline joins its rooms: else the largest part drops it
+        g = 0.5 * SLAB_PARAMS["close_gap"][0]
+        u = u.buffer(g, join_style=2).buffer(-g, join_style=2)
     if u.geom_type != "Polygon":
         u = max(u.geoms, key=lambda g: g.area)
     ring = np.asarray(u.simplify(1e-4).exterior.coords)[:-1]
