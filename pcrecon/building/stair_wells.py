@@ -59,11 +59,18 @@ def _covering(footprint: np.ndarray, wells: Sequence) -> np.ndarray:
     from shapely.geometry import Polygon
     from shapely.ops import unary_union
 
+    from pcrecon.building.slabs import SLAB_PARAMS
+
     fp = Polygon(footprint).buffer(0)
     add = [Polygon(w).buffer(0) for w in wells if not fp.buffer(1e-6).covers(Polygon(w))]
     if not add:
         return footprint
     u = unary_union([fp] + add)
+    if u.geom_type != "Polygon":
+        # a well against the outline's edge, a fraction of a mm off it (the outline is simplified),
+        # is joined to it as the storey outline joins its rooms: else the largest part drops it
+        g = 0.5 * SLAB_PARAMS["close_gap"][0]
+        u = u.buffer(g, join_style=2).buffer(-g, join_style=2)
     if u.geom_type != "Polygon":
         u = max(u.geoms, key=lambda g: g.area)
     ring = np.asarray(u.simplify(1e-4).exterior.coords)[:-1]
@@ -130,6 +137,33 @@ def _well_spaces(building, stairs, levels):
     return replace(building, rooms=tuple(rooms), storeys=tuple(storeys)), tuple(out), notes
 
 
+def slabs_over_wells(slabs: Sequence, stairs: Sequence, rooms: Sequence, spaces=frozenset()) -> tuple:
+    """``slabs`` with each stair's well cut out of its upper floor slab and covered by the slabs
+    that reach over or under it: the upper floor's, the next floor's or the roof over the upper
+    storey, and, for a stair whose room is in ``spaces`` (room ids of the stair spaces of their own,
+    :func:`_well_spaces`: no model, the lower storey's outline may stop at the well), the lower
+    storey's floor."""
+    from dataclasses import replace
+
+    out = []
+    for sl in slabs:
+        holes = tuple(s.well for s in stairs if sl.kind == "floor" and sl.storey == s.storey_to)
+        # the slab with the well and the one over the upper storey reach over the well (a storey's
+        # outline is its rooms' and walls': the stair's part of it may be missing from it)
+        cover = [s.well for s in stairs if sl.storey == s.storey_to and sl.kind == "floor"
+                 or (sl.storey == s.storey_to + 1 and sl.kind == "floor") or (sl.storey == s.storey_to and sl.kind == "roof")
+                 # under a stair space of its own (no room of the lower storey held the flight, so
+                 # the lower storey's outline may stop at the well): the lower floor reaches under it
+                 or (sl.storey == s.storey_from and sl.kind == "floor" and s.room in spaces)]
+        fp = _covering(np.asarray(sl.footprint, float), cover)
+        if holes or fp is not sl.footprint:
+            sl = replace(sl, footprint=fp, holes=tuple(sl.holes) + holes)
+        if holes and sl.thickness_from_scan:
+            sl = replace(sl, bottom=_underside(rooms, sl, [s for s in stairs if s.storey_to == sl.storey]))
+        out.append(sl)
+    return tuple(out)
+
+
 def with_stairs(building, xyz: np.ndarray, levels: Sequence, params: dict | None = None):
     """``building`` with its stairs found (:func:`find_stairs`), each well cut out of its slab as a hole,
     and the rooms holding the flight and above the well named on the stair."""
@@ -146,23 +180,13 @@ def with_stairs(building, xyz: np.ndarray, levels: Sequence, params: dict | None
         return building
     stairs = tuple(replace(s, room=_room_over(building.rooms, s.storey_from, s.well),
                            upper_room=_room_over(building.rooms, s.storey_to, s.well)) for s in stairs)
+    held = {s.room for s in stairs}
     building, stairs, wnotes = _well_spaces(building, stairs, levels)
+    spaces = {s.room for s in stairs} - held
     notes += wnotes
-    slabs = []
-    for sl in building.slabs:
-        holes = tuple(s.well for s in stairs if sl.kind == "floor" and sl.storey == s.storey_to)
-        # the slab with the well and the one over the upper storey reach over the well (a storey's
-        # outline is its rooms' and walls': the stair's part of it may be missing from it)
-        cover = [s.well for s in stairs if sl.storey == s.storey_to and sl.kind == "floor"
-                 or (sl.storey == s.storey_to + 1 and sl.kind == "floor") or (sl.storey == s.storey_to and sl.kind == "roof")]
-        fp = _covering(np.asarray(sl.footprint, float), cover)
-        if holes or fp is not sl.footprint:
-            sl = replace(sl, footprint=fp, holes=tuple(sl.holes) + holes)
-        if holes and sl.thickness_from_scan:
-            sl = replace(sl, bottom=_underside(building.rooms, sl, [s for s in stairs if s.storey_to == sl.storey]))
-        slabs.append(sl)
+    slabs = slabs_over_wells(building.slabs, stairs, building.rooms, spaces)
     for s in stairs:
         notes.append(f"stair {s.id}: storeys {s.storey_from}-{s.storey_to}, {s.risers} risers of "
                      f"{s.riser * 1000:.0f} mm, going {s.going * 1000:.0f} mm, width {s.width:.2f} m "
                      f"({s.treads_seen} of {s.risers - 1} treads seen)")
-    return replace(building, slabs=tuple(slabs), stairs=stairs, notes=tuple(building.notes) + tuple(notes))
+    return replace(building, slabs=slabs, stairs=stairs, notes=tuple(building.notes) + tuple(notes))
