@@ -10,8 +10,10 @@ import pytest
 from pcrecon.edges.cluster import dbscan
 from pcrecon.edges.evaluate import covered_fraction
 from pcrecon.edges.lines import fit_segments
-from pcrecon.edges.pipeline import EdgeParams, _sparse_lines, extract_edges
-from pcrecon.synth.edges import box_union_edges, ground_truth, office, scan
+from pcrecon.edges.pipeline import _sparse_lines
+from pcrecon.synth.edges import box_union_edges
+
+from edge_offices import office_edges
 
 VOXEL = 0.03
 EPS = 2 * VOXEL  # the pipeline's default DBSCAN radius
@@ -65,11 +67,7 @@ def test_isolated_boundary_points_and_long_clusters_keep_their_labels():
 
 @pytest.fixture(scope="module")
 def office20():
-    sc = office(20)
-    cloud = scan(sc, 400_000, seed=20)
-    res = extract_edges(np.asarray(cloud.xyz), EdgeParams(), stations=sc.scanners,
-                        scan_index=cloud.attributes["scan_index"])
-    return sc, ground_truth(sc, cloud), res
+    return office_edges(20)
 
 
 def test_the_door_outer_floor_edge_is_found(office20):

@@ -7,8 +7,9 @@ import numpy as np
 import pytest
 
 from pcrecon.edges.evaluate import covered_fraction
-from pcrecon.edges.pipeline import EdgeParams, extract_edges
-from pcrecon.synth.edges import box_union_edges, ground_truth, office, scan
+from pcrecon.synth.edges import box_union_edges
+
+from edge_offices import office_edges
 
 
 def _matched(a: np.ndarray, b: np.ndarray, tol: float = 0.05) -> bool:
@@ -18,11 +19,7 @@ def _matched(a: np.ndarray, b: np.ndarray, tol: float = 0.05) -> bool:
 
 @pytest.fixture(scope="module")
 def office12():
-    sc = office(12)
-    cloud = scan(sc, 400_000, seed=12)
-    res = extract_edges(np.asarray(cloud.xyz), EdgeParams(), stations=sc.scanners,
-                        scan_index=cloud.attributes["scan_index"])
-    return sc, ground_truth(sc, cloud), res
+    return office_edges(12)
 
 
 def test_the_head_depth_edge_of_the_first_window_is_found(office12):
