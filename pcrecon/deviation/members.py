@@ -250,6 +250,16 @@ def _member_answer(sc: MemberScene, e, idx, element, fits, first_idx, distance, 
     dist = _member_distance(sc, e, fit, sc.scan[idx[rows]], idx[rows])
     off_fit = ~(dist <= sc.near_gate)
     far = np.flatnonzero(off_fit & (np.abs(d) > tolerance))
+    if sc.stations_estimated and len(far):
+        # an estimated station can stand on the wrong side of a face (an inside scanner 0.4 m
+        # under a beam, estimated 0.5 m higher, above its underside): the facing test then
+        # measures the underside's points on the flange's inner face, a flange thickness "out"
+        # (staal 500: two nominal HEB220 beams, p95 15-18 mm, fitted to 0.1 mm).  A point on
+        # either face of the fitted member is what the rigid fit explains, not a bend
+        free = replace(sc, origin=None, stations=None)
+        on_any = _member_distance(free, e, fit, sc.scan[idx[rows][far]], idx[rows][far]) <= sc.near_gate
+        off_fit[far[on_any]] = False
+        far = far[~on_any]
     off_fit[far[_nearer_another(sc, fits, e, idx[rows][far], dist[far])]] = False
     # the fit against the same fit a plate thickness across each face seen from one side
     side = side_check(sc, e, idx, fit, fits, element)
