@@ -47,6 +47,11 @@ SIDE_MAX_THICKNESS = 0.03
 #: surface and where a line of sight reaches (edge pixels and fillets make a few percent either
 #: way, on a correct fit too); within it the two tie
 SIDE_MARGIN = 0.05
+#: ... and by this many binomial standard deviations of the count (a seen share p of n tested
+#: points varies by sqrt(n p (1 - p))): on a member of a few dozen points 5 % is two points, which
+#: the edge pixels make either way (example.ifc 104's channel column 84: its correct reading 34 of
+#: 38 seen, the one a web thickness off 36, decided for the wrong one); above ~150 points 5 % rules
+SIDE_MARGIN_SIGMAS = 2.0
 #: a ray starts this far off its point's face, along the face normal, before the member's solid
 #: is tested (2 mm noise: the point's own face is not an obstacle)
 SIDE_RAY_CLEARANCE = 0.004
@@ -277,12 +282,21 @@ def side_check(sc: MemberScene, e, idx, fit, fits: dict, element: np.ndarray) ->
         seen.append((on1, seen1))
         # points explained and seen: more points on the surface, or fewer where no line of
         # sight reaches, both count
-        gain = (seen1 - seen0) / len(rows)
-        if gain > SIDE_MARGIN:
+        gain, margin = (seen1 - seen0) / len(rows), _margin(seen0 + seen1, 2 * len(rows))
+        if gain > margin:
             shift = step  # the other side explains more (a second winner would only tie with it)
-        elif gain >= -SIDE_MARGIN:
+        elif gain >= -margin:
             amb.append(step)
     return _at_design(fit, shift, amb, tuple(seen))
+
+
+def _margin(seen: int, tested: int) -> float:
+    """The share of the tested points by which one reading must beat the other: ``SIDE_MARGIN``, or
+    ``SIDE_MARGIN_SIGMAS`` binomial standard deviations of one reading's seen share (``seen`` of
+    ``tested`` points, both readings pooled) where that is more."""
+    n = tested / 2
+    p = seen / max(tested, 1)
+    return max(SIDE_MARGIN, SIDE_MARGIN_SIGMAS * float(np.sqrt(p * (1 - p) / max(n, 1))))
 
 
 def _at_design(fit, shift: np.ndarray, amb: list, seen: tuple) -> SideCheck:
