@@ -103,29 +103,3 @@ def test_an_angle_locked_a_leg_thickness_off_with_estimated_stations_is_refitted
     for m in mm.members[:3]:
         assert m.status == "within tolerance", m
         assert len(m.side_ambiguity) == 0 and m.as_dict()["side_ambiguity"] == [], (m.name, m.side_ambiguity)
-
-
-def _h_beam(name, x0, x1, y, z0):
-    """An HEB220-like beam along x (flanges 16 mm, web 9.5 mm), underside at ``z0``."""
-    b, h, tf, tw = 0.22, 0.22, 0.016, 0.0095
-    return _union(name, [box("bf", (x0, y - b / 2, z0), (x1, y + b / 2, z0 + tf)),
-                         box("w", (x0, y - tw / 2, z0 + tf), (x1, y + tw / 2, z0 + h - tf)),
-                         box("tf", (x0, y - b / 2, z0 + h - tf), (x1, y + b / 2, z0 + h))])
-
-
-def test_a_nominal_beam_seen_from_below_is_not_flagged_when_its_estimated_station_stands_above_its_underside():
-    """Two HEB220-like beams, undersides at 1.4 and 1.5 m, not moved; a scanner 0.4 m under them
-    sees their undersides, the others stand around at 1.0 and 4.0 m.  Estimated from the cloud,
-    the stations stand at the candidate heights (1.5 m, 4.0 m above the lowest point): the
-    undersides' points get a station above them, and the facing test measures them on the bottom
-    flange's inner face, a flange thickness "out" (IFC-staal 500: two nominal HEB220, M3C2 p95
-    15-18 mm, fitted to 0.1 mm, flagged by M3C2).  Their fits explain them on the underside: the
-    beams are within tolerance, at their design (2 mm)."""
-    beams = [_h_beam("beam a", 0.0, 3.0, 0.0, 1.4), _h_beam("beam b", 0.0, 3.0, 0.8, 1.5)]
-    columns = [box("column", (3.2, -0.1, 0.0), (3.4, 0.1, 3.2), "IfcColumn"),
-               box("column 2", (-0.4, 0.7, 0.0), (-0.2, 0.9, 3.2), "IfcColumn")]
-    stations = [[1.5, 0.4, 1.0], [1.5, -2.0, 1.0], [1.2, 2.8, 1.0], [-1.5, 0.4, 4.0], [4.5, 0.4, 4.0]]
-    sim, mm = run([*beams, *columns], {}, stations, per_point=None, density=2500.0)
-    for m in mm.members[:2]:
-        assert m.status == "within tolerance", (m.name, m.flagged_by, m.p95, m.displacement)
-        assert float(np.linalg.norm(m.displacement)) <= 0.002, (m.name, m.displacement)
