@@ -47,11 +47,13 @@ SIDE_MAX_THICKNESS = 0.03
 #: surface and where a line of sight reaches (edge pixels and fillets make a few percent either
 #: way, on a correct fit too); within it the two tie
 SIDE_MARGIN = 0.05
-#: ... and by this many binomial standard deviations of the count (a seen share p of n tested
-#: points varies by sqrt(n p (1 - p))): on a member of a few dozen points 5 % is two points, which
-#: the edge pixels make either way (example.ifc 104's channel column 84: its correct reading 34 of
-#: 38 seen, the one a web thickness off 36, decided for the wrong one); above ~150 points 5 % rules
-SIDE_MARGIN_SIGMAS = 2.0
+#: ... and by this many binomial standard deviations of one reading's seen share (p of n tested
+#: points: sqrt(p (1 - p) / n)), where that is more: on a member of a few dozen points 5 % is two
+#: points, which edge pixels make either way (example.ifc 104's channel column 84: its correct
+#: reading 34 of 38 seen, the one a web thickness off 36, 1.2 sigma, was decided for the wrong
+#: one; now a tie, declared).  Tuned between that and the smallest correct win on the tuning poses
+#: (101's channel column 73, 83 against 78 of 88, 1.9 sigma); above ~150 points the 5 % rules
+SIDE_MARGIN_SIGMAS = 1.5
 #: a ray starts this far off its point's face, along the face normal, before the member's solid
 #: is tested (2 mm noise: the point's own face is not an obstacle)
 SIDE_RAY_CLEARANCE = 0.004
