@@ -50,6 +50,7 @@ from pcrecon.export.ifc import _NOT_SURVEYED, _STYLES, ANGLE_SECTOR, GUID_TOLERA
 from pcrecon.export.ifc import _inside, storey_name
 from pcrecon.export.ifc_building_roofs import BuildingRoofsMixin
 from pcrecon.export.ifc_kernel import direction_label, end_labels, frame_angle, rank_labels, rounded
+from pcrecon.export.ifc_openings import opening_area
 from pcrecon.geometry.circles import circle_polygon
 from pcrecon.geometry.polygons import counter_clockwise, polygon_area
 
@@ -567,7 +568,7 @@ def _round(o) -> bool:
 
 def _area(o, w: float, h: float) -> float:
     """The area of opening ``o`` drawn ``w`` x ``h`` (a round window: its circle's)."""
-    return math.pi / 4.0 * w * h if _round(o) else w * h
+    return opening_area(w * h, _round(o))
 
 
 def build_ifc_building(building: Building, schema: str, opts: dict):

@@ -7,12 +7,25 @@ lining through the wall's depth and a leaf or pane in its middle.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from pcrecon.export.ifc_kernel import end_labels
 from pcrecon.export.ifc_keys import GUID_TOLERANCE
 from pcrecon.export.ifc_styles import _STYLES
 from pcrecon.geometry.circles import circle_polygon as _circle
+
+
+#: the share of its square a round window's circle (inscribed in it) covers
+ROUND_SHARE = math.pi / 4.0
+
+
+def opening_area(rect_area: float, round_: bool) -> float:
+    """The area of an opening whose drawn rectangle (a round window's: the square around its circle)
+    covers ``rect_area`` of the wall: a round window's circle takes ``ROUND_SHARE`` of it.  Both IFC
+    writers' opening, filling, wall and space quantities use it."""
+    return ROUND_SHARE * rect_area if round_ else rect_area
 
 
 class OpeningsMixin:
@@ -114,6 +127,7 @@ class OpeningsMixin:
                     op.Representation = self.shape([self.void(u0, u1, z0, z1, wp.length, wp.height, t, margin,
                                                               self.is_round(plan.index))])
                 if not self.v2x3:
+                    area = opening_area(area, self.is_round(plan.index))
                     self.qto(op, "Qto_OpeningElementBaseQuantities", {"Width": w, "Height": h, "Depth": t,
                                                                       "Area": area, "Volume": area * t})
                 if primary is None:
@@ -177,7 +191,7 @@ class OpeningsMixin:
         items = self._round_items(w, h, t) if round_ else self._filling_items(kind, w, h, t)
         el.Representation = self.shape([self.present(kind, self.body(items))])
         qname = "Qto_DoorBaseQuantities" if kind == "door" else "Qto_WindowBaseQuantities"
-        self.qto(el, qname, {"Width": w, "Height": h, "Area": w * h})
+        self.qto(el, qname, {"Width": w, "Height": h, "Area": opening_area(w * h, round_)})
 
     def _filling_items(self, kind, w, h, t):
         """Door / window body in its own frame (origin bottom-left on the room face, x along the

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from pcrecon.export.ifc_openings import opening_area
 from pcrecon.export.ifc_plans import level_area
 from pcrecon.geometry.polygons import polygon_area
 from pcrecon.geometry.polygons import points_in_polygon
@@ -38,7 +39,7 @@ class SpacesMixin:
         height = float(np.ptp(verts[:, 2])) if len(verts) else 0.0
         vol = float(m.solid.volume) if len(faces) else 0.0
         wall_area = sum(w.width * w.height for w in m.wall_faces)
-        open_area = sum(o.width * o.height for o in m.openings)
+        open_area = sum(opening_area(o.width * o.height, self.is_round(k)) for k, o in enumerate(m.openings))
         ceiling_area = sum(level_area(lv) for lv in m.levels if lv.kind == "ceiling")
         if self.slopes:  # under sloped ceilings: the wall faces below them, the slopes part of the ceiling
             wall_area, ceiling_area = self.sloped_areas(ceiling_area)

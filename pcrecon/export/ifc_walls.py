@@ -7,6 +7,7 @@ room), and IfcRelConnectsPathElements ATEND / ATSTART between joined walls.
 
 from __future__ import annotations
 
+from pcrecon.export.ifc_openings import opening_area
 from pcrecon.export.ifc_plans import WallPlan
 from pcrecon.export.ifc_styles import _NOT_SURVEYED
 
@@ -80,7 +81,8 @@ class WallsMixin:
             body = self.present("wall", self.clipped_wall(body, wp) if self.slopes else body)
             w.Representation = self.shape([axis, body])
             cuts = [cu for op in self.layout.openings for cu in op.cuts if cu[0] == wp.face_id]
-            side = sum(cu[5] for cu in cuts)
+            side = sum(opening_area(cu[5], self.is_round(op.index))
+                       for op in self.layout.openings for cu in op.cuts if cu[0] == wp.face_id)
             foot = sum((min(cu[2], wp.length) - max(cu[1], 0.0)) * wp.thickness for cu in cuts if cu[3] <= 1e-3)
             L, H, T, A = wp.length, wp.height, wp.thickness, wp.plan_area  # (A = L * T but for mitred ends)
             self.qto(w, "Qto_WallBaseQuantities", {
