@@ -288,3 +288,58 @@ def test_a_lean_to_whose_low_knee_wall_is_a_far_wall_is_written():
     assert model.solid.volume == pytest.approx(truth.solid.volume, rel=0.002)
     sc = surface_scores(model.solid, sample_mesh(truth.solid, 0.02), tol=0.05)
     assert sc["completeness"] > 0.99 and sc["correctness"] > 0.99
+
+
+def _stepped_gable(step_x: float, step_z: float):
+    """A 4 x 3 m room under a 45-degree gable (knee walls 1.0 m, ridge 2.5 m along x at y 1.5) whose box
+    steps ``step_x`` m out of the +x gable above ``step_z`` (as FZK's Galerie box at the ridge strip's
+    points): (box, solid, points on every wall face of the cut solid but the step's), levelled frame."""
+    from types import SimpleNamespace
+
+    import manifold3d
+
+    from pcrecon.model import WallFace
+
+    top = 2.6  # (the box's virtual top, over the ridge)
+    room = manifold3d.Manifold.cube([4.0, 3.0, top]) + manifold3d.Manifold.cube(
+        [step_x, 3.0, top - step_z]).translate([4.0, 0.0, step_z])
+    r = 1 / np.sqrt(2.0)
+    cut = room.trim_by_plane([0.0, r, -r], -r).trim_by_plane([0.0, -r, -r], -4 * r)  # z <= 1 + y, z <= 4 - y
+    mesh = cut.to_mesh()
+    solid = Mesh(np.asarray(mesh.vert_properties, float)[:, :3], np.asarray(mesh.tri_verts, np.int64))
+
+    def face(i, a, b, z0, z1, n):
+        a, b = np.asarray(a, float), np.asarray(b, float)
+        return WallFace(i, np.array([[*a, z0], [*b, z0], [*b, z1], [*a, z1]]), np.asarray(n, float))
+
+    faces = (face(0, (4, 0), (0, 0), 0.0, top, (0, 1, 0)), face(1, (0, 3), (4, 3), 0.0, top, (0, -1, 0)),
+             face(2, (0, 0), (0, 3), 0.0, top, (1, 0, 0)), face(3, (4, 3), (4, 0), 0.0, step_z, (-1, 0, 0)),
+             face(4, (4 + step_x, 3), (4 + step_x, 0), step_z, top, (-1, 0, 0)))
+    box = SimpleNamespace(wall_faces=faces, level_rotation=np.eye(3), level_centre=np.zeros(3))
+    g = np.arange(0.02, 4.0, 0.04)  # (a 4 cm grid of points on each face)
+    pts = []
+    for y in (0.0, 3.0):  # the knee walls, 1.0 m
+        x, z = (a.ravel() for a in np.meshgrid(g, g[g < 1.0]))
+        pts.append(np.column_stack([x, np.full_like(x, y), z]))
+    for x, zmax in ((0.0, top), (4.0, step_z)):  # the gables under the slopes (at +x: below the step)
+        y, z = (a.ravel() for a in np.meshgrid(g[g < 3.0], g[g < zmax]))
+        k = z <= np.minimum(1.0 + y, 4.0 - y)
+        pts.append(np.column_stack([np.full(k.sum(), x), y[k], z[k]]))
+    return box, solid, np.concatenate(pts)
+
+
+def test_a_sliver_wall_face_where_the_box_steps_under_the_ridge_is_not_judged():
+    """FZK's Galerie in the whole-building scan at 0.5 deg (helper round26): the box's top stepped 10 cm out
+    of the +x gable under the ridge, leaving a 0.002 m^2 wall face no point covers; the room was refused
+    ("its wall 1 is seen on 0% of its 0.0 m^2 face").  A face under ``min_wall_face`` (0.05 m^2, five
+    10 cm cells) is not judged; an unseen face of 0.5 m^2 where the box steps 0.6 m out still is."""
+    from pcrecon.manhattan.sloped_model import SLOPED_MODEL, _walls_seen, face_area
+
+    p = {k: v for k, (v, _) in SLOPED_MODEL.items()}
+    box, solid, pts = _stepped_gable(0.1, 2.45)
+    assert face_area(solid, (1.0, 0.0, 0.0), 4.1) == pytest.approx(0.0025, rel=1e-4)  # (the sliver)
+    _walls_seen(pts, box, solid, (), "a gable", p)  # (every real wall face is seen)
+    box, solid, pts = _stepped_gable(0.6, 2.0)
+    assert face_area(solid, (1.0, 0.0, 0.0), 4.6) == pytest.approx(0.25, rel=1e-4)
+    with pytest.raises(SlopedCeilingError, match="its wall 4 is seen on 0% of its"):
+        _walls_seen(pts, box, solid, (), "a gable", p)
