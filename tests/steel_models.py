@@ -29,6 +29,14 @@ def box(name, lo, hi, cls="IfcBeam") -> DesignElement:
     return DesignElement(name.ljust(22, "_"), cls, name, v, f)
 
 
+def i_beam(name, p0, p1, h=0.22, b=0.22, tw=0.0095, tf=0.016, cls="IfcBeam") -> DesignElement:
+    """An I-section from ``p0`` to ``p1``, its web vertical (default HEB220: h = b = 220 mm)."""
+    from pcrecon.synth.steel import _i_section
+
+    V, F = _i_section(np.asarray(p0, float), np.asarray(p1, float), h, b, tw, tf, np.array([0.0, 0.0, 1.0]))
+    return DesignElement(name.ljust(22, "_"), cls, name, V, F)
+
+
 def run(elements, moved, stations, analysed=None, per_point=True, density=4000.0, seed=0):
     """Simulate ``elements`` (moves: {index: translation}) and analyse the first ``analysed``.
 
