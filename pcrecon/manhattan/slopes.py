@@ -61,6 +61,13 @@ SLOPE_REACH = 1.0
 #: m; points of a sloped ceiling's plane this far below its 5th-percentile height are lifted too
 #: (the slope's lowest strip, down to the knee wall)
 LIFT_BELOW = 0.6
+#: m; below that, the plane's points are lifted as far down as their heights follow each other without a
+#: larger gap: the slope's far, grazing strip (its 5th percentile is set by the dense part near the station:
+#: wide-building 408's 36-degree slope, 5th percentile 0.84 m above its foot, its strip's points 1-2 mm apart
+#: in height down to the knee wall's top; left unlifted, the box's ceiling-level outline ended 0.33 m short and
+#: took a clutter box's front for the wall).  Under the slope's foot nothing of the room lies on the plane (it
+#: goes on outside, beyond the knee wall): the next points on it are at least a knee wall's height lower
+LIFT_GAP = 0.1
 #: m; the lifted points go this far above the sloped ceilings' highest points (95th percentile):
 #: above any ridge, which the planes' cut then makes (a ridge 2 m wide at 30 degrees is 0.6 m above
 #: its slopes' 95th-percentile points)
@@ -422,7 +429,8 @@ def room_under(xyz: np.ndarray, offset, crs, ceilings: tuple, stations, override
     on = np.zeros(len(xyz), dtype=bool)
     tol = SLOPES["inlier"][0]
     for c in ceilings:
-        on |= (np.abs(xyz @ c.normal - c.offset) < tol) & (xyz[:, 2] >= c.z_range[0] - LIFT_BELOW)
+        near = np.abs(xyz @ c.normal - c.offset) < tol
+        on |= near & (xyz[:, 2] >= _slope_foot(xyz[near, 2], c.z_range[0] - LIFT_BELOW))
     flat_top = _collar(xyz[~on], float(xyz[on, 2].max()) if on.any() else 0.0, ceilings, stations)
     # lifted to the collar, the slopes' points extend its plane (the box's ceiling there is the
     # collar, the slopes cut it); with none, above the ridge (the slopes' cut makes the ridge)
@@ -431,6 +439,18 @@ def room_under(xyz: np.ndarray, offset, crs, ceilings: tuple, stations, override
     lifted[on, 2] = top
     box = _reconstruct(lifted, offset, crs, {**overrides, "openings": False}, None, stations, 0.0)
     return SlopedRoom(clip_to_ceilings(box.solid, ceilings), ceilings, box, flat_top)
+
+
+def _slope_foot(z: np.ndarray, lo: float) -> float:
+    # the lowest height a sloped plane's points (heights ``z``) are lifted from: ``lo``, or lower while the
+    # points below it follow each other within LIFT_GAP (the slope's own far strip, down to its foot)
+    below = np.sort(z[z < lo])[::-1]
+    if not below.size:
+        return lo
+    start = float(np.min(z[z >= lo])) if np.any(z >= lo) else lo  # (the lowest point lifted already)
+    gaps = -np.diff(np.r_[start, below])
+    big = np.flatnonzero(gaps > LIFT_GAP)
+    return float(below[big[0] - 1]) if big.size and big[0] > 0 else (lo if big.size else float(below[-1]))
 
 
 def _collar(rest: np.ndarray, slope_top: float, ceilings: tuple, stations) -> float | None:
