@@ -288,3 +288,24 @@ def test_a_lean_to_whose_low_knee_wall_is_a_far_wall_is_written():
     assert model.solid.volume == pytest.approx(truth.solid.volume, rel=0.002)
     sc = surface_scores(model.solid, sample_mesh(truth.solid, 0.02), tol=0.05)
     assert sc["completeness"] > 0.99 and sc["correctness"] > 0.99
+
+
+def test_a_lean_to_whose_slope_thins_out_towards_its_knee_wall_is_written_in_a_building():
+    """Wide-building 408 of helper slope26 (held out there, seen since): a 4.5 x 3.4 m lean-to, its 36-degree slope
+    down to a 0.43 m knee wall.  The slope's far strip is sparse, its 5th-percentile height 0.84 m above its foot:
+    lifted only 0.6 m below that, its lowest 0.33 m was left, the box's ceiling-level outline stopped short of the
+    knee wall and the box ended at a clutter box's front (refused: "found no wall at xmax").  Lifted down to where
+    the slope's points end, the room is written within 0.2 % of its volume."""
+    from pcrecon.building.reconstruct import reconstruct_building
+    from pcrecon.manhattan.evaluate import sample_mesh, surface_scores
+    from pcrecon.synth.attic import scan_attic
+
+    wide = {"L": (3.0, 10.0), "W": (2.5, 7.0), "knee": (0.4, 2.0), "pitch": (15.0, 60.0)}  # (bench_sloped_build.WIDE)
+    cloud, truth, st = scan_attic(408, step_deg=0.6, ranges=wide)
+    b = reconstruct_building(cloud, stations=st)
+    (room,) = [r for r in b.rooms if r.model is not None]
+    (row,) = room.model.stats["slopes"]
+    assert abs(row["pitch_deg"] - truth.slopes[0].pitch_deg) < 0.05
+    assert room.model.solid.volume == pytest.approx(truth.solid.volume, rel=0.002)
+    sc = surface_scores(room.model.solid, sample_mesh(truth.solid, 0.02), tol=0.05)
+    assert sc["completeness"] > 0.99 and sc["correctness"] > 0.99
