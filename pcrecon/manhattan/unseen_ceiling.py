@@ -35,6 +35,12 @@ UNSEEN = {
                            "ceiling, a slope, a beam); lower is furniture or a knee wall"),
     "wall_rows": (2, "cells; a floor cell this near its column's farthest floor cell is not judged: the wall there "
                      "(a knee wall rising above the station's head) shows over it, and is no ceiling"),
+    "wall_band": (0.05, "m; a point this close to a side wall's plane (beyond the open side) is on it"),
+    "wall_low": (0.1, "m; side-wall points this far above the floor (not the floor's own edge)"),
+    "walls_on": (0.5, "share of the floor's depth beyond the side along which a side wall of the box goes on: "
+                      "a room that continues there keeps its walls (an attic's gables run on to the knee wall); "
+                      "ground seen through a floor-level window or door has none (the walls end at the "
+                      "facade; found by CI: a 4.8 m window with an 8 cm sill onto ground at floor level)"),
     "max_roofed": (0.1, "share of the floor cells beyond with something seen over them at most: a ceiling "
                         "seen there covers most of them, a knee wall's top or a stray point a few"),
 }
@@ -93,11 +99,26 @@ def unseen_ceiling(model, xyz: np.ndarray) -> list:
             fcells = fcells[fcells[:, 0] <= far[fcells[:, 1] - col.min()] - p["wall_rows"]]
         if not len(fcells):
             continue
+        depth = float(np.percentile(d[on_floor], 95))
+        if _walls_go_on(q, d, lo, hi, other, floor, depth, p) < p["walls_on"]:
+            continue  # (the room's walls end at the side: what lies beyond is outside)
         over = np.unique(ij[strip & (q[:, 2] > head)], axis=0)
         roofed = _shared(fcells, over) / max(len(fcells), 1)
         if roofed <= p["max_roofed"]:
-            out.append((side, float(np.percentile(d[on_floor], 95)), float(share), float(roofed)))
+            out.append((side, depth, float(share), float(roofed)))
     return out
+
+
+def _walls_go_on(q, d, lo, hi, other: int, floor: float, depth: float, p: dict) -> float:
+    """Largest share of the floor's depth beyond the side (``min_depth`` .. ``depth``, ``cell`` rows) along
+    which one of the box's two side walls (planes ``lo`` / ``hi`` on axis ``other``) has points."""
+    n = max(1, int(np.ceil((depth - p["min_depth"]) / p["cell"])))
+    near = (d >= p["min_depth"]) & (d <= depth) & (q[:, 2] > floor + p["wall_low"])
+    best = 0.0
+    for edge in (lo[other], hi[other]):
+        on = near & (np.abs(q[:, other] - edge) < p["wall_band"])
+        best = max(best, len(np.unique(np.floor(d[on] / p["cell"]))) / n)
+    return best
 
 
 def _shared(a: np.ndarray, b: np.ndarray) -> int:
