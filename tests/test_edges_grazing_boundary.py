@@ -40,7 +40,7 @@ def test_streaks_of_a_grazing_face_end_become_one_line():
     lab = dbscan(xyz, EPS, 4)
     # what went wrong: fragments too small for a line (min_points 8) or none at all
     assert np.bincount(lab[lab >= 0]).max(initial=0) < 8
-    lab = _sparse_lines(xyz, lab, EPS, np.ones(len(xyz), bool), 8, 0.3, VOXEL)
+    lab = _sparse_lines(xyz, lab, EPS, np.ones(len(xyz), bool), 8, 0.3, VOXEL)[0]
     ok = lab >= 0
     segs = fit_segments(xyz[ok], lab[ok], axes=np.eye(3), tol=VOXEL, min_points=8,
                         min_length=0.18, max_gap=8 * VOXEL, boundary=np.ones(int(ok.sum()), bool))
@@ -60,7 +60,7 @@ def test_isolated_boundary_points_and_long_clusters_keep_their_labels():
     xyz = np.vstack([line, noise])
     lab = np.full(len(xyz), -1)
     lab[:40] = 0
-    out = _sparse_lines(xyz, lab, EPS, np.ones(len(xyz), bool), 8, 0.3, VOXEL)
+    out = _sparse_lines(xyz, lab, EPS, np.ones(len(xyz), bool), 8, 0.3, VOXEL)[0]
     assert (out[:40] == 0).all()  # a cluster long and big enough is left alone
     assert (out[40:] < 0).all()  # points 15 cm apart are no line at 3 voxels either
 

@@ -33,7 +33,7 @@ def test_a_sparse_row_of_boundary_voxels_becomes_its_edge_and_stray_points_do_no
     xyz = np.vstack([row, noise])
     lab = dbscan(xyz, EPS, 4)
     assert (lab[: len(row)] < 0).all()  # what went wrong: the whole row is DBSCAN noise at min_samples 4
-    lab = _sparse_lines(xyz, lab, EPS, np.ones(len(xyz), bool))
+    lab = _sparse_lines(xyz, lab, EPS, np.ones(len(xyz), bool))[0]
     assert (lab[len(row):] < 0).all()  # isolated points stay noise
     segs = fit_segments(xyz[lab >= 0], lab[lab >= 0], axes=np.eye(3), tol=VOXEL, min_points=8,
                         min_length=0.18, max_gap=8 * VOXEL)
@@ -47,5 +47,5 @@ def test_a_sparse_row_of_boundary_voxels_becomes_its_edge_and_stray_points_do_no
 def test_crease_leftovers_are_not_reclustered():
     row, _ = _far_edge_and_noise()
     lab = dbscan(row, EPS, 4)
-    out = _sparse_lines(row, lab, EPS, np.zeros(len(row), bool))
+    out = _sparse_lines(row, lab, EPS, np.zeros(len(row), bool))[0]
     assert (out < 0).all()

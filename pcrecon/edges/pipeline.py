@@ -149,13 +149,13 @@ SPARSE_EPS_VOXELS = 3.0
 
 
 def _sparse_lines(xyz: np.ndarray, labels: np.ndarray, eps: float, boundary: np.ndarray,
-                  min_points: int = 0, min_length: float = 0.0, voxel: float = 0.0,
-                  return_promoted: bool = False):
-    """``labels`` with the boundary points left as noise clustered again at SPARSE_MIN_SAMPLES
-    (new labels after the existing ones).  With ``min_points`` / ``min_length``, then the
-    boundary points of clusters with fewer points or a shorter extent and those still noise
-    are clustered once more at ``SPARSE_EPS_VOXELS * voxel``; ``return_promoted``: also the
-    labels made so (their lines need a face ending along them, :func:`_face_ends_along`)."""
+                  min_points: int = 0, min_length: float = 0.0,
+                  voxel: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+    """``(labels, promoted)``: ``labels`` with the boundary points left as noise clustered again at
+    SPARSE_MIN_SAMPLES (new labels after the existing ones).  With ``min_points`` / ``min_length``,
+    then the boundary points of clusters with fewer points or a shorter extent and those still
+    noise are clustered once more at ``SPARSE_EPS_VOXELS * voxel``; ``promoted``: the labels made
+    so (their lines need a face ending along them, :func:`_face_ends_along`)."""
     labels = np.asarray(labels, np.int64).copy()
     none = np.zeros(0, np.int64)
     idx = np.flatnonzero((labels < 0) & boundary)
@@ -164,7 +164,7 @@ def _sparse_lines(xyz: np.ndarray, labels: np.ndarray, eps: float, boundary: np.
         ok = sub >= 0
         labels[idx[ok]] = sub[ok] + (labels.max() + 1 if len(labels) else 0)
     if not (min_points or min_length) or not (labels >= 0).any():
-        return (labels, none) if return_promoted else labels
+        return labels, none
     k = labels.max() + 1
     own = labels >= 0
     cnt = np.bincount(labels[own], minlength=k)
@@ -175,15 +175,13 @@ def _sparse_lines(xyz: np.ndarray, labels: np.ndarray, eps: float, boundary: np.
     small = (cnt < min_points) | (np.linalg.norm(hi - lo, axis=1) < min_length)
     idx = np.flatnonzero(((labels < 0) | (own & small[np.maximum(labels, 0)])) & boundary)
     if len(idx) < SPARSE_MIN_SAMPLES:
-        return (labels, none) if return_promoted else labels
+        return labels, none
     labels[idx] = -1
     sub = dbscan(xyz[idx], max(eps, SPARSE_EPS_VOXELS * voxel), SPARSE_MIN_SAMPLES)
     ok = sub >= 0
     first = labels.max() + 1
     labels[idx[ok]] = sub[ok] + first
-    if return_promoted:
-        return labels, np.arange(first, first + (sub.max() + 1 if ok.any() else 0))
-    return labels
+    return labels, np.arange(first, first + (sub.max() + 1 if ok.any() else 0))
 
 # A boundary line is fitted to the centroids of the face's last voxels, up to a voxel inside
 # where the face ends: the face's points between the line and its end (office 20's door floor
@@ -337,7 +335,7 @@ def extract_edges(xyz: np.ndarray, params: EdgeParams = EdgeParams(), *,
     report(progress, "alpha-shape refinement", 0.6)
     lab_c = refine_clusters(pts[cidx], lab_c, params.alpha, params.refine, params.min_samples)
     lab_c, promoted = _sparse_lines(pts[cidx], lab_c, eps, bmask[cidx], params.min_points,
-                                    params.min_length, voxel, return_promoted=True)
+                                    params.min_length, voxel)
     labels = np.full(len(pts), -1, np.int64)
     labels[cidx] = lab_c
     _lap(tm, "refine", t, c)

@@ -450,7 +450,8 @@ def _slope_foot(z: np.ndarray, lo: float) -> float:
     start = float(np.min(z[z >= lo])) if np.any(z >= lo) else lo  # (the lowest point lifted already)
     gaps = -np.diff(np.r_[start, below])
     big = np.flatnonzero(gaps > LIFT_GAP)
-    return float(below[big[0] - 1]) if big.size and big[0] > 0 else (lo if big.size else float(below[-1]))
+    stop = int(big[0]) if big.size else len(below)  # (the points before the first larger gap)
+    return float(below[stop - 1]) if stop else lo
 
 
 def _collar(rest: np.ndarray, slope_top: float, ceilings: tuple, stations) -> float | None:
